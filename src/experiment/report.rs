@@ -1,0 +1,331 @@
+//! The files a stereo sweep writes: result tables (CSV), a Markdown summary
+//! and plots, each written atomically.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::output::{OutputError, write_atomic, write_png_atomic};
+use super::plot::{LineChart, Series};
+use super::stereo::{
+    MiscalibrationType, OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask,
+};
+use crate::camera::calibration::Believed;
+use crate::servo::kim::{KimLaw, normalised_gain};
+
+/// What the run took, for the summary.
+#[derive(Clone, Copy, Debug)]
+pub struct RunStats {
+    /// Wall-clock time of the sweep, s.
+    pub wall_time_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+}
+
+impl RunStats {
+    fn line(&self, trajectories: usize) -> String {
+        format!(
+            "{trajectories} trajectories in {:.2} s on {} threads: {:.0} trajectories/s.",
+            self.wall_time_s,
+            self.threads,
+            trajectories as f64 / self.wall_time_s.max(1e-9)
+        )
+    }
+}
+
+fn plot_error(path: &Path, message: String) -> OutputError {
+    OutputError::Encode {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// The normalised gain of each law for the ideal rig, as a Markdown list.
+fn gains_section(task: &StereoTask, laws: &[KimLaw]) -> String {
+    let target_image = task.rig.project(&task.target);
+    let mut text = String::from(
+        "Gains (normalised so the ideal loop, linearised at the target, decays at 1 s⁻¹ at its slowest):\n\n",
+    );
+    for &law in laws {
+        match normalised_gain(law, &Believed::assume_exact(task.rig), &target_image) {
+            Ok(gain) => writeln!(text, "- {law}: k = {gain:.6e}").unwrap_or_default(),
+            Err(error) => writeln!(text, "- {law}: {error}").unwrap_or_default(),
+        }
+    }
+    text
+}
+
+fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
+    let mut text = format!(
+        "| {} |\n|{}\n",
+        header.join(" | "),
+        "---|".repeat(header.len())
+    );
+    for row in rows {
+        text.push_str(&format!("| {} |\n", row.join(" | ")));
+    }
+    text
+}
+
+/// Writes `results.csv`, `summary.md`, `convergence.png` and (when the
+/// outward type was run) `outward.png` into `dir`.
+pub fn write_rotation_report(
+    dir: &Path,
+    sweep: &RotationSweep,
+    task: &StereoTask,
+    rows: &[RotationRow],
+    stats: RunStats,
+) -> Result<(), OutputError> {
+    let mut csv = String::from("law,type,angle_deg,converged,total\n");
+    for row in rows {
+        writeln!(
+            csv,
+            "{},{},{},{},{}",
+            row.law, row.miscalibration, row.angle_deg, row.counts.converged, row.counts.total
+        )
+        .unwrap_or_default();
+    }
+    write_atomic(&dir.join("results.csv"), csv.as_bytes())?;
+
+    let select = |law: KimLaw, angle: f64| {
+        rows.iter()
+            .filter(move |row| row.law == law && row.angle_deg == angle)
+    };
+    let average_percent = |law: KimLaw, angle: f64| {
+        let (sum, count) = select(law, angle).fold((0.0, 0usize), |(sum, count), row| {
+            (sum + row.counts.percent(), count + 1)
+        });
+        sum / count.max(1) as f64
+    };
+    let outward = |law: KimLaw, angle: f64| {
+        select(law, angle)
+            .find(|row| row.miscalibration == MiscalibrationType::OUTWARD)
+            .map(|row| row.counts.converged)
+    };
+
+    let law_header: Vec<String> = std::iter::once("angle (°)".to_owned())
+        .chain(sweep.laws.iter().map(|law| law.to_string()))
+        .collect();
+    let table = |cell: &dyn Fn(KimLaw, f64) -> String| -> String {
+        let body: Vec<Vec<String>> = sweep
+            .angles_deg
+            .iter()
+            .map(|&angle| {
+                std::iter::once(format!("{angle}"))
+                    .chain(sweep.laws.iter().map(|&law| cell(law, angle)))
+                    .collect()
+            })
+            .collect();
+        markdown_table(&law_header, &body)
+    };
+
+    let trajectories: usize = rows.iter().map(|row| row.counts.total).sum();
+    let mut summary =
+        String::from("# Kim Section V: convergence under rotational miscalibration\n\n");
+    writeln!(
+        summary,
+        "{} start points (seed {}) uniform within {} m of the target, {} types, angles {:?}°, \
+         RK4 at dt = {} s for up to {} s, speed limit {}, early exit {}.\n\n{}\n",
+        sweep.points,
+        sweep.seed,
+        task.start_radius_m,
+        sweep.types.len(),
+        sweep.angles_deg,
+        sweep.plant.dt_s,
+        sweep.plant.t_max_s,
+        sweep
+            .plant
+            .vmax_m_s
+            .map_or("none".to_owned(), |v| format!("{v} m/s")),
+        if sweep.early_exit { "on" } else { "off" },
+        stats.line(trajectories),
+    )
+    .unwrap_or_default();
+    summary.push_str(&gains_section(task, &sweep.laws));
+    summary.push_str("\n## Average convergence over the types (%), Fig. 3\n\n");
+    summary.push_str(&table(&|law, angle| {
+        format!("{:.1}", average_percent(law, angle))
+    }));
+    if sweep.types.contains(&MiscalibrationType::OUTWARD) {
+        writeln!(
+            summary,
+            "\n## Both believed cameras rotated outward ({}), converged of {}, Fig. 4\n",
+            MiscalibrationType::OUTWARD,
+            sweep.points
+        )
+        .unwrap_or_default();
+        summary.push_str(&table(&|law, angle| {
+            outward(law, angle).map_or("-".to_owned(), |n| n.to_string())
+        }));
+    }
+    summary.push_str(
+        "\n## Types whose loop is unstable at the target (linearisation), of the types run\n\n",
+    );
+    summary.push_str(&table(&|law, angle| {
+        select(law, angle)
+            .filter(|row| !row.locally_stable)
+            .count()
+            .to_string()
+    }));
+    summary.push_str("\n## Why trajectories failed (all types): left the view / law halted / diverged / still away at the end\n\n");
+    summary.push_str(&table(&|law, angle| {
+        let (left, halted, diverged, away) =
+            select(law, angle).fold((0, 0, 0, 0), |(l, h, d, a), row| {
+                let c = &row.counts;
+                (
+                    l + c.left_view,
+                    h + c.halted,
+                    d + c.diverged,
+                    a + c.total - c.converged - c.left_view - c.halted - c.diverged,
+                )
+            });
+        format!("{left} / {halted} / {diverged} / {away}")
+    }));
+    write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+
+    let x_range = (
+        sweep.angles_deg.first().copied().unwrap_or(0.0) - 0.5,
+        sweep.angles_deg.last().copied().unwrap_or(1.0) + 0.5,
+    );
+    let series_of = |value: &dyn Fn(KimLaw, f64) -> Option<f64>| -> Vec<Series> {
+        sweep
+            .laws
+            .iter()
+            .map(|&law| Series {
+                name: law.to_string(),
+                points: sweep
+                    .angles_deg
+                    .iter()
+                    .filter_map(|&angle| value(law, angle).map(|y| (angle, y)))
+                    .collect(),
+            })
+            .collect()
+    };
+    let path = dir.join("convergence.png");
+    let chart = LineChart {
+        title: "Average convergence over the miscalibration types",
+        x_label: "rotation of the believed cameras (degrees)",
+        y_label: "converged (%)",
+        x_range,
+        y_range: (0.0, 101.0),
+    };
+    let image = chart
+        .render(
+            &series_of(&|law, angle| Some(average_percent(law, angle))),
+            900,
+            560,
+        )
+        .map_err(|message| plot_error(&path, message))?;
+    write_png_atomic(&path, &image)?;
+    if sweep.types.contains(&MiscalibrationType::OUTWARD) {
+        let path = dir.join("outward.png");
+        let chart = LineChart {
+            title: "Both believed cameras rotated outward (-y/+y)",
+            x_label: "rotation of the believed cameras (degrees)",
+            y_label: "converging start points",
+            x_range,
+            y_range: (0.0, sweep.points as f64 * 1.01),
+        };
+        let image = chart
+            .render(
+                &series_of(&|law, angle| outward(law, angle).map(|n| n as f64)),
+                900,
+                560,
+            )
+            .map_err(|message| plot_error(&path, message))?;
+        write_png_atomic(&path, &image)?;
+    }
+    Ok(())
+}
+
+/// Writes `offset_results.csv`, `summary.md` and `offset.png` into `dir`.
+pub fn write_offset_report(
+    dir: &Path,
+    sweep: &OffsetSweep,
+    task: &StereoTask,
+    rows: &[OffsetRow],
+    stats: RunStats,
+) -> Result<(), OutputError> {
+    let mut csv = String::from("law,offset_cm,converged,total\n");
+    for row in rows {
+        writeln!(
+            csv,
+            "{},{},{},{}",
+            row.law, row.offset_cm, row.counts.converged, row.counts.total
+        )
+        .unwrap_or_default();
+    }
+    write_atomic(&dir.join("offset_results.csv"), csv.as_bytes())?;
+
+    let percent = |law: KimLaw, offset: f64| {
+        rows.iter()
+            .find(|row| row.law == law && row.offset_cm == offset)
+            .map(|row| row.counts.percent())
+    };
+    let trajectories: usize = rows.iter().map(|row| row.counts.total).sum();
+    let mut summary = String::from(
+        "# Kim Section V: convergence under errors of the believed camera centres\n\n",
+    );
+    writeln!(
+        summary,
+        "Each believed centre moved by the offset in a random direction ({} direction pairs per offset, seed {}), \
+         {} start points each, RK4 at dt = {} s for up to {} s, speed limit {}.\n\n{}\n",
+        sweep.directions,
+        sweep.seed,
+        sweep.points,
+        sweep.plant.dt_s,
+        sweep.plant.t_max_s,
+        sweep
+            .plant
+            .vmax_m_s
+            .map_or("none".to_owned(), |v| format!("{v} m/s")),
+        stats.line(trajectories),
+    )
+    .unwrap_or_default();
+    summary.push_str(&gains_section(task, &sweep.laws));
+    summary.push_str("\n## Convergence (%)\n\n");
+    let header: Vec<String> = std::iter::once("offset (cm)".to_owned())
+        .chain(sweep.laws.iter().map(|law| law.to_string()))
+        .collect();
+    let body: Vec<Vec<String>> =
+        sweep
+            .offsets_cm
+            .iter()
+            .map(|&offset| {
+                std::iter::once(format!("{offset}"))
+                    .chain(sweep.laws.iter().map(|&law| {
+                        percent(law, offset).map_or("-".to_owned(), |p| format!("{p:.1}"))
+                    }))
+                    .collect()
+            })
+            .collect();
+    summary.push_str(&markdown_table(&header, &body));
+    write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+
+    let path = dir.join("offset.png");
+    let chart = LineChart {
+        title: "Convergence under errors of the believed camera centres",
+        x_label: "offset of each believed centre (cm)",
+        y_label: "converged (%)",
+        x_range: (
+            sweep.offsets_cm.first().copied().unwrap_or(0.0) - 0.5,
+            sweep.offsets_cm.last().copied().unwrap_or(1.0) + 0.5,
+        ),
+        y_range: (0.0, 101.0),
+    };
+    let series: Vec<Series> = sweep
+        .laws
+        .iter()
+        .map(|&law| Series {
+            name: law.to_string(),
+            points: sweep
+                .offsets_cm
+                .iter()
+                .filter_map(|&offset| percent(law, offset).map(|p| (offset, p)))
+                .collect(),
+        })
+        .collect();
+    let image = chart
+        .render(&series, 900, 560)
+        .map_err(|message| plot_error(&path, message))?;
+    write_png_atomic(&path, &image)
+}

@@ -1,0 +1,12 @@
+//! servocell: a robot workcell simulator with a real-time visual-servoing
+//! loop, headless and CPU-only.
+//!
+//! The modules follow the stages of the loop; see the README for the map,
+//! the data flow and the conventions (SI units, z-up world, x-right y-down
+//! z-forward cameras, `a_from_b` poses, (v, ω) twists, true versus believed
+//! cameras).
+
+pub mod camera;
+pub mod experiment;
+pub mod geometry;
+pub mod servo;

@@ -1,0 +1,285 @@
+//! The `servocell` command line: parse, call the library, print.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use servocell::experiment::grid::Grid;
+use servocell::experiment::output::prepare_dir;
+use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
+use servocell::experiment::stereo::{
+    KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
+};
+use servocell::servo::kim::KimLaw;
+
+/// A robot workcell simulator with a visual-servoing loop, headless and
+/// CPU-only. With no subcommand, runs the default job: the kinematic
+/// reproduction of Kim's Section V into `out/sweep-stereo`.
+#[derive(Parser)]
+#[command(name = "servocell", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce the papers' experiments: many trajectories under
+    /// calibration errors.
+    #[command(subcommand)]
+    Sweep(Sweep),
+}
+
+#[derive(Subcommand)]
+enum Sweep {
+    /// Kim's Section V: the four stereo laws under rotations of the believed
+    /// cameras about their principal axes (the 21 types), in kinematic mode.
+    /// Writes results.csv, summary.md, convergence.png and outward.png.
+    Stereo(StereoArgs),
+    /// Kim's Section V with errors of the believed camera CENTRES instead of
+    /// their orientations. Writes offset_results.csv, summary.md and
+    /// offset.png.
+    StereoOffset(OffsetArgs),
+}
+
+/// Flags shared by the stereo sweeps.
+#[derive(Args)]
+struct CommonArgs {
+    /// Start points per case, uniform in the 1 m ball about the target.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    points: u64,
+    /// Laws to run, comma-separated: global-newton, global-gradient,
+    /// local-newton, local-gradient.
+    #[arg(long, value_delimiter = ',', value_parser = parse_law,
+          default_value = "global-newton,global-gradient,local-newton,local-gradient")]
+    laws: Vec<KimLaw>,
+    /// Seed of the start points (the same points for every case).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// RK4 integration step, seconds.
+    #[arg(long, default_value_t = 0.02, value_parser = parse_positive)]
+    dt: f64,
+    /// Duration of a trajectory, seconds.
+    #[arg(long, default_value_t = 90.0, value_parser = parse_positive)]
+    t_max: f64,
+    /// Cartesian speed limit of the gripper point, m/s (none by default).
+    #[arg(long, value_parser = parse_positive)]
+    vmax: Option<f64>,
+    /// Focal length of both cameras, pixels (the results do not depend on
+    /// it: the gains are normalised).
+    #[arg(long, default_value_t = 800.0, value_parser = parse_positive)]
+    focal: f64,
+    /// Integrate every trajectory to the end instead of stopping once it is
+    /// certified to converge (slower, same counts).
+    #[arg(long)]
+    no_early_exit: bool,
+}
+
+#[derive(Args)]
+struct StereoArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Rotation angles START:STOP:STEP in degrees, STOP included.
+    #[arg(long, default_value = "0:30:2", value_parser = parse_angles)]
+    angles: Grid,
+    /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
+    /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
+    /// types by default.
+    #[arg(long, value_delimiter = ',', value_parser = parse_type_list)]
+    types: Vec<TypeChoice>,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep-stereo")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct OffsetArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Offsets of each believed centre START:STOP:STEP in centimetres.
+    #[arg(long, default_value = "0:20:2", value_parser = parse_offsets)]
+    offsets: Grid,
+    /// Random direction pairs (one per camera) per offset.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..))]
+    directions: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep-stereo-offset")]
+    out: PathBuf,
+}
+
+/// One `--types` entry.
+#[derive(Clone)]
+enum TypeChoice {
+    All,
+    One(MiscalibrationType),
+}
+
+fn parse_law(text: &str) -> Result<KimLaw, String> {
+    text.parse()
+}
+
+fn parse_positive(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 => Ok(value),
+        _ => Err(format!("'{text}' is not a positive number")),
+    }
+}
+
+fn parse_angles(text: &str) -> Result<Grid, String> {
+    let grid: Grid = text.parse()?;
+    if grid.start < 0.0 || grid.stop >= 90.0 {
+        return Err(format!("angles in '{text}' must lie in [0, 90) degrees"));
+    }
+    Ok(grid)
+}
+
+fn parse_offsets(text: &str) -> Result<Grid, String> {
+    let grid: Grid = text.parse()?;
+    if grid.start < 0.0 || grid.stop > 100.0 {
+        return Err(format!("offsets in '{text}' must lie in [0, 100] cm"));
+    }
+    Ok(grid)
+}
+
+fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
+    if text == "all" {
+        Ok(TypeChoice::All)
+    } else {
+        text.parse().map(TypeChoice::One)
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => {
+            eprintln!(
+                "servocell: no subcommand given, running the default job: sweep stereo --out out/sweep-stereo"
+            );
+            let default = Cli::parse_from(["servocell", "sweep", "stereo"]);
+            match default.command {
+                Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
+                _ => unreachable!("the default job parses as a stereo sweep"),
+            }
+        }
+        Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
+        Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn plant_and_task(common: &CommonArgs) -> Result<(KinematicPlant, StereoTask), String> {
+    let plant = KinematicPlant {
+        dt_s: common.dt,
+        t_max_s: common.t_max,
+        vmax_m_s: common.vmax,
+    };
+    let task = StereoTask::kim_section_v(common.focal)
+        .map_err(|e| format!("--focal {}: {e}", common.focal))?;
+    Ok((plant, task))
+}
+
+fn prepare_out(out: &Path) -> Result<(), String> {
+    prepare_dir(out).map_err(|e| format!("--out {}: {e}", out.display()))
+}
+
+fn progress_bar(cases: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(cases as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} cases, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(what.to_owned());
+    bar
+}
+
+fn sweep_stereo(args: StereoArgs) -> Result<(), String> {
+    let (plant, task) = plant_and_task(&args.common)?;
+    let types = if args.types.is_empty() {
+        MiscalibrationType::representatives()
+    } else if args.types.iter().any(|t| matches!(t, TypeChoice::All)) {
+        MiscalibrationType::all()
+    } else {
+        args.types
+            .iter()
+            .filter_map(|t| match t {
+                TypeChoice::One(t) => Some(*t),
+                TypeChoice::All => None,
+            })
+            .collect()
+    };
+    let sweep = RotationSweep {
+        laws: args.common.laws.clone(),
+        types,
+        angles_deg: args.angles.values(),
+        points: args.common.points as usize,
+        seed: args.common.seed,
+        plant,
+        early_exit: !args.common.no_early_exit,
+    };
+    prepare_out(&args.out)?;
+    let bar = progress_bar(sweep.case_count(), "sweep stereo");
+    let started = Instant::now();
+    let rows = sweep
+        .run(&task, &|| bar.inc(1))
+        .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let stats = RunStats {
+        wall_time_s: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+    };
+    write_rotation_report(&args.out, &sweep, &task, &rows, stats)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo: {} cases in {:.1} s; wrote results.csv, summary.md and plots to {}",
+        rows.len(),
+        stats.wall_time_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn sweep_stereo_offset(args: OffsetArgs) -> Result<(), String> {
+    let (plant, task) = plant_and_task(&args.common)?;
+    let sweep = OffsetSweep {
+        laws: args.common.laws.clone(),
+        offsets_cm: args.offsets.values(),
+        directions: args.directions as usize,
+        points: args.common.points as usize,
+        seed: args.common.seed,
+        plant,
+        early_exit: !args.common.no_early_exit,
+    };
+    prepare_out(&args.out)?;
+    let bar = progress_bar(sweep.case_count(), "sweep stereo-offset");
+    let started = Instant::now();
+    let rows = sweep
+        .run(&task, &|| bar.inc(1))
+        .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let stats = RunStats {
+        wall_time_s: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+    };
+    write_offset_report(&args.out, &sweep, &task, &rows, stats)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo-offset: {} rows in {:.1} s; wrote offset_results.csv, summary.md and offset.png to {}",
+        rows.len(),
+        stats.wall_time_s,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,7 @@
+//! The servo laws: image errors in, a Cartesian command out.
+//!
+//! Every law here sees only BELIEVED camera models
+//! ([`crate::camera::calibration::Believed`]) and measured image features;
+//! the truth stays with the plant.
+
+pub mod kim;
