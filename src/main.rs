@@ -60,17 +60,17 @@ struct CommonArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// RK4 integration step, seconds.
-    #[arg(long, default_value_t = 0.02, value_parser = parse_positive)]
+    #[arg(long, default_value_t = 0.02, value_parser = parse_positive, allow_negative_numbers = true)]
     dt: f64,
     /// Duration of a trajectory, seconds.
-    #[arg(long, default_value_t = 90.0, value_parser = parse_positive)]
+    #[arg(long, default_value_t = 90.0, value_parser = parse_positive, allow_negative_numbers = true)]
     t_max: f64,
     /// Cartesian speed limit of the gripper point, m/s (none by default).
-    #[arg(long, value_parser = parse_positive)]
+    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     vmax: Option<f64>,
     /// Focal length of both cameras, pixels (the results do not depend on
     /// it: the gains are normalised).
-    #[arg(long, default_value_t = 800.0, value_parser = parse_positive)]
+    #[arg(long, default_value_t = 800.0, value_parser = parse_positive, allow_negative_numbers = true)]
     focal: f64,
     /// Integrate every trajectory to the end instead of stopping once it is
     /// certified to converge (slower, same counts).
@@ -88,7 +88,7 @@ struct StereoArgs {
     /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
     /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
     /// types by default.
-    #[arg(long, value_delimiter = ',', value_parser = parse_type_list)]
+    #[arg(long, value_delimiter = ',', value_parser = parse_type_list, allow_hyphen_values = true)]
     types: Vec<TypeChoice>,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo")]
@@ -153,7 +153,20 @@ fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version go to stdout with exit code 0, as clap prints them.
+        Err(error) if !error.use_stderr() => error.exit(),
+        // A bad flag or value: one line naming it, exit code 2.
+        Err(error) => {
+            let message = error.to_string();
+            eprintln!(
+                "{}",
+                message.lines().next().unwrap_or("error: invalid arguments")
+            );
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command {
         None => {
             eprintln!(

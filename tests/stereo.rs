@@ -429,14 +429,18 @@ fn results_do_not_depend_on_the_focal_length() {
 
 #[test]
 fn early_exit_gives_the_counts_of_full_integration() {
+    // The cases include the ones where a continuous-time certificate went
+    // wrong (global gradient under +x/-x and +x/+y: the loop is stable but
+    // too fast for RK4 at dt = 0.02 s), on the sweep's own start points.
     let task = StereoTask::kim_section_v(800.0).unwrap();
-    let starts = task.sample_starts(40, 31);
+    let starts = task.sample_starts(100, 1);
     for (t, angle) in [
         ("-y/+y", 8.0),
-        ("-y/+y", 12.0),
+        ("-y/+y", 10.0),
+        ("+x/-x", 22.0),
         ("+x/-x", 30.0),
+        ("+x/+y", 18.0),
         ("-y/+z", 24.0),
-        ("+x/+y", 20.0),
     ] {
         for law in KimLaw::ALL {
             let fast = counts_for(&task, law, &rotations(t, angle), &starts, true);

@@ -2,6 +2,7 @@
 //! errors, their result tables and plots.
 
 pub mod grid;
+pub mod lyapunov;
 pub mod output;
 pub mod plot;
 pub mod report;

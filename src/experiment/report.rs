@@ -158,13 +158,17 @@ pub fn write_rotation_report(
         }));
     }
     summary.push_str(
-        "\n## Types whose loop is unstable at the target (linearisation), of the types run\n\n",
+        "\n## Types whose loop is unstable at the target: as a continuous loop / as integrated (RK4 at dt)\n\n",
     );
     summary.push_str(&table(&|law, angle| {
-        select(law, angle)
-            .filter(|row| !row.locally_stable)
-            .count()
-            .to_string()
+        let unstable = |stable: fn(&RotationRow) -> bool| {
+            select(law, angle).filter(|row| !stable(row)).count()
+        };
+        format!(
+            "{} / {}",
+            unstable(|row| row.stability.continuous),
+            unstable(|row| row.stability.integrated)
+        )
     }));
     summary.push_str("\n## Why trajectories failed (all types): left the view / law halted / diverged / still away at the end\n\n");
     summary.push_str(&table(&|law, angle| {

@@ -18,26 +18,30 @@
 //! cameras at every integration stage and ends within the tolerance (1 cm)
 //! of the target at `t_max` (90 s).
 //!
-//! **Early exit** ([`EarlyExit`]). A trajectory that enters a neighbourhood
-//! of the target certified by a Lyapunov ellipsoid of the loop linearised
-//! there ([`EquilibriumCertificate`]) is counted as converged without
-//! integrating the rest of the 90 s; one that enters such a neighbourhood of
-//! a stable spurious equilibrium (found by Newton's method while the point
-//! moves slowly) is counted as failed; one that leaves the view fails at
-//! once; one that runs farther than 100 m from the target (forty times the
-//! working distance) is counted as diverged. The first three are
-//! consequences of the criterion up to the linearisation, the last is a cut;
-//! the test suite checks that full integration gives the same counts.
+//! **Early exit** ([`EarlyExit`]). Most of a sweep's trajectories converge,
+//! and integrating each to 90 s would cost ten times what deciding it does.
+//! A trajectory is counted as converged once it is inside a Lyapunov region
+//! of the target ([`LyapunovRegion`], certified for the RK4 step map the
+//! simulation iterates: from its linearisation, then grown along the true
+//! map by sampling) and the region's contraction brings it within the
+//! tolerance by 90 s; as failed once it is inside the linearised
+//! region of a stable spurious equilibrium (found by Newton's method while
+//! the point moves slowly), or once it leaves the view; as diverged once it
+//! is farther than 100 m from the target (forty times the working
+//! distance). The regions rest on linearisation and sampling and the last
+//! rule is a cut, so the test suite checks that full integration
+//! (`--no-early-exit`) gives the same counts on a sample of cases.
 
 use std::fmt;
 use std::str::FromStr;
 
-use nalgebra::{Matrix3, Point3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::lyapunov::{LyapunovRegion, rk4_step_matrix};
 use crate::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
 use crate::camera::stereo::StereoRig;
 use crate::camera::{CameraError, Intrinsics};
@@ -232,84 +236,17 @@ impl Outcome {
     }
 }
 
-/// A Lyapunov ellipsoid about an equilibrium r* of the closed loop:
-/// {r : (r − r*)ᵀP(r − r*) ≤ c} with JᵀP + PJ = −I for the loop's Jacobian J
-/// at r*, and c chosen so that the ellipsoid lies within `radius_m` of r*.
-/// For a stable J the linearised flow never leaves it and tends to r*;
-/// the radius is kept small (half the tolerance about the target, a tenth
-/// about a spurious equilibrium) so the neglected second-order terms
-/// (relative size radius/depth ≈ 2·10⁻³) cannot carry a trajectory out.
-#[derive(Clone, Copy, Debug)]
-pub struct EquilibriumCertificate {
-    equilibrium: Point3<f64>,
-    lyapunov: Matrix3<f64>,
-    level: f64,
-}
-
-impl EquilibriumCertificate {
-    /// The certificate for an equilibrium whose closed-loop Jacobian is J,
-    /// or `None` when the linearised loop is not exponentially stable there.
-    pub fn new(
-        equilibrium: Point3<f64>,
-        closed_loop_jacobian: &Matrix3<f64>,
-        radius_m: f64,
-    ) -> Option<Self> {
-        if crate::geometry::slowest_decay_rate(closed_loop_jacobian) <= 0.0 {
-            return None;
-        }
-        let lyapunov = solve_lyapunov(closed_loop_jacobian)?;
-        let smallest = lyapunov.symmetric_eigenvalues().min();
-        (smallest > 0.0).then_some(Self {
-            equilibrium,
-            lyapunov,
-            level: smallest * radius_m * radius_m,
-        })
-    }
-
-    /// The equilibrium point.
-    pub fn equilibrium(&self) -> &Point3<f64> {
-        &self.equilibrium
-    }
-
-    /// Whether `position` is inside the ellipsoid.
-    #[inline]
-    pub fn contains(&self, position: &Point3<f64>) -> bool {
-        let error = position - self.equilibrium;
-        error.dot(&(self.lyapunov * error)) <= self.level
-    }
-}
-
-/// P with JᵀP + PJ = −I (vectorised as a 9×9 linear system).
-fn solve_lyapunov(j: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let mut system = SMatrix::<f64, 9, 9>::zeros();
-    let identity = Matrix3::<f64>::identity();
-    // vec(JᵀP + PJ) = (I ⊗ Jᵀ + Jᵀ ⊗ I) vec(P), column-major vec.
-    for a in 0..3 {
-        for b in 0..3 {
-            for c in 0..3 {
-                for d in 0..3 {
-                    system[(3 * b + a, 3 * d + c)] =
-                        identity[(b, d)] * j[(c, a)] + j[(d, b)] * identity[(a, c)];
-                }
-            }
-        }
-    }
-    let rhs = -SVector::<f64, 9>::from_column_slice(identity.as_slice());
-    let solution = system.lu().solve(&rhs)?;
-    let p = Matrix3::from_column_slice(solution.as_slice());
-    Some((p + p.transpose()) * 0.5)
-}
-
 /// When a trajectory may stop before `t_max` because its outcome is
 /// already decided (module docs). [`EarlyExit::none`] integrates every
 /// trajectory to the end.
 #[derive(Clone, Copy, Debug)]
 pub struct EarlyExit {
-    /// Converged once inside this certificate about the target.
-    pub target: Option<EquilibriumCertificate>,
-    /// Failed once inside a certificate about a stable equilibrium found
-    /// farther than the tolerance from the target (searched with Newton's
-    /// method once a second while the point moves slowly).
+    /// Converged once inside this region about the target and, at its
+    /// certified contraction per step, within the tolerance by `t_max`.
+    pub target: Option<LyapunovRegion>,
+    /// Failed once inside the linearised region of a stable equilibrium
+    /// found farther than the tolerance from the target (searched with
+    /// Newton's method once a second while the point moves slowly).
     pub spurious_equilibria: bool,
     /// Failed (diverged) once farther than this from the target, m.
     pub divergence_radius_m: Option<f64>,
@@ -325,16 +262,69 @@ impl EarlyExit {
         }
     }
 
-    /// All early exits, for `controller` on `task`: the target certificate
-    /// (when the loop is stable there), spurious equilibria, and divergence
-    /// beyond 100 m (forty times the working distance).
-    pub fn certified(task: &StereoTask, controller: &KimController) -> Self {
+    /// All early exits, for `controller` on `task`: the target region (when
+    /// the RK4 map is a contraction there: linearised within half the
+    /// tolerance, then grown along the true map up to half the start
+    /// radius), spurious
+    /// equilibria, and divergence beyond 100 m (forty times the working
+    /// distance).
+    pub fn certified(
+        task: &StereoTask,
+        controller: &KimController,
+        plant: &KinematicPlant,
+    ) -> Self {
         let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
+        let field = closed_loop_field(task, controller, plant);
+        let step = |r: &Point3<f64>| rk4_step(&field, r, plant.dt_s).ok();
+        let target = LyapunovRegion::linearised(
+            task.target,
+            &rk4_step_matrix(&closed_loop, plant.dt_s),
+            task.tolerance_m / 2.0,
+        )
+        .map(|region| region.grown(&step, task.start_radius_m / 2.0));
         Self {
-            target: EquilibriumCertificate::new(task.target, &closed_loop, task.tolerance_m / 2.0),
+            target,
             spurious_equilibria: true,
             divergence_radius_m: Some(100.0),
         }
+    }
+}
+
+/// One classical RK4 step of ṙ = f(r), or the outcome that ends the
+/// trajectory when a stage leaves the field's domain.
+#[inline]
+pub fn rk4_step(
+    field: &ClosedLoopField,
+    position: &Point3<f64>,
+    dt: f64,
+) -> Result<Point3<f64>, Outcome> {
+    let k1 = field(position)?;
+    let k2 = field(&(position + k1 * (dt / 2.0)))?;
+    let k3 = field(&(position + k2 * (dt / 2.0)))?;
+    let k4 = field(&(position + k3 * dt))?;
+    Ok(position + (k1 + 2.0 * k2 + 2.0 * k3 + k4) * (dt / 6.0))
+}
+
+/// The closed-loop vector field r ↦ ṙ = sat(u(g(r))), with the TRUE rig
+/// imaging the point, or the outcome that ends a trajectory where the field
+/// is not defined (the point is behind a true camera, or the law halts).
+pub fn closed_loop_field<'a>(
+    task: &'a StereoTask,
+    controller: &'a KimController,
+    plant: &'a KinematicPlant,
+) -> impl Fn(&Point3<f64>) -> Result<Vector3<f64>, Outcome> + 'a {
+    move |position| {
+        let image = task
+            .rig
+            .observe(position)
+            .ok_or(Outcome::LeftView { time_s: 0.0 })?;
+        let velocity = controller
+            .command(&image)
+            .map_err(|_| Outcome::Halted { time_s: 0.0 })?;
+        Ok(match plant.vmax_m_s {
+            Some(vmax) if velocity.norm() > vmax => velocity * (vmax / velocity.norm()),
+            _ => velocity,
+        })
     }
 }
 
@@ -352,31 +342,21 @@ pub fn simulate(
     exit: &EarlyExit,
     start: Point3<f64>,
 ) -> Outcome {
-    let rhs = |position: &Point3<f64>| -> Result<Vector3<f64>, Outcome> {
-        let image = task
-            .rig
-            .observe(position)
-            .ok_or(Outcome::LeftView { time_s: 0.0 })?;
-        let velocity = controller
-            .command(&image)
-            .map_err(|_| Outcome::Halted { time_s: 0.0 })?;
-        Ok(match plant.vmax_m_s {
-            Some(vmax) if velocity.norm() > vmax => velocity * (vmax / velocity.norm()),
-            _ => velocity,
-        })
-    };
+    let rhs = closed_loop_field(task, controller, plant);
     let steps = (plant.t_max_s / plant.dt_s).round() as usize;
     let dt = plant.dt_s;
     let mut position = start;
-    let mut spurious: Option<EquilibriumCertificate> = None;
+    let mut spurious: Option<LyapunovRegion> = None;
     for step in 0..steps {
         let time_s = step as f64 * dt;
-        if exit.target.is_some_and(|c| c.contains(&position)) {
+        if exit.target.is_some_and(|region| {
+            region.certifies_within(&position, steps - step, task.tolerance_m)
+        }) {
             return Outcome::Converged { time_s };
         }
-        if let Some(certificate) = spurious.filter(|c| c.contains(&position)) {
+        if let Some(region) = spurious.filter(|region| region.contains(&position)) {
             return Outcome::NotConverged {
-                final_error_m: (certificate.equilibrium - task.target).norm(),
+                final_error_m: (region.fixed_point() - task.target).norm(),
             };
         }
         if exit
@@ -385,25 +365,15 @@ pub fn simulate(
         {
             return Outcome::Diverged { time_s };
         }
-        let stage = || -> Result<(Point3<f64>, f64), Outcome> {
-            let k1 = rhs(&position)?;
-            let k2 = rhs(&(position + k1 * (dt / 2.0)))?;
-            let k3 = rhs(&(position + k2 * (dt / 2.0)))?;
-            let k4 = rhs(&(position + k3 * dt))?;
-            Ok((
-                position + (k1 + 2.0 * k2 + 2.0 * k3 + k4) * (dt / 6.0),
-                k1.norm(),
-            ))
-        };
-        match stage() {
-            Ok((next, speed)) => {
+        match rk4_step(&rhs, &position, dt) {
+            Ok(next) => {
                 if exit.spurious_equilibria
                     && spurious.is_none()
                     && step % EQUILIBRIUM_SEARCH_EVERY == 0
-                    && speed < EQUILIBRIUM_SEARCH_BELOW_SPEED
+                    && (next - position).norm() < EQUILIBRIUM_SEARCH_BELOW_SPEED * dt
                     && (position - task.target).norm() > task.tolerance_m
                 {
-                    spurious = find_spurious_equilibrium(task, &rhs, position);
+                    spurious = find_spurious_equilibrium(task, &rhs, position, dt);
                 }
                 position = next;
             }
@@ -431,14 +401,15 @@ pub fn simulate(
 type ClosedLoopField<'a> = dyn Fn(&Point3<f64>) -> Result<Vector3<f64>, Outcome> + 'a;
 
 /// Newton's method on the closed-loop field f(r) = 0 from `guess`, with a
-/// central-difference Jacobian; the certificate of the equilibrium found
-/// when it is stable and farther than the tolerance (plus the certificate
-/// radius) from the target.
+/// central-difference Jacobian; the region of the equilibrium found when it
+/// is a stable fixed point of the RK4 map and farther than the tolerance
+/// (plus the region's radius) from the target.
 fn find_spurious_equilibrium(
     task: &StereoTask,
     field: &ClosedLoopField,
     guess: Point3<f64>,
-) -> Option<EquilibriumCertificate> {
+    dt: f64,
+) -> Option<LyapunovRegion> {
     const STEP_M: f64 = 1e-6;
     let jacobian = |r: &Point3<f64>| -> Option<Matrix3<f64>> {
         let mut j = Matrix3::zeros();
@@ -458,7 +429,7 @@ fn find_spurious_equilibrium(
             if (r - task.target).norm() <= task.tolerance_m + radius {
                 return None;
             }
-            return EquilibriumCertificate::new(r, &jacobian(&r)?, radius);
+            return LyapunovRegion::linearised(r, &rk4_step_matrix(&jacobian(&r)?, dt), radius);
         }
         r -= jacobian(&r)?.try_inverse()? * f;
     }
@@ -509,14 +480,23 @@ impl Counts {
 }
 
 /// The outcome of one law with one believed rig over all start points, and
-/// whether the loop linearised at the target is stable.
+/// how stable the loop is at the target.
 #[derive(Clone, Copy, Debug)]
 pub struct CaseResult {
     /// The counts.
     pub counts: Counts,
-    /// Whether the true closed loop, linearised at the target, is
-    /// exponentially stable.
-    pub locally_stable: bool,
+    /// The stability of the true closed loop at the target.
+    pub stability: LocalStability,
+}
+
+/// The stability of the true closed loop linearised at the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LocalStability {
+    /// The continuous loop ṙ = u is exponentially stable there.
+    pub continuous: bool,
+    /// One RK4 step of it, at the plant's dt, is a contraction there: the
+    /// loop as integrated is stable.
+    pub integrated: bool,
 }
 
 /// The gain of `law` normalised on the rig without calibration error
@@ -531,6 +511,9 @@ pub fn nominal_gain(task: &StereoTask, law: KimLaw) -> Result<f64, KimSetupError
     )
 }
 
+/// Start points per parallel task.
+const START_CHUNK: usize = 50;
+
 /// Runs `law` with the `believed` rig from every start, at its nominal gain:
 /// the controller's target image is the TRUE image of the target.
 pub fn run_case(
@@ -544,19 +527,34 @@ pub fn run_case(
     let target_image = task.rig.project(&task.target);
     let gain = nominal_gain(task, law)?;
     let controller = KimController::with_gain(law, believed, target_image, gain)?;
-    let certified = EarlyExit::certified(task, &controller);
+    let certified = EarlyExit::certified(task, &controller, plant);
+    let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
     let exit = if early_exit {
         certified
     } else {
         EarlyExit::none()
     };
-    let mut counts = Counts::default();
-    for start in starts {
-        counts.add(&simulate(task, &controller, plant, &exit, *start));
-    }
+    // Chunks of start points are tasks of their own: cases differ in cost
+    // by two orders of magnitude, and whole cases alone balance badly.
+    let counts = starts
+        .par_chunks(START_CHUNK)
+        .map(|chunk| {
+            let mut counts = Counts::default();
+            for start in chunk {
+                counts.add(&simulate(task, &controller, plant, &exit, *start));
+            }
+            counts
+        })
+        .reduce(Counts::default, |mut total, part| {
+            total += part;
+            total
+        });
     Ok(CaseResult {
         counts,
-        locally_stable: certified.target.is_some(),
+        stability: LocalStability {
+            continuous: crate::geometry::slowest_decay_rate(&closed_loop) > 0.0,
+            integrated: certified.target.is_some(),
+        },
     })
 }
 
@@ -590,8 +588,8 @@ pub struct RotationRow {
     pub angle_deg: f64,
     /// The result.
     pub counts: Counts,
-    /// Whether the linearised loop at the target is stable.
-    pub locally_stable: bool,
+    /// The stability of the loop at the target.
+    pub stability: LocalStability,
 }
 
 /// Why a sweep could not run.
@@ -654,7 +652,7 @@ impl RotationSweep {
                     miscalibration,
                     angle_deg,
                     counts: result.counts,
-                    locally_stable: result.locally_stable,
+                    stability: result.stability,
                 })
             })
             .collect()
