@@ -2,6 +2,16 @@
 
 use plotters::prelude::*;
 
+/// Distinct colours for up to six series (then they repeat).
+const SERIES_COLORS: [RGBColor; 6] = [
+    RGBColor(200, 30, 45),
+    RGBColor(240, 140, 0),
+    RGBColor(20, 90, 200),
+    RGBColor(40, 160, 70),
+    RGBColor(120, 60, 170),
+    RGBColor(90, 90, 90),
+];
+
 /// One named line of a chart.
 pub struct Series {
     /// Legend label.
@@ -62,23 +72,28 @@ impl LineChart<'_> {
             .configure_mesh()
             .x_desc(self.x_label)
             .y_desc(self.y_label)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(("sans-serif", 15))
             .draw()?;
-        for (index, line) in series.iter().enumerate() {
-            let color = Palette99::pick(index).to_rgba();
+        // Lines get thinner series by series, so a line drawn over an earlier
+        // one with the same values leaves the earlier one visible at its edges.
+        let widths = (0..series.len()).map(|i| 2 + 2 * (series.len() - 1 - i) as u32);
+        for ((index, line), width) in series.iter().enumerate().zip(widths) {
+            let color = SERIES_COLORS[index % SERIES_COLORS.len()];
             chart
                 .draw_series(LineSeries::new(
                     line.points.iter().copied(),
-                    color.stroke_width(2),
+                    color.stroke_width(width),
                 ))?
                 .label(line.name.as_str())
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
+                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(width))
                 });
             chart.draw_series(
                 line.points
                     .iter()
-                    .map(|&point| Circle::new(point, 3, color.filled())),
+                    .map(|&point| Circle::new(point, width + 1, color.filled())),
             )?;
         }
         chart

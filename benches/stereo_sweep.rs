@@ -1,0 +1,70 @@
+//! Throughput of the kinematic Section V sweep: the full default sweep (4
+//! laws × 21 types × 16 angles × 1000 start points) timed `RUNS` times,
+//! median trajectories per second, with the machine it ran on.
+//!
+//! `cargo bench --bench stereo_sweep` (set SERVOCELL_BENCH_POINTS to time a
+//! smaller sweep).
+
+use std::time::Instant;
+
+use servocell::experiment::stereo::{
+    KinematicPlant, MiscalibrationType, RotationSweep, StereoTask,
+};
+use servocell::servo::kim::KimLaw;
+
+const RUNS: usize = 3;
+
+fn main() {
+    let points = std::env::var("SERVOCELL_BENCH_POINTS")
+        .ok()
+        .and_then(|text| text.parse().ok())
+        .unwrap_or(1000);
+    let task = StereoTask::kim_section_v(800.0).expect("the Section V rig is valid");
+    let sweep = RotationSweep {
+        laws: KimLaw::ALL.to_vec(),
+        types: MiscalibrationType::representatives(),
+        angles_deg: (0..16).map(|i| 2.0 * f64::from(i)).collect(),
+        points,
+        seed: 1,
+        plant: KinematicPlant::default(),
+        early_exit: true,
+    };
+    let trajectories = sweep.case_count() * points;
+    println!("machine: {}", machine());
+    println!(
+        "stereo sweep: {} cases × {points} points = {trajectories} trajectories, {} threads",
+        sweep.case_count(),
+        rayon::current_num_threads()
+    );
+    let mut seconds: Vec<f64> = (0..RUNS)
+        .map(|run| {
+            let started = Instant::now();
+            sweep.run(&task, &|| {}).expect("the sweep runs");
+            let elapsed = started.elapsed().as_secs_f64();
+            println!("  run {}: {elapsed:.2} s", run + 1);
+            elapsed
+        })
+        .collect();
+    seconds.sort_by(f64::total_cmp);
+    let median = seconds[RUNS / 2];
+    println!(
+        "median {median:.2} s, {:.0} trajectories/s (min {:.2} s, max {:.2} s)",
+        trajectories as f64 / median,
+        seconds[0],
+        seconds[RUNS - 1]
+    );
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|line| line.starts_with("model name"))
+                .and_then(|line| line.split(':').nth(1))
+                .map(|name| name.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".to_owned());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cpu}, {cores} hardware threads")
+}
