@@ -10,3 +10,4 @@ pub mod camera;
 pub mod experiment;
 pub mod geometry;
 pub mod servo;
+pub mod vision;

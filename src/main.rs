@@ -14,6 +14,7 @@ use servocell::experiment::stereo::{
     KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
 };
 use servocell::servo::kim::KimLaw;
+use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
 
 /// A robot workcell simulator with a visual-servoing loop, headless and
 /// CPU-only. With no subcommand, runs the default job: the kinematic
@@ -31,6 +32,26 @@ enum Command {
     /// calibration errors.
     #[command(subcommand)]
     Sweep(Sweep),
+    /// Detect coloured markers in a PNG and print them as JSON: per blob its
+    /// colour, centroid [u, v] in pixels (u right, v down, the centre of the
+    /// top-left pixel at (0, 0)), area, bounding box and flags, and per
+    /// colour the marker status (measured, not seen, ambiguous, ...).
+    Detect(DetectArgs),
+}
+
+#[derive(Args)]
+struct DetectArgs {
+    /// The image (PNG: grey, RGB or RGBA, 8 or 16 bit).
+    image: PathBuf,
+    /// Colours to look for, comma-separated: named (red, orange, yellow,
+    /// green, cyan, blue, purple, magenta) or explicit
+    /// NAME:HMIN-HMAX:SMIN:VMIN (hue in degrees, wrapping through 0 when
+    /// HMIN > HMAX; saturation and value in 0..1).
+    #[arg(long, value_delimiter = ',', default_value = "red,green,blue")]
+    colors: Vec<String>,
+    /// Run the detection N times in-process and add median_ms and p99_ms.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    repeat: u64,
 }
 
 #[derive(Subcommand)]
@@ -180,6 +201,7 @@ fn main() -> ExitCode {
         }
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
+        Some(Command::Detect(args)) => detect(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -295,4 +317,29 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<(), String> {
         args.out.display()
     );
     Ok(())
+}
+
+fn detect(args: DetectArgs) -> Result<(), String> {
+    let classes = ColorClass::parse_list(&args.colors.join(","))
+        .map_err(|e| format!("--colors {}: {e}", args.colors.join(",")))?;
+    let image = load_png(&args.image).map_err(|e| format!("{}: {e}", args.image.display()))?;
+    let report = detect_report(
+        &RgbaView::from(&image),
+        &classes,
+        &DetectorParams::default(),
+        args.repeat as usize,
+    )
+    .map_err(|e| format!("{}: {e}", args.image.display()))?;
+    print_json(&report)
+}
+
+/// Prints a value as pretty JSON on stdout; a closed pipe (`| head`) is not
+/// an error.
+fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
+    use std::io::Write;
+    let json = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    match writeln!(std::io::stdout().lock(), "{json}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("stdout: {e}")),
+        _ => Ok(()),
+    }
 }

@@ -162,3 +162,67 @@ fn a_small_offset_sweep_keeps_the_local_laws_at_100_percent() {
     assert!(out.join("offset.png").exists());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn detect_prints_the_markers_of_a_png_as_json() {
+    use servocell::vision::synth::Scene;
+    let dir = scratch("detect");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("markers.png");
+    Scene::new(320, 240, 60.0)
+        .with_disc([100.3, 80.6], 9.0, [230.0, 25.0, 25.0])
+        .with_disc([220.7, 150.2], 12.0, [25.0, 50.0, 230.0])
+        .render(8)
+        .unwrap()
+        .save(&png)
+        .unwrap();
+    let result = servocell(&[
+        "detect",
+        png.to_str().unwrap(),
+        "--colors",
+        "red,blue,green",
+        "--repeat",
+        "5",
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let blobs = report["blobs"].as_array().unwrap();
+    let centroid_of = |color: &str| {
+        let blob = blobs.iter().find(|b| b["color"] == color).unwrap();
+        let c = blob["centroid"].as_array().unwrap();
+        [c[0].as_f64().unwrap(), c[1].as_f64().unwrap()]
+    };
+    let red = centroid_of("red");
+    let blue = centroid_of("blue");
+    assert!(
+        (red[0] - 100.3).abs() < 0.1 && (red[1] - 80.6).abs() < 0.1,
+        "{red:?}"
+    );
+    assert!(
+        (blue[0] - 220.7).abs() < 0.1 && (blue[1] - 150.2).abs() < 0.1,
+        "{blue:?}"
+    );
+    assert!(!blobs.iter().any(|b| b["color"] == "green"));
+    assert!(report["median_ms"].as_f64().unwrap() > 0.0);
+    assert!(report["p99_ms"].as_f64().unwrap() >= report["median_ms"].as_f64().unwrap());
+    // Bad input: a missing file, an unknown colour.
+    for args in [
+        vec!["detect", "/nonexistent/x.png"],
+        vec!["detect", png.to_str().unwrap(), "--colors", "mauve"],
+    ] {
+        let result = servocell(&args);
+        assert_eq!(result.status.code(), Some(2));
+        assert_eq!(
+            String::from_utf8_lossy(&result.stderr)
+                .trim_end()
+                .lines()
+                .count(),
+            1
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,176 @@
+//! Borrowed RGBA8 frames (as read back from the GPU) and PNG loading.
+
+use std::path::Path;
+
+use crate::vision::VisionError;
+
+/// A borrowed RGBA8 image whose rows may be padded, e.g. a GPU read-back
+/// buffer whose rows are aligned to 256 bytes.
+///
+/// Pixel `(u, v)` (column `u`, row `v`) occupies bytes
+/// `v * stride_bytes + 4 * u .. + 4` in the order R, G, B, A. The detector
+/// reads the buffer in place; nothing is copied. Padding bytes are never read.
+#[derive(Clone, Copy, Debug)]
+pub struct RgbaView<'a> {
+    width: u32,
+    height: u32,
+    stride_bytes: usize,
+    row_bytes: usize,
+    data: &'a [u8],
+}
+
+impl<'a> RgbaView<'a> {
+    /// Wraps `data` as a `width` x `height` RGBA8 image with rows
+    /// `stride_bytes` apart.
+    ///
+    /// # Errors
+    /// [`VisionError::EmptyImage`] if a dimension is zero,
+    /// [`VisionError::StrideTooSmall`] if `stride_bytes < 4 * width`,
+    /// [`VisionError::BufferTooSmall`] if `data` is shorter than
+    /// `stride_bytes * (height - 1) + 4 * width` (the last row need not be
+    /// padded), [`VisionError::SizeOverflow`] if that size overflows.
+    pub fn new(
+        width: u32,
+        height: u32,
+        stride_bytes: usize,
+        data: &'a [u8],
+    ) -> Result<Self, VisionError> {
+        if width == 0 || height == 0 {
+            return Err(VisionError::EmptyImage { width, height });
+        }
+        let overflow = VisionError::SizeOverflow {
+            width,
+            height,
+            stride_bytes,
+        };
+        let row_bytes = usize::try_from(width)
+            .ok()
+            .and_then(|w| w.checked_mul(4))
+            .ok_or(overflow)?;
+        if stride_bytes < row_bytes {
+            return Err(VisionError::StrideTooSmall {
+                stride_bytes,
+                width,
+                min_stride_bytes: row_bytes,
+            });
+        }
+        let needed_bytes = usize::try_from(height - 1)
+            .ok()
+            .and_then(|rows| rows.checked_mul(stride_bytes))
+            .and_then(|n| n.checked_add(row_bytes))
+            .ok_or(VisionError::SizeOverflow {
+                width,
+                height,
+                stride_bytes,
+            })?;
+        if data.len() < needed_bytes {
+            return Err(VisionError::BufferTooSmall {
+                len_bytes: data.len(),
+                width,
+                height,
+                stride_bytes,
+                needed_bytes,
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            stride_bytes,
+            row_bytes,
+            data,
+        })
+    }
+
+    /// Wraps a tightly packed buffer (`stride_bytes = 4 * width`); same
+    /// checks as [`RgbaView::new`].
+    pub fn packed(width: u32, height: u32, data: &'a [u8]) -> Result<Self, VisionError> {
+        let stride_bytes = usize::try_from(width)
+            .ok()
+            .and_then(|w| w.checked_mul(4))
+            .ok_or(VisionError::SizeOverflow {
+                width,
+                height,
+                stride_bytes: usize::MAX,
+            })?;
+        Self::new(width, height, stride_bytes, data)
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Distance between the starts of consecutive rows, in bytes.
+    pub fn stride_bytes(&self) -> usize {
+        self.stride_bytes
+    }
+
+    /// The `4 * width` bytes of row `v` (padding excluded), or `None` if
+    /// `v >= height`.
+    pub fn row(&self, v: u32) -> Option<&'a [u8]> {
+        if v >= self.height {
+            return None;
+        }
+        let start = usize::try_from(v).ok()?.checked_mul(self.stride_bytes)?;
+        self.data.get(start..start.checked_add(self.row_bytes)?)
+    }
+
+    /// All rows from top to bottom, each `4 * width` bytes long.
+    pub fn rows(&self) -> impl Iterator<Item = &'a [u8]> + 'a {
+        let view = *self;
+        (0..self.height).filter_map(move |v| view.row(v))
+    }
+
+    /// The RGBA value of pixel `(u, v)`, or `None` outside the image.
+    pub fn pixel(&self, u: u32, v: u32) -> Option<[u8; 4]> {
+        if u >= self.width {
+            return None;
+        }
+        let start = usize::try_from(u).ok()? * 4;
+        let px = self.row(v)?.get(start..start + 4)?;
+        px.try_into().ok()
+    }
+}
+
+/// Views an [`image::RgbaImage`] without copying. An image with a zero
+/// dimension gives an empty view, in which the detector finds nothing.
+impl<'a> From<&'a image::RgbaImage> for RgbaView<'a> {
+    fn from(img: &'a image::RgbaImage) -> Self {
+        let row_bytes = img.width() as usize * 4;
+        Self {
+            width: img.width(),
+            height: img.height(),
+            stride_bytes: row_bytes,
+            row_bytes,
+            data: img.as_raw(),
+        }
+    }
+}
+
+/// Loads a PNG file of any colour type (grey, grey+alpha, RGB, RGBA, 8 or
+/// 16 bit, palette) and converts it to RGBA8 (grey is replicated to R, G and
+/// B; a missing alpha channel becomes 255).
+///
+/// # Errors
+/// [`VisionError::Io`] if the file cannot be read, [`VisionError::Decode`] if
+/// it is not a valid PNG.
+pub fn load_png(path: impl AsRef<Path>) -> Result<image::RgbaImage, VisionError> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|source| VisionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let decoded =
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|source| {
+            VisionError::Decode {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
+    Ok(decoded.into_rgba8())
+}

@@ -1,0 +1,35 @@
+//! The vision stage: finds coloured markers in rendered RGBA frames with
+//! sub-pixel accuracy, and keeps the identity of many same-coloured markers
+//! from frame to frame.
+//!
+//! * [`frame`]: [`RgbaView`], a zero-copy view of a (row-padded) RGBA8
+//!   buffer, and [`load_png`].
+//! * [`color`]: [`ColorClass`] (HSV range, serde, CLI syntax) and [`Hsv`].
+//! * [`detect`]: [`Detector`] → [`Detections`] of [`Blob`]s, and
+//!   [`MarkerStatus`] for markers expected once per colour.
+//! * [`track`]: [`Tracker`] for many same-coloured markers (constant
+//!   velocity prediction, gating, optimal assignment).
+//! * [`report`]: [`detect_report`], the JSON report of `servocell detect`.
+//! * [`synth`]: supersampled synthetic frames with known marker centres,
+//!   for tests and benchmarks.
+//!
+//! Pixel convention: `u` right, `v` down, the centre of the top-left pixel
+//! is `(0, 0)`.
+#![warn(missing_docs)]
+
+pub mod color;
+mod components;
+pub mod detect;
+mod error;
+pub mod frame;
+mod measure;
+pub mod report;
+pub mod synth;
+pub mod track;
+
+pub use color::{ColorClass, Hsv};
+pub use detect::{Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus};
+pub use error::VisionError;
+pub use frame::{RgbaView, load_png};
+pub use report::{DetectReport, TimingStats, detect_report};
+pub use track::{Track, TrackStatus, Tracker, TrackerParams};
