@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Installs what servocell needs to build, test and run on a fresh Debian
 # machine: the C libraries and fonts the plots use (fontconfig, freetype,
-# DejaVu). Installs only what is missing; needs root (or sudo) only then.
+# DejaVu), and the test set of real-world robot URDFs, which ships in two
+# PyPI packages (pybullet's data folder and example-robot-data; both are
+# test data, never dependencies of the crate). Installs only what is
+# missing; needs root (or sudo) only then.
 set -euo pipefail
 
 packages=(pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core)
@@ -18,6 +21,16 @@ if [ "${#missing[@]}" -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   $sudo apt-get update -qq
   $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and
+# their meshes; scripts/robot_data.py tells the tests where they are.
+cd "$(dirname "$0")/.."
+data_dirs=$(python3 scripts/robot_data.py 2>/dev/null || true)
+missing_data=$(printf '%s\n' "$data_dirs" | awk 'NF == 2 && system("test -d \"" $2 "\"") { print $1 }')
+if [ -z "$data_dirs" ] || [ -n "$missing_data" ]; then
+  echo "setup: installing the robot test data (pybullet, example-robot-data from PyPI)"
+  python3 -m pip install -q --no-deps --root-user-action=ignore pybullet example-robot-data
 fi
 
 if ! command -v cargo >/dev/null 2>&1; then

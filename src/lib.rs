@@ -9,5 +9,6 @@
 pub mod camera;
 pub mod experiment;
 pub mod geometry;
+pub mod robot;
 pub mod servo;
 pub mod vision;

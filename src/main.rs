@@ -13,6 +13,8 @@ use servocell::experiment::report::{RunStats, write_offset_report, write_rotatio
 use servocell::experiment::stereo::{
     KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
 };
+use servocell::robot::inspect::InspectReport;
+use servocell::robot::load_urdf;
 use servocell::servo::kim::KimLaw;
 use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
 
@@ -37,6 +39,28 @@ enum Command {
     /// top-left pixel at (0, 0)), area, bounding box and flags, and per
     /// colour the marker status (measured, not seen, ambiguous, ...).
     Detect(DetectArgs),
+    /// Load a URDF and print JSON: its joints (name, type, axis, limits),
+    /// the tip link, the tip's pose at the given joint values (`position`
+    /// [x, y, z] in metres and `quaternion_xyzw`, in the root link's frame)
+    /// and the 6×n geometric Jacobian of the tip link's origin (rows
+    /// vx, vy, vz, ωx, ωy, ωz in the root frame; one column per joint value).
+    Inspect(InspectArgs),
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// The URDF file. `package://` meshes are searched in
+    /// SERVOCELL_PACKAGE_PATH, ROS_PACKAGE_PATH, then the URDF's folder and
+    /// its ancestors.
+    urdf: PathBuf,
+    /// The tip link (default: the last link of the longest chain).
+    #[arg(long)]
+    tip: Option<String>,
+    /// Values of the movable joints on the chain from the root to the tip,
+    /// in that order, comma-separated (radians or metres; all zero when
+    /// left out). Joints off the chain stay at zero.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    joints: Option<Vec<f64>>,
 }
 
 #[derive(Args)]
@@ -202,6 +226,7 @@ fn main() -> ExitCode {
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
         Some(Command::Detect(args)) => detect(args),
+        Some(Command::Inspect(args)) => inspect(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -342,4 +367,36 @@ fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("stdout: {e}")),
         _ => Ok(()),
     }
+}
+
+fn inspect(args: InspectArgs) -> Result<(), String> {
+    let model = load_urdf(&args.urdf).map_err(|e| e.to_string())?;
+    let tip = match &args.tip {
+        Some(name) => model
+            .link_id(name)
+            .map_err(|e| format!("--tip {name}: {e}"))?,
+        None => model.deepest_link(),
+    };
+    let chain = model.chain_configuration(tip);
+    let mut q = vec![0.0; model.dof()];
+    if let Some(values) = &args.joints {
+        if values.len() != chain.len() {
+            return Err(format!(
+                "--joints: the chain to '{}' has {} movable joints ({}), got {} values",
+                model.link(tip).name,
+                chain.len(),
+                chain
+                    .iter()
+                    .map(|&i| model.joint(model.configuration_joints[i]).name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                values.len()
+            ));
+        }
+        for (&index, &value) in chain.iter().zip(values) {
+            q[index] = value;
+        }
+    }
+    let report = InspectReport::new(&model, tip, &chain, &q).map_err(|e| e.to_string())?;
+    print_json(&report)
 }

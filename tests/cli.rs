@@ -226,3 +226,69 @@ fn detect_prints_the_markers_of_a_png_as_json() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn inspect_prints_joints_pose_and_jacobian_as_json() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
+    let result = servocell(&["inspect", urdf]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(report["tip"], "gripper_marker");
+    assert_eq!(report["joints"].as_array().unwrap().len(), 10);
+    assert_eq!(report["joints"][0]["type"], "revolute");
+    assert_eq!(
+        report["joints"][0]["axis"],
+        serde_json::json!([0.0, 0.0, 1.0])
+    );
+    assert!(report["joints"][0]["limits"]["velocity"].as_f64().unwrap() > 0.0);
+    // Straight up at zero: the marker is 1.40 m above the base.
+    let z = report["pose"]["position"][2].as_f64().unwrap();
+    assert!((z - 1.40).abs() < 1e-12, "{z}");
+    assert_eq!(
+        report["pose"]["quaternion_xyzw"],
+        serde_json::json!([0.0, 0.0, 0.0, 1.0])
+    );
+    let jacobian = report["jacobian"].as_array().unwrap();
+    assert_eq!(jacobian.len(), 6);
+    assert!(
+        jacobian
+            .iter()
+            .all(|row| row.as_array().unwrap().len() == 6)
+    );
+    // Pan about z at the origin moves a point on the z axis not at all;
+    // shoulder lift about y moves it along +x by its height above the joint.
+    assert!(jacobian[0][0].as_f64().unwrap().abs() < 1e-12);
+    assert!((jacobian[0][1].as_f64().unwrap() - (1.40 - 0.26)).abs() < 1e-12);
+    // A given configuration and tip.
+    let result = servocell(&[
+        "inspect",
+        urdf,
+        "--tip",
+        "wrist_1_link",
+        "--joints",
+        "0.5,-0.3,1.0,0",
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert_eq!(report["chain"].as_array().unwrap().len(), 4);
+    // Bad input: unknown tip, wrong count, not a number, missing file.
+    for args in [
+        vec!["inspect", urdf, "--tip", "nope"],
+        vec!["inspect", urdf, "--joints", "1,2"],
+        vec!["inspect", urdf, "--joints", "1,x,3,4,5,6"],
+        vec!["inspect", "/nonexistent.urdf"],
+    ] {
+        let result = servocell(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+    }
+}

@@ -1,0 +1,447 @@
+//! The robot area: URDF loading and validation, forward kinematics against
+//! finite differences and against PyBullet, twist resolution.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nalgebra::{DMatrix, Point3, UnitQuaternion, Vector3, Vector6};
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use servocell::geometry::Pose;
+use servocell::robot::resolve::{ResolveParams, ResolveStatus, ServoPoint, resolve_twist};
+use servocell::robot::{MeshSearchPath, RobotModel, load_urdf, parse_urdf};
+
+fn shipped_arm() -> RobotModel {
+    load_urdf(&Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/servocell_arm.urdf")).unwrap()
+}
+
+/// The data folders of the PyPI packages that ship the real-world URDFs
+/// (scripts/setup.sh installs them; scripts/robot_data.py says where).
+fn robot_data_dir(package: &str) -> PathBuf {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/robot_data.py");
+    let output = Command::new("python3")
+        .arg(&script)
+        .output()
+        .expect("python3 runs (run scripts/setup.sh)");
+    let text = String::from_utf8_lossy(&output.stdout).to_string();
+    let dir = text
+        .lines()
+        .find_map(|line| line.strip_prefix(&format!("{package} ")))
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("{script:?} does not name {package}: {text}"));
+    assert!(
+        dir.is_dir(),
+        "{dir:?} is missing: run scripts/setup.sh to install {package}"
+    );
+    dir
+}
+
+fn random_configuration(model: &RobotModel, rng: &mut Pcg64Mcg) -> Vec<f64> {
+    model
+        .configuration_joints
+        .iter()
+        .map(|&id| {
+            let limits = model.joint(id).limits;
+            let (lower, upper) = if limits.is_bounded() {
+                (limits.lower, limits.upper)
+            } else {
+                (-3.0, 3.0)
+            };
+            rng.random_range(lower..upper)
+        })
+        .collect()
+}
+
+/// Central differences of the position and orientation of `point_in_link`
+/// fixed in `link`, as a 6 × dof matrix (v, ω).
+fn numeric_jacobian(
+    model: &RobotModel,
+    q: &[f64],
+    link: servocell::robot::LinkId,
+    point_in_link: &Point3<f64>,
+) -> DMatrix<f64> {
+    let h = 1e-6;
+    let base = Pose::identity();
+    let mut jacobian = DMatrix::zeros(6, q.len());
+    for column in 0..q.len() {
+        let mut plus = q.to_vec();
+        let mut minus = q.to_vec();
+        plus[column] += h;
+        minus[column] -= h;
+        let pose_plus = *model
+            .forward_kinematics(&plus, &base)
+            .unwrap()
+            .world_from(link);
+        let pose_minus = *model
+            .forward_kinematics(&minus, &base)
+            .unwrap()
+            .world_from(link);
+        let velocity = (pose_plus * point_in_link - pose_minus * point_in_link) / (2.0 * h);
+        let rotation = pose_plus.rotation * pose_minus.rotation.inverse();
+        let angular = rotation.scaled_axis() / (2.0 * h);
+        for row in 0..3 {
+            jacobian[(row, column)] = velocity[row];
+            jacobian[(row + 3, column)] = angular[row];
+        }
+    }
+    jacobian
+}
+
+#[test]
+fn the_shipped_arm_loads_with_its_tool_marker_and_camera_mount() {
+    let arm = shipped_arm();
+    assert_eq!(arm.dof(), 6);
+    let names: Vec<&str> = arm
+        .configuration_joints
+        .iter()
+        .map(|&j| arm.joint(j).name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "shoulder_pan",
+            "shoulder_lift",
+            "elbow",
+            "wrist_1",
+            "wrist_2",
+            "wrist_3"
+        ]
+    );
+    for link in ["tool_flange", "gripper_marker", "camera_mount"] {
+        arm.link_id(link).unwrap();
+    }
+    assert_eq!(arm.link(arm.deepest_link()).name, "gripper_marker");
+    let total_mass: f64 = arm.links.iter().map(|link| link.inertial.mass_kg).sum();
+    assert!((total_mass - 18.55).abs() < 1e-9, "{total_mass}");
+    for &joint in &arm.configuration_joints {
+        let limits = arm.joint(joint).limits;
+        assert!(limits.is_bounded() && limits.velocity.is_finite() && limits.effort.is_finite());
+    }
+    // Straight up at q = 0: the marker is above the base at the sum of the
+    // link offsets.
+    let poses = arm
+        .forward_kinematics(&[0.0; 6], &Pose::identity())
+        .unwrap();
+    let marker = poses
+        .world_from(arm.link_id("gripper_marker").unwrap())
+        .translation
+        .vector;
+    assert!(
+        (marker
+            - Vector3::new(
+                0.0,
+                0.0,
+                0.10 + 0.16 + 0.45 + 0.40 + 0.12 + 0.06 + 0.03 + 0.08
+            ))
+        .norm()
+            < 1e-12
+    );
+}
+
+#[test]
+fn jacobians_match_finite_differences() {
+    let panda =
+        load_urdf(&robot_data_dir("pybullet_data").join("franka_panda/panda.urdf")).unwrap();
+    let mut rng = Pcg64Mcg::seed_from_u64(3);
+    for model in [shipped_arm(), panda] {
+        let tip = model.deepest_link();
+        let point_in_link = Point3::new(0.03, -0.02, 0.05);
+        for _ in 0..20 {
+            let q = random_configuration(&model, &mut rng);
+            let poses = model.forward_kinematics(&q, &Pose::identity()).unwrap();
+            let point_in_world = poses.world_from(tip) * point_in_link;
+            let analytic = model.jacobian(&poses, tip, &point_in_world);
+            let numeric = numeric_jacobian(&model, &q, tip, &point_in_link);
+            let error = (&analytic - &numeric).abs().max();
+            assert!(
+                error < 1e-7,
+                "{}: Jacobian off by {error}\n{analytic}\n{numeric}",
+                model.name
+            );
+        }
+    }
+}
+
+#[test]
+fn forward_kinematics_agrees_with_pybullet_on_real_arms() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/pybullet_fk.json");
+    let data: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let robots = data["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 5);
+    for robot in robots {
+        let file = robot_data_dir(robot["package"].as_str().unwrap())
+            .join(robot["urdf"].as_str().unwrap());
+        let model = load_urdf(&file).unwrap_or_else(|e| panic!("{e}"));
+        for sample in robot["samples"].as_array().unwrap() {
+            let joints = sample["joints"].as_object().unwrap();
+            assert_eq!(joints.len(), model.dof(), "{}", robot["name"]);
+            let q: Vec<f64> = model
+                .configuration_joints
+                .iter()
+                .map(|&id| joints[&model.joint(id).name].as_f64().unwrap())
+                .collect();
+            let poses = model.forward_kinematics(&q, &Pose::identity()).unwrap();
+            for (link_name, expected) in sample["links"].as_object().unwrap() {
+                let link = model.link_id(link_name).unwrap();
+                let pose = poses.world_from(link);
+                let p: Vec<f64> = expected["position"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
+                let r: Vec<f64> = expected["quaternion_xyzw"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
+                let position_error =
+                    (pose.translation.vector - Vector3::new(p[0], p[1], p[2])).norm();
+                let expected_rotation = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    r[3], r[0], r[1], r[2],
+                ));
+                let angle_error = pose.rotation.angle_to(&expected_rotation);
+                assert!(
+                    position_error < 1e-5 && angle_error < 1e-5,
+                    "{} link {link_name}: position off by {position_error} m, orientation by {angle_error} rad",
+                    robot["name"]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn real_world_urdfs_load_with_their_meshes_mimics_and_fixed_joints() {
+    let pybullet = robot_data_dir("pybullet_data");
+    let erd = robot_data_dir("example-robot-data");
+    let cases = [
+        (pybullet.join("kuka_iiwa/model.urdf"), 7),
+        (pybullet.join("franka_panda/panda.urdf"), 8),
+        (pybullet.join("xarm/xarm6_robot.urdf"), 6),
+        (erd.join("ur_description/urdf/ur5_robot.urdf"), 6),
+        (erd.join("xarm_description/urdf/xarm7.urdf"), 7),
+    ];
+    let mut extensions = std::collections::BTreeSet::new();
+    for (file, dof) in cases {
+        let model = load_urdf(&file).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(model.dof(), dof, "{file:?}");
+        for link in &model.links {
+            for geometry in link.visuals.iter().chain(&link.collisions) {
+                if let servocell::robot::Shape::Mesh { path, .. } = &geometry.shape {
+                    assert!(path.is_file(), "{path:?}");
+                    extensions.insert(path.extension().unwrap().to_string_lossy().to_lowercase());
+                }
+            }
+        }
+    }
+    // OBJ, STL and COLLADA meshes are all resolved.
+    for extension in ["obj", "stl", "dae"] {
+        assert!(extensions.contains(extension), "{extensions:?}");
+    }
+    let panda = load_urdf(&pybullet.join("franka_panda/panda.urdf")).unwrap();
+    let finger = panda
+        .joints
+        .iter()
+        .find(|j| j.name == "panda_finger_joint2")
+        .unwrap();
+    assert!(finger.mimic.is_some() && finger.configuration_index.is_none());
+}
+
+fn parse(text: &str) -> String {
+    match parse_urdf(
+        text,
+        Path::new("/tmp/test.urdf"),
+        &MeshSearchPath::default(),
+    ) {
+        Ok(model) => panic!("accepted a malformed URDF: {}", model.name),
+        Err(error) => error.to_string(),
+    }
+}
+
+const LINK: &str = r#"<link name="a"/><link name="b"/><link name="c"/>"#;
+
+#[test]
+fn malformed_urdfs_give_clear_errors() {
+    let joint = |name: &str, parent: &str, child: &str| {
+        format!(
+            r#"<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#
+        )
+    };
+    let robot = |body: String| format!(r#"<robot name="r">{body}</robot>"#);
+    let cases = [
+        (robot(format!("{LINK}{}{}{}", joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "b"))), vec!["link 'b'", "child of two joints"]),
+        (robot(format!("{LINK}{}{}{}", joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "a"))), vec!["cycle"]),
+        (robot(format!("{LINK}{}", joint("j1", "nowhere", "b"))), vec!["joint 'j1'", "parent link 'nowhere' does not exist"]),
+        (robot(format!(r#"{LINK}{}<joint name="j2" type="revolute"><parent link="b"/><child link="c"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#, joint("j1", "a", "b"))), vec!["joint 'j2'", "no <axis>"]),
+        (robot(format!("{LINK}{}", joint("j1", "a", "b"))), vec!["2 root links", "c"]),
+        (robot(r#"<link name="a"><visual><geometry><mesh filename="package://nothing/here.stl"/></geometry></visual></link>"#.to_owned()), vec!["link 'a' <visual> <mesh>", "here.stl", "not found"]),
+        (robot(r#"<link name="a"><visual><geometry><sphere radius="-1"/></geometry></visual></link>"#.to_owned()), vec!["link 'a'", "radius must be positive"]),
+        (robot(format!(r#"{LINK}<joint name="j1" type="floating"><parent link="a"/><child link="b"/></joint>{}"#, joint("j2", "b", "c"))), vec!["joint 'j1'", "not supported"]),
+        (robot(format!(r#"{LINK}<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>{}"#, joint("j2", "b", "c"))), vec!["joint 'j1' <axis>", "no direction"]),
+        (robot(format!(r#"{LINK}<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="1" upper="-1" effort="1" velocity="1"/></joint>{}"#, joint("j2", "b", "c"))), vec!["joint 'j1' <limit>", "above upper"]),
+        ("<robot name=\"r\"><link name=\"a\"".to_owned(), vec!["not a valid URDF"]),
+        ("this is not XML at all".to_owned(), vec!["not a valid URDF"]),
+    ];
+    for (text, expected) in cases {
+        let message = parse(&text);
+        assert!(message.starts_with("/tmp/test.urdf: "), "{message}");
+        for fragment in expected {
+            assert!(message.contains(fragment), "'{fragment}' not in: {message}");
+        }
+    }
+    let missing = load_urdf(Path::new("/nonexistent/robot.urdf"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        missing.contains("/nonexistent/robot.urdf") && missing.contains("cannot read"),
+        "{missing}"
+    );
+}
+
+fn marker_point(arm: &RobotModel) -> ServoPoint {
+    ServoPoint {
+        link: arm.link_id("gripper_marker").unwrap(),
+        point_in_link: Point3::origin(),
+    }
+}
+
+#[test]
+fn a_twist_is_resolved_exactly_away_from_singularities() {
+    let arm = shipped_arm();
+    let point = marker_point(&arm);
+    let q = [0.3, 0.5, 1.2, 0.2, -0.9, 0.4];
+    let twist = Vector6::new(0.05, -0.02, 0.03, 0.1, 0.0, -0.05);
+    let command = resolve_twist(
+        &arm,
+        &Pose::identity(),
+        &point,
+        &q,
+        &twist,
+        &ResolveParams::default(),
+    )
+    .unwrap();
+    assert_eq!(command.statuses, [ResolveStatus::NoWarning]);
+    let jacobian = point.jacobian(&arm, &Pose::identity(), &q).unwrap();
+    let achieved = &jacobian * &command.velocities;
+    assert!((achieved - nalgebra::DVector::from_column_slice(twist.as_slice())).norm() < 1e-5);
+}
+
+#[test]
+fn a_redundant_arm_leaves_its_null_space_at_rest() {
+    let iiwa = load_urdf(&robot_data_dir("pybullet_data").join("kuka_iiwa/model.urdf")).unwrap();
+    let point = ServoPoint {
+        link: iiwa.deepest_link(),
+        point_in_link: Point3::new(0.0, 0.0, 0.05),
+    };
+    let q = [0.2, 0.6, -0.3, -1.2, 0.4, 0.8, 0.1];
+    let twist = Vector6::new(0.02, 0.03, -0.01, 0.0, 0.05, 0.02);
+    let command = resolve_twist(
+        &iiwa,
+        &Pose::identity(),
+        &point,
+        &q,
+        &twist,
+        &ResolveParams::default(),
+    )
+    .unwrap();
+    let jacobian = point.jacobian(&iiwa, &Pose::identity(), &q).unwrap();
+    assert!(
+        (&jacobian * &command.velocities - nalgebra::DVector::from_column_slice(twist.as_slice()))
+            .norm()
+            < 1e-5
+    );
+    // Minimum norm: no component along the null space of J.
+    let eigen = (jacobian.transpose() * &jacobian).symmetric_eigen();
+    let null_index = eigen.eigenvalues.imin();
+    let null_direction = eigen.eigenvectors.column(null_index).into_owned();
+    assert!(eigen.eigenvalues[null_index].abs() < 1e-12);
+    assert!(null_direction.dot(&command.velocities).abs() < 1e-6 * command.velocities.norm());
+}
+
+#[test]
+fn singularities_slow_then_halt_and_say_so() {
+    let arm = shipped_arm();
+    let point = marker_point(&arm);
+    let params = ResolveParams::default();
+    // The elbow almost straight: stretching further (up, along the arm)
+    // heads into the singularity.
+    let up = Vector6::new(0.0, 0.0, 0.05, 0.0, 0.0, 0.0);
+    let statuses_at = |elbow: f64, twist: &Vector6<f64>| {
+        let q = [0.0, 0.3, elbow, 0.0, 0.5, 0.0];
+        resolve_twist(&arm, &Pose::identity(), &point, &q, twist, &params).unwrap()
+    };
+    let far = statuses_at(1.2, &up);
+    assert_eq!(
+        far.statuses,
+        [ResolveStatus::NoWarning],
+        "cond {}",
+        far.condition_number
+    );
+    let mut saw_slowdown = false;
+    let mut saw_halt = false;
+    for step in 0..200 {
+        let elbow = 0.6 * (1.0 - f64::from(step) / 200.0);
+        let command = statuses_at(elbow, &up);
+        for status in &command.statuses {
+            match status {
+                ResolveStatus::DecelerateForApproachingSingularity { scale, .. } => {
+                    assert!(*scale > 0.0 && *scale < 1.0);
+                    saw_slowdown = true;
+                }
+                ResolveStatus::HaltForSingularity { .. } => {
+                    assert!(command.velocities.iter().all(|v| *v == 0.0));
+                    saw_halt = true;
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(saw_slowdown && saw_halt);
+    // Moving away from the singularity (pulling the tool back down) is not
+    // slowed, even where the condition number is high.
+    let down = -up;
+    let near = statuses_at(0.05, &down);
+    assert!(
+        near.condition_number > params.singularity_slowdown,
+        "{}",
+        near.condition_number
+    );
+    assert!(!near.halted(), "{:?}", near.statuses);
+}
+
+#[test]
+fn joint_and_velocity_limits_are_enforced_with_a_status() {
+    let arm = shipped_arm();
+    let point = marker_point(&arm);
+    let params = ResolveParams::default();
+    let pan_limit = arm.joint(arm.configuration_joints[0]).limits.upper;
+    let q = [pan_limit - 0.01, 0.5, 1.2, 0.2, -0.9, 0.4];
+    // The twist the pan joint alone would make pushes it past its limit.
+    let jacobian = point.jacobian(&arm, &Pose::identity(), &q).unwrap();
+    let spin = Vector6::from_iterator(jacobian.column(0).iter().map(|v| v * 0.2));
+    let command = resolve_twist(&arm, &Pose::identity(), &point, &q, &spin, &params).unwrap();
+    assert_eq!(
+        command.statuses,
+        [ResolveStatus::HaltForJointLimit { joint: 0 }]
+    );
+    assert!(command.halted());
+    let back = resolve_twist(&arm, &Pose::identity(), &point, &q, &(-spin), &params).unwrap();
+    assert!(!back.halted());
+    // A fast twist is scaled so no joint exceeds its limit, direction kept.
+    let q = [0.3, 0.5, 1.2, 0.2, -0.9, 0.4];
+    let fast = Vector6::new(3.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let command = resolve_twist(&arm, &Pose::identity(), &point, &q, &fast, &params).unwrap();
+    let Some(ResolveStatus::ScaledForVelocityLimit { joint, scale }) =
+        command.statuses.last().copied()
+    else {
+        panic!("{:?}", command.statuses);
+    };
+    let limit = arm.joint(arm.configuration_joints[joint]).limits.velocity;
+    assert!((command.velocities[joint].abs() - limit).abs() < 1e-9 && scale < 1.0);
+    for (index, &id) in arm.configuration_joints.iter().enumerate() {
+        assert!(command.velocities[index].abs() <= arm.joint(id).limits.velocity + 1e-12);
+    }
+}
