@@ -9,6 +9,7 @@
 pub mod camera;
 pub mod experiment;
 pub mod geometry;
+pub mod physics;
 pub mod robot;
 pub mod servo;
 pub mod vision;
