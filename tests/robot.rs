@@ -445,3 +445,65 @@ fn joint_and_velocity_limits_are_enforced_with_a_status() {
         assert!(command.velocities[index].abs() <= arm.joint(id).limits.velocity + 1e-12);
     }
 }
+
+/// The stereo cell of the closed loop (issue 7) is Kim's Section V scaled
+/// by 0.4 so the arm can reach it: baseline 0.4 m, target 1.0 m in front of
+/// it, starts within 0.4 m (the kinematic results are scale-free). With the
+/// base at the world origin and the cameras looking along +y from
+/// y = −0.45, the target sits at (0, 0.55, 0.5).
+const SCALED_TARGET: [f64; 3] = [0.0, 0.55, 0.5];
+const SCALED_RADIUS_M: f64 = 0.4;
+
+#[test]
+fn the_shipped_arm_reaches_the_scaled_stereo_workspace() {
+    let arm = shipped_arm();
+    let point = marker_point(&arm);
+    let target = Point3::from(SCALED_TARGET);
+    let mut rng = Pcg64Mcg::seed_from_u64(17);
+    let mut reached = 0;
+    let trials = 200;
+    for _ in 0..trials {
+        let goal = loop {
+            let offset = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            if offset.norm() <= 1.0 {
+                break target + offset * SCALED_RADIUS_M;
+            }
+        };
+        // Position-only damped least squares from a bent home pose, within
+        // the joint limits (the orientation is free: the task is 3-DOF).
+        let mut q = vec![0.0, 0.4, 1.2, 0.0, 0.8, 0.0];
+        for _ in 0..300 {
+            let poses = arm.forward_kinematics(&q, &Pose::identity()).unwrap();
+            let at = poses.world_from(point.link) * point.point_in_link;
+            let error = goal - at;
+            if error.norm() < 1e-3 {
+                break;
+            }
+            let jacobian = arm
+                .jacobian(&poses, point.link, &at)
+                .rows(0, 3)
+                .into_owned();
+            let damped =
+                &jacobian * jacobian.transpose() + nalgebra::DMatrix::identity(3, 3) * 1e-4;
+            let step = jacobian.transpose()
+                * damped.try_inverse().unwrap()
+                * nalgebra::DVector::from_column_slice(error.as_slice());
+            for (index, &id) in arm.configuration_joints.iter().enumerate() {
+                let limits = arm.joint(id).limits;
+                q[index] = (q[index] + 0.5 * step[index]).clamp(limits.lower, limits.upper);
+            }
+        }
+        let poses = arm.forward_kinematics(&q, &Pose::identity()).unwrap();
+        if (poses.world_from(point.link) * point.point_in_link - goal).norm() < 1e-3 {
+            reached += 1;
+        }
+    }
+    assert!(
+        reached >= trials * 99 / 100,
+        "reached {reached} of {trials} points of the scaled workspace"
+    );
+}
