@@ -11,5 +11,6 @@ pub mod experiment;
 pub mod geometry;
 pub mod physics;
 pub mod robot;
+pub mod scenario;
 pub mod servo;
 pub mod vision;

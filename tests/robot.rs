@@ -446,12 +446,12 @@ fn joint_and_velocity_limits_are_enforced_with_a_status() {
     }
 }
 
-/// The stereo cell of the closed loop (issue 7) is Kim's Section V scaled
-/// by 0.4 so the arm can reach it: baseline 0.4 m, target 1.0 m in front of
-/// it, starts within 0.4 m (the kinematic results are scale-free). With the
-/// base at the world origin and the cameras looking along +y from
-/// y = −0.45, the target sits at (0, 0.55, 0.5).
-const SCALED_TARGET: [f64; 3] = [0.0, 0.55, 0.5];
+/// The stereo cell of the default scenario is Kim's Section V scaled by 0.4
+/// so the arm can reach it: baseline 0.4 m, target 1.0 m in front of it,
+/// starts within 0.4 m (the kinematic results are scale-free). The target
+/// sits at (0, 0.55, 0.5) and the arm's base at (0, 1.05, 0), behind it as
+/// the cameras see it: relative to the base the target is at (0, −0.5, 0.5).
+const SCALED_TARGET: [f64; 3] = [0.0, -0.5, 0.5];
 const SCALED_RADIUS_M: f64 = 0.4;
 
 #[test]

@@ -69,7 +69,12 @@ fn eq2_jacobian_matches_central_differences() {
 #[test]
 fn eq2_has_kims_cross_product_form_without_skew() {
     // Dg rows: -f[(r - c) × y]ᵀ/D², f[(r - c) × x]ᵀ/D² (zero skew, fx = fy = f).
-    let rig = StereoRig::kim_section_v(1.0, Intrinsics::centred(700.0, 640, 480).unwrap()).unwrap();
+    let rig = StereoRig::kim_section_v(
+        Point3::origin(),
+        1.0,
+        Intrinsics::centred(700.0, 640, 480).unwrap(),
+    )
+    .unwrap();
     for r in test_points() {
         let dg = rig.jacobian(&r);
         for (i, camera) in rig.cameras.iter().enumerate() {

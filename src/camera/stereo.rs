@@ -22,16 +22,21 @@ pub struct StereoRig {
 }
 
 impl StereoRig {
-    /// The rig of Kim's Section V: two cameras `baseline_m` apart on the
-    /// world x axis (camera 1 at −baseline/2, camera 2 at +baseline/2),
-    /// optical axes parallel along world +y and perpendicular to the
-    /// baseline, image-down along world −z. The task's target is
+    /// The rig of Kim's Section V with its baseline's midpoint at
+    /// `baseline_centre`: two cameras `baseline_m` apart along world x
+    /// (camera 1 at −baseline/2, camera 2 at +baseline/2), optical axes
+    /// parallel along world +y and perpendicular to the baseline,
+    /// image-down along world −z. The task's target is
     /// [`StereoRig::kim_target`].
-    pub fn kim_section_v(baseline_m: f64, intrinsics: Intrinsics) -> Result<Self, CameraError> {
-        let camera_at = |x: f64| {
+    pub fn kim_section_v(
+        baseline_centre: Point3<f64>,
+        baseline_m: f64,
+        intrinsics: Intrinsics,
+    ) -> Result<Self, CameraError> {
+        let camera_at = |dx: f64| {
             PinholeCamera::look_along(
                 intrinsics,
-                Point3::new(x, 0.0, 0.0),
+                baseline_centre + Vector3::new(dx, 0.0, 0.0),
                 Vector3::y(),
                 -Vector3::z(),
             )
@@ -42,9 +47,9 @@ impl StereoRig {
     }
 
     /// The target of Kim's Section V: midway between the cameras,
-    /// `distance_m` in front of the baseline.
-    pub fn kim_target(distance_m: f64) -> Point3<f64> {
-        Point3::new(0.0, distance_m, 0.0)
+    /// `distance_m` in front of the baseline's midpoint `baseline_centre`.
+    pub fn kim_target(baseline_centre: Point3<f64>, distance_m: f64) -> Point3<f64> {
+        baseline_centre + Vector3::new(0.0, distance_m, 0.0)
     }
 
     /// The depths (Z₁, Z₂) of a world point in the two cameras.

@@ -150,8 +150,8 @@ impl StereoTask {
     pub fn kim_section_v(focal_px: f64) -> Result<Self, CameraError> {
         let intrinsics = Intrinsics::centred(focal_px, 640, 480)?;
         Ok(Self {
-            rig: StereoRig::kim_section_v(1.0, intrinsics)?,
-            target: StereoRig::kim_target(2.5),
+            rig: StereoRig::kim_section_v(Point3::origin(), 1.0, intrinsics)?,
+            target: StereoRig::kim_target(Point3::origin(), 2.5),
             start_radius_m: 1.0,
             tolerance_m: 0.01,
         })

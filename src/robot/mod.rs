@@ -11,7 +11,7 @@
 pub mod inspect;
 pub mod kinematics;
 pub mod resolve;
-mod urdf;
+pub mod urdf;
 
 use std::path::{Path, PathBuf};
 
