@@ -39,7 +39,9 @@ fn main() {
     let mut seconds: Vec<f64> = (0..RUNS)
         .map(|run| {
             let started = Instant::now();
-            sweep.run(&task, &|| {}).expect("the sweep runs");
+            sweep
+                .run(&task, &|| {}, &servocell::cancel::CancelFlag::new())
+                .expect("the sweep runs");
             let elapsed = started.elapsed().as_secs_f64();
             println!("  run {}: {elapsed:.2} s", run + 1);
             elapsed

@@ -7,6 +7,7 @@
 //! cameras).
 
 pub mod camera;
+pub mod cancel;
 pub mod experiment;
 pub mod geometry;
 pub mod physics;

@@ -7,11 +7,13 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use servocell::cancel::CancelFlag;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::output::prepare_dir;
 use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
 use servocell::experiment::stereo::{
-    KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
+    Completed, KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
+    SweepError,
 };
 use servocell::robot::inspect::InspectReport;
 use servocell::robot::load_urdf;
@@ -229,7 +231,8 @@ fn main() -> ExitCode {
         Some(Command::Inspect(args)) => inspect(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Finish::Done) => ExitCode::SUCCESS,
+        Ok(Finish::Interrupted) => ExitCode::from(130),
         Err(message) => {
             eprintln!("error: {message}");
             ExitCode::from(2)
@@ -252,7 +255,30 @@ fn prepare_out(out: &Path) -> Result<(), String> {
     prepare_dir(out).map_err(|e| format!("--out {}: {e}", out.display()))
 }
 
-fn progress_bar(cases: usize, what: &str) -> ProgressBar {
+/// How a command ended when it did not fail: exit code 0, or 130 when
+/// Ctrl-C cut it short (what it wrote is complete and says so).
+enum Finish {
+    Done,
+    Interrupted,
+}
+
+/// `Interrupted` when the sweep skipped cases.
+fn finish(stats: &RunStats) -> Finish {
+    if stats.skipped_cases > 0 {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    }
+}
+
+/// Runs a sweep's cases under a progress bar, stopping cleanly on Ctrl-C;
+/// returns the rows of the cases that ran and the run's figures.
+fn run_with_progress<R>(
+    what: &str,
+    cases: usize,
+    run: impl FnOnce(&(dyn Fn() + Sync), &CancelFlag) -> Result<Completed<R>, SweepError>,
+) -> Result<(Vec<R>, RunStats), String> {
+    let cancel = CancelFlag::on_ctrl_c()?;
     let bar = ProgressBar::new(cases as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -262,10 +288,25 @@ fn progress_bar(cases: usize, what: &str) -> ProgressBar {
         .progress_chars("=> "),
     );
     bar.set_message(what.to_owned());
-    bar
+    let started = Instant::now();
+    let done = run(&|| bar.inc(1), &cancel).map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let stats = RunStats {
+        wall_time_s: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+        skipped_cases: done.skipped,
+    };
+    if done.interrupted() {
+        eprintln!(
+            "{what}: interrupted, {} cases did not run; writing the {} that did",
+            done.skipped,
+            done.rows.len()
+        );
+    }
+    Ok((done.rows, stats))
 }
 
-fn sweep_stereo(args: StereoArgs) -> Result<(), String> {
+fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     let (plant, task) = plant_and_task(&args.common)?;
     let types = if args.types.is_empty() {
         MiscalibrationType::representatives()
@@ -290,16 +331,10 @@ fn sweep_stereo(args: StereoArgs) -> Result<(), String> {
         early_exit: !args.common.no_early_exit,
     };
     prepare_out(&args.out)?;
-    let bar = progress_bar(sweep.case_count(), "sweep stereo");
-    let started = Instant::now();
-    let rows = sweep
-        .run(&task, &|| bar.inc(1))
-        .map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
-    let stats = RunStats {
-        wall_time_s: started.elapsed().as_secs_f64(),
-        threads: rayon::current_num_threads(),
-    };
+    let (rows, stats) =
+        run_with_progress("sweep stereo", sweep.case_count(), |progress, cancel| {
+            sweep.run(&task, progress, cancel)
+        })?;
     write_rotation_report(&args.out, &sweep, &task, &rows, stats)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     println!(
@@ -308,10 +343,10 @@ fn sweep_stereo(args: StereoArgs) -> Result<(), String> {
         stats.wall_time_s,
         args.out.display()
     );
-    Ok(())
+    Ok(finish(&stats))
 }
 
-fn sweep_stereo_offset(args: OffsetArgs) -> Result<(), String> {
+fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
     let (plant, task) = plant_and_task(&args.common)?;
     let sweep = OffsetSweep {
         laws: args.common.laws.clone(),
@@ -323,16 +358,11 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<(), String> {
         early_exit: !args.common.no_early_exit,
     };
     prepare_out(&args.out)?;
-    let bar = progress_bar(sweep.case_count(), "sweep stereo-offset");
-    let started = Instant::now();
-    let rows = sweep
-        .run(&task, &|| bar.inc(1))
-        .map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
-    let stats = RunStats {
-        wall_time_s: started.elapsed().as_secs_f64(),
-        threads: rayon::current_num_threads(),
-    };
+    let (rows, stats) = run_with_progress(
+        "sweep stereo-offset",
+        sweep.case_count(),
+        |progress, cancel| sweep.run(&task, progress, cancel),
+    )?;
     write_offset_report(&args.out, &sweep, &task, &rows, stats)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     println!(
@@ -341,10 +371,10 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<(), String> {
         stats.wall_time_s,
         args.out.display()
     );
-    Ok(())
+    Ok(finish(&stats))
 }
 
-fn detect(args: DetectArgs) -> Result<(), String> {
+fn detect(args: DetectArgs) -> Result<Finish, String> {
     let classes = ColorClass::parse_list(&args.colors.join(","))
         .map_err(|e| format!("--colors {}: {e}", args.colors.join(",")))?;
     let image = load_png(&args.image).map_err(|e| format!("{}: {e}", args.image.display()))?;
@@ -355,7 +385,7 @@ fn detect(args: DetectArgs) -> Result<(), String> {
         args.repeat as usize,
     )
     .map_err(|e| format!("{}: {e}", args.image.display()))?;
-    print_json(&report)
+    print_json(&report).map(|()| Finish::Done)
 }
 
 /// Prints a value as pretty JSON on stdout; a closed pipe (`| head`) is not
@@ -369,7 +399,7 @@ fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
     }
 }
 
-fn inspect(args: InspectArgs) -> Result<(), String> {
+fn inspect(args: InspectArgs) -> Result<Finish, String> {
     let model = load_urdf(&args.urdf).map_err(|e| e.to_string())?;
     let tip = match &args.tip {
         Some(name) => model
@@ -398,5 +428,5 @@ fn inspect(args: InspectArgs) -> Result<(), String> {
         }
     }
     let report = InspectReport::new(&model, tip, &chain, &q).map_err(|e| e.to_string())?;
-    print_json(&report)
+    print_json(&report).map(|()| Finish::Done)
 }

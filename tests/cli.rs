@@ -292,3 +292,44 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
         assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn an_interrupted_sweep_writes_complete_files_that_say_so() {
+    let out = scratch("interrupted");
+    let child = Command::new(env!("CARGO_BIN_EXE_servocell"))
+        .args([
+            "sweep",
+            "stereo",
+            "--points",
+            "400",
+            "--no-early-exit",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let result = child.wait_with_output().unwrap();
+    assert_eq!(
+        result.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("**Interrupted**"), "{summary}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert!(
+        csv.starts_with("law,type,angle_deg,converged,total\n") && rows < 1344,
+        "{rows} rows"
+    );
+    assert!(image::open(out.join("convergence.png")).is_ok());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -19,12 +19,22 @@ pub struct RunStats {
     pub wall_time_s: f64,
     /// Worker threads used.
     pub threads: usize,
+    /// Cases left out because the sweep was interrupted.
+    pub skipped_cases: usize,
 }
 
 impl RunStats {
     fn line(&self, trajectories: usize) -> String {
+        let interrupted = if self.skipped_cases > 0 {
+            format!(
+                "\n\n**Interrupted**: {} cases did not run; the tables hold the cases that did.",
+                self.skipped_cases
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "{trajectories} trajectories in {:.2} s on {} threads: {:.0} trajectories/s.",
+            "{trajectories} trajectories in {:.2} s on {} threads: {:.0} trajectories/s.{interrupted}",
             self.wall_time_s,
             self.threads,
             trajectories as f64 / self.wall_time_s.max(1e-9)

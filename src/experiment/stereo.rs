@@ -45,6 +45,7 @@ use super::lyapunov::{LyapunovRegion, rk4_step_matrix};
 use crate::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
 use crate::camera::stereo::StereoRig;
 use crate::camera::{CameraError, Intrinsics};
+use crate::cancel::CancelFlag;
 use crate::servo::kim::{KimController, KimLaw, KimSetupError, normalised_gain};
 
 /// A pairwise rotational miscalibration type: the believed camera 1 is
@@ -617,12 +618,14 @@ impl RotationSweep {
         self.laws.len() * self.types.len() * self.angles_deg.len()
     }
 
-    /// Runs every case in parallel over all cores.
+    /// Runs every case in parallel over all cores; cases not started when
+    /// `cancel` is set are left out (see [`Completed`]).
     pub fn run(
         &self,
         task: &StereoTask,
         on_case_done: &(dyn Fn() + Sync),
-    ) -> Result<Vec<RotationRow>, SweepError> {
+        cancel: &CancelFlag,
+    ) -> Result<Completed<RotationRow>, SweepError> {
         let starts = task.sample_starts(self.points, self.seed);
         let cases: Vec<(KimLaw, MiscalibrationType, f64)> = self
             .laws
@@ -635,9 +638,12 @@ impl RotationSweep {
                 })
             })
             .collect();
-        cases
+        let rows: Vec<Option<RotationRow>> = cases
             .par_iter()
             .map(|&(law, miscalibration, angle_deg)| {
+                if cancel.is_cancelled() {
+                    return Ok(None);
+                }
                 let errors = miscalibration.miscalibrations(angle_deg.to_radians());
                 let believed = believed_rig(&task.rig, &errors)?;
                 let result = run_case(task, law, believed, &self.plant, &starts, self.early_exit)
@@ -647,15 +653,42 @@ impl RotationSweep {
                     source,
                 })?;
                 on_case_done();
-                Ok(RotationRow {
+                Ok(Some(RotationRow {
                     law,
                     miscalibration,
                     angle_deg,
                     counts: result.counts,
                     stability: result.stability,
-                })
+                }))
             })
-            .collect()
+            .collect::<Result<_, SweepError>>()?;
+        Ok(Completed::from_options(rows))
+    }
+}
+
+/// The rows of a sweep's cases that ran, and how many did not (because the
+/// sweep was interrupted).
+#[derive(Clone, Debug)]
+pub struct Completed<R> {
+    /// The rows of the cases that ran, in case order.
+    pub rows: Vec<R>,
+    /// Cases skipped after an interruption.
+    pub skipped: usize,
+}
+
+impl<R> Completed<R> {
+    fn from_options(rows: Vec<Option<R>>) -> Self {
+        let total = rows.len();
+        let rows: Vec<R> = rows.into_iter().flatten().collect();
+        Self {
+            skipped: total - rows.len(),
+            rows,
+        }
+    }
+
+    /// Whether some cases did not run.
+    pub fn interrupted(&self) -> bool {
+        self.skipped > 0
     }
 }
 
@@ -725,12 +758,14 @@ impl OffsetSweep {
         (0..self.directions).map(|_| [unit(), unit()]).collect()
     }
 
-    /// Runs every case in parallel over all cores.
+    /// Runs every case in parallel over all cores; cases not started when
+    /// `cancel` is set are left out.
     pub fn run(
         &self,
         task: &StereoTask,
         on_case_done: &(dyn Fn() + Sync),
-    ) -> Result<Vec<OffsetRow>, SweepError> {
+        cancel: &CancelFlag,
+    ) -> Result<Completed<OffsetRow>, SweepError> {
         let starts = task.sample_starts(self.points, self.seed);
         let pairs = self.direction_pairs();
         let cases: Vec<(KimLaw, f64, [Vector3<f64>; 2])> = self
@@ -743,9 +778,12 @@ impl OffsetSweep {
                 })
             })
             .collect();
-        let per_case: Vec<(KimLaw, f64, Counts)> = cases
+        let per_case: Vec<Option<(KimLaw, f64, Counts)>> = cases
             .par_iter()
             .map(|&(law, offset_cm, directions)| {
+                if cancel.is_cancelled() {
+                    return Ok(None);
+                }
                 let errors = directions.map(|direction| Miscalibration::Translation {
                     offset_in_world_m: (direction * offset_cm / 100.0).into(),
                 });
@@ -757,11 +795,12 @@ impl OffsetSweep {
                     source,
                 })?;
                 on_case_done();
-                Ok((law, offset_cm, result.counts))
+                Ok(Some((law, offset_cm, result.counts)))
             })
             .collect::<Result<_, SweepError>>()?;
+        let done = Completed::from_options(per_case);
         let mut rows: Vec<OffsetRow> = Vec::new();
-        for (law, offset_cm, counts) in per_case {
+        for (law, offset_cm, counts) in done.rows {
             match rows
                 .iter_mut()
                 .find(|row| row.law == law && row.offset_cm == offset_cm)
@@ -774,6 +813,9 @@ impl OffsetSweep {
                 }),
             }
         }
-        Ok(rows)
+        Ok(Completed {
+            rows,
+            skipped: done.skipped,
+        })
     }
 }
