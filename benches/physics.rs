@@ -5,7 +5,10 @@
 //!
 //! `cargo bench --bench physics`
 
-use std::path::{Path, PathBuf};
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::path::Path;
 use std::time::Instant;
 
 use servocell::geometry::Pose;
@@ -15,13 +18,13 @@ use servocell::robot::load_urdf;
 const STEPS: usize = 20_000;
 
 fn main() {
-    println!("machine: {}", machine());
+    println!("machine: {}", servocell::machine::describe());
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut arms = vec![(
         "servocell_arm (6-DOF)".to_owned(),
         root.join("urdf/servocell_arm.urdf"),
     )];
-    match pybullet_data() {
+    match common::robot_data_dir_if_installed("pybullet_data") {
         Some(dir) => arms.push((
             "kuka_iiwa (7-DOF)".to_owned(),
             dir.join("kuka_iiwa/model.urdf"),
@@ -52,32 +55,4 @@ fn main() {
             1000.0 / micros[STEPS / 2]
         );
     }
-}
-
-fn pybullet_data() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let output = std::process::Command::new("python3")
-        .arg(root.join("scripts/robot_data.py"))
-        .output()
-        .ok()?;
-    let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let dir = PathBuf::from(
-        text.lines()
-            .find_map(|l| l.strip_prefix("pybullet_data "))?,
-    );
-    dir.is_dir().then_some(dir)
-}
-
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|text| {
-            text.lines()
-                .find(|line| line.starts_with("model name"))
-                .and_then(|line| line.split(':').nth(1))
-                .map(|name| name.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".to_owned());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!("{cpu}, {cores} hardware threads")
 }

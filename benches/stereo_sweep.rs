@@ -30,7 +30,7 @@ fn main() {
         early_exit: true,
     };
     let trajectories = sweep.case_count() * points;
-    println!("machine: {}", machine());
+    println!("machine: {}", servocell::machine::describe());
     println!(
         "stereo sweep: {} cases × {points} points = {trajectories} trajectories, {} threads",
         sweep.case_count(),
@@ -55,18 +55,4 @@ fn main() {
         seconds[0],
         seconds[RUNS - 1]
     );
-}
-
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|text| {
-            text.lines()
-                .find(|line| line.starts_with("model name"))
-                .and_then(|line| line.split(':').nth(1))
-                .map(|name| name.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".to_owned());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!("{cpu}, {cores} hardware threads")
 }

@@ -65,18 +65,6 @@ fn frame() -> (image::RgbaImage, Vec<(usize, [f64; 2])>) {
     (scene.render(16).expect("valid scene"), truth)
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|info| {
-            info.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".to_string())
-}
-
 /// Distance between two points.
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
@@ -171,9 +159,8 @@ fn main() {
     let view = RgbaView::from(&img);
     let mut detector = Detector::new(&classes, DetectorParams::default()).expect("valid");
     println!(
-        "machine: {} logical CPUs (nproc), {}; single-thread timings; load average {}",
-        std::thread::available_parallelism().map_or(0, |n| n.get()),
-        cpu_model(),
+        "machine: {}; single-thread timings; load average {}",
+        servocell::machine::describe(),
         std::fs::read_to_string("/proc/loadavg")
             .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
             .unwrap_or_else(|_| "unknown".to_string())

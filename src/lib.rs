@@ -10,6 +10,7 @@ pub mod camera;
 pub mod cancel;
 pub mod experiment;
 pub mod geometry;
+pub mod machine;
 pub mod physics;
 pub mod robot;
 pub mod scenario;

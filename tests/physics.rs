@@ -2,53 +2,18 @@
 //! motors tracking commanded velocities under gravity, Cartesian twists
 //! through the resolution stage.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
 
 use nalgebra::{Point3, Vector3, Vector6};
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use servocell::geometry::Pose;
 use servocell::physics::{ArmSimulation, PhysicsParams};
 use servocell::robot::resolve::{ResolveParams, ResolveStatus, ServoPoint, resolve_twist};
 use servocell::robot::{RobotModel, load_urdf};
 
-fn shipped_arm() -> RobotModel {
-    load_urdf(&Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/servocell_arm.urdf")).unwrap()
-}
-
-fn pybullet_data() -> PathBuf {
-    let output = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/robot_data.py"))
-        .output()
-        .expect("python3 runs (run scripts/setup.sh)");
-    let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let dir = PathBuf::from(
-        text.lines()
-            .find_map(|l| l.strip_prefix("pybullet_data "))
-            .expect("pybullet_data is installed"),
-    );
-    assert!(dir.is_dir(), "run scripts/setup.sh");
-    dir
-}
-
-/// A configuration inside the limits, away from them by a margin.
-fn random_configuration(model: &RobotModel, rng: &mut Pcg64Mcg) -> Vec<f64> {
-    model
-        .configuration_joints
-        .iter()
-        .map(|&id| {
-            let limits = model.joint(id).limits;
-            let (lower, upper) = if limits.is_bounded() {
-                (limits.lower, limits.upper)
-            } else {
-                (-3.0, 3.0)
-            };
-            let margin = 0.1 * (upper - lower);
-            rng.random_range(lower + margin..upper - margin)
-        })
-        .collect()
-}
+use common::{random_configuration, robot_data_dir, shipped_arm};
 
 fn assert_poses_match(model: &RobotModel, sim: &ArmSimulation, q: &[f64], what: &str) {
     let expected = model.forward_kinematics(q, &Pose::identity()).unwrap();
@@ -68,11 +33,12 @@ fn assert_poses_match(model: &RobotModel, sim: &ArmSimulation, q: &[f64], what: 
 #[test]
 fn rapier_link_poses_match_forward_kinematics() {
     let mut rng = Pcg64Mcg::seed_from_u64(5);
-    let panda = load_urdf(&pybullet_data().join("franka_panda/panda.urdf")).unwrap();
-    let iiwa = load_urdf(&pybullet_data().join("kuka_iiwa/model.urdf")).unwrap();
+    let panda =
+        load_urdf(&robot_data_dir("pybullet_data").join("franka_panda/panda.urdf")).unwrap();
+    let iiwa = load_urdf(&robot_data_dir("pybullet_data").join("kuka_iiwa/model.urdf")).unwrap();
     for model in [shipped_arm(), panda, iiwa] {
         for _ in 0..5 {
-            let q = random_configuration(&model, &mut rng);
+            let q = random_configuration(&model, &mut rng, 0.1);
             let mut sim =
                 ArmSimulation::new(&model, &Pose::identity(), &q, PhysicsParams::default())
                     .unwrap();
@@ -256,18 +222,7 @@ fn near_a_singularity_the_motion_is_scaled_and_the_status_says_so() {
 
 #[test]
 fn every_real_arm_of_the_test_set_simulates_and_the_shipped_one_has_no_self_contact() {
-    let output = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/robot_data.py"))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let dir = |package: &str| {
-        PathBuf::from(
-            text.lines()
-                .find_map(|l| l.strip_prefix(&format!("{package} ")))
-                .unwrap(),
-        )
-    };
+    let dir = robot_data_dir;
     let files = [
         dir("pybullet_data").join("kuka_iiwa/model.urdf"),
         dir("pybullet_data").join("franka_panda/panda.urdf"),

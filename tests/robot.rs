@@ -1,8 +1,9 @@
 //! The robot area: URDF loading and validation, forward kinematics against
 //! finite differences and against PyBullet, twist resolution.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
+use std::path::Path;
 
 use nalgebra::{DMatrix, Point3, UnitQuaternion, Vector3, Vector6};
 use rand::{RngExt, SeedableRng};
@@ -11,46 +12,7 @@ use servocell::geometry::Pose;
 use servocell::robot::resolve::{ResolveParams, ResolveStatus, ServoPoint, resolve_twist};
 use servocell::robot::{MeshSearchPath, RobotModel, load_urdf, parse_urdf};
 
-fn shipped_arm() -> RobotModel {
-    load_urdf(&Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/servocell_arm.urdf")).unwrap()
-}
-
-/// The data folders of the PyPI packages that ship the real-world URDFs
-/// (scripts/setup.sh installs them; scripts/robot_data.py says where).
-fn robot_data_dir(package: &str) -> PathBuf {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/robot_data.py");
-    let output = Command::new("python3")
-        .arg(&script)
-        .output()
-        .expect("python3 runs (run scripts/setup.sh)");
-    let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let dir = text
-        .lines()
-        .find_map(|line| line.strip_prefix(&format!("{package} ")))
-        .map(PathBuf::from)
-        .unwrap_or_else(|| panic!("{script:?} does not name {package}: {text}"));
-    assert!(
-        dir.is_dir(),
-        "{dir:?} is missing: run scripts/setup.sh to install {package}"
-    );
-    dir
-}
-
-fn random_configuration(model: &RobotModel, rng: &mut Pcg64Mcg) -> Vec<f64> {
-    model
-        .configuration_joints
-        .iter()
-        .map(|&id| {
-            let limits = model.joint(id).limits;
-            let (lower, upper) = if limits.is_bounded() {
-                (limits.lower, limits.upper)
-            } else {
-                (-3.0, 3.0)
-            };
-            rng.random_range(lower..upper)
-        })
-        .collect()
-}
+use common::{random_configuration, robot_data_dir, shipped_arm};
 
 /// Central differences of the position and orientation of `point_in_link`
 /// fixed in `link`, as a 6 × dof matrix (v, ω).
@@ -147,7 +109,7 @@ fn jacobians_match_finite_differences() {
         let tip = model.deepest_link();
         let point_in_link = Point3::new(0.03, -0.02, 0.05);
         for _ in 0..20 {
-            let q = random_configuration(&model, &mut rng);
+            let q = random_configuration(&model, &mut rng, 0.0);
             let poses = model.forward_kinematics(&q, &Pose::identity()).unwrap();
             let point_in_world = poses.world_from(tip) * point_in_link;
             let analytic = model.jacobian(&poses, tip, &point_in_world);

@@ -34,9 +34,10 @@ impl RunStats {
             String::new()
         };
         format!(
-            "{trajectories} trajectories in {:.2} s on {} threads: {:.0} trajectories/s.{interrupted}",
+            "{trajectories} trajectories in {:.2} s on {} threads of {}: {:.0} trajectories/s.{interrupted}",
             self.wall_time_s,
             self.threads,
+            crate::machine::describe(),
             trajectories as f64 / self.wall_time_s.max(1e-9)
         )
     }
