@@ -4,6 +4,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+mod hybrid_cli;
+
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -90,6 +92,11 @@ enum Sweep {
     /// their orientations. Writes offset_results.csv, summary.md and
     /// offset.png.
     StereoOffset(OffsetArgs),
+    /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without
+    /// and with path planning) and the Monte Carlo of five laws over
+    /// calibration error levels, eye-in-hand, in kinematic mode. Writes
+    /// results.csv, summary.md, success.png and the section4-* runs.
+    Hybrid(hybrid_cli::HybridArgs),
 }
 
 /// Flags shared by the stereo sweeps.
@@ -227,6 +234,9 @@ fn main() -> ExitCode {
         }
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
+        Some(Command::Sweep(Sweep::Hybrid(args))) => {
+            hybrid_cli::sweep_hybrid(args).map(|()| Finish::Done)
+        }
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),
     };

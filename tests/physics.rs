@@ -4,7 +4,6 @@
 
 mod common;
 
-
 use nalgebra::{Point3, Vector3, Vector6};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;

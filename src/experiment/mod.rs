@@ -2,6 +2,8 @@
 //! errors, their result tables and plots.
 
 pub mod grid;
+pub mod hybrid;
+pub mod hybrid_report;
 pub mod lyapunov;
 pub mod output;
 pub mod plot;

@@ -4,4 +4,6 @@
 //! ([`crate::camera::calibration::Believed`]) and measured image features;
 //! the truth stays with the plant.
 
+pub mod classic;
 pub mod kim;
+pub mod malis;

@@ -12,6 +12,8 @@
 //! * [`report`]: [`detect_report`], the JSON report of `servocell detect`.
 //! * [`synth`]: supersampled synthetic frames with known marker centres,
 //!   for tests and benchmarks.
+//! * [`two_view`]: the essential matrix and the homography between a
+//!   current and a reference view, and their decompositions.
 //!
 //! Pixel convention: `u` right, `v` down, the centre of the top-left pixel
 //! is `(0, 0)`.
@@ -26,6 +28,7 @@ mod measure;
 pub mod report;
 pub mod synth;
 pub mod track;
+pub mod two_view;
 
 pub use color::{ColorClass, Hsv};
 pub use detect::{Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus};

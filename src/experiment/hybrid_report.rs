@@ -1,0 +1,486 @@
+//! The files the eye-in-hand experiments write: a CSV and an eight-panel
+//! figure per Section 4 run (the panels of the paper's Figs. 3 and 4), and
+//! `results.csv`, `summary.md` and `success.png` for the Monte-Carlo sweep.
+//! Every file is written atomically.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
+use super::output::{OutputError, write_atomic, write_png_atomic};
+use super::plot::{LineChart, Series};
+
+/// What the run took, for the summary.
+#[derive(Clone, Copy, Debug)]
+pub struct RunStats {
+    /// Wall-clock time of the sweep, s.
+    pub wall_time_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+}
+
+fn encode_error(path: &Path, message: String) -> OutputError {
+    OutputError::Encode {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// The per-step CSV of a recorded run.
+pub fn run_csv(run: &RunResult) -> String {
+    let mut csv = String::from("t_s");
+    let points = run.samples.first().map_or(0, |s| s.pixels.len());
+    for i in 1..=points {
+        write!(csv, ",u{i},v{i}").unwrap_or_default();
+    }
+    csv.push_str(
+        ",tx_m,ty_m,tz_m,rx_rad,ry_rad,rz_rad,e_nu_x,e_nu_y,e_nu_w,e_omega_x,e_omega_y,e_omega_z,\
+         v_x,v_y,v_z,w_x,w_y,w_z,rotation_frozen\n",
+    );
+    for s in &run.samples {
+        write!(csv, "{}", s.t_s).unwrap_or_default();
+        for p in &s.pixels {
+            write!(csv, ",{:.6},{:.6}", p.x, p.y).unwrap_or_default();
+        }
+        let t = s.translation_error();
+        let r = s.rotation_error();
+        for v in [t, r, s.e_nu, s.e_omega, s.twist.linear, s.twist.angular] {
+            write!(csv, ",{:.9e},{:.9e},{:.9e}", v.x, v.y, v.z).unwrap_or_default();
+        }
+        writeln!(csv, ",{}", u8::from(s.rotation_frozen)).unwrap_or_default();
+    }
+    csv
+}
+
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+const XYZ: [RGBColor; 3] = [
+    RGBColor(200, 30, 45),
+    RGBColor(40, 150, 60),
+    RGBColor(20, 90, 200),
+];
+
+fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// A panel of three components against time.
+fn time_panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    title: &str,
+    y_label: &str,
+    samples: &[Sample],
+    value: &dyn Fn(&Sample) -> [f64; 3],
+    names: [&str; 3],
+) -> DrawResult {
+    let t_max = samples.last().map_or(1.0, |s| s.t_s).max(1e-3);
+    let y = range_of(samples.iter().flat_map(value));
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, y.0..y.1)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(y_label)
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    for (c, color) in XYZ.iter().enumerate() {
+        chart
+            .draw_series(LineSeries::new(
+                samples.iter().map(|s| (s.t_s, value(s)[c])),
+                color.stroke_width(2),
+            ))?
+            .label(names[c])
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
+/// Panel (a): the image trajectories, v down, start triangles, end circles.
+fn image_panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    scene: &Scene,
+    samples: &[Sample],
+    reference: &[nalgebra::Vector2<f64>],
+) -> DrawResult {
+    let (w, h) = scene.image_size;
+    let (w, h) = (f64::from(w), f64::from(h));
+    let u = range_of(
+        samples
+            .iter()
+            .flat_map(|s| s.pixels.iter().map(|p| p.x))
+            .chain([-0.5, w - 0.5]),
+    );
+    let v = range_of(
+        samples
+            .iter()
+            .flat_map(|s| s.pixels.iter().map(|p| p.y))
+            .chain([-0.5, h - 0.5]),
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "(a) image trajectories (triangle: start, circle: reference)",
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(u.0..u.1, v.1..v.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("u (px)")
+        .y_desc("v (px)")
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![
+            (-0.5, -0.5),
+            (w - 0.5, -0.5),
+            (w - 0.5, h - 0.5),
+            (-0.5, h - 0.5),
+            (-0.5, -0.5),
+        ],
+        BLACK.stroke_width(1),
+    )))?;
+    let points = samples.first().map_or(0, |s| s.pixels.len());
+    for (i, r) in reference.iter().enumerate().take(points) {
+        let color = Palette99::pick(i).to_rgba();
+        chart.draw_series(LineSeries::new(
+            samples.iter().map(|s| (s.pixels[i].x, s.pixels[i].y)),
+            color.stroke_width(1),
+        ))?;
+        if let Some(first) = samples.first() {
+            let p = first.pixels[i];
+            chart.draw_series(std::iter::once(TriangleMarker::new(
+                (p.x, p.y),
+                6,
+                color.filled(),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{}", i + 1),
+                (p.x, p.y),
+                ("sans-serif", 12),
+            )))?;
+        }
+        chart.draw_series(std::iter::once(Circle::new(
+            (r.x, r.y),
+            5,
+            color.stroke_width(2),
+        )))?;
+    }
+    Ok(())
+}
+
+/// Panel (b): the points and the camera frame along the trajectory.
+fn space_panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    scene: &Scene,
+    samples: &[Sample],
+) -> DrawResult {
+    let all = samples
+        .iter()
+        .map(|s| s.world_from_camera.translation.vector)
+        .chain(scene.points.iter().map(|p| p.coords));
+    let coords: Vec<nalgebra::Vector3<f64>> = all.collect();
+    let x = range_of(coords.iter().map(|c| c.x));
+    let y = range_of(coords.iter().map(|c| c.y));
+    let z = range_of(coords.iter().map(|c| c.z));
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "(b) points and camera frames (x red, y green, z blue)",
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .build_cartesian_3d(x.0..x.1, z.0..z.1, y.0..y.1)?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.45;
+        p.yaw = 0.7;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .label_style(("sans-serif", 11))
+        .draw()?;
+    // Plotted as (x, z, y): depth along the second axis, image-down along
+    // the third, so the reference camera looks along the second axis.
+    chart.draw_series(
+        scene
+            .points
+            .iter()
+            .map(|p| Circle::new((p.x, p.z, p.y), 3, BLACK.filled())),
+    )?;
+    chart.draw_series(LineSeries::new(
+        samples.iter().map(|s| {
+            let c = s.world_from_camera.translation.vector;
+            (c.x, c.z, c.y)
+        }),
+        BLACK.stroke_width(1),
+    ))?;
+    let every = (samples.len() / 40).max(1);
+    let length = 0.06;
+    for s in samples.iter().step_by(every).chain(samples.last()) {
+        let c = s.world_from_camera.translation.vector;
+        let r = s.world_from_camera.rotation.to_rotation_matrix();
+        for (axis, color) in XYZ.iter().enumerate() {
+            let tip = c + r.matrix().column(axis) * length;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(c.x, c.z, c.y), (tip.x, tip.z, tip.y)],
+                color.stroke_width(1),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
+fn draw_panels(
+    root: &DrawingArea<BitMapBackend, Shift>,
+    scene: &Scene,
+    run: &RunResult,
+    title: &str,
+) -> DrawResult {
+    root.fill(&WHITE)?;
+    let (top, body) = root.split_vertically(40);
+    top.draw(&Text::new(title.to_owned(), (12, 8), ("sans-serif", 24)))?;
+    let panels = body.split_evenly((4, 2));
+    let samples = &run.samples;
+    let reference = scene.reference_image();
+    image_panel(&panels[0], scene, samples, &reference)?;
+    space_panel(&panels[1], scene, samples)?;
+    time_panel(
+        &panels[2],
+        "(c) e_nu (normalised image error of point 9, log depth ratio)",
+        "e_nu",
+        samples,
+        &|s| s.e_nu.into(),
+        ["x", "y", "w"],
+    )?;
+    time_panel(
+        &panels[3],
+        "(d) e_omega (estimated theta-u, tracked)",
+        "rad",
+        samples,
+        &|s| s.e_omega.into(),
+        ["x", "y", "z"],
+    )?;
+    time_panel(
+        &panels[4],
+        "(e) translation error (camera centre in F*)",
+        "m",
+        samples,
+        &|s| s.translation_error().into(),
+        ["x", "y", "z"],
+    )?;
+    time_panel(
+        &panels[5],
+        "(f) rotation error (theta-u of reference_from_camera)",
+        "deg",
+        samples,
+        &|s| (s.rotation_error() * 180.0 / std::f64::consts::PI).into(),
+        ["x", "y", "z"],
+    )?;
+    time_panel(
+        &panels[6],
+        "(g) end-effector translational velocity",
+        "m/s",
+        samples,
+        &|s| s.twist.linear.into(),
+        ["x", "y", "z"],
+    )?;
+    time_panel(
+        &panels[7],
+        "(h) end-effector rotational velocity",
+        "rad/s",
+        samples,
+        &|s| s.twist.angular.into(),
+        ["x", "y", "z"],
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// The eight panels of Figs. 3/4 for a recorded run, as one RGB image.
+pub fn run_figure(scene: &Scene, run: &RunResult, title: &str) -> Result<image::RgbImage, String> {
+    let (width, height) = (1600u32, 2040u32);
+    let mut buffer = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
+        draw_panels(&root, scene, run, title)
+            .map_err(|e| format!("plotting '{title}' failed: {e}"))?;
+    }
+    image::RgbImage::from_raw(width, height, buffer)
+        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+}
+
+/// Writes `NAME.csv` and `NAME.png` (the eight panels) into `dir`.
+pub fn write_run(
+    dir: &Path,
+    name: &str,
+    scene: &Scene,
+    run: &RunResult,
+    title: &str,
+) -> Result<(), OutputError> {
+    write_atomic(&dir.join(format!("{name}.csv")), run_csv(run).as_bytes())?;
+    let path = dir.join(format!("{name}.png"));
+    let image = run_figure(scene, run, title).map_err(|m| encode_error(&path, m))?;
+    write_png_atomic(&path, &image)
+}
+
+fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
+    let mut text = format!(
+        "| {} |\n|{}\n",
+        header.join(" | "),
+        "---|".repeat(header.len())
+    );
+    for row in rows {
+        text.push_str(&format!("| {} |\n", row.join(" | ")));
+    }
+    text
+}
+
+/// The `results.csv` text: `law,level,success,total`.
+pub fn results_csv(rows: &[SweepRow]) -> String {
+    let mut csv = String::from("law,level,success,total\n");
+    for row in rows {
+        writeln!(
+            csv,
+            "{},{},{},{}",
+            row.law, row.level, row.counts.success, row.counts.total
+        )
+        .unwrap_or_default();
+    }
+    csv
+}
+
+/// The `summary.md` text.
+pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: RunStats) -> String {
+    let runs: usize = rows.iter().map(|r| r.counts.total).sum();
+    let mut text = String::from("# Malis Section 4: Monte Carlo over calibration errors\n\n");
+    writeln!(
+        text,
+        "{} trials per level (seed {}), initial poses up to {} m and {:.0}° with every point in view, \
+         dt = {} s, t_max = {} s, early exit {}. Level s: intrinsics ±60·s %, hand-eye rotation \
+         ≤ 30·s °, translation ≤ 20·s cm, reference depth ±30·s %. Success: pose error < 1 mm \
+         and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; plan t̄ = {} s; IBVS/PBVS λ = {}, \
+         IBVS depth {}.\n\n{} runs in {:.1} s on {} threads: {:.0} runs/s.\n",
+        sweep.trials,
+        sweep.seed,
+        sweep.max_translation_m,
+        sweep.max_rotation_rad.to_degrees(),
+        sweep.plant.dt_s,
+        sweep.plant.t_max_s,
+        if sweep.early_exit { "on" } else { "off" },
+        sweep.settings.gains.lambda_v,
+        sweep.settings.gains.lambda_w,
+        sweep.settings.gains.delta,
+        sweep.settings.plan.duration_s,
+        sweep.settings.classic_gain,
+        sweep.settings.ibvs_depth.name(),
+        runs,
+        stats.wall_time_s,
+        stats.threads,
+        runs as f64 / stats.wall_time_s.max(1e-9),
+    )
+    .unwrap_or_default();
+    let header: Vec<String> = [
+        "law",
+        "level",
+        "success",
+        "success %",
+        "all in front",
+        "all in image",
+        "condition held (all runs)",
+        "failures",
+        "condition held on failures",
+        "behind / halted / diverged / away",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let c = &r.counts;
+            vec![
+                r.law.to_string(),
+                format!("{}", r.level),
+                format!("{}/{}", c.success, c.total),
+                format!("{:.1}", c.percent()),
+                c.in_front.to_string(),
+                c.in_image.to_string(),
+                c.condition_held.to_string(),
+                c.failures.to_string(),
+                c.failures_condition_held.to_string(),
+                format!("{} / {} / {} / {}", c.behind, c.halted, c.diverged, c.away),
+            ]
+        })
+        .collect();
+    text.push_str("\n## Results\n\n");
+    text.push_str(&markdown_table(&header, &body));
+    text.push_str(
+        "\n\"condition\": sym(R̃Ã) > 0 and sym(R̃Ã⁻ᵀ) > 0 (Theorems 2 and 4), evaluated from the \
+         true and believed calibrations. \"all in image\": every point inside the 640×480 image \
+         at every step (the kinematic mode keeps measuring outside it).\n",
+    );
+    text
+}
+
+/// Writes `results.csv`, `summary.md` and `success.png` into `dir`.
+pub fn write_sweep_report(
+    dir: &Path,
+    sweep: &HybridSweep,
+    rows: &[SweepRow],
+    stats: RunStats,
+) -> Result<(), OutputError> {
+    write_atomic(&dir.join("results.csv"), results_csv(rows).as_bytes())?;
+    write_atomic(
+        &dir.join("summary.md"),
+        summary_markdown(sweep, rows, stats).as_bytes(),
+    )?;
+    let path = dir.join("success.png");
+    let series: Vec<Series> = sweep
+        .laws
+        .iter()
+        .map(|&law| Series {
+            name: law.to_string(),
+            points: rows
+                .iter()
+                .filter(|r| r.law == law)
+                .map(|r| (100.0 * r.level, r.counts.percent()))
+                .collect(),
+        })
+        .collect();
+    let chart = LineChart {
+        title: "Success under calibration errors (1 mm, 0.1 deg within 40 s)",
+        x_label: "calibration error level (% of the maximum errors)",
+        y_label: "success (%)",
+        x_range: (-2.0, 102.0),
+        y_range: (0.0, 101.0),
+    };
+    let image = chart
+        .render(&series, 900, 560)
+        .map_err(|m| encode_error(&path, m))?;
+    write_png_atomic(&path, &image)
+}

@@ -1,0 +1,154 @@
+//! `servocell sweep hybrid`: the flags ([`HybridArgs`]) and the command
+//! ([`sweep_hybrid`]). Parsing stays in the struct, the work in the library.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use servocell::experiment::hybrid::{
+    HybridLaw, HybridSweep, KinematicPlant, LawSettings, Scene, section4_calibration, simulate,
+};
+use servocell::experiment::hybrid_report::{RunStats, write_run, write_sweep_report};
+use servocell::experiment::output::prepare_dir;
+use servocell::servo::classic::IbvsDepth;
+use servocell::servo::malis::stability_condition;
+
+/// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
+/// with path planning) and the Monte Carlo of five laws over calibration
+/// error levels, in kinematic mode. Writes results.csv, summary.md,
+/// success.png, and section4-26.{csv,png}, section4-26-planned.{csv,png}.
+#[derive(Args, Clone, Debug)]
+pub struct HybridArgs {
+    /// Trials per level (random initial pose and calibration error).
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
+    pub trials: u64,
+    /// Calibration error levels s in [0, 1], comma-separated.
+    #[arg(long, value_delimiter = ',', value_parser = parse_level,
+          default_value = "0,0.25,0.5,0.75,1", allow_negative_numbers = true)]
+    pub levels: Vec<f64>,
+    /// Seed of the trials.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Control and integration step, seconds.
+    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_negative_numbers = true)]
+    pub dt: f64,
+    /// Where IBVS evaluates its interaction matrix: current, desired or mean.
+    #[arg(long, default_value = "current", value_parser = parse_ibvs_depth)]
+    pub ibvs_depth: IbvsDepth,
+    /// Integrate every run to t_max instead of stopping once converged.
+    #[arg(long)]
+    pub no_early_exit: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep-hybrid")]
+    pub out: PathBuf,
+}
+
+fn parse_level(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(value) if (0.0..=1.0).contains(&value) => Ok(value),
+        _ => Err(format!("'{text}' is not a level in [0, 1]")),
+    }
+}
+
+fn parse_dt(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 && value <= 0.5 => Ok(value),
+        _ => Err(format!("'{text}' is not a step in (0, 0.5] seconds")),
+    }
+}
+
+fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
+    text.parse()
+}
+
+/// Runs `servocell sweep hybrid`: prepares `--out` (failing before any
+/// work when it is unwritable), runs the two Section 4 runs and the sweep
+/// with a progress bar, writes the reports, prints one line.
+pub fn sweep_hybrid(args: HybridArgs) -> Result<(), String> {
+    if args.levels.is_empty() {
+        return Err("--levels: no level given".to_owned());
+    }
+    let out = &args.out;
+    let out_error = |e: &dyn std::fmt::Display| format!("--out {}: {e}", out.display());
+    prepare_dir(out).map_err(|e| out_error(&e))?;
+    let scene = Scene::section4().map_err(|e| e.to_string())?;
+    let plant = KinematicPlant {
+        dt_s: args.dt,
+        ..KinematicPlant::default()
+    };
+    let settings = LawSettings {
+        ibvs_depth: args.ibvs_depth,
+        ..LawSettings::default()
+    };
+
+    // Section 4, Figs. 3 and 4.
+    let calibration = section4_calibration(&scene).map_err(|e| e.to_string())?;
+    let condition = stability_condition(
+        scene.mounted.intrinsics(),
+        scene.effector_from_camera(),
+        &calibration.believed,
+    );
+    let initial = scene.section4_initial_pose();
+    for (law, name, figure) in [
+        (HybridLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
+        (
+            HybridLaw::Hybrid26Planned,
+            "section4-26-planned",
+            "Fig. 4: law (26) with path planning",
+        ),
+    ] {
+        let run = simulate(
+            &scene,
+            &calibration,
+            law,
+            &settings,
+            &plant,
+            &initial,
+            false,
+            true,
+        );
+        let title = format!(
+            "{figure}; {:?}; final error {:.2e} m, {:.2e} deg; all in image: {}; \
+             stability condition min eig {:.2} / {:.2}",
+            run.outcome,
+            run.final_translation_m,
+            run.final_rotation_rad.to_degrees(),
+            run.always_in_image,
+            condition.rotation_min_eigenvalue,
+            condition.translation_min_eigenvalue,
+        );
+        write_run(out, name, &scene, &run, &title).map_err(|e| out_error(&e))?;
+    }
+
+    let mut sweep = HybridSweep::new(args.trials as usize, args.levels.clone(), args.seed);
+    sweep.plant = plant;
+    sweep.settings = settings;
+    sweep.early_exit = !args.no_early_exit;
+    let bar = ProgressBar::new(sweep.run_count() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "sweep hybrid [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let rows = sweep
+        .run(&scene, &|| bar.inc(1))
+        .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let stats = RunStats {
+        wall_time_s: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+    };
+    write_sweep_report(out, &sweep, &rows, stats).map_err(|e| out_error(&e))?;
+    println!(
+        "sweep hybrid: {} runs in {:.1} s; wrote results.csv, summary.md, success.png and the Section 4 runs to {}",
+        sweep.run_count(),
+        stats.wall_time_s,
+        out.display()
+    );
+    Ok(())
+}

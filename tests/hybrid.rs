@@ -1,0 +1,506 @@
+//! The eye-in-hand half: two-view geometry, Malis's laws and the baselines,
+//! against analytic values, finite differences and closed-loop runs.
+
+use nalgebra::{Point3, Rotation3, Unit, UnitQuaternion, Vector2, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+use servocell::camera::calibration::Believed;
+use servocell::camera::{Intrinsics, PinholeCamera};
+use servocell::experiment::hybrid::{
+    Calibration, HybridLaw, HybridSweep, KinematicPlant, LawSettings, Outcome,
+    SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Scene, exp_twist, section4_calibration, simulate,
+};
+use servocell::geometry::{Pose, pose_from_parts};
+use servocell::servo::malis::{
+    Twist, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed, measure,
+    stability_condition,
+};
+use servocell::vision::two_view::{
+    self, TwoViewError, essential, homography, theta_u, virtual_plane,
+};
+
+fn intrinsics() -> Intrinsics {
+    Intrinsics::centred(800.0, 640, 480).unwrap()
+}
+
+/// Points in the reference frame and a motion `camera_from_reference`.
+fn two_views(
+    points: &[Point3<f64>],
+    camera_from_reference: &Pose,
+    noise_px: f64,
+    seed: u64,
+) -> (Vec<Vector2<f64>>, Vec<Vector2<f64>>) {
+    let k = intrinsics();
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let mut noisy = |p: Vector2<f64>| {
+        p + Vector2::new(
+            rng.random_range(-1.0..1.0) * noise_px,
+            rng.random_range(-1.0..1.0) * noise_px,
+        )
+    };
+    let project = |x: &Point3<f64>| k.pixel_from_normalized(&(x.coords.xy() / x.z));
+    let reference = points.iter().map(|x| noisy(project(x))).collect();
+    let current = points
+        .iter()
+        .map(|x| noisy(project(&(camera_from_reference * x))))
+        .collect();
+    (current, reference)
+}
+
+fn scene_points() -> Vec<Point3<f64>> {
+    Scene::section4().unwrap().points
+}
+
+fn motion() -> Pose {
+    pose_from_parts(
+        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(0.3, -1.0, 0.4)), 0.6),
+        Point3::new(0.25, -0.1, 0.3),
+    )
+}
+
+#[test]
+fn two_view_recovers_the_motion_exactly_with_perfect_calibration() {
+    let points = scene_points();
+    let c_from_r = motion();
+    let (current, reference) = two_views(&points, &c_from_r, 0.0, 1);
+    let truth_r = c_from_r.rotation.to_rotation_matrix();
+    let truth_t = c_from_r.translation.vector.normalize();
+    let ratio = |i: usize| (c_from_r * points[i]).z / points[i].z;
+
+    let e = essential(&current, &reference, &intrinsics()).unwrap();
+    assert!(
+        e.rotation.angle_to(&truth_r) < 1e-9,
+        "{}",
+        e.rotation.angle_to(&truth_r)
+    );
+    assert!((e.translation_direction.into_inner() - truth_t).norm() < 1e-9);
+    assert_eq!(e.in_front, points.len());
+    for (i, r) in e.depth_ratios.iter().enumerate() {
+        assert!(
+            (r - ratio(i)).abs() < 1e-9,
+            "point {i}: {r} vs {}",
+            ratio(i)
+        );
+    }
+
+    let v = virtual_plane(&current, &reference, &intrinsics()).unwrap();
+    assert!(v.rotation.angle_to(&truth_r) < 1e-9);
+    assert!((v.translation_direction.into_inner() - truth_t).norm() < 1e-9);
+    assert!((v.depth_ratios[8] - ratio(8)).abs() < 1e-9);
+
+    // What the controller measures (point 9), through `measure`.
+    let believed = Believed::assume_exact(PinholeCamera::new(intrinsics(), Pose::identity()));
+    let m = measure(&current, &reference, &believed).unwrap();
+    assert!((m.depth_ratios[8] - ratio(8)).abs() < 1e-9);
+    assert!((m.e_omega() - theta_u(&truth_r.inverse())).norm() < 1e-9);
+}
+
+#[test]
+fn homography_of_a_plane_decomposes_to_the_true_motion() {
+    // Points on the plane z = 1 + 0.3 x (reference frame).
+    let mut rng = Pcg64Mcg::seed_from_u64(3);
+    let points: Vec<Point3<f64>> = (0..10)
+        .map(|_| {
+            let x = rng.random_range(-0.2..0.2);
+            let y = rng.random_range(-0.2..0.2);
+            Point3::new(x, y, 1.0 + 0.3 * x)
+        })
+        .collect();
+    let c_from_r = motion();
+    let (current, reference) = two_views(&points, &c_from_r, 0.0, 1);
+    let h = homography(&current, &reference, &intrinsics()).unwrap();
+    assert!(h.rms_residual < 1e-12);
+    let m_ref = two_view::normalise(&reference, &intrinsics());
+    let motions = h.decompose(&m_ref).unwrap();
+    let truth_r = c_from_r.rotation.to_rotation_matrix();
+    // n*ᵀ X* = d* with n* ∝ (−0.3, 0, 1): d* = 1/|(−0.3, 0, 1)|.
+    let normal = Vector3::new(-0.3, 0.0, 1.0).normalize();
+    let d = normal.dot(&Vector3::new(0.0, 0.0, 1.0));
+    let best = motions
+        .iter()
+        .min_by(|a, b| {
+            a.rotation
+                .angle_to(&truth_r)
+                .total_cmp(&b.rotation.angle_to(&truth_r))
+        })
+        .unwrap();
+    assert!(best.rotation.angle_to(&truth_r) < 1e-9);
+    assert!((best.normal.into_inner() - normal).norm() < 1e-9);
+    assert!((best.translation_over_distance - c_from_r.translation.vector / d).norm() < 1e-9);
+    for (i, r) in h.depth_ratios.iter().enumerate() {
+        let truth = (c_from_r * points[i]).z / points[i].z;
+        assert!((r - truth).abs() < 1e-9);
+    }
+    let picked = h.closest_to_normal(&m_ref, &Vector3::z()).unwrap();
+    assert!(picked.rotation.angle_to(&truth_r) < 1e-9);
+}
+
+#[test]
+fn two_view_degrades_gracefully_with_pixel_noise() {
+    let points = scene_points();
+    let c_from_r = motion();
+    let truth_r = c_from_r.rotation.to_rotation_matrix();
+    let truth_ratio = (c_from_r * points[8]).z / points[8].z;
+    // Median over 20 noise draws at 0.5 px and 2 px.
+    let mut report = Vec::new();
+    for noise in [0.5, 2.0] {
+        let mut rotation_errors = Vec::new();
+        let mut ratio_errors = Vec::new();
+        for seed in 0..20 {
+            let (current, reference) = two_views(&points, &c_from_r, noise, seed);
+            let e = essential(&current, &reference, &intrinsics()).unwrap();
+            rotation_errors.push(e.rotation.angle_to(&truth_r).to_degrees());
+            ratio_errors.push((e.depth_ratios[8] / truth_ratio - 1.0).abs());
+        }
+        rotation_errors.sort_by(f64::total_cmp);
+        ratio_errors.sort_by(f64::total_cmp);
+        report.push((noise, rotation_errors[10], ratio_errors[10]));
+    }
+    println!("noise px, median rotation error deg, median ratio error: {report:?}");
+    let (_, rot_half, ratio_half) = report[0];
+    let (_, rot_two, ratio_two) = report[1];
+    assert!(rot_half < 5.0 && ratio_half < 0.02, "{report:?}");
+    assert!(rot_two < 15.0 && ratio_two < 0.08, "{report:?}");
+    assert!(rot_two > rot_half, "error grows with noise: {report:?}");
+}
+
+#[test]
+fn degenerate_two_view_inputs_report_errors() {
+    let k = intrinsics();
+    let points = scene_points();
+    let (current, reference) = two_views(&points, &motion(), 0.0, 1);
+    assert!(matches!(
+        essential(&current[..7], &reference[..7], &k),
+        Err(TwoViewError::TooFewPoints { needed: 8, got: 7 })
+    ));
+    assert!(matches!(
+        essential(&current, &reference[..10], &k),
+        Err(TwoViewError::MismatchedLengths { .. })
+    ));
+    let mut bad = current.clone();
+    bad[3].x = f64::NAN;
+    assert_eq!(
+        essential(&bad, &reference, &k),
+        Err(TwoViewError::NotFinite)
+    );
+    // Zero translation: a pure rotation.
+    let pure = pose_from_parts(
+        Rotation3::from_axis_angle(&Vector3::y_axis(), 0.4),
+        Point3::origin(),
+    );
+    let (c, r) = two_views(&points, &pure, 0.0, 1);
+    assert!(matches!(
+        essential(&c, &r, &k),
+        Err(TwoViewError::ZeroTranslation { .. })
+    ));
+    assert!(matches!(
+        virtual_plane(&c, &r, &k),
+        Err(TwoViewError::ZeroTranslation { .. })
+    ));
+    // ... for which the rotation-only fit is exact.
+    let fit = two_view::rotation_only(&c, &r, &k).unwrap();
+    assert!((fit.rotation.matrix() - pure.rotation.to_rotation_matrix().matrix()).norm() < 1e-10);
+    // Coplanar points.
+    let planar: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, 1.0)).collect();
+    let (c, r) = two_views(&planar, &motion(), 0.0, 1);
+    assert_eq!(essential(&c, &r, &k), Err(TwoViewError::Coplanar));
+    // Collinear points for the homography.
+    let line: Vec<Point3<f64>> = (0..6)
+        .map(|i| Point3::new(0.05 * f64::from(i), 0.02 * f64::from(i), 1.0))
+        .collect();
+    let (c, r) = two_views(&line, &motion(), 0.0, 1);
+    assert!(matches!(
+        homography(&c, &r, &k),
+        Err(TwoViewError::Degenerate { .. })
+    ));
+    assert!(matches!(
+        homography(&c[..3], &r[..3], &k),
+        Err(TwoViewError::TooFewPoints { needed: 4, got: 3 })
+    ));
+}
+
+/// θu of `reference_from_camera` after the camera turns by ω (its own
+/// frame) for `h` seconds.
+fn theta_u_after(
+    reference_from_camera: &Rotation3<f64>,
+    omega: &Vector3<f64>,
+    h: f64,
+) -> Vector3<f64> {
+    theta_u(&(reference_from_camera * Rotation3::from_scaled_axis(omega * h)))
+}
+
+#[test]
+fn l_omega_matches_finite_differences_and_the_printed_one_does_not() {
+    let h = 1e-6;
+    for (axis, angle) in [
+        (Vector3::new(0.2, -0.5, 1.0), 2.1),
+        (Vector3::new(1.0, 0.3, 0.1), 0.7),
+        (Vector3::new(-0.4, 1.0, 0.6), 2.9),
+    ] {
+        let r = Rotation3::from_axis_angle(&Unit::new_normalize(axis), angle);
+        let e = theta_u(&r);
+        let mut fd = nalgebra::Matrix3::zeros();
+        for i in 0..3 {
+            let w = Vector3::ith(i, 1.0);
+            fd.set_column(
+                i,
+                &((theta_u_after(&r, &w, h) - theta_u_after(&r, &w, -h)) / (2.0 * h)),
+            );
+        }
+        let err = (l_omega(&e) - fd).norm();
+        assert!(err < 1e-6, "corrected L_omega off by {err} at {angle} rad");
+        let printed = (l_omega_as_printed(&e) - fd).norm();
+        assert!(
+            printed > 0.1,
+            "printed (11) unexpectedly matches ({printed})"
+        );
+        // And the printed one is not the Jacobian of θu of camera_from_reference
+        // either, with either overall sign.
+        let e_inv = theta_u(&r.inverse());
+        let mut fd_inv = nalgebra::Matrix3::zeros();
+        for i in 0..3 {
+            let w = Vector3::ith(i, 1.0);
+            let f = |s: f64| theta_u(&(r * Rotation3::from_scaled_axis(w * s)).inverse());
+            fd_inv.set_column(i, &((f(h) - f(-h)) / (2.0 * h)));
+        }
+        assert!((l_omega_as_printed(&e_inv) + fd_inv).norm() > 0.1);
+        assert!((l_omega_as_printed(&e_inv) - fd_inv).norm() > 0.1);
+    }
+}
+
+#[test]
+fn e_omega_sign_law_18_converges_only_with_theta_u_of_r_transpose() {
+    // Law (18) with perfect calibration: ω_c = −λ e_ω. With e_ω = θu of
+    // reference_from_camera θ decays; with θu of camera_from_reference it grows.
+    let r0 = Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(0.3, 1.0, -0.2)), 1.0);
+    let dt = 0.01;
+    let (mut good, mut bad) = (r0, r0);
+    for _ in 0..100 {
+        let w_good = -theta_u(&good);
+        good *= Rotation3::from_scaled_axis(w_good * dt);
+        let w_bad = -theta_u(&bad.inverse());
+        bad *= Rotation3::from_scaled_axis(w_bad * dt);
+    }
+    assert!(good.angle() < 0.4 * r0.angle(), "{}", good.angle());
+    assert!(bad.angle() > 1.5 * r0.angle(), "{}", bad.angle());
+}
+
+#[test]
+fn e_nu_jacobian_matches_finite_differences() {
+    // A camera at `pose` (world_from_camera) sees a point; d(x, y, log Z)/dt
+    // for the camera twist v_c (camera frame) is L_ν (v/Z + [m]×ᵀ ω).
+    let pose = pose_from_parts(
+        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 0.4, 0.2)), 0.5),
+        Point3::new(0.1, -0.2, -0.3),
+    );
+    let point = Point3::new(0.15, 0.1, 1.1);
+    let features = |p: &Pose| {
+        let x = p.inverse() * point;
+        Vector3::new(x.x / x.z, x.y / x.z, x.z.ln())
+    };
+    let x = pose.inverse() * point;
+    let m = Vector3::new(x.x / x.z, x.y / x.z, 1.0);
+    let h = 1e-6;
+    for i in 0..6 {
+        let mut twist = Twist::default();
+        if i < 3 {
+            twist.linear[i] = 1.0;
+        } else {
+            twist.angular[i - 3] = 1.0;
+        }
+        let plus = pose * exp_twist(&twist, h);
+        let minus = pose * exp_twist(&twist, -h);
+        let fd = (features(&plus) - features(&minus)) / (2.0 * h);
+        let analytic = l_nu(&m) * (twist.linear / x.z + l_nu_omega(&m) * twist.angular);
+        assert!(
+            (fd - analytic).norm() < 1e-6,
+            "column {i}: {fd} vs {analytic}"
+        );
+    }
+}
+
+#[test]
+fn w_maps_the_effector_twist_to_the_camera_twist() {
+    let effector_from_camera = pose_from_parts(
+        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 2.0, 0.0)), 0.5),
+        Point3::new(0.05, 0.0, 0.12),
+    );
+    let camera_from_effector = effector_from_camera.inverse();
+    let v_e = Twist {
+        linear: Vector3::new(0.1, -0.2, 0.3),
+        angular: Vector3::new(-0.4, 0.2, 0.5),
+    };
+    let v_c = camera_twist(&camera_from_effector, &v_e);
+    // Finite difference of the camera pose when the effector moves.
+    let h = 1e-6;
+    let moved = exp_twist(&v_e, h) * effector_from_camera;
+    let delta = effector_from_camera.inverse() * moved;
+    let linear = delta.translation.vector / h;
+    let angular = delta.rotation.scaled_axis() / h;
+    assert!(
+        (linear - v_c.linear).norm() < 1e-5,
+        "{linear} vs {}",
+        v_c.linear
+    );
+    assert!((angular - v_c.angular).norm() < 1e-5);
+    let back = effector_twist(&camera_from_effector, &v_c);
+    assert!((back.linear - v_e.linear).norm() < 1e-12);
+    assert!((back.angular - v_e.angular).norm() < 1e-12);
+}
+
+#[test]
+fn stability_condition_for_perfect_and_bad_calibrations() {
+    let scene = Scene::section4().unwrap();
+    let exact = Believed::assume_exact(scene.mounted);
+    let c = stability_condition(
+        scene.mounted.intrinsics(),
+        scene.effector_from_camera(),
+        &exact,
+    );
+    assert!((c.rotation_min_eigenvalue - 1.0).abs() < 1e-12 && c.holds());
+    let paper = section4_calibration(&scene).unwrap();
+    let c = stability_condition(
+        scene.mounted.intrinsics(),
+        scene.effector_from_camera(),
+        &paper.believed,
+    );
+    assert!(c.holds(), "{c:?}");
+    assert!((c.hand_eye_angle_rad.to_degrees() - 20.0).abs() < 1e-9);
+    // A 100° hand-eye error breaks R̃ > 0 and with it the condition.
+    let mut rotated = *scene.effector_from_camera();
+    rotated.rotation *= UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 100f64.to_radians());
+    let believed = servocell::camera::calibration::believe(
+        &scene.mounted,
+        &[servocell::camera::calibration::Miscalibration::Rotation {
+            axis: servocell::camera::calibration::SignedAxis::PlusX,
+            angle_rad: 100f64.to_radians(),
+        }],
+    )
+    .unwrap();
+    let c = stability_condition(
+        scene.mounted.intrinsics(),
+        scene.effector_from_camera(),
+        &believed,
+    );
+    assert!(!c.holds(), "{c:?}");
+}
+
+#[test]
+fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
+    let scene = Scene::section4().unwrap();
+    let exact = Calibration {
+        believed: Believed::assume_exact(scene.mounted),
+        depth_scale: 1.0,
+    };
+    let mut sweep = HybridSweep::new(4, vec![0.0], 7);
+    sweep.max_translation_m = 0.4;
+    sweep.max_rotation_rad = 45f64.to_radians();
+    for trial in 0..4 {
+        let (pose, _) = sweep.trial(&scene, trial).unwrap();
+        for law in HybridLaw::ALL {
+            let run = simulate(
+                &scene,
+                &exact,
+                law,
+                &LawSettings::default(),
+                &KinematicPlant::default(),
+                &pose,
+                true,
+                false,
+            );
+            assert!(
+                run.outcome.success(),
+                "trial {trial} {law}: {:?}",
+                run.outcome
+            );
+        }
+    }
+}
+
+#[test]
+fn law_26_converges_under_the_papers_calibration_errors() {
+    let scene = Scene::section4().unwrap();
+    let calibration = section4_calibration(&scene).unwrap();
+    let initial = scene.section4_initial_pose();
+    assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
+    assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
+    let run = simulate(
+        &scene,
+        &calibration,
+        HybridLaw::Hybrid26,
+        &LawSettings::default(),
+        &KinematicPlant::default(),
+        &initial,
+        false,
+        true,
+    );
+    assert!(
+        matches!(run.outcome, Outcome::Converged { .. }),
+        "{:?}",
+        run.outcome
+    );
+    // The final error is at least a thousand times below the thresholds.
+    let margin_t = SUCCESS_TRANSLATION_M / run.final_translation_m;
+    let margin_r = SUCCESS_ROTATION_RAD / run.final_rotation_rad;
+    println!(
+        "law (26), Section 4: final {:.2e} m, {:.2e} deg; {margin_t:.1e}× and {margin_r:.1e}× below the thresholds",
+        run.final_translation_m,
+        run.final_rotation_rad.to_degrees()
+    );
+    assert!(margin_t > 1e3 && margin_r > 1e3, "{margin_t} {margin_r}");
+
+    // The switching rule: rotation frozen exactly while ‖e_ν‖ > δ.
+    let delta = LawSettings::default().gains.delta;
+    let frozen: Vec<bool> = run.samples.iter().map(|s| s.e_nu.norm() > delta).collect();
+    assert!(frozen[0], "the paper's start has ‖e_ν‖ > δ");
+    for (s, f) in run.samples.iter().zip(&frozen) {
+        assert_eq!(s.rotation_frozen, *f);
+        if *f {
+            assert_eq!(s.twist.angular, Vector3::zeros(), "t = {}", s.t_s);
+        }
+    }
+    // While frozen the true rotation error does not change.
+    let first_free = frozen.iter().position(|f| !f).unwrap();
+    let r0 = run.samples[0].world_from_camera.rotation;
+    let r1 = run.samples[first_free].world_from_camera.rotation;
+    assert!(r0.angle_to(&r1) < 1e-9);
+
+    // With path planning: converges too and point 9 follows the straight line.
+    let planned = simulate(
+        &scene,
+        &calibration,
+        HybridLaw::Hybrid26Planned,
+        &LawSettings::default(),
+        &KinematicPlant::default(),
+        &initial,
+        false,
+        true,
+    );
+    assert!(planned.outcome.success(), "{:?}", planned.outcome);
+    let start = planned.samples[0].pixels[8];
+    let end = scene.reference_image()[8];
+    let direction = (end - start).normalize();
+    let off_line = planned
+        .samples
+        .iter()
+        .map(|s| {
+            let d = s.pixels[8] - start;
+            (d - direction * d.dot(&direction)).norm()
+        })
+        .sum::<f64>()
+        / planned.samples.len() as f64;
+    let unplanned_off_line = run
+        .samples
+        .iter()
+        .map(|s| {
+            let d = s.pixels[8] - start;
+            (d - direction * d.dot(&direction)).norm()
+        })
+        .sum::<f64>()
+        / run.samples.len() as f64;
+    println!(
+        "point 9 off the straight line on average: planned {off_line:.1} px, unplanned {unplanned_off_line:.1} px"
+    );
+    assert!(off_line < unplanned_off_line);
+}
