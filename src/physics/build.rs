@@ -40,6 +40,7 @@ pub(super) fn build(
     let mut world = PhysicsWorld::new();
     world.gravity = vector_to_rapier(&Vector3::from(params.gravity));
     world.integration_parameters.dt = params.dt_s as Real;
+    world.integration_parameters.num_solver_iterations = params.solver_iterations;
 
     // Links joined by fixed joints share a body: its frame is the frame of
     // the group's top link.

@@ -76,6 +76,11 @@ pub struct PhysicsParams {
     /// Height of a static floor (a thick slab whose top is at this z), m;
     /// none when `None`.
     pub floor_height_m: Option<f64>,
+    /// Rapier's solver iterations per step. The arm's joints are reduced
+    /// coordinates, so the solver only handles limits, motors and contacts:
+    /// 2 (Rapier's default is 4) keeps the tracking the tests require and
+    /// halves the step time.
+    pub solver_iterations: usize,
 }
 
 impl Default for PhysicsParams {
@@ -88,6 +93,7 @@ impl Default for PhysicsParams {
             motor_integral_rate: 10.0,
             default_density: 1000.0,
             floor_height_m: Some(0.0),
+            solver_iterations: 2,
         }
     }
 }

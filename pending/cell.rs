@@ -1,0 +1,148 @@
+//! The workcell as a render scene: the arm's URDF visuals, the floor, the
+//! table, the stereo target marker and the object's markers, with the
+//! arm's link poses updated every frame. The cameras: the fixed stereo pair
+//! and the wrist camera riding on its link.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use nalgebra::{Translation3, UnitQuaternion};
+
+use super::{InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh, ViewId, Views};
+use crate::geometry::Pose;
+use crate::robot::{LinkId, Shape};
+use crate::scenario::{Cell, Scenario, marker_rgb};
+
+/// The colour of URDF visuals that name none.
+const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
+/// The floor's colour.
+const FLOOR_RGBA: [f32; 4] = [0.32, 0.34, 0.36, 1.0];
+
+/// The names of the three cameras, as frame folders and PNG files use them.
+pub const STEREO_LEFT: &str = "stereo_left";
+/// The right camera of the stereo pair (Kim's camera 2).
+pub const STEREO_RIGHT: &str = "stereo_right";
+/// The wrist camera.
+pub const WRIST: &str = "wrist";
+
+/// The scene of a cell and which instances follow which link.
+pub struct CellScene {
+    /// The scene to render.
+    pub scene: Scene,
+    /// Per arm visual: its link, its pose in the link, its instance.
+    link_visuals: Vec<(LinkId, Pose, InstanceId)>,
+}
+
+/// The views of a cell: the stereo pair and the wrist camera.
+pub struct CellViews {
+    /// The views to render into.
+    pub views: Views,
+    /// Kim's camera 1 and camera 2.
+    pub stereo: [ViewId; 2],
+    /// The wrist camera.
+    pub wrist: ViewId,
+}
+
+impl CellScene {
+    /// Uploads every mesh of the cell once (files are loaded once however
+    /// many visuals use them) and places everything at `world_from_link`.
+    pub fn new(
+        renderer: &Renderer,
+        scenario: &Scenario,
+        cell: &Cell,
+        world_from_link: &[Pose],
+    ) -> Result<Self, RenderError> {
+        let mut scene = Scene::new();
+        let mut files: HashMap<(PathBuf, [u64; 3]), MeshHandle> = HashMap::new();
+        let mut link_visuals = Vec::new();
+        for (index, link) in cell.robot.links.iter().enumerate() {
+            for visual in &link.visuals {
+                let mesh = match &visual.shape {
+                    Shape::Box { size } => renderer.upload_mesh(&TriangleMesh::cuboid(*size))?,
+                    Shape::Cylinder { radius, length } => {
+                        renderer.upload_mesh(&TriangleMesh::cylinder(*radius, *length))?
+                    }
+                    Shape::Capsule { radius, length } => {
+                        renderer.upload_mesh(&TriangleMesh::cylinder(*radius, length + 2.0 * radius))?
+                    }
+                    Shape::Sphere { radius } => renderer.upload_mesh(&TriangleMesh::sphere(*radius))?,
+                    Shape::Mesh { path, scale } => {
+                        let key = (path.clone(), scale.map(f64::to_bits));
+                        match files.get(&key) {
+                            Some(handle) => *handle,
+                            None => {
+                                let handle = renderer.upload_mesh(&TriangleMesh::from_file(path, *scale)?)?;
+                                files.insert(key, handle);
+                                handle
+                            }
+                        }
+                    }
+                };
+                let rgba = visual
+                    .rgba
+                    .map_or(DEFAULT_VISUAL_RGBA, |c| [c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
+                let instance = scene.add(mesh, world_from_link[index] * visual.link_from_geometry, rgba);
+                link_visuals.push((LinkId(index), visual.link_from_geometry, instance));
+            }
+        }
+        let floor = renderer.upload_mesh(&TriangleMesh::plane(6.0, 6.0))?;
+        scene.add(floor, Pose::identity(), FLOOR_RGBA);
+        let table = &scenario.table;
+        let table_height = table.top_z_m.max(0.005);
+        let slab = renderer.upload_mesh(&TriangleMesh::cuboid([table.size_xy_m[0], table.size_xy_m[1], table_height]))?;
+        scene.add(
+            slab,
+            translation(table.centre_xy[0], table.centre_xy[1], table.top_z_m - table_height / 2.0),
+            rgba(table.rgb),
+        );
+        let named = |name: &str| rgba(marker_rgb(name).unwrap_or([1.0, 1.0, 1.0]));
+        let target = renderer.upload_mesh(&TriangleMesh::sphere(scenario.stereo.target_radius_m))?;
+        let p = cell.stereo_target;
+        scene.add(target, translation(p.x, p.y, p.z), named(&scenario.stereo.target_color));
+        let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
+        for p in &cell.object_points {
+            scene.add(dot, translation(p.x, p.y, p.z), named(&scenario.object.color));
+        }
+        Ok(Self { scene, link_visuals })
+    }
+
+    /// Moves the arm's visuals to the links' new poses.
+    pub fn update(&mut self, world_from_link: &[Pose]) {
+        for (link, link_from_visual, instance) in &self.link_visuals {
+            self.scene.set_pose(*instance, world_from_link[link.0] * link_from_visual);
+        }
+    }
+}
+
+impl CellViews {
+    /// The stereo pair (TRUE cameras) and the wrist camera at its link's pose
+    /// `world_from_camera_link`.
+    pub fn new(renderer: &Renderer, cell: &Cell, world_from_camera_link: &Pose) -> Result<Self, RenderError> {
+        let mut views = renderer.create_views();
+        let (width, height) = cell.stereo_size;
+        let left = views.add(STEREO_LEFT, RenderCamera::new(cell.stereo.cameras[0], width, height)?)?;
+        let right = views.add(STEREO_RIGHT, RenderCamera::new(cell.stereo.cameras[1], width, height)?)?;
+        let (width, height) = cell.wrist_size;
+        let wrist_camera = crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
+        let wrist = views.add(WRIST, RenderCamera::new(wrist_camera, width, height)?)?;
+        Ok(Self {
+            views,
+            stereo: [left, right],
+            wrist,
+        })
+    }
+
+    /// Moves the wrist camera with its link.
+    pub fn update(&mut self, cell: &Cell, world_from_camera_link: &Pose) -> Result<(), RenderError> {
+        let camera = crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
+        self.views.set_camera(self.wrist, camera)
+    }
+}
+
+fn translation(x: f64, y: f64, z: f64) -> Pose {
+    Pose::from_parts(Translation3::new(x, y, z), UnitQuaternion::identity())
+}
+
+fn rgba(rgb: [f64; 3]) -> [f32; 4] {
+    [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, 1.0]
+}
