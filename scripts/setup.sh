@@ -7,7 +7,10 @@
 # missing; needs root (or sudo) only then.
 set -euo pipefail
 
-packages=(pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core)
+# fontconfig, freetype and DejaVu for the plots; Mesa (EGL + llvmpipe) for wgpu
+# to find a CPU adapter through its GL backend (Vulkan's lavapipe, from
+# mesa-vulkan-drivers, is used instead when it is installed).
+packages=(pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core libegl1 libegl-mesa0 libgl1-mesa-dri)
 
 missing=()
 for package in "${packages[@]}"; do

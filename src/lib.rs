@@ -12,6 +12,7 @@ pub mod experiment;
 pub mod geometry;
 pub mod machine;
 pub mod physics;
+pub mod render;
 pub mod robot;
 pub mod scenario;
 pub mod servo;

@@ -17,8 +17,11 @@ use servocell::experiment::stereo::{
     Completed, KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
     SweepError,
 };
+use servocell::render::cell::{CellScene, CellViews};
+use servocell::render::{Renderer, save_png_atomic};
 use servocell::robot::inspect::InspectReport;
 use servocell::robot::load_urdf;
+use servocell::scenario::Scenario;
 use servocell::servo::kim::KimLaw;
 use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
 
@@ -49,6 +52,19 @@ enum Command {
     /// and the 6×n geometric Jacobian of the tip link's origin (rows
     /// vx, vy, vz, ωx, ωy, ωz in the root frame; one column per joint value).
     Inspect(InspectArgs),
+    /// Render the cell of a scenario (the built-in default when none is
+    /// given) at its initial configuration, from all its cameras, headless:
+    /// one PNG per camera (stereo_left, stereo_right, wrist) in DIR.
+    Render(RenderArgs),
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The scenario file (TOML); the built-in default when left out.
+    scenario: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/render")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -239,6 +255,7 @@ fn main() -> ExitCode {
         }
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),
+        Some(Command::Render(args)) => render(args),
     };
     match result {
         Ok(Finish::Done) => ExitCode::SUCCESS,
@@ -439,4 +456,39 @@ fn inspect(args: InspectArgs) -> Result<Finish, String> {
     }
     let report = InspectReport::new(&model, tip, &chain, &q).map_err(|e| e.to_string())?;
     print_json(&report).map(|()| Finish::Done)
+}
+
+fn render(args: RenderArgs) -> Result<Finish, String> {
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path).map_err(|e| e.to_string())?,
+        None => Scenario::default(),
+    };
+    let cell = scenario
+        .cell(args.scenario.as_deref())
+        .map_err(|e| e.to_string())?;
+    prepare_out(&args.out)?;
+    let poses = cell
+        .robot
+        .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
+        .map_err(|e| e.to_string())?;
+    let renderer = Renderer::new().map_err(|e| e.to_string())?;
+    let info = renderer.adapter_info();
+    eprintln!(
+        "render: adapter {} ({:?}, {:?})",
+        info.name, info.device_type, info.backend
+    );
+    let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link)
+        .map_err(|e| e.to_string())?;
+    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link))
+        .map_err(|e| e.to_string())?;
+    renderer
+        .render(&scene.scene, &mut views.views)
+        .map_err(|e| e.to_string())?;
+    for id in views.views.ids() {
+        let path = args.out.join(format!("{}.png", views.views.name(id)));
+        save_png_atomic(views.views.frame(id), &path)
+            .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+        println!("{}", path.display());
+    }
+    Ok(Finish::Done)
 }

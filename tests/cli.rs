@@ -333,3 +333,36 @@ fn an_interrupted_sweep_writes_complete_files_that_say_so() {
     assert!(image::open(out.join("convergence.png")).is_ok());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn render_writes_one_png_per_camera_of_the_default_cell() {
+    let out = scratch("render");
+    let result = servocell(&["render", "--out", out.to_str().unwrap()]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    for name in ["stereo_left", "stereo_right", "wrist"] {
+        let image = image::open(out.join(format!("{name}.png"))).unwrap();
+        assert_eq!((image.width(), image.height()), (640, 480), "{name}");
+    }
+    // A bad scenario: one line naming the key, exit code 2, nothing written.
+    let bad = out.join("bad.toml");
+    std::fs::write(&bad, "[stereo]\nfocal_px = -1.0\n").unwrap();
+    let elsewhere = scratch("render-bad");
+    let result = servocell(&[
+        "render",
+        bad.to_str().unwrap(),
+        "--out",
+        elsewhere.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.lines().any(|l| l.contains("stereo.focal_px")),
+        "{stderr}"
+    );
+    assert!(!elsewhere.exists());
+    let _ = std::fs::remove_dir_all(&out);
+}

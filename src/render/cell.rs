@@ -8,7 +8,9 @@ use std::path::PathBuf;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
-use super::{InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh, ViewId, Views};
+use super::{
+    InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh, ViewId, Views,
+};
 use crate::geometry::Pose;
 use crate::robot::{LinkId, Shape};
 use crate::scenario::{Cell, Scenario, marker_rgb};
@@ -62,26 +64,32 @@ impl CellScene {
                     Shape::Cylinder { radius, length } => {
                         renderer.upload_mesh(&TriangleMesh::cylinder(*radius, *length))?
                     }
-                    Shape::Capsule { radius, length } => {
-                        renderer.upload_mesh(&TriangleMesh::cylinder(*radius, length + 2.0 * radius))?
+                    Shape::Capsule { radius, length } => renderer
+                        .upload_mesh(&TriangleMesh::cylinder(*radius, length + 2.0 * radius))?,
+                    Shape::Sphere { radius } => {
+                        renderer.upload_mesh(&TriangleMesh::sphere(*radius))?
                     }
-                    Shape::Sphere { radius } => renderer.upload_mesh(&TriangleMesh::sphere(*radius))?,
                     Shape::Mesh { path, scale } => {
                         let key = (path.clone(), scale.map(f64::to_bits));
                         match files.get(&key) {
                             Some(handle) => *handle,
                             None => {
-                                let handle = renderer.upload_mesh(&TriangleMesh::from_file(path, *scale)?)?;
+                                let handle = renderer
+                                    .upload_mesh(&TriangleMesh::from_file(path, *scale)?)?;
                                 files.insert(key, handle);
                                 handle
                             }
                         }
                     }
                 };
-                let rgba = visual
-                    .rgba
-                    .map_or(DEFAULT_VISUAL_RGBA, |c| [c[0] as f32, c[1] as f32, c[2] as f32, 1.0]);
-                let instance = scene.add(mesh, world_from_link[index] * visual.link_from_geometry, rgba);
+                let rgba = visual.rgba.map_or(DEFAULT_VISUAL_RGBA, |c| {
+                    [c[0] as f32, c[1] as f32, c[2] as f32, 1.0]
+                });
+                let instance = scene.add(
+                    mesh,
+                    world_from_link[index] * visual.link_from_geometry,
+                    rgba,
+                );
                 link_visuals.push((LinkId(index), visual.link_from_geometry, instance));
             }
         }
@@ -89,27 +97,48 @@ impl CellScene {
         scene.add(floor, Pose::identity(), FLOOR_RGBA);
         let table = &scenario.table;
         let table_height = table.top_z_m.max(0.005);
-        let slab = renderer.upload_mesh(&TriangleMesh::cuboid([table.size_xy_m[0], table.size_xy_m[1], table_height]))?;
+        let slab = renderer.upload_mesh(&TriangleMesh::cuboid([
+            table.size_xy_m[0],
+            table.size_xy_m[1],
+            table_height,
+        ]))?;
         scene.add(
             slab,
-            translation(table.centre_xy[0], table.centre_xy[1], table.top_z_m - table_height / 2.0),
+            translation(
+                table.centre_xy[0],
+                table.centre_xy[1],
+                table.top_z_m - table_height / 2.0,
+            ),
             rgba(table.rgb),
         );
         let named = |name: &str| rgba(marker_rgb(name).unwrap_or([1.0, 1.0, 1.0]));
-        let target = renderer.upload_mesh(&TriangleMesh::sphere(scenario.stereo.target_radius_m))?;
+        let target =
+            renderer.upload_mesh(&TriangleMesh::sphere(scenario.stereo.target_radius_m))?;
         let p = cell.stereo_target;
-        scene.add(target, translation(p.x, p.y, p.z), named(&scenario.stereo.target_color));
+        scene.add(
+            target,
+            translation(p.x, p.y, p.z),
+            named(&scenario.stereo.target_color),
+        );
         let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
         for p in &cell.object_points {
-            scene.add(dot, translation(p.x, p.y, p.z), named(&scenario.object.color));
+            scene.add(
+                dot,
+                translation(p.x, p.y, p.z),
+                named(&scenario.object.color),
+            );
         }
-        Ok(Self { scene, link_visuals })
+        Ok(Self {
+            scene,
+            link_visuals,
+        })
     }
 
     /// Moves the arm's visuals to the links' new poses.
     pub fn update(&mut self, world_from_link: &[Pose]) {
         for (link, link_from_visual, instance) in &self.link_visuals {
-            self.scene.set_pose(*instance, world_from_link[link.0] * link_from_visual);
+            self.scene
+                .set_pose(*instance, world_from_link[link.0] * link_from_visual);
         }
     }
 }
@@ -117,13 +146,24 @@ impl CellScene {
 impl CellViews {
     /// The stereo pair (TRUE cameras) and the wrist camera at its link's pose
     /// `world_from_camera_link`.
-    pub fn new(renderer: &Renderer, cell: &Cell, world_from_camera_link: &Pose) -> Result<Self, RenderError> {
+    pub fn new(
+        renderer: &Renderer,
+        cell: &Cell,
+        world_from_camera_link: &Pose,
+    ) -> Result<Self, RenderError> {
         let mut views = renderer.create_views();
         let (width, height) = cell.stereo_size;
-        let left = views.add(STEREO_LEFT, RenderCamera::new(cell.stereo.cameras[0], width, height)?)?;
-        let right = views.add(STEREO_RIGHT, RenderCamera::new(cell.stereo.cameras[1], width, height)?)?;
+        let left = views.add(
+            STEREO_LEFT,
+            RenderCamera::new(cell.stereo.cameras[0], width, height)?,
+        )?;
+        let right = views.add(
+            STEREO_RIGHT,
+            RenderCamera::new(cell.stereo.cameras[1], width, height)?,
+        )?;
         let (width, height) = cell.wrist_size;
-        let wrist_camera = crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
+        let wrist_camera =
+            crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
         let wrist = views.add(WRIST, RenderCamera::new(wrist_camera, width, height)?)?;
         Ok(Self {
             views,
@@ -133,8 +173,13 @@ impl CellViews {
     }
 
     /// Moves the wrist camera with its link.
-    pub fn update(&mut self, cell: &Cell, world_from_camera_link: &Pose) -> Result<(), RenderError> {
-        let camera = crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
+    pub fn update(
+        &mut self,
+        cell: &Cell,
+        world_from_camera_link: &Pose,
+    ) -> Result<(), RenderError> {
+        let camera =
+            crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
         self.views.set_camera(self.wrist, camera)
     }
 }

@@ -1,0 +1,251 @@
+// The scene shader.
+//
+// * vs_main / fs_main: instanced triangle meshes, Lambert shading (ambient
+//   + one directional light) evaluated per vertex for both faces, so the
+//   fragment shader only picks a colour (llvmpipe is fill-rate bound;
+//   exact for the flat faces of boxes and planes). Vertex buffer 0: per vertex, position and
+//   normal in the mesh frame; vertex buffer 1: per instance,
+//   world_from_mesh (4 columns) and colour.
+// * vs_sphere / fs_sphere: exact spheres, ray-cast in a camera-facing quad
+//   ("impostors"), with analytic edge coverage (anti-aliasing without
+//   multisampling) and exact depth. Vertex buffer 0: per instance, centre
+//   (world) + radius, and colour.
+// * fs_depth / fs_sphere_depth: the same geometry writing metric depth
+//   along the optical axis instead of colour (depth read-back).
+
+struct View {
+    // clip_from_camera * camera_from_world; see src/render/projection.rs.
+    clip_from_world: mat4x4<f32>,
+    clip_from_camera: mat4x4<f32>,
+    camera_from_world: mat4x4<f32>,
+    // fx, fy, cx, cy in pixels (pixel-centre convention).
+    intrinsics: vec4<f32>,
+    // skew, near, far, unused.
+    params: vec4<f32>,
+    // The view's rectangle in the atlas page: x, y (framebuffer pixels of
+    // its top-left corner), width, height.
+    viewport: vec4<f32>,
+    // Unit direction towards the light, world frame (xyz).
+    direction_to_light: vec4<f32>,
+    // The same direction in the camera frame.
+    direction_to_light_camera: vec4<f32>,
+    // Directional light intensity (rgb).
+    directional: vec4<f32>,
+    // Ambient intensity (rgb).
+    ambient: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> view: View;
+
+fn shade(color: vec3<f32>, n: vec3<f32>, to_light: vec3<f32>) -> vec3<f32> {
+    let lambert = max(dot(n, to_light), 0.0);
+    let light = view.ambient.rgb + view.directional.rgb * lambert;
+    return clamp(color * light, vec3<f32>(0.0), vec3<f32>(1.0));
+}
+
+// The f32 bits of a depth packed into an Rgba8Unorm target (R = low
+// byte): float targets are not renderable on every backend (GL), RGBA8 is,
+// and k/255 written to a unorm8 channel stores exactly k.
+fn pack_depth(depth: f32) -> vec4<f32> {
+    return unpack4x8unorm(bitcast<u32>(depth));
+}
+
+// ------------------------------------------------------------ meshes
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) world_from_mesh_0: vec4<f32>,
+    @location(3) world_from_mesh_1: vec4<f32>,
+    @location(4) world_from_mesh_2: vec4<f32>,
+    @location(5) world_from_mesh_3: vec4<f32>,
+    @location(6) color: vec4<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    // Shaded colour of the front face and of the back face.
+    @location(0) front: vec3<f32>,
+    @location(1) back: vec3<f32>,
+    // Depth along the optical axis: clip w is the camera-frame Z.
+    @location(2) depth: f32,
+};
+
+@vertex
+fn vs_main(in: VertexIn) -> VertexOut {
+    let world_from_mesh = mat4x4<f32>(
+        in.world_from_mesh_0,
+        in.world_from_mesh_1,
+        in.world_from_mesh_2,
+        in.world_from_mesh_3,
+    );
+    let world = world_from_mesh * vec4<f32>(in.position, 1.0);
+    var out: VertexOut;
+    out.clip = view.clip_from_world * world;
+    // world_from_mesh is rigid, so its rotation also maps normals.
+    let n = normalize((world_from_mesh * vec4<f32>(in.normal, 0.0)).xyz);
+    out.front = shade(in.color.rgb, n, view.direction_to_light.xyz);
+    // Double-sided meshes light the back face with the flipped normal.
+    out.back = shade(in.color.rgb, -n, view.direction_to_light.xyz);
+    out.depth = out.clip.w;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
+    return vec4<f32>(select(in.back, in.front, front_facing), 1.0);
+}
+
+@fragment
+fn fs_depth(in: VertexOut) -> @location(0) vec4<f32> {
+    return pack_depth(in.depth);
+}
+
+// ----------------------------------------------------------- spheres
+
+struct SphereIn {
+    @location(0) centre_radius: vec4<f32>,
+    @location(1) color: vec4<f32>,
+};
+
+struct SphereOut {
+    @builtin(position) clip: vec4<f32>,
+    // Sphere centre in the camera frame, and radius.
+    @location(0) @interpolate(flat) centre_radius: vec4<f32>,
+    @location(1) @interpolate(flat) color: vec3<f32>,
+};
+
+// A square in the plane through the centre C perpendicular to the ray to
+// C, of half-size R |C| / sqrt(|C|² − R²) (the tangent cone's radius
+// there) plus two pixels for the anti-aliased edge: its image contains the
+// sphere's whole silhouette.
+@vertex
+fn vs_sphere(in: SphereIn, @builtin(vertex_index) index: u32) -> SphereOut {
+    var out: SphereOut;
+    let c = (view.camera_from_world * vec4<f32>(in.centre_radius.xyz, 1.0)).xyz;
+    let r = in.centre_radius.w;
+    out.centre_radius = vec4<f32>(c, r);
+    out.color = in.color.rgb;
+    let distance = length(c);
+    if (distance <= r * 1.0001) {
+        // The camera is inside the sphere: draw nothing.
+        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0);
+        return out;
+    }
+    let d = c / distance;
+    // An orthonormal basis (a, b) of the plane perpendicular to d.
+    var helper = vec3<f32>(0.0, 1.0, 0.0);
+    if (abs(d.y) > 0.9) {
+        helper = vec3<f32>(1.0, 0.0, 0.0);
+    }
+    let a = normalize(cross(helper, d));
+    let b = cross(d, a);
+    let pixel = distance / min(view.intrinsics.x, view.intrinsics.y);
+    let half_size = r * distance / sqrt(distance * distance - r * r) + 2.0 * pixel;
+    // Two triangles: corners (−,−) (+,−) (+,+) (−,−) (+,+) (−,+).
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(-1.0, -1.0),
+        vec2<f32>(1.0, -1.0),
+        vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, -1.0),
+        vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, 1.0),
+    );
+    let corner = corners[index];
+    let p = c + half_size * (corner.x * a + corner.y * b);
+    out.clip = view.clip_from_camera * vec4<f32>(p, 1.0);
+    return out;
+}
+
+struct SphereHit {
+    // Coverage of the pixel by the silhouette, 0..1.
+    coverage: f32,
+    // Camera-frame Z of the hit (of the tangent point at the edge).
+    depth: f32,
+    // Whether the ray through the pixel centre meets the sphere.
+    hit: bool,
+    // Outward unit normal at the hit, camera frame.
+    normal: vec3<f32>,
+};
+
+// Casts the ray through the pixel centre at framebuffer position `frag`.
+// The model pixel is frag − viewport origin − 0.5 (see projection.rs); its ray is
+// p = (x, y, 1) with (x, y) the normalised image point. The ray meets the
+// sphere where disc = |p|² R² − |p × C|² ≥ 0 (Lagrange's identity keeps
+// this free of cancellation); disc = 0 is the silhouette. The signed
+// distance to it in pixels is disc / |∇_(u,v) disc|, and a pixel's
+// coverage is that distance + 0.5, clamped (a box filter across a
+// straight edge).
+fn cast_ray(frag: vec2<f32>, centre_radius: vec4<f32>) -> SphereHit {
+    let fx = view.intrinsics.x;
+    let fy = view.intrinsics.y;
+    let skew = view.params.x;
+    let u = frag.x - view.viewport.x - 0.5;
+    let v = frag.y - view.viewport.y - 0.5;
+    let y = (v - view.intrinsics.w) / fy;
+    let x = (u - view.intrinsics.z - skew * y) / fx;
+    let p = vec3<f32>(x, y, 1.0);
+    let c = centre_radius.xyz;
+    let r = centre_radius.w;
+    let pp = dot(p, p);
+    let pc = dot(p, c);
+    let pxc = cross(p, c);
+    let disc = pp * r * r - dot(pxc, pxc);
+    // ∇_p disc = 2 [(p·C) C − (|C|² − R²) p]; ∂p/∂u = (1/fx, 0, 0),
+    // ∂p/∂v = (−skew/(fx fy), 1/fy, 0).
+    let g = 2.0 * (pc * c - (dot(c, c) - r * r) * p);
+    let du = g.x / fx;
+    let dv = (g.y - g.x * skew / fx) / fy;
+    let distance_px = disc / max(length(vec2<f32>(du, dv)), 1e-30);
+    var out: SphereHit;
+    out.coverage = clamp(distance_px + 0.5, 0.0, 1.0);
+    out.hit = disc >= 0.0;
+    let t = (pc - sqrt(max(disc, 0.0))) / pp;
+    out.depth = t;
+    out.normal = normalize(t * p - c);
+    return out;
+}
+
+// The depth-buffer value of camera-frame Z (the third and fourth rows of
+// clip_from_camera).
+fn depth_value(z: f32) -> f32 {
+    let near = view.params.y;
+    let far = view.params.z;
+    return far / (far - near) * (1.0 - near / z);
+}
+
+struct SphereFragment {
+    @location(0) color: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+@fragment
+fn fs_sphere(in: SphereOut) -> SphereFragment {
+    let hit = cast_ray(in.clip.xy, in.centre_radius);
+    if (hit.coverage <= 0.0) {
+        discard;
+    }
+    let rgb = shade(in.color, hit.normal, view.direction_to_light_camera.xyz);
+    var out: SphereFragment;
+    // Premultiplied: blended as rgb·a + destination·(1 − a).
+    out.color = vec4<f32>(rgb * hit.coverage, hit.coverage);
+    out.depth = depth_value(hit.depth);
+    return out;
+}
+
+struct DepthFragment {
+    @location(0) color: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+@fragment
+fn fs_sphere_depth(in: SphereOut) -> DepthFragment {
+    let hit = cast_ray(in.clip.xy, in.centre_radius);
+    if (!hit.hit) {
+        discard;
+    }
+    var out: DepthFragment;
+    out.color = pack_depth(hit.depth);
+    out.depth = depth_value(hit.depth);
+    return out;
+}

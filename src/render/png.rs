@@ -1,0 +1,105 @@
+//! Saving frames as PNG, atomically: the image is written to a temporary
+//! file in the destination folder and renamed over the final name, so a run
+//! interrupted at any point leaves either the whole PNG or none.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use image::ImageEncoder;
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+
+use super::{Frame, RenderError};
+
+/// A view name must be usable as one folder name.
+pub(crate) fn check_view_name(name: &str) -> Result<(), RenderError> {
+    let ok = !name.is_empty()
+        && name != "."
+        && name != ".."
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(RenderError::BadViewName {
+            name: name.to_owned(),
+        })
+    }
+}
+
+/// `dir/frames/<camera>/<frame_index, six digits>.png`.
+pub fn frame_png_path(
+    dir: impl AsRef<Path>,
+    camera: &str,
+    frame_index: u64,
+) -> Result<PathBuf, RenderError> {
+    check_view_name(camera)?;
+    Ok(dir
+        .as_ref()
+        .join("frames")
+        .join(camera)
+        .join(format!("{frame_index:06}.png")))
+}
+
+/// Saves `frame` to [`frame_png_path`], creating the folders; returns the path.
+pub fn save_frame_png(
+    dir: impl AsRef<Path>,
+    camera: &str,
+    frame_index: u64,
+    frame: &Frame,
+) -> Result<PathBuf, RenderError> {
+    let path = frame_png_path(dir, camera, frame_index)?;
+    save_png_atomic(frame, &path)?;
+    Ok(path)
+}
+
+/// Writes `frame` as an 8-bit RGBA PNG at `path`, creating the parent
+/// folder: encoded into `.<name>.<pid>.<n>.tmp` beside it, flushed to disk,
+/// then renamed over `path`. On error the temporary file is removed.
+pub fn save_png_atomic(frame: &Frame, path: &Path) -> Result<(), RenderError> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let write_error = |path: &Path, detail: String| RenderError::Write {
+        path: path.to_owned(),
+        detail,
+    };
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let file_name = path
+        .file_name()
+        .ok_or_else(|| write_error(path, "the path has no file name".into()))?;
+    fs::create_dir_all(parent).map_err(|e| write_error(parent, e.to_string()))?;
+    let temporary = parent.join(format!(
+        ".{}.{}.{}.tmp",
+        file_name.to_string_lossy(),
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let result = (|| -> Result<(), String> {
+        let file = File::create(&temporary).map_err(|e| e.to_string())?;
+        let mut writer = BufWriter::with_capacity(1 << 16, file);
+        let encoder =
+            PngEncoder::new_with_quality(&mut writer, CompressionType::Fast, FilterType::Adaptive);
+        let image = frame.to_rgba_image();
+        encoder
+            .write_image(
+                image.as_raw(),
+                frame.width(),
+                frame.height(),
+                image::ExtendedColorType::Rgba8,
+            )
+            .map_err(|e| e.to_string())?;
+        writer.flush().map_err(|e| e.to_string())?;
+        let file = writer.into_inner().map_err(|e| e.to_string())?;
+        file.sync_data().map_err(|e| e.to_string())?;
+        drop(file);
+        fs::rename(&temporary, path).map_err(|e| e.to_string())
+    })();
+    result.map_err(|detail| {
+        let _ = fs::remove_file(&temporary);
+        write_error(path, detail)
+    })
+}

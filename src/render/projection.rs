@@ -1,0 +1,180 @@
+//! The clip-space projection of a pinhole camera, built from its intrinsics
+//! so that the rasteriser's pixel grid is the camera model's pixel grid.
+//!
+//! # Derivation
+//!
+//! The camera model (`crate::camera`) puts a camera-frame point (X, Y, Z)
+//! on `u = (fx X + skew Y)/Z + cx`, `v = fy Y/Z + cy`, where the centre of
+//! the top-left pixel is (0, 0). wgpu rasterises in framebuffer coordinates
+//! (x right, y down, origin at the top-left *corner* of the image), where
+//! the centre of pixel (i, j) is (i + 0.5, j + 0.5). So a point the model
+//! puts on (u, v) must land on framebuffer (u + 0.5, v + 0.5).
+//!
+//! The viewport maps normalised device coordinates to the framebuffer as
+//! `x_fb = (x_ndc + 1) W / 2`, `y_fb = (1 − y_ndc) H / 2` (NDC y points up).
+//! Solving for NDC:
+//!
+//! ```text
+//! x_ndc = 2 (u + 0.5) / W − 1 = [2 fx X + 2 skew Y + (2 (cx + 0.5) − W) Z] / (W Z)
+//! y_ndc = 1 − 2 (v + 0.5) / H = [−2 fy Y + (H − 2 (cy + 0.5)) Z]          / (H Z)
+//! ```
+//!
+//! With clip w = Z (the perspective divide), the rows of `clip_from_camera`
+//! are therefore
+//!
+//! ```text
+//! [ 2 fx / W   2 skew / W   (2 cx + 1) / W − 1        0             ]
+//! [ 0          −2 fy / H    1 − (2 cy + 1) / H         0             ]
+//! [ 0          0            f / (f − n)                −f n / (f − n) ]
+//! [ 0          0            1                           0             ]
+//! ```
+//!
+//! The third row maps the depth Z = n (near) to 0 and Z = f (far) to 1,
+//! wgpu's depth range. The y row's minus sign turns the camera's y-down
+//! into NDC's y-up; together with the camera's z-forward it makes a
+//! triangle whose vertices are counter-clockwise seen from outside appear
+//! counter-clockwise in NDC, so `FrontFace::Ccw` culls back faces.
+//! A test renders markers and checks their centroids against
+//! `PinholeCamera::project` to a fraction of a pixel.
+
+use nalgebra::Matrix4;
+
+use super::RenderError;
+use crate::camera::{Intrinsics, PinholeCamera};
+
+/// `clip_from_camera` for a `width`×`height` image of a pinhole camera with
+/// these intrinsics, depth clipped to `near..far` along the optical axis
+/// (see the module documentation for the derivation).
+pub fn clip_from_camera(
+    intrinsics: &Intrinsics,
+    width: u32,
+    height: u32,
+    near: f64,
+    far: f64,
+) -> Matrix4<f64> {
+    let w = f64::from(width);
+    let h = f64::from(height);
+    let k = intrinsics;
+    let depth_scale = far / (far - near);
+    Matrix4::new(
+        2.0 * k.fx / w,
+        2.0 * k.skew / w,
+        (2.0 * k.cx + 1.0) / w - 1.0,
+        0.0,
+        0.0,
+        -2.0 * k.fy / h,
+        1.0 - (2.0 * k.cy + 1.0) / h,
+        0.0,
+        0.0,
+        0.0,
+        depth_scale,
+        -near * depth_scale,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+    )
+}
+
+/// A pinhole camera as the renderer draws it: the true camera (intrinsics
+/// and `world_from_camera`), the image size in pixels and the depth range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderCamera {
+    /// Intrinsics and pose (the TRUE camera, never a believed one).
+    pub camera: PinholeCamera,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Nearest depth drawn, metres along the optical axis.
+    pub near: f64,
+    /// Farthest depth drawn, metres along the optical axis.
+    pub far: f64,
+}
+
+impl RenderCamera {
+    /// Default near plane, metres.
+    pub const DEFAULT_NEAR: f64 = 0.01;
+    /// Default far plane, metres.
+    pub const DEFAULT_FAR: f64 = 50.0;
+
+    /// A `width`×`height` view of `camera`, drawing depths
+    /// [`Self::DEFAULT_NEAR`]..[`Self::DEFAULT_FAR`].
+    pub fn new(camera: PinholeCamera, width: u32, height: u32) -> Result<Self, RenderError> {
+        Self::with_depth_range(camera, width, height, Self::DEFAULT_NEAR, Self::DEFAULT_FAR)
+    }
+
+    /// A `width`×`height` view of `camera` drawing depths `near..far`.
+    pub fn with_depth_range(
+        camera: PinholeCamera,
+        width: u32,
+        height: u32,
+        near: f64,
+        far: f64,
+    ) -> Result<Self, RenderError> {
+        let this = Self {
+            camera,
+            width,
+            height,
+            near,
+            far,
+        };
+        this.validate()?;
+        Ok(this)
+    }
+
+    /// Checks size, depth range and intrinsics.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let bad = |name, value: f64, reason| {
+            Err(RenderError::InvalidCamera {
+                name,
+                value,
+                reason,
+            })
+        };
+        for (name, value) in [("width", self.width), ("height", self.height)] {
+            if value == 0 || value > 8192 {
+                return bad(name, f64::from(value), "must be 1..=8192 pixels");
+            }
+        }
+        if !(self.near.is_finite() && self.near > 0.0) {
+            return bad("near", self.near, "must be positive and finite");
+        }
+        if !(self.far.is_finite() && self.far > self.near) {
+            return bad("far", self.far, "must be finite and beyond near");
+        }
+        if let Err(error) = self.camera.intrinsics().validate() {
+            let (name, value) = match error {
+                crate::camera::CameraError::BadFocalLength { name, value }
+                | crate::camera::CameraError::NotFinite { name, value } => (name, value),
+                crate::camera::CameraError::DegenerateOrientation { .. } => ("orientation", 0.0),
+            };
+            return bad(name, value, "invalid intrinsics");
+        }
+        Ok(())
+    }
+
+    /// The same view with the camera moved to `world_from_camera`.
+    pub fn with_pose(&self, world_from_camera: crate::geometry::Pose) -> Self {
+        Self {
+            camera: self.camera.with_pose(world_from_camera),
+            ..*self
+        }
+    }
+
+    /// See [`clip_from_camera`].
+    pub fn clip_from_camera(&self) -> Matrix4<f64> {
+        clip_from_camera(
+            self.camera.intrinsics(),
+            self.width,
+            self.height,
+            self.near,
+            self.far,
+        )
+    }
+
+    /// `clip_from_camera · camera_from_world`, in f64 (cast to f32 for the GPU).
+    pub fn clip_from_world(&self) -> Matrix4<f64> {
+        self.clip_from_camera() * self.camera.world_from_camera().inverse().to_homogeneous()
+    }
+}

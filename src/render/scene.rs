@@ -1,0 +1,205 @@
+//! The scene: posed, coloured instances of uploaded meshes, and the lights.
+//! Plain CPU data: the caller rewrites poses every frame (they come from
+//! physics), and the renderer uploads only the small per-instance records
+//! (pose and colour, 80 bytes each) on each render; meshes stay on the GPU.
+
+use bytemuck::{Pod, Zeroable};
+
+use super::MeshHandle;
+use crate::geometry::Pose;
+
+/// One drawn object: a mesh at a pose with a colour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawInstance {
+    /// The uploaded mesh.
+    pub mesh: MeshHandle,
+    /// Takes mesh coordinates to world coordinates (f64; cast to f32 for
+    /// the GPU).
+    pub world_from_mesh: Pose,
+    /// Linear RGBA in 0..1 before shading. Drawing is opaque: alpha is
+    /// ignored and every rendered pixel has alpha 255.
+    pub color: [f32; 4],
+}
+
+/// The index of an instance in its [`Scene`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct InstanceId(pub usize);
+
+/// Ambient plus one directional light, Lambert shading:
+/// `rgb = color · (ambient + directional · max(0, n · to_light))`.
+/// With ambient ≥ 0.3 a coloured marker keeps its hue everywhere; only its
+/// brightness varies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lights {
+    /// Ambient intensity per channel.
+    pub ambient: [f32; 3],
+    /// Directional light intensity per channel.
+    pub directional: [f32; 3],
+    /// Direction from the scene TOWARDS the light, world frame (need not
+    /// be unit length; zero switches the directional light off).
+    pub direction_to_light: [f64; 3],
+}
+
+impl Default for Lights {
+    /// Ambient 0.35 and a white light of 0.65 from above, slightly from +x
+    /// and −y.
+    fn default() -> Self {
+        Self {
+            ambient: [0.35; 3],
+            directional: [0.65; 3],
+            direction_to_light: [0.3, -0.4, 1.0],
+        }
+    }
+}
+
+impl Lights {
+    /// No shading: every surface shows exactly its colour.
+    pub fn unlit() -> Self {
+        Self {
+            ambient: [1.0; 3],
+            directional: [0.0; 3],
+            direction_to_light: [0.0, 0.0, 1.0],
+        }
+    }
+}
+
+/// Everything drawn in one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The drawn objects, in any order (the renderer batches by mesh).
+    pub instances: Vec<DrawInstance>,
+    /// The lights.
+    pub lights: Lights,
+    /// The colour where nothing is drawn, linear RGBA 0..1.
+    pub background: [f32; 4],
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Scene {
+    /// An empty scene, default lights, a mid-grey-blue background.
+    pub fn new() -> Self {
+        Self {
+            instances: Vec::new(),
+            lights: Lights::default(),
+            background: [0.55, 0.6, 0.65, 1.0],
+        }
+    }
+
+    /// Adds an instance and returns its id.
+    pub fn add(&mut self, mesh: MeshHandle, world_from_mesh: Pose, color: [f32; 4]) -> InstanceId {
+        self.instances.push(DrawInstance {
+            mesh,
+            world_from_mesh,
+            color,
+        });
+        InstanceId(self.instances.len() - 1)
+    }
+
+    /// Moves an instance. Panics if `id` is not from this scene.
+    pub fn set_pose(&mut self, id: InstanceId, world_from_mesh: Pose) {
+        self.instances[id.0].world_from_mesh = world_from_mesh;
+    }
+
+    /// Recolours an instance. Panics if `id` is not from this scene.
+    pub fn set_color(&mut self, id: InstanceId, color: [f32; 4]) {
+        self.instances[id.0].color = color;
+    }
+
+    /// An instance. Panics if `id` is not from this scene.
+    pub fn instance(&self, id: InstanceId) -> &DrawInstance {
+        &self.instances[id.0]
+    }
+
+    /// An instance, mutably. Panics if `id` is not from this scene.
+    pub fn instance_mut(&mut self, id: InstanceId) -> &mut DrawInstance {
+        &mut self.instances[id.0]
+    }
+}
+
+/// One instance as the GPU reads it: `world_from_mesh` (column-major 4×4)
+/// and the colour.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub(crate) struct GpuInstance {
+    pub world_from_mesh: [[f32; 4]; 4],
+    pub color: [f32; 4],
+}
+
+impl GpuInstance {
+    pub(crate) fn new(instance: &DrawInstance) -> Self {
+        let m = instance.world_from_mesh.to_homogeneous().cast::<f32>();
+        Self {
+            world_from_mesh: m.into(),
+            color: instance.color,
+        }
+    }
+}
+
+/// One exact sphere as the GPU reads it: centre (world) and radius, colour.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub(crate) struct GpuSphere {
+    pub centre_radius: [f32; 4],
+    pub color: [f32; 4],
+}
+
+impl GpuSphere {
+    pub(crate) fn new(instance: &DrawInstance, radius: f32) -> Self {
+        let c = instance.world_from_mesh.translation.vector.cast::<f32>();
+        Self {
+            centre_radius: [c.x, c.y, c.z, radius],
+            color: instance.color,
+        }
+    }
+}
+
+/// The per-view uniform block (see `shaders/scene.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub(crate) struct GpuView {
+    pub clip_from_world: [[f32; 4]; 4],
+    pub clip_from_camera: [[f32; 4]; 4],
+    pub camera_from_world: [[f32; 4]; 4],
+    pub intrinsics: [f32; 4],
+    pub params: [f32; 4],
+    pub viewport: [f32; 4],
+    pub direction_to_light: [f32; 4],
+    pub direction_to_light_camera: [f32; 4],
+    pub directional: [f32; 4],
+    pub ambient: [f32; 4],
+}
+
+impl GpuView {
+    /// The uniforms of `camera` drawn at row `row` of an atlas page.
+    pub(crate) fn new(camera: &super::RenderCamera, lights: &Lights, row: u32) -> Self {
+        let d = nalgebra::Vector3::from(lights.direction_to_light);
+        let d = d
+            .try_normalize(1e-12)
+            .unwrap_or_else(nalgebra::Vector3::zeros);
+        let camera_from_world = camera.camera.world_from_camera().inverse();
+        let d_camera = camera_from_world.rotation * d;
+        let rgb = |c: [f32; 3]| [c[0], c[1], c[2], 0.0];
+        let direction = |v: nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        let clip_from_camera = camera.clip_from_camera();
+        let k = camera.camera.intrinsics();
+        Self {
+            clip_from_world: (clip_from_camera * camera_from_world.to_homogeneous())
+                .cast::<f32>()
+                .into(),
+            clip_from_camera: clip_from_camera.cast::<f32>().into(),
+            camera_from_world: camera_from_world.to_homogeneous().cast::<f32>().into(),
+            intrinsics: [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32],
+            params: [k.skew as f32, camera.near as f32, camera.far as f32, 0.0],
+            viewport: [0.0, row as f32, camera.width as f32, camera.height as f32],
+            direction_to_light: direction(d),
+            direction_to_light_camera: direction(d_camera),
+            directional: rgb(lights.directional),
+            ambient: rgb(lights.ambient),
+        }
+    }
+}

@@ -1,0 +1,496 @@
+//! Render targets and read-back: the per-camera GPU textures and buffers
+//! ([`Views`]), and the CPU images they are read back into ([`Frame`],
+//! [`DepthFrame`]).
+
+use image::RgbaImage;
+
+use super::projection::RenderCamera;
+use super::scene::{GpuInstance, GpuSphere};
+use super::{ROW_ALIGNMENT_BYTES, RenderError};
+use crate::camera::PinholeCamera;
+
+/// The depth-buffer format.
+pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The linear-depth read-back format: the f32 depth's bits packed into
+/// RGBA8 (R = least significant byte), because float colour targets are
+/// not renderable on the GL backend.
+pub(crate) const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
+/// Bytes per row of a read-back of `width` pixels of `bytes_per_pixel`:
+/// the next multiple of 256.
+pub(crate) fn padded_stride(width: u32, bytes_per_pixel: usize) -> usize {
+    (width as usize * bytes_per_pixel).div_ceil(ROW_ALIGNMENT_BYTES) * ROW_ALIGNMENT_BYTES
+}
+
+/// A rendered RGBA8 image as read back from the GPU: rows `stride_bytes`
+/// apart (a multiple of 256), each holding `4 * width` bytes of pixels
+/// (R, G, B, A) and then padding. Pixel (u, v) is at byte
+/// `v * stride_bytes + 4 * u`. The vision stage borrows it in place through
+/// [`Frame::view`] / [`Frame::data`]; nothing is un-padded or copied.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    width: u32,
+    height: u32,
+    stride_bytes: usize,
+    data: Vec<u8>,
+}
+
+/// A borrowed view of a [`Frame`]: what the vision stage's `RgbaView::new`
+/// takes (`width, height, stride_bytes, data`).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameView<'a> {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// Bytes from one row to the next (≥ 4 · width).
+    pub stride_bytes: usize,
+    /// `stride_bytes · height` bytes.
+    pub data: &'a [u8],
+}
+
+impl Frame {
+    /// A black, transparent `width`×`height` frame with rows padded to 256 bytes.
+    pub fn new(width: u32, height: u32) -> Self {
+        let stride_bytes = padded_stride(width, 4);
+        Self {
+            width,
+            height,
+            stride_bytes,
+            data: vec![0; stride_bytes * height as usize],
+        }
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Bytes from one row to the next: `4 · width` rounded up to 256.
+    pub fn stride_bytes(&self) -> usize {
+        self.stride_bytes
+    }
+
+    /// All `stride_bytes · height` bytes, padding included.
+    pub fn data(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// All bytes, mutably (padding included).
+    pub fn data_mut(&mut self) -> &mut [u8] {
+        &mut self.data
+    }
+
+    /// The frame as `(width, height, stride_bytes, &data)`, borrowed.
+    pub fn view(&self) -> FrameView<'_> {
+        FrameView {
+            width: self.width,
+            height: self.height,
+            stride_bytes: self.stride_bytes,
+            data: &self.data,
+        }
+    }
+
+    /// Row `v`'s pixels, `4 · width` bytes, without padding.
+    pub fn row(&self, v: u32) -> &[u8] {
+        let start = v as usize * self.stride_bytes;
+        &self.data[start..start + 4 * self.width as usize]
+    }
+
+    /// The rows top to bottom, each `4 · width` bytes without padding.
+    pub fn rows(&self) -> impl ExactSizeIterator<Item = &[u8]> + '_ {
+        let row_bytes = 4 * self.width as usize;
+        self.data
+            .chunks_exact(self.stride_bytes)
+            .map(move |row| &row[..row_bytes])
+    }
+
+    /// Pixel (u, v) as RGBA. Panics outside the image.
+    pub fn pixel(&self, u: u32, v: u32) -> [u8; 4] {
+        assert!(
+            u < self.width && v < self.height,
+            "pixel ({u}, {v}) outside {}x{}",
+            self.width,
+            self.height
+        );
+        let i = v as usize * self.stride_bytes + 4 * u as usize;
+        [
+            self.data[i],
+            self.data[i + 1],
+            self.data[i + 2],
+            self.data[i + 3],
+        ]
+    }
+
+    /// The frame un-padded into an image (one copy).
+    pub fn to_rgba_image(&self) -> RgbaImage {
+        let mut pixels = Vec::with_capacity(4 * self.width as usize * self.height as usize);
+        for row in self.rows() {
+            pixels.extend_from_slice(row);
+        }
+        RgbaImage::from_raw(self.width, self.height, pixels)
+            .expect("rows hold exactly width * height pixels")
+    }
+
+    /// A padded frame holding `image`'s pixels.
+    pub fn from_rgba_image(image: &RgbaImage) -> Self {
+        let mut frame = Self::new(image.width(), image.height());
+        let row_bytes = 4 * image.width() as usize;
+        if row_bytes > 0 {
+            for (dst, src) in frame
+                .data
+                .chunks_exact_mut(frame.stride_bytes)
+                .zip(image.as_raw().chunks_exact(row_bytes))
+            {
+                dst[..row_bytes].copy_from_slice(src);
+            }
+        }
+        frame
+    }
+
+    /// Resizes (and zeroes) the buffer if the size changed.
+    fn ensure_size(&mut self, width: u32, height: u32) {
+        if self.width != width || self.height != height {
+            *self = Self::new(width, height);
+        }
+    }
+}
+
+/// Metric depth along the optical axis (camera-frame Z), metres, one f32
+/// per pixel, rows not padded. 0 where nothing was drawn. Rendered without
+/// anti-aliasing: each value is the depth at the pixel's centre.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthFrame {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width · height` depths, row-major.
+    pub data: Vec<f32>,
+}
+
+impl DepthFrame {
+    /// The depth at pixel (u, v), or `None` where nothing was drawn.
+    pub fn depth(&self, u: u32, v: u32) -> Option<f32> {
+        assert!(u < self.width && v < self.height);
+        let z = self.data[v as usize * self.width as usize + u as usize];
+        (z > 0.0).then_some(z)
+    }
+}
+
+/// The index of a view in its [`Views`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ViewId(pub usize);
+
+/// One atlas page: colour (and MSAA) and depth textures holding several
+/// views stacked vertically, and the read-back buffer of the whole page.
+/// Drawing all views of a page in one render pass, with one clear, one copy
+/// and one map, is about a fifth cheaper on llvmpipe than a pass per view.
+#[derive(Debug)]
+pub(crate) struct GpuTarget {
+    pub width: u32,
+    pub height: u32,
+    /// The multisampled colour attachment (absent without MSAA).
+    pub msaa_color: Option<wgpu::TextureView>,
+    /// The single-sampled colour image (the MSAA resolve target).
+    pub color: wgpu::Texture,
+    pub color_view: wgpu::TextureView,
+    pub depth_view: wgpu::TextureView,
+    pub readback: wgpu::Buffer,
+}
+
+impl GpuTarget {
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        sample_count: u32,
+        width: u32,
+        height: u32,
+        color_format: wgpu::TextureFormat,
+    ) -> Self {
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let texture = |label, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa_color = (sample_count > 1).then(|| {
+            texture(
+                "servocell msaa colour",
+                color_format,
+                sample_count,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+            .create_view(&Default::default())
+        });
+        let color = texture(
+            "servocell colour",
+            color_format,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        let depth = texture(
+            "servocell depth",
+            DEPTH_FORMAT,
+            sample_count,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("servocell read-back"),
+            size: (padded_stride(width, 4) * height as usize) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Self {
+            width,
+            height,
+            msaa_color,
+            color_view: color.create_view(&Default::default()),
+            color,
+            depth_view: depth.create_view(&Default::default()),
+            readback,
+        }
+    }
+}
+
+/// One camera of a [`Views`] set.
+#[derive(Debug)]
+pub(crate) struct View {
+    pub name: String,
+    pub camera: RenderCamera,
+    pub frame: Frame,
+    pub uniform: wgpu::Buffer,
+    pub bind_group: wgpu::BindGroup,
+    /// The atlas page holding this view, and the view's first row there.
+    pub page: usize,
+    pub row: u32,
+}
+
+/// A draw batch: consecutive instances of one mesh.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DrawGroup {
+    pub mesh: usize,
+    pub first_instance: u32,
+    pub instance_count: u32,
+}
+
+/// A set of named cameras rendered together, each with its own resolution
+/// and last read-back [`Frame`]. Made by
+/// [`super::Renderer::create_views`]; one per thread that renders (the
+/// renderer itself is shared). The views are drawn into atlas pages (views
+/// stacked vertically) in one submission; reusing the set frame after
+/// frame allocates nothing.
+#[derive(Debug)]
+pub struct Views {
+    pub(crate) device: wgpu::Device,
+    pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) sample_count: u32,
+    pub(crate) color_format: wgpu::TextureFormat,
+    pub(crate) views: Vec<View>,
+    /// Atlas pages; rebuilt at the next render when `pages_dirty`.
+    pub(crate) pages: Vec<GpuTarget>,
+    pub(crate) pages_dirty: bool,
+    pub(crate) instance_buffer: Option<wgpu::Buffer>,
+    pub(crate) instance_capacity: usize,
+    pub(crate) scratch: Vec<GpuInstance>,
+    pub(crate) sphere_buffer: Option<wgpu::Buffer>,
+    pub(crate) sphere_capacity: usize,
+    pub(crate) spheres: Vec<GpuSphere>,
+    pub(crate) order: Vec<usize>,
+    pub(crate) groups: Vec<DrawGroup>,
+}
+
+impl Views {
+    pub(crate) fn new(
+        device: wgpu::Device,
+        layout: wgpu::BindGroupLayout,
+        sample_count: u32,
+        color_format: wgpu::TextureFormat,
+    ) -> Self {
+        Self {
+            device,
+            layout,
+            sample_count,
+            color_format,
+            views: Vec::new(),
+            pages: Vec::new(),
+            pages_dirty: true,
+            instance_buffer: None,
+            instance_capacity: 0,
+            scratch: Vec::new(),
+            sphere_buffer: None,
+            sphere_capacity: 0,
+            spheres: Vec::new(),
+            order: Vec::new(),
+            groups: Vec::new(),
+        }
+    }
+
+    /// Adds a camera named `name` (also the folder of its PNG frames).
+    pub fn add(
+        &mut self,
+        name: impl Into<String>,
+        camera: RenderCamera,
+    ) -> Result<ViewId, RenderError> {
+        let name = name.into();
+        super::png::check_view_name(&name)?;
+        if self.views.iter().any(|v| v.name == name) {
+            return Err(RenderError::DuplicateView { name });
+        }
+        camera.validate()?;
+        let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("servocell view uniform"),
+            size: std::mem::size_of::<super::scene::GpuView>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("servocell view"),
+            layout: &self.layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniform.as_entire_binding(),
+            }],
+        });
+        self.views.push(View {
+            name,
+            frame: Frame::new(camera.width, camera.height),
+            camera,
+            uniform,
+            bind_group,
+            page: 0,
+            row: 0,
+        });
+        self.pages_dirty = true;
+        Ok(ViewId(self.views.len() - 1))
+    }
+
+    /// Lays the views out on atlas pages (first fit, top to bottom, each
+    /// page at most the device's texture size tall) if anything changed.
+    pub(crate) fn ensure_pages(&mut self) {
+        if !self.pages_dirty {
+            return;
+        }
+        let max_height = self.device.limits().max_texture_dimension_2d;
+        let mut sizes: Vec<(u32, u32)> = Vec::new();
+        for view in &mut self.views {
+            let (w, h) = (view.camera.width, view.camera.height);
+            let last = sizes.len().saturating_sub(1);
+            match sizes.last_mut() {
+                Some((pw, ph)) if *ph + h <= max_height => {
+                    view.page = last;
+                    view.row = *ph;
+                    *pw = (*pw).max(w);
+                    *ph += h;
+                }
+                _ => {
+                    sizes.push((w, h));
+                    view.page = sizes.len() - 1;
+                    view.row = 0;
+                }
+            }
+        }
+        self.pages = sizes
+            .iter()
+            .map(|&(w, h)| GpuTarget::new(&self.device, self.sample_count, w, h, self.color_format))
+            .collect();
+        self.pages_dirty = false;
+    }
+
+    /// The number of views.
+    pub fn len(&self) -> usize {
+        self.views.len()
+    }
+
+    /// Whether there are no views.
+    pub fn is_empty(&self) -> bool {
+        self.views.is_empty()
+    }
+
+    /// The ids of all views, in order.
+    pub fn ids(&self) -> impl Iterator<Item = ViewId> + use<> {
+        (0..self.views.len()).map(ViewId)
+    }
+
+    /// The view called `name`.
+    pub fn find(&self, name: &str) -> Option<ViewId> {
+        self.views.iter().position(|v| v.name == name).map(ViewId)
+    }
+
+    /// A view's name.
+    pub fn name(&self, id: ViewId) -> &str {
+        &self.views[id.0].name
+    }
+
+    /// A view's camera.
+    pub fn camera(&self, id: ViewId) -> &RenderCamera {
+        &self.views[id.0].camera
+    }
+
+    /// Moves or re-calibrates a view's camera (cheap: same resolution and
+    /// GPU targets). For a wrist camera, call this every frame.
+    pub fn set_camera(&mut self, id: ViewId, camera: PinholeCamera) -> Result<(), RenderError> {
+        let mut render_camera = self.views[id.0].camera;
+        render_camera.camera = camera;
+        self.set_render_camera(id, render_camera)
+    }
+
+    /// Replaces a view's camera, resolution and depth range; the GPU
+    /// targets are reallocated (at the next render) only if the resolution
+    /// changed.
+    pub fn set_render_camera(
+        &mut self,
+        id: ViewId,
+        camera: RenderCamera,
+    ) -> Result<(), RenderError> {
+        camera.validate()?;
+        let view = &mut self.views[id.0];
+        if (view.camera.width, view.camera.height) != (camera.width, camera.height) {
+            view.frame.ensure_size(camera.width, camera.height);
+            self.pages_dirty = true;
+        }
+        view.camera = camera;
+        Ok(())
+    }
+
+    /// The frame last rendered for a view (black before the first render).
+    pub fn frame(&self, id: ViewId) -> &Frame {
+        &self.views[id.0].frame
+    }
+
+    /// Takes a view's last frame out (e.g. to send it to another thread),
+    /// leaving a fresh buffer of the same size in its place.
+    pub fn take_frame(&mut self, id: ViewId) -> Frame {
+        let view = &mut self.views[id.0];
+        let fresh = Frame::new(view.frame.width, view.frame.height);
+        std::mem::replace(&mut view.frame, fresh)
+    }
+
+    /// Writes every view's last frame to `dir/frames/<name>/<index>.png`
+    /// (six digits), atomically; returns the paths written.
+    pub fn save_pngs(
+        &self,
+        dir: impl AsRef<std::path::Path>,
+        frame_index: u64,
+    ) -> Result<Vec<std::path::PathBuf>, RenderError> {
+        self.views
+            .iter()
+            .map(|v| super::png::save_frame_png(dir.as_ref(), &v.name, frame_index, &v.frame))
+            .collect()
+    }
+}

@@ -1,0 +1,1310 @@
+//! The render stage's tests: shaders, projection to the camera model's
+//! pixel grid, marker centroids, determinism, threads, row padding, depth,
+//! meshes, atomic PNG saving, and one representative frame to look at.
+//!
+//! Run with `cargo test --release` (WGPU_BACKEND=gl|vulkan picks a backend).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use nalgebra::{Point3, Vector2, Vector3, Vector4};
+use servocell::camera::{Intrinsics, PinholeCamera};
+use servocell::geometry::Pose;
+use servocell::render::{
+    DrawInstance, Frame, Lights, RenderCamera, RenderError, Renderer, RendererOptions, Scene,
+    TriangleMesh, clip_from_camera, frame_png_path, save_frame_png, save_png_atomic,
+};
+
+// ---------------------------------------------------------------- helpers
+
+/// One renderer for the whole test binary, shared by all test threads
+/// (which is itself a test of sharing it).
+fn renderer() -> &'static Renderer {
+    static RENDERER: OnceLock<Renderer> = OnceLock::new();
+    RENDERER.get_or_init(|| {
+        let renderer =
+            Renderer::new().expect("a render adapter (see the error for what to install)");
+        let info = renderer.adapter_info();
+        eprintln!(
+            "adapter: {} ({:?}, {:?}, driver {} {}), {}x MSAA",
+            info.name,
+            info.backend,
+            info.device_type,
+            info.driver,
+            info.driver_info,
+            renderer.sample_count()
+        );
+        renderer
+    })
+}
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn look_at(intrinsics: Intrinsics, centre: [f64; 3], target: [f64; 3]) -> PinholeCamera {
+    let centre = Point3::from(centre);
+    let forward = Point3::from(target) - centre;
+    PinholeCamera::look_along(intrinsics, centre, forward, Vector3::new(0.0, 0.0, -1.0)).unwrap()
+}
+
+/// The camera of a test case: name, size, intrinsics, pose.
+struct Case {
+    name: &'static str,
+    camera: RenderCamera,
+    marker_radius: f64,
+    depths: [f64; 2],
+}
+
+fn cases() -> Vec<Case> {
+    let stereo = Intrinsics::new(800.0, 800.0, 319.5, 239.5, 0.0).unwrap();
+    // Wrist-like: short focal length, skew, principal point off centre.
+    let wrist = Intrinsics::new(300.0, 305.0, 210.3, 140.8, 1.5).unwrap();
+    // A width that is not a multiple of 64 (4 * 500 = 2000 bytes a row).
+    let odd = Intrinsics::new(620.0, 615.0, 247.2, 190.1, 0.0).unwrap();
+    vec![
+        Case {
+            name: "stereo 640x480 f800",
+            camera: RenderCamera::new(look_at(stereo, [0.4, -1.6, 1.1], [0.0, 0.0, 0.5]), 640, 480)
+                .unwrap(),
+            marker_radius: 0.025,
+            depths: [1.0, 2.5],
+        },
+        Case {
+            name: "wrist 400x300 f300 skew",
+            camera: RenderCamera::new(look_at(wrist, [0.0, 0.0, 1.5], [0.1, 0.2, 0.0]), 400, 300)
+                .unwrap(),
+            marker_radius: 0.03,
+            depths: [1.0, 1.6],
+        },
+        Case {
+            name: "odd 500x375 f620",
+            camera: RenderCamera::new(look_at(odd, [-1.2, -1.0, 1.4], [0.2, 0.1, 0.3]), 500, 375)
+                .unwrap(),
+            marker_radius: 0.02,
+            depths: [1.0, 2.0],
+        },
+    ]
+}
+
+/// The world point imaged at pixel (u, v) at depth Z.
+fn point_at_pixel(camera: &PinholeCamera, u: f64, v: f64, depth: f64) -> Point3<f64> {
+    let n = camera
+        .intrinsics()
+        .normalized_from_pixel(&Vector2::new(u, v));
+    camera.world_from_camera() * Point3::new(n.x * depth, n.y * depth, depth)
+}
+
+/// The exact centroid and area (pixels) of the image of a sphere. Its
+/// silhouette is the section of the tangent cone (apex at the camera
+/// centre, axis d through the sphere's centre C, half-angle α with
+/// sin α = R/|C|) by the image plane: the normalised points q with
+/// p = (q, 1) and (p·d)² = cos²α |p|², the conic pᵀ(d dᵀ − cos²α I)p = 0,
+/// i.e. qᵀA q + 2bᵀq + c = 0, an ellipse centred at q₀ = −A⁻¹b with area
+/// π |bᵀA⁻¹b − c| / √det A. K is affine on the image plane, so it maps
+/// that centroid to the pixel centroid exactly and scales the area by
+/// fx·fy. (The centroid is NOT the projection of C: the ellipse is
+/// stretched away from the principal point.) Cross-checked against the
+/// closed form along the major axis, e (tan(θ+α) + tan(θ−α)) / 2.
+fn sphere_silhouette(
+    camera: &PinholeCamera,
+    centre: &Point3<f64>,
+    radius: f64,
+) -> (Vector2<f64>, f64) {
+    let c = camera.point_in_camera(centre).coords;
+    let distance = c.norm();
+    let d = c / distance;
+    let cos2 = 1.0 - (radius / distance).powi(2);
+    let m = d * d.transpose() - nalgebra::Matrix3::identity() * cos2;
+    let a = m.fixed_view::<2, 2>(0, 0).into_owned();
+    let b = m.fixed_view::<2, 1>(0, 2).into_owned();
+    let a_inv = a.try_inverse().unwrap();
+    let q0 = -(a_inv * b);
+    let k = (b.transpose() * a_inv * b)[(0, 0)] - m[(2, 2)];
+    let area = std::f64::consts::PI * k.abs() / a.determinant().sqrt();
+    // Cross-check: the midpoint of the major axis.
+    let alpha = (radius / distance).asin();
+    let theta = d.z.clamp(-1.0, 1.0).acos();
+    let rho = d.xy().norm();
+    let closed_form = if rho < 1e-15 {
+        Vector2::zeros()
+    } else {
+        d.xy() / rho * (0.5 * ((theta + alpha).tan() + (theta - alpha).tan()))
+    };
+    assert!((closed_form - q0).norm() < 1e-12, "{closed_form} vs {q0}");
+    let intrinsics = camera.intrinsics();
+    (
+        intrinsics.pixel_from_normalized(&q0),
+        area * intrinsics.fx * intrinsics.fy,
+    )
+}
+
+/// Coverage-weighted centroid of a red marker on a pure green background:
+/// a pixel's colour is a·marker + (1−a)·green with marker green = 0 under
+/// any shading, so its coverage a is exactly 1 − G/255 (to 8-bit
+/// rounding). Returns the centroid and the covered area in pixels.
+fn coverage_centroid(frame: &Frame) -> (Vector2<f64>, f64) {
+    let (mut sum, mut su, mut sv) = (0.0, 0.0, 0.0);
+    for (v, row) in frame.rows().enumerate() {
+        for (u, px) in row.chunks_exact(4).enumerate() {
+            if px[1] < 255 {
+                let a = f64::from(255 - px[1]) / 255.0;
+                sum += a;
+                su += a * u as f64;
+                sv += a * v as f64;
+            }
+        }
+    }
+    (Vector2::new(su / sum, sv / sum), sum)
+}
+
+const RED: [f32; 4] = [1.0, 0.0, 0.0, 1.0];
+const GREEN_BACKGROUND: [f32; 4] = [0.0, 1.0, 0.0, 1.0];
+
+// ---------------------------------------------------------------- device
+
+#[test]
+fn renderer_is_send_and_sync() {
+    fn shareable<T: Send + Sync>() {}
+    shareable::<Renderer>();
+    shareable::<servocell::render::Views>();
+    shareable::<Frame>();
+}
+
+#[test]
+fn shaders_parse_and_validate() {
+    let renderer = renderer();
+    renderer
+        .validate_wgsl("scene.wgsl", include_str!("../shaders/scene.wgsl"))
+        .expect("the scene shader validates");
+    // A syntax error and a type error are both caught, with naga's message.
+    let syntax = renderer
+        .validate_wgsl("broken.wgsl", "fn main( {")
+        .unwrap_err();
+    assert!(matches!(syntax, RenderError::Shader { .. }), "{syntax}");
+    assert!(syntax.to_string().contains("broken.wgsl"), "{syntax}");
+    let types = renderer
+        .validate_wgsl(
+            "types.wgsl",
+            "fn f() -> f32 { return vec2<f32>(1.0, 2.0); }",
+        )
+        .unwrap_err();
+    assert!(matches!(types, RenderError::Shader { .. }), "{types}");
+}
+
+#[test]
+fn no_adapter_is_a_clear_error_not_a_panic() {
+    // Neither backend is compiled in on Linux, so no adapter can exist.
+    let error = Renderer::with_options(RendererOptions {
+        backends: Some(wgpu::Backends::METAL | wgpu::Backends::DX12),
+        ..Default::default()
+    })
+    .unwrap_err();
+    let message = error.to_string();
+    assert!(matches!(error, RenderError::NoAdapter { .. }), "{message}");
+    for needle in [
+        "libegl1",
+        "libgl1-mesa-dri",
+        "mesa-vulkan-drivers",
+        "WGPU_BACKEND",
+    ] {
+        assert!(message.contains(needle), "{needle} missing from: {message}");
+    }
+}
+
+#[test]
+fn renderers_can_be_created_and_used_in_parallel_threads() {
+    let frames: Vec<Frame> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..2)
+            .map(|_| {
+                s.spawn(|| {
+                    let renderer = Renderer::new().unwrap();
+                    let (scene, camera) = marker_scene(&renderer, 0.0);
+                    renderer.render_frame(&scene, &camera).unwrap()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(frames[0], frames[1]);
+}
+
+// ------------------------------------------------------------ projection
+
+#[test]
+fn projection_matrix_maps_points_to_model_pixels_plus_half() {
+    // In framebuffer coordinates the centre of model pixel (u, v) is
+    // (u + 0.5, v + 0.5); the viewport maps NDC to x = (x+1) W/2,
+    // y = (1−y) H/2, depth z/w in 0..1.
+    for case in cases() {
+        let cam = &case.camera;
+        let k = cam.camera.intrinsics();
+        let m = clip_from_camera(k, cam.width, cam.height, cam.near, cam.far);
+        for (i, p) in [
+            [0.1, -0.2, 1.3],
+            [-0.5, 0.4, 2.0],
+            [0.03, 0.07, 0.2],
+            [1.0, 1.0, 10.0],
+        ]
+        .iter()
+        .enumerate()
+        {
+            let p = Point3::from(*p);
+            let clip = m * Vector4::new(p.x, p.y, p.z, 1.0);
+            let ndc = clip.xyz() / clip.w;
+            let x_fb = (ndc.x + 1.0) * f64::from(cam.width) / 2.0;
+            let y_fb = (1.0 - ndc.y) * f64::from(cam.height) / 2.0;
+            let model = cam.camera.pixel_of_camera_point(&p);
+            assert!(
+                (x_fb - (model.x + 0.5)).abs() < 1e-9,
+                "{} point {i}",
+                case.name
+            );
+            assert!(
+                (y_fb - (model.y + 0.5)).abs() < 1e-9,
+                "{} point {i}",
+                case.name
+            );
+            assert!(clip.w == p.z);
+            assert!((0.0..=1.0).contains(&ndc.z));
+        }
+        // Near maps to depth 0, far to 1.
+        let near = m * Vector4::new(0.0, 0.0, cam.near, 1.0);
+        let far = m * Vector4::new(0.0, 0.0, cam.far, 1.0);
+        assert!((near.z / near.w).abs() < 1e-12);
+        assert!((far.z / far.w - 1.0).abs() < 1e-12);
+    }
+}
+
+/// A straight edge placed exactly on the boundary between two pixel
+/// columns (model u = 99.5) must leave column 99 fully covered and column
+/// 100 empty. A half-pixel error in the projection would half-cover one of
+/// them, and MSAA would show it as an intermediate value.
+#[test]
+fn an_edge_on_a_pixel_boundary_covers_whole_pixels() {
+    let renderer = renderer();
+    let k = Intrinsics::new(500.0, 500.0, 159.5, 119.5, 0.0).unwrap();
+    let camera = PinholeCamera::look_along(
+        k,
+        Point3::origin(),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(0.0, 1.0, 0.0),
+    )
+    .unwrap(); // world = camera frame
+    let view = RenderCamera::new(camera, 320, 240).unwrap();
+    let depth = 2.0;
+    // Left edge of a big box face at u = 99.5 and top edge at v = 59.5,
+    // both on the principal point's side of the edge, so the slab's side
+    // faces are hidden.
+    let x_edge = (99.5 - k.cx) / k.fx * depth;
+    let y_edge = (59.5 - k.cy) / k.fy * depth;
+    let size = 4.0;
+    let slab = renderer
+        .upload_mesh(&TriangleMesh::cuboid([size, size, 0.01]))
+        .unwrap();
+    let mut scene = Scene::new();
+    scene.background = [0.0, 0.0, 0.0, 1.0];
+    scene.lights = Lights::unlit();
+    scene.add(
+        slab,
+        Pose::translation(x_edge + size / 2.0, y_edge + size / 2.0, depth + 0.005),
+        [1.0, 1.0, 1.0, 1.0],
+    );
+    let frame = renderer.render_frame(&scene, &view).unwrap();
+    for v in 0..240 {
+        let expected_row = v >= 60;
+        assert_eq!(frame.pixel(99, v)[0], 0, "row {v} col 99");
+        assert_eq!(
+            frame.pixel(100, v)[0],
+            if expected_row { 255 } else { 0 },
+            "row {v} col 100"
+        );
+    }
+    for u in 0..320 {
+        let expected_col = u >= 100;
+        assert_eq!(frame.pixel(u, 59)[0], 0, "col {u} row 59");
+        assert_eq!(
+            frame.pixel(u, 60)[0],
+            if expected_col { 255 } else { 0 },
+            "col {u} row 60"
+        );
+    }
+}
+
+// --------------------------------------------------------------- markers
+
+/// A sphere marker at many known positions across the image (centre up to
+/// its radius + 3 px from the border) for three cameras: the
+/// coverage-weighted centroid of its pixels is within 0.25 px of the exact
+/// centroid of the sphere's silhouette (see `sphere_silhouette`:
+/// we compare with the exact ellipse centroid rather than the projection
+/// of the centre, whose perspective bias reaches 0.1 px near the borders
+/// of the 800 px camera; the bias is printed).
+#[test]
+fn marker_centroids_match_the_camera_model() {
+    marker_centroids(renderer(), true);
+}
+
+/// The same with the spheres drawn as triangle meshes (1280 triangles),
+/// anti-aliased by 4x MSAA.
+#[test]
+fn triangle_sphere_centroids_match_the_camera_model_with_msaa() {
+    let renderer = msaa_renderer();
+    assert_eq!(renderer.sample_count(), 4, "the adapter offers no 4x MSAA");
+    marker_centroids(renderer, false);
+}
+
+fn msaa_renderer() -> &'static Renderer {
+    static RENDERER: OnceLock<Renderer> = OnceLock::new();
+    RENDERER.get_or_init(|| {
+        Renderer::with_options(RendererOptions {
+            msaa_samples: 4,
+            ..Default::default()
+        })
+        .unwrap()
+    })
+}
+
+fn marker_centroids(renderer: &Renderer, exact: bool) {
+    let kind = if exact {
+        "exact sphere"
+    } else {
+        "triangle sphere"
+    };
+    for case in cases() {
+        let cam = &case.camera;
+        let mut views = renderer.create_views();
+        let id = views.add("marker", *cam).unwrap();
+        let mut scene = Scene::new();
+        scene.background = GREEN_BACKGROUND;
+        let r = case.marker_radius;
+        let mesh = if exact {
+            TriangleMesh::sphere(r)
+        } else {
+            TriangleMesh::sphere_with_subdivisions(r, 3)
+        };
+        assert_eq!(mesh.exact_sphere.is_some(), exact);
+        let sphere = renderer.upload_mesh(&mesh).unwrap();
+        let marker = scene.add(sphere, Pose::identity(), RED);
+        let (w, h) = (f64::from(cam.width), f64::from(cam.height));
+        let k = cam.camera.intrinsics();
+        let (nu, nv) = (7, 5);
+        let mut worst: f64 = 0.0;
+        let mut worst_bias: f64 = 0.0;
+        let mut sum_sq = 0.0;
+        let mut count = 0;
+        for j in 0..nv {
+            for i in 0..nu {
+                let depth =
+                    case.depths[0] + (case.depths[1] - case.depths[0]) * ((i + j) % 4) as f64 / 3.0;
+                let radius_px = k.fx.max(k.fy) * r / depth * 1.15;
+                let margin = radius_px + 3.0;
+                let u = margin + (w - 1.0 - 2.0 * margin) * i as f64 / (nu - 1) as f64;
+                let v = margin + (h - 1.0 - 2.0 * margin) * j as f64 / (nv - 1) as f64;
+                let centre = point_at_pixel(&cam.camera, u, v, depth);
+                scene.set_pose(marker, Pose::translation(centre.x, centre.y, centre.z));
+                renderer.render(&scene, &mut views).unwrap();
+                let frame = views.frame(id);
+                // Fully inside: no marker pixel on the border.
+                for x in 0..cam.width {
+                    assert_eq!(frame.pixel(x, 0)[1], 255, "{} touches the top", case.name);
+                    assert_eq!(frame.pixel(x, cam.height - 1)[1], 255);
+                }
+                for y in 0..cam.height {
+                    assert_eq!(frame.pixel(0, y)[1], 255, "{} touches the left", case.name);
+                    assert_eq!(frame.pixel(cam.width - 1, y)[1], 255);
+                }
+                let (measured, area) = coverage_centroid(frame);
+                let (exact, expected_area) = sphere_silhouette(&cam.camera, &centre, r);
+                let projected = cam.camera.project(&centre).unwrap();
+                assert!(
+                    (area / expected_area - 1.0).abs() < 0.03,
+                    "{}: area {area:.1} px, about {expected_area:.1} expected",
+                    case.name
+                );
+                let error = (measured - exact).norm();
+                sum_sq += error * error;
+                count += 1;
+                worst = worst.max(error);
+                worst_bias = worst_bias.max((exact - projected).norm());
+                assert!(
+                    error < 0.25,
+                    "{kind}, {}: marker at ({u:.1}, {v:.1}) depth {depth}: centroid ({:.3}, {:.3}), \
+                     silhouette centroid ({:.3}, {:.3}), error {error:.3} px",
+                    case.name,
+                    measured.x,
+                    measured.y,
+                    exact.x,
+                    exact.y
+                );
+            }
+        }
+        eprintln!(
+            "{kind}, {}: {count} positions, centroid error max {worst:.3} px, rms {:.3} px; \
+             perspective bias of the centre's projection up to {worst_bias:.3} px",
+            case.name,
+            (sum_sq / f64::from(count)).sqrt()
+        );
+    }
+}
+
+/// Red, green and blue markers keep their hue under Lambert shading (the
+/// vision stage tells them apart by colour).
+#[test]
+fn shaded_markers_keep_their_colours() {
+    let renderer = renderer();
+    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.03)).unwrap();
+    let case = &cases()[0];
+    let cam = &case.camera;
+    let mut scene = Scene::new();
+    scene.background = [0.5, 0.5, 0.5, 1.0];
+    let colours = [
+        [0.9, 0.1, 0.1, 1.0],
+        [0.1, 0.8, 0.1, 1.0],
+        [0.1, 0.2, 0.9, 1.0],
+    ];
+    let mut centres = Vec::new();
+    for (i, colour) in colours.iter().enumerate() {
+        let c = point_at_pixel(&cam.camera, 200.0 + 120.0 * i as f64, 240.0, 1.5);
+        scene.add(sphere, Pose::translation(c.x, c.y, c.z), *colour);
+        centres.push(cam.camera.project(&c).unwrap());
+    }
+    let frame = renderer.render_frame(&scene, cam).unwrap();
+    for (channel, centre) in centres.iter().enumerate() {
+        // Every pixel well inside the marker: its channel dominates.
+        for dv in -8i32..=8 {
+            for du in -8i32..=8 {
+                if du * du + dv * dv > 64 {
+                    continue;
+                }
+                let px = frame.pixel(
+                    (centre.x.round() as i32 + du) as u32,
+                    (centre.y.round() as i32 + dv) as u32,
+                );
+                let own = f64::from(px[channel]);
+                let others = (0..3).filter(|&c| c != channel).map(|c| f64::from(px[c]));
+                for other in others {
+                    assert!(own > 2.0 * other, "marker {channel} pixel {px:?}");
+                }
+                assert!(own > 60.0, "marker {channel} too dark: {px:?}");
+            }
+        }
+    }
+}
+
+fn marker_scene(renderer: &Renderer, shift: f64) -> (Scene, RenderCamera) {
+    let case = &cases()[0];
+    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.025)).unwrap();
+    let cube = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.1, 0.2, 0.3]))
+        .unwrap();
+    let mut scene = Scene::new();
+    let c = point_at_pixel(&case.camera.camera, 300.0 + shift, 200.0, 1.4);
+    scene.add(sphere, Pose::translation(c.x, c.y, c.z), RED);
+    scene.add(
+        cube,
+        Pose::new(
+            Vector3::new(0.1, 0.0, 0.4),
+            Vector3::new(0.2, 0.3, 0.5 + shift),
+        ),
+        [0.9, 0.5, 0.1, 1.0],
+    );
+    (scene, case.camera)
+}
+
+#[test]
+fn rendering_is_deterministic_and_poses_matter() {
+    let renderer = renderer();
+    let (scene, camera) = marker_scene(renderer, 0.0);
+    let mut views = renderer.create_views();
+    let id = views.add("a", camera).unwrap();
+    renderer.render(&scene, &mut views).unwrap();
+    let first = views.frame(id).clone();
+    renderer.render(&scene, &mut views).unwrap();
+    assert!(
+        first == *views.frame(id),
+        "same scene, same camera, different bytes"
+    );
+    assert_eq!(first, renderer.render_frame(&scene, &camera).unwrap());
+    let (moved, _) = marker_scene(renderer, 0.3);
+    renderer.render(&moved, &mut views).unwrap();
+    assert!(
+        first != *views.frame(id),
+        "a moved object did not change the image"
+    );
+    // Moving the camera changes it too; moving it back restores it.
+    let pose = *camera.camera.world_from_camera();
+    views
+        .set_camera(
+            id,
+            camera
+                .camera
+                .with_pose(Pose::translation(0.01, 0.0, 0.0) * pose),
+        )
+        .unwrap();
+    renderer.render(&scene, &mut views).unwrap();
+    assert!(first != *views.frame(id));
+    views.set_camera(id, camera.camera).unwrap();
+    renderer.render(&scene, &mut views).unwrap();
+    assert!(first == *views.frame(id));
+}
+
+#[test]
+fn several_threads_render_at_once() {
+    let renderer = renderer();
+    let shifts = [0.0, 0.05, 0.1, 0.15];
+    let reference: Vec<Frame> = shifts
+        .iter()
+        .map(|&s| {
+            let (scene, camera) = marker_scene(renderer, s);
+            renderer.render_frame(&scene, &camera).unwrap()
+        })
+        .collect();
+    let parallel: Vec<Vec<Frame>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = shifts
+            .iter()
+            .map(|&s| {
+                scope.spawn(move || {
+                    let (scene, camera) = marker_scene(renderer, s);
+                    let mut views = renderer.create_views();
+                    let id = views.add("t", camera).unwrap();
+                    (0..10)
+                        .map(|_| {
+                            renderer.render(&scene, &mut views).unwrap();
+                            views.frame(id).clone()
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (frames, expected) in parallel.iter().zip(&reference) {
+        for frame in frames {
+            assert!(frame == expected, "a concurrent render differs");
+        }
+    }
+}
+
+#[test]
+fn many_cameras_of_different_sizes_in_one_render() {
+    let renderer = renderer();
+    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.025)).unwrap();
+    let mut scene = Scene::new();
+    scene.background = GREEN_BACKGROUND;
+    let centre = Point3::new(0.05, 0.02, 0.45);
+    scene.add(sphere, Pose::translation(centre.x, centre.y, centre.z), RED);
+    let mut views = renderer.create_views();
+    let ids: Vec<_> = cases()
+        .iter()
+        .enumerate()
+        .map(|(i, c)| views.add(format!("cam{i}"), c.camera).unwrap())
+        .collect();
+    let stats = renderer.render(&scene, &mut views).unwrap();
+    assert_eq!(stats.draw_calls, 3);
+    let views_frames: Vec<Frame> = ids.iter().map(|&id| views.frame(id).clone()).collect();
+    for (id, case) in ids.iter().zip(cases()) {
+        let frame = views.frame(*id);
+        assert_eq!(
+            (frame.width(), frame.height()),
+            (case.camera.width, case.camera.height)
+        );
+        let (measured, _) = coverage_centroid(frame);
+        let (exact, _) = sphere_silhouette(&case.camera.camera, &centre, 0.025);
+        assert!(
+            (measured - exact).norm() < 0.25,
+            "{}: {measured} vs {exact}",
+            case.name
+        );
+    }
+    // The zero-copy variant lends the same pixels straight from the mapped
+    // atlas page.
+    let mut seen = 0;
+    renderer
+        .render_with(&scene, &mut views, |id, view| {
+            let frame = views_frames[id.0].clone();
+            assert_eq!((view.width, view.height), (frame.width(), frame.height()));
+            assert_eq!(view.stride_bytes % 256, 0);
+            for v in 0..view.height as usize {
+                let row = &view.data[v * view.stride_bytes..][..4 * view.width as usize];
+                assert_eq!(row, frame.row(v as u32), "view {} row {v}", id.0);
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, 3);
+    assert!(views.add("cam0", cases()[0].camera).is_err());
+    assert!(views.add("a/b", cases()[0].camera).is_err());
+}
+
+#[test]
+fn an_unknown_mesh_handle_is_an_error() {
+    let renderer = renderer();
+    let other = Renderer::with_options(RendererOptions {
+        msaa_samples: 1,
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(other.sample_count(), 1);
+    for _ in 0..300 {
+        other.upload_mesh(&TriangleMesh::plane(1.0, 1.0)).unwrap();
+    }
+    let foreign = other.upload_mesh(&TriangleMesh::plane(1.0, 1.0)).unwrap();
+    let mut scene = Scene::new();
+    scene.instances.push(DrawInstance {
+        mesh: foreign,
+        world_from_mesh: Pose::identity(),
+        color: RED,
+    });
+    let camera = cases()[0].camera;
+    assert!(
+        renderer.mesh_count() <= foreign.index(),
+        "upload more meshes to `other`"
+    );
+    let error = renderer.render_frame(&scene, &camera).unwrap_err();
+    assert!(matches!(error, RenderError::UnknownMesh { .. }), "{error}");
+    // Without MSAA, triangle meshes have hard edges (coverage 0 or 1)...
+    let mut scene = Scene::new();
+    scene.background = GREEN_BACKGROUND;
+    let s = other
+        .upload_mesh(&TriangleMesh::sphere_with_subdivisions(0.03, 3))
+        .unwrap();
+    let c = point_at_pixel(&camera.camera, 320.0, 240.0, 1.2);
+    scene.add(s, Pose::translation(c.x, c.y, c.z), RED);
+    let frame = other.render_frame(&scene, &camera).unwrap();
+    let greens = |f: &Frame| {
+        f.rows()
+            .flat_map(|r| r.chunks_exact(4))
+            .map(|p| p[1])
+            .collect::<Vec<_>>()
+    };
+    assert!(greens(&frame).iter().all(|&g| g == 0 || g == 255));
+    // ...but exact spheres are anti-aliased analytically.
+    scene.instances[0].mesh = other.upload_mesh(&TriangleMesh::sphere(0.03)).unwrap();
+    let frame = other.render_frame(&scene, &camera).unwrap();
+    let partial = greens(&frame)
+        .iter()
+        .filter(|&&g| g != 0 && g != 255)
+        .count();
+    assert!(partial > 50, "{partial} anti-aliased edge pixels");
+}
+
+// ------------------------------------------------------------- read-back
+
+#[test]
+fn padded_rows_round_trip() {
+    // Widths whose 4*width is not a multiple of 256.
+    for (w, h) in [(37u32, 5u32), (500, 3), (333, 7), (1, 1), (64, 2)] {
+        let pixels: Vec<u8> = (0..w * h * 4).map(|i| (i * 7 % 251) as u8).collect();
+        let image = image::RgbaImage::from_raw(w, h, pixels).unwrap();
+        let frame = Frame::from_rgba_image(&image);
+        assert_eq!(frame.stride_bytes() % 256, 0);
+        assert!(frame.stride_bytes() >= 4 * w as usize);
+        assert_eq!(frame.data().len(), frame.stride_bytes() * h as usize);
+        assert_eq!(frame.to_rgba_image(), image);
+        for v in 0..h {
+            for u in 0..w {
+                assert_eq!(frame.pixel(u, v), image.get_pixel(u, v).0);
+            }
+        }
+        let view = frame.view();
+        assert_eq!(
+            (view.width, view.height, view.stride_bytes),
+            (w, h, frame.stride_bytes())
+        );
+    }
+}
+
+/// A rendered frame 333 px wide (1332 bytes a row, padded to 1536): a
+/// vertical edge at a known column must be at the same column in every
+/// row, and the frame must match the camera-model geometry in the last
+/// column too (a wrong stride would shear the image).
+#[test]
+fn rendered_frames_with_padded_rows_are_not_sheared() {
+    let renderer = renderer();
+    // The edge lies left of the principal point, so the slab's side face
+    // (at the edge, facing away from the axis) is hidden.
+    let k = Intrinsics::new(400.0, 400.0, 250.0, 100.0, 0.0).unwrap();
+    let camera = PinholeCamera::look_along(
+        k,
+        Point3::origin(),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(0.0, 1.0, 0.0),
+    )
+    .unwrap();
+    let view = RenderCamera::new(camera, 333, 201).unwrap();
+    let slab = renderer
+        .upload_mesh(&TriangleMesh::cuboid([4.0, 4.0, 0.01]))
+        .unwrap();
+    let mut scene = Scene::new();
+    scene.background = [0.0, 0.0, 0.0, 1.0];
+    scene.lights = Lights::unlit();
+    // Left edge on the boundary between columns 210 and 211.
+    let x_edge = (210.5 - k.cx) / k.fx * 2.0;
+    scene.add(
+        slab,
+        Pose::translation(x_edge + 2.0, 0.0, 2.005),
+        [0.2, 0.4, 1.0, 1.0],
+    );
+    let frame = renderer.render_frame(&scene, &view).unwrap();
+    assert_eq!(frame.stride_bytes(), 1536);
+    let expected = [51u8, 102, 255, 255];
+    for v in 0..201 {
+        assert_eq!(frame.pixel(210, v), [0, 0, 0, 255], "row {v}");
+        assert_eq!(frame.pixel(211, v), expected, "row {v}");
+        assert_eq!(frame.pixel(332, v), expected, "row {v}");
+        let row = frame.row(v);
+        assert_eq!(row.len(), 333 * 4);
+        assert_eq!(&row[row.len() - 4..], &expected);
+    }
+    let image = frame.to_rgba_image();
+    assert_eq!(image.get_pixel(332, 200).0, expected);
+    assert_eq!(image.get_pixel(0, 0).0, [0, 0, 0, 255]);
+}
+
+#[test]
+fn depth_read_back_is_metric_depth_along_the_optical_axis() {
+    let renderer = renderer();
+    let case = &cases()[1]; // skewed wrist camera
+    let cam = &case.camera;
+    let slab = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.3]))
+        .unwrap();
+    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.05)).unwrap();
+    let mut scene = Scene::new();
+    // A box face-on to the camera, its near face at depth 1.2.
+    let rotation = cam.camera.world_from_camera().rotation;
+    let box_centre = point_at_pixel(&cam.camera, 100.0, 150.0, 1.35);
+    scene.add(
+        slab,
+        Pose::from_parts(box_centre.coords.into(), rotation),
+        [1.0; 4],
+    );
+    let sphere_centre = point_at_pixel(&cam.camera, 300.0, 150.0, 1.0);
+    scene.add(
+        sphere,
+        Pose::translation(sphere_centre.x, sphere_centre.y, sphere_centre.z),
+        RED,
+    );
+    let depth = renderer.render_depth(&scene, cam).unwrap();
+    assert_eq!((depth.width, depth.height), (400, 300));
+    for (u, v) in [(100, 150), (90, 140), (110, 160)] {
+        let z = depth.depth(u, v).expect("the box is there");
+        assert!(
+            (f64::from(z) - 1.2).abs() < 1e-4,
+            "box depth {z} at ({u}, {v})"
+        );
+    }
+    // Sphere: the ray through the pixel of its centre meets it at distance
+    // |C| - R, i.e. depth (|C| - R) cos(angle to the axis).
+    let c = cam.camera.point_in_camera(&sphere_centre).coords;
+    let expected = (c.norm() - 0.05) * c.z / c.norm();
+    let z = depth.depth(300, 150).unwrap();
+    assert!(
+        (f64::from(z) - expected).abs() < 2e-3,
+        "sphere depth {z} vs {expected}"
+    );
+    assert_eq!(depth.depth(5, 5), None);
+}
+
+// --------------------------------------------------------------- meshes
+
+fn signed_volume(mesh: &TriangleMesh) -> f64 {
+    mesh.indices
+        .chunks_exact(3)
+        .map(|t| {
+            let p = |i: u32| Vector3::from(mesh.positions[i as usize].map(f64::from));
+            p(t[0]).dot(&p(t[1]).cross(&p(t[2]))) / 6.0
+        })
+        .sum()
+}
+
+fn bounds(mesh: &TriangleMesh) -> ([f32; 3], [f32; 3]) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in &mesh.positions {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    (lo, hi)
+}
+
+#[test]
+fn primitives_are_closed_outward_and_the_right_size() {
+    let b = TriangleMesh::cuboid([0.2, 0.4, 0.6]);
+    b.validate("box").unwrap();
+    assert_eq!(b.triangle_count(), 12);
+    assert!((signed_volume(&b) - 0.048).abs() < 1e-6);
+    assert_eq!(bounds(&b), ([-0.1, -0.2, -0.3], [0.1, 0.2, 0.3]));
+
+    let c = TriangleMesh::cylinder(0.05, 0.3);
+    c.validate("cylinder").unwrap();
+    let (lo, hi) = bounds(&c);
+    assert!((lo[2] + 0.15).abs() < 1e-7 && (hi[2] - 0.15).abs() < 1e-7);
+    assert!((hi[0] - 0.05).abs() < 1e-7);
+    let polygon = 0.5 * 48.0 * (std::f64::consts::TAU / 48.0).sin() * 0.05f64.powi(2) * 0.3;
+    assert!(
+        (signed_volume(&c) - polygon).abs() < 1e-6,
+        "{}",
+        signed_volume(&c)
+    );
+
+    let r = 0.025;
+    let s = TriangleMesh::sphere(r);
+    s.validate("sphere").unwrap();
+    assert_eq!(s.triangle_count(), 1280);
+    let sphere_volume = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let v = signed_volume(&s);
+    assert!(
+        v > 0.0 && (v / sphere_volume - 1.0).abs() < 0.01,
+        "{v} vs {sphere_volume}"
+    );
+    // Roundness: every face's plane lies at least 0.995 r from the centre,
+    // so a 10 px marker's silhouette is within 0.05 px of a circle.
+    let mut closest = f64::INFINITY;
+    for t in s.indices.chunks_exact(3) {
+        let p = |i: u32| Vector3::from(s.positions[i as usize].map(f64::from));
+        let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+        let n = (b - a).cross(&(c - a)).normalize();
+        closest = closest.min(n.dot(&a));
+    }
+    eprintln!("sphere faces at least {:.5} r from the centre", closest / r);
+    assert!(closest / r > 0.995);
+
+    let p = TriangleMesh::plane(2.0, 1.0);
+    p.validate("plane").unwrap();
+    // Normals agree with the winding (counter-clockwise from outside).
+    for mesh in [&b, &c, &s, &p] {
+        for t in mesh.indices.chunks_exact(3) {
+            let q = |i: u32| Vector3::from(mesh.positions[i as usize].map(f64::from));
+            let face = (q(t[1]) - q(t[0])).cross(&(q(t[2]) - q(t[0])));
+            let normal = Vector3::from(mesh.normals[t[0] as usize].map(f64::from));
+            assert!(face.dot(&normal) > 0.0);
+        }
+    }
+    assert!(
+        TriangleMesh::new(vec![[0.0; 3]], vec![[0.0, 0.0, 1.0]], vec![0, 0, 1], false).is_err()
+    );
+}
+
+#[test]
+fn mesh_files_load_with_scale_and_errors_name_the_file() {
+    let dir = scratch_dir("meshes");
+    let obj = dir.join("tetra.obj");
+    std::fs::write(
+        &obj,
+        "# a tetrahedron\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let stl = dir.join("tetra.stl");
+    let facet = |n: [f32; 3], a: [f32; 3], b: [f32; 3], c: [f32; 3]| {
+        format!(
+            "facet normal {} {} {}\nouter loop\nvertex {} {} {}\nvertex {} {} {}\nvertex {} {} {}\nendloop\nendfacet\n",
+            n[0], n[1], n[2], a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]
+        )
+    };
+    let (o, x, y, z) = (
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    );
+    let s3 = 1.0 / 3f32.sqrt();
+    let stl_text = format!(
+        "solid tetra\n{}{}{}{}endsolid tetra\n",
+        facet([0.0, 0.0, -1.0], o, y, x),
+        facet([0.0, -1.0, 0.0], o, x, z),
+        facet([-1.0, 0.0, 0.0], o, z, y),
+        facet([s3, s3, s3], x, y, z)
+    );
+    std::fs::write(&stl, stl_text).unwrap();
+    let dae = dir.join("triangle.dae");
+    std::fs::write(
+        &dae,
+        r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="centimeter" meter="0.01"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries>
+    <geometry id="tri-mesh" name="tri">
+      <mesh>
+        <source id="tri-positions">
+          <float_array id="tri-positions-array" count="9">0 0 0 100 0 0 0 100 0</float_array>
+          <technique_common>
+            <accessor source="#tri-positions-array" count="3" stride="3">
+              <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+            </accessor>
+          </technique_common>
+        </source>
+        <vertices id="tri-vertices"><input semantic="POSITION" source="#tri-positions"/></vertices>
+        <triangles count="1">
+          <input semantic="VERTEX" source="#tri-vertices" offset="0"/>
+          <p>0 1 2</p>
+        </triangles>
+      </mesh>
+    </geometry>
+  </library_geometries>
+  <library_visual_scenes>
+    <visual_scene id="scene">
+      <node id="tri-node"><instance_geometry url="#tri-mesh"/></node>
+    </visual_scene>
+  </library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"##,
+    )
+    .unwrap();
+
+    for path in [&obj, &stl] {
+        let mesh = TriangleMesh::from_file(path, [0.5, 2.0, 1.0]).unwrap();
+        assert_eq!(mesh.triangle_count(), 4, "{}", path.display());
+        assert!(mesh.double_sided);
+        let (lo, hi) = bounds(&mesh);
+        assert_eq!((lo, hi), ([0.0; 3], [0.5, 2.0, 1.0]), "{}", path.display());
+        // Scaled volume, outward winding.
+        assert!(
+            (signed_volume(&mesh) - 1.0 / 6.0).abs() < 1e-6,
+            "{}",
+            path.display()
+        );
+        renderer().upload_mesh(&mesh).unwrap();
+    }
+    // Mirroring scale keeps the winding outward.
+    let mirrored = TriangleMesh::from_file(&obj, [-1.0, 1.0, 1.0]).unwrap();
+    assert!((signed_volume(&mirrored) - 1.0 / 6.0).abs() < 1e-6);
+
+    let tri = TriangleMesh::from_file(&dae, [1.0; 3]).unwrap();
+    assert_eq!(tri.triangle_count(), 1);
+    let (_, hi) = bounds(&tri);
+    assert!((hi[0] - 1.0).abs() < 1e-6, "COLLADA unit applied: {hi:?}");
+
+    let missing = dir.join("missing.stl");
+    let error = TriangleMesh::from_file(&missing, [1.0; 3]).unwrap_err();
+    assert!(error.to_string().contains("missing.stl"), "{error}");
+    let garbage = dir.join("garbage.dae");
+    std::fs::write(&garbage, "<COLLADA><not closed").unwrap();
+    let error = TriangleMesh::from_file(&garbage, [1.0; 3]).unwrap_err();
+    assert!(error.to_string().contains("garbage.dae"), "{error}");
+    let empty = dir.join("empty.obj");
+    std::fs::write(&empty, "# nothing\n").unwrap();
+    let error = TriangleMesh::from_file(&empty, [1.0; 3]).unwrap_err();
+    assert!(error.to_string().contains("empty.obj"), "{error}");
+    let error = TriangleMesh::from_file(&obj, [1.0, 0.0, 1.0]).unwrap_err();
+    assert!(error.to_string().contains("tetra.obj"), "{error}");
+}
+
+// ------------------------------------------------------------------ PNG
+
+#[test]
+fn atomic_png_saving_leaves_only_the_decodable_png() {
+    let renderer = renderer();
+    let dir = scratch_dir("png");
+    let (scene, camera) = marker_scene(renderer, 0.0);
+    let camera = RenderCamera::new(
+        camera
+            .camera
+            .with_intrinsics(Intrinsics::centred(500.0, 500, 375).unwrap()),
+        500,
+        375,
+    )
+    .unwrap();
+    let mut views = renderer.create_views();
+    let id = views.add("left", camera).unwrap();
+    renderer.render(&scene, &mut views).unwrap();
+    let written = views.save_pngs(&dir, 123).unwrap();
+    let expected = dir.join("frames").join("left").join("000123.png");
+    assert_eq!(written, vec![expected.clone()]);
+    assert_eq!(frame_png_path(&dir, "left", 123).unwrap(), expected);
+    let entries: Vec<_> = std::fs::read_dir(expected.parent().unwrap())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(
+        entries,
+        vec!["000123.png".to_string()],
+        "temporary files left behind"
+    );
+    let decoded = image::open(&expected).unwrap().to_rgba8();
+    assert_eq!(decoded, views.frame(id).to_rgba_image());
+    // Overwriting works and still leaves one file.
+    save_frame_png(&dir, "left", 123, views.frame(id)).unwrap();
+    assert_eq!(
+        std::fs::read_dir(expected.parent().unwrap())
+            .unwrap()
+            .count(),
+        1
+    );
+    // A failure (the parent is a file) is an error naming the path, and
+    // leaves nothing behind.
+    let blocker = dir.join("blocker");
+    std::fs::write(&blocker, b"x").unwrap();
+    let error = save_png_atomic(views.frame(id), &blocker.join("x.png")).unwrap_err();
+    assert!(error.to_string().contains("blocker"), "{error}");
+    assert!(matches!(
+        frame_png_path(&dir, "..", 1),
+        Err(RenderError::BadViewName { .. })
+    ));
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+}
+
+// ------------------------------------------------------- the cell to look at
+
+/// A representative frame: a table, an arm-like chain of grey boxes and
+/// orange cylinders, red/green/blue markers and a target of small spheres,
+/// written to `target/render-look/cell-<camera>.png` (default renderer:
+/// exact spheres, no MSAA) and `cell-<camera>-msaa4.png` (4x MSAA) to look
+/// at.
+#[test]
+fn representative_cell_frame() {
+    for (renderer, suffix) in [(renderer(), ""), (msaa_renderer(), "-msaa4")] {
+        cell_frame(renderer, suffix);
+    }
+}
+
+fn cell_frame(renderer: &Renderer, suffix: &str) {
+    let mut scene = Scene::new();
+    let floor = renderer
+        .upload_mesh(&TriangleMesh::plane(4.0, 4.0))
+        .unwrap();
+    let table_top = renderer
+        .upload_mesh(&TriangleMesh::cuboid([1.2, 0.8, 0.04]))
+        .unwrap();
+    let leg = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.05, 0.05, 0.7]))
+        .unwrap();
+    let base = renderer
+        .upload_mesh(&TriangleMesh::cylinder(0.09, 0.12))
+        .unwrap();
+    let joint = renderer
+        .upload_mesh(&TriangleMesh::cylinder(0.055, 0.12))
+        .unwrap();
+    let link = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.07, 0.07, 0.3]))
+        .unwrap();
+    let flange = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.16, 0.03, 0.03]))
+        .unwrap();
+    let marker = renderer.upload_mesh(&TriangleMesh::sphere(0.02)).unwrap();
+    let small = renderer.upload_mesh(&TriangleMesh::sphere(0.012)).unwrap();
+    let grey = [0.62, 0.63, 0.66, 1.0];
+    let orange = [0.95, 0.45, 0.08, 1.0];
+    scene.add(floor, Pose::identity(), [0.35, 0.35, 0.38, 1.0]);
+    scene.add(
+        table_top,
+        Pose::translation(0.3, 0.0, 0.72),
+        [0.55, 0.42, 0.3, 1.0],
+    );
+    for (x, y) in [(-0.25, -0.35), (0.85, -0.35), (-0.25, 0.35), (0.85, 0.35)] {
+        scene.add(leg, Pose::translation(x, y, 0.35), [0.3, 0.25, 0.2, 1.0]);
+    }
+    scene.add(base, Pose::translation(0.0, 0.0, 0.8), grey);
+    // A planar chain: shoulder, upper arm, elbow, forearm, wrist.
+    let z_axis_along_y = Pose::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+    let mut at = Pose::translation(0.0, 0.0, 0.86);
+    for angle in [0.4f64, 1.0, 0.3] {
+        scene.add(joint, at * z_axis_along_y, orange);
+        at *= Pose::rotation(Vector3::y() * angle);
+        scene.add(link, at * Pose::translation(0.0, 0.0, 0.15), grey);
+        at *= Pose::translation(0.0, 0.0, 0.3);
+    }
+    let tool = at;
+    scene.add(joint, tool * z_axis_along_y, orange);
+    // A flange with three markers on it.
+    scene.add(flange, tool * Pose::translation(0.0, 0.0, 0.07), grey);
+    for (offset, colour) in [
+        ([0.06, 0.0, 0.11], [0.9, 0.05, 0.05, 1.0]),
+        ([-0.06, 0.0, 0.11], [0.05, 0.8, 0.1, 1.0]),
+        ([0.0, 0.0, 0.16], [0.1, 0.2, 0.95, 1.0]),
+    ] {
+        scene.add(
+            marker,
+            tool * Pose::translation(offset[0], offset[1], offset[2]),
+            colour,
+        );
+    }
+    // A 4x4 grid of small white spheres on a dark plate: the target object.
+    let plate = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.01]))
+        .unwrap();
+    scene.add(
+        plate,
+        Pose::translation(0.54, 0.09, 0.745),
+        [0.1, 0.1, 0.12, 1.0],
+    );
+    for i in 0..4 {
+        for j in 0..4 {
+            scene.add(
+                small,
+                Pose::translation(0.45 + 0.06 * f64::from(i), 0.0 + 0.06 * f64::from(j), 0.762),
+                [0.95, 0.95, 0.9, 1.0],
+            );
+        }
+    }
+    let stereo = Intrinsics::new(800.0, 800.0, 319.5, 239.5, 0.0).unwrap();
+    let mut views = renderer.create_views();
+    views
+        .add(
+            "left",
+            RenderCamera::new(
+                look_at(stereo, [-0.2, -1.6, 1.5], [0.35, 0.0, 0.85]),
+                640,
+                480,
+            )
+            .unwrap(),
+        )
+        .unwrap();
+    views
+        .add(
+            "right",
+            RenderCamera::new(
+                look_at(stereo, [0.4, -1.6, 1.5], [0.35, 0.0, 0.85]),
+                640,
+                480,
+            )
+            .unwrap(),
+        )
+        .unwrap();
+    let stats = renderer.render(&scene, &mut views).unwrap();
+    let out = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("target")
+        .join("render-look");
+    std::fs::create_dir_all(&out).unwrap();
+    for id in views.ids() {
+        let path = out.join(format!("cell-{}{suffix}.png", views.name(id)));
+        save_png_atomic(views.frame(id), &path).unwrap();
+        eprintln!("wrote {}", path.display());
+    }
+    eprintln!(
+        "cell: {} draw calls, {} triangles, {:?}",
+        stats.draw_calls, stats.triangles, stats
+    );
+    // The red marker is red where the camera model says it is.
+    let left = views.camera(views.find("left").unwrap()).camera;
+    let red = tool * Point3::new(0.06, 0.0, 0.11);
+    let p = left.project(&red).unwrap();
+    let px = views
+        .frame(views.find("left").unwrap())
+        .pixel(p.x.round() as u32, p.y.round() as u32);
+    assert!(
+        px[0] > 2 * px[1].max(px[2]) && px[0] > 60,
+        "red marker pixel {px:?}"
+    );
+}
+
+/// Views share atlas pages (stacked vertically, one pass): each must get
+/// exactly its own image, with and without MSAA (wgpu's GL backend once
+/// resolved only the last view's rectangle).
+#[test]
+fn views_on_one_atlas_page_get_their_own_images() {
+    let one_x = Renderer::with_options(RendererOptions {
+        msaa_samples: 1,
+        ..Default::default()
+    })
+    .unwrap();
+    for renderer in [&one_x, msaa_renderer()] {
+        let k = Intrinsics::new(100.0, 100.0, 31.5, 23.5, 0.0).unwrap();
+        let cam =
+            PinholeCamera::look_along(k, Point3::origin(), Vector3::z(), Vector3::y()).unwrap();
+        let slab = renderer
+            .upload_mesh(&TriangleMesh::cuboid([0.2, 0.2, 0.01]))
+            .unwrap();
+        let mut scene = Scene::new();
+        scene.lights = Lights::unlit();
+        scene.background = [0.0, 0.0, 1.0, 1.0];
+        // A red square imaged at u 11.5..31.5, v 3.5..23.5 by `cam`.
+        scene.add(slab, Pose::translation(-0.1, -0.1, 1.005), RED);
+        let mut views = renderer.create_views();
+        let shifted = cam.with_pose(Pose::translation(-0.3, 0.0, 0.0));
+        let a = views
+            .add("a", RenderCamera::new(cam, 64, 48).unwrap())
+            .unwrap();
+        let b = views
+            .add("b", RenderCamera::new(shifted, 50, 30).unwrap())
+            .unwrap();
+        let c = views
+            .add("c", RenderCamera::new(cam, 64, 48).unwrap())
+            .unwrap();
+        renderer.render(&scene, &mut views).unwrap();
+        let blue = [0, 0, 255, 255];
+        for id in [a, c] {
+            let f = views.frame(id);
+            assert_eq!(f.pixel(20, 15), [255, 0, 0, 255], "{}", views.name(id));
+            assert_eq!(f.pixel(50, 40), blue);
+            assert_eq!(f.pixel(0, 0), blue);
+            assert_eq!(f.pixel(63, 47), blue);
+        }
+        // Camera b, 0.3 m to the left, sees the square at u 41.5..61.5:
+        // cut by its right border (width 50).
+        let f = views.frame(b);
+        assert_eq!(f.pixel(20, 15), blue);
+        assert_eq!(f.pixel(45, 15), [255, 0, 0, 255]);
+        assert_eq!(f.pixel(49, 3), blue);
+        assert_eq!(f.pixel(49, 4), [255, 0, 0, 255]);
+    }
+}
+
+/// The detector on frames from the renderer: the default cell's gripper
+/// marker (red) and stereo target (green) are found where the TRUE cameras
+/// project their centres. The tolerance (0.3 px) covers the detector's
+/// own error (< 0.04 px on shaded discs), the perspective offset of a
+/// sphere's silhouette centroid from its centre's projection (< 0.1 px at
+/// these positions) and the gripper's box hiding a sliver of the marker.
+#[test]
+fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
+    use servocell::render::cell::{CellScene, CellViews};
+    use servocell::scenario::Scenario;
+    use servocell::vision::{ColorClass, Detector, DetectorParams, RgbaView};
+
+    let scenario = Scenario::default();
+    let cell = scenario.cell(None).unwrap();
+    let poses = cell
+        .robot
+        .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
+        .unwrap();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link).unwrap();
+    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link)).unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    let classes = [
+        ColorClass::named("red").unwrap(),
+        ColorClass::named("green").unwrap(),
+    ];
+    let mut detector = Detector::new(&classes, DetectorParams::default()).unwrap();
+    let marker = poses.world_from(cell.marker_link) * nalgebra::Point3::origin();
+    for (index, view) in views.stereo.iter().enumerate() {
+        let frame = views.views.frame(*view);
+        let image = RgbaView::new(
+            frame.width(),
+            frame.height(),
+            frame.stride_bytes(),
+            frame.data(),
+        )
+        .unwrap();
+        let detections = detector.detect(&image);
+        let camera = &cell.stereo.cameras[index];
+        for (class, centre) in [(0, marker), (1, cell.stereo_target)] {
+            let status = detections.marker_status(class);
+            let blob = status
+                .measured()
+                .unwrap_or_else(|| panic!("camera {index}, {}: {status:?}", classes[class].name));
+            let expected = camera.project(&centre).unwrap();
+            let error = ((blob.centroid_px[0] - expected.x).powi(2)
+                + (blob.centroid_px[1] - expected.y).powi(2))
+            .sqrt();
+            assert!(
+                error < 0.3,
+                "camera {index}, {}: detected {:?}, projected {expected}, error {error} px",
+                classes[class].name,
+                blob.centroid_px
+            );
+        }
+    }
+}
