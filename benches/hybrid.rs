@@ -18,7 +18,7 @@ fn main() {
     let scene = Scene::section4().expect("the Section 4 scene is valid");
     let sweep = HybridSweep::new(trials, vec![0.0, 0.5, 1.0], 1);
     let runs = sweep.run_count();
-    println!("machine: {}", machine());
+    println!("machine: {}", servocell::machine::describe());
     println!(
         "hybrid sweep: 5 laws × 3 levels × {trials} trials = {runs} trajectories (dt {} s, t_max {} s, early exit), {} threads",
         sweep.plant.dt_s,
@@ -42,18 +42,4 @@ fn main() {
         seconds[0],
         seconds[RUNS - 1]
     );
-}
-
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|text| {
-            text.lines()
-                .find(|line| line.starts_with("model name"))
-                .and_then(|line| line.split(':').nth(1))
-                .map(|name| name.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".to_owned());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!("{cpu}, {cores} hardware threads")
 }

@@ -1320,10 +1320,15 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     let cell = scenario.cell(None).unwrap();
     let renderer = servocell::render::Renderer::new().unwrap();
     let render_at = |q: &[f64]| {
-        let poses = cell.robot.forward_kinematics(q, &cell.world_from_base).unwrap();
-        let mut scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link).unwrap();
+        let poses = cell
+            .robot
+            .forward_kinematics(q, &cell.world_from_base)
+            .unwrap();
+        let mut scene =
+            CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link).unwrap();
         scene.update(&poses.world_from_link);
-        let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link)).unwrap();
+        let mut views =
+            CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link)).unwrap();
         renderer.render(&scene.scene, &mut views.views).unwrap();
         views.stereo.map(|id| views.views.frame(id).to_rgba_image())
     };
@@ -1334,12 +1339,19 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     moved_q[2] -= 0.4;
     let moved = render_at(&moved_q);
     for camera in 0..2 {
-        assert_eq!(home[camera].as_raw(), again[camera].as_raw(), "camera {camera} is not deterministic");
+        assert_eq!(
+            home[camera].as_raw(),
+            again[camera].as_raw(),
+            "camera {camera} is not deterministic"
+        );
         let changed = home[camera]
             .pixels()
             .zip(moved[camera].pixels())
             .filter(|(a, b)| a != b)
             .count();
-        assert!(changed > 1000, "camera {camera}: only {changed} pixels changed when the arm moved");
+        assert!(
+            changed > 1000,
+            "camera {camera}: only {changed} pixels changed when the arm moved"
+        );
     }
 }

@@ -12,6 +12,7 @@ use plotters::prelude::*;
 use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
 use super::output::{OutputError, write_atomic, write_png_atomic};
 use super::plot::{LineChart, Series};
+use super::report::markdown_table;
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
@@ -346,18 +347,6 @@ pub fn write_run(
     let path = dir.join(format!("{name}.png"));
     let image = run_figure(scene, run, title).map_err(|m| encode_error(&path, m))?;
     write_png_atomic(&path, &image)
-}
-
-fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
-    let mut text = format!(
-        "| {} |\n|{}\n",
-        header.join(" | "),
-        "---|".repeat(header.len())
-    );
-    for row in rows {
-        text.push_str(&format!("| {} |\n", row.join(" | ")));
-    }
-    text
 }
 
 /// The `results.csv` text: `law,level,success,total`.

@@ -65,7 +65,8 @@ fn gains_section(task: &StereoTask, laws: &[KimLaw]) -> String {
     text
 }
 
-fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
+/// A Markdown table with `header` and `rows`.
+pub(crate) fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
     let mut text = format!(
         "| {} |\n|{}\n",
         header.join(" | "),
