@@ -357,12 +357,13 @@ pub fn essential_with(
     essential_normalised(&m, &m_ref, options)
 }
 
-/// The essential matrix from normalised points (z = 1), see [`essential_with`].
-pub fn essential_normalised(
+/// The checks every epipolar estimate needs: matching lengths, at least
+/// eight points, and enough parallax that the translation is not zero.
+fn check_epipolar_input(
     m: &[Vector3<f64>],
     m_ref: &[Vector3<f64>],
     options: &TwoViewOptions,
-) -> Result<EssentialEstimate, TwoViewError> {
+) -> Result<(), TwoViewError> {
     if m.len() != m_ref.len() {
         return Err(TwoViewError::MismatchedLengths {
             current: m.len(),
@@ -381,6 +382,16 @@ pub fn essential_normalised(
             parallax: pure.parallax,
         });
     }
+    Ok(())
+}
+
+/// The essential matrix from normalised points (z = 1), see [`essential_with`].
+pub fn essential_normalised(
+    m: &[Vector3<f64>],
+    m_ref: &[Vector3<f64>],
+    options: &TwoViewOptions,
+) -> Result<EssentialEstimate, TwoViewError> {
+    check_epipolar_input(m, m_ref, options)?;
     let e = linear_epipolar(m, m_ref, options)?;
     let svd = e.svd(true, true);
     let (Some(mut u), Some(mut v_t)) = (svd.u, svd.v_t) else {
@@ -732,24 +743,7 @@ pub fn virtual_plane_normalised(
     options: &TwoViewOptions,
     rotation_prior: Option<&Rotation3<f64>>,
 ) -> Result<VirtualPlaneEstimate, TwoViewError> {
-    if m.len() != m_ref.len() {
-        return Err(TwoViewError::MismatchedLengths {
-            current: m.len(),
-            reference: m_ref.len(),
-        });
-    }
-    if m.len() < 8 {
-        return Err(TwoViewError::TooFewPoints {
-            needed: 8,
-            got: m.len(),
-        });
-    }
-    let pure = rotation_only_normalised(m, m_ref);
-    if pure.parallax < options.parallax_tolerance {
-        return Err(TwoViewError::ZeroTranslation {
-            parallax: pure.parallax,
-        });
-    }
+    check_epipolar_input(m, m_ref, options)?;
     let f = linear_epipolar(m, m_ref, options)?;
     let svd = f.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
