@@ -28,7 +28,9 @@ fn main() {
     let mut seconds: Vec<f64> = (0..RUNS)
         .map(|run| {
             let started = Instant::now();
-            sweep.run(&scene, &|| {}).expect("the sweep runs");
+            sweep
+                .run(&scene, &|| {}, &servocell::cancel::CancelFlag::new())
+                .expect("the sweep runs");
             let elapsed = started.elapsed().as_secs_f64();
             println!("  run {}: {elapsed:.2} s", run + 1);
             elapsed

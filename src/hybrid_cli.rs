@@ -7,6 +7,7 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::{
     HybridLaw, HybridSweep, KinematicPlant, LawSettings, Scene, section4_calibration, simulate,
 };
@@ -65,11 +66,14 @@ fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
 
 /// Runs `servocell sweep hybrid`: prepares `--out` (failing before any
 /// work when it is unwritable), runs the two Section 4 runs and the sweep
-/// with a progress bar, writes the reports, prints one line.
-pub fn sweep_hybrid(args: HybridArgs) -> Result<(), String> {
+/// with a progress bar, writes the reports, prints one line. Returns
+/// whether Ctrl-C cut the sweep short (what was written is complete and
+/// `summary.md` says so).
+pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     if args.levels.is_empty() {
         return Err("--levels: no level given".to_owned());
     }
+    let cancel = CancelFlag::on_ctrl_c()?;
     let out = &args.out;
     let out_error = |e: &dyn std::fmt::Display| format!("--out {}: {e}", out.display());
     prepare_dir(out).map_err(|e| out_error(&e))?;
@@ -135,14 +139,16 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<(), String> {
         .progress_chars("=> "),
     );
     let started = Instant::now();
-    let rows = sweep
-        .run(&scene, &|| bar.inc(1))
+    let done = sweep
+        .run(&scene, &|| bar.inc(1), &cancel)
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let stats = RunStats {
         wall_time_s: started.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
+        skipped_runs: done.skipped,
     };
+    let rows = done.rows;
     write_sweep_report(out, &sweep, &rows, stats).map_err(|e| out_error(&e))?;
     println!(
         "sweep hybrid: {} runs in {:.1} s; wrote results.csv, summary.md, success.png and the Section 4 runs to {}",
@@ -150,5 +156,5 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<(), String> {
         stats.wall_time_s,
         out.display()
     );
-    Ok(())
+    Ok(stats.skipped_runs > 0)
 }

@@ -10,12 +10,12 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use servocell::cancel::CancelFlag;
+use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::output::prepare_dir;
 use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
 use servocell::experiment::stereo::{
-    Completed, KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask,
-    SweepError,
+    KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask, SweepError,
 };
 use servocell::render::cell::{CellScene, CellViews};
 use servocell::render::{Renderer, save_png_atomic};
@@ -251,7 +251,13 @@ fn main() -> ExitCode {
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
         Some(Command::Sweep(Sweep::Hybrid(args))) => {
-            hybrid_cli::sweep_hybrid(args).map(|()| Finish::Done)
+            hybrid_cli::sweep_hybrid(args).map(|interrupted| {
+                if interrupted {
+                    Finish::Interrupted
+                } else {
+                    Finish::Done
+                }
+            })
         }
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),

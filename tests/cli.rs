@@ -366,3 +366,41 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     assert!(!elsewhere.exists());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
+    let out = scratch("hybrid-interrupted");
+    let child = Command::new(env!("CARGO_BIN_EXE_servocell"))
+        .args([
+            "sweep",
+            "hybrid",
+            "--trials",
+            "400",
+            "--no-early-exit",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let result = child.wait_with_output().unwrap();
+    assert_eq!(
+        result.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("**Interrupted**"), "{summary}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.starts_with("law,level,success,total\n"), "{csv}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -35,6 +35,8 @@
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use super::Completed;
+use crate::cancel::CancelFlag;
 use std::fmt;
 use std::str::FromStr;
 
@@ -924,7 +926,8 @@ impl HybridSweep {
         &self,
         scene: &Scene,
         on_run_done: &(dyn Fn() + Sync),
-    ) -> Result<Vec<SweepRow>, HybridError> {
+        cancel: &CancelFlag,
+    ) -> Result<Completed<SweepRow>, HybridError> {
         let trials: Vec<(Pose, CalibrationDraw)> = (0..self.trials)
             .into_par_iter()
             .map(|i| self.trial(scene, i))
@@ -932,9 +935,12 @@ impl HybridSweep {
         let cases: Vec<(usize, usize)> = (0..self.levels.len())
             .flat_map(|level| (0..self.trials).map(move |trial| (level, trial)))
             .collect();
-        let per_case: Vec<Vec<SweepCounts>> = cases
+        let per_case: Vec<Option<Vec<SweepCounts>>> = cases
             .par_iter()
             .map(|&(level_index, trial)| {
+                if cancel.is_cancelled() {
+                    return Ok(None);
+                }
                 let level = self.levels[level_index];
                 let (pose, draw) = &trials[trial];
                 let calibration = draw.at_level(scene, level)?;
@@ -962,21 +968,25 @@ impl HybridSweep {
                         counts.add(&run, &condition);
                         counts
                     })
-                    .collect())
+                    .collect::<Vec<_>>()
+                    .into())
             })
             .collect::<Result<_, HybridError>>()?;
+        let skipped = per_case.iter().filter(|case| case.is_none()).count() * self.laws.len();
         let mut rows = Vec::new();
         for (law_index, &law) in self.laws.iter().enumerate() {
             for (level_index, &level) in self.levels.iter().enumerate() {
                 let mut counts = SweepCounts::default();
                 for (case, (l, _)) in per_case.iter().zip(&cases) {
-                    if *l == level_index {
+                    if let Some(case) = case
+                        && *l == level_index
+                    {
                         counts.merge(&case[law_index]);
                     }
                 }
                 rows.push(SweepRow { law, level, counts });
             }
         }
-        Ok(rows)
+        Ok(Completed { rows, skipped })
     }
 }

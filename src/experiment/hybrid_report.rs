@@ -21,6 +21,8 @@ pub struct RunStats {
     pub wall_time_s: f64,
     /// Worker threads used.
     pub threads: usize,
+    /// Runs left out because the sweep was interrupted.
+    pub skipped_runs: usize,
 }
 
 fn encode_error(path: &Path, message: String) -> OutputError {
@@ -373,7 +375,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: RunStats)
          dt = {} s, t_max = {} s, early exit {}. Level s: intrinsics ±60·s %, hand-eye rotation \
          ≤ 30·s °, translation ≤ 20·s cm, reference depth ±30·s %. Success: pose error < 1 mm \
          and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; plan t̄ = {} s; IBVS/PBVS λ = {}, \
-         IBVS depth {}.\n\n{} runs in {:.1} s on {} threads: {:.0} runs/s.\n",
+         IBVS depth {}.\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
         sweep.trials,
         sweep.seed,
         sweep.max_translation_m,
@@ -390,9 +392,18 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: RunStats)
         runs,
         stats.wall_time_s,
         stats.threads,
+        crate::machine::describe(),
         runs as f64 / stats.wall_time_s.max(1e-9),
     )
     .unwrap_or_default();
+    if stats.skipped_runs > 0 {
+        writeln!(
+            text,
+            "**Interrupted**: {} runs did not run; the table holds the runs that did.\n",
+            stats.skipped_runs
+        )
+        .unwrap_or_default();
+    }
     let header: Vec<String> = [
         "law",
         "level",

@@ -9,3 +9,29 @@ pub mod output;
 pub mod plot;
 pub mod report;
 pub mod stereo;
+
+/// The rows of a sweep's cases that ran, and how many did not (because the
+/// sweep was interrupted).
+#[derive(Clone, Debug)]
+pub struct Completed<R> {
+    /// The rows of the cases that ran, in case order.
+    pub rows: Vec<R>,
+    /// Cases skipped after an interruption.
+    pub skipped: usize,
+}
+
+impl<R> Completed<R> {
+    pub(crate) fn from_options(rows: Vec<Option<R>>) -> Self {
+        let total = rows.len();
+        let rows: Vec<R> = rows.into_iter().flatten().collect();
+        Self {
+            skipped: total - rows.len(),
+            rows,
+        }
+    }
+
+    /// Whether some cases did not run.
+    pub fn interrupted(&self) -> bool {
+        self.skipped > 0
+    }
+}

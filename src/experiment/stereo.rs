@@ -41,6 +41,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::Completed;
 use super::lyapunov::{LyapunovRegion, rk4_step_matrix};
 use crate::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
 use crate::camera::stereo::StereoRig;
@@ -663,32 +664,6 @@ impl RotationSweep {
             })
             .collect::<Result<_, SweepError>>()?;
         Ok(Completed::from_options(rows))
-    }
-}
-
-/// The rows of a sweep's cases that ran, and how many did not (because the
-/// sweep was interrupted).
-#[derive(Clone, Debug)]
-pub struct Completed<R> {
-    /// The rows of the cases that ran, in case order.
-    pub rows: Vec<R>,
-    /// Cases skipped after an interruption.
-    pub skipped: usize,
-}
-
-impl<R> Completed<R> {
-    fn from_options(rows: Vec<Option<R>>) -> Self {
-        let total = rows.len();
-        let rows: Vec<R> = rows.into_iter().flatten().collect();
-        Self {
-            skipped: total - rows.len(),
-            rows,
-        }
-    }
-
-    /// Whether some cases did not run.
-    pub fn interrupted(&self) -> bool {
-        self.skipped > 0
     }
 }
 
