@@ -4,8 +4,6 @@
 //!
 //! `cargo bench --bench hybrid`
 
-use std::time::Instant;
-
 use servocell::experiment::hybrid::{HybridSweep, Scene};
 
 const RUNS: usize = 3;
@@ -25,23 +23,16 @@ fn main() {
         sweep.plant.t_max_s,
         rayon::current_num_threads()
     );
-    let mut seconds: Vec<f64> = (0..RUNS)
-        .map(|run| {
-            let started = Instant::now();
-            sweep
-                .run(&scene, &|| {}, &servocell::cancel::CancelFlag::new())
-                .expect("the sweep runs");
-            let elapsed = started.elapsed().as_secs_f64();
-            println!("  run {}: {elapsed:.2} s", run + 1);
-            elapsed
-        })
-        .collect();
-    seconds.sort_by(f64::total_cmp);
-    let median = seconds[RUNS / 2];
+    let times = servocell::machine::time_runs(RUNS, || {
+        sweep
+            .run(&scene, &|| {}, &servocell::cancel::CancelFlag::new())
+            .expect("the sweep runs");
+    });
     println!(
-        "median {median:.2} s, {:.1} trajectories/s (min {:.2} s, max {:.2} s)",
-        runs as f64 / median,
-        seconds[0],
-        seconds[RUNS - 1]
+        "median {:.2} s, {:.1} trajectories/s (min {:.2} s, max {:.2} s)",
+        times.median_s,
+        runs as f64 / times.median_s,
+        times.min_s,
+        times.max_s
     );
 }

@@ -5,8 +5,6 @@
 //! `cargo bench --bench stereo_sweep` (set SERVOCELL_BENCH_POINTS to time a
 //! smaller sweep).
 
-use std::time::Instant;
-
 use servocell::experiment::stereo::{
     KinematicPlant, MiscalibrationType, RotationSweep, StereoTask,
 };
@@ -36,23 +34,16 @@ fn main() {
         sweep.case_count(),
         rayon::current_num_threads()
     );
-    let mut seconds: Vec<f64> = (0..RUNS)
-        .map(|run| {
-            let started = Instant::now();
-            sweep
-                .run(&task, &|| {}, &servocell::cancel::CancelFlag::new())
-                .expect("the sweep runs");
-            let elapsed = started.elapsed().as_secs_f64();
-            println!("  run {}: {elapsed:.2} s", run + 1);
-            elapsed
-        })
-        .collect();
-    seconds.sort_by(f64::total_cmp);
-    let median = seconds[RUNS / 2];
+    let times = servocell::machine::time_runs(RUNS, || {
+        sweep
+            .run(&task, &|| {}, &servocell::cancel::CancelFlag::new())
+            .expect("the sweep runs");
+    });
     println!(
-        "median {median:.2} s, {:.0} trajectories/s (min {:.2} s, max {:.2} s)",
-        trajectories as f64 / median,
-        seconds[0],
-        seconds[RUNS - 1]
+        "median {:.2} s, {:.1} trajectories/s (min {:.2} s, max {:.2} s)",
+        times.median_s,
+        trajectories as f64 / times.median_s,
+        times.min_s,
+        times.max_s
     );
 }

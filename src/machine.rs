@@ -15,3 +15,33 @@ pub fn describe() -> String {
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("{cpu}, {threads} hardware threads")
 }
+
+/// Wall-clock seconds of repeated runs of one measurement.
+#[derive(Clone, Copy, Debug)]
+pub struct RunTimes {
+    /// The median, s.
+    pub median_s: f64,
+    /// The fastest run, s.
+    pub min_s: f64,
+    /// The slowest run, s.
+    pub max_s: f64,
+}
+
+/// Times `runs` runs of `work` (printing each), for the benchmarks.
+pub fn time_runs(runs: usize, mut work: impl FnMut()) -> RunTimes {
+    let mut seconds: Vec<f64> = (0..runs.max(1))
+        .map(|run| {
+            let started = std::time::Instant::now();
+            work();
+            let elapsed = started.elapsed().as_secs_f64();
+            println!("  run {}: {elapsed:.2} s", run + 1);
+            elapsed
+        })
+        .collect();
+    seconds.sort_by(f64::total_cmp);
+    RunTimes {
+        median_s: seconds[seconds.len() / 2],
+        min_s: seconds[0],
+        max_s: seconds[seconds.len() - 1],
+    }
+}

@@ -1,7 +1,7 @@
 //! The `servocell` command line: help, bad input, and the files a sweep
 //! writes.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn servocell(args: &[&str]) -> Output {
@@ -293,23 +293,17 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
     }
 }
 
-#[test]
-fn an_interrupted_sweep_writes_complete_files_that_say_so() {
-    let out = scratch("interrupted");
+/// Starts `servocell ARGS --out OUT`, sends it SIGINT after `millis`, and
+/// checks it ended as an interrupted run: exit code 130 and a summary.md
+/// that says so.
+fn interrupt_after(args: &[&str], out: &Path, millis: u64) {
     let child = Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args([
-            "sweep",
-            "stereo",
-            "--points",
-            "400",
-            "--no-early-exit",
-            "--out",
-            out.to_str().unwrap(),
-        ])
+        .args(args)
+        .args(["--out", out.to_str().unwrap()])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::thread::sleep(std::time::Duration::from_millis(millis));
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -324,6 +318,16 @@ fn an_interrupted_sweep_writes_complete_files_that_say_so() {
     );
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("**Interrupted**"), "{summary}");
+}
+
+#[test]
+fn an_interrupted_sweep_writes_complete_files_that_say_so() {
+    let out = scratch("interrupted");
+    interrupt_after(
+        &["sweep", "stereo", "--points", "400", "--no-early-exit"],
+        &out,
+        1500,
+    );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let rows = csv.lines().count() - 1;
     assert!(
@@ -370,36 +374,11 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
 #[test]
 fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
     let out = scratch("hybrid-interrupted");
-    let child = Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args([
-            "sweep",
-            "hybrid",
-            "--trials",
-            "400",
-            "--no-early-exit",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2500));
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
+    interrupt_after(
+        &["sweep", "hybrid", "--trials", "400", "--no-early-exit"],
+        &out,
+        2500,
     );
-    let result = child.wait_with_output().unwrap();
-    assert_eq!(
-        result.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    assert!(summary.contains("**Interrupted**"), "{summary}");
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("law,level,success,total\n"), "{csv}");
     let _ = std::fs::remove_dir_all(&out);
