@@ -36,9 +36,14 @@ pub(super) fn build(
     q0: &[f64],
     params: PhysicsParams,
 ) -> Result<ArmSimulation, PhysicsError> {
-    let poses = model.forward_kinematics(q0, world_from_root)?;
+    // The world is simulated in the root link's frame: Rapier's multibody
+    // places its fixed root at the origin whatever the root body's pose, so
+    // gravity and the floor are expressed in the root frame instead and
+    // `world_from_root` is applied when poses are read back.
+    let poses = model.forward_kinematics(q0, &Pose::identity())?;
     let mut world = PhysicsWorld::new();
-    world.gravity = vector_to_rapier(&Vector3::from(params.gravity));
+    world.gravity =
+        vector_to_rapier(&(world_from_root.rotation.inverse() * Vector3::from(params.gravity)));
     world.integration_parameters.dt = params.dt_s as Real;
     world.integration_parameters.num_solver_iterations = params.solver_iterations;
 
@@ -124,12 +129,11 @@ pub(super) fn build(
     let body_of = |link: LinkId| body_of_top[&group_top[link.0]];
 
     if let Some(height) = params.floor_height_m {
+        let world_from_floor = Pose::translation(0.0, 0.0, height - 0.05);
         let floor = world
             .bodies
-            .insert(RigidBodyBuilder::fixed().translation(Vector::new(
-                0.0,
-                0.0,
-                height as Real - 0.05,
+            .insert(RigidBodyBuilder::fixed().pose(pose_to_rapier(
+                &(world_from_root.inverse() * world_from_floor),
             )));
         let slab = ColliderBuilder::cuboid(10.0, 10.0, 0.05).build();
         world
@@ -229,6 +233,7 @@ pub(super) fn build(
         .collect();
     Ok(ArmSimulation {
         world,
+        world_from_root: *world_from_root,
         link_bodies,
         motors,
         mimics,

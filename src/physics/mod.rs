@@ -132,6 +132,8 @@ struct MimicMotor {
 /// The arm in a Rapier world, stepped at a fixed rate.
 pub struct ArmSimulation {
     world: PhysicsWorld,
+    /// Where the root (and the simulated world's origin) is in the world.
+    world_from_root: Pose,
     /// Per link: the rigid body it belongs to and its frame in that body's.
     link_bodies: Vec<(RigidBodyHandle, Pose)>,
     /// Per configuration index.
@@ -245,7 +247,7 @@ impl ArmSimulation {
             .iter()
             .map(|(handle, body_from_link)| {
                 let body = &self.world.bodies[*handle];
-                convert::pose_from_rapier(body.position()) * body_from_link
+                self.world_from_root * convert::pose_from_rapier(body.position()) * body_from_link
             })
             .collect()
     }
@@ -253,7 +255,9 @@ impl ArmSimulation {
     /// `world_from_link` of one link.
     pub fn link_pose(&self, link: LinkId) -> Pose {
         let (handle, body_from_link) = &self.link_bodies[link.0];
-        convert::pose_from_rapier(self.world.bodies[*handle].position()) * body_from_link
+        self.world_from_root
+            * convert::pose_from_rapier(self.world.bodies[*handle].position())
+            * body_from_link
     }
 
     /// The gains of each joint's motor (configuration order).
