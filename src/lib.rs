@@ -14,6 +14,7 @@ pub mod machine;
 pub mod physics;
 pub mod render;
 pub mod robot;
+pub mod runtime;
 pub mod scenario;
 pub mod servo;
 pub mod vision;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 mod hybrid_cli;
+mod run_cli;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -26,8 +27,8 @@ use servocell::servo::kim::KimLaw;
 use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
 
 /// A robot workcell simulator with a visual-servoing loop, headless and
-/// CPU-only. With no subcommand, runs the default job: the kinematic
-/// reproduction of Kim's Section V into `out/sweep-stereo`.
+/// CPU-only. With no subcommand, runs the default job: the built-in
+/// default scenario through the closed loop into `out/`.
 #[derive(Parser)]
 #[command(name = "servocell", version, about, long_about = None)]
 struct Cli {
@@ -37,6 +38,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run a scenario through the closed loop (physics, rendering,
+    /// detection, servo law, motors): writes DIR/frames/<camera>/NNNNNN.png,
+    /// log.csv, summary.json and plots.
+    Run(run_cli::RunArgs),
     /// Reproduce the papers' experiments: many trajectories under
     /// calibration errors.
     #[command(subcommand)]
@@ -240,24 +245,20 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => {
             eprintln!(
-                "servocell: no subcommand given, running the default job: sweep stereo --out out/sweep-stereo"
+                "servocell: no subcommand given, running the default job: run --out out (the built-in default scenario)"
             );
-            let default = Cli::parse_from(["servocell", "sweep", "stereo"]);
-            match default.command {
-                Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
-                _ => unreachable!("the default job parses as a stereo sweep"),
-            }
+            run_cli::run(run_cli::RunArgs {
+                scenario: None,
+                out: PathBuf::from("out"),
+                set: Vec::new(),
+            })
+            .map(finish_interrupted)
         }
+        Some(Command::Run(args)) => run_cli::run(args).map(finish_interrupted),
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
         Some(Command::Sweep(Sweep::Hybrid(args))) => {
-            hybrid_cli::sweep_hybrid(args).map(|interrupted| {
-                if interrupted {
-                    Finish::Interrupted
-                } else {
-                    Finish::Done
-                }
-            })
+            hybrid_cli::sweep_hybrid(args).map(finish_interrupted)
         }
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),
@@ -293,6 +294,15 @@ fn prepare_out(out: &Path) -> Result<(), String> {
 enum Finish {
     Done,
     Interrupted,
+}
+
+/// `Interrupted` when Ctrl-C cut the command short.
+fn finish_interrupted(interrupted: bool) -> Finish {
+    if interrupted {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    }
 }
 
 /// `Interrupted` when the sweep skipped cases.

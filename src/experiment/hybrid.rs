@@ -444,6 +444,15 @@ impl HandEyeError {
     /// through [`believe`] (the rotation as z-y-x Euler rotations about the
     /// camera's own axes).
     pub fn believe(&self, scene: &Scene) -> Result<Believed<PinholeCamera>, HybridError> {
+        Ok(self.believe_mounted(&scene.mounted)?)
+    }
+
+    /// The believed camera made from the TRUE `mounted` one (its pose being
+    /// `effector_from_camera`) by these errors.
+    pub fn believe_mounted(
+        &self,
+        mounted: &PinholeCamera,
+    ) -> Result<Believed<PinholeCamera>, crate::camera::CameraError> {
         let (roll, pitch, yaw) = self.rotation.euler_angles();
         let errors = [
             Miscalibration::IntrinsicsScale {
@@ -470,7 +479,7 @@ impl HandEyeError {
                 angle_rad: roll,
             },
         ];
-        Ok(believe(&scene.mounted, &errors)?)
+        believe(mounted, &errors)
     }
 }
 

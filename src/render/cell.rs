@@ -20,12 +20,7 @@ const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
 /// The floor's colour.
 const FLOOR_RGBA: [f32; 4] = [0.32, 0.34, 0.36, 1.0];
 
-/// The names of the three cameras, as frame folders and PNG files use them.
-pub const STEREO_LEFT: &str = "stereo_left";
-/// The right camera of the stereo pair (Kim's camera 2).
-pub const STEREO_RIGHT: &str = "stereo_right";
-/// The wrist camera.
-pub const WRIST: &str = "wrist";
+pub use crate::scenario::{STEREO_LEFT, STEREO_RIGHT, WRIST};
 
 /// The scene of a cell and which instances follow which link.
 pub struct CellScene {

@@ -8,6 +8,7 @@
 //! independent movable joint (revolute, continuous, prismatic, not mimic) in
 //! the order the URDF declares them.
 
+pub mod ik;
 pub mod inspect;
 pub mod kinematics;
 pub mod resolve;

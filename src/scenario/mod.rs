@@ -22,9 +22,57 @@ use thiserror::Error;
 
 use crate::camera::Intrinsics;
 use crate::camera::stereo::StereoRig;
+use crate::experiment::stereo::MiscalibrationType;
 use crate::geometry::Pose;
+use crate::robot::ik::{self, IkGoal};
 use crate::robot::urdf::pose_from_xyz_rpy;
 use crate::robot::{LinkId, MeshSearchPath, RobotError, RobotModel, load_urdf, parse_urdf};
+use crate::servo::kim::KimLaw;
+
+/// The left camera of the stereo pair (Kim's camera 1), as frame folders
+/// and PNG files name it.
+pub const STEREO_LEFT: &str = "stereo_left";
+/// The right camera of the stereo pair (Kim's camera 2).
+pub const STEREO_RIGHT: &str = "stereo_right";
+/// The wrist camera.
+pub const WRIST: &str = "wrist";
+
+/// The wrist task's laws.
+const MALIS_LAWS: [&str; 2] = ["hybrid-26", "hybrid-22"];
+/// The cameras of the cell, as frame folders name them.
+const CAMERA_NAMES: [&str; 3] = [STEREO_LEFT, STEREO_RIGHT, WRIST];
+
+/// How the built-in scenario is named in messages.
+const BUILT_IN: &str = "<built-in scenario>";
+
+/// Sets `key=value` in a TOML table; the key is dotted, tables are created
+/// as needed, the value is TOML or else a bare string.
+fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+    let (key, text) = assignment
+        .split_once('=')
+        .ok_or_else(|| format!("--set {assignment}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|part| part.is_empty()) {
+        return Err(format!("--set {assignment}: '{key}' is not a dotted key"));
+    }
+    let value = toml::from_str::<toml::Table>(&format!("value = {}", text.trim()))
+        .ok()
+        .and_then(|mut parsed| parsed.remove("value"))
+        .unwrap_or_else(|| toml::Value::String(text.trim().to_owned()));
+    let (last, path) = parts.split_last().expect("split gives one part at least");
+    let mut current = table;
+    for part in path {
+        let entry = current
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("--set {assignment}: '{part}' is not a table"))?;
+    }
+    current.insert(last.to_string(), value);
+    Ok(())
+}
 
 /// The shipped arm, embedded so the default scenario runs from any folder.
 const SHIPPED_ARM_URDF: &str = include_str!("../../urdf/servocell_arm.urdf");
@@ -83,6 +131,157 @@ pub struct Scenario {
     pub object: ObjectConfig,
     /// The table under the object.
     pub table: TableConfig,
+    /// What the closed loop servos and when it counts as converged.
+    pub task: TaskConfig,
+    /// The eye-to-hand task of Kim's paper (used when `task.kind = "stereo"`).
+    pub kim: KimConfig,
+    /// The eye-in-hand task of Malis's paper (used when `task.kind = "wrist"`).
+    pub malis: MalisConfig,
+    /// Rates, timeouts and the loop's mode.
+    pub runtime: RuntimeConfig,
+    /// Faults injected into the loop.
+    pub faults: FaultConfig,
+}
+
+/// Which task the closed loop runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// The fixed stereo pair servos the gripper marker onto the target
+    /// marker (Kim's laws).
+    Stereo,
+    /// The wrist camera servos onto the object (Malis's 2 1/2 D laws).
+    Wrist,
+}
+
+/// The task and its convergence test.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// `stereo` or `wrist`.
+    pub kind: TaskKind,
+    /// Simulated duration of the run, s.
+    pub duration_s: f64,
+    /// The run has converged once the TRUE position error stays under this,
+    /// m (the gripper marker to the target; the camera to its goal).
+    pub tolerance_m: f64,
+    /// ... and, for the wrist task, the TRUE rotation error under this, deg.
+    pub tolerance_deg: f64,
+    /// The run stops early once the error has stayed within tolerance for
+    /// this long, s (0: always run the whole duration).
+    pub settle_s: f64,
+}
+
+/// Kim's eye-to-hand task in the cell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KimConfig {
+    /// The law: `global-newton`, `global-gradient`, `local-newton` or
+    /// `local-gradient`.
+    pub law: String,
+    /// Multiplies the law's normalised gain (slowest ideal decay 1 s⁻¹).
+    pub gain_scale: f64,
+    /// The rotational miscalibration type of the BELIEVED pair, `AXIS/AXIS`
+    /// (camera 1's own axis, camera 2's), e.g. `-y/+y` (both outward).
+    pub error_type: String,
+    /// The angle of both rotations, deg (0: the believed pair is exact).
+    pub error_angle_deg: f64,
+    /// The target marker's centre, world frame, m (Kim's target: midway
+    /// between the cameras, 2.5 m × scale in front, when absent).
+    pub target_xyz: Option<[f64; 3]>,
+    /// Where the gripper marker starts, relative to the target, world
+    /// frame, m: the initial joints are solved for it from `arm.joints`.
+    /// `arm.joints` as given when absent.
+    pub start_offset_m: Option<[f64; 3]>,
+}
+
+/// Malis's eye-in-hand task in the cell: the wrist camera, the object, the
+/// law, and the calibration errors the law is given.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MalisConfig {
+    /// `hybrid-26` (eq. 26) or `hybrid-22` (eq. 22).
+    pub law: String,
+    /// Follow the planned image path (24)-(25).
+    pub planned: bool,
+    /// The plan's duration t̄, s.
+    pub plan_duration_s: f64,
+    /// λ_ν, s⁻¹.
+    pub lambda_v: f64,
+    /// λ_ω, s⁻¹.
+    pub lambda_w: f64,
+    /// δ of the switching rule (normalised image units).
+    pub delta: f64,
+    /// The object marker whose image and depth define e_ν (0-based).
+    pub reference_point: usize,
+    /// The end-effector link: the twist the law outputs is this link's.
+    pub effector_link: String,
+    /// The goal: the wrist camera's centre, world frame, m, ...
+    pub goal_camera_xyz: [f64; 3],
+    /// ... the point it looks at, world frame, m, ...
+    pub goal_look_at_xyz: [f64; 3],
+    /// ... and its roll about the optical axis, deg. The reference image is
+    /// rendered there (teaching by showing).
+    pub goal_roll_deg: f64,
+    /// The start: the wrist camera's centre, world frame, m, ...
+    pub start_camera_xyz: [f64; 3],
+    /// ... the point it looks at, m, ...
+    pub start_look_at_xyz: [f64; 3],
+    /// ... and its roll, deg.
+    pub start_roll_deg: f64,
+    /// Relative error of the believed fx (0.5: 50 % too large).
+    pub fx_error: f64,
+    /// Relative error of the believed fy.
+    pub fy_error: f64,
+    /// Shift of the believed principal point, px.
+    pub principal_point_shift_px: [f64; 2],
+    /// Hand-eye rotation error, deg, ...
+    pub hand_eye_rotation_deg: f64,
+    /// ... about this axis of the camera frame.
+    pub hand_eye_rotation_axis: [f64; 3],
+    /// Hand-eye translation error, effector frame, m.
+    pub hand_eye_translation_m: [f64; 3],
+    /// Relative error of the believed reference depth Ẑ*.
+    pub depth_error: f64,
+}
+
+/// How the loop runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeConfig {
+    /// `lockstep` (deterministic simulated time, as fast as the machine
+    /// allows) or `realtime` (paced to the wall clock, stages on threads).
+    pub mode: String,
+    /// Physics rate, Hz.
+    pub physics_hz: f64,
+    /// Rate of every camera, Hz.
+    pub camera_hz: f64,
+    /// With no fresh measurement for this long, the joints are commanded to
+    /// rest (the last command is held until then), s.
+    pub command_timeout_s: f64,
+    /// With the features missing for this long, the run stops, s.
+    pub lost_timeout_s: f64,
+    /// Save every n-th camera frame as PNG (0: none).
+    pub frame_stride: u32,
+}
+
+/// Faults injected into the loop (all off by default).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// Probability that a captured frame set is lost before perception.
+    pub drop_probability: f64,
+    /// Perception receives the frames captured this many frames earlier.
+    pub delay_frames: u32,
+    /// Gaussian noise added to every rendered pixel channel, grey levels
+    /// (0-255 scale).
+    pub pixel_noise_std: f64,
+    /// A card held in front of `occlusion_camera` from this time, s ...
+    pub occlusion_start_s: Option<f64>,
+    /// ... for this long, s.
+    pub occlusion_duration_s: f64,
+    /// ... in front of this camera (`stereo_left`, `stereo_right`, `wrist`).
+    pub occlusion_camera: String,
 }
 
 /// The arm and where it stands.
@@ -190,6 +389,90 @@ impl Default for Scenario {
             wrist_camera: CameraConfig::default(),
             object: ObjectConfig::default(),
             table: TableConfig::default(),
+            task: TaskConfig::default(),
+            kim: KimConfig::default(),
+            malis: MalisConfig::default(),
+            runtime: RuntimeConfig::default(),
+            faults: FaultConfig::default(),
+        }
+    }
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            kind: TaskKind::Stereo,
+            duration_s: 10.0,
+            tolerance_m: 0.01,
+            tolerance_deg: 1.0,
+            settle_s: 1.0,
+        }
+    }
+}
+
+impl Default for KimConfig {
+    fn default() -> Self {
+        Self {
+            law: "local-newton".to_owned(),
+            gain_scale: 1.0,
+            error_type: "-y/+y".to_owned(),
+            error_angle_deg: 11.0,
+            target_xyz: None,
+            start_offset_m: Some([0.28, -0.04, -0.26]),
+        }
+    }
+}
+
+impl Default for MalisConfig {
+    fn default() -> Self {
+        Self {
+            law: "hybrid-26".to_owned(),
+            planned: false,
+            plan_duration_s: 5.0,
+            lambda_v: 0.5,
+            lambda_w: 0.5,
+            delta: 0.1,
+            reference_point: 8,
+            effector_link: "tool_flange".to_owned(),
+            goal_camera_xyz: [0.5, 1.05, 0.45],
+            goal_look_at_xyz: [0.5, 1.05, 0.08],
+            goal_roll_deg: 0.0,
+            start_camera_xyz: [0.62, 0.9, 0.52],
+            start_look_at_xyz: [0.5, 1.05, 0.08],
+            start_roll_deg: 30.0,
+            fx_error: 0.0,
+            fy_error: 0.0,
+            principal_point_shift_px: [0.0, 0.0],
+            hand_eye_rotation_deg: 0.0,
+            hand_eye_rotation_axis: [1.0, 1.0, 1.0],
+            hand_eye_translation_m: [0.0, 0.0, 0.0],
+            depth_error: 0.0,
+        }
+    }
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        Self {
+            mode: "lockstep".to_owned(),
+            physics_hz: 1000.0,
+            camera_hz: 30.0,
+            command_timeout_s: 0.1,
+            lost_timeout_s: 2.0,
+            frame_stride: 3,
+        }
+    }
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            drop_probability: 0.0,
+            delay_frames: 0,
+            pixel_noise_std: 0.0,
+            occlusion_start_s: None,
+            occlusion_duration_s: 0.0,
+            occlusion_camera: "stereo_left".to_owned(),
         }
     }
 }
@@ -218,7 +501,7 @@ impl Default for StereoConfig {
             width: 640,
             height: 480,
             target_color: "green".to_owned(),
-            target_radius_m: 0.02,
+            target_radius_m: 0.01,
         }
     }
 }
@@ -284,8 +567,14 @@ pub struct Cell {
     pub robot: RobotModel,
     /// Takes the arm's root-link coordinates to world coordinates.
     pub world_from_base: Pose,
-    /// The initial configuration.
+    /// The initial configuration: `arm.joints`, or solved from it for the
+    /// task's start (`kim.start_offset_m`, the wrist task's start pose).
     pub initial_joints: Vec<f64>,
+    /// The wrist task's goal configuration (the camera at its goal pose),
+    /// solved from the initial one; `None` for the stereo task.
+    pub goal_joints: Option<Vec<f64>>,
+    /// The wrist task's end-effector link.
+    pub effector_link: LinkId,
     /// The link of the gripper marker.
     pub marker_link: LinkId,
     /// The link whose frame is the wrist camera's.
@@ -309,15 +598,52 @@ pub struct Cell {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
-            file: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let scenario: Scenario = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
-            file: path.to_path_buf(),
-            message: e.to_string().trim().replace('\n', " "),
-        })?;
-        scenario.validate(path)?;
+        Self::load_with_overrides(Some(path), &[])
+    }
+
+    /// Reads a scenario file (the built-in default when `path` is `None`),
+    /// applies `key=value` overrides (dotted keys, TOML values; a value that
+    /// is not TOML is taken as a string: `kim.law=global-newton`), and
+    /// validates the result.
+    pub fn load_with_overrides(
+        path: Option<&Path>,
+        overrides: &[String],
+    ) -> Result<Self, ScenarioError> {
+        let file = path.map_or_else(|| PathBuf::from(BUILT_IN), Path::to_path_buf);
+        let parse_error = |message: String| ScenarioError::Parse {
+            file: file.clone(),
+            message: message.trim().replace('\n', " "),
+        };
+        let text = match path {
+            Some(path) => std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
+                file: path.to_path_buf(),
+                message: e.to_string(),
+            })?,
+            None => String::new(),
+        };
+        if overrides.is_empty() {
+            // Straight from the text, so that errors name the line.
+            let scenario: Scenario =
+                toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+            scenario.validate(&file)?;
+            return Ok(scenario);
+        }
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        for assignment in overrides {
+            set_dotted(&mut table, assignment).map_err(&parse_error)?;
+        }
+        let scenario: Scenario =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    parse_error(format!(
+                        "{} (with --set {})",
+                        e.message(),
+                        overrides.join(" --set ")
+                    ))
+                })?;
+        scenario.validate(&file)?;
         Ok(scenario)
     }
 
@@ -375,6 +701,115 @@ impl Scenario {
                 "object.markers",
                 "0".to_owned(),
                 "must be at least 1",
+            ));
+        }
+        positive("task.duration_s", self.task.duration_s)?;
+        positive("task.tolerance_m", self.task.tolerance_m)?;
+        positive("task.tolerance_deg", self.task.tolerance_deg)?;
+        if !(self.task.settle_s >= 0.0 && self.task.settle_s.is_finite()) {
+            return Err(invalid(
+                "task.settle_s",
+                self.task.settle_s.to_string(),
+                "must be a non-negative number",
+            ));
+        }
+        if let Err(problem) = self.kim.law.parse::<KimLaw>() {
+            return Err(invalid(
+                "kim.law",
+                format!("\"{}\"", self.kim.law),
+                &problem,
+            ));
+        }
+        positive("kim.gain_scale", self.kim.gain_scale)?;
+        if let Err(problem) = self.kim.error_type.parse::<MiscalibrationType>() {
+            return Err(invalid(
+                "kim.error_type",
+                format!("\"{}\"", self.kim.error_type),
+                &problem,
+            ));
+        }
+        if self.kim.error_angle_deg.is_nan() || self.kim.error_angle_deg.abs() > 90.0 {
+            return Err(invalid(
+                "kim.error_angle_deg",
+                self.kim.error_angle_deg.to_string(),
+                "must be between -90 and 90",
+            ));
+        }
+        if !MALIS_LAWS.contains(&self.malis.law.as_str()) {
+            return Err(invalid(
+                "malis.law",
+                format!("\"{}\"", self.malis.law),
+                "unknown law (expected hybrid-26 or hybrid-22)",
+            ));
+        }
+        positive("malis.lambda_v", self.malis.lambda_v)?;
+        positive("malis.lambda_w", self.malis.lambda_w)?;
+        positive("malis.delta", self.malis.delta)?;
+        positive("malis.plan_duration_s", self.malis.plan_duration_s)?;
+        if self.malis.reference_point >= self.object.markers {
+            return Err(invalid(
+                "malis.reference_point",
+                self.malis.reference_point.to_string(),
+                "must be less than object.markers",
+            ));
+        }
+        for (key, value) in [
+            ("malis.fx_error", self.malis.fx_error),
+            ("malis.fy_error", self.malis.fy_error),
+            ("malis.depth_error", self.malis.depth_error),
+        ] {
+            if !(value > -0.95 && value < 10.0) {
+                return Err(invalid(
+                    key,
+                    value.to_string(),
+                    "must be a relative error between -0.95 and 10",
+                ));
+            }
+        }
+        if !["lockstep", "realtime"].contains(&self.runtime.mode.as_str()) {
+            return Err(invalid(
+                "runtime.mode",
+                format!("\"{}\"", self.runtime.mode),
+                "must be \"lockstep\" or \"realtime\"",
+            ));
+        }
+        positive("runtime.physics_hz", self.runtime.physics_hz)?;
+        positive("runtime.camera_hz", self.runtime.camera_hz)?;
+        if self.runtime.camera_hz > self.runtime.physics_hz {
+            return Err(invalid(
+                "runtime.camera_hz",
+                self.runtime.camera_hz.to_string(),
+                "must not exceed runtime.physics_hz",
+            ));
+        }
+        positive("runtime.command_timeout_s", self.runtime.command_timeout_s)?;
+        positive("runtime.lost_timeout_s", self.runtime.lost_timeout_s)?;
+        if !(0.0..1.0).contains(&self.faults.drop_probability) {
+            return Err(invalid(
+                "faults.drop_probability",
+                self.faults.drop_probability.to_string(),
+                "must be in [0, 1)",
+            ));
+        }
+        if !(self.faults.pixel_noise_std >= 0.0 && self.faults.pixel_noise_std <= 100.0) {
+            return Err(invalid(
+                "faults.pixel_noise_std",
+                self.faults.pixel_noise_std.to_string(),
+                "must be between 0 and 100 grey levels",
+            ));
+        }
+        if self.faults.occlusion_duration_s.is_nan() || self.faults.occlusion_duration_s < 0.0 {
+            return Err(invalid(
+                "faults.occlusion_duration_s",
+                self.faults.occlusion_duration_s.to_string(),
+                "must not be negative",
+            ));
+        }
+        if !CAMERA_NAMES.contains(&self.faults.occlusion_camera.as_str()) {
+            return Err(invalid(
+                "faults.occlusion_camera",
+                format!("\"{}\"", self.faults.occlusion_camera),
+                "must be stereo_left, stereo_right or wrist",
             ));
         }
         Ok(())
@@ -448,19 +883,118 @@ impl Scenario {
                 )
             })
             .collect();
+        let effector_link = link("malis.effector_link", &self.malis.effector_link)?;
+        let world_from_base = pose_from_xyz_rpy(self.arm.base_xyz, self.arm.base_rpy);
+        let stereo_target = self.kim.target_xyz.map_or_else(
+            || StereoRig::kim_target(centre, 2.5 * s.scale),
+            Point3::from,
+        );
+        let reach = |key: &str, link: LinkId, goal: IkGoal, seed: &[f64]| match ik::solve(
+            &robot,
+            &world_from_base,
+            link,
+            &goal,
+            seed,
+        )? {
+            Ok(q) => Ok(q),
+            Err(failure) => Err(invalid(
+                key,
+                format!("{goal:?}"),
+                format!(
+                    "the arm cannot reach it from arm.joints ({:.3} m, {:.2} deg left)",
+                    failure.position_error_m,
+                    failure.rotation_error_rad.to_degrees()
+                ),
+            )),
+        };
+        let (initial_joints, goal_joints) = match self.task.kind {
+            TaskKind::Stereo => match self.kim.start_offset_m {
+                Some(offset) => {
+                    let start = stereo_target + nalgebra::Vector3::from(offset);
+                    let goal = IkGoal::Position(start);
+                    (
+                        reach("kim.start_offset_m", marker_link, goal, &self.arm.joints)?,
+                        None,
+                    )
+                }
+                None => (self.arm.joints.clone(), None),
+            },
+            TaskKind::Wrist => {
+                let m = &self.malis;
+                let pose = |key: &str, from: [f64; 3], to: [f64; 3], roll_deg: f64| {
+                    camera_pose_looking_at(from, to, roll_deg).ok_or_else(|| {
+                        invalid(
+                            key,
+                            format!("{from:?}"),
+                            "the camera cannot look at its point from there".to_owned(),
+                        )
+                    })
+                };
+                let start = pose(
+                    "malis.start_camera_xyz",
+                    m.start_camera_xyz,
+                    m.start_look_at_xyz,
+                    m.start_roll_deg,
+                )?;
+                let goal = pose(
+                    "malis.goal_camera_xyz",
+                    m.goal_camera_xyz,
+                    m.goal_look_at_xyz,
+                    m.goal_roll_deg,
+                )?;
+                let q_start = reach(
+                    "malis.start_camera_xyz",
+                    camera_link,
+                    IkGoal::Pose(start),
+                    &self.arm.joints,
+                )?;
+                let q_goal = reach(
+                    "malis.goal_camera_xyz",
+                    camera_link,
+                    IkGoal::Pose(goal),
+                    &q_start,
+                )?;
+                (q_start, Some(q_goal))
+            }
+        };
         Ok(Cell {
             robot,
-            world_from_base: pose_from_xyz_rpy(self.arm.base_xyz, self.arm.base_rpy),
-            initial_joints: self.arm.joints.clone(),
+            world_from_base,
+            initial_joints,
+            goal_joints,
+            effector_link,
             marker_link,
             camera_link,
             stereo,
             stereo_size: (s.width, s.height),
-            stereo_target: StereoRig::kim_target(centre, 2.5 * s.scale),
+            stereo_target,
             stereo_start_radius_m: 1.0 * s.scale,
             wrist_intrinsics,
             wrist_size: (c.width, c.height),
             object_points,
         })
     }
+}
+
+/// `world_from_camera` of a camera (x right, y down, z forward) at `from`
+/// looking at `to`, image-down as close to world −z as the view allows (or
+/// world +y when looking straight down), then rolled by `roll_deg` about
+/// its optical axis. `None` when `from` and `to` coincide.
+pub fn camera_pose_looking_at(from: [f64; 3], to: [f64; 3], roll_deg: f64) -> Option<Pose> {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    let forward = Unit::try_new(Vector3::from(to) - Vector3::from(from), 1e-9)?;
+    let hint = if forward.z.abs() > 0.99 {
+        Vector3::y()
+    } else {
+        -Vector3::z()
+    };
+    let x = Unit::try_new(hint.cross(&forward), 1e-9)?;
+    let y = forward.cross(&x);
+    let looking = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
+        x.into_inner(),
+        y,
+        forward.into_inner(),
+    ]));
+    let rolled = looking * Rotation3::from_axis_angle(&Vector3::z_axis(), roll_deg.to_radians());
+    Some(crate::geometry::pose_from_parts(rolled, Point3::from(from)))
 }

@@ -1,0 +1,115 @@
+//! `servocell run`: one scenario through the closed loop, headless.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use servocell::cancel::CancelFlag;
+use servocell::experiment::output::prepare_dir;
+use servocell::render::Renderer;
+use servocell::runtime::{self, FrameSink, Loop, Mode, RunSummary, write_outputs};
+use servocell::scenario::Scenario;
+
+/// Flags of `servocell run`.
+#[derive(Args)]
+pub struct RunArgs {
+    /// The scenario file (TOML; e.g. assets/stereo.toml, assets/wrist.toml);
+    /// the built-in default scenario when left out.
+    pub scenario: Option<PathBuf>,
+    /// Output folder: frames/<camera>/NNNNNN.png, log.csv, summary.json and
+    /// plots.
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// Override a scenario value, e.g. `--set kim.law=global-newton
+    /// --set kim.error_angle_deg=10` (dotted keys, TOML values; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// Runs the scenario; `Ok(true)` when Ctrl-C cut it short.
+pub fn run(args: RunArgs) -> Result<bool, String> {
+    let scenario = Scenario::load_with_overrides(args.scenario.as_deref(), &args.set)
+        .map_err(|e| e.to_string())?;
+    let cell = scenario
+        .cell(args.scenario.as_deref())
+        .map_err(|e| e.to_string())?;
+    let mode = Mode::from_name(&scenario.runtime.mode).expect("validated by the scenario");
+    prepare_dir(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    let renderer = Renderer::new().map_err(|e| e.to_string())?;
+    let adapter = {
+        let info = renderer.adapter_info();
+        format!("{} ({:?})", info.name, info.backend)
+    };
+    let looped = Loop::build(scenario.clone(), cell, renderer).map_err(|e| e.to_string())?;
+    let cancel = CancelFlag::on_ctrl_c()?;
+    let mut frames = FrameSink::to_dir(&args.out, scenario.runtime.frame_stride);
+    let bar = ProgressBar::new((scenario.task.duration_s * 1e3).round() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} ms simulated, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!("run {}", scenario.name));
+    let record = runtime::run(
+        looped,
+        mode,
+        &mut frames,
+        &|t_s| bar.set_position((t_s * 1e3) as u64),
+        &cancel,
+    );
+    bar.finish_and_clear();
+    // Whatever happened, the frames already handed over are written.
+    let written = frames.finish();
+    let record = record.map_err(|e| e.to_string())?;
+    written.map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    let summary = RunSummary::new(&scenario, &record, adapter);
+    write_outputs(&args.out, &record, &summary)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    report(&summary, &args.out);
+    Ok(summary.interrupted)
+}
+
+/// The result in a few lines.
+fn report(summary: &RunSummary, out: &Path) {
+    let latency = summary.latency_ms.get("perception_to_command");
+    println!(
+        "run {}: {} law {}, {} after {:.2} s simulated ({}): final error {:.2} mm{}",
+        summary.name,
+        serde_json::to_value(summary.task)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default(),
+        summary.law,
+        if summary.converged {
+            "converged"
+        } else {
+            "NOT converged"
+        },
+        summary.sim_time_s,
+        summary.stop_reason,
+        summary.final_error_m * 1e3,
+        summary
+            .final_rotation_error_deg
+            .map_or(String::new(), |deg| format!(", {deg:.3} deg")),
+    );
+    if !summary.stop_detail.is_empty() {
+        println!("  stopped because: {}", summary.stop_detail);
+    }
+    println!(
+        "  {:.1} s wall, {:.2}x real time ({} mode), perception-to-command median {:.3} ms, p99 {:.3} ms, {} deadline misses",
+        summary.wall_time_s,
+        summary.real_time_factor,
+        summary.mode,
+        latency.map_or(f64::NAN, |l| l.median),
+        latency.map_or(f64::NAN, |l| l.p99),
+        summary.deadline_misses,
+    );
+    println!(
+        "  wrote {}/summary.json, log.csv, error.png, image_error.png, velocities.png, joints.png and {} frame sets under frames/",
+        out.display(),
+        summary.frames_saved
+    );
+}

@@ -1,0 +1,148 @@
+//! The camera stage: the cell's scene posed from the arm state, drawn by
+//! the TRUE cameras (the stereo pair and the wrist camera) and read back
+//! into frames. The occluding card of the faults is part of the scene.
+
+use nalgebra::{Translation3, UnitQuaternion};
+
+use super::{ArmState, Capture};
+use crate::geometry::Pose;
+use crate::render::cell::{CellScene, CellViews};
+use crate::render::{InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
+use crate::scenario::{Cell, Scenario};
+
+/// Where the card waits when it occludes nothing: under the floor.
+const CARD_PARKED_Z_M: f64 = -10.0;
+/// How far in front of the lens the card is held, m.
+const CARD_DISTANCE_M: f64 = 0.05;
+
+/// Renders the cell for the three cameras.
+pub struct CameraStage {
+    renderer: Renderer,
+    scene: CellScene,
+    views: CellViews,
+    card: InstanceId,
+    /// The views in frame order (the order of [`Capture::frames`]).
+    order: Vec<ViewId>,
+    names: Vec<String>,
+    frames_captured: u64,
+}
+
+impl CameraStage {
+    /// The stage for `cell`, with the arm at `world_from_link`.
+    pub fn new(
+        renderer: Renderer,
+        scenario: &Scenario,
+        cell: &Cell,
+        world_from_link: &[Pose],
+    ) -> Result<Self, RenderError> {
+        let mut scene = CellScene::new(&renderer, scenario, cell, world_from_link)?;
+        let card_mesh = renderer.upload_mesh(&TriangleMesh::cuboid([0.4, 0.4, 0.004]))?;
+        let card = scene
+            .scene
+            .add(card_mesh, parked(), [0.15, 0.15, 0.16, 1.0]);
+        let views = CellViews::new(&renderer, cell, &world_from_link[cell.camera_link.0])?;
+        let order: Vec<ViewId> = views.views.ids().collect();
+        let names = order
+            .iter()
+            .map(|id| views.views.name(*id).to_owned())
+            .collect();
+        Ok(Self {
+            renderer,
+            scene,
+            views,
+            card,
+            order,
+            names,
+            frames_captured: 0,
+        })
+    }
+
+    /// How many frame sets have been captured.
+    pub fn frames_captured(&self) -> u64 {
+        self.frames_captured
+    }
+
+    /// The camera names, in frame order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The index in frame order of the view `id`.
+    pub fn position(&self, id: ViewId) -> usize {
+        self.order
+            .iter()
+            .position(|view| *view == id)
+            .expect("the view belongs to the stage")
+    }
+
+    /// The cell's views (their ids say which is which).
+    pub fn views(&self) -> &CellViews {
+        &self.views
+    }
+
+    /// Renders the scene at `state`, the card in front of the camera named
+    /// `occluded` if any, and returns the frames with the time it took.
+    pub fn capture(
+        &mut self,
+        cell: &Cell,
+        state: ArmState,
+        occluded: Option<&str>,
+    ) -> Result<Capture, RenderError> {
+        self.scene.update(&state.world_from_link);
+        self.views
+            .update(cell, &state.world_from_link[cell.camera_link.0])?;
+        let card_pose = match occluded.and_then(|name| self.views.views.find(name)) {
+            Some(view) => {
+                *self.views.views.camera(view).camera.world_from_camera()
+                    * Pose::from_parts(
+                        Translation3::new(0.0, 0.0, CARD_DISTANCE_M),
+                        UnitQuaternion::identity(),
+                    )
+            }
+            None => parked(),
+        };
+        self.scene.scene.set_pose(self.card, card_pose);
+        let stats = self
+            .renderer
+            .render(&self.scene.scene, &mut self.views.views)?;
+        let frames = self
+            .order
+            .iter()
+            .map(|id| self.views.views.take_frame(*id))
+            .collect();
+        let index = self.frames_captured;
+        self.frames_captured += 1;
+        Ok(Capture {
+            index,
+            state,
+            frames,
+            render_time: stats.encode_submit + stats.gpu_wait,
+            readback_time: stats.readback_copy,
+        })
+    }
+
+    /// Renders the scene with the arm at `world_from_link` and hands the
+    /// wrist camera's frame to `inspect` (the reference image of the wrist
+    /// task), leaving the stage as it was for the next capture.
+    pub fn render_wrist_at<T>(
+        &mut self,
+        cell: &Cell,
+        world_from_link: &[Pose],
+        inspect: impl FnOnce(&crate::render::Frame) -> T,
+    ) -> Result<T, RenderError> {
+        self.scene.update(world_from_link);
+        self.views
+            .update(cell, &world_from_link[cell.camera_link.0])?;
+        self.renderer
+            .render(&self.scene.scene, &mut self.views.views)?;
+        Ok(inspect(self.views.views.frame(self.views.wrist)))
+    }
+}
+
+/// Under the floor, out of every camera's sight.
+fn parked() -> Pose {
+    Pose::from_parts(
+        Translation3::new(0.0, 0.0, CARD_PARKED_Z_M),
+        UnitQuaternion::identity(),
+    )
+}

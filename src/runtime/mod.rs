@@ -1,0 +1,356 @@
+//! The closed loop: physics, cameras, perception and control, as stages
+//! with explicit inputs and outputs, run in one of two modes.
+//!
+//! ```text
+//! physics (1 kHz) ──ArmState──▶ camera (30 Hz: render + read-back)
+//!     ▲                               │ Capture (frames, the state they show)
+//!     │                               ▼
+//!     │                         faults (drop, delay, noise)
+//!     │                               │
+//!     └──joint velocities── control ◀─┴─ perception (blobs, tracks)
+//!                   (law → twist → resolution)
+//! ```
+//!
+//! - [`Mode::Lockstep`]: one thread, simulated time. Every camera period the
+//!   scene is rendered at the current state, perceived, and the command is
+//!   applied before the next physics step (no simulated processing
+//!   latency; `faults.delay_frames` adds one). Output is bit-identical for a
+//!   scenario and seed.
+//! - [`Mode::Realtime`]: physics paced to the wall clock on the calling
+//!   thread, the camera stage and the perception + control stages on their
+//!   own threads. They talk through crossbeam channels of capacity one with
+//!   a latest-wins policy: a stale state or frame set is replaced, never
+//!   queued, and each replacement is counted as a missed deadline of the
+//!   stage that was too slow.
+//!
+//! **Holding.** The loop never acts on a missing measurement: a cycle
+//! without fresh features issues no command. The last command is held for
+//! at most `runtime.command_timeout_s` (so one dropped frame does not jerk
+//! the arm), then the joints are commanded to rest; with no fresh command
+//! for `runtime.lost_timeout_s` the run stops with the reason.
+//!
+//! **Truth.** The simulator knows where the gripper marker and the wrist
+//! camera really are; the log and the summary report those TRUE errors
+//! next to the image errors the law sees. The law never sees them.
+
+mod camera;
+mod control;
+mod faults;
+mod perception;
+mod realtime;
+mod record;
+mod setup;
+pub mod timing;
+
+use std::time::{Duration, Instant};
+
+use nalgebra::DVector;
+
+pub use camera::CameraStage;
+pub use control::{Control, ControlOutput, CycleStatus, Law};
+pub use faults::{Delivery, FaultInjector};
+pub use perception::{Features, Perception};
+pub use record::{FrameSink, Row, RunSummary, write_outputs};
+pub use setup::{Loop, RuntimeError, Truth};
+pub use timing::{LatencyStats, Stage, Timings};
+
+use crate::cancel::CancelFlag;
+use crate::geometry::Pose;
+use crate::render::Frame;
+
+/// How the loop is run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Simulated time, as fast as the machine allows, deterministic.
+    Lockstep,
+    /// Paced to the wall clock, stages on their own threads.
+    Realtime,
+}
+
+impl Mode {
+    /// The mode named by `runtime.mode`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "lockstep" => Some(Mode::Lockstep),
+            "realtime" => Some(Mode::Realtime),
+            _ => None,
+        }
+    }
+}
+
+/// What the physics stage hands the camera stage: the arm at one instant.
+#[derive(Clone, Debug)]
+pub struct ArmState {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Measured joint positions.
+    pub q: DVector<f64>,
+    /// Measured joint velocities.
+    pub q_dot: DVector<f64>,
+    /// `world_from_link` of every link.
+    pub world_from_link: Vec<Pose>,
+}
+
+/// One frame set: what every camera saw at `state`.
+#[derive(Debug)]
+pub struct Capture {
+    /// The frame index (0, 1, ... at the camera rate).
+    pub index: u64,
+    /// The arm when the frames were taken.
+    pub state: ArmState,
+    /// One frame per camera, in [`CameraStage::names`] order.
+    pub frames: Vec<Frame>,
+    /// Drawing time.
+    pub render_time: Duration,
+    /// Read-back time.
+    pub readback_time: Duration,
+}
+
+/// Why a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StopReason {
+    /// The scenario's duration elapsed.
+    Duration,
+    /// The TRUE error stayed within tolerance for `task.settle_s`.
+    Converged,
+    /// No fresh command for `runtime.lost_timeout_s`; the detail says what
+    /// was missing.
+    FeaturesLost(String),
+    /// Ctrl-C.
+    Interrupted,
+}
+
+impl StopReason {
+    /// The name in `summary.json`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            StopReason::Duration => "duration",
+            StopReason::Converged => "converged",
+            StopReason::FeaturesLost(_) => "features_lost",
+            StopReason::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// Missed deadlines, per stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct DeadlineMisses {
+    /// Physics steps that started more than one step late.
+    pub physics: u64,
+    /// Frame sets not rendered within one camera period (realtime: a state
+    /// replaced before the camera stage took it).
+    pub camera: u64,
+    /// Commands issued more than one camera period after the images were
+    /// available (realtime: a frame set replaced before perception took it).
+    pub control: u64,
+}
+
+impl DeadlineMisses {
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.physics + self.camera + self.control
+    }
+}
+
+/// Everything a run produced.
+#[derive(Debug)]
+pub struct RunRecord {
+    /// One row per camera cycle.
+    pub rows: Vec<Row>,
+    /// Stage timings.
+    pub timings: Timings,
+    /// Missed deadlines.
+    pub deadline_misses: DeadlineMisses,
+    /// Why it ended.
+    pub stop: StopReason,
+    /// Simulated time reached, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_time_s: f64,
+    /// Frame sets captured, dropped by the faults, and saved as PNG.
+    pub frames_captured: u64,
+    /// Dropped by `faults.drop_probability`.
+    pub frames_dropped: u64,
+    /// Frame sets written as PNGs.
+    pub frames_saved: u64,
+}
+
+/// Decides when to hold and when to stop, from simulated time alone (so
+/// lockstep runs stay deterministic).
+#[derive(Clone, Debug)]
+struct Supervisor {
+    command_timeout_s: f64,
+    lost_timeout_s: f64,
+    tolerance_m: f64,
+    tolerance_rad: f64,
+    settle_s: f64,
+    last_fresh_s: f64,
+    within_since_s: Option<f64>,
+    last_missing: String,
+}
+
+impl Supervisor {
+    fn new(scenario: &crate::scenario::Scenario) -> Self {
+        Self {
+            command_timeout_s: scenario.runtime.command_timeout_s,
+            lost_timeout_s: scenario.runtime.lost_timeout_s,
+            tolerance_m: scenario.task.tolerance_m,
+            tolerance_rad: scenario.task.tolerance_deg.to_radians(),
+            settle_s: scenario.task.settle_s,
+            last_fresh_s: 0.0,
+            within_since_s: None,
+            last_missing: String::new(),
+        }
+    }
+
+    /// A fresh command was issued at `t_s`.
+    fn fresh(&mut self, t_s: f64) {
+        self.last_fresh_s = t_s;
+    }
+
+    /// A cycle at `t_s` issued nothing, for `why`.
+    fn missing(&mut self, why: &str) {
+        self.last_missing = why.to_owned();
+    }
+
+    /// Whether the last command is too old to keep acting on.
+    fn stale(&self, t_s: f64) -> bool {
+        t_s - self.last_fresh_s > self.command_timeout_s
+    }
+
+    /// Whether the run must stop at `t_s`, given the TRUE errors.
+    fn check(&mut self, t_s: f64, error_m: f64, error_rad: f64) -> Option<StopReason> {
+        if error_m < self.tolerance_m && error_rad < self.tolerance_rad {
+            let since = *self.within_since_s.get_or_insert(t_s);
+            if self.settle_s > 0.0 && t_s - since >= self.settle_s {
+                return Some(StopReason::Converged);
+            }
+        } else {
+            self.within_since_s = None;
+        }
+        (t_s - self.last_fresh_s > self.lost_timeout_s)
+            .then(|| StopReason::FeaturesLost(self.last_missing.clone()))
+    }
+}
+
+/// Runs a built loop to its end in `mode`, calling `progress` with the
+/// simulated time now and then and handing frames to `frames` at the
+/// scenario's stride; stops early when `cancel` is raised.
+pub fn run(
+    mut looped: Loop,
+    mode: Mode,
+    frames: &mut FrameSink,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &CancelFlag,
+) -> Result<RunRecord, RuntimeError> {
+    match mode {
+        Mode::Lockstep => run_lockstep(&mut looped, frames, progress, cancel),
+        Mode::Realtime => realtime::run(looped, frames, progress, cancel),
+    }
+}
+
+fn run_lockstep(
+    looped: &mut Loop,
+    frames: &mut FrameSink,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &CancelFlag,
+) -> Result<RunRecord, RuntimeError> {
+    let started = Instant::now();
+    let mut supervisor = Supervisor::new(&looped.scenario);
+    let mut timings = Timings::default();
+    let mut misses = DeadlineMisses::default();
+    let mut rows = Vec::new();
+    let total_steps = looped.total_steps();
+    let frame_period_s = 1.0 / looped.scenario.runtime.camera_hz;
+    let mut next_capture_s = 0.0;
+    let mut frames_dropped = 0;
+    let mut stop = StopReason::Duration;
+    let zeros = vec![0.0; looped.cell.robot.dof()];
+    for _ in 0..=total_steps {
+        let t_s = looped.physics.time_s();
+        if t_s + 1e-9 >= next_capture_s {
+            next_capture_s += frame_period_s;
+            let state = looped.state();
+            let occluded = looped.occluded_camera(t_s);
+            let capture =
+                looped
+                    .camera
+                    .capture(&looped.cell, state.clone(), occluded.as_deref())?;
+            timings.record(Stage::Render, capture.render_time);
+            timings.record(Stage::Readback, capture.readback_time);
+            let capture_time = capture.render_time + capture.readback_time;
+            frames.offer(&looped.camera, &capture, true);
+            let (delivery, delivered) = looped.faults.deliver(capture);
+            let mut row = Row::new(
+                &state,
+                delivery,
+                looped.truth.errors(&state.world_from_link),
+            );
+            if let Some(delivered) = delivered {
+                let image_available = Instant::now();
+                let output = looped.cycle(&delivered, &state, &mut timings)?;
+                if let Some(command) = &output.command {
+                    looped
+                        .physics
+                        .command_velocities(command.velocities.as_slice());
+                    supervisor.fresh(t_s);
+                } else {
+                    supervisor.missing(&format!(
+                        "{}: {}",
+                        output.status.name(),
+                        output.status.detail()
+                    ));
+                }
+                let latency = image_available.elapsed();
+                timings.record(Stage::PerceptionToCommand, latency);
+                if (capture_time + latency).as_secs_f64() > frame_period_s {
+                    misses.camera += 1;
+                }
+                row.fill(&output);
+            } else {
+                if delivery == Delivery::Dropped {
+                    frames_dropped += 1;
+                }
+                supervisor.missing(delivery_name(delivery));
+            }
+            if supervisor.stale(t_s) {
+                looped.physics.command_velocities(&zeros);
+                row.held = true;
+            }
+            let errors = (row.error_m, row.error_rad);
+            rows.push(row);
+            progress(t_s);
+            if let Some(reason) = supervisor.check(t_s, errors.0, errors.1) {
+                stop = reason;
+                break;
+            }
+            if cancel.is_cancelled() {
+                stop = StopReason::Interrupted;
+                break;
+            }
+        }
+        let step_start = Instant::now();
+        looped.physics.step();
+        timings.record(Stage::Physics, step_start.elapsed());
+    }
+    Ok(RunRecord {
+        rows,
+        timings,
+        deadline_misses: misses,
+        stop,
+        sim_time_s: looped.physics.time_s(),
+        wall_time_s: started.elapsed().as_secs_f64(),
+        frames_captured: looped.camera.frames_captured(),
+        frames_dropped,
+        frames_saved: frames.saved(),
+    })
+}
+
+/// The name of a delivery that handed nothing to perception.
+fn delivery_name(delivery: Delivery) -> &'static str {
+    match delivery {
+        Delivery::Delivered => "delivered",
+        Delivery::Dropped => "frame_dropped",
+        Delivery::Delaying => "delaying",
+    }
+}

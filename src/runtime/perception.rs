@@ -1,0 +1,202 @@
+//! The perception stage: blob detection on the rendered frames, and for the
+//! wrist task the tracker that keeps the 16 object markers' identities.
+//! Its output is the features the control stage needs, or why they are
+//! missing; it never guesses a position.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector2;
+
+use super::Capture;
+use crate::camera::stereo::StereoImage;
+use crate::render::Frame;
+use crate::vision::{
+    ColorClass, Detector, DetectorParams, RgbaView, Tracker, TrackerParams, VisionError,
+};
+
+/// What one frame set says.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Features {
+    /// The stereo task.
+    Stereo {
+        /// θ of the gripper marker, when both cameras measure it.
+        gripper: Option<StereoImage>,
+        /// θ of the target marker, when both cameras measure it.
+        target: Option<StereoImage>,
+        /// Per stereo camera, the marker statuses (gripper, target), as
+        /// the detector names them (`measured`, `not_seen`, ...).
+        statuses: [[&'static str; 2]; 2],
+    },
+    /// The wrist task.
+    Wrist {
+        /// The markers' pixels in object order, when every track is
+        /// measured.
+        pixels: Option<Vec<Vector2<f64>>>,
+        /// How many tracks were measured.
+        measured: usize,
+    },
+}
+
+impl Features {
+    /// Why the control stage cannot act on these features, if it cannot:
+    /// which markers are missing in which camera.
+    pub fn missing(&self) -> Option<String> {
+        match self {
+            Features::Stereo {
+                gripper: None,
+                statuses,
+                ..
+            } => Some(format!(
+                "gripper marker: stereo_left {}, stereo_right {}",
+                statuses[0][0], statuses[1][0]
+            )),
+            Features::Wrist {
+                pixels: None,
+                measured,
+            } => Some(format!("{measured} object markers tracked")),
+            _ => None,
+        }
+    }
+}
+
+/// The detectors (and tracker) of one task.
+// One per loop: the size difference between the tasks does not matter.
+#[allow(clippy::large_enum_variant)]
+pub enum Perception {
+    /// The gripper and target markers in the two stereo frames.
+    Stereo {
+        /// One detector per stereo camera (classes: gripper, target).
+        detectors: [Detector; 2],
+        /// The stereo frames' positions in [`Capture::frames`].
+        frames: [usize; 2],
+    },
+    /// The object markers in the wrist frame.
+    Wrist {
+        /// One class: the object's colour.
+        detector: Detector,
+        /// The markers' identities across frames.
+        tracker: Tracker,
+        /// The wrist frame's position in [`Capture::frames`].
+        frame: usize,
+    },
+}
+
+impl Perception {
+    /// The stereo task's perception: `gripper_color` and `target_color`
+    /// named colour classes, frames at `frames`.
+    pub fn stereo(
+        gripper_color: &str,
+        target_color: &str,
+        frames: [usize; 2],
+    ) -> Result<Self, VisionError> {
+        let classes = [
+            ColorClass::named(gripper_color)?,
+            ColorClass::named(target_color)?,
+        ];
+        let detector = || Detector::new(&classes, DetectorParams::default());
+        Ok(Perception::Stereo {
+            detectors: [detector()?, detector()?],
+            frames,
+        })
+    }
+
+    /// The wrist task's perception: markers of `color`, expected at
+    /// `initial_px` in the first frame (the known initial correspondence).
+    pub fn wrist(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
+        Ok(Perception::Wrist {
+            detector: Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?,
+            tracker: Tracker::new(initial_px, TrackerParams::default())?,
+            frame,
+        })
+    }
+
+    /// Detects (and tracks) in one frame set; returns the features and the
+    /// time detection took.
+    pub fn perceive(&mut self, capture: &Capture) -> Result<(Features, Duration), VisionError> {
+        let start = Instant::now();
+        let features = match self {
+            Perception::Stereo { detectors, frames } => {
+                let mut images: [[Option<Vector2<f64>>; 2]; 2] = [[None; 2]; 2];
+                let mut statuses = [[""; 2]; 2];
+                for camera in 0..2 {
+                    let detections =
+                        detectors[camera].detect(&view(&capture.frames[frames[camera]])?);
+                    for class in 0..2 {
+                        let status = detections.marker_status(class);
+                        statuses[camera][class] = status.name();
+                        images[camera][class] = status
+                            .measured()
+                            .map(|blob| Vector2::new(blob.centroid_px[0], blob.centroid_px[1]));
+                    }
+                }
+                let stereo = |class: usize| match (images[0][class], images[1][class]) {
+                    (Some(left), Some(right)) => {
+                        Some(StereoImage::new(left.x, left.y, right.x, right.y))
+                    }
+                    _ => None,
+                };
+                Features::Stereo {
+                    gripper: stereo(0),
+                    target: stereo(1),
+                    statuses,
+                }
+            }
+            Perception::Wrist {
+                detector,
+                tracker,
+                frame,
+            } => {
+                let detections = detector.detect(&view(&capture.frames[*frame])?);
+                let tracks = tracker.update(detections.blobs_of(0));
+                let measured = tracks.iter().filter(|track| track.is_measured()).count();
+                let pixels = (measured == tracks.len()).then(|| {
+                    tracks
+                        .iter()
+                        .map(|track| Vector2::new(track.position_px[0], track.position_px[1]))
+                        .collect()
+                });
+                Features::Wrist { pixels, measured }
+            }
+        };
+        Ok((features, start.elapsed()))
+    }
+}
+
+/// The detector's view of a rendered frame, in place.
+pub fn view(frame: &Frame) -> Result<RgbaView<'_>, VisionError> {
+    let view = frame.view();
+    RgbaView::new(view.width, view.height, view.stride_bytes, view.data)
+}
+
+/// The markers of `color` in `frame`, matched to `expected_px` (one per
+/// marker, in object order): the reference image of the wrist task.
+///
+/// # Errors
+/// [`VisionError::InvalidParameter`] naming how many markers were found
+/// when not every one is measured cleanly.
+pub fn match_markers(
+    frame: &Frame,
+    color: &str,
+    expected_px: &[[f64; 2]],
+) -> Result<Vec<Vector2<f64>>, VisionError> {
+    let mut detector = Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?;
+    let mut tracker = Tracker::new(expected_px, TrackerParams::default())?;
+    let detections = detector.detect(&view(frame)?);
+    let tracks = tracker.update(detections.blobs_of(0));
+    if let Some(missing) = tracks.iter().find(|track| !track.is_measured()) {
+        return Err(VisionError::InvalidParameter {
+            name: "reference image",
+            value: format!(
+                "{} of {} markers measured (marker {} is not)",
+                tracks.iter().filter(|t| t.is_measured()).count(),
+                tracks.len(),
+                missing.id
+            ),
+            reason: "every object marker must be seen cleanly at the goal",
+        });
+    }
+    Ok(tracks
+        .iter()
+        .map(|track| Vector2::new(track.position_px[0], track.position_px[1]))
+        .collect())
+}

@@ -1,0 +1,485 @@
+//! What a run leaves behind: the PNG frames (written on their own thread),
+//! `log.csv` (one row per camera cycle), `summary.json`, and the plots of
+//! the errors and velocities. Every file is written atomically.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{Sender, TrySendError, bounded};
+use serde::Serialize;
+
+use super::control::ControlOutput;
+use super::timing::LatencyStats;
+use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
+use crate::experiment::output::{OutputError, write_atomic, write_png_atomic};
+use crate::experiment::plot::{LineChart, Series};
+use crate::render::{Frame, RenderError, save_frame_png};
+use crate::scenario::{Scenario, TaskKind};
+
+/// One camera cycle of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Simulated time of the capture, s.
+    pub t_s: f64,
+    /// What the cycle did: the control status (`servoing`,
+    /// `no_measurement`, ...) or why perception got nothing
+    /// (`frame_dropped`, `delaying`).
+    pub status: &'static str,
+    /// The status's detail.
+    pub detail: String,
+    /// Whether the joints were commanded to rest (no fresh command for
+    /// `runtime.command_timeout_s`).
+    pub held: bool,
+    /// The image error the law saw, px (NaN when unmeasured).
+    pub image_error_px: f64,
+    /// TRUE position error, m.
+    pub error_m: f64,
+    /// TRUE rotation error, rad (0 for the stereo task).
+    pub error_rad: f64,
+    /// The commanded twist, world frame (v, ω) (NaN when none).
+    pub twist_in_world: [f64; 6],
+    /// What resolution did (`no_warning`, `scaled_for_velocity_limit`, ...).
+    pub resolve: String,
+    /// The Jacobian's condition number (NaN when no command).
+    pub condition_number: f64,
+    /// Measured joint positions.
+    pub q: Vec<f64>,
+    /// Measured joint velocities.
+    pub q_dot: Vec<f64>,
+    /// Commanded joint velocities (NaN when none).
+    pub command: Vec<f64>,
+}
+
+impl Row {
+    /// A row for the arm at `state` whose capture had `delivery`.
+    pub fn new(state: &ArmState, delivery: Delivery, errors: (f64, f64)) -> Self {
+        let dof = state.q.len();
+        Self {
+            t_s: state.t_s,
+            status: match delivery {
+                Delivery::Delivered => "delivered",
+                Delivery::Dropped => "frame_dropped",
+                Delivery::Delaying => "delaying",
+            },
+            detail: String::new(),
+            held: false,
+            image_error_px: f64::NAN,
+            error_m: errors.0,
+            error_rad: errors.1,
+            twist_in_world: [f64::NAN; 6],
+            resolve: String::new(),
+            condition_number: f64::NAN,
+            q: state.q.iter().copied().collect(),
+            q_dot: state.q_dot.iter().copied().collect(),
+            command: vec![f64::NAN; dof],
+        }
+    }
+
+    /// Adds what the control stage did.
+    pub fn fill(&mut self, output: &ControlOutput) {
+        self.status = output.status.name();
+        self.detail = output.status.detail().replace([',', '\n'], ";");
+        self.image_error_px = output.image_error_px;
+        if let Some(twist) = &output.twist_in_world {
+            self.twist_in_world.copy_from_slice(twist.as_slice());
+        }
+        if let Some(command) = &output.command {
+            self.command = command.velocities.iter().copied().collect();
+            self.condition_number = command.condition_number;
+            self.resolve = command
+                .statuses
+                .iter()
+                .map(|status| {
+                    serde_json::to_value(status)
+                        .ok()
+                        .and_then(|v| v.get("status").and_then(|s| s.as_str().map(str::to_owned)))
+                        .unwrap_or_default()
+                })
+                .collect::<Vec<_>>()
+                .join(";");
+        }
+    }
+}
+
+/// A frame set on its way to the PNG writer: its index and, per camera,
+/// the name and the frame.
+type FrameSet = (u64, Vec<(String, Frame)>);
+
+/// Where the frames go: PNGs at a stride, encoded on a writer thread.
+pub struct FrameSink {
+    stride: u32,
+    sender: Option<Sender<FrameSet>>,
+    writer: Option<JoinHandle<Result<(), RenderError>>>,
+    saved: u64,
+    skipped: u64,
+}
+
+impl FrameSink {
+    /// Saves nothing.
+    pub fn none() -> Self {
+        Self {
+            stride: 0,
+            sender: None,
+            writer: None,
+            saved: 0,
+            skipped: 0,
+        }
+    }
+
+    /// Saves every `stride`-th frame set into `dir/frames/<camera>/NNNNNN.png`
+    /// (nothing when `stride` is 0).
+    pub fn to_dir(dir: &Path, stride: u32) -> Self {
+        if stride == 0 {
+            return Self::none();
+        }
+        // A few frame sets in flight: enough to overlap encoding with the
+        // loop, bounded so a slow disk cannot grow memory.
+        let (sender, receiver) = bounded::<FrameSet>(4);
+        let dir = dir.to_path_buf();
+        let writer = std::thread::spawn(move || {
+            for (index, frames) in receiver {
+                for (name, frame) in &frames {
+                    save_frame_png(&dir, name, index, frame)?;
+                }
+            }
+            Ok(())
+        });
+        Self {
+            stride,
+            sender: Some(sender),
+            writer: Some(writer),
+            saved: 0,
+            skipped: 0,
+        }
+    }
+
+    /// Offers a capture: saved when its index is on the stride. With
+    /// `block`, waits for the writer (lockstep: nothing is lost); without,
+    /// a capture the writer has no room for is skipped and counted.
+    pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
+        let Some(sender) = &self.sender else { return };
+        if !capture.index.is_multiple_of(u64::from(self.stride)) {
+            return;
+        }
+        let frames = camera
+            .names()
+            .iter()
+            .cloned()
+            .zip(capture.frames.iter().cloned())
+            .collect();
+        let sent = if block {
+            sender.send((capture.index, frames)).is_ok()
+        } else {
+            match sender.try_send((capture.index, frames)) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
+            }
+        };
+        if sent {
+            self.saved += 1;
+        } else {
+            self.skipped += 1;
+        }
+    }
+
+    /// Frame sets handed to the writer.
+    pub fn saved(&self) -> u64 {
+        self.saved
+    }
+
+    /// Waits for the writer to finish every PNG.
+    pub fn finish(&mut self) -> Result<(), RenderError> {
+        self.sender = None;
+        match self.writer.take() {
+            Some(writer) => writer.join().unwrap_or_else(|_| {
+                Err(RenderError::Write {
+                    path: PathBuf::from("frames"),
+                    detail: "the PNG writer thread panicked".to_owned(),
+                })
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The summary of a run (`summary.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// The scenario's name.
+    pub name: String,
+    /// `stereo` or `wrist`.
+    pub task: TaskKind,
+    /// The law.
+    pub law: String,
+    /// `lockstep` or `realtime`.
+    pub mode: String,
+    /// The scenario's seed.
+    pub seed: u64,
+    /// Whether the TRUE error ended within tolerance.
+    pub converged: bool,
+    /// The TRUE position error at the end, m.
+    pub final_error_m: f64,
+    /// The TRUE rotation error at the end, deg (wrist task only).
+    pub final_rotation_error_deg: Option<f64>,
+    /// From which time on the error stayed within tolerance, s.
+    pub time_to_converge_s: Option<f64>,
+    /// `duration`, `converged`, `features_lost` or `interrupted`.
+    pub stop_reason: &'static str,
+    /// What was missing when the features were lost.
+    pub stop_detail: String,
+    /// Whether Ctrl-C stopped the run.
+    pub interrupted: bool,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_time_s: f64,
+    /// sim_time_s / wall_time_s.
+    pub real_time_factor: f64,
+    /// All missed deadlines.
+    pub deadline_misses: u64,
+    /// Missed deadlines per stage.
+    pub deadline_misses_by_stage: DeadlineMisses,
+    /// Frame sets captured.
+    pub frames_captured: u64,
+    /// Frame sets dropped by the faults.
+    pub frames_dropped: u64,
+    /// Frame sets saved as PNG.
+    pub frames_saved: u64,
+    /// Cycles by status.
+    pub cycles: BTreeMap<&'static str, usize>,
+    /// Per stage, ms.
+    pub latency_ms: BTreeMap<&'static str, LatencyStats>,
+    /// The machine.
+    pub machine: String,
+    /// The graphics adapter that rendered.
+    pub adapter: String,
+    /// The scenario exactly as run.
+    pub scenario: Scenario,
+}
+
+impl RunSummary {
+    /// The summary of `record` for `scenario`.
+    pub fn new(scenario: &Scenario, record: &RunRecord, adapter: String) -> Self {
+        let tolerance = |row: &super::Row| {
+            row.error_m < scenario.task.tolerance_m
+                && row.error_rad < scenario.task.tolerance_deg.to_radians()
+        };
+        let last = record.rows.last();
+        let converged = last.is_some_and(tolerance);
+        let time_to_converge_s = converged
+            .then(|| {
+                let first_within_for_good = record
+                    .rows
+                    .iter()
+                    .rposition(|row| !tolerance(row))
+                    .map_or(0, |index| index + 1);
+                record.rows.get(first_within_for_good).map(|row| row.t_s)
+            })
+            .flatten();
+        let mut cycles = BTreeMap::new();
+        for row in &record.rows {
+            *cycles.entry(row.status).or_insert(0) += 1;
+        }
+        let wrist = scenario.task.kind == TaskKind::Wrist;
+        Self {
+            name: scenario.name.clone(),
+            task: scenario.task.kind,
+            law: match scenario.task.kind {
+                TaskKind::Stereo => scenario.kim.law.clone(),
+                TaskKind::Wrist if scenario.malis.planned => {
+                    format!("{}-planned", scenario.malis.law)
+                }
+                TaskKind::Wrist => scenario.malis.law.clone(),
+            },
+            mode: scenario.runtime.mode.clone(),
+            seed: scenario.seed,
+            converged,
+            final_error_m: last.map_or(f64::NAN, |row| row.error_m),
+            final_rotation_error_deg: wrist
+                .then(|| last.map_or(f64::NAN, |row| row.error_rad.to_degrees())),
+            time_to_converge_s,
+            stop_reason: record.stop.name(),
+            stop_detail: match &record.stop {
+                StopReason::FeaturesLost(detail) => detail.clone(),
+                _ => String::new(),
+            },
+            interrupted: record.stop == StopReason::Interrupted,
+            sim_time_s: record.sim_time_s,
+            wall_time_s: record.wall_time_s,
+            real_time_factor: record.sim_time_s / record.wall_time_s.max(1e-9),
+            deadline_misses: record.deadline_misses.total(),
+            deadline_misses_by_stage: record.deadline_misses,
+            frames_captured: record.frames_captured,
+            frames_dropped: record.frames_dropped,
+            frames_saved: record.frames_saved,
+            cycles,
+            latency_ms: record.timings.summary(),
+            machine: crate::machine::describe(),
+            adapter,
+            scenario: scenario.clone(),
+        }
+    }
+}
+
+/// `log.csv`: one row per camera cycle.
+pub fn log_csv(rows: &[Row]) -> String {
+    let dof = rows.first().map_or(0, |row| row.q.len());
+    let mut text = String::from(
+        "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number",
+    );
+    for prefix in ["q", "qd", "cmd"] {
+        for joint in 0..dof {
+            let _ = write!(text, ",{prefix}{joint}");
+        }
+    }
+    text.push('\n');
+    for row in rows {
+        let _ = write!(
+            text,
+            "{},{},{},{},{},{},{}",
+            row.t_s,
+            row.status,
+            row.detail,
+            row.held,
+            row.image_error_px,
+            row.error_m,
+            row.error_rad.to_degrees()
+        );
+        for value in row.twist_in_world {
+            let _ = write!(text, ",{value}");
+        }
+        let _ = write!(text, ",{},{}", row.resolve, row.condition_number);
+        for value in row.q.iter().chain(&row.q_dot).chain(&row.command) {
+            let _ = write!(text, ",{value}");
+        }
+        text.push('\n');
+    }
+    text
+}
+
+/// Writes `log.csv`, `summary.json` and the plots into `dir`; returns the
+/// paths written.
+pub fn write_outputs(
+    dir: &Path,
+    record: &RunRecord,
+    summary: &RunSummary,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    let log = dir.join("log.csv");
+    write_atomic(&log, log_csv(&record.rows).as_bytes())?;
+    written.push(log);
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
+    write_atomic(&path, format!("{json}\n").as_bytes())?;
+    written.push(path);
+    for (name, chart, series) in plots(record, summary.task) {
+        let path = dir.join(name);
+        let image = chart_image(&chart, &series).map_err(|message| OutputError::Encode {
+            path: path.clone(),
+            message,
+        })?;
+        write_png_atomic(&path, &image)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// A chart's owned labels, its series, and its ranges from the data.
+struct Chart {
+    title: String,
+    y_label: String,
+}
+
+fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, String> {
+    let finite = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+    };
+    let x_max = finite().map(|p| p.0).fold(0.0f64, f64::max).max(1e-3);
+    let (y_min, y_max) = finite().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let pad = ((y_max - y_min) * 0.05).max(1e-6);
+    let line_chart = LineChart {
+        title: &chart.title,
+        x_label: "simulated time (s)",
+        y_label: &chart.y_label,
+        x_range: (0.0, x_max),
+        y_range: (y_min - pad, y_max + pad),
+    };
+    line_chart.render(series, 900, 480)
+}
+
+/// The plots of a run: file name, chart, series (NaN points left out).
+fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Series>)> {
+    let series = |name: &str, value: &dyn Fn(&Row) -> f64| Series {
+        name: name.to_owned(),
+        points: record
+            .rows
+            .iter()
+            .map(|row| (row.t_s, value(row)))
+            .filter(|(_, y)| y.is_finite())
+            .collect(),
+    };
+    let mut errors = vec![series("position error (mm)", &|row| row.error_m * 1e3)];
+    if task == TaskKind::Wrist {
+        errors.push(series("rotation error (deg)", &|row| {
+            row.error_rad.to_degrees()
+        }));
+    }
+    let axes = ["x", "y", "z"];
+    let mut velocities: Vec<Series> = (0..3)
+        .map(|i| {
+            series(&format!("v{} (mm/s)", axes[i]), &|row| {
+                row.twist_in_world[i] * 1e3
+            })
+        })
+        .collect();
+    if task == TaskKind::Wrist {
+        velocities.extend((0..3).map(|i| {
+            series(&format!("w{} (deg/s)", axes[i]), &|row| {
+                row.twist_in_world[3 + i].to_degrees()
+            })
+        }));
+    }
+    let dof = record.rows.first().map_or(0, |row| row.q.len());
+    let joints = (0..dof)
+        .map(|j| series(&format!("joint {j}"), &|row| row.q_dot[j]))
+        .collect();
+    vec![
+        (
+            "error.png",
+            Chart {
+                title: "TRUE error".to_owned(),
+                y_label: "mm, deg".to_owned(),
+            },
+            errors,
+        ),
+        (
+            "image_error.png",
+            Chart {
+                title: "image error the law sees".to_owned(),
+                y_label: "px".to_owned(),
+            },
+            vec![series("image error (px)", &|row| row.image_error_px)],
+        ),
+        (
+            "velocities.png",
+            Chart {
+                title: "commanded twist (world frame)".to_owned(),
+                y_label: "mm/s, deg/s".to_owned(),
+            },
+            velocities,
+        ),
+        (
+            "joints.png",
+            Chart {
+                title: "measured joint velocities".to_owned(),
+                y_label: "rad/s".to_owned(),
+            },
+            joints,
+        ),
+    ]
+}
