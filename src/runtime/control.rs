@@ -95,6 +95,8 @@ pub enum Law {
         believed: Believed<PinholeCamera>,
         /// The reference image, object order.
         reference_px: Vec<Vector2<f64>>,
+        /// The object marker that defines e_ν (object order).
+        reference_point: usize,
         /// The planned path, set on the first measurement.
         plan: Option<PathPlan>,
         /// The last measurement (the decomposition's continuity).
@@ -207,19 +209,32 @@ impl Control {
                     controller,
                     believed,
                     reference_px,
+                    reference_point,
                     plan,
                     previous,
                     started_s,
                 },
-                Features::Wrist { pixels, .. },
+                Features::Wrist { pixels },
             ) => {
-                let Some(pixels) = pixels else {
-                    let detail = features.missing().unwrap_or_default();
+                // The law runs on the markers measured in this frame, the
+                // reference point first (the controller is built with
+                // point 0 as its reference point).
+                let reference_point = *reference_point;
+                if pixels[reference_point].is_none() || features.missing().is_some() {
+                    let detail = features
+                        .missing()
+                        .unwrap_or_else(|| format!("reference marker {reference_point} not measured"));
                     return (CycleStatus::NoMeasurement(detail), None, f64::NAN);
-                };
-                let error = rms_distance(pixels, reference_px);
+                }
+                let order = std::iter::once(reference_point).chain(
+                    (0..pixels.len()).filter(|&i| i != reference_point && pixels[i].is_some()),
+                );
+                let (current, reference): (Vec<Vector2<f64>>, Vec<Vector2<f64>>) = order
+                    .map(|i| (pixels[i].expect("measured"), reference_px[i]))
+                    .unzip();
+                let error = rms_distance(&current, &reference);
                 let measurement =
-                    match measure_with_prior(pixels, reference_px, believed, previous.as_ref()) {
+                    match measure_with_prior(&current, &reference, believed, previous.as_ref()) {
                         Ok(measurement) => measurement,
                         Err(halt) => {
                             return (CycleStatus::LawHalted(halt.to_string()), None, error);

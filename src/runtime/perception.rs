@@ -14,6 +14,10 @@ use crate::vision::{
     ColorClass, Detector, DetectorParams, RgbaView, Tracker, TrackerParams, VisionError,
 };
 
+/// The fewest object markers the wrist task's two-view estimate runs on
+/// (the eight-point minimum of the epipolar geometry).
+pub const MIN_WRIST_POINTS: usize = 8;
+
 /// What one frame set says.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Features {
@@ -29,11 +33,9 @@ pub enum Features {
     },
     /// The wrist task.
     Wrist {
-        /// The markers' pixels in object order, when every track is
-        /// measured.
-        pixels: Option<Vec<Vector2<f64>>>,
-        /// How many tracks were measured.
-        measured: usize,
+        /// Per object marker, in object order: its pixel when its track is
+        /// measured this frame (not lost, not merged with another).
+        pixels: Vec<Option<Vector2<f64>>>,
     },
 }
 
@@ -50,10 +52,15 @@ impl Features {
                 "gripper marker: stereo_left {}, stereo_right {}",
                 statuses[0][0], statuses[1][0]
             )),
-            Features::Wrist {
-                pixels: None,
-                measured,
-            } => Some(format!("{measured} object markers tracked")),
+            Features::Wrist { pixels } => {
+                let measured = pixels.iter().flatten().count();
+                (measured < MIN_WRIST_POINTS).then(|| {
+                    format!(
+                        "{measured} of {} object markers measured (at least {MIN_WRIST_POINTS} needed)",
+                        pixels.len()
+                    )
+                })
+            }
             _ => None,
         }
     }
@@ -148,14 +155,15 @@ impl Perception {
             } => {
                 let detections = detector.detect(&view(&capture.frames[*frame])?);
                 let tracks = tracker.update(detections.blobs_of(0));
-                let measured = tracks.iter().filter(|track| track.is_measured()).count();
-                let pixels = (measured == tracks.len()).then(|| {
-                    tracks
-                        .iter()
-                        .map(|track| Vector2::new(track.position_px[0], track.position_px[1]))
-                        .collect()
-                });
-                Features::Wrist { pixels, measured }
+                let pixels = tracks
+                    .iter()
+                    .map(|track| {
+                        track
+                            .is_measured()
+                            .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
+                    })
+                    .collect();
+                Features::Wrist { pixels }
             }
         };
         Ok((features, start.elapsed()))

@@ -340,7 +340,8 @@ fn wrist_task(
         },
         believed,
         reference_depth_m * (1.0 + m.depth_error),
-        m.reference_point,
+        // The control stage puts the reference point first.
+        0,
         reference_px[m.reference_point],
     );
     let control = Control::new(
@@ -351,6 +352,7 @@ fn wrist_task(
             controller,
             believed,
             reference_px,
+            reference_point: m.reference_point,
             plan: m.planned.then_some(PathPlan {
                 duration_s: m.plan_duration_s,
             }),

@@ -363,6 +363,8 @@ pub struct ObjectConfig {
     pub color: String,
     /// Their radius, m.
     pub radius_m: f64,
+    /// The least distance between two markers in top view, m.
+    pub min_separation_m: f64,
 }
 
 /// A table: a box whose top is at `top_z_m`.
@@ -524,10 +526,11 @@ impl Default for ObjectConfig {
     fn default() -> Self {
         Self {
             centre_xyz: [0.5, 1.05, 0.08],
-            size_m: [0.2, 0.2, 0.1],
+            size_m: [0.24, 0.24, 0.1],
             markers: 16,
             color: "blue".to_owned(),
             radius_m: 0.008,
+            min_separation_m: 0.04,
         }
     }
 }
@@ -872,17 +875,7 @@ impl Scenario {
         )
         .map_err(|e| invalid("wrist_camera", String::new(), e.to_string()))?;
 
-        let mut rng = Pcg64Mcg::seed_from_u64(self.seed);
-        let o = &self.object;
-        let object_points = (0..o.markers)
-            .map(|_| {
-                Point3::new(
-                    o.centre_xyz[0] + o.size_m[0] * rng.random_range(-0.5..0.5),
-                    o.centre_xyz[1] + o.size_m[1] * rng.random_range(-0.5..0.5),
-                    o.centre_xyz[2] + o.size_m[2] * rng.random_range(-0.5..0.5),
-                )
-            })
-            .collect();
+        let object_points = self.object_points(&shown)?;
         let effector_link = link("malis.effector_link", &self.malis.effector_link)?;
         let world_from_base = pose_from_xyz_rpy(self.arm.base_xyz, self.arm.base_rpy);
         let stereo_target = self.kim.target_xyz.map_or_else(
@@ -976,14 +969,55 @@ impl Scenario {
     }
 }
 
+impl Scenario {
+    /// The object's marker centres: uniform in the box, each at least
+    /// `object.min_separation_m` from the others in top view (so that a
+    /// camera above the object sees them apart), drawn from the seed.
+    fn object_points(&self, file: &Path) -> Result<Vec<Point3<f64>>, ScenarioError> {
+        let o = &self.object;
+        let mut rng = Pcg64Mcg::seed_from_u64(self.seed);
+        let mut points: Vec<Point3<f64>> = Vec::with_capacity(o.markers);
+        let mut attempts = 0;
+        while points.len() < o.markers {
+            attempts += 1;
+            if attempts > 100_000 {
+                return Err(ScenarioError::Invalid {
+                    file: file.to_path_buf(),
+                    key: "object.min_separation_m".to_owned(),
+                    value: o.min_separation_m.to_string(),
+                    problem: format!(
+                        "{} markers that far apart do not fit in object.size_m",
+                        o.markers
+                    ),
+                });
+            }
+            let candidate = Point3::new(
+                o.centre_xyz[0] + o.size_m[0] * rng.random_range(-0.5..0.5),
+                o.centre_xyz[1] + o.size_m[1] * rng.random_range(-0.5..0.5),
+                o.centre_xyz[2] + o.size_m[2] * rng.random_range(-0.5..0.5),
+            );
+            if points
+                .iter()
+                .all(|p| (p.xy() - candidate.xy()).norm() >= o.min_separation_m)
+            {
+                points.push(candidate);
+            }
+        }
+        Ok(points)
+    }
+}
+
 /// `world_from_camera` of a camera (x right, y down, z forward) at `from`
 /// looking at `to`, image-down as close to world −z as the view allows (or
-/// world +y when looking straight down), then rolled by `roll_deg` about
-/// its optical axis. `None` when `from` and `to` coincide.
+/// to world +y when looking more than 45° down), then rolled by `roll_deg`
+/// about its optical axis. `None` when `from` and `to` coincide or the view
+/// is straight along the hint.
 pub fn camera_pose_looking_at(from: [f64; 3], to: [f64; 3], roll_deg: f64) -> Option<Pose> {
     use nalgebra::{Rotation3, Unit, Vector3};
     let forward = Unit::try_new(Vector3::from(to) - Vector3::from(from), 1e-9)?;
-    let hint = if forward.z.abs() > 0.99 {
+    // Looking mostly down (more than 45° below the horizon), image-down is
+    // towards world +y; otherwise towards world −z.
+    let hint = if forward.z < -std::f64::consts::FRAC_1_SQRT_2 {
         Vector3::y()
     } else {
         -Vector3::z()
