@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
 use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, Series};
+use super::plot::{LineChart, Series, clipped_segments};
 use super::report::markdown_table;
 
 /// What the run took, for the summary.
@@ -101,11 +101,18 @@ fn time_panel(
         .label_style(("sans-serif", 13))
         .draw()?;
     for (c, color) in XYZ.iter().enumerate() {
+        // One clipped segment at a time (`clipped_segments` says why a
+        // wide polyline spills out of its panel).
         chart
-            .draw_series(LineSeries::new(
-                samples.iter().map(|s| (s.t_s, value(s)[c])),
-                color.stroke_width(2),
-            ))?
+            .draw_series(
+                clipped_segments(
+                    samples.iter().map(|s| (s.t_s, value(s)[c])),
+                    (0.0, t_max),
+                    y,
+                )
+                .into_iter()
+                .map(|segment| PathElement::new(segment, color.stroke_width(2))),
+            )?
             .label(names[c])
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))

@@ -12,6 +12,67 @@ const SERIES_COLORS: [RGBColor; 6] = [
     RGBColor(90, 90, 90),
 ];
 
+/// The polyline through `points` cut into straight segments and clipped to
+/// the rectangle `x` × `y` (Liang–Barsky), for drawing one segment at a
+/// time.
+///
+/// Two things make plotters draw a wide line outside its chart: nothing
+/// clips a drawing area to its own rectangle (only the whole bitmap is a
+/// bound), and a polyline wider than one pixel is turned into one polygon
+/// whose corners at sharp reversals are offset-line intersections with no
+/// limit on how far they lie (only the outer corners are capped), so a
+/// zigzag draws spikes far beyond its data, across neighbouring panels.
+/// Each segment drawn as its own two-point path has no corners, and
+/// clipping keeps points outside the axis ranges inside the chart.
+pub fn clipped_segments(
+    points: impl IntoIterator<Item = (f64, f64)>,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Vec<[(f64, f64); 2]> {
+    let (x_lo, x_hi) = (x.0.min(x.1), x.0.max(x.1));
+    let (y_lo, y_hi) = (y.0.min(y.1), y.0.max(y.1));
+    let mut segments = Vec::new();
+    let mut previous: Option<(f64, f64)> = None;
+    for point in points {
+        if !(point.0.is_finite() && point.1.is_finite()) {
+            previous = None;
+            continue;
+        }
+        if let Some(start) = previous {
+            let d = (point.0 - start.0, point.1 - start.1);
+            let (mut t0, mut t1) = (0.0f64, 1.0f64);
+            let mut inside = true;
+            for (p, q) in [
+                (-d.0, start.0 - x_lo),
+                (d.0, x_hi - start.0),
+                (-d.1, start.1 - y_lo),
+                (d.1, y_hi - start.1),
+            ] {
+                if p == 0.0 {
+                    if q < 0.0 {
+                        inside = false;
+                    }
+                } else {
+                    let r = q / p;
+                    if p < 0.0 {
+                        t0 = t0.max(r);
+                    } else {
+                        t1 = t1.min(r);
+                    }
+                }
+            }
+            if inside && t0 <= t1 {
+                segments.push([
+                    (start.0 + t0 * d.0, start.1 + t0 * d.1),
+                    (start.0 + t1 * d.0, start.1 + t1 * d.1),
+                ]);
+            }
+        }
+        previous = Some(point);
+    }
+    segments
+}
+
 /// One named line of a chart.
 pub struct Series {
     /// Legend label.
@@ -82,17 +143,25 @@ impl LineChart<'_> {
         for ((index, line), width) in series.iter().enumerate().zip(widths) {
             let color = SERIES_COLORS[index % SERIES_COLORS.len()];
             chart
-                .draw_series(LineSeries::new(
-                    line.points.iter().copied(),
-                    color.stroke_width(width),
-                ))?
+                .draw_series(
+                    clipped_segments(line.points.iter().copied(), self.x_range, self.y_range)
+                        .into_iter()
+                        .map(|segment| PathElement::new(segment, color.stroke_width(width))),
+                )?
                 .label(line.name.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(width))
                 });
+            let inside = |&&(x, y): &&(f64, f64)| {
+                (self.x_range.0.min(self.x_range.1)..=self.x_range.0.max(self.x_range.1))
+                    .contains(&x)
+                    && (self.y_range.0.min(self.y_range.1)..=self.y_range.0.max(self.y_range.1))
+                        .contains(&y)
+            };
             chart.draw_series(
                 line.points
                     .iter()
+                    .filter(inside)
                     .map(|&point| Circle::new(point, width + 1, color.filled())),
             )?;
         }
