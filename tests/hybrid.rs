@@ -504,3 +504,26 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     );
     assert!(off_line < unplanned_off_line);
 }
+
+#[test]
+fn early_exit_classifies_like_full_integration() {
+    // Stopping a run once its error is a hundredth of the thresholds must
+    // not change any count: every law, three levels, a few trials.
+    let scene = Scene::section4().unwrap();
+    let mut sweep = HybridSweep::new(6, vec![0.0, 0.5, 1.0], 11);
+    let cancel = servocell::cancel::CancelFlag::new();
+    sweep.early_exit = true;
+    let early = sweep.run(&scene, &|| {}, &cancel).unwrap();
+    sweep.early_exit = false;
+    let full = sweep.run(&scene, &|| {}, &cancel).unwrap();
+    assert_eq!(early.skipped, 0);
+    assert_eq!(full.skipped, 0);
+    for (e, f) in early.rows.iter().zip(&full.rows) {
+        println!(
+            "{} s = {}: {}/{}",
+            e.law, e.level, e.counts.success, e.counts.total
+        );
+        assert_eq!((e.law, e.level), (f.law, f.level));
+        assert_eq!(e.counts, f.counts, "{} at level {}", e.law, e.level);
+    }
+}
