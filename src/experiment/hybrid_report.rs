@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
 use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, Series, clipped_segments};
+use super::plot::{LineChart, LineStyle, Series, clipped_segments};
 use super::report::markdown_table;
 
 /// What the run took, for the summary.
@@ -485,6 +485,8 @@ pub fn write_sweep_report(
         y_label: "success (%)",
         x_range: (-2.0, 102.0),
         y_range: (0.0, 101.0),
+
+        style: LineStyle::Markers,
     };
     let image = chart
         .render(&series, 900, 560)

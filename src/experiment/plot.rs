@@ -93,10 +93,33 @@ pub struct LineChart<'a> {
     pub x_range: (f64, f64),
     /// y range.
     pub y_range: (f64, f64),
+    /// How the series are drawn.
+    pub style: LineStyle,
+}
+
+/// How a chart draws its series.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LineStyle {
+    /// Few points per series (a sweep): a marker on every point, and lines
+    /// thinner series by series so that coincident series stay visible.
+    Markers,
+    /// Many points per series (a time series): thin lines, no markers.
+    Lines,
+}
+
+/// Decimals for axis labels over `range`: about two significant digits of
+/// its span (0 for spans of 10 and more).
+fn label_decimals(range: (f64, f64)) -> usize {
+    let span = (range.1 - range.0).abs();
+    if span > 0.0 && span.is_finite() {
+        (1.0 - span.log10()).ceil().clamp(0.0, 6.0) as usize
+    } else {
+        0
+    }
 }
 
 impl LineChart<'_> {
-    /// Draws the series as lines with markers, with a legend, into an RGB
+    /// Draws the series in the chart's style, with a legend, into an RGB
     /// image of `width`×`height` pixels.
     pub fn render(
         &self,
@@ -133,13 +156,16 @@ impl LineChart<'_> {
             .configure_mesh()
             .x_desc(self.x_label)
             .y_desc(self.y_label)
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
+            .x_label_formatter(&|x| format!("{x:.*}", label_decimals(self.x_range)))
+            .y_label_formatter(&|y| format!("{y:.*}", label_decimals(self.y_range)))
             .label_style(("sans-serif", 15))
             .draw()?;
         // Lines get thinner series by series, so a line drawn over an earlier
         // one with the same values leaves the earlier one visible at its edges.
-        let widths = (0..series.len()).map(|i| 2 + 2 * (series.len() - 1 - i) as u32);
+        let widths = (0..series.len()).map(|i| match self.style {
+            LineStyle::Markers => 2 + 2 * (series.len() - 1 - i) as u32,
+            LineStyle::Lines => 2,
+        });
         for ((index, line), width) in series.iter().enumerate().zip(widths) {
             let color = SERIES_COLORS[index % SERIES_COLORS.len()];
             chart
@@ -158,12 +184,14 @@ impl LineChart<'_> {
                     && (self.y_range.0.min(self.y_range.1)..=self.y_range.0.max(self.y_range.1))
                         .contains(&y)
             };
-            chart.draw_series(
-                line.points
-                    .iter()
-                    .filter(inside)
-                    .map(|&point| Circle::new(point, width + 1, color.filled())),
-            )?;
+            if self.style == LineStyle::Markers {
+                chart.draw_series(
+                    line.points
+                        .iter()
+                        .filter(inside)
+                        .map(|&point| Circle::new(point, width + 1, color.filled())),
+                )?;
+            }
         }
         chart
             .configure_series_labels()

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, Series};
+use super::plot::{LineChart, LineStyle, Series};
 use super::stereo::{
     MiscalibrationType, OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask,
 };
@@ -223,6 +223,8 @@ pub fn write_rotation_report(
         y_label: "converged (%)",
         x_range,
         y_range: (0.0, 101.0),
+
+        style: LineStyle::Markers,
     };
     let image = chart
         .render(
@@ -240,6 +242,7 @@ pub fn write_rotation_report(
             y_label: "converging start points",
             x_range,
             y_range: (0.0, sweep.points as f64 * 1.01),
+            style: LineStyle::Markers,
         };
         let image = chart
             .render(
@@ -327,6 +330,8 @@ pub fn write_offset_report(
             sweep.offsets_cm.last().copied().unwrap_or(1.0) + 0.5,
         ),
         y_range: (0.0, 101.0),
+
+        style: LineStyle::Markers,
     };
     let series: Vec<Series> = sweep
         .laws

@@ -19,8 +19,10 @@ use crate::servo::malis::{MalisController, Measurement, PathPlan, measure_with_p
 /// Why a cycle issued no fresh command, or that it did.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CycleStatus {
-    /// A command was computed from this cycle's measurement.
-    Servoing,
+    /// A command was computed from this cycle's measurement (the detail
+    /// says what the law did that the twist alone does not show, e.g. that
+    /// Malis's switching rule froze the rotation).
+    Servoing(String),
     /// The stereo target has not been measured in both cameras yet.
     WaitingForTarget,
     /// The features are missing (the detail says which, and why).
@@ -33,7 +35,7 @@ impl CycleStatus {
     /// The name in `log.csv`.
     pub fn name(&self) -> &'static str {
         match self {
-            CycleStatus::Servoing => "servoing",
+            CycleStatus::Servoing(_) => "servoing",
             CycleStatus::WaitingForTarget => "waiting_for_target",
             CycleStatus::NoMeasurement(_) => "no_measurement",
             CycleStatus::LawHalted(_) => "law_halted",
@@ -43,8 +45,10 @@ impl CycleStatus {
     /// The detail, empty when there is none.
     pub fn detail(&self) -> &str {
         match self {
-            CycleStatus::NoMeasurement(detail) | CycleStatus::LawHalted(detail) => detail,
-            _ => "",
+            CycleStatus::Servoing(detail)
+            | CycleStatus::NoMeasurement(detail)
+            | CycleStatus::LawHalted(detail) => detail,
+            CycleStatus::WaitingForTarget => "",
         }
     }
 }
@@ -199,7 +203,7 @@ impl Control {
                     Ok(velocity) => {
                         let mut twist = Vector6::zeros();
                         twist.fixed_rows_mut::<3>(0).copy_from(&velocity);
-                        (CycleStatus::Servoing, Some(twist), error)
+                        (CycleStatus::Servoing(String::new()), Some(twist), error)
                     }
                     Err(halt) => (CycleStatus::LawHalted(halt.to_string()), None, error),
                 }
@@ -221,9 +225,9 @@ impl Control {
                 // point 0 as its reference point).
                 let reference_point = *reference_point;
                 if pixels[reference_point].is_none() || features.missing().is_some() {
-                    let detail = features
-                        .missing()
-                        .unwrap_or_else(|| format!("reference marker {reference_point} not measured"));
+                    let detail = features.missing().unwrap_or_else(|| {
+                        format!("reference marker {reference_point} not measured")
+                    });
                     return (CycleStatus::NoMeasurement(detail), None, f64::NAN);
                 }
                 let order = std::iter::once(reference_point).chain(
@@ -262,7 +266,12 @@ impl Control {
                         twist
                             .fixed_rows_mut::<3>(3)
                             .copy_from(&(world_from_effector.rotation * command.twist.angular));
-                        (CycleStatus::Servoing, Some(twist), error)
+                        let note = if command.rotation_frozen {
+                            "rotation frozen (|e_nu| > delta)"
+                        } else {
+                            ""
+                        };
+                        (CycleStatus::Servoing(note.to_owned()), Some(twist), error)
                     }
                     Err(halt) => (CycleStatus::LawHalted(halt.to_string()), None, error),
                 }

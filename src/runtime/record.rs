@@ -14,7 +14,7 @@ use super::control::ControlOutput;
 use super::timing::LatencyStats;
 use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
 use crate::experiment::output::{OutputError, write_atomic, write_png_atomic};
-use crate::experiment::plot::{LineChart, Series};
+use crate::experiment::plot::{LineChart, LineStyle, Series};
 use crate::render::{Frame, RenderError, save_frame_png};
 use crate::scenario::{Scenario, TaskKind};
 
@@ -408,6 +408,8 @@ fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, Stri
         y_label: &chart.y_label,
         x_range: (0.0, x_max),
         y_range: (y_min - pad, y_max + pad),
+
+        style: LineStyle::Lines,
     };
     line_chart.render(series, 900, 480)
 }
