@@ -245,9 +245,9 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
         serde_json::json!([0.0, 0.0, 1.0])
     );
     assert!(report["joints"][0]["limits"]["velocity"].as_f64().unwrap() > 0.0);
-    // Straight up at zero: the marker is 1.40 m above the base.
+    // Straight up at zero: the marker is 1.43 m above the base.
     let z = report["pose"]["position"][2].as_f64().unwrap();
-    assert!((z - 1.40).abs() < 1e-12, "{z}");
+    assert!((z - 1.43).abs() < 1e-12, "{z}");
     assert_eq!(
         report["pose"]["quaternion_xyzw"],
         serde_json::json!([0.0, 0.0, 0.0, 1.0])

@@ -143,6 +143,58 @@ fn a_held_pose_does_not_sag() {
     assert!(drift < 1e-3, "the marker moved {drift} m in 10 s");
 }
 
+#[test]
+fn a_displaced_and_tilted_base_is_honoured_with_gravity_along_world_z() {
+    // The base 1 m away, yawed and rolled: the links must come back in the
+    // world frame, and gravity must act along world −z, not the base's.
+    let arm = shipped_arm();
+    let world_from_base = servocell::geometry::pose_from_parts(
+        nalgebra::Rotation3::from_euler_angles(0.3, 0.0, 0.8),
+        Point3::new(0.4, 1.0, 0.2),
+    );
+    let q0 = [0.3, 0.9, 0.4, 0.0, 0.5, 0.0];
+    let sim =
+        ArmSimulation::new(&arm, &world_from_base, &q0, PhysicsParams::default()).unwrap();
+    let expected = arm.forward_kinematics(&q0, &world_from_base).unwrap();
+    for (index, link) in arm.links.iter().enumerate() {
+        let simulated = sim.link_pose(servocell::robot::LinkId(index));
+        let error = (expected.world_from_link[index].translation.vector
+            - simulated.translation.vector)
+            .norm();
+        assert!(error < 1e-5, "link {} off by {error} m", link.name);
+    }
+    // Gravity along world −z: limp arms on bases that differ by a turn
+    // about world z move their joints alike; by a turn about world x, not.
+    let limp_joints = |world_from_base: &Pose| {
+        let params = PhysicsParams {
+            motor_bandwidth_hz: 1e-6,
+            motor_integral_rate: 0.0,
+            ..PhysicsParams::default()
+        };
+        let mut limp = ArmSimulation::new(&arm, world_from_base, &q0, params).unwrap();
+        for _ in 0..300 {
+            limp.step();
+        }
+        limp.joint_positions()
+    };
+    let turned = |axis: Vector3<f64>, angle: f64| {
+        Pose::from_parts(
+            nalgebra::Translation3::identity(),
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle),
+        ) * world_from_base
+    };
+    let reference = limp_joints(&world_from_base);
+    let yawed = limp_joints(&turned(Vector3::z(), 1.0));
+    let rolled = limp_joints(&turned(Vector3::x(), 0.5));
+    let moved = (&reference - nalgebra::DVector::from_column_slice(&q0)).amax();
+    assert!(moved > 0.01, "the limp arm barely moved ({moved} rad)");
+    assert!((&yawed - &reference).amax() < 1e-4, "yaw changed the fall");
+    assert!(
+        (&rolled - &reference).amax() > 1e-3,
+        "roll did not change the fall"
+    );
+}
+
 fn marker_point(arm: &RobotModel) -> ServoPoint {
     ServoPoint {
         link: arm.link_id("gripper_marker").unwrap(),

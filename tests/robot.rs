@@ -93,7 +93,7 @@ fn the_shipped_arm_loads_with_its_tool_marker_and_camera_mount() {
             - Vector3::new(
                 0.0,
                 0.0,
-                0.10 + 0.16 + 0.45 + 0.40 + 0.12 + 0.06 + 0.03 + 0.08
+                0.10 + 0.16 + 0.45 + 0.40 + 0.12 + 0.06 + 0.03 + 0.11
             ))
         .norm()
             < 1e-12

@@ -112,7 +112,7 @@
   </link>
   <joint name="marker_mount" type="fixed">
     <parent link="gripper_link"/><child link="gripper_marker"/>
-    <origin xyz="0 0 0.08" rpy="0 0 0"/>
+    <origin xyz="0 0 0.11" rpy="0 0 0"/>
   </joint>
   <link name="camera_mount">
     <inertial><origin xyz="0 0 -0.02" rpy="0 0 0"/><mass value="0.1"/>

@@ -11,7 +11,8 @@ use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::render::Frame;
 use crate::vision::{
-    ColorClass, Detector, DetectorParams, RgbaView, Tracker, TrackerParams, VisionError,
+    ColorClass, Detector, DetectorParams, RgbaView, TrackStatus, Tracker, TrackerParams,
+    VisionError,
 };
 
 /// The fewest object markers the wrist task's two-view estimate runs on
@@ -74,6 +75,11 @@ pub enum Perception {
     Stereo {
         /// One detector per stereo camera (classes: gripper, target).
         detectors: [Detector; 2],
+        /// Per stereo camera, the gripper marker's track, started at its
+        /// first clean detection: later frames take the blob in its gate,
+        /// so stray blobs of the marker's colour elsewhere (the shaded arm
+        /// under pixel noise) do not make it ambiguous.
+        gripper_tracks: [Option<Tracker>; 2],
         /// The stereo frames' positions in [`Capture::frames`].
         frames: [usize; 2],
     },
@@ -103,6 +109,7 @@ impl Perception {
         let detector = || Detector::new(&classes, DetectorParams::default());
         Ok(Perception::Stereo {
             detectors: [detector()?, detector()?],
+            gripper_tracks: [None, None],
             frames,
         })
     }
@@ -122,7 +129,11 @@ impl Perception {
     pub fn perceive(&mut self, capture: &Capture) -> Result<(Features, Duration), VisionError> {
         let start = Instant::now();
         let features = match self {
-            Perception::Stereo { detectors, frames } => {
+            Perception::Stereo {
+                detectors,
+                gripper_tracks,
+                frames,
+            } => {
                 let mut images: [[Option<Vector2<f64>>; 2]; 2] = [[None; 2]; 2];
                 let mut statuses = [[""; 2]; 2];
                 for camera in 0..2 {
@@ -135,6 +146,19 @@ impl Perception {
                             .measured()
                             .map(|blob| Vector2::new(blob.centroid_px[0], blob.centroid_px[1]));
                     }
+                    let track = &mut gripper_tracks[camera];
+                    if track.is_none()
+                        && let Some(first) = images[camera][GRIPPER]
+                    {
+                        *track = Some(Tracker::new(&[[first.x, first.y]], GRIPPER_TRACKING)?);
+                    }
+                    if let Some(tracker) = track {
+                        let gripper = &tracker.update(detections.blobs_of(GRIPPER))[0];
+                        images[camera][GRIPPER] = gripper
+                            .is_measured()
+                            .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
+                        statuses[camera][GRIPPER] = track_status_name(gripper);
+                    }
                 }
                 let stereo = |class: usize| match (images[0][class], images[1][class]) {
                     (Some(left), Some(right)) => {
@@ -143,8 +167,8 @@ impl Perception {
                     _ => None,
                 };
                 Features::Stereo {
-                    gripper: stereo(0),
-                    target: stereo(1),
+                    gripper: stereo(GRIPPER),
+                    target: stereo(TARGET),
                     statuses,
                 }
             }
@@ -167,6 +191,32 @@ impl Perception {
             }
         };
         Ok((features, start.elapsed()))
+    }
+}
+
+/// The stereo detectors' class of the gripper marker.
+const GRIPPER: usize = 0;
+/// ... and of the target marker.
+const TARGET: usize = 1;
+
+/// The gripper marker is the only marker of its colour, so its gate is
+/// wide (it moves up to ~20 px a frame at the start of a run); it only has
+/// to keep out stray blobs of the colour far from it.
+const GRIPPER_TRACKING: TrackerParams = TrackerParams {
+    gate_px: 30.0,
+    gate_growth_px_per_frame: 10.0,
+    max_gate_px: 120.0,
+    velocity_smoothing: 0.3,
+    merge_area_ratio: 1.4,
+};
+
+/// A track's status as the log names it.
+fn track_status_name(track: &crate::vision::Track) -> &'static str {
+    match track.status {
+        TrackStatus::Tracked { .. } | TrackStatus::Reacquired { .. } => "measured",
+        TrackStatus::Merged { .. } => "merged",
+        TrackStatus::Lost { .. } => "lost",
+        TrackStatus::Initialized => "initialized",
     }
 }
 

@@ -1,0 +1,259 @@
+//! The closed loop end to end: physics, rendering, detection, the servo
+//! laws and the motors, in lockstep (and once in realtime).
+
+use std::path::{Path, PathBuf};
+
+use servocell::cancel::CancelFlag;
+use servocell::render::Renderer;
+use servocell::runtime::{self, FrameSink, Loop, Mode, RunRecord, RunSummary, StopReason};
+use servocell::scenario::Scenario;
+
+fn asset(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(name)
+}
+
+/// Runs `file` with `overrides` to its end, saving nothing.
+fn run(file: &str, overrides: &[&str]) -> (RunRecord, RunSummary) {
+    let path = asset(file);
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let mode = Mode::from_name(&scenario.runtime.mode).unwrap();
+    let looped = Loop::build(scenario.clone(), cell, Renderer::new().unwrap()).unwrap();
+    let record = runtime::run(
+        looped,
+        mode,
+        &mut FrameSink::none(),
+        &|_| {},
+        &CancelFlag::new(),
+    )
+    .unwrap();
+    let summary = RunSummary::new(&scenario, &record, String::new());
+    println!(
+        "{file} {overrides:?}: {} after {:.2} s ({}), final error {:.2} mm, {:.2}x real time, p2c {:?}",
+        if summary.converged {
+            "converged"
+        } else {
+            "not converged"
+        },
+        summary.sim_time_s,
+        summary.stop_reason,
+        summary.final_error_m * 1e3,
+        summary.real_time_factor,
+        summary.latency_ms.get("perception_to_command"),
+    );
+    (record, summary)
+}
+
+#[test]
+fn stereo_local_newton_converges_where_global_newton_fails_under_outward_rotation() {
+    // Both believed cameras rotated 11° outward (assets/stereo.toml): from
+    // this start the kinematic loop at 30 Hz loses global Newton (the
+    // believed rays meet far behind the target and it runs away) and keeps
+    // local Newton, whose gain is fixed at the target image.
+    let (_, local) = run("stereo.toml", &[]);
+    assert!(local.converged, "local Newton: {local:?}");
+    assert!(local.final_error_m < 0.01);
+    let (record, global) = run("stereo.toml", &["kim.law=global-newton"]);
+    assert!(!global.converged, "global Newton converged: {global:?}");
+    let closest = record
+        .rows
+        .iter()
+        .map(|row| row.error_m)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        closest > 0.05,
+        "global Newton came within {closest} m of the target"
+    );
+}
+
+#[test]
+fn wrist_converges_under_the_papers_calibration_errors() {
+    // 50 % intrinsic errors, 20° and 20 cm of hand-eye error, 20 % depth
+    // error (assets/wrist.toml); success as in the paper: 1 mm and 0.1°.
+    let (_, summary) = run("wrist.toml", &[]);
+    let rotation_deg = summary.final_rotation_error_deg.unwrap();
+    println!(
+        "final error {:.3} mm ({:.1}x under 1 mm), {:.4} deg ({:.1}x under 0.1 deg)",
+        summary.final_error_m * 1e3,
+        1e-3 / summary.final_error_m,
+        rotation_deg,
+        0.1 / rotation_deg
+    );
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.final_error_m < 1e-3 && rotation_deg < 0.1);
+}
+
+#[test]
+fn the_same_scenario_and_seed_give_identical_logs() {
+    let overrides = [
+        "task.duration_s=1.5",
+        "faults.pixel_noise_std=3",
+        "faults.drop_probability=0.2",
+    ];
+    let (first, _) = run("stereo.toml", &overrides);
+    let (second, _) = run("stereo.toml", &overrides);
+    assert_eq!(first.rows.len(), second.rows.len());
+    for (a, b) in first.rows.iter().zip(&second.rows) {
+        // Bit for bit: compare the formatted rows (NaN = NaN there).
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+    assert!(first.frames_dropped > 0, "the drop fault was exercised");
+}
+
+#[test]
+fn an_occluded_camera_makes_the_loop_hold_then_converge() {
+    let (record, summary) = run(
+        "stereo.toml",
+        &[
+            "faults.occlusion_start_s=0.6",
+            "faults.occlusion_duration_s=1.0",
+        ],
+    );
+    assert!(summary.converged, "{summary:?}");
+    // Once the held command has timed out (0.1 s), the arm is at rest until
+    // the card is gone.
+    let held: Vec<_> = record
+        .rows
+        .iter()
+        .filter(|row| row.t_s > 1.0 && row.t_s < 1.6)
+        .collect();
+    assert!(!held.is_empty());
+    for row in held {
+        assert_eq!(row.status, "no_measurement", "t = {}", row.t_s);
+        assert!(row.held);
+        let speed = row.q_dot.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(speed < 0.02, "t = {}: joint speed {speed} rad/s", row.t_s);
+    }
+}
+
+#[test]
+fn a_target_out_of_view_stops_the_run_with_no_motion() {
+    let (record, summary) = run(
+        "stereo.toml",
+        &[
+            "kim.target_xyz=[2.0, 0.55, 0.5]",
+            // The start of assets/stereo.toml: the offset is from the target.
+            "kim.start_offset_m=[-1.72, -0.04, -0.26]",
+            "task.duration_s=5",
+        ],
+    );
+    assert_eq!(
+        record.stop,
+        StopReason::FeaturesLost(record_stop_detail(&record),)
+    );
+    assert!(!summary.converged);
+    assert!(
+        summary.stop_detail.contains("waiting_for_target"),
+        "{}",
+        summary.stop_detail
+    );
+    assert!(
+        record
+            .rows
+            .iter()
+            .all(|row| row.status == "waiting_for_target")
+    );
+    let first = &record.rows[0].q;
+    let last = &record.rows.last().unwrap().q;
+    let moved = first
+        .iter()
+        .zip(last)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(moved < 1e-3, "the arm moved {moved} rad");
+}
+
+fn record_stop_detail(record: &RunRecord) -> String {
+    match &record.stop {
+        StopReason::FeaturesLost(detail) => detail.clone(),
+        other => panic!("stopped for {other:?}"),
+    }
+}
+
+#[test]
+fn dropped_delayed_and_noisy_frames_slow_the_loop_but_it_converges() {
+    // At 8° the local Newton loop's fastest eigenvalue is -3.4 s⁻¹, slow
+    // against 30 Hz, so two frames of delay, a fifth of the frames lost and
+    // noise of 4 grey levels only slow it down.
+    let (_, summary) = run(
+        "stereo.toml",
+        &[
+            "kim.error_angle_deg=8",
+            "faults.drop_probability=0.2",
+            "faults.delay_frames=2",
+            "faults.pixel_noise_std=4",
+        ],
+    );
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.frames_dropped > 0);
+}
+
+#[test]
+fn one_frame_of_delay_destabilises_local_newton_at_eleven_degrees() {
+    // At 11° outward the loop linearised at the target has an eigenvalue of
+    // -36 s⁻¹ (the believed depth is that ill-conditioned): λT = 1.2 at
+    // 30 Hz, stable without delay (λT < 2) but not with one frame of delay
+    // (x' = x - λT x₋₁ needs λT < 1). The closed loop shows exactly that.
+    let (_, prompt) = run("stereo.toml", &[]);
+    assert!(prompt.converged);
+    let (record, delayed) = run(
+        "stereo.toml",
+        &["faults.delay_frames=1", "task.duration_s=6"],
+    );
+    assert!(!delayed.converged, "{delayed:?}");
+    let last_second: Vec<f64> = record
+        .rows
+        .iter()
+        .filter(|row| row.t_s > delayed.sim_time_s - 1.0)
+        .map(|row| row.twist_in_world[1])
+        .filter(|v| v.is_finite())
+        .collect();
+    let sign_changes = last_second
+        .windows(2)
+        .filter(|w| w[0].signum() != w[1].signum())
+        .count();
+    let amplitude = last_second.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    println!("last second: {sign_changes} sign changes, amplitude {amplitude} m/s");
+    // A sustained oscillation: several periods, not a decaying transient.
+    assert!(
+        sign_changes >= 6 && amplitude > 0.2,
+        "the depth command should oscillate: {sign_changes} sign changes, {amplitude} m/s"
+    );
+}
+
+#[test]
+fn perception_to_command_stays_within_a_generous_budget() {
+    // The real figures are in `cargo bench --bench loop`; this only guards
+    // against a regression by an order of magnitude on a busy machine.
+    let (_, summary) = run("stereo.toml", &["task.duration_s=2"]);
+    let latency = summary.latency_ms["perception_to_command"];
+    assert!(latency.p99 < 20.0, "p99 {} ms", latency.p99);
+}
+
+#[test]
+fn the_realtime_mode_keeps_pace_with_the_wall_clock() {
+    let (record, summary) = run(
+        "stereo.toml",
+        &[
+            "runtime.mode=realtime",
+            "task.duration_s=2",
+            "task.settle_s=0",
+        ],
+    );
+    println!(
+        "realtime: {} cycles, deadline misses {:?}",
+        record.rows.len(),
+        summary.deadline_misses_by_stage
+    );
+    assert!(
+        (0.7..1.1).contains(&summary.real_time_factor),
+        "real-time factor {}",
+        summary.real_time_factor
+    );
+    // Most frame sets reach control (latest-wins may skip a few).
+    assert!(record.rows.len() > 40, "{} cycles", record.rows.len());
+    assert!(record.rows.iter().any(|row| row.status == "servoing"));
+}
