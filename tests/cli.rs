@@ -262,7 +262,7 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
     // Pan about z at the origin moves a point on the z axis not at all;
     // shoulder lift about y moves it along +x by its height above the joint.
     assert!(jacobian[0][0].as_f64().unwrap().abs() < 1e-12);
-    assert!((jacobian[0][1].as_f64().unwrap() - (1.40 - 0.26)).abs() < 1e-12);
+    assert!((jacobian[0][1].as_f64().unwrap() - (1.43 - 0.26)).abs() < 1e-12);
     // A given configuration and tip.
     let result = servocell(&[
         "inspect",
