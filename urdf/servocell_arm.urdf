@@ -122,6 +122,6 @@
   </link>
   <joint name="camera_mount_joint" type="fixed">
     <parent link="tool_flange"/><child link="camera_mount"/>
-    <origin xyz="0 -0.06 0.0" rpy="0 0 0"/>
+    <origin xyz="0 -0.09 0.0" rpy="0 0 0"/>
   </joint>
 </robot>
