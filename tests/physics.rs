@@ -153,8 +153,7 @@ fn a_displaced_and_tilted_base_is_honoured_with_gravity_along_world_z() {
         Point3::new(0.4, 1.0, 0.2),
     );
     let q0 = [0.3, 0.9, 0.4, 0.0, 0.5, 0.0];
-    let sim =
-        ArmSimulation::new(&arm, &world_from_base, &q0, PhysicsParams::default()).unwrap();
+    let sim = ArmSimulation::new(&arm, &world_from_base, &q0, PhysicsParams::default()).unwrap();
     let expected = arm.forward_kinematics(&q0, &world_from_base).unwrap();
     for (index, link) in arm.links.iter().enumerate() {
         let simulated = sim.link_pose(servocell::robot::LinkId(index));

@@ -1215,3 +1215,59 @@ fn components_are_8_connected_per_class_without_recursion_limits() {
         "the diagonal chain is a line"
     );
 }
+
+// ------------------------------------------------------- windows
+
+#[test]
+fn a_detection_window_finds_the_same_blobs_as_the_whole_frame() {
+    let (scene, centres) = three_marker_scene();
+    let img = scene.render(4).unwrap();
+    let view = RgbaView::from(&img);
+    let mut detector = Detector::new(
+        &classes(&["red", "green", "blue"]),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let whole = detector.detect(&view).clone();
+    // A window around the green marker only: its blob, in frame
+    // coordinates, as the whole frame measured it (up to the rounding of
+    // sums taken from another origin).
+    let window = PixelWindow::around([centres[1]], 16.0).unwrap();
+    let windowed = detector.detect_in(&view, window).unwrap().clone();
+    assert_eq!(windowed.blobs.len(), 1);
+    let (inside, expected) = (&windowed.blobs[0], whole.blobs_of(1).next().unwrap());
+    assert_eq!(inside.class_index, 1);
+    assert_eq!(inside.area_px, expected.area_px);
+    assert_eq!(inside.bbox_px, expected.bbox_px);
+    assert_eq!(inside.flags, expected.flags);
+    assert!(dist(inside.centroid_px, expected.centroid_px) < 1e-9);
+    assert_eq!((windowed.width, windowed.height), (200, 100));
+    // A window that cuts the red marker is refused.
+    let cutting = PixelWindow {
+        u0: 40,
+        v0: 20,
+        width: 40,
+        height: 40,
+    };
+    assert!(detector.detect_in(&view, cutting).is_none());
+    // A window reaching past the frame is clamped to it.
+    let past = PixelWindow::around([[195.0, 95.0]], 30.0).unwrap();
+    let clamped = detector.detect_in(&view, past).unwrap();
+    assert!(clamped.blobs.is_empty());
+}
+
+#[test]
+fn a_crop_shares_the_pixels_of_its_view() {
+    let (scene, _) = three_marker_scene();
+    let img = scene.render(1).unwrap();
+    let view = RgbaView::from(&img);
+    let crop = view.crop(30, 20, 50, 40);
+    assert_eq!((crop.width(), crop.height()), (50, 40));
+    for (u, v) in [(0, 0), (49, 39), (10, 25)] {
+        assert_eq!(crop.pixel(u, v), view.pixel(u + 30, v + 20));
+    }
+    assert_eq!(crop.pixel(50, 0), None);
+    let edge = view.crop(190, 90, 50, 50);
+    assert_eq!((edge.width(), edge.height()), (10, 10));
+    assert_eq!(view.crop(300, 0, 10, 10).width(), 0);
+}

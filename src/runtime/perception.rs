@@ -11,8 +11,8 @@ use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::render::Frame;
 use crate::vision::{
-    ColorClass, Detector, DetectorParams, RgbaView, TrackStatus, Tracker, TrackerParams,
-    VisionError,
+    ColorClass, Detector, DetectorParams, PixelWindow, RgbaView, TrackStatus, Tracker,
+    TrackerParams, VisionError,
 };
 
 /// The fewest object markers the wrist task's two-view estimate runs on
@@ -26,7 +26,8 @@ pub enum Features {
     Stereo {
         /// θ of the gripper marker, when both cameras measure it.
         gripper: Option<StereoImage>,
-        /// θ of the target marker, when both cameras measure it.
+        /// θ_d of the target marker, latched from the first frame that
+        /// measured it in both cameras.
         target: Option<StereoImage>,
         /// Per stereo camera, the marker statuses (gripper, target), as
         /// the detector names them (`measured`, `not_seen`, ...).
@@ -80,6 +81,10 @@ pub enum Perception {
         /// so stray blobs of the marker's colour elsewhere (the shaded arm
         /// under pixel noise) do not make it ambiguous.
         gripper_tracks: [Option<Tracker>; 2],
+        /// θ_d: the target's stereo image, latched from the first frame
+        /// that measures it in both cameras (the target does not move, and
+        /// at convergence it hides inside the gripper marker).
+        target: Option<StereoImage>,
         /// The stereo frames' positions in [`Capture::frames`].
         frames: [usize; 2],
     },
@@ -110,6 +115,7 @@ impl Perception {
         Ok(Perception::Stereo {
             detectors: [detector()?, detector()?],
             gripper_tracks: [None, None],
+            target: None,
             frames,
         })
     }
@@ -132,43 +138,67 @@ impl Perception {
             Perception::Stereo {
                 detectors,
                 gripper_tracks,
+                target,
                 frames,
             } => {
-                let mut images: [[Option<Vector2<f64>>; 2]; 2] = [[None; 2]; 2];
+                let mut gripper_px = [None; 2];
+                let mut target_px = [None; 2];
                 let mut statuses = [[""; 2]; 2];
                 for camera in 0..2 {
-                    let detections =
-                        detectors[camera].detect(&view(&capture.frames[frames[camera]])?);
-                    for class in 0..2 {
-                        let status = detections.marker_status(class);
-                        statuses[camera][class] = status.name();
-                        images[camera][class] = status
-                            .measured()
-                            .map(|blob| Vector2::new(blob.centroid_px[0], blob.centroid_px[1]));
+                    let frame = view(&capture.frames[frames[camera]])?;
+                    let detector = &mut detectors[camera];
+                    // Once the target is latched and the gripper tracked,
+                    // only the window around the gripper's predicted
+                    // position needs looking at.
+                    let window = gripper_tracks[camera]
+                        .as_ref()
+                        .filter(|_| target.is_some())
+                        .map(|tracker| &tracker.tracks()[0])
+                        .filter(|track| track.is_measured())
+                        .and_then(|track| {
+                            PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX)
+                        });
+                    let windowed =
+                        window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+                    if !windowed {
+                        detector.detect(&frame);
+                    }
+                    let detections = detector.detections();
+                    if target.is_none() {
+                        let status = detections.marker_status(TARGET);
+                        statuses[camera][TARGET] = status.name();
+                        target_px[camera] = status.measured().map(centroid);
+                    } else {
+                        statuses[camera][TARGET] = "latched";
                     }
                     let track = &mut gripper_tracks[camera];
-                    if track.is_none()
-                        && let Some(first) = images[camera][GRIPPER]
-                    {
-                        *track = Some(Tracker::new(&[[first.x, first.y]], GRIPPER_TRACKING)?);
+                    if track.is_none() {
+                        let status = detections.marker_status(GRIPPER);
+                        statuses[camera][GRIPPER] = status.name();
+                        if let Some(first) = status.measured() {
+                            *track = Some(Tracker::new(&[first.centroid_px], GRIPPER_TRACKING)?);
+                        }
                     }
                     if let Some(tracker) = track {
                         let gripper = &tracker.update(detections.blobs_of(GRIPPER))[0];
-                        images[camera][GRIPPER] = gripper
+                        gripper_px[camera] = gripper
                             .is_measured()
                             .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
                         statuses[camera][GRIPPER] = track_status_name(gripper);
                     }
                 }
-                let stereo = |class: usize| match (images[0][class], images[1][class]) {
-                    (Some(left), Some(right)) => {
+                let stereo = |images: [Option<Vector2<f64>>; 2]| match images {
+                    [Some(left), Some(right)] => {
                         Some(StereoImage::new(left.x, left.y, right.x, right.y))
                     }
                     _ => None,
                 };
+                if target.is_none() {
+                    *target = stereo(target_px);
+                }
                 Features::Stereo {
-                    gripper: stereo(GRIPPER),
-                    target: stereo(TARGET),
+                    gripper: stereo(gripper_px),
+                    target: *target,
                     statuses,
                 }
             }
@@ -177,8 +207,17 @@ impl Perception {
                 tracker,
                 frame,
             } => {
-                let detections = detector.detect(&view(&capture.frames[*frame])?);
-                let tracks = tracker.update(detections.blobs_of(0));
+                let frame = view(&capture.frames[*frame])?;
+                let window = PixelWindow::around(
+                    tracker.tracks().iter().map(predicted),
+                    WRIST_WINDOW_MARGIN_PX,
+                );
+                let windowed =
+                    window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+                if !windowed {
+                    detector.detect(&frame);
+                }
+                let tracks = tracker.update(detector.detections().blobs_of(0));
                 let pixels = tracks
                     .iter()
                     .map(|track| {
@@ -198,6 +237,26 @@ impl Perception {
 const GRIPPER: usize = 0;
 /// ... and of the target marker.
 const TARGET: usize = 1;
+
+/// Margin of the stereo detection window around the gripper marker's
+/// predicted position: its gate plus the largest marker radius in view, px.
+const STEREO_WINDOW_MARGIN_PX: f64 = 70.0;
+/// Margin of the wrist detection window around the object markers'
+/// predicted positions: the widest gate plus a marker's radius, px.
+const WRIST_WINDOW_MARGIN_PX: f64 = 30.0;
+
+/// A track's predicted position in the next frame (constant velocity).
+fn predicted(track: &crate::vision::Track) -> [f64; 2] {
+    [
+        track.position_px[0] + track.velocity_px_per_frame[0],
+        track.position_px[1] + track.velocity_px_per_frame[1],
+    ]
+}
+
+/// A blob's centroid as a vector.
+fn centroid(blob: &crate::vision::Blob) -> Vector2<f64> {
+    Vector2::new(blob.centroid_px[0], blob.centroid_px[1])
+}
 
 /// The gripper marker is the only marker of its colour, so its gate is
 /// wide (it moves up to ~20 px a frame at the start of a run); it only has

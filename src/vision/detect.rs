@@ -177,6 +177,43 @@ pub struct Blob {
     pub flags: BlobFlags,
 }
 
+/// A rectangle of pixels: columns `u0..u0 + width`, rows `v0..v0 + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelWindow {
+    /// First column.
+    pub u0: u32,
+    /// First row.
+    pub v0: u32,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl PixelWindow {
+    /// The smallest window holding every point of `points` with `margin`
+    /// pixels around it (`None` for no points or a non-finite one).
+    pub fn around(points: impl IntoIterator<Item = [f64; 2]>, margin: f64) -> Option<Self> {
+        let mut bounds: Option<[f64; 4]> = None;
+        for [u, v] in points {
+            if !(u.is_finite() && v.is_finite()) {
+                return None;
+            }
+            let b = bounds.get_or_insert([u, v, u, v]);
+            *b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+        }
+        let [u_min, v_min, u_max, v_max] = bounds?;
+        let u0 = (u_min - margin).floor().max(0.0);
+        let v0 = (v_min - margin).floor().max(0.0);
+        Some(Self {
+            u0: u0 as u32,
+            v0: v0 as u32,
+            width: ((u_max + margin).ceil() - u0).max(1.0) as u32 + 1,
+            height: ((v_max + margin).ceil() - v0).max(1.0) as u32 + 1,
+        })
+    }
+}
+
 /// The result of [`Detector::detect`] on one frame.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Detections {
@@ -389,6 +426,41 @@ impl Detector {
             detections.blobs.push(blob);
         }
         &self.detections
+    }
+
+    /// Detects in `window` of `view` only (a region of interest around
+    /// where the markers are expected), with every blob in `view`'s pixel
+    /// coordinates and `touches_border` meaning `view`'s border. `None`
+    /// when a blob is cut by the window's edge inside the image: the caller
+    /// must then detect in the whole view.
+    pub fn detect_in(&mut self, view: &RgbaView<'_>, window: PixelWindow) -> Option<&Detections> {
+        let crop = view.crop(window.u0, window.v0, window.width, window.height);
+        let (u0, v0) = (window.u0.min(view.width()), window.v0.min(view.height()));
+        let (crop_width, crop_height) = (crop.width(), crop.height());
+        self.detect(&crop);
+        let detections = &mut self.detections;
+        detections.width = view.width();
+        detections.height = view.height();
+        for blob in &mut detections.blobs {
+            let [u_min, v_min, u_max, v_max] = blob.bbox_px;
+            let cut = (u_min == 0 && u0 > 0)
+                || (v_min == 0 && v0 > 0)
+                || (u_max + 1 >= crop_width && u0 + crop_width < view.width())
+                || (v_max + 1 >= crop_height && v0 + crop_height < view.height());
+            if cut {
+                return None;
+            }
+            blob.bbox_px = [u_min + u0, v_min + v0, u_max + u0, v_max + v0];
+            blob.centroid_px = [
+                blob.centroid_px[0] + f64::from(u0),
+                blob.centroid_px[1] + f64::from(v0),
+            ];
+            blob.flags.touches_border = blob.bbox_px[0] == 0
+                || blob.bbox_px[1] == 0
+                || blob.bbox_px[2] + 1 >= view.width()
+                || blob.bbox_px[3] + 1 >= view.height();
+        }
+        Some(&self.detections)
     }
 
     /// The result of the last [`Detector::detect`] (empty before the first).

@@ -95,6 +95,23 @@ impl<'a> RgbaView<'a> {
         Self::new(width, height, stride_bytes, data)
     }
 
+    /// The sub-image of columns `u0..u0 + width` and rows `v0..v0 + height`,
+    /// clamped to this view (possibly empty), sharing its pixels.
+    pub fn crop(&self, u0: u32, v0: u32, width: u32, height: u32) -> RgbaView<'a> {
+        let u0 = u0.min(self.width);
+        let v0 = v0.min(self.height);
+        let width = width.min(self.width - u0);
+        let height = height.min(self.height - v0);
+        let start = v0 as usize * self.stride_bytes + 4 * u0 as usize;
+        Self {
+            width,
+            height,
+            stride_bytes: self.stride_bytes,
+            row_bytes: 4 * width as usize,
+            data: self.data.get(start..).unwrap_or(&[]),
+        }
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> u32 {
         self.width

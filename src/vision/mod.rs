@@ -31,7 +31,9 @@ pub mod track;
 pub mod two_view;
 
 pub use color::{ColorClass, Hsv};
-pub use detect::{Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus};
+pub use detect::{
+    Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus, PixelWindow,
+};
 pub use error::VisionError;
 pub use frame::{RgbaView, load_png};
 pub use report::{DetectReport, TimingStats, detect_report};
