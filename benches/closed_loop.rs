@@ -1,0 +1,85 @@
+//! The closed loop: perception-to-command latency stage by stage for the
+//! three 640×480 cameras (target: under 1 ms from image available to motor
+//! command), and the real-time factor of lockstep runs with physics at
+//! 1 kHz and three cameras at 30 Hz (target: at least 5×). Three runs of
+//! each scenario; the per-stage figures pool the cycles of all three.
+//!
+//! `cargo bench --bench closed_loop`
+
+use std::path::Path;
+
+use servocell::cancel::CancelFlag;
+use servocell::render::Renderer;
+use servocell::runtime::{self, FrameSink, Loop, Mode, RunSummary, Stage, Timings};
+use servocell::scenario::Scenario;
+
+const RUNS: usize = 3;
+
+fn main() {
+    println!("machine: {}", servocell::machine::describe());
+    let adapter = Renderer::new().map(|r| r.adapter_info().name.clone());
+    println!("adapter: {}", adapter.unwrap_or_else(|e| e.to_string()));
+    for (file, mode) in [
+        ("stereo.toml", "lockstep"),
+        ("wrist.toml", "lockstep"),
+        ("stereo.toml", "realtime"),
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(file);
+        let overrides = [
+            // The whole duration, no PNGs: the loop alone.
+            "task.settle_s=0".to_owned(),
+            "runtime.frame_stride=0".to_owned(),
+            format!("runtime.mode={mode}"),
+        ];
+        let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
+        let mut timings = Timings::default();
+        let mut factors = Vec::new();
+        let mut misses = Vec::new();
+        for _ in 0..RUNS {
+            let cell = scenario.cell(Some(&path)).unwrap();
+            let looped = Loop::build(scenario.clone(), cell, Renderer::new().unwrap()).unwrap();
+            let record = runtime::run(
+                looped,
+                Mode::from_name(mode).unwrap(),
+                &mut FrameSink::none(),
+                &|_| {},
+                &CancelFlag::new(),
+            )
+            .unwrap();
+            let summary = RunSummary::new(&scenario, &record, String::new());
+            factors.push(summary.real_time_factor);
+            misses.push(summary.deadline_misses);
+            timings.merge(record.timings);
+        }
+        factors.sort_by(f64::total_cmp);
+        println!(
+            "\n{file} ({mode}, {} s simulated, {RUNS} runs): real-time factor median {:.2}x (min {:.2}, max {:.2}); deadline misses {misses:?}",
+            scenario.task.duration_s,
+            factors[RUNS / 2],
+            factors[0],
+            factors[RUNS - 1]
+        );
+        println!("| stage | median ms | p99 ms | max ms | samples |");
+        println!("|---|---|---|---|---|");
+        for stage in [
+            Stage::Render,
+            Stage::Readback,
+            Stage::Detection,
+            Stage::Law,
+            Stage::Resolution,
+            Stage::PerceptionToCommand,
+            Stage::Physics,
+        ] {
+            if let Some(stats) = timings.stage(stage) {
+                println!(
+                    "| {} | {:.3} | {:.3} | {:.3} | {} |",
+                    stage.name(),
+                    stats.median,
+                    stats.p99,
+                    stats.max,
+                    stats.samples
+                );
+            }
+        }
+    }
+}
