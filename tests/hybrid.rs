@@ -527,3 +527,96 @@ fn early_exit_classifies_like_full_integration() {
         assert_eq!(e.counts, f.counts, "{} at level {}", e.law, e.level);
     }
 }
+
+#[test]
+fn section4_commands_do_not_chatter_between_the_two_decompositions() {
+    // Issue #6: choosing between the two Euclidean decompositions of the
+    // virtual plane's homography at every image flipped between them under
+    // the paper's calibration errors, and ω and ν jumped from one step to
+    // the next (60 and 254 jumps of ω over 0.05 rad/s in Figs. 3 and 4).
+    // Steps where the switching rule freezes or releases the rotation are
+    // left out: ω jumps there by design.
+    let scene = Scene::section4().unwrap();
+    let calibration = section4_calibration(&scene).unwrap();
+    let initial = scene.section4_initial_pose();
+    for law in [HybridLaw::Hybrid26, HybridLaw::Hybrid26Planned] {
+        let run = simulate(
+            &scene,
+            &calibration,
+            law,
+            &LawSettings::default(),
+            &KinematicPlant::default(),
+            &initial,
+            false,
+            true,
+        );
+        assert!(run.outcome.success(), "{law}: {:?}", run.outcome);
+        let (mut omega_jumps, mut nu_jumps) = (0, 0);
+        let (mut max_omega, mut max_nu) = (0f64, 0f64);
+        for pair in run.samples.windows(2) {
+            if pair[0].rotation_frozen != pair[1].rotation_frozen {
+                continue;
+            }
+            let d_omega = (pair[1].twist.angular - pair[0].twist.angular).norm();
+            let d_nu = (pair[1].twist.linear - pair[0].twist.linear).norm();
+            omega_jumps += usize::from(d_omega > 0.05);
+            nu_jumps += usize::from(d_nu > 0.05);
+            max_omega = max_omega.max(d_omega);
+            max_nu = max_nu.max(d_nu);
+        }
+        println!(
+            "{law}: {omega_jumps} steps with |Δω| > 0.05 rad/s (max {max_omega:.4}), \
+             {nu_jumps} with |Δν| > 0.05 m/s (max {max_nu:.4})"
+        );
+        assert_eq!((omega_jumps, nu_jumps), (0, 0), "{law}");
+    }
+}
+
+#[test]
+fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
+    // The rotation fitted across the epipole has no second solution to
+    // choose from: along a smooth camera path with the paper's intrinsic
+    // errors it moves by about as much as the camera turns, never by the
+    // 5° to 20° between the two Euclidean decompositions.
+    let scene = Scene::section4().unwrap();
+    let calibration = section4_calibration(&scene).unwrap();
+    let believed = calibration.believed;
+    let reference = scene.reference_image();
+    let start = scene.section4_initial_pose();
+    let steps = 200;
+    let mut previous: Option<Rotation3<f64>> = None;
+    let mut largest_step = 0f64;
+    for step in 0..=steps {
+        let s = step as f64 / steps as f64;
+        // Straight in translation, slerp in rotation, from the start to 5 cm
+        // and 5° from the reference.
+        let end = pose_from_parts(
+            Rotation3::from_axis_angle(&Vector3::z_axis(), 5f64.to_radians()),
+            Point3::new(0.03, -0.02, -0.03),
+        );
+        let rotation = start.rotation.slerp(&end.rotation, s);
+        let centre = start.translation.vector.lerp(&end.translation.vector, s);
+        let world_from_camera = Pose::from_parts(centre.into(), rotation);
+        let camera = scene.camera_at(&world_from_camera);
+        let pixels: Vec<Vector2<f64>> = scene
+            .points
+            .iter()
+            .map(|p| camera.pixel_of_camera_point(&camera.point_in_camera(p)))
+            .collect();
+        let estimate = measure(&pixels, &reference, &believed).unwrap();
+        if let Some(previous) = previous {
+            largest_step = largest_step.max(estimate.rotation.angle_to(&previous));
+        }
+        previous = Some(estimate.rotation);
+    }
+    // The camera turns by at most about 0.6° per step here.
+    println!(
+        "largest step of the estimated rotation: {:.3}°",
+        largest_step.to_degrees()
+    );
+    assert!(
+        largest_step.to_degrees() < 2.0,
+        "{}",
+        largest_step.to_degrees()
+    );
+}

@@ -52,8 +52,8 @@ use crate::camera::{CameraError, Intrinsics, PinholeCamera};
 use crate::geometry::{Pose, pose_from_parts, skew};
 use crate::servo::classic::{IbvsController, IbvsDepth, PbvsController};
 use crate::servo::malis::{
-    MalisController, MalisGains, PathPlan, StabilityCondition, TranslationLaw, Twist,
-    measure_with_prior, stability_condition,
+    MalisController, MalisGains, PathPlan, StabilityCondition, TranslationLaw, Twist, measure,
+    stability_condition,
 };
 use crate::vision::two_view::theta_u;
 
@@ -711,7 +711,7 @@ pub fn simulate(
             final_rotation_rad: rotation,
             samples,
         };
-        let Ok(measurement) = measure_with_prior(&pixels, &reference_px, &believed, None) else {
+        let Ok(measurement) = measure(&pixels, &reference_px, &believed) else {
             return halted(samples);
         };
         if controller.is_none() {

@@ -14,7 +14,7 @@ use crate::geometry::Pose;
 use crate::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use crate::robot::{RobotError, RobotModel};
 use crate::servo::kim::{KimController, KimLaw, normalised_gain};
-use crate::servo::malis::{MalisController, Measurement, PathPlan, measure_with_prior};
+use crate::servo::malis::{MalisController, PathPlan, measure};
 
 /// Why a cycle issued no fresh command, or that it did.
 #[derive(Clone, Debug, PartialEq)]
@@ -103,8 +103,6 @@ pub enum Law {
         reference_point: usize,
         /// The planned path, set on the first measurement.
         plan: Option<PathPlan>,
-        /// The last measurement (the decomposition's continuity).
-        previous: Option<Measurement>,
         /// Time of the first measurement (the plan's t = 0), s.
         started_s: Option<f64>,
     },
@@ -215,7 +213,6 @@ impl Control {
                     reference_px,
                     reference_point,
                     plan,
-                    previous,
                     started_s,
                 },
                 Features::Wrist { pixels },
@@ -237,13 +234,12 @@ impl Control {
                     .map(|i| (pixels[i].expect("measured"), reference_px[i]))
                     .unzip();
                 let error = rms_distance(&current, &reference);
-                let measurement =
-                    match measure_with_prior(&current, &reference, believed, previous.as_ref()) {
-                        Ok(measurement) => measurement,
-                        Err(halt) => {
-                            return (CycleStatus::LawHalted(halt.to_string()), None, error);
-                        }
-                    };
+                let measurement = match measure(&current, &reference, believed) {
+                    Ok(measurement) => measurement,
+                    Err(halt) => {
+                        return (CycleStatus::LawHalted(halt.to_string()), None, error);
+                    }
+                };
                 let started = *started_s.get_or_insert(t_s);
                 if let Some(plan) = plan.take() {
                     match controller.clone().with_plan(plan, &measurement) {
@@ -254,7 +250,6 @@ impl Control {
                     }
                 }
                 let command = controller.command(&measurement, t_s - started);
-                *previous = Some(measurement);
                 match command {
                     Ok(command) => {
                         // v_e is in the end-effector frame at its origin.

@@ -356,7 +356,6 @@ fn wrist_task(
             plan: m.planned.then_some(PathPlan {
                 duration_s: m.plan_duration_s,
             }),
-            previous: None,
             started_s: None,
         },
     );

@@ -49,8 +49,8 @@
 //! to sym(ÃR̃) > 0 (substitute x = Ãᵀy), NOT to sym(R̃Ã) > 0 as the
 //! paper's last line says; both are reported. With the essential-matrix
 //! estimate the paper's R̂ = ÃRÃ⁻¹ holds only approximately (the virtual
-//! plane's homography ÃHÃ⁻¹ tends to it as t → 0 but is decomposed as a
-//! Euclidean homography), so
+//! plane's homography ÃHÃ⁻¹ tends to it as t → 0, but R̂ is the rotation
+//! fitted to its rows across the epipole), so
 //! the conditions are the paper's, not a proof for this estimator.
 
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
@@ -147,29 +147,19 @@ pub enum MalisHalt {
 /// The two-view measurement from the current and reference pixels with the
 /// BELIEVED intrinsics: the virtual-plane estimate, or the pure-rotation fit when
 /// the epipolar geometry reports zero translation or a rank loss (which is
-/// what happens at convergence).
+/// what happens at convergence). Stateless: the virtual-plane rotation is
+/// unique ([`two_view::virtual_plane_normalised`]), so a servo loop needs no
+/// memory of earlier images to keep it continuous.
 pub fn measure(
     current_px: &[Vector2<f64>],
     reference_px: &[Vector2<f64>],
     believed: &Believed<PinholeCamera>,
 ) -> Result<Measurement, MalisHalt> {
-    measure_with_prior(current_px, reference_px, believed, None)
-}
-
-/// [`measure`] choosing between the two homography decompositions by
-/// continuity with `previous` (the last measurement in a servo loop).
-pub fn measure_with_prior(
-    current_px: &[Vector2<f64>],
-    reference_px: &[Vector2<f64>],
-    believed: &Believed<PinholeCamera>,
-    previous: Option<&Measurement>,
-) -> Result<Measurement, MalisHalt> {
     let intrinsics = believed.intrinsics();
     let m = two_view::normalise(current_px, intrinsics);
     let m_ref = two_view::normalise(reference_px, intrinsics);
-    let prior = previous.map(|p| &p.rotation);
     let (rotation, depth_ratios, source) =
-        match two_view::virtual_plane_normalised(&m, &m_ref, &Default::default(), prior) {
+        match two_view::virtual_plane_normalised(&m, &m_ref, &Default::default()) {
             Ok(estimate) => (
                 estimate.rotation,
                 estimate.depth_ratios,

@@ -659,8 +659,8 @@ pub fn theta_u(rotation: &Rotation3<f64>) -> Vector3<f64> {
 /// The plane-plus-parallax estimate of [`virtual_plane`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct VirtualPlaneEstimate {
-    /// R of `camera_from_reference`, from the decomposition of the virtual
-    /// plane's homography.
+    /// R of `camera_from_reference`: the rotation nearest to the virtual
+    /// plane's homography across the epipole ([`virtual_plane`], step 3).
     pub rotation: Rotation3<f64>,
     /// The direction of t of `camera_from_reference`.
     pub translation_direction: Unit<Vector3<f64>>,
@@ -701,12 +701,29 @@ fn widest_triangle(m_ref: &[Vector3<f64>]) -> [usize; 3] {
 /// 2. the homography Ĥ of the virtual plane through the three points with
 ///    the widest reference triangle, from those three correspondences and
 ///    ê* ↦ ê (every plane's homography maps the epipoles);
-/// 3. Ĥ scaled to a middle singular value of 1 and decomposed as a
-///    Euclidean homography ([`HomographyEstimate::decompose`]); of the two
-///    solutions, the one whose translation is most nearly parallel to the
-///    epipole ê (the image of the reference centre) is kept;
+/// 3. Ĥ scaled to a middle singular value of 1 (sign: the plane points in
+///    front), and R̂ the rotation nearest to (I − ê êᵀ) Ĥ, with t̂ = ±ê
+///    (the sign that triangulates the points in front);
 /// 4. each point's ratio ρ = Z/Z* from plane plus parallax,
-///    ρ m = Ĥ m* + κ t̂ (least squares in ρ and κ).
+///    ρ m = Ĥ m* + κ ê (least squares in ρ and κ).
+///
+/// **Why step 3 uses the epipole as a constraint.** Every plane's
+/// homography is H = R + t n*ᵀ/d* with t ∝ ê, so the rows of H across the
+/// epipole, (I − ê êᵀ) H = (I − ê êᵀ) R, are those of R, and R is the only
+/// rotation that fits them: (I − ê êᵀ) Q = I − ê êᵀ for an orthogonal Q
+/// leaves only Q = I and the reflection I − 2 ê êᵀ, whose determinant is
+/// −1. The Euclidean decomposition of H instead has two solutions with the
+/// plane in front, the true one and its mirror (whose translation is not
+/// along ê), and needs a choice between them. With believed intrinsics, in m̂ = Ã m, Ĥ = Ã H Ã⁻¹ is not a
+/// Euclidean homography and neither decomposition has its translation along
+/// ê: under the paper's Section 4 errors the two solutions' alignments with
+/// ê stay within a few hundredths of each other for seconds, so choosing the
+/// better aligned one at every image flipped between two rotations 5° to 20°
+/// apart and the commands chattered (issue #6); following the previous
+/// choice (in rotation, in normal, or with hysteresis on the alignment)
+/// either kept a choice the epipole had ruled out or was driven back and
+/// forth by the loop itself. (I − ê êᵀ) Ĥ = (I − ê êᵀ) Ã R Ã⁻¹ holds for
+/// any Ã, so R̂ is unique, continuous in the images, and exact when Ã = I.
 ///
 /// With the BELIEVED intrinsics this is the estimate Section 2.2 of the
 /// hybrid paper reasons about: in m̂ = Ã m the homography is Ĥ = Ã H Ã⁻¹,
@@ -724,24 +741,14 @@ pub fn virtual_plane(
     check_input(current, reference, 8)?;
     let m = normalise(current, intrinsics);
     let m_ref = normalise(reference, intrinsics);
-    virtual_plane_normalised(&m, &m_ref, &TwoViewOptions::default(), None)
+    virtual_plane_normalised(&m, &m_ref, &TwoViewOptions::default())
 }
 
-/// [`virtual_plane`] from normalised points (z = 1). With a
-/// `rotation_prior` (the previous estimate, in a servo loop), the
-/// decomposition whose rotation is closest to it is kept among those with
-/// the plane in front, instead of the one most parallel to the epipole:
-/// under calibration errors the two homography solutions can score almost
-/// alike, and choosing by continuity stops the estimate from flipping
-/// between them from one image to the next — but it also keeps a wrong
-/// choice once made: in the Section 4 run with path planning it latched
-/// onto the spurious branch (rotation error up to 170°), so the experiments
-/// do not use it (NOTES.md).
+/// [`virtual_plane`] from normalised points (z = 1).
 pub fn virtual_plane_normalised(
     m: &[Vector3<f64>],
     m_ref: &[Vector3<f64>],
     options: &TwoViewOptions,
-    rotation_prior: Option<&Rotation3<f64>>,
 ) -> Result<VirtualPlaneEstimate, TwoViewError> {
     check_epipolar_input(m, m_ref, options)?;
     let f = linear_epipolar(m, m_ref, options)?;
@@ -775,39 +782,31 @@ pub fn virtual_plane_normalised(
     {
         h = -h;
     }
-    let estimate = HomographyEstimate {
-        homography: h,
-        depth_ratios: Vec::new(),
-        rms_residual: 0.0,
-    };
-    let plane_refs = [m_ref[i], m_ref[j], m_ref[k]];
-    let motions = estimate.decompose_all()?;
+    // H a rotation (to rounding): no translation to estimate; the caller
+    // falls back to the pure rotation, as for the parallax test above.
+    let squared_singular = (h.transpose() * h).symmetric_eigen().eigenvalues;
+    if squared_singular.max() - squared_singular.min() < 1e-12 {
+        return Err(TwoViewError::ZeroTranslation { parallax: 0.0 });
+    }
     let e_unit = epipole.normalize();
-    // Rank: most plane points in front of the plane's visible side, then
-    // the translation most nearly parallel to the epipole.
-    let score = |x: &HomographyMotion| {
-        let in_front = plane_refs.iter().filter(|q| x.normal.dot(q) > 0.0).count();
-        let t = x.translation_over_distance;
-        let second = match rotation_prior {
-            Some(prior) => -x.rotation.angle_to(prior),
-            None => (t.dot(&e_unit) / t.norm().max(1e-300)).abs(),
-        };
-        (in_front, second)
-    };
-    let motion = motions
-        .into_iter()
-        .max_by(|a, b| {
-            let (fa, ca) = score(a);
-            let (fb, cb) = score(b);
-            fa.cmp(&fb).then(ca.total_cmp(&cb))
-        })
-        .ok_or(TwoViewError::NoCheiralSolution)?;
-    let t = motion.translation_over_distance;
-    let t_unit = if t.norm() > 1e-300 {
-        t / t.norm()
-    } else {
-        e_unit
-    };
+    // Step 3: Ĥ = M + ê wᵀ with M the image of R, so the rows of Ĥ across
+    // ê are those of M: R̂ is the rotation nearest to (I − ê êᵀ) Ĥ.
+    let across_epipole = Matrix3::identity() - e_unit * e_unit.transpose();
+    let rotation = nearest_rotation(&(across_epipole * h));
+    // The sign of t̂ = ±ê: the one that triangulates more points in front
+    // of both views.
+    let votes: i64 = m
+        .iter()
+        .zip(m_ref)
+        .map(
+            |(p, q)| match triangulate_depths(p, q, &rotation, &e_unit) {
+                Some((z, z_ref)) if z > 0.0 && z_ref > 0.0 => 1,
+                Some((z, z_ref)) if z < 0.0 && z_ref < 0.0 => -1,
+                _ => 0,
+            },
+        )
+        .sum();
+    let t_unit = if votes >= 0 { e_unit } else { -e_unit };
     let parallax_direction = t_unit;
     let depth_ratios = m
         .iter()
@@ -827,7 +826,7 @@ pub fn virtual_plane_normalised(
         })
         .collect();
     Ok(VirtualPlaneEstimate {
-        rotation: motion.rotation,
+        rotation,
         translation_direction: Unit::new_normalize(t_unit),
         depth_ratios,
         homography: h,
