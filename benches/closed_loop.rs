@@ -7,6 +7,7 @@
 //! `cargo bench --bench closed_loop`
 
 use std::path::Path;
+use std::sync::Arc;
 
 use servocell::cancel::CancelFlag;
 use servocell::render::Renderer;
@@ -17,14 +18,16 @@ const RUNS: usize = 3;
 
 fn main() {
     println!("machine: {}", servocell::machine::describe());
-    let adapter = Renderer::new().map(|r| r.adapter_info().name.clone());
-    println!("adapter: {}", adapter.unwrap_or_else(|e| e.to_string()));
+    let renderer = Arc::new(Renderer::new().unwrap());
+    println!("adapter: {}", renderer.adapter_info().name);
     for (file, mode) in [
         ("stereo.toml", "lockstep"),
         ("wrist.toml", "lockstep"),
         ("stereo.toml", "realtime"),
     ] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(file);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets")
+            .join(file);
         let overrides = [
             // The whole duration, no PNGs: the loop alone.
             "task.settle_s=0".to_owned(),
@@ -37,7 +40,7 @@ fn main() {
         let mut misses = Vec::new();
         for _ in 0..RUNS {
             let cell = scenario.cell(Some(&path)).unwrap();
-            let looped = Loop::build(scenario.clone(), cell, Renderer::new().unwrap()).unwrap();
+            let looped = Loop::build(scenario.clone(), cell, renderer.clone()).unwrap();
             let record = runtime::run(
                 looped,
                 Mode::from_name(mode).unwrap(),

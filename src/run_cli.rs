@@ -41,7 +41,8 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
         let info = renderer.adapter_info();
         format!("{} ({:?})", info.name, info.backend)
     };
-    let looped = Loop::build(scenario.clone(), cell, renderer).map_err(|e| e.to_string())?;
+    let looped = Loop::build(scenario.clone(), cell, std::sync::Arc::new(renderer))
+        .map_err(|e| e.to_string())?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let mut frames = FrameSink::to_dir(&args.out, scenario.runtime.frame_stride);
     let bar = ProgressBar::new((scenario.task.duration_s * 1e3).round() as u64);

@@ -2,6 +2,7 @@
 //! laws and the motors, in lockstep (and once in realtime).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use servocell::cancel::CancelFlag;
 use servocell::render::Renderer;
@@ -21,7 +22,7 @@ fn run(file: &str, overrides: &[&str]) -> (RunRecord, RunSummary) {
     let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
     let cell = scenario.cell(Some(&path)).unwrap();
     let mode = Mode::from_name(&scenario.runtime.mode).unwrap();
-    let looped = Loop::build(scenario.clone(), cell, Renderer::new().unwrap()).unwrap();
+    let looped = Loop::build(scenario.clone(), cell, Arc::new(Renderer::new().unwrap())).unwrap();
     let record = runtime::run(
         looped,
         mode,

@@ -2,6 +2,8 @@
 //! the TRUE cameras (the stereo pair and the wrist camera) and read back
 //! into frames. The occluding card of the faults is part of the scene.
 
+use std::sync::Arc;
+
 use nalgebra::{Translation3, UnitQuaternion};
 
 use super::{ArmState, Capture};
@@ -17,7 +19,7 @@ const CARD_DISTANCE_M: f64 = 0.05;
 
 /// Renders the cell for the three cameras.
 pub struct CameraStage {
-    renderer: Renderer,
+    renderer: Arc<Renderer>,
     scene: CellScene,
     views: CellViews,
     card: InstanceId,
@@ -30,7 +32,7 @@ pub struct CameraStage {
 impl CameraStage {
     /// The stage for `cell`, with the arm at `world_from_link`.
     pub fn new(
-        renderer: Renderer,
+        renderer: Arc<Renderer>,
         scenario: &Scenario,
         cell: &Cell,
         world_from_link: &[Pose],

@@ -125,7 +125,7 @@ impl Perception {
     pub fn wrist(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
         Ok(Perception::Wrist {
             detector: Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?,
-            tracker: Tracker::new(initial_px, TrackerParams::default())?,
+            tracker: Tracker::new(initial_px, OBJECT_TRACKING)?,
             frame,
         })
     }
@@ -267,7 +267,24 @@ const GRIPPER_TRACKING: TrackerParams = TrackerParams {
     max_gate_px: 120.0,
     velocity_smoothing: 0.3,
     merge_area_ratio: 1.4,
+    max_coast_frames: MAX_COAST_FRAMES,
 };
+
+/// The object markers are at least 4 cm apart (about 50 px at the goal),
+/// so their gates can be wider than the tracker's defaults: the image
+/// moves fast when the rotation is released.
+const OBJECT_TRACKING: TrackerParams = TrackerParams {
+    gate_px: 15.0,
+    gate_growth_px_per_frame: 3.0,
+    max_gate_px: 30.0,
+    velocity_smoothing: 0.3,
+    merge_area_ratio: 1.4,
+    max_coast_frames: MAX_COAST_FRAMES,
+};
+
+/// Lost tracks coast this many frames, then wait where they were: the
+/// loop holds the arm once its command times out (0.1 s, 3 frames).
+const MAX_COAST_FRAMES: usize = 3;
 
 /// A track's status as the log names it.
 fn track_status_name(track: &crate::vision::Track) -> &'static str {
@@ -297,7 +314,7 @@ pub fn match_markers(
     expected_px: &[[f64; 2]],
 ) -> Result<Vec<Vector2<f64>>, VisionError> {
     let mut detector = Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?;
-    let mut tracker = Tracker::new(expected_px, TrackerParams::default())?;
+    let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
     let detections = detector.detect(&view(frame)?);
     let tracks = tracker.update(detections.blobs_of(0));
     if let Some(missing) = tracks.iter().find(|track| !track.is_measured()) {

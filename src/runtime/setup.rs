@@ -2,6 +2,8 @@
 //! the believed cameras and the law, the perception of the task, the faults
 //! and the TRUE error the run is judged by.
 
+use std::sync::Arc;
+
 use nalgebra::{Rotation3, Unit, Vector2, Vector3};
 use thiserror::Error;
 
@@ -119,8 +121,13 @@ pub struct Loop {
 }
 
 impl Loop {
-    /// Builds every stage of `scenario`'s loop on `renderer`.
-    pub fn build(scenario: Scenario, cell: Cell, renderer: Renderer) -> Result<Self, RuntimeError> {
+    /// Builds every stage of `scenario`'s loop on `renderer` (shared: a
+    /// sweep builds many loops on one device).
+    pub fn build(
+        scenario: Scenario,
+        cell: Cell,
+        renderer: Arc<Renderer>,
+    ) -> Result<Self, RuntimeError> {
         let physics_params = PhysicsParams {
             dt_s: 1.0 / scenario.runtime.physics_hz,
             ..PhysicsParams::default()

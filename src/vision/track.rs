@@ -34,6 +34,11 @@ pub struct TrackerParams {
     /// A blob whose weighted area exceeds this multiple of the track's
     /// reference area is taken as several merged markers. Greater than 1.
     pub merge_area_ratio: f64,
+    /// A track without a match coasts at its last velocity for at most this
+    /// many frames, then its prediction stays put (a servo loop that holds
+    /// when features are lost stops the image motion too). Unlimited by
+    /// default.
+    pub max_coast_frames: usize,
 }
 
 impl Default for TrackerParams {
@@ -44,6 +49,7 @@ impl Default for TrackerParams {
             max_gate_px: 16.0,
             velocity_smoothing: 0.3,
             merge_area_ratio: 1.4,
+            max_coast_frames: usize::MAX,
         }
     }
 }
@@ -532,6 +538,9 @@ impl Tracker {
                 _ => {
                     track.position_px = prediction;
                     track.frames_missing += 1;
+                    if track.frames_missing >= params.max_coast_frames {
+                        track.velocity_px_per_frame = [0.0, 0.0];
+                    }
                     track.status = match assigned.or(shared_in_gate) {
                         Some(j) => TrackStatus::Merged {
                             observation: self.observations[j].index,
