@@ -14,6 +14,7 @@ use servocell::cancel::CancelFlag;
 use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::output::prepare_dir;
+use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
 use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
 use servocell::experiment::stereo::{
     KinematicPlant, MiscalibrationType, OffsetSweep, RotationSweep, StereoTask, SweepError,
@@ -157,9 +158,10 @@ struct CommonArgs {
 struct StereoArgs {
     #[command(flatten)]
     common: CommonArgs,
-    /// Rotation angles START:STOP:STEP in degrees, STOP included.
-    #[arg(long, default_value = "0:30:2", value_parser = parse_angles)]
-    angles: Grid,
+    /// Rotation angles START:STOP:STEP in degrees, STOP included (default
+    /// 0:30:2 kinematic, 3:11:4 physics).
+    #[arg(long, value_parser = parse_angles)]
+    angles: Option<Grid>,
     /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
     /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
     /// types by default.
@@ -168,6 +170,30 @@ struct StereoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo")]
     out: PathBuf,
+    /// `kinematic`: the point integrates its command exactly (RK4), the
+    /// paper's experiment. `physics`: a sample of it through the full loop
+    /// (the arm in Rapier, rendered images, blob detection) next to the
+    /// kinematic outcome from the same starts; writes
+    /// physics_results.csv, summary.md and physics.png. Physics mode uses
+    /// the built-in scenario (or --scenario), --starts and, by default,
+    /// the type -y/+y and the laws global-newton and local-newton.
+    #[arg(long, value_enum, default_value_t = SweepMode::Kinematic)]
+    mode: SweepMode,
+    /// Physics mode: start points reachable by the arm and in both views.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(1..))]
+    starts: u64,
+    /// Physics mode: the scenario whose cell and loop settings are used.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+}
+
+/// How `sweep stereo` runs its trajectories.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum SweepMode {
+    /// The gripper point integrates its command exactly.
+    Kinematic,
+    /// The full loop: arm, rendering, detection.
+    Physics,
 }
 
 #[derive(Args)]
@@ -350,6 +376,9 @@ fn run_with_progress<R>(
 }
 
 fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
+    if args.mode == SweepMode::Physics {
+        return sweep_stereo_physics(args);
+    }
     let (plant, task) = plant_and_task(&args.common)?;
     let types = if args.types.is_empty() {
         MiscalibrationType::representatives()
@@ -367,7 +396,10 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     let sweep = RotationSweep {
         laws: args.common.laws.clone(),
         types,
-        angles_deg: args.angles.values(),
+        angles_deg: args
+            .angles
+            .unwrap_or_else(|| "0:30:2".parse().expect("the default grid parses"))
+            .values(),
         points: args.common.points as usize,
         seed: args.common.seed,
         plant,
@@ -387,6 +419,79 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
         args.out.display()
     );
     Ok(finish(&stats))
+}
+
+fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
+    let (plant, _) = plant_and_task(&args.common)?;
+    let types = if args.types.is_empty() {
+        vec![MiscalibrationType::OUTWARD]
+    } else if args.types.iter().any(|t| matches!(t, TypeChoice::All)) {
+        MiscalibrationType::all()
+    } else {
+        args.types
+            .iter()
+            .filter_map(|t| match t {
+                TypeChoice::One(t) => Some(*t),
+                TypeChoice::All => None,
+            })
+            .collect()
+    };
+    let all_laws = args.common.laws.len() == KimLaw::ALL.len();
+    let sweep = PhysicsSweep {
+        laws: if all_laws {
+            vec![KimLaw::GlobalNewton, KimLaw::LocalNewton]
+        } else {
+            args.common.laws.clone()
+        },
+        types,
+        angles_deg: args
+            .angles
+            .unwrap_or_else(|| "3:11:4".parse().expect("the default grid parses"))
+            .values(),
+        starts: args.starts as usize,
+        seed: args.common.seed,
+        plant,
+    };
+    let scenario =
+        Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
+    prepare_out(&args.out)?;
+    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
+    let cancel = CancelFlag::on_ctrl_c()?;
+    let bar = ProgressBar::new(sweep.run_count() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "sweep stereo --mode physics [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let done = sweep.run(
+        &scenario,
+        args.scenario.as_deref(),
+        renderer,
+        &|| bar.inc(1),
+        &cancel,
+    )?;
+    bar.finish_and_clear();
+    let wall_time_s = started.elapsed().as_secs_f64();
+    write_physics_report(&args.out, &sweep, &done.rows, done.skipped, wall_time_s)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo --mode physics: {} runs in {wall_time_s:.1} s{}; wrote physics_results.csv, summary.md and physics.png to {}",
+        done.rows.len(),
+        if done.interrupted() {
+            format!(" (interrupted, {} runs skipped)", done.skipped)
+        } else {
+            String::new()
+        },
+        args.out.display()
+    );
+    Ok(if done.interrupted() {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    })
 }
 
 fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {

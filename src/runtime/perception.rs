@@ -11,7 +11,7 @@ use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::render::Frame;
 use crate::vision::{
-    ColorClass, Detector, DetectorParams, PixelWindow, RgbaView, TrackStatus, Tracker,
+    Blob, ColorClass, Detector, DetectorParams, PixelWindow, RgbaView, TrackStatus, Tracker,
     TrackerParams, VisionError,
 };
 
@@ -180,7 +180,21 @@ impl Perception {
                         }
                     }
                     if let Some(tracker) = track {
-                        let gripper = &tracker.update(detections.blobs_of(GRIPPER))[0];
+                        // The gripper marker is the only marker of its
+                        // colour: a non-convex blob of it is the marker
+                        // partly hidden (by the target in front of it, near
+                        // convergence), not two markers merged. Its
+                        // centroid is off by a fraction of the notch, and
+                        // the notch closes as the target hides inside it.
+                        let candidates: Vec<Blob> = detections
+                            .blobs_of(GRIPPER)
+                            .map(|blob| {
+                                let mut blob = blob.clone();
+                                blob.flags.merged = false;
+                                blob
+                            })
+                            .collect();
+                        let gripper = &tracker.update(&candidates)[0];
                         gripper_px[camera] = gripper
                             .is_measured()
                             .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
@@ -254,7 +268,7 @@ fn predicted(track: &crate::vision::Track) -> [f64; 2] {
 }
 
 /// A blob's centroid as a vector.
-fn centroid(blob: &crate::vision::Blob) -> Vector2<f64> {
+fn centroid(blob: &Blob) -> Vector2<f64> {
     Vector2::new(blob.centroid_px[0], blob.centroid_px[1])
 }
 
