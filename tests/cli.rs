@@ -316,6 +316,11 @@ fn interrupt_after(args: &[&str], out: &Path, millis: u64) {
         "{}",
         String::from_utf8_lossy(&result.stderr)
     );
+}
+
+/// [`interrupt_after`] for a sweep, whose summary.md says it was cut short.
+fn interrupt_sweep_after(args: &[&str], out: &Path, millis: u64) {
+    interrupt_after(args, out, millis);
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("**Interrupted**"), "{summary}");
 }
@@ -323,7 +328,7 @@ fn interrupt_after(args: &[&str], out: &Path, millis: u64) {
 #[test]
 fn an_interrupted_sweep_writes_complete_files_that_say_so() {
     let out = scratch("interrupted");
-    interrupt_after(
+    interrupt_sweep_after(
         &["sweep", "stereo", "--points", "400", "--no-early-exit"],
         &out,
         1500,
@@ -374,12 +379,147 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
 #[test]
 fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
     let out = scratch("hybrid-interrupted");
-    interrupt_after(
+    interrupt_sweep_after(
         &["sweep", "hybrid", "--trials", "400", "--no-early-exit"],
         &out,
         2500,
     );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("law,level,success,total\n"), "{csv}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The stereo scenario of the assets folder.
+fn stereo_asset() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/stereo.toml")
+        .display()
+        .to_string()
+}
+
+#[test]
+fn run_writes_frames_log_summary_and_plots() {
+    let out = scratch("run");
+    let result = servocell(&[
+        "run",
+        &stereo_asset(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "task.duration_s=0.5",
+        "--set",
+        "runtime.frame_stride=5",
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "converged",
+        "final_error_m",
+        "time_to_converge_s",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "deadline_misses",
+        "seed",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    for stage in [
+        "render",
+        "readback",
+        "detection",
+        "law",
+        "resolution",
+        "perception_to_command",
+    ] {
+        let stats = &summary["latency_ms"][stage];
+        for field in ["median", "p99", "max"] {
+            assert!(stats[field].as_f64().unwrap() >= 0.0, "{stage}.{field}");
+        }
+    }
+    assert_eq!(summary["interrupted"], false);
+    assert_eq!(summary["scenario"]["task"]["duration_s"], 0.5);
+    assert_eq!(summary["scenario"]["kim"]["error_angle_deg"], 11.0);
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert!(log.starts_with("t_s,status,detail,held,image_error_px,error_m,"));
+    // 0.5 s at 30 Hz: frames 0..=15, every fifth saved.
+    assert_eq!(log.lines().count() - 1, 16);
+    for camera in ["stereo_left", "stereo_right", "wrist"] {
+        for index in [0, 5, 10, 15] {
+            let path = out.join(format!("frames/{camera}/{index:06}.png"));
+            assert!(image::open(&path).is_ok(), "{}", path.display());
+        }
+        assert!(!out.join(format!("frames/{camera}/000001.png")).exists());
+    }
+    for plot in [
+        "error.png",
+        "image_error.png",
+        "velocities.png",
+        "joints.png",
+    ] {
+        assert!(image::open(out.join(plot)).is_ok(), "{plot}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_rejects_a_bad_override_naming_the_key() {
+    let out = scratch("run-bad");
+    for (assignment, named) in [
+        ("kim.lw=1", "lw"),
+        ("kim.law=newton", "kim.law"),
+        ("runtime.camera_hz=-30", "runtime.camera_hz"),
+        ("task.duration_s", "KEY=VALUE"),
+    ] {
+        let result = servocell(&[
+            "run",
+            &stereo_asset(),
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            assignment,
+        ]);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{assignment}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{assignment}: {stderr}");
+        assert!(stderr.contains(named), "{assignment}: {stderr}");
+        assert!(!out.exists(), "{assignment} wrote output");
+    }
+}
+
+#[test]
+fn an_interrupted_run_writes_complete_files_that_say_so() {
+    let out = scratch("run-interrupted");
+    interrupt_after(
+        &[
+            "run",
+            &stereo_asset(),
+            "--set",
+            "task.duration_s=120",
+            "--set",
+            "task.settle_s=0",
+            "--set",
+            "runtime.frame_stride=0",
+        ],
+        &out,
+        4000,
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["interrupted"], true);
+    assert_eq!(summary["stop_reason"], "interrupted");
+    let simulated = summary["sim_time_s"].as_f64().unwrap();
+    assert!(simulated > 0.0 && simulated < 120.0, "{simulated}");
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let last = log.lines().last().unwrap();
+    assert_eq!(
+        last.split(',').count(),
+        log.lines().next().unwrap().split(',').count()
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

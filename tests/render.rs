@@ -1261,7 +1261,7 @@ fn views_on_one_atlas_page_get_their_own_images() {
 fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
     use servocell::render::cell::{CellScene, CellViews};
     use servocell::scenario::Scenario;
-    use servocell::vision::{ColorClass, Detector, DetectorParams, RgbaView};
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
 
     let scenario = Scenario::default();
     let cell = scenario.cell(None).unwrap();
@@ -1281,13 +1281,7 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
     let marker = poses.world_from(cell.marker_link) * nalgebra::Point3::origin();
     for (index, view) in views.stereo.iter().enumerate() {
         let frame = views.views.frame(*view);
-        let image = RgbaView::new(
-            frame.width(),
-            frame.height(),
-            frame.stride_bytes(),
-            frame.data(),
-        )
-        .unwrap();
+        let image = frame.rgba_view().unwrap();
         let detections = detector.detect(&image);
         let camera = &cell.stereo.cameras[index];
         for (class, centre) in [(0, marker), (1, cell.stereo_target)] {

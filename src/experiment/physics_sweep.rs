@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 
-use nalgebra::Point3;
+use nalgebra::{DVector, Point3};
 
 use super::Completed;
 use super::output::{OutputError, write_atomic, write_png_atomic};
@@ -21,9 +21,10 @@ use super::stereo::{
 use crate::cancel::CancelFlag;
 use crate::render::Renderer;
 use crate::robot::ik::{self, IkGoal};
-use crate::runtime::{self, FrameSink, Loop, Mode, RunSummary};
+use crate::runtime::{self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary};
 use crate::scenario::{Cell, Scenario};
 use crate::servo::kim::{KimController, KimLaw};
+use crate::vision::{ColorClass, Detector, DetectorParams};
 
 /// The sample and how its kinematic twin is integrated.
 #[derive(Clone, Debug)]
@@ -68,37 +69,70 @@ impl PhysicsSweep {
     }
 
     /// The start points: uniform in the scenario's start ball, kept when
-    /// the arm reaches them from `arm.joints` and both TRUE cameras see
-    /// them with the marker whole inside the image.
-    pub fn sample_starts(&self, scenario: &Scenario, cell: &Cell) -> Vec<Point3<f64>> {
+    /// the arm reaches them from `arm.joints` and the detector finds the
+    /// gripper marker there, unhidden, in both rendered stereo frames.
+    pub fn sample_starts(
+        &self,
+        scenario: &Scenario,
+        cell: &Cell,
+        renderer: &Arc<Renderer>,
+    ) -> Result<Vec<Point3<f64>>, String> {
         let task = kinematic_task(scenario, cell);
-        let (width, height) = cell.stereo_size;
-        let margin_px = 30.0;
-        let seen = |p: &Point3<f64>| {
-            cell.stereo.cameras.iter().all(|camera| {
-                camera.project(p).is_some_and(|px| {
-                    px.x > margin_px
-                        && px.y > margin_px
-                        && px.x < f64::from(width) - margin_px
-                        && px.y < f64::from(height) - margin_px
-                })
-            })
+        let world_from_link = |q: &[f64]| {
+            cell.robot
+                .forward_kinematics(q, &cell.world_from_base)
+                .map(|poses| poses.world_from_link)
+                .map_err(|e| e.to_string())
         };
-        let reachable = |p: &Point3<f64>| {
-            ik::solve(
+        let mut camera = CameraStage::new(
+            renderer.clone(),
+            scenario,
+            cell,
+            &world_from_link(&cell.initial_joints)?,
+        )
+        .map_err(|e| e.to_string())?;
+        let mut detector = Detector::new(
+            &[ColorClass::named(&scenario.arm.marker_color).map_err(|e| e.to_string())?],
+            DetectorParams::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        let stereo = camera.views().stereo.map(|view| camera.position(view));
+        let mut starts = Vec::with_capacity(self.starts);
+        for candidate in task.sample_starts(self.starts * 20, self.seed) {
+            if starts.len() == self.starts {
+                break;
+            }
+            let Ok(Ok(q)) = ik::solve(
                 &cell.robot,
                 &cell.world_from_base,
                 cell.marker_link,
-                &IkGoal::Position(*p),
+                &IkGoal::Position(candidate),
                 &scenario.arm.joints,
-            )
-            .is_ok_and(|solved| solved.is_ok())
-        };
-        task.sample_starts(self.starts * 20, self.seed)
-            .into_iter()
-            .filter(|p| seen(p) && reachable(p))
-            .take(self.starts)
-            .collect()
+            ) else {
+                continue;
+            };
+            let dof = q.len();
+            let state = ArmState {
+                t_s: 0.0,
+                q: DVector::from_vec(q.clone()),
+                q_dot: DVector::zeros(dof),
+                world_from_link: world_from_link(&q)?,
+            };
+            let capture = camera
+                .capture(cell, state, None)
+                .map_err(|e| e.to_string())?;
+            let mut seen = true;
+            for index in stereo {
+                let view = capture.frames[index]
+                    .rgba_view()
+                    .map_err(|e| e.to_string())?;
+                seen &= detector.detect(&view).marker_status(0).measured().is_some();
+            }
+            if seen {
+                starts.push(candidate);
+            }
+        }
+        Ok(starts)
     }
 
     /// Runs every case from every start, one full loop at a time (the
@@ -114,10 +148,10 @@ impl PhysicsSweep {
     ) -> Result<Completed<PhysicsRow>, String> {
         let cell = scenario.cell(file).map_err(|e| e.to_string())?;
         let task = kinematic_task(scenario, &cell);
-        let starts = self.sample_starts(scenario, &cell);
+        let starts = self.sample_starts(scenario, &cell, &renderer)?;
         if starts.len() < self.starts {
             return Err(format!(
-                "only {} of the {} start points asked for are reachable and in view",
+                "only {} of the {} start points asked for are reachable with the marker in both views",
                 starts.len(),
                 self.starts
             ));

@@ -96,6 +96,14 @@ impl Frame {
         }
     }
 
+    /// The frame as the detector reads it, in place (padded rows and all).
+    ///
+    /// # Errors
+    /// Only for a frame with a zero dimension.
+    pub fn rgba_view(&self) -> Result<crate::vision::RgbaView<'_>, crate::vision::VisionError> {
+        crate::vision::RgbaView::new(self.width, self.height, self.stride_bytes, &self.data)
+    }
+
     /// Row `v`'s pixels, `4 · width` bytes, without padding.
     pub fn row(&self, v: u32) -> &[u8] {
         let start = v as usize * self.stride_bytes;

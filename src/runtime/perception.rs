@@ -11,8 +11,8 @@ use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::render::Frame;
 use crate::vision::{
-    Blob, ColorClass, Detector, DetectorParams, PixelWindow, RgbaView, TrackStatus, Tracker,
-    TrackerParams, VisionError,
+    Blob, ColorClass, Detector, DetectorParams, PixelWindow, TrackStatus, Tracker, TrackerParams,
+    VisionError,
 };
 
 /// The fewest object markers the wrist task's two-view estimate runs on
@@ -145,7 +145,7 @@ impl Perception {
                 let mut target_px = [None; 2];
                 let mut statuses = [[""; 2]; 2];
                 for camera in 0..2 {
-                    let frame = view(&capture.frames[frames[camera]])?;
+                    let frame = capture.frames[frames[camera]].rgba_view()?;
                     let detector = &mut detectors[camera];
                     // Once the target is latched and the gripper tracked,
                     // only the window around the gripper's predicted
@@ -221,7 +221,7 @@ impl Perception {
                 tracker,
                 frame,
             } => {
-                let frame = view(&capture.frames[*frame])?;
+                let frame = capture.frames[*frame].rgba_view()?;
                 let window = PixelWindow::around(
                     tracker.tracks().iter().map(predicted),
                     WRIST_WINDOW_MARGIN_PX,
@@ -310,12 +310,6 @@ fn track_status_name(track: &crate::vision::Track) -> &'static str {
     }
 }
 
-/// The detector's view of a rendered frame, in place.
-pub fn view(frame: &Frame) -> Result<RgbaView<'_>, VisionError> {
-    let view = frame.view();
-    RgbaView::new(view.width, view.height, view.stride_bytes, view.data)
-}
-
 /// The markers of `color` in `frame`, matched to `expected_px` (one per
 /// marker, in object order): the reference image of the wrist task.
 ///
@@ -329,7 +323,7 @@ pub fn match_markers(
 ) -> Result<Vec<Vector2<f64>>, VisionError> {
     let mut detector = Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?;
     let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
-    let detections = detector.detect(&view(frame)?);
+    let detections = detector.detect(&frame.rgba_view()?);
     let tracks = tracker.update(detections.blobs_of(0));
     if let Some(missing) = tracks.iter().find(|track| !track.is_measured()) {
         return Err(VisionError::InvalidParameter {

@@ -217,7 +217,8 @@ pub struct RunSummary {
     pub mode: String,
     /// The scenario's seed.
     pub seed: u64,
-    /// Whether the TRUE error ended within tolerance.
+    /// Whether the TRUE error ended within tolerance and had stayed there
+    /// for `task.settle_s`.
     pub converged: bool,
     /// The TRUE position error at the end, m.
     pub final_error_m: f64,
@@ -267,17 +268,21 @@ impl RunSummary {
                 && row.error_rad < scenario.task.tolerance_deg.to_radians()
         };
         let last = record.rows.last();
-        let converged = last.is_some_and(tolerance);
-        let time_to_converge_s = converged
-            .then(|| {
-                let first_within_for_good = record
-                    .rows
-                    .iter()
-                    .rposition(|row| !tolerance(row))
-                    .map_or(0, |index| index + 1);
-                record.rows.get(first_within_for_good).map(|row| row.t_s)
-            })
-            .flatten();
+        // The start of the final stretch within tolerance, if the run ends
+        // within it; converged when that stretch lasts `task.settle_s` (a
+        // loop circling the target in and out of tolerance has not).
+        let within_since_s = last.filter(|row| tolerance(row)).map(|_| {
+            let first_within_for_good = record
+                .rows
+                .iter()
+                .rposition(|row| !tolerance(row))
+                .map_or(0, |index| index + 1);
+            record.rows[first_within_for_good].t_s
+        });
+        let converged = within_since_s
+            .zip(last)
+            .is_some_and(|(since, last)| last.t_s - since >= scenario.task.settle_s - 1e-9);
+        let time_to_converge_s = within_since_s.filter(|_| converged);
         let mut cycles = BTreeMap::new();
         for row in &record.rows {
             *cycles.entry(row.status).or_insert(0) += 1;
