@@ -69,8 +69,9 @@ impl PhysicsSweep {
     }
 
     /// The start points: uniform in the scenario's start ball, kept when
-    /// the arm reaches them from `arm.joints` and the detector finds the
-    /// gripper marker there, unhidden, in both rendered stereo frames.
+    /// the arm reaches them from `arm.joints` and the detector finds both
+    /// the gripper marker and the target in both rendered stereo frames
+    /// with the arm there (the arm can hide either).
     pub fn sample_starts(
         &self,
         scenario: &Scenario,
@@ -91,8 +92,12 @@ impl PhysicsSweep {
             &world_from_link(&cell.initial_joints)?,
         )
         .map_err(|e| e.to_string())?;
+        let class = |name: &str| ColorClass::named(name).map_err(|e| e.to_string());
         let mut detector = Detector::new(
-            &[ColorClass::named(&scenario.arm.marker_color).map_err(|e| e.to_string())?],
+            &[
+                class(&scenario.arm.marker_color)?,
+                class(&scenario.stereo.target_color)?,
+            ],
             DetectorParams::default(),
         )
         .map_err(|e| e.to_string())?;
@@ -126,7 +131,8 @@ impl PhysicsSweep {
                 let view = capture.frames[index]
                     .rgba_view()
                     .map_err(|e| e.to_string())?;
-                seen &= detector.detect(&view).marker_status(0).measured().is_some();
+                let detections = detector.detect(&view);
+                seen &= (0..2).all(|class| detections.marker_status(class).measured().is_some());
             }
             if seen {
                 starts.push(candidate);
