@@ -245,6 +245,27 @@ fn parse_offsets(text: &str) -> Result<Grid, String> {
     Ok(grid)
 }
 
+/// The types `--types` names: `default()` when it is not given, the 36
+/// pairs for `all`.
+fn chosen_types(
+    choices: &[TypeChoice],
+    default: impl FnOnce() -> Vec<MiscalibrationType>,
+) -> Vec<MiscalibrationType> {
+    if choices.is_empty() {
+        default()
+    } else if choices.iter().any(|t| matches!(t, TypeChoice::All)) {
+        MiscalibrationType::all()
+    } else {
+        choices
+            .iter()
+            .filter_map(|t| match t {
+                TypeChoice::One(t) => Some(*t),
+                TypeChoice::All => None,
+            })
+            .collect()
+    }
+}
+
 fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
     if text == "all" {
         Ok(TypeChoice::All)
@@ -380,19 +401,7 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
         return sweep_stereo_physics(args);
     }
     let (plant, task) = plant_and_task(&args.common)?;
-    let types = if args.types.is_empty() {
-        MiscalibrationType::representatives()
-    } else if args.types.iter().any(|t| matches!(t, TypeChoice::All)) {
-        MiscalibrationType::all()
-    } else {
-        args.types
-            .iter()
-            .filter_map(|t| match t {
-                TypeChoice::One(t) => Some(*t),
-                TypeChoice::All => None,
-            })
-            .collect()
-    };
+    let types = chosen_types(&args.types, MiscalibrationType::representatives);
     let sweep = RotationSweep {
         laws: args.common.laws.clone(),
         types,
@@ -423,19 +432,7 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
 
 fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     let (plant, _) = plant_and_task(&args.common)?;
-    let types = if args.types.is_empty() {
-        vec![MiscalibrationType::OUTWARD]
-    } else if args.types.iter().any(|t| matches!(t, TypeChoice::All)) {
-        MiscalibrationType::all()
-    } else {
-        args.types
-            .iter()
-            .filter_map(|t| match t {
-                TypeChoice::One(t) => Some(*t),
-                TypeChoice::All => None,
-            })
-            .collect()
-    };
+    let types = chosen_types(&args.types, || vec![MiscalibrationType::OUTWARD]);
     let all_laws = args.common.laws.len() == KimLaw::ALL.len();
     let sweep = PhysicsSweep {
         laws: if all_laws {
