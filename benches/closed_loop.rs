@@ -51,12 +51,12 @@ fn main() {
             .unwrap();
             let summary = RunSummary::new(&scenario, &record, String::new());
             factors.push(summary.real_time_factor);
-            misses.push(summary.deadline_misses);
+            misses.push(summary.deadline_misses_by_stage);
             timings.merge(record.timings);
         }
         factors.sort_by(f64::total_cmp);
         println!(
-            "\n{file} ({mode}, {} s simulated, {RUNS} runs): real-time factor median {:.2}x (min {:.2}, max {:.2}); deadline misses {misses:?}",
+            "\n{file} ({mode}, {} s simulated, {RUNS} runs): real-time factor median {:.2}x (min {:.2}, max {:.2}); deadline misses per run {misses:?}",
             scenario.task.duration_s,
             factors[RUNS / 2],
             factors[0],
