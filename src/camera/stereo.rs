@@ -132,7 +132,7 @@ impl StereoRig {
         self.b_vector_from(&self.a_matrix(image))
     }
 
-    /// Kim's g† (eq. 4): the least-squares point [AᵀA]⁻¹Aᵀb of a stereo
+    /// Kim's g† (eq. 4): the least-squares point \[AᵀA\]⁻¹Aᵀb of a stereo
     /// image, or `None` when AᵀA is singular (the two rays are parallel).
     #[inline]
     pub fn triangulate(&self, image: &StereoImage) -> Option<Point3<f64>> {

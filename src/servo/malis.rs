@@ -27,10 +27,10 @@
 //!    λ_ω > 0 then drives θ AWAY from zero. The e_ω for which (17)-(18)
 //!    hold as written is θu of Rᵀ = `reference_from_camera` (ViSP's
 //!    θu of c*Rc), with d(θu)/dt = L_ω ω_c.
-//! 2. *L_ω (11).* For that e_ω, L_ω = I + (θ/2)[u]× + (1 − (θ/2)/tan(θ/2))[u]×².
+//! 2. *L_ω (11).* For that e_ω, L_ω = I + (θ/2)\[u\]× + (1 − (θ/2)/tan(θ/2))\[u\]×².
 //!    The printed third coefficient 1 − θ/tan(θ/2) is wrong: it tends to −1
 //!    as θ → 0, so the printed L_ω does not even tend to I; the printed
-//!    −(θ/2)[u]× is the sign of the Jacobian of θu of R (up to an overall
+//!    −(θ/2)\[u\]× is the sign of the Jacobian of θu of R (up to an overall
 //!    minus sign), i.e. the other convention. Neither changes the law, since L_ω θu = θu for any
 //!    first and third coefficient, but the finite-difference test fixes
 //!    both.
@@ -204,7 +204,7 @@ pub fn measure(
 
 /// L_ω for e_ω = θu of `reference_from_camera`, with ω the camera's
 /// angular velocity in its own frame: d(θu)/dt = L_ω ω. Eq. (11) corrected
-/// (module docs): I + (θ/2)[u]× + (1 − (θ/2)/tan(θ/2))[u]×².
+/// (module docs): I + (θ/2)\[u\]× + (1 − (θ/2)/tan(θ/2))\[u\]×².
 pub fn l_omega(theta_u: &Vector3<f64>) -> Matrix3<f64> {
     let theta = theta_u.norm();
     if theta < 1e-12 {
@@ -215,7 +215,7 @@ pub fn l_omega(theta_u: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() + half * u + (1.0 - half / half.tan()) * u * u
 }
 
-/// Eq. (11) exactly as printed: I − (θ/2)[u]× + (1 − θ/tan(θ/2))[u]×².
+/// Eq. (11) exactly as printed: I − (θ/2)\[u\]× + (1 − θ/tan(θ/2))\[u\]×².
 /// Kept to show, in the tests, that it is not the Jacobian of either θu.
 pub fn l_omega_as_printed(theta_u: &Vector3<f64>) -> Matrix3<f64> {
     let theta = theta_u.norm();
@@ -227,7 +227,7 @@ pub fn l_omega_as_printed(theta_u: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Eq. (9) in normalised coordinates (A = I): the matrix with
-/// d(x, y, log Z)/dt = L_ν (v/Z + [m]×ᵀ ω) for the point m = (x, y, 1).
+/// d(x, y, log Z)/dt = L_ν (v/Z + \[m\]×ᵀ ω) for the point m = (x, y, 1).
 pub fn l_nu(m: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(-1.0, 0.0, m.x, 0.0, -1.0, m.y, 0.0, 0.0, -1.0)
 }
@@ -242,7 +242,7 @@ pub fn l_nu_pixel(pixel: &Vector2<f64>, intrinsics: &Intrinsics) -> Matrix3<f64>
     Matrix3::new(-1.0, 0.0, pixel.x, 0.0, -1.0, pixel.y, 0.0, 0.0, -1.0) * intrinsics.matrix()
 }
 
-/// Eq. (10): L_νω = [m]×ᵀ with m = A⁻¹p.
+/// Eq. (10): L_νω = \[m\]×ᵀ with m = A⁻¹p.
 pub fn l_nu_omega(m: &Vector3<f64>) -> Matrix3<f64> {
     skew(m).transpose()
 }
