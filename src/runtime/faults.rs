@@ -25,6 +25,18 @@ pub enum Delivery {
     Delaying,
 }
 
+impl Delivery {
+    /// The status name in `log.csv` of a capture that perception did not
+    /// get (`delivered` otherwise).
+    pub fn name(self) -> &'static str {
+        match self {
+            Delivery::Delivered => "delivered",
+            Delivery::Dropped => "frame_dropped",
+            Delivery::Delaying => "delaying",
+        }
+    }
+}
+
 /// Applies a scenario's faults to the stream of captures.
 #[derive(Debug)]
 pub struct FaultInjector {

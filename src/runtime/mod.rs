@@ -311,7 +311,7 @@ fn run_lockstep(
                 if delivery == Delivery::Dropped {
                     frames_dropped += 1;
                 }
-                supervisor.missing(delivery_name(delivery));
+                supervisor.missing(delivery.name());
             }
             if supervisor.stale(t_s) {
                 looped.physics.command_velocities(&zeros);
@@ -344,13 +344,4 @@ fn run_lockstep(
         frames_dropped,
         frames_saved: frames.saved(),
     })
-}
-
-/// The name of a delivery that handed nothing to perception.
-fn delivery_name(delivery: Delivery) -> &'static str {
-    match delivery {
-        Delivery::Delivered => "delivered",
-        Delivery::Dropped => "frame_dropped",
-        Delivery::Delaying => "delaying",
-    }
 }

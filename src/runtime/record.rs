@@ -58,11 +58,7 @@ impl Row {
         let dof = state.q.len();
         Self {
             t_s: state.t_s,
-            status: match delivery {
-                Delivery::Delivered => "delivered",
-                Delivery::Dropped => "frame_dropped",
-                Delivery::Delaying => "delaying",
-            },
+            status: delivery.name(),
             detail: String::new(),
             held: false,
             image_error_px: f64::NAN,
