@@ -14,7 +14,7 @@ use servocell::experiment::hybrid::{
 use servocell::experiment::hybrid_report::{RunStats, write_run, write_sweep_report};
 use servocell::experiment::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
-use servocell::servo::malis::stability_condition;
+use servocell::servo::malis::{MalisGains, stability_condition};
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
 /// with path planning) and the Monte Carlo of five laws over calibration
@@ -41,6 +41,10 @@ pub struct HybridArgs {
     /// Integrate every run to t_max instead of stopping once converged.
     #[arg(long)]
     pub no_early_exit: bool,
+    /// Fade the rotation in over this width below δ instead of the paper's
+    /// switch at δ (which toggles ω while ‖e_ν‖ sits at δ); 0 is the paper.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_ramp, allow_negative_numbers = true)]
+    pub delta_ramp: f64,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-hybrid")]
     pub out: PathBuf,
@@ -50,6 +54,16 @@ fn parse_level(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(value) if (0.0..=1.0).contains(&value) => Ok(value),
         _ => Err(format!("'{text}' is not a level in [0, 1]")),
+    }
+}
+
+fn parse_ramp(text: &str) -> Result<f64, String> {
+    let delta = MalisGains::default().delta;
+    match text.parse::<f64>() {
+        Ok(value) if (0.0..=delta).contains(&value) => Ok(value),
+        _ => Err(format!(
+            "'{text}' is not a ramp in [0, {delta}] (δ = {delta})"
+        )),
     }
 }
 
@@ -82,9 +96,14 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         dt_s: args.dt,
         ..KinematicPlant::default()
     };
+    let defaults = LawSettings::default();
     let settings = LawSettings {
         ibvs_depth: args.ibvs_depth,
-        ..LawSettings::default()
+        gains: MalisGains {
+            delta_ramp: args.delta_ramp,
+            ..defaults.gains
+        },
+        ..defaults
     };
 
     // Section 4, Figs. 3 and 4.

@@ -13,8 +13,8 @@ use servocell::experiment::hybrid::{
 };
 use servocell::geometry::{Pose, pose_from_parts};
 use servocell::servo::malis::{
-    Twist, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed, measure,
-    stability_condition,
+    MalisGains, Twist, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed,
+    measure, stability_condition,
 };
 use servocell::vision::two_view::{
     self, TwoViewError, essential, homography, theta_u, virtual_plane,
@@ -569,6 +569,56 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
              {nu_jumps} with |Δν| > 0.05 m/s (max {max_nu:.4})"
         );
         assert_eq!((omega_jumps, nu_jumps), (0, 0), "{law}");
+    }
+}
+
+#[test]
+fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
+    // The paper's rule (λ_ω = 0 while ‖e_ν‖ > δ) slides on ‖e_ν‖ = δ in
+    // discrete time: ω toggles between zero and its value step after step.
+    // Fading the rotation in over δ/2 below δ makes the command continuous,
+    // and both Section 4 runs still converge.
+    let scene = Scene::section4().unwrap();
+    let calibration = section4_calibration(&scene).unwrap();
+    let initial = scene.section4_initial_pose();
+    let jumps = |ramp: f64, law| {
+        let defaults = LawSettings::default();
+        let settings = LawSettings {
+            gains: MalisGains {
+                delta_ramp: ramp,
+                ..defaults.gains
+            },
+            ..defaults
+        };
+        let run = simulate(
+            &scene,
+            &calibration,
+            law,
+            &settings,
+            &KinematicPlant::default(),
+            &initial,
+            false,
+            true,
+        );
+        let toggles = run
+            .samples
+            .windows(2)
+            .filter(|w| (w[1].twist.angular - w[0].twist.angular).norm() > 0.05)
+            .count();
+        (run.outcome.success(), toggles)
+    };
+    for law in [HybridLaw::Hybrid26, HybridLaw::Hybrid26Planned] {
+        let (paper_success, paper_toggles) = jumps(0.0, law);
+        let (ramp_success, ramp_toggles) = jumps(0.05, law);
+        println!(
+            "{law}: |Δω| > 0.05 rad/s on {paper_toggles} steps with the step, {ramp_toggles} with the ramp"
+        );
+        assert!(paper_success && ramp_success, "{law}");
+        assert!(
+            paper_toggles > 100,
+            "{law}: the step toggled only {paper_toggles} times"
+        );
+        assert_eq!(ramp_toggles, 0, "{law}");
     }
 }
 

@@ -344,6 +344,7 @@ fn wrist_task(
             lambda_v: m.lambda_v,
             lambda_w: m.lambda_w,
             delta: m.delta,
+            delta_ramp: m.delta_ramp,
         },
         believed,
         reference_depth_m * (1.0 + m.depth_error),

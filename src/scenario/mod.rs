@@ -212,6 +212,9 @@ pub struct MalisConfig {
     pub lambda_w: f64,
     /// δ of the switching rule (normalised image units).
     pub delta: f64,
+    /// A ramp below δ over which the rotation fades out (0: the paper's
+    /// step, which toggles ω while ‖e_ν‖ sits at δ).
+    pub delta_ramp: f64,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
     /// The end-effector link: the twist the law outputs is this link's.
@@ -434,6 +437,7 @@ impl Default for MalisConfig {
             lambda_v: 1.0,
             lambda_w: 1.0,
             delta: 0.1,
+            delta_ramp: 0.0,
             reference_point: 8,
             effector_link: "tool_flange".to_owned(),
             goal_camera_xyz: [0.5, 1.05, 0.45],
@@ -748,6 +752,13 @@ impl Scenario {
         positive("malis.lambda_v", self.malis.lambda_v)?;
         positive("malis.lambda_w", self.malis.lambda_w)?;
         positive("malis.delta", self.malis.delta)?;
+        if !(0.0..=self.malis.delta).contains(&self.malis.delta_ramp) {
+            return Err(invalid(
+                "malis.delta_ramp",
+                self.malis.delta_ramp.to_string(),
+                "must be between 0 and malis.delta",
+            ));
+        }
         positive("malis.plan_duration_s", self.malis.plan_duration_s)?;
         if self.malis.reference_point >= self.object.markers {
             return Err(invalid(

@@ -366,6 +366,12 @@ pub struct MalisGains {
     /// δ: the rotation is frozen (λ_ω = 0) while ‖e_ν‖ > δ (Section 3.2).
     /// `f64::INFINITY` disables the switching.
     pub delta: f64,
+    /// Width of a ramp below δ over which the rotation fades out: ω is
+    /// scaled by (δ − ‖e_ν‖) / ramp, clamped to [0, 1]. 0 (the default) is
+    /// the paper's step, which in discrete time switches ω on and off at
+    /// every step while ‖e_ν‖ sits at δ; a ramp keeps the rotation frozen
+    /// beyond δ and makes the command continuous.
+    pub delta_ramp: f64,
 }
 
 impl Default for MalisGains {
@@ -374,6 +380,7 @@ impl Default for MalisGains {
             lambda_v: 1.0,
             lambda_w: 1.0,
             delta: 0.1,
+            delta_ramp: 0.0,
         }
     }
 }
@@ -558,19 +565,27 @@ impl MalisController {
         };
 
         // Rotation, law (18) with the switching rule: λ_ω = 0 while
-        // ‖e_ν‖ > δ. ω = Ŵ_ω⁻¹ L̂_ω⁻¹ (−λ_ω e_ω + ė*_ω); without a plan
+        // ‖e_ν‖ > δ (faded in over `delta_ramp` below δ when it is set). ω = Ŵ_ω⁻¹ L̂_ω⁻¹ (−λ_ω e_ω + ė*_ω); without a plan
         // L̂_ω⁻¹ ê_ω = ê_ω and this is −λ_ω R̂_eᵀ ê_ω.
         let rotation_frozen = e_nu.norm() > self.gains.delta;
-        let angular = if rotation_frozen {
-            Vector3::zeros()
-        } else if self.planned.is_none() {
-            -self.gains.lambda_w * w_omega.transpose() * e_omega_measured
+        let rotation_scale = if self.gains.delta_ramp > 0.0 {
+            ((self.gains.delta - e_nu.norm()) / self.gains.delta_ramp).clamp(0.0, 1.0)
         } else {
-            let l_inverse = l_omega(&e_omega_measured)
-                .try_inverse()
-                .ok_or(MalisHalt::NotFinite)?;
-            w_omega.transpose() * l_inverse * (-self.gains.lambda_w * e_omega + e_omega_ref_rate)
+            1.0
         };
+        let angular = rotation_scale
+            * if rotation_frozen {
+                Vector3::zeros()
+            } else if self.planned.is_none() {
+                -self.gains.lambda_w * w_omega.transpose() * e_omega_measured
+            } else {
+                let l_inverse = l_omega(&e_omega_measured)
+                    .try_inverse()
+                    .ok_or(MalisHalt::NotFinite)?;
+                w_omega.transpose()
+                    * l_inverse
+                    * (-self.gains.lambda_w * e_omega + e_omega_ref_rate)
+            };
 
         // Translation, (22) or (26), with M̂ = e^{−ŵ} Ŵ_νω + Ŵ_ν⁻¹ L̂_νω Ŵ_ω
         // and the feed-forward e^ŵ Ŵ_ν⁻¹ L̂_ν⁻¹ ṡ*(t) of the planned reference.
