@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::progress_bar;
 
 use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::{
@@ -149,14 +150,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     sweep.plant = plant;
     sweep.settings = settings;
     sweep.early_exit = !args.no_early_exit;
-    let bar = ProgressBar::new(sweep.run_count() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "sweep hybrid [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
+    let bar = progress_bar(sweep.run_count() as u64, "sweep hybrid", "runs");
     let started = Instant::now();
     let done = sweep
         .run(&scene, &|| bar.inc(1), &cancel)

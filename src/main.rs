@@ -343,6 +343,20 @@ enum Finish {
     Interrupted,
 }
 
+/// A progress bar of `len` steps called `unit`, labelled `what`.
+fn progress_bar(len: u64, what: &str, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, ETA {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(what.to_owned());
+    bar
+}
+
 /// `Interrupted` when Ctrl-C cut the command short.
 fn finish_interrupted(interrupted: bool) -> Finish {
     if interrupted {
@@ -369,15 +383,7 @@ fn run_with_progress<R>(
     run: impl FnOnce(&(dyn Fn() + Sync), &CancelFlag) -> Result<Completed<R>, SweepError>,
 ) -> Result<(Vec<R>, RunStats), String> {
     let cancel = CancelFlag::on_ctrl_c()?;
-    let bar = ProgressBar::new(cases as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} cases, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar.set_message(what.to_owned());
+    let bar = progress_bar(cases as u64, what, "cases");
     let started = Instant::now();
     let done = run(&|| bar.inc(1), &cancel).map_err(|e| e.to_string())?;
     bar.finish_and_clear();
@@ -454,13 +460,10 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     prepare_out(&args.out)?;
     let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
     let cancel = CancelFlag::on_ctrl_c()?;
-    let bar = ProgressBar::new(sweep.run_count() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "sweep stereo --mode physics [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
+    let bar = progress_bar(
+        sweep.run_count() as u64,
+        "sweep stereo --mode physics",
+        "runs",
     );
     let started = Instant::now();
     let done = sweep.run(

@@ -3,7 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::progress_bar;
 
 use servocell::cancel::CancelFlag;
 use servocell::experiment::output::prepare_dir;
@@ -45,15 +46,11 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
         .map_err(|e| e.to_string())?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let mut frames = FrameSink::to_dir(&args.out, scenario.runtime.frame_stride);
-    let bar = ProgressBar::new((scenario.task.duration_s * 1e3).round() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} ms simulated, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
+    let bar = progress_bar(
+        (scenario.task.duration_s * 1e3).round() as u64,
+        &format!("run {}", scenario.name),
+        "ms simulated",
     );
-    bar.set_message(format!("run {}", scenario.name));
     let record = runtime::run(
         looped,
         mode,
