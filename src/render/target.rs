@@ -489,6 +489,20 @@ impl Views {
         std::mem::replace(&mut view.frame, fresh)
     }
 
+    /// Takes a view's last frame out and puts `spare` (a frame taken
+    /// earlier, done with) in its place for the next render, so a loop
+    /// reuses its buffers; a spare of another size is dropped and a fresh
+    /// buffer used instead.
+    pub fn swap_frame(&mut self, id: ViewId, spare: Frame) -> Frame {
+        let view = &mut self.views[id.0];
+        let next = if (spare.width, spare.height) == (view.frame.width, view.frame.height) {
+            spare
+        } else {
+            Frame::new(view.frame.width, view.frame.height)
+        };
+        std::mem::replace(&mut view.frame, next)
+    }
+
     /// Writes every view's last frame to `dir/frames/<name>/<index>.png`
     /// (six digits), atomically; returns the paths written.
     pub fn save_pngs(

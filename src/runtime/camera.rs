@@ -9,11 +9,13 @@ use nalgebra::{Translation3, UnitQuaternion};
 use super::{ArmState, Capture};
 use crate::geometry::Pose;
 use crate::render::cell::{CellScene, CellViews};
-use crate::render::{InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
+use crate::render::{Frame, InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
 use crate::scenario::{Cell, Scenario};
 
 /// Where the card waits when it occludes nothing: under the floor.
 const CARD_PARKED_Z_M: f64 = -10.0;
+/// Frame sets kept for reuse (the delay fault holds a few in flight).
+const MAX_SPARE_SETS: usize = 4;
 /// How far in front of the lens the card is held, m.
 const CARD_DISTANCE_M: f64 = 0.05;
 
@@ -27,6 +29,9 @@ pub struct CameraStage {
     order: Vec<ViewId>,
     names: Vec<String>,
     frames_captured: u64,
+    /// Frame sets handed back by [`CameraStage::recycle`], reused as the
+    /// next renders' buffers.
+    spare: Vec<Vec<Frame>>,
 }
 
 impl CameraStage {
@@ -56,6 +61,7 @@ impl CameraStage {
             order,
             names,
             frames_captured: 0,
+            spare: Vec::new(),
         })
     }
 
@@ -107,11 +113,19 @@ impl CameraStage {
         let stats = self
             .renderer
             .render(&self.scene.scene, &mut self.views.views)?;
-        let frames = self
-            .order
-            .iter()
-            .map(|id| self.views.views.take_frame(*id))
-            .collect();
+        let frames = match self.spare.pop() {
+            Some(spare) if spare.len() == self.order.len() => self
+                .order
+                .iter()
+                .zip(spare)
+                .map(|(id, spare)| self.views.views.swap_frame(*id, spare))
+                .collect(),
+            _ => self
+                .order
+                .iter()
+                .map(|id| self.views.views.take_frame(*id))
+                .collect(),
+        };
         let index = self.frames_captured;
         self.frames_captured += 1;
         Ok(Capture {
@@ -121,6 +135,14 @@ impl CameraStage {
             render_time: stats.encode_submit + stats.gpu_wait,
             readback_time: stats.readback_copy,
         })
+    }
+
+    /// Hands back a frame set perception is done with, to render into
+    /// again (a few are kept; no allocation and no fresh pages per frame).
+    pub fn recycle(&mut self, frames: Vec<Frame>) {
+        if self.spare.len() < MAX_SPARE_SETS {
+            self.spare.push(frames);
+        }
     }
 
     /// Renders the scene with the arm at `world_from_link` and hands the

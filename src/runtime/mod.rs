@@ -307,6 +307,7 @@ fn run_lockstep(
                     misses.camera += 1;
                 }
                 row.fill(&output);
+                looped.camera.recycle(delivered.frames);
             } else {
                 if delivery == Delivery::Dropped {
                     frames_dropped += 1;
