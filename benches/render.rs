@@ -319,7 +319,7 @@ fn main() {
         let t = Instant::now();
         renderer
             .render_with(&cell.scene, &mut views, |_, view| {
-                checksum += u64::from(view.data[view.stride_bytes * (view.height as usize / 2)]);
+                checksum += u64::from(view.pixel(0, view.height() / 2).map_or(0, |p| p[0]));
             })
             .unwrap();
         zero_copy.push(t.elapsed());

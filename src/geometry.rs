@@ -19,6 +19,23 @@ pub fn pose_from_parts(rotation: Rotation3<f64>, origin: Point3<f64>) -> Pose {
     Isometry3::from_parts(origin.coords.into(), rotation.into())
 }
 
+/// The orientation of a camera frame (x right, y down, z forward) whose
+/// optical axis is along `forward` and whose image-down is as close to
+/// `down` as that allows; `None` when either vanishes or they are parallel.
+pub fn rotation_looking_along(
+    forward: &Vector3<f64>,
+    down: &Vector3<f64>,
+) -> Option<Rotation3<f64>> {
+    let z = nalgebra::Unit::try_new(*forward, 1e-12)?;
+    let x = nalgebra::Unit::try_new(down.cross(&z), 1e-12)?;
+    let y = z.cross(&x);
+    Some(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+        x.into_inner(),
+        y,
+        *z,
+    ])))
+}
+
 /// The least-squares solution x = (MᵀM)⁻¹Mᵀy of an overdetermined 4×3
 /// system, or `None` when MᵀM is numerically singular (its determinant
 /// below 10⁻¹² of the product of its diagonal). Solves the symmetric normal

@@ -11,6 +11,15 @@ fn servocell(args: &[&str]) -> Output {
         .expect("the servocell binary runs")
 }
 
+/// Fails the test with the command's stderr unless it exited with 0.
+fn assert_succeeded(result: &Output) {
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+}
+
 /// A fresh folder under the system temp dir, unique to this test.
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("servocell-cli-{}-{name}", std::process::id()));
@@ -103,11 +112,7 @@ fn a_small_stereo_sweep_writes_its_table_summary_and_plots() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("law,type,angle_deg,converged,total"));
@@ -147,11 +152,7 @@ fn a_small_offset_sweep_keeps_the_local_laws_at_100_percent() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let csv = std::fs::read_to_string(out.join("offset_results.csv")).unwrap();
     assert!(csv.starts_with("law,offset_cm,converged,total\n"), "{csv}");
     for offset in [0, 10, 20] {
@@ -184,11 +185,7 @@ fn detect_prints_the_markers_of_a_png_as_json() {
         "--repeat",
         "5",
     ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     let blobs = report["blobs"].as_array().unwrap();
     let centroid_of = |color: &str| {
@@ -231,11 +228,7 @@ fn detect_prints_the_markers_of_a_png_as_json() {
 fn inspect_prints_joints_pose_and_jacobian_as_json() {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
     let result = servocell(&["inspect", urdf]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     assert_eq!(report["tip"], "gripper_marker");
     assert_eq!(report["joints"].as_array().unwrap().len(), 10);
@@ -272,11 +265,7 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
         "--joints",
         "0.5,-0.3,1.0,0",
     ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     assert_eq!(report["chain"].as_array().unwrap().len(), 4);
     // Bad input: unknown tip, wrong count, not a number, missing file.
@@ -347,11 +336,7 @@ fn an_interrupted_sweep_writes_complete_files_that_say_so() {
 fn render_writes_one_png_per_camera_of_the_default_cell() {
     let out = scratch("render");
     let result = servocell(&["render", "--out", out.to_str().unwrap()]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     for name in ["stereo_left", "stereo_right", "wrist"] {
         let image = image::open(out.join(format!("{name}.png"))).unwrap();
         assert_eq!((image.width(), image.height()), (640, 480), "{name}");
@@ -410,11 +395,7 @@ fn run_writes_frames_log_summary_and_plots() {
         "--set",
         "runtime.frame_stride=5",
     ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_succeeded(&result);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for key in [

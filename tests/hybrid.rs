@@ -418,23 +418,34 @@ fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
     }
 }
 
-#[test]
-fn law_26_converges_under_the_papers_calibration_errors() {
+/// One of the paper's Section 4 runs: its scene, calibration errors and
+/// initial pose, recorded, with `law` and `settings`.
+fn section4_run(
+    law: HybridLaw,
+    settings: &LawSettings,
+) -> servocell::experiment::hybrid::RunResult {
     let scene = Scene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let initial = scene.section4_initial_pose();
-    assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
-    assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
-    let run = simulate(
+    simulate(
         &scene,
         &calibration,
-        HybridLaw::Hybrid26,
-        &LawSettings::default(),
+        law,
+        settings,
         &KinematicPlant::default(),
         &initial,
         false,
         true,
-    );
+    )
+}
+
+#[test]
+fn law_26_converges_under_the_papers_calibration_errors() {
+    let scene = Scene::section4().unwrap();
+    let initial = scene.section4_initial_pose();
+    assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
+    assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
+    let run = section4_run(HybridLaw::Hybrid26, &LawSettings::default());
     assert!(
         matches!(run.outcome, Outcome::Converged { .. }),
         "{:?}",
@@ -467,16 +478,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     assert!(r0.angle_to(&r1) < 1e-9);
 
     // With path planning: converges too and point 9 follows the straight line.
-    let planned = simulate(
-        &scene,
-        &calibration,
-        HybridLaw::Hybrid26Planned,
-        &LawSettings::default(),
-        &KinematicPlant::default(),
-        &initial,
-        false,
-        true,
-    );
+    let planned = section4_run(HybridLaw::Hybrid26Planned, &LawSettings::default());
     assert!(planned.outcome.success(), "{:?}", planned.outcome);
     let start = planned.samples[0].pixels[8];
     let end = scene.reference_image()[8];
@@ -536,20 +538,8 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
     // the next (60 and 254 jumps of ω over 0.05 rad/s in Figs. 3 and 4).
     // Steps where the switching rule freezes or releases the rotation are
     // left out: ω jumps there by design.
-    let scene = Scene::section4().unwrap();
-    let calibration = section4_calibration(&scene).unwrap();
-    let initial = scene.section4_initial_pose();
     for law in [HybridLaw::Hybrid26, HybridLaw::Hybrid26Planned] {
-        let run = simulate(
-            &scene,
-            &calibration,
-            law,
-            &LawSettings::default(),
-            &KinematicPlant::default(),
-            &initial,
-            false,
-            true,
-        );
+        let run = section4_run(law, &LawSettings::default());
         assert!(run.outcome.success(), "{law}: {:?}", run.outcome);
         let (mut omega_jumps, mut nu_jumps) = (0, 0);
         let (mut max_omega, mut max_nu) = (0f64, 0f64);
@@ -578,9 +568,6 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
     // discrete time: ω toggles between zero and its value step after step.
     // Fading the rotation in over δ/2 below δ makes the command continuous,
     // and both Section 4 runs still converge.
-    let scene = Scene::section4().unwrap();
-    let calibration = section4_calibration(&scene).unwrap();
-    let initial = scene.section4_initial_pose();
     let jumps = |ramp: f64, law| {
         let defaults = LawSettings::default();
         let settings = LawSettings {
@@ -590,16 +577,7 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
             },
             ..defaults
         };
-        let run = simulate(
-            &scene,
-            &calibration,
-            law,
-            &settings,
-            &KinematicPlant::default(),
-            &initial,
-            false,
-            true,
-        );
+        let run = section4_run(law, &settings);
         let toggles = run
             .samples
             .windows(2)

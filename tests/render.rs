@@ -626,11 +626,13 @@ fn many_cameras_of_different_sizes_in_one_render() {
     renderer
         .render_with(&scene, &mut views, |id, view| {
             let frame = views_frames[id.0].clone();
-            assert_eq!((view.width, view.height), (frame.width(), frame.height()));
-            assert_eq!(view.stride_bytes % 256, 0);
-            for v in 0..view.height as usize {
-                let row = &view.data[v * view.stride_bytes..][..4 * view.width as usize];
-                assert_eq!(row, frame.row(v as u32), "view {} row {v}", id.0);
+            assert_eq!(
+                (view.width(), view.height()),
+                (frame.width(), frame.height())
+            );
+            assert_eq!(view.stride_bytes() % 256, 0);
+            for v in 0..view.height() {
+                assert_eq!(view.row(v).unwrap(), frame.row(v), "view {} row {v}", id.0);
             }
             seen += 1;
         })
@@ -710,9 +712,9 @@ fn padded_rows_round_trip() {
                 assert_eq!(frame.pixel(u, v), image.get_pixel(u, v).0);
             }
         }
-        let view = frame.view();
+        let view = frame.rgba_view().unwrap();
         assert_eq!(
-            (view.width, view.height, view.stride_bytes),
+            (view.width(), view.height(), view.stride_bytes()),
             (w, h, frame.stride_bytes())
         );
     }

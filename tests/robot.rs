@@ -469,3 +469,26 @@ fn the_shipped_arm_reaches_the_scaled_stereo_workspace() {
         "reached {reached} of {trials} points of the scaled workspace"
     );
 }
+
+#[test]
+fn resolve_status_names_are_their_json_tags() {
+    use servocell::robot::resolve::ResolveStatus;
+    for status in [
+        ResolveStatus::NoWarning,
+        ResolveStatus::DecelerateForApproachingSingularity {
+            condition_number: 20.0,
+            scale: 0.5,
+        },
+        ResolveStatus::HaltForSingularity {
+            condition_number: 40.0,
+        },
+        ResolveStatus::HaltForJointLimit { joint: 2 },
+        ResolveStatus::ScaledForVelocityLimit {
+            joint: 1,
+            scale: 0.7,
+        },
+    ] {
+        let json = serde_json::to_value(status).unwrap();
+        assert_eq!(json["status"], status.name());
+    }
+}

@@ -8,7 +8,7 @@
 pub mod calibration;
 pub mod stereo;
 
-use nalgebra::{Matrix2x3, Matrix3, Point3, Rotation3, Unit, Vector2, Vector3};
+use nalgebra::{Matrix2x3, Matrix3, Point3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -177,15 +177,12 @@ impl PinholeCamera {
         forward: Vector3<f64>,
         down: Vector3<f64>,
     ) -> Result<Self, CameraError> {
-        let degenerate = || CameraError::DegenerateOrientation {
-            forward: forward.into(),
-            down: down.into(),
-        };
-        let z = Unit::try_new(forward, 1e-12).ok_or_else(degenerate)?;
-        let x = Unit::try_new(down.cross(&z), 1e-12).ok_or_else(degenerate)?;
-        let y = z.cross(&x);
-        let rotation =
-            Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x.into_inner(), y, *z]));
+        let rotation = crate::geometry::rotation_looking_along(&forward, &down).ok_or(
+            CameraError::DegenerateOrientation {
+                forward: forward.into(),
+                down: down.into(),
+            },
+        )?;
         Ok(Self::new(intrinsics, pose_from_parts(rotation, centre)))
     }
 

@@ -186,8 +186,8 @@ impl PhysicsSweep {
                             simulate(&task, &controller, &self.plant, &EarlyExit::none(), *start);
                         let offset = start - cell.stereo_target;
                         let mut case = scenario.clone();
-                        case.kim.law = law.name().to_owned();
-                        case.kim.error_type = miscalibration.to_string();
+                        case.kim.law = law;
+                        case.kim.error_type = miscalibration;
                         case.kim.error_angle_deg = angle_deg;
                         case.kim.start_offset_m = Some(offset.into());
                         case.runtime.frame_stride = 0;

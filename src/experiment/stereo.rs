@@ -39,7 +39,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::Completed;
 use super::lyapunov::{LyapunovRegion, rk4_step_matrix};
@@ -52,7 +52,8 @@ use crate::servo::kim::{KimController, KimLaw, KimSetupError, normalised_gain};
 /// A pairwise rotational miscalibration type: the believed camera 1 is
 /// rotated about its own `camera1` axis and camera 2 about its `camera2`
 /// axis, by the same angle. Written `+x/-y`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub struct MiscalibrationType {
     /// Camera 1's rotation axis, in its own frame.
     pub camera1: SignedAxis,
@@ -127,6 +128,19 @@ impl FromStr for MiscalibrationType {
             camera1: first.parse()?,
             camera2: second.parse()?,
         })
+    }
+}
+
+impl TryFrom<String> for MiscalibrationType {
+    type Error = String;
+    fn try_from(text: String) -> Result<Self, String> {
+        text.parse()
+    }
+}
+
+impl From<MiscalibrationType> for String {
+    fn from(kind: MiscalibrationType) -> String {
+        kind.to_string()
     }
 }
 

@@ -12,16 +12,17 @@ use super::mesh::{GpuMesh, GpuVertex};
 use super::projection::RenderCamera;
 use super::scene::{GpuInstance, GpuSphere, GpuView};
 use super::target::{DEPTH_FORMAT, DrawGroup, Frame, LINEAR_DEPTH_FORMAT, padded_stride};
+use crate::vision::RgbaView;
+
 use super::{
-    COLOR_FORMAT, DepthFrame, FrameView, MeshHandle, RenderError, Scene, TriangleMesh, ViewId,
-    Views,
+    COLOR_FORMAT, DepthFrame, MeshHandle, RenderError, Scene, TriangleMesh, ViewId, Views,
 };
 
 /// The scene shader (`shaders/scene.wgsl`).
 const SCENE_WGSL: &str = include_str!("../../shaders/scene.wgsl");
 
 /// A borrower of read-back pixels (see [`Renderer::render_with`]).
-type Inspect<'a> = dyn FnMut(ViewId, FrameView<'_>) + 'a;
+type Inspect<'a> = dyn FnMut(ViewId, RgbaView<'_>) + 'a;
 
 /// How long one render may wait for the GPU before it gives up.
 const GPU_TIMEOUT: Duration = Duration::from_secs(60);
@@ -352,7 +353,7 @@ impl Renderer {
         &self,
         scene: &Scene,
         views: &mut Views,
-        mut inspect: impl FnMut(ViewId, FrameView<'_>),
+        mut inspect: impl FnMut(ViewId, RgbaView<'_>),
     ) -> Result<RenderStats, RenderError> {
         self.draw(scene, views, DrawMode::Color, Some(&mut inspect))
     }
@@ -667,15 +668,9 @@ impl Renderer {
                             let (w, h) = (view.camera.width, view.camera.height);
                             let start = view.row as usize * page_stride;
                             let end = start + h as usize * page_stride;
-                            inspect(
-                                ViewId(i),
-                                FrameView {
-                                    width: w,
-                                    height: h,
-                                    stride_bytes: page_stride,
-                                    data: &range[start..end],
-                                },
-                            );
+                            let view = RgbaView::new(w, h, page_stride, &range[start..end])
+                                .expect("views have non-zero sizes and whole padded rows");
+                            inspect(ViewId(i), view);
                         }
                         drop(range);
                         page.readback.unmap();

@@ -26,27 +26,13 @@ pub(crate) fn padded_stride(width: u32, bytes_per_pixel: usize) -> usize {
 /// apart (a multiple of 256), each holding `4 * width` bytes of pixels
 /// (R, G, B, A) and then padding. Pixel (u, v) is at byte
 /// `v * stride_bytes + 4 * u`. The vision stage borrows it in place through
-/// [`Frame::view`] / [`Frame::data`]; nothing is un-padded or copied.
+/// [`Frame::rgba_view`] / [`Frame::data`]; nothing is un-padded or copied.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Frame {
     width: u32,
     height: u32,
     stride_bytes: usize,
     data: Vec<u8>,
-}
-
-/// A borrowed view of a [`Frame`]: what the vision stage's `RgbaView::new`
-/// takes (`width, height, stride_bytes, data`).
-#[derive(Clone, Copy, Debug)]
-pub struct FrameView<'a> {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// Bytes from one row to the next (≥ 4 · width).
-    pub stride_bytes: usize,
-    /// `stride_bytes · height` bytes.
-    pub data: &'a [u8],
 }
 
 impl Frame {
@@ -84,16 +70,6 @@ impl Frame {
     /// All bytes, mutably (padding included).
     pub fn data_mut(&mut self) -> &mut [u8] {
         &mut self.data
-    }
-
-    /// The frame as `(width, height, stride_bytes, &data)`, borrowed.
-    pub fn view(&self) -> FrameView<'_> {
-        FrameView {
-            width: self.width,
-            height: self.height,
-            stride_bytes: self.stride_bytes,
-            data: &self.data,
-        }
     }
 
     /// The frame as the detector reads it, in place (padded rows and all).

@@ -7,6 +7,7 @@
 
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
+use super::resolve::damped_least_squares;
 use super::{LinkId, RobotError, RobotModel};
 use crate::geometry::Pose;
 
@@ -28,6 +29,8 @@ pub struct IkFailure {
     pub rotation_error_rad: f64,
 }
 
+/// Damping λ of the least-squares steps.
+const DAMPING: f64 = 1e-3;
 /// Position tolerance, m.
 const POSITION_TOLERANCE_M: f64 = 1e-6;
 /// Rotation tolerance, rad.
@@ -92,14 +95,9 @@ pub fn solve(
         if position_error_m < POSITION_TOLERANCE_M && rotation_error_rad < ROTATION_TOLERANCE_RAD {
             return Ok(Ok(q));
         }
-        let rows = jacobian.nrows();
-        let damping = 1e-3;
-        let normal =
-            &jacobian * jacobian.transpose() + DMatrix::identity(rows, rows) * (damping * damping);
-        let Some(inverse) = normal.try_inverse() else {
+        let Some(mut step) = damped_least_squares(&jacobian, &error, DAMPING) else {
             break;
         };
-        let mut step = jacobian.transpose() * inverse * error;
         let largest = step.amax();
         if largest > 0.2 {
             step *= 0.2 / largest;

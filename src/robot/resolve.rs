@@ -78,6 +78,22 @@ pub enum ResolveStatus {
     },
 }
 
+impl ResolveStatus {
+    /// The name used in JSON and logs (`no_warning`, `halt_for_singularity`,
+    /// ...), as its `status` tag serialises.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ResolveStatus::NoWarning => "no_warning",
+            ResolveStatus::DecelerateForApproachingSingularity { .. } => {
+                "decelerate_for_approaching_singularity"
+            }
+            ResolveStatus::HaltForSingularity { .. } => "halt_for_singularity",
+            ResolveStatus::HaltForJointLimit { .. } => "halt_for_joint_limit",
+            ResolveStatus::ScaledForVelocityLimit { .. } => "scaled_for_velocity_limit",
+        }
+    }
+}
+
 /// Joint velocities for a twist, with what was done to them.
 #[derive(Clone, Debug)]
 pub struct JointVelocityCommand {
@@ -145,14 +161,11 @@ pub fn resolve_twist(
         condition_number: condition,
     };
 
-    let damped = &jacobian * jacobian.transpose()
-        + DMatrix::identity(6, 6) * (params.damping * params.damping);
-    let Some(inverse) = damped.try_inverse() else {
+    let Some(mut velocities) = damped_least_squares(&jacobian, &twist, params.damping) else {
         return Ok(halt(vec![ResolveStatus::HaltForSingularity {
             condition_number: condition,
         }]));
     };
-    let mut velocities = jacobian.transpose() * inverse * &twist;
     let mut statuses = Vec::new();
 
     // Singularity: only a command that brings the arm closer to it slows
@@ -228,6 +241,19 @@ pub fn resolve_twist(
         statuses,
         condition_number: condition,
     })
+}
+
+/// The damped least-squares solution Jᵀ(JJᵀ + λ²I)⁻¹ y of J x = y (the
+/// minimum-norm one for a wide J), or `None` when JJᵀ + λ²I is singular.
+pub(crate) fn damped_least_squares(
+    jacobian: &DMatrix<f64>,
+    y: &DVector<f64>,
+    damping: f64,
+) -> Option<DVector<f64>> {
+    let rows = jacobian.nrows();
+    let damped =
+        jacobian * jacobian.transpose() + DMatrix::identity(rows, rows) * (damping * damping);
+    Some(jacobian.transpose() * damped.try_inverse()? * y)
 }
 
 /// σ_max / σ_min of a Jacobian (∞ when it is rank deficient).

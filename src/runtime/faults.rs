@@ -55,13 +55,12 @@ impl FaultInjector {
         }
     }
 
-    /// Whether the card is in front of camera `name` at time `t_s`.
-    pub fn occluded(&self, name: &str, t_s: f64) -> bool {
-        self.config.occlusion_start_s.is_some_and(|start| {
-            name == self.config.occlusion_camera
-                && t_s >= start
-                && t_s < start + self.config.occlusion_duration_s
-        })
+    /// The camera the card is in front of at time `t_s`, if any.
+    pub fn occluded_camera(&self, t_s: f64) -> Option<&str> {
+        self.config
+            .occlusion_start_s
+            .filter(|&start| t_s >= start && t_s < start + self.config.occlusion_duration_s)
+            .map(|_| self.config.occlusion_camera.as_str())
     }
 
     /// Passes a capture through the faults: perhaps drops it, perhaps holds

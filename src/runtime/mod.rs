@@ -271,11 +271,11 @@ fn run_lockstep(
         if t_s + 1e-9 >= next_capture_s {
             next_capture_s += frame_period_s;
             let state = looped.state();
-            let occluded = looped.occluded_camera(t_s);
-            let capture =
-                looped
-                    .camera
-                    .capture(&looped.cell, state.clone(), occluded.as_deref())?;
+            let capture = looped.camera.capture(
+                &looped.cell,
+                state.clone(),
+                looped.faults.occluded_camera(t_s),
+            )?;
             timings.record(Stage::Render, capture.render_time);
             timings.record(Stage::Readback, capture.readback_time);
             let capture_time = capture.render_time + capture.readback_time;

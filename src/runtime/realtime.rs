@@ -75,12 +75,8 @@ pub fn run(
                 let mut timings = Timings::default();
                 let (mut late, mut replaced, mut dropped) = (0, 0, 0);
                 for state in state_rx {
-                    let occluded = camera
-                        .names()
-                        .iter()
-                        .find(|name| faults.occluded(name, state.t_s))
-                        .cloned();
-                    let capture = camera.capture(cell, state.clone(), occluded.as_deref())?;
+                    let capture =
+                        camera.capture(cell, state.clone(), faults.occluded_camera(state.t_s))?;
                     timings.record(Stage::Render, capture.render_time);
                     timings.record(Stage::Readback, capture.readback_time);
                     if capture.render_time + capture.readback_time > frame_period {

@@ -16,6 +16,7 @@ use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord,
 use crate::experiment::output::{OutputError, write_atomic, write_png_atomic};
 use crate::experiment::plot::{LineChart, LineStyle, Series};
 use crate::render::{Frame, RenderError, save_frame_png};
+use crate::robot::resolve::ResolveStatus;
 use crate::scenario::{Scenario, TaskKind};
 
 /// One camera cycle of a run.
@@ -87,12 +88,7 @@ impl Row {
             self.resolve = command
                 .statuses
                 .iter()
-                .map(|status| {
-                    serde_json::to_value(status)
-                        .ok()
-                        .and_then(|v| v.get("status").and_then(|s| s.as_str().map(str::to_owned)))
-                        .unwrap_or_default()
-                })
+                .map(ResolveStatus::name)
                 .collect::<Vec<_>>()
                 .join(";");
         }
@@ -288,7 +284,7 @@ impl RunSummary {
             name: scenario.name.clone(),
             task: scenario.task.kind,
             law: match scenario.task.kind {
-                TaskKind::Stereo => scenario.kim.law.clone(),
+                TaskKind::Stereo => scenario.kim.law.name().to_owned(),
                 TaskKind::Wrist if scenario.malis.planned => {
                     format!("{}-planned", scenario.malis.law)
                 }

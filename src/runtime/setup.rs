@@ -14,13 +14,12 @@ use super::{CameraStage, Control, FaultInjector, Law, Perception};
 use crate::camera::calibration::Believed;
 use crate::camera::{CameraError, PinholeCamera};
 use crate::experiment::hybrid::HandEyeError;
-use crate::experiment::stereo::{MiscalibrationType, believed_rig};
+use crate::experiment::stereo::believed_rig;
 use crate::geometry::Pose;
 use crate::physics::{ArmSimulation, PhysicsError, PhysicsParams};
 use crate::render::{RenderError, Renderer};
 use crate::robot::{LinkId, RobotError};
 use crate::scenario::{Cell, Scenario, TaskKind};
-use crate::servo::kim::KimLaw;
 use crate::servo::malis::{MalisController, MalisGains, PathPlan, TranslationLaw};
 use crate::vision::VisionError;
 
@@ -172,15 +171,6 @@ impl Loop {
         }
     }
 
-    /// The camera the occluding card is in front of at `t_s`, if any.
-    pub fn occluded_camera(&self, t_s: f64) -> Option<String> {
-        self.camera
-            .names()
-            .iter()
-            .find(|name| self.faults.occluded(name, t_s))
-            .cloned()
-    }
-
     /// Perception and control of one delivered capture, with the arm
     /// measured `now` (the joints are read when the command is computed,
     /// even when the image is older).
@@ -223,17 +213,8 @@ fn stereo_task(
     camera: &CameraStage,
 ) -> Result<(Perception, Control, Truth), RuntimeError> {
     let kim = &scenario.kim;
-    let law: KimLaw = kim.law.parse().map_err(|problem| RuntimeError::Setup {
-        key: "kim.law",
-        problem,
-    })?;
-    let error_type: MiscalibrationType =
-        kim.error_type
-            .parse()
-            .map_err(|problem| RuntimeError::Setup {
-                key: "kim.error_type",
-                problem,
-            })?;
+    let law = kim.law;
+    let error_type = kim.error_type;
     let rig = believed_rig(
         &cell.stereo,
         &error_type.miscalibrations(kim.error_angle_deg.to_radians()),

@@ -178,12 +178,12 @@ pub struct TaskConfig {
 pub struct KimConfig {
     /// The law: `global-newton`, `global-gradient`, `local-newton` or
     /// `local-gradient`.
-    pub law: String,
+    pub law: KimLaw,
     /// Multiplies the law's normalised gain (slowest ideal decay 1 s⁻¹).
     pub gain_scale: f64,
     /// The rotational miscalibration type of the BELIEVED pair, `AXIS/AXIS`
     /// (camera 1's own axis, camera 2's), e.g. `-y/+y` (both outward).
-    pub error_type: String,
+    pub error_type: MiscalibrationType,
     /// The angle of both rotations, deg (0: the believed pair is exact).
     pub error_angle_deg: f64,
     /// The target marker's centre, world frame, m (Kim's target: midway
@@ -418,9 +418,9 @@ impl Default for TaskConfig {
 impl Default for KimConfig {
     fn default() -> Self {
         Self {
-            law: "local-newton".to_owned(),
+            law: KimLaw::LocalNewton,
             gain_scale: 1.0,
-            error_type: "-y/+y".to_owned(),
+            error_type: MiscalibrationType::OUTWARD,
             error_angle_deg: 11.0,
             target_xyz: None,
             start_offset_m: Some([0.28, -0.04, -0.26]),
@@ -720,21 +720,7 @@ impl Scenario {
                 "must be a non-negative number",
             ));
         }
-        if let Err(problem) = self.kim.law.parse::<KimLaw>() {
-            return Err(invalid(
-                "kim.law",
-                format!("\"{}\"", self.kim.law),
-                &problem,
-            ));
-        }
         positive("kim.gain_scale", self.kim.gain_scale)?;
-        if let Err(problem) = self.kim.error_type.parse::<MiscalibrationType>() {
-            return Err(invalid(
-                "kim.error_type",
-                format!("\"{}\"", self.kim.error_type),
-                &problem,
-            ));
-        }
         if self.kim.error_angle_deg.is_nan() || self.kim.error_angle_deg.abs() > 90.0 {
             return Err(invalid(
                 "kim.error_angle_deg",
@@ -1024,22 +1010,16 @@ impl Scenario {
 /// about its optical axis. `None` when `from` and `to` coincide or the view
 /// is straight along the hint.
 pub fn camera_pose_looking_at(from: [f64; 3], to: [f64; 3], roll_deg: f64) -> Option<Pose> {
-    use nalgebra::{Rotation3, Unit, Vector3};
-    let forward = Unit::try_new(Vector3::from(to) - Vector3::from(from), 1e-9)?;
+    use nalgebra::{Rotation3, Vector3};
+    let forward = Vector3::from(to) - Vector3::from(from);
     // Looking mostly down (more than 45° below the horizon), image-down is
     // towards world +y; otherwise towards world −z.
-    let hint = if forward.z < -std::f64::consts::FRAC_1_SQRT_2 {
+    let down = if forward.z < -std::f64::consts::FRAC_1_SQRT_2 * forward.norm() {
         Vector3::y()
     } else {
         -Vector3::z()
     };
-    let x = Unit::try_new(hint.cross(&forward), 1e-9)?;
-    let y = forward.cross(&x);
-    let looking = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
-        x.into_inner(),
-        y,
-        forward.into_inner(),
-    ]));
+    let looking = crate::geometry::rotation_looking_along(&forward, &down)?;
     let rolled = looking * Rotation3::from_axis_angle(&Vector3::z_axis(), roll_deg.to_radians());
     Some(crate::geometry::pose_from_parts(rolled, Point3::from(from)))
 }
