@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use servocell::cancel::CancelFlag;
 use servocell::render::Renderer;
-use servocell::runtime::{self, FrameSink, Loop, Mode, RunSummary, Stage, Timings};
+use servocell::runtime::{self, FrameSink, Loop, RunSummary, Stage, Timings};
 use servocell::scenario::Scenario;
 
 const RUNS: usize = 3;
@@ -43,7 +43,7 @@ fn main() {
             let looped = Loop::build(scenario.clone(), cell, renderer.clone()).unwrap();
             let record = runtime::run(
                 looped,
-                Mode::from_name(mode).unwrap(),
+                scenario.runtime.mode,
                 &mut FrameSink::none(),
                 &|_| {},
                 &CancelFlag::new(),

@@ -5,9 +5,8 @@
 //! `cargo bench --bench stereo_sweep` (set SERVOCELL_BENCH_POINTS to time a
 //! smaller sweep).
 
-use servocell::experiment::stereo::{
-    KinematicPlant, MiscalibrationType, RotationSweep, StereoTask,
-};
+use servocell::camera::calibration::MiscalibrationType;
+use servocell::experiment::stereo::{KinematicPlant, RotationSweep, StereoTask};
 use servocell::servo::kim::KimLaw;
 
 const RUNS: usize = 3;

@@ -4,10 +4,56 @@
 //! named for what it maps (`world_from_camera` takes camera coordinates to
 //! world coordinates), twists are ordered (v, ω).
 
-use nalgebra::{Isometry3, Matrix3, Matrix4x3, Point3, Rotation3, Vector3, Vector4};
+use nalgebra::{Isometry3, Matrix3, Matrix4x3, Point3, Rotation3, Vector3, Vector4, Vector6};
 
 /// A rigid transform. Name every value of this type `a_from_b`.
 pub type Pose = Isometry3<f64>;
+
+/// A twist (v, ω): linear velocity first, angular second. The frame it is
+/// expressed in and the point whose velocity `linear` is are named by
+/// whoever holds it (`twist_in_world`, [`crate::servo::FramedTwist`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Twist {
+    /// Linear velocity, m/s.
+    pub linear: Vector3<f64>,
+    /// Angular velocity, rad/s.
+    pub angular: Vector3<f64>,
+}
+
+impl Twist {
+    /// A pure translation.
+    pub fn linear(linear: Vector3<f64>) -> Self {
+        Self {
+            linear,
+            angular: Vector3::zeros(),
+        }
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.linear
+            .iter()
+            .chain(self.angular.iter())
+            .all(|c| c.is_finite())
+    }
+
+    /// The same twist with both parts rotated by `rotation` (a change of
+    /// axes that keeps the reference point).
+    pub fn rotated(&self, rotation: &nalgebra::UnitQuaternion<f64>) -> Self {
+        Self {
+            linear: rotation * self.linear,
+            angular: rotation * self.angular,
+        }
+    }
+
+    /// (v, ω) as one vector.
+    pub fn to_vector6(&self) -> Vector6<f64> {
+        let mut stacked = Vector6::zeros();
+        stacked.fixed_rows_mut::<3>(0).copy_from(&self.linear);
+        stacked.fixed_rows_mut::<3>(3).copy_from(&self.angular);
+        stacked
+    }
+}
 
 /// The skew-symmetric matrix `[v]×`, so that `skew(a) * b == a.cross(&b)`.
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {

@@ -8,14 +8,15 @@ use rand_pcg::Pcg64Mcg;
 use servocell::camera::calibration::Believed;
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::experiment::hybrid::{
-    Calibration, HybridLaw, HybridSweep, KinematicPlant, LawSettings, Outcome,
-    SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Scene, exp_twist, section4_calibration, simulate,
+    Calibration, HybridSweep, KinematicPlant, Outcome, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M,
+    Scene, exp_twist, section4_calibration, simulate,
 };
-use servocell::geometry::{Pose, pose_from_parts};
+use servocell::geometry::{Pose, Twist, pose_from_parts};
 use servocell::servo::malis::{
-    MalisGains, Twist, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed,
+    MalisGains, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed,
     measure, stability_condition,
 };
+use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 use servocell::vision::two_view::{
     self, TwoViewError, essential, homography, theta_u, virtual_plane,
 };
@@ -398,12 +399,12 @@ fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
     sweep.max_rotation_rad = 45f64.to_radians();
     for trial in 0..4 {
         let (pose, _) = sweep.trial(&scene, trial).unwrap();
-        for law in HybridLaw::ALL {
+        for law in EyeInHandLaw::ALL {
             let run = simulate(
                 &scene,
                 &exact,
                 law,
-                &LawSettings::default(),
+                &EyeInHandSettings::default(),
                 &KinematicPlant::default(),
                 &pose,
                 true,
@@ -421,8 +422,8 @@ fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
 /// One of the paper's Section 4 runs: its scene, calibration errors and
 /// initial pose, recorded, with `law` and `settings`.
 fn section4_run(
-    law: HybridLaw,
-    settings: &LawSettings,
+    law: EyeInHandLaw,
+    settings: &EyeInHandSettings,
 ) -> servocell::experiment::hybrid::RunResult {
     let scene = Scene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
@@ -445,7 +446,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     let initial = scene.section4_initial_pose();
     assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
     assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
-    let run = section4_run(HybridLaw::Hybrid26, &LawSettings::default());
+    let run = section4_run(EyeInHandLaw::Hybrid26, &EyeInHandSettings::default());
     assert!(
         matches!(run.outcome, Outcome::Converged { .. }),
         "{:?}",
@@ -462,7 +463,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     assert!(margin_t > 1e3 && margin_r > 1e3, "{margin_t} {margin_r}");
 
     // The switching rule: rotation frozen exactly while ‖e_ν‖ > δ.
-    let delta = LawSettings::default().gains.delta;
+    let delta = EyeInHandSettings::default().gains.delta;
     let frozen: Vec<bool> = run.samples.iter().map(|s| s.e_nu.norm() > delta).collect();
     assert!(frozen[0], "the paper's start has ‖e_ν‖ > δ");
     for (s, f) in run.samples.iter().zip(&frozen) {
@@ -478,7 +479,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     assert!(r0.angle_to(&r1) < 1e-9);
 
     // With path planning: converges too and point 9 follows the straight line.
-    let planned = section4_run(HybridLaw::Hybrid26Planned, &LawSettings::default());
+    let planned = section4_run(EyeInHandLaw::Hybrid26Planned, &EyeInHandSettings::default());
     assert!(planned.outcome.success(), "{:?}", planned.outcome);
     let start = planned.samples[0].pixels[8];
     let end = scene.reference_image()[8];
@@ -538,8 +539,8 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
     // the next (60 and 254 jumps of ω over 0.05 rad/s in Figs. 3 and 4).
     // Steps where the switching rule freezes or releases the rotation are
     // left out: ω jumps there by design.
-    for law in [HybridLaw::Hybrid26, HybridLaw::Hybrid26Planned] {
-        let run = section4_run(law, &LawSettings::default());
+    for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
+        let run = section4_run(law, &EyeInHandSettings::default());
         assert!(run.outcome.success(), "{law}: {:?}", run.outcome);
         let (mut omega_jumps, mut nu_jumps) = (0, 0);
         let (mut max_omega, mut max_nu) = (0f64, 0f64);
@@ -569,8 +570,8 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
     // Fading the rotation in over δ/2 below δ makes the command continuous,
     // and both Section 4 runs still converge.
     let jumps = |ramp: f64, law| {
-        let defaults = LawSettings::default();
-        let settings = LawSettings {
+        let defaults = EyeInHandSettings::default();
+        let settings = EyeInHandSettings {
             gains: MalisGains {
                 delta_ramp: ramp,
                 ..defaults.gains
@@ -585,7 +586,7 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
             .count();
         (run.outcome.success(), toggles)
     };
-    for law in [HybridLaw::Hybrid26, HybridLaw::Hybrid26Planned] {
+    for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
         let (paper_success, paper_toggles) = jumps(0.0, law);
         let (ramp_success, ramp_toggles) = jumps(0.05, law);
         println!(

@@ -1261,8 +1261,8 @@ fn views_on_one_atlas_page_get_their_own_images() {
 /// these positions) and the gripper's box hiding a sliver of the marker.
 #[test]
 fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
-    use servocell::render::cell::{CellScene, CellViews};
     use servocell::scenario::Scenario;
+    use servocell::scenario::scene::{CellScene, CellViews};
     use servocell::vision::{ColorClass, Detector, DetectorParams};
 
     let scenario = Scenario::default();
@@ -1309,8 +1309,8 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
 /// configuration, rendered twice, the same bytes.
 #[test]
 fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
-    use servocell::render::cell::{CellScene, CellViews};
     use servocell::scenario::Scenario;
+    use servocell::scenario::scene::{CellScene, CellViews};
 
     let scenario = Scenario::default();
     let cell = scenario.cell(None).unwrap();

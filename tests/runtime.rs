@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use servocell::cancel::CancelFlag;
 use servocell::render::Renderer;
-use servocell::runtime::{self, FrameSink, Loop, Mode, RunRecord, RunSummary, StopReason};
+use servocell::runtime::{self, FrameSink, Loop, RunRecord, RunSummary, StopReason};
 use servocell::scenario::Scenario;
 
 fn asset(name: &str) -> PathBuf {
@@ -21,7 +21,7 @@ fn run(file: &str, overrides: &[&str]) -> (RunRecord, RunSummary) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
     let cell = scenario.cell(Some(&path)).unwrap();
-    let mode = Mode::from_name(&scenario.runtime.mode).unwrap();
+    let mode = scenario.runtime.mode;
     let looped = Loop::build(scenario.clone(), cell, Arc::new(Renderer::new().unwrap())).unwrap();
     let record = runtime::run(
         looped,

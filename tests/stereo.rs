@@ -3,11 +3,11 @@
 
 use nalgebra::{Matrix4x3, Point3, Vector3};
 use servocell::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
+use servocell::camera::calibration::{MiscalibrationType, believed_rig};
 use servocell::camera::stereo::StereoRig;
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::experiment::stereo::{
-    Counts, EarlyExit, KinematicPlant, MiscalibrationType, StereoTask, believed_rig, nominal_gain,
-    run_case, simulate,
+    Counts, EarlyExit, KinematicPlant, StereoTask, nominal_gain, run_case, simulate,
 };
 use servocell::geometry::slowest_decay_rate;
 use servocell::servo::kim::{KimController, KimLaw};

@@ -4,6 +4,7 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use servocell::vision::synth::{Disc, Scene, Shape};
 use servocell::vision::*;
+use servocell::image::ImageError;
 
 /// Counts heap allocations per thread, to check that the real-time path
 /// does not allocate once warmed up.
@@ -433,12 +434,12 @@ fn bad_buffers_are_errors_not_panics() {
     let data = vec![0u8; 1000];
     let err = RgbaView::new(640, 480, 2560, &data).unwrap_err();
     assert!(
-        matches!(err, VisionError::BufferTooSmall { len_bytes: 1000, needed_bytes, .. } if needed_bytes == 2560 * 479 + 2560)
+        matches!(err, ImageError::BufferTooSmall { len_bytes: 1000, needed_bytes, .. } if needed_bytes == 2560 * 479 + 2560)
     );
     assert!(err.to_string().contains("1000 bytes"), "{err}");
     assert!(matches!(
         RgbaView::new(10, 10, 39, &data),
-        Err(VisionError::StrideTooSmall {
+        Err(ImageError::StrideTooSmall {
             stride_bytes: 39,
             min_stride_bytes: 40,
             ..
@@ -446,15 +447,15 @@ fn bad_buffers_are_errors_not_panics() {
     ));
     assert!(matches!(
         RgbaView::new(0, 10, 40, &data),
-        Err(VisionError::EmptyImage { .. })
+        Err(ImageError::EmptyImage { .. })
     ));
     assert!(matches!(
         RgbaView::new(10, 0, 40, &data),
-        Err(VisionError::EmptyImage { .. })
+        Err(ImageError::EmptyImage { .. })
     ));
     assert!(matches!(
         RgbaView::new(u32::MAX, u32::MAX, usize::MAX, &data),
-        Err(VisionError::SizeOverflow { .. } | VisionError::BufferTooSmall { .. })
+        Err(ImageError::SizeOverflow { .. } | ImageError::BufferTooSmall { .. })
     ));
     assert!(RgbaView::packed(10, 25, &data).is_ok());
     assert!(RgbaView::packed(10, 26, &data).is_err());
@@ -816,10 +817,10 @@ fn png_loader_converts_every_colour_type() {
     std::fs::write(dir.join("bad.png"), b"not a png").unwrap();
     assert!(matches!(
         load_png(dir.join("bad.png")),
-        Err(VisionError::Decode { .. })
+        Err(ImageError::Decode { .. })
     ));
     let err = load_png(dir.join("missing.png")).unwrap_err();
-    assert!(matches!(err, VisionError::Io { .. }) && err.to_string().contains("missing.png"));
+    assert!(matches!(err, ImageError::Io { .. }) && err.to_string().contains("missing.png"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

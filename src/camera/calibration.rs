@@ -10,7 +10,7 @@ use std::fmt;
 use std::ops::Deref;
 use std::str::FromStr;
 
-use nalgebra::{Unit, UnitQuaternion, Vector3};
+use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::stereo::StereoRig;
@@ -52,19 +52,24 @@ impl Believed<StereoRig> {
 /// One of a camera's own principal axes with a sign: ±x (right), ±y (down),
 /// ±z (optical axis). Written `+x`, `-y`, ...
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
 pub enum SignedAxis {
     /// +x, image right.
+    #[serde(rename = "+x")]
     PlusX,
     /// −x, image left.
+    #[serde(rename = "-x")]
     MinusX,
     /// +y, image down.
+    #[serde(rename = "+y")]
     PlusY,
     /// −y, image up.
+    #[serde(rename = "-y")]
     MinusY,
     /// +z, along the optical axis.
+    #[serde(rename = "+z")]
     PlusZ,
     /// −z, against the optical axis.
+    #[serde(rename = "-z")]
     MinusZ,
 }
 
@@ -105,43 +110,7 @@ impl SignedAxis {
     }
 }
 
-impl fmt::Display for SignedAxis {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            SignedAxis::PlusX => "+x",
-            SignedAxis::MinusX => "-x",
-            SignedAxis::PlusY => "+y",
-            SignedAxis::MinusY => "-y",
-            SignedAxis::PlusZ => "+z",
-            SignedAxis::MinusZ => "-z",
-        })
-    }
-}
-
-impl FromStr for SignedAxis {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        SignedAxis::ALL
-            .into_iter()
-            .find(|axis| axis.to_string() == text)
-            .ok_or_else(|| {
-                format!("unknown axis '{text}' (expected one of +x, -x, +y, -y, +z, -z)")
-            })
-    }
-}
-
-impl TryFrom<String> for SignedAxis {
-    type Error = String;
-    fn try_from(text: String) -> Result<Self, String> {
-        text.parse()
-    }
-}
-
-impl From<SignedAxis> for String {
-    fn from(axis: SignedAxis) -> String {
-        axis.to_string()
-    }
-}
+serde_names!(SignedAxis);
 
 /// One calibration error: how a believed camera differs from the true one.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -212,4 +181,165 @@ pub fn believe(
         .iter()
         .try_fold(*truth, |camera, error| error.apply_to(&camera))
         .map(Believed)
+}
+
+/// A pairwise rotational miscalibration type: the believed camera 1 is
+/// rotated about its own `camera1` axis and camera 2 about its `camera2`
+/// axis, by the same angle. Written `+x/-y`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct MiscalibrationType {
+    /// Camera 1's rotation axis, in its own frame.
+    pub camera1: SignedAxis,
+    /// Camera 2's rotation axis, in its own frame.
+    pub camera2: SignedAxis,
+}
+
+impl MiscalibrationType {
+    /// Both believed cameras rotated outward (Fig. 4): camera 1 (left)
+    /// about −y, camera 2 (right) about +y.
+    pub const OUTWARD: MiscalibrationType = MiscalibrationType {
+        camera1: SignedAxis::MinusY,
+        camera2: SignedAxis::PlusY,
+    };
+
+    /// The equivalent type under the rig's mirror symmetry (module docs).
+    pub fn mirrored(self) -> Self {
+        Self {
+            camera1: mirror_axis(self.camera2),
+            camera2: mirror_axis(self.camera1),
+        }
+    }
+
+    /// All 36 pairs.
+    pub fn all() -> Vec<Self> {
+        SignedAxis::ALL
+            .into_iter()
+            .flat_map(|camera1| {
+                SignedAxis::ALL
+                    .into_iter()
+                    .map(move |camera2| Self { camera1, camera2 })
+            })
+            .collect()
+    }
+
+    /// The 21 types that remain when mirror-equivalent pairs are counted
+    /// once: of each pair {t, mirrored(t)}, the one that sorts first.
+    pub fn representatives() -> Vec<Self> {
+        Self::all()
+            .into_iter()
+            .filter(|t| *t <= t.mirrored())
+            .collect()
+    }
+
+    /// The calibration errors of the two cameras at `angle_rad`.
+    pub fn miscalibrations(self, angle_rad: f64) -> [Miscalibration; 2] {
+        [self.camera1, self.camera2].map(|axis| Miscalibration::Rotation { axis, angle_rad })
+    }
+}
+
+/// m(a): the axis of the mirrored rotation (module docs).
+fn mirror_axis(axis: SignedAxis) -> SignedAxis {
+    match axis {
+        SignedAxis::PlusX | SignedAxis::MinusX => axis,
+        _ => axis.negated(),
+    }
+}
+
+impl fmt::Display for MiscalibrationType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.camera1, self.camera2)
+    }
+}
+
+impl FromStr for MiscalibrationType {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let (first, second) = text
+            .split_once('/')
+            .ok_or_else(|| format!("type '{text}' is not AXIS/AXIS (e.g. +x/-y)"))?;
+        Ok(Self {
+            camera1: first.parse()?,
+            camera2: second.parse()?,
+        })
+    }
+}
+
+impl TryFrom<String> for MiscalibrationType {
+    type Error = String;
+    fn try_from(text: String) -> Result<Self, String> {
+        text.parse()
+    }
+}
+
+impl From<MiscalibrationType> for String {
+    fn from(kind: MiscalibrationType) -> String {
+        kind.to_string()
+    }
+}
+
+/// The believed rig: each true camera with its own calibration error.
+pub fn believed_rig(
+    truth: &StereoRig,
+    errors: &[Miscalibration; 2],
+) -> Result<Believed<StereoRig>, CameraError> {
+    Ok(Believed::from_cameras([
+        believe(&truth.cameras[0], &errors[0..1])?,
+        believe(&truth.cameras[1], &errors[1..2])?,
+    ]))
+}
+
+/// The calibration error of a camera mounted on the arm (eye-in-hand):
+/// intrinsics, and the hand-eye rotation and translation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandEyeMiscalibration {
+    /// Relative error of fx.
+    pub fx: f64,
+    /// Relative error of fy.
+    pub fy: f64,
+    /// Shift of cx, pixels.
+    pub du_px: f64,
+    /// Shift of cy, pixels.
+    pub dv_px: f64,
+    /// `true_camera_from_believed_camera` rotation (camera frame).
+    pub rotation: Rotation3<f64>,
+    /// Offset of the believed camera centre, effector frame, m.
+    pub translation_m: Vector3<f64>,
+}
+
+impl HandEyeMiscalibration {
+    /// The believed camera made from the TRUE `mounted` one (its pose being
+    /// `effector_from_camera`) by these errors.
+    pub fn believe_mounted(
+        &self,
+        mounted: &PinholeCamera,
+    ) -> Result<Believed<PinholeCamera>, CameraError> {
+        let (roll, pitch, yaw) = self.rotation.euler_angles();
+        let errors = [
+            Miscalibration::IntrinsicsScale {
+                fx: self.fx,
+                fy: self.fy,
+            },
+            Miscalibration::PrincipalPointShift {
+                du: self.du_px,
+                dv: self.dv_px,
+            },
+            Miscalibration::Translation {
+                offset_in_world_m: self.translation_m.into(),
+            },
+            Miscalibration::Rotation {
+                axis: SignedAxis::PlusZ,
+                angle_rad: yaw,
+            },
+            Miscalibration::Rotation {
+                axis: SignedAxis::PlusY,
+                angle_rad: pitch,
+            },
+            Miscalibration::Rotation {
+                axis: SignedAxis::PlusX,
+                angle_rad: roll,
+            },
+        ];
+        believe(mounted, &errors)
+    }
 }

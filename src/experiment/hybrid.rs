@@ -37,8 +37,6 @@
 
 use super::Completed;
 use crate::cancel::CancelFlag;
-use std::fmt;
-use std::str::FromStr;
 
 use nalgebra::{
     Isometry3, Point3, Rotation3, Translation3, Unit, UnitQuaternion, Vector2, Vector3,
@@ -47,72 +45,16 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use crate::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
+use crate::camera::calibration::Believed;
+use crate::camera::calibration::HandEyeMiscalibration;
 use crate::camera::{CameraError, Intrinsics, PinholeCamera};
+use crate::geometry::Twist;
 use crate::geometry::{Pose, pose_from_parts, skew};
-use crate::servo::classic::{IbvsController, IbvsDepth, PbvsController};
-use crate::servo::malis::{
-    MalisController, MalisGains, PathPlan, StabilityCondition, TranslationLaw, Twist, measure,
-    stability_condition,
+use crate::servo::malis::{ROTATION_FROZEN, StabilityCondition, stability_condition};
+use crate::servo::{
+    EyeInHandBelief, EyeInHandLaw, EyeInHandSettings, LawClock, PointFeatures, eye_in_hand_law,
 };
 use crate::vision::two_view::theta_u;
-
-/// The laws the sweep compares.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum HybridLaw {
-    /// (18) + (26).
-    Hybrid26,
-    /// (18) + (22).
-    Hybrid22,
-    /// (18) + (26) following the planned path (24)-(25).
-    Hybrid26Planned,
-    /// IBVS on the 16 points.
-    Ibvs,
-    /// PBVS on the two-view pose.
-    Pbvs,
-}
-
-impl HybridLaw {
-    /// All five, in the order of the tables.
-    pub const ALL: [HybridLaw; 5] = [
-        HybridLaw::Hybrid26,
-        HybridLaw::Hybrid22,
-        HybridLaw::Hybrid26Planned,
-        HybridLaw::Ibvs,
-        HybridLaw::Pbvs,
-    ];
-
-    /// The name in result files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            HybridLaw::Hybrid26 => "hybrid-26",
-            HybridLaw::Hybrid22 => "hybrid-22",
-            HybridLaw::Hybrid26Planned => "hybrid-26-planned",
-            HybridLaw::Ibvs => "ibvs",
-            HybridLaw::Pbvs => "pbvs",
-        }
-    }
-}
-
-impl fmt::Display for HybridLaw {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for HybridLaw {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        HybridLaw::ALL
-            .into_iter()
-            .find(|law| law.name() == text)
-            .ok_or_else(|| {
-                format!(
-                    "unknown law '{text}' (expected hybrid-26, hybrid-22, hybrid-26-planned, ibvs or pbvs)"
-                )
-            })
-    }
-}
 
 /// Why a scenario or sweep could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -332,30 +274,6 @@ impl Default for KinematicPlant {
     }
 }
 
-/// One law's tuning.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LawSettings {
-    /// Gains and δ of the hybrid laws.
-    pub gains: MalisGains,
-    /// The plan of `hybrid-26-planned`.
-    pub plan: PathPlan,
-    /// Gain λ of IBVS and PBVS, s⁻¹.
-    pub classic_gain: f64,
-    /// Where IBVS evaluates its interaction matrix.
-    pub ibvs_depth: IbvsDepth,
-}
-
-impl Default for LawSettings {
-    fn default() -> Self {
-        Self {
-            gains: MalisGains::default(),
-            plan: PathPlan { duration_s: 15.0 },
-            classic_gain: 1.0,
-            ibvs_depth: IbvsDepth::Current,
-        }
-    }
-}
-
 /// What the controller believes.
 #[derive(Clone, Debug)]
 pub struct Calibration {
@@ -404,7 +322,7 @@ impl CalibrationDraw {
             0.6 * level * self.intrinsics[1],
         ];
         let intrinsics = scene.mounted.intrinsics();
-        let errors = HandEyeError {
+        let errors = HandEyeMiscalibration {
             fx: k[0],
             fy: k[1],
             du_px: 0.6 * level * self.intrinsics[2] * intrinsics.cx,
@@ -416,70 +334,9 @@ impl CalibrationDraw {
             translation_m: self.translation_direction * 0.2 * level * self.translation_fraction,
         };
         Ok(Calibration {
-            believed: errors.believe(scene)?,
+            believed: errors.believe_mounted(&scene.mounted)?,
             depth_scale: 1.0 + 0.3 * level * self.depth,
         })
-    }
-}
-
-/// A calibration error of the mounted camera.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HandEyeError {
-    /// Relative error of fx.
-    pub fx: f64,
-    /// Relative error of fy.
-    pub fy: f64,
-    /// Shift of cx, pixels.
-    pub du_px: f64,
-    /// Shift of cy, pixels.
-    pub dv_px: f64,
-    /// `true_camera_from_believed_camera` rotation (camera frame).
-    pub rotation: Rotation3<f64>,
-    /// Offset of the believed camera centre, effector frame, m.
-    pub translation_m: Vector3<f64>,
-}
-
-impl HandEyeError {
-    /// The believed mounted camera: the true one with these errors, made
-    /// through [`believe`] (the rotation as z-y-x Euler rotations about the
-    /// camera's own axes).
-    pub fn believe(&self, scene: &Scene) -> Result<Believed<PinholeCamera>, HybridError> {
-        Ok(self.believe_mounted(&scene.mounted)?)
-    }
-
-    /// The believed camera made from the TRUE `mounted` one (its pose being
-    /// `effector_from_camera`) by these errors.
-    pub fn believe_mounted(
-        &self,
-        mounted: &PinholeCamera,
-    ) -> Result<Believed<PinholeCamera>, crate::camera::CameraError> {
-        let (roll, pitch, yaw) = self.rotation.euler_angles();
-        let errors = [
-            Miscalibration::IntrinsicsScale {
-                fx: self.fx,
-                fy: self.fy,
-            },
-            Miscalibration::PrincipalPointShift {
-                du: self.du_px,
-                dv: self.dv_px,
-            },
-            Miscalibration::Translation {
-                offset_in_world_m: self.translation_m.into(),
-            },
-            Miscalibration::Rotation {
-                axis: SignedAxis::PlusZ,
-                angle_rad: yaw,
-            },
-            Miscalibration::Rotation {
-                axis: SignedAxis::PlusY,
-                angle_rad: pitch,
-            },
-            Miscalibration::Rotation {
-                axis: SignedAxis::PlusX,
-                angle_rad: roll,
-            },
-        ];
-        believe(mounted, &errors)
     }
 }
 
@@ -488,7 +345,7 @@ impl HandEyeError {
 /// along (1, −1, 1)/√3, reference depth +20 %.
 pub fn section4_calibration(scene: &Scene) -> Result<Calibration, HybridError> {
     let intrinsics = scene.mounted.intrinsics();
-    let errors = HandEyeError {
+    let errors = HandEyeMiscalibration {
         fx: 0.5,
         fy: -0.4,
         du_px: 0.5 * intrinsics.cx,
@@ -500,7 +357,7 @@ pub fn section4_calibration(scene: &Scene) -> Result<Calibration, HybridError> {
         translation_m: Vector3::new(1.0, -1.0, 1.0).normalize() * 0.2,
     };
     Ok(Calibration {
-        believed: errors.believe(scene)?,
+        believed: errors.believe_mounted(&scene.mounted)?,
         depth_scale: 1.2,
     })
 }
@@ -597,42 +454,44 @@ pub const SUCCESS_TRANSLATION_M: f64 = 1e-3;
 /// 0.1°.
 pub const SUCCESS_ROTATION_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
-enum Controller {
-    Malis(MalisController),
-    Ibvs(IbvsController),
-    Pbvs(PbvsController),
-}
-
 /// Runs `law` from `initial_world_from_camera` (TRUE camera) with the
 /// calibration `calibration`; records every step when `record`.
 #[allow(clippy::too_many_arguments)] // the run's inputs, each named at the call
 pub fn simulate(
     scene: &Scene,
     calibration: &Calibration,
-    law: HybridLaw,
-    settings: &LawSettings,
+    law: EyeInHandLaw,
+    settings: &EyeInHandSettings,
     plant: &KinematicPlant,
     initial_world_from_camera: &Pose,
     early_exit: bool,
     record: bool,
 ) -> RunResult {
     let reference_px = scene.reference_image();
-    let believed = calibration.believed;
-    let reference_depths: Vec<f64> = scene
-        .reference_depths()
-        .iter()
-        .map(|z| z * calibration.depth_scale)
-        .collect();
-    let z_star = reference_depths[scene.reference_point];
+    let believed = EyeInHandBelief {
+        camera: calibration.believed,
+        reference_depths_m: scene
+            .reference_depths()
+            .iter()
+            .map(|z| z * calibration.depth_scale)
+            .collect(),
+    };
+    let mut law_state = eye_in_hand_law(
+        law,
+        &EyeInHandSettings {
+            reference_point: scene.reference_point,
+            ..*settings
+        },
+    );
+    let mut features = PointFeatures {
+        ids: (0..scene.points.len()).collect(),
+        current_px: Vec::with_capacity(scene.points.len()),
+        reference_px: reference_px.clone(),
+    };
     let effector_from_camera = *scene.effector_from_camera();
     let camera_from_effector = effector_from_camera.inverse();
     let mut world_from_effector = initial_world_from_camera * camera_from_effector;
     let steps = (plant.t_max_s / plant.dt_s).round() as usize;
-    let mut controller: Option<Controller> = None;
-    // The clock of the planned reference (24)-(25) runs only while the
-    // switching rule lets the rotation move, so a frozen rotation does not
-    // fall behind its schedule.
-    let mut plan_time_s = 0.0;
     let mut always_in_image = true;
     let mut samples = Vec::new();
     let result =
@@ -711,62 +570,24 @@ pub fn simulate(
             final_rotation_rad: rotation,
             samples,
         };
-        let Ok(measurement) = measure(&pixels, &reference_px, &believed) else {
+        features.current_px.clone_from(&pixels);
+        let clock = LawClock {
+            t_s,
+            dt_s: plant.dt_s,
+        };
+        let Ok(command) = law_state.command(&features, &believed, clock) else {
             return halted(samples);
         };
-        if controller.is_none() {
-            let malis = |law| {
-                MalisController::new(
-                    law,
-                    settings.gains,
-                    believed,
-                    z_star,
-                    scene.reference_point,
-                    reference_px[scene.reference_point],
-                )
-            };
-            controller = Some(match law {
-                HybridLaw::Hybrid26 => Controller::Malis(malis(TranslationLaw::Transpose)),
-                HybridLaw::Hybrid22 => Controller::Malis(malis(TranslationLaw::Decoupled)),
-                HybridLaw::Hybrid26Planned => {
-                    match malis(TranslationLaw::Transpose).with_plan(settings.plan, &measurement) {
-                        Ok(c) => Controller::Malis(c),
-                        Err(_) => return halted(samples),
-                    }
-                }
-                HybridLaw::Ibvs => Controller::Ibvs(IbvsController::new(
-                    settings.classic_gain,
-                    settings.ibvs_depth,
-                    believed,
-                    reference_depths.clone(),
-                )),
-                HybridLaw::Pbvs => Controller::Pbvs(PbvsController::new(
-                    settings.classic_gain,
-                    believed,
-                    z_star,
-                    scene.reference_point,
-                )),
-            });
-        }
-        let command = match controller.as_ref() {
-            Some(Controller::Malis(c)) => c
-                .command(&measurement, plan_time_s)
-                .map(|c| (c.twist, c.e_nu, c.e_omega, c.rotation_frozen))
-                .ok(),
-            Some(Controller::Ibvs(c)) => c
-                .command(&measurement)
-                .map(|c| (c.twist, Vector3::zeros(), Vector3::zeros(), false))
-                .ok(),
-            Some(Controller::Pbvs(c)) => c
-                .command(&measurement)
-                .map(|c| (c.twist, Vector3::zeros(), Vector3::zeros(), false))
-                .ok(),
-            None => None,
-        };
-        let Some((twist, e_nu, e_omega, rotation_frozen)) = command else {
-            return halted(samples);
-        };
+        let twist = command.twist.twist;
         if record {
+            let (e_nu, e_omega) = if law.is_hybrid() {
+                (
+                    command.task_error.fixed_rows::<3>(0).into_owned(),
+                    command.task_error.fixed_rows::<3>(3).into_owned(),
+                )
+            } else {
+                (Vector3::zeros(), Vector3::zeros())
+            };
             samples.push(Sample {
                 t_s,
                 pixels,
@@ -774,11 +595,8 @@ pub fn simulate(
                 e_nu,
                 e_omega,
                 twist,
-                rotation_frozen,
+                rotation_frozen: command.note == ROTATION_FROZEN,
             });
-        }
-        if !rotation_frozen {
-            plan_time_s += plant.dt_s;
         }
         world_from_effector *= exp_twist(&twist, plant.dt_s);
         world_from_effector.rotation.renormalize();
@@ -860,7 +678,7 @@ impl SweepCounts {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SweepRow {
     /// The law.
-    pub law: HybridLaw,
+    pub law: EyeInHandLaw,
     /// The calibration error level s.
     pub level: f64,
     /// The counts.
@@ -871,7 +689,7 @@ pub struct SweepRow {
 #[derive(Clone, Debug)]
 pub struct HybridSweep {
     /// Laws to compare.
-    pub laws: Vec<HybridLaw>,
+    pub laws: Vec<EyeInHandLaw>,
     /// Calibration error levels s in [0, 1].
     pub levels: Vec<f64>,
     /// Trials per level (the same initial poses and unit draws at every level).
@@ -881,7 +699,7 @@ pub struct HybridSweep {
     /// The plant.
     pub plant: KinematicPlant,
     /// The laws' tuning.
-    pub settings: LawSettings,
+    pub settings: EyeInHandSettings,
     /// Largest initial translation, m.
     pub max_translation_m: f64,
     /// Largest initial rotation, rad.
@@ -895,12 +713,12 @@ impl HybridSweep {
     /// trials, seed 1, initial poses up to 1 m and 120°.
     pub fn new(trials: usize, levels: Vec<f64>, seed: u64) -> Self {
         Self {
-            laws: HybridLaw::ALL.to_vec(),
+            laws: EyeInHandLaw::ALL.to_vec(),
             levels,
             trials,
             seed,
             plant: KinematicPlant::default(),
-            settings: LawSettings::default(),
+            settings: EyeInHandSettings::default(),
             max_translation_m: 1.0,
             max_rotation_rad: 120f64.to_radians(),
             early_exit: true,

@@ -10,9 +10,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
-use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, LineStyle, Series, clipped_segments};
 use super::report::markdown_table;
+use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::plot::{LineChart, LineStyle, Series, clipped_segments};
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
@@ -395,7 +395,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: RunStats)
         sweep.settings.gains.delta,
         sweep.settings.plan.duration_s,
         sweep.settings.classic_gain,
-        sweep.settings.ibvs_depth.name(),
+        sweep.settings.ibvs_depth,
         runs,
         stats.wall_time_s,
         stats.threads,

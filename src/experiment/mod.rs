@@ -5,9 +5,7 @@ pub mod grid;
 pub mod hybrid;
 pub mod hybrid_report;
 pub mod lyapunov;
-pub mod output;
 pub mod physics_sweep;
-pub mod plot;
 pub mod report;
 pub mod stereo;
 

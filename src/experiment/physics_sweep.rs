@@ -12,17 +12,16 @@ use std::sync::Arc;
 use nalgebra::{DVector, Point3};
 
 use super::Completed;
-use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, LineStyle, Series};
-use super::stereo::EarlyExit;
-use super::stereo::{
-    KinematicPlant, MiscalibrationType, Outcome, StereoTask, believed_rig, nominal_gain, simulate,
-};
+use super::stereo::{EarlyExit, KinematicPlant, Outcome, StereoTask, simulate};
+use crate::camera::calibration::{Believed, MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
+use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::plot::{LineChart, LineStyle, Series};
 use crate::render::Renderer;
 use crate::robot::ik::{self, IkGoal};
 use crate::runtime::{self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary};
 use crate::scenario::{Cell, Scenario};
+use crate::servo::StereoBelief;
 use crate::servo::kim::{KimController, KimLaw};
 use crate::vision::{ColorClass, Detector, DetectorParams};
 
@@ -169,12 +168,14 @@ impl PhysicsSweep {
                     let errors = miscalibration.miscalibrations(angle_deg.to_radians());
                     let believed =
                         believed_rig(&cell.stereo, &errors).map_err(|e| e.to_string())?;
-                    let gain = nominal_gain(&task, law).map_err(|e| e.to_string())?;
-                    let controller = KimController::with_gain(
+                    let controller = KimController::normalised(
                         law,
-                        believed,
+                        &StereoBelief {
+                            rig: believed,
+                            nominal: Believed::assume_exact(task.rig),
+                        },
                         task.rig.project(&task.target),
-                        gain,
+                        1.0,
                     )
                     .map_err(|e| e.to_string())?;
                     for (index, start) in starts.iter().enumerate() {
@@ -191,7 +192,7 @@ impl PhysicsSweep {
                         case.kim.error_angle_deg = angle_deg;
                         case.kim.start_offset_m = Some(offset.into());
                         case.runtime.frame_stride = 0;
-                        case.runtime.mode = "lockstep".to_owned();
+                        case.runtime.mode = Mode::Lockstep;
                         let case_cell = case.cell(file).map_err(|e| e.to_string())?;
                         let looped = Loop::build(case.clone(), case_cell, renderer.clone())
                             .map_err(|e| e.to_string())?;

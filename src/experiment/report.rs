@@ -4,12 +4,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::output::{OutputError, write_atomic, write_png_atomic};
-use super::plot::{LineChart, LineStyle, Series};
-use super::stereo::{
-    MiscalibrationType, OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask,
-};
-use crate::camera::calibration::Believed;
+use super::stereo::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask};
+use crate::camera::calibration::{Believed, MiscalibrationType};
+use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::plot::{LineChart, LineStyle, Series};
 use crate::servo::kim::{KimLaw, normalised_gain};
 
 /// What the run took, for the summary.

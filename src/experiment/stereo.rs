@@ -32,117 +32,21 @@
 //! rule is a cut, so the test suite checks that full integration
 //! (`--no-early-exit`) gives the same counts on a sample of cases.
 
-use std::fmt;
-use std::str::FromStr;
-
 use nalgebra::{Matrix3, Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::Completed;
 use super::lyapunov::{LyapunovRegion, rk4_step_matrix};
-use crate::camera::calibration::{Believed, Miscalibration, SignedAxis, believe};
+use crate::camera::calibration::{Believed, Miscalibration};
+use crate::camera::calibration::{MiscalibrationType, believed_rig};
 use crate::camera::stereo::StereoRig;
 use crate::camera::{CameraError, Intrinsics};
 use crate::cancel::CancelFlag;
+use crate::servo::StereoBelief;
 use crate::servo::kim::{KimController, KimLaw, KimSetupError, normalised_gain};
-
-/// A pairwise rotational miscalibration type: the believed camera 1 is
-/// rotated about its own `camera1` axis and camera 2 about its `camera2`
-/// axis, by the same angle. Written `+x/-y`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub struct MiscalibrationType {
-    /// Camera 1's rotation axis, in its own frame.
-    pub camera1: SignedAxis,
-    /// Camera 2's rotation axis, in its own frame.
-    pub camera2: SignedAxis,
-}
-
-impl MiscalibrationType {
-    /// Both believed cameras rotated outward (Fig. 4): camera 1 (left)
-    /// about −y, camera 2 (right) about +y.
-    pub const OUTWARD: MiscalibrationType = MiscalibrationType {
-        camera1: SignedAxis::MinusY,
-        camera2: SignedAxis::PlusY,
-    };
-
-    /// The equivalent type under the rig's mirror symmetry (module docs).
-    pub fn mirrored(self) -> Self {
-        Self {
-            camera1: mirror_axis(self.camera2),
-            camera2: mirror_axis(self.camera1),
-        }
-    }
-
-    /// All 36 pairs.
-    pub fn all() -> Vec<Self> {
-        SignedAxis::ALL
-            .into_iter()
-            .flat_map(|camera1| {
-                SignedAxis::ALL
-                    .into_iter()
-                    .map(move |camera2| Self { camera1, camera2 })
-            })
-            .collect()
-    }
-
-    /// The 21 types that remain when mirror-equivalent pairs are counted
-    /// once: of each pair {t, mirrored(t)}, the one that sorts first.
-    pub fn representatives() -> Vec<Self> {
-        Self::all()
-            .into_iter()
-            .filter(|t| *t <= t.mirrored())
-            .collect()
-    }
-
-    /// The calibration errors of the two cameras at `angle_rad`.
-    pub fn miscalibrations(self, angle_rad: f64) -> [Miscalibration; 2] {
-        [self.camera1, self.camera2].map(|axis| Miscalibration::Rotation { axis, angle_rad })
-    }
-}
-
-/// m(a): the axis of the mirrored rotation (module docs).
-fn mirror_axis(axis: SignedAxis) -> SignedAxis {
-    match axis {
-        SignedAxis::PlusX | SignedAxis::MinusX => axis,
-        _ => axis.negated(),
-    }
-}
-
-impl fmt::Display for MiscalibrationType {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}/{}", self.camera1, self.camera2)
-    }
-}
-
-impl FromStr for MiscalibrationType {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        let (first, second) = text
-            .split_once('/')
-            .ok_or_else(|| format!("type '{text}' is not AXIS/AXIS (e.g. +x/-y)"))?;
-        Ok(Self {
-            camera1: first.parse()?,
-            camera2: second.parse()?,
-        })
-    }
-}
-
-impl TryFrom<String> for MiscalibrationType {
-    type Error = String;
-    fn try_from(text: String) -> Result<Self, String> {
-        text.parse()
-    }
-}
-
-impl From<MiscalibrationType> for String {
-    fn from(kind: MiscalibrationType) -> String {
-        kind.to_string()
-    }
-}
 
 /// The geometry of the task: the true rig, the target and where trajectories
 /// start.
@@ -540,9 +444,15 @@ pub fn run_case(
     starts: &[Point3<f64>],
     early_exit: bool,
 ) -> Result<CaseResult, KimSetupError> {
-    let target_image = task.rig.project(&task.target);
-    let gain = nominal_gain(task, law)?;
-    let controller = KimController::with_gain(law, believed, target_image, gain)?;
+    let controller = KimController::normalised(
+        law,
+        &StereoBelief {
+            rig: believed,
+            nominal: Believed::assume_exact(task.rig),
+        },
+        task.rig.project(&task.target),
+        1.0,
+    )?;
     let certified = EarlyExit::certified(task, &controller, plant);
     let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
     let exit = if early_exit {
@@ -679,17 +589,6 @@ impl RotationSweep {
             .collect::<Result<_, SweepError>>()?;
         Ok(Completed::from_options(rows))
     }
-}
-
-/// The believed rig: each true camera with its own calibration error.
-pub fn believed_rig(
-    truth: &StereoRig,
-    errors: &[Miscalibration; 2],
-) -> Result<Believed<StereoRig>, CameraError> {
-    Ok(Believed::from_cameras([
-        believe(&truth.cameras[0], &errors[0..1])?,
-        believe(&truth.cameras[1], &errors[1..2])?,
-    ]))
 }
 
 /// The sweep over errors of the believed camera CENTRES: at each offset

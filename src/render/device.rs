@@ -12,7 +12,7 @@ use super::mesh::{GpuMesh, GpuVertex};
 use super::projection::RenderCamera;
 use super::scene::{GpuInstance, GpuSphere, GpuView};
 use super::target::{DEPTH_FORMAT, DrawGroup, Frame, LINEAR_DEPTH_FORMAT, padded_stride};
-use crate::vision::RgbaView;
+use crate::image::RgbaView;
 
 use super::{
     COLOR_FORMAT, DepthFrame, MeshHandle, RenderError, Scene, TriangleMesh, ViewId, Views,

@@ -32,7 +32,6 @@
 //! predicts (including the half-pixel offset between the model's
 //! pixel-centre convention and wgpu's framebuffer coordinates).
 
-pub mod cell;
 mod device;
 mod error;
 mod mesh;

@@ -76,8 +76,8 @@ impl Frame {
     ///
     /// # Errors
     /// Only for a frame with a zero dimension.
-    pub fn rgba_view(&self) -> Result<crate::vision::RgbaView<'_>, crate::vision::VisionError> {
-        crate::vision::RgbaView::new(self.width, self.height, self.stride_bytes, &self.data)
+    pub fn rgba_view(&self) -> Result<crate::image::RgbaView<'_>, crate::image::ImageError> {
+        crate::image::RgbaView::new(self.width, self.height, self.stride_bytes, &self.data)
     }
 
     /// Row `v`'s pixels, `4 · width` bytes, without padding.

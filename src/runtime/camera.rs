@@ -8,9 +8,9 @@ use nalgebra::{Translation3, UnitQuaternion};
 
 use super::{ArmState, Capture};
 use crate::geometry::Pose;
-use crate::render::cell::{CellScene, CellViews};
 use crate::render::{Frame, InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
-use crate::scenario::{Cell, Scenario};
+use crate::scenario::scene::{CellScene, CellViews};
+use crate::scenario::{Cell, CellCamera, Scenario};
 
 /// Where the card waits when it occludes nothing: under the floor.
 const CARD_PARKED_Z_M: f64 = -10.0;
@@ -94,12 +94,13 @@ impl CameraStage {
         &mut self,
         cell: &Cell,
         state: ArmState,
-        occluded: Option<&str>,
+        occluded: Option<CellCamera>,
     ) -> Result<Capture, RenderError> {
         self.scene.update(&state.world_from_link);
         self.views
             .update(cell, &state.world_from_link[cell.camera_link.0])?;
-        let card_pose = match occluded.and_then(|name| self.views.views.find(name)) {
+        let card_pose = match occluded.and_then(|camera| self.views.views.find(&camera.to_string()))
+        {
             Some(view) => {
                 *self.views.views.camera(view).camera.world_from_camera()
                     * Pose::from_parts(

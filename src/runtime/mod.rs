@@ -40,43 +40,26 @@ mod perception;
 mod realtime;
 mod record;
 mod setup;
+pub mod task;
 pub mod timing;
 
 use std::time::{Duration, Instant};
 
 use nalgebra::DVector;
 
+pub use crate::scenario::Mode;
 pub use camera::CameraStage;
-pub use control::{Control, ControlOutput, CycleStatus, Law};
+pub use control::{Control, ControlOutput};
 pub use faults::{Delivery, FaultInjector};
-pub use perception::{Features, Perception};
+pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
-pub use setup::{Loop, RuntimeError, Truth};
+pub use setup::{Loop, RuntimeError, TaskContext};
+pub use task::{Convergence, CycleStatus, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};
 
 use crate::cancel::CancelFlag;
 use crate::geometry::Pose;
 use crate::render::Frame;
-
-/// How the loop is run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mode {
-    /// Simulated time, as fast as the machine allows, deterministic.
-    Lockstep,
-    /// Paced to the wall clock, stages on their own threads.
-    Realtime,
-}
-
-impl Mode {
-    /// The mode named by `runtime.mode`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "lockstep" => Some(Mode::Lockstep),
-            "realtime" => Some(Mode::Realtime),
-            _ => None,
-        }
-    }
-}
 
 /// What the physics stage hands the camera stage: the arm at one instant.
 #[derive(Clone, Debug)]
@@ -181,8 +164,6 @@ pub struct RunRecord {
 struct Supervisor {
     command_timeout_s: f64,
     lost_timeout_s: f64,
-    tolerance_m: f64,
-    tolerance_rad: f64,
     settle_s: f64,
     last_fresh_s: f64,
     within_since_s: Option<f64>,
@@ -194,8 +175,6 @@ impl Supervisor {
         Self {
             command_timeout_s: scenario.runtime.command_timeout_s,
             lost_timeout_s: scenario.runtime.lost_timeout_s,
-            tolerance_m: scenario.task.tolerance_m,
-            tolerance_rad: scenario.task.tolerance_deg.to_radians(),
             settle_s: scenario.task.settle_s,
             last_fresh_s: 0.0,
             within_since_s: None,
@@ -218,9 +197,10 @@ impl Supervisor {
         t_s - self.last_fresh_s > self.command_timeout_s
     }
 
-    /// Whether the run must stop at `t_s`, given the TRUE errors.
-    fn check(&mut self, t_s: f64, error_m: f64, error_rad: f64) -> Option<StopReason> {
-        if error_m < self.tolerance_m && error_rad < self.tolerance_rad {
+    /// Whether the run must stop at `t_s`, given whether the TRUE error is
+    /// within the task's tolerance.
+    fn check(&mut self, t_s: f64, within_tolerance: bool) -> Option<StopReason> {
+        if within_tolerance {
             let since = *self.within_since_s.get_or_insert(t_s);
             if self.settle_s > 0.0 && t_s - since >= self.settle_s {
                 return Some(StopReason::Converged);
@@ -281,11 +261,8 @@ fn run_lockstep(
             let capture_time = capture.render_time + capture.readback_time;
             frames.offer(&looped.camera, &capture, true);
             let (delivery, delivered) = looped.faults.deliver(capture);
-            let mut row = Row::new(
-                &state,
-                delivery,
-                looped.truth.errors(&state.world_from_link),
-            );
+            let true_error = looped.convergence.true_error(&state.world_from_link);
+            let mut row = Row::new(&state, delivery, true_error);
             if let Some(delivered) = delivered {
                 let image_available = Instant::now();
                 let output = looped.cycle(&delivered, &state, &mut timings)?;
@@ -318,10 +295,10 @@ fn run_lockstep(
                 looped.physics.command_velocities(&zeros);
                 row.held = true;
             }
-            let errors = (row.error_m, row.error_rad);
             rows.push(row);
             progress(t_s);
-            if let Some(reason) = supervisor.check(t_s, errors.0, errors.1) {
+            let within = looped.convergence.within_tolerance(&true_error);
+            if let Some(reason) = supervisor.check(t_s, within) {
                 stop = reason;
                 break;
             }

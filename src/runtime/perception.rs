@@ -1,9 +1,7 @@
 //! The perception stage: blob detection on the rendered frames, and for the
-//! wrist task the tracker that keeps the 16 object markers' identities.
-//! Its output is the features the control stage needs, or why they are
-//! missing; it never guesses a position.
-
-use std::time::{Duration, Instant};
+//! wrist task the tracker that keeps the object markers' identities. Its
+//! output is what was measured, or why it was not; it never guesses a
+//! position.
 
 use nalgebra::Vector2;
 
@@ -15,94 +13,52 @@ use crate::vision::{
     VisionError,
 };
 
-/// The fewest object markers the wrist task's two-view estimate runs on
-/// (the eight-point minimum of the epipolar geometry).
-pub const MIN_WRIST_POINTS: usize = 8;
-
-/// What one frame set says.
+/// What the stereo perception saw in one frame set.
 #[derive(Clone, Debug, PartialEq)]
-pub enum Features {
-    /// The stereo task.
-    Stereo {
-        /// θ of the gripper marker, when both cameras measure it.
-        gripper: Option<StereoImage>,
-        /// θ_d of the target marker, latched from the first frame that
-        /// measured it in both cameras.
-        target: Option<StereoImage>,
-        /// Per stereo camera, the marker statuses (gripper, target), as
-        /// the detector names them (`measured`, `not_seen`, ...).
-        statuses: [[&'static str; 2]; 2],
-    },
-    /// The wrist task.
-    Wrist {
-        /// Per object marker, in object order: its pixel when its track is
-        /// measured this frame (not lost, not merged with another).
-        pixels: Vec<Option<Vector2<f64>>>,
-    },
+pub struct StereoSeen {
+    /// θ of the gripper marker, when both cameras measure it.
+    pub gripper: Option<StereoImage>,
+    /// θ_d of the target marker, latched from the first frame that
+    /// measured it in both cameras.
+    pub target: Option<StereoImage>,
+    /// Per stereo camera, the marker statuses (gripper, target), as the
+    /// detector names them (`measured`, `not_seen`, ...).
+    pub statuses: [[&'static str; 2]; 2],
 }
 
-impl Features {
-    /// Why the control stage cannot act on these features, if it cannot:
-    /// which markers are missing in which camera.
+impl StereoSeen {
+    /// Which markers are missing in which camera, when the gripper is.
     pub fn missing(&self) -> Option<String> {
-        match self {
-            Features::Stereo {
-                gripper: None,
-                statuses,
-                ..
-            } => Some(format!(
+        self.gripper.is_none().then(|| {
+            format!(
                 "gripper marker: stereo_left {}, stereo_right {}",
-                statuses[0][0], statuses[1][0]
-            )),
-            Features::Wrist { pixels } => {
-                let measured = pixels.iter().flatten().count();
-                (measured < MIN_WRIST_POINTS).then(|| {
-                    format!(
-                        "{measured} of {} object markers measured (at least {MIN_WRIST_POINTS} needed)",
-                        pixels.len()
-                    )
-                })
-            }
-            _ => None,
-        }
+                self.statuses[0][0], self.statuses[1][0]
+            )
+        })
     }
 }
 
-/// The detectors (and tracker) of one task.
-// One per loop: the size difference between the tasks does not matter.
-#[allow(clippy::large_enum_variant)]
-pub enum Perception {
-    /// The gripper and target markers in the two stereo frames.
-    Stereo {
-        /// One detector per stereo camera (classes: gripper, target).
-        detectors: [Detector; 2],
-        /// Per stereo camera, the gripper marker's track, started at its
-        /// first clean detection: later frames take the blob in its gate,
-        /// so stray blobs of the marker's colour elsewhere (the shaded arm
-        /// under pixel noise) do not make it ambiguous.
-        gripper_tracks: [Option<Tracker>; 2],
-        /// θ_d: the target's stereo image, latched from the first frame
-        /// that measures it in both cameras (the target does not move, and
-        /// at convergence it hides inside the gripper marker).
-        target: Option<StereoImage>,
-        /// The stereo frames' positions in [`Capture::frames`].
-        frames: [usize; 2],
-    },
-    /// The object markers in the wrist frame.
-    Wrist {
-        /// One class: the object's colour.
-        detector: Detector,
-        /// The markers' identities across frames.
-        tracker: Tracker,
-        /// The wrist frame's position in [`Capture::frames`].
-        frame: usize,
-    },
+/// The gripper and target markers in the two stereo frames.
+pub struct StereoPerception {
+    /// One detector per stereo camera (classes: gripper, target).
+    detectors: [Detector; 2],
+    /// Per stereo camera, the gripper marker's track, started at its first
+    /// clean detection: later frames take the blob in its gate, so stray
+    /// blobs of the marker's colour elsewhere (the shaded arm under pixel
+    /// noise) do not make it ambiguous.
+    gripper_tracks: [Option<Tracker>; 2],
+    /// θ_d: the target's stereo image, latched from the first frame that
+    /// measures it in both cameras (the target does not move, and at
+    /// convergence it hides inside the gripper marker).
+    target: Option<StereoImage>,
+    /// The stereo frames' positions in [`Capture::frames`].
+    frames: [usize; 2],
 }
 
-impl Perception {
+impl StereoPerception {
     /// The stereo task's perception: `gripper_color` and `target_color`
     /// named colour classes, frames at `frames`.
-    pub fn stereo(
+    pub fn new(
         gripper_color: &str,
         target_color: &str,
         frames: [usize; 2],
@@ -112,7 +68,7 @@ impl Perception {
             ColorClass::named(target_color)?,
         ];
         let detector = || Detector::new(&classes, DetectorParams::default());
-        Ok(Perception::Stereo {
+        Ok(Self {
             detectors: [detector()?, detector()?],
             gripper_tracks: [None, None],
             target: None,
@@ -120,130 +76,133 @@ impl Perception {
         })
     }
 
+    /// Detects and tracks in one frame set.
+    pub fn perceive(&mut self, capture: &Capture) -> Result<StereoSeen, VisionError> {
+        let Self {
+            detectors,
+            gripper_tracks,
+            target,
+            frames,
+        } = self;
+        let mut gripper_px = [None; 2];
+        let mut target_px = [None; 2];
+        let mut statuses = [[""; 2]; 2];
+        for camera in 0..2 {
+            let frame = capture.frames[frames[camera]].rgba_view()?;
+            let detector = &mut detectors[camera];
+            // Once the target is latched and the gripper tracked, only the
+            // window around the gripper's predicted position needs looking
+            // at.
+            let window = gripper_tracks[camera]
+                .as_ref()
+                .filter(|_| target.is_some())
+                .map(|tracker| &tracker.tracks()[0])
+                .filter(|track| track.is_measured())
+                .and_then(|track| PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX));
+            let windowed =
+                window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+            if !windowed {
+                detector.detect(&frame);
+            }
+            let detections = detector.detections();
+            if target.is_none() {
+                let status = detections.marker_status(TARGET);
+                statuses[camera][TARGET] = status.name();
+                target_px[camera] = status.measured().map(centroid);
+            } else {
+                statuses[camera][TARGET] = "latched";
+            }
+            let track = &mut gripper_tracks[camera];
+            if track.is_none() {
+                let status = detections.marker_status(GRIPPER);
+                statuses[camera][GRIPPER] = status.name();
+                if let Some(first) = status.measured() {
+                    *track = Some(Tracker::new(&[first.centroid_px], GRIPPER_TRACKING)?);
+                }
+            }
+            if let Some(tracker) = track {
+                // The gripper marker is the only marker of its colour: a
+                // non-convex blob of it is the marker partly hidden (by the
+                // target in front of it, near convergence), not two markers
+                // merged. Its centroid is off by a fraction of the notch,
+                // and the notch closes as the target hides inside it.
+                let candidates: Vec<Blob> = detections
+                    .blobs_of(GRIPPER)
+                    .map(|blob| {
+                        let mut blob = blob.clone();
+                        blob.flags.merged = false;
+                        blob
+                    })
+                    .collect();
+                let gripper = &tracker.update(&candidates)[0];
+                gripper_px[camera] = gripper
+                    .is_measured()
+                    .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
+                statuses[camera][GRIPPER] = track_status_name(gripper);
+            }
+        }
+        let stereo = |images: [Option<Vector2<f64>>; 2]| match images {
+            [Some(left), Some(right)] => Some(StereoImage::new(left.x, left.y, right.x, right.y)),
+            _ => None,
+        };
+        if target.is_none() {
+            *target = stereo(target_px);
+        }
+        Ok(StereoSeen {
+            gripper: stereo(gripper_px),
+            target: *target,
+            statuses,
+        })
+    }
+}
+
+/// The object markers in the wrist frame, their identities kept across
+/// frames.
+pub struct WristPerception {
+    /// One class: the object's colour.
+    detector: Detector,
+    /// The markers' identities across frames.
+    tracker: Tracker,
+    /// The wrist frame's position in [`Capture::frames`].
+    frame: usize,
+}
+
+impl WristPerception {
     /// The wrist task's perception: markers of `color`, expected at
     /// `initial_px` in the first frame (the known initial correspondence).
-    pub fn wrist(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
-        Ok(Perception::Wrist {
+    pub fn new(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
+        Ok(Self {
             detector: Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?,
             tracker: Tracker::new(initial_px, OBJECT_TRACKING)?,
             frame,
         })
     }
 
-    /// Detects (and tracks) in one frame set; returns the features and the
-    /// time detection took.
-    pub fn perceive(&mut self, capture: &Capture) -> Result<(Features, Duration), VisionError> {
-        let start = Instant::now();
-        let features = match self {
-            Perception::Stereo {
-                detectors,
-                gripper_tracks,
-                target,
-                frames,
-            } => {
-                let mut gripper_px = [None; 2];
-                let mut target_px = [None; 2];
-                let mut statuses = [[""; 2]; 2];
-                for camera in 0..2 {
-                    let frame = capture.frames[frames[camera]].rgba_view()?;
-                    let detector = &mut detectors[camera];
-                    // Once the target is latched and the gripper tracked,
-                    // only the window around the gripper's predicted
-                    // position needs looking at.
-                    let window = gripper_tracks[camera]
-                        .as_ref()
-                        .filter(|_| target.is_some())
-                        .map(|tracker| &tracker.tracks()[0])
-                        .filter(|track| track.is_measured())
-                        .and_then(|track| {
-                            PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX)
-                        });
-                    let windowed =
-                        window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
-                    if !windowed {
-                        detector.detect(&frame);
-                    }
-                    let detections = detector.detections();
-                    if target.is_none() {
-                        let status = detections.marker_status(TARGET);
-                        statuses[camera][TARGET] = status.name();
-                        target_px[camera] = status.measured().map(centroid);
-                    } else {
-                        statuses[camera][TARGET] = "latched";
-                    }
-                    let track = &mut gripper_tracks[camera];
-                    if track.is_none() {
-                        let status = detections.marker_status(GRIPPER);
-                        statuses[camera][GRIPPER] = status.name();
-                        if let Some(first) = status.measured() {
-                            *track = Some(Tracker::new(&[first.centroid_px], GRIPPER_TRACKING)?);
-                        }
-                    }
-                    if let Some(tracker) = track {
-                        // The gripper marker is the only marker of its
-                        // colour: a non-convex blob of it is the marker
-                        // partly hidden (by the target in front of it, near
-                        // convergence), not two markers merged. Its
-                        // centroid is off by a fraction of the notch, and
-                        // the notch closes as the target hides inside it.
-                        let candidates: Vec<Blob> = detections
-                            .blobs_of(GRIPPER)
-                            .map(|blob| {
-                                let mut blob = blob.clone();
-                                blob.flags.merged = false;
-                                blob
-                            })
-                            .collect();
-                        let gripper = &tracker.update(&candidates)[0];
-                        gripper_px[camera] = gripper
-                            .is_measured()
-                            .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
-                        statuses[camera][GRIPPER] = track_status_name(gripper);
-                    }
-                }
-                let stereo = |images: [Option<Vector2<f64>>; 2]| match images {
-                    [Some(left), Some(right)] => {
-                        Some(StereoImage::new(left.x, left.y, right.x, right.y))
-                    }
-                    _ => None,
-                };
-                if target.is_none() {
-                    *target = stereo(target_px);
-                }
-                Features::Stereo {
-                    gripper: stereo(gripper_px),
-                    target: *target,
-                    statuses,
-                }
-            }
-            Perception::Wrist {
-                detector,
-                tracker,
-                frame,
-            } => {
-                let frame = capture.frames[*frame].rgba_view()?;
-                let window = PixelWindow::around(
-                    tracker.tracks().iter().map(predicted),
-                    WRIST_WINDOW_MARGIN_PX,
-                );
-                let windowed =
-                    window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
-                if !windowed {
-                    detector.detect(&frame);
-                }
-                let tracks = tracker.update(detector.detections().blobs_of(0));
-                let pixels = tracks
-                    .iter()
-                    .map(|track| {
-                        track
-                            .is_measured()
-                            .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
-                    })
-                    .collect();
-                Features::Wrist { pixels }
-            }
-        };
-        Ok((features, start.elapsed()))
+    /// Per object marker, in object order: its pixel when its track is
+    /// measured in this frame set (not lost, not merged with another).
+    pub fn perceive(
+        &mut self,
+        capture: &Capture,
+    ) -> Result<Vec<Option<Vector2<f64>>>, VisionError> {
+        let frame = capture.frames[self.frame].rgba_view()?;
+        let window = PixelWindow::around(
+            self.tracker.tracks().iter().map(predicted),
+            WRIST_WINDOW_MARGIN_PX,
+        );
+        let windowed =
+            window.is_some_and(|window| self.detector.detect_in(&frame, window).is_some());
+        if !windowed {
+            self.detector.detect(&frame);
+        }
+        let tracks = self.tracker.update(self.detector.detections().blobs_of(0));
+        Ok(tracks
+            .iter()
+            .map(|track| {
+                track
+                    .is_measured()
+                    .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
+            })
+            .collect())
     }
 }
 

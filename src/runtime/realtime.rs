@@ -49,10 +49,10 @@ pub fn run(
         cell,
         mut physics,
         mut camera,
-        mut perception,
-        mut control,
+        mut task,
+        convergence,
+        control,
         mut faults,
-        truth,
     } = looped;
     let dt = Duration::from_secs_f64(1.0 / scenario.runtime.physics_hz);
     let frame_period = Duration::from_secs_f64(1.0 / scenario.runtime.camera_hz);
@@ -102,7 +102,7 @@ pub fn run(
         // Perception and control: one cycle per frame set.
         let control_thread = {
             let (command_tx, stale_commands) = (command_tx.clone(), command_rx.clone());
-            let (perception, control, truth) = (&mut perception, &mut control, &truth);
+            let (task, control, convergence) = (&mut task, &control, &convergence);
             scope.spawn(move || -> Result<(Timings, Vec<Row>, u64), RuntimeError> {
                 let mut timings = Timings::default();
                 let mut rows = Vec::new();
@@ -110,7 +110,7 @@ pub fn run(
                 for (capture, state) in capture_rx {
                     let image_available = Instant::now();
                     let output: ControlOutput =
-                        cycle(perception, control, &capture, &state, &mut timings)?;
+                        cycle(task.as_mut(), control, &capture, &state, &mut timings)?;
                     let command = Command {
                         velocities: output
                             .command
@@ -127,7 +127,7 @@ pub fn run(
                     let mut row = Row::new(
                         &state,
                         Delivery::Delivered,
-                        truth.errors(&state.world_from_link),
+                        convergence.true_error(&state.world_from_link),
                     );
                     row.fill(&output);
                     rows.push(row);
@@ -173,12 +173,13 @@ pub fn run(
                     q_dot: physics.joint_velocities(),
                     world_from_link: physics.link_poses(),
                 };
-                let (error_m, error_rad) = truth.errors(&state.world_from_link);
+                let true_error = convergence.true_error(&state.world_from_link);
+                let within = convergence.within_tolerance(&true_error);
                 if send_latest(&state_tx, &stale_states, state) {
                     // The camera stage had not taken the previous state.
                     misses.camera += 1;
                 }
-                if let Some(reason) = supervisor.check(t_s, error_m, error_rad) {
+                if let Some(reason) = supervisor.check(t_s, within) {
                     stop = reason;
                     break;
                 }

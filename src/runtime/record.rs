@@ -11,10 +11,11 @@ use crossbeam_channel::{Sender, TrySendError, bounded};
 use serde::Serialize;
 
 use super::control::ControlOutput;
+use super::task::TrueError;
 use super::timing::LatencyStats;
 use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
-use crate::experiment::output::{OutputError, write_atomic, write_png_atomic};
-use crate::experiment::plot::{LineChart, LineStyle, Series};
+use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::plot::{LineChart, LineStyle, Series};
 use crate::render::{Frame, RenderError, save_frame_png};
 use crate::robot::resolve::ResolveStatus;
 use crate::scenario::{Scenario, TaskKind};
@@ -55,7 +56,7 @@ pub struct Row {
 
 impl Row {
     /// A row for the arm at `state` whose capture had `delivery`.
-    pub fn new(state: &ArmState, delivery: Delivery, errors: (f64, f64)) -> Self {
+    pub fn new(state: &ArmState, delivery: Delivery, true_error: TrueError) -> Self {
         let dof = state.q.len();
         Self {
             t_s: state.t_s,
@@ -63,8 +64,8 @@ impl Row {
             detail: String::new(),
             held: false,
             image_error_px: f64::NAN,
-            error_m: errors.0,
-            error_rad: errors.1,
+            error_m: true_error.position_m,
+            error_rad: true_error.rotation_rad,
             twist_in_world: [f64::NAN; 6],
             resolve: String::new(),
             condition_number: f64::NAN,
@@ -206,7 +207,7 @@ pub struct RunSummary {
     /// The law.
     pub law: String,
     /// `lockstep` or `realtime`.
-    pub mode: String,
+    pub mode: super::Mode,
     /// The scenario's seed.
     pub seed: u64,
     /// Whether the TRUE error ended within tolerance and had stayed there
@@ -284,13 +285,10 @@ impl RunSummary {
             name: scenario.name.clone(),
             task: scenario.task.kind,
             law: match scenario.task.kind {
-                TaskKind::Stereo => scenario.kim.law.name().to_owned(),
-                TaskKind::Wrist if scenario.malis.planned => {
-                    format!("{}-planned", scenario.malis.law)
-                }
-                TaskKind::Wrist => scenario.malis.law.clone(),
+                TaskKind::Stereo => scenario.kim.law.to_string(),
+                TaskKind::Wrist => scenario.malis.law.to_string(),
             },
-            mode: scenario.runtime.mode.clone(),
+            mode: scenario.runtime.mode,
             seed: scenario.seed,
             converged,
             final_error_m: last.map_or(f64::NAN, |row| row.error_m),

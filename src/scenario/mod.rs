@@ -12,6 +12,8 @@
 //! the baseline, starts within 1 m × 0.4 of the target. The kinematic
 //! results are scale-free; the tolerance scales with the geometry.
 
+pub mod scene;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
@@ -21,12 +23,14 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::camera::Intrinsics;
+use crate::camera::calibration::MiscalibrationType;
 use crate::camera::stereo::StereoRig;
-use crate::experiment::stereo::MiscalibrationType;
 use crate::geometry::Pose;
 use crate::robot::ik::{self, IkGoal};
 use crate::robot::urdf::pose_from_xyz_rpy;
 use crate::robot::{LinkId, MeshSearchPath, RobotError, RobotModel, load_urdf, parse_urdf};
+use crate::servo::EyeInHandLaw;
+use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
 
 /// The left camera of the stereo pair (Kim's camera 1), as frame folders
@@ -37,10 +41,31 @@ pub const STEREO_RIGHT: &str = "stereo_right";
 /// The wrist camera.
 pub const WRIST: &str = "wrist";
 
-/// The wrist task's laws.
-const MALIS_LAWS: [&str; 2] = ["hybrid-26", "hybrid-22"];
-/// The cameras of the cell, as frame folders name them.
-const CAMERA_NAMES: [&str; 3] = [STEREO_LEFT, STEREO_RIGHT, WRIST];
+/// One of the cell's cameras, as frame folders name it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellCamera {
+    /// The left camera of the stereo pair ([`STEREO_LEFT`]).
+    StereoLeft,
+    /// The right camera ([`STEREO_RIGHT`]).
+    StereoRight,
+    /// The wrist camera ([`WRIST`]).
+    Wrist,
+}
+
+serde_names!(CellCamera);
+
+/// How the loop is run (`runtime.mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Simulated time, as fast as the machine allows, deterministic.
+    Lockstep,
+    /// Paced to the wall clock, stages on their own threads.
+    Realtime,
+}
+
+serde_names!(Mode);
 
 /// How the built-in scenario is named in messages.
 const BUILT_IN: &str = "<built-in scenario>";
@@ -200,11 +225,11 @@ pub struct KimConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MalisConfig {
-    /// `hybrid-26` (eq. 26) or `hybrid-22` (eq. 22).
-    pub law: String,
-    /// Follow the planned image path (24)-(25).
-    pub planned: bool,
-    /// The plan's duration t̄, s.
+    /// The law: `hybrid-26` (eqs. 18 + 26), `hybrid-22` (18 + 22),
+    /// `hybrid-26-planned` (26 following the planned image path (24)-(25)),
+    /// `ibvs` or `pbvs`.
+    pub law: EyeInHandLaw,
+    /// The plan's duration t̄ of `hybrid-26-planned`, s.
     pub plan_duration_s: f64,
     /// λ_ν, s⁻¹.
     pub lambda_v: f64,
@@ -215,6 +240,13 @@ pub struct MalisConfig {
     /// A ramp below δ over which the rotation fades out (0: the paper's
     /// step, which toggles ω while ‖e_ν‖ sits at δ).
     pub delta_ramp: f64,
+    /// Gain λ of `ibvs` and `pbvs`, s⁻¹.
+    pub classic_gain: f64,
+    /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
+    /// (the default: it needs no depth estimate) or `mean`. Under the
+    /// wrist scenario's intrinsic errors the two-view depth ratios that
+    /// `current` needs turn negative within half a second and the law halts.
+    pub ibvs_depth: IbvsDepth,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
     /// The end-effector link: the twist the law outputs is this link's.
@@ -254,7 +286,7 @@ pub struct MalisConfig {
 pub struct RuntimeConfig {
     /// `lockstep` (deterministic simulated time, as fast as the machine
     /// allows) or `realtime` (paced to the wall clock, stages on threads).
-    pub mode: String,
+    pub mode: Mode,
     /// Physics rate, Hz.
     pub physics_hz: f64,
     /// Rate of every camera, Hz.
@@ -284,7 +316,7 @@ pub struct FaultConfig {
     /// ... for this long, s.
     pub occlusion_duration_s: f64,
     /// ... in front of this camera (`stereo_left`, `stereo_right`, `wrist`).
-    pub occlusion_camera: String,
+    pub occlusion_camera: CellCamera,
 }
 
 /// The arm and where it stands.
@@ -431,13 +463,14 @@ impl Default for KimConfig {
 impl Default for MalisConfig {
     fn default() -> Self {
         Self {
-            law: "hybrid-26".to_owned(),
-            planned: false,
+            law: EyeInHandLaw::Hybrid26,
             plan_duration_s: 5.0,
             lambda_v: 1.0,
             lambda_w: 1.0,
             delta: 0.1,
             delta_ramp: 0.0,
+            classic_gain: 1.0,
+            ibvs_depth: IbvsDepth::Desired,
             reference_point: 8,
             effector_link: "tool_flange".to_owned(),
             goal_camera_xyz: [0.5, 1.05, 0.45],
@@ -460,7 +493,7 @@ impl Default for MalisConfig {
 impl Default for RuntimeConfig {
     fn default() -> Self {
         Self {
-            mode: "lockstep".to_owned(),
+            mode: Mode::Lockstep,
             physics_hz: 1000.0,
             camera_hz: 30.0,
             command_timeout_s: 0.1,
@@ -478,7 +511,7 @@ impl Default for FaultConfig {
             pixel_noise_std: 0.0,
             occlusion_start_s: None,
             occlusion_duration_s: 0.0,
-            occlusion_camera: "stereo_left".to_owned(),
+            occlusion_camera: CellCamera::StereoLeft,
         }
     }
 }
@@ -728,13 +761,6 @@ impl Scenario {
                 "must be between -90 and 90",
             ));
         }
-        if !MALIS_LAWS.contains(&self.malis.law.as_str()) {
-            return Err(invalid(
-                "malis.law",
-                format!("\"{}\"", self.malis.law),
-                "unknown law (expected hybrid-26 or hybrid-22)",
-            ));
-        }
         positive("malis.lambda_v", self.malis.lambda_v)?;
         positive("malis.lambda_w", self.malis.lambda_w)?;
         positive("malis.delta", self.malis.delta)?;
@@ -746,6 +772,7 @@ impl Scenario {
             ));
         }
         positive("malis.plan_duration_s", self.malis.plan_duration_s)?;
+        positive("malis.classic_gain", self.malis.classic_gain)?;
         if self.malis.reference_point >= self.object.markers {
             return Err(invalid(
                 "malis.reference_point",
@@ -765,13 +792,6 @@ impl Scenario {
                     "must be a relative error between -0.95 and 10",
                 ));
             }
-        }
-        if !["lockstep", "realtime"].contains(&self.runtime.mode.as_str()) {
-            return Err(invalid(
-                "runtime.mode",
-                format!("\"{}\"", self.runtime.mode),
-                "must be \"lockstep\" or \"realtime\"",
-            ));
         }
         positive("runtime.physics_hz", self.runtime.physics_hz)?;
         positive("runtime.camera_hz", self.runtime.camera_hz)?;
@@ -803,13 +823,6 @@ impl Scenario {
                 "faults.occlusion_duration_s",
                 self.faults.occlusion_duration_s.to_string(),
                 "must not be negative",
-            ));
-        }
-        if !CAMERA_NAMES.contains(&self.faults.occlusion_camera.as_str()) {
-            return Err(invalid(
-                "faults.occlusion_camera",
-                format!("\"{}\"", self.faults.occlusion_camera),
-                "must be stereo_left, stereo_right or wrist",
             ));
         }
         Ok(())

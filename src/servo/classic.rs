@@ -27,12 +27,15 @@
 use nalgebra::{Matrix6, Vector3, Vector6};
 use thiserror::Error;
 
-use super::malis::{Measurement, Twist, effector_twist};
-use crate::camera::PinholeCamera;
-use crate::camera::calibration::Believed;
+use serde::{Deserialize, Serialize};
+
+use super::malis::{Measurement, effector_twist, measure};
+use super::{EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame};
+use crate::geometry::Twist;
 
 /// Where IBVS evaluates its interaction matrix.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum IbvsDepth {
     /// L(s, Ẑ): current features, current estimated depths.
     Current,
@@ -42,28 +45,7 @@ pub enum IbvsDepth {
     Mean,
 }
 
-impl IbvsDepth {
-    /// The name used on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            IbvsDepth::Current => "current",
-            IbvsDepth::Desired => "desired",
-            IbvsDepth::Mean => "mean",
-        }
-    }
-}
-
-impl std::str::FromStr for IbvsDepth {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        [IbvsDepth::Current, IbvsDepth::Desired, IbvsDepth::Mean]
-            .into_iter()
-            .find(|d| d.name() == text)
-            .ok_or_else(|| {
-                format!("unknown IBVS depth '{text}' (expected current, desired or mean)")
-            })
-    }
-}
+serde_names!(IbvsDepth);
 
 /// Why a baseline produced no command.
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
@@ -87,15 +69,6 @@ pub enum ClassicHalt {
     NotFinite,
 }
 
-/// One baseline command.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ClassicCommand {
-    /// v_e, end-effector frame at its origin.
-    pub twist: Twist,
-    /// ‖e‖ of the law's own task function.
-    pub error_norm: f64,
-}
-
 /// The 2×6 rows of a point's interaction matrix (x, y normalised, depth Z).
 fn interaction_rows(x: f64, y: f64, z: f64) -> [Vector6<f64>; 2] {
     let inv_z = 1.0 / z;
@@ -105,54 +78,51 @@ fn interaction_rows(x: f64, y: f64, z: f64) -> [Vector6<f64>; 2] {
     ]
 }
 
-/// IBVS on all points.
-#[derive(Clone, Debug)]
-pub struct IbvsController {
+/// IBVS on every measured point.
+#[derive(Clone, Copy, Debug)]
+pub struct IbvsServo {
     gain: f64,
     depth: IbvsDepth,
-    believed: Believed<PinholeCamera>,
-    /// Ẑᵢ*: the believed depths of the points in the reference view.
-    believed_reference_depths_m: Vec<f64>,
 }
 
-impl IbvsController {
-    /// IBVS with gain λ (s⁻¹), the interaction matrix at `depth`, the
-    /// BELIEVED camera (intrinsics and `effector_from_camera`) and the
-    /// believed reference depths of the points.
-    pub fn new(
-        gain: f64,
-        depth: IbvsDepth,
-        believed: Believed<PinholeCamera>,
-        believed_reference_depths_m: Vec<f64>,
-    ) -> Self {
-        Self {
-            gain,
-            depth,
-            believed,
-            believed_reference_depths_m,
-        }
+impl IbvsServo {
+    /// IBVS with gain λ (s⁻¹), the interaction matrix at `depth`.
+    pub fn new(gain: f64, depth: IbvsDepth) -> Self {
+        Self { gain, depth }
     }
 
-    /// The end-effector twist for a measurement.
-    pub fn command(&self, measurement: &Measurement) -> Result<ClassicCommand, ClassicHalt> {
-        let n = self.believed_reference_depths_m.len();
+    /// The end-effector twist for a measurement of the points
+    /// `ids`, with the BELIEVED camera and reference depths: v_c = −λ L̂⁺ e
+    /// by the normal equations of the 2n×6 system, and the stacked error e.
+    pub fn twist(
+        &self,
+        measurement: &Measurement,
+        ids: &[usize],
+        believed: &EyeInHandBelief,
+    ) -> Result<(Twist, Vec<f64>), ClassicHalt> {
+        let n = ids.len();
         if measurement.current_normalised.len() != n {
             return Err(ClassicHalt::PointCount {
                 expected: n,
                 got: measurement.current_normalised.len(),
             });
         }
-        // Normal equations of the 2n×6 system: v_c = −λ (LᵀL)⁻¹ Lᵀ e.
         let mut normal = Matrix6::zeros();
         let mut rhs = Vector6::zeros();
-        let mut squared = 0.0;
-        for i in 0..n {
+        let mut stacked_error = Vec::with_capacity(2 * n);
+        for (i, &id) in ids.iter().enumerate() {
             let m = measurement.current_normalised[i];
             let m_star = measurement.reference_normalised[i];
-            let z_star = self.believed_reference_depths_m[i];
+            let z_star = *believed
+                .reference_depths_m
+                .get(id)
+                .ok_or(ClassicHalt::PointCount {
+                    expected: believed.reference_depths_m.len(),
+                    got: id + 1,
+                })?;
             let z = measurement.depth_ratios[i] * z_star;
             let error = [m.x - m_star.x, m.y - m_star.y];
-            squared += error[0] * error[0] + error[1] * error[1];
+            stacked_error.extend(error);
             let rows = match self.depth {
                 IbvsDepth::Current => {
                     if !(z > 0.0) {
@@ -180,79 +150,124 @@ impl IbvsController {
             linear: -self.gain * solution.fixed_rows::<3>(0).into_owned(),
             angular: -self.gain * solution.fixed_rows::<3>(3).into_owned(),
         };
-        let twist = effector_twist(&self.believed.world_from_camera().inverse(), &camera);
+        let twist = effector_twist(&believed.camera.world_from_camera().inverse(), &camera);
         if !twist.is_finite() {
             return Err(ClassicHalt::NotFinite);
         }
-        Ok(ClassicCommand {
-            twist,
-            error_norm: squared.sqrt(),
-        })
+        Ok((twist, stacked_error))
+    }
+}
+
+impl ServoLaw for IbvsServo {
+    type Features = PointFeatures;
+    type Belief = EyeInHandBelief;
+
+    fn command(
+        &mut self,
+        features: &PointFeatures,
+        believed: &EyeInHandBelief,
+        _clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        let measurement = measure(
+            &features.current_px,
+            &features.reference_px,
+            &believed.camera,
+        )?;
+        let (twist, error) = self.twist(&measurement, &features.ids, believed)?;
+        Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }
 }
 
 /// PBVS on the two-view pose.
-#[derive(Clone, Debug)]
-pub struct PbvsController {
+#[derive(Clone, Copy, Debug)]
+pub struct PbvsServo {
     gain: f64,
-    believed: Believed<PinholeCamera>,
-    believed_reference_depth_m: f64,
     reference_point: usize,
 }
 
-impl PbvsController {
-    /// PBVS with gain λ (s⁻¹), the BELIEVED camera, and the believed depth
-    /// Ẑ* of `reference_point` in the reference view (which fixes the scale
-    /// of the two-view translation).
-    pub fn new(
-        gain: f64,
-        believed: Believed<PinholeCamera>,
-        believed_reference_depth_m: f64,
-        reference_point: usize,
-    ) -> Self {
+impl PbvsServo {
+    /// PBVS with gain λ (s⁻¹), the scale of the two-view translation fixed
+    /// by the believed reference depth Ẑ* of object point `reference_point`.
+    pub fn new(gain: f64, reference_point: usize) -> Self {
         Self {
             gain,
-            believed,
-            believed_reference_depth_m,
             reference_point,
         }
     }
 
-    /// The estimated t of `camera_from_reference`: Ẑ m̂ − Ẑ* R̂ m̂*.
-    pub fn translation(&self, measurement: &Measurement) -> Result<Vector3<f64>, ClassicHalt> {
-        let i = self.reference_point;
+    /// The estimated t of `camera_from_reference`: Ẑ m̂ − Ẑ* R̂ m̂*, with the
+    /// reference point at `index` of the measurement and Ẑ* = `z_star`.
+    pub fn translation(
+        measurement: &Measurement,
+        index: usize,
+        z_star: f64,
+    ) -> Result<Vector3<f64>, ClassicHalt> {
         let count = measurement.depth_ratios.len();
-        if i >= count {
+        if index >= count {
             return Err(ClassicHalt::PointCount {
-                expected: i + 1,
+                expected: index + 1,
                 got: count,
             });
         }
-        let z_star = self.believed_reference_depth_m;
-        let z = measurement.depth_ratios[i] * z_star;
+        let z = measurement.depth_ratios[index] * z_star;
         if !(z > 0.0) {
             return Err(ClassicHalt::BadDepth(z));
         }
-        Ok(z * measurement.current_normalised[i]
-            - z_star * (measurement.rotation * measurement.reference_normalised[i]))
+        Ok(z * measurement.current_normalised[index]
+            - z_star * (measurement.rotation * measurement.reference_normalised[index]))
     }
 
-    /// The end-effector twist for a measurement.
-    pub fn command(&self, measurement: &Measurement) -> Result<ClassicCommand, ClassicHalt> {
-        let t = self.translation(measurement)?;
+    /// The end-effector twist and the pose error (t̂, θu) for a measurement
+    /// with the reference point at `index`.
+    pub fn twist(
+        &self,
+        measurement: &Measurement,
+        index: usize,
+        believed: &EyeInHandBelief,
+    ) -> Result<(Twist, Vec<f64>), ClassicHalt> {
+        let z_star = *believed
+            .reference_depths_m
+            .get(self.reference_point)
+            .ok_or(ClassicHalt::PointCount {
+                expected: believed.reference_depths_m.len(),
+                got: self.reference_point + 1,
+            })?;
+        let t = Self::translation(measurement, index, z_star)?;
         let theta_u = measurement.e_omega();
         // ṗ = R_rc v_c with p = −R̂ᵀ t̂: v_c = −λ R̂ p = λ t̂.
         let camera = Twist {
             linear: self.gain * t,
             angular: -self.gain * theta_u,
         };
-        let twist = effector_twist(&self.believed.world_from_camera().inverse(), &camera);
+        let twist = effector_twist(&believed.camera.world_from_camera().inverse(), &camera);
         if !twist.is_finite() {
             return Err(ClassicHalt::NotFinite);
         }
-        Ok(ClassicCommand {
-            twist,
-            error_norm: (t.norm_squared() + theta_u.norm_squared()).sqrt(),
-        })
+        Ok((twist, t.iter().chain(theta_u.iter()).copied().collect()))
+    }
+}
+
+impl ServoLaw for PbvsServo {
+    type Features = PointFeatures;
+    type Belief = EyeInHandBelief;
+
+    fn command(
+        &mut self,
+        features: &PointFeatures,
+        believed: &EyeInHandBelief,
+        _clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        let index = features.position_of(self.reference_point).ok_or_else(|| {
+            LawHalt::MissingFeature(
+                format!("reference marker {} not measured", self.reference_point).into(),
+            )
+        })?;
+        let measurement = measure(
+            &features.current_px,
+            &features.reference_px,
+            &believed.camera,
+        )?;
+        let (twist, error) = self.twist(&measurement, index, believed)?;
+        Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }
 }

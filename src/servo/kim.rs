@@ -26,20 +26,20 @@
 //! Z), and k = 1/λ_min(DgᵀDg) and 1/λ_min(AᵀΓ⁻¹A) for the two gradient laws,
 //! whose other directions are then faster.
 
-use std::fmt;
-use std::str::FromStr;
+use std::borrow::Cow;
 
 use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::{LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame};
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::{StereoImage, StereoRig};
-use crate::geometry::{slowest_decay_rate, solve_normal_equations};
+use crate::geometry::{Twist, slowest_decay_rate, solve_normal_equations};
 
 /// One of Kim's four laws.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
+#[serde(rename_all = "kebab-case")]
 pub enum KimLaw {
     /// Eq. (9): Newton–Raphson at the triangulated position.
     GlobalNewton,
@@ -60,16 +60,6 @@ impl KimLaw {
         KimLaw::LocalGradient,
     ];
 
-    /// The name used on the command line and in result files.
-    pub fn name(self) -> &'static str {
-        match self {
-            KimLaw::GlobalNewton => "global-newton",
-            KimLaw::GlobalGradient => "global-gradient",
-            KimLaw::LocalNewton => "local-newton",
-            KimLaw::LocalGradient => "local-gradient",
-        }
-    }
-
     /// Whether the law evaluates its gain at the current (triangulated)
     /// position, as (9) and (10) do, rather than at the target.
     pub fn is_global(self) -> bool {
@@ -77,38 +67,7 @@ impl KimLaw {
     }
 }
 
-impl fmt::Display for KimLaw {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for KimLaw {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        KimLaw::ALL
-            .into_iter()
-            .find(|law| law.name() == text)
-            .ok_or_else(|| {
-                format!(
-                    "unknown law '{text}' (expected one of global-newton, global-gradient, local-newton, local-gradient)"
-                )
-            })
-    }
-}
-
-impl TryFrom<String> for KimLaw {
-    type Error = String;
-    fn try_from(text: String) -> Result<Self, String> {
-        text.parse()
-    }
-}
-
-impl From<KimLaw> for String {
-    fn from(law: KimLaw) -> String {
-        law.name().to_owned()
-    }
-}
+serde_names!(KimLaw);
 
 /// Why a law produced no command.
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
@@ -162,6 +121,20 @@ impl KimController {
     ) -> Result<Self, KimSetupError> {
         let gain = normalised_gain(law, &rig, &target_image)?;
         Self::with_gain(law, rig, target_image, gain)
+    }
+
+    /// The controller for `target_image` with its gain normalised on the
+    /// `nominal` pair (the rig as designed, so the gain does not change
+    /// with the calibration error) and scaled by `gain_scale`: the one
+    /// constructor of the loop, `sweep stereo` and the physics sweep.
+    pub fn normalised(
+        law: KimLaw,
+        believed: &StereoBelief,
+        target_image: StereoImage,
+        gain_scale: f64,
+    ) -> Result<Self, KimSetupError> {
+        let gain = normalised_gain(law, &believed.nominal, &target_image)?;
+        Self::with_gain(law, believed.rig, target_image, gain * gain_scale)
     }
 
     /// The controller with an explicit scalar gain k (K = k I).
@@ -300,4 +273,57 @@ pub fn left_pseudo_inverse(m: &Matrix4x3<f64>) -> Option<Matrix3x4<f64>> {
     (transposed * m)
         .try_inverse()
         .map(|inverse| inverse * transposed)
+}
+
+/// A Kim law as the loop runs it: the controller is built from the first
+/// measured target image θ_d ([`KimController::normalised`]) and rebuilt
+/// if θ_d changes.
+#[derive(Clone, Debug)]
+pub struct KimServo {
+    law: KimLaw,
+    gain_scale: f64,
+    controller: Option<KimController>,
+}
+
+impl KimServo {
+    /// `law` with its normalised gain times `gain_scale`.
+    pub fn new(law: KimLaw, gain_scale: f64) -> Self {
+        Self {
+            law,
+            gain_scale,
+            controller: None,
+        }
+    }
+}
+
+impl ServoLaw for KimServo {
+    type Features = StereoFeatures;
+    type Belief = StereoBelief;
+
+    fn command(
+        &mut self,
+        features: &StereoFeatures,
+        believed: &StereoBelief,
+        _clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        let controller = match &mut self.controller {
+            Some(built) if *built.target_image() == features.target => built,
+            slot => slot.insert(KimController::normalised(
+                self.law,
+                believed,
+                features.target,
+                self.gain_scale,
+            )?),
+        };
+        let velocity_in_world = controller.command(&features.image)?;
+        let error = features.target - features.image;
+        Ok(LawCommand {
+            twist: super::FramedTwist {
+                twist: Twist::linear(velocity_in_world),
+                frame: TwistFrame::WorldAtToolPoint,
+            },
+            task_error: nalgebra::DVector::from_column_slice(error.as_slice()),
+            note: Cow::Borrowed(""),
+        })
+    }
 }

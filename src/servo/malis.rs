@@ -56,33 +56,20 @@
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use std::borrow::Cow;
+
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use thiserror::Error;
 
 use crate::camera::calibration::Believed;
 use crate::camera::{Intrinsics, PinholeCamera};
-use crate::geometry::{Pose, skew};
+
+use super::{
+    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    TwistFrame,
+};
+use crate::geometry::{Pose, Twist, skew};
 use crate::vision::two_view::{self, TwoViewError, theta_u};
-
-/// A twist (v, ω): linear velocity first, angular second. The frame and the
-/// reference point are those of the function that returns it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Twist {
-    /// Linear velocity, m/s.
-    pub linear: Vector3<f64>,
-    /// Angular velocity, rad/s.
-    pub angular: Vector3<f64>,
-}
-
-impl Twist {
-    /// Whether every component is finite.
-    pub fn is_finite(&self) -> bool {
-        self.linear
-            .iter()
-            .chain(self.angular.iter())
-            .all(|c| c.is_finite())
-    }
-}
 
 /// Which estimate a [`Measurement`] came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -434,73 +421,71 @@ pub struct MalisCommand {
     pub rotation_frozen: bool,
 }
 
-/// A 2 1/2 D controller: law (18) for the rotation, (22) or (26) for the
+/// A 2 1/2 D law: (18) for the rotation, (22) or (26) for the
 /// translation, optionally following a planned reference (24)-(25).
+///
+/// As a [`ServoLaw`] it runs the two-view estimate ([`measure`]) on the
+/// measured points with the BELIEVED intrinsics, then the law with the
+/// believed hand-eye and the believed reference depth Ẑ* of its reference
+/// point. The plan starts at the first measurement, and its clock runs only
+/// while the switching rule lets the rotation move, so a frozen rotation
+/// does not fall behind its schedule.
 #[derive(Clone, Debug)]
-pub struct MalisController {
+pub struct MalisServo {
     law: TranslationLaw,
     space: TaskSpace,
     gains: MalisGains,
-    believed: Believed<PinholeCamera>,
-    believed_reference_depth_m: f64,
+    /// The object point that defines e_ν (object index).
     reference_point: usize,
-    reference_px: Vector2<f64>,
+    plan: Option<PathPlan>,
     planned: Option<PlannedStart>,
+    plan_clock_s: f64,
 }
 
-impl MalisController {
-    /// A controller for `reference_point` (0-based; the paper's point 9 is
-    /// index 8) whose reference image has it at `reference_px`, with the
-    /// BELIEVED camera (intrinsics and `effector_from_camera`) and the
-    /// believed depth Ẑ* of the point in the reference view.
+/// The reference point of one command: where it is in the measurement, its
+/// reference pixel and its believed reference depth.
+#[derive(Clone, Copy, Debug)]
+struct ReferencePoint<'a> {
+    index: usize,
+    reference_px: Vector2<f64>,
+    believed_depth_m: f64,
+    believed: &'a Believed<PinholeCamera>,
+}
+
+impl MalisServo {
+    /// The law with `gains`, following `plan` when given, for object point
+    /// `reference_point` (0-based; the paper's point 9 is index 8).
     pub fn new(
         law: TranslationLaw,
         gains: MalisGains,
-        believed: Believed<PinholeCamera>,
-        believed_reference_depth_m: f64,
+        plan: Option<PathPlan>,
         reference_point: usize,
-        reference_px: Vector2<f64>,
     ) -> Self {
         Self {
             law,
             space: TaskSpace::Normalised,
             gains,
-            believed,
-            believed_reference_depth_m,
             reference_point,
-            reference_px,
+            plan,
             planned: None,
+            plan_clock_s: 0.0,
         }
     }
 
-    /// The same controller with e_ν in `space`.
+    /// The same law with e_ν in `space`.
     pub fn in_space(mut self, space: TaskSpace) -> Self {
         self.space = space;
         self
     }
 
-    /// The same controller following the straight image path (24) and the
-    /// angle schedule (25) from the `initial` measurement, over `plan`.
-    pub fn with_plan(mut self, plan: PathPlan, initial: &Measurement) -> Result<Self, MalisHalt> {
-        let features = self.features(initial)?;
-        let reference = self.reference_features();
-        self.planned = Some(PlannedStart {
-            plan,
-            feature_offset: features - reference,
-            e_omega: initial.e_omega(),
-        });
-        Ok(self)
-    }
-
-    /// The believed camera the controller uses.
-    pub fn believed(&self) -> &Believed<PinholeCamera> {
-        &self.believed
-    }
-
     /// s = (x̂, ŷ, w) or (u, v, w) of the reference point, w = log(Z/Z*).
-    fn features(&self, measurement: &Measurement) -> Result<Vector3<f64>, MalisHalt> {
+    fn features(
+        &self,
+        measurement: &Measurement,
+        reference: &ReferencePoint,
+    ) -> Result<Vector3<f64>, MalisHalt> {
         let count = measurement.depth_ratios.len();
-        let index = self.reference_point;
+        let index = reference.index;
         if index >= count {
             return Err(MalisHalt::NoSuchPoint { index, count });
         }
@@ -516,22 +501,26 @@ impl MalisController {
     }
 
     /// s* (w* = 0: w is measured relative to the reference depth).
-    fn reference_features(&self) -> Vector3<f64> {
+    fn reference_features(&self, reference: &ReferencePoint) -> Vector3<f64> {
         let image = match self.space {
-            TaskSpace::Normalised => self
+            TaskSpace::Normalised => reference
                 .believed
                 .intrinsics()
-                .normalized_from_pixel(&self.reference_px),
-            TaskSpace::Pixel => self.reference_px,
+                .normalized_from_pixel(&reference.reference_px),
+            TaskSpace::Pixel => reference.reference_px,
         };
         Vector3::new(image.x, image.y, 0.0)
     }
 
-    /// The command at time `t_s` (since the start of the plan) from a
-    /// measurement.
-    pub fn command(&self, measurement: &Measurement, t_s: f64) -> Result<MalisCommand, MalisHalt> {
-        let s = self.features(measurement)?;
-        let s_star = self.reference_features();
+    /// The command at plan time `t_s` from a measurement.
+    fn command_at(
+        &self,
+        measurement: &Measurement,
+        reference: &ReferencePoint,
+        t_s: f64,
+    ) -> Result<MalisCommand, MalisHalt> {
+        let s = self.features(measurement, reference)?;
+        let s_star = self.reference_features(reference);
         let e_omega_measured = measurement.e_omega();
         // Planned reference (24)-(25): s*(t) = s(0) + γ (s* − s(0)), so
         // s*(t) − s* = (1 − γ)(s(0) − s*), ṡ*(t) = −γ̇ (s(0) − s*);
@@ -551,22 +540,24 @@ impl MalisController {
         let e_nu = s - s_ref;
         let e_omega = e_omega_measured - e_omega_ref;
 
-        let camera_from_effector = self.believed.world_from_camera().inverse();
+        let believed = reference.believed;
+        let camera_from_effector = believed.world_from_camera().inverse();
         let (w_nu, w_nu_omega, w_omega) = w_blocks(&camera_from_effector);
-        let index = self.reference_point;
+        let index = reference.index;
         let m_hat = measurement.current_normalised[index];
         let (l_nu_hat, l_nu_hat_inverse) = match self.space {
             TaskSpace::Normalised => (l_nu(&m_hat), l_nu_inverse(&m_hat)),
             TaskSpace::Pixel => {
-                let l = l_nu_pixel(&measurement.current_px[index], self.believed.intrinsics());
+                let l = l_nu_pixel(&measurement.current_px[index], believed.intrinsics());
                 let inverse = l.try_inverse().ok_or(MalisHalt::NotFinite)?;
                 (l, inverse)
             }
         };
 
         // Rotation, law (18) with the switching rule: λ_ω = 0 while
-        // ‖e_ν‖ > δ (faded in over `delta_ramp` below δ when it is set). ω = Ŵ_ω⁻¹ L̂_ω⁻¹ (−λ_ω e_ω + ė*_ω); without a plan
-        // L̂_ω⁻¹ ê_ω = ê_ω and this is −λ_ω R̂_eᵀ ê_ω.
+        // ‖e_ν‖ > δ (faded in over `delta_ramp` below δ when it is set).
+        // ω = Ŵ_ω⁻¹ L̂_ω⁻¹ (−λ_ω e_ω + ė*_ω); without a plan L̂_ω⁻¹ ê_ω = ê_ω
+        // and this is −λ_ω R̂_eᵀ ê_ω.
         let rotation_frozen = e_nu.norm() > self.gains.delta;
         let rotation_scale = if self.gains.delta_ramp > 0.0 {
             ((self.gains.delta - e_nu.norm()) / self.gains.delta_ramp).clamp(0.0, 1.0)
@@ -589,7 +580,7 @@ impl MalisController {
 
         // Translation, (22) or (26), with M̂ = e^{−ŵ} Ŵ_νω + Ŵ_ν⁻¹ L̂_νω Ŵ_ω
         // and the feed-forward e^ŵ Ŵ_ν⁻¹ L̂_ν⁻¹ ṡ*(t) of the planned reference.
-        let z_hat = measurement.depth_ratios[index] * self.believed_reference_depth_m;
+        let z_hat = measurement.depth_ratios[index] * reference.believed_depth_m;
         let m_matrix = w_nu_omega / z_hat + w_nu.transpose() * l_nu_omega(&m_hat) * w_omega;
         let feedback = match self.law {
             TranslationLaw::Decoupled => w_nu.transpose() * l_nu_hat_inverse * e_nu,
@@ -610,3 +601,73 @@ impl MalisController {
         })
     }
 }
+
+impl ServoLaw for MalisServo {
+    type Features = PointFeatures;
+    type Belief = EyeInHandBelief;
+
+    fn command(
+        &mut self,
+        features: &PointFeatures,
+        believed: &EyeInHandBelief,
+        clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        let index = features.position_of(self.reference_point).ok_or_else(|| {
+            LawHalt::MissingFeature(Cow::Owned(format!(
+                "reference marker {} not measured",
+                self.reference_point
+            )))
+        })?;
+        let reference = ReferencePoint {
+            index,
+            reference_px: features.reference_px[index],
+            believed_depth_m: *believed
+                .reference_depths_m
+                .get(self.reference_point)
+                .ok_or(MalisHalt::NoSuchPoint {
+                    index: self.reference_point,
+                    count: believed.reference_depths_m.len(),
+                })?,
+            believed: &believed.camera,
+        };
+        let measurement = measure(
+            &features.current_px,
+            &features.reference_px,
+            &believed.camera,
+        )?;
+        if let (Some(plan), None) = (self.plan, &self.planned) {
+            let start =
+                self.features(&measurement, &reference)? - self.reference_features(&reference);
+            self.planned = Some(PlannedStart {
+                plan,
+                feature_offset: start,
+                e_omega: measurement.e_omega(),
+            });
+        }
+        let command = self.command_at(&measurement, &reference, self.plan_clock_s)?;
+        if !command.rotation_frozen {
+            self.plan_clock_s += clock.dt_s;
+        }
+        let task_error = command
+            .e_nu
+            .iter()
+            .chain(command.e_omega.iter())
+            .copied()
+            .collect();
+        Ok(LawCommand {
+            twist: FramedTwist {
+                twist: command.twist,
+                frame: TwistFrame::EffectorAtOrigin,
+            },
+            task_error: nalgebra::DVector::from_vec(task_error),
+            note: Cow::Borrowed(if command.rotation_frozen {
+                ROTATION_FROZEN
+            } else {
+                ""
+            }),
+        })
+    }
+}
+
+/// The note of a command whose rotation the switching rule froze.
+pub const ROTATION_FROZEN: &str = "rotation frozen (|e_nu| > delta)";

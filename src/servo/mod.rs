@@ -1,9 +1,117 @@
-//! The servo laws: image errors in, a Cartesian command out.
+//! The servo laws: image features and what the law believes in, a framed
+//! Cartesian twist out ([`ServoLaw`]).
 //!
 //! Every law here sees only BELIEVED camera models
 //! ([`crate::camera::calibration::Believed`]) and measured image features;
-//! the truth stays with the plant.
+//! the truth stays with the plant. The built-in laws are built in one place
+//! each, whoever runs them (the loop, `sweep stereo`, `sweep hybrid`, the
+//! physics sweep): [`kim::KimServo::new`] for the stereo laws and
+//! [`eye_in_hand_law`] for the eye-in-hand ones.
 
 pub mod classic;
 pub mod kim;
+mod law;
 pub mod malis;
+
+use serde::{Deserialize, Serialize};
+
+pub use law::{
+    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, PointServoLaw,
+    ServoLaw, StereoBelief, StereoFeatures, StereoServoLaw, TwistFrame,
+};
+
+use classic::{IbvsDepth, IbvsServo, PbvsServo};
+use malis::{MalisGains, MalisServo, PathPlan, TranslationLaw};
+
+/// The built-in eye-in-hand laws (`malis.law` in a scenario, `sweep hybrid`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EyeInHandLaw {
+    /// Malis's (18) + (26).
+    #[serde(rename = "hybrid-26")]
+    Hybrid26,
+    /// (18) + (22).
+    #[serde(rename = "hybrid-22")]
+    Hybrid22,
+    /// (18) + (26) following the planned image path (24)-(25).
+    #[serde(rename = "hybrid-26-planned")]
+    Hybrid26Planned,
+    /// IBVS on every measured point.
+    Ibvs,
+    /// PBVS on the two-view pose.
+    Pbvs,
+}
+
+serde_names!(EyeInHandLaw);
+
+impl EyeInHandLaw {
+    /// All five, in the order of the tables.
+    pub const ALL: [EyeInHandLaw; 5] = [
+        EyeInHandLaw::Hybrid26,
+        EyeInHandLaw::Hybrid22,
+        EyeInHandLaw::Hybrid26Planned,
+        EyeInHandLaw::Ibvs,
+        EyeInHandLaw::Pbvs,
+    ];
+
+    /// Whether it is one of Malis's 2 1/2 D laws (whose task function is
+    /// (e_ν, e_ω)).
+    pub fn is_hybrid(self) -> bool {
+        matches!(
+            self,
+            EyeInHandLaw::Hybrid26 | EyeInHandLaw::Hybrid22 | EyeInHandLaw::Hybrid26Planned
+        )
+    }
+}
+
+/// The parameters of the eye-in-hand laws.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeInHandSettings {
+    /// Gains and δ of the hybrid laws.
+    pub gains: MalisGains,
+    /// The plan of `hybrid-26-planned`.
+    pub plan: PathPlan,
+    /// Gain λ of IBVS and PBVS, s⁻¹.
+    pub classic_gain: f64,
+    /// Where IBVS evaluates its interaction matrix.
+    pub ibvs_depth: IbvsDepth,
+    /// The object point whose image and depth define e_ν (Malis) and fix
+    /// the scale of the translation (PBVS), by object index (the paper's
+    /// point 9 is index 8).
+    pub reference_point: usize,
+}
+
+impl Default for EyeInHandSettings {
+    fn default() -> Self {
+        Self {
+            gains: MalisGains::default(),
+            plan: PathPlan { duration_s: 15.0 },
+            classic_gain: 1.0,
+            ibvs_depth: IbvsDepth::Current,
+            reference_point: 8,
+        }
+    }
+}
+
+/// The built-in eye-in-hand law `law` with `settings`: the one constructor
+/// the wrist task, `sweep hybrid` and the Python package share.
+pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<PointServoLaw> {
+    let malis = |translation, plan| {
+        Box::new(MalisServo::new(
+            translation,
+            settings.gains,
+            plan,
+            settings.reference_point,
+        )) as Box<PointServoLaw>
+    };
+    match law {
+        EyeInHandLaw::Hybrid26 => malis(TranslationLaw::Transpose, None),
+        EyeInHandLaw::Hybrid22 => malis(TranslationLaw::Decoupled, None),
+        EyeInHandLaw::Hybrid26Planned => malis(TranslationLaw::Transpose, Some(settings.plan)),
+        EyeInHandLaw::Ibvs => Box::new(IbvsServo::new(settings.classic_gain, settings.ibvs_depth)),
+        EyeInHandLaw::Pbvs => Box::new(PbvsServo::new(
+            settings.classic_gain,
+            settings.reference_point,
+        )),
+    }
+}

@@ -2,8 +2,8 @@
 //! labelling of the runs with union-find: no recursion and no per-pixel
 //! label image, so the cost is proportional to the number of runs.
 
+use crate::image::RgbaView;
 use crate::vision::color::Classifier;
-use crate::vision::frame::RgbaView;
 
 /// A maximal horizontal run of candidate pixels of one colour class.
 #[derive(Clone, Copy, Debug)]

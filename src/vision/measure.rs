@@ -26,10 +26,94 @@
 //!   filled, and every chroma is clipped to the range of its neighbours so
 //!   that a single bright speck cannot become the reference of 24 others.
 
+use crate::image::RgbaView;
 use crate::vision::color::Classifier;
 use crate::vision::components::{Run, RunImage};
-use crate::vision::detect::{Blob, BlobFlags};
-use crate::vision::frame::RgbaView;
+use serde::Serialize;
+
+/// Warnings attached to a blob. A blob with any flag set is still measured,
+/// but its centroid is not a trustworthy marker position.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct BlobFlags {
+    /// Some pixel lies on the first or last row or column: the marker may
+    /// be cut by the image border and its centroid pulled inward.
+    pub touches_border: bool,
+    /// The silhouette is markedly non-convex ([`Blob::solidity`] below
+    /// [`DetectorParams::min_solidity`]): typically two or more touching
+    /// markers, or one with a notch bitten out by an occluder.
+    pub merged: bool,
+    /// [`Blob::circularity`] below [`DetectorParams::min_circularity`].
+    pub elongated: bool,
+    /// More pixels than [`DetectorParams::max_area_px`].
+    pub too_large: bool,
+}
+
+impl BlobFlags {
+    /// Whether any flag is set.
+    pub fn any(&self) -> bool {
+        self.touches_border || self.merged || self.elongated || self.too_large
+    }
+
+    /// Names of the set flags, e.g. `["touches_border"]`.
+    pub fn names(&self) -> Vec<&'static str> {
+        [
+            (self.touches_border, "touches_border"),
+            (self.merged, "merged"),
+            (self.elongated, "elongated"),
+            (self.too_large, "too_large"),
+        ]
+        .into_iter()
+        .filter_map(|(set, name)| set.then_some(name))
+        .collect()
+    }
+}
+
+/// One connected component of same-class pixels, measured with sub-pixel
+/// membership weights. Coordinates follow the project convention: `u`
+/// right, `v` down, centre of the top-left pixel at `(0, 0)`.
+///
+/// Each pixel's weight in `[0, 1]` is its estimated coverage by the marker:
+/// interior pixels weigh 1; an anti-aliased edge pixel, a blend of the
+/// marker with a grey background, weighs its chroma divided by the chroma
+/// of the nearest fully covered pixels (the 5x5 maximum, corrected for the
+/// shading gradient across the marker). A one-pixel ring of faint
+/// same-class pixels around the component is included, one-pixel holes are
+/// filled and isolated specks clipped, so impulse noise does not move the
+/// centroid.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Blob {
+    /// Index of the colour class in the detector's class list.
+    pub class_index: usize,
+    /// Number of pixels in the component (edge pixels count 1).
+    pub area_px: usize,
+    /// Sum of membership weights: the anti-aliased area, close to the
+    /// marker's true projected area.
+    pub weighted_area_px: f64,
+    /// Inclusive pixel bounding box `[u_min, v_min, u_max, v_max]`.
+    pub bbox_px: [u32; 4],
+    /// Weighted centroid `[u, v]`: `Σ w·(i, j) / Σ w`.
+    pub centroid_px: [f64; 2],
+    /// Weighted second central moments `[μ20, μ11, μ02]` divided by the
+    /// weighted area (the covariance of the pixel positions), in px².
+    pub covariance_px2: [f64; 3],
+    /// Semi-axes `[major, minor]` of the ellipse with the same second
+    /// moments, after removing the 1/12 px² that anti-aliasing adds; a disc
+    /// of radius r gives `[r, r]`.
+    pub semi_axes_px: [f64; 2],
+    /// Angle of the major axis from +u towards +v, in `(-π/2, π/2]`.
+    pub orientation_rad: f64,
+    /// `sqrt(1 - minor² / major²)`: 0 for a disc, towards 1 for a line.
+    pub eccentricity: f64,
+    /// Minor / major semi-axis: 1 for a disc, 0 for a line.
+    pub circularity: f64,
+    /// Pixel count (pinholes from impulse noise filled) divided by the
+    /// number of pixel centres in the convex hull of the component: exactly 1 for a clean digitised disc or
+    /// ellipse (they are digitally convex), 0.89–0.94 for two touching
+    /// discs of radius 3–20 px.
+    pub solidity: f64,
+    /// Warnings; see [`BlobFlags`].
+    pub flags: BlobFlags,
+}
 
 /// Radius of the reference window (5x5).
 const WINDOW: usize = 2;

@@ -2,8 +2,8 @@
 //! sub-pixel accuracy, and keeps the identity of many same-coloured markers
 //! from frame to frame.
 //!
-//! * [`frame`]: [`RgbaView`], a zero-copy view of a (row-padded) RGBA8
-//!   buffer, and [`load_png`].
+//! * [`RgbaView`] and [`load_png`] (from [`crate::image`]): the frames it
+//!   reads in place.
 //! * [`color`]: [`ColorClass`] (HSV range, serde, CLI syntax) and [`Hsv`].
 //! * [`detect`]: [`Detector`] → [`Detections`] of [`Blob`]s, and
 //!   [`MarkerStatus`] for markers expected once per colour.
@@ -23,18 +23,17 @@ pub mod color;
 mod components;
 pub mod detect;
 mod error;
-pub mod frame;
 mod measure;
 pub mod report;
 pub mod synth;
 pub mod track;
 pub mod two_view;
 
+pub use crate::image::{RgbaView, load_png};
 pub use color::{ColorClass, Hsv};
 pub use detect::{
     Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus, PixelWindow,
 };
 pub use error::VisionError;
-pub use frame::{RgbaView, load_png};
 pub use report::{DetectReport, TimingStats, detect_report};
 pub use track::{Track, TrackStatus, Tracker, TrackerParams};

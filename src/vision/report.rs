@@ -6,10 +6,10 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use crate::image::RgbaView;
 use crate::vision::VisionError;
 use crate::vision::color::ColorClass;
 use crate::vision::detect::{Blob, Detector, DetectorParams};
-use crate::vision::frame::RgbaView;
 
 /// Median and 99th percentile of repeated timings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

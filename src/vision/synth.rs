@@ -176,14 +176,15 @@ impl Scene {
     /// shape's bounding box reaches get the background at their centre.
     ///
     /// # Errors
-    /// [`VisionError::EmptyImage`] for a zero dimension,
+    /// [`crate::image::ImageError::EmptyImage`] for a zero dimension,
     /// [`VisionError::InvalidParameter`] for `samples_per_axis == 0`.
     pub fn render(&self, samples_per_axis: u32) -> Result<image::RgbaImage, VisionError> {
         if self.width == 0 || self.height == 0 {
-            return Err(VisionError::EmptyImage {
+            return Err(crate::image::ImageError::EmptyImage {
                 width: self.width,
                 height: self.height,
-            });
+            }
+            .into());
         }
         if samples_per_axis == 0 {
             return Err(VisionError::InvalidParameter {

@@ -1,8 +1,80 @@
-//! Borrowed RGBA8 frames (as read back from the GPU) and PNG loading.
+//! The image buffer type every stage shares: borrowed RGBA8 frames (as
+//! read back from the GPU, rows possibly padded), and PNG loading.
 
 use std::path::Path;
 
-use crate::vision::VisionError;
+use std::path::PathBuf;
+
+/// Why an image could not be viewed or read. Every message names the
+/// offending value.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// Width or height of an image is zero.
+    #[error("image size {width}x{height} is empty: width and height must both be at least 1")]
+    EmptyImage {
+        /// Offending width in pixels.
+        width: u32,
+        /// Offending height in pixels.
+        height: u32,
+    },
+    /// The row stride cannot hold one row of RGBA8 pixels.
+    #[error(
+        "row stride of {stride_bytes} bytes is less than 4 * width = {min_stride_bytes} bytes (width {width} px)"
+    )]
+    StrideTooSmall {
+        /// Offending stride in bytes.
+        stride_bytes: usize,
+        /// Image width in pixels.
+        width: u32,
+        /// Smallest valid stride, `4 * width`.
+        min_stride_bytes: usize,
+    },
+    /// The pixel buffer is shorter than the image geometry requires.
+    #[error(
+        "pixel buffer of {len_bytes} bytes is too small for a {width}x{height} RGBA8 image with a \
+         {stride_bytes}-byte stride: it needs at least {needed_bytes} bytes"
+    )]
+    BufferTooSmall {
+        /// Length of the buffer that was given.
+        len_bytes: usize,
+        /// Image width in pixels.
+        width: u32,
+        /// Image height in pixels.
+        height: u32,
+        /// Row stride in bytes.
+        stride_bytes: usize,
+        /// Bytes needed: `stride * (height - 1) + 4 * width`.
+        needed_bytes: usize,
+    },
+    /// The image geometry does not fit in the address space.
+    #[error("image size {width}x{height} with a {stride_bytes}-byte stride overflows usize")]
+    SizeOverflow {
+        /// Image width in pixels.
+        width: u32,
+        /// Image height in pixels.
+        height: u32,
+        /// Row stride in bytes.
+        stride_bytes: usize,
+    },
+    /// An image file could not be read.
+    #[error("cannot read {}: {source}", .path.display())]
+    Io {
+        /// Path of the file.
+        path: PathBuf,
+        /// Underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An image file could not be decoded as PNG.
+    #[error("cannot decode {} as PNG: {source}", .path.display())]
+    Decode {
+        /// Path of the file.
+        path: PathBuf,
+        /// Underlying decoder error.
+        #[source]
+        source: image::ImageError,
+    },
+}
 
 /// A borrowed RGBA8 image whose rows may be padded, e.g. a GPU read-back
 /// buffer whose rows are aligned to 256 bytes.
@@ -24,21 +96,21 @@ impl<'a> RgbaView<'a> {
     /// `stride_bytes` apart.
     ///
     /// # Errors
-    /// [`VisionError::EmptyImage`] if a dimension is zero,
-    /// [`VisionError::StrideTooSmall`] if `stride_bytes < 4 * width`,
-    /// [`VisionError::BufferTooSmall`] if `data` is shorter than
+    /// [`ImageError::EmptyImage`] if a dimension is zero,
+    /// [`ImageError::StrideTooSmall`] if `stride_bytes < 4 * width`,
+    /// [`ImageError::BufferTooSmall`] if `data` is shorter than
     /// `stride_bytes * (height - 1) + 4 * width` (the last row need not be
-    /// padded), [`VisionError::SizeOverflow`] if that size overflows.
+    /// padded), [`ImageError::SizeOverflow`] if that size overflows.
     pub fn new(
         width: u32,
         height: u32,
         stride_bytes: usize,
         data: &'a [u8],
-    ) -> Result<Self, VisionError> {
+    ) -> Result<Self, ImageError> {
         if width == 0 || height == 0 {
-            return Err(VisionError::EmptyImage { width, height });
+            return Err(ImageError::EmptyImage { width, height });
         }
-        let overflow = VisionError::SizeOverflow {
+        let overflow = ImageError::SizeOverflow {
             width,
             height,
             stride_bytes,
@@ -48,7 +120,7 @@ impl<'a> RgbaView<'a> {
             .and_then(|w| w.checked_mul(4))
             .ok_or(overflow)?;
         if stride_bytes < row_bytes {
-            return Err(VisionError::StrideTooSmall {
+            return Err(ImageError::StrideTooSmall {
                 stride_bytes,
                 width,
                 min_stride_bytes: row_bytes,
@@ -58,13 +130,13 @@ impl<'a> RgbaView<'a> {
             .ok()
             .and_then(|rows| rows.checked_mul(stride_bytes))
             .and_then(|n| n.checked_add(row_bytes))
-            .ok_or(VisionError::SizeOverflow {
+            .ok_or(ImageError::SizeOverflow {
                 width,
                 height,
                 stride_bytes,
             })?;
         if data.len() < needed_bytes {
-            return Err(VisionError::BufferTooSmall {
+            return Err(ImageError::BufferTooSmall {
                 len_bytes: data.len(),
                 width,
                 height,
@@ -83,11 +155,11 @@ impl<'a> RgbaView<'a> {
 
     /// Wraps a tightly packed buffer (`stride_bytes = 4 * width`); same
     /// checks as [`RgbaView::new`].
-    pub fn packed(width: u32, height: u32, data: &'a [u8]) -> Result<Self, VisionError> {
+    pub fn packed(width: u32, height: u32, data: &'a [u8]) -> Result<Self, ImageError> {
         let stride_bytes = usize::try_from(width)
             .ok()
             .and_then(|w| w.checked_mul(4))
-            .ok_or(VisionError::SizeOverflow {
+            .ok_or(ImageError::SizeOverflow {
                 width,
                 height,
                 stride_bytes: usize::MAX,
@@ -174,17 +246,17 @@ impl<'a> From<&'a image::RgbaImage> for RgbaView<'a> {
 /// B; a missing alpha channel becomes 255).
 ///
 /// # Errors
-/// [`VisionError::Io`] if the file cannot be read, [`VisionError::Decode`] if
+/// [`ImageError::Io`] if the file cannot be read, [`ImageError::Decode`] if
 /// it is not a valid PNG.
-pub fn load_png(path: impl AsRef<Path>) -> Result<image::RgbaImage, VisionError> {
+pub fn load_png(path: impl AsRef<Path>) -> Result<image::RgbaImage, ImageError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| VisionError::Io {
+    let bytes = std::fs::read(path).map_err(|source| ImageError::Io {
         path: path.to_path_buf(),
         source,
     })?;
     let decoded =
         image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|source| {
-            VisionError::Decode {
+            ImageError::Decode {
                 path: path.to_path_buf(),
                 source,
             }

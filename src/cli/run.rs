@@ -4,12 +4,12 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use crate::progress_bar;
+use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
-use servocell::experiment::output::prepare_dir;
+use servocell::output::prepare_dir;
 use servocell::render::Renderer;
-use servocell::runtime::{self, FrameSink, Loop, Mode, RunSummary, write_outputs};
+use servocell::runtime::{self, FrameSink, Loop, RunSummary, write_outputs};
 use servocell::scenario::Scenario;
 
 /// Flags of `servocell run`.
@@ -35,7 +35,7 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
-    let mode = Mode::from_name(&scenario.runtime.mode).expect("validated by the scenario");
+    let mode = scenario.runtime.mode;
     prepare_dir(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     let renderer = Renderer::new().map_err(|e| e.to_string())?;
     let adapter = {

@@ -8,19 +8,19 @@ use std::path::PathBuf;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
-use super::{
+use super::{Cell, Scenario, marker_rgb};
+use crate::geometry::Pose;
+use crate::render::{
     InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh, ViewId, Views,
 };
-use crate::geometry::Pose;
 use crate::robot::{LinkId, Shape};
-use crate::scenario::{Cell, Scenario, marker_rgb};
 
 /// The colour of URDF visuals that name none.
 const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
 /// The floor's colour.
 const FLOOR_RGBA: [f32; 4] = [0.32, 0.34, 0.36, 1.0];
 
-pub use crate::scenario::{STEREO_LEFT, STEREO_RIGHT, WRIST};
+use super::{STEREO_LEFT, STEREO_RIGHT, WRIST};
 
 /// The scene of a cell and which instances follow which link.
 pub struct CellScene {

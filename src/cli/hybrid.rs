@@ -6,16 +6,17 @@ use std::time::Instant;
 
 use clap::Args;
 
-use crate::progress_bar;
+use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::{
-    HybridLaw, HybridSweep, KinematicPlant, LawSettings, Scene, section4_calibration, simulate,
+    HybridSweep, KinematicPlant, Scene, section4_calibration, simulate,
 };
 use servocell::experiment::hybrid_report::{RunStats, write_run, write_sweep_report};
-use servocell::experiment::output::prepare_dir;
+use servocell::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::malis::{MalisGains, stability_condition};
+use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
 /// with path planning) and the Monte Carlo of five laws over calibration
@@ -97,8 +98,8 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         dt_s: args.dt,
         ..KinematicPlant::default()
     };
-    let defaults = LawSettings::default();
-    let settings = LawSettings {
+    let defaults = EyeInHandSettings::default();
+    let settings = EyeInHandSettings {
         ibvs_depth: args.ibvs_depth,
         gains: MalisGains {
             delta_ramp: args.delta_ramp,
@@ -116,9 +117,9 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     );
     let initial = scene.section4_initial_pose();
     for (law, name, figure) in [
-        (HybridLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
+        (EyeInHandLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
         (
-            HybridLaw::Hybrid26Planned,
+            EyeInHandLaw::Hybrid26Planned,
             "section4-26-planned",
             "Fig. 4: law (26) with path planning",
         ),

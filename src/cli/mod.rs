@@ -1,0 +1,617 @@
+//! The `servocell` command line: parse, call the library, print.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+mod hybrid;
+mod run;
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use servocell::camera::calibration::MiscalibrationType;
+use servocell::cancel::CancelFlag;
+use servocell::experiment::Completed;
+use servocell::experiment::grid::Grid;
+use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
+use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
+use servocell::experiment::stereo::{
+    KinematicPlant, OffsetSweep, RotationSweep, StereoTask, SweepError,
+};
+use servocell::output::prepare_dir;
+use servocell::render::{Renderer, save_png_atomic};
+use servocell::robot::inspect::InspectReport;
+use servocell::robot::load_urdf;
+use servocell::scenario::Scenario;
+use servocell::scenario::scene::{CellScene, CellViews};
+use servocell::servo::kim::KimLaw;
+use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
+
+/// A robot workcell simulator with a visual-servoing loop, headless and
+/// CPU-only. With no subcommand, runs the default job: the built-in
+/// default scenario through the closed loop into `out/`.
+#[derive(Parser)]
+#[command(name = "servocell", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario through the closed loop (physics, rendering,
+    /// detection, servo law, motors): writes DIR/frames/<camera>/NNNNNN.png,
+    /// log.csv, summary.json and plots.
+    Run(run::RunArgs),
+    /// Reproduce the papers' experiments: many trajectories under
+    /// calibration errors.
+    #[command(subcommand)]
+    Sweep(Sweep),
+    /// Detect coloured markers in a PNG and print them as JSON: per blob its
+    /// colour, centroid [u, v] in pixels (u right, v down, the centre of the
+    /// top-left pixel at (0, 0)), area, bounding box and flags, and per
+    /// colour the marker status (measured, not seen, ambiguous, ...).
+    Detect(DetectArgs),
+    /// Load a URDF and print JSON: its joints (name, type, axis, limits),
+    /// the tip link, the tip's pose at the given joint values (`position`
+    /// [x, y, z] in metres and `quaternion_xyzw`, in the root link's frame)
+    /// and the 6×n geometric Jacobian of the tip link's origin (rows
+    /// vx, vy, vz, ωx, ωy, ωz in the root frame; one column per joint value).
+    Inspect(InspectArgs),
+    /// Render the cell of a scenario (the built-in default when none is
+    /// given) at its initial configuration, from all its cameras, headless:
+    /// one PNG per camera (stereo_left, stereo_right, wrist) in DIR.
+    Render(RenderArgs),
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The scenario file (TOML); the built-in default when left out.
+    scenario: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/render")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// The URDF file. `package://` meshes are searched in
+    /// SERVOCELL_PACKAGE_PATH, ROS_PACKAGE_PATH, then the URDF's folder and
+    /// its ancestors.
+    urdf: PathBuf,
+    /// The tip link (default: the last link of the longest chain).
+    #[arg(long)]
+    tip: Option<String>,
+    /// Values of the movable joints on the chain from the root to the tip,
+    /// in that order, comma-separated (radians or metres; all zero when
+    /// left out). Joints off the chain stay at zero.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    joints: Option<Vec<f64>>,
+}
+
+#[derive(Args)]
+struct DetectArgs {
+    /// The image (PNG: grey, RGB or RGBA, 8 or 16 bit).
+    image: PathBuf,
+    /// Colours to look for, comma-separated: named (red, orange, yellow,
+    /// green, cyan, blue, purple, magenta) or explicit
+    /// NAME:HMIN-HMAX:SMIN:VMIN (hue in degrees, wrapping through 0 when
+    /// HMIN > HMAX; saturation and value in 0..1).
+    #[arg(long, value_delimiter = ',', default_value = "red,green,blue")]
+    colors: Vec<String>,
+    /// Run the detection N times in-process and add median_ms and p99_ms.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    repeat: u64,
+}
+
+#[derive(Subcommand)]
+enum Sweep {
+    /// Kim's Section V: the four stereo laws under rotations of the believed
+    /// cameras about their principal axes (the 21 types), in kinematic mode.
+    /// Writes results.csv, summary.md, convergence.png and outward.png.
+    Stereo(StereoArgs),
+    /// Kim's Section V with errors of the believed camera CENTRES instead of
+    /// their orientations. Writes offset_results.csv, summary.md and
+    /// offset.png.
+    StereoOffset(OffsetArgs),
+    /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without
+    /// and with path planning) and the Monte Carlo of five laws over
+    /// calibration error levels, eye-in-hand, in kinematic mode. Writes
+    /// results.csv, summary.md, success.png and the section4-* runs.
+    Hybrid(hybrid::HybridArgs),
+}
+
+/// Flags shared by the stereo sweeps.
+#[derive(Args)]
+struct CommonArgs {
+    /// Start points per case, uniform in the 1 m ball about the target.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    points: u64,
+    /// Laws to run, comma-separated: global-newton, global-gradient,
+    /// local-newton, local-gradient.
+    #[arg(long, value_delimiter = ',', value_parser = parse_law,
+          default_value = "global-newton,global-gradient,local-newton,local-gradient")]
+    laws: Vec<KimLaw>,
+    /// Seed of the start points (the same points for every case).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// RK4 integration step, seconds.
+    #[arg(long, default_value_t = 0.02, value_parser = parse_positive, allow_negative_numbers = true)]
+    dt: f64,
+    /// Duration of a trajectory, seconds.
+    #[arg(long, default_value_t = 90.0, value_parser = parse_positive, allow_negative_numbers = true)]
+    t_max: f64,
+    /// Cartesian speed limit of the gripper point, m/s (none by default).
+    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
+    vmax: Option<f64>,
+    /// Focal length of both cameras, pixels (the results do not depend on
+    /// it: the gains are normalised).
+    #[arg(long, default_value_t = 800.0, value_parser = parse_positive, allow_negative_numbers = true)]
+    focal: f64,
+    /// Integrate every trajectory to the end instead of stopping once it is
+    /// certified to converge (slower, same counts).
+    #[arg(long)]
+    no_early_exit: bool,
+}
+
+#[derive(Args)]
+struct StereoArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Rotation angles START:STOP:STEP in degrees, STOP included (default
+    /// 0:30:2 kinematic, 3:11:4 physics).
+    #[arg(long, value_parser = parse_angles)]
+    angles: Option<Grid>,
+    /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
+    /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
+    /// types by default.
+    #[arg(long, value_delimiter = ',', value_parser = parse_type_list, allow_hyphen_values = true)]
+    types: Vec<TypeChoice>,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep-stereo")]
+    out: PathBuf,
+    /// `kinematic`: the point integrates its command exactly (RK4), the
+    /// paper's experiment. `physics`: a sample of it through the full loop
+    /// (the arm in Rapier, rendered images, blob detection) next to the
+    /// kinematic outcome from the same starts; writes
+    /// physics_results.csv, summary.md and physics.png. Physics mode uses
+    /// the built-in scenario (or --scenario), --starts and, by default,
+    /// the type -y/+y and the laws global-newton and local-newton.
+    #[arg(long, value_enum, default_value_t = SweepMode::Kinematic)]
+    mode: SweepMode,
+    /// Physics mode: start points reachable by the arm and in both views.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(1..))]
+    starts: u64,
+    /// Physics mode: the scenario whose cell and loop settings are used.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+}
+
+/// How `sweep stereo` runs its trajectories.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum SweepMode {
+    /// The gripper point integrates its command exactly.
+    Kinematic,
+    /// The full loop: arm, rendering, detection.
+    Physics,
+}
+
+#[derive(Args)]
+struct OffsetArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Offsets of each believed centre START:STOP:STEP in centimetres.
+    #[arg(long, default_value = "0:20:2", value_parser = parse_offsets)]
+    offsets: Grid,
+    /// Random direction pairs (one per camera) per offset.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..))]
+    directions: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep-stereo-offset")]
+    out: PathBuf,
+}
+
+/// One `--types` entry.
+#[derive(Clone)]
+enum TypeChoice {
+    All,
+    One(MiscalibrationType),
+}
+
+fn parse_law(text: &str) -> Result<KimLaw, String> {
+    text.parse()
+}
+
+fn parse_positive(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 => Ok(value),
+        _ => Err(format!("'{text}' is not a positive number")),
+    }
+}
+
+fn parse_angles(text: &str) -> Result<Grid, String> {
+    let grid: Grid = text.parse()?;
+    if grid.start < 0.0 || grid.stop >= 90.0 {
+        return Err(format!("angles in '{text}' must lie in [0, 90) degrees"));
+    }
+    Ok(grid)
+}
+
+fn parse_offsets(text: &str) -> Result<Grid, String> {
+    let grid: Grid = text.parse()?;
+    if grid.start < 0.0 || grid.stop > 100.0 {
+        return Err(format!("offsets in '{text}' must lie in [0, 100] cm"));
+    }
+    Ok(grid)
+}
+
+/// The types `--types` names: `default()` when it is not given, the 36
+/// pairs for `all`.
+fn chosen_types(
+    choices: &[TypeChoice],
+    default: impl FnOnce() -> Vec<MiscalibrationType>,
+) -> Vec<MiscalibrationType> {
+    if choices.is_empty() {
+        default()
+    } else if choices.iter().any(|t| matches!(t, TypeChoice::All)) {
+        MiscalibrationType::all()
+    } else {
+        choices
+            .iter()
+            .filter_map(|t| match t {
+                TypeChoice::One(t) => Some(*t),
+                TypeChoice::All => None,
+            })
+            .collect()
+    }
+}
+
+fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
+    if text == "all" {
+        Ok(TypeChoice::All)
+    } else {
+        text.parse().map(TypeChoice::One)
+    }
+}
+
+/// Runs the command line.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version go to stdout with exit code 0, as clap prints them.
+        Err(error) if !error.use_stderr() => error.exit(),
+        // A bad flag or value: one line naming it, exit code 2.
+        Err(error) => {
+            let message = error.to_string();
+            eprintln!(
+                "{}",
+                message.lines().next().unwrap_or("error: invalid arguments")
+            );
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        None => {
+            eprintln!(
+                "servocell: no subcommand given, running the default job: run --out out (the built-in default scenario)"
+            );
+            run::run(run::RunArgs {
+                scenario: None,
+                out: PathBuf::from("out"),
+                set: Vec::new(),
+            })
+            .map(finish_interrupted)
+        }
+        Some(Command::Run(args)) => run::run(args).map(finish_interrupted),
+        Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
+        Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
+        Some(Command::Sweep(Sweep::Hybrid(args))) => {
+            hybrid::sweep_hybrid(args).map(finish_interrupted)
+        }
+        Some(Command::Detect(args)) => detect(args),
+        Some(Command::Inspect(args)) => inspect(args),
+        Some(Command::Render(args)) => render(args),
+    };
+    match result {
+        Ok(Finish::Done) => ExitCode::SUCCESS,
+        Ok(Finish::Interrupted) => ExitCode::from(130),
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn plant_and_task(common: &CommonArgs) -> Result<(KinematicPlant, StereoTask), String> {
+    let plant = KinematicPlant {
+        dt_s: common.dt,
+        t_max_s: common.t_max,
+        vmax_m_s: common.vmax,
+    };
+    let task = StereoTask::kim_section_v(common.focal)
+        .map_err(|e| format!("--focal {}: {e}", common.focal))?;
+    Ok((plant, task))
+}
+
+fn prepare_out(out: &Path) -> Result<(), String> {
+    prepare_dir(out).map_err(|e| format!("--out {}: {e}", out.display()))
+}
+
+/// How a command ended when it did not fail: exit code 0, or 130 when
+/// Ctrl-C cut it short (what it wrote is complete and says so).
+enum Finish {
+    Done,
+    Interrupted,
+}
+
+/// A progress bar of `len` steps called `unit`, labelled `what`.
+fn progress_bar(len: u64, what: &str, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, ETA {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(what.to_owned());
+    bar
+}
+
+/// `Interrupted` when Ctrl-C cut the command short.
+fn finish_interrupted(interrupted: bool) -> Finish {
+    if interrupted {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    }
+}
+
+/// `Interrupted` when the sweep skipped cases.
+fn finish(stats: &RunStats) -> Finish {
+    if stats.skipped_cases > 0 {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    }
+}
+
+/// Runs a sweep's cases under a progress bar, stopping cleanly on Ctrl-C;
+/// returns the rows of the cases that ran and the run's figures.
+fn run_with_progress<R>(
+    what: &str,
+    cases: usize,
+    run: impl FnOnce(&(dyn Fn() + Sync), &CancelFlag) -> Result<Completed<R>, SweepError>,
+) -> Result<(Vec<R>, RunStats), String> {
+    let cancel = CancelFlag::on_ctrl_c()?;
+    let bar = progress_bar(cases as u64, what, "cases");
+    let started = Instant::now();
+    let done = run(&|| bar.inc(1), &cancel).map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let stats = RunStats {
+        wall_time_s: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+        skipped_cases: done.skipped,
+    };
+    if done.interrupted() {
+        eprintln!(
+            "{what}: interrupted, {} cases did not run; writing the {} that did",
+            done.skipped,
+            done.rows.len()
+        );
+    }
+    Ok((done.rows, stats))
+}
+
+fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
+    if args.mode == SweepMode::Physics {
+        return sweep_stereo_physics(args);
+    }
+    let (plant, task) = plant_and_task(&args.common)?;
+    let types = chosen_types(&args.types, MiscalibrationType::representatives);
+    let sweep = RotationSweep {
+        laws: args.common.laws.clone(),
+        types,
+        angles_deg: args
+            .angles
+            .unwrap_or_else(|| "0:30:2".parse().expect("the default grid parses"))
+            .values(),
+        points: args.common.points as usize,
+        seed: args.common.seed,
+        plant,
+        early_exit: !args.common.no_early_exit,
+    };
+    prepare_out(&args.out)?;
+    let (rows, stats) =
+        run_with_progress("sweep stereo", sweep.case_count(), |progress, cancel| {
+            sweep.run(&task, progress, cancel)
+        })?;
+    write_rotation_report(&args.out, &sweep, &task, &rows, stats)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo: {} cases in {:.1} s; wrote results.csv, summary.md and plots to {}",
+        rows.len(),
+        stats.wall_time_s,
+        args.out.display()
+    );
+    Ok(finish(&stats))
+}
+
+fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
+    let (plant, _) = plant_and_task(&args.common)?;
+    let types = chosen_types(&args.types, || vec![MiscalibrationType::OUTWARD]);
+    let all_laws = args.common.laws.len() == KimLaw::ALL.len();
+    let sweep = PhysicsSweep {
+        laws: if all_laws {
+            vec![KimLaw::GlobalNewton, KimLaw::LocalNewton]
+        } else {
+            args.common.laws.clone()
+        },
+        types,
+        angles_deg: args
+            .angles
+            .unwrap_or_else(|| "3:11:4".parse().expect("the default grid parses"))
+            .values(),
+        starts: args.starts as usize,
+        seed: args.common.seed,
+        plant,
+    };
+    let scenario =
+        Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
+    prepare_out(&args.out)?;
+    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
+    let cancel = CancelFlag::on_ctrl_c()?;
+    let bar = progress_bar(
+        sweep.run_count() as u64,
+        "sweep stereo --mode physics",
+        "runs",
+    );
+    let started = Instant::now();
+    let done = sweep.run(
+        &scenario,
+        args.scenario.as_deref(),
+        renderer,
+        &|| bar.inc(1),
+        &cancel,
+    )?;
+    bar.finish_and_clear();
+    let wall_time_s = started.elapsed().as_secs_f64();
+    write_physics_report(&args.out, &sweep, &done.rows, done.skipped, wall_time_s)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo --mode physics: {} runs in {wall_time_s:.1} s{}; wrote physics_results.csv, summary.md and physics.png to {}",
+        done.rows.len(),
+        if done.interrupted() {
+            format!(" (interrupted, {} runs skipped)", done.skipped)
+        } else {
+            String::new()
+        },
+        args.out.display()
+    );
+    Ok(if done.interrupted() {
+        Finish::Interrupted
+    } else {
+        Finish::Done
+    })
+}
+
+fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
+    let (plant, task) = plant_and_task(&args.common)?;
+    let sweep = OffsetSweep {
+        laws: args.common.laws.clone(),
+        offsets_cm: args.offsets.values(),
+        directions: args.directions as usize,
+        points: args.common.points as usize,
+        seed: args.common.seed,
+        plant,
+        early_exit: !args.common.no_early_exit,
+    };
+    prepare_out(&args.out)?;
+    let (rows, stats) = run_with_progress(
+        "sweep stereo-offset",
+        sweep.case_count(),
+        |progress, cancel| sweep.run(&task, progress, cancel),
+    )?;
+    write_offset_report(&args.out, &sweep, &task, &rows, stats)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    println!(
+        "sweep stereo-offset: {} rows in {:.1} s; wrote offset_results.csv, summary.md and offset.png to {}",
+        rows.len(),
+        stats.wall_time_s,
+        args.out.display()
+    );
+    Ok(finish(&stats))
+}
+
+fn detect(args: DetectArgs) -> Result<Finish, String> {
+    let classes = ColorClass::parse_list(&args.colors.join(","))
+        .map_err(|e| format!("--colors {}: {e}", args.colors.join(",")))?;
+    let image = load_png(&args.image).map_err(|e| format!("{}: {e}", args.image.display()))?;
+    let report = detect_report(
+        &RgbaView::from(&image),
+        &classes,
+        &DetectorParams::default(),
+        args.repeat as usize,
+    )
+    .map_err(|e| format!("{}: {e}", args.image.display()))?;
+    print_json(&report).map(|()| Finish::Done)
+}
+
+/// Prints a value as pretty JSON on stdout; a closed pipe (`| head`) is not
+/// an error.
+fn print_json(value: &impl serde::Serialize) -> Result<(), String> {
+    use std::io::Write;
+    let json = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    match writeln!(std::io::stdout().lock(), "{json}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("stdout: {e}")),
+        _ => Ok(()),
+    }
+}
+
+fn inspect(args: InspectArgs) -> Result<Finish, String> {
+    let model = load_urdf(&args.urdf).map_err(|e| e.to_string())?;
+    let tip = match &args.tip {
+        Some(name) => model
+            .link_id(name)
+            .map_err(|e| format!("--tip {name}: {e}"))?,
+        None => model.deepest_link(),
+    };
+    let chain = model.chain_configuration(tip);
+    let mut q = vec![0.0; model.dof()];
+    if let Some(values) = &args.joints {
+        if values.len() != chain.len() {
+            return Err(format!(
+                "--joints: the chain to '{}' has {} movable joints ({}), got {} values",
+                model.link(tip).name,
+                chain.len(),
+                chain
+                    .iter()
+                    .map(|&i| model.joint(model.configuration_joints[i]).name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                values.len()
+            ));
+        }
+        for (&index, &value) in chain.iter().zip(values) {
+            q[index] = value;
+        }
+    }
+    let report = InspectReport::new(&model, tip, &chain, &q).map_err(|e| e.to_string())?;
+    print_json(&report).map(|()| Finish::Done)
+}
+
+fn render(args: RenderArgs) -> Result<Finish, String> {
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path).map_err(|e| e.to_string())?,
+        None => Scenario::default(),
+    };
+    let cell = scenario
+        .cell(args.scenario.as_deref())
+        .map_err(|e| e.to_string())?;
+    prepare_out(&args.out)?;
+    let poses = cell
+        .robot
+        .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
+        .map_err(|e| e.to_string())?;
+    let renderer = Renderer::new().map_err(|e| e.to_string())?;
+    let info = renderer.adapter_info();
+    eprintln!(
+        "render: adapter {} ({:?}, {:?})",
+        info.name, info.device_type, info.backend
+    );
+    let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link)
+        .map_err(|e| e.to_string())?;
+    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link))
+        .map_err(|e| e.to_string())?;
+    renderer
+        .render(&scene.scene, &mut views.views)
+        .map_err(|e| e.to_string())?;
+    for id in views.views.ids() {
+        let path = args.out.join(format!("{}.png", views.views.name(id)));
+        save_png_atomic(views.views.frame(id), &path)
+            .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+        println!("{}", path.display());
+    }
+    Ok(Finish::Done)
+}

@@ -1,0 +1,261 @@
+//! Tasks: perception + a law + what "converged" means, behind one
+//! interface ([`Task`]). The loop runs any task; the built-in ones are
+//! [`StereoTask`] (Kim's eye-to-hand positioning) and [`WristTask`]
+//! (Malis's eye-in-hand task), each taking any law of its kind.
+//!
+//! A user brings a law of their own by handing it to a built-in task
+//! ([`TaskLaw`], [`super::Loop::build_with_law`]), or a whole task by
+//! implementing [`Task`] ([`super::Loop::build_with_task`]).
+
+mod stereo;
+mod wrist;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+pub use stereo::{StereoConvergence, StereoTask};
+pub use wrist::{MIN_WRIST_POINTS, WristConvergence, WristTask};
+
+use super::{ArmState, Capture, RuntimeError};
+use nalgebra::Vector6;
+
+use crate::geometry::Pose;
+use crate::robot::LinkId;
+use crate::robot::resolve::ServoPoint;
+use crate::scenario::{Scenario, TaskKind};
+use crate::servo::kim::KimServo;
+use crate::servo::malis::{MalisGains, PathPlan};
+use crate::servo::{
+    EyeInHandSettings, FramedTwist, LawCommand, LawHalt, PointServoLaw, StereoServoLaw, TwistFrame,
+    eye_in_hand_law,
+};
+
+/// A task of the closed loop.
+///
+/// Every camera cycle the loop hands the task the frames it captured and
+/// the arm as measured now; the task perceives, runs its law on what it
+/// BELIEVES about its cameras, and returns the twist of a point of the arm
+/// (world frame), or why it has none. Separately, the loop asks the task
+/// for the TRUE error of the arm (which the law never sees) to decide when
+/// the run has converged.
+pub trait Task: Send {
+    /// The cameras whose frames the task reads, by name.
+    fn cameras(&self) -> Vec<String>;
+
+    /// One cycle: perception and law on `capture`, with the joints and links
+    /// measured `now` (the joints are read when the command is computed,
+    /// even when the image is older).
+    fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError>;
+
+    /// What "converged" means for this task: the TRUE error and its
+    /// tolerance (shared with the thread that judges the run).
+    fn convergence(&self) -> Arc<dyn Convergence>;
+}
+
+/// What a task's convergence is judged by: the TRUE error of the arm, which
+/// the simulator knows and the law never sees, and its tolerance.
+pub trait Convergence: Send + Sync {
+    /// The TRUE error with the arm at `world_from_link`.
+    fn true_error(&self, world_from_link: &[Pose]) -> TrueError;
+
+    /// Whether `error` is within the task's tolerance.
+    fn within_tolerance(&self, error: &TrueError) -> bool;
+}
+
+/// What one task cycle produced.
+#[derive(Clone, Debug)]
+pub struct TaskCycle {
+    /// What happened.
+    pub status: CycleStatus,
+    /// The commanded twist, world frame, of `servo_point`, (v, ω).
+    pub twist_in_world: Option<(ServoPoint, Vector6<f64>)>,
+    /// The law's command as it returned it (its own frame and task error).
+    pub law_command: Option<LawCommand>,
+    /// The image error: ‖θ_d − θ‖ for the stereo task, the RMS distance to
+    /// the reference image for the wrist task, px (NaN when unmeasured).
+    pub image_error_px: f64,
+    /// Time in detection.
+    pub detection_time: Duration,
+    /// Time in the law.
+    pub law_time: Duration,
+}
+
+/// The TRUE error a run is judged by (never seen by the law).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrueError {
+    /// Position error, m.
+    pub position_m: f64,
+    /// Rotation error, rad (0 when the task has none).
+    pub rotation_rad: f64,
+}
+
+/// The tolerance of the convergence test.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    /// Position, m.
+    pub position_m: f64,
+    /// Rotation, rad.
+    pub rotation_rad: f64,
+}
+
+impl Tolerance {
+    /// The scenario's `task.tolerance_m` and `task.tolerance_deg`.
+    pub fn of(scenario: &Scenario) -> Self {
+        Self {
+            position_m: scenario.task.tolerance_m,
+            rotation_rad: scenario.task.tolerance_deg.to_radians(),
+        }
+    }
+
+    /// Whether `error` is within it.
+    pub fn holds(&self, error: &TrueError) -> bool {
+        error.position_m < self.position_m && error.rotation_rad < self.rotation_rad
+    }
+}
+
+/// Why a cycle issued no fresh command, or that it did.
+#[derive(Clone, Debug)]
+pub enum CycleStatus {
+    /// A command was computed from this cycle's measurement (the detail
+    /// says what the law did that the twist alone does not show, e.g. that
+    /// Malis's switching rule froze the rotation).
+    Servoing(String),
+    /// The stereo target has not been measured in both cameras yet.
+    WaitingForTarget,
+    /// The features are missing (the detail says which, and why).
+    NoMeasurement(String),
+    /// The law could not produce a command.
+    LawHalted(LawHalt),
+}
+
+impl CycleStatus {
+    /// The name in `log.csv`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            CycleStatus::Servoing(_) => "servoing",
+            CycleStatus::WaitingForTarget => "waiting_for_target",
+            CycleStatus::NoMeasurement(_) => "no_measurement",
+            CycleStatus::LawHalted(_) => "law_halted",
+        }
+    }
+
+    /// The detail, empty when there is none.
+    pub fn detail(&self) -> String {
+        match self {
+            CycleStatus::Servoing(detail) | CycleStatus::NoMeasurement(detail) => detail.clone(),
+            CycleStatus::LawHalted(halt) => halt.to_string(),
+            CycleStatus::WaitingForTarget => String::new(),
+        }
+    }
+
+    /// The status of a law's halt: a missing feature is a missing
+    /// measurement, anything else a halted law.
+    pub fn from_halt(halt: LawHalt) -> Self {
+        match halt {
+            LawHalt::MissingFeature(what) => CycleStatus::NoMeasurement(what.into_owned()),
+            halt => CycleStatus::LawHalted(halt),
+        }
+    }
+}
+
+/// The law a built-in task runs.
+pub enum TaskLaw {
+    /// A law for the stereo task.
+    Stereo(Box<StereoServoLaw>),
+    /// A law for the wrist task.
+    Wrist(Box<PointServoLaw>),
+}
+
+impl TaskLaw {
+    /// The built-in law the scenario names (`kim.law` for the stereo task,
+    /// `malis.law` for the wrist task).
+    pub fn from_scenario(scenario: &Scenario) -> Self {
+        match scenario.task.kind {
+            TaskKind::Stereo => TaskLaw::Stereo(Box::new(KimServo::new(
+                scenario.kim.law,
+                scenario.kim.gain_scale,
+            ))),
+            TaskKind::Wrist => TaskLaw::Wrist(eye_in_hand_law(
+                scenario.malis.law,
+                &eye_in_hand_settings(scenario),
+            )),
+        }
+    }
+
+    /// The task kind the law is for.
+    pub fn kind(&self) -> TaskKind {
+        match self {
+            TaskLaw::Stereo(_) => TaskKind::Stereo,
+            TaskLaw::Wrist(_) => TaskKind::Wrist,
+        }
+    }
+}
+
+/// The eye-in-hand law settings of a scenario's `[malis]` table.
+pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
+    let m = &scenario.malis;
+    EyeInHandSettings {
+        gains: MalisGains {
+            lambda_v: m.lambda_v,
+            lambda_w: m.lambda_w,
+            delta: m.delta,
+            delta_ramp: m.delta_ramp,
+        },
+        plan: PathPlan {
+            duration_s: m.plan_duration_s,
+        },
+        classic_gain: m.classic_gain,
+        ibvs_depth: m.ibvs_depth,
+        reference_point: m.reference_point,
+    }
+}
+
+/// The law's clock: the time of each measurement and the time since the
+/// previous command (the nominal camera period at the first).
+#[derive(Clone, Copy, Debug)]
+pub struct LawTimer {
+    period_s: f64,
+    last_s: Option<f64>,
+}
+
+impl LawTimer {
+    /// A timer at the scenario's camera rate.
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            period_s: 1.0 / scenario.runtime.camera_hz,
+            last_s: None,
+        }
+    }
+
+    /// The clock of a law call at `t_s`.
+    pub fn clock(&mut self, t_s: f64) -> crate::servo::LawClock {
+        let dt_s = self.last_s.map_or(self.period_s, |last| t_s - last);
+        self.last_s = Some(t_s);
+        crate::servo::LawClock { t_s, dt_s }
+    }
+}
+
+/// A law's twist in world axes and the point of the arm it moves: the
+/// task's tool point for [`TwistFrame::WorldAtToolPoint`], the origin of
+/// `effector_link` (the twist rotated into world axes) for
+/// [`TwistFrame::EffectorAtOrigin`].
+pub fn twist_in_world(
+    command: &FramedTwist,
+    tool_point: ServoPoint,
+    effector_link: LinkId,
+    world_from_link: &[Pose],
+) -> (ServoPoint, Vector6<f64>) {
+    match command.frame {
+        TwistFrame::WorldAtToolPoint => (tool_point, command.twist.to_vector6()),
+        TwistFrame::EffectorAtOrigin => (
+            ServoPoint {
+                link: effector_link,
+                point_in_link: nalgebra::Point3::origin(),
+            },
+            command
+                .twist
+                .rotated(&world_from_link[effector_link.0].rotation)
+                .to_vector6(),
+        ),
+    }
+}

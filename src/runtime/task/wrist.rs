@@ -1,0 +1,259 @@
+//! Malis's eye-in-hand task: the wrist camera sees the object's markers; an
+//! eye-in-hand law moves the camera to where it took the reference image.
+//! Converged = the TRUE camera pose within tolerance of its pose at the
+//! goal.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::{Rotation3, Unit, Vector2, Vector3};
+
+use super::{
+    Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
+};
+use crate::camera::PinholeCamera;
+use crate::camera::calibration::{Believed, HandEyeMiscalibration};
+use crate::geometry::Pose;
+use crate::robot::LinkId;
+use crate::robot::resolve::ServoPoint;
+use crate::runtime::perception::{WristPerception, match_markers};
+use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
+use crate::scenario::{Cell, Scenario, WRIST};
+use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
+
+/// The fewest object markers the wrist task runs its law on (the
+/// eight-point minimum of the epipolar geometry).
+pub const MIN_WRIST_POINTS: usize = 8;
+
+/// The wrist task with any eye-in-hand law.
+pub struct WristTask {
+    perception: WristPerception,
+    law: Box<PointServoLaw>,
+    believed: EyeInHandBelief,
+    /// The reference image, object order.
+    reference_px: Vec<Vector2<f64>>,
+    /// The marker listed first in the law's features (the scenario's
+    /// `malis.reference_point`).
+    first_marker: usize,
+    effector_link: LinkId,
+    convergence: Arc<WristConvergence>,
+    timer: LawTimer,
+}
+
+/// The wrist task's TRUE error: the wrist camera's pose to the pose it had
+/// in the reference image.
+#[derive(Clone, Debug)]
+pub struct WristConvergence {
+    /// The camera's link.
+    pub camera_link: LinkId,
+    /// `world_from_camera` at the goal.
+    pub world_from_goal: Pose,
+    /// The tolerance.
+    pub tolerance: Tolerance,
+}
+
+impl Convergence for WristConvergence {
+    fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
+        let goal_from_camera = self.world_from_goal.inverse() * world_from_link[self.camera_link.0];
+        TrueError {
+            position_m: goal_from_camera.translation.vector.norm(),
+            rotation_rad: goal_from_camera.rotation.angle(),
+        }
+    }
+
+    fn within_tolerance(&self, error: &TrueError) -> bool {
+        self.tolerance.holds(error)
+    }
+}
+
+impl WristTask {
+    /// The scenario's wrist task with `law`, the arm at `world_from_link`:
+    /// the reference image is rendered with the arm at the goal (teaching
+    /// by showing), the believed camera carries the scenario's intrinsic
+    /// and hand-eye errors, and the believed reference depths its depth
+    /// error.
+    pub fn new(
+        scenario: &Scenario,
+        cell: &Cell,
+        camera: &mut CameraStage,
+        world_from_link: &[Pose],
+        law: Box<PointServoLaw>,
+    ) -> Result<Self, RuntimeError> {
+        let m = &scenario.malis;
+        let goal_joints = cell.goal_joints.as_ref().ok_or(RuntimeError::Setup {
+            key: "task.kind",
+            problem: "the wrist task needs a goal configuration".to_owned(),
+        })?;
+        let goal_poses = cell
+            .robot
+            .forward_kinematics(goal_joints, &cell.world_from_base)?
+            .world_from_link;
+        let true_camera = |world_from_link: &[Pose]| {
+            PinholeCamera::new(cell.wrist_intrinsics, world_from_link[cell.camera_link.0])
+        };
+        let expected = |camera: &PinholeCamera| -> Vec<[f64; 2]> {
+            cell.object_points
+                .iter()
+                .map(|p| {
+                    let pixel = camera.pixel_of_camera_point(&camera.point_in_camera(p));
+                    [pixel.x, pixel.y]
+                })
+                .collect()
+        };
+        // Teaching by showing: the reference image is rendered with the arm
+        // at the goal; the correspondence comes from the object model
+        // projected through the TRUE camera (a user labelling the markers
+        // once).
+        let goal_camera = true_camera(&goal_poses);
+        let reference_px: Vec<Vector2<f64>> =
+            camera.render_wrist_at(cell, &goal_poses, |frame| {
+                match_markers(frame, &scenario.object.color, &expected(&goal_camera))
+            })??;
+        let start_camera = true_camera(world_from_link);
+        let wrist_frame = camera.position(camera.views().wrist);
+        let perception = WristPerception::new(
+            &scenario.object.color,
+            &expected(&start_camera),
+            wrist_frame,
+        )?;
+
+        // The believed camera: intrinsics and hand-eye with the scenario's
+        // errors; `effector_from_camera` is the true mounting otherwise.
+        let effector_from_camera =
+            world_from_link[cell.effector_link.0].inverse() * world_from_link[cell.camera_link.0];
+        let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
+        let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
+            RuntimeError::Setup {
+                key: "malis.hand_eye_rotation_axis",
+                problem: "must not be zero".to_owned(),
+            },
+        )?;
+        let miscalibration = HandEyeMiscalibration {
+            fx: m.fx_error,
+            fy: m.fy_error,
+            du_px: m.principal_point_shift_px[0],
+            dv_px: m.principal_point_shift_px[1],
+            rotation: Rotation3::from_axis_angle(&axis, m.hand_eye_rotation_deg.to_radians()),
+            translation_m: Vector3::from(m.hand_eye_translation_m),
+        };
+        let believed_camera: Believed<PinholeCamera> = miscalibration.believe_mounted(&mounted)?;
+        let reference_depths_m = cell
+            .object_points
+            .iter()
+            .map(|point| goal_camera.point_in_camera(point).z * (1.0 + m.depth_error))
+            .collect();
+        Ok(Self {
+            perception,
+            law,
+            believed: EyeInHandBelief {
+                camera: believed_camera,
+                reference_depths_m,
+            },
+            reference_px,
+            first_marker: m.reference_point,
+            effector_link: cell.effector_link,
+            convergence: Arc::new(WristConvergence {
+                camera_link: cell.camera_link,
+                world_from_goal: *goal_camera.world_from_camera(),
+                tolerance: Tolerance::of(scenario),
+            }),
+            timer: LawTimer::new(scenario),
+        })
+    }
+
+    /// What the law believes.
+    pub fn believed(&self) -> &EyeInHandBelief {
+        &self.believed
+    }
+
+    /// The reference image, object order.
+    pub fn reference_px(&self) -> &[Vector2<f64>] {
+        &self.reference_px
+    }
+
+    /// The measured markers as the law's features: the first marker first
+    /// (when measured), then the others in object order.
+    fn features(&self, pixels: &[Option<Vector2<f64>>]) -> PointFeatures {
+        let first = self.first_marker;
+        let order = std::iter::once(first)
+            .chain((0..pixels.len()).filter(|&i| i != first))
+            .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
+        let mut features = PointFeatures::default();
+        for id in order {
+            features.ids.push(id);
+            features.current_px.push(pixels[id].expect("filtered"));
+            features.reference_px.push(self.reference_px[id]);
+        }
+        features
+    }
+}
+
+impl Task for WristTask {
+    fn cameras(&self) -> Vec<String> {
+        vec![WRIST.to_owned()]
+    }
+
+    fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError> {
+        let start = Instant::now();
+        let pixels = self.perception.perceive(capture)?;
+        let detection_time = start.elapsed();
+        let start = Instant::now();
+        let mut cycle = TaskCycle {
+            status: CycleStatus::WaitingForTarget,
+            twist_in_world: None,
+            law_command: None,
+            image_error_px: f64::NAN,
+            detection_time,
+            law_time: Default::default(),
+        };
+        let measured = pixels.iter().flatten().count();
+        if measured < MIN_WRIST_POINTS {
+            cycle.status = CycleStatus::NoMeasurement(format!(
+                "{measured} of {} object markers measured (at least {MIN_WRIST_POINTS} needed)",
+                pixels.len()
+            ));
+            cycle.law_time = start.elapsed();
+            return Ok(cycle);
+        }
+        let features = self.features(&pixels);
+        let clock = self.timer.clock(now.t_s);
+        match self.law.command(&features, &self.believed, clock) {
+            Ok(command) => {
+                cycle.image_error_px = rms_distance(&features.current_px, &features.reference_px);
+                cycle.status = CycleStatus::Servoing(command.note.to_string());
+                let tool_point = ServoPoint {
+                    link: self.effector_link,
+                    point_in_link: nalgebra::Point3::origin(),
+                };
+                cycle.twist_in_world = Some(twist_in_world(
+                    &command.twist,
+                    tool_point,
+                    self.effector_link,
+                    &now.world_from_link,
+                ));
+                cycle.law_command = Some(command);
+            }
+            Err(halt @ LawHalt::MissingFeature(_)) => cycle.status = CycleStatus::from_halt(halt),
+            Err(halt) => {
+                cycle.image_error_px = rms_distance(&features.current_px, &features.reference_px);
+                cycle.status = CycleStatus::from_halt(halt);
+            }
+        }
+        cycle.law_time = start.elapsed();
+        Ok(cycle)
+    }
+
+    fn convergence(&self) -> Arc<dyn Convergence> {
+        self.convergence.clone()
+    }
+}
+
+/// RMS distance between corresponding pixels.
+fn rms_distance(current: &[Vector2<f64>], reference: &[Vector2<f64>]) -> f64 {
+    let sum: f64 = current
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).norm_squared())
+        .sum();
+    (sum / current.len().max(1) as f64).sqrt()
+}
