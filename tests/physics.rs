@@ -284,7 +284,7 @@ fn every_real_arm_of_the_test_set_simulates_and_the_shipped_one_has_no_self_cont
         let model = load_urdf(&file).unwrap();
         // 0.1 rad or m on every joint, or mid-range where that is outside
         // the joint's limits (the Panda's fingers open to 4 cm).
-        let q: Vec<f64> = model
+        let mut q: Vec<f64> = model
             .configuration_joints
             .iter()
             .map(|&id| {
@@ -296,14 +296,39 @@ fn every_real_arm_of_the_test_set_simulates_and_the_shipped_one_has_no_self_cont
                 }
             })
             .collect();
+        // The Panda's wrist at its ready pose: at 0.1 rad the hull of its
+        // hand overlaps link 5's, and its 12 N·m effort limit cannot hold
+        // the wrist against that contact.
+        if model.name == "panda" {
+            q[5] = std::f64::consts::FRAC_PI_2;
+        }
         // No floor: at these configurations the UR5 and the xArms would rest
-        // on it.
+        // on it. PyBullet's xArm 6 has two links whose inertias violate the
+        // triangle inequality: the physics refuses it unless asked to repair.
         let params = PhysicsParams {
             floor_height_m: None,
             ..PhysicsParams::default()
         };
+        let refused = ArmSimulation::new(&model, &Pose::identity(), &q, params);
+        let pybullet_xarm = file.ends_with("xarm/xarm6_robot.urdf");
+        assert_eq!(refused.is_err(), pybullet_xarm, "{file:?}");
+        let params = PhysicsParams {
+            repair_inertia: true,
+            ..params
+        };
         let mut sim = ArmSimulation::new(&model, &Pose::identity(), &q, params)
             .unwrap_or_else(|e| panic!("{e}"));
+        let repaired: Vec<&str> = sim
+            .repaired_links()
+            .iter()
+            .map(|repair| repair.link.as_str())
+            .collect();
+        let expected: &[&str] = if pybullet_xarm {
+            &["link2", "link3"]
+        } else {
+            &[]
+        };
+        assert_eq!(repaired, expected, "{file:?}");
         for _ in 0..500 {
             sim.step();
         }

@@ -33,3 +33,8 @@ pub fn pose_from_rapier(pose: &RapierPose) -> Pose {
 pub fn vector_to_rapier(v: &nalgebra::Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
 }
+
+/// A Rapier vector as a servocell vector (f64).
+pub fn vector_from_rapier(v: &Vector) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
+}

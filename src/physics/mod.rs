@@ -20,18 +20,43 @@
 //! from the inertia it drives (the subtree's inertia about its axis with the
 //! arm stretched, the worst case) for a chosen bandwidth and damping ratio:
 //! k = I ω², c = 2 ζ I ω.
+//!
+//! **Effort limits.** Each motor's force is capped at its joint's URDF
+//! effort limit (Rapier's motor `max_force`), and the integral term stops
+//! accumulating while the motor is saturated (anti-windup). Rapier does not
+//! write a multibody motor's impulse back, so the effort a motor asks for is
+//! computed from its law at the start of each step, in the limit of a heavy
+//! link: τ = k (q_target − q) + (c + k dt)(q̇_target − q̇)
+//! ([`ArmSimulation::joint_efforts`]); it is saturated when |τ| reaches the
+//! limit, and the applied effort is τ clamped to it.
+//!
+//! **Torque control.** [`ControlMode::Torque`] removes the motors (a Rapier
+//! motor with zero gains is a rigid velocity lock, not a free joint) and
+//! applies the torques of [`ArmSimulation::apply_joint_torques`], clamped to
+//! the effort limits, as equal and opposite couples (forces for prismatic
+//! joints) on each joint's child and parent bodies; mimic followers keep a
+//! motor that tracks their leader's measured position.
+//!
+//! **Plausibility.** [`ArmSimulation::new`] refuses what Rapier cannot
+//! simulate (see [`crate::robot::InertiaProblem`] and
+//! [`PhysicsError`]), or, with [`PhysicsParams::repair_inertia`], replaces an
+//! implausible link inertia by that of its collision shapes (or of a 5 cm
+//! sphere of its mass) and says so in [`ArmSimulation::repaired_links`].
 
 mod build;
 mod convert;
+mod inertia;
 
-use nalgebra::DVector;
+use nalgebra::{DVector, Vector3};
 use rapier3d::prelude::*;
+use serde::Serialize;
 use thiserror::Error;
 
 use crate::geometry::Pose;
-use crate::robot::{LinkId, RobotError, RobotModel};
+use crate::robot::{InertiaProblem, LinkId, RobotError, RobotModel};
 
 pub use build::MotorGains;
+pub use inertia::{InertiaRepair, InertiaReplacement};
 
 /// Why the world could not be built.
 #[derive(Debug, Error)]
@@ -55,6 +80,78 @@ pub enum PhysicsError {
         /// The joint.
         joint: String,
     },
+    /// A link's mass properties cannot be simulated (and repair was not
+    /// asked for).
+    #[error(
+        "{file}: link '{link}' <inertial>: {problem}; the physics cannot simulate it (fix the URDF, or set repair_inertia to replace it by its collision shapes' inertia)"
+    )]
+    ImplausibleInertia {
+        /// The URDF file.
+        file: String,
+        /// The link.
+        link: String,
+        /// What is wrong, with the values.
+        problem: InertiaProblem,
+    },
+    /// A collision shape is too large or too small for the f32 physics.
+    #[error("{file}: link '{link}' <collision>: {problem}")]
+    ImplausibleShape {
+        /// The URDF file.
+        file: String,
+        /// The link.
+        link: String,
+        /// What is wrong, with the value.
+        problem: String,
+    },
+    /// A parameter or the initial configuration is out of range.
+    #[error("physics parameter {name} = {value}: {problem}")]
+    Parameter {
+        /// The parameter, e.g. `dt_s` or `q0[2]`.
+        name: String,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        problem: String,
+    },
+    /// A per-joint vector of the wrong length.
+    #[error("expected {expected} joint values for {what}, got {got}")]
+    ConfigurationLength {
+        /// What the values are for.
+        what: &'static str,
+        /// How many it takes (the configuration's length).
+        expected: usize,
+        /// How many were given.
+        got: usize,
+    },
+    /// Joint torques were given while the joints are motor-driven.
+    #[error("joint torques are only applied in torque control mode (call set_control_mode)")]
+    NotInTorqueMode,
+}
+
+/// How the joints are actuated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlMode {
+    /// Motors track references integrated from commanded joint velocities
+    /// ([`ArmSimulation::command_velocities`]).
+    Velocity,
+    /// Motors off; the joints carry the torques of
+    /// [`ArmSimulation::apply_joint_torques`].
+    Torque,
+}
+
+/// The effort of one joint's actuator over the last step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct JointEffort {
+    /// What the motor law (or the torque command) asked for, N·m or N.
+    pub requested: f64,
+    /// What was applied: `requested` clamped to the limit, N·m or N.
+    pub applied: f64,
+    /// The URDF effort limit (∞ when it gives none, or when limits are not
+    /// enforced), N·m or N.
+    pub limit: f64,
+    /// Whether the request reached the limit.
+    pub saturated: bool,
 }
 
 /// Parameters of the simulated world.
@@ -81,6 +178,13 @@ pub struct PhysicsParams {
     /// 2 (Rapier's default is 4) keeps the tracking the tests require and
     /// halves the step time.
     pub solver_iterations: usize,
+    /// Cap each joint's motor force (and applied torque) at its URDF effort
+    /// limit.
+    pub enforce_effort_limits: bool,
+    /// Replace link inertias the physics cannot simulate by those of their
+    /// collision shapes (or of a small sphere of their mass) instead of
+    /// refusing them; [`ArmSimulation::repaired_links`] lists them.
+    pub repair_inertia: bool,
 }
 
 impl Default for PhysicsParams {
@@ -94,6 +198,8 @@ impl Default for PhysicsParams {
             default_density: 1000.0,
             floor_height_m: Some(0.0),
             solver_iterations: 2,
+            enforce_effort_limits: true,
+            repair_inertia: false,
         }
     }
 }
@@ -118,6 +224,17 @@ struct MotorJoint {
     /// Accumulated integral correction of the reference.
     integral: f64,
     gains: MotorGains,
+    /// The effort limit applied, N·m or N (∞ when none).
+    effort_limit: f64,
+    /// The effort over the last step.
+    effort: JointEffort,
+    /// The torque (or force) commanded in torque mode, N·m or N.
+    torque_command: f64,
+    /// The bodies of the joint's parent and child links.
+    parent_body: RigidBodyHandle,
+    child_body: RigidBodyHandle,
+    /// The joint axis in the child body's frame.
+    axis_in_child: Vector3<f64>,
 }
 
 /// A mimic joint's motor: it tracks multiplier · q_ref(leader) + offset.
@@ -142,6 +259,9 @@ pub struct ArmSimulation {
     mimics: Vec<MimicMotor>,
     params: PhysicsParams,
     steps: u64,
+    mode: ControlMode,
+    /// The links whose inertia was replaced.
+    repairs: Vec<InertiaRepair>,
 }
 
 impl ArmSimulation {
@@ -164,34 +284,128 @@ impl ArmSimulation {
         }
     }
 
-    /// Advances the world by one step: integrates each reference from its
-    /// commanded velocity, sets the motors, steps Rapier.
+    /// Sets how the joints are actuated. Switching to torque control
+    /// removes the motors (torques start at zero); switching back to
+    /// velocity control holds the joints where they are.
+    pub fn set_control_mode(&mut self, mode: ControlMode) {
+        if mode == self.mode {
+            return;
+        }
+        self.mode = mode;
+        let positions = self.joint_positions();
+        for (motor, &position) in self.motors.iter_mut().zip(positions.iter()) {
+            motor.torque_command = 0.0;
+            motor.commanded_velocity = 0.0;
+            motor.velocity = 0.0;
+            motor.reference = position;
+            motor.integral = 0.0;
+            if mode == ControlMode::Torque {
+                disable_motor(&mut self.world, motor);
+            }
+        }
+    }
+
+    /// How the joints are actuated.
+    pub fn control_mode(&self) -> ControlMode {
+        self.mode
+    }
+
+    /// Sets the joint torques (N·m; N for prismatic joints; configuration
+    /// order) applied at every step until the next call, clamped to the
+    /// effort limits. Only in [`ControlMode::Torque`].
+    pub fn apply_joint_torques(&mut self, torques: &[f64]) -> Result<(), PhysicsError> {
+        if self.mode != ControlMode::Torque {
+            return Err(PhysicsError::NotInTorqueMode);
+        }
+        if torques.len() != self.motors.len() {
+            return Err(PhysicsError::ConfigurationLength {
+                what: "joint torques",
+                expected: self.motors.len(),
+                got: torques.len(),
+            });
+        }
+        for (motor, &torque) in self.motors.iter_mut().zip(torques) {
+            motor.torque_command = torque;
+        }
+        Ok(())
+    }
+
+    /// Advances the world by one step. In velocity control: integrates each
+    /// reference from its commanded velocity and sets the motors; in torque
+    /// control: applies the joint torques. Then steps Rapier.
     pub fn step(&mut self) {
         let dt = self.params.dt_s;
-        for index in 0..self.motors.len() {
-            let measured = coordinate(&self.world, &self.motors[index]);
-            let motor = &mut self.motors[index];
-            let next = motor.reference + motor.commanded_velocity * dt;
-            let clamped = next.clamp(motor.lower, motor.upper);
-            motor.velocity = if clamped == next {
-                motor.commanded_velocity
-            } else {
-                0.0
-            };
-            motor.reference = clamped;
-            drive(&mut self.world, motor, measured, dt);
+        match self.mode {
+            ControlMode::Velocity => {
+                for index in 0..self.motors.len() {
+                    let (measured, rate) = joint_state(&self.world, &self.motors[index]);
+                    let motor = &mut self.motors[index];
+                    let next = motor.reference + motor.commanded_velocity * dt;
+                    let clamped = next.clamp(motor.lower, motor.upper);
+                    motor.velocity = if clamped == next {
+                        motor.commanded_velocity
+                    } else {
+                        0.0
+                    };
+                    motor.reference = clamped;
+                    drive(&mut self.world, motor, measured, rate, dt);
+                }
+            }
+            ControlMode::Torque => self.apply_torques(),
         }
         for index in 0..self.mimics.len() {
-            let measured = coordinate(&self.world, &self.mimics[index].motor);
+            let (measured, rate) = joint_state(&self.world, &self.mimics[index].motor);
             let leader = &self.motors[self.mimics[index].leader];
-            let (reference, velocity) = (leader.reference, leader.velocity);
+            let (reference, velocity) = match self.mode {
+                ControlMode::Velocity => (leader.reference, leader.velocity),
+                ControlMode::Torque => joint_state(&self.world, leader),
+            };
             let mimic = &mut self.mimics[index];
             mimic.motor.reference = reference * mimic.multiplier + mimic.offset;
             mimic.motor.velocity = velocity * mimic.multiplier;
-            drive(&mut self.world, &mut mimic.motor, measured, dt);
+            drive(&mut self.world, &mut mimic.motor, measured, rate, dt);
         }
         self.world.step();
         self.steps += 1;
+    }
+
+    /// Torque control: each joint's torque as a couple on its child and
+    /// parent bodies (a force pair at the child's centre of mass for a
+    /// prismatic joint), replacing last step's.
+    fn apply_torques(&mut self) {
+        for motor in &self.motors {
+            for handle in [motor.parent_body, motor.child_body] {
+                if let Some(body) = self.world.bodies.get_mut(handle) {
+                    body.reset_forces(false);
+                    body.reset_torques(false);
+                }
+            }
+        }
+        for motor in &mut self.motors {
+            let applied = motor
+                .torque_command
+                .clamp(-motor.effort_limit, motor.effort_limit);
+            motor.effort = JointEffort {
+                requested: motor.torque_command,
+                applied,
+                limit: motor.effort_limit,
+                saturated: motor.torque_command.abs() >= motor.effort_limit,
+            };
+            let child = &self.world.bodies[motor.child_body];
+            let axis_world =
+                convert::pose_from_rapier(child.position()).rotation * motor.axis_in_child;
+            let effort = convert::vector_to_rapier(&(axis_world * applied));
+            let child_com = child.center_of_mass();
+            let linear = motor.axis == JointAxis::LinX;
+            for (handle, sign) in [(motor.child_body, 1.0), (motor.parent_body, -1.0)] {
+                let body = &mut self.world.bodies[handle];
+                if linear {
+                    body.add_force_at_point(effort * sign, child_com, false);
+                } else {
+                    body.add_torque(effort * sign, false);
+                }
+            }
+        }
     }
 
     /// Simulated time, s.
@@ -260,6 +474,26 @@ impl ArmSimulation {
             * body_from_link
     }
 
+    /// The effort of each joint's actuator over the last step
+    /// (configuration order; zero before the first step).
+    pub fn joint_efforts(&self) -> Vec<JointEffort> {
+        self.motors.iter().map(|motor| motor.effort).collect()
+    }
+
+    /// The configuration indices of the joints whose actuator was saturated
+    /// at its effort limit during the last step.
+    pub fn saturated_joints(&self) -> Vec<usize> {
+        (0..self.motors.len())
+            .filter(|&index| self.motors[index].effort.saturated)
+            .collect()
+    }
+
+    /// The links whose implausible inertia was replaced
+    /// ([`PhysicsParams::repair_inertia`]), in link order.
+    pub fn repaired_links(&self) -> &[InertiaRepair] {
+        &self.repairs
+    }
+
     /// The gains of each joint's motor (configuration order).
     pub fn motor_gains(&self) -> Vec<MotorGains> {
         self.motors.iter().map(|motor| motor.gains).collect()
@@ -281,21 +515,46 @@ impl ArmSimulation {
     }
 }
 
-/// The joint coordinate a motor drives, as Rapier measures it.
-fn coordinate(world: &PhysicsWorld, motor: &MotorJoint) -> f64 {
+/// The joint coordinate a motor drives and its rate, as Rapier measures
+/// them.
+fn joint_state(world: &PhysicsWorld, motor: &MotorJoint) -> (f64, f64) {
     world
         .multibody_joints
         .get(motor.handle)
-        .and_then(|(multibody, link)| multibody.link(link))
-        .map_or(0.0, |link| {
-            f64::from(link.joint().coords()[motor.coordinate])
+        .and_then(|(multibody, link)| Some((multibody, multibody.link(link)?)))
+        .map_or((0.0, 0.0), |(multibody, link)| {
+            (
+                f64::from(link.joint().coords()[motor.coordinate]),
+                f64::from(multibody.joint_velocity(link)[0]),
+            )
         })
 }
 
-/// Updates the integral term from the tracking error and sets the motor:
-/// target q_ref + integral, velocity the reference's.
-fn drive(world: &mut PhysicsWorld, motor: &mut MotorJoint, measured: f64, dt: f64) {
-    motor.integral += motor.gains.integral_rate * (motor.reference - measured) * dt;
+/// The joint coordinate a motor drives, as Rapier measures it.
+fn coordinate(world: &PhysicsWorld, motor: &MotorJoint) -> f64 {
+    joint_state(world, motor).0
+}
+
+/// Sets the motor to target q_ref + integral at the reference's velocity,
+/// records the effort its law asks for (module docs), and updates the
+/// integral term from the tracking error unless the motor is saturated.
+fn drive(world: &mut PhysicsWorld, motor: &mut MotorJoint, measured: f64, rate: f64, dt: f64) {
+    let integral = motor.integral + motor.gains.integral_rate * (motor.reference - measured) * dt;
+    let MotorGains {
+        stiffness, damping, ..
+    } = motor.gains;
+    let requested = stiffness * (motor.reference + integral - measured)
+        + (damping + stiffness * dt) * (motor.velocity - rate);
+    let saturated = requested.abs() >= motor.effort_limit;
+    motor.effort = JointEffort {
+        requested,
+        applied: requested.clamp(-motor.effort_limit, motor.effort_limit),
+        limit: motor.effort_limit,
+        saturated,
+    };
+    if !saturated {
+        motor.integral = integral;
+    }
     if let Some((multibody, link)) = world.multibody_joints.get_mut(motor.handle)
         && let Some(link) = multibody.link_mut(link)
     {
@@ -303,8 +562,17 @@ fn drive(world: &mut PhysicsWorld, motor: &mut MotorJoint, measured: f64, dt: f6
             motor.axis,
             (motor.reference + motor.integral) as Real,
             motor.velocity as Real,
-            motor.gains.stiffness as Real,
-            motor.gains.damping as Real,
+            stiffness as Real,
+            damping as Real,
         );
+    }
+}
+
+/// Removes a joint's motor: the joint is free (up to its limits).
+fn disable_motor(world: &mut PhysicsWorld, motor: &MotorJoint) {
+    if let Some((multibody, link)) = world.multibody_joints.get_mut(motor.handle)
+        && let Some(link) = multibody.link_mut(link)
+    {
+        link.joint.data.motor_axes.remove(motor.axis.into());
     }
 }

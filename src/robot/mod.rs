@@ -22,7 +22,7 @@ use thiserror::Error;
 
 use crate::geometry::Pose;
 
-pub use urdf::{MeshSearchPath, load_urdf, parse_urdf};
+pub use urdf::{LIMITS, LoadLimits, MeshSearchPath, load_urdf, parse_urdf};
 
 /// Index of a link in [`RobotModel::links`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -72,6 +72,14 @@ pub enum RobotError {
         /// The links it has, comma-separated.
         known: String,
     },
+    /// The file is larger than the loader accepts (see [`urdf::LIMITS`]).
+    #[error("{file}: too large to load: {problem}")]
+    TooLarge {
+        /// The URDF file.
+        file: PathBuf,
+        /// Which bound it exceeds, with the count and the bound.
+        problem: String,
+    },
     /// A configuration of the wrong length.
     #[error("{file}: expected {expected} joint values for {what}, got {got}")]
     ConfigurationLength {
@@ -84,6 +92,119 @@ pub enum RobotError {
         /// How many were given.
         got: usize,
     },
+}
+
+/// A link's mass properties that the kinematics accepts but a dynamics
+/// simulation cannot use as they are (the physics refuses them, or repairs
+/// them when asked).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "problem", rename_all = "snake_case")]
+pub enum InertiaProblem {
+    /// The mass is not in [[`MIN_MASS_KG`], [`MAX_MASS_KG`]] (negative,
+    /// below a milligram, or above a thousand tonnes).
+    Mass {
+        /// The URDF's mass, kg.
+        mass_kg: f64,
+    },
+    /// A principal moment of the inertia tensor is not positive, or lies
+    /// outside [[`MIN_PRINCIPAL_MOMENT`], [`MAX_PRINCIPAL_MOMENT`]].
+    NotPositiveDefinite {
+        /// The smallest principal moment, kg·m².
+        min_moment: f64,
+        /// The largest principal moment, kg·m².
+        max_moment: f64,
+    },
+    /// The principal moments violate the triangle inequality (the largest
+    /// exceeds the sum of the other two by more than
+    /// [`TRIANGLE_TOLERANCE`] of it): no mass distribution has them.
+    TriangleInequality {
+        /// The principal moments, ascending, kg·m².
+        moments: [f64; 3],
+    },
+    /// The centre of mass lies more than [`MAX_ORIGIN_M`] from the link
+    /// frame.
+    ComOrigin {
+        /// Its distance from the link frame, m.
+        distance_m: f64,
+    },
+}
+
+/// The smallest mass the physics accepts for one link, kg (Rapier computes
+/// in f32: much lighter links make its inverse masses overflow).
+pub const MIN_MASS_KG: f64 = 1e-6;
+/// The largest mass the physics accepts for one link, kg.
+pub const MAX_MASS_KG: f64 = 1e6;
+/// The smallest principal moment of inertia the physics accepts, kg·m²
+/// (Rapier computes in f32: smaller moments make its inverse inertia
+/// overflow).
+pub const MIN_PRINCIPAL_MOMENT: f64 = 1e-12;
+/// The largest principal moment of inertia the physics accepts, kg·m².
+pub const MAX_PRINCIPAL_MOMENT: f64 = 1e6;
+/// The relative slack of the triangle inequality check on principal moments
+/// (rounding in a URDF's printed digits).
+pub const TRIANGLE_TOLERANCE: f64 = 1e-6;
+/// The largest distance of any `<origin>` from its frame, m: no workcell is
+/// a kilometre across, and beyond it f32 physics loses millimetres.
+/// Joint and geometry origins beyond it are load errors; an inertial origin
+/// beyond it is an [`InertiaProblem::ComOrigin`].
+pub const MAX_ORIGIN_M: f64 = 1e3;
+
+impl std::fmt::Display for InertiaProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InertiaProblem::Mass { mass_kg } => write!(
+                f,
+                "mass {mass_kg} kg is not in [{MIN_MASS_KG}, {MAX_MASS_KG}] kg"
+            ),
+            InertiaProblem::NotPositiveDefinite {
+                min_moment,
+                max_moment,
+            } => write!(
+                f,
+                "inertia is not positive definite within [{MIN_PRINCIPAL_MOMENT}, {MAX_PRINCIPAL_MOMENT}] kg·m² (principal moments {min_moment} to {max_moment} kg·m²)"
+            ),
+            InertiaProblem::TriangleInequality { moments } => write!(
+                f,
+                "principal moments {} kg·m² violate the triangle inequality ({} > {} + {})",
+                format_moments(moments),
+                moments[2],
+                moments[0],
+                moments[1]
+            ),
+            InertiaProblem::ComOrigin { distance_m } => write!(
+                f,
+                "centre of mass {distance_m} m from the link frame (more than {MAX_ORIGIN_M} m)"
+            ),
+        }
+    }
+}
+
+fn format_moments(moments: &[f64; 3]) -> String {
+    format!("[{}, {}, {}]", moments[0], moments[1], moments[2])
+}
+
+/// Something a URDF says that loading accepts but that deserves attention.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "warning", rename_all = "snake_case")]
+pub enum RobotWarning {
+    /// A link's mass properties are physically implausible.
+    ImplausibleInertia {
+        /// The link.
+        link: String,
+        /// What is wrong.
+        #[serde(flatten)]
+        problem: InertiaProblem,
+    },
+}
+
+impl std::fmt::Display for RobotWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RobotWarning::ImplausibleInertia { link, problem } => {
+                write!(f, "link '{link}' <inertial>: {problem}")
+            }
+        }
+    }
 }
 
 /// The kind of a joint, with what it needs.
@@ -221,9 +342,59 @@ pub struct Inertial {
     pub link_from_com: Pose,
     /// The inertia tensor about the centre of mass, in that frame, kg·m².
     pub inertia: Matrix3<f64>,
-    /// Whether the URDF gave these (false: estimated from collision
-    /// geometry, or a default for links with none).
+    /// Whether the URDF gave these (a non-zero mass; false: estimated from
+    /// collision geometry, or a default for links with none).
     pub from_urdf: bool,
+}
+
+impl Inertial {
+    /// Whether a dynamics simulation can use these mass properties: a
+    /// mass in [[`MIN_MASS_KG`], [`MAX_MASS_KG`]], a positive-definite inertia whose principal
+    /// moments are bounded and satisfy the triangle inequality, and a centre
+    /// of mass within [`MAX_ORIGIN_M`]. Mass properties not from the URDF
+    /// are not checked (the physics makes its own).
+    pub fn plausibility(&self) -> Result<(), InertiaProblem> {
+        if !self.from_urdf {
+            return Ok(());
+        }
+        if !(MIN_MASS_KG..=MAX_MASS_KG).contains(&self.mass_kg) {
+            return Err(InertiaProblem::Mass {
+                mass_kg: self.mass_kg,
+            });
+        }
+        let distance_m = self.link_from_com.translation.vector.norm();
+        if !(distance_m <= MAX_ORIGIN_M) {
+            return Err(InertiaProblem::ComOrigin { distance_m });
+        }
+        let moments = self.principal_moments();
+        let [min_moment, _, max_moment] = moments;
+        if !(min_moment >= MIN_PRINCIPAL_MOMENT && max_moment <= MAX_PRINCIPAL_MOMENT) {
+            return Err(InertiaProblem::NotPositiveDefinite {
+                min_moment,
+                max_moment,
+            });
+        }
+        if moments[0] + moments[1] < moments[2] * (1.0 - TRIANGLE_TOLERANCE) {
+            return Err(InertiaProblem::TriangleInequality { moments });
+        }
+        Ok(())
+    }
+
+    /// The principal moments of the inertia tensor, ascending, kg·m² (NaN
+    /// for a tensor with non-finite entries).
+    pub fn principal_moments(&self) -> [f64; 3] {
+        if !self.inertia.iter().all(|v| v.is_finite()) {
+            return [f64::NAN; 3];
+        }
+        let mut moments: [f64; 3] = self
+            .inertia
+            .symmetric_eigenvalues()
+            .as_slice()
+            .try_into()
+            .expect("a 3 × 3 matrix has three eigenvalues");
+        moments.sort_by(f64::total_cmp);
+        moments
+    }
 }
 
 /// A link of the tree.
@@ -258,6 +429,8 @@ pub struct RobotModel {
     pub root: LinkId,
     /// Independent movable joints, in configuration order.
     pub configuration_joints: Vec<JointId>,
+    /// What loading accepted but warned about.
+    warnings: Vec<RobotWarning>,
 }
 
 impl RobotModel {
@@ -334,6 +507,12 @@ impl RobotModel {
             .map(LinkId)
             .max_by_key(|&id| (self.joints_to(id).len(), std::cmp::Reverse(id.0)))
             .unwrap_or(self.root)
+    }
+
+    /// What loading accepted but warned about (also logged at load), in
+    /// link order.
+    pub fn warnings(&self) -> &[RobotWarning] {
+        &self.warnings
     }
 
     /// The file the model came from.

@@ -10,14 +10,30 @@
 //! layout PyBullet's data uses). `file://PATH` and plain paths are taken
 //! relative to the URDF's folder. The first file that exists wins; none is
 //! an error naming the link and the file.
+//!
+//! **Size.** Before the XML reaches urdf-rs (whose parsers recurse once per
+//! nesting level and overflow the stack at a few ten thousand levels), a
+//! linear pre-scan bounds the nesting depth, the element count and the link
+//! count by [`LIMITS`]; beyond them loading fails with
+//! [`RobotError::TooLarge`]. Building the tree is linear in the number of
+//! links and joints.
+//!
+//! **Plausibility.** Non-finite numbers, joint and geometry origins farther
+//! than [`MAX_ORIGIN_M`] from their frames, limits out of order and negative
+//! velocity or effort limits are errors. Implausible mass properties
+//! (negative mass, an inertia that is not positive definite or violates the
+//! triangle inequality, a far centre of mass) only matter to dynamics: they
+//! load with a [`RobotWarning`] (see [`RobotModel::warnings`], also logged),
+//! and the physics refuses or repairs them.
 
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{
-    Inertial, Joint, JointId, JointKind, JointLimits, Link, LinkGeometry, LinkId, Mimic,
-    RobotError, RobotModel, Shape,
+    Inertial, Joint, JointId, JointKind, JointLimits, Link, LinkGeometry, LinkId, MAX_ORIGIN_M,
+    Mimic, RobotError, RobotModel, RobotWarning, Shape,
 };
 use crate::geometry::Pose;
 
@@ -41,6 +57,27 @@ impl MeshSearchPath {
     }
 }
 
+/// Bounds on the size of a URDF the loader accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoadLimits {
+    /// The deepest nesting of XML elements (a URDF needs 5 or 6:
+    /// robot, link, visual, geometry, mesh).
+    pub max_depth: usize,
+    /// The most XML elements in the file.
+    pub max_elements: usize,
+    /// The most links of the robot.
+    pub max_links: usize,
+}
+
+/// The bounds [`parse_urdf`] applies: 100 levels of nesting, 1,000,000
+/// elements, 10,000 links (the largest real robot descriptions have a few
+/// hundred links; a 10,000-link chain loads in well under a second).
+pub const LIMITS: LoadLimits = LoadLimits {
+    max_depth: 100,
+    max_elements: 1_000_000,
+    max_links: 10_000,
+};
+
 /// Loads and validates the URDF at `path`, resolving meshes with the
 /// environment's search path.
 pub fn load_urdf(path: &Path) -> Result<RobotModel, RobotError> {
@@ -58,6 +95,10 @@ pub fn parse_urdf(
     file: &Path,
     search: &MeshSearchPath,
 ) -> Result<RobotModel, RobotError> {
+    check_size(text, &LIMITS).map_err(|problem| RobotError::TooLarge {
+        file: file.to_path_buf(),
+        problem,
+    })?;
     let robot = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
         file: file.to_path_buf(),
         message: e.to_string(),
@@ -84,35 +125,36 @@ impl Builder<'_> {
             return Err(self.invalid(format!("robot '{}'", robot.name), "has no links"));
         }
         let mut links = Vec::with_capacity(robot.links.len());
+        let mut link_ids = HashMap::with_capacity(robot.links.len());
+        let mut warnings = Vec::new();
         for (index, link) in robot.links.iter().enumerate() {
-            if robot.links[..index]
-                .iter()
-                .any(|other| other.name == link.name)
-            {
+            if link_ids.insert(link.name.as_str(), LinkId(index)).is_some() {
                 return Err(self.invalid(format!("link '{}'", link.name), "is declared twice"));
             }
-            links.push(self.link(link, robot)?);
+            let link = self.link(link, robot)?;
+            if let Err(problem) = link.inertial.plausibility() {
+                let warning = RobotWarning::ImplausibleInertia {
+                    link: link.name.clone(),
+                    problem,
+                };
+                log::warn!("{}: {warning}", self.file.display());
+                warnings.push(warning);
+            }
+            links.push(link);
         }
         let link_id = |name: &str, joint: &str, role: &str| {
-            robot
-                .links
-                .iter()
-                .position(|link| link.name == name)
-                .map(LinkId)
-                .ok_or_else(|| {
-                    self.invalid(
-                        format!("joint '{joint}'"),
-                        format!("its {role} link '{name}' does not exist"),
-                    )
-                })
+            link_ids.get(name).copied().ok_or_else(|| {
+                self.invalid(
+                    format!("joint '{joint}'"),
+                    format!("its {role} link '{name}' does not exist"),
+                )
+            })
         };
         let axis_declared = joints_with_axis(text);
         let mut joints = Vec::with_capacity(robot.joints.len());
-        for (index, joint) in robot.joints.iter().enumerate() {
-            if robot.joints[..index]
-                .iter()
-                .any(|other| other.name == joint.name)
-            {
+        let mut joint_names = HashSet::with_capacity(robot.joints.len());
+        for joint in &robot.joints {
+            if !joint_names.insert(joint.name.as_str()) {
                 return Err(self.invalid(format!("joint '{}'", joint.name), "is declared twice"));
             }
             let parent = link_id(&joint.parent.link, &joint.name, "parent")?;
@@ -181,6 +223,7 @@ impl Builder<'_> {
             joints,
             root,
             configuration_joints: Vec::new(),
+            warnings,
         };
         self.resolve_mimics(robot, &mut model)?;
         Ok(model)
@@ -191,12 +234,17 @@ impl Builder<'_> {
         robot: &urdf_rs::Robot,
         model: &mut RobotModel,
     ) -> Result<(), RobotError> {
+        let joint_ids: HashMap<&str, usize> = robot
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(index, joint)| (joint.name.as_str(), index))
+            .collect();
         for (index, joint) in robot.joints.iter().enumerate() {
             let Some(mimic) = &joint.mimic else { continue };
-            let leader = robot
-                .joints
-                .iter()
-                .position(|other| other.name == mimic.joint)
+            let leader = joint_ids
+                .get(mimic.joint.as_str())
+                .copied()
                 .ok_or_else(|| {
                     self.invalid(
                         format!("joint '{}'", joint.name),
@@ -209,11 +257,19 @@ impl Builder<'_> {
                     format!("mimics '{}', which is fixed or itself a mimic", mimic.joint),
                 ));
             }
+            let multiplier = mimic.multiplier.unwrap_or(1.0);
+            let offset = mimic.offset.unwrap_or(0.0);
+            if !(multiplier.is_finite() && offset.is_finite()) {
+                return Err(self.invalid(
+                    format!("joint '{}' <mimic>", joint.name),
+                    format!("multiplier {multiplier} or offset {offset} is not finite"),
+                ));
+            }
             if model.joints[index].kind.is_movable() {
                 model.joints[index].mimic = Some(Mimic {
                     leader: JointId(leader),
-                    multiplier: mimic.multiplier.unwrap_or(1.0),
-                    offset: mimic.offset.unwrap_or(0.0),
+                    multiplier,
+                    offset,
                 });
             }
         }
@@ -256,35 +312,49 @@ impl Builder<'_> {
                 format!("is {kind:?} but has no <axis>; write the axis it turns about, e.g. <axis xyz=\"0 0 1\"/>").to_lowercase(),
             ));
         }
-        let axis = Vector3::from(joint.axis.xyz.0);
         let axis = if kind.is_movable() {
-            Unit::try_new(axis, 1e-9).ok_or_else(|| {
-                self.invalid(
-                    format!("joint '{}' <axis>", joint.name),
-                    format!("{:?} has no direction", joint.axis.xyz.0),
-                )
-            })?
+            self.axis(joint)?
         } else {
             Vector3::x_axis()
         };
-        let limit = &joint.limit;
-        let positive_or_infinite = |value: f64| if value > 0.0 { value } else { f64::INFINITY };
         let (lower, upper) = match kind {
             // urdf-rs reads a missing <limit> as [0, 0] before URDF 1.2 and
             // as ±∞ after: both mean "no position limit", not "locked".
             JointKind::Revolute | JointKind::Prismatic
-                if !(limit.lower == 0.0 && limit.upper == 0.0) =>
+                if !(joint.limit.lower == 0.0 && joint.limit.upper == 0.0) =>
             {
-                (limit.lower, limit.upper)
+                (joint.limit.lower, joint.limit.upper)
             }
             _ => (f64::NEG_INFINITY, f64::INFINITY),
         };
-        if lower > upper || lower.is_nan() || upper.is_nan() {
+        let limit_element = || format!("joint '{}' <limit>", joint.name);
+        if lower.is_nan() || upper.is_nan() {
             return Err(self.invalid(
-                format!("joint '{}' <limit>", joint.name),
+                limit_element(),
+                format!("lower {lower} or upper {upper} is not a number"),
+            ));
+        }
+        if lower > upper {
+            return Err(self.invalid(
+                limit_element(),
                 format!("lower {lower} is above upper {upper}"),
             ));
         }
+        // Zero (or no attribute) means "not given": unlimited.
+        let rate_limit = |name: &str, value: f64| {
+            if value > 0.0 {
+                Ok(value)
+            } else if value == 0.0 {
+                Ok(f64::INFINITY)
+            } else {
+                Err(self.invalid(
+                    limit_element(),
+                    format!("{name} limit {value} must be positive (or 0 or absent for none)"),
+                ))
+            }
+        };
+        let velocity = rate_limit("velocity", joint.limit.velocity)?;
+        let effort = rate_limit("effort", joint.limit.effort)?;
         Ok(Joint {
             name: joint.name.clone(),
             kind,
@@ -295,14 +365,39 @@ impl Builder<'_> {
             limits: JointLimits {
                 lower,
                 upper,
-                velocity: positive_or_infinite(limit.velocity),
-                effort: positive_or_infinite(limit.effort),
+                velocity,
+                effort,
             },
             mimic: None,
             configuration_index: None,
         })
     }
 
+    /// The unit axis of a movable joint. Scaled by its largest component
+    /// before normalising, so that neither huge nor tiny components
+    /// overflow.
+    fn axis(&self, joint: &urdf_rs::Joint) -> Result<Unit<Vector3<f64>>, RobotError> {
+        let axis = Vector3::from(joint.axis.xyz.0);
+        let element = || format!("joint '{}' <axis>", joint.name);
+        if !axis.iter().all(|v| v.is_finite()) {
+            return Err(self.invalid(element(), format!("{:?} is not finite", joint.axis.xyz.0)));
+        }
+        let largest = axis.amax();
+        let direction = if largest > 0.0 {
+            Unit::try_new(axis / largest, 1e-9)
+        } else {
+            None
+        };
+        direction.ok_or_else(|| {
+            self.invalid(
+                element(),
+                format!("{:?} has no direction", joint.axis.xyz.0),
+            )
+        })
+    }
+
+    /// A finite pose; unless it is an inertial origin (checked by
+    /// [`Inertial::plausibility`]), within [`MAX_ORIGIN_M`] of its frame.
     fn pose(&self, origin: &urdf_rs::Pose, element: &str) -> Result<Pose, RobotError> {
         let [x, y, z] = origin.xyz.0;
         let [roll, pitch, yaw] = origin.rpy.0;
@@ -310,6 +405,13 @@ impl Builder<'_> {
             return Err(self.invalid(
                 format!("{element} <origin>"),
                 "has a value that is not finite",
+            ));
+        }
+        let distance_m = Vector3::new(x, y, z).norm();
+        if !element.ends_with("<inertial>") && !(distance_m <= MAX_ORIGIN_M) {
+            return Err(self.invalid(
+                format!("{element} <origin>"),
+                format!("is {distance_m} m from its frame (more than {MAX_ORIGIN_M} m)"),
             ));
         }
         Ok(pose_from_xyz_rpy([x, y, z], [roll, pitch, yaw]))
@@ -355,10 +457,10 @@ impl Builder<'_> {
             i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
         );
         let mass_kg = link.inertial.mass.value;
-        if !(mass_kg >= 0.0 && mass_kg.is_finite() && inertia.iter().all(|v| v.is_finite())) {
+        if !(mass_kg.is_finite() && inertia.iter().all(|v| v.is_finite())) {
             return Err(self.invalid(
                 format!("{element} <inertial>"),
-                format!("mass {mass_kg} or inertia is not a finite non-negative value"),
+                format!("mass {mass_kg} or an inertia entry is not finite"),
             ));
         }
         Ok(Link {
@@ -370,7 +472,7 @@ impl Builder<'_> {
                 link_from_com: self
                     .pose(&link.inertial.origin, &format!("{element} <inertial>"))?,
                 inertia,
-                from_urdf: mass_kg > 0.0,
+                from_urdf: mass_kg != 0.0,
             },
             visuals,
             collisions,
@@ -417,7 +519,15 @@ impl Builder<'_> {
                         ),
                     )
                 })?,
-                scale: scale.as_ref().map_or([1.0; 3], |s| s.0),
+                scale: match scale.as_ref().map_or([1.0; 3], |s| s.0) {
+                    scale if scale.iter().all(|v| v.is_finite()) => scale,
+                    scale => {
+                        return Err(self.invalid(
+                            format!("{element} <mesh>"),
+                            format!("scale {scale:?} is not finite"),
+                        ));
+                    }
+                },
             },
         })
     }
@@ -471,11 +581,84 @@ impl Builder<'_> {
     }
 }
 
+/// Checks, in one linear pass over the XML text, that its nesting depth,
+/// element count and link count (`<link>` children of the root) are within
+/// `limits`; the problem otherwise. Comments, CDATA, processing
+/// instructions and declarations are skipped, quoted attribute values may
+/// hold `>`. Malformed XML is left for the parser to report.
+fn check_size(text: &str, limits: &LoadLimits) -> Result<(), String> {
+    let bytes = text.as_bytes();
+    let skip_past = |from: usize, end: &[u8]| {
+        bytes[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(bytes.len(), |at| from + at + end.len())
+    };
+    let (mut depth, mut elements, mut links) = (0usize, 0usize, 0usize);
+    let mut at = 0;
+    while let Some(offset) = bytes[at..].iter().position(|&b| b == b'<') {
+        let start = at + offset;
+        let rest = &bytes[start..];
+        at = if rest.starts_with(b"<!--") {
+            skip_past(start, b"-->")
+        } else if rest.starts_with(b"<![CDATA[") {
+            skip_past(start, b"]]>")
+        } else if rest.starts_with(b"<?") {
+            skip_past(start, b"?>")
+        } else if rest.starts_with(b"<!") {
+            skip_past(start, b">")
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            skip_past(start, b">")
+        } else {
+            // An opening tag: find its end outside quoted values.
+            let mut quote = None;
+            let mut end = bytes.len();
+            for (i, &b) in rest.iter().enumerate().skip(1) {
+                match (quote, b) {
+                    (None, b'"' | b'\'') => quote = Some(b),
+                    (Some(q), _) if b == q => quote = None,
+                    (None, b'>') => {
+                        end = start + i;
+                        break;
+                    }
+                    _ => {}
+                }
+            }
+            elements += 1;
+            let name_end = rest[1..]
+                .iter()
+                .position(|b| b.is_ascii_whitespace() || matches!(b, b'>' | b'/'))
+                .map_or(rest.len(), |n| n + 1);
+            if depth == 1 && &rest[1..name_end] == b"link" {
+                links += 1;
+            }
+            if end < bytes.len() && bytes[end - 1] != b'/' {
+                depth += 1;
+            }
+            if depth > limits.max_depth {
+                return Err(format!(
+                    "XML elements nested more than {} deep",
+                    limits.max_depth
+                ));
+            }
+            (end + 1).min(bytes.len())
+        };
+        if elements > limits.max_elements {
+            return Err(format!("more than {} XML elements", limits.max_elements));
+        }
+        if links > limits.max_links {
+            return Err(format!("more than {} links", limits.max_links));
+        }
+    }
+    Ok(())
+}
+
 /// The names of the joints whose element has an `<axis>` child. urdf-rs
 /// fills in (1, 0, 0) for a missing axis; we refuse movable joints without
 /// one rather than guess.
-fn joints_with_axis(text: &str) -> Vec<String> {
-    let mut names = Vec::new();
+fn joints_with_axis(text: &str) -> HashSet<String> {
+    let mut names = HashSet::new();
     let mut rest = text;
     while let Some(start) = rest.find("<joint") {
         rest = &rest[start + "<joint".len()..];
@@ -495,7 +678,7 @@ fn joints_with_axis(text: &str) -> Vec<String> {
         if let Some(name) = name
             && rest[tag_end..body_end].contains("<axis")
         {
-            names.push(name.to_owned());
+            names.insert(name.to_owned());
         }
         rest = &rest[body_end..];
     }
