@@ -354,3 +354,395 @@ fn every_real_arm_of_the_test_set_simulates_and_the_shipped_one_has_no_self_cont
     }
     assert_eq!(sim.self_contacts(), 0);
 }
+
+/// The shipped arm's URDF text.
+fn shipped_text() -> String {
+    std::fs::read_to_string(shipped_path()).unwrap()
+}
+
+fn shipped_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("urdf/servocell_arm.urdf")
+}
+
+/// The shipped URDF with the first `old` after `anchor` replaced by `new`.
+fn mutated(text: &str, anchor: &str, old: &str, new: &str) -> String {
+    let start = text.find(anchor).unwrap_or_else(|| panic!("no {anchor}"));
+    let at = start
+        + text[start..]
+            .find(old)
+            .unwrap_or_else(|| panic!("no {old} after {anchor}"));
+    format!("{}{new}{}", &text[..at], &text[at + old.len()..])
+}
+
+fn parse_text(text: &str) -> Result<RobotModel, servocell::robot::RobotError> {
+    servocell::robot::parse_urdf(
+        text,
+        &shipped_path(),
+        &servocell::robot::MeshSearchPath::default(),
+    )
+}
+
+/// What became of one mutated URDF.
+#[derive(Debug, PartialEq)]
+enum Outcome {
+    LoadError,
+    PhysicsError,
+    Simulated,
+}
+
+/// Loads `text`, builds the physics at q = 0 and steps it 100 times,
+/// checking the state stays finite.
+fn load_build_and_step(text: &str, params: PhysicsParams) -> Outcome {
+    let Ok(model) = parse_text(text) else {
+        return Outcome::LoadError;
+    };
+    let q0 = vec![0.0; model.dof()];
+    let Ok(mut sim) = ArmSimulation::new(&model, &Pose::identity(), &q0, params) else {
+        return Outcome::PhysicsError;
+    };
+    sim.command_velocities(&vec![0.5; model.dof()]);
+    for _ in 0..100 {
+        sim.step();
+    }
+    let finite = sim.joint_positions().iter().all(|v| v.is_finite())
+        && sim.joint_velocities().iter().all(|v| v.is_finite())
+        && sim
+            .link_poses()
+            .iter()
+            .all(|pose| pose.translation.vector.iter().all(|v| v.is_finite()));
+    assert!(finite, "non-finite state after 100 steps");
+    Outcome::Simulated
+}
+
+#[test]
+fn no_mutation_of_the_shipped_urdf_panics_the_physics() {
+    let text = shipped_text();
+    let upper_arm = r#"<link name="upper_arm_link">"#;
+    let inertia = r#"ixx="0.105787" ixy="0" ixz="0" iyy="0.105787" iyz="0" izz="0.009075""#;
+    let elbow = r#"<joint name="elbow""#;
+    let limit = r#"lower="-2.792527" upper="2.792527" effort="80" velocity="2.5""#;
+    let mut cases: Vec<(String, String)> = Vec::new();
+    let mut add = |what: &str, anchor: &str, old: &str, new: String| {
+        cases.push((what.to_owned(), mutated(&text, anchor, old, &new)));
+    };
+    for (ixx, ixy, iyy, izz) in [
+        ("-0.04", "0", "0.1", "0.01"),
+        ("0", "0", "0", "0"),
+        ("0.1", "1e9", "0.1", "0.01"),
+        ("1", "0", "1", "5"),
+        ("1e30", "0", "1e30", "1e30"),
+        ("1e300", "1e300", "1e300", "1e300"),
+        ("1e-300", "0", "1e-300", "1e-300"),
+        ("1e-13", "0", "1e-13", "1e-13"),
+        ("1e7", "0", "1e7", "1e7"),
+    ] {
+        let new = format!(r#"ixx="{ixx}" ixy="{ixy}" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}""#);
+        add("inertia", upper_arm, inertia, new);
+    }
+    for mass in ["0", "-1", "1e-300", "1e-7", "1e30", "1e300", "2e6"] {
+        let new = format!(r#"<mass value="{mass}"/>"#);
+        add("mass", upper_arm, r#"<mass value="6.0"/>"#, new);
+    }
+    for xyz in ["0 0 1e308", "1e4 0 0", "0 -2e3 0", "1e2 1e2 1e2"] {
+        let new = format!(r#"<origin xyz="{xyz}" rpy="0 0 0"/><mass"#);
+        add(
+            "inertial origin",
+            upper_arm,
+            r#"<origin xyz="0 0 0.225" rpy="0 0 0"/><mass"#,
+            new,
+        );
+    }
+    for origin in [
+        r#"xyz="0 0 1e308" rpy="0 0 0""#,
+        r#"xyz="1e5 0 0" rpy="0 0 0""#,
+        r#"xyz="0 0 0.45" rpy="1e300 -1e300 1e300""#,
+        r#"xyz="999 0 0" rpy="0 0 0""#,
+    ] {
+        add(
+            "joint origin",
+            elbow,
+            r#"xyz="0 0 0.45" rpy="0 0 0""#,
+            origin.to_owned(),
+        );
+    }
+    for new in [
+        r#"lower="-2.792527" upper="2.792527" effort="1e300" velocity="2.5""#,
+        r#"lower="-2.792527" upper="2.792527" effort="1e-300" velocity="2.5""#,
+        r#"lower="-2.792527" upper="2.792527" effort="-1" velocity="2.5""#,
+        r#"lower="-2.792527" upper="2.792527" effort="80" velocity="-1""#,
+        r#"lower="-2.792527" upper="2.792527" effort="80" velocity="1e300""#,
+        r#"lower="-1e300" upper="1e300" effort="80" velocity="2.5""#,
+        r#"lower="-1e7" upper="1e7" effort="80" velocity="2.5""#,
+        r#"lower="1" upper="1" effort="80" velocity="2.5""#,
+        r#"lower="2" upper="1" effort="80" velocity="2.5""#,
+    ] {
+        add("limit", elbow, limit, new.to_owned());
+    }
+    for axis in [
+        "1e300 1e300 0",
+        "1e-300 0 0",
+        "0 0 0",
+        "1e308 -1e308 1e308",
+        "1 1e-300 0",
+    ] {
+        add(
+            "axis",
+            elbow,
+            r#"<axis xyz="0 1 0"/>"#,
+            format!(r#"<axis xyz="{axis}"/>"#),
+        );
+    }
+    for geometry in [
+        r#"<cylinder radius="1e30" length="0.31"/>"#,
+        r#"<cylinder radius="1e-30" length="0.31"/>"#,
+        r#"<box size="1e300 1 1"/>"#,
+        r#"<sphere radius="1e-9"/>"#,
+    ] {
+        let anchor = r#"<collision><origin xyz="0 0 0.225" rpy="0 0 0"/>"#;
+        add(
+            "collision",
+            anchor,
+            r#"<cylinder radius="0.055" length="0.31"/>"#,
+            geometry.to_owned(),
+        );
+    }
+    let mut outcomes = std::collections::BTreeMap::new();
+    for (what, text) in &cases {
+        for repair_inertia in [false, true] {
+            let params = PhysicsParams {
+                repair_inertia,
+                ..PhysicsParams::default()
+            };
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                load_build_and_step(text, params)
+            }));
+            let outcome = outcome.unwrap_or_else(|_| panic!("{what} mutation panicked:\n{text}"));
+            *outcomes.entry(format!("{outcome:?}")).or_insert(0) += 1;
+        }
+    }
+    // Some of each: the mutations do reach the checks and the simulation.
+    assert_eq!(outcomes.len(), 3, "{outcomes:?}");
+}
+
+#[test]
+fn an_implausible_inertia_is_refused_naming_the_link_and_value_and_repaired_on_request() {
+    let text = mutated(
+        &shipped_text(),
+        r#"<link name="forearm_link">"#,
+        r#"ixx="0.0415188""#,
+        r#"ixx="-0.04""#,
+    );
+    let model = parse_text(&text).unwrap();
+    let warnings: Vec<String> = model.warnings().iter().map(|w| w.to_string()).collect();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains("forearm_link"), "{warnings:?}");
+    let q0 = [0.0; 6];
+    let error = ArmSimulation::new(&model, &Pose::identity(), &q0, PhysicsParams::default())
+        .err()
+        .expect("a negative moment of inertia was simulated")
+        .to_string();
+    for fragment in [
+        "forearm_link",
+        "-0.04",
+        "not positive definite",
+        "repair_inertia",
+    ] {
+        assert!(error.contains(fragment), "'{fragment}' not in: {error}");
+    }
+    let params = PhysicsParams {
+        repair_inertia: true,
+        ..PhysicsParams::default()
+    };
+    let sim = ArmSimulation::new(&model, &Pose::identity(), &q0, params).unwrap();
+    let repairs = sim.repaired_links();
+    assert_eq!(repairs.len(), 1);
+    assert_eq!(repairs[0].link, "forearm_link");
+    // Its collision cylinder, at the URDF's 3 kg.
+    assert_eq!(
+        repairs[0].replacement,
+        servocell::physics::InertiaReplacement::CollisionShapes { mass_kg: 3.0 }
+    );
+}
+
+#[test]
+fn motors_saturate_at_the_urdf_effort_limit_and_report_it() {
+    let arm = shipped_arm();
+    let shoulder_limit = arm.joint(arm.configuration_joints[1]).limits.effort;
+    assert_eq!(shoulder_limit, 150.0);
+    // The tracking test's start: a 0.25 rad/s step on the shoulder lift
+    // asks its stiff motor for about 240 N·m at t = 0.
+    let q0 = [0.2, 0.6, 0.9, 0.1, 0.7, 0.0];
+    let mut sim =
+        ArmSimulation::new(&arm, &Pose::identity(), &q0, PhysicsParams::default()).unwrap();
+    let velocities: Vec<f64> = (0..6).map(|j| 0.3 * (j as f64).sin()).collect();
+    sim.command_velocities(&velocities);
+    sim.step();
+    let shoulder = sim.joint_efforts()[1];
+    assert!(shoulder.requested > 200.0, "{shoulder:?}");
+    assert_eq!(shoulder.applied, 150.0);
+    assert!(
+        shoulder.saturated && sim.saturated_joints() == [1],
+        "{shoulder:?}"
+    );
+    let unlimited_params = PhysicsParams {
+        enforce_effort_limits: false,
+        ..PhysicsParams::default()
+    };
+    let mut unlimited = ArmSimulation::new(&arm, &Pose::identity(), &q0, unlimited_params).unwrap();
+    unlimited.command_velocities(&velocities);
+    unlimited.step();
+    assert!(unlimited.saturated_joints().is_empty());
+    // The limit acts in Rapier, not only in the report: the saturated
+    // shoulder accelerates less than the unlimited one.
+    assert!(sim.joint_velocities()[1] < unlimited.joint_velocities()[1]);
+    for _ in 0..100 {
+        sim.step();
+        for effort in sim.joint_efforts() {
+            assert!(effort.applied.abs() <= effort.limit, "{effort:?}");
+        }
+    }
+    // Past the start the command is within the limits.
+    assert!(sim.saturated_joints().is_empty());
+
+    // A shoulder limited to 5 N·m cannot hold the stretched arm: it falls
+    // and says it is saturated all the way.
+    let weak = mutated(
+        &shipped_text(),
+        r#"<joint name="shoulder_lift""#,
+        r#"effort="150""#,
+        r#"effort="5""#,
+    );
+    let weak = parse_text(&weak).unwrap();
+    let stretched = [0.0, 1.4, 0.1, 0.0, 0.0, 0.0];
+    let mut sim = ArmSimulation::new(
+        &weak,
+        &Pose::identity(),
+        &stretched,
+        PhysicsParams::default(),
+    )
+    .unwrap();
+    let mut saturated_steps = 0;
+    for _ in 0..500 {
+        sim.step();
+        saturated_steps += usize::from(sim.saturated_joints().contains(&1));
+    }
+    let fallen = sim.joint_positions()[1] - stretched[1];
+    assert!(fallen > 0.1, "the weak shoulder held: moved {fallen} rad");
+    assert!(
+        saturated_steps > 490,
+        "saturated for {saturated_steps} of 500 steps"
+    );
+}
+
+/// World-frame linear and angular Jacobians (3 × dof each) of a frame fixed
+/// in a link, by central differences of the forward kinematics.
+fn frame_jacobians(
+    model: &RobotModel,
+    q: &[f64],
+    link: usize,
+    link_from_frame: &Pose,
+) -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>) {
+    let h = 1e-6;
+    let mut linear = nalgebra::DMatrix::zeros(3, q.len());
+    let mut angular = nalgebra::DMatrix::zeros(3, q.len());
+    let frame = |q: &[f64]| {
+        model
+            .forward_kinematics(q, &Pose::identity())
+            .unwrap()
+            .world_from_link[link]
+            * link_from_frame
+    };
+    for column in 0..q.len() {
+        let (mut plus, mut minus) = (q.to_vec(), q.to_vec());
+        plus[column] += h;
+        minus[column] -= h;
+        let (p, m) = (frame(&plus), frame(&minus));
+        let velocity = (p.translation.vector - m.translation.vector) / (2.0 * h);
+        let rotation = (p.rotation * m.rotation.inverse()).scaled_axis() / (2.0 * h);
+        linear.set_column(column, &velocity);
+        angular.set_column(column, &rotation);
+    }
+    (linear, angular)
+}
+
+/// The joint-space mass matrix M(q) = Σ mᵢ Jᵥᵢᵀ Jᵥᵢ + J_ωᵢᵀ Iᵢ J_ωᵢ and the
+/// gravity torque g(q) = −Σ mᵢ Jᵥᵢᵀ g_world of the model's URDF inertias,
+/// independent of Rapier.
+fn mass_matrix_and_gravity(
+    model: &RobotModel,
+    q: &[f64],
+) -> (nalgebra::DMatrix<f64>, nalgebra::DVector<f64>) {
+    let n = q.len();
+    let gravity = Vector3::from(PhysicsParams::default().gravity);
+    let poses = model.forward_kinematics(q, &Pose::identity()).unwrap();
+    let mut mass = nalgebra::DMatrix::zeros(n, n);
+    let mut torque = nalgebra::DVector::zeros(n);
+    for (index, link) in model.links.iter().enumerate() {
+        let inertial = &link.inertial;
+        if !inertial.from_urdf {
+            continue;
+        }
+        let (jv, jw) = frame_jacobians(model, q, index, &inertial.link_from_com);
+        let rotation = (poses.world_from_link[index] * inertial.link_from_com)
+            .rotation
+            .to_rotation_matrix()
+            .into_inner();
+        let inertia_world = rotation * inertial.inertia * rotation.transpose();
+        mass += jv.transpose() * &jv * inertial.mass_kg + jw.transpose() * inertia_world * &jw;
+        torque -= jv.transpose() * gravity * inertial.mass_kg;
+    }
+    (mass, torque)
+}
+
+#[test]
+fn under_torque_control_the_arm_falls_as_its_mass_matrix_says_and_holds_at_gravity_torque() {
+    let arm = shipped_arm();
+    let q0 = [0.3, 0.8, 0.7, 0.4, -0.6, 0.2];
+    let params = PhysicsParams {
+        floor_height_m: None,
+        ..PhysicsParams::default()
+    };
+    let (mass, gravity_torque) = mass_matrix_and_gravity(&arm, &q0);
+    let start = |torques: &[f64]| {
+        let mut sim = ArmSimulation::new(&arm, &Pose::identity(), &q0, params).unwrap();
+        sim.set_control_mode(servocell::physics::ControlMode::Torque);
+        sim.apply_joint_torques(torques).unwrap();
+        sim
+    };
+    // Free fall from rest: q̈(0) = M⁻¹ (τ − g) with τ = 0, against the
+    // velocity after one step (measured: agreement to 1e-5 of the largest
+    // acceleration, Rapier's f32).
+    let expected = mass.clone().lu().solve(&(-&gravity_torque)).unwrap();
+    let mut falling = start(&[0.0; 6]);
+    falling.step();
+    let simulated = falling.joint_velocities() / falling.dt_s();
+    let error = (&simulated - &expected).amax();
+    assert!(
+        expected.amax() > 1.0 && error < 1e-3 * expected.amax(),
+        "q̈ simulated {simulated}, from M and g {expected}"
+    );
+    assert!(falling.saturated_joints().is_empty());
+    // At τ = g(q) it stays at rest (while the free arm falls by a lot).
+    let mut held = start(gravity_torque.as_slice());
+    for _ in 0..100 {
+        held.step();
+        falling.step();
+    }
+    let q0 = nalgebra::DVector::from_column_slice(&q0);
+    let drift = (held.joint_positions() - &q0).amax();
+    let fall = (falling.joint_positions() - &q0).amax();
+    assert!(
+        fall > 0.01 && drift < 1e-3 * fall,
+        "held drifted {drift} rad, fell {fall} rad"
+    );
+    // Torques are clamped to the effort limits, and say so.
+    held.apply_joint_torques(&[0.0, 1e6, 0.0, 0.0, 0.0, 0.0])
+        .unwrap();
+    held.step();
+    let shoulder = held.joint_efforts()[1];
+    assert_eq!(shoulder.applied, 150.0);
+    assert_eq!(held.saturated_joints(), [1]);
+    // Torques are refused while the motors drive the joints.
+    held.set_control_mode(servocell::physics::ControlMode::Velocity);
+    assert!(held.apply_joint_torques(&[0.0; 6]).is_err());
+}
