@@ -492,3 +492,262 @@ fn resolve_status_names_are_their_json_tags() {
         assert_eq!(json["status"], status.name());
     }
 }
+
+/// A chain of `links` links joined by revolute joints.
+fn chain_urdf(links: usize) -> String {
+    let mut text = String::from(r#"<robot name="chain"><link name="l0"/>"#);
+    for i in 1..links {
+        text.push_str(&format!(
+            r#"<link name="l{i}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j{i}" type="revolute"><parent link="l{}"/><child link="l{i}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
+            i - 1
+        ));
+    }
+    text.push_str("</robot>");
+    text
+}
+
+/// Parses `text`, returning the result and the seconds it took.
+fn timed_parse(text: &str) -> (Result<RobotModel, String>, f64) {
+    let start = std::time::Instant::now();
+    let result = parse_urdf(text, Path::new("/tmp/big.urdf"), &MeshSearchPath::default())
+        .map_err(|e| e.to_string());
+    (result, start.elapsed().as_secs_f64())
+}
+
+#[test]
+fn oversized_urdfs_are_refused_quickly_and_large_ones_load_in_linear_time() {
+    // Deep nesting used to overflow the parser's stack (32,000 levels) or
+    // hang (200,000): now a pre-scan refuses it in microseconds.
+    for depth in [32_000, 200_000] {
+        let text = format!(
+            r#"<robot name="deep"><link name="a">{}{}</link></robot>"#,
+            "<x>".repeat(depth),
+            "</x>".repeat(depth)
+        );
+        let (result, seconds) = timed_parse(&text);
+        let message = result.err().expect("deep nesting was accepted");
+        assert!(
+            message.contains("too large") && message.contains("nested more than 100 deep"),
+            "{message}"
+        );
+        assert!(seconds < 1.0, "{depth} levels took {seconds} s");
+    }
+    let flat = format!(
+        r#"<robot name="flat"><link name="a">{}</link></robot>"#,
+        "<x/>".repeat(250_000)
+    );
+    let message = timed_parse(&flat)
+        .0
+        .err()
+        .expect("250,000 elements were accepted");
+    assert!(
+        message.contains("more than 200000 XML elements"),
+        "{message}"
+    );
+    // 16,000 links (5 s to load before) are beyond the documented limit.
+    let (result, seconds) = timed_parse(&chain_urdf(16_000));
+    let message = result.err().expect("16,000 links were accepted");
+    assert!(message.contains("more than 10000 links"), "{message}");
+    assert!(seconds < 1.0, "refusing 16,000 links took {seconds} s");
+    // At the limit it loads (0.5 s measured on 2 cores; a generous budget),
+    // and 4 times the links take less than 8 times as long (linear, not
+    // quadratic: the duplicate and name look-ups were).
+    let (small, small_seconds) = timed_parse(&chain_urdf(2_500));
+    let (large, large_seconds) = timed_parse(&chain_urdf(10_000));
+    assert_eq!(small.unwrap().links.len(), 2_500);
+    assert_eq!(large.unwrap().dof(), 9_999);
+    assert!(large_seconds < 5.0, "10,000 links took {large_seconds} s");
+    assert!(
+        large_seconds < 8.0 * small_seconds.max(0.01),
+        "2,500 links: {small_seconds} s, 10,000: {large_seconds} s"
+    );
+}
+
+#[test]
+fn the_size_pre_scan_skips_comments_cdata_and_quoted_angle_brackets() {
+    let text = r#"<?xml version="1.0"?>
+<!-- a comment with <tags> <that> <never> <close> -->
+<robot name="r"><![CDATA[ <<< ]]><link name="a"><visual name="x>y"><geometry><sphere radius="0.1"/></geometry></visual></link></robot>"#;
+    let model = parse_urdf(
+        text,
+        Path::new("/tmp/test.urdf"),
+        &MeshSearchPath::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(model.links.len(), 1);
+}
+
+#[test]
+fn implausible_inertias_load_with_typed_warnings_naming_the_link() {
+    use servocell::robot::{InertiaProblem, RobotWarning};
+    assert!(
+        shipped_arm().warnings().is_empty(),
+        "{:?}",
+        shipped_arm().warnings()
+    );
+    // PyBullet's xArm 6 violates the triangle inequality on two links
+    // (PyBullet warns too); the kinematics uses it all the same.
+    let xarm = load_urdf(&robot_data_dir("pybullet_data").join("xarm/xarm6_robot.urdf")).unwrap();
+    let flagged: Vec<&str> = xarm
+        .warnings()
+        .iter()
+        .map(|warning| match warning {
+            RobotWarning::ImplausibleInertia {
+                link,
+                problem: InertiaProblem::TriangleInequality { moments },
+            } => {
+                assert!(moments[2] > moments[0] + moments[1], "{moments:?}");
+                link.as_str()
+            }
+            other => panic!("unexpected warning {other:?}"),
+        })
+        .collect();
+    assert_eq!(flagged, ["link2", "link3"]);
+    assert_eq!(xarm.dof(), 6);
+    let link = |inertial: &str| {
+        format!(r#"<robot name="r"><link name="a"><inertial>{inertial}</inertial></link></robot>"#)
+    };
+    let inertia = |ixx: &str, ixy: &str, mass: &str, xyz: &str| {
+        link(&format!(
+            r#"<origin xyz="{xyz}"/><mass value="{mass}"/><inertia ixx="{ixx}" ixy="{ixy}" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>"#
+        ))
+    };
+    let cases = [
+        (inertia("-0.04", "0", "1", "0 0 0"), "not positive definite"),
+        (inertia("0.1", "1e9", "1", "0 0 0"), "not positive definite"),
+        (inertia("0", "0", "1", "0 0 0"), "not positive definite"),
+        (inertia("0.1", "0", "-2", "0 0 0"), "mass -2 kg"),
+        (
+            inertia("0.1", "0", "1", "0 0 1e308"),
+            "centre of mass 1e308 m",
+        ),
+        (inertia("0.5", "0", "1", "0 0 0"), "triangle inequality"),
+    ];
+    for (text, fragment) in cases {
+        let model = parse_urdf(
+            &text,
+            Path::new("/tmp/test.urdf"),
+            &MeshSearchPath::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let warnings: Vec<String> = model.warnings().iter().map(|w| w.to_string()).collect();
+        assert!(
+            warnings.len() == 1
+                && warnings[0].starts_with("link 'a' <inertial>: ")
+                && warnings[0].contains(fragment),
+            "'{fragment}' not in {warnings:?}"
+        );
+    }
+}
+
+#[test]
+fn non_finite_values_far_origins_and_negative_rate_limits_are_load_errors() {
+    let robot = |joint: &str, inertial: &str| {
+        let inertial = if inertial.is_empty() {
+            String::new()
+        } else {
+            format!("<inertial>{inertial}</inertial>")
+        };
+        format!(
+            r#"<robot name="r"><link name="a">{inertial}</link><link name="b"/>{joint}</robot>"#
+        )
+    };
+    let joint = |origin: &str, axis: &str, limit: &str| {
+        format!(
+            r#"<joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin {origin}/><axis xyz="{axis}"/><limit {limit}/></joint>"#
+        )
+    };
+    let ok_origin = r#"xyz="0 0 0.1""#;
+    let ok_limit = r#"lower="-1" upper="1" effort="1" velocity="1""#;
+    let ok_joint = joint(ok_origin, "0 0 1", ok_limit);
+    let cases = [
+        (
+            robot(
+                &joint(
+                    ok_origin,
+                    "0 0 1",
+                    r#"lower="-1" upper="1" effort="1" velocity="-1""#,
+                ),
+                "",
+            ),
+            vec!["joint 'j' <limit>", "velocity limit -1 must be positive"],
+        ),
+        (
+            robot(
+                &joint(
+                    ok_origin,
+                    "0 0 1",
+                    r#"lower="-1" upper="1" effort="-5" velocity="1""#,
+                ),
+                "",
+            ),
+            vec!["joint 'j' <limit>", "effort limit -5 must be positive"],
+        ),
+        (
+            robot(
+                &joint(
+                    ok_origin,
+                    "0 0 1",
+                    r#"lower="NaN" upper="1" effort="1" velocity="1""#,
+                ),
+                "",
+            ),
+            vec!["joint 'j' <limit>", "not a number"],
+        ),
+        (
+            robot(
+                &joint(
+                    ok_origin,
+                    "0 0 1",
+                    r#"lower="-1" upper="1" effort="1" velocity="NaN""#,
+                ),
+                "",
+            ),
+            vec!["joint 'j' <limit>", "velocity limit NaN"],
+        ),
+        (
+            robot(&joint(r#"xyz="1e308 0 0""#, "0 0 1", ok_limit), ""),
+            vec!["joint 'j' <origin>", "more than 1000 m"],
+        ),
+        (
+            robot(&joint(r#"xyz="0 0 inf""#, "0 0 1", ok_limit), ""),
+            vec!["joint 'j' <origin>", "not finite"],
+        ),
+        (
+            robot(&joint(ok_origin, "NaN 0 1", ok_limit), ""),
+            vec!["joint 'j' <axis>", "not finite"],
+        ),
+        (
+            robot(
+                &ok_joint,
+                r#"<mass value="1"/><inertia ixx="NaN" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>"#,
+            ),
+            vec!["link 'a' <inertial>", "not finite"],
+        ),
+        (
+            robot(
+                &ok_joint,
+                r#"<mass value="inf"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>"#,
+            ),
+            vec!["link 'a' <inertial>", "not finite"],
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = parse(&text);
+        for fragment in expected {
+            assert!(message.contains(fragment), "'{fragment}' not in: {message}");
+        }
+    }
+    // Huge and tiny axis components still give a direction.
+    let model = parse_urdf(
+        &robot(&joint(ok_origin, "1e300 1e300 0", ok_limit), ""),
+        Path::new("/tmp/test.urdf"),
+        &MeshSearchPath::default(),
+    )
+    .unwrap();
+    let axis = model.joints[0].axis;
+    assert!(
+        (axis.x - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12,
+        "{axis:?}"
+    );
+}

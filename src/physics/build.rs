@@ -11,7 +11,9 @@ use super::{
 };
 use crate::geometry::Pose;
 use crate::robot::kinematics::LinkPoses;
-use crate::robot::{Inertial, JointId, JointKind, LinkId, MAX_ORIGIN_M, RobotModel, Shape};
+use crate::robot::{
+    Inertial, JointId, JointKind, LinkId, MAX_ORIGIN_M, RobotModel, Shape, origin_distance_m,
+};
 
 /// The gains of one joint's motor, derived from the inertia it drives.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -181,7 +183,7 @@ fn validate_parameters(
         iterations > 0,
         "must be at least 1",
     )?;
-    let base = world_from_root.translation.vector.norm();
+    let base = origin_distance_m(&world_from_root.translation.vector);
     let ok = base <= MAX_ORIGIN_M
         && world_from_root
             .rotation

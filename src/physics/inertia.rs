@@ -10,7 +10,7 @@ use super::build::{collider_for, shape_alignment};
 use super::convert::{pose_to_rapier, vector_from_rapier};
 use super::{PhysicsError, PhysicsParams};
 use crate::geometry::Pose;
-use crate::robot::{InertiaProblem, Inertial, LinkId, MAX_ORIGIN_M, RobotModel};
+use crate::robot::{InertiaProblem, Inertial, LinkId, MAX_ORIGIN_M, RobotModel, origin_distance_m};
 
 /// The radius of the solid sphere that replaces an implausible inertia of a
 /// link without collision shapes, m.
@@ -119,7 +119,8 @@ pub(super) fn simulated_inertial(
             };
             let radius_m = REPAIR_SPHERE_RADIUS_M;
             let moment = 0.4 * mass_kg * radius_m * radius_m;
-            let com_is_sane = inertial.link_from_com.translation.vector.norm() <= MAX_ORIGIN_M;
+            let com_is_sane =
+                origin_distance_m(&inertial.link_from_com.translation.vector) <= MAX_ORIGIN_M;
             let link_from_com = if com_is_sane {
                 Pose::from_parts(
                     inertial.link_from_com.translation,

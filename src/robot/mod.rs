@@ -151,36 +151,57 @@ pub const MAX_ORIGIN_M: f64 = 1e3;
 
 impl std::fmt::Display for InertiaProblem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
+        match *self {
             InertiaProblem::Mass { mass_kg } => write!(
                 f,
-                "mass {mass_kg} kg is not in [{MIN_MASS_KG}, {MAX_MASS_KG}] kg"
+                "mass {} kg is not in [{MIN_MASS_KG:e}, {MAX_MASS_KG:e}] kg",
+                readable(mass_kg)
             ),
             InertiaProblem::NotPositiveDefinite {
                 min_moment,
                 max_moment,
             } => write!(
                 f,
-                "inertia is not positive definite within [{MIN_PRINCIPAL_MOMENT}, {MAX_PRINCIPAL_MOMENT}] kg·m² (principal moments {min_moment} to {max_moment} kg·m²)"
+                "inertia is not positive definite within [{MIN_PRINCIPAL_MOMENT:e}, {MAX_PRINCIPAL_MOMENT:e}] kg·m² (principal moments {} to {} kg·m²)",
+                readable(min_moment),
+                readable(max_moment)
             ),
             InertiaProblem::TriangleInequality { moments } => write!(
                 f,
-                "principal moments {} kg·m² violate the triangle inequality ({} > {} + {})",
-                format_moments(moments),
-                moments[2],
-                moments[0],
-                moments[1]
+                "principal moments [{}, {}, {}] kg·m² violate the triangle inequality (the largest exceeds the sum of the others)",
+                readable(moments[0]),
+                readable(moments[1]),
+                readable(moments[2])
             ),
             InertiaProblem::ComOrigin { distance_m } => write!(
                 f,
-                "centre of mass {distance_m} m from the link frame (more than {MAX_ORIGIN_M} m)"
+                "centre of mass {} m from the link frame (more than {MAX_ORIGIN_M} m)",
+                readable(distance_m)
             ),
         }
     }
 }
 
-fn format_moments(moments: &[f64; 3]) -> String {
-    format!("[{}, {}, {}]", moments[0], moments[1], moments[2])
+/// A number as a message shows it: plain, or in exponent notation when very
+/// large or very small (`1e308`, not 309 digits).
+pub(crate) fn readable(value: f64) -> String {
+    let magnitude = value.abs();
+    if magnitude != 0.0 && !(1e-4..1e6).contains(&magnitude) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
+/// The length of an origin's translation, m, without overflow for huge
+/// components (NaN stays NaN).
+pub fn origin_distance_m(xyz: &Vector3<f64>) -> f64 {
+    let largest = xyz.amax();
+    if largest > 0.0 && largest.is_finite() {
+        largest * (xyz / largest).norm()
+    } else {
+        largest
+    }
 }
 
 /// Something a URDF says that loading accepts but that deserves attention.
@@ -362,7 +383,7 @@ impl Inertial {
                 mass_kg: self.mass_kg,
             });
         }
-        let distance_m = self.link_from_com.translation.vector.norm();
+        let distance_m = origin_distance_m(&self.link_from_com.translation.vector);
         if !(distance_m <= MAX_ORIGIN_M) {
             return Err(InertiaProblem::ComOrigin { distance_m });
         }

@@ -33,7 +33,7 @@ use nalgebra::{Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{
     Inertial, Joint, JointId, JointKind, JointLimits, Link, LinkGeometry, LinkId, MAX_ORIGIN_M,
-    Mimic, RobotError, RobotModel, RobotWarning, Shape,
+    Mimic, RobotError, RobotModel, RobotWarning, Shape, origin_distance_m, readable,
 };
 use crate::geometry::Pose;
 
@@ -69,12 +69,14 @@ pub struct LoadLimits {
     pub max_links: usize,
 }
 
-/// The bounds [`parse_urdf`] applies: 100 levels of nesting, 1,000,000
-/// elements, 10,000 links (the largest real robot descriptions have a few
-/// hundred links; a 10,000-link chain loads in well under a second).
+/// The bounds [`parse_urdf`] applies: 100 levels of nesting, 200,000
+/// elements, 10,000 links. The largest real robot descriptions have a few
+/// hundred links; urdf-rs parses about 200,000 elements a second (measured
+/// on 2 cores, release), so a file within these bounds loads in about a
+/// second at most (a 10,000-link chain, 90,000 elements: 0.5 s).
 pub const LIMITS: LoadLimits = LoadLimits {
     max_depth: 100,
-    max_elements: 1_000_000,
+    max_elements: 200_000,
     max_links: 10_000,
 };
 
@@ -407,11 +409,14 @@ impl Builder<'_> {
                 "has a value that is not finite",
             ));
         }
-        let distance_m = Vector3::new(x, y, z).norm();
+        let distance_m = origin_distance_m(&Vector3::new(x, y, z));
         if !element.ends_with("<inertial>") && !(distance_m <= MAX_ORIGIN_M) {
             return Err(self.invalid(
                 format!("{element} <origin>"),
-                format!("is {distance_m} m from its frame (more than {MAX_ORIGIN_M} m)"),
+                format!(
+                    "is {} m from its frame (more than {MAX_ORIGIN_M} m)",
+                    readable(distance_m)
+                ),
             ));
         }
         Ok(pose_from_xyz_rpy([x, y, z], [roll, pitch, yaw]))
