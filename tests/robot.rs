@@ -525,7 +525,7 @@ fn oversized_urdfs_are_refused_quickly_and_large_ones_load_in_linear_time() {
             "</x>".repeat(depth)
         );
         let (result, seconds) = timed_parse(&text);
-        let message = result.err().expect("deep nesting was accepted");
+        let message = result.expect_err("deep nesting was accepted");
         assert!(
             message.contains("too large") && message.contains("nested more than 100 deep"),
             "{message}"
@@ -538,15 +538,14 @@ fn oversized_urdfs_are_refused_quickly_and_large_ones_load_in_linear_time() {
     );
     let message = timed_parse(&flat)
         .0
-        .err()
-        .expect("250,000 elements were accepted");
+        .expect_err("250,000 elements were accepted");
     assert!(
         message.contains("more than 200000 XML elements"),
         "{message}"
     );
     // 16,000 links (5 s to load before) are beyond the documented limit.
     let (result, seconds) = timed_parse(&chain_urdf(16_000));
-    let message = result.err().expect("16,000 links were accepted");
+    let message = result.expect_err("16,000 links were accepted");
     assert!(message.contains("more than 10000 links"), "{message}");
     assert!(seconds < 1.0, "refusing 16,000 links took {seconds} s");
     // At the limit it loads (0.5 s measured on 2 cores; a generous budget),

@@ -384,7 +384,7 @@ impl Inertial {
             });
         }
         let distance_m = origin_distance_m(&self.link_from_com.translation.vector);
-        if !(distance_m <= MAX_ORIGIN_M) {
+        if !(..=MAX_ORIGIN_M).contains(&distance_m) {
             return Err(InertiaProblem::ComOrigin { distance_m });
         }
         let moments = self.principal_moments();

@@ -410,7 +410,7 @@ impl Builder<'_> {
             ));
         }
         let distance_m = origin_distance_m(&Vector3::new(x, y, z));
-        if !element.ends_with("<inertial>") && !(distance_m <= MAX_ORIGIN_M) {
+        if !element.ends_with("<inertial>") && !(..=MAX_ORIGIN_M).contains(&distance_m) {
             return Err(self.invalid(
                 format!("{element} <origin>"),
                 format!(
