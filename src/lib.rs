@@ -1,10 +1,81 @@
 //! servocell: a robot workcell simulator with a real-time visual-servoing
 //! loop, headless and CPU-only.
 //!
-//! The modules follow the stages of the loop; see the README for the map,
-//! the data flow and the conventions (SI units, z-up world, x-right y-down
-//! z-forward cameras, `a_from_b` poses, (v, ω) twists, true versus believed
-//! cameras).
+//! # The loop
+//!
+//! ```text
+//! scenario ──▶ physics (Rapier arm, 1 kHz) ──arm state──▶ camera stage (wgpu: every camera, 30 Hz)
+//!                    ▲                                         │ frames
+//!                    │                                         ▼
+//!                    │                                   faults (drop, delay, noise)
+//!                    │                                         │
+//!   joint velocities └── resolution (Jacobian at the ◀── task: perception → features
+//!                        measured joints, statuses)          → law (BELIEVED cameras) → twist
+//! ```
+//!
+//! A [`scenario::Scenario`] (TOML, validated) resolves to a
+//! [`scenario::Cell`]; [`runtime::Loop`] builds every stage from it and
+//! [`runtime::run`] (or [`runtime::run_to_dir`], which also writes the
+//! frames, `log.csv`, `summary.json` and the plots) runs it in lockstep or
+//! in real time. The sweeps of [`experiment`] reproduce the papers'
+//! experiments with the same laws.
+//!
+//! # Extension points
+//!
+//! - **A law**: implement [`servo::ServoLaw`] (features and what the law
+//!   believes in, a [`servo::FramedTwist`] out) and hand it to a built-in
+//!   task with [`runtime::Loop::build_with_law`] ([`runtime::TaskLaw`]).
+//!   The built-in laws are built by [`servo::kim::KimServo::new`] and
+//!   [`servo::eye_in_hand_law`].
+//! - **A task**: implement [`runtime::Task`] (perception + law) and its
+//!   [`runtime::Convergence`] (the TRUE error and its tolerance) and build
+//!   the loop with [`runtime::Loop::build_with_task`].
+//! - **Stepping the cell yourself**: [`runtime::Loop::capture`],
+//!   [`runtime::Loop::cycle`], [`runtime::Loop::step_for`] and the public
+//!   stages ([`runtime::StereoPerception`], [`physics::ArmSimulation`]).
+//!
+//! `examples/` in the repository shows each: a law of one's own through
+//! the full loop (`custom_law`), the cell stepped by hand (`step_cell`),
+//! and a user's own convergence test in a crate of its own (`user-tests`).
+//!
+//! A law of one's own in the stereo task, run through the whole loop:
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use servocell::geometry::Twist;
+//! use servocell::servo::{LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame};
+//! use servocell::runtime::{Loop, TaskLaw};
+//!
+//! struct Proportional;
+//! impl ServoLaw for Proportional {
+//!     type Features = StereoFeatures;
+//!     type Belief = StereoBelief;
+//!     fn command(&mut self, f: &StereoFeatures, b: &StereoBelief, _: LawClock) -> Result<LawCommand, LawHalt> {
+//!         let lost = || LawHalt::MissingFeature("untriangulable".into());
+//!         let error = b.rig.triangulate(&f.target).ok_or_else(lost)? - b.rig.triangulate(&f.image).ok_or_else(lost)?;
+//!         Ok(LawCommand::new(Twist::linear(error), TwistFrame::WorldAtToolPoint, error.as_slice().to_vec()))
+//!     }
+//! }
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let scenario = servocell::scenario::Scenario::default();
+//! let cell = scenario.cell(None)?;
+//! let renderer = Arc::new(servocell::render::Renderer::new()?);
+//! let looped = Loop::build_with_law(scenario, cell, renderer, TaskLaw::Stereo(Box::new(Proportional)))?;
+//! let summary = servocell::runtime::run_to_dir(looped, "out/mine".as_ref(), &|_| {}, &servocell::cancel::CancelFlag::new())?;
+//! assert!(summary.converged);
+//! # Ok(()) }
+//! ```
+//!
+//! # Layers
+//!
+//! Modules sit on floors and import only their own floor or below (checked
+//! by `scripts/check_layers.py`): the base ([`geometry`], [`image`],
+//! [`output`], [`plot`], [`cancel`], [`machine`]); [`camera`] and
+//! [`robot`]; [`physics`], [`render`] and [`vision`]; [`servo`];
+//! [`scenario`]; [`runtime`]; [`experiment`]. Conventions: SI units, z-up
+//! world, x-right y-down z-forward cameras, `a_from_b` poses, (v, ω)
+//! twists, true versus believed cameras.
 
 /// Display and FromStr for a unit-variant enum, from its serde names: one
 /// spelling of every name, in the scenario files, on the command line and

@@ -2,9 +2,9 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use servocell::image::ImageError;
 use servocell::vision::synth::{Disc, Scene, Shape};
 use servocell::vision::*;
-use servocell::image::ImageError;
 
 /// Counts heap allocations per thread, to check that the real-time path
 /// does not allocate once warmed up.

@@ -8,8 +8,9 @@ use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
 use servocell::output::prepare_dir;
+use servocell::render::RenderError;
 use servocell::render::Renderer;
-use servocell::runtime::{self, FrameSink, Loop, RunSummary, write_outputs};
+use servocell::runtime::{self, Loop, RunSummary, RuntimeError};
 use servocell::scenario::Scenario;
 
 /// Flags of `servocell run`.
@@ -35,37 +36,30 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
-    let mode = scenario.runtime.mode;
     prepare_dir(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     let renderer = Renderer::new().map_err(|e| e.to_string())?;
-    let adapter = {
-        let info = renderer.adapter_info();
-        format!("{} ({:?})", info.name, info.backend)
-    };
     let looped = Loop::build(scenario.clone(), cell, std::sync::Arc::new(renderer))
         .map_err(|e| e.to_string())?;
     let cancel = CancelFlag::on_ctrl_c()?;
-    let mut frames = FrameSink::to_dir(&args.out, scenario.runtime.frame_stride);
     let bar = progress_bar(
         (scenario.task.duration_s * 1e3).round() as u64,
         &format!("run {}", scenario.name),
         "ms simulated",
     );
-    let record = runtime::run(
+    let summary = runtime::run_to_dir(
         looped,
-        mode,
-        &mut frames,
+        &args.out,
         &|t_s| bar.set_position((t_s * 1e3) as u64),
         &cancel,
     );
     bar.finish_and_clear();
-    // Whatever happened, the frames already handed over are written.
-    let written = frames.finish();
-    let record = record.map_err(|e| e.to_string())?;
-    written.map_err(|e| format!("--out {}: {e}", args.out.display()))?;
-    let summary = RunSummary::new(&scenario, &record, adapter);
-    write_outputs(&args.out, &record, &summary)
-        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    let summary = summary.map_err(|error| match error {
+        RuntimeError::Output(error) => format!("--out {}: {error}", args.out.display()),
+        RuntimeError::Render(error @ RenderError::Write { .. }) => {
+            format!("--out {}: {error}", args.out.display())
+        }
+        error => error.to_string(),
+    })?;
     report(&summary, &args.out);
     Ok(summary.interrupted)
 }

@@ -30,7 +30,7 @@ pub enum InertiaReplacement {
         /// The mass used, kg.
         mass_kg: f64,
     },
-    /// A solid sphere of the link's mass (of [`REPAIR_MASS_KG`] where the
+    /// A solid sphere of the link's mass (of `REPAIR_MASS_KG` where the
     /// mass was the problem) centred at its centre of mass (at the link
     /// frame where that was the problem).
     Sphere {

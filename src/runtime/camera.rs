@@ -65,6 +65,12 @@ impl CameraStage {
         })
     }
 
+    /// The graphics adapter that renders, as summaries name it.
+    pub fn adapter(&self) -> String {
+        let info = self.renderer.adapter_info();
+        format!("{} ({:?})", info.name, info.backend)
+    }
+
     /// How many frame sets have been captured.
     pub fn frames_captured(&self) -> u64 {
         self.frames_captured

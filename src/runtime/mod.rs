@@ -138,6 +138,8 @@ impl DeadlineMisses {
 /// Everything a run produced.
 #[derive(Debug)]
 pub struct RunRecord {
+    /// The law that ran.
+    pub law: String,
     /// One row per camera cycle.
     pub rows: Vec<Row>,
     /// Stage timings.
@@ -229,6 +231,29 @@ pub fn run(
     }
 }
 
+/// Runs a built loop into the folder `out` as `servocell run` does: PNG
+/// frames at the scenario's stride (encoded on a writer thread), then
+/// `log.csv`, `summary.json` and the plots. The folder must exist. Returns
+/// the summary (`interrupted` when `cancel` cut the run short).
+pub fn run_to_dir(
+    looped: Loop,
+    out: &std::path::Path,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &CancelFlag,
+) -> Result<RunSummary, RuntimeError> {
+    let scenario = looped.scenario.clone();
+    let adapter = looped.camera.adapter();
+    let mut frames = FrameSink::to_dir(out, scenario.runtime.frame_stride);
+    let record = run(looped, scenario.runtime.mode, &mut frames, progress, cancel);
+    // Whatever happened, the frames already handed over are written.
+    let written = frames.finish();
+    let record = record?;
+    written?;
+    let summary = RunSummary::new(&scenario, &record, adapter);
+    write_outputs(out, &record, &summary)?;
+    Ok(summary)
+}
+
 fn run_lockstep(
     looped: &mut Loop,
     frames: &mut FrameSink,
@@ -312,6 +337,7 @@ fn run_lockstep(
         timings.record(Stage::Physics, step_start.elapsed());
     }
     Ok(RunRecord {
+        law: looped.task.law_name(),
         rows,
         timings,
         deadline_misses: misses,

@@ -214,6 +214,7 @@ pub fn run(
     misses.camera += camera_late;
     misses.control += control_late + replaced;
     Ok(RunRecord {
+        law: task.law_name(),
         rows,
         timings,
         deadline_misses: misses,

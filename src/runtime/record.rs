@@ -284,10 +284,7 @@ impl RunSummary {
         Self {
             name: scenario.name.clone(),
             task: scenario.task.kind,
-            law: match scenario.task.kind {
-                TaskKind::Stereo => scenario.kim.law.to_string(),
-                TaskKind::Wrist => scenario.malis.law.to_string(),
-            },
+            law: record.law.clone(),
             mode: scenario.runtime.mode,
             seed: scenario.seed,
             converged,

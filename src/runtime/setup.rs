@@ -173,6 +173,21 @@ impl Loop {
         })
     }
 
+    /// Advances the physics by `duration_s` (whole steps at the scenario's
+    /// rate), acting on the joint velocities last commanded.
+    pub fn step_for(&mut self, duration_s: f64) {
+        let steps = (duration_s * self.scenario.runtime.physics_hz).round() as u64;
+        for _ in 0..steps {
+            self.physics.step();
+        }
+    }
+
+    /// Renders what every camera sees now (no faults applied).
+    pub fn capture(&mut self) -> Result<Capture, RuntimeError> {
+        let state = self.state();
+        Ok(self.camera.capture(&self.cell, state, None)?)
+    }
+
     /// Physics steps in the scenario's duration.
     pub fn total_steps(&self) -> u64 {
         (self.scenario.task.duration_s * self.scenario.runtime.physics_hz).round() as u64

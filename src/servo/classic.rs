@@ -27,6 +27,8 @@
 use nalgebra::{Matrix6, Vector3, Vector6};
 use thiserror::Error;
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use super::malis::{Measurement, effector_twist, measure};
@@ -162,6 +164,10 @@ impl ServoLaw for IbvsServo {
     type Features = PointFeatures;
     type Belief = EyeInHandBelief;
 
+    fn name(&self) -> Cow<'static, str> {
+        Cow::Borrowed("ibvs")
+    }
+
     fn command(
         &mut self,
         features: &PointFeatures,
@@ -250,6 +256,10 @@ impl PbvsServo {
 impl ServoLaw for PbvsServo {
     type Features = PointFeatures;
     type Belief = EyeInHandBelief;
+
+    fn name(&self) -> Cow<'static, str> {
+        Cow::Borrowed("pbvs")
+    }
 
     fn command(
         &mut self,

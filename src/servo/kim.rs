@@ -300,6 +300,10 @@ impl ServoLaw for KimServo {
     type Features = StereoFeatures;
     type Belief = StereoBelief;
 
+    fn name(&self) -> Cow<'static, str> {
+        Cow::Owned(self.law.to_string())
+    }
+
     fn command(
         &mut self,
         features: &StereoFeatures,

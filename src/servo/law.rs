@@ -83,6 +83,12 @@ pub trait ServoLaw: Send {
     /// What the law believes about the cameras.
     type Belief: ?Sized;
 
+    /// The law's name in logs and summaries (by default its type's name).
+    fn name(&self) -> Cow<'static, str> {
+        let full = std::any::type_name::<Self>();
+        Cow::Borrowed(full.rsplit("::").next().unwrap_or(full))
+    }
+
     /// The command for `features`, using only `believed` cameras, at
     /// `clock`; or why there is none.
     fn command(

@@ -432,6 +432,7 @@ pub struct MalisCommand {
 /// does not fall behind its schedule.
 #[derive(Clone, Debug)]
 pub struct MalisServo {
+    name: &'static str,
     law: TranslationLaw,
     space: TaskSpace,
     gains: MalisGains,
@@ -461,7 +462,14 @@ impl MalisServo {
         plan: Option<PathPlan>,
         reference_point: usize,
     ) -> Self {
+        let name = match (law, plan) {
+            (TranslationLaw::Transpose, None) => "hybrid-26",
+            (TranslationLaw::Transpose, Some(_)) => "hybrid-26-planned",
+            (TranslationLaw::Decoupled, None) => "hybrid-22",
+            (TranslationLaw::Decoupled, Some(_)) => "hybrid-22-planned",
+        };
         Self {
+            name,
             law,
             space: TaskSpace::Normalised,
             gains,
@@ -605,6 +613,10 @@ impl MalisServo {
 impl ServoLaw for MalisServo {
     type Features = PointFeatures;
     type Belief = EyeInHandBelief;
+
+    fn name(&self) -> Cow<'static, str> {
+        Cow::Borrowed(self.name)
+    }
 
     fn command(
         &mut self,

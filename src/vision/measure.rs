@@ -39,12 +39,12 @@ pub struct BlobFlags {
     /// be cut by the image border and its centroid pulled inward.
     pub touches_border: bool,
     /// The silhouette is markedly non-convex ([`Blob::solidity`] below
-    /// [`DetectorParams::min_solidity`]): typically two or more touching
+    /// [`DetectorParams::min_solidity`](crate::vision::DetectorParams::min_solidity)): typically two or more touching
     /// markers, or one with a notch bitten out by an occluder.
     pub merged: bool,
-    /// [`Blob::circularity`] below [`DetectorParams::min_circularity`].
+    /// [`Blob::circularity`] below [`DetectorParams::min_circularity`](crate::vision::DetectorParams::min_circularity).
     pub elongated: bool,
-    /// More pixels than [`DetectorParams::max_area_px`].
+    /// More pixels than [`DetectorParams::max_area_px`](crate::vision::DetectorParams::max_area_px).
     pub too_large: bool,
 }
 

@@ -38,9 +38,64 @@ use crate::servo::{
 /// (world frame), or why it has none. Separately, the loop asks the task
 /// for the TRUE error of the arm (which the law never sees) to decide when
 /// the run has converged.
+///
+/// A task of one's own: hold the tool flange still and call it converged
+/// once the wrist camera's link has not moved (a pattern, not a useful task):
+///
+/// ```no_run
+/// use std::sync::Arc;
+/// use servocell::geometry::{Pose, Twist};
+/// use servocell::robot::{LinkId, resolve::ServoPoint};
+/// use servocell::runtime::{
+///     ArmState, Capture, Convergence, CycleStatus, Loop, RuntimeError, Task, TaskCycle, TrueError,
+/// };
+///
+/// struct Hold { flange: LinkId, start: Pose }
+/// struct Still { link: LinkId, start: Pose }
+///
+/// impl Convergence for Still {
+///     fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
+///         let moved = self.start.inverse() * world_from_link[self.link.0];
+///         TrueError { position_m: moved.translation.vector.norm(), rotation_rad: moved.rotation.angle() }
+///     }
+///     fn within_tolerance(&self, error: &TrueError) -> bool { error.position_m < 1e-3 }
+/// }
+///
+/// impl Task for Hold {
+///     fn cameras(&self) -> Vec<String> { vec!["wrist".into()] }
+///     fn law_name(&self) -> String { "hold".into() }
+///     fn cycle(&mut self, _capture: &Capture, _now: &ArmState) -> Result<TaskCycle, RuntimeError> {
+///         let point = ServoPoint { link: self.flange, point_in_link: nalgebra::Point3::origin() };
+///         Ok(TaskCycle {
+///             status: CycleStatus::Servoing(String::new()),
+///             twist_in_world: Some((point, Twist::default().to_vector6())),
+///             law_command: None,
+///             image_error_px: 0.0,
+///             detection_time: Default::default(),
+///             law_time: Default::default(),
+///         })
+///     }
+///     fn convergence(&self) -> Arc<dyn Convergence> {
+///         Arc::new(Still { link: self.flange, start: self.start })
+///     }
+/// }
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let scenario = servocell::scenario::Scenario::default();
+/// let cell = scenario.cell(None)?;
+/// let renderer = Arc::new(servocell::render::Renderer::new()?);
+/// let looped = Loop::build_with_task(scenario, cell, renderer, |context| {
+///     let flange = context.cell.effector_link;
+///     Ok(Box::new(Hold { flange, start: context.world_from_link[flange.0] }))
+/// })?;
+/// # let _ = looped; Ok(()) }
+/// ```
 pub trait Task: Send {
     /// The cameras whose frames the task reads, by name.
     fn cameras(&self) -> Vec<String>;
+
+    /// The name of the law it runs (in the summary).
+    fn law_name(&self) -> String;
 
     /// One cycle: perception and law on `capture`, with the joints and links
     /// measured `now` (the joints are read when the command is computed,

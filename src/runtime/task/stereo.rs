@@ -115,6 +115,10 @@ impl Task for StereoTask {
         vec![STEREO_LEFT.to_owned(), STEREO_RIGHT.to_owned()]
     }
 
+    fn law_name(&self) -> String {
+        self.law.name().into_owned()
+    }
+
     fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError> {
         let start = Instant::now();
         let seen = self.perception.perceive(capture)?;

@@ -193,6 +193,10 @@ impl Task for WristTask {
         vec![WRIST.to_owned()]
     }
 
+    fn law_name(&self) -> String {
+        self.law.name().into_owned()
+    }
+
     fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError> {
         let start = Instant::now();
         let pixels = self.perception.perceive(capture)?;

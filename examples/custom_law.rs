@@ -1,0 +1,88 @@
+//! A servo law written outside servocell, run through the full loop.
+//!
+//! The law triangulates the gripper marker and the target with the
+//! BELIEVED stereo pair and moves the marker along the difference, u = k
+//! (r̂_d − r̂): a proportional position law in the stereo task. It plugs
+//! into the built-in stereo task through `servo::ServoLaw`; servocell's
+//! own perception, physics, rendering and resolution do the rest, and the
+//! run writes the usual output folder.
+//!
+//! ```sh
+//! cargo run --release --example custom_law [OUT_DIR]
+//! ```
+
+use std::error::Error;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use servocell::cancel::CancelFlag;
+use servocell::geometry::Twist;
+use servocell::render::Renderer;
+use servocell::runtime::{self, Loop, TaskLaw};
+use servocell::scenario::Scenario;
+use servocell::servo::{
+    LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame,
+};
+
+/// u = k (r̂_d − r̂), both points triangulated with the believed pair.
+struct TriangulatedProportional {
+    /// k, s⁻¹.
+    gain: f64,
+}
+
+impl ServoLaw for TriangulatedProportional {
+    type Features = StereoFeatures;
+    type Belief = StereoBelief;
+
+    fn command(
+        &mut self,
+        features: &StereoFeatures,
+        believed: &StereoBelief,
+        _clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        let untriangulable = || LawHalt::MissingFeature("the believed rays do not meet".into());
+        let here = believed
+            .rig
+            .triangulate(&features.image)
+            .ok_or_else(untriangulable)?;
+        let goal = believed
+            .rig
+            .triangulate(&features.target)
+            .ok_or_else(untriangulable)?;
+        let error_in_world = goal - here;
+        Ok(LawCommand::new(
+            Twist::linear(error_in_world * self.gain),
+            TwistFrame::WorldAtToolPoint,
+            error_in_world.iter().copied().collect(),
+        ))
+    }
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let out = std::env::args()
+        .nth(1)
+        .map_or_else(|| PathBuf::from("out/example-custom-law"), PathBuf::from);
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/stereo.toml");
+    // The shipped stereo scenario with both believed cameras rotated 6°
+    // outward, and no PNG frames.
+    let overrides = ["kim.error_angle_deg=6", "runtime.frame_stride=0"].map(String::from);
+    let scenario = Scenario::load_with_overrides(Some(&file), &overrides)?;
+    let cell = scenario.cell(Some(&file))?;
+    let renderer = Arc::new(Renderer::new()?);
+    let law = TaskLaw::Stereo(Box::new(TriangulatedProportional { gain: 1.5 }));
+    let looped = Loop::build_with_law(scenario, cell, renderer, law)?;
+    std::fs::create_dir_all(&out)?;
+    let summary = runtime::run_to_dir(looped, &out, &|_| {}, &CancelFlag::new())?;
+    println!(
+        "law {}: converged {} after {:.2} s simulated, final error {:.2} mm; outputs in {}",
+        summary.law,
+        summary.converged,
+        summary.sim_time_s,
+        summary.final_error_m * 1e3,
+        out.display()
+    );
+    if !summary.converged {
+        return Err(format!("the law did not converge ({})", summary.stop_reason).into());
+    }
+    Ok(())
+}

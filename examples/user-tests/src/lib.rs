@@ -1,0 +1,1 @@
+//! A user's crate that depends on servocell; its tests are in `tests/`.
