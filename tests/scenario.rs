@@ -61,7 +61,59 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
     let cases = [
         (
             "[stereo]\nfocal_px = -300.0\n",
-            vec!["stereo.focal_px", "-300", "positive"],
+            vec!["stereo.focal_px", "-300", "between 1 and 100000 px"],
+        ),
+        // Bounds on what an input sizes, and nonsense that used to pass.
+        (
+            "[object]\nmarkers = 1000000000000\n",
+            vec!["object.markers", "between 1 and 1000"],
+        ),
+        (
+            "[faults]\ndelay_frames = 4294967295\n",
+            vec!["faults.delay_frames", "between 0 and 100"],
+        ),
+        (
+            "[runtime]\nphysics_hz = 1e9\n",
+            vec!["runtime.physics_hz", "100000"],
+        ),
+        (
+            "[task]\nduration_s = 1e300\nsettle_s = 0.0\n",
+            vec!["task.duration_s", "at most 3600"],
+        ),
+        (
+            "[task]\nduration_s = 3600.0\n[runtime]\nphysics_hz = 100000.0\n",
+            vec!["task.duration_s", "physics steps"],
+        ),
+        ("[stereo]\nfocal_px = 1e-300\n", vec!["stereo.focal_px"]),
+        ("[stereo]\nfocal_px = 1e300\n", vec!["stereo.focal_px"]),
+        (
+            "[table]\nrgb = [nan, 0.5, 0.5]\n",
+            vec!["table.rgb[0]", "NaN"],
+        ),
+        ("[table]\nrgb = [-0.1, 0.5, 0.5]\n", vec!["table.rgb[0]"]),
+        (
+            "[table]\nsize_xy_m = [0.0, 0.5]\n",
+            vec!["table.size_xy_m[0]"],
+        ),
+        (
+            "[faults]\nocclusion_start_s = nan\n",
+            vec!["faults.occlusion_start_s", "NaN"],
+        ),
+        (
+            "[stereo]\ntarget_color = \"red\"\n",
+            vec!["stereo.target_color", "must differ from arm.marker_color"],
+        ),
+        (
+            "[task]\nkind = \"wrist\"\n[object]\nmarkers = 2\n[malis]\nreference_point = 0\n",
+            vec!["object.markers", "at least 8"],
+        ),
+        (
+            "[arm]\nbase_xyz = [nan, 0.0, 0.0]\n",
+            vec!["arm.base_xyz[0]"],
+        ),
+        (
+            "[object]\nsize_m = [nan, 0.1, 0.1]\n",
+            vec!["object.size_m[0]"],
         ),
         ("[stereo]\nfocal_len = 300.0\n", vec!["focal_len"]),
         (

@@ -10,10 +10,13 @@ use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 
 use super::setup::cycle;
 use super::{
-    ArmState, Capture, ControlOutput, DeadlineMisses, Delivery, FrameSink, Loop, Row, RunRecord,
-    RuntimeError, Stage, StopReason, Supervisor, Timings,
+    ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
+    FaultInjector, FrameSink, Loop, Row, RunRecord, RuntimeError, Stage, StopReason, Supervisor,
+    Task, Timings,
 };
 use crate::cancel::CancelFlag;
+use crate::physics::ArmSimulation;
+use crate::scenario::{Cell, Scenario};
 
 /// Sends `value`, replacing a value the consumer has not taken yet; returns
 /// whether one was replaced (the consumer missed its deadline).
@@ -37,7 +40,196 @@ struct Command {
     missing: String,
 }
 
-/// Runs `looped` paced to the wall clock.
+/// What the camera worker reports at the end.
+#[derive(Default)]
+struct CameraReport {
+    timings: Timings,
+    /// Frame sets not rendered within one camera period.
+    late: u64,
+    /// Frame sets replaced before perception took them.
+    replaced: u64,
+    /// Frame sets dropped by the faults.
+    dropped: u64,
+}
+
+/// What the control worker reports at the end.
+#[derive(Default)]
+struct ControlReport {
+    timings: Timings,
+    rows: Vec<Row>,
+    /// Commands issued more than one camera period after the images.
+    late: u64,
+}
+
+/// What the physics pacer reports at the end.
+struct PhysicsReport {
+    timings: Timings,
+    misses: DeadlineMisses,
+    stop: StopReason,
+}
+
+/// The camera stage: renders each state it is handed, passes the frames
+/// through the faults and hands them to perception, latest wins.
+#[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
+fn camera_worker(
+    states: Receiver<ArmState>,
+    captures: (Sender<(Capture, ArmState)>, Receiver<(Capture, ArmState)>),
+    cell: &Cell,
+    camera: &mut CameraStage,
+    faults: &mut FaultInjector,
+    frames: &mut FrameSink,
+    frame_period: Duration,
+) -> Result<CameraReport, RuntimeError> {
+    let (capture_tx, stale_captures) = captures;
+    let mut report = CameraReport::default();
+    for state in states {
+        let capture = camera.capture(cell, state.clone(), faults.occluded_camera(state.t_s))?;
+        report.timings.record(Stage::Render, capture.render_time);
+        report
+            .timings
+            .record(Stage::Readback, capture.readback_time);
+        if capture.render_time + capture.readback_time > frame_period {
+            report.late += 1;
+        }
+        frames.offer(camera, &capture, false);
+        let (delivery, delivered) = faults.deliver(capture);
+        if delivery == Delivery::Dropped {
+            report.dropped += 1;
+        }
+        let replaced_stale = delivered
+            .is_some_and(|capture| send_latest(&capture_tx, &stale_captures, (capture, state)));
+        if replaced_stale {
+            report.replaced += 1;
+        }
+    }
+    Ok(report)
+}
+
+/// Perception, law and resolution: one cycle per frame set, the command
+/// handed to physics, latest wins.
+fn control_worker(
+    captures: Receiver<(Capture, ArmState)>,
+    commands: (Sender<Command>, Receiver<Command>),
+    task: &mut dyn Task,
+    control: &Control,
+    convergence: &dyn Convergence,
+    frame_period_s: f64,
+) -> Result<ControlReport, RuntimeError> {
+    let (command_tx, stale_commands) = commands;
+    let mut report = ControlReport::default();
+    for (capture, state) in captures {
+        let image_available = Instant::now();
+        let output: ControlOutput = cycle(task, control, &capture, &state, &mut report.timings)?;
+        let command = Command {
+            velocities: output
+                .command
+                .as_ref()
+                .map(|c| c.velocities.iter().copied().collect()),
+            missing: format!("{}: {}", output.status.name(), output.status.detail()),
+        };
+        send_latest(&command_tx, &stale_commands, command);
+        let latency = image_available.elapsed();
+        report.timings.record(Stage::PerceptionToCommand, latency);
+        if latency.as_secs_f64() > frame_period_s {
+            report.late += 1;
+        }
+        let mut row = Row::new(
+            &state,
+            Delivery::Delivered,
+            convergence.true_error(&state.world_from_link),
+        );
+        row.fill(&output);
+        report.rows.push(row);
+    }
+    Ok(report)
+}
+
+/// Physics at the wall clock's pace on the calling thread: applies the
+/// freshest command, hands the camera stage a state every camera period,
+/// and decides when to hold and when to stop.
+#[allow(clippy::too_many_arguments)] // the pacer's channels and stages, each named
+fn pace_physics(
+    physics: &mut ArmSimulation,
+    scenario: &Scenario,
+    convergence: &dyn Convergence,
+    states: (Sender<ArmState>, Receiver<ArmState>),
+    commands: &Receiver<Command>,
+    started: Instant,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &CancelFlag,
+) -> PhysicsReport {
+    let (state_tx, stale_states) = states;
+    let dt = Duration::from_secs_f64(1.0 / scenario.runtime.physics_hz);
+    let frame_period_s = 1.0 / scenario.runtime.camera_hz;
+    let total_steps = (scenario.task.duration_s * scenario.runtime.physics_hz).round() as u64;
+    let mut supervisor = Supervisor::new(scenario);
+    let mut timings = Timings::default();
+    let mut misses = DeadlineMisses::default();
+    let mut stop = StopReason::Duration;
+    let mut next_capture_s = 0.0;
+    let zeros = vec![0.0; physics.joint_positions().len()];
+    let mut last_progress = Instant::now();
+    for step in 0..=total_steps {
+        let deadline = started + dt.mul_f64(step as f64);
+        let now = Instant::now();
+        if now < deadline {
+            thread::sleep(deadline - now);
+        } else if now - deadline > dt {
+            misses.physics += 1;
+        }
+        let t_s = physics.time_s();
+        while let Ok(command) = commands.try_recv() {
+            match command.velocities {
+                Some(velocities) => {
+                    physics.command_velocities(&velocities);
+                    supervisor.fresh(t_s);
+                }
+                None => supervisor.missing(&command.missing),
+            }
+        }
+        if supervisor.stale(t_s) {
+            physics.command_velocities(&zeros);
+        }
+        if t_s + 1e-9 >= next_capture_s {
+            next_capture_s += frame_period_s;
+            let state = ArmState {
+                t_s,
+                q: physics.joint_positions(),
+                q_dot: physics.joint_velocities(),
+                world_from_link: physics.link_poses(),
+            };
+            let true_error = convergence.true_error(&state.world_from_link);
+            let within = convergence.within_tolerance(&true_error);
+            if send_latest(&state_tx, &stale_states, state) {
+                // The camera stage had not taken the previous state.
+                misses.camera += 1;
+            }
+            if let Some(reason) = supervisor.check(t_s, within) {
+                stop = reason;
+                break;
+            }
+        }
+        if cancel.is_cancelled() {
+            stop = StopReason::Interrupted;
+            break;
+        }
+        if last_progress.elapsed() > Duration::from_millis(100) {
+            progress(t_s);
+            last_progress = Instant::now();
+        }
+        let step_start = Instant::now();
+        physics.step();
+        timings.record(Stage::Physics, step_start.elapsed());
+    }
+    PhysicsReport {
+        timings,
+        misses,
+        stop,
+    }
+}
+
+/// Runs `looped` paced to the wall clock: physics on this thread, the
+/// camera stage and perception + control on their own.
 pub fn run(
     looped: Loop,
     frames: &mut FrameSink,
@@ -54,175 +246,74 @@ pub fn run(
         control,
         mut faults,
     } = looped;
-    let dt = Duration::from_secs_f64(1.0 / scenario.runtime.physics_hz);
     let frame_period = Duration::from_secs_f64(1.0 / scenario.runtime.camera_hz);
-    let frame_period_s = frame_period.as_secs_f64();
-    let total_steps = (scenario.task.duration_s * scenario.runtime.physics_hz).round() as u64;
     let (state_tx, state_rx) = bounded::<ArmState>(1);
     let (capture_tx, capture_rx) = bounded::<(Capture, ArmState)>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
-    let mut supervisor = Supervisor::new(&scenario);
     let started = Instant::now();
 
-    let stale_states = state_rx.clone();
-    let (record_parts, physics_result) = thread::scope(|scope| {
-        // Camera stage: renders each state it is handed.
+    let (camera_result, control_result, physics_report) = thread::scope(|scope| {
         let camera_thread = {
-            let (capture_tx, stale_captures) = (capture_tx.clone(), capture_rx.clone());
-            let (cell, camera, faults) = (&cell, &mut camera, &mut faults);
-            let frames = &mut *frames;
-            scope.spawn(move || -> Result<(Timings, u64, u64, u64), RuntimeError> {
-                let mut timings = Timings::default();
-                let (mut late, mut replaced, mut dropped) = (0, 0, 0);
-                for state in state_rx {
-                    let capture =
-                        camera.capture(cell, state.clone(), faults.occluded_camera(state.t_s))?;
-                    timings.record(Stage::Render, capture.render_time);
-                    timings.record(Stage::Readback, capture.readback_time);
-                    if capture.render_time + capture.readback_time > frame_period {
-                        late += 1;
-                    }
-                    frames.offer(camera, &capture, false);
-                    let (delivery, delivered) = faults.deliver(capture);
-                    if delivery == Delivery::Dropped {
-                        dropped += 1;
-                    }
-                    let replaced_stale = delivered.is_some_and(|capture| {
-                        send_latest(&capture_tx, &stale_captures, (capture, state))
-                    });
-                    if replaced_stale {
-                        replaced += 1;
-                    }
-                }
-                Ok((timings, late, replaced, dropped))
+            let states = state_rx.clone();
+            let captures = (capture_tx.clone(), capture_rx.clone());
+            let (cell, camera, faults, frames) = (&cell, &mut camera, &mut faults, &mut *frames);
+            scope.spawn(move || {
+                camera_worker(states, captures, cell, camera, faults, frames, frame_period)
             })
         };
         drop(capture_tx);
-
-        // Perception and control: one cycle per frame set.
         let control_thread = {
-            let (command_tx, stale_commands) = (command_tx.clone(), command_rx.clone());
-            let (task, control, convergence) = (&mut task, &control, &convergence);
-            scope.spawn(move || -> Result<(Timings, Vec<Row>, u64), RuntimeError> {
-                let mut timings = Timings::default();
-                let mut rows = Vec::new();
-                let mut late = 0;
-                for (capture, state) in capture_rx {
-                    let image_available = Instant::now();
-                    let output: ControlOutput =
-                        cycle(task.as_mut(), control, &capture, &state, &mut timings)?;
-                    let command = Command {
-                        velocities: output
-                            .command
-                            .as_ref()
-                            .map(|c| c.velocities.iter().copied().collect()),
-                        missing: format!("{}: {}", output.status.name(), output.status.detail()),
-                    };
-                    send_latest(&command_tx, &stale_commands, command);
-                    let latency = image_available.elapsed();
-                    timings.record(Stage::PerceptionToCommand, latency);
-                    if latency.as_secs_f64() > frame_period_s {
-                        late += 1;
-                    }
-                    let mut row = Row::new(
-                        &state,
-                        Delivery::Delivered,
-                        convergence.true_error(&state.world_from_link),
-                    );
-                    row.fill(&output);
-                    rows.push(row);
-                }
-                Ok((timings, rows, late))
+            let commands = (command_tx.clone(), command_rx.clone());
+            let (task, control, convergence) = (task.as_mut(), &control, convergence.as_ref());
+            let frame_period_s = frame_period.as_secs_f64();
+            scope.spawn(move || {
+                control_worker(
+                    capture_rx,
+                    commands,
+                    task,
+                    control,
+                    convergence,
+                    frame_period_s,
+                )
             })
         };
         drop(command_tx);
-
-        // Physics, paced, on this thread.
-        let mut timings = Timings::default();
-        let mut misses = DeadlineMisses::default();
-        let mut stop = StopReason::Duration;
-        let mut next_capture_s = 0.0;
-        let zeros = vec![0.0; cell.robot.dof()];
-        let mut last_progress = Instant::now();
-        for step in 0..=total_steps {
-            let deadline = started + dt.mul_f64(step as f64);
-            let now = Instant::now();
-            if now < deadline {
-                thread::sleep(deadline - now);
-            } else if now - deadline > dt {
-                misses.physics += 1;
-            }
-            let t_s = physics.time_s();
-            while let Ok(command) = command_rx.try_recv() {
-                match command.velocities {
-                    Some(velocities) => {
-                        physics.command_velocities(&velocities);
-                        supervisor.fresh(t_s);
-                    }
-                    None => supervisor.missing(&command.missing),
-                }
-            }
-            if supervisor.stale(t_s) {
-                physics.command_velocities(&zeros);
-            }
-            if t_s + 1e-9 >= next_capture_s {
-                next_capture_s += frame_period_s;
-                let state = ArmState {
-                    t_s,
-                    q: physics.joint_positions(),
-                    q_dot: physics.joint_velocities(),
-                    world_from_link: physics.link_poses(),
-                };
-                let true_error = convergence.true_error(&state.world_from_link);
-                let within = convergence.within_tolerance(&true_error);
-                if send_latest(&state_tx, &stale_states, state) {
-                    // The camera stage had not taken the previous state.
-                    misses.camera += 1;
-                }
-                if let Some(reason) = supervisor.check(t_s, within) {
-                    stop = reason;
-                    break;
-                }
-            }
-            if cancel.is_cancelled() {
-                stop = StopReason::Interrupted;
-                break;
-            }
-            if last_progress.elapsed() > Duration::from_millis(100) {
-                progress(t_s);
-                last_progress = Instant::now();
-            }
-            let step_start = Instant::now();
-            physics.step();
-            timings.record(Stage::Physics, step_start.elapsed());
-        }
-        drop(state_tx);
+        let physics_report = pace_physics(
+            &mut physics,
+            &scenario,
+            convergence.as_ref(),
+            (state_tx, state_rx),
+            &command_rx,
+            started,
+            progress,
+            cancel,
+        );
         let camera_result = camera_thread
             .join()
             .expect("the camera thread does not panic");
         let control_result = control_thread
             .join()
             .expect("the control thread does not panic");
-        ((camera_result, control_result), (timings, misses, stop))
+        (camera_result, control_result, physics_report)
     });
-    let ((camera_result, control_result), (mut timings, mut misses, stop)) =
-        (record_parts, physics_result);
-    let (camera_timings, camera_late, replaced, frames_dropped) = camera_result?;
-    let (control_timings, rows, control_late) = control_result?;
-    timings.merge(camera_timings);
-    timings.merge(control_timings);
-    misses.camera += camera_late;
-    misses.control += control_late + replaced;
+    let camera_report = camera_result?;
+    let control_report = control_result?;
+    let mut timings = physics_report.timings;
+    timings.merge(camera_report.timings);
+    timings.merge(control_report.timings);
+    let mut misses = physics_report.misses;
+    misses.camera += camera_report.late;
+    misses.control += control_report.late + camera_report.replaced;
     Ok(RunRecord {
         law: task.law_name(),
-        rows,
+        rows: control_report.rows,
         timings,
         deadline_misses: misses,
-        stop,
+        stop: physics_report.stop,
         sim_time_s: physics.time_s(),
         wall_time_s: started.elapsed().as_secs_f64(),
         frames_captured: camera.frames_captured(),
-        frames_dropped,
+        frames_dropped: camera_report.dropped,
         frames_saved: frames.saved(),
     })
 }

@@ -13,6 +13,12 @@
 //! results are scale-free; the tolerance scales with the geometry.
 
 pub mod scene;
+mod validate;
+
+pub use validate::{
+    MAX_DELAY_FRAMES, MAX_DISTANCE_M, MAX_DURATION_S, MAX_FOCAL_PX, MAX_OBJECT_MARKERS,
+    MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_WRIST_MARKERS,
+};
 
 use std::path::{Path, PathBuf};
 
@@ -685,147 +691,6 @@ impl Scenario {
                 })?;
         scenario.validate(&file)?;
         Ok(scenario)
-    }
-
-    /// Checks every value that has a range.
-    pub fn validate(&self, file: &Path) -> Result<(), ScenarioError> {
-        let invalid = |key: &str, value: String, problem: &str| ScenarioError::Invalid {
-            file: file.to_path_buf(),
-            key: key.to_owned(),
-            value,
-            problem: problem.to_owned(),
-        };
-        let positive = |key: &str, value: f64| {
-            if value.is_finite() && value > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(key, value.to_string(), "must be a positive number"))
-            }
-        };
-        positive("stereo.scale", self.stereo.scale)?;
-        positive("stereo.focal_px", self.stereo.focal_px)?;
-        positive("stereo.target_radius_m", self.stereo.target_radius_m)?;
-        positive("arm.marker_radius_m", self.arm.marker_radius_m)?;
-        positive("wrist_camera.fx", self.wrist_camera.fx)?;
-        positive("wrist_camera.fy", self.wrist_camera.fy)?;
-        positive("object.radius_m", self.object.radius_m)?;
-        for (key, size) in [
-            ("stereo.width", self.stereo.width),
-            ("stereo.height", self.stereo.height),
-            ("wrist_camera.width", self.wrist_camera.width),
-            ("wrist_camera.height", self.wrist_camera.height),
-        ] {
-            if !(8..=8192).contains(&size) {
-                return Err(invalid(
-                    key,
-                    size.to_string(),
-                    "must be between 8 and 8192 pixels",
-                ));
-            }
-        }
-        for (key, color) in [
-            ("arm.marker_color", &self.arm.marker_color),
-            ("stereo.target_color", &self.stereo.target_color),
-            ("object.color", &self.object.color),
-        ] {
-            if marker_rgb(color).is_none() {
-                return Err(invalid(
-                    key,
-                    format!("\"{color}\""),
-                    "unknown colour (red, orange, yellow, green, cyan, blue, purple, magenta)",
-                ));
-            }
-        }
-        if self.object.markers == 0 {
-            return Err(invalid(
-                "object.markers",
-                "0".to_owned(),
-                "must be at least 1",
-            ));
-        }
-        positive("task.duration_s", self.task.duration_s)?;
-        positive("task.tolerance_m", self.task.tolerance_m)?;
-        positive("task.tolerance_deg", self.task.tolerance_deg)?;
-        if !(self.task.settle_s >= 0.0 && self.task.settle_s.is_finite()) {
-            return Err(invalid(
-                "task.settle_s",
-                self.task.settle_s.to_string(),
-                "must be a non-negative number",
-            ));
-        }
-        positive("kim.gain_scale", self.kim.gain_scale)?;
-        if self.kim.error_angle_deg.is_nan() || self.kim.error_angle_deg.abs() > 90.0 {
-            return Err(invalid(
-                "kim.error_angle_deg",
-                self.kim.error_angle_deg.to_string(),
-                "must be between -90 and 90",
-            ));
-        }
-        positive("malis.lambda_v", self.malis.lambda_v)?;
-        positive("malis.lambda_w", self.malis.lambda_w)?;
-        positive("malis.delta", self.malis.delta)?;
-        if !(0.0..=self.malis.delta).contains(&self.malis.delta_ramp) {
-            return Err(invalid(
-                "malis.delta_ramp",
-                self.malis.delta_ramp.to_string(),
-                "must be between 0 and malis.delta",
-            ));
-        }
-        positive("malis.plan_duration_s", self.malis.plan_duration_s)?;
-        positive("malis.classic_gain", self.malis.classic_gain)?;
-        if self.malis.reference_point >= self.object.markers {
-            return Err(invalid(
-                "malis.reference_point",
-                self.malis.reference_point.to_string(),
-                "must be less than object.markers",
-            ));
-        }
-        for (key, value) in [
-            ("malis.fx_error", self.malis.fx_error),
-            ("malis.fy_error", self.malis.fy_error),
-            ("malis.depth_error", self.malis.depth_error),
-        ] {
-            if !(value > -0.95 && value < 10.0) {
-                return Err(invalid(
-                    key,
-                    value.to_string(),
-                    "must be a relative error between -0.95 and 10",
-                ));
-            }
-        }
-        positive("runtime.physics_hz", self.runtime.physics_hz)?;
-        positive("runtime.camera_hz", self.runtime.camera_hz)?;
-        if self.runtime.camera_hz > self.runtime.physics_hz {
-            return Err(invalid(
-                "runtime.camera_hz",
-                self.runtime.camera_hz.to_string(),
-                "must not exceed runtime.physics_hz",
-            ));
-        }
-        positive("runtime.command_timeout_s", self.runtime.command_timeout_s)?;
-        positive("runtime.lost_timeout_s", self.runtime.lost_timeout_s)?;
-        if !(0.0..1.0).contains(&self.faults.drop_probability) {
-            return Err(invalid(
-                "faults.drop_probability",
-                self.faults.drop_probability.to_string(),
-                "must be in [0, 1)",
-            ));
-        }
-        if !(self.faults.pixel_noise_std >= 0.0 && self.faults.pixel_noise_std <= 100.0) {
-            return Err(invalid(
-                "faults.pixel_noise_std",
-                self.faults.pixel_noise_std.to_string(),
-                "must be between 0 and 100 grey levels",
-            ));
-        }
-        if self.faults.occlusion_duration_s.is_nan() || self.faults.occlusion_duration_s < 0.0 {
-            return Err(invalid(
-                "faults.occlusion_duration_s",
-                self.faults.occlusion_duration_s.to_string(),
-                "must not be negative",
-            ));
-        }
-        Ok(())
     }
 
     /// Resolves the scenario into the cell it describes; `file` is where it

@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 pub use stereo::{StereoConvergence, StereoTask};
-pub use wrist::{MIN_WRIST_POINTS, WristConvergence, WristTask};
+pub use wrist::{WristConvergence, WristTask};
 
 use super::{ArmState, Capture, RuntimeError};
 use nalgebra::Vector6;

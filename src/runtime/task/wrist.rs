@@ -18,12 +18,8 @@ use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{WristPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
-use crate::scenario::{Cell, Scenario, WRIST};
+use crate::scenario::{Cell, MIN_WRIST_MARKERS, Scenario, WRIST};
 use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
-
-/// The fewest object markers the wrist task runs its law on (the
-/// eight-point minimum of the epipolar geometry).
-pub const MIN_WRIST_POINTS: usize = 8;
 
 /// The wrist task with any eye-in-hand law.
 pub struct WristTask {
@@ -211,9 +207,9 @@ impl Task for WristTask {
             law_time: Default::default(),
         };
         let measured = pixels.iter().flatten().count();
-        if measured < MIN_WRIST_POINTS {
+        if measured < MIN_WRIST_MARKERS {
             cycle.status = CycleStatus::NoMeasurement(format!(
-                "{measured} of {} object markers measured (at least {MIN_WRIST_POINTS} needed)",
+                "{measured} of {} object markers measured (at least {MIN_WRIST_MARKERS} needed)",
                 pixels.len()
             ));
             cycle.law_time = start.elapsed();

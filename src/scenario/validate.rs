@@ -1,0 +1,454 @@
+//! Every scenario value that has a range, checked by the config that owns
+//! it, with an error that names the key, the value and the allowed range.
+//!
+//! The bounds on what an input sizes (counts, rates, durations, the number
+//! of physics steps) keep a typo from allocating terabytes or running for a
+//! century: they are the documented limits of the README.
+
+use std::fmt::Display;
+use std::path::Path;
+
+use super::{
+    ArmConfig, CameraConfig, FaultConfig, KimConfig, MalisConfig, ObjectConfig, RuntimeConfig,
+    Scenario, ScenarioError, StereoConfig, TableConfig, TaskConfig, TaskKind, marker_rgb,
+};
+
+/// The most object markers a scenario may ask for.
+pub const MAX_OBJECT_MARKERS: usize = 1000;
+/// The fewest object markers the wrist task runs on (the eight-point
+/// minimum of its two-view estimate).
+pub const MIN_WRIST_MARKERS: usize = 8;
+/// The longest fault delay, camera frames.
+pub const MAX_DELAY_FRAMES: u32 = 100;
+/// The fastest physics rate, Hz.
+pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
+/// The slowest camera rate, Hz.
+pub const MIN_CAMERA_HZ: f64 = 0.1;
+/// The longest simulated duration, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// The most physics steps in a run (duration × physics rate).
+pub const MAX_PHYSICS_STEPS: f64 = 1e8;
+/// How far from the world origin anything may be placed, m.
+pub const MAX_DISTANCE_M: f64 = 1000.0;
+/// The largest focal length, px.
+pub const MAX_FOCAL_PX: f64 = 100_000.0;
+
+/// Checks values of one scenario file; every failure names the key.
+pub(super) struct Check<'a> {
+    file: &'a Path,
+}
+
+type Checked = Result<(), ScenarioError>;
+
+impl Check<'_> {
+    fn fail(&self, key: &str, value: impl Display, problem: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.to_path_buf(),
+            key: key.to_owned(),
+            value: value.to_string(),
+            problem: problem.into(),
+        }
+    }
+
+    /// A finite number above zero.
+    fn positive(&self, key: &str, value: f64) -> Checked {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(key, value, "must be a positive number"))
+        }
+    }
+
+    /// A finite number in `[low, high]`.
+    fn within(&self, key: &str, value: f64, low: f64, high: f64, unit: &str) -> Checked {
+        if value.is_finite() && (low..=high).contains(&value) {
+            Ok(())
+        } else {
+            Err(self.fail(
+                key,
+                value,
+                format!("must be between {low} and {high}{unit}"),
+            ))
+        }
+    }
+
+    /// A positive number no larger than `high`.
+    fn positive_up_to(&self, key: &str, value: f64, high: f64, unit: &str) -> Checked {
+        self.positive(key, value)?;
+        if value <= high {
+            Ok(())
+        } else {
+            Err(self.fail(key, value, format!("must be at most {high}{unit}")))
+        }
+    }
+
+    /// Every element finite and within ±`bound`; the error names the element.
+    fn coordinates(&self, key: &str, values: &[f64], bound: f64) -> Checked {
+        for (i, value) in values.iter().enumerate() {
+            if !(value.is_finite() && value.abs() <= bound) {
+                return Err(self.fail(
+                    &format!("{key}[{i}]"),
+                    value,
+                    format!("must be a finite number within ±{bound}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// An integer in `[low, high]`.
+    fn count(&self, key: &str, value: u64, low: u64, high: u64) -> Checked {
+        if (low..=high).contains(&value) {
+            Ok(())
+        } else {
+            Err(self.fail(key, value, format!("must be between {low} and {high}")))
+        }
+    }
+
+    /// A colour the renderer draws and the detector knows.
+    fn color(&self, key: &str, name: &str) -> Checked {
+        if marker_rgb(name).is_some() {
+            Ok(())
+        } else {
+            Err(self.fail(
+                key,
+                format!("\"{name}\""),
+                "unknown colour (red, orange, yellow, green, cyan, blue, purple, magenta)",
+            ))
+        }
+    }
+}
+
+impl Scenario {
+    /// Checks every value that has a range, each config its own, then the
+    /// rules that tie configs together.
+    pub fn validate(&self, file: &Path) -> Checked {
+        let check = Check { file };
+        self.arm.validate(&check)?;
+        self.stereo.validate(&check)?;
+        self.wrist_camera.validate(&check, "wrist_camera")?;
+        self.object.validate(&check)?;
+        self.table.validate(&check)?;
+        self.task.validate(&check)?;
+        self.kim.validate(&check)?;
+        self.malis.validate(&check)?;
+        self.runtime.validate(&check)?;
+        self.faults.validate(&check)?;
+        self.validate_across(&check)
+    }
+
+    /// The rules between configs.
+    fn validate_across(&self, check: &Check) -> Checked {
+        let steps = self.task.duration_s * self.runtime.physics_hz;
+        if steps > MAX_PHYSICS_STEPS {
+            return Err(check.fail(
+                "task.duration_s",
+                self.task.duration_s,
+                format!(
+                    "times runtime.physics_hz = {} makes {steps:.3e} physics steps, more than {MAX_PHYSICS_STEPS:.0e}",
+                    self.runtime.physics_hz
+                ),
+            ));
+        }
+        if self.malis.reference_point >= self.object.markers {
+            return Err(check.fail(
+                "malis.reference_point",
+                self.malis.reference_point,
+                "must be less than object.markers",
+            ));
+        }
+        if self.task.kind == TaskKind::Wrist && self.object.markers < MIN_WRIST_MARKERS {
+            return Err(check.fail(
+                "object.markers",
+                self.object.markers,
+                format!("the wrist task needs at least {MIN_WRIST_MARKERS} markers"),
+            ));
+        }
+        let colors = [
+            ("arm.marker_color", &self.arm.marker_color),
+            ("stereo.target_color", &self.stereo.target_color),
+            ("object.color", &self.object.color),
+        ];
+        for (i, (key, color)) in colors.iter().enumerate() {
+            if let Some((other, _)) = colors[..i].iter().find(|(_, c)| c == color) {
+                return Err(check.fail(
+                    key,
+                    format!("\"{color}\""),
+                    format!("must differ from {other}: the detector tells markers apart by colour"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ArmConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.coordinates("arm.base_xyz", &self.base_xyz, MAX_DISTANCE_M)?;
+        check.coordinates("arm.base_rpy", &self.base_rpy, 100.0)?;
+        check.coordinates("arm.joints", &self.joints, 1e3)?;
+        check.color("arm.marker_color", &self.marker_color)?;
+        check.positive_up_to("arm.marker_radius_m", self.marker_radius_m, 1.0, " m")
+    }
+}
+
+impl StereoConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.positive_up_to("stereo.scale", self.scale, 100.0, "")?;
+        check.coordinates(
+            "stereo.baseline_centre_xyz",
+            &self.baseline_centre_xyz,
+            MAX_DISTANCE_M,
+        )?;
+        check.within("stereo.focal_px", self.focal_px, 1.0, MAX_FOCAL_PX, " px")?;
+        image_size(check, "stereo", self.width, self.height)?;
+        check.color("stereo.target_color", &self.target_color)?;
+        check.positive_up_to("stereo.target_radius_m", self.target_radius_m, 1.0, " m")
+    }
+}
+
+/// Both sides of an image between 8 and 8192 pixels.
+fn image_size(check: &Check, prefix: &str, width: u32, height: u32) -> Checked {
+    check.count(&format!("{prefix}.width"), width.into(), 8, 8192)?;
+    check.count(&format!("{prefix}.height"), height.into(), 8, 8192)
+}
+
+impl CameraConfig {
+    fn validate(&self, check: &Check, prefix: &str) -> Checked {
+        image_size(check, prefix, self.width, self.height)?;
+        check.within(&format!("{prefix}.fx"), self.fx, 1.0, MAX_FOCAL_PX, " px")?;
+        check.within(&format!("{prefix}.fy"), self.fy, 1.0, MAX_FOCAL_PX, " px")?;
+        for (key, value, size) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
+            if let Some(value) = value {
+                let size = f64::from(size);
+                check.within(&format!("{prefix}.{key}"), value, -size, 2.0 * size, " px")?;
+            }
+        }
+        check.within(
+            &format!("{prefix}.skew"),
+            self.skew,
+            -MAX_FOCAL_PX,
+            MAX_FOCAL_PX,
+            " px",
+        )
+    }
+}
+
+impl ObjectConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.coordinates("object.centre_xyz", &self.centre_xyz, MAX_DISTANCE_M)?;
+        for (i, size) in self.size_m.iter().enumerate() {
+            check.positive_up_to(&format!("object.size_m[{i}]"), *size, 10.0, " m")?;
+        }
+        check.count(
+            "object.markers",
+            self.markers as u64,
+            1,
+            MAX_OBJECT_MARKERS as u64,
+        )?;
+        check.color("object.color", &self.color)?;
+        check.positive_up_to("object.radius_m", self.radius_m, 1.0, " m")?;
+        check.within(
+            "object.min_separation_m",
+            self.min_separation_m,
+            0.0,
+            10.0,
+            " m",
+        )
+    }
+}
+
+impl TableConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.coordinates("table.centre_xy", &self.centre_xy, MAX_DISTANCE_M)?;
+        check.within("table.top_z_m", self.top_z_m, 0.0, 100.0, " m")?;
+        for (i, size) in self.size_xy_m.iter().enumerate() {
+            check.positive_up_to(&format!("table.size_xy_m[{i}]"), *size, 100.0, " m")?;
+        }
+        for (i, channel) in self.rgb.iter().enumerate() {
+            check.within(&format!("table.rgb[{i}]"), *channel, 0.0, 1.0, "")?;
+        }
+        Ok(())
+    }
+}
+
+impl TaskConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.positive_up_to("task.duration_s", self.duration_s, MAX_DURATION_S, " s")?;
+        check.positive("task.tolerance_m", self.tolerance_m)?;
+        check.positive("task.tolerance_deg", self.tolerance_deg)?;
+        check.within("task.settle_s", self.settle_s, 0.0, MAX_DURATION_S, " s")
+    }
+}
+
+impl KimConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.positive_up_to("kim.gain_scale", self.gain_scale, 1e3, "")?;
+        check.within(
+            "kim.error_angle_deg",
+            self.error_angle_deg,
+            -90.0,
+            90.0,
+            " deg",
+        )?;
+        if let Some(target) = &self.target_xyz {
+            check.coordinates("kim.target_xyz", target, MAX_DISTANCE_M)?;
+        }
+        if let Some(offset) = &self.start_offset_m {
+            check.coordinates("kim.start_offset_m", offset, 10.0)?;
+        }
+        Ok(())
+    }
+}
+
+impl MalisConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.positive_up_to("malis.lambda_v", self.lambda_v, 1e3, " 1/s")?;
+        check.positive_up_to("malis.lambda_w", self.lambda_w, 1e3, " 1/s")?;
+        check.positive("malis.delta", self.delta)?;
+        check.within(
+            "malis.delta_ramp",
+            self.delta_ramp,
+            0.0,
+            self.delta,
+            " (malis.delta)",
+        )?;
+        check.positive_up_to(
+            "malis.plan_duration_s",
+            self.plan_duration_s,
+            MAX_DURATION_S,
+            " s",
+        )?;
+        check.positive_up_to("malis.classic_gain", self.classic_gain, 1e3, " 1/s")?;
+        for (key, xyz) in [
+            ("malis.goal_camera_xyz", &self.goal_camera_xyz),
+            ("malis.goal_look_at_xyz", &self.goal_look_at_xyz),
+            ("malis.start_camera_xyz", &self.start_camera_xyz),
+            ("malis.start_look_at_xyz", &self.start_look_at_xyz),
+        ] {
+            check.coordinates(key, xyz, MAX_DISTANCE_M)?;
+        }
+        check.within(
+            "malis.goal_roll_deg",
+            self.goal_roll_deg,
+            -360.0,
+            360.0,
+            " deg",
+        )?;
+        check.within(
+            "malis.start_roll_deg",
+            self.start_roll_deg,
+            -360.0,
+            360.0,
+            " deg",
+        )?;
+        for (key, value) in [
+            ("malis.fx_error", self.fx_error),
+            ("malis.fy_error", self.fy_error),
+            ("malis.depth_error", self.depth_error),
+        ] {
+            if !(value > -0.95 && value < 10.0) {
+                return Err(check.fail(
+                    key,
+                    value,
+                    "must be a relative error between -0.95 and 10",
+                ));
+            }
+        }
+        check.coordinates(
+            "malis.principal_point_shift_px",
+            &self.principal_point_shift_px,
+            1e4,
+        )?;
+        check.within(
+            "malis.hand_eye_rotation_deg",
+            self.hand_eye_rotation_deg,
+            -180.0,
+            180.0,
+            " deg",
+        )?;
+        check.coordinates(
+            "malis.hand_eye_rotation_axis",
+            &self.hand_eye_rotation_axis,
+            1e6,
+        )?;
+        if self.hand_eye_rotation_axis.iter().all(|c| *c == 0.0) {
+            return Err(check.fail(
+                "malis.hand_eye_rotation_axis",
+                format!("{:?}", self.hand_eye_rotation_axis),
+                "must not be zero",
+            ));
+        }
+        check.coordinates(
+            "malis.hand_eye_translation_m",
+            &self.hand_eye_translation_m,
+            1.0,
+        )
+    }
+}
+
+impl RuntimeConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        check.within(
+            "runtime.physics_hz",
+            self.physics_hz,
+            1.0,
+            MAX_PHYSICS_HZ,
+            " Hz",
+        )?;
+        check.within(
+            "runtime.camera_hz",
+            self.camera_hz,
+            MIN_CAMERA_HZ,
+            self.physics_hz,
+            " Hz (runtime.physics_hz)",
+        )?;
+        check.positive_up_to(
+            "runtime.command_timeout_s",
+            self.command_timeout_s,
+            MAX_DURATION_S,
+            " s",
+        )?;
+        check.positive_up_to(
+            "runtime.lost_timeout_s",
+            self.lost_timeout_s,
+            MAX_DURATION_S,
+            " s",
+        )
+    }
+}
+
+impl FaultConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        if !(0.0..1.0).contains(&self.drop_probability) {
+            return Err(check.fail(
+                "faults.drop_probability",
+                self.drop_probability,
+                "must be in [0, 1)",
+            ));
+        }
+        check.count(
+            "faults.delay_frames",
+            self.delay_frames.into(),
+            0,
+            MAX_DELAY_FRAMES.into(),
+        )?;
+        check.within(
+            "faults.pixel_noise_std",
+            self.pixel_noise_std,
+            0.0,
+            100.0,
+            " grey levels",
+        )?;
+        if let Some(start) = self.occlusion_start_s {
+            check.within("faults.occlusion_start_s", start, 0.0, MAX_DURATION_S, " s")?;
+        }
+        check.within(
+            "faults.occlusion_duration_s",
+            self.occlusion_duration_s,
+            0.0,
+            MAX_DURATION_S,
+            " s",
+        )
+    }
+}
