@@ -124,6 +124,9 @@ def self_test(src: Path) -> int:
 def main(argv: list[str]) -> int:
     args = [a for a in argv if not a.startswith("--")]
     src = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "src"
+    if not (src / "lib.rs").is_file():
+        print(f"layers: {src} is not a crate's src folder (no lib.rs)", file=sys.stderr)
+        return 2
     if "--self-test" in argv:
         return self_test(src)
     problems = check(src)
