@@ -294,3 +294,127 @@ fn a_law_of_the_wrong_kind_is_refused_naming_the_task() {
         .expect("a stereo law cannot run the wrist task");
     assert!(error.to_string().starts_with("task.kind:"), "{error}");
 }
+
+/// A task that commands the flange to move along world x for its first
+/// `commands` cycles and then measures nothing: the hold and lost timers
+/// are all that moves the arm after that.
+struct CommandThenSilence {
+    flange: servocell::robot::LinkId,
+    commands: usize,
+    convergence: Arc<dyn runtime::Convergence>,
+}
+
+impl runtime::Task for CommandThenSilence {
+    fn cameras(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn law_name(&self) -> String {
+        "command-then-silence".into()
+    }
+    fn cycle(
+        &mut self,
+        _capture: &runtime::Capture,
+        _now: &runtime::ArmState,
+    ) -> Result<runtime::TaskCycle, runtime::RuntimeError> {
+        let mut cycle = runtime::TaskCycle {
+            status: runtime::CycleStatus::NoMeasurement("silent".into()),
+            twist_in_world: None,
+            law_command: None,
+            image_error_px: f64::NAN,
+            detection_time: Default::default(),
+            law_time: Default::default(),
+        };
+        if self.commands > 0 {
+            self.commands -= 1;
+            let point = servocell::robot::resolve::ServoPoint {
+                link: self.flange,
+                point_in_link: nalgebra::Point3::origin(),
+            };
+            let twist = nalgebra::Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
+            cycle.status = runtime::CycleStatus::Servoing(String::new());
+            cycle.twist_in_world = Some((point, twist));
+        }
+        Ok(cycle)
+    }
+    fn convergence(&self) -> Arc<dyn runtime::Convergence> {
+        self.convergence.clone()
+    }
+}
+
+/// Runs the stereo scenario with `overrides` and a [`CommandThenSilence`]
+/// task.
+fn run_silent(commands: usize, overrides: &[&str]) -> RunRecord {
+    let path = asset("stereo.toml");
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let renderer = Arc::new(Renderer::new().unwrap());
+    let looped = Loop::build_with_task(scenario.clone(), cell, renderer, |context| {
+        let convergence = runtime::TaskLaw::from_scenario(context.scenario);
+        // The stereo task's own TRUE error, from a stereo task built for it.
+        let runtime::TaskLaw::Stereo(law) = convergence else {
+            unreachable!("a stereo scenario")
+        };
+        let stereo =
+            runtime::task::StereoTask::new(context.scenario, context.cell, context.camera, law)?;
+        Ok(Box::new(CommandThenSilence {
+            flange: context.cell.effector_link,
+            commands,
+            convergence: runtime::Task::convergence(&stereo),
+        }))
+    })
+    .unwrap();
+    runtime::run(
+        looped,
+        scenario.runtime.mode,
+        &mut FrameSink::none(),
+        &|_| {},
+        &CancelFlag::new(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_command_is_held_for_the_command_timeout_on_the_physics_clock() {
+    // Frames every 0.25 s: the one command of t = 0 must be acted on for
+    // runtime.command_timeout_s = 0.1 s, not until the next frame.
+    let record = run_silent(1, &["runtime.camera_hz=4", "task.duration_s=1"]);
+    let moved = |row: &servocell::runtime::Row| {
+        (row.q.iter().zip(&record.rows[0].q))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let commanded = record.rows[0]
+        .command
+        .iter()
+        .map(|c| c.abs())
+        .fold(0.0, f64::max);
+    // 0.1 s of the command, give or take the motors' lag; 0.25 s would be
+    // 2.5 times as far.
+    let ratio = moved(&record.rows[1]) / (commanded * 0.1);
+    println!(
+        "moved {ratio:.2} x (command x 0.1 s) by t = {}",
+        record.rows[1].t_s
+    );
+    assert!((0.6..1.4).contains(&ratio), "ratio {ratio}");
+    assert!(record.rows[1].held);
+    // Held at rest afterwards: no further motion between later frames.
+    assert!((moved(&record.rows[2]) - moved(&record.rows[1])).abs() < 0.2 * commanded * 0.1);
+}
+
+#[test]
+fn the_lost_timeout_fires_on_the_physics_clock_between_frames() {
+    // One frame every 5 s: with no command at all the run stops 2 s
+    // (runtime.lost_timeout_s) into it, not at the next frame.
+    let record = run_silent(0, &["runtime.camera_hz=0.2", "task.duration_s=10"]);
+    assert!(
+        matches!(record.stop, StopReason::FeaturesLost(_)),
+        "{:?}",
+        record.stop
+    );
+    assert!(
+        (2.0..2.01).contains(&record.sim_time_s),
+        "stopped at {} s",
+        record.sim_time_s
+    );
+}

@@ -161,15 +161,31 @@ pub struct RunRecord {
 }
 
 /// Decides when to hold and when to stop, from simulated time alone (so
-/// lockstep runs stay deterministic).
+/// lockstep runs stay deterministic). The hold and lost timers run on the
+/// physics clock: [`Supervisor::tick`] is called every physics step, so a
+/// command is acted on for `runtime.command_timeout_s` and no longer, and a
+/// run without fresh commands stops `runtime.lost_timeout_s` after the last
+/// one, however slow the cameras.
 #[derive(Clone, Debug)]
 struct Supervisor {
     command_timeout_s: f64,
     lost_timeout_s: f64,
     settle_s: f64,
     last_fresh_s: f64,
+    holding: bool,
     within_since_s: Option<f64>,
     last_missing: String,
+}
+
+/// What the supervisor says at a physics step.
+#[derive(Clone, Debug, PartialEq)]
+enum Tick {
+    /// Carry on.
+    Continue,
+    /// The last command has just timed out: command the joints to rest.
+    Hold,
+    /// No fresh command for the lost timeout: stop.
+    Stop(StopReason),
 }
 
 impl Supervisor {
@@ -179,6 +195,7 @@ impl Supervisor {
             lost_timeout_s: scenario.runtime.lost_timeout_s,
             settle_s: scenario.task.settle_s,
             last_fresh_s: 0.0,
+            holding: false,
             within_since_s: None,
             last_missing: String::new(),
         }
@@ -187,6 +204,7 @@ impl Supervisor {
     /// A fresh command was issued at `t_s`.
     fn fresh(&mut self, t_s: f64) {
         self.last_fresh_s = t_s;
+        self.holding = false;
     }
 
     /// A cycle at `t_s` issued nothing, for `why`.
@@ -194,24 +212,37 @@ impl Supervisor {
         self.last_missing = why.to_owned();
     }
 
-    /// Whether the last command is too old to keep acting on.
-    fn stale(&self, t_s: f64) -> bool {
-        t_s - self.last_fresh_s > self.command_timeout_s
+    /// The physics step at `t_s`: hold once the last command is
+    /// `command_timeout_s` old (up to the step's rounding), stop once it is
+    /// `lost_timeout_s` old.
+    fn tick(&mut self, t_s: f64) -> Tick {
+        let age_s = t_s - self.last_fresh_s;
+        if age_s > self.lost_timeout_s {
+            Tick::Stop(StopReason::FeaturesLost(self.last_missing.clone()))
+        } else if !self.holding && age_s >= self.command_timeout_s - 1e-9 {
+            self.holding = true;
+            Tick::Hold
+        } else {
+            Tick::Continue
+        }
     }
 
-    /// Whether the run must stop at `t_s`, given whether the TRUE error is
-    /// within the task's tolerance.
-    fn check(&mut self, t_s: f64, within_tolerance: bool) -> Option<StopReason> {
+    /// Whether the joints are held at rest.
+    fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// Whether the run has converged at the camera frame at `t_s`, given
+    /// whether the TRUE error is within the task's tolerance: within it for
+    /// `task.settle_s`.
+    fn converged(&mut self, t_s: f64, within_tolerance: bool) -> bool {
         if within_tolerance {
             let since = *self.within_since_s.get_or_insert(t_s);
-            if self.settle_s > 0.0 && t_s - since >= self.settle_s {
-                return Some(StopReason::Converged);
-            }
+            self.settle_s > 0.0 && t_s - since >= self.settle_s
         } else {
             self.within_since_s = None;
+            false
         }
-        (t_s - self.last_fresh_s > self.lost_timeout_s)
-            .then(|| StopReason::FeaturesLost(self.last_missing.clone()))
     }
 }
 
@@ -273,6 +304,14 @@ fn run_lockstep(
     let zeros = vec![0.0; looped.cell.robot.dof()];
     for _ in 0..=total_steps {
         let t_s = looped.physics.time_s();
+        match supervisor.tick(t_s) {
+            Tick::Continue => {}
+            Tick::Hold => looped.physics.command_velocities(&zeros),
+            Tick::Stop(reason) => {
+                stop = reason;
+                break;
+            }
+        }
         if t_s + 1e-9 >= next_capture_s {
             next_capture_s += frame_period_s;
             let state = looped.state();
@@ -316,15 +355,12 @@ fn run_lockstep(
                 }
                 supervisor.missing(delivery.name());
             }
-            if supervisor.stale(t_s) {
-                looped.physics.command_velocities(&zeros);
-                row.held = true;
-            }
+            row.held = supervisor.holding();
             rows.push(row);
             progress(t_s);
             let within = looped.convergence.within_tolerance(&true_error);
-            if let Some(reason) = supervisor.check(t_s, within) {
-                stop = reason;
+            if supervisor.converged(t_s, within) {
+                stop = StopReason::Converged;
                 break;
             }
             if cancel.is_cancelled() {

@@ -12,7 +12,7 @@ use super::setup::cycle;
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
     FaultInjector, FrameSink, Loop, Row, RunRecord, RuntimeError, Stage, StopReason, Supervisor,
-    Task, Timings,
+    Task, Tick, Timings,
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
@@ -187,8 +187,13 @@ fn pace_physics(
                 None => supervisor.missing(&command.missing),
             }
         }
-        if supervisor.stale(t_s) {
-            physics.command_velocities(&zeros);
+        match supervisor.tick(t_s) {
+            Tick::Continue => {}
+            Tick::Hold => physics.command_velocities(&zeros),
+            Tick::Stop(reason) => {
+                stop = reason;
+                break;
+            }
         }
         if t_s + 1e-9 >= next_capture_s {
             next_capture_s += frame_period_s;
@@ -204,8 +209,8 @@ fn pace_physics(
                 // The camera stage had not taken the previous state.
                 misses.camera += 1;
             }
-            if let Some(reason) = supervisor.check(t_s, within) {
-                stop = reason;
+            if supervisor.converged(t_s, within) {
+                stop = StopReason::Converged;
                 break;
             }
         }
