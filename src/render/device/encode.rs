@@ -1,0 +1,158 @@
+//! The encode stage: per atlas page, one render pass that clears the page
+//! and draws every view on it into its own rectangle, then the copy of the
+//! page's colour texture into its read-back buffer.
+
+use super::super::mesh::GpuMesh;
+use super::super::scene::GpuInstance;
+use super::super::target::{GpuTarget, View, padded_stride};
+use super::super::{Scene, Views};
+use super::{DrawMode, RenderStats, Renderer};
+
+impl Renderer {
+    /// The frame's commands: every page's pass and read-back copy, with
+    /// the draw calls and triangles counted into `stats`.
+    pub(super) fn encode_pages(
+        &self,
+        scene: &Scene,
+        views: &Views,
+        meshes: &[GpuMesh],
+        mode: DrawMode,
+        stats: &mut RenderStats,
+    ) -> wgpu::CommandBuffer {
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("servocell frame"),
+            });
+        let background = match mode {
+            DrawMode::Color => {
+                let [r, g, b, a] = scene.background.map(f64::from);
+                wgpu::Color { r, g, b, a }
+            }
+            DrawMode::Depth => wgpu::Color::TRANSPARENT,
+        };
+        for (page_index, page) in views.pages.iter().enumerate() {
+            {
+                let mut pass = begin_page_pass(&mut encoder, page, background);
+                for view in views.views.iter().filter(|v| v.page == page_index) {
+                    self.draw_view(&mut pass, view, views, meshes, mode, stats);
+                }
+                // wgpu's GL backend resolves MSAA at the end of the pass with
+                // a framebuffer blit that honours the current scissor: reset
+                // it to the whole page, or only the last view is resolved.
+                pass.set_scissor_rect(0, 0, page.width, page.height);
+            }
+            copy_page_to_readback(&mut encoder, page);
+        }
+        encoder.finish()
+    }
+
+    /// One view's draws, inside its rectangle of the page: one instanced
+    /// draw per mesh group (switching between culled and two-sided
+    /// pipelines as needed), then all exact spheres in one draw.
+    fn draw_view(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        view: &View,
+        views: &Views,
+        meshes: &[GpuMesh],
+        mode: DrawMode,
+        stats: &mut RenderStats,
+    ) {
+        let instance_buffer = views.instance_buffer.as_ref().expect("grown before");
+        let sphere_buffer = views.sphere_buffer.as_ref().expect("grown before");
+        let instance_size = std::mem::size_of::<GpuInstance>() as u64;
+        let sphere_count = views.spheres.len() as u32;
+        let (w, h) = (view.camera.width, view.camera.height);
+        // The view's rectangle of the page: the projection of
+        // projection.rs holds relative to the viewport origin.
+        pass.set_viewport(0.0, view.row as f32, w as f32, h as f32, 0.0, 1.0);
+        pass.set_scissor_rect(0, view.row, w, h);
+        pass.set_bind_group(0, &view.bind_group, &[]);
+        let mut current: Option<bool> = None;
+        for group in views.groups.iter() {
+            let mesh = &meshes[group.mesh];
+            let two_sided = mode == DrawMode::Depth || mesh.double_sided;
+            if current != Some(two_sided) {
+                pass.set_pipeline(self.pipelines.mesh(mode, two_sided));
+                current = Some(two_sided);
+            }
+            let first = u64::from(group.first_instance) * instance_size;
+            let end = first + u64::from(group.instance_count) * instance_size;
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_vertex_buffer(1, instance_buffer.slice(first..end));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..mesh.index_count, 0, 0..group.instance_count);
+            stats.draw_calls += 1;
+            stats.triangles += u64::from(mesh.index_count / 3) * u64::from(group.instance_count);
+        }
+        if sphere_count > 0 {
+            pass.set_pipeline(self.pipelines.sphere(mode));
+            pass.set_vertex_buffer(0, sphere_buffer.slice(..));
+            pass.draw(0..6, 0..sphere_count);
+            stats.draw_calls += 1;
+            stats.triangles += 2 * u64::from(sphere_count);
+        }
+    }
+}
+
+/// The pass over a whole page: colour cleared to `background` (into the
+/// MSAA texture, resolved into the page's colour, when there is one),
+/// depth cleared to the far plane and discarded afterwards.
+fn begin_page_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    page: &GpuTarget,
+    background: wgpu::Color,
+) -> wgpu::RenderPass<'e> {
+    let (attachment, resolve_target, store) = match &page.msaa_color {
+        Some(msaa) => (msaa, Some(&page.color_view), wgpu::StoreOp::Discard),
+        None => (&page.color_view, None, wgpu::StoreOp::Store),
+    };
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("servocell views"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: attachment,
+            depth_slice: None,
+            resolve_target,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(background),
+                store,
+            },
+        })],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: &page.depth_view,
+            depth_ops: Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(1.0),
+                store: wgpu::StoreOp::Discard,
+            }),
+            stencil_ops: None,
+        }),
+        ..Default::default()
+    })
+}
+
+/// Copies the page's colour texture into its read-back buffer, rows padded
+/// to the copy alignment.
+fn copy_page_to_readback(encoder: &mut wgpu::CommandEncoder, page: &GpuTarget) {
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture: &page.color,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &page.readback,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded_stride(page.width, 4) as u32),
+                rows_per_image: Some(page.height),
+            },
+        },
+        wgpu::Extent3d {
+            width: page.width,
+            height: page.height,
+            depth_or_array_layers: 1,
+        },
+    );
+}

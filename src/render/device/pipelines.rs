@@ -1,0 +1,286 @@
+//! The second stage, once per [`super::Renderer`]: the scene shader
+//! (`shaders/scene.wgsl`), the view bind group layout, and the pipelines
+//! that draw triangle meshes (culled, two-sided, depth) and exact spheres
+//! (colour, depth).
+
+use super::super::mesh::GpuVertex;
+use super::super::scene::{GpuInstance, GpuSphere, GpuView};
+use super::super::target::{DEPTH_FORMAT, LINEAR_DEPTH_FORMAT};
+use super::super::{COLOR_FORMAT, RenderError};
+use super::DrawMode;
+
+/// The scene shader (`shaders/scene.wgsl`).
+const SCENE_WGSL: &str = include_str!("../../../shaders/scene.wgsl");
+
+/// The view bind group layout and every pipeline of the scene shader.
+#[derive(Debug)]
+pub(super) struct Pipelines {
+    /// One uniform buffer per view ([`GpuView`]), binding 0.
+    pub(super) layout: wgpu::BindGroupLayout,
+    culled: wgpu::RenderPipeline,
+    two_sided: wgpu::RenderPipeline,
+    depth: wgpu::RenderPipeline,
+    sphere: wgpu::RenderPipeline,
+    sphere_depth: wgpu::RenderPipeline,
+}
+
+impl Pipelines {
+    /// Compiles the scene shader and builds the pipelines, colour ones with
+    /// `sample_count` samples per pixel (depth ones with 1); a pipeline
+    /// that fails validation is a [`RenderError::Shader`].
+    pub(super) fn new(device: &wgpu::Device, sample_count: u32) -> Result<Self, RenderError> {
+        let shader = compile_wgsl(device, "scene.wgsl", SCENE_WGSL)?;
+        let layout = view_layout(device);
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("servocell scene"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mesh = |label, cull_mode, fragment, format, samples| {
+            make_pipeline(
+                device,
+                &pipeline_layout,
+                &shader,
+                label,
+                cull_mode,
+                fragment,
+                format,
+                samples,
+            )
+        };
+        let sphere = |label, fragment, format, samples, blend| {
+            make_sphere_pipeline(
+                device,
+                &pipeline_layout,
+                &shader,
+                label,
+                fragment,
+                format,
+                samples,
+                blend,
+            )
+        };
+        // Built in this order (the fields' initialisers run as written).
+        let pipelines = Self {
+            culled: mesh(
+                "servocell culled",
+                Some(wgpu::Face::Back),
+                "fs_main",
+                COLOR_FORMAT,
+                sample_count,
+            ),
+            two_sided: mesh(
+                "servocell two-sided",
+                None,
+                "fs_main",
+                COLOR_FORMAT,
+                sample_count,
+            ),
+            depth: mesh("servocell depth", None, "fs_depth", LINEAR_DEPTH_FORMAT, 1),
+            sphere: sphere(
+                "servocell spheres",
+                "fs_sphere",
+                COLOR_FORMAT,
+                sample_count,
+                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            ),
+            sphere_depth: sphere(
+                "servocell sphere depth",
+                "fs_sphere_depth",
+                LINEAR_DEPTH_FORMAT,
+                1,
+                None,
+            ),
+            layout,
+        };
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Shader {
+                name: "scene.wgsl pipelines".into(),
+                detail: error.to_string(),
+            });
+        }
+        Ok(pipelines)
+    }
+
+    /// The pipeline for triangle meshes: depth ones all two-sided, colour
+    /// ones culled unless the mesh is `two_sided`.
+    pub(super) fn mesh(&self, mode: DrawMode, two_sided: bool) -> &wgpu::RenderPipeline {
+        match (mode, two_sided) {
+            (DrawMode::Depth, _) => &self.depth,
+            (DrawMode::Color, true) => &self.two_sided,
+            (DrawMode::Color, false) => &self.culled,
+        }
+    }
+
+    /// The pipeline for exact spheres.
+    pub(super) fn sphere(&self, mode: DrawMode) -> &wgpu::RenderPipeline {
+        match mode {
+            DrawMode::Color => &self.sphere,
+            DrawMode::Depth => &self.sphere_depth,
+        }
+    }
+}
+
+/// Creates a WGSL module inside a validation error scope.
+pub(super) fn compile_wgsl(
+    device: &wgpu::Device,
+    name: &str,
+    source: &str,
+) -> Result<wgpu::ShaderModule, RenderError> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    match pollster::block_on(scope.pop()) {
+        None => Ok(module),
+        Some(error) => Err(RenderError::Shader {
+            name: name.to_owned(),
+            detail: error.to_string(),
+        }),
+    }
+}
+
+/// The bind group layout of a view: its [`GpuView`] uniform at binding 0,
+/// seen by both shader stages.
+fn view_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("servocell view"),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuView>() as u64),
+            },
+            count: None,
+        }],
+    })
+}
+
+/// A triangle-mesh pipeline: mesh vertices (position, normal) and
+/// per-instance transforms and colours, depth-tested.
+#[allow(clippy::too_many_arguments)]
+fn make_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    shader: &wgpu::ShaderModule,
+    label: &str,
+    cull_mode: Option<wgpu::Face>,
+    fragment_entry: &str,
+    format: wgpu::TextureFormat,
+    sample_count: u32,
+) -> wgpu::RenderPipeline {
+    let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+    let instance_attributes = wgpu::vertex_attr_array![
+        2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4
+    ];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<GpuVertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &vertex_attributes,
+                }),
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<GpuInstance>() as u64,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &instance_attributes,
+                }),
+            ],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode,
+            ..Default::default()
+        },
+        depth_stencil: Some(depth_test()),
+        multisample: multisampling(sample_count),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(fragment_entry),
+            compilation_options: Default::default(),
+            targets: &[Some(format.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// Depth test and write, nearest wins: what both pipelines use.
+fn depth_test() -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: DEPTH_FORMAT,
+        depth_write_enabled: Some(true),
+        depth_compare: Some(wgpu::CompareFunction::Less),
+        stencil: Default::default(),
+        bias: Default::default(),
+    }
+}
+
+/// `sample_count` samples per pixel, all of them written.
+fn multisampling(sample_count: u32) -> wgpu::MultisampleState {
+    wgpu::MultisampleState {
+        count: sample_count,
+        mask: !0,
+        alpha_to_coverage_enabled: false,
+    }
+}
+
+/// The exact-sphere pipeline: six vertices per instance, no vertex buffer
+/// but the instances, no culling, depth from the fragment shader.
+#[allow(clippy::too_many_arguments)]
+fn make_sphere_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    shader: &wgpu::ShaderModule,
+    label: &str,
+    fragment_entry: &str,
+    format: wgpu::TextureFormat,
+    sample_count: u32,
+    blend: Option<wgpu::BlendState>,
+) -> wgpu::RenderPipeline {
+    let attributes = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_sphere"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<GpuSphere>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(depth_test()),
+        multisample: multisampling(sample_count),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(fragment_entry),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}

@@ -1,0 +1,139 @@
+//! The upload stage: a mesh's vertex and index buffers (once per mesh);
+//! every frame, the scene's instances batched into draw groups and
+//! written, with each view's uniforms, into the views' buffers.
+
+use wgpu::util::DeviceExt;
+
+use super::super::mesh::GpuMesh;
+use super::super::scene::{GpuInstance, GpuSphere, GpuView};
+use super::super::target::DrawGroup;
+use super::super::{RenderError, Scene, TriangleMesh, Views};
+
+/// The vertex and index buffers of a (validated) mesh.
+pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMesh {
+    let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("servocell mesh vertices"),
+        contents: bytemuck::cast_slice(&mesh.gpu_vertices()),
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("servocell mesh indices"),
+        contents: bytemuck::cast_slice(&mesh.indices),
+        usage: wgpu::BufferUsages::INDEX,
+    });
+    GpuMesh {
+        vertices,
+        indices,
+        index_count: mesh.indices.len() as u32,
+        double_sided: mesh.double_sided,
+        exact_sphere: mesh.exact_sphere.map(|r| r as f32),
+    }
+}
+
+/// Every instance of `scene` refers to an uploaded mesh.
+pub(super) fn check_mesh_handles(scene: &Scene, meshes: &[GpuMesh]) -> Result<(), RenderError> {
+    for (instance, draw) in scene.instances.iter().enumerate() {
+        if draw.mesh.index() >= meshes.len() {
+            return Err(RenderError::UnknownMesh {
+                instance,
+                handle: draw.mesh.index(),
+                uploaded: meshes.len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Batches the instances into `views`' scratch lists: exact spheres apart
+/// (drawn last, blended over the rest); the other instances sorted
+/// (stably) by mesh, one instanced draw group per mesh.
+pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Views) {
+    let Views {
+        order,
+        scratch,
+        groups,
+        spheres,
+        ..
+    } = views;
+    order.clear();
+    spheres.clear();
+    for (i, draw) in scene.instances.iter().enumerate() {
+        match meshes[draw.mesh.index()].exact_sphere {
+            Some(radius) => spheres.push(GpuSphere::new(draw, radius)),
+            None => order.push(i),
+        }
+    }
+    order.sort_by_key(|&i| scene.instances[i].mesh.index());
+    scratch.clear();
+    groups.clear();
+    for &i in order.iter() {
+        let draw = &scene.instances[i];
+        scratch.push(GpuInstance::new(draw));
+        match groups.last_mut() {
+            Some(group) if group.mesh == draw.mesh.index() => group.instance_count += 1,
+            _ => groups.push(DrawGroup {
+                mesh: draw.mesh.index(),
+                first_instance: (scratch.len() - 1) as u32,
+                instance_count: 1,
+            }),
+        }
+    }
+}
+
+/// Makes the views' instance and sphere buffers big enough for the batch.
+pub(super) fn grow_instance_buffers(device: &wgpu::Device, views: &mut Views) {
+    grow_buffer(
+        device,
+        &mut views.instance_buffer,
+        &mut views.instance_capacity,
+        views.scratch.len() * std::mem::size_of::<GpuInstance>(),
+        "servocell instances",
+    );
+    grow_buffer(
+        device,
+        &mut views.sphere_buffer,
+        &mut views.sphere_capacity,
+        views.spheres.len() * std::mem::size_of::<GpuSphere>(),
+        "servocell spheres",
+    );
+}
+
+/// Writes the batch (instances, spheres) and every view's uniforms
+/// (camera, lights, row on its page).
+pub(super) fn write_frame_buffers(queue: &wgpu::Queue, scene: &Scene, views: &Views) {
+    let instance_buffer = views.instance_buffer.as_ref().expect("grown before");
+    let sphere_buffer = views.sphere_buffer.as_ref().expect("grown before");
+    if !views.scratch.is_empty() {
+        queue.write_buffer(instance_buffer, 0, bytemuck::cast_slice(&views.scratch));
+    }
+    if !views.spheres.is_empty() {
+        queue.write_buffer(sphere_buffer, 0, bytemuck::cast_slice(&views.spheres));
+    }
+    for view in &views.views {
+        queue.write_buffer(
+            &view.uniform,
+            0,
+            bytemuck::bytes_of(&GpuView::new(&view.camera, &scene.lights, view.row)),
+        );
+    }
+}
+
+/// Makes sure `buffer` holds at least `bytes` (grown to a power of two).
+fn grow_buffer(
+    device: &wgpu::Device,
+    buffer: &mut Option<wgpu::Buffer>,
+    capacity: &mut usize,
+    bytes: usize,
+    label: &'static str,
+) {
+    if buffer.is_none() || bytes > *capacity {
+        let size = bytes.next_power_of_two().max(4096);
+        *buffer = Some(device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        }));
+        *capacity = size;
+    }
+}
