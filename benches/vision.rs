@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use servocell::vision::synth::{Disc, Scene, Shape};
+use servocell::vision::synth::{Disc, PixelShape, SyntheticFrame};
 use servocell::vision::{ColorClass, Detector, DetectorParams, RgbaView, TimingStats};
 
 /// Timed repetitions (after warm-up).
@@ -25,7 +25,7 @@ const WARMUP: usize = 200;
 
 /// The benchmark frame and the true centre of every marker, by class.
 fn frame() -> (image::RgbaImage, Vec<(usize, [f64; 2])>) {
-    let mut scene = Scene::new(640, 480, 0.0);
+    let mut scene = SyntheticFrame::new(640, 480, 0.0);
     scene.background_top_left = 32.0;
     scene.background_bottom_right = 78.0;
     let mut truth = Vec::new();
@@ -35,7 +35,7 @@ fn frame() -> (image::RgbaImage, Vec<(usize, [f64; 2])>) {
         (2, [521.2, 141.55], 14.0, [30.0, 62.0, 190.0], [0.1, 0.2]),
     ];
     for (class, center_px, radius_px, rgb, shade_gradient) in singles {
-        scene.shapes.push(Shape::Disc(Disc {
+        scene.shapes.push(PixelShape::Disc(Disc {
             center_px,
             radius_px,
             rgb,
@@ -53,7 +53,7 @@ fn frame() -> (image::RgbaImage, Vec<(usize, [f64; 2])>) {
                 402.3 + spacing * (x * angle.cos() - y * angle.sin()),
                 331.7 + spacing * (x * angle.sin() + y * angle.cos()),
             ];
-            scene.shapes.push(Shape::Disc(Disc {
+            scene.shapes.push(PixelShape::Disc(Disc {
                 center_px,
                 radius_px: 4.5,
                 rgb: [195.0, 175.0, 35.0],
@@ -188,7 +188,7 @@ fn main() {
         mean_err
     );
 
-    let mut background = Scene::new(640, 480, 0.0);
+    let mut background = SyntheticFrame::new(640, 480, 0.0);
     background.background_top_left = 32.0;
     background.background_bottom_right = 78.0;
     let empty = background.render(1).expect("valid scene");

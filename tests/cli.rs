@@ -166,11 +166,11 @@ fn a_small_offset_sweep_keeps_the_local_laws_at_100_percent() {
 
 #[test]
 fn detect_prints_the_markers_of_a_png_as_json() {
-    use servocell::vision::synth::Scene;
+    use servocell::vision::synth::SyntheticFrame;
     let dir = scratch("detect");
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("markers.png");
-    Scene::new(320, 240, 60.0)
+    SyntheticFrame::new(320, 240, 60.0)
         .with_disc([100.3, 80.6], 9.0, [230.0, 25.0, 25.0])
         .with_disc([220.7, 150.2], 12.0, [25.0, 50.0, 230.0])
         .render(8)

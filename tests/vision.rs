@@ -2,9 +2,9 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
-use servocell::vision::synth::{Disc, Scene, Shape};
-use servocell::vision::*;
 use servocell::image::ImageError;
+use servocell::vision::synth::{Disc, PixelShape, SyntheticFrame};
+use servocell::vision::*;
 
 /// Counts heap allocations per thread, to check that the real-time path
 /// does not allocate once warmed up.
@@ -107,10 +107,10 @@ fn centroid_error_below_a_tenth_of_a_pixel() {
             } else {
                 [0.0, 0.0]
             };
-            let mut scene = Scene::new(size, size, 0.0);
+            let mut scene = SyntheticFrame::new(size, size, 0.0);
             scene.background_top_left = rng.random_range(20.0..60.0);
             scene.background_bottom_right = rng.random_range(60.0..130.0);
-            scene.shapes.push(Shape::Disc(Disc {
+            scene.shapes.push(PixelShape::Disc(Disc {
                 center_px: c,
                 radius_px: r,
                 rgb,
@@ -181,13 +181,15 @@ fn add_salt_and_pepper(img: &mut image::RgbaImage, density: f64, rng: &mut Pcg64
 }
 
 /// Red, green and blue markers of radius 10 on a grey gradient.
-fn three_marker_scene() -> (Scene, [[f64; 2]; 3]) {
+fn three_marker_scene() -> (SyntheticFrame, [[f64; 2]; 3]) {
     let centres = [[40.3, 35.7], [100.55, 60.2], [150.8, 30.45]];
-    let mut scene = Scene::new(200, 100, 0.0);
+    let mut scene = SyntheticFrame::new(200, 100, 0.0);
     scene.background_top_left = 40.0;
     scene.background_bottom_right = 90.0;
     for (c, rgb) in centres.iter().zip([RED, GREEN, BLUE]) {
-        scene.shapes.push(Shape::Disc(Disc::new(*c, 10.0, rgb)));
+        scene
+            .shapes
+            .push(PixelShape::Disc(Disc::new(*c, 10.0, rgb)));
     }
     (scene, centres)
 }
@@ -302,7 +304,7 @@ fn single_pixel_blobs_rejected_by_default_measured_on_request() {
 
 #[test]
 fn blob_cut_by_border_is_flagged() {
-    let img = Scene::new(64, 64, 50.0)
+    let img = SyntheticFrame::new(64, 64, 50.0)
         .with_disc([4.2, 30.7], 8.0, GREEN)
         .render(16)
         .unwrap();
@@ -315,7 +317,7 @@ fn blob_cut_by_border_is_flagged() {
         MarkerStatus::TouchingBorder { .. }
     ));
 
-    let inside = Scene::new(64, 64, 50.0)
+    let inside = SyntheticFrame::new(64, 64, 50.0)
         .with_disc([12.2, 30.7], 8.0, GREEN)
         .render(16)
         .unwrap();
@@ -333,7 +335,7 @@ fn touching_blobs_are_flagged_not_averaged() {
         let size = (6.0 * r) as u32 + 20;
         let c = f64::from(size) / 2.0;
         for gap_factor in [2.0, 1.95] {
-            let img = Scene::new(size, size, 50.0)
+            let img = SyntheticFrame::new(size, size, 50.0)
                 .with_disc([c - gap_factor * r / 2.0, c + 0.3], r, BLUE)
                 .with_disc([c + gap_factor * r / 2.0, c - 0.2], r, BLUE)
                 .render(16)
@@ -350,7 +352,7 @@ fn touching_blobs_are_flagged_not_averaged() {
             assert!(status.measured().is_none());
         }
         // Apart: two candidates, no guess.
-        let img = Scene::new(size, size, 50.0)
+        let img = SyntheticFrame::new(size, size, 50.0)
             .with_disc([c - 1.3 * r, c], r, BLUE)
             .with_disc([c + 1.3 * r, c], r, BLUE)
             .render(8)
@@ -366,8 +368,8 @@ fn touching_blobs_are_flagged_not_averaged() {
 #[test]
 fn partially_occluded_marker_reports_visible_part() {
     let (centre, r, cut_u) = ([40.3, 30.6], 12.0, 36.0);
-    let mut scene = Scene::new(80, 60, 45.0).with_disc(centre, r, RED);
-    scene.shapes.push(Shape::Rect {
+    let mut scene = SyntheticFrame::new(80, 60, 45.0).with_disc(centre, r, RED);
+    scene.shapes.push(PixelShape::Rect {
         min_px: [-1.0, -1.0],
         max_px: [cut_u, 61.0],
         rgb: [70.0, 70.0, 70.0],
@@ -556,8 +558,8 @@ fn heavy_noise_everywhere_does_not_panic() {
 #[test]
 fn ellipse_moments_orientation_and_elongation() {
     let (a, b, angle) = (12.0, 6.0, 0.5);
-    let mut scene = Scene::new(60, 60, 50.0);
-    scene.shapes.push(Shape::Ellipse {
+    let mut scene = SyntheticFrame::new(60, 60, 50.0);
+    scene.shapes.push(PixelShape::Ellipse {
         center_px: [30.4, 29.7],
         semi_axes_px: [a, b],
         angle_rad: angle,
@@ -583,8 +585,8 @@ fn ellipse_moments_orientation_and_elongation() {
     assert!((blob.weighted_area_px / (std::f64::consts::PI * a * b) - 1.0).abs() < 0.01);
     assert_eq!(blob.solidity, 1.0);
 
-    let mut thin = Scene::new(60, 60, 50.0);
-    thin.shapes.push(Shape::Ellipse {
+    let mut thin = SyntheticFrame::new(60, 60, 50.0);
+    thin.shapes.push(PixelShape::Ellipse {
         center_px: [30.0, 30.0],
         semi_axes_px: [15.0, 3.0],
         angle_rad: -1.0,
@@ -601,7 +603,7 @@ fn disc_semi_axes_and_area_match_radius() {
     for r in [3.0, 7.5, 20.0] {
         let size = (2.0 * r) as u32 + 12;
         let c = f64::from(size) / 2.0 + 0.37;
-        let img = Scene::new(size, size, 60.0)
+        let img = SyntheticFrame::new(size, size, 60.0)
             .with_disc([c, c - 0.21], r, BLUE)
             .render(16)
             .unwrap();
@@ -623,7 +625,7 @@ fn disc_semi_axes_and_area_match_radius() {
 #[test]
 fn hue_survives_shading_and_classes_stay_apart() {
     // Dark (shadowed) and bright versions of red, plus an orange marker.
-    let img = Scene::new(120, 40, 40.0)
+    let img = SyntheticFrame::new(120, 40, 40.0)
         .with_disc([20.0, 20.0], 8.0, [95.0, 18.0, 12.0])
         .with_disc([60.0, 20.0], 8.0, [250.0, 60.0, 50.0])
         .with_disc([100.0, 20.0], 8.0, [240.0, 130.0, 20.0])
@@ -951,13 +953,13 @@ fn render_markers(
     radius: f64,
     noise_seed: u64,
 ) -> image::RgbaImage {
-    let mut scene = Scene::new(320, 240, 0.0);
+    let mut scene = SyntheticFrame::new(320, 240, 0.0);
     scene.background_top_left = 35.0;
     scene.background_bottom_right = 70.0;
     for p in positions.iter().flatten() {
         scene
             .shapes
-            .push(Shape::Disc(Disc::new(*p, radius, YELLOW)));
+            .push(PixelShape::Disc(Disc::new(*p, radius, YELLOW)));
     }
     let mut img = scene.render(8).unwrap();
     add_gaussian_noise(&mut img, 2.0, &mut Pcg64Mcg::seed_from_u64(noise_seed));

@@ -33,9 +33,11 @@ impl Disc {
     }
 }
 
-/// Something drawn over the background; later shapes cover earlier ones.
+/// A shape in pixel coordinates drawn over a [`SyntheticFrame`]'s
+/// background; later shapes cover earlier ones (not a robot link's
+/// geometry, which is in metres).
 #[derive(Clone, Debug, PartialEq)]
-pub enum Shape {
+pub enum PixelShape {
     /// A disc (a marker).
     Disc(Disc),
     /// A filled ellipse (a disc seen obliquely).
@@ -62,7 +64,7 @@ pub enum Shape {
     },
 }
 
-impl Shape {
+impl PixelShape {
     /// Colour of the shape at `p`, if `p` is inside it.
     fn color_at(&self, p: [f64; 2]) -> Option<[f64; 3]> {
         match self {
@@ -125,9 +127,11 @@ impl Shape {
     }
 }
 
-/// A scene: size, grey background gradient and shapes.
+/// The description of a synthetic frame: size, grey background gradient
+/// and the shapes drawn over it, in pixels; [`SyntheticFrame::render`]
+/// turns it into an image (no 3-D scene, no renderer).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Scene {
+pub struct SyntheticFrame {
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
@@ -138,11 +142,11 @@ pub struct Scene {
     /// varies linearly with `u + v` in between.
     pub background_bottom_right: f64,
     /// Shapes, drawn in order.
-    pub shapes: Vec<Shape>,
+    pub shapes: Vec<PixelShape>,
 }
 
-impl Scene {
-    /// An empty scene with a uniform grey background.
+impl SyntheticFrame {
+    /// An empty frame with a uniform grey background.
     pub fn new(width: u32, height: u32, grey: f64) -> Self {
         Self {
             width,
@@ -156,7 +160,7 @@ impl Scene {
     /// Adds an unshaded disc; returns `self` for chaining.
     pub fn with_disc(mut self, center_px: [f64; 2], radius_px: f64, rgb: [f64; 3]) -> Self {
         self.shapes
-            .push(Shape::Disc(Disc::new(center_px, radius_px, rgb)));
+            .push(PixelShape::Disc(Disc::new(center_px, radius_px, rgb)));
         self
     }
 
@@ -171,7 +175,7 @@ impl Scene {
         self.background_top_left + (self.background_bottom_right - self.background_top_left) * t
     }
 
-    /// Renders the scene, averaging `samples_per_axis`² samples per pixel
+    /// Renders the frame, averaging `samples_per_axis`² samples per pixel
     /// (16 gives 256 samples: coverage error below 0.4 %). Pixels that no
     /// shape's bounding box reaches get the background at their centre.
     ///
@@ -197,7 +201,7 @@ impl Scene {
         let offsets: Vec<f64> = (0..samples_per_axis)
             .map(|k| (f64::from(k) + 0.5) / n - 0.5)
             .collect();
-        let bounds: Vec<[f64; 4]> = self.shapes.iter().map(Shape::bounds).collect();
+        let bounds: Vec<[f64; 4]> = self.shapes.iter().map(PixelShape::bounds).collect();
         let quantize = |x: f64| x.round().clamp(0.0, 255.0) as u8;
         let mut img = image::RgbaImage::new(self.width, self.height);
         let mut near = Vec::new();
