@@ -11,6 +11,9 @@
 //! instances; SCALE=s renders at s times 640x480; SAVE=dir writes the last
 //! frame of each camera as PNG).
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::time::{Duration, Instant};
 
 use nalgebra::{Point3, Vector3};
@@ -29,43 +32,20 @@ struct Cell {
 
 fn build_cell(renderer: &Renderer) -> Cell {
     let up = |m: &TriangleMesh| renderer.upload_mesh(m).unwrap();
-    let floor = up(&TriangleMesh::plane(6.0, 6.0));
-    let table = up(&TriangleMesh::cuboid([1.2, 0.8, 0.04]));
-    let leg = up(&TriangleMesh::cuboid([0.05, 0.05, 0.7]));
-    let link_box = up(&TriangleMesh::cuboid([0.07, 0.07, 0.14]));
-    let joint = up(&TriangleMesh::cylinder(0.05, 0.1));
-    let cover = up(&TriangleMesh::cylinder(0.03, 0.14));
     // Exact (ray-cast) spheres unless SUBDIV=n asks for n-times subdivided
     // icosphere meshes.
     let sphere = |r| match std::env::var("SUBDIV").ok().and_then(|s| s.parse().ok()) {
         Some(n) => TriangleMesh::sphere_with_subdivisions(r, n),
         None => TriangleMesh::sphere(r),
     };
-    let marker = up(&sphere(0.02));
     let small = up(&sphere(0.012));
-    let plate = up(&TriangleMesh::cuboid([0.3, 0.3, 0.01]));
-
     let mut scene = Scene::new();
-    scene.add(floor, Pose::identity(), [0.35, 0.35, 0.38, 1.0]);
-    scene.add(
-        table,
-        Pose::translation(0.3, 0.0, 0.72),
-        [0.55, 0.42, 0.3, 1.0],
-    );
-    for (x, y) in [(-0.25, -0.35), (0.85, -0.35), (-0.25, 0.35), (0.85, 0.35)] {
-        scene.add(leg, Pose::translation(x, y, 0.35), [0.3, 0.25, 0.2, 1.0]);
-    }
-    scene.add(
-        plate,
-        Pose::translation(0.54, 0.09, 0.745),
-        [0.1, 0.1, 0.12, 1.0],
-    );
-    for i in 0..4 {
-        for j in 0..4 {
-            let p = Pose::translation(0.45 + 0.06 * f64::from(i), 0.06 * f64::from(j), 0.762);
-            scene.add(small, p, [0.95, 0.95, 0.9, 1.0]);
-        }
-    }
+    common::add_workbench(renderer, &mut scene, 6.0, small);
+    let link_box = up(&TriangleMesh::cuboid([0.07, 0.07, 0.14]));
+    let joint = up(&TriangleMesh::cylinder(0.05, 0.1));
+    let cover = up(&TriangleMesh::cylinder(0.03, 0.14));
+    let marker = up(&sphere(0.02));
+
     // Six links, five parts each (joint, two boxes, a cover, a flange box):
     // 30 boxes and cylinders, posed from the link frames every frame.
     let grey = [0.62, 0.63, 0.66, 1.0];
@@ -118,11 +98,6 @@ fn link_frames(t: f64, links: usize) -> Vec<Pose> {
             frame
         })
         .collect()
-}
-
-fn look_at(k: Intrinsics, centre: [f64; 3], target: [f64; 3]) -> PinholeCamera {
-    let c = Point3::from(centre);
-    PinholeCamera::look_along(k, c, Point3::from(target) - c, -Vector3::z()).unwrap()
 }
 
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
@@ -223,8 +198,11 @@ fn main() {
     )
     .unwrap();
     let mut views = renderer.create_views();
-    let left = look_at(stereo, [-0.2, -1.6, 1.5], [0.35, 0.0, 0.85]);
-    let right = look_at(stereo, [0.4, -1.6, 1.5], [0.35, 0.0, 0.85]);
+    // The stereo pair looks at the table, image-down towards the floor.
+    let table = Point3::new(0.35, 0.0, 0.85);
+    let (left, right) = (Point3::new(-0.2, -1.6, 1.5), Point3::new(0.4, -1.6, 1.5));
+    let left = PinholeCamera::look_along(stereo, left, table - left, -Vector3::z()).unwrap();
+    let right = PinholeCamera::look_along(stereo, right, table - right, -Vector3::z()).unwrap();
     views
         .add("left", RenderCamera::new(left, width, height).unwrap())
         .unwrap();

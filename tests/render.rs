@@ -4,6 +4,8 @@
 //!
 //! Run with `cargo test --release` (WGPU_BACKEND=gl|vulkan picks a backend).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -45,12 +47,6 @@ fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn look_at(intrinsics: Intrinsics, centre: [f64; 3], target: [f64; 3]) -> PinholeCamera {
-    let centre = Point3::from(centre);
-    let forward = Point3::from(target) - centre;
-    PinholeCamera::look_along(intrinsics, centre, forward, Vector3::new(0.0, 0.0, -1.0)).unwrap()
-}
-
 /// The camera of a test case: name, size, intrinsics, pose.
 struct Case {
     name: &'static str,
@@ -68,22 +64,52 @@ fn cases() -> Vec<Case> {
     vec![
         Case {
             name: "stereo 640x480 f800",
-            camera: RenderCamera::new(look_at(stereo, [0.4, -1.6, 1.1], [0.0, 0.0, 0.5]), 640, 480)
+            camera: RenderCamera::new(
+                PinholeCamera::look_along(
+                    stereo,
+                    Point3::new(0.4, -1.6, 1.1),
+                    Vector3::new(-0.4, 1.6, -0.6),
+                    -Vector3::z(),
+                )
                 .unwrap(),
+                640,
+                480,
+            )
+            .unwrap(),
             marker_radius: 0.025,
             depths: [1.0, 2.5],
         },
         Case {
             name: "wrist 400x300 f300 skew",
-            camera: RenderCamera::new(look_at(wrist, [0.0, 0.0, 1.5], [0.1, 0.2, 0.0]), 400, 300)
+            camera: RenderCamera::new(
+                PinholeCamera::look_along(
+                    wrist,
+                    Point3::new(0.0, 0.0, 1.5),
+                    Vector3::new(0.1, 0.2, -1.5),
+                    -Vector3::z(),
+                )
                 .unwrap(),
+                400,
+                300,
+            )
+            .unwrap(),
             marker_radius: 0.03,
             depths: [1.0, 1.6],
         },
         Case {
             name: "odd 500x375 f620",
-            camera: RenderCamera::new(look_at(odd, [-1.2, -1.0, 1.4], [0.2, 0.1, 0.3]), 500, 375)
+            camera: RenderCamera::new(
+                PinholeCamera::look_along(
+                    odd,
+                    Point3::new(-1.2, -1.0, 1.4),
+                    Vector3::new(1.4, 1.1, -1.1),
+                    -Vector3::z(),
+                )
                 .unwrap(),
+                500,
+                375,
+            )
+            .unwrap(),
             marker_radius: 0.02,
             depths: [1.0, 2.0],
         },
@@ -1073,15 +1099,10 @@ fn representative_cell_frame() {
 
 fn cell_frame(renderer: &Renderer, suffix: &str) {
     let mut scene = Scene::new();
-    let floor = renderer
-        .upload_mesh(&TriangleMesh::plane(4.0, 4.0))
-        .unwrap();
-    let table_top = renderer
-        .upload_mesh(&TriangleMesh::cuboid([1.2, 0.8, 0.04]))
-        .unwrap();
-    let leg = renderer
-        .upload_mesh(&TriangleMesh::cuboid([0.05, 0.05, 0.7]))
-        .unwrap();
+    // The benchmark's workbench (floor, table, target object), and on it
+    // an arm-like chain.
+    let small = renderer.upload_mesh(&TriangleMesh::sphere(0.012)).unwrap();
+    common::add_workbench(renderer, &mut scene, 4.0, small);
     let base = renderer
         .upload_mesh(&TriangleMesh::cylinder(0.09, 0.12))
         .unwrap();
@@ -1095,18 +1116,8 @@ fn cell_frame(renderer: &Renderer, suffix: &str) {
         .upload_mesh(&TriangleMesh::cuboid([0.16, 0.03, 0.03]))
         .unwrap();
     let marker = renderer.upload_mesh(&TriangleMesh::sphere(0.02)).unwrap();
-    let small = renderer.upload_mesh(&TriangleMesh::sphere(0.012)).unwrap();
     let grey = [0.62, 0.63, 0.66, 1.0];
     let orange = [0.95, 0.45, 0.08, 1.0];
-    scene.add(floor, Pose::identity(), [0.35, 0.35, 0.38, 1.0]);
-    scene.add(
-        table_top,
-        Pose::translation(0.3, 0.0, 0.72),
-        [0.55, 0.42, 0.3, 1.0],
-    );
-    for (x, y) in [(-0.25, -0.35), (0.85, -0.35), (-0.25, 0.35), (0.85, 0.35)] {
-        scene.add(leg, Pose::translation(x, y, 0.35), [0.3, 0.25, 0.2, 1.0]);
-    }
     scene.add(base, Pose::translation(0.0, 0.0, 0.8), grey);
     // A planar chain: shoulder, upper arm, elbow, forearm, wrist.
     let z_axis_along_y = Pose::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
@@ -1132,31 +1143,16 @@ fn cell_frame(renderer: &Renderer, suffix: &str) {
             colour,
         );
     }
-    // A 4x4 grid of small white spheres on a dark plate: the target object.
-    let plate = renderer
-        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.01]))
-        .unwrap();
-    scene.add(
-        plate,
-        Pose::translation(0.54, 0.09, 0.745),
-        [0.1, 0.1, 0.12, 1.0],
-    );
-    for i in 0..4 {
-        for j in 0..4 {
-            scene.add(
-                small,
-                Pose::translation(0.45 + 0.06 * f64::from(i), 0.0 + 0.06 * f64::from(j), 0.762),
-                [0.95, 0.95, 0.9, 1.0],
-            );
-        }
-    }
+    // Two stereo cameras looking at the table, image-down towards the floor.
     let stereo = Intrinsics::new(800.0, 800.0, 319.5, 239.5, 0.0).unwrap();
+    let table = Point3::new(0.35, 0.0, 0.85);
+    let (left, right) = (Point3::new(-0.2, -1.6, 1.5), Point3::new(0.4, -1.6, 1.5));
     let mut views = renderer.create_views();
     views
         .add(
             "left",
             RenderCamera::new(
-                look_at(stereo, [-0.2, -1.6, 1.5], [0.35, 0.0, 0.85]),
+                PinholeCamera::look_along(stereo, left, table - left, -Vector3::z()).unwrap(),
                 640,
                 480,
             )
@@ -1167,7 +1163,7 @@ fn cell_frame(renderer: &Renderer, suffix: &str) {
         .add(
             "right",
             RenderCamera::new(
-                look_at(stereo, [0.4, -1.6, 1.5], [0.35, 0.0, 0.85]),
+                PinholeCamera::look_along(stereo, right, table - right, -Vector3::z()).unwrap(),
                 640,
                 480,
             )
@@ -1261,20 +1257,12 @@ fn views_on_one_atlas_page_get_their_own_images() {
 /// these positions) and the gripper's box hiding a sliver of the marker.
 #[test]
 fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
-    use servocell::scenario::Scenario;
-    use servocell::scenario::scene::{CellScene, CellViews};
     use servocell::vision::{ColorClass, Detector, DetectorParams};
 
-    let scenario = Scenario::default();
-    let cell = scenario.cell(None).unwrap();
-    let poses = cell
-        .robot
-        .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
-        .unwrap();
+    let (scenario, cell) = common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
-    let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link).unwrap();
-    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link)).unwrap();
-    renderer.render(&scene.scene, &mut views.views).unwrap();
+    let common::RenderedCell { poses, views, .. } =
+        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let classes = [
         ColorClass::named("red").unwrap(),
         ColorClass::named("green").unwrap(),
@@ -1306,26 +1294,14 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
 }
 
 /// The arm at two joint configurations gives two different images; the same
-/// configuration, rendered twice, the same bytes.
+/// configuration, rendered twice, the same bytes, whether the cell is built
+/// there or moved there (`CellScene::update`, `CellViews::update`).
 #[test]
 fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
-    use servocell::scenario::Scenario;
-    use servocell::scenario::scene::{CellScene, CellViews};
-
-    let scenario = Scenario::default();
-    let cell = scenario.cell(None).unwrap();
+    let (scenario, cell) = common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
     let render_at = |q: &[f64]| {
-        let poses = cell
-            .robot
-            .forward_kinematics(q, &cell.world_from_base)
-            .unwrap();
-        let mut scene =
-            CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link).unwrap();
-        scene.update(&poses.world_from_link);
-        let mut views =
-            CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link)).unwrap();
-        renderer.render(&scene.scene, &mut views.views).unwrap();
+        let views = common::render_cell(&renderer, &scenario, &cell, q).views;
         views.stereo.map(|id| views.views.frame(id).to_rgba_image())
     };
     let home = render_at(&cell.initial_joints);
@@ -1334,6 +1310,24 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     moved_q[1] += 0.3;
     moved_q[2] -= 0.4;
     let moved = render_at(&moved_q);
+    let common::RenderedCell {
+        mut scene,
+        mut views,
+        ..
+    } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let poses = common::cell_poses(&cell, &moved_q);
+    scene.update(&poses.world_from_link);
+    views
+        .update(&cell, poses.world_from(cell.camera_link))
+        .unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    for (camera, (id, expected)) in views.stereo.iter().zip(&moved).enumerate() {
+        assert_eq!(
+            views.views.frame(*id).to_rgba_image().as_raw(),
+            expected.as_raw(),
+            "camera {camera}: moving the built cell differs from building it there"
+        );
+    }
     for camera in 0..2 {
         assert_eq!(
             home[camera].as_raw(),

@@ -52,3 +52,87 @@ pub fn random_configuration(model: &RobotModel, rng: &mut Pcg64Mcg, margin: f64)
         })
         .collect()
 }
+
+/// The built-in default scenario and its cell.
+pub fn default_cell() -> (servocell::scenario::Scenario, servocell::scenario::Cell) {
+    let scenario = servocell::scenario::Scenario::default();
+    let cell = scenario.cell(None).unwrap();
+    (scenario, cell)
+}
+
+/// Where every link of `cell`'s arm is with the joints at `q`.
+pub fn cell_poses(
+    cell: &servocell::scenario::Cell,
+    q: &[f64],
+) -> servocell::robot::kinematics::LinkPoses {
+    cell.robot
+        .forward_kinematics(q, &cell.world_from_base)
+        .unwrap()
+}
+
+/// A cell drawn once: the link poses, the scene and the camera views
+/// (frames read back).
+pub struct RenderedCell {
+    pub poses: servocell::robot::kinematics::LinkPoses,
+    pub scene: servocell::scenario::scene::CellScene,
+    pub views: servocell::scenario::scene::CellViews,
+}
+
+/// Draws `cell` with the arm at `q` from all its cameras (stereo pair and
+/// wrist camera).
+pub fn render_cell(
+    renderer: &servocell::render::Renderer,
+    scenario: &servocell::scenario::Scenario,
+    cell: &servocell::scenario::Cell,
+    q: &[f64],
+) -> RenderedCell {
+    use servocell::scenario::scene::{CellScene, CellViews};
+    let poses = cell_poses(cell, q);
+    let scene = CellScene::new(renderer, scenario, cell, &poses.world_from_link).unwrap();
+    let mut views = CellViews::new(renderer, cell, poses.world_from(cell.camera_link)).unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    RenderedCell {
+        poses,
+        scene,
+        views,
+    }
+}
+
+/// The toy workbench of the render test and benchmark, added to `scene`:
+/// a square floor `floor_side_m` wide, a 1.2 × 0.8 m table top 0.74 m up
+/// on four legs, and on it the target object, a dark plate with a 4 × 4
+/// grid (6 cm apart) of white `target_sphere`s.
+pub fn add_workbench(
+    renderer: &servocell::render::Renderer,
+    scene: &mut servocell::render::Scene,
+    floor_side_m: f64,
+    target_sphere: servocell::render::MeshHandle,
+) {
+    use servocell::geometry::Pose;
+    use servocell::render::TriangleMesh;
+    let upload = |mesh: &TriangleMesh| renderer.upload_mesh(mesh).unwrap();
+    let floor = upload(&TriangleMesh::plane(floor_side_m, floor_side_m));
+    let table_top = upload(&TriangleMesh::cuboid([1.2, 0.8, 0.04]));
+    let leg = upload(&TriangleMesh::cuboid([0.05, 0.05, 0.7]));
+    let plate = upload(&TriangleMesh::cuboid([0.3, 0.3, 0.01]));
+    scene.add(floor, Pose::identity(), [0.35, 0.35, 0.38, 1.0]);
+    scene.add(
+        table_top,
+        Pose::translation(0.3, 0.0, 0.72),
+        [0.55, 0.42, 0.3, 1.0],
+    );
+    for (x, y) in [(-0.25, -0.35), (0.85, -0.35), (-0.25, 0.35), (0.85, 0.35)] {
+        scene.add(leg, Pose::translation(x, y, 0.35), [0.3, 0.25, 0.2, 1.0]);
+    }
+    scene.add(
+        plate,
+        Pose::translation(0.54, 0.09, 0.745),
+        [0.1, 0.1, 0.12, 1.0],
+    );
+    for i in 0..4 {
+        for j in 0..4 {
+            let at = Pose::translation(0.45 + 0.06 * f64::from(i), 0.06 * f64::from(j), 0.762);
+            scene.add(target_sphere, at, [0.95, 0.95, 0.9, 1.0]);
+        }
+    }
+}
