@@ -15,7 +15,7 @@ use servocell::cancel::CancelFlag;
 use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
-use servocell::experiment::report::{RunStats, write_offset_report, write_rotation_report};
+use servocell::experiment::stereo::report::{RunStats, write_offset_report, write_rotation_report};
 use servocell::experiment::stereo::{
     KinematicPlant, OffsetSweep, RotationSweep, StereoTask, SweepError,
 };

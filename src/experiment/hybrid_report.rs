@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::hybrid::{HybridSweep, RunResult, Sample, Scene, SweepRow};
-use super::report::markdown_table;
+use super::stereo::report::markdown_table;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series, clipped_segments};
 

@@ -6,7 +6,6 @@ pub mod hybrid;
 pub mod hybrid_report;
 pub mod lyapunov;
 pub mod physics_sweep;
-pub mod report;
 pub mod stereo;
 
 /// The rows of a sweep's cases that ran, and how many did not (because the

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::stereo::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask};
+use super::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask};
 use crate::camera::calibration::{Believed, MiscalibrationType};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};

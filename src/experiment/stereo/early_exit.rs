@@ -1,0 +1,105 @@
+//! Deciding a trajectory before `t_max`: the Lyapunov region of the
+//! target, spurious equilibria and divergence (module docs of
+//! [`super`]).
+
+use nalgebra::{Matrix3, Point3, Vector3};
+
+use super::plant::{ClosedLoopField, KinematicPlant, closed_loop_field, rk4_step};
+use super::task::StereoTask;
+use crate::experiment::lyapunov::{LyapunovRegion, rk4_step_matrix};
+use crate::servo::kim::KimController;
+
+/// When a trajectory may stop before `t_max` because its outcome is
+/// already decided (module docs). [`EarlyExit::none`] integrates every
+/// trajectory to the end.
+#[derive(Clone, Copy, Debug)]
+pub struct EarlyExit {
+    /// Converged once inside this region about the target and, at its
+    /// certified contraction per step, within the tolerance by `t_max`.
+    pub target: Option<LyapunovRegion>,
+    /// Failed once inside the linearised region of a stable equilibrium
+    /// found farther than the tolerance from the target (searched with
+    /// Newton's method once a second while the point moves slowly).
+    pub spurious_equilibria: bool,
+    /// Failed (diverged) once farther than this from the target, m.
+    pub divergence_radius_m: Option<f64>,
+}
+
+impl EarlyExit {
+    /// No early exit: every trajectory runs to `t_max`.
+    pub fn none() -> Self {
+        Self {
+            target: None,
+            spurious_equilibria: false,
+            divergence_radius_m: None,
+        }
+    }
+
+    /// All early exits, for `controller` on `task`: the target region (when
+    /// the RK4 map is a contraction there: linearised within half the
+    /// tolerance, then grown along the true map up to half the start
+    /// radius), spurious
+    /// equilibria, and divergence beyond 100 m (forty times the working
+    /// distance).
+    pub fn certified(
+        task: &StereoTask,
+        controller: &KimController,
+        plant: &KinematicPlant,
+    ) -> Self {
+        let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
+        let field = closed_loop_field(task, controller, plant);
+        let step = |r: &Point3<f64>| rk4_step(&field, r, plant.dt_s).ok();
+        let target = LyapunovRegion::linearised(
+            task.target,
+            &rk4_step_matrix(&closed_loop, plant.dt_s),
+            task.tolerance_m / 2.0,
+        )
+        .map(|region| region.grown(&step, task.start_radius_m / 2.0));
+        Self {
+            target,
+            spurious_equilibria: true,
+            divergence_radius_m: Some(100.0),
+        }
+    }
+}
+
+/// How often (in steps) and below which speed (m/s) the search for a
+/// spurious equilibrium runs.
+pub(super) const EQUILIBRIUM_SEARCH_EVERY: usize = 50;
+pub(super) const EQUILIBRIUM_SEARCH_BELOW_SPEED: f64 = 0.02;
+
+/// Newton's method on the closed-loop field f(r) = 0 from `guess`, with a
+/// central-difference Jacobian; the region of the equilibrium found when it
+/// is a stable fixed point of the RK4 map and farther than the tolerance
+/// (plus the region's radius) from the target.
+pub(super) fn find_spurious_equilibrium(
+    task: &StereoTask,
+    field: &ClosedLoopField,
+    guess: Point3<f64>,
+    dt: f64,
+) -> Option<LyapunovRegion> {
+    const STEP_M: f64 = 1e-6;
+    let jacobian = |r: &Point3<f64>| -> Option<Matrix3<f64>> {
+        let mut j = Matrix3::zeros();
+        for axis in 0..3 {
+            let offset = Vector3::ith(axis, STEP_M);
+            let forward = field(&(r + offset)).ok()?;
+            let backward = field(&(r - offset)).ok()?;
+            j.set_column(axis, &((forward - backward) / (2.0 * STEP_M)));
+        }
+        Some(j)
+    };
+    let mut r = guess;
+    for _ in 0..12 {
+        let f = field(&r).ok()?;
+        if f.norm() < 1e-12 {
+            let radius = task.tolerance_m / 10.0;
+            if (r - task.target).norm() <= task.tolerance_m + radius {
+                return None;
+            }
+            return LyapunovRegion::linearised(r, &rk4_step_matrix(&jacobian(&r)?, dt), radius);
+        }
+        r -= jacobian(&r)?.try_inverse()? * f;
+    }
+    None
+}
