@@ -9,10 +9,10 @@ use clap::Args;
 use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
+use servocell::experiment::hybrid::report::{RunStats, write_run, write_sweep_report};
 use servocell::experiment::hybrid::{
     HybridSweep, KinematicPlant, Scene, section4_calibration, simulate,
 };
-use servocell::experiment::hybrid_report::{RunStats, write_run, write_sweep_report};
 use servocell::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::malis::{MalisGains, stability_condition};

@@ -3,7 +3,6 @@
 
 pub mod grid;
 pub mod hybrid;
-pub mod hybrid_report;
 pub mod lyapunov;
 pub mod physics_sweep;
 pub mod stereo;

@@ -1,0 +1,256 @@
+//! One run: the law in the loop with the plant, from an initial pose to its
+//! outcome, optionally recorded step by step.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::calibration::Calibration;
+use super::plant::{KinematicPlant, exp_twist};
+use super::scene::Scene;
+use crate::geometry::{Pose, Twist};
+use crate::servo::malis::ROTATION_FROZEN;
+use crate::servo::{
+    EyeInHandBelief, EyeInHandLaw, EyeInHandSettings, LawClock, PointFeatures, eye_in_hand_law,
+};
+use crate::vision::two_view::theta_u;
+
+/// One step of a recorded run.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// Time, s.
+    pub t_s: f64,
+    /// The TRUE pixels of the points.
+    pub pixels: Vec<Vector2<f64>>,
+    /// The TRUE camera pose.
+    pub world_from_camera: Pose,
+    /// e_ν (zero for the baselines).
+    pub e_nu: Vector3<f64>,
+    /// e_ω, tracked (zero for the baselines).
+    pub e_omega: Vector3<f64>,
+    /// The commanded end-effector twist.
+    pub twist: Twist,
+    /// Whether the switching rule froze the rotation.
+    pub rotation_frozen: bool,
+}
+
+impl Sample {
+    /// The true translation error: the camera centre in the reference frame, m.
+    pub fn translation_error(&self) -> Vector3<f64> {
+        self.world_from_camera.translation.vector
+    }
+
+    /// The true rotation error: θu of `reference_from_camera`, rad.
+    pub fn rotation_error(&self) -> Vector3<f64> {
+        theta_u(&self.world_from_camera.rotation.to_rotation_matrix())
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// Pose error within 1 mm and 0.1° at t_max (or certified early).
+    Converged {
+        /// When it stopped, s.
+        time_s: f64,
+    },
+    /// Still too far at t_max.
+    NotConverged {
+        /// Translation error at the end, m.
+        translation_m: f64,
+        /// Rotation error at the end, rad.
+        rotation_rad: f64,
+    },
+    /// A point came within 1 cm of the camera plane or behind it.
+    PointBehind {
+        /// When, s.
+        time_s: f64,
+    },
+    /// The law produced no command.
+    Halted {
+        /// When, s.
+        time_s: f64,
+    },
+    /// The error grew beyond 100 m.
+    Diverged {
+        /// When, s.
+        time_s: f64,
+    },
+}
+
+impl Outcome {
+    /// Success in the sweep's sense.
+    pub fn success(&self) -> bool {
+        matches!(self, Outcome::Converged { .. })
+    }
+}
+
+/// The result of one run.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Every point in front of the camera at every step.
+    pub always_in_front: bool,
+    /// Every point inside the image at every step.
+    pub always_in_image: bool,
+    /// Translation error at the end, m.
+    pub final_translation_m: f64,
+    /// Rotation error at the end, rad.
+    pub final_rotation_rad: f64,
+    /// The steps, when recorded.
+    pub samples: Vec<Sample>,
+}
+
+/// Pose error thresholds of success.
+pub const SUCCESS_TRANSLATION_M: f64 = 1e-3;
+/// 0.1°.
+pub const SUCCESS_ROTATION_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
+
+/// Runs `law` from `initial_world_from_camera` (TRUE camera) with the
+/// calibration `calibration`; records every step when `record`.
+#[allow(clippy::too_many_arguments)] // the run's inputs, each named at the call
+pub fn simulate(
+    scene: &Scene,
+    calibration: &Calibration,
+    law: EyeInHandLaw,
+    settings: &EyeInHandSettings,
+    plant: &KinematicPlant,
+    initial_world_from_camera: &Pose,
+    early_exit: bool,
+    record: bool,
+) -> RunResult {
+    let reference_px = scene.reference_image();
+    let believed = EyeInHandBelief {
+        camera: calibration.believed,
+        reference_depths_m: scene
+            .reference_depths()
+            .iter()
+            .map(|z| z * calibration.depth_scale)
+            .collect(),
+    };
+    let mut law_state = eye_in_hand_law(
+        law,
+        &EyeInHandSettings {
+            reference_point: scene.reference_point,
+            ..*settings
+        },
+    );
+    let mut features = PointFeatures {
+        ids: (0..scene.points.len()).collect(),
+        current_px: Vec::with_capacity(scene.points.len()),
+        reference_px: reference_px.clone(),
+    };
+    let effector_from_camera = *scene.effector_from_camera();
+    let camera_from_effector = effector_from_camera.inverse();
+    let mut world_from_effector = initial_world_from_camera * camera_from_effector;
+    let steps = (plant.t_max_s / plant.dt_s).round() as usize;
+    let mut always_in_image = true;
+    let mut samples = Vec::new();
+    let result =
+        |outcome: Outcome, pose: &Pose, in_front: bool, in_image: bool, samples: Vec<Sample>| {
+            RunResult {
+                outcome,
+                always_in_front: in_front,
+                always_in_image: in_image,
+                final_translation_m: pose.translation.vector.norm(),
+                final_rotation_rad: pose.rotation.angle(),
+                samples,
+            }
+        };
+    for step in 0..=steps {
+        let t_s = step as f64 * plant.dt_s;
+        let world_from_camera = world_from_effector * effector_from_camera;
+        let camera = scene.camera_at(&world_from_camera);
+        let mut pixels = Vec::with_capacity(scene.points.len());
+        let mut in_front = true;
+        for p in &scene.points {
+            let q = camera.point_in_camera(p);
+            in_front &= q.z > 0.01;
+            let pixel = camera.pixel_of_camera_point(&q);
+            always_in_image &= scene.in_image(&pixel);
+            pixels.push(pixel);
+        }
+        let translation = world_from_camera.translation.vector.norm();
+        let rotation = world_from_camera.rotation.angle();
+        if !in_front {
+            return result(
+                Outcome::PointBehind { time_s: t_s },
+                &world_from_camera,
+                false,
+                false,
+                samples,
+            );
+        }
+        if translation > 100.0 {
+            return result(
+                Outcome::Diverged { time_s: t_s },
+                &world_from_camera,
+                true,
+                always_in_image,
+                samples,
+            );
+        }
+        if early_exit
+            && translation < 0.01 * SUCCESS_TRANSLATION_M
+            && rotation < 0.01 * SUCCESS_ROTATION_RAD
+        {
+            return result(
+                Outcome::Converged { time_s: t_s },
+                &world_from_camera,
+                true,
+                always_in_image,
+                samples,
+            );
+        }
+        if step == steps {
+            let outcome = if translation < SUCCESS_TRANSLATION_M && rotation < SUCCESS_ROTATION_RAD
+            {
+                Outcome::Converged { time_s: t_s }
+            } else {
+                Outcome::NotConverged {
+                    translation_m: translation,
+                    rotation_rad: rotation,
+                }
+            };
+            return result(outcome, &world_from_camera, true, always_in_image, samples);
+        }
+        let halted = |samples| RunResult {
+            outcome: Outcome::Halted { time_s: t_s },
+            always_in_front: true,
+            always_in_image,
+            final_translation_m: translation,
+            final_rotation_rad: rotation,
+            samples,
+        };
+        features.current_px.clone_from(&pixels);
+        let clock = LawClock {
+            t_s,
+            dt_s: plant.dt_s,
+        };
+        let Ok(command) = law_state.command(&features, &believed, clock) else {
+            return halted(samples);
+        };
+        let twist = command.twist.twist;
+        if record {
+            let (e_nu, e_omega) = if law.is_hybrid() {
+                (
+                    command.task_error.fixed_rows::<3>(0).into_owned(),
+                    command.task_error.fixed_rows::<3>(3).into_owned(),
+                )
+            } else {
+                (Vector3::zeros(), Vector3::zeros())
+            };
+            samples.push(Sample {
+                t_s,
+                pixels,
+                world_from_camera,
+                e_nu,
+                e_omega,
+                twist,
+                rotation_frozen: command.note == ROTATION_FROZEN,
+            });
+        }
+        world_from_effector *= exp_twist(&twist, plant.dt_s);
+        world_from_effector.rotation.renormalize();
+    }
+    unreachable!("the loop returns at its last step")
+}
