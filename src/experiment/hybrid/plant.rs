@@ -42,3 +42,12 @@ impl Default for KinematicPlant {
         }
     }
 }
+
+impl KinematicPlant {
+    /// One step: the end-effector moves by `twist` (its own frame) held for
+    /// `dt_s`, exactly on SE(3), and its rotation is renormalised.
+    pub fn step(&self, world_from_effector: &mut Pose, twist: &Twist) {
+        *world_from_effector *= exp_twist(twist, self.dt_s);
+        world_from_effector.rotation.renormalize();
+    }
+}

@@ -4,12 +4,13 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::calibration::Calibration;
-use super::plant::{KinematicPlant, exp_twist};
+use super::plant::KinematicPlant;
 use super::scene::Scene;
 use crate::geometry::{Pose, Twist};
 use crate::servo::malis::ROTATION_FROZEN;
 use crate::servo::{
-    EyeInHandBelief, EyeInHandLaw, EyeInHandSettings, LawClock, PointFeatures, eye_in_hand_law,
+    EyeInHandBelief, EyeInHandLaw, EyeInHandSettings, LawClock, LawCommand, PointFeatures,
+    eye_in_hand_law,
 };
 use crate::vision::two_view::theta_u;
 
@@ -118,15 +119,7 @@ pub fn simulate(
     early_exit: bool,
     record: bool,
 ) -> RunResult {
-    let reference_px = scene.reference_image();
-    let believed = EyeInHandBelief {
-        camera: calibration.believed,
-        reference_depths_m: scene
-            .reference_depths()
-            .iter()
-            .map(|z| z * calibration.depth_scale)
-            .collect(),
-    };
+    let believed = belief(scene, calibration);
     let mut law_state = eye_in_hand_law(
         law,
         &EyeInHandSettings {
@@ -137,7 +130,7 @@ pub fn simulate(
     let mut features = PointFeatures {
         ids: (0..scene.points.len()).collect(),
         current_px: Vec::with_capacity(scene.points.len()),
-        reference_px: reference_px.clone(),
+        reference_px: scene.reference_image(),
     };
     let effector_from_camera = *scene.effector_from_camera();
     let camera_from_effector = effector_from_camera.inverse();
@@ -145,112 +138,161 @@ pub fn simulate(
     let steps = (plant.t_max_s / plant.dt_s).round() as usize;
     let mut always_in_image = true;
     let mut samples = Vec::new();
-    let result =
-        |outcome: Outcome, pose: &Pose, in_front: bool, in_image: bool, samples: Vec<Sample>| {
-            RunResult {
-                outcome,
-                always_in_front: in_front,
-                always_in_image: in_image,
-                final_translation_m: pose.translation.vector.norm(),
-                final_rotation_rad: pose.rotation.angle(),
-                samples,
-            }
-        };
     for step in 0..=steps {
         let t_s = step as f64 * plant.dt_s;
         let world_from_camera = world_from_effector * effector_from_camera;
-        let camera = scene.camera_at(&world_from_camera);
-        let mut pixels = Vec::with_capacity(scene.points.len());
-        let mut in_front = true;
-        for p in &scene.points {
-            let q = camera.point_in_camera(p);
-            in_front &= q.z > 0.01;
-            let pixel = camera.pixel_of_camera_point(&q);
-            always_in_image &= scene.in_image(&pixel);
-            pixels.push(pixel);
+        let view = observe(scene, &world_from_camera);
+        always_in_image &= view.in_image;
+        if let Some(outcome) = judge(&view, &world_from_camera, t_s, early_exit, step == steps) {
+            return finish(outcome, &world_from_camera, always_in_image, samples);
         }
-        let translation = world_from_camera.translation.vector.norm();
-        let rotation = world_from_camera.rotation.angle();
-        if !in_front {
-            return result(
-                Outcome::PointBehind { time_s: t_s },
-                &world_from_camera,
-                false,
-                false,
-                samples,
-            );
+        features.current_px.clone_from(&view.pixels);
+        let clock = LawClock {
+            t_s,
+            dt_s: plant.dt_s,
+        };
+        let Ok(command) = law_state.command(&features, &believed, clock) else {
+            let halted = Outcome::Halted { time_s: t_s };
+            return finish(halted, &world_from_camera, always_in_image, samples);
+        };
+        let twist = command.twist.twist;
+        if record {
+            samples.push(record_step(
+                law,
+                t_s,
+                view.pixels,
+                world_from_camera,
+                &command,
+            ));
         }
-        if translation > 100.0 {
-            return result(
-                Outcome::Diverged { time_s: t_s },
-                &world_from_camera,
-                true,
-                always_in_image,
-                samples,
-            );
-        }
-        if early_exit
-            && translation < 0.01 * SUCCESS_TRANSLATION_M
-            && rotation < 0.01 * SUCCESS_ROTATION_RAD
-        {
-            return result(
-                Outcome::Converged { time_s: t_s },
-                &world_from_camera,
-                true,
-                always_in_image,
-                samples,
-            );
-        }
-        if step == steps {
-            let outcome = if translation < SUCCESS_TRANSLATION_M && rotation < SUCCESS_ROTATION_RAD
-            {
+        plant.step(&mut world_from_effector, &twist);
+    }
+    unreachable!("the loop returns at its last step")
+}
+
+/// What the law believes: the believed camera and the believed reference
+/// depths (the true ones scaled by the calibration's depth error).
+fn belief(scene: &Scene, calibration: &Calibration) -> EyeInHandBelief {
+    EyeInHandBelief {
+        camera: calibration.believed,
+        reference_depths_m: scene
+            .reference_depths()
+            .iter()
+            .map(|z| z * calibration.depth_scale)
+            .collect(),
+    }
+}
+
+/// What the TRUE camera sees of the points at one step.
+struct View {
+    /// The TRUE pixels of the points.
+    pixels: Vec<Vector2<f64>>,
+    /// Every point more than 1 cm in front of the camera.
+    in_front: bool,
+    /// Every point inside the image.
+    in_image: bool,
+}
+
+/// Projects the points with the TRUE camera at `world_from_camera`.
+fn observe(scene: &Scene, world_from_camera: &Pose) -> View {
+    let camera = scene.camera_at(world_from_camera);
+    let mut view = View {
+        pixels: Vec::with_capacity(scene.points.len()),
+        in_front: true,
+        in_image: true,
+    };
+    for p in &scene.points {
+        let q = camera.point_in_camera(p);
+        view.in_front &= q.z > 0.01;
+        let pixel = camera.pixel_of_camera_point(&q);
+        view.in_image &= scene.in_image(&pixel);
+        view.pixels.push(pixel);
+    }
+    view
+}
+
+/// How the run ends at this step, if it does: a point behind the camera,
+/// divergence beyond 100 m, certified convergence (with `early_exit`), or
+/// the verdict of the `last` step.
+fn judge(
+    view: &View,
+    world_from_camera: &Pose,
+    t_s: f64,
+    early_exit: bool,
+    last: bool,
+) -> Option<Outcome> {
+    let translation = world_from_camera.translation.vector.norm();
+    let rotation = world_from_camera.rotation.angle();
+    if !view.in_front {
+        return Some(Outcome::PointBehind { time_s: t_s });
+    }
+    if translation > 100.0 {
+        return Some(Outcome::Diverged { time_s: t_s });
+    }
+    if early_exit
+        && translation < 0.01 * SUCCESS_TRANSLATION_M
+        && rotation < 0.01 * SUCCESS_ROTATION_RAD
+    {
+        return Some(Outcome::Converged { time_s: t_s });
+    }
+    if last {
+        return Some(
+            if translation < SUCCESS_TRANSLATION_M && rotation < SUCCESS_ROTATION_RAD {
                 Outcome::Converged { time_s: t_s }
             } else {
                 Outcome::NotConverged {
                     translation_m: translation,
                     rotation_rad: rotation,
                 }
-            };
-            return result(outcome, &world_from_camera, true, always_in_image, samples);
-        }
-        let halted = |samples| RunResult {
-            outcome: Outcome::Halted { time_s: t_s },
-            always_in_front: true,
-            always_in_image,
-            final_translation_m: translation,
-            final_rotation_rad: rotation,
-            samples,
-        };
-        features.current_px.clone_from(&pixels);
-        let clock = LawClock {
-            t_s,
-            dt_s: plant.dt_s,
-        };
-        let Ok(command) = law_state.command(&features, &believed, clock) else {
-            return halted(samples);
-        };
-        let twist = command.twist.twist;
-        if record {
-            let (e_nu, e_omega) = if law.is_hybrid() {
-                (
-                    command.task_error.fixed_rows::<3>(0).into_owned(),
-                    command.task_error.fixed_rows::<3>(3).into_owned(),
-                )
-            } else {
-                (Vector3::zeros(), Vector3::zeros())
-            };
-            samples.push(Sample {
-                t_s,
-                pixels,
-                world_from_camera,
-                e_nu,
-                e_omega,
-                twist,
-                rotation_frozen: command.note == ROTATION_FROZEN,
-            });
-        }
-        world_from_effector *= exp_twist(&twist, plant.dt_s);
-        world_from_effector.rotation.renormalize();
+            },
+        );
     }
-    unreachable!("the loop returns at its last step")
+    None
+}
+
+/// The result of a run that ended with `outcome` at `world_from_camera`: a
+/// point behind the camera counts as out of view and out of the image.
+fn finish(
+    outcome: Outcome,
+    world_from_camera: &Pose,
+    always_in_image: bool,
+    samples: Vec<Sample>,
+) -> RunResult {
+    let in_front = !matches!(outcome, Outcome::PointBehind { .. });
+    RunResult {
+        outcome,
+        always_in_front: in_front,
+        always_in_image: in_front && always_in_image,
+        final_translation_m: world_from_camera.translation.vector.norm(),
+        final_rotation_rad: world_from_camera.rotation.angle(),
+        samples,
+    }
+}
+
+/// The recorded step: what the camera saw, where it was and what the law
+/// commanded (e_ν and e_ω are zero for the baselines).
+fn record_step(
+    law: EyeInHandLaw,
+    t_s: f64,
+    pixels: Vec<Vector2<f64>>,
+    world_from_camera: Pose,
+    command: &LawCommand,
+) -> Sample {
+    let (e_nu, e_omega) = if law.is_hybrid() {
+        (
+            command.task_error.fixed_rows::<3>(0).into_owned(),
+            command.task_error.fixed_rows::<3>(3).into_owned(),
+        )
+    } else {
+        (Vector3::zeros(), Vector3::zeros())
+    };
+    Sample {
+        t_s,
+        pixels,
+        world_from_camera,
+        e_nu,
+        e_omega,
+        twist: command.twist.twist,
+        rotation_frozen: command.note == ROTATION_FROZEN,
+    }
 }
