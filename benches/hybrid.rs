@@ -4,7 +4,7 @@
 //!
 //! `cargo bench --bench hybrid`
 
-use servocell::experiment::hybrid::{HybridSweep, Scene};
+use servocell::experiment::hybrid::{HybridScene, HybridSweep};
 
 const RUNS: usize = 3;
 
@@ -13,7 +13,7 @@ fn main() {
         .ok()
         .and_then(|text| text.parse().ok())
         .unwrap_or(40);
-    let scene = Scene::section4().expect("the Section 4 scene is valid");
+    let scene = HybridScene::section4().expect("the Section 4 scene is valid");
     let sweep = HybridSweep::new(trials, vec![0.0, 0.5, 1.0], 1);
     let runs = sweep.run_count();
     println!("machine: {}", servocell::machine::describe());

@@ -6,7 +6,7 @@
 //! smaller sweep).
 
 use servocell::camera::calibration::MiscalibrationType;
-use servocell::experiment::stereo::{KinematicPlant, RotationSweep, StereoTask};
+use servocell::experiment::stereo::{PointPlant, RotationSweep, StereoSetup};
 use servocell::servo::kim::KimLaw;
 
 const RUNS: usize = 3;
@@ -16,14 +16,14 @@ fn main() {
         .ok()
         .and_then(|text| text.parse().ok())
         .unwrap_or(1000);
-    let task = StereoTask::kim_section_v(800.0).expect("the Section V rig is valid");
+    let task = StereoSetup::kim_section_v(800.0).expect("the Section V rig is valid");
     let sweep = RotationSweep {
         laws: KimLaw::ALL.to_vec(),
         types: MiscalibrationType::representatives(),
         angles_deg: (0..16).map(|i| 2.0 * f64::from(i)).collect(),
         points,
         seed: 1,
-        plant: KinematicPlant::default(),
+        plant: PointPlant::default(),
         early_exit: true,
     };
     let trajectories = sweep.case_count() * points;

@@ -8,8 +8,8 @@ use rand_pcg::Pcg64Mcg;
 use servocell::camera::calibration::Believed;
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::experiment::hybrid::{
-    Calibration, HybridSweep, KinematicPlant, Outcome, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M,
-    Scene, exp_twist, section4_calibration, simulate,
+    Calibration, HybridOutcome, HybridScene, HybridSweep, PosePlant, SUCCESS_ROTATION_RAD,
+    SUCCESS_TRANSLATION_M, exp_twist, section4_calibration, simulate,
 };
 use servocell::geometry::{Pose, Twist, pose_from_parts};
 use servocell::servo::malis::{
@@ -50,7 +50,7 @@ fn two_views(
 }
 
 fn scene_points() -> Vec<Point3<f64>> {
-    Scene::section4().unwrap().points
+    HybridScene::section4().unwrap().points
 }
 
 fn motion() -> Pose {
@@ -352,7 +352,7 @@ fn w_maps_the_effector_twist_to_the_camera_twist() {
 
 #[test]
 fn stability_condition_for_perfect_and_bad_calibrations() {
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let exact = Believed::assume_exact(scene.mounted);
     let c = stability_condition(
         scene.mounted.intrinsics(),
@@ -389,7 +389,7 @@ fn stability_condition_for_perfect_and_bad_calibrations() {
 
 #[test]
 fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let exact = Calibration {
         believed: Believed::assume_exact(scene.mounted),
         depth_scale: 1.0,
@@ -405,7 +405,7 @@ fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
                 &exact,
                 law,
                 &EyeInHandSettings::default(),
-                &KinematicPlant::default(),
+                &PosePlant::default(),
                 &pose,
                 true,
                 false,
@@ -425,7 +425,7 @@ fn section4_run(
     law: EyeInHandLaw,
     settings: &EyeInHandSettings,
 ) -> servocell::experiment::hybrid::RunResult {
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let initial = scene.section4_initial_pose();
     simulate(
@@ -433,7 +433,7 @@ fn section4_run(
         &calibration,
         law,
         settings,
-        &KinematicPlant::default(),
+        &PosePlant::default(),
         &initial,
         false,
         true,
@@ -442,13 +442,13 @@ fn section4_run(
 
 #[test]
 fn law_26_converges_under_the_papers_calibration_errors() {
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let initial = scene.section4_initial_pose();
     assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
     assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
     let run = section4_run(EyeInHandLaw::Hybrid26, &EyeInHandSettings::default());
     assert!(
-        matches!(run.outcome, Outcome::Converged { .. }),
+        matches!(run.outcome, HybridOutcome::Converged { .. }),
         "{:?}",
         run.outcome
     );
@@ -512,7 +512,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
 fn early_exit_classifies_like_full_integration() {
     // Stopping a run once its error is a hundredth of the thresholds must
     // not change any count: every law, three levels, a few trials.
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let mut sweep = HybridSweep::new(6, vec![0.0, 0.5, 1.0], 11);
     let cancel = servocell::cancel::CancelFlag::new();
     sweep.early_exit = true;
@@ -607,7 +607,7 @@ fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
     // choose from: along a smooth camera path with the paper's intrinsic
     // errors it moves by about as much as the camera turns, never by the
     // 5° to 20° between the two Euclidean decompositions.
-    let scene = Scene::section4().unwrap();
+    let scene = HybridScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let believed = calibration.believed;
     let reference = scene.reference_image();

@@ -7,7 +7,7 @@ use servocell::camera::calibration::{MiscalibrationType, believed_rig};
 use servocell::camera::stereo::StereoRig;
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::experiment::stereo::{
-    Counts, EarlyExit, KinematicPlant, StereoTask, nominal_gain, run_case, simulate,
+    Counts, EarlyExit, PointPlant, StereoSetup, nominal_gain, run_case, simulate,
 };
 use servocell::geometry::slowest_decay_rate;
 use servocell::servo::kim::{KimController, KimLaw};
@@ -35,7 +35,7 @@ fn general_rig() -> StereoRig {
 }
 
 fn test_points() -> Vec<Point3<f64>> {
-    StereoTask::kim_section_v(800.0)
+    StereoSetup::kim_section_v(800.0)
         .unwrap()
         .sample_starts(50, 99)
 }
@@ -231,10 +231,10 @@ fn mirrored_types_give_mirrored_trajectories() {
     // Type t on starts P and mirrored(t) on the mirror image of P must give
     // the same counts: this checks the reduction numerically, not just the
     // algebra.
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let starts = task.sample_starts(60, 5);
     let mirrored_starts: Vec<_> = starts.iter().map(|p| Point3::new(-p.x, p.y, p.z)).collect();
-    let plant = KinematicPlant::default();
+    let plant = PointPlant::default();
     for t in ["+x/+y", "-y/+z", "+z/-x"] {
         let t: MiscalibrationType = t.parse().unwrap();
         for law in [KimLaw::GlobalNewton, KimLaw::LocalNewton] {
@@ -256,7 +256,7 @@ fn mirrored_types_give_mirrored_trajectories() {
 
 #[test]
 fn gains_are_normalised_to_a_unit_slowest_rate() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let target_image = task.rig.project(&task.target);
     let plant_jacobian = task.rig.jacobian(&task.target);
     for law in KimLaw::ALL {
@@ -273,7 +273,7 @@ fn gains_are_normalised_to_a_unit_slowest_rate() {
 
 #[test]
 fn every_law_points_towards_the_target_in_the_ideal_case() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let target_image = task.rig.project(&task.target);
     for law in KimLaw::ALL {
         let controller =
@@ -293,7 +293,7 @@ fn every_law_points_towards_the_target_in_the_ideal_case() {
 }
 
 fn counts_for(
-    task: &StereoTask,
+    task: &StereoSetup,
     law: KimLaw,
     errors: &[Miscalibration; 2],
     points: &[Point3<f64>],
@@ -304,7 +304,7 @@ fn counts_for(
         task,
         law,
         believed,
-        &KinematicPlant::default(),
+        &PointPlant::default(),
         points,
         early_exit,
     )
@@ -320,7 +320,7 @@ fn rotations(t: &str, angle_deg: f64) -> [Miscalibration; 2] {
 
 #[test]
 fn the_ideal_rig_converges_everywhere_for_all_four_laws() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let starts = task.sample_starts(300, 11);
     for law in KimLaw::ALL {
         let counts = counts_for(&task, law, &rotations("+x/+x", 0.0), &starts, true);
@@ -330,7 +330,7 @@ fn the_ideal_rig_converges_everywhere_for_all_four_laws() {
 
 #[test]
 fn local_laws_are_immune_to_errors_of_the_camera_centres() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let target_image = task.rig.project(&task.target);
     let offsets = [
         Miscalibration::Translation {
@@ -372,7 +372,7 @@ fn local_laws_are_immune_to_errors_of_the_camera_centres() {
 
 #[test]
 fn rotations_small_angles_converge_and_local_newton_outlasts_global_newton() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let starts = task.sample_starts(200, 21);
     // At 4° every law converges from every start, for every type.
     for t in MiscalibrationType::representatives() {
@@ -410,7 +410,7 @@ fn rotations_small_angles_converge_and_local_newton_outlasts_global_newton() {
 
 #[test]
 fn results_do_not_depend_on_the_focal_length() {
-    let starts = StereoTask::kim_section_v(800.0)
+    let starts = StereoSetup::kim_section_v(800.0)
         .unwrap()
         .sample_starts(100, 8);
     for (t, angle) in [("-y/+y", 10.0), ("+x/+y", 16.0), ("-y/+z", 20.0)] {
@@ -418,7 +418,7 @@ fn results_do_not_depend_on_the_focal_length() {
             let counts: Vec<Counts> = [400.0, 800.0, 1600.0]
                 .into_iter()
                 .map(|focal| {
-                    let task = StereoTask::kim_section_v(focal).unwrap();
+                    let task = StereoSetup::kim_section_v(focal).unwrap();
                     counts_for(&task, law, &rotations(t, angle), &starts, true)
                 })
                 .collect();
@@ -437,7 +437,7 @@ fn early_exit_gives_the_counts_of_full_integration() {
     // The cases include the ones where a continuous-time certificate went
     // wrong (global gradient under +x/-x and +x/+y: the loop is stable but
     // too fast for RK4 at dt = 0.02 s), on the sweep's own start points.
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let starts = task.sample_starts(100, 1);
     for (t, angle) in [
         ("-y/+y", 8.0),
@@ -460,7 +460,7 @@ fn early_exit_gives_the_counts_of_full_integration() {
 
 #[test]
 fn the_speed_limit_caps_the_commanded_speed() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let controller = KimController::new(
         KimLaw::GlobalNewton,
         Believed::assume_exact(task.rig),
@@ -469,23 +469,23 @@ fn the_speed_limit_caps_the_commanded_speed() {
     .unwrap();
     // From 1 m away at 0.1 m/s the point cannot arrive within 5 s.
     let start = task.target + Vector3::new(0.0, 1.0, 0.0);
-    let slow = KinematicPlant {
+    let slow = PointPlant {
         t_max_s: 5.0,
         vmax_m_s: Some(0.1),
-        ..KinematicPlant::default()
+        ..PointPlant::default()
     };
     let outcome = simulate(&task, &controller, &slow, &EarlyExit::none(), start);
     assert!(!outcome.converged(), "{outcome:?}");
-    let fast = KinematicPlant {
+    let fast = PointPlant {
         t_max_s: 15.0,
-        ..KinematicPlant::default()
+        ..PointPlant::default()
     };
     assert!(simulate(&task, &controller, &fast, &EarlyExit::none(), start).converged());
 }
 
 #[test]
 fn a_point_behind_a_camera_fails_at_once() {
-    let task = StereoTask::kim_section_v(800.0).unwrap();
+    let task = StereoSetup::kim_section_v(800.0).unwrap();
     let controller = KimController::new(
         KimLaw::LocalNewton,
         Believed::assume_exact(task.rig),
@@ -496,11 +496,11 @@ fn a_point_behind_a_camera_fails_at_once() {
     let outcome = simulate(
         &task,
         &controller,
-        &KinematicPlant::default(),
+        &PointPlant::default(),
         &EarlyExit::none(),
         behind,
     );
     assert!(
-        matches!(outcome, servocell::experiment::stereo::Outcome::LeftView { time_s } if time_s == 0.0)
+        matches!(outcome, servocell::experiment::stereo::StereoOutcome::LeftView { time_s } if time_s == 0.0)
     );
 }

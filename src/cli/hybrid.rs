@@ -9,9 +9,9 @@ use clap::Args;
 use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
-use servocell::experiment::hybrid::report::{RunStats, write_run, write_sweep_report};
+use servocell::experiment::hybrid::report::{HybridSweepStats, write_run, write_sweep_report};
 use servocell::experiment::hybrid::{
-    HybridSweep, KinematicPlant, Scene, section4_calibration, simulate,
+    HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
 };
 use servocell::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
@@ -93,10 +93,10 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     let out = &args.out;
     let out_error = |e: &dyn std::fmt::Display| format!("--out {}: {e}", out.display());
     prepare_dir(out).map_err(|e| out_error(&e))?;
-    let scene = Scene::section4().map_err(|e| e.to_string())?;
-    let plant = KinematicPlant {
+    let scene = HybridScene::section4().map_err(|e| e.to_string())?;
+    let plant = PosePlant {
         dt_s: args.dt,
-        ..KinematicPlant::default()
+        ..PosePlant::default()
     };
     let defaults = EyeInHandSettings::default();
     let settings = EyeInHandSettings {
@@ -157,7 +157,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         .run(&scene, &|| bar.inc(1), &cancel)
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
-    let stats = RunStats {
+    let stats = HybridSweepStats {
         wall_time_s: started.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
         skipped_runs: done.skipped,

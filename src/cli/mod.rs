@@ -15,9 +15,11 @@ use servocell::cancel::CancelFlag;
 use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
-use servocell::experiment::stereo::report::{RunStats, write_offset_report, write_rotation_report};
+use servocell::experiment::stereo::report::{
+    StereoSweepStats, write_offset_report, write_rotation_report,
+};
 use servocell::experiment::stereo::{
-    KinematicPlant, OffsetSweep, RotationSweep, StereoTask, SweepError,
+    OffsetSweep, PointPlant, RotationSweep, StereoSetup, SweepError,
 };
 use servocell::output::prepare_dir;
 use servocell::render::{Renderer, save_png_atomic};
@@ -323,13 +325,13 @@ pub fn main() -> ExitCode {
     }
 }
 
-fn plant_and_task(common: &CommonArgs) -> Result<(KinematicPlant, StereoTask), String> {
-    let plant = KinematicPlant {
+fn plant_and_task(common: &CommonArgs) -> Result<(PointPlant, StereoSetup), String> {
+    let plant = PointPlant {
         dt_s: common.dt,
         t_max_s: common.t_max,
         vmax_m_s: common.vmax,
     };
-    let task = StereoTask::kim_section_v(common.focal)
+    let task = StereoSetup::kim_section_v(common.focal)
         .map_err(|e| format!("--focal {}: {e}", common.focal))?;
     Ok((plant, task))
 }
@@ -369,7 +371,7 @@ fn finish_interrupted(interrupted: bool) -> Finish {
 }
 
 /// `Interrupted` when the sweep skipped cases.
-fn finish(stats: &RunStats) -> Finish {
+fn finish(stats: &StereoSweepStats) -> Finish {
     if stats.skipped_cases > 0 {
         Finish::Interrupted
     } else {
@@ -383,13 +385,13 @@ fn run_with_progress<R>(
     what: &str,
     cases: usize,
     run: impl FnOnce(&(dyn Fn() + Sync), &CancelFlag) -> Result<Completed<R>, SweepError>,
-) -> Result<(Vec<R>, RunStats), String> {
+) -> Result<(Vec<R>, StereoSweepStats), String> {
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(cases as u64, what, "cases");
     let started = Instant::now();
     let done = run(&|| bar.inc(1), &cancel).map_err(|e| e.to_string())?;
     bar.finish_and_clear();
-    let stats = RunStats {
+    let stats = StereoSweepStats {
         wall_time_s: started.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
         skipped_cases: done.skipped,

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use nalgebra::{DVector, Point3};
 
 use super::Completed;
-use super::stereo::{EarlyExit, KinematicPlant, Outcome, StereoTask, simulate};
+use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
 use crate::camera::calibration::{Believed, MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
@@ -39,7 +39,7 @@ pub struct PhysicsSweep {
     /// Seed of the start points.
     pub seed: u64,
     /// The kinematic plant of the comparison (the kinematic sweep's).
-    pub plant: KinematicPlant,
+    pub plant: PointPlant,
 }
 
 /// One start of one case.
@@ -56,7 +56,7 @@ pub struct PhysicsRow {
     /// The start relative to the target, world frame, m.
     pub start_offset_m: [f64; 3],
     /// The kinematic outcome from the same start.
-    pub kinematic: Outcome,
+    pub kinematic: StereoOutcome,
     /// The full loop's summary.
     pub physics: RunSummary,
 }
@@ -225,8 +225,8 @@ impl PhysicsSweep {
 
 /// The kinematic task of the scenario's cell: its TRUE pair, target, start
 /// ball and tolerance.
-fn kinematic_task(scenario: &Scenario, cell: &Cell) -> StereoTask {
-    StereoTask {
+fn kinematic_task(scenario: &Scenario, cell: &Cell) -> StereoSetup {
+    StereoSetup {
         rig: cell.stereo,
         target: cell.stereo_target,
         start_radius_m: cell.stereo_start_radius_m,
@@ -235,13 +235,13 @@ fn kinematic_task(scenario: &Scenario, cell: &Cell) -> StereoTask {
 }
 
 /// The kinematic outcome's name.
-fn outcome_name(outcome: &Outcome) -> &'static str {
+fn outcome_name(outcome: &StereoOutcome) -> &'static str {
     match outcome {
-        Outcome::Converged { .. } => "converged",
-        Outcome::LeftView { .. } => "left_view",
-        Outcome::Halted { .. } => "halted",
-        Outcome::Diverged { .. } => "diverged",
-        Outcome::NotConverged { .. } => "not_converged",
+        StereoOutcome::Converged { .. } => "converged",
+        StereoOutcome::LeftView { .. } => "left_view",
+        StereoOutcome::Halted { .. } => "halted",
+        StereoOutcome::Diverged { .. } => "diverged",
+        StereoOutcome::NotConverged { .. } => "not_converged",
     }
 }
 

@@ -6,7 +6,7 @@ use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
 
 use super::HybridError;
-use super::scene::{Scene, unit_vector};
+use super::scene::{HybridScene, unit_vector};
 use crate::camera::PinholeCamera;
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
 
@@ -52,7 +52,7 @@ impl CalibrationDraw {
 
     /// The calibration at `level` s: intrinsics ±60 s %, hand-eye 30 s °
     /// and 20 s cm, reference depth ±30 s %.
-    pub fn at_level(&self, scene: &Scene, level: f64) -> Result<Calibration, HybridError> {
+    pub fn at_level(&self, scene: &HybridScene, level: f64) -> Result<Calibration, HybridError> {
         let k = [
             0.6 * level * self.intrinsics[0],
             0.6 * level * self.intrinsics[1],
@@ -79,7 +79,7 @@ impl CalibrationDraw {
 /// The calibration error of Section 4: fx +50 %, fy −40 %, cx +50 %,
 /// cy −40 %, hand-eye rotation 20° about (1, 1, 1)/√3, translation 20 cm
 /// along (1, −1, 1)/√3, reference depth +20 %.
-pub fn section4_calibration(scene: &Scene) -> Result<Calibration, HybridError> {
+pub fn section4_calibration(scene: &HybridScene) -> Result<Calibration, HybridError> {
     let intrinsics = scene.mounted.intrinsics();
     let errors = HandEyeMiscalibration {
         fx: 0.5,

@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{RunResult, Sample, Scene};
+use super::{HybridScene, RunResult, Sample};
 use crate::plot::clipped_segments;
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
@@ -80,7 +80,7 @@ fn time_panel(
 /// Panel (a): the image trajectories, v down, start triangles, end circles.
 fn image_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
-    scene: &Scene,
+    scene: &HybridScene,
     samples: &[Sample],
     reference: &[nalgebra::Vector2<f64>],
 ) -> DrawResult {
@@ -155,7 +155,7 @@ fn image_panel(
 /// Panel (b): the points and the camera frame along the trajectory.
 fn space_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
-    scene: &Scene,
+    scene: &HybridScene,
     samples: &[Sample],
 ) -> DrawResult {
     let all = samples
@@ -216,7 +216,7 @@ fn space_panel(
 
 fn draw_panels(
     root: &DrawingArea<BitMapBackend, Shift>,
-    scene: &Scene,
+    scene: &HybridScene,
     run: &RunResult,
     title: &str,
 ) -> DrawResult {
@@ -281,7 +281,11 @@ fn draw_panels(
 }
 
 /// The eight panels of Figs. 3/4 for a recorded run, as one RGB image.
-pub fn run_figure(scene: &Scene, run: &RunResult, title: &str) -> Result<image::RgbImage, String> {
+pub fn run_figure(
+    scene: &HybridScene,
+    run: &RunResult,
+    title: &str,
+) -> Result<image::RgbImage, String> {
     let (width, height) = (1600u32, 2040u32);
     let mut buffer = vec![0u8; width as usize * height as usize * 3];
     {

@@ -6,7 +6,7 @@
 //! object is 16 points in a box about 1 m in front of it. The desired
 //! end-effector pose follows from the true hand-eye.
 //!
-//! **Kinematic plant** ([`KinematicPlant`]): the end-effector integrates its
+//! **Kinematic plant** ([`PosePlant`]): the end-effector integrates its
 //! commanded twist (end-effector frame) exactly on SE(3) over each fixed
 //! step dt: `world_from_effector ← world_from_effector · exp(dt v_e)` (the
 //! twist is held constant over the step). The TRUE camera (true intrinsics,
@@ -41,9 +41,11 @@ mod scene;
 mod sweep;
 
 pub use calibration::{Calibration, CalibrationDraw, section4_calibration};
-pub use plant::{KinematicPlant, exp_twist};
-pub use run::{Outcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Sample, simulate};
-pub use scene::Scene;
+pub use plant::{PosePlant, exp_twist};
+pub use run::{
+    HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Sample, simulate,
+};
+pub use scene::HybridScene;
 pub use sweep::{HybridSweep, SweepCounts, SweepRow};
 
 use crate::camera::CameraError;

@@ -27,14 +27,14 @@ pub fn exp_twist(twist: &Twist, dt: f64) -> Pose {
 
 /// How the end-effector moves.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KinematicPlant {
+pub struct PosePlant {
     /// Control and integration step, s.
     pub dt_s: f64,
     /// Duration of a run, s.
     pub t_max_s: f64,
 }
 
-impl Default for KinematicPlant {
+impl Default for PosePlant {
     fn default() -> Self {
         Self {
             dt_s: 0.02,
@@ -43,7 +43,7 @@ impl Default for KinematicPlant {
     }
 }
 
-impl KinematicPlant {
+impl PosePlant {
     /// One step: the end-effector moves by `twist` (its own frame) held for
     /// `dt_s`, exactly on SE(3), and its rotation is renormalised.
     pub fn step(&self, world_from_effector: &mut Pose, twist: &Twist) {

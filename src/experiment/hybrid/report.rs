@@ -7,14 +7,14 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::figure::run_figure;
-use super::{HybridSweep, RunResult, Scene, SweepRow};
+use super::{HybridScene, HybridSweep, RunResult, SweepRow};
 use crate::experiment::stereo::report::markdown_table;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
-pub struct RunStats {
+pub struct HybridSweepStats {
     /// Wall-clock time of the sweep, s.
     pub wall_time_s: f64,
     /// Worker threads used.
@@ -60,7 +60,7 @@ pub fn run_csv(run: &RunResult) -> String {
 pub fn write_run(
     dir: &Path,
     name: &str,
-    scene: &Scene,
+    scene: &HybridScene,
     run: &RunResult,
     title: &str,
 ) -> Result<(), OutputError> {
@@ -85,7 +85,7 @@ pub fn results_csv(rows: &[SweepRow]) -> String {
 }
 
 /// The `summary.md` text.
-pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: RunStats) -> String {
+pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSweepStats) -> String {
     let runs: usize = rows.iter().map(|r| r.counts.total).sum();
     let mut text = String::from("# Malis Section 4: Monte Carlo over calibration errors\n\n");
     writeln!(
@@ -171,7 +171,7 @@ pub fn write_sweep_report(
     dir: &Path,
     sweep: &HybridSweep,
     rows: &[SweepRow],
-    stats: RunStats,
+    stats: HybridSweepStats,
 ) -> Result<(), OutputError> {
     write_atomic(&dir.join("results.csv"), results_csv(rows).as_bytes())?;
     write_atomic(

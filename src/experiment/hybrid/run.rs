@@ -4,8 +4,8 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::calibration::Calibration;
-use super::plant::KinematicPlant;
-use super::scene::Scene;
+use super::plant::PosePlant;
+use super::scene::HybridScene;
 use crate::geometry::{Pose, Twist};
 use crate::servo::malis::ROTATION_FROZEN;
 use crate::servo::{
@@ -47,7 +47,7 @@ impl Sample {
 
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Outcome {
+pub enum HybridOutcome {
     /// Pose error within 1 mm and 0.1° at t_max (or certified early).
     Converged {
         /// When it stopped, s.
@@ -77,10 +77,10 @@ pub enum Outcome {
     },
 }
 
-impl Outcome {
+impl HybridOutcome {
     /// Success in the sweep's sense.
     pub fn success(&self) -> bool {
-        matches!(self, Outcome::Converged { .. })
+        matches!(self, HybridOutcome::Converged { .. })
     }
 }
 
@@ -88,7 +88,7 @@ impl Outcome {
 #[derive(Clone, Debug)]
 pub struct RunResult {
     /// How it ended.
-    pub outcome: Outcome,
+    pub outcome: HybridOutcome,
     /// Every point in front of the camera at every step.
     pub always_in_front: bool,
     /// Every point inside the image at every step.
@@ -110,11 +110,11 @@ pub const SUCCESS_ROTATION_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 /// calibration `calibration`; records every step when `record`.
 #[allow(clippy::too_many_arguments)] // the run's inputs, each named at the call
 pub fn simulate(
-    scene: &Scene,
+    scene: &HybridScene,
     calibration: &Calibration,
     law: EyeInHandLaw,
     settings: &EyeInHandSettings,
-    plant: &KinematicPlant,
+    plant: &PosePlant,
     initial_world_from_camera: &Pose,
     early_exit: bool,
     record: bool,
@@ -152,7 +152,7 @@ pub fn simulate(
             dt_s: plant.dt_s,
         };
         let Ok(command) = law_state.command(&features, &believed, clock) else {
-            let halted = Outcome::Halted { time_s: t_s };
+            let halted = HybridOutcome::Halted { time_s: t_s };
             return finish(halted, &world_from_camera, always_in_image, samples);
         };
         let twist = command.twist.twist;
@@ -172,7 +172,7 @@ pub fn simulate(
 
 /// What the law believes: the believed camera and the believed reference
 /// depths (the true ones scaled by the calibration's depth error).
-fn belief(scene: &Scene, calibration: &Calibration) -> EyeInHandBelief {
+fn belief(scene: &HybridScene, calibration: &Calibration) -> EyeInHandBelief {
     EyeInHandBelief {
         camera: calibration.believed,
         reference_depths_m: scene
@@ -194,7 +194,7 @@ struct View {
 }
 
 /// Projects the points with the TRUE camera at `world_from_camera`.
-fn observe(scene: &Scene, world_from_camera: &Pose) -> View {
+fn observe(scene: &HybridScene, world_from_camera: &Pose) -> View {
     let camera = scene.camera_at(world_from_camera);
     let mut view = View {
         pixels: Vec::with_capacity(scene.points.len()),
@@ -220,27 +220,27 @@ fn judge(
     t_s: f64,
     early_exit: bool,
     last: bool,
-) -> Option<Outcome> {
+) -> Option<HybridOutcome> {
     let translation = world_from_camera.translation.vector.norm();
     let rotation = world_from_camera.rotation.angle();
     if !view.in_front {
-        return Some(Outcome::PointBehind { time_s: t_s });
+        return Some(HybridOutcome::PointBehind { time_s: t_s });
     }
     if translation > 100.0 {
-        return Some(Outcome::Diverged { time_s: t_s });
+        return Some(HybridOutcome::Diverged { time_s: t_s });
     }
     if early_exit
         && translation < 0.01 * SUCCESS_TRANSLATION_M
         && rotation < 0.01 * SUCCESS_ROTATION_RAD
     {
-        return Some(Outcome::Converged { time_s: t_s });
+        return Some(HybridOutcome::Converged { time_s: t_s });
     }
     if last {
         return Some(
             if translation < SUCCESS_TRANSLATION_M && rotation < SUCCESS_ROTATION_RAD {
-                Outcome::Converged { time_s: t_s }
+                HybridOutcome::Converged { time_s: t_s }
             } else {
-                Outcome::NotConverged {
+                HybridOutcome::NotConverged {
                     translation_m: translation,
                     rotation_rad: rotation,
                 }
@@ -253,12 +253,12 @@ fn judge(
 /// The result of a run that ended with `outcome` at `world_from_camera`: a
 /// point behind the camera counts as out of view and out of the image.
 fn finish(
-    outcome: Outcome,
+    outcome: HybridOutcome,
     world_from_camera: &Pose,
     always_in_image: bool,
     samples: Vec<Sample>,
 ) -> RunResult {
-    let in_front = !matches!(outcome, Outcome::PointBehind { .. });
+    let in_front = !matches!(outcome, HybridOutcome::PointBehind { .. });
     RunResult {
         outcome,
         always_in_front: in_front,

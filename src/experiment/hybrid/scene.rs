@@ -11,7 +11,7 @@ use crate::geometry::{Pose, pose_from_parts};
 
 /// The object, the true mounted camera and the image it must stay in.
 #[derive(Clone, Debug)]
-pub struct Scene {
+pub struct HybridScene {
     /// The points, world (= reference camera) frame.
     pub points: Vec<Point3<f64>>,
     /// The point defining e_ν (0-based; the paper's point 9 is index 8).
@@ -23,7 +23,7 @@ pub struct Scene {
     pub image_size: (u32, u32),
 }
 
-impl Scene {
+impl HybridScene {
     /// Section 4: 16 points uniform in a 0.4 m cube centred 1 m in front of
     /// the reference camera (seed 9), point 9 as reference; f = 800 px,
     /// 640×480, principal point at the centre; the camera 12 cm in front of

@@ -7,9 +7,9 @@ use rayon::prelude::*;
 
 use super::HybridError;
 use super::calibration::CalibrationDraw;
-use super::plant::KinematicPlant;
-use super::run::{Outcome, RunResult, simulate};
-use super::scene::Scene;
+use super::plant::PosePlant;
+use super::run::{HybridOutcome, RunResult, simulate};
+use super::scene::HybridScene;
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
 use crate::geometry::Pose;
@@ -52,14 +52,14 @@ impl SweepCounts {
         self.in_front += usize::from(run.always_in_front);
         self.in_image += usize::from(run.always_in_image);
         match run.outcome {
-            Outcome::Converged { .. } => self.success += 1,
+            HybridOutcome::Converged { .. } => self.success += 1,
             other => {
                 self.failures += 1;
                 self.failures_condition_held += usize::from(held);
                 match other {
-                    Outcome::PointBehind { .. } => self.behind += 1,
-                    Outcome::Halted { .. } => self.halted += 1,
-                    Outcome::Diverged { .. } => self.diverged += 1,
+                    HybridOutcome::PointBehind { .. } => self.behind += 1,
+                    HybridOutcome::Halted { .. } => self.halted += 1,
+                    HybridOutcome::Diverged { .. } => self.diverged += 1,
                     _ => self.away += 1,
                 }
             }
@@ -109,7 +109,7 @@ pub struct HybridSweep {
     /// Seed of the trials.
     pub seed: u64,
     /// The plant.
-    pub plant: KinematicPlant,
+    pub plant: PosePlant,
     /// The laws' tuning.
     pub settings: EyeInHandSettings,
     /// Largest initial translation, m.
@@ -129,7 +129,7 @@ impl HybridSweep {
             levels,
             trials,
             seed,
-            plant: KinematicPlant::default(),
+            plant: PosePlant::default(),
             settings: EyeInHandSettings::default(),
             max_translation_m: 1.0,
             max_rotation_rad: 120f64.to_radians(),
@@ -146,7 +146,7 @@ impl HybridSweep {
     /// The initial pose and the unit calibration draw of trial `index`.
     pub fn trial(
         &self,
-        scene: &Scene,
+        scene: &HybridScene,
         index: usize,
     ) -> Result<(Pose, CalibrationDraw), HybridError> {
         let mut rng = Pcg64Mcg::seed_from_u64(
@@ -163,7 +163,7 @@ impl HybridSweep {
     /// order law × level.
     pub fn run(
         &self,
-        scene: &Scene,
+        scene: &HybridScene,
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<SweepRow>, HybridError> {

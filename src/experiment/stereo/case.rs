@@ -5,8 +5,8 @@ use rayon::prelude::*;
 
 use super::early_exit::EarlyExit;
 use super::outcome::{CaseResult, Counts, LocalStability};
-use super::plant::KinematicPlant;
-use super::task::StereoTask;
+use super::plant::PointPlant;
+use super::task::StereoSetup;
 use super::trajectory::simulate;
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
@@ -17,7 +17,7 @@ use crate::servo::kim::{KimController, KimLaw, KimSetupError, normalised_gain};
 /// ([`normalised_gain`]), so every case of a sweep runs a law with the same
 /// gain and the laws have the same local dynamics in the ideal case (Section
 /// V: "the overall gains of both algorithms are comparable").
-pub fn nominal_gain(task: &StereoTask, law: KimLaw) -> Result<f64, KimSetupError> {
+pub fn nominal_gain(task: &StereoSetup, law: KimLaw) -> Result<f64, KimSetupError> {
     normalised_gain(
         law,
         &Believed::assume_exact(task.rig),
@@ -31,10 +31,10 @@ const START_CHUNK: usize = 50;
 /// Runs `law` with the `believed` rig from every start, at its nominal gain:
 /// the controller's target image is the TRUE image of the target.
 pub fn run_case(
-    task: &StereoTask,
+    task: &StereoSetup,
     law: KimLaw,
     believed: Believed<StereoRig>,
-    plant: &KinematicPlant,
+    plant: &PointPlant,
     starts: &[Point3<f64>],
     early_exit: bool,
 ) -> Result<CaseResult, KimSetupError> {

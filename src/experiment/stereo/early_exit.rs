@@ -4,8 +4,8 @@
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
-use super::plant::{ClosedLoopField, KinematicPlant, closed_loop_field, rk4_step};
-use super::task::StereoTask;
+use super::plant::{ClosedLoopField, PointPlant, closed_loop_field, rk4_step};
+use super::task::StereoSetup;
 use crate::experiment::lyapunov::{LyapunovRegion, rk4_step_matrix};
 use crate::servo::kim::KimController;
 
@@ -41,11 +41,7 @@ impl EarlyExit {
     /// radius), spurious
     /// equilibria, and divergence beyond 100 m (forty times the working
     /// distance).
-    pub fn certified(
-        task: &StereoTask,
-        controller: &KimController,
-        plant: &KinematicPlant,
-    ) -> Self {
+    pub fn certified(task: &StereoSetup, controller: &KimController, plant: &PointPlant) -> Self {
         let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
         let field = closed_loop_field(task, controller, plant);
         let step = |r: &Point3<f64>| rk4_step(&field, r, plant.dt_s).ok();
@@ -73,7 +69,7 @@ pub(super) const EQUILIBRIUM_SEARCH_BELOW_SPEED: f64 = 0.02;
 /// is a stable fixed point of the RK4 map and farther than the tolerance
 /// (plus the region's radius) from the target.
 pub(super) fn find_spurious_equilibrium(
-    task: &StereoTask,
+    task: &StereoSetup,
     field: &ClosedLoopField,
     guess: Point3<f64>,
     dt: f64,

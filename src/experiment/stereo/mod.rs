@@ -46,8 +46,8 @@ mod trajectory;
 
 pub use case::{nominal_gain, run_case};
 pub use early_exit::EarlyExit;
-pub use outcome::{CaseResult, Counts, LocalStability, Outcome};
-pub use plant::{KinematicPlant, closed_loop_field, rk4_step};
+pub use outcome::{CaseResult, Counts, LocalStability, StereoOutcome};
+pub use plant::{PointPlant, closed_loop_field, rk4_step};
 pub use sweep::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, SweepError};
-pub use task::StereoTask;
+pub use task::StereoSetup;
 pub use trajectory::simulate;

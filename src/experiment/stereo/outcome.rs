@@ -4,7 +4,7 @@ use serde::Serialize;
 
 /// How one trajectory ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Outcome {
+pub enum StereoOutcome {
     /// Within tolerance at `t_max` (or certified so, at `time_s`).
     Converged {
         /// When the trajectory was known to converge, s.
@@ -33,10 +33,10 @@ pub enum Outcome {
     },
 }
 
-impl Outcome {
+impl StereoOutcome {
     /// Whether this counts as convergence in Section V's sense.
     pub fn converged(&self) -> bool {
-        matches!(self, Outcome::Converged { .. })
+        matches!(self, StereoOutcome::Converged { .. })
     }
 }
 
@@ -66,14 +66,14 @@ impl std::ops::AddAssign for Counts {
 }
 
 impl Counts {
-    pub(super) fn add(&mut self, outcome: &Outcome) {
+    pub(super) fn add(&mut self, outcome: &StereoOutcome) {
         self.total += 1;
         match outcome {
-            Outcome::Converged { .. } => self.converged += 1,
-            Outcome::LeftView { .. } => self.left_view += 1,
-            Outcome::Halted { .. } => self.halted += 1,
-            Outcome::Diverged { .. } => self.diverged += 1,
-            Outcome::NotConverged { .. } => {}
+            StereoOutcome::Converged { .. } => self.converged += 1,
+            StereoOutcome::LeftView { .. } => self.left_view += 1,
+            StereoOutcome::Halted { .. } => self.halted += 1,
+            StereoOutcome::Diverged { .. } => self.diverged += 1,
+            StereoOutcome::NotConverged { .. } => {}
         }
     }
 

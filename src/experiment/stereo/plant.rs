@@ -4,13 +4,13 @@
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
-use super::outcome::Outcome;
-use super::task::StereoTask;
+use super::outcome::StereoOutcome;
+use super::task::StereoSetup;
 use crate::servo::kim::KimController;
 
 /// How the gripper point moves: ṙ = u, integrated with classical RK4.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct KinematicPlant {
+pub struct PointPlant {
     /// Integration step, s.
     pub dt_s: f64,
     /// Duration of a trajectory, s.
@@ -20,7 +20,7 @@ pub struct KinematicPlant {
     pub vmax_m_s: Option<f64>,
 }
 
-impl Default for KinematicPlant {
+impl Default for PointPlant {
     fn default() -> Self {
         Self {
             dt_s: 0.02,
@@ -37,7 +37,7 @@ pub fn rk4_step(
     field: &ClosedLoopField,
     position: &Point3<f64>,
     dt: f64,
-) -> Result<Point3<f64>, Outcome> {
+) -> Result<Point3<f64>, StereoOutcome> {
     let k1 = field(position)?;
     let k2 = field(&(position + k1 * (dt / 2.0)))?;
     let k3 = field(&(position + k2 * (dt / 2.0)))?;
@@ -49,18 +49,18 @@ pub fn rk4_step(
 /// imaging the point, or the outcome that ends a trajectory where the field
 /// is not defined (the point is behind a true camera, or the law halts).
 pub fn closed_loop_field<'a>(
-    task: &'a StereoTask,
+    task: &'a StereoSetup,
     controller: &'a KimController,
-    plant: &'a KinematicPlant,
-) -> impl Fn(&Point3<f64>) -> Result<Vector3<f64>, Outcome> + 'a {
+    plant: &'a PointPlant,
+) -> impl Fn(&Point3<f64>) -> Result<Vector3<f64>, StereoOutcome> + 'a {
     move |position| {
         let image = task
             .rig
             .observe(position)
-            .ok_or(Outcome::LeftView { time_s: 0.0 })?;
+            .ok_or(StereoOutcome::LeftView { time_s: 0.0 })?;
         let velocity = controller
             .command(&image)
-            .map_err(|_| Outcome::Halted { time_s: 0.0 })?;
+            .map_err(|_| StereoOutcome::Halted { time_s: 0.0 })?;
         Ok(match plant.vmax_m_s {
             Some(vmax) if velocity.norm() > vmax => velocity * (vmax / velocity.norm()),
             _ => velocity,
@@ -70,4 +70,5 @@ pub fn closed_loop_field<'a>(
 
 /// The closed-loop vector field r ↦ ṙ, or the outcome that ends the
 /// trajectory where it is not defined.
-pub(super) type ClosedLoopField<'a> = dyn Fn(&Point3<f64>) -> Result<Vector3<f64>, Outcome> + 'a;
+pub(super) type ClosedLoopField<'a> =
+    dyn Fn(&Point3<f64>) -> Result<Vector3<f64>, StereoOutcome> + 'a;

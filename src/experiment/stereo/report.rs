@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoTask};
+use super::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoSetup};
 use crate::camera::calibration::{Believed, MiscalibrationType};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
@@ -12,7 +12,7 @@ use crate::servo::kim::{KimLaw, normalised_gain};
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
-pub struct RunStats {
+pub struct StereoSweepStats {
     /// Wall-clock time of the sweep, s.
     pub wall_time_s: f64,
     /// Worker threads used.
@@ -21,7 +21,7 @@ pub struct RunStats {
     pub skipped_cases: usize,
 }
 
-impl RunStats {
+impl StereoSweepStats {
     fn line(&self, trajectories: usize) -> String {
         let interrupted = if self.skipped_cases > 0 {
             format!(
@@ -49,7 +49,7 @@ fn plot_error(path: &Path, message: String) -> OutputError {
 }
 
 /// The normalised gain of each law for the ideal rig, as a Markdown list.
-fn gains_section(task: &StereoTask, laws: &[KimLaw]) -> String {
+fn gains_section(task: &StereoSetup, laws: &[KimLaw]) -> String {
     let target_image = task.rig.project(&task.target);
     let mut text = String::from(
         "Gains (normalised so the ideal loop, linearised at the target, decays at 1 s⁻¹ at its slowest):\n\n",
@@ -81,9 +81,9 @@ pub(crate) fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String 
 pub fn write_rotation_report(
     dir: &Path,
     sweep: &RotationSweep,
-    task: &StereoTask,
+    task: &StereoSetup,
     rows: &[RotationRow],
-    stats: RunStats,
+    stats: StereoSweepStats,
 ) -> Result<(), OutputError> {
     let mut csv = String::from("law,type,angle_deg,converged,total\n");
     for row in rows {
@@ -258,9 +258,9 @@ pub fn write_rotation_report(
 pub fn write_offset_report(
     dir: &Path,
     sweep: &OffsetSweep,
-    task: &StereoTask,
+    task: &StereoSetup,
     rows: &[OffsetRow],
-    stats: RunStats,
+    stats: StereoSweepStats,
 ) -> Result<(), OutputError> {
     let mut csv = String::from("law,offset_cm,converged,total\n");
     for row in rows {

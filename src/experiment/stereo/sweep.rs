@@ -8,8 +8,8 @@ use rayon::prelude::*;
 
 use super::case::run_case;
 use super::outcome::{Counts, LocalStability};
-use super::plant::KinematicPlant;
-use super::task::StereoTask;
+use super::plant::PointPlant;
+use super::task::StereoSetup;
 use crate::camera::CameraError;
 use crate::camera::calibration::{Miscalibration, MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
@@ -30,7 +30,7 @@ pub struct RotationSweep {
     /// Seed of the start points (the same points for every case).
     pub seed: u64,
     /// The plant.
-    pub plant: KinematicPlant,
+    pub plant: PointPlant,
     /// Count certified trajectories as converged early (module docs).
     pub early_exit: bool,
 }
@@ -79,7 +79,7 @@ impl RotationSweep {
     /// `cancel` is set are left out (see [`Completed`]).
     pub fn run(
         &self,
-        task: &StereoTask,
+        task: &StereoSetup,
         on_case_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<RotationRow>, SweepError> {
@@ -138,7 +138,7 @@ pub struct OffsetSweep {
     /// Seed of the start points and of the directions.
     pub seed: u64,
     /// The plant.
-    pub plant: KinematicPlant,
+    pub plant: PointPlant,
     /// Count certified trajectories as converged early.
     pub early_exit: bool,
 }
@@ -182,7 +182,7 @@ impl OffsetSweep {
     /// `cancel` is set are left out.
     pub fn run(
         &self,
-        task: &StereoTask,
+        task: &StereoSetup,
         on_case_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<OffsetRow>, SweepError> {

@@ -8,10 +8,11 @@ use rand_pcg::Pcg64Mcg;
 use crate::camera::stereo::StereoRig;
 use crate::camera::{CameraError, Intrinsics};
 
-/// The geometry of the task: the true rig, the target and where trajectories
-/// start.
+/// The set-up of the experiment: the true rig, the target, where
+/// trajectories start and what counts as converged (not the loop's
+/// [`crate::runtime::task::StereoTask`], which runs a law on rendered images).
 #[derive(Clone, Copy, Debug)]
-pub struct StereoTask {
+pub struct StereoSetup {
     /// The TRUE cameras: they produce the images and judge visibility.
     pub rig: StereoRig,
     /// The target point, world frame.
@@ -23,7 +24,7 @@ pub struct StereoTask {
     pub tolerance_m: f64,
 }
 
-impl StereoTask {
+impl StereoSetup {
     /// Section V: cameras 1 m apart, target midway and 2.5 m in front of
     /// the baseline, starts within 1 m, tolerance 1 cm. `focal_px` is
     /// free: with normalised gains the results do not depend on it.

@@ -5,21 +5,21 @@ use nalgebra::Point3;
 use super::early_exit::{
     EQUILIBRIUM_SEARCH_BELOW_SPEED, EQUILIBRIUM_SEARCH_EVERY, EarlyExit, find_spurious_equilibrium,
 };
-use super::outcome::Outcome;
-use super::plant::{KinematicPlant, closed_loop_field, rk4_step};
-use super::task::StereoTask;
+use super::outcome::StereoOutcome;
+use super::plant::{PointPlant, closed_loop_field, rk4_step};
+use super::task::StereoSetup;
 use crate::experiment::lyapunov::LyapunovRegion;
 use crate::servo::kim::KimController;
 
 /// Integrates one trajectory of the closed loop ṙ = sat(u(g(r))) from
 /// `start` with RK4, judging visibility with the TRUE rig.
 pub fn simulate(
-    task: &StereoTask,
+    task: &StereoSetup,
     controller: &KimController,
-    plant: &KinematicPlant,
+    plant: &PointPlant,
     exit: &EarlyExit,
     start: Point3<f64>,
-) -> Outcome {
+) -> StereoOutcome {
     let rhs = closed_loop_field(task, controller, plant);
     let steps = (plant.t_max_s / plant.dt_s).round() as usize;
     let dt = plant.dt_s;
@@ -30,10 +30,10 @@ pub fn simulate(
         if exit.target.is_some_and(|region| {
             region.certifies_within(&position, steps - step, task.tolerance_m)
         }) {
-            return Outcome::Converged { time_s };
+            return StereoOutcome::Converged { time_s };
         }
         if let Some(region) = spurious.filter(|region| region.contains(&position)) {
-            return Outcome::NotConverged {
+            return StereoOutcome::NotConverged {
                 final_error_m: (region.fixed_point() - task.target).norm(),
             };
         }
@@ -41,7 +41,7 @@ pub fn simulate(
             .divergence_radius_m
             .is_some_and(|radius| (position - task.target).norm() > radius)
         {
-            return Outcome::Diverged { time_s };
+            return StereoOutcome::Diverged { time_s };
         }
         match rk4_step(&rhs, &position, dt) {
             Ok(next) => {
@@ -55,21 +55,21 @@ pub fn simulate(
                 }
                 position = next;
             }
-            Err(Outcome::LeftView { .. }) => return Outcome::LeftView { time_s },
-            Err(_) => return Outcome::Halted { time_s },
+            Err(StereoOutcome::LeftView { .. }) => return StereoOutcome::LeftView { time_s },
+            Err(_) => return StereoOutcome::Halted { time_s },
         }
     }
     if !task.rig.sees(&position) {
-        return Outcome::LeftView {
+        return StereoOutcome::LeftView {
             time_s: plant.t_max_s,
         };
     }
     let final_error_m = (position - task.target).norm();
     if final_error_m <= task.tolerance_m {
-        Outcome::Converged {
+        StereoOutcome::Converged {
             time_s: plant.t_max_s,
         }
     } else {
-        Outcome::NotConverged { final_error_m }
+        StereoOutcome::NotConverged { final_error_m }
     }
 }
