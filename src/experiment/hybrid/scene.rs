@@ -7,7 +7,7 @@ use rand_pcg::Pcg64Mcg;
 
 use super::HybridError;
 use crate::camera::{Intrinsics, PinholeCamera};
-use crate::geometry::{Pose, pose_from_parts};
+use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
 
 /// The object, the true mounted camera and the image it must stay in.
 #[derive(Clone, Debug)]
@@ -103,7 +103,7 @@ impl HybridScene {
     pub fn section4_initial_pose(&self) -> Pose {
         let centre = Point3::from(Vector3::new(0.35, -0.3, -0.89).normalize());
         let target = Point3::new(0.0, 0.0, 1.0);
-        let base = look_at(centre, target);
+        let base = look_at(centre, target).expect("the Section 4 centre is not the object's");
         let mut best = (f64::INFINITY, base);
         for step in 0..7200 {
             let roll = (f64::from(step) / 20.0).to_radians() - std::f64::consts::PI;
@@ -138,8 +138,10 @@ impl HybridScene {
                 1.0 + rng.random_range(-0.1..0.1),
             );
             let roll = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-            let pose =
-                look_at(centre, target) * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
+            let Some(base) = look_at(centre, target) else {
+                continue;
+            };
+            let pose = base * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
             if pose.rotation.angle() <= max_rotation_rad && self.sees_all(&pose, 0.1) {
                 return Ok(pose);
             }
@@ -164,16 +166,15 @@ pub(super) fn unit_vector(rng: &mut Pcg64Mcg) -> Vector3<f64> {
 }
 
 /// `world_from_camera` of a camera at `centre` whose optical axis points at
-/// `target`, with image-down as close to world +y as possible.
-fn look_at(centre: Point3<f64>, target: Point3<f64>) -> Pose {
-    let z = (target - centre).normalize();
-    let down = if z.cross(&Vector3::y()).norm() > 1e-6 {
+/// `target`, with image-down as close to world +y as possible (world +x
+/// when the axis is along y); `None` when `centre` is `target`.
+fn look_at(centre: Point3<f64>, target: Point3<f64>) -> Option<Pose> {
+    let forward = target - centre;
+    let down = if forward.normalize().cross(&Vector3::y()).norm() > 1e-6 {
         Vector3::y()
     } else {
         Vector3::x()
     };
-    let x = down.cross(&z).normalize();
-    let y = z.cross(&x);
-    let rotation = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
-    pose_from_parts(rotation, centre)
+    let rotation = rotation_looking_along(&forward, &down)?;
+    Some(pose_from_parts(rotation, centre))
 }
