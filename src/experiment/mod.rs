@@ -6,6 +6,7 @@ pub mod hybrid;
 pub mod lyapunov;
 pub mod physics_sweep;
 pub mod stereo;
+mod tables;
 
 /// The rows of a sweep's cases that ran, and how many did not (because the
 /// sweep was interrupted).

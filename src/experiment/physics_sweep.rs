@@ -10,9 +10,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 use nalgebra::{DVector, Point3};
+use serde::Serialize;
 
 use super::Completed;
 use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
+use super::tables::{display, display_or_empty, write_csv};
 use crate::camera::calibration::{Believed, MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
@@ -245,6 +247,66 @@ fn outcome_name(outcome: &StereoOutcome) -> &'static str {
     }
 }
 
+/// The columns of `physics_results.csv`.
+const PHYSICS_HEADER: &[&str] = &[
+    "law",
+    "type",
+    "angle_deg",
+    "start",
+    "offset_x_m",
+    "offset_y_m",
+    "offset_z_m",
+    "kinematic",
+    "physics_converged",
+    "physics_final_error_m",
+    "physics_stop",
+    "physics_time_to_converge_s",
+];
+
+/// One record of `physics_results.csv`.
+#[derive(Serialize)]
+struct PhysicsCsvRow {
+    #[serde(serialize_with = "display")]
+    law: KimLaw,
+    #[serde(rename = "type", serialize_with = "display")]
+    miscalibration: MiscalibrationType,
+    #[serde(serialize_with = "display")]
+    angle_deg: f64,
+    start: usize,
+    #[serde(serialize_with = "display")]
+    offset_x_m: f64,
+    #[serde(serialize_with = "display")]
+    offset_y_m: f64,
+    #[serde(serialize_with = "display")]
+    offset_z_m: f64,
+    kinematic: &'static str,
+    physics_converged: bool,
+    #[serde(serialize_with = "display")]
+    physics_final_error_m: f64,
+    physics_stop: &'static str,
+    #[serde(serialize_with = "display_or_empty")]
+    physics_time_to_converge_s: Option<f64>,
+}
+
+impl PhysicsCsvRow {
+    fn of(row: &PhysicsRow) -> Self {
+        Self {
+            law: row.law,
+            miscalibration: row.miscalibration,
+            angle_deg: row.angle_deg,
+            start: row.start,
+            offset_x_m: row.start_offset_m[0],
+            offset_y_m: row.start_offset_m[1],
+            offset_z_m: row.start_offset_m[2],
+            kinematic: outcome_name(&row.kinematic),
+            physics_converged: row.physics.converged,
+            physics_final_error_m: row.physics.final_error_m,
+            physics_stop: row.physics.stop_reason,
+            physics_time_to_converge_s: row.physics.time_to_converge_s,
+        }
+    }
+}
+
 /// Writes `physics_results.csv`, `summary.md` and `physics.png` into `dir`.
 pub fn write_physics_report(
     dir: &Path,
@@ -253,30 +315,11 @@ pub fn write_physics_report(
     skipped: usize,
     wall_time_s: f64,
 ) -> Result<(), OutputError> {
-    let mut csv = String::from(
-        "law,type,angle_deg,start,offset_x_m,offset_y_m,offset_z_m,kinematic,physics_converged,physics_final_error_m,physics_stop,physics_time_to_converge_s\n",
-    );
-    for row in rows {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
-            row.law,
-            row.miscalibration,
-            row.angle_deg,
-            row.start,
-            row.start_offset_m[0],
-            row.start_offset_m[1],
-            row.start_offset_m[2],
-            outcome_name(&row.kinematic),
-            row.physics.converged,
-            row.physics.final_error_m,
-            row.physics.stop_reason,
-            row.physics
-                .time_to_converge_s
-                .map_or(String::new(), |t| t.to_string()),
-        );
-    }
-    write_atomic(&dir.join("physics_results.csv"), csv.as_bytes())?;
+    write_csv(
+        &dir.join("physics_results.csv"),
+        PHYSICS_HEADER,
+        rows.iter().map(PhysicsCsvRow::of),
+    )?;
 
     let mut md = format!(
         "# Kim's Section V through the full loop\n\n{} runs in {wall_time_s:.0} s on {}{}.\n\n\

@@ -6,11 +6,15 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use nalgebra::Vector3;
+use serde::Serialize;
+
 use super::figure::run_figure;
-use super::{HybridScene, HybridSweep, RunResult, SweepRow};
-use crate::experiment::stereo::report::markdown_table;
+use super::{HybridScene, HybridSweep, RunResult, Sample, SweepRow};
+use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
+use crate::servo::EyeInHandLaw;
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
@@ -30,30 +34,74 @@ fn encode_error(path: &Path, message: String) -> OutputError {
     }
 }
 
-/// The per-step CSV of a recorded run.
-pub fn run_csv(run: &RunResult) -> String {
-    let mut csv = String::from("t_s");
-    let points = run.samples.first().map_or(0, |s| s.pixels.len());
+/// The columns of a recorded run's CSV, for `points` points.
+fn run_header(points: usize) -> Vec<String> {
+    let mut header = vec!["t_s".to_owned()];
     for i in 1..=points {
-        write!(csv, ",u{i},v{i}").unwrap_or_default();
+        header.extend([format!("u{i}"), format!("v{i}")]);
     }
-    csv.push_str(
-        ",tx_m,ty_m,tz_m,rx_rad,ry_rad,rz_rad,e_nu_x,e_nu_y,e_nu_w,e_omega_x,e_omega_y,e_omega_z,\
-         v_x,v_y,v_z,w_x,w_y,w_z,rotation_frozen\n",
+    header.extend(
+        [
+            "tx_m",
+            "ty_m",
+            "tz_m",
+            "rx_rad",
+            "ry_rad",
+            "rz_rad",
+            "e_nu_x",
+            "e_nu_y",
+            "e_nu_w",
+            "e_omega_x",
+            "e_omega_y",
+            "e_omega_z",
+            "v_x",
+            "v_y",
+            "v_z",
+            "w_x",
+            "w_y",
+            "w_z",
+            "rotation_frozen",
+        ]
+        .map(str::to_owned),
     );
-    for s in &run.samples {
-        write!(csv, "{}", s.t_s).unwrap_or_default();
-        for p in &s.pixels {
-            write!(csv, ",{:.6},{:.6}", p.x, p.y).unwrap_or_default();
+    header
+}
+
+/// One record of a recorded run's CSV: one step.
+#[derive(Serialize)]
+struct RunCsvRow {
+    #[serde(serialize_with = "display")]
+    t_s: f64,
+    /// u1, v1, u2, v2, ... (px).
+    pixels: Vec<Fixed<6>>,
+    translation_m: [Sci<9>; 3],
+    rotation_rad: [Sci<9>; 3],
+    e_nu: [Sci<9>; 3],
+    e_omega: [Sci<9>; 3],
+    linear: [Sci<9>; 3],
+    angular: [Sci<9>; 3],
+    rotation_frozen: u8,
+}
+
+impl RunCsvRow {
+    fn of(sample: &Sample) -> Self {
+        let sci = |v: Vector3<f64>| [v.x, v.y, v.z].map(Sci);
+        Self {
+            t_s: sample.t_s,
+            pixels: sample
+                .pixels
+                .iter()
+                .flat_map(|p| [Fixed(p.x), Fixed(p.y)])
+                .collect(),
+            translation_m: sci(sample.translation_error()),
+            rotation_rad: sci(sample.rotation_error()),
+            e_nu: sci(sample.e_nu),
+            e_omega: sci(sample.e_omega),
+            linear: sci(sample.twist.linear),
+            angular: sci(sample.twist.angular),
+            rotation_frozen: u8::from(sample.rotation_frozen),
         }
-        let t = s.translation_error();
-        let r = s.rotation_error();
-        for v in [t, r, s.e_nu, s.e_omega, s.twist.linear, s.twist.angular] {
-            write!(csv, ",{:.9e},{:.9e},{:.9e}", v.x, v.y, v.z).unwrap_or_default();
-        }
-        writeln!(csv, ",{}", u8::from(s.rotation_frozen)).unwrap_or_default();
     }
-    csv
 }
 
 /// Writes `NAME.csv` and `NAME.png` (the eight panels) into `dir`.
@@ -64,24 +112,40 @@ pub fn write_run(
     run: &RunResult,
     title: &str,
 ) -> Result<(), OutputError> {
-    write_atomic(&dir.join(format!("{name}.csv")), run_csv(run).as_bytes())?;
+    let points = run.samples.first().map_or(0, |s| s.pixels.len());
+    write_csv(
+        &dir.join(format!("{name}.csv")),
+        &run_header(points),
+        run.samples.iter().map(RunCsvRow::of),
+    )?;
     let path = dir.join(format!("{name}.png"));
     let image = run_figure(scene, run, title).map_err(|m| encode_error(&path, m))?;
     write_png_atomic(&path, &image)
 }
 
-/// The `results.csv` text: `law,level,success,total`.
-pub fn results_csv(rows: &[SweepRow]) -> String {
-    let mut csv = String::from("law,level,success,total\n");
-    for row in rows {
-        writeln!(
-            csv,
-            "{},{},{},{}",
-            row.law, row.level, row.counts.success, row.counts.total
-        )
-        .unwrap_or_default();
+/// The columns of `results.csv`.
+const RESULTS_HEADER: &[&str] = &["law", "level", "success", "total"];
+
+/// One record of `results.csv`.
+#[derive(Serialize)]
+struct ResultsCsvRow {
+    #[serde(serialize_with = "display")]
+    law: EyeInHandLaw,
+    #[serde(serialize_with = "display")]
+    level: f64,
+    success: usize,
+    total: usize,
+}
+
+impl ResultsCsvRow {
+    fn of(row: &SweepRow) -> Self {
+        Self {
+            law: row.law,
+            level: row.level,
+            success: row.counts.success,
+            total: row.counts.total,
+        }
     }
-    csv
 }
 
 /// The `summary.md` text.
@@ -173,7 +237,11 @@ pub fn write_sweep_report(
     rows: &[SweepRow],
     stats: HybridSweepStats,
 ) -> Result<(), OutputError> {
-    write_atomic(&dir.join("results.csv"), results_csv(rows).as_bytes())?;
+    write_csv(
+        &dir.join("results.csv"),
+        RESULTS_HEADER,
+        rows.iter().map(ResultsCsvRow::of),
+    )?;
     write_atomic(
         &dir.join("summary.md"),
         summary_markdown(sweep, rows, stats).as_bytes(),
@@ -204,4 +272,24 @@ pub fn write_sweep_report(
         .render(&series, 900, 560)
         .map_err(|m| encode_error(&path, m))?;
     write_png_atomic(&path, &image)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::hybrid::SweepCounts;
+    use crate::experiment::tables::tests::serde_header;
+
+    #[test]
+    fn the_results_header_names_the_row_fields() {
+        let row = SweepRow {
+            law: EyeInHandLaw::ALL[0],
+            level: 0.5,
+            counts: SweepCounts::default(),
+        };
+        assert_eq!(
+            serde_header(ResultsCsvRow::of(&row)),
+            RESULTS_HEADER.join(",")
+        );
+    }
 }

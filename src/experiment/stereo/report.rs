@@ -4,8 +4,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use serde::Serialize;
+
 use super::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoSetup};
 use crate::camera::calibration::{Believed, MiscalibrationType};
+use crate::experiment::tables::{display, markdown_table, write_csv};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
 use crate::servo::kim::{KimLaw, normalised_gain};
@@ -41,6 +44,59 @@ impl StereoSweepStats {
     }
 }
 
+/// The columns of `results.csv`.
+const ROTATION_HEADER: &[&str] = &["law", "type", "angle_deg", "converged", "total"];
+
+/// One record of `results.csv`.
+#[derive(Serialize)]
+struct RotationCsvRow {
+    #[serde(serialize_with = "display")]
+    law: KimLaw,
+    #[serde(rename = "type", serialize_with = "display")]
+    miscalibration: MiscalibrationType,
+    #[serde(serialize_with = "display")]
+    angle_deg: f64,
+    converged: usize,
+    total: usize,
+}
+
+impl RotationCsvRow {
+    fn of(row: &RotationRow) -> Self {
+        Self {
+            law: row.law,
+            miscalibration: row.miscalibration,
+            angle_deg: row.angle_deg,
+            converged: row.counts.converged,
+            total: row.counts.total,
+        }
+    }
+}
+
+/// The columns of `offset_results.csv`.
+const OFFSET_HEADER: &[&str] = &["law", "offset_cm", "converged", "total"];
+
+/// One record of `offset_results.csv`.
+#[derive(Serialize)]
+struct OffsetCsvRow {
+    #[serde(serialize_with = "display")]
+    law: KimLaw,
+    #[serde(serialize_with = "display")]
+    offset_cm: f64,
+    converged: usize,
+    total: usize,
+}
+
+impl OffsetCsvRow {
+    fn of(row: &OffsetRow) -> Self {
+        Self {
+            law: row.law,
+            offset_cm: row.offset_cm,
+            converged: row.counts.converged,
+            total: row.counts.total,
+        }
+    }
+}
+
 fn plot_error(path: &Path, message: String) -> OutputError {
     OutputError::Encode {
         path: path.to_path_buf(),
@@ -63,19 +119,6 @@ fn gains_section(task: &StereoSetup, laws: &[KimLaw]) -> String {
     text
 }
 
-/// A Markdown table with `header` and `rows`.
-pub(crate) fn markdown_table(header: &[String], rows: &[Vec<String>]) -> String {
-    let mut text = format!(
-        "| {} |\n|{}\n",
-        header.join(" | "),
-        "---|".repeat(header.len())
-    );
-    for row in rows {
-        text.push_str(&format!("| {} |\n", row.join(" | ")));
-    }
-    text
-}
-
 /// Writes `results.csv`, `summary.md`, `convergence.png` and (when the
 /// outward type was run) `outward.png` into `dir`.
 pub fn write_rotation_report(
@@ -85,16 +128,11 @@ pub fn write_rotation_report(
     rows: &[RotationRow],
     stats: StereoSweepStats,
 ) -> Result<(), OutputError> {
-    let mut csv = String::from("law,type,angle_deg,converged,total\n");
-    for row in rows {
-        writeln!(
-            csv,
-            "{},{},{},{},{}",
-            row.law, row.miscalibration, row.angle_deg, row.counts.converged, row.counts.total
-        )
-        .unwrap_or_default();
-    }
-    write_atomic(&dir.join("results.csv"), csv.as_bytes())?;
+    write_csv(
+        &dir.join("results.csv"),
+        ROTATION_HEADER,
+        rows.iter().map(RotationCsvRow::of),
+    )?;
 
     let select = |law: KimLaw, angle: f64| {
         rows.iter()
@@ -262,16 +300,11 @@ pub fn write_offset_report(
     rows: &[OffsetRow],
     stats: StereoSweepStats,
 ) -> Result<(), OutputError> {
-    let mut csv = String::from("law,offset_cm,converged,total\n");
-    for row in rows {
-        writeln!(
-            csv,
-            "{},{},{},{}",
-            row.law, row.offset_cm, row.counts.converged, row.counts.total
-        )
-        .unwrap_or_default();
-    }
-    write_atomic(&dir.join("offset_results.csv"), csv.as_bytes())?;
+    write_csv(
+        &dir.join("offset_results.csv"),
+        OFFSET_HEADER,
+        rows.iter().map(OffsetCsvRow::of),
+    )?;
 
     let percent = |law: KimLaw, offset: f64| {
         rows.iter()
@@ -347,4 +380,46 @@ pub fn write_offset_report(
         .render(&series, 900, 560)
         .map_err(|message| plot_error(&path, message))?;
     write_png_atomic(&path, &image)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::stereo::{Counts, LocalStability};
+    use crate::experiment::tables::tests::serde_header;
+
+    fn counts() -> Counts {
+        Counts {
+            converged: 3,
+            total: 4,
+            ..Counts::default()
+        }
+    }
+
+    #[test]
+    fn the_headers_name_the_row_fields() {
+        let rotation = RotationRow {
+            law: KimLaw::ALL[0],
+            miscalibration: MiscalibrationType::OUTWARD,
+            angle_deg: 2.0,
+            counts: counts(),
+            stability: LocalStability {
+                continuous: true,
+                integrated: true,
+            },
+        };
+        assert_eq!(
+            serde_header(RotationCsvRow::of(&rotation)),
+            ROTATION_HEADER.join(",")
+        );
+        let offset = OffsetRow {
+            law: KimLaw::ALL[0],
+            offset_cm: 2.0,
+            counts: counts(),
+        };
+        assert_eq!(
+            serde_header(OffsetCsvRow::of(&offset)),
+            OFFSET_HEADER.join(",")
+        );
+    }
 }
