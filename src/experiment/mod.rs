@@ -3,11 +3,10 @@
 
 pub mod grid;
 pub mod hybrid;
-pub mod hybrid_report;
 pub mod lyapunov;
 pub mod physics_sweep;
-pub mod report;
 pub mod stereo;
+mod tables;
 
 /// The rows of a sweep's cases that ran, and how many did not (because the
 /// sweep was interrupted).

@@ -1,0 +1,295 @@
+//! The files the eye-in-hand experiments write: a CSV and an eight-panel
+//! figure per Section 4 run (the panels of the paper's Figs. 3 and 4), and
+//! `results.csv`, `summary.md` and `success.png` for the Monte-Carlo sweep.
+//! Every file is written atomically.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::figure::run_figure;
+use super::{HybridScene, HybridSweep, RunResult, Sample, SweepRow};
+use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
+use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::plot::{LineChart, LineStyle, Series};
+use crate::servo::EyeInHandLaw;
+
+/// What the run took, for the summary.
+#[derive(Clone, Copy, Debug)]
+pub struct HybridSweepStats {
+    /// Wall-clock time of the sweep, s.
+    pub wall_time_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Runs left out because the sweep was interrupted.
+    pub skipped_runs: usize,
+}
+
+fn encode_error(path: &Path, message: String) -> OutputError {
+    OutputError::Encode {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// The columns of a recorded run's CSV, for `points` points.
+fn run_header(points: usize) -> Vec<String> {
+    let mut header = vec!["t_s".to_owned()];
+    for i in 1..=points {
+        header.extend([format!("u{i}"), format!("v{i}")]);
+    }
+    header.extend(
+        [
+            "tx_m",
+            "ty_m",
+            "tz_m",
+            "rx_rad",
+            "ry_rad",
+            "rz_rad",
+            "e_nu_x",
+            "e_nu_y",
+            "e_nu_w",
+            "e_omega_x",
+            "e_omega_y",
+            "e_omega_z",
+            "v_x",
+            "v_y",
+            "v_z",
+            "w_x",
+            "w_y",
+            "w_z",
+            "rotation_frozen",
+        ]
+        .map(str::to_owned),
+    );
+    header
+}
+
+/// One record of a recorded run's CSV: one step.
+#[derive(Serialize)]
+struct RunCsvRow {
+    #[serde(serialize_with = "display")]
+    t_s: f64,
+    /// u1, v1, u2, v2, ... (px).
+    pixels: Vec<Fixed<6>>,
+    translation_m: [Sci<9>; 3],
+    rotation_rad: [Sci<9>; 3],
+    e_nu: [Sci<9>; 3],
+    e_omega: [Sci<9>; 3],
+    linear: [Sci<9>; 3],
+    angular: [Sci<9>; 3],
+    rotation_frozen: u8,
+}
+
+impl RunCsvRow {
+    fn of(sample: &Sample) -> Self {
+        let sci = |v: Vector3<f64>| [v.x, v.y, v.z].map(Sci);
+        Self {
+            t_s: sample.t_s,
+            pixels: sample
+                .pixels
+                .iter()
+                .flat_map(|p| [Fixed(p.x), Fixed(p.y)])
+                .collect(),
+            translation_m: sci(sample.translation_error()),
+            rotation_rad: sci(sample.rotation_error()),
+            e_nu: sci(sample.e_nu),
+            e_omega: sci(sample.e_omega),
+            linear: sci(sample.twist.linear),
+            angular: sci(sample.twist.angular),
+            rotation_frozen: u8::from(sample.rotation_frozen),
+        }
+    }
+}
+
+/// Writes `NAME.csv` and `NAME.png` (the eight panels) into `dir`.
+pub fn write_run(
+    dir: &Path,
+    name: &str,
+    scene: &HybridScene,
+    run: &RunResult,
+    title: &str,
+) -> Result<(), OutputError> {
+    let points = run.samples.first().map_or(0, |s| s.pixels.len());
+    write_csv(
+        &dir.join(format!("{name}.csv")),
+        &run_header(points),
+        run.samples.iter().map(RunCsvRow::of),
+    )?;
+    let path = dir.join(format!("{name}.png"));
+    let image = run_figure(scene, run, title).map_err(|m| encode_error(&path, m))?;
+    write_png_atomic(&path, &image)
+}
+
+/// The columns of `results.csv`.
+const RESULTS_HEADER: &[&str] = &["law", "level", "success", "total"];
+
+/// One record of `results.csv`.
+#[derive(Serialize)]
+struct ResultsCsvRow {
+    #[serde(serialize_with = "display")]
+    law: EyeInHandLaw,
+    #[serde(serialize_with = "display")]
+    level: f64,
+    success: usize,
+    total: usize,
+}
+
+impl ResultsCsvRow {
+    fn of(row: &SweepRow) -> Self {
+        Self {
+            law: row.law,
+            level: row.level,
+            success: row.counts.success,
+            total: row.counts.total,
+        }
+    }
+}
+
+/// The `summary.md` text.
+pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSweepStats) -> String {
+    let runs: usize = rows.iter().map(|r| r.counts.total).sum();
+    let mut text = String::from("# Malis Section 4: Monte Carlo over calibration errors\n\n");
+    writeln!(
+        text,
+        "{} trials per level (seed {}), initial poses up to {} m and {:.0}° with every point in view, \
+         dt = {} s, t_max = {} s, early exit {}. Level s: intrinsics ±60·s %, hand-eye rotation \
+         ≤ 30·s °, translation ≤ 20·s cm, reference depth ±30·s %. Success: pose error < 1 mm \
+         and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; plan t̄ = {} s; IBVS/PBVS λ = {}, \
+         IBVS depth {}.\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
+        sweep.trials,
+        sweep.seed,
+        sweep.max_translation_m,
+        sweep.max_rotation_rad.to_degrees(),
+        sweep.plant.dt_s,
+        sweep.plant.t_max_s,
+        if sweep.early_exit { "on" } else { "off" },
+        sweep.settings.gains.lambda_v,
+        sweep.settings.gains.lambda_w,
+        sweep.settings.gains.delta,
+        sweep.settings.plan.duration_s,
+        sweep.settings.classic_gain,
+        sweep.settings.ibvs_depth,
+        runs,
+        stats.wall_time_s,
+        stats.threads,
+        crate::machine::describe(),
+        runs as f64 / stats.wall_time_s.max(1e-9),
+    )
+    .unwrap_or_default();
+    if stats.skipped_runs > 0 {
+        writeln!(
+            text,
+            "**Interrupted**: {} runs did not run; the table holds the runs that did.\n",
+            stats.skipped_runs
+        )
+        .unwrap_or_default();
+    }
+    let header: Vec<String> = [
+        "law",
+        "level",
+        "success",
+        "success %",
+        "all in front",
+        "all in image",
+        "condition held (all runs)",
+        "failures",
+        "condition held on failures",
+        "behind / halted / diverged / away",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let c = &r.counts;
+            vec![
+                r.law.to_string(),
+                format!("{}", r.level),
+                format!("{}/{}", c.success, c.total),
+                format!("{:.1}", c.percent()),
+                c.in_front.to_string(),
+                c.in_image.to_string(),
+                c.condition_held.to_string(),
+                c.failures.to_string(),
+                c.failures_condition_held.to_string(),
+                format!("{} / {} / {} / {}", c.behind, c.halted, c.diverged, c.away),
+            ]
+        })
+        .collect();
+    text.push_str("\n## Results\n\n");
+    text.push_str(&markdown_table(&header, &body));
+    text.push_str(
+        "\n\"condition\": sym(R̃Ã) > 0 and sym(R̃Ã⁻ᵀ) > 0 (Theorems 2 and 4), evaluated from the \
+         true and believed calibrations. \"all in image\": every point inside the 640×480 image \
+         at every step (the kinematic mode keeps measuring outside it).\n",
+    );
+    text
+}
+
+/// Writes `results.csv`, `summary.md` and `success.png` into `dir`.
+pub fn write_sweep_report(
+    dir: &Path,
+    sweep: &HybridSweep,
+    rows: &[SweepRow],
+    stats: HybridSweepStats,
+) -> Result<(), OutputError> {
+    write_csv(
+        &dir.join("results.csv"),
+        RESULTS_HEADER,
+        rows.iter().map(ResultsCsvRow::of),
+    )?;
+    write_atomic(
+        &dir.join("summary.md"),
+        summary_markdown(sweep, rows, stats).as_bytes(),
+    )?;
+    let path = dir.join("success.png");
+    let series: Vec<Series> = sweep
+        .laws
+        .iter()
+        .map(|&law| Series {
+            name: law.to_string(),
+            points: rows
+                .iter()
+                .filter(|r| r.law == law)
+                .map(|r| (100.0 * r.level, r.counts.percent()))
+                .collect(),
+        })
+        .collect();
+    let chart = LineChart {
+        title: "Success under calibration errors (1 mm, 0.1 deg within 40 s)",
+        x_label: "calibration error level (% of the maximum errors)",
+        y_label: "success (%)",
+        x_range: (-2.0, 102.0),
+        y_range: (0.0, 101.0),
+
+        style: LineStyle::Markers,
+    };
+    let image = chart
+        .render(&series, 900, 560)
+        .map_err(|m| encode_error(&path, m))?;
+    write_png_atomic(&path, &image)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::hybrid::SweepCounts;
+    use crate::experiment::tables::tests::serde_header;
+
+    #[test]
+    fn the_results_header_names_the_row_fields() {
+        let row = SweepRow {
+            law: EyeInHandLaw::ALL[0],
+            level: 0.5,
+            counts: SweepCounts::default(),
+        };
+        assert_eq!(
+            serde_header(ResultsCsvRow::of(&row)),
+            RESULTS_HEADER.join(",")
+        );
+    }
+}
