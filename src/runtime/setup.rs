@@ -142,6 +142,8 @@ impl Loop {
     ) -> Result<Self, RuntimeError> {
         let physics_params = PhysicsParams {
             dt_s: 1.0 / scenario.runtime.physics_hz,
+            enforce_effort_limits: scenario.physics.enforce_effort_limits,
+            repair_inertia: scenario.physics.repair_inertia,
             ..PhysicsParams::default()
         };
         let physics = ArmSimulation::new(

@@ -172,6 +172,31 @@ pub struct Scenario {
     pub runtime: RuntimeConfig,
     /// Faults injected into the loop.
     pub faults: FaultConfig,
+    /// How the arm is simulated.
+    pub physics: PhysicsConfig,
+}
+
+/// How the arm is simulated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Cap each joint motor's force at the URDF's effort limit (the log's
+    /// `saturated` column says when it binds).
+    pub enforce_effort_limits: bool,
+    /// Replace link inertias the physics cannot simulate (not positive
+    /// definite, breaking the triangle inequality, absurd) by those of the
+    /// link's collision shapes instead of refusing the URDF; the summary
+    /// lists what was repaired.
+    pub repair_inertia: bool,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            enforce_effort_limits: true,
+            repair_inertia: false,
+        }
+    }
 }
 
 /// Which task the closed loop runs.
@@ -437,6 +462,7 @@ impl Default for Scenario {
             malis: MalisConfig::default(),
             runtime: RuntimeConfig::default(),
             faults: FaultConfig::default(),
+            physics: PhysicsConfig::default(),
         }
     }
 }
