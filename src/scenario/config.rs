@@ -1,0 +1,432 @@
+//! The scenario's tables, one config each, with their defaults (what
+//! `assets/default.toml` spells out). Each config validates itself
+//! (`validate.rs`).
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::{CellCamera, Mode};
+use crate::camera::calibration::MiscalibrationType;
+use crate::servo::EyeInHandLaw;
+use crate::servo::classic::IbvsDepth;
+use crate::servo::kim::KimLaw;
+
+/// How the arm is simulated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Cap each joint motor's force at the URDF's effort limit (the log's
+    /// `saturated` column says when it binds).
+    pub enforce_effort_limits: bool,
+    /// Replace link inertias the physics cannot simulate (not positive
+    /// definite, breaking the triangle inequality, absurd) by those of the
+    /// link's collision shapes instead of refusing the URDF; the summary
+    /// lists what was repaired.
+    pub repair_inertia: bool,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            enforce_effort_limits: true,
+            repair_inertia: false,
+        }
+    }
+}
+
+/// Which task the closed loop runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// The fixed stereo pair servos the gripper marker onto the target
+    /// marker (Kim's laws).
+    Stereo,
+    /// The wrist camera servos onto the object (Malis's 2 1/2 D laws).
+    Wrist,
+}
+
+/// The task and its convergence test.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// `stereo` or `wrist`.
+    pub kind: TaskKind,
+    /// Simulated duration of the run, s.
+    pub duration_s: f64,
+    /// The run has converged once the TRUE position error stays under this,
+    /// m (the gripper marker to the target; the camera to its goal).
+    pub tolerance_m: f64,
+    /// ... and, for the wrist task, the TRUE rotation error under this, deg.
+    pub tolerance_deg: f64,
+    /// The run stops early once the error has stayed within tolerance for
+    /// this long, s (0: always run the whole duration).
+    pub settle_s: f64,
+}
+
+/// Kim's eye-to-hand task in the cell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KimConfig {
+    /// The law: `global-newton`, `global-gradient`, `local-newton` or
+    /// `local-gradient`.
+    pub law: KimLaw,
+    /// Multiplies the law's normalised gain (slowest ideal decay 1 s⁻¹).
+    pub gain_scale: f64,
+    /// The rotational miscalibration type of the BELIEVED pair, `AXIS/AXIS`
+    /// (camera 1's own axis, camera 2's), e.g. `-y/+y` (both outward).
+    pub error_type: MiscalibrationType,
+    /// The angle of both rotations, deg (0: the believed pair is exact).
+    pub error_angle_deg: f64,
+    /// The target marker's centre, world frame, m (Kim's target: midway
+    /// between the cameras, 2.5 m × scale in front, when absent).
+    pub target_xyz: Option<[f64; 3]>,
+    /// Where the gripper marker starts, relative to the target, world
+    /// frame, m: the initial joints are solved for it from `arm.joints`.
+    /// `arm.joints` as given when absent.
+    pub start_offset_m: Option<[f64; 3]>,
+}
+
+/// Malis's eye-in-hand task in the cell: the wrist camera, the object, the
+/// law, and the calibration errors the law is given.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MalisConfig {
+    /// The law: `hybrid-26` (eqs. 18 + 26), `hybrid-22` (18 + 22),
+    /// `hybrid-26-planned` (26 following the planned image path (24)-(25)),
+    /// `ibvs` or `pbvs`.
+    pub law: EyeInHandLaw,
+    /// The plan's duration t̄ of `hybrid-26-planned`, s.
+    pub plan_duration_s: f64,
+    /// λ_ν, s⁻¹.
+    pub lambda_v: f64,
+    /// λ_ω, s⁻¹.
+    pub lambda_w: f64,
+    /// δ of the switching rule (normalised image units).
+    pub delta: f64,
+    /// A ramp below δ over which the rotation fades out (0: the paper's
+    /// step, which toggles ω while ‖e_ν‖ sits at δ).
+    pub delta_ramp: f64,
+    /// Gain λ of `ibvs` and `pbvs`, s⁻¹.
+    pub classic_gain: f64,
+    /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
+    /// (the default: it needs no depth estimate) or `mean`. Under the
+    /// wrist scenario's intrinsic errors the two-view depth ratios that
+    /// `current` needs turn negative within half a second and the law halts.
+    pub ibvs_depth: IbvsDepth,
+    /// The object marker whose image and depth define e_ν (0-based).
+    pub reference_point: usize,
+    /// The end-effector link: the twist the law outputs is this link's.
+    pub effector_link: String,
+    /// The goal: the wrist camera's centre, world frame, m, ...
+    pub goal_camera_xyz: [f64; 3],
+    /// ... the point it looks at, world frame, m, ...
+    pub goal_look_at_xyz: [f64; 3],
+    /// ... and its roll about the optical axis, deg. The reference image is
+    /// rendered there (teaching by showing).
+    pub goal_roll_deg: f64,
+    /// The start: the wrist camera's centre, world frame, m, ...
+    pub start_camera_xyz: [f64; 3],
+    /// ... the point it looks at, m, ...
+    pub start_look_at_xyz: [f64; 3],
+    /// ... and its roll, deg.
+    pub start_roll_deg: f64,
+    /// Relative error of the believed fx (0.5: 50 % too large).
+    pub fx_error: f64,
+    /// Relative error of the believed fy.
+    pub fy_error: f64,
+    /// Shift of the believed principal point, px.
+    pub principal_point_shift_px: [f64; 2],
+    /// Hand-eye rotation error, deg, ...
+    pub hand_eye_rotation_deg: f64,
+    /// ... about this axis of the camera frame.
+    pub hand_eye_rotation_axis: [f64; 3],
+    /// Hand-eye translation error, effector frame, m.
+    pub hand_eye_translation_m: [f64; 3],
+    /// Relative error of the believed reference depth Ẑ*.
+    pub depth_error: f64,
+}
+
+/// How the loop runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeConfig {
+    /// `lockstep` (deterministic simulated time, as fast as the machine
+    /// allows) or `realtime` (paced to the wall clock, stages on threads).
+    pub mode: Mode,
+    /// Physics rate, Hz.
+    pub physics_hz: f64,
+    /// Rate of every camera, Hz.
+    pub camera_hz: f64,
+    /// With no fresh measurement for this long, the joints are commanded to
+    /// rest (the last command is held until then), s.
+    pub command_timeout_s: f64,
+    /// With the features missing for this long, the run stops, s.
+    pub lost_timeout_s: f64,
+    /// Save every n-th camera frame as PNG (0: none).
+    pub frame_stride: u32,
+}
+
+/// Faults injected into the loop (all off by default).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// Probability that a captured frame set is lost before perception.
+    pub drop_probability: f64,
+    /// Perception receives the frames captured this many frames earlier.
+    pub delay_frames: u32,
+    /// Gaussian noise added to every rendered pixel channel, grey levels
+    /// (0-255 scale).
+    pub pixel_noise_std: f64,
+    /// A card held in front of `occlusion_camera` from this time, s ...
+    pub occlusion_start_s: Option<f64>,
+    /// ... for this long, s.
+    pub occlusion_duration_s: f64,
+    /// ... in front of this camera (`stereo_left`, `stereo_right`, `wrist`).
+    pub occlusion_camera: CellCamera,
+}
+
+/// The arm and where it stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// The URDF, relative to the scenario file; the shipped arm when absent.
+    pub urdf: Option<PathBuf>,
+    /// The base's position in the world, m.
+    pub base_xyz: [f64; 3],
+    /// The base's orientation (URDF roll, pitch, yaw), rad.
+    pub base_rpy: [f64; 3],
+    /// The initial joint values, configuration order.
+    pub joints: Vec<f64>,
+    /// The link carrying the gripper marker.
+    pub marker_link: String,
+    /// The marker's colour (a named colour, see [`marker_rgb`]).
+    pub marker_color: String,
+    /// The marker's radius, m (for rendering; the URDF's ball is drawn).
+    pub marker_radius_m: f64,
+    /// The link whose frame is the wrist camera's (x right, y down, z
+    /// forward).
+    pub camera_link: String,
+}
+
+/// Kim's stereo pair, scaled.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StereoConfig {
+    /// The scale applied to Kim's geometry (1 m baseline, 2.5 m to the
+    /// target, 1 m start radius).
+    pub scale: f64,
+    /// The midpoint of the baseline, world frame, m. The cameras lie along
+    /// world x and look along world +y, image-down along world −z.
+    pub baseline_centre_xyz: [f64; 3],
+    /// The focal length of both cameras, px.
+    pub focal_px: f64,
+    /// Image width, px.
+    pub width: u32,
+    /// Image height, px.
+    pub height: u32,
+    /// The target marker's colour.
+    pub target_color: String,
+    /// The target marker's radius, m.
+    pub target_radius_m: f64,
+}
+
+/// A camera's image and intrinsics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Image width, px.
+    pub width: u32,
+    /// Image height, px.
+    pub height: u32,
+    /// Focal length along u, px.
+    pub fx: f64,
+    /// Focal length along v, px.
+    pub fy: f64,
+    /// Principal point u, px (the image centre when absent).
+    pub cx: Option<f64>,
+    /// Principal point v, px (the image centre when absent).
+    pub cy: Option<f64>,
+    /// Skew, px.
+    pub skew: f64,
+}
+
+/// The object of the wrist task: markers at random points of a box.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectConfig {
+    /// The centre of the box, world frame, m.
+    pub centre_xyz: [f64; 3],
+    /// The box's size, m.
+    pub size_m: [f64; 3],
+    /// How many markers.
+    pub markers: usize,
+    /// Their colour.
+    pub color: String,
+    /// Their radius, m.
+    pub radius_m: f64,
+    /// The least distance between two markers in top view, m.
+    pub min_separation_m: f64,
+}
+
+/// A table: a box whose top is at `top_z_m`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableConfig {
+    /// The centre of the top face, x and y, m.
+    pub centre_xy: [f64; 2],
+    /// The height of the top face, m.
+    pub top_z_m: f64,
+    /// The top's size, x and y, m.
+    pub size_xy_m: [f64; 2],
+    /// Linear RGB, 0..1.
+    pub rgb: [f64; 3],
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            kind: TaskKind::Stereo,
+            duration_s: 10.0,
+            tolerance_m: 0.01,
+            tolerance_deg: 1.0,
+            settle_s: 1.0,
+        }
+    }
+}
+
+impl Default for KimConfig {
+    fn default() -> Self {
+        Self {
+            law: KimLaw::LocalNewton,
+            gain_scale: 1.0,
+            error_type: MiscalibrationType::OUTWARD,
+            error_angle_deg: 11.0,
+            target_xyz: None,
+            start_offset_m: Some([0.28, -0.04, -0.26]),
+        }
+    }
+}
+
+impl Default for MalisConfig {
+    fn default() -> Self {
+        Self {
+            law: EyeInHandLaw::Hybrid26,
+            plan_duration_s: 5.0,
+            lambda_v: 1.0,
+            lambda_w: 1.0,
+            delta: 0.1,
+            delta_ramp: 0.0,
+            classic_gain: 1.0,
+            ibvs_depth: IbvsDepth::Desired,
+            reference_point: 8,
+            effector_link: "tool_flange".to_owned(),
+            goal_camera_xyz: [0.5, 1.05, 0.45],
+            goal_look_at_xyz: [0.5, 1.05, 0.08],
+            goal_roll_deg: 0.0,
+            start_camera_xyz: [0.62, 0.9, 0.52],
+            start_look_at_xyz: [0.5, 1.05, 0.08],
+            start_roll_deg: 30.0,
+            fx_error: 0.0,
+            fy_error: 0.0,
+            principal_point_shift_px: [0.0, 0.0],
+            hand_eye_rotation_deg: 0.0,
+            hand_eye_rotation_axis: [1.0, 1.0, 1.0],
+            hand_eye_translation_m: [0.0, 0.0, 0.0],
+            depth_error: 0.0,
+        }
+    }
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Lockstep,
+            physics_hz: 1000.0,
+            camera_hz: 30.0,
+            command_timeout_s: 0.1,
+            lost_timeout_s: 2.0,
+            frame_stride: 3,
+        }
+    }
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            drop_probability: 0.0,
+            delay_frames: 0,
+            pixel_noise_std: 0.0,
+            occlusion_start_s: None,
+            occlusion_duration_s: 0.0,
+            occlusion_camera: CellCamera::StereoLeft,
+        }
+    }
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            urdf: None,
+            base_xyz: [0.0, 1.05, 0.0],
+            base_rpy: [0.0; 3],
+            joints: vec![-1.44, 0.0, 1.53, 0.0, 1.05, 0.0],
+            marker_link: "gripper_marker".to_owned(),
+            marker_color: "red".to_owned(),
+            marker_radius_m: 0.02,
+            camera_link: "camera_mount".to_owned(),
+        }
+    }
+}
+
+impl Default for StereoConfig {
+    fn default() -> Self {
+        Self {
+            scale: 0.4,
+            baseline_centre_xyz: [0.0, -0.45, 0.5],
+            focal_px: 420.0,
+            width: 640,
+            height: 480,
+            target_color: "green".to_owned(),
+            target_radius_m: 0.01,
+        }
+    }
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 480,
+            fx: 500.0,
+            fy: 500.0,
+            cx: None,
+            cy: None,
+            skew: 0.0,
+        }
+    }
+}
+
+impl Default for ObjectConfig {
+    fn default() -> Self {
+        Self {
+            centre_xyz: [0.5, 1.05, 0.08],
+            size_m: [0.24, 0.24, 0.1],
+            markers: 16,
+            color: "blue".to_owned(),
+            radius_m: 0.008,
+            min_separation_m: 0.04,
+        }
+    }
+}
+
+impl Default for TableConfig {
+    fn default() -> Self {
+        Self {
+            centre_xy: [0.5, 1.05],
+            top_z_m: 0.02,
+            size_xy_m: [0.5, 0.5],
+            rgb: [0.45, 0.36, 0.28],
+        }
+    }
+}
