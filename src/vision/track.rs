@@ -178,6 +178,58 @@ impl Track {
     fn can_claim(&self) -> bool {
         !matches!(self.status, TrackStatus::Lost { .. })
     }
+
+    /// Takes `obs`, a clean blob of its own, as this frame's measurement:
+    /// velocity (averaged over the frames missed), status, position and
+    /// reference area.
+    fn measure(&mut self, obs: &Observation, params: &TrackerParams) {
+        if let Some(last) = self.last_measured_px {
+            let frames = (self.frames_missing + 1) as f64;
+            let s = params.velocity_smoothing;
+            for ((velocity, now), then) in self
+                .velocity_px_per_frame
+                .iter_mut()
+                .zip(obs.centroid_px)
+                .zip(last)
+            {
+                *velocity = s * *velocity + (1.0 - s) * (now - then) / frames;
+            }
+        }
+        self.status = if self.frames_missing > 0 {
+            TrackStatus::Reacquired {
+                observation: obs.index,
+                frames_missing: self.frames_missing,
+            }
+        } else {
+            TrackStatus::Tracked {
+                observation: obs.index,
+            }
+        };
+        self.position_px = obs.centroid_px;
+        self.last_measured_px = Some(obs.centroid_px);
+        self.frames_missing = 0;
+        self.reference_area_px =
+            Some(self.reference_area_px.map_or(obs.weighted_area_px, |area| {
+                AREA_SMOOTHING * area + (1.0 - AREA_SMOOTHING) * obs.weighted_area_px
+            }));
+    }
+
+    /// Misses a clean match this frame: moves to `prediction` (stopping
+    /// after `max_coast_frames`), merged into the blob `merged_into` (its
+    /// index in the update's sequence) or lost.
+    fn coast(&mut self, prediction: [f64; 2], merged_into: Option<usize>, params: &TrackerParams) {
+        self.position_px = prediction;
+        self.frames_missing += 1;
+        if self.frames_missing >= params.max_coast_frames {
+            self.velocity_px_per_frame = [0.0, 0.0];
+        }
+        self.status = match merged_into {
+            Some(observation) => TrackStatus::Merged { observation },
+            None => TrackStatus::Lost {
+                frames_missing: self.frames_missing,
+            },
+        };
+    }
 }
 
 /// Reusable Hungarian (Kuhn–Munkres with potentials, O(rows² · cols))
@@ -396,6 +448,19 @@ impl Tracker {
     /// Advances every track by one frame using this frame's blobs (usually
     /// `detections.blobs_of(class)`); returns the updated tracks.
     pub fn update<'b>(&mut self, blobs: impl IntoIterator<Item = &'b Blob>) -> &[Track] {
+        self.predict();
+        self.gate(blobs);
+        self.assign();
+        self.mark_shared();
+        for i in 0..self.tracks.len() {
+            self.update_track(i);
+        }
+        &self.tracks
+    }
+
+    /// Each track's constant-velocity prediction, and its squared gate,
+    /// widened for the frames it has missed up to `max_gate_px`.
+    fn predict(&mut self) {
         let params = &self.params;
         self.predicted.clear();
         self.gates_sq.clear();
@@ -408,8 +473,11 @@ impl Tracker {
                 params.gate_px + params.gate_growth_px_per_frame * track.frames_missing as f64;
             self.gates_sq.push(widened.min(params.max_gate_px).powi(2));
         }
-        let (predicted, gates_sq) = (&self.predicted, &self.gates_sq);
+    }
 
+    /// This frame's observations: the blobs inside some track's gate.
+    fn gate<'b>(&mut self, blobs: impl IntoIterator<Item = &'b Blob>) {
+        let (predicted, gates_sq) = (&self.predicted, &self.gates_sq);
         // Only blobs inside some gate can be assigned or shared; the rest
         // (other markers, noise) never enter the cost matrix.
         self.observations.clear();
@@ -430,8 +498,13 @@ impl Tracker {
                     merged_shape: blob.flags.merged,
                 }),
         );
-        let (n_tracks, n_obs) = (self.tracks.len(), self.observations.len());
+    }
 
+    /// The optimal assignment of observations to tracks: `assigned[i]` is
+    /// the observation track `i` takes, if any.
+    fn assign(&mut self) {
+        let params = &self.params;
+        let (n_tracks, n_obs) = (self.tracks.len(), self.observations.len());
         // Square cost matrix [tracks | dummy rows] x [blobs | dummy cols]:
         // a track may take a gated blob (squared distance) or stay
         // unmatched (its squared gate); dummy rows absorb unmatched blobs
@@ -440,7 +513,7 @@ impl Tracker {
         let forbidden = 2.0 * params.max_gate_px.powi(2) + 1.0;
         self.cost.clear();
         self.cost.resize(n * n, 0.0);
-        for (i, (&p, &gate_sq)) in predicted.iter().zip(gates_sq).enumerate() {
+        for (i, (&p, &gate_sq)) in self.predicted.iter().zip(&self.gates_sq).enumerate() {
             let row = &mut self.cost[i * n..(i + 1) * n];
             for (c, obs) in row.iter_mut().zip(&self.observations) {
                 let d2 = distance_sq(p, obs.centroid_px);
@@ -459,7 +532,11 @@ impl Tracker {
             // Unreachable with finite positions; treat as "nothing matched".
             Err(_) => self.assigned.resize(n_tracks, None),
         }
+    }
 
+    /// Which observations are shared by several markers (`shared[j]`).
+    fn mark_shared(&mut self) {
+        let params = &self.params;
         // A blob is shared if its shape or area says several discs, or if a
         // track that was seen last frame has no blob of its own but this one
         // in its gate.
@@ -473,85 +550,52 @@ impl Tracker {
                 self.shared[j] = true;
             }
         }
-        for i in 0..n_tracks {
+        for i in 0..self.tracks.len() {
             if self.assigned[i].is_some() || !self.tracks[i].can_claim() {
                 continue;
             }
-            for j in 0..n_obs {
+            for j in 0..self.observations.len() {
                 if self.assigned.contains(&Some(j))
-                    && distance_sq(predicted[i], self.observations[j].centroid_px) <= gates_sq[i]
+                    && distance_sq(self.predicted[i], self.observations[j].centroid_px)
+                        <= self.gates_sq[i]
                 {
                     self.shared[j] = true;
                 }
             }
         }
+    }
 
-        for i in 0..n_tracks {
-            let prediction = predicted[i];
-            let gate_sq = gates_sq[i];
-            let assigned = self.assigned[i];
-            let shared_in_gate = (0..n_obs)
-                .filter(|&j| {
-                    self.shared[j]
-                        && distance_sq(prediction, self.observations[j].centroid_px) <= gate_sq
-                })
-                .min_by(|&a, &b| {
-                    distance_sq(prediction, self.observations[a].centroid_px)
-                        .total_cmp(&distance_sq(prediction, self.observations[b].centroid_px))
-                });
-            let track = &mut self.tracks[i];
-            match assigned {
-                Some(j) if !self.shared[j] => {
-                    let obs = self.observations[j];
-                    if let Some(last) = track.last_measured_px {
-                        let frames = (track.frames_missing + 1) as f64;
-                        let s = params.velocity_smoothing;
-                        for ((velocity, now), then) in track
-                            .velocity_px_per_frame
-                            .iter_mut()
-                            .zip(obs.centroid_px)
-                            .zip(last)
-                        {
-                            *velocity = s * *velocity + (1.0 - s) * (now - then) / frames;
-                        }
-                    }
-                    track.status = if track.frames_missing > 0 {
-                        TrackStatus::Reacquired {
-                            observation: obs.index,
-                            frames_missing: track.frames_missing,
-                        }
-                    } else {
-                        TrackStatus::Tracked {
-                            observation: obs.index,
-                        }
-                    };
-                    track.position_px = obs.centroid_px;
-                    track.last_measured_px = Some(obs.centroid_px);
-                    track.frames_missing = 0;
-                    track.reference_area_px = Some(track.reference_area_px.map_or(
-                        obs.weighted_area_px,
-                        |area| {
-                            AREA_SMOOTHING * area + (1.0 - AREA_SMOOTHING) * obs.weighted_area_px
-                        },
-                    ));
-                }
-                _ => {
-                    track.position_px = prediction;
-                    track.frames_missing += 1;
-                    if track.frames_missing >= params.max_coast_frames {
-                        track.velocity_px_per_frame = [0.0, 0.0];
-                    }
-                    track.status = match assigned.or(shared_in_gate) {
-                        Some(j) => TrackStatus::Merged {
-                            observation: self.observations[j].index,
-                        },
-                        None => TrackStatus::Lost {
-                            frames_missing: track.frames_missing,
-                        },
-                    };
-                }
+    /// The shared observation nearest to track `i`'s prediction inside its
+    /// gate.
+    fn nearest_shared_in_gate(&self, i: usize) -> Option<usize> {
+        let (prediction, gate_sq) = (self.predicted[i], self.gates_sq[i]);
+        (0..self.observations.len())
+            .filter(|&j| {
+                self.shared[j]
+                    && distance_sq(prediction, self.observations[j].centroid_px) <= gate_sq
+            })
+            .min_by(|&a, &b| {
+                distance_sq(prediction, self.observations[a].centroid_px)
+                    .total_cmp(&distance_sq(prediction, self.observations[b].centroid_px))
+            })
+    }
+
+    /// Classifies track `i` and updates it: measured by its own clean blob,
+    /// or coasting on its prediction, merged into the blob it took or the
+    /// nearest shared one in its gate, else lost.
+    fn update_track(&mut self, i: usize) {
+        match self.assigned[i] {
+            Some(j) if !self.shared[j] => {
+                let obs = self.observations[j];
+                self.tracks[i].measure(&obs, &self.params);
+            }
+            assigned => {
+                let merged_into = assigned
+                    .or_else(|| self.nearest_shared_in_gate(i))
+                    .map(|j| self.observations[j].index);
+                let prediction = self.predicted[i];
+                self.tracks[i].coast(prediction, merged_into, &self.params);
             }
         }
-        &self.tracks
     }
 }
