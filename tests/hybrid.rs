@@ -649,3 +649,93 @@ fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
         largest_step.to_degrees()
     );
 }
+
+#[test]
+fn monte_carlo_invariants_at_the_stated_magnitudes() {
+    // Level 0 is the perfect calibration of the same trials: every law
+    // succeeds. Success does not rise with the error level beyond sampling
+    // noise, every failure has a kind, and every trial is counted once.
+    let scene = HybridScene::section4().unwrap();
+    let trials = 24;
+    let sweep = HybridSweep::new(trials, vec![0.0, 0.5, 1.0], 5);
+    let done = sweep
+        .run(&scene, &|| {}, &servocell::cancel::CancelFlag::new())
+        .unwrap();
+    assert_eq!(done.skipped, 0);
+    for law in EyeInHandLaw::ALL {
+        let rows: Vec<_> = done.rows.iter().filter(|r| r.law == law).collect();
+        assert_eq!(rows.len(), 3);
+        for row in &rows {
+            let c = &row.counts;
+            println!("{law} s = {}: {}/{}", row.level, c.success, c.total);
+            assert_eq!(c.total, trials, "{law}");
+            assert_eq!(c.success + c.failures, c.total, "{law}");
+            assert_eq!(
+                c.behind + c.halted + c.diverged + c.away,
+                c.failures,
+                "{law}: every failure classified"
+            );
+        }
+        assert_eq!(rows[0].counts.success, trials, "{law} at level 0");
+        // Non-increasing within noise: 3 standard deviations of a binomial
+        // share of `trials`, at most.
+        for pair in rows.windows(2) {
+            let slack = 3.0 * (0.25 * trials as f64).sqrt();
+            assert!(
+                pair[1].counts.success as f64 <= pair[0].counts.success as f64 + slack,
+                "{law}: {} at s = {} after {} at s = {}",
+                pair[1].counts.success,
+                pair[1].level,
+                pair[0].counts.success,
+                pair[0].level
+            );
+        }
+    }
+}
+
+#[test]
+fn exact_magnitudes_are_the_stated_ones_and_up_to_draws_stay_below() {
+    use servocell::experiment::hybrid::ErrorMagnitude;
+    let scene = HybridScene::section4().unwrap();
+    let sweep = HybridSweep::new(50, vec![1.0], 3);
+    let truth = scene.mounted;
+    for index in 0..50 {
+        let (_, draw) = sweep.trial(&scene, index).unwrap();
+        for (magnitude, exact) in [(ErrorMagnitude::Exact, true), (ErrorMagnitude::UpTo, false)] {
+            let calibration = draw.at_level(&scene, 1.0, magnitude).unwrap();
+            let believed = calibration.believed.intrinsics();
+            let fx = believed.fx / truth.intrinsics().fx - 1.0;
+            let depth = calibration.depth_scale - 1.0;
+            let hand_eye = (truth.world_from_camera().rotation.inverse()
+                * calibration.believed.world_from_camera().rotation)
+                .angle()
+                .to_degrees();
+            if exact {
+                assert!((fx.abs() - 0.6).abs() < 1e-12, "fx error {fx}");
+                assert!((depth.abs() - 0.3).abs() < 1e-12, "depth error {depth}");
+                assert!((hand_eye - 30.0).abs() < 1e-6, "hand-eye {hand_eye} deg");
+            } else {
+                assert!(fx.abs() <= 0.6 + 1e-12 && depth.abs() <= 0.3 + 1e-12);
+                assert!(hand_eye <= 30.0 + 1e-6);
+            }
+        }
+    }
+}
+
+#[test]
+fn law_22_runs_without_the_switching_rule_unless_asked() {
+    // The paper states the switching rule for (26) only.
+    let frozen = |settings: &EyeInHandSettings| {
+        section4_run(EyeInHandLaw::Hybrid22, settings)
+            .samples
+            .iter()
+            .filter(|s| s.rotation_frozen)
+            .count()
+    };
+    assert_eq!(frozen(&EyeInHandSettings::default()), 0);
+    let switching = EyeInHandSettings {
+        switching_22: true,
+        ..EyeInHandSettings::default()
+    };
+    assert!(frozen(&switching) > 0);
+}

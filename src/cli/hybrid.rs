@@ -11,7 +11,7 @@ use super::progress_bar;
 use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::report::{HybridSweepStats, write_run, write_sweep_report};
 use servocell::experiment::hybrid::{
-    HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
+    ErrorMagnitude, HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
 };
 use servocell::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
@@ -47,9 +47,35 @@ pub struct HybridArgs {
     /// switch at δ (which toggles ω while ‖e_ν‖ sits at δ); 0 is the paper.
     #[arg(long, default_value_t = 0.0, value_parser = parse_ramp, allow_negative_numbers = true)]
     pub delta_ramp: f64,
+    /// How a level scales the errors: `exact` (the stated magnitudes with
+    /// random signs and axes) or `up-to` (each drawn uniformly up to them).
+    #[arg(long, default_value = "exact", value_parser = parse_errors)]
+    pub errors: ErrorMagnitude,
+    /// Law (26)'s success against the switching threshold δ at these
+    /// values, comma-separated (`--deltas 0.1`, the sweep's own δ, adds no run).
+    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_value = "0.05,0.1,0.2")]
+    pub deltas: Vec<f64>,
+    /// Apply (26)'s switching rule to law (22) too (the paper does not).
+    #[arg(long)]
+    pub switching_22: bool,
+    /// Only the paper's Section 4 case (Figs. 3 and 4): print its final
+    /// errors and write its figures, no Monte Carlo.
+    #[arg(long)]
+    pub section4_only: bool,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-hybrid")]
     pub out: PathBuf,
+}
+
+fn parse_errors(text: &str) -> Result<ErrorMagnitude, String> {
+    text.parse()
+}
+
+fn parse_delta(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 && value <= 10.0 => Ok(value),
+        _ => Err(format!("'{text}' is not a threshold δ in (0, 10]")),
+    }
 }
 
 fn parse_level(text: &str) -> Result<f64, String> {
@@ -101,6 +127,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     let defaults = EyeInHandSettings::default();
     let settings = EyeInHandSettings {
         ibvs_depth: args.ibvs_depth,
+        switching_22: args.switching_22,
         gains: MalisGains {
             delta_ramp: args.delta_ramp,
             ..defaults.gains
@@ -145,28 +172,40 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
             condition.translation_min_eigenvalue,
         );
         write_run(out, name, &scene, &run, &title).map_err(|e| out_error(&e))?;
+        println!(
+            "{figure}: {:?}, final error {:.2e} m and {:.2e} deg; wrote {name}.csv and {name}.png",
+            run.outcome,
+            run.final_translation_m * 1e3,
+            run.final_rotation_rad.to_degrees(),
+        );
+    }
+    if args.section4_only {
+        return Ok(false);
     }
 
     let mut sweep = HybridSweep::new(args.trials as usize, args.levels.clone(), args.seed);
     sweep.plant = plant;
     sweep.settings = settings;
     sweep.early_exit = !args.no_early_exit;
-    let bar = progress_bar(sweep.run_count() as u64, "sweep hybrid", "runs");
+    sweep.magnitude = args.errors;
+    let runs = sweep.run_count() + sweep.delta_study_run_count(&args.deltas);
+    let bar = progress_bar(runs as u64, "sweep hybrid", "runs");
     let started = Instant::now();
     let done = sweep
         .run(&scene, &|| bar.inc(1), &cancel)
+        .map_err(|e| e.to_string())?;
+    let deltas = sweep
+        .delta_study(&scene, &args.deltas, &done.rows, &|| bar.inc(1), &cancel)
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let stats = HybridSweepStats {
         wall_time_s: started.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
-        skipped_runs: done.skipped,
+        skipped_runs: done.skipped + deltas.skipped,
     };
-    let rows = done.rows;
-    write_sweep_report(out, &sweep, &rows, stats).map_err(|e| out_error(&e))?;
+    write_sweep_report(out, &sweep, &done.rows, &deltas.rows, stats).map_err(|e| out_error(&e))?;
     println!(
-        "sweep hybrid: {} runs in {:.1} s; wrote results.csv, summary.md, success.png and the Section 4 runs to {}",
-        sweep.run_count(),
+        "sweep hybrid: {runs} runs in {:.1} s; wrote results.csv, delta_results.csv, summary.md, success.png and the Section 4 runs to {}",
         stats.wall_time_s,
         out.display()
     );

@@ -107,6 +107,9 @@ pub struct MalisConfig {
     /// A ramp below δ over which the rotation fades out (0: the paper's
     /// step, which toggles ω while ‖e_ν‖ sits at δ).
     pub delta_ramp: f64,
+    /// Apply the switching rule to `hybrid-22` too (the paper states it for
+    /// (26) only: off by default, as printed).
+    pub switching_22: bool,
     /// Gain λ of `ibvs` and `pbvs`, s⁻¹.
     pub classic_gain: f64,
     /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
@@ -317,6 +320,7 @@ impl Default for MalisConfig {
             lambda_w: 1.0,
             delta: 0.1,
             delta_ramp: 0.0,
+            switching_22: false,
             classic_gain: 1.0,
             ibvs_depth: IbvsDepth::Desired,
             reference_point: 8,

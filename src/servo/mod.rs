@@ -79,6 +79,10 @@ pub struct EyeInHandSettings {
     /// the scale of the translation (PBVS), by object index (the paper's
     /// point 9 is index 8).
     pub reference_point: usize,
+    /// Apply the switching rule (λ_ω = 0 while ‖e_ν‖ > δ) to law (22) too.
+    /// The paper states it for (26) only, so (22) runs without it by
+    /// default (as printed).
+    pub switching_22: bool,
 }
 
 impl Default for EyeInHandSettings {
@@ -89,6 +93,7 @@ impl Default for EyeInHandSettings {
             classic_gain: 1.0,
             ibvs_depth: IbvsDepth::Current,
             reference_point: 8,
+            switching_22: false,
         }
     }
 }
@@ -96,18 +101,32 @@ impl Default for EyeInHandSettings {
 /// The built-in eye-in-hand law `law` with `settings`: the one constructor
 /// the wrist task, `sweep hybrid` and the Python package share.
 pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<PointServoLaw> {
-    let malis = |translation, plan| {
+    let malis = |translation, gains, plan| {
         Box::new(MalisServo::new(
             translation,
-            settings.gains,
+            gains,
             plan,
             settings.reference_point,
         )) as Box<PointServoLaw>
     };
+    // Law (22) as printed has no switching rule: δ = ∞ never freezes ω.
+    let gains_22 = if settings.switching_22 {
+        settings.gains
+    } else {
+        MalisGains {
+            delta: f64::INFINITY,
+            delta_ramp: 0.0,
+            ..settings.gains
+        }
+    };
     match law {
-        EyeInHandLaw::Hybrid26 => malis(TranslationLaw::Transpose, None),
-        EyeInHandLaw::Hybrid22 => malis(TranslationLaw::Decoupled, None),
-        EyeInHandLaw::Hybrid26Planned => malis(TranslationLaw::Transpose, Some(settings.plan)),
+        EyeInHandLaw::Hybrid26 => malis(TranslationLaw::Transpose, settings.gains, None),
+        EyeInHandLaw::Hybrid22 => malis(TranslationLaw::Decoupled, gains_22, None),
+        EyeInHandLaw::Hybrid26Planned => malis(
+            TranslationLaw::Transpose,
+            settings.gains,
+            Some(settings.plan),
+        ),
         EyeInHandLaw::Ibvs => Box::new(IbvsServo::new(settings.classic_gain, settings.ibvs_depth)),
         EyeInHandLaw::Pbvs => Box::new(PbvsServo::new(
             settings.classic_gain,

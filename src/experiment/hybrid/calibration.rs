@@ -19,6 +19,23 @@ pub struct Calibration {
     pub depth_scale: f64,
 }
 
+/// How a level scales a trial's unit draw into calibration errors.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ErrorMagnitude {
+    /// The stated magnitudes exactly, with the draw's random signs, axis
+    /// and direction: at level s, 60·s % on each intrinsic, a 30·s °
+    /// hand-eye rotation, 20·s cm of hand-eye translation, 30·s % on the
+    /// reference depth.
+    #[default]
+    Exact,
+    /// Each magnitude drawn uniformly up to the stated one (the draw's
+    /// fractions and uniform relative errors).
+    UpTo,
+}
+
+serde_names!(ErrorMagnitude);
+
 /// The unit-scale random draw of one trial's calibration error (scaled by
 /// the level, module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,28 +67,47 @@ impl CalibrationDraw {
         }
     }
 
+    /// The same draw with the stated magnitudes exactly: every relative
+    /// error ±1 with the draw's sign, both hand-eye fractions 1.
+    pub fn exact(&self) -> Self {
+        let sign = |x: f64| if x < 0.0 { -1.0 } else { 1.0 };
+        Self {
+            intrinsics: self.intrinsics.map(sign),
+            rotation_fraction: 1.0,
+            translation_fraction: 1.0,
+            depth: sign(self.depth),
+            ..*self
+        }
+    }
+
     /// The calibration at `level` s: intrinsics ±60 s %, hand-eye 30 s °
-    /// and 20 s cm, reference depth ±30 s %.
-    pub fn at_level(&self, scene: &HybridScene, level: f64) -> Result<Calibration, HybridError> {
-        let k = [
-            0.6 * level * self.intrinsics[0],
-            0.6 * level * self.intrinsics[1],
-        ];
+    /// and 20 s cm, reference depth ±30 s %, exactly or drawn up to those
+    /// magnitudes (`magnitude`).
+    pub fn at_level(
+        &self,
+        scene: &HybridScene,
+        level: f64,
+        magnitude: ErrorMagnitude,
+    ) -> Result<Calibration, HybridError> {
+        let draw = match magnitude {
+            ErrorMagnitude::Exact => self.exact(),
+            ErrorMagnitude::UpTo => *self,
+        };
         let intrinsics = scene.mounted.intrinsics();
         let errors = HandEyeMiscalibration {
-            fx: k[0],
-            fy: k[1],
-            du_px: 0.6 * level * self.intrinsics[2] * intrinsics.cx,
-            dv_px: 0.6 * level * self.intrinsics[3] * intrinsics.cy,
+            fx: 0.6 * level * draw.intrinsics[0],
+            fy: 0.6 * level * draw.intrinsics[1],
+            du_px: 0.6 * level * draw.intrinsics[2] * intrinsics.cx,
+            dv_px: 0.6 * level * draw.intrinsics[3] * intrinsics.cy,
             rotation: Rotation3::from_axis_angle(
-                &Unit::new_normalize(self.rotation_axis),
-                (30.0 * level * self.rotation_fraction).to_radians(),
+                &Unit::new_normalize(draw.rotation_axis),
+                (30.0 * level * draw.rotation_fraction).to_radians(),
             ),
-            translation_m: self.translation_direction * 0.2 * level * self.translation_fraction,
+            translation_m: draw.translation_direction * 0.2 * level * draw.translation_fraction,
         };
         Ok(Calibration {
             believed: errors.believe_mounted(&scene.mounted)?,
-            depth_scale: 1.0 + 0.3 * level * self.depth,
+            depth_scale: 1.0 + 0.3 * level * draw.depth,
         })
     }
 }

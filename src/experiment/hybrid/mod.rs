@@ -40,13 +40,13 @@ mod run;
 mod scene;
 mod sweep;
 
-pub use calibration::{Calibration, CalibrationDraw, section4_calibration};
+pub use calibration::{Calibration, CalibrationDraw, ErrorMagnitude, section4_calibration};
 pub use plant::{PosePlant, exp_twist};
 pub use run::{
     HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Sample, simulate,
 };
 pub use scene::HybridScene;
-pub use sweep::{HybridSweep, SweepCounts, SweepRow};
+pub use sweep::{DeltaRow, HybridSweep, SweepCounts, SweepRow};
 
 use crate::camera::CameraError;
 

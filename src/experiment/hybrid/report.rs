@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::figure::run_figure;
-use super::{HybridScene, HybridSweep, RunResult, Sample, SweepRow};
+use super::{DeltaRow, ErrorMagnitude, HybridScene, HybridSweep, RunResult, Sample, SweepRow};
 use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
@@ -126,6 +126,59 @@ pub fn write_run(
 /// The columns of `results.csv`.
 const RESULTS_HEADER: &[&str] = &["law", "level", "success", "total"];
 
+/// The columns of `delta_results.csv`.
+const DELTA_HEADER: &[&str] = &["law", "delta", "level", "success", "total"];
+
+/// One record of `delta_results.csv`.
+#[derive(Serialize)]
+struct DeltaCsvRow {
+    law: &'static str,
+    #[serde(serialize_with = "display")]
+    delta: f64,
+    #[serde(serialize_with = "display")]
+    level: f64,
+    success: usize,
+    total: usize,
+}
+
+impl DeltaCsvRow {
+    fn of(row: &DeltaRow) -> Self {
+        Self {
+            law: "hybrid-26",
+            delta: row.delta,
+            level: row.level,
+            success: row.counts.success,
+            total: row.counts.total,
+        }
+    }
+}
+
+/// The δ study as a Markdown table: one row per δ, one column per level.
+fn delta_markdown(rows: &[DeltaRow]) -> String {
+    let mut levels: Vec<f64> = rows.iter().map(|r| r.level).collect();
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    let mut deltas: Vec<f64> = rows.iter().map(|r| r.delta).collect();
+    deltas.sort_by(f64::total_cmp);
+    deltas.dedup();
+    let header: Vec<String> = std::iter::once("δ".to_owned())
+        .chain(levels.iter().map(|l| format!("s = {l}")))
+        .collect();
+    let body: Vec<Vec<String>> = deltas
+        .iter()
+        .map(|&delta| {
+            std::iter::once(format!("{delta}"))
+                .chain(levels.iter().map(|&level| {
+                    rows.iter()
+                        .find(|r| r.delta == delta && r.level == level)
+                        .map_or_else(|| "—".to_owned(), |r| format!("{:.1}", r.counts.percent()))
+                }))
+                .collect()
+        })
+        .collect();
+    markdown_table(&header, &body)
+}
+
 /// One record of `results.csv`.
 #[derive(Serialize)]
 struct ResultsCsvRow {
@@ -155,10 +208,9 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
     writeln!(
         text,
         "{} trials per level (seed {}), initial poses up to {} m and {:.0}° with every point in view, \
-         dt = {} s, t_max = {} s, early exit {}. Level s: intrinsics ±60·s %, hand-eye rotation \
-         ≤ 30·s °, translation ≤ 20·s cm, reference depth ±30·s %. Success: pose error < 1 mm \
-         and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; plan t̄ = {} s; IBVS/PBVS λ = {}, \
-         IBVS depth {}.\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
+         dt = {} s, t_max = {} s, early exit {}. Level s: {}. Success: pose error < 1 mm \
+         and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; law (22) {}; plan t̄ = {} s; \
+         IBVS/PBVS λ = {}, IBVS depth {}.\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
         sweep.trials,
         sweep.seed,
         sweep.max_translation_m,
@@ -166,9 +218,25 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
         sweep.plant.dt_s,
         sweep.plant.t_max_s,
         if sweep.early_exit { "on" } else { "off" },
+        match sweep.magnitude {
+            ErrorMagnitude::Exact => {
+                "intrinsics exactly ±60·s % (random signs), hand-eye rotation exactly 30·s ° \
+                 about a random axis, translation exactly 20·s cm in a random direction, reference \
+                 depth exactly ±30·s % (`--errors exact`)"
+            }
+            ErrorMagnitude::UpTo => {
+                "each error drawn uniformly up to: intrinsics ±60·s %, hand-eye rotation \
+                 ≤ 30·s °, translation ≤ 20·s cm, reference depth ±30·s % (`--errors up-to`)"
+            }
+        },
         sweep.settings.gains.lambda_v,
         sweep.settings.gains.lambda_w,
         sweep.settings.gains.delta,
+        if sweep.settings.switching_22 {
+            "with the switching rule (`--switching-22`)"
+        } else {
+            "as printed, without the switching rule"
+        },
         sweep.settings.plan.duration_s,
         sweep.settings.classic_gain,
         sweep.settings.ibvs_depth,
@@ -230,11 +298,13 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
     text
 }
 
-/// Writes `results.csv`, `summary.md` and `success.png` into `dir`.
+/// Writes `results.csv`, `summary.md` and `success.png` into `dir`, and
+/// `delta_results.csv` when there is a δ study.
 pub fn write_sweep_report(
     dir: &Path,
     sweep: &HybridSweep,
     rows: &[SweepRow],
+    deltas: &[DeltaRow],
     stats: HybridSweepStats,
 ) -> Result<(), OutputError> {
     write_csv(
@@ -242,10 +312,21 @@ pub fn write_sweep_report(
         RESULTS_HEADER,
         rows.iter().map(ResultsCsvRow::of),
     )?;
-    write_atomic(
-        &dir.join("summary.md"),
-        summary_markdown(sweep, rows, stats).as_bytes(),
-    )?;
+    let mut summary = summary_markdown(sweep, rows, stats);
+    if !deltas.is_empty() {
+        write_csv(
+            &dir.join("delta_results.csv"),
+            DELTA_HEADER,
+            deltas.iter().map(DeltaCsvRow::of),
+        )?;
+        summary.push_str(
+            "\n## Law (26) against δ\n\nSuccess (%) of law (26) on the same trials with the \
+             switching threshold δ of the rule λ_ω = 0 while ‖e_ν‖ > δ (the paper leaves δ free; \
+             `delta_results.csv`):\n\n",
+        );
+        summary.push_str(&delta_markdown(deltas));
+    }
+    write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
     let path = dir.join("success.png");
     let series: Vec<Series> = sweep
         .laws

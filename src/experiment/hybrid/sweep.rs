@@ -6,7 +6,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use super::HybridError;
-use super::calibration::CalibrationDraw;
+use super::calibration::{CalibrationDraw, ErrorMagnitude};
 use super::plant::PosePlant;
 use super::run::{HybridOutcome, RunResult, simulate};
 use super::scene::HybridScene;
@@ -118,6 +118,9 @@ pub struct HybridSweep {
     pub max_rotation_rad: f64,
     /// Stop runs once certified converged (module docs).
     pub early_exit: bool,
+    /// How a level scales the errors (exactly the stated magnitudes, or up
+    /// to them).
+    pub magnitude: ErrorMagnitude,
 }
 
 impl HybridSweep {
@@ -134,6 +137,7 @@ impl HybridSweep {
             max_translation_m: 1.0,
             max_rotation_rad: 120f64.to_radians(),
             early_exit: true,
+            magnitude: ErrorMagnitude::Exact,
         }
     }
 
@@ -182,7 +186,7 @@ impl HybridSweep {
                 }
                 let level = self.levels[level_index];
                 let (pose, draw) = &trials[trial];
-                let calibration = draw.at_level(scene, level)?;
+                let calibration = draw.at_level(scene, level, self.magnitude)?;
                 let condition = stability_condition(
                     scene.mounted.intrinsics(),
                     scene.effector_from_camera(),
@@ -227,5 +231,75 @@ impl HybridSweep {
             }
         }
         Ok(Completed { rows, skipped })
+    }
+}
+
+/// One row of the δ study: law (26)'s success at one switching threshold
+/// and level.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeltaRow {
+    /// δ of the switching rule.
+    pub delta: f64,
+    /// The calibration error level s.
+    pub level: f64,
+    /// The counts.
+    pub counts: SweepCounts,
+}
+
+impl HybridSweep {
+    /// Law (26)'s success against δ: the same trials at every δ of
+    /// `deltas` and every level (the paper leaves δ free). Rows of this
+    /// sweep's own δ are taken from `rows` instead of being run again.
+    pub fn delta_study(
+        &self,
+        scene: &HybridScene,
+        deltas: &[f64],
+        rows: &[SweepRow],
+        on_run_done: &(dyn Fn() + Sync),
+        cancel: &CancelFlag,
+    ) -> Result<Completed<DeltaRow>, HybridError> {
+        let mut study = Vec::new();
+        let mut skipped = 0;
+        for &delta in deltas {
+            let reused: Vec<DeltaRow> = rows
+                .iter()
+                .filter(|row| row.law == EyeInHandLaw::Hybrid26)
+                .filter(|_| delta == self.settings.gains.delta)
+                .map(|row| DeltaRow {
+                    delta,
+                    level: row.level,
+                    counts: row.counts,
+                })
+                .collect();
+            if !reused.is_empty() {
+                study.extend(reused);
+                continue;
+            }
+            let mut at_delta = self.clone();
+            at_delta.laws = vec![EyeInHandLaw::Hybrid26];
+            at_delta.settings.gains.delta = delta;
+            at_delta.settings.gains.delta_ramp = self.settings.gains.delta_ramp.min(delta);
+            let done = at_delta.run(scene, on_run_done, cancel)?;
+            skipped += done.skipped;
+            study.extend(done.rows.iter().map(|row| DeltaRow {
+                delta,
+                level: row.level,
+                counts: row.counts,
+            }));
+        }
+        Ok(Completed {
+            rows: study,
+            skipped,
+        })
+    }
+
+    /// Runs the δ study adds (the rows of δ = this sweep's own come free).
+    pub fn delta_study_run_count(&self, deltas: &[f64]) -> usize {
+        deltas
+            .iter()
+            .filter(|&&delta| delta != self.settings.gains.delta)
+            .count()
+            * self.levels.len()
+            * self.trials
     }
 }

@@ -262,6 +262,7 @@ pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
         classic_gain: m.classic_gain,
         ibvs_depth: m.ibvs_depth,
         reference_point: m.reference_point,
+        switching_22: m.switching_22,
     }
 }
 
