@@ -739,3 +739,33 @@ fn law_22_runs_without_the_switching_rule_unless_asked() {
     };
     assert!(frozen(&switching) > 0);
 }
+
+#[test]
+fn a_case_file_round_trips_to_identical_results() {
+    use servocell::experiment::hybrid::cases::{evaluate, parse_cases};
+    let scene = HybridScene::section4().unwrap();
+    let sweep = HybridSweep::new(8, vec![0.5, 1.0], 21);
+    let cancel = servocell::cancel::CancelFlag::new();
+    let text = sweep.cases_text(&scene).unwrap();
+    let file = parse_cases(&text).unwrap();
+    assert_eq!(file.cases.len(), 16);
+    // Written, read back: the same scene and the same cases, bit for bit.
+    assert_eq!(file.scene.points, scene.points);
+    let sampled = sweep.run(&scene, &|| {}, &cancel).unwrap();
+    let replayed = evaluate(&sweep, &file, &|| {}, &cancel);
+    assert_eq!(replayed.skipped, 0);
+    for row in &sampled.rows {
+        let replayed_success = replayed
+            .rows
+            .iter()
+            .filter(|r| r.law == row.law && r.level == row.level && r.run.outcome.success())
+            .count();
+        assert_eq!(replayed_success, row.counts.success, "{} at {}", row.law, row.level);
+    }
+    // A bad file names the line and the field.
+    let broken = text.replacen("\"depth_scale\":", "\"depth_scal\":", 1);
+    let error = parse_cases(&broken).unwrap_err();
+    assert!(error.starts_with("line 2:") && error.contains("depth_scal"), "{error}");
+    let error = parse_cases("{\"format\": \"other\"}\n").unwrap_err();
+    assert!(error.starts_with("line 1"), "{error}");
+}

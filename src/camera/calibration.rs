@@ -27,6 +27,13 @@ impl<T> Believed<T> {
         Self(truth)
     }
 
+    /// A belief given as such: parameters a calibration produced, or read
+    /// from a calibration or case file. The name says in the code that the
+    /// value did not come from injecting errors into the truth.
+    pub fn given(believed: T) -> Self {
+        Self(believed)
+    }
+
     /// The believed model itself.
     pub fn model(&self) -> &T {
         &self.0

@@ -9,11 +9,12 @@ use clap::Args;
 use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
+use servocell::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
 use servocell::experiment::hybrid::report::{HybridSweepStats, write_run, write_sweep_report};
 use servocell::experiment::hybrid::{
     ErrorMagnitude, HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
 };
-use servocell::output::prepare_dir;
+use servocell::output::{prepare_dir, write_atomic};
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::malis::{MalisGains, stability_condition};
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
@@ -62,6 +63,15 @@ pub struct HybridArgs {
     /// errors and write its figures, no Monte Carlo.
     #[arg(long)]
     pub section4_only: bool,
+    /// Also write the sampled cases (start poses, calibration errors, the
+    /// object) to FILE as JSON Lines (format: `experiment::hybrid::cases`).
+    #[arg(long, value_name = "FILE")]
+    pub write_cases: Option<PathBuf>,
+    /// Evaluate the five laws on the cases of FILE (written by
+    /// --write-cases or another tool) instead of sampling: writes
+    /// case_results.csv, one row per case and law.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["write_cases", "section4_only"])]
+    pub cases: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-hybrid")]
     pub out: PathBuf,
@@ -135,6 +145,10 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         ..defaults
     };
 
+    if let Some(file) = &args.cases {
+        return evaluate_cases(&args, file, settings, plant, &cancel);
+    }
+
     // Section 4, Figs. 3 and 4.
     let calibration = section4_calibration(&scene).map_err(|e| e.to_string())?;
     let condition = stability_condition(
@@ -188,6 +202,16 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     sweep.settings = settings;
     sweep.early_exit = !args.no_early_exit;
     sweep.magnitude = args.errors;
+    if let Some(file) = &args.write_cases {
+        let text = sweep.cases_text(&scene).map_err(|e| e.to_string())?;
+        write_atomic(file, text.as_bytes())
+            .map_err(|e| format!("--write-cases {}: {e}", file.display()))?;
+        println!(
+            "wrote {} cases to {}",
+            sweep.levels.len() * sweep.trials,
+            file.display()
+        );
+    }
     let runs = sweep.run_count() + sweep.delta_study_run_count(&args.deltas);
     let bar = progress_bar(runs as u64, "sweep hybrid", "runs");
     let started = Instant::now();
@@ -210,4 +234,37 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         out.display()
     );
     Ok(stats.skipped_runs > 0)
+}
+
+/// `--cases FILE`: the laws on the given cases; writes case_results.csv.
+fn evaluate_cases(
+    args: &HybridArgs,
+    file: &std::path::Path,
+    settings: EyeInHandSettings,
+    plant: PosePlant,
+    cancel: &CancelFlag,
+) -> Result<bool, String> {
+    let cases = read_cases(file).map_err(|e| format!("--cases {e}"))?;
+    let mut sweep = HybridSweep::new(1, vec![0.0], args.seed);
+    sweep.plant = plant;
+    sweep.settings = settings;
+    sweep.early_exit = !args.no_early_exit;
+    let runs = cases.cases.len() * sweep.laws.len();
+    let bar = progress_bar(runs as u64, "sweep hybrid --cases", "runs");
+    let done = evaluate(&sweep, &cases, &|| bar.inc(1), cancel);
+    bar.finish_and_clear();
+    write_case_results(&args.out, &done.rows)
+        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    for law in &sweep.laws {
+        let of_law: Vec<_> = done.rows.iter().filter(|r| r.law == *law).collect();
+        let success = of_law.iter().filter(|r| r.run.outcome.success()).count();
+        println!("{law}: {success}/{} cases succeeded", of_law.len());
+    }
+    println!(
+        "sweep hybrid --cases: {} cases x {} laws; wrote {}",
+        cases.cases.len(),
+        sweep.laws.len(),
+        args.out.join("case_results.csv").display()
+    );
+    Ok(done.skipped > 0)
 }

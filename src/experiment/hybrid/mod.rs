@@ -40,6 +40,8 @@ mod run;
 mod scene;
 mod sweep;
 
+pub mod cases;
+
 pub use calibration::{Calibration, CalibrationDraw, ErrorMagnitude, section4_calibration};
 pub use plant::{PosePlant, exp_twist};
 pub use run::{

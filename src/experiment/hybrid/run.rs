@@ -78,6 +78,17 @@ pub enum HybridOutcome {
 }
 
 impl HybridOutcome {
+    /// The outcome's name in `case_results.csv`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            HybridOutcome::Converged { .. } => "converged",
+            HybridOutcome::NotConverged { .. } => "not_converged",
+            HybridOutcome::PointBehind { .. } => "point_behind",
+            HybridOutcome::Halted { .. } => "halted",
+            HybridOutcome::Diverged { .. } => "diverged",
+        }
+    }
+
     /// Success in the sweep's sense.
     pub fn success(&self) -> bool {
         matches!(self, HybridOutcome::Converged { .. })
