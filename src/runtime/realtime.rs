@@ -40,6 +40,9 @@ struct Command {
     missing: String,
 }
 
+/// A delivered frame set and the arm state it shows.
+type Delivered = (Capture, ArmState);
+
 /// What the camera worker reports at the end.
 #[derive(Default)]
 struct CameraReport {
@@ -73,7 +76,7 @@ struct PhysicsReport {
 #[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
 fn camera_worker(
     states: Receiver<ArmState>,
-    captures: (Sender<(Capture, ArmState)>, Receiver<(Capture, ArmState)>),
+    captures: (Sender<Delivered>, Receiver<Delivered>),
     cell: &Cell,
     camera: &mut CameraStage,
     faults: &mut FaultInjector,
@@ -108,7 +111,7 @@ fn camera_worker(
 /// Perception, law and resolution: one cycle per frame set, the command
 /// handed to physics, latest wins.
 fn control_worker(
-    captures: Receiver<(Capture, ArmState)>,
+    captures: Receiver<Delivered>,
     commands: (Sender<Command>, Receiver<Command>),
     task: &mut dyn Task,
     control: &Control,
@@ -253,7 +256,7 @@ pub fn run(
     } = looped;
     let frame_period = Duration::from_secs_f64(1.0 / scenario.runtime.camera_hz);
     let (state_tx, state_rx) = bounded::<ArmState>(1);
-    let (capture_tx, capture_rx) = bounded::<(Capture, ArmState)>(1);
+    let (capture_tx, capture_rx) = bounded::<Delivered>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
     let started = Instant::now();
 
