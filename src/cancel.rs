@@ -1,13 +1,160 @@
-//! Stopping long work cleanly: Ctrl-C sets a flag that sweeps and runs poll
-//! between units of work, so what was finished is still written, complete,
-//! and the output says the work was interrupted.
+//! Stopping long work cleanly: SIGINT (Ctrl-C), SIGTERM and SIGHUP set a
+//! flag that sweeps and runs poll between units of work, so what was
+//! finished is still written, complete, and the output says the work was
+//! interrupted.
+//!
+//! The process installs one handler, first thing ([`install`]). What a
+//! signal does depends on where the process is:
+//!
+//! - during work that polls the flag ([`CancelFlag::on_ctrl_c`] was
+//!   called), the first signal raises the flag; a second one quits at once
+//!   (exit code 130), after removing every temporary file and lock still
+//!   registered ([`CleanupGuard`]);
+//! - once the work is over and its outputs are being written
+//!   ([`begin_writing_outputs`]), further signals only say so: the outputs
+//!   are finished and the process then exits with 130;
+//! - before any work polls the flag (or in a command that never does), a
+//!   signal quits at once, cleaning up the same way.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// A shared "stop now" flag.
 #[derive(Clone, Debug, Default)]
 pub struct CancelFlag(Arc<AtomicBool>);
+
+/// The process-wide signal state.
+struct Signals {
+    /// Raised by the first signal.
+    flag: CancelFlag,
+    /// Signals received.
+    count: AtomicU32,
+    /// Whether some work polls [`Signals::flag`].
+    graceful: AtomicBool,
+    /// Whether the outputs are being written (a one-way latch).
+    writing: AtomicBool,
+}
+
+fn signals() -> &'static Signals {
+    static SIGNALS: OnceLock<Signals> = OnceLock::new();
+    SIGNALS.get_or_init(|| Signals {
+        flag: CancelFlag::new(),
+        count: AtomicU32::new(0),
+        graceful: AtomicBool::new(false),
+        writing: AtomicBool::new(false),
+    })
+}
+
+/// What to remove if the process has to quit at once.
+#[derive(Debug)]
+enum Cleanup {
+    /// A temporary or lock file.
+    File(PathBuf),
+    /// A folder this process created, removed only when empty.
+    EmptyDir(PathBuf),
+}
+
+fn cleanups() -> &'static Mutex<Vec<(u64, Cleanup)>> {
+    static CLEANUPS: Mutex<Vec<(u64, Cleanup)>> = Mutex::new(Vec::new());
+    &CLEANUPS
+}
+
+/// Installs the handler of SIGINT, SIGTERM and SIGHUP (once per process;
+/// later calls do nothing). Call it first thing in `main`, before any
+/// work, so an early signal cannot kill the process half-way.
+pub fn install() -> Result<(), String> {
+    static INSTALLED: OnceLock<Result<(), String>> = OnceLock::new();
+    INSTALLED
+        .get_or_init(|| {
+            let state = signals();
+            ctrlc::set_handler(move || on_signal(state))
+                .map_err(|e| format!("cannot install the signal handler: {e}"))
+        })
+        .clone()
+}
+
+fn on_signal(state: &Signals) {
+    let count = state.count.fetch_add(1, Ordering::SeqCst) + 1;
+    state.flag.cancel();
+    if state.writing.load(Ordering::SeqCst) {
+        eprintln!("\ninterrupted: writing the outputs, exiting when they are complete");
+    } else if count == 1 && state.graceful.load(Ordering::SeqCst) {
+        eprintln!(
+            "\ninterrupted: finishing the work under way and writing what is done (interrupt again to quit now)"
+        );
+    } else {
+        quit_now();
+    }
+}
+
+/// Removes every registered temporary file, lock and empty folder, then
+/// exits with 130. Holds the registry's lock until the exit, so no writer
+/// can register a new temporary file meanwhile.
+fn quit_now() -> ! {
+    let registry = cleanups().lock().unwrap_or_else(|e| e.into_inner());
+    for (_, cleanup) in registry.iter() {
+        if let Cleanup::File(path) = cleanup {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+    for (_, cleanup) in registry.iter().rev() {
+        if let Cleanup::EmptyDir(path) = cleanup {
+            let _ = std::fs::remove_dir(path);
+        }
+    }
+    eprintln!("\ninterrupted: quitting now");
+    std::process::exit(130);
+}
+
+/// Says that the work is over and its outputs are being written: from now
+/// on a signal no longer quits at once, so the outputs are completed.
+pub fn begin_writing_outputs() {
+    signals().writing.store(true, Ordering::SeqCst);
+}
+
+/// Whether a signal has been received.
+pub fn interrupted() -> bool {
+    signals().count.load(Ordering::SeqCst) > 0
+}
+
+/// A registered clean-up: removed from the registry when dropped (the
+/// owner has removed or kept the path itself by then).
+#[derive(Debug)]
+pub struct CleanupGuard(u64);
+
+impl CleanupGuard {
+    fn register(cleanup: Cleanup) -> Self {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let id = NEXT.fetch_add(1, Ordering::Relaxed);
+        cleanups()
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((id, cleanup));
+        Self(id)
+    }
+
+    /// Registers a file (a temporary file or a lock) to remove if the
+    /// process quits at once while the guard lives.
+    pub fn file(path: &Path) -> Self {
+        Self::register(Cleanup::File(path.to_path_buf()))
+    }
+
+    /// Registers a folder this process created, to remove if it is empty
+    /// when the process quits at once while the guard lives.
+    pub fn empty_dir(path: &Path) -> Self {
+        Self::register(Cleanup::EmptyDir(path.to_path_buf()))
+    }
+}
+
+impl Drop for CleanupGuard {
+    fn drop(&mut self) {
+        cleanups()
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|(id, _)| *id != self.0);
+    }
+}
 
 impl CancelFlag {
     /// A flag nobody sets (until [`CancelFlag::cancel`]).
@@ -15,19 +162,16 @@ impl CancelFlag {
         Self::default()
     }
 
-    /// A flag that Ctrl-C (SIGINT) sets. A second Ctrl-C, while the work is
-    /// finishing up, ends the process at once.
+    /// The flag the process's signals raise (installing the handler if
+    /// [`install`] was not called), for work that polls it: the first
+    /// SIGINT, SIGTERM or SIGHUP raises it, a second one quits at once
+    /// unless the outputs are being written. A signal received before this
+    /// call has already raised it.
     pub fn on_ctrl_c() -> Result<Self, String> {
-        let flag = Self::new();
-        let handler_flag = flag.clone();
-        ctrlc::set_handler(move || {
-            if handler_flag.0.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupted: finishing the work under way and writing what is done (Ctrl-C again to quit now)");
-        })
-        .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))?;
-        Ok(flag)
+        install()?;
+        let state = signals();
+        state.graceful.store(true, Ordering::SeqCst);
+        Ok(state.flag.clone())
     }
 
     /// Asks the work to stop.

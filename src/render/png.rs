@@ -2,15 +2,15 @@
 //! file in the destination folder and renamed over the final name, so a run
 //! interrupted at any point leaves either the whole PNG or none.
 
-use std::fs::{self, File};
-use std::io::{BufWriter, Write};
+use std::fs;
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use image::ImageEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 
 use super::{Frame, RenderError};
+use crate::output::{OutputError, write_atomic_with};
 
 /// A view name must be usable as one folder name.
 pub(crate) fn check_view_name(name: &str) -> Result<(), RenderError> {
@@ -56,10 +56,11 @@ pub fn save_frame_png(
 }
 
 /// Writes `frame` as an 8-bit RGBA PNG at `path`, creating the parent
-/// folder: encoded into `.<name>.<pid>.<n>.tmp` beside it, flushed to disk,
-/// then renamed over `path`. On error the temporary file is removed.
+/// folder, through the crate's one atomic writer
+/// ([`crate::output::write_atomic_with`]): encoded into `.<name>.<pid>.<n>.tmp`
+/// beside it, flushed to disk, then renamed over `path`. On error the
+/// temporary file is removed.
 pub fn save_png_atomic(frame: &Frame, path: &Path) -> Result<(), RenderError> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
     let write_error = |path: &Path, detail: String| RenderError::Write {
         path: path.to_owned(),
         detail,
@@ -68,21 +69,10 @@ pub fn save_png_atomic(frame: &Frame, path: &Path) -> Result<(), RenderError> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| write_error(path, "the path has no file name".into()))?;
     fs::create_dir_all(parent).map_err(|e| write_error(parent, e.to_string()))?;
-    let temporary = parent.join(format!(
-        ".{}.{}.{}.tmp",
-        file_name.to_string_lossy(),
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = (|| -> Result<(), String> {
-        let file = File::create(&temporary).map_err(|e| e.to_string())?;
-        let mut writer = BufWriter::with_capacity(1 << 16, file);
+    write_atomic_with(path, |writer| {
         let encoder =
-            PngEncoder::new_with_quality(&mut writer, CompressionType::Fast, FilterType::Adaptive);
+            PngEncoder::new_with_quality(writer, CompressionType::Fast, FilterType::Adaptive);
         let image = frame.to_rgba_image();
         encoder
             .write_image(
@@ -91,15 +81,10 @@ pub fn save_png_atomic(frame: &Frame, path: &Path) -> Result<(), RenderError> {
                 frame.height(),
                 image::ExtendedColorType::Rgba8,
             )
-            .map_err(|e| e.to_string())?;
-        writer.flush().map_err(|e| e.to_string())?;
-        let file = writer.into_inner().map_err(|e| e.to_string())?;
-        file.sync_data().map_err(|e| e.to_string())?;
-        drop(file);
-        fs::rename(&temporary, path).map_err(|e| e.to_string())
-    })();
-    result.map_err(|detail| {
-        let _ = fs::remove_file(&temporary);
-        write_error(path, detail)
+            .map_err(io::Error::other)
+    })
+    .map_err(|error| match error {
+        OutputError::Write { source, .. } => write_error(path, source.to_string()),
+        other => write_error(path, other.to_string()),
     })
 }
