@@ -104,6 +104,10 @@ fn plot_error(path: &Path, message: String) -> OutputError {
     }
 }
 
+/// What a table shows for a cell with no data (a case an interrupted
+/// sweep did not run).
+const NOT_RUN: &str = "not run";
+
 /// The normalised gain of each law for the ideal rig, as a Markdown list.
 fn gains_section(task: &StereoSetup, laws: &[KimLaw]) -> String {
     let target_image = task.rig.project(&task.target);
@@ -138,12 +142,15 @@ pub fn write_rotation_report(
         rows.iter()
             .filter(move |row| row.law == law && row.angle_deg == angle)
     };
+    // `None` for a cell no case of which ran (an interrupted sweep): a
+    // missing result is never shown as 0 %.
     let average_percent = |law: KimLaw, angle: f64| {
         let (sum, count) = select(law, angle).fold((0.0, 0usize), |(sum, count), row| {
             (sum + row.counts.percent(), count + 1)
         });
-        sum / count.max(1) as f64
+        (count > 0).then(|| (sum / count as f64, count))
     };
+    let ran = |law: KimLaw, angle: f64| select(law, angle).next().is_some();
     let outward = |law: KimLaw, angle: f64| {
         select(law, angle)
             .find(|row| row.miscalibration == MiscalibrationType::OUTWARD)
@@ -190,8 +197,12 @@ pub fn write_rotation_report(
     .unwrap_or_default();
     summary.push_str(&gains_section(task, &sweep.laws));
     summary.push_str("\n## Average convergence over the types (%), Fig. 3\n\n");
-    summary.push_str(&table(&|law, angle| {
-        format!("{:.1}", average_percent(law, angle))
+    summary.push_str(&table(&|law, angle| match average_percent(law, angle) {
+        None => NOT_RUN.to_owned(),
+        Some((percent, count)) if count < sweep.types.len() => {
+            format!("{percent:.1} ({count} of {} types)", sweep.types.len())
+        }
+        Some((percent, _)) => format!("{percent:.1}"),
     }));
     if sweep.types.contains(&MiscalibrationType::OUTWARD) {
         writeln!(
@@ -202,13 +213,16 @@ pub fn write_rotation_report(
         )
         .unwrap_or_default();
         summary.push_str(&table(&|law, angle| {
-            outward(law, angle).map_or("-".to_owned(), |n| n.to_string())
+            outward(law, angle).map_or(NOT_RUN.to_owned(), |n| n.to_string())
         }));
     }
     summary.push_str(
         "\n## Types whose loop is unstable at the target: as a continuous loop / as integrated (RK4 at dt)\n\n",
     );
     summary.push_str(&table(&|law, angle| {
+        if !ran(law, angle) {
+            return NOT_RUN.to_owned();
+        }
         let unstable = |stable: fn(&RotationRow) -> bool| {
             select(law, angle).filter(|row| !stable(row)).count()
         };
@@ -220,6 +234,9 @@ pub fn write_rotation_report(
     }));
     summary.push_str("\n## Why trajectories failed (all types): left the view / law halted / diverged / still away at the end\n\n");
     summary.push_str(&table(&|law, angle| {
+        if !ran(law, angle) {
+            return NOT_RUN.to_owned();
+        }
         let (left, halted, diverged, away) =
             select(law, angle).fold((0, 0, 0, 0), |(l, h, d, a), row| {
                 let c = &row.counts;
@@ -264,7 +281,7 @@ pub fn write_rotation_report(
     };
     let image = chart
         .render(
-            &series_of(&|law, angle| Some(average_percent(law, angle))),
+            &series_of(&|law, angle| average_percent(law, angle).map(|(percent, _)| percent)),
             900,
             560,
         )
@@ -336,18 +353,17 @@ pub fn write_offset_report(
     let header: Vec<String> = std::iter::once("offset (cm)".to_owned())
         .chain(sweep.laws.iter().map(|law| law.to_string()))
         .collect();
-    let body: Vec<Vec<String>> =
-        sweep
-            .offsets_cm
-            .iter()
-            .map(|&offset| {
-                std::iter::once(format!("{offset}"))
-                    .chain(sweep.laws.iter().map(|&law| {
-                        percent(law, offset).map_or("-".to_owned(), |p| format!("{p:.1}"))
-                    }))
-                    .collect()
-            })
-            .collect();
+    let body: Vec<Vec<String>> = sweep
+        .offsets_cm
+        .iter()
+        .map(|&offset| {
+            std::iter::once(format!("{offset}"))
+                .chain(sweep.laws.iter().map(|&law| {
+                    percent(law, offset).map_or(NOT_RUN.to_owned(), |p| format!("{p:.1}"))
+                }))
+                .collect()
+        })
+        .collect();
     summary.push_str(&markdown_table(&header, &body));
     write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
 
