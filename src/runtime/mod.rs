@@ -274,13 +274,17 @@ pub fn run_to_dir(
 ) -> Result<RunSummary, RuntimeError> {
     let scenario = looped.scenario.clone();
     let adapter = looped.camera.adapter();
+    let (warnings, repairs) = (
+        looped.cell.robot.warnings().to_vec(),
+        looped.physics.repaired_links().to_vec(),
+    );
     let mut frames = FrameSink::to_dir(out, scenario.runtime.frame_stride);
     let record = run(looped, scenario.runtime.mode, &mut frames, progress, cancel);
     // Whatever happened, the frames already handed over are written.
     let written = frames.finish();
     let record = record?;
     written?;
-    let summary = RunSummary::new(&scenario, &record, adapter);
+    let summary = RunSummary::new(&scenario, &record, adapter).with_robot(&warnings, &repairs);
     write_outputs(out, &record, &summary)?;
     Ok(summary)
 }
@@ -326,7 +330,8 @@ fn run_lockstep(
             frames.offer(&looped.camera, &capture, true);
             let (delivery, delivered) = looped.faults.deliver(capture);
             let true_error = looped.convergence.true_error(&state.world_from_link);
-            let mut row = Row::new(&state, delivery, true_error);
+            let mut row = Row::new(&state, delivery, true_error)
+                .with_saturated(looped.physics.saturated_joints());
             if let Some(delivered) = delivered {
                 let image_available = Instant::now();
                 let output = looped.cycle(&delivered, &state, &mut timings)?;

@@ -15,8 +15,10 @@ use super::task::TrueError;
 use super::timing::LatencyStats;
 use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::physics::InertiaRepair;
 use crate::plot::{LineChart, LineStyle, Series};
 use crate::render::{Frame, RenderError, save_frame_png};
+use crate::robot::RobotWarning;
 use crate::robot::resolve::ResolveStatus;
 use crate::scenario::{Scenario, TaskKind};
 
@@ -52,6 +54,10 @@ pub struct Row {
     pub q_dot: Vec<f64>,
     /// Commanded joint velocities (NaN when none).
     pub command: Vec<f64>,
+    /// The configuration indices of the joints whose actuator was
+    /// saturated at its effort limit during the last physics step before
+    /// the row (`None` when the loop did not record it).
+    pub saturated: Option<Vec<usize>>,
 }
 
 impl Row {
@@ -72,6 +78,27 @@ impl Row {
             q: state.q.iter().copied().collect(),
             q_dot: state.q_dot.iter().copied().collect(),
             command: vec![f64::NAN; dof],
+            saturated: None,
+        }
+    }
+
+    /// The row with the joints saturated at their effort limit at its
+    /// time ([`crate::physics::ArmSimulation::saturated_joints`]).
+    pub fn with_saturated(mut self, joints: Vec<usize>) -> Self {
+        self.saturated = Some(joints);
+        self
+    }
+
+    /// The `saturated` column: the saturated joints' indices joined by
+    /// `;`, empty when none, `n/a` when not recorded.
+    fn saturated_cell(&self) -> String {
+        match &self.saturated {
+            Some(joints) => joints
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(";"),
+            None => "n/a".to_owned(),
         }
     }
 
@@ -182,8 +209,11 @@ impl FrameSink {
         self.saved
     }
 
-    /// Waits for the writer to finish every PNG.
+    /// Waits for the writer to finish every PNG. The work is over from
+    /// here on: a signal no longer quits the process at once
+    /// ([`crate::cancel::begin_writing_outputs`]).
     pub fn finish(&mut self) -> Result<(), RenderError> {
+        crate::cancel::begin_writing_outputs();
         self.sender = None;
         match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
@@ -249,6 +279,16 @@ pub struct RunSummary {
     pub machine: String,
     /// The graphics adapter that rendered.
     pub adapter: String,
+    /// What the URDF says that loading accepted but that deserves
+    /// attention ([`crate::robot::RobotModel::warnings`]), naming the link.
+    pub robot_warnings: Vec<RobotWarning>,
+    /// The links whose implausible inertia the physics replaced
+    /// (`physics.repair_inertia`), and with what.
+    pub inertia_repairs: Vec<InertiaRepair>,
+    /// Per joint (configuration order), the number of rows of `log.csv`
+    /// at which its actuator was saturated at its effort limit (`null`
+    /// when the loop did not record saturation).
+    pub saturated_rows: Option<Vec<usize>>,
     /// The scenario exactly as run.
     pub scenario: Scenario,
 }
@@ -310,9 +350,37 @@ impl RunSummary {
             latency_ms: record.timings.summary(),
             machine: crate::machine::describe(),
             adapter,
+            robot_warnings: Vec::new(),
+            inertia_repairs: Vec::new(),
+            saturated_rows: saturated_rows(&record.rows),
             scenario: scenario.clone(),
         }
     }
+
+    /// The summary with what the model and the physics said about the
+    /// arm: the URDF's plausibility warnings and the inertia repairs.
+    pub fn with_robot(mut self, warnings: &[RobotWarning], repairs: &[InertiaRepair]) -> Self {
+        self.robot_warnings = warnings.to_vec();
+        self.inertia_repairs = repairs.to_vec();
+        self
+    }
+}
+
+/// Per joint, the rows with that joint saturated; `None` when no row
+/// recorded saturation.
+fn saturated_rows(rows: &[Row]) -> Option<Vec<usize>> {
+    let dof = rows.first()?.q.len();
+    let mut counts = vec![0; dof];
+    let mut recorded = false;
+    for joints in rows.iter().filter_map(|row| row.saturated.as_ref()) {
+        recorded = true;
+        for &joint in joints {
+            if let Some(count) = counts.get_mut(joint) {
+                *count += 1;
+            }
+        }
+    }
+    recorded.then_some(counts)
 }
 
 /// `log.csv`: one row per camera cycle.
@@ -326,7 +394,7 @@ pub fn log_csv(rows: &[Row]) -> String {
             let _ = write!(text, ",{prefix}{joint}");
         }
     }
-    text.push('\n');
+    text.push_str(",saturated\n");
     for row in rows {
         let _ = write!(
             text,
@@ -346,7 +414,7 @@ pub fn log_csv(rows: &[Row]) -> String {
         for value in row.q.iter().chain(&row.q_dot).chain(&row.command) {
             let _ = write!(text, ",{value}");
         }
-        text.push('\n');
+        let _ = writeln!(text, ",{}", row.saturated_cell());
     }
     text
 }
@@ -358,6 +426,7 @@ pub fn write_outputs(
     record: &RunRecord,
     summary: &RunSummary,
 ) -> Result<Vec<PathBuf>, OutputError> {
+    crate::cancel::begin_writing_outputs();
     let mut written = Vec::new();
     let log = dir.join("log.csv");
     write_atomic(&log, log_csv(&record.rows).as_bytes())?;
