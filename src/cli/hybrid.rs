@@ -6,14 +6,13 @@ use std::time::Instant;
 
 use clap::Args;
 
-use super::progress_bar;
+use super::{claim_out, count, distinct, parse_seed, progress_bar};
 
-use servocell::cancel::CancelFlag;
+use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::hybrid::report::{HybridSweepStats, write_run, write_sweep_report};
 use servocell::experiment::hybrid::{
     HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
 };
-use servocell::output::prepare_dir;
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::malis::{MalisGains, stability_condition};
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
@@ -24,18 +23,20 @@ use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 /// success.png, and section4-26.{csv,png}, section4-26-planned.{csv,png}.
 #[derive(Args, Clone, Debug)]
 pub struct HybridArgs {
-    /// Trials per level (random initial pose and calibration error).
-    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Trials per level (random initial pose and calibration error), 1 to
+    /// 100000.
+    #[arg(long, default_value_t = 500, value_parser = count::<1, 100_000>, allow_hyphen_values = true)]
     pub trials: u64,
-    /// Calibration error levels s in [0, 1], comma-separated.
+    /// Calibration error levels s in [0, 1], comma-separated, each once, at
+    /// most 100.
     #[arg(long, value_delimiter = ',', value_parser = parse_level,
-          default_value = "0,0.25,0.5,0.75,1", allow_negative_numbers = true)]
+          default_value = "0,0.25,0.5,0.75,1", allow_hyphen_values = true)]
     pub levels: Vec<f64>,
-    /// Seed of the trials.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the trials, 0 to 2^64 - 1.
+    #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_hyphen_values = true)]
     pub seed: u64,
-    /// Control and integration step, seconds.
-    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_negative_numbers = true)]
+    /// Control and integration step, seconds, 0.0001 to 0.5.
+    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_hyphen_values = true)]
     pub dt: f64,
     /// Where IBVS evaluates its interaction matrix: current, desired or mean.
     #[arg(long, default_value = "current", value_parser = parse_ibvs_depth)]
@@ -45,11 +46,15 @@ pub struct HybridArgs {
     pub no_early_exit: bool,
     /// Fade the rotation in over this width below δ instead of the paper's
     /// switch at δ (which toggles ω while ‖e_ν‖ sits at δ); 0 is the paper.
-    #[arg(long, default_value_t = 0.0, value_parser = parse_ramp, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_ramp, allow_hyphen_values = true)]
     pub delta_ramp: f64,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-hybrid")]
     pub out: PathBuf,
+    /// Replace the outputs of an earlier run found in the output folder
+    /// (without it, such a folder is refused).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 fn parse_level(text: &str) -> Result<f64, String> {
@@ -71,8 +76,8 @@ fn parse_ramp(text: &str) -> Result<f64, String> {
 
 fn parse_dt(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
-        Ok(value) if value.is_finite() && value > 0.0 && value <= 0.5 => Ok(value),
-        _ => Err(format!("'{text}' is not a step in (0, 0.5] seconds")),
+        Ok(value) if value.is_finite() && (1e-4..=0.5).contains(&value) => Ok(value),
+        _ => Err(format!("'{text}' is not a step from 0.0001 to 0.5 seconds")),
     }
 }
 
@@ -89,10 +94,17 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     if args.levels.is_empty() {
         return Err("--levels: no level given".to_owned());
     }
+    if args.levels.len() > 100 {
+        return Err(format!(
+            "--levels: {} levels given, at most 100 allowed",
+            args.levels.len()
+        ));
+    }
+    distinct("--levels", &args.levels)?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let out = &args.out;
     let out_error = |e: &dyn std::fmt::Display| format!("--out {}: {e}", out.display());
-    prepare_dir(out).map_err(|e| out_error(&e))?;
+    let _out = claim_out(out, args.overwrite)?;
     let scene = HybridScene::section4().map_err(|e| e.to_string())?;
     let plant = PosePlant {
         dt_s: args.dt,
@@ -157,6 +169,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         .run(&scene, &|| bar.inc(1), &cancel)
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
+    cancel::begin_writing_outputs();
     let stats = HybridSweepStats {
         wall_time_s: started.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),

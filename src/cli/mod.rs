@@ -7,11 +7,11 @@ use std::time::Instant;
 mod hybrid;
 mod run;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use servocell::camera::calibration::MiscalibrationType;
-use servocell::cancel::CancelFlag;
+use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
 use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
@@ -21,7 +21,7 @@ use servocell::experiment::stereo::report::{
 use servocell::experiment::stereo::{
     OffsetSweep, PointPlant, RotationSweep, StereoSetup, SweepError,
 };
-use servocell::output::prepare_dir;
+use servocell::output::OutDir;
 use servocell::render::{Renderer, save_png_atomic};
 use servocell::robot::inspect::InspectReport;
 use servocell::robot::load_urdf;
@@ -74,6 +74,10 @@ struct RenderArgs {
     /// Output folder.
     #[arg(long, default_value = "out/render")]
     out: PathBuf,
+    /// Replace the outputs of an earlier run found in the output folder
+    /// (without it, such a folder is refused).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 #[derive(Args)]
@@ -88,7 +92,7 @@ struct InspectArgs {
     /// Values of the movable joints on the chain from the root to the tip,
     /// in that order, comma-separated (radians or metres; all zero when
     /// left out). Joints off the chain stay at zero.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     joints: Option<Vec<f64>>,
 }
 
@@ -100,10 +104,12 @@ struct DetectArgs {
     /// green, cyan, blue, purple, magenta) or explicit
     /// NAME:HMIN-HMAX:SMIN:VMIN (hue in degrees, wrapping through 0 when
     /// HMIN > HMAX; saturation and value in 0..1).
+    /// At most 32 colours, each named once.
     #[arg(long, value_delimiter = ',', default_value = "red,green,blue")]
     colors: Vec<String>,
-    /// Run the detection N times in-process and add median_ms and p99_ms.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Run the detection N times in-process (1 to 10000) and add median_ms
+    /// and p99_ms.
+    #[arg(long, default_value_t = 1, value_parser = count::<1, 10_000>, allow_hyphen_values = true)]
     repeat: u64,
 }
 
@@ -127,29 +133,34 @@ enum Sweep {
 /// Flags shared by the stereo sweeps.
 #[derive(Args)]
 struct CommonArgs {
-    /// Start points per case, uniform in the 1 m ball about the target.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Start points per case, uniform in the 1 m ball about the target
+    /// (1 to 1000000).
+    #[arg(long, default_value_t = 1000, value_parser = count::<1, 1_000_000>, allow_hyphen_values = true)]
     points: u64,
     /// Laws to run, comma-separated: global-newton, global-gradient,
     /// local-newton, local-gradient.
     #[arg(long, value_delimiter = ',', value_parser = parse_law,
           default_value = "global-newton,global-gradient,local-newton,local-gradient")]
     laws: Vec<KimLaw>,
-    /// Seed of the start points (the same points for every case).
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the start points (the same points for every case), 0 to
+    /// 2^64 - 1.
+    #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_hyphen_values = true)]
     seed: u64,
-    /// RK4 integration step, seconds.
-    #[arg(long, default_value_t = 0.02, value_parser = parse_positive, allow_negative_numbers = true)]
+    /// RK4 integration step, seconds, 0.0001 to 0.1 (the loops settle in
+    /// about a second: a coarser step integrates them wrongly).
+    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_hyphen_values = true)]
     dt: f64,
-    /// Duration of a trajectory, seconds.
-    #[arg(long, default_value_t = 90.0, value_parser = parse_positive, allow_negative_numbers = true)]
+    /// Duration of a trajectory, seconds, up to 3600 and up to a million
+    /// RK4 steps (t-max / dt).
+    #[arg(long, default_value_t = 90.0, value_parser = parse_t_max, allow_hyphen_values = true)]
     t_max: f64,
-    /// Cartesian speed limit of the gripper point, m/s (none by default).
-    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
+    /// Cartesian speed limit of the gripper point, m/s, up to 1000 (none
+    /// by default).
+    #[arg(long, value_parser = parse_vmax, allow_hyphen_values = true)]
     vmax: Option<f64>,
-    /// Focal length of both cameras, pixels (the results do not depend on
-    /// it: the gains are normalised).
-    #[arg(long, default_value_t = 800.0, value_parser = parse_positive, allow_negative_numbers = true)]
+    /// Focal length of both cameras, pixels, 1 to 100000 (the results do
+    /// not depend on it: the gains are normalised).
+    #[arg(long, default_value_t = 800.0, value_parser = parse_focal, allow_hyphen_values = true)]
     focal: f64,
     /// Integrate every trajectory to the end instead of stopping once it is
     /// certified to converge (slower, same counts).
@@ -161,9 +172,10 @@ struct CommonArgs {
 struct StereoArgs {
     #[command(flatten)]
     common: CommonArgs,
-    /// Rotation angles START:STOP:STEP in degrees, STOP included (default
-    /// 0:30:2 kinematic, 3:11:4 physics).
-    #[arg(long, value_parser = parse_angles)]
+    /// Rotation angles START:STOP:STEP in degrees within [0, 90), STOP
+    /// included, at most 1000 angles (default 0:30:2 kinematic, 3:11:4
+    /// physics).
+    #[arg(long, value_parser = parse_angles, allow_hyphen_values = true)]
     angles: Option<Grid>,
     /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
     /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
@@ -173,6 +185,10 @@ struct StereoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo")]
     out: PathBuf,
+    /// Replace the outputs of an earlier run found in the output folder
+    /// (without it, such a folder is refused).
+    #[arg(long)]
+    overwrite: bool,
     /// `kinematic`: the point integrates its command exactly (RK4), the
     /// paper's experiment. `physics`: a sample of it through the full loop
     /// (the arm in Rapier, rendered images, blob detection) next to the
@@ -182,8 +198,9 @@ struct StereoArgs {
     /// the type -y/+y and the laws global-newton and local-newton.
     #[arg(long, value_enum, default_value_t = SweepMode::Kinematic)]
     mode: SweepMode,
-    /// Physics mode: start points reachable by the arm and in both views.
-    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Physics mode: start points reachable by the arm and in both views
+    /// (1 to 1000).
+    #[arg(long, default_value_t = 24, value_parser = count::<1, 1000>, allow_hyphen_values = true)]
     starts: u64,
     /// Physics mode: the scenario whose cell and loop settings are used.
     #[arg(long)]
@@ -203,15 +220,20 @@ enum SweepMode {
 struct OffsetArgs {
     #[command(flatten)]
     common: CommonArgs,
-    /// Offsets of each believed centre START:STOP:STEP in centimetres.
-    #[arg(long, default_value = "0:20:2", value_parser = parse_offsets)]
+    /// Offsets of each believed centre START:STOP:STEP in centimetres
+    /// within [0, 100], at most 1000 offsets.
+    #[arg(long, default_value = "0:20:2", value_parser = parse_offsets, allow_hyphen_values = true)]
     offsets: Grid,
-    /// Random direction pairs (one per camera) per offset.
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Random direction pairs (one per camera) per offset (1 to 1000).
+    #[arg(long, default_value_t = 8, value_parser = count::<1, 1000>, allow_hyphen_values = true)]
     directions: u64,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo-offset")]
     out: PathBuf,
+    /// Replace the outputs of an earlier run found in the output folder
+    /// (without it, such a folder is refused).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// One `--types` entry.
@@ -225,27 +247,136 @@ fn parse_law(text: &str) -> Result<KimLaw, String> {
     text.parse()
 }
 
-fn parse_positive(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(value) if value.is_finite() && value > 0.0 => Ok(value),
-        _ => Err(format!("'{text}' is not a positive number")),
+/// A whole number in `MIN..=MAX` (clap names the flag around the message).
+pub(crate) fn count<const MIN: u64, const MAX: u64>(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<u64>() {
+        Ok(value) if (MIN..=MAX).contains(&value) => Ok(value),
+        _ => Err(format!("not a whole number from {MIN} to {MAX}")),
     }
+}
+
+/// A seed: any whole number from 0 to 2^64 - 1.
+pub(crate) fn parse_seed(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse::<u64>()
+        .map_err(|_| format!("not a whole number from 0 to {}", u64::MAX))
+}
+
+/// A finite number in `[min, max]`.
+fn number_in(text: &str, min: f64, max: f64, unit: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(value) if value.is_finite() && (min..=max).contains(&value) => Ok(value),
+        _ => Err(format!("not a number from {min} to {max}{unit}")),
+    }
+}
+
+/// The longest RK4 trajectory of the stereo sweeps, in steps (t-max / dt).
+const MAX_STEPS: f64 = 1e6;
+
+fn parse_dt(text: &str) -> Result<f64, String> {
+    number_in(text, 1e-4, 0.1, " s").map_err(|message| {
+        format!(
+            "{message}: the step must be much shorter than the loop's time constant (1 s for the normalised gains)"
+        )
+    })
+}
+
+fn parse_t_max(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 && value <= 3600.0 => Ok(value),
+        _ => Err("not a duration in (0, 3600] s".to_owned()),
+    }
+}
+
+fn parse_vmax(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(value) if value.is_finite() && value > 0.0 && value <= 1000.0 => Ok(value),
+        _ => Err("not a speed in (0, 1000] m/s".to_owned()),
+    }
+}
+
+fn parse_focal(text: &str) -> Result<f64, String> {
+    number_in(text, 1.0, 1e5, " px")
+}
+
+/// The most values an `--angles` or `--offsets` grid may have.
+const MAX_GRID_VALUES: f64 = 1000.0;
+
+fn parse_grid(text: &str, min: f64, max: f64, what: &str) -> Result<Grid, String> {
+    let grid: Grid = text.parse()?;
+    if grid.start < min || grid.stop > max || (what == "angles" && grid.stop >= max) {
+        let interval = if what == "angles" {
+            format!("[{min}, {max}) degrees")
+        } else {
+            format!("[{min}, {max}] cm")
+        };
+        return Err(format!("{what} in '{text}' must lie in {interval}"));
+    }
+    if (grid.stop - grid.start) / grid.step + 1.0 > MAX_GRID_VALUES + 1e-9 {
+        return Err(format!("'{text}' has more than {MAX_GRID_VALUES} {what}"));
+    }
+    Ok(grid)
 }
 
 fn parse_angles(text: &str) -> Result<Grid, String> {
-    let grid: Grid = text.parse()?;
-    if grid.start < 0.0 || grid.stop >= 90.0 {
-        return Err(format!("angles in '{text}' must lie in [0, 90) degrees"));
-    }
-    Ok(grid)
+    parse_grid(text, 0.0, 90.0, "angles")
 }
 
 fn parse_offsets(text: &str) -> Result<Grid, String> {
-    let grid: Grid = text.parse()?;
-    if grid.start < 0.0 || grid.stop > 100.0 {
-        return Err(format!("offsets in '{text}' must lie in [0, 100] cm"));
+    parse_grid(text, 0.0, 100.0, "offsets")
+}
+
+/// An error unless `items` are distinct, naming `flag` and the repeat.
+pub(crate) fn distinct<T: PartialEq + std::fmt::Display>(
+    flag: &str,
+    items: &[T],
+) -> Result<(), String> {
+    for (index, item) in items.iter().enumerate() {
+        if items[..index].contains(item) {
+            return Err(format!("{flag}: '{item}' is given twice"));
+        }
     }
-    Ok(grid)
+    Ok(())
+}
+
+/// Everything any command writes into its `--out` folder: a folder holding
+/// one of them holds another run's outputs (refused without
+/// `--overwrite`, which removes them first). Folders end in `/`.
+const OUTPUTS: &[&str] = &[
+    // run
+    "summary.json",
+    "log.csv",
+    "frames/",
+    "error.png",
+    "image_error.png",
+    "velocities.png",
+    "joints.png",
+    // render
+    "stereo_left.png",
+    "stereo_right.png",
+    "wrist.png",
+    // the sweeps
+    "summary.md",
+    "results.csv",
+    "convergence.png",
+    "outward.png",
+    "offset_results.csv",
+    "offset.png",
+    "physics_results.csv",
+    "physics.png",
+    "success.png",
+    "section4-26.csv",
+    "section4-26.png",
+    "section4-26-planned.csv",
+    "section4-26-planned.png",
+];
+
+/// Claims a command's `--out` folder ([`OutDir::claim`]): created, locked
+/// for the command's duration, refused when it holds another run's
+/// outputs unless `overwrite`. Call it once the inputs are validated; the
+/// claim removes the folder again if the command fails and it is empty.
+pub(crate) fn claim_out(out: &Path, overwrite: bool) -> Result<OutDir, String> {
+    OutDir::claim(out, OUTPUTS, overwrite).map_err(|e| format!("--out {}: {e}", out.display()))
 }
 
 /// The types `--types` names: `default()` when it is not given, the 36
@@ -269,6 +400,18 @@ fn chosen_types(
     }
 }
 
+/// An error unless the `--types` entries are distinct.
+fn distinct_types(choices: &[TypeChoice]) -> Result<(), String> {
+    let named: Vec<String> = choices
+        .iter()
+        .map(|t| match t {
+            TypeChoice::All => "all".to_owned(),
+            TypeChoice::One(t) => t.to_string(),
+        })
+        .collect();
+    distinct("--types", &named)
+}
+
 fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
     if text == "all" {
         Ok(TypeChoice::All)
@@ -279,29 +422,35 @@ fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
 
 /// Runs the command line.
 pub fn main() -> ExitCode {
+    // First thing: a signal from now on is handled (no half-written file).
+    if let Err(message) = cancel::install() {
+        eprintln!("error: {message}");
+        return ExitCode::from(2);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        // Help and version go to stdout with exit code 0, as clap prints them.
-        Err(error) if !error.use_stderr() => error.exit(),
-        // A bad flag or value: one line naming it, exit code 2.
-        Err(error) => {
-            let message = error.to_string();
-            eprintln!(
-                "{}",
-                message.lines().next().unwrap_or("error: invalid arguments")
-            );
+        Err(error) => return parse_error(&error),
+    };
+    if matches!(
+        cli.command,
+        None | Some(Command::Run(_) | Command::Sweep(_))
+    ) {
+        // The work polls the flag: a first signal stops it cleanly.
+        if let Err(message) = CancelFlag::on_ctrl_c() {
+            eprintln!("error: {message}");
             return ExitCode::from(2);
         }
-    };
+    }
     let result = match cli.command {
         None => {
             eprintln!(
-                "servocell: no subcommand given, running the default job: run --out out (the built-in default scenario)"
+                "servocell: no subcommand given, running the default job: run --out out --overwrite (the built-in default scenario)"
             );
             run::run(run::RunArgs {
                 scenario: None,
                 out: PathBuf::from("out"),
                 set: Vec::new(),
+                overwrite: true,
             })
             .map(finish_interrupted)
         }
@@ -325,7 +474,69 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Reports a command line clap rejected; help and version go to stdout
+/// with exit code 0, as clap prints them.
+fn parse_error(error: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if !error.use_stderr() {
+        error.exit()
+    }
+    if matches!(
+        error.kind(),
+        ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        // The command that needs a subcommand, from the words given.
+        let mut command = Cli::command();
+        command.build();
+        let mut path = vec![command.get_name().to_owned()];
+        for word in std::env::args().skip(1) {
+            match command.find_subcommand(&word).cloned() {
+                Some(sub) => {
+                    path.push(sub.get_name().to_owned());
+                    command = sub;
+                }
+                None => break,
+            }
+        }
+        let choices: Vec<&str> = command
+            .get_subcommands()
+            .map(|c| c.get_name())
+            .filter(|name| *name != "help")
+            .collect();
+        let path = path.join(" ");
+        eprintln!(
+            "error: '{path}' needs a subcommand: choose one of {}\n\n{}\nFor more information, try '{path} --help'.",
+            choices.join(", "),
+            command.render_usage()
+        );
+        return ExitCode::from(2);
+    }
+    // A bad flag or value: one line naming it (clap's first paragraph:
+    // what is wrong and, on the lines after, which argument), exit code 2.
+    let message = error.to_string();
+    let first: Vec<&str> = message
+        .lines()
+        .take_while(|line| !line.trim().is_empty() && !line.starts_with("Usage:"))
+        .map(str::trim)
+        .collect();
+    if first.is_empty() {
+        eprintln!("error: invalid arguments");
+    } else {
+        eprintln!("{}", first.join(" "));
+    }
+    ExitCode::from(2)
+}
+
 fn plant_and_task(common: &CommonArgs) -> Result<(PointPlant, StereoSetup), String> {
+    if common.t_max / common.dt > MAX_STEPS {
+        return Err(format!(
+            "--t-max {} / --dt {} is {:.0} RK4 steps per trajectory, more than the {MAX_STEPS:.0} allowed: raise --dt or lower --t-max",
+            common.t_max,
+            common.dt,
+            common.t_max / common.dt
+        ));
+    }
+    distinct("--laws", &common.laws)?;
     let plant = PointPlant {
         dt_s: common.dt,
         t_max_s: common.t_max,
@@ -334,10 +545,6 @@ fn plant_and_task(common: &CommonArgs) -> Result<(PointPlant, StereoSetup), Stri
     let task = StereoSetup::kim_section_v(common.focal)
         .map_err(|e| format!("--focal {}: {e}", common.focal))?;
     Ok((plant, task))
-}
-
-fn prepare_out(out: &Path) -> Result<(), String> {
-    prepare_dir(out).map_err(|e| format!("--out {}: {e}", out.display()))
 }
 
 /// How a command ended when it did not fail: exit code 0, or 130 when
@@ -411,6 +618,7 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
         return sweep_stereo_physics(args);
     }
     let (plant, task) = plant_and_task(&args.common)?;
+    distinct_types(&args.types)?;
     let types = chosen_types(&args.types, MiscalibrationType::representatives);
     let sweep = RotationSweep {
         laws: args.common.laws.clone(),
@@ -424,11 +632,12 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
         plant,
         early_exit: !args.common.no_early_exit,
     };
-    prepare_out(&args.out)?;
+    let _out = claim_out(&args.out, args.overwrite)?;
     let (rows, stats) =
         run_with_progress("sweep stereo", sweep.case_count(), |progress, cancel| {
             sweep.run(&task, progress, cancel)
         })?;
+    cancel::begin_writing_outputs();
     write_rotation_report(&args.out, &sweep, &task, &rows, stats)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     println!(
@@ -442,6 +651,7 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
 
 fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     let (plant, _) = plant_and_task(&args.common)?;
+    distinct_types(&args.types)?;
     let types = chosen_types(&args.types, || vec![MiscalibrationType::OUTWARD]);
     let all_laws = args.common.laws.len() == KimLaw::ALL.len();
     let sweep = PhysicsSweep {
@@ -461,8 +671,8 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     };
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
-    prepare_out(&args.out)?;
     let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
+    let _out = claim_out(&args.out, args.overwrite)?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(
         sweep.run_count() as u64,
@@ -478,6 +688,7 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
         &cancel,
     )?;
     bar.finish_and_clear();
+    cancel::begin_writing_outputs();
     let wall_time_s = started.elapsed().as_secs_f64();
     write_physics_report(&args.out, &sweep, &done.rows, done.skipped, wall_time_s)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
@@ -509,12 +720,13 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
         plant,
         early_exit: !args.common.no_early_exit,
     };
-    prepare_out(&args.out)?;
+    let _out = claim_out(&args.out, args.overwrite)?;
     let (rows, stats) = run_with_progress(
         "sweep stereo-offset",
         sweep.case_count(),
         |progress, cancel| sweep.run(&task, progress, cancel),
     )?;
+    cancel::begin_writing_outputs();
     write_offset_report(&args.out, &sweep, &task, &rows, stats)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     println!(
@@ -529,6 +741,14 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
 fn detect(args: DetectArgs) -> Result<Finish, String> {
     let classes = ColorClass::parse_list(&args.colors.join(","))
         .map_err(|e| format!("--colors {}: {e}", args.colors.join(",")))?;
+    if classes.len() > 32 {
+        return Err(format!(
+            "--colors: {} colours given, at most 32 allowed",
+            classes.len()
+        ));
+    }
+    let names: Vec<&str> = classes.iter().map(|c| c.name.as_str()).collect();
+    distinct("--colors", &names)?;
     let image = load_png(&args.image).map_err(|e| format!("{}: {e}", args.image.display()))?;
     let report = detect_report(
         &RgbaView::from(&image),
@@ -575,12 +795,35 @@ fn inspect(args: InspectArgs) -> Result<Finish, String> {
                 values.len()
             ));
         }
+        if let Some((at, value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(format!(
+                "--joints: value {} ({value}, joint '{}') is not a finite number",
+                at + 1,
+                model.joint(model.configuration_joints[chain[at]]).name
+            ));
+        }
         for (&index, &value) in chain.iter().zip(values) {
             q[index] = value;
         }
     }
     let report = InspectReport::new(&model, tip, &chain, &q).map_err(|e| e.to_string())?;
-    print_json(&report).map(|()| Finish::Done)
+    let mut json = serde_json::to_value(&report).map_err(|e| e.to_string())?;
+    if let Some(object) = json.as_object_mut() {
+        // The URDF's plausibility warnings, each naming its link.
+        let warnings = model
+            .warnings()
+            .iter()
+            .map(|warning| {
+                let mut value = serde_json::to_value(warning).unwrap_or_default();
+                if let Some(fields) = value.as_object_mut() {
+                    fields.insert("message".to_owned(), warning.to_string().into());
+                }
+                value
+            })
+            .collect();
+        object.insert("warnings".to_owned(), serde_json::Value::Array(warnings));
+    }
+    print_json(&json).map(|()| Finish::Done)
 }
 
 fn render(args: RenderArgs) -> Result<Finish, String> {
@@ -591,7 +834,6 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
-    prepare_out(&args.out)?;
     let poses = cell
         .robot
         .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
@@ -609,6 +851,8 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     renderer
         .render(&scene.scene, &mut views.views)
         .map_err(|e| e.to_string())?;
+    // The inputs are good and the frames are drawn: only now the folder.
+    let _out = claim_out(&args.out, args.overwrite)?;
     for id in views.views.ids() {
         let path = args.out.join(format!("{}.png", views.views.name(id)));
         save_png_atomic(views.views.frame(id), &path)

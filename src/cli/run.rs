@@ -4,10 +4,9 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::progress_bar;
+use super::{claim_out, progress_bar};
 
 use servocell::cancel::CancelFlag;
-use servocell::output::prepare_dir;
 use servocell::render::RenderError;
 use servocell::render::Renderer;
 use servocell::runtime::{self, Loop, RunSummary, RuntimeError};
@@ -25,8 +24,13 @@ pub struct RunArgs {
     pub out: PathBuf,
     /// Override a scenario value, e.g. `--set kim.law=global-newton
     /// --set kim.error_angle_deg=10` (dotted keys, TOML values; repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<String>,
+    /// Replace the outputs of an earlier run found in the output folder
+    /// (without it, such a folder is refused: its later frames would mix
+    /// with this run's).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Runs the scenario; `Ok(true)` when Ctrl-C cut it short.
@@ -36,10 +40,13 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
-    prepare_dir(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     let renderer = Renderer::new().map_err(|e| e.to_string())?;
     let looped = Loop::build(scenario.clone(), cell, std::sync::Arc::new(renderer))
         .map_err(|e| e.to_string())?;
+    // The inputs are good and the loop is built: only now the folder, owned
+    // until the run is written (an error on the way removes it again if it
+    // is still empty).
+    let _out = claim_out(&args.out, args.overwrite)?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(
         (scenario.task.duration_s * 1e3).round() as u64,
