@@ -74,17 +74,44 @@ pub fn install() -> Result<(), String> {
         .clone()
 }
 
+/// What a signal does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Action {
+    /// Raise the flag and let the work finish what is under way.
+    Finish,
+    /// The outputs are being written: let them complete.
+    LetWrite,
+    /// Clean up and exit with 130.
+    Quit,
+}
+
+/// What the `count`-th signal does, given whether the outputs are being
+/// written and whether some work polls the flag.
+fn action(count: u32, writing: bool, graceful: bool) -> Action {
+    if writing {
+        Action::LetWrite
+    } else if count == 1 && graceful {
+        Action::Finish
+    } else {
+        Action::Quit
+    }
+}
+
 fn on_signal(state: &Signals) {
     let count = state.count.fetch_add(1, Ordering::SeqCst) + 1;
     state.flag.cancel();
-    if state.writing.load(Ordering::SeqCst) {
-        eprintln!("\ninterrupted: writing the outputs, exiting when they are complete");
-    } else if count == 1 && state.graceful.load(Ordering::SeqCst) {
-        eprintln!(
+    match action(
+        count,
+        state.writing.load(Ordering::SeqCst),
+        state.graceful.load(Ordering::SeqCst),
+    ) {
+        Action::LetWrite => {
+            eprintln!("\ninterrupted: writing the outputs, exiting when they are complete");
+        }
+        Action::Finish => eprintln!(
             "\ninterrupted: finishing the work under way and writing what is done (interrupt again to quit now)"
-        );
-    } else {
-        quit_now();
+        ),
+        Action::Quit => quit_now(),
     }
 }
 
@@ -182,5 +209,39 @@ impl CancelFlag {
     /// Whether the work should stop.
     pub fn is_cancelled(&self) -> bool {
         self.0.load(Ordering::Relaxed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_signal_quits_unless_the_outputs_are_being_written() {
+        assert_eq!(action(1, false, true), Action::Finish);
+        assert_eq!(action(2, false, true), Action::Quit);
+        // Once the outputs are being written, no signal cuts them short.
+        assert_eq!(action(1, true, true), Action::LetWrite);
+        assert_eq!(action(2, true, true), Action::LetWrite);
+        assert_eq!(action(5, true, false), Action::LetWrite);
+        // No work polls the flag yet: quit at once (after the clean-up).
+        assert_eq!(action(1, false, false), Action::Quit);
+    }
+
+    #[test]
+    fn cleanup_guards_unregister_when_dropped() {
+        let path = Path::new("/nonexistent/servocell-cleanup-test");
+        let count = || {
+            cleanups()
+                .lock()
+                .unwrap()
+                .iter()
+                .filter(|(_, c)| matches!(c, Cleanup::File(p) if p == path))
+                .count()
+        };
+        let guard = CleanupGuard::file(path);
+        assert_eq!(count(), 1);
+        drop(guard);
+        assert_eq!(count(), 0);
     }
 }

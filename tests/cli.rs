@@ -329,6 +329,18 @@ fn an_interrupted_sweep_writes_complete_files_that_say_so() {
         "{rows} rows"
     );
     assert!(image::open(out.join("convergence.png")).is_ok());
+    // Cells whose cases did not run say so: never a made-up 0 %.
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    let fig3 = summary
+        .split("Fig. 3")
+        .nth(1)
+        .and_then(|rest| rest.split("\n## ").next())
+        .unwrap();
+    assert!(
+        fig3.contains("not run") || fig3.contains("types)"),
+        "{fig3}"
+    );
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -502,5 +514,567 @@ fn an_interrupted_run_writes_complete_files_that_say_so() {
         last.split(',').count(),
         log.lines().next().unwrap().split(',').count()
     );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+// ---------------------------------------------------------------------------
+// Reliability (issue #12): no panic, abort, hang or half-written file on any
+// input.
+
+/// Runs `args`, expects exit code 2 and one line of stderr containing every
+/// one of `named`; returns the line.
+fn rejected(args: &[&str], named: &[&str]) -> String {
+    let result = servocell(args);
+    let stderr = String::from_utf8_lossy(&result.stderr).to_string();
+    assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+    for name in named {
+        assert!(
+            stderr.contains(name),
+            "{args:?} does not name {name}: {stderr}"
+        );
+    }
+    stderr
+}
+
+/// Every temporary, partial or lock file under `dir`, recursively.
+fn leftovers(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let name = entry.file_name().to_string_lossy().to_string();
+            if path.is_dir() {
+                stack.push(path);
+            } else if name.ends_with(".tmp")
+                || name.ends_with(".partial")
+                || name == ".servocell.lock"
+                || name.contains("write-probe")
+            {
+                found.push(path);
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn count_and_size_flags_are_bounded_naming_the_flag_and_the_range() {
+    let out = scratch("bounds");
+    let o = out.to_str().unwrap();
+    let png = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/img/cell-stereo-left.png");
+    for (args, named) in [
+        (
+            vec!["detect", png, "--repeat", "18446744073709551615"],
+            vec!["--repeat", "1 to 10000"],
+        ),
+        (
+            vec!["sweep", "stereo", "--points", "10000000000", "--out", o],
+            vec!["--points", "1 to 1000000"],
+        ),
+        (
+            vec![
+                "sweep", "stereo", "--mode", "physics", "--starts", "5000", "--out", o,
+            ],
+            vec!["--starts", "1 to 1000"],
+        ),
+        (
+            vec![
+                "sweep",
+                "stereo-offset",
+                "--directions",
+                "100000",
+                "--out",
+                o,
+            ],
+            vec!["--directions", "1 to 1000"],
+        ),
+        (
+            vec!["sweep", "hybrid", "--trials", "1000000000000", "--out", o],
+            vec!["--trials", "1 to 100000"],
+        ),
+        (
+            vec!["sweep", "stereo", "--angles", "0:89:0.001", "--out", o],
+            vec!["--angles", "1000"],
+        ),
+        (
+            vec![
+                "sweep",
+                "stereo-offset",
+                "--offsets",
+                "0:100:0.0001",
+                "--out",
+                o,
+            ],
+            vec!["--offsets", "1000"],
+        ),
+        (
+            vec!["sweep", "stereo", "--focal", "1e12", "--out", o],
+            vec!["--focal", "100000"],
+        ),
+    ] {
+        rejected(&args, &named);
+    }
+    let many_levels: Vec<String> = (0..=200).map(|i| format!("{}", i as f64 / 200.0)).collect();
+    rejected(
+        &[
+            "sweep",
+            "hybrid",
+            "--levels",
+            &many_levels.join(","),
+            "--out",
+            o,
+        ],
+        &["--levels", "100"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn step_and_duration_flags_are_bounded_so_no_sweep_hangs() {
+    let out = scratch("steps");
+    let o = out.to_str().unwrap();
+    for (flags, named) in [
+        (
+            vec!["--dt", "1e-9", "--no-early-exit"],
+            vec!["--dt", "0.0001 to 0.1"],
+        ),
+        (vec!["--t-max", "1e300"], vec!["--t-max", "3600"]),
+        (vec!["--dt", "1000"], vec!["--dt", "much shorter"]),
+        (
+            vec!["--dt", "0.0001", "--t-max", "3600"],
+            vec!["--t-max", "--dt", "RK4 steps"],
+        ),
+        (vec!["--vmax", "inf"], vec!["--vmax"]),
+    ] {
+        let mut args = vec!["sweep", "stereo", "--out", o];
+        args.extend(flags);
+        rejected(&args, &named);
+    }
+    rejected(
+        &["sweep", "hybrid", "--dt", "1e-300", "--out", o],
+        &["--dt"],
+    );
+    assert!(!out.exists());
+    // The largest step allowed still integrates the loops correctly.
+    let result = servocell(&[
+        "sweep", "stereo", "--dt", "0.1", "--points", "20", "--angles", "0:0:1", "--types",
+        "-y/+y", "--out", o,
+    ]);
+    assert_succeeded(&result);
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(csv.matches(",20,20").count(), 4, "{csv}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn negative_values_are_taken_as_values_not_flags() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
+    let result = servocell(&["inspect", urdf, "--joints", "-0.5,0.2,0.3,0.4,0.5,0.6"]);
+    assert_succeeded(&result);
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(report["pose"]["position"][0].is_f64());
+    let out = scratch("negative");
+    let o = out.to_str().unwrap();
+    // Out of range, but read as the flag's value and rejected by it.
+    for (args, flag) in [
+        (
+            vec!["sweep", "stereo", "--angles", "-5:5:1", "--out", o],
+            "--angles",
+        ),
+        (
+            vec!["sweep", "stereo-offset", "--offsets", "-5:5:1", "--out", o],
+            "--offsets",
+        ),
+        (
+            vec!["sweep", "hybrid", "--levels", "-0.5,0.5", "--out", o],
+            "--levels",
+        ),
+        (
+            vec!["sweep", "stereo", "--seed", "-1", "--out", o],
+            "--seed",
+        ),
+        (
+            vec!["sweep", "stereo", "--points", "-3", "--out", o],
+            "--points",
+        ),
+        (
+            vec!["sweep", "hybrid", "--delta-ramp", "-1", "--out", o],
+            "--delta-ramp",
+        ),
+    ] {
+        let line = rejected(&args, &[flag]);
+        assert!(!line.contains("unexpected argument"), "{line}");
+    }
+    assert!(!out.exists());
+}
+
+#[test]
+fn duplicates_and_non_finite_values_are_errors_not_silent_results() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
+    let png = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/img/cell-stereo-left.png");
+    rejected(
+        &["detect", png, "--colors", "red,red"],
+        &["--colors", "red", "twice"],
+    );
+    rejected(
+        &["inspect", urdf, "--joints", "nan,inf,0,0,0,0"],
+        &["--joints", "value 1", "finite"],
+    );
+    rejected(
+        &["inspect", urdf, "--joints", "0,inf,0,0,0,0"],
+        &["--joints", "value 2"],
+    );
+    let out = scratch("duplicates");
+    let o = out.to_str().unwrap();
+    rejected(
+        &[
+            "sweep",
+            "stereo",
+            "--laws",
+            "local-newton,local-newton",
+            "--out",
+            o,
+        ],
+        &["--laws", "twice"],
+    );
+    rejected(
+        &["sweep", "stereo", "--types", "-y/+y,-y/+y", "--out", o],
+        &["--types", "twice"],
+    );
+    rejected(
+        &["sweep", "hybrid", "--levels", "0.5,0.5", "--out", o],
+        &["--levels", "twice"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn every_parse_error_names_its_flag_and_a_bare_sweep_lists_its_subcommands() {
+    let png = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/img/cell-stereo-left.png");
+    rejected(&["detect", png, "--repeat", "-1"], &["--repeat"]);
+    rejected(&["detect", png, "--repeat", "lots"], &["--repeat"]);
+    rejected(&["inspect"], &["URDF"]);
+    let result = servocell(&["sweep"]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("choose one of stereo, stereo-offset, hybrid")
+            && stderr.contains("Usage: servocell sweep"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("Reproduce the papers"), "{stderr}");
+}
+
+#[test]
+fn a_failed_write_leaves_no_temporary_file() {
+    let out = scratch("failed-write");
+    // The plot's name is taken by a folder: the write fails at the end.
+    std::fs::create_dir_all(out.join("convergence.png")).unwrap();
+    let result = servocell(&[
+        "sweep",
+        "stereo",
+        "--points",
+        "3",
+        "--angles",
+        "0:0:1",
+        "--types",
+        "-y/+y",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("convergence.png"), "{stderr}");
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn an_output_folder_belongs_to_one_run() {
+    let out = scratch("own-out");
+    let o = out.to_str().unwrap();
+    let asset = stereo_asset();
+    let run = |duration: &str, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            asset.as_str(),
+            "--out",
+            o,
+            "--set",
+            duration,
+            "--set",
+            "runtime.frame_stride=5",
+        ];
+        args.extend(extra);
+        servocell(&args)
+    };
+    assert_succeeded(&run("task.duration_s=1.0", &[]));
+    assert!(out.join("frames/wrist/000030.png").exists());
+    // Again without --overwrite: refused, naming the outputs and the flag.
+    let result = run("task.duration_s=0.5", &[]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--overwrite") && stderr.contains("summary.json"),
+        "{stderr}"
+    );
+    // With it: the earlier run's later frames are gone.
+    assert_succeeded(&run("task.duration_s=0.5", &["--overwrite"]));
+    assert!(out.join("frames/wrist/000015.png").exists());
+    assert!(!out.join("frames/wrist/000030.png").exists());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let on_disk = std::fs::read_dir(out.join("frames/wrist")).unwrap().count() as u64;
+    assert_eq!(summary["frames_saved"].as_u64(), Some(on_disk));
+    // The same for the other commands.
+    rejected(&["render", "--out", o], &["--out", "--overwrite"]);
+    rejected(
+        &["sweep", "stereo", "--points", "2", "--out", o],
+        &["--out", "--overwrite"],
+    );
+    // A live process's lock is respected; a dead one's is taken over.
+    let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
+    let lock = out.join(".servocell.lock");
+    std::fs::write(&lock, format!("{}\n", holder.id())).unwrap();
+    let line = rejected(
+        &["render", "--out", o, "--overwrite"],
+        &["in use", &holder.id().to_string()],
+    );
+    assert!(line.contains("--out"), "{line}");
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert_succeeded(&servocell(&["render", "--out", o, "--overwrite"]));
+    assert!(out.join("wrist.png").exists() && !out.join("summary.json").exists());
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn a_command_failing_after_its_folder_was_made_leaves_no_empty_folder() {
+    let dir = scratch("bad-mesh");
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/urdf/servocell_arm.urdf"
+    ))
+    .unwrap()
+    .replacen(
+        "<visual>",
+        "<visual><geometry><mesh filename=\"missing/mesh.stl\"/></geometry></visual><visual>",
+        1,
+    );
+    std::fs::write(dir.join("arm.urdf"), urdf).unwrap();
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "[arm]\nurdf = \"arm.urdf\"\n").unwrap();
+    let out = dir.join("out/deeper");
+    for command in ["run", "render"] {
+        let result = servocell(&[
+            command,
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{command}: {stderr}");
+        assert!(!dir.join("out").exists(), "{command} left {out:?}");
+    }
+    // No adapter (a backend not compiled in): found after the folder was
+    // claimed, which is removed again.
+    for args in [
+        vec!["run", "--out", out.to_str().unwrap()],
+        vec!["render", "--out", out.to_str().unwrap()],
+    ] {
+        let result = Command::new(env!("CARGO_BIN_EXE_servocell"))
+            .args(&args)
+            .env("WGPU_BACKEND", "dx12")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("adapter"), "{args:?}: {stderr}");
+        assert!(!dir.join("out").exists(), "{args:?} left {out:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn inspect_lists_the_urdf_warnings_naming_the_link() {
+    let dir = scratch("inspect-warnings");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/urdf/servocell_arm.urdf"
+    ))
+    .unwrap();
+    let good = "<inertia ixx=\"0.0123885\" ixy=\"0\" ixz=\"0\" iyy=\"0.0123885\" iyz=\"0\" izz=\"0.00984375\"/>";
+    assert!(text.contains(good));
+    let bad = "<inertia ixx=\"0.0001\" ixy=\"0\" ixz=\"0\" iyy=\"0.0001\" iyz=\"0\" izz=\"5.0\"/>";
+    let urdf = dir.join("arm.urdf");
+    std::fs::write(&urdf, text.replace(good, bad)).unwrap();
+    let result = servocell(&["inspect", urdf.to_str().unwrap()]);
+    assert_succeeded(&result);
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let warnings = report["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert_eq!(warnings[0]["link"], "shoulder_link");
+    assert!(
+        warnings[0]["message"]
+            .as_str()
+            .unwrap()
+            .contains("shoulder_link")
+    );
+    // The shipped arm is plausible.
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
+    let report: serde_json::Value =
+        serde_json::from_slice(&servocell(&["inspect", shipped]).stdout).unwrap();
+    assert_eq!(report["warnings"], serde_json::json!([]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_records_saturation_and_the_arm_model_in_its_log_and_summary() {
+    let out = scratch("saturation");
+    let result = servocell(&[
+        "run",
+        &stereo_asset(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "task.duration_s=0.3",
+        "--set",
+        "runtime.frame_stride=0",
+    ]);
+    assert_succeeded(&result);
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let header = log.lines().next().unwrap();
+    assert!(header.ends_with(",saturated"), "{header}");
+    let columns = header.split(',').count();
+    for line in log.lines().skip(1) {
+        assert_eq!(line.split(',').count(), columns, "{line}");
+        let cell = line.rsplit(',').next().unwrap();
+        assert!(
+            cell.is_empty() || cell.split(';').all(|j| j.parse::<usize>().is_ok()),
+            "{cell}"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["robot_warnings"], serde_json::json!([]));
+    assert_eq!(summary["inertia_repairs"], serde_json::json!([]));
+    assert_eq!(summary["saturated_rows"].as_array().unwrap().len(), 6);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Starts `servocell ARGS --out OUT` and returns the child.
+fn spawn(args: &[&str], out: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_servocell"))
+        .args(args)
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn signal(child: &std::process::Child, name: &str) {
+    let status = Command::new("kill")
+        .args([format!("-{name}"), child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// A long run with every frame saved.
+const LONG_RUN: [&str; 8] = [
+    "--set",
+    "task.duration_s=120",
+    "--set",
+    "task.settle_s=0",
+    "--set",
+    "runtime.frame_stride=1",
+    "--set",
+    "runtime.mode=lockstep",
+];
+
+#[test]
+fn sigterm_and_sighup_stop_a_run_like_ctrl_c() {
+    for name in ["TERM", "HUP"] {
+        let out = scratch(&format!("sig{name}"));
+        let asset = stereo_asset();
+        let mut args = vec!["run", asset.as_str()];
+        args.extend(LONG_RUN);
+        let child = spawn(&args, &out);
+        std::thread::sleep(std::time::Duration::from_millis(2500));
+        signal(&child, name);
+        let result = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(130), "SIG{name}: {stderr}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["interrupted"], true, "SIG{name}");
+        assert!(
+            leftovers(&out).is_empty(),
+            "SIG{name}: {:?}",
+            leftovers(&out)
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
+#[test]
+fn an_early_or_repeated_interrupt_leaves_no_partial_file() {
+    let asset = stereo_asset();
+    let mut args = vec!["run", asset.as_str()];
+    args.extend(LONG_RUN);
+    // Early: the handler is installed first thing in main, so the run
+    // stops at its first cycle and writes a complete summary (or,
+    // signalled before the command was parsed, writes nothing). A signal
+    // before main runs at all cannot be caught.
+    for millis in [30, 80] {
+        let out = scratch(&format!("early-{millis}"));
+        let child = spawn(&args, &out);
+        std::thread::sleep(std::time::Duration::from_millis(millis));
+        signal(&child, "INT");
+        let result = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(130), "{millis} ms: {stderr}");
+        if out.join("summary.json").exists() {
+            let summary: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                    .unwrap();
+            assert_eq!(summary["interrupted"], true);
+        }
+        assert!(
+            leftovers(&out).is_empty(),
+            "{millis} ms: {:?}",
+            leftovers(&out)
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    // A burst of interrupts: whatever the second one lands on (the work,
+    // or the outputs being written), no temporary file stays and what was
+    // written is complete.
+    let out = scratch("burst");
+    let child = spawn(&args, &out);
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    for _ in 0..10 {
+        signal(&child, "INT");
+        std::thread::sleep(std::time::Duration::from_millis(15));
+    }
+    let result = child.wait_with_output().unwrap();
+    assert_eq!(result.status.code(), Some(130));
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    if out.join("summary.json").exists() {
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap();
+        let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+        assert!(log.ends_with('\n'));
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

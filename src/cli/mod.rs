@@ -671,8 +671,8 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     };
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
-    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
     let _out = claim_out(&args.out, args.overwrite)?;
+    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(
         sweep.run_count() as u64,
@@ -834,6 +834,9 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
+    // The scenario is good: the folder is claimed (and removed again if
+    // the rendering fails while it is still empty).
+    let _out = claim_out(&args.out, args.overwrite)?;
     let poses = cell
         .robot
         .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
@@ -851,8 +854,6 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     renderer
         .render(&scene.scene, &mut views.views)
         .map_err(|e| e.to_string())?;
-    // The inputs are good and the frames are drawn: only now the folder.
-    let _out = claim_out(&args.out, args.overwrite)?;
     for id in views.views.ids() {
         let path = args.out.join(format!("{}.png", views.views.name(id)));
         save_png_atomic(views.views.frame(id), &path)

@@ -40,13 +40,13 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
+    // The scenario is good: the folder is claimed, owned until the run is
+    // written (an error on the way, such as no adapter or a physics error,
+    // removes it again if it is still empty).
+    let _out = claim_out(&args.out, args.overwrite)?;
     let renderer = Renderer::new().map_err(|e| e.to_string())?;
     let looped = Loop::build(scenario.clone(), cell, std::sync::Arc::new(renderer))
         .map_err(|e| e.to_string())?;
-    // The inputs are good and the loop is built: only now the folder, owned
-    // until the run is written (an error on the way removes it again if it
-    // is still empty).
-    let _out = claim_out(&args.out, args.overwrite)?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(
         (scenario.task.duration_s * 1e3).round() as u64,

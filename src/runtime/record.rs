@@ -546,3 +546,57 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
         ),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    fn row(t_s: f64) -> Row {
+        let state = ArmState {
+            t_s,
+            q: DVector::zeros(3),
+            q_dot: DVector::zeros(3),
+            world_from_link: Vec::new(),
+        };
+        Row::new(
+            &state,
+            Delivery::Delivered,
+            TrueError {
+                position_m: 0.1,
+                rotation_rad: 0.0,
+            },
+        )
+    }
+
+    #[test]
+    fn log_csv_lists_the_saturated_joints_of_every_row() {
+        let rows = vec![
+            row(0.0).with_saturated(vec![]),
+            row(0.1).with_saturated(vec![0, 2]),
+            row(0.2).with_saturated(vec![2]),
+        ];
+        let csv = log_csv(&rows);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert!(lines[0].ends_with(",cmd2,saturated"), "{}", lines[0]);
+        let last = |line: &str| line.rsplit(',').next().unwrap().to_owned();
+        assert_eq!(last(lines[1]), "");
+        assert_eq!(last(lines[2]), "0;2");
+        assert_eq!(last(lines[3]), "2");
+        for line in &lines {
+            assert_eq!(line.split(',').count(), lines[0].split(',').count());
+        }
+        assert_eq!(saturated_rows(&rows), Some(vec![1, 0, 2]));
+        // Not recorded: `n/a` in the log, `null` in the summary.
+        let unrecorded = vec![row(0.0)];
+        assert!(
+            log_csv(&unrecorded)
+                .lines()
+                .nth(1)
+                .unwrap()
+                .ends_with(",n/a")
+        );
+        assert_eq!(saturated_rows(&unrecorded), None);
+        assert_eq!(saturated_rows(&[]), None);
+    }
+}
