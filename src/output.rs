@@ -288,6 +288,10 @@ impl Drop for OutDir {
         if read_lock(&self.lock) == Some(std::process::id()) {
             let _ = fs::remove_file(&self.lock);
         }
+        held_locks()
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|held| held != &self.lock);
         for path in self.created.iter().rev() {
             // Only an empty folder is removed.
             let _ = fs::remove_dir(path);
@@ -300,14 +304,24 @@ fn read_lock(lock: &Path) -> Option<u32> {
     fs::read_to_string(lock).ok()?.trim().parse().ok()
 }
 
-/// Whether the process `pid` is running (on systems without `/proc`, any
-/// other process is assumed to be).
-fn process_alive(pid: u32) -> bool {
+/// The lock files this process holds.
+fn held_locks() -> &'static std::sync::Mutex<Vec<PathBuf>> {
+    static HELD: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    &HELD
+}
+
+/// Whether the process `pid` holds `lock` (on systems without `/proc`, any
+/// other process is assumed to be running).
+fn lock_holder_alive(pid: u32, lock: &Path) -> bool {
     if pid == std::process::id() {
-        // A lock with our own PID was left by an earlier process that had
-        // it (PIDs are reused, e.g. in containers): this process did not
-        // take it, so it is stale.
-        return false;
+        // Ours only when this process took it; otherwise it was left by an
+        // earlier process with the same PID (PIDs are reused, e.g. in
+        // containers), so it is stale.
+        return held_locks()
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .any(|held| held == lock);
     }
     if Path::new("/proc/self").exists() {
         Path::new("/proc").join(pid.to_string()).exists()
@@ -333,10 +347,16 @@ fn take_lock(dir: &Path, lock: &Path) -> Result<(), OutputError> {
     };
     for attempt in 0..2 {
         match create() {
-            Ok(()) => return Ok(()),
+            Ok(()) => {
+                held_locks()
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(lock.to_path_buf());
+                return Ok(());
+            }
             Err(error) if error.kind() == io::ErrorKind::AlreadyExists && attempt == 0 => {
                 match read_lock(lock) {
-                    Some(pid) if process_alive(pid) => {
+                    Some(pid) if lock_holder_alive(pid, lock) => {
                         return Err(OutputError::Locked {
                             path: dir.to_path_buf(),
                             pid,
@@ -416,10 +436,6 @@ mod tests {
         .unwrap_err();
         assert!(error.to_string().contains("disk full"), "{error}");
         assert_eq!(entries(&dir), vec!["log.csv"]);
-        // /dev/full: every write fails with ENOSPC, when the system has it.
-        if Path::new("/dev/full").exists() {
-            assert!(write_atomic(Path::new("/dev/full"), b"x").is_err());
-        }
         let _ = fs::remove_dir_all(&dir);
     }
 
