@@ -760,12 +760,19 @@ fn a_case_file_round_trips_to_identical_results() {
             .iter()
             .filter(|r| r.law == row.law && r.level == row.level && r.run.outcome.success())
             .count();
-        assert_eq!(replayed_success, row.counts.success, "{} at {}", row.law, row.level);
+        assert_eq!(
+            replayed_success, row.counts.success,
+            "{} at {}",
+            row.law, row.level
+        );
     }
     // A bad file names the line and the field.
     let broken = text.replacen("\"depth_scale\":", "\"depth_scal\":", 1);
     let error = parse_cases(&broken).unwrap_err();
-    assert!(error.starts_with("line 2:") && error.contains("depth_scal"), "{error}");
+    assert!(
+        error.starts_with("line 2:") && error.contains("depth_scal"),
+        "{error}"
+    );
     let error = parse_cases("{\"format\": \"other\"}\n").unwrap_err();
     assert!(error.starts_with("line 1"), "{error}");
 }

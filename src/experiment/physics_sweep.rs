@@ -123,6 +123,7 @@ impl PhysicsSweep {
                 q: DVector::from_vec(q.clone()),
                 q_dot: DVector::zeros(dof),
                 world_from_link: world_from_link(&q)?,
+                saturated: Vec::new(),
             };
             let capture = camera
                 .capture(cell, state, None)

@@ -72,6 +72,9 @@ pub struct ArmState {
     pub q_dot: DVector<f64>,
     /// `world_from_link` of every link.
     pub world_from_link: Vec<Pose>,
+    /// The joints whose motor was saturated at its effort limit in the
+    /// last physics step.
+    pub saturated: Vec<usize>,
 }
 
 /// One frame set: what every camera saw at `state`.
@@ -330,8 +333,7 @@ fn run_lockstep(
             frames.offer(&looped.camera, &capture, true);
             let (delivery, delivered) = looped.faults.deliver(capture);
             let true_error = looped.convergence.true_error(&state.world_from_link);
-            let mut row = Row::new(&state, delivery, true_error)
-                .with_saturated(looped.physics.saturated_joints());
+            let mut row = Row::new(&state, delivery, true_error);
             if let Some(delivered) = delivered {
                 let image_available = Instant::now();
                 let output = looped.cycle(&delivered, &state, &mut timings)?;

@@ -205,6 +205,7 @@ fn pace_physics(
                 q: physics.joint_positions(),
                 q_dot: physics.joint_velocities(),
                 world_from_link: physics.link_poses(),
+                saturated: physics.saturated_joints(),
             };
             let true_error = convergence.true_error(&state.world_from_link);
             let within = convergence.within_tolerance(&true_error);

@@ -56,8 +56,8 @@ pub struct Row {
     pub command: Vec<f64>,
     /// The configuration indices of the joints whose actuator was
     /// saturated at its effort limit during the last physics step before
-    /// the row (`None` when the loop did not record it).
-    pub saturated: Option<Vec<usize>>,
+    /// the row.
+    pub saturated: Vec<usize>,
 }
 
 impl Row {
@@ -78,28 +78,18 @@ impl Row {
             q: state.q.iter().copied().collect(),
             q_dot: state.q_dot.iter().copied().collect(),
             command: vec![f64::NAN; dof],
-            saturated: None,
+            saturated: state.saturated.clone(),
         }
-    }
-
-    /// The row with the joints saturated at their effort limit at its
-    /// time ([`crate::physics::ArmSimulation::saturated_joints`]).
-    pub fn with_saturated(mut self, joints: Vec<usize>) -> Self {
-        self.saturated = Some(joints);
-        self
     }
 
     /// The `saturated` column: the saturated joints' indices joined by
-    /// `;`, empty when none, `n/a` when not recorded.
+    /// `;`, empty when none.
     fn saturated_cell(&self) -> String {
-        match &self.saturated {
-            Some(joints) => joints
-                .iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(";"),
-            None => "n/a".to_owned(),
-        }
+        self.saturated
+            .iter()
+            .map(usize::to_string)
+            .collect::<Vec<_>>()
+            .join(";")
     }
 
     /// Adds what the control stage did.
@@ -286,9 +276,8 @@ pub struct RunSummary {
     /// (`physics.repair_inertia`), and with what.
     pub inertia_repairs: Vec<InertiaRepair>,
     /// Per joint (configuration order), the number of rows of `log.csv`
-    /// at which its actuator was saturated at its effort limit (`null`
-    /// when the loop did not record saturation).
-    pub saturated_rows: Option<Vec<usize>>,
+    /// at which its actuator was saturated at its effort limit.
+    pub saturated_rows: Vec<usize>,
     /// The scenario exactly as run.
     pub scenario: Scenario,
 }
@@ -366,21 +355,18 @@ impl RunSummary {
     }
 }
 
-/// Per joint, the rows with that joint saturated; `None` when no row
-/// recorded saturation.
-fn saturated_rows(rows: &[Row]) -> Option<Vec<usize>> {
-    let dof = rows.first()?.q.len();
+/// Per joint, the rows with that joint saturated.
+fn saturated_rows(rows: &[Row]) -> Vec<usize> {
+    let dof = rows.first().map_or(0, |row| row.q.len());
     let mut counts = vec![0; dof];
-    let mut recorded = false;
-    for joints in rows.iter().filter_map(|row| row.saturated.as_ref()) {
-        recorded = true;
-        for &joint in joints {
+    for row in rows {
+        for &joint in &row.saturated {
             if let Some(count) = counts.get_mut(joint) {
                 *count += 1;
             }
         }
     }
-    recorded.then_some(counts)
+    counts
 }
 
 /// `log.csv`: one row per camera cycle.
@@ -552,12 +538,13 @@ mod tests {
     use super::*;
     use nalgebra::DVector;
 
-    fn row(t_s: f64) -> Row {
+    fn row(t_s: f64, saturated: Vec<usize>) -> Row {
         let state = ArmState {
             t_s,
             q: DVector::zeros(3),
             q_dot: DVector::zeros(3),
             world_from_link: Vec::new(),
+            saturated,
         };
         Row::new(
             &state,
@@ -571,11 +558,7 @@ mod tests {
 
     #[test]
     fn log_csv_lists_the_saturated_joints_of_every_row() {
-        let rows = vec![
-            row(0.0).with_saturated(vec![]),
-            row(0.1).with_saturated(vec![0, 2]),
-            row(0.2).with_saturated(vec![2]),
-        ];
+        let rows = vec![row(0.0, vec![]), row(0.1, vec![0, 2]), row(0.2, vec![2])];
         let csv = log_csv(&rows);
         let lines: Vec<&str> = csv.lines().collect();
         assert!(lines[0].ends_with(",cmd2,saturated"), "{}", lines[0]);
@@ -586,17 +569,7 @@ mod tests {
         for line in &lines {
             assert_eq!(line.split(',').count(), lines[0].split(',').count());
         }
-        assert_eq!(saturated_rows(&rows), Some(vec![1, 0, 2]));
-        // Not recorded: `n/a` in the log, `null` in the summary.
-        let unrecorded = vec![row(0.0)];
-        assert!(
-            log_csv(&unrecorded)
-                .lines()
-                .nth(1)
-                .unwrap()
-                .ends_with(",n/a")
-        );
-        assert_eq!(saturated_rows(&unrecorded), None);
-        assert_eq!(saturated_rows(&[]), None);
+        assert_eq!(saturated_rows(&rows), vec![1, 0, 2]);
+        assert_eq!(saturated_rows(&[]), Vec::<usize>::new());
     }
 }

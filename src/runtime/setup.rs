@@ -202,6 +202,7 @@ impl Loop {
             q: self.physics.joint_positions(),
             q_dot: self.physics.joint_velocities(),
             world_from_link: self.physics.link_poses(),
+            saturated: self.physics.saturated_joints(),
         }
     }
 
