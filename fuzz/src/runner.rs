@@ -1,0 +1,178 @@
+//! Running one case: the servocell binary as a child process in the case's
+//! folder, with a wall-clock timeout, and the verdict on what it did.
+
+use std::io::Read;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// What is kept of each of the child's streams.
+const KEEP_BYTES: usize = 1 << 20;
+
+pub struct Outcome {
+    /// The exit code, or `None` when a signal ended the child.
+    pub code: Option<i32>,
+    pub signal: Option<i32>,
+    pub timed_out: bool,
+    pub stderr: String,
+    pub elapsed: Duration,
+    /// Temporary files left in the output folder.
+    pub leftovers: Vec<String>,
+}
+
+/// Reads a stream to its end on a thread (so a chatty child never blocks
+/// on a full pipe), keeping the first [`KEEP_BYTES`].
+fn drain(mut stream: impl Read + Send + 'static) -> std::thread::JoinHandle<Vec<u8>> {
+    std::thread::spawn(move || {
+        let mut kept = Vec::new();
+        let mut buf = [0u8; 65536];
+        while let Ok(n) = stream.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            let room = KEEP_BYTES.saturating_sub(kept.len());
+            kept.extend_from_slice(&buf[..n.min(room)]);
+        }
+        kept
+    })
+}
+
+pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeout: Duration) -> Outcome {
+    let start = Instant::now();
+    let mut child = match Command::new(bin)
+        .args(args)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+    {
+        Ok(child) => child,
+        Err(e) => {
+            eprintln!("fuzz: cannot start {}: {e}", bin.display());
+            std::process::exit(3);
+        }
+    };
+    let out = drain(child.stdout.take().unwrap());
+    let err = drain(child.stderr.take().unwrap());
+    let mut timed_out = false;
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if start.elapsed() >= timeout => {
+                timed_out = true;
+                let _ = child.kill();
+                break child.wait().expect("wait after kill");
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(3)),
+            Err(e) => {
+                eprintln!("fuzz: wait failed: {e}");
+                std::process::exit(3);
+            }
+        }
+    };
+    let elapsed = start.elapsed();
+    let _ = out.join();
+    let stderr = String::from_utf8_lossy(&err.join().unwrap_or_default()).into_owned();
+    use std::os::unix::process::ExitStatusExt;
+    let mut leftovers = Vec::new();
+    if let Some(o) = out_dir {
+        scan_leftovers(&dir.join(o), &mut leftovers);
+    }
+    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers }
+}
+
+/// `*.partial` and `.*.tmp` files (the temporaries of atomic writes) and
+/// the write probe of the output folder, anywhere under `dir`.
+fn scan_leftovers(dir: &Path, found: &mut Vec<String>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            scan_leftovers(&path, found);
+        } else if name.ends_with(".partial")
+            || (name.starts_with('.') && name.ends_with(".tmp"))
+            || name == ".servocell-write-probe"
+        {
+            found.push(name);
+        }
+    }
+}
+
+impl Outcome {
+    /// `None` for a clean outcome (exit 0 or 2, or 130 as for Ctrl-C),
+    /// else the failure's class: a short stable signature used to group
+    /// failures, e.g. `panic src/robot/urdf.rs:120`.
+    pub fn failure(&self) -> Option<String> {
+        if self.timed_out {
+            return Some("timeout".into());
+        }
+        if self.stderr.contains("stack overflow") || self.stderr.contains("has overflowed its stack") {
+            return Some("stack overflow".into());
+        }
+        if let Some(location) = panic_location(&self.stderr) {
+            return Some(format!("panic {location}"));
+        }
+        if self.stderr.contains("panicked") {
+            return Some("panic".into());
+        }
+        match (self.code, self.signal) {
+            (_, Some(signal)) => return Some(format!("signal {signal}")),
+            (Some(101), _) => return Some("exit 101".into()),
+            (Some(0 | 2 | 130), _) => {}
+            (Some(code), _) => return Some(format!("exit {code}")),
+            (None, None) => return Some("no exit status".into()),
+        }
+        if !self.leftovers.is_empty() {
+            let mut kinds: Vec<&str> = self
+                .leftovers
+                .iter()
+                .map(|n| if n.ends_with(".partial") { "*.partial" } else if n.ends_with(".tmp") { ".*.tmp" } else { "write probe" })
+                .collect();
+            kinds.sort();
+            kinds.dedup();
+            return Some(format!("leftover {}", kinds.join(" ")));
+        }
+        None
+    }
+
+    /// One line about what the child did.
+    pub fn describe(&self) -> String {
+        let status = match (self.code, self.signal) {
+            _ if self.timed_out => format!("killed after {:.1} s", self.elapsed.as_secs_f64()),
+            (_, Some(s)) => format!("signal {s}"),
+            (Some(c), _) => format!("exit {c}"),
+            _ => "?".into(),
+        };
+        let line = self
+            .stderr
+            .lines()
+            .find(|l| l.contains("panicked") || l.contains("overflow") || l.starts_with("error"))
+            .or_else(|| self.stderr.lines().next())
+            .unwrap_or("");
+        let mut line: String = line.chars().take(200).collect();
+        if let Some(msg) = self.stderr.lines().skip_while(|l| !l.contains("panicked")).nth(1) {
+            line.push_str(" | ");
+            line.extend(msg.chars().take(160));
+        }
+        if !self.leftovers.is_empty() {
+            line = format!("left {} | {line}", self.leftovers.join(" "));
+        }
+        format!("{status}: {line}")
+    }
+}
+
+/// `FILE:LINE` of a Rust panic message (`thread 'main' panicked at
+/// FILE:LINE:COL:`), without the column so one bug is one class.
+fn panic_location(stderr: &str) -> Option<String> {
+    let rest = stderr.split("panicked at ").nth(1)?;
+    let loc = rest.split_whitespace().next()?.trim_end_matches(':');
+    let mut parts: Vec<&str> = loc.rsplitn(3, ':').collect();
+    parts.reverse();
+    match parts.as_slice() {
+        [file, line, _col] => Some(format!("{file}:{line}")),
+        _ => Some(loc.to_owned()),
+    }
+}
