@@ -298,16 +298,37 @@ fn main() -> ExitCode {
     );
     let mut inputs = 0u64;
     let mut failures = 0u64;
+    let mut skipped = 0u64;
     let mut classes: BTreeMap<String, (u64, u64, String)> = BTreeMap::new();
     let mut per_target: BTreeMap<&str, (u64, u64, u64)> = BTreeMap::new(); // inputs, exit 0, exit 2
     let mut last_report = Instant::now();
     let mut index = first;
     while index < last && (o.case.is_some() || start.elapsed() < budget) {
         let target = o.targets[(index % o.targets.len() as u64) as usize];
-        let case = generate(o.seed, index, target, &seeds);
+        // a panic here is a bug of the harness, not of servocell: say which
+        // case and go on
+        let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| generate(o.seed, index, target, &seeds)));
+        let Ok(case) = generated else {
+            println!("fuzz: case {index} [{}] skipped: the generator panicked (a harness bug)", target.name());
+            skipped += 1;
+            index += 1;
+            continue;
+        };
         let dir = base.join(format!("case-{index}"));
         write_case(&dir, &case.files);
+        if o.case.is_some() {
+            let quoted: Vec<String> = case.args.iter().map(|a| shell_quote(a)).collect();
+            let files: Vec<String> = case.files.iter().map(|(n, b)| format!("{n} ({} bytes)", b.len())).collect();
+            println!("case {index} [{}]: files {} | servocell {}", target.name(), files.join(", "), quoted.join(" "));
+        }
         let outcome = runner::run(&o.bin, &dir, &case.args, case.out_dir.as_deref(), o.timeout);
+        if let Some(e) = &outcome.spawn_error {
+            println!("fuzz: case {index} [{}] skipped: cannot start the child: {e}", target.name());
+            skipped += 1;
+            let _ = std::fs::remove_dir_all(&dir);
+            index += 1;
+            continue;
+        }
         inputs += 1;
         let t = per_target.entry(target.name()).or_default();
         t.0 += 1;
@@ -315,11 +336,6 @@ fn main() -> ExitCode {
             Some(0) => t.1 += 1,
             Some(2) => t.2 += 1,
             _ => {}
-        }
-        if o.case.is_some() {
-            let quoted: Vec<String> = case.args.iter().map(|a| shell_quote(a)).collect();
-            let files: Vec<String> = case.files.iter().map(|(n, b)| format!("{n} ({} bytes)", b.len())).collect();
-            println!("case {index} [{}]: files {} | servocell {}", target.name(), files.join(", "), quoted.join(" "));
         }
         if o.verbose || o.case.is_some() {
             println!("case {index} [{}] {:.2} s {}", target.name(), outcome.elapsed.as_secs_f64(), outcome.describe());
@@ -353,6 +369,9 @@ fn main() -> ExitCode {
     }
     for (class, (count, first_case, dir)) in &classes {
         println!("fuzz: class {class}: {count} failures, first case {first_case} ({dir})");
+    }
+    if skipped > 0 {
+        println!("fuzz: {skipped} cases skipped (the child could not be started)");
     }
     println!("fuzz: {inputs} inputs, {failures} failures");
     if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }

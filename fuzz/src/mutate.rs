@@ -258,8 +258,13 @@ pub fn replace_number(g: &mut Gen, text: &mut String) -> bool {
         return false;
     }
     let (a, b) = *g.pick(&spans);
-    let new = if g.chance(0.75) {
+    let new = if g.chance(0.6) {
         g.pick(EDGE_NUMBERS).to_string()
+    } else if g.chance(0.5) {
+        // a nearby value, usually still in range: reaches the run itself
+        let old: f64 = text[a..b].parse().unwrap_or(1.0);
+        let value = old * g.f64_in(-3.0, 3.0) + g.f64_in(-0.1, 0.1);
+        if text[a..b].contains(['.', 'e']) { format!("{value:?}") } else { format!("{}", value.round() as i64) }
     } else {
         let old: f64 = text[a..b].parse().unwrap_or(1.0);
         let factor = *g.pick(&[-1.0, 10.0, 0.1, 1e6, 1e-6, 1.0000001, 0.0]);

@@ -219,6 +219,11 @@ fn fix_crc(bytes: &mut [u8], at: usize, len: usize) {
 }
 
 fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
+    if bytes.len() <= 8 {
+        // an earlier mutation left the signature or less
+        mutate::mutate_bytes(g, bytes);
+        return;
+    }
     let list = chunks(bytes);
     match g.below(9) {
         // declared dimensions: zero, huge, mismatched; CRC fixed so the
@@ -282,7 +287,7 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
             bytes[at..at + 4].copy_from_slice(&len.to_be_bytes());
         }
         7 => {
-            let n = 8 + g.below(bytes.len() - 7);
+            let n = 8 + g.below(bytes.len() - 8);
             bytes.truncate(n);
         }
         _ => mutate::mutate_bytes(g, bytes),

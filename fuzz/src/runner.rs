@@ -18,6 +18,8 @@ pub struct Outcome {
     pub elapsed: Duration,
     /// Temporary files left in the output folder.
     pub leftovers: Vec<String>,
+    /// The child could not be started (the case is skipped, not failed).
+    pub spawn_error: Option<String>,
 }
 
 /// Reads a stream to its end on a thread (so a chatty child never blocks
@@ -49,6 +51,19 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
         .spawn()
     {
         Ok(child) => child,
+        // a generator bug (e.g. an argument over the kernel's 128 KiB
+        // limit), not a finding: the harness says so and goes on
+        Err(e) if bin.exists() => {
+            return Outcome {
+                code: None,
+                signal: None,
+                timed_out: false,
+                stderr: String::new(),
+                elapsed: start.elapsed(),
+                leftovers: Vec::new(),
+                spawn_error: Some(e.to_string()),
+            };
+        }
         Err(e) => {
             eprintln!("fuzz: cannot start {}: {e}", bin.display());
             std::process::exit(3);
@@ -80,7 +95,7 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
     if let Some(o) = out_dir {
         scan_leftovers(&dir.join(o), &mut leftovers);
     }
-    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers }
+    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers, spawn_error: None }
 }
 
 /// `*.partial` and `.*.tmp` files (the temporaries of atomic writes) and
@@ -106,6 +121,9 @@ impl Outcome {
     /// else the failure's class: a short stable signature used to group
     /// failures, e.g. `panic src/robot/urdf.rs:120`.
     pub fn failure(&self) -> Option<String> {
+        if self.spawn_error.is_some() {
+            return None;
+        }
         if self.timed_out {
             return Some("timeout".into());
         }

@@ -255,18 +255,24 @@ fn assignment(g: &mut Gen, seeds: &Seeds) -> String {
         6 => g.pick(mutate::DICTIONARY).to_string(),
         7 => mutate::garbage_text(g, 20),
         8 => {
-            // nesting, within the 128 KiB limit of one argument
-            let depth = (*g.skewed(mutate::DEPTHS)).min(30000);
+            // nesting, within the 128 KiB limit of one argument (6 bytes a level at most)
+            let depth = (*g.skewed(mutate::DEPTHS)).min(20000);
             mutate::deep_toml_value(g, depth)
         }
         _ => g
             .pick(&["", " ", "=", "==", "1=2", "[", "]", "{", "\"", "'''", "1 2", "[1,", "\n", "x\ny = 2", "# c"])
             .to_string(),
     };
-    match g.below(12) {
-        0 => key, // no `=` at all
+    let assignment = match g.below(12) {
+        0 => key.clone(), // no `=` at all
         1 => format!("{key}={value}={value}"),
         2 => format!("{key} = {value}"),
         _ => format!("{key}={value}"),
+    };
+    // one argument may not pass the kernel's 128 KiB
+    match assignment.len() {
+        0..=120_000 => assignment,
+        _ if key.len() + value.len() < 120_000 => format!("{key}={value}"),
+        _ => format!("a={value}"),
     }
 }
