@@ -41,8 +41,9 @@
 //! A case FAILS if the child is killed by a signal, exits with 101 (a Rust
 //! panic) or any code other than 0, 2 and 130, prints `panicked` or `stack
 //! overflow` on stderr, runs past `--timeout` (default 20 s; it is then
-//! killed), or leaves `*.partial`, `.*.tmp` or the write probe in its
-//! `--out` folder. Each failure prints one line (`FAIL case I [target]
+//! killed), leaves `*.partial`, `.*.tmp` or the write probe in its
+//! `--out` folder, or exits with 2 (a clean error) having written files
+//! there (the README: "nothing is written"). Each failure prints one line (`FAIL case I [target]
 //! class: ...`) and is saved under `--corpus-out` (default
 //! `$TMPDIR/servocell-fuzz-failures`) as `CLASS/seed-S-case-I/`: the input
 //! files, `cmd.sh` (run it with `SERVOCELL=path/to/servocell`), `args.nul`,

@@ -18,6 +18,9 @@ pub struct Outcome {
     pub elapsed: Duration,
     /// Temporary files left in the output folder.
     pub leftovers: Vec<String>,
+    /// How many files the output folder holds (the README: on a clean
+    /// error "nothing is written").
+    pub out_files: usize,
     /// The child could not be started (the case is skipped, not failed).
     pub spawn_error: Option<String>,
 }
@@ -61,6 +64,7 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
                 stderr: String::new(),
                 elapsed: start.elapsed(),
                 leftovers: Vec::new(),
+                out_files: 0,
                 spawn_error: Some(e.to_string()),
             };
         }
@@ -92,22 +96,27 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
     let stderr = String::from_utf8_lossy(&err.join().unwrap_or_default()).into_owned();
     use std::os::unix::process::ExitStatusExt;
     let mut leftovers = Vec::new();
+    let mut out_files = 0;
     if let Some(o) = out_dir {
-        scan_leftovers(&dir.join(o), &mut leftovers);
+        scan_leftovers(&dir.join(o), &mut leftovers, &mut out_files);
     }
-    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers, spawn_error: None }
+    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers, out_files, spawn_error: None }
 }
 
 /// `*.partial` and `.*.tmp` files (the temporaries of atomic writes) and
-/// the write probe of the output folder, anywhere under `dir`.
-fn scan_leftovers(dir: &Path, found: &mut Vec<String>) {
+/// the write probe of the output folder, anywhere under `dir`; `files`
+/// counts every file.
+fn scan_leftovers(dir: &Path, found: &mut Vec<String>, files: &mut usize) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
         if entry.file_type().is_ok_and(|t| t.is_dir()) {
-            scan_leftovers(&path, found);
-        } else if name.ends_with(".partial")
+            scan_leftovers(&path, found, files);
+            continue;
+        }
+        *files += 1;
+        if name.ends_with(".partial")
             || (name.starts_with('.') && name.ends_with(".tmp"))
             || name == ".servocell-write-probe"
         {
@@ -153,6 +162,9 @@ impl Outcome {
             kinds.dedup();
             return Some(format!("leftover {}", kinds.join(" ")));
         }
+        if self.code == Some(2) && self.out_files > 0 {
+            return Some("output written on exit 2".into());
+        }
         None
     }
 
@@ -186,7 +198,14 @@ impl Outcome {
 /// FILE:LINE:COL:`), without the column so one bug is one class.
 fn panic_location(stderr: &str) -> Option<String> {
     let rest = stderr.split("panicked at ").nth(1)?;
-    let loc = rest.split_whitespace().next()?.trim_end_matches(':');
+    let mut loc = rest.split_whitespace().next()?.trim_end_matches(':');
+    // std's and dependencies' paths without the toolchain hash and registry
+    if let Some(at) = loc.find("/library/") {
+        loc = &loc[at + "/library/".len()..];
+    } else if let Some(at) = loc.find("/registry/src/") {
+        let tail = &loc[at + "/registry/src/".len()..];
+        loc = tail.split_once('/').map_or(tail, |(_, crate_path)| crate_path);
+    }
     let mut parts: Vec<&str> = loc.rsplitn(3, ':').collect();
     parts.reverse();
     match parts.as_slice() {

@@ -246,10 +246,16 @@ fn assignment(g: &mut Gen, seeds: &Seeds) -> String {
             .pick(&["", ".", "..", "a", "task", "arm", "☃", "é.ü", "a b", "a=b", "#", "\"task\".duration_s", "task.\"duration_s\"", "name.x", "seed.x"])
             .to_string(),
         _ => {
-            let depth = *g.skewed(&[2usize, 10, 100, 1000, 20000]);
-            vec!["a"; depth].join(".")
+            // deep dotted keys, up to what fits in one argument
+            let depth = *g.skewed(&[2usize, 10, 100, 1000, 20000, 40000, 59000]);
+            let part = if depth > 1000 { "a" } else { g.pick(&["a", "task", "kim"]) };
+            vec![part; depth].join(".")
         }
     };
+    if key.len() > 100_000 {
+        // such a key leaves room for a short value only
+        return format!("{key}={}", g.pick(mutate::EDGE_NUMBERS));
+    }
     let value = match g.below(10) {
         0..=5 => mutate::toml_value(g),
         6 => g.pick(mutate::DICTIONARY).to_string(),
