@@ -5,7 +5,8 @@
 #   scripts/fuzz.sh [SECONDS]
 # Environment: FUZZ_SEED (default 12), FUZZ_CORPUS_OUT (default
 # target/fuzz-failures), CARGO_TARGET_DIR (default target), FUZZ_ARGS (more
-# flags, e.g. "--targets png --timeout 10").
+# flags, e.g. "--targets png --timeout 10"), CARGO_CMD (default cargo; e.g.
+# "flock /tmp/cargo.lock cargo" to take a shared build lock for the builds only).
 # Exit code: 0 with no failures, 1 with failures (each saved under the
 # corpus folder with its input and cmd.sh), 2 for bad usage.
 set -euo pipefail
@@ -16,14 +17,16 @@ seed="${FUZZ_SEED:-12}"
 target_dir="${CARGO_TARGET_DIR:-target}"
 corpus="${FUZZ_CORPUS_OUT:-$target_dir/fuzz-failures}"
 
-cargo build --release --bin servocell -p servocell
-cargo build --release -p servocell-fuzz
-
-# A private copy of the binary, so a build running elsewhere in the same
-# target folder cannot swap it mid-run.
+cargo_cmd="${CARGO_CMD:-cargo}"
+# shellcheck disable=SC2086
+$cargo_cmd build --release --bin servocell -p servocell
+# A private copy of the binary, taken right after its build, so a build
+# running elsewhere in the same target folder cannot swap it mid-run.
 bin_copy="$(mktemp "${TMPDIR:-/tmp}/servocell-fuzz-bin.XXXXXX")"
 trap 'rm -f "$bin_copy"' EXIT
 cp "$target_dir/release/servocell" "$bin_copy"
+# shellcheck disable=SC2086
+$cargo_cmd build --release -p servocell-fuzz
 
 # shellcheck disable=SC2086
 "$target_dir/release/servocell-fuzz" --bin "$bin_copy" --seconds "$seconds" --seed "$seed" \

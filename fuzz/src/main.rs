@@ -469,6 +469,10 @@ fn minimize(o: &Options, dir: &Path) -> ExitCode {
     let _ = std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755));
     let _ = std::fs::remove_dir_all(scratch());
     let sizes: Vec<String> = files.iter().map(|(n, b)| format!("{n} {} bytes", b.len())).collect();
-    println!("minimized in {tries} runs to {}: {} | args: {}", min.display(), sizes.join(", "), args.join(" "));
+    let shown: Vec<String> = args
+        .iter()
+        .map(|a| if a.chars().count() > 80 { format!("{}...({} bytes)", a.chars().take(60).collect::<String>(), a.len()) } else { a.clone() })
+        .collect();
+    println!("minimized in {tries} runs to {}: {} | args: {}", min.display(), sizes.join(", "), shown.join(" "));
     ExitCode::SUCCESS
 }
