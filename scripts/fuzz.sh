@@ -25,6 +25,7 @@ $cargo_cmd build --release --bin servocell -p servocell
 bin_copy="$(mktemp "${TMPDIR:-/tmp}/servocell-fuzz-bin.XXXXXX")"
 trap 'rm -f "$bin_copy"' EXIT
 cp "$target_dir/release/servocell" "$bin_copy"
+chmod 755 "$bin_copy"
 # shellcheck disable=SC2086
 $cargo_cmd build --release -p servocell-fuzz
 

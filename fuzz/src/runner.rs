@@ -54,9 +54,9 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
         .spawn()
     {
         Ok(child) => child,
-        // a generator bug (e.g. an argument over the kernel's 128 KiB
-        // limit), not a finding: the harness says so and goes on
-        Err(e) if bin.exists() => {
+        // E2BIG: an argument over the kernel's 128 KiB limit, a generator
+        // bug and not a finding: the harness says so and goes on
+        Err(e) if e.raw_os_error() == Some(7) => {
             return Outcome {
                 code: None,
                 signal: None,
