@@ -15,19 +15,24 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/fuzz")
+        .join(name)
 }
 
 /// A fresh folder under the system temp dir, unique to this test.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servocell-fuzz-regr-{}-{name}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("servocell-fuzz-regr-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
 
 /// `*.partial`, `.*.tmp` and the write probe anywhere under `dir`.
 fn leftovers(dir: &Path, found: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for entry in entries.flatten() {
         let path = entry.path();
         let name = entry.file_name().to_string_lossy().into_owned();
@@ -76,7 +81,10 @@ fn assert_clean(cwd: &Path, args: &[&str], out: Option<&Path>) {
     };
     let stderr = reader.join().unwrap_or_default();
     // an argument may be 120 KB long: the message shows the start
-    let command: String = format!("servocell {}", args.join(" ")).chars().take(300).collect();
+    let command: String = format!("servocell {}", args.join(" "))
+        .chars()
+        .take(300)
+        .collect();
     let Some(status) = status else {
         panic!("{command}: still running after {TIMEOUT:?}\n{stderr}");
     };
@@ -105,21 +113,36 @@ fn data_dir() -> PathBuf {
 // before a single detection runs. (Found: seed 12, case 2203.)
 
 #[test]
-#[ignore = "issue #12: detect --repeat 1000000000000 aborts (SIGABRT): memory allocation of 16000000000000 bytes failed"]
 fn detect_with_a_huge_repeat_count_is_a_clean_error() {
-    assert_clean(&data_dir(), &["detect", "one_pixel.png", "--repeat", "1000000000000"], None);
+    assert_clean(
+        &data_dir(),
+        &["detect", "one_pixel.png", "--repeat", "1000000000000"],
+        None,
+    );
 }
 
 #[test]
-#[ignore = "issue #12: detect --repeat 18446744073709551615 panics: capacity overflow (alloc/src/raw_vec/mod.rs)"]
 fn detect_with_the_largest_repeat_count_is_a_clean_error() {
-    assert_clean(&data_dir(), &["detect", "one_pixel.png", "--repeat", "18446744073709551615"], None);
+    assert_clean(
+        &data_dir(),
+        &[
+            "detect",
+            "one_pixel.png",
+            "--repeat",
+            "18446744073709551615",
+        ],
+        None,
+    );
 }
 
 /// The input itself is fine: a one-pixel PNG detects cleanly.
 #[test]
 fn detect_on_the_one_pixel_png_is_clean() {
-    assert_clean(&data_dir(), &["detect", "one_pixel.png", "--repeat", "3"], None);
+    assert_clean(
+        &data_dir(),
+        &["detect", "one_pixel.png", "--repeat", "3"],
+        None,
+    );
 }
 
 // `--set` builds the nested tables a dotted key names (`set_dotted` in
@@ -131,10 +154,13 @@ fn detect_on_the_one_pixel_png_is_clean() {
 // generator, then by the harness once its key depths reached that far.)
 
 #[test]
-#[ignore = "issue #12: run --set a.a.a....(60000 parts)=1 overflows the stack (SIGABRT) dropping the nested toml::Table"]
 fn a_set_with_a_deeply_dotted_key_is_a_clean_error() {
     let assignment = std::fs::read_to_string(data("set_deep_dotted_key.arg")).expect("the input");
     let out = scratch("deep-key");
     let out_arg = out.display().to_string();
-    assert_clean(&data_dir(), &["run", "--set", &assignment, "--out", &out_arg], Some(&out));
+    assert_clean(
+        &data_dir(),
+        &["run", "--set", &assignment, "--out", &out_arg],
+        Some(&out),
+    );
 }

@@ -113,14 +113,19 @@ pub struct Seeds {
 impl Seeds {
     fn load(root: &Path) -> Result<Seeds, String> {
         let read = |rel: &str| {
-            std::fs::read_to_string(root.join(rel)).map_err(|e| format!("{}: {e}", root.join(rel).display()))
+            std::fs::read_to_string(root.join(rel))
+                .map_err(|e| format!("{}: {e}", root.join(rel).display()))
         };
         let mut scenarios = Vec::new();
         for name in ["default.toml", "stereo.toml", "wrist.toml"] {
             scenarios.push((name.to_owned(), read(&format!("assets/{name}"))?));
         }
         let keys = scenario::schema_keys(&scenarios[0].1);
-        Ok(Seeds { scenarios, urdf: read("urdf/servocell_arm.urdf")?, keys })
+        Ok(Seeds {
+            scenarios,
+            urdf: read("urdf/servocell_arm.urdf")?,
+            keys,
+        })
     }
 }
 
@@ -191,7 +196,10 @@ fn parse_args() -> Result<Options, String> {
             "--seconds" => o.seconds = number(&value).ok_or_else(bad)?,
             "--seed" => o.seed = value.parse().map_err(|_| bad())?,
             "--corpus-out" => o.corpus_out = PathBuf::from(&value),
-            "--timeout" => o.timeout = Duration::from_secs_f64(number(&value).filter(|&t| t > 0.0).ok_or_else(bad)?),
+            "--timeout" => {
+                o.timeout =
+                    Duration::from_secs_f64(number(&value).filter(|&t| t > 0.0).ok_or_else(bad)?)
+            }
             "--max-inputs" => o.max_inputs = value.parse().map_err(|_| bad())?,
             "--case" => o.case = Some(value.parse().map_err(|_| bad())?),
             "--root" => o.root = PathBuf::from(&value),
@@ -199,7 +207,12 @@ fn parse_args() -> Result<Options, String> {
             "--targets" => {
                 o.targets = value
                     .split(',')
-                    .map(|t| Target::ALL.into_iter().find(|x| x.name() == t).ok_or_else(bad))
+                    .map(|t| {
+                        Target::ALL
+                            .into_iter()
+                            .find(|x| x.name() == t)
+                            .ok_or_else(bad)
+                    })
                     .collect::<Result<_, _>>()?;
             }
             _ => return Err(format!("unknown flag {flag}\n{USAGE}")),
@@ -240,26 +253,47 @@ fn cmd_script(args: &[String], note: &str) -> String {
 fn slug(class: &str) -> String {
     let s: String = class
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     s.chars().take(120).collect()
 }
 
-fn save_failure(o: &Options, index: u64, case: &Case, class: &str, outcome: &runner::Outcome) -> PathBuf {
+fn save_failure(
+    o: &Options,
+    index: u64,
+    case: &Case,
+    class: &str,
+    outcome: &runner::Outcome,
+) -> PathBuf {
     let dir = o
         .corpus_out
         .join(format!("{}-{}", case.target.name(), slug(class)))
         .join(format!("seed-{}-case-{index}", o.seed));
     write_case(&dir, &case.files);
-    let note = format!("servocell-fuzz seed {} case {index} [{}]: {class}", o.seed, case.target.name());
+    let note = format!(
+        "servocell-fuzz seed {} case {index} [{}]: {class}",
+        o.seed,
+        case.target.name()
+    );
     let script = dir.join("cmd.sh");
     std::fs::write(&script, cmd_script(&case.args, &note)).expect("write cmd.sh");
     use std::os::unix::fs::PermissionsExt;
     let _ = std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755));
     std::fs::write(dir.join("args.nul"), case.args.join("\0")).expect("write args");
     std::fs::write(dir.join("class.txt"), format!("{class}\n")).expect("write class");
-    std::fs::write(dir.join("target.txt"), format!("{}\n", case.target.name())).expect("write target");
-    std::fs::write(dir.join("out_dir.txt"), case.out_dir.clone().unwrap_or_default()).expect("write out_dir");
+    std::fs::write(dir.join("target.txt"), format!("{}\n", case.target.name()))
+        .expect("write target");
+    std::fs::write(
+        dir.join("out_dir.txt"),
+        case.out_dir.clone().unwrap_or_default(),
+    )
+    .expect("write out_dir");
     std::fs::write(dir.join("stderr.txt"), &outcome.stderr).expect("write stderr");
     dir
 }
@@ -293,7 +327,11 @@ fn main() -> ExitCode {
         "fuzz: seed {}, {} s, targets {}, binary {}, failures to {}",
         o.seed,
         o.seconds,
-        o.targets.iter().map(|t| t.name()).collect::<Vec<_>>().join(","),
+        o.targets
+            .iter()
+            .map(|t| t.name())
+            .collect::<Vec<_>>()
+            .join(","),
         o.bin.display(),
         o.corpus_out.display()
     );
@@ -308,9 +346,14 @@ fn main() -> ExitCode {
         let target = o.targets[(index % o.targets.len() as u64) as usize];
         // a panic here is a bug of the harness, not of servocell: say which
         // case and go on
-        let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| generate(o.seed, index, target, &seeds)));
+        let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            generate(o.seed, index, target, &seeds)
+        }));
         let Ok(case) = generated else {
-            println!("fuzz: case {index} [{}] skipped: the generator panicked (a harness bug)", target.name());
+            println!(
+                "fuzz: case {index} [{}] skipped: the generator panicked (a harness bug)",
+                target.name()
+            );
             skipped += 1;
             index += 1;
             continue;
@@ -319,12 +362,24 @@ fn main() -> ExitCode {
         write_case(&dir, &case.files);
         if o.case.is_some() {
             let quoted: Vec<String> = case.args.iter().map(|a| shell_quote(a)).collect();
-            let files: Vec<String> = case.files.iter().map(|(n, b)| format!("{n} ({} bytes)", b.len())).collect();
-            println!("case {index} [{}]: files {} | servocell {}", target.name(), files.join(", "), quoted.join(" "));
+            let files: Vec<String> = case
+                .files
+                .iter()
+                .map(|(n, b)| format!("{n} ({} bytes)", b.len()))
+                .collect();
+            println!(
+                "case {index} [{}]: files {} | servocell {}",
+                target.name(),
+                files.join(", "),
+                quoted.join(" ")
+            );
         }
         let outcome = runner::run(&o.bin, &dir, &case.args, case.out_dir.as_deref(), o.timeout);
         if let Some(e) = &outcome.spawn_error {
-            println!("fuzz: case {index} [{}] skipped: cannot start the child: {e}", target.name());
+            println!(
+                "fuzz: case {index} [{}] skipped: cannot start the child: {e}",
+                target.name()
+            );
             skipped += 1;
             let _ = std::fs::remove_dir_all(&dir);
             index += 1;
@@ -339,7 +394,12 @@ fn main() -> ExitCode {
             _ => {}
         }
         if o.verbose || o.case.is_some() {
-            println!("case {index} [{}] {:.2} s {}", target.name(), outcome.elapsed.as_secs_f64(), outcome.describe());
+            println!(
+                "case {index} [{}] {:.2} s {}",
+                target.name(),
+                outcome.elapsed.as_secs_f64(),
+                outcome.describe()
+            );
         }
         if let Some(class) = outcome.failure() {
             failures += 1;
@@ -355,12 +415,19 @@ fn main() -> ExitCode {
             } else {
                 String::new()
             };
-            println!("FAIL case {index} [{}] {class}: {}{saved}", target.name(), outcome.describe());
+            println!(
+                "FAIL case {index} [{}] {class}: {}{saved}",
+                target.name(),
+                outcome.describe()
+            );
         }
         let _ = std::fs::remove_dir_all(&dir);
         if last_report.elapsed() > Duration::from_secs(60) {
             last_report = Instant::now();
-            println!("fuzz: {:.0} s, {inputs} inputs, {failures} failures", start.elapsed().as_secs_f64());
+            println!(
+                "fuzz: {:.0} s, {inputs} inputs, {failures} failures",
+                start.elapsed().as_secs_f64()
+            );
         }
         index += 1;
     }
@@ -375,23 +442,47 @@ fn main() -> ExitCode {
         println!("fuzz: {skipped} cases skipped (the child could not be started)");
     }
     println!("fuzz: {inputs} inputs, {failures} failures");
-    if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
+    if failures > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 /// Shrinks a saved failure while it fails with the same class.
 fn minimize(o: &Options, dir: &Path) -> ExitCode {
-    let read = |name: &str| std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()));
-    let class = String::from_utf8_lossy(&read("class.txt")).trim().to_owned();
-    let mut args: Vec<String> = String::from_utf8_lossy(&read("args.nul")).split('\0').map(str::to_owned).collect();
+    let read = |name: &str| {
+        std::fs::read(dir.join(name))
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()))
+    };
+    let class = String::from_utf8_lossy(&read("class.txt"))
+        .trim()
+        .to_owned();
+    let mut args: Vec<String> = String::from_utf8_lossy(&read("args.nul"))
+        .split('\0')
+        .map(str::to_owned)
+        .collect();
     let out_dir = String::from_utf8_lossy(&read("out_dir.txt")).into_owned();
-    let out_dir = if out_dir.is_empty() { None } else { Some(out_dir) };
+    let out_dir = if out_dir.is_empty() {
+        None
+    } else {
+        Some(out_dir)
+    };
     // the input: the first of the case's files named input.*
-    let input = ["input.toml", "input.urdf", "input.png"].into_iter().find(|n| dir.join(n).exists());
+    let input = ["input.toml", "input.urdf", "input.png"]
+        .into_iter()
+        .find(|n| dir.join(n).exists());
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .expect("failure folder")
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| !n.ends_with(".txt") && !n.ends_with(".sh") && n != "args.nul" && n != "min" && n != "out")
+        .filter(|n| {
+            !n.ends_with(".txt")
+                && !n.ends_with(".sh")
+                && n != "args.nul"
+                && n != "min"
+                && n != "out"
+        })
         .map(|n| {
             let bytes = read(&n);
             (n, bytes)
@@ -407,7 +498,10 @@ fn minimize(o: &Options, dir: &Path) -> ExitCode {
         outcome.failure().as_deref() == Some(class.as_str())
     };
     if !fails(&files, &args) {
-        eprintln!("servocell-fuzz: {} does not fail with '{class}' any more", dir.display());
+        eprintln!(
+            "servocell-fuzz: {} does not fail with '{class}' any more",
+            dir.display()
+        );
         return ExitCode::from(1);
     }
     // 1. drop `--set` assignments one by one
@@ -425,11 +519,17 @@ fn minimize(o: &Options, dir: &Path) -> ExitCode {
     }
     // 2. the input's lines, then its bytes: remove chunks, halving their size
     if let Some(name) = input {
-        let at = files.iter().position(|(n, _)| n == name).expect("input file");
+        let at = files
+            .iter()
+            .position(|(n, _)| n == name)
+            .expect("input file");
         for by_lines in [true, false] {
             let units = |bytes: &[u8]| -> Vec<Vec<u8>> {
                 if by_lines {
-                    bytes.split_inclusive(|&b| b == b'\n').map(<[u8]>::to_vec).collect()
+                    bytes
+                        .split_inclusive(|&b| b == b'\n')
+                        .map(<[u8]>::to_vec)
+                        .collect()
                 } else {
                     bytes.iter().map(|&b| vec![b]).collect()
                 }
@@ -464,15 +564,34 @@ fn minimize(o: &Options, dir: &Path) -> ExitCode {
     let min = dir.join("min");
     write_case(&min, &files);
     let script = min.join("cmd.sh");
-    std::fs::write(&script, cmd_script(&args, &format!("minimized: {class}"))).expect("write min/cmd.sh");
+    std::fs::write(&script, cmd_script(&args, &format!("minimized: {class}")))
+        .expect("write min/cmd.sh");
     use std::os::unix::fs::PermissionsExt;
     let _ = std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755));
     let _ = std::fs::remove_dir_all(scratch());
-    let sizes: Vec<String> = files.iter().map(|(n, b)| format!("{n} {} bytes", b.len())).collect();
+    let sizes: Vec<String> = files
+        .iter()
+        .map(|(n, b)| format!("{n} {} bytes", b.len()))
+        .collect();
     let shown: Vec<String> = args
         .iter()
-        .map(|a| if a.chars().count() > 80 { format!("{}...({} bytes)", a.chars().take(60).collect::<String>(), a.len()) } else { a.clone() })
+        .map(|a| {
+            if a.chars().count() > 80 {
+                format!(
+                    "{}...({} bytes)",
+                    a.chars().take(60).collect::<String>(),
+                    a.len()
+                )
+            } else {
+                a.clone()
+            }
+        })
         .collect();
-    println!("minimized in {tries} runs to {}: {} | args: {}", min.display(), sizes.join(", "), shown.join(" "));
+    println!(
+        "minimized in {tries} runs to {}: {} | args: {}",
+        min.display(),
+        sizes.join(", "),
+        shown.join(" ")
+    );
     ExitCode::SUCCESS
 }

@@ -65,13 +65,63 @@ impl Gen {
 /// subnormals, overflow, non-finite, integer limits, off-by-one around the
 /// documented bounds.
 pub const EDGE_NUMBERS: &[&str] = &[
-    "0", "-0", "0.0", "-0.0", "-1", "1", "-1.0", "2", "1e-300", "-1e-300", "5e-324", "1e300",
-    "-1e300", "1.7976931348623157e308", "nan", "-nan", "+nan", "inf", "-inf", "+inf",
-    "9223372036854775807", "-9223372036854775808", "9223372036854775808",
-    "18446744073709551615", "18446744073709551616", "4294967295", "4294967296", "2147483647",
-    "-2147483648", "65535", "65536", "1000000000", "1e9", "1e18", "0.5", "1e-9", "3600.0001",
-    "100000", "100001", "1000.0001", "-1000.0001", "360", "720", "-360", "3.14159", "0x7FFFFFFF",
-    "0o777", "0b1", "1_000", "1e400", "7", "8", "9", "1001", "101", "0.1", "0.09999",
+    "0",
+    "-0",
+    "0.0",
+    "-0.0",
+    "-1",
+    "1",
+    "-1.0",
+    "2",
+    "1e-300",
+    "-1e-300",
+    "5e-324",
+    "1e300",
+    "-1e300",
+    "1.7976931348623157e308",
+    "nan",
+    "-nan",
+    "+nan",
+    "inf",
+    "-inf",
+    "+inf",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "9223372036854775808",
+    "18446744073709551615",
+    "18446744073709551616",
+    "4294967295",
+    "4294967296",
+    "2147483647",
+    "-2147483648",
+    "65535",
+    "65536",
+    "1000000000",
+    "1e9",
+    "1e18",
+    "0.5",
+    "1e-9",
+    "3600.0001",
+    "100000",
+    "100001",
+    "1000.0001",
+    "-1000.0001",
+    "360",
+    "720",
+    "-360",
+    "3.14159",
+    "0x7FFFFFFF",
+    "0o777",
+    "0b1",
+    "1_000",
+    "1e400",
+    "7",
+    "8",
+    "9",
+    "1001",
+    "101",
+    "0.1",
+    "0.09999",
 ];
 
 /// Values of the wrong type or shape, as TOML text.
@@ -110,12 +160,46 @@ pub const ODD_VALUES: &[&str] = &[
 /// Strings the schema does accept somewhere: enum values, colours, link
 /// names. Put in the wrong place they reach deeper than a type error.
 pub const DICTIONARY: &[&str] = &[
-    "stereo", "wrist", "lockstep", "realtime", "global-newton", "global-gradient",
-    "local-newton", "local-gradient", "hybrid-26", "hybrid-22", "hybrid-26-planned", "ibvs",
-    "pbvs", "current", "desired", "mean", "red", "green", "blue", "orange", "yellow", "cyan",
-    "purple", "magenta", "stereo_left", "stereo_right", "-y/+y", "+x/-y", "-z/+z", "+z/+z",
-    "+w/-y", "gripper_marker", "tool_flange", "camera_mount", "base_link", "wrist_3_link",
-    "servocell_arm.urdf", "cm", "1 cm", "10cm",
+    "stereo",
+    "wrist",
+    "lockstep",
+    "realtime",
+    "global-newton",
+    "global-gradient",
+    "local-newton",
+    "local-gradient",
+    "hybrid-26",
+    "hybrid-22",
+    "hybrid-26-planned",
+    "ibvs",
+    "pbvs",
+    "current",
+    "desired",
+    "mean",
+    "red",
+    "green",
+    "blue",
+    "orange",
+    "yellow",
+    "cyan",
+    "purple",
+    "magenta",
+    "stereo_left",
+    "stereo_right",
+    "-y/+y",
+    "+x/-y",
+    "-z/+z",
+    "+z/+z",
+    "+w/-y",
+    "gripper_marker",
+    "tool_flange",
+    "camera_mount",
+    "base_link",
+    "wrist_3_link",
+    "servocell_arm.urdf",
+    "cm",
+    "1 cm",
+    "10cm",
 ];
 
 /// A TOML value: an edge number, an odd value, a quoted dictionary word or a
@@ -264,7 +348,11 @@ pub fn replace_number(g: &mut Gen, text: &mut String) -> bool {
         // a nearby value, usually still in range: reaches the run itself
         let old: f64 = text[a..b].parse().unwrap_or(1.0);
         let value = old * g.f64_in(-3.0, 3.0) + g.f64_in(-0.1, 0.1);
-        if text[a..b].contains(['.', 'e']) { format!("{value:?}") } else { format!("{}", value.round() as i64) }
+        if text[a..b].contains(['.', 'e']) {
+            format!("{value:?}")
+        } else {
+            format!("{}", value.round() as i64)
+        }
     } else {
         let old: f64 = text[a..b].parse().unwrap_or(1.0);
         let factor = *g.pick(&[-1.0, 10.0, 0.1, 1e6, 1e-6, 1.0000001, 0.0]);

@@ -23,19 +23,40 @@ pub fn png_case(g: &mut Gen) -> Case {
     if g.chance(0.4) {
         // a huge count is rare: it asks for a long run and gets one
         let repeat = if g.chance(0.005) {
-            g.pick(&["1000000000000", "18446744073709551615"]).to_string()
+            g.pick(&["1000000000000", "18446744073709551615"])
+                .to_string()
         } else {
-            g.pick(&["1", "2", "3", "5", "0", "-1", "abc", "", "1.5", "18446744073709551616", "20"]).to_string()
+            g.pick(&[
+                "1",
+                "2",
+                "3",
+                "5",
+                "0",
+                "-1",
+                "abc",
+                "",
+                "1.5",
+                "18446744073709551616",
+                "20",
+            ])
+            .to_string()
         };
         args.push(format!("--repeat={repeat}"));
     }
-    Case { target: Target::Png, files: vec![("input.png".into(), bytes)], args, out_dir: None }
+    Case {
+        target: Target::Png,
+        files: vec![("input.png".into(), bytes)],
+        args,
+        out_dir: None,
+    }
 }
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
 
 fn colors(g: &mut Gen) -> String {
-    const NAMED: &[&str] = &["red", "orange", "yellow", "green", "cyan", "blue", "purple", "magenta"];
+    const NAMED: &[&str] = &[
+        "red", "orange", "yellow", "green", "cyan", "blue", "purple", "magenta",
+    ];
     let n = *g.skewed(&[1usize, 2, 3, 4, 8, 20, 300]);
     let items: Vec<String> = (0..n)
         .map(|_| match g.below(12) {
@@ -58,13 +79,35 @@ fn colors(g: &mut Gen) -> String {
                 let name = g.pick(&["x", "red", "", "☃", "a b", "NAME"]).to_string();
                 if g.chance(0.5) {
                     // a well-formed explicit class
-                    format!("c{}:{}-{}:{:.2}:{:.2}", g.below(100), g.range(0, 360), g.range(0, 360), g.f64_in(0.0, 1.0), g.f64_in(0.0, 1.0))
+                    format!(
+                        "c{}:{}-{}:{:.2}:{:.2}",
+                        g.below(100),
+                        g.range(0, 360),
+                        g.range(0, 360),
+                        g.f64_in(0.0, 1.0),
+                        g.f64_in(0.0, 1.0)
+                    )
                 } else {
                     format!("{name}:{}-{}:{}:{}", num(g), num(g), unit(g), unit(g))
                 }
             }
             10 => g
-                .pick(&["", "x:", "x:1", "x:1-2", "x:1-2:0.5", "x:1-2:0.5:0.5:9", ":::", "x:-:0:0", "x:10--20:0:0", "RED", "Red", " red", "☃", "x:1-2:a:b"])
+                .pick(&[
+                    "",
+                    "x:",
+                    "x:1",
+                    "x:1-2",
+                    "x:1-2:0.5",
+                    "x:1-2:0.5:0.5:9",
+                    ":::",
+                    "x:-:0:0",
+                    "x:10--20:0:0",
+                    "RED",
+                    "Red",
+                    " red",
+                    "☃",
+                    "x:1-2:a:b",
+                ])
                 .to_string(),
             _ => mutate::garbage_text(g, 8).replace(',', ""),
         })
@@ -76,7 +119,17 @@ fn colors(g: &mut Gen) -> String {
 /// colour, coloured discs or a checkerboard of one-pixel blobs.
 fn valid_png(g: &mut Gen) -> Vec<u8> {
     let dims: &[(u32, u32)] = &[
-        (16, 16), (1, 1), (2, 3), (7, 5), (64, 48), (160, 120), (640, 480), (1, 4000), (4000, 1), (33, 1), (1200, 900),
+        (16, 16),
+        (1, 1),
+        (2, 3),
+        (7, 5),
+        (64, 48),
+        (160, 120),
+        (640, 480),
+        (1, 4000),
+        (4000, 1),
+        (33, 1),
+        (1200, 900),
     ];
     let (w, h) = *g.skewed(dims);
     use png::{BitDepth, ColorType};
@@ -109,8 +162,20 @@ fn valid_png(g: &mut Gen) -> Vec<u8> {
     let style = g.below(4);
     let discs: Vec<(f64, f64, f64, [u8; 3])> = (0..g.below(6))
         .map(|_| {
-            let rgb = *g.pick(&[[230u8, 13, 13], [13, 230, 13], [13, 13, 230], [255, 128, 0], [255, 0, 255], [255, 255, 255]]);
-            (g.f64_in(0.0, w as f64), g.f64_in(0.0, h as f64), g.f64_in(0.5, 40.0), rgb)
+            let rgb = *g.pick(&[
+                [230u8, 13, 13],
+                [13, 230, 13],
+                [13, 13, 230],
+                [255, 128, 0],
+                [255, 0, 255],
+                [255, 255, 255],
+            ]);
+            (
+                g.f64_in(0.0, w as f64),
+                g.f64_in(0.0, h as f64),
+                g.f64_in(0.5, 40.0),
+                rgb,
+            )
         })
         .collect();
     let flat = [g.byte(), g.byte(), g.byte()];
@@ -131,7 +196,11 @@ fn valid_png(g: &mut Gen) -> Vec<u8> {
                     c
                 }
                 _ => {
-                    if (x + y) % 2 == 0 { [230, 13, 13] } else { [13, 13, 230] }
+                    if (x + y) % 2 == 0 {
+                        [230, 13, 13]
+                    } else {
+                        [13, 13, 230]
+                    }
                 }
             };
             let samples: Vec<u16> = match color {
@@ -156,7 +225,11 @@ fn valid_png(g: &mut Gen) -> Vec<u8> {
                     8 => row[bit / 8] = s as u8,
                     _ => {
                         let max = (1u16 << bits) - 1;
-                        let v = if color == ColorType::Indexed { s.min(max) } else { s * max / 255 };
+                        let v = if color == ColorType::Indexed {
+                            s.min(max)
+                        } else {
+                            s * max / 255
+                        };
                         let shift = 8 - bits - (bit % 8);
                         row[bit / 8] |= (v as u8) << shift;
                     }
@@ -191,7 +264,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for &b in bytes {
         crc ^= b as u32;
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc
@@ -229,7 +306,18 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
         // declared dimensions: zero, huge, mismatched; CRC fixed so the
         // decoder believes them
         0 | 1 if !list.is_empty() && &bytes[12..16] == b"IHDR" => {
-            let dims: &[u32] = &[0, 1, 2, 65_535, 65_536, 100_000, 0x7FFF_FFFF, 0x8000_0000, 0xFFFF_FFFF, 20_000];
+            let dims: &[u32] = &[
+                0,
+                1,
+                2,
+                65_535,
+                65_536,
+                100_000,
+                0x7FFF_FFFF,
+                0x8000_0000,
+                0xFFFF_FFFF,
+                20_000,
+            ];
             let w = *g.pick(dims);
             let h = *g.pick(dims);
             if g.chance(0.5) {
@@ -254,7 +342,11 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
             if len > 0 {
                 for _ in 0..g.below(4) + 1 {
                     let i = at + 8 + g.below(len);
-                    bytes[i] = if g.chance(0.5) { g.byte() } else { bytes[i] ^ (1 << g.below(8)) };
+                    bytes[i] = if g.chance(0.5) {
+                        g.byte()
+                    } else {
+                        bytes[i] ^ (1 << g.below(8))
+                    };
                 }
                 fix_crc(bytes, at, len);
             }
@@ -272,7 +364,15 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
                 }
                 _ => {
                     let mut c = vec![0, 0, 0, 4];
-                    c.extend_from_slice(*g.pick(&[&b"abCD"[..], b"ABCD", b"IDAT", b"PLTE", b"tRNS", b"IEND", b"gAMA"]));
+                    c.extend_from_slice(*g.pick(&[
+                        &b"abCD"[..],
+                        b"ABCD",
+                        b"IDAT",
+                        b"PLTE",
+                        b"tRNS",
+                        b"IEND",
+                        b"gAMA",
+                    ]));
                     c.extend_from_slice(&[g.byte(), g.byte(), g.byte(), g.byte()]);
                     let crc = crc32(&c[4..]);
                     c.extend_from_slice(&crc.to_be_bytes());

@@ -42,7 +42,13 @@ fn drain(mut stream: impl Read + Send + 'static) -> std::thread::JoinHandle<Vec<
     })
 }
 
-pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeout: Duration) -> Outcome {
+pub fn run(
+    bin: &Path,
+    dir: &Path,
+    args: &[String],
+    out_dir: Option<&str>,
+    timeout: Duration,
+) -> Outcome {
     let start = Instant::now();
     let mut child = match Command::new(bin)
         .args(args)
@@ -100,14 +106,25 @@ pub fn run(bin: &Path, dir: &Path, args: &[String], out_dir: Option<&str>, timeo
     if let Some(o) = out_dir {
         scan_leftovers(&dir.join(o), &mut leftovers, &mut out_files);
     }
-    Outcome { code: status.code(), signal: status.signal(), timed_out, stderr, elapsed, leftovers, out_files, spawn_error: None }
+    Outcome {
+        code: status.code(),
+        signal: status.signal(),
+        timed_out,
+        stderr,
+        elapsed,
+        leftovers,
+        out_files,
+        spawn_error: None,
+    }
 }
 
 /// `*.partial` and `.*.tmp` files (the temporaries of atomic writes) and
 /// the write probe of the output folder, anywhere under `dir`; `files`
 /// counts every file.
 fn scan_leftovers(dir: &Path, found: &mut Vec<String>, files: &mut usize) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
@@ -136,7 +153,9 @@ impl Outcome {
         if self.timed_out {
             return Some("timeout".into());
         }
-        if self.stderr.contains("stack overflow") || self.stderr.contains("has overflowed its stack") {
+        if self.stderr.contains("stack overflow")
+            || self.stderr.contains("has overflowed its stack")
+        {
             return Some("stack overflow".into());
         }
         if let Some(location) = panic_location(&self.stderr) {
@@ -156,7 +175,15 @@ impl Outcome {
             let mut kinds: Vec<&str> = self
                 .leftovers
                 .iter()
-                .map(|n| if n.ends_with(".partial") { "*.partial" } else if n.ends_with(".tmp") { ".*.tmp" } else { "write probe" })
+                .map(|n| {
+                    if n.ends_with(".partial") {
+                        "*.partial"
+                    } else if n.ends_with(".tmp") {
+                        ".*.tmp"
+                    } else {
+                        "write probe"
+                    }
+                })
                 .collect();
             kinds.sort();
             kinds.dedup();
@@ -183,7 +210,12 @@ impl Outcome {
             .or_else(|| self.stderr.lines().next())
             .unwrap_or("");
         let mut line: String = line.chars().take(200).collect();
-        if let Some(msg) = self.stderr.lines().skip_while(|l| !l.contains("panicked")).nth(1) {
+        if let Some(msg) = self
+            .stderr
+            .lines()
+            .skip_while(|l| !l.contains("panicked"))
+            .nth(1)
+        {
             line.push_str(" | ");
             line.extend(msg.chars().take(160));
         }
@@ -204,7 +236,9 @@ fn panic_location(stderr: &str) -> Option<String> {
         loc = &loc[at + "/library/".len()..];
     } else if let Some(at) = loc.find("/registry/src/") {
         let tail = &loc[at + "/registry/src/".len()..];
-        loc = tail.split_once('/').map_or(tail, |(_, crate_path)| crate_path);
+        loc = tail
+            .split_once('/')
+            .map_or(tail, |(_, crate_path)| crate_path);
     }
     let mut parts: Vec<&str> = loc.rsplitn(3, ':').collect();
     parts.reverse();

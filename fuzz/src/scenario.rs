@@ -25,7 +25,9 @@ pub fn schema_keys(default_toml: &str) -> Vec<(String, String)> {
             continue;
         }
         let body = line.trim_start_matches('#').trim_start();
-        let Some((key, value)) = body.split_once('=') else { continue };
+        let Some((key, value)) = body.split_once('=') else {
+            continue;
+        };
         // the value without a trailing comment
         let value = match value.find(" #") {
             Some(at) => &value[..at],
@@ -34,10 +36,18 @@ pub fn schema_keys(default_toml: &str) -> Vec<(String, String)> {
         .trim()
         .to_owned();
         let key = key.trim();
-        if key.is_empty() || !key.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_') {
+        if key.is_empty()
+            || !key
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        {
             continue;
         }
-        let full = if section.is_empty() { key.to_owned() } else { format!("{section}.{key}") };
+        let full = if section.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{section}.{key}")
+        };
         if !keys.iter().any(|(k, _)| *k == full) {
             keys.push((full, value));
         }
@@ -66,7 +76,10 @@ pub fn scenario_case(g: &mut Gen, seeds: &Seeds) -> Case {
     args.extend(["--out".into(), "out".into()]);
     Case {
         target: crate::Target::Scenario,
-        files: vec![("input.toml".into(), raw.unwrap_or_else(|| text.into_bytes()))],
+        files: vec![(
+            "input.toml".into(),
+            raw.unwrap_or_else(|| text.into_bytes()),
+        )],
         args,
         out_dir: Some("out".into()),
     }
@@ -81,14 +94,17 @@ fn mutate_scenario(g: &mut Gen, text: &mut String, seeds: &Seeds) {
             !l.starts_with('#') && !l.starts_with('[') && l.contains('=')
         })
         .collect();
-    let headers: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].trim_start().starts_with('[')).collect();
+    let headers: Vec<usize> = (0..lines.len())
+        .filter(|&i| lines[i].trim_start().starts_with('['))
+        .collect();
     let commented: Vec<usize> = (0..lines.len())
         .filter(|&i| {
             let l = lines[i].trim_start();
-            l.starts_with("# ") && l[2..].split_once('=').is_some_and(|(k, _)| {
-                let k = k.trim();
-                !k.is_empty() && !k.contains(' ')
-            })
+            l.starts_with("# ")
+                && l[2..].split_once('=').is_some_and(|(k, _)| {
+                    let k = k.trim();
+                    !k.is_empty() && !k.contains(' ')
+                })
         })
         .collect();
     match g.below(16) {
@@ -115,11 +131,22 @@ fn mutate_scenario(g: &mut Gen, text: &mut String, seeds: &Seeds) {
         }
         // an unknown key in a section, or an unknown section
         8 => {
-            let at = if headers.is_empty() { lines.len() } else { *g.pick(&headers) + 1 };
-            let key = if g.chance(0.5) {
-                format!("{} = {}\n", g.pick(&["bogus", "Duration_s", "task", "law ", "urdf", "z"]), mutate::toml_value(g))
+            let at = if headers.is_empty() {
+                lines.len()
             } else {
-                format!("[{}]\nx = 1\n", g.pick(&["bogus", "Task", "arm.extra", "task.kim", "kim.law"]))
+                *g.pick(&headers) + 1
+            };
+            let key = if g.chance(0.5) {
+                format!(
+                    "{} = {}\n",
+                    g.pick(&["bogus", "Duration_s", "task", "law ", "urdf", "z"]),
+                    mutate::toml_value(g)
+                )
+            } else {
+                format!(
+                    "[{}]\nx = 1\n",
+                    g.pick(&["bogus", "Task", "arm.extra", "task.kim", "kim.law"])
+                )
             };
             lines.insert(at.min(lines.len()), key);
         }
@@ -155,20 +182,36 @@ fn mutate_scenario(g: &mut Gen, text: &mut String, seeds: &Seeds) {
         // a section header renamed, duplicated or turned into an array of tables
         13 if !headers.is_empty() => {
             let i = *g.pick(&headers);
-            let name = lines[i].trim().trim_matches(|c| c == '[' || c == ']').to_owned();
+            let name = lines[i]
+                .trim()
+                .trim_matches(|c| c == '[' || c == ']')
+                .to_owned();
             lines[i] = match g.below(4) {
                 0 => format!("[[{name}]]\n"),
-                1 => format!("[{}]\n", g.pick(&["arm", "task", "kim", "malis", "runtime", "faults", "stereo"])),
+                1 => format!(
+                    "[{}]\n",
+                    g.pick(&["arm", "task", "kim", "malis", "runtime", "faults", "stereo"])
+                ),
                 2 => format!("{name} = 5\n"),
                 _ => format!("[{name}]\n[{name}]\n"),
             };
         }
         // the arm's URDF pointed somewhere odd
         14 => {
-            let at = headers.iter().copied().find(|&i| lines[i].trim() == "[arm]");
+            let at = headers
+                .iter()
+                .copied()
+                .find(|&i| lines[i].trim() == "[arm]");
             let path = g.pick(&[
-                "\"\"", "\".\"", "\"input.toml\"", "\"/dev/null\"", "\"missing.urdf\"",
-                "\"/\"", "\"../../urdf/servocell_arm.urdf\"", "\"\\u0000\"", "5",
+                "\"\"",
+                "\".\"",
+                "\"input.toml\"",
+                "\"/dev/null\"",
+                "\"missing.urdf\"",
+                "\"/\"",
+                "\"../../urdf/servocell_arm.urdf\"",
+                "\"\\u0000\"",
+                "5",
             ]);
             match at {
                 Some(i) => lines.insert(i + 1, format!("urdf = {path}\n")),
@@ -213,7 +256,12 @@ pub fn set_case(g: &mut Gen, seeds: &Seeds) -> Case {
         args.extend(sets);
     }
     args.extend(["--out".into(), "out".into()]);
-    Case { target: crate::Target::Set, files, args, out_dir: Some("out".into()) }
+    Case {
+        target: crate::Target::Set,
+        files,
+        args,
+        out_dir: Some("out".into()),
+    }
 }
 
 fn assignment(g: &mut Gen, seeds: &Seeds) -> String {
@@ -243,12 +291,32 @@ fn assignment(g: &mut Gen, seeds: &Seeds) -> String {
             }
         }
         8 => g
-            .pick(&["", ".", "..", "a", "task", "arm", "☃", "é.ü", "a b", "a=b", "#", "\"task\".duration_s", "task.\"duration_s\"", "name.x", "seed.x"])
+            .pick(&[
+                "",
+                ".",
+                "..",
+                "a",
+                "task",
+                "arm",
+                "☃",
+                "é.ü",
+                "a b",
+                "a=b",
+                "#",
+                "\"task\".duration_s",
+                "task.\"duration_s\"",
+                "name.x",
+                "seed.x",
+            ])
             .to_string(),
         _ => {
             // deep dotted keys, up to what fits in one argument
             let depth = *g.skewed(&[2usize, 10, 100, 1000, 20000, 40000, 59000]);
-            let part = if depth > 1000 { "a" } else { g.pick(&["a", "task", "kim"]) };
+            let part = if depth > 1000 {
+                "a"
+            } else {
+                g.pick(&["a", "task", "kim"])
+            };
             vec![part; depth].join(".")
         }
     };
@@ -266,7 +334,10 @@ fn assignment(g: &mut Gen, seeds: &Seeds) -> String {
             mutate::deep_toml_value(g, depth)
         }
         _ => g
-            .pick(&["", " ", "=", "==", "1=2", "[", "]", "{", "\"", "'''", "1 2", "[1,", "\n", "x\ny = 2", "# c"])
+            .pick(&[
+                "", " ", "=", "==", "1=2", "[", "]", "{", "\"", "'''", "1 2", "[1,", "\n",
+                "x\ny = 2", "# c",
+            ])
             .to_string(),
     };
     let assignment = match g.below(12) {

@@ -23,7 +23,11 @@ pub fn urdf_case(g: &mut Gen, seeds: &Seeds) -> Case {
         let mut args: Vec<String> = vec!["run".into()];
         if g.chance(0.3) {
             // the wrist task loads the camera link and more of the chain
-            let (_, wrist) = seeds.scenarios.iter().find(|(n, _)| n == "wrist.toml").unwrap_or(&seeds.scenarios[0]);
+            let (_, wrist) = seeds
+                .scenarios
+                .iter()
+                .find(|(n, _)| n == "wrist.toml")
+                .unwrap_or(&seeds.scenarios[0]);
             files.push(("scenario.toml".into(), wrist.clone().into_bytes()));
             args.push("scenario.toml".into());
         }
@@ -43,7 +47,10 @@ pub fn urdf_case(g: &mut Gen, seeds: &Seeds) -> Case {
                     if !g.chance(odd) {
                         format!("{:.3}", g.f64_in(-4.0, 4.0))
                     } else {
-                        g.pick(&["nan", "inf", "-inf", "1e300", "", "a", "0x1", "1e-320", "--"]).to_string()
+                        g.pick(&[
+                            "nan", "inf", "-inf", "1e300", "", "a", "0x1", "1e-320", "--",
+                        ])
+                        .to_string()
                     }
                 })
                 .collect();
@@ -52,13 +59,27 @@ pub fn urdf_case(g: &mut Gen, seeds: &Seeds) -> Case {
         if g.chance(0.2) {
             args.push("--tip".into());
             args.push(
-                g.pick(&["gripper_marker", "base_link", "camera_mount", "tool_flange", "nope", "", "☃", "wrist_2_link"])
-                    .to_string(),
+                g.pick(&[
+                    "gripper_marker",
+                    "base_link",
+                    "camera_mount",
+                    "tool_flange",
+                    "nope",
+                    "",
+                    "☃",
+                    "wrist_2_link",
+                ])
+                .to_string(),
             );
         }
         (args, None)
     };
-    Case { target: Target::Urdf, files, args, out_dir }
+    Case {
+        target: Target::Urdf,
+        files,
+        args,
+        out_dir,
+    }
 }
 
 /// The spans of elements named `tag` (`<tag .../>` or `<tag ...>...</tag>`,
@@ -77,7 +98,9 @@ fn elements(text: &str, tag: &str) -> Vec<(usize, usize)> {
             from = after;
             continue;
         }
-        let Some(gt) = text[start..].find('>') else { break };
+        let Some(gt) = text[start..].find('>') else {
+            break;
+        };
         let end = if text[start..start + gt].ends_with('/') {
             start + gt + 1
         } else if let Some(c) = text[start..].find(&close) {
@@ -92,19 +115,40 @@ fn elements(text: &str, tag: &str) -> Vec<(usize, usize)> {
 }
 
 const TAGS: &[&str] = &[
-    "link", "joint", "inertial", "visual", "collision", "origin", "mass", "inertia", "geometry",
-    "cylinder", "box", "sphere", "parent", "child", "axis", "limit", "material", "color",
+    "link",
+    "joint",
+    "inertial",
+    "visual",
+    "collision",
+    "origin",
+    "mass",
+    "inertia",
+    "geometry",
+    "cylinder",
+    "box",
+    "sphere",
+    "parent",
+    "child",
+    "axis",
+    "limit",
+    "material",
+    "color",
 ];
 
 /// Attributes whose values are names or words rather than numbers.
 fn set_attribute(g: &mut Gen, text: &mut String, attr: &str, values: &[&str]) -> bool {
     let needle = format!("{attr}=\"");
-    let hits: Vec<usize> = text.match_indices(&needle).map(|(i, _)| i + needle.len()).collect();
+    let hits: Vec<usize> = text
+        .match_indices(&needle)
+        .map(|(i, _)| i + needle.len())
+        .collect();
     if hits.is_empty() {
         return false;
     }
     let start = *g.pick(&hits);
-    let Some(len) = text[start..].find('"') else { return false };
+    let Some(len) = text[start..].find('"') else {
+        return false;
+    };
     let value = g.pick(values).to_string();
     text.replace_range(start..start + len, &value);
     true
@@ -117,8 +161,25 @@ fn mutate_urdf(g: &mut Gen, text: &mut String, extra: &mut Vec<(String, Vec<u8>)
         }
         // every number of one attribute at once (e.g. an axis of zeros)
         4 => {
-            let attr = *g.pick(&["xyz", "rpy", "size", "rgba", "value", "radius", "length", "lower", "upper", "effort", "velocity", "ixx", "iyy", "izz", "ixy"]);
-            let v = g.pick(&["0 0 0", "nan nan nan", "inf 0 0", "1 2", "1 2 3 4", "", "1e300 1e300 1e300", "-1", "0", "nan", "1e-300", "a b c", "1,2,3"]);
+            let attr = *g.pick(&[
+                "xyz", "rpy", "size", "rgba", "value", "radius", "length", "lower", "upper",
+                "effort", "velocity", "ixx", "iyy", "izz", "ixy",
+            ]);
+            let v = g.pick(&[
+                "0 0 0",
+                "nan nan nan",
+                "inf 0 0",
+                "1 2",
+                "1 2 3 4",
+                "",
+                "1e300 1e300 1e300",
+                "-1",
+                "0",
+                "nan",
+                "1e-300",
+                "a b c",
+                "1,2,3",
+            ]);
             set_attribute(g, text, attr, &[v]);
         }
         // an element deleted
@@ -142,21 +203,55 @@ fn mutate_urdf(g: &mut Gen, text: &mut String, extra: &mut Vec<(String, Vec<u8>)
         }
         // names: cycles, self-parents, missing links, empty and unicode names
         8 => {
-            let names = ["base_link", "gripper_marker", "camera_mount", "tool_flange", "wrist_3_link", "nope", "", "☃", "base_link ", "shoulder_link"];
+            let names = [
+                "base_link",
+                "gripper_marker",
+                "camera_mount",
+                "tool_flange",
+                "wrist_3_link",
+                "nope",
+                "",
+                "☃",
+                "base_link ",
+                "shoulder_link",
+            ];
             let attr = *g.pick(&["link", "name"]);
             set_attribute(g, text, attr, &names);
         }
         // joint types
         9 => {
-            set_attribute(g, text, "type", &["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "", "bogus", "REVOLUTE"]);
+            set_attribute(
+                g,
+                text,
+                "type",
+                &[
+                    "revolute",
+                    "continuous",
+                    "prismatic",
+                    "fixed",
+                    "floating",
+                    "planar",
+                    "",
+                    "bogus",
+                    "REVOLUTE",
+                ],
+            );
         }
         // deep nesting
         10 => {
             let depth = *g.skewed(mutate::DEPTHS);
             let tag = *g.pick(&["link", "visual", "robot", "x", "geometry"]);
-            let nest = format!("{}{}", format!("<{tag}>").repeat(depth), format!("</{tag}>").repeat(depth));
+            let nest = format!(
+                "{}{}",
+                format!("<{tag}>").repeat(depth),
+                format!("</{tag}>").repeat(depth)
+            );
             let spans = elements(text, "link");
-            let at = if spans.is_empty() { text.len() } else { g.pick(&spans).1 };
+            let at = if spans.is_empty() {
+                text.len()
+            } else {
+                g.pick(&spans).1
+            };
             text.insert_str(at, &nest);
         }
         // huge counts: a long chain of links, or many copies of one element
@@ -204,7 +299,10 @@ fn mutate_urdf(g: &mut Gen, text: &mut String, extra: &mut Vec<(String, Vec<u8>)
         }
         // a primitive replaced by a mesh: missing, odd paths, garbage files
         15 | 16 => {
-            let shapes: Vec<(usize, usize)> = ["cylinder", "box", "sphere"].iter().flat_map(|t| elements(text, t)).collect();
+            let shapes: Vec<(usize, usize)> = ["cylinder", "box", "sphere"]
+                .iter()
+                .flat_map(|t| elements(text, t))
+                .collect();
             if shapes.is_empty() {
                 return;
             }
@@ -224,7 +322,17 @@ fn mutate_urdf(g: &mut Gen, text: &mut String, extra: &mut Vec<(String, Vec<u8>)
                 }
             };
             let scale = if g.chance(0.3) {
-                format!(" scale=\"{}\"", g.pick(&["0 0 0", "1 1", "nan 1 1", "1e300 1e300 1e300", "-1 1 1", "1"]))
+                format!(
+                    " scale=\"{}\"",
+                    g.pick(&[
+                        "0 0 0",
+                        "1 1",
+                        "nan 1 1",
+                        "1e300 1e300 1e300",
+                        "-1 1 1",
+                        "1"
+                    ])
+                )
             } else {
                 String::new()
             };
@@ -269,7 +377,10 @@ fn mesh_bytes(g: &mut Gen, ext: &str) -> Vec<u8> {
                 s.push_str(&format!("v {} {} {}\n", num(g), num(g), num(g)));
             }
             for _ in 0..g.below(4) {
-                let idx = |g: &mut Gen| g.pick(&["1", "2", "3", "0", "-1", "99", "4294967296", "-9999999"]).to_string();
+                let idx = |g: &mut Gen| {
+                    g.pick(&["1", "2", "3", "0", "-1", "99", "4294967296", "-9999999"])
+                        .to_string()
+                };
                 s.push_str(&format!("f {} {} {}\n", idx(g), idx(g), idx(g)));
             }
             let _ = ext;

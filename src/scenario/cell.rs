@@ -83,7 +83,9 @@ impl Resolving<'_> {
                     .file
                     .and_then(Path::parent)
                     .unwrap_or_else(|| Path::new("."));
-                load_urdf(&base.join(urdf))?
+                load_urdf(&base.join(urdf)).map_err(|error| {
+                    self.invalid("arm.urdf", format!("{urdf:?}"), error.to_string())
+                })?
             }
             None => parse_urdf(
                 SHIPPED_ARM_URDF,

@@ -25,7 +25,7 @@ pub use config::{
 
 pub use validate::{
     MAX_DELAY_FRAMES, MAX_DISTANCE_M, MAX_DURATION_S, MAX_FOCAL_PX, MAX_OBJECT_MARKERS,
-    MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_WRIST_MARKERS,
+    MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_PHYSICS_HZ, MIN_WRIST_MARKERS,
 };
 
 use std::path::{Path, PathBuf};
@@ -73,6 +73,10 @@ serde_names!(Mode);
 /// How the built-in scenario is named in messages.
 pub(crate) const BUILT_IN: &str = "<built-in scenario>";
 
+/// The most dotted parts a `--set` key may have (the schema is two deep;
+/// a bound keeps a pathological key from nesting tables without end).
+const MAX_KEY_PARTS: usize = 8;
+
 /// Sets `key=value` in a TOML table; the key is dotted, tables are created
 /// as needed, the value is TOML or else a bare string.
 fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
@@ -81,6 +85,12 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
         .ok_or_else(|| format!("--set {assignment}: expected KEY=VALUE"))?;
     let key = key.trim();
     let parts: Vec<&str> = key.split('.').collect();
+    if parts.len() > MAX_KEY_PARTS {
+        return Err(format!(
+            "--set: the key has {} dotted parts; a scenario key has at most {MAX_KEY_PARTS}",
+            parts.len()
+        ));
+    }
     if parts.iter().any(|part| part.is_empty()) {
         return Err(format!("--set {assignment}: '{key}' is not a dotted key"));
     }

@@ -20,6 +20,8 @@ pub const MAX_OBJECT_MARKERS: usize = 1000;
 pub const MIN_WRIST_MARKERS: usize = 8;
 /// The longest fault delay, camera frames.
 pub const MAX_DELAY_FRAMES: u32 = 100;
+/// The slowest physics rate, Hz (the physics steps at most 0.1 s).
+pub const MIN_PHYSICS_HZ: f64 = 10.0;
 /// The fastest physics rate, Hz.
 pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 /// The slowest camera rate, Hz.
