@@ -1,0 +1,92 @@
+"""servocell from Python: a robot workcell with a closed visual-servoing loop.
+
+The Rust core (PyO3 extension ``servocell._servocell``) simulates a URDF arm
+in Rapier, renders the stereo pair and the wrist camera with wgpu (on the CPU
+through Mesa), detects the markers and runs the servo laws; this package
+exposes it with numpy arrays:
+
+- :class:`Cell`: load a scenario (file or the built-in default) with
+  overrides and a seed, ``reset()``, ``step(joint_velocities=... | twist=...,
+  frame="world" | "effector")`` one camera period at a time, and read images
+  (zero-copy numpy views), features, joints, the TRUE errors and the cameras.
+- :func:`run`: a whole run into the usual output folder, with the scenario's
+  built-in law or a Python callable ``law(features, belief, t)``.
+- :func:`sweep_stereo`, :func:`sweep_stereo_offset`,
+  :func:`sweep_stereo_physics`, :func:`sweep_hybrid`: the papers' sweeps as
+  dicts of numpy columns.
+- Building blocks: :func:`point_interaction_matrix`, :func:`kim_g`,
+  :func:`kim_dg`, :func:`kim_a`, :func:`kim_b`, :func:`triangulate`,
+  :func:`two_view`, :func:`effector_twist`, :func:`camera_twist`,
+  :func:`resolve_twist`.
+- ``servocell.gym.VisualServoEnv``, registered with Gymnasium as
+  ``servocell/VisualServo-v0``.
+
+Errors: :class:`ScenarioError` (a ``ValueError``) for a bad scenario key or
+value, ``FileNotFoundError`` for a missing file, :class:`ServocellError` (a
+``RuntimeError``) for the rest, each with servocell's own message. Ctrl-C
+during a run or sweep raises ``KeyboardInterrupt``; the GIL is released while
+Rust works.
+"""
+
+from ._servocell import (
+    Cell,
+    FrameBuffer,
+    ScenarioError,
+    ServocellError,
+    __version__,
+    camera_twist,
+    effector_twist,
+    kim_a,
+    kim_b,
+    kim_dg,
+    kim_g,
+    load_scenario,
+    point_interaction_matrix,
+    resolve_twist,
+    run,
+    sweep_hybrid,
+    sweep_stereo,
+    sweep_stereo_offset,
+    sweep_stereo_physics,
+    triangulate,
+    two_view,
+)
+
+ENV_ID = "servocell/VisualServo-v0"
+
+
+def _register_env() -> None:
+    try:
+        import gymnasium
+    except ImportError:  # gymnasium is a dependency; stay importable without it
+        return
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="servocell.gym:VisualServoEnv")
+
+
+_register_env()
+
+__all__ = [
+    "Cell",
+    "ENV_ID",
+    "FrameBuffer",
+    "ScenarioError",
+    "ServocellError",
+    "__version__",
+    "camera_twist",
+    "effector_twist",
+    "kim_a",
+    "kim_b",
+    "kim_dg",
+    "kim_g",
+    "load_scenario",
+    "point_interaction_matrix",
+    "resolve_twist",
+    "run",
+    "sweep_hybrid",
+    "sweep_stereo",
+    "sweep_stereo_offset",
+    "sweep_stereo_physics",
+    "triangulate",
+    "two_view",
+]

@@ -1,0 +1,768 @@
+//! `Cell`: one scenario's workcell stepped from Python, a camera period at
+//! a time.
+
+use std::borrow::Cow;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use nalgebra::{DVector, Point3, Rotation3, Unit, Vector3};
+use numpy::ndarray::{ArrayView3, ShapeBuilder};
+use numpy::PyArray3;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use servocell::camera::PinholeCamera;
+use servocell::camera::calibration::{HandEyeMiscalibration, believed_rig};
+use servocell::geometry::Twist;
+use servocell::render::Frame;
+use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
+use servocell::runtime::task::twist_in_world;
+use servocell::runtime::{Loop, TaskLaw, Timings, TrueError};
+use servocell::scenario::{Scenario, TaskKind};
+use servocell::servo::{
+    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    StereoBelief, StereoFeatures,
+};
+
+use crate::convert;
+use crate::errors::{catch, other, runtime_error, scenario_error};
+use crate::pylaw::{frame_name, parse_frame, point_features, stereo_belief, stereo_features, wrist_belief};
+use crate::work::renderer;
+
+/// What the task's law was last handed, and what it answered.
+struct Seen<F, B> {
+    features: Option<F>,
+    belief: Option<B>,
+    command: Option<LawCommand>,
+}
+
+/// The scenario's built-in law, recording its inputs: so the cell reports
+/// exactly the features the task perceived and the belief it holds.
+struct Recording<F: 'static, B: 'static> {
+    inner: Box<dyn ServoLaw<Features = F, Belief = B>>,
+    seen: Arc<Mutex<Seen<F, B>>>,
+}
+
+impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for Recording<F, B> {
+    type Features = F;
+    type Belief = B;
+    fn name(&self) -> Cow<'static, str> {
+        self.inner.name()
+    }
+    fn command(&mut self, features: &F, believed: &B, clock: LawClock) -> Result<LawCommand, LawHalt> {
+        let result = self.inner.command(features, believed, clock);
+        if let Ok(mut seen) = self.seen.lock() {
+            seen.features = Some(features.clone());
+            seen.belief = Some(believed.clone());
+            seen.command = result.as_ref().ok().cloned();
+        }
+        result
+    }
+}
+
+enum Recorder {
+    Stereo(Arc<Mutex<Seen<StereoFeatures, StereoBelief>>>),
+    Wrist(Arc<Mutex<Seen<PointFeatures, EyeInHandBelief>>>),
+}
+
+fn seen<F, B>() -> Arc<Mutex<Seen<F, B>>> {
+    Arc::new(Mutex::new(Seen {
+        features: None,
+        belief: None,
+        command: None,
+    }))
+}
+
+/// One camera cycle's observation, in Rust types.
+struct Observed {
+    t_s: f64,
+    q: DVector<f64>,
+    q_dot: DVector<f64>,
+    true_error: TrueError,
+    within: bool,
+    converged: bool,
+    status: String,
+    detail: String,
+    delivery: &'static str,
+    image_error_px: f64,
+    stereo: Option<(StereoFeatures, StereoBelief)>,
+    wrist: Option<(PointFeatures, EyeInHandBelief)>,
+    law_command: Option<LawCommand>,
+}
+
+/// A built loop and where the stepping is.
+struct Inner {
+    looped: Loop,
+    recorder: Recorder,
+    period_s: f64,
+    next_capture_s: f64,
+    frames: Vec<Arc<Frame>>,
+    observed: Option<Observed>,
+    within_since_s: Option<f64>,
+    resolved: Option<JointVelocityCommand>,
+    /// The last belief the law held (kept across cycles that measured nothing).
+    stereo_belief: Option<StereoBelief>,
+    wrist_belief: Option<EyeInHandBelief>,
+}
+
+/// The action of one step.
+enum Action {
+    Joints(Vec<f64>),
+    Twist(FramedTwist),
+}
+
+impl Inner {
+    fn build(scenario: &Scenario, path: Option<&std::path::Path>) -> PyResult<Self> {
+        let cell = scenario.cell(path).map_err(scenario_error)?;
+        let (law, recorder) = match TaskLaw::from_scenario(scenario) {
+            TaskLaw::Stereo(inner) => {
+                let s = seen();
+                (TaskLaw::Stereo(Box::new(Recording { inner, seen: s.clone() })), Recorder::Stereo(s))
+            }
+            TaskLaw::Wrist(inner) => {
+                let s = seen();
+                (TaskLaw::Wrist(Box::new(Recording { inner, seen: s.clone() })), Recorder::Wrist(s))
+            }
+        };
+        let looped = Loop::build_with_law(scenario.clone(), cell, renderer()?, law).map_err(runtime_error)?;
+        let mut inner = Self {
+            period_s: 1.0 / scenario.runtime.camera_hz,
+            looped,
+            recorder,
+            next_capture_s: 0.0,
+            frames: Vec::new(),
+            observed: None,
+            within_since_s: None,
+            resolved: None,
+            stereo_belief: None,
+            wrist_belief: None,
+        };
+        inner.observe()?;
+        Ok(inner)
+    }
+
+    /// Captures every camera now, passes the frames through the scenario's
+    /// faults and the task (perception and the built-in law, whose command
+    /// is reported, not applied).
+    fn observe(&mut self) -> PyResult<()> {
+        let looped = &mut self.looped;
+        let t_s = looped.physics.time_s();
+        let state = looped.state();
+        let capture = looped
+            .camera
+            .capture(&looped.cell, state.clone(), looped.faults.occluded_camera(t_s))
+            .map_err(|e| runtime_error(e.into()))?;
+        let (delivery, delivered) = looped.faults.deliver(capture);
+        match &self.recorder {
+            Recorder::Stereo(s) => {
+                if let Ok(mut s) = s.lock() {
+                    s.features = None;
+                    s.command = None;
+                }
+            }
+            Recorder::Wrist(s) => {
+                if let Ok(mut s) = s.lock() {
+                    s.features = None;
+                    s.command = None;
+                }
+            }
+        }
+        let true_error = looped.convergence.true_error(&state.world_from_link);
+        let within = looped.convergence.within_tolerance(&true_error);
+        let since = if within { Some(*self.within_since_s.get_or_insert(t_s)) } else { None };
+        if !within {
+            self.within_since_s = None;
+        }
+        let settle_s = looped.scenario.task.settle_s;
+        let mut observed = Observed {
+            t_s,
+            q: state.q.clone(),
+            q_dot: state.q_dot.clone(),
+            true_error,
+            within,
+            converged: since.is_some_and(|since| t_s - since >= settle_s - 1e-9),
+            status: delivery.name().to_owned(),
+            detail: String::new(),
+            delivery: delivery.name(),
+            image_error_px: f64::NAN,
+            stereo: None,
+            wrist: None,
+            law_command: None,
+        };
+        if let Some(delivered) = delivered {
+            let mut timings = Timings::default();
+            let output = looped.cycle(&delivered, &state, &mut timings).map_err(runtime_error)?;
+            observed.status = output.status.name().to_owned();
+            observed.detail = output.status.detail();
+            observed.image_error_px = output.image_error_px;
+            self.frames = delivered.frames.into_iter().map(Arc::new).collect();
+        }
+        match &self.recorder {
+            Recorder::Stereo(s) => {
+                if let Ok(s) = s.lock() {
+                    if let Some(b) = s.belief {
+                        self.stereo_belief = Some(b);
+                    }
+                    observed.stereo = s.features.zip(s.belief);
+                    observed.law_command = s.command.clone();
+                }
+            }
+            Recorder::Wrist(s) => {
+                if let Ok(s) = s.lock() {
+                    if let Some(b) = &s.belief {
+                        self.wrist_belief = Some(b.clone());
+                    }
+                    observed.wrist = s.features.clone().zip(s.belief.clone());
+                    observed.law_command = s.command.clone();
+                }
+            }
+        }
+        self.observed = Some(observed);
+        Ok(())
+    }
+
+    /// Applies `action` at the measured joints, runs the physics for one
+    /// camera period at its own rate, then observes.
+    fn step(&mut self, action: &Action) -> PyResult<()> {
+        let q = self.looped.physics.joint_positions();
+        let velocities = match action {
+            Action::Joints(v) => {
+                self.resolved = None;
+                v.clone()
+            }
+            Action::Twist(framed) => {
+                let command = self.resolve(framed, q.as_slice())?;
+                let v = command.velocities.iter().copied().collect();
+                self.resolved = Some(command);
+                v
+            }
+        };
+        self.looped.physics.command_velocities(&velocities);
+        self.next_capture_s += self.period_s;
+        // The lockstep loop's clock: capture once physics time reaches the
+        // next camera instant (so 30 Hz over 1 kHz is 33 or 34 steps).
+        while self.looped.physics.time_s() + 1e-9 < self.next_capture_s {
+            self.looped.physics.step();
+        }
+        self.observe()
+    }
+
+    /// The twist resolved at the measured joints `q`.
+    fn resolve(&self, framed: &FramedTwist, q: &[f64]) -> PyResult<JointVelocityCommand> {
+        self.resolve_with(framed, q)
+    }
+
+    /// The twist resolved at joints `q` for the point its frame names.
+    fn resolve_with(&self, framed: &FramedTwist, q: &[f64]) -> PyResult<JointVelocityCommand> {
+        let cell = &self.looped.cell;
+        let tool = match self.looped.scenario.task.kind {
+            TaskKind::Stereo => cell.marker_link,
+            TaskKind::Wrist => cell.effector_link,
+        };
+        let tool_point = ServoPoint { link: tool, point_in_link: Point3::origin() };
+        let world_from_link = cell
+            .robot
+            .forward_kinematics(q, &cell.world_from_base)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?
+            .world_from_link;
+        let (point, twist) = twist_in_world(framed, tool_point, cell.effector_link, &world_from_link);
+        resolve_twist(&cell.robot, &cell.world_from_base, &point, q, &twist, &ResolveParams::default())
+            .map_err(other)
+    }
+}
+
+/// A camera frame kept alive for the numpy arrays that view it (no copy).
+#[pyclass(module = "servocell._servocell", frozen)]
+pub struct FrameBuffer {
+    frame: Arc<Frame>,
+}
+
+#[pymethods]
+impl FrameBuffer {
+    /// Width, pixels.
+    #[getter]
+    fn width(&self) -> u32 {
+        self.frame.width()
+    }
+    /// Height, pixels.
+    #[getter]
+    fn height(&self) -> u32 {
+        self.frame.height()
+    }
+    /// Bytes from one row to the next (4 · width rounded up to 256).
+    #[getter]
+    fn stride_bytes(&self) -> usize {
+        self.frame.stride_bytes()
+    }
+    /// The frame as a read-only (H, W, 4) uint8 array viewing this buffer.
+    fn array<'py>(slf: Bound<'py, Self>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        frame_array(slf)
+    }
+}
+
+/// The (H, W, 4) uint8 RGBA view of a frame: strides (stride_bytes, 4, 1),
+/// so padded rows need no copy; the array keeps the frame alive.
+fn frame_array<'py>(owner: Bound<'py, FrameBuffer>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let frame = &owner.get().frame;
+    let (h, w, stride) = (frame.height() as usize, frame.width() as usize, frame.stride_bytes());
+    // SAFETY: the frame's bytes are `stride · height` long, every (v, u, c)
+    // offset `v·stride + 4u + c` lies inside them, and they are never
+    // written or moved while `owner` (which holds the Arc) lives: the array
+    // takes `owner` as its base object.
+    let view = unsafe { ArrayView3::from_shape_ptr((h, w, 4).strides((stride, 4, 1)), frame.data().as_ptr()) };
+    let array = unsafe { PyArray3::borrow_from_array(&view, owner.into_any()) };
+    array.call_method1("setflags", (false,))?;
+    Ok(array)
+}
+
+/// One scenario's workcell, stepped a camera period at a time.
+///
+/// `Cell(scenario=None, overrides=None, seed=None)` loads the scenario
+/// file (None: the built-in default), applies `overrides` (a dict
+/// `{"kim.error_angle_deg": 8}` or a list `["key=value", ...]`, as
+/// `servocell run --set`) and `seed`, and builds the loop: the Rapier arm
+/// at its start, the cameras, the task's perception and believed cameras.
+/// The first frames are captured at t = 0.
+///
+/// `step(...)` commands the arm, runs the physics at its own rate
+/// (`runtime.physics_hz`) for one camera period (`1 / runtime.camera_hz`),
+/// captures every camera, passes the frames through the scenario's faults
+/// and the task's perception, and returns the observation. The scenario's
+/// built-in law also runs on what was perceived (its twist is reported as
+/// `law_twist`), but only your action moves the arm.
+#[pyclass(module = "servocell._servocell", frozen)]
+pub struct Cell {
+    path: Option<PathBuf>,
+    overrides: Mutex<Vec<String>>,
+    inner: Mutex<Option<Inner>>,
+}
+
+impl Cell {
+    /// Runs `work` on the built loop with the GIL released, panics caught.
+    fn with_inner<T: Send>(&self, py: Python<'_>, work: impl FnOnce(&mut Inner) -> PyResult<T> + Send) -> PyResult<T> {
+        py.detach(|| {
+            catch(|| {
+                let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+                let inner = guard
+                    .as_mut()
+                    .ok_or_else(|| other("the cell is not built (an earlier reset failed): call reset()"))?;
+                work(inner)
+            })
+        })
+    }
+
+    fn scenario_now(&self, seed: Option<u64>, extra: &[String]) -> PyResult<Scenario> {
+        let mut sets = self.overrides.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        sets.extend_from_slice(extra);
+        if let Some(seed) = seed {
+            sets.push(format!("seed={seed}"));
+        }
+        convert::load_scenario(self.path.as_deref(), &sets)
+    }
+}
+
+#[pymethods]
+impl Cell {
+    #[new]
+    #[pyo3(signature = (scenario=None, overrides=None, seed=None))]
+    fn new(py: Python<'_>, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResult<Self> {
+        let sets = convert::overrides(overrides, seed)?;
+        let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
+        let path = scenario.clone();
+        let inner = py.detach(|| catch(|| Inner::build(&loaded, path.as_deref())))?;
+        Ok(Self {
+            path: scenario,
+            overrides: Mutex::new(sets),
+            inner: Mutex::new(Some(inner)),
+        })
+    }
+
+    /// Rebuilds the loop from the scenario (the arm back at its start,
+    /// t = 0) and returns the first observation. `seed` replaces the
+    /// scenario's seed from now on; `overrides` are added to the cell's.
+    #[pyo3(signature = (seed=None, overrides=None, images=true))]
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>, overrides: Option<&Bound<'py, PyAny>>, images: bool) -> PyResult<Bound<'py, PyDict>> {
+        let extra = convert::overrides(overrides, None)?;
+        let scenario = self.scenario_now(seed, &extra)?;
+        {
+            let mut sets = self.overrides.lock().unwrap_or_else(|p| p.into_inner());
+            sets.extend(extra);
+            if let Some(seed) = seed {
+                sets.push(format!("seed={seed}"));
+            }
+        }
+        let path = self.path.clone();
+        py.detach(|| {
+            catch(|| {
+                let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+                *guard = None;
+                *guard = Some(Inner::build(&scenario, path.as_deref())?);
+                Ok(())
+            })
+        })?;
+        self.observation(py, images)
+    }
+
+    /// Commands the arm and advances one camera period; returns the
+    /// observation (see `observation()`).
+    ///
+    /// Give at most one of `joint_velocities` (dof,) rad/s or `twist` (6,)
+    /// (vx, vy, vz, wx, wy, wz) with its `frame`: `"world"` is world axes
+    /// at the task's tool point (the gripper marker for the stereo task,
+    /// the end-effector origin for the wrist task), `"effector"` the
+    /// end-effector's own axes at its origin. A twist is resolved into joint
+    /// velocities at the MEASURED joints by the loop's resolution
+    /// (`robot::resolve::resolve_twist`, damped least squares with
+    /// singularity, joint-limit and velocity-limit handling); its statuses
+    /// are `observation["resolve"]`. With neither, the joints are commanded
+    /// to rest.
+    #[pyo3(signature = (joint_velocities=None, twist=None, frame="world", images=true))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        joint_velocities: Option<&Bound<'py, PyAny>>,
+        twist: Option<&Bound<'py, PyAny>>,
+        frame: &str,
+        images: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let action = self.action(py, joint_velocities, twist, frame)?;
+        self.with_inner(py, |inner| inner.step(&action))?;
+        self.observation(py, images)
+    }
+
+    /// Runs `n` steps in Rust with the same action (a twist is re-resolved
+    /// at every step's measured joints), without building observations;
+    /// returns the wall time in seconds. For benchmarks (the cost of a
+    /// Python `step` against the same step in Rust) and open-loop moves.
+    #[pyo3(signature = (n, joint_velocities=None, twist=None, frame="world"))]
+    fn step_many(
+        &self,
+        py: Python<'_>,
+        n: u64,
+        joint_velocities: Option<&Bound<'_, PyAny>>,
+        twist: Option<&Bound<'_, PyAny>>,
+        frame: &str,
+    ) -> PyResult<f64> {
+        let action = self.action(py, joint_velocities, twist, frame)?;
+        self.with_inner(py, |inner| {
+            let start = Instant::now();
+            for _ in 0..n {
+                inner.step(&action)?;
+            }
+            Ok(start.elapsed().as_secs_f64())
+        })
+    }
+
+    /// The observation now: a dict with
+    ///
+    /// - `t` (s), `q`, `q_dot` (dof,) measured joint positions and velocities;
+    /// - `true_error`: `{"position_m", "rotation_rad"}` (the simulator's
+    ///   TRUE error, which no law sees; rotation 0 for the stereo task),
+    ///   `within_tolerance`, `converged` (within tolerance for
+    ///   `task.settle_s`, or now when it is 0);
+    /// - `features`: what the task perceived this cycle, exactly as a
+    ///   Python law gets it (stereo: `image` θ, `target` θ_d; wrist: `ids`,
+    ///   `current_px`, `reference_px`), or None when it measured too little
+    ///   (`status`, `detail` say why); `by_camera`: the same per camera;
+    /// - `belief`: what the law believes (as a Python law gets it), once known;
+    /// - `status`, `detail`, `delivery` (`delivered`, `frame_dropped`,
+    ///   `delaying`), `image_error_px`;
+    /// - `law_twist`: the built-in law's twist (6,) and `law_frame`, or None;
+    /// - `resolve`: the last twist action's resolution (`velocities`,
+    ///   `statuses`, `condition_number`, `halted`), or None;
+    /// - `images` (when `images=True`): camera name → read-only (H, W, 4)
+    ///   uint8 RGBA array viewing the rendered frame without a copy (a
+    ///   strided view when rows are padded: 640 px rows are not).
+    #[pyo3(signature = (images=true))]
+    fn observation<'py>(&self, py: Python<'py>, images: bool) -> PyResult<Bound<'py, PyDict>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let o = inner
+            .observed
+            .as_ref()
+            .ok_or_else(|| other("no observation yet"))?;
+        let d = PyDict::new(py);
+        d.set_item("t", o.t_s)?;
+        d.set_item("q", convert::vector(py, o.q.as_slice()))?;
+        d.set_item("q_dot", convert::vector(py, o.q_dot.as_slice()))?;
+        let e = PyDict::new(py);
+        e.set_item("position_m", o.true_error.position_m)?;
+        e.set_item("rotation_rad", o.true_error.rotation_rad)?;
+        d.set_item("true_error", e)?;
+        d.set_item("within_tolerance", o.within)?;
+        d.set_item("converged", o.converged)?;
+        d.set_item("status", &o.status)?;
+        d.set_item("detail", &o.detail)?;
+        d.set_item("delivery", o.delivery)?;
+        d.set_item("image_error_px", o.image_error_px)?;
+        let by_camera = PyDict::new(py);
+        if let Some((f, _)) = &o.stereo {
+            d.set_item("features", stereo_features(py, f)?)?;
+            for (i, name) in ["stereo_left", "stereo_right"].into_iter().enumerate() {
+                let c = PyDict::new(py);
+                c.set_item("gripper", convert::vector(py, &f.image.as_slice()[2 * i..2 * i + 2]))?;
+                c.set_item("target", convert::vector(py, &f.target.as_slice()[2 * i..2 * i + 2]))?;
+                by_camera.set_item(name, c)?;
+            }
+            d.set_item("by_camera", by_camera)?;
+        } else if let Some((f, _)) = &o.wrist {
+            let features = point_features(py, f)?;
+            by_camera.set_item("wrist", features.copy()?)?;
+            d.set_item("features", features)?;
+            d.set_item("by_camera", by_camera)?;
+        } else {
+            d.set_item("features", py.None())?;
+            d.set_item("by_camera", py.None())?;
+        }
+        match (&inner.stereo_belief, &inner.wrist_belief) {
+            (Some(b), _) => d.set_item("belief", stereo_belief(py, b)?)?,
+            (_, Some(b)) => d.set_item("belief", wrist_belief(py, b)?)?,
+            _ => d.set_item("belief", py.None())?,
+        }
+        match &o.law_command {
+            Some(c) => {
+                d.set_item("law_twist", convert::vector(py, c.twist.twist.to_vector6().as_slice()))?;
+                d.set_item("law_frame", frame_name(c.twist.frame))?;
+            }
+            None => {
+                d.set_item("law_twist", py.None())?;
+                d.set_item("law_frame", py.None())?;
+            }
+        }
+        match &inner.resolved {
+            Some(r) => d.set_item("resolve", resolution(py, r)?)?,
+            None => d.set_item("resolve", py.None())?,
+        }
+        if images {
+            d.set_item("images", images_dict(py, inner)?)?;
+        }
+        Ok(d)
+    }
+
+    /// Camera name → the latest frame perception got, as a read-only
+    /// (H, W, 4) uint8 RGBA array (no copy).
+    fn images<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        images_dict(py, inner)
+    }
+
+    /// The cameras' parameters, TRUE and BELIEVED: `{"true": {name: cam},
+    /// "believed": {name: cam}}`, each cam `{"K" (3, 3), "world_from_camera"
+    /// (4, 4), "distortion" (5,) zeros (the camera model has no distortion
+    /// yet), "width", "height"}`; the wrist camera's also has
+    /// `effector_from_camera` (the hand-eye, true or believed) and its
+    /// `world_from_camera` is at the arm's measured pose now. The believed
+    /// stereo pair is `kim.error_type` rotated by `kim.error_angle_deg`,
+    /// the believed wrist camera carries the `malis` intrinsic and hand-eye
+    /// errors.
+    fn cameras<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let looped = &inner.looped;
+        let (cell, scenario) = (&looped.cell, &looped.scenario);
+        let world_from_link = looped.physics.link_poses();
+        let truth = PyDict::new(py);
+        let believed = PyDict::new(py);
+        let names = ["stereo_left", "stereo_right"];
+        let kim = &scenario.kim;
+        let rig = believed_rig(&cell.stereo, &kim.error_type.miscalibrations(kim.error_angle_deg.to_radians()))
+            .map_err(other)?;
+        for (i, name) in names.into_iter().enumerate() {
+            truth.set_item(name, convert::camera(py, &cell.stereo.cameras[i], "world_from_camera", Some(cell.stereo_size))?)?;
+            believed.set_item(name, convert::camera(py, &rig.model().cameras[i], "world_from_camera", Some(cell.stereo_size))?)?;
+        }
+        let world_from_effector = world_from_link[cell.effector_link.0];
+        let effector_from_camera = world_from_effector.inverse() * world_from_link[cell.camera_link.0];
+        let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
+        let wrist_true = convert::camera(py, &mounted.with_pose(world_from_effector * effector_from_camera), "world_from_camera", Some(cell.wrist_size))?;
+        wrist_true.set_item("effector_from_camera", convert::pose(py, &effector_from_camera))?;
+        truth.set_item("wrist", wrist_true)?;
+        let m = &scenario.malis;
+        if let Some(axis) = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12) {
+            let miscalibration = HandEyeMiscalibration {
+                fx: m.fx_error,
+                fy: m.fy_error,
+                du_px: m.principal_point_shift_px[0],
+                dv_px: m.principal_point_shift_px[1],
+                rotation: Rotation3::from_axis_angle(&axis, m.hand_eye_rotation_deg.to_radians()),
+                translation_m: Vector3::from(m.hand_eye_translation_m),
+            };
+            if let Ok(b) = miscalibration.believe_mounted(&mounted) {
+                let b = b.model();
+                let in_world = b.with_pose(world_from_effector * b.world_from_camera());
+                let wrist = convert::camera(py, &in_world, "world_from_camera", Some(cell.wrist_size))?;
+                wrist.set_item("effector_from_camera", convert::pose(py, b.world_from_camera()))?;
+                believed.set_item("wrist", wrist)?;
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("true", truth)?;
+        d.set_item("believed", believed)?;
+        Ok(d)
+    }
+
+    /// The scenario exactly as built (seed and overrides applied), as a dict.
+    #[getter]
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        convert::serialised(py, &inner.looped.scenario)
+    }
+
+    /// `"stereo"` or `"wrist"`.
+    #[getter]
+    fn task(&self) -> PyResult<&'static str> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        Ok(match inner.looped.scenario.task.kind {
+            TaskKind::Stereo => "stereo",
+            TaskKind::Wrist => "wrist",
+        })
+    }
+
+    /// The camera names, in frame order.
+    #[getter]
+    fn camera_names(&self) -> PyResult<Vec<String>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        Ok(inner.looped.camera.names().to_vec())
+    }
+
+    /// The arm's movable joints: `{"names", "lower", "upper", "velocity",
+    /// "effort"}` in configuration order.
+    #[getter]
+    fn joints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let robot = &inner.looped.cell.robot;
+        let joints: Vec<_> = robot.configuration_joints.iter().map(|&id| robot.joint(id)).collect();
+        let d = PyDict::new(py);
+        d.set_item("names", joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>())?;
+        d.set_item("lower", convert::vector(py, &joints.iter().map(|j| j.limits.lower).collect::<Vec<_>>()))?;
+        d.set_item("upper", convert::vector(py, &joints.iter().map(|j| j.limits.upper).collect::<Vec<_>>()))?;
+        d.set_item("velocity", convert::vector(py, &joints.iter().map(|j| j.limits.velocity).collect::<Vec<_>>()))?;
+        d.set_item("effort", convert::vector(py, &joints.iter().map(|j| j.limits.effort).collect::<Vec<_>>()))?;
+        Ok(d)
+    }
+
+    /// Number of movable joints.
+    #[getter]
+    fn dof(&self) -> PyResult<usize> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        Ok(inner.looped.cell.robot.dof())
+    }
+
+    /// The camera period, s (one `step`).
+    #[getter]
+    fn period(&self) -> PyResult<f64> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        Ok(inner.period_s)
+    }
+
+    /// Simulated time now, s.
+    #[getter]
+    fn t(&self) -> PyResult<f64> {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        Ok(inner.looped.physics.time_s())
+    }
+
+    fn __repr__(&self) -> String {
+        let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        match guard.as_ref() {
+            Some(inner) => format!(
+                "Cell(scenario={:?}, task={:?}, t={:.3})",
+                inner.looped.scenario.name,
+                inner.looped.scenario.task.kind,
+                inner.looped.physics.time_s()
+            ),
+            None => "Cell(<not built>)".to_owned(),
+        }
+    }
+}
+
+impl Cell {
+    /// `resolve_twist` at `q` (default: measured), nothing commanded.
+    pub(crate) fn resolve_at<'py>(
+        &self,
+        py: Python<'py>,
+        framed: &FramedTwist,
+        q: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let dof = self.dof()?;
+        let q = q.filter(|q| !q.is_none()).map(|q| convert::vector_n(q, dof, "q")).transpose()?;
+        let framed = *framed;
+        let command = self.with_inner(py, move |inner| {
+            let q = q.unwrap_or_else(|| inner.looped.physics.joint_positions().iter().copied().collect());
+            inner.resolve_with(&framed, &q)
+        })?;
+        resolution(py, &command)
+    }
+
+    fn action(
+        &self,
+        py: Python<'_>,
+        joint_velocities: Option<&Bound<'_, PyAny>>,
+        twist: Option<&Bound<'_, PyAny>>,
+        frame: &str,
+    ) -> PyResult<Action> {
+        let dof = self.dof()?;
+        let _ = py;
+        match (joint_velocities.filter(|v| !v.is_none()), twist.filter(|v| !v.is_none())) {
+            (Some(_), Some(_)) => Err(PyValueError::new_err("give joint_velocities or twist, not both")),
+            (Some(v), None) => Ok(Action::Joints(convert::vector_n(v, dof, "joint_velocities")?)),
+            (None, Some(t)) => {
+                let t = convert::vector_n(t, 6, "twist (vx, vy, vz, wx, wy, wz)")?;
+                Ok(Action::Twist(FramedTwist {
+                    twist: Twist {
+                        linear: Vector3::new(t[0], t[1], t[2]),
+                        angular: Vector3::new(t[3], t[4], t[5]),
+                    },
+                    frame: parse_frame(frame)?,
+                }))
+            }
+            (None, None) => Ok(Action::Joints(vec![0.0; dof])),
+        }
+    }
+}
+
+fn images_dict<'py>(py: Python<'py>, inner: &Inner) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, frame) in inner.looped.camera.names().iter().zip(&inner.frames) {
+        let owner = Bound::new(py, FrameBuffer { frame: frame.clone() })?;
+        d.set_item(name, frame_array(owner)?)?;
+    }
+    Ok(d)
+}
+
+/// A resolution as a dict.
+pub fn resolution<'py>(py: Python<'py>, r: &JointVelocityCommand) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("velocities", convert::vector(py, r.velocities.as_slice()))?;
+    d.set_item("statuses", convert::serialised(py, &r.statuses)?)?;
+    d.set_item("condition_number", r.condition_number)?;
+    d.set_item("halted", r.halted())?;
+    Ok(d)
+}
+
+/// Reads and validates a scenario (None: the built-in default) with
+/// `overrides` (a dict or a list of "key=value") and `seed`, and returns it
+/// as a dict, every key filled in. Raises ScenarioError (a ValueError) with
+/// servocell's message for an unknown key or a bad value.
+#[pyfunction]
+#[pyo3(signature = (scenario=None, overrides=None, seed=None))]
+pub fn load_scenario<'py>(
+    py: Python<'py>,
+    scenario: Option<PathBuf>,
+    overrides: Option<&Bound<'py, PyAny>>,
+    seed: Option<u64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let sets = convert::overrides(overrides, seed)?;
+    let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
+    convert::serialised(py, &loaded)
+}

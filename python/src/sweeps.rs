@@ -1,0 +1,359 @@
+//! The papers' sweeps from Python, as dicts of columns (numpy arrays for
+//! numbers, lists for names): what `servocell sweep` computes, without the
+//! report files.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use servocell::camera::calibration::MiscalibrationType;
+use servocell::experiment::hybrid::{HybridScene, HybridSweep, PosePlant};
+use servocell::experiment::physics_sweep::PhysicsSweep;
+use servocell::experiment::stereo::{OffsetSweep, PointPlant, RotationSweep, StereoOutcome, StereoSetup};
+use servocell::servo::classic::IbvsDepth;
+use servocell::servo::kim::KimLaw;
+use servocell::servo::malis::MalisGains;
+use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
+
+use crate::convert;
+use crate::errors::other;
+use crate::work::{Pending, interruptible, renderer};
+
+fn parse<T: std::str::FromStr<Err = String>>(what: &str, items: &[String]) -> PyResult<Vec<T>> {
+    items
+        .iter()
+        .map(|s| s.parse::<T>().map_err(|e| PyValueError::new_err(format!("{what} {s:?}: {e}"))))
+        .collect()
+}
+
+fn kim_laws(laws: Option<Vec<String>>, default: &[KimLaw]) -> PyResult<Vec<KimLaw>> {
+    match laws {
+        None => Ok(default.to_vec()),
+        Some(laws) if laws.is_empty() => Err(PyValueError::new_err("laws: no law given")),
+        Some(laws) => parse("law", &laws),
+    }
+}
+
+fn types(types: Option<Vec<String>>, default: impl FnOnce() -> Vec<MiscalibrationType>) -> PyResult<Vec<MiscalibrationType>> {
+    match types {
+        None => Ok(default()),
+        Some(t) if t.iter().any(|t| t == "all") => Ok(MiscalibrationType::all()),
+        Some(t) if t.is_empty() => Err(PyValueError::new_err("types: no type given")),
+        Some(t) => parse("type", &t),
+    }
+}
+
+fn positive(what: &str, value: f64) -> PyResult<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(PyValueError::new_err(format!("{what} = {value}: must be a positive number")))
+    }
+}
+
+fn plant(dt: f64, t_max: f64, vmax: Option<f64>) -> PyResult<PointPlant> {
+    Ok(PointPlant {
+        dt_s: positive("dt", dt)?,
+        t_max_s: positive("t_max", t_max)?,
+        vmax_m_s: vmax.map(|v| positive("vmax", v)).transpose()?,
+    })
+}
+
+fn angles(values: Vec<f64>, what: &str, lo: f64, hi: f64) -> PyResult<Vec<f64>> {
+    if values.is_empty() {
+        return Err(PyValueError::new_err(format!("{what}: no value given")));
+    }
+    if let Some(bad) = values.iter().find(|a| !(a.is_finite() && **a >= lo && **a < hi)) {
+        return Err(PyValueError::new_err(format!("{what}: {bad} is outside [{lo}, {hi})")));
+    }
+    Ok(values)
+}
+
+fn nonzero(what: &str, n: usize) -> PyResult<usize> {
+    if n == 0 {
+        Err(PyValueError::new_err(format!("{what} = 0: must be at least 1")))
+    } else {
+        Ok(n)
+    }
+}
+
+fn names<T: std::fmt::Display>(py: Python<'_>, items: impl Iterator<Item = T>) -> PyResult<Bound<'_, PyList>> {
+    PyList::new(py, items.map(|i| i.to_string()))
+}
+
+fn ints<'py>(py: Python<'py>, items: impl Iterator<Item = usize>) -> Bound<'py, numpy::PyArray1<i64>> {
+    numpy::PyArray1::from_vec(py, items.map(|i| i as i64).collect())
+}
+
+fn meta<'py>(d: &Bound<'py, PyDict>, wall_time_s: f64, skipped: usize) -> PyResult<()> {
+    d.set_item("wall_time_s", wall_time_s)?;
+    d.set_item("skipped", skipped)?;
+    d.set_item("interrupted", skipped > 0)?;
+    Ok(())
+}
+
+/// Kim's Section V (`servocell sweep stereo`, kinematic): the laws under
+/// rotations of the believed cameras about their own axes, `points` start
+/// points per case, RK4 at `dt` for `t_max` s.
+///
+/// `laws`: any of global-newton, global-gradient, local-newton,
+/// local-gradient (all four by default); `types`: "AXIS1/AXIS2" strings
+/// such as "-y/+y", or ["all"] for the 36 pairs (the 21 mirror-distinct
+/// types by default); `angles_deg`: the rotation angles (0, 2, ..., 30 by
+/// default). Returns one entry per (law, type, angle): `law`, `type`
+/// (lists), `angle_deg`, `converged`, `left_view`, `halted`, `diverged`,
+/// `total`, `percent` (arrays), `stable_continuous`, `stable_integrated`
+/// (bool arrays: the local stability at the target), and `wall_time_s`,
+/// `skipped`, `interrupted`. Ctrl-C stops it after the cases under way and
+/// raises KeyboardInterrupt.
+#[pyfunction]
+#[pyo3(signature = (*, points=1000, laws=None, types=None, angles_deg=None, seed=1, dt=0.02, t_max=90.0, vmax=None, focal_px=800.0, early_exit=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_stereo<'py>(
+    py: Python<'py>,
+    points: usize,
+    laws: Option<Vec<String>>,
+    types: Option<Vec<String>>,
+    angles_deg: Option<Vec<f64>>,
+    seed: u64,
+    dt: f64,
+    t_max: f64,
+    vmax: Option<f64>,
+    focal_px: f64,
+    early_exit: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sweep = RotationSweep {
+        laws: kim_laws(laws, &KimLaw::ALL)?,
+        types: self::types(types, MiscalibrationType::representatives)?,
+        angles_deg: angles(angles_deg.unwrap_or_else(|| (0..=15).map(|i| 2.0 * i as f64).collect()), "angles_deg", 0.0, 90.0)?,
+        points: nonzero("points", points)?,
+        seed,
+        plant: plant(dt, t_max, vmax)?,
+        early_exit,
+    };
+    let task = StereoSetup::kim_section_v(focal_px).map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
+    let pending = Pending::default();
+    let cancel = pending.cancel.clone();
+    let started = Instant::now();
+    let done = interruptible(py, &pending, || sweep.run(&task, &|| {}, &cancel).map_err(other))?;
+    let rows = &done.rows;
+    let d = PyDict::new(py);
+    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
+    d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
+    d.set_item("angle_deg", convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()))?;
+    d.set_item("converged", ints(py, rows.iter().map(|r| r.counts.converged)))?;
+    d.set_item("left_view", ints(py, rows.iter().map(|r| r.counts.left_view)))?;
+    d.set_item("halted", ints(py, rows.iter().map(|r| r.counts.halted)))?;
+    d.set_item("diverged", ints(py, rows.iter().map(|r| r.counts.diverged)))?;
+    d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
+    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
+    d.set_item("stable_continuous", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.continuous).collect()))?;
+    d.set_item("stable_integrated", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.integrated).collect()))?;
+    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
+    Ok(d)
+}
+
+/// Kim's Section V with errors of the believed camera CENTRES
+/// (`servocell sweep stereo-offset`): at each offset (cm), `directions`
+/// random direction pairs. Returns `law`, `offset_cm`, `converged`,
+/// `total`, `percent` per (law, offset), and `wall_time_s`, `skipped`,
+/// `interrupted`.
+#[pyfunction]
+#[pyo3(signature = (*, points=1000, laws=None, offsets_cm=None, directions=8, seed=1, dt=0.02, t_max=90.0, vmax=None, focal_px=800.0, early_exit=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_stereo_offset<'py>(
+    py: Python<'py>,
+    points: usize,
+    laws: Option<Vec<String>>,
+    offsets_cm: Option<Vec<f64>>,
+    directions: usize,
+    seed: u64,
+    dt: f64,
+    t_max: f64,
+    vmax: Option<f64>,
+    focal_px: f64,
+    early_exit: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sweep = OffsetSweep {
+        laws: kim_laws(laws, &KimLaw::ALL)?,
+        offsets_cm: angles(offsets_cm.unwrap_or_else(|| (0..=10).map(|i| 2.0 * i as f64).collect()), "offsets_cm", 0.0, 100.000_001)?,
+        directions: nonzero("directions", directions)?,
+        points: nonzero("points", points)?,
+        seed,
+        plant: plant(dt, t_max, vmax)?,
+        early_exit,
+    };
+    let task = StereoSetup::kim_section_v(focal_px).map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
+    let pending = Pending::default();
+    let cancel = pending.cancel.clone();
+    let started = Instant::now();
+    let done = interruptible(py, &pending, || sweep.run(&task, &|| {}, &cancel).map_err(other))?;
+    let rows = &done.rows;
+    let d = PyDict::new(py);
+    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
+    d.set_item("offset_cm", convert::vector(py, &rows.iter().map(|r| r.offset_cm).collect::<Vec<_>>()))?;
+    d.set_item("converged", ints(py, rows.iter().map(|r| r.counts.converged)))?;
+    d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
+    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
+    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
+    Ok(d)
+}
+
+fn outcome(o: &StereoOutcome) -> (&'static str, f64) {
+    match *o {
+        StereoOutcome::Converged { time_s } => ("converged", time_s),
+        StereoOutcome::LeftView { time_s } => ("left_view", time_s),
+        StereoOutcome::Halted { time_s } => ("halted", time_s),
+        StereoOutcome::Diverged { time_s } => ("diverged", time_s),
+        StereoOutcome::NotConverged { .. } => ("not_converged", f64::NAN),
+    }
+}
+
+/// Kim's Section V sample through the full loop (`servocell sweep stereo
+/// --mode physics`): `starts` start points reachable by the arm with the
+/// marker in both views, each run through the closed loop (Rapier arm,
+/// rendered images, blob detection) next to the kinematic outcome from the
+/// same start. `laws` default global-newton and local-newton, `types`
+/// "-y/+y", `angles_deg` 3, 7, 11; `scenario` the file whose cell and loop
+/// settings are used (None: the built-in default). Returns one entry per
+/// run: `law`, `type`, `angle_deg`, `start`, `start_offset_m` (n, 3),
+/// `kinematic` (outcome names), `kinematic_time_s`, `converged`,
+/// `final_error_m`, `time_to_converge_s` (NaN when not), `stop_reason`, and
+/// `summaries` (each run's summary.json as a dict), plus `wall_time_s`,
+/// `skipped`, `interrupted`.
+#[pyfunction]
+#[pyo3(signature = (*, starts=24, laws=None, types=None, angles_deg=None, seed=1, dt=0.02, t_max=90.0, vmax=None, scenario=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_stereo_physics<'py>(
+    py: Python<'py>,
+    starts: usize,
+    laws: Option<Vec<String>>,
+    types: Option<Vec<String>>,
+    angles_deg: Option<Vec<f64>>,
+    seed: u64,
+    dt: f64,
+    t_max: f64,
+    vmax: Option<f64>,
+    scenario: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sweep = PhysicsSweep {
+        laws: kim_laws(laws, &[KimLaw::GlobalNewton, KimLaw::LocalNewton])?,
+        types: self::types(types, || vec![MiscalibrationType::OUTWARD])?,
+        angles_deg: angles(angles_deg.unwrap_or_else(|| vec![3.0, 7.0, 11.0]), "angles_deg", 0.0, 90.0)?,
+        starts: nonzero("starts", starts)?,
+        seed,
+        plant: plant(dt, t_max, vmax)?,
+    };
+    let loaded = convert::load_scenario(scenario.as_deref(), &[])?;
+    let pending = Pending::default();
+    let cancel = pending.cancel.clone();
+    let started = Instant::now();
+    let done = interruptible(py, &pending, || {
+        let renderer = renderer()?;
+        sweep
+            .run(&loaded, scenario.as_deref(), renderer, &|| {}, &cancel)
+            .map_err(other)
+    })?;
+    let rows = &done.rows;
+    let d = PyDict::new(py);
+    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
+    d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
+    d.set_item("angle_deg", convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()))?;
+    d.set_item("start", ints(py, rows.iter().map(|r| r.start)))?;
+    let offsets: Vec<f64> = rows.iter().flat_map(|r| r.start_offset_m).collect();
+    d.set_item("start_offset_m", {
+        use numpy::PyArrayMethods;
+        numpy::PyArray1::from_vec(py, offsets).reshape([rows.len(), 3])?
+    })?;
+    d.set_item("kinematic", PyList::new(py, rows.iter().map(|r| outcome(&r.kinematic).0))?)?;
+    d.set_item("kinematic_time_s", convert::vector(py, &rows.iter().map(|r| outcome(&r.kinematic).1).collect::<Vec<_>>()))?;
+    d.set_item("converged", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.physics.converged).collect()))?;
+    d.set_item("final_error_m", convert::vector(py, &rows.iter().map(|r| r.physics.final_error_m).collect::<Vec<_>>()))?;
+    d.set_item("time_to_converge_s", convert::vector(py, &rows.iter().map(|r| r.physics.time_to_converge_s.unwrap_or(f64::NAN)).collect::<Vec<_>>()))?;
+    d.set_item("stop_reason", PyList::new(py, rows.iter().map(|r| r.physics.stop_reason))?)?;
+    let summaries = PyList::empty(py);
+    for row in rows {
+        summaries.append(convert::serialised(py, &row.physics)?)?;
+    }
+    d.set_item("summaries", summaries)?;
+    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
+    Ok(d)
+}
+
+/// Malis's Section 4 Monte Carlo (`servocell sweep hybrid`, kinematic):
+/// `laws` (default all five: hybrid-26, hybrid-22, hybrid-26-planned, ibvs,
+/// pbvs) × calibration error `levels` in [0, 1] × `trials` random initial
+/// poses and calibration draws. Returns per (law, level): `law`, `level`,
+/// `success`, `total`, `percent`, `in_front`, `in_image`, `failures`,
+/// `failures_condition_held`, `condition_held`, `behind`, `halted`,
+/// `diverged`, `away`, and `wall_time_s`, `skipped`, `interrupted`.
+#[pyfunction]
+#[pyo3(signature = (*, trials=500, levels=None, laws=None, seed=1, dt=0.02, ibvs_depth="current", delta_ramp=0.0, early_exit=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_hybrid<'py>(
+    py: Python<'py>,
+    trials: usize,
+    levels: Option<Vec<f64>>,
+    laws: Option<Vec<String>>,
+    seed: u64,
+    dt: f64,
+    ibvs_depth: &str,
+    delta_ramp: f64,
+    early_exit: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let levels = levels.unwrap_or_else(|| vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+    if levels.is_empty() {
+        return Err(PyValueError::new_err("levels: no level given"));
+    }
+    if let Some(bad) = levels.iter().find(|l| !(0.0..=1.0).contains(*l)) {
+        return Err(PyValueError::new_err(format!("levels: {bad} is not a level in [0, 1]")));
+    }
+    if !(dt.is_finite() && dt > 0.0 && dt <= 0.5) {
+        return Err(PyValueError::new_err(format!("dt = {dt}: not a step in (0, 0.5] seconds")));
+    }
+    let delta = MalisGains::default().delta;
+    if !(0.0..=delta).contains(&delta_ramp) {
+        return Err(PyValueError::new_err(format!("delta_ramp = {delta_ramp}: not a ramp in [0, {delta}]")));
+    }
+    let ibvs_depth: IbvsDepth = ibvs_depth
+        .parse()
+        .map_err(|e: String| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;
+    let mut sweep = HybridSweep::new(nonzero("trials", trials)?, levels, seed);
+    if let Some(laws) = laws {
+        if laws.is_empty() {
+            return Err(PyValueError::new_err("laws: no law given"));
+        }
+        sweep.laws = parse::<EyeInHandLaw>("law", &laws)?;
+    }
+    sweep.plant = PosePlant { dt_s: dt, ..PosePlant::default() };
+    let defaults = EyeInHandSettings::default();
+    sweep.settings = EyeInHandSettings {
+        ibvs_depth,
+        gains: MalisGains { delta_ramp, ..defaults.gains },
+        ..defaults
+    };
+    sweep.early_exit = early_exit;
+    let pending = Pending::default();
+    let cancel = pending.cancel.clone();
+    let started = Instant::now();
+    let done = interruptible(py, &pending, || {
+        let scene = HybridScene::section4().map_err(other)?;
+        sweep.run(&scene, &|| {}, &cancel).map_err(other)
+    })?;
+    let rows = &done.rows;
+    let d = PyDict::new(py);
+    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
+    d.set_item("level", convert::vector(py, &rows.iter().map(|r| r.level).collect::<Vec<_>>()))?;
+    macro_rules! col {
+        ($($name:ident),*) => {$(
+            d.set_item(stringify!($name), ints(py, rows.iter().map(|r| r.counts.$name)))?;
+        )*};
+    }
+    col!(success, total, in_front, in_image, failures, failures_condition_held, condition_held, behind, halted, diverged, away);
+    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
+    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
+    Ok(d)
+}

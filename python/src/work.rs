@@ -1,0 +1,86 @@
+//! Long Rust work from Python: the GIL released, Ctrl-C honoured, panics
+//! caught.
+
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::Duration;
+
+use pyo3::prelude::*;
+
+use servocell::cancel::CancelFlag;
+use servocell::render::Renderer;
+
+use crate::errors::{catch, other};
+
+/// How often the calling thread looks for Ctrl-C while the work runs.
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// Why long work must stop early: the first Python exception raised while
+/// it ran (Ctrl-C's `KeyboardInterrupt`, or a Python law's own exception),
+/// and the crate's cancel flag that makes the work stop cleanly.
+#[derive(Clone, Default)]
+pub struct Pending {
+    error: Arc<Mutex<Option<PyErr>>>,
+    /// The flag the work polls.
+    pub cancel: CancelFlag,
+}
+
+impl Pending {
+    /// Records `error` (the first one wins) and asks the work to stop.
+    pub fn fail(&self, error: PyErr) {
+        if let Ok(mut slot) = self.error.lock() {
+            slot.get_or_insert(error);
+        }
+        self.cancel.cancel();
+    }
+
+    /// The recorded error, if any.
+    pub fn take(&self) -> Option<PyErr> {
+        self.error.lock().ok().and_then(|mut slot| slot.take())
+    }
+}
+
+/// Runs `work` on a worker thread with the GIL released; meanwhile the
+/// calling thread polls `Python::check_signals`, and on Ctrl-C raises the
+/// cancel flag and waits for the work to stop cleanly, then raises
+/// `KeyboardInterrupt`. A panic in the work is a `ServocellError`.
+pub fn interruptible<T: Send>(
+    py: Python<'_>,
+    pending: &Pending,
+    work: impl FnOnce() -> PyResult<T> + Send,
+) -> PyResult<T> {
+    let result = py.detach(|| {
+        std::thread::scope(|scope| {
+            let handle = std::thread::Builder::new()
+                .name("servocell-work".into())
+                .spawn_scoped(scope, move || catch(work))
+                .map_err(|e| other(format!("cannot start a worker thread: {e}")))?;
+            while !handle.is_finished() {
+                std::thread::sleep(SIGNAL_POLL);
+                if let Err(error) = Python::attach(|py| py.check_signals()) {
+                    pending.fail(error);
+                }
+            }
+            handle
+                .join()
+                .unwrap_or_else(|payload| Err(crate::errors::panic_message(payload)))
+        })
+    });
+    match pending.take() {
+        Some(error) => Err(error),
+        None => result,
+    }
+}
+
+/// The one renderer of the process (a wgpu device on llvmpipe or
+/// lavapipe), shared by every cell and run.
+pub fn renderer() -> PyResult<Arc<Renderer>> {
+    static RENDERER: OnceLock<Mutex<Option<Arc<Renderer>>>> = OnceLock::new();
+    let slot = RENDERER.get_or_init(|| Mutex::new(None));
+    let mut guard = slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some(renderer) = guard.as_ref() {
+        return Ok(renderer.clone());
+    }
+    let renderer = Arc::new(Renderer::new().map_err(other)?);
+    *guard = Some(renderer.clone());
+    Ok(renderer)
+}
