@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs what servocell needs to build, test and run on a fresh Debian
 # machine: the C libraries and fonts the plots use (fontconfig, freetype,
-# DejaVu), and the test set of real-world robot URDFs, which ships in two
+# DejaVu), the test set of real-world robot URDFs, which ships in two
 # PyPI packages (pybullet's data folder and example-robot-data; both are
-# test data, never dependencies of the crate). Installs only what is
-# missing; needs root (or sudo) only then.
+# test data, never dependencies of the crate), and the Python package
+# (python/, built with maturin) with pytest. Installs only what is
+# missing, except the Python package, which is rebuilt to match the
+# checkout; needs root (or sudo) only for the system packages.
 set -euo pipefail
 
 # fontconfig, freetype and DejaVu for the plots; Mesa (EGL + llvmpipe) for wgpu
@@ -40,4 +42,11 @@ if ! command -v cargo >/dev/null 2>&1; then
   echo "setup: cargo is not on PATH; install a Rust toolchain (rustup) first" >&2
   exit 1
 fi
-echo "setup: ready ($(cargo --version))"
+
+# The Python package (python/: PyO3 + maturin, built from this checkout in
+# release mode into the workspace's target/; its dependencies numpy and
+# gymnasium come from PyPI) and pytest for its tests. Reinstalled every
+# time so that it matches the checkout (a warm rebuild takes seconds).
+echo "setup: installing the servocell Python package (python/) and pytest"
+python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check ./python "pytest>=7"
+echo "setup: ready ($(cargo --version), $(python3 -c 'import servocell; print("servocell", servocell.__version__, "for Python")') $(python3 -c 'import platform; print(platform.python_version())'))"

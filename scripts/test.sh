@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # The README's test command (what CI runs after scripts/setup.sh): the
 # architecture's layering check, cargo's tests of the crate and of the
-# user-crate example, the library docs without warnings, and the examples
-# run end to end.
+# user-crate example, the library docs without warnings, the examples run
+# end to end, and the Python package's pytest suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 python3 scripts/check_layers.py
 python3 scripts/check_layers.py --self-test
 
-cargo test --release --workspace
+# The Python extension (a pyo3 cdylib) cannot link a test binary: its
+# tests are pytest's, below.
+cargo test --release --workspace --exclude servocell-python
 
 RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib -q
 
@@ -17,4 +19,19 @@ scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
 cargo run --release -q --example custom_law -- "$scratch/custom-law"
 cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
-echo "test.sh: layering, cargo tests, docs and examples passed"
+# The Python package's tests (installed by scripts/setup.sh), against the
+# servocell binary cargo test just built. Exit code 5 (no tests collected)
+# is a failure, not a pass.
+if ! python3 -c "import servocell" 2>/dev/null; then
+  echo "test.sh: the servocell Python package is not installed: run scripts/setup.sh" >&2
+  exit 1
+fi
+status=0
+SERVOCELL_BIN="${CARGO_TARGET_DIR:-target}/release/servocell" python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
+if [ "$status" -eq 5 ]; then
+  echo "test.sh: pytest collected no tests in python/tests" >&2
+  exit 1
+elif [ "$status" -ne 0 ]; then
+  exit "$status"
+fi
+echo "test.sh: layering, cargo tests, docs, examples and Python tests passed"

@@ -1,0 +1,105 @@
+"""Stepping a cell: zero-copy images, features, joints, TRUE errors, cameras, building blocks."""
+
+import numpy as np
+import pytest
+
+import servocell
+from conftest import ASSETS
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return servocell.Cell(ASSETS / "stereo.toml", {"runtime.frame_stride": 0}, seed=1)
+
+
+def test_images_are_read_only_views_of_the_frames(cell):
+    obs = cell.reset()
+    assert set(obs["images"]) == set(cell.camera_names) == {"stereo_left", "stereo_right", "wrist"}
+    image = obs["images"]["stereo_left"]
+    assert image.shape == (480, 640, 4) and image.dtype == np.uint8
+    assert not image.flags.writeable and not image.flags.owndata
+    assert isinstance(image.base, servocell.FrameBuffer)
+    assert image.base.stride_bytes == image.strides[0] == 2560
+    assert image[..., 3].min() == 255  # opaque RGBA
+    # A width whose rows are padded: a strided view, still no copy.
+    padded = servocell.Cell(overrides={"stereo.width": 100, "stereo.height": 80, "runtime.frame_stride": 0})
+    small = padded.images()["stereo_left"]
+    assert small.shape == (80, 100, 4) and small.strides == (512, 4, 1) and not small.flags.c_contiguous
+
+
+def test_a_twist_step_moves_the_marker_towards_the_target(cell):
+    obs = cell.reset()
+    start = obs["true_error"]["position_m"]
+    assert obs["t"] == 0.0 and obs["features"] is not None and obs["status"] == "servoing"
+    assert set(obs["by_camera"]) == {"stereo_left", "stereo_right"}
+    for _ in range(30):
+        obs = cell.step(twist=obs["law_twist"], frame="world")
+    assert obs["t"] == pytest.approx(1.0, abs=1e-9)
+    assert obs["true_error"]["position_m"] < 0.5 * start
+    assert obs["resolve"]["statuses"][0]["status"] in ("no_warning", "scaled_for_velocity_limit")
+    assert obs["q"].shape == obs["q_dot"].shape == (cell.dof,)
+    dt = cell.step_many(3, joint_velocities=np.zeros(cell.dof))
+    assert dt > 0 and cell.t == pytest.approx(1.1, abs=1e-9)
+
+
+def test_cameras_true_and_believed(cell):
+    cams = cell.cameras()
+    for kind in ("true", "believed"):
+        for name in ("stereo_left", "stereo_right", "wrist"):
+            cam = cams[kind][name]
+            assert cam["K"].shape == (3, 3) and cam["world_from_camera"].shape == (4, 4)
+            assert np.all(cam["distortion"] == 0)
+    # Believed stereo cameras are rotated (kim.error_angle_deg = 11), same centres.
+    t, b = cams["true"]["stereo_left"]["world_from_camera"], cams["believed"]["stereo_left"]["world_from_camera"]
+    angle = np.degrees(np.arccos((np.trace(t[:3, :3].T @ b[:3, :3]) - 1) / 2))
+    assert angle == pytest.approx(11.0, abs=1e-6) and np.allclose(t[:3, 3], b[:3, 3])
+
+
+def test_kim_blocks_and_triangulation(cell):
+    true = cell.cameras()["true"]
+    rig = [true["stereo_left"], true["stereo_right"]]
+    point = np.array([0.05, 0.6, 0.55])
+    theta = servocell.kim_g(rig, point)
+    assert np.allclose(servocell.triangulate(rig, theta), point)
+    A, b = servocell.kim_a(rig, theta), servocell.kim_b(rig, theta)
+    assert np.allclose(A @ point, b)
+    Dg = servocell.kim_dg(rig, point)
+    step = np.array([1e-6, -2e-6, 1e-6])
+    assert np.allclose(servocell.kim_g(rig, point + step) - theta, Dg @ step, atol=1e-6)
+    # The features the task measured triangulate near the true marker.
+    obs = cell.reset()
+    assert np.linalg.norm(servocell.triangulate(rig, obs["features"]["image"]) - servocell.triangulate(rig, obs["features"]["target"])) == pytest.approx(obs["true_error"]["position_m"], abs=5e-3)
+
+
+def test_interaction_matrix_two_view_and_resolution(cell):
+    L = servocell.point_interaction_matrix(np.array([[0.1, -0.2], [0.0, 0.0]]), 2.0)
+    assert L.shape == (4, 6)
+    assert np.allclose(L[0], [-0.5, 0, 0.05, -0.02, -1.01, -0.2])
+    rng = np.random.default_rng(1)
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    points = rng.uniform([-0.3, -0.3, 1.0], [0.3, 0.3, 1.6], size=(12, 3))
+    px = (points / points[:, 2:]) @ K.T
+    same = servocell.two_view(px[:, :2], px[:, :2], K)
+    assert np.allclose(same["rotation"], np.eye(3), atol=1e-9) and np.allclose(same["depth_ratios"], 1)
+    with pytest.raises(ValueError):
+        servocell.two_view(px[:3, :2], px[:3, :2], K)
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.1, 0.0]
+    v = np.array([0.1, 0, 0, 0, 0, 0.3])
+    assert np.allclose(servocell.camera_twist(pose, servocell.effector_twist(pose, v)), v)
+    resolved = servocell.resolve_twist(cell, [0.01, 0, 0, 0, 0, 0])
+    assert resolved["velocities"].shape == (cell.dof,) and resolved["statuses"][0]["status"] == "no_warning"
+    assert not resolved["halted"] and resolved["condition_number"] > 1
+
+
+def test_wrist_cell_features_and_belief():
+    cell = servocell.Cell(ASSETS / "wrist.toml", {"runtime.frame_stride": 0})
+    obs = cell.observation()
+    f, b = obs["features"], obs["belief"]
+    assert cell.task == "wrist" and len(f["ids"]) == 16
+    assert f["current_px"].shape == f["reference_px"].shape == (16, 2)
+    assert b["K"].shape == (3, 3) and b["reference_depths_m"].shape == (16,)
+    believed = cell.cameras()["believed"]["wrist"]
+    assert np.allclose(believed["K"], b["K"]) and np.allclose(believed["effector_from_camera"], b["effector_from_camera"])
+    obs = cell.step(twist=obs["law_twist"], frame=obs["law_frame"])
+    assert obs["law_frame"] == "effector" and obs["status"] == "servoing"

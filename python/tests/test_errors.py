@@ -1,0 +1,66 @@
+"""Errors become Python exceptions with servocell's message; nothing crashes."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import servocell
+from conftest import ASSETS
+
+
+def test_a_bad_key_raises_a_value_error_naming_it():
+    with pytest.raises(ValueError, match="unknown field `nope`") as caught:
+        servocell.Cell(overrides={"kim.nope": 1})
+    assert isinstance(caught.value, servocell.ScenarioError)
+    with pytest.raises(servocell.ScenarioError, match=r"kim.error_angle_deg = -500: must be between"):
+        servocell.load_scenario(overrides=["kim.error_angle_deg=-500"])
+    with pytest.raises(servocell.ScenarioError, match="kim.law"):
+        servocell.run(overrides={"kim.law": "no-such-law"}, out="/nonexistent/never-written")
+    with pytest.raises(FileNotFoundError, match="cannot read"):
+        servocell.Cell("/nonexistent/scenario.toml")
+    with pytest.raises(TypeError):
+        servocell.Cell(overrides={"kim.error_angle_deg": object()})
+
+
+def test_a_bad_key_does_not_crash_the_interpreter():
+    code = (
+        "import servocell\n"
+        "for bad in ({'nope': 1}, ['kim.error_angle_deg=abc'], {'task.duration_s': -1}, ['no-equals-sign']):\n"
+        "    try:\n"
+        "        servocell.Cell(overrides=bad)\n"
+        "    except ValueError as e:\n"
+        "        print('raised', type(e).__name__)\n"
+        "print('alive')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("raised ScenarioError") == 4 and done.stdout.endswith("alive\n")
+
+
+def test_bad_actions_raise():
+    cell = servocell.Cell(overrides={"runtime.frame_stride": 0})
+    with pytest.raises(ValueError, match="expected 6 values"):
+        cell.step(twist=np.zeros(5))
+    with pytest.raises(ValueError, match="not both"):
+        cell.step(twist=np.zeros(6), joint_velocities=np.zeros(cell.dof))
+    with pytest.raises(ValueError, match="not finite"):
+        cell.step(joint_velocities=[np.nan] * cell.dof)
+    with pytest.raises(ValueError, match="frame"):
+        cell.step(twist=np.zeros(6), frame="camera")
+    assert cell.step()["t"] == pytest.approx(cell.period, abs=1e-3)
+
+
+def test_ctrl_c_during_a_run_raises_keyboard_interrupt(tmp_path):
+    code = (
+        "import os, signal, threading, json, servocell\n"
+        "threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n"
+        "try:\n"
+        f"    servocell.run({str(ASSETS / 'stereo.toml')!r}, ['runtime.frame_stride=0', 'task.settle_s=0', 'task.duration_s=600'], out={str(tmp_path)!r})\n"
+        "except KeyboardInterrupt:\n"
+        f"    print('interrupted', json.load(open({str(tmp_path / 'summary.json')!r}))['interrupted'])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "interrupted True"
