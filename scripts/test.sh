@@ -20,14 +20,15 @@ trap 'rm -rf "$scratch"' EXIT
 cargo run --release -q --example custom_law -- "$scratch/custom-law"
 cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
 # The Python package's tests (installed by scripts/setup.sh), against the
-# servocell binary cargo test just built. Exit code 5 (no tests collected)
-# is a failure, not a pass.
+# servocell binary of this checkout (the tests ask cargo for it: a no-op
+# build after cargo test). Exit code 5 (no tests collected) is a failure,
+# not a pass.
 if ! python3 -c "import servocell" 2>/dev/null; then
   echo "test.sh: the servocell Python package is not installed: run scripts/setup.sh" >&2
   exit 1
 fi
 status=0
-SERVOCELL_BIN="${CARGO_TARGET_DIR:-target}/release/servocell" python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
+python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
 if [ "$status" -eq 5 ]; then
   echo "test.sh: pytest collected no tests in python/tests" >&2
   exit 1

@@ -1,5 +1,6 @@
 """Shared fixtures: the repository's paths and the CLI binary."""
 
+import json
 import os
 import pathlib
 import subprocess
@@ -17,15 +18,25 @@ def repo() -> pathlib.Path:
 
 @pytest.fixture(scope="session")
 def servocell_bin() -> pathlib.Path:
-    """The `servocell` binary: $SERVOCELL_BIN, else built with cargo (a
-    no-op after scripts/test.sh's cargo test --release)."""
+    """The `servocell` binary of this checkout: $SERVOCELL_BIN, else the
+    executable cargo reports for `cargo build --release --bin servocell` (a
+    no-op after scripts/test.sh's cargo test --release; asking cargo rather
+    than guessing target/release/ also holds in a target folder that
+    several checkouts share)."""
     if os.environ.get("SERVOCELL_BIN"):
         path = pathlib.Path(os.environ["SERVOCELL_BIN"])
     else:
-        subprocess.run(
-            ["cargo", "build", "--release", "-q", "--bin", "servocell"], cwd=REPO, check=True
+        built = subprocess.run(
+            ["cargo", "build", "--release", "--bin", "servocell", "--message-format=json-render-diagnostics"],
+            cwd=REPO, check=True, capture_output=True, text=True,
         )
-        target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-        path = target / "release" / "servocell"
+        executables = [
+            message["executable"]
+            for message in map(json.loads, built.stdout.splitlines())
+            if message.get("reason") == "compiler-artifact" and message.get("executable")
+            and message["target"]["name"] == "servocell"
+        ]
+        assert executables, "cargo built no servocell executable"
+        path = pathlib.Path(executables[-1])
     assert path.is_file(), f"no servocell binary at {path}"
     return path

@@ -103,3 +103,23 @@ def test_wrist_cell_features_and_belief():
     assert np.allclose(believed["K"], b["K"]) and np.allclose(believed["effector_from_camera"], b["effector_from_camera"])
     obs = cell.step(twist=obs["law_twist"], frame=obs["law_frame"])
     assert obs["law_frame"] == "effector" and obs["status"] == "servoing"
+
+
+def test_the_stubs_name_what_the_extension_has():
+    import ast
+    import pathlib
+
+    stub = ast.parse((pathlib.Path(servocell.__file__).parent / "_servocell.pyi").read_text())
+    functions = {n.name for n in stub.body if isinstance(n, ast.FunctionDef)}
+    classes = {
+        n.name: n for n in stub.body
+        if isinstance(n, ast.ClassDef) and not any(getattr(b, "id", "") == "TypedDict" for b in n.bases)
+    }
+    for name in functions | set(classes):
+        assert hasattr(servocell._servocell, name), name
+    for name in ("Cell", "FrameBuffer"):
+        members = {n.name for n in classes[name].body if isinstance(n, ast.FunctionDef)} - {"__init__"}
+        for member in members:
+            assert hasattr(getattr(servocell, name), member), f"{name}.{member}"
+    assert (pathlib.Path(servocell.__file__).parent / "py.typed").is_file()
+    assert servocell.Cell.step.__doc__ and servocell.run.__doc__
