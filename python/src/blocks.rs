@@ -65,11 +65,16 @@ pub fn point_interaction_matrix<'py>(
 fn camera(value: &Bound<'_, PyAny>, what: &str) -> PyResult<PinholeCamera> {
     let get = |key: &str| {
         value.get_item(key).map_err(|_| {
-            PyTypeError::new_err(format!("{what}: expected a dict with \"K\" and \"world_from_camera\""))
+            PyTypeError::new_err(format!(
+                "{what}: expected a dict with \"K\" and \"world_from_camera\""
+            ))
         })
     };
     let k = convert::intrinsics(&get("K")?, &format!("{what}[\"K\"]"))?;
-    let pose = convert::pose_from(&get("world_from_camera")?, &format!("{what}[\"world_from_camera\"]"))?;
+    let pose = convert::pose_from(
+        &get("world_from_camera")?,
+        &format!("{what}[\"world_from_camera\"]"),
+    )?;
     Ok(PinholeCamera::new(k, pose))
 }
 
@@ -86,7 +91,10 @@ fn rig(cameras: &Bound<'_, PyAny>) -> PyResult<StereoRig> {
         )));
     }
     Ok(StereoRig {
-        cameras: [camera(&cameras.get_item(0)?, "cameras[0]")?, camera(&cameras.get_item(1)?, "cameras[1]")?],
+        cameras: [
+            camera(&cameras.get_item(0)?, "cameras[0]")?,
+            camera(&cameras.get_item(1)?, "cameras[1]")?,
+        ],
     })
 }
 
@@ -104,33 +112,67 @@ fn theta(value: &Bound<'_, PyAny>) -> PyResult<Vector4<f64>> {
 /// point through `cameras` (two dicts with "K" and "world_from_camera",
 /// or a stereo belief dict).
 #[pyfunction]
-pub fn kim_g<'py>(py: Python<'py>, cameras: &Bound<'py, PyAny>, point: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(convert::vector(py, rig(cameras)?.project(&self::point(point)?).as_slice()))
+pub fn kim_g<'py>(
+    py: Python<'py>,
+    cameras: &Bound<'py, PyAny>,
+    point: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    Ok(convert::vector(
+        py,
+        rig(cameras)?.project(&self::point(point)?).as_slice(),
+    ))
 }
 
 /// Kim's Dg (eq. 2): ∂θ/∂r (4, 3) at a world point, px per metre.
 #[pyfunction]
-pub fn kim_dg<'py>(py: Python<'py>, cameras: &Bound<'py, PyAny>, point: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(convert::fixed(py, &rig(cameras)?.jacobian(&self::point(point)?)))
+pub fn kim_dg<'py>(
+    py: Python<'py>,
+    cameras: &Bound<'py, PyAny>,
+    point: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Ok(convert::fixed(
+        py,
+        &rig(cameras)?.jacobian(&self::point(point)?),
+    ))
 }
 
 /// Kim's A(θ) (eq. 3), (4, 3): A(θ) r = b(θ) for the point r imaged at θ.
 #[pyfunction]
-pub fn kim_a<'py>(py: Python<'py>, cameras: &Bound<'py, PyAny>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(convert::fixed(py, &rig(cameras)?.a_matrix(&self::theta(theta)?)))
+pub fn kim_a<'py>(
+    py: Python<'py>,
+    cameras: &Bound<'py, PyAny>,
+    theta: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Ok(convert::fixed(
+        py,
+        &rig(cameras)?.a_matrix(&self::theta(theta)?),
+    ))
 }
 
 /// Kim's b(θ) (eq. 3), (4,).
 #[pyfunction]
-pub fn kim_b<'py>(py: Python<'py>, cameras: &Bound<'py, PyAny>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(convert::vector(py, rig(cameras)?.b_vector(&self::theta(theta)?).as_slice()))
+pub fn kim_b<'py>(
+    py: Python<'py>,
+    cameras: &Bound<'py, PyAny>,
+    theta: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    Ok(convert::vector(
+        py,
+        rig(cameras)?.b_vector(&self::theta(theta)?).as_slice(),
+    ))
 }
 
 /// Kim's g† (eq. 4): the least-squares point [AᵀA]⁻¹Aᵀb (3,) of a stereo
 /// image θ, or None when the two rays are parallel.
 #[pyfunction]
-pub fn triangulate<'py>(py: Python<'py>, cameras: &Bound<'py, PyAny>, theta: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-    Ok(rig(cameras)?.triangulate(&self::theta(theta)?).map(|p| convert::vector(py, p.coords.as_slice())))
+pub fn triangulate<'py>(
+    py: Python<'py>,
+    cameras: &Bound<'py, PyAny>,
+    theta: &Bound<'py, PyAny>,
+) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+    Ok(rig(cameras)?
+        .triangulate(&self::theta(theta)?)
+        .map(|p| convert::vector(py, p.coords.as_slice())))
 }
 
 /// The two-view estimate the hybrid laws use (`servo::malis::measure`:
@@ -166,12 +208,17 @@ pub fn two_view<'py>(
     let m = m.map_err(|e| PyValueError::new_err(e.to_string()))?;
     let d = PyDict::new(py);
     d.set_item("rotation", convert::fixed(py, m.rotation.matrix()))?;
-    d.set_item("theta_u", convert::vector(py, theta_u(&m.rotation).as_slice()))?;
+    d.set_item(
+        "theta_u",
+        convert::vector(py, theta_u(&m.rotation).as_slice()),
+    )?;
     d.set_item("e_omega", convert::vector(py, m.e_omega().as_slice()))?;
     d.set_item("depth_ratios", convert::vector(py, &m.depth_ratios))?;
     let rows = |points: &[Vector3<f64>]| -> PyResult<Bound<'py, PyAny>> {
         let flat: Vec<f64> = points.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([points.len(), 3])?.into_any())
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([points.len(), 3])?
+            .into_any())
     };
     d.set_item("current_normalised", rows(&m.current_normalised)?)?;
     d.set_item("reference_normalised", rows(&m.reference_normalised)?)?;
@@ -198,19 +245,37 @@ fn twist6(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Twist> {
 /// given `effector_from_camera` (4, 4), the hand-eye (use the BELIEVED one
 /// in a law).
 #[pyfunction]
-pub fn effector_twist<'py>(py: Python<'py>, effector_from_camera: &Bound<'py, PyAny>, camera_twist: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+pub fn effector_twist<'py>(
+    py: Python<'py>,
+    effector_from_camera: &Bound<'py, PyAny>,
+    camera_twist: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let pose = convert::pose_from(effector_from_camera, "effector_from_camera")?;
     let twist = twist6(camera_twist, "camera_twist")?;
-    Ok(convert::vector(py, malis::effector_twist(&pose.inverse(), &twist).to_vector6().as_slice()))
+    Ok(convert::vector(
+        py,
+        malis::effector_twist(&pose.inverse(), &twist)
+            .to_vector6()
+            .as_slice(),
+    ))
 }
 
 /// v_c = W v_e: the camera twist of an end-effector twist (the inverse of
 /// `effector_twist`).
 #[pyfunction]
-pub fn camera_twist<'py>(py: Python<'py>, effector_from_camera: &Bound<'py, PyAny>, effector_twist: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+pub fn camera_twist<'py>(
+    py: Python<'py>,
+    effector_from_camera: &Bound<'py, PyAny>,
+    effector_twist: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let pose = convert::pose_from(effector_from_camera, "effector_from_camera")?;
     let twist = twist6(effector_twist, "effector_twist")?;
-    Ok(convert::vector(py, malis::camera_twist(&pose.inverse(), &twist).to_vector6().as_slice()))
+    Ok(convert::vector(
+        py,
+        malis::camera_twist(&pose.inverse(), &twist)
+            .to_vector6()
+            .as_slice(),
+    ))
 }
 
 /// `robot::resolve::resolve_twist` on a cell's arm: the joint velocities

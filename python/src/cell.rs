@@ -7,8 +7,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use nalgebra::{DVector, Point3, Rotation3, Unit, Vector3};
-use numpy::ndarray::{ArrayView3, ShapeBuilder};
 use numpy::PyArray3;
+use numpy::ndarray::{ArrayView3, ShapeBuilder};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -28,7 +28,9 @@ use servocell::servo::{
 
 use crate::convert;
 use crate::errors::{catch, other, runtime_error, scenario_error};
-use crate::pylaw::{frame_name, parse_frame, point_features, stereo_belief, stereo_features, wrist_belief};
+use crate::pylaw::{
+    frame_name, parse_frame, point_features, stereo_belief, stereo_features, wrist_belief,
+};
 use crate::work::renderer;
 
 /// What the task's law was last handed, and what it answered.
@@ -51,7 +53,12 @@ impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for Recordin
     fn name(&self) -> Cow<'static, str> {
         self.inner.name()
     }
-    fn command(&mut self, features: &F, believed: &B, clock: LawClock) -> Result<LawCommand, LawHalt> {
+    fn command(
+        &mut self,
+        features: &F,
+        believed: &B,
+        clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
         let result = self.inner.command(features, believed, clock);
         if let Ok(mut seen) = self.seen.lock() {
             seen.features = Some(features.clone());
@@ -119,14 +126,27 @@ impl Inner {
         let (law, recorder) = match TaskLaw::from_scenario(scenario) {
             TaskLaw::Stereo(inner) => {
                 let s = seen();
-                (TaskLaw::Stereo(Box::new(Recording { inner, seen: s.clone() })), Recorder::Stereo(s))
+                (
+                    TaskLaw::Stereo(Box::new(Recording {
+                        inner,
+                        seen: s.clone(),
+                    })),
+                    Recorder::Stereo(s),
+                )
             }
             TaskLaw::Wrist(inner) => {
                 let s = seen();
-                (TaskLaw::Wrist(Box::new(Recording { inner, seen: s.clone() })), Recorder::Wrist(s))
+                (
+                    TaskLaw::Wrist(Box::new(Recording {
+                        inner,
+                        seen: s.clone(),
+                    })),
+                    Recorder::Wrist(s),
+                )
             }
         };
-        let looped = Loop::build_with_law(scenario.clone(), cell, renderer()?, law).map_err(runtime_error)?;
+        let looped = Loop::build_with_law(scenario.clone(), cell, renderer()?, law)
+            .map_err(runtime_error)?;
         let mut inner = Self {
             period_s: 1.0 / scenario.runtime.camera_hz,
             looped,
@@ -152,7 +172,11 @@ impl Inner {
         let state = looped.state();
         let capture = looped
             .camera
-            .capture(&looped.cell, state.clone(), looped.faults.occluded_camera(t_s))
+            .capture(
+                &looped.cell,
+                state.clone(),
+                looped.faults.occluded_camera(t_s),
+            )
             .map_err(|e| runtime_error(e.into()))?;
         let (delivery, delivered) = looped.faults.deliver(capture);
         match &self.recorder {
@@ -171,7 +195,11 @@ impl Inner {
         }
         let true_error = looped.convergence.true_error(&state.world_from_link);
         let within = looped.convergence.within_tolerance(&true_error);
-        let since = if within { Some(*self.within_since_s.get_or_insert(t_s)) } else { None };
+        let since = if within {
+            Some(*self.within_since_s.get_or_insert(t_s))
+        } else {
+            None
+        };
         if !within {
             self.within_since_s = None;
         }
@@ -193,7 +221,9 @@ impl Inner {
         };
         if let Some(delivered) = delivered {
             let mut timings = Timings::default();
-            let output = looped.cycle(&delivered, &state, &mut timings).map_err(runtime_error)?;
+            let output = looped
+                .cycle(&delivered, &state, &mut timings)
+                .map_err(runtime_error)?;
             observed.status = output.status.name().to_owned();
             observed.detail = output.status.detail();
             observed.image_error_px = output.image_error_px;
@@ -261,15 +291,26 @@ impl Inner {
             TaskKind::Stereo => cell.marker_link,
             TaskKind::Wrist => cell.effector_link,
         };
-        let tool_point = ServoPoint { link: tool, point_in_link: Point3::origin() };
+        let tool_point = ServoPoint {
+            link: tool,
+            point_in_link: Point3::origin(),
+        };
         let world_from_link = cell
             .robot
             .forward_kinematics(q, &cell.world_from_base)
             .map_err(|e| PyValueError::new_err(e.to_string()))?
             .world_from_link;
-        let (point, twist) = twist_in_world(framed, tool_point, cell.effector_link, &world_from_link);
-        resolve_twist(&cell.robot, &cell.world_from_base, &point, q, &twist, &ResolveParams::default())
-            .map_err(other)
+        let (point, twist) =
+            twist_in_world(framed, tool_point, cell.effector_link, &world_from_link);
+        resolve_twist(
+            &cell.robot,
+            &cell.world_from_base,
+            &point,
+            q,
+            &twist,
+            &ResolveParams::default(),
+        )
+        .map_err(other)
     }
 }
 
@@ -306,12 +347,18 @@ impl FrameBuffer {
 /// so padded rows need no copy; the array keeps the frame alive.
 fn frame_array<'py>(owner: Bound<'py, FrameBuffer>) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let frame = &owner.get().frame;
-    let (h, w, stride) = (frame.height() as usize, frame.width() as usize, frame.stride_bytes());
+    let (h, w, stride) = (
+        frame.height() as usize,
+        frame.width() as usize,
+        frame.stride_bytes(),
+    );
     // SAFETY: the frame's bytes are `stride · height` long, every (v, u, c)
     // offset `v·stride + 4u + c` lies inside them, and they are never
     // written or moved while `owner` (which holds the Arc) lives: the array
     // takes `owner` as its base object.
-    let view = unsafe { ArrayView3::from_shape_ptr((h, w, 4).strides((stride, 4, 1)), frame.data().as_ptr()) };
+    let view = unsafe {
+        ArrayView3::from_shape_ptr((h, w, 4).strides((stride, 4, 1)), frame.data().as_ptr())
+    };
     let array = unsafe { PyArray3::borrow_from_array(&view, owner.into_any()) };
     array.call_method1("setflags", (false,))?;
     Ok(array)
@@ -341,20 +388,28 @@ pub struct Cell {
 
 impl Cell {
     /// Runs `work` on the built loop with the GIL released, panics caught.
-    fn with_inner<T: Send>(&self, py: Python<'_>, work: impl FnOnce(&mut Inner) -> PyResult<T> + Send) -> PyResult<T> {
+    fn with_inner<T: Send>(
+        &self,
+        py: Python<'_>,
+        work: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
+    ) -> PyResult<T> {
         py.detach(|| {
             catch(|| {
                 let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-                let inner = guard
-                    .as_mut()
-                    .ok_or_else(|| other("the cell is not built (an earlier reset failed): call reset()"))?;
+                let inner = guard.as_mut().ok_or_else(|| {
+                    other("the cell is not built (an earlier reset failed): call reset()")
+                })?;
                 work(inner)
             })
         })
     }
 
     fn scenario_now(&self, seed: Option<u64>, extra: &[String]) -> PyResult<Scenario> {
-        let mut sets = self.overrides.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        let mut sets = self
+            .overrides
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone();
         sets.extend_from_slice(extra);
         if let Some(seed) = seed {
             sets.push(format!("seed={seed}"));
@@ -367,7 +422,12 @@ impl Cell {
 impl Cell {
     #[new]
     #[pyo3(signature = (scenario=None, overrides=None, seed=None))]
-    fn new(py: Python<'_>, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        scenario: Option<PathBuf>,
+        overrides: Option<&Bound<'_, PyAny>>,
+        seed: Option<u64>,
+    ) -> PyResult<Self> {
         let sets = convert::overrides(overrides, seed)?;
         let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
         let path = scenario.clone();
@@ -383,7 +443,13 @@ impl Cell {
     /// t = 0) and returns the first observation. `seed` replaces the
     /// scenario's seed from now on; `overrides` are added to the cell's.
     #[pyo3(signature = (seed=None, overrides=None, images=true))]
-    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>, overrides: Option<&Bound<'py, PyAny>>, images: bool) -> PyResult<Bound<'py, PyDict>> {
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        seed: Option<u64>,
+        overrides: Option<&Bound<'py, PyAny>>,
+        images: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let extra = convert::overrides(overrides, None)?;
         let scenario = self.scenario_now(seed, &extra)?;
         {
@@ -478,7 +544,9 @@ impl Cell {
     #[pyo3(signature = (images=true))]
     fn observation<'py>(&self, py: Python<'py>, images: bool) -> PyResult<Bound<'py, PyDict>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         let o = inner
             .observed
             .as_ref()
@@ -502,8 +570,14 @@ impl Cell {
             d.set_item("features", stereo_features(py, f)?)?;
             for (i, name) in ["stereo_left", "stereo_right"].into_iter().enumerate() {
                 let c = PyDict::new(py);
-                c.set_item("gripper", convert::vector(py, &f.image.as_slice()[2 * i..2 * i + 2]))?;
-                c.set_item("target", convert::vector(py, &f.target.as_slice()[2 * i..2 * i + 2]))?;
+                c.set_item(
+                    "gripper",
+                    convert::vector(py, &f.image.as_slice()[2 * i..2 * i + 2]),
+                )?;
+                c.set_item(
+                    "target",
+                    convert::vector(py, &f.target.as_slice()[2 * i..2 * i + 2]),
+                )?;
                 by_camera.set_item(name, c)?;
             }
             d.set_item("by_camera", by_camera)?;
@@ -523,7 +597,10 @@ impl Cell {
         }
         match &o.law_command {
             Some(c) => {
-                d.set_item("law_twist", convert::vector(py, c.twist.twist.to_vector6().as_slice()))?;
+                d.set_item(
+                    "law_twist",
+                    convert::vector(py, c.twist.twist.to_vector6().as_slice()),
+                )?;
                 d.set_item("law_frame", frame_name(c.twist.frame))?;
             }
             None => {
@@ -545,7 +622,9 @@ impl Cell {
     /// (H, W, 4) uint8 RGBA array (no copy).
     fn images<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         images_dict(py, inner)
     }
 
@@ -560,7 +639,9 @@ impl Cell {
     /// errors.
     fn cameras<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         let looped = &inner.looped;
         let (cell, scenario) = (&looped.cell, &looped.scenario);
         let world_from_link = looped.physics.link_poses();
@@ -568,17 +649,46 @@ impl Cell {
         let believed = PyDict::new(py);
         let names = ["stereo_left", "stereo_right"];
         let kim = &scenario.kim;
-        let rig = believed_rig(&cell.stereo, &kim.error_type.miscalibrations(kim.error_angle_deg.to_radians()))
-            .map_err(other)?;
+        let rig = believed_rig(
+            &cell.stereo,
+            &kim.error_type
+                .miscalibrations(kim.error_angle_deg.to_radians()),
+        )
+        .map_err(other)?;
         for (i, name) in names.into_iter().enumerate() {
-            truth.set_item(name, convert::camera(py, &cell.stereo.cameras[i], "world_from_camera", Some(cell.stereo_size))?)?;
-            believed.set_item(name, convert::camera(py, &rig.model().cameras[i], "world_from_camera", Some(cell.stereo_size))?)?;
+            truth.set_item(
+                name,
+                convert::camera(
+                    py,
+                    &cell.stereo.cameras[i],
+                    "world_from_camera",
+                    Some(cell.stereo_size),
+                )?,
+            )?;
+            believed.set_item(
+                name,
+                convert::camera(
+                    py,
+                    &rig.model().cameras[i],
+                    "world_from_camera",
+                    Some(cell.stereo_size),
+                )?,
+            )?;
         }
         let world_from_effector = world_from_link[cell.effector_link.0];
-        let effector_from_camera = world_from_effector.inverse() * world_from_link[cell.camera_link.0];
+        let effector_from_camera =
+            world_from_effector.inverse() * world_from_link[cell.camera_link.0];
         let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
-        let wrist_true = convert::camera(py, &mounted.with_pose(world_from_effector * effector_from_camera), "world_from_camera", Some(cell.wrist_size))?;
-        wrist_true.set_item("effector_from_camera", convert::pose(py, &effector_from_camera))?;
+        let wrist_true = convert::camera(
+            py,
+            &mounted.with_pose(world_from_effector * effector_from_camera),
+            "world_from_camera",
+            Some(cell.wrist_size),
+        )?;
+        wrist_true.set_item(
+            "effector_from_camera",
+            convert::pose(py, &effector_from_camera),
+        )?;
         truth.set_item("wrist", wrist_true)?;
         let m = &scenario.malis;
         if let Some(axis) = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12) {
@@ -593,8 +703,12 @@ impl Cell {
             if let Ok(b) = miscalibration.believe_mounted(&mounted) {
                 let b = b.model();
                 let in_world = b.with_pose(world_from_effector * b.world_from_camera());
-                let wrist = convert::camera(py, &in_world, "world_from_camera", Some(cell.wrist_size))?;
-                wrist.set_item("effector_from_camera", convert::pose(py, b.world_from_camera()))?;
+                let wrist =
+                    convert::camera(py, &in_world, "world_from_camera", Some(cell.wrist_size))?;
+                wrist.set_item(
+                    "effector_from_camera",
+                    convert::pose(py, b.world_from_camera()),
+                )?;
                 believed.set_item("wrist", wrist)?;
             }
         }
@@ -608,7 +722,9 @@ impl Cell {
     #[getter]
     fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         convert::serialised(py, &inner.looped.scenario)
     }
 
@@ -616,7 +732,9 @@ impl Cell {
     #[getter]
     fn task(&self) -> PyResult<&'static str> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(match inner.looped.scenario.task.kind {
             TaskKind::Stereo => "stereo",
             TaskKind::Wrist => "wrist",
@@ -627,7 +745,9 @@ impl Cell {
     #[getter]
     fn camera_names(&self) -> PyResult<Vec<String>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(inner.looped.camera.names().to_vec())
     }
 
@@ -636,15 +756,48 @@ impl Cell {
     #[getter]
     fn joints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         let robot = &inner.looped.cell.robot;
-        let joints: Vec<_> = robot.configuration_joints.iter().map(|&id| robot.joint(id)).collect();
+        let joints: Vec<_> = robot
+            .configuration_joints
+            .iter()
+            .map(|&id| robot.joint(id))
+            .collect();
         let d = PyDict::new(py);
-        d.set_item("names", joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>())?;
-        d.set_item("lower", convert::vector(py, &joints.iter().map(|j| j.limits.lower).collect::<Vec<_>>()))?;
-        d.set_item("upper", convert::vector(py, &joints.iter().map(|j| j.limits.upper).collect::<Vec<_>>()))?;
-        d.set_item("velocity", convert::vector(py, &joints.iter().map(|j| j.limits.velocity).collect::<Vec<_>>()))?;
-        d.set_item("effort", convert::vector(py, &joints.iter().map(|j| j.limits.effort).collect::<Vec<_>>()))?;
+        d.set_item(
+            "names",
+            joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+        )?;
+        d.set_item(
+            "lower",
+            convert::vector(
+                py,
+                &joints.iter().map(|j| j.limits.lower).collect::<Vec<_>>(),
+            ),
+        )?;
+        d.set_item(
+            "upper",
+            convert::vector(
+                py,
+                &joints.iter().map(|j| j.limits.upper).collect::<Vec<_>>(),
+            ),
+        )?;
+        d.set_item(
+            "velocity",
+            convert::vector(
+                py,
+                &joints.iter().map(|j| j.limits.velocity).collect::<Vec<_>>(),
+            ),
+        )?;
+        d.set_item(
+            "effort",
+            convert::vector(
+                py,
+                &joints.iter().map(|j| j.limits.effort).collect::<Vec<_>>(),
+            ),
+        )?;
         Ok(d)
     }
 
@@ -652,7 +805,9 @@ impl Cell {
     #[getter]
     fn dof(&self) -> PyResult<usize> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(inner.looped.cell.robot.dof())
     }
 
@@ -660,7 +815,9 @@ impl Cell {
     #[getter]
     fn period(&self) -> PyResult<f64> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(inner.period_s)
     }
 
@@ -668,7 +825,9 @@ impl Cell {
     #[getter]
     fn t(&self) -> PyResult<f64> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        let inner = guard.as_ref().ok_or_else(|| other("the cell is not built: call reset()"))?;
+        let inner = guard
+            .as_ref()
+            .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(inner.looped.physics.time_s())
     }
 
@@ -695,10 +854,21 @@ impl Cell {
         q: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let dof = self.dof()?;
-        let q = q.filter(|q| !q.is_none()).map(|q| convert::vector_n(q, dof, "q")).transpose()?;
+        let q = q
+            .filter(|q| !q.is_none())
+            .map(|q| convert::vector_n(q, dof, "q"))
+            .transpose()?;
         let framed = *framed;
         let command = self.with_inner(py, move |inner| {
-            let q = q.unwrap_or_else(|| inner.looped.physics.joint_positions().iter().copied().collect());
+            let q = q.unwrap_or_else(|| {
+                inner
+                    .looped
+                    .physics
+                    .joint_positions()
+                    .iter()
+                    .copied()
+                    .collect()
+            });
             inner.resolve_with(&framed, &q)
         })?;
         resolution(py, &command)
@@ -713,9 +883,18 @@ impl Cell {
     ) -> PyResult<Action> {
         let dof = self.dof()?;
         let _ = py;
-        match (joint_velocities.filter(|v| !v.is_none()), twist.filter(|v| !v.is_none())) {
-            (Some(_), Some(_)) => Err(PyValueError::new_err("give joint_velocities or twist, not both")),
-            (Some(v), None) => Ok(Action::Joints(convert::vector_n(v, dof, "joint_velocities")?)),
+        match (
+            joint_velocities.filter(|v| !v.is_none()),
+            twist.filter(|v| !v.is_none()),
+        ) {
+            (Some(_), Some(_)) => Err(PyValueError::new_err(
+                "give joint_velocities or twist, not both",
+            )),
+            (Some(v), None) => Ok(Action::Joints(convert::vector_n(
+                v,
+                dof,
+                "joint_velocities",
+            )?)),
             (None, Some(t)) => {
                 let t = convert::vector_n(t, 6, "twist (vx, vy, vz, wx, wy, wz)")?;
                 Ok(Action::Twist(FramedTwist {
@@ -734,7 +913,12 @@ impl Cell {
 fn images_dict<'py>(py: Python<'py>, inner: &Inner) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, frame) in inner.looped.camera.names().iter().zip(&inner.frames) {
-        let owner = Bound::new(py, FrameBuffer { frame: frame.clone() })?;
+        let owner = Bound::new(
+            py,
+            FrameBuffer {
+                frame: frame.clone(),
+            },
+        )?;
         d.set_item(name, frame_array(owner)?)?;
     }
     Ok(d)

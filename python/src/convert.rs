@@ -5,7 +5,9 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -24,9 +26,9 @@ pub fn overrides(value: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResul
     if let Some(value) = value.filter(|v| !v.is_none()) {
         if let Ok(dict) = value.cast::<PyDict>() {
             for (key, item) in dict.iter() {
-                let key: String = key
-                    .extract()
-                    .map_err(|_| PyTypeError::new_err("override keys must be strings (dotted scenario keys)"))?;
+                let key: String = key.extract().map_err(|_| {
+                    PyTypeError::new_err("override keys must be strings (dotted scenario keys)")
+                })?;
                 let toml = to_toml(&key, &item)?;
                 out.push(format!("{key}={toml}"));
             }
@@ -34,7 +36,9 @@ pub fn overrides(value: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResul
             out.push(text.to_str()?.to_owned());
         } else {
             for item in value.try_iter().map_err(|_| {
-                PyTypeError::new_err("overrides must be a dict {key: value} or a list of \"key=value\" strings")
+                PyTypeError::new_err(
+                    "overrides must be a dict {key: value} or a list of \"key=value\" strings",
+                )
             })? {
                 let item = item?;
                 let text: String = item.extract().map_err(|_| {
@@ -79,8 +83,15 @@ fn to_toml(key: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         }
         return Ok(toml::Value::Table(table));
     }
-    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() || value.hasattr("__array__")? && value.hasattr("tolist")? {
-        let list = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
+    if value.is_instance_of::<PyList>()
+        || value.is_instance_of::<PyTuple>()
+        || value.hasattr("__array__")? && value.hasattr("tolist")?
+    {
+        let list = if value.hasattr("tolist")? {
+            value.call_method0("tolist")?
+        } else {
+            value.clone()
+        };
         if !(list.is_instance_of::<PyList>() || list.is_instance_of::<PyTuple>()) {
             // A numpy scalar's tolist() is the scalar itself.
             return to_toml(key, &list);
@@ -92,7 +103,10 @@ fn to_toml(key: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         return Ok(toml::Value::Array(items));
     }
     // Other numbers (numpy scalars): an index is an integer, else a float.
-    if let Ok(int) = value.call_method0("__index__").and_then(|i| i.extract::<i64>()) {
+    if let Ok(int) = value
+        .call_method0("__index__")
+        .and_then(|i| i.extract::<i64>())
+    {
         return Ok(toml::Value::Integer(int));
     }
     if let Ok(float) = value.extract::<f64>() {
@@ -100,7 +114,11 @@ fn to_toml(key: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     }
     Err(PyTypeError::new_err(format!(
         "{key}: cannot write a {} as a scenario value (use a bool, int, float, str or list)",
-        value.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        value
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default()
     )))
 }
 
@@ -117,7 +135,9 @@ pub fn vector<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>>
 
 /// A matrix as a 2-D array (row-major).
 pub fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
-    let rows: Vec<f64> = (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect();
+    let rows: Vec<f64> = (0..m.nrows())
+        .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
+        .collect();
     Array2::from_shape_vec((m.nrows(), m.ncols()), rows)
         .expect("the shape is the matrix's")
         .into_pyarray(py)
@@ -190,16 +210,18 @@ pub fn json<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'
 }
 
 /// Any serialisable value of the crate as plain Python objects.
-pub fn serialised<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+pub fn serialised<'py>(
+    py: Python<'py>,
+    value: &impl serde::Serialize,
+) -> PyResult<Bound<'py, PyAny>> {
     let value = serde_json::to_value(value).map_err(crate::errors::other)?;
     json(py, &value)
 }
 
 /// A float array of any shape, flattened, with its shape.
 pub fn floats(value: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
-    let array = numpy_floats(value).map_err(|_| {
-        PyTypeError::new_err(format!("{what}: expected an array of numbers"))
-    })?;
+    let array = numpy_floats(value)
+        .map_err(|_| PyTypeError::new_err(format!("{what}: expected an array of numbers")))?;
     let shape = array.shape().to_vec();
     let values: Vec<f64> = array.as_array().iter().copied().collect();
     Ok((values, shape))
@@ -236,7 +258,10 @@ pub fn pixels(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vector2<f64>
             "{what}: expected an (n, 2) array of pixels, got shape {shape:?}"
         )));
     }
-    Ok(values.chunks_exact(2).map(|p| Vector2::new(p[0], p[1])).collect())
+    Ok(values
+        .chunks_exact(2)
+        .map(|p| Vector2::new(p[0], p[1]))
+        .collect())
 }
 
 /// A 3×3 intrinsics matrix K as fx, fy, cx, cy, skew.
@@ -247,7 +272,12 @@ pub fn intrinsics(value: &Bound<'_, PyAny>, what: &str) -> PyResult<servocell::c
 }
 
 /// An r×c matrix.
-pub fn matrix_rc(value: &Bound<'_, PyAny>, r: usize, c: usize, what: &str) -> PyResult<DMatrix<f64>> {
+pub fn matrix_rc(
+    value: &Bound<'_, PyAny>,
+    r: usize,
+    c: usize,
+    what: &str,
+) -> PyResult<DMatrix<f64>> {
     let (values, shape) = floats(value, what)?;
     if shape != [r, c] {
         return Err(PyValueError::new_err(format!(
@@ -255,7 +285,9 @@ pub fn matrix_rc(value: &Bound<'_, PyAny>, r: usize, c: usize, what: &str) -> Py
         )));
     }
     if values.iter().any(|v| !v.is_finite()) {
-        return Err(PyValueError::new_err(format!("{what}: not every entry is finite")));
+        return Err(PyValueError::new_err(format!(
+            "{what}: not every entry is finite"
+        )));
     }
     Ok(DMatrix::from_row_slice(r, c, &values))
 }
@@ -264,7 +296,8 @@ pub fn matrix_rc(value: &Bound<'_, PyAny>, r: usize, c: usize, what: &str) -> Py
 pub fn pose_from(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
     let m = matrix_rc(value, 4, 4, what)?;
     let r = Matrix3::from_fn(|i, j| m[(i, j)]);
-    let rotation = nalgebra::Rotation3::from_matrix_eps(&r, 1e-12, 100, nalgebra::Rotation3::identity());
+    let rotation =
+        nalgebra::Rotation3::from_matrix_eps(&r, 1e-12, 100, nalgebra::Rotation3::identity());
     if (rotation.matrix() - r).abs().max() > 1e-6 {
         return Err(PyValueError::new_err(format!(
             "{what}: the upper-left 3x3 block is not a rotation"

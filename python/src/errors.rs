@@ -59,5 +59,6 @@ pub fn panic_message(payload: Box<dyn std::any::Any + Send>) -> PyErr {
 
 /// Runs `work` catching any panic as a `ServocellError`.
 pub fn catch<T>(work: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).unwrap_or_else(|p| Err(panic_message(p)))
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))
+        .unwrap_or_else(|p| Err(panic_message(p)))
 }

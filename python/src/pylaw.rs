@@ -74,7 +74,9 @@ pub fn point_features<'py>(py: Python<'py>, f: &PointFeatures) -> PyResult<Bound
     dict.set_item("ids", PyArray1::from_vec(py, ids))?;
     let flat = |points: &[nalgebra::Vector2<f64>]| -> PyResult<Bound<'py, PyAny>> {
         let values: Vec<f64> = points.iter().flat_map(|p| [p.x, p.y]).collect();
-        Ok(PyArray1::from_vec(py, values).reshape([points.len(), 2])?.into_any())
+        Ok(PyArray1::from_vec(py, values)
+            .reshape([points.len(), 2])?
+            .into_any())
     };
     use numpy::PyArrayMethods;
     dict.set_item("current_px", flat(&f.current_px)?)?;
@@ -85,7 +87,10 @@ pub fn point_features<'py>(py: Python<'py>, f: &PointFeatures) -> PyResult<Bound
 /// What an eye-in-hand law believes: K̂, the hand-eye, Ẑ*.
 pub fn wrist_belief<'py>(py: Python<'py>, b: &EyeInHandBelief) -> PyResult<Bound<'py, PyDict>> {
     let dict = convert::camera(py, b.camera.model(), "effector_from_camera", None)?;
-    dict.set_item("reference_depths_m", convert::vector(py, &b.reference_depths_m))?;
+    dict.set_item(
+        "reference_depths_m",
+        convert::vector(py, &b.reference_depths_m),
+    )?;
     Ok(dict)
 }
 
@@ -99,7 +104,10 @@ pub fn parse_command(
         return Ok(None);
     }
     let (twist, frame, error) = match value.cast::<PyTuple>() {
-        Ok(tuple) if (2..=3).contains(&tuple.len()) && tuple.get_item(1)?.is_instance_of::<PyString>() => {
+        Ok(tuple)
+            if (2..=3).contains(&tuple.len())
+                && tuple.get_item(1)?.is_instance_of::<PyString>() =>
+        {
             let frame = parse_frame(tuple.get_item(1)?.extract::<String>()?.as_str())?;
             let error = if tuple.len() == 3 {
                 convert::floats(&tuple.get_item(2)?, "the law's task error")?.0
@@ -142,14 +150,19 @@ impl std::error::Error for Declined {}
 impl PyLaw {
     fn call(
         &self,
-        arguments: impl for<'py> FnOnce(Python<'py>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)>,
+        arguments: impl for<'py> FnOnce(
+            Python<'py>,
+        ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)>,
         clock: LawClock,
         default_frame: TwistFrame,
     ) -> Result<LawCommand, LawHalt> {
         let start = Instant::now();
         let result = Python::attach(|py| -> PyResult<Option<LawCommand>> {
             let (features, belief) = arguments(py)?;
-            let value = self.callable.bind(py).call1((features, belief, clock.t_s))?;
+            let value = self
+                .callable
+                .bind(py)
+                .call1((features, belief, clock.t_s))?;
             parse_command(&value, default_frame)
         });
         if let Ok(mut latencies) = self.latencies.lock() {
@@ -161,7 +174,9 @@ impl PyLaw {
             Err(error) => {
                 // The run stops at the end of this cycle; run() re-raises it.
                 self.pending.fail(error);
-                Err(LawHalt::custom(Declined("the Python law raised an exception")))
+                Err(LawHalt::custom(Declined(
+                    "the Python law raised an exception",
+                )))
             }
         }
     }
@@ -176,7 +191,12 @@ impl ServoLaw for StereoPyLaw {
     fn name(&self) -> Cow<'static, str> {
         Cow::Owned(self.0.name.clone())
     }
-    fn command(&mut self, f: &StereoFeatures, b: &StereoBelief, clock: LawClock) -> Result<LawCommand, LawHalt> {
+    fn command(
+        &mut self,
+        f: &StereoFeatures,
+        b: &StereoBelief,
+        clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
         self.0.call(
             |py| Ok((stereo_features(py, f)?, stereo_belief(py, b)?)),
             clock,
@@ -191,7 +211,12 @@ impl ServoLaw for WristPyLaw {
     fn name(&self) -> Cow<'static, str> {
         Cow::Owned(self.0.name.clone())
     }
-    fn command(&mut self, f: &PointFeatures, b: &EyeInHandBelief, clock: LawClock) -> Result<LawCommand, LawHalt> {
+    fn command(
+        &mut self,
+        f: &PointFeatures,
+        b: &EyeInHandBelief,
+        clock: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
         self.0.call(
             |py| Ok((point_features(py, f)?, wrist_belief(py, b)?)),
             clock,
@@ -207,7 +232,8 @@ fn latency_stats(samples: &[Duration]) -> Option<LatencyStats> {
     }
     let mut sorted: Vec<f64> = samples.iter().map(|d| d.as_secs_f64() * 1e3).collect();
     sorted.sort_by(f64::total_cmp);
-    let rank = |q: f64| sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
+    let rank =
+        |q: f64| sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
     Some(LatencyStats {
         median: rank(0.5),
         p99: rank(0.99),
@@ -262,10 +288,10 @@ pub fn run(
 ) -> PyResult<Py<PyAny>> {
     let sets = convert::overrides(overrides, seed)?;
     let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
-    if let Some(law) = &law {
-        if !law.bind(py).is_callable() {
-            return Err(PyTypeError::new_err("law must be a callable law(features, belief, t) or None"));
-        }
+    if law.as_ref().is_some_and(|law| !law.bind(py).is_callable()) {
+        return Err(PyTypeError::new_err(
+            "law must be a callable law(features, belief, t) or None",
+        ));
     }
     let pending = Pending::default();
     let latencies = Arc::new(Mutex::new(Vec::new()));
@@ -294,8 +320,11 @@ pub fn run(
     let cancel = pending.cancel.clone();
     let summary = interruptible(py, &pending, move || {
         let cell = loaded.cell(path.as_deref()).map_err(scenario_error)?;
-        prepare_dir(&out_dir).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("out {}: {e}", out_dir.display())))?;
-        let looped = Loop::build_with_law(loaded.clone(), cell, renderer()?, task_law).map_err(runtime_error)?;
+        prepare_dir(&out_dir).map_err(|e| {
+            pyo3::exceptions::PyOSError::new_err(format!("out {}: {e}", out_dir.display()))
+        })?;
+        let looped = Loop::build_with_law(loaded.clone(), cell, renderer()?, task_law)
+            .map_err(runtime_error)?;
         // run_to_dir, with the Python law's latency as a stage of its own.
         let adapter = looped.camera.adapter();
         let mut frames = FrameSink::to_dir(&out_dir, loaded.runtime.frame_stride);
@@ -307,8 +336,9 @@ pub fn run(
         if let Some(stats) = latencies.lock().ok().and_then(|l| latency_stats(&l)) {
             summary.latency_ms.insert("python_law", stats);
         }
-        write_outputs(&out_dir, &record, &summary)
-            .map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("out {}: {e}", out_dir.display())))?;
+        write_outputs(&out_dir, &record, &summary).map_err(|e| {
+            pyo3::exceptions::PyOSError::new_err(format!("out {}: {e}", out_dir.display()))
+        })?;
         Ok(summary)
     })?;
     Ok(convert::serialised(py, &summary)?.unbind())

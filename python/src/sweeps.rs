@@ -12,7 +12,9 @@ use pyo3::types::{PyDict, PyList};
 use servocell::camera::calibration::MiscalibrationType;
 use servocell::experiment::hybrid::{HybridScene, HybridSweep, PosePlant};
 use servocell::experiment::physics_sweep::PhysicsSweep;
-use servocell::experiment::stereo::{OffsetSweep, PointPlant, RotationSweep, StereoOutcome, StereoSetup};
+use servocell::experiment::stereo::{
+    OffsetSweep, PointPlant, RotationSweep, StereoOutcome, StereoSetup,
+};
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::kim::KimLaw;
 use servocell::servo::malis::MalisGains;
@@ -25,7 +27,10 @@ use crate::work::{Pending, interruptible, renderer};
 fn parse<T: std::str::FromStr<Err = String>>(what: &str, items: &[String]) -> PyResult<Vec<T>> {
     items
         .iter()
-        .map(|s| s.parse::<T>().map_err(|e| PyValueError::new_err(format!("{what} {s:?}: {e}"))))
+        .map(|s| {
+            s.parse::<T>()
+                .map_err(|e| PyValueError::new_err(format!("{what} {s:?}: {e}")))
+        })
         .collect()
 }
 
@@ -37,7 +42,10 @@ fn kim_laws(laws: Option<Vec<String>>, default: &[KimLaw]) -> PyResult<Vec<KimLa
     }
 }
 
-fn types(types: Option<Vec<String>>, default: impl FnOnce() -> Vec<MiscalibrationType>) -> PyResult<Vec<MiscalibrationType>> {
+fn types(
+    types: Option<Vec<String>>,
+    default: impl FnOnce() -> Vec<MiscalibrationType>,
+) -> PyResult<Vec<MiscalibrationType>> {
     match types {
         None => Ok(default()),
         Some(t) if t.iter().any(|t| t == "all") => Ok(MiscalibrationType::all()),
@@ -50,7 +58,9 @@ fn positive(what: &str, value: f64) -> PyResult<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(PyValueError::new_err(format!("{what} = {value}: must be a positive number")))
+        Err(PyValueError::new_err(format!(
+            "{what} = {value}: must be a positive number"
+        )))
     }
 }
 
@@ -66,25 +76,38 @@ fn angles(values: Vec<f64>, what: &str, lo: f64, hi: f64) -> PyResult<Vec<f64>> 
     if values.is_empty() {
         return Err(PyValueError::new_err(format!("{what}: no value given")));
     }
-    if let Some(bad) = values.iter().find(|a| !(a.is_finite() && **a >= lo && **a < hi)) {
-        return Err(PyValueError::new_err(format!("{what}: {bad} is outside [{lo}, {hi})")));
+    if let Some(bad) = values
+        .iter()
+        .find(|a| !(a.is_finite() && **a >= lo && **a < hi))
+    {
+        return Err(PyValueError::new_err(format!(
+            "{what}: {bad} is outside [{lo}, {hi})"
+        )));
     }
     Ok(values)
 }
 
 fn nonzero(what: &str, n: usize) -> PyResult<usize> {
     if n == 0 {
-        Err(PyValueError::new_err(format!("{what} = 0: must be at least 1")))
+        Err(PyValueError::new_err(format!(
+            "{what} = 0: must be at least 1"
+        )))
     } else {
         Ok(n)
     }
 }
 
-fn names<T: std::fmt::Display>(py: Python<'_>, items: impl Iterator<Item = T>) -> PyResult<Bound<'_, PyList>> {
+fn names<T: std::fmt::Display>(
+    py: Python<'_>,
+    items: impl Iterator<Item = T>,
+) -> PyResult<Bound<'_, PyList>> {
     PyList::new(py, items.map(|i| i.to_string()))
 }
 
-fn ints<'py>(py: Python<'py>, items: impl Iterator<Item = usize>) -> Bound<'py, numpy::PyArray1<i64>> {
+fn ints<'py>(
+    py: Python<'py>,
+    items: impl Iterator<Item = usize>,
+) -> Bound<'py, numpy::PyArray1<i64>> {
     numpy::PyArray1::from_vec(py, items.map(|i| i as i64).collect())
 }
 
@@ -128,30 +151,59 @@ pub fn sweep_stereo<'py>(
     let sweep = RotationSweep {
         laws: kim_laws(laws, &KimLaw::ALL)?,
         types: self::types(types, MiscalibrationType::representatives)?,
-        angles_deg: angles(angles_deg.unwrap_or_else(|| (0..=15).map(|i| 2.0 * i as f64).collect()), "angles_deg", 0.0, 90.0)?,
+        angles_deg: angles(
+            angles_deg.unwrap_or_else(|| (0..=15).map(|i| 2.0 * i as f64).collect()),
+            "angles_deg",
+            0.0,
+            90.0,
+        )?,
         points: nonzero("points", points)?,
         seed,
         plant: plant(dt, t_max, vmax)?,
         early_exit,
     };
-    let task = StereoSetup::kim_section_v(focal_px).map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
+    let task = StereoSetup::kim_section_v(focal_px)
+        .map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
     let pending = Pending::default();
     let cancel = pending.cancel.clone();
     let started = Instant::now();
-    let done = interruptible(py, &pending, || sweep.run(&task, &|| {}, &cancel).map_err(other))?;
+    let done = interruptible(py, &pending, || {
+        sweep.run(&task, &|| {}, &cancel).map_err(other)
+    })?;
     let rows = &done.rows;
     let d = PyDict::new(py);
     d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
     d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
-    d.set_item("angle_deg", convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()))?;
-    d.set_item("converged", ints(py, rows.iter().map(|r| r.counts.converged)))?;
-    d.set_item("left_view", ints(py, rows.iter().map(|r| r.counts.left_view)))?;
+    d.set_item(
+        "angle_deg",
+        convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()),
+    )?;
+    d.set_item(
+        "converged",
+        ints(py, rows.iter().map(|r| r.counts.converged)),
+    )?;
+    d.set_item(
+        "left_view",
+        ints(py, rows.iter().map(|r| r.counts.left_view)),
+    )?;
     d.set_item("halted", ints(py, rows.iter().map(|r| r.counts.halted)))?;
     d.set_item("diverged", ints(py, rows.iter().map(|r| r.counts.diverged)))?;
     d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
-    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
-    d.set_item("stable_continuous", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.continuous).collect()))?;
-    d.set_item("stable_integrated", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.integrated).collect()))?;
+    d.set_item(
+        "percent",
+        convert::vector(
+            py,
+            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "stable_continuous",
+        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.continuous).collect()),
+    )?;
+    d.set_item(
+        "stable_integrated",
+        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.integrated).collect()),
+    )?;
     meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
     Ok(d)
 }
@@ -179,25 +231,45 @@ pub fn sweep_stereo_offset<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let sweep = OffsetSweep {
         laws: kim_laws(laws, &KimLaw::ALL)?,
-        offsets_cm: angles(offsets_cm.unwrap_or_else(|| (0..=10).map(|i| 2.0 * i as f64).collect()), "offsets_cm", 0.0, 100.000_001)?,
+        offsets_cm: angles(
+            offsets_cm.unwrap_or_else(|| (0..=10).map(|i| 2.0 * i as f64).collect()),
+            "offsets_cm",
+            0.0,
+            100.000_001,
+        )?,
         directions: nonzero("directions", directions)?,
         points: nonzero("points", points)?,
         seed,
         plant: plant(dt, t_max, vmax)?,
         early_exit,
     };
-    let task = StereoSetup::kim_section_v(focal_px).map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
+    let task = StereoSetup::kim_section_v(focal_px)
+        .map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
     let pending = Pending::default();
     let cancel = pending.cancel.clone();
     let started = Instant::now();
-    let done = interruptible(py, &pending, || sweep.run(&task, &|| {}, &cancel).map_err(other))?;
+    let done = interruptible(py, &pending, || {
+        sweep.run(&task, &|| {}, &cancel).map_err(other)
+    })?;
     let rows = &done.rows;
     let d = PyDict::new(py);
     d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item("offset_cm", convert::vector(py, &rows.iter().map(|r| r.offset_cm).collect::<Vec<_>>()))?;
-    d.set_item("converged", ints(py, rows.iter().map(|r| r.counts.converged)))?;
+    d.set_item(
+        "offset_cm",
+        convert::vector(py, &rows.iter().map(|r| r.offset_cm).collect::<Vec<_>>()),
+    )?;
+    d.set_item(
+        "converged",
+        ints(py, rows.iter().map(|r| r.counts.converged)),
+    )?;
     d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
-    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
+    d.set_item(
+        "percent",
+        convert::vector(
+            py,
+            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
+        ),
+    )?;
     meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
     Ok(d)
 }
@@ -242,7 +314,12 @@ pub fn sweep_stereo_physics<'py>(
     let sweep = PhysicsSweep {
         laws: kim_laws(laws, &[KimLaw::GlobalNewton, KimLaw::LocalNewton])?,
         types: self::types(types, || vec![MiscalibrationType::OUTWARD])?,
-        angles_deg: angles(angles_deg.unwrap_or_else(|| vec![3.0, 7.0, 11.0]), "angles_deg", 0.0, 90.0)?,
+        angles_deg: angles(
+            angles_deg.unwrap_or_else(|| vec![3.0, 7.0, 11.0]),
+            "angles_deg",
+            0.0,
+            90.0,
+        )?,
         starts: nonzero("starts", starts)?,
         seed,
         plant: plant(dt, t_max, vmax)?,
@@ -261,19 +338,58 @@ pub fn sweep_stereo_physics<'py>(
     let d = PyDict::new(py);
     d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
     d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
-    d.set_item("angle_deg", convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()))?;
+    d.set_item(
+        "angle_deg",
+        convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()),
+    )?;
     d.set_item("start", ints(py, rows.iter().map(|r| r.start)))?;
     let offsets: Vec<f64> = rows.iter().flat_map(|r| r.start_offset_m).collect();
     d.set_item("start_offset_m", {
         use numpy::PyArrayMethods;
         numpy::PyArray1::from_vec(py, offsets).reshape([rows.len(), 3])?
     })?;
-    d.set_item("kinematic", PyList::new(py, rows.iter().map(|r| outcome(&r.kinematic).0))?)?;
-    d.set_item("kinematic_time_s", convert::vector(py, &rows.iter().map(|r| outcome(&r.kinematic).1).collect::<Vec<_>>()))?;
-    d.set_item("converged", numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.physics.converged).collect()))?;
-    d.set_item("final_error_m", convert::vector(py, &rows.iter().map(|r| r.physics.final_error_m).collect::<Vec<_>>()))?;
-    d.set_item("time_to_converge_s", convert::vector(py, &rows.iter().map(|r| r.physics.time_to_converge_s.unwrap_or(f64::NAN)).collect::<Vec<_>>()))?;
-    d.set_item("stop_reason", PyList::new(py, rows.iter().map(|r| r.physics.stop_reason))?)?;
+    d.set_item(
+        "kinematic",
+        PyList::new(py, rows.iter().map(|r| outcome(&r.kinematic).0))?,
+    )?;
+    d.set_item(
+        "kinematic_time_s",
+        convert::vector(
+            py,
+            &rows
+                .iter()
+                .map(|r| outcome(&r.kinematic).1)
+                .collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "converged",
+        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.physics.converged).collect()),
+    )?;
+    d.set_item(
+        "final_error_m",
+        convert::vector(
+            py,
+            &rows
+                .iter()
+                .map(|r| r.physics.final_error_m)
+                .collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "time_to_converge_s",
+        convert::vector(
+            py,
+            &rows
+                .iter()
+                .map(|r| r.physics.time_to_converge_s.unwrap_or(f64::NAN))
+                .collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "stop_reason",
+        PyList::new(py, rows.iter().map(|r| r.physics.stop_reason))?,
+    )?;
     let summaries = PyList::empty(py);
     for row in rows {
         summaries.append(convert::serialised(py, &row.physics)?)?;
@@ -309,14 +425,20 @@ pub fn sweep_hybrid<'py>(
         return Err(PyValueError::new_err("levels: no level given"));
     }
     if let Some(bad) = levels.iter().find(|l| !(0.0..=1.0).contains(*l)) {
-        return Err(PyValueError::new_err(format!("levels: {bad} is not a level in [0, 1]")));
+        return Err(PyValueError::new_err(format!(
+            "levels: {bad} is not a level in [0, 1]"
+        )));
     }
     if !(dt.is_finite() && dt > 0.0 && dt <= 0.5) {
-        return Err(PyValueError::new_err(format!("dt = {dt}: not a step in (0, 0.5] seconds")));
+        return Err(PyValueError::new_err(format!(
+            "dt = {dt}: not a step in (0, 0.5] seconds"
+        )));
     }
     let delta = MalisGains::default().delta;
     if !(0.0..=delta).contains(&delta_ramp) {
-        return Err(PyValueError::new_err(format!("delta_ramp = {delta_ramp}: not a ramp in [0, {delta}]")));
+        return Err(PyValueError::new_err(format!(
+            "delta_ramp = {delta_ramp}: not a ramp in [0, {delta}]"
+        )));
     }
     let ibvs_depth: IbvsDepth = ibvs_depth
         .parse()
@@ -328,11 +450,17 @@ pub fn sweep_hybrid<'py>(
         }
         sweep.laws = parse::<EyeInHandLaw>("law", &laws)?;
     }
-    sweep.plant = PosePlant { dt_s: dt, ..PosePlant::default() };
+    sweep.plant = PosePlant {
+        dt_s: dt,
+        ..PosePlant::default()
+    };
     let defaults = EyeInHandSettings::default();
     sweep.settings = EyeInHandSettings {
         ibvs_depth,
-        gains: MalisGains { delta_ramp, ..defaults.gains },
+        gains: MalisGains {
+            delta_ramp,
+            ..defaults.gains
+        },
         ..defaults
     };
     sweep.early_exit = early_exit;
@@ -346,14 +474,35 @@ pub fn sweep_hybrid<'py>(
     let rows = &done.rows;
     let d = PyDict::new(py);
     d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item("level", convert::vector(py, &rows.iter().map(|r| r.level).collect::<Vec<_>>()))?;
+    d.set_item(
+        "level",
+        convert::vector(py, &rows.iter().map(|r| r.level).collect::<Vec<_>>()),
+    )?;
     macro_rules! col {
         ($($name:ident),*) => {$(
             d.set_item(stringify!($name), ints(py, rows.iter().map(|r| r.counts.$name)))?;
         )*};
     }
-    col!(success, total, in_front, in_image, failures, failures_condition_held, condition_held, behind, halted, diverged, away);
-    d.set_item("percent", convert::vector(py, &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>()))?;
+    col!(
+        success,
+        total,
+        in_front,
+        in_image,
+        failures,
+        failures_condition_held,
+        condition_held,
+        behind,
+        halted,
+        diverged,
+        away
+    );
+    d.set_item(
+        "percent",
+        convert::vector(
+            py,
+            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
+        ),
+    )?;
     meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
     Ok(d)
 }
