@@ -2,14 +2,17 @@
 # The README's test command (what CI runs after scripts/setup.sh): the
 # architecture's layering check, cargo's tests of the workspace (the crate,
 # the user-crate example, the fuzzer), the library docs without warnings,
-# the examples end to end, and a minute of fuzzing.
+# the examples end to end, the Python package's pytest suite, and a minute
+# of fuzzing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 python3 scripts/check_layers.py
 python3 scripts/check_layers.py --self-test
 
-cargo test --release --workspace
+# The Python extension (a pyo3 cdylib) cannot link a test binary: its
+# tests are pytest's, below.
+cargo test --release --workspace --exclude servocell-python
 
 RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib -q
 
@@ -17,7 +20,23 @@ scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
 cargo run --release -q --example custom_law -- "$scratch/custom-law"
 cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
+# The Python package's tests (installed by scripts/setup.sh), against the
+# servocell binary of this checkout (the tests ask cargo for it: a no-op
+# build after cargo test). Exit code 5 (no tests collected) is a failure,
+# not a pass.
+if ! python3 -c "import servocell" 2>/dev/null; then
+  echo "test.sh: the servocell Python package is not installed: run scripts/setup.sh" >&2
+  exit 1
+fi
+status=0
+python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
+if [ "$status" -eq 5 ]; then
+  echo "test.sh: pytest collected no tests in python/tests" >&2
+  exit 1
+elif [ "$status" -ne 0 ]; then
+  exit "$status"
+fi
 # The fuzzing harness for a bounded time (issue #12): scenario files, --set,
 # URDFs and PNGs, each input in a child process.
 scripts/fuzz.sh "${FUZZ_SECONDS:-60}"
-echo "test.sh: layering, cargo tests, docs, examples and fuzzing passed"
+echo "test.sh: layering, cargo tests, docs, examples, Python tests and fuzzing passed"
