@@ -141,6 +141,8 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
     for (text, fragment) in [
         ("[arm]\njoints = [0.0, 1.0]\n", "arm.joints"),
         ("[arm]\nmarker_link = \"nose\"\n", "arm.marker_link"),
+        // A link that exists but carries no marker ball.
+        ("[arm]\nmarker_link = \"tool_flange\"\n", "no sphere visual"),
     ] {
         let path = write("cell", text);
         let scenario = Scenario::load(&path).unwrap();

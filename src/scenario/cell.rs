@@ -14,7 +14,7 @@ use crate::camera::stereo::StereoRig;
 use crate::geometry::Pose;
 use crate::robot::ik::{self, IkGoal};
 use crate::robot::urdf::pose_from_xyz_rpy;
-use crate::robot::{LinkId, MeshSearchPath, RobotModel, load_urdf, parse_urdf};
+use crate::robot::{LinkId, MeshSearchPath, RobotModel, Shape, load_urdf, parse_urdf};
 
 /// The shipped arm, embedded so the default scenario runs from any folder.
 const SHIPPED_ARM_URDF: &str = include_str!("../../urdf/servocell_arm.urdf");
@@ -240,6 +240,20 @@ impl Scenario {
             ));
         }
         let marker_link = resolving.link(&robot, "arm.marker_link", &self.arm.marker_link)?;
+        // The gripper marker is the URDF's ball on that link: without one
+        // the stereo task would look for a marker that is not there.
+        let carries_ball = robot
+            .link(marker_link)
+            .visuals
+            .iter()
+            .any(|visual| matches!(visual.shape, Shape::Sphere { .. }));
+        if self.task.kind == TaskKind::Stereo && !carries_ball {
+            return Err(resolving.invalid(
+                "arm.marker_link",
+                format!("\"{}\"", self.arm.marker_link),
+                "the link carries no sphere visual to serve as the gripper marker".to_owned(),
+            ));
+        }
         let camera_link = resolving.link(&robot, "arm.camera_link", &self.arm.camera_link)?;
         let effector_link =
             resolving.link(&robot, "malis.effector_link", &self.malis.effector_link)?;
