@@ -1,7 +1,7 @@
 //! `servocell sweep hybrid`: the flags ([`HybridArgs`]) and the command
 //! ([`sweep_hybrid`]). Parsing stays in the struct, the work in the library.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
@@ -128,27 +128,44 @@ fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
 /// whether Ctrl-C cut the sweep short (what was written is complete and
 /// `summary.md` says so).
 pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
-    if args.levels.is_empty() {
-        return Err("--levels: no level given".to_owned());
-    }
-    if args.levels.len() > 100 {
-        return Err(format!(
-            "--levels: {} levels given, at most 100 allowed",
-            args.levels.len()
-        ));
-    }
-    distinct("--levels", &args.levels)?;
+    check_levels(&args.levels)?;
     let cancel = CancelFlag::on_ctrl_c()?;
-    let out = &args.out;
-    let out_error = |e: &dyn std::fmt::Display| format!("--out {}: {e}", out.display());
-    let _out = claim_out(out, args.overwrite)?;
+    let _out = claim_out(&args.out, args.overwrite)?;
     let scene = HybridScene::section4().map_err(|e| e.to_string())?;
     let plant = PosePlant {
         dt_s: args.dt,
         ..PosePlant::default()
     };
+    let settings = settings_of(&args);
+
+    if let Some(file) = &args.cases {
+        return evaluate_cases(&args, file, settings, plant, &cancel);
+    }
+    run_section4(&args.out, &scene, &settings, &plant)?;
+    if args.section4_only {
+        return Ok(false);
+    }
+    monte_carlo(&args, &scene, settings, plant, &cancel)
+}
+
+/// `--levels`: at least one, at most 100, each once.
+fn check_levels(levels: &[f64]) -> Result<(), String> {
+    if levels.is_empty() {
+        return Err("--levels: no level given".to_owned());
+    }
+    if levels.len() > 100 {
+        return Err(format!(
+            "--levels: {} levels given, at most 100 allowed",
+            levels.len()
+        ));
+    }
+    distinct("--levels", levels)
+}
+
+/// The laws' settings: the defaults with the flags applied.
+fn settings_of(args: &HybridArgs) -> EyeInHandSettings {
     let defaults = EyeInHandSettings::default();
-    let settings = EyeInHandSettings {
+    EyeInHandSettings {
         ibvs_depth: args.ibvs_depth,
         switching_22: args.switching_22,
         gains: MalisGains {
@@ -156,14 +173,24 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
             ..defaults.gains
         },
         ..defaults
-    };
-
-    if let Some(file) = &args.cases {
-        return evaluate_cases(&args, file, settings, plant, &cancel);
     }
+}
 
-    // Section 4, Figs. 3 and 4.
-    let calibration = section4_calibration(&scene).map_err(|e| e.to_string())?;
+/// An error writing into `--out`.
+fn out_error(out: &Path, e: &dyn std::fmt::Display) -> String {
+    format!("--out {}: {e}", out.display())
+}
+
+/// Section 4, Figs. 3 and 4: law (26) without and with path planning from
+/// the paper's initial pose; writes each run's CSV and plot into `out` and
+/// prints its final errors.
+fn run_section4(
+    out: &Path,
+    scene: &HybridScene,
+    settings: &EyeInHandSettings,
+    plant: &PosePlant,
+) -> Result<(), String> {
+    let calibration = section4_calibration(scene).map_err(|e| e.to_string())?;
     let condition = stability_condition(
         scene.mounted.intrinsics(),
         scene.effector_from_camera(),
@@ -179,11 +206,11 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         ),
     ] {
         let run = simulate(
-            &scene,
+            scene,
             &calibration,
             law,
-            &settings,
-            &plant,
+            settings,
+            plant,
             &initial,
             false,
             true,
@@ -198,7 +225,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
             condition.rotation_min_eigenvalue,
             condition.translation_min_eigenvalue,
         );
-        write_run(out, name, &scene, &run, &title).map_err(|e| out_error(&e))?;
+        write_run(out, name, scene, &run, &title).map_err(|e| out_error(out, &e))?;
         println!(
             "{figure}: {:?}, final error {:.2e} m and {:.2e} deg; wrote {name}.csv and {name}.png",
             run.outcome,
@@ -206,33 +233,36 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
             run.final_rotation_rad.to_degrees(),
         );
     }
-    if args.section4_only {
-        return Ok(false);
-    }
+    Ok(())
+}
 
+/// The Monte Carlo of the five laws over the levels and law (26)'s δ
+/// study, with a progress bar; writes the sweep's reports (and the cases
+/// with `--write-cases`) and prints one line. Returns whether Ctrl-C cut
+/// it short.
+fn monte_carlo(
+    args: &HybridArgs,
+    scene: &HybridScene,
+    settings: EyeInHandSettings,
+    plant: PosePlant,
+    cancel: &CancelFlag,
+) -> Result<bool, String> {
     let mut sweep = HybridSweep::new(args.trials as usize, args.levels.clone(), args.seed);
     sweep.plant = plant;
     sweep.settings = settings;
     sweep.early_exit = !args.no_early_exit;
     sweep.magnitude = args.errors;
     if let Some(file) = &args.write_cases {
-        let text = sweep.cases_text(&scene).map_err(|e| e.to_string())?;
-        write_atomic(file, text.as_bytes())
-            .map_err(|e| format!("--write-cases {}: {e}", file.display()))?;
-        println!(
-            "wrote {} cases to {}",
-            sweep.levels.len() * sweep.trials,
-            file.display()
-        );
+        write_cases(&sweep, scene, file)?;
     }
     let runs = sweep.run_count() + sweep.delta_study_run_count(&args.deltas);
     let bar = progress_bar(runs as u64, "sweep hybrid", "runs");
     let started = Instant::now();
     let done = sweep
-        .run(&scene, &|| bar.inc(1), &cancel)
+        .run(scene, &|| bar.inc(1), cancel)
         .map_err(|e| e.to_string())?;
     let deltas = sweep
-        .delta_study(&scene, &args.deltas, &done.rows, &|| bar.inc(1), &cancel)
+        .delta_study(scene, &args.deltas, &done.rows, &|| bar.inc(1), cancel)
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     cancel::begin_writing_outputs();
@@ -241,7 +271,9 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
         threads: rayon::current_num_threads(),
         skipped_runs: done.skipped + deltas.skipped,
     };
-    write_sweep_report(out, &sweep, &done.rows, &deltas.rows, stats).map_err(|e| out_error(&e))?;
+    let out = &args.out;
+    write_sweep_report(out, &sweep, &done.rows, &deltas.rows, stats)
+        .map_err(|e| out_error(out, &e))?;
     println!(
         "sweep hybrid: {runs} runs in {:.1} s; wrote results.csv, delta_results.csv, summary.md, success.png and the Section 4 runs to {}",
         stats.wall_time_s,
@@ -250,10 +282,23 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
     Ok(stats.skipped_runs > 0)
 }
 
+/// `--write-cases FILE`: the sweep's sampled cases as JSON Lines.
+fn write_cases(sweep: &HybridSweep, scene: &HybridScene, file: &Path) -> Result<(), String> {
+    let text = sweep.cases_text(scene).map_err(|e| e.to_string())?;
+    write_atomic(file, text.as_bytes())
+        .map_err(|e| format!("--write-cases {}: {e}", file.display()))?;
+    println!(
+        "wrote {} cases to {}",
+        sweep.levels.len() * sweep.trials,
+        file.display()
+    );
+    Ok(())
+}
+
 /// `--cases FILE`: the laws on the given cases; writes case_results.csv.
 fn evaluate_cases(
     args: &HybridArgs,
-    file: &std::path::Path,
+    file: &Path,
     settings: EyeInHandSettings,
     plant: PosePlant,
     cancel: &CancelFlag,

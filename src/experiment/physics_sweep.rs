@@ -321,7 +321,20 @@ pub fn write_physics_report(
         PHYSICS_HEADER,
         rows.iter().map(PhysicsCsvRow::of),
     )?;
+    let mut md = physics_summary(sweep, rows, skipped, wall_time_s);
+    md.push_str(&disagreements(rows));
+    write_atomic(&dir.join("summary.md"), md.as_bytes())?;
+    write_physics_plot(dir, sweep, rows)
+}
 
+/// `summary.md` up to its list of disagreements: the setup and one table
+/// row per case.
+fn physics_summary(
+    sweep: &PhysicsSweep,
+    rows: &[PhysicsRow],
+    skipped: usize,
+    wall_time_s: f64,
+) -> String {
     let mut md = format!(
         "# Kim's Section V through the full loop\n\n{} runs in {wall_time_s:.0} s on {}{}.\n\n\
          Each start is run twice: kinematically (RK4 at dt {} s for {} s, as `sweep stereo`) and \
@@ -356,7 +369,13 @@ pub fn write_physics_report(
             count(&|r| !r.kinematic.converged() && r.physics.converged),
         );
     }
-    md.push_str("\nRuns where the two disagree (start offsets in m, world frame):\n\n");
+    md
+}
+
+/// `summary.md`'s list of the runs where kinematics and physics disagree.
+fn disagreements(rows: &[PhysicsRow]) -> String {
+    let mut md =
+        String::from("\nRuns where the two disagree (start offsets in m, world frame):\n\n");
     for row in rows
         .iter()
         .filter(|r| r.kinematic.converged() != r.physics.converged)
@@ -381,8 +400,12 @@ pub fn write_physics_report(
             row.physics.final_error_m * 1e3,
         );
     }
-    write_atomic(&dir.join("summary.md"), md.as_bytes())?;
+    md
+}
 
+/// The share converged (%) against the angle, kinematic and physics, for
+/// each law and type: the series of `physics.png`.
+fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsRow]) -> Vec<Series> {
     let mut series = Vec::new();
     for &law in &sweep.laws {
         for &miscalibration in &sweep.types {
@@ -419,6 +442,15 @@ pub fn write_physics_report(
             }
         }
     }
+    series
+}
+
+/// Writes `physics.png` into `dir`.
+fn write_physics_plot(
+    dir: &Path,
+    sweep: &PhysicsSweep,
+    rows: &[PhysicsRow],
+) -> Result<(), OutputError> {
     let (lo, hi) = sweep
         .angles_deg
         .iter()
@@ -435,7 +467,7 @@ pub fn write_physics_report(
     };
     let path = dir.join("physics.png");
     let image = chart
-        .render(&series, 900, 520)
+        .render(&physics_series(sweep, rows), 900, 520)
         .map_err(|message| OutputError::Encode {
             path: path.clone(),
             message,

@@ -137,30 +137,103 @@ pub fn write_rotation_report(
         ROTATION_HEADER,
         rows.iter().map(RotationCsvRow::of),
     )?;
+    let cells = RotationCells { sweep, rows };
+    let summary = rotation_summary(&cells, task, stats);
+    write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+    write_rotation_plots(dir, &cells)
+}
 
-    let select = |law: KimLaw, angle: f64| {
-        rows.iter()
+/// The rows of a rotation sweep read cell by cell: one cell per law and
+/// angle, over the types run.
+struct RotationCells<'a> {
+    sweep: &'a RotationSweep,
+    rows: &'a [RotationRow],
+}
+
+impl<'a> RotationCells<'a> {
+    /// The rows of one cell (one per type run).
+    fn select(&self, law: KimLaw, angle: f64) -> impl Iterator<Item = &'a RotationRow> + use<'a> {
+        self.rows
+            .iter()
             .filter(move |row| row.law == law && row.angle_deg == angle)
-    };
-    // `None` for a cell no case of which ran (an interrupted sweep): a
-    // missing result is never shown as 0 %.
-    let average_percent = |law: KimLaw, angle: f64| {
-        let (sum, count) = select(law, angle).fold((0.0, 0usize), |(sum, count), row| {
-            (sum + row.counts.percent(), count + 1)
-        });
+    }
+
+    /// The average convergence over the types and how many types ran;
+    /// `None` for a cell no case of which ran (an interrupted sweep): a
+    /// missing result is never shown as 0 %.
+    fn average_percent(&self, law: KimLaw, angle: f64) -> Option<(f64, usize)> {
+        let (sum, count) = self
+            .select(law, angle)
+            .fold((0.0, 0usize), |(sum, count), row| {
+                (sum + row.counts.percent(), count + 1)
+            });
         (count > 0).then(|| (sum / count as f64, count))
-    };
-    let ran = |law: KimLaw, angle: f64| select(law, angle).next().is_some();
-    let outward = |law: KimLaw, angle: f64| {
-        select(law, angle)
+    }
+
+    /// Whether any case of the cell ran.
+    fn ran(&self, law: KimLaw, angle: f64) -> bool {
+        self.select(law, angle).next().is_some()
+    }
+
+    /// The converged count of the outward type, if it ran.
+    fn outward(&self, law: KimLaw, angle: f64) -> Option<usize> {
+        self.select(law, angle)
             .find(|row| row.miscalibration == MiscalibrationType::OUTWARD)
             .map(|row| row.counts.converged)
-    };
+    }
 
-    let law_header: Vec<String> = std::iter::once("angle (°)".to_owned())
-        .chain(sweep.laws.iter().map(|law| law.to_string()))
-        .collect();
-    let table = |cell: &dyn Fn(KimLaw, f64) -> String| -> String {
+    /// Fig. 3's cell: the average, with how many types when not all ran.
+    fn average_cell(&self, law: KimLaw, angle: f64) -> String {
+        let types = self.sweep.types.len();
+        match self.average_percent(law, angle) {
+            None => NOT_RUN.to_owned(),
+            Some((percent, count)) if count < types => {
+                format!("{percent:.1} ({count} of {types} types)")
+            }
+            Some((percent, _)) => format!("{percent:.1}"),
+        }
+    }
+
+    /// The types unstable at the target, as a continuous loop / as integrated.
+    fn unstable_cell(&self, law: KimLaw, angle: f64) -> String {
+        if !self.ran(law, angle) {
+            return NOT_RUN.to_owned();
+        }
+        let unstable = |stable: fn(&RotationRow) -> bool| {
+            self.select(law, angle).filter(|row| !stable(row)).count()
+        };
+        format!(
+            "{} / {}",
+            unstable(|row| row.stability.continuous),
+            unstable(|row| row.stability.integrated)
+        )
+    }
+
+    /// Why trajectories failed: left the view / halted / diverged / away.
+    fn failure_cell(&self, law: KimLaw, angle: f64) -> String {
+        if !self.ran(law, angle) {
+            return NOT_RUN.to_owned();
+        }
+        let (left, halted, diverged, away) =
+            self.select(law, angle)
+                .fold((0, 0, 0, 0), |(l, h, d, a), row| {
+                    let c = &row.counts;
+                    (
+                        l + c.left_view,
+                        h + c.halted,
+                        d + c.diverged,
+                        a + c.total - c.converged - c.left_view - c.halted - c.diverged,
+                    )
+                });
+        format!("{left} / {halted} / {diverged} / {away}")
+    }
+
+    /// A Markdown table of one row per angle and one column per law.
+    fn table(&self, cell: &dyn Fn(KimLaw, f64) -> String) -> String {
+        let sweep = self.sweep;
+        let header: Vec<String> = std::iter::once("angle (°)".to_owned())
+            .chain(sweep.laws.iter().map(|law| law.to_string()))
+            .collect();
         let body: Vec<Vec<String>> = sweep
             .angles_deg
             .iter()
@@ -170,10 +243,31 @@ pub fn write_rotation_report(
                     .collect()
             })
             .collect();
-        markdown_table(&law_header, &body)
-    };
+        markdown_table(&header, &body)
+    }
 
-    let trajectories: usize = rows.iter().map(|row| row.counts.total).sum();
+    /// One series per law over the angles, leaving out cells without a value.
+    fn series(&self, value: &dyn Fn(KimLaw, f64) -> Option<f64>) -> Vec<Series> {
+        let sweep = self.sweep;
+        sweep
+            .laws
+            .iter()
+            .map(|&law| Series {
+                name: law.to_string(),
+                points: sweep
+                    .angles_deg
+                    .iter()
+                    .filter_map(|&angle| value(law, angle).map(|y| (angle, y)))
+                    .collect(),
+            })
+            .collect()
+    }
+}
+
+/// The text of the rotation sweep's `summary.md`.
+fn rotation_summary(cells: &RotationCells, task: &StereoSetup, stats: StereoSweepStats) -> String {
+    let sweep = cells.sweep;
+    let trajectories: usize = cells.rows.iter().map(|row| row.counts.total).sum();
     let mut summary =
         String::from("# Kim Section V: convergence under rotational miscalibration\n\n");
     writeln!(
@@ -197,13 +291,7 @@ pub fn write_rotation_report(
     .unwrap_or_default();
     summary.push_str(&gains_section(task, &sweep.laws));
     summary.push_str("\n## Average convergence over the types (%), Fig. 3\n\n");
-    summary.push_str(&table(&|law, angle| match average_percent(law, angle) {
-        None => NOT_RUN.to_owned(),
-        Some((percent, count)) if count < sweep.types.len() => {
-            format!("{percent:.1} ({count} of {} types)", sweep.types.len())
-        }
-        Some((percent, _)) => format!("{percent:.1}"),
-    }));
+    summary.push_str(&cells.table(&|law, angle| cells.average_cell(law, angle)));
     if sweep.types.contains(&MiscalibrationType::OUTWARD) {
         writeln!(
             summary,
@@ -212,64 +300,29 @@ pub fn write_rotation_report(
             sweep.points
         )
         .unwrap_or_default();
-        summary.push_str(&table(&|law, angle| {
-            outward(law, angle).map_or(NOT_RUN.to_owned(), |n| n.to_string())
+        summary.push_str(&cells.table(&|law, angle| {
+            cells
+                .outward(law, angle)
+                .map_or(NOT_RUN.to_owned(), |n| n.to_string())
         }));
     }
     summary.push_str(
         "\n## Types whose loop is unstable at the target: as a continuous loop / as integrated (RK4 at dt)\n\n",
     );
-    summary.push_str(&table(&|law, angle| {
-        if !ran(law, angle) {
-            return NOT_RUN.to_owned();
-        }
-        let unstable = |stable: fn(&RotationRow) -> bool| {
-            select(law, angle).filter(|row| !stable(row)).count()
-        };
-        format!(
-            "{} / {}",
-            unstable(|row| row.stability.continuous),
-            unstable(|row| row.stability.integrated)
-        )
-    }));
+    summary.push_str(&cells.table(&|law, angle| cells.unstable_cell(law, angle)));
     summary.push_str("\n## Why trajectories failed (all types): left the view / law halted / diverged / still away at the end\n\n");
-    summary.push_str(&table(&|law, angle| {
-        if !ran(law, angle) {
-            return NOT_RUN.to_owned();
-        }
-        let (left, halted, diverged, away) =
-            select(law, angle).fold((0, 0, 0, 0), |(l, h, d, a), row| {
-                let c = &row.counts;
-                (
-                    l + c.left_view,
-                    h + c.halted,
-                    d + c.diverged,
-                    a + c.total - c.converged - c.left_view - c.halted - c.diverged,
-                )
-            });
-        format!("{left} / {halted} / {diverged} / {away}")
-    }));
-    write_atomic(&dir.join("summary.md"), summary.as_bytes())?;
+    summary.push_str(&cells.table(&|law, angle| cells.failure_cell(law, angle)));
+    summary
+}
 
+/// Writes `convergence.png` and (when the outward type was run)
+/// `outward.png` into `dir`.
+fn write_rotation_plots(dir: &Path, cells: &RotationCells) -> Result<(), OutputError> {
+    let sweep = cells.sweep;
     let x_range = (
         sweep.angles_deg.first().copied().unwrap_or(0.0) - 0.5,
         sweep.angles_deg.last().copied().unwrap_or(1.0) + 0.5,
     );
-    let series_of = |value: &dyn Fn(KimLaw, f64) -> Option<f64>| -> Vec<Series> {
-        sweep
-            .laws
-            .iter()
-            .map(|&law| Series {
-                name: law.to_string(),
-                points: sweep
-                    .angles_deg
-                    .iter()
-                    .filter_map(|&angle| value(law, angle).map(|y| (angle, y)))
-                    .collect(),
-            })
-            .collect()
-    };
-    let path = dir.join("convergence.png");
     let chart = LineChart {
         title: "Average convergence over the miscalibration types",
         x_label: "rotation of the believed cameras (degrees)",
@@ -279,16 +332,13 @@ pub fn write_rotation_report(
 
         style: LineStyle::Markers,
     };
-    let image = chart
-        .render(
-            &series_of(&|law, angle| average_percent(law, angle).map(|(percent, _)| percent)),
-            900,
-            560,
-        )
-        .map_err(|message| plot_error(&path, message))?;
-    write_png_atomic(&path, &image)?;
+    let series = cells.series(&|law, angle| {
+        cells
+            .average_percent(law, angle)
+            .map(|(percent, _)| percent)
+    });
+    write_chart(&dir.join("convergence.png"), &chart, &series)?;
     if sweep.types.contains(&MiscalibrationType::OUTWARD) {
-        let path = dir.join("outward.png");
         let chart = LineChart {
             title: "Both believed cameras rotated outward (-y/+y)",
             x_label: "rotation of the believed cameras (degrees)",
@@ -297,16 +347,18 @@ pub fn write_rotation_report(
             y_range: (0.0, sweep.points as f64 * 1.01),
             style: LineStyle::Markers,
         };
-        let image = chart
-            .render(
-                &series_of(&|law, angle| outward(law, angle).map(|n| n as f64)),
-                900,
-                560,
-            )
-            .map_err(|message| plot_error(&path, message))?;
-        write_png_atomic(&path, &image)?;
+        let series = cells.series(&|law, angle| cells.outward(law, angle).map(|n| n as f64));
+        write_chart(&dir.join("outward.png"), &chart, &series)?;
     }
     Ok(())
+}
+
+/// Renders `chart` at 900 × 560 and writes it to `path`.
+fn write_chart(path: &Path, chart: &LineChart, series: &[Series]) -> Result<(), OutputError> {
+    let image = chart
+        .render(series, 900, 560)
+        .map_err(|message| plot_error(path, message))?;
+    write_png_atomic(path, &image)
 }
 
 /// Writes `offset_results.csv`, `summary.md` and `offset.png` into `dir`.
