@@ -15,7 +15,7 @@ use serde::Serialize;
 use super::Completed;
 use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
 use super::tables::{display, display_or_empty, write_csv};
-use crate::camera::calibration::{Believed, MiscalibrationType, believed_rig};
+use crate::camera::calibration::{MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
@@ -23,8 +23,7 @@ use crate::render::Renderer;
 use crate::robot::ik::{self, IkGoal};
 use crate::runtime::{self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary};
 use crate::scenario::{Cell, Scenario};
-use crate::servo::StereoBelief;
-use crate::servo::kim::{KimController, KimLaw};
+use crate::servo::kim::KimLaw;
 use crate::vision::{ColorClass, Detector, DetectorParams};
 
 /// The sample and how its kinematic twin is integrated.
@@ -171,16 +170,7 @@ impl PhysicsSweep {
                     let errors = miscalibration.miscalibrations(angle_deg.to_radians());
                     let believed =
                         believed_rig(&cell.stereo, &errors).map_err(|e| e.to_string())?;
-                    let controller = KimController::normalised(
-                        law,
-                        &StereoBelief {
-                            rig: believed,
-                            nominal: Believed::assume_exact(task.rig),
-                        },
-                        task.rig.project(&task.target),
-                        1.0,
-                    )
-                    .map_err(|e| e.to_string())?;
+                    let controller = task.controller(law, believed).map_err(|e| e.to_string())?;
                     for (index, start) in starts.iter().enumerate() {
                         if cancel.is_cancelled() {
                             rows.push(None);

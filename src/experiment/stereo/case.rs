@@ -10,8 +10,7 @@ use super::task::StereoSetup;
 use super::trajectory::simulate;
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
-use crate::servo::StereoBelief;
-use crate::servo::kim::{KimController, KimLaw, KimSetupError, normalised_gain};
+use crate::servo::kim::{KimLaw, KimSetupError, normalised_gain};
 
 /// The gain of `law` normalised on the rig without calibration error
 /// ([`normalised_gain`]), so every case of a sweep runs a law with the same
@@ -38,15 +37,7 @@ pub fn run_case(
     starts: &[Point3<f64>],
     early_exit: bool,
 ) -> Result<CaseResult, KimSetupError> {
-    let controller = KimController::normalised(
-        law,
-        &StereoBelief {
-            rig: believed,
-            nominal: Believed::assume_exact(task.rig),
-        },
-        task.rig.project(&task.target),
-        1.0,
-    )?;
+    let controller = task.controller(law, believed)?;
     let certified = EarlyExit::certified(task, &controller, plant);
     let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
     let exit = if early_exit {

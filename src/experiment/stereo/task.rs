@@ -5,8 +5,11 @@ use nalgebra::{Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
 use crate::camera::{CameraError, Intrinsics};
+use crate::servo::StereoBelief;
+use crate::servo::kim::{KimController, KimLaw, KimSetupError};
 
 /// The set-up of the experiment: the true rig, the target, where
 /// trajectories start and what counts as converged (not the loop's
@@ -25,6 +28,25 @@ pub struct StereoSetup {
 }
 
 impl StereoSetup {
+    /// `law` on the `believed` rig as the kinematic sweeps run it: θ_d is
+    /// the TRUE image of the target and the gain is normalised on the true
+    /// rig ([`KimController::normalised`]).
+    pub fn controller(
+        &self,
+        law: KimLaw,
+        believed: Believed<StereoRig>,
+    ) -> Result<KimController, KimSetupError> {
+        KimController::normalised(
+            law,
+            &StereoBelief {
+                rig: believed,
+                nominal: Believed::assume_exact(self.rig),
+            },
+            self.rig.project(&self.target),
+            1.0,
+        )
+    }
+
     /// Section V: cameras 1 m apart, target midway and 2.5 m in front of
     /// the baseline, starts within 1 m, tolerance 1 cm. `focal_px` is
     /// free: with normalised gains the results do not depend on it.

@@ -135,6 +135,21 @@ pub struct TaskCycle {
     pub law_time: Duration,
 }
 
+impl TaskCycle {
+    /// A cycle that perceived for `detection_time` and has not (yet) a
+    /// command: waiting for its target, NaN image error.
+    pub fn perceived(detection_time: Duration) -> Self {
+        Self {
+            status: CycleStatus::WaitingForTarget,
+            twist_in_world: None,
+            law_command: None,
+            image_error_px: f64::NAN,
+            detection_time,
+            law_time: Duration::ZERO,
+        }
+    }
+}
+
 /// The TRUE error a run is judged by (never seen by the law).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TrueError {

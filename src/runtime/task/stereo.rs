@@ -124,14 +124,7 @@ impl Task for StereoTask {
         let seen = self.perception.perceive(capture)?;
         let detection_time = start.elapsed();
         let start = Instant::now();
-        let mut cycle = TaskCycle {
-            status: CycleStatus::WaitingForTarget,
-            twist_in_world: None,
-            law_command: None,
-            image_error_px: f64::NAN,
-            detection_time,
-            law_time: Default::default(),
-        };
+        let mut cycle = TaskCycle::perceived(detection_time);
         let Some(target) = seen.target else {
             cycle.law_time = start.elapsed();
             return Ok(cycle);

@@ -198,14 +198,7 @@ impl Task for WristTask {
         let pixels = self.perception.perceive(capture)?;
         let detection_time = start.elapsed();
         let start = Instant::now();
-        let mut cycle = TaskCycle {
-            status: CycleStatus::WaitingForTarget,
-            twist_in_world: None,
-            law_command: None,
-            image_error_px: f64::NAN,
-            detection_time,
-            law_time: Default::default(),
-        };
+        let mut cycle = TaskCycle::perceived(detection_time);
         let measured = pixels.iter().flatten().count();
         if measured < MIN_WRIST_MARKERS {
             cycle.status = CycleStatus::NoMeasurement(format!(
