@@ -36,7 +36,9 @@ if [ "$status" -eq 5 ]; then
 elif [ "$status" -ne 0 ]; then
   exit "$status"
 fi
-# The fuzzing harness for a bounded time (issue #12): scenario files, --set,
-# URDFs and PNGs, each input in a child process.
-scripts/fuzz.sh "${FUZZ_SECONDS:-60}"
+# The fuzzing harness (issue #12): scenario files, --set, URDFs and PNGs,
+# each input in a child process. A fixed seed and a fixed number of inputs
+# make the set of inputs the same on every machine (about a minute here);
+# the time limit only cuts it short on a slow one.
+FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
 echo "test.sh: layering, cargo tests, docs, examples, Python tests and fuzzing passed"
