@@ -203,7 +203,7 @@ pub struct ArmConfig {
     pub joints: Vec<f64>,
     /// The link carrying the gripper marker.
     pub marker_link: String,
-    /// The marker's colour (a named colour, see [`marker_rgb`]).
+    /// The marker's colour (a named colour, see [`marker_rgb`](super::marker_rgb)).
     pub marker_color: String,
     /// The marker's radius, m (for rendering; the URDF's ball is drawn).
     pub marker_radius_m: f64,
