@@ -364,15 +364,8 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
                 }
                 _ => {
                     let mut c = vec![0, 0, 0, 4];
-                    c.extend_from_slice(*g.pick(&[
-                        &b"abCD"[..],
-                        b"ABCD",
-                        b"IDAT",
-                        b"PLTE",
-                        b"tRNS",
-                        b"IEND",
-                        b"gAMA",
-                    ]));
+                    let tag = g.pick(&CHUNK_TAGS);
+                    c.extend_from_slice(tag);
                     c.extend_from_slice(&[g.byte(), g.byte(), g.byte(), g.byte()]);
                     let crc = crc32(&c[4..]);
                     c.extend_from_slice(&crc.to_be_bytes());
@@ -393,3 +386,8 @@ fn mutate_png(g: &mut Gen, bytes: &mut Vec<u8>) {
         _ => mutate::mutate_bytes(g, bytes),
     }
 }
+
+/// Chunk types a mutation inserts: a few real ones and some that are not.
+const CHUNK_TAGS: [&[u8]; 7] = [
+    b"abCD", b"ABCD", b"IDAT", b"PLTE", b"tRNS", b"IEND", b"gAMA",
+];
