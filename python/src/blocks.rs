@@ -12,6 +12,7 @@ use servocell::camera::PinholeCamera;
 use servocell::camera::calibration::Believed;
 use servocell::camera::stereo::StereoRig;
 use servocell::geometry::{Pose, Twist};
+use servocell::servo::classic::interaction_rows;
 use servocell::servo::malis::{self, EstimateSource};
 use servocell::vision::two_view::theta_u;
 
@@ -45,16 +46,8 @@ pub fn point_interaction_matrix<'py>(
     };
     let mut l = DMatrix::zeros(2 * points.len(), 6);
     for (i, (p, &z)) in points.iter().zip(&z).enumerate() {
-        let (x, y) = (p.x, p.y);
-        let inv_z = 1.0 / z;
-        let rows = [
-            [-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y],
-            [0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x],
-        ];
-        for (r, row) in rows.iter().enumerate() {
-            for (c, v) in row.iter().enumerate() {
-                l[(2 * i + r, c)] = *v;
-            }
+        for (r, row) in interaction_rows(p.x, p.y, z).iter().enumerate() {
+            l.row_mut(2 * i + r).copy_from(&row.transpose());
         }
     }
     Ok(convert::matrix(py, &l))

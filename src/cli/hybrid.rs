@@ -56,7 +56,8 @@ pub struct HybridArgs {
     pub errors: ErrorMagnitude,
     /// Law (26)'s success against the switching threshold δ at these
     /// values, comma-separated (`--deltas 0.1`, the sweep's own δ, adds no run).
-    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_value = "0.05,0.1,0.2")]
+    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_value = "0.05,0.1,0.2",
+          allow_hyphen_values = true)]
     pub deltas: Vec<f64>,
     /// Apply (26)'s switching rule to law (22) too (the paper does not).
     #[arg(long)]

@@ -71,13 +71,25 @@ pub enum ClassicHalt {
     NotFinite,
 }
 
-/// The 2×6 rows of a point's interaction matrix (x, y normalised, depth Z).
-fn interaction_rows(x: f64, y: f64, z: f64) -> [Vector6<f64>; 2] {
+/// The 2×6 rows of a point's interaction matrix L (ṡ = L v_c, v_c the
+/// camera twist in the camera frame), at normalised (x, y) and depth Z.
+pub fn interaction_rows(x: f64, y: f64, z: f64) -> [Vector6<f64>; 2] {
     let inv_z = 1.0 / z;
     [
         Vector6::new(-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y),
         Vector6::new(0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x),
     ]
+}
+
+/// The end-effector twist of a camera twist, through the BELIEVED hand-eye
+/// (v_e = Ŵ⁻¹ v_c), or why it is not a command.
+fn effector_command(camera: &Twist, believed: &EyeInHandBelief) -> Result<Twist, ClassicHalt> {
+    let twist = effector_twist(&believed.camera.world_from_camera().inverse(), camera);
+    if twist.is_finite() {
+        Ok(twist)
+    } else {
+        Err(ClassicHalt::NotFinite)
+    }
 }
 
 /// IBVS on every measured point.
@@ -152,11 +164,7 @@ impl IbvsServo {
             linear: -self.gain * solution.fixed_rows::<3>(0).into_owned(),
             angular: -self.gain * solution.fixed_rows::<3>(3).into_owned(),
         };
-        let twist = effector_twist(&believed.camera.world_from_camera().inverse(), &camera);
-        if !twist.is_finite() {
-            return Err(ClassicHalt::NotFinite);
-        }
-        Ok((twist, stacked_error))
+        Ok((effector_command(&camera, believed)?, stacked_error))
     }
 }
 
@@ -245,11 +253,8 @@ impl PbvsServo {
             linear: self.gain * t,
             angular: -self.gain * theta_u,
         };
-        let twist = effector_twist(&believed.camera.world_from_camera().inverse(), &camera);
-        if !twist.is_finite() {
-            return Err(ClassicHalt::NotFinite);
-        }
-        Ok((twist, t.iter().chain(theta_u.iter()).copied().collect()))
+        let error = t.iter().chain(theta_u.iter()).copied().collect();
+        Ok((effector_command(&camera, believed)?, error))
     }
 }
 
@@ -267,11 +272,7 @@ impl ServoLaw for PbvsServo {
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
-        let index = features.position_of(self.reference_point).ok_or_else(|| {
-            LawHalt::MissingFeature(
-                format!("reference marker {} not measured", self.reference_point).into(),
-            )
-        })?;
+        let index = features.require(self.reference_point)?;
         let measurement = measure(
             &features.current_px,
             &features.reference_px,

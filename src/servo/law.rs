@@ -229,6 +229,14 @@ impl PointFeatures {
     pub fn position_of(&self, id: usize) -> Option<usize> {
         self.ids.iter().position(|&i| i == id)
     }
+
+    /// Where object point `id` is in the lists, or the halt of a law that
+    /// needs it (a missing measurement, not a failed law).
+    pub fn require(&self, id: usize) -> Result<usize, LawHalt> {
+        self.position_of(id).ok_or_else(|| {
+            LawHalt::MissingFeature(Cow::Owned(format!("reference marker {id} not measured")))
+        })
+    }
 }
 
 /// What an eye-in-hand law believes.

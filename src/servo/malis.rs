@@ -624,12 +624,7 @@ impl ServoLaw for MalisServo {
         believed: &EyeInHandBelief,
         clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
-        let index = features.position_of(self.reference_point).ok_or_else(|| {
-            LawHalt::MissingFeature(Cow::Owned(format!(
-                "reference marker {} not measured",
-                self.reference_point
-            )))
-        })?;
+        let index = features.require(self.reference_point)?;
         let reference = ReferencePoint {
             index,
             reference_px: features.reference_px[index],
