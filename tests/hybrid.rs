@@ -13,8 +13,8 @@ use servocell::experiment::hybrid::{
 };
 use servocell::geometry::{Pose, Twist, pose_from_parts};
 use servocell::servo::malis::{
-    MalisGains, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega, l_omega_as_printed,
-    measure, stability_condition,
+    DepthRatios, MalisGains, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega,
+    l_omega_as_printed, measure, stability_condition,
 };
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 use servocell::vision::two_view::{
@@ -90,11 +90,111 @@ fn two_view_recovers_the_motion_exactly_with_perfect_calibration() {
     assert!((v.translation_direction.into_inner() - truth_t).norm() < 1e-9);
     assert!((v.depth_ratios[8] - ratio(8)).abs() < 1e-9);
 
-    // What the controller measures (point 9), through `measure`.
+    // What the controller measures (point 9), through `measure`, with
+    // either depth-ratio estimate.
     let believed = Believed::assume_exact(PinholeCamera::new(intrinsics(), Pose::identity()));
-    let m = measure(&current, &reference, &believed).unwrap();
-    assert!((m.depth_ratios[8] - ratio(8)).abs() < 1e-9);
-    assert!((m.e_omega() - theta_u(&truth_r.inverse())).norm() < 1e-9);
+    let depths: Vec<f64> = points.iter().map(|p| p.z).collect();
+    for ratios in [DepthRatios::Resection, DepthRatios::TwoView] {
+        let m = measure(&current, &reference, &believed, &depths, ratios).unwrap();
+        assert_eq!(m.depth_ratio_source, ratios);
+        for (i, r) in m.depth_ratios.iter().enumerate() {
+            assert!((r - ratio(i)).abs() < 1e-9, "{ratios} point {i}");
+        }
+        assert!((m.e_omega() - theta_u(&truth_r.inverse())).norm() < 1e-9);
+    }
+}
+
+#[test]
+fn the_resection_removes_the_depth_ratio_bias_of_intrinsic_error() {
+    // Section 4's calibration (fx +50 %, fy −40 %, principal point
+    // +50 %/−40 %, depth +20 %): the two-view ratios carry the bias
+    // −log σ₂(ÃHÃ⁻¹) of the rotation (docs/research/depth-ratio), the
+    // resection against the believed reference points is exact, at the
+    // paper's start and along the way to the goal.
+    let scene = HybridScene::section4().unwrap();
+    let calibration = section4_calibration(&scene).unwrap();
+    let believed_depths: Vec<f64> = scene
+        .reference_depths()
+        .iter()
+        .map(|z| z * calibration.depth_scale)
+        .collect();
+    let reference = scene.reference_image();
+    let goal = Pose::identity();
+    let start = scene.section4_initial_pose();
+    let mut largest_two_view_bias = 0f64;
+    for fraction in [1.0, 0.5, 0.25, 0.1] {
+        let rotation = goal.rotation.slerp(&start.rotation, fraction);
+        let centre = goal
+            .translation
+            .vector
+            .lerp(&start.translation.vector, fraction);
+        let camera = scene.camera_at(&Pose::from_parts(centre.into(), rotation));
+        let pixels: Vec<Vector2<f64>> = scene
+            .points
+            .iter()
+            .map(|p| camera.pixel_of_camera_point(&camera.point_in_camera(p)))
+            .collect();
+        let true_w: Vec<f64> = scene
+            .points
+            .iter()
+            .zip(scene.reference_depths())
+            .map(|(p, z_star)| (camera.point_in_camera(p).z / z_star).ln())
+            .collect();
+        let w = |ratios| -> Vec<f64> {
+            let m = measure(
+                &pixels,
+                &reference,
+                &calibration.believed,
+                &believed_depths,
+                ratios,
+            )
+            .unwrap();
+            assert_eq!(m.depth_ratio_source, ratios);
+            m.depth_ratios.iter().map(|r| r.ln()).collect()
+        };
+        for (j, (resected, truth)) in w(DepthRatios::Resection).iter().zip(&true_w).enumerate() {
+            assert!(
+                (resected - truth).abs() < 1e-8,
+                "fraction {fraction}, point {j}: ŵ {resected} vs w {truth}"
+            );
+        }
+        let two_view = w(DepthRatios::TwoView)[scene.reference_point];
+        largest_two_view_bias =
+            largest_two_view_bias.max((two_view - true_w[scene.reference_point]).abs());
+    }
+    // The research model's figure at this start is −0.58; servocell's scene
+    // differs, so only ask for a bias well above the resection's 1e-8.
+    assert!(largest_two_view_bias > 0.05, "{largest_two_view_bias}");
+}
+
+#[test]
+fn the_resection_needs_six_points_off_a_plane_and_positive_depths() {
+    let m: Vec<Vector3<f64>> = scene_points().iter().map(|p| p.coords / p.z).collect();
+    let depths: Vec<f64> = scene_points().iter().map(|p| p.z).collect();
+    let options = Default::default();
+    assert_eq!(
+        two_view::affine_resection(&m[..5], &m[..5], &depths[..5], &options),
+        Err(TwoViewError::TooFewPoints { needed: 6, got: 5 })
+    );
+    assert!(matches!(
+        two_view::affine_resection(&m, &m, &depths[1..], &options),
+        Err(TwoViewError::DepthCount { .. })
+    ));
+    let mut negative = depths.clone();
+    negative[3] = -1.0;
+    assert_eq!(
+        two_view::affine_resection(&m, &m, &negative, &options),
+        Err(TwoViewError::NotFinite)
+    );
+    // Points on the plane z = 1.
+    let flat: Vec<f64> = vec![1.0; m.len()];
+    assert_eq!(
+        two_view::affine_resection(&m, &m, &flat, &options),
+        Err(TwoViewError::Coplanar)
+    );
+    let exact = two_view::affine_resection(&m, &m, &depths, &options).unwrap();
+    assert!(exact.depth_ratios.iter().all(|r| (r - 1.0).abs() < 1e-9));
+    assert!((exact.infinite_homography - nalgebra::Matrix3::identity()).norm() < 1e-9);
 }
 
 #[test]
@@ -478,34 +578,38 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     let r1 = run.samples[first_free].world_from_camera.rotation;
     assert!(r0.angle_to(&r1) < 1e-9);
 
-    // With path planning: converges too and point 9 follows the straight line.
+    // With path planning: converges too, and tracks its planned reference
+    // s*(t) (24)-(25) within δ all the way, so the switching rule never
+    // freezes the rotation: it turns while it translates.
     let planned = section4_run(EyeInHandLaw::Hybrid26Planned, &EyeInHandSettings::default());
     assert!(planned.outcome.success(), "{:?}", planned.outcome);
+    let largest_tracking_error = planned
+        .samples
+        .iter()
+        .map(|s| s.e_nu.norm())
+        .fold(0f64, f64::max);
     let start = planned.samples[0].pixels[8];
     let end = scene.reference_image()[8];
     let direction = (end - start).normalize();
-    let off_line = planned
-        .samples
-        .iter()
-        .map(|s| {
-            let d = s.pixels[8] - start;
-            (d - direction * d.dot(&direction)).norm()
-        })
-        .sum::<f64>()
-        / planned.samples.len() as f64;
-    let unplanned_off_line = run
-        .samples
-        .iter()
-        .map(|s| {
-            let d = s.pixels[8] - start;
-            (d - direction * d.dot(&direction)).norm()
-        })
-        .sum::<f64>()
-        / run.samples.len() as f64;
+    let off_line = |samples: &[servocell::experiment::hybrid::Sample]| {
+        samples
+            .iter()
+            .map(|s| {
+                let d = s.pixels[8] - start;
+                (d - direction * d.dot(&direction)).norm()
+            })
+            .sum::<f64>()
+            / samples.len() as f64
+    };
     println!(
-        "point 9 off the straight line on average: planned {off_line:.1} px, unplanned {unplanned_off_line:.1} px"
+        "planned: largest |e_nu - s*(t)| {largest_tracking_error:.4} (delta {delta}); point 9 off the straight \
+         line on average: planned {:.1} px, unplanned {:.1} px, of a {:.0} px path",
+        off_line(&planned.samples),
+        off_line(&run.samples),
+        (end - start).norm()
     );
-    assert!(off_line < unplanned_off_line);
+    assert!(largest_tracking_error < delta);
+    assert!(planned.samples.iter().all(|s| !s.rotation_frozen));
 }
 
 #[test]
@@ -537,27 +641,35 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
     // virtual plane's homography at every image flipped between them under
     // the paper's calibration errors, and ω and ν jumped from one step to
     // the next (60 and 254 jumps of ω over 0.05 rad/s in Figs. 3 and 4).
-    // Steps where the switching rule freezes or releases the rotation are
-    // left out: ω jumps there by design.
+    // A flip is a jump and a jump back: the second difference of the
+    // command, where a smooth decay (ν starts at 1.8 m/s and falls by
+    // up to 0.07 m/s a step) stays near zero. Steps where the switching rule
+    // freezes or releases the rotation are left out: ω jumps there by design.
     for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
         let run = section4_run(law, &EyeInHandSettings::default());
         assert!(run.outcome.success(), "{law}: {:?}", run.outcome);
         let (mut omega_jumps, mut nu_jumps) = (0, 0);
         let (mut max_omega, mut max_nu) = (0f64, 0f64);
-        for pair in run.samples.windows(2) {
-            if pair[0].rotation_frozen != pair[1].rotation_frozen {
+        for triple in run.samples.windows(3) {
+            if triple
+                .iter()
+                .any(|s| s.rotation_frozen != triple[0].rotation_frozen)
+            {
                 continue;
             }
-            let d_omega = (pair[1].twist.angular - pair[0].twist.angular).norm();
-            let d_nu = (pair[1].twist.linear - pair[0].twist.linear).norm();
+            let second = |f: fn(&Twist) -> Vector3<f64>| {
+                (f(&triple[2].twist) - 2.0 * f(&triple[1].twist) + f(&triple[0].twist)).norm()
+            };
+            let d_omega = second(|t| t.angular);
+            let d_nu = second(|t| t.linear);
             omega_jumps += usize::from(d_omega > 0.05);
             nu_jumps += usize::from(d_nu > 0.05);
             max_omega = max_omega.max(d_omega);
             max_nu = max_nu.max(d_nu);
         }
         println!(
-            "{law}: {omega_jumps} steps with |Δω| > 0.05 rad/s (max {max_omega:.4}), \
-             {nu_jumps} with |Δν| > 0.05 m/s (max {max_nu:.4})"
+            "{law}: {omega_jumps} steps with |Δ²ω| > 0.05 rad/s (max {max_omega:.4}), \
+             {nu_jumps} with |Δ²ν| > 0.05 m/s (max {max_nu:.4})"
         );
         assert_eq!((omega_jumps, nu_jumps), (0, 0), "{law}");
     }
@@ -566,16 +678,19 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
 #[test]
 fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
     // The paper's rule (λ_ω = 0 while ‖e_ν‖ > δ) slides on ‖e_ν‖ = δ in
-    // discrete time: ω toggles between zero and its value step after step.
-    // Fading the rotation in over δ/2 below δ makes the command continuous,
+    // discrete time when the loop holds ‖e_ν‖ there: ω toggles between
+    // zero and its value step after step. The two-view depth ratios' bias
+    // holds it there in Section 4; the resection's ratios do not. Fading the
+    // rotation in over δ/2 below δ makes the command continuous with either,
     // and both Section 4 runs still converge.
-    let jumps = |ramp: f64, law| {
+    let jumps = |ramp: f64, law, depth_ratios| {
         let defaults = EyeInHandSettings::default();
         let settings = EyeInHandSettings {
             gains: MalisGains {
                 delta_ramp: ramp,
                 ..defaults.gains
             },
+            depth_ratios,
             ..defaults
         };
         let run = section4_run(law, &settings);
@@ -586,18 +701,22 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
             .count();
         (run.outcome.success(), toggles)
     };
-    for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
-        let (paper_success, paper_toggles) = jumps(0.0, law);
-        let (ramp_success, ramp_toggles) = jumps(0.05, law);
-        println!(
-            "{law}: |Δω| > 0.05 rad/s on {paper_toggles} steps with the step, {ramp_toggles} with the ramp"
-        );
-        assert!(paper_success && ramp_success, "{law}");
-        assert!(
-            paper_toggles > 100,
-            "{law}: the step toggled only {paper_toggles} times"
-        );
-        assert_eq!(ramp_toggles, 0, "{law}");
+    for depth_ratios in [DepthRatios::TwoView, DepthRatios::Resection] {
+        for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
+            let (paper_success, paper_toggles) = jumps(0.0, law, depth_ratios);
+            let (ramp_success, ramp_toggles) = jumps(0.05, law, depth_ratios);
+            println!(
+                "{law}, {depth_ratios} ratios: |Δω| > 0.05 rad/s on {paper_toggles} steps with the step, {ramp_toggles} with the ramp"
+            );
+            assert!(paper_success && ramp_success, "{law}");
+            if depth_ratios == DepthRatios::TwoView {
+                assert!(
+                    paper_toggles > 100,
+                    "{law}: the step toggled only {paper_toggles} times"
+                );
+            }
+            assert_eq!(ramp_toggles, 0, "{law}");
+        }
     }
 }
 
@@ -632,7 +751,14 @@ fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
             .iter()
             .map(|p| camera.pixel_of_camera_point(&camera.point_in_camera(p)))
             .collect();
-        let estimate = measure(&pixels, &reference, &believed).unwrap();
+        let estimate = measure(
+            &pixels,
+            &reference,
+            &believed,
+            &scene.reference_depths(),
+            DepthRatios::default(),
+        )
+        .unwrap();
         if let Some(previous) = previous {
             largest_step = largest_step.max(estimate.rotation.angle_to(&previous));
         }

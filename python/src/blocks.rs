@@ -13,7 +13,7 @@ use servocell::camera::calibration::Believed;
 use servocell::camera::stereo::StereoRig;
 use servocell::geometry::{Pose, Twist};
 use servocell::servo::classic::interaction_rows;
-use servocell::servo::malis::{self, EstimateSource};
+use servocell::servo::malis::{self, DepthRatios, EstimateSource};
 use servocell::vision::two_view::theta_u;
 
 use crate::cell::Cell;
@@ -171,20 +171,25 @@ pub fn triangulate<'py>(
 /// The two-view estimate the hybrid laws use (`servo::malis::measure`:
 /// the virtual-plane scheme of `vision::two_view`, or the pure-rotation fit
 /// near convergence) from current and reference pixels (n, 2) with the
-/// intrinsics `K` (pass the BELIEVED ones, as a law would). Returns
+/// intrinsics `K` (pass the BELIEVED ones, as a law would). With the
+/// believed reference depths `reference_depths` (n,) the depth ratios come
+/// from the resection the laws use (unbiased under intrinsic error);
+/// without them, from the two-view estimate itself. Returns
 /// `{"rotation": R̂ (3, 3) camera_from_reference, "theta_u": (3,) θu of R̂,
 /// "e_omega": (3,) θu of R̂ᵀ, "depth_ratios": (n,) Z/Z*,
 /// "current_normalised", "reference_normalised": (n, 3) K⁻¹p, "source":
-/// "virtual_plane" | "rotation_only"}`. Raises ValueError when the
-/// estimate fails (fewer than 8 points, degenerate geometry), with why.
+/// "virtual_plane" | "rotation_only", "depth_ratio_source": "resection" |
+/// "two-view"}`. Raises ValueError when the estimate fails (fewer than 8
+/// points, degenerate geometry), with why.
 #[pyfunction]
-#[pyo3(name = "two_view")]
+#[pyo3(name = "two_view", signature = (current_px, reference_px, K, reference_depths=None))]
 #[allow(non_snake_case)]
 pub fn two_view<'py>(
     py: Python<'py>,
     current_px: &Bound<'py, PyAny>,
     reference_px: &Bound<'py, PyAny>,
     K: &Bound<'py, PyAny>,
+    reference_depths: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let current = convert::pixels(current_px, "current_px")?;
     let reference = convert::pixels(reference_px, "reference_px")?;
@@ -197,7 +202,14 @@ pub fn two_view<'py>(
     }
     let intrinsics = convert::intrinsics(K, "K")?;
     let believed = Believed::assume_exact(PinholeCamera::new(intrinsics, Pose::identity()));
-    let m = malis::measure(&current, &reference, &believed);
+    let (depths, ratios) = match reference_depths {
+        Some(depths) => (
+            convert::vector_n(depths, current.len(), "reference_depths")?,
+            DepthRatios::Resection,
+        ),
+        None => (vec![1.0; current.len()], DepthRatios::TwoView),
+    };
+    let m = malis::measure(&current, &reference, &believed, &depths, ratios);
     let m = m.map_err(|e| PyValueError::new_err(e.to_string()))?;
     let d = PyDict::new(py);
     d.set_item("rotation", convert::fixed(py, m.rotation.matrix()))?;
@@ -222,6 +234,7 @@ pub fn two_view<'py>(
             EstimateSource::RotationOnly => "rotation_only",
         },
     )?;
+    d.set_item("depth_ratio_source", m.depth_ratio_source.to_string())?;
     Ok(d)
 }
 

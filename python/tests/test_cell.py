@@ -83,6 +83,23 @@ def test_interaction_matrix_two_view_and_resolution(cell):
     assert np.allclose(same["rotation"], np.eye(3), atol=1e-9) and np.allclose(same["depth_ratios"], 1)
     with pytest.raises(ValueError):
         servocell.two_view(px[:3, :2], px[:3, :2], K)
+    # A rotation and a translation seen with believed intrinsics 30 % off:
+    # the resection's ratios (with the believed depths) are exact, the
+    # two-view estimate's are biased.
+    angle = 0.5
+    R = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    moved = points @ R.T + [0.1, -0.05, 0.2]
+    current = (moved / moved[:, 2:]) @ K.T
+    K_believed = K @ np.diag([1.3, 0.8, 1.0])
+    truth = moved[:, 2] / points[:, 2]
+    resected = servocell.two_view(current[:, :2], px[:, :2], K_believed, reference_depths=1.2 * points[:, 2])
+    assert resected["depth_ratio_source"] == "resection"
+    assert np.allclose(resected["depth_ratios"], truth, rtol=1e-8)
+    two_view = servocell.two_view(current[:, :2], px[:, :2], K_believed)
+    assert two_view["depth_ratio_source"] == "two-view"
+    assert np.max(np.abs(np.log(two_view["depth_ratios"] / truth))) > 0.01
+    with pytest.raises(ValueError):
+        servocell.two_view(current[:, :2], px[:, :2], K, reference_depths=points[:5, 2])
     pose = np.eye(4)
     pose[:3, 3] = [0.0, 0.1, 0.0]
     v = np.array([0.1, 0, 0, 0, 0, 0.3])

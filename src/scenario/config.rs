@@ -11,6 +11,7 @@ use crate::camera::calibration::MiscalibrationType;
 use crate::servo::EyeInHandLaw;
 use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
+use crate::servo::malis::DepthRatios;
 
 /// How the arm is simulated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -110,12 +111,18 @@ pub struct MalisConfig {
     /// Apply the switching rule to `hybrid-22` too (the paper states it for
     /// (26) only: off by default, as printed).
     pub switching_22: bool,
+    /// How the laws estimate the depth ratios Z/Z*: `resection` (against
+    /// the believed 3-D reference points; unbiased under intrinsic error)
+    /// or `two-view` (the virtual plane's own ratios, biased by
+    /// −log σ₂(ÃHÃ⁻¹) under intrinsic error).
+    pub depth_ratios: DepthRatios,
     /// Gain λ of `ibvs` and `pbvs`, s⁻¹.
     pub classic_gain: f64,
     /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
     /// (the default: it needs no depth estimate) or `mean`. Under the
-    /// wrist scenario's intrinsic errors the two-view depth ratios that
-    /// `current` needs turn negative within half a second and the law halts.
+    /// wrist scenario's errors `current` turns the camera away from the
+    /// markers (lost at 2.0 s), and with `depth_ratios = "two-view"` its
+    /// depths turn negative within half a second and the law halts.
     pub ibvs_depth: IbvsDepth,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
@@ -321,6 +328,7 @@ impl Default for MalisConfig {
             delta: 0.1,
             delta_ramp: 0.0,
             switching_22: false,
+            depth_ratios: DepthRatios::Resection,
             classic_gain: 1.0,
             ibvs_depth: IbvsDepth::Desired,
             reference_point: 8,

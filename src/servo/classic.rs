@@ -12,7 +12,8 @@
 //!   with the 2×6 interaction matrix of each point
 //!   [[−1/Z, 0, x/Z, xy, −(1+x²), y], [0, −1/Z, y/Z, 1+y², −xy, −x]]
 //!   evaluated as ViSP's `vpServo` offers ([`IbvsDepth`]): at the current
-//!   features and depths (Ẑᵢ = ρ̂ᵢ Ẑᵢ*, ρ̂ the two-view depth ratios), at
+//!   features and depths (Ẑᵢ = ρ̂ᵢ Ẑᵢ*, ρ̂ the estimated depth ratios,
+//!   [`DepthRatios`]), at
 //!   the desired features and believed reference depths, or the mean of
 //!   the two matrices.
 //! - **PBVS**: e = (position of the camera in the reference frame, θu of
@@ -31,7 +32,7 @@ use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
-use super::malis::{Measurement, effector_twist, measure};
+use super::malis::{DepthRatios, Measurement, effector_twist, measure_features};
 use super::{EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame};
 use crate::geometry::Twist;
 
@@ -97,12 +98,23 @@ fn effector_command(camera: &Twist, believed: &EyeInHandBelief) -> Result<Twist,
 pub struct IbvsServo {
     gain: f64,
     depth: IbvsDepth,
+    depth_ratios: DepthRatios,
 }
 
 impl IbvsServo {
     /// IBVS with gain λ (s⁻¹), the interaction matrix at `depth`.
     pub fn new(gain: f64, depth: IbvsDepth) -> Self {
-        Self { gain, depth }
+        Self {
+            gain,
+            depth,
+            depth_ratios: DepthRatios::default(),
+        }
+    }
+
+    /// The same law with its current depths from `depth_ratios`.
+    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
+        self.depth_ratios = depth_ratios;
+        self
     }
 
     /// The end-effector twist for a measurement of the points
@@ -182,11 +194,7 @@ impl ServoLaw for IbvsServo {
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
-        let measurement = measure(
-            &features.current_px,
-            &features.reference_px,
-            &believed.camera,
-        )?;
+        let measurement = measure_features(features, believed, self.depth_ratios)?;
         let (twist, error) = self.twist(&measurement, &features.ids, believed)?;
         Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }
@@ -197,6 +205,7 @@ impl ServoLaw for IbvsServo {
 pub struct PbvsServo {
     gain: f64,
     reference_point: usize,
+    depth_ratios: DepthRatios,
 }
 
 impl PbvsServo {
@@ -206,7 +215,14 @@ impl PbvsServo {
         Self {
             gain,
             reference_point,
+            depth_ratios: DepthRatios::default(),
         }
+    }
+
+    /// The same law with the translation's scale from `depth_ratios`.
+    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
+        self.depth_ratios = depth_ratios;
+        self
     }
 
     /// The estimated t of `camera_from_reference`: Ẑ m̂ − Ẑ* R̂ m̂*, with the
@@ -273,11 +289,7 @@ impl ServoLaw for PbvsServo {
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
         let index = features.require(self.reference_point)?;
-        let measurement = measure(
-            &features.current_px,
-            &features.reference_px,
-            &believed.camera,
-        )?;
+        let measurement = measure_features(features, believed, self.depth_ratios)?;
         let (twist, error) = self.twist(&measurement, index, believed)?;
         Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }

@@ -15,9 +15,10 @@
 //! hand-eye R̂_e, t̂_e, as a [`Believed<PinholeCamera>`] whose pose is
 //! `effector_from_camera`), the believed depth Ẑ* of the reference point in
 //! the reference view, the reference image, and the current image. The
-//! rotation and the depth ratio Z/Z* come from the two-view estimate
-//! ([`measure`], the virtual-plane scheme with the believed intrinsics), never from
-//! the true pose.
+//! rotation comes from the two-view estimate ([`measure`], the
+//! virtual-plane scheme with the believed intrinsics) and the depth ratio
+//! Z/Z* from a resection against the believed reference points
+//! ([`DepthRatios`]), never from the true pose.
 //!
 //! **Task function** (5)-(6), with the three corrections this module was
 //! verified against (tests in `tests/hybrid.rs`, finite differences):
@@ -59,6 +60,7 @@
 use std::borrow::Cow;
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::camera::calibration::Believed;
@@ -96,8 +98,11 @@ pub struct Measurement {
     pub reference_normalised: Vec<Vector3<f64>>,
     /// The current pixels.
     pub current_px: Vec<Vector2<f64>>,
-    /// Where the rotation and ratios came from.
+    /// Where the rotation (and the two-view ratios) came from.
     pub source: EstimateSource,
+    /// Where the depth ratios came from ([`DepthRatios::TwoView`] also when
+    /// a resection was asked for but the points do not fix one).
+    pub depth_ratio_source: DepthRatios,
 }
 
 impl Measurement {
@@ -131,21 +136,45 @@ pub enum MalisHalt {
     NotFinite,
 }
 
+/// How a [`Measurement`] estimates the depth ratios Zⱼ/Z*ⱼ.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DepthRatios {
+    /// The affine resection against the believed 3-D reference points
+    /// Ẑ*ⱼ Â⁻¹p*ⱼ ([`two_view::affine_resection`]): exact under any
+    /// intrinsic error and a common depth error. Falls back to the
+    /// two-view ratios where the points do not fix a resection (coplanar,
+    /// fewer than six).
+    #[default]
+    Resection,
+    /// The two-view estimate's own ratios (virtual plane scaled to σ₂ = 1,
+    /// or the pure-rotation fit), biased by −log σ₂(ÃHÃ⁻¹) under intrinsic
+    /// error (the estimate before issue #17).
+    TwoView,
+}
+
+serde_names!(DepthRatios);
+
 /// The two-view measurement from the current and reference pixels with the
-/// BELIEVED intrinsics: the virtual-plane estimate, or the pure-rotation fit when
-/// the epipolar geometry reports zero translation or a rank loss (which is
-/// what happens at convergence). Stateless: the virtual-plane rotation is
-/// unique ([`two_view::virtual_plane_normalised`]), so a servo loop needs no
+/// BELIEVED intrinsics: the rotation from the virtual-plane estimate, or
+/// from the pure-rotation fit when the epipolar geometry reports zero
+/// translation or a rank loss (which is what happens at convergence); the
+/// depth ratios as `ratios` says, from the believed reference depths
+/// `reference_depths_m` (Ẑ*ⱼ, one per point, in the order of the pixels).
+/// Stateless: the virtual-plane rotation is unique
+/// ([`two_view::virtual_plane_normalised`]), so a servo loop needs no
 /// memory of earlier images to keep it continuous.
 pub fn measure(
     current_px: &[Vector2<f64>],
     reference_px: &[Vector2<f64>],
     believed: &Believed<PinholeCamera>,
+    reference_depths_m: &[f64],
+    ratios: DepthRatios,
 ) -> Result<Measurement, MalisHalt> {
     let intrinsics = believed.intrinsics();
     let m = two_view::normalise(current_px, intrinsics);
     let m_ref = two_view::normalise(reference_px, intrinsics);
-    let (rotation, depth_ratios, source) =
+    let (rotation, two_view_ratios, source) =
         match two_view::virtual_plane_normalised(&m, &m_ref, &Default::default()) {
             Ok(estimate) => (
                 estimate.rotation,
@@ -179,6 +208,20 @@ pub fn measure(
             }
             Err(error) => return Err(error.into()),
         };
+    let (depth_ratios, depth_ratio_source) = match ratios {
+        DepthRatios::TwoView => (two_view_ratios, DepthRatios::TwoView),
+        DepthRatios::Resection => {
+            match two_view::affine_resection(&m, &m_ref, reference_depths_m, &Default::default()) {
+                Ok(resection) => (resection.depth_ratios, DepthRatios::Resection),
+                Err(
+                    TwoViewError::Coplanar
+                    | TwoViewError::Degenerate { .. }
+                    | TwoViewError::TooFewPoints { .. },
+                ) => (two_view_ratios, DepthRatios::TwoView),
+                Err(error) => return Err(error.into()),
+            }
+        }
+    };
     Ok(Measurement {
         rotation,
         depth_ratios,
@@ -186,7 +229,36 @@ pub fn measure(
         reference_normalised: m_ref,
         current_px: current_px.to_vec(),
         source,
+        depth_ratio_source,
     })
+}
+
+/// [`measure`] of the measured points of `features`, with the believed
+/// reference depths of those points (by object id).
+pub fn measure_features(
+    features: &PointFeatures,
+    believed: &EyeInHandBelief,
+    ratios: DepthRatios,
+) -> Result<Measurement, MalisHalt> {
+    let count = believed.reference_depths_m.len();
+    let reference_depths_m = features
+        .ids
+        .iter()
+        .map(|&index| {
+            believed
+                .reference_depths_m
+                .get(index)
+                .copied()
+                .ok_or(MalisHalt::NoSuchPoint { index, count })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    measure(
+        &features.current_px,
+        &features.reference_px,
+        &believed.camera,
+        &reference_depths_m,
+        ratios,
+    )
 }
 
 /// L_ω for e_ω = θu of `reference_from_camera`, with ω the camera's
@@ -441,6 +513,7 @@ pub struct MalisServo {
     plan: Option<PathPlan>,
     planned: Option<PlannedStart>,
     plan_clock_s: f64,
+    depth_ratios: DepthRatios,
 }
 
 /// The reference point of one command: where it is in the measurement, its
@@ -477,7 +550,14 @@ impl MalisServo {
             plan,
             planned: None,
             plan_clock_s: 0.0,
+            depth_ratios: DepthRatios::default(),
         }
+    }
+
+    /// The same law with its depth ratios estimated by `depth_ratios`.
+    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
+        self.depth_ratios = depth_ratios;
+        self
     }
 
     /// The same law with e_ν in `space`.
@@ -637,11 +717,7 @@ impl ServoLaw for MalisServo {
                 })?,
             believed: &believed.camera,
         };
-        let measurement = measure(
-            &features.current_px,
-            &features.reference_px,
-            &believed.camera,
-        )?;
+        let measurement = measure_features(features, believed, self.depth_ratios)?;
         if let (Some(plan), None) = (self.plan, &self.planned) {
             let start =
                 self.features(&measurement, &reference)? - self.reference_features(&reference);

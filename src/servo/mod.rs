@@ -21,7 +21,7 @@ pub use law::{
 };
 
 use classic::{IbvsDepth, IbvsServo, PbvsServo};
-use malis::{MalisGains, MalisServo, PathPlan, TranslationLaw};
+use malis::{DepthRatios, MalisGains, MalisServo, PathPlan, TranslationLaw};
 
 /// The built-in eye-in-hand laws (`malis.law` in a scenario, `sweep hybrid`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -83,6 +83,9 @@ pub struct EyeInHandSettings {
     /// The paper states it for (26) only, so (22) runs without it by
     /// default (as printed).
     pub switching_22: bool,
+    /// How every law estimates the depth ratios Z/Z* (hybrid: w; IBVS at
+    /// current depths: Ẑ; PBVS: the translation's scale).
+    pub depth_ratios: DepthRatios,
 }
 
 impl Default for EyeInHandSettings {
@@ -94,6 +97,7 @@ impl Default for EyeInHandSettings {
             ibvs_depth: IbvsDepth::Current,
             reference_point: 8,
             switching_22: false,
+            depth_ratios: DepthRatios::default(),
         }
     }
 }
@@ -102,12 +106,10 @@ impl Default for EyeInHandSettings {
 /// the wrist task, `sweep hybrid` and the Python package share.
 pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<PointServoLaw> {
     let malis = |translation, gains, plan| {
-        Box::new(MalisServo::new(
-            translation,
-            gains,
-            plan,
-            settings.reference_point,
-        )) as Box<PointServoLaw>
+        Box::new(
+            MalisServo::new(translation, gains, plan, settings.reference_point)
+                .with_depth_ratios(settings.depth_ratios),
+        ) as Box<PointServoLaw>
     };
     // Law (22) as printed has no switching rule: δ = ∞ never freezes ω.
     let gains_22 = if settings.switching_22 {
@@ -127,10 +129,13 @@ pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<P
             settings.gains,
             Some(settings.plan),
         ),
-        EyeInHandLaw::Ibvs => Box::new(IbvsServo::new(settings.classic_gain, settings.ibvs_depth)),
-        EyeInHandLaw::Pbvs => Box::new(PbvsServo::new(
-            settings.classic_gain,
-            settings.reference_point,
-        )),
+        EyeInHandLaw::Ibvs => Box::new(
+            IbvsServo::new(settings.classic_gain, settings.ibvs_depth)
+                .with_depth_ratios(settings.depth_ratios),
+        ),
+        EyeInHandLaw::Pbvs => Box::new(
+            PbvsServo::new(settings.classic_gain, settings.reference_point)
+                .with_depth_ratios(settings.depth_ratios),
+        ),
     }
 }

@@ -22,7 +22,15 @@ pub enum TwoViewError {
         /// Reference points given.
         reference: usize,
     },
-    /// A coordinate is NaN or infinite.
+    /// A resection got a different number of depths than points.
+    #[error("{points} points but {depths} reference depths")]
+    DepthCount {
+        /// Reference points given.
+        points: usize,
+        /// Depths given.
+        depths: usize,
+    },
+    /// A coordinate is NaN or infinite (or a depth is not positive).
     #[error("a point coordinate is not finite")]
     NotFinite,
     /// A rotation alone explains every correspondence (largest bearing

@@ -26,7 +26,8 @@
 //! normalisation, the SVD null vector), `essential` (the 8-point
 //! algorithm), `homography` (the DLT and its decompositions),
 //! `virtual_plane` (plane plus parallax), `pure_rotation` (the Procrustes
-//! fit and the parallax test), `rotation` (θu, the nearest rotation) and
+//! fit and the parallax test), `resection` (the depth ratios from the
+//! believed 3-D reference points, unbiased under intrinsic error), `rotation` (θu, the nearest rotation) and
 //! `error` (the degeneracies and their tolerances).
 
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
@@ -37,6 +38,7 @@ mod essential;
 mod homography;
 mod normalisation;
 mod pure_rotation;
+mod resection;
 mod rotation;
 mod virtual_plane;
 
@@ -45,5 +47,6 @@ pub use essential::{EssentialEstimate, essential, essential_normalised, essentia
 pub use homography::{HomographyEstimate, HomographyMotion, homography, homography_normalised};
 pub use normalisation::normalise;
 pub use pure_rotation::{RotationOnlyEstimate, rotation_only};
+pub use resection::{AffineResection, RESECTION_MIN_POINTS, affine_resection};
 pub use rotation::theta_u;
 pub use virtual_plane::{VirtualPlaneEstimate, virtual_plane, virtual_plane_normalised};
