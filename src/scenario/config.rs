@@ -120,9 +120,9 @@ pub struct MalisConfig {
     pub classic_gain: f64,
     /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
     /// (the default: it needs no depth estimate) or `mean`. Under the
-    /// wrist scenario's errors `current` turns the camera away from the
-    /// markers (lost at 2.0 s), and with `depth_ratios = "two-view"` its
-    /// depths turn negative within half a second and the law halts.
+    /// wrist scenario's errors the first two commands of `current` throw
+    /// the markers out of view (the run stops with `features_lost` at
+    /// 2.0 s), with either `depth_ratios`.
     pub ibvs_depth: IbvsDepth,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
