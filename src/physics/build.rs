@@ -52,6 +52,8 @@ const PLACEHOLDER_MASS_KG: f64 = 0.01;
 /// The largest joint position limit passed to Rapier, rad or m: beyond it
 /// a limit is treated as none (Rapier's f32 limits would overflow).
 const MAX_RAPIER_LIMIT: f64 = 1e6;
+/// The most solver iterations a step runs.
+const MAX_SOLVER_ITERATIONS: usize = 100;
 /// The smallest and largest extent of a collision shape the physics
 /// accepts, m.
 const MIN_SHAPE_M: f64 = 1e-6;
@@ -73,7 +75,11 @@ pub(super) fn build(
     world.gravity =
         vector_to_rapier(&(world_from_root.rotation.inverse() * Vector3::from(params.gravity)));
     world.integration_parameters.dt = params.dt_s as Real;
-    world.integration_parameters.num_solver_iterations = params.solver_iterations;
+    // One substep (Rapier's "solver iterations"), iterated
+    // `solver_iterations` times: every substep recomputes the multibody's
+    // mass matrix and its factorisation, 40 % of a step in the profile.
+    world.integration_parameters.num_solver_iterations = 1;
+    world.integration_parameters.num_internal_pgs_iterations = params.solver_iterations;
 
     let mut repairs = Vec::new();
     let inertials = (0..model.links.len())
@@ -180,8 +186,8 @@ fn validate_parameters(
     check(
         "solver_iterations",
         iterations as f64,
-        iterations > 0,
-        "must be at least 1",
+        (1..=MAX_SOLVER_ITERATIONS).contains(&iterations),
+        "must be 1 to 100",
     )?;
     let base = origin_distance_m(&world_from_root.translation.vector);
     let ok = base <= MAX_ORIGIN_M

@@ -173,10 +173,13 @@ pub struct PhysicsParams {
     /// Height of a static floor (a thick slab whose top is at this z), m;
     /// none when `None`.
     pub floor_height_m: Option<f64>,
-    /// Rapier's solver iterations per step. The arm's joints are reduced
-    /// coordinates, so the solver only handles limits, motors and contacts:
-    /// 2 (Rapier's default is 4) keeps the tracking the tests require and
-    /// halves the step time.
+    /// Constraint-solver (PGS) iterations per step, in a single substep.
+    /// The arm's joints are reduced coordinates, so the solver only handles
+    /// limits, motors and contacts. Rapier's own knob of that name is the
+    /// number of substeps, each of which recomputes and factorises the
+    /// multibody's mass matrix: one substep of 4 iterations tracks a
+    /// commanded 0.3 rad/s sinusoid within 0.9 mrad/s at 11.5 µs a step,
+    /// where Rapier's 2 substeps gave 5.0 mrad/s at 17.7 µs.
     pub solver_iterations: usize,
     /// Cap each joint's motor force (and applied torque) at its URDF effort
     /// limit.
@@ -197,7 +200,7 @@ impl Default for PhysicsParams {
             motor_integral_rate: 10.0,
             default_density: 1000.0,
             floor_height_m: Some(0.0),
-            solver_iterations: 2,
+            solver_iterations: 4,
             enforce_effort_limits: true,
             repair_inertia: false,
         }
