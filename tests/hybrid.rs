@@ -13,7 +13,7 @@ use servocell::experiment::hybrid::{
 };
 use servocell::geometry::{Pose, Twist, pose_from_parts};
 use servocell::servo::malis::{
-    DepthRatios, MalisGains, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega,
+    MalisGains, MotionEstimate, camera_twist, effector_twist, l_nu, l_nu_omega, l_omega,
     l_omega_as_printed, measure, stability_condition,
 };
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
@@ -94,9 +94,9 @@ fn two_view_recovers_the_motion_exactly_with_perfect_calibration() {
     // either depth-ratio estimate.
     let believed = Believed::assume_exact(PinholeCamera::new(intrinsics(), Pose::identity()));
     let depths: Vec<f64> = points.iter().map(|p| p.z).collect();
-    for ratios in [DepthRatios::Resection, DepthRatios::TwoView] {
+    for ratios in [MotionEstimate::Resection, MotionEstimate::TwoView] {
         let m = measure(&current, &reference, &believed, &depths, ratios).unwrap();
-        assert_eq!(m.depth_ratio_source, ratios);
+        assert_eq!(m.estimate, ratios);
         for (i, r) in m.depth_ratios.iter().enumerate() {
             assert!((r - ratio(i)).abs() < 1e-9, "{ratios} point {i}");
         }
@@ -109,8 +109,9 @@ fn the_resection_removes_the_depth_ratio_bias_of_intrinsic_error() {
     // Section 4's calibration (fx +50 %, fy −40 %, principal point
     // +50 %/−40 %, depth +20 %): the two-view ratios carry the bias
     // −log σ₂(ÃHÃ⁻¹) of the rotation (docs/research/depth-ratio), the
-    // resection against the believed reference points is exact, at the
-    // paper's start and along the way to the goal.
+    // resection against the believed reference points is exact and its
+    // rotation is the paper's, at the paper's start and along the way to
+    // the goal.
     let scene = HybridScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let believed_depths: Vec<f64> = scene
@@ -149,16 +150,47 @@ fn the_resection_removes_the_depth_ratio_bias_of_intrinsic_error() {
                 ratios,
             )
             .unwrap();
-            assert_eq!(m.depth_ratio_source, ratios);
+            assert_eq!(m.estimate, ratios);
             m.depth_ratios.iter().map(|r| r.ln()).collect()
         };
-        for (j, (resected, truth)) in w(DepthRatios::Resection).iter().zip(&true_w).enumerate() {
+        for (j, (resected, truth)) in w(MotionEstimate::Resection).iter().zip(&true_w).enumerate() {
             assert!(
                 (resected - truth).abs() < 1e-8,
                 "fraction {fraction}, point {j}: ŵ {resected} vs w {truth}"
             );
         }
-        let two_view = w(DepthRatios::TwoView)[scene.reference_point];
+        // The paper's R̂ (Section 2.2): θ̂ = θ about û = Ãu/‖Ãu‖, Ã = Â⁻¹K.
+        let resected = measure(
+            &pixels,
+            &reference,
+            &calibration.believed,
+            &believed_depths,
+            MotionEstimate::Resection,
+        )
+        .unwrap();
+        let camera_from_reference = camera.world_from_camera().inverse().rotation;
+        let a_tilde = calibration
+            .believed
+            .intrinsics()
+            .matrix()
+            .try_inverse()
+            .unwrap()
+            * scene.mounted.intrinsics().matrix();
+        let true_axis = camera_from_reference.axis().unwrap().into_inner();
+        let paper_axis = (a_tilde * true_axis).normalize();
+        let estimated = resected.rotation.axis_angle().unwrap();
+        assert!(
+            (estimated.1 - camera_from_reference.angle()).abs() < 1e-8,
+            "fraction {fraction}: θ̂ {} vs θ {}",
+            estimated.1,
+            camera_from_reference.angle()
+        );
+        assert!(
+            (estimated.0.into_inner() - paper_axis).norm() < 1e-8,
+            "fraction {fraction}: û {:?} vs Ãu/|Ãu| {paper_axis:?}",
+            estimated.0
+        );
+        let two_view = w(MotionEstimate::TwoView)[scene.reference_point];
         largest_two_view_bias =
             largest_two_view_bias.max((two_view - true_w[scene.reference_point]).abs());
     }
@@ -680,17 +712,17 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
     // The paper's rule (λ_ω = 0 while ‖e_ν‖ > δ) slides on ‖e_ν‖ = δ in
     // discrete time when the loop holds ‖e_ν‖ there: ω toggles between
     // zero and its value step after step. The two-view depth ratios' bias
-    // holds it there in Section 4; the resection's ratios do not. Fading the
-    // rotation in over δ/2 below δ makes the command continuous with either,
-    // and both Section 4 runs still converge.
-    let jumps = |ramp: f64, law, depth_ratios| {
+    // holds it there in Section 4; the resection's do much less. Fading the
+    // rotation in over δ/2 below δ removes the toggling, and both Section 4
+    // runs still converge.
+    let jumps = |ramp: f64, law, motion_estimate| {
         let defaults = EyeInHandSettings::default();
         let settings = EyeInHandSettings {
             gains: MalisGains {
                 delta_ramp: ramp,
                 ..defaults.gains
             },
-            depth_ratios,
+            motion_estimate,
             ..defaults
         };
         let run = section4_run(law, &settings);
@@ -701,21 +733,27 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
             .count();
         (run.outcome.success(), toggles)
     };
-    for depth_ratios in [DepthRatios::TwoView, DepthRatios::Resection] {
+    for motion_estimate in [MotionEstimate::TwoView, MotionEstimate::Resection] {
         for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
-            let (paper_success, paper_toggles) = jumps(0.0, law, depth_ratios);
-            let (ramp_success, ramp_toggles) = jumps(0.05, law, depth_ratios);
+            let (paper_success, paper_toggles) = jumps(0.0, law, motion_estimate);
+            let (ramp_success, ramp_toggles) = jumps(0.05, law, motion_estimate);
             println!(
-                "{law}, {depth_ratios} ratios: |Δω| > 0.05 rad/s on {paper_toggles} steps with the step, {ramp_toggles} with the ramp"
+                "{law}, {motion_estimate} estimate: |Δω| > 0.05 rad/s on {paper_toggles} steps with the step, {ramp_toggles} with the ramp"
             );
             assert!(paper_success && ramp_success, "{law}");
-            if depth_ratios == DepthRatios::TwoView {
+            if motion_estimate == MotionEstimate::TwoView {
                 assert!(
                     paper_toggles > 100,
                     "{law}: the step toggled only {paper_toggles} times"
                 );
+                assert_eq!(ramp_toggles, 0, "{law}");
+            } else {
+                // Unbiased, ‖e_ν‖ crosses δ instead of sitting there: the
+                // few jumps left with the ramp are ω (about 2 rad/s at the
+                // paper's 120°) fading in over the few steps ‖e_ν‖ takes to
+                // cross the ramp.
+                assert!(ramp_toggles * 4 < paper_toggles.max(1), "{law}");
             }
-            assert_eq!(ramp_toggles, 0, "{law}");
         }
     }
 }
@@ -756,7 +794,7 @@ fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
             &reference,
             &believed,
             &scene.reference_depths(),
-            DepthRatios::default(),
+            MotionEstimate::default(),
         )
         .unwrap();
         if let Some(previous) = previous {

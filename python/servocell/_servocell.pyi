@@ -190,7 +190,7 @@ def sweep_hybrid(
     ibvs_depth: Literal["current", "desired", "mean"] = "current",
     delta_ramp: float = 0.0,
     early_exit: bool = True,
-    depth_ratios: Literal["resection", "two-view"] = "resection",
+    motion_estimate: Literal["resection", "resection-depths", "two-view"] = "resection",
 ) -> dict[str, Any]:
     """Malis's Section 4 Monte Carlo: columns per (law, level)."""
 
@@ -215,10 +215,11 @@ def triangulate(cameras: CameraPair, theta: ArrayLike) -> Optional[FloatArray]:
     """Kim's g† (eq. 4): the point (3,) of θ, or None for parallel rays."""
 
 def two_view(current_px: ArrayLike, reference_px: ArrayLike, K: ArrayLike, reference_depths: Optional[ArrayLike] = None) -> dict[str, Any]:
-    """The hybrid laws' two-view estimate: rotation, θu, e_ω, depth ratios, source.
+    """The hybrid laws' motion estimate: rotation, θu, e_ω, depth ratios, source.
 
-    With the believed reference depths (n,), the depth ratios come from the
-    resection the laws use (unbiased under intrinsic error)."""
+    With the believed reference depths (n,), the rotation and the depth
+    ratios come from the resection the laws use (unbiased under intrinsic
+    error); without them, from the two-view estimate."""
 
 def effector_twist(effector_from_camera: ArrayLike, camera_twist: ArrayLike) -> FloatArray:
     """v_e = W⁻¹ v_c: an end-effector twist (6,) from a camera twist."""

@@ -13,7 +13,7 @@ use servocell::camera::calibration::Believed;
 use servocell::camera::stereo::StereoRig;
 use servocell::geometry::{Pose, Twist};
 use servocell::servo::classic::interaction_rows;
-use servocell::servo::malis::{self, DepthRatios, EstimateSource};
+use servocell::servo::malis::{self, EstimateSource, MotionEstimate};
 use servocell::vision::two_view::theta_u;
 
 use crate::cell::Cell;
@@ -168,19 +168,20 @@ pub fn triangulate<'py>(
         .map(|p| convert::vector(py, p.coords.as_slice())))
 }
 
-/// The two-view estimate the hybrid laws use (`servo::malis::measure`:
-/// the virtual-plane scheme of `vision::two_view`, or the pure-rotation fit
-/// near convergence) from current and reference pixels (n, 2) with the
-/// intrinsics `K` (pass the BELIEVED ones, as a law would). With the
-/// believed reference depths `reference_depths` (n,) the depth ratios come
-/// from the resection the laws use (unbiased under intrinsic error);
-/// without them, from the two-view estimate itself. Returns
-/// `{"rotation": R̂ (3, 3) camera_from_reference, "theta_u": (3,) θu of R̂,
-/// "e_omega": (3,) θu of R̂ᵀ, "depth_ratios": (n,) Z/Z*,
-/// "current_normalised", "reference_normalised": (n, 3) K⁻¹p, "source":
-/// "virtual_plane" | "rotation_only", "depth_ratio_source": "resection" |
-/// "two-view"}`. Raises ValueError when the estimate fails (fewer than 8
-/// points, degenerate geometry), with why.
+/// The motion estimate the hybrid laws use (`servo::malis::measure`) from
+/// current and reference pixels (n, 2) with the intrinsics `K` (pass the
+/// BELIEVED ones, as a law would). With the believed reference depths
+/// `reference_depths` (n,), the rotation and the depth ratios come from
+/// the resection the laws use (the paper's R̂ = ÃRÃ⁻¹ as a rotation, and
+/// ratios unbiased under intrinsic error); without them, from the two-view
+/// estimate (the virtual-plane scheme of `vision::two_view`, or the
+/// pure-rotation fit near convergence). Returns `{"rotation": R̂ (3, 3)
+/// camera_from_reference, "theta_u": (3,) θu of R̂, "e_omega": (3,) θu of
+/// R̂ᵀ, "depth_ratios": (n,) Z/Z*, "current_normalised",
+/// "reference_normalised": (n, 3) K⁻¹p, "source": "virtual_plane" |
+/// "rotation_only" | "resection", "estimate": "resection" | "two-view"}`.
+/// Raises ValueError when the estimate fails (fewer than 8 points,
+/// degenerate geometry), with why.
 #[pyfunction]
 #[pyo3(name = "two_view", signature = (current_px, reference_px, K, reference_depths=None))]
 #[allow(non_snake_case)]
@@ -205,9 +206,9 @@ pub fn two_view<'py>(
     let (depths, ratios) = match reference_depths {
         Some(depths) => (
             convert::vector_n(depths, current.len(), "reference_depths")?,
-            DepthRatios::Resection,
+            MotionEstimate::Resection,
         ),
-        None => (vec![1.0; current.len()], DepthRatios::TwoView),
+        None => (vec![1.0; current.len()], MotionEstimate::TwoView),
     };
     let m = malis::measure(&current, &reference, &believed, &depths, ratios);
     let m = m.map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -232,9 +233,10 @@ pub fn two_view<'py>(
         match m.source {
             EstimateSource::VirtualPlane => "virtual_plane",
             EstimateSource::RotationOnly => "rotation_only",
+            EstimateSource::Resection => "resection",
         },
     )?;
-    d.set_item("depth_ratio_source", m.depth_ratio_source.to_string())?;
+    d.set_item("estimate", m.estimate.to_string())?;
     Ok(d)
 }
 

@@ -17,7 +17,7 @@ use servocell::experiment::stereo::{
 };
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::kim::KimLaw;
-use servocell::servo::malis::{DepthRatios, MalisGains};
+use servocell::servo::malis::{MalisGains, MotionEstimate};
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 
 use crate::convert;
@@ -406,10 +406,11 @@ pub fn sweep_stereo_physics<'py>(
 /// `success`, `total`, `percent`, `in_front`, `in_image`, `failures`,
 /// `failures_condition_held`, `condition_held`, `behind`, `halted`,
 /// `diverged`, `away`, and `wall_time_s`, `skipped`, `interrupted`.
-/// `depth_ratios` is `resection` (unbiased under intrinsic error) or
-/// `two-view` (the estimate before issue #17).
+/// `motion_estimate` is `resection` (the paper's estimate, unbiased under
+/// intrinsic error), `resection-depths` (its ratios with the two-view
+/// rotation) or `two-view` (the estimate before issue #17).
 #[pyfunction]
-#[pyo3(signature = (*, trials=500, levels=None, laws=None, seed=1, dt=0.02, ibvs_depth="current", delta_ramp=0.0, early_exit=true, depth_ratios="resection"))]
+#[pyo3(signature = (*, trials=500, levels=None, laws=None, seed=1, dt=0.02, ibvs_depth="current", delta_ramp=0.0, early_exit=true, motion_estimate="resection"))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_hybrid<'py>(
     py: Python<'py>,
@@ -421,7 +422,7 @@ pub fn sweep_hybrid<'py>(
     ibvs_depth: &str,
     delta_ramp: f64,
     early_exit: bool,
-    depth_ratios: &str,
+    motion_estimate: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let levels = levels.unwrap_or_else(|| vec![0.0, 0.25, 0.5, 0.75, 1.0]);
     if levels.is_empty() {
@@ -446,8 +447,8 @@ pub fn sweep_hybrid<'py>(
     let ibvs_depth: IbvsDepth = ibvs_depth
         .parse()
         .map_err(|e: String| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;
-    let depth_ratios: DepthRatios = depth_ratios.parse().map_err(|e: String| {
-        PyValueError::new_err(format!("depth_ratios {depth_ratios:?}: {e}"))
+    let motion_estimate: MotionEstimate = motion_estimate.parse().map_err(|e: String| {
+        PyValueError::new_err(format!("motion_estimate {motion_estimate:?}: {e}"))
     })?;
     let mut sweep = HybridSweep::new(nonzero("trials", trials)?, levels, seed);
     if let Some(laws) = laws {
@@ -463,7 +464,7 @@ pub fn sweep_hybrid<'py>(
     let defaults = EyeInHandSettings::default();
     sweep.settings = EyeInHandSettings {
         ibvs_depth,
-        depth_ratios,
+        motion_estimate,
         gains: MalisGains {
             delta_ramp,
             ..defaults.gains

@@ -93,10 +93,11 @@ def test_interaction_matrix_two_view_and_resolution(cell):
     K_believed = K @ np.diag([1.3, 0.8, 1.0])
     truth = moved[:, 2] / points[:, 2]
     resected = servocell.two_view(current[:, :2], px[:, :2], K_believed, reference_depths=1.2 * points[:, 2])
-    assert resected["depth_ratio_source"] == "resection"
+    assert resected["estimate"] == "resection"
+    assert np.linalg.norm(resected["theta_u"]) == pytest.approx(angle, abs=1e-9)
     assert np.allclose(resected["depth_ratios"], truth, rtol=1e-8)
     two_view = servocell.two_view(current[:, :2], px[:, :2], K_believed)
-    assert two_view["depth_ratio_source"] == "two-view"
+    assert two_view["estimate"] == "two-view"
     assert np.max(np.abs(np.log(two_view["depth_ratios"] / truth))) > 0.01
     with pytest.raises(ValueError):
         servocell.two_view(current[:, :2], px[:, :2], K, reference_depths=points[:5, 2])

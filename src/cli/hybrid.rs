@@ -16,7 +16,7 @@ use servocell::experiment::hybrid::{
 };
 use servocell::output::write_atomic;
 use servocell::servo::classic::IbvsDepth;
-use servocell::servo::malis::{DepthRatios, MalisGains, stability_condition};
+use servocell::servo::malis::{MalisGains, MotionEstimate, stability_condition};
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
@@ -62,11 +62,12 @@ pub struct HybridArgs {
     /// Apply (26)'s switching rule to law (22) too (the paper does not).
     #[arg(long)]
     pub switching_22: bool,
-    /// How the laws estimate the depth ratios Z/Z*: `resection` (against
-    /// the believed 3-D reference points, unbiased under intrinsic error)
-    /// or `two-view` (the virtual plane's ratios, as before issue #17).
-    #[arg(long, default_value = "resection", value_parser = parse_depth_ratios)]
-    pub depth_ratios: DepthRatios,
+    /// How the laws estimate the rotation and the depth ratios Z/Z*:
+    /// `resection` (against the believed 3-D reference points: the paper's
+    /// estimate, unbiased under intrinsic error), `resection-depths` (its
+    /// ratios, the two-view rotation) or `two-view` (as before issue #17).
+    #[arg(long, default_value = "resection", value_parser = parse_motion_estimate)]
+    pub motion_estimate: MotionEstimate,
     /// Only the paper's Section 4 case (Figs. 3 and 4): print its final
     /// errors and write its figures, no Monte Carlo.
     #[arg(long)]
@@ -128,7 +129,7 @@ fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
     text.parse()
 }
 
-fn parse_depth_ratios(text: &str) -> Result<DepthRatios, String> {
+fn parse_motion_estimate(text: &str) -> Result<MotionEstimate, String> {
     text.parse()
 }
 
@@ -178,7 +179,7 @@ fn settings_of(args: &HybridArgs) -> EyeInHandSettings {
     EyeInHandSettings {
         ibvs_depth: args.ibvs_depth,
         switching_22: args.switching_22,
-        depth_ratios: args.depth_ratios,
+        motion_estimate: args.motion_estimate,
         gains: MalisGains {
             delta_ramp: args.delta_ramp,
             ..defaults.gains

@@ -11,7 +11,7 @@ use crate::camera::calibration::MiscalibrationType;
 use crate::servo::EyeInHandLaw;
 use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
-use crate::servo::malis::DepthRatios;
+use crate::servo::malis::MotionEstimate;
 
 /// How the arm is simulated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,18 +111,19 @@ pub struct MalisConfig {
     /// Apply the switching rule to `hybrid-22` too (the paper states it for
     /// (26) only: off by default, as printed).
     pub switching_22: bool,
-    /// How the laws estimate the depth ratios Z/Z*: `resection` (against
-    /// the believed 3-D reference points; unbiased under intrinsic error)
-    /// or `two-view` (the virtual plane's own ratios, biased by
-    /// −log σ₂(ÃHÃ⁻¹) under intrinsic error).
-    pub depth_ratios: DepthRatios,
+    /// How the laws estimate the rotation and the depth ratios Z/Z*:
+    /// `resection` (against the believed 3-D reference points: the paper's
+    /// estimate, unbiased under intrinsic error), `resection-depths` (its
+    /// ratios with the two-view rotation) or `two-view` (the virtual
+    /// plane's, its ratios biased by −log σ₂(ÃHÃ⁻¹) under intrinsic error).
+    pub motion_estimate: MotionEstimate,
     /// Gain λ of `ibvs` and `pbvs`, s⁻¹.
     pub classic_gain: f64,
     /// Where `ibvs` evaluates its interaction matrix: `current`, `desired`
     /// (the default: it needs no depth estimate) or `mean`. Under the
     /// wrist scenario's errors the first two commands of `current` throw
     /// the markers out of view (the run stops with `features_lost` at
-    /// 2.0 s), with either `depth_ratios`.
+    /// 2.0 s), with any `motion_estimate`.
     pub ibvs_depth: IbvsDepth,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
@@ -328,7 +329,7 @@ impl Default for MalisConfig {
             delta: 0.1,
             delta_ramp: 0.0,
             switching_22: false,
-            depth_ratios: DepthRatios::Resection,
+            motion_estimate: MotionEstimate::Resection,
             classic_gain: 1.0,
             ibvs_depth: IbvsDepth::Desired,
             reference_point: 8,

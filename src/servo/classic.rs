@@ -13,13 +13,13 @@
 //!   [[−1/Z, 0, x/Z, xy, −(1+x²), y], [0, −1/Z, y/Z, 1+y², −xy, −x]]
 //!   evaluated as ViSP's `vpServo` offers ([`IbvsDepth`]): at the current
 //!   features and depths (Ẑᵢ = ρ̂ᵢ Ẑᵢ*, ρ̂ the estimated depth ratios,
-//!   [`DepthRatios`]), at
+//!   [`MotionEstimate`]), at
 //!   the desired features and believed reference depths, or the mean of
 //!   the two matrices.
 //! - **PBVS**: e = (position of the camera in the reference frame, θu of
 //!   `reference_from_camera`), v_c = −λ (R̂ p, θu), so the camera centre
-//!   moves on a straight line. The pose comes from the two-view estimate
-//!   (R̂ and the depth ratio of the reference point) and the believed
+//!   moves on a straight line. The pose comes from the motion estimate
+//!   (R̂ and the depth ratio of the reference point, [`MotionEstimate`]) and the believed
 //!   reference depth: t̂ = Ẑ m̂ − Ẑ* R̂ m̂*, hence R̂ p = −t̂.
 
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
@@ -32,7 +32,7 @@ use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
-use super::malis::{DepthRatios, Measurement, effector_twist, measure_features};
+use super::malis::{Measurement, MotionEstimate, effector_twist, measure_features};
 use super::{EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame};
 use crate::geometry::Twist;
 
@@ -98,7 +98,7 @@ fn effector_command(camera: &Twist, believed: &EyeInHandBelief) -> Result<Twist,
 pub struct IbvsServo {
     gain: f64,
     depth: IbvsDepth,
-    depth_ratios: DepthRatios,
+    motion_estimate: MotionEstimate,
 }
 
 impl IbvsServo {
@@ -107,13 +107,13 @@ impl IbvsServo {
         Self {
             gain,
             depth,
-            depth_ratios: DepthRatios::default(),
+            motion_estimate: MotionEstimate::default(),
         }
     }
 
-    /// The same law with its current depths from `depth_ratios`.
-    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
-        self.depth_ratios = depth_ratios;
+    /// The same law with its current depths from `motion_estimate`.
+    pub fn with_motion_estimate(mut self, motion_estimate: MotionEstimate) -> Self {
+        self.motion_estimate = motion_estimate;
         self
     }
 
@@ -194,7 +194,7 @@ impl ServoLaw for IbvsServo {
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
-        let measurement = measure_features(features, believed, self.depth_ratios)?;
+        let measurement = measure_features(features, believed, self.motion_estimate)?;
         let (twist, error) = self.twist(&measurement, &features.ids, believed)?;
         Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }
@@ -205,7 +205,7 @@ impl ServoLaw for IbvsServo {
 pub struct PbvsServo {
     gain: f64,
     reference_point: usize,
-    depth_ratios: DepthRatios,
+    motion_estimate: MotionEstimate,
 }
 
 impl PbvsServo {
@@ -215,13 +215,13 @@ impl PbvsServo {
         Self {
             gain,
             reference_point,
-            depth_ratios: DepthRatios::default(),
+            motion_estimate: MotionEstimate::default(),
         }
     }
 
-    /// The same law with the translation's scale from `depth_ratios`.
-    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
-        self.depth_ratios = depth_ratios;
+    /// The same law with its pose from `motion_estimate`.
+    pub fn with_motion_estimate(mut self, motion_estimate: MotionEstimate) -> Self {
+        self.motion_estimate = motion_estimate;
         self
     }
 
@@ -289,7 +289,7 @@ impl ServoLaw for PbvsServo {
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
         let index = features.require(self.reference_point)?;
-        let measurement = measure_features(features, believed, self.depth_ratios)?;
+        let measurement = measure_features(features, believed, self.motion_estimate)?;
         let (twist, error) = self.twist(&measurement, index, believed)?;
         Ok(LawCommand::new(twist, TwistFrame::EffectorAtOrigin, error))
     }

@@ -15,10 +15,10 @@
 //! hand-eye R̂_e, t̂_e, as a [`Believed<PinholeCamera>`] whose pose is
 //! `effector_from_camera`), the believed depth Ẑ* of the reference point in
 //! the reference view, the reference image, and the current image. The
-//! rotation comes from the two-view estimate ([`measure`], the
-//! virtual-plane scheme with the believed intrinsics) and the depth ratio
-//! Z/Z* from a resection against the believed reference points
-//! ([`DepthRatios`]), never from the true pose.
+//! rotation R̂ and the depth ratio Z/Z* come from the images and the
+//! believed parameters ([`measure`]: by default a resection against the
+//! believed reference points, the paper's Section 2.2 estimate; or the
+//! virtual-plane scheme, [`MotionEstimate`]), never from the true pose.
 //!
 //! **Task function** (5)-(6), with the three corrections this module was
 //! verified against (tests in `tests/hybrid.rs`, finite differences):
@@ -48,11 +48,12 @@
 //! conditions of Theorems 2 and 4 for any calibration error. Theorem 2
 //! needs sym(R̃Ã) > 0; Theorem 4 needs sym(R̃Ã⁻ᵀ) > 0, which is equivalent
 //! to sym(ÃR̃) > 0 (substitute x = Ãᵀy), NOT to sym(R̃Ã) > 0 as the
-//! paper's last line says; both are reported. With the essential-matrix
-//! estimate the paper's R̂ = ÃRÃ⁻¹ holds only approximately (the virtual
-//! plane's homography ÃHÃ⁻¹ tends to it as t → 0, but R̂ is the rotation
-//! fitted to its rows across the epipole), so
-//! the conditions are the paper's, not a proof for this estimator.
+//! paper's last line says; both are reported. The resection's R̂ is the
+//! paper's (θ̂ = θ about û = Ãu/‖Ãu‖, Section 2.2); with the two-view
+//! estimate R̂ = ÃRÃ⁻¹ holds only approximately (the virtual plane's
+//! homography ÃHÃ⁻¹ tends to it as t → 0, but R̂ is the rotation fitted to
+//! its rows across the epipole), and the conditions are then the paper's,
+//! not a proof for that estimator.
 
 // `!(x > 0.0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -73,7 +74,7 @@ use super::{
 use crate::geometry::{Pose, Twist, skew};
 use crate::vision::two_view::{self, TwoViewError, theta_u};
 
-/// Which estimate a [`Measurement`] came from.
+/// Which estimate a [`Measurement`]'s rotation came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EstimateSource {
     /// The virtual-plane homography and its epipoles
@@ -83,6 +84,8 @@ pub enum EstimateSource {
     /// The best pure rotation, used when the two-view estimate reports a
     /// zero translation or a degenerate system (at and near convergence).
     RotationOnly,
+    /// The resection's G∞ ([`MotionEstimate::Resection`]).
+    Resection,
 }
 
 /// What the hybrid laws measure in the images at one instant.
@@ -98,11 +101,12 @@ pub struct Measurement {
     pub reference_normalised: Vec<Vector3<f64>>,
     /// The current pixels.
     pub current_px: Vec<Vector2<f64>>,
-    /// Where the rotation (and the two-view ratios) came from.
+    /// Where the rotation came from.
     pub source: EstimateSource,
-    /// Where the depth ratios came from ([`DepthRatios::TwoView`] also when
-    /// a resection was asked for but the points do not fix one).
-    pub depth_ratio_source: DepthRatios,
+    /// The estimate that gave the rotation and the ratios (a resection that
+    /// was asked for but that the points do not fix falls back to
+    /// [`MotionEstimate::TwoView`]).
+    pub estimate: MotionEstimate,
 }
 
 impl Measurement {
@@ -136,32 +140,40 @@ pub enum MalisHalt {
     NotFinite,
 }
 
-/// How a [`Measurement`] estimates the depth ratios Zⱼ/Z*ⱼ.
+/// How a [`Measurement`] estimates the camera's motion: its rotation R̂
+/// and the depth ratios Zⱼ/Z*ⱼ.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum DepthRatios {
-    /// The affine resection against the believed 3-D reference points
-    /// Ẑ*ⱼ Â⁻¹p*ⱼ ([`two_view::affine_resection`]): exact under any
-    /// intrinsic error and a common depth error. Falls back to the
-    /// two-view ratios where the points do not fix a resection (coplanar,
-    /// fewer than six).
+pub enum MotionEstimate {
+    /// Both from the affine resection against the believed 3-D reference
+    /// points Ẑ*ⱼ Â⁻¹p*ⱼ ([`two_view::affine_resection`]): the paper's
+    /// Section 2.2 estimate, with G∞ known. The ratios are exact under any
+    /// intrinsic error and a common depth error; R̂ has θ̂ = θ about
+    /// û = Ãu/‖Ãu‖ (R̂ = ÃRÃ⁻¹ as a rotation), which is what the stability
+    /// analysis of Theorems 2 and 4 assumes.
     #[default]
     Resection,
-    /// The two-view estimate's own ratios (virtual plane scaled to σ₂ = 1,
-    /// or the pure-rotation fit), biased by −log σ₂(ÃHÃ⁻¹) under intrinsic
-    /// error (the estimate before issue #17).
+    /// The ratios from the resection, the rotation from the two-view
+    /// estimate (fitted across the epipole; not ÃRÃ⁻¹ under intrinsic
+    /// error).
+    ResectionDepths,
+    /// Both from the two-view estimate: the virtual plane scaled to σ₂ = 1,
+    /// or the pure-rotation fit near convergence. Its ratios are biased by
+    /// −log σ₂(ÃHÃ⁻¹) under intrinsic error (the estimate before issue #17).
     TwoView,
 }
 
-serde_names!(DepthRatios);
+serde_names!(MotionEstimate);
 
-/// The two-view measurement from the current and reference pixels with the
-/// BELIEVED intrinsics: the rotation from the virtual-plane estimate, or
-/// from the pure-rotation fit when the epipolar geometry reports zero
-/// translation or a rank loss (which is what happens at convergence); the
-/// depth ratios as `ratios` says, from the believed reference depths
-/// `reference_depths_m` (Ẑ*ⱼ, one per point, in the order of the pixels).
-/// Stateless: the virtual-plane rotation is unique
+/// The measurement of the current and reference pixels with the BELIEVED
+/// intrinsics, as `estimate` says ([`MotionEstimate`]), with the believed
+/// reference depths `reference_depths_m` (Ẑ*ⱼ, one per point, in the order
+/// of the pixels). The two-view part is the virtual-plane estimate, or the
+/// pure-rotation fit when the epipolar geometry reports zero translation or
+/// a rank loss (which is what happens at convergence); a resection falls
+/// back to it, and says so in [`Measurement::estimate`], where the points
+/// do not fix one (coplanar, fewer than six). Stateless: neither estimate
+/// has a second solution to choose from
 /// ([`two_view::virtual_plane_normalised`]), so a servo loop needs no
 /// memory of earlier images to keep it continuous.
 pub fn measure(
@@ -169,11 +181,36 @@ pub fn measure(
     reference_px: &[Vector2<f64>],
     believed: &Believed<PinholeCamera>,
     reference_depths_m: &[f64],
-    ratios: DepthRatios,
+    estimate: MotionEstimate,
 ) -> Result<Measurement, MalisHalt> {
     let intrinsics = believed.intrinsics();
     let m = two_view::normalise(current_px, intrinsics);
     let m_ref = two_view::normalise(reference_px, intrinsics);
+    let resection = match estimate {
+        MotionEstimate::TwoView => None,
+        MotionEstimate::Resection | MotionEstimate::ResectionDepths => {
+            match two_view::affine_resection(&m, &m_ref, reference_depths_m, &Default::default()) {
+                Ok(resection) => Some(resection),
+                Err(
+                    TwoViewError::Coplanar
+                    | TwoViewError::Degenerate { .. }
+                    | TwoViewError::TooFewPoints { .. },
+                ) => None,
+                Err(error) => return Err(error.into()),
+            }
+        }
+    };
+    if let (Some(resection), MotionEstimate::Resection) = (&resection, estimate) {
+        return Ok(Measurement {
+            rotation: resection.rotation(),
+            depth_ratios: resection.depth_ratios.clone(),
+            current_normalised: m,
+            reference_normalised: m_ref,
+            current_px: current_px.to_vec(),
+            source: EstimateSource::Resection,
+            estimate: MotionEstimate::Resection,
+        });
+    }
     let (rotation, two_view_ratios, source) =
         match two_view::virtual_plane_normalised(&m, &m_ref, &Default::default()) {
             Ok(estimate) => (
@@ -208,19 +245,9 @@ pub fn measure(
             }
             Err(error) => return Err(error.into()),
         };
-    let (depth_ratios, depth_ratio_source) = match ratios {
-        DepthRatios::TwoView => (two_view_ratios, DepthRatios::TwoView),
-        DepthRatios::Resection => {
-            match two_view::affine_resection(&m, &m_ref, reference_depths_m, &Default::default()) {
-                Ok(resection) => (resection.depth_ratios, DepthRatios::Resection),
-                Err(
-                    TwoViewError::Coplanar
-                    | TwoViewError::Degenerate { .. }
-                    | TwoViewError::TooFewPoints { .. },
-                ) => (two_view_ratios, DepthRatios::TwoView),
-                Err(error) => return Err(error.into()),
-            }
-        }
+    let (depth_ratios, estimate) = match resection {
+        Some(resection) => (resection.depth_ratios, MotionEstimate::ResectionDepths),
+        None => (two_view_ratios, MotionEstimate::TwoView),
     };
     Ok(Measurement {
         rotation,
@@ -229,7 +256,7 @@ pub fn measure(
         reference_normalised: m_ref,
         current_px: current_px.to_vec(),
         source,
-        depth_ratio_source,
+        estimate,
     })
 }
 
@@ -238,7 +265,7 @@ pub fn measure(
 pub fn measure_features(
     features: &PointFeatures,
     believed: &EyeInHandBelief,
-    ratios: DepthRatios,
+    ratios: MotionEstimate,
 ) -> Result<Measurement, MalisHalt> {
     let count = believed.reference_depths_m.len();
     let reference_depths_m = features
@@ -513,7 +540,7 @@ pub struct MalisServo {
     plan: Option<PathPlan>,
     planned: Option<PlannedStart>,
     plan_clock_s: f64,
-    depth_ratios: DepthRatios,
+    motion_estimate: MotionEstimate,
 }
 
 /// The reference point of one command: where it is in the measurement, its
@@ -550,13 +577,13 @@ impl MalisServo {
             plan,
             planned: None,
             plan_clock_s: 0.0,
-            depth_ratios: DepthRatios::default(),
+            motion_estimate: MotionEstimate::default(),
         }
     }
 
-    /// The same law with its depth ratios estimated by `depth_ratios`.
-    pub fn with_depth_ratios(mut self, depth_ratios: DepthRatios) -> Self {
-        self.depth_ratios = depth_ratios;
+    /// The same law with R̂ and the depth ratios from `motion_estimate`.
+    pub fn with_motion_estimate(mut self, motion_estimate: MotionEstimate) -> Self {
+        self.motion_estimate = motion_estimate;
         self
     }
 
@@ -717,7 +744,7 @@ impl ServoLaw for MalisServo {
                 })?,
             believed: &believed.camera,
         };
-        let measurement = measure_features(features, believed, self.depth_ratios)?;
+        let measurement = measure_features(features, believed, self.motion_estimate)?;
         if let (Some(plan), None) = (self.plan, &self.planned) {
             let start =
                 self.features(&measurement, &reference)? - self.reference_features(&reference);

@@ -21,7 +21,7 @@ pub use law::{
 };
 
 use classic::{IbvsDepth, IbvsServo, PbvsServo};
-use malis::{DepthRatios, MalisGains, MalisServo, PathPlan, TranslationLaw};
+use malis::{MalisGains, MalisServo, MotionEstimate, PathPlan, TranslationLaw};
 
 /// The built-in eye-in-hand laws (`malis.law` in a scenario, `sweep hybrid`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -85,7 +85,7 @@ pub struct EyeInHandSettings {
     pub switching_22: bool,
     /// How every law estimates the depth ratios Z/Z* (hybrid: w; IBVS at
     /// current depths: Ẑ; PBVS: the translation's scale).
-    pub depth_ratios: DepthRatios,
+    pub motion_estimate: MotionEstimate,
 }
 
 impl Default for EyeInHandSettings {
@@ -97,7 +97,7 @@ impl Default for EyeInHandSettings {
             ibvs_depth: IbvsDepth::Current,
             reference_point: 8,
             switching_22: false,
-            depth_ratios: DepthRatios::default(),
+            motion_estimate: MotionEstimate::default(),
         }
     }
 }
@@ -108,7 +108,7 @@ pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<P
     let malis = |translation, gains, plan| {
         Box::new(
             MalisServo::new(translation, gains, plan, settings.reference_point)
-                .with_depth_ratios(settings.depth_ratios),
+                .with_motion_estimate(settings.motion_estimate),
         ) as Box<PointServoLaw>
     };
     // Law (22) as printed has no switching rule: δ = ∞ never freezes ω.
@@ -131,11 +131,11 @@ pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<P
         ),
         EyeInHandLaw::Ibvs => Box::new(
             IbvsServo::new(settings.classic_gain, settings.ibvs_depth)
-                .with_depth_ratios(settings.depth_ratios),
+                .with_motion_estimate(settings.motion_estimate),
         ),
         EyeInHandLaw::Pbvs => Box::new(
             PbvsServo::new(settings.classic_gain, settings.reference_point)
-                .with_depth_ratios(settings.depth_ratios),
+                .with_motion_estimate(settings.motion_estimate),
         ),
     }
 }

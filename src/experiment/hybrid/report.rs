@@ -210,7 +210,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
         "{} trials per level (seed {}), initial poses up to {} m and {:.0}° with every point in view, \
          dt = {} s, t_max = {} s, early exit {}. Level s: {}. Success: pose error < 1 mm \
          and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; law (22) {}; plan t̄ = {} s; \
-         IBVS/PBVS λ = {}, IBVS depth {}; depth ratios by {} (`--depth-ratios`).\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
+         IBVS/PBVS λ = {}, IBVS depth {}; depth ratios by {} (`--motion-estimate`).\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
         sweep.trials,
         sweep.seed,
         sweep.max_translation_m,
@@ -240,7 +240,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
         sweep.settings.plan.duration_s,
         sweep.settings.classic_gain,
         sweep.settings.ibvs_depth,
-        sweep.settings.depth_ratios,
+        sweep.settings.motion_estimate,
         runs,
         stats.wall_time_s,
         stats.threads,

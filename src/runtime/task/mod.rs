@@ -278,7 +278,7 @@ pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
         ibvs_depth: m.ibvs_depth,
         reference_point: m.reference_point,
         switching_22: m.switching_22,
-        depth_ratios: m.depth_ratios,
+        motion_estimate: m.motion_estimate,
     }
 }
 

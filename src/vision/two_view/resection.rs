@@ -1,6 +1,7 @@
-//! The depth ratios from an affine resection of the current view against
-//! the BELIEVED 3-D reference points: the estimate that stays exact under
-//! intrinsic error, where the virtual plane's is biased.
+//! The depth ratios and the rotation from an affine resection of the
+//! current view against the BELIEVED 3-D reference points: the paper's
+//! estimate (G∞ known), exact under intrinsic error where the virtual
+//! plane's ratios are biased.
 //!
 //! **Why.** With believed intrinsics Â ≠ K the virtual-plane homography is
 //! G = ÃHÃ⁻¹ (Ã = Â⁻¹K), and scaling it to σ₂ = 1, which is exact only for
@@ -20,10 +21,12 @@
 //!
 //!   ρⱼ = Zⱼ / Z*ⱼ = (P̂ (X̂ⱼ, 1))₃ / Ẑ*ⱼ,
 //!
-//! exact for any Â and any common c (the third row of Ã is (0, 0, 1)).
-//! Independent per-point depth errors are the estimate's weak point.
+//! exact for any Â and any common c (the third row of Ã is (0, 0, 1)), and
+//! G∞ = P̂₁:₃,₁:₃ = ÃRÃ⁻¹ gives the paper's rotation estimate
+//! ([`AffineResection::rotation`]). Independent per-point depth errors are
+//! the estimate's weak point.
 
-use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Rotation3, Unit, Vector3};
 
 use super::normalisation::hartley;
 use super::{TwoViewError, TwoViewOptions};
@@ -39,6 +42,31 @@ pub struct AffineResection {
     /// G∞ = P̂₁:₃,₁:₃ = ÃRÃ⁻¹ (det 1): the homography of the plane at
     /// infinity in believed normalised coordinates.
     pub infinite_homography: Matrix3<f64>,
+}
+
+impl AffineResection {
+    /// R̂: the rotation of G∞ = ÃRÃ⁻¹, which is similar to R: the angle
+    /// θ̂ = θ (tr G∞ = 1 + 2 cos θ) about the axis û = Ãu/‖Ãu‖ (G∞'s fixed
+    /// direction), as Malis, ECC 2001, Section 2.2, estimates it.
+    ///
+    /// The sense of û: Ã = Â⁻¹K has a positive determinant, so it keeps
+    /// orientations, and det[û, w, G∞w] has the sign of sin θ about the true
+    /// û for any w off the axis.
+    pub fn rotation(&self) -> Rotation3<f64> {
+        let g = &self.infinite_homography;
+        let angle = ((g.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+        let Some(v_t) = (g - Matrix3::identity()).svd(false, true).v_t else {
+            return Rotation3::identity();
+        };
+        let Some(axis) = Unit::try_new(v_t.row(2).transpose(), 1e-300) else {
+            return Rotation3::identity();
+        };
+        let off_axis = Vector3::ith(axis.iamin(), 1.0);
+        let sense = Matrix3::from_columns(&[axis.into_inner(), off_axis, g * off_axis])
+            .determinant()
+            .signum();
+        Rotation3::from_axis_angle(&axis, sense * angle)
+    }
 }
 
 /// The depth ratios Zⱼ/Z*ⱼ from the current believed normalised images
