@@ -105,6 +105,69 @@ fn the_same_scenario_and_seed_give_identical_logs() {
 }
 
 #[test]
+fn rows_carry_every_feature_measured_and_desired_and_the_effector_pose() {
+    for (file, cameras, per_camera) in [
+        ("stereo.toml", &["stereo_left", "stereo_right"][..], 1),
+        ("wrist.toml", &["wrist"][..], 16),
+    ] {
+        let (record, _) = run(file, &["task.duration_s=1.0"]);
+        let path = asset(file);
+        let cell = Scenario::load_with_overrides(Some(&path), &[])
+            .unwrap()
+            .cell(Some(&path))
+            .unwrap();
+        let servoing: Vec<_> = record
+            .rows
+            .iter()
+            .filter(|row| row.status == "servoing")
+            .collect();
+        assert!(servoing.len() > 20, "{file}: {} cycles", servoing.len());
+        for row in servoing {
+            assert_eq!(row.features.len(), cameras.len() * per_camera, "{file}");
+            for camera in cameras {
+                let seen = row.features.iter().filter(|f| f.camera == *camera).count();
+                assert_eq!(seen, per_camera, "{file} {camera}");
+            }
+            // The image error the law saw, from the logged features: ‖θ_d − θ‖
+            // for the stereo task, the RMS distance to s* for the wrist.
+            let squares: Vec<f64> = row
+                .features
+                .iter()
+                .filter_map(|f| Some((f.measured_px? - f.desired_px?).norm_squared()))
+                .collect();
+            let sum: f64 = squares.iter().sum();
+            let from_features = if file == "wrist.toml" {
+                (sum / squares.len() as f64).sqrt()
+            } else {
+                sum.sqrt()
+            };
+            assert!(
+                (from_features - row.image_error_px).abs() < 1e-9,
+                "{file} at {}: {from_features} vs {}",
+                row.t_s,
+                row.image_error_px
+            );
+            // The effector pose is the physics' link pose: forward
+            // kinematics at the measured joints agrees to a fraction of a mm.
+            let fk = cell
+                .robot
+                .forward_kinematics(&row.q, &cell.world_from_base)
+                .unwrap()
+                .world_from_link[cell.effector_link.0];
+            let offset = fk.inverse() * row.world_from_effector;
+            assert!(
+                offset.translation.vector.norm() < 5e-4 && offset.rotation.angle() < 1e-3,
+                "{file} at {}: {offset:?}",
+                row.t_s
+            );
+        }
+        let moved = record.rows.first().unwrap().world_from_effector.translation.vector
+            - record.rows.last().unwrap().world_from_effector.translation.vector;
+        assert!(moved.norm() > 0.01, "{file}: the effector moved {moved}");
+    }
+}
+
+#[test]
 fn an_occluded_camera_makes_the_loop_hold_then_converge() {
     let (record, summary) = run(
         "stereo.toml",
@@ -321,6 +384,7 @@ impl runtime::Task for CommandThenSilence {
             twist_in_world: None,
             law_command: None,
             image_error_px: f64::NAN,
+            features: Vec::new(),
             detection_time: Default::default(),
             law_time: Default::default(),
         };

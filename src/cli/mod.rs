@@ -346,6 +346,7 @@ const OUTPUTS: &[&str] = &[
     // run
     "summary.json",
     "log.csv",
+    "features.csv",
     "frames/",
     "error.png",
     "image_error.png",

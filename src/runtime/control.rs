@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{DVector, Vector6};
 
-use super::task::{CycleStatus, TaskCycle};
+use super::task::{CycleStatus, ImageFeature, TaskCycle};
 use crate::geometry::Pose;
 use crate::robot::resolve::{JointVelocityCommand, ResolveParams, resolve_twist};
 use crate::robot::{RobotError, RobotModel};
@@ -21,6 +21,8 @@ pub struct ControlOutput {
     pub command: Option<JointVelocityCommand>,
     /// The task's image error, px (NaN when unmeasured).
     pub image_error_px: f64,
+    /// The task's image features, measured and desired.
+    pub features: Vec<ImageFeature>,
     /// Time in detection.
     pub detection_time: Duration,
     /// Time in the law.
@@ -65,6 +67,7 @@ impl Control {
             twist_in_world: cycle.twist_in_world.map(|(_, twist)| twist),
             command,
             image_error_px: cycle.image_error_px,
+            features: cycle.features,
             detection_time: cycle.detection_time,
             law_time: cycle.law_time,
             resolve_time: start.elapsed(),

@@ -54,7 +54,7 @@ pub use faults::{Delivery, FaultInjector};
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
 pub use setup::{Loop, RuntimeError, TaskContext};
-pub use task::{Convergence, CycleStatus, Task, TaskCycle, TaskLaw, TrueError};
+pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};
 
 use crate::cancel::CancelFlag;
@@ -333,7 +333,7 @@ fn run_lockstep(
             frames.offer(&looped.camera, &capture, true);
             let (delivery, delivered) = looped.faults.deliver(capture);
             let true_error = looped.convergence.true_error(&state.world_from_link);
-            let mut row = Row::new(&state, delivery, true_error);
+            let mut row = Row::new(&state, looped.cell.effector_link, delivery, true_error);
             if let Some(delivered) = delivered {
                 let image_available = Instant::now();
                 let output = looped.cycle(&delivered, &state, &mut timings)?;

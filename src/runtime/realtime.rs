@@ -16,6 +16,7 @@ use super::{
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
+use crate::robot::LinkId;
 use crate::scenario::{Cell, Scenario};
 
 /// Sends `value`, replacing a value the consumer has not taken yet; returns
@@ -116,6 +117,7 @@ fn control_worker(
     task: &mut dyn Task,
     control: &Control,
     convergence: &dyn Convergence,
+    effector: LinkId,
     frame_period_s: f64,
 ) -> Result<ControlReport, RuntimeError> {
     let (command_tx, stale_commands) = commands;
@@ -138,6 +140,7 @@ fn control_worker(
         }
         let mut row = Row::new(
             &state,
+            effector,
             Delivery::Delivered,
             convergence.true_error(&state.world_from_link),
         );
@@ -275,6 +278,7 @@ pub fn run(
             let commands = (command_tx.clone(), command_rx.clone());
             let (task, control, convergence) = (task.as_mut(), &control, convergence.as_ref());
             let frame_period_s = frame_period.as_secs_f64();
+            let effector = cell.effector_link;
             scope.spawn(move || {
                 control_worker(
                     capture_rx,
@@ -282,6 +286,7 @@ pub fn run(
                     task,
                     control,
                     convergence,
+                    effector,
                     frame_period_s,
                 )
             })

@@ -11,14 +11,15 @@ use crossbeam_channel::{Sender, TrySendError, bounded};
 use serde::Serialize;
 
 use super::control::ControlOutput;
-use super::task::TrueError;
+use super::task::{ImageFeature, TrueError};
 use super::timing::LatencyStats;
 use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
+use crate::geometry::Pose;
 use crate::physics::InertiaRepair;
 use crate::plot::{LineChart, LineStyle, Series};
 use crate::render::{Frame, RenderError, save_frame_png};
-use crate::robot::RobotWarning;
+use crate::robot::{LinkId, RobotWarning};
 use crate::robot::resolve::ResolveStatus;
 use crate::scenario::{Scenario, TaskKind};
 
@@ -48,6 +49,12 @@ pub struct Row {
     pub resolve: String,
     /// The Jacobian's condition number (NaN when no command).
     pub condition_number: f64,
+    /// `world_from_effector`: the effector link's TRUE pose when the frames
+    /// were taken (`malis.effector_link`, the tool flange).
+    pub world_from_effector: Pose,
+    /// The task's image features, measured and desired (empty when the
+    /// cycle perceived nothing).
+    pub features: Vec<ImageFeature>,
     /// Measured joint positions.
     pub q: Vec<f64>,
     /// Measured joint velocities.
@@ -61,8 +68,14 @@ pub struct Row {
 }
 
 impl Row {
-    /// A row for the arm at `state` whose capture had `delivery`.
-    pub fn new(state: &ArmState, delivery: Delivery, true_error: TrueError) -> Self {
+    /// A row for the arm at `state` whose capture had `delivery`, with the
+    /// effector link `effector`.
+    pub fn new(
+        state: &ArmState,
+        effector: LinkId,
+        delivery: Delivery,
+        true_error: TrueError,
+    ) -> Self {
         let dof = state.q.len();
         Self {
             t_s: state.t_s,
@@ -75,6 +88,12 @@ impl Row {
             twist_in_world: [f64::NAN; 6],
             resolve: String::new(),
             condition_number: f64::NAN,
+            world_from_effector: state
+                .world_from_link
+                .get(effector.0)
+                .copied()
+                .unwrap_or_else(Pose::identity),
+            features: Vec::new(),
             q: state.q.iter().copied().collect(),
             q_dot: state.q_dot.iter().copied().collect(),
             command: vec![f64::NAN; dof],
@@ -97,6 +116,7 @@ impl Row {
         self.status = output.status.name();
         self.detail = output.status.detail().replace([',', '\n'], ";");
         self.image_error_px = output.image_error_px;
+        self.features.clone_from(&output.features);
         if let Some(twist) = &output.twist_in_world {
             self.twist_in_world.copy_from_slice(twist.as_slice());
         }
@@ -373,7 +393,7 @@ fn saturated_rows(rows: &[Row]) -> Vec<usize> {
 pub fn log_csv(rows: &[Row]) -> String {
     let dof = rows.first().map_or(0, |row| row.q.len());
     let mut text = String::from(
-        "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number",
+        "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz",
     );
     for prefix in ["q", "qd", "cmd"] {
         for joint in 0..dof {
@@ -397,6 +417,14 @@ pub fn log_csv(rows: &[Row]) -> String {
             let _ = write!(text, ",{value}");
         }
         let _ = write!(text, ",{},{}", row.resolve, row.condition_number);
+        let (position, rotation) = (
+            row.world_from_effector.translation.vector,
+            row.world_from_effector.rotation.quaternion().coords,
+        );
+        // nalgebra stores (x, y, z, w); the log says (w, x, y, z).
+        for value in position.iter().chain([&rotation[3], &rotation[0], &rotation[1], &rotation[2]]) {
+            let _ = write!(text, ",{value}");
+        }
         for value in row.q.iter().chain(&row.q_dot).chain(&row.command) {
             let _ = write!(text, ",{value}");
         }
@@ -405,8 +433,28 @@ pub fn log_csv(rows: &[Row]) -> String {
     text
 }
 
-/// Writes `log.csv`, `summary.json` and the plots into `dir`; returns the
-/// paths written.
+/// `features.csv`: one line per image feature per camera cycle, where it
+/// was measured (u, v) and where the law wants it (u*, v*), pixels; NaN
+/// when not measured (or the desired place not yet known).
+pub fn features_csv(rows: &[Row]) -> String {
+    let mut text = String::from("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n");
+    let nan = nalgebra::Vector2::repeat(f64::NAN);
+    for row in rows {
+        for feature in &row.features {
+            let measured = feature.measured_px.unwrap_or(nan);
+            let desired = feature.desired_px.unwrap_or(nan);
+            let _ = writeln!(
+                text,
+                "{},{},{},{},{},{},{}",
+                row.t_s, feature.camera, feature.name, measured.x, measured.y, desired.x, desired.y
+            );
+        }
+    }
+    text
+}
+
+/// Writes `log.csv`, `features.csv`, `summary.json` and the plots into
+/// `dir`; returns the paths written.
 pub fn write_outputs(
     dir: &Path,
     record: &RunRecord,
@@ -417,6 +465,9 @@ pub fn write_outputs(
     let log = dir.join("log.csv");
     write_atomic(&log, log_csv(&record.rows).as_bytes())?;
     written.push(log);
+    let features = dir.join("features.csv");
+    write_atomic(&features, features_csv(&record.rows).as_bytes())?;
+    written.push(features);
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
     write_atomic(&path, format!("{json}\n").as_bytes())?;
@@ -548,6 +599,7 @@ mod tests {
         };
         Row::new(
             &state,
+            LinkId(0),
             Delivery::Delivered,
             TrueError {
                 position_m: 0.1,

@@ -17,7 +17,7 @@ pub use stereo::{StereoConvergence, StereoTask};
 pub use wrist::{WristConvergence, WristTask};
 
 use super::{ArmState, Capture, RuntimeError};
-use nalgebra::Vector6;
+use nalgebra::{Vector2, Vector6};
 
 use crate::geometry::Pose;
 use crate::robot::LinkId;
@@ -71,6 +71,7 @@ use crate::servo::{
 ///             twist_in_world: Some((point, Twist::default().to_vector6())),
 ///             law_command: None,
 ///             image_error_px: 0.0,
+///             features: Vec::new(),
 ///             detection_time: Default::default(),
 ///             law_time: Default::default(),
 ///         })
@@ -129,10 +130,29 @@ pub struct TaskCycle {
     /// The image error: ‖θ_d − θ‖ for the stereo task, the RMS distance to
     /// the reference image for the wrist task, px (NaN when unmeasured).
     pub image_error_px: f64,
+    /// The image features of the cycle, per camera: where they were
+    /// measured and where the law wants them (for `features.csv`, the
+    /// image-plane plot and the animation; empty when the task has none).
+    pub features: Vec<ImageFeature>,
     /// Time in detection.
     pub detection_time: Duration,
     /// Time in the law.
     pub law_time: Duration,
+}
+
+/// One image feature in one camera at one cycle: where perception measured
+/// it and where the law wants it (θ_d of Kim's stereo task, s* of the
+/// wrist task's reference image), pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageFeature {
+    /// The camera's name (one of [`Task::cameras`]).
+    pub camera: String,
+    /// The feature's name (`gripper`, `marker3`, ...).
+    pub name: String,
+    /// Where it was measured (None when not measured this cycle).
+    pub measured_px: Option<Vector2<f64>>,
+    /// Where the law wants it (None when not known yet).
+    pub desired_px: Option<Vector2<f64>>,
 }
 
 impl TaskCycle {
@@ -144,6 +164,7 @@ impl TaskCycle {
             twist_in_world: None,
             law_command: None,
             image_error_px: f64::NAN,
+            features: Vec::new(),
             detection_time,
             law_time: Duration::ZERO,
         }

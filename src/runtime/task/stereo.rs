@@ -6,10 +6,11 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector2};
 
 use super::{
-    Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
+    Convergence, CycleStatus, ImageFeature, LawTimer, Task, TaskCycle, Tolerance, TrueError,
+    twist_in_world,
 };
 use crate::camera::calibration::Believed;
 use crate::geometry::Pose;
@@ -18,6 +19,7 @@ use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::StereoPerception;
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
 use crate::scenario::{Cell, STEREO_LEFT, STEREO_RIGHT, Scenario};
+use crate::camera::stereo::StereoImage;
 use crate::servo::{StereoBelief, StereoFeatures, StereoServoLaw};
 
 /// The stereo task with any stereo law.
@@ -129,6 +131,7 @@ impl Task for StereoTask {
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         };
+        cycle.features = image_features(seen.gripper.as_ref(), &target);
         let Some(image) = seen.gripper else {
             cycle.status = CycleStatus::NoMeasurement(seen.missing().unwrap_or_default());
             cycle.law_time = start.elapsed();
@@ -157,4 +160,22 @@ impl Task for StereoTask {
     fn convergence(&self) -> Arc<dyn Convergence> {
         self.convergence.clone()
     }
+}
+
+/// The gripper marker in each stereo camera: θ where measured (in both
+/// cameras, as the law takes it), θ_d from the target.
+fn image_features(image: Option<&StereoImage>, target: &StereoImage) -> Vec<ImageFeature> {
+    let pixel = |theta: &StereoImage, camera: usize| {
+        Vector2::new(theta[2 * camera], theta[2 * camera + 1])
+    };
+    [STEREO_LEFT, STEREO_RIGHT]
+        .iter()
+        .enumerate()
+        .map(|(camera, name)| ImageFeature {
+            camera: (*name).to_owned(),
+            name: "gripper".to_owned(),
+            measured_px: image.map(|theta| pixel(theta, camera)),
+            desired_px: Some(pixel(target, camera)),
+        })
+        .collect()
 }

@@ -9,7 +9,8 @@ use std::time::Instant;
 use nalgebra::{Rotation3, Unit, Vector2, Vector3};
 
 use super::{
-    Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
+    Convergence, CycleStatus, ImageFeature, LawTimer, Task, TaskCycle, Tolerance, TrueError,
+    twist_in_world,
 };
 use crate::camera::PinholeCamera;
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
@@ -199,6 +200,17 @@ impl Task for WristTask {
         let detection_time = start.elapsed();
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
+        cycle.features = pixels
+            .iter()
+            .zip(&self.reference_px)
+            .enumerate()
+            .map(|(id, (measured, desired))| ImageFeature {
+                camera: WRIST.to_owned(),
+                name: format!("marker{id}"),
+                measured_px: *measured,
+                desired_px: Some(*desired),
+            })
+            .collect();
         let measured = pixels.iter().flatten().count();
         if measured < MIN_WRIST_MARKERS {
             cycle.status = CycleStatus::NoMeasurement(format!(
