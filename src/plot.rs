@@ -118,17 +118,90 @@ fn label_decimals(range: (f64, f64)) -> usize {
     }
 }
 
+/// How a chart's y axis maps values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Scale {
+    /// Linear.
+    #[default]
+    Linear,
+    /// Base-10 logarithmic: only positive values are drawn, and the last
+    /// decades of a converging error stay visible.
+    Log,
+}
+
+/// Where a chart's legend goes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LegendPlacement {
+    /// In the plotting area's lower-left corner.
+    #[default]
+    Inside,
+    /// In a column right of the plotting area, clear of every curve.
+    Right,
+}
+
+/// How a chart is laid out: the y scale and the legend's place.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Layout {
+    /// The y axis.
+    pub y_scale: Scale,
+    /// The legend.
+    pub legend: LegendPlacement,
+}
+
+/// Powers of ten around the positive finite `values` (a log axis's
+/// range), (0.1, 1) when there are none.
+pub fn decades(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if hi == 0.0 {
+        return (0.1, 1.0);
+    }
+    let lo = 10f64.powf(lo.log10().floor());
+    let hi = 10f64.powf(hi.log10().ceil());
+    (lo, if hi > lo { hi } else { lo * 10.0 })
+}
+
+/// A log axis's label: the value with as many decimals as its decade
+/// needs (0.001, 0.01, ..., 1, 10, 100).
+fn log_label(value: f64) -> String {
+    let decimals = (-value.log10().floor()).clamp(0.0, 12.0) as usize;
+    format!("{value:.decimals$}")
+}
+
+/// The width of a legend column for `series`, pixels.
+fn legend_width(series: &[Series]) -> u32 {
+    let longest = series.iter().map(|s| s.name.chars().count()).max();
+    longest.map_or(0, |chars| 48 + 8 * chars as u32)
+}
+
 impl LineChart<'_> {
-    /// Draws the series in the chart's style, with a legend, into an RGB
-    /// image of `width`×`height` pixels.
+    /// Draws the series in the chart's style, with a legend inside the
+    /// plotting area, on linear axes, into an RGB image of
+    /// `width`×`height` pixels.
     pub fn render(
         &self,
         series: &[Series],
         width: u32,
         height: u32,
     ) -> Result<image::RgbImage, String> {
+        self.render_with(series, width, height, Layout::default())
+    }
+
+    /// [`LineChart::render`] with `layout`'s y scale and legend place (on
+    /// a log scale, `y_range` must be positive; see [`decades`]).
+    pub fn render_with(
+        &self,
+        series: &[Series],
+        width: u32,
+        height: u32,
+        layout: Layout,
+    ) -> Result<image::RgbImage, String> {
         let mut buffer = vec![0u8; width as usize * height as usize * 3];
-        self.draw(series, &mut buffer, width, height)
+        self.draw(series, &mut buffer, width, height, layout)
             .map_err(|e| format!("plotting '{}' failed: {e}", self.title))?;
         image::RgbImage::from_raw(width, height, buffer)
             .ok_or_else(|| format!("plot buffer of '{}' has the wrong size", self.title))
@@ -140,24 +213,79 @@ impl LineChart<'_> {
         buffer: &mut [u8],
         width: u32,
         height: u32,
+        layout: Layout,
     ) -> Result<(), Box<dyn std::error::Error>> {
         let root = BitMapBackend::with_buffer(buffer, (width, height)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
+        let (plot_area, legend_area) = match layout.legend {
+            LegendPlacement::Inside => (root.clone(), None),
+            LegendPlacement::Right => {
+                let legend = legend_width(series).min(width / 2);
+                let (plot, legend) = root.split_horizontally(width - legend);
+                (plot, Some(legend))
+            }
+        };
+        let (y_lo, y_hi) = (
+            self.y_range.0.min(self.y_range.1),
+            self.y_range.0.max(self.y_range.1),
+        );
+        let inside = legend_area.is_none();
+        match layout.y_scale {
+            Scale::Linear => {
+                let label = |y: &f64| format!("{y:.*}", label_decimals(self.y_range));
+                self.draw_on(&plot_area, y_lo..y_hi, series, &label, inside)?;
+            }
+            Scale::Log => {
+                let label = |y: &f64| log_label(*y);
+                self.draw_on(&plot_area, (y_lo..y_hi).log_scale(), series, &label, inside)?;
+            }
+        }
+        if let Some(area) = legend_area {
+            for (index, line) in series.iter().enumerate() {
+                let color = SERIES_COLORS[index % SERIES_COLORS.len()];
+                let y = 60 + 24 * index as i32;
+                area.draw(&PathElement::new(
+                    vec![(6, y), (34, y)],
+                    color.stroke_width(3),
+                ))?;
+                area.draw(&Text::new(
+                    line.name.as_str(),
+                    (40, y - 8),
+                    ("sans-serif", 15).into_font().color(&BLACK),
+                ))?;
+            }
+        }
+        root.present()?;
+        Ok(())
+    }
+
+    /// The chart on `area` with the y axis `y_spec` (linear or log),
+    /// labelled by `y_label`, and with the legend in its lower-left corner
+    /// when `legend_inside`.
+    fn draw_on<Y>(
+        &self,
+        area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+        y_spec: Y,
+        series: &[Series],
+        y_label: &dyn Fn(&f64) -> String,
+        legend_inside: bool,
+    ) -> Result<(), Box<dyn std::error::Error>>
+    where
+        Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+        Y::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(area)
             .caption(self.title, ("sans-serif", 22))
             .margin(14)
             .x_label_area_size(44)
-            .y_label_area_size(56)
-            .build_cartesian_2d(
-                self.x_range.0..self.x_range.1,
-                self.y_range.0..self.y_range.1,
-            )?;
+            .y_label_area_size(64)
+            .build_cartesian_2d(self.x_range.0..self.x_range.1, y_spec)?;
         chart
             .configure_mesh()
             .x_desc(self.x_label)
             .y_desc(self.y_label)
             .x_label_formatter(&|x| format!("{x:.*}", label_decimals(self.x_range)))
-            .y_label_formatter(&|y| format!("{y:.*}", label_decimals(self.y_range)))
+            .y_label_formatter(y_label)
             .label_style(("sans-serif", 15))
             .draw()?;
         // Lines get thinner series by series, so a line drawn over an earlier
@@ -193,14 +321,136 @@ impl LineChart<'_> {
                 )?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()?;
+        if legend_inside {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerLeft)
+                .label_font(("sans-serif", 15))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }
         Ok(())
+    }
+}
+
+/// One feature's path in one camera's image: where it was measured, cycle
+/// by cycle, and where the law wants it.
+pub struct ImagePath {
+    /// Measured pixels (u, v) in time order.
+    pub points: Vec<(f64, f64)>,
+    /// The desired pixel (u*, v*), when known.
+    pub desired: Option<(f64, f64)>,
+}
+
+/// One camera's image plane and the paths of its features.
+pub struct ImagePanel {
+    /// The camera's name (the panel's caption).
+    pub camera: String,
+    /// The image's size, pixels.
+    pub size_px: (u32, u32),
+    /// One path per feature.
+    pub paths: Vec<ImagePath>,
+}
+
+/// The image-trajectory panels of the papers (Malis's Fig. 5, Kim's
+/// image plots): per camera, the image plane with u right and v down, each
+/// feature's path from its start (open circle) to its end (dot), and where
+/// the law wants it (cross). Panels side by side, each `panel_width`
+/// pixels wide.
+pub fn image_trajectories(
+    title: &str,
+    panels: &[ImagePanel],
+    panel_width: u32,
+) -> Result<image::RgbImage, String> {
+    let tallest = panels
+        .iter()
+        .map(|p| f64::from(p.size_px.1) / f64::from(p.size_px.0.max(1)))
+        .fold(0.0f64, f64::max);
+    let width = panel_width * panels.len().max(1) as u32;
+    let height = 90 + (f64::from(panel_width - 80) * tallest).ceil() as u32 + 60;
+    let mut buffer = vec![0u8; width as usize * height as usize * 3];
+    draw_image_trajectories(title, panels, &mut buffer, (width, height))
+        .map_err(|e| format!("plotting '{title}' failed: {e}"))?;
+    image::RgbImage::from_raw(width, height, buffer)
+        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+}
+
+fn draw_image_trajectories(
+    title: &str,
+    panels: &[ImagePanel],
+    buffer: &mut [u8],
+    size: (u32, u32),
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let (legend, root) = root.split_vertically(26);
+    legend.draw(&Text::new(
+        "open circle: start    dot: end    cross: desired (u*, v*)",
+        (14, 4),
+        ("sans-serif", 15).into_font().color(&BLACK),
+    ))?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (panel, area) in panels.iter().zip(&areas) {
+        let (w, h) = (f64::from(panel.size_px.0), f64::from(panel.size_px.1));
+        // v grows downwards, as in the image.
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.camera, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0.0..w, h..0.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("u (px)")
+            .y_desc("v (px)")
+            .x_label_formatter(&|u| format!("{u:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        for (index, path) in panel.paths.iter().enumerate() {
+            let color = SERIES_COLORS[index % SERIES_COLORS.len()];
+            chart.draw_series(
+                clipped_segments(path.points.iter().copied(), (0.0, w), (0.0, h))
+                    .into_iter()
+                    .map(|segment| PathElement::new(segment, color.stroke_width(2))),
+            )?;
+            let inside = |&(u, v): &(f64, f64)| (0.0..=w).contains(&u) && (0.0..=h).contains(&v);
+            if let Some(&start) = path.points.first().filter(|p| inside(p)) {
+                chart.draw_series(std::iter::once(Circle::new(
+                    start,
+                    6,
+                    color.stroke_width(2),
+                )))?;
+            }
+            if let Some(&end) = path.points.last().filter(|p| inside(p)) {
+                chart.draw_series(std::iter::once(Circle::new(end, 3, color.filled())))?;
+            }
+            if let Some(desired) = path.desired.filter(inside) {
+                chart.draw_series(std::iter::once(Cross::new(
+                    desired,
+                    6,
+                    BLACK.stroke_width(2),
+                )))?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decades_bracket_the_positive_values() {
+        assert_eq!(decades([0.0, 3.9, 384.0, f64::NAN]), (1.0, 1000.0));
+        assert_eq!(decades([0.02, 0.5]), (0.01, 1.0));
+        assert_eq!(decades([10.0]), (10.0, 100.0));
+        assert_eq!(decades([0.0, -1.0]), (0.1, 1.0));
+        assert_eq!(log_label(0.001), "0.001");
+        assert_eq!(log_label(100.0), "100");
     }
 }

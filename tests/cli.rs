@@ -454,9 +454,14 @@ fn run_writes_frames_log_summary_and_plots() {
         "image_error.png",
         "velocities.png",
         "joints.png",
+        "image_plane.png",
     ] {
         assert!(image::open(out.join(plot)).is_ok(), "{plot}");
     }
+    // One line per stereo camera per cycle, both cameras every cycle.
+    let features = std::fs::read_to_string(out.join("features.csv")).unwrap();
+    assert!(features.starts_with("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n"));
+    assert_eq!(features.lines().count() - 1, 2 * 16, "{features}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -161,8 +161,20 @@ fn rows_carry_every_feature_measured_and_desired_and_the_effector_pose() {
                 row.t_s
             );
         }
-        let moved = record.rows.first().unwrap().world_from_effector.translation.vector
-            - record.rows.last().unwrap().world_from_effector.translation.vector;
+        let moved = record
+            .rows
+            .first()
+            .unwrap()
+            .world_from_effector
+            .translation
+            .vector
+            - record
+                .rows
+                .last()
+                .unwrap()
+                .world_from_effector
+                .translation
+                .vector;
         assert!(moved.norm() > 0.01, "{file}: the effector moved {moved}");
     }
 }

@@ -352,6 +352,7 @@ const OUTPUTS: &[&str] = &[
     "image_error.png",
     "velocities.png",
     "joints.png",
+    "image_plane.png",
     // render
     "stereo_left.png",
     "stereo_right.png",

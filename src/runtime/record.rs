@@ -14,14 +14,17 @@ use super::control::ControlOutput;
 use super::task::{ImageFeature, TrueError};
 use super::timing::LatencyStats;
 use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
-use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::geometry::Pose;
+use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::physics::InertiaRepair;
-use crate::plot::{LineChart, LineStyle, Series};
+use crate::plot::{
+    ImagePanel, ImagePath, Layout, LegendPlacement, LineChart, LineStyle, Scale, Series, decades,
+    image_trajectories,
+};
 use crate::render::{Frame, RenderError, save_frame_png};
-use crate::robot::{LinkId, RobotWarning};
 use crate::robot::resolve::ResolveStatus;
-use crate::scenario::{Scenario, TaskKind};
+use crate::robot::{LinkId, RobotWarning};
+use crate::scenario::{STEREO_LEFT, STEREO_RIGHT, Scenario, TaskKind, WRIST};
 
 /// One camera cycle of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -422,7 +425,10 @@ pub fn log_csv(rows: &[Row]) -> String {
             row.world_from_effector.rotation.quaternion().coords,
         );
         // nalgebra stores (x, y, z, w); the log says (w, x, y, z).
-        for value in position.iter().chain([&rotation[3], &rotation[0], &rotation[1], &rotation[2]]) {
+        for value in position
+            .iter()
+            .chain([&rotation[3], &rotation[0], &rotation[1], &rotation[2]])
+        {
             let _ = write!(text, ",{value}");
         }
         for value in row.q.iter().chain(&row.q_dot).chain(&row.command) {
@@ -481,13 +487,37 @@ pub fn write_outputs(
         write_png_atomic(&path, &image)?;
         written.push(path);
     }
+    let panels = image_panels(&record.rows, &camera_sizes(&summary.scenario));
+    if !panels.is_empty() {
+        let path = dir.join("image_plane.png");
+        let title = format!("image-plane trajectories ({})", record.law);
+        let image =
+            image_trajectories(&title, &panels, 560).map_err(|message| OutputError::Encode {
+                path: path.clone(),
+                message,
+            })?;
+        write_png_atomic(&path, &image)?;
+        written.push(path);
+    }
     Ok(written)
 }
 
-/// A chart's owned labels, its series, and its ranges from the data.
+/// Every camera's image size, by name.
+fn camera_sizes(scenario: &Scenario) -> Vec<(String, (u32, u32))> {
+    let stereo = (scenario.stereo.width, scenario.stereo.height);
+    let wrist = (scenario.wrist_camera.width, scenario.wrist_camera.height);
+    vec![
+        (STEREO_LEFT.to_owned(), stereo),
+        (STEREO_RIGHT.to_owned(), stereo),
+        (WRIST.to_owned(), wrist),
+    ]
+}
+
+/// A chart's owned labels and its y scale (its ranges come from the data).
 struct Chart {
     title: String,
     y_label: String,
+    y_scale: Scale,
 }
 
 fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, String> {
@@ -498,18 +528,75 @@ fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, Stri
             .filter(|(x, y)| x.is_finite() && y.is_finite())
     };
     let x_max = finite().map(|p| p.0).fold(0.0f64, f64::max).max(1e-3);
-    let (y_min, y_max) = finite().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    let pad = ((y_max - y_min) * 0.05).max(1e-6);
+    let y_range = match chart.y_scale {
+        Scale::Linear => {
+            let (y_min, y_max) =
+                finite().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+            let pad = ((y_max - y_min) * 0.05).max(1e-6);
+            (y_min - pad, y_max + pad)
+        }
+        Scale::Log => decades(finite().map(|p| p.1)),
+    };
     let line_chart = LineChart {
         title: &chart.title,
         x_label: "simulated time (s)",
         y_label: &chart.y_label,
         x_range: (0.0, x_max),
-        y_range: (y_min - pad, y_max + pad),
-
+        y_range,
         style: LineStyle::Lines,
     };
-    line_chart.render(series, 900, 480)
+    let layout = Layout {
+        y_scale: chart.y_scale,
+        legend: LegendPlacement::Right,
+    };
+    line_chart.render_with(series, 900, 480, layout)
+}
+
+/// Per camera (in the order the cameras first appear), each feature's
+/// measured path through the run and its last desired pixel.
+fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel> {
+    let mut panels: Vec<(String, Vec<(String, ImagePath)>)> = Vec::new();
+    for feature in rows.iter().flat_map(|row| &row.features) {
+        let index = match panels
+            .iter()
+            .position(|(camera, _)| *camera == feature.camera)
+        {
+            Some(index) => index,
+            None => {
+                panels.push((feature.camera.clone(), Vec::new()));
+                panels.len() - 1
+            }
+        };
+        let paths = &mut panels[index].1;
+        let path = match paths.iter().position(|(name, _)| *name == feature.name) {
+            Some(index) => &mut paths[index].1,
+            None => {
+                let path = ImagePath {
+                    points: Vec::new(),
+                    desired: None,
+                };
+                paths.push((feature.name.clone(), path));
+                &mut paths.last_mut().expect("just pushed").1
+            }
+        };
+        if let Some(pixel) = feature.measured_px {
+            path.points.push((pixel.x, pixel.y));
+        }
+        if let Some(pixel) = feature.desired_px {
+            path.desired = Some((pixel.x, pixel.y));
+        }
+    }
+    panels
+        .into_iter()
+        .map(|(camera, paths)| ImagePanel {
+            size_px: sizes
+                .iter()
+                .find(|(name, _)| *name == camera)
+                .map_or((640, 480), |(_, size)| *size),
+            camera,
+            paths: paths.into_iter().map(|(_, path)| path).collect(),
+        })
+        .collect()
 }
 
 /// The plots of a run: file name, chart, series (NaN points left out).
@@ -553,7 +640,8 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             "error.png",
             Chart {
                 title: "TRUE error".to_owned(),
-                y_label: "mm, deg".to_owned(),
+                y_label: "mm, deg (log scale)".to_owned(),
+                y_scale: Scale::Log,
             },
             errors,
         ),
@@ -561,7 +649,8 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             "image_error.png",
             Chart {
                 title: "image error the law sees".to_owned(),
-                y_label: "px".to_owned(),
+                y_label: "px (log scale)".to_owned(),
+                y_scale: Scale::Log,
             },
             vec![series("image error (px)", &|row| row.image_error_px)],
         ),
@@ -570,6 +659,7 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             Chart {
                 title: "commanded twist (world frame)".to_owned(),
                 y_label: "mm/s, deg/s".to_owned(),
+                y_scale: Scale::Linear,
             },
             velocities,
         ),
@@ -578,6 +668,7 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             Chart {
                 title: "measured joint velocities".to_owned(),
                 y_label: "rad/s".to_owned(),
+                y_scale: Scale::Linear,
             },
             joints,
         ),
@@ -606,6 +697,41 @@ mod tests {
                 rotation_rad: 0.0,
             },
         )
+    }
+
+    #[test]
+    fn image_panels_follow_each_feature_per_camera_and_keep_the_last_desired_pixel() {
+        let feature =
+            |camera: &str, name: &str, measured: Option<(f64, f64)>, desired: f64| ImageFeature {
+                camera: camera.to_owned(),
+                name: name.to_owned(),
+                measured_px: measured.map(|(u, v)| nalgebra::Vector2::new(u, v)),
+                desired_px: Some(nalgebra::Vector2::new(desired, desired)),
+            };
+        let mut rows = vec![row(0.0, vec![]), row(0.1, vec![]), row(0.2, vec![])];
+        rows[0].features = vec![
+            feature("wrist", "marker0", Some((1.0, 2.0)), 5.0),
+            feature("wrist", "marker1", Some((3.0, 4.0)), 6.0),
+        ];
+        rows[1].features = vec![
+            feature("wrist", "marker0", None, 5.0),
+            feature("wrist", "marker1", Some((3.5, 4.5)), 7.0),
+        ];
+        rows[2].features = vec![feature("stereo_left", "gripper", Some((9.0, 9.0)), 8.0)];
+        let panels = image_panels(&rows, &[("wrist".to_owned(), (320, 240))]);
+        assert_eq!(panels.len(), 2);
+        assert_eq!(
+            (panels[0].camera.as_str(), panels[0].size_px),
+            ("wrist", (320, 240))
+        );
+        assert_eq!(panels[0].paths[0].points, vec![(1.0, 2.0)]);
+        assert_eq!(panels[0].paths[1].points, vec![(3.0, 4.0), (3.5, 4.5)]);
+        assert_eq!(panels[0].paths[1].desired, Some((7.0, 7.0)));
+        assert_eq!(panels[1].camera, "stereo_left");
+        assert_eq!(panels[1].size_px, (640, 480));
+        let csv = features_csv(&rows);
+        assert_eq!(csv.lines().count(), 1 + 5);
+        assert!(csv.contains("\n0.1,wrist,marker0,NaN,NaN,5,5\n"), "{csv}");
     }
 
     #[test]

@@ -13,13 +13,13 @@ use super::{
     twist_in_world,
 };
 use crate::camera::calibration::Believed;
+use crate::camera::stereo::StereoImage;
 use crate::geometry::Pose;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::StereoPerception;
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
 use crate::scenario::{Cell, STEREO_LEFT, STEREO_RIGHT, Scenario};
-use crate::camera::stereo::StereoImage;
 use crate::servo::{StereoBelief, StereoFeatures, StereoServoLaw};
 
 /// The stereo task with any stereo law.
@@ -165,9 +165,8 @@ impl Task for StereoTask {
 /// The gripper marker in each stereo camera: θ where measured (in both
 /// cameras, as the law takes it), θ_d from the target.
 fn image_features(image: Option<&StereoImage>, target: &StereoImage) -> Vec<ImageFeature> {
-    let pixel = |theta: &StereoImage, camera: usize| {
-        Vector2::new(theta[2 * camera], theta[2 * camera + 1])
-    };
+    let pixel =
+        |theta: &StereoImage, camera: usize| Vector2::new(theta[2 * camera], theta[2 * camera + 1]);
     [STEREO_LEFT, STEREO_RIGHT]
         .iter()
         .enumerate()
