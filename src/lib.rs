@@ -88,6 +88,7 @@ macro_rules! serde_names {
     )+};
 }
 
+pub mod animation;
 pub mod camera;
 pub mod cancel;
 pub mod experiment;

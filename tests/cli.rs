@@ -458,6 +458,14 @@ fn run_writes_frames_log_summary_and_plots() {
     ] {
         assert!(image::open(out.join(plot)).is_ok(), "{plot}");
     }
+    // The animation: every second of the 16 frame sets, the three cameras
+    // side by side at full size under the three-line caption.
+    let (size, frames) = decode_animation(&out.join("animation.gif"));
+    assert_eq!(size, (3 * 640, 480 + 68));
+    assert_eq!(frames, 8);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames_animated"], 8);
     // One line per stereo camera per cycle, both cameras every cycle.
     let features = std::fs::read_to_string(out.join("features.csv")).unwrap();
     assert!(features.starts_with("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n"));
@@ -472,6 +480,8 @@ fn run_rejects_a_bad_override_naming_the_key() {
         ("kim.lw=1", "lw"),
         ("kim.law=newton", "kim.law"),
         ("runtime.camera_hz=-30", "runtime.camera_hz"),
+        ("runtime.animation_shrink=0", "runtime.animation_shrink"),
+        ("runtime.animation_stride=-1", "runtime.animation_stride"),
         ("task.duration_s", "KEY=VALUE"),
     ] {
         let result = servocell(&[
@@ -503,6 +513,8 @@ fn an_interrupted_run_writes_complete_files_that_say_so() {
             "task.settle_s=0",
             "--set",
             "runtime.frame_stride=0",
+            "--set",
+            "runtime.animation_shrink=2",
         ],
         &out,
         4000,
@@ -519,7 +531,31 @@ fn an_interrupted_run_writes_complete_files_that_say_so() {
         last.split(',').count(),
         log.lines().next().unwrap().split(',').count()
     );
+    // A whole animation of what ran: every frame set handed over is in it,
+    // at half size here, and no temporary file is left.
+    let (size, frames) = decode_animation(&out.join("animation.gif"));
+    assert_eq!(size, (3 * 320, 240 + 68));
+    assert!(frames > 1, "{frames}");
+    assert_eq!(summary["frames_animated"].as_u64(), Some(frames));
+    assert_eq!(leftovers(&out), Vec::<PathBuf>::new());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The logical screen size and frame count of the GIF at `path`, every
+/// frame decoded.
+fn decode_animation(path: &Path) -> ((u32, u32), u64) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options.read_info(std::io::BufReader::new(file)).unwrap();
+    let size = (u32::from(decoder.width()), u32::from(decoder.height()));
+    let mut frames = 0;
+    while let Some(frame) = decoder.read_next_frame().unwrap() {
+        assert!(u32::from(frame.left) + u32::from(frame.width) <= size.0);
+        assert!(u32::from(frame.top) + u32::from(frame.height) <= size.1);
+        frames += 1;
+    }
+    (size, frames)
 }
 
 // ---------------------------------------------------------------------------

@@ -353,6 +353,7 @@ const OUTPUTS: &[&str] = &[
     "velocities.png",
     "joints.png",
     "image_plane.png",
+    "animation.gif",
     // render
     "stereo_left.png",
     "stereo_right.png",

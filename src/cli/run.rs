@@ -107,8 +107,9 @@ fn report(summary: &RunSummary, out: &Path) {
         summary.deadline_misses,
     );
     println!(
-        "  wrote {}/summary.json, log.csv, features.csv, error.png, image_error.png, velocities.png, joints.png, image_plane.png and {} frame sets under frames/",
+        "  wrote {}/summary.json, log.csv, features.csv, error.png, image_error.png, velocities.png, joints.png, image_plane.png, {} frame sets under frames/ and animation.gif ({} frames)",
         out.display(),
-        summary.frames_saved
+        summary.frames_saved,
+        summary.frames_animated
     );
 }

@@ -33,6 +33,7 @@
 //! camera really are; the log and the summary report those TRUE errors
 //! next to the image errors the law sees. The law never sees them.
 
+mod animate;
 mod camera;
 mod control;
 mod faults;
@@ -48,6 +49,7 @@ use std::time::{Duration, Instant};
 use nalgebra::DVector;
 
 pub use crate::scenario::Mode;
+pub use animate::RowTap;
 pub use camera::CameraStage;
 pub use control::{Control, ControlOutput};
 pub use faults::{Delivery, FaultInjector};
@@ -161,6 +163,8 @@ pub struct RunRecord {
     pub frames_dropped: u64,
     /// Frame sets written as PNGs.
     pub frames_saved: u64,
+    /// Frame sets handed to the animation (its frames).
+    pub frames_animated: u64,
 }
 
 /// Decides when to hold and when to stop, from simulated time alone (so
@@ -266,8 +270,9 @@ pub fn run(
 }
 
 /// Runs a built loop into the folder `out` as `servocell run` does: PNG
-/// frames at the scenario's stride (encoded on a writer thread), then
-/// `log.csv`, `summary.json` and the plots. The folder must exist. Returns
+/// frames at the scenario's stride (encoded on a writer thread) and
+/// `animation.gif` at its animation stride (on another), then `log.csv`,
+/// `features.csv`, `summary.json` and the plots. The folder must exist. Returns
 /// the summary (`interrupted` when `cancel` cut the run short).
 pub fn run_to_dir(
     looped: Loop,
@@ -281,7 +286,7 @@ pub fn run_to_dir(
         looped.cell.robot.warnings().to_vec(),
         looped.physics.repaired_links().to_vec(),
     );
-    let mut frames = FrameSink::to_dir(out, scenario.runtime.frame_stride);
+    let mut frames = FrameSink::for_run(out, &scenario, &looped.task.law_name());
     let record = run(looped, scenario.runtime.mode, &mut frames, progress, cancel);
     // Whatever happened, the frames already handed over are written.
     let written = frames.finish();
@@ -309,6 +314,7 @@ fn run_lockstep(
     let mut frames_dropped = 0;
     let mut stop = StopReason::Duration;
     let zeros = vec![0.0; looped.cell.robot.dof()];
+    let animation_rows = frames.rows();
     for _ in 0..=total_steps {
         let t_s = looped.physics.time_s();
         match supervisor.tick(t_s) {
@@ -363,6 +369,7 @@ fn run_lockstep(
                 supervisor.missing(delivery.name());
             }
             row.held = supervisor.holding();
+            animation_rows.send(&row);
             rows.push(row);
             progress(t_s);
             let within = looped.convergence.within_tolerance(&true_error);
@@ -390,5 +397,6 @@ fn run_lockstep(
         frames_captured: looped.camera.frames_captured(),
         frames_dropped,
         frames_saved: frames.saved(),
+        frames_animated: frames.animated(),
     })
 }

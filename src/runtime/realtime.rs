@@ -11,8 +11,8 @@ use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use super::setup::cycle;
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
-    FaultInjector, FrameSink, Loop, Row, RunRecord, RuntimeError, Stage, StopReason, Supervisor,
-    Task, Tick, Timings,
+    FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason,
+    Supervisor, Task, Tick, Timings,
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
@@ -110,7 +110,8 @@ fn camera_worker(
 }
 
 /// Perception, law and resolution: one cycle per frame set, the command
-/// handed to physics, latest wins.
+/// handed to physics, latest wins; every row also to `animation_rows`.
+#[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
 fn control_worker(
     captures: Receiver<Delivered>,
     commands: (Sender<Command>, Receiver<Command>),
@@ -119,6 +120,7 @@ fn control_worker(
     convergence: &dyn Convergence,
     effector: LinkId,
     frame_period_s: f64,
+    animation_rows: RowTap,
 ) -> Result<ControlReport, RuntimeError> {
     let (command_tx, stale_commands) = commands;
     let mut report = ControlReport::default();
@@ -145,6 +147,7 @@ fn control_worker(
             convergence.true_error(&state.world_from_link),
         );
         row.fill(&output);
+        animation_rows.send(&row);
         report.rows.push(row);
     }
     Ok(report)
@@ -263,6 +266,7 @@ pub fn run(
     let (capture_tx, capture_rx) = bounded::<Delivered>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
     let started = Instant::now();
+    let animation_rows = frames.rows();
 
     let (camera_result, control_result, physics_report) = thread::scope(|scope| {
         let camera_thread = {
@@ -288,6 +292,7 @@ pub fn run(
                     convergence,
                     effector,
                     frame_period_s,
+                    animation_rows,
                 )
             })
         };
@@ -329,5 +334,6 @@ pub fn run(
         frames_captured: camera.frames_captured(),
         frames_dropped: camera_report.dropped,
         frames_saved: frames.saved(),
+        frames_animated: frames.animated(),
     })
 }

@@ -10,10 +10,13 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Sender, TrySendError, bounded};
 use serde::Serialize;
 
+use super::animate::{Animator, RowTap};
 use super::control::ControlOutput;
 use super::task::{ImageFeature, TrueError};
 use super::timing::LatencyStats;
-use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
+use super::{
+    ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, RuntimeError, StopReason,
+};
 use crate::geometry::Pose;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::physics::InertiaRepair;
@@ -140,13 +143,15 @@ impl Row {
 /// the name and the frame.
 type FrameSet = (u64, Vec<(String, Frame)>);
 
-/// Where the frames go: PNGs at a stride, encoded on a writer thread.
+/// Where the frames go: PNGs at a stride, encoded on a writer thread, and
+/// the animation ([`super::animate`]) on a writer thread of its own.
 pub struct FrameSink {
     stride: u32,
     sender: Option<Sender<FrameSet>>,
     writer: Option<JoinHandle<Result<(), RenderError>>>,
     saved: u64,
     skipped: u64,
+    animation: Option<Animator>,
 }
 
 impl FrameSink {
@@ -158,7 +163,30 @@ impl FrameSink {
             writer: None,
             saved: 0,
             skipped: 0,
+            animation: None,
         }
+    }
+
+    /// What `servocell run` writes into `dir` for `scenario`'s run of
+    /// `law`: the PNGs at `runtime.frame_stride` and `animation.gif` at
+    /// `runtime.animation_stride` (each off when its stride is 0).
+    pub fn for_run(dir: &Path, scenario: &Scenario, law: &str) -> Self {
+        let mut sink = Self::to_dir(dir, scenario.runtime.frame_stride);
+        sink.animation = Animator::to_file(&dir.join("animation.gif"), scenario, law);
+        sink
+    }
+
+    /// The handle the log's rows go to the animation through (every row:
+    /// the tracks are drawn from all of them).
+    pub fn rows(&self) -> RowTap {
+        self.animation
+            .as_ref()
+            .map_or_else(RowTap::default, Animator::tap)
+    }
+
+    /// Frame sets handed to the animation (its frame count once written).
+    pub fn animated(&self) -> u64 {
+        self.animation.as_ref().map_or(0, Animator::sent)
     }
 
     /// Saves every `stride`-th frame set into `dir/frames/<camera>/NNNNNN.png`
@@ -185,6 +213,7 @@ impl FrameSink {
             writer: Some(writer),
             saved: 0,
             skipped: 0,
+            animation: None,
         }
     }
 
@@ -192,6 +221,9 @@ impl FrameSink {
     /// `block`, waits for the writer (lockstep: nothing is lost); without,
     /// a capture the writer has no room for is skipped and counted.
     pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
+        if let Some(animation) = &mut self.animation {
+            animation.offer(camera, capture, block);
+        }
         let Some(sender) = &self.sender else { return };
         if !capture.index.is_multiple_of(u64::from(self.stride)) {
             return;
@@ -222,13 +254,14 @@ impl FrameSink {
         self.saved
     }
 
-    /// Waits for the writer to finish every PNG. The work is over from
-    /// here on: a signal no longer quits the process at once
-    /// ([`crate::cancel::begin_writing_outputs`]).
-    pub fn finish(&mut self) -> Result<(), RenderError> {
+    /// Waits for the writers to finish every PNG and the animation. The
+    /// work is over from here on: a signal no longer quits the process at
+    /// once ([`crate::cancel::begin_writing_outputs`]).
+    pub fn finish(&mut self) -> Result<(), RuntimeError> {
         crate::cancel::begin_writing_outputs();
         self.sender = None;
-        match self.writer.take() {
+        let animated = self.animation.as_mut().map(Animator::finish);
+        let pngs = match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
                 Err(RenderError::Write {
                     path: PathBuf::from("frames"),
@@ -236,7 +269,10 @@ impl FrameSink {
                 })
             }),
             None => Ok(()),
-        }
+        };
+        pngs?;
+        animated.transpose()?;
+        Ok(())
     }
 }
 
@@ -284,6 +320,8 @@ pub struct RunSummary {
     pub frames_dropped: u64,
     /// Frame sets saved as PNG.
     pub frames_saved: u64,
+    /// Frames of `animation.gif` (0: none written).
+    pub frames_animated: u64,
     /// Cycles by status.
     pub cycles: BTreeMap<&'static str, usize>,
     /// Per stage, ms.
@@ -358,6 +396,7 @@ impl RunSummary {
             frames_captured: record.frames_captured,
             frames_dropped: record.frames_dropped,
             frames_saved: record.frames_saved,
+            frames_animated: record.frames_animated,
             cycles,
             latency_ms: record.timings.summary(),
             machine: crate::machine::describe(),

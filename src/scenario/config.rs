@@ -168,6 +168,11 @@ pub struct RuntimeConfig {
     pub lost_timeout_s: f64,
     /// Save every n-th camera frame as PNG (0: none).
     pub frame_stride: u32,
+    /// Animate every n-th camera frame set in `animation.gif` (0: none).
+    pub animation_stride: u32,
+    /// The animation shows each camera's image shrunk by this factor
+    /// (1: full size), which bounds its size.
+    pub animation_shrink: u32,
 }
 
 /// Faults injected into the loop (all off by default).
@@ -351,6 +356,8 @@ impl Default for RuntimeConfig {
             command_timeout_s: 0.1,
             lost_timeout_s: 2.0,
             frame_stride: 3,
+            animation_stride: 2,
+            animation_shrink: 1,
         }
     }
 }

@@ -34,6 +34,10 @@ pub const MAX_PHYSICS_STEPS: f64 = 1e8;
 pub const MAX_DISTANCE_M: f64 = 1000.0;
 /// The largest focal length, px.
 pub const MAX_FOCAL_PX: f64 = 100_000.0;
+/// The largest animation stride, camera frames.
+pub const MAX_ANIMATION_STRIDE: u64 = 100_000;
+/// The largest animation shrink factor.
+pub const MAX_ANIMATION_SHRINK: u64 = 16;
 
 /// Checks values of one scenario file; every failure names the key.
 pub(super) struct Check<'a> {
@@ -416,6 +420,18 @@ impl RuntimeConfig {
             self.lost_timeout_s,
             MAX_DURATION_S,
             " s",
+        )?;
+        check.count(
+            "runtime.animation_stride",
+            self.animation_stride.into(),
+            0,
+            MAX_ANIMATION_STRIDE,
+        )?;
+        check.count(
+            "runtime.animation_shrink",
+            self.animation_shrink.into(),
+            1,
+            MAX_ANIMATION_SHRINK,
         )
     }
 }
