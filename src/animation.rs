@@ -95,22 +95,32 @@ pub fn compose(
 /// Box-filters `image` by `shrink` into `out` with its top-left corner at
 /// `origin`.
 fn shrink_into(image: &RgbaView<'_>, shrink: u32, out: &mut image::RgbImage, origin: (u32, u32)) {
-    let (w, h) = (image.width() / shrink, image.height() / shrink);
-    let area = shrink * shrink;
+    let (w, h) = (
+        (image.width() / shrink) as usize,
+        (image.height() / shrink) as usize,
+    );
+    let out_width = out.width() as usize;
+    let shrink = shrink as usize;
+    let area = (shrink * shrink) as u32;
+    let buffer: &mut [u8] = out.as_mut();
+    let mut sums = vec![0u32; 3 * w];
     for y in 0..h {
-        for x in 0..w {
-            let mut sum = [0u32; 3];
-            for dy in 0..shrink {
-                let row = image.row(y * shrink + dy).expect("inside the image");
-                for dx in 0..shrink {
-                    let pixel = &row[4 * (x * shrink + dx) as usize..][..3];
-                    for (s, &c) in sum.iter_mut().zip(pixel) {
-                        *s += u32::from(c);
+        sums.fill(0);
+        for dy in 0..shrink {
+            let row = image
+                .row((y * shrink + dy) as u32)
+                .expect("inside the image");
+            for (x, block) in row.chunks_exact(4 * shrink).take(w).enumerate() {
+                for pixel in block.chunks_exact(4) {
+                    for c in 0..3 {
+                        sums[3 * x + c] += u32::from(pixel[c]);
                     }
                 }
             }
-            let rgb = sum.map(|s| ((s + area / 2) / area) as u8);
-            out.put_pixel(origin.0 + x, origin.1 + y, image::Rgb(rgb));
+        }
+        let start = 3 * ((origin.1 as usize + y) * out_width + origin.0 as usize);
+        for (value, sum) in buffer[start..start + 3 * w].iter_mut().zip(&sums) {
+            *value = ((sum + area / 2) / area) as u8;
         }
     }
 }

@@ -541,6 +541,37 @@ fn an_interrupted_run_writes_complete_files_that_say_so() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+#[test]
+fn a_realtime_run_animates_the_frame_sets_its_writer_took() {
+    // Realtime: the camera thread hands frame sets over without waiting
+    // and the control thread the rows; the animation holds every frame set
+    // handed over.
+    let out = scratch("run-realtime-animation");
+    let o = out.to_str().unwrap();
+    let asset = stereo_asset();
+    assert_succeeded(&servocell(&[
+        "run",
+        asset.as_str(),
+        "--out",
+        o,
+        "--set",
+        "runtime.mode=realtime",
+        "--set",
+        "task.duration_s=1.0",
+        "--set",
+        "runtime.frame_stride=0",
+        "--set",
+        "runtime.animation_shrink=4",
+    ]));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (size, frames) = decode_animation(&out.join("animation.gif"));
+    assert_eq!(size, (3 * 160, 120 + 68));
+    assert!(frames > 5, "{frames} frames");
+    assert_eq!(summary["frames_animated"].as_u64(), Some(frames));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// The logical screen size and frame count of the GIF at `path`, every
 /// frame decoded.
 fn decode_animation(path: &Path) -> ((u32, u32), u64) {
