@@ -16,7 +16,8 @@
 //! A [`scenario::Scenario`] (TOML, validated) resolves to a
 //! [`scenario::Cell`]; [`runtime::Loop`] builds every stage from it and
 //! [`runtime::run`] (or [`runtime::run_to_dir`], which also writes the
-//! frames, `log.csv`, `summary.json` and the plots) runs it in lockstep or
+//! frames, `animation.gif`, `log.csv`, `features.csv`, `summary.json` and
+//! the plots) runs it in lockstep or
 //! in real time. The sweeps of [`experiment`] reproduce the papers'
 //! experiments with the same laws.
 //!
@@ -71,7 +72,7 @@
 //!
 //! Modules sit on floors and import only their own floor or below (checked
 //! by `scripts/check_layers.py`): the base ([`geometry`], [`image`],
-//! [`output`], [`plot`], [`cancel`], [`machine`]); [`camera`] and
+//! [`output`], [`plot`], [`animation`], [`cancel`], [`machine`]); [`camera`] and
 //! [`robot`]; [`physics`], [`render`] and [`vision`]; [`servo`];
 //! [`scenario`]; [`runtime`]; [`experiment`]. Conventions: SI units, z-up
 //! world, x-right y-down z-forward cameras, `a_from_b` poses, (v, ω)

@@ -44,7 +44,7 @@ struct Cli {
 enum Command {
     /// Run a scenario through the closed loop (physics, rendering,
     /// detection, servo law, motors): writes DIR/frames/<camera>/NNNNNN.png,
-    /// log.csv, summary.json and plots.
+    /// animation.gif, log.csv, features.csv, summary.json and plots.
     Run(run::RunArgs),
     /// Reproduce the papers' experiments: many trajectories under
     /// calibration errors.

@@ -18,8 +18,8 @@ pub struct RunArgs {
     /// The scenario file (TOML; e.g. assets/stereo.toml, assets/wrist.toml);
     /// the built-in default scenario when left out.
     pub scenario: Option<PathBuf>,
-    /// Output folder: frames/<camera>/NNNNNN.png, log.csv, summary.json and
-    /// plots.
+    /// Output folder: frames/<camera>/NNNNNN.png, animation.gif, log.csv,
+    /// features.csv, summary.json and plots.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
     /// Override a scenario value, e.g. `--set kim.law=global-newton

@@ -592,7 +592,8 @@ fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, Stri
 }
 
 /// Per camera (in the order the cameras first appear), each feature's
-/// measured path through the run and its last desired pixel.
+/// measured path through the run and its last desired pixel; the image
+/// sizes from `sizes`.
 fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel> {
     let mut panels: Vec<(String, Vec<(String, ImagePath)>)> = Vec::new();
     for feature in rows.iter().flat_map(|row| &row.features) {
@@ -627,13 +628,22 @@ fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel>
     }
     panels
         .into_iter()
-        .map(|(camera, paths)| ImagePanel {
-            size_px: sizes
-                .iter()
-                .find(|(name, _)| *name == camera)
-                .map_or((640, 480), |(_, size)| *size),
-            camera,
-            paths: paths.into_iter().map(|(_, path)| path).collect(),
+        .map(|(camera, paths)| {
+            let paths: Vec<ImagePath> = paths.into_iter().map(|(_, path)| path).collect();
+            // A camera of no known size: the extent of its features.
+            let extent = || {
+                let pixels = paths.iter().flat_map(|p| p.points.iter().chain(&p.desired));
+                let (u, v) = pixels.fold((1.0f64, 1.0f64), |(u, v), p| (u.max(p.0), v.max(p.1)));
+                (u.ceil() as u32 + 1, v.ceil() as u32 + 1)
+            };
+            ImagePanel {
+                size_px: sizes
+                    .iter()
+                    .find(|(name, _)| *name == camera)
+                    .map_or_else(extent, |(_, size)| *size),
+                camera,
+                paths,
+            }
         })
         .collect()
 }
@@ -767,7 +777,7 @@ mod tests {
         assert_eq!(panels[0].paths[1].points, vec![(3.0, 4.0), (3.5, 4.5)]);
         assert_eq!(panels[0].paths[1].desired, Some((7.0, 7.0)));
         assert_eq!(panels[1].camera, "stereo_left");
-        assert_eq!(panels[1].size_px, (640, 480));
+        assert_eq!(panels[1].size_px, (10, 10));
         let csv = features_csv(&rows);
         assert_eq!(csv.lines().count(), 1 + 5);
         assert!(csv.contains("\n0.1,wrist,marker0,NaN,NaN,5,5\n"), "{csv}");
