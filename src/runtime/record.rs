@@ -144,7 +144,7 @@ impl Row {
 type FrameSet = (u64, Vec<(String, Frame)>);
 
 /// Where the frames go: PNGs at a stride, encoded on a writer thread, and
-/// the animation ([`super::animate`]) on a writer thread of its own.
+/// `animation.gif` on a writer thread of its own ([`FrameSink::for_run`]).
 pub struct FrameSink {
     stride: u32,
     sender: Option<Sender<FrameSet>>,
