@@ -44,7 +44,7 @@ struct Cli {
 enum Command {
     /// Run a scenario through the closed loop (physics, rendering,
     /// detection, servo law, motors): writes DIR/frames/<camera>/NNNNNN.png,
-    /// log.csv, summary.json and plots.
+    /// animation.gif, log.csv, features.csv, summary.json and plots.
     Run(run::RunArgs),
     /// Reproduce the papers' experiments: many trajectories under
     /// calibration errors.
@@ -346,11 +346,14 @@ const OUTPUTS: &[&str] = &[
     // run
     "summary.json",
     "log.csv",
+    "features.csv",
     "frames/",
     "error.png",
     "image_error.png",
     "velocities.png",
     "joints.png",
+    "image_plane.png",
+    "animation.gif",
     // render
     "stereo_left.png",
     "stereo_right.png",

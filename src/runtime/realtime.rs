@@ -11,11 +11,12 @@ use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use super::setup::cycle;
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
-    FaultInjector, FrameSink, Loop, Row, RunRecord, RuntimeError, Stage, StopReason, Supervisor,
-    Task, Tick, Timings,
+    FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason,
+    Supervisor, Task, Tick, Timings,
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
+use crate::robot::LinkId;
 use crate::scenario::{Cell, Scenario};
 
 /// Sends `value`, replacing a value the consumer has not taken yet; returns
@@ -109,14 +110,17 @@ fn camera_worker(
 }
 
 /// Perception, law and resolution: one cycle per frame set, the command
-/// handed to physics, latest wins.
+/// handed to physics, latest wins; every row also to `animation_rows`.
+#[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
 fn control_worker(
     captures: Receiver<Delivered>,
     commands: (Sender<Command>, Receiver<Command>),
     task: &mut dyn Task,
     control: &Control,
     convergence: &dyn Convergence,
+    effector: LinkId,
     frame_period_s: f64,
+    animation_rows: RowTap,
 ) -> Result<ControlReport, RuntimeError> {
     let (command_tx, stale_commands) = commands;
     let mut report = ControlReport::default();
@@ -138,10 +142,12 @@ fn control_worker(
         }
         let mut row = Row::new(
             &state,
+            effector,
             Delivery::Delivered,
             convergence.true_error(&state.world_from_link),
         );
         row.fill(&output);
+        animation_rows.send(&row);
         report.rows.push(row);
     }
     Ok(report)
@@ -260,6 +266,7 @@ pub fn run(
     let (capture_tx, capture_rx) = bounded::<Delivered>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
     let started = Instant::now();
+    let animation_rows = frames.rows();
 
     let (camera_result, control_result, physics_report) = thread::scope(|scope| {
         let camera_thread = {
@@ -275,6 +282,7 @@ pub fn run(
             let commands = (command_tx.clone(), command_rx.clone());
             let (task, control, convergence) = (task.as_mut(), &control, convergence.as_ref());
             let frame_period_s = frame_period.as_secs_f64();
+            let effector = cell.effector_link;
             scope.spawn(move || {
                 control_worker(
                     capture_rx,
@@ -282,7 +290,9 @@ pub fn run(
                     task,
                     control,
                     convergence,
+                    effector,
                     frame_period_s,
+                    animation_rows,
                 )
             })
         };
@@ -324,5 +334,6 @@ pub fn run(
         frames_captured: camera.frames_captured(),
         frames_dropped: camera_report.dropped,
         frames_saved: frames.saved(),
+        frames_animated: frames.animated(),
     })
 }

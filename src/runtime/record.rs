@@ -10,17 +10,24 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Sender, TrySendError, bounded};
 use serde::Serialize;
 
+use super::animate::{Animator, RowTap};
 use super::control::ControlOutput;
-use super::task::TrueError;
+use super::task::{ImageFeature, TrueError};
 use super::timing::LatencyStats;
-use super::{ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, StopReason};
+use super::{
+    ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, RuntimeError, StopReason,
+};
+use crate::geometry::Pose;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::physics::InertiaRepair;
-use crate::plot::{LineChart, LineStyle, Series};
+use crate::plot::{
+    ImagePanel, ImagePath, Layout, LegendPlacement, LineChart, LineStyle, Scale, Series, decades,
+    image_trajectories,
+};
 use crate::render::{Frame, RenderError, save_frame_png};
-use crate::robot::RobotWarning;
 use crate::robot::resolve::ResolveStatus;
-use crate::scenario::{Scenario, TaskKind};
+use crate::robot::{LinkId, RobotWarning};
+use crate::scenario::{STEREO_LEFT, STEREO_RIGHT, Scenario, TaskKind, WRIST};
 
 /// One camera cycle of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -48,6 +55,12 @@ pub struct Row {
     pub resolve: String,
     /// The Jacobian's condition number (NaN when no command).
     pub condition_number: f64,
+    /// `world_from_effector`: the effector link's TRUE pose when the frames
+    /// were taken (`malis.effector_link`, the tool flange).
+    pub world_from_effector: Pose,
+    /// The task's image features, measured and desired (empty when the
+    /// cycle perceived nothing).
+    pub features: Vec<ImageFeature>,
     /// Measured joint positions.
     pub q: Vec<f64>,
     /// Measured joint velocities.
@@ -61,8 +74,14 @@ pub struct Row {
 }
 
 impl Row {
-    /// A row for the arm at `state` whose capture had `delivery`.
-    pub fn new(state: &ArmState, delivery: Delivery, true_error: TrueError) -> Self {
+    /// A row for the arm at `state` whose capture had `delivery`, with the
+    /// effector link `effector`.
+    pub fn new(
+        state: &ArmState,
+        effector: LinkId,
+        delivery: Delivery,
+        true_error: TrueError,
+    ) -> Self {
         let dof = state.q.len();
         Self {
             t_s: state.t_s,
@@ -75,6 +94,12 @@ impl Row {
             twist_in_world: [f64::NAN; 6],
             resolve: String::new(),
             condition_number: f64::NAN,
+            world_from_effector: state
+                .world_from_link
+                .get(effector.0)
+                .copied()
+                .unwrap_or_else(Pose::identity),
+            features: Vec::new(),
             q: state.q.iter().copied().collect(),
             q_dot: state.q_dot.iter().copied().collect(),
             command: vec![f64::NAN; dof],
@@ -97,6 +122,7 @@ impl Row {
         self.status = output.status.name();
         self.detail = output.status.detail().replace([',', '\n'], ";");
         self.image_error_px = output.image_error_px;
+        self.features.clone_from(&output.features);
         if let Some(twist) = &output.twist_in_world {
             self.twist_in_world.copy_from_slice(twist.as_slice());
         }
@@ -117,13 +143,15 @@ impl Row {
 /// the name and the frame.
 type FrameSet = (u64, Vec<(String, Frame)>);
 
-/// Where the frames go: PNGs at a stride, encoded on a writer thread.
+/// Where the frames go: PNGs at a stride, encoded on a writer thread, and
+/// `animation.gif` on a writer thread of its own ([`FrameSink::for_run`]).
 pub struct FrameSink {
     stride: u32,
     sender: Option<Sender<FrameSet>>,
     writer: Option<JoinHandle<Result<(), RenderError>>>,
     saved: u64,
     skipped: u64,
+    animation: Option<Animator>,
 }
 
 impl FrameSink {
@@ -135,7 +163,30 @@ impl FrameSink {
             writer: None,
             saved: 0,
             skipped: 0,
+            animation: None,
         }
+    }
+
+    /// What `servocell run` writes into `dir` for `scenario`'s run of
+    /// `law`: the PNGs at `runtime.frame_stride` and `animation.gif` at
+    /// `runtime.animation_stride` (each off when its stride is 0).
+    pub fn for_run(dir: &Path, scenario: &Scenario, law: &str) -> Self {
+        let mut sink = Self::to_dir(dir, scenario.runtime.frame_stride);
+        sink.animation = Animator::to_file(&dir.join("animation.gif"), scenario, law);
+        sink
+    }
+
+    /// The handle the log's rows go to the animation through (every row:
+    /// the tracks are drawn from all of them).
+    pub fn rows(&self) -> RowTap {
+        self.animation
+            .as_ref()
+            .map_or_else(RowTap::default, Animator::tap)
+    }
+
+    /// Frame sets handed to the animation (its frame count once written).
+    pub fn animated(&self) -> u64 {
+        self.animation.as_ref().map_or(0, Animator::sent)
     }
 
     /// Saves every `stride`-th frame set into `dir/frames/<camera>/NNNNNN.png`
@@ -162,6 +213,7 @@ impl FrameSink {
             writer: Some(writer),
             saved: 0,
             skipped: 0,
+            animation: None,
         }
     }
 
@@ -169,6 +221,9 @@ impl FrameSink {
     /// `block`, waits for the writer (lockstep: nothing is lost); without,
     /// a capture the writer has no room for is skipped and counted.
     pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
+        if let Some(animation) = &mut self.animation {
+            animation.offer(camera, capture, block);
+        }
         let Some(sender) = &self.sender else { return };
         if !capture.index.is_multiple_of(u64::from(self.stride)) {
             return;
@@ -199,13 +254,14 @@ impl FrameSink {
         self.saved
     }
 
-    /// Waits for the writer to finish every PNG. The work is over from
-    /// here on: a signal no longer quits the process at once
-    /// ([`crate::cancel::begin_writing_outputs`]).
-    pub fn finish(&mut self) -> Result<(), RenderError> {
+    /// Waits for the writers to finish every PNG and the animation. The
+    /// work is over from here on: a signal no longer quits the process at
+    /// once ([`crate::cancel::begin_writing_outputs`]).
+    pub fn finish(&mut self) -> Result<(), RuntimeError> {
         crate::cancel::begin_writing_outputs();
         self.sender = None;
-        match self.writer.take() {
+        let animated = self.animation.as_mut().map(Animator::finish);
+        let pngs = match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
                 Err(RenderError::Write {
                     path: PathBuf::from("frames"),
@@ -213,7 +269,10 @@ impl FrameSink {
                 })
             }),
             None => Ok(()),
-        }
+        };
+        pngs?;
+        animated.transpose()?;
+        Ok(())
     }
 }
 
@@ -261,6 +320,8 @@ pub struct RunSummary {
     pub frames_dropped: u64,
     /// Frame sets saved as PNG.
     pub frames_saved: u64,
+    /// Frames of `animation.gif` (0: none written).
+    pub frames_animated: u64,
     /// Cycles by status.
     pub cycles: BTreeMap<&'static str, usize>,
     /// Per stage, ms.
@@ -335,6 +396,7 @@ impl RunSummary {
             frames_captured: record.frames_captured,
             frames_dropped: record.frames_dropped,
             frames_saved: record.frames_saved,
+            frames_animated: record.frames_animated,
             cycles,
             latency_ms: record.timings.summary(),
             machine: crate::machine::describe(),
@@ -373,7 +435,7 @@ fn saturated_rows(rows: &[Row]) -> Vec<usize> {
 pub fn log_csv(rows: &[Row]) -> String {
     let dof = rows.first().map_or(0, |row| row.q.len());
     let mut text = String::from(
-        "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number",
+        "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz",
     );
     for prefix in ["q", "qd", "cmd"] {
         for joint in 0..dof {
@@ -397,6 +459,17 @@ pub fn log_csv(rows: &[Row]) -> String {
             let _ = write!(text, ",{value}");
         }
         let _ = write!(text, ",{},{}", row.resolve, row.condition_number);
+        let (position, rotation) = (
+            row.world_from_effector.translation.vector,
+            row.world_from_effector.rotation.quaternion().coords,
+        );
+        // nalgebra stores (x, y, z, w); the log says (w, x, y, z).
+        for value in position
+            .iter()
+            .chain([&rotation[3], &rotation[0], &rotation[1], &rotation[2]])
+        {
+            let _ = write!(text, ",{value}");
+        }
         for value in row.q.iter().chain(&row.q_dot).chain(&row.command) {
             let _ = write!(text, ",{value}");
         }
@@ -405,8 +478,28 @@ pub fn log_csv(rows: &[Row]) -> String {
     text
 }
 
-/// Writes `log.csv`, `summary.json` and the plots into `dir`; returns the
-/// paths written.
+/// `features.csv`: one line per image feature per camera cycle, where it
+/// was measured (u, v) and where the law wants it (u*, v*), pixels; NaN
+/// when not measured (or the desired place not yet known).
+pub fn features_csv(rows: &[Row]) -> String {
+    let mut text = String::from("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n");
+    let nan = nalgebra::Vector2::repeat(f64::NAN);
+    for row in rows {
+        for feature in &row.features {
+            let measured = feature.measured_px.unwrap_or(nan);
+            let desired = feature.desired_px.unwrap_or(nan);
+            let _ = writeln!(
+                text,
+                "{},{},{},{},{},{},{}",
+                row.t_s, feature.camera, feature.name, measured.x, measured.y, desired.x, desired.y
+            );
+        }
+    }
+    text
+}
+
+/// Writes `log.csv`, `features.csv`, `summary.json` and the plots into
+/// `dir`; returns the paths written.
 pub fn write_outputs(
     dir: &Path,
     record: &RunRecord,
@@ -417,6 +510,9 @@ pub fn write_outputs(
     let log = dir.join("log.csv");
     write_atomic(&log, log_csv(&record.rows).as_bytes())?;
     written.push(log);
+    let features = dir.join("features.csv");
+    write_atomic(&features, features_csv(&record.rows).as_bytes())?;
+    written.push(features);
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
     write_atomic(&path, format!("{json}\n").as_bytes())?;
@@ -430,13 +526,37 @@ pub fn write_outputs(
         write_png_atomic(&path, &image)?;
         written.push(path);
     }
+    let panels = image_panels(&record.rows, &camera_sizes(&summary.scenario));
+    if !panels.is_empty() {
+        let path = dir.join("image_plane.png");
+        let title = format!("image-plane trajectories ({})", record.law);
+        let image =
+            image_trajectories(&title, &panels, 560).map_err(|message| OutputError::Encode {
+                path: path.clone(),
+                message,
+            })?;
+        write_png_atomic(&path, &image)?;
+        written.push(path);
+    }
     Ok(written)
 }
 
-/// A chart's owned labels, its series, and its ranges from the data.
+/// Every camera's image size, by name.
+fn camera_sizes(scenario: &Scenario) -> Vec<(String, (u32, u32))> {
+    let stereo = (scenario.stereo.width, scenario.stereo.height);
+    let wrist = (scenario.wrist_camera.width, scenario.wrist_camera.height);
+    vec![
+        (STEREO_LEFT.to_owned(), stereo),
+        (STEREO_RIGHT.to_owned(), stereo),
+        (WRIST.to_owned(), wrist),
+    ]
+}
+
+/// A chart's owned labels and its y scale (its ranges come from the data).
 struct Chart {
     title: String,
     y_label: String,
+    y_scale: Scale,
 }
 
 fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, String> {
@@ -447,18 +567,85 @@ fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, Stri
             .filter(|(x, y)| x.is_finite() && y.is_finite())
     };
     let x_max = finite().map(|p| p.0).fold(0.0f64, f64::max).max(1e-3);
-    let (y_min, y_max) = finite().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    let pad = ((y_max - y_min) * 0.05).max(1e-6);
+    let y_range = match chart.y_scale {
+        Scale::Linear => {
+            let (y_min, y_max) =
+                finite().fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+            let pad = ((y_max - y_min) * 0.05).max(1e-6);
+            (y_min - pad, y_max + pad)
+        }
+        Scale::Log => decades(finite().map(|p| p.1)),
+    };
     let line_chart = LineChart {
         title: &chart.title,
         x_label: "simulated time (s)",
         y_label: &chart.y_label,
         x_range: (0.0, x_max),
-        y_range: (y_min - pad, y_max + pad),
-
+        y_range,
         style: LineStyle::Lines,
     };
-    line_chart.render(series, 900, 480)
+    let layout = Layout {
+        y_scale: chart.y_scale,
+        legend: LegendPlacement::Right,
+    };
+    line_chart.render_with(series, 900, 480, layout)
+}
+
+/// Per camera (in the order the cameras first appear), each feature's
+/// measured path through the run and its last desired pixel; the image
+/// sizes from `sizes`.
+fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel> {
+    let mut panels: Vec<(String, Vec<(String, ImagePath)>)> = Vec::new();
+    for feature in rows.iter().flat_map(|row| &row.features) {
+        let index = match panels
+            .iter()
+            .position(|(camera, _)| *camera == feature.camera)
+        {
+            Some(index) => index,
+            None => {
+                panels.push((feature.camera.clone(), Vec::new()));
+                panels.len() - 1
+            }
+        };
+        let paths = &mut panels[index].1;
+        let path = match paths.iter().position(|(name, _)| *name == feature.name) {
+            Some(index) => &mut paths[index].1,
+            None => {
+                let path = ImagePath {
+                    points: Vec::new(),
+                    desired: None,
+                };
+                paths.push((feature.name.clone(), path));
+                &mut paths.last_mut().expect("just pushed").1
+            }
+        };
+        if let Some(pixel) = feature.measured_px {
+            path.points.push((pixel.x, pixel.y));
+        }
+        if let Some(pixel) = feature.desired_px {
+            path.desired = Some((pixel.x, pixel.y));
+        }
+    }
+    panels
+        .into_iter()
+        .map(|(camera, paths)| {
+            let paths: Vec<ImagePath> = paths.into_iter().map(|(_, path)| path).collect();
+            // A camera of no known size: the extent of its features.
+            let extent = || {
+                let pixels = paths.iter().flat_map(|p| p.points.iter().chain(&p.desired));
+                let (u, v) = pixels.fold((1.0f64, 1.0f64), |(u, v), p| (u.max(p.0), v.max(p.1)));
+                (u.ceil() as u32 + 1, v.ceil() as u32 + 1)
+            };
+            ImagePanel {
+                size_px: sizes
+                    .iter()
+                    .find(|(name, _)| *name == camera)
+                    .map_or_else(extent, |(_, size)| *size),
+                camera,
+                paths,
+            }
+        })
+        .collect()
 }
 
 /// The plots of a run: file name, chart, series (NaN points left out).
@@ -502,7 +689,8 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             "error.png",
             Chart {
                 title: "TRUE error".to_owned(),
-                y_label: "mm, deg".to_owned(),
+                y_label: "mm, deg (log scale)".to_owned(),
+                y_scale: Scale::Log,
             },
             errors,
         ),
@@ -510,7 +698,8 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             "image_error.png",
             Chart {
                 title: "image error the law sees".to_owned(),
-                y_label: "px".to_owned(),
+                y_label: "px (log scale)".to_owned(),
+                y_scale: Scale::Log,
             },
             vec![series("image error (px)", &|row| row.image_error_px)],
         ),
@@ -519,6 +708,7 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             Chart {
                 title: "commanded twist (world frame)".to_owned(),
                 y_label: "mm/s, deg/s".to_owned(),
+                y_scale: Scale::Linear,
             },
             velocities,
         ),
@@ -527,6 +717,7 @@ fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Se
             Chart {
                 title: "measured joint velocities".to_owned(),
                 y_label: "rad/s".to_owned(),
+                y_scale: Scale::Linear,
             },
             joints,
         ),
@@ -548,12 +739,48 @@ mod tests {
         };
         Row::new(
             &state,
+            LinkId(0),
             Delivery::Delivered,
             TrueError {
                 position_m: 0.1,
                 rotation_rad: 0.0,
             },
         )
+    }
+
+    #[test]
+    fn image_panels_follow_each_feature_per_camera_and_keep_the_last_desired_pixel() {
+        let feature =
+            |camera: &str, name: &str, measured: Option<(f64, f64)>, desired: f64| ImageFeature {
+                camera: camera.to_owned(),
+                name: name.to_owned(),
+                measured_px: measured.map(|(u, v)| nalgebra::Vector2::new(u, v)),
+                desired_px: Some(nalgebra::Vector2::new(desired, desired)),
+            };
+        let mut rows = vec![row(0.0, vec![]), row(0.1, vec![]), row(0.2, vec![])];
+        rows[0].features = vec![
+            feature("wrist", "marker0", Some((1.0, 2.0)), 5.0),
+            feature("wrist", "marker1", Some((3.0, 4.0)), 6.0),
+        ];
+        rows[1].features = vec![
+            feature("wrist", "marker0", None, 5.0),
+            feature("wrist", "marker1", Some((3.5, 4.5)), 7.0),
+        ];
+        rows[2].features = vec![feature("stereo_left", "gripper", Some((9.0, 9.0)), 8.0)];
+        let panels = image_panels(&rows, &[("wrist".to_owned(), (320, 240))]);
+        assert_eq!(panels.len(), 2);
+        assert_eq!(
+            (panels[0].camera.as_str(), panels[0].size_px),
+            ("wrist", (320, 240))
+        );
+        assert_eq!(panels[0].paths[0].points, vec![(1.0, 2.0)]);
+        assert_eq!(panels[0].paths[1].points, vec![(3.0, 4.0), (3.5, 4.5)]);
+        assert_eq!(panels[0].paths[1].desired, Some((7.0, 7.0)));
+        assert_eq!(panels[1].camera, "stereo_left");
+        assert_eq!(panels[1].size_px, (10, 10));
+        let csv = features_csv(&rows);
+        assert_eq!(csv.lines().count(), 1 + 5);
+        assert!(csv.contains("\n0.1,wrist,marker0,NaN,NaN,5,5\n"), "{csv}");
     }
 
     #[test]
