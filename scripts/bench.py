@@ -1,0 +1,118 @@
+#!/usr/bin/env python3
+"""Every benchmark of servocell and, where installed, its peers, in one
+run on one machine: `cargo bench` for each bench in benches/ (release
+builds), then the peer scripts in benches/peers/ (MuJoCo, PyBullet) and
+OpenCV's blobs (inside the vision bench). Prints a headline table (the
+median of each figure beside the peer's, measured in this run) and writes
+it with every bench's full output to out/bench/report.md.
+
+    python3 scripts/bench.py [--only physics,render,...] [--out DIR]
+
+The peers are never dependencies: a missing one is reported as skipped
+(`pip install mujoco pybullet numpy opencv-python-headless` to add them).
+The benches take about ten minutes on 2 cores, most of it `stereo_sweep`
+and `closed_loop`.
+"""
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BENCHES = ["physics", "render", "vision", "closed_loop", "stereo_sweep", "hybrid"]
+PEERS = {
+    "mujoco": ["benches/peers/mujoco_step.py"],
+    "pybullet": ["benches/peers/pybullet_step_render.py"],
+}
+
+# (label, section, pattern whose first group is the figure, unit)
+HEADLINES = [
+    ("physics step, 6-DOF arm", "physics", r"servocell_arm \(6-DOF\): step median ([\d.]+) µs", "µs"),
+    ("  MuJoCo, same arm", "mujoco", r"mujoco servocell_arm \(6-DOF\): step median ([\d.]+) us", "µs"),
+    ("  PyBullet, same arm", "pybullet", r"pybullet step: median ([\d.]+) us", "µs"),
+    ("physics step, KUKA iiwa", "physics", r"kuka_iiwa \(7-DOF\): step median ([\d.]+) µs", "µs"),
+    ("  MuJoCo, same arm", "mujoco", r"mujoco kuka_iiwa \(7-DOF\): step median ([\d.]+) us", "µs"),
+    ("render 3 views + read-back", "render", r"render \+ read-back, all 3 views\s+median\s+([\d.]+) ms", "ms"),
+    ("  PyBullet TinyRenderer, 3 views", "pybullet", r"pybullet render 3 views: median ([\d.]+) ms", "ms"),
+    ("marker detection, 640x480", "vision", r"servocell\s+640x480.*?median ([\d.]+) ms", "ms"),
+    ("  OpenCV, same frame", "vision", r"opencv .*?median ([\d.]+) ms", "ms"),
+    ("perception to command, stereo task (median / p99)", "closed_loop",
+     r"(?s)stereo\.toml \(lockstep.*?\| perception_to_command \| ([\d.]+ \| [\d.]+) \|", "ms"),
+    ("perception to command, wrist task (median / p99)", "closed_loop",
+     r"(?s)wrist\.toml \(lockstep.*?\| perception_to_command \| ([\d.]+ \| [\d.]+) \|", "ms"),
+    ("real-time factor, stereo task", "closed_loop", r"stereo\.toml \(lockstep.*?median ([\d.]+)x", "×"),
+    ("real-time factor, wrist task", "closed_loop", r"wrist\.toml \(lockstep.*?median ([\d.]+)x", "×"),
+    ("Kim sweep, trajectories/s", "stereo_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+    ("Malis sweep, trajectories/s", "hybrid", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+]
+
+
+def run(command, timeout_s):
+    started = time.monotonic()
+    try:
+        done = subprocess.run(
+            command, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s, check=False
+        )
+        text = done.stdout + ("" if done.returncode == 0 else f"\n(exit code {done.returncode})\n{done.stderr[-2000:]}")
+    except subprocess.TimeoutExpired:
+        text = f"(timed out after {timeout_s} s)"
+    return text, time.monotonic() - started
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", default=",".join(BENCHES + list(PEERS)), help="comma-separated sections")
+    parser.add_argument("--out", default=os.path.join(ROOT, "out/bench"))
+    args = parser.parse_args()
+    only = [name for name in args.only.split(",") if name]
+    unknown = [name for name in only if name not in BENCHES and name not in PEERS]
+    if unknown:
+        parser.error(f"unknown sections {unknown}: choose from {BENCHES + list(PEERS)}")
+
+    outputs = {}
+    for name in only:
+        if name in BENCHES:
+            command = ["cargo", "bench", "--quiet", "--bench", name]
+        else:
+            command = [sys.executable, *PEERS[name]]
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        outputs[name], seconds = run(command, timeout_s=1800)
+        print(f"bench: {name} took {seconds:.0f} s", file=sys.stderr, flush=True)
+
+    with open("/proc/cpuinfo") as cpuinfo:
+        model = next((line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name")), "?")
+    with open("/proc/loadavg") as loadavg:
+        load = loadavg.read().split()[:3]
+    lines = [
+        "# servocell benchmarks",
+        "",
+        f"machine: {model}, {os.cpu_count()} hardware threads; load average at the end {' '.join(load)}; "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
+        "",
+        "| figure | median |",
+        "|---|---|",
+    ]
+    for label, section, pattern, unit in HEADLINES:
+        if section not in outputs:
+            continue
+        found = re.search(pattern, outputs[section])
+        figure = found.group(1).replace(" | ", " / ") + " " + unit if found else "not measured (see below)"
+        lines.append(f"| {label} | {figure} |")
+    for name, text in outputs.items():
+        lines += ["", f"## {name}", "", "```", text.strip(), "```"]
+    report = "\n".join(lines) + "\n"
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "report.md")
+    with open(path + ".tmp", "w") as file:
+        file.write(report)
+    os.replace(path + ".tmp", path)
+    print(lines[2])
+    print("\n".join(line for line in lines if line.startswith("|")))
+    print(f"wrote {os.path.relpath(path, ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
