@@ -23,9 +23,9 @@ use std::io;
 use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
 
-use crossbeam_channel::{Receiver, Sender, TrySendError, bounded, unbounded};
+use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
 
-use super::record::Row;
+use super::record::{Row, send_on_stride};
 use super::{CameraStage, Capture};
 use crate::animation::{GifWriter, Panel, PanelMarks, compose};
 use crate::output::{OutputError, write_atomic_with};
@@ -107,25 +107,10 @@ impl Animator {
     /// `block`, waiting for room; without, skipped when there is none).
     pub(super) fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
         let Some(shots) = &self.shots else { return };
-        if !capture.index.is_multiple_of(u64::from(self.stride)) {
-            return;
-        }
-        let frames = camera
-            .names()
-            .iter()
-            .cloned()
-            .zip(capture.frames.iter().cloned())
-            .collect();
-        let shot = (capture.state.t_s, frames);
-        let sent = if block {
-            shots.send(shot).is_ok()
-        } else {
-            match shots.try_send(shot) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-            }
-        };
-        self.sent += u64::from(sent);
+        let sent = send_on_stride(shots, self.stride, camera, capture, block, |frames| {
+            (capture.state.t_s, frames)
+        });
+        self.sent += u64::from(sent == Some(true));
     }
 
     /// The handle rows go through.

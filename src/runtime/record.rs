@@ -225,22 +225,10 @@ impl FrameSink {
             animation.offer(camera, capture, block);
         }
         let Some(sender) = &self.sender else { return };
-        if !capture.index.is_multiple_of(u64::from(self.stride)) {
+        let Some(sent) = send_on_stride(sender, self.stride, camera, capture, block, |frames| {
+            (capture.index, frames)
+        }) else {
             return;
-        }
-        let frames = camera
-            .names()
-            .iter()
-            .cloned()
-            .zip(capture.frames.iter().cloned())
-            .collect();
-        let sent = if block {
-            sender.send((capture.index, frames)).is_ok()
-        } else {
-            match sender.try_send((capture.index, frames)) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-            }
         };
         if sent {
             self.saved += 1;
@@ -274,6 +262,38 @@ impl FrameSink {
         animated.transpose()?;
         Ok(())
     }
+}
+
+/// Sends `message` of a capture's frames, named by camera, to a writer
+/// thread when the capture's index is on `stride`: `None` off the stride,
+/// otherwise whether it was sent (with `block`, waiting for room; without,
+/// not sent when the writer has none).
+pub(super) fn send_on_stride<T>(
+    sender: &Sender<T>,
+    stride: u32,
+    camera: &CameraStage,
+    capture: &Capture,
+    block: bool,
+    message: impl FnOnce(Vec<(String, Frame)>) -> T,
+) -> Option<bool> {
+    if !capture.index.is_multiple_of(u64::from(stride)) {
+        return None;
+    }
+    let frames = camera
+        .names()
+        .iter()
+        .cloned()
+        .zip(capture.frames.iter().cloned())
+        .collect();
+    let message = message(frames);
+    Some(if block {
+        sender.send(message).is_ok()
+    } else {
+        match sender.try_send(message) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
+        }
+    })
 }
 
 /// The summary of a run (`summary.json`).
