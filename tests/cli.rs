@@ -373,6 +373,38 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `render` takes the same `--set` overrides as `run`: one changes the
+/// picture, a bad one is the same one-line error naming the key.
+#[test]
+fn render_takes_the_set_overrides_of_run() {
+    let plain = scratch("render-set-plain");
+    assert_succeeded(&servocell(&["render", "--out", plain.to_str().unwrap()]));
+    let magenta = scratch("render-set-magenta");
+    assert_succeeded(&servocell(&[
+        "render",
+        "--set",
+        "table.rgb=[1.0, 0.0, 1.0]",
+        "--out",
+        magenta.to_str().unwrap(),
+    ]));
+    let read = |dir: &PathBuf| std::fs::read(dir.join("stereo_left.png")).unwrap();
+    assert_ne!(read(&plain), read(&magenta), "the override was not applied");
+    let bad = scratch("render-set-bad");
+    rejected(
+        &[
+            "render",
+            "--set",
+            "kim.law=newton",
+            "--out",
+            bad.to_str().unwrap(),
+        ],
+        &["kim.law", "newton"],
+    );
+    assert!(!bad.exists());
+    let _ = std::fs::remove_dir_all(&plain);
+    let _ = std::fs::remove_dir_all(&magenta);
+}
+
 #[test]
 fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
     let out = scratch("hybrid-interrupted");

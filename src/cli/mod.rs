@@ -71,6 +71,10 @@ enum Command {
 struct RenderArgs {
     /// The scenario file (TOML); the built-in default when left out.
     scenario: Option<PathBuf>,
+    /// Override a scenario value, as `run --set` does, e.g. `--set
+    /// arm.joints=[0,0,0,0,0,0]` (dotted keys, TOML values; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    set: Vec<String>,
     /// Output folder.
     #[arg(long, default_value = "out/render")]
     out: PathBuf,
@@ -829,10 +833,8 @@ fn inspect(args: InspectArgs) -> Result<Finish, String> {
 }
 
 fn render(args: RenderArgs) -> Result<Finish, String> {
-    let scenario = match &args.scenario {
-        Some(path) => Scenario::load(path).map_err(|e| e.to_string())?,
-        None => Scenario::default(),
-    };
+    let scenario = Scenario::load_with_overrides(args.scenario.as_deref(), &args.set)
+        .map_err(|e| e.to_string())?;
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
