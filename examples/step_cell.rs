@@ -40,9 +40,18 @@ fn main() -> Result<(), Box<dyn Error>> {
             .position(|n| n == "stereo_right")
             .expect("a right camera"),
     ];
+    // The markers the stereo task names (kim.tool_marker, kim.target_marker).
+    let color = |name: &str| {
+        scenario
+            .markers
+            .iter()
+            .find(|m| m.name == name)
+            .map(|m| m.color.clone())
+            .expect("the task's marker")
+    };
     let mut perception = StereoPerception::new(
-        &scenario.arm.marker_color,
-        &scenario.stereo.target_color,
+        &color(&scenario.kim.tool_marker),
+        &color(&scenario.kim.target_marker),
         stereo,
     )?;
     let period_s = 1.0 / scenario.runtime.camera_hz;

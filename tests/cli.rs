@@ -355,7 +355,7 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     }
     // A bad scenario: one line naming the key, exit code 2, nothing written.
     let bad = out.join("bad.toml");
-    std::fs::write(&bad, "[stereo]\nfocal_px = -1.0\n").unwrap();
+    std::fs::write(&bad, "[kim]\nerror_angle_deg = 100.0\n").unwrap();
     let elsewhere = scratch("render-bad");
     let result = servocell(&[
         "render",
@@ -366,7 +366,7 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.lines().any(|l| l.contains("stereo.focal_px")),
+        stderr.lines().any(|l| l.contains("kim.error_angle_deg")),
         "{stderr}"
     );
     assert!(!elsewhere.exists());

@@ -1268,13 +1268,16 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
         ColorClass::named("green").unwrap(),
     ];
     let mut detector = Detector::new(&classes, DetectorParams::default()).unwrap();
-    let marker = poses.world_from(cell.marker_link) * nalgebra::Point3::origin();
-    for (index, view) in views.stereo.iter().enumerate() {
-        let frame = views.views.frame(*view);
+    let stereo = cell.stereo.as_ref().unwrap();
+    let [tool, target] = stereo
+        .markers
+        .map(|i| cell.markers[i].centre(&poses.world_from_link));
+    for (index, camera_index) in stereo.cameras.iter().enumerate() {
+        let frame = views.views.frame(views.of(*camera_index));
         let image = frame.rgba_view().unwrap();
         let detections = detector.detect(&image);
-        let camera = &cell.stereo.cameras[index];
-        for (class, centre) in [(0, marker), (1, cell.stereo_target)] {
+        let camera = &stereo.rig.cameras[index];
+        for (class, centre) in [(0, tool), (1, target)] {
             let status = detections.marker_status(class);
             let blob = status
                 .measured()
@@ -1302,7 +1305,11 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     let renderer = servocell::render::Renderer::new().unwrap();
     let render_at = |q: &[f64]| {
         let views = common::render_cell(&renderer, &scenario, &cell, q).views;
-        views.stereo.map(|id| views.views.frame(id).to_rgba_image())
+        cell.stereo
+            .as_ref()
+            .unwrap()
+            .cameras
+            .map(|i| views.views.frame(views.of(i)).to_rgba_image())
     };
     let home = render_at(&cell.initial_joints);
     let again = render_at(&cell.initial_joints);
@@ -1317,13 +1324,12 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let poses = common::cell_poses(&cell, &moved_q);
     scene.update(&poses.world_from_link);
-    views
-        .update(&cell, poses.world_from(cell.camera_link))
-        .unwrap();
+    views.update(&cell, &poses.world_from_link).unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();
-    for (camera, (id, expected)) in views.stereo.iter().zip(&moved).enumerate() {
+    let pair = cell.stereo.as_ref().unwrap().cameras;
+    for (camera, (index, expected)) in pair.iter().zip(&moved).enumerate() {
         assert_eq!(
-            views.views.frame(*id).to_rgba_image().as_raw(),
+            views.views.frame(views.of(*index)).to_rgba_image().as_raw(),
             expected.as_raw(),
             "camera {camera}: moving the built cell differs from building it there"
         );
@@ -1343,5 +1349,36 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
             changed > 1000,
             "camera {camera}: only {changed} pixels changed when the arm moved"
         );
+    }
+}
+
+/// A scenario with four fixed cameras (assets/two-pairs.toml) renders one
+/// frame per camera, each its own view of the cell.
+#[test]
+fn a_scenario_with_four_cameras_renders_four_views() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/two-pairs.toml");
+    let scenario = servocell::scenario::Scenario::load(&path).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let common::RenderedCell { views, .. } =
+        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let frames: Vec<_> = cell
+        .cameras
+        .iter()
+        .zip(&views.ids)
+        .map(|(camera, id)| {
+            assert_eq!(views.views.name(*id), camera.name);
+            views.views.frame(*id).to_rgba_image()
+        })
+        .collect();
+    assert_eq!(frames.len(), 4);
+    for i in 0..4 {
+        for j in 0..i {
+            assert_ne!(
+                frames[i].as_raw(),
+                frames[j].as_raw(),
+                "cameras {i} and {j}"
+            );
+        }
     }
 }

@@ -104,6 +104,37 @@ fn the_same_scenario_and_seed_give_identical_logs() {
     assert!(first.frames_dropped > 0, "the drop fault was exercised");
 }
 
+/// Four fixed cameras, two stereo pairs (assets/two-pairs.toml): the
+/// stereo task converges on the pair it names, and on Kim's pair it is the
+/// run of assets/stereo.toml bit for bit (the other cameras are drawn but
+/// not looked at).
+#[test]
+fn the_stereo_task_runs_on_the_pair_it_names_among_four_cameras() {
+    let path = asset("two-pairs.toml");
+    let cell = Scenario::load(&path).unwrap().cell(Some(&path)).unwrap();
+    let names: Vec<&str> = cell.cameras.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["stereo_left", "stereo_right", "high_left", "high_right"]
+    );
+    assert_eq!(cell.stereo.unwrap().cameras, [2, 3]);
+    let (high, summary) = run("two-pairs.toml", &[]);
+    assert!(summary.converged, "the high pair: {summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let (kim, summary) = run(
+        "two-pairs.toml",
+        &["kim.cameras=[\"stereo_left\", \"stereo_right\"]"],
+    );
+    assert!(summary.converged);
+    let (alone, _) = run("stereo.toml", &[]);
+    assert_eq!(kim.rows.len(), alone.rows.len());
+    for (a, b) in kim.rows.iter().zip(&alone.rows) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+    // The two pairs see the marker differently: the image errors differ.
+    assert_ne!(high.rows[0].image_error_px, kim.rows[0].image_error_px);
+}
+
 #[test]
 fn an_occluded_camera_makes_the_loop_hold_then_converge() {
     let (record, summary) = run(
@@ -135,7 +166,7 @@ fn a_target_out_of_view_stops_the_run_with_no_motion() {
     let (record, summary) = run(
         "stereo.toml",
         &[
-            "kim.target_xyz=[2.0, 0.55, 0.5]",
+            "markers.1.xyz=[2.0, 0.55, 0.5]",
             // The start of assets/stereo.toml: the offset is from the target.
             "kim.start_offset_m=[-1.72, -0.04, -0.26]",
             "task.duration_s=5",

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::Point3;
 use servocell::scenario::Scenario;
 
 fn write(name: &str, text: &str) -> PathBuf {
@@ -33,11 +32,12 @@ fn the_default_cell_has_the_marker_in_view_of_both_cameras_near_the_target() {
         .robot
         .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
         .unwrap();
-    let marker = poses.world_from(cell.marker_link) * Point3::origin();
-    assert!((marker - cell.stereo_target).norm() < cell.stereo_start_radius_m);
-    let (width, height) = cell.stereo_size;
-    for camera in &cell.stereo.cameras {
-        for point in [marker, cell.stereo_target] {
+    let stereo = cell.stereo.as_ref().unwrap();
+    let marker = poses.world_from(stereo.tool_point.link) * stereo.tool_point.point_in_link;
+    assert!((marker - stereo.target).norm() < stereo.start_radius_m);
+    let (width, height) = cell.cameras[stereo.cameras[0]].size;
+    for camera in &stereo.rig.cameras {
+        for point in [marker, stereo.target] {
             let pixel = camera.project(&point).expect("in front of the camera");
             assert!(
                 pixel.x > 20.0 && pixel.x < f64::from(width) - 20.0,
@@ -51,17 +51,32 @@ fn the_default_cell_has_the_marker_in_view_of_both_cameras_near_the_target() {
     }
     assert_eq!(cell.object_points.len(), 16);
     // Kim's geometry, scaled: 0.4 m baseline, target 1 m in front.
-    let [c1, c2] = cell.stereo.cameras.map(|c| c.centre());
+    let [c1, c2] = stereo.rig.cameras.map(|c| c.centre());
     assert!(((c2 - c1).norm() - 0.4).abs() < 1e-12);
-    assert!(((cell.stereo_target - nalgebra::center(&c1, &c2)).norm() - 1.0).abs() < 1e-12);
+    assert!(((stereo.target - nalgebra::center(&c1, &c2)).norm() - 1.0).abs() < 1e-12);
+}
+
+/// A one-camera list with these intrinsics (width and height 640x480
+/// unless given).
+fn camera(intrinsics: &str) -> String {
+    let size = if intrinsics.contains("width") {
+        ""
+    } else {
+        "width = 640, height = 480, "
+    };
+    format!("[[cameras]]\nname = \"c\"\nmount = {{}}\nintrinsics = {{ {size}{intrinsics} }}\n")
 }
 
 #[test]
 fn bad_scenarios_name_the_file_the_key_and_the_value() {
-    let cases = [
+    let cases: [(&str, Vec<&str>); _] = [
         (
-            "[stereo]\nfocal_px = -300.0\n",
-            vec!["stereo.focal_px", "-300", "between 1 and 100000 px"],
+            &camera("fx = -300.0, fy = 300.0"),
+            vec![
+                "cameras[0].intrinsics.fx",
+                "-300",
+                "between 1 and 100000 px",
+            ],
         ),
         // Bounds on what an input sizes, and nonsense that used to pass.
         (
@@ -84,8 +99,30 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[task]\nduration_s = 3600.0\n[runtime]\nphysics_hz = 100000.0\n",
             vec!["task.duration_s", "physics steps"],
         ),
-        ("[stereo]\nfocal_px = 1e-300\n", vec!["stereo.focal_px"]),
-        ("[stereo]\nfocal_px = 1e300\n", vec!["stereo.focal_px"]),
+        (
+            &camera("fx = 1e-300, fy = 300.0"),
+            vec!["cameras[0].intrinsics.fx"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 1e300"),
+            vec!["cameras[0].intrinsics.fy"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 300.0, distortion = { model = \"plumb_bob\", k1 = nan }"),
+            vec!["cameras[0].intrinsics.distortion.k1", "NaN"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 300.0, distortion = { model = \"tsai\" }"),
+            vec!["tsai"],
+        ),
+        (
+            &format!(
+                "{}{}",
+                camera("fx = 300.0, fy = 300.0"),
+                camera("fx = 300.0, fy = 300.0")
+            ),
+            vec!["cameras[1].name", "names two of the cameras"],
+        ),
         (
             "[table]\nrgb = [nan, 0.5, 0.5]\n",
             vec!["table.rgb[0]", "NaN"],
@@ -100,8 +137,13 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             vec!["faults.occlusion_start_s", "NaN"],
         ),
         (
-            "[stereo]\ntarget_color = \"red\"\n",
-            vec!["stereo.target_color", "must differ from arm.marker_color"],
+            "[[markers]]\nname = \"a\"\ncolor = \"red\"\nradius_m = 0.01\n\
+             [[markers]]\nname = \"b\"\ncolor = \"red\"\nradius_m = 0.01\n",
+            vec!["markers[1].color", "must differ from markers[0].color"],
+        ),
+        (
+            "[[markers]]\nname = \"a\"\ncolor = \"red\"\nradius_m = -0.01\n",
+            vec!["markers[0].radius_m"],
         ),
         (
             "[task]\nkind = \"wrist\"\n[object]\nmarkers = 2\n[malis]\nreference_point = 0\n",
@@ -115,20 +157,24 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[object]\nsize_m = [nan, 0.1, 0.1]\n",
             vec!["object.size_m[0]"],
         ),
-        ("[stereo]\nfocal_len = 300.0\n", vec!["focal_len"]),
         (
-            "[arm]\nmarker_color = \"mauve\"\n",
-            vec!["arm.marker_color", "mauve", "unknown colour"],
+            "[[cameras]]\nname = \"a\"\nmount = {}\nintrinsics = { focal_len = 300.0 }\n",
+            vec!["focal_len"],
         ),
         (
-            "[wrist_camera]\nwidth = 0\n",
-            vec!["wrist_camera.width", "0"],
+            "[[markers]]\nname = \"a\"\ncolor = \"mauve\"\nradius_m = 0.01\n",
+            vec!["markers[0].color", "mauve", "unknown colour"],
+        ),
+        (
+            &camera("width = 0, fx = 300.0, fy = 300.0"),
+            vec!["cameras[0].intrinsics.width", "0"],
         ),
         ("[object]\nmarkers = 0\n", vec!["object.markers"]),
         ("seed = \"seven\"\n", vec!["seed"]),
         ("[stereo\n", vec!["TOML"]),
     ];
     for (index, (text, expected)) in cases.iter().enumerate() {
+        let text: &str = text;
         let path = write(&format!("bad{index}"), text);
         let message = Scenario::load(&path).unwrap_err().to_string();
         assert!(message.contains(path.to_str().unwrap()), "{message}");
@@ -137,14 +183,44 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         }
         assert_eq!(message.lines().count(), 1, "{message}");
     }
-    // Values only the cell can check: joint count, link names.
+    // Values only the cell can check: joint count, link and camera names,
+    // what the task needs of its cameras and markers.
+    let marker = |parent: &str| {
+        format!(
+            "[[markers]]\nname = \"gripper\"\nparent = \"{parent}\"\ncolor = \"red\"\nradius_m = 0.02\n\
+             [[markers]]\nname = \"target\"\nxyz = [0.0, 0.55, 0.5]\ncolor = \"green\"\nradius_m = 0.01\n"
+        )
+    };
     for (text, fragment) in [
-        ("[arm]\njoints = [0.0, 1.0]\n", "arm.joints"),
-        ("[arm]\nmarker_link = \"nose\"\n", "arm.marker_link"),
-        // A link that exists but carries no marker ball.
-        ("[arm]\nmarker_link = \"tool_flange\"\n", "no sphere visual"),
+        ("[arm]\njoints = [0.0, 1.0]\n".to_owned(), "arm.joints"),
+        (marker("nose"), "markers[0].parent"),
+        (marker("world"), "the tool marker must be on a link"),
+        (
+            "[kim]\ncameras = [\"stereo_left\", \"wrist\"]\n".to_owned(),
+            "kim.cameras[1]",
+        ),
+        (
+            "[kim]\ncameras = [\"stereo_left\", \"left\"]\n".to_owned(),
+            "kim.cameras[1]",
+        ),
+        (
+            "[kim]\ntarget_marker = \"gripper\"\n".to_owned(),
+            "kim.target_marker",
+        ),
+        (
+            "[task]\nkind = \"wrist\"\n[malis]\ncamera = \"stereo_left\"\n".to_owned(),
+            "malis.camera",
+        ),
+        (
+            "[task]\nkind = \"wrist\"\n[arm]\neffector_link = \"flange\"\n".to_owned(),
+            "arm.effector_link",
+        ),
+        (
+            "[faults]\nocclusion_start_s = 1.0\nocclusion_camera = \"top\"\n".to_owned(),
+            "faults.occlusion_camera",
+        ),
     ] {
-        let path = write("cell", text);
+        let path = write("cell", &text);
         let scenario = Scenario::load(&path).unwrap();
         let message = scenario.cell(Some(&path)).unwrap_err().to_string();
         assert!(
@@ -159,4 +235,31 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         missing.contains("/nonexistent/s.toml") && missing.contains("cannot read"),
         "{missing}"
     );
+}
+
+/// What the controller believes is its own typed set: a believed key
+/// replaces the truth's, every other is the truth's; `--set` reaches the
+/// default cameras by index.
+#[test]
+fn a_believed_camera_takes_the_truth_where_it_says_nothing() {
+    let scenario = Scenario::load_with_overrides(
+        None,
+        &[
+            "cameras.1.believed.intrinsics.fx=430.0".to_owned(),
+            "cameras.1.believed.mount={ xyz = [0.21, -0.45, 0.5], forward = [0.0, 1.0, 0.0], down = [0.0, 0.0, -1.0] }".to_owned(),
+        ],
+    )
+    .unwrap();
+    let cell = scenario.cell(None).unwrap();
+    let stereo = cell.stereo.as_ref().unwrap();
+    let [truth, believed] = [stereo.rig.cameras[1], stereo.believed.model().cameras[1]];
+    assert_eq!(truth.intrinsics().fx, 420.0);
+    assert_eq!(believed.intrinsics().fx, 430.0);
+    assert_eq!(believed.intrinsics().fy, truth.intrinsics().fy);
+    assert_eq!(believed.intrinsics().cx, 319.5);
+    assert!((believed.centre().x - 0.21).abs() < 1e-15 && (truth.centre().x - 0.2).abs() < 1e-15);
+    assert_eq!(stereo.believed.model().cameras[0], stereo.rig.cameras[0]);
+    // An index past the list is an error naming it.
+    let error = Scenario::load_with_overrides(None, &["cameras.7.name=x".to_owned()]).unwrap_err();
+    assert!(error.to_string().contains("cameras"), "{error}");
 }

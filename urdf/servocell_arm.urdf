@@ -7,7 +7,6 @@
   <material name="grey"><color rgba="0.62 0.64 0.67 1"/></material>
   <material name="orange"><color rgba="0.95 0.45 0.08 1"/></material>
   <material name="dark"><color rgba="0.15 0.15 0.17 1"/></material>
-  <material name="marker_red"><color rgba="0.9 0.05 0.05 1"/></material>
   <link name="base_link">
     <inertial><origin xyz="0 0 0.05" rpy="0 0 0"/><mass value="3.0"/>
       <inertia ixx="0.008575" ixy="0" ixz="0" iyy="0.008575" iyz="0" izz="0.01215"/></inertial>
@@ -107,7 +106,6 @@
   <link name="gripper_marker">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.05"/>
       <inertia ixx="8e-06" ixy="0" ixz="0" iyy="8e-06" iyz="0" izz="8e-06"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="marker_red"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry></collision>
   </link>
   <joint name="marker_mount" type="fixed">

@@ -287,13 +287,12 @@ impl Inner {
     /// The twist resolved at joints `q` for the point its frame names.
     fn resolve_with(&self, framed: &FramedTwist, q: &[f64]) -> PyResult<JointVelocityCommand> {
         let cell = &self.looped.cell;
-        let tool = match self.looped.scenario.task.kind {
-            TaskKind::Stereo => cell.marker_link,
-            TaskKind::Wrist => cell.effector_link,
-        };
-        let tool_point = ServoPoint {
-            link: tool,
-            point_in_link: Point3::origin(),
+        let tool_point = match &cell.stereo {
+            Some(stereo) => stereo.tool_point,
+            None => ServoPoint {
+                link: cell.effector_link,
+                point_in_link: Point3::origin(),
+            },
         };
         let world_from_link = cell
             .robot
@@ -568,7 +567,13 @@ impl Cell {
         let by_camera = PyDict::new(py);
         if let Some((f, _)) = &o.stereo {
             d.set_item("features", stereo_features(py, f)?)?;
-            for (i, name) in ["stereo_left", "stereo_right"].into_iter().enumerate() {
+            let cell = &inner.looped.cell;
+            let names = cell
+                .stereo
+                .as_ref()
+                .map(|stereo| stereo.cameras.map(|i| cell.cameras[i].name.clone()))
+                .unwrap_or_default();
+            for (i, name) in names.into_iter().enumerate() {
                 let c = PyDict::new(py);
                 c.set_item(
                     "gripper",
@@ -583,7 +588,10 @@ impl Cell {
             d.set_item("by_camera", by_camera)?;
         } else if let Some((f, _)) = &o.wrist {
             let features = point_features(py, f)?;
-            by_camera.set_item("wrist", features.copy()?)?;
+            let cell = &inner.looped.cell;
+            if let Some(wrist) = &cell.wrist {
+                by_camera.set_item(&cell.cameras[wrist.camera].name, features.copy()?)?;
+            }
             d.set_item("features", features)?;
             d.set_item("by_camera", by_camera)?;
         } else {
@@ -647,69 +655,78 @@ impl Cell {
         let world_from_link = looped.physics.link_poses();
         let truth = PyDict::new(py);
         let believed = PyDict::new(py);
-        let names = ["stereo_left", "stereo_right"];
-        let kim = &scenario.kim;
-        let rig = believed_rig(
-            &cell.stereo,
-            &kim.error_type
-                .miscalibrations(kim.error_angle_deg.to_radians()),
-        )
-        .map_err(other)?;
-        for (i, name) in names.into_iter().enumerate() {
-            truth.set_item(
-                name,
-                convert::camera(
-                    py,
-                    &cell.stereo.cameras[i],
-                    "world_from_camera",
-                    Some(cell.stereo_size),
-                )?,
-            )?;
-            believed.set_item(
-                name,
-                convert::camera(
-                    py,
-                    &rig.model().cameras[i],
-                    "world_from_camera",
-                    Some(cell.stereo_size),
-                )?,
-            )?;
+        // Every camera, TRUE and as believed before the task's errors; the
+        // task's own cameras then carry its injected errors.
+        for camera in &cell.cameras {
+            let size = Some(camera.size);
+            let pose = "world_from_camera";
+            let true_camera = camera.truth.pinhole(&world_from_link);
+            truth.set_item(&camera.name, convert::camera(py, &true_camera, pose, size)?)?;
+            let belief = camera.believed.model().pinhole(&world_from_link);
+            believed.set_item(&camera.name, convert::camera(py, &belief, pose, size)?)?;
         }
-        let world_from_effector = world_from_link[cell.effector_link.0];
-        let effector_from_camera =
-            world_from_effector.inverse() * world_from_link[cell.camera_link.0];
-        let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
-        let wrist_true = convert::camera(
-            py,
-            &mounted.with_pose(world_from_effector * effector_from_camera),
-            "world_from_camera",
-            Some(cell.wrist_size),
-        )?;
-        wrist_true.set_item(
-            "effector_from_camera",
-            convert::pose(py, &effector_from_camera),
-        )?;
-        truth.set_item("wrist", wrist_true)?;
-        let m = &scenario.malis;
-        if let Some(axis) = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12) {
-            let miscalibration = HandEyeMiscalibration {
-                fx: m.fx_error,
-                fy: m.fy_error,
-                du_px: m.principal_point_shift_px[0],
-                dv_px: m.principal_point_shift_px[1],
-                rotation: Rotation3::from_axis_angle(&axis, m.hand_eye_rotation_deg.to_radians()),
-                translation_m: Vector3::from(m.hand_eye_translation_m),
-            };
-            if let Ok(b) = miscalibration.believe_mounted(&mounted) {
-                let b = b.model();
-                let in_world = b.with_pose(world_from_effector * b.world_from_camera());
-                let wrist =
-                    convert::camera(py, &in_world, "world_from_camera", Some(cell.wrist_size))?;
-                wrist.set_item(
-                    "effector_from_camera",
-                    convert::pose(py, b.world_from_camera()),
+        if let Some(stereo) = &cell.stereo {
+            let kim = &scenario.kim;
+            let rig = believed_rig(
+                stereo.believed.model(),
+                &kim.error_type
+                    .miscalibrations(kim.error_angle_deg.to_radians()),
+            )
+            .map_err(other)?;
+            for (i, index) in stereo.cameras.into_iter().enumerate() {
+                let camera = &cell.cameras[index];
+                believed.set_item(
+                    &camera.name,
+                    convert::camera(
+                        py,
+                        &rig.model().cameras[i],
+                        "world_from_camera",
+                        Some(camera.size),
+                    )?,
                 )?;
-                believed.set_item("wrist", wrist)?;
+            }
+        }
+        if let Some(wrist) = &cell.wrist {
+            let camera = &cell.cameras[wrist.camera];
+            let world_from_effector = world_from_link[cell.effector_link.0];
+            let effector_from_camera = world_from_effector.inverse()
+                * camera.truth.mount.world_from_camera(&world_from_link);
+            let wrist_true = truth
+                .get_item(&camera.name)?
+                .ok_or_else(|| other("no camera"))?;
+            wrist_true.set_item(
+                "effector_from_camera",
+                convert::pose(py, &effector_from_camera),
+            )?;
+            let belief = camera.believed.model();
+            let mounted = PinholeCamera::new(
+                belief.intrinsics,
+                world_from_effector.inverse() * belief.mount.world_from_camera(&world_from_link),
+            );
+            let m = &scenario.malis;
+            if let Some(axis) = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12) {
+                let miscalibration = HandEyeMiscalibration {
+                    fx: m.fx_error,
+                    fy: m.fy_error,
+                    du_px: m.principal_point_shift_px[0],
+                    dv_px: m.principal_point_shift_px[1],
+                    rotation: Rotation3::from_axis_angle(
+                        &axis,
+                        m.hand_eye_rotation_deg.to_radians(),
+                    ),
+                    translation_m: Vector3::from(m.hand_eye_translation_m),
+                };
+                if let Ok(b) = miscalibration.believe_mounted(&mounted) {
+                    let b = b.model();
+                    let in_world = b.with_pose(world_from_effector * b.world_from_camera());
+                    let wrist =
+                        convert::camera(py, &in_world, "world_from_camera", Some(camera.size))?;
+                    wrist.set_item(
+                        "effector_from_camera",
+                        convert::pose(py, b.world_from_camera()),
+                    )?;
+                    believed.set_item(&camera.name, wrist)?;
+                }
             }
         }
         let d = PyDict::new(py);

@@ -22,7 +22,7 @@ def test_images_are_read_only_views_of_the_frames(cell):
     assert image.base.stride_bytes == image.strides[0] == 2560
     assert image[..., 3].min() == 255  # opaque RGBA
     # A width whose rows are padded: a strided view, still no copy.
-    padded = servocell.Cell(overrides={"stereo.width": 100, "stereo.height": 80, "runtime.frame_stride": 0})
+    padded = servocell.Cell(overrides={"cameras.0.intrinsics.width": 100, "cameras.0.intrinsics.height": 80, "runtime.frame_stride": 0})
     small = padded.images()["stereo_left"]
     assert small.shape == (80, 100, 4) and small.strides == (512, 4, 1) and not small.flags.c_contiguous
 

@@ -6,7 +6,10 @@
 //! `u = fx X/Z + skew Y/Z + cx`, `v = fy Y/Z + cy`.
 
 pub mod calibration;
+mod distortion;
 pub mod stereo;
+
+pub use distortion::Distortion;
 
 use nalgebra::{Matrix2x3, Matrix3, Point3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};

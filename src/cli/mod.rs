@@ -63,7 +63,8 @@ enum Command {
     Inspect(InspectArgs),
     /// Render the cell of a scenario (the built-in default when none is
     /// given) at its initial configuration, from all its cameras, headless:
-    /// one PNG per camera (stereo_left, stereo_right, wrist) in DIR.
+    /// one PNG per camera, named after it (the default scenario's:
+    /// stereo_left, stereo_right, wrist), in DIR.
     Render(RenderArgs),
 }
 
@@ -853,8 +854,8 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     );
     let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link)
         .map_err(|e| e.to_string())?;
-    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link))
-        .map_err(|e| e.to_string())?;
+    let mut views =
+        CellViews::new(&renderer, &cell, &poses.world_from_link).map_err(|e| e.to_string())?;
     renderer
         .render(&scene.scene, &mut views.views)
         .map_err(|e| e.to_string())?;

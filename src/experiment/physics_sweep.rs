@@ -78,7 +78,8 @@ impl PhysicsSweep {
         cell: &Cell,
         renderer: &Arc<Renderer>,
     ) -> Result<Vec<Point3<f64>>, String> {
-        let task = kinematic_task(scenario, cell);
+        let task = kinematic_task(scenario, cell)?;
+        let stereo_cell = cell.stereo()?;
         let world_from_link = |q: &[f64]| {
             cell.robot
                 .forward_kinematics(q, &cell.world_from_base)
@@ -95,13 +96,15 @@ impl PhysicsSweep {
         let class = |name: &str| ColorClass::named(name).map_err(|e| e.to_string());
         let mut detector = Detector::new(
             &[
-                class(&scenario.arm.marker_color)?,
-                class(&scenario.stereo.target_color)?,
+                class(&cell.markers[stereo_cell.markers[0]].color)?,
+                class(&cell.markers[stereo_cell.markers[1]].color)?,
             ],
             DetectorParams::default(),
         )
         .map_err(|e| e.to_string())?;
-        let stereo = camera.views().stereo.map(|view| camera.position(view));
+        let stereo = stereo_cell
+            .cameras
+            .map(|index| camera.position(camera.views().of(index)));
         let mut starts = Vec::with_capacity(self.starts);
         for candidate in task.sample_starts(self.starts * 20, self.seed) {
             if starts.len() == self.starts {
@@ -110,8 +113,11 @@ impl PhysicsSweep {
             let Ok(Ok(q)) = ik::solve(
                 &cell.robot,
                 &cell.world_from_base,
-                cell.marker_link,
-                &IkGoal::Position(candidate),
+                stereo_cell.tool_point.link,
+                &IkGoal::Point {
+                    point_in_link: stereo_cell.tool_point.point_in_link,
+                    target: candidate,
+                },
                 &scenario.arm.joints,
             ) else {
                 continue;
@@ -154,7 +160,7 @@ impl PhysicsSweep {
         cancel: &CancelFlag,
     ) -> Result<Completed<PhysicsRow>, String> {
         let cell = scenario.cell(file).map_err(|e| e.to_string())?;
-        let task = kinematic_task(scenario, &cell);
+        let task = kinematic_task(scenario, &cell)?;
         let starts = self.sample_starts(scenario, &cell, &renderer)?;
         if starts.len() < self.starts {
             return Err(format!(
@@ -168,8 +174,8 @@ impl PhysicsSweep {
             for &miscalibration in &self.types {
                 for &angle_deg in &self.angles_deg {
                     let errors = miscalibration.miscalibrations(angle_deg.to_radians());
-                    let believed =
-                        believed_rig(&cell.stereo, &errors).map_err(|e| e.to_string())?;
+                    let believed = believed_rig(cell.stereo()?.believed.model(), &errors)
+                        .map_err(|e| e.to_string())?;
                     let controller = task.controller(law, believed).map_err(|e| e.to_string())?;
                     for (index, start) in starts.iter().enumerate() {
                         if cancel.is_cancelled() {
@@ -178,7 +184,7 @@ impl PhysicsSweep {
                         }
                         let kinematic =
                             simulate(&task, &controller, &self.plant, &EarlyExit::none(), *start);
-                        let offset = start - cell.stereo_target;
+                        let offset = start - task.target;
                         let mut case = scenario.clone();
                         case.kim.law = law;
                         case.kim.error_type = miscalibration;
@@ -218,13 +224,14 @@ impl PhysicsSweep {
 
 /// The kinematic task of the scenario's cell: its TRUE pair, target, start
 /// ball and tolerance.
-fn kinematic_task(scenario: &Scenario, cell: &Cell) -> StereoSetup {
-    StereoSetup {
-        rig: cell.stereo,
-        target: cell.stereo_target,
-        start_radius_m: cell.stereo_start_radius_m,
+fn kinematic_task(scenario: &Scenario, cell: &Cell) -> Result<StereoSetup, String> {
+    let stereo = cell.stereo()?;
+    Ok(StereoSetup {
+        rig: stereo.rig,
+        target: stereo.target,
+        start_radius_m: stereo.start_radius_m,
         tolerance_m: scenario.task.tolerance_m,
-    }
+    })
 }
 
 /// The kinematic outcome's name.

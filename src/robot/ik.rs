@@ -18,6 +18,14 @@ pub enum IkGoal {
     Position(Point3<f64>),
     /// The link's frame at this pose, `world_from_link`.
     Pose(Pose),
+    /// A point fixed in the link (`point_in_link`) at `target`, world frame
+    /// (orientation free).
+    Point {
+        /// The point, link frame.
+        point_in_link: Point3<f64>,
+        /// Where it should be, world frame.
+        target: Point3<f64>,
+    },
 }
 
 /// Why no configuration was found.
@@ -68,10 +76,13 @@ pub fn solve(
     for _ in 0..500 {
         let poses = model.forward_kinematics(&q, world_from_root)?;
         let world_from_link = poses.world_from(link);
-        let origin = Point3::from(world_from_link.translation.vector);
+        let origin = match goal {
+            IkGoal::Point { point_in_link, .. } => world_from_link * point_in_link,
+            _ => Point3::from(world_from_link.translation.vector),
+        };
         let full = model.jacobian(&poses, link, &origin);
         let (error, jacobian): (DVector<f64>, DMatrix<f64>) = match goal {
-            IkGoal::Position(target) => (
+            IkGoal::Position(target) | IkGoal::Point { target, .. } => (
                 DVector::from_column_slice((target - origin).as_slice()),
                 full.rows(0, 3).into_owned(),
             ),

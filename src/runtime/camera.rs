@@ -1,5 +1,5 @@
 //! The camera stage: the cell's scene posed from the arm state, drawn by
-//! the TRUE cameras (the stereo pair and the wrist camera) and read back
+//! every TRUE camera of the scenario and read back
 //! into frames. The occluding card of the faults is part of the scene.
 
 use std::sync::Arc;
@@ -10,7 +10,7 @@ use super::{ArmState, Capture};
 use crate::geometry::Pose;
 use crate::render::{Frame, InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
 use crate::scenario::scene::{CellScene, CellViews};
-use crate::scenario::{Cell, CellCamera, Scenario};
+use crate::scenario::{Cell, Scenario};
 
 /// Where the card waits when it occludes nothing: under the floor.
 const CARD_PARKED_Z_M: f64 = -10.0;
@@ -19,7 +19,7 @@ const MAX_SPARE_SETS: usize = 4;
 /// How far in front of the lens the card is held, m.
 const CARD_DISTANCE_M: f64 = 0.05;
 
-/// Renders the cell for the three cameras.
+/// Renders the cell for every camera.
 pub struct CameraStage {
     renderer: Arc<Renderer>,
     scene: CellScene,
@@ -47,7 +47,7 @@ impl CameraStage {
         let card = scene
             .scene
             .add(card_mesh, parked(), [0.15, 0.15, 0.16, 1.0]);
-        let views = CellViews::new(&renderer, cell, &world_from_link[cell.camera_link.0])?;
+        let views = CellViews::new(&renderer, cell, world_from_link)?;
         let order: Vec<ViewId> = views.views.ids().collect();
         let names = order
             .iter()
@@ -100,13 +100,11 @@ impl CameraStage {
         &mut self,
         cell: &Cell,
         state: ArmState,
-        occluded: Option<CellCamera>,
+        occluded: Option<&str>,
     ) -> Result<Capture, RenderError> {
         self.scene.update(&state.world_from_link);
-        self.views
-            .update(cell, &state.world_from_link[cell.camera_link.0])?;
-        let card_pose = match occluded.and_then(|camera| self.views.views.find(&camera.to_string()))
-        {
+        self.views.update(cell, &state.world_from_link)?;
+        let card_pose = match occluded.and_then(|camera| self.views.views.find(camera)) {
             Some(view) => {
                 *self.views.views.camera(view).camera.world_from_camera()
                     * Pose::from_parts(
@@ -153,20 +151,21 @@ impl CameraStage {
     }
 
     /// Renders the scene with the arm at `world_from_link` and hands the
-    /// wrist camera's frame to `inspect` (the reference image of the wrist
-    /// task), leaving the stage as it was for the next capture.
-    pub fn render_wrist_at<T>(
+    /// frame of the camera at `camera` (an index into [`Cell::cameras`]) to
+    /// `inspect` (the reference image of the wrist task), leaving the stage
+    /// as it was for the next capture.
+    pub fn render_camera_at<T>(
         &mut self,
         cell: &Cell,
+        camera: usize,
         world_from_link: &[Pose],
         inspect: impl FnOnce(&crate::render::Frame) -> T,
     ) -> Result<T, RenderError> {
         self.scene.update(world_from_link);
-        self.views
-            .update(cell, &world_from_link[cell.camera_link.0])?;
+        self.views.update(cell, world_from_link)?;
         self.renderer
             .render(&self.scene.scene, &mut self.views.views)?;
-        Ok(inspect(self.views.views.frame(self.views.wrist)))
+        Ok(inspect(self.views.views.frame(self.views.of(camera))))
     }
 }
 

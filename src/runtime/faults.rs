@@ -12,7 +12,6 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 use super::Capture;
-use crate::scenario::CellCamera;
 use crate::scenario::FaultConfig;
 
 /// What happened to a captured frame set on its way to perception.
@@ -57,11 +56,11 @@ impl FaultInjector {
     }
 
     /// The camera the card is in front of at time `t_s`, if any.
-    pub fn occluded_camera(&self, t_s: f64) -> Option<CellCamera> {
+    pub fn occluded_camera(&self, t_s: f64) -> Option<&str> {
         self.config
             .occlusion_start_s
             .filter(|&start| t_s >= start && t_s < start + self.config.occlusion_duration_s)
-            .map(|_| self.config.occlusion_camera)
+            .map(|_| self.config.occlusion_camera.as_str())
     }
 
     /// Passes a capture through the faults: perhaps drops it, perhaps holds

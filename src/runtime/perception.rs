@@ -27,12 +27,13 @@ pub struct StereoSeen {
 }
 
 impl StereoSeen {
-    /// Which markers are missing in which camera, when the gripper is.
-    pub fn missing(&self) -> Option<String> {
+    /// Which markers are missing in which of the `cameras` (the pair's
+    /// names), when the gripper is.
+    pub fn missing(&self, cameras: &[String; 2]) -> Option<String> {
         self.gripper.is_none().then(|| {
             format!(
-                "gripper marker: stereo_left {}, stereo_right {}",
-                self.statuses[0][0], self.statuses[1][0]
+                "gripper marker: {} {}, {} {}",
+                cameras[0], self.statuses[0][0], cameras[1], self.statuses[1][0]
             )
         })
     }

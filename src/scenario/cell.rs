@@ -8,20 +8,153 @@ use nalgebra::Point3;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
-use super::{Scenario, ScenarioError, TaskKind, camera_pose_looking_at};
-use crate::camera::Intrinsics;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+use super::{
+    IntrinsicsConfig, MountConfig, Scenario, ScenarioError, TaskKind, WORLD, camera_pose_looking_at,
+};
+use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
-use crate::geometry::Pose;
+use crate::camera::{Distortion, Intrinsics, PinholeCamera};
+use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
 use crate::robot::ik::{self, IkGoal};
+use crate::robot::resolve::ServoPoint;
 use crate::robot::urdf::pose_from_xyz_rpy;
-use crate::robot::{LinkId, MeshSearchPath, RobotModel, Shape, load_urdf, parse_urdf};
+use crate::robot::{LinkId, MeshSearchPath, RobotModel, load_urdf, parse_urdf};
 
 /// The shipped arm, embedded so the default scenario runs from any folder.
 const SHIPPED_ARM_URDF: &str = include_str!("../../urdf/servocell_arm.urdf");
 /// How messages name the shipped arm (it has no file on the user's machine).
 const SHIPPED_ARM_NAME: &str = "<shipped arm urdf/servocell_arm.urdf>";
+/// The shipped arm's end-effector link.
+const SHIPPED_ARM_EFFECTOR: &str = "tool_flange";
 
-/// The workcell a scenario describes, resolved: models, cameras, points.
+/// Where a camera is, resolved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CameraMount {
+    /// Fixed in the world: `world_from_camera`.
+    World(Pose),
+    /// On a link of the arm.
+    Link {
+        /// The link.
+        link: LinkId,
+        /// The camera frame in the link's: `link_from_camera`.
+        link_from_camera: Pose,
+    },
+}
+
+impl CameraMount {
+    /// `world_from_camera` with the arm's links at `world_from_link`.
+    pub fn world_from_camera(&self, world_from_link: &[Pose]) -> Pose {
+        match self {
+            CameraMount::World(pose) => *pose,
+            CameraMount::Link {
+                link,
+                link_from_camera,
+            } => world_from_link[link.0] * link_from_camera,
+        }
+    }
+
+    /// The link it rides on, `None` in the world.
+    pub fn link(&self) -> Option<LinkId> {
+        match self {
+            CameraMount::World(_) => None,
+            CameraMount::Link { link, .. } => Some(*link),
+        }
+    }
+}
+
+/// A camera's parameters: intrinsics, lens and mount.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSetup {
+    /// Pinhole intrinsics, px.
+    pub intrinsics: Intrinsics,
+    /// Lens distortion.
+    pub distortion: Distortion,
+    /// Where it is.
+    pub mount: CameraMount,
+}
+
+impl CameraSetup {
+    /// The pinhole camera at its pose with the links at `world_from_link`.
+    pub fn pinhole(&self, world_from_link: &[Pose]) -> PinholeCamera {
+        PinholeCamera::new(
+            self.intrinsics,
+            self.mount.world_from_camera(world_from_link),
+        )
+    }
+}
+
+/// A camera of the cell: TRUE (what the renderer draws) and BELIEVED
+/// (what the laws are given, before a task's injected errors).
+#[derive(Clone, Debug)]
+pub struct CellCamera {
+    /// Its name.
+    pub name: String,
+    /// Image size, px.
+    pub size: (u32, u32),
+    /// The truth.
+    pub truth: CameraSetup,
+    /// The controller's belief (`believed` keys; the truth where absent).
+    pub believed: Believed<CameraSetup>,
+}
+
+/// A marker of the cell, resolved.
+#[derive(Clone, Debug)]
+pub struct CellMarker {
+    /// Its name.
+    pub name: String,
+    /// The link it is on, `None` in the world.
+    pub link: Option<LinkId>,
+    /// Its centre in the parent's frame.
+    pub centre_in_parent: Point3<f64>,
+    /// Its colour's name.
+    pub color: String,
+    /// Its radius, m.
+    pub radius_m: f64,
+}
+
+impl CellMarker {
+    /// Its centre, world frame, with the links at `world_from_link`.
+    pub fn centre(&self, world_from_link: &[Pose]) -> Point3<f64> {
+        match self.link {
+            Some(link) => world_from_link[link.0] * self.centre_in_parent,
+            None => self.centre_in_parent,
+        }
+    }
+}
+
+/// What the stereo task uses of the cell.
+#[derive(Clone, Debug)]
+pub struct StereoCell {
+    /// Kim's camera 1 and camera 2: indices into [`Cell::cameras`].
+    pub cameras: [usize; 2],
+    /// The TRUE pair.
+    pub rig: StereoRig,
+    /// The pair as believed before the task's injected rotation errors.
+    pub believed: Believed<StereoRig>,
+    /// The tool marker and the target marker: indices into
+    /// [`Cell::markers`].
+    pub markers: [usize; 2],
+    /// The tool marker's centre on its link: the point the law moves.
+    pub tool_point: ServoPoint,
+    /// The target marker's centre, world frame.
+    pub target: Point3<f64>,
+    /// The radius of the ball of start points about the target, m.
+    pub start_radius_m: f64,
+}
+
+/// What the wrist task uses of the cell.
+#[derive(Clone, Copy, Debug)]
+pub struct WristCell {
+    /// The wrist camera: an index into [`Cell::cameras`].
+    pub camera: usize,
+    /// The link it rides on.
+    pub camera_link: LinkId,
+}
+
+/// The workcell a scenario describes, resolved: models, cameras, markers,
+/// points, and what the scenario's task uses of them.
 #[derive(Clone, Debug)]
 pub struct Cell {
     /// The arm.
@@ -34,26 +167,33 @@ pub struct Cell {
     /// The wrist task's goal configuration (the camera at its goal pose),
     /// solved from the initial one; `None` for the stereo task.
     pub goal_joints: Option<Vec<f64>>,
-    /// The wrist task's end-effector link.
+    /// The link whose origin the laws' effector twists move: `arm.effector_link`
+    /// for the wrist task, the tool marker's link for the stereo task.
     pub effector_link: LinkId,
-    /// The link of the gripper marker.
-    pub marker_link: LinkId,
-    /// The link whose frame is the wrist camera's.
-    pub camera_link: LinkId,
-    /// The TRUE fixed stereo pair.
-    pub stereo: StereoRig,
-    /// The stereo images' size, px.
-    pub stereo_size: (u32, u32),
-    /// The stereo target marker's centre, world frame.
-    pub stereo_target: Point3<f64>,
-    /// The radius of the ball of start points about the target, m.
-    pub stereo_start_radius_m: f64,
-    /// The wrist camera's TRUE intrinsics and image size.
-    pub wrist_intrinsics: Intrinsics,
-    /// The wrist image size, px.
-    pub wrist_size: (u32, u32),
+    /// Every camera, in scenario order.
+    pub cameras: Vec<CellCamera>,
+    /// Every marker, in scenario order.
+    pub markers: Vec<CellMarker>,
+    /// The stereo task's pair and markers (`None` for the wrist task).
+    pub stereo: Option<StereoCell>,
+    /// The wrist task's camera (`None` for the stereo task).
+    pub wrist: Option<WristCell>,
     /// The object's marker centres, world frame.
     pub object_points: Vec<Point3<f64>>,
+}
+
+impl Cell {
+    /// The camera named `name`.
+    pub fn camera(&self, name: &str) -> Option<&CellCamera> {
+        self.cameras.iter().find(|camera| camera.name == name)
+    }
+
+    /// The stereo task's part, or an error saying the task is not stereo.
+    pub fn stereo(&self) -> Result<&StereoCell, String> {
+        self.stereo
+            .as_ref()
+            .ok_or_else(|| "the scenario's task is not the stereo task (task.kind)".to_owned())
+    }
 }
 
 /// What a cell is resolved with: the file the scenario came from (or its
@@ -102,25 +242,326 @@ impl Resolving<'_> {
             .map_err(|e| self.invalid(key, format!("\"{name}\""), e.to_string()))
     }
 
-    /// The TRUE stereo pair (Kim's rig, scaled) and the wrist camera's
-    /// TRUE intrinsics.
-    fn cameras(&self) -> Result<(StereoRig, Intrinsics), ScenarioError> {
-        let s = &self.scenario.stereo;
-        let intrinsics = Intrinsics::centred(s.focal_px, s.width, s.height)
-            .map_err(|e| self.invalid("stereo.focal_px", s.focal_px.to_string(), e.to_string()))?;
-        let centre = Point3::from(s.baseline_centre_xyz);
-        let stereo = StereoRig::kim_section_v(centre, 1.0 * s.scale, intrinsics)
-            .map_err(|e| self.invalid("stereo", String::new(), e.to_string()))?;
-        let c = &self.scenario.wrist_camera;
-        let wrist = Intrinsics::new(
-            c.fx,
-            c.fy,
-            c.cx.unwrap_or((f64::from(c.width) - 1.0) / 2.0),
-            c.cy.unwrap_or((f64::from(c.height) - 1.0) / 2.0),
-            c.skew,
+    /// A parent named by `key`: `None` for the world, else the link.
+    fn parent(
+        &self,
+        robot: &RobotModel,
+        key: &str,
+        name: &str,
+    ) -> Result<Option<LinkId>, ScenarioError> {
+        if name == WORLD {
+            Ok(None)
+        } else {
+            self.link(robot, key, name).map(Some)
+        }
+    }
+
+    /// A mount: the parent's frame, then the offset.
+    fn mount(
+        &self,
+        robot: &RobotModel,
+        key: &str,
+        mount: &MountConfig,
+    ) -> Result<CameraMount, ScenarioError> {
+        let parent_from_camera = match (mount.rpy, mount.forward, mount.down) {
+            (None, None, None) => Pose::from_parts(
+                Translation3::from(Vector3::from(mount.xyz)),
+                UnitQuaternion::identity(),
+            ),
+            (Some(rpy), None, None) => pose_from_xyz_rpy(mount.xyz, rpy),
+            (None, Some(forward), Some(down)) => {
+                let rotation =
+                    rotation_looking_along(&Vector3::from(forward), &Vector3::from(down))
+                        .ok_or_else(|| {
+                            self.invalid(
+                                &format!("{key}.forward"),
+                                format!("{forward:?}"),
+                                format!("is parallel to {key}.down = {down:?} or zero"),
+                            )
+                        })?;
+                pose_from_parts(rotation, Point3::from(mount.xyz))
+            }
+            _ => {
+                return Err(self.invalid(
+                    key,
+                    format!("{mount:?}"),
+                    "give the orientation as rpy, or as forward and down, not both".to_owned(),
+                ));
+            }
+        };
+        Ok(
+            match self.parent(robot, &format!("{key}.parent"), &mount.parent)? {
+                None => CameraMount::World(parent_from_camera),
+                Some(link) => CameraMount::Link {
+                    link,
+                    link_from_camera: parent_from_camera,
+                },
+            },
         )
-        .map_err(|e| self.invalid("wrist_camera", String::new(), e.to_string()))?;
-        Ok((stereo, wrist))
+    }
+
+    /// Intrinsics, image size and lens from `config`, each absent key taken
+    /// from `base` (the truth, for a belief); without a base `width`,
+    /// `height`, `fx` and `fy` are required.
+    fn intrinsics(
+        &self,
+        key: &str,
+        config: &IntrinsicsConfig,
+        base: Option<(&Intrinsics, (u32, u32), Distortion)>,
+    ) -> Result<(Intrinsics, (u32, u32), Distortion), ScenarioError> {
+        let required = |name: &str, value: Option<f64>, from_base: Option<f64>| {
+            value.or(from_base).ok_or_else(|| {
+                self.invalid(
+                    &format!("{key}.{name}"),
+                    "absent".to_owned(),
+                    "is required".to_owned(),
+                )
+            })
+        };
+        let width = required(
+            "width",
+            config.width.map(f64::from),
+            base.map(|b| f64::from(b.1.0)),
+        )? as u32;
+        let height = required(
+            "height",
+            config.height.map(f64::from),
+            base.map(|b| f64::from(b.1.1)),
+        )? as u32;
+        if let Some((_, size, _)) = base
+            && size != (width, height)
+        {
+            return Err(self.invalid(
+                &format!("{key}.width"),
+                format!("{width}x{height}"),
+                format!("a belief has the true image size, {}x{}", size.0, size.1),
+            ));
+        }
+        let fx = required("fx", config.fx, base.map(|b| b.0.fx))?;
+        let fy = required("fy", config.fy, base.map(|b| b.0.fy))?;
+        let centre = |size: u32| (f64::from(size) - 1.0) / 2.0;
+        let cx = config
+            .cx
+            .or(base.map(|b| b.0.cx))
+            .unwrap_or_else(|| centre(width));
+        let cy = config
+            .cy
+            .or(base.map(|b| b.0.cy))
+            .unwrap_or_else(|| centre(height));
+        let skew = config.skew.or(base.map(|b| b.0.skew)).unwrap_or(0.0);
+        let intrinsics = Intrinsics::new(fx, fy, cx, cy, skew)
+            .map_err(|e| self.invalid(key, String::new(), e.to_string()))?;
+        let distortion = config.distortion.or(base.map(|b| b.2)).unwrap_or_default();
+        Ok((intrinsics, (width, height), distortion))
+    }
+
+    /// Every camera, TRUE and BELIEVED.
+    fn cameras(&self, robot: &RobotModel) -> Result<Vec<CellCamera>, ScenarioError> {
+        self.scenario
+            .cameras
+            .iter()
+            .enumerate()
+            .map(|(index, camera)| {
+                let key = format!("cameras[{index}]");
+                let (intrinsics, size, distortion) =
+                    self.intrinsics(&format!("{key}.intrinsics"), &camera.intrinsics, None)?;
+                let mount = self.mount(robot, &format!("{key}.mount"), &camera.mount)?;
+                let lenses = [
+                    ("intrinsics", camera.intrinsics.distortion),
+                    ("believed.intrinsics", camera.believed.intrinsics.distortion),
+                ];
+                if let Some((at, Some(lens))) = lenses
+                    .into_iter()
+                    .find(|(_, lens)| lens.is_some_and(|lens| !lens.is_none()))
+                {
+                    return Err(self.invalid(
+                        &format!("{key}.{at}.distortion"),
+                        format!("{lens:?}"),
+                        "lens distortion is not rendered yet: only the pinhole (none)".to_owned(),
+                    ));
+                }
+                let truth = CameraSetup {
+                    intrinsics,
+                    distortion,
+                    mount,
+                };
+                let believed = &camera.believed;
+                let (intrinsics, _, distortion) = self.intrinsics(
+                    &format!("{key}.believed.intrinsics"),
+                    &believed.intrinsics,
+                    Some((&intrinsics, size, distortion)),
+                )?;
+                let believed_mount = match &believed.mount {
+                    None => mount,
+                    Some(config) => {
+                        let believed_key = format!("{key}.believed.mount");
+                        let believed_mount = self.mount(robot, &believed_key, config)?;
+                        if believed_mount.link() != mount.link() {
+                            return Err(self.invalid(
+                                &format!("{believed_key}.parent"),
+                                format!("\"{}\"", config.parent),
+                                format!("must be the true parent, \"{}\"", camera.mount.parent),
+                            ));
+                        }
+                        believed_mount
+                    }
+                };
+                Ok(CellCamera {
+                    name: camera.name.clone(),
+                    size,
+                    truth,
+                    believed: Believed::given(CameraSetup {
+                        intrinsics,
+                        distortion,
+                        mount: believed_mount,
+                    }),
+                })
+            })
+            .collect()
+    }
+
+    /// Every marker.
+    fn markers(&self, robot: &RobotModel) -> Result<Vec<CellMarker>, ScenarioError> {
+        self.scenario
+            .markers
+            .iter()
+            .enumerate()
+            .map(|(index, marker)| {
+                Ok(CellMarker {
+                    name: marker.name.clone(),
+                    link: self.parent(
+                        robot,
+                        &format!("markers[{index}].parent"),
+                        &marker.parent,
+                    )?,
+                    centre_in_parent: Point3::from(marker.xyz),
+                    color: marker.color.clone(),
+                    radius_m: marker.radius_m,
+                })
+            })
+            .collect()
+    }
+
+    /// The index of the camera or marker `name` in `names`, named by `key`.
+    fn named<'n>(
+        &self,
+        key: &str,
+        name: &str,
+        mut names: impl Iterator<Item = &'n str>,
+    ) -> Result<usize, ScenarioError> {
+        names.position(|n| n == name).ok_or_else(|| {
+            self.invalid(
+                key,
+                format!("\"{name}\""),
+                "names none of the scenario's".to_owned(),
+            )
+        })
+    }
+
+    /// The stereo task's part: its pair (fixed in the world) and markers
+    /// (the tool on the arm, the target in the world).
+    fn stereo(
+        &self,
+        cameras: &[CellCamera],
+        markers: &[CellMarker],
+    ) -> Result<StereoCell, ScenarioError> {
+        let kim = &self.scenario.kim;
+        let mut pair = [0; 2];
+        let mut truth = Vec::new();
+        let mut believed = Vec::new();
+        for (i, name) in kim.cameras.iter().enumerate() {
+            let key = format!("kim.cameras[{i}]");
+            let index = self.named(&key, name, cameras.iter().map(|c| c.name.as_str()))?;
+            let camera = &cameras[index];
+            let (CameraMount::World(pose), CameraMount::World(believed_pose)) =
+                (camera.truth.mount, camera.believed.mount)
+            else {
+                return Err(self.invalid(
+                    &key,
+                    format!("\"{name}\""),
+                    "the stereo task's cameras are fixed in the world (mount.parent = \"world\")"
+                        .to_owned(),
+                ));
+            };
+            pair[i] = index;
+            truth.push(PinholeCamera::new(camera.truth.intrinsics, pose));
+            believed.push(PinholeCamera::new(
+                camera.believed.intrinsics,
+                believed_pose,
+            ));
+        }
+        if pair[0] == pair[1] {
+            return Err(self.invalid(
+                "kim.cameras",
+                format!("{:?}", kim.cameras),
+                "must be two different cameras".to_owned(),
+            ));
+        }
+        let names = || markers.iter().map(|m| m.name.as_str());
+        let tool = self.named("kim.tool_marker", &kim.tool_marker, names())?;
+        let target = self.named("kim.target_marker", &kim.target_marker, names())?;
+        let Some(tool_link) = markers[tool].link else {
+            return Err(self.invalid(
+                "kim.tool_marker",
+                format!("\"{}\"", kim.tool_marker),
+                "the tool marker must be on a link of the arm".to_owned(),
+            ));
+        };
+        if markers[target].link.is_some() {
+            return Err(self.invalid(
+                "kim.target_marker",
+                format!("\"{}\"", kim.target_marker),
+                "the target marker must be fixed in the world (parent = \"world\")".to_owned(),
+            ));
+        }
+        Ok(StereoCell {
+            cameras: pair,
+            rig: StereoRig {
+                cameras: [truth[0], truth[1]],
+            },
+            believed: Believed::given(StereoRig {
+                cameras: [believed[0], believed[1]],
+            }),
+            markers: [tool, target],
+            tool_point: ServoPoint {
+                link: tool_link,
+                point_in_link: markers[tool].centre_in_parent,
+            },
+            target: markers[target].centre_in_parent,
+            start_radius_m: kim.start_radius_m,
+        })
+    }
+
+    /// The wrist task's camera: on a link of the arm.
+    fn wrist(&self, cameras: &[CellCamera]) -> Result<WristCell, ScenarioError> {
+        let name = &self.scenario.malis.camera;
+        let camera = self.named(
+            "malis.camera",
+            name,
+            cameras.iter().map(|c| c.name.as_str()),
+        )?;
+        let camera_link = cameras[camera].truth.mount.link().ok_or_else(|| {
+            self.invalid(
+                "malis.camera",
+                format!("\"{name}\""),
+                "the wrist task's camera rides on a link of the arm (mount.parent)".to_owned(),
+            )
+        })?;
+        Ok(WristCell {
+            camera,
+            camera_link,
+        })
+    }
+
+    /// The arm's end-effector link (`arm.effector_link`, or the shipped
+    /// arm's `tool_flange`, or the last link of the URDF's longest chain).
+    fn effector_link(&self, robot: &RobotModel) -> Result<LinkId, ScenarioError> {
+        let arm = &self.scenario.arm;
+        match (&arm.effector_link, &arm.urdf) {
+            (Some(name), _) => self.link(robot, "arm.effector_link", name),
+            (None, None) => self.link(robot, "arm.effector_link", SHIPPED_ARM_EFFECTOR),
+            (None, Some(_)) => Ok(robot.deepest_link()),
+        }
     }
 
     /// The joints that put `link` at `goal`, solved from `seed`; an error
@@ -168,63 +609,76 @@ impl Resolving<'_> {
     fn start_and_goal(
         &self,
         arm: (&RobotModel, &Pose),
-        links: (LinkId, LinkId),
-        stereo_target: Point3<f64>,
+        cameras: &[CellCamera],
+        task: (Option<&StereoCell>, Option<&WristCell>),
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), ScenarioError> {
         let scenario = self.scenario;
-        let (marker_link, camera_link) = links;
-        match scenario.task.kind {
-            TaskKind::Stereo => match scenario.kim.start_offset_m {
+        if let Some(stereo) = task.0 {
+            return match scenario.kim.start_offset_m {
                 Some(offset) => {
-                    let start = stereo_target + nalgebra::Vector3::from(offset);
+                    let start = stereo.target + Vector3::from(offset);
                     let q = self.reach(
                         arm,
                         "kim.start_offset_m",
-                        marker_link,
-                        IkGoal::Position(start),
+                        stereo.tool_point.link,
+                        IkGoal::Point {
+                            point_in_link: stereo.tool_point.point_in_link,
+                            target: start,
+                        },
                         &scenario.arm.joints,
                     )?;
                     Ok((q, None))
                 }
                 None => Ok((scenario.arm.joints.clone(), None)),
-            },
-            TaskKind::Wrist => {
-                let m = &scenario.malis;
-                let start = self.camera_pose(
-                    "malis.start_camera_xyz",
-                    m.start_camera_xyz,
-                    m.start_look_at_xyz,
-                    m.start_roll_deg,
-                )?;
-                let goal = self.camera_pose(
-                    "malis.goal_camera_xyz",
-                    m.goal_camera_xyz,
-                    m.goal_look_at_xyz,
-                    m.goal_roll_deg,
-                )?;
-                let q_start = self.reach(
-                    arm,
-                    "malis.start_camera_xyz",
-                    camera_link,
-                    IkGoal::Pose(start),
-                    &scenario.arm.joints,
-                )?;
-                let q_goal = self.reach(
-                    arm,
-                    "malis.goal_camera_xyz",
-                    camera_link,
-                    IkGoal::Pose(goal),
-                    &q_start,
-                )?;
-                Ok((q_start, Some(q_goal)))
-            }
+            };
         }
+        let Some(wrist) = task.1 else {
+            return Ok((scenario.arm.joints.clone(), None));
+        };
+        let CameraMount::Link {
+            link,
+            link_from_camera,
+        } = cameras[wrist.camera].truth.mount
+        else {
+            unreachable!("the wrist camera rides on a link (WristCell)")
+        };
+        let camera_from_link = link_from_camera.inverse();
+        let m = &scenario.malis;
+        let start = self.camera_pose(
+            "malis.start_camera_xyz",
+            m.start_camera_xyz,
+            m.start_look_at_xyz,
+            m.start_roll_deg,
+        )?;
+        let goal = self.camera_pose(
+            "malis.goal_camera_xyz",
+            m.goal_camera_xyz,
+            m.goal_look_at_xyz,
+            m.goal_roll_deg,
+        )?;
+        let q_start = self.reach(
+            arm,
+            "malis.start_camera_xyz",
+            link,
+            IkGoal::Pose(start * camera_from_link),
+            &scenario.arm.joints,
+        )?;
+        let q_goal = self.reach(
+            arm,
+            "malis.goal_camera_xyz",
+            link,
+            IkGoal::Pose(goal * camera_from_link),
+            &q_start,
+        )?;
+        Ok((q_start, Some(q_goal)))
     }
 }
 
 impl Scenario {
     /// Resolves the scenario into the cell it describes; `file` is where it
     /// came from (relative paths start there), `None` for the built-in one.
+    /// Only the task's own cameras, markers and links are required to be
+    /// what the task needs (a stereo run needs no effector link).
     pub fn cell(&self, file: Option<&Path>) -> Result<Cell, ScenarioError> {
         let resolving = Resolving {
             scenario: self,
@@ -239,36 +693,29 @@ impl Scenario {
                 format!("the arm has {} movable joints", robot.dof()),
             ));
         }
-        let marker_link = resolving.link(&robot, "arm.marker_link", &self.arm.marker_link)?;
-        // The gripper marker is the URDF's ball on that link: without one
-        // the stereo task would look for a marker that is not there.
-        let carries_ball = robot
-            .link(marker_link)
-            .visuals
-            .iter()
-            .any(|visual| matches!(visual.shape, Shape::Sphere { .. }));
-        if self.task.kind == TaskKind::Stereo && !carries_ball {
-            return Err(resolving.invalid(
-                "arm.marker_link",
-                format!("\"{}\"", self.arm.marker_link),
-                "the link carries no sphere visual to serve as the gripper marker".to_owned(),
-            ));
+        let cameras = resolving.cameras(&robot)?;
+        let markers = resolving.markers(&robot)?;
+        if self.faults.occlusion_start_s.is_some() {
+            resolving.named(
+                "faults.occlusion_camera",
+                &self.faults.occlusion_camera,
+                cameras.iter().map(|c| c.name.as_str()),
+            )?;
         }
-        let camera_link = resolving.link(&robot, "arm.camera_link", &self.arm.camera_link)?;
-        let effector_link =
-            resolving.link(&robot, "malis.effector_link", &self.malis.effector_link)?;
-        let (stereo, wrist_intrinsics) = resolving.cameras()?;
+        let (stereo, wrist) = match self.task.kind {
+            TaskKind::Stereo => (Some(resolving.stereo(&cameras, &markers)?), None),
+            TaskKind::Wrist => (None, Some(resolving.wrist(&cameras)?)),
+        };
+        let effector_link = match &stereo {
+            Some(stereo) => stereo.tool_point.link,
+            None => resolving.effector_link(&robot)?,
+        };
         let object_points = self.object_points(&resolving.shown)?;
         let world_from_base = pose_from_xyz_rpy(self.arm.base_xyz, self.arm.base_rpy);
-        let s = &self.stereo;
-        let stereo_target = self.kim.target_xyz.map_or_else(
-            || StereoRig::kim_target(Point3::from(s.baseline_centre_xyz), 2.5 * s.scale),
-            Point3::from,
-        );
         let (initial_joints, goal_joints) = resolving.start_and_goal(
             (&robot, &world_from_base),
-            (marker_link, camera_link),
-            stereo_target,
+            &cameras,
+            (stereo.as_ref(), wrist.as_ref()),
         )?;
         Ok(Cell {
             robot,
@@ -276,14 +723,10 @@ impl Scenario {
             initial_joints,
             goal_joints,
             effector_link,
-            marker_link,
-            camera_link,
+            cameras,
+            markers,
             stereo,
-            stereo_size: (s.width, s.height),
-            stereo_target,
-            stereo_start_radius_m: 1.0 * s.scale,
-            wrist_intrinsics,
-            wrist_size: (self.wrist_camera.width, self.wrist_camera.height),
+            wrist,
             object_points,
         })
     }

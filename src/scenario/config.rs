@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{CellCamera, Mode};
+use super::Mode;
+use crate::camera::Distortion;
 use crate::camera::calibration::MiscalibrationType;
 use crate::servo::EyeInHandLaw;
 use crate::servo::classic::IbvsDepth;
@@ -78,9 +79,16 @@ pub struct KimConfig {
     pub error_type: MiscalibrationType,
     /// The angle of both rotations, deg (0: the believed pair is exact).
     pub error_angle_deg: f64,
-    /// The target marker's centre, world frame, m (Kim's target: midway
-    /// between the cameras, 2.5 m × scale in front, when absent).
-    pub target_xyz: Option<[f64; 3]>,
+    /// The stereo pair the task uses: Kim's camera 1 and camera 2, by
+    /// name (both fixed in the world).
+    pub cameras: [String; 2],
+    /// The marker on the arm the task moves (the tool point), by name.
+    pub tool_marker: String,
+    /// The marker in the world it moves onto (the target), by name.
+    pub target_marker: String,
+    /// The radius of the ball about the target that `sweep stereo --mode
+    /// physics` draws its start points from, m (Kim's 1 m, scaled).
+    pub start_radius_m: f64,
     /// Where the gripper marker starts, relative to the target, world
     /// frame, m: the initial joints are solved for it from `arm.joints`.
     /// `arm.joints` as given when absent.
@@ -119,8 +127,8 @@ pub struct MalisConfig {
     pub ibvs_depth: IbvsDepth,
     /// The object marker whose image and depth define e_ν (0-based).
     pub reference_point: usize,
-    /// The end-effector link: the twist the law outputs is this link's.
-    pub effector_link: String,
+    /// The camera the task uses, by name (mounted on a link of the arm).
+    pub camera: String,
     /// The goal: the wrist camera's centre, world frame, m, ...
     pub goal_camera_xyz: [f64; 3],
     /// ... the point it looks at, world frame, m, ...
@@ -185,8 +193,8 @@ pub struct FaultConfig {
     pub occlusion_start_s: Option<f64>,
     /// ... for this long, s.
     pub occlusion_duration_s: f64,
-    /// ... in front of this camera (`stereo_left`, `stereo_right`, `wrist`).
-    pub occlusion_camera: CellCamera,
+    /// ... in front of this camera, by name.
+    pub occlusion_camera: String,
 }
 
 /// The arm and where it stands.
@@ -201,57 +209,122 @@ pub struct ArmConfig {
     pub base_rpy: [f64; 3],
     /// The initial joint values, configuration order.
     pub joints: Vec<f64>,
-    /// The link carrying the gripper marker.
-    pub marker_link: String,
-    /// The marker's colour (a named colour, see [`marker_rgb`](super::marker_rgb)).
-    pub marker_color: String,
-    /// The marker's radius, m (for rendering; the URDF's ball is drawn).
-    pub marker_radius_m: f64,
-    /// The link whose frame is the wrist camera's (x right, y down, z
-    /// forward).
-    pub camera_link: String,
+    /// The end-effector link: the link whose twist the eye-in-hand laws
+    /// command and whose frame the hand-eye errors are given in. Only the
+    /// tasks that need it resolve it (the wrist task); when absent, the
+    /// shipped arm's `tool_flange`, or the last link of the longest chain of
+    /// a URDF of one's own.
+    pub effector_link: Option<String>,
 }
 
-/// Kim's stereo pair, scaled.
+/// Where a camera or a marker is attached: fixed in the world, or on a link
+/// of the arm with an offset in the link's frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct StereoConfig {
-    /// The scale applied to Kim's geometry (1 m baseline, 2.5 m to the
-    /// target, 1 m start radius).
-    pub scale: f64,
-    /// The midpoint of the baseline, world frame, m. The cameras lie along
-    /// world x and look along world +y, image-down along world −z.
-    pub baseline_centre_xyz: [f64; 3],
-    /// The focal length of both cameras, px.
-    pub focal_px: f64,
-    /// Image width, px.
-    pub width: u32,
-    /// Image height, px.
-    pub height: u32,
-    /// The target marker's colour.
-    pub target_color: String,
-    /// The target marker's radius, m.
-    pub target_radius_m: f64,
+pub struct MountConfig {
+    /// `world`, or the name of a link of the arm.
+    pub parent: String,
+    /// The position in the parent's frame, m.
+    pub xyz: [f64; 3],
+    /// The orientation in the parent's frame (URDF roll, pitch, yaw of the
+    /// camera frame: x right, y down, z forward), rad. Leave out with
+    /// `forward` and `down`; identity when all three are absent.
+    pub rpy: Option<[f64; 3]>,
+    /// The optical axis in the parent's frame (with `down`, instead of `rpy`).
+    pub forward: Option<[f64; 3]>,
+    /// Image-down in the parent's frame, made orthogonal to `forward`.
+    pub down: Option<[f64; 3]>,
 }
 
-/// A camera's image and intrinsics.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A camera's image size and intrinsics; every key optional, so that the
+/// same table gives the TRUE camera (where `width`, `height`, `fx` and `fy`
+/// are required) and the BELIEVED one (where an absent key is the truth's).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct CameraConfig {
+pub struct IntrinsicsConfig {
     /// Image width, px.
-    pub width: u32,
+    pub width: Option<u32>,
     /// Image height, px.
-    pub height: u32,
+    pub height: Option<u32>,
     /// Focal length along u, px.
-    pub fx: f64,
+    pub fx: Option<f64>,
     /// Focal length along v, px.
-    pub fy: f64,
-    /// Principal point u, px (the image centre when absent).
+    pub fy: Option<f64>,
+    /// Principal point u, px (the image centre, (width − 1)/2, when absent).
     pub cx: Option<f64>,
     /// Principal point v, px (the image centre when absent).
     pub cy: Option<f64>,
-    /// Skew, px.
-    pub skew: f64,
+    /// Skew, px (0 when absent).
+    pub skew: Option<f64>,
+    /// Lens distortion: `{ model = "plumb_bob", k1, k2, p1, p2, k3 }` or
+    /// `{ model = "fisheye", k1, k2, k3, k4 }` (none when absent).
+    pub distortion: Option<Distortion>,
+}
+
+/// What the controller believes about a camera, where it differs from the
+/// truth: any intrinsic, and the mount. The task's injected errors
+/// (`kim.error_*`, `malis.*_error`) are applied on top of this.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BelievedConfig {
+    /// The believed intrinsics; an absent key is the truth's.
+    pub intrinsics: IntrinsicsConfig,
+    /// The believed mount (same parent as the truth's); the truth's when
+    /// absent.
+    pub mount: Option<MountConfig>,
+}
+
+/// One camera of the cell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Its name: frame folders, PNG files and tasks name it so.
+    pub name: String,
+    /// The TRUE intrinsics.
+    pub intrinsics: IntrinsicsConfig,
+    /// Where it is: in the world, or on a link.
+    pub mount: MountConfig,
+    /// What the controller believes, where it differs from the truth.
+    #[serde(default)]
+    pub believed: BelievedConfig,
+}
+
+/// A marker: a coloured ball on a link or in the world, drawn by the
+/// renderer, found by the detector by its colour.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerConfig {
+    /// Its name: tasks name their markers so.
+    pub name: String,
+    /// `world`, or the link of the arm it is attached to.
+    #[serde(default = "world")]
+    pub parent: String,
+    /// Its centre in the parent's frame, m.
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// A named colour (see [`marker_rgb`](super::marker_rgb)).
+    pub color: String,
+    /// Its radius, m.
+    pub radius_m: f64,
+}
+
+/// The parent that is no link: the world.
+pub const WORLD: &str = "world";
+
+fn world() -> String {
+    WORLD.to_owned()
+}
+
+impl Default for MountConfig {
+    fn default() -> Self {
+        Self {
+            parent: world(),
+            xyz: [0.0; 3],
+            rpy: None,
+            forward: None,
+            down: None,
+        }
+    }
 }
 
 /// The object of the wrist task: markers at random points of a box.
@@ -305,7 +378,10 @@ impl Default for KimConfig {
             gain_scale: 1.0,
             error_type: MiscalibrationType::OUTWARD,
             error_angle_deg: 11.0,
-            target_xyz: None,
+            cameras: ["stereo_left".to_owned(), "stereo_right".to_owned()],
+            tool_marker: "gripper".to_owned(),
+            target_marker: "target".to_owned(),
+            start_radius_m: 0.4,
             start_offset_m: Some([0.28, -0.04, -0.26]),
         }
     }
@@ -324,7 +400,7 @@ impl Default for MalisConfig {
             classic_gain: 1.0,
             ibvs_depth: IbvsDepth::Desired,
             reference_point: 8,
-            effector_link: "tool_flange".to_owned(),
+            camera: "wrist".to_owned(),
             goal_camera_xyz: [0.5, 1.05, 0.45],
             goal_look_at_xyz: [0.5, 1.05, 0.08],
             goal_roll_deg: 0.0,
@@ -363,7 +439,7 @@ impl Default for FaultConfig {
             pixel_noise_std: 0.0,
             occlusion_start_s: None,
             occlusion_duration_s: 0.0,
-            occlusion_camera: CellCamera::StereoLeft,
+            occlusion_camera: "stereo_left".to_owned(),
         }
     }
 }
@@ -375,38 +451,7 @@ impl Default for ArmConfig {
             base_xyz: [0.0, 1.05, 0.0],
             base_rpy: [0.0; 3],
             joints: vec![-1.44, 0.0, 1.53, 0.0, 1.05, 0.0],
-            marker_link: "gripper_marker".to_owned(),
-            marker_color: "red".to_owned(),
-            marker_radius_m: 0.02,
-            camera_link: "camera_mount".to_owned(),
-        }
-    }
-}
-
-impl Default for StereoConfig {
-    fn default() -> Self {
-        Self {
-            scale: 0.4,
-            baseline_centre_xyz: [0.0, -0.45, 0.5],
-            focal_px: 420.0,
-            width: 640,
-            height: 480,
-            target_color: "green".to_owned(),
-            target_radius_m: 0.01,
-        }
-    }
-}
-
-impl Default for CameraConfig {
-    fn default() -> Self {
-        Self {
-            width: 640,
-            height: 480,
-            fx: 500.0,
-            fy: 500.0,
-            cx: None,
-            cy: None,
-            skew: 0.0,
+            effector_link: None,
         }
     }
 }

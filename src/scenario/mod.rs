@@ -14,13 +14,16 @@
 
 mod cell;
 mod config;
+pub mod presets;
 pub mod scene;
 mod validate;
 
 pub use cell::Cell;
+pub use cell::{CameraMount, CameraSetup, CellCamera, CellMarker, StereoCell, WristCell};
 pub use config::{
-    ArmConfig, CameraConfig, FaultConfig, KimConfig, MalisConfig, ObjectConfig, PhysicsConfig,
-    RuntimeConfig, StereoConfig, TableConfig, TaskConfig, TaskKind,
+    ArmConfig, BelievedConfig, CameraConfig, FaultConfig, IntrinsicsConfig, KimConfig, MalisConfig,
+    MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig, TableConfig, TaskConfig,
+    TaskKind, WORLD,
 };
 
 pub use validate::{
@@ -36,27 +39,13 @@ use thiserror::Error;
 use crate::geometry::Pose;
 use crate::robot::RobotError;
 
-/// The left camera of the stereo pair (Kim's camera 1), as frame folders
-/// and PNG files name it.
+/// The default scenario's left camera of the stereo pair (Kim's camera
+/// 1), as frame folders and PNG files name it.
 pub const STEREO_LEFT: &str = "stereo_left";
-/// The right camera of the stereo pair (Kim's camera 2).
+/// The default scenario's right camera (Kim's camera 2).
 pub const STEREO_RIGHT: &str = "stereo_right";
-/// The wrist camera.
+/// The default scenario's wrist camera.
 pub const WRIST: &str = "wrist";
-
-/// One of the cell's cameras, as frame folders name it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CellCamera {
-    /// The left camera of the stereo pair ([`STEREO_LEFT`]).
-    StereoLeft,
-    /// The right camera ([`STEREO_RIGHT`]).
-    StereoRight,
-    /// The wrist camera ([`WRIST`]).
-    Wrist,
-}
-
-serde_names!(CellCamera);
 
 /// How the loop is run (`runtime.mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -100,10 +89,29 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
         .unwrap_or_else(|| toml::Value::String(text.trim().to_owned()));
     let (last, path) = parts.split_last().expect("split gives one part at least");
     let mut current = table;
-    for part in path {
-        let entry = current
+    let mut path = path.iter().peekable();
+    while let Some(part) = path.next() {
+        let mut entry = current
             .entry(part.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        // An array of tables is indexed by the next part: `cameras.0.name`.
+        if let toml::Value::Array(items) = entry {
+            let index = path.next().ok_or_else(|| {
+                format!(
+                    "--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`"
+                )
+            })?;
+            let count = items.len();
+            entry = index
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| items.get_mut(i))
+                .ok_or_else(|| {
+                    format!(
+                        "--set {assignment}: '{part}' is a list of {count}; '{index}' is not an index in it"
+                    )
+                })?;
+        }
         current = entry
             .as_table_mut()
             .ok_or_else(|| format!("--set {assignment}: '{part}' is not a table"))?;
@@ -158,10 +166,12 @@ pub struct Scenario {
     pub seed: u64,
     /// The arm.
     pub arm: ArmConfig,
-    /// The fixed stereo pair and its target marker.
-    pub stereo: StereoConfig,
-    /// The wrist camera.
-    pub wrist_camera: CameraConfig,
+    /// The cameras (`[[cameras]]`): by default Kim's stereo pair
+    /// (Section V scaled by 0.4) and the wrist camera on `camera_mount`.
+    pub cameras: Vec<CameraConfig>,
+    /// The markers (`[[markers]]`): by default the gripper marker on the
+    /// shipped arm's `gripper_marker` link and Kim's target.
+    pub markers: Vec<MarkerConfig>,
     /// The target object of the wrist task.
     pub object: ObjectConfig,
     /// The table under the object.
@@ -186,8 +196,8 @@ impl Default for Scenario {
             name: "default".to_owned(),
             seed: 1,
             arm: ArmConfig::default(),
-            stereo: StereoConfig::default(),
-            wrist_camera: CameraConfig::default(),
+            cameras: presets::default_cameras(),
+            markers: presets::default_markers(),
             object: ObjectConfig::default(),
             table: TableConfig::default(),
             task: TaskConfig::default(),
@@ -250,8 +260,10 @@ impl Scenario {
             scenario.validate(&file)?;
             return Ok(scenario);
         }
-        let mut table: toml::Table =
-            toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        // The overrides apply to the whole scenario, defaults included, so
+        // that `--set cameras.0.intrinsics.fx=450` reaches a default camera.
+        let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
         for assignment in overrides {
             set_dotted(&mut table, assignment).map_err(&parse_error)?;
         }

@@ -1,7 +1,7 @@
 //! The workcell as a render scene: the arm's URDF visuals, the floor, the
-//! table, the stereo target marker and the object's markers, with the
-//! arm's link poses updated every frame. The cameras: the fixed stereo pair
-//! and the wrist camera riding on its link.
+//! table, the scenario's markers and the object's markers, with the arm's
+//! links (and the markers and cameras on them) updated every frame. The
+//! cameras: every camera of the scenario, fixed or riding on its link.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -20,24 +20,21 @@ const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
 /// The floor's colour.
 const FLOOR_RGBA: [f32; 4] = [0.32, 0.34, 0.36, 1.0];
 
-use super::{STEREO_LEFT, STEREO_RIGHT, WRIST};
-
 /// The scene of a cell and which instances follow which link.
 pub struct CellScene {
     /// The scene to render.
     pub scene: Scene,
-    /// Per arm visual: its link, its pose in the link, its instance.
+    /// Per arm visual and marker on a link: its link, its pose in the
+    /// link, its instance.
     link_visuals: Vec<(LinkId, Pose, InstanceId)>,
 }
 
-/// The views of a cell: the stereo pair and the wrist camera.
+/// The views of a cell: one per camera, in the cell's camera order.
 pub struct CellViews {
     /// The views to render into.
     pub views: Views,
-    /// Kim's camera 1 and camera 2.
-    pub stereo: [ViewId; 2],
-    /// The wrist camera.
-    pub wrist: ViewId,
+    /// The view of each of [`Cell::cameras`].
+    pub ids: Vec<ViewId>,
 }
 
 impl CellScene {
@@ -107,21 +104,21 @@ impl CellScene {
             rgba(table.rgb),
         );
         let named = |name: &str| rgba(marker_rgb(name).unwrap_or([1.0, 1.0, 1.0]));
-        let target =
-            renderer.upload_mesh(&TriangleMesh::sphere(scenario.stereo.target_radius_m))?;
-        let p = cell.stereo_target;
-        scene.add(
-            target,
-            translation(p.x, p.y, p.z),
-            named(&scenario.stereo.target_color),
-        );
+        for marker in &cell.markers {
+            let ball = renderer.upload_mesh(&TriangleMesh::sphere(marker.radius_m))?;
+            let in_parent = point_pose(marker.centre_in_parent);
+            let pose = match marker.link {
+                Some(link) => world_from_link[link.0] * in_parent,
+                None => in_parent,
+            };
+            let instance = scene.add(ball, pose, named(&marker.color));
+            if let Some(link) = marker.link {
+                link_visuals.push((link, in_parent, instance));
+            }
+        }
         let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
         for p in &cell.object_points {
-            scene.add(
-                dot,
-                translation(p.x, p.y, p.z),
-                named(&scenario.object.color),
-            );
+            scene.add(dot, point_pose(*p), named(&scenario.object.color));
         }
         Ok(Self {
             scene,
@@ -139,44 +136,48 @@ impl CellScene {
 }
 
 impl CellViews {
-    /// The stereo pair (TRUE cameras) and the wrist camera at its link's pose
-    /// `world_from_camera_link`.
+    /// A view per camera of the cell (its TRUE parameters), the arm at
+    /// `world_from_link`.
     pub fn new(
         renderer: &Renderer,
         cell: &Cell,
-        world_from_camera_link: &Pose,
+        world_from_link: &[Pose],
     ) -> Result<Self, RenderError> {
         let mut views = renderer.create_views();
-        let (width, height) = cell.stereo_size;
-        let left = views.add(
-            STEREO_LEFT,
-            RenderCamera::new(cell.stereo.cameras[0], width, height)?,
-        )?;
-        let right = views.add(
-            STEREO_RIGHT,
-            RenderCamera::new(cell.stereo.cameras[1], width, height)?,
-        )?;
-        let (width, height) = cell.wrist_size;
-        let wrist_camera =
-            crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
-        let wrist = views.add(WRIST, RenderCamera::new(wrist_camera, width, height)?)?;
-        Ok(Self {
-            views,
-            stereo: [left, right],
-            wrist,
-        })
+        let ids = cell
+            .cameras
+            .iter()
+            .map(|camera| {
+                let (width, height) = camera.size;
+                views.add(
+                    &camera.name,
+                    RenderCamera::new(camera.truth.pinhole(world_from_link), width, height)?,
+                )
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { views, ids })
     }
 
-    /// Moves the wrist camera with its link.
-    pub fn update(
-        &mut self,
-        cell: &Cell,
-        world_from_camera_link: &Pose,
-    ) -> Result<(), RenderError> {
-        let camera =
-            crate::camera::PinholeCamera::new(cell.wrist_intrinsics, *world_from_camera_link);
-        self.views.set_camera(self.wrist, camera)
+    /// Moves the cameras on links with the arm at `world_from_link`.
+    pub fn update(&mut self, cell: &Cell, world_from_link: &[Pose]) -> Result<(), RenderError> {
+        for (camera, id) in cell.cameras.iter().zip(&self.ids) {
+            if camera.truth.mount.link().is_some() {
+                self.views
+                    .set_camera(*id, camera.truth.pinhole(world_from_link))?;
+            }
+        }
+        Ok(())
     }
+
+    /// The view of the camera at `index` of [`Cell::cameras`].
+    pub fn of(&self, index: usize) -> ViewId {
+        self.ids[index]
+    }
+}
+
+/// A pose that only translates, to `p`.
+fn point_pose(p: nalgebra::Point3<f64>) -> Pose {
+    translation(p.x, p.y, p.z)
 }
 
 fn translation(x: f64, y: f64, z: f64) -> Pose {

@@ -9,9 +9,11 @@ use std::fmt::Display;
 use std::path::Path;
 
 use super::{
-    ArmConfig, CameraConfig, FaultConfig, KimConfig, MalisConfig, ObjectConfig, RuntimeConfig,
-    Scenario, ScenarioError, StereoConfig, TableConfig, TaskConfig, TaskKind, marker_rgb,
+    ArmConfig, CameraConfig, FaultConfig, IntrinsicsConfig, KimConfig, MalisConfig, MarkerConfig,
+    MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, TableConfig, TaskConfig,
+    TaskKind, marker_rgb,
 };
+use crate::camera::Distortion;
 
 /// The most object markers a scenario may ask for.
 pub const MAX_OBJECT_MARKERS: usize = 1000;
@@ -127,8 +129,22 @@ impl Scenario {
     pub fn validate(&self, file: &Path) -> Checked {
         let check = Check { file };
         self.arm.validate(&check)?;
-        self.stereo.validate(&check)?;
-        self.wrist_camera.validate(&check, "wrist_camera")?;
+        for (i, camera) in self.cameras.iter().enumerate() {
+            camera.validate(&check, &format!("cameras[{i}]"))?;
+        }
+        for (i, marker) in self.markers.iter().enumerate() {
+            marker.validate(&check, &format!("markers[{i}]"))?;
+        }
+        unique_names(
+            &check,
+            "cameras",
+            self.cameras.iter().map(|c| c.name.as_str()),
+        )?;
+        unique_names(
+            &check,
+            "markers",
+            self.markers.iter().map(|m| m.name.as_str()),
+        )?;
         self.object.validate(&check)?;
         self.table.validate(&check)?;
         self.task.validate(&check)?;
@@ -166,11 +182,15 @@ impl Scenario {
                 format!("the wrist task needs at least {MIN_WRIST_MARKERS} markers"),
             ));
         }
-        let colors = [
-            ("arm.marker_color", &self.arm.marker_color),
-            ("stereo.target_color", &self.stereo.target_color),
-            ("object.color", &self.object.color),
-        ];
+        let keys: Vec<String> = (0..self.markers.len())
+            .map(|i| format!("markers[{i}].color"))
+            .collect();
+        let colors: Vec<(&str, &String)> = keys
+            .iter()
+            .map(String::as_str)
+            .zip(self.markers.iter().map(|m| &m.color))
+            .chain([("object.color", &self.object.color)])
+            .collect();
         for (i, (key, color)) in colors.iter().enumerate() {
             if let Some((other, _)) = colors[..i].iter().find(|(_, c)| c == color) {
                 return Err(check.fail(
@@ -188,51 +208,125 @@ impl ArmConfig {
     fn validate(&self, check: &Check) -> Checked {
         check.coordinates("arm.base_xyz", &self.base_xyz, MAX_DISTANCE_M)?;
         check.coordinates("arm.base_rpy", &self.base_rpy, 100.0)?;
-        check.coordinates("arm.joints", &self.joints, 1e3)?;
-        check.color("arm.marker_color", &self.marker_color)?;
-        check.positive_up_to("arm.marker_radius_m", self.marker_radius_m, 1.0, " m")
+        check.coordinates("arm.joints", &self.joints, 1e3)
     }
 }
 
-impl StereoConfig {
-    fn validate(&self, check: &Check) -> Checked {
-        check.positive_up_to("stereo.scale", self.scale, 100.0, "")?;
-        check.coordinates(
-            "stereo.baseline_centre_xyz",
-            &self.baseline_centre_xyz,
-            MAX_DISTANCE_M,
-        )?;
-        check.within("stereo.focal_px", self.focal_px, 1.0, MAX_FOCAL_PX, " px")?;
-        image_size(check, "stereo", self.width, self.height)?;
-        check.color("stereo.target_color", &self.target_color)?;
-        check.positive_up_to("stereo.target_radius_m", self.target_radius_m, 1.0, " m")
+/// The most cameras or markers a scenario may list.
+pub const MAX_ITEMS: usize = 64;
+
+/// Names non-empty, distinct, and at most [`MAX_ITEMS`] of them.
+fn unique_names<'a>(check: &Check, list: &str, names: impl Iterator<Item = &'a str>) -> Checked {
+    let names: Vec<&str> = names.collect();
+    check.count(list, names.len() as u64, 0, MAX_ITEMS as u64)?;
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(check.fail(&format!("{list}[{i}].name"), "\"\"", "must not be empty"));
+        }
+        if names[..i].contains(name) {
+            return Err(check.fail(
+                &format!("{list}[{i}].name"),
+                format!("\"{name}\""),
+                format!("names two of the {list}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl MountConfig {
+    fn validate(&self, check: &Check, prefix: &str) -> Checked {
+        check.coordinates(&format!("{prefix}.xyz"), &self.xyz, MAX_DISTANCE_M)?;
+        for (key, value) in [
+            ("rpy", self.rpy),
+            ("forward", self.forward),
+            ("down", self.down),
+        ] {
+            if let Some(value) = value {
+                check.coordinates(&format!("{prefix}.{key}"), &value, 1e3)?;
+            }
+        }
+        Ok(())
     }
 }
 
-/// Both sides of an image between 8 and 8192 pixels.
-fn image_size(check: &Check, prefix: &str, width: u32, height: u32) -> Checked {
-    check.count(&format!("{prefix}.width"), width.into(), 8, 8192)?;
-    check.count(&format!("{prefix}.height"), height.into(), 8, 8192)
+impl IntrinsicsConfig {
+    fn validate(&self, check: &Check, prefix: &str) -> Checked {
+        for (key, value) in [("width", self.width), ("height", self.height)] {
+            if let Some(value) = value {
+                check.count(&format!("{prefix}.{key}"), value.into(), 8, 8192)?;
+            }
+        }
+        for (key, value) in [("fx", self.fx), ("fy", self.fy)] {
+            if let Some(value) = value {
+                check.within(&format!("{prefix}.{key}"), value, 1.0, MAX_FOCAL_PX, " px")?;
+            }
+        }
+        let bound = f64::from(self.width.max(self.height).unwrap_or(8192));
+        for (key, value) in [("cx", self.cx), ("cy", self.cy)] {
+            if let Some(value) = value {
+                check.within(
+                    &format!("{prefix}.{key}"),
+                    value,
+                    -bound,
+                    2.0 * bound,
+                    " px",
+                )?;
+            }
+        }
+        if let Some(skew) = self.skew {
+            check.within(
+                &format!("{prefix}.skew"),
+                skew,
+                -MAX_FOCAL_PX,
+                MAX_FOCAL_PX,
+                " px",
+            )?;
+        }
+        if let Some(distortion) = &self.distortion {
+            for (i, value) in distortion.coefficients().iter().enumerate() {
+                check.within(
+                    &format!("{prefix}.distortion.{}", coefficient_name(distortion, i)),
+                    *value,
+                    -1e3,
+                    1e3,
+                    "",
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The name of a distortion coefficient, by its index in OpenCV's order.
+fn coefficient_name(distortion: &Distortion, index: usize) -> &'static str {
+    let names: &[&str] = match distortion {
+        Distortion::PlumbBob { .. } => &["k1", "k2", "p1", "p2", "k3"],
+        _ => &["k1", "k2", "k3", "k4"],
+    };
+    names.get(index).copied().unwrap_or("?")
 }
 
 impl CameraConfig {
     fn validate(&self, check: &Check, prefix: &str) -> Checked {
-        image_size(check, prefix, self.width, self.height)?;
-        check.within(&format!("{prefix}.fx"), self.fx, 1.0, MAX_FOCAL_PX, " px")?;
-        check.within(&format!("{prefix}.fy"), self.fy, 1.0, MAX_FOCAL_PX, " px")?;
-        for (key, value, size) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
-            if let Some(value) = value {
-                let size = f64::from(size);
-                check.within(&format!("{prefix}.{key}"), value, -size, 2.0 * size, " px")?;
-            }
+        self.intrinsics
+            .validate(check, &format!("{prefix}.intrinsics"))?;
+        self.mount.validate(check, &format!("{prefix}.mount"))?;
+        self.believed
+            .intrinsics
+            .validate(check, &format!("{prefix}.believed.intrinsics"))?;
+        if let Some(mount) = &self.believed.mount {
+            mount.validate(check, &format!("{prefix}.believed.mount"))?;
         }
-        check.within(
-            &format!("{prefix}.skew"),
-            self.skew,
-            -MAX_FOCAL_PX,
-            MAX_FOCAL_PX,
-            " px",
-        )
+        Ok(())
+    }
+}
+
+impl MarkerConfig {
+    fn validate(&self, check: &Check, prefix: &str) -> Checked {
+        check.coordinates(&format!("{prefix}.xyz"), &self.xyz, MAX_DISTANCE_M)?;
+        check.color(&format!("{prefix}.color"), &self.color)?;
+        check.positive_up_to(&format!("{prefix}.radius_m"), self.radius_m, 1.0, " m")
     }
 }
 
@@ -293,9 +387,7 @@ impl KimConfig {
             90.0,
             " deg",
         )?;
-        if let Some(target) = &self.target_xyz {
-            check.coordinates("kim.target_xyz", target, MAX_DISTANCE_M)?;
-        }
+        check.positive_up_to("kim.start_radius_m", self.start_radius_m, 100.0, " m")?;
         if let Some(offset) = &self.start_offset_m {
             check.coordinates("kim.start_offset_m", offset, 10.0)?;
         }

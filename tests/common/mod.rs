@@ -78,8 +78,7 @@ pub struct RenderedCell {
     pub views: servocell::scenario::scene::CellViews,
 }
 
-/// Draws `cell` with the arm at `q` from all its cameras (stereo pair and
-/// wrist camera).
+/// Draws `cell` with the arm at `q` from all its cameras.
 pub fn render_cell(
     renderer: &servocell::render::Renderer,
     scenario: &servocell::scenario::Scenario,
@@ -89,7 +88,7 @@ pub fn render_cell(
     use servocell::scenario::scene::{CellScene, CellViews};
     let poses = cell_poses(cell, q);
     let scene = CellScene::new(renderer, scenario, cell, &poses.world_from_link).unwrap();
-    let mut views = CellViews::new(renderer, cell, poses.world_from(cell.camera_link)).unwrap();
+    let mut views = CellViews::new(renderer, cell, &poses.world_from_link).unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();
     RenderedCell {
         poses,

@@ -1,6 +1,6 @@
-//! Kim's eye-to-hand task: the two fixed stereo cameras see the gripper
-//! marker and the target marker; a stereo law moves the marker onto the
-//! target. Converged = the TRUE marker centre within tolerance of the
+//! Kim's eye-to-hand task: two fixed cameras of the scenario
+//! (`kim.cameras`) see the tool marker and the target marker; a stereo law
+//! moves the tool marker onto the target. Converged = the TRUE marker centre within tolerance of the
 //! target's.
 
 use std::sync::Arc;
@@ -11,13 +11,13 @@ use nalgebra::Point3;
 use super::{
     Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
 };
-use crate::camera::calibration::Believed;
+use crate::camera::calibration::{Believed, believed_rig};
 use crate::geometry::Pose;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::StereoPerception;
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
-use crate::scenario::{Cell, STEREO_LEFT, STEREO_RIGHT, Scenario};
+use crate::scenario::{Cell, Scenario};
 use crate::servo::{StereoBelief, StereoFeatures, StereoServoLaw};
 
 /// The stereo task with any stereo law.
@@ -25,20 +25,22 @@ pub struct StereoTask {
     perception: StereoPerception,
     law: Box<StereoServoLaw>,
     believed: StereoBelief,
-    /// The gripper marker's centre: the tool point the law's
+    /// The tool marker's centre: the tool point the law's
     /// [`crate::servo::TwistFrame::WorldAtToolPoint`] twists move.
     tool_point: ServoPoint,
+    /// The names of the task's two cameras.
+    cameras: [String; 2],
     effector_link: LinkId,
     convergence: Arc<StereoConvergence>,
     timer: LawTimer,
 }
 
-/// The stereo task's TRUE error: the gripper marker's centre to the target
+/// The stereo task's TRUE error: the tool marker's centre to the target
 /// marker's.
 #[derive(Clone, Debug)]
 pub struct StereoConvergence {
-    /// The gripper marker's link.
-    pub marker_link: LinkId,
+    /// The tool marker's centre on its link.
+    pub tool_point: ServoPoint,
     /// The target marker's centre, world frame.
     pub target_in_world: Point3<f64>,
     /// The tolerance.
@@ -47,9 +49,10 @@ pub struct StereoConvergence {
 
 impl Convergence for StereoConvergence {
     fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
-        let marker = world_from_link[self.marker_link.0].translation.vector;
+        let tool = &self.tool_point;
+        let marker = world_from_link[tool.link.0] * tool.point_in_link;
         TrueError {
-            position_m: (marker - self.target_in_world.coords).norm(),
+            position_m: (marker - self.target_in_world).norm(),
             rotation_rad: 0.0,
         }
     }
@@ -60,44 +63,45 @@ impl Convergence for StereoConvergence {
 }
 
 impl StereoTask {
-    /// The scenario's stereo task with `law`: the believed pair is the
-    /// cell's with `kim.error_type` rotated by `kim.error_angle_deg`.
+    /// The scenario's stereo task with `law` on the pair `kim.cameras`:
+    /// the believed pair is the cell's belief with `kim.error_type` rotated
+    /// by `kim.error_angle_deg`.
     pub fn new(
         scenario: &Scenario,
         cell: &Cell,
         camera: &CameraStage,
         law: Box<StereoServoLaw>,
     ) -> Result<Self, RuntimeError> {
+        let stereo = cell.stereo().map_err(|problem| RuntimeError::Setup {
+            key: "task.kind",
+            problem,
+        })?;
         let kim = &scenario.kim;
-        let rig = crate::camera::calibration::believed_rig(
-            &cell.stereo,
+        let rig = believed_rig(
+            stereo.believed.model(),
             &kim.error_type
                 .miscalibrations(kim.error_angle_deg.to_radians()),
         )?;
         let views = camera.views();
+        let [tool, target] = stereo.markers.map(|i| &cell.markers[i]);
         let perception = StereoPerception::new(
-            &scenario.arm.marker_color,
-            &scenario.stereo.target_color,
-            [
-                camera.position(views.stereo[0]),
-                camera.position(views.stereo[1]),
-            ],
+            &tool.color,
+            &target.color,
+            stereo.cameras.map(|i| camera.position(views.of(i))),
         )?;
         Ok(Self {
             perception,
             law,
             believed: StereoBelief {
                 rig,
-                nominal: Believed::assume_exact(cell.stereo),
+                nominal: Believed::assume_exact(stereo.rig),
             },
-            tool_point: ServoPoint {
-                link: cell.marker_link,
-                point_in_link: Point3::origin(),
-            },
+            tool_point: stereo.tool_point,
+            cameras: stereo.cameras.map(|i| cell.cameras[i].name.clone()),
             effector_link: cell.effector_link,
             convergence: Arc::new(StereoConvergence {
-                marker_link: cell.marker_link,
-                target_in_world: cell.stereo_target,
+                tool_point: stereo.tool_point,
+                target_in_world: stereo.target,
                 tolerance: Tolerance::of(scenario),
             }),
             timer: LawTimer::new(scenario),
@@ -112,7 +116,7 @@ impl StereoTask {
 
 impl Task for StereoTask {
     fn cameras(&self) -> Vec<String> {
-        vec![STEREO_LEFT.to_owned(), STEREO_RIGHT.to_owned()]
+        self.cameras.to_vec()
     }
 
     fn law_name(&self) -> String {
@@ -130,7 +134,8 @@ impl Task for StereoTask {
             return Ok(cycle);
         };
         let Some(image) = seen.gripper else {
-            cycle.status = CycleStatus::NoMeasurement(seen.missing().unwrap_or_default());
+            cycle.status =
+                CycleStatus::NoMeasurement(seen.missing(&self.cameras).unwrap_or_default());
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         };

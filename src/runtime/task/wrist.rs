@@ -18,7 +18,7 @@ use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{WristPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
-use crate::scenario::{Cell, MIN_WRIST_MARKERS, Scenario, WRIST};
+use crate::scenario::{CameraMount, Cell, MIN_WRIST_MARKERS, Scenario};
 use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
 
 /// The wrist task with any eye-in-hand law.
@@ -32,6 +32,8 @@ pub struct WristTask {
     /// `malis.reference_point`).
     first_marker: usize,
     effector_link: LinkId,
+    /// The name of the task's camera.
+    camera: String,
     convergence: Arc<WristConvergence>,
     timer: LawTimer,
 }
@@ -40,8 +42,8 @@ pub struct WristTask {
 /// in the reference image.
 #[derive(Clone, Debug)]
 pub struct WristConvergence {
-    /// The camera's link.
-    pub camera_link: LinkId,
+    /// Where the camera is on the arm.
+    pub mount: CameraMount,
     /// `world_from_camera` at the goal.
     pub world_from_goal: Pose,
     /// The tolerance.
@@ -50,7 +52,8 @@ pub struct WristConvergence {
 
 impl Convergence for WristConvergence {
     fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
-        let goal_from_camera = self.world_from_goal.inverse() * world_from_link[self.camera_link.0];
+        let goal_from_camera =
+            self.world_from_goal.inverse() * self.mount.world_from_camera(world_from_link);
         TrueError {
             position_m: goal_from_camera.translation.vector.norm(),
             rotation_rad: goal_from_camera.rotation.angle(),
@@ -84,9 +87,12 @@ impl WristTask {
             .robot
             .forward_kinematics(goal_joints, &cell.world_from_base)?
             .world_from_link;
-        let true_camera = |world_from_link: &[Pose]| {
-            PinholeCamera::new(cell.wrist_intrinsics, world_from_link[cell.camera_link.0])
-        };
+        let wrist = cell.wrist.ok_or(RuntimeError::Setup {
+            key: "task.kind",
+            problem: "the scenario's task is not the wrist task".to_owned(),
+        })?;
+        let wrist_camera = &cell.cameras[wrist.camera];
+        let true_camera = |world_from_link: &[Pose]| wrist_camera.truth.pinhole(world_from_link);
         let expected = |camera: &PinholeCamera| -> Vec<[f64; 2]> {
             cell.object_points
                 .iter()
@@ -102,22 +108,24 @@ impl WristTask {
         // once).
         let goal_camera = true_camera(&goal_poses);
         let reference_px: Vec<Vector2<f64>> =
-            camera.render_wrist_at(cell, &goal_poses, |frame| {
+            camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
                 match_markers(frame, &scenario.object.color, &expected(&goal_camera))
             })??;
         let start_camera = true_camera(world_from_link);
-        let wrist_frame = camera.position(camera.views().wrist);
+        let wrist_frame = camera.position(camera.views().of(wrist.camera));
         let perception = WristPerception::new(
             &scenario.object.color,
             &expected(&start_camera),
             wrist_frame,
         )?;
 
-        // The believed camera: intrinsics and hand-eye with the scenario's
-        // errors; `effector_from_camera` is the true mounting otherwise.
-        let effector_from_camera =
-            world_from_link[cell.effector_link.0].inverse() * world_from_link[cell.camera_link.0];
-        let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
+        // The believed camera: the cell's belief (the truth unless the
+        // scenario says otherwise) with the scenario's intrinsic and
+        // hand-eye errors on top.
+        let believed_setup = wrist_camera.believed.model();
+        let effector_from_camera = world_from_link[cell.effector_link.0].inverse()
+            * believed_setup.mount.world_from_camera(world_from_link);
+        let mounted = PinholeCamera::new(believed_setup.intrinsics, effector_from_camera);
         let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
             RuntimeError::Setup {
                 key: "malis.hand_eye_rotation_axis",
@@ -148,8 +156,9 @@ impl WristTask {
             reference_px,
             first_marker: m.reference_point,
             effector_link: cell.effector_link,
+            camera: wrist_camera.name.clone(),
             convergence: Arc::new(WristConvergence {
-                camera_link: cell.camera_link,
+                mount: wrist_camera.truth.mount,
                 world_from_goal: *goal_camera.world_from_camera(),
                 tolerance: Tolerance::of(scenario),
             }),
@@ -186,7 +195,7 @@ impl WristTask {
 
 impl Task for WristTask {
     fn cameras(&self) -> Vec<String> {
-        vec![WRIST.to_owned()]
+        vec![self.camera.clone()]
     }
 
     fn law_name(&self) -> String {

@@ -1,0 +1,188 @@
+//! Lens distortion: OpenCV's plumb_bob (Brown–Conrady, k1 k2 p1 p2 k3) and
+//! fisheye (equidistant, k1..k4) models, as `cv::projectPoints` and
+//! `cv::fisheye::projectPoints` apply them.
+//!
+//! Both map an ideal normalised image point (X/Z, Y/Z) to the distorted
+//! normalised point the lens images it at; the intrinsics then take that
+//! to pixels. [`Distortion::undistort`] inverts the map by fixed-point
+//! iteration, as `cv::undistortPoints` does.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// A lens model. `none` is the ideal pinhole.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Distortion {
+    /// No distortion.
+    #[default]
+    None,
+    /// OpenCV's default model (ROS `plumb_bob`): radial k1, k2, k3 and
+    /// tangential p1, p2. With r² = x² + y²:
+    /// `x' = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2 x²)`,
+    /// `y' = y (1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2 y²) + 2 p2 x y`.
+    PlumbBob {
+        /// Radial, r².
+        #[serde(default)]
+        k1: f64,
+        /// Radial, r⁴.
+        #[serde(default)]
+        k2: f64,
+        /// Tangential.
+        #[serde(default)]
+        p1: f64,
+        /// Tangential.
+        #[serde(default)]
+        p2: f64,
+        /// Radial, r⁶.
+        #[serde(default)]
+        k3: f64,
+    },
+    /// OpenCV's fisheye model (ROS `equidistant`): with θ = atan(r),
+    /// `θ_d = θ (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸)` and the point scaled
+    /// by θ_d / r.
+    Fisheye {
+        /// θ².
+        #[serde(default)]
+        k1: f64,
+        /// θ⁴.
+        #[serde(default)]
+        k2: f64,
+        /// θ⁶.
+        #[serde(default)]
+        k3: f64,
+        /// θ⁸.
+        #[serde(default)]
+        k4: f64,
+    },
+}
+
+/// Fixed-point iterations of [`Distortion::undistort`].
+const UNDISTORT_ITERATIONS: usize = 50;
+
+impl Distortion {
+    /// Whether the model is the ideal pinhole (every coefficient zero
+    /// counts as none).
+    pub fn is_none(&self) -> bool {
+        self.coefficients().iter().all(|c| *c == 0.0)
+    }
+
+    /// The coefficients in OpenCV's order (plumb_bob: k1 k2 p1 p2 k3;
+    /// fisheye: k1 k2 k3 k4; none: empty).
+    pub fn coefficients(&self) -> Vec<f64> {
+        match *self {
+            Distortion::None => Vec::new(),
+            Distortion::PlumbBob { k1, k2, p1, p2, k3 } => vec![k1, k2, p1, p2, k3],
+            Distortion::Fisheye { k1, k2, k3, k4 } => vec![k1, k2, k3, k4],
+        }
+    }
+
+    /// The ROS `distortion_model` name (`plumb_bob`, `equidistant`; `none`
+    /// has none and reads as plumb_bob with zeros).
+    pub fn ros_name(&self) -> &'static str {
+        match self {
+            Distortion::Fisheye { .. } => "equidistant",
+            _ => "plumb_bob",
+        }
+    }
+
+    /// The distorted normalised point of the ideal one.
+    pub fn distort(&self, ideal: &Vector2<f64>) -> Vector2<f64> {
+        let (x, y) = (ideal.x, ideal.y);
+        match *self {
+            Distortion::None => *ideal,
+            Distortion::PlumbBob { k1, k2, p1, p2, k3 } => {
+                let r2 = x * x + y * y;
+                let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+                Vector2::new(
+                    x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+                    y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+                )
+            }
+            Distortion::Fisheye { k1, k2, k3, k4 } => {
+                let r = (x * x + y * y).sqrt();
+                if r < 1e-12 {
+                    return *ideal;
+                }
+                let theta = r.atan();
+                let t2 = theta * theta;
+                let theta_d = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))));
+                ideal * (theta_d / r)
+            }
+        }
+    }
+
+    /// The ideal normalised point the lens images at `distorted`: the
+    /// inverse of [`Distortion::distort`] by fixed-point iteration (OpenCV's
+    /// `undistortPoints`), exact where the model is invertible.
+    pub fn undistort(&self, distorted: &Vector2<f64>) -> Vector2<f64> {
+        match *self {
+            Distortion::None => *distorted,
+            Distortion::PlumbBob { k1, k2, p1, p2, k3 } => {
+                let mut p = *distorted;
+                for _ in 0..UNDISTORT_ITERATIONS {
+                    let r2 = p.norm_squared();
+                    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+                    let dx = 2.0 * p1 * p.x * p.y + p2 * (r2 + 2.0 * p.x * p.x);
+                    let dy = p1 * (r2 + 2.0 * p.y * p.y) + 2.0 * p2 * p.x * p.y;
+                    p = Vector2::new((distorted.x - dx) / radial, (distorted.y - dy) / radial);
+                }
+                p
+            }
+            Distortion::Fisheye { k1, k2, k3, k4 } => {
+                let theta_d = distorted.norm();
+                if theta_d < 1e-12 {
+                    return *distorted;
+                }
+                // Newton on θ (1 + k1 θ² + ...) = θ_d, as cv::fisheye does.
+                let mut theta = theta_d;
+                for _ in 0..UNDISTORT_ITERATIONS {
+                    let t2 = theta * theta;
+                    let f = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d;
+                    let df =
+                        1.0 + t2 * (3.0 * k1 + t2 * (5.0 * k2 + t2 * (7.0 * k3 + t2 * 9.0 * k4)));
+                    let step = f / df;
+                    theta -= step;
+                    if step.abs() < 1e-15 {
+                        break;
+                    }
+                }
+                distorted * (theta.tan() / theta_d)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn undistort_inverts_distort() {
+        let models = [
+            Distortion::PlumbBob {
+                k1: -0.28,
+                k2: 0.07,
+                p1: 0.001,
+                p2: -0.0005,
+                k3: 0.0,
+            },
+            Distortion::Fisheye {
+                k1: 0.05,
+                k2: -0.01,
+                k3: 0.002,
+                k4: 0.0,
+            },
+        ];
+        for model in models {
+            for ideal in [Vector2::new(0.3, -0.2), Vector2::new(-0.55, 0.4)] {
+                let back = model.undistort(&model.distort(&ideal));
+                assert!(
+                    (back - ideal).norm() < 1e-10,
+                    "{model:?}: {back} vs {ideal}"
+                );
+            }
+        }
+        assert!(Distortion::None.is_none());
+    }
+}
