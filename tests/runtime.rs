@@ -1,6 +1,8 @@
 //! The closed loop end to end: physics, rendering, detection, the servo
 //! laws and the motors, in lockstep (and once in realtime).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -448,4 +450,83 @@ fn the_lost_timeout_fires_on_the_physics_clock_between_frames() {
         "stopped at {} s",
         record.sim_time_s
     );
+}
+
+/// Runs a shipped scenario of a stock pybullet_data URDF through the binary,
+/// with `SERVOCELL_PACKAGE_PATH` at the folder holding pybullet_data, and
+/// returns its summary; `None` (the reason printed) when pybullet_data is
+/// not installed (scripts/setup.sh installs it, as CI does).
+fn run_stock(file: &str, sets: &[&str]) -> Option<serde_json::Value> {
+    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
+        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
+        return None;
+    };
+    let out = std::env::temp_dir().join(format!(
+        "servocell-runtime-{}-{file}-{}",
+        std::process::id(),
+        sets.len()
+    ));
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_servocell"));
+    command
+        .env("SERVOCELL_PACKAGE_PATH", data.parent().unwrap())
+        .args(["run", asset(file).to_str().unwrap(), "--overwrite", "--out"])
+        .arg(&out)
+        .args(["--set", "runtime.frame_stride=0"]);
+    for set in sets {
+        command.args(["--set", set]);
+    }
+    let result = command.output().unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "{file} {sets:?}: {stdout}{stderr}");
+    println!("{file} {sets:?}: {stdout}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    Some(serde_json::from_str(&summary).unwrap())
+}
+
+/// The stock KUKA iiwa of pybullet_data, its URDF unedited (the marker and
+/// the wrist camera attached in assets/iiwa-stereo.toml): Kim's task
+/// converges under the 11° outward error, and so does Malis's task on the
+/// same cell.
+#[test]
+fn the_stock_iiwa_converges_in_both_tasks_with_markers_and_camera_from_the_scenario() {
+    let Some(stereo) = run_stock("iiwa-stereo.toml", &[]) else {
+        return;
+    };
+    assert_eq!(stereo["converged"], true, "{stereo}");
+    assert!(stereo["final_error_m"].as_f64().unwrap() < 0.01);
+    let wrist = run_stock(
+        "iiwa-stereo.toml",
+        &["task.kind=wrist", "task.duration_s=20"],
+    )
+    .unwrap();
+    assert_eq!(wrist["converged"], true, "{wrist}");
+    assert!(wrist["final_error_m"].as_f64().unwrap() < 0.01);
+}
+
+/// The stock Franka Panda of pybullet_data (assets/panda-wrist.toml: the
+/// wrist camera attached to its hand in the scenario): Malis's task
+/// converges under the paper's Section 4 errors to its 1 mm and 0.1°, and
+/// Kim's task on the marker the scenario puts beyond its fingertips.
+#[test]
+fn the_stock_panda_converges_in_both_tasks_with_camera_and_marker_from_the_scenario() {
+    let Some(wrist) = run_stock("panda-wrist.toml", &[]) else {
+        return;
+    };
+    assert_eq!(wrist["converged"], true, "{wrist}");
+    assert!(wrist["final_error_m"].as_f64().unwrap() < 0.001);
+    assert!(wrist["final_rotation_error_deg"].as_f64().unwrap() < 0.1);
+    let stereo = run_stock(
+        "panda-wrist.toml",
+        &[
+            "task.kind=stereo",
+            "task.duration_s=10",
+            "task.tolerance_m=0.01",
+            "task.tolerance_deg=1",
+        ],
+    )
+    .unwrap();
+    assert_eq!(stereo["converged"], true, "{stereo}");
+    assert!(stereo["final_error_m"].as_f64().unwrap() < 0.01);
 }

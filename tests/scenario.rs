@@ -1,6 +1,8 @@
 //! The scenario area: the TOML file, its validation, the cell it resolves
 //! to.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use servocell::scenario::Scenario;
@@ -193,6 +195,10 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
     };
     for (text, fragment) in [
         ("[arm]\njoints = [0.0, 1.0]\n".to_owned(), "arm.joints"),
+        (
+            "[arm]\nurdf = \"package://nope/arm.urdf\"\n".to_owned(),
+            "arm.urdf",
+        ),
         (marker("nose"), "markers[0].parent"),
         (marker("world"), "the tool marker must be on a link"),
         (
@@ -262,4 +268,43 @@ fn a_believed_camera_takes_the_truth_where_it_says_nothing() {
     // An index past the list is an error naming it.
     let error = Scenario::load_with_overrides(None, &["cameras.7.name=x".to_owned()]).unwrap_err();
     assert!(error.to_string().contains("cameras"), "{error}");
+}
+
+/// `arm.effector_link` belongs to the arm and only the task that needs it
+/// resolves it: on a stock iiwa a stereo cell builds with a name the arm
+/// lacks (the shipped arm's `tool_flange`), the wrist cell refuses it
+/// naming the key, and left out it is the URDF's deepest link.
+#[test]
+fn only_the_wrist_task_resolves_the_effector_link() {
+    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
+        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
+        return;
+    };
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/iiwa-stereo.toml");
+    let urdf = data.join("kuka_iiwa/model.urdf");
+    let load = |sets: &[&str]| {
+        let mut overrides = vec![format!("arm.urdf={}", urdf.display())];
+        overrides.extend(sets.iter().map(|s| s.to_string()));
+        Scenario::load_with_overrides(Some(&file), &overrides).unwrap()
+    };
+    let stereo = load(&["arm.effector_link=tool_flange"])
+        .cell(Some(&file))
+        .unwrap();
+    let tool = stereo.stereo.as_ref().unwrap().tool_point.link;
+    assert_eq!(stereo.robot.link(tool).name, "lbr_iiwa_link_7");
+    let error = load(&["arm.effector_link=tool_flange", "task.kind=wrist"])
+        .cell(Some(&file))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("arm.effector_link") && error.contains("tool_flange"),
+        "{error}"
+    );
+    let mut scenario = load(&["task.kind=wrist"]);
+    scenario.arm.effector_link = None;
+    let wrist = scenario.cell(Some(&file)).unwrap();
+    assert_eq!(
+        wrist.robot.link(wrist.effector_link).name,
+        "lbr_iiwa_link_7"
+    );
 }

@@ -6,9 +6,11 @@
 //! `u = fx X/Z + skew Y/Z + cx`, `v = fy Y/Z + cy`.
 
 pub mod calibration;
+mod calibration_file;
 mod distortion;
 pub mod stereo;
 
+pub use calibration_file::{Calibration, CalibrationError, load_calibration};
 pub use distortion::Distortion;
 
 use nalgebra::{Matrix2x3, Matrix3, Point3, Vector2, Vector3};

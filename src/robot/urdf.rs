@@ -45,6 +45,26 @@ pub struct MeshSearchPath {
 }
 
 impl MeshSearchPath {
+    /// The file `package://package/relative`: in each of the directories D,
+    /// then `near` and its ancestors, D/package/relative, or D/relative
+    /// when D itself is named `package`; the first that exists.
+    pub fn find_package_file(&self, package: &str, relative: &str, near: &Path) -> Option<PathBuf> {
+        let ancestors = near.ancestors().map(Path::to_path_buf);
+        let candidates = self.directories.iter().cloned().chain(ancestors);
+        for dir in candidates {
+            let inside = dir.join(package).join(relative);
+            if inside.is_file() {
+                return Some(inside);
+            }
+            let named = dir.file_name().is_some_and(|name| name == package);
+            let beside = dir.join(relative);
+            if named && beside.is_file() {
+                return Some(beside);
+            }
+        }
+        None
+    }
+
     /// The directories of `SERVOCELL_PACKAGE_PATH` and `ROS_PACKAGE_PATH`.
     pub fn from_env() -> Self {
         let directories = ["SERVOCELL_PACKAGE_PATH", "ROS_PACKAGE_PATH"]
@@ -558,18 +578,8 @@ impl Builder<'_> {
         let urdf_dir = self.urdf_dir();
         if let Some(rest) = filename.strip_prefix("package://") {
             let (package, relative) = rest.split_once('/')?;
-            let ancestors = urdf_dir.ancestors().map(Path::to_path_buf);
-            let candidates = self.search.directories.iter().cloned().chain(ancestors);
-            for dir in candidates {
-                let inside = dir.join(package).join(relative);
-                if inside.is_file() {
-                    return Some(inside);
-                }
-                let named = dir.file_name().is_some_and(|name| name == package);
-                let beside = dir.join(relative);
-                if named && beside.is_file() {
-                    return Some(beside);
-                }
+            if let Some(found) = self.search.find_package_file(package, relative, &urdf_dir) {
+                return Some(found);
             }
             // PyBullet's layout: package://meshes/x.obj next to the URDF.
             let beside_urdf = urdf_dir.join(package).join(relative);

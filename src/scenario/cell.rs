@@ -15,7 +15,7 @@ use super::{
 };
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
-use crate::camera::{Distortion, Intrinsics, PinholeCamera};
+use crate::camera::{Distortion, Intrinsics, PinholeCamera, load_calibration};
 use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
 use crate::robot::ik::{self, IkGoal};
 use crate::robot::resolve::ServoPoint;
@@ -223,7 +223,32 @@ impl Resolving<'_> {
                     .file
                     .and_then(Path::parent)
                     .unwrap_or_else(|| Path::new("."));
-                load_urdf(&base.join(urdf)).map_err(|error| {
+                let path = match urdf.to_str().and_then(|u| u.strip_prefix("package://")) {
+                    Some(uri) => {
+                        let search = MeshSearchPath::from_env();
+                        let found = uri.split_once('/').and_then(|(package, relative)| {
+                            search.find_package_file(package, relative, base)
+                        });
+                        found.ok_or_else(|| {
+                            self.invalid(
+                                "arm.urdf",
+                                format!("{urdf:?}"),
+                                format!(
+                                    "not found in SERVOCELL_PACKAGE_PATH, ROS_PACKAGE_PATH ({}) or {} and its ancestors",
+                                    search
+                                        .directories
+                                        .iter()
+                                        .map(|d| d.display().to_string())
+                                        .collect::<Vec<_>>()
+                                        .join(":"),
+                                    base.display()
+                                ),
+                            )
+                        })?
+                    }
+                    None => base.join(urdf),
+                };
+                load_urdf(&path).map_err(|error| {
                     self.invalid("arm.urdf", format!("{urdf:?}"), error.to_string())
                 })?
             }
@@ -307,8 +332,27 @@ impl Resolving<'_> {
         &self,
         key: &str,
         config: &IntrinsicsConfig,
-        base: Option<(&Intrinsics, (u32, u32), Distortion)>,
+        truth: Option<(&Intrinsics, (u32, u32), Distortion)>,
     ) -> Result<(Intrinsics, (u32, u32), Distortion), ScenarioError> {
+        let true_size = truth.map(|t| t.1);
+        // A calibration file takes the place of the truth as the base.
+        let calibration = match &config.calibration {
+            Some(file) => {
+                let folder = self.file.and_then(Path::parent).unwrap_or(Path::new("."));
+                Some(load_calibration(&folder.join(file)).map_err(|error| {
+                    self.invalid(
+                        &format!("{key}.calibration"),
+                        format!("{file:?}"),
+                        error.to_string(),
+                    )
+                })?)
+            }
+            None => None,
+        };
+        let base = match &calibration {
+            Some(c) => Some((&c.intrinsics, (c.width, c.height), c.distortion)),
+            None => truth,
+        };
         let required = |name: &str, value: Option<f64>, from_base: Option<f64>| {
             value.or(from_base).ok_or_else(|| {
                 self.invalid(
@@ -328,7 +372,7 @@ impl Resolving<'_> {
             config.height.map(f64::from),
             base.map(|b| f64::from(b.1.1)),
         )? as u32;
-        if let Some((_, size, _)) = base
+        if let Some(size) = true_size
             && size != (width, height)
         {
             return Err(self.invalid(

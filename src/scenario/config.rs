@@ -201,7 +201,10 @@ pub struct FaultConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
-    /// The URDF, relative to the scenario file; the shipped arm when absent.
+    /// The URDF, relative to the scenario file, or `package://NAME/PATH`
+    /// (looked up as meshes are: `SERVOCELL_PACKAGE_PATH`,
+    /// `ROS_PACKAGE_PATH`, then the scenario's folder and its ancestors);
+    /// the shipped arm when absent.
     pub urdf: Option<PathBuf>,
     /// The base's position in the world, m.
     pub base_xyz: [f64; 3],
@@ -242,6 +245,11 @@ pub struct MountConfig {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IntrinsicsConfig {
+    /// A calibration file (relative to the scenario file): OpenCV's
+    /// `cv::FileStorage` YAML or XML, or a ROS `camera_info` YAML. Its
+    /// image size, camera matrix and distortion are the values of every key
+    /// not given here.
+    pub calibration: Option<PathBuf>,
     /// Image width, px.
     pub width: Option<u32>,
     /// Image height, px.

@@ -1,0 +1,318 @@
+//! Calibration files: what OpenCV's `cv::FileStorage` writes (YAML or XML)
+//! and ROS's `camera_info` YAML, read into a camera's image size,
+//! intrinsics and lens.
+//!
+//! - OpenCV: `image_width`, `image_height`, `camera_matrix` and
+//!   `distortion_coefficients` as `opencv-matrix` nodes (`rows`, `cols`,
+//!   `dt`, `data`). The YAML starts with `%YAML:1.0`, which is no YAML 1.2
+//!   directive, and tags the matrices `!!opencv-matrix`: the directive line
+//!   is dropped before parsing, and tags on mappings are ignored. Four or
+//!   five coefficients are plumb_bob (k1 k2 p1 p2 [k3]); `cv::fisheye`
+//!   writes four as well, so a file may say `distortion_model: fisheye` (or
+//!   `equidistant`).
+//! - ROS `camera_info` YAML: `image_width`, `image_height`,
+//!   `camera_matrix` and `distortion_coefficients` as `{rows, cols, data}`,
+//!   and `distortion_model` (`plumb_bob` or `equidistant`).
+//!
+//! The camera matrix is `[fx skew cx; 0 fy cy; 0 0 1]`, pixels, in OpenCV's
+//! pixel-centre convention (the centre of the top-left pixel is (0, 0)),
+//! which is servocell's. Every error names the file and the field.
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+use yaml_rust2::{Yaml, YamlLoader};
+
+use super::{Distortion, Intrinsics};
+
+/// A camera as a calibration file describes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Calibration {
+    /// Image width, px.
+    pub width: u32,
+    /// Image height, px.
+    pub height: u32,
+    /// Pinhole intrinsics.
+    pub intrinsics: Intrinsics,
+    /// Lens distortion.
+    pub distortion: Distortion,
+}
+
+/// Why a calibration file could not be used.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{file}: {field}: {problem}")]
+pub struct CalibrationError {
+    /// The file.
+    pub file: PathBuf,
+    /// The field at fault (`camera_matrix.data[4]`), or `file` for the
+    /// file as a whole.
+    pub field: String,
+    /// What is wrong.
+    pub problem: String,
+}
+
+/// A field's value, whichever format it came from.
+enum Node<'a> {
+    Yaml(&'a Yaml),
+    Xml(roxmltree::Node<'a, 'a>),
+}
+
+impl Node<'_> {
+    /// The child `key`, if present.
+    fn get(&self, key: &str) -> Option<Node<'_>> {
+        match self {
+            Node::Yaml(yaml) => match &yaml[key] {
+                Yaml::BadValue => None,
+                value => Some(Node::Yaml(value)),
+            },
+            Node::Xml(node) => node
+                .children()
+                .find(|child| child.is_element() && child.tag_name().name() == key)
+                .map(Node::Xml),
+        }
+    }
+
+    /// The value as text (scalars), or `None`.
+    fn text(&self) -> Option<String> {
+        match self {
+            Node::Yaml(Yaml::Real(text) | Yaml::String(text)) => Some(text.clone()),
+            Node::Yaml(Yaml::Integer(value)) => Some(value.to_string()),
+            Node::Yaml(_) => None,
+            Node::Xml(node) => Some(
+                node.text()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches('"')
+                    .to_owned(),
+            ),
+        }
+    }
+
+    /// A list of numbers: a YAML sequence, or XML's whitespace-separated
+    /// text; the error names the element.
+    fn numbers(&self, field: &str) -> Result<Vec<f64>, (String, String)> {
+        let parse = |i: usize, text: &str| {
+            text.trim()
+                .parse::<f64>()
+                .map_err(|_| (format!("{field}[{i}]"), format!("'{text}' is not a number")))
+        };
+        match self {
+            Node::Yaml(Yaml::Array(items)) => items
+                .iter()
+                .enumerate()
+                .map(|(i, item)| match item {
+                    Yaml::Real(text) => parse(i, text),
+                    Yaml::Integer(value) => Ok(*value as f64),
+                    other => Err((
+                        format!("{field}[{i}]"),
+                        format!("{other:?} is not a number"),
+                    )),
+                })
+                .collect(),
+            Node::Yaml(other) => Err((field.to_owned(), format!("{other:?} is not a list"))),
+            Node::Xml(node) => node
+                .text()
+                .unwrap_or("")
+                .split_whitespace()
+                .enumerate()
+                .map(|(i, text)| parse(i, text))
+                .collect(),
+        }
+    }
+}
+
+/// Reads a calibration file: `.xml` as OpenCV XML, anything else as YAML
+/// (OpenCV's or ROS's, told apart by nothing: their fields are the same).
+pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
+    let fail = |field: &str, problem: String| CalibrationError {
+        file: path.to_path_buf(),
+        field: field.to_owned(),
+        problem,
+    };
+    let text =
+        std::fs::read_to_string(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let is_xml = path
+        .extension()
+        .is_some_and(|ext| ext.eq_ignore_ascii_case("xml"));
+    if is_xml {
+        let document =
+            roxmltree::Document::parse(&text).map_err(|e| fail("file", format!("not XML: {e}")))?;
+        let root = document.root_element();
+        if root.tag_name().name() != "opencv_storage" {
+            return Err(fail(
+                "file",
+                format!(
+                    "the root element is <{}>, not OpenCV's <opencv_storage>",
+                    root.tag_name().name()
+                ),
+            ));
+        }
+        read_fields(&Node::Xml(root)).map_err(|(field, problem)| fail(&field, problem))
+    } else {
+        // OpenCV's first line, `%YAML:1.0`, is no YAML 1.2 directive.
+        let text = match text.strip_prefix("%YAML:") {
+            Some(rest) => rest.split_once('\n').map_or("", |(_, body)| body),
+            None => &text,
+        };
+        let documents =
+            YamlLoader::load_from_str(text).map_err(|e| fail("file", format!("not YAML: {e}")))?;
+        let document = documents
+            .first()
+            .ok_or_else(|| fail("file", "is empty".to_owned()))?;
+        if document.as_hash().is_none() {
+            return Err(fail("file", "is not a YAML mapping".to_owned()));
+        }
+        read_fields(&Node::Yaml(document)).map_err(|(field, problem)| fail(&field, problem))
+    }
+}
+
+/// The fields both formats share.
+fn read_fields(root: &Node) -> Result<Calibration, (String, String)> {
+    let missing = |field: &str| (field.to_owned(), "is missing".to_owned());
+    let size = |field: &str| -> Result<u32, (String, String)> {
+        let text = root
+            .get(field)
+            .ok_or_else(|| missing(field))?
+            .text()
+            .ok_or_else(|| (field.to_owned(), "is not a number".to_owned()))?;
+        text.parse::<u32>()
+            .ok()
+            .filter(|v| (1..=65_536).contains(v))
+            .ok_or_else(|| {
+                (
+                    field.to_owned(),
+                    format!("'{text}' is not an image size in pixels (1 to 65536)"),
+                )
+            })
+    };
+    let width = size("image_width")?;
+    let height = size("image_height")?;
+    let k = matrix(root, "camera_matrix", Some((3, 3)))?;
+    if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0 {
+        return Err((
+            "camera_matrix".to_owned(),
+            format!("{k:?} is not [fx skew cx; 0 fy cy; 0 0 1]"),
+        ));
+    }
+    let intrinsics = Intrinsics::new(k[0], k[4], k[2], k[5], k[1])
+        .map_err(|e| ("camera_matrix".to_owned(), e.to_string()))?;
+    let coefficients = match root.get("distortion_coefficients") {
+        Some(_) => matrix(root, "distortion_coefficients", None)?,
+        None => Vec::new(),
+    };
+    let model = match root.get("distortion_model") {
+        Some(node) => node
+            .text()
+            .ok_or_else(|| ("distortion_model".to_owned(), "is not a name".to_owned()))?,
+        None => "plumb_bob".to_owned(),
+    };
+    let field = "distortion_coefficients";
+    let distortion = match (model.as_str(), coefficients.as_slice()) {
+        (_, []) => Distortion::None,
+        ("plumb_bob", [k1, k2, p1, p2]) => Distortion::PlumbBob {
+            k1: *k1,
+            k2: *k2,
+            p1: *p1,
+            p2: *p2,
+            k3: 0.0,
+        },
+        ("plumb_bob", [k1, k2, p1, p2, k3]) => Distortion::PlumbBob {
+            k1: *k1,
+            k2: *k2,
+            p1: *p1,
+            p2: *p2,
+            k3: *k3,
+        },
+        ("plumb_bob", other) => {
+            return Err((
+                field.to_owned(),
+                format!(
+                    "{} coefficients: plumb_bob has 4 or 5 (k1 k2 p1 p2 [k3]; the rational and thin-prism models are not supported)",
+                    other.len()
+                ),
+            ));
+        }
+        ("equidistant" | "fisheye", [k1, k2, k3, k4]) => Distortion::Fisheye {
+            k1: *k1,
+            k2: *k2,
+            k3: *k3,
+            k4: *k4,
+        },
+        ("equidistant" | "fisheye", other) => {
+            return Err((
+                field.to_owned(),
+                format!(
+                    "{} coefficients: the fisheye model has 4 (k1..k4)",
+                    other.len()
+                ),
+            ));
+        }
+        (other, _) => {
+            return Err((
+                "distortion_model".to_owned(),
+                format!("'{other}' is not plumb_bob, equidistant or fisheye"),
+            ));
+        }
+    };
+    if let Some(bad) = distortion
+        .coefficients()
+        .iter()
+        .position(|c| !c.is_finite())
+    {
+        return Err((format!("{field}.data[{bad}]"), "is not finite".to_owned()));
+    }
+    Ok(Calibration {
+        width,
+        height,
+        intrinsics,
+        distortion,
+    })
+}
+
+/// A `{rows, cols, data}` matrix (OpenCV's also has `dt`), row-major;
+/// `shape` checks rows × cols when given, else rows or cols must be 1.
+fn matrix(
+    root: &Node,
+    field: &str,
+    shape: Option<(usize, usize)>,
+) -> Result<Vec<f64>, (String, String)> {
+    let node = root
+        .get(field)
+        .ok_or_else(|| (field.to_owned(), "is missing".to_owned()))?;
+    let dimension = |key: &str| -> Result<usize, (String, String)> {
+        let name = format!("{field}.{key}");
+        let text = node
+            .get(key)
+            .and_then(|n| n.text())
+            .ok_or_else(|| (name.clone(), "is missing".to_owned()))?;
+        text.parse::<usize>()
+            .ok()
+            .filter(|v| (1..=16).contains(v))
+            .ok_or_else(|| (name, format!("'{text}' is not a size from 1 to 16")))
+    };
+    let (rows, cols) = (dimension("rows")?, dimension("cols")?);
+    match shape {
+        Some(expected) if expected != (rows, cols) => {
+            return Err((
+                field.to_owned(),
+                format!("is {rows}x{cols}, not {}x{}", expected.0, expected.1),
+            ));
+        }
+        None if rows != 1 && cols != 1 => {
+            return Err((field.to_owned(), format!("is {rows}x{cols}, not a vector")));
+        }
+        _ => {}
+    }
+    let data_field = format!("{field}.data");
+    let data = node
+        .get("data")
+        .ok_or_else(|| (data_field.clone(), "is missing".to_owned()))?
+        .numbers(&data_field)?;
+    if data.len() != rows * cols {
+        return Err((
+            data_field,
+            format!("has {} values for a {rows}x{cols} matrix", data.len()),
+        ));
+    }
+    Ok(data)
+}
