@@ -308,3 +308,68 @@ fn only_the_wrist_task_resolves_the_effector_link() {
         "lbr_iiwa_link_7"
     );
 }
+
+/// The same calibration from OpenCV's FileStorage (YAML as OpenCV 4 writes
+/// it, with `%YAML:1.0` and `!!opencv-matrix`; as OpenCV 5 writes it; XML)
+/// and from a ROS camera_info YAML gives identical cameras (the OpenCV files
+/// were written by cv2.FileStorage from the same K and D).
+#[test]
+fn opencv_and_ros_calibration_files_give_identical_cameras() {
+    use servocell::camera::{Distortion, load_calibration};
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration");
+    let ros = load_calibration(&data.join("ros_camera_info.yaml")).unwrap();
+    for file in ["opencv4.yaml", "opencv.yaml", "opencv.xml"] {
+        assert_eq!(load_calibration(&data.join(file)).unwrap(), ros, "{file}");
+    }
+    assert_eq!((ros.width, ros.height), (640, 480));
+    let k = ros.intrinsics;
+    assert_eq!([k.fx, k.fy, k.cx, k.cy, k.skew], [612.5, 610.75, 318.25, 241.5, 0.0]);
+    assert_eq!(
+        ros.distortion,
+        Distortion::PlumbBob {
+            k1: -0.2815,
+            k2: 0.0712,
+            p1: 0.00041,
+            p2: -0.00037,
+            k3: -0.0089
+        }
+    );
+}
+
+/// A bad calibration file: one line naming the file and the field.
+#[test]
+fn a_bad_calibration_file_names_the_file_and_the_field() {
+    use servocell::camera::load_calibration;
+    let ros = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration/ros_camera_info.yaml"),
+    )
+    .unwrap();
+    let cases = [
+        (ros.replace("image_width: 640\n", ""), "image_width", "missing"),
+        (ros.replace("image_height: 480", "image_height: -4"), "image_height", "-4"),
+        (ros.replace("[612.5, 0, 318.25,", "[612.5, 0, x,"), "camera_matrix.data[2]", "'x'"),
+        (ros.replace("data: [612.5, 0, 318.25, 0, 610.75, 241.5, 0, 0, 1]", "data: [612.5, 0, 318.25]"), "camera_matrix.data", "3 values"),
+        (ros.replace("data: [612.5, 0, 318.25, 0, 610.75", "data: [-612.5, 0, 318.25, 0, 610.75"), "camera_matrix", "fx"),
+        (ros.replace("plumb_bob", "rational_polynomial"), "distortion_model", "rational_polynomial"),
+        (ros.replace("cols: 5", "cols: 4"), "distortion_coefficients.data", "5 values"),
+        (ros.replace("distortion_model: plumb_bob", "distortion_model: equidistant"), "distortion_coefficients", "4 (k1..k4)"),
+        ("image_width: [\n".to_owned(), "file", "not YAML"),
+    ];
+    for (index, (text, field, detail)) in cases.iter().enumerate() {
+        let path = std::env::temp_dir().join(format!(
+            "servocell-calibration-{}-{index}.yaml",
+            std::process::id()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let message = load_calibration(&path).unwrap_err().to_string();
+        assert!(
+            message.starts_with(&format!("{}: {field}: ", path.display())) && message.contains(detail),
+            "case {index}: {message}"
+        );
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
+    let xml = std::env::temp_dir().join(format!("servocell-calibration-{}.xml", std::process::id()));
+    std::fs::write(&xml, "<calibration/>").unwrap();
+    let message = load_calibration(&xml).unwrap_err().to_string();
+    assert!(message.contains("opencv_storage"), "{message}");
+}

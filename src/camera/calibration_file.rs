@@ -101,7 +101,7 @@ impl Node<'_> {
                 .iter()
                 .enumerate()
                 .map(|(i, item)| match item {
-                    Yaml::Real(text) => parse(i, text),
+                    Yaml::Real(text) | Yaml::String(text) => parse(i, text),
                     Yaml::Integer(value) => Ok(*value as f64),
                     other => Err((
                         format!("{field}[{i}]"),
