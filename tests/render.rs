@@ -1382,3 +1382,34 @@ fn a_scenario_with_four_cameras_renders_four_views() {
         }
     }
 }
+
+/// The default scenario's wrist camera, pitched towards the tool, sees the
+/// gripper marker and the cell beyond it at the stereo task's start (along
+/// its link's z it saw only the floor).
+#[test]
+fn the_default_wrist_camera_sees_the_gripper_marker_and_the_cell() {
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
+    let (scenario, cell) = common::default_cell();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let common::RenderedCell { views, .. } =
+        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let wrist = cell.cameras.iter().position(|c| c.name == "wrist").unwrap();
+    let frame = views.views.frame(views.of(wrist));
+    let mut detector = Detector::new(
+        &[ColorClass::named("red").unwrap()],
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let detections = detector.detect(&frame.rgba_view().unwrap());
+    let status = detections.marker_status(0);
+    assert!(status.measured().is_some(), "{status:?}");
+    let image = frame.to_rgba_image();
+    let mut colours: Vec<[u8; 4]> = image.pixels().map(|p| p.0).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    assert!(
+        colours.len() > 500,
+        "{} colours: floor only?",
+        colours.len()
+    );
+}

@@ -323,7 +323,10 @@ fn opencv_and_ros_calibration_files_give_identical_cameras() {
     }
     assert_eq!((ros.width, ros.height), (640, 480));
     let k = ros.intrinsics;
-    assert_eq!([k.fx, k.fy, k.cx, k.cy, k.skew], [612.5, 610.75, 318.25, 241.5, 0.0]);
+    assert_eq!(
+        [k.fx, k.fy, k.cx, k.cy, k.skew],
+        [612.5, 610.75, 318.25, 241.5, 0.0]
+    );
     assert_eq!(
         ros.distortion,
         Distortion::PlumbBob {
@@ -345,14 +348,55 @@ fn a_bad_calibration_file_names_the_file_and_the_field() {
     )
     .unwrap();
     let cases = [
-        (ros.replace("image_width: 640\n", ""), "image_width", "missing"),
-        (ros.replace("image_height: 480", "image_height: -4"), "image_height", "-4"),
-        (ros.replace("[612.5, 0, 318.25,", "[612.5, 0, x,"), "camera_matrix.data[2]", "'x'"),
-        (ros.replace("data: [612.5, 0, 318.25, 0, 610.75, 241.5, 0, 0, 1]", "data: [612.5, 0, 318.25]"), "camera_matrix.data", "3 values"),
-        (ros.replace("data: [612.5, 0, 318.25, 0, 610.75", "data: [-612.5, 0, 318.25, 0, 610.75"), "camera_matrix", "fx"),
-        (ros.replace("plumb_bob", "rational_polynomial"), "distortion_model", "rational_polynomial"),
-        (ros.replace("cols: 5", "cols: 4"), "distortion_coefficients.data", "5 values"),
-        (ros.replace("distortion_model: plumb_bob", "distortion_model: equidistant"), "distortion_coefficients", "4 (k1..k4)"),
+        (
+            ros.replace("image_width: 640\n", ""),
+            "image_width",
+            "missing",
+        ),
+        (
+            ros.replace("image_height: 480", "image_height: -4"),
+            "image_height",
+            "-4",
+        ),
+        (
+            ros.replace("[612.5, 0, 318.25,", "[612.5, 0, x,"),
+            "camera_matrix.data[2]",
+            "'x'",
+        ),
+        (
+            ros.replace(
+                "data: [612.5, 0, 318.25, 0, 610.75, 241.5, 0, 0, 1]",
+                "data: [612.5, 0, 318.25]",
+            ),
+            "camera_matrix.data",
+            "3 values",
+        ),
+        (
+            ros.replace(
+                "data: [612.5, 0, 318.25, 0, 610.75",
+                "data: [-612.5, 0, 318.25, 0, 610.75",
+            ),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            ros.replace("plumb_bob", "rational_polynomial"),
+            "distortion_model",
+            "rational_polynomial",
+        ),
+        (
+            ros.replace("cols: 5", "cols: 4"),
+            "distortion_coefficients.data",
+            "5 values",
+        ),
+        (
+            ros.replace(
+                "distortion_model: plumb_bob",
+                "distortion_model: equidistant",
+            ),
+            "distortion_coefficients",
+            "4 (k1..k4)",
+        ),
         ("image_width: [\n".to_owned(), "file", "not YAML"),
     ];
     for (index, (text, field, detail)) in cases.iter().enumerate() {
@@ -363,12 +407,14 @@ fn a_bad_calibration_file_names_the_file_and_the_field() {
         std::fs::write(&path, text).unwrap();
         let message = load_calibration(&path).unwrap_err().to_string();
         assert!(
-            message.starts_with(&format!("{}: {field}: ", path.display())) && message.contains(detail),
+            message.starts_with(&format!("{}: {field}: ", path.display()))
+                && message.contains(detail),
             "case {index}: {message}"
         );
         assert_eq!(message.lines().count(), 1, "{message}");
     }
-    let xml = std::env::temp_dir().join(format!("servocell-calibration-{}.xml", std::process::id()));
+    let xml =
+        std::env::temp_dir().join(format!("servocell-calibration-{}.xml", std::process::id()));
     std::fs::write(&xml, "<calibration/>").unwrap();
     let message = load_calibration(&xml).unwrap_err().to_string();
     assert!(message.contains("opencv_storage"), "{message}");

@@ -30,9 +30,21 @@ pub fn kim_pair() -> [CameraConfig; 2] {
     })
 }
 
-/// The wrist camera: the frame of the shipped arm's `camera_mount` link,
-/// 500 px on 640×480.
+/// The wrist camera of the default scenario: on the shipped arm's
+/// `camera_mount` link (9 cm beside the tool flange, its z along the
+/// tool's), pitched 0.6 rad towards the tool, so that it sees the gripper
+/// marker and beyond it the cell (along the link's z it would see only the
+/// floor at the stereo task's start), 500 px on 640×480.
+/// `assets/wrist.toml` mounts it along the link's z ([`wrist_camera_along_link`]).
 pub fn wrist_camera() -> CameraConfig {
+    let mut camera = wrist_camera_along_link();
+    camera.mount.rpy = Some([-0.6, 0.0, 0.0]);
+    camera
+}
+
+/// The wrist camera in the frame of the shipped arm's `camera_mount` link
+/// (the camera of `assets/wrist.toml`).
+pub fn wrist_camera_along_link() -> CameraConfig {
     CameraConfig {
         name: WRIST.to_owned(),
         intrinsics: IntrinsicsConfig {
