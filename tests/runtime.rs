@@ -137,6 +137,29 @@ fn the_stereo_task_runs_on_the_pair_it_names_among_four_cameras() {
     assert_ne!(high.rows[0].image_error_px, kim.rows[0].image_error_px);
 }
 
+/// A lens-distortion error is one more calibration error: the true lenses
+/// are pinholes, the believed ones barrel-distorted (k1 = -0.3), and the
+/// stereo task undistorts what it measures with the BELIEVED lenses before
+/// the law sees it. The law's commands change (the twist of the first
+/// cycle differs), and local Newton still converges.
+#[test]
+fn a_believed_lens_distortion_is_an_injected_calibration_error() {
+    let lens = "{ model = \"plumb_bob\", k1 = -0.3 }";
+    let sets = [0, 1].map(|i| format!("cameras.{i}.believed.intrinsics.distortion={lens}"));
+    let (distorted, summary) = run("stereo.toml", &[&sets[0], &sets[1]]);
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let (exact, _) = run("stereo.toml", &["task.duration_s=0.1"]);
+    assert_eq!(
+        distorted.rows[0].image_error_px, exact.rows[0].image_error_px,
+        "the same pixels were measured"
+    );
+    assert_ne!(
+        distorted.rows[0].twist_in_world, exact.rows[0].twist_in_world,
+        "the law saw undistorted features"
+    );
+}
+
 #[test]
 fn an_occluded_camera_makes_the_loop_hold_then_converge() {
     let (record, summary) = run(

@@ -10,6 +10,8 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+use super::Intrinsics;
+
 /// A lens model. `none` is the ideal pinhole.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
@@ -110,6 +112,16 @@ impl Distortion {
                 ideal * (theta_d / r)
             }
         }
+    }
+
+    /// The pinhole pixel of `pixel` as this lens with `intrinsics` imaged
+    /// it: `K · undistort(K⁻¹ pixel)` (unchanged without distortion), what
+    /// a law is given in place of the measured pixel.
+    pub fn undistort_pixel(&self, intrinsics: &Intrinsics, pixel: &Vector2<f64>) -> Vector2<f64> {
+        if self.is_none() {
+            return *pixel;
+        }
+        intrinsics.pixel_from_normalized(&self.undistort(&intrinsics.normalized_from_pixel(pixel)))
     }
 
     /// The ideal normalised point the lens images at `distorted`: the

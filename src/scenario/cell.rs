@@ -410,18 +410,14 @@ impl Resolving<'_> {
                 let (intrinsics, size, distortion) =
                     self.intrinsics(&format!("{key}.intrinsics"), &camera.intrinsics, None)?;
                 let mount = self.mount(robot, &format!("{key}.mount"), &camera.mount)?;
-                let lenses = [
-                    ("intrinsics", camera.intrinsics.distortion),
-                    ("believed.intrinsics", camera.believed.intrinsics.distortion),
-                ];
-                if let Some((at, Some(lens))) = lenses
-                    .into_iter()
-                    .find(|(_, lens)| lens.is_some_and(|lens| !lens.is_none()))
-                {
+                // The renderer draws pinhole images only: a true lens
+                // with distortion would be drawn without it. A believed
+                // one is a calibration error the laws undistort with.
+                if !distortion.is_none() {
                     return Err(self.invalid(
-                        &format!("{key}.{at}.distortion"),
-                        format!("{lens:?}"),
-                        "lens distortion is not rendered yet: only the pinhole (none)".to_owned(),
+                        &format!("{key}.intrinsics.distortion"),
+                        format!("{distortion:?}"),
+                        "the renderer does not draw lens distortion yet: the true lens must be the pinhole (a believed lens may differ)".to_owned(),
                     ));
                 }
                 let truth = CameraSetup {

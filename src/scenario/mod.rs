@@ -1,16 +1,17 @@
-//! The scenario file: what the workcell holds and where (the arm, the fixed
-//! stereo pair, the wrist camera, the markers, the target object, the
-//! table), in TOML, validated with errors that name the key and the value.
+//! The scenario file: what the workcell holds and where (the arm, any
+//! number of cameras fixed in the world or on links, the markers, the
+//! target object, the table), which of them the task uses, in TOML,
+//! validated with errors that name the key and the value.
 //!
 //! Every key has a default: the built-in default scenario is
 //! `Scenario::default()` (what `assets/default.toml` spells out). Units are
 //! SI (metres, radians; `_deg` keys are degrees and say so).
 //!
-//! The stereo pair is Kim's Section V geometry scaled by
-//! [`StereoConfig::scale`] (0.4 by default) so that the shipped arm can
-//! reach the workspace: baseline 1 m × 0.4, target 2.5 m × 0.4 in front of
-//! the baseline, starts within 1 m × 0.4 of the target. The kinematic
-//! results are scale-free; the tolerance scales with the geometry.
+//! The default's stereo pair is Kim's Section V geometry scaled by 0.4
+//! ([`presets::kim_pair`]) so that the shipped arm can reach the
+//! workspace: baseline 1 m × 0.4, target 2.5 m × 0.4 in front of the
+//! baseline, starts within 1 m × 0.4 of the target. The kinematic results
+//! are scale-free; the tolerance scales with the geometry.
 
 mod cell;
 mod config;

@@ -6,7 +6,10 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector2};
+
+use crate::camera::Distortion;
+use crate::camera::stereo::StereoImage;
 
 use super::{
     Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
@@ -30,6 +33,8 @@ pub struct StereoTask {
     tool_point: ServoPoint,
     /// The names of the task's two cameras.
     cameras: [String; 2],
+    /// The believed lens of each: measured pixels are undistorted with it.
+    lenses: [Distortion; 2],
     effector_link: LinkId,
     convergence: Arc<StereoConvergence>,
     timer: LawTimer,
@@ -98,6 +103,7 @@ impl StereoTask {
             },
             tool_point: stereo.tool_point,
             cameras: stereo.cameras.map(|i| cell.cameras[i].name.clone()),
+            lenses: stereo.cameras.map(|i| cell.cameras[i].believed.distortion),
             effector_link: cell.effector_link,
             convergence: Arc::new(StereoConvergence {
                 tool_point: stereo.tool_point,
@@ -111,6 +117,20 @@ impl StereoTask {
     /// What the law believes.
     pub fn believed(&self) -> &StereoBelief {
         &self.believed
+    }
+
+    /// A measured stereo image undistorted with the BELIEVED lenses and
+    /// intrinsics (unchanged for pinhole beliefs).
+    fn undistorted(&self, image: &StereoImage) -> StereoImage {
+        let mut pinhole = *image;
+        for camera in 0..2 {
+            let pixel = Vector2::new(image[2 * camera], image[2 * camera + 1]);
+            let intrinsics = self.believed.rig.cameras[camera].intrinsics();
+            let undistorted = self.lenses[camera].undistort_pixel(intrinsics, &pixel);
+            pinhole[2 * camera] = undistorted.x;
+            pinhole[2 * camera + 1] = undistorted.y;
+        }
+        pinhole
     }
 }
 
@@ -140,7 +160,10 @@ impl Task for StereoTask {
             return Ok(cycle);
         };
         cycle.image_error_px = (target - image).norm();
-        let features = StereoFeatures { image, target };
+        let features = StereoFeatures {
+            image: self.undistorted(&image),
+            target: self.undistorted(&target),
+        };
         let clock = self.timer.clock(now.t_s);
         match self.law.command(&features, &self.believed, clock) {
             Ok(command) => {

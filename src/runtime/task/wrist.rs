@@ -11,8 +11,8 @@ use nalgebra::{Rotation3, Unit, Vector2, Vector3};
 use super::{
     Convergence, CycleStatus, LawTimer, Task, TaskCycle, Tolerance, TrueError, twist_in_world,
 };
-use crate::camera::PinholeCamera;
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
+use crate::camera::{Distortion, PinholeCamera};
 use crate::geometry::Pose;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
@@ -34,6 +34,8 @@ pub struct WristTask {
     effector_link: LinkId,
     /// The name of the task's camera.
     camera: String,
+    /// The believed lens: measured pixels are undistorted with it.
+    lens: Distortion,
     convergence: Arc<WristConvergence>,
     timer: LawTimer,
 }
@@ -157,6 +159,7 @@ impl WristTask {
             first_marker: m.reference_point,
             effector_link: cell.effector_link,
             camera: wrist_camera.name.clone(),
+            lens: believed_setup.distortion,
             convergence: Arc::new(WristConvergence {
                 mount: wrist_camera.truth.mount,
                 world_from_goal: *goal_camera.world_from_camera(),
@@ -183,11 +186,19 @@ impl WristTask {
         let order = std::iter::once(first)
             .chain((0..pixels.len()).filter(|&i| i != first))
             .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
+        // Both images came through the lens: the law gets them undistorted
+        // with the BELIEVED lens and intrinsics.
+        let intrinsics = self.believed.camera.intrinsics();
+        let undistort = |pixel: &Vector2<f64>| self.lens.undistort_pixel(intrinsics, pixel);
         let mut features = PointFeatures::default();
         for id in order {
             features.ids.push(id);
-            features.current_px.push(pixels[id].expect("filtered"));
-            features.reference_px.push(self.reference_px[id]);
+            features
+                .current_px
+                .push(undistort(&pixels[id].expect("filtered")));
+            features
+                .reference_px
+                .push(undistort(&self.reference_px[id]));
         }
         features
     }
