@@ -1413,3 +1413,111 @@ fn the_default_wrist_camera_sees_the_gripper_marker_and_the_cell() {
         colours.len()
     );
 }
+
+/// Lens distortion is rendered, not faked on vertices: the view is drawn
+/// undistorted at twice the focal length over the wider field, and every
+/// output pixel is remapped through the model. Small marker spheres near
+/// the corners of a 640×480 image land where OpenCV's `projectPoints`
+/// (plumb_bob) and `fisheye::projectPoints` put their centres with the same
+/// coefficients, within 0.3 px (figures from scripts/opencv_lens_projection.py
+/// in tests/data/opencv_lens_projection.json).
+#[test]
+fn distorted_views_put_markers_where_opencv_projects_them() {
+    use servocell::camera::{Distortion, Intrinsics, PinholeCamera};
+    use servocell::render::{RenderCamera, Scene, TriangleMesh};
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
+
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/opencv_lens_projection.json");
+    let data: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let number = |key: &str| data[key].as_f64().unwrap();
+    let intrinsics =
+        Intrinsics::new(number("fx"), number("fy"), number("cx"), number("cy"), 0.0).unwrap();
+    let camera = PinholeCamera::new(intrinsics, servocell::geometry::Pose::identity());
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let ball = renderer.upload_mesh(&TriangleMesh::sphere(0.01)).unwrap();
+    let mut detector = Detector::new(
+        &[ColorClass::named("red").unwrap()],
+        DetectorParams::default(),
+    )
+    .unwrap();
+    for case in data["cases"].as_array().unwrap() {
+        let c: Vec<f64> = case["coefficients"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let distortion = match case["model"].as_str().unwrap() {
+            "plumb_bob" => Distortion::PlumbBob {
+                k1: c[0],
+                k2: c[1],
+                p1: c[2],
+                p2: c[3],
+                k3: c[4],
+            },
+            _ => Distortion::Fisheye {
+                k1: c[0],
+                k2: c[1],
+                k3: c[2],
+                k4: c[3],
+            },
+        };
+        let mut scene = Scene::new();
+        for centre in case["centres"].as_array().unwrap() {
+            let p: Vec<f64> = centre
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let pose = servocell::geometry::Pose::from_parts(
+                nalgebra::Translation3::new(p[0], p[1], p[2]),
+                nalgebra::UnitQuaternion::identity(),
+            );
+            scene.add(ball, pose, [0.9, 0.05, 0.05, 1.0]);
+        }
+        let view = RenderCamera::new(camera, 640, 480)
+            .unwrap()
+            .with_distortion(distortion)
+            .unwrap();
+        let mut views = renderer.create_views();
+        let id = views.add("lens", view).unwrap();
+        renderer.render(&scene, &mut views).unwrap();
+        let detections = detector.detect(&views.frame(id).rgba_view().unwrap());
+        let blobs: Vec<[f64; 2]> = detections.blobs_of(0).map(|b| b.centroid_px).collect();
+        let expected = case["pixels"].as_array().unwrap();
+        assert_eq!(blobs.len(), expected.len(), "{}: {blobs:?}", case["model"]);
+        let mut worst: f64 = 0.0;
+        for pixel in expected {
+            let e = [pixel[0].as_f64().unwrap(), pixel[1].as_f64().unwrap()];
+            let error = blobs
+                .iter()
+                .map(|b| ((b[0] - e[0]).powi(2) + (b[1] - e[1]).powi(2)).sqrt())
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max(error);
+            assert!(
+                error < 0.3,
+                "{}: OpenCV {e:?}, nearest blob {error} px away",
+                case["model"]
+            );
+        }
+        println!("{}: worst centroid error {worst:.3} px", case["model"]);
+        // Without the lens the corner markers are elsewhere: the test can fail.
+        let mut pinhole = renderer.create_views();
+        let id = pinhole
+            .add("pinhole", RenderCamera::new(camera, 640, 480).unwrap())
+            .unwrap();
+        renderer.render(&scene, &mut pinhole).unwrap();
+        let detections = detector.detect(&pinhole.frame(id).rgba_view().unwrap());
+        let corner = [
+            expected[0][0].as_f64().unwrap(),
+            expected[0][1].as_f64().unwrap(),
+        ];
+        assert!(detections.blobs_of(0).all(|b| {
+            ((b.centroid_px[0] - corner[0]).powi(2) + (b.centroid_px[1] - corner[1]).powi(2)).sqrt()
+                > 5.0
+        }));
+    }
+}

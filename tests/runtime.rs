@@ -160,6 +160,31 @@ fn a_believed_lens_distortion_is_an_injected_calibration_error() {
     );
 }
 
+/// Real lenses on the stereo pair (barrel distortion, rendered by the lens
+/// pass): undistorting with the believed lenses (here the true ones) the
+/// task converges as with pinholes; believing them pinholes it does not.
+#[test]
+fn distorted_stereo_cameras_converge_when_the_lenses_are_believed() {
+    let lens = "{ model = \"plumb_bob\", k1 = -0.2, k2 = 0.05 }";
+    let truth = [0, 1].map(|i| format!("cameras.{i}.intrinsics.distortion={lens}"));
+    let (_, summary) = run("stereo.toml", &[&truth[0], &truth[1]]);
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let pinhole = [0, 1]
+        .map(|i| format!("cameras.{i}.believed.intrinsics.distortion={{ model = \"plumb_bob\" }}"));
+    let (_, wrong) = run(
+        "stereo.toml",
+        &[
+            &truth[0],
+            &truth[1],
+            &pinhole[0],
+            &pinhole[1],
+            "task.duration_s=5",
+        ],
+    );
+    assert!(!wrong.converged, "{wrong:?}");
+}
+
 #[test]
 fn an_occluded_camera_makes_the_loop_hold_then_converge() {
     let (record, summary) = run(

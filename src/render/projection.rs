@@ -40,7 +40,7 @@
 use nalgebra::Matrix4;
 
 use super::RenderError;
-use crate::camera::{Intrinsics, PinholeCamera};
+use crate::camera::{Distortion, Intrinsics, PinholeCamera};
 
 /// `clip_from_camera` for a `width`×`height` image of a pinhole camera with
 /// these intrinsics, depth clipped to `near..far` along the optical axis
@@ -90,7 +90,18 @@ pub struct RenderCamera {
     pub near: f64,
     /// Farthest depth drawn, metres along the optical axis.
     pub far: f64,
+    /// The lens: with distortion, the view is drawn undistorted into a
+    /// larger, wider source image ([`RenderCamera::lens_source`]) and every
+    /// output pixel is remapped through the model (`shaders/lens.wgsl`).
+    pub distortion: Distortion,
 }
+
+/// How much finer than the output the undistorted source of a distorted
+/// view is drawn (per axis).
+pub const LENS_SUPERSAMPLING: f64 = 2.0;
+/// The margin around the undistorted output border in the source, output
+/// pixels (room for the bilinear footprint).
+const LENS_MARGIN_PX: f64 = 2.0;
 
 impl RenderCamera {
     /// Default near plane, metres.
@@ -118,6 +129,7 @@ impl RenderCamera {
             height,
             near,
             far,
+            distortion: Distortion::None,
         };
         this.validate()?;
         Ok(this)
@@ -143,6 +155,14 @@ impl RenderCamera {
         if !(self.far.is_finite() && self.far > self.near) {
             return bad("far", self.far, "must be finite and beyond near");
         }
+        if let Some(coefficient) = self
+            .distortion
+            .coefficients()
+            .iter()
+            .find(|c| !c.is_finite())
+        {
+            return bad("distortion", *coefficient, "coefficients must be finite");
+        }
         if let Err(error) = self.camera.intrinsics().validate() {
             let (name, value) = match error {
                 crate::camera::CameraError::BadFocalLength { name, value }
@@ -152,6 +172,81 @@ impl RenderCamera {
             return bad(name, value, "invalid intrinsics");
         }
         Ok(())
+    }
+
+    /// The same view seen through `distortion`.
+    pub fn with_distortion(self, distortion: Distortion) -> Result<Self, RenderError> {
+        let this = Self { distortion, ..self };
+        this.validate()?;
+        Ok(this)
+    }
+
+    /// The pinhole camera a distorted view is drawn with before the lens
+    /// pass: [`LENS_SUPERSAMPLING`] times the focal lengths, its image
+    /// covering the undistorted output border (sampled every 4 px) with a
+    /// margin; `None` without distortion.
+    pub fn lens_source(&self) -> Option<Result<RenderCamera, RenderError>> {
+        if self.distortion.is_none() {
+            return None;
+        }
+        let k = self.camera.intrinsics();
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        let mut border = Vec::new();
+        let steps = |size: f64| {
+            (0..=((size / 4.0).ceil() as usize)).map(move |i| (i as f64 * 4.0).min(size) - 0.5)
+        };
+        for u in steps(w) {
+            border.push((u, -0.5));
+            border.push((u, h - 0.5));
+        }
+        for v in steps(h) {
+            border.push((-0.5, v));
+            border.push((w - 0.5, v));
+        }
+        let s = LENS_SUPERSAMPLING;
+        let (mut u_min, mut u_max, mut v_min, mut v_max) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (u, v) in border {
+            let distorted = k.normalized_from_pixel(&nalgebra::Vector2::new(u, v));
+            let ideal = self.distortion.undistort(&distorted);
+            let us = s * (k.fx * ideal.x + k.skew * ideal.y);
+            let vs = s * k.fy * ideal.y;
+            u_min = u_min.min(us);
+            u_max = u_max.max(us);
+            v_min = v_min.min(vs);
+            v_max = v_max.max(vs);
+        }
+        let margin = s * LENS_MARGIN_PX;
+        let (u_min, v_min) = (u_min - margin, v_min - margin);
+        let (width, height) = (u_max + margin - u_min, v_max + margin - v_min);
+        if !(width.is_finite() && height.is_finite() && width <= 8192.0 && height <= 8192.0) {
+            return Some(Err(RenderError::InvalidCamera {
+                name: "distortion",
+                value: width.max(height),
+                reason: "the undistorted field of this lens is too wide to draw (over 8192 px at twice the focal length)",
+            }));
+        }
+        let intrinsics = match Intrinsics::new(s * k.fx, s * k.fy, -u_min, -v_min, s * k.skew) {
+            Ok(intrinsics) => intrinsics,
+            Err(_) => {
+                return Some(Err(RenderError::InvalidCamera {
+                    name: "distortion",
+                    value: f64::NAN,
+                    reason: "no source camera for this lens",
+                }));
+            }
+        };
+        Some(RenderCamera::with_depth_range(
+            self.camera.with_intrinsics(intrinsics),
+            width.ceil() as u32,
+            height.ceil() as u32,
+            self.near,
+            self.far,
+        ))
     }
 
     /// The same view with the camera moved to `world_from_camera`.

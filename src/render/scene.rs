@@ -158,6 +158,50 @@ impl GpuSphere {
     }
 }
 
+/// The lens pass's uniform block (see `shaders/lens.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub(crate) struct GpuLens {
+    pub out_k: [f32; 4],
+    pub out_params: [f32; 4],
+    pub coefficients: [f32; 4],
+    pub coefficients2: [f32; 4],
+    pub source_k: [f32; 4],
+    pub source_params: [f32; 4],
+}
+
+impl GpuLens {
+    /// The remap of `output` (a distorted view at row `row` of its page)
+    /// into its undistorted `source`.
+    pub(crate) fn new(
+        output: &super::RenderCamera,
+        source: &super::RenderCamera,
+        row: u32,
+    ) -> Self {
+        use crate::camera::Distortion;
+        let k = output.camera.intrinsics();
+        let s = source.camera.intrinsics();
+        let (model, c, c2) = match output.distortion {
+            Distortion::Fisheye { k1, k2, k3, k4 } => (1.0, [k1, k2, k3, k4], 0.0),
+            Distortion::PlumbBob { k1, k2, p1, p2, k3 } => (0.0, [k1, k2, p1, p2], k3),
+            Distortion::None => (0.0, [0.0; 4], 0.0),
+        };
+        Self {
+            out_k: [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32],
+            out_params: [k.skew as f32, model, row as f32, 0.0],
+            coefficients: c.map(|c| c as f32),
+            coefficients2: [c2 as f32, 0.0, 0.0, 0.0],
+            source_k: [s.fx as f32, s.fy as f32, s.cx as f32, s.cy as f32],
+            source_params: [
+                s.skew as f32,
+                source.width as f32,
+                source.height as f32,
+                0.0,
+            ],
+        }
+    }
+}
+
 /// The per-view uniform block (see `shaders/scene.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]

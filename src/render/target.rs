@@ -226,7 +226,9 @@ impl GpuTarget {
             "servocell colour",
             color_format,
             1,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
         );
         let depth = texture(
             "servocell depth",
@@ -252,11 +254,30 @@ impl GpuTarget {
     }
 }
 
+/// The undistorted source of a distorted view: drawn first into its own
+/// textures with [`RenderCamera::lens_source`], then remapped by the lens
+/// pass into the view's rectangle of its page.
+#[derive(Debug)]
+pub(crate) struct LensTarget {
+    /// The pinhole camera the source is drawn with.
+    pub source: RenderCamera,
+    pub msaa_color: Option<wgpu::TextureView>,
+    pub color_view: wgpu::TextureView,
+    pub depth_view: wgpu::TextureView,
+    /// The [`super::scene::GpuLens`] uniform.
+    pub uniform: wgpu::Buffer,
+    /// Source image, sampler, uniform.
+    pub bind_group: wgpu::BindGroup,
+}
+
 /// One camera of a [`Views`] set.
 #[derive(Debug)]
 pub(crate) struct View {
     pub name: String,
     pub camera: RenderCamera,
+    /// For a distorted camera: its undistorted source (the view's uniform
+    /// then holds the source camera's).
+    pub lens: Option<LensTarget>,
     pub frame: Frame,
     pub uniform: wgpu::Buffer,
     pub bind_group: wgpu::BindGroup,
@@ -283,6 +304,8 @@ pub(crate) struct DrawGroup {
 pub struct Views {
     pub(crate) device: wgpu::Device,
     pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) lens_layout: wgpu::BindGroupLayout,
+    pub(crate) lens_sampler: wgpu::Sampler,
     pub(crate) sample_count: u32,
     pub(crate) color_format: wgpu::TextureFormat,
     pub(crate) views: Vec<View>,
@@ -302,13 +325,16 @@ pub struct Views {
 impl Views {
     pub(crate) fn new(
         device: wgpu::Device,
-        layout: wgpu::BindGroupLayout,
+        layouts: (wgpu::BindGroupLayout, wgpu::BindGroupLayout),
+        lens_sampler: wgpu::Sampler,
         sample_count: u32,
         color_format: wgpu::TextureFormat,
     ) -> Self {
         Self {
             device,
-            layout,
+            layout: layouts.0,
+            lens_layout: layouts.1,
+            lens_sampler,
             sample_count,
             color_format,
             views: Vec::new(),
@@ -351,10 +377,12 @@ impl Views {
                 resource: uniform.as_entire_binding(),
             }],
         });
+        let lens = self.lens_target(&camera, None)?;
         self.views.push(View {
             name,
             frame: Frame::new(camera.width, camera.height),
             camera,
+            lens,
             uniform,
             bind_group,
             page: 0,
@@ -362,6 +390,70 @@ impl Views {
         });
         self.pages_dirty = true;
         Ok(ViewId(self.views.len() - 1))
+    }
+
+    /// The lens target of `camera` (`None` without distortion), reusing
+    /// `old`'s textures when the source size is unchanged.
+    fn lens_target(
+        &self,
+        camera: &RenderCamera,
+        old: Option<LensTarget>,
+    ) -> Result<Option<LensTarget>, RenderError> {
+        let Some(source) = camera.lens_source().transpose()? else {
+            return Ok(None);
+        };
+        if let Some(mut old) = old
+            && (old.source.width, old.source.height) == (source.width, source.height)
+        {
+            old.source = source;
+            return Ok(Some(old));
+        }
+        if self.color_format != super::COLOR_FORMAT {
+            return Err(RenderError::InvalidCamera {
+                name: "distortion",
+                value: 0.0,
+                reason: "depth images of a distorted camera are not drawn",
+            });
+        }
+        let page = GpuTarget::new(
+            &self.device,
+            self.sample_count,
+            source.width,
+            source.height,
+            self.color_format,
+        );
+        let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("servocell lens uniform"),
+            size: std::mem::size_of::<super::scene::GpuLens>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("servocell lens"),
+            layout: &self.lens_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&page.color_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.lens_sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: uniform.as_entire_binding(),
+                },
+            ],
+        });
+        Ok(Some(LensTarget {
+            source,
+            msaa_color: page.msaa_color,
+            color_view: page.color_view,
+            depth_view: page.depth_view,
+            uniform,
+            bind_group,
+        }))
     }
 
     /// Lays the views out on atlas pages (first fit, top to bottom, each
@@ -443,7 +535,10 @@ impl Views {
         camera: RenderCamera,
     ) -> Result<(), RenderError> {
         camera.validate()?;
+        let old = self.views[id.0].lens.take();
+        let lens = self.lens_target(&camera, old)?;
         let view = &mut self.views[id.0];
+        view.lens = lens;
         if (view.camera.width, view.camera.height) != (camera.width, camera.height) {
             view.frame.ensure_size(camera.width, camera.height);
             self.pages_dirty = true;

@@ -76,6 +76,14 @@ pub struct CameraSetup {
 }
 
 impl CameraSetup {
+    /// The pixel a point given in camera coordinates is imaged at, through
+    /// the lens (for a point in front of the camera).
+    pub fn pixel_of_camera_point(&self, point_in_camera: &Point3<f64>) -> nalgebra::Vector2<f64> {
+        let ideal = point_in_camera.coords.xy() / point_in_camera.z;
+        self.intrinsics
+            .pixel_from_normalized(&self.distortion.distort(&ideal))
+    }
+
     /// The pinhole camera at its pose with the links at `world_from_link`.
     pub fn pinhole(&self, world_from_link: &[Pose]) -> PinholeCamera {
         PinholeCamera::new(
@@ -410,16 +418,6 @@ impl Resolving<'_> {
                 let (intrinsics, size, distortion) =
                     self.intrinsics(&format!("{key}.intrinsics"), &camera.intrinsics, None)?;
                 let mount = self.mount(robot, &format!("{key}.mount"), &camera.mount)?;
-                // The renderer draws pinhole images only: a true lens
-                // with distortion would be drawn without it. A believed
-                // one is a calibration error the laws undistort with.
-                if !distortion.is_none() {
-                    return Err(self.invalid(
-                        &format!("{key}.intrinsics.distortion"),
-                        format!("{distortion:?}"),
-                        "the renderer does not draw lens distortion yet: the true lens must be the pinhole (a believed lens may differ)".to_owned(),
-                    ));
-                }
                 let truth = CameraSetup {
                     intrinsics,
                     distortion,

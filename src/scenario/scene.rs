@@ -149,9 +149,11 @@ impl CellViews {
             .iter()
             .map(|camera| {
                 let (width, height) = camera.size;
+                let pinhole = camera.truth.pinhole(world_from_link);
                 views.add(
                     &camera.name,
-                    RenderCamera::new(camera.truth.pinhole(world_from_link), width, height)?,
+                    RenderCamera::new(pinhole, width, height)?
+                        .with_distortion(camera.truth.distortion)?,
                 )
             })
             .collect::<Result<_, _>>()?;

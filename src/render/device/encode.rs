@@ -31,11 +31,37 @@ impl Renderer {
             }
             DrawMode::Depth => wgpu::Color::TRANSPARENT,
         };
+        // Distorted views first: their undistorted sources, each in its own
+        // target, read by the lens pass below.
+        for view in &views.views {
+            if let Some(lens) = &view.lens {
+                let attachments = (&lens.msaa_color, &lens.color_view, &lens.depth_view);
+                let mut pass = begin_pass(&mut encoder, attachments, background);
+                let size = (lens.source.width, lens.source.height);
+                self.draw_view(&mut pass, (view, 0, size), views, meshes, mode, stats);
+            }
+        }
         for (page_index, page) in views.pages.iter().enumerate() {
             {
-                let mut pass = begin_page_pass(&mut encoder, page, background);
+                let attachments = (&page.msaa_color, &page.color_view, &page.depth_view);
+                let mut pass = begin_pass(&mut encoder, attachments, background);
                 for view in views.views.iter().filter(|v| v.page == page_index) {
-                    self.draw_view(&mut pass, view, views, meshes, mode, stats);
+                    let (w, h) = (view.camera.width, view.camera.height);
+                    match &view.lens {
+                        Some(lens) => {
+                            pass.set_viewport(0.0, view.row as f32, w as f32, h as f32, 0.0, 1.0);
+                            pass.set_scissor_rect(0, view.row, w, h);
+                            pass.set_pipeline(&self.pipelines.lens);
+                            pass.set_bind_group(0, &lens.bind_group, &[]);
+                            pass.draw(0..3, 0..1);
+                            stats.draw_calls += 1;
+                            stats.triangles += 1;
+                        }
+                        None => {
+                            let place = (view, view.row, (w, h));
+                            self.draw_view(&mut pass, place, views, meshes, mode, stats);
+                        }
+                    }
                 }
                 // wgpu's GL backend resolves MSAA at the end of the pass with
                 // a framebuffer blit that honours the current scissor: reset
@@ -47,13 +73,14 @@ impl Renderer {
         encoder.finish()
     }
 
-    /// One view's draws, inside its rectangle of the page: one instanced
-    /// draw per mesh group (switching between culled and two-sided
-    /// pipelines as needed), then all exact spheres in one draw.
+    /// One view's draws, inside its rectangle (`row`, `size`) of the
+    /// target: one instanced draw per mesh group (switching between culled
+    /// and two-sided pipelines as needed), then all exact spheres in one
+    /// draw.
     fn draw_view(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
-        view: &View,
+        (view, row, (w, h)): (&View, u32, (u32, u32)),
         views: &Views,
         meshes: &[GpuMesh],
         mode: DrawMode,
@@ -63,11 +90,10 @@ impl Renderer {
         let sphere_buffer = views.sphere_buffer.as_ref().expect("grown before");
         let instance_size = std::mem::size_of::<GpuInstance>() as u64;
         let sphere_count = views.spheres.len() as u32;
-        let (w, h) = (view.camera.width, view.camera.height);
-        // The view's rectangle of the page: the projection of
+        // The view's rectangle of the target: the projection of
         // projection.rs holds relative to the viewport origin.
-        pass.set_viewport(0.0, view.row as f32, w as f32, h as f32, 0.0, 1.0);
-        pass.set_scissor_rect(0, view.row, w, h);
+        pass.set_viewport(0.0, row as f32, w as f32, h as f32, 0.0, 1.0);
+        pass.set_scissor_rect(0, row, w, h);
         pass.set_bind_group(0, &view.bind_group, &[]);
         let mut current: Option<bool> = None;
         for group in views.groups.iter() {
@@ -96,17 +122,22 @@ impl Renderer {
     }
 }
 
-/// The pass over a whole page: colour cleared to `background` (into the
-/// MSAA texture, resolved into the page's colour, when there is one),
-/// depth cleared to the far plane and discarded afterwards.
-fn begin_page_pass<'e>(
+/// The pass over a whole target (a page, or a distorted view's source):
+/// colour cleared to `background` (into the MSAA texture, resolved into the
+/// colour, when there is one), depth cleared to the far plane and
+/// discarded afterwards.
+fn begin_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
-    page: &GpuTarget,
+    (msaa_color, color_view, depth_view): (
+        &Option<wgpu::TextureView>,
+        &wgpu::TextureView,
+        &wgpu::TextureView,
+    ),
     background: wgpu::Color,
 ) -> wgpu::RenderPass<'e> {
-    let (attachment, resolve_target, store) = match &page.msaa_color {
-        Some(msaa) => (msaa, Some(&page.color_view), wgpu::StoreOp::Discard),
-        None => (&page.color_view, None, wgpu::StoreOp::Store),
+    let (attachment, resolve_target, store) = match msaa_color {
+        Some(msaa) => (msaa, Some(color_view), wgpu::StoreOp::Discard),
+        None => (color_view, None, wgpu::StoreOp::Store),
     };
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some("servocell views"),
@@ -120,7 +151,7 @@ fn begin_page_pass<'e>(
             },
         })],
         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-            view: &page.depth_view,
+            view: depth_view,
             depth_ops: Some(wgpu::Operations {
                 load: wgpu::LoadOp::Clear(1.0),
                 store: wgpu::StoreOp::Discard,

@@ -178,7 +178,11 @@ impl Renderer {
     pub fn create_views(&self) -> Views {
         Views::new(
             self.device.clone(),
-            self.pipelines.layout.clone(),
+            (
+                self.pipelines.layout.clone(),
+                self.pipelines.lens_layout.clone(),
+            ),
+            self.pipelines.lens_sampler.clone(),
             self.sample_count,
             COLOR_FORMAT,
         )
@@ -222,7 +226,11 @@ impl Renderer {
     ) -> Result<DepthFrame, RenderError> {
         let mut views = Views::new(
             self.device.clone(),
-            self.pipelines.layout.clone(),
+            (
+                self.pipelines.layout.clone(),
+                self.pipelines.lens_layout.clone(),
+            ),
+            self.pipelines.lens_sampler.clone(),
             1,
             LINEAR_DEPTH_FORMAT,
         );

@@ -4,13 +4,15 @@
 //! (colour, depth).
 
 use super::super::mesh::GpuVertex;
-use super::super::scene::{GpuInstance, GpuSphere, GpuView};
+use super::super::scene::{GpuInstance, GpuLens, GpuSphere, GpuView};
 use super::super::target::{DEPTH_FORMAT, LINEAR_DEPTH_FORMAT};
 use super::super::{COLOR_FORMAT, RenderError};
 use super::DrawMode;
 
 /// The scene shader (`shaders/scene.wgsl`).
 const SCENE_WGSL: &str = include_str!("../../../shaders/scene.wgsl");
+/// The lens pass (`shaders/lens.wgsl`).
+const LENS_WGSL: &str = include_str!("../../../shaders/lens.wgsl");
 
 /// The view bind group layout and every pipeline of the scene shader.
 #[derive(Debug)]
@@ -22,6 +24,13 @@ pub(super) struct Pipelines {
     depth: wgpu::RenderPipeline,
     sphere: wgpu::RenderPipeline,
     sphere_depth: wgpu::RenderPipeline,
+    /// The lens pass's bind group layout: the source image, its sampler,
+    /// the [`GpuLens`] uniform.
+    pub(super) lens_layout: wgpu::BindGroupLayout,
+    /// The bilinear sampler of the source image.
+    pub(super) lens_sampler: wgpu::Sampler,
+    /// The lens pass, drawn into a distorted view's rectangle of its page.
+    pub(super) lens: wgpu::RenderPipeline,
 }
 
 impl Pipelines {
@@ -30,7 +39,9 @@ impl Pipelines {
     /// that fails validation is a [`RenderError::Shader`].
     pub(super) fn new(device: &wgpu::Device, sample_count: u32) -> Result<Self, RenderError> {
         let shader = compile_wgsl(device, "scene.wgsl", SCENE_WGSL)?;
+        let lens_shader = compile_wgsl(device, "lens.wgsl", LENS_WGSL)?;
         let layout = view_layout(device);
+        let lens_layout = lens_layout(device);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("servocell scene"),
             bind_group_layouts: &[Some(&layout)],
@@ -92,6 +103,14 @@ impl Pipelines {
                 1,
                 None,
             ),
+            lens: make_lens_pipeline(device, &lens_layout, &lens_shader, sample_count),
+            lens_sampler: device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("servocell lens source"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
+            lens_layout,
             layout,
         };
         if let Some(error) = pollster::block_on(scope.pop()) {
@@ -277,6 +296,90 @@ fn make_sphere_pipeline(
             targets: &[Some(wgpu::ColorTargetState {
                 format,
                 blend,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// The lens pass's bind group layout: the source image (filterable), its
+/// sampler and the [`GpuLens`] uniform, all for the fragment stage.
+fn lens_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let fragment = wgpu::ShaderStages::FRAGMENT;
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("servocell lens"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: fragment,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: fragment,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: fragment,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuLens>() as u64),
+                },
+                count: None,
+            },
+        ],
+    })
+}
+
+/// The lens pass: one full-viewport triangle, no vertex buffer, into the
+/// page's colour attachment (its samples and depth attachment, which it
+/// neither tests nor writes).
+fn make_lens_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    shader: &wgpu::ShaderModule,
+    sample_count: u32,
+) -> wgpu::RenderPipeline {
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("servocell lens"),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("servocell lens"),
+        layout: Some(&pipeline_layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_fullscreen"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(false),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: multisampling(sample_count),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some("fs_lens"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: None,
                 write_mask: wgpu::ColorWrites::ALL,
             })],
         }),

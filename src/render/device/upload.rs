@@ -5,7 +5,7 @@
 use wgpu::util::DeviceExt;
 
 use super::super::mesh::GpuMesh;
-use super::super::scene::{GpuInstance, GpuSphere, GpuView};
+use super::super::scene::{GpuInstance, GpuLens, GpuSphere, GpuView};
 use super::super::target::DrawGroup;
 use super::super::{RenderError, Scene, TriangleMesh, Views};
 
@@ -110,11 +110,17 @@ pub(super) fn write_frame_buffers(queue: &wgpu::Queue, scene: &Scene, views: &Vi
         queue.write_buffer(sphere_buffer, 0, bytemuck::cast_slice(&views.spheres));
     }
     for view in &views.views {
-        queue.write_buffer(
-            &view.uniform,
-            0,
-            bytemuck::bytes_of(&GpuView::new(&view.camera, &scene.lights, view.row)),
-        );
+        // A distorted view's uniform is its source's, drawn at the top of
+        // its own target; the lens pass remaps it into the view's row.
+        let gpu_view = match &view.lens {
+            Some(lens) => {
+                let remap = GpuLens::new(&view.camera, &lens.source, view.row);
+                queue.write_buffer(&lens.uniform, 0, bytemuck::bytes_of(&remap));
+                GpuView::new(&lens.source, &scene.lights, 0)
+            }
+            None => GpuView::new(&view.camera, &scene.lights, view.row),
+        };
+        queue.write_buffer(&view.uniform, 0, bytemuck::bytes_of(&gpu_view));
     }
 }
 

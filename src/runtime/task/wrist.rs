@@ -95,11 +95,14 @@ impl WristTask {
         })?;
         let wrist_camera = &cell.cameras[wrist.camera];
         let true_camera = |world_from_link: &[Pose]| wrist_camera.truth.pinhole(world_from_link);
+        // Through the true lens: where the markers are in the images.
         let expected = |camera: &PinholeCamera| -> Vec<[f64; 2]> {
             cell.object_points
                 .iter()
                 .map(|p| {
-                    let pixel = camera.pixel_of_camera_point(&camera.point_in_camera(p));
+                    let pixel = wrist_camera
+                        .truth
+                        .pixel_of_camera_point(&camera.point_in_camera(p));
                     [pixel.x, pixel.y]
                 })
                 .collect()
