@@ -419,3 +419,60 @@ fn a_bad_calibration_file_names_the_file_and_the_field() {
     let message = load_calibration(&xml).unwrap_err().to_string();
     assert!(message.contains("opencv_storage"), "{message}");
 }
+
+/// A scenario camera takes its TRUE (or BELIEVED) parameters from a
+/// calibration file: the OpenCV and ROS files give identical cameras, a key
+/// beside the file replaces its value, and a bad file names the scenario
+/// key, the file and the field.
+#[test]
+fn scenario_cameras_load_their_calibration_from_opencv_or_ros_files() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration");
+    // Camera c from `file` (and `extra` keys), believed from the ROS file;
+    // camera d completes the stereo task's pair.
+    let cell_of = |file: &str, extra: &str| {
+        let text = format!(
+            "[[cameras]]\nname = \"c\"\nmount = {{}}\n\
+             intrinsics = {{ calibration = \"{}\"{extra} }}\n\
+             believed = {{ intrinsics = {{ calibration = \"{}\" }} }}\n\
+             [[cameras]]\nname = \"d\"\nmount = {{ xyz = [0.1, 0.0, 0.0] }}\n\
+             intrinsics = {{ width = 640, height = 480, fx = 500.0, fy = 500.0 }}\n\
+             [kim]\ncameras = [\"c\", \"d\"]\n",
+            data.join(file).display(),
+            data.join("ros_camera_info.yaml").display()
+        );
+        let path = write(&format!("calibrated-{file}"), &text);
+        Scenario::load(&path).unwrap().cell(Some(&path))
+    };
+    let ros = cell_of("ros_camera_info.yaml", "").unwrap();
+    for file in ["opencv4.yaml", "opencv.yaml", "opencv.xml"] {
+        let cell = cell_of(file, "").unwrap();
+        assert_eq!(cell.cameras[0].truth, ros.cameras[0].truth, "{file}");
+        assert_eq!(cell.cameras[0].size, (640, 480));
+    }
+    let k = ros.cameras[0].truth.intrinsics;
+    assert_eq!([k.fx, k.cy], [612.5, 241.5]);
+    assert_eq!(*ros.cameras[0].believed.model(), ros.cameras[0].truth);
+    let replaced = cell_of("opencv.xml", ", fx = 600.0").unwrap();
+    assert_eq!(replaced.cameras[0].truth.intrinsics.fx, 600.0);
+    assert_eq!(replaced.cameras[0].believed.intrinsics.fx, 612.5);
+    let bad = std::env::temp_dir().join(format!("servocell-bad-{}.yaml", std::process::id()));
+    std::fs::write(&bad, "image_width: 640\n").unwrap();
+    let path = write(
+        "calibrated-bad",
+        &format!(
+            "[[cameras]]\nname = \"c\"\nmount = {{}}\nintrinsics = {{ calibration = \"{}\" }}\n",
+            bad.display()
+        ),
+    );
+    let message = Scenario::load(&path)
+        .unwrap()
+        .cell(Some(&path))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("cameras[0].intrinsics.calibration")
+            && message.contains(bad.to_str().unwrap())
+            && message.contains("image_height: is missing"),
+        "{message}"
+    );
+}
