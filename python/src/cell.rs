@@ -638,8 +638,9 @@ impl Cell {
 
     /// The cameras' parameters, TRUE and BELIEVED: `{"true": {name: cam},
     /// "believed": {name: cam}}`, each cam `{"K" (3, 3), "world_from_camera"
-    /// (4, 4), "distortion" (5,) zeros (the camera model has no distortion
-    /// yet), "width", "height"}`; the wrist camera's also has
+    /// (4, 4), "distortion" (OpenCV's order: k1 k2 p1 p2 k3 for
+    /// `plumb_bob`, k1..k4 padded to 5 for `equidistant`),
+    /// "distortion_model", "width", "height"}`; the wrist camera's also has
     /// `effector_from_camera` (the hand-eye, true or believed) and its
     /// `world_from_camera` is at the arm's measured pose now. The believed
     /// stereo pair is `kim.error_type` rotated by `kim.error_angle_deg`,
@@ -726,6 +727,21 @@ impl Cell {
                         convert::pose(py, b.world_from_camera()),
                     )?;
                     believed.set_item(&camera.name, wrist)?;
+                }
+            }
+        }
+        // The lenses, true and believed: OpenCV's coefficient order, and the
+        // ROS model name.
+        for camera in &cell.cameras {
+            for (dict, lens) in [
+                (&truth, camera.truth.distortion),
+                (&believed, camera.believed.distortion),
+            ] {
+                if let Some(entry) = dict.get_item(&camera.name)? {
+                    let mut coefficients = lens.coefficients();
+                    coefficients.resize(coefficients.len().max(5), 0.0);
+                    entry.set_item("distortion", convert::vector(py, &coefficients))?;
+                    entry.set_item("distortion_model", lens.ros_name())?;
                 }
             }
         }

@@ -157,8 +157,10 @@ pub fn pose<'py>(py: Python<'py>, pose: &Pose) -> Bound<'py, PyArray2<f64>> {
 }
 
 /// A camera's parameters: `K` (3×3), `world_from_camera` (4×4, or what
-/// the pose means for this camera), `distortion` (5 zeros: the camera model
-/// has none yet), `width`/`height` when known.
+/// the pose means for this camera), `distortion` (5 zeros: a pinhole; the
+/// laws get features already undistorted with the believed lens, and
+/// `Cell.cameras` overwrites it with each camera's lens), `width`/`height`
+/// when known.
 pub fn camera<'py>(
     py: Python<'py>,
     camera: &PinholeCamera,
