@@ -355,7 +355,7 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     }
     // A bad scenario: one line naming the key, exit code 2, nothing written.
     let bad = out.join("bad.toml");
-    std::fs::write(&bad, "[stereo]\nfocal_px = -1.0\n").unwrap();
+    std::fs::write(&bad, "[kim]\nerror_angle_deg = 100.0\n").unwrap();
     let elsewhere = scratch("render-bad");
     let result = servocell(&[
         "render",
@@ -366,11 +366,43 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.lines().any(|l| l.contains("stereo.focal_px")),
+        stderr.lines().any(|l| l.contains("kim.error_angle_deg")),
         "{stderr}"
     );
     assert!(!elsewhere.exists());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `render` takes the same `--set` overrides as `run`: one changes the
+/// picture, a bad one is the same one-line error naming the key.
+#[test]
+fn render_takes_the_set_overrides_of_run() {
+    let plain = scratch("render-set-plain");
+    assert_succeeded(&servocell(&["render", "--out", plain.to_str().unwrap()]));
+    let magenta = scratch("render-set-magenta");
+    assert_succeeded(&servocell(&[
+        "render",
+        "--set",
+        "table.rgb=[1.0, 0.0, 1.0]",
+        "--out",
+        magenta.to_str().unwrap(),
+    ]));
+    let read = |dir: &PathBuf| std::fs::read(dir.join("stereo_left.png")).unwrap();
+    assert_ne!(read(&plain), read(&magenta), "the override was not applied");
+    let bad = scratch("render-set-bad");
+    rejected(
+        &[
+            "render",
+            "--set",
+            "kim.law=newton",
+            "--out",
+            bad.to_str().unwrap(),
+        ],
+        &["kim.law", "newton"],
+    );
+    assert!(!bad.exists());
+    let _ = std::fs::remove_dir_all(&plain);
+    let _ = std::fs::remove_dir_all(&magenta);
 }
 
 #[test]

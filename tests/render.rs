@@ -1268,13 +1268,16 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
         ColorClass::named("green").unwrap(),
     ];
     let mut detector = Detector::new(&classes, DetectorParams::default()).unwrap();
-    let marker = poses.world_from(cell.marker_link) * nalgebra::Point3::origin();
-    for (index, view) in views.stereo.iter().enumerate() {
-        let frame = views.views.frame(*view);
+    let stereo = cell.stereo.as_ref().unwrap();
+    let [tool, target] = stereo
+        .markers
+        .map(|i| cell.markers[i].centre(&poses.world_from_link));
+    for (index, camera_index) in stereo.cameras.iter().enumerate() {
+        let frame = views.views.frame(views.of(*camera_index));
         let image = frame.rgba_view().unwrap();
         let detections = detector.detect(&image);
-        let camera = &cell.stereo.cameras[index];
-        for (class, centre) in [(0, marker), (1, cell.stereo_target)] {
+        let camera = &stereo.rig.cameras[index];
+        for (class, centre) in [(0, tool), (1, target)] {
             let status = detections.marker_status(class);
             let blob = status
                 .measured()
@@ -1302,7 +1305,11 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     let renderer = servocell::render::Renderer::new().unwrap();
     let render_at = |q: &[f64]| {
         let views = common::render_cell(&renderer, &scenario, &cell, q).views;
-        views.stereo.map(|id| views.views.frame(id).to_rgba_image())
+        cell.stereo
+            .as_ref()
+            .unwrap()
+            .cameras
+            .map(|i| views.views.frame(views.of(i)).to_rgba_image())
     };
     let home = render_at(&cell.initial_joints);
     let again = render_at(&cell.initial_joints);
@@ -1317,13 +1324,12 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let poses = common::cell_poses(&cell, &moved_q);
     scene.update(&poses.world_from_link);
-    views
-        .update(&cell, poses.world_from(cell.camera_link))
-        .unwrap();
+    views.update(&cell, &poses.world_from_link).unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();
-    for (camera, (id, expected)) in views.stereo.iter().zip(&moved).enumerate() {
+    let pair = cell.stereo.as_ref().unwrap().cameras;
+    for (camera, (index, expected)) in pair.iter().zip(&moved).enumerate() {
         assert_eq!(
-            views.views.frame(*id).to_rgba_image().as_raw(),
+            views.views.frame(views.of(*index)).to_rgba_image().as_raw(),
             expected.as_raw(),
             "camera {camera}: moving the built cell differs from building it there"
         );
@@ -1343,5 +1349,175 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
             changed > 1000,
             "camera {camera}: only {changed} pixels changed when the arm moved"
         );
+    }
+}
+
+/// A scenario with four fixed cameras (assets/two-pairs.toml) renders one
+/// frame per camera, each its own view of the cell.
+#[test]
+fn a_scenario_with_four_cameras_renders_four_views() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/two-pairs.toml");
+    let scenario = servocell::scenario::Scenario::load(&path).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let common::RenderedCell { views, .. } =
+        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let frames: Vec<_> = cell
+        .cameras
+        .iter()
+        .zip(&views.ids)
+        .map(|(camera, id)| {
+            assert_eq!(views.views.name(*id), camera.name);
+            views.views.frame(*id).to_rgba_image()
+        })
+        .collect();
+    assert_eq!(frames.len(), 4);
+    for i in 0..4 {
+        for j in 0..i {
+            assert_ne!(
+                frames[i].as_raw(),
+                frames[j].as_raw(),
+                "cameras {i} and {j}"
+            );
+        }
+    }
+}
+
+/// The default scenario's wrist camera, pitched towards the tool, sees the
+/// gripper marker and the cell beyond it at the stereo task's start (along
+/// its link's z it saw only the floor).
+#[test]
+fn the_default_wrist_camera_sees_the_gripper_marker_and_the_cell() {
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
+    let (scenario, cell) = common::default_cell();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let common::RenderedCell { views, .. } =
+        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let wrist = cell.cameras.iter().position(|c| c.name == "wrist").unwrap();
+    let frame = views.views.frame(views.of(wrist));
+    let mut detector = Detector::new(
+        &[ColorClass::named("red").unwrap()],
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let detections = detector.detect(&frame.rgba_view().unwrap());
+    let status = detections.marker_status(0);
+    assert!(status.measured().is_some(), "{status:?}");
+    let image = frame.to_rgba_image();
+    let mut colours: Vec<[u8; 4]> = image.pixels().map(|p| p.0).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    assert!(
+        colours.len() > 500,
+        "{} colours: floor only?",
+        colours.len()
+    );
+}
+
+/// Lens distortion is rendered, not faked on vertices: the view is drawn
+/// undistorted at twice the focal length over the wider field, and every
+/// output pixel is remapped through the model. Small marker spheres near
+/// the corners of a 640×480 image land where OpenCV's `projectPoints`
+/// (plumb_bob) and `fisheye::projectPoints` put their centres with the same
+/// coefficients, within 0.3 px (figures from scripts/opencv_lens_projection.py
+/// in tests/data/opencv_lens_projection.json).
+#[test]
+fn distorted_views_put_markers_where_opencv_projects_them() {
+    use servocell::camera::{Distortion, Intrinsics, PinholeCamera};
+    use servocell::render::{RenderCamera, Scene, TriangleMesh};
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
+
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/opencv_lens_projection.json");
+    let data: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let number = |key: &str| data[key].as_f64().unwrap();
+    let intrinsics =
+        Intrinsics::new(number("fx"), number("fy"), number("cx"), number("cy"), 0.0).unwrap();
+    let camera = PinholeCamera::new(intrinsics, servocell::geometry::Pose::identity());
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let ball = renderer.upload_mesh(&TriangleMesh::sphere(0.01)).unwrap();
+    let mut detector = Detector::new(
+        &[ColorClass::named("red").unwrap()],
+        DetectorParams::default(),
+    )
+    .unwrap();
+    for case in data["cases"].as_array().unwrap() {
+        let c: Vec<f64> = case["coefficients"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let distortion = match case["model"].as_str().unwrap() {
+            "plumb_bob" => Distortion::PlumbBob {
+                k1: c[0],
+                k2: c[1],
+                p1: c[2],
+                p2: c[3],
+                k3: c[4],
+            },
+            _ => Distortion::Fisheye {
+                k1: c[0],
+                k2: c[1],
+                k3: c[2],
+                k4: c[3],
+            },
+        };
+        let mut scene = Scene::new();
+        for centre in case["centres"].as_array().unwrap() {
+            let p: Vec<f64> = centre
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let pose = servocell::geometry::Pose::from_parts(
+                nalgebra::Translation3::new(p[0], p[1], p[2]),
+                nalgebra::UnitQuaternion::identity(),
+            );
+            scene.add(ball, pose, [0.9, 0.05, 0.05, 1.0]);
+        }
+        let view = RenderCamera::new(camera, 640, 480)
+            .unwrap()
+            .with_distortion(distortion)
+            .unwrap();
+        let mut views = renderer.create_views();
+        let id = views.add("lens", view).unwrap();
+        renderer.render(&scene, &mut views).unwrap();
+        let detections = detector.detect(&views.frame(id).rgba_view().unwrap());
+        let blobs: Vec<[f64; 2]> = detections.blobs_of(0).map(|b| b.centroid_px).collect();
+        let expected = case["pixels"].as_array().unwrap();
+        assert_eq!(blobs.len(), expected.len(), "{}: {blobs:?}", case["model"]);
+        let mut worst: f64 = 0.0;
+        for pixel in expected {
+            let e = [pixel[0].as_f64().unwrap(), pixel[1].as_f64().unwrap()];
+            let error = blobs
+                .iter()
+                .map(|b| ((b[0] - e[0]).powi(2) + (b[1] - e[1]).powi(2)).sqrt())
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max(error);
+            assert!(
+                error < 0.3,
+                "{}: OpenCV {e:?}, nearest blob {error} px away",
+                case["model"]
+            );
+        }
+        println!("{}: worst centroid error {worst:.3} px", case["model"]);
+        // Without the lens the corner markers are elsewhere: the test can fail.
+        let mut pinhole = renderer.create_views();
+        let id = pinhole
+            .add("pinhole", RenderCamera::new(camera, 640, 480).unwrap())
+            .unwrap();
+        renderer.render(&scene, &mut pinhole).unwrap();
+        let detections = detector.detect(&pinhole.frame(id).rgba_view().unwrap());
+        let corner = [
+            expected[0][0].as_f64().unwrap(),
+            expected[0][1].as_f64().unwrap(),
+        ];
+        assert!(detections.blobs_of(0).all(|b| {
+            ((b.centroid_px[0] - corner[0]).powi(2) + (b.centroid_px[1] - corner[1]).powi(2)).sqrt()
+                > 5.0
+        }));
     }
 }

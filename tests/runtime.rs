@@ -1,6 +1,8 @@
 //! The closed loop end to end: physics, rendering, detection, the servo
 //! laws and the motors, in lockstep (and once in realtime).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -102,6 +104,85 @@ fn the_same_scenario_and_seed_give_identical_logs() {
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
     assert!(first.frames_dropped > 0, "the drop fault was exercised");
+}
+
+/// Four fixed cameras, two stereo pairs (assets/two-pairs.toml): the
+/// stereo task converges on the pair it names, and on Kim's pair it is the
+/// run of assets/stereo.toml bit for bit (the other cameras are drawn but
+/// not looked at).
+#[test]
+fn the_stereo_task_runs_on_the_pair_it_names_among_four_cameras() {
+    let path = asset("two-pairs.toml");
+    let cell = Scenario::load(&path).unwrap().cell(Some(&path)).unwrap();
+    let names: Vec<&str> = cell.cameras.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["stereo_left", "stereo_right", "high_left", "high_right"]
+    );
+    assert_eq!(cell.stereo.unwrap().cameras, [2, 3]);
+    let (high, summary) = run("two-pairs.toml", &[]);
+    assert!(summary.converged, "the high pair: {summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let (kim, summary) = run(
+        "two-pairs.toml",
+        &["kim.cameras=[\"stereo_left\", \"stereo_right\"]"],
+    );
+    assert!(summary.converged);
+    let (alone, _) = run("stereo.toml", &[]);
+    assert_eq!(kim.rows.len(), alone.rows.len());
+    for (a, b) in kim.rows.iter().zip(&alone.rows) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+    // The two pairs see the marker differently: the image errors differ.
+    assert_ne!(high.rows[0].image_error_px, kim.rows[0].image_error_px);
+}
+
+/// A lens-distortion error is one more calibration error: the true lenses
+/// are pinholes, the believed ones barrel-distorted (k1 = -0.3), and the
+/// stereo task undistorts what it measures with the BELIEVED lenses before
+/// the law sees it. The law's commands change (the twist of the first
+/// cycle differs), and local Newton still converges.
+#[test]
+fn a_believed_lens_distortion_is_an_injected_calibration_error() {
+    let lens = "{ model = \"plumb_bob\", k1 = -0.3 }";
+    let sets = [0, 1].map(|i| format!("cameras.{i}.believed.intrinsics.distortion={lens}"));
+    let (distorted, summary) = run("stereo.toml", &[&sets[0], &sets[1]]);
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let (exact, _) = run("stereo.toml", &["task.duration_s=0.1"]);
+    assert_eq!(
+        distorted.rows[0].image_error_px, exact.rows[0].image_error_px,
+        "the same pixels were measured"
+    );
+    assert_ne!(
+        distorted.rows[0].twist_in_world, exact.rows[0].twist_in_world,
+        "the law saw undistorted features"
+    );
+}
+
+/// Real lenses on the stereo pair (barrel distortion, rendered by the lens
+/// pass): undistorting with the believed lenses (here the true ones) the
+/// task converges as with pinholes; believing them pinholes it does not.
+#[test]
+fn distorted_stereo_cameras_converge_when_the_lenses_are_believed() {
+    let lens = "{ model = \"plumb_bob\", k1 = -0.2, k2 = 0.05 }";
+    let truth = [0, 1].map(|i| format!("cameras.{i}.intrinsics.distortion={lens}"));
+    let (_, summary) = run("stereo.toml", &[&truth[0], &truth[1]]);
+    assert!(summary.converged, "{summary:?}");
+    assert!(summary.final_error_m < 0.01);
+    let pinhole = [0, 1]
+        .map(|i| format!("cameras.{i}.believed.intrinsics.distortion={{ model = \"plumb_bob\" }}"));
+    let (_, wrong) = run(
+        "stereo.toml",
+        &[
+            &truth[0],
+            &truth[1],
+            &pinhole[0],
+            &pinhole[1],
+            "task.duration_s=5",
+        ],
+    );
+    assert!(!wrong.converged, "{wrong:?}");
 }
 
 #[test]
@@ -210,7 +291,7 @@ fn a_target_out_of_view_stops_the_run_with_no_motion() {
     let (record, summary) = run(
         "stereo.toml",
         &[
-            "kim.target_xyz=[2.0, 0.55, 0.5]",
+            "markers.1.xyz=[2.0, 0.55, 0.5]",
             // The start of assets/stereo.toml: the offset is from the target.
             "kim.start_offset_m=[-1.72, -0.04, -0.26]",
             "task.duration_s=5",
@@ -493,4 +574,83 @@ fn the_lost_timeout_fires_on_the_physics_clock_between_frames() {
         "stopped at {} s",
         record.sim_time_s
     );
+}
+
+/// Runs a shipped scenario of a stock pybullet_data URDF through the binary,
+/// with `SERVOCELL_PACKAGE_PATH` at the folder holding pybullet_data, and
+/// returns its summary; `None` (the reason printed) when pybullet_data is
+/// not installed (scripts/setup.sh installs it, as CI does).
+fn run_stock(file: &str, sets: &[&str]) -> Option<serde_json::Value> {
+    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
+        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
+        return None;
+    };
+    let out = std::env::temp_dir().join(format!(
+        "servocell-runtime-{}-{file}-{}",
+        std::process::id(),
+        sets.len()
+    ));
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_servocell"));
+    command
+        .env("SERVOCELL_PACKAGE_PATH", data.parent().unwrap())
+        .args(["run", asset(file).to_str().unwrap(), "--overwrite", "--out"])
+        .arg(&out)
+        .args(["--set", "runtime.frame_stride=0"]);
+    for set in sets {
+        command.args(["--set", set]);
+    }
+    let result = command.output().unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "{file} {sets:?}: {stdout}{stderr}");
+    println!("{file} {sets:?}: {stdout}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    Some(serde_json::from_str(&summary).unwrap())
+}
+
+/// The stock KUKA iiwa of pybullet_data, its URDF unedited (the marker and
+/// the wrist camera attached in assets/iiwa-stereo.toml): Kim's task
+/// converges under the 11° outward error, and so does Malis's task on the
+/// same cell.
+#[test]
+fn the_stock_iiwa_converges_in_both_tasks_with_markers_and_camera_from_the_scenario() {
+    let Some(stereo) = run_stock("iiwa-stereo.toml", &[]) else {
+        return;
+    };
+    assert_eq!(stereo["converged"], true, "{stereo}");
+    assert!(stereo["final_error_m"].as_f64().unwrap() < 0.01);
+    let wrist = run_stock(
+        "iiwa-stereo.toml",
+        &["task.kind=wrist", "task.duration_s=20"],
+    )
+    .unwrap();
+    assert_eq!(wrist["converged"], true, "{wrist}");
+    assert!(wrist["final_error_m"].as_f64().unwrap() < 0.01);
+}
+
+/// The stock Franka Panda of pybullet_data (assets/panda-wrist.toml: the
+/// wrist camera attached to its hand in the scenario): Malis's task
+/// converges under the paper's Section 4 errors to its 1 mm and 0.1°, and
+/// Kim's task on the marker the scenario puts beyond its fingertips.
+#[test]
+fn the_stock_panda_converges_in_both_tasks_with_camera_and_marker_from_the_scenario() {
+    let Some(wrist) = run_stock("panda-wrist.toml", &[]) else {
+        return;
+    };
+    assert_eq!(wrist["converged"], true, "{wrist}");
+    assert!(wrist["final_error_m"].as_f64().unwrap() < 0.001);
+    assert!(wrist["final_rotation_error_deg"].as_f64().unwrap() < 0.1);
+    let stereo = run_stock(
+        "panda-wrist.toml",
+        &[
+            "task.kind=stereo",
+            "task.duration_s=10",
+            "task.tolerance_m=0.01",
+            "task.tolerance_deg=1",
+        ],
+    )
+    .unwrap();
+    assert_eq!(stereo["converged"], true, "{stereo}");
+    assert!(stereo["final_error_m"].as_f64().unwrap() < 0.01);
 }

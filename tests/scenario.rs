@@ -1,9 +1,10 @@
 //! The scenario area: the TOML file, its validation, the cell it resolves
 //! to.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
-use nalgebra::Point3;
 use servocell::scenario::Scenario;
 
 fn write(name: &str, text: &str) -> PathBuf {
@@ -33,11 +34,12 @@ fn the_default_cell_has_the_marker_in_view_of_both_cameras_near_the_target() {
         .robot
         .forward_kinematics(&cell.initial_joints, &cell.world_from_base)
         .unwrap();
-    let marker = poses.world_from(cell.marker_link) * Point3::origin();
-    assert!((marker - cell.stereo_target).norm() < cell.stereo_start_radius_m);
-    let (width, height) = cell.stereo_size;
-    for camera in &cell.stereo.cameras {
-        for point in [marker, cell.stereo_target] {
+    let stereo = cell.stereo.as_ref().unwrap();
+    let marker = poses.world_from(stereo.tool_point.link) * stereo.tool_point.point_in_link;
+    assert!((marker - stereo.target).norm() < stereo.start_radius_m);
+    let (width, height) = cell.cameras[stereo.cameras[0]].size;
+    for camera in &stereo.rig.cameras {
+        for point in [marker, stereo.target] {
             let pixel = camera.project(&point).expect("in front of the camera");
             assert!(
                 pixel.x > 20.0 && pixel.x < f64::from(width) - 20.0,
@@ -51,17 +53,32 @@ fn the_default_cell_has_the_marker_in_view_of_both_cameras_near_the_target() {
     }
     assert_eq!(cell.object_points.len(), 16);
     // Kim's geometry, scaled: 0.4 m baseline, target 1 m in front.
-    let [c1, c2] = cell.stereo.cameras.map(|c| c.centre());
+    let [c1, c2] = stereo.rig.cameras.map(|c| c.centre());
     assert!(((c2 - c1).norm() - 0.4).abs() < 1e-12);
-    assert!(((cell.stereo_target - nalgebra::center(&c1, &c2)).norm() - 1.0).abs() < 1e-12);
+    assert!(((stereo.target - nalgebra::center(&c1, &c2)).norm() - 1.0).abs() < 1e-12);
+}
+
+/// A one-camera list with these intrinsics (width and height 640x480
+/// unless given).
+fn camera(intrinsics: &str) -> String {
+    let size = if intrinsics.contains("width") {
+        ""
+    } else {
+        "width = 640, height = 480, "
+    };
+    format!("[[cameras]]\nname = \"c\"\nmount = {{}}\nintrinsics = {{ {size}{intrinsics} }}\n")
 }
 
 #[test]
 fn bad_scenarios_name_the_file_the_key_and_the_value() {
-    let cases = [
+    let cases: [(&str, Vec<&str>); _] = [
         (
-            "[stereo]\nfocal_px = -300.0\n",
-            vec!["stereo.focal_px", "-300", "between 1 and 100000 px"],
+            &camera("fx = -300.0, fy = 300.0"),
+            vec![
+                "cameras[0].intrinsics.fx",
+                "-300",
+                "between 1 and 100000 px",
+            ],
         ),
         // Bounds on what an input sizes, and nonsense that used to pass.
         (
@@ -84,8 +101,30 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[task]\nduration_s = 3600.0\n[runtime]\nphysics_hz = 100000.0\n",
             vec!["task.duration_s", "physics steps"],
         ),
-        ("[stereo]\nfocal_px = 1e-300\n", vec!["stereo.focal_px"]),
-        ("[stereo]\nfocal_px = 1e300\n", vec!["stereo.focal_px"]),
+        (
+            &camera("fx = 1e-300, fy = 300.0"),
+            vec!["cameras[0].intrinsics.fx"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 1e300"),
+            vec!["cameras[0].intrinsics.fy"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 300.0, distortion = { model = \"plumb_bob\", k1 = nan }"),
+            vec!["cameras[0].intrinsics.distortion.k1", "NaN"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 300.0, distortion = { model = \"tsai\" }"),
+            vec!["tsai"],
+        ),
+        (
+            &format!(
+                "{}{}",
+                camera("fx = 300.0, fy = 300.0"),
+                camera("fx = 300.0, fy = 300.0")
+            ),
+            vec!["cameras[1].name", "names two of the cameras"],
+        ),
         (
             "[table]\nrgb = [nan, 0.5, 0.5]\n",
             vec!["table.rgb[0]", "NaN"],
@@ -100,8 +139,13 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             vec!["faults.occlusion_start_s", "NaN"],
         ),
         (
-            "[stereo]\ntarget_color = \"red\"\n",
-            vec!["stereo.target_color", "must differ from arm.marker_color"],
+            "[[markers]]\nname = \"a\"\ncolor = \"red\"\nradius_m = 0.01\n\
+             [[markers]]\nname = \"b\"\ncolor = \"red\"\nradius_m = 0.01\n",
+            vec!["markers[1].color", "must differ from markers[0].color"],
+        ),
+        (
+            "[[markers]]\nname = \"a\"\ncolor = \"red\"\nradius_m = -0.01\n",
+            vec!["markers[0].radius_m"],
         ),
         (
             "[task]\nkind = \"wrist\"\n[object]\nmarkers = 2\n[malis]\nreference_point = 0\n",
@@ -115,20 +159,24 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[object]\nsize_m = [nan, 0.1, 0.1]\n",
             vec!["object.size_m[0]"],
         ),
-        ("[stereo]\nfocal_len = 300.0\n", vec!["focal_len"]),
         (
-            "[arm]\nmarker_color = \"mauve\"\n",
-            vec!["arm.marker_color", "mauve", "unknown colour"],
+            "[[cameras]]\nname = \"a\"\nmount = {}\nintrinsics = { focal_len = 300.0 }\n",
+            vec!["focal_len"],
         ),
         (
-            "[wrist_camera]\nwidth = 0\n",
-            vec!["wrist_camera.width", "0"],
+            "[[markers]]\nname = \"a\"\ncolor = \"mauve\"\nradius_m = 0.01\n",
+            vec!["markers[0].color", "mauve", "unknown colour"],
+        ),
+        (
+            &camera("width = 0, fx = 300.0, fy = 300.0"),
+            vec!["cameras[0].intrinsics.width", "0"],
         ),
         ("[object]\nmarkers = 0\n", vec!["object.markers"]),
         ("seed = \"seven\"\n", vec!["seed"]),
         ("[stereo\n", vec!["TOML"]),
     ];
     for (index, (text, expected)) in cases.iter().enumerate() {
+        let text: &str = text;
         let path = write(&format!("bad{index}"), text);
         let message = Scenario::load(&path).unwrap_err().to_string();
         assert!(message.contains(path.to_str().unwrap()), "{message}");
@@ -137,14 +185,48 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         }
         assert_eq!(message.lines().count(), 1, "{message}");
     }
-    // Values only the cell can check: joint count, link names.
+    // Values only the cell can check: joint count, link and camera names,
+    // what the task needs of its cameras and markers.
+    let marker = |parent: &str| {
+        format!(
+            "[[markers]]\nname = \"gripper\"\nparent = \"{parent}\"\ncolor = \"red\"\nradius_m = 0.02\n\
+             [[markers]]\nname = \"target\"\nxyz = [0.0, 0.55, 0.5]\ncolor = \"green\"\nradius_m = 0.01\n"
+        )
+    };
     for (text, fragment) in [
-        ("[arm]\njoints = [0.0, 1.0]\n", "arm.joints"),
-        ("[arm]\nmarker_link = \"nose\"\n", "arm.marker_link"),
-        // A link that exists but carries no marker ball.
-        ("[arm]\nmarker_link = \"tool_flange\"\n", "no sphere visual"),
+        ("[arm]\njoints = [0.0, 1.0]\n".to_owned(), "arm.joints"),
+        (
+            "[arm]\nurdf = \"package://nope/arm.urdf\"\n".to_owned(),
+            "arm.urdf",
+        ),
+        (marker("nose"), "markers[0].parent"),
+        (marker("world"), "the tool marker must be on a link"),
+        (
+            "[kim]\ncameras = [\"stereo_left\", \"wrist\"]\n".to_owned(),
+            "kim.cameras[1]",
+        ),
+        (
+            "[kim]\ncameras = [\"stereo_left\", \"left\"]\n".to_owned(),
+            "kim.cameras[1]",
+        ),
+        (
+            "[kim]\ntarget_marker = \"gripper\"\n".to_owned(),
+            "kim.target_marker",
+        ),
+        (
+            "[task]\nkind = \"wrist\"\n[malis]\ncamera = \"stereo_left\"\n".to_owned(),
+            "malis.camera",
+        ),
+        (
+            "[task]\nkind = \"wrist\"\n[arm]\neffector_link = \"flange\"\n".to_owned(),
+            "arm.effector_link",
+        ),
+        (
+            "[faults]\nocclusion_start_s = 1.0\nocclusion_camera = \"top\"\n".to_owned(),
+            "faults.occlusion_camera",
+        ),
     ] {
-        let path = write("cell", text);
+        let path = write("cell", &text);
         let scenario = Scenario::load(&path).unwrap();
         let message = scenario.cell(Some(&path)).unwrap_err().to_string();
         assert!(
@@ -158,5 +240,239 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
     assert!(
         missing.contains("/nonexistent/s.toml") && missing.contains("cannot read"),
         "{missing}"
+    );
+}
+
+/// What the controller believes is its own typed set: a believed key
+/// replaces the truth's, every other is the truth's; `--set` reaches the
+/// default cameras by index.
+#[test]
+fn a_believed_camera_takes_the_truth_where_it_says_nothing() {
+    let scenario = Scenario::load_with_overrides(
+        None,
+        &[
+            "cameras.1.believed.intrinsics.fx=430.0".to_owned(),
+            "cameras.1.believed.mount={ xyz = [0.21, -0.45, 0.5], forward = [0.0, 1.0, 0.0], down = [0.0, 0.0, -1.0] }".to_owned(),
+        ],
+    )
+    .unwrap();
+    let cell = scenario.cell(None).unwrap();
+    let stereo = cell.stereo.as_ref().unwrap();
+    let [truth, believed] = [stereo.rig.cameras[1], stereo.believed.model().cameras[1]];
+    assert_eq!(truth.intrinsics().fx, 420.0);
+    assert_eq!(believed.intrinsics().fx, 430.0);
+    assert_eq!(believed.intrinsics().fy, truth.intrinsics().fy);
+    assert_eq!(believed.intrinsics().cx, 319.5);
+    assert!((believed.centre().x - 0.21).abs() < 1e-15 && (truth.centre().x - 0.2).abs() < 1e-15);
+    assert_eq!(stereo.believed.model().cameras[0], stereo.rig.cameras[0]);
+    // An index past the list is an error naming it.
+    let error = Scenario::load_with_overrides(None, &["cameras.7.name=x".to_owned()]).unwrap_err();
+    assert!(error.to_string().contains("cameras"), "{error}");
+}
+
+/// `arm.effector_link` belongs to the arm and only the task that needs it
+/// resolves it: on a stock iiwa a stereo cell builds with a name the arm
+/// lacks (the shipped arm's `tool_flange`), the wrist cell refuses it
+/// naming the key, and left out it is the URDF's deepest link.
+#[test]
+fn only_the_wrist_task_resolves_the_effector_link() {
+    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
+        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
+        return;
+    };
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/iiwa-stereo.toml");
+    let urdf = data.join("kuka_iiwa/model.urdf");
+    let load = |sets: &[&str]| {
+        let mut overrides = vec![format!("arm.urdf={}", urdf.display())];
+        overrides.extend(sets.iter().map(|s| s.to_string()));
+        Scenario::load_with_overrides(Some(&file), &overrides).unwrap()
+    };
+    let stereo = load(&["arm.effector_link=tool_flange"])
+        .cell(Some(&file))
+        .unwrap();
+    let tool = stereo.stereo.as_ref().unwrap().tool_point.link;
+    assert_eq!(stereo.robot.link(tool).name, "lbr_iiwa_link_7");
+    let error = load(&["arm.effector_link=tool_flange", "task.kind=wrist"])
+        .cell(Some(&file))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("arm.effector_link") && error.contains("tool_flange"),
+        "{error}"
+    );
+    let mut scenario = load(&["task.kind=wrist"]);
+    scenario.arm.effector_link = None;
+    let wrist = scenario.cell(Some(&file)).unwrap();
+    assert_eq!(
+        wrist.robot.link(wrist.effector_link).name,
+        "lbr_iiwa_link_7"
+    );
+}
+
+/// The same calibration from OpenCV's FileStorage (YAML as OpenCV 4 writes
+/// it, with `%YAML:1.0` and `!!opencv-matrix`; as OpenCV 5 writes it; XML)
+/// and from a ROS camera_info YAML gives identical cameras (the OpenCV files
+/// were written by cv2.FileStorage from the same K and D).
+#[test]
+fn opencv_and_ros_calibration_files_give_identical_cameras() {
+    use servocell::camera::{Distortion, load_calibration};
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration");
+    let ros = load_calibration(&data.join("ros_camera_info.yaml")).unwrap();
+    for file in ["opencv4.yaml", "opencv.yaml", "opencv.xml"] {
+        assert_eq!(load_calibration(&data.join(file)).unwrap(), ros, "{file}");
+    }
+    assert_eq!((ros.width, ros.height), (640, 480));
+    let k = ros.intrinsics;
+    assert_eq!(
+        [k.fx, k.fy, k.cx, k.cy, k.skew],
+        [612.5, 610.75, 318.25, 241.5, 0.0]
+    );
+    assert_eq!(
+        ros.distortion,
+        Distortion::PlumbBob {
+            k1: -0.2815,
+            k2: 0.0712,
+            p1: 0.00041,
+            p2: -0.00037,
+            k3: -0.0089
+        }
+    );
+}
+
+/// A bad calibration file: one line naming the file and the field.
+#[test]
+fn a_bad_calibration_file_names_the_file_and_the_field() {
+    use servocell::camera::load_calibration;
+    let ros = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration/ros_camera_info.yaml"),
+    )
+    .unwrap();
+    let cases = [
+        (
+            ros.replace("image_width: 640\n", ""),
+            "image_width",
+            "missing",
+        ),
+        (
+            ros.replace("image_height: 480", "image_height: -4"),
+            "image_height",
+            "-4",
+        ),
+        (
+            ros.replace("[612.5, 0, 318.25,", "[612.5, 0, x,"),
+            "camera_matrix.data[2]",
+            "'x'",
+        ),
+        (
+            ros.replace(
+                "data: [612.5, 0, 318.25, 0, 610.75, 241.5, 0, 0, 1]",
+                "data: [612.5, 0, 318.25]",
+            ),
+            "camera_matrix.data",
+            "3 values",
+        ),
+        (
+            ros.replace(
+                "data: [612.5, 0, 318.25, 0, 610.75",
+                "data: [-612.5, 0, 318.25, 0, 610.75",
+            ),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            ros.replace("plumb_bob", "rational_polynomial"),
+            "distortion_model",
+            "rational_polynomial",
+        ),
+        (
+            ros.replace("cols: 5", "cols: 4"),
+            "distortion_coefficients.data",
+            "5 values",
+        ),
+        (
+            ros.replace(
+                "distortion_model: plumb_bob",
+                "distortion_model: equidistant",
+            ),
+            "distortion_coefficients",
+            "4 (k1..k4)",
+        ),
+        ("image_width: [\n".to_owned(), "file", "not YAML"),
+    ];
+    for (index, (text, field, detail)) in cases.iter().enumerate() {
+        let path = std::env::temp_dir().join(format!(
+            "servocell-calibration-{}-{index}.yaml",
+            std::process::id()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let message = load_calibration(&path).unwrap_err().to_string();
+        assert!(
+            message.starts_with(&format!("{}: {field}: ", path.display()))
+                && message.contains(detail),
+            "case {index}: {message}"
+        );
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
+    let xml =
+        std::env::temp_dir().join(format!("servocell-calibration-{}.xml", std::process::id()));
+    std::fs::write(&xml, "<calibration/>").unwrap();
+    let message = load_calibration(&xml).unwrap_err().to_string();
+    assert!(message.contains("opencv_storage"), "{message}");
+}
+
+/// A scenario camera takes its TRUE (or BELIEVED) parameters from a
+/// calibration file: the OpenCV and ROS files give identical cameras, a key
+/// beside the file replaces its value, and a bad file names the scenario
+/// key, the file and the field.
+#[test]
+fn scenario_cameras_load_their_calibration_from_opencv_or_ros_files() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration");
+    // Camera c from `file` (and `extra` keys), believed from the ROS file;
+    // camera d completes the stereo task's pair.
+    let cell_of = |file: &str, extra: &str| {
+        let text = format!(
+            "[[cameras]]\nname = \"c\"\nmount = {{}}\n\
+             intrinsics = {{ calibration = \"{}\"{extra} }}\n\
+             believed = {{ intrinsics = {{ calibration = \"{}\" }} }}\n\
+             [[cameras]]\nname = \"d\"\nmount = {{ xyz = [0.1, 0.0, 0.0] }}\n\
+             intrinsics = {{ width = 640, height = 480, fx = 500.0, fy = 500.0 }}\n\
+             [kim]\ncameras = [\"c\", \"d\"]\n",
+            data.join(file).display(),
+            data.join("ros_camera_info.yaml").display()
+        );
+        let path = write(&format!("calibrated-{file}"), &text);
+        Scenario::load(&path).unwrap().cell(Some(&path))
+    };
+    let ros = cell_of("ros_camera_info.yaml", "").unwrap();
+    for file in ["opencv4.yaml", "opencv.yaml", "opencv.xml"] {
+        let cell = cell_of(file, "").unwrap();
+        assert_eq!(cell.cameras[0].truth, ros.cameras[0].truth, "{file}");
+        assert_eq!(cell.cameras[0].size, (640, 480));
+    }
+    let k = ros.cameras[0].truth.intrinsics;
+    assert_eq!([k.fx, k.cy], [612.5, 241.5]);
+    assert_eq!(*ros.cameras[0].believed.model(), ros.cameras[0].truth);
+    let replaced = cell_of("opencv.xml", ", fx = 600.0").unwrap();
+    assert_eq!(replaced.cameras[0].truth.intrinsics.fx, 600.0);
+    assert_eq!(replaced.cameras[0].believed.intrinsics.fx, 612.5);
+    let bad = std::env::temp_dir().join(format!("servocell-bad-{}.yaml", std::process::id()));
+    std::fs::write(&bad, "image_width: 640\n").unwrap();
+    let path = write(
+        "calibrated-bad",
+        &format!(
+            "[[cameras]]\nname = \"c\"\nmount = {{}}\nintrinsics = {{ calibration = \"{}\" }}\n",
+            bad.display()
+        ),
+    );
+    let message = Scenario::load(&path)
+        .unwrap()
+        .cell(Some(&path))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("cameras[0].intrinsics.calibration")
+            && message.contains(bad.to_str().unwrap())
+            && message.contains("image_height: is missing"),
+        "{message}"
     );
 }

@@ -63,7 +63,8 @@ enum Command {
     Inspect(InspectArgs),
     /// Render the cell of a scenario (the built-in default when none is
     /// given) at its initial configuration, from all its cameras, headless:
-    /// one PNG per camera (stereo_left, stereo_right, wrist) in DIR.
+    /// one PNG per camera, named after it (the default scenario's:
+    /// stereo_left, stereo_right, wrist), in DIR.
     Render(RenderArgs),
 }
 
@@ -71,6 +72,10 @@ enum Command {
 struct RenderArgs {
     /// The scenario file (TOML); the built-in default when left out.
     scenario: Option<PathBuf>,
+    /// Override a scenario value, as `run --set` does, e.g. `--set
+    /// arm.joints=[0,0,0,0,0,0]` (dotted keys, TOML values; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    set: Vec<String>,
     /// Output folder.
     #[arg(long, default_value = "out/render")]
     out: PathBuf,
@@ -832,10 +837,8 @@ fn inspect(args: InspectArgs) -> Result<Finish, String> {
 }
 
 fn render(args: RenderArgs) -> Result<Finish, String> {
-    let scenario = match &args.scenario {
-        Some(path) => Scenario::load(path).map_err(|e| e.to_string())?,
-        None => Scenario::default(),
-    };
+    let scenario = Scenario::load_with_overrides(args.scenario.as_deref(), &args.set)
+        .map_err(|e| e.to_string())?;
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
@@ -854,8 +857,8 @@ fn render(args: RenderArgs) -> Result<Finish, String> {
     );
     let scene = CellScene::new(&renderer, &scenario, &cell, &poses.world_from_link)
         .map_err(|e| e.to_string())?;
-    let mut views = CellViews::new(&renderer, &cell, poses.world_from(cell.camera_link))
-        .map_err(|e| e.to_string())?;
+    let mut views =
+        CellViews::new(&renderer, &cell, &poses.world_from_link).map_err(|e| e.to_string())?;
     renderer
         .render(&scene.scene, &mut views.views)
         .map_err(|e| e.to_string())?;

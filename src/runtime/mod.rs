@@ -165,6 +165,8 @@ pub struct RunRecord {
     pub frames_saved: u64,
     /// Frame sets handed to the animation (its frames).
     pub frames_animated: u64,
+    /// Every camera rendered: its name and image size, in frame order.
+    pub camera_sizes: Vec<(String, (u32, u32))>,
 }
 
 /// Decides when to hold and when to stop, from simulated time alone (so
@@ -398,5 +400,6 @@ fn run_lockstep(
         frames_dropped,
         frames_saved: frames.saved(),
         frames_animated: frames.animated(),
+        camera_sizes: looped.camera.sizes(),
     })
 }

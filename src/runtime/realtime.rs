@@ -335,5 +335,6 @@ pub fn run(
         frames_dropped: camera_report.dropped,
         frames_saved: frames.saved(),
         frames_animated: frames.animated(),
+        camera_sizes: camera.sizes(),
     })
 }

@@ -27,7 +27,7 @@ use crate::plot::{
 use crate::render::{Frame, RenderError, save_frame_png};
 use crate::robot::resolve::ResolveStatus;
 use crate::robot::{LinkId, RobotWarning};
-use crate::scenario::{STEREO_LEFT, STEREO_RIGHT, Scenario, TaskKind, WRIST};
+use crate::scenario::{Scenario, TaskKind};
 
 /// One camera cycle of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -546,7 +546,7 @@ pub fn write_outputs(
         write_png_atomic(&path, &image)?;
         written.push(path);
     }
-    let panels = image_panels(&record.rows, &camera_sizes(&summary.scenario));
+    let panels = image_panels(&record.rows, &record.camera_sizes);
     if !panels.is_empty() {
         let path = dir.join("image_plane.png");
         let title = format!("image-plane trajectories ({})", record.law);
@@ -559,17 +559,6 @@ pub fn write_outputs(
         written.push(path);
     }
     Ok(written)
-}
-
-/// Every camera's image size, by name.
-fn camera_sizes(scenario: &Scenario) -> Vec<(String, (u32, u32))> {
-    let stereo = (scenario.stereo.width, scenario.stereo.height);
-    let wrist = (scenario.wrist_camera.width, scenario.wrist_camera.height);
-    vec![
-        (STEREO_LEFT.to_owned(), stereo),
-        (STEREO_RIGHT.to_owned(), stereo),
-        (WRIST.to_owned(), wrist),
-    ]
 }
 
 /// A chart's owned labels and its y scale (its ranges come from the data).

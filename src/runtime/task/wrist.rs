@@ -12,14 +12,14 @@ use super::{
     Convergence, CycleStatus, ImageFeature, LawTimer, Task, TaskCycle, Tolerance, TrueError,
     twist_in_world,
 };
-use crate::camera::PinholeCamera;
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
+use crate::camera::{Distortion, PinholeCamera};
 use crate::geometry::Pose;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{WristPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
-use crate::scenario::{Cell, MIN_WRIST_MARKERS, Scenario, WRIST};
+use crate::scenario::{CameraMount, Cell, MIN_WRIST_MARKERS, Scenario};
 use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
 
 /// The wrist task with any eye-in-hand law.
@@ -33,6 +33,10 @@ pub struct WristTask {
     /// `malis.reference_point`).
     first_marker: usize,
     effector_link: LinkId,
+    /// The name of the task's camera.
+    camera: String,
+    /// The believed lens: measured pixels are undistorted with it.
+    lens: Distortion,
     convergence: Arc<WristConvergence>,
     timer: LawTimer,
 }
@@ -41,8 +45,8 @@ pub struct WristTask {
 /// in the reference image.
 #[derive(Clone, Debug)]
 pub struct WristConvergence {
-    /// The camera's link.
-    pub camera_link: LinkId,
+    /// Where the camera is on the arm.
+    pub mount: CameraMount,
     /// `world_from_camera` at the goal.
     pub world_from_goal: Pose,
     /// The tolerance.
@@ -51,7 +55,8 @@ pub struct WristConvergence {
 
 impl Convergence for WristConvergence {
     fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
-        let goal_from_camera = self.world_from_goal.inverse() * world_from_link[self.camera_link.0];
+        let goal_from_camera =
+            self.world_from_goal.inverse() * self.mount.world_from_camera(world_from_link);
         TrueError {
             position_m: goal_from_camera.translation.vector.norm(),
             rotation_rad: goal_from_camera.rotation.angle(),
@@ -85,14 +90,20 @@ impl WristTask {
             .robot
             .forward_kinematics(goal_joints, &cell.world_from_base)?
             .world_from_link;
-        let true_camera = |world_from_link: &[Pose]| {
-            PinholeCamera::new(cell.wrist_intrinsics, world_from_link[cell.camera_link.0])
-        };
+        let wrist = cell.wrist.ok_or(RuntimeError::Setup {
+            key: "task.kind",
+            problem: "the scenario's task is not the wrist task".to_owned(),
+        })?;
+        let wrist_camera = &cell.cameras[wrist.camera];
+        let true_camera = |world_from_link: &[Pose]| wrist_camera.truth.pinhole(world_from_link);
+        // Through the true lens: where the markers are in the images.
         let expected = |camera: &PinholeCamera| -> Vec<[f64; 2]> {
             cell.object_points
                 .iter()
                 .map(|p| {
-                    let pixel = camera.pixel_of_camera_point(&camera.point_in_camera(p));
+                    let pixel = wrist_camera
+                        .truth
+                        .pixel_of_camera_point(&camera.point_in_camera(p));
                     [pixel.x, pixel.y]
                 })
                 .collect()
@@ -103,22 +114,24 @@ impl WristTask {
         // once).
         let goal_camera = true_camera(&goal_poses);
         let reference_px: Vec<Vector2<f64>> =
-            camera.render_wrist_at(cell, &goal_poses, |frame| {
+            camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
                 match_markers(frame, &scenario.object.color, &expected(&goal_camera))
             })??;
         let start_camera = true_camera(world_from_link);
-        let wrist_frame = camera.position(camera.views().wrist);
+        let wrist_frame = camera.position(camera.views().of(wrist.camera));
         let perception = WristPerception::new(
             &scenario.object.color,
             &expected(&start_camera),
             wrist_frame,
         )?;
 
-        // The believed camera: intrinsics and hand-eye with the scenario's
-        // errors; `effector_from_camera` is the true mounting otherwise.
-        let effector_from_camera =
-            world_from_link[cell.effector_link.0].inverse() * world_from_link[cell.camera_link.0];
-        let mounted = PinholeCamera::new(cell.wrist_intrinsics, effector_from_camera);
+        // The believed camera: the cell's belief (the truth unless the
+        // scenario says otherwise) with the scenario's intrinsic and
+        // hand-eye errors on top.
+        let believed_setup = wrist_camera.believed.model();
+        let effector_from_camera = world_from_link[cell.effector_link.0].inverse()
+            * believed_setup.mount.world_from_camera(world_from_link);
+        let mounted = PinholeCamera::new(believed_setup.intrinsics, effector_from_camera);
         let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
             RuntimeError::Setup {
                 key: "malis.hand_eye_rotation_axis",
@@ -149,8 +162,10 @@ impl WristTask {
             reference_px,
             first_marker: m.reference_point,
             effector_link: cell.effector_link,
+            camera: wrist_camera.name.clone(),
+            lens: believed_setup.distortion,
             convergence: Arc::new(WristConvergence {
-                camera_link: cell.camera_link,
+                mount: wrist_camera.truth.mount,
                 world_from_goal: *goal_camera.world_from_camera(),
                 tolerance: Tolerance::of(scenario),
             }),
@@ -175,11 +190,19 @@ impl WristTask {
         let order = std::iter::once(first)
             .chain((0..pixels.len()).filter(|&i| i != first))
             .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
+        // Both images came through the lens: the law gets them undistorted
+        // with the BELIEVED lens and intrinsics.
+        let intrinsics = self.believed.camera.intrinsics();
+        let undistort = |pixel: &Vector2<f64>| self.lens.undistort_pixel(intrinsics, pixel);
         let mut features = PointFeatures::default();
         for id in order {
             features.ids.push(id);
-            features.current_px.push(pixels[id].expect("filtered"));
-            features.reference_px.push(self.reference_px[id]);
+            features
+                .current_px
+                .push(undistort(&pixels[id].expect("filtered")));
+            features
+                .reference_px
+                .push(undistort(&self.reference_px[id]));
         }
         features
     }
@@ -187,7 +210,7 @@ impl WristTask {
 
 impl Task for WristTask {
     fn cameras(&self) -> Vec<String> {
-        vec![WRIST.to_owned()]
+        vec![self.camera.clone()]
     }
 
     fn law_name(&self) -> String {
@@ -205,7 +228,7 @@ impl Task for WristTask {
             .zip(&self.reference_px)
             .enumerate()
             .map(|(id, (measured, desired))| ImageFeature {
-                camera: WRIST.to_owned(),
+                camera: self.camera.clone(),
                 name: format!("marker{id}"),
                 measured_px: *measured,
                 desired_px: Some(*desired),
