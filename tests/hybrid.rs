@@ -227,6 +227,22 @@ fn the_resection_needs_six_points_off_a_plane_and_positive_depths() {
     let exact = two_view::affine_resection(&m, &m, &depths, &options).unwrap();
     assert!(exact.depth_ratios.iter().all(|r| (r - 1.0).abs() < 1e-9));
     assert!((exact.infinite_homography - nalgebra::Matrix3::identity()).norm() < 1e-9);
+    assert!(exact.outliers.is_empty());
+    // A marker taken for another: its image is left out, and every ratio,
+    // its own included, still comes out exact.
+    let mut swapped = m.clone();
+    swapped.swap(2, 5);
+    let robust = two_view::affine_resection(&swapped, &m, &depths, &options).unwrap();
+    let mut outliers = robust.outliers.clone();
+    outliers.sort_unstable();
+    assert_eq!(outliers, vec![2, 5]);
+    assert!(robust.depth_ratios.iter().all(|r| (r - 1.0).abs() < 1e-9));
+    // Too few points left that fit one camera.
+    let scrambled: Vec<Vector3<f64>> = m.iter().rev().cloned().collect();
+    assert!(matches!(
+        two_view::affine_resection(&scrambled, &m, &depths, &options),
+        Err(TwoViewError::Inconsistent { .. })
+    ));
 }
 
 #[test]

@@ -172,7 +172,7 @@ serde_names!(MotionEstimate);
 /// pure-rotation fit when the epipolar geometry reports zero translation or
 /// a rank loss (which is what happens at convergence); a resection falls
 /// back to it, and says so in [`Measurement::estimate`], where the points
-/// do not fix one (coplanar, fewer than six). Stateless: neither estimate
+/// do not fix one (coplanar, fewer than six, or no six that fit one camera). Stateless: neither estimate
 /// has a second solution to choose from
 /// ([`two_view::virtual_plane_normalised`]), so a servo loop needs no
 /// memory of earlier images to keep it continuous.
@@ -194,7 +194,8 @@ pub fn measure(
                 Err(
                     TwoViewError::Coplanar
                     | TwoViewError::Degenerate { .. }
-                    | TwoViewError::TooFewPoints { .. },
+                    | TwoViewError::TooFewPoints { .. }
+                    | TwoViewError::Inconsistent { .. },
                 ) => None,
                 Err(error) => return Err(error.into()),
             }

@@ -55,6 +55,16 @@ pub enum TwoViewError {
         /// σ₈/σ₁ of the essential system, σ₈/σ₁ of the homography system.
         ratio: f64,
     },
+    /// A resection that still misses a point by `residual` (normalised
+    /// image units) with the fewest points left: the images do not fit one
+    /// camera.
+    #[error(
+        "the points do not fit one camera (reprojection error {residual:.2e} after rejecting outliers)"
+    )]
+    Inconsistent {
+        /// The largest reprojection error left.
+        residual: f64,
+    },
     /// No decomposition puts the points in front of both views.
     #[error("no decomposition puts the points in front of both views")]
     NoCheiralSolution,
@@ -70,6 +80,10 @@ pub struct TwoViewOptions {
     /// this angle (rad) of its reference bearing rotated by the best pure
     /// rotation.
     pub parallax_tolerance: f64,
+    /// A resection leaves out a point whose image it misses by more than
+    /// this, in normalised image units (4e-3: 2 px at f = 500 px; the
+    /// detector's centroids are good to a tenth of a pixel).
+    pub outlier_tolerance: f64,
 }
 
 impl Default for TwoViewOptions {
@@ -77,6 +91,7 @@ impl Default for TwoViewOptions {
         Self {
             rank_tolerance: 1e-10,
             parallax_tolerance: 1e-11,
+            outlier_tolerance: 4e-3,
         }
     }
 }

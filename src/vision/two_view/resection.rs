@@ -42,6 +42,10 @@ pub struct AffineResection {
     /// G∞ = P̂₁:₃,₁:₃ = ÃRÃ⁻¹ (det 1): the homography of the plane at
     /// infinity in believed normalised coordinates.
     pub infinite_homography: Matrix3<f64>,
+    /// The points left out of the fit, by index: their images were more
+    /// than [`TwoViewOptions::outlier_tolerance`] off it (their ratios still
+    /// come from the fit, which needs only their believed 3-D points).
+    pub outliers: Vec<usize>,
 }
 
 impl AffineResection {
@@ -75,11 +79,17 @@ impl AffineResection {
 /// Hartley-normalised DLT resection scaled to det P̂₁:₃,₁:₃ = 1 (module
 /// docs).
 ///
+/// Points whose images the fit misses by more than
+/// `options.outlier_tolerance` are dropped, the worst first, down to
+/// [`RESECTION_MIN_POINTS`] ([`AffineResection::outliers`]).
+///
 /// Errors: lists of different lengths, fewer than
 /// [`RESECTION_MIN_POINTS`], a non-finite coordinate or a depth that is
 /// not positive and finite ([`TwoViewError::NotFinite`]), reference points
 /// on a plane ([`TwoViewError::Coplanar`]: a plane's points do not fix a
-/// resection), or a resection that loses rank for another reason.
+/// resection), a resection that loses rank for another reason, or one that
+/// still misses a point with the fewest points left
+/// ([`TwoViewError::Inconsistent`]).
 pub fn affine_resection(
     current: &[Vector3<f64>],
     reference: &[Vector3<f64>],
@@ -117,15 +127,67 @@ pub fn affine_resection(
         .zip(reference_depths_m)
         .map(|(m, z)| (m / m.z) * *z)
         .collect();
-    let (structure_from, structure_normalised) = hartley_3d(&structure);
+    let current: Vec<Vector3<f64>> = current.iter().map(|m| m / m.z).collect();
+    // The model is exact for the true correspondences, so a point it does
+    // not fit is a gross outlier (a marker taken for another, or half
+    // hidden). While the fit misses a point by more than the tolerance,
+    // leave out the point without which the rest fit best (an outlier pulls
+    // the fit, so the point the fit misses most need not be it).
+    let mut inliers: Vec<usize> = (0..n).collect();
+    let fit = |inliers: &[usize]| -> Result<(Matrix3x4<f64>, f64), TwoViewError> {
+        let pick = |points: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
+            inliers.iter().map(|&j| points[j]).collect()
+        };
+        let projection = resect(&pick(&structure), &pick(&current), options)?;
+        let residual = inliers
+            .iter()
+            .map(|&j| reprojection_error(&projection, &structure[j], &current[j]))
+            .fold(0.0, f64::max);
+        Ok((projection, residual))
+    };
+    let (mut projection, mut residual) = fit(&inliers)?;
+    while !(residual <= options.outlier_tolerance) {
+        if inliers.len() == RESECTION_MIN_POINTS {
+            return Err(TwoViewError::Inconsistent { residual });
+        }
+        let best = (0..inliers.len())
+            .filter_map(|k| {
+                let mut rest = inliers.clone();
+                rest.remove(k);
+                fit(&rest).ok().map(|(p, r)| (rest, p, r))
+            })
+            .min_by(|a, b| a.2.total_cmp(&b.2))
+            .ok_or(TwoViewError::Inconsistent { residual })?;
+        (inliers, projection, residual) = best;
+    }
+    let depth_ratios = structure
+        .iter()
+        .zip(reference_depths_m)
+        .map(|(x, z)| (projection * x.push(1.0))[2] / z)
+        .collect();
+    let outliers = (0..n).filter(|j| !inliers.contains(j)).collect();
+    Ok(AffineResection {
+        depth_ratios,
+        infinite_homography: projection.fixed_view::<3, 3>(0, 0).into_owned(),
+        outliers,
+    })
+}
+
+/// The DLT resection of `current` (z = 1) against `structure`, scaled to
+/// det P̂₁:₃,₁:₃ = 1.
+fn resect(
+    structure: &[Vector3<f64>],
+    current: &[Vector3<f64>],
+    options: &TwoViewOptions,
+) -> Result<Matrix3x4<f64>, TwoViewError> {
+    let (structure_from, structure_normalised) = hartley_3d(structure);
     if coplanarity(&structure_normalised) < options.rank_tolerance.sqrt() {
         return Err(TwoViewError::Coplanar);
     }
-    let current_dehomogenised: Vec<Vector3<f64>> = current.iter().map(|m| m / m.z).collect();
-    let (image_from, image_normalised) = hartley(&current_dehomogenised);
+    let (image_from, image_normalised) = hartley(current);
 
     // m × (P X) = 0: two rows per point in the 12 entries of P, row-major.
-    let mut rows = DMatrix::<f64>::zeros(2 * n, 12);
+    let mut rows = DMatrix::<f64>::zeros(2 * structure.len(), 12);
     for (j, (x, m)) in structure_normalised
         .iter()
         .zip(&image_normalised)
@@ -157,16 +219,17 @@ pub fn affine_resection(
         return Err(TwoViewError::Degenerate { ratio: 0.0 });
     }
     // The real cube root keeps the sign: det(λP̂₁:₃) = λ³ det = 1.
-    let projection = projection / det.cbrt();
-    let depth_ratios = structure
-        .iter()
-        .zip(reference_depths_m)
-        .map(|(x, z)| (projection * x.push(1.0))[2] / z)
-        .collect();
-    Ok(AffineResection {
-        depth_ratios,
-        infinite_homography: projection.fixed_view::<3, 3>(0, 0).into_owned(),
-    })
+    Ok(projection / det.cbrt())
+}
+
+/// How far, in normalised image units, `projection` puts the point `x`
+/// from its image `m` (z = 1); infinite behind the camera.
+fn reprojection_error(projection: &Matrix3x4<f64>, x: &Vector3<f64>, m: &Vector3<f64>) -> f64 {
+    let image = projection * x.push(1.0);
+    if !(image.z > 0.0) {
+        return f64::INFINITY;
+    }
+    (image.xy() / image.z - m.xy()).norm()
 }
 
 /// Hartley's normalisation in 3-D: the similarity U taking the points'
