@@ -190,7 +190,7 @@ fn mutate_scenario(g: &mut Gen, text: &mut String, seeds: &Seeds) {
                 0 => format!("[[{name}]]\n"),
                 1 => format!(
                     "[{}]\n",
-                    g.pick(&["arm", "task", "kim", "malis", "runtime", "faults", "stereo"])
+                    g.pick(&["arm", "task", "kim", "malis", "runtime", "faults", "cameras", "markers"])
                 ),
                 2 => format!("{name} = 5\n"),
                 _ => format!("[{name}]\n[{name}]\n"),
