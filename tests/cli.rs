@@ -1078,3 +1078,251 @@ fn an_early_or_repeated_interrupt_leaves_no_partial_file() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Runs `servocell ARGS --out DIR` and checks it succeeded.
+fn sweep_into(args: &[&str], dir: &Path) {
+    let mut all = args.to_vec();
+    let out = dir.to_str().unwrap().to_owned();
+    all.extend(["--out", &out]);
+    assert_succeeded(&servocell(&all));
+}
+
+/// `args` in one process and in `shards` shards merged by `servocell
+/// report`: the files named in `same` are byte for byte equal.
+fn shards_merge_to_one_process(name: &str, args: &[&str], shards: usize, same: &[&str]) {
+    let whole = scratch(&format!("{name}-whole"));
+    sweep_into(args, &whole);
+    let dirs: Vec<PathBuf> = (0..shards)
+        .map(|k| {
+            let dir = scratch(&format!("{name}-shard{k}"));
+            let shard = format!("{k}/{shards}");
+            let mut with_shard = args.to_vec();
+            with_shard.extend(["--shard", &shard]);
+            sweep_into(&with_shard, &dir);
+            dir
+        })
+        .collect();
+    let merged = scratch(&format!("{name}-merged"));
+    let mut report = vec!["report".to_owned()];
+    report.extend(dirs.iter().rev().map(|d| d.display().to_string()));
+    report.extend(["--out".to_owned(), merged.display().to_string()]);
+    let report: Vec<&str> = report.iter().map(String::as_str).collect();
+    assert_succeeded(&servocell(&report));
+    for file in same {
+        let one = std::fs::read(whole.join(file)).unwrap();
+        assert!(one.len() > 40, "{name}: {file} is {} bytes", one.len());
+        assert_eq!(
+            one,
+            std::fs::read(merged.join(file)).unwrap(),
+            "{name}: {file} differs"
+        );
+    }
+    let summary = std::fs::read_to_string(merged.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("merged by `servocell report`"),
+        "{summary}"
+    );
+    // A missing shard, a shard given twice, and a shard of other
+    // parameters are refused, naming what is wrong, and nothing is written.
+    let refused = scratch(&format!("{name}-refused"));
+    let out = refused.display().to_string();
+    let dir = |k: usize| dirs[k].display().to_string();
+    let missing = rejected(&["report", &dir(0), "--out", &out], &["missing"]);
+    assert!(
+        missing.contains(&format!(
+            "shards {} were not given",
+            (1..shards)
+                .map(|k| format!("{k}/{shards}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+        "{missing}"
+    );
+    rejected(
+        &["report", &dir(0), &dir(1), &dir(0), "--out", &out],
+        &["case 0 is in both"],
+    );
+    let other = scratch(&format!("{name}-other-seed"));
+    let shard = format!("1/{shards}");
+    sweep_into(
+        &[args, &["--seed", "2", "--shard", &shard]].concat(),
+        &other,
+    );
+    rejected(
+        &[
+            "report",
+            &dir(0),
+            &other.display().to_string(),
+            "--out",
+            &out,
+        ],
+        &["different sweeps", "seed is 1 against 2"],
+    );
+    assert!(!refused.exists());
+    for dir in dirs.iter().chain([&whole, &merged, &other]) {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+#[test]
+fn sweeps_in_shards_merged_by_report_equal_one_process_byte_for_byte() {
+    shards_merge_to_one_process(
+        "shard-stereo",
+        &[
+            "sweep",
+            "stereo",
+            "--points",
+            "30",
+            "--angles",
+            "0:30:6",
+            "--types",
+            "-y/+y,+x/+x,-z/+z",
+        ],
+        3,
+        &["results.csv", "convergence.png", "outward.png"],
+    );
+    shards_merge_to_one_process(
+        "shard-offset",
+        &[
+            "sweep",
+            "stereo-offset",
+            "--points",
+            "20",
+            "--offsets",
+            "0:20:10",
+            "--directions",
+            "3",
+            "--laws",
+            "global-newton,local-gradient",
+        ],
+        2,
+        &["offset_results.csv", "offset.png"],
+    );
+    shards_merge_to_one_process(
+        "shard-hybrid",
+        &["sweep", "hybrid", "--trials", "5", "--levels", "0,1"],
+        4,
+        &[
+            "results.csv",
+            "delta_results.csv",
+            "success.png",
+            "section4-26.csv",
+            "section4-26-planned.csv",
+        ],
+    );
+}
+
+#[test]
+fn shard_and_resume_flags_are_checked() {
+    let out = scratch("shard-flags");
+    let o = out.to_str().unwrap();
+    for bad in ["3/3", "0/0", "1", "-1/2"] {
+        rejected(
+            &["sweep", "stereo", "--shard", bad, "--out", o],
+            &["--shard"],
+        );
+    }
+    rejected(
+        &["sweep", "stereo", "--resume", "--overwrite", "--out", o],
+        &["--resume", "--overwrite"],
+    );
+    rejected(
+        &[
+            "sweep",
+            "hybrid",
+            "--section4-only",
+            "--shard",
+            "0/2",
+            "--out",
+            o,
+        ],
+        &["--section4-only"],
+    );
+    rejected(&["report", o, "--out", o], &["cases.jsonl"]);
+    assert!(!out.exists());
+}
+
+/// The lines of a sweep's journal (header included).
+fn journal_lines(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("cases.jsonl"))
+        .map(|text| text.lines().count())
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_physics_sweep_stopped_by_sigterm_and_resumed_gives_the_same_results_file() {
+    let dir = scratch("physics-resume");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Short runs: the loop for 1.5 s of simulated time.
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, "[task]\nduration_s = 1.5\nsettle_s = 0.0\n").unwrap();
+    let scenario = scenario.display().to_string();
+    let args = [
+        "sweep",
+        "stereo",
+        "--mode",
+        "physics",
+        "--scenario",
+        &scenario,
+        "--starts",
+        "2",
+        "--angles",
+        "3:11:8",
+        "--laws",
+        "global-newton,local-newton",
+    ];
+    let whole = dir.join("whole");
+    sweep_into(&args, &whole);
+    let whole_csv = std::fs::read(whole.join("physics_results.csv")).unwrap();
+    assert_eq!(String::from_utf8_lossy(&whole_csv).lines().count(), 9);
+
+    // SIGTERM once two runs are in the journal: the run under way is
+    // finished and kept, the rest is left for --resume.
+    let cut = dir.join("cut");
+    let child = spawn(&args, &cut);
+    let started = std::time::Instant::now();
+    while journal_lines(&cut) < 3 {
+        assert!(started.elapsed().as_secs() < 120, "no case finished");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    signal(&child, "TERM");
+    let result = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{stderr}");
+    let kept = journal_lines(&cut) - 1;
+    assert!((2..8).contains(&kept), "{kept} cases kept: {stderr}");
+    let summary = std::fs::read_to_string(cut.join("summary.md")).unwrap();
+    assert!(summary.contains("**Interrupted**"), "{summary}");
+    assert!(leftovers(&cut).is_empty(), "{:?}", leftovers(&cut));
+    // A process killed outright leaves a torn last line: dropped on resume.
+    let mut journal = std::fs::OpenOptions::new()
+        .append(true)
+        .open(cut.join("cases.jsonl"))
+        .unwrap();
+    std::io::Write::write_all(&mut journal, b"{\"case\":7,\"result\":{\"start_off").unwrap();
+    drop(journal);
+
+    // Other parameters are refused; the same ones finish the sweep.
+    let mut other = args.to_vec();
+    other[9] = "3:11:4";
+    other.extend(["--resume"]);
+    let refused = servocell(&[other.as_slice(), &["--out", cut.to_str().unwrap()]].concat());
+    let refusal = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{refusal}");
+    assert!(refusal.contains("angles_deg"), "{refusal}");
+    let resumed = servocell(&[&args[..], &["--resume", "--out", cut.to_str().unwrap()]].concat());
+    assert_succeeded(&resumed);
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        stderr.contains(&format!("{kept} of its 8 cases are done")),
+        "{stderr}"
+    );
+    assert_eq!(journal_lines(&cut), 9);
+    assert_eq!(
+        String::from_utf8_lossy(&std::fs::read(cut.join("physics_results.csv")).unwrap()),
+        String::from_utf8_lossy(&whole_csv)
+    );
+    let summary = std::fs::read_to_string(cut.join("summary.md")).unwrap();
+    assert!(!summary.contains("**Interrupted**"), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -2,22 +2,23 @@
 //! ([`sweep_hybrid`]). Parsing stays in the struct, the work in the library.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use clap::Args;
 
-use super::{claim_out, count, distinct, parse_seed, progress_bar};
+use super::shard::{self, ShardArgs};
+use super::{Finish, claim_out, count, distinct, journal_header, parse_seed, progress_bar};
 
-use servocell::cancel::{self, CancelFlag};
+use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
-use servocell::experiment::hybrid::report::{HybridSweepStats, write_run, write_sweep_report};
+use servocell::experiment::hybrid::report::write_section4;
 use servocell::experiment::hybrid::{
-    ErrorMagnitude, HybridScene, HybridSweep, PosePlant, section4_calibration, simulate,
+    ErrorMagnitude, HybridParams, HybridScene, HybridSweep, PosePlant,
 };
+use servocell::experiment::report::write_hybrid;
 use servocell::output::write_atomic;
+use servocell::servo::EyeInHandSettings;
 use servocell::servo::classic::IbvsDepth;
-use servocell::servo::malis::{MalisGains, stability_condition};
-use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
+use servocell::servo::malis::MalisGains;
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
 /// with path planning) and the Monte Carlo of five laws over calibration
@@ -82,6 +83,11 @@ pub struct HybridArgs {
     /// (without it, such a folder is refused).
     #[arg(long)]
     pub overwrite: bool,
+    /// A case is one trial at one level (all five laws, and law (26) at
+    /// each extra δ). The whole sweep (no --shard) also writes the Section
+    /// 4 runs; `servocell report` writes them for merged shards.
+    #[command(flatten)]
+    pub shards: ShardArgs,
 }
 
 fn parse_errors(text: &str) -> Result<ErrorMagnitude, String> {
@@ -124,29 +130,75 @@ fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
 }
 
 /// Runs `servocell sweep hybrid`: prepares `--out` (failing before any
-/// work when it is unwritable), runs the two Section 4 runs and the sweep
-/// with a progress bar, writes the reports, prints one line. Returns
-/// whether Ctrl-C cut the sweep short (what was written is complete and
-/// `summary.md` says so).
-pub fn sweep_hybrid(args: HybridArgs) -> Result<bool, String> {
+/// work when it is unwritable), runs the two Section 4 runs (for the whole
+/// sweep) and the sweep's cases with a progress bar, writes the reports,
+/// prints one line. `Interrupted` when Ctrl-C cut the sweep short (what
+/// was written is complete and `summary.md` says so).
+pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
     check_levels(&args.levels)?;
-    let cancel = CancelFlag::on_ctrl_c()?;
-    let _out = claim_out(&args.out, args.overwrite)?;
-    let scene = HybridScene::section4().map_err(|e| e.to_string())?;
-    let plant = PosePlant {
-        dt_s: args.dt,
-        ..PosePlant::default()
-    };
-    let settings = settings_of(&args);
-
+    if args.shards.shard.is_some() || args.shards.resume {
+        if args.cases.is_some() {
+            return Err(
+                "--cases evaluates a case file: it takes no --shard or --resume".to_owned(),
+            );
+        }
+        if args.section4_only {
+            return Err(
+                "--section4-only runs no cases: it takes no --shard or --resume".to_owned(),
+            );
+        }
+    }
+    let params = params_of(&args);
     if let Some(file) = &args.cases {
-        return evaluate_cases(&args, file, settings, plant, &cancel);
+        let cancel = CancelFlag::on_ctrl_c()?;
+        let _out = claim_out(&args.out, args.overwrite)?;
+        return evaluate_cases(&args, file, params.settings(), params.plant(), &cancel)
+            .map(super::finish_interrupted);
     }
-    run_section4(&args.out, &scene, &settings, &plant)?;
+    let sweep = params.sweep();
+    let header = journal_header(HybridSweep::NAME, &params, sweep.case_count(), &args.shards)?;
+    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
+    let scene = HybridScene::section4().map_err(|e| e.to_string())?;
     if args.section4_only {
-        return Ok(false);
+        run_section4(&args.out, &scene, &sweep.settings, &sweep.plant)?;
+        return Ok(Finish::Done);
     }
-    monte_carlo(&args, &scene, settings, plant, &cancel)
+    if let Some(file) = &args.write_cases {
+        write_cases(&sweep, &scene, file)?;
+    }
+    let what = "sweep hybrid";
+    let ran = shard::run_shard(
+        what,
+        &args.out,
+        &header,
+        args.shards.resume,
+        "runs",
+        sweep.runs_per_case(&params.deltas),
+        |shard, progress, cancel| {
+            sweep
+                .run_shard(&scene, &params.deltas, shard, progress, cancel)
+                .map_err(|e| e.to_string())
+        },
+    )?;
+    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
+        write_hybrid(&args.out, &params, done, skipped, timing, true)
+    })
+}
+
+/// The sweep's parameters from the flags.
+fn params_of(args: &HybridArgs) -> HybridParams {
+    HybridParams {
+        trials: args.trials as usize,
+        levels: args.levels.clone(),
+        seed: args.seed,
+        dt_s: args.dt,
+        ibvs_depth: args.ibvs_depth,
+        delta_ramp: args.delta_ramp,
+        errors: args.errors,
+        deltas: args.deltas.clone(),
+        switching_22: args.switching_22,
+        early_exit: !args.no_early_exit,
+    }
 }
 
 /// `--levels`: at least one, at most 100, each once.
@@ -163,124 +215,17 @@ fn check_levels(levels: &[f64]) -> Result<(), String> {
     distinct("--levels", levels)
 }
 
-/// The laws' settings: the defaults with the flags applied.
-fn settings_of(args: &HybridArgs) -> EyeInHandSettings {
-    let defaults = EyeInHandSettings::default();
-    EyeInHandSettings {
-        ibvs_depth: args.ibvs_depth,
-        switching_22: args.switching_22,
-        gains: MalisGains {
-            delta_ramp: args.delta_ramp,
-            ..defaults.gains
-        },
-        ..defaults
-    }
-}
-
-/// An error writing into `--out`.
-fn out_error(out: &Path, e: &dyn std::fmt::Display) -> String {
-    format!("--out {}: {e}", out.display())
-}
-
-/// Section 4, Figs. 3 and 4: law (26) without and with path planning from
-/// the paper's initial pose; writes each run's CSV and plot into `out` and
-/// prints its final errors.
+/// Section 4, Figs. 3 and 4 ([`write_section4`]), printing a line per run.
 fn run_section4(
     out: &Path,
     scene: &HybridScene,
     settings: &EyeInHandSettings,
     plant: &PosePlant,
 ) -> Result<(), String> {
-    let calibration = section4_calibration(scene).map_err(|e| e.to_string())?;
-    let condition = stability_condition(
-        scene.mounted.intrinsics(),
-        scene.effector_from_camera(),
-        &calibration.believed,
-    );
-    let initial = scene.section4_initial_pose();
-    for (law, name, figure) in [
-        (EyeInHandLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
-        (
-            EyeInHandLaw::Hybrid26Planned,
-            "section4-26-planned",
-            "Fig. 4: law (26) with path planning",
-        ),
-    ] {
-        let run = simulate(
-            scene,
-            &calibration,
-            law,
-            settings,
-            plant,
-            &initial,
-            false,
-            true,
-        );
-        let title = format!(
-            "{figure}; {:?}; final error {:.2e} m, {:.2e} deg; all in image: {}; \
-             stability condition min eig {:.2} / {:.2}",
-            run.outcome,
-            run.final_translation_m,
-            run.final_rotation_rad.to_degrees(),
-            run.always_in_image,
-            condition.rotation_min_eigenvalue,
-            condition.translation_min_eigenvalue,
-        );
-        write_run(out, name, scene, &run, &title).map_err(|e| out_error(out, &e))?;
-        println!(
-            "{figure}: {:?}, final error {:.2e} m and {:.2e} deg; wrote {name}.csv and {name}.png",
-            run.outcome,
-            run.final_translation_m * 1e3,
-            run.final_rotation_rad.to_degrees(),
-        );
+    for line in write_section4(out, scene, settings, plant)? {
+        println!("{line}");
     }
     Ok(())
-}
-
-/// The Monte Carlo of the five laws over the levels and law (26)'s δ
-/// study, with a progress bar; writes the sweep's reports (and the cases
-/// with `--write-cases`) and prints one line. Returns whether Ctrl-C cut
-/// it short.
-fn monte_carlo(
-    args: &HybridArgs,
-    scene: &HybridScene,
-    settings: EyeInHandSettings,
-    plant: PosePlant,
-    cancel: &CancelFlag,
-) -> Result<bool, String> {
-    let mut sweep = HybridSweep::new(args.trials as usize, args.levels.clone(), args.seed);
-    sweep.plant = plant;
-    sweep.settings = settings;
-    sweep.early_exit = !args.no_early_exit;
-    sweep.magnitude = args.errors;
-    if let Some(file) = &args.write_cases {
-        write_cases(&sweep, scene, file)?;
-    }
-    let runs = sweep.run_count() + sweep.delta_study_run_count(&args.deltas);
-    let bar = progress_bar(runs as u64, "sweep hybrid", "runs");
-    let started = Instant::now();
-    let done = sweep
-        .run(scene, &|| bar.inc(1), cancel)
-        .map_err(|e| e.to_string())?;
-    let deltas = sweep
-        .delta_study(scene, &args.deltas, &done.rows, &|| bar.inc(1), cancel)
-        .map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
-    cancel::begin_writing_outputs();
-    let stats = HybridSweepStats {
-        wall_time_s: started.elapsed().as_secs_f64(),
-        threads: rayon::current_num_threads(),
-        skipped_runs: done.skipped + deltas.skipped,
-    };
-    let out = &args.out;
-    write_sweep_report(out, &sweep, &done.rows, &deltas.rows, stats)
-        .map_err(|e| out_error(out, &e))?;
-    println!(
-        "sweep hybrid: {runs} runs in {:.1} s; wrote results.csv, delta_results.csv, summary.md, success.png and the Section 4 runs to {}",
-        stats.wall_time_s,
-        out.display()
-    );
-    Ok(stats.skipped_runs > 0)
 }
 
 /// `--write-cases FILE`: the sweep's sampled cases as JSON Lines.
@@ -313,6 +258,7 @@ fn evaluate_cases(
     let bar = progress_bar(runs as u64, "sweep hybrid --cases", "runs");
     let done = evaluate(&sweep, &cases, &|| bar.inc(1), cancel);
     bar.finish_and_clear();
+    servocell::cancel::begin_writing_outputs();
     write_case_results(&args.out, &done.rows)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     for law in &sweep.laws {

@@ -2,24 +2,22 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 mod hybrid;
 mod run;
+mod shard;
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use servocell::camera::calibration::MiscalibrationType;
 use servocell::cancel::{self, CancelFlag};
-use servocell::experiment::Completed;
 use servocell::experiment::grid::Grid;
-use servocell::experiment::physics_sweep::{PhysicsSweep, write_physics_report};
-use servocell::experiment::stereo::report::{
-    StereoSweepStats, write_offset_report, write_rotation_report,
-};
+use servocell::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
+use servocell::experiment::report::{write_offset, write_physics, write_stereo};
+use servocell::experiment::shard::{JOURNAL, JournalHeader};
 use servocell::experiment::stereo::{
-    OffsetSweep, PointPlant, RotationSweep, StereoSetup, SweepError,
+    OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup,
 };
 use servocell::output::OutDir;
 use servocell::render::{Renderer, save_png_atomic};
@@ -65,6 +63,11 @@ enum Command {
     /// given) at its initial configuration, from all its cameras, headless:
     /// one PNG per camera (stereo_left, stereo_right, wrist) in DIR.
     Render(RenderArgs),
+    /// Merge the output folders of a sweep's shards (`sweep ... --shard
+    /// K/N`) into the files the sweep writes when run in one process;
+    /// refuses shards of different sweeps, a case given twice and missing
+    /// cases.
+    Report(shard::ReportArgs),
 }
 
 #[derive(Args)]
@@ -205,6 +208,8 @@ struct StereoArgs {
     /// Physics mode: the scenario whose cell and loop settings are used.
     #[arg(long)]
     scenario: Option<PathBuf>,
+    #[command(flatten)]
+    shards: shard::ShardArgs,
 }
 
 /// How `sweep stereo` runs its trajectories.
@@ -234,6 +239,8 @@ struct OffsetArgs {
     /// (without it, such a folder is refused).
     #[arg(long)]
     overwrite: bool,
+    #[command(flatten)]
+    shards: shard::ShardArgs,
 }
 
 /// One `--types` entry.
@@ -371,6 +378,7 @@ const OUTPUTS: &[&str] = &[
     "section4-26-planned.png",
     "delta_results.csv",
     "case_results.csv",
+    JOURNAL,
 ];
 
 /// Claims a command's `--out` folder ([`OutDir::claim`]): created, locked
@@ -459,12 +467,11 @@ pub fn main() -> ExitCode {
         Some(Command::Run(args)) => run::run(args).map(finish_interrupted),
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
-        Some(Command::Sweep(Sweep::Hybrid(args))) => {
-            hybrid::sweep_hybrid(args).map(finish_interrupted)
-        }
+        Some(Command::Sweep(Sweep::Hybrid(args))) => hybrid::sweep_hybrid(args),
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),
         Some(Command::Render(args)) => render(args),
+        Some(Command::Report(args)) => shard::report(args),
     };
     match result {
         Ok(Finish::Done) => ExitCode::SUCCESS,
@@ -579,42 +586,6 @@ fn finish_interrupted(interrupted: bool) -> Finish {
     }
 }
 
-/// `Interrupted` when the sweep skipped cases.
-fn finish(stats: &StereoSweepStats) -> Finish {
-    if stats.skipped_cases > 0 {
-        Finish::Interrupted
-    } else {
-        Finish::Done
-    }
-}
-
-/// Runs a sweep's cases under a progress bar, stopping cleanly on Ctrl-C;
-/// returns the rows of the cases that ran and the run's figures.
-fn run_with_progress<R>(
-    what: &str,
-    cases: usize,
-    run: impl FnOnce(&(dyn Fn() + Sync), &CancelFlag) -> Result<Completed<R>, SweepError>,
-) -> Result<(Vec<R>, StereoSweepStats), String> {
-    let cancel = CancelFlag::on_ctrl_c()?;
-    let bar = progress_bar(cases as u64, what, "cases");
-    let started = Instant::now();
-    let done = run(&|| bar.inc(1), &cancel).map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
-    let stats = StereoSweepStats {
-        wall_time_s: started.elapsed().as_secs_f64(),
-        threads: rayon::current_num_threads(),
-        skipped_cases: done.skipped,
-    };
-    if done.interrupted() {
-        eprintln!(
-            "{what}: interrupted, {} cases did not run; writing the {} that did",
-            done.skipped,
-            done.rows.len()
-        );
-    }
-    Ok((done.rows, stats))
-}
-
 fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     if args.mode == SweepMode::Physics {
         return sweep_stereo_physics(args);
@@ -622,33 +593,56 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     let (plant, task) = plant_and_task(&args.common)?;
     distinct_types(&args.types)?;
     let types = chosen_types(&args.types, MiscalibrationType::representatives);
-    let sweep = RotationSweep {
-        laws: args.common.laws.clone(),
-        types,
-        angles_deg: args
-            .angles
-            .unwrap_or_else(|| "0:30:2".parse().expect("the default grid parses"))
-            .values(),
-        points: args.common.points as usize,
-        seed: args.common.seed,
-        plant,
-        early_exit: !args.common.no_early_exit,
+    let params = RotationParams {
+        sweep: RotationSweep {
+            laws: args.common.laws.clone(),
+            types,
+            angles_deg: args
+                .angles
+                .unwrap_or_else(|| "0:30:2".parse().expect("the default grid parses"))
+                .values(),
+            points: args.common.points as usize,
+            seed: args.common.seed,
+            plant,
+            early_exit: !args.common.no_early_exit,
+        },
+        focal_px: args.common.focal,
     };
-    let _out = claim_out(&args.out, args.overwrite)?;
-    let (rows, stats) =
-        run_with_progress("sweep stereo", sweep.case_count(), |progress, cancel| {
-            sweep.run(&task, progress, cancel)
-        })?;
-    cancel::begin_writing_outputs();
-    write_rotation_report(&args.out, &sweep, &task, &rows, stats)
-        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
-    println!(
-        "sweep stereo: {} cases in {:.1} s; wrote results.csv, summary.md and plots to {}",
-        rows.len(),
-        stats.wall_time_s,
-        args.out.display()
-    );
-    Ok(finish(&stats))
+    let sweep = &params.sweep;
+    let header = journal_header(
+        RotationSweep::NAME,
+        &params,
+        sweep.case_count(),
+        &args.shards,
+    )?;
+    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
+    let what = "sweep stereo";
+    let ran = shard::run_shard(
+        what,
+        &args.out,
+        &header,
+        args.shards.resume,
+        "cases",
+        1,
+        |shard, progress, cancel| {
+            sweep
+                .run_shard(&task, shard, progress, cancel)
+                .map_err(|e| e.to_string())
+        },
+    )?;
+    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
+        write_stereo(&args.out, &params, done, skipped, timing)
+    })
+}
+
+/// The journal header of `shards`'s part of a sweep.
+fn journal_header(
+    sweep: &str,
+    params: &impl serde::Serialize,
+    cases: usize,
+    shards: &shard::ShardArgs,
+) -> Result<JournalHeader, String> {
+    JournalHeader::new(sweep, params, cases, shards.shard()).map_err(|e| e.to_string())
 }
 
 fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
@@ -673,71 +667,70 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     };
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
-    let _out = claim_out(&args.out, args.overwrite)?;
+    let params = PhysicsParams::new(&sweep, &scenario)?;
+    let header = journal_header(PhysicsSweep::NAME, &params, sweep.run_count(), &args.shards)?;
+    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
     let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
-    let cancel = CancelFlag::on_ctrl_c()?;
-    let bar = progress_bar(
-        sweep.run_count() as u64,
-        "sweep stereo --mode physics",
+    let what = "sweep stereo --mode physics";
+    let ran = shard::run_shard(
+        what,
+        &args.out,
+        &header,
+        args.shards.resume,
         "runs",
-    );
-    let started = Instant::now();
-    let done = sweep.run(
-        &scenario,
-        args.scenario.as_deref(),
-        renderer,
-        &|| bar.inc(1),
-        &cancel,
-    )?;
-    bar.finish_and_clear();
-    cancel::begin_writing_outputs();
-    let wall_time_s = started.elapsed().as_secs_f64();
-    write_physics_report(&args.out, &sweep, &done.rows, done.skipped, wall_time_s)
-        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
-    println!(
-        "sweep stereo --mode physics: {} runs in {wall_time_s:.1} s{}; wrote physics_results.csv, summary.md and physics.png to {}",
-        done.rows.len(),
-        if done.interrupted() {
-            format!(" (interrupted, {} runs skipped)", done.skipped)
-        } else {
-            String::new()
+        1,
+        |shard, progress, cancel| {
+            sweep
+                .run_shard(
+                    &scenario,
+                    args.scenario.as_deref(),
+                    renderer,
+                    shard,
+                    progress,
+                    cancel,
+                )
+                .map_err(|e| e.to_string())
         },
-        args.out.display()
-    );
-    Ok(if done.interrupted() {
-        Finish::Interrupted
-    } else {
-        Finish::Done
+    )?;
+    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
+        write_physics(&args.out, &params, done, skipped, timing)
     })
 }
 
 fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
     let (plant, task) = plant_and_task(&args.common)?;
-    let sweep = OffsetSweep {
-        laws: args.common.laws.clone(),
-        offsets_cm: args.offsets.values(),
-        directions: args.directions as usize,
-        points: args.common.points as usize,
-        seed: args.common.seed,
-        plant,
-        early_exit: !args.common.no_early_exit,
+    let params = OffsetParams {
+        sweep: OffsetSweep {
+            laws: args.common.laws.clone(),
+            offsets_cm: args.offsets.values(),
+            directions: args.directions as usize,
+            points: args.common.points as usize,
+            seed: args.common.seed,
+            plant,
+            early_exit: !args.common.no_early_exit,
+        },
+        focal_px: args.common.focal,
     };
-    let _out = claim_out(&args.out, args.overwrite)?;
-    let (rows, stats) = run_with_progress(
-        "sweep stereo-offset",
-        sweep.case_count(),
-        |progress, cancel| sweep.run(&task, progress, cancel),
+    let sweep = &params.sweep;
+    let header = journal_header(OffsetSweep::NAME, &params, sweep.case_count(), &args.shards)?;
+    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
+    let what = "sweep stereo-offset";
+    let ran = shard::run_shard(
+        what,
+        &args.out,
+        &header,
+        args.shards.resume,
+        "cases",
+        1,
+        |shard, progress, cancel| {
+            sweep
+                .run_shard(&task, shard, progress, cancel)
+                .map_err(|e| e.to_string())
+        },
     )?;
-    cancel::begin_writing_outputs();
-    write_offset_report(&args.out, &sweep, &task, &rows, stats)
-        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
-    println!(
-        "sweep stereo-offset: {} rows in {:.1} s; wrote offset_results.csv, summary.md and offset.png to {}",
-        rows.len(),
-        stats.wall_time_s,
-        args.out.display()
-    );
-    Ok(finish(&stats))
+    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
+        write_offset(&args.out, &params, done, skipped, timing)
+    })
 }
 
 fn detect(args: DetectArgs) -> Result<Finish, String> {

@@ -1,10 +1,13 @@
 //! Experiments: sweeps and Monte-Carlo runs over servo laws and calibration
-//! errors, their result tables and plots.
+//! errors, as lists of cases with stable ids ([`shard`]: sharding, the
+//! journal, resume, merging), their result tables and plots ([`report`]).
 
 pub mod grid;
 pub mod hybrid;
 pub mod lyapunov;
 pub mod physics_sweep;
+pub mod report;
+pub mod shard;
 pub mod stereo;
 mod tables;
 

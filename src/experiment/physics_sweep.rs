@@ -4,15 +4,21 @@
 //! images rendered and the markers detected; each start is also run
 //! kinematically (the same law, rig and start as `sweep stereo`) so the
 //! two can be compared start by start.
+//!
+//! Case `id` is one run: law × type × angle × start, the start innermost.
+//! The starts are drawn from the seed and the scenario alone, and a run is
+//! in lockstep, so a case's result depends on the parameters and its id
+//! only ([`crate::experiment::shard`]).
 
 use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 
 use nalgebra::{DVector, Point3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::Completed;
+use super::shard::{JournalError, ShardRun, Timing};
 use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
 use super::tables::{display, display_or_empty, write_csv};
 use crate::camera::calibration::{MiscalibrationType, believed_rig};
@@ -27,7 +33,8 @@ use crate::servo::kim::KimLaw;
 use crate::vision::{ColorClass, Detector, DetectorParams};
 
 /// The sample and how its kinematic twin is integrated.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PhysicsSweep {
     /// Laws to compare.
     pub laws: Vec<KimLaw>,
@@ -62,10 +69,128 @@ pub struct PhysicsRow {
     pub physics: RunSummary,
 }
 
+/// What one run came to: a case's line of the sweep's journal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsRecord {
+    /// The start relative to the target, world frame, m.
+    pub start_offset_m: [f64; 3],
+    /// The kinematic outcome from the same start.
+    pub kinematic: StereoOutcome,
+    /// Whether the full loop converged.
+    pub converged: bool,
+    /// The loop's TRUE position error at the end, m.
+    pub final_error_m: f64,
+    /// Why the loop stopped (`RunSummary::stop_reason`).
+    pub stop_reason: String,
+    /// From which time on the error stayed within tolerance, s.
+    pub time_to_converge_s: Option<f64>,
+}
+
+/// One run as the report shows it.
+#[derive(Clone, Debug)]
+pub struct PhysicsResult {
+    /// The law.
+    pub law: KimLaw,
+    /// The type.
+    pub miscalibration: MiscalibrationType,
+    /// The angle, degrees.
+    pub angle_deg: f64,
+    /// Index of the start in the sample.
+    pub start: usize,
+    /// What it came to.
+    pub record: PhysicsRecord,
+}
+
+impl PhysicsRow {
+    /// The row's journal record.
+    pub fn record(&self) -> PhysicsRecord {
+        PhysicsRecord {
+            start_offset_m: self.start_offset_m,
+            kinematic: self.kinematic,
+            converged: self.physics.converged,
+            final_error_m: self.physics.final_error_m,
+            stop_reason: self.physics.stop_reason.to_owned(),
+            time_to_converge_s: self.physics.time_to_converge_s,
+        }
+    }
+}
+
+/// A physics sweep's parameters: the sample, the scenario it runs in (as
+/// loaded, overrides applied) and that scenario's tolerance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsParams {
+    /// The sample.
+    pub sweep: PhysicsSweep,
+    /// Converged = within this distance, m (`task.tolerance_m`).
+    pub tolerance_m: f64,
+    /// The scenario, for the check that shards ran the same one.
+    pub scenario: serde_json::Value,
+}
+
+impl PhysicsParams {
+    /// The parameters of `sweep` in `scenario`.
+    pub fn new(sweep: &PhysicsSweep, scenario: &Scenario) -> Result<Self, String> {
+        Ok(Self {
+            sweep: sweep.clone(),
+            tolerance_m: scenario.task.tolerance_m,
+            scenario: serde_json::to_value(scenario).map_err(|e| e.to_string())?,
+        })
+    }
+}
+
+/// Why a physics sweep stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum PhysicsSweepError {
+    /// A case could not be set up or run.
+    #[error("{0}")]
+    Case(String),
+    /// The journal could not be written.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+}
+
+/// What every run of a sweep shares: the cell, its kinematic task and the
+/// start points.
+struct Prepared {
+    cell: Cell,
+    task: StereoSetup,
+    starts: Vec<Point3<f64>>,
+}
+
 impl PhysicsSweep {
+    /// The sweep's name in a journal.
+    pub const NAME: &str = "stereo-physics";
+
     /// Runs in the sample.
     pub fn run_count(&self) -> usize {
         self.laws.len() * self.types.len() * self.angles_deg.len() * self.starts
+    }
+
+    /// The law, type, angle and start index of case `id`.
+    pub fn case(&self, id: usize) -> (KimLaw, MiscalibrationType, f64, usize) {
+        let angles = self.angles_deg.len();
+        let per_type = angles * self.starts;
+        let per_law = self.types.len() * per_type;
+        (
+            self.laws[id / per_law],
+            self.types[id / per_type % self.types.len()],
+            self.angles_deg[id / self.starts % angles],
+            id % self.starts,
+        )
+    }
+
+    /// The report's row of case `id`.
+    pub fn result(&self, id: usize, record: PhysicsRecord) -> PhysicsResult {
+        let (law, miscalibration, angle_deg, start) = self.case(id);
+        PhysicsResult {
+            law,
+            miscalibration,
+            angle_deg,
+            start,
+            record,
+        }
     }
 
     /// The start points: uniform in the scenario's start ball, kept when
@@ -142,6 +267,74 @@ impl PhysicsSweep {
         Ok(starts)
     }
 
+    /// The cell, its task and the start points, or an error when fewer
+    /// starts than asked for qualify.
+    fn prepare(
+        &self,
+        scenario: &Scenario,
+        file: Option<&Path>,
+        renderer: &Arc<Renderer>,
+    ) -> Result<Prepared, String> {
+        let cell = scenario.cell(file).map_err(|e| e.to_string())?;
+        let task = kinematic_task(scenario, &cell);
+        let starts = self.sample_starts(scenario, &cell, renderer)?;
+        if starts.len() < self.starts {
+            return Err(format!(
+                "only {} of the {} start points asked for are reachable with the marker in both views",
+                starts.len(),
+                self.starts
+            ));
+        }
+        Ok(Prepared { cell, task, starts })
+    }
+
+    /// Runs case `id`: its start kinematically and through the full loop.
+    fn run_one(
+        &self,
+        prepared: &Prepared,
+        scenario: &Scenario,
+        file: Option<&Path>,
+        renderer: &Arc<Renderer>,
+        id: usize,
+    ) -> Result<PhysicsRow, String> {
+        let (law, miscalibration, angle_deg, index) = self.case(id);
+        let Prepared { cell, task, starts } = prepared;
+        let start = starts[index];
+        let errors = miscalibration.miscalibrations(angle_deg.to_radians());
+        let believed = believed_rig(&cell.stereo, &errors).map_err(|e| e.to_string())?;
+        let controller = task.controller(law, believed).map_err(|e| e.to_string())?;
+        let kinematic = simulate(task, &controller, &self.plant, &EarlyExit::none(), start);
+        let offset = start - cell.stereo_target;
+        let mut case = scenario.clone();
+        case.kim.law = law;
+        case.kim.error_type = miscalibration;
+        case.kim.error_angle_deg = angle_deg;
+        case.kim.start_offset_m = Some(offset.into());
+        case.runtime.frame_stride = 0;
+        case.runtime.mode = Mode::Lockstep;
+        let case_cell = case.cell(file).map_err(|e| e.to_string())?;
+        let looped =
+            Loop::build(case.clone(), case_cell, renderer.clone()).map_err(|e| e.to_string())?;
+        let record = runtime::run(
+            looped,
+            Mode::Lockstep,
+            &mut FrameSink::none(),
+            &|_| {},
+            &CancelFlag::new(),
+        )
+        .map_err(|e| e.to_string())?;
+        let physics = RunSummary::new(&case, &record, String::new());
+        Ok(PhysicsRow {
+            law,
+            miscalibration,
+            angle_deg,
+            start: index,
+            start_offset_m: offset.into(),
+            kinematic,
+            physics,
+        })
+    }
+
     /// Runs every case from every start, one full loop at a time (the
     /// renderer already uses every core); stops between runs when `cancel`
     /// is set.
@@ -153,66 +346,49 @@ impl PhysicsSweep {
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<PhysicsRow>, String> {
-        let cell = scenario.cell(file).map_err(|e| e.to_string())?;
-        let task = kinematic_task(scenario, &cell);
-        let starts = self.sample_starts(scenario, &cell, &renderer)?;
-        if starts.len() < self.starts {
-            return Err(format!(
-                "only {} of the {} start points asked for are reachable with the marker in both views",
-                starts.len(),
-                self.starts
-            ));
-        }
+        let prepared = self.prepare(scenario, file, &renderer)?;
         let mut rows = Vec::new();
-        for &law in &self.laws {
-            for &miscalibration in &self.types {
-                for &angle_deg in &self.angles_deg {
-                    let errors = miscalibration.miscalibrations(angle_deg.to_radians());
-                    let believed =
-                        believed_rig(&cell.stereo, &errors).map_err(|e| e.to_string())?;
-                    let controller = task.controller(law, believed).map_err(|e| e.to_string())?;
-                    for (index, start) in starts.iter().enumerate() {
-                        if cancel.is_cancelled() {
-                            rows.push(None);
-                            continue;
-                        }
-                        let kinematic =
-                            simulate(&task, &controller, &self.plant, &EarlyExit::none(), *start);
-                        let offset = start - cell.stereo_target;
-                        let mut case = scenario.clone();
-                        case.kim.law = law;
-                        case.kim.error_type = miscalibration;
-                        case.kim.error_angle_deg = angle_deg;
-                        case.kim.start_offset_m = Some(offset.into());
-                        case.runtime.frame_stride = 0;
-                        case.runtime.mode = Mode::Lockstep;
-                        let case_cell = case.cell(file).map_err(|e| e.to_string())?;
-                        let looped = Loop::build(case.clone(), case_cell, renderer.clone())
-                            .map_err(|e| e.to_string())?;
-                        let record = runtime::run(
-                            looped,
-                            Mode::Lockstep,
-                            &mut FrameSink::none(),
-                            &|_| {},
-                            &CancelFlag::new(),
-                        )
-                        .map_err(|e| e.to_string())?;
-                        let physics = RunSummary::new(&case, &record, String::new());
-                        on_run_done();
-                        rows.push(Some(PhysicsRow {
-                            law,
-                            miscalibration,
-                            angle_deg,
-                            start: index,
-                            start_offset_m: offset.into(),
-                            kinematic,
-                            physics,
-                        }));
-                    }
-                }
+        for id in 0..self.run_count() {
+            if cancel.is_cancelled() {
+                rows.push(None);
+                continue;
             }
+            rows.push(Some(
+                self.run_one(&prepared, scenario, file, &renderer, id)?,
+            ));
+            on_run_done();
         }
         Ok(Completed::from_options(rows))
+    }
+
+    /// Runs a shard's pending cases one after the other, each appended to
+    /// its journal as it finishes; stops between runs when `cancel` is set
+    /// (a run under way is finished and kept). Returns every case of the
+    /// shard done so far (resumed ones included), in id order.
+    pub fn run_shard(
+        &self,
+        scenario: &Scenario,
+        file: Option<&Path>,
+        renderer: Arc<Renderer>,
+        shard: ShardRun<PhysicsRecord>,
+        on_run_done: &(dyn Fn() + Sync),
+        cancel: &CancelFlag,
+    ) -> Result<Completed<(usize, PhysicsRecord)>, PhysicsSweepError> {
+        if shard.pending.is_empty() {
+            return shard.run(false, cancel, |_| {
+                Err(PhysicsSweepError::Case("no case is pending".to_owned()))
+            });
+        }
+        let prepared = self
+            .prepare(scenario, file, &renderer)
+            .map_err(PhysicsSweepError::Case)?;
+        shard.run(false, cancel, |id| {
+            let row = self
+                .run_one(&prepared, scenario, file, &renderer, id)
+                .map_err(PhysicsSweepError::Case)?;
+            on_run_done();
+            Ok(row.record())
+        })
     }
 }
 
@@ -256,7 +432,7 @@ const PHYSICS_HEADER: &[&str] = &[
 
 /// One record of `physics_results.csv`.
 #[derive(Serialize)]
-struct PhysicsCsvRow {
+struct PhysicsCsvRow<'a> {
     #[serde(serialize_with = "display")]
     law: KimLaw,
     #[serde(rename = "type", serialize_with = "display")]
@@ -274,44 +450,47 @@ struct PhysicsCsvRow {
     physics_converged: bool,
     #[serde(serialize_with = "display")]
     physics_final_error_m: f64,
-    physics_stop: &'static str,
+    physics_stop: &'a str,
     #[serde(serialize_with = "display_or_empty")]
     physics_time_to_converge_s: Option<f64>,
 }
 
-impl PhysicsCsvRow {
-    fn of(row: &PhysicsRow) -> Self {
+impl<'a> PhysicsCsvRow<'a> {
+    fn of(row: &'a PhysicsResult) -> Self {
+        let record = &row.record;
         Self {
             law: row.law,
             miscalibration: row.miscalibration,
             angle_deg: row.angle_deg,
             start: row.start,
-            offset_x_m: row.start_offset_m[0],
-            offset_y_m: row.start_offset_m[1],
-            offset_z_m: row.start_offset_m[2],
-            kinematic: outcome_name(&row.kinematic),
-            physics_converged: row.physics.converged,
-            physics_final_error_m: row.physics.final_error_m,
-            physics_stop: row.physics.stop_reason,
-            physics_time_to_converge_s: row.physics.time_to_converge_s,
+            offset_x_m: record.start_offset_m[0],
+            offset_y_m: record.start_offset_m[1],
+            offset_z_m: record.start_offset_m[2],
+            kinematic: outcome_name(&record.kinematic),
+            physics_converged: record.converged,
+            physics_final_error_m: record.final_error_m,
+            physics_stop: &record.stop_reason,
+            physics_time_to_converge_s: record.time_to_converge_s,
         }
     }
 }
 
-/// Writes `physics_results.csv`, `summary.md` and `physics.png` into `dir`.
+/// Writes `physics_results.csv`, `summary.md` and `physics.png` into `dir`:
+/// `rows` are the runs done, in id order, `skipped` those that did not run.
 pub fn write_physics_report(
     dir: &Path,
-    sweep: &PhysicsSweep,
-    rows: &[PhysicsRow],
+    params: &PhysicsParams,
+    rows: &[PhysicsResult],
     skipped: usize,
-    wall_time_s: f64,
+    timing: Timing,
 ) -> Result<(), OutputError> {
+    let sweep = &params.sweep;
     write_csv(
         &dir.join("physics_results.csv"),
         PHYSICS_HEADER,
         rows.iter().map(PhysicsCsvRow::of),
     )?;
-    let mut md = physics_summary(sweep, rows, skipped, wall_time_s);
+    let mut md = physics_summary(params, rows, skipped, timing);
     md.push_str(&disagreements(rows));
     write_atomic(&dir.join("summary.md"), md.as_bytes())?;
     write_physics_plot(dir, sweep, rows)
@@ -320,31 +499,31 @@ pub fn write_physics_report(
 /// `summary.md` up to its list of disagreements: the setup and one table
 /// row per case.
 fn physics_summary(
-    sweep: &PhysicsSweep,
-    rows: &[PhysicsRow],
+    params: &PhysicsParams,
+    rows: &[PhysicsResult],
     skipped: usize,
-    wall_time_s: f64,
+    timing: Timing,
 ) -> String {
+    let sweep = &params.sweep;
     let mut md = format!(
-        "# Kim's Section V through the full loop\n\n{} runs in {wall_time_s:.0} s on {}{}.\n\n\
+        "# Kim's Section V through the full loop\n\n{}{}\n\n\
          Each start is run twice: kinematically (RK4 at dt {} s for {} s, as `sweep stereo`) and \
          through the loop (Rapier arm at 1 kHz, three cameras rendered at 30 Hz, blob detection, \
          the same law and believed rig). Converged = within {} m of the target (TRUE error).\n\n\
          | law | type | angle (deg) | kinematic | physics | only kinematic | only physics |\n|---|---|---|---|---|---|---|\n",
-        rows.len(),
-        crate::machine::describe(),
+        timing.sentence("runs", rows.len(), 0),
         if skipped > 0 {
-            format!(" (interrupted: {skipped} runs did not run)")
+            format!(" **Interrupted**: {skipped} runs did not run.")
         } else {
             String::new()
         },
         sweep.plant.dt_s,
         sweep.plant.t_max_s,
-        rows.first()
-            .map_or(f64::NAN, |row| row.physics.scenario.task.tolerance_m),
+        params.tolerance_m,
     );
     for group in groups(rows) {
-        let count = |f: &dyn Fn(&PhysicsRow) -> bool| group.iter().filter(|r| f(r)).count();
+        let count =
+            |f: &dyn Fn(&PhysicsRecord) -> bool| group.iter().filter(|r| f(&r.record)).count();
         let total = group.len();
         let first = group[0];
         let _ = writeln!(
@@ -354,22 +533,23 @@ fn physics_summary(
             first.miscalibration,
             first.angle_deg,
             count(&|r| r.kinematic.converged()),
-            count(&|r| r.physics.converged),
-            count(&|r| r.kinematic.converged() && !r.physics.converged),
-            count(&|r| !r.kinematic.converged() && r.physics.converged),
+            count(&|r| r.converged),
+            count(&|r| r.kinematic.converged() && !r.converged),
+            count(&|r| !r.kinematic.converged() && r.converged),
         );
     }
     md
 }
 
 /// `summary.md`'s list of the runs where kinematics and physics disagree.
-fn disagreements(rows: &[PhysicsRow]) -> String {
+fn disagreements(rows: &[PhysicsResult]) -> String {
     let mut md =
         String::from("\nRuns where the two disagree (start offsets in m, world frame):\n\n");
     for row in rows
         .iter()
-        .filter(|r| r.kinematic.converged() != r.physics.converged)
+        .filter(|r| r.record.kinematic.converged() != r.record.converged)
     {
+        let record = &row.record;
         let _ = writeln!(
             md,
             "- {} {} {}° start {} [{:.3}, {:.3}, {:.3}]: kinematic {}, physics {} ({}, final error {:.1} mm)",
@@ -377,17 +557,17 @@ fn disagreements(rows: &[PhysicsRow]) -> String {
             row.miscalibration,
             row.angle_deg,
             row.start,
-            row.start_offset_m[0],
-            row.start_offset_m[1],
-            row.start_offset_m[2],
-            outcome_name(&row.kinematic),
-            if row.physics.converged {
+            record.start_offset_m[0],
+            record.start_offset_m[1],
+            record.start_offset_m[2],
+            outcome_name(&record.kinematic),
+            if record.converged {
                 "converged"
             } else {
                 "not converged"
             },
-            row.physics.stop_reason,
-            row.physics.final_error_m * 1e3,
+            record.stop_reason,
+            record.final_error_m * 1e3,
         );
     }
     md
@@ -395,22 +575,23 @@ fn disagreements(rows: &[PhysicsRow]) -> String {
 
 /// The share converged (%) against the angle, kinematic and physics, for
 /// each law and type: the series of `physics.png`.
-fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsRow]) -> Vec<Series> {
+fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Series> {
     let mut series = Vec::new();
     for &law in &sweep.laws {
         for &miscalibration in &sweep.types {
             for (what, converged) in [
                 (
                     "kinematic",
-                    &(|r: &PhysicsRow| r.kinematic.converged()) as &dyn Fn(&PhysicsRow) -> bool,
+                    &(|r: &PhysicsRecord| r.kinematic.converged())
+                        as &dyn Fn(&PhysicsRecord) -> bool,
                 ),
-                ("physics", &|r: &PhysicsRow| r.physics.converged),
+                ("physics", &|r: &PhysicsRecord| r.converged),
             ] {
                 let points = sweep
                     .angles_deg
                     .iter()
                     .filter_map(|&angle| {
-                        let case: Vec<&PhysicsRow> = rows
+                        let case: Vec<&PhysicsResult> = rows
                             .iter()
                             .filter(|r| {
                                 r.law == law
@@ -419,7 +600,7 @@ fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsRow]) -> Vec<Series> {
                             })
                             .collect();
                         (!case.is_empty()).then(|| {
-                            let share = case.iter().filter(|r| converged(r)).count() as f64
+                            let share = case.iter().filter(|r| converged(&r.record)).count() as f64
                                 / case.len() as f64;
                             (angle, 100.0 * share)
                         })
@@ -439,7 +620,7 @@ fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsRow]) -> Vec<Series> {
 fn write_physics_plot(
     dir: &Path,
     sweep: &PhysicsSweep,
-    rows: &[PhysicsRow],
+    rows: &[PhysicsResult],
 ) -> Result<(), OutputError> {
     let (lo, hi) = sweep
         .angles_deg
@@ -466,8 +647,8 @@ fn write_physics_plot(
 }
 
 /// The rows grouped by case, in run order.
-fn groups(rows: &[PhysicsRow]) -> Vec<Vec<&PhysicsRow>> {
-    let mut groups: Vec<Vec<&PhysicsRow>> = Vec::new();
+fn groups(rows: &[PhysicsResult]) -> Vec<Vec<&PhysicsResult>> {
+    let mut groups: Vec<Vec<&PhysicsResult>> = Vec::new();
     for row in rows {
         match groups.last_mut() {
             Some(group)

@@ -48,7 +48,10 @@ pub use run::{
     HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Sample, simulate,
 };
 pub use scene::HybridScene;
-pub use sweep::{DeltaRow, HybridSweep, SweepCounts, SweepRow};
+pub use sweep::{
+    DeltaRow, HybridParams, HybridRecord, HybridSweep, RunTally, SweepCounts, SweepRow,
+    TallyOutcome,
+};
 
 use crate::camera::CameraError;
 
@@ -61,4 +64,7 @@ pub enum HybridError {
     /// No acceptable initial pose was found.
     #[error("no initial pose with every point in view after {0} draws")]
     NoInitialPose(usize),
+    /// The journal could not be written.
+    #[error(transparent)]
+    Journal(#[from] crate::experiment::shard::JournalError),
 }

@@ -10,19 +10,23 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::figure::run_figure;
-use super::{DeltaRow, ErrorMagnitude, HybridScene, HybridSweep, RunResult, Sample, SweepRow};
+use super::{
+    DeltaRow, ErrorMagnitude, HybridScene, HybridSweep, PosePlant, RunResult, Sample, SweepRow,
+    section4_calibration, simulate,
+};
+use crate::experiment::shard::Timing;
 use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
 use crate::servo::EyeInHandLaw;
+use crate::servo::EyeInHandSettings;
+use crate::servo::malis::stability_condition;
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
 pub struct HybridSweepStats {
-    /// Wall-clock time of the sweep, s.
-    pub wall_time_s: f64,
-    /// Worker threads used.
-    pub threads: usize,
+    /// How the cases were run.
+    pub timing: Timing,
     /// Runs left out because the sweep was interrupted.
     pub skipped_runs: usize,
 }
@@ -210,7 +214,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
         "{} trials per level (seed {}), initial poses up to {} m and {:.0}° with every point in view, \
          dt = {} s, t_max = {} s, early exit {}. Level s: {}. Success: pose error < 1 mm \
          and < 0.1° at t_max. Gains λ_ν = {}, λ_ω = {}, δ = {}; law (22) {}; plan t̄ = {} s; \
-         IBVS/PBVS λ = {}, IBVS depth {}.\n\n{} runs in {:.1} s on {} threads of {}: {:.0} runs/s.\n",
+         IBVS/PBVS λ = {}, IBVS depth {}.\n\n{}\n",
         sweep.trials,
         sweep.seed,
         sweep.max_translation_m,
@@ -240,11 +244,7 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
         sweep.settings.plan.duration_s,
         sweep.settings.classic_gain,
         sweep.settings.ibvs_depth,
-        runs,
-        stats.wall_time_s,
-        stats.threads,
-        crate::machine::describe(),
-        runs as f64 / stats.wall_time_s.max(1e-9),
+        stats.timing.sentence("runs", runs, 1),
     )
     .unwrap_or_default();
     if stats.skipped_runs > 0 {
@@ -296,6 +296,64 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
          at every step (the kinematic mode keeps measuring outside it).\n",
     );
     text
+}
+
+/// Section 4, Figs. 3 and 4: law (26) without and with path planning from
+/// the paper's initial pose; writes each run's CSV and plot into `dir`
+/// (`section4-26.{csv,png}`, `section4-26-planned.{csv,png}`) and returns
+/// one line per run with its final errors.
+pub fn write_section4(
+    dir: &Path,
+    scene: &HybridScene,
+    settings: &EyeInHandSettings,
+    plant: &PosePlant,
+) -> Result<Vec<String>, String> {
+    let calibration = section4_calibration(scene).map_err(|e| e.to_string())?;
+    let condition = stability_condition(
+        scene.mounted.intrinsics(),
+        scene.effector_from_camera(),
+        &calibration.believed,
+    );
+    let initial = scene.section4_initial_pose();
+    let mut lines = Vec::new();
+    for (law, name, figure) in [
+        (EyeInHandLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
+        (
+            EyeInHandLaw::Hybrid26Planned,
+            "section4-26-planned",
+            "Fig. 4: law (26) with path planning",
+        ),
+    ] {
+        let run = simulate(
+            scene,
+            &calibration,
+            law,
+            settings,
+            plant,
+            &initial,
+            false,
+            true,
+        );
+        let title = format!(
+            "{figure}; {:?}; final error {:.2e} m, {:.2e} deg; all in image: {}; \
+             stability condition min eig {:.2} / {:.2}",
+            run.outcome,
+            run.final_translation_m,
+            run.final_rotation_rad.to_degrees(),
+            run.always_in_image,
+            condition.rotation_min_eigenvalue,
+            condition.translation_min_eigenvalue,
+        );
+        write_run(dir, name, scene, &run, &title)
+            .map_err(|e| format!("--out {}: {e}", dir.display()))?;
+        lines.push(format!(
+            "{figure}: {:?}, final error {:.2e} mm and {:.2e} deg; wrote {name}.csv and {name}.png",
+            run.outcome,
+            run.final_translation_m * 1e3,
+            run.final_rotation_rad.to_degrees(),
+        ));
+    }
+    Ok(lines)
 }
 
 /// Writes `results.csv`, `summary.md` and `success.png` into `dir`, and

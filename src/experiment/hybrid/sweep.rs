@@ -1,20 +1,87 @@
 //! The Monte-Carlo sweep: laws × calibration error levels × trials, run in
 //! parallel, counted per (law, level).
+//!
+//! As a list of cases ([`crate::experiment::shard`]): case `id` is one
+//! trial at one level, `id = level · trials + trial`, and runs every law on
+//! it (and law (26) at every extra δ of the δ study). A trial's initial
+//! pose and unit calibration draw come from (seed, trial) alone
+//! ([`HybridSweep::trial`]), so a case's result depends on the parameters
+//! and its id only.
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::HybridError;
-use super::calibration::{CalibrationDraw, ErrorMagnitude};
+use super::calibration::{Calibration, CalibrationDraw, ErrorMagnitude};
 use super::plant::PosePlant;
 use super::run::{HybridOutcome, RunResult, simulate};
 use super::scene::HybridScene;
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
+use crate::experiment::shard::ShardRun;
 use crate::geometry::Pose;
-use crate::servo::malis::{StabilityCondition, stability_condition};
+use crate::servo::classic::IbvsDepth;
+use crate::servo::malis::{MalisGains, stability_condition};
 use crate::servo::{EyeInHandLaw, EyeInHandSettings};
+
+/// How one run ended, as the counts see it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TallyOutcome {
+    /// Succeeded.
+    Converged,
+    /// A point came behind the camera.
+    Behind,
+    /// The law halted.
+    Halted,
+    /// The error exploded.
+    Diverged,
+    /// Still away at t_max.
+    Away,
+}
+
+/// One run as the counts see it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunTally {
+    /// How it ended.
+    pub outcome: TallyOutcome,
+    /// Every point in front of the camera throughout.
+    pub in_front: bool,
+    /// Every point inside the image throughout.
+    pub in_image: bool,
+}
+
+impl RunTally {
+    /// The tally of `run`.
+    pub fn of(run: &RunResult) -> Self {
+        Self {
+            outcome: match run.outcome {
+                HybridOutcome::Converged { .. } => TallyOutcome::Converged,
+                HybridOutcome::PointBehind { .. } => TallyOutcome::Behind,
+                HybridOutcome::Halted { .. } => TallyOutcome::Halted,
+                HybridOutcome::Diverged { .. } => TallyOutcome::Diverged,
+                HybridOutcome::NotConverged { .. } => TallyOutcome::Away,
+            },
+            in_front: run.always_in_front,
+            in_image: run.always_in_image,
+        }
+    }
+}
+
+/// One case (a trial at a level): a line of the sweep's journal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HybridRecord {
+    /// Whether the calibration satisfies the stability condition.
+    pub condition_held: bool,
+    /// One run per law, in the sweep's law order.
+    pub laws: Vec<RunTally>,
+    /// Law (26) at each extra δ of the study ([`HybridSweep::extra_deltas`]).
+    pub deltas: Vec<RunTally>,
+}
 
 /// One (law, level) row of the sweep.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -45,39 +112,24 @@ pub struct SweepCounts {
 }
 
 impl SweepCounts {
-    fn add(&mut self, run: &RunResult, condition: &StabilityCondition) {
-        let held = condition.holds();
+    fn add(&mut self, run: &RunTally, held: bool) {
         self.total += 1;
         self.condition_held += usize::from(held);
-        self.in_front += usize::from(run.always_in_front);
-        self.in_image += usize::from(run.always_in_image);
+        self.in_front += usize::from(run.in_front);
+        self.in_image += usize::from(run.in_image);
         match run.outcome {
-            HybridOutcome::Converged { .. } => self.success += 1,
+            TallyOutcome::Converged => self.success += 1,
             other => {
                 self.failures += 1;
                 self.failures_condition_held += usize::from(held);
                 match other {
-                    HybridOutcome::PointBehind { .. } => self.behind += 1,
-                    HybridOutcome::Halted { .. } => self.halted += 1,
-                    HybridOutcome::Diverged { .. } => self.diverged += 1,
+                    TallyOutcome::Behind => self.behind += 1,
+                    TallyOutcome::Halted => self.halted += 1,
+                    TallyOutcome::Diverged => self.diverged += 1,
                     _ => self.away += 1,
                 }
             }
         }
-    }
-
-    fn merge(&mut self, other: &SweepCounts) {
-        self.success += other.success;
-        self.total += other.total;
-        self.in_front += other.in_front;
-        self.in_image += other.in_image;
-        self.failures += other.failures;
-        self.failures_condition_held += other.failures_condition_held;
-        self.condition_held += other.condition_held;
-        self.behind += other.behind;
-        self.halted += other.halted;
-        self.diverged += other.diverged;
-        self.away += other.away;
     }
 
     /// Success share, percent.
@@ -163,6 +215,158 @@ impl HybridSweep {
         Ok((pose, CalibrationDraw::sample(&mut rng)))
     }
 
+    /// The sweep's name in a journal.
+    pub const NAME: &'static str = "hybrid";
+
+    /// The number of cases (level × trial).
+    pub fn case_count(&self) -> usize {
+        self.levels.len() * self.trials
+    }
+
+    /// The level index and trial of case `id`.
+    pub fn case(&self, id: usize) -> (usize, usize) {
+        (id / self.trials, id % self.trials)
+    }
+
+    /// The δ of `deltas` whose study runs law (26) again: all but this
+    /// sweep's own δ when law (26) is among its laws (those rows are the
+    /// sweep's own).
+    pub fn extra_deltas(&self, deltas: &[f64]) -> Vec<f64> {
+        deltas
+            .iter()
+            .copied()
+            .filter(|&delta| !self.reuses(delta))
+            .collect()
+    }
+
+    /// Whether the δ study's rows at `delta` are the sweep's own law (26).
+    fn reuses(&self, delta: f64) -> bool {
+        delta == self.settings.gains.delta && self.laws.contains(&EyeInHandLaw::Hybrid26)
+    }
+
+    /// This sweep's settings with law (26)'s switching threshold at `delta`.
+    fn settings_at(&self, delta: f64) -> EyeInHandSettings {
+        let mut settings = self.settings;
+        settings.gains.delta = delta;
+        settings.gains.delta_ramp = self.settings.gains.delta_ramp.min(delta);
+        settings
+    }
+
+    /// Runs case `id`: every law, then law (26) at each of `extra_deltas`;
+    /// `on_run_done` is called once per run.
+    pub fn run_one(
+        &self,
+        scene: &HybridScene,
+        extra_deltas: &[f64],
+        id: usize,
+        on_run_done: &(dyn Fn() + Sync),
+    ) -> Result<HybridRecord, HybridError> {
+        let (level_index, trial) = self.case(id);
+        let (pose, draw) = self.trial(scene, trial)?;
+        let calibration = draw.at_level(scene, self.levels[level_index], self.magnitude)?;
+        let condition = stability_condition(
+            scene.mounted.intrinsics(),
+            scene.effector_from_camera(),
+            &calibration.believed,
+        );
+        let run = |law: EyeInHandLaw, settings: &EyeInHandSettings| {
+            let run = self.run_law(scene, &calibration, law, settings, &pose);
+            on_run_done();
+            run
+        };
+        Ok(HybridRecord {
+            condition_held: condition.holds(),
+            laws: self
+                .laws
+                .iter()
+                .map(|&law| run(law, &self.settings))
+                .collect(),
+            deltas: extra_deltas
+                .iter()
+                .map(|&delta| run(EyeInHandLaw::Hybrid26, &self.settings_at(delta)))
+                .collect(),
+        })
+    }
+
+    fn run_law(
+        &self,
+        scene: &HybridScene,
+        calibration: &Calibration,
+        law: EyeInHandLaw,
+        settings: &EyeInHandSettings,
+        pose: &Pose,
+    ) -> RunTally {
+        RunTally::of(&simulate(
+            scene,
+            calibration,
+            law,
+            settings,
+            &self.plant,
+            pose,
+            self.early_exit,
+            false,
+        ))
+    }
+
+    /// The table rows of the cases done, law × level (every row, with
+    /// zero counts where no case ran).
+    pub fn rows(&self, done: &[(usize, HybridRecord)]) -> Vec<SweepRow> {
+        let mut rows = Vec::new();
+        for (law_index, &law) in self.laws.iter().enumerate() {
+            for (level_index, &level) in self.levels.iter().enumerate() {
+                let mut counts = SweepCounts::default();
+                for (id, record) in done {
+                    if self.case(*id).0 == level_index {
+                        counts.add(&record.laws[law_index], record.condition_held);
+                    }
+                }
+                rows.push(SweepRow { law, level, counts });
+            }
+        }
+        rows
+    }
+
+    /// The δ study's rows of the cases done, δ × level in the order of
+    /// `deltas` (`rows` are [`HybridSweep::rows`] of the same cases).
+    pub fn delta_rows(
+        &self,
+        deltas: &[f64],
+        rows: &[SweepRow],
+        done: &[(usize, HybridRecord)],
+    ) -> Vec<DeltaRow> {
+        let extra = self.extra_deltas(deltas);
+        let mut study = Vec::new();
+        for &delta in deltas {
+            if self.reuses(delta) {
+                study.extend(
+                    rows.iter()
+                        .filter(|row| row.law == EyeInHandLaw::Hybrid26)
+                        .map(|row| DeltaRow {
+                            delta,
+                            level: row.level,
+                            counts: row.counts,
+                        }),
+                );
+                continue;
+            }
+            let k = extra.iter().position(|&d| d == delta).expect("an extra δ");
+            for (level_index, &level) in self.levels.iter().enumerate() {
+                let mut counts = SweepCounts::default();
+                for (id, record) in done {
+                    if self.case(*id).0 == level_index {
+                        counts.add(&record.deltas[k], record.condition_held);
+                    }
+                }
+                study.push(DeltaRow {
+                    delta,
+                    level,
+                    counts,
+                });
+            }
+        }
+        study
+    }
+
     /// Runs every (level, trial) in parallel over all cores; rows in the
     /// order law × level.
     pub fn run(
@@ -171,66 +375,102 @@ impl HybridSweep {
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<SweepRow>, HybridError> {
-        let trials: Vec<(Pose, CalibrationDraw)> = (0..self.trials)
+        let per_case: Vec<Option<(usize, HybridRecord)>> = (0..self.case_count())
             .into_par_iter()
-            .map(|i| self.trial(scene, i))
-            .collect::<Result<_, _>>()?;
-        let cases: Vec<(usize, usize)> = (0..self.levels.len())
-            .flat_map(|level| (0..self.trials).map(move |trial| (level, trial)))
-            .collect();
-        let per_case: Vec<Option<Vec<SweepCounts>>> = cases
-            .par_iter()
-            .map(|&(level_index, trial)| {
+            .map(|id| {
                 if cancel.is_cancelled() {
                     return Ok(None);
                 }
-                let level = self.levels[level_index];
-                let (pose, draw) = &trials[trial];
-                let calibration = draw.at_level(scene, level, self.magnitude)?;
-                let condition = stability_condition(
-                    scene.mounted.intrinsics(),
-                    scene.effector_from_camera(),
-                    &calibration.believed,
-                );
-                Ok(self
-                    .laws
-                    .iter()
-                    .map(|&law| {
-                        let run = simulate(
-                            scene,
-                            &calibration,
-                            law,
-                            &self.settings,
-                            &self.plant,
-                            pose,
-                            self.early_exit,
-                            false,
-                        );
-                        on_run_done();
-                        let mut counts = SweepCounts::default();
-                        counts.add(&run, &condition);
-                        counts
-                    })
-                    .collect::<Vec<_>>()
-                    .into())
+                Ok(Some((id, self.run_one(scene, &[], id, on_run_done)?)))
             })
             .collect::<Result<_, HybridError>>()?;
-        let skipped = per_case.iter().filter(|case| case.is_none()).count() * self.laws.len();
-        let mut rows = Vec::new();
-        for (law_index, &law) in self.laws.iter().enumerate() {
-            for (level_index, &level) in self.levels.iter().enumerate() {
-                let mut counts = SweepCounts::default();
-                for (case, (l, _)) in per_case.iter().zip(&cases) {
-                    if let Some(case) = case
-                        && *l == level_index
-                    {
-                        counts.merge(&case[law_index]);
-                    }
-                }
-                rows.push(SweepRow { law, level, counts });
-            }
+        let done = Completed::from_options(per_case);
+        Ok(Completed {
+            rows: self.rows(&done.rows),
+            skipped: done.skipped * self.laws.len(),
+        })
+    }
+
+    /// Runs a shard's pending cases in parallel (each with law (26) at the
+    /// extra δ of `deltas`), each appended to its journal as it finishes;
+    /// returns every case of the shard done so far, in id order.
+    pub fn run_shard(
+        &self,
+        scene: &HybridScene,
+        deltas: &[f64],
+        shard: ShardRun<HybridRecord>,
+        on_run_done: &(dyn Fn() + Sync),
+        cancel: &CancelFlag,
+    ) -> Result<Completed<(usize, HybridRecord)>, HybridError> {
+        let extra = self.extra_deltas(deltas);
+        shard.run(true, cancel, |id| {
+            self.run_one(scene, &extra, id, on_run_done)
+        })
+    }
+
+    /// Runs per case: the laws and the extra δ of `deltas`.
+    pub fn runs_per_case(&self, deltas: &[f64]) -> usize {
+        self.laws.len() + self.extra_deltas(deltas).len()
+    }
+}
+
+/// A hybrid sweep's parameters, as `servocell sweep hybrid` takes them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HybridParams {
+    /// Trials per level.
+    pub trials: usize,
+    /// Calibration error levels s.
+    pub levels: Vec<f64>,
+    /// Seed of the trials.
+    pub seed: u64,
+    /// Control and integration step, s.
+    pub dt_s: f64,
+    /// Where IBVS evaluates its interaction matrix.
+    pub ibvs_depth: IbvsDepth,
+    /// The width of the fade of law (26)'s rotation below δ (0: the paper).
+    pub delta_ramp: f64,
+    /// How a level scales the errors.
+    pub errors: ErrorMagnitude,
+    /// The δ of law (26)'s δ study.
+    pub deltas: Vec<f64>,
+    /// Law (22) with the switching rule.
+    pub switching_22: bool,
+    /// Stop runs once certified converged.
+    pub early_exit: bool,
+}
+
+impl HybridParams {
+    /// The plant: the default with `dt_s`.
+    pub fn plant(&self) -> PosePlant {
+        PosePlant {
+            dt_s: self.dt_s,
+            ..PosePlant::default()
         }
-        Ok(Completed { rows, skipped })
+    }
+
+    /// The laws' settings: the defaults with these parameters applied.
+    pub fn settings(&self) -> EyeInHandSettings {
+        let defaults = EyeInHandSettings::default();
+        EyeInHandSettings {
+            ibvs_depth: self.ibvs_depth,
+            switching_22: self.switching_22,
+            gains: MalisGains {
+                delta_ramp: self.delta_ramp,
+                ..defaults.gains
+            },
+            ..defaults
+        }
+    }
+
+    /// The sweep.
+    pub fn sweep(&self) -> HybridSweep {
+        let mut sweep = HybridSweep::new(self.trials, self.levels.clone(), self.seed);
+        sweep.plant = self.plant();
+        sweep.settings = self.settings();
+        sweep.early_exit = self.early_exit;
+        sweep.magnitude = self.errors;
+        sweep
     }
 }
 
@@ -244,62 +484,4 @@ pub struct DeltaRow {
     pub level: f64,
     /// The counts.
     pub counts: SweepCounts,
-}
-
-impl HybridSweep {
-    /// Law (26)'s success against δ: the same trials at every δ of
-    /// `deltas` and every level (the paper leaves δ free). Rows of this
-    /// sweep's own δ are taken from `rows` instead of being run again.
-    pub fn delta_study(
-        &self,
-        scene: &HybridScene,
-        deltas: &[f64],
-        rows: &[SweepRow],
-        on_run_done: &(dyn Fn() + Sync),
-        cancel: &CancelFlag,
-    ) -> Result<Completed<DeltaRow>, HybridError> {
-        let mut study = Vec::new();
-        let mut skipped = 0;
-        for &delta in deltas {
-            let reused: Vec<DeltaRow> = rows
-                .iter()
-                .filter(|row| row.law == EyeInHandLaw::Hybrid26)
-                .filter(|_| delta == self.settings.gains.delta)
-                .map(|row| DeltaRow {
-                    delta,
-                    level: row.level,
-                    counts: row.counts,
-                })
-                .collect();
-            if !reused.is_empty() {
-                study.extend(reused);
-                continue;
-            }
-            let mut at_delta = self.clone();
-            at_delta.laws = vec![EyeInHandLaw::Hybrid26];
-            at_delta.settings.gains.delta = delta;
-            at_delta.settings.gains.delta_ramp = self.settings.gains.delta_ramp.min(delta);
-            let done = at_delta.run(scene, on_run_done, cancel)?;
-            skipped += done.skipped;
-            study.extend(done.rows.iter().map(|row| DeltaRow {
-                delta,
-                level: row.level,
-                counts: row.counts,
-            }));
-        }
-        Ok(Completed {
-            rows: study,
-            skipped,
-        })
-    }
-
-    /// Runs the δ study adds (the rows of δ = this sweep's own come free).
-    pub fn delta_study_run_count(&self, deltas: &[f64]) -> usize {
-        deltas
-            .iter()
-            .filter(|&&delta| delta != self.settings.gains.delta)
-            .count()
-            * self.levels.len()
-            * self.trials
-    }
 }

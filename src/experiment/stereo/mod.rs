@@ -48,6 +48,8 @@ pub use case::{nominal_gain, run_case};
 pub use early_exit::EarlyExit;
 pub use outcome::{CaseResult, Counts, LocalStability, StereoOutcome};
 pub use plant::{PointPlant, closed_loop_field, rk4_step};
-pub use sweep::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, SweepError};
+pub use sweep::{
+    OffsetParams, OffsetRow, OffsetSweep, RotationParams, RotationRow, RotationSweep, SweepError,
+};
 pub use task::StereoSetup;
 pub use trajectory::simulate;

@@ -1,9 +1,10 @@
 //! What a trajectory, and a case of many trajectories, came to.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How one trajectory ended.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "snake_case", deny_unknown_fields)]
 pub enum StereoOutcome {
     /// Within tolerance at `t_max` (or certified so, at `time_s`).
     Converged {
@@ -41,7 +42,8 @@ impl StereoOutcome {
 }
 
 /// The counts of one case (one law, one believed rig) over the start points.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Counts {
     /// Trajectories that converged.
     pub converged: usize,
@@ -84,8 +86,10 @@ impl Counts {
 }
 
 /// The outcome of one law with one believed rig over all start points, and
-/// how stable the loop is at the target.
-#[derive(Clone, Copy, Debug)]
+/// how stable the loop is at the target: one case's line of a sweep's
+/// journal.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CaseResult {
     /// The counts.
     pub counts: Counts,
@@ -94,7 +98,8 @@ pub struct CaseResult {
 }
 
 /// The stability of the true closed loop linearised at the target.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LocalStability {
     /// The continuous loop ṙ = u is exponentially stable there.
     pub continuous: bool,

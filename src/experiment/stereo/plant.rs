@@ -2,14 +2,15 @@
 //! integrates with RK4.
 
 use nalgebra::{Point3, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::outcome::StereoOutcome;
 use super::task::StereoSetup;
 use crate::servo::kim::KimController;
 
 /// How the gripper point moves: ṙ = u, integrated with classical RK4.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PointPlant {
     /// Integration step, s.
     pub dt_s: f64,

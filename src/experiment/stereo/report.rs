@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use super::{OffsetRow, OffsetSweep, RotationRow, RotationSweep, StereoSetup};
 use crate::camera::calibration::{Believed, MiscalibrationType};
+use crate::experiment::shard::Timing;
 use crate::experiment::tables::{display, markdown_table, write_csv};
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{LineChart, LineStyle, Series};
@@ -16,10 +17,8 @@ use crate::servo::kim::{KimLaw, normalised_gain};
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
 pub struct StereoSweepStats {
-    /// Wall-clock time of the sweep, s.
-    pub wall_time_s: f64,
-    /// Worker threads used.
-    pub threads: usize,
+    /// How the cases were run.
+    pub timing: Timing,
     /// Cases left out because the sweep was interrupted.
     pub skipped_cases: usize,
 }
@@ -35,11 +34,8 @@ impl StereoSweepStats {
             String::new()
         };
         format!(
-            "{trajectories} trajectories in {:.2} s on {} threads of {}: {:.0} trajectories/s.{interrupted}",
-            self.wall_time_s,
-            self.threads,
-            crate::machine::describe(),
-            trajectories as f64 / self.wall_time_s.max(1e-9)
+            "{}{interrupted}",
+            self.timing.sentence("trajectories", trajectories, 2)
         )
     }
 }

@@ -1,0 +1,223 @@
+//! A sweep's report from its cases: the files one process writes
+//! (`results.csv`, `summary.md`, the plots), written from the cases of a
+//! journal, so that a sweep run in one process and the same sweep run in
+//! shards and merged ([`merge_report`], `servocell report`) give the same
+//! files (the same bytes for the tables; the summary's sentence on the
+//! timing says how the cases were run).
+
+use std::path::{Path, PathBuf};
+
+use super::hybrid::report::{HybridSweepStats, write_section4, write_sweep_report};
+use super::hybrid::{HybridParams, HybridRecord, HybridScene, HybridSweep};
+use super::physics_sweep::{PhysicsParams, PhysicsRecord, PhysicsSweep, write_physics_report};
+use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal};
+use super::stereo::report::{StereoSweepStats, write_offset_report, write_rotation_report};
+use super::stereo::{
+    CaseResult, Counts, OffsetParams, OffsetSweep, RotationParams, RotationSweep, StereoSetup,
+};
+use crate::output::OutputError;
+
+/// Why a report could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The journals could not be read or merged.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    /// An output could not be written.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The sweep could not be set up from its parameters.
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// What a report wrote.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Written {
+    /// The sweep (`stereo`, `stereo-offset`, `stereo-physics`, `hybrid`).
+    pub sweep: String,
+    /// Its cases.
+    pub cases: usize,
+    /// The files written, by name.
+    pub files: Vec<&'static str>,
+    /// Lines worth printing (the Section 4 runs of the hybrid sweep).
+    pub notes: Vec<String>,
+}
+
+/// Writes the rotation sweep's report of `done` into `dir`.
+pub fn write_stereo(
+    dir: &Path,
+    params: &RotationParams,
+    done: &[(usize, CaseResult)],
+    skipped: usize,
+    timing: Timing,
+) -> Result<Written, ReportError> {
+    let task = StereoSetup::kim_section_v(params.focal_px)
+        .map_err(|e| ReportError::Setup(format!("focal_px {}: {e}", params.focal_px)))?;
+    let sweep = &params.sweep;
+    let rows: Vec<_> = done.iter().map(|(id, r)| sweep.row(*id, r)).collect();
+    write_rotation_report(
+        dir,
+        sweep,
+        &task,
+        &rows,
+        StereoSweepStats {
+            timing,
+            skipped_cases: skipped,
+        },
+    )?;
+    let mut files = vec!["results.csv", "summary.md", "convergence.png"];
+    if sweep
+        .types
+        .contains(&crate::camera::calibration::MiscalibrationType::OUTWARD)
+    {
+        files.push("outward.png");
+    }
+    Ok(written(RotationSweep::NAME, sweep.case_count(), files))
+}
+
+/// Writes the offset sweep's report of `done` into `dir`.
+pub fn write_offset(
+    dir: &Path,
+    params: &OffsetParams,
+    done: &[(usize, Counts)],
+    skipped: usize,
+    timing: Timing,
+) -> Result<Written, ReportError> {
+    let task = StereoSetup::kim_section_v(params.focal_px)
+        .map_err(|e| ReportError::Setup(format!("focal_px {}: {e}", params.focal_px)))?;
+    let sweep = &params.sweep;
+    write_offset_report(
+        dir,
+        sweep,
+        &task,
+        &sweep.rows(done),
+        StereoSweepStats {
+            timing,
+            skipped_cases: skipped,
+        },
+    )?;
+    Ok(written(
+        OffsetSweep::NAME,
+        sweep.case_count(),
+        vec!["offset_results.csv", "summary.md", "offset.png"],
+    ))
+}
+
+/// Writes the physics sweep's report of `done` into `dir`.
+pub fn write_physics(
+    dir: &Path,
+    params: &PhysicsParams,
+    done: &[(usize, PhysicsRecord)],
+    skipped: usize,
+    timing: Timing,
+) -> Result<Written, ReportError> {
+    let sweep = &params.sweep;
+    let rows: Vec<_> = done
+        .iter()
+        .map(|(id, record)| sweep.result(*id, record.clone()))
+        .collect();
+    write_physics_report(dir, params, &rows, skipped, timing)?;
+    Ok(written(
+        PhysicsSweep::NAME,
+        sweep.run_count(),
+        vec!["physics_results.csv", "summary.md", "physics.png"],
+    ))
+}
+
+/// Writes the hybrid sweep's Monte-Carlo report of `done` into `dir`
+/// (`skipped` cases did not run); with `section4`, also the two Section 4
+/// runs.
+pub fn write_hybrid(
+    dir: &Path,
+    params: &HybridParams,
+    done: &[(usize, HybridRecord)],
+    skipped: usize,
+    timing: Timing,
+    section4: bool,
+) -> Result<Written, ReportError> {
+    let sweep = params.sweep();
+    let mut notes = Vec::new();
+    let mut files = Vec::new();
+    if section4 {
+        let scene = HybridScene::section4().map_err(|e| ReportError::Setup(e.to_string()))?;
+        notes = write_section4(dir, &scene, &sweep.settings, &sweep.plant)
+            .map_err(ReportError::Setup)?;
+        files.extend([
+            "section4-26.csv",
+            "section4-26.png",
+            "section4-26-planned.csv",
+            "section4-26-planned.png",
+        ]);
+    }
+    let rows = sweep.rows(done);
+    let deltas = sweep.delta_rows(&params.deltas, &rows, done);
+    write_sweep_report(
+        dir,
+        &sweep,
+        &rows,
+        &deltas,
+        HybridSweepStats {
+            timing,
+            skipped_runs: skipped * sweep.runs_per_case(&params.deltas),
+        },
+    )?;
+    files.extend(["results.csv", "summary.md", "success.png"]);
+    if !deltas.is_empty() {
+        files.push("delta_results.csv");
+    }
+    let mut report = written(HybridSweep::NAME, sweep.case_count(), files);
+    report.notes = notes;
+    Ok(report)
+}
+
+fn written(sweep: &str, cases: usize, files: Vec<&'static str>) -> Written {
+    Written {
+        sweep: sweep.to_owned(),
+        cases,
+        files,
+        notes: Vec::new(),
+    }
+}
+
+/// `servocell report DIR...`: merges the journals of `dirs` (the output
+/// folders of a sweep's shards) and writes the report one process would
+/// have written into `out`. Refuses shards of different sweeps, a case
+/// given twice and missing cases ([`merge`]).
+pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError> {
+    let first = dirs
+        .first()
+        .ok_or_else(|| JournalError::Empty("no output folder given".to_owned()))?;
+    let path = first.join(JOURNAL);
+    if !path.exists() {
+        return Err(JournalError::Empty(format!(
+            "{} holds no {JOURNAL}: not the output folder of a sweep",
+            first.display()
+        ))
+        .into());
+    }
+    let sweep = read_journal::<serde::de::IgnoredAny>(&path)?.header.sweep;
+    let timing = Timing::Merged { shards: dirs.len() };
+    match sweep.as_str() {
+        RotationSweep::NAME => {
+            let (header, done) = merge::<CaseResult>(dirs)?;
+            write_stereo(out, &header.params()?, &done, 0, timing)
+        }
+        OffsetSweep::NAME => {
+            let (header, done) = merge::<Counts>(dirs)?;
+            write_offset(out, &header.params()?, &done, 0, timing)
+        }
+        PhysicsSweep::NAME => {
+            let (header, done) = merge::<PhysicsRecord>(dirs)?;
+            write_physics(out, &header.params()?, &done, 0, timing)
+        }
+        HybridSweep::NAME => {
+            let (header, done) = merge::<HybridRecord>(dirs)?;
+            write_hybrid(out, &header.params()?, &done, 0, timing, true)
+        }
+        other => Err(ReportError::Setup(format!(
+            "{}: sweep '{other}' is not one this servocell reports",
+            path.display()
+        ))),
+    }
+}
