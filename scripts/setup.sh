@@ -4,7 +4,8 @@
 # DejaVu), the test set of real-world robot URDFs, which ships in two
 # PyPI packages (pybullet's data folder and example-robot-data; both are
 # test data, never dependencies of the crate), and the Python package
-# (python/, built with maturin) with pytest. Installs only what is
+# (python/, built with maturin) with pytest and Ray (for its Ray driver,
+# servocell.distributed). Installs only what is
 # missing, except the Python package, which is rebuilt to match the
 # checkout; needs root (or sudo) only for the system packages.
 set -euo pipefail
@@ -49,4 +50,11 @@ fi
 # time so that it matches the checkout (a warm rebuild takes seconds).
 echo "setup: installing the servocell Python package (python/) and pytest"
 python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check ./python "pytest>=7"
+
+# Ray, for servocell.distributed (sweeps as Ray tasks) and its test on a
+# local cluster; an 81 MB wheel, installed once.
+if ! python3 -c "import ray" 2>/dev/null; then
+  echo "setup: installing Ray 2.61.0 (PyPI) for servocell.distributed"
+  python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "ray==2.61.0"
+fi
 echo "setup: ready ($(cargo --version), $(python3 -c 'import servocell; print("servocell", servocell.__version__, "for Python")') $(python3 -c 'import platform; print(platform.python_version())'))"

@@ -20,6 +20,9 @@ exposes it with numpy arrays:
   :func:`resolve_twist`.
 - ``servocell.gym.VisualServoEnv``, registered with Gymnasium as
   ``servocell/VisualServo-v0``.
+- ``servocell.distributed.run_sweep``: a ``servocell sweep`` as shards on a
+  Ray cluster (or a local one), retried, merged with ``servocell report``
+  (needs Ray: ``pip install servocell[distributed]``; imported on demand).
 
 Errors: :class:`ScenarioError` (a ``ValueError``) for a bad scenario key or
 value, ``FileNotFoundError`` for a missing file, :class:`ServocellError` (a

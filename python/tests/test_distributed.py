@@ -1,0 +1,65 @@
+"""servocell.distributed: a sweep as Ray tasks on a local cluster, merged by
+``servocell report``, equals the sweep run in one process."""
+
+import pathlib
+import subprocess
+
+import pytest
+
+ray = pytest.importorskip("ray", reason="Ray is installed by scripts/setup.sh")
+
+from servocell.distributed import ShardFailed, run_sweep  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield
+    ray.shutdown()
+
+
+def physics_args(tmp_path: pathlib.Path) -> list:
+    """A small physics sweep: 2 laws × 2 angles × 2 starts, 1.5 s runs."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("[task]\nduration_s = 1.5\nsettle_s = 0.0\n")
+    return [
+        "sweep", "stereo", "--mode", "physics", "--scenario", str(scenario),
+        "--starts", "2", "--angles", "3:11:8", "--laws", "global-newton,local-newton",
+    ]
+
+
+def test_a_physics_sweep_in_4_ray_shards_equals_one_process(local_ray, servocell_bin, tmp_path):
+    args = physics_args(tmp_path)
+    whole = tmp_path / "whole"
+    subprocess.run([str(servocell_bin), *args, "--out", str(whole)], check=True, capture_output=True)
+    # Shard 1 fails on its first attempt (before doing anything): the driver
+    # retries it with --resume.
+    marker = tmp_path / "failed-once"
+    flaky = tmp_path / "flaky-servocell"
+    flaky.write_text(
+        "#!/usr/bin/env bash\n"
+        f'if [[ " $* " == *" --shard 1/4 "* && ! -e {marker} ]]; then touch {marker}; exit 1; fi\n'
+        f'exec {servocell_bin} "$@"\n'
+    )
+    flaky.chmod(0o755)
+    seen = []
+    result = run_sweep(
+        args, 4, tmp_path / "ray", binary=flaky, progress=lambda *p: seen.append(p), poll_s=0.2
+    )
+    assert result.attempts == [1, 2, 1, 1]
+    assert (result.out / "physics_results.csv").read_bytes() == (whole / "physics_results.csv").read_bytes()
+    assert (result.out / "physics.png").is_file()
+    summary = (result.out / "summary.md").read_text()
+    assert "merged by `servocell report` from 4 shard journals" in summary
+    assert seen and seen[-1][1] == 8
+    # Every shard kept its journal, each with its own cases only.
+    assert [len((d / "cases.jsonl").read_text().splitlines()) - 1 for d in result.shard_dirs] == [2, 2, 2, 2]
+
+
+def test_a_bad_sweep_fails_at_once_without_retries(local_ray, servocell_bin, tmp_path):
+    with pytest.raises(ShardFailed, match=r"\(exit code 2\) after 1 attempt"):
+        run_sweep(
+            ["sweep", "stereo", "--points", "0"], 2, tmp_path / "bad", binary=servocell_bin, progress=None
+        )
+    with pytest.raises(ValueError, match="--shard"):
+        run_sweep(["sweep", "stereo", "--shard", "0/2"], 2, tmp_path / "bad", binary=servocell_bin)
