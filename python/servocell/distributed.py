@@ -172,8 +172,8 @@ def run_sweep(
     itself (``overwrite`` replaces an earlier report there).
 
     ``address``: a running cluster (``"auto"``, ``"ray://head:10001"``) for
-    ``ray.init``; ``None`` starts a local one, unless Ray is already
-    initialised. ``cpus_per_shard``: the CPUs a task asks Ray for, and the
+    ``ray.init``; ``None`` connects to ``$RAY_ADDRESS`` (set in a Ray job)
+    or else starts a local cluster, unless Ray is already initialised. ``cpus_per_shard``: the CPUs a task asks Ray for, and the
     threads its process uses. ``max_retries``: further attempts for a
     failing shard. ``progress(cases_done, cases_total, shards_done,
     shards)`` is called every ``poll_s`` seconds (``None``: silent).
@@ -190,7 +190,8 @@ def run_sweep(
     shard_dirs = [out / "shards" / str(k) for k in range(shards)]
     (out / "shards").mkdir(parents=True, exist_ok=True)
     if not ray.is_initialized():
-        if address:
+        if address or os.environ.get("RAY_ADDRESS"):
+            # A running cluster (in a Ray job, RAY_ADDRESS names it).
             ray.init(address=address)
         else:
             ray.init(include_dashboard=False)

@@ -141,10 +141,10 @@ struct CommonArgs {
     #[arg(long, default_value_t = 1000, value_parser = count::<1, 1_000_000>, allow_hyphen_values = true)]
     points: u64,
     /// Laws to run, comma-separated: global-newton, global-gradient,
-    /// local-newton, local-gradient.
-    #[arg(long, value_delimiter = ',', value_parser = parse_law,
-          default_value = "global-newton,global-gradient,local-newton,local-gradient")]
-    laws: Vec<KimLaw>,
+    /// local-newton, local-gradient (all four by default; global-newton and
+    /// local-newton in physics mode).
+    #[arg(long, value_delimiter = ',', value_parser = parse_law)]
+    laws: Option<Vec<KimLaw>>,
     /// Seed of the start points (the same points for every case), 0 to
     /// 2^64 - 1.
     #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_hyphen_values = true)]
@@ -181,8 +181,9 @@ struct StereoArgs {
     #[arg(long, value_parser = parse_angles, allow_hyphen_values = true)]
     angles: Option<Grid>,
     /// Miscalibration types AXIS1/AXIS2, comma-separated (e.g.
-    /// +x/-y,-y/+y), or `all` for the 36 pairs; the 21 mirror-distinct
-    /// types by default.
+    /// +x/-y,-y/+y), `all` for the 36 pairs, or `representatives` for the
+    /// 21 mirror-distinct types (the default in kinematic mode; -y/+y in
+    /// physics mode).
     #[arg(long, value_delimiter = ',', value_parser = parse_type_list, allow_hyphen_values = true)]
     types: Vec<TypeChoice>,
     /// Output folder.
@@ -246,7 +247,10 @@ struct OffsetArgs {
 /// One `--types` entry.
 #[derive(Clone)]
 enum TypeChoice {
+    /// The 36 pairs.
     All,
+    /// The 21 mirror-distinct types.
+    Representatives,
     One(MiscalibrationType),
 }
 
@@ -399,12 +403,17 @@ fn chosen_types(
         default()
     } else if choices.iter().any(|t| matches!(t, TypeChoice::All)) {
         MiscalibrationType::all()
+    } else if choices
+        .iter()
+        .any(|t| matches!(t, TypeChoice::Representatives))
+    {
+        MiscalibrationType::representatives()
     } else {
         choices
             .iter()
             .filter_map(|t| match t {
                 TypeChoice::One(t) => Some(*t),
-                TypeChoice::All => None,
+                _ => None,
             })
             .collect()
     }
@@ -416,6 +425,7 @@ fn distinct_types(choices: &[TypeChoice]) -> Result<(), String> {
         .iter()
         .map(|t| match t {
             TypeChoice::All => "all".to_owned(),
+            TypeChoice::Representatives => "representatives".to_owned(),
             TypeChoice::One(t) => t.to_string(),
         })
         .collect();
@@ -425,6 +435,8 @@ fn distinct_types(choices: &[TypeChoice]) -> Result<(), String> {
 fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
     if text == "all" {
         Ok(TypeChoice::All)
+    } else if text == "representatives" {
+        Ok(TypeChoice::Representatives)
     } else {
         text.parse().map(TypeChoice::One)
     }
@@ -545,7 +557,9 @@ fn plant_and_task(common: &CommonArgs) -> Result<(PointPlant, StereoSetup), Stri
             common.t_max / common.dt
         ));
     }
-    distinct("--laws", &common.laws)?;
+    if let Some(laws) = &common.laws {
+        distinct("--laws", laws)?;
+    }
     let plant = PointPlant {
         dt_s: common.dt,
         t_max_s: common.t_max,
@@ -595,7 +609,7 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     let types = chosen_types(&args.types, MiscalibrationType::representatives);
     let params = RotationParams {
         sweep: RotationSweep {
-            laws: args.common.laws.clone(),
+            laws: laws_or(&args.common, &KimLaw::ALL),
             types,
             angles_deg: args
                 .angles
@@ -635,6 +649,11 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     })
 }
 
+/// The laws of `--laws`, `default` when it is not given.
+fn laws_or(common: &CommonArgs, default: &[KimLaw]) -> Vec<KimLaw> {
+    common.laws.clone().unwrap_or_else(|| default.to_vec())
+}
+
 /// The journal header of `shards`'s part of a sweep.
 fn journal_header(
     sweep: &str,
@@ -649,13 +668,8 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     let (plant, _) = plant_and_task(&args.common)?;
     distinct_types(&args.types)?;
     let types = chosen_types(&args.types, || vec![MiscalibrationType::OUTWARD]);
-    let all_laws = args.common.laws.len() == KimLaw::ALL.len();
     let sweep = PhysicsSweep {
-        laws: if all_laws {
-            vec![KimLaw::GlobalNewton, KimLaw::LocalNewton]
-        } else {
-            args.common.laws.clone()
-        },
+        laws: laws_or(&args.common, &[KimLaw::GlobalNewton, KimLaw::LocalNewton]),
         types,
         angles_deg: args
             .angles
@@ -701,7 +715,7 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
     let (plant, task) = plant_and_task(&args.common)?;
     let params = OffsetParams {
         sweep: OffsetSweep {
-            laws: args.common.laws.clone(),
+            laws: laws_or(&args.common, &KimLaw::ALL),
             offsets_cm: args.offsets.values(),
             directions: args.directions as usize,
             points: args.common.points as usize,
