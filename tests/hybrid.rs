@@ -776,3 +776,68 @@ fn a_case_file_round_trips_to_identical_results() {
     let error = parse_cases("{\"format\": \"other\"}\n").unwrap_err();
     assert!(error.starts_with("line 1"), "{error}");
 }
+
+#[test]
+fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
+    use servocell::experiment::hybrid::HybridRecord;
+    use servocell::experiment::shard::{JournalHeader, Shard, ShardRun, merge};
+    let scene = HybridScene::section4().unwrap();
+    let sweep = HybridSweep::new(4, vec![0.0, 1.0], 5);
+    let own = sweep.settings.gains.delta;
+    let deltas = [0.05, own];
+    let cancel = servocell::cancel::CancelFlag::new();
+    let dirs: Vec<std::path::PathBuf> = (0..3)
+        .map(|index| {
+            let dir = std::env::temp_dir().join(format!(
+                "servocell-hybrid-shard-{}-{index}",
+                std::process::id()
+            ));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            let shard = Shard { index, count: 3 };
+            let header = JournalHeader::new(
+                HybridSweep::NAME,
+                &serde_json::json!({"seed": 5}),
+                sweep.case_count(),
+                shard,
+            )
+            .unwrap();
+            let run = ShardRun::<HybridRecord>::open(&dir, &header, false).unwrap();
+            let done = sweep
+                .run_shard(&scene, &deltas, run, &|| {}, &cancel)
+                .unwrap();
+            assert_eq!(done.rows.len(), shard.ids(sweep.case_count()).count());
+            dir
+        })
+        .collect();
+    let (_, done) = merge::<HybridRecord>(&dirs).unwrap();
+    // The rows of the cases run shard by shard are the sweep's.
+    let rows = sweep.rows(&done);
+    assert_eq!(rows, sweep.run(&scene, &|| {}, &cancel).unwrap().rows);
+    // δ = 0.05 runs law (26) again on every case; the sweep's own δ takes
+    // law (26)'s rows.
+    let study = sweep.delta_rows(&deltas, &rows, &done);
+    let mut at = sweep.clone();
+    at.laws = vec![EyeInHandLaw::Hybrid26];
+    at.settings.gains.delta = 0.05;
+    let expected = at.run(&scene, &|| {}, &cancel).unwrap().rows;
+    assert_eq!(study.len(), 4);
+    for (row, want) in study[..2].iter().zip(&expected) {
+        assert_eq!(
+            (row.delta, row.level, row.counts),
+            (0.05, want.level, want.counts)
+        );
+    }
+    for (row, want) in study[2..]
+        .iter()
+        .zip(rows.iter().filter(|r| r.law == EyeInHandLaw::Hybrid26))
+    {
+        assert_eq!(
+            (row.delta, row.level, row.counts),
+            (own, want.level, want.counts)
+        );
+    }
+    for dir in dirs {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}

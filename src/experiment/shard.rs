@@ -720,11 +720,15 @@ fn missing_hint(shards: &[Shard], missing: &[usize]) -> String {
     owners.sort_unstable();
     owners.dedup();
     let list = |given: bool| -> Vec<String> {
-        owners
+        let of: Vec<&usize> = owners
             .iter()
             .filter(|&&k| shards.iter().any(|s| s.index == k) == given)
-            .map(|k| format!("{k}/{count}"))
-            .collect()
+            .collect();
+        let mut names: Vec<String> = of.iter().take(10).map(|k| format!("{k}/{count}")).collect();
+        if of.len() > 10 {
+            names.push(format!("... ({} shards)", of.len()));
+        }
+        names
     };
     let (unfinished, absent) = (list(true), list(false));
     let mut parts = Vec::new();
