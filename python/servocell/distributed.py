@@ -162,6 +162,7 @@ def run_sweep(
     progress: Optional[Callable[[int, Optional[int], int, int], None]] = _print_progress,
     poll_s: float = 1.0,
     overwrite: bool = False,
+    stop_grace_s: float = 120.0,
 ) -> SweepResult:
     """Runs ``servocell ARGS`` (a sweep, e.g. ``["sweep", "hybrid", "--trials",
     "500"]``) as ``shards`` Ray tasks and merges them into ``out``.
@@ -177,6 +178,9 @@ def run_sweep(
     threads its process uses. ``max_retries``: further attempts for a
     failing shard. ``progress(cases_done, cases_total, shards_done,
     shards)`` is called every ``poll_s`` seconds (``None``: silent).
+    Interrupted (Ctrl-C), it stops the running shards cleanly, waiting up to
+    ``stop_grace_s`` for them, and raises ``KeyboardInterrupt``; the same
+    call later resumes them.
     """
     import ray
 
@@ -239,8 +243,17 @@ def run_sweep(
                 done = sum(_cases_done(d) for d in shard_dirs)
                 progress(done, _total_cases(shard_dirs), shards_done, shards)
     except BaseException:
-        for ref in running:
-            ray.cancel(ref)
+        # Stopped (Ctrl-C, or a shard failed for good): each running task
+        # sends its servocell SIGTERM, which finishes the case under way
+        # and keeps every finished one; wait for them so no journal is cut.
+        if running:
+            print(
+                "\nservocell.distributed: stopping the running shards (each finishes its case under way)",
+                file=sys.stderr,
+            )
+            for ref in running:
+                ray.cancel(ref)
+            ray.wait(list(running), num_returns=len(running), timeout=stop_grace_s)
         raise
     if progress is not None:
         print(file=sys.stderr)

@@ -491,6 +491,9 @@ pub fn write_physics_report(
         rows.iter().map(PhysicsCsvRow::of),
     )?;
     let mut md = physics_summary(params, rows, skipped, timing);
+    if sweep.types.len() > 1 {
+        md.push_str(&over_the_types(sweep, rows));
+    }
     md.push_str(&disagreements(rows));
     write_atomic(&dir.join("summary.md"), md.as_bytes())?;
     write_physics_plot(dir, sweep, rows)
@@ -574,46 +577,89 @@ fn disagreements(rows: &[PhysicsResult]) -> String {
 }
 
 /// The share converged (%) against the angle, kinematic and physics, for
-/// each law and type: the series of `physics.png`.
+/// each law and type, or for each law over all types when the sweep has
+/// several: the series of `physics.png`.
 fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Series> {
+    let groups: Vec<(KimLaw, Option<MiscalibrationType>)> = if sweep.types.len() > 1 {
+        sweep.laws.iter().map(|&law| (law, None)).collect()
+    } else {
+        sweep
+            .laws
+            .iter()
+            .flat_map(|&law| sweep.types.iter().map(move |&t| (law, Some(t))))
+            .collect()
+    };
     let mut series = Vec::new();
-    for &law in &sweep.laws {
-        for &miscalibration in &sweep.types {
-            for (what, converged) in [
-                (
-                    "kinematic",
-                    &(|r: &PhysicsRecord| r.kinematic.converged())
-                        as &dyn Fn(&PhysicsRecord) -> bool,
-                ),
-                ("physics", &|r: &PhysicsRecord| r.converged),
-            ] {
-                let points = sweep
-                    .angles_deg
-                    .iter()
-                    .filter_map(|&angle| {
-                        let case: Vec<&PhysicsResult> = rows
-                            .iter()
-                            .filter(|r| {
-                                r.law == law
-                                    && r.miscalibration == miscalibration
-                                    && r.angle_deg == angle
-                            })
-                            .collect();
-                        (!case.is_empty()).then(|| {
-                            let share = case.iter().filter(|r| converged(&r.record)).count() as f64
-                                / case.len() as f64;
-                            (angle, 100.0 * share)
+    for (law, miscalibration) in groups {
+        for (what, converged) in [
+            (
+                "kinematic",
+                &(|r: &PhysicsRecord| r.kinematic.converged()) as &dyn Fn(&PhysicsRecord) -> bool,
+            ),
+            ("physics", &|r: &PhysicsRecord| r.converged),
+        ] {
+            let points = sweep
+                .angles_deg
+                .iter()
+                .filter_map(|&angle| {
+                    let case: Vec<&PhysicsResult> = rows
+                        .iter()
+                        .filter(|r| {
+                            r.law == law
+                                && miscalibration.is_none_or(|t| r.miscalibration == t)
+                                && r.angle_deg == angle
                         })
+                        .collect();
+                    (!case.is_empty()).then(|| {
+                        let share = case.iter().filter(|r| converged(&r.record)).count() as f64
+                            / case.len() as f64;
+                        (angle, 100.0 * share)
                     })
-                    .collect();
-                series.push(Series {
-                    name: format!("{law} {miscalibration} {what}"),
-                    points,
-                });
-            }
+                })
+                .collect();
+            series.push(Series {
+                name: match miscalibration {
+                    Some(t) => format!("{law} {t} {what}"),
+                    None => format!("{law} {what} (all {} types)", sweep.types.len()),
+                },
+                points,
+            });
         }
     }
     series
+}
+
+/// `summary.md`'s table over the types, per law and angle (for a sweep of
+/// several types): converged runs kinematically and through the loop.
+fn over_the_types(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> String {
+    let mut md = format!(
+        "\n## Over the {} types, per law and angle\n\n\
+         | law | angle (deg) | kinematic | physics | only kinematic | only physics |\n|---|---|---|---|---|---|\n",
+        sweep.types.len()
+    );
+    for &law in &sweep.laws {
+        for &angle in &sweep.angles_deg {
+            let cell: Vec<&PhysicsRecord> = rows
+                .iter()
+                .filter(|r| r.law == law && r.angle_deg == angle)
+                .map(|r| &r.record)
+                .collect();
+            if cell.is_empty() {
+                continue;
+            }
+            let count = |f: &dyn Fn(&PhysicsRecord) -> bool| cell.iter().filter(|r| f(r)).count();
+            let total = cell.len();
+            let _ = writeln!(
+                md,
+                "| {law} | {angle} | {}/{total} | {}/{total} | {} | {} |",
+                count(&|r| r.kinematic.converged()),
+                count(&|r| r.converged),
+                count(&|r| r.kinematic.converged() && !r.converged),
+                count(&|r| !r.kinematic.converged() && r.converged),
+            );
+        }
+    }
+    md
 }
 
 /// Writes `physics.png` into `dir`.
