@@ -39,6 +39,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Callable, Optional, Sequence
 
@@ -109,22 +110,30 @@ def _cases_done(shard_dir: pathlib.Path) -> int:
 def _shard_task(binary: str, args: list, shard: str, shard_dir: str, cpus: int) -> dict:
     """One attempt at one shard: the binary as a child process, with its
     threads limited to the task's CPUs. Returns its exit code and the tail
-    of its stderr. A cancelled task (KeyboardInterrupt in the worker) sends
-    the child SIGTERM and waits for it, so its journal stays whole."""
+    of its stderr. A cancelled task (Ray raises KeyboardInterrupt in the
+    worker, which only lands while Python code runs: hence the polling
+    wait) sends the child SIGTERM and waits for it, so its journal stays
+    whole."""
     env = dict(os.environ)
     env.setdefault("RAYON_NUM_THREADS", str(cpus))
     env.setdefault("LP_NUM_THREADS", str(cpus))
     command = [binary, *args, "--shard", shard, "--resume", "--out", shard_dir]
-    child = subprocess.Popen(
-        command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-    )
-    try:
-        _, stderr = child.communicate()
-    except BaseException:
-        child.send_signal(signal.SIGTERM)
-        child.wait()
-        raise
-    return {"code": child.returncode, "stderr": stderr[-4000:], "command": command}
+    with tempfile.TemporaryFile() as stderr:
+        child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=stderr)
+        try:
+            while True:
+                try:
+                    child.wait(timeout=0.2)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        except BaseException:
+            child.send_signal(signal.SIGTERM)
+            child.wait()
+            raise
+        stderr.seek(0)
+        tail = stderr.read().decode("utf-8", "replace")[-4000:]
+    return {"code": child.returncode, "stderr": tail, "command": command}
 
 
 def _total_cases(shard_dirs: list) -> Optional[int]:

@@ -2,7 +2,10 @@
 ``servocell report``, equals the sweep run in one process."""
 
 import pathlib
+import signal
 import subprocess
+import sys
+import time
 
 import pytest
 
@@ -63,3 +66,41 @@ def test_a_bad_sweep_fails_at_once_without_retries(local_ray, servocell_bin, tmp
         )
     with pytest.raises(ValueError, match="--shard"):
         run_sweep(["sweep", "stereo", "--shard", "0/2"], 2, tmp_path / "bad", binary=servocell_bin)
+
+
+def journal_cases(shards: pathlib.Path) -> int:
+    """Finished cases in the shards' journals (whole lines but the headers)."""
+    total = 0
+    for journal in shards.glob("*/cases.jsonl"):
+        lines = journal.read_bytes().split(b"\n")
+        total += len(lines) - 2  # the header, and the empty piece after the last newline
+    return total
+
+
+def test_the_driver_stopped_by_ctrl_c_resumes_where_it_stopped(servocell_bin, tmp_path):
+    args = physics_args(tmp_path)
+    whole = tmp_path / "whole"
+    subprocess.run([str(servocell_bin), *args, "--out", str(whole)], check=True, capture_output=True)
+    out = tmp_path / "driver"
+    driver = [
+        sys.executable, "-m", "servocell.distributed", "--shards", "2", "--out", str(out),
+        "--binary", str(servocell_bin), "--", *args,
+    ]
+    first = subprocess.Popen(driver, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    started = time.monotonic()
+    while journal_cases(out / "shards") < 2 if (out / "shards").exists() else True:
+        assert first.poll() is None, first.communicate()
+        assert time.monotonic() - started < 180, "no case finished"
+        time.sleep(0.1)
+    first.send_signal(signal.SIGINT)
+    _, stderr = first.communicate(timeout=240)
+    assert first.returncode == 130, stderr
+    kept = journal_cases(out / "shards")
+    assert 2 <= kept < 8, stderr
+    # Every journal ends with a whole line: the shards were stopped cleanly.
+    for journal in (out / "shards").glob("*/cases.jsonl"):
+        assert journal.read_bytes().endswith(b"\n")
+    second = subprocess.run(driver, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr
+    assert journal_cases(out / "shards") == 8
+    assert (out / "physics_results.csv").read_bytes() == (whole / "physics_results.csv").read_bytes()
