@@ -25,10 +25,12 @@
 //! 2. one line per finished case, in the order they finished: `{"case":
 //!    ID, "result": {...}}`.
 //!
-//! Each line is written with one `write` and flushed to disk before the
-//! next case is counted as done, so a killed process leaves whole lines
-//! and at most one torn last line; resuming drops that line (and redoes
-//! its case), and refuses a journal whose header differs from the run's.
+//! Each line is written with one `write` as its case finishes (so a killed
+//! process loses no case it finished) and the file is synced to disk at
+//! least once a second and when it is closed (so a crash of the machine
+//! loses at most the last second). A kill leaves whole lines and at most
+//! one torn last line; resuming drops that line (and redoes its case), and
+//! refuses a journal whose header differs from the run's.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -37,6 +39,7 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
@@ -366,6 +369,17 @@ pub enum JournalError {
 pub struct Journal {
     file: File,
     path: PathBuf,
+    /// When the file was last synced to disk.
+    synced: Instant,
+}
+
+/// The longest a written line waits to be synced to disk.
+const SYNC_EVERY: Duration = Duration::from_secs(1);
+
+impl Drop for Journal {
+    fn drop(&mut self) {
+        let _ = self.file.sync_data();
+    }
 }
 
 /// A journal read back: its header and its cases by id (the torn last line
@@ -487,8 +501,13 @@ impl Journal {
     pub fn create(dir: &Path, header: &JournalHeader) -> Result<Self, JournalError> {
         let path = dir.join(JOURNAL);
         let file = File::create(&path).map_err(io_error(&path))?;
-        let mut journal = Self { file, path };
+        let mut journal = Self {
+            file,
+            path,
+            synced: Instant::now(),
+        };
         journal.write_line(header)?;
+        journal.file.sync_data().map_err(io_error(&journal.path))?;
         Ok(journal)
     }
 
@@ -528,10 +547,18 @@ impl Journal {
         use std::io::Seek;
         file.seek(io::SeekFrom::End(0)).map_err(io_error(&path))?;
         file.sync_data().map_err(io_error(&path))?;
-        Ok((Self { file, path }, contents.cases))
+        Ok((
+            Self {
+                file,
+                path,
+                synced: Instant::now(),
+            },
+            contents.cases,
+        ))
     }
 
-    /// Appends case `id`'s `result` as one line, on disk when this returns.
+    /// Appends case `id`'s `result` as one line (written when this returns,
+    /// synced to disk within [`SYNC_EVERY`]).
     pub fn append<R: Serialize>(&mut self, id: usize, result: &R) -> Result<(), JournalError> {
         self.write_line(&CaseLine { case: id, result })
     }
@@ -542,7 +569,11 @@ impl Journal {
         line.push(b'\n');
         let path = &self.path;
         self.file.write_all(&line).map_err(io_error(path))?;
-        self.file.sync_data().map_err(io_error(path))
+        if self.synced.elapsed() >= SYNC_EVERY {
+            self.file.sync_data().map_err(io_error(path))?;
+            self.synced = Instant::now();
+        }
+        Ok(())
     }
 }
 
