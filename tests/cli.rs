@@ -56,6 +56,19 @@ fn every_subcommand_has_complete_help() {
             "sweep stereo-offset --help lacks {flag}:\n{offset}"
         );
     }
+    for sweep in ["stereo", "stereo-offset", "hybrid"] {
+        let help =
+            String::from_utf8_lossy(&servocell(&["sweep", sweep, "--help"]).stdout).to_string();
+        for flag in ["--shard <K/N>", "--resume", "SLURM_ARRAY_TASK_ID"] {
+            assert!(help.contains(flag), "sweep {sweep} --help lacks {flag}");
+        }
+    }
+    let report = String::from_utf8_lossy(&servocell(&["report", "--help"]).stdout).to_string();
+    assert!(
+        report.contains("[DIR]...") || report.contains("<DIR>..."),
+        "{report}"
+    );
+    assert!(report.contains("--out"), "{report}");
 }
 
 #[test]
