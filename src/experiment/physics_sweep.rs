@@ -374,17 +374,20 @@ impl PhysicsSweep {
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
     ) -> Result<Completed<(usize, PhysicsRecord)>, PhysicsSweepError> {
-        if shard.pending.is_empty() {
-            return shard.run(false, cancel, |_| {
-                Err(PhysicsSweepError::Case("no case is pending".to_owned()))
-            });
-        }
-        let prepared = self
-            .prepare(scenario, file, &renderer)
-            .map_err(PhysicsSweepError::Case)?;
+        // The starts are sampled (a render per candidate) only when a
+        // case is left to run.
+        let prepared = if shard.pending.is_empty() {
+            None
+        } else {
+            Some(
+                self.prepare(scenario, file, &renderer)
+                    .map_err(PhysicsSweepError::Case)?,
+            )
+        };
         shard.run(false, cancel, |id| {
+            let prepared = prepared.as_ref().expect("prepared when a case is pending");
             let row = self
-                .run_one(&prepared, scenario, file, &renderer, id)
+                .run_one(prepared, scenario, file, &renderer, id)
                 .map_err(PhysicsSweepError::Case)?;
             on_run_done();
             Ok(row.record())
