@@ -107,6 +107,19 @@ def _cases_done(shard_dir: pathlib.Path) -> int:
         return 0
 
 
+def _stop_with_parent() -> None:
+    """In the shard's child process, before it runs servocell: SIGTERM when
+    the Ray worker that started it dies (Linux's PR_SET_PDEATHSIG), so a
+    driver or worker killed outright leaves no shard running unseen; the
+    shard then stops cleanly and a rerun resumes it."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
 def _shard_task(binary: str, args: list, shard: str, shard_dir: str, cpus: int) -> dict:
     """One attempt at one shard: the binary as a child process, with its
     threads limited to the task's CPUs. Returns its exit code and the tail
@@ -119,7 +132,13 @@ def _shard_task(binary: str, args: list, shard: str, shard_dir: str, cpus: int) 
     env.setdefault("LP_NUM_THREADS", str(cpus))
     command = [binary, *args, "--shard", shard, "--resume", "--out", shard_dir]
     with tempfile.TemporaryFile() as stderr:
-        child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=stderr)
+        child = subprocess.Popen(
+            command,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+            preexec_fn=_stop_with_parent if sys.platform.startswith("linux") else None,
+        )
         try:
             while True:
                 try:
@@ -281,6 +300,10 @@ def run_sweep(
     )
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``python -m servocell.distributed --shards N --out DIR [--address A] --
     sweep ...``."""
@@ -298,6 +321,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("sweep", nargs=argparse.REMAINDER, help="-- sweep SUBCOMMAND [FLAGS]")
     options = parser.parse_args(argv)
     sweep = options.sweep[1:] if options.sweep[:1] == ["--"] else options.sweep
+    # SIGTERM (a batch system, `ray job stop`) stops the sweep as Ctrl-C
+    # does, and Ctrl-C works even when started in the background of a
+    # script (which starts it with SIGINT ignored).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_sweep(
             sweep,
