@@ -558,7 +558,7 @@ impl Journal {
     }
 
     /// Appends case `id`'s `result` as one line (written when this returns,
-    /// synced to disk within [`SYNC_EVERY`]).
+    /// synced to disk within a second).
     pub fn append<R: Serialize>(&mut self, id: usize, result: &R) -> Result<(), JournalError> {
         self.write_line(&CaseLine { case: id, result })
     }
