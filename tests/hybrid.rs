@@ -216,7 +216,10 @@ fn the_resection_needs_six_points_off_a_plane_and_positive_depths() {
     negative[3] = -1.0;
     assert_eq!(
         two_view::affine_resection(&m, &m, &negative, &options),
-        Err(TwoViewError::NotFinite)
+        Err(TwoViewError::BadDepth {
+            index: 3,
+            depth: -1.0
+        })
     );
     // Points on the plane z = 1.
     let flat: Vec<f64> = vec![1.0; m.len()];

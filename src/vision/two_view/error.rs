@@ -30,9 +30,17 @@ pub enum TwoViewError {
         /// Depths given.
         depths: usize,
     },
-    /// A coordinate is NaN or infinite (or a depth is not positive).
+    /// A coordinate is NaN or infinite.
     #[error("a point coordinate is not finite")]
     NotFinite,
+    /// A resection's reference depth is not positive and finite.
+    #[error("the reference depth {depth} of point {index} is not positive and finite")]
+    BadDepth {
+        /// The point.
+        index: usize,
+        /// Its depth, m.
+        depth: f64,
+    },
     /// A rotation alone explains every correspondence (largest bearing
     /// misalignment `parallax` rad below the tolerance): the translation is
     /// zero, and with it the epipolar geometry.

@@ -84,8 +84,8 @@ impl AffineResection {
 /// [`RESECTION_MIN_POINTS`] ([`AffineResection::outliers`]).
 ///
 /// Errors: lists of different lengths, fewer than
-/// [`RESECTION_MIN_POINTS`], a non-finite coordinate or a depth that is
-/// not positive and finite ([`TwoViewError::NotFinite`]), reference points
+/// [`RESECTION_MIN_POINTS`], a non-finite coordinate, a depth that is not
+/// positive and finite ([`TwoViewError::BadDepth`]), reference points
 /// on a plane ([`TwoViewError::Coplanar`]: a plane's points do not fix a
 /// resection), a resection that loses rank for another reason, or one that
 /// still misses a point with the fewest points left
@@ -116,10 +116,15 @@ pub fn affine_resection(
         });
     }
     let finite = |m: &Vector3<f64>| m.iter().all(|c| c.is_finite());
-    if !current.iter().chain(reference).all(finite)
-        || !reference_depths_m.iter().all(|z| *z > 0.0 && z.is_finite())
-    {
+    if !current.iter().chain(reference).all(finite) {
         return Err(TwoViewError::NotFinite);
+    }
+    if let Some((index, &depth)) = reference_depths_m
+        .iter()
+        .enumerate()
+        .find(|(_, z)| !(**z > 0.0 && z.is_finite()))
+    {
+        return Err(TwoViewError::BadDepth { index, depth });
     }
     // X̂ⱼ = Ẑ*ⱼ m̂*ⱼ (m̂* has z = 1, so X̂ⱼ's depth is Ẑ*ⱼ).
     let structure: Vec<Vector3<f64>> = reference
