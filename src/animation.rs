@@ -93,7 +93,7 @@ pub fn compose(
 }
 
 /// Box-filters `image` by `shrink` into `out` with its top-left corner at
-/// `origin`.
+/// `origin` (at `shrink` 1, a copy of the RGB channels).
 fn shrink_into(image: &RgbaView<'_>, shrink: u32, out: &mut image::RgbImage, origin: (u32, u32)) {
     let (w, h) = (
         (image.width() / shrink) as usize,
@@ -105,22 +105,54 @@ fn shrink_into(image: &RgbaView<'_>, shrink: u32, out: &mut image::RgbImage, ori
     let buffer: &mut [u8] = out.as_mut();
     let mut sums = vec![0u32; 3 * w];
     for y in 0..h {
+        let start = 3 * ((origin.1 as usize + y) * out_width + origin.0 as usize);
+        let out_row = &mut buffer[start..start + 3 * w];
+        let source_row = |dy: usize| {
+            image
+                .row((y * shrink + dy) as u32)
+                .expect("inside the image")
+        };
+        if shrink == 1 {
+            for (rgb, rgba) in out_row
+                .chunks_exact_mut(3)
+                .zip(source_row(0).chunks_exact(4))
+            {
+                rgb.copy_from_slice(&rgba[..3]);
+            }
+            continue;
+        }
         sums.fill(0);
         for dy in 0..shrink {
-            let row = image
-                .row((y * shrink + dy) as u32)
-                .expect("inside the image");
-            for (x, block) in row.chunks_exact(4 * shrink).take(w).enumerate() {
+            let row = source_row(dy);
+            if shrink == 2 {
+                // The common case, unrolled: two pixels per output pixel.
+                for (sum, pair) in sums.chunks_exact_mut(3).zip(row.chunks_exact(8)) {
+                    sum[0] += u32::from(pair[0]) + u32::from(pair[4]);
+                    sum[1] += u32::from(pair[1]) + u32::from(pair[5]);
+                    sum[2] += u32::from(pair[2]) + u32::from(pair[6]);
+                }
+                continue;
+            }
+            let blocks = row.chunks_exact(4 * shrink).take(w);
+            for (sum, block) in sums.chunks_exact_mut(3).zip(blocks) {
                 for pixel in block.chunks_exact(4) {
-                    for c in 0..3 {
-                        sums[3 * x + c] += u32::from(pixel[c]);
-                    }
+                    sum[0] += u32::from(pixel[0]);
+                    sum[1] += u32::from(pixel[1]);
+                    sum[2] += u32::from(pixel[2]);
                 }
             }
         }
-        let start = 3 * ((origin.1 as usize + y) * out_width + origin.0 as usize);
-        for (value, sum) in buffer[start..start + 3 * w].iter_mut().zip(&sums) {
-            *value = ((sum + area / 2) / area) as u8;
+        // The mean, rounded (a shift for power-of-two areas: a division
+        // per channel dominated the mosaic's cost).
+        if area.is_power_of_two() {
+            let shift = area.trailing_zeros();
+            for (value, sum) in out_row.iter_mut().zip(&sums) {
+                *value = ((sum + area / 2) >> shift) as u8;
+            }
+        } else {
+            for (value, sum) in out_row.iter_mut().zip(&sums) {
+                *value = ((sum + area / 2) / area) as u8;
+            }
         }
     }
 }
@@ -304,7 +336,10 @@ pub struct GifWriter<W: Write> {
     palette: Palette,
     size: (u32, u32),
     delay_cs: u16,
+    /// The last frame's palette indices.
     previous: Option<Vec<u8>>,
+    /// The frame before's, reused as the next frame's buffer.
+    spare: Option<Vec<u8>>,
     frames: u64,
 }
 
@@ -330,6 +365,7 @@ impl<W: Write> GifWriter<W> {
             size: (width, height),
             delay_cs: delay_cs.max(2),
             previous: None,
+            spare: None,
             frames: 0,
         };
         writer.frame(first)?;
@@ -346,38 +382,34 @@ impl<W: Write> GifWriter<W> {
                 self.size
             ));
         }
-        let indexed: Vec<u8> = image.pixels().map(|p| self.palette.index(p.0)).collect();
+        let mut indexed = self.spare.take().unwrap_or_default();
+        indexed.clear();
+        indexed.extend(
+            image
+                .as_raw()
+                .chunks_exact(3)
+                .map(|p| self.palette.index([p[0], p[1], p[2]])),
+        );
         let width = self.size.0 as usize;
-        let (left, top, w, h, buffer) = match &self.previous {
-            None => (0, 0, self.size.0, self.size.1, Cow::Borrowed(&indexed[..])),
-            Some(previous) => {
-                let changed = |i: usize| indexed[i] != previous[i];
-                let rows: Vec<usize> = (0..self.size.1 as usize)
-                    .filter(|&y| (0..width).any(|x| changed(y * width + x)))
-                    .collect();
-                match (rows.first(), rows.last()) {
-                    (Some(&y0), Some(&y1)) => {
-                        let columns = |x: usize| (y0..=y1).any(|y| changed(y * width + x));
-                        let x0 = (0..width).find(|&x| columns(x)).expect("a row changed");
-                        let x1 = (0..width)
-                            .rev()
-                            .find(|&x| columns(x))
-                            .expect("a row changed");
+        let (left, top, w, h, buffer) =
+            match &self.previous {
+                None => (0, 0, self.size.0, self.size.1, Cow::Borrowed(&indexed[..])),
+                Some(previous) => match changed_rect(previous, &indexed, width) {
+                    Some((x0, y0, x1, y1)) => {
                         let mut buffer = Vec::with_capacity((x1 - x0 + 1) * (y1 - y0 + 1));
                         for y in y0..=y1 {
-                            for x in x0..=x1 {
-                                let i = y * width + x;
-                                buffer.push(if changed(i) { indexed[i] } else { TRANSPARENT });
-                            }
+                            let row = y * width + x0..=y * width + x1;
+                            buffer.extend(indexed[row.clone()].iter().zip(&previous[row]).map(
+                                |(&now, &before)| if now != before { now } else { TRANSPARENT },
+                            ));
                         }
                         let (w, h) = ((x1 - x0 + 1) as u32, (y1 - y0 + 1) as u32);
                         (x0 as u32, y0 as u32, w, h, Cow::Owned(buffer))
                     }
                     // Nothing changed: one transparent pixel keeps the time.
-                    _ => (0, 0, 1, 1, Cow::Owned(vec![TRANSPARENT])),
-                }
-            }
-        };
+                    None => (0, 0, 1, 1, Cow::Owned(vec![TRANSPARENT])),
+                },
+            };
         let frame = gif::Frame {
             left: left as u16,
             top: top as u16,
@@ -392,7 +424,7 @@ impl<W: Write> GifWriter<W> {
         self.encoder
             .write_frame(&frame)
             .map_err(|e| e.to_string())?;
-        self.previous = Some(indexed);
+        self.spare = self.previous.replace(indexed);
         self.frames += 1;
         Ok(())
     }
@@ -406,6 +438,40 @@ impl<W: Write> GifWriter<W> {
     pub fn finish(self) -> Result<W, String> {
         self.encoder.into_inner().map_err(|e| e.to_string())
     }
+}
+
+/// The smallest rectangle holding every pixel where two frames of palette
+/// indices, `width` pixels wide, differ: (x0, y0, x1, y1), inclusive.
+fn changed_rect(
+    previous: &[u8],
+    current: &[u8],
+    width: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let mut rect: Option<(usize, usize, usize, usize)> = None;
+    let rows = previous
+        .chunks_exact(width)
+        .zip(current.chunks_exact(width));
+    for (y, (before, now)) in rows.enumerate() {
+        if before == now {
+            continue;
+        }
+        let differs = |(a, b): (&u8, &u8)| a != b;
+        let first = before
+            .iter()
+            .zip(now)
+            .position(differs)
+            .expect("the rows differ");
+        let last = before
+            .iter()
+            .zip(now)
+            .rposition(differs)
+            .expect("the rows differ");
+        rect = Some(match rect {
+            None => (first, y, last, y),
+            Some((x0, y0, x1, _)) => (x0.min(first), y0, x1.max(last), y),
+        });
+    }
+    rect
 }
 
 #[cfg(test)]
