@@ -25,16 +25,15 @@ use std::thread::JoinHandle;
 
 use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
 
-use super::record::{Row, send_on_stride};
-use super::{CameraStage, Capture};
+use super::Capture;
+use super::record::{NamedFrames, Row, SharedFrames, send_on_stride};
 use crate::animation::{GifWriter, Panel, PanelMarks, compose};
 use crate::output::{OutputError, write_atomic_with};
-use crate::render::Frame;
 use crate::scenario::{Scenario, TaskKind};
 
 /// A frame set on its way to the animation: its capture time and, per
 /// camera, the name and the frame.
-type Shot = (f64, Vec<(String, Frame)>);
+type Shot = (f64, NamedFrames);
 
 /// How the animation looks.
 #[derive(Clone, Debug)]
@@ -105,12 +104,17 @@ impl Animator {
 
     /// Offers a capture: animated when its index is on the stride (with
     /// `block`, waiting for room; without, skipped when there is none).
-    pub(super) fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
+    pub(super) fn offer(&mut self, capture: &Capture, frames: &mut SharedFrames<'_>, block: bool) {
         let Some(shots) = &self.shots else { return };
-        let sent = send_on_stride(shots, self.stride, camera, capture, block, |frames| {
-            (capture.state.t_s, frames)
+        let sent = send_on_stride(shots, self.stride, capture.index, block, || {
+            (capture.state.t_s, frames.get())
         });
         self.sent += u64::from(sent == Some(true));
+    }
+
+    /// Every how many frame sets one is animated.
+    pub(super) fn stride(&self) -> u32 {
+        self.stride
     }
 
     /// The handle rows go through.

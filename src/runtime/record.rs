@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crossbeam_channel::{Sender, TrySendError, bounded};
@@ -141,7 +142,7 @@ impl Row {
 
 /// A frame set on its way to the PNG writer: its index and, per camera,
 /// the name and the frame.
-type FrameSet = (u64, Vec<(String, Frame)>);
+type FrameSet = (u64, NamedFrames);
 
 /// Where the frames go: PNGs at a stride, encoded on a writer thread, and
 /// `animation.gif` on a writer thread of its own ([`FrameSink::for_run`]).
@@ -201,7 +202,7 @@ impl FrameSink {
         let dir = dir.to_path_buf();
         let writer = std::thread::spawn(move || {
             for (index, frames) in receiver {
-                for (name, frame) in &frames {
+                for (name, frame) in frames.iter() {
                     save_frame_png(&dir, name, index, frame)?;
                 }
             }
@@ -217,16 +218,29 @@ impl FrameSink {
         }
     }
 
+    /// Whether the capture `index` will be saved or animated (then every
+    /// camera must be rendered whole for it).
+    pub fn wants(&self, index: u64) -> bool {
+        let on = |stride: u32| stride > 0 && index.is_multiple_of(u64::from(stride));
+        (self.sender.is_some() && on(self.stride))
+            || self.animation.as_ref().is_some_and(|a| on(a.stride()))
+    }
+
     /// Offers a capture: saved when its index is on the stride. With
     /// `block`, waits for the writer (lockstep: nothing is lost); without,
     /// a capture the writer has no room for is skipped and counted.
     pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
+        let mut frames = SharedFrames {
+            camera,
+            capture,
+            copied: None,
+        };
         if let Some(animation) = &mut self.animation {
-            animation.offer(camera, capture, block);
+            animation.offer(capture, &mut frames, block);
         }
         let Some(sender) = &self.sender else { return };
-        let Some(sent) = send_on_stride(sender, self.stride, camera, capture, block, |frames| {
-            (capture.index, frames)
+        let Some(sent) = send_on_stride(sender, self.stride, capture.index, block, || {
+            (capture.index, frames.get())
         }) else {
             return;
         };
@@ -264,28 +278,48 @@ impl FrameSink {
     }
 }
 
-/// Sends `message` of a capture's frames, named by camera, to a writer
-/// thread when the capture's index is on `stride`: `None` off the stride,
-/// otherwise whether it was sent (with `block`, waiting for room; without,
-/// not sent when the writer has none).
+/// A capture's frames named by camera, shared by the writer threads (one
+/// copy for the PNGs and the animation).
+pub(super) type NamedFrames = Arc<[(String, Frame)]>;
+
+/// A capture's frames, copied once when first asked for.
+pub(super) struct SharedFrames<'a> {
+    camera: &'a CameraStage,
+    capture: &'a Capture,
+    copied: Option<NamedFrames>,
+}
+
+impl SharedFrames<'_> {
+    /// The frames (copied at the first call, shared after).
+    pub(super) fn get(&mut self) -> NamedFrames {
+        let (camera, capture) = (self.camera, self.capture);
+        self.copied
+            .get_or_insert_with(|| {
+                camera
+                    .names()
+                    .iter()
+                    .cloned()
+                    .zip(capture.frames.iter().cloned())
+                    .collect()
+            })
+            .clone()
+    }
+}
+
+/// Sends `message` to a writer thread when the capture `index` is on
+/// `stride`: `None` off the stride, otherwise whether it was sent (with
+/// `block`, waiting for room; without, not sent when the writer has none).
 pub(super) fn send_on_stride<T>(
     sender: &Sender<T>,
     stride: u32,
-    camera: &CameraStage,
-    capture: &Capture,
+    index: u64,
     block: bool,
-    message: impl FnOnce(Vec<(String, Frame)>) -> T,
+    message: impl FnOnce() -> T,
 ) -> Option<bool> {
-    if !capture.index.is_multiple_of(u64::from(stride)) {
+    if !index.is_multiple_of(u64::from(stride)) {
         return None;
     }
-    let frames = camera
-        .names()
-        .iter()
-        .cloned()
-        .zip(capture.frames.iter().cloned())
-        .collect();
-    let message = message(frames);
+    let message = message();
     Some(if block {
         sender.send(message).is_ok()
     } else {
