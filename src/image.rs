@@ -76,6 +76,66 @@ pub enum ImageError {
     },
 }
 
+/// A rectangle of pixels: columns `u0..u0 + width`, rows `v0..v0 + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelWindow {
+    /// First column.
+    pub u0: u32,
+    /// First row.
+    pub v0: u32,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl PixelWindow {
+    /// The whole of a `width`×`height` image.
+    pub fn whole(width: u32, height: u32) -> Self {
+        Self {
+            u0: 0,
+            v0: 0,
+            width,
+            height,
+        }
+    }
+
+    /// The part of the window inside a `width`×`height` image (`None` when
+    /// nothing of it is).
+    pub fn clamped(&self, width: u32, height: u32) -> Option<Self> {
+        let u1 = self.u0.saturating_add(self.width).min(width);
+        let v1 = self.v0.saturating_add(self.height).min(height);
+        (self.u0 < u1 && self.v0 < v1).then(|| Self {
+            u0: self.u0,
+            v0: self.v0,
+            width: u1 - self.u0,
+            height: v1 - self.v0,
+        })
+    }
+
+    /// The smallest window holding every point of `points` with `margin`
+    /// pixels around it (`None` for no points or a non-finite one).
+    pub fn around(points: impl IntoIterator<Item = [f64; 2]>, margin: f64) -> Option<Self> {
+        let mut bounds: Option<[f64; 4]> = None;
+        for [u, v] in points {
+            if !(u.is_finite() && v.is_finite()) {
+                return None;
+            }
+            let b = bounds.get_or_insert([u, v, u, v]);
+            *b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+        }
+        let [u_min, v_min, u_max, v_max] = bounds?;
+        let u0 = (u_min - margin).floor().max(0.0);
+        let v0 = (v_min - margin).floor().max(0.0);
+        Some(Self {
+            u0: u0 as u32,
+            v0: v0 as u32,
+            width: ((u_max + margin).ceil() - u0).max(1.0) as u32 + 1,
+            height: ((v_max + margin).ceil() - v0).max(1.0) as u32 + 1,
+        })
+    }
+}
+
 /// A borrowed RGBA8 image whose rows may be padded, e.g. a GPU read-back
 /// buffer whose rows are aligned to 256 bytes.
 ///

@@ -1521,3 +1521,113 @@ fn distorted_views_put_markers_where_opencv_projects_them() {
         }));
     }
 }
+
+/// The area-of-interest readout: a window's pixels are bit-identical to the
+/// same pixels of a full render (the arm moved, so they are new), the
+/// frame's other pixels are left as they were, a skipped view is not drawn,
+/// and windows at and past the image's edges are clamped.
+#[test]
+fn a_readout_window_gives_the_full_renders_pixels_and_a_skipped_view_nothing() {
+    use servocell::image::PixelWindow;
+    use servocell::render::Readout;
+    let (scenario, cell) = common::default_cell();
+    let renderer = servocell::render::Renderer::new().unwrap();
+    let common::RenderedCell {
+        mut scene,
+        mut views,
+        ..
+    } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let ids = views.ids.clone();
+    let before: Vec<_> = ids
+        .iter()
+        .map(|id| views.views.frame(*id).to_rgba_image())
+        .collect();
+    let mut moved_q = cell.initial_joints.clone();
+    moved_q[0] += 0.2;
+    moved_q[2] -= 0.3;
+    let poses = common::cell_poses(&cell, &moved_q);
+    scene.update(&poses.world_from_link);
+    views.update(&cell, &poses.world_from_link).unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    let full: Vec<_> = ids
+        .iter()
+        .map(|id| views.views.frame(*id).to_rgba_image())
+        .collect();
+
+    // Back to the first pose's frames, then only the windows of the moved one.
+    scene.update(&common::cell_poses(&cell, &cell.initial_joints).world_from_link);
+    views
+        .update(
+            &cell,
+            &common::cell_poses(&cell, &cell.initial_joints).world_from_link,
+        )
+        .unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    // The first window is around a pixel the move changed.
+    let (u, v, _) = full[0]
+        .enumerate_pixels()
+        .find(|(u, v, pixel)| *pixel != before[0].get_pixel(*u, *v))
+        .expect("the arm moved in camera 0's image");
+    let windows = [
+        Readout::Window(PixelWindow::around([[f64::from(u), f64::from(v)]], 70.0).unwrap()),
+        Readout::Window(PixelWindow {
+            u0: 600,
+            v0: 400,
+            width: 141,
+            height: 141,
+        }),
+        Readout::Skip,
+    ];
+    for (id, readout) in ids.iter().zip(windows) {
+        views.views.set_readout(*id, readout);
+    }
+    scene.update(&poses.world_from_link);
+    views.update(&cell, &poses.world_from_link).unwrap();
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    for (camera, (id, readout)) in ids.iter().zip(windows).enumerate() {
+        let frame = views.views.frame(*id).to_rgba_image();
+        let window = match readout {
+            Readout::Window(window) => window.clamped(frame.width(), frame.height()),
+            _ => None,
+        };
+        let inside = |u: u32, v: u32| {
+            window.is_some_and(|w| {
+                (w.u0..w.u0 + w.width).contains(&u) && (w.v0..w.v0 + w.height).contains(&v)
+            })
+        };
+        let mut changed_inside = 0;
+        for (u, v, pixel) in frame.enumerate_pixels() {
+            if inside(u, v) {
+                assert_eq!(
+                    pixel,
+                    full[camera].get_pixel(u, v),
+                    "camera {camera} ({u}, {v})"
+                );
+                changed_inside += usize::from(pixel != before[camera].get_pixel(u, v));
+            } else {
+                assert_eq!(
+                    pixel,
+                    before[camera].get_pixel(u, v),
+                    "camera {camera} ({u}, {v})"
+                );
+            }
+        }
+        if camera == 0 {
+            assert!(
+                changed_inside > 100,
+                "the arm moved through the window: {changed_inside} pixels changed"
+            );
+        }
+    }
+    // A full readout again gives the full render.
+    for id in &ids {
+        views.views.set_readout(*id, Readout::Full);
+    }
+    renderer.render(&scene.scene, &mut views.views).unwrap();
+    for (camera, id) in ids.iter().enumerate() {
+        assert_eq!(
+            views.views.frame(*id).to_rgba_image().as_raw(),
+            full[camera].as_raw()
+        );
+    }
+}

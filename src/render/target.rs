@@ -8,6 +8,23 @@ use super::projection::RenderCamera;
 use super::scene::{GpuInstance, GpuSphere};
 use super::{ROW_ALIGNMENT_BYTES, RenderError};
 use crate::camera::PinholeCamera;
+use crate::image::PixelWindow;
+
+/// What the next renders draw and read back of a view, like an industrial
+/// camera's area of interest ([`Views::set_readout`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Readout {
+    /// The whole image (the default).
+    #[default]
+    Full,
+    /// Only this window of the image (clamped to it; a distorted camera
+    /// reads its whole image). The window's pixels are bit-identical to the
+    /// same pixels of a full render; the frame's other pixels keep what it
+    /// held before.
+    Window(PixelWindow),
+    /// Nothing: the view is not drawn and its frame is left as it was.
+    Skip,
+}
 
 /// The depth-buffer format.
 pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -186,6 +203,9 @@ pub(crate) struct GpuTarget {
     pub color_view: wgpu::TextureView,
     pub depth_view: wgpu::TextureView,
     pub readback: wgpu::Buffer,
+    /// The bytes of `readback` the current render copies into, set by
+    /// [`Views::plan_readback`] (`None`: nothing on the page is read).
+    pub readback_range: Option<std::ops::Range<u64>>,
 }
 
 impl GpuTarget {
@@ -250,6 +270,7 @@ impl GpuTarget {
             color,
             depth_view: depth.create_view(&Default::default()),
             readback,
+            readback_range: None,
         }
     }
 }
@@ -284,6 +305,21 @@ pub(crate) struct View {
     /// The atlas page holding this view, and the view's first row there.
     pub page: usize,
     pub row: u32,
+    /// What the next render draws and reads of it.
+    pub readout: Readout,
+}
+
+impl View {
+    /// The rectangle of the view's image the next render draws and reads
+    /// back (`None`: none of it).
+    pub(crate) fn read_window(&self) -> Option<PixelWindow> {
+        let (w, h) = (self.camera.width, self.camera.height);
+        match self.readout {
+            Readout::Skip => None,
+            Readout::Window(window) if self.lens.is_none() => window.clamped(w, h),
+            Readout::Full | Readout::Window(_) => Some(PixelWindow::whole(w, h)),
+        }
+    }
 }
 
 /// A draw batch: consecutive instances of one mesh.
@@ -387,6 +423,7 @@ impl Views {
             bind_group,
             page: 0,
             row: 0,
+            readout: Readout::Full,
         });
         self.pages_dirty = true;
         Ok(ViewId(self.views.len() - 1))
@@ -486,6 +523,45 @@ impl Views {
             .map(|&(w, h)| GpuTarget::new(&self.device, self.sample_count, w, h, self.color_format))
             .collect();
         self.pages_dirty = false;
+    }
+
+    /// Sets each page's read-back range: the bytes its views' read windows
+    /// occupy in the page's read-back buffer (rows the page's padded stride
+    /// apart), or none when no view of the page is read.
+    pub(crate) fn plan_readback(&mut self) {
+        let Self { pages, views, .. } = self;
+        for (index, page) in pages.iter_mut().enumerate() {
+            let stride = padded_stride(page.width, 4) as u64;
+            page.readback_range = views
+                .iter()
+                .filter(|view| view.page == index)
+                .filter_map(|view| {
+                    let window = view.read_window()?;
+                    let first_row = u64::from(view.row + window.v0);
+                    let start = first_row * stride + 4 * u64::from(window.u0);
+                    let end = (first_row + u64::from(window.height) - 1) * stride
+                        + 4 * u64::from(window.u0 + window.width);
+                    Some(start..end)
+                })
+                .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
+                // Mapped ranges start and end on the map alignment.
+                .map(|range| {
+                    let align = wgpu::MAP_ALIGNMENT;
+                    let end = range.end.div_ceil(align) * align;
+                    (range.start / align * align)..end.min(page.readback.size())
+                });
+        }
+    }
+
+    /// What the next renders draw and read back of the view `id` (until
+    /// changed; [`Readout::Full`] when a view is added).
+    pub fn set_readout(&mut self, id: ViewId, readout: Readout) {
+        self.views[id.0].readout = readout;
+    }
+
+    /// The view's readout.
+    pub fn readout(&self, id: ViewId) -> Readout {
+        self.views[id.0].readout
     }
 
     /// The number of views.

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+pub use crate::image::PixelWindow;
 use crate::image::RgbaView;
 use crate::vision::VisionError;
 use crate::vision::color::{Classifier, ColorClass, MAX_CLASSES};
@@ -91,43 +92,6 @@ impl DetectorParams {
             }
         }
         Ok(())
-    }
-}
-
-/// A rectangle of pixels: columns `u0..u0 + width`, rows `v0..v0 + height`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct PixelWindow {
-    /// First column.
-    pub u0: u32,
-    /// First row.
-    pub v0: u32,
-    /// Columns.
-    pub width: u32,
-    /// Rows.
-    pub height: u32,
-}
-
-impl PixelWindow {
-    /// The smallest window holding every point of `points` with `margin`
-    /// pixels around it (`None` for no points or a non-finite one).
-    pub fn around(points: impl IntoIterator<Item = [f64; 2]>, margin: f64) -> Option<Self> {
-        let mut bounds: Option<[f64; 4]> = None;
-        for [u, v] in points {
-            if !(u.is_finite() && v.is_finite()) {
-                return None;
-            }
-            let b = bounds.get_or_insert([u, v, u, v]);
-            *b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
-        }
-        let [u_min, v_min, u_max, v_max] = bounds?;
-        let u0 = (u_min - margin).floor().max(0.0);
-        let v0 = (v_min - margin).floor().max(0.0);
-        Some(Self {
-            u0: u0 as u32,
-            v0: v0 as u32,
-            width: ((u_max + margin).ceil() - u0).max(1.0) as u32 + 1,
-            height: ((v_max + margin).ceil() - v0).max(1.0) as u32 + 1,
-        })
     }
 }
 

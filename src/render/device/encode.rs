@@ -7,6 +7,7 @@ use super::super::scene::GpuInstance;
 use super::super::target::{GpuTarget, View, padded_stride};
 use super::super::{Scene, Views};
 use super::{DrawMode, RenderStats, Renderer};
+use crate::image::PixelWindow;
 
 impl Renderer {
     /// The frame's commands: every page's pass and read-back copy, with
@@ -33,19 +34,33 @@ impl Renderer {
         };
         // Distorted views first: their undistorted sources, each in its own
         // target, read by the lens pass below.
-        for view in &views.views {
+        for view in views.views.iter().filter(|v| v.read_window().is_some()) {
             if let Some(lens) = &view.lens {
                 let attachments = (&lens.msaa_color, &lens.color_view, &lens.depth_view);
                 let mut pass = begin_pass(&mut encoder, attachments, background);
                 let size = (lens.source.width, lens.source.height);
-                self.draw_view(&mut pass, (view, 0, size), views, meshes, mode, stats);
+                let whole = PixelWindow::whole(size.0, size.1);
+                self.draw_view(
+                    &mut pass,
+                    (view, 0, size, whole),
+                    views,
+                    meshes,
+                    mode,
+                    stats,
+                );
             }
         }
         for (page_index, page) in views.pages.iter().enumerate() {
+            if page.readback_range.is_none() {
+                continue;
+            }
             {
                 let attachments = (&page.msaa_color, &page.color_view, &page.depth_view);
                 let mut pass = begin_pass(&mut encoder, attachments, background);
                 for view in views.views.iter().filter(|v| v.page == page_index) {
+                    let Some(window) = view.read_window() else {
+                        continue;
+                    };
                     let (w, h) = (view.camera.width, view.camera.height);
                     match &view.lens {
                         Some(lens) => {
@@ -58,7 +73,8 @@ impl Renderer {
                             stats.triangles += 1;
                         }
                         None => {
-                            let place = (view, view.row, (w, h));
+                            // Only the read window is rasterised.
+                            let place = (view, view.row, (w, h), window);
                             self.draw_view(&mut pass, place, views, meshes, mode, stats);
                         }
                     }
@@ -68,19 +84,20 @@ impl Renderer {
                 // it to the whole page, or only the last view is resolved.
                 pass.set_scissor_rect(0, 0, page.width, page.height);
             }
-            copy_page_to_readback(&mut encoder, page);
+            let on_page = views.views.iter().filter(|v| v.page == page_index);
+            copy_page_to_readback(&mut encoder, page, on_page);
         }
         encoder.finish()
     }
 
     /// One view's draws, inside its rectangle (`row`, `size`) of the
-    /// target: one instanced draw per mesh group (switching between culled
-    /// and two-sided pipelines as needed), then all exact spheres in one
-    /// draw.
+    /// target and there only in `scissor` (view pixels): one instanced draw
+    /// per mesh group (switching between culled and two-sided pipelines as
+    /// needed), then all exact spheres in one draw.
     fn draw_view(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
-        (view, row, (w, h)): (&View, u32, (u32, u32)),
+        (view, row, (w, h), scissor): (&View, u32, (u32, u32), PixelWindow),
         views: &Views,
         meshes: &[GpuMesh],
         mode: DrawMode,
@@ -93,7 +110,7 @@ impl Renderer {
         // The view's rectangle of the target: the projection of
         // projection.rs holds relative to the viewport origin.
         pass.set_viewport(0.0, row as f32, w as f32, h as f32, 0.0, 1.0);
-        pass.set_scissor_rect(0, row, w, h);
+        pass.set_scissor_rect(scissor.u0, row + scissor.v0, scissor.width, scissor.height);
         pass.set_bind_group(0, &view.bind_group, &[]);
         let mut current: Option<bool> = None;
         for group in views.groups.iter() {
@@ -162,28 +179,44 @@ fn begin_pass<'e>(
     })
 }
 
-/// Copies the page's colour texture into its read-back buffer, rows padded
-/// to the copy alignment.
-fn copy_page_to_readback(encoder: &mut wgpu::CommandEncoder, page: &GpuTarget) {
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture: &page.color,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &page.readback,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded_stride(page.width, 4) as u32),
-                rows_per_image: Some(page.height),
+/// Copies each read window of the page's views from the page's colour
+/// texture into the same place of its read-back buffer (rows padded to the
+/// copy alignment), where a copy of the whole page would put it.
+fn copy_page_to_readback<'v>(
+    encoder: &mut wgpu::CommandEncoder,
+    page: &GpuTarget,
+    views: impl Iterator<Item = &'v View>,
+) {
+    let stride = padded_stride(page.width, 4);
+    for view in views {
+        let Some(window) = view.read_window() else {
+            continue;
+        };
+        let first_row = view.row + window.v0;
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &page.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: window.u0,
+                    y: first_row,
+                    z: 0,
+                },
+                aspect: wgpu::TextureAspect::All,
             },
-        },
-        wgpu::Extent3d {
-            width: page.width,
-            height: page.height,
-            depth_or_array_layers: 1,
-        },
-    );
+            wgpu::TexelCopyBufferInfo {
+                buffer: &page.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: (first_row as usize * stride + 4 * window.u0 as usize) as u64,
+                    bytes_per_row: Some(stride as u32),
+                    rows_per_image: Some(window.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: window.width,
+                height: window.height,
+                depth_or_array_layers: 1,
+            },
+        );
+    }
 }

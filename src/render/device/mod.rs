@@ -270,6 +270,7 @@ impl Renderer {
         upload::check_mesh_handles(scene, &meshes)?;
 
         views.ensure_pages();
+        views.plan_readback();
         upload::batch_instances(scene, &meshes, views);
         upload::grow_instance_buffers(&self.device, views);
 
@@ -291,7 +292,7 @@ impl Renderer {
         let submitted = Instant::now();
         stats.encode_submit = submitted - start;
 
-        let (mapped, failure) = self.wait_for_maps(submission, &maps, views.pages.len())?;
+        let (mapped, failure) = self.wait_for_maps(submission, &maps, &views.pages)?;
         let waited = Instant::now();
         stats.gpu_wait = waited - submitted;
 

@@ -5,7 +5,7 @@
 use std::sync::mpsc;
 
 use super::super::target::{GpuTarget, View, padded_stride};
-use super::super::{RenderError, ViewId, Views};
+use super::super::{Readout, RenderError, ViewId, Views};
 use super::{GPU_TIMEOUT, Inspect, Renderer};
 use crate::image::RgbaView;
 
@@ -15,14 +15,18 @@ pub(super) type MapReports = mpsc::Receiver<(usize, Result<(), wgpu::BufferAsync
 /// A page that could not be read back, and why.
 pub(super) type PageFailure = (usize, String);
 
-/// Asks for every page's read-back buffer to be mapped for reading once the
-/// submitted work is done; each callback reports on the returned channel.
+/// Asks for every read page's read-back range to be mapped for reading once
+/// the submitted work is done; each callback reports on the returned
+/// channel.
 pub(super) fn map_pages(pages: &[GpuTarget]) -> MapReports {
     let (sender, receiver) = mpsc::channel();
     for (i, page) in pages.iter().enumerate() {
+        let Some(range) = page.readback_range.clone() else {
+            continue;
+        };
         let sender = sender.clone();
         page.readback
-            .slice(..)
+            .slice(range)
             .map_async(wgpu::MapMode::Read, move |result| {
                 let _ = sender.send((i, result));
             });
@@ -38,7 +42,7 @@ impl Renderer {
         &self,
         submission: wgpu::SubmissionIndex,
         reports: &MapReports,
-        pages: usize,
+        pages: &[GpuTarget],
     ) -> Result<(Vec<bool>, Option<PageFailure>), RenderError> {
         self.device
             .poll(wgpu::PollType::Wait {
@@ -51,9 +55,9 @@ impl Renderer {
             })?;
         // The map callbacks run inside some thread's poll; ours has
         // returned, so they have run or are running.
-        let mut mapped = vec![false; pages];
+        let mut mapped = vec![false; pages.len()];
         let mut failure = None;
-        for _ in 0..pages {
+        for _ in pages.iter().filter(|page| page.readback_range.is_some()) {
             match reports.recv_timeout(GPU_TIMEOUT) {
                 Ok((i, Ok(()))) => mapped[i] = true,
                 Ok((i, Err(e))) => {
@@ -82,14 +86,22 @@ pub(super) fn read_pages(
         pages, views: list, ..
     } = views;
     for (page_index, page) in pages.iter().enumerate() {
-        if !mapped[page_index] {
+        let Some(range) = page.readback_range.clone().filter(|_| mapped[page_index]) else {
             continue;
-        }
-        match page.readback.slice(..).get_mapped_range() {
-            Ok(range) => match inspect.as_mut() {
-                Some(inspect) => lend_page(&range, page, page_index, list, inspect),
-                None => copy_page(&range, page, page_index, list),
-            },
+        };
+        let start = range.start as usize;
+        match page.readback.slice(range).get_mapped_range() {
+            Ok(bytes) => {
+                let mapped = MappedPage {
+                    bytes: &bytes,
+                    start,
+                    stride: padded_stride(page.width, 4),
+                };
+                match inspect.as_mut() {
+                    Some(inspect) => lend_page(&mapped, page_index, list, inspect),
+                    None => copy_page(&mapped, page_index, list),
+                }
+            }
             Err(e) => {
                 copy_error.get_or_insert((page_index, e.to_string()));
             }
@@ -99,41 +111,56 @@ pub(super) fn read_pages(
     copy_error
 }
 
-/// Lends each view of the page its rows of the mapped `range` (rows the
-/// page's padded stride apart).
-fn lend_page(
-    range: &[u8],
-    page: &GpuTarget,
-    page_index: usize,
-    list: &[View],
-    inspect: &mut Inspect<'_>,
-) {
-    let page_stride = padded_stride(page.width, 4);
+/// The mapped part of a page's read-back buffer: `bytes` from byte `start`
+/// of the buffer, whose rows are `stride` bytes apart.
+struct MappedPage<'a> {
+    bytes: &'a [u8],
+    start: usize,
+    stride: usize,
+}
+
+impl MappedPage<'_> {
+    /// The bytes of page row `row` from column `u0`, `width` pixels.
+    fn row(&self, row: u32, u0: u32, width: u32) -> &[u8] {
+        let at = row as usize * self.stride + 4 * u0 as usize - self.start;
+        &self.bytes[at..at + 4 * width as usize]
+    }
+}
+
+/// Lends each fully read view of the page its rows of the mapped page
+/// (rows the page's padded stride apart); views read in a window or not
+/// at all are not lent.
+fn lend_page(page: &MappedPage<'_>, page_index: usize, list: &[View], inspect: &mut Inspect<'_>) {
     for (i, view) in list.iter().enumerate() {
-        if view.page != page_index {
+        if view.page != page_index || view.readout != Readout::Full {
             continue;
         }
         let (w, h) = (view.camera.width, view.camera.height);
-        let start = view.row as usize * page_stride;
-        let end = start + h as usize * page_stride;
-        let view = RgbaView::new(w, h, page_stride, &range[start..end])
-            .expect("views have non-zero sizes and whole padded rows");
+        let start = view.row as usize * page.stride - page.start;
+        let end = start + (h as usize - 1) * page.stride + 4 * w as usize;
+        let view = RgbaView::new(w, h, page.stride, &page.bytes[start..end])
+            .expect("views have non-zero sizes and whole rows");
         inspect(ViewId(i), view);
     }
 }
 
-/// Copies each view's rows out of the mapped `range` of its page (a
-/// row-by-row memcpy into the frame's own 256-byte-aligned layout).
-fn copy_page(range: &[u8], page: &GpuTarget, page_index: usize, list: &mut [View]) {
-    let page_stride = padded_stride(page.width, 4);
+/// Copies each view's read window out of the mapped page into the same
+/// pixels of its frame (a row-by-row memcpy into the frame's own
+/// 256-byte-aligned layout); the frame's other pixels are left as they were.
+fn copy_page(page: &MappedPage<'_>, page_index: usize, list: &mut [View]) {
     for view in list.iter_mut().filter(|v| v.page == page_index) {
+        let Some(window) = view.read_window() else {
+            continue;
+        };
         let frame_stride = view.frame.stride_bytes();
-        let row_bytes = 4 * view.camera.width as usize;
         let data = view.frame.data_mut();
-        for r in 0..view.camera.height as usize {
-            let src = (view.row as usize + r) * page_stride;
-            data[r * frame_stride..r * frame_stride + row_bytes]
-                .copy_from_slice(&range[src..src + row_bytes]);
+        for r in window.v0..window.v0 + window.height {
+            let at = r as usize * frame_stride + 4 * window.u0 as usize;
+            data[at..at + 4 * window.width as usize].copy_from_slice(page.row(
+                view.row + r,
+                window.u0,
+                window.width,
+            ));
         }
     }
 }
