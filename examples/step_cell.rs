@@ -59,7 +59,9 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut last = None;
     for _ in 0..45 {
         let capture = looped.capture()?;
-        let seen = perception.perceive(&capture)?;
+        let seen = perception
+            .perceive(&capture)?
+            .expect("a whole capture is always perceived");
         let now = looped.state();
         let output = looped.cycle(&capture, &now, &mut timings)?;
         if let Some(command) = &output.command {

@@ -503,14 +503,14 @@ fn run_writes_frames_log_summary_and_plots() {
     ] {
         assert!(image::open(out.join(plot)).is_ok(), "{plot}");
     }
-    // The animation: every second of the 16 frame sets, the three cameras
-    // side by side at full size under the three-line caption.
+    // The animation: every third of the 16 frame sets (the saved ones), the
+    // three cameras side by side at half size under the three-line caption.
     let (size, frames) = decode_animation(&out.join("animation.gif"));
-    assert_eq!(size, (3 * 640, 480 + 68));
-    assert_eq!(frames, 8);
+    assert_eq!(size, (3 * 320, 240 + 68));
+    assert_eq!(frames, 6);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["frames_animated"], 8);
+    assert_eq!(summary["frames_animated"], 6);
     // One line per stereo camera per cycle, both cameras every cycle.
     let features = std::fs::read_to_string(out.join("features.csv")).unwrap();
     assert!(features.starts_with("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n"));

@@ -106,6 +106,41 @@ fn the_same_scenario_and_seed_give_identical_logs() {
     assert!(first.frames_dropped > 0, "the drop fault was exercised");
 }
 
+/// The lockstep readout modes change what is drawn, not what the loop
+/// sees: rendering the task's cameras only in their perception windows
+/// (the default), only the task's cameras, or every camera whole give the
+/// same log bit for bit, on both tasks, through acquisition, tracking and
+/// the windows that miss (which are rendered whole again).
+#[test]
+fn every_readout_mode_gives_the_same_log() {
+    for (file, duration) in [
+        ("stereo.toml", "task.duration_s=2.5"),
+        ("wrist.toml", "task.duration_s=3"),
+    ] {
+        let logs: Vec<(RunRecord, RunSummary)> = ["full", "task-cameras", "windows"]
+            .iter()
+            .map(|mode| run(file, &[duration, &format!("runtime.readout={mode}")]))
+            .collect();
+        for (record, _) in &logs[1..] {
+            assert_eq!(record.rows.len(), logs[0].0.rows.len(), "{file}");
+            for (a, b) in record.rows.iter().zip(&logs[0].0.rows) {
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{file}");
+            }
+        }
+        let windows = &logs[2].1.latency_ms;
+        let steady = windows["perception_to_command_steady"].samples;
+        let acquisition = windows
+            .get("perception_to_command_acquisition")
+            .map_or(0, |l| l.samples);
+        println!("{file}: {steady} steady cycles, {acquisition} acquisition cycles");
+        assert!(
+            steady > 10 * acquisition,
+            "{file}: {steady} steady, {acquisition} acquisition"
+        );
+        assert!(!logs[0].1.latency_ms.contains_key("render_whole"));
+    }
+}
+
 /// Four fixed cameras, two stereo pairs (assets/two-pairs.toml): the
 /// stereo task converges on the pair it names, and on Kim's pair it is the
 /// run of assets/stereo.toml bit for bit (the other cameras are drawn but

@@ -71,6 +71,26 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
     Ok(summary.interrupted)
 }
 
+/// The steady-state and acquisition cycles' perception-to-command times,
+/// as " (steady: N cycles, p99 x ms; acquisition: ...)".
+fn steady_and_acquisition(summary: &RunSummary) -> String {
+    let parts: Vec<String> = [
+        ("steady", "perception_to_command_steady"),
+        ("acquisition", "perception_to_command_acquisition"),
+    ]
+    .iter()
+    .filter_map(|(what, stage)| {
+        let l = summary.latency_ms.get(stage)?;
+        Some(format!("{what}: {} cycles, p99 {:.3} ms", l.samples, l.p99))
+    })
+    .collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", parts.join("; "))
+    }
+}
+
 /// The result in a few lines.
 fn report(summary: &RunSummary, out: &Path) {
     let latency = summary.latency_ms.get("perception_to_command");
@@ -98,12 +118,13 @@ fn report(summary: &RunSummary, out: &Path) {
         println!("  stopped because: {}", summary.stop_detail);
     }
     println!(
-        "  {:.1} s wall, {:.2}x real time ({} mode), perception-to-command median {:.3} ms, p99 {:.3} ms, {} deadline misses",
+        "  {:.1} s wall, {:.2}x real time ({} mode), perception-to-command median {:.3} ms, p99 {:.3} ms{}, {} deadline misses",
         summary.wall_time_s,
         summary.real_time_factor,
         summary.mode,
         latency.map_or(f64::NAN, |l| l.median),
         latency.map_or(f64::NAN, |l| l.p99),
+        steady_and_acquisition(summary),
         summary.deadline_misses,
     );
     println!(

@@ -8,7 +8,7 @@ use nalgebra::{Translation3, UnitQuaternion};
 
 use super::{ArmState, Capture};
 use crate::geometry::Pose;
-use crate::render::{Frame, InstanceId, RenderError, Renderer, TriangleMesh, ViewId};
+use crate::render::{Frame, InstanceId, Readout, RenderError, Renderer, TriangleMesh, ViewId};
 use crate::scenario::scene::{CellScene, CellViews};
 use crate::scenario::{Cell, Scenario};
 
@@ -108,14 +108,29 @@ impl CameraStage {
         &self.views
     }
 
-    /// Renders the scene at `state`, the card in front of the camera named
-    /// `occluded` if any, and returns the frames with the time it took.
+    /// Renders the scene at `state` from every camera, the card in front of
+    /// the camera named `occluded` if any, and returns the frames with the
+    /// time it took.
     pub fn capture(
         &mut self,
         cell: &Cell,
         state: ArmState,
         occluded: Option<&str>,
     ) -> Result<Capture, RenderError> {
+        self.capture_with(cell, state, occluded, Vec::new())
+    }
+
+    /// Like [`CameraStage::capture`], drawing and reading back of each
+    /// camera only what `readouts` says (frame order; empty: every camera
+    /// whole).
+    pub fn capture_with(
+        &mut self,
+        cell: &Cell,
+        state: ArmState,
+        occluded: Option<&str>,
+        readouts: Vec<Readout>,
+    ) -> Result<Capture, RenderError> {
+        self.set_readouts(&readouts);
         self.scene.update(&state.world_from_link);
         self.views.update(cell, &state.world_from_link)?;
         let card_pose = match occluded.and_then(|camera| self.views.views.find(camera)) {
@@ -151,9 +166,50 @@ impl CameraStage {
             index,
             state,
             frames,
+            readouts,
             render_time: stats.encode_submit + stats.gpu_wait,
             readback_time: stats.readback_copy,
         })
+    }
+
+    /// Renders again, whole, the frames of `capture` that were not (the
+    /// same instant: the scene and the card are still posed for it), so
+    /// perception can look past its windows; the time is added to the
+    /// capture's.
+    pub fn complete(&mut self, capture: &mut Capture) -> Result<(), RenderError> {
+        let readouts: Vec<Readout> = (0..self.order.len())
+            .map(|i| {
+                if capture.is_whole(i) {
+                    Readout::Skip
+                } else {
+                    Readout::Full
+                }
+            })
+            .collect();
+        self.set_readouts(&readouts);
+        let stats = self
+            .renderer
+            .render(&self.scene.scene, &mut self.views.views)?;
+        for (i, readout) in readouts.iter().enumerate() {
+            if *readout == Readout::Full {
+                let spare = Frame::new(capture.frames[i].width(), capture.frames[i].height());
+                let stale = std::mem::replace(&mut capture.frames[i], spare);
+                capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
+            }
+        }
+        capture.readouts.clear();
+        capture.render_time += stats.encode_submit + stats.gpu_wait;
+        capture.readback_time += stats.readback_copy;
+        Ok(())
+    }
+
+    /// Sets every view's readout from `readouts` (frame order; empty: all
+    /// whole).
+    fn set_readouts(&mut self, readouts: &[Readout]) {
+        for (i, id) in self.order.iter().enumerate() {
+            let readout = readouts.get(i).copied().unwrap_or_default();
+            self.views.views.set_readout(*id, readout);
+        }
     }
 
     /// Hands back a frame set perception is done with, to render into
@@ -175,6 +231,7 @@ impl CameraStage {
         world_from_link: &[Pose],
         inspect: impl FnOnce(&crate::render::Frame) -> T,
     ) -> Result<T, RenderError> {
+        self.set_readouts(&[]);
         self.scene.update(world_from_link);
         self.views.update(cell, world_from_link)?;
         self.renderer

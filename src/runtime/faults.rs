@@ -55,6 +55,13 @@ impl FaultInjector {
         }
     }
 
+    /// Whether perception gets other pixels than were rendered for the
+    /// capture it is handed (noise), or an older capture (delay): then a
+    /// capture cannot be rendered in the windows perception asks for.
+    pub fn alters_frames(&self) -> bool {
+        self.config.pixel_noise_std > 0.0 || self.config.delay_frames > 0
+    }
+
     /// The camera the card is in front of at time `t_s`, if any.
     pub fn occluded_camera(&self, t_s: f64) -> Option<&str> {
         self.config

@@ -55,13 +55,13 @@ pub use control::{Control, ControlOutput};
 pub use faults::{Delivery, FaultInjector};
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
-pub use setup::{Loop, RuntimeError, TaskContext};
+pub use setup::{Loop, RuntimeError, TaskContext, WindowedCycle};
 pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};
 
 use crate::cancel::CancelFlag;
 use crate::geometry::Pose;
-use crate::render::Frame;
+use crate::render::{Frame, Readout};
 
 /// What the physics stage hands the camera stage: the arm at one instant.
 #[derive(Clone, Debug)]
@@ -88,10 +88,26 @@ pub struct Capture {
     pub state: ArmState,
     /// One frame per camera, in [`CameraStage::names`] order.
     pub frames: Vec<Frame>,
+    /// What of each frame was rendered for this capture (in frame order;
+    /// empty: every frame whole). A frame read in a window holds stale
+    /// pixels outside it; a skipped one holds an older image.
+    pub readouts: Vec<Readout>,
     /// Drawing time.
     pub render_time: Duration,
     /// Read-back time.
     pub readback_time: Duration,
+}
+
+impl Capture {
+    /// Whether the frame at `index` was rendered whole for this capture.
+    pub fn is_whole(&self, index: usize) -> bool {
+        self.readouts.get(index).is_none_or(|r| *r == Readout::Full)
+    }
+
+    /// Whether every frame was.
+    pub fn is_all_whole(&self) -> bool {
+        (0..self.frames.len()).all(|index| self.is_whole(index))
+    }
 }
 
 /// Why a run ended.
@@ -330,10 +346,12 @@ fn run_lockstep(
         if t_s + 1e-9 >= next_capture_s {
             next_capture_s += frame_period_s;
             let state = looped.state();
-            let capture = looped.camera.capture(
+            let readouts = looped.readouts(frames.wants(looped.camera.frames_captured()));
+            let capture = looped.camera.capture_with(
                 &looped.cell,
                 state.clone(),
                 looped.faults.occluded_camera(t_s),
+                readouts,
             )?;
             timings.record(Stage::Render, capture.render_time);
             timings.record(Stage::Readback, capture.readback_time);
@@ -342,9 +360,10 @@ fn run_lockstep(
             let (delivery, delivered) = looped.faults.deliver(capture);
             let true_error = looped.convergence.true_error(&state.world_from_link);
             let mut row = Row::new(&state, looped.cell.effector_link, delivery, true_error);
-            if let Some(delivered) = delivered {
+            if let Some(mut delivered) = delivered {
                 let image_available = Instant::now();
-                let output = looped.cycle(&delivered, &state, &mut timings)?;
+                let cycle = looped.cycle_in_windows(&mut delivered, &state, &mut timings)?;
+                let output = cycle.output;
                 if let Some(command) = &output.command {
                     looped
                         .physics
@@ -357,8 +376,16 @@ fn run_lockstep(
                         output.status.detail()
                     ));
                 }
-                let latency = image_available.elapsed();
+                let latency = image_available.elapsed() - cycle.render_whole;
                 timings.record(Stage::PerceptionToCommand, latency);
+                timings.record(
+                    if cycle.acquisition {
+                        Stage::PerceptionToCommandAcquisition
+                    } else {
+                        Stage::PerceptionToCommandSteady
+                    },
+                    latency,
+                );
                 if (capture_time + latency).as_secs_f64() > frame_period_s {
                     misses.camera += 1;
                 }

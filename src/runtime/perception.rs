@@ -77,35 +77,49 @@ impl StereoPerception {
         })
     }
 
-    /// Detects and tracks in one frame set.
-    pub fn perceive(&mut self, capture: &Capture) -> Result<StereoSeen, VisionError> {
+    /// The window each stereo camera's next detection looks in: around the
+    /// gripper's predicted position, once the target is latched and the
+    /// gripper tracked (`None`: the whole image).
+    pub fn windows(&self) -> [Option<PixelWindow>; 2] {
+        std::array::from_fn(|camera| {
+            self.gripper_tracks[camera]
+                .as_ref()
+                .filter(|_| self.target.is_some())
+                .map(|tracker| &tracker.tracks()[0])
+                .filter(|track| track.is_measured())
+                .and_then(|track| PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX))
+        })
+    }
+
+    /// Detects and tracks in one frame set; `None`, with nothing changed,
+    /// when a camera's window cut a blob and that camera's frame was not
+    /// rendered whole ([`Capture::is_whole`]): the caller renders it whole
+    /// and asks again.
+    pub fn perceive(&mut self, capture: &Capture) -> Result<Option<StereoSeen>, VisionError> {
+        let windows = self.windows();
+        for (camera, window) in windows.into_iter().enumerate() {
+            let frame = capture.frames[self.frames[camera]].rgba_view()?;
+            let detector = &mut self.detectors[camera];
+            let windowed =
+                window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+            if !windowed {
+                if !capture.is_whole(self.frames[camera]) {
+                    return Ok(None);
+                }
+                detector.detect(&frame);
+            }
+        }
         let Self {
             detectors,
             gripper_tracks,
             target,
-            frames,
+            ..
         } = self;
         let mut gripper_px = [None; 2];
         let mut target_px = [None; 2];
         let mut statuses = [[""; 2]; 2];
         for camera in 0..2 {
-            let frame = capture.frames[frames[camera]].rgba_view()?;
-            let detector = &mut detectors[camera];
-            // Once the target is latched and the gripper tracked, only the
-            // window around the gripper's predicted position needs looking
-            // at.
-            let window = gripper_tracks[camera]
-                .as_ref()
-                .filter(|_| target.is_some())
-                .map(|tracker| &tracker.tracks()[0])
-                .filter(|track| track.is_measured())
-                .and_then(|track| PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX));
-            let windowed =
-                window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
-            if !windowed {
-                detector.detect(&frame);
-            }
-            let detections = detector.detections();
+            let detections = detectors[camera].detections();
             if target.is_none() {
                 let status = detections.marker_status(TARGET);
                 statuses[camera][TARGET] = status.name();
@@ -149,11 +163,11 @@ impl StereoPerception {
         if target.is_none() {
             *target = stereo(target_px);
         }
-        Ok(StereoSeen {
+        Ok(Some(StereoSeen {
             gripper: stereo(gripper_px),
             target: *target,
             statuses,
-        })
+        }))
     }
 }
 
@@ -179,31 +193,44 @@ impl WristPerception {
         })
     }
 
+    /// The window the next detection looks in: around every marker's
+    /// predicted position.
+    pub fn window(&self) -> Option<PixelWindow> {
+        PixelWindow::around(
+            self.tracker.tracks().iter().map(predicted),
+            WRIST_WINDOW_MARGIN_PX,
+        )
+    }
+
     /// Per object marker, in object order: its pixel when its track is
-    /// measured in this frame set (not lost, not merged with another).
+    /// measured in this frame set (not lost, not merged with another);
+    /// `None`, with nothing changed, when the window cut a blob and the
+    /// frame was not rendered whole ([`Capture::is_whole`]).
     pub fn perceive(
         &mut self,
         capture: &Capture,
-    ) -> Result<Vec<Option<Vector2<f64>>>, VisionError> {
+    ) -> Result<Option<Vec<Option<Vector2<f64>>>>, VisionError> {
         let frame = capture.frames[self.frame].rgba_view()?;
-        let window = PixelWindow::around(
-            self.tracker.tracks().iter().map(predicted),
-            WRIST_WINDOW_MARGIN_PX,
-        );
+        let window = self.window();
         let windowed =
             window.is_some_and(|window| self.detector.detect_in(&frame, window).is_some());
         if !windowed {
+            if !capture.is_whole(self.frame) {
+                return Ok(None);
+            }
             self.detector.detect(&frame);
         }
         let tracks = self.tracker.update(self.detector.detections().blobs_of(0));
-        Ok(tracks
-            .iter()
-            .map(|track| {
-                track
-                    .is_measured()
-                    .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
-            })
-            .collect())
+        Ok(Some(
+            tracks
+                .iter()
+                .map(|track| {
+                    track
+                        .is_measured()
+                        .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
+                })
+                .collect(),
+        ))
     }
 }
 

@@ -3,18 +3,19 @@
 //! it is judged by), the resolution stage and the faults.
 
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
-use super::task::{Convergence, StereoTask, Task, TaskLaw, WristTask};
+use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, WristTask};
 use super::{ArmState, Capture, ControlOutput, Stage, Timings};
 use super::{CameraStage, Control, FaultInjector};
 use crate::camera::CameraError;
 use crate::geometry::Pose;
 use crate::physics::{ArmSimulation, PhysicsError, PhysicsParams};
-use crate::render::{RenderError, Renderer};
+use crate::render::{Readout, RenderError, Renderer};
 use crate::robot::RobotError;
-use crate::scenario::{Cell, Scenario};
+use crate::scenario::{Cell, ReadoutMode, Scenario};
 use crate::vision::VisionError;
 
 /// Why a loop could not be built or run.
@@ -190,6 +191,36 @@ impl Loop {
         Ok(self.camera.capture(&self.cell, state, None)?)
     }
 
+    /// What the lockstep loop renders of each camera (frame order) for a
+    /// capture, per `runtime.readout`: everything when `whole` (a frame set
+    /// that is saved or animated), or when the mode is `full`; else the
+    /// task's cameras only, each in the window its next cycle will look at
+    /// ([`Task::next_windows`]; whole in mode `task-cameras`, or when the
+    /// faults add noise or delay, which a window cannot follow).
+    pub fn readouts(&self, whole: bool) -> Vec<Readout> {
+        let mode = self.scenario.runtime.readout;
+        if whole || mode == ReadoutMode::Full {
+            return Vec::new();
+        }
+        let windows = if mode == ReadoutMode::Windows && !self.faults.alters_frames() {
+            self.task.next_windows()
+        } else {
+            Vec::new()
+        };
+        let names = self.camera.names();
+        let mut readouts = vec![Readout::Skip; names.len()];
+        for (i, camera) in self.task.cameras().iter().enumerate() {
+            if let Some(frame) = names.iter().position(|name| name == camera) {
+                readouts[frame] = windows
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .map_or(Readout::Full, Readout::Window);
+            }
+        }
+        readouts
+    }
+
     /// Physics steps in the scenario's duration.
     pub fn total_steps(&self) -> u64 {
         (self.scenario.task.duration_s * self.scenario.runtime.physics_hz).round() as u64
@@ -217,6 +248,49 @@ impl Loop {
     ) -> Result<ControlOutput, RuntimeError> {
         cycle(self.task.as_mut(), &self.control, capture, now, timings)
     }
+
+    /// [`Loop::cycle`] on a capture rendered in windows
+    /// ([`Loop::readouts`]): when the task needs frames the capture has
+    /// only in windows, they are rendered whole (the same instant) and the
+    /// cycle runs again.
+    pub fn cycle_in_windows(
+        &mut self,
+        capture: &mut Capture,
+        now: &ArmState,
+        timings: &mut Timings,
+    ) -> Result<WindowedCycle, RuntimeError> {
+        let windows = self.task.next_windows();
+        let mut acquisition = windows.is_empty() || windows.iter().any(Option::is_none);
+        let mut render_whole = Duration::ZERO;
+        let mut task_cycle = self.task.cycle(capture, now)?;
+        if matches!(task_cycle.status, CycleStatus::WholeFramesNeeded) && !capture.is_all_whole() {
+            let first_look = task_cycle.detection_time;
+            let start = Instant::now();
+            self.camera.complete(capture)?;
+            render_whole = start.elapsed();
+            timings.record(Stage::RenderWhole, render_whole);
+            task_cycle = self.task.cycle(capture, now)?;
+            task_cycle.detection_time += first_look;
+            acquisition = true;
+        }
+        Ok(WindowedCycle {
+            output: resolve(task_cycle, &self.control, now, timings)?,
+            acquisition,
+            render_whole,
+        })
+    }
+}
+
+/// What [`Loop::cycle_in_windows`] did.
+#[derive(Debug)]
+pub struct WindowedCycle {
+    /// The cycle's output.
+    pub output: ControlOutput,
+    /// Whether perception searched a whole image (no window for a camera,
+    /// or a window missed) rather than only its windows.
+    pub acquisition: bool,
+    /// The time spent rendering frames whole again after a window missed.
+    pub render_whole: Duration,
 }
 
 /// Perception, law and resolution of one capture (shared by both modes).
@@ -228,6 +302,21 @@ pub(super) fn cycle(
     timings: &mut Timings,
 ) -> Result<ControlOutput, RuntimeError> {
     let task_cycle = task.cycle(capture, now)?;
+    resolve(task_cycle, control, now, timings)
+}
+
+/// The resolution of a task's cycle, with the stages' times recorded.
+fn resolve(
+    mut task_cycle: super::TaskCycle,
+    control: &Control,
+    now: &ArmState,
+    timings: &mut Timings,
+) -> Result<ControlOutput, RuntimeError> {
+    if matches!(task_cycle.status, CycleStatus::WholeFramesNeeded) {
+        // Whole frames it had: a cycle without a measurement.
+        task_cycle.status =
+            CycleStatus::NoMeasurement("the task asked for whole frames and had them".to_owned());
+    }
     let output = control.resolve(task_cycle, &now.q)?;
     timings.record(Stage::Detection, output.detection_time);
     timings.record(Stage::Law, output.law_time);

@@ -12,8 +12,12 @@ use serde::Serialize;
 pub enum Stage {
     /// One Rapier step with the motors (per step, not per cycle).
     Physics,
-    /// Drawing the three views (encode, submit, wait for the rasteriser).
+    /// Drawing the views of the cycle (encode, submit, wait for the
+    /// rasteriser).
     Render,
+    /// Drawing again, whole, the frames a perception window missed in
+    /// (`runtime.readout = "windows"`; one sample per such cycle).
+    RenderWhole,
     /// Copying the mapped read-back buffers into the frames.
     Readback,
     /// Blob detection (and tracking) on every frame the task uses.
@@ -23,8 +27,15 @@ pub enum Stage {
     /// The twist to joint velocities (Jacobian, damping, limits).
     Resolution,
     /// From the images being available to the motor command being issued
-    /// (detection + law + resolution + hand-over).
+    /// (detection + law + resolution + hand-over; a [`Stage::RenderWhole`]
+    /// in between is not counted).
     PerceptionToCommand,
+    /// [`Stage::PerceptionToCommand`] of the cycles whose perception looked
+    /// only in its windows: the steady state.
+    PerceptionToCommandSteady,
+    /// ... and of the others, which searched a whole image: acquisition,
+    /// and every cycle after a window missed.
+    PerceptionToCommandAcquisition,
 }
 
 impl Stage {
@@ -33,11 +44,14 @@ impl Stage {
         match self {
             Stage::Physics => "physics",
             Stage::Render => "render",
+            Stage::RenderWhole => "render_whole",
             Stage::Readback => "readback",
             Stage::Detection => "detection",
             Stage::Law => "law",
             Stage::Resolution => "resolution",
             Stage::PerceptionToCommand => "perception_to_command",
+            Stage::PerceptionToCommandSteady => "perception_to_command_steady",
+            Stage::PerceptionToCommandAcquisition => "perception_to_command_acquisition",
         }
     }
 }

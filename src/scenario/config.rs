@@ -189,6 +189,8 @@ pub struct RuntimeConfig {
     /// The animation shows each camera's image shrunk by this factor
     /// (1: full size), which bounds its size.
     pub animation_shrink: u32,
+    /// What the lockstep loop renders and reads back each cycle.
+    pub readout: super::ReadoutMode,
 }
 
 /// Faults injected into the loop (all off by default).
@@ -449,8 +451,9 @@ impl Default for RuntimeConfig {
             command_timeout_s: 0.1,
             lost_timeout_s: 2.0,
             frame_stride: 3,
-            animation_stride: 2,
-            animation_shrink: 1,
+            animation_stride: 3,
+            animation_shrink: 2,
+            readout: super::ReadoutMode::Windows,
         }
     }
 }

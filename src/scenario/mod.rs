@@ -60,6 +60,27 @@ pub enum Mode {
 
 serde_names!(Mode);
 
+/// What the lockstep loop renders and reads back every camera cycle
+/// (`runtime.readout`). Frame sets that are saved or animated are always
+/// rendered whole, from every camera; realtime runs render every camera
+/// whole every cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReadoutMode {
+    /// The task's cameras, each only in the window its perception will
+    /// look at (the whole image until it tracks its features, and again
+    /// whenever a feature is cut by its window); the other cameras not at
+    /// all. Lockstep output is bit-identical to `full`.
+    #[default]
+    Windows,
+    /// The task's cameras whole; the others not at all.
+    TaskCameras,
+    /// Every camera whole.
+    Full,
+}
+
+serde_names!(ReadoutMode);
+
 /// How the built-in scenario is named in messages.
 pub(crate) const BUILT_IN: &str = "<built-in scenario>";
 

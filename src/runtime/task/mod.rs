@@ -20,6 +20,7 @@ use super::{ArmState, Capture, RuntimeError};
 use nalgebra::{Vector2, Vector6};
 
 use crate::geometry::Pose;
+use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::scenario::{Scenario, TaskKind};
@@ -106,6 +107,19 @@ pub trait Task: Send {
     /// What "converged" means for this task: the TRUE error and its
     /// tolerance (shared with the thread that judges the run).
     fn convergence(&self) -> Arc<dyn Convergence>;
+
+    /// Where in each of its cameras ([`Task::cameras`] order) the next
+    /// cycle will look: a window, or `None` for the whole image (an empty
+    /// list: every image whole, the default). With `runtime.readout =
+    /// "windows"` the lockstep loop then renders and reads back only these
+    /// windows ([`Capture::is_whole`] says which frames are whole). A cycle
+    /// that finds it needs more of a frame (a feature cut by its window)
+    /// returns [`CycleStatus::WholeFramesNeeded`] before it changes any
+    /// state; the loop renders the same instant whole and runs the cycle
+    /// again.
+    fn next_windows(&self) -> Vec<Option<PixelWindow>> {
+        Vec::new()
+    }
 }
 
 /// What a task's convergence is judged by: the TRUE error of the arm, which
@@ -156,6 +170,15 @@ pub struct ImageFeature {
 }
 
 impl TaskCycle {
+    /// A cycle that found, after `detection_time`, that it needs whole
+    /// frames ([`CycleStatus::WholeFramesNeeded`]).
+    pub fn whole_frames_needed(detection_time: Duration) -> Self {
+        Self {
+            status: CycleStatus::WholeFramesNeeded,
+            ..Self::perceived(detection_time)
+        }
+    }
+
     /// A cycle that perceived for `detection_time` and has not (yet) a
     /// command: waiting for its target, NaN image error.
     pub fn perceived(detection_time: Duration) -> Self {
@@ -217,6 +240,10 @@ pub enum CycleStatus {
     NoMeasurement(String),
     /// The law could not produce a command.
     LawHalted(LawHalt),
+    /// Perception needs a frame rendered whole that was rendered only in
+    /// a window ([`Task::next_windows`]); nothing was changed. The loop
+    /// renders it whole and repeats the cycle, so no row says this.
+    WholeFramesNeeded,
 }
 
 impl CycleStatus {
@@ -227,6 +254,7 @@ impl CycleStatus {
             CycleStatus::WaitingForTarget => "waiting_for_target",
             CycleStatus::NoMeasurement(_) => "no_measurement",
             CycleStatus::LawHalted(_) => "law_halted",
+            CycleStatus::WholeFramesNeeded => "whole_frames_needed",
         }
     }
 
@@ -235,7 +263,7 @@ impl CycleStatus {
         match self {
             CycleStatus::Servoing(detail) | CycleStatus::NoMeasurement(detail) => detail.clone(),
             CycleStatus::LawHalted(halt) => halt.to_string(),
-            CycleStatus::WaitingForTarget => String::new(),
+            CycleStatus::WaitingForTarget | CycleStatus::WholeFramesNeeded => String::new(),
         }
     }
 

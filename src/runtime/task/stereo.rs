@@ -17,6 +17,7 @@ use super::{
 };
 use crate::camera::calibration::{Believed, believed_rig};
 use crate::geometry::Pose;
+use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::StereoPerception;
@@ -148,6 +149,9 @@ impl Task for StereoTask {
         let start = Instant::now();
         let seen = self.perception.perceive(capture)?;
         let detection_time = start.elapsed();
+        let Some(seen) = seen else {
+            return Ok(TaskCycle::whole_frames_needed(detection_time));
+        };
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
         let Some(target) = seen.target else {
@@ -186,6 +190,10 @@ impl Task for StereoTask {
 
     fn convergence(&self) -> Arc<dyn Convergence> {
         self.convergence.clone()
+    }
+
+    fn next_windows(&self) -> Vec<Option<PixelWindow>> {
+        self.perception.windows().to_vec()
     }
 }
 

@@ -15,6 +15,7 @@ use super::{
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
 use crate::camera::{Distortion, PinholeCamera};
 use crate::geometry::Pose;
+use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{WristPerception, match_markers};
@@ -221,6 +222,9 @@ impl Task for WristTask {
         let start = Instant::now();
         let pixels = self.perception.perceive(capture)?;
         let detection_time = start.elapsed();
+        let Some(pixels) = pixels else {
+            return Ok(TaskCycle::whole_frames_needed(detection_time));
+        };
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
         cycle.features = pixels
@@ -273,6 +277,10 @@ impl Task for WristTask {
 
     fn convergence(&self) -> Arc<dyn Convergence> {
         self.convergence.clone()
+    }
+
+    fn next_windows(&self) -> Vec<Option<PixelWindow>> {
+        vec![self.perception.window()]
     }
 }
 
