@@ -1,8 +1,11 @@
 //! The closed loop: perception-to-command latency stage by stage for the
 //! three 640×480 cameras (target: under 1 ms from image available to motor
-//! command), and the real-time factor of lockstep runs with physics at
-//! 1 kHz and three cameras at 30 Hz (target: at least 5×). Three runs of
-//! each scenario; the per-stage figures pool the cycles of all three.
+//! command), steady state and acquisition apart, and the real-time factor
+//! of lockstep runs with physics at 1 kHz and three cameras at 30 Hz
+//! (target: 10×), the loop alone and writing what `servocell run` writes
+//! (every 3rd frame set as PNGs and in `animation.gif`, the log, the
+//! plots). Three runs of each; the per-stage figures pool the cycles of
+//! the loop-alone runs.
 //!
 //! `cargo bench --bench closed_loop`
 
@@ -62,15 +65,42 @@ fn main() {
             factors[0],
             factors[RUNS - 1]
         );
+        if mode == "lockstep" {
+            // As `servocell run` runs it: the scenario's own outputs.
+            let scenario = Scenario::load(&path).unwrap();
+            let mut saving: Vec<f64> = (0..RUNS)
+                .map(|run| {
+                    let out = std::env::temp_dir()
+                        .join(format!("servocell-bench-{}-{run}", std::process::id()));
+                    std::fs::create_dir_all(&out).unwrap();
+                    let cell = scenario.cell(Some(&path)).unwrap();
+                    let looped = Loop::build(scenario.clone(), cell, renderer.clone()).unwrap();
+                    let summary =
+                        runtime::run_to_dir(looped, &out, &|_| {}, &CancelFlag::new()).unwrap();
+                    let _ = std::fs::remove_dir_all(&out);
+                    summary.real_time_factor
+                })
+                .collect();
+            saving.sort_by(f64::total_cmp);
+            println!(
+                "{file} (lockstep, saving frames and animation as `servocell run` does, {RUNS} runs): real-time factor median {:.2}x (min {:.2}, max {:.2})",
+                saving[RUNS / 2],
+                saving[0],
+                saving[RUNS - 1]
+            );
+        }
         println!("| stage | median ms | p99 ms | max ms | samples |");
         println!("|---|---|---|---|---|");
         for stage in [
             Stage::Render,
             Stage::Readback,
+            Stage::RenderWhole,
             Stage::Detection,
             Stage::Law,
             Stage::Resolution,
             Stage::PerceptionToCommand,
+            Stage::PerceptionToCommandSteady,
+            Stage::PerceptionToCommandAcquisition,
             Stage::Physics,
         ] {
             if let Some(stats) = timings.stage(stage) {

@@ -17,10 +17,12 @@ mod common;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Point3, Vector3};
+use servocell::animation::{GifWriter, Panel, PanelMarks, compose};
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::geometry::Pose;
+use servocell::image::PixelWindow;
 use servocell::render::{
-    InstanceId, RenderCamera, RenderStats, Renderer, RendererOptions, Scene, TriangleMesh,
+    InstanceId, Readout, RenderCamera, RenderStats, Renderer, RendererOptions, Scene, TriangleMesh,
 };
 
 struct Cell {
@@ -309,6 +311,88 @@ fn main() {
         let paths = views.save_pngs(&dir, frames as u64).unwrap();
         println!("saved {paths:?}");
     }
+
+    // The lockstep stereo task's cycle (runtime.readout = "windows"): the
+    // pair each in a 141×141 window around the gripper marker, the wrist
+    // camera skipped; and the pair whole, the wrist skipped.
+    let ids: Vec<_> = views.ids().collect();
+    let window = PixelWindow::around([[f64::from(width) / 2.0, f64::from(height) / 2.0]], 70.0)
+        .expect("a finite centre");
+    for (name, pair) in [
+        (
+            "stereo pair in windows, wrist skipped",
+            Readout::Window(window),
+        ),
+        ("stereo pair whole, wrist skipped", Readout::Full),
+    ] {
+        views.set_readout(ids[0], pair);
+        views.set_readout(ids[1], pair);
+        views.set_readout(ids[2], Readout::Skip);
+        let mut cycle = Vec::with_capacity(frames);
+        for i in 0..frames.min(300) {
+            update(&mut cell, &mut views, 0.2 + i as f64 / 30.0);
+            let t = Instant::now();
+            renderer.render(&cell.scene, &mut views).unwrap();
+            cycle.push(t.elapsed());
+        }
+        report(name, cycle);
+    }
+    for id in &ids {
+        views.set_readout(*id, Readout::Full);
+    }
+
+    // What a saved frame set costs the writer threads: its three PNGs
+    // (atomic, synced) and its animation frame (the mosaic at half size
+    // with a caption and marks, then the GIF frame).
+    let dir = std::env::temp_dir().join(format!("servocell-render-bench-{}", std::process::id()));
+    let mut pngs = Vec::new();
+    for i in 0..frames.min(60) {
+        update(&mut cell, &mut views, 0.2 + i as f64 / 30.0);
+        renderer.render(&cell.scene, &mut views).unwrap();
+        let t = Instant::now();
+        views.save_pngs(&dir, i as u64).unwrap();
+        pngs.push(t.elapsed());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    report("save the 3 views as PNG", pngs);
+    let (mut mosaics, mut gif_frames) = (Vec::new(), Vec::new());
+    let mut gif: Option<GifWriter<Vec<u8>>> = None;
+    for i in 0..frames.min(60) {
+        update(&mut cell, &mut views, 0.2 + i as f64 / 30.0);
+        renderer.render(&cell.scene, &mut views).unwrap();
+        let t = Instant::now();
+        let panels: Vec<Panel<'_>> = ids
+            .iter()
+            .map(|id| Panel {
+                name: views.name(*id),
+                image: views.frame(*id).rgba_view().unwrap(),
+                marks: PanelMarks {
+                    tracks: vec![(0..=i).map(|k| (300.0 + k as f64, 200.0)).collect()],
+                    measured: vec![(300.0 + i as f64, 200.0)],
+                    desired: vec![(320.0, 240.0)],
+                },
+            })
+            .collect();
+        let caption = vec![
+            format!("bench   t = {:.2} s", i as f64 / 10.0),
+            format!(
+                "image error {:.2} px   TRUE error {:.2} mm",
+                40.0 / (1.0 + i as f64),
+                9.0
+            ),
+            "yellow circle: detected, line: its track   cyan cross: desired".to_owned(),
+        ];
+        let mosaic = compose(&panels, &caption, 2).unwrap();
+        let t1 = Instant::now();
+        match &mut gif {
+            None => gif = Some(GifWriter::start(Vec::new(), &mosaic, 10).unwrap()),
+            Some(gif) => gif.frame(&mosaic).unwrap(),
+        }
+        mosaics.push(t1 - t);
+        gif_frames.push(t1.elapsed());
+    }
+    report("animation frame: mosaic (half size)", mosaics);
+    report("animation frame: GIF encoding", gif_frames);
 
     // One camera at a time, for the per-view cost.
     for id in views.ids().collect::<Vec<_>>() {
