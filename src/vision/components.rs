@@ -3,7 +3,7 @@
 //! label image, so the cost is proportional to the number of runs.
 
 use crate::image::RgbaView;
-use crate::vision::color::Classifier;
+use crate::vision::color::{Classifier, PixelClass};
 
 /// A maximal horizontal run of candidate pixels of one colour class.
 #[derive(Clone, Copy, Debug)]
@@ -76,15 +76,18 @@ impl RunImage {
         self.runs.clear();
         self.row_start.clear();
         self.chroma.clear();
+        let mut last = None;
         for (v, row) in (0u32..).zip(view.rows()) {
             self.row_start.push(self.runs.len());
             let (blocks, tail) = row.as_chunks::<BLOCK_BYTES>();
             for (index, block) in blocks.iter().enumerate() {
                 if block_max_chroma(block) >= min_chroma {
-                    self.push_pixels(v, index * BLOCK_PX, block, classifier, min_chroma);
+                    let u = index * BLOCK_PX;
+                    self.push_pixels(v, u, block, classifier, min_chroma, &mut last);
                 }
             }
-            self.push_pixels(v, blocks.len() * BLOCK_PX, tail, classifier, min_chroma);
+            let u = blocks.len() * BLOCK_PX;
+            self.push_pixels(v, u, tail, classifier, min_chroma, &mut last);
         }
         self.row_start.push(self.runs.len());
     }
@@ -98,14 +101,25 @@ impl RunImage {
         bytes: &[u8],
         classifier: &Classifier,
         min_chroma: u8,
+        last: &mut LastVerdict,
     ) {
-        for (k, &[r, g, b, _]) in bytes.as_chunks::<4>().0.iter().enumerate() {
-            let max = r.max(g).max(b);
-            let chroma = max - r.min(g).min(b);
-            if chroma < min_chroma {
-                continue;
-            }
-            let Some(pixel) = classifier.classify(r, g, b, max, chroma) else {
+        for (k, pixel) in bytes.as_chunks::<4>().0.iter().enumerate() {
+            let rgb = u32::from_le_bytes(*pixel) & 0x00ff_ffff;
+            let verdict = match *last {
+                Some((seen, verdict)) if seen == rgb => verdict,
+                _ => {
+                    let [r, g, b, _] = *pixel;
+                    let max = r.max(g).max(b);
+                    let chroma = max - r.min(g).min(b);
+                    let verdict = (chroma >= min_chroma)
+                        .then(|| classifier.classify(r, g, b, max, chroma))
+                        .flatten()
+                        .map(|class| (class, chroma));
+                    *last = Some((rgb, verdict));
+                    verdict
+                }
+            };
+            let Some((pixel, chroma)) = verdict else {
                 continue;
             };
             let u = (u_first + k) as u32;
@@ -127,6 +141,13 @@ impl RunImage {
         }
     }
 }
+
+/// The verdict on the last colour classified (RGB packed, alpha dropped):
+/// its class and chroma when it is a candidate. Rendered images are mostly
+/// flat (walls, floor, table), so a pixel is usually the colour of the one
+/// before it and need not be classified again; the verdict is a function of
+/// the colour alone, so the result is the same.
+type LastVerdict = Option<(u32, Option<(PixelClass, u8)>)>;
 
 /// 8-connected components of same-class runs, found with union-find.
 #[derive(Debug, Default)]
