@@ -42,7 +42,7 @@ pub struct HybridArgs {
     #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_hyphen_values = true)]
     pub dt: f64,
     /// Where IBVS evaluates its interaction matrix: current, desired or mean.
-    #[arg(long, default_value = "current", value_parser = parse_ibvs_depth)]
+    #[arg(long, default_value = "current", value_parser = parse_named::<IbvsDepth>)]
     pub ibvs_depth: IbvsDepth,
     /// Integrate every run to t_max instead of stopping once converged.
     #[arg(long)]
@@ -67,7 +67,7 @@ pub struct HybridArgs {
     /// `resection` (against the believed 3-D reference points: the paper's
     /// estimate, unbiased under intrinsic error), `resection-depths` (its
     /// ratios, the two-view rotation) or `two-view` (as before issue #17).
-    #[arg(long, default_value = "resection", value_parser = parse_motion_estimate)]
+    #[arg(long, default_value = "resection", value_parser = parse_named::<MotionEstimate>)]
     pub motion_estimate: MotionEstimate,
     /// Only the paper's Section 4 case (Figs. 3 and 4): print its final
     /// errors and write its figures, no Monte Carlo.
@@ -131,11 +131,9 @@ fn parse_dt(text: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_ibvs_depth(text: &str) -> Result<IbvsDepth, String> {
-    text.parse()
-}
-
-fn parse_motion_estimate(text: &str) -> Result<MotionEstimate, String> {
+/// A named value of the library (`serde_names!`: its serde name, and an
+/// error listing the names otherwise), as clap's value parser.
+fn parse_named<T: std::str::FromStr<Err = String>>(text: &str) -> Result<T, String> {
     text.parse()
 }
 
