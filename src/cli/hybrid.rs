@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use super::shard::{self, ShardArgs};
-use super::{Finish, claim_out, count, distinct, journal_header, parse_seed, progress_bar};
+use super::{Finish, claim_out, count, distinct, parse_seed, progress_bar};
 
 use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
@@ -164,8 +164,14 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
             .map(super::finish_interrupted);
     }
     let sweep = params.sweep();
-    let header = journal_header(HybridSweep::NAME, &params, sweep.case_count(), &args.shards)?;
-    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
+    let cases = (HybridSweep::NAME, &params, sweep.case_count());
+    let command = shard::SweepCommand::claim(
+        "sweep hybrid",
+        cases,
+        &args.out,
+        args.overwrite,
+        &args.shards,
+    )?;
     let scene = HybridScene::section4().map_err(|e| e.to_string())?;
     if args.section4_only {
         run_section4(&args.out, &scene, &sweep.settings, &sweep.plant)?;
@@ -174,23 +180,15 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
     if let Some(file) = &args.write_cases {
         write_cases(&sweep, &scene, file)?;
     }
-    let what = "sweep hybrid";
-    let ran = shard::run_shard(
-        what,
-        &args.out,
-        &header,
-        args.shards.resume,
-        "runs",
-        sweep.runs_per_case(&params.deltas),
+    command.run(
+        ("runs", sweep.runs_per_case(&params.deltas)),
         |shard, progress, cancel| {
             sweep
                 .run_shard(&scene, &params.deltas, shard, progress, cancel)
                 .map_err(|e| e.to_string())
         },
-    )?;
-    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
-        write_hybrid(&args.out, &params, done, skipped, timing, true)
-    })
+        |done, skipped, timing| write_hybrid(&args.out, &params, done, skipped, timing, true),
+    )
 }
 
 /// The sweep's parameters from the flags.

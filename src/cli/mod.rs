@@ -15,7 +15,7 @@ use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::grid::Grid;
 use servocell::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
 use servocell::experiment::report::{write_offset, write_physics, write_stereo};
-use servocell::experiment::shard::{JOURNAL, JournalHeader};
+use servocell::experiment::shard::JOURNAL;
 use servocell::experiment::stereo::{
     OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup,
 };
@@ -631,45 +631,28 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
         focal_px: args.common.focal,
     };
     let sweep = &params.sweep;
-    let header = journal_header(
-        RotationSweep::NAME,
-        &params,
-        sweep.case_count(),
-        &args.shards,
-    )?;
-    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
-    let what = "sweep stereo";
-    let ran = shard::run_shard(
-        what,
+    let cases = (RotationSweep::NAME, &params, sweep.case_count());
+    shard::SweepCommand::claim(
+        "sweep stereo",
+        cases,
         &args.out,
-        &header,
-        args.shards.resume,
-        "cases",
-        1,
+        args.overwrite,
+        &args.shards,
+    )?
+    .run(
+        ("cases", 1),
         |shard, progress, cancel| {
             sweep
                 .run_shard(&task, shard, progress, cancel)
                 .map_err(|e| e.to_string())
         },
-    )?;
-    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
-        write_stereo(&args.out, &params, done, skipped, timing)
-    })
+        |done, skipped, timing| write_stereo(&args.out, &params, done, skipped, timing),
+    )
 }
 
 /// The laws of `--laws`, `default` when it is not given.
 fn laws_or(common: &CommonArgs, default: &[KimLaw]) -> Vec<KimLaw> {
     common.laws.clone().unwrap_or_else(|| default.to_vec())
-}
-
-/// The journal header of `shards`'s part of a sweep.
-fn journal_header(
-    sweep: &str,
-    params: &impl serde::Serialize,
-    cases: usize,
-    shards: &shard::ShardArgs,
-) -> Result<JournalHeader, String> {
-    JournalHeader::new(sweep, params, cases, shards.shard()).map_err(|e| e.to_string())
 }
 
 fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
@@ -690,17 +673,12 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
     let params = PhysicsParams::new(&sweep, &scenario)?;
-    let header = journal_header(PhysicsSweep::NAME, &params, sweep.run_count(), &args.shards)?;
-    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
-    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
+    let cases = (PhysicsSweep::NAME, &params, sweep.run_count());
     let what = "sweep stereo --mode physics";
-    let ran = shard::run_shard(
-        what,
-        &args.out,
-        &header,
-        args.shards.resume,
-        "runs",
-        1,
+    let command = shard::SweepCommand::claim(what, cases, &args.out, args.overwrite, &args.shards)?;
+    let renderer = std::sync::Arc::new(Renderer::new().map_err(|e| e.to_string())?);
+    command.run(
+        ("runs", 1),
         |shard, progress, cancel| {
             sweep
                 .run_shard(
@@ -713,10 +691,8 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
                 )
                 .map_err(|e| e.to_string())
         },
-    )?;
-    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
-        write_physics(&args.out, &params, done, skipped, timing)
-    })
+        |done, skipped, timing| write_physics(&args.out, &params, done, skipped, timing),
+    )
 }
 
 fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
@@ -734,25 +710,17 @@ fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
         focal_px: args.common.focal,
     };
     let sweep = &params.sweep;
-    let header = journal_header(OffsetSweep::NAME, &params, sweep.case_count(), &args.shards)?;
-    let _out = shard::claim_sweep_out(&args.out, args.overwrite, args.shards.resume)?;
+    let cases = (OffsetSweep::NAME, &params, sweep.case_count());
     let what = "sweep stereo-offset";
-    let ran = shard::run_shard(
-        what,
-        &args.out,
-        &header,
-        args.shards.resume,
-        "cases",
-        1,
+    shard::SweepCommand::claim(what, cases, &args.out, args.overwrite, &args.shards)?.run(
+        ("cases", 1),
         |shard, progress, cancel| {
             sweep
                 .run_shard(&task, shard, progress, cancel)
                 .map_err(|e| e.to_string())
         },
-    )?;
-    shard::finish_sweep(what, &args.out, ran, |done, skipped, timing| {
-        write_offset(&args.out, &params, done, skipped, timing)
-    })
+        |done, skipped, timing| write_offset(&args.out, &params, done, skipped, timing),
+    )
 }
 
 fn detect(args: DetectArgs) -> Result<Finish, String> {

@@ -50,7 +50,7 @@ impl ShardArgs {
 /// Claims a sweep's `--out`: as [`claim_out`], except that with `--resume`
 /// a folder holding a journal is taken as it is (its report files are
 /// rewritten at the end).
-pub fn claim_sweep_out(out: &Path, overwrite: bool, resume: bool) -> Result<OutDir, String> {
+fn claim_sweep_out(out: &Path, overwrite: bool, resume: bool) -> Result<OutDir, String> {
     if resume && out.join(JOURNAL).exists() {
         OutDir::claim(out, &[], false).map_err(|e| format!("--out {}: {e}", out.display()))
     } else {
@@ -59,22 +59,87 @@ pub fn claim_sweep_out(out: &Path, overwrite: bool, resume: bool) -> Result<OutD
     }
 }
 
+/// A sweep command from its journal to its report: the journal header of
+/// the shard's part and the claimed `--out` ([`SweepCommand::claim`],
+/// failing before any work), then the run and the report
+/// ([`SweepCommand::run`]).
+pub struct SweepCommand<'a> {
+    what: &'a str,
+    out: &'a Path,
+    header: JournalHeader,
+    resume: bool,
+    _claimed: OutDir,
+}
+
+impl<'a> SweepCommand<'a> {
+    /// Claims `out` (with `overwrite`) for the part `shards` names of the
+    /// sweep `name` of `cases` cases with `params`; `what` names the
+    /// command in messages.
+    pub fn claim(
+        what: &'a str,
+        (name, params, cases): (&str, &impl Serialize, usize),
+        out: &'a Path,
+        overwrite: bool,
+        shards: &ShardArgs,
+    ) -> Result<Self, String> {
+        let header =
+            JournalHeader::new(name, params, cases, shards.shard()).map_err(|e| e.to_string())?;
+        let claimed = claim_sweep_out(out, overwrite, shards.resume)?;
+        Ok(Self {
+            what,
+            out,
+            header,
+            resume: shards.resume,
+            _claimed: claimed,
+        })
+    }
+
+    /// Runs the pending cases under a progress bar of `units_per_case` ×
+    /// pending `unit`s ([`run_shard`]) and ends the sweep with `write`
+    /// ([`finish_sweep`]).
+    pub fn run<R, F>(
+        self,
+        (unit, units_per_case): (&str, usize),
+        run: F,
+        write: impl FnOnce(&[(usize, R)], usize, Timing) -> Result<Written, ReportError>,
+    ) -> Result<Finish, String>
+    where
+        R: Serialize + DeserializeOwned + Send,
+        F: FnOnce(
+            ShardRun<R>,
+            &(dyn Fn() + Sync),
+            &CancelFlag,
+        ) -> Result<Completed<(usize, R)>, String>,
+    {
+        let ran = run_shard(
+            self.what,
+            self.out,
+            &self.header,
+            self.resume,
+            unit,
+            units_per_case,
+            run,
+        )?;
+        finish_sweep(self.what, self.out, ran, write)
+    }
+}
+
 /// A shard run: the cases done (resumed ones included) and how.
-pub struct ShardDone<R> {
+struct ShardDone<R> {
     /// The cases done, in id order, and how many pending ones did not run.
-    pub done: Completed<(usize, R)>,
+    done: Completed<(usize, R)>,
     /// How the cases were run.
-    pub timing: Timing,
+    timing: Timing,
     /// The shard.
-    pub shard: Shard,
+    shard: Shard,
     /// The whole sweep's case count.
-    pub total: usize,
+    total: usize,
 }
 
 /// Opens the shard's journal in `out` (afresh, or continuing it with
 /// `resume`) and runs its pending cases under a progress bar of
 /// `units_per_case` × pending `unit`s; Ctrl-C or SIGTERM stops it cleanly.
-pub fn run_shard<R, F>(
+fn run_shard<R, F>(
     what: &str,
     out: &Path,
     header: &JournalHeader,
@@ -135,7 +200,7 @@ where
 /// Ends a sweep: the whole sweep writes its report (`write` with the
 /// cases done and how many did not run); a shard only says where its
 /// journal is. `Interrupted` when cases did not run.
-pub fn finish_sweep<R>(
+fn finish_sweep<R>(
     what: &str,
     out: &Path,
     ran: ShardDone<R>,
