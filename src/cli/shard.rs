@@ -94,9 +94,10 @@ impl<'a> SweepCommand<'a> {
         })
     }
 
-    /// Runs the pending cases under a progress bar of `units_per_case` ×
-    /// pending `unit`s ([`run_shard`]) and ends the sweep with `write`
-    /// ([`finish_sweep`]).
+    /// Opens the shard's journal (afresh, or continuing it with `--resume`),
+    /// runs its pending cases under a progress bar of `units_per_case` ×
+    /// pending `unit`s (Ctrl-C or SIGTERM stops it cleanly) and ends the
+    /// sweep with `write` ([`finish_sweep`]).
     pub fn run<R, F>(
         self,
         (unit, units_per_case): (&str, usize),
@@ -111,15 +112,48 @@ impl<'a> SweepCommand<'a> {
             &CancelFlag,
         ) -> Result<Completed<(usize, R)>, String>,
     {
-        let ran = run_shard(
-            self.what,
-            self.out,
-            &self.header,
-            self.resume,
+        let Self {
+            what, out, header, ..
+        } = &self;
+        let cancel = CancelFlag::on_ctrl_c()?;
+        let shard_run = ShardRun::<R>::open(out, header, self.resume)
+            .map_err(|e| format!("--out {}: {e}", out.display()))?;
+        let resumed = shard_run.done.len();
+        if resumed > 0 {
+            eprintln!(
+                "{what}: resuming {}: {resumed} of its {} cases are done, {} to run",
+                out.join(JOURNAL).display(),
+                shard_run.shard_cases(),
+                shard_run.pending.len()
+            );
+        }
+        let bar = progress_bar(
+            (shard_run.pending.len() * units_per_case) as u64,
+            what,
             unit,
-            units_per_case,
-            run,
-        )?;
+        );
+        let started = Instant::now();
+        let done = run(shard_run, &|| bar.inc(1), &cancel)?;
+        bar.finish_and_clear();
+        cancel::begin_writing_outputs();
+        if done.interrupted() {
+            eprintln!(
+                "{what}: interrupted, {} cases did not run; the {} done are in {}",
+                done.skipped,
+                done.rows.len(),
+                out.join(JOURNAL).display()
+            );
+        }
+        let ran = ShardDone {
+            done,
+            timing: Timing::Run {
+                wall_time_s: started.elapsed().as_secs_f64(),
+                threads: rayon::current_num_threads(),
+                resumed_cases: resumed,
+            },
+            shard: header.shard,
+            total: header.cases,
+        };
         finish_sweep(self.what, self.out, ran, write)
     }
 }
@@ -134,67 +168,6 @@ struct ShardDone<R> {
     shard: Shard,
     /// The whole sweep's case count.
     total: usize,
-}
-
-/// Opens the shard's journal in `out` (afresh, or continuing it with
-/// `resume`) and runs its pending cases under a progress bar of
-/// `units_per_case` × pending `unit`s; Ctrl-C or SIGTERM stops it cleanly.
-fn run_shard<R, F>(
-    what: &str,
-    out: &Path,
-    header: &JournalHeader,
-    resume: bool,
-    unit: &str,
-    units_per_case: usize,
-    run: F,
-) -> Result<ShardDone<R>, String>
-where
-    R: Serialize + DeserializeOwned + Send,
-    F: FnOnce(
-        ShardRun<R>,
-        &(dyn Fn() + Sync),
-        &CancelFlag,
-    ) -> Result<Completed<(usize, R)>, String>,
-{
-    let cancel = CancelFlag::on_ctrl_c()?;
-    let shard_run = ShardRun::<R>::open(out, header, resume)
-        .map_err(|e| format!("--out {}: {e}", out.display()))?;
-    let resumed = shard_run.done.len();
-    if resumed > 0 {
-        eprintln!(
-            "{what}: resuming {}: {resumed} of its {} cases are done, {} to run",
-            out.join(JOURNAL).display(),
-            shard_run.shard_cases(),
-            shard_run.pending.len()
-        );
-    }
-    let bar = progress_bar(
-        (shard_run.pending.len() * units_per_case) as u64,
-        what,
-        unit,
-    );
-    let started = Instant::now();
-    let done = run(shard_run, &|| bar.inc(1), &cancel)?;
-    bar.finish_and_clear();
-    cancel::begin_writing_outputs();
-    if done.interrupted() {
-        eprintln!(
-            "{what}: interrupted, {} cases did not run; the {} done are in {}",
-            done.skipped,
-            done.rows.len(),
-            out.join(JOURNAL).display()
-        );
-    }
-    Ok(ShardDone {
-        done,
-        timing: Timing::Run {
-            wall_time_s: started.elapsed().as_secs_f64(),
-            threads: rayon::current_num_threads(),
-            resumed_cases: resumed,
-        },
-        shard: header.shard,
-        total: header.cases,
-    })
 }
 
 /// Ends a sweep: the whole sweep writes its report (`write` with the
