@@ -10,8 +10,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use servocell::camera::calibration::MiscalibrationType;
+use servocell::cancel::CancelFlag;
+use servocell::experiment::Completed;
 use servocell::experiment::hybrid::{HybridScene, HybridSweep, PosePlant};
 use servocell::experiment::physics_sweep::PhysicsSweep;
+use servocell::experiment::stereo::Counts;
 use servocell::experiment::stereo::{
     OffsetSweep, PointPlant, RotationSweep, StereoOutcome, StereoSetup,
 };
@@ -97,25 +100,87 @@ fn nonzero(what: &str, n: usize) -> PyResult<usize> {
     }
 }
 
-fn names<T: std::fmt::Display>(
+/// A sweep run with the GIL released and Ctrl-C polled: `work` gets the
+/// flag to poll; returns its result and the wall time.
+fn run_sweep<R: Send>(
     py: Python<'_>,
-    items: impl Iterator<Item = T>,
-) -> PyResult<Bound<'_, PyList>> {
-    PyList::new(py, items.map(|i| i.to_string()))
+    work: impl FnOnce(&CancelFlag) -> PyResult<Completed<R>> + Send,
+) -> PyResult<(Completed<R>, f64)> {
+    let pending = Pending::default();
+    let cancel = pending.cancel.clone();
+    let started = Instant::now();
+    let done = interruptible(py, &pending, || work(&cancel))?;
+    Ok((done, started.elapsed().as_secs_f64()))
 }
 
-fn ints<'py>(
+/// A sweep's result as a dict of columns, one entry per row.
+struct Columns<'py, 'r, R> {
     py: Python<'py>,
-    items: impl Iterator<Item = usize>,
-) -> Bound<'py, numpy::PyArray1<i64>> {
-    numpy::PyArray1::from_vec(py, items.map(|i| i as i64).collect())
+    dict: Bound<'py, PyDict>,
+    rows: &'r [R],
 }
 
-fn meta<'py>(d: &Bound<'py, PyDict>, wall_time_s: f64, skipped: usize) -> PyResult<()> {
-    d.set_item("wall_time_s", wall_time_s)?;
-    d.set_item("skipped", skipped)?;
-    d.set_item("interrupted", skipped > 0)?;
-    Ok(())
+impl<'py, 'r, R> Columns<'py, 'r, R> {
+    fn new(py: Python<'py>, rows: &'r [R]) -> Self {
+        Self {
+            py,
+            dict: PyDict::new(py),
+            rows,
+        }
+    }
+
+    /// A list of names.
+    fn names<T: std::fmt::Display>(self, key: &str, of: impl Fn(&R) -> T) -> PyResult<Self> {
+        let names = PyList::new(self.py, self.rows.iter().map(|r| of(r).to_string()))?;
+        self.dict.set_item(key, names)?;
+        Ok(self)
+    }
+
+    /// A float array.
+    fn floats(self, key: &str, of: impl Fn(&R) -> f64) -> PyResult<Self> {
+        let values: Vec<f64> = self.rows.iter().map(of).collect();
+        self.dict.set_item(key, convert::vector(self.py, &values))?;
+        Ok(self)
+    }
+
+    /// An integer array.
+    fn ints(self, key: &str, of: impl Fn(&R) -> usize) -> PyResult<Self> {
+        let values: Vec<i64> = self.rows.iter().map(|r| of(r) as i64).collect();
+        self.dict
+            .set_item(key, numpy::PyArray1::from_vec(self.py, values))?;
+        Ok(self)
+    }
+
+    /// A bool array.
+    fn bools(self, key: &str, of: impl Fn(&R) -> bool) -> PyResult<Self> {
+        let values: Vec<bool> = self.rows.iter().map(of).collect();
+        self.dict
+            .set_item(key, numpy::PyArray1::from_vec(self.py, values))?;
+        Ok(self)
+    }
+
+    /// Kim's counts: `converged`, `left_view`, `halted`, `diverged`,
+    /// `total` and `percent`, or only `converged`, `total` and `percent`.
+    fn kim_counts(self, of: impl Fn(&R) -> &Counts, every_outcome: bool) -> PyResult<Self> {
+        let mut columns = self.ints("converged", |r| of(r).converged)?;
+        if every_outcome {
+            columns = columns
+                .ints("left_view", |r| of(r).left_view)?
+                .ints("halted", |r| of(r).halted)?
+                .ints("diverged", |r| of(r).diverged)?;
+        }
+        columns
+            .ints("total", |r| of(r).total)?
+            .floats("percent", |r| of(r).percent())
+    }
+
+    /// The dict, with `wall_time_s`, `skipped` and `interrupted`.
+    fn finish(self, wall_time_s: f64, skipped: usize) -> PyResult<Bound<'py, PyDict>> {
+        self.dict.set_item("wall_time_s", wall_time_s)?;
+        self.dict.set_item("skipped", skipped)?;
+        self.dict.set_item("interrupted", skipped > 0)?;
+        Ok(self.dict)
+    }
 }
 
 /// Kim's Section V (`servocell sweep stereo`, kinematic): the laws under
@@ -162,50 +227,17 @@ pub fn sweep_stereo<'py>(
         plant: plant(dt, t_max, vmax)?,
         early_exit,
     };
-    let task = StereoSetup::kim_section_v(focal_px)
-        .map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
-    let pending = Pending::default();
-    let cancel = pending.cancel.clone();
-    let started = Instant::now();
-    let done = interruptible(py, &pending, || {
-        sweep.run(&task, &|| {}, &cancel).map_err(other)
-    })?;
-    let rows = &done.rows;
-    let d = PyDict::new(py);
-    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
-    d.set_item(
-        "angle_deg",
-        convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()),
-    )?;
-    d.set_item(
-        "converged",
-        ints(py, rows.iter().map(|r| r.counts.converged)),
-    )?;
-    d.set_item(
-        "left_view",
-        ints(py, rows.iter().map(|r| r.counts.left_view)),
-    )?;
-    d.set_item("halted", ints(py, rows.iter().map(|r| r.counts.halted)))?;
-    d.set_item("diverged", ints(py, rows.iter().map(|r| r.counts.diverged)))?;
-    d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
-    d.set_item(
-        "percent",
-        convert::vector(
-            py,
-            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
-        ),
-    )?;
-    d.set_item(
-        "stable_continuous",
-        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.continuous).collect()),
-    )?;
-    d.set_item(
-        "stable_integrated",
-        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.stability.integrated).collect()),
-    )?;
-    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
-    Ok(d)
+    let task = section_v(focal_px)?;
+    let (done, wall_time_s) =
+        run_sweep(py, |cancel| sweep.run(&task, &|| {}, cancel).map_err(other))?;
+    Columns::new(py, &done.rows)
+        .names("law", |r| r.law)?
+        .names("type", |r| r.miscalibration)?
+        .floats("angle_deg", |r| r.angle_deg)?
+        .kim_counts(|r| &r.counts, true)?
+        .bools("stable_continuous", |r| r.stability.continuous)?
+        .bools("stable_integrated", |r| r.stability.integrated)?
+        .finish(wall_time_s, done.skipped)
 }
 
 /// Kim's Section V with errors of the believed camera CENTRES
@@ -243,35 +275,20 @@ pub fn sweep_stereo_offset<'py>(
         plant: plant(dt, t_max, vmax)?,
         early_exit,
     };
-    let task = StereoSetup::kim_section_v(focal_px)
-        .map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))?;
-    let pending = Pending::default();
-    let cancel = pending.cancel.clone();
-    let started = Instant::now();
-    let done = interruptible(py, &pending, || {
-        sweep.run(&task, &|| {}, &cancel).map_err(other)
-    })?;
-    let rows = &done.rows;
-    let d = PyDict::new(py);
-    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item(
-        "offset_cm",
-        convert::vector(py, &rows.iter().map(|r| r.offset_cm).collect::<Vec<_>>()),
-    )?;
-    d.set_item(
-        "converged",
-        ints(py, rows.iter().map(|r| r.counts.converged)),
-    )?;
-    d.set_item("total", ints(py, rows.iter().map(|r| r.counts.total)))?;
-    d.set_item(
-        "percent",
-        convert::vector(
-            py,
-            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
-        ),
-    )?;
-    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
-    Ok(d)
+    let task = section_v(focal_px)?;
+    let (done, wall_time_s) =
+        run_sweep(py, |cancel| sweep.run(&task, &|| {}, cancel).map_err(other))?;
+    Columns::new(py, &done.rows)
+        .names("law", |r| r.law)?
+        .floats("offset_cm", |r| r.offset_cm)?
+        .kim_counts(|r| &r.counts, false)?
+        .finish(wall_time_s, done.skipped)
+}
+
+/// Section V's set-up with `focal_px`.
+fn section_v(focal_px: f64) -> PyResult<StereoSetup> {
+    StereoSetup::kim_section_v(focal_px)
+        .map_err(|e| PyValueError::new_err(format!("focal_px = {focal_px}: {e}")))
 }
 
 fn outcome(o: &StereoOutcome) -> (&'static str, f64) {
@@ -325,78 +342,37 @@ pub fn sweep_stereo_physics<'py>(
         plant: plant(dt, t_max, vmax)?,
     };
     let loaded = convert::load_scenario(scenario.as_deref(), &[])?;
-    let pending = Pending::default();
-    let cancel = pending.cancel.clone();
-    let started = Instant::now();
-    let done = interruptible(py, &pending, || {
+    let (done, wall_time_s) = run_sweep(py, |cancel| {
         let renderer = renderer()?;
         sweep
-            .run(&loaded, scenario.as_deref(), renderer, &|| {}, &cancel)
+            .run(&loaded, scenario.as_deref(), renderer, &|| {}, cancel)
             .map_err(other)
     })?;
     let rows = &done.rows;
-    let d = PyDict::new(py);
-    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item("type", names(py, rows.iter().map(|r| r.miscalibration))?)?;
-    d.set_item(
-        "angle_deg",
-        convert::vector(py, &rows.iter().map(|r| r.angle_deg).collect::<Vec<_>>()),
-    )?;
-    d.set_item("start", ints(py, rows.iter().map(|r| r.start)))?;
     let offsets: Vec<f64> = rows.iter().flat_map(|r| r.start_offset_m).collect();
-    d.set_item("start_offset_m", {
+    let columns = Columns::new(py, rows)
+        .names("law", |r| r.law)?
+        .names("type", |r| r.miscalibration)?
+        .floats("angle_deg", |r| r.angle_deg)?
+        .ints("start", |r| r.start)?
+        .names("kinematic", |r| outcome(&r.kinematic).0)?
+        .floats("kinematic_time_s", |r| outcome(&r.kinematic).1)?
+        .bools("converged", |r| r.physics.converged)?
+        .floats("final_error_m", |r| r.physics.final_error_m)?
+        .floats("time_to_converge_s", |r| {
+            r.physics.time_to_converge_s.unwrap_or(f64::NAN)
+        })?
+        .names("stop_reason", |r| r.physics.stop_reason)?;
+    columns.dict.set_item("start_offset_m", {
         use numpy::PyArrayMethods;
         numpy::PyArray1::from_vec(py, offsets).reshape([rows.len(), 3])?
     })?;
-    d.set_item(
-        "kinematic",
-        PyList::new(py, rows.iter().map(|r| outcome(&r.kinematic).0))?,
-    )?;
-    d.set_item(
-        "kinematic_time_s",
-        convert::vector(
-            py,
-            &rows
-                .iter()
-                .map(|r| outcome(&r.kinematic).1)
-                .collect::<Vec<_>>(),
-        ),
-    )?;
-    d.set_item(
-        "converged",
-        numpy::PyArray1::from_vec(py, rows.iter().map(|r| r.physics.converged).collect()),
-    )?;
-    d.set_item(
-        "final_error_m",
-        convert::vector(
-            py,
-            &rows
-                .iter()
-                .map(|r| r.physics.final_error_m)
-                .collect::<Vec<_>>(),
-        ),
-    )?;
-    d.set_item(
-        "time_to_converge_s",
-        convert::vector(
-            py,
-            &rows
-                .iter()
-                .map(|r| r.physics.time_to_converge_s.unwrap_or(f64::NAN))
-                .collect::<Vec<_>>(),
-        ),
-    )?;
-    d.set_item(
-        "stop_reason",
-        PyList::new(py, rows.iter().map(|r| r.physics.stop_reason))?,
-    )?;
     let summaries = PyList::empty(py);
     for row in rows {
         summaries.append(convert::serialised(py, &row.physics)?)?;
     }
-    d.set_item("summaries", summaries)?;
-    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
-    Ok(d)
+    columns.dict.set_item("summaries", summaries)?;
+    columns.finish(wall_time_s, done.skipped)
 }
 
 /// Malis's Section 4 Monte Carlo (`servocell sweep hybrid`, kinematic):
@@ -472,45 +448,26 @@ pub fn sweep_hybrid<'py>(
         ..defaults
     };
     sweep.early_exit = early_exit;
-    let pending = Pending::default();
-    let cancel = pending.cancel.clone();
-    let started = Instant::now();
-    let done = interruptible(py, &pending, || {
+    let (done, wall_time_s) = run_sweep(py, |cancel| {
         let scene = HybridScene::section4().map_err(other)?;
-        sweep.run(&scene, &|| {}, &cancel).map_err(other)
+        sweep.run(&scene, &|| {}, cancel).map_err(other)
     })?;
-    let rows = &done.rows;
-    let d = PyDict::new(py);
-    d.set_item("law", names(py, rows.iter().map(|r| r.law))?)?;
-    d.set_item(
-        "level",
-        convert::vector(py, &rows.iter().map(|r| r.level).collect::<Vec<_>>()),
-    )?;
-    macro_rules! col {
-        ($($name:ident),*) => {$(
-            d.set_item(stringify!($name), ints(py, rows.iter().map(|r| r.counts.$name)))?;
-        )*};
-    }
-    col!(
-        success,
-        total,
-        in_front,
-        in_image,
-        failures,
-        failures_condition_held,
-        condition_held,
-        behind,
-        halted,
-        diverged,
-        away
-    );
-    d.set_item(
-        "percent",
-        convert::vector(
-            py,
-            &rows.iter().map(|r| r.counts.percent()).collect::<Vec<_>>(),
-        ),
-    )?;
-    meta(&d, started.elapsed().as_secs_f64(), done.skipped)?;
-    Ok(d)
+    Columns::new(py, &done.rows)
+        .names("law", |r| r.law)?
+        .floats("level", |r| r.level)?
+        .ints("success", |r| r.counts.success)?
+        .ints("total", |r| r.counts.total)?
+        .ints("in_front", |r| r.counts.in_front)?
+        .ints("in_image", |r| r.counts.in_image)?
+        .ints("failures", |r| r.counts.failures)?
+        .ints("failures_condition_held", |r| {
+            r.counts.failures_condition_held
+        })?
+        .ints("condition_held", |r| r.counts.condition_held)?
+        .ints("behind", |r| r.counts.behind)?
+        .ints("halted", |r| r.counts.halted)?
+        .ints("diverged", |r| r.counts.diverged)?
+        .ints("away", |r| r.counts.away)?
+        .floats("percent", |r| r.counts.percent())?
+        .finish(wall_time_s, done.skipped)
 }
