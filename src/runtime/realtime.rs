@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 
-use super::setup::cycle;
+use super::setup::{cycle, task_camera_readouts};
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
     FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason,
@@ -16,8 +16,9 @@ use super::{
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
+use crate::render::Readout;
 use crate::robot::LinkId;
-use crate::scenario::{Cell, Scenario};
+use crate::scenario::{Cell, ReadoutMode, Scenario};
 
 /// Sends `value`, replacing a value the consumer has not taken yet; returns
 /// whether one was replaced (the consumer missed its deadline).
@@ -82,12 +83,18 @@ fn camera_worker(
     camera: &mut CameraStage,
     faults: &mut FaultInjector,
     frames: &mut FrameSink,
-    frame_period: Duration,
+    (frame_period, task_cameras): (Duration, &[Readout]),
 ) -> Result<CameraReport, RuntimeError> {
     let (capture_tx, stale_captures) = captures;
     let mut report = CameraReport::default();
     for state in states {
-        let capture = camera.capture(cell, state.clone(), faults.occluded_camera(state.t_s))?;
+        let readouts = if frames.wants(camera.frames_captured()) {
+            Vec::new()
+        } else {
+            task_cameras.to_vec()
+        };
+        let occluded = faults.occluded_camera(state.t_s);
+        let capture = camera.capture_with(cell, state.clone(), occluded, readouts)?;
         report.timings.record(Stage::Render, capture.render_time);
         report
             .timings
@@ -262,6 +269,15 @@ pub fn run(
         mut faults,
     } = looped;
     let frame_period = Duration::from_secs_f64(1.0 / scenario.runtime.camera_hz);
+    // Realtime renders the task's cameras whole every cycle (perception
+    // runs on its own thread, after the render), the others only for the
+    // frame sets that are saved or animated.
+    let task_cameras = match scenario.runtime.readout {
+        ReadoutMode::Full => Vec::new(),
+        ReadoutMode::Windows | ReadoutMode::TaskCameras => {
+            task_camera_readouts(task.as_ref(), &camera, &[])
+        }
+    };
     let (state_tx, state_rx) = bounded::<ArmState>(1);
     let (capture_tx, capture_rx) = bounded::<Delivered>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
@@ -273,8 +289,9 @@ pub fn run(
             let states = state_rx.clone();
             let captures = (capture_tx.clone(), capture_rx.clone());
             let (cell, camera, faults, frames) = (&cell, &mut camera, &mut faults, &mut *frames);
+            let timing = (frame_period, task_cameras.as_slice());
             scope.spawn(move || {
-                camera_worker(states, captures, cell, camera, faults, frames, frame_period)
+                camera_worker(states, captures, cell, camera, faults, frames, timing)
             })
         };
         drop(capture_tx);

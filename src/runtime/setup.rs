@@ -12,6 +12,7 @@ use super::{ArmState, Capture, ControlOutput, Stage, Timings};
 use super::{CameraStage, Control, FaultInjector};
 use crate::camera::CameraError;
 use crate::geometry::Pose;
+use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsError, PhysicsParams};
 use crate::render::{Readout, RenderError, Renderer};
 use crate::robot::RobotError;
@@ -207,18 +208,7 @@ impl Loop {
         } else {
             Vec::new()
         };
-        let names = self.camera.names();
-        let mut readouts = vec![Readout::Skip; names.len()];
-        for (i, camera) in self.task.cameras().iter().enumerate() {
-            if let Some(frame) = names.iter().position(|name| name == camera) {
-                readouts[frame] = windows
-                    .get(i)
-                    .copied()
-                    .flatten()
-                    .map_or(Readout::Full, Readout::Window);
-            }
-        }
-        readouts
+        task_camera_readouts(self.task.as_ref(), &self.camera, &windows)
     }
 
     /// Physics steps in the scenario's duration.
@@ -279,6 +269,28 @@ impl Loop {
             render_whole,
         })
     }
+}
+
+/// Of each camera of `camera` (frame order), what a cycle of `task` needs:
+/// its cameras in their `windows` (in [`Task::cameras`] order; whole where
+/// there is none), the others skipped.
+pub(super) fn task_camera_readouts(
+    task: &dyn Task,
+    camera: &CameraStage,
+    windows: &[Option<PixelWindow>],
+) -> Vec<Readout> {
+    let names = camera.names();
+    let mut readouts = vec![Readout::Skip; names.len()];
+    for (i, name) in task.cameras().iter().enumerate() {
+        if let Some(frame) = names.iter().position(|n| n == name) {
+            readouts[frame] = windows
+                .get(i)
+                .copied()
+                .flatten()
+                .map_or(Readout::Full, Readout::Window);
+        }
+    }
+    readouts
 }
 
 /// What [`Loop::cycle_in_windows`] did.
