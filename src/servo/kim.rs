@@ -171,6 +171,17 @@ impl KimController {
         &self.target_image
     }
 
+    /// The believed rig the law triangulates with.
+    pub fn believed_rig(&self) -> &Believed<StereoRig> {
+        &self.rig
+    }
+
+    /// M(θ_d) including the gain: the gain matrix of the local laws, and
+    /// the global laws' at the target.
+    pub fn gain_matrix_at_target(&self) -> &Matrix3x4<f64> {
+        &self.gain_matrix_at_target
+    }
+
     /// The gripper point's commanded velocity in the world frame, m/s, for
     /// the measured stereo image θ: u = M(θ) θₑ with θₑ = θ_d − θ. The global
     /// laws apply M(θ) without forming it (same result as the module

@@ -7,7 +7,7 @@ use super::early_exit::EarlyExit;
 use super::outcome::{CaseResult, Counts, LocalStability};
 use super::plant::PointPlant;
 use super::task::StereoSetup;
-use super::trajectory::simulate;
+use super::trajectory::simulate_each;
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
 use crate::servo::kim::{KimLaw, KimSetupError, normalised_gain};
@@ -51,9 +51,9 @@ pub fn run_case(
         .par_chunks(START_CHUNK)
         .map(|chunk| {
             let mut counts = Counts::default();
-            for start in chunk {
-                counts.add(&simulate(task, &controller, plant, &exit, *start));
-            }
+            simulate_each(task, &controller, plant, &exit, chunk, |outcome| {
+                counts.add(&outcome)
+            });
             counts
         })
         .reduce(Counts::default, |mut total, part| {

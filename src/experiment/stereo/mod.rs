@@ -37,6 +37,7 @@
 
 mod case;
 mod early_exit;
+mod lockstep;
 mod outcome;
 mod plant;
 pub mod report;
