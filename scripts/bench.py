@@ -10,6 +10,8 @@ it with every bench's full output to out/bench/report.md.
 
 The peers are never dependencies: a missing one is reported as skipped
 (`pip install mujoco pybullet numpy opencv-python-headless` to add them).
+The numpy Kim sweep also checks its counts against `servocell sweep stereo`
+(it fails, and says so in the report, if they differ).
 The benches take about ten minutes on 2 cores, most of it `stereo_sweep`
 and `closed_loop`.
 """
@@ -26,7 +28,19 @@ BENCHES = ["physics", "render", "vision", "closed_loop", "stereo_sweep", "hybrid
 PEERS = {
     "mujoco": ["benches/peers/mujoco_step.py"],
     "pybullet": ["benches/peers/pybullet_step_render.py"],
+    "numpy": ["benches/peers/numpy_kim_sweep.py"],
 }
+
+# The Kim sweep's slice (benches/stereo_sweep.rs, benches/peers/numpy_kim_sweep.py).
+SLICE_EARLY = r"slice .*?, early exits: median ([\d.]+) trajectories/s"
+SLICE_FULL = r"slice .*?, full integration: median ([\d.]+) trajectories/s"
+NUMPY_SLICE = r"numpy kim sweep slice .*?([\d.]+) trajectories/s"
+
+# (label, (section, pattern), (section, pattern)): the first figure over the second.
+RATIOS = [
+    ("Kim sweep slice, early exits / numpy", ("stereo_sweep", SLICE_EARLY), ("numpy", NUMPY_SLICE)),
+    ("Kim sweep slice, full integration / numpy", ("stereo_sweep", SLICE_FULL), ("numpy", NUMPY_SLICE)),
+]
 
 # (label, section, pattern whose first group is the figure, unit)
 HEADLINES = [
@@ -46,6 +60,9 @@ HEADLINES = [
     ("real-time factor, stereo task", "closed_loop", r"stereo\.toml \(lockstep.*?median ([\d.]+)x", "×"),
     ("real-time factor, wrist task", "closed_loop", r"wrist\.toml \(lockstep.*?median ([\d.]+)x", "×"),
     ("Kim sweep, trajectories/s", "stereo_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+    ("Kim sweep slice, early exits, trajectories/s", "stereo_sweep", SLICE_EARLY, "/s"),
+    ("Kim sweep slice, full integration, trajectories/s", "stereo_sweep", SLICE_FULL, "/s"),
+    ("  numpy, same slice, full integration", "numpy", NUMPY_SLICE, "/s"),
     ("Malis sweep, trajectories/s", "hybrid", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
 ]
 
@@ -100,6 +117,12 @@ def main():
             continue
         found = re.search(pattern, outputs[section])
         figure = found.group(1).replace(" | ", " / ") + " " + unit if found else "not measured (see below)"
+        lines.append(f"| {label} | {figure} |")
+    for label, (section, pattern), (peer, peer_pattern) in RATIOS:
+        if section not in outputs or peer not in outputs:
+            continue
+        ours, theirs = re.search(pattern, outputs[section]), re.search(peer_pattern, outputs[peer])
+        figure = f"{float(ours.group(1)) / float(theirs.group(1)):.0f}×" if ours and theirs else "not measured (see below)"
         lines.append(f"| {label} | {figure} |")
     for name, text in outputs.items():
         lines += ["", f"## {name}", "", "```", text.strip(), "```"]
