@@ -71,9 +71,13 @@ impl LyapunovRegion {
     /// shell that reaches `max_radius_m`. The level kept is half the last
     /// good shell's (a margin for what sampling misses), and the contraction
     /// the largest V(F(r))/V(r) seen (at least the linear one).
+    ///
+    /// `step` maps a shell's samples at once (F of each, `None` where F is
+    /// not defined), so that a caller can evaluate them in lockstep; the
+    /// samples are then judged in order, as if one at a time.
     pub fn grown(
         mut self,
-        step: &dyn Fn(&Point3<f64>) -> Option<Point3<f64>>,
+        step: &dyn Fn(&[Point3<f64>]) -> Vec<Option<Point3<f64>>>,
         max_radius_m: f64,
     ) -> Self {
         let Some(cholesky) = self.lyapunov.cholesky() else {
@@ -88,9 +92,12 @@ impl LyapunovRegion {
         let mut contraction = self.contraction;
         let mut level = self.level * SHELL_GROWTH;
         'shells: while level <= max_level {
-            for direction in &directions {
-                let position = self.fixed_point + to_shell * direction * level.sqrt();
-                let Some(next) = step(&position) else {
+            let shell: Vec<Point3<f64>> = directions
+                .iter()
+                .map(|direction| self.fixed_point + to_shell * direction * level.sqrt())
+                .collect();
+            for next in step(&shell) {
+                let Some(next) = next else {
                     break 'shells;
                 };
                 let ratio = self.value(&next) / level;
@@ -216,14 +223,20 @@ mod tests {
         let m = rk4_step_matrix(&j, 0.02);
         let centre = Point3::new(0.0, 2.5, 0.0);
         let region = LyapunovRegion::linearised(centre, &m, 0.005).unwrap();
-        let grown = region.grown(&|r: &Point3<f64>| Some(centre + m * (r - centre)), 0.5);
+        let linear = |r: &Point3<f64>| Some(centre + m * (r - centre));
+        let grown = region.grown(&|shell| shell.iter().map(linear).collect(), 0.5);
         assert!(grown.radius_m() > 0.2 && grown.radius_m() <= 0.5);
         // A map that pushes outward beyond 5 cm stops the growth there.
         let bent = |r: &Point3<f64>| {
             let e = r - centre;
             Some(centre + if e.norm() > 0.05 { e * 1.01 } else { m * e })
         };
-        assert!(region.grown(&bent, 0.5).radius_m() < 0.05);
+        assert!(
+            region
+                .grown(&|shell| shell.iter().map(bent).collect(), 0.5)
+                .radius_m()
+                < 0.05
+        );
         // A step too long for the fastest mode is no contraction at all.
         assert!(LyapunovRegion::linearised(centre, &rk4_step_matrix(&j, 1.0), 0.005).is_none());
     }

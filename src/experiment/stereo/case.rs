@@ -24,8 +24,11 @@ pub fn nominal_gain(task: &StereoSetup, law: KimLaw) -> Result<f64, KimSetupErro
     )
 }
 
-/// Start points per parallel task.
-const START_CHUNK: usize = 50;
+/// Start points per parallel task: enough that the long trajectories of
+/// a chunk share its lockstep lanes with the short ones (with 50, a chunk
+/// often ended with one long trajectory running alone), and still four
+/// tasks per case of the default sweep for the threads to balance.
+const START_CHUNK: usize = 250;
 
 /// Runs `law` with the `believed` rig from every start, at its nominal gain:
 /// the controller's target image is the TRUE image of the target.

@@ -4,7 +4,8 @@
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
-use super::plant::{ClosedLoopField, PointPlant, closed_loop_field, rk4_step};
+use super::lockstep::LockstepField;
+use super::plant::PointPlant;
 use super::task::StereoSetup;
 use crate::experiment::lyapunov::{LyapunovRegion, rk4_step_matrix};
 use crate::servo::kim::KimController;
@@ -43,8 +44,10 @@ impl EarlyExit {
     /// distance).
     pub fn certified(task: &StereoSetup, controller: &KimController, plant: &PointPlant) -> Self {
         let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
-        let field = closed_loop_field(task, controller, plant);
-        let step = |r: &Point3<f64>| rk4_step(&field, r, plant.dt_s).ok();
+        // The lockstep field is bit-identical to `closed_loop_field`, and
+        // four times as fast over a shell of samples.
+        let field = LockstepField::new(task, controller, plant);
+        let step = |shell: &[Point3<f64>]| field.rk4_steps(shell, plant.dt_s);
         let target = LyapunovRegion::linearised(
             task.target,
             &rk4_step_matrix(&closed_loop, plant.dt_s),
@@ -67,35 +70,45 @@ pub(super) const EQUILIBRIUM_SEARCH_BELOW_SPEED: f64 = 0.02;
 /// Newton's method on the closed-loop field f(r) = 0 from `guess`, with a
 /// central-difference Jacobian; the region of the equilibrium found when it
 /// is a stable fixed point of the RK4 map and farther than the tolerance
-/// (plus the region's radius) from the target.
+/// (plus the region's radius) from the target. f(r) and the six points of
+/// the differences are evaluated in lockstep.
 pub(super) fn find_spurious_equilibrium(
     task: &StereoSetup,
-    field: &ClosedLoopField,
+    field: &LockstepField,
     guess: Point3<f64>,
     dt: f64,
 ) -> Option<LyapunovRegion> {
     const STEP_M: f64 = 1e-6;
-    let jacobian = |r: &Point3<f64>| -> Option<Matrix3<f64>> {
-        let mut j = Matrix3::zeros();
+    // f(r) (`None` outside the field's domain) and its Jacobian (`None`
+    // when a difference point is outside it).
+    let evaluate = |r: &Point3<f64>| -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
+        let mut points = [*r; 7];
         for axis in 0..3 {
             let offset = Vector3::ith(axis, STEP_M);
-            let forward = field(&(r + offset)).ok()?;
-            let backward = field(&(r - offset)).ok()?;
-            j.set_column(axis, &((forward - backward) / (2.0 * STEP_M)));
+            points[1 + 2 * axis] = r + offset;
+            points[2 + 2 * axis] = r - offset;
         }
-        Some(j)
+        let mut values = [None; 7];
+        field.eval_points(&points, &mut values);
+        let jacobian = (0..3).try_fold(Matrix3::zeros(), |mut j, axis| {
+            let forward = values[1 + 2 * axis]?;
+            let backward = values[2 + 2 * axis]?;
+            j.set_column(axis, &((forward - backward) / (2.0 * STEP_M)));
+            Some(j)
+        });
+        Some((values[0]?, jacobian))
     };
     let mut r = guess;
     for _ in 0..12 {
-        let f = field(&r).ok()?;
+        let (f, jacobian) = evaluate(&r)?;
         if f.norm() < 1e-12 {
             let radius = task.tolerance_m / 10.0;
             if (r - task.target).norm() <= task.tolerance_m + radius {
                 return None;
             }
-            return LyapunovRegion::linearised(r, &rk4_step_matrix(&jacobian(&r)?, dt), radius);
+            return LyapunovRegion::linearised(r, &rk4_step_matrix(&jacobian?, dt), radius);
         }
-        r -= jacobian(&r)?.try_inverse()? * f;
+        r -= jacobian?.try_inverse()? * f;
     }
     None
 }

@@ -25,7 +25,7 @@
 
 use std::ops::{Add, Div, Mul, Sub};
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use super::plant::PointPlant;
 use super::task::StereoSetup;
@@ -53,15 +53,6 @@ impl Lanes {
             *x = f(*x);
         }
         Self(out)
-    }
-
-    #[inline(always)]
-    fn test(self, f: impl Fn(f64) -> bool) -> [bool; LANES] {
-        let mut out = [false; LANES];
-        for (o, x) in out.iter_mut().zip(self.0) {
-            *o = f(x);
-        }
-        out
     }
 }
 
@@ -225,10 +216,12 @@ fn solve_normal_equations(m: &LaneMatrix4x3, y: &[Lanes; 4]) -> (LanePoint, [boo
     ];
     let determinant = a * cofactor[0][0] + b * cofactor[0][1] + c * cofactor[0][2];
     let bound = a * 1e-12 * d * f;
+    // det · 0 is 0 exactly when det is finite: a test the compiler
+    // vectorises, unlike `is_finite` lane by lane.
     let mut regular = [false; LANES];
-    for (lane, ok) in regular.iter_mut().enumerate() {
+    for lane in 0..LANES {
         let det = determinant.0[lane];
-        *ok = det > bound.0[lane] && det.is_finite();
+        regular[lane] = (det > bound.0[lane]) & (det * 0.0 == 0.0);
     }
     let solution = each3(|i| {
         let row = &cofactor[i];
@@ -236,6 +229,11 @@ fn solve_normal_equations(m: &LaneMatrix4x3, y: &[Lanes; 4]) -> (LanePoint, [boo
     });
     (solution, regular)
 }
+
+/// [`LaneStatus`] codes inside the kernel.
+const CODE_DEFINED: u8 = 0;
+const CODE_LEFT_VIEW: u8 = 1;
+const CODE_HALTED: u8 = 2;
 
 /// How a lane's field evaluation ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -246,6 +244,17 @@ pub(super) enum LaneStatus {
     LeftView,
     /// The law gave no finite command.
     Halted,
+}
+
+impl LaneStatus {
+    #[inline(always)]
+    fn from_code(code: u8) -> Self {
+        match code {
+            CODE_DEFINED => LaneStatus::Defined,
+            CODE_LEFT_VIEW => LaneStatus::LeftView,
+            _ => LaneStatus::Halted,
+        }
+    }
 }
 
 /// The closed-loop field ṙ = sat(u(g(r))) of one controller on one task,
@@ -284,8 +293,15 @@ impl LockstepField {
     }
 
     /// The field at `points`, with each lane's status.
+    #[cfg(test)]
+    fn eval(&self, points: &LanePoint) -> (LanePoint, [LaneStatus; LANES]) {
+        let (velocity, codes) = self.eval_codes(points);
+        (velocity, codes.map(LaneStatus::from_code))
+    }
+
+    /// The field at `points`, with each lane's status code.
     #[inline(always)]
-    pub(super) fn eval(&self, points: &LanePoint) -> (LanePoint, [LaneStatus; LANES]) {
+    fn eval_codes(&self, points: &LanePoint) -> (LanePoint, [u8; LANES]) {
         // Observe with the TRUE rig (StereoRig::observe).
         let p1 = self.truth[0].point_in_camera(points);
         let p2 = self.truth[1].point_in_camera(points);
@@ -326,18 +342,17 @@ impl LockstepField {
                 error[0] * row[0] + error[1] * row[1] + error[2] * row[2] + error[3] * row[3]
             }),
         };
-        let finite = each3(|i| velocity[i].test(f64::is_finite));
-        let visible1 = p1[2].test(|z| z > 0.0);
-        let visible2 = p2[2].test(|z| z > 0.0);
-        let status = each_lane(|lane| {
-            if !(visible1[lane] && visible2[lane]) {
-                LaneStatus::LeftView
-            } else if !(regular[lane] && finite.iter().all(|f| f[lane])) {
-                LaneStatus::Halted
-            } else {
-                LaneStatus::Defined
-            }
-        });
+        // Status codes (`CODE_*`), branch-free so that they vectorise.
+        let mut status = [CODE_DEFINED; LANES];
+        for lane in 0..LANES {
+            let visible = (p1[2].0[lane] > 0.0) & (p2[2].0[lane] > 0.0);
+            let finite =
+                velocity[0].0[lane] * 0.0 + velocity[1].0[lane] * 0.0 + velocity[2].0[lane] * 0.0
+                    == 0.0;
+            let halted = !(regular[lane] & finite);
+            status[lane] =
+                u8::from(!visible) * CODE_LEFT_VIEW + u8::from(visible & halted) * CODE_HALTED;
+        }
         let velocity = match self.vmax_m_s {
             None => velocity,
             Some(vmax) => {
@@ -378,6 +393,50 @@ impl LockstepField {
         self.rk4_step_portable(position, dt)
     }
 
+    /// The field at each of `points` into `values`, `None` where it is not
+    /// defined (as [`super::plant::closed_loop_field`]`(..).ok()`).
+    pub(super) fn eval_points(&self, points: &[Point3<f64>], values: &mut [Option<Vector3<f64>>]) {
+        for (group, out) in points.chunks(LANES).zip(values.chunks_mut(LANES)) {
+            // Lanes past the last point repeat the group's first.
+            let lanes = each_lane(|lane| *group.get(lane).unwrap_or(&group[0]));
+            let (velocity, codes) = self.eval_points_avx_or_not(&to_lanes(&lanes));
+            for (index, value) in out.iter_mut().enumerate() {
+                *value = (codes[index] == CODE_DEFINED).then(|| lane(&velocity, index).coords);
+            }
+        }
+    }
+
+    #[inline]
+    fn eval_points_avx_or_not(&self, points: &LanePoint) -> (LanePoint, [u8; LANES]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `new` checked that the CPU has AVX.
+            return unsafe { self.eval_codes_avx(points) };
+        }
+        self.eval_codes(points)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn eval_codes_avx(&self, points: &LanePoint) -> (LanePoint, [u8; LANES]) {
+        self.eval_codes(points)
+    }
+
+    /// One RK4 step from each of `points`, `None` where a stage leaves
+    /// the field's domain (as [`super::plant::rk4_step`]`(..).ok()`).
+    pub(super) fn rk4_steps(&self, points: &[Point3<f64>], dt: f64) -> Vec<Option<Point3<f64>>> {
+        let mut next = Vec::with_capacity(points.len());
+        for group in points.chunks(LANES) {
+            // Lanes past the last point repeat the group's first.
+            let lanes = each_lane(|lane| *group.get(lane).unwrap_or(&group[0]));
+            let (stepped, status) = self.rk4_step(&to_lanes(&lanes), dt);
+            next.extend((0..group.len()).map(|index| {
+                (status[index] == LaneStatus::Defined).then(|| lane(&stepped, index))
+            }));
+        }
+        next
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn rk4_step_avx(&self, position: &LanePoint, dt: f64) -> (LanePoint, [LaneStatus; LANES]) {
@@ -388,22 +447,22 @@ impl LockstepField {
     fn rk4_step_portable(&self, position: &LanePoint, dt: f64) -> (LanePoint, [LaneStatus; LANES]) {
         // No closures here: a closure is a function of its own, compiled
         // without AVX and not inlined into `rk4_step_avx`.
-        let (k1, s1) = self.eval(position);
-        let (k2, s2) = self.eval(&along(position, &k1, dt / 2.0));
-        let (k3, s3) = self.eval(&along(position, &k2, dt / 2.0));
-        let (k4, s4) = self.eval(&along(position, &k3, dt));
+        let (k1, s1) = self.eval_codes(position);
+        let (k2, s2) = self.eval_codes(&along(position, &k1, dt / 2.0));
+        let (k3, s3) = self.eval_codes(&along(position, &k2, dt / 2.0));
+        let (k4, s4) = self.eval_codes(&along(position, &k3, dt));
         let mut next = *position;
         for j in 0..3 {
             next[j] = position[j] + (k1[j] + k2[j] * 2.0 + k3[j] * 2.0 + k4[j]) * (dt / 6.0);
         }
-        let mut status = s1;
-        for lane in 0..LANES {
-            for later in [s2[lane], s3[lane], s4[lane]] {
-                if status[lane] == LaneStatus::Defined {
-                    status[lane] = later;
-                }
+        // The first stage's code that is not CODE_DEFINED (zero).
+        let mut code = s1;
+        for later in [s2, s3, s4] {
+            for lane in 0..LANES {
+                code[lane] += u8::from(code[lane] == CODE_DEFINED) * later[lane];
             }
         }
+        let status = each_lane(|lane| LaneStatus::from_code(code[lane]));
         (next, status)
     }
 }
@@ -430,8 +489,6 @@ pub(super) fn lane(point: &LanePoint, lane: usize) -> Point3<f64> {
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::Vector3;
-
     use super::*;
     use crate::camera::calibration::{Miscalibration, MiscalibrationType, believed_rig};
     use crate::experiment::stereo::StereoOutcome;
@@ -479,12 +536,35 @@ mod tests {
                     };
                     let scalar = closed_loop_field(&task, &controller, &plant);
                     let field = LockstepField::new(&task, &controller, &plant);
+                    // The slice forms, with a last group of fewer than
+                    // LANES points.
+                    let mut values = vec![None; points.len()];
+                    field.eval_points(&points, &mut values);
+                    let bits = |p: [f64; 3]| p.map(f64::to_bits);
+                    let scalar_bits = |v: Option<[f64; 3]>| v.map(bits);
+                    for ((point, value), stepped) in points
+                        .iter()
+                        .zip(&values)
+                        .zip(field.rk4_steps(&points, plant.dt_s))
+                    {
+                        assert_eq!(
+                            scalar_bits(scalar(point).ok().map(Into::into)),
+                            scalar_bits(value.map(Into::into))
+                        );
+                        assert_eq!(
+                            scalar_bits(
+                                rk4_step(&scalar, point, plant.dt_s)
+                                    .ok()
+                                    .map(|p| p.coords.into())
+                            ),
+                            scalar_bits(stepped.map(|p| p.coords.into()))
+                        );
+                    }
                     for group in points.chunks_exact(LANES) {
                         let group: [Point3<f64>; LANES] = group.try_into().unwrap();
                         let (velocity, status) = field.eval(&to_lanes(&group));
                         let (next, step_status) = field.rk4_step(&to_lanes(&group), plant.dt_s);
                         for (index, point) in group.iter().enumerate() {
-                            let bits = |p: [f64; 3]| p.map(f64::to_bits);
                             let want = scalar(point);
                             match (want, status[index]) {
                                 (Ok(v), LaneStatus::Defined) => assert_eq!(

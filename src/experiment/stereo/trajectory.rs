@@ -8,7 +8,7 @@ use super::early_exit::{
 };
 use super::lockstep::{LANES, LaneStatus, LockstepField, lane, to_lanes};
 use super::outcome::StereoOutcome;
-use super::plant::{ClosedLoopField, PointPlant, closed_loop_field};
+use super::plant::PointPlant;
 use super::task::StereoSetup;
 use crate::experiment::lyapunov::LyapunovRegion;
 use crate::servo::kim::KimController;
@@ -51,8 +51,6 @@ pub(super) fn simulate_each(
     mut record: impl FnMut(StereoOutcome),
 ) {
     let field = LockstepField::new(task, controller, plant);
-    // The scalar field, for the search for spurious equilibria.
-    let rhs = closed_loop_field(task, controller, plant);
     let steps = (plant.t_max_s / plant.dt_s).round() as usize;
     let dt = plant.dt_s;
     let mut pending = starts.iter();
@@ -91,7 +89,7 @@ pub(super) fn simulate_each(
             let time_s = trajectory.step as f64 * dt;
             match status[index] {
                 LaneStatus::Defined => {
-                    after_step(task, exit, &rhs, trajectory, lane(&next, index), dt);
+                    after_step(task, exit, &field, trajectory, lane(&next, index), dt);
                 }
                 LaneStatus::LeftView => {
                     record(StereoOutcome::LeftView { time_s });
@@ -163,7 +161,7 @@ fn decided_before_step(
 fn after_step(
     task: &StereoSetup,
     exit: &EarlyExit,
-    rhs: &ClosedLoopField,
+    field: &LockstepField,
     trajectory: &mut Trajectory,
     next: Point3<f64>,
     dt: f64,
@@ -175,7 +173,7 @@ fn after_step(
         && (next - position).norm() < EQUILIBRIUM_SEARCH_BELOW_SPEED * dt
         && (position - task.target).norm() > task.tolerance_m
     {
-        trajectory.spurious = find_spurious_equilibrium(task, rhs, position, dt);
+        trajectory.spurious = find_spurious_equilibrium(task, field, position, dt);
     }
     trajectory.position = next;
     trajectory.step += 1;
