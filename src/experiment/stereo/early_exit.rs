@@ -45,7 +45,7 @@ impl EarlyExit {
     pub fn certified(task: &StereoSetup, controller: &KimController, plant: &PointPlant) -> Self {
         let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
         // The lockstep field is bit-identical to `closed_loop_field`, and
-        // four times as fast over a shell of samples.
+        // several times as fast over a shell of samples.
         let field = LockstepField::new(task, controller, plant);
         let step = |shell: &[Point3<f64>]| field.rk4_steps(shell, plant.dt_s);
         let target = LyapunovRegion::linearised(

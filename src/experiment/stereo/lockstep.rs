@@ -14,7 +14,7 @@
 //! per-call work of the scalar path: the law is matched once per step
 //! rather than per evaluation, the products of camera constants (`fx · x`,
 //! `fx · x + skew · y`, ...) are formed once per case, nothing is returned
-//! through `Result`s or a `dyn Fn`, and the divisions of four points
+//! through `Result`s or a `dyn Fn`, and the divisions of eight points
 //! overlap.
 //!
 //! Branches become per-lane statuses: a lane whose point is behind a true
@@ -32,9 +32,11 @@ use super::task::StereoSetup;
 use crate::camera::PinholeCamera;
 use crate::servo::kim::{KimController, KimLaw};
 
-/// Points integrated in lockstep. Four f64 lanes fill two SSE2 registers
-/// (one AVX register) per operation.
-pub(super) const LANES: usize = 4;
+/// Points integrated in lockstep: eight f64 lanes are four SSE2 or two
+/// AVX registers per operation. Measured on the full default sweep, eight
+/// lanes were about 10% faster than four, and sixteen 40% slower than
+/// eight (the kernel's values no longer fit the registers).
+pub(super) const LANES: usize = 8;
 
 /// One scalar per lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,8 +99,8 @@ fn each3<T>(f: impl Fn(usize) -> T) -> [T; 3] {
 /// `[f(0), ..., f(LANES - 1)]`, written out (see [`each3`]).
 #[inline(always)]
 fn each_lane<T>(f: impl Fn(usize) -> T) -> [T; LANES] {
-    const { assert!(LANES == 4, "each_lane writes out four lanes") };
-    [f(0), f(1), f(2), f(3)]
+    const { assert!(LANES == 8, "each_lane writes out eight lanes") };
+    [f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)]
 }
 
 /// `x · y` for a constant vector `x`, in nalgebra's order.
