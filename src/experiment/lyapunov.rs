@@ -22,6 +22,10 @@ pub struct LyapunovRegion {
     contraction: f64,
 }
 
+/// The step map F over a shell of samples, for [`LyapunovRegion::grown`]:
+/// F of each, `None` where F is not defined.
+pub type ShellMap<'a> = dyn Fn(&[Point3<f64>]) -> Vec<Option<Point3<f64>>> + 'a;
+
 /// How finely [`LyapunovRegion::grown`] samples the map.
 const SHELL_DIRECTIONS: usize = 256;
 const SHELL_GROWTH: f64 = 1.2;
@@ -75,11 +79,7 @@ impl LyapunovRegion {
     /// `step` maps a shell's samples at once (F of each, `None` where F is
     /// not defined), so that a caller can evaluate them in lockstep; the
     /// samples are then judged in order, as if one at a time.
-    pub fn grown(
-        mut self,
-        step: &dyn Fn(&[Point3<f64>]) -> Vec<Option<Point3<f64>>>,
-        max_radius_m: f64,
-    ) -> Self {
+    pub fn grown(mut self, step: &ShellMap, max_radius_m: f64) -> Self {
         let Some(cholesky) = self.lyapunov.cholesky() else {
             return self;
         };

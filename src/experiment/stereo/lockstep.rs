@@ -59,14 +59,14 @@ impl Lanes {
 }
 
 macro_rules! lane_op {
-    ($trait:ident, $method:ident, $op:tt) => {
+    ($trait:ident, $method:ident, $op:tt, $op_assign:tt) => {
         impl $trait for Lanes {
             type Output = Lanes;
             #[inline(always)]
             fn $method(self, rhs: Lanes) -> Lanes {
                 let mut out = self.0;
                 for (o, r) in out.iter_mut().zip(rhs.0) {
-                    *o = *o $op r;
+                    *o $op_assign r;
                 }
                 Lanes(out)
             }
@@ -80,10 +80,10 @@ macro_rules! lane_op {
         }
     };
 }
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
+lane_op!(Add, add, +, +=);
+lane_op!(Sub, sub, -, -=);
+lane_op!(Mul, mul, *, *=);
+lane_op!(Div, div, /, /=);
 
 /// A point (or vector) per lane, world frame.
 pub(super) type LanePoint = [Lanes; 3];
@@ -221,9 +221,9 @@ fn solve_normal_equations(m: &LaneMatrix4x3, y: &[Lanes; 4]) -> (LanePoint, [boo
     // det · 0 is 0 exactly when det is finite: a test the compiler
     // vectorises, unlike `is_finite` lane by lane.
     let mut regular = [false; LANES];
-    for lane in 0..LANES {
+    for (lane, ok) in regular.iter_mut().enumerate() {
         let det = determinant.0[lane];
-        regular[lane] = (det > bound.0[lane]) & (det * 0.0 == 0.0);
+        *ok = (det > bound.0[lane]) & (det * 0.0 == 0.0);
     }
     let solution = each3(|i| {
         let row = &cofactor[i];

@@ -169,7 +169,7 @@ fn after_step(
     let position = trajectory.position;
     if exit.spurious_equilibria
         && trajectory.spurious.is_none()
-        && trajectory.step % EQUILIBRIUM_SEARCH_EVERY == 0
+        && trajectory.step.is_multiple_of(EQUILIBRIUM_SEARCH_EVERY)
         && (next - position).norm() < EQUILIBRIUM_SEARCH_BELOW_SPEED * dt
         && (position - task.target).norm() > task.tolerance_m
     {
