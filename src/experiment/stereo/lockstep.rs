@@ -11,8 +11,8 @@
 //! right), and Rust never fuses a multiply and an add: a lane's result is
 //! bit-identical to [`closed_loop_field`] at that point (tested), so the
 //! sweep's counts do not change. What the lockstep form saves is the
-//! per-call work of the scalar path: the law is matched once per step
-//! rather than per evaluation, the products of camera constants (`fx · x`,
+//! per-call work of the scalar path: the law is matched once per eight
+//! evaluations rather than once per evaluation, the products of camera constants (`fx · x`,
 //! `fx · x + skew · y`, ...) are formed once per case, nothing is returned
 //! through `Result`s or a `dyn Fn`, and the divisions of eight points
 //! overlap.
