@@ -7,7 +7,7 @@ use super::early_exit::EarlyExit;
 use super::outcome::{CaseResult, Counts, LocalStability};
 use super::plant::PointPlant;
 use super::task::StereoSetup;
-use super::trajectory::simulate;
+use super::trajectory::simulate_each;
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
 use crate::servo::kim::{KimLaw, KimSetupError, normalised_gain};
@@ -24,8 +24,11 @@ pub fn nominal_gain(task: &StereoSetup, law: KimLaw) -> Result<f64, KimSetupErro
     )
 }
 
-/// Start points per parallel task.
-const START_CHUNK: usize = 50;
+/// Start points per parallel task: enough that the long trajectories of
+/// a chunk share its lockstep lanes with the short ones (with 50, a chunk
+/// often ended with one long trajectory running alone), and still four
+/// tasks per case of the default sweep for the threads to balance.
+const START_CHUNK: usize = 250;
 
 /// Runs `law` with the `believed` rig from every start, at its nominal gain:
 /// the controller's target image is the TRUE image of the target.
@@ -51,9 +54,9 @@ pub fn run_case(
         .par_chunks(START_CHUNK)
         .map(|chunk| {
             let mut counts = Counts::default();
-            for start in chunk {
-                counts.add(&simulate(task, &controller, plant, &exit, *start));
-            }
+            simulate_each(task, &controller, plant, &exit, chunk, |outcome| {
+                counts.add(&outcome)
+            });
             counts
         })
         .reduce(Counts::default, |mut total, part| {
