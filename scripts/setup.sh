@@ -57,4 +57,11 @@ if ! python3 -c "import ray" 2>/dev/null; then
   echo "setup: installing Ray 2.61.0 (PyPI) for servocell.distributed"
   python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "ray==2.61.0"
 fi
+# The rerun Python SDK of the version the `rerun` cargo feature writes
+# (0.36), for scripts/test-rerun.sh: it loads and verifies a recording. A
+# 163 MB wheel (and pyarrow, 55 MB), installed once.
+if ! python3 -c "import rerun, sys; sys.exit(not rerun.__version__.startswith('0.36.'))" 2>/dev/null; then
+  echo "setup: installing rerun-sdk 0.36.3 (PyPI) for the rerun recording's tests"
+  python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "rerun-sdk==0.36.3"
+fi
 echo "setup: ready ($(cargo --version), $(python3 -c 'import servocell; print("servocell", servocell.__version__, "for Python")') $(python3 -c 'import platform; print(platform.python_version())'))"

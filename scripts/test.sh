@@ -2,8 +2,8 @@
 # The README's test command (what CI runs after scripts/setup.sh): the
 # architecture's layering check, cargo's tests of the workspace (the crate,
 # the user-crate example, the fuzzer), the library docs without warnings,
-# the examples end to end, the Python package's pytest suite, and a minute
-# of fuzzing.
+# the examples end to end, the Python package's pytest suite, a minute
+# of fuzzing, and the rerun recording's stage (scripts/test-rerun.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -41,4 +41,8 @@ fi
 # make the set of inputs the same on every machine (about a minute here);
 # the time limit only cuts it short on a slow one.
 FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
-echo "test.sh: layering, cargo tests, docs, examples, Python tests and fuzzing passed"
+# The rerun recording (issue #18): a stage of its own, last, since it
+# rebuilds the crate with the `rerun` feature and its large dependency tree
+# (SERVOCELL_SKIP_RERUN=1 skips it).
+scripts/test-rerun.sh
+echo "test.sh: layering, cargo tests, docs, examples, Python tests, fuzzing and the rerun recording passed"

@@ -327,7 +327,7 @@ pub fn run(
             .map_err(runtime_error)?;
         // run_to_dir, with the Python law's latency as a stage of its own.
         let adapter = looped.camera.adapter();
-        let mut frames = FrameSink::for_run(&out_dir, &loaded, &looped.task.law_name());
+        let mut frames = FrameSink::for_run(&out_dir, &looped).map_err(runtime_error)?;
         let record = runtime::run(looped, loaded.runtime.mode, &mut frames, &|_| {}, &cancel);
         let written = frames.finish();
         let record = record.map_err(runtime_error)?;

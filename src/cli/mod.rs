@@ -481,6 +481,7 @@ pub fn main() -> ExitCode {
                 out: PathBuf::from("out"),
                 set: Vec::new(),
                 overwrite: true,
+                rerun: None,
             })
             .map(finish_interrupted)
         }

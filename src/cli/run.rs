@@ -10,7 +10,7 @@ use servocell::cancel::CancelFlag;
 use servocell::render::RenderError;
 use servocell::render::Renderer;
 use servocell::runtime::{self, Loop, RunSummary, RuntimeError};
-use servocell::scenario::Scenario;
+use servocell::scenario::{Scenario, WITHOUT_RERUN};
 
 /// Flags of `servocell run`.
 #[derive(Args)]
@@ -31,12 +31,37 @@ pub struct RunArgs {
     /// with this run's).
     #[arg(long)]
     pub overwrite: bool,
+    /// Also write a rerun recording of the run to FILE.rrd (relative to the
+    /// current folder; `runtime.rerun` in the scenario does the same,
+    /// relative to --out): the arm's link poses, the cameras (pinholes and
+    /// poses), every 3rd frame set's images (`runtime.rerun_image_stride`),
+    /// the features and the time series, on the simulated time. Needs a
+    /// build with `--features rerun`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 /// Runs the scenario; `Ok(true)` when Ctrl-C cut it short.
 pub fn run(args: RunArgs) -> Result<bool, String> {
-    let scenario = Scenario::load_with_overrides(args.scenario.as_deref(), &args.set)
+    if let Some(file) = &args.rerun
+        && !cfg!(feature = "rerun")
+    {
+        return Err(format!("--rerun {}: {WITHOUT_RERUN}", file.display()));
+    }
+    let mut scenario = Scenario::load_with_overrides(args.scenario.as_deref(), &args.set)
         .map_err(|e| e.to_string())?;
+    if let Some(file) = &args.rerun {
+        let file =
+            std::path::absolute(file).map_err(|e| format!("--rerun {}: {e}", file.display()))?;
+        scenario.runtime.rerun = Some(file);
+        scenario
+            .validate(
+                args.scenario
+                    .as_deref()
+                    .unwrap_or(Path::new("<built-in scenario>")),
+            )
+            .map_err(|e| e.to_string())?;
+    }
     let cell = scenario
         .cell(args.scenario.as_deref())
         .map_err(|e| e.to_string())?;
@@ -68,6 +93,14 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
         error => error.to_string(),
     })?;
     report(&summary, &args.out);
+    if let Some(file) = &scenario.runtime.rerun {
+        let file = args.out.join(file);
+        println!(
+            "  wrote the rerun recording {} (the rerun 0.36 viewer opens it: rerun {})",
+            file.display(),
+            file.display()
+        );
+    }
     Ok(summary.interrupted)
 }
 

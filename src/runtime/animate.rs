@@ -49,15 +49,28 @@ struct Look {
     delay_cs: u16,
 }
 
-/// Where the log's rows go for the animation's tracks: a cheap handle the
-/// control stage keeps (it does nothing when no animation is written).
+/// Where the log's rows go for the writers that need every row (the
+/// animation's tracks, the rerun recording): a cheap handle the control
+/// stage keeps (it does nothing when no such writer runs).
 #[derive(Clone, Debug, Default)]
-pub struct RowTap(Option<Sender<Row>>);
+pub struct RowTap(Vec<Sender<Row>>);
 
 impl RowTap {
-    /// Hands `row` to the animation.
+    /// A tap into `sender`.
+    pub(super) fn to(sender: Sender<Row>) -> Self {
+        Self(vec![sender])
+    }
+
+    /// A tap into both this one's writers and `other`'s.
+    #[cfg(feature = "rerun")]
+    pub(super) fn and(mut self, other: RowTap) -> Self {
+        self.0.extend(other.0);
+        self
+    }
+
+    /// Hands `row` to every writer.
     pub fn send(&self, row: &Row) {
-        if let Some(sender) = &self.0 {
+        for sender in &self.0 {
             let _ = sender.send(row.clone());
         }
     }
@@ -97,7 +110,7 @@ impl Animator {
         Some(Self {
             stride,
             shots: Some(shots),
-            rows: RowTap(Some(rows)),
+            rows: RowTap::to(rows),
             writer: Some(writer),
             sent: 0,
         })
@@ -126,7 +139,7 @@ impl Animator {
     /// Closes the streams and waits for the file; returns its frame count.
     pub(super) fn finish(&mut self) -> Result<u64, OutputError> {
         self.shots = None;
-        self.rows = RowTap(None);
+        self.rows = RowTap::default();
         match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
                 Err(OutputError::Encode {

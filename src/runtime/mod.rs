@@ -40,6 +40,8 @@ mod faults;
 mod perception;
 mod realtime;
 mod record;
+#[cfg(feature = "rerun")]
+mod recording;
 mod setup;
 pub mod task;
 pub mod timing;
@@ -272,8 +274,9 @@ pub fn run(
 }
 
 /// Runs a built loop into the folder `out` as `servocell run` does: PNG
-/// frames at the scenario's stride (encoded on a writer thread) and
-/// `animation.gif` at its animation stride (on another), then `log.csv`,
+/// frames at the scenario's stride (encoded on a writer thread),
+/// `animation.gif` at its animation stride (on another) and the rerun
+/// recording `runtime.rerun` if any (on a third), then `log.csv`,
 /// `features.csv`, `summary.json` and the plots. The folder must exist. Returns
 /// the summary (`interrupted` when `cancel` cut the run short).
 pub fn run_to_dir(
@@ -288,7 +291,7 @@ pub fn run_to_dir(
         looped.cell.robot.warnings().to_vec(),
         looped.physics.repaired_links().to_vec(),
     );
-    let mut frames = FrameSink::for_run(out, &scenario, &looped.task.law_name());
+    let mut frames = FrameSink::for_run(out, &looped)?;
     let record = run(looped, scenario.runtime.mode, &mut frames, progress, cancel);
     // Whatever happened, the frames already handed over are written.
     let written = frames.finish();

@@ -12,10 +12,13 @@ use serde::Serialize;
 
 use super::animate::{Animator, RowTap};
 use super::control::ControlOutput;
+#[cfg(feature = "rerun")]
+use super::recording::Recorder;
 use super::task::{ImageFeature, TrueError};
 use super::timing::LatencyStats;
 use super::{
-    ArmState, CameraStage, Capture, DeadlineMisses, Delivery, RunRecord, RuntimeError, StopReason,
+    ArmState, CameraStage, Capture, DeadlineMisses, Delivery, Loop, RunRecord, RuntimeError,
+    StopReason,
 };
 use crate::geometry::Pose;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
@@ -152,6 +155,8 @@ pub struct FrameSink {
     saved: u64,
     skipped: u64,
     animation: Option<Animator>,
+    #[cfg(feature = "rerun")]
+    recording: Option<Recorder>,
 }
 
 impl FrameSink {
@@ -164,24 +169,52 @@ impl FrameSink {
             saved: 0,
             skipped: 0,
             animation: None,
+            #[cfg(feature = "rerun")]
+            recording: None,
         }
     }
 
-    /// What `servocell run` writes into `dir` for `scenario`'s run of
-    /// `law`: the PNGs at `runtime.frame_stride` and `animation.gif` at
-    /// `runtime.animation_stride` (each off when its stride is 0).
-    pub fn for_run(dir: &Path, scenario: &Scenario, law: &str) -> Self {
+    /// What `servocell run` writes into `dir` for the run of `looped`: the
+    /// PNGs at `runtime.frame_stride`, `animation.gif` at
+    /// `runtime.animation_stride` (each off when its stride is 0) and the
+    /// rerun recording `runtime.rerun` (a relative path taken in `dir`; an
+    /// error in a build without the `rerun` feature).
+    pub fn for_run(dir: &Path, looped: &Loop) -> Result<Self, RuntimeError> {
+        let scenario = &looped.scenario;
+        let law = looped.task.law_name();
         let mut sink = Self::to_dir(dir, scenario.runtime.frame_stride);
-        sink.animation = Animator::to_file(&dir.join("animation.gif"), scenario, law);
-        sink
+        sink.animation = Animator::to_file(&dir.join("animation.gif"), scenario, &law);
+        if let Some(path) = &scenario.runtime.rerun {
+            #[cfg(feature = "rerun")]
+            {
+                let path = dir.join(path);
+                if let Some(parent) = path.parent() {
+                    crate::output::prepare_dir(parent)?;
+                }
+                sink.recording = Some(Recorder::to_file(&path, scenario, &law, &looped.cell.robot));
+            }
+            #[cfg(not(feature = "rerun"))]
+            return Err(RuntimeError::Setup {
+                key: "runtime.rerun",
+                problem: format!("{}: {}", path.display(), crate::scenario::WITHOUT_RERUN),
+            });
+        }
+        Ok(sink)
     }
 
-    /// The handle the log's rows go to the animation through (every row:
-    /// the tracks are drawn from all of them).
+    /// The handle the log's rows go to the animation and the recording
+    /// through (every row: the tracks are drawn from all of them).
     pub fn rows(&self) -> RowTap {
-        self.animation
+        let tap = self
+            .animation
             .as_ref()
-            .map_or_else(RowTap::default, Animator::tap)
+            .map_or_else(RowTap::default, Animator::tap);
+        #[cfg(feature = "rerun")]
+        let tap = match &self.recording {
+            Some(recording) => tap.and(recording.tap()),
+            None => tap,
+        };
+        tap
     }
 
     /// Frame sets handed to the animation (its frame count once written).
@@ -214,6 +247,8 @@ impl FrameSink {
             saved: 0,
             skipped: 0,
             animation: None,
+            #[cfg(feature = "rerun")]
+            recording: None,
         }
     }
 
@@ -223,6 +258,10 @@ impl FrameSink {
     pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
         if let Some(animation) = &mut self.animation {
             animation.offer(camera, capture, block);
+        }
+        #[cfg(feature = "rerun")]
+        if let Some(recording) = &mut self.recording {
+            recording.offer(camera, capture, block);
         }
         let Some(sender) = &self.sender else { return };
         let Some(sent) = send_on_stride(sender, self.stride, camera, capture, block, |frames| {
@@ -249,6 +288,8 @@ impl FrameSink {
         crate::cancel::begin_writing_outputs();
         self.sender = None;
         let animated = self.animation.as_mut().map(Animator::finish);
+        #[cfg(feature = "rerun")]
+        let recorded = self.recording.as_mut().map(Recorder::finish);
         let pngs = match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
                 Err(RenderError::Write {
@@ -260,6 +301,8 @@ impl FrameSink {
         };
         pngs?;
         animated.transpose()?;
+        #[cfg(feature = "rerun")]
+        recorded.transpose()?;
         Ok(())
     }
 }

@@ -189,6 +189,14 @@ pub struct RuntimeConfig {
     /// The animation shows each camera's image shrunk by this factor
     /// (1: full size), which bounds its size.
     pub animation_shrink: u32,
+    /// Write a rerun recording of the run to this `.rrd` file (needs the
+    /// `rerun` cargo feature); a relative path is taken in the run's output
+    /// folder. `servocell run --rerun FILE` sets it. None: no recording.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rerun: Option<PathBuf>,
+    /// The recording holds the images of every n-th frame set (0: none);
+    /// everything else in it (poses, features, time series) is every cycle.
+    pub rerun_image_stride: u32,
 }
 
 /// Faults injected into the loop (all off by default).
@@ -451,6 +459,8 @@ impl Default for RuntimeConfig {
             frame_stride: 3,
             animation_stride: 2,
             animation_shrink: 1,
+            rerun: None,
+            rerun_image_stride: 3,
         }
     }
 }

@@ -38,6 +38,10 @@ pub const MAX_DISTANCE_M: f64 = 1000.0;
 pub const MAX_FOCAL_PX: f64 = 100_000.0;
 /// The largest animation stride, camera frames.
 pub const MAX_ANIMATION_STRIDE: u64 = 100_000;
+/// What a rerun recording asked of a build without the `rerun` feature
+/// gets told.
+pub const WITHOUT_RERUN: &str =
+    "servocell was built without the rerun feature: cargo build --features rerun";
 /// The largest animation shrink factor.
 pub const MAX_ANIMATION_SHRINK: u64 = 16;
 
@@ -524,7 +528,27 @@ impl RuntimeConfig {
             self.animation_shrink.into(),
             1,
             MAX_ANIMATION_SHRINK,
-        )
+        )?;
+        check.count(
+            "runtime.rerun_image_stride",
+            self.rerun_image_stride.into(),
+            0,
+            MAX_ANIMATION_STRIDE,
+        )?;
+        match &self.rerun {
+            Some(path) if path.extension().is_none_or(|extension| extension != "rrd") => Err(check
+                .fail(
+                    "runtime.rerun",
+                    format!("\"{}\"", path.display()),
+                    "must name a file ending in .rrd",
+                )),
+            Some(path) if !cfg!(feature = "rerun") => Err(check.fail(
+                "runtime.rerun",
+                format!("\"{}\"", path.display()),
+                WITHOUT_RERUN,
+            )),
+            _ => Ok(()),
+        }
     }
 }
 
