@@ -191,6 +191,14 @@ pub struct RuntimeConfig {
     pub animation_shrink: u32,
     /// What the lockstep loop renders and reads back each cycle.
     pub readout: super::ReadoutMode,
+    /// Write a rerun recording of the run to this `.rrd` file (needs the
+    /// `rerun` cargo feature); a relative path is taken in the run's output
+    /// folder. `servocell run --rerun FILE` sets it. None: no recording.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rerun: Option<PathBuf>,
+    /// The recording holds the images of every n-th frame set (0: none);
+    /// everything else in it (poses, features, time series) is every cycle.
+    pub rerun_image_stride: u32,
 }
 
 /// Faults injected into the loop (all off by default).
@@ -454,6 +462,8 @@ impl Default for RuntimeConfig {
             animation_stride: 3,
             animation_shrink: 2,
             readout: super::ReadoutMode::Windows,
+            rerun: None,
+            rerun_image_stride: 3,
         }
     }
 }
