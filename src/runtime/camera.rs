@@ -3,6 +3,7 @@
 //! into frames. The occluding card of the faults is part of the scene.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
@@ -174,9 +175,8 @@ impl CameraStage {
 
     /// Renders again, whole, the frames of `capture` that were not (the
     /// same instant: the scene and the card are still posed for it), so
-    /// perception can look past its windows; the time is added to the
-    /// capture's.
-    pub fn complete(&mut self, capture: &mut Capture) -> Result<(), RenderError> {
+    /// perception can look past its windows; returns the time it took.
+    pub fn complete(&mut self, capture: &mut Capture) -> Result<Duration, RenderError> {
         let readouts: Vec<Readout> = (0..self.order.len())
             .map(|i| {
                 if capture.is_whole(i) {
@@ -192,15 +192,13 @@ impl CameraStage {
             .render(&self.scene.scene, &mut self.views.views)?;
         for (i, readout) in readouts.iter().enumerate() {
             if *readout == Readout::Full {
-                let spare = Frame::new(capture.frames[i].width(), capture.frames[i].height());
-                let stale = std::mem::replace(&mut capture.frames[i], spare);
+                // The stale frame goes back to the view as its next buffer.
+                let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
                 capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
             }
         }
         capture.readouts.clear();
-        capture.render_time += stats.encode_submit + stats.gpu_wait;
-        capture.readback_time += stats.readback_copy;
-        Ok(())
+        Ok(stats.total())
     }
 
     /// Sets every view's readout from `readouts` (frame order; empty: all

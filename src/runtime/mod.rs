@@ -389,7 +389,7 @@ fn run_lockstep(
                     },
                     latency,
                 );
-                if (capture_time + latency).as_secs_f64() > frame_period_s {
+                if (capture_time + cycle.render_whole + latency).as_secs_f64() > frame_period_s {
                     misses.camera += 1;
                 }
                 row.fill(&output);

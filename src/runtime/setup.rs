@@ -3,7 +3,7 @@
 //! it is judged by), the resolution stage and the faults.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use thiserror::Error;
 
@@ -255,9 +255,7 @@ impl Loop {
         let mut task_cycle = self.task.cycle(capture, now)?;
         if matches!(task_cycle.status, CycleStatus::WholeFramesNeeded) && !capture.is_all_whole() {
             let first_look = task_cycle.detection_time;
-            let start = Instant::now();
-            self.camera.complete(capture)?;
-            render_whole = start.elapsed();
+            render_whole = self.camera.complete(capture)?;
             timings.record(Stage::RenderWhole, render_whole);
             task_cycle = self.task.cycle(capture, now)?;
             task_cycle.detection_time += first_look;
