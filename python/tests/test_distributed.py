@@ -21,10 +21,11 @@ def local_ray():
     ray.shutdown()
 
 
-def physics_args(tmp_path: pathlib.Path) -> list:
-    """A small physics sweep: 2 laws × 2 angles × 2 starts, 1.5 s runs."""
+def physics_args(tmp_path: pathlib.Path, duration_s: float = 1.5) -> list:
+    """A small physics sweep: 2 laws × 2 angles × 2 starts, runs of
+    `duration_s` simulated seconds."""
     scenario = tmp_path / "short.toml"
-    scenario.write_text("[task]\nduration_s = 1.5\nsettle_s = 0.0\n")
+    scenario.write_text(f"[task]\nduration_s = {duration_s}\nsettle_s = 0.0\n")
     return [
         "sweep", "stereo", "--mode", "physics", "--scenario", str(scenario),
         "--starts", "2", "--angles", "3:11:8", "--laws", "global-newton,local-newton",
@@ -78,7 +79,10 @@ def journal_cases(shards: pathlib.Path) -> int:
 
 
 def test_the_driver_stopped_by_ctrl_c_resumes_where_it_stopped(servocell_bin, tmp_path):
-    args = physics_args(tmp_path)
+    # Cases long enough (about a second of wall time each) that the stop
+    # reaches the shards while cases are left: at 1.5 s of simulated time a
+    # case took 0.2 s and every case could finish before the signal did.
+    args = physics_args(tmp_path, duration_s=6.0)
     whole = tmp_path / "whole"
     subprocess.run([str(servocell_bin), *args, "--out", str(whole)], check=True, capture_output=True)
     out = tmp_path / "driver"
