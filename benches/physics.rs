@@ -1,11 +1,11 @@
 //! Time per physics step (Rapier multibody at 1 kHz, motors on, gravity
 //! on): the shipped 6-DOF arm and the 7-DOF KUKA iiwa from PyBullet's data
-//! (when installed: scripts/setup.sh). Median and p99 over many steps, and
+//! (when installed: scripts/setup.sh --tests). Median and p99 over many steps, and
 //! the machine.
 //!
 //! `cargo bench --bench physics`
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/integration/common.rs"]
 mod common;
 
 use std::path::Path;
@@ -29,7 +29,7 @@ fn main() {
             "kuka_iiwa (7-DOF)".to_owned(),
             dir.join("kuka_iiwa/model.urdf"),
         )),
-        None => println!("kuka_iiwa: skipped (pybullet_data not installed; run scripts/setup.sh)"),
+        None => println!("kuka_iiwa: skipped (pybullet_data not installed; run scripts/setup.sh --tests)"),
     }
     for (name, file) in arms {
         let model = load_urdf(&file).expect("the URDF loads");

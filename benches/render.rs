@@ -11,7 +11,7 @@
 //! instances; SCALE=s renders at s times 640x480; SAVE=dir writes the last
 //! frame of each camera as PNG).
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/integration/common.rs"]
 mod common;
 
 use std::time::{Duration, Instant};

@@ -5,7 +5,7 @@ tests/robot.rs to compare servocell's against.
 PyBullet is a peer here, never a dependency: this script writes the figures
 it computes to tests/data/pybullet_fk.json (committed), and the Rust test
 reads the same URDF files from the installed pybullet_data and
-example-robot-data packages (scripts/setup.sh installs both).
+example-robot-data packages (scripts/setup.sh --tests installs both).
 
 Usage: python3 scripts/pybullet_fk.py tests/data/pybullet_fk.json
 (PyBullet prints its own warnings on stdout, so the JSON goes to a file.)

@@ -1,5 +1,5 @@
 """Where the real-world URDFs of the test set live: in the pybullet_data
-and example-robot-data packages from PyPI (installed by scripts/setup.sh)."""
+and example-robot-data packages from PyPI (installed by scripts/setup.sh --tests)."""
 import os
 import sysconfig
 

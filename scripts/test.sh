@@ -1,48 +1,97 @@
 #!/usr/bin/env bash
-# The README's test command (what CI runs after scripts/setup.sh): the
-# architecture's layering check, cargo's tests of the workspace (the crate,
-# the user-crate example, the fuzzer), the library docs without warnings,
-# the examples end to end, the Python package's pytest suite, a minute
-# of fuzzing, and the rerun recording's stage (scripts/test-rerun.sh).
+# The README's test command (`scripts/setup.sh && scripts/test.sh`, what CI
+# runs). It first installs what only the tests need (`scripts/setup.sh
+# --tests`: the robot test data, the Python package built from this
+# checkout, pytest, Ray, rerun-sdk), then runs, each as a timed stage:
+#
+#   layers     the architecture's layering check and its self-test
+#   cargo      cargo's tests of the workspace (the crate, with its integration
+#              tests in one binary; the user-crate example; the fuzzer)
+#   docs       the library docs without warnings
+#   examples   the examples end to end
+#   pytest     the Python package's tests
+#   wheel      the wheel in a fresh virtualenv with no cargo on PATH
+#   package    `cargo package` and `cargo install --path .` run from another
+#              folder on every shipped scenario
+#   fuzz       a minute of fuzzing
+#   slurm      the cluster files on a one-node Slurm (scripts/test-slurm.sh)
+#   deploy     the Kubernetes manifests validated, the Dockerfile linted
+#   rerun      the rerun recording's stage (scripts/test-rerun.sh)
+#
+# and prints how long each took. SERVOCELL_SKIP_RERUN=1, SERVOCELL_SKIP_SLURM=1
+# and SERVOCELL_SKIP_DEPLOY_CHECK=1 skip their stages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-python3 scripts/check_layers.py
-python3 scripts/check_layers.py --self-test
+timings=()
+stage() {
+  local name=$1
+  shift
+  local start=$SECONDS
+  echo "test.sh: ---- $name"
+  "$@"
+  timings+=("$(printf '  %-9s %5d s' "$name" $((SECONDS - start)))")
+}
 
-# The Python extension (a pyo3 cdylib) cannot link a test binary: its
-# tests are pytest's, below.
-cargo test --release --workspace --exclude servocell-python
+layers() {
+  python3 scripts/check_layers.py
+  python3 scripts/check_layers.py --self-test
+}
 
-RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib -q
+cargo_tests() {
+  # The Python extension (a pyo3 cdylib) cannot link a test binary: its
+  # tests are pytest's, below.
+  cargo test --release --workspace --exclude servocell-python
+}
+
+docs() {
+  RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib -q
+}
+
+examples() {
+  cargo run --release -q --example custom_law -- "$scratch/custom-law"
+  cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
+}
+
+pytest_suite() {
+  # Against the servocell binary of this checkout (the tests ask cargo for
+  # it: a no-op build after cargo test). Exit code 5 (no tests collected) is
+  # a failure, not a pass.
+  local status=0
+  python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
+  if [ "$status" -eq 5 ]; then
+    echo "test.sh: pytest collected no tests in python/tests" >&2
+    return 1
+  fi
+  return "$status"
+}
+
+fuzz() {
+  # The fuzzing harness (issue #12): scenario files, --set, URDFs and PNGs,
+  # each input in a child process. A fixed seed and a fixed number of inputs
+  # make the set of inputs the same on every machine (about a minute here);
+  # the time limit only cuts it short on a slow one.
+  FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
+}
 
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
-cargo run --release -q --example custom_law -- "$scratch/custom-law"
-cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
-# The Python package's tests (installed by scripts/setup.sh), against the
-# servocell binary of this checkout (the tests ask cargo for it: a no-op
-# build after cargo test). Exit code 5 (no tests collected) is a failure,
-# not a pass.
-if ! python3 -c "import servocell" 2>/dev/null; then
-  echo "test.sh: the servocell Python package is not installed: run scripts/setup.sh" >&2
-  exit 1
-fi
-status=0
-python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
-if [ "$status" -eq 5 ]; then
-  echo "test.sh: pytest collected no tests in python/tests" >&2
-  exit 1
-elif [ "$status" -ne 0 ]; then
-  exit "$status"
-fi
-# The fuzzing harness (issue #12): scenario files, --set, URDFs and PNGs,
-# each input in a child process. A fixed seed and a fixed number of inputs
-# make the set of inputs the same on every machine (about a minute here);
-# the time limit only cuts it short on a slow one.
-FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
-# The rerun recording (issue #18): a stage of its own, last, since it
-# rebuilds the crate with the `rerun` feature and its large dependency tree
-# (SERVOCELL_SKIP_RERUN=1 skips it).
-scripts/test-rerun.sh
-echo "test.sh: layering, cargo tests, docs, examples, Python tests, fuzzing and the rerun recording passed"
+
+stage setup scripts/setup.sh --tests
+stage layers layers
+stage cargo cargo_tests
+stage docs docs
+stage examples examples
+stage pytest pytest_suite
+stage wheel scripts/test-wheel.sh
+stage package scripts/test-package.sh
+stage fuzz fuzz
+stage slurm scripts/test-slurm.sh
+stage deploy scripts/check-deploy.sh
+# Last: it builds a second dependency tree (the feature changes the
+# features of shared crates).
+stage rerun scripts/test-rerun.sh
+
+echo "test.sh: where the time went ($(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p' | head -1)):"
+printf '%s\n' "${timings[@]}"
+echo "test.sh: layering, cargo tests, docs, examples, Python tests, the wheel, the package, fuzzing, Slurm, the deploy files and the rerun recording passed"

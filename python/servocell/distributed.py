@@ -35,13 +35,14 @@ import argparse
 import dataclasses
 import os
 import pathlib
-import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 from typing import Callable, Optional, Sequence
+
+from ._binary import find_binary
 
 __all__ = ["ShardFailed", "SweepResult", "run_sweep", "main"]
 
@@ -74,17 +75,8 @@ class SweepResult:
 
 def _binary(binary: Optional[os.PathLike]) -> str:
     """The servocell binary: ``binary``, else ``$SERVOCELL_BIN``, else the
-    one on ``PATH``."""
-    found = binary or os.environ.get("SERVOCELL_BIN") or shutil.which("servocell")
-    if not found:
-        raise FileNotFoundError(
-            "no servocell binary: pass binary=..., set SERVOCELL_BIN, or put servocell on PATH "
-            "(cargo build --release; target/release/servocell)"
-        )
-    path = pathlib.Path(found)
-    if not path.is_file():
-        raise FileNotFoundError(f"no servocell binary at {path}")
-    return str(path.resolve())
+    one the wheel bundles, else the one on ``PATH``."""
+    return find_binary(binary)
 
 
 def _check_args(args: Sequence[str]) -> list:

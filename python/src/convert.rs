@@ -33,7 +33,7 @@ pub fn overrides(value: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResul
                 out.push(format!("{key}={toml}"));
             }
         } else if let Ok(text) = value.cast::<PyString>() {
-            out.push(text.to_str()?.to_owned());
+            out.push(text.to_cow()?.into_owned());
         } else {
             for item in value.try_iter().map_err(|_| {
                 PyTypeError::new_err(
@@ -72,7 +72,7 @@ fn to_toml(key: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         return Ok(toml::Value::Float(value.extract()?));
     }
     if let Ok(text) = value.cast::<PyString>() {
-        return Ok(toml::Value::String(text.to_str()?.to_owned()));
+        return Ok(toml::Value::String(text.to_cow()?.into_owned()));
     }
     if let Ok(dict) = value.cast::<PyDict>() {
         let mut table = toml::Table::new();

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-ray = pytest.importorskip("ray", reason="Ray is installed by scripts/setup.sh")
+ray = pytest.importorskip("ray", reason="Ray is installed by scripts/setup.sh --tests")
 
 from servocell.distributed import ShardFailed, run_sweep  # noqa: E402
 

@@ -73,7 +73,10 @@ enum Command {
 
 #[derive(Args)]
 struct RenderArgs {
-    /// The scenario file (TOML); the built-in default when left out.
+    /// The scenario file (TOML; e.g. assets/stereo.toml), or a shipped
+    /// scenario by name (default, stereo, wrist, two-pairs, iiwa-stereo,
+    /// panda-wrist: the binary carries assets/NAME.toml); the built-in
+    /// default scenario when left out.
     scenario: Option<PathBuf>,
     /// Override a scenario value, as `run --set` does, e.g. `--set
     /// arm.joints=[0,0,0,0,0,0]` (dotted keys, TOML values; repeatable).

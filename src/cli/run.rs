@@ -15,8 +15,10 @@ use servocell::scenario::{Scenario, WITHOUT_RERUN};
 /// Flags of `servocell run`.
 #[derive(Args)]
 pub struct RunArgs {
-    /// The scenario file (TOML; e.g. assets/stereo.toml, assets/wrist.toml);
-    /// the built-in default scenario when left out.
+    /// The scenario file (TOML; e.g. assets/stereo.toml), or a shipped
+    /// scenario by name (default, stereo, wrist, two-pairs, iiwa-stereo,
+    /// panda-wrist: the binary carries assets/NAME.toml); the built-in
+    /// default scenario when left out.
     pub scenario: Option<PathBuf>,
     /// Output folder: frames/<camera>/NNNNNN.png, animation.gif, log.csv,
     /// features.csv, summary.json and plots.

@@ -85,6 +85,34 @@ serde_names!(ReadoutMode);
 /// How the built-in scenario is named in messages.
 pub(crate) const BUILT_IN: &str = "<built-in scenario>";
 
+/// The scenario files the binary carries (`assets/*.toml`), by name: a
+/// scenario argument that names no file but one of these (`servocell run
+/// stereo`) loads the shipped file, so an installed binary runs every
+/// shipped scenario from any folder. A file of that name in the current
+/// folder wins. None of them has a relative path in it.
+pub const SHIPPED_SCENARIOS: [(&str, &str); 6] = [
+    ("default", include_str!("../../assets/default.toml")),
+    ("stereo", include_str!("../../assets/stereo.toml")),
+    ("wrist", include_str!("../../assets/wrist.toml")),
+    ("two-pairs", include_str!("../../assets/two-pairs.toml")),
+    ("iiwa-stereo", include_str!("../../assets/iiwa-stereo.toml")),
+    ("panda-wrist", include_str!("../../assets/panda-wrist.toml")),
+];
+
+/// The text of the shipped scenario `path` names, when it names no file and
+/// is one of [`SHIPPED_SCENARIOS`]' names (`stereo`, or `stereo.toml`).
+fn shipped_scenario(path: &Path) -> Option<&'static str> {
+    if path.exists() || path.components().count() != 1 {
+        return None;
+    }
+    let name = path.to_str()?;
+    let name = name.strip_suffix(".toml").unwrap_or(name);
+    SHIPPED_SCENARIOS
+        .iter()
+        .find(|(shipped, _)| *shipped == name)
+        .map(|(_, text)| *text)
+}
+
 /// The most dotted parts a `--set` key may have (the schema is two deep;
 /// a bound keeps a pathological key from nesting tables without end).
 const MAX_KEY_PARTS: usize = 8;
@@ -270,10 +298,23 @@ impl Scenario {
             message: message.trim().replace('\n', " "),
         };
         let text = match path {
-            Some(path) => std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
-                file: path.to_path_buf(),
-                message: e.to_string(),
-            })?,
+            Some(path) => match shipped_scenario(path) {
+                Some(text) => text.to_owned(),
+                None => std::fs::read_to_string(path).map_err(|e| {
+                    let mut message = e.to_string();
+                    if e.kind() == std::io::ErrorKind::NotFound {
+                        let names: Vec<&str> = SHIPPED_SCENARIOS.iter().map(|(n, _)| *n).collect();
+                        message.push_str(&format!(
+                            " (nor is it a shipped scenario: {})",
+                            names.join(", ")
+                        ));
+                    }
+                    ScenarioError::Read {
+                        file: path.to_path_buf(),
+                        message,
+                    }
+                })?,
+            },
             None => String::new(),
         };
         if overrides.is_empty() {

@@ -1,8 +1,6 @@
 //! The closed loop end to end: physics, rendering, detection, the servo
 //! laws and the motors, in lockstep (and once in realtime).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -614,10 +612,10 @@ fn the_lost_timeout_fires_on_the_physics_clock_between_frames() {
 /// Runs a shipped scenario of a stock pybullet_data URDF through the binary,
 /// with `SERVOCELL_PACKAGE_PATH` at the folder holding pybullet_data, and
 /// returns its summary; `None` (the reason printed) when pybullet_data is
-/// not installed (scripts/setup.sh installs it, as CI does).
+/// not installed (scripts/setup.sh --tests installs it, as CI does).
 fn run_stock(file: &str, sets: &[&str]) -> Option<serde_json::Value> {
-    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
-        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
+    let Some(data) = crate::common::robot_data_dir_if_installed("pybullet_data") else {
+        eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh --tests installs it)");
         return None;
     };
     let out = std::env::temp_dir().join(format!(

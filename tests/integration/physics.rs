@@ -2,8 +2,6 @@
 //! motors tracking commanded velocities under gravity, Cartesian twists
 //! through the resolution stage.
 
-mod common;
-
 use nalgebra::{Point3, Vector3, Vector6};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
@@ -12,7 +10,7 @@ use servocell::physics::{ArmSimulation, PhysicsParams};
 use servocell::robot::resolve::{ResolveParams, ResolveStatus, ServoPoint, resolve_twist};
 use servocell::robot::{RobotModel, load_urdf};
 
-use common::{random_configuration, robot_data_dir, shipped_arm};
+use crate::common::{random_configuration, robot_data_dir, shipped_arm};
 
 fn assert_poses_match(model: &RobotModel, sim: &ArmSimulation, q: &[f64], what: &str) {
     let expected = model.forward_kinematics(q, &Pose::identity()).unwrap();

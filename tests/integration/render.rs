@@ -4,8 +4,6 @@
 //!
 //! Run with `cargo test --release` (WGPU_BACKEND=gl|vulkan picks a backend).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -1102,7 +1100,7 @@ fn cell_frame(renderer: &Renderer, suffix: &str) {
     // The benchmark's workbench (floor, table, target object), and on it
     // an arm-like chain.
     let small = renderer.upload_mesh(&TriangleMesh::sphere(0.012)).unwrap();
-    common::add_workbench(renderer, &mut scene, 4.0, small);
+    crate::common::add_workbench(renderer, &mut scene, 4.0, small);
     let base = renderer
         .upload_mesh(&TriangleMesh::cylinder(0.09, 0.12))
         .unwrap();
@@ -1259,10 +1257,10 @@ fn views_on_one_atlas_page_get_their_own_images() {
 fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
     use servocell::vision::{ColorClass, Detector, DetectorParams};
 
-    let (scenario, cell) = common::default_cell();
+    let (scenario, cell) = crate::common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
-    let common::RenderedCell { poses, views, .. } =
-        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let crate::common::RenderedCell { poses, views, .. } =
+        crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let classes = [
         ColorClass::named("red").unwrap(),
         ColorClass::named("green").unwrap(),
@@ -1301,10 +1299,10 @@ fn the_detector_finds_rendered_markers_where_the_camera_model_says() {
 /// there or moved there (`CellScene::update`, `CellViews::update`).
 #[test]
 fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
-    let (scenario, cell) = common::default_cell();
+    let (scenario, cell) = crate::common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
     let render_at = |q: &[f64]| {
-        let views = common::render_cell(&renderer, &scenario, &cell, q).views;
+        let views = crate::common::render_cell(&renderer, &scenario, &cell, q).views;
         cell.stereo
             .as_ref()
             .unwrap()
@@ -1317,12 +1315,12 @@ fn the_cell_renders_the_arm_where_it_is_and_deterministically() {
     moved_q[1] += 0.3;
     moved_q[2] -= 0.4;
     let moved = render_at(&moved_q);
-    let common::RenderedCell {
+    let crate::common::RenderedCell {
         mut scene,
         mut views,
         ..
-    } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
-    let poses = common::cell_poses(&cell, &moved_q);
+    } = crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let poses = crate::common::cell_poses(&cell, &moved_q);
     scene.update(&poses.world_from_link);
     views.update(&cell, &poses.world_from_link).unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();
@@ -1360,8 +1358,8 @@ fn a_scenario_with_four_cameras_renders_four_views() {
     let scenario = servocell::scenario::Scenario::load(&path).unwrap();
     let cell = scenario.cell(Some(&path)).unwrap();
     let renderer = servocell::render::Renderer::new().unwrap();
-    let common::RenderedCell { views, .. } =
-        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let crate::common::RenderedCell { views, .. } =
+        crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let frames: Vec<_> = cell
         .cameras
         .iter()
@@ -1389,10 +1387,10 @@ fn a_scenario_with_four_cameras_renders_four_views() {
 #[test]
 fn the_default_wrist_camera_sees_the_gripper_marker_and_the_cell() {
     use servocell::vision::{ColorClass, Detector, DetectorParams};
-    let (scenario, cell) = common::default_cell();
+    let (scenario, cell) = crate::common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
-    let common::RenderedCell { views, .. } =
-        common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    let crate::common::RenderedCell { views, .. } =
+        crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let wrist = cell.cameras.iter().position(|c| c.name == "wrist").unwrap();
     let frame = views.views.frame(views.of(wrist));
     let mut detector = Detector::new(
@@ -1530,13 +1528,13 @@ fn distorted_views_put_markers_where_opencv_projects_them() {
 fn a_readout_window_gives_the_full_renders_pixels_and_a_skipped_view_nothing() {
     use servocell::image::PixelWindow;
     use servocell::render::Readout;
-    let (scenario, cell) = common::default_cell();
+    let (scenario, cell) = crate::common::default_cell();
     let renderer = servocell::render::Renderer::new().unwrap();
-    let common::RenderedCell {
+    let crate::common::RenderedCell {
         mut scene,
         mut views,
         ..
-    } = common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+    } = crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
     let ids = views.ids.clone();
     let before: Vec<_> = ids
         .iter()
@@ -1545,7 +1543,7 @@ fn a_readout_window_gives_the_full_renders_pixels_and_a_skipped_view_nothing() {
     let mut moved_q = cell.initial_joints.clone();
     moved_q[0] += 0.2;
     moved_q[2] -= 0.3;
-    let poses = common::cell_poses(&cell, &moved_q);
+    let poses = crate::common::cell_poses(&cell, &moved_q);
     scene.update(&poses.world_from_link);
     views.update(&cell, &poses.world_from_link).unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();
@@ -1555,11 +1553,11 @@ fn a_readout_window_gives_the_full_renders_pixels_and_a_skipped_view_nothing() {
         .collect();
 
     // Back to the first pose's frames, then only the windows of the moved one.
-    scene.update(&common::cell_poses(&cell, &cell.initial_joints).world_from_link);
+    scene.update(&crate::common::cell_poses(&cell, &cell.initial_joints).world_from_link);
     views
         .update(
             &cell,
-            &common::cell_poses(&cell, &cell.initial_joints).world_from_link,
+            &crate::common::cell_poses(&cell, &cell.initial_joints).world_from_link,
         )
         .unwrap();
     renderer.render(&scene.scene, &mut views.views).unwrap();

@@ -3,8 +3,8 @@
 //! servocell binary on one of them and asserts a clean outcome: exit 0 or 2,
 //! no panic, no abort, within a generous time, and no temporary files left
 //! in the output folder. A test whose bug is still open is `#[ignore]`d with
-//! the reason; run them with `cargo test --release --test fuzz_regressions
-//! -- --ignored`.
+//! the reason; run them with `cargo test --release --test integration --
+//! fuzz_regressions:: --ignored`.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};

@@ -1,8 +1,6 @@
 //! The scenario area: the TOML file, its validation, the cell it resolves
 //! to.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
 use servocell::scenario::Scenario;
@@ -276,7 +274,7 @@ fn a_believed_camera_takes_the_truth_where_it_says_nothing() {
 /// naming the key, and left out it is the URDF's deepest link.
 #[test]
 fn only_the_wrist_task_resolves_the_effector_link() {
-    let Some(data) = common::robot_data_dir_if_installed("pybullet_data") else {
+    let Some(data) = crate::common::robot_data_dir_if_installed("pybullet_data") else {
         eprintln!("skipped: pybullet_data is not installed (scripts/setup.sh installs it)");
         return;
     };

@@ -1,4 +1,4 @@
-//! Helpers shared by the test binaries (and the physics bench): where the
+//! Helpers shared by the integration tests (and the physics and render benches): where the
 //! robot test data lives, the shipped arm, random configurations.
 #![allow(dead_code)]
 

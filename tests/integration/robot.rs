@@ -1,8 +1,6 @@
 //! The robot area: URDF loading and validation, forward kinematics against
 //! finite differences and against PyBullet, twist resolution.
 
-mod common;
-
 use std::path::Path;
 
 use nalgebra::{DMatrix, Point3, UnitQuaternion, Vector3, Vector6};
@@ -12,7 +10,7 @@ use servocell::geometry::Pose;
 use servocell::robot::resolve::{ResolveParams, ResolveStatus, ServoPoint, resolve_twist};
 use servocell::robot::{MeshSearchPath, RobotModel, load_urdf, parse_urdf};
 
-use common::{random_configuration, robot_data_dir, shipped_arm};
+use crate::common::{random_configuration, robot_data_dir, shipped_arm};
 
 /// Central differences of the position and orientation of `point_in_link`
 /// fixed in `link`, as a 6 × dof matrix (v, ω).

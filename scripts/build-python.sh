@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Builds the Python package's wheel (python/: PyO3 + maturin, abi3 for
+# CPython >= 3.9) with the `servocell` binary inside it, and prints the
+# wheel's path on the last line of its output.
+#
+# Both come from one compiled tree: the binary is `cargo build --release`'s
+# own, and maturin builds the extension in the same release profile, into the
+# same target/ folder, with the same features (Cargo.toml turns on what the
+# extension's dependencies need), so neither build recompiles a shared
+# crate and a later `cargo build --release` is all Fresh
+# (scripts/check-one-build.sh checks it).
+#
+#   scripts/build-python.sh [--out DIR]    (default target/wheels)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+out=target/wheels
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) out=${2:?--out needs a folder}; shift 2 ;;
+    *) echo "build-python.sh: unknown argument '$1' (expected --out DIR)" >&2; exit 2 ;;
+  esac
+done
+
+# maturin, and patchelf for its auditwheel repair: the extension's shared
+# libraries (fontconfig, freetype, libpng) go into the wheel, which gets a
+# manylinux tag. The bundled binary uses the system's (scripts/setup.sh
+# installs them).
+if ! command -v maturin >/dev/null 2>&1 || ! command -v patchelf >/dev/null 2>&1; then
+  echo "build-python.sh: installing maturin and patchelf (PyPI)" >&2
+  python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "maturin>=1.16,<2" patchelf >&2
+fi
+
+# The binary the wheel carries (python/servocell/bin/ is not tracked).
+cargo build --release --bin servocell >&2
+binary=$(cargo build --release --bin servocell --message-format=json-render-diagnostics 2>/dev/null \
+  | python3 -c 'import json, sys
+paths = [m["executable"] for m in map(json.loads, sys.stdin)
+         if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "servocell"]
+print(paths[-1])')
+mkdir -p python/servocell/bin
+cp "$binary" python/servocell/bin/servocell.tmp
+mv python/servocell/bin/servocell.tmp python/servocell/bin/servocell
+
+rm -rf "$out.tmp"
+maturin build --release --manifest-path python/Cargo.toml --out "$out.tmp" >&2
+mkdir -p "$out"
+wheel=$(ls "$out.tmp"/*.whl)
+mv "$wheel" "$out/"
+rm -rf "$out.tmp"
+echo "$out/$(basename "$wheel")"

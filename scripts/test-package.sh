@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# The package's test stage of scripts/test.sh (issue #23): the crate is
+# ready to publish (nothing is uploaded) and installs as a user would.
+#
+# 1. `cargo package` makes the .crate from Cargo.toml's include list, with
+#    its metadata and licence files; the package is verified by building
+#    what it holds (the unpacked .crate) in release, in this checkout's
+#    target folder so that the dependencies are not compiled again (cargo
+#    package's own verification builds in the dev profile: a second tree).
+# 2. `cargo install --path .` (a copy of the release build) and the binary
+#    installed from the unpacked .crate each run the default job, from a
+#    folder outside the checkout.
+# 3. The installed binary runs every shipped scenario by name, briefly
+#    (the stock robots' scenarios find pybullet_data through
+#    SERVOCELL_PACKAGE_PATH, as the README says).
+# 4. The Python package's sdist builds.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+cd "$repo"
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+
+version=$(cargo metadata --no-deps --format-version 1 | python3 -c 'import json, sys
+print(next(p["version"] for p in json.load(sys.stdin)["packages"] if p["name"] == "servocell"))')
+# --allow-dirty: the stage checks what the package holds, committed or not.
+cargo package -q --no-verify --allow-dirty -p servocell
+crate=target/package/servocell-$version.crate
+listed=$(tar tzf "$crate")
+for needed in Cargo.toml Cargo.lock LICENSE-MIT LICENSE-APACHE README.md src/main.rs src/lib.rs \
+  shaders/scene.wgsl urdf/servocell_arm.urdf assets/default.toml assets/stereo.toml assets/wrist.toml; do
+  if ! grep -qx "servocell-$version/$needed" <<< "$listed"; then
+    echo "test-package.sh: $crate lacks $needed" >&2
+    exit 1
+  fi
+done
+echo "test-package.sh: $crate holds $(wc -l <<< "$listed") files, $(du -k "$crate" | cut -f1) KiB"
+tar xzf "$crate" -C "$scratch"
+
+CARGO_TARGET_DIR="$repo/target" cargo install -q --locked --path "$scratch/servocell-$version" --root "$scratch/from-crate"
+cargo install -q --locked --path . --target-dir "$repo/target" --root "$scratch/from-path"
+# The unpacked crate's build put its binary at target/release/servocell;
+# the checkout's own goes back there (a link, nothing is compiled).
+cargo build -q --release --bin servocell
+
+mkdir "$scratch/elsewhere"
+cd "$scratch/elsewhere"
+for binary in "$scratch/from-crate/bin/servocell" "$scratch/from-path/bin/servocell"; do
+  "$binary" run --set task.duration_s=1 --out default-run > /dev/null
+  test -f default-run/summary.json
+  rm -rf default-run
+done
+SERVOCELL_PACKAGE_PATH=${SERVOCELL_PACKAGE_PATH:-$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')}
+export SERVOCELL_PACKAGE_PATH
+names=$(grep -o '("[a-z0-9-]*", include_str!' "$repo/src/scenario/mod.rs" | cut -d'"' -f2)
+for name in $names; do
+  "$scratch/from-crate/bin/servocell" run "$name" --set task.duration_s=0.5 --out "run-$name" > /dev/null
+  test -f "run-$name/summary.json"
+done
+echo "test-package.sh: the installed binary ran the default job and the shipped scenarios ($(echo $names)) from $PWD"
+
+cd "$repo"
+python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "maturin>=1.16,<2"
+maturin sdist -q --manifest-path python/Cargo.toml --out "$scratch/sdist" > /dev/null
+echo "test-package.sh: the Python sdist builds ($(basename "$(ls "$scratch"/sdist/*.tar.gz)"))"
