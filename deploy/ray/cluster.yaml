@@ -1,7 +1,18 @@
 # A Ray cluster on your own machines for servocell sweeps (`ray up`, the
 # "local" provider): every node runs deploy/Dockerfile's image in Docker
 # and mounts the shared folder /shared (NFS or similar, the same on every
-# node) at /data, where the shards write.
+# node) at /data, where the shards write. The image runs as uid 1000, gid
+# 100: /shared must be writable by one of them.
+#
+# The image: build it, push it to a registry every node can pull from, and
+# put its name below in place of REGISTRY/servocell:0.1.0:
+#
+#   docker build -f deploy/Dockerfile -t REGISTRY/servocell:0.1.0 .
+#   docker push REGISTRY/servocell:0.1.0
+#
+# (`pull_before_run: true` pulls it on every `ray up`. Without a registry,
+# `docker save` the image, `docker load` it on every node, and set
+# pull_before_run to false.)
 #
 #   ray up deploy/ray/cluster.yaml
 #   ray exec deploy/ray/cluster.yaml -- python -m servocell.distributed --address auto \
@@ -24,9 +35,9 @@ auth:
 min_workers: 3
 max_workers: 3
 docker:
-  image: servocell:0.1.0            # deploy/Dockerfile, pushed to a registry the nodes pull from
+  image: REGISTRY/servocell:0.1.0   # deploy/Dockerfile, pushed to a registry the nodes pull from
   container_name: servocell_ray
-  pull_before_run: true
+  pull_before_run: true             # false for an image loaded on every node by hand
   run_options:
     - --ulimit nofile=65536:65536
     - -v /shared:/data
