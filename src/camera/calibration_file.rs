@@ -21,6 +21,7 @@
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
+use yaml_rust2::parser::{Event, Parser};
 use yaml_rust2::{Yaml, YamlLoader};
 
 use super::{Distortion, Intrinsics};
@@ -121,14 +122,75 @@ impl Node<'_> {
     }
 }
 
+/// The largest calibration file read: a real one is about a kilobyte.
+pub const MAX_CALIBRATION_BYTES: u64 = 1 << 20;
+/// The most YAML nodes (scalars, lists, mappings) a calibration file may
+/// have (a real one has about 40).
+pub const MAX_YAML_NODES: usize = 10_000;
+/// The deepest nesting of YAML lists and mappings (a real file has 2).
+pub const MAX_YAML_DEPTH: usize = 16;
+
+/// Refuses YAML that the loader would let fill the memory, before it is
+/// loaded: an alias (`*name`; yaml-rust2 copies the anchored node at every
+/// alias, so a few lines of nested aliases, a "billion laughs", expand to
+/// gigabytes; calibration files have none), more than [`MAX_YAML_NODES`]
+/// nodes, or nesting deeper than [`MAX_YAML_DEPTH`].
+fn check_yaml_size(text: &str) -> Result<(), String> {
+    let mut parser = Parser::new_from_str(text);
+    let (mut nodes, mut depth) = (0usize, 0usize);
+    loop {
+        let (event, mark) = parser.next_token().map_err(|e| format!("not YAML: {e}"))?;
+        match event {
+            Event::StreamEnd => return Ok(()),
+            Event::Alias(_) => {
+                return Err(format!(
+                    "line {}: a YAML alias (*name): calibration files have none, and they are refused because expanding them can fill the memory",
+                    mark.line()
+                ));
+            }
+            Event::SequenceStart(..) | Event::MappingStart(..) => {
+                depth += 1;
+                if depth > MAX_YAML_DEPTH {
+                    return Err(format!(
+                        "line {}: nested deeper than {MAX_YAML_DEPTH} levels",
+                        mark.line()
+                    ));
+                }
+            }
+            Event::SequenceEnd | Event::MappingEnd => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        if matches!(
+            event,
+            Event::Scalar(..) | Event::SequenceStart(..) | Event::MappingStart(..)
+        ) {
+            nodes += 1;
+            if nodes > MAX_YAML_NODES {
+                return Err(format!("more than {MAX_YAML_NODES} YAML nodes"));
+            }
+        }
+    }
+}
+
 /// Reads a calibration file: `.xml` as OpenCV XML, anything else as YAML
 /// (OpenCV's or ROS's, told apart by nothing: their fields are the same).
+/// A file larger than [`MAX_CALIBRATION_BYTES`], and YAML beyond the bounds
+/// of [`check_yaml_size`], are refused before they are parsed.
 pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
     let fail = |field: &str, problem: String| CalibrationError {
         file: path.to_path_buf(),
         field: field.to_owned(),
         problem,
     };
+    let bytes = std::fs::metadata(path)
+        .map_err(|e| fail("file", format!("cannot read: {e}")))?
+        .len();
+    if bytes > MAX_CALIBRATION_BYTES {
+        return Err(fail(
+            "file",
+            format!("is {bytes} bytes; a calibration file is at most {MAX_CALIBRATION_BYTES}"),
+        ));
+    }
     let text =
         std::fs::read_to_string(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
     let is_xml = path
@@ -154,6 +216,7 @@ pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
             Some(rest) => rest.split_once('\n').map_or("", |(_, body)| body),
             None => &text,
         };
+        check_yaml_size(text).map_err(|problem| fail("file", problem))?;
         let documents =
             YamlLoader::load_from_str(text).map_err(|e| fail("file", format!("not YAML: {e}")))?;
         let document = documents

@@ -237,6 +237,15 @@ fn run_section4(
 
 /// `--write-cases FILE`: the sweep's sampled cases as JSON Lines.
 fn write_cases(sweep: &HybridSweep, scene: &HybridScene, file: &Path) -> Result<(), String> {
+    // A sweep's journal holds finished work: never written over.
+    if let Ok(Some(header)) = servocell::experiment::shard::read_journal_header(file) {
+        return Err(format!(
+            "--write-cases {}: the file is the journal of a sweep {} ({} cases); it is not written over: give another file",
+            file.display(),
+            header.sweep,
+            header.cases
+        ));
+    }
     let text = sweep.cases_text(scene).map_err(|e| e.to_string())?;
     write_atomic(file, text.as_bytes())
         .map_err(|e| format!("--write-cases {}: {e}", file.display()))?;

@@ -498,6 +498,10 @@ pub fn main() -> ExitCode {
         Some(Command::Report(args)) => shard::report(args),
     };
     match result {
+        // A signal that came while the outputs were written (the work was
+        // whole by then) still makes it an interrupted command: 130,
+        // whenever and however often the signals came.
+        Ok(Finish::Done) if cancel::interrupted() => ExitCode::from(130),
         Ok(Finish::Done) => ExitCode::SUCCESS,
         Ok(Finish::Interrupted) => ExitCode::from(130),
         Err(message) => {

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use super::hybrid::report::{HybridSweepStats, write_section4, write_sweep_report};
 use super::hybrid::{HybridParams, HybridRecord, HybridScene, HybridSweep};
 use super::physics_sweep::{PhysicsParams, PhysicsRecord, PhysicsSweep, write_physics_report};
-use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal};
+use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal_header};
 use super::stereo::report::{StereoSweepStats, write_offset_report, write_rotation_report};
 use super::stereo::{
     CaseResult, Counts, OffsetParams, OffsetSweep, RotationParams, RotationSweep, StereoSetup,
@@ -196,7 +196,14 @@ pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError
         ))
         .into());
     }
-    let sweep = read_journal::<serde::de::IgnoredAny>(&path)?.header.sweep;
+    let sweep = read_journal_header(&path)?
+        .ok_or_else(|| {
+            JournalError::Empty(format!(
+                "{} has no header: its shard was stopped before it started; run it again with --resume",
+                path.display()
+            ))
+        })?
+        .sweep;
     let timing = Timing::Merged { shards: dirs.len() };
     match sweep.as_str() {
         RotationSweep::NAME => {

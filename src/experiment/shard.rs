@@ -496,6 +496,58 @@ pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<
     })
 }
 
+/// The header of the journal at `path`: `None` when there is no file, or
+/// it is empty or holds no whole first line (a kill between creating it and
+/// writing its header leaves that); an error when its first line is whole
+/// but not a journal header of this format.
+pub fn read_journal_header(path: &Path) -> Result<Option<JournalHeader>, JournalError> {
+    use std::io::{BufRead, Read};
+    let file = match File::open(path) {
+        Ok(file) => file,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io_error(path)(e)),
+    };
+    // A header is a few kilobytes; a bound keeps a huge file without a
+    // newline (not a journal) from being read whole.
+    let mut first = Vec::new();
+    io::BufReader::new(file)
+        .take(MAX_HEADER_BYTES)
+        .read_until(b'\n', &mut first)
+        .map_err(io_error(path))?;
+    if first.last() != Some(&b'\n') {
+        if first.len() as u64 >= MAX_HEADER_BYTES {
+            return Err(JournalError::Corrupt {
+                path: path.to_path_buf(),
+                line: 1,
+                message: format!(
+                    "not a journal header: no line end in its first {MAX_HEADER_BYTES} bytes"
+                ),
+            });
+        }
+        return Ok(None);
+    }
+    let header: JournalHeader =
+        serde_json::from_slice(&first).map_err(|e| JournalError::Corrupt {
+            path: path.to_path_buf(),
+            line: 1,
+            message: format!("not a journal header: {e}"),
+        })?;
+    if header.format != JOURNAL_FORMAT || header.version != JOURNAL_VERSION {
+        return Err(JournalError::Corrupt {
+            path: path.to_path_buf(),
+            line: 1,
+            message: format!(
+                "format {} version {}, expected {JOURNAL_FORMAT} version {JOURNAL_VERSION}",
+                header.format, header.version
+            ),
+        });
+    }
+    Ok(Some(header))
+}
+
+/// The longest journal header line read (its parameters are a few kB).
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+
 impl Journal {
     /// Starts the journal `dir/cases.jsonl` afresh with `header`.
     pub fn create(dir: &Path, header: &JournalHeader) -> Result<Self, JournalError> {
@@ -520,24 +572,25 @@ impl Journal {
         header: &JournalHeader,
     ) -> Result<(Self, BTreeMap<usize, R>), JournalError> {
         let path = dir.join(JOURNAL);
-        if !path.exists() {
-            return Ok((Self::create(dir, header)?, BTreeMap::new()));
-        }
-        let contents = read_journal::<R>(&path)?;
-        if contents.valid_len == 0 {
-            // Killed while writing the header: nothing was done yet.
-            return Ok((Self::create(dir, header)?, BTreeMap::new()));
-        }
-        if let Some(difference) = contents.header.difference(header) {
+        // The header first, before any case line is parsed as this sweep's
+        // result type: another sweep's journal is named as such.
+        let found = match read_journal_header(&path)? {
+            // No journal, an empty one, or one torn inside its header: a
+            // kill before the header was whole, so nothing was done yet.
+            None => return Ok((Self::create(dir, header)?, BTreeMap::new())),
+            Some(found) => found,
+        };
+        if let Some(difference) = found.difference(header) {
             return Err(JournalError::Mismatch { path, difference });
         }
-        if contents.header.shard != header.shard {
+        if found.shard != header.shard {
             return Err(JournalError::OtherShard {
                 path,
-                found: contents.header.shard,
+                found: found.shard,
                 wanted: header.shard,
             });
         }
+        let contents = read_journal::<R>(&path)?;
         let file = OpenOptions::new()
             .write(true)
             .open(&path)
@@ -686,17 +739,18 @@ pub fn merge<R: DeserializeOwned>(
                 dir.display()
             )));
         }
-        let contents = read_journal::<R>(&path)?;
-        if contents.torn {
-            eprintln!(
-                "report: {}: left out a torn last line (a killed writer); its case is missing",
+        // The headers are compared before any case line is parsed, so a
+        // folder of another sweep is named as such.
+        let found = read_journal_header(&path)?.ok_or_else(|| {
+            JournalError::Empty(format!(
+                "{} has no header: its shard was stopped before it started; run it again with --resume",
                 path.display()
-            );
-        }
+            ))
+        })?;
         match &header {
-            None => header = Some((contents.header.clone(), dir.clone())),
+            None => header = Some((found, dir.clone())),
             Some((first, first_dir)) => {
-                if let Some(difference) = first.difference(&contents.header) {
+                if let Some(difference) = first.difference(&found) {
                     return Err(JournalError::Different {
                         first: first_dir.clone(),
                         second: dir.clone(),
@@ -704,6 +758,13 @@ pub fn merge<R: DeserializeOwned>(
                     });
                 }
             }
+        }
+        let contents = read_journal::<R>(&path)?;
+        if contents.torn {
+            eprintln!(
+                "report: {}: left out a torn last line (a killed writer); its case is missing",
+                path.display()
+            );
         }
         shards.push(contents.header.shard);
         for (id, result) in contents.cases {

@@ -575,7 +575,9 @@ pub(super) fn collider_for(
             };
             let scene = mesh_loader::Loader::default()
                 .load(path)
-                .map_err(|e| mesh_error(e.to_string()))?;
+                // mesh-loader 0.1.13 leaves `{path:?}` unformatted in its
+                // unsupported-type messages.
+                .map_err(|e| mesh_error(e.to_string().replace("{path:?}", &format!("{path:?}"))))?;
             let points: Vec<Vector> = scene
                 .meshes
                 .iter()

@@ -365,7 +365,9 @@ impl TriangleMesh {
         }
         let scene = mesh_loader::Loader::default()
             .load(path)
-            .map_err(|e| file_error(e.to_string()))?;
+            // mesh-loader 0.1.13 leaves `{path:?}` unformatted in its
+            // unsupported-type messages.
+            .map_err(|e| file_error(e.to_string().replace("{path:?}", &format!("{path:?}"))))?;
         let s = scale.map(|c| c as f32);
         let mirrored = scale.iter().filter(|c| **c < 0.0).count() % 2 == 1;
         let mut mesh = Self {

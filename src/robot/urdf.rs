@@ -49,6 +49,10 @@ impl MeshSearchPath {
     /// then `near` and its ancestors, D/package/relative, or D/relative
     /// when D itself is named `package`; the first that exists.
     pub fn find_package_file(&self, package: &str, relative: &str, near: &Path) -> Option<PathBuf> {
+        // The ancestors of the absolute folder: from inside the package
+        // (`cd my_pkg && servocell inspect urdf/arm.urdf`) a relative
+        // `urdf` has no ancestor named `my_pkg`.
+        let near = std::path::absolute(near).unwrap_or_else(|_| near.to_path_buf());
         let ancestors = near.ancestors().map(Path::to_path_buf);
         let candidates = self.directories.iter().cloned().chain(ancestors);
         for dir in candidates {
@@ -557,9 +561,11 @@ impl Builder<'_> {
         })
     }
 
+    /// The URDF's folder (`.` for a bare file name).
     fn urdf_dir(&self) -> PathBuf {
         self.file
             .parent()
+            .filter(|dir| !dir.as_os_str().is_empty())
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
     }
 
@@ -570,7 +576,9 @@ impl Builder<'_> {
             .iter()
             .map(|d| d.display().to_string())
             .collect();
-        dirs.push(format!("{} and its ancestors", self.urdf_dir().display()));
+        let urdf_dir = self.urdf_dir();
+        let absolute = std::path::absolute(&urdf_dir).unwrap_or(urdf_dir);
+        dirs.push(format!("{} and its ancestors", absolute.display()));
         dirs
     }
 

@@ -485,13 +485,21 @@ impl Resolving<'_> {
         &self,
         key: &str,
         name: &str,
-        mut names: impl Iterator<Item = &'n str>,
+        names: impl Iterator<Item = &'n str>,
     ) -> Result<usize, ScenarioError> {
-        names.position(|n| n == name).ok_or_else(|| {
+        let names: Vec<&str> = names.collect();
+        names.iter().position(|n| *n == name).ok_or_else(|| {
             self.invalid(
                 key,
                 format!("\"{name}\""),
-                "names none of the scenario's".to_owned(),
+                format!(
+                    "names none of the scenario's (they are {})",
+                    names
+                        .iter()
+                        .map(|n| format!("\"{n}\""))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
             )
         })
     }

@@ -1671,3 +1671,217 @@ fn a_physics_sweep_stopped_by_sigterm_and_resumed_gives_the_same_results_file() 
     assert!(!summary.contains("**Interrupted**"), "{summary}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A small stereo sweep's arguments, for the journal tests.
+const SMALL_STEREO: [&str; 8] = [
+    "sweep", "stereo", "--points", "4", "--angles", "0:4:2", "--types", "-y/+y",
+];
+
+/// An empty journal (what a kill between creating it and writing its
+/// header leaves) and a header-only one both resume as a fresh start, and
+/// give the table one process gives (issue #25).
+#[test]
+fn an_empty_or_header_only_journal_resumes_as_a_fresh_start() {
+    let dir = scratch("empty-journal");
+    let whole = dir.join("whole");
+    assert_succeeded(&servocell(
+        &[&SMALL_STEREO[..], &["--out", whole.to_str().unwrap()]].concat(),
+    ));
+    let expected = std::fs::read_to_string(whole.join("results.csv")).unwrap();
+    let journal = std::fs::read_to_string(whole.join("cases.jsonl")).unwrap();
+    let header = format!("{}\n", journal.lines().next().unwrap());
+    for (name, content) in [("empty", String::new()), ("header-only", header)] {
+        let cut = dir.join(name);
+        std::fs::create_dir_all(&cut).unwrap();
+        std::fs::write(cut.join("cases.jsonl"), content).unwrap();
+        let resumed = servocell(
+            &[
+                &SMALL_STEREO[..],
+                &["--resume", "--out", cut.to_str().unwrap()],
+            ]
+            .concat(),
+        );
+        assert_succeeded(&resumed);
+        assert_eq!(
+            std::fs::read_to_string(cut.join("results.csv")).unwrap(),
+            expected,
+            "{name}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--resume` on a folder that holds another sweep's journal names it from
+/// the header, and `report` of two different sweeps does too, before any
+/// case line is read as the wrong type; `--write-cases` never writes over
+/// a journal (issue #25).
+#[test]
+fn a_foreign_journal_is_named_from_its_header_and_never_written_over() {
+    let dir = scratch("foreign-journal");
+    let hybrid = dir.join("hybrid");
+    let h = hybrid.to_str().unwrap();
+    assert_succeeded(&servocell(&[
+        "sweep", "hybrid", "--trials", "2", "--levels", "0", "--out", h,
+    ]));
+    let journal_before = std::fs::read(hybrid.join("cases.jsonl")).unwrap();
+    let resumed = servocell(&[&SMALL_STEREO[..], &["--resume", "--out", h]].concat());
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("holds another sweep") && stderr.contains("hybrid"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("not a case line"), "{stderr}");
+
+    let stereo = dir.join("stereo");
+    assert_succeeded(&servocell(
+        &[&SMALL_STEREO[..], &["--out", stereo.to_str().unwrap()]].concat(),
+    ));
+    let merged = dir.join("merged");
+    let report = servocell(&[
+        "report",
+        stereo.to_str().unwrap(),
+        h,
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&report.stderr);
+    assert_eq!(report.status.code(), Some(2), "{stderr}");
+    assert!(!stderr.contains("not a case line"), "{stderr}");
+    assert!(stderr.contains("hybrid"), "{stderr}");
+    assert!(!merged.exists());
+
+    let journal = hybrid.join("cases.jsonl");
+    let write = servocell(&[
+        "sweep",
+        "hybrid",
+        "--trials",
+        "2",
+        "--levels",
+        "0",
+        "--write-cases",
+        journal.to_str().unwrap(),
+        "--out",
+        dir.join("unused").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&write.stderr);
+    assert_eq!(write.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--write-cases") && stderr.contains("journal"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&journal).unwrap(), journal_before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An unknown camera name in a scenario is refused with the names there
+/// are (issue #25: the message was cut off).
+#[test]
+fn an_unknown_camera_name_lists_the_scenario_cameras() {
+    let out = scratch("unknown-camera");
+    let result = servocell(&[
+        "run",
+        "stereo",
+        "--set",
+        "faults.occlusion_start_s=0.5",
+        "--set",
+        "faults.occlusion_camera=nope",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("faults.occlusion_camera")
+            && stderr.contains("\"nope\"")
+            && stderr.contains("\"stereo_left\""),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}
+
+/// `package://` meshes resolve from inside the package's own folder, the
+/// ROS habit (`cd my_pkg && servocell inspect urdf/arm.urdf`), and from
+/// inside its `urdf/` folder; a missing one names the absolute folder
+/// searched (issue #25).
+#[test]
+fn package_paths_resolve_from_inside_the_package() {
+    let dir = scratch("package-cwd");
+    let package = dir.join("my_pkg");
+    std::fs::create_dir_all(package.join("urdf")).unwrap();
+    std::fs::create_dir_all(package.join("meshes")).unwrap();
+    // A one-triangle ASCII STL.
+    std::fs::write(
+        package.join("meshes/link.stl"),
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\nvertex 0 0.1 0\nendloop\nendfacet\nendsolid t\n",
+    )
+    .unwrap();
+    let urdf = |mesh: &str| {
+        format!(
+            r#"<robot name="one"><link name="base"/><link name="arm"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link>
+<joint name="j" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint></robot>"#
+        )
+    };
+    std::fs::write(
+        package.join("urdf/arm.urdf"),
+        urdf("package://my_pkg/meshes/link.stl"),
+    )
+    .unwrap();
+    std::fs::write(
+        package.join("urdf/missing.urdf"),
+        urdf("package://my_pkg/meshes/none.stl"),
+    )
+    .unwrap();
+    let inspect = |cwd: &Path, file: &str| {
+        Command::new(env!("CARGO_BIN_EXE_servocell"))
+            .args(["inspect", file])
+            .current_dir(cwd)
+            .env_remove("SERVOCELL_PACKAGE_PATH")
+            .env_remove("ROS_PACKAGE_PATH")
+            .output()
+            .unwrap()
+    };
+    assert_succeeded(&inspect(&package, "urdf/arm.urdf"));
+    assert_succeeded(&inspect(&package.join("urdf"), "arm.urdf"));
+    let missing = inspect(&package.join("urdf"), "missing.urdf");
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert_eq!(missing.status.code(), Some(2), "{stderr}");
+    let searched = format!("{} and its ancestors", package.join("urdf").display());
+    assert!(stderr.contains(&searched), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A scenario argument that is neither a file nor a shipped scenario's name
+/// is refused naming the shipped ones; a shipped name runs from any folder
+/// (issue #23).
+#[test]
+fn shipped_scenarios_go_by_name() {
+    let out = scratch("shipped-name");
+    let o = out.to_str().unwrap();
+    let refused = servocell(&["run", "no-such-scenario", "--out", o]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no-such-scenario") && stderr.contains("stereo, wrist"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+    let elsewhere = scratch("shipped-name-cwd");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_servocell"))
+        .args([
+            "run",
+            "wrist",
+            "--set",
+            "task.duration_s=0.3",
+            "--out",
+            "run",
+        ])
+        .current_dir(&elsewhere)
+        .output()
+        .unwrap();
+    assert_succeeded(&run);
+    let summary = std::fs::read_to_string(elsewhere.join("run/summary.json")).unwrap();
+    assert!(summary.contains("\"wrist\""), "{summary}");
+    let _ = std::fs::remove_dir_all(&elsewhere);
+}

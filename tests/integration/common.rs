@@ -31,7 +31,7 @@ pub fn robot_data_dir_if_installed(package: &str) -> Option<PathBuf> {
 /// it is missing.
 pub fn robot_data_dir(package: &str) -> PathBuf {
     robot_data_dir_if_installed(package)
-        .unwrap_or_else(|| panic!("{package} is not installed: run scripts/setup.sh"))
+        .unwrap_or_else(|| panic!("{package} is not installed: run scripts/setup.sh --tests"))
 }
 
 /// A configuration inside the joint limits, `margin` (a fraction of each

@@ -202,7 +202,7 @@ fn renderer_is_send_and_sync() {
 fn shaders_parse_and_validate() {
     let renderer = renderer();
     renderer
-        .validate_wgsl("scene.wgsl", include_str!("../shaders/scene.wgsl"))
+        .validate_wgsl("scene.wgsl", include_str!("../../shaders/scene.wgsl"))
         .expect("the scene shader validates");
     // A syntax error and a type error are both caught, with naga's message.
     let syntax = renderer

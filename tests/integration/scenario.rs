@@ -396,6 +396,26 @@ fn a_bad_calibration_file_names_the_file_and_the_field() {
             "4 (k1..k4)",
         ),
         ("image_width: [\n".to_owned(), "file", "not YAML"),
+        // A "billion laughs": nine levels of nine aliases each would expand
+        // to 9^9 strings; refused before it is loaded (issue #25).
+        (
+            {
+                let mut text = String::from("a0: &a0 [\"lol\"]\n");
+                for level in 1..10 {
+                    let refs = vec![format!("*a{}", level - 1); 9].join(", ");
+                    text.push_str(&format!("a{level}: &a{level} [{refs}]\n"));
+                }
+                text
+            },
+            "file",
+            "YAML alias",
+        ),
+        (
+            format!("{ros}{}", "x: [".repeat(20) + &"]".repeat(20)),
+            "file",
+            "nested deeper",
+        ),
+        (" ".repeat(2 << 20), "file", "at most 1048576"),
     ];
     for (index, (text, field, detail)) in cases.iter().enumerate() {
         let path = std::env::temp_dir().join(format!(
