@@ -29,7 +29,9 @@ fn main() {
             "kuka_iiwa (7-DOF)".to_owned(),
             dir.join("kuka_iiwa/model.urdf"),
         )),
-        None => println!("kuka_iiwa: skipped (pybullet_data not installed; run scripts/setup.sh --tests)"),
+        None => println!(
+            "kuka_iiwa: skipped (pybullet_data not installed; run scripts/setup.sh --tests)"
+        ),
     }
     for (name, file) in arms {
         let model = load_urdf(&file).expect("the URDF loads");
