@@ -169,6 +169,46 @@ pub fn prepare_dir(dir: &Path) -> Result<(), OutputError> {
 /// The lock file of an output folder.
 pub const LOCK_FILE: &str = ".servocell.lock";
 
+/// Everything any servocell command (or `servocell.run` from Python)
+/// writes into its output folder: a folder holding one of them holds
+/// another run's outputs, which [`OutDir::claim`] refuses unless told to
+/// overwrite them. Folders end in `/`.
+pub const OUTPUTS: &[&str] = &[
+    // run
+    "summary.json",
+    "log.csv",
+    "features.csv",
+    "frames/",
+    "error.png",
+    "image_error.png",
+    "velocities.png",
+    "joints.png",
+    "image_plane.png",
+    "animation.gif",
+    // render
+    "stereo_left.png",
+    "stereo_right.png",
+    "wrist.png",
+    // the sweeps
+    "summary.md",
+    "results.csv",
+    "convergence.png",
+    "outward.png",
+    "offset_results.csv",
+    "offset.png",
+    "physics_results.csv",
+    "physics.png",
+    "success.png",
+    "section4-26.csv",
+    "section4-26.png",
+    "section4-26-planned.csv",
+    "section4-26-planned.png",
+    "delta_results.csv",
+    "case_results.csv",
+    // a sweep's journal (experiment::shard::JOURNAL)
+    "cases.jsonl",
+];
+
 /// A command's output folder, owned while this value lives.
 ///
 /// [`OutDir::claim`] creates the folder (remembering which folders it

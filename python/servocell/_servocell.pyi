@@ -128,10 +128,13 @@ def run(
     out: PathLike,
     law: Optional[Law] = None,
     seed: Optional[int] = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Runs a scenario through the closed loop into ``out`` (frames, log.csv,
     summary.json, plots) with its built-in law or the Python ``law(features,
-    belief, t)``; returns summary.json as a dict."""
+    belief, t)``; returns summary.json as a dict. ``out`` is locked while the
+    run lasts; a folder holding servocell outputs raises FileExistsError
+    unless ``overwrite=True``, which removes them first."""
 
 def load_scenario(scenario: Optional[PathLike] = None, overrides: Overrides = None, seed: Optional[int] = None) -> dict[str, Any]:
     """Reads and validates a scenario; returns it as a dict."""

@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
 use servocell::geometry::Twist;
-use servocell::output::prepare_dir;
+use servocell::output::{OUTPUTS, OutDir, OutputError};
 use servocell::runtime::{self, FrameSink, LatencyStats, Loop, RunSummary, TaskLaw, write_outputs};
 use servocell::scenario::TaskKind;
 use servocell::servo::{
@@ -248,7 +248,11 @@ fn latency_stats(samples: &[Duration]) -> Option<LatencyStats> {
 ///
 /// `scenario` is a TOML file (None: the built-in default); `overrides` a
 /// dict `{"kim.error_angle_deg": 8}` or a list `["key=value", ...]`;
-/// `seed` overrides the scenario's seed.
+/// `seed` overrides the scenario's seed. `out` is owned as the CLI owns
+/// its `--out`: locked while the run lasts, and a folder that already holds
+/// servocell outputs raises FileExistsError unless `overwrite=True`, which
+/// removes them first (a shorter run into a used folder would otherwise
+/// leave the longer run's frames beside its own).
 ///
 /// `law=None` runs the scenario's built-in law (`kim.law` or `malis.law`).
 /// Otherwise `law` is a callable `law(features, belief, t)` called once per
@@ -277,7 +281,7 @@ fn latency_stats(samples: &[Duration]) -> Option<LatencyStats> {
 /// re-raised. Ctrl-C stops the run the same way and raises
 /// KeyboardInterrupt. Returns summary.json as a dict.
 #[pyfunction]
-#[pyo3(signature = (scenario=None, overrides=None, *, out, law=None, seed=None))]
+#[pyo3(signature = (scenario=None, overrides=None, *, out, law=None, seed=None, overwrite=false))]
 pub fn run(
     py: Python<'_>,
     scenario: Option<PathBuf>,
@@ -285,6 +289,7 @@ pub fn run(
     out: PathBuf,
     law: Option<Py<PyAny>>,
     seed: Option<u64>,
+    overwrite: bool,
 ) -> PyResult<Py<PyAny>> {
     let sets = convert::overrides(overrides, seed)?;
     let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
@@ -320,8 +325,18 @@ pub fn run(
     let cancel = pending.cancel.clone();
     let summary = interruptible(py, &pending, move || {
         let cell = loaded.cell(path.as_deref()).map_err(scenario_error)?;
-        prepare_dir(&out_dir).map_err(|e| {
-            pyo3::exceptions::PyOSError::new_err(format!("out {}: {e}", out_dir.display()))
+        // The folder is owned as the CLI owns its --out: locked while the
+        // run lasts, and another run's outputs in it refused unless
+        // `overwrite`, which removes them first.
+        let _claim = OutDir::claim(&out_dir, OUTPUTS, overwrite).map_err(|e| {
+            let message = format!("out {}: {e}", out_dir.display())
+                .replace("pass --overwrite", "pass overwrite=True");
+            match e {
+                OutputError::HoldsOutputs { .. } => {
+                    pyo3::exceptions::PyFileExistsError::new_err(message)
+                }
+                _ => pyo3::exceptions::PyOSError::new_err(message),
+            }
         })?;
         let looped = Loop::build_with_law(loaded.clone(), cell, renderer()?, task_law)
             .map_err(runtime_error)?;

@@ -9,5 +9,5 @@ for _ in range(150):  # 5 s at 30 Hz, moving the marker along the built-in law's
     obs = cell.step(twist=twist, frame="world")
 print(f"TRUE error {obs['true_error']['position_m'] * 1e3:.1f} mm at t = {obs['t']:.2f} s")
 
-summary = servocell.run("stereo", {"runtime.frame_stride": 0}, out="out/python-run")
+summary = servocell.run("stereo", {"runtime.frame_stride": 0}, out="out/python-run", overwrite=True)
 print(summary["converged"], f"{summary['final_error_m'] * 1e3:.1f} mm", summary["latency_ms"]["law"]["median"], "ms")

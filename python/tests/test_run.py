@@ -78,3 +78,18 @@ def test_a_stereo_python_law_and_its_exception(tmp_path):
 
     with pytest.raises(ValueError, match="expected 6 values"):
         servocell.run(ASSETS / "stereo.toml", {"runtime.frame_stride": 0}, out=tmp_path / "bad", law=lambda f, b, t: np.zeros(5))
+
+
+def test_run_owns_its_folder_as_the_cli_does(tmp_path):
+    """A used folder is refused unless overwrite=True, which removes the
+    earlier run's outputs first: a short run after a long one leaves only
+    its own frames (issue #25)."""
+    out = tmp_path / "run"
+    long = servocell.run(ASSETS / "stereo.toml", {"task.duration_s": 1.0}, out=out)
+    assert long["frames_saved"] > 0
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        servocell.run(ASSETS / "stereo.toml", {"task.duration_s": 0.3}, out=out)
+    short = servocell.run(ASSETS / "stereo.toml", {"task.duration_s": 0.3}, out=out, overwrite=True)
+    saved = sorted((out / "frames").rglob("*.png"))
+    cameras = [d for d in (out / "frames").iterdir() if d.is_dir()]
+    assert len(saved) == short["frames_saved"] * len(cameras), (len(saved), short["frames_saved"], cameras)

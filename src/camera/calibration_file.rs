@@ -16,7 +16,10 @@
 //!
 //! The camera matrix is `[fx skew cx; 0 fy cy; 0 0 1]`, pixels, in OpenCV's
 //! pixel-centre convention (the centre of the top-left pixel is (0, 0)),
-//! which is servocell's. Every error names the file and the field.
+//! which is servocell's. The camera is held to the bounds of a scenario's
+//! keys ([`super::limits`]: image size, focal lengths, principal point,
+//! skew, coefficients, and a lens that does not fold inside the image).
+//! Every error names the file and the field.
 
 use std::path::{Path, PathBuf};
 
@@ -24,6 +27,7 @@ use thiserror::Error;
 use yaml_rust2::parser::{Event, Parser};
 use yaml_rust2::{Yaml, YamlLoader};
 
+use super::limits::{self, CameraOutOfBounds};
 use super::{Distortion, Intrinsics};
 
 /// A camera as a calibration file describes it.
@@ -174,8 +178,10 @@ fn check_yaml_size(text: &str) -> Result<(), String> {
 
 /// Reads a calibration file: `.xml` as OpenCV XML, anything else as YAML
 /// (OpenCV's or ROS's, told apart by nothing: their fields are the same).
-/// A file larger than [`MAX_CALIBRATION_BYTES`], and YAML beyond the bounds
-/// of [`check_yaml_size`], are refused before they are parsed.
+/// A file larger than `MAX_CALIBRATION_BYTES` (1 MiB), and YAML beyond the
+/// bounds of `check_yaml_size` (no alias, at most `MAX_YAML_NODES` nodes,
+/// nested at most `MAX_YAML_DEPTH` deep), are refused before they are
+/// parsed; the camera read is held to [`super::limits`]' bounds.
 pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
     let fail = |field: &str, problem: String| CalibrationError {
         file: path.to_path_buf(),
@@ -238,15 +244,25 @@ fn read_fields(root: &Node) -> Result<Calibration, (String, String)> {
             .ok_or_else(|| missing(field))?
             .text()
             .ok_or_else(|| (field.to_owned(), "is not a number".to_owned()))?;
-        text.parse::<u32>()
-            .ok()
-            .filter(|v| (1..=65_536).contains(v))
-            .ok_or_else(|| {
-                (
-                    field.to_owned(),
-                    format!("'{text}' is not an image size in pixels (1 to 65536)"),
-                )
-            })
+        let value = text.parse::<u32>().map_err(|_| {
+            (
+                field.to_owned(),
+                format!(
+                    "'{text}' is not an image size in pixels ({} to {})",
+                    limits::IMAGE_SIZE_PX.start(),
+                    limits::IMAGE_SIZE_PX.end()
+                ),
+            )
+        })?;
+        // The scenario's bound on `width` and `height`, and its message.
+        let (width, height) = if field == "image_width" {
+            (value, *limits::IMAGE_SIZE_PX.start())
+        } else {
+            (*limits::IMAGE_SIZE_PX.start(), value)
+        };
+        limits::check_image_size(width, height)
+            .map_err(|error| (field.to_owned(), error.to_string()))?;
+        Ok(value)
     };
     let width = size("image_width")?;
     let height = size("image_height")?;
@@ -324,12 +340,48 @@ fn read_fields(root: &Node) -> Result<Calibration, (String, String)> {
     {
         return Err((format!("{field}.data[{bad}]"), "is not finite".to_owned()));
     }
+    limits::check_intrinsics(&intrinsics, width, height)
+        .and_then(|()| limits::check_lens(&distortion, &intrinsics, width, height))
+        .map_err(|error| field_of(error, &distortion))?;
     Ok(Calibration {
         width,
         height,
         intrinsics,
         distortion,
     })
+}
+
+/// The file's field and the problem for a camera out of
+/// [`limits`]' bounds: `fx` is `camera_matrix.data[0]`, `k1`
+/// `distortion_coefficients.data[0]`, a fold `distortion_coefficients`;
+/// the problem names the parameter (`fx = 0.0042: must be between 1 and
+/// 100000 px`).
+fn field_of(error: CameraOutOfBounds, distortion: &Distortion) -> (String, String) {
+    let matrix = |index: usize| format!("camera_matrix.data[{index}]");
+    let field = match error.field.as_str() {
+        "fx" => matrix(0),
+        "skew" => matrix(1),
+        "cx" => matrix(2),
+        "fy" => matrix(4),
+        "cy" => matrix(5),
+        "width" => "image_width".to_owned(),
+        "height" => "image_height".to_owned(),
+        "distortion" => {
+            return ("distortion_coefficients".to_owned(), error.problem);
+        }
+        other => {
+            let name = other.strip_prefix("distortion.").unwrap_or(other);
+            let index = limits::coefficient_names(distortion)
+                .iter()
+                .position(|n| *n == name);
+            let problem = format!("{name} = {}: {}", error.value, error.problem);
+            return match index {
+                Some(index) => (format!("distortion_coefficients.data[{index}]"), problem),
+                None => ("distortion_coefficients".to_owned(), problem),
+            };
+        }
+    };
+    (field, error.to_string())
 }
 
 /// A `{rows, cols, data}` matrix (OpenCV's also has `dt`), row-major;

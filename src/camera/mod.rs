@@ -8,10 +8,12 @@
 pub mod calibration;
 mod calibration_file;
 mod distortion;
+pub mod limits;
 pub mod stereo;
 
 pub use calibration_file::{Calibration, CalibrationError, load_calibration};
 pub use distortion::Distortion;
+pub use limits::{CameraOutOfBounds, check_image_size, check_intrinsics, check_lens};
 
 use nalgebra::{Matrix2x3, Matrix3, Point3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};

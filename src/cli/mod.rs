@@ -15,7 +15,6 @@ use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::grid::Grid;
 use servocell::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
 use servocell::experiment::report::{write_offset, write_physics, write_stereo};
-use servocell::experiment::shard::JOURNAL;
 use servocell::experiment::stereo::{
     OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup,
 };
@@ -358,50 +357,13 @@ pub(crate) fn distinct<T: PartialEq + std::fmt::Display>(
     Ok(())
 }
 
-/// Everything any command writes into its `--out` folder: a folder holding
-/// one of them holds another run's outputs (refused without
-/// `--overwrite`, which removes them first). Folders end in `/`.
-const OUTPUTS: &[&str] = &[
-    // run
-    "summary.json",
-    "log.csv",
-    "features.csv",
-    "frames/",
-    "error.png",
-    "image_error.png",
-    "velocities.png",
-    "joints.png",
-    "image_plane.png",
-    "animation.gif",
-    // render
-    "stereo_left.png",
-    "stereo_right.png",
-    "wrist.png",
-    // the sweeps
-    "summary.md",
-    "results.csv",
-    "convergence.png",
-    "outward.png",
-    "offset_results.csv",
-    "offset.png",
-    "physics_results.csv",
-    "physics.png",
-    "success.png",
-    "section4-26.csv",
-    "section4-26.png",
-    "section4-26-planned.csv",
-    "section4-26-planned.png",
-    "delta_results.csv",
-    "case_results.csv",
-    JOURNAL,
-];
-
 /// Claims a command's `--out` folder ([`OutDir::claim`]): created, locked
 /// for the command's duration, refused when it holds another run's
 /// outputs unless `overwrite`. Call it once the inputs are validated; the
 /// claim removes the folder again if the command fails and it is empty.
 pub(crate) fn claim_out(out: &Path, overwrite: bool) -> Result<OutDir, String> {
-    OutDir::claim(out, OUTPUTS, overwrite).map_err(|e| format!("--out {}: {e}", out.display()))
+    OutDir::claim(out, servocell::output::OUTPUTS, overwrite)
+        .map_err(|e| format!("--out {}: {e}", out.display()))
 }
 
 /// The types `--types` names: `default()` when it is not given, the 36

@@ -9,7 +9,7 @@ use clap::Args;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use super::{Finish, OUTPUTS, claim_out, progress_bar};
+use super::{Finish, claim_out, progress_bar};
 use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::Completed;
 use servocell::experiment::report::{ReportError, Written, merge_report};
@@ -54,7 +54,7 @@ fn claim_sweep_out(out: &Path, overwrite: bool, resume: bool) -> Result<OutDir, 
     if resume && out.join(JOURNAL).exists() {
         OutDir::claim(out, &[], false).map_err(|e| format!("--out {}: {e}", out.display()))
     } else {
-        debug_assert!(OUTPUTS.contains(&JOURNAL));
+        debug_assert!(servocell::output::OUTPUTS.contains(&JOURNAL));
         claim_out(out, overwrite)
     }
 }
@@ -241,7 +241,11 @@ pub fn report(args: ReportArgs) -> Result<Finish, String> {
         }
     }
     // The journals stay, even when --out is one of the folders.
-    let outputs: Vec<&str> = OUTPUTS.iter().copied().filter(|n| *n != JOURNAL).collect();
+    let outputs: Vec<&str> = servocell::output::OUTPUTS
+        .iter()
+        .copied()
+        .filter(|n| *n != JOURNAL)
+        .collect();
     let _out = OutDir::claim(&args.out, &outputs, args.overwrite)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     cancel::begin_writing_outputs();

@@ -891,6 +891,11 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_journal_is_one_of_the_outputs_a_folder_claim_knows() {
+        assert!(crate::output::OUTPUTS.contains(&JOURNAL));
+    }
+
+    #[test]
     fn shards_are_0_based_and_partition_the_cases() {
         assert_eq!("2/4".parse::<Shard>(), Ok(Shard { index: 2, count: 4 }));
         for bad in ["4/4", "1/0", "-1/3", "1", "a/b", "0/2000000"] {

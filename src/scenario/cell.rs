@@ -15,7 +15,10 @@ use super::{
 };
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::StereoRig;
-use crate::camera::{Distortion, Intrinsics, PinholeCamera, load_calibration};
+use crate::camera::{
+    Distortion, Intrinsics, PinholeCamera, check_image_size, check_intrinsics, check_lens,
+    load_calibration,
+};
 use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
 use crate::robot::ik::{self, IkGoal};
 use crate::robot::resolve::ServoPoint;
@@ -335,7 +338,10 @@ impl Resolving<'_> {
 
     /// Intrinsics, image size and lens from `config`, each absent key taken
     /// from `base` (the truth, for a belief); without a base `width`,
-    /// `height`, `fx` and `fy` are required.
+    /// `height`, `fx` and `fy` are required. The resolved camera is held to
+    /// [`crate::camera::limits`] whatever its values came from (keys, a
+    /// calibration file, the truth): the error names `{key}.{field}`, and
+    /// the calibration file when the camera has one.
     fn intrinsics(
         &self,
         key: &str,
@@ -344,18 +350,21 @@ impl Resolving<'_> {
     ) -> Result<(Intrinsics, (u32, u32), Distortion), ScenarioError> {
         let true_size = truth.map(|t| t.1);
         // A calibration file takes the place of the truth as the base.
-        let calibration = match &config.calibration {
-            Some(file) => {
-                let folder = self.file.and_then(Path::parent).unwrap_or(Path::new("."));
-                Some(load_calibration(&folder.join(file)).map_err(|error| {
-                    self.invalid(
-                        &format!("{key}.calibration"),
-                        format!("{file:?}"),
-                        error.to_string(),
-                    )
-                })?)
-            }
-            None => None,
+        let calibration_path = config.calibration.as_ref().map(|file| {
+            self.file
+                .and_then(Path::parent)
+                .unwrap_or(Path::new("."))
+                .join(file)
+        });
+        let calibration = match (&config.calibration, &calibration_path) {
+            (Some(file), Some(path)) => Some(load_calibration(path).map_err(|error| {
+                self.invalid(
+                    &format!("{key}.calibration"),
+                    format!("{file:?}"),
+                    error.to_string(),
+                )
+            })?),
+            _ => None,
         };
         let base = match &calibration {
             Some(c) => Some((&c.intrinsics, (c.width, c.height), c.distortion)),
@@ -404,6 +413,34 @@ impl Resolving<'_> {
         let intrinsics = Intrinsics::new(fx, fy, cx, cy, skew)
             .map_err(|e| self.invalid(key, String::new(), e.to_string()))?;
         let distortion = config.distortion.or(base.map(|b| b.2)).unwrap_or_default();
+        let checked = check_image_size(width, height)
+            .and_then(|()| check_intrinsics(&intrinsics, width, height))
+            .and_then(|()| check_lens(&distortion, &intrinsics, width, height));
+        if let Err(error) = checked {
+            let problem = match &calibration_path {
+                Some(path) => {
+                    let field = error.field.as_str();
+                    let given = match field {
+                        "width" => config.width.is_some(),
+                        "height" => config.height.is_some(),
+                        "fx" => config.fx.is_some(),
+                        "fy" => config.fy.is_some(),
+                        "cx" => config.cx.is_some(),
+                        "cy" => config.cy.is_some(),
+                        "skew" => config.skew.is_some(),
+                        _ => config.distortion.is_some(),
+                    };
+                    let whence = if given { "with" } else { "from" };
+                    format!(
+                        "{} ({whence} calibration file {})",
+                        error.problem,
+                        path.display()
+                    )
+                }
+                None => error.problem,
+            };
+            return Err(self.invalid(&format!("{key}.{}", error.field), error.value, problem));
+        }
         Ok((intrinsics, (width, height), distortion))
     }
 

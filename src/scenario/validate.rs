@@ -13,7 +13,10 @@ use super::{
     MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, TableConfig, TaskConfig,
     TaskKind, marker_rgb,
 };
-use crate::camera::Distortion;
+use crate::camera::limits::{
+    FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
+    principal_point_px,
+};
 
 /// The most object markers a scenario may ask for.
 pub const MAX_OBJECT_MARKERS: usize = 1000;
@@ -34,8 +37,9 @@ pub const MAX_DURATION_S: f64 = 3600.0;
 pub const MAX_PHYSICS_STEPS: f64 = 1e8;
 /// How far from the world origin anything may be placed, m.
 pub const MAX_DISTANCE_M: f64 = 1000.0;
-/// The largest focal length, px.
-pub const MAX_FOCAL_PX: f64 = 100_000.0;
+/// The largest focal length, px ([`crate::camera::limits::MAX_FOCAL_PX`],
+/// the bound of every camera however it is given).
+pub const MAX_FOCAL_PX: f64 = crate::camera::limits::MAX_FOCAL_PX;
 /// The largest animation stride, camera frames.
 pub const MAX_ANIMATION_STRIDE: u64 = 100_000;
 /// What a rerun recording asked of a build without the `rerun` feature
@@ -259,25 +263,40 @@ impl MountConfig {
 }
 
 impl IntrinsicsConfig {
+    /// The keys' bounds, those of [`crate::camera::limits`] (the cell
+    /// checks the resolved camera again, whatever its values came from).
     fn validate(&self, check: &Check, prefix: &str) -> Checked {
         for (key, value) in [("width", self.width), ("height", self.height)] {
             if let Some(value) = value {
-                check.count(&format!("{prefix}.{key}"), value.into(), 8, 8192)?;
+                check.count(
+                    &format!("{prefix}.{key}"),
+                    value.into(),
+                    (*IMAGE_SIZE_PX.start()).into(),
+                    (*IMAGE_SIZE_PX.end()).into(),
+                )?;
             }
         }
         for (key, value) in [("fx", self.fx), ("fy", self.fy)] {
             if let Some(value) = value {
-                check.within(&format!("{prefix}.{key}"), value, 1.0, MAX_FOCAL_PX, " px")?;
+                check.within(
+                    &format!("{prefix}.{key}"),
+                    value,
+                    *FOCAL_PX.start(),
+                    *FOCAL_PX.end(),
+                    " px",
+                )?;
             }
         }
-        let bound = f64::from(self.width.max(self.height).unwrap_or(8192));
+        // Without a width or height key the largest image bounds cx and cy.
+        let side = self.width.max(self.height).unwrap_or(*IMAGE_SIZE_PX.end());
+        let centre = principal_point_px(side, side);
         for (key, value) in [("cx", self.cx), ("cy", self.cy)] {
             if let Some(value) = value {
                 check.within(
                     &format!("{prefix}.{key}"),
                     value,
-                    -bound,
-                    2.0 * bound,
+                    *centre.start(),
+                    *centre.end(),
                     " px",
                 )?;
             }
@@ -286,33 +305,27 @@ impl IntrinsicsConfig {
             check.within(
                 &format!("{prefix}.skew"),
                 skew,
-                -MAX_FOCAL_PX,
-                MAX_FOCAL_PX,
+                -MAX_SKEW_PX,
+                MAX_SKEW_PX,
                 " px",
             )?;
         }
         if let Some(distortion) = &self.distortion {
-            for (i, value) in distortion.coefficients().iter().enumerate() {
+            for (name, value) in coefficient_names(distortion)
+                .iter()
+                .zip(distortion.coefficients())
+            {
                 check.within(
-                    &format!("{prefix}.distortion.{}", coefficient_name(distortion, i)),
-                    *value,
-                    -1e3,
-                    1e3,
+                    &format!("{prefix}.distortion.{name}"),
+                    value,
+                    -MAX_DISTORTION_COEFFICIENT,
+                    MAX_DISTORTION_COEFFICIENT,
                     "",
                 )?;
             }
         }
         Ok(())
     }
-}
-
-/// The name of a distortion coefficient, by its index in OpenCV's order.
-fn coefficient_name(distortion: &Distortion, index: usize) -> &'static str {
-    let names: &[&str] = match distortion {
-        Distortion::PlumbBob { .. } => &["k1", "k2", "p1", "p2", "k3"],
-        _ => &["k1", "k2", "k3", "k4"],
-    };
-    names.get(index).copied().unwrap_or("?")
 }
 
 impl CameraConfig {

@@ -171,13 +171,14 @@ fn the_stereo_task_runs_on_the_pair_it_names_among_four_cameras() {
 }
 
 /// A lens-distortion error is one more calibration error: the true lenses
-/// are pinholes, the believed ones barrel-distorted (k1 = -0.3), and the
+/// are pinholes, the believed ones barrel-distorted (k1 = -0.3, k2 = 0.05;
+/// k1 = -0.3 alone folds back inside the image and is refused), and the
 /// stereo task undistorts what it measures with the BELIEVED lenses before
 /// the law sees it. The law's commands change (the twist of the first
 /// cycle differs), and local Newton still converges.
 #[test]
 fn a_believed_lens_distortion_is_an_injected_calibration_error() {
-    let lens = "{ model = \"plumb_bob\", k1 = -0.3 }";
+    let lens = "{ model = \"plumb_bob\", k1 = -0.3, k2 = 0.05 }";
     let sets = [0, 1].map(|i| format!("cameras.{i}.believed.intrinsics.distortion={lens}"));
     let (distorted, summary) = run("stereo.toml", &[&sets[0], &sets[1]]);
     assert!(summary.converged, "{summary:?}");

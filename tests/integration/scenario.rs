@@ -494,3 +494,133 @@ fn scenario_cameras_load_their_calibration_from_opencv_or_ros_files() {
         "{message}"
     );
 }
+
+/// A calibration file is held to the scenario's bounds (issue #25): a K
+/// written in metres, a principal point far off the image, a huge
+/// coefficient, an image size outside 8 to 8192 and a lens that folds
+/// inside the image are refused by `load_calibration` itself, in one line
+/// naming the file and the field.
+#[test]
+fn a_calibration_file_out_of_the_scenario_bounds_names_the_file_and_the_field() {
+    use servocell::camera::load_calibration;
+    let ros = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration/ros_camera_info.yaml"),
+    )
+    .unwrap();
+    let matrix = "data: [612.5, 0, 318.25, 0, 610.75, 241.5, 0, 0, 1]";
+    let lens = "data: [-0.2815, 0.0712, 0.00041, -0.00037, -0.0089]";
+    let cases = [
+        (
+            ros.replace(
+                matrix,
+                "data: [0.0042, 0, 0.0021, 0, 0.0042, 0.0016, 0, 0, 1]",
+            ),
+            "camera_matrix.data[0]",
+            "fx = 0.0042: must be between 1 and 100000 px",
+        ),
+        (
+            ros.replace(matrix, "data: [612.5, 0, 1e12, 0, 610.75, 241.5, 0, 0, 1]"),
+            "camera_matrix.data[2]",
+            "must be between -640 and 1280 px",
+        ),
+        (
+            ros.replace(lens, "data: [1e200, 0.0712, 0.00041, -0.00037, -0.0089]"),
+            "distortion_coefficients.data[0]",
+            "k1 = 1e200: must be between -1000 and 1000",
+        ),
+        (
+            ros.replace("image_width: 640", "image_width: 4"),
+            "image_width",
+            "must be between 8 and 8192",
+        ),
+        (
+            ros.replace("image_height: 480", "image_height: 65536"),
+            "image_height",
+            "must be between 8 and 8192",
+        ),
+        (
+            ros.replace(
+                "distortion_model: plumb_bob",
+                "distortion_model: equidistant",
+            )
+            .replace("cols: 5", "cols: 4")
+            .replace(lens, "data: [-0.9, 0, 0, 0]"),
+            "distortion_coefficients",
+            "fisheye lens folds back",
+        ),
+    ];
+    for (index, (text, field, detail)) in cases.iter().enumerate() {
+        let path = std::env::temp_dir().join(format!(
+            "servocell-calibration-bounds-{}-{index}.yaml",
+            std::process::id()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let message = load_calibration(&path).unwrap_err().to_string();
+        assert!(
+            message.starts_with(&format!("{}: {field}: ", path.display()))
+                && message.contains(detail),
+            "case {index}: {message}"
+        );
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
+}
+
+/// A lens that folds inside the image is refused when the cell is built,
+/// whether it is the TRUE lens or the BELIEVED one, in one line naming the
+/// camera's key and saying that it folds (issue #25); a key beside a
+/// calibration file that takes the file's values out of bounds names the
+/// key and the file.
+#[test]
+fn a_lens_that_folds_inside_the_image_is_refused_naming_the_camera() {
+    for (set, key) in [
+        (
+            "cameras.0.intrinsics.distortion={ model = \"fisheye\", k1 = -0.9 }",
+            "cameras[0].intrinsics.distortion",
+        ),
+        (
+            "cameras.1.intrinsics.distortion={ model = \"plumb_bob\", k1 = -0.9 }",
+            "cameras[1].intrinsics.distortion",
+        ),
+        (
+            "cameras.0.believed.intrinsics.distortion={ model = \"fisheye\", k1 = -0.9 }",
+            "cameras[0].believed.intrinsics.distortion",
+        ),
+    ] {
+        let scenario = Scenario::load_with_overrides(None, &[set.to_owned()]).unwrap();
+        let message = scenario.cell(None).unwrap_err().to_string();
+        assert!(
+            message.contains(&format!("{key} = {{ model = "))
+                && message.contains("folds back")
+                && message.contains("inside the image"),
+            "{set}: {message}"
+        );
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
+    // The same lens that does not fold (the README's) builds.
+    let lens = "{ model = \"plumb_bob\", k1 = -0.2, k2 = 0.05 }";
+    Scenario::load_with_overrides(None, &[format!("cameras.0.intrinsics.distortion={lens}")])
+        .unwrap()
+        .cell(None)
+        .unwrap();
+    // The ROS file's cx = 318.25 on a 64x48 image given beside it.
+    let ros =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration/ros_camera_info.yaml");
+    let path = write(
+        "calibrated-small",
+        &format!(
+            "[[cameras]]\nname = \"c\"\nmount = {{}}\n\
+             intrinsics = {{ calibration = \"{}\", width = 64, height = 48 }}\n",
+            ros.display()
+        ),
+    );
+    let message = Scenario::load(&path)
+        .unwrap()
+        .cell(Some(&path))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("cameras[0].intrinsics.cx = 318.25: must be between -64 and 128 px")
+            && message.contains(&format!("(from calibration file {})", ros.display())),
+        "{message}"
+    );
+}

@@ -16,6 +16,9 @@
 //!
 //! Floats are written in the shortest form that reads back to the same
 //! bits, so a case file written and read back gives identical results.
+//! Reading holds the scene's image size and both cameras' intrinsics (the
+//! TRUE one and every case's believed one, on the scene's image size) to
+//! the bounds of every camera, [`crate::camera::limits`].
 
 use std::path::Path;
 
@@ -29,7 +32,7 @@ use super::run::{RunResult, simulate};
 use super::scene::HybridScene;
 use super::sweep::HybridSweep;
 use crate::camera::calibration::Believed;
-use crate::camera::{Intrinsics, PinholeCamera};
+use crate::camera::{Intrinsics, PinholeCamera, check_image_size, check_intrinsics};
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
 use crate::experiment::tables::{display, write_csv};
@@ -102,9 +105,18 @@ impl IntrinsicsRecord {
         }
     }
 
-    fn intrinsics(&self, what: &str) -> Result<Intrinsics, String> {
-        Intrinsics::new(self.fx, self.fy, self.cx, self.cy, self.skew)
-            .map_err(|e| format!("{what}: {e}"))
+    /// The intrinsics, held to the bounds of every camera
+    /// ([`crate::camera::limits`]) for an image of `image_size` (the
+    /// scene's: a case file's cameras have no size of their own, and no
+    /// lens); the error names `what` and the field (`line 2:
+    /// believed_intrinsics.fx: fx = 1e-300: must be between 1 and 100000
+    /// px`).
+    fn intrinsics(&self, what: &str, image_size: (u32, u32)) -> Result<Intrinsics, String> {
+        let intrinsics = Intrinsics::new(self.fx, self.fy, self.cx, self.cy, self.skew)
+            .map_err(|e| format!("{what}: {e}"))?;
+        check_intrinsics(&intrinsics, image_size.0, image_size.1)
+            .map_err(|e| format!("{what}.{}: {e}", e.field))?;
+        Ok(intrinsics)
     }
 }
 
@@ -247,11 +259,14 @@ pub fn parse_cases(text: &str) -> Result<CaseFile, String> {
             s.points.len()
         ));
     }
+    check_image_size(s.image_size.0, s.image_size.1)
+        .map_err(|e| format!("line 1: scene.image_size: {e}"))?;
     let scene = HybridScene {
         points: s.points.iter().map(|p| Point3::from(*p)).collect(),
         reference_point: s.reference_point,
         mounted: PinholeCamera::new(
-            s.intrinsics.intrinsics("line 1: scene.intrinsics")?,
+            s.intrinsics
+                .intrinsics("line 1: scene.intrinsics", s.image_size)?,
             s.effector_from_camera
                 .pose("line 1: scene.effector_from_camera")?,
         ),
@@ -268,7 +283,7 @@ pub fn parse_cases(text: &str) -> Result<CaseFile, String> {
         let believed = PinholeCamera::new(
             record
                 .believed_intrinsics
-                .intrinsics(&at("believed_intrinsics"))?,
+                .intrinsics(&at("believed_intrinsics"), scene.image_size)?,
             record
                 .believed_effector_from_camera
                 .pose(&at("believed_effector_from_camera"))?,
@@ -393,4 +408,45 @@ pub fn write_case_results(dir: &Path, results: &[CaseResult]) -> Result<(), Outp
             always_in_image: r.run.always_in_image,
         }),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A case file's cameras are held to the bounds of every camera
+    /// (issue #25: `fx = 1e-300` was accepted); the error names the line
+    /// and the field.
+    #[test]
+    fn a_case_file_camera_out_of_bounds_names_the_line_and_the_field() {
+        let scene = HybridScene::section4().unwrap();
+        let text = HybridSweep::new(2, vec![0.5], 3)
+            .cases_text(&scene)
+            .unwrap();
+        parse_cases(&text).unwrap();
+        let edit = |line: usize, pointer: &str, value: serde_json::Value| {
+            let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+            let mut json: serde_json::Value = serde_json::from_str(&lines[line]).unwrap();
+            *json.pointer_mut(pointer).unwrap() = value;
+            lines[line] = json.to_string();
+            parse_cases(&lines.join("\n")).unwrap_err()
+        };
+        let error = edit(1, "/believed_intrinsics/fx", serde_json::json!(1e-300));
+        assert!(
+            error.starts_with(
+                "line 2: believed_intrinsics.fx: fx = 1e-300: must be between 1 and 100000 px"
+            ),
+            "{error}"
+        );
+        let error = edit(0, "/scene/intrinsics/cx", serde_json::json!(1e12));
+        assert!(
+            error.starts_with("line 1: scene.intrinsics.cx: cx = "),
+            "{error}"
+        );
+        let error = edit(0, "/scene/image_size", serde_json::json!([4, 480]));
+        assert!(
+            error.starts_with("line 1: scene.image_size: width = 4: must be between 8 and 8192"),
+            "{error}"
+        );
+    }
 }
