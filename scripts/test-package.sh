@@ -60,5 +60,5 @@ echo "test-package.sh: the installed binary ran the default job and the shipped 
 
 cd "$repo"
 python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "maturin>=1.16,<2"
-maturin sdist -q --manifest-path python/Cargo.toml --out "$scratch/sdist" > /dev/null
+maturin sdist --manifest-path python/Cargo.toml --out "$scratch/sdist" > /dev/null 2>&1 || maturin sdist --manifest-path python/Cargo.toml --out "$scratch/sdist"
 echo "test-package.sh: the Python sdist builds ($(basename "$(ls "$scratch"/sdist/*.tar.gz)"))"

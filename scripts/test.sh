@@ -31,6 +31,7 @@ stage() {
   echo "test.sh: ---- $name"
   "$@"
   timings+=("$(printf '  %-9s %5d s' "$name" $((SECONDS - start)))")
+  echo "test.sh: ---- $name done in $((SECONDS - start)) s"
 }
 
 layers() {

@@ -417,20 +417,7 @@ fn a_bad_calibration_file_names_the_file_and_the_field() {
         ),
         (" ".repeat(2 << 20), "file", "at most 1048576"),
     ];
-    for (index, (text, field, detail)) in cases.iter().enumerate() {
-        let path = std::env::temp_dir().join(format!(
-            "servocell-calibration-{}-{index}.yaml",
-            std::process::id()
-        ));
-        std::fs::write(&path, text).unwrap();
-        let message = load_calibration(&path).unwrap_err().to_string();
-        assert!(
-            message.starts_with(&format!("{}: {field}: ", path.display()))
-                && message.contains(detail),
-            "case {index}: {message}"
-        );
-        assert_eq!(message.lines().count(), 1, "{message}");
-    }
+    assert_calibration_refusals("syntax", &cases);
     let xml =
         std::env::temp_dir().join(format!("servocell-calibration-{}.xml", std::process::id()));
     std::fs::write(&xml, "<calibration/>").unwrap();
@@ -502,7 +489,6 @@ fn scenario_cameras_load_their_calibration_from_opencv_or_ros_files() {
 /// naming the file and the field.
 #[test]
 fn a_calibration_file_out_of_the_scenario_bounds_names_the_file_and_the_field() {
-    use servocell::camera::load_calibration;
     let ros = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/calibration/ros_camera_info.yaml"),
     )
@@ -549,20 +535,7 @@ fn a_calibration_file_out_of_the_scenario_bounds_names_the_file_and_the_field() 
             "fisheye lens folds back",
         ),
     ];
-    for (index, (text, field, detail)) in cases.iter().enumerate() {
-        let path = std::env::temp_dir().join(format!(
-            "servocell-calibration-bounds-{}-{index}.yaml",
-            std::process::id()
-        ));
-        std::fs::write(&path, text).unwrap();
-        let message = load_calibration(&path).unwrap_err().to_string();
-        assert!(
-            message.starts_with(&format!("{}: {field}: ", path.display()))
-                && message.contains(detail),
-            "case {index}: {message}"
-        );
-        assert_eq!(message.lines().count(), 1, "{message}");
-    }
+    assert_calibration_refusals("bounds", &cases);
 }
 
 /// A lens that folds inside the image is refused when the cell is built,
@@ -623,4 +596,26 @@ fn a_lens_that_folds_inside_the_image_is_refused_naming_the_camera() {
             && message.contains(&format!("(from calibration file {})", ros.display())),
         "{message}"
     );
+}
+
+/// Each calibration file text of `cases` is refused by `load_calibration`
+/// in one line that starts with the file and the field and contains the
+/// detail.
+fn assert_calibration_refusals(name: &str, cases: &[(String, &str, &str)]) {
+    use servocell::camera::load_calibration;
+    for (index, (text, field, detail)) in cases.iter().enumerate() {
+        let path = std::env::temp_dir().join(format!(
+            "servocell-calibration-{name}-{}-{index}.yaml",
+            std::process::id()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let message = load_calibration(&path).unwrap_err().to_string();
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            message.starts_with(&format!("{}: {field}: ", path.display()))
+                && message.contains(detail),
+            "{name} case {index}: {message}"
+        );
+        assert_eq!(message.lines().count(), 1, "{message}");
+    }
 }
