@@ -28,8 +28,8 @@ for arg in "$@"; do
 done
 
 # fontconfig, freetype and DejaVu for the plots; Mesa (EGL + llvmpipe) for wgpu
-# to find a CPU adapter through its GL backend (Vulkan's lavapipe, from
-# mesa-vulkan-drivers, is used instead when it is installed).
+# to find a CPU adapter through its GL backend (a build with --features
+# vulkan can use Vulkan's lavapipe instead, from mesa-vulkan-drivers).
 packages=(pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core libegl1 libegl-mesa0 libgl1-mesa-dri)
 
 missing=()

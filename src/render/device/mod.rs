@@ -45,7 +45,8 @@ const GPU_TIMEOUT: Duration = Duration::from_secs(60);
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RendererOptions {
     /// Backends to try; `None` takes `WGPU_BACKEND` (`gl`, `vulkan`, ...)
-    /// from the environment, else every backend compiled in (GL and Vulkan).
+    /// from the environment, else every backend compiled in (GL, and Vulkan
+    /// with the `vulkan` feature).
     pub backends: Option<wgpu::Backends>,
     /// Multisample anti-aliasing samples per pixel for triangle meshes: 1
     /// (default) or 4. Exact spheres (markers) are anti-aliased
