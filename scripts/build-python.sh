@@ -32,8 +32,9 @@ if ! command -v maturin >/dev/null 2>&1 || ! command -v patchelf >/dev/null 2>&1
 fi
 
 # The binary the wheel carries (python/servocell/bin/ is not tracked).
-cargo build --release --bin servocell >&2
-binary=$(cargo build --release --bin servocell --message-format=json-render-diagnostics 2>/dev/null \
+# (The JSON messages go to the pipe, cargo's progress and diagnostics to
+# stderr: one build.)
+binary=$(cargo build --release --bin servocell --message-format=json-render-diagnostics \
   | python3 -c 'import json, sys
 paths = [m["executable"] for m in map(json.loads, sys.stdin)
          if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "servocell"]
