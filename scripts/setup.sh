@@ -60,6 +60,17 @@ pip_install() {
   python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "$@"
 }
 
+# Chromium (the distribution's), for the benchmark page's test in a real
+# headless browser (scripts/check-benchmark-page.py).
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+  echo "setup: installing chromium (the benchmark page's browser test)"
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -qq
+  $sudo apt-get install -y -qq --no-install-recommends chromium
+fi
+
 # The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and
 # their meshes; scripts/robot_data.py tells the tests where they are.
 data_dirs=$(python3 scripts/robot_data.py 2>/dev/null || true)

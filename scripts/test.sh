@@ -9,6 +9,8 @@
 #              tests in one binary; the user-crate example; the fuzzer)
 #   docs       the library docs without warnings
 #   examples   the examples end to end
+#   benchmark  `servocell benchmark --quick` through the full loop, its page
+#              checked in headless Chromium, and the page's own test
 #   pytest     the Python package's tests
 #   wheel      the wheel in a fresh virtualenv with no cargo on PATH
 #   package    `cargo package` and `cargo install --path .` run from another
@@ -52,6 +54,17 @@ docs() {
 examples() {
   cargo run --release -q --example custom_law -- "$scratch/custom-law"
   cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
+  cargo run --release -q --example benchmark_law -- "$scratch/benchmark-law"
+}
+
+benchmark_quick() {
+  # The quick suite, every built-in law, through the full loop; its page in
+  # a headless Chromium (no console error, every law and task shown, the
+  # tables sort); the page's own pass/fail cases.
+  cargo run --release -q -- benchmark --quick --out "$scratch/benchmark"
+  python3 scripts/check-benchmark-page.py "$scratch/benchmark"
+  python3 scripts/check-benchmark-page.py "$scratch/benchmark-law"
+  scripts/test-benchmark-page.sh
 }
 
 pytest_suite() {
@@ -83,6 +96,7 @@ stage layers layers
 stage cargo cargo_tests
 stage docs docs
 stage examples examples
+stage benchmark benchmark_quick
 stage pytest pytest_suite
 stage wheel scripts/test-wheel.sh
 stage package scripts/test-package.sh

@@ -197,6 +197,12 @@ pub const OUTPUTS: &[&str] = &[
     "offset_results.csv",
     "offset.png",
     "physics_results.csv",
+    // the benchmark
+    "results.json",
+    "index.html",
+    "benchmark_success.png",
+    "benchmark_retreat.png",
+    "benchmark_path.png",
     "physics.png",
     "success.png",
     "section4-26.csv",

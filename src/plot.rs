@@ -454,3 +454,187 @@ mod tests {
         assert_eq!(log_label(100.0), "100");
     }
 }
+
+/// Ten distinct colours (Tableau 10) for figures with many series.
+const MANY_COLORS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// One panel of a [`SmallMultiples`] figure.
+pub struct Panel {
+    /// Its caption.
+    pub title: String,
+    /// x range.
+    pub x_range: (f64, f64),
+    /// y range.
+    pub y_range: (f64, f64),
+    /// Its lines; a line's colour and marker are those of its name's place
+    /// in the figure's legend, the same in every panel.
+    pub series: Vec<Series>,
+}
+
+/// A figure of panels side by side, one legend for all: for comparisons
+/// where one chart would hold too many lines to read. Lines are thin and
+/// every series has a marker of its own shape, hollow, so that coincident
+/// points stay visible.
+pub struct SmallMultiples<'a> {
+    /// Caption of the figure.
+    pub title: &'a str,
+    /// x-axis label of every panel.
+    pub x_label: &'a str,
+    /// y-axis label of every panel.
+    pub y_label: &'a str,
+    /// The series' names, in legend order.
+    pub legend: &'a [String],
+    /// Panels per row.
+    pub columns: usize,
+    /// Each panel's size, pixels.
+    pub panel_size: (u32, u32),
+}
+
+impl SmallMultiples<'_> {
+    /// Draws `panels` into an RGB image.
+    pub fn render(&self, panels: &[Panel]) -> Result<image::RgbImage, String> {
+        let columns = self.columns.clamp(1, panels.len().max(1));
+        let rows = panels.len().div_ceil(columns).max(1);
+        let legend_h = 34 + 22 * self.legend.len().div_ceil(4) as u32;
+        // Wide enough for the title and a legend row of four.
+        let width = (self.panel_size.0 * columns as u32).max(760);
+        let height = 40 + legend_h + self.panel_size.1 * rows as u32;
+        let mut buffer = vec![0u8; width as usize * height as usize * 3];
+        self.draw(
+            panels,
+            &mut buffer,
+            (width, height),
+            (columns, rows),
+            legend_h,
+        )
+        .map_err(|e| format!("plotting '{}' failed: {e}", self.title))?;
+        image::RgbImage::from_raw(width, height, buffer)
+            .ok_or_else(|| format!("plot buffer of '{}' has the wrong size", self.title))
+    }
+
+    fn draw(
+        &self,
+        panels: &[Panel],
+        buffer: &mut [u8],
+        size: (u32, u32),
+        (columns, rows): (usize, usize),
+        legend_h: u32,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(self.title, ("sans-serif", 24))?;
+        let (legend, grid) = root.split_vertically(legend_h);
+        for (index, name) in self.legend.iter().enumerate() {
+            let (x, y) = (
+                20 + (index % 4) as i32 * (size.0 as i32 / 4),
+                14 + (index / 4) as i32 * 22,
+            );
+            let color = MANY_COLORS[index % MANY_COLORS.len()];
+            legend.draw(&PathElement::new(
+                vec![(x, y), (x + 26, y)],
+                color.stroke_width(1),
+            ))?;
+            draw_markers(&legend, index, [(x + 13, y)], color)?;
+            legend.draw(&Text::new(
+                name.as_str(),
+                (x + 34, y - 8),
+                ("sans-serif", 15).into_font().color(&BLACK),
+            ))?;
+        }
+        let areas = grid.split_evenly((rows, columns));
+        for (panel, area) in panels.iter().zip(&areas) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(panel.title.as_str(), ("sans-serif", 17))
+                .margin(10)
+                .x_label_area_size(38)
+                .y_label_area_size(54)
+                .build_cartesian_2d(
+                    panel.x_range.0..panel.x_range.1,
+                    panel.y_range.0..panel.y_range.1,
+                )?;
+            chart
+                .configure_mesh()
+                .x_desc(self.x_label)
+                .y_desc(self.y_label)
+                .x_label_formatter(&|x| format!("{x:.*}", label_decimals(panel.x_range)))
+                .y_label_formatter(&|y| format!("{y:.*}", label_decimals(panel.y_range)))
+                .label_style(("sans-serif", 13))
+                .light_line_style(WHITE)
+                .draw()?;
+            for line in &panel.series {
+                let index = self
+                    .legend
+                    .iter()
+                    .position(|n| *n == line.name)
+                    .unwrap_or(0);
+                let color = MANY_COLORS[index % MANY_COLORS.len()];
+                chart.draw_series(
+                    clipped_segments(line.points.iter().copied(), panel.x_range, panel.y_range)
+                        .into_iter()
+                        .map(|segment| PathElement::new(segment, color.stroke_width(1))),
+                )?;
+                let inside = |&&(x, y): &&(f64, f64)| {
+                    (panel.x_range.0..=panel.x_range.1).contains(&x)
+                        && (panel.y_range.0..=panel.y_range.1).contains(&y)
+                };
+                draw_markers(
+                    chart.plotting_area(),
+                    index,
+                    line.points.iter().filter(inside).copied(),
+                    color,
+                )?;
+            }
+        }
+        root.present()?;
+        Ok(())
+    }
+}
+
+/// Series `index`'s markers at `points` of `area` (hollow circle,
+/// triangle, square, cross, diamond, then again), in any coordinates.
+fn draw_markers<DB: DrawingBackend, CT: CoordTranslate>(
+    area: &DrawingArea<DB, CT>,
+    index: usize,
+    points: impl IntoIterator<Item = CT::From>,
+    color: RGBColor,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    CT::From: Clone,
+{
+    let style = color.stroke_width(1);
+    let r = 4;
+    let path = |points: Vec<(i32, i32)>| PathElement::new(points, style);
+    for at in points {
+        let here = || EmptyElement::at(at.clone());
+        match index % 5 {
+            0 => area.draw(&(here() + Circle::new((0, 0), r, style)))?,
+            1 => area.draw(&(here() + path(vec![(0, -r - 1), (-r, r), (r, r), (0, -r - 1)])))?,
+            2 => area.draw(&(here() + Rectangle::new([(-r, -r), (r, r)], style)))?,
+            3 => {
+                area.draw(&(here() + path(vec![(-r, -r), (r, r)]) + path(vec![(-r, r), (r, -r)])))?
+            }
+            _ => area.draw(
+                &(here()
+                    + path(vec![
+                        (0, -r - 1),
+                        (r + 1, 0),
+                        (0, r + 1),
+                        (-r - 1, 0),
+                        (0, -r - 1),
+                    ])),
+            )?,
+        }
+    }
+    Ok(())
+}

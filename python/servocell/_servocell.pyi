@@ -136,6 +136,26 @@ def run(
     run lasts; a folder holding servocell outputs raises FileExistsError
     unless ``overwrite=True``, which removes them first."""
 
+def benchmark(
+    suite: str = "quick",
+    *,
+    out: PathLike,
+    law: Optional[Law] = None,
+    law_name: Optional[str] = None,
+    law_task: str = "wrist",
+    laws: Optional[Sequence[str]] = None,
+    tasks: Optional[Sequence[str]] = None,
+    mode: str = "loop",
+    overwrite: bool = False,
+) -> dict[str, Any]:
+    """Runs a benchmark suite (``"quick"``, ``"default"`` or a suite file)
+    into ``out`` (results.csv, results.json, summary.md, index.html, plots),
+    the built-in ``laws`` (all when None) and the Python ``law`` (for the
+    ``law_task`` tasks: ``"wrist"`` or ``"stereo"``) as rows of one table;
+    ``mode`` is ``"loop"`` or ``"kinematic"``. A law that raises, returns
+    NaN or is slower than the camera period fails its own runs
+    (``law_error``). Returns ``{"runs", "successes", "files", "out"}``."""
+
 def load_scenario(scenario: Optional[PathLike] = None, overrides: Overrides = None, seed: Optional[int] = None) -> dict[str, Any]:
     """Reads and validates a scenario; returns it as a dict."""
 

@@ -17,6 +17,7 @@
 
 use pyo3::prelude::*;
 
+mod benchmark;
 mod blocks;
 mod cell;
 mod convert;
@@ -38,6 +39,7 @@ fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<cell::Cell>()?;
     m.add_class::<cell::FrameBuffer>()?;
     m.add_function(wrap_pyfunction!(pylaw::run, m)?)?;
+    m.add_function(wrap_pyfunction!(benchmark::benchmark, m)?)?;
     m.add_function(wrap_pyfunction!(cell::load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo_offset, m)?)?;

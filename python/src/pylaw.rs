@@ -136,6 +136,48 @@ struct PyLaw {
     pending: Pending,
     /// Wall time of every Python call (GIL, conversions and the call).
     latencies: Arc<Mutex<Vec<Duration>>>,
+    /// What an exception does: stop the work and re-raise it (`run`), or
+    /// fail this run alone as a panic its guard turns into a law error (the
+    /// benchmark, which goes on with the other runs).
+    on_raise: OnRaise,
+}
+
+/// What a Python law's exception does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnRaise {
+    /// Stop the work; the exception is re-raised.
+    StopWork,
+    /// Fail the run it happened in.
+    FailRun,
+}
+
+/// A Python callable as the law of a task of `kind`, named `name`.
+pub fn python_law(
+    callable: Py<PyAny>,
+    name: String,
+    kind: TaskKind,
+    pending: Pending,
+    on_raise: OnRaise,
+) -> TaskLaw {
+    let law = PyLaw {
+        callable,
+        name,
+        pending,
+        latencies: Arc::new(Mutex::new(Vec::new())),
+        on_raise,
+    };
+    match kind {
+        TaskKind::Stereo => TaskLaw::Stereo(Box::new(StereoPyLaw(law))),
+        TaskKind::Wrist => TaskLaw::Wrist(Box::new(WristPyLaw(law))),
+    }
+}
+
+/// The name a callable's law gets: `python:` and its `__name__`.
+pub fn python_law_name(callable: &Bound<'_, PyAny>) -> String {
+    callable
+        .getattr("__name__")
+        .and_then(|n| n.extract::<String>())
+        .map_or_else(|_| "python".to_owned(), |n| format!("python:{n}"))
 }
 
 #[derive(Debug)]
@@ -171,6 +213,10 @@ impl PyLaw {
         match result {
             Ok(Some(command)) => Ok(command),
             Ok(None) => Err(LawHalt::custom(Declined("the Python law returned None"))),
+            Err(error) if self.on_raise == OnRaise::FailRun => {
+                // The benchmark's guard turns this into the run's law error.
+                panic!("the Python law raised {error}")
+            }
             Err(error) => {
                 // The run stops at the end of this cycle; run() re-raises it.
                 self.pending.fail(error);
@@ -303,16 +349,13 @@ pub fn run(
     let task_law = match law {
         None => TaskLaw::from_scenario(&loaded),
         Some(callable) => {
-            let name = callable
-                .bind(py)
-                .getattr("__name__")
-                .and_then(|n| n.extract::<String>())
-                .map_or_else(|_| "python".to_owned(), |n| format!("python:{n}"));
+            let name = python_law_name(callable.bind(py));
             let law = PyLaw {
                 callable,
                 name,
                 pending: pending.clone(),
                 latencies: latencies.clone(),
+                on_raise: OnRaise::StopWork,
             };
             match loaded.task.kind {
                 TaskKind::Stereo => TaskLaw::Stereo(Box::new(StereoPyLaw(law))),

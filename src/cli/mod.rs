@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod benchmark;
 mod hybrid;
 mod run;
 mod shard;
@@ -68,6 +69,14 @@ enum Command {
     /// refuses shards of different sweeps, a case given twice and missing
     /// cases.
     Report(shard::ReportArgs),
+    /// Benchmark servo laws: a suite's standard tasks × perturbations ×
+    /// laws, through the full loop (or kinematically), scored with the
+    /// literature's metrics (success and its typed failure, time to
+    /// converge, closest approach of a feature to the border, path against
+    /// the straight line, retreat, rotation excursion, joint speed and
+    /// limits, final TRUE error) into results.csv, results.json,
+    /// summary.md, plots and a static index.html.
+    Benchmark(benchmark::BenchmarkArgs),
 }
 
 #[derive(Args)]
@@ -428,7 +437,7 @@ pub fn main() -> ExitCode {
     };
     if matches!(
         cli.command,
-        None | Some(Command::Run(_) | Command::Sweep(_))
+        None | Some(Command::Run(_) | Command::Sweep(_) | Command::Benchmark(_))
     ) {
         // The work polls the flag: a first signal stops it cleanly.
         if let Err(message) = CancelFlag::on_ctrl_c() {
@@ -458,6 +467,7 @@ pub fn main() -> ExitCode {
         Some(Command::Inspect(args)) => inspect(args),
         Some(Command::Render(args)) => render(args),
         Some(Command::Report(args)) => shard::report(args),
+        Some(Command::Benchmark(args)) => benchmark::benchmark(args),
     };
     match result {
         // A signal that came while the outputs were written (the work was

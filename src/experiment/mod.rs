@@ -2,6 +2,7 @@
 //! errors, as lists of cases with stable ids ([`shard`]: sharding, the
 //! journal, resume, merging), their result tables and plots ([`report`]).
 
+pub mod benchmark;
 pub mod grid;
 pub mod hybrid;
 pub mod lyapunov;

@@ -222,6 +222,18 @@ pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError
             let (header, done) = merge::<HybridRecord>(dirs)?;
             write_hybrid(out, &header.params()?, &done, 0, timing, true)
         }
+        super::benchmark::NAME => {
+            let (header, done) = merge::<super::benchmark::CaseRecord>(dirs)?;
+            let params: super::benchmark::BenchmarkParams = header.params()?;
+            let files = super::benchmark::report::write(out, &params, &done, timing)
+                .map_err(|e| ReportError::Setup(e.to_string()))?;
+            Ok(Written {
+                sweep: sweep.clone(),
+                cases: done.len(),
+                files,
+                notes: Vec::new(),
+            })
+        }
         other => Err(ReportError::Setup(format!(
             "{}: sweep '{other}' is not one this servocell reports",
             path.display()

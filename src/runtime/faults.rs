@@ -3,16 +3,20 @@
 //! of an occluding card held in front of one camera (the card itself is
 //! drawn by the camera stage, so the occlusion is in the rendered pixels).
 //!
-//! Every random draw comes from one generator seeded by the scenario's
-//! seed, so a scenario and seed give the same faults in lockstep mode.
+//! Every random draw comes from generators seeded by `faults.seed` (the
+//! scenario's seed when absent), so a scenario and seed give the same
+//! faults in lockstep mode. [`FeatureNoise`] perturbs what perception
+//! measured before the law sees it (the tasks apply it).
 
 use std::collections::VecDeque;
 
 use rand::{Rng, RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+use nalgebra::Vector2;
+
 use super::Capture;
-use crate::scenario::FaultConfig;
+use crate::scenario::{FaultConfig, Scenario};
 
 /// What happened to a captured frame set on its way to perception.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,6 +94,43 @@ impl FaultInjector {
             }
         }
         (Delivery::Delivered, Some(delivered))
+    }
+}
+
+/// The seed of a scenario's fault draws: `faults.seed`, else `seed`.
+pub fn fault_seed(scenario: &Scenario) -> u64 {
+    scenario.faults.seed.unwrap_or(scenario.seed)
+}
+
+/// Zero-mean Gaussian noise of `faults.feature_noise_px` on every
+/// coordinate of every measured feature, from a generator of its own (so
+/// turning it on changes no other draw).
+#[derive(Clone, Debug)]
+pub struct FeatureNoise {
+    std_px: f64,
+    rng: Pcg64Mcg,
+}
+
+impl FeatureNoise {
+    /// The scenario's feature noise.
+    pub fn of(scenario: &Scenario) -> Self {
+        Self {
+            std_px: scenario.faults.feature_noise_px,
+            rng: Pcg64Mcg::seed_from_u64(fault_seed(scenario) ^ 0xfea7_0e15),
+        }
+    }
+
+    /// `pixel` with the noise added (unchanged, and no draw, when off).
+    pub fn perturb(&mut self, pixel: Vector2<f64>) -> Vector2<f64> {
+        if self.std_px <= 0.0 {
+            return pixel;
+        }
+        // Box–Muller: two uniforms, two independent standard normals.
+        let u1 = 1.0 - self.rng.random::<f64>();
+        let u2 = self.rng.random::<f64>();
+        let radius = (-2.0 * u1.ln()).sqrt() * self.std_px;
+        let angle = std::f64::consts::TAU * u2;
+        pixel + Vector2::new(radius * angle.cos(), radius * angle.sin())
     }
 }
 

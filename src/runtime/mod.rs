@@ -54,7 +54,7 @@ pub use crate::scenario::Mode;
 pub use animate::RowTap;
 pub use camera::CameraStage;
 pub use control::{Control, ControlOutput};
-pub use faults::{Delivery, FaultInjector};
+pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
 pub use setup::{Loop, RuntimeError, TaskContext, WindowedCycle};

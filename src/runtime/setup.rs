@@ -9,7 +9,7 @@ use thiserror::Error;
 
 use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, WristTask};
 use super::{ArmState, Capture, ControlOutput, Stage, Timings};
-use super::{CameraStage, Control, FaultInjector};
+use super::{CameraStage, Control, FaultInjector, faults};
 use crate::camera::CameraError;
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
@@ -156,7 +156,7 @@ impl Loop {
         )?;
         let world_from_link = physics.link_poses();
         let mut camera = CameraStage::new(renderer, &scenario, &cell, &world_from_link)?;
-        let faults = FaultInjector::new(scenario.faults.clone(), scenario.seed);
+        let faults = FaultInjector::new(scenario.faults.clone(), faults::fault_seed(&scenario));
         let task = make_task(TaskContext {
             scenario: &scenario,
             cell: &cell,

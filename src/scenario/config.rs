@@ -212,6 +212,15 @@ pub struct FaultConfig {
     /// Gaussian noise added to every rendered pixel channel, grey levels
     /// (0-255 scale).
     pub pixel_noise_std: f64,
+    /// Gaussian noise added to every measured image feature (each
+    /// coordinate of each centroid) before the law sees it, px: the image
+    /// noise of the benchmark, the same in both of its modes.
+    pub feature_noise_px: f64,
+    /// The seed of the faults' draws (drops, pixel and feature noise); the
+    /// scenario's `seed` when absent (which also places the object's
+    /// markers: a benchmark's trials vary this one alone).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     /// A card held in front of `occlusion_camera` from this time, s ...
     pub occlusion_start_s: Option<f64>,
     /// ... for this long, s.
@@ -474,6 +483,8 @@ impl Default for FaultConfig {
             drop_probability: 0.0,
             delay_frames: 0,
             pixel_noise_std: 0.0,
+            feature_noise_px: 0.0,
+            seed: None,
             occlusion_start_s: None,
             occlusion_duration_s: 0.0,
             occlusion_camera: "stereo_left".to_owned(),

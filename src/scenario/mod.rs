@@ -99,16 +99,51 @@ pub const SHIPPED_SCENARIOS: [(&str, &str); 6] = [
     ("panda-wrist", include_str!("../../assets/panda-wrist.toml")),
 ];
 
+/// The benchmark's task files the binary carries
+/// (`assets/benchmark/*.toml`), named `benchmark/NAME` as scenarios
+/// (`servocell run benchmark/optical-axis-rotation`).
+pub const SHIPPED_BENCHMARK_TASKS: [(&str, &str); 6] = [
+    (
+        "optical-axis-rotation",
+        include_str!("../../assets/benchmark/optical-axis-rotation.toml"),
+    ),
+    (
+        "optical-axis-translation",
+        include_str!("../../assets/benchmark/optical-axis-translation.toml"),
+    ),
+    (
+        "parallel-axis-rotation",
+        include_str!("../../assets/benchmark/parallel-axis-rotation.toml"),
+    ),
+    (
+        "general-motion",
+        include_str!("../../assets/benchmark/general-motion.toml"),
+    ),
+    (
+        "malis-section-4",
+        include_str!("../../assets/benchmark/malis-section-4.toml"),
+    ),
+    (
+        "kim-stereo",
+        include_str!("../../assets/benchmark/kim-stereo.toml"),
+    ),
+];
+
 /// The text of the shipped scenario `path` names, when it names no file and
-/// is one of [`SHIPPED_SCENARIOS`]' names (`stereo`, or `stereo.toml`).
+/// is one of [`SHIPPED_SCENARIOS`]' names (`stereo`, or `stereo.toml`), or
+/// `benchmark/` and one of [`SHIPPED_BENCHMARK_TASKS`]' names.
 fn shipped_scenario(path: &Path) -> Option<&'static str> {
-    if path.exists() || path.components().count() != 1 {
+    if path.exists() {
         return None;
     }
     let name = path.to_str()?;
     let name = name.strip_suffix(".toml").unwrap_or(name);
-    SHIPPED_SCENARIOS
-        .iter()
+    let (list, name): (&[(&str, &str)], &str) = match name.split_once('/') {
+        None => (&SHIPPED_SCENARIOS, name),
+        Some(("benchmark", task)) => (&SHIPPED_BENCHMARK_TASKS, task),
+        Some(_) => return None,
+    };
+    list.iter()
         .find(|(shipped, _)| *shipped == name)
         .map(|(_, text)| *text)
 }

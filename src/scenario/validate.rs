@@ -587,6 +587,13 @@ impl FaultConfig {
             100.0,
             " grey levels",
         )?;
+        check.within(
+            "faults.feature_noise_px",
+            self.feature_noise_px,
+            0.0,
+            100.0,
+            " px",
+        )?;
         if let Some(start) = self.occlusion_start_s {
             check.within("faults.occlusion_start_s", start, 0.0, MAX_DURATION_S, " s")?;
         }

@@ -9,6 +9,7 @@
 //! [`eye_in_hand_law`] for the eye-in-hand ones.
 
 pub mod classic;
+pub mod guard;
 pub mod kim;
 mod law;
 pub mod malis;

@@ -5,6 +5,7 @@
 
 mod common;
 
+mod benchmark;
 mod cli;
 mod fuzz_regressions;
 mod hybrid;

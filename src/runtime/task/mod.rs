@@ -14,7 +14,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 pub use stereo::{StereoConvergence, StereoTask};
+pub(crate) use stereo::{stereo_belief, undistorted};
 pub use wrist::{WristConvergence, WristTask};
+pub(crate) use wrist::{point_features, wrist_belief};
 
 use super::{ArmState, Capture, RuntimeError};
 use nalgebra::{Vector2, Vector6};

@@ -21,7 +21,7 @@ use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::StereoPerception;
-use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
+use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{Cell, Scenario};
 use crate::servo::{StereoBelief, StereoFeatures, StereoServoLaw};
 
@@ -38,6 +38,8 @@ pub struct StereoTask {
     /// The believed lens of each: measured pixels are undistorted with it.
     lenses: [Distortion; 2],
     effector_link: LinkId,
+    /// `faults.feature_noise_px` on the measured centroids.
+    noise: FeatureNoise,
     convergence: Arc<StereoConvergence>,
     timer: LawTimer,
 }
@@ -83,12 +85,7 @@ impl StereoTask {
             key: "task.kind",
             problem,
         })?;
-        let kim = &scenario.kim;
-        let rig = believed_rig(
-            stereo.believed.model(),
-            &kim.error_type
-                .miscalibrations(kim.error_angle_deg.to_radians()),
-        )?;
+        let (believed, lenses) = stereo_belief(scenario, cell)?;
         let views = camera.views();
         let [tool, target] = stereo.markers.map(|i| &cell.markers[i]);
         let perception = StereoPerception::new(
@@ -99,13 +96,11 @@ impl StereoTask {
         Ok(Self {
             perception,
             law,
-            believed: StereoBelief {
-                rig,
-                nominal: Believed::assume_exact(stereo.rig),
-            },
+            believed,
             tool_point: stereo.tool_point,
             cameras: stereo.cameras.map(|i| cell.cameras[i].name.clone()),
-            lenses: stereo.cameras.map(|i| cell.cameras[i].believed.distortion),
+            lenses,
+            noise: FeatureNoise::of(scenario),
             effector_link: cell.effector_link,
             convergence: Arc::new(StereoConvergence {
                 tool_point: stereo.tool_point,
@@ -121,19 +116,63 @@ impl StereoTask {
         &self.believed
     }
 
-    /// A measured stereo image undistorted with the BELIEVED lenses and
-    /// intrinsics (unchanged for pinhole beliefs).
-    fn undistorted(&self, image: &StereoImage) -> StereoImage {
-        let mut pinhole = *image;
+    /// `image` with the feature noise on each camera's centroid.
+    fn noisy(&mut self, image: &StereoImage) -> StereoImage {
+        let mut noisy = *image;
         for camera in 0..2 {
-            let pixel = Vector2::new(image[2 * camera], image[2 * camera + 1]);
-            let intrinsics = self.believed.rig.cameras[camera].intrinsics();
-            let undistorted = self.lenses[camera].undistort_pixel(intrinsics, &pixel);
-            pinhole[2 * camera] = undistorted.x;
-            pinhole[2 * camera + 1] = undistorted.y;
+            let pixel = self
+                .noise
+                .perturb(Vector2::new(image[2 * camera], image[2 * camera + 1]));
+            noisy[2 * camera] = pixel.x;
+            noisy[2 * camera + 1] = pixel.y;
         }
-        pinhole
+        noisy
     }
+}
+
+/// What the stereo task's law believes, and the BELIEVED lens of each of
+/// its cameras: the cell's belief with `kim.error_type` rotated by
+/// `kim.error_angle_deg`; gains are normalised on the pair as designed.
+pub(crate) fn stereo_belief(
+    scenario: &Scenario,
+    cell: &Cell,
+) -> Result<(StereoBelief, [Distortion; 2]), RuntimeError> {
+    let stereo = cell.stereo().map_err(|problem| RuntimeError::Setup {
+        key: "task.kind",
+        problem,
+    })?;
+    let kim = &scenario.kim;
+    let rig = believed_rig(
+        stereo.believed.model(),
+        &kim.error_type
+            .miscalibrations(kim.error_angle_deg.to_radians()),
+    )?;
+    let believed = StereoBelief {
+        rig,
+        nominal: Believed::assume_exact(stereo.rig),
+    };
+    Ok((
+        believed,
+        stereo.cameras.map(|i| cell.cameras[i].believed.distortion),
+    ))
+}
+
+/// A measured stereo image undistorted with the BELIEVED lenses and
+/// intrinsics (unchanged for pinhole beliefs).
+pub(crate) fn undistorted(
+    image: &StereoImage,
+    believed: &StereoBelief,
+    lenses: &[Distortion; 2],
+) -> StereoImage {
+    let mut pinhole = *image;
+    for camera in 0..2 {
+        let pixel = Vector2::new(image[2 * camera], image[2 * camera + 1]);
+        let intrinsics = believed.rig.cameras[camera].intrinsics();
+        let undistorted = lenses[camera].undistort_pixel(intrinsics, &pixel);
+        pinhole[2 * camera] = undistorted.x;
+        pinhole[2 * camera + 1] = undistorted.y;
+    }
+    pinhole
 }
 
 impl Task for StereoTask {
@@ -154,12 +193,13 @@ impl Task for StereoTask {
         };
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
-        let Some(target) = seen.target else {
+        let Some(target) = seen.target.map(|target| self.noisy(&target)) else {
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         };
-        cycle.features = image_features(&self.cameras, seen.gripper.as_ref(), &target);
-        let Some(image) = seen.gripper else {
+        let gripper = seen.gripper.map(|image| self.noisy(&image));
+        cycle.features = image_features(&self.cameras, gripper.as_ref(), &target);
+        let Some(image) = gripper else {
             cycle.status =
                 CycleStatus::NoMeasurement(seen.missing(&self.cameras).unwrap_or_default());
             cycle.law_time = start.elapsed();
@@ -167,8 +207,8 @@ impl Task for StereoTask {
         };
         cycle.image_error_px = (target - image).norm();
         let features = StereoFeatures {
-            image: self.undistorted(&image),
-            target: self.undistorted(&target),
+            image: undistorted(&image, &self.believed, &self.lenses),
+            target: undistorted(&target, &self.believed, &self.lenses),
         };
         let clock = self.timer.clock(now.t_s);
         match self.law.command(&features, &self.believed, clock) {

@@ -19,7 +19,7 @@ use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{WristPerception, match_markers};
-use crate::runtime::{ArmState, CameraStage, Capture, RuntimeError};
+use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{CameraMount, Cell, MIN_WRIST_MARKERS, Scenario};
 use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
 
@@ -38,6 +38,8 @@ pub struct WristTask {
     camera: String,
     /// The believed lens: measured pixels are undistorted with it.
     lens: Distortion,
+    /// `faults.feature_noise_px` on the measured centroids.
+    noise: FeatureNoise,
     convergence: Arc<WristConvergence>,
     timer: LawTimer,
 }
@@ -82,7 +84,6 @@ impl WristTask {
         world_from_link: &[Pose],
         law: Box<PointServoLaw>,
     ) -> Result<Self, RuntimeError> {
-        let m = &scenario.malis;
         let goal_joints = cell.goal_joints.as_ref().ok_or(RuntimeError::Setup {
             key: "task.kind",
             problem: "the wrist task needs a goal configuration".to_owned(),
@@ -126,45 +127,17 @@ impl WristTask {
             wrist_frame,
         )?;
 
-        // The believed camera: the cell's belief (the truth unless the
-        // scenario says otherwise) with the scenario's intrinsic and
-        // hand-eye errors on top.
-        let believed_setup = wrist_camera.believed.model();
-        let effector_from_camera = world_from_link[cell.effector_link.0].inverse()
-            * believed_setup.mount.world_from_camera(world_from_link);
-        let mounted = PinholeCamera::new(believed_setup.intrinsics, effector_from_camera);
-        let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
-            RuntimeError::Setup {
-                key: "malis.hand_eye_rotation_axis",
-                problem: "must not be zero".to_owned(),
-            },
-        )?;
-        let miscalibration = HandEyeMiscalibration {
-            fx: m.fx_error,
-            fy: m.fy_error,
-            du_px: m.principal_point_shift_px[0],
-            dv_px: m.principal_point_shift_px[1],
-            rotation: Rotation3::from_axis_angle(&axis, m.hand_eye_rotation_deg.to_radians()),
-            translation_m: Vector3::from(m.hand_eye_translation_m),
-        };
-        let believed_camera: Believed<PinholeCamera> = miscalibration.believe_mounted(&mounted)?;
-        let reference_depths_m = cell
-            .object_points
-            .iter()
-            .map(|point| goal_camera.point_in_camera(point).z * (1.0 + m.depth_error))
-            .collect();
+        let believed = wrist_belief(scenario, cell, world_from_link, &goal_camera)?;
         Ok(Self {
             perception,
             law,
-            believed: EyeInHandBelief {
-                camera: believed_camera,
-                reference_depths_m,
-            },
+            believed,
             reference_px,
-            first_marker: m.reference_point,
+            first_marker: scenario.malis.reference_point,
             effector_link: cell.effector_link,
             camera: wrist_camera.name.clone(),
-            lens: believed_setup.distortion,
+            lens: wrist_camera.believed.distortion,
+            noise: FeatureNoise::of(scenario),
             convergence: Arc::new(WristConvergence {
                 mount: wrist_camera.truth.mount,
                 world_from_goal: *goal_camera.world_from_camera(),
@@ -183,30 +156,6 @@ impl WristTask {
     pub fn reference_px(&self) -> &[Vector2<f64>] {
         &self.reference_px
     }
-
-    /// The measured markers as the law's features: the first marker first
-    /// (when measured), then the others in object order.
-    fn features(&self, pixels: &[Option<Vector2<f64>>]) -> PointFeatures {
-        let first = self.first_marker;
-        let order = std::iter::once(first)
-            .chain((0..pixels.len()).filter(|&i| i != first))
-            .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
-        // Both images came through the lens: the law gets them undistorted
-        // with the BELIEVED lens and intrinsics.
-        let intrinsics = self.believed.camera.intrinsics();
-        let undistort = |pixel: &Vector2<f64>| self.lens.undistort_pixel(intrinsics, pixel);
-        let mut features = PointFeatures::default();
-        for id in order {
-            features.ids.push(id);
-            features
-                .current_px
-                .push(undistort(&pixels[id].expect("filtered")));
-            features
-                .reference_px
-                .push(undistort(&self.reference_px[id]));
-        }
-        features
-    }
 }
 
 impl Task for WristTask {
@@ -222,9 +171,12 @@ impl Task for WristTask {
         let start = Instant::now();
         let pixels = self.perception.perceive(capture)?;
         let detection_time = start.elapsed();
-        let Some(pixels) = pixels else {
+        let Some(mut pixels) = pixels else {
             return Ok(TaskCycle::whole_frames_needed(detection_time));
         };
+        for pixel in pixels.iter_mut().flatten() {
+            *pixel = self.noise.perturb(*pixel);
+        }
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
         cycle.features = pixels
@@ -247,7 +199,13 @@ impl Task for WristTask {
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         }
-        let features = self.features(&pixels);
+        let features = point_features(
+            self.first_marker,
+            &self.lens,
+            &self.believed,
+            &pixels,
+            &self.reference_px,
+        );
         let clock = self.timer.clock(now.t_s);
         match self.law.command(&features, &self.believed, clock) {
             Ok(command) => {
@@ -282,6 +240,79 @@ impl Task for WristTask {
     fn next_windows(&self) -> Vec<Option<PixelWindow>> {
         vec![self.perception.window()]
     }
+}
+
+/// What the wrist task's law believes with the arm at `world_from_link`
+/// and the TRUE camera at the goal `goal_camera`: the cell's belief (the
+/// truth unless the scenario says otherwise) with the scenario's intrinsic
+/// and hand-eye errors on top, and the reference depths with its depth
+/// error.
+pub(crate) fn wrist_belief(
+    scenario: &Scenario,
+    cell: &Cell,
+    world_from_link: &[Pose],
+    goal_camera: &PinholeCamera,
+) -> Result<EyeInHandBelief, RuntimeError> {
+    let m = &scenario.malis;
+    let wrist = cell.wrist.ok_or(RuntimeError::Setup {
+        key: "task.kind",
+        problem: "the scenario's task is not the wrist task".to_owned(),
+    })?;
+    let believed_setup = cell.cameras[wrist.camera].believed.model();
+    let effector_from_camera = world_from_link[cell.effector_link.0].inverse()
+        * believed_setup.mount.world_from_camera(world_from_link);
+    let mounted = PinholeCamera::new(believed_setup.intrinsics, effector_from_camera);
+    let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
+        RuntimeError::Setup {
+            key: "malis.hand_eye_rotation_axis",
+            problem: "must not be zero".to_owned(),
+        },
+    )?;
+    let miscalibration = HandEyeMiscalibration {
+        fx: m.fx_error,
+        fy: m.fy_error,
+        du_px: m.principal_point_shift_px[0],
+        dv_px: m.principal_point_shift_px[1],
+        rotation: Rotation3::from_axis_angle(&axis, m.hand_eye_rotation_deg.to_radians()),
+        translation_m: Vector3::from(m.hand_eye_translation_m),
+    };
+    let camera: Believed<PinholeCamera> = miscalibration.believe_mounted(&mounted)?;
+    let reference_depths_m = cell
+        .object_points
+        .iter()
+        .map(|point| goal_camera.point_in_camera(point).z * (1.0 + m.depth_error))
+        .collect();
+    Ok(EyeInHandBelief {
+        camera,
+        reference_depths_m,
+    })
+}
+
+/// The measured markers as the law's features: marker `first` first (when
+/// measured), then the others in object order, each image undistorted
+/// with the BELIEVED lens and intrinsics (both images came through the
+/// lens).
+pub(crate) fn point_features(
+    first: usize,
+    lens: &Distortion,
+    believed: &EyeInHandBelief,
+    pixels: &[Option<Vector2<f64>>],
+    reference_px: &[Vector2<f64>],
+) -> PointFeatures {
+    let order = std::iter::once(first)
+        .chain((0..pixels.len()).filter(|&i| i != first))
+        .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
+    let intrinsics = believed.camera.intrinsics();
+    let undistort = |pixel: &Vector2<f64>| lens.undistort_pixel(intrinsics, pixel);
+    let mut features = PointFeatures::default();
+    for id in order {
+        features.ids.push(id);
+        features
+            .current_px
+            .push(undistort(&pixels[id].expect("filtered")));
+        features.reference_px.push(undistort(&reference_px[id]));
+    }
+    features
 }
 
 /// RMS distance between corresponding pixels.

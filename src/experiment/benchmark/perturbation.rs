@@ -1,0 +1,220 @@
+//! The perturbation axes: what a level of each does to a task's scenario.
+//! Every axis is applied to the scenario file's keys, so a case is a
+//! scenario a user can run alone (`servocell run TASK --set ...`), and the
+//! same perturbation reaches the full loop and the kinematic plant.
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::Distortion;
+use crate::scenario::{Cell, Scenario, TaskKind};
+
+/// A named perturbation axis; its level's unit is [`Axis::unit`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Axis {
+    /// The believed camera rotated, deg: the hand-eye rotation
+    /// (`malis.hand_eye_rotation_deg`, about `malis.hand_eye_rotation_axis`)
+    /// of an eye-in-hand task; both cameras of a stereo task
+    /// (`kim.error_angle_deg`, of `kim.error_type`).
+    CameraRotation,
+    /// The believed focal lengths too large by this fraction (0.1: +10 %
+    /// on fx and fy).
+    IntrinsicScale,
+    /// The believed principal point shifted by this many px along u and v.
+    PrincipalPoint,
+    /// The believed hand-eye translation off by this distance along
+    /// (1, −1, 1), m (eye-in-hand only).
+    HandEyeTranslation,
+    /// The believed reference depths too large by this fraction
+    /// (eye-in-hand only).
+    Depth,
+    /// A true plumb-bob lens of this k1 that the law believes absent.
+    Distortion,
+    /// Gaussian noise on every measured centroid, σ px
+    /// (`faults.feature_noise_px`).
+    FeatureNoise,
+    /// The images reach perception this many frames late
+    /// (`faults.delay_frames`).
+    Latency,
+    /// The probability that a frame set is lost (`faults.drop_probability`).
+    FrameDrop,
+    /// A card held over the task's (first) camera from t = 1 s for this
+    /// long, s.
+    Occlusion,
+}
+
+serde_names!(Axis);
+
+impl Axis {
+    /// Every axis, in the order of the reports.
+    pub const ALL: [Axis; 10] = [
+        Axis::CameraRotation,
+        Axis::IntrinsicScale,
+        Axis::PrincipalPoint,
+        Axis::HandEyeTranslation,
+        Axis::Depth,
+        Axis::Distortion,
+        Axis::FeatureNoise,
+        Axis::Latency,
+        Axis::FrameDrop,
+        Axis::Occlusion,
+    ];
+
+    /// The unit of its levels.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Axis::CameraRotation => "deg",
+            Axis::IntrinsicScale | Axis::Depth => "fraction",
+            Axis::PrincipalPoint | Axis::FeatureNoise => "px",
+            Axis::HandEyeTranslation => "m",
+            Axis::Distortion => "k1",
+            Axis::Latency => "frames",
+            Axis::FrameDrop => "probability",
+            Axis::Occlusion => "s",
+        }
+    }
+
+    /// Whether it means anything for a task of `kind`.
+    pub fn applies_to(self, kind: TaskKind) -> bool {
+        !matches!(
+            (self, kind),
+            (Axis::HandEyeTranslation | Axis::Depth, TaskKind::Stereo)
+        )
+    }
+
+    /// Whether `level` is one it takes (the scenario's own checks come on
+    /// top, when the case is made).
+    pub fn check_level(self, level: f64) -> Result<(), String> {
+        let fail = |why: &str| Err(format!("axis {self}: level {level} {why}"));
+        if !level.is_finite() {
+            return fail("is not a number");
+        }
+        match self {
+            Axis::Latency if level < 0.0 || level.fract() != 0.0 => {
+                fail("must be a whole number of frames")
+            }
+            Axis::FrameDrop if !(0.0..1.0).contains(&level) => fail("must be in [0, 1)"),
+            Axis::FeatureNoise | Axis::Occlusion if level < 0.0 => fail("must not be negative"),
+            Axis::IntrinsicScale | Axis::Depth if level <= -1.0 => fail("must be above -1"),
+            _ => Ok(()),
+        }
+    }
+
+    /// Applies `level` to `scenario`, whose resolved cell (without the
+    /// perturbation) is `cell`.
+    pub fn apply(self, scenario: &mut Scenario, cell: &Cell, level: f64) -> Result<(), String> {
+        self.check_level(level)?;
+        let kind = scenario.task.kind;
+        if !self.applies_to(kind) {
+            return Err(format!("axis {self} does not apply to the {kind:?} task"));
+        }
+        let cameras = task_cameras(scenario, cell)?;
+        match (self, kind) {
+            (Axis::CameraRotation, TaskKind::Wrist) => scenario.malis.hand_eye_rotation_deg = level,
+            (Axis::CameraRotation, TaskKind::Stereo) => scenario.kim.error_angle_deg = level,
+            (Axis::IntrinsicScale, TaskKind::Wrist) => {
+                scenario.malis.fx_error = level;
+                scenario.malis.fy_error = level;
+            }
+            (Axis::PrincipalPoint, TaskKind::Wrist) => {
+                scenario.malis.principal_point_shift_px = [level, level];
+            }
+            (Axis::IntrinsicScale | Axis::PrincipalPoint, TaskKind::Stereo) => {
+                for (config, truth) in cameras {
+                    let believed = &mut scenario.cameras[config].believed.intrinsics;
+                    let intrinsics = cell.cameras[truth].truth.intrinsics;
+                    if self == Axis::IntrinsicScale {
+                        believed.fx = Some(intrinsics.fx * (1.0 + level));
+                        believed.fy = Some(intrinsics.fy * (1.0 + level));
+                    } else {
+                        believed.cx = Some(intrinsics.cx + level);
+                        believed.cy = Some(intrinsics.cy + level);
+                    }
+                }
+            }
+            (Axis::HandEyeTranslation, _) => {
+                let along = level / 3f64.sqrt();
+                scenario.malis.hand_eye_translation_m = [along, -along, along];
+            }
+            (Axis::Depth, _) => scenario.malis.depth_error = level,
+            (Axis::Distortion, _) => {
+                for (config, _) in cameras {
+                    let camera = &mut scenario.cameras[config];
+                    camera.intrinsics.distortion = Some(Distortion::PlumbBob {
+                        k1: level,
+                        k2: 0.0,
+                        p1: 0.0,
+                        p2: 0.0,
+                        k3: 0.0,
+                    });
+                    camera.believed.intrinsics.distortion = Some(Distortion::None);
+                }
+            }
+            (Axis::FeatureNoise, _) => scenario.faults.feature_noise_px = level,
+            (Axis::Latency, _) => scenario.faults.delay_frames = level as u32,
+            (Axis::FrameDrop, _) => scenario.faults.drop_probability = level,
+            (Axis::Occlusion, _) => {
+                scenario.faults.occlusion_start_s = Some(OCCLUSION_START_S);
+                scenario.faults.occlusion_duration_s = level;
+                scenario.faults.occlusion_camera = match kind {
+                    TaskKind::Wrist => scenario.malis.camera.clone(),
+                    TaskKind::Stereo => scenario.kim.cameras[0].clone(),
+                };
+            }
+        }
+        Ok(())
+    }
+}
+
+/// When the occlusion axis's card comes, s.
+pub const OCCLUSION_START_S: f64 = 1.0;
+
+/// The task's cameras: their index in `scenario.cameras` and in
+/// `cell.cameras`.
+fn task_cameras(scenario: &Scenario, cell: &Cell) -> Result<Vec<(usize, usize)>, String> {
+    let names: Vec<&str> = match scenario.task.kind {
+        TaskKind::Wrist => vec![scenario.malis.camera.as_str()],
+        TaskKind::Stereo => scenario.kim.cameras.iter().map(String::as_str).collect(),
+    };
+    names
+        .into_iter()
+        .map(|name| {
+            let config = scenario.cameras.iter().position(|c| c.name == name);
+            let truth = cell.cameras.iter().position(|c| c.name == name);
+            config
+                .zip(truth)
+                .ok_or_else(|| format!("the task's camera '{name}' is not in the scenario"))
+        })
+        .collect()
+}
+
+/// One perturbation: the nominal case, or an axis at a level.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Perturbation {
+    /// The axis, `None` for the nominal case.
+    pub axis: Option<Axis>,
+    /// Its level (0 for the nominal case).
+    pub level: f64,
+}
+
+impl Perturbation {
+    /// The nominal case: the task's scenario as it is.
+    pub const NOMINAL: Perturbation = Perturbation {
+        axis: None,
+        level: 0.0,
+    };
+
+    /// The axis's name, `none` for the nominal case.
+    pub fn axis_name(&self) -> String {
+        self.axis
+            .map_or_else(|| "none".to_owned(), |a| a.to_string())
+    }
+
+    /// Applies it (nothing for the nominal case).
+    pub fn apply(&self, scenario: &mut Scenario, cell: &Cell) -> Result<(), String> {
+        match self.axis {
+            Some(axis) => axis.apply(scenario, cell, self.level),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,305 @@
+//! The benchmark: the literature's known outcomes, a user's law beside the
+//! built-in ones, a misbehaving law failing only its own runs, shards
+//! merged equal to one process, and bad input.
+//!
+//! The outcomes are asserted kinematically (projected features, an ideal
+//! plant: a second a suite); `scripts/test.sh` runs the quick suite through
+//! the full loop and checks its page in a browser.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use servocell::experiment::benchmark::{
+    self, BenchmarkLaw, BenchmarkMode, BenchmarkReport, CaseRecord, Failure, LawSource,
+};
+use servocell::geometry::Twist;
+use servocell::servo::{
+    EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame,
+};
+
+/// A fresh folder under the system temp dir, unique to this test.
+fn scratch(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("servocell-benchmark-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn servocell(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_servocell"))
+        .args(args)
+        .output()
+        .expect("the servocell binary runs")
+}
+
+/// `laws` on the shipped suite `suite`'s tasks `tasks` (all when empty),
+/// kinematically, into a scratch folder `name`.
+fn kinematic(name: &str, suite: &str, tasks: &[&str], laws: Vec<BenchmarkLaw>) -> BenchmarkReport {
+    let tasks: Vec<String> = tasks.iter().map(|t| (*t).to_owned()).collect();
+    benchmark::run_to_dir(
+        suite,
+        &tasks,
+        laws,
+        BenchmarkMode::Kinematic,
+        &scratch(name),
+        &servocell::cancel::CancelFlag::new(),
+    )
+    .expect("the benchmark runs")
+}
+
+/// The scratch folder `name` as [`kinematic`] left it.
+fn folder(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("servocell-benchmark-{}-{name}", std::process::id()))
+}
+
+fn laws(names: &[&str]) -> Vec<BenchmarkLaw> {
+    BenchmarkLaw::built_in_named(&names.iter().map(|n| (*n).to_owned()).collect::<Vec<_>>())
+        .unwrap()
+}
+
+/// The nominal runs of `law` on `task`, by variant name.
+fn nominal<'a>(
+    report: &'a BenchmarkReport,
+    task: &str,
+    law: &str,
+) -> Vec<(String, &'a CaseRecord)> {
+    let cases = report.params.cases();
+    report
+        .records
+        .iter()
+        .filter_map(|(id, record)| {
+            let case = &cases[*id];
+            let info = &report.params.tasks[case.task];
+            (info.name == task
+                && report.params.laws[case.law].name == law
+                && case.perturbation.axis.is_none()
+                && case.trial == 0)
+                .then(|| (info.variants[case.variant].clone(), record))
+        })
+        .collect()
+}
+
+#[test]
+fn the_2_1_2_d_law_converges_on_every_canonical_task() {
+    let tasks = [
+        "optical-axis-rotation",
+        "optical-axis-translation",
+        "parallel-axis-rotation",
+        "general-motion",
+        "malis-section-4",
+    ];
+    let report = kinematic("hybrid", "default", &tasks, laws(&["hybrid-26"]));
+    for task in tasks {
+        let runs = nominal(&report, task, "hybrid-26");
+        assert!(!runs.is_empty(), "{task}");
+        for (variant, record) in runs {
+            assert!(record.success, "{task} {variant}: {record:?}");
+            let metrics = record.metrics.as_ref().unwrap();
+            assert!(metrics.final_position_error_m < 1e-3, "{task} {variant}");
+        }
+    }
+}
+
+#[test]
+fn ibvs_retreats_more_as_the_optical_axis_rotation_grows_and_fails_near_180_degrees() {
+    let report = kinematic(
+        "retreat",
+        "default",
+        &["optical-axis-rotation"],
+        laws(&["ibvs-current"]),
+    );
+    let runs = nominal(&report, "optical-axis-rotation", "ibvs-current");
+    let retreat = |variant: &str| {
+        let (_, record) = runs.iter().find(|(v, _)| v == variant).unwrap();
+        (
+            record.success,
+            record.metrics.as_ref().unwrap().max_retreat_m.unwrap(),
+        )
+    };
+    let (r30, r90, r150) = (retreat("30deg"), retreat("90deg"), retreat("150deg"));
+    assert!(
+        r30.1 < r90.1 && r90.1 < r150.1,
+        "retreat at 30, 90, 150 deg: {r30:?} {r90:?} {r150:?}"
+    );
+    assert!(r90.1 > 0.01, "{r90:?}");
+    let (success_180, _) = retreat("180deg");
+    assert!(!success_180, "IBVS at 180 deg should fail");
+}
+
+#[test]
+fn pbvs_keeps_the_camera_on_a_straight_line() {
+    let report = kinematic(
+        "pbvs",
+        "default",
+        &["optical-axis-translation", "parallel-axis-rotation"],
+        laws(&["pbvs"]),
+    );
+    for task in ["optical-axis-translation", "parallel-axis-rotation"] {
+        for (variant, record) in nominal(&report, task, "pbvs") {
+            let metrics = record.metrics.as_ref().unwrap();
+            assert!(record.success, "{task} {variant}: {record:?}");
+            assert!(
+                metrics.max_line_deviation_m < 2e-3,
+                "{task} {variant}: {} m off the line",
+                metrics.max_line_deviation_m
+            );
+        }
+    }
+}
+
+/// A user law that does what it is told.
+struct Misbehaving(&'static str);
+
+impl ServoLaw for Misbehaving {
+    type Features = PointFeatures;
+    type Belief = EyeInHandBelief;
+    fn command(
+        &mut self,
+        _: &PointFeatures,
+        _: &EyeInHandBelief,
+        _: LawClock,
+    ) -> Result<LawCommand, LawHalt> {
+        match self.0 {
+            "panics" => panic!("a user law's bug"),
+            _ => Ok(LawCommand::new(
+                Twist::linear(nalgebra::Vector3::new(f64::NAN, 0.0, 0.0)),
+                TwistFrame::EffectorAtOrigin,
+                Vec::new(),
+            )),
+        }
+    }
+}
+
+#[test]
+fn a_user_law_that_panics_or_returns_nan_fails_its_own_runs_and_the_others_go_on() {
+    let mut all = laws(&["hybrid-26"]);
+    for behaviour in ["panics", "nan"] {
+        all.push(BenchmarkLaw::eye_in_hand(
+            behaviour,
+            LawSource::Rust,
+            move |_| Box::new(Misbehaving(behaviour)),
+        ));
+    }
+    let report = kinematic("faults", "quick", &[], all);
+    let cases = report.params.cases();
+    let mut seen = [0usize; 3];
+    for (id, record) in &report.records {
+        let law = cases[*id].law;
+        seen[law] += 1;
+        match law {
+            0 => assert!(record.success, "hybrid-26: {record:?}"),
+            _ => {
+                assert_eq!(record.failure, Some(Failure::LawError), "{record:?}");
+                let expected = if law == 1 { "panicked" } else { "not finite" };
+                assert!(record.detail.contains(expected), "{}", record.detail);
+            }
+        }
+    }
+    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+    // The user's laws are rows of the same tables.
+    let csv = std::fs::read_to_string(folder("faults").join("results.csv")).unwrap();
+    let json = std::fs::read_to_string(folder("faults").join("results.json")).unwrap();
+    for name in ["hybrid-26", "panics", "nan"] {
+        assert!(
+            csv.contains(&format!(",{name},")),
+            "{name} not in results.csv"
+        );
+        assert!(
+            json.contains(&format!("\"law\": \"{name}\"")),
+            "{name} not in results.json"
+        );
+    }
+}
+
+#[test]
+fn shards_merged_equal_one_process_byte_for_byte() {
+    let whole = scratch("whole");
+    let flags = ["benchmark", "--quick", "--mode", "kinematic", "--out"];
+    let result = servocell(&[&flags[..], &[whole.to_str().unwrap()]].concat());
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let shards: Vec<PathBuf> = (0..3).map(|k| scratch(&format!("shard{k}"))).collect();
+    for (k, dir) in shards.iter().enumerate() {
+        let shard = format!("{k}/3");
+        let result = servocell(&[&flags[..], &[dir.to_str().unwrap(), "--shard", &shard]].concat());
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+    }
+    let merged = scratch("merged");
+    let mut args = vec!["report".to_owned()];
+    args.extend(shards.iter().map(|d| d.display().to_string()));
+    args.extend(["--out".to_owned(), merged.display().to_string()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let result = servocell(&args);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    for file in [
+        "results.csv",
+        "results.json",
+        "index.html",
+        "benchmark_success.png",
+    ] {
+        let read = |dir: &Path| std::fs::read(dir.join(file)).unwrap();
+        assert!(read(&whole) == read(&merged), "{file} differs");
+    }
+}
+
+#[test]
+fn bad_input_is_one_line_naming_it_and_nothing_is_written() {
+    let suite_dir = scratch("bad-suites");
+    std::fs::create_dir_all(&suite_dir).unwrap();
+    let write = |name: &str, text: &str| {
+        let path = suite_dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path.display().to_string()
+    };
+    let task = format!(
+        "[[tasks]]\nname = \"t\"\nscenario = \"{}\"\n",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets/benchmark/optical-axis-rotation.toml")
+            .display()
+    );
+    let unknown_axis = write(
+        "axis.toml",
+        &format!("name = \"x\"\n{task}[[axes]]\nname = \"wobble\"\nlevels = [1.0]\n"),
+    );
+    let empty = write("empty.toml", "name = \"x\"\n");
+    let bad_level = write(
+        "level.toml",
+        &format!("name = \"x\"\n{task}[[axes]]\nname = \"frame-drop\"\nlevels = [1.5]\n"),
+    );
+    let cases: [(&[&str], &str); 6] = [
+        (&["--suite", "nonesuch"], "nonesuch"),
+        (&["--quick", "--laws", "hybrid-27"], "hybrid-27"),
+        (&["--quick", "--tasks", "no-task"], "no-task"),
+        (&["--suite", &unknown_axis], "wobble"),
+        (&["--suite", &empty], "no task"),
+        (&["--suite", &bad_level], "1.5"),
+    ];
+    for (flags, named) in cases {
+        let out = scratch("bad-out");
+        let mut args = vec![
+            "benchmark",
+            "--mode",
+            "kinematic",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(flags);
+        let result = servocell(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{flags:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{flags:?}: {stderr}");
+        assert!(stderr.contains(named), "{flags:?}: {stderr}");
+        assert!(!out.exists(), "{flags:?} wrote {}", out.display());
+    }
+}
