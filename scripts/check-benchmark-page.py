@@ -585,7 +585,10 @@ def main():
             problems.append("results.json and the data embedded in the page differ")
     if doc is None:
         doc = embedded if isinstance(embedded, dict) else {}
-    expect_figures = sum(1 for f in rows(doc, "figures") if isinstance(f.get("src"), str) and f["src"])
+    # The page's own data holds the images (results.json may name them by
+    # file instead).
+    shown = embedded if isinstance(embedded, dict) else doc
+    expect_figures = sum(1 for f in rows(shown, "figures") if isinstance(f.get("src"), str) and f["src"])
 
     url = urllib.parse.urljoin("file:", urllib.request.pathname2url(page))
     sorted_tables = 0

@@ -203,6 +203,7 @@ pub const OUTPUTS: &[&str] = &[
     "benchmark_success.png",
     "benchmark_retreat.png",
     "benchmark_path.png",
+    "benchmark_kim_region.png",
     "physics.png",
     "success.png",
     "section4-26.csv",

@@ -200,11 +200,9 @@ impl LineChart<'_> {
         height: u32,
         layout: Layout,
     ) -> Result<image::RgbImage, String> {
-        let mut buffer = vec![0u8; width as usize * height as usize * 3];
-        self.draw(series, &mut buffer, width, height, layout)
-            .map_err(|e| format!("plotting '{}' failed: {e}", self.title))?;
-        image::RgbImage::from_raw(width, height, buffer)
-            .ok_or_else(|| format!("plot buffer of '{}' has the wrong size", self.title))
+        draw_image(self.title, (width, height), |buffer| {
+            self.draw(series, buffer, width, height, layout)
+        })
     }
 
     fn draw(
@@ -440,19 +438,34 @@ fn draw_image_trajectories(
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// An RGB image of `size` pixels drawn into by `draw`; an error names the
+/// figure by its `title`.
+fn draw_image(
+    title: &str,
+    (width, height): (u32, u32),
+    draw: impl FnOnce(&mut [u8]) -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<image::RgbImage, String> {
+    let mut buffer = vec![0u8; width as usize * height as usize * 3];
+    draw(&mut buffer).map_err(|e| format!("plotting '{title}' failed: {e}"))?;
+    image::RgbImage::from_raw(width, height, buffer)
+        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+}
 
-    #[test]
-    fn decades_bracket_the_positive_values() {
-        assert_eq!(decades([0.0, 3.9, 384.0, f64::NAN]), (1.0, 1000.0));
-        assert_eq!(decades([0.02, 0.5]), (0.01, 1.0));
-        assert_eq!(decades([10.0]), (10.0, 100.0));
-        assert_eq!(decades([0.0, -1.0]), (0.1, 1.0));
-        assert_eq!(log_label(0.001), "0.001");
-        assert_eq!(log_label(100.0), "100");
-    }
+/// The size of a figure of `panels` panels of `panel_size`, `columns` a
+/// row (fewer when there are fewer panels), under a 40 px title and a
+/// legend strip `legend_h` high, at least 760 px wide (for the title and a
+/// legend row); and its grid (columns, rows).
+fn figure_layout(
+    panels: usize,
+    columns: usize,
+    panel_size: (u32, u32),
+    legend_h: u32,
+) -> ((u32, u32), (usize, usize)) {
+    let columns = columns.clamp(1, panels.max(1));
+    let rows = panels.div_ceil(columns).max(1);
+    let width = (panel_size.0 * columns as u32).max(760);
+    let height = 40 + legend_h + panel_size.1 * rows as u32;
+    ((width, height), (columns, rows))
 }
 
 /// Ten distinct colours (Tableau 10) for figures with many series.
@@ -504,23 +517,11 @@ pub struct SmallMultiples<'a> {
 impl SmallMultiples<'_> {
     /// Draws `panels` into an RGB image.
     pub fn render(&self, panels: &[Panel]) -> Result<image::RgbImage, String> {
-        let columns = self.columns.clamp(1, panels.len().max(1));
-        let rows = panels.len().div_ceil(columns).max(1);
         let legend_h = 34 + 22 * self.legend.len().div_ceil(4) as u32;
-        // Wide enough for the title and a legend row of four.
-        let width = (self.panel_size.0 * columns as u32).max(760);
-        let height = 40 + legend_h + self.panel_size.1 * rows as u32;
-        let mut buffer = vec![0u8; width as usize * height as usize * 3];
-        self.draw(
-            panels,
-            &mut buffer,
-            (width, height),
-            (columns, rows),
-            legend_h,
-        )
-        .map_err(|e| format!("plotting '{}' failed: {e}", self.title))?;
-        image::RgbImage::from_raw(width, height, buffer)
-            .ok_or_else(|| format!("plot buffer of '{}' has the wrong size", self.title))
+        let (size, grid) = figure_layout(panels.len(), self.columns, self.panel_size, legend_h);
+        draw_image(self.title, size, |buffer| {
+            self.draw(panels, buffer, size, grid, legend_h)
+        })
     }
 
     fn draw(
@@ -637,4 +638,172 @@ where
         }
     }
     Ok(())
+}
+
+/// One panel of a [`CategoryMaps`] figure: square cells coloured by class.
+pub struct CategoryPanel {
+    /// Its caption.
+    pub title: String,
+    /// x range.
+    pub x_range: (f64, f64),
+    /// y range.
+    pub y_range: (f64, f64),
+    /// The side of a cell, in data units.
+    pub cell: f64,
+    /// Each cell: its centre, its class (an index into the legend) and
+    /// whether it is inside the outlined region.
+    pub cells: Vec<((f64, f64), usize, bool)>,
+}
+
+/// Maps of classes side by side (a start's outcome over a slice of
+/// starts), one legend for all, with a region outlined on each.
+pub struct CategoryMaps<'a> {
+    /// Caption of the figure.
+    pub title: &'a str,
+    /// x-axis label of every panel.
+    pub x_label: &'a str,
+    /// y-axis label of every panel.
+    pub y_label: &'a str,
+    /// The classes' names and colours, in index order.
+    pub legend: &'a [(String, [u8; 3])],
+    /// What the outline is, for the legend.
+    pub outline_label: &'a str,
+    /// Panels per row.
+    pub columns: usize,
+    /// Each panel's size, pixels.
+    pub panel_size: (u32, u32),
+}
+
+impl CategoryMaps<'_> {
+    /// Draws `panels` into an RGB image.
+    pub fn render(&self, panels: &[CategoryPanel]) -> Result<image::RgbImage, String> {
+        let legend_h = 40;
+        let (size, grid) = figure_layout(panels.len(), self.columns, self.panel_size, legend_h);
+        draw_image(self.title, size, |buffer| {
+            self.draw(panels, buffer, size, grid, legend_h)
+        })
+    }
+
+    fn draw(
+        &self,
+        panels: &[CategoryPanel],
+        buffer: &mut [u8],
+        size: (u32, u32),
+        (columns, rows): (usize, usize),
+        legend_h: u32,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(self.title, ("sans-serif", 20))?;
+        let (legend, grid) = root.split_vertically(legend_h);
+        let entries = self.legend.len() + 1;
+        let slot = size.0 as i32 / entries as i32;
+        for (index, (name, rgb)) in self.legend.iter().enumerate() {
+            let x = 16 + index as i32 * slot;
+            legend.draw(&Rectangle::new(
+                [(x, 10), (x + 16, 26)],
+                RGBColor(rgb[0], rgb[1], rgb[2]).filled(),
+            ))?;
+            legend.draw(&Text::new(
+                name.as_str(),
+                (x + 22, 10),
+                ("sans-serif", 15).into_font().color(&BLACK),
+            ))?;
+        }
+        let x = 16 + self.legend.len() as i32 * slot;
+        legend.draw(&Rectangle::new(
+            [(x, 10), (x + 16, 26)],
+            BLACK.stroke_width(2),
+        ))?;
+        legend.draw(&Text::new(
+            self.outline_label,
+            (x + 22, 10),
+            ("sans-serif", 15).into_font().color(&BLACK),
+        ))?;
+        let areas = grid.split_evenly((rows, columns));
+        for (panel, area) in panels.iter().zip(&areas) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(panel.title.as_str(), ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(34)
+                .y_label_area_size(46)
+                .build_cartesian_2d(
+                    panel.x_range.0..panel.x_range.1,
+                    panel.y_range.0..panel.y_range.1,
+                )?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(self.x_label)
+                .y_desc(self.y_label)
+                .x_labels(5)
+                .y_labels(5)
+                .x_label_formatter(&|x| format!("{x:.2}"))
+                .y_label_formatter(&|y| format!("{y:.2}"))
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            let half = panel.cell / 2.0;
+            chart.draw_series(panel.cells.iter().map(|&((x, y), class, _)| {
+                let rgb = self.legend.get(class).map_or([0, 0, 0], |(_, c)| *c);
+                Rectangle::new(
+                    [(x - half, y - half), (x + half, y + half)],
+                    RGBColor(rgb[0], rgb[1], rgb[2]).filled(),
+                )
+            }))?;
+            // The outline: each inside cell's edges that face a cell
+            // outside.
+            let inside = |x: f64, y: f64| {
+                panel.cells.iter().any(|&((cx, cy), _, certified)| {
+                    certified && (cx - x).abs() < half && (cy - y).abs() < half
+                })
+            };
+            let mut edges = Vec::new();
+            for &((x, y), _, certified) in &panel.cells {
+                if !certified {
+                    continue;
+                }
+                let c = panel.cell;
+                if !inside(x - c, y) {
+                    edges.push(vec![(x - half, y - half), (x - half, y + half)]);
+                }
+                if !inside(x + c, y) {
+                    edges.push(vec![(x + half, y - half), (x + half, y + half)]);
+                }
+                if !inside(x, y - c) {
+                    edges.push(vec![(x - half, y - half), (x + half, y - half)]);
+                }
+                if !inside(x, y + c) {
+                    edges.push(vec![(x - half, y + half), (x + half, y + half)]);
+                }
+            }
+            chart.draw_series(
+                edges
+                    .into_iter()
+                    .map(|edge| PathElement::new(edge, BLACK.stroke_width(2))),
+            )?;
+            // The target, at the centre.
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((0.0, 0.0))
+                    + PathElement::new(vec![(-5, 0), (5, 0)], BLACK.stroke_width(1))
+                    + PathElement::new(vec![(0, -5), (0, 5)], BLACK.stroke_width(1)),
+            ))?;
+        }
+        root.present()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decades_bracket_the_positive_values() {
+        assert_eq!(decades([0.0, 3.9, 384.0, f64::NAN]), (1.0, 1000.0));
+        assert_eq!(decades([0.02, 0.5]), (0.01, 1.0));
+        assert_eq!(decades([10.0]), (10.0, 100.0));
+        assert_eq!(decades([0.0, -1.0]), (0.1, 1.0));
+        assert_eq!(log_label(0.001), "0.001");
+        assert_eq!(log_label(100.0), "100");
+    }
 }

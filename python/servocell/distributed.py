@@ -81,8 +81,10 @@ def _binary(binary: Optional[os.PathLike]) -> str:
 
 def _check_args(args: Sequence[str]) -> list:
     args = [str(a) for a in args]
-    if not args or args[0] != "sweep":
-        raise ValueError(f"args must be a sweep's command line, starting with 'sweep': {args}")
+    if not args or args[0] not in ("sweep", "benchmark"):
+        raise ValueError(
+            f"args must be a sweep's or a benchmark's command line, starting with 'sweep' or 'benchmark': {args}"
+        )
     for arg in args:
         name = arg.split("=", 1)[0]
         if name in DRIVER_FLAGS:

@@ -7,12 +7,13 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use servocell::experiment::benchmark::{self, BenchmarkLaw, BenchmarkMode, LawSource, Suite};
-use servocell::output::{OUTPUTS, OutDir, OutputError};
+use servocell::experiment::benchmark::{
+    BenchmarkError, BenchmarkLaw, BenchmarkMode, LawSource, Suite, run_to_dir,
+};
 use servocell::scenario::TaskKind;
 
 use crate::errors::other;
-use crate::pylaw::{OnRaise, python_law, python_law_name};
+use crate::pylaw::{OnRaise, claim_out, python_law, python_law_name};
 use crate::work::{Pending, interruptible};
 
 /// Runs a benchmark suite and writes its report into `out` (results.csv,
@@ -112,24 +113,11 @@ pub fn benchmark(
     let suite = suite.to_owned();
     let cancel = pending.cancel.clone();
     let report = interruptible(py, &pending, move || {
-        let _claim = OutDir::claim(&out, OUTPUTS, overwrite).map_err(|e| {
-            let message = format!("out {}: {e}", out.display())
-                .replace("pass --overwrite", "pass overwrite=True");
-            match e {
-                OutputError::HoldsOutputs { .. } => {
-                    pyo3::exceptions::PyFileExistsError::new_err(message)
-                }
-                _ => pyo3::exceptions::PyOSError::new_err(message),
-            }
+        let _claim = claim_out(&out, overwrite)?;
+        let report = run_to_dir(&suite, &tasks, all, mode, &out, &cancel).map_err(|e| match e {
+            BenchmarkError::Suite(m) | BenchmarkError::Law(m) => PyValueError::new_err(m),
+            e => other(e.to_string()),
         })?;
-        let report = benchmark::run_to_dir(&suite, &tasks, all, mode, &out, &cancel).map_err(
-            |e| match e {
-                benchmark::BenchmarkError::Suite(m) | benchmark::BenchmarkError::Law(m) => {
-                    PyValueError::new_err(m)
-                }
-                e => other(e.to_string()),
-            },
-        )?;
         Ok((report, out))
     })?;
     let (report, out) = report;

@@ -129,6 +129,22 @@ pub fn parse_command(
     )))
 }
 
+/// Claims `out` as the CLI claims its `--out`: locked while the work lasts,
+/// and another run's outputs in it refused (FileExistsError) unless
+/// `overwrite`, which removes them first.
+pub fn claim_out(out: &std::path::Path, overwrite: bool) -> PyResult<OutDir> {
+    OutDir::claim(out, OUTPUTS, overwrite).map_err(|e| {
+        let message = format!("out {}: {e}", out.display())
+            .replace("pass --overwrite", "pass overwrite=True");
+        match e {
+            OutputError::HoldsOutputs { .. } => {
+                pyo3::exceptions::PyFileExistsError::new_err(message)
+            }
+            _ => pyo3::exceptions::PyOSError::new_err(message),
+        }
+    })
+}
+
 /// A Python callable as a servo law: `law(features, belief, t)`.
 struct PyLaw {
     callable: Py<PyAny>,
@@ -371,16 +387,7 @@ pub fn run(
         // The folder is owned as the CLI owns its --out: locked while the
         // run lasts, and another run's outputs in it refused unless
         // `overwrite`, which removes them first.
-        let _claim = OutDir::claim(&out_dir, OUTPUTS, overwrite).map_err(|e| {
-            let message = format!("out {}: {e}", out_dir.display())
-                .replace("pass --overwrite", "pass overwrite=True");
-            match e {
-                OutputError::HoldsOutputs { .. } => {
-                    pyo3::exceptions::PyFileExistsError::new_err(message)
-                }
-                _ => pyo3::exceptions::PyOSError::new_err(message),
-            }
-        })?;
+        let _claim = claim_out(&out_dir, overwrite)?;
         let looped = Loop::build_with_law(loaded.clone(), cell, renderer()?, task_law)
             .map_err(runtime_error)?;
         // run_to_dir, with the Python law's latency as a stage of its own.

@@ -50,7 +50,9 @@ def test_a_law_that_raises_fails_its_own_runs_and_the_benchmark_goes_on(tmp_path
     mine = [row for row in table if row["law"] == "flaky"]
     assert mine and all(row["failure"] == "law_error" for row in mine), mine
     assert any("ValueError" in row["detail"] for row in mine)
-    assert all(row["success"] == "true" for row in table if row["law"] == "hybrid-26")
+    theirs = [row for row in table if row["law"] == "hybrid-26"]
+    assert all(row["failure"] != "law_error" for row in theirs)
+    assert all(row["success"] == "true" for row in theirs if row["axis"] == "none")
 
 
 def test_bad_arguments_name_themselves(tmp_path):

@@ -60,6 +60,15 @@ def test_a_physics_sweep_in_4_ray_shards_equals_one_process(local_ray, servocell
     assert [len((d / "cases.jsonl").read_text().splitlines()) - 1 for d in result.shard_dirs] == [2, 2, 2, 2]
 
 
+def test_a_benchmark_in_3_ray_shards_equals_one_process(local_ray, servocell_bin, tmp_path):
+    args = ["benchmark", "--quick", "--mode", "kinematic"]
+    whole = tmp_path / "whole"
+    subprocess.run([str(servocell_bin), *args, "--out", str(whole)], check=True, capture_output=True)
+    result = run_sweep(args, 3, tmp_path / "ray", binary=servocell_bin, progress=None, poll_s=0.2)
+    for name in ("results.csv", "results.json", "index.html"):
+        assert (result.out / name).read_bytes() == (whole / name).read_bytes(), name
+
+
 def test_a_bad_sweep_fails_at_once_without_retries(local_ray, servocell_bin, tmp_path):
     with pytest.raises(ShardFailed, match=r"\(exit code 2\) after 1 attempt"):
         run_sweep(

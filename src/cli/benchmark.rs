@@ -17,7 +17,8 @@ use servocell::render::Renderer;
 /// `servocell benchmark`: the flags.
 #[derive(Args)]
 pub struct BenchmarkArgs {
-    /// The suite: a shipped one by name (quick, default: the binary
+    /// The suite: a shipped one by name (quick: what CI runs; default: the
+    /// loop in under 20 minutes on 2 cores; full: every variant; the binary
     /// carries assets/benchmark/NAME.toml and its task files) or a suite
     /// file (TOML: its tasks' scenario files, their variants, the axes and
     /// their levels).

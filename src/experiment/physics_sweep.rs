@@ -24,7 +24,7 @@ use super::tables::{display, display_or_empty, write_csv};
 use crate::camera::calibration::{MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
-use crate::plot::{LineChart, LineStyle, Series};
+use crate::plot::{Panel, Series, SmallMultiples};
 use crate::render::Renderer;
 use crate::robot::ik::{self, IkGoal};
 use crate::runtime::{self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary};
@@ -587,10 +587,10 @@ fn disagreements(rows: &[PhysicsResult]) -> String {
     md
 }
 
-/// The share converged (%) against the angle, kinematic and physics, for
-/// each law and type, or for each law over all types when the sweep has
-/// several: the series of `physics.png`.
-fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Series> {
+/// The share converged (%) against the angle, kinematic and through the
+/// loop, for each law and type, or for each law over all types when the
+/// sweep has several: the panels of `physics.png`, one per group.
+fn physics_panels(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Panel> {
     let groups: Vec<(KimLaw, Option<MiscalibrationType>)> = if sweep.types.len() > 1 {
         sweep.laws.iter().map(|&law| (law, None)).collect()
     } else {
@@ -600,14 +600,21 @@ fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Series> {
             .flat_map(|&law| sweep.types.iter().map(move |&t| (law, Some(t))))
             .collect()
     };
-    let mut series = Vec::new();
+    let (lo, hi) = sweep
+        .angles_deg
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let mut panels = Vec::new();
     for (law, miscalibration) in groups {
+        let mut series = Vec::new();
         for (what, converged) in [
             (
-                "kinematic",
+                KINEMATIC,
                 &(|r: &PhysicsRecord| r.kinematic.converged()) as &dyn Fn(&PhysicsRecord) -> bool,
             ),
-            ("physics", &|r: &PhysicsRecord| r.converged),
+            (FULL_LOOP, &|r: &PhysicsRecord| r.converged),
         ] {
             let points = sweep
                 .angles_deg
@@ -629,16 +636,26 @@ fn physics_series(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> Vec<Series> {
                 })
                 .collect();
             series.push(Series {
-                name: match miscalibration {
-                    Some(t) => format!("{law} {t} {what}"),
-                    None => format!("{law} {what} (all {} types)", sweep.types.len()),
-                },
+                name: what.to_owned(),
                 points,
             });
         }
+        panels.push(Panel {
+            title: match miscalibration {
+                Some(t) => format!("{law}, {t}"),
+                None => format!("{law} (all {} types)", sweep.types.len()),
+            },
+            x_range: (lo - 0.5, hi + 0.5),
+            y_range: (-2.0, 102.0),
+            series,
+        });
     }
-    series
+    panels
 }
+
+/// The two series of every panel of `physics.png`.
+const KINEMATIC: &str = "kinematic";
+const FULL_LOOP: &str = "full loop";
 
 /// `summary.md`'s table over the types, per law and angle (for a sweep of
 /// several types): converged runs kinematically and through the loop.
@@ -673,29 +690,26 @@ fn over_the_types(sweep: &PhysicsSweep, rows: &[PhysicsResult]) -> String {
     md
 }
 
-/// Writes `physics.png` into `dir`.
+/// Writes `physics.png` into `dir`: one panel per law (and type), the
+/// kinematic share and the loop's in each, thin lines and hollow markers.
 fn write_physics_plot(
     dir: &Path,
     sweep: &PhysicsSweep,
     rows: &[PhysicsResult],
 ) -> Result<(), OutputError> {
-    let (lo, hi) = sweep
-        .angles_deg
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-            (a.min(x), b.max(x))
-        });
-    let chart = LineChart {
+    let legend = [KINEMATIC.to_owned(), FULL_LOOP.to_owned()];
+    let panels = physics_panels(sweep, rows);
+    let figure = SmallMultiples {
         title: "Section V sample: kinematic against the full loop",
         x_label: "rotation of both believed cameras (deg)",
         y_label: "converged (%)",
-        x_range: (lo - 0.5, hi + 0.5),
-        y_range: (-2.0, 102.0),
-        style: LineStyle::Markers,
+        legend: &legend,
+        columns: panels.len().min(4),
+        panel_size: (340, 300),
     };
     let path = dir.join("physics.png");
-    let image = chart
-        .render(&physics_series(sweep, rows), 900, 520)
+    let image = figure
+        .render(&panels)
         .map_err(|message| OutputError::Encode {
             path: path.clone(),
             message,

@@ -2,6 +2,11 @@
 //! finite, or takes longer than its time budget is stopped, and what it
 //! did is kept for whoever runs it ([`LawFault`]). The benchmark runs every
 //! law so, so that one bad law fails its own run and not the benchmark.
+//!
+//! The budget is on the calling thread's CPU time, the law's own work, not
+//! on the wall clock: a law does not fail because another process (a
+//! build, another run) had the core, so a lockstep run's outcome does not
+//! depend on the machine's load.
 
 use std::borrow::Cow;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -35,6 +40,11 @@ pub enum LawFault {
     },
 }
 
+/// How many calls in a row must overrun the budget to make a fault: a law
+/// that is slow is slow every call, while one slow call can be a first
+/// call's setup.
+pub const SLOW_CALLS: usize = 3;
+
 /// Where a guard keeps the fault of its law, shared with whoever runs it.
 #[derive(Clone, Debug, Default)]
 pub struct FaultCell(Arc<Mutex<Option<LawFault>>>);
@@ -56,6 +66,8 @@ pub struct GuardedLaw<F: ?Sized + 'static, B: ?Sized + 'static> {
     inner: Box<dyn ServoLaw<Features = F, Belief = B>>,
     budget: Duration,
     fault: FaultCell,
+    /// Calls in a row over the budget.
+    slow_calls: usize,
 }
 
 impl<F: ?Sized + 'static, B: ?Sized + 'static> GuardedLaw<F, B> {
@@ -71,6 +83,7 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> GuardedLaw<F, B> {
                 inner,
                 budget,
                 fault: fault.clone(),
+                slow_calls: 0,
             },
             fault,
         )
@@ -94,11 +107,11 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> ServoLaw for GuardedLaw<F, B> {
         if let Some(fault) = self.fault.get() {
             return Err(LawHalt::custom(fault));
         }
-        let started = Instant::now();
+        let started = thread_cpu_time();
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             self.inner.command(features, believed, clock)
         }));
-        let took = started.elapsed();
+        let took = thread_cpu_time().saturating_sub(started);
         let fault = match &outcome {
             Err(panic) => Some(LawFault::Panicked(panic_message(panic.as_ref()))),
             Ok(Ok(command)) => {
@@ -112,7 +125,12 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> ServoLaw for GuardedLaw<F, B> {
             Ok(Err(_)) => None,
         }
         .or_else(|| {
-            (took > self.budget).then(|| LawFault::TooSlow {
+            self.slow_calls = if took > self.budget {
+                self.slow_calls + 1
+            } else {
+                0
+            };
+            (self.slow_calls >= SLOW_CALLS).then_some(LawFault::TooSlow {
                 took_ms: took.as_secs_f64() * 1e3,
                 budget_ms: self.budget.as_secs_f64() * 1e3,
             })
@@ -123,6 +141,24 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> ServoLaw for GuardedLaw<F, B> {
         }
         outcome.unwrap_or_else(|_| unreachable!("a panic is a fault"))
     }
+}
+
+/// The CPU time the calling thread has used (the wall clock where the
+/// platform has no per-thread clock).
+fn thread_cpu_time() -> Duration {
+    #[cfg(unix)]
+    {
+        let mut now = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec through a valid pointer.
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) } == 0 {
+            return Duration::new(now.tv_sec as u64, now.tv_nsec as u32);
+        }
+    }
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed()
 }
 
 /// The message of a panic's payload.
@@ -155,7 +191,12 @@ mod tests {
                     vec![],
                 )),
                 "slow" => {
-                    std::thread::sleep(Duration::from_millis(20));
+                    // Busy: the budget is on CPU time, which a sleep does
+                    // not use.
+                    let until = Instant::now() + Duration::from_millis(20);
+                    while Instant::now() < until {
+                        std::hint::spin_loop();
+                    }
                     Ok(LawCommand::new(
                         Twist::default(),
                         TwistFrame::EffectorAtOrigin,
@@ -178,7 +219,12 @@ mod tests {
             t_s: 0.0,
             dt_s: 0.03,
         };
-        let first = law.command(&(), &(), clock);
+        let mut first = law.command(&(), &(), clock);
+        for _ in 1..SLOW_CALLS {
+            if fault.get().is_none() {
+                first = law.command(&(), &(), clock);
+            }
+        }
         // After a fault the law halts at once, without being called.
         if fault.get().is_some() {
             assert!(law.command(&(), &(), clock).is_err());

@@ -111,7 +111,8 @@ pub struct RunMetrics {
     /// The largest rotation error beyond the start's, deg.
     pub rotation_excursion_deg: Option<f64>,
     /// The least distance of any feature (its TRUE projection) to the image
-    /// border, px (negative: outside).
+    /// border, px (negative: outside; at least minus the image's larger
+    /// side, which a point behind the camera counts as).
     pub min_border_px: f64,
     /// Whether a feature left the view (outside the image, or behind the
     /// camera).
@@ -232,11 +233,14 @@ impl TaskGeometry {
     }
 
     /// The least distance of a feature to its image's border at `sample`,
-    /// px (−∞ when one is behind a camera).
+    /// px, negative outside the image; clamped at minus the image's larger
+    /// side, which is also what a point behind the camera counts as.
     fn border_px(&self, sample: &Sample) -> f64 {
         let moving = self.moving(sample);
         let mut least = f64::INFINITY;
         for (camera, (width, height)) in &self.cameras {
+            let (width, height) = (f64::from(*width), f64::from(*height));
+            let floor = -width.max(height);
             let world_from_camera = match self.kind {
                 TaskKind::Wrist => moving,
                 TaskKind::Stereo => camera.mount.world_from_camera(&[]),
@@ -249,14 +253,16 @@ impl TaskGeometry {
                 }
             };
             for point in seen {
-                if point.z < MIN_DEPTH_M {
-                    return f64::NEG_INFINITY;
-                }
-                let pixel = camera.pixel_of_camera_point(&point);
-                let border = (pixel.x + 0.5)
-                    .min(pixel.y + 0.5)
-                    .min(f64::from(*width) - 0.5 - pixel.x)
-                    .min(f64::from(*height) - 0.5 - pixel.y);
+                let border = if point.z < MIN_DEPTH_M {
+                    floor
+                } else {
+                    let pixel = camera.pixel_of_camera_point(&point);
+                    (pixel.x + 0.5)
+                        .min(pixel.y + 0.5)
+                        .min(width - 0.5 - pixel.x)
+                        .min(height - 0.5 - pixel.y)
+                        .max(floor)
+                };
                 least = least.min(border);
             }
         }
@@ -353,11 +359,7 @@ impl TaskGeometry {
             max_line_deviation_m,
             max_retreat_m: wrist,
             rotation_excursion_deg: excursion,
-            min_border_px: if min_border_px.is_finite() {
-                min_border_px
-            } else {
-                -1e9
-            },
+            min_border_px,
             left_view: min_border_px < 0.0,
             peak_joint_speed_rad_s: joint_metric(peak_speed),
             time_at_limit_s: joint_metric(time_at_limit),

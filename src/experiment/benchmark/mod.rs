@@ -42,6 +42,7 @@ pub mod kinematic;
 pub mod law;
 pub mod metrics;
 pub mod perturbation;
+pub mod region;
 pub mod report;
 pub mod run;
 pub mod suite;

@@ -35,6 +35,7 @@ const PLACEHOLDER: &str = r#"{"servocell_benchmark_placeholder": true}"#;
 const SUCCESS_PNG: &str = "benchmark_success.png";
 const RETREAT_PNG: &str = "benchmark_retreat.png";
 const PATH_PNG: &str = "benchmark_path.png";
+const REGION_PNG: &str = "benchmark_kim_region.png";
 
 /// One run as the tables show it.
 #[derive(Clone, Debug, Serialize)]
@@ -489,13 +490,16 @@ fn summary_row(
     }
 }
 
+/// A summary group: task, law, axis name and the level's bits.
+type GroupKey = (usize, usize, String, u64);
+
 /// Per task × law × axis × level, in case order.
 fn summarise(
     params: &BenchmarkParams,
     cases: &[CaseSpec],
     records: &[(usize, CaseRecord)],
 ) -> Vec<SummaryRow> {
-    let mut groups: Vec<((usize, usize, String, u64), Vec<&CaseRecord>)> = Vec::new();
+    let mut groups: Vec<(GroupKey, Vec<&CaseRecord>)> = Vec::new();
     for (id, record) in records {
         let case = &cases[*id];
         let key = (
@@ -681,6 +685,14 @@ fn figures(
             SUCCESS_PNG,
             "Success by perturbation level".to_owned(),
             "One panel per axis: the share of a law's runs (over its tasks, variants and trials) that converged, at each level; level 0 is the nominal case. The laws' markers are set a little apart so that equal rates stay visible.".to_owned(),
+            png,
+        ));
+    }
+    if let Some(png) = super::region::kim_region_map(params)? {
+        figures.push((
+            REGION_PNG,
+            "Kim's task: outcome by start, and the certified region".to_owned(),
+            "Starts on a slice through the target (parallel to the image planes), each run kinematically with a Kim law and the believed pair of the case (the task's first variant's miscalibration type at angle 0 and at the suite's camera-rotation levels), coloured by outcome; the outline is the Lyapunov region of the closed loop as integrated (grown along the true map to at most half the start radius), which Kim's stability analysis certifies: every start inside it converges. No outline: no region could be certified, which does not mean the loop fails.".to_owned(),
             png,
         ));
     }

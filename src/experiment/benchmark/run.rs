@@ -66,6 +66,8 @@ pub struct TaskInfo {
     pub description: String,
     /// Its variants' names.
     pub variants: Vec<String>,
+    /// Its variants' overrides.
+    pub sets: Vec<Vec<String>>,
     /// A digest of each variant's scenario (the check that shards ran the
     /// same tasks).
     pub digests: Vec<String>,
@@ -252,7 +254,7 @@ impl Benchmark {
                 let renderer = renderer.ok_or_else(|| {
                     BenchmarkError::Run("the loop mode needs a renderer".to_owned())
                 })?;
-                loop_trace(scenario, &task.scenario_file, cell, task_law, renderer)
+                loop_trace(scenario, cell, task_law, renderer)
             }
             BenchmarkMode::Kinematic => kinematic::run(&scenario, &cell, &geometry, task_law),
         };
@@ -299,12 +301,10 @@ impl Benchmark {
 /// A run through the full loop, as the metrics see it.
 fn loop_trace(
     scenario: Scenario,
-    file: &std::path::Path,
     cell: Cell,
     law: TaskLaw,
     renderer: &Arc<Renderer>,
 ) -> Result<Trace, String> {
-    let _ = file;
     let looped =
         Loop::build_with_law(scenario, cell, renderer.clone(), law).map_err(|e| e.to_string())?;
     let record = runtime::run(
@@ -397,6 +397,10 @@ fn task_info(task: &LoadedTask) -> TaskInfo {
         variants: SuiteFile::variants(&task.entry)
             .into_iter()
             .map(|v| v.name)
+            .collect(),
+        sets: SuiteFile::variants(&task.entry)
+            .into_iter()
+            .map(|v| v.set)
             .collect(),
         digests: task
             .variants

@@ -1,6 +1,7 @@
 //! A benchmark suite: its tasks (scenario files and their variants) and
 //! its perturbation axes with their levels, read from a TOML file. The
-//! shipped suites (`quick`, `default`) are `assets/benchmark/*.toml`, and
+//! shipped suites (`quick`: CI's; `default`: the loop in under 20 minutes;
+//! `full`: every variant) are `assets/benchmark/*.toml`, and
 //! the binary carries them with their task files.
 //!
 //! ```toml
@@ -31,7 +32,7 @@ use super::perturbation::Axis;
 use crate::scenario::{Cell, Scenario, TaskKind};
 
 /// The suites the binary carries, by name, with their text.
-pub const SHIPPED_SUITES: [(&str, &str); 2] = [
+pub const SHIPPED_SUITES: [(&str, &str); 3] = [
     (
         "quick",
         include_str!("../../../assets/benchmark/quick.toml"),
@@ -40,6 +41,7 @@ pub const SHIPPED_SUITES: [(&str, &str); 2] = [
         "default",
         include_str!("../../../assets/benchmark/default.toml"),
     ),
+    ("full", include_str!("../../../assets/benchmark/full.toml")),
 ];
 
 /// The folder the shipped suites' task files are named from.
