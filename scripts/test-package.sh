@@ -56,7 +56,10 @@ for name in $names; do
   "$scratch/from-crate/bin/servocell" run "$name" --set task.duration_s=0.5 --out "run-$name" > /dev/null
   test -f "run-$name/summary.json"
 done
-echo "test-package.sh: the installed binary ran the default job and the shipped scenarios ($(echo $names)) from $PWD"
+# The benchmark's suites and task files are carried too.
+"$scratch/from-crate/bin/servocell" benchmark --quick --mode kinematic --out bench > /dev/null
+test -f bench/index.html
+echo "test-package.sh: the installed binary ran the default job, the shipped scenarios ($(echo $names)) and the quick benchmark from $PWD"
 
 cd "$repo"
 python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "maturin>=1.16,<2"
