@@ -131,6 +131,17 @@ fn quit_now() -> ! {
         }
     }
     eprintln!("\ninterrupted: quitting now");
+    let _ = std::io::Write::flush(&mut std::io::stdout());
+    // _exit, not exit: the cleanup is done, and exit's teardown (atexit
+    // handlers, the GL driver's static destructors) races with the
+    // renderer's and the writers' threads still running; under load it
+    // could end the process by a signal instead of with 130.
+    #[cfg(unix)]
+    // SAFETY: _exit ends the process at once; nothing after it runs.
+    unsafe {
+        libc::_exit(130)
+    }
+    #[cfg(not(unix))]
     std::process::exit(130);
 }
 
