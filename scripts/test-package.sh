@@ -3,16 +3,19 @@
 # ready to publish (nothing is uploaded) and installs as a user would.
 #
 # 1. `cargo package` makes the .crate from Cargo.toml's include list, with
-#    its metadata and licence files; the package is verified by building
-#    what it holds (the unpacked .crate) in release, in this checkout's
-#    target folder so that the dependencies are not compiled again (cargo
-#    package's own verification builds in the dev profile: a second tree).
-# 2. `cargo install --path .` (a copy of the release build) and the binary
-#    installed from the unpacked .crate each run the default job, from a
-#    folder outside the checkout.
+#    its metadata and licence files; the package is verified by checking
+#    what it holds (the unpacked .crate: every file the library and the
+#    binary embed must be in it, or include_str! fails) in release, in this
+#    checkout's target folder so that the dependencies are not compiled
+#    again (cargo package's own verification builds the whole tree in the
+#    dev profile; a release build of the unpacked crate would compile
+#    servocell a second time, about 4 minutes on 2 cores, for the same
+#    proof: nothing in src reads the checkout at run time).
+# 2. `cargo install --path .` (a copy of the release build) runs the default
+#    job from a folder outside the checkout.
 # 3. The installed binary runs every shipped scenario by name, briefly
 #    (the stock robots' scenarios find pybullet_data through
-#    SERVOCELL_PACKAGE_PATH, as the README says).
+#    SERVOCELL_PACKAGE_PATH, as the README says), and the quick benchmark.
 # 4. The Python package's sdist builds.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -36,28 +39,28 @@ done
 echo "test-package.sh: $crate holds $(wc -l <<< "$listed") files, $(du -k "$crate" | cut -f1) KiB"
 tar xzf "$crate" -C "$scratch"
 
-CARGO_TARGET_DIR="$repo/target" cargo install -q --locked --path "$scratch/servocell-$version" --root "$scratch/from-crate"
-cargo install -q --locked --path . --target-dir "$repo/target" --root "$scratch/from-path"
-# The unpacked crate's build put its binary at target/release/servocell;
-# the checkout's own goes back there (a link, nothing is compiled).
-cargo build -q --release --bin servocell
+if grep -rq CARGO_MANIFEST_DIR src; then
+  echo "test-package.sh: src reads CARGO_MANIFEST_DIR: check the unpacked crate by building and running it instead" >&2
+  exit 1
+fi
+CARGO_TARGET_DIR="$repo/target" cargo check -q --locked --release --all-targets --manifest-path "$scratch/servocell-$version/Cargo.toml"
+cargo install -q --locked --path . --target-dir "$repo/target" --root "$scratch/installed"
+installed="$scratch/installed/bin/servocell"
 
 mkdir "$scratch/elsewhere"
 cd "$scratch/elsewhere"
-for binary in "$scratch/from-crate/bin/servocell" "$scratch/from-path/bin/servocell"; do
-  "$binary" run --set task.duration_s=1 --out default-run > /dev/null
-  test -f default-run/summary.json
-  rm -rf default-run
-done
+"$installed" run --set task.duration_s=1 --out default-run > /dev/null
+test -f default-run/summary.json
+rm -rf default-run
 SERVOCELL_PACKAGE_PATH=${SERVOCELL_PACKAGE_PATH:-$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')}
 export SERVOCELL_PACKAGE_PATH
 names=$(grep -o '("[a-z0-9-]*", include_str!' "$repo/src/scenario/mod.rs" | cut -d'"' -f2)
 for name in $names; do
-  "$scratch/from-crate/bin/servocell" run "$name" --set task.duration_s=0.5 --out "run-$name" > /dev/null
+  "$installed" run "$name" --set task.duration_s=0.5 --out "run-$name" > /dev/null
   test -f "run-$name/summary.json"
 done
 # The benchmark's suites and task files are carried too.
-"$scratch/from-crate/bin/servocell" benchmark --quick --mode kinematic --out bench > /dev/null
+"$installed" benchmark --quick --mode kinematic --out bench > /dev/null
 test -f bench/index.html
 echo "test-package.sh: the installed binary ran the default job, the shipped scenarios ($(echo $names)) and the quick benchmark from $PWD"
 

@@ -25,7 +25,8 @@
 //!
 //! - **A law**: implement [`servo::ServoLaw`] (features and what the law
 //!   believes in, a [`servo::FramedTwist`] out) and hand it to a built-in
-//!   task with [`runtime::Loop::build_with_law`] ([`runtime::TaskLaw`]).
+//!   task with [`Run::stereo_law`] or [`Run::eye_in_hand_law`] (or
+//!   [`runtime::Loop::build_with_law`] to drive the loop yourself).
 //!   The built-in laws are built by [`servo::kim::KimServo::new`] and
 //!   [`servo::eye_in_hand_law`].
 //! - **A task**: implement [`runtime::Task`] (perception + law) and its
@@ -39,13 +40,14 @@
 //! the full loop (`custom_law`), the cell stepped by hand (`step_cell`),
 //! and a user's own convergence test in a crate of its own (`user-tests`).
 //!
-//! A law of one's own in the stereo task, run through the whole loop:
+//! The front door is [`Run`]: a scenario (a shipped one by name, a file, or
+//! a [`Scenario`] built in code), optionally a law of one's own, an output
+//! folder, and [`Run::run`]. The names a user needs are re-exported at the
+//! root and in [`prelude`]. A law of one's own in the stereo task, run
+//! through the whole loop:
 //!
 //! ```no_run
-//! use std::sync::Arc;
-//! use servocell::geometry::Twist;
-//! use servocell::servo::{LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame};
-//! use servocell::runtime::{Loop, TaskLaw};
+//! use servocell::prelude::*;
 //!
 //! struct Proportional;
 //! impl ServoLaw for Proportional {
@@ -58,12 +60,12 @@
 //!     }
 //! }
 //!
-//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let scenario = servocell::scenario::Scenario::default();
-//! let cell = scenario.cell(None)?;
-//! let renderer = Arc::new(servocell::render::Renderer::new()?);
-//! let looped = Loop::build_with_law(scenario, cell, renderer, TaskLaw::Stereo(Box::new(Proportional)))?;
-//! let summary = servocell::runtime::run_to_dir(looped, "out/mine".as_ref(), &|_| {}, &servocell::cancel::CancelFlag::new())?;
+//! # fn main() -> Result<(), servocell::RuntimeError> {
+//! let summary = Run::new(Scenario::default())
+//!     .stereo_law(Proportional)
+//!     .out("out/mine")
+//!     .overwrite(true)
+//!     .run()?;
 //! assert!(summary.converged);
 //! # Ok(()) }
 //! ```
@@ -105,3 +107,24 @@ pub mod runtime;
 pub mod scenario;
 pub mod servo;
 pub mod vision;
+
+pub use cancel::CancelFlag;
+pub use geometry::{Pose, Twist};
+pub use render::Renderer;
+pub use runtime::{Loop, Run, RunSummary, RuntimeError, TaskLaw};
+pub use scenario::{Cell, Scenario, ScenarioError};
+pub use servo::{
+    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    StereoBelief, StereoFeatures, TwistFrame,
+};
+
+/// What a user of servocell needs in one import: `use servocell::prelude::*;`
+/// brings [`Run`] and the scenario, the law trait with its features,
+/// beliefs and commands, and the twist types.
+pub mod prelude {
+    pub use crate::{
+        CancelFlag, EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures,
+        Pose, Run, RunSummary, RuntimeError, Scenario, ServoLaw, StereoBelief, StereoFeatures,
+        TaskLaw, Twist, TwistFrame,
+    };
+}

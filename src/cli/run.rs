@@ -4,12 +4,11 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::{claim_out, progress_bar};
+use super::progress_bar;
 
 use servocell::cancel::CancelFlag;
 use servocell::render::RenderError;
-use servocell::render::Renderer;
-use servocell::runtime::{self, Loop, RunSummary, RuntimeError};
+use servocell::runtime::{Run, RunSummary, RuntimeError};
 use servocell::scenario::{Scenario, WITHOUT_RERUN};
 
 /// Flags of `servocell run`.
@@ -64,28 +63,18 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
             )
             .map_err(|e| e.to_string())?;
     }
-    let cell = scenario
-        .cell(args.scenario.as_deref())
-        .map_err(|e| e.to_string())?;
-    // The scenario is good: the folder is claimed, owned until the run is
-    // written (an error on the way, such as no adapter or a physics error,
-    // removes it again if it is still empty).
-    let _out = claim_out(&args.out, args.overwrite)?;
-    let renderer = Renderer::new().map_err(|e| e.to_string())?;
-    let looped = Loop::build(scenario.clone(), cell, std::sync::Arc::new(renderer))
-        .map_err(|e| e.to_string())?;
     let cancel = CancelFlag::on_ctrl_c()?;
     let bar = progress_bar(
         (scenario.task.duration_s * 1e3).round() as u64,
         &format!("run {}", scenario.name),
         "ms simulated",
     );
-    let summary = runtime::run_to_dir(
-        looped,
-        &args.out,
-        &|t_s| bar.set_position((t_s * 1e3) as u64),
-        &cancel,
-    );
+    let summary = Run::new(scenario.clone())
+        .file(args.scenario.as_deref())
+        .out(&args.out)
+        .overwrite(args.overwrite)
+        .cancel_on(cancel)
+        .run_with_progress(&|t_s| bar.set_position((t_s * 1e3) as u64));
     bar.finish_and_clear();
     let summary = summary.map_err(|error| match error {
         RuntimeError::Output(error) => format!("--out {}: {error}", args.out.display()),

@@ -42,6 +42,7 @@ mod realtime;
 mod record;
 #[cfg(feature = "rerun")]
 mod recording;
+mod run;
 mod setup;
 pub mod task;
 pub mod timing;
@@ -57,6 +58,7 @@ pub use control::{Control, ControlOutput};
 pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
+pub use run::Run;
 pub use setup::{Loop, RuntimeError, TaskContext, WindowedCycle};
 pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};

@@ -48,6 +48,9 @@ pub enum RuntimeError {
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// The scenario could not be read or resolved into a cell.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
 }
 
 /// A loop ready to run: every stage built from one scenario.
