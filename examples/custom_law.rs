@@ -13,16 +13,8 @@
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use servocell::cancel::CancelFlag;
-use servocell::geometry::Twist;
-use servocell::render::Renderer;
-use servocell::runtime::{self, Loop, TaskLaw};
-use servocell::scenario::Scenario;
-use servocell::servo::{
-    LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame,
-};
+use servocell::prelude::*;
 
 /// u = k (r̂_d − r̂), both points triangulated with the believed pair.
 struct TriangulatedProportional {
@@ -65,14 +57,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/stereo.toml");
     // The shipped stereo scenario with both believed cameras rotated 6°
     // outward, and no PNG frames.
-    let overrides = ["kim.error_angle_deg=6", "runtime.frame_stride=0"].map(String::from);
-    let scenario = Scenario::load_with_overrides(Some(&file), &overrides)?;
-    let cell = scenario.cell(Some(&file))?;
-    let renderer = Arc::new(Renderer::new()?);
-    let law = TaskLaw::Stereo(Box::new(TriangulatedProportional { gain: 1.5 }));
-    let looped = Loop::build_with_law(scenario, cell, renderer, law)?;
-    std::fs::create_dir_all(&out)?;
-    let summary = runtime::run_to_dir(looped, &out, &|_| {}, &CancelFlag::new())?;
+    let summary = Run::load(&file, &["kim.error_angle_deg=6", "runtime.frame_stride=0"])?
+        .stereo_law(TriangulatedProportional { gain: 1.5 })
+        .out(&out)
+        .overwrite(true)
+        .run()?;
     println!(
         "law {}: converged {} after {:.2} s simulated, final error {:.2} mm; outputs in {}",
         summary.law,

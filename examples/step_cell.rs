@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let cell = scenario.cell(None)?;
     let mut looped = Loop::build(scenario.clone(), cell, Arc::new(Renderer::new()?))?;
     // A perception of our own next to the task's: it reads the same frames.
-    let names = looped.camera.names().to_vec();
+    let names = looped.camera_names().to_vec();
     let stereo = [
         names
             .iter()
@@ -65,11 +65,9 @@ fn main() -> Result<(), Box<dyn Error>> {
         let now = looped.state();
         let output = looped.cycle(&capture, &now, &mut timings)?;
         if let Some(command) = &output.command {
-            looped
-                .physics
-                .command_velocities(command.velocities.as_slice());
+            looped.command_velocities(command.velocities.as_slice());
         }
-        let error = looped.convergence.true_error(&now.world_from_link);
+        let error = looped.true_error(&now.world_from_link);
         println!(
             "t {:5.3} s  gripper θ {:?}  target θ_d {:?}  {}  TRUE error {:6.1} mm",
             now.t_s,

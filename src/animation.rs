@@ -31,6 +31,33 @@ const CAPTION_BACKGROUND: RGBColor = RGBColor(0, 0, 0);
 /// The caption band's height per line, pixels.
 const CAPTION_LINE_PX: u32 = 20;
 
+/// Why an animation frame could not be drawn or the GIF written.
+#[derive(Debug, thiserror::Error)]
+pub enum AnimationError {
+    /// plotters failed while drawing the marks or the caption.
+    #[error("drawing the animation frame failed: {0}")]
+    Draw(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// The frames are larger than a GIF can be (65535 pixels a side).
+    #[error("a {width}x{height} animation is too large for a GIF")]
+    TooLarge {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
+    /// A frame of another size than the animation's.
+    #[error("an animation frame of {frame:?} in a {animation:?} animation")]
+    FrameSize {
+        /// The frame's width and height, pixels.
+        frame: (u32, u32),
+        /// The animation's.
+        animation: (u32, u32),
+    },
+    /// The GIF encoder (or the writer under it) failed.
+    #[error(transparent)]
+    Encode(#[from] gif::EncodingError),
+}
+
 /// What is drawn on one camera's panel, in that camera's pixels (u right,
 /// v down, the centre of the top-left pixel at (0, 0)).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -73,7 +100,7 @@ pub fn compose(
     panels: &[Panel<'_>],
     caption: &[String],
     shrink: u32,
-) -> Result<image::RgbImage, String> {
+) -> Result<image::RgbImage, AnimationError> {
     let shrink = shrink.max(1);
     let sizes: Vec<(u32, u32)> = panels
         .iter()
@@ -87,8 +114,7 @@ pub fn compose(
         shrink_into(&panel.image, shrink, &mut mosaic, (left, top));
         left += panel.image.width() / shrink;
     }
-    draw_marks(panels, caption, shrink, &mut mosaic)
-        .map_err(|e| format!("drawing the animation frame failed: {e}"))?;
+    draw_marks(panels, caption, shrink, &mut mosaic).map_err(AnimationError::Draw)?;
     Ok(mosaic)
 }
 
@@ -162,7 +188,7 @@ fn draw_marks(
     caption: &[String],
     shrink: u32,
     mosaic: &mut image::RgbImage,
-) -> Result<(), Box<dyn std::error::Error>> {
+) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let (width, height) = mosaic.dimensions();
     let top = caption_band_px(caption.len());
     let root = BitMapBackend::with_buffer(mosaic.as_mut(), (width, height)).into_drawing_area();
@@ -346,19 +372,16 @@ pub struct GifWriter<W: Write> {
 impl<W: Write> GifWriter<W> {
     /// A GIF of frames the size of `first`, shown `delay_cs` hundredths of
     /// a second each, written to `out`, starting with `first`.
-    pub fn start(out: W, first: &image::RgbImage, delay_cs: u16) -> Result<Self, String> {
+    pub fn start(out: W, first: &image::RgbImage, delay_cs: u16) -> Result<Self, AnimationError> {
         let (width, height) = first.dimensions();
-        let too_big = |_| format!("a {width}x{height} animation is too large for a GIF");
+        let too_big = |_| AnimationError::TooLarge { width, height };
         let (w, h) = (
             u16::try_from(width).map_err(too_big)?,
             u16::try_from(height).map_err(too_big)?,
         );
         let palette = Palette::of(first);
-        let mut encoder =
-            gif::Encoder::new(out, w, h, &palette.bytes()).map_err(|e| e.to_string())?;
-        encoder
-            .set_repeat(gif::Repeat::Infinite)
-            .map_err(|e| e.to_string())?;
+        let mut encoder = gif::Encoder::new(out, w, h, &palette.bytes())?;
+        encoder.set_repeat(gif::Repeat::Infinite)?;
         let mut writer = Self {
             encoder,
             palette,
@@ -374,13 +397,12 @@ impl<W: Write> GifWriter<W> {
 
     /// Appends `image` (the GIF's size): the rectangle that changed since
     /// the previous frame, unchanged pixels transparent.
-    pub fn frame(&mut self, image: &image::RgbImage) -> Result<(), String> {
+    pub fn frame(&mut self, image: &image::RgbImage) -> Result<(), AnimationError> {
         if image.dimensions() != self.size {
-            return Err(format!(
-                "an animation frame of {:?} in a {:?} animation",
-                image.dimensions(),
-                self.size
-            ));
+            return Err(AnimationError::FrameSize {
+                frame: image.dimensions(),
+                animation: self.size,
+            });
         }
         let mut indexed = self.spare.take().unwrap_or_default();
         indexed.clear();
@@ -421,9 +443,7 @@ impl<W: Write> GifWriter<W> {
             buffer,
             ..gif::Frame::default()
         };
-        self.encoder
-            .write_frame(&frame)
-            .map_err(|e| e.to_string())?;
+        self.encoder.write_frame(&frame)?;
         self.spare = self.previous.replace(indexed);
         self.frames += 1;
         Ok(())
@@ -435,8 +455,8 @@ impl<W: Write> GifWriter<W> {
     }
 
     /// Writes the trailer and hands back the output.
-    pub fn finish(self) -> Result<W, String> {
-        self.encoder.into_inner().map_err(|e| e.to_string())
+    pub fn finish(self) -> Result<W, AnimationError> {
+        Ok(self.encoder.into_inner()?)
     }
 }
 

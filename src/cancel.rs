@@ -60,16 +60,20 @@ fn cleanups() -> &'static Mutex<Vec<(u64, Cleanup)>> {
     &CLEANUPS
 }
 
+/// The signal handler could not be installed.
+#[derive(Clone, Debug, thiserror::Error)]
+#[error("cannot install the signal handler: {0}")]
+pub struct SignalError(#[source] Arc<ctrlc::Error>);
+
 /// Installs the handler of SIGINT, SIGTERM and SIGHUP (once per process;
 /// later calls do nothing). Call it first thing in `main`, before any
 /// work, so an early signal cannot kill the process half-way.
-pub fn install() -> Result<(), String> {
-    static INSTALLED: OnceLock<Result<(), String>> = OnceLock::new();
+pub fn install() -> Result<(), SignalError> {
+    static INSTALLED: OnceLock<Result<(), SignalError>> = OnceLock::new();
     INSTALLED
         .get_or_init(|| {
             let state = signals();
-            ctrlc::set_handler(move || on_signal(state))
-                .map_err(|e| format!("cannot install the signal handler: {e}"))
+            ctrlc::set_handler(move || on_signal(state)).map_err(|e| SignalError(Arc::new(e)))
         })
         .clone()
 }
@@ -205,7 +209,7 @@ impl CancelFlag {
     /// SIGINT, SIGTERM or SIGHUP raises it, a second one quits at once
     /// unless the outputs are being written. A signal received before this
     /// call has already raised it.
-    pub fn on_ctrl_c() -> Result<Self, String> {
+    pub fn on_ctrl_c() -> Result<Self, SignalError> {
         install()?;
         let state = signals();
         state.graceful.store(true, Ordering::SeqCst);

@@ -60,14 +60,15 @@
 //!     }
 //! }
 //!
-//! # fn main() -> Result<(), servocell::RuntimeError> {
-//! let summary = Run::new(Scenario::default())
-//!     .stereo_law(Proportional)
-//!     .out("out/mine")
-//!     .overwrite(true)
-//!     .run()?;
-//! assert!(summary.converged);
-//! # Ok(()) }
+//! fn main() -> Result<(), servocell::RuntimeError> {
+//!     let summary = Run::new(Scenario::default())
+//!         .stereo_law(Proportional)
+//!         .out("out/mine")
+//!         .overwrite(true)
+//!         .run()?;
+//!     assert!(summary.converged);
+//!     Ok(())
+//! }
 //! ```
 //!
 //! # Layers
@@ -82,12 +83,12 @@
 
 /// Display and FromStr for a unit-variant enum, from its serde names: one
 /// spelling of every name, in the scenario files, on the command line and
-/// in the result files. FromStr's error is serde's, which names the value
-/// and every accepted one.
+/// in the result files. FromStr's error is serde's ([`serde_plain::Error`]),
+/// which names the value and every accepted one.
 macro_rules! serde_names {
     ($($type:ty),+ $(,)?) => {$(
         serde_plain::derive_display_from_serialize!($type);
-        serde_plain::derive_fromstr_from_deserialize!($type, |error| -> String { error.to_string() });
+        serde_plain::derive_fromstr_from_deserialize!($type);
     )+};
 }
 
@@ -127,4 +128,36 @@ pub mod prelude {
         Pose, Run, RunSummary, RuntimeError, Scenario, ServoLaw, StereoBelief, StereoFeatures,
         TaskLaw, Twist, TwistFrame,
     };
+}
+
+/// The README and the user guide's chapters, whose Rust samples rustdoc
+/// compiles (and runs, unless marked `no_run`) with the crate's doctests.
+#[cfg(doctest)]
+mod user_guide {
+    macro_rules! chapters {
+        ($($name:ident = $file:literal),+ $(,)?) => {$(
+            #[doc = include_str!($file)]
+            pub struct $name;
+        )+};
+    }
+    chapters!(
+        Readme = "../README.md",
+        Introduction = "../docs/book/src/introduction.md",
+        GettingStarted = "../docs/book/src/getting-started.md",
+        Cli = "../docs/book/src/cli.md",
+        Scenario = "../docs/book/src/scenario.md",
+        ScenarioReference = "../docs/book/src/scenario-reference.md",
+        Cameras = "../docs/book/src/cameras.md",
+        Robots = "../docs/book/src/robots.md",
+        Laws = "../docs/book/src/laws.md",
+        Tasks = "../docs/book/src/tasks.md",
+        Python = "../docs/book/src/python.md",
+        Kim = "../docs/book/src/kim.md",
+        Malis = "../docs/book/src/malis.md",
+        Benchmark = "../docs/book/src/benchmark.md",
+        SweepsAndClusters = "../docs/book/src/sweeps-and-clusters.md",
+        PhysicsAndVision = "../docs/book/src/physics-and-vision.md",
+        Performance = "../docs/book/src/performance.md",
+        Design = "../docs/book/src/design.md",
+    );
 }

@@ -40,13 +40,13 @@ pub enum OutputError {
         /// What the system said.
         source: io::Error,
     },
-    /// An image could not be encoded.
-    #[error("cannot encode {path}: {message}")]
+    /// An image, a plot or a table could not be encoded.
+    #[error("cannot encode {path}: {source}")]
     Encode {
         /// The file.
         path: PathBuf,
-        /// What the encoder said.
-        message: String,
+        /// What the encoder (or the plot, or the writer thread) said.
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// Another live process holds the folder's lock.
     #[error(
@@ -77,6 +77,19 @@ pub enum OutputError {
         /// The entry.
         path: PathBuf,
     },
+}
+
+impl OutputError {
+    /// [`OutputError::Encode`] of `path`, with what the encoder said.
+    pub fn encode(
+        path: &Path,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        OutputError::Encode {
+            path: path.to_path_buf(),
+            source: source.into(),
+        }
+    }
 }
 
 /// The temporary name [`write_atomic_with`] writes `path` through:
@@ -143,10 +156,7 @@ pub fn write_png_atomic(path: &Path, image: &image::RgbImage) -> Result<(), Outp
     let mut bytes = Vec::new();
     image
         .write_to(&mut io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| OutputError::Encode {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        .map_err(|e| OutputError::encode(path, e))?;
     write_atomic(path, &bytes)
 }
 

@@ -2,6 +2,46 @@
 
 use plotters::prelude::*;
 
+/// What plotters' drawing calls fail with, boxed (the backend's error, a
+/// font's, a layout's).
+type DrawError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Why a figure could not be drawn; the message names it by its title.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// plotters failed while drawing it.
+    #[error("plotting '{title}' failed: {source}")]
+    Draw {
+        /// The figure's title.
+        title: String,
+        /// What plotters said.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The drawn buffer is not the size of the image.
+    #[error("plot buffer of '{title}' has the wrong size")]
+    BufferSize {
+        /// The figure's title.
+        title: String,
+    },
+}
+
+impl PlotError {
+    /// [`PlotError::Draw`] of the figure `title`.
+    pub(crate) fn draw(title: &str, source: DrawError) -> Self {
+        PlotError::Draw {
+            title: title.to_owned(),
+            source,
+        }
+    }
+
+    /// [`PlotError::BufferSize`] of the figure `title`.
+    pub(crate) fn buffer_size(title: &str) -> Self {
+        PlotError::BufferSize {
+            title: title.to_owned(),
+        }
+    }
+}
+
 /// Distinct colours for up to six series (then they repeat).
 const SERIES_COLORS: [RGBColor; 6] = [
     RGBColor(200, 30, 45),
@@ -187,7 +227,7 @@ impl LineChart<'_> {
         series: &[Series],
         width: u32,
         height: u32,
-    ) -> Result<image::RgbImage, String> {
+    ) -> Result<image::RgbImage, PlotError> {
         self.render_with(series, width, height, Layout::default())
     }
 
@@ -199,7 +239,7 @@ impl LineChart<'_> {
         width: u32,
         height: u32,
         layout: Layout,
-    ) -> Result<image::RgbImage, String> {
+    ) -> Result<image::RgbImage, PlotError> {
         draw_image(self.title, (width, height), |buffer| {
             self.draw(series, buffer, width, height, layout)
         })
@@ -212,7 +252,7 @@ impl LineChart<'_> {
         width: u32,
         height: u32,
         layout: Layout,
-    ) -> Result<(), Box<dyn std::error::Error>> {
+    ) -> Result<(), DrawError> {
         let root = BitMapBackend::with_buffer(buffer, (width, height)).into_drawing_area();
         root.fill(&WHITE)?;
         let (plot_area, legend_area) = match layout.legend {
@@ -267,7 +307,7 @@ impl LineChart<'_> {
         series: &[Series],
         y_label: &dyn Fn(&f64) -> String,
         legend_inside: bool,
-    ) -> Result<(), Box<dyn std::error::Error>>
+    ) -> Result<(), DrawError>
     where
         Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
         Y::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
@@ -360,18 +400,16 @@ pub fn image_trajectories(
     title: &str,
     panels: &[ImagePanel],
     panel_width: u32,
-) -> Result<image::RgbImage, String> {
+) -> Result<image::RgbImage, PlotError> {
     let tallest = panels
         .iter()
         .map(|p| f64::from(p.size_px.1) / f64::from(p.size_px.0.max(1)))
         .fold(0.0f64, f64::max);
     let width = panel_width * panels.len().max(1) as u32;
     let height = 90 + (f64::from(panel_width - 80) * tallest).ceil() as u32 + 60;
-    let mut buffer = vec![0u8; width as usize * height as usize * 3];
-    draw_image_trajectories(title, panels, &mut buffer, (width, height))
-        .map_err(|e| format!("plotting '{title}' failed: {e}"))?;
-    image::RgbImage::from_raw(width, height, buffer)
-        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+    draw_image(title, (width, height), |buffer| {
+        draw_image_trajectories(title, panels, buffer, (width, height))
+    })
 }
 
 fn draw_image_trajectories(
@@ -379,7 +417,7 @@ fn draw_image_trajectories(
     panels: &[ImagePanel],
     buffer: &mut [u8],
     size: (u32, u32),
-) -> Result<(), Box<dyn std::error::Error>> {
+) -> Result<(), DrawError> {
     let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 22))?;
@@ -443,12 +481,11 @@ fn draw_image_trajectories(
 fn draw_image(
     title: &str,
     (width, height): (u32, u32),
-    draw: impl FnOnce(&mut [u8]) -> Result<(), Box<dyn std::error::Error>>,
-) -> Result<image::RgbImage, String> {
+    draw: impl FnOnce(&mut [u8]) -> Result<(), DrawError>,
+) -> Result<image::RgbImage, PlotError> {
     let mut buffer = vec![0u8; width as usize * height as usize * 3];
-    draw(&mut buffer).map_err(|e| format!("plotting '{title}' failed: {e}"))?;
-    image::RgbImage::from_raw(width, height, buffer)
-        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+    draw(&mut buffer).map_err(|source| PlotError::draw(title, source))?;
+    image::RgbImage::from_raw(width, height, buffer).ok_or_else(|| PlotError::buffer_size(title))
 }
 
 /// The size of a figure of `panels` panels of `panel_size`, `columns` a
@@ -516,7 +553,7 @@ pub struct SmallMultiples<'a> {
 
 impl SmallMultiples<'_> {
     /// Draws `panels` into an RGB image.
-    pub fn render(&self, panels: &[Panel]) -> Result<image::RgbImage, String> {
+    pub fn render(&self, panels: &[Panel]) -> Result<image::RgbImage, PlotError> {
         let legend_h = 34 + 22 * self.legend.len().div_ceil(4) as u32;
         let (size, grid) = figure_layout(panels.len(), self.columns, self.panel_size, legend_h);
         draw_image(self.title, size, |buffer| {
@@ -531,7 +568,7 @@ impl SmallMultiples<'_> {
         size: (u32, u32),
         (columns, rows): (usize, usize),
         legend_h: u32,
-    ) -> Result<(), Box<dyn std::error::Error>> {
+    ) -> Result<(), DrawError> {
         let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(self.title, ("sans-serif", 24))?;
@@ -676,7 +713,7 @@ pub struct CategoryMaps<'a> {
 
 impl CategoryMaps<'_> {
     /// Draws `panels` into an RGB image.
-    pub fn render(&self, panels: &[CategoryPanel]) -> Result<image::RgbImage, String> {
+    pub fn render(&self, panels: &[CategoryPanel]) -> Result<image::RgbImage, PlotError> {
         let legend_h = 40;
         let (size, grid) = figure_layout(panels.len(), self.columns, self.panel_size, legend_h);
         draw_image(self.title, size, |buffer| {
@@ -691,7 +728,7 @@ impl CategoryMaps<'_> {
         size: (u32, u32),
         (columns, rows): (usize, usize),
         legend_h: u32,
-    ) -> Result<(), Box<dyn std::error::Error>> {
+    ) -> Result<(), DrawError> {
         let root = BitMapBackend::with_buffer(buffer, size).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(self.title, ("sans-serif", 20))?;

@@ -7,12 +7,10 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use servocell::experiment::benchmark::{
-    BenchmarkError, BenchmarkLaw, BenchmarkMode, LawSource, Suite, run_to_dir,
-};
+use servocell::experiment::benchmark::{BenchmarkLaw, BenchmarkMode, LawSource, Suite, run_to_dir};
 use servocell::scenario::TaskKind;
 
-use crate::errors::other;
+use crate::errors::benchmark_error;
 use crate::pylaw::{OnRaise, claim_out, python_law, python_law_name};
 use crate::work::{Pending, interruptible};
 
@@ -114,10 +112,8 @@ pub fn benchmark(
     let cancel = pending.cancel.clone();
     let report = interruptible(py, &pending, move || {
         let _claim = claim_out(&out, overwrite)?;
-        let report = run_to_dir(&suite, &tasks, all, mode, &out, &cancel).map_err(|e| match e {
-            BenchmarkError::Suite(m) | BenchmarkError::Law(m) => PyValueError::new_err(m),
-            e => other(e.to_string()),
-        })?;
+        let report =
+            run_to_dir(&suite, &tasks, all, mode, &out, &cancel).map_err(benchmark_error)?;
         Ok((report, out))
     })?;
     let (report, out) = report;

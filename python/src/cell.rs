@@ -19,7 +19,7 @@ use servocell::geometry::Twist;
 use servocell::render::Frame;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
-use servocell::runtime::{Loop, TaskLaw, Timings, TrueError};
+use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError};
 use servocell::scenario::{Scenario, TaskKind};
 use servocell::servo::{
     EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
@@ -107,7 +107,8 @@ struct Inner {
     next_capture_s: f64,
     frames: Vec<Arc<Frame>>,
     observed: Option<Observed>,
-    within_since_s: Option<f64>,
+    /// The settle rule, as the runtime judges a run.
+    settling: Settling,
     resolved: Option<JointVelocityCommand>,
     /// The last belief the law held (kept across cycles that measured nothing).
     stereo_belief: Option<StereoBelief>,
@@ -154,7 +155,7 @@ impl Inner {
             next_capture_s: 0.0,
             frames: Vec::new(),
             observed: None,
-            within_since_s: None,
+            settling: Settling::new(scenario.task.settle_s),
             resolved: None,
             stereo_belief: None,
             wrist_belief: None,
@@ -168,17 +169,9 @@ impl Inner {
     /// is reported, not applied).
     fn observe(&mut self) -> PyResult<()> {
         let looped = &mut self.looped;
-        let t_s = looped.physics.time_s();
+        let t_s = looped.time_s();
         let state = looped.state();
-        let capture = looped
-            .camera
-            .capture(
-                &looped.cell,
-                state.clone(),
-                looped.faults.occluded_camera(t_s),
-            )
-            .map_err(|e| runtime_error(e.into()))?;
-        let (delivery, delivered) = looped.faults.deliver(capture);
+        let (delivery, delivered) = looped.capture_through_faults().map_err(runtime_error)?;
         match &self.recorder {
             Recorder::Stereo(s) => {
                 if let Ok(mut s) = s.lock() {
@@ -193,24 +186,16 @@ impl Inner {
                 }
             }
         }
-        let true_error = looped.convergence.true_error(&state.world_from_link);
-        let within = looped.convergence.within_tolerance(&true_error);
-        let since = if within {
-            Some(*self.within_since_s.get_or_insert(t_s))
-        } else {
-            None
-        };
-        if !within {
-            self.within_since_s = None;
-        }
-        let settle_s = looped.scenario.task.settle_s;
+        let true_error = looped.true_error(&state.world_from_link);
+        let within = looped.within_tolerance(&true_error);
+        let converged = self.settling.observe(t_s, within);
         let mut observed = Observed {
             t_s,
             q: state.q.clone(),
             q_dot: state.q_dot.clone(),
             true_error,
             within,
-            converged: since.is_some_and(|since| t_s - since >= settle_s - 1e-9),
+            converged,
             status: delivery.name().to_owned(),
             detail: String::new(),
             delivery: delivery.name(),
@@ -256,7 +241,7 @@ impl Inner {
     /// Applies `action` at the measured joints, runs the physics for one
     /// camera period at its own rate, then observes.
     fn step(&mut self, action: &Action) -> PyResult<()> {
-        let q = self.looped.physics.joint_positions();
+        let q = self.looped.state().q;
         let velocities = match action {
             Action::Joints(v) => {
                 self.resolved = None;
@@ -269,12 +254,12 @@ impl Inner {
                 v
             }
         };
-        self.looped.physics.command_velocities(&velocities);
+        self.looped.command_velocities(&velocities);
         self.next_capture_s += self.period_s;
         // The lockstep loop's clock: capture once physics time reaches the
         // next camera instant (so 30 Hz over 1 kHz is 33 or 34 steps).
-        while self.looped.physics.time_s() + 1e-9 < self.next_capture_s {
-            self.looped.physics.step();
+        while self.looped.time_s() + 1e-9 < self.next_capture_s {
+            self.looped.step();
         }
         self.observe()
     }
@@ -286,7 +271,7 @@ impl Inner {
 
     /// The twist resolved at joints `q` for the point its frame names.
     fn resolve_with(&self, framed: &FramedTwist, q: &[f64]) -> PyResult<JointVelocityCommand> {
-        let cell = &self.looped.cell;
+        let cell = self.looped.cell();
         let tool_point = match &cell.stereo {
             Some(stereo) => stereo.tool_point,
             None => ServoPoint {
@@ -567,7 +552,7 @@ impl Cell {
         let by_camera = PyDict::new(py);
         if let Some((f, _)) = &o.stereo {
             d.set_item("features", stereo_features(py, f)?)?;
-            let cell = &inner.looped.cell;
+            let cell = inner.looped.cell();
             let names = cell
                 .stereo
                 .as_ref()
@@ -588,7 +573,7 @@ impl Cell {
             d.set_item("by_camera", by_camera)?;
         } else if let Some((f, _)) = &o.wrist {
             let features = point_features(py, f)?;
-            let cell = &inner.looped.cell;
+            let cell = inner.looped.cell();
             if let Some(wrist) = &cell.wrist {
                 by_camera.set_item(&cell.cameras[wrist.camera].name, features.copy()?)?;
             }
@@ -652,8 +637,8 @@ impl Cell {
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
         let looped = &inner.looped;
-        let (cell, scenario) = (&looped.cell, &looped.scenario);
-        let world_from_link = looped.physics.link_poses();
+        let (cell, scenario) = (looped.cell(), looped.scenario());
+        let world_from_link = looped.state().world_from_link;
         let truth = PyDict::new(py);
         let believed = PyDict::new(py);
         // Every camera, TRUE and as believed before the task's errors; the
@@ -758,7 +743,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        convert::serialised(py, &inner.looped.scenario)
+        convert::serialised(py, inner.looped.scenario())
     }
 
     /// `"stereo"` or `"wrist"`.
@@ -768,7 +753,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        Ok(match inner.looped.scenario.task.kind {
+        Ok(match inner.looped.scenario().task.kind {
             TaskKind::Stereo => "stereo",
             TaskKind::Wrist => "wrist",
         })
@@ -781,7 +766,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        Ok(inner.looped.camera.names().to_vec())
+        Ok(inner.looped.camera_names().to_vec())
     }
 
     /// The arm's movable joints: `{"names", "lower", "upper", "velocity",
@@ -792,7 +777,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        let robot = &inner.looped.cell.robot;
+        let robot = &inner.looped.cell().robot;
         let joints: Vec<_> = robot
             .configuration_joints
             .iter()
@@ -841,7 +826,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        Ok(inner.looped.cell.robot.dof())
+        Ok(inner.looped.cell().robot.dof())
     }
 
     /// The camera period, s (one `step`).
@@ -861,7 +846,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        Ok(inner.looped.physics.time_s())
+        Ok(inner.looped.time_s())
     }
 
     fn __repr__(&self) -> String {
@@ -869,9 +854,9 @@ impl Cell {
         match guard.as_ref() {
             Some(inner) => format!(
                 "Cell(scenario={:?}, task={:?}, t={:.3})",
-                inner.looped.scenario.name,
-                inner.looped.scenario.task.kind,
-                inner.looped.physics.time_s()
+                inner.looped.scenario().name,
+                inner.looped.scenario().task.kind,
+                inner.looped.time_s()
             ),
             None => "Cell(<not built>)".to_owned(),
         }
@@ -893,15 +878,7 @@ impl Cell {
             .transpose()?;
         let framed = *framed;
         let command = self.with_inner(py, move |inner| {
-            let q = q.unwrap_or_else(|| {
-                inner
-                    .looped
-                    .physics
-                    .joint_positions()
-                    .iter()
-                    .copied()
-                    .collect()
-            });
+            let q = q.unwrap_or_else(|| inner.looped.state().q.iter().copied().collect());
             inner.resolve_with(&framed, &q)
         })?;
         resolution(py, &command)
@@ -945,7 +922,7 @@ impl Cell {
 
 fn images_dict<'py>(py: Python<'py>, inner: &Inner) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, frame) in inner.looped.camera.names().iter().zip(&inner.frames) {
+    for (name, frame) in inner.looped.camera_names().iter().zip(&inner.frames) {
         let owner = Bound::new(
             py,
             FrameBuffer {

@@ -3,6 +3,7 @@
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 
+use servocell::experiment::benchmark::BenchmarkError;
 use servocell::runtime::RuntimeError;
 use servocell::scenario::ScenarioError as RustScenarioError;
 
@@ -32,10 +33,21 @@ pub fn scenario_error(error: RustScenarioError) -> PyErr {
 /// unwritable output is an `OSError`, the rest `ServocellError`.
 pub fn runtime_error(error: RuntimeError) -> PyErr {
     match error {
-        RuntimeError::Setup { .. } | RuntimeError::Camera(_) => {
+        RuntimeError::Setup { .. } | RuntimeError::Camera(_) | RuntimeError::NotStereo(_) => {
             ScenarioError::new_err(error.to_string())
         }
         RuntimeError::Output(_) => PyOSError::new_err(error.to_string()),
+        error => ServocellError::new_err(error.to_string()),
+    }
+}
+
+/// A benchmark error: a wrong suite or wrong laws are a `ValueError`, the
+/// rest (the renderer, the journal, the report) `ServocellError`.
+pub fn benchmark_error(error: BenchmarkError) -> PyErr {
+    match error {
+        BenchmarkError::Suite(_) | BenchmarkError::Law(_) => {
+            PyValueError::new_err(error.to_string())
+        }
         error => ServocellError::new_err(error.to_string()),
     }
 }

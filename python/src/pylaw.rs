@@ -391,7 +391,7 @@ pub fn run(
         let looped = Loop::build_with_law(loaded.clone(), cell, renderer()?, task_law)
             .map_err(runtime_error)?;
         // run_to_dir, with the Python law's latency as a stage of its own.
-        let adapter = looped.camera.adapter();
+        let adapter = looped.adapter();
         let mut frames = FrameSink::for_run(&out_dir, &looped).map_err(runtime_error)?;
         let record = runtime::run(looped, loaded.runtime.mode, &mut frames, &|_| {}, &cancel);
         let written = frames.finish();

@@ -27,7 +27,10 @@ use crate::convert;
 use crate::errors::other;
 use crate::work::{Pending, interruptible, renderer};
 
-fn parse<T: std::str::FromStr<Err = String>>(what: &str, items: &[String]) -> PyResult<Vec<T>> {
+fn parse<T: std::str::FromStr<Err: std::fmt::Display>>(
+    what: &str,
+    items: &[String],
+) -> PyResult<Vec<T>> {
     items
         .iter()
         .map(|s| {
@@ -421,11 +424,11 @@ pub fn sweep_hybrid<'py>(
         )));
     }
     let ibvs_depth: IbvsDepth = ibvs_depth
-        .parse()
-        .map_err(|e: String| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;
-    let motion_estimate: MotionEstimate = motion_estimate.parse().map_err(|e: String| {
-        PyValueError::new_err(format!("motion_estimate {motion_estimate:?}: {e}"))
-    })?;
+        .parse::<IbvsDepth>()
+        .map_err(|e| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;
+    let motion_estimate: MotionEstimate = motion_estimate
+        .parse::<MotionEstimate>()
+        .map_err(|e| PyValueError::new_err(format!("motion_estimate {motion_estimate:?}: {e}")))?;
     let mut sweep = HybridSweep::new(nonzero("trials", trials)?, levels, seed);
     if let Some(laws) = laws {
         if laws.is_empty() {

@@ -259,12 +259,29 @@ impl fmt::Display for MiscalibrationType {
     }
 }
 
+/// A text that is not a [`MiscalibrationType`].
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum MiscalibrationTypeError {
+    /// Not two axes around a `/`.
+    #[error("type '{text}' is not AXIS/AXIS (e.g. +x/-y)")]
+    NotTwoAxes {
+        /// The text.
+        text: String,
+    },
+    /// An axis that is not a signed axis (the message names the accepted
+    /// ones).
+    #[error(transparent)]
+    Axis(#[from] serde_plain::Error),
+}
+
 impl FromStr for MiscalibrationType {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        let (first, second) = text
-            .split_once('/')
-            .ok_or_else(|| format!("type '{text}' is not AXIS/AXIS (e.g. +x/-y)"))?;
+    type Err = MiscalibrationTypeError;
+    fn from_str(text: &str) -> Result<Self, MiscalibrationTypeError> {
+        let (first, second) =
+            text.split_once('/')
+                .ok_or_else(|| MiscalibrationTypeError::NotTwoAxes {
+                    text: text.to_owned(),
+                })?;
         Ok(Self {
             camera1: first.parse()?,
             camera2: second.parse()?,
@@ -273,8 +290,8 @@ impl FromStr for MiscalibrationType {
 }
 
 impl TryFrom<String> for MiscalibrationType {
-    type Error = String;
-    fn try_from(text: String) -> Result<Self, String> {
+    type Error = MiscalibrationTypeError;
+    fn try_from(text: String) -> Result<Self, MiscalibrationTypeError> {
         text.parse()
     }
 }

@@ -139,26 +139,18 @@ pub const MAX_YAML_DEPTH: usize = 16;
 /// alias, so a few lines of nested aliases, a "billion laughs", expand to
 /// gigabytes; calibration files have none), more than [`MAX_YAML_NODES`]
 /// nodes, or nesting deeper than [`MAX_YAML_DEPTH`].
-fn check_yaml_size(text: &str) -> Result<(), String> {
+fn check_yaml_size(text: &str) -> Result<(), YamlBound> {
     let mut parser = Parser::new_from_str(text);
     let (mut nodes, mut depth) = (0usize, 0usize);
     loop {
-        let (event, mark) = parser.next_token().map_err(|e| format!("not YAML: {e}"))?;
+        let (event, mark) = parser.next_token().map_err(YamlBound::NotYaml)?;
         match event {
             Event::StreamEnd => return Ok(()),
-            Event::Alias(_) => {
-                return Err(format!(
-                    "line {}: a YAML alias (*name): calibration files have none, and they are refused because expanding them can fill the memory",
-                    mark.line()
-                ));
-            }
+            Event::Alias(_) => return Err(YamlBound::Alias { line: mark.line() }),
             Event::SequenceStart(..) | Event::MappingStart(..) => {
                 depth += 1;
                 if depth > MAX_YAML_DEPTH {
-                    return Err(format!(
-                        "line {}: nested deeper than {MAX_YAML_DEPTH} levels",
-                        mark.line()
-                    ));
+                    return Err(YamlBound::TooDeep { line: mark.line() });
                 }
             }
             Event::SequenceEnd | Event::MappingEnd => depth = depth.saturating_sub(1),
@@ -170,10 +162,35 @@ fn check_yaml_size(text: &str) -> Result<(), String> {
         ) {
             nodes += 1;
             if nodes > MAX_YAML_NODES {
-                return Err(format!("more than {MAX_YAML_NODES} YAML nodes"));
+                return Err(YamlBound::TooManyNodes);
             }
         }
     }
+}
+
+/// What [`check_yaml_size`] refuses.
+#[derive(Debug, Error)]
+enum YamlBound {
+    /// The scanner failed.
+    #[error("not YAML: {0}")]
+    NotYaml(#[source] yaml_rust2::ScanError),
+    /// An alias.
+    #[error(
+        "line {line}: a YAML alias (*name): calibration files have none, and they are refused because expanding them can fill the memory"
+    )]
+    Alias {
+        /// Where.
+        line: usize,
+    },
+    /// Nesting deeper than [`MAX_YAML_DEPTH`].
+    #[error("line {line}: nested deeper than {MAX_YAML_DEPTH} levels")]
+    TooDeep {
+        /// Where.
+        line: usize,
+    },
+    /// More than [`MAX_YAML_NODES`] nodes.
+    #[error("more than {MAX_YAML_NODES} YAML nodes")]
+    TooManyNodes,
 }
 
 /// Reads a calibration file: `.xml` as OpenCV XML, anything else as YAML
@@ -222,7 +239,7 @@ pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
             Some(rest) => rest.split_once('\n').map_or("", |(_, body)| body),
             None => &text,
         };
-        check_yaml_size(text).map_err(|problem| fail("file", problem))?;
+        check_yaml_size(text).map_err(|problem| fail("file", problem.to_string()))?;
         let documents =
             YamlLoader::load_from_str(text).map_err(|e| fail("file", format!("not YAML: {e}")))?;
         let document = documents

@@ -60,7 +60,7 @@ pub struct BenchmarkArgs {
 }
 
 fn parse_mode(text: &str) -> Result<BenchmarkMode, String> {
-    text.parse()
+    text.parse::<BenchmarkMode>().map_err(|e| e.to_string())
 }
 
 /// Runs `servocell benchmark`.
@@ -99,7 +99,7 @@ pub fn benchmark(args: BenchmarkArgs) -> Result<Finish, String> {
         },
         |done, _skipped, timing| {
             let files = report::write(&args.out, &params, done, timing)
-                .map_err(|e| servocell::experiment::report::ReportError::Setup(e.to_string()))?;
+                .map_err(servocell::experiment::report::ReportError::from)?;
             Ok(Written {
                 sweep: benchmark::NAME.to_owned(),
                 cases: done.len(),

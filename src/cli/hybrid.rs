@@ -97,7 +97,7 @@ pub struct HybridArgs {
 }
 
 fn parse_errors(text: &str) -> Result<ErrorMagnitude, String> {
-    text.parse()
+    text.parse::<ErrorMagnitude>().map_err(|e| e.to_string())
 }
 
 fn parse_delta(text: &str) -> Result<f64, String> {
@@ -133,8 +133,8 @@ fn parse_dt(text: &str) -> Result<f64, String> {
 
 /// A named value of the library (`serde_names!`: its serde name, and an
 /// error listing the names otherwise), as clap's value parser.
-fn parse_named<T: std::str::FromStr<Err = String>>(text: &str) -> Result<T, String> {
-    text.parse()
+fn parse_named<T: std::str::FromStr<Err: std::fmt::Display>>(text: &str) -> Result<T, String> {
+    text.parse().map_err(|e: T::Err| e.to_string())
 }
 
 /// Runs `servocell sweep hybrid`: prepares `--out` (failing before any
@@ -158,7 +158,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
     }
     let params = params_of(&args);
     if let Some(file) = &args.cases {
-        let cancel = CancelFlag::on_ctrl_c()?;
+        let cancel = CancelFlag::on_ctrl_c().map_err(|e| e.to_string())?;
         let _out = claim_out(&args.out, args.overwrite)?;
         return evaluate_cases(&args, file, params.settings(), params.plant(), &cancel)
             .map(super::finish_interrupted);
@@ -229,7 +229,7 @@ fn run_section4(
     settings: &EyeInHandSettings,
     plant: &PosePlant,
 ) -> Result<(), String> {
-    for line in write_section4(out, scene, settings, plant)? {
+    for line in write_section4(out, scene, settings, plant).map_err(|e| e.to_string())? {
         println!("{line}");
     }
     Ok(())

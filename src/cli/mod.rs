@@ -271,7 +271,7 @@ enum TypeChoice {
 }
 
 fn parse_law(text: &str) -> Result<KimLaw, String> {
-    text.parse()
+    text.parse::<KimLaw>().map_err(|e| e.to_string())
 }
 
 /// A whole number in `MIN..=MAX` (clap names the flag around the message).
@@ -330,7 +330,7 @@ fn parse_focal(text: &str) -> Result<f64, String> {
 const MAX_GRID_VALUES: f64 = 1000.0;
 
 fn parse_grid(text: &str, min: f64, max: f64, what: &str) -> Result<Grid, String> {
-    let grid: Grid = text.parse()?;
+    let grid = text.parse::<Grid>().map_err(|e| e.to_string())?;
     if grid.start < min || grid.stop > max || (what == "angles" && grid.stop >= max) {
         let interval = if what == "angles" {
             format!("[{min}, {max}) degrees")
@@ -420,7 +420,9 @@ fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
     } else if text == "representatives" {
         Ok(TypeChoice::Representatives)
     } else {
-        text.parse().map(TypeChoice::One)
+        text.parse::<MiscalibrationType>()
+            .map(TypeChoice::One)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -652,7 +654,7 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     };
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
-    let params = PhysicsParams::new(&sweep, &scenario)?;
+    let params = PhysicsParams::new(&sweep, &scenario).map_err(|e| e.to_string())?;
     let cases = (PhysicsSweep::NAME, &params, sweep.run_count());
     let what = "sweep stereo --mode physics";
     let command = shard::SweepCommand::claim(what, cases, &args.out, args.overwrite, &args.shards)?;

@@ -63,7 +63,7 @@ pub fn run(args: RunArgs) -> Result<bool, String> {
             )
             .map_err(|e| e.to_string())?;
     }
-    let cancel = CancelFlag::on_ctrl_c()?;
+    let cancel = CancelFlag::on_ctrl_c().map_err(|e| e.to_string())?;
     let bar = progress_bar(
         (scenario.task.duration_s * 1e3).round() as u64,
         &format!("run {}", scenario.name),

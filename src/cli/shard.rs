@@ -37,7 +37,7 @@ pub struct ShardArgs {
 }
 
 fn parse_shard(text: &str) -> Result<Shard, String> {
-    text.parse()
+    text.parse::<Shard>().map_err(|e| e.to_string())
 }
 
 impl ShardArgs {
@@ -115,7 +115,7 @@ impl<'a> SweepCommand<'a> {
         let Self {
             what, out, header, ..
         } = &self;
-        let cancel = CancelFlag::on_ctrl_c()?;
+        let cancel = CancelFlag::on_ctrl_c().map_err(|e| e.to_string())?;
         let shard_run = ShardRun::<R>::open(out, header, self.resume)
             .map_err(|e| format!("--out {}: {e}", out.display()))?;
         let resumed = shard_run.done.len();

@@ -30,19 +30,60 @@ impl fmt::Display for Grid {
     }
 }
 
+/// A `START:STOP:STEP` that is not a grid.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum GridError {
+    /// Not three parts.
+    #[error("'{text}' is not START:STOP:STEP")]
+    NotThreeParts {
+        /// The text.
+        text: String,
+    },
+    /// A part is not a finite number.
+    #[error("'{part}' in '{text}' is not a finite number")]
+    NotANumber {
+        /// The part.
+        part: String,
+        /// The text.
+        text: String,
+    },
+    /// STEP is zero or negative.
+    #[error("STEP must be positive in '{text}'")]
+    StepNotPositive {
+        /// The text.
+        text: String,
+    },
+    /// STOP is below START.
+    #[error("STOP is below START in '{text}'")]
+    StopBelowStart {
+        /// The text.
+        text: String,
+    },
+    /// More than a million values.
+    #[error("'{text}' has more than a million values")]
+    TooManyValues {
+        /// The text.
+        text: String,
+    },
+}
+
 impl FromStr for Grid {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
+    type Err = GridError;
+    fn from_str(text: &str) -> Result<Self, GridError> {
+        let owned = || text.to_owned();
         let parts: Vec<&str> = text.split(':').collect();
         let [start, stop, step] = parts.as_slice() else {
-            return Err(format!("'{text}' is not START:STOP:STEP"));
+            return Err(GridError::NotThreeParts { text: owned() });
         };
         let number = |part: &str| {
             part.trim()
                 .parse::<f64>()
                 .ok()
                 .filter(|value| value.is_finite())
-                .ok_or_else(|| format!("'{part}' in '{text}' is not a finite number"))
+                .ok_or_else(|| GridError::NotANumber {
+                    part: part.to_owned(),
+                    text: owned(),
+                })
         };
         let grid = Grid {
             start: number(start)?,
@@ -50,13 +91,13 @@ impl FromStr for Grid {
             step: number(step)?,
         };
         if grid.step <= 0.0 {
-            return Err(format!("STEP must be positive in '{text}'"));
+            return Err(GridError::StepNotPositive { text: owned() });
         }
         if grid.stop < grid.start {
-            return Err(format!("STOP is below START in '{text}'"));
+            return Err(GridError::StopBelowStart { text: owned() });
         }
         if (grid.stop - grid.start) / grid.step > 1e6 {
-            return Err(format!("'{text}' has more than a million values"));
+            return Err(GridError::TooManyValues { text: owned() });
         }
         Ok(grid)
     }

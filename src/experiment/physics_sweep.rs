@@ -21,16 +21,21 @@ use super::Completed;
 use super::shard::{JournalError, ShardRun, Timing};
 use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
 use super::tables::{display, display_or_empty, write_csv};
+use crate::camera::CameraError;
 use crate::camera::calibration::{MiscalibrationType, believed_rig};
 use crate::cancel::CancelFlag;
+use crate::image::ImageError;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::plot::{Panel, Series, SmallMultiples};
-use crate::render::Renderer;
+use crate::render::{RenderError, Renderer};
+use crate::robot::RobotError;
 use crate::robot::ik::{self, IkGoal};
-use crate::runtime::{self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary};
-use crate::scenario::{Cell, Scenario};
-use crate::servo::kim::KimLaw;
-use crate::vision::{ColorClass, Detector, DetectorParams};
+use crate::runtime::{
+    self, ArmState, CameraStage, FrameSink, Loop, Mode, RunSummary, RuntimeError,
+};
+use crate::scenario::{Cell, NotStereoTask, Scenario, ScenarioError};
+use crate::servo::kim::{KimLaw, KimSetupError};
+use crate::vision::{ColorClass, Detector, DetectorParams, VisionError};
 
 /// The sample and how its kinematic twin is integrated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -131,24 +136,65 @@ pub struct PhysicsParams {
 
 impl PhysicsParams {
     /// The parameters of `sweep` in `scenario`.
-    pub fn new(sweep: &PhysicsSweep, scenario: &Scenario) -> Result<Self, String> {
+    pub fn new(sweep: &PhysicsSweep, scenario: &Scenario) -> Result<Self, serde_json::Error> {
         Ok(Self {
             sweep: sweep.clone(),
             tolerance_m: scenario.task.tolerance_m,
-            scenario: serde_json::to_value(scenario).map_err(|e| e.to_string())?,
+            scenario: serde_json::to_value(scenario)?,
         })
     }
 }
 
-/// Why a physics sweep stopped.
+/// Why a physics sweep stopped: its cell, its start points or a case could
+/// not be set up or run, or the journal could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum PhysicsSweepError {
-    /// A case could not be set up or run.
-    #[error("{0}")]
-    Case(String),
+    /// The scenario does not resolve into a cell.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The scenario's task is not the stereo task.
+    #[error(transparent)]
+    NotStereo(#[from] NotStereoTask),
+    /// The arm's kinematics refused a configuration.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// A start could not be rendered.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// A rendered frame is not an image.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// The detector could not be set up.
+    #[error(transparent)]
+    Vision(#[from] VisionError),
+    /// A believed rig could not be built.
+    #[error(transparent)]
+    Camera(#[from] CameraError),
+    /// A Kim controller could not be built.
+    #[error(transparent)]
+    KimSetup(#[from] KimSetupError),
+    /// A run through the loop could not be built or run.
+    #[error(transparent)]
+    Runtime(Box<RuntimeError>),
+    /// Fewer start points qualify than the sweep asks for.
+    #[error(
+        "only {found} of the {wanted} start points asked for are reachable with the marker in both views"
+    )]
+    TooFewStarts {
+        /// The starts that qualify.
+        found: usize,
+        /// The starts asked for.
+        wanted: usize,
+    },
     /// The journal could not be written.
     #[error(transparent)]
     Journal(#[from] JournalError),
+}
+
+impl From<RuntimeError> for PhysicsSweepError {
+    fn from(error: RuntimeError) -> Self {
+        PhysicsSweepError::Runtime(Box::new(error))
+    }
 }
 
 /// What every run of a sweep shares: the cell, its kinematic task and the
@@ -202,31 +248,27 @@ impl PhysicsSweep {
         scenario: &Scenario,
         cell: &Cell,
         renderer: &Arc<Renderer>,
-    ) -> Result<Vec<Point3<f64>>, String> {
+    ) -> Result<Vec<Point3<f64>>, PhysicsSweepError> {
         let task = kinematic_task(scenario, cell)?;
         let stereo_cell = cell.stereo()?;
         let world_from_link = |q: &[f64]| {
             cell.robot
                 .forward_kinematics(q, &cell.world_from_base)
                 .map(|poses| poses.world_from_link)
-                .map_err(|e| e.to_string())
         };
         let mut camera = CameraStage::new(
             renderer.clone(),
             scenario,
             cell,
             &world_from_link(&cell.initial_joints)?,
-        )
-        .map_err(|e| e.to_string())?;
-        let class = |name: &str| ColorClass::named(name).map_err(|e| e.to_string());
+        )?;
         let mut detector = Detector::new(
             &[
-                class(&cell.markers[stereo_cell.markers[0]].color)?,
-                class(&cell.markers[stereo_cell.markers[1]].color)?,
+                ColorClass::named(&cell.markers[stereo_cell.markers[0]].color)?,
+                ColorClass::named(&cell.markers[stereo_cell.markers[1]].color)?,
             ],
             DetectorParams::default(),
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         let stereo = stereo_cell
             .cameras
             .map(|index| camera.position(camera.views().of(index)));
@@ -255,14 +297,10 @@ impl PhysicsSweep {
                 world_from_link: world_from_link(&q)?,
                 saturated: Vec::new(),
             };
-            let capture = camera
-                .capture(cell, state, None)
-                .map_err(|e| e.to_string())?;
+            let capture = camera.capture(cell, state, None)?;
             let mut seen = true;
             for index in stereo {
-                let view = capture.frames[index]
-                    .rgba_view()
-                    .map_err(|e| e.to_string())?;
+                let view = capture.frames[index].rgba_view()?;
                 let detections = detector.detect(&view);
                 seen &= (0..2).all(|class| detections.marker_status(class).measured().is_some());
             }
@@ -280,16 +318,15 @@ impl PhysicsSweep {
         scenario: &Scenario,
         file: Option<&Path>,
         renderer: &Arc<Renderer>,
-    ) -> Result<Prepared, String> {
-        let cell = scenario.cell(file).map_err(|e| e.to_string())?;
+    ) -> Result<Prepared, PhysicsSweepError> {
+        let cell = scenario.cell(file)?;
         let task = kinematic_task(scenario, &cell)?;
         let starts = self.sample_starts(scenario, &cell, renderer)?;
         if starts.len() < self.starts {
-            return Err(format!(
-                "only {} of the {} start points asked for are reachable with the marker in both views",
-                starts.len(),
-                self.starts
-            ));
+            return Err(PhysicsSweepError::TooFewStarts {
+                found: starts.len(),
+                wanted: self.starts,
+            });
         }
         Ok(Prepared { cell, task, starts })
     }
@@ -302,14 +339,13 @@ impl PhysicsSweep {
         file: Option<&Path>,
         renderer: &Arc<Renderer>,
         id: usize,
-    ) -> Result<PhysicsRow, String> {
+    ) -> Result<PhysicsRow, PhysicsSweepError> {
         let (law, miscalibration, angle_deg, index) = self.case(id);
         let Prepared { cell, task, starts } = prepared;
         let start = starts[index];
         let errors = miscalibration.miscalibrations(angle_deg.to_radians());
-        let believed =
-            believed_rig(cell.stereo()?.believed.model(), &errors).map_err(|e| e.to_string())?;
-        let controller = task.controller(law, believed).map_err(|e| e.to_string())?;
+        let believed = believed_rig(cell.stereo()?.believed.model(), &errors)?;
+        let controller = task.controller(law, believed)?;
         let kinematic = simulate(task, &controller, &self.plant, &EarlyExit::none(), start);
         let offset = start - task.target;
         let mut case = scenario.clone();
@@ -319,17 +355,15 @@ impl PhysicsSweep {
         case.kim.start_offset_m = Some(offset.into());
         case.runtime.frame_stride = 0;
         case.runtime.mode = Mode::Lockstep;
-        let case_cell = case.cell(file).map_err(|e| e.to_string())?;
-        let looped =
-            Loop::build(case.clone(), case_cell, renderer.clone()).map_err(|e| e.to_string())?;
+        let case_cell = case.cell(file)?;
+        let looped = Loop::build(case.clone(), case_cell, renderer.clone())?;
         let record = runtime::run(
             looped,
             Mode::Lockstep,
             &mut FrameSink::none(),
             &|_| {},
             &CancelFlag::new(),
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         let physics = RunSummary::new(&case, &record, String::new());
         Ok(PhysicsRow {
             law,
@@ -352,7 +386,7 @@ impl PhysicsSweep {
         renderer: Arc<Renderer>,
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
-    ) -> Result<Completed<PhysicsRow>, String> {
+    ) -> Result<Completed<PhysicsRow>, PhysicsSweepError> {
         let prepared = self.prepare(scenario, file, &renderer)?;
         let mut rows = Vec::new();
         for id in 0..self.run_count() {
@@ -386,16 +420,11 @@ impl PhysicsSweep {
         let prepared = if shard.pending.is_empty() {
             None
         } else {
-            Some(
-                self.prepare(scenario, file, &renderer)
-                    .map_err(PhysicsSweepError::Case)?,
-            )
+            Some(self.prepare(scenario, file, &renderer)?)
         };
         shard.run(false, cancel, |id| {
             let prepared = prepared.as_ref().expect("prepared when a case is pending");
-            let row = self
-                .run_one(prepared, scenario, file, &renderer, id)
-                .map_err(PhysicsSweepError::Case)?;
+            let row = self.run_one(prepared, scenario, file, &renderer, id)?;
             on_run_done();
             Ok(row.record())
         })
@@ -404,7 +433,7 @@ impl PhysicsSweep {
 
 /// The kinematic task of the scenario's cell: its TRUE pair, target, start
 /// ball and tolerance.
-fn kinematic_task(scenario: &Scenario, cell: &Cell) -> Result<StereoSetup, String> {
+fn kinematic_task(scenario: &Scenario, cell: &Cell) -> Result<StereoSetup, NotStereoTask> {
     let stereo = cell.stereo()?;
     Ok(StereoSetup {
         rig: stereo.rig,
@@ -710,10 +739,7 @@ fn write_physics_plot(
     let path = dir.join("physics.png");
     let image = figure
         .render(&panels)
-        .map_err(|message| OutputError::Encode {
-            path: path.clone(),
-            message,
-        })?;
+        .map_err(|e| OutputError::encode(&path, e))?;
     write_png_atomic(&path, &image)
 }
 

@@ -7,14 +7,16 @@
 
 use std::path::{Path, PathBuf};
 
+use super::benchmark::BenchmarkError;
 use super::hybrid::report::{HybridSweepStats, write_section4, write_sweep_report};
-use super::hybrid::{HybridParams, HybridRecord, HybridScene, HybridSweep};
+use super::hybrid::{HybridError, HybridParams, HybridRecord, HybridScene, HybridSweep};
 use super::physics_sweep::{PhysicsParams, PhysicsRecord, PhysicsSweep, write_physics_report};
 use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal_header};
 use super::stereo::report::{StereoSweepStats, write_offset_report, write_rotation_report};
 use super::stereo::{
     CaseResult, Counts, OffsetParams, OffsetSweep, RotationParams, RotationSweep, StereoSetup,
 };
+use crate::camera::CameraError;
 use crate::output::OutputError;
 
 /// Why a report could not be written.
@@ -26,9 +28,41 @@ pub enum ReportError {
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
-    /// The sweep could not be set up from its parameters.
-    #[error("{0}")]
-    Setup(String),
+    /// The stereo sweep's task cannot be set up at its focal length.
+    #[error("focal_px {focal_px}: {source}")]
+    Focal {
+        /// The focal length, px.
+        focal_px: f64,
+        /// Why.
+        source: CameraError,
+    },
+    /// The hybrid sweep's scene or Section 4 runs could not be set up or
+    /// written.
+    #[error(transparent)]
+    Hybrid(#[from] HybridError),
+    /// The benchmark's report could not be written.
+    #[error(transparent)]
+    Benchmark(Box<BenchmarkError>),
+    /// The first folder to report holds no journal.
+    #[error("{dir} holds no {JOURNAL}: not the output folder of a sweep")]
+    NotASweep {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// The journal is of a sweep this version does not report.
+    #[error("{journal}: sweep '{sweep}' is not one this servocell reports")]
+    UnknownSweep {
+        /// The journal.
+        journal: PathBuf,
+        /// Its sweep's name.
+        sweep: String,
+    },
+}
+
+impl From<BenchmarkError> for ReportError {
+    fn from(error: BenchmarkError) -> Self {
+        ReportError::Benchmark(Box::new(error))
+    }
 }
 
 /// What a report wrote.
@@ -52,8 +86,11 @@ pub fn write_stereo(
     skipped: usize,
     timing: Timing,
 ) -> Result<Written, ReportError> {
-    let task = StereoSetup::kim_section_v(params.focal_px)
-        .map_err(|e| ReportError::Setup(format!("focal_px {}: {e}", params.focal_px)))?;
+    let task =
+        StereoSetup::kim_section_v(params.focal_px).map_err(|source| ReportError::Focal {
+            focal_px: params.focal_px,
+            source,
+        })?;
     let sweep = &params.sweep;
     let rows: Vec<_> = done.iter().map(|(id, r)| sweep.row(*id, r)).collect();
     write_rotation_report(
@@ -84,8 +121,11 @@ pub fn write_offset(
     skipped: usize,
     timing: Timing,
 ) -> Result<Written, ReportError> {
-    let task = StereoSetup::kim_section_v(params.focal_px)
-        .map_err(|e| ReportError::Setup(format!("focal_px {}: {e}", params.focal_px)))?;
+    let task =
+        StereoSetup::kim_section_v(params.focal_px).map_err(|source| ReportError::Focal {
+            focal_px: params.focal_px,
+            source,
+        })?;
     let sweep = &params.sweep;
     write_offset_report(
         dir,
@@ -140,9 +180,8 @@ pub fn write_hybrid(
     let mut notes = Vec::new();
     let mut files = Vec::new();
     if section4 {
-        let scene = HybridScene::section4().map_err(|e| ReportError::Setup(e.to_string()))?;
-        notes = write_section4(dir, &scene, &sweep.settings, &sweep.plant)
-            .map_err(ReportError::Setup)?;
+        let scene = HybridScene::section4()?;
+        notes = write_section4(dir, &scene, &sweep.settings, &sweep.plant)?;
         files.extend([
             "section4-26.csv",
             "section4-26.png",
@@ -185,24 +224,13 @@ fn written(sweep: &str, cases: usize, files: Vec<&'static str>) -> Written {
 /// have written into `out`. Refuses shards of different sweeps, a case
 /// given twice and missing cases ([`merge`]).
 pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError> {
-    let first = dirs
-        .first()
-        .ok_or_else(|| JournalError::Empty("no output folder given".to_owned()))?;
+    let first = dirs.first().ok_or(JournalError::NoFolder)?;
     let path = first.join(JOURNAL);
     if !path.exists() {
-        return Err(JournalError::Empty(format!(
-            "{} holds no {JOURNAL}: not the output folder of a sweep",
-            first.display()
-        ))
-        .into());
+        return Err(ReportError::NotASweep { dir: first.clone() });
     }
     let sweep = read_journal_header(&path)?
-        .ok_or_else(|| {
-            JournalError::Empty(format!(
-                "{} has no header: its shard was stopped before it started; run it again with --resume",
-                path.display()
-            ))
-        })?
+        .ok_or_else(|| JournalError::NoHeader { path: path.clone() })?
         .sweep;
     let timing = Timing::Merged { shards: dirs.len() };
     match sweep.as_str() {
@@ -225,8 +253,7 @@ pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError
         super::benchmark::NAME => {
             let (header, done) = merge::<super::benchmark::CaseRecord>(dirs)?;
             let params: super::benchmark::BenchmarkParams = header.params()?;
-            let files = super::benchmark::report::write(out, &params, &done, timing)
-                .map_err(|e| ReportError::Setup(e.to_string()))?;
+            let files = super::benchmark::report::write(out, &params, &done, timing)?;
             Ok(Written {
                 sweep: sweep.clone(),
                 cases: done.len(),
@@ -234,9 +261,9 @@ pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError
                 notes: Vec::new(),
             })
         }
-        other => Err(ReportError::Setup(format!(
-            "{}: sweep '{other}' is not one this servocell reports",
-            path.display()
-        ))),
+        other => Err(ReportError::UnknownSweep {
+            journal: path.clone(),
+            sweep: other.to_owned(),
+        }),
     }
 }

@@ -96,38 +96,77 @@ impl fmt::Display for Shard {
 /// The largest N of `--shard K/N`.
 pub const MAX_SHARDS: usize = 1_000_000;
 
+/// A `--shard K/N` that does not name a shard.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ShardParseError {
+    /// Not of the form `K/N`.
+    #[error("'{text}' is not K/N (e.g. 0/4: the first of 4 shards)")]
+    NotKOverN {
+        /// The text.
+        text: String,
+    },
+    /// K or N is not a whole number.
+    #[error("'{part}' in '{text}' is not a whole number")]
+    NotAWholeNumber {
+        /// The part.
+        part: String,
+        /// The text.
+        text: String,
+    },
+    /// N is 0 or above [`MAX_SHARDS`].
+    #[error("N in '{text}' must be from 1 to {MAX_SHARDS} shards")]
+    CountOutOfRange {
+        /// The text.
+        text: String,
+    },
+    /// K is not below N.
+    #[error(
+        "K in '{text}' must be from 0 to {last} (shards are numbered from 0, like $SLURM_ARRAY_TASK_ID of --array=0-{last})"
+    )]
+    IndexOutOfRange {
+        /// The text.
+        text: String,
+        /// The last shard, N - 1.
+        last: usize,
+    },
+}
+
 impl FromStr for Shard {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        let (index, count) = text
-            .trim()
-            .split_once('/')
-            .ok_or_else(|| format!("'{text}' is not K/N (e.g. 0/4: the first of 4 shards)"))?;
+    type Err = ShardParseError;
+    fn from_str(text: &str) -> Result<Self, ShardParseError> {
+        let (index, count) =
+            text.trim()
+                .split_once('/')
+                .ok_or_else(|| ShardParseError::NotKOverN {
+                    text: text.to_owned(),
+                })?;
         let number = |part: &str| {
             part.trim()
                 .parse::<usize>()
-                .map_err(|_| format!("'{part}' in '{text}' is not a whole number"))
+                .map_err(|_| ShardParseError::NotAWholeNumber {
+                    part: part.to_owned(),
+                    text: text.to_owned(),
+                })
         };
         let (index, count) = (number(index)?, number(count)?);
         if count == 0 || count > MAX_SHARDS {
-            return Err(format!(
-                "N in '{text}' must be from 1 to {MAX_SHARDS} shards"
-            ));
+            return Err(ShardParseError::CountOutOfRange {
+                text: text.to_owned(),
+            });
         }
         if index >= count {
-            return Err(format!(
-                "K in '{text}' must be from 0 to {} (shards are numbered from 0, like $SLURM_ARRAY_TASK_ID of --array=0-{})",
-                count - 1,
-                count - 1
-            ));
+            return Err(ShardParseError::IndexOutOfRange {
+                text: text.to_owned(),
+                last: count - 1,
+            });
         }
         Ok(Shard { index, count })
     }
 }
 
 impl TryFrom<String> for Shard {
-    type Error = String;
-    fn try_from(text: String) -> Result<Self, String> {
+    type Error = ShardParseError;
+    fn try_from(text: String) -> Result<Self, ShardParseError> {
         text.parse()
     }
 }
@@ -174,16 +213,15 @@ impl JournalHeader {
             sweep: sweep.to_owned(),
             shard,
             cases,
-            params: serde_json::to_value(params)
-                .map_err(|e| JournalError::Encode(e.to_string()))?,
+            params: serde_json::to_value(params).map_err(JournalError::Encode)?,
         })
     }
 
     /// The parameters as the sweep's type.
     pub fn params<P: DeserializeOwned>(&self) -> Result<P, JournalError> {
-        P::deserialize(&self.params).map_err(|e| JournalError::Params {
+        P::deserialize(&self.params).map_err(|source| JournalError::Params {
             sweep: self.sweep.clone(),
-            message: e.to_string(),
+            source,
         })
     }
 
@@ -268,16 +306,17 @@ pub enum JournalError {
     },
     /// A value would not serialise.
     #[error("cannot encode a journal line: {0}")]
-    Encode(String),
+    Encode(#[source] serde_json::Error),
     /// A line other than the last does not parse.
-    #[error("{path}, line {line}: {message}")]
+    #[error("{path}, line {line}: {problem}")]
     Corrupt {
         /// The file.
         path: PathBuf,
         /// 1-based line number.
         line: usize,
         /// What is wrong.
-        message: String,
+        #[source]
+        problem: JournalLineError,
     },
     /// Resuming with other parameters than the journal's.
     #[error(
@@ -300,12 +339,12 @@ pub enum JournalError {
         wanted: Shard,
     },
     /// The parameters of a journal do not describe a sweep this version runs.
-    #[error("the parameters of the {sweep} sweep in the journal do not parse: {message}")]
+    #[error("the parameters of the {sweep} sweep in the journal do not parse: {source}")]
     Params {
         /// The sweep.
         sweep: String,
         /// Why.
-        message: String,
+        source: serde_json::Error,
     },
     /// Two journals of a merge describe different sweeps.
     #[error("{first} and {second} are shards of different sweeps: {difference}")]
@@ -339,6 +378,53 @@ pub enum JournalError {
         /// Which shards to finish or add.
         hint: String,
     },
+    /// Nothing to merge: no folder was given.
+    #[error("no output folder given")]
+    NoFolder,
+    /// A folder to merge holds no journal.
+    #[error(
+        "{dir} holds no {JOURNAL}: not the output folder of a sweep (or of a servocell older than sharding)"
+    )]
+    NoJournal {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A journal to merge has no header (its shard was stopped before it
+    /// started).
+    #[error(
+        "{path} has no header: its shard was stopped before it started; run it again with --resume"
+    )]
+    NoHeader {
+        /// The journal.
+        path: PathBuf,
+    },
+}
+
+/// What is wrong with one line of a journal ([`JournalError::Corrupt`]).
+#[derive(Debug, thiserror::Error)]
+pub enum JournalLineError {
+    /// The first line is not a journal header.
+    #[error("not a journal header: {0}")]
+    NotAHeader(#[source] serde_json::Error),
+    /// The first line has no end within the first MiB.
+    #[error("not a journal header: no line end in its first {MAX_HEADER_BYTES} bytes")]
+    HeaderTooLong,
+    /// The header is of another format or version.
+    #[error(
+        "format {format} version {version}, expected {JOURNAL_FORMAT} version {JOURNAL_VERSION}"
+    )]
+    Format {
+        /// The header's format.
+        format: String,
+        /// Its version.
+        version: u32,
+    },
+    /// The file is empty.
+    #[error("empty journal: no header")]
+    Empty,
+    /// A line after the header is not a case line.
+    #[error("not a case line: {0}")]
+    NotACase(#[source] serde_json::Error),
     /// A case id out of range.
     #[error("{path}: case {case} is not below the sweep's {total} cases")]
     OutOfRange {
@@ -359,9 +445,9 @@ pub enum JournalError {
         /// The journal's shard.
         shard: Shard,
     },
-    /// Nothing to merge.
-    #[error("{0}")]
-    Empty(String),
+    /// A case given twice.
+    #[error("case {0} appears twice")]
+    Twice(usize),
 }
 
 /// An open journal, appending one line per finished case.
@@ -408,10 +494,10 @@ fn io_error(path: &Path) -> impl Fn(io::Error) -> JournalError + '_ {
 /// any other bad line is an error naming it.
 pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<R>, JournalError> {
     let bytes = fs::read(path).map_err(io_error(path))?;
-    let corrupt = |line: usize, message: String| JournalError::Corrupt {
+    let corrupt = |line: usize, problem: JournalLineError| JournalError::Corrupt {
         path: path.to_path_buf(),
         line,
-        message,
+        problem,
     };
     let mut header: Option<JournalHeader> = None;
     let mut cases = BTreeMap::new();
@@ -427,15 +513,15 @@ pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<
         };
         let next = offset + line.len() + usize::from(complete);
         let last = next >= bytes.len();
-        let parsed: Result<(), String> = if header.is_none() {
+        let parsed: Result<(), JournalLineError> = if header.is_none() {
             serde_json::from_slice::<JournalHeader>(line)
-                .map_err(|e| format!("not a journal header: {e}"))
+                .map_err(JournalLineError::NotAHeader)
                 .and_then(|h| {
                     if h.format != JOURNAL_FORMAT || h.version != JOURNAL_VERSION {
-                        Err(format!(
-                            "format {} version {}, expected {JOURNAL_FORMAT} version {JOURNAL_VERSION}",
-                            h.format, h.version
-                        ))
+                        Err(JournalLineError::Format {
+                            format: h.format,
+                            version: h.version,
+                        })
                     } else {
                         header = Some(h);
                         Ok(())
@@ -443,27 +529,25 @@ pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<
                 })
         } else {
             serde_json::from_slice::<CaseLine<R>>(line)
-                .map_err(|e| format!("not a case line: {e}"))
+                .map_err(JournalLineError::NotACase)
                 .and_then(|case| {
                     let h = header.as_ref().expect("the header came first");
                     if case.case >= h.cases {
-                        return Err(JournalError::OutOfRange {
+                        return Err(JournalLineError::OutOfRange {
                             path: path.to_path_buf(),
                             case: case.case,
                             total: h.cases,
-                        }
-                        .to_string());
+                        });
                     }
                     if !h.shard.contains(case.case) {
-                        return Err(JournalError::WrongShard {
+                        return Err(JournalLineError::WrongShard {
                             path: path.to_path_buf(),
                             case: case.case,
                             shard: h.shard,
-                        }
-                        .to_string());
+                        });
                     }
                     if cases.insert(case.case, case.result).is_some() {
-                        return Err(format!("case {} appears twice", case.case));
+                        return Err(JournalLineError::Twice(case.case));
                     }
                     Ok(())
                 })
@@ -476,11 +560,11 @@ pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<
             Err(_) if last && header.is_some() => {
                 torn = true;
             }
-            Err(message) => return Err(corrupt(number, message)),
+            Err(problem) => return Err(corrupt(number, problem)),
         }
         offset = next;
     }
-    let header = header.ok_or_else(|| corrupt(1, "empty journal: no header".to_owned()))?;
+    let header = header.ok_or_else(|| corrupt(1, JournalLineError::Empty))?;
     if torn && valid_len < bytes.len() as u64 {
         // The torn line's case (if it parsed) is redone: drop it.
         let text = &bytes[valid_len as usize..];
@@ -519,9 +603,7 @@ pub fn read_journal_header(path: &Path) -> Result<Option<JournalHeader>, Journal
             return Err(JournalError::Corrupt {
                 path: path.to_path_buf(),
                 line: 1,
-                message: format!(
-                    "not a journal header: no line end in its first {MAX_HEADER_BYTES} bytes"
-                ),
+                problem: JournalLineError::HeaderTooLong,
             });
         }
         return Ok(None);
@@ -530,16 +612,16 @@ pub fn read_journal_header(path: &Path) -> Result<Option<JournalHeader>, Journal
         serde_json::from_slice(&first).map_err(|e| JournalError::Corrupt {
             path: path.to_path_buf(),
             line: 1,
-            message: format!("not a journal header: {e}"),
+            problem: JournalLineError::NotAHeader(e),
         })?;
     if header.format != JOURNAL_FORMAT || header.version != JOURNAL_VERSION {
         return Err(JournalError::Corrupt {
             path: path.to_path_buf(),
             line: 1,
-            message: format!(
-                "format {} version {}, expected {JOURNAL_FORMAT} version {JOURNAL_VERSION}",
-                header.format, header.version
-            ),
+            problem: JournalLineError::Format {
+                format: header.format,
+                version: header.version,
+            },
         });
     }
     Ok(Some(header))
@@ -617,8 +699,7 @@ impl Journal {
     }
 
     fn write_line(&mut self, value: &impl Serialize) -> Result<(), JournalError> {
-        let mut line =
-            serde_json::to_vec(value).map_err(|e| JournalError::Encode(e.to_string()))?;
+        let mut line = serde_json::to_vec(value).map_err(JournalError::Encode)?;
         line.push(b'\n');
         let path = &self.path;
         self.file.write_all(&line).map_err(io_error(path))?;
@@ -734,19 +815,12 @@ pub fn merge<R: DeserializeOwned>(
     for (index, dir) in dirs.iter().enumerate() {
         let path = dir.join(JOURNAL);
         if !path.exists() {
-            return Err(JournalError::Empty(format!(
-                "{} holds no {JOURNAL}: not the output folder of a sweep (or of a servocell older than sharding)",
-                dir.display()
-            )));
+            return Err(JournalError::NoJournal { dir: dir.clone() });
         }
         // The headers are compared before any case line is parsed, so a
         // folder of another sweep is named as such.
-        let found = read_journal_header(&path)?.ok_or_else(|| {
-            JournalError::Empty(format!(
-                "{} has no header: its shard was stopped before it started; run it again with --resume",
-                path.display()
-            ))
-        })?;
+        let found = read_journal_header(&path)?
+            .ok_or_else(|| JournalError::NoHeader { path: path.clone() })?;
         match &header {
             None => header = Some((found, dir.clone())),
             Some((first, first_dir)) => {
@@ -778,8 +852,7 @@ pub fn merge<R: DeserializeOwned>(
             cases.insert(id, (result, index));
         }
     }
-    let (mut header, _) =
-        header.ok_or_else(|| JournalError::Empty("no output folder given".to_owned()))?;
+    let (mut header, _) = header.ok_or(JournalError::NoFolder)?;
     let missing: Vec<usize> = (0..header.cases)
         .filter(|id| !cases.contains_key(id))
         .collect();

@@ -37,10 +37,7 @@ pub(crate) fn write_csv<R: Serialize>(
     header: &[impl AsRef<[u8]>],
     rows: impl IntoIterator<Item = R>,
 ) -> Result<(), OutputError> {
-    let bytes = csv_bytes(header, rows).map_err(|error| OutputError::Encode {
-        path: path.to_path_buf(),
-        message: error.to_string(),
-    })?;
+    let bytes = csv_bytes(header, rows).map_err(|error| OutputError::encode(path, error))?;
     write_atomic(path, &bytes)
 }
 

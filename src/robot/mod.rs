@@ -37,12 +37,12 @@ pub struct JointId(pub usize);
 #[derive(Debug, Error)]
 pub enum RobotError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {message}")]
+    #[error("{file}: cannot read: {source}")]
     Read {
         /// The URDF file.
         file: PathBuf,
         /// What the system said.
-        message: String,
+        source: std::io::Error,
     },
     /// The XML is not a URDF urdf-rs can parse.
     #[error("{file}: not a valid URDF: {message}")]
@@ -77,8 +77,8 @@ pub enum RobotError {
     TooLarge {
         /// The URDF file.
         file: PathBuf,
-        /// Which bound it exceeds, with the count and the bound.
-        problem: String,
+        /// Which bound it exceeds.
+        problem: urdf::SizeLimit,
     },
     /// A configuration of the wrong length.
     #[error("{file}: expected {expected} joint values for {what}, got {got}")]

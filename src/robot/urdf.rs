@@ -93,6 +93,20 @@ pub struct LoadLimits {
     pub max_links: usize,
 }
 
+/// Which bound of [`LoadLimits`] a URDF exceeds ([`RobotError::TooLarge`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SizeLimit {
+    /// Its elements nest deeper than this.
+    #[error("XML elements nested more than {0} deep")]
+    Depth(usize),
+    /// It has more elements than this.
+    #[error("more than {0} XML elements")]
+    Elements(usize),
+    /// Its robot has more links than this.
+    #[error("more than {0} links")]
+    Links(usize),
+}
+
 /// The bounds [`parse_urdf`] applies: 100 levels of nesting, 200,000
 /// elements, 10,000 links. The largest real robot descriptions have a few
 /// hundred links; urdf-rs parses about 200,000 elements a second (measured
@@ -107,9 +121,9 @@ pub const LIMITS: LoadLimits = LoadLimits {
 /// Loads and validates the URDF at `path`, resolving meshes with the
 /// environment's search path.
 pub fn load_urdf(path: &Path) -> Result<RobotModel, RobotError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RobotError::Read {
+    let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
         file: path.to_path_buf(),
-        message: e.to_string(),
+        source,
     })?;
     parse_urdf(&text, path, &MeshSearchPath::from_env())
 }
@@ -609,7 +623,7 @@ impl Builder<'_> {
 /// `limits`; the problem otherwise. Comments, CDATA, processing
 /// instructions and declarations are skipped, quoted attribute values may
 /// hold `>`. Malformed XML is left for the parser to report.
-fn check_size(text: &str, limits: &LoadLimits) -> Result<(), String> {
+fn check_size(text: &str, limits: &LoadLimits) -> Result<(), SizeLimit> {
     let bytes = text.as_bytes();
     let skip_past = |from: usize, end: &[u8]| {
         bytes[from..]
@@ -660,18 +674,15 @@ fn check_size(text: &str, limits: &LoadLimits) -> Result<(), String> {
                 depth += 1;
             }
             if depth > limits.max_depth {
-                return Err(format!(
-                    "XML elements nested more than {} deep",
-                    limits.max_depth
-                ));
+                return Err(SizeLimit::Depth(limits.max_depth));
             }
             (end + 1).min(bytes.len())
         };
         if elements > limits.max_elements {
-            return Err(format!("more than {} XML elements", limits.max_elements));
+            return Err(SizeLimit::Elements(limits.max_elements));
         }
         if links > limits.max_links {
-            return Err(format!("more than {} links", limits.max_links));
+            return Err(SizeLimit::Links(limits.max_links));
         }
     }
     Ok(())

@@ -20,7 +20,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::thread::JoinHandle;
 
 use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
@@ -146,10 +146,10 @@ impl Animator {
         self.rows = RowTap::default();
         match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
-                Err(OutputError::Encode {
-                    path: PathBuf::from("animation.gif"),
-                    message: "the animation writer thread panicked".to_owned(),
-                })
+                Err(OutputError::encode(
+                    Path::new("animation.gif"),
+                    "the animation writer thread panicked",
+                ))
             }),
             None => Ok(0),
         }

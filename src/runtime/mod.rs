@@ -43,6 +43,7 @@ mod record;
 #[cfg(feature = "rerun")]
 mod recording;
 mod run;
+mod settle;
 mod setup;
 pub mod task;
 pub mod timing;
@@ -59,6 +60,7 @@ pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
 pub use record::{FrameSink, Row, RunSummary, write_outputs};
 pub use run::Run;
+pub use settle::Settling;
 pub use setup::{Loop, RuntimeError, TaskContext, WindowedCycle};
 pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};
@@ -199,10 +201,9 @@ pub struct RunRecord {
 struct Supervisor {
     command_timeout_s: f64,
     lost_timeout_s: f64,
-    settle_s: f64,
+    settling: Settling,
     last_fresh_s: f64,
     holding: bool,
-    within_since_s: Option<f64>,
     last_missing: String,
 }
 
@@ -222,10 +223,9 @@ impl Supervisor {
         Self {
             command_timeout_s: scenario.runtime.command_timeout_s,
             lost_timeout_s: scenario.runtime.lost_timeout_s,
-            settle_s: scenario.task.settle_s,
+            settling: Settling::new(scenario.task.settle_s),
             last_fresh_s: 0.0,
             holding: false,
-            within_since_s: None,
             last_missing: String::new(),
         }
     }
@@ -261,17 +261,11 @@ impl Supervisor {
         self.holding
     }
 
-    /// Whether the run has converged at the camera frame at `t_s`, given
-    /// whether the TRUE error is within the task's tolerance: within it for
-    /// `task.settle_s`.
+    /// Whether the run stops converged at the camera frame at `t_s`, given
+    /// whether the TRUE error is within the task's tolerance
+    /// ([`Settling`]).
     fn converged(&mut self, t_s: f64, within_tolerance: bool) -> bool {
-        if within_tolerance {
-            let since = *self.within_since_s.get_or_insert(t_s);
-            self.settle_s > 0.0 && t_s - since >= self.settle_s
-        } else {
-            self.within_since_s = None;
-            false
-        }
+        self.settling.observe_stop(t_s, within_tolerance)
     }
 }
 

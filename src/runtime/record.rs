@@ -25,8 +25,8 @@ use crate::geometry::Pose;
 use crate::output::{OutputError, write_atomic, write_png_atomic};
 use crate::physics::InertiaRepair;
 use crate::plot::{
-    ImagePanel, ImagePath, Layout, LegendPlacement, LineChart, LineStyle, Scale, Series, decades,
-    image_trajectories,
+    ImagePanel, ImagePath, Layout, LegendPlacement, LineChart, LineStyle, PlotError, Scale, Series,
+    decades, image_trajectories,
 };
 use crate::render::{Frame, RenderError, save_frame_png};
 use crate::robot::resolve::ResolveStatus;
@@ -459,21 +459,11 @@ impl RunSummary {
                 && row.error_rad < scenario.task.tolerance_deg.to_radians()
         };
         let last = record.rows.last();
-        // The start of the final stretch within tolerance, if the run ends
-        // within it; converged when that stretch lasts `task.settle_s` (a
-        // loop circling the target in and out of tolerance has not).
-        let within_since_s = last.filter(|row| tolerance(row)).map(|_| {
-            let first_within_for_good = record
-                .rows
-                .iter()
-                .rposition(|row| !tolerance(row))
-                .map_or(0, |index| index + 1);
-            record.rows[first_within_for_good].t_s
-        });
-        let converged = within_since_s
-            .zip(last)
-            .is_some_and(|(since, last)| last.t_s - since >= scenario.task.settle_s - 1e-9);
-        let time_to_converge_s = within_since_s.filter(|_| converged);
+        let time_to_converge_s = super::Settling::converged_since(
+            scenario.task.settle_s,
+            record.rows.iter().map(|row| (row.t_s, tolerance(row))),
+        );
+        let converged = time_to_converge_s.is_some();
         let mut cycles = BTreeMap::new();
         for row in &record.rows {
             *cycles.entry(row.status).or_insert(0) += 1;
@@ -627,10 +617,7 @@ pub fn write_outputs(
     written.push(path);
     for (name, chart, series) in plots(record, summary.task) {
         let path = dir.join(name);
-        let image = chart_image(&chart, &series).map_err(|message| OutputError::Encode {
-            path: path.clone(),
-            message,
-        })?;
+        let image = chart_image(&chart, &series).map_err(|e| OutputError::encode(&path, e))?;
         write_png_atomic(&path, &image)?;
         written.push(path);
     }
@@ -639,10 +626,7 @@ pub fn write_outputs(
         let path = dir.join("image_plane.png");
         let title = format!("image-plane trajectories ({})", record.law);
         let image =
-            image_trajectories(&title, &panels, 560).map_err(|message| OutputError::Encode {
-                path: path.clone(),
-                message,
-            })?;
+            image_trajectories(&title, &panels, 560).map_err(|e| OutputError::encode(&path, e))?;
         write_png_atomic(&path, &image)?;
         written.push(path);
     }
@@ -656,7 +640,7 @@ struct Chart {
     y_scale: Scale,
 }
 
-fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, String> {
+fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::RgbImage, PlotError> {
     let finite = || {
         series
             .iter()

@@ -206,10 +206,10 @@ impl Recorder {
         self.rows = RowTap::default();
         match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
-                Err(OutputError::Encode {
-                    path: self.path.clone(),
-                    message: "the rerun recording writer thread panicked".to_owned(),
-                })
+                Err(OutputError::encode(
+                    &self.path,
+                    "the rerun recording writer thread panicked",
+                ))
             }),
             None => Ok(()),
         }

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use thiserror::Error;
 
-use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, WristTask};
-use super::{ArmState, Capture, ControlOutput, Stage, Timings};
+use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, TrueError, WristTask};
+use super::{ArmState, Capture, ControlOutput, Delivery, Stage, Timings};
 use super::{CameraStage, Control, FaultInjector, faults};
 use crate::camera::CameraError;
 use crate::geometry::Pose;
@@ -51,26 +51,36 @@ pub enum RuntimeError {
     /// The scenario could not be read or resolved into a cell.
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
+    /// A stage of the stereo task was asked of a cell of another task.
+    #[error("task.kind: {0}")]
+    NotStereo(#[from] crate::scenario::NotStereoTask),
+    /// A user's task failed in its cycle ([`Task::cycle`]): its own error.
+    #[error("task: {0}")]
+    Task(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
-/// A loop ready to run: every stage built from one scenario.
+/// A loop ready to run: every stage built from one scenario. Its stages are
+/// its own (the task's convergence test is the task's, the physics runs at
+/// the scenario's rate): read them through its methods, drive it with
+/// [`Loop::capture`], [`Loop::cycle`], [`Loop::command_velocities`] and
+/// [`Loop::step_for`].
 pub struct Loop {
     /// The scenario, exactly as run.
-    pub scenario: Scenario,
+    pub(crate) scenario: Scenario,
     /// Its cell.
-    pub cell: Cell,
+    pub(crate) cell: Cell,
     /// The physics stage.
-    pub physics: ArmSimulation,
+    pub(crate) physics: ArmSimulation,
     /// The camera stage.
-    pub camera: CameraStage,
+    pub(crate) camera: CameraStage,
     /// The task: perception and law.
-    pub task: Box<dyn Task>,
+    pub(crate) task: Box<dyn Task>,
     /// What converged means: the task's TRUE error and tolerance.
-    pub convergence: Arc<dyn Convergence>,
+    pub(crate) convergence: Arc<dyn Convergence>,
     /// The resolution stage.
-    pub control: Control,
+    pub(crate) control: Control,
     /// The faults between camera and perception.
-    pub faults: FaultInjector,
+    pub(crate) faults: FaultInjector,
 }
 
 /// What a task is built from: the scenario, its cell, the camera stage (to
@@ -178,6 +188,63 @@ impl Loop {
             control,
             faults,
         })
+    }
+
+    /// The scenario, exactly as run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Its cell.
+    pub fn cell(&self) -> &Cell {
+        &self.cell
+    }
+
+    /// The cameras' names, in frame order (a capture's frames are in it).
+    pub fn camera_names(&self) -> &[String] {
+        self.camera.names()
+    }
+
+    /// The graphics adapter the cameras render on.
+    pub fn adapter(&self) -> String {
+        self.camera.adapter()
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.physics.time_s()
+    }
+
+    /// The task's TRUE error with the arm's links at `world_from_link` (a
+    /// state's), which the law never sees.
+    pub fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
+        self.convergence.true_error(world_from_link)
+    }
+
+    /// Whether `error` is within the task's tolerance.
+    pub fn within_tolerance(&self, error: &TrueError) -> bool {
+        self.convergence.within_tolerance(error)
+    }
+
+    /// Commands the joint velocities, rad/s (or m/s), one per joint, that
+    /// the motors track from the next physics step on.
+    pub fn command_velocities(&mut self, joint_velocities: &[f64]) {
+        self.physics.command_velocities(joint_velocities);
+    }
+
+    /// Advances the physics by one step of the scenario's rate.
+    pub fn step(&mut self) {
+        self.physics.step();
+    }
+
+    /// Renders what every camera sees now and passes it through the
+    /// scenario's faults (occlusion, drops, delay, noise), as the loop
+    /// does: what was delivered to perception, if anything.
+    pub fn capture_through_faults(&mut self) -> Result<(Delivery, Option<Capture>), RuntimeError> {
+        let state = self.state();
+        let occluded = self.faults.occluded_camera(state.t_s);
+        let capture = self.camera.capture(&self.cell, state, occluded)?;
+        Ok(self.faults.deliver(capture))
     }
 
     /// Advances the physics by `duration_s` (whole steps at the scenario's

@@ -200,12 +200,16 @@ impl Cell {
     }
 
     /// The stereo task's part, or an error saying the task is not stereo.
-    pub fn stereo(&self) -> Result<&StereoCell, String> {
-        self.stereo
-            .as_ref()
-            .ok_or_else(|| "the scenario's task is not the stereo task (task.kind)".to_owned())
+    pub fn stereo(&self) -> Result<&StereoCell, NotStereoTask> {
+        self.stereo.as_ref().ok_or(NotStereoTask)
     }
 }
+
+/// The stereo task's part of a cell was asked for, and the scenario's task
+/// is another ([`Cell::stereo`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the scenario's task is not the stereo task (task.kind)")]
+pub struct NotStereoTask;
 
 /// What a cell is resolved with: the file the scenario came from (or its
 /// name for the built-in one), for relative paths and error messages.

@@ -20,7 +20,9 @@ pub mod scene;
 mod validate;
 
 pub use cell::Cell;
-pub use cell::{CameraMount, CameraSetup, CellCamera, CellMarker, StereoCell, WristCell};
+pub use cell::{
+    CameraMount, CameraSetup, CellCamera, CellMarker, NotStereoTask, StereoCell, WristCell,
+};
 pub use config::{
     ArmConfig, BelievedConfig, CameraConfig, FaultConfig, IntrinsicsConfig, KimConfig, MalisConfig,
     MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig, TableConfig, TaskConfig,
@@ -154,20 +156,22 @@ const MAX_KEY_PARTS: usize = 8;
 
 /// Sets `key=value` in a TOML table; the key is dotted, tables are created
 /// as needed, the value is TOML or else a bare string.
-fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideError> {
     let (key, text) = assignment
         .split_once('=')
-        .ok_or_else(|| format!("--set {assignment}: expected KEY=VALUE"))?;
+        .ok_or_else(|| OverrideError::NotAnAssignment {
+            assignment: assignment.to_owned(),
+        })?;
     let key = key.trim();
     let parts: Vec<&str> = key.split('.').collect();
     if parts.len() > MAX_KEY_PARTS {
-        return Err(format!(
-            "--set: the key has {} dotted parts; a scenario key has at most {MAX_KEY_PARTS}",
-            parts.len()
-        ));
+        return Err(OverrideError::TooDeep { parts: parts.len() });
     }
     if parts.iter().any(|part| part.is_empty()) {
-        return Err(format!("--set {assignment}: '{key}' is not a dotted key"));
+        return Err(OverrideError::NotADottedKey {
+            assignment: assignment.to_owned(),
+            key: key.to_owned(),
+        });
     }
     let value = toml::from_str::<toml::Table>(&format!("value = {}", text.trim()))
         .ok()
@@ -182,28 +186,84 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         // An array of tables is indexed by the next part: `cameras.0.name`.
         if let toml::Value::Array(items) = entry {
-            let index = path.next().ok_or_else(|| {
-                format!(
-                    "--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`"
-                )
+            let index = path.next().ok_or_else(|| OverrideError::ListWithoutIndex {
+                assignment: assignment.to_owned(),
+                part: part.to_string(),
             })?;
             let count = items.len();
             entry = index
                 .parse::<usize>()
                 .ok()
                 .and_then(|i| items.get_mut(i))
-                .ok_or_else(|| {
-                    format!(
-                        "--set {assignment}: '{part}' is a list of {count}; '{index}' is not an index in it"
-                    )
+                .ok_or_else(|| OverrideError::NotAnIndex {
+                    assignment: assignment.to_owned(),
+                    part: part.to_string(),
+                    count,
+                    index: index.to_string(),
                 })?;
         }
         current = entry
             .as_table_mut()
-            .ok_or_else(|| format!("--set {assignment}: '{part}' is not a table"))?;
+            .ok_or_else(|| OverrideError::NotATable {
+                assignment: assignment.to_owned(),
+                part: part.to_string(),
+            })?;
     }
     current.insert(last.to_string(), value);
     Ok(())
+}
+
+/// A `--set KEY=VALUE` override that cannot be applied.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+pub enum OverrideError {
+    /// No `=`.
+    #[error("--set {assignment}: expected KEY=VALUE")]
+    NotAnAssignment {
+        /// The override as given.
+        assignment: String,
+    },
+    /// More dotted parts than a scenario key has.
+    #[error("--set: the key has {parts} dotted parts; a scenario key has at most {MAX_KEY_PARTS}")]
+    TooDeep {
+        /// How many the key has.
+        parts: usize,
+    },
+    /// An empty part (`a..b`, `.a`).
+    #[error("--set {assignment}: '{key}' is not a dotted key")]
+    NotADottedKey {
+        /// The override as given.
+        assignment: String,
+        /// Its key.
+        key: String,
+    },
+    /// A list named without the index of an item.
+    #[error("--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`")]
+    ListWithoutIndex {
+        /// The override as given.
+        assignment: String,
+        /// The list's key.
+        part: String,
+    },
+    /// A list indexed by what is not the index of one of its items.
+    #[error("--set {assignment}: '{part}' is a list of {count}; '{index}' is not an index in it")]
+    NotAnIndex {
+        /// The override as given.
+        assignment: String,
+        /// The list's key.
+        part: String,
+        /// Its length.
+        count: usize,
+        /// The index as given.
+        index: String,
+    },
+    /// A key under a value that is not a table.
+    #[error("--set {assignment}: '{part}' is not a table")]
+    NotATable {
+        /// The override as given.
+        assignment: String,
+        /// The value's key.
+        part: String,
+    },
 }
 
 /// Why a scenario could not be read or used.
@@ -240,6 +300,14 @@ pub enum ScenarioError {
     /// The arm's URDF failed to load.
     #[error(transparent)]
     Robot(#[from] RobotError),
+    /// A `--set` override cannot be applied (the message on one line).
+    #[error("{file}: {}", .source.to_string().replace('\n', " "))]
+    Override {
+        /// The scenario file (or `<built-in>`).
+        file: PathBuf,
+        /// Why.
+        source: Box<OverrideError>,
+    },
 }
 
 /// A whole scenario.
@@ -364,7 +432,10 @@ impl Scenario {
         let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
         let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
         for assignment in overrides {
-            set_dotted(&mut table, assignment).map_err(&parse_error)?;
+            set_dotted(&mut table, assignment).map_err(|source| ScenarioError::Override {
+                file: file.clone(),
+                source: Box::new(source),
+            })?;
         }
         let scenario: Scenario =
             toml::Value::Table(table)

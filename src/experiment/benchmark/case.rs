@@ -11,7 +11,7 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::perturbation::Perturbation;
+use super::perturbation::{Perturbation, PerturbationError};
 use super::suite::{AxisLevels, LoadedTask, SuiteFile};
 use crate::scenario::{Scenario, TaskKind};
 
@@ -92,7 +92,7 @@ pub fn case_scenario(
     suite: &SuiteFile,
     task: &LoadedTask,
     case: &CaseSpec,
-) -> Result<Scenario, String> {
+) -> Result<Scenario, PerturbationError> {
     let (base, cell) = &task.variants[case.variant];
     let mut scenario = base.clone();
     case.perturbation.apply(&mut scenario, cell)?;

@@ -16,6 +16,7 @@ use nalgebra::{Point3, Vector2};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+use super::CaseError;
 use super::metrics::{Sample, TaskGeometry, Trace};
 use crate::camera::stereo::StereoImage;
 use crate::experiment::hybrid::exp_twist;
@@ -25,7 +26,7 @@ use crate::robot::resolve::ServoPoint;
 use crate::runtime::task::{
     point_features, stereo_belief, twist_in_world, undistorted, wrist_belief,
 };
-use crate::runtime::{FeatureNoise, StopReason, TaskLaw, fault_seed};
+use crate::runtime::{FeatureNoise, Settling, StopReason, TaskLaw, fault_seed};
 use crate::scenario::{Cell, MIN_WRIST_MARKERS, Scenario};
 use crate::servo::{LawClock, LawCommand, LawHalt, StereoFeatures};
 
@@ -39,12 +40,11 @@ pub fn run(
     cell: &Cell,
     geometry: &TaskGeometry,
     law: TaskLaw,
-) -> Result<Trace, String> {
+) -> Result<Trace, CaseError> {
     let links = |q: &[f64]| {
         cell.robot
             .forward_kinematics(q, &cell.world_from_base)
             .map(|p| p.world_from_link)
-            .map_err(|e| e.to_string())
     };
     let start = links(&cell.initial_joints)?;
     let mut plant = Plant::new(scenario, geometry);
@@ -52,12 +52,11 @@ pub fn run(
     let mut noise = FeatureNoise::of(scenario);
     match law {
         TaskLaw::Wrist(mut law) => {
-            let wrist = cell.wrist.ok_or("the wrist task has no wrist camera")?;
+            let wrist = cell.wrist.ok_or(CaseError::NoWristCamera)?;
             let camera = &cell.cameras[wrist.camera];
-            let goal = links(cell.goal_joints.as_deref().ok_or("no goal configuration")?)?;
+            let goal = links(cell.goal_joints.as_deref().ok_or(CaseError::NoGoal)?)?;
             let goal_camera = camera.truth.pinhole(&goal);
-            let believed =
-                wrist_belief(scenario, cell, &start, &goal_camera).map_err(|e| e.to_string())?;
+            let believed = wrist_belief(scenario, cell, &start, &goal_camera)?;
             let effector_from_camera = start[cell.effector_link.0].inverse()
                 * camera.truth.mount.world_from_camera(&start);
             let (width, height) = camera.size;
@@ -71,7 +70,7 @@ pub fn run(
             let reference: Vec<Vector2<f64>> = project(goal_camera.world_from_camera())
                 .into_iter()
                 .collect::<Option<_>>()
-                .ok_or("an object marker is out of the goal's view")?;
+                .ok_or(CaseError::MarkerOutOfGoalView)?;
             let lens = camera.believed.distortion;
             let first = scenario.malis.reference_point;
             let markers = cell.object_points.len();
@@ -100,7 +99,7 @@ pub fn run(
         }
         TaskLaw::Stereo(mut law) => {
             let stereo = cell.stereo()?;
-            let (believed, lenses) = stereo_belief(scenario, cell).map_err(|e| e.to_string())?;
+            let (believed, lenses) = stereo_belief(scenario, cell)?;
             let cameras = stereo.cameras.map(|i| &cell.cameras[i]);
             let tool_in_link = stereo.tool_point.point_in_link;
             let project = |point: &Point3<f64>| -> Seen {
@@ -247,12 +246,12 @@ impl<'g> Plant<'g> {
         world_from_effector: &mut Pose,
         mut observe: impl FnMut(&Pose, bool) -> Seen,
         mut decide: impl FnMut(&Seen, &Pose, LawClock) -> Result<Twist, NoCommand>,
-    ) -> Result<Trace, String> {
+    ) -> Result<Trace, CaseError> {
         let mut samples = Vec::new();
         let mut delayed: VecDeque<Seen> = VecDeque::new();
         let mut twist = Twist::default();
         let mut last_fresh_s = 0.0;
-        let mut within_since: Option<f64> = None;
+        let mut settling = Settling::new(self.geometry.settle_s());
         let mut last_missing = String::new();
         let mut last_call_s: Option<f64> = None;
         let steps = (self.duration_s / self.period_s).floor() as usize;
@@ -314,13 +313,8 @@ impl<'g> Plant<'g> {
                 stop,
                 law_fault: None,
             };
-            if within {
-                let since = *within_since.get_or_insert(t_s);
-                if self.geometry.settle_s() > 0.0 && t_s - since >= self.geometry.settle_s() {
-                    return Ok(trace(samples, StopReason::Converged));
-                }
-            } else {
-                within_since = None;
+            if settling.observe_stop(t_s, within) {
+                return Ok(trace(samples, StopReason::Converged));
             }
             let age_s = t_s - last_fresh_s;
             if age_s > self.lost_timeout_s {

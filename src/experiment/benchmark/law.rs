@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::BenchmarkError;
+use super::{BenchmarkError, LawError};
 use crate::runtime::TaskLaw;
 use crate::runtime::task::eye_in_hand_settings;
 use crate::scenario::{Scenario, TaskKind};
@@ -132,10 +132,10 @@ impl BenchmarkLaw {
                     .cloned()
                     .ok_or_else(|| {
                         let known: Vec<&str> = all.iter().map(|l| l.name.as_str()).collect();
-                        BenchmarkError::Law(format!(
-                            "no built-in law '{name}' (the built-in laws: {})",
-                            known.join(", ")
-                        ))
+                        BenchmarkError::Law(LawError::Unknown {
+                            name: name.clone(),
+                            known: known.join(", "),
+                        })
                     })
             })
             .collect()
@@ -195,19 +195,18 @@ impl From<&BenchmarkLaw> for LawInfo {
 }
 
 /// Checks a benchmark's laws: at least one, the names distinct.
-pub(crate) fn check_laws(laws: &[BenchmarkLaw]) -> Result<(), BenchmarkError> {
+pub(crate) fn check_laws(laws: &[BenchmarkLaw]) -> Result<(), LawError> {
     if laws.is_empty() {
-        return Err(BenchmarkError::Law("no law to benchmark".to_owned()));
+        return Err(LawError::NoLaw);
     }
     for (index, law) in laws.iter().enumerate() {
         if law.name.trim().is_empty() {
-            return Err(BenchmarkError::Law("a law has an empty name".to_owned()));
+            return Err(LawError::EmptyName);
         }
         if laws[..index].iter().any(|other| other.name == law.name) {
-            return Err(BenchmarkError::Law(format!(
-                "two laws are called '{}': give each its own name",
-                law.name
-            )));
+            return Err(LawError::Duplicate {
+                name: law.name.clone(),
+            });
         }
     }
     Ok(())

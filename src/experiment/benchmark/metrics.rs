@@ -10,6 +10,7 @@
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
+use super::CaseError;
 use crate::geometry::Pose;
 use crate::robot::JointLimits;
 use crate::runtime::StopReason;
@@ -153,21 +154,20 @@ pub struct TaskGeometry {
 
 impl TaskGeometry {
     /// The geometry of `scenario`'s task in `cell`.
-    pub fn of(scenario: &Scenario, cell: &Cell) -> Result<Self, String> {
+    pub fn of(scenario: &Scenario, cell: &Cell) -> Result<Self, CaseError> {
         let robot = &cell.robot;
         let links = |q: &[f64]| {
             robot
                 .forward_kinematics(q, &cell.world_from_base)
                 .map(|poses| poses.world_from_link)
-                .map_err(|e| e.to_string())
         };
         let start = links(&cell.initial_joints)?;
         let world_from_effector = start[cell.effector_link.0];
         let (effector_from_moving, world_from_goal, cameras, points) = match scenario.task.kind {
             TaskKind::Wrist => {
-                let wrist = cell.wrist.ok_or("the wrist task has no wrist camera")?;
+                let wrist = cell.wrist.ok_or(CaseError::NoWristCamera)?;
                 let camera = &cell.cameras[wrist.camera];
-                let goal = links(cell.goal_joints.as_deref().ok_or("no goal configuration")?)?;
+                let goal = links(cell.goal_joints.as_deref().ok_or(CaseError::NoGoal)?)?;
                 (
                     world_from_effector.inverse() * camera.truth.mount.world_from_camera(&start),
                     camera.truth.mount.world_from_camera(&goal),

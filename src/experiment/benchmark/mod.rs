@@ -55,14 +55,21 @@ use thiserror::Error;
 
 pub use law::{BenchmarkLaw, LawSource};
 pub use metrics::{Failure, RunMetrics};
-pub use perturbation::Axis;
+pub use perturbation::{Axis, PerturbationError};
 pub use run::{Benchmark, BenchmarkParams, CaseRecord};
 pub use suite::Suite;
+
+use suite::MAX_CASES;
 
 use crate::cancel::CancelFlag;
 use crate::experiment::shard::{JournalError, JournalHeader, Shard, ShardRun, Timing};
 use crate::output::OutputError;
-use crate::render::Renderer;
+use crate::plot::PlotError;
+use crate::render::{RenderError, Renderer};
+use crate::robot::RobotError;
+use crate::runtime::RuntimeError;
+use crate::scenario::{NotStereoTask, ScenarioError, TaskKind};
+use crate::servo::kim::KimSetupError;
 
 /// The journal's sweep name of a benchmark.
 pub const NAME: &str = "benchmark";
@@ -95,20 +102,288 @@ impl BenchmarkMode {
 #[derive(Debug, Error)]
 pub enum BenchmarkError {
     /// The suite (a task, a variant, an axis) is wrong.
-    #[error("{0}")]
-    Suite(String),
+    #[error(transparent)]
+    Suite(Box<SuiteError>),
     /// A law is unknown or the laws are wrong.
-    #[error("{0}")]
-    Law(String),
-    /// A run could not go on (the renderer failed).
-    #[error("{0}")]
-    Run(String),
+    #[error(transparent)]
+    Law(#[from] LawError),
+    /// The renderer could not be made.
+    #[error(transparent)]
+    Renderer(#[from] RenderError),
+    /// A case through the loop was given no renderer.
+    #[error("the loop mode needs a renderer")]
+    NoRenderer,
+    /// The region map of a stereo task could not be computed.
+    #[error("the region map of task '{task}': {source}")]
+    RegionMap {
+        /// The task.
+        task: String,
+        /// Why.
+        source: Box<CaseError>,
+    },
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// A figure could not be encoded as PNG.
+    #[error("encoding {what}: {source}")]
+    Png {
+        /// The figure (`a plot`, `the region map`).
+        what: &'static str,
+        /// What the encoder said.
+        source: image::ImageError,
+    },
+    /// The report's JSON could not be written.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
     /// The journal could not be written or read.
     #[error(transparent)]
     Journal(JournalError),
     /// The report could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
+}
+
+impl From<SuiteError> for BenchmarkError {
+    fn from(error: SuiteError) -> Self {
+        BenchmarkError::Suite(Box::new(error))
+    }
+}
+
+/// What is wrong with a suite: its file, a task, a variant, an axis, or
+/// the cases it makes. `suite` is where the suite came from (a path, or
+/// `<shipped suite NAME>`).
+#[derive(Debug, Error)]
+pub enum SuiteError {
+    /// Neither a suite file nor a shipped suite.
+    #[error("--suite {suite}: {source} (nor is it a shipped suite: {shipped})")]
+    Unreadable {
+        /// The name or path given.
+        suite: String,
+        /// The shipped suites, comma-separated.
+        shipped: String,
+        /// Why the file could not be read.
+        source: std::io::Error,
+    },
+    /// The file is not a suite file.
+    #[error("{suite}: {}", .source.to_string().trim().replace('\n', " "))]
+    Parse {
+        /// The suite.
+        suite: String,
+        /// What the TOML parser said.
+        source: toml::de::Error,
+    },
+    /// `--tasks` names a task the suite does not have.
+    #[error("--tasks: no task '{wanted}' in {suite} (its tasks: {tasks})")]
+    NoSuchTask {
+        /// The task asked for.
+        wanted: String,
+        /// The suite.
+        suite: String,
+        /// Its tasks, comma-separated.
+        tasks: String,
+    },
+    /// The suite has no task.
+    #[error("{suite}: the suite has no task")]
+    NoTask {
+        /// The suite.
+        suite: String,
+    },
+    /// `trials` out of range.
+    #[error("{suite}: trials = {trials}: must be from 1 to 10000")]
+    Trials {
+        /// The suite.
+        suite: String,
+        /// The value.
+        trials: usize,
+    },
+    /// `start_jitter_m` out of range.
+    #[error("{suite}: start_jitter_m = {value}: must be in [0, 0.1] m")]
+    StartJitterM {
+        /// The suite.
+        suite: String,
+        /// The value.
+        value: f64,
+    },
+    /// `start_jitter_deg` out of range.
+    #[error("{suite}: start_jitter_deg = {value}: must be in [0, 30] deg")]
+    StartJitterDeg {
+        /// The suite.
+        suite: String,
+        /// The value.
+        value: f64,
+    },
+    /// Two tasks of one name.
+    #[error("{suite}: two tasks are called '{task}'")]
+    TwoTasks {
+        /// The suite.
+        suite: String,
+        /// The name.
+        task: String,
+    },
+    /// Two variants of one name in a task.
+    #[error("{suite}: task '{task}' has two variants called '{variant}'")]
+    TwoVariants {
+        /// The suite.
+        suite: String,
+        /// The task.
+        task: String,
+        /// The name.
+        variant: String,
+    },
+    /// An axis given twice.
+    #[error("{suite}: axis {axis} is given twice")]
+    AxisTwice {
+        /// The suite.
+        suite: String,
+        /// The axis.
+        axis: Axis,
+    },
+    /// An axis without levels.
+    #[error("{suite}: axis {axis} has no level")]
+    NoLevel {
+        /// The suite.
+        suite: String,
+        /// The axis.
+        axis: Axis,
+    },
+    /// A level an axis does not take.
+    #[error("{suite}: {source}")]
+    Level {
+        /// The suite.
+        suite: String,
+        /// Why.
+        source: PerturbationError,
+    },
+    /// A variant's scenario does not load or resolve.
+    #[error("{suite}: task '{task}', variant '{variant}': {source}")]
+    Variant {
+        /// The suite.
+        suite: String,
+        /// The task.
+        task: String,
+        /// The variant.
+        variant: String,
+        /// Why.
+        source: Box<ScenarioError>,
+    },
+    /// A task's variants are of different task kinds.
+    #[error(
+        "{suite}: task '{task}', variant '{variant}': its variants must all be of one task kind"
+    )]
+    MixedKinds {
+        /// The suite.
+        suite: String,
+        /// The task.
+        task: String,
+        /// The first variant of another kind.
+        variant: String,
+    },
+    /// No law runs on any of the suite's tasks.
+    #[error("{suite}: no law runs on any of its tasks")]
+    NoLawRuns {
+        /// The suite.
+        suite: String,
+    },
+    /// More cases than a benchmark may have.
+    #[error("{suite}: {cases} cases, more than the {MAX_CASES} a benchmark may have")]
+    TooManyCases {
+        /// The suite.
+        suite: String,
+        /// How many.
+        cases: usize,
+    },
+    /// A case's perturbed scenario is not a valid scenario.
+    #[error("{suite}: task '{task}', {axis} {level}: {source}")]
+    Case {
+        /// The suite.
+        suite: String,
+        /// The task.
+        task: String,
+        /// The axis's name (`none` for the nominal case).
+        axis: String,
+        /// Its level.
+        level: f64,
+        /// Why.
+        source: Box<CaseError>,
+    },
+}
+
+/// What is wrong with the laws of a benchmark.
+#[derive(Debug, Error)]
+pub enum LawError {
+    /// A name that is no built-in law's.
+    #[error("no built-in law '{name}' (the built-in laws: {known})")]
+    Unknown {
+        /// The name.
+        name: String,
+        /// The built-in laws, comma-separated.
+        known: String,
+    },
+    /// No law at all.
+    #[error("no law to benchmark")]
+    NoLaw,
+    /// A law with an empty name.
+    #[error("a law has an empty name")]
+    EmptyName,
+    /// Two laws of one name.
+    #[error("two laws are called '{name}': give each its own name")]
+    Duplicate {
+        /// The name.
+        name: String,
+    },
+    /// A law for a task kind the suite has no task of.
+    #[error(
+        "law '{law}' is for the {kind:?} task, and suite {suite} has none (its tasks: {tasks})"
+    )]
+    NoTask {
+        /// The law.
+        law: String,
+        /// Its task kind.
+        kind: TaskKind,
+        /// The suite's name.
+        suite: String,
+        /// The suite's tasks, comma-separated.
+        tasks: String,
+    },
+}
+
+/// Why one case could not be set up or run. The benchmark goes on: the
+/// case is a failed run, with this error's message as its detail.
+#[derive(Debug, Error)]
+pub enum CaseError {
+    /// The perturbation does not apply.
+    #[error(transparent)]
+    Perturbation(#[from] PerturbationError),
+    /// The perturbed scenario is invalid or does not resolve.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The arm's kinematics refused a configuration.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// The loop (or a task's belief) could not be built or run.
+    #[error(transparent)]
+    Runtime(Box<RuntimeError>),
+    /// The scenario's task is not the stereo task.
+    #[error(transparent)]
+    NotStereo(#[from] NotStereoTask),
+    /// A Kim controller could not be built.
+    #[error(transparent)]
+    KimSetup(#[from] KimSetupError),
+    /// The wrist task without its camera.
+    #[error("the wrist task has no wrist camera")]
+    NoWristCamera,
+    /// The wrist task without a goal configuration.
+    #[error("no goal configuration")]
+    NoGoal,
+    /// An object marker the goal's camera does not see.
+    #[error("an object marker is out of the goal's view")]
+    MarkerOutOfGoalView,
+}
+
+impl From<RuntimeError> for CaseError {
+    fn from(error: RuntimeError) -> Self {
+        CaseError::Runtime(Box::new(error))
+    }
 }
 
 /// What a benchmark run in one process came to.
@@ -145,9 +420,7 @@ pub fn run_to_dir(
     let header = JournalHeader::new(NAME, &params, benchmark.cases().len(), Shard::WHOLE)?;
     let shard = ShardRun::<CaseRecord>::open(out, &header, false)?;
     let renderer = match mode {
-        BenchmarkMode::Loop => Some(Arc::new(
-            Renderer::new().map_err(|e| BenchmarkError::Run(e.to_string()))?,
-        )),
+        BenchmarkMode::Loop => Some(Arc::new(Renderer::new()?)),
         BenchmarkMode::Kinematic => None,
     };
     let started = std::time::Instant::now();

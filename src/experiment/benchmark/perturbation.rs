@@ -45,6 +45,35 @@ pub enum Axis {
 
 serde_names!(Axis);
 
+/// Why a perturbation cannot be applied to a task's scenario.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PerturbationError {
+    /// A level the axis does not take.
+    #[error("axis {axis}: level {level} {problem}")]
+    Level {
+        /// The axis.
+        axis: Axis,
+        /// The level.
+        level: f64,
+        /// What is wrong with it (`must be in [0, 1)`).
+        problem: &'static str,
+    },
+    /// An axis that means nothing for the task.
+    #[error("axis {axis} does not apply to the {kind:?} task")]
+    NotApplicable {
+        /// The axis.
+        axis: Axis,
+        /// The task's kind.
+        kind: TaskKind,
+    },
+    /// A camera the task names that the scenario does not have.
+    #[error("the task's camera '{name}' is not in the scenario")]
+    NoCamera {
+        /// Its name.
+        name: String,
+    },
+}
+
 impl Axis {
     /// Every axis, in the order of the reports.
     pub const ALL: [Axis; 10] = [
@@ -84,8 +113,14 @@ impl Axis {
 
     /// Whether `level` is one it takes (the scenario's own checks come on
     /// top, when the case is made).
-    pub fn check_level(self, level: f64) -> Result<(), String> {
-        let fail = |why: &str| Err(format!("axis {self}: level {level} {why}"));
+    pub fn check_level(self, level: f64) -> Result<(), PerturbationError> {
+        let fail = |problem: &'static str| {
+            Err(PerturbationError::Level {
+                axis: self,
+                level,
+                problem,
+            })
+        };
         if !level.is_finite() {
             return fail("is not a number");
         }
@@ -102,11 +137,16 @@ impl Axis {
 
     /// Applies `level` to `scenario`, whose resolved cell (without the
     /// perturbation) is `cell`.
-    pub fn apply(self, scenario: &mut Scenario, cell: &Cell, level: f64) -> Result<(), String> {
+    pub fn apply(
+        self,
+        scenario: &mut Scenario,
+        cell: &Cell,
+        level: f64,
+    ) -> Result<(), PerturbationError> {
         self.check_level(level)?;
         let kind = scenario.task.kind;
         if !self.applies_to(kind) {
-            return Err(format!("axis {self} does not apply to the {kind:?} task"));
+            return Err(PerturbationError::NotApplicable { axis: self, kind });
         }
         let cameras = task_cameras(scenario, cell)?;
         match (self, kind) {
@@ -171,7 +211,10 @@ pub const OCCLUSION_START_S: f64 = 1.0;
 
 /// The task's cameras: their index in `scenario.cameras` and in
 /// `cell.cameras`.
-fn task_cameras(scenario: &Scenario, cell: &Cell) -> Result<Vec<(usize, usize)>, String> {
+fn task_cameras(
+    scenario: &Scenario,
+    cell: &Cell,
+) -> Result<Vec<(usize, usize)>, PerturbationError> {
     let names: Vec<&str> = match scenario.task.kind {
         TaskKind::Wrist => vec![scenario.malis.camera.as_str()],
         TaskKind::Stereo => scenario.kim.cameras.iter().map(String::as_str).collect(),
@@ -183,7 +226,9 @@ fn task_cameras(scenario: &Scenario, cell: &Cell) -> Result<Vec<(usize, usize)>,
             let truth = cell.cameras.iter().position(|c| c.name == name);
             config
                 .zip(truth)
-                .ok_or_else(|| format!("the task's camera '{name}' is not in the scenario"))
+                .ok_or_else(|| PerturbationError::NoCamera {
+                    name: name.to_owned(),
+                })
         })
         .collect()
 }
@@ -211,7 +256,7 @@ impl Perturbation {
     }
 
     /// Applies it (nothing for the nominal case).
-    pub fn apply(&self, scenario: &mut Scenario, cell: &Cell) -> Result<(), String> {
+    pub fn apply(&self, scenario: &mut Scenario, cell: &Cell) -> Result<(), PerturbationError> {
         match self.axis {
             Some(axis) => axis.apply(scenario, cell, self.level),
             None => Ok(()),

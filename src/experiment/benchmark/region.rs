@@ -11,8 +11,8 @@
 
 use nalgebra::{Point3, Vector3};
 
-use super::BenchmarkError;
 use super::run::BenchmarkParams;
+use super::{BenchmarkError, CaseError};
 use crate::experiment::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
 use crate::plot::{CategoryMaps, CategoryPanel};
 use crate::scenario::{Scenario, TaskKind};
@@ -54,15 +54,17 @@ pub fn kim_region_map(params: &BenchmarkParams) -> Result<Option<Vec<u8>>, Bench
     if laws.is_empty() {
         return Ok(None);
     }
-    let fail =
-        |e: String| BenchmarkError::Run(format!("the region map of task '{}': {e}", task.name));
+    let fail = |e: CaseError| BenchmarkError::RegionMap {
+        task: task.name.clone(),
+        source: Box::new(e),
+    };
     let sets = task.sets.first().cloned().unwrap_or_default();
     let scenario = Scenario::load_with_overrides(Some(task.scenario.as_ref()), &sets)
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| fail(e.into()))?;
     let cell = scenario
         .cell(Some(task.scenario.as_ref()))
-        .map_err(|e| fail(e.to_string()))?;
-    let stereo = cell.stereo().map_err(fail)?;
+        .map_err(|e| fail(e.into()))?;
+    let stereo = cell.stereo().map_err(|e| fail(e.into()))?;
     let setup = StereoSetup {
         rig: stereo.rig,
         target: stereo.target,
@@ -97,11 +99,11 @@ pub fn kim_region_map(params: &BenchmarkParams) -> Result<Option<Vec<u8>>, Bench
         let mut angled = scenario.clone();
         angled.kim.error_angle_deg = angle;
         let (believed, _) =
-            crate::runtime::task::stereo_belief(&angled, &cell).map_err(|e| fail(e.to_string()))?;
+            crate::runtime::task::stereo_belief(&angled, &cell).map_err(|e| fail(e.into()))?;
         for &law in &laws {
             let controller = setup
                 .controller(law, believed.rig)
-                .map_err(|e| fail(e.to_string()))?;
+                .map_err(|e| fail(e.into()))?;
             let exit = EarlyExit::certified(&setup, &controller, &plant);
             let cells = starts
                 .iter()
@@ -138,11 +140,13 @@ pub fn kim_region_map(params: &BenchmarkParams) -> Result<Option<Vec<u8>>, Bench
         columns: laws.len().min(4),
         panel_size: (330, 330),
     }
-    .render(&panels)
-    .map_err(BenchmarkError::Run)?;
+    .render(&panels)?;
     let mut png = Vec::new();
     image::DynamicImage::ImageRgb8(image)
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| BenchmarkError::Run(format!("encoding the region map: {e}")))?;
+        .map_err(|source| BenchmarkError::Png {
+            what: "the region map",
+            source,
+        })?;
     Ok(Some(png))
 }

@@ -264,13 +264,11 @@ pub fn write(
         "runs": rows,
         "figures": figure_list,
     });
-    let mut text = serde_json::to_string_pretty(&without_figure_data(&document))
-        .map_err(|e| BenchmarkError::Run(e.to_string()))?;
+    let mut text = serde_json::to_string_pretty(&without_figure_data(&document))?;
     text.push('\n');
     write_atomic(&out.join("results.json"), text.as_bytes()).map_err(output)?;
     files.push("results.json");
-    let embedded = serde_json::to_string(&document)
-        .map_err(|e| BenchmarkError::Run(e.to_string()))?
+    let embedded = serde_json::to_string(&document)?
         // Every `<` escaped (valid JSON: it only occurs in strings), so no
         // string can open or close a tag or a comment in the page.
         .replace('<', "\\u003c");
@@ -782,11 +780,14 @@ fn figures(
 
 /// A figure as PNG bytes.
 fn render(figure: &SmallMultiples, panels: &[Panel]) -> Result<Vec<u8>, BenchmarkError> {
-    let image = figure.render(panels).map_err(BenchmarkError::Run)?;
+    let image = figure.render(panels)?;
     let mut png = Vec::new();
     image::DynamicImage::ImageRgb8(image)
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| BenchmarkError::Run(format!("encoding a plot: {e}")))?;
+        .map_err(|source| BenchmarkError::Png {
+            what: "a plot",
+            source,
+        })?;
     Ok(png)
 }
 

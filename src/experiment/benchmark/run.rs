@@ -13,7 +13,7 @@ use super::law::{BenchmarkLaw, LawInfo, check_laws};
 use super::metrics::{Failure, RunMetrics, Sample, TaskGeometry, Trace, failure};
 use super::perturbation::Axis;
 use super::suite::{AxisLevels, LoadedTask, MAX_CASES, Suite, SuiteFile};
-use super::{BenchmarkError, BenchmarkMode, kinematic};
+use super::{BenchmarkError, BenchmarkMode, CaseError, LawError, SuiteError, kinematic};
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
 use crate::experiment::shard::{JournalError, ShardRun};
@@ -133,13 +133,13 @@ impl Benchmark {
         for law in &laws {
             if !suite.tasks.iter().any(|t| t.kind == law.kind) {
                 let tasks: Vec<&str> = suite.tasks.iter().map(|t| t.entry.name.as_str()).collect();
-                return Err(BenchmarkError::Law(format!(
-                    "law '{}' is for the {:?} task, and suite {} has none (its tasks: {})",
-                    law.name,
-                    law.kind,
-                    suite.file.name,
-                    tasks.join(", ")
-                )));
+                return Err(LawError::NoTask {
+                    law: law.name.clone(),
+                    kind: law.kind,
+                    suite: suite.file.name.clone(),
+                    tasks: tasks.join(", "),
+                }
+                .into());
             }
         }
         let grid = CaseGrid {
@@ -154,31 +154,30 @@ impl Benchmark {
         };
         let cases = grid.cases();
         if cases.is_empty() {
-            return Err(BenchmarkError::Suite(format!(
-                "{}: no law runs on any of its tasks",
-                suite.source
-            )));
+            return Err(SuiteError::NoLawRuns {
+                suite: suite.source.clone(),
+            }
+            .into());
         }
         if cases.len() > MAX_CASES {
-            return Err(BenchmarkError::Suite(format!(
-                "{}: {} cases, more than the {MAX_CASES} a benchmark may have",
-                suite.source,
-                cases.len()
-            )));
+            return Err(SuiteError::TooManyCases {
+                suite: suite.source.clone(),
+                cases: cases.len(),
+            }
+            .into());
         }
         // Every perturbed scenario is checked before anything runs.
         for case in &cases {
             let task = &suite.tasks[case.task];
             case_scenario(&suite.file, task, case)
-                .and_then(|s| s.validate(&task.scenario_file).map_err(|e| e.to_string()))
-                .map_err(|e| {
-                    BenchmarkError::Suite(format!(
-                        "{}: task '{}', {} {}: {e}",
-                        suite.source,
-                        task.entry.name,
-                        case.perturbation.axis_name(),
-                        case.perturbation.level
-                    ))
+                .map_err(CaseError::from)
+                .and_then(|s| s.validate(&task.scenario_file).map_err(CaseError::from))
+                .map_err(|source| SuiteError::Case {
+                    suite: suite.source.clone(),
+                    task: task.entry.name.clone(),
+                    axis: case.perturbation.axis_name(),
+                    level: case.perturbation.level,
+                    source: Box::new(source),
                 })?;
         }
         Ok(Self {
@@ -236,7 +235,7 @@ impl Benchmark {
         };
         let scenario = match case_scenario(&self.suite.file, task, case) {
             Ok(scenario) => scenario,
-            Err(e) => return Ok(setup_failed(e)),
+            Err(e) => return Ok(setup_failed(e.to_string())),
         };
         let cell = match scenario.cell(Some(&task.scenario_file)) {
             Ok(cell) => cell,
@@ -244,23 +243,21 @@ impl Benchmark {
         };
         let geometry = match TaskGeometry::of(&scenario, &cell) {
             Ok(geometry) => geometry,
-            Err(e) => return Ok(setup_failed(e)),
+            Err(e) => return Ok(setup_failed(e.to_string())),
         };
         let theory_holds = theory(&scenario, &cell, law);
         let budget = Duration::from_secs_f64(1.0 / scenario.runtime.camera_hz);
         let (task_law, fault) = law.make(&scenario, budget);
         let trace = match self.mode {
             BenchmarkMode::Loop => {
-                let renderer = renderer.ok_or_else(|| {
-                    BenchmarkError::Run("the loop mode needs a renderer".to_owned())
-                })?;
+                let renderer = renderer.ok_or(BenchmarkError::NoRenderer)?;
                 loop_trace(scenario, cell, task_law, renderer)
             }
             BenchmarkMode::Kinematic => kinematic::run(&scenario, &cell, &geometry, task_law),
         };
         let mut trace = match trace {
             Ok(trace) => trace,
-            Err(e) => return Ok(setup_failed(e)),
+            Err(e) => return Ok(setup_failed(e.to_string())),
         };
         trace.law_fault = fault.get();
         let success =
@@ -304,17 +301,15 @@ fn loop_trace(
     cell: Cell,
     law: TaskLaw,
     renderer: &Arc<Renderer>,
-) -> Result<Trace, String> {
-    let looped =
-        Loop::build_with_law(scenario, cell, renderer.clone(), law).map_err(|e| e.to_string())?;
+) -> Result<Trace, CaseError> {
+    let looped = Loop::build_with_law(scenario, cell, renderer.clone(), law)?;
     let record = runtime::run(
         looped,
         Mode::Lockstep,
         &mut FrameSink::none(),
         &|_| {},
         &CancelFlag::new(),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let samples = record
         .rows
         .iter()

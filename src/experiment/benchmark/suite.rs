@@ -27,9 +27,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::BenchmarkError;
 use super::perturbation::Axis;
-use crate::scenario::{Cell, Scenario, TaskKind};
+use super::{BenchmarkError, SuiteError};
+use crate::scenario::{Cell, Scenario, ScenarioError, TaskKind};
 
 /// The suites the binary carries, by name, with their text.
 pub const SHIPPED_SUITES: [(&str, &str); 3] = [
@@ -172,31 +172,32 @@ impl Suite {
                 ((*text).to_owned(), format!("<shipped suite {name}>"), None)
             }
             _ => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
+                let text = std::fs::read_to_string(path).map_err(|source| {
                     let shipped: Vec<&str> = SHIPPED_SUITES.iter().map(|(n, _)| *n).collect();
-                    BenchmarkError::Suite(format!(
-                        "--suite {name_or_path}: {e} (nor is it a shipped suite: {})",
-                        shipped.join(", ")
-                    ))
+                    SuiteError::Unreadable {
+                        suite: name_or_path.to_owned(),
+                        shipped: shipped.join(", "),
+                        source,
+                    }
                 })?;
                 let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
                 (text, path.display().to_string(), Some(folder))
             }
         };
-        let mut file: SuiteFile = toml::from_str(&text).map_err(|e| {
-            BenchmarkError::Suite(format!(
-                "{source}: {}",
-                e.to_string().trim().replace('\n', " ")
-            ))
+        let mut file: SuiteFile = toml::from_str(&text).map_err(|e| SuiteError::Parse {
+            suite: source.clone(),
+            source: e,
         })?;
         if !only.is_empty() {
             let names: Vec<&str> = file.tasks.iter().map(|t| t.name.as_str()).collect();
             for wanted in only {
                 if !names.contains(&wanted.as_str()) {
-                    return Err(BenchmarkError::Suite(format!(
-                        "--tasks: no task '{wanted}' in {source} (its tasks: {})",
-                        names.join(", ")
-                    )));
+                    return Err(SuiteError::NoSuchTask {
+                        wanted: wanted.clone(),
+                        suite: source,
+                        tasks: names.join(", "),
+                    }
+                    .into());
                 }
             }
             file.tasks.retain(|t| only.contains(&t.name));
@@ -226,52 +227,75 @@ impl Suite {
 impl SuiteFile {
     /// What is wrong with it, before any scenario is loaded.
     fn check(&self, source: &str) -> Result<(), BenchmarkError> {
-        let fail = |why: String| Err(BenchmarkError::Suite(format!("{source}: {why}")));
+        let suite = || source.to_owned();
         if self.tasks.is_empty() {
-            return fail("the suite has no task".to_owned());
+            return Err(SuiteError::NoTask { suite: suite() }.into());
         }
         if self.trials == 0 || self.trials > 10_000 {
-            return fail(format!("trials = {}: must be from 1 to 10000", self.trials));
+            return Err(SuiteError::Trials {
+                suite: suite(),
+                trials: self.trials,
+            }
+            .into());
         }
         if !(0.0..=0.1).contains(&self.start_jitter_m) {
-            return fail(format!(
-                "start_jitter_m = {}: must be in [0, 0.1] m",
-                self.start_jitter_m
-            ));
+            return Err(SuiteError::StartJitterM {
+                suite: suite(),
+                value: self.start_jitter_m,
+            }
+            .into());
         }
         if !(0.0..=30.0).contains(&self.start_jitter_deg) {
-            return fail(format!(
-                "start_jitter_deg = {}: must be in [0, 30] deg",
-                self.start_jitter_deg
-            ));
+            return Err(SuiteError::StartJitterDeg {
+                suite: suite(),
+                value: self.start_jitter_deg,
+            }
+            .into());
         }
         let mut names = BTreeSet::new();
         for task in &self.tasks {
             if !names.insert(&task.name) {
-                return fail(format!("two tasks are called '{}'", task.name));
+                return Err(SuiteError::TwoTasks {
+                    suite: suite(),
+                    task: task.name.clone(),
+                }
+                .into());
             }
             let mut variants = BTreeSet::new();
             for variant in &task.variants {
                 if !variants.insert(&variant.name) {
-                    return fail(format!(
-                        "task '{}' has two variants called '{}'",
-                        task.name, variant.name
-                    ));
+                    return Err(SuiteError::TwoVariants {
+                        suite: suite(),
+                        task: task.name.clone(),
+                        variant: variant.name.clone(),
+                    }
+                    .into());
                 }
             }
         }
         let mut axes = BTreeSet::new();
         for axis in &self.axes {
             if !axes.insert(axis.name) {
-                return fail(format!("axis {} is given twice", axis.name));
+                return Err(SuiteError::AxisTwice {
+                    suite: suite(),
+                    axis: axis.name,
+                }
+                .into());
             }
             if axis.levels.is_empty() {
-                return fail(format!("axis {} has no level", axis.name));
+                return Err(SuiteError::NoLevel {
+                    suite: suite(),
+                    axis: axis.name,
+                }
+                .into());
             }
             for &level in &axis.levels {
                 axis.name
                     .check_level(level)
-                    .map_err(|e| BenchmarkError::Suite(format!("{source}: {e}")))?;
+                    .map_err(|source| SuiteError::Level {
+                        suite: suite(),
+                        source,
+                    })?;
             }
         }
         Ok(())
@@ -304,22 +328,23 @@ fn load_task(
     let mut kind = None;
     let mut variants = Vec::new();
     for variant in SuiteFile::variants(entry) {
-        let context = |e: String| {
-            BenchmarkError::Suite(format!(
-                "{source}: task '{}', variant '{}': {e}",
-                entry.name, variant.name
-            ))
+        let context = |e: ScenarioError| SuiteError::Variant {
+            suite: source.to_owned(),
+            task: entry.name.clone(),
+            variant: variant.name.clone(),
+            source: Box::new(e),
         };
-        let scenario = Scenario::load_with_overrides(Some(&scenario_file), &variant.set)
-            .map_err(|e| context(e.to_string()))?;
+        let scenario =
+            Scenario::load_with_overrides(Some(&scenario_file), &variant.set).map_err(context)?;
         if *kind.get_or_insert(scenario.task.kind) != scenario.task.kind {
-            return Err(context(
-                "its variants must all be of one task kind".to_owned(),
-            ));
+            return Err(SuiteError::MixedKinds {
+                suite: source.to_owned(),
+                task: entry.name.clone(),
+                variant: variant.name.clone(),
+            }
+            .into());
         }
-        let cell = scenario
-            .cell(Some(&scenario_file))
-            .map_err(|e| context(e.to_string()))?;
+        let cell = scenario.cell(Some(&scenario_file)).map_err(context)?;
         variants.push((scenario, cell));
     }
     Ok(LoadedTask {

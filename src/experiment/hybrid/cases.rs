@@ -20,7 +20,7 @@
 //! TRUE one and every case's believed one, on the scene's image size) to
 //! the bounds of every camera, [`crate::camera::limits`].
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
 use rayon::prelude::*;
@@ -32,7 +32,9 @@ use super::run::{RunResult, simulate};
 use super::scene::HybridScene;
 use super::sweep::HybridSweep;
 use crate::camera::calibration::Believed;
-use crate::camera::{Intrinsics, PinholeCamera, check_image_size, check_intrinsics};
+use crate::camera::{
+    CameraError, CameraOutOfBounds, Intrinsics, PinholeCamera, check_image_size, check_intrinsics,
+};
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
 use crate::experiment::tables::{display, write_csv};
@@ -62,13 +64,12 @@ impl PoseRecord {
         }
     }
 
-    fn pose(&self, what: &str) -> Result<Pose, String> {
+    /// The pose; an error names the `line` and the `field`.
+    fn pose(&self, line: usize, field: &'static str) -> Result<Pose, CaseTextError> {
         let [x, y, z, w] = self.quaternion_xyzw;
         let norm = (x * x + y * y + z * z + w * w).sqrt();
         if !(self.translation.iter().all(|t| t.is_finite()) && (norm - 1.0).abs() < 1e-9) {
-            return Err(format!(
-                "{what}: the translation must be finite and the quaternion of unit norm (|q| = {norm})"
-            ));
+            return Err(CaseTextError::Pose { line, field, norm });
         }
         Ok(Pose::from_parts(
             Translation3::from(self.translation),
@@ -108,14 +109,30 @@ impl IntrinsicsRecord {
     /// The intrinsics, held to the bounds of every camera
     /// ([`crate::camera::limits`]) for an image of `image_size` (the
     /// scene's: a case file's cameras have no size of their own, and no
-    /// lens); the error names `what` and the field (`line 2:
-    /// believed_intrinsics.fx: fx = 1e-300: must be between 1 and 100000
-    /// px`).
-    fn intrinsics(&self, what: &str, image_size: (u32, u32)) -> Result<Intrinsics, String> {
-        let intrinsics = Intrinsics::new(self.fx, self.fy, self.cx, self.cy, self.skew)
-            .map_err(|e| format!("{what}: {e}"))?;
-        check_intrinsics(&intrinsics, image_size.0, image_size.1)
-            .map_err(|e| format!("{what}.{}: {e}", e.field))?;
+    /// lens); the error names the `line`, the `field` and its part (`line
+    /// 2: believed_intrinsics.fx: fx = 1e-300: must be between 1 and
+    /// 100000 px`).
+    fn intrinsics(
+        &self,
+        line: usize,
+        field: &'static str,
+        image_size: (u32, u32),
+    ) -> Result<Intrinsics, CaseTextError> {
+        let intrinsics =
+            Intrinsics::new(self.fx, self.fy, self.cx, self.cy, self.skew).map_err(|source| {
+                CaseTextError::Intrinsics {
+                    line,
+                    field,
+                    source,
+                }
+            })?;
+        check_intrinsics(&intrinsics, image_size.0, image_size.1).map_err(|source| {
+            CaseTextError::IntrinsicsOutOfBounds {
+                line,
+                field,
+                source,
+            }
+        })?;
         Ok(intrinsics)
     }
 }
@@ -230,68 +247,170 @@ impl HybridSweep {
 }
 
 /// Reads a case file; the error names the file, the line and the field.
-pub fn read_cases(path: &Path) -> Result<CaseFile, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse_cases(&text).map_err(|e| format!("{}: {e}", path.display()))
+pub fn read_cases(path: &Path) -> Result<CaseFile, CaseFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CaseFileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_cases(&text).map_err(|source| CaseFileError::Invalid {
+        path: path.to_path_buf(),
+        source: Box::new(source),
+    })
+}
+
+/// Why a case file could not be read: the file, and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseFileError {
+    /// The file could not be read.
+    #[error("{}: cannot read: {source}", .path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The file is not a case file.
+    #[error("{}: {source}", .path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the line.
+        source: Box<CaseTextError>,
+    },
+}
+
+/// What is wrong with a case file's text: the line (1-based, counting
+/// blank lines) and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseTextError {
+    /// No line at all.
+    #[error("empty: no header line")]
+    Empty,
+    /// The first line is not a header.
+    #[error("line 1 (the header): {0}")]
+    Header(#[source] serde_json::Error),
+    /// A header of another format or version.
+    #[error("line 1: format {format:?} version {version} is not {CASES_FORMAT:?} version 1")]
+    Format {
+        /// The header's format.
+        format: String,
+        /// Its version.
+        version: u32,
+    },
+    /// Too few points, or a reference point that is not one of them.
+    #[error(
+        "line 1: scene.reference_point {reference_point} must index one of at least 8 points ({points} given)"
+    )]
+    ReferencePoint {
+        /// The reference point.
+        reference_point: usize,
+        /// The points given.
+        points: usize,
+    },
+    /// The scene's image size is out of every camera's bounds.
+    #[error("line 1: scene.image_size: {0}")]
+    ImageSize(#[source] CameraOutOfBounds),
+    /// A line that is not a case.
+    #[error("line {line}: {source}")]
+    Case {
+        /// The line.
+        line: usize,
+        /// What the JSON parser said.
+        source: serde_json::Error,
+    },
+    /// A depth scale that is not positive.
+    #[error("line {line}: depth_scale: must be positive")]
+    DepthScale {
+        /// The line.
+        line: usize,
+    },
+    /// Intrinsics that are not a camera's.
+    #[error("line {line}: {field}: {source}")]
+    Intrinsics {
+        /// The line.
+        line: usize,
+        /// The field (`believed_intrinsics`).
+        field: &'static str,
+        /// Why.
+        source: CameraError,
+    },
+    /// Intrinsics out of every camera's bounds.
+    #[error("line {line}: {field}.{}: {source}", .source.field)]
+    IntrinsicsOutOfBounds {
+        /// The line.
+        line: usize,
+        /// The field (`believed_intrinsics`).
+        field: &'static str,
+        /// The parameter out of bounds and its bound.
+        source: CameraOutOfBounds,
+    },
+    /// A pose that is not finite or whose quaternion is not of unit norm.
+    #[error(
+        "line {line}: {field}: the translation must be finite and the quaternion of unit norm (|q| = {norm})"
+    )]
+    Pose {
+        /// The line.
+        line: usize,
+        /// The field (`initial_world_from_camera`).
+        field: &'static str,
+        /// The quaternion's norm.
+        norm: f64,
+    },
 }
 
 /// Parses a case file's text (see the module docs).
-pub fn parse_cases(text: &str) -> Result<CaseFile, String> {
+pub fn parse_cases(text: &str) -> Result<CaseFile, CaseTextError> {
     let mut lines = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
-    let (_, first) = lines.next().ok_or("empty: no header line")?;
-    let header: Header =
-        serde_json::from_str(first).map_err(|e| format!("line 1 (the header): {e}"))?;
+    let (_, first) = lines.next().ok_or(CaseTextError::Empty)?;
+    let header: Header = serde_json::from_str(first).map_err(CaseTextError::Header)?;
     if header.format != CASES_FORMAT || header.version != 1 {
-        return Err(format!(
-            "line 1: format {:?} version {} is not {CASES_FORMAT:?} version 1",
-            header.format, header.version
-        ));
+        return Err(CaseTextError::Format {
+            format: header.format,
+            version: header.version,
+        });
     }
     let s = &header.scene;
     if s.reference_point >= s.points.len() || s.points.len() < 8 {
-        return Err(format!(
-            "line 1: scene.reference_point {} must index one of at least 8 points ({} given)",
-            s.reference_point,
-            s.points.len()
-        ));
+        return Err(CaseTextError::ReferencePoint {
+            reference_point: s.reference_point,
+            points: s.points.len(),
+        });
     }
-    check_image_size(s.image_size.0, s.image_size.1)
-        .map_err(|e| format!("line 1: scene.image_size: {e}"))?;
+    check_image_size(s.image_size.0, s.image_size.1).map_err(CaseTextError::ImageSize)?;
     let scene = HybridScene {
         points: s.points.iter().map(|p| Point3::from(*p)).collect(),
         reference_point: s.reference_point,
         mounted: PinholeCamera::new(
             s.intrinsics
-                .intrinsics("line 1: scene.intrinsics", s.image_size)?,
+                .intrinsics(1, "scene.intrinsics", s.image_size)?,
             s.effector_from_camera
-                .pose("line 1: scene.effector_from_camera")?,
+                .pose(1, "scene.effector_from_camera")?,
         ),
         image_size: s.image_size,
     };
     let mut cases = Vec::new();
     for (index, line) in lines {
-        let at = |field: &str| format!("line {}: {field}", index + 1);
-        let record: CaseRecord =
-            serde_json::from_str(line).map_err(|e| format!("line {}: {e}", index + 1))?;
+        let at = index + 1;
+        let record: CaseRecord = serde_json::from_str(line)
+            .map_err(|source| CaseTextError::Case { line: at, source })?;
         if !(record.depth_scale.is_finite() && record.depth_scale > 0.0) {
-            return Err(format!("{}: must be positive", at("depth_scale")));
+            return Err(CaseTextError::DepthScale { line: at });
         }
         let believed = PinholeCamera::new(
             record
                 .believed_intrinsics
-                .intrinsics(&at("believed_intrinsics"), scene.image_size)?,
+                .intrinsics(at, "believed_intrinsics", scene.image_size)?,
             record
                 .believed_effector_from_camera
-                .pose(&at("believed_effector_from_camera"))?,
+                .pose(at, "believed_effector_from_camera")?,
         );
         cases.push(Case {
             initial_world_from_camera: record
                 .initial_world_from_camera
-                .pose(&at("initial_world_from_camera"))?,
+                .pose(at, "initial_world_from_camera")?,
             calibration: Calibration {
                 believed: Believed::given(believed),
                 depth_scale: record.depth_scale,
@@ -429,7 +548,7 @@ mod tests {
             let mut json: serde_json::Value = serde_json::from_str(&lines[line]).unwrap();
             *json.pointer_mut(pointer).unwrap() = value;
             lines[line] = json.to_string();
-            parse_cases(&lines.join("\n")).unwrap_err()
+            parse_cases(&lines.join("\n")).unwrap_err().to_string()
         };
         let error = edit(1, "/believed_intrinsics/fx", serde_json::json!(1e-300));
         assert!(

@@ -5,9 +5,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{HybridScene, RunResult, Sample};
-use crate::plot::clipped_segments;
+use crate::plot::{PlotError, clipped_segments};
 
-type DrawResult = Result<(), Box<dyn std::error::Error>>;
+type DrawResult = Result<(), Box<dyn std::error::Error + Send + Sync>>;
 
 const XYZ: [RGBColor; 3] = [
     RGBColor(200, 30, 45),
@@ -285,14 +285,12 @@ pub fn run_figure(
     scene: &HybridScene,
     run: &RunResult,
     title: &str,
-) -> Result<image::RgbImage, String> {
+) -> Result<image::RgbImage, PlotError> {
     let (width, height) = (1600u32, 2040u32);
     let mut buffer = vec![0u8; width as usize * height as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
-        draw_panels(&root, scene, run, title)
-            .map_err(|e| format!("plotting '{title}' failed: {e}"))?;
+        draw_panels(&root, scene, run, title).map_err(|source| PlotError::draw(title, source))?;
     }
-    image::RgbImage::from_raw(width, height, buffer)
-        .ok_or_else(|| format!("plot buffer of '{title}' has the wrong size"))
+    image::RgbImage::from_raw(width, height, buffer).ok_or_else(|| PlotError::buffer_size(title))
 }

@@ -67,4 +67,12 @@ pub enum HybridError {
     /// The journal could not be written.
     #[error(transparent)]
     Journal(#[from] crate::experiment::shard::JournalError),
+    /// A Section 4 run's files could not be written into the folder.
+    #[error("--out {}: {source}", .dir.display())]
+    Output {
+        /// The folder.
+        dir: std::path::PathBuf,
+        /// Why.
+        source: crate::output::OutputError,
+    },
 }

@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use super::figure::run_figure;
 use super::{
-    DeltaRow, ErrorMagnitude, HybridScene, HybridSweep, PosePlant, RunResult, Sample, SweepRow,
-    section4_calibration, simulate,
+    DeltaRow, ErrorMagnitude, HybridError, HybridScene, HybridSweep, PosePlant, RunResult, Sample,
+    SweepRow, section4_calibration, simulate,
 };
 use crate::experiment::shard::Timing;
 use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
@@ -29,13 +29,6 @@ pub struct HybridSweepStats {
     pub timing: Timing,
     /// Runs left out because the sweep was interrupted.
     pub skipped_runs: usize,
-}
-
-fn encode_error(path: &Path, message: String) -> OutputError {
-    OutputError::Encode {
-        path: path.to_path_buf(),
-        message,
-    }
 }
 
 /// The columns of a recorded run's CSV, for `points` points.
@@ -123,7 +116,7 @@ pub fn write_run(
         run.samples.iter().map(RunCsvRow::of),
     )?;
     let path = dir.join(format!("{name}.png"));
-    let image = run_figure(scene, run, title).map_err(|m| encode_error(&path, m))?;
+    let image = run_figure(scene, run, title).map_err(|e| OutputError::encode(&path, e))?;
     write_png_atomic(&path, &image)
 }
 
@@ -308,8 +301,8 @@ pub fn write_section4(
     scene: &HybridScene,
     settings: &EyeInHandSettings,
     plant: &PosePlant,
-) -> Result<Vec<String>, String> {
-    let calibration = section4_calibration(scene).map_err(|e| e.to_string())?;
+) -> Result<Vec<String>, HybridError> {
+    let calibration = section4_calibration(scene)?;
     let condition = stability_condition(
         scene.mounted.intrinsics(),
         scene.effector_from_camera(),
@@ -345,8 +338,10 @@ pub fn write_section4(
             condition.rotation_min_eigenvalue,
             condition.translation_min_eigenvalue,
         );
-        write_run(dir, name, scene, &run, &title)
-            .map_err(|e| format!("--out {}: {e}", dir.display()))?;
+        write_run(dir, name, scene, &run, &title).map_err(|source| HybridError::Output {
+            dir: dir.to_path_buf(),
+            source,
+        })?;
         lines.push(format!(
             "{figure}: {:?}, final error {:.2e} mm and {:.2e} deg; wrote {name}.csv and {name}.png",
             run.outcome,
@@ -410,7 +405,7 @@ pub fn write_sweep_report(
     };
     let image = chart
         .render(&series, 900, 560)
-        .map_err(|m| encode_error(&path, m))?;
+        .map_err(|e| OutputError::encode(&path, e))?;
     write_png_atomic(&path, &image)
 }
 

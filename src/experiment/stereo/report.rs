@@ -93,13 +93,6 @@ impl OffsetCsvRow {
     }
 }
 
-fn plot_error(path: &Path, message: String) -> OutputError {
-    OutputError::Encode {
-        path: path.to_path_buf(),
-        message,
-    }
-}
-
 /// What a table shows for a cell with no data (a case an interrupted
 /// sweep did not run).
 const NOT_RUN: &str = "not run";
@@ -353,7 +346,7 @@ fn write_rotation_plots(dir: &Path, cells: &RotationCells) -> Result<(), OutputE
 fn write_chart(path: &Path, chart: &LineChart, series: &[Series]) -> Result<(), OutputError> {
     let image = chart
         .render(series, 900, 560)
-        .map_err(|message| plot_error(path, message))?;
+        .map_err(|e| OutputError::encode(path, e))?;
     write_png_atomic(path, &image)
 }
 
@@ -442,7 +435,7 @@ pub fn write_offset_report(
         .collect();
     let image = chart
         .render(&series, 900, 560)
-        .map_err(|message| plot_error(&path, message))?;
+        .map_err(|e| OutputError::encode(&path, e))?;
     write_png_atomic(&path, &image)
 }
 

@@ -103,7 +103,8 @@ pub trait Task: Send {
 
     /// One cycle: perception and law on `capture`, with the joints and links
     /// measured `now` (the joints are read when the command is computed,
-    /// even when the image is older).
+    /// even when the image is older). A failure of the task's own is
+    /// [`RuntimeError::Task`] holding its error.
     fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError>;
 
     /// What "converged" means for this task: the TRUE error and its

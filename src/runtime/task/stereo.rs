@@ -81,10 +81,7 @@ impl StereoTask {
         camera: &CameraStage,
         law: Box<StereoServoLaw>,
     ) -> Result<Self, RuntimeError> {
-        let stereo = cell.stereo().map_err(|problem| RuntimeError::Setup {
-            key: "task.kind",
-            problem,
-        })?;
+        let stereo = cell.stereo()?;
         let (believed, lenses) = stereo_belief(scenario, cell)?;
         let views = camera.views();
         let [tool, target] = stereo.markers.map(|i| &cell.markers[i]);
@@ -137,10 +134,7 @@ pub(crate) fn stereo_belief(
     scenario: &Scenario,
     cell: &Cell,
 ) -> Result<(StereoBelief, [Distortion; 2]), RuntimeError> {
-    let stereo = cell.stereo().map_err(|problem| RuntimeError::Setup {
-        key: "task.kind",
-        problem,
-    })?;
+    let stereo = cell.stereo()?;
     let kim = &scenario.kim;
     let rig = believed_rig(
         stereo.believed.model(),
