@@ -3,6 +3,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::time::Instant;
+
+use crate::common::{WAIT_LIMIT, wait_until};
 
 fn servocell(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_servocell"))
@@ -295,22 +298,13 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
     }
 }
 
-/// Starts `servocell ARGS --out OUT`, sends it SIGINT after `millis`, and
-/// checks it ended as an interrupted run: exit code 130 and a summary.md
-/// that says so.
-fn interrupt_after(args: &[&str], out: &Path, millis: u64) {
-    let child = Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args(args)
-        .args(["--out", out.to_str().unwrap()])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(millis));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+/// Starts `servocell ARGS --out OUT`, waits until `ready(OUT)` holds (the
+/// child is in the state to interrupt, `what` naming it), sends it SIGINT,
+/// and checks it ended as an interrupted run: exit code 130.
+fn interrupt_when(args: &[&str], out: &Path, what: &str, ready: impl Fn(&Path) -> bool) {
+    let mut child = spawn(args, out);
+    wait_for(&mut child, what, || ready(out));
+    signal(&child, "INT");
     let result = child.wait_with_output().unwrap();
     assert_eq!(
         result.status.code(),
@@ -320,9 +314,13 @@ fn interrupt_after(args: &[&str], out: &Path, millis: u64) {
     );
 }
 
-/// [`interrupt_after`] for a sweep, whose summary.md says it was cut short.
-fn interrupt_sweep_after(args: &[&str], out: &Path, millis: u64) {
-    interrupt_after(args, out, millis);
+/// [`interrupt_when`] for a sweep, once a case is in its journal (the work
+/// is under way, most cases still to run); its summary.md says it was cut
+/// short.
+fn interrupt_sweep(args: &[&str], out: &Path) {
+    interrupt_when(args, out, "a finished case in the sweep's journal", |out| {
+        journal_cases(out) >= 1
+    });
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("**Interrupted**"), "{summary}");
 }
@@ -330,10 +328,9 @@ fn interrupt_sweep_after(args: &[&str], out: &Path, millis: u64) {
 #[test]
 fn an_interrupted_sweep_writes_complete_files_that_say_so() {
     let out = scratch("interrupted");
-    interrupt_sweep_after(
+    interrupt_sweep(
         &["sweep", "stereo", "--points", "400", "--no-early-exit"],
         &out,
-        1500,
     );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let rows = csv.lines().count() - 1;
@@ -421,10 +418,9 @@ fn render_takes_the_set_overrides_of_run() {
 #[test]
 fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
     let out = scratch("hybrid-interrupted");
-    interrupt_sweep_after(
+    interrupt_sweep(
         &["sweep", "hybrid", "--trials", "400", "--no-early-exit"],
         &out,
-        2500,
     );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("law,level,success,total\n"), "{csv}");
@@ -553,7 +549,10 @@ fn run_rejects_a_bad_override_naming_the_key() {
 #[test]
 fn an_interrupted_run_writes_complete_files_that_say_so() {
     let out = scratch("run-interrupted");
-    interrupt_after(
+    // PNGs at the animation's stride: in lockstep a frame set goes to the
+    // animation before the PNG writer, so frame set 3's PNG on disk means
+    // two frame sets (0 and 3) were handed to the animation.
+    interrupt_when(
         &[
             "run",
             &stereo_asset(),
@@ -562,12 +561,15 @@ fn an_interrupted_run_writes_complete_files_that_say_so() {
             "--set",
             "task.settle_s=0",
             "--set",
-            "runtime.frame_stride=0",
+            "runtime.frame_stride=3",
+            "--set",
+            "runtime.animation_stride=3",
             "--set",
             "runtime.animation_shrink=2",
         ],
         &out,
-        4000,
+        "frame set 3 saved as PNG",
+        |out| saved_frame(out, 3),
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -793,7 +795,10 @@ fn run_writes_a_rerun_recording_that_decodes() {
 #[test]
 fn an_interrupted_run_leaves_a_whole_rerun_recording() {
     let out = scratch("run-rerun-interrupted");
-    interrupt_after(
+    // Every frame set saved: frame set 1's PNG on disk means the first
+    // cycle is done and the second under way (lockstep checks for the
+    // signal after a cycle's row), so at least two cycles are recorded.
+    interrupt_when(
         &[
             "run",
             &stereo_asset(),
@@ -802,14 +807,15 @@ fn an_interrupted_run_leaves_a_whole_rerun_recording() {
             "--set",
             "task.settle_s=0",
             "--set",
-            "runtime.frame_stride=0",
+            "runtime.frame_stride=1",
             "--set",
             "runtime.animation_stride=0",
             "--set",
             "runtime.rerun=recording.rrd",
         ],
         &out,
-        4000,
+        "frame set 1 saved as PNG",
+        |out| saved_frame(out, 1),
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -1182,8 +1188,10 @@ fn an_output_folder_belongs_to_one_run() {
         &["sweep", "stereo", "--points", "2", "--out", o],
         &["--out", "--overwrite"],
     );
-    // A live process's lock is respected; a dead one's is taken over.
-    let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
+    // A live process's lock is respected; a dead one's is taken over. (The
+    // holder is killed below; its sleep only has to outlast the refusal on
+    // a slow machine.)
+    let mut holder = Command::new("sleep").arg("600").spawn().unwrap();
     let lock = out.join(".servocell.lock");
     std::fs::write(&lock, format!("{}\n", holder.id())).unwrap();
     let line = rejected(
@@ -1334,6 +1342,45 @@ fn signal(child: &std::process::Child, name: &str) {
     assert!(status.success());
 }
 
+/// Waits until `ready` holds: the child is in the state the test acts on,
+/// `what` naming it. Polls against a deadline ([`WAIT_LIMIT`], a bound on
+/// a hang only, never a measure); fails at once, with the child's stderr,
+/// when the child ends first, and kills the child when the wait fails.
+fn wait_for(child: &mut std::process::Child, what: &str, ready: impl Fn() -> bool) {
+    let waited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        wait_until(Instant::now() + WAIT_LIMIT, what, || {
+            if ready() {
+                return true;
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                let mut stderr = String::new();
+                if let Some(pipe) = child.stderr.as_mut() {
+                    let _ = std::io::Read::read_to_string(pipe, &mut stderr);
+                }
+                panic!("servocell ended ({status}) while the test waited for {what}:\n{stderr}");
+            }
+            false
+        });
+    }));
+    if let Err(panic) = waited {
+        let _ = child.kill();
+        let _ = child.wait();
+        std::panic::resume_unwind(panic);
+    }
+}
+
+/// Whether the run writing into `out` has saved frame set `index` as PNG
+/// under frames/ (in any camera's folder; a PNG is written under a
+/// temporary name and renamed, so it is there only once whole).
+fn saved_frame(out: &Path, index: u64) -> bool {
+    let name = format!("{index:06}.png");
+    std::fs::read_dir(out.join("frames")).is_ok_and(|cameras| {
+        cameras
+            .flatten()
+            .any(|camera| camera.path().join(&name).is_file())
+    })
+}
+
 /// A long run with every frame saved.
 const LONG_RUN: [&str; 8] = [
     "--set",
@@ -1353,8 +1400,11 @@ fn sigterm_and_sighup_stop_a_run_like_ctrl_c() {
         let asset = stereo_asset();
         let mut args = vec!["run", asset.as_str()];
         args.extend(LONG_RUN);
-        let child = spawn(&args, &out);
-        std::thread::sleep(std::time::Duration::from_millis(2500));
+        let mut child = spawn(&args, &out);
+        // The run is in its loop once its first frame set is saved.
+        wait_for(&mut child, "the first frame set saved as PNG", || {
+            saved_frame(&out, 0)
+        });
         signal(&child, name);
         let result = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&result.stderr);
@@ -1377,37 +1427,49 @@ fn an_early_or_repeated_interrupt_leaves_no_partial_file() {
     let asset = stereo_asset();
     let mut args = vec!["run", asset.as_str()];
     args.extend(LONG_RUN);
-    // Early: the handler is installed first thing in main, so the run
-    // stops at its first cycle and writes a complete summary (or,
-    // signalled before the command was parsed, writes nothing). A signal
-    // before main runs at all cannot be caught.
-    for millis in [30, 80] {
-        let out = scratch(&format!("early-{millis}"));
-        let child = spawn(&args, &out);
-        std::thread::sleep(std::time::Duration::from_millis(millis));
+    // Early: the handler is installed first thing in main, so a signal
+    // once the run has claimed its folder (before the renderer and the
+    // loop are built), or while its first frame set is being saved, only
+    // raises the flag: the run stops at the end of the cycle under way (its
+    // first, for the former) and writes a complete summary. (A signal
+    // before main runs at all cannot be caught: the test waits for what
+    // the run writes, never a fixed time.)
+    type Ready = fn(&Path) -> bool;
+    let early: [(&str, Ready); 2] = [
+        ("its folder claimed (its lock file)", |out| {
+            out.join(".servocell.lock").exists()
+        }),
+        ("its first frame set being saved (frames/)", |out| {
+            out.join("frames").is_dir()
+        }),
+    ];
+    for (index, (what, ready)) in early.into_iter().enumerate() {
+        let out = scratch(&format!("early-{index}"));
+        let mut child = spawn(&args, &out);
+        wait_for(&mut child, what, || ready(&out));
         signal(&child, "INT");
         let result = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&result.stderr);
-        assert_eq!(result.status.code(), Some(130), "{millis} ms: {stderr}");
-        if out.join("summary.json").exists() {
-            let summary: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                    .unwrap();
-            assert_eq!(summary["interrupted"], true);
-        }
-        assert!(
-            leftovers(&out).is_empty(),
-            "{millis} ms: {:?}",
-            leftovers(&out)
-        );
+        assert_eq!(result.status.code(), Some(130), "{what}: {stderr}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["interrupted"], true, "{what}");
+        assert_eq!(summary["stop_reason"], "interrupted", "{what}");
+        assert!(leftovers(&out).is_empty(), "{what}: {:?}", leftovers(&out));
         let _ = std::fs::remove_dir_all(&out);
     }
     // A burst of interrupts: whatever the second one lands on (the work,
     // or the outputs being written), no temporary file stays and what was
     // written is complete.
     let out = scratch("burst");
-    let child = spawn(&args, &out);
-    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let mut child = spawn(&args, &out);
+    wait_for(&mut child, "the first frame set saved as PNG", || {
+        saved_frame(&out, 0)
+    });
+    // Spread over 150 ms so that later signals can land on the outputs
+    // being written (what they land on is not asserted: every case must
+    // end the same way).
     for _ in 0..10 {
         signal(&child, "INT");
         std::thread::sleep(std::time::Duration::from_millis(15));
@@ -1594,6 +1656,18 @@ fn journal_lines(dir: &Path) -> usize {
         .unwrap_or(0)
 }
 
+/// The finished cases in a sweep's journal while it runs: its whole lines
+/// (ended by a newline; the last may be half written) but the header.
+fn journal_cases(dir: &Path) -> usize {
+    std::fs::read(dir.join("cases.jsonl")).map_or(0, |bytes| {
+        bytes
+            .iter()
+            .filter(|&&byte| byte == b'\n')
+            .count()
+            .saturating_sub(1)
+    })
+}
+
 #[test]
 fn a_physics_sweep_stopped_by_sigterm_and_resumed_gives_the_same_results_file() {
     let dir = scratch("physics-resume");
@@ -1624,12 +1698,10 @@ fn a_physics_sweep_stopped_by_sigterm_and_resumed_gives_the_same_results_file() 
     // SIGTERM once two runs are in the journal: the run under way is
     // finished and kept, the rest is left for --resume.
     let cut = dir.join("cut");
-    let child = spawn(&args, &cut);
-    let started = std::time::Instant::now();
-    while journal_lines(&cut) < 3 {
-        assert!(started.elapsed().as_secs() < 120, "no case finished");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    let mut child = spawn(&args, &cut);
+    wait_for(&mut child, "two finished cases in the journal", || {
+        journal_cases(&cut) >= 2
+    });
     signal(&child, "TERM");
     let result = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&result.stderr);

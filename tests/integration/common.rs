@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::{Duration, Instant};
 
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
@@ -133,5 +134,24 @@ pub fn add_workbench(
             let at = Pose::translation(0.45 + 0.06 * f64::from(i), 0.06 * f64::from(j), 0.762);
             scene.add(target_sphere, at, [0.95, 0.95, 0.9, 1.0]);
         }
+    }
+}
+
+/// How long a test waits for a child process to reach a state (or to
+/// end) before failing: only a bound on a hang, never what a test
+/// measures, and generous since a busy CI machine is slow.
+pub const WAIT_LIMIT: Duration = Duration::from_secs(120);
+
+/// Polls `condition` (every 10 ms) until it holds; panics, naming `what`
+/// (what the test waited for), when it still does not hold at `deadline`.
+/// For waiting on another process's observable state (a file it writes,
+/// a line it prints) instead of sleeping a fixed time before acting.
+pub fn wait_until(deadline: Instant, what: &str, mut condition: impl FnMut() -> bool) {
+    loop {
+        if condition() {
+            return;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(10));
     }
 }

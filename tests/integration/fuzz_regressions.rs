@@ -11,8 +11,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Longer than any of these inputs needs when handled well.
-const TIMEOUT: Duration = Duration::from_secs(60);
+/// Longer than any of these inputs needs when handled well, on however
+/// busy a machine: it only tells a hang from an answer, it is not what the
+/// tests measure ([`crate::common::WAIT_LIMIT`]).
+const TIMEOUT: Duration = crate::common::WAIT_LIMIT;
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -951,12 +951,14 @@ fn a_case_file_round_trips_to_identical_results() {
     }
     // A bad file names the line and the field.
     let broken = text.replacen("\"depth_scale\":", "\"depth_scal\":", 1);
-    let error = parse_cases(&broken).unwrap_err();
+    let error = parse_cases(&broken).unwrap_err().to_string();
     assert!(
         error.starts_with("line 2:") && error.contains("depth_scal"),
         "{error}"
     );
-    let error = parse_cases("{\"format\": \"other\"}\n").unwrap_err();
+    let error = parse_cases("{\"format\": \"other\"}\n")
+        .unwrap_err()
+        .to_string();
     assert!(error.starts_with("line 1"), "{error}");
 }
 

@@ -504,60 +504,55 @@ fn chain_urdf(links: usize) -> String {
     text
 }
 
-/// Parses `text`, returning the result and the seconds it took.
-fn timed_parse(text: &str) -> (Result<RobotModel, String>, f64) {
-    let start = std::time::Instant::now();
-    let result = parse_urdf(text, Path::new("/tmp/big.urdf"), &MeshSearchPath::default())
-        .map_err(|e| e.to_string());
-    (result, start.elapsed().as_secs_f64())
+/// Parses `text` (a URDF with no meshes).
+fn parse_big(text: &str) -> Result<RobotModel, String> {
+    parse_urdf(text, Path::new("/tmp/big.urdf"), &MeshSearchPath::default())
+        .map_err(|e| e.to_string())
 }
 
+// How fast the pre-scan refuses and how loading scales with the link count
+// are timings: this test checks what is refused and what loads, not how
+// long it takes (no wall-clock bound outside a benchmark, issue #26).
 #[test]
-fn oversized_urdfs_are_refused_quickly_and_large_ones_load_in_linear_time() {
+fn oversized_urdfs_are_refused_by_the_size_pre_scan_and_the_largest_allowed_load() {
     // Deep nesting used to overflow the parser's stack (32,000 levels) or
-    // hang (200,000): now a pre-scan refuses it in microseconds.
+    // hang (200,000): now the pre-scan refuses it before the parser runs.
     for depth in [32_000, 200_000] {
         let text = format!(
             r#"<robot name="deep"><link name="a">{}{}</link></robot>"#,
             "<x>".repeat(depth),
             "</x>".repeat(depth)
         );
-        let (result, seconds) = timed_parse(&text);
-        let message = result.expect_err("deep nesting was accepted");
+        let message = parse_big(&text).expect_err("deep nesting was accepted");
         assert!(
             message.contains("too large") && message.contains("nested more than 100 deep"),
             "{message}"
         );
-        assert!(seconds < 1.0, "{depth} levels took {seconds} s");
     }
     let flat = format!(
         r#"<robot name="flat"><link name="a">{}</link></robot>"#,
         "<x/>".repeat(250_000)
     );
-    let message = timed_parse(&flat)
-        .0
-        .expect_err("250,000 elements were accepted");
+    let message = parse_big(&flat).expect_err("250,000 elements were accepted");
     assert!(
         message.contains("more than 200000 XML elements"),
         "{message}"
     );
-    // 16,000 links (5 s to load before) are beyond the documented limit.
-    let (result, seconds) = timed_parse(&chain_urdf(16_000));
-    let message = result.expect_err("16,000 links were accepted");
-    assert!(message.contains("more than 10000 links"), "{message}");
-    assert!(seconds < 1.0, "refusing 16,000 links took {seconds} s");
-    // At the limit it loads (0.5 s measured on 2 cores; a generous budget),
-    // and 4 times the links take less than 8 times as long (linear, not
-    // quadratic: the duplicate and name look-ups were).
-    let (small, small_seconds) = timed_parse(&chain_urdf(2_500));
-    let (large, large_seconds) = timed_parse(&chain_urdf(10_000));
-    assert_eq!(small.unwrap().links.len(), 2_500);
-    assert_eq!(large.unwrap().dof(), 9_999);
-    assert!(large_seconds < 5.0, "10,000 links took {large_seconds} s");
-    assert!(
-        large_seconds < 8.0 * small_seconds.max(0.01),
-        "2,500 links: {small_seconds} s, 10,000: {large_seconds} s"
-    );
+    // 16,000 links (5 s to load before), and one link past the documented
+    // limit, are refused by the pre-scan.
+    for links in [16_000, 10_001] {
+        let message = parse_big(&chain_urdf(links)).expect_err("too many links were accepted");
+        assert!(
+            message.contains("more than 10000 links"),
+            "{links}: {message}"
+        );
+    }
+    // At the limit it loads, whole.
+    let small = parse_big(&chain_urdf(2_500)).unwrap();
+    let large = parse_big(&chain_urdf(10_000)).unwrap();
+    assert_eq!(small.links.len(), 2_500);
+    assert_eq!(large.links.len(), 10_000);
+    assert_eq!(large.dof(), 9_999);
 }
 
 #[test]

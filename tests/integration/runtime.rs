@@ -416,13 +416,25 @@ fn one_frame_of_delay_destabilises_local_newton_at_eleven_degrees() {
 }
 
 #[test]
-fn perception_to_command_stays_within_a_generous_budget() {
-    // The real figures are in `cargo bench --bench closed_loop`; this only
-    // guards against a regression by orders of magnitude. The median (about
-    // 0.3 ms idle) is robust to a busy machine where a p99 is not.
-    let (_, summary) = run("stereo.toml", &["task.duration_s=2"]);
+fn perception_to_command_is_timed_once_every_cycle() {
+    // How long it takes is for `cargo bench --bench closed_loop` (no
+    // wall-clock bound outside a benchmark, issue #26); this checks that it
+    // is measured: one sample per cycle (no faults: every frame set reaches
+    // control), each cycle either steady or acquisition.
+    let (record, summary) = run("stereo.toml", &["task.duration_s=2"]);
+    let cycles = record.rows.len();
+    assert!(cycles > 1, "{cycles} cycles");
     let latency = summary.latency_ms["perception_to_command"];
-    assert!(latency.median < 50.0, "median {} ms", latency.median);
+    assert_eq!(latency.samples, cycles);
+    assert!(
+        0.0 <= latency.median && latency.median <= latency.p99 && latency.p99 <= latency.max,
+        "{latency:?}"
+    );
+    let samples = |stage: &str| summary.latency_ms.get(stage).map_or(0, |l| l.samples);
+    assert_eq!(
+        samples("perception_to_command_steady") + samples("perception_to_command_acquisition"),
+        cycles
+    );
 }
 
 #[test]

@@ -619,3 +619,121 @@ fn assert_calibration_refusals(name: &str, cases: &[(String, &str, &str)]) {
         assert_eq!(message.lines().count(), 1, "{message}");
     }
 }
+
+/// Every leaf of `value` as a dotted key (`[]` for an item of an array of
+/// tables), with its value.
+fn leaves(
+    prefix: &str,
+    value: &toml::Value,
+    out: &mut std::collections::BTreeMap<String, toml::Value>,
+) {
+    let join = |key: &str| {
+        if prefix.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{prefix}.{key}")
+        }
+    };
+    match value {
+        toml::Value::Table(table) => {
+            for (key, value) in table {
+                leaves(&join(key), value, out);
+            }
+        }
+        toml::Value::Array(items)
+            if items.iter().all(toml::Value::is_table) && !items.is_empty() =>
+        {
+            for item in items {
+                leaves(&format!("{prefix}[]"), item, out);
+            }
+        }
+        leaf => {
+            out.insert(prefix.to_owned(), leaf.clone());
+        }
+    }
+}
+
+/// A TOML value as the reference's default column writes it, numbers
+/// compared as numbers (`10.0` is `10`).
+fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    match (a, b) {
+        (toml::Value::Array(a), toml::Value::Array(b)) => {
+            a.len() == b.len() && a.iter().zip(b).all(|(a, b)| same_value(a, b))
+        }
+        (
+            toml::Value::Integer(_) | toml::Value::Float(_),
+            toml::Value::Integer(_) | toml::Value::Float(_),
+        ) => {
+            let number = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+            number(a) == number(b)
+        }
+        (a, b) => a == b,
+    }
+}
+
+/// The user guide's scenario reference cannot drift from the code: it
+/// lists every key of the built-in default scenario with that scenario's
+/// value, and every key it lists is one the scenario accepts.
+#[test]
+fn the_scenario_reference_lists_every_key_with_its_default() {
+    let reference = include_str!("../../docs/book/src/scenario-reference.md");
+    // | `key` | unit | default | bounds | meaning |
+    let mut listed = std::collections::BTreeMap::new();
+    for (number, line) in reference.lines().enumerate() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() < 7 || !cells[1].starts_with('`') {
+            continue;
+        }
+        let key = cells[1].trim_matches('`').to_owned();
+        let default = (cells[3] != "—").then(|| cells[3].trim_matches('`').to_owned());
+        assert!(
+            listed.insert(key.clone(), default).is_none(),
+            "line {}: {key} is listed twice",
+            number + 1
+        );
+    }
+    assert!(listed.len() > 100, "only {} keys parsed", listed.len());
+
+    let default = toml::Value::try_from(Scenario::default()).unwrap();
+    let mut built_in = std::collections::BTreeMap::new();
+    leaves("", &default, &mut built_in);
+    let unlisted: Vec<&String> = built_in
+        .keys()
+        .filter(|k| !listed.contains_key(*k))
+        .collect();
+    assert!(
+        unlisted.is_empty(),
+        "keys the reference lacks: {unlisted:?}"
+    );
+
+    for (key, value) in &built_in {
+        if key.contains("[]") {
+            // Items of arrays of tables: the column gives an item's own
+            // default, the built-in list is described in prose.
+            continue;
+        }
+        let literal = listed[key].as_ref().unwrap_or_else(|| {
+            panic!("{key}: the built-in default has {value}, the reference says —")
+        });
+        let parsed: toml::Table = toml::from_str(&format!("v = {literal}"))
+            .unwrap_or_else(|e| panic!("{key}: the default `{literal}` is not TOML: {e}"));
+        assert!(
+            same_value(&parsed["v"], value),
+            "{key}: the reference says {literal}, the built-in default has {value}"
+        );
+    }
+
+    // A key the default leaves out must still be one the scenario knows:
+    // set to a wrong value, it fails on the value, not as unknown.
+    for key in listed.keys().filter(|k| !built_in.contains_key(*k)) {
+        let dotted = key.replace("[]", ".0");
+        let error = Scenario::load_with_overrides(None, &[format!("{dotted}=\"§\"")])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            !error.contains("unknown field"),
+            "{key} is listed but the scenario does not know it: {error}"
+        );
+    }
+}
