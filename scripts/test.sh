@@ -8,6 +8,9 @@
 #   cargo      cargo's tests of the workspace (the crate, with its integration
 #              tests in one binary; the user-crate example; the fuzzer)
 #   docs       the library docs without warnings
+#   lint       rustfmt's check and clippy on every target, warnings as errors
+#   book       the user guide's structure and links (its Rust samples are
+#              doctests, run by the cargo stage)
 #   examples   the examples end to end
 #   benchmark  `servocell benchmark --quick` through the full loop, its page
 #              checked in headless Chromium, and the page's own test
@@ -49,6 +52,12 @@ cargo_tests() {
 
 docs() {
   RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib -q
+}
+
+lint() {
+  # After the docs: clippy reuses the dependencies' metadata they built.
+  cargo fmt --all --check
+  cargo clippy --release -q --all-targets --workspace --exclude servocell-python -- -D warnings
 }
 
 examples() {
@@ -95,6 +104,8 @@ stage setup scripts/setup.sh --tests
 stage layers layers
 stage cargo cargo_tests
 stage docs docs
+stage lint lint
+stage book python3 scripts/check-book.py
 stage examples examples
 stage benchmark benchmark_quick
 stage pytest pytest_suite

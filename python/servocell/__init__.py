@@ -29,7 +29,23 @@ value, ``FileNotFoundError`` for a missing file, :class:`ServocellError` (a
 ``RuntimeError``) for the rest, each with servocell's own message. Ctrl-C
 during a run or sweep raises ``KeyboardInterrupt``; the GIL is released while
 Rust works.
+
+Units: metres, radians (seconds, pixels) unless a key says ``_deg`` or
+``_cm``; a twist is (vx, vy, vz, wx, wy, wz) in m/s and rad/s; a pose
+``a_from_b`` is a 4×4 matrix mapping frame-b coordinates to frame a.
+
+Types: the stubs (``_servocell.pyi``) document every argument and every key
+of the dicts that cross the boundary as ``TypedDict`` classes
+(``Observation``, ``StereoFeaturesDict``, ``StereoBeliefDict``,
+``PointFeaturesDict``, ``WristBeliefDict``, ``CameraDict``, ``RunSummary``,
+...). They are for type checkers only: import them under
+``typing.TYPE_CHECKING`` (``from servocell import Observation``); at run time
+each is a plain ``dict``.
+
+The user guide's Python chapter is docs/book/src/python.md.
 """
+
+from typing import TYPE_CHECKING
 
 from ._servocell import (
     Cell,
@@ -56,6 +72,31 @@ from ._servocell import (
     two_view,
 )
 
+if TYPE_CHECKING:  # the stubs' TypedDicts, re-exported for type checkers: no run-time names
+    from ._servocell import (
+        BeliefCameraDict as BeliefCameraDict,
+        BenchmarkResult as BenchmarkResult,
+        CameraDict as CameraDict,
+        HybridSweepResult as HybridSweepResult,
+        JointsDict as JointsDict,
+        LatencyDict as LatencyDict,
+        Observation as Observation,
+        PointFeaturesDict as PointFeaturesDict,
+        ResolutionDict as ResolutionDict,
+        ResolveStatusDict as ResolveStatusDict,
+        RunSummary as RunSummary,
+        StereoBeliefDict as StereoBeliefDict,
+        StereoCameraFeaturesDict as StereoCameraFeaturesDict,
+        StereoFeaturesDict as StereoFeaturesDict,
+        StereoOffsetSweepResult as StereoOffsetSweepResult,
+        StereoPhysicsSweepResult as StereoPhysicsSweepResult,
+        StereoSweepResult as StereoSweepResult,
+        TrueErrorDict as TrueErrorDict,
+        TwoViewDict as TwoViewDict,
+        WristBeliefDict as WristBeliefDict,
+    )
+
+#: The Gymnasium id of :class:`servocell.gym.VisualServoEnv`.
 ENV_ID = "servocell/VisualServo-v0"
 
 

@@ -1,41 +1,69 @@
 """A Gymnasium environment over the servocell loop: ``servocell/VisualServo-v0``.
 
-Each ``step`` is one camera period of the real loop: the action commands the
-Rapier arm (a twist resolved at the measured joints, or joint velocities),
-the physics runs at its own rate, every camera is rendered by wgpu, and the
-task's blob detection measures the features.
+Each ``step`` is one camera period of the real loop (``1 / runtime.camera_hz``
+s, 1/30 s by default): the action commands the Rapier arm (a twist resolved at
+the measured joints, or joint velocities), the physics runs at its own rate,
+every camera is rendered by wgpu, and the task's blob detection measures the
+features. The scenario's task decides what is observed: the stereo task (the
+built-in default) or the wrist task (``scenario="wrist"``).
 
-Observation (a ``spaces.Dict``; choose with ``observation=``):
+Observation space: a ``spaces.Dict`` of the keys chosen with
+``observation=`` (default ``("features", "features_valid", "joints")``):
 
-- ``"features"``: the task's features as one float32 vector, fixed length,
-  zeros where unmeasured. Stereo task: θ (u1, v1, u2, v2) of the gripper
-  marker then θ_d of the target, px (8 values). Wrist task: for every object
-  marker in object order, its current pixel (u, v) then its reference pixel
-  (u, v) (4 per marker).
-- ``"features_valid"``: 1 where the corresponding feature was measured this
-  cycle (stereo: one flag for all 8; wrist: one per marker), as int8.
-- ``"joints"``: measured joint positions then velocities, float32 (2 dof).
-- ``"images"``: camera name → (H, W, 4) uint8 RGBA of the cameras in
-  ``cameras`` (default: the task's own cameras).
+- ``"features"``: ``Box(-inf, inf, (n,), float32)``, the task's features as
+  one vector, px, zeros where unmeasured. Stereo task (n = 8): θ = (u1, v1,
+  u2, v2) of the gripper marker, then θ_d of the target, camera 1
+  (``stereo_left``) first. Wrist task (n = 4 · ``object.markers``, 64 by
+  default): for every object marker in id order, its current pixel (u, v)
+  then its reference pixel (u, v).
+- ``"features_valid"``: ``MultiBinary(m)`` as int8: 1 where the features were
+  measured this cycle (stereo: m = 1, one flag for all 8 values; wrist: one
+  per marker, m = ``object.markers``).
+- ``"joints"``: ``Box(-inf, inf, (2 dof,), float32)``, the measured joint
+  positions (rad) then velocities (rad/s).
+- ``"images"``: a ``spaces.Dict`` camera name → ``Box(0, 255, (H, W, 4),
+  uint8)`` RGBA, for the cameras in ``cameras`` (default: the task's own,
+  ``stereo_left`` and ``stereo_right``, or ``wrist``). Read-only views of the
+  rendered frames; copy one to keep it past the next step.
 
-Action: ``action="twist"`` (default) is a float32 (6,) in [-1, 1], scaled by
-``max_linear`` m/s and ``max_angular`` rad/s, in ``frame`` ("world": world
-axes at the task's tool point; "effector": end-effector axes at its origin);
-``action="joints"`` is a float32 (dof,) in [-1, 1] times each joint's URDF
-velocity limit (capped at ``max_joint_speed`` rad/s).
+Action space: ``Box(-1, 1, (k,), float32)``, clipped to [-1, 1].
+``action="twist"`` (default, k = 6): (vx, vy, vz, wx, wy, wz) scaled by
+``max_linear`` m/s (0.2) and ``max_angular`` rad/s (0.5), in ``frame``
+(``"world"``: world axes at the task's tool point, the gripper marker or the
+end-effector origin; ``"effector"``: end-effector axes at its origin),
+resolved into joint velocities at the measured joints. ``action="joints"``
+(k = dof): joint velocities, each times its URDF velocity limit capped at
+``max_joint_speed`` rad/s (1.0).
 
-Reward: the negative TRUE error, which the simulator knows and no law sees:
-``-(position_m + rotation_weight * rotation_rad)`` after the step, with
-position in metres and rotation in radians (the stereo task has no rotation
-error; ``rotation_weight`` defaults to 0.1 m/rad).
+Reward: the negative TRUE error after the step, which the simulator knows and
+no law sees: ``-(position_m + rotation_weight * rotation_rad)``, position in
+metres, rotation in radians (the stereo task has no rotation error:
+``rotation_rad`` is 0); ``rotation_weight`` defaults to 0.1 m/rad.
 
 ``terminated``: converged, i.e. the TRUE error within the scenario's
 ``task.tolerance_m`` (and ``task.tolerance_deg`` for the wrist task) for
 ``task.settle_s`` (immediately when it is 0). ``truncated``: the simulated
-time reached ``task.duration_s`` (or ``max_time_s`` when given).
+time reached ``task.duration_s`` (or ``max_time_s`` when given) without
+converging. The env sets no ``max_episode_steps``. After either, ``step``
+raises RuntimeError until ``reset``.
+
+``info``: ``{"t": s, "true_error": {"position_m", "rotation_rad"},
+"status", "detail", "image_error_px" (px, None when unmeasured),
+"law_twist" (the scenario's built-in law's twist on this cycle's features,
+(6,), or None; in the law's frame, which is ``"effector"`` for the wrist
+task), "resolve" (the twist's resolution and its statuses, or None)}``.
 
 ``reset(seed=s)`` rebuilds the cell with the scenario's seed set to ``s`` (the
-seed of the object's markers and of the faults); runs are deterministic.
+seed of the object's markers and of the faults) for this and later resets;
+runs are deterministic. ``reset(options={"overrides": {...}})`` adds scenario
+overrides, and they stay for every later reset too (``Cell.reset``).
+
+Vector envs: ``gymnasium.vector.SyncVectorEnv`` works. For
+``AsyncVectorEnv`` pass ``context="spawn"`` (or ``"forkserver"``): with
+``"fork"``, the default start method on Linux before Python 3.14, the
+workers hang, because a process forked after it built a cell (the vector env
+builds one in the parent to read the spaces) inherits the renderer's device
+without its threads. Guard the script with ``if __name__ == "__main__":``.
 """
 
 from __future__ import annotations
@@ -54,23 +82,34 @@ OBSERVATION_KEYS = ("features", "features_valid", "joints", "images")
 
 
 class VisualServoEnv(gym.Env):
-    """Visual servoing in the servocell workcell (see the module docs).
+    """Visual servoing in the servocell workcell (see the module docs for
+    the spaces, the reward and the termination).
 
     Args:
-        scenario: a scenario TOML file, or None for the built-in default
-            (the stereo task of assets/default.toml).
+        scenario: a scenario TOML file or a shipped scenario's name
+            (``"stereo"``, ``"wrist"``, ...), or None for the built-in
+            default (the stereo task of assets/default.toml).
         overrides: scenario overrides, ``{"kim.error_angle_deg": 8}`` or
-            ``["key=value", ...]``.
+            ``["key=value", ...]`` (``{"runtime.frame_stride": 0}`` is
+            harmless here: the env writes no files).
         observation: which of "features", "features_valid", "joints",
-            "images" the observation holds.
-        action: "twist" or "joints".
-        frame: the twist's frame, "world" or "effector".
-        cameras: the cameras whose images are observed (default: the task's).
-        max_linear, max_angular: the twist scale, m/s and rad/s.
-        max_joint_speed: the cap of the joint-velocity scale, rad/s.
-        rotation_weight: m per rad in the reward.
-        max_time_s: the truncation time (default ``task.duration_s``).
-        render_mode: None or "rgb_array" (the first observed camera, RGB).
+            "images" the observation holds (at least one).
+        action: "twist" (6 values) or "joints" (dof values), each in [-1, 1].
+        frame: the twist's frame, "world" (world axes at the task's tool
+            point) or "effector" (end-effector axes at its origin).
+        cameras: the cameras whose images are observed (default: the task's:
+            ``("stereo_left", "stereo_right")`` or ``("wrist",)``).
+        max_linear, max_angular: the twist scale, m/s (0.2) and rad/s (0.5).
+        max_joint_speed: the cap of the joint-velocity scale, rad/s (1.0).
+        rotation_weight: m per rad in the reward (0.1).
+        max_time_s: the truncation time, s (default ``task.duration_s``).
+        render_mode: None or "rgb_array" (``render()`` returns the first
+            observed camera's last frame as a (H, W, 3) uint8 RGB copy).
+
+    Raises:
+        ValueError: an unknown observation key, action, frame, render mode
+            or camera.
+        ScenarioError: a bad scenario (as ``servocell.Cell``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -194,8 +233,10 @@ class VisualServoEnv(gym.Env):
         return -float(e["position_m"] + self._rotation_weight * e["rotation_rad"])
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        """Rebuilds the cell (t = 0). ``seed`` becomes the scenario's seed;
-        ``options={"overrides": {...}}`` adds scenario overrides."""
+        """Rebuilds the cell (t = 0) and returns ``(observation, info)``.
+        ``seed`` becomes the scenario's seed (and seeds ``np_random``) for
+        this and later resets; ``options={"overrides": {...}}`` adds scenario
+        overrides, which later resets keep."""
         super().reset(seed=seed)
         overrides = (options or {}).get("overrides")
         o = self._cell.reset(seed=seed, overrides=overrides, images="images" in self._keys or self.render_mode is not None)
@@ -204,6 +245,9 @@ class VisualServoEnv(gym.Env):
         return self._observe(o), self._info(o)
 
     def step(self, action):
+        """One camera period with ``action`` (clipped to [-1, 1] and scaled):
+        returns ``(observation, reward, terminated, truncated, info)``.
+        Raises RuntimeError before ``reset`` and after an episode ended."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0) * self._scale
@@ -220,6 +264,8 @@ class VisualServoEnv(gym.Env):
         return self._observe(o), self._reward(o), terminated, truncated, self._info(o)
 
     def render(self):
+        """With ``render_mode="rgb_array"``: the first observed camera's last
+        frame as a (H, W, 3) uint8 RGB array (a copy); else None."""
         if self.render_mode != "rgb_array" or self._last is None:
             return None
         return np.ascontiguousarray(self._last["images"][self._cameras[0]][..., :3])

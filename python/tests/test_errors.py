@@ -53,14 +53,26 @@ def test_bad_actions_raise():
 
 
 def test_ctrl_c_during_a_run_raises_keyboard_interrupt(tmp_path):
+    # Ctrl-C once the run is in its loop, never after a fixed time: the
+    # animation writer opens its temporary file when the first frame set
+    # reaches it. The 120 s deadline only bounds a hang.
     code = (
-        "import os, signal, threading, json, servocell\n"
-        "threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n"
+        "import os, pathlib, signal, sys, threading, time, json, servocell\n"
+        f"out = pathlib.Path({str(tmp_path)!r})\n"
+        "def interrupt_once_running():\n"
+        "    deadline = time.monotonic() + 120\n"
+        "    while not any(out.glob('.animation.gif.*.tmp')):\n"
+        "        if time.monotonic() > deadline:\n"
+        "            print('timed out waiting for the run to start its animation', file=sys.stderr, flush=True)\n"
+        "            os._exit(3)\n"
+        "        time.sleep(0.01)\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "threading.Thread(target=interrupt_once_running, daemon=True).start()\n"
         "try:\n"
-        f"    servocell.run({str(ASSETS / 'stereo.toml')!r}, ['runtime.frame_stride=0', 'task.settle_s=0', 'task.duration_s=600'], out={str(tmp_path)!r})\n"
+        f"    servocell.run({str(ASSETS / 'stereo.toml')!r}, ['runtime.frame_stride=0', 'runtime.animation_stride=3', 'task.settle_s=0', 'task.duration_s=600'], out=out)\n"
         "except KeyboardInterrupt:\n"
-        f"    print('interrupted', json.load(open({str(tmp_path / 'summary.json')!r}))['interrupted'])\n"
+        "    print('interrupted', json.load(open(out / 'summary.json'))['interrupted'])\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "interrupted True"

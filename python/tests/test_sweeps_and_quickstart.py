@@ -1,4 +1,5 @@
-"""Sweeps as plain dicts of numpy columns; the README's quick start runs."""
+"""Sweeps as plain dicts of numpy columns; the user guide's quick start
+prints what the guide says it prints."""
 
 import pathlib
 import runpy
@@ -8,6 +9,7 @@ import numpy as np
 
 import servocell
 from conftest import REPO
+from test_docs_figures import CHAPTER, QUICKSTART, compare, example_copying, examples
 
 
 def test_sweep_stereo():
@@ -30,10 +32,19 @@ def test_sweep_stereo_physics():
     assert r["summaries"][0]["law"] == "local-newton"
 
 
-def test_the_quickstart_runs(tmp_path, monkeypatch, capsys):
+def test_the_quickstart_prints_what_the_guide_says(tmp_path, monkeypatch, capsys):
+    """python/tests/quickstart.py is the quick start of the Python chapter
+    (docs/book/src/python.md, which holds a copy of it, checked by
+    scripts/check-book.py and test_docs_figures.py); every line it prints
+    must be the chapter's output block after it, figures included."""
+    example = example_copying(QUICKSTART)
     shutil.copytree(REPO / "assets", tmp_path / "assets")
     monkeypatch.chdir(tmp_path)
     runpy.run_path(str(pathlib.Path(__file__).with_name("quickstart.py")), run_name="__main__")
-    out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("(480, 640, 4)") and out[-1].startswith("True")
+    printed = capsys.readouterr().out
+    assert len(example.expected) == 3, f"{CHAPTER}: the quick start's output block: {example.expected}"
+    compare(printed, example)
+    # The README's front page carries the same quick start and output.
+    (front,) = [e for e in examples(REPO / "README.md") if e.copy_of == QUICKSTART]
+    compare(printed, front)
     assert (tmp_path / "out" / "python-run" / "log.csv").is_file()
