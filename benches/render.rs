@@ -17,10 +17,10 @@ mod common;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Point3, Vector3};
-use servocell::animation::{GifWriter, Panel, PanelMarks, compose};
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::geometry::Pose;
 use servocell::image::PixelWindow;
+use servocell::mosaic::{CameraPanel, GifWriter, PanelMarks, compose};
 use servocell::render::{
     InstanceId, Readout, RenderCamera, RenderStats, Renderer, RendererOptions, Scene, TriangleMesh,
 };
@@ -361,9 +361,9 @@ fn main() {
         update(&mut cell, &mut views, 0.2 + i as f64 / 30.0);
         renderer.render(&cell.scene, &mut views).unwrap();
         let t = Instant::now();
-        let panels: Vec<Panel<'_>> = ids
+        let panels: Vec<CameraPanel<'_>> = ids
             .iter()
-            .map(|id| Panel {
+            .map(|id| CameraPanel {
                 name: views.name(*id),
                 image: views.frame(*id).rgba_view().unwrap(),
                 marks: PanelMarks {

@@ -25,7 +25,7 @@ FLOORS = {
     "plot": 0,
     "cancel": 0,
     "machine": 0,
-    "animation": 0,
+    "mosaic": 0,
     "camera": 1,
     "robot": 1,
     "physics": 2,

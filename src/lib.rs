@@ -75,7 +75,7 @@
 //!
 //! Modules sit on floors and import only their own floor or below (checked
 //! by `scripts/check_layers.py`): the base ([`geometry`], [`image`],
-//! [`output`], [`plot`], [`animation`], [`cancel`], [`machine`]); [`camera`] and
+//! [`output`], [`plot`], [`mosaic`], [`cancel`], [`machine`]); [`camera`] and
 //! [`robot`]; [`physics`], [`render`] and [`vision`]; [`servo`];
 //! [`scenario`]; [`runtime`]; [`experiment`]. Conventions: SI units, z-up
 //! world, x-right y-down z-forward cameras, `a_from_b` poses, (v, ω)
@@ -92,13 +92,13 @@ macro_rules! serde_names {
     )+};
 }
 
-pub mod animation;
 pub mod camera;
 pub mod cancel;
 pub mod experiment;
 pub mod geometry;
 pub mod image;
 pub mod machine;
+pub mod mosaic;
 pub mod output;
 pub mod physics;
 pub mod plot;

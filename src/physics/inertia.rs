@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Translation3, UnitQuaternion};
 use rapier3d::prelude::MassProperties;
 use serde::Serialize;
 
-use super::build::{collider_for, shape_alignment};
+use super::collider::{collider_for, shape_alignment};
 use super::convert::{pose_to_rapier, vector_from_rapier};
 use super::{PhysicsError, PhysicsParams};
 use crate::geometry::Pose;

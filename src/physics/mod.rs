@@ -44,6 +44,7 @@
 //! sphere of its mass) and says so in [`ArmSimulation::repaired_links`].
 
 mod build;
+mod collider;
 mod convert;
 mod inertia;
 

@@ -33,35 +33,47 @@
 //! camera really are; the log and the summary report those TRUE errors
 //! next to the image errors the law sees. The law never sees them.
 
-mod animate;
+mod animation;
 mod camera;
+mod closed_loop;
 mod control;
+mod error;
 mod faults;
+mod frames;
+mod handoff;
+mod lockstep;
 mod perception;
+mod plots;
 mod realtime;
-mod record;
 #[cfg(feature = "rerun")]
-mod recording;
+mod rerun_recording;
 mod run;
+mod run_dir;
+mod run_log;
 mod settle;
-mod setup;
+mod summary;
+mod supervisor;
 pub mod task;
 pub mod timing;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::DVector;
 
 pub use crate::scenario::Mode;
-pub use animate::RowTap;
 pub use camera::CameraStage;
+pub use closed_loop::{Loop, TaskContext, WindowedCycle};
 pub use control::{Control, ControlOutput};
+pub use error::RuntimeError;
 pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
+pub use frames::FrameSink;
+pub use handoff::RowTap;
 pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
-pub use record::{FrameSink, Row, RunSummary, write_outputs};
 pub use run::Run;
+pub use run_dir::{run_to_dir, write_outputs};
+pub use run_log::Row;
 pub use settle::Settling;
-pub use setup::{Loop, RuntimeError, TaskContext, WindowedCycle};
+pub use summary::RunSummary;
 pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
 pub use timing::{LatencyStats, Stage, Timings};
 
@@ -191,84 +203,6 @@ pub struct RunRecord {
     pub camera_sizes: Vec<(String, (u32, u32))>,
 }
 
-/// Decides when to hold and when to stop, from simulated time alone (so
-/// lockstep runs stay deterministic). The hold and lost timers run on the
-/// physics clock: [`Supervisor::tick`] is called every physics step, so a
-/// command is acted on for `runtime.command_timeout_s` and no longer, and a
-/// run without fresh commands stops `runtime.lost_timeout_s` after the last
-/// one, however slow the cameras.
-#[derive(Clone, Debug)]
-struct Supervisor {
-    command_timeout_s: f64,
-    lost_timeout_s: f64,
-    settling: Settling,
-    last_fresh_s: f64,
-    holding: bool,
-    last_missing: String,
-}
-
-/// What the supervisor says at a physics step.
-#[derive(Clone, Debug, PartialEq)]
-enum Tick {
-    /// Carry on.
-    Continue,
-    /// The last command has just timed out: command the joints to rest.
-    Hold,
-    /// No fresh command for the lost timeout: stop.
-    Stop(StopReason),
-}
-
-impl Supervisor {
-    fn new(scenario: &crate::scenario::Scenario) -> Self {
-        Self {
-            command_timeout_s: scenario.runtime.command_timeout_s,
-            lost_timeout_s: scenario.runtime.lost_timeout_s,
-            settling: Settling::new(scenario.task.settle_s),
-            last_fresh_s: 0.0,
-            holding: false,
-            last_missing: String::new(),
-        }
-    }
-
-    /// A fresh command was issued at `t_s`.
-    fn fresh(&mut self, t_s: f64) {
-        self.last_fresh_s = t_s;
-        self.holding = false;
-    }
-
-    /// A cycle at `t_s` issued nothing, for `why`.
-    fn missing(&mut self, why: &str) {
-        self.last_missing = why.to_owned();
-    }
-
-    /// The physics step at `t_s`: hold once the last command is
-    /// `command_timeout_s` old (up to the step's rounding), stop once it is
-    /// `lost_timeout_s` old.
-    fn tick(&mut self, t_s: f64) -> Tick {
-        let age_s = t_s - self.last_fresh_s;
-        if age_s > self.lost_timeout_s {
-            Tick::Stop(StopReason::FeaturesLost(self.last_missing.clone()))
-        } else if !self.holding && age_s >= self.command_timeout_s - 1e-9 {
-            self.holding = true;
-            Tick::Hold
-        } else {
-            Tick::Continue
-        }
-    }
-
-    /// Whether the joints are held at rest.
-    fn holding(&self) -> bool {
-        self.holding
-    }
-
-    /// Whether the run stops converged at the camera frame at `t_s`, given
-    /// whether the TRUE error is within the task's tolerance
-    /// ([`Settling`]).
-    fn converged(&mut self, t_s: f64, within_tolerance: bool) -> bool {
-        self.settling.observe_stop(t_s, within_tolerance)
-    }
-}
-
 /// Runs a built loop to its end in `mode`, calling `progress` with the
 /// simulated time now and then and handing frames to `frames` at the
 /// scenario's stride; stops early when `cancel` is raised.
@@ -280,152 +214,7 @@ pub fn run(
     cancel: &CancelFlag,
 ) -> Result<RunRecord, RuntimeError> {
     match mode {
-        Mode::Lockstep => run_lockstep(&mut looped, frames, progress, cancel),
+        Mode::Lockstep => lockstep::run(&mut looped, frames, progress, cancel),
         Mode::Realtime => realtime::run(looped, frames, progress, cancel),
     }
-}
-
-/// Runs a built loop into the folder `out` as `servocell run` does: PNG
-/// frames at the scenario's stride (encoded on a writer thread),
-/// `animation.gif` at its animation stride (on another) and the rerun
-/// recording `runtime.rerun` if any (on a third), then `log.csv`,
-/// `features.csv`, `summary.json` and the plots. The folder must exist. Returns
-/// the summary (`interrupted` when `cancel` cut the run short).
-pub fn run_to_dir(
-    looped: Loop,
-    out: &std::path::Path,
-    progress: &(dyn Fn(f64) + Sync),
-    cancel: &CancelFlag,
-) -> Result<RunSummary, RuntimeError> {
-    let scenario = looped.scenario.clone();
-    let adapter = looped.camera.adapter();
-    let (warnings, repairs) = (
-        looped.cell.robot.warnings().to_vec(),
-        looped.physics.repaired_links().to_vec(),
-    );
-    let mut frames = FrameSink::for_run(out, &looped)?;
-    let record = run(looped, scenario.runtime.mode, &mut frames, progress, cancel);
-    // Whatever happened, the frames already handed over are written.
-    let written = frames.finish();
-    let record = record?;
-    written?;
-    let summary = RunSummary::new(&scenario, &record, adapter).with_robot(&warnings, &repairs);
-    write_outputs(out, &record, &summary)?;
-    Ok(summary)
-}
-
-fn run_lockstep(
-    looped: &mut Loop,
-    frames: &mut FrameSink,
-    progress: &(dyn Fn(f64) + Sync),
-    cancel: &CancelFlag,
-) -> Result<RunRecord, RuntimeError> {
-    let started = Instant::now();
-    let mut supervisor = Supervisor::new(&looped.scenario);
-    let mut timings = Timings::default();
-    let mut misses = DeadlineMisses::default();
-    let mut rows = Vec::new();
-    let total_steps = looped.total_steps();
-    let frame_period_s = 1.0 / looped.scenario.runtime.camera_hz;
-    let mut next_capture_s = 0.0;
-    let mut frames_dropped = 0;
-    let mut stop = StopReason::Duration;
-    let zeros = vec![0.0; looped.cell.robot.dof()];
-    let animation_rows = frames.rows();
-    for _ in 0..=total_steps {
-        let t_s = looped.physics.time_s();
-        match supervisor.tick(t_s) {
-            Tick::Continue => {}
-            Tick::Hold => looped.physics.command_velocities(&zeros),
-            Tick::Stop(reason) => {
-                stop = reason;
-                break;
-            }
-        }
-        if t_s + 1e-9 >= next_capture_s {
-            next_capture_s += frame_period_s;
-            let state = looped.state();
-            let readouts = looped.readouts(frames.wants(looped.camera.frames_captured()));
-            let capture = looped.camera.capture_with(
-                &looped.cell,
-                state.clone(),
-                looped.faults.occluded_camera(t_s),
-                readouts,
-            )?;
-            timings.record(Stage::Render, capture.render_time);
-            timings.record(Stage::Readback, capture.readback_time);
-            let capture_time = capture.render_time + capture.readback_time;
-            frames.offer(&looped.camera, &capture, true);
-            let (delivery, delivered) = looped.faults.deliver(capture);
-            let true_error = looped.convergence.true_error(&state.world_from_link);
-            let mut row = Row::new(&state, looped.cell.effector_link, delivery, true_error);
-            if let Some(mut delivered) = delivered {
-                let image_available = Instant::now();
-                let cycle = looped.cycle_in_windows(&mut delivered, &state, &mut timings)?;
-                let output = cycle.output;
-                if let Some(command) = &output.command {
-                    looped
-                        .physics
-                        .command_velocities(command.velocities.as_slice());
-                    supervisor.fresh(t_s);
-                } else {
-                    supervisor.missing(&format!(
-                        "{}: {}",
-                        output.status.name(),
-                        output.status.detail()
-                    ));
-                }
-                let latency = image_available.elapsed() - cycle.render_whole;
-                timings.record(Stage::PerceptionToCommand, latency);
-                timings.record(
-                    if cycle.acquisition {
-                        Stage::PerceptionToCommandAcquisition
-                    } else {
-                        Stage::PerceptionToCommandSteady
-                    },
-                    latency,
-                );
-                if (capture_time + cycle.render_whole + latency).as_secs_f64() > frame_period_s {
-                    misses.camera += 1;
-                }
-                row.fill(&output);
-                looped.camera.recycle(delivered.frames);
-            } else {
-                if delivery == Delivery::Dropped {
-                    frames_dropped += 1;
-                }
-                supervisor.missing(delivery.name());
-            }
-            row.held = supervisor.holding();
-            animation_rows.send(&row);
-            rows.push(row);
-            progress(t_s);
-            let within = looped.convergence.within_tolerance(&true_error);
-            if supervisor.converged(t_s, within) {
-                stop = StopReason::Converged;
-                break;
-            }
-            if cancel.is_cancelled() {
-                stop = StopReason::Interrupted;
-                break;
-            }
-        }
-        let step_start = Instant::now();
-        looped.physics.step();
-        timings.record(Stage::Physics, step_start.elapsed());
-    }
-    Ok(RunRecord {
-        law: looped.task.law_name(),
-        rows,
-        timings,
-        deadline_misses: misses,
-        stop,
-        sim_time_s: looped.physics.time_s(),
-        wall_time_s: started.elapsed().as_secs_f64(),
-        frames_captured: looped.camera.frames_captured(),
-        frames_dropped,
-        frames_saved: frames.saved(),
-        frames_animated: frames.animated(),
-        camera_sizes: looped.camera.sizes(),
-    })
 }

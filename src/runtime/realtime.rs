@@ -8,11 +8,12 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 
-use super::setup::{cycle, task_camera_readouts};
+use super::closed_loop::{cycle, task_camera_readouts};
+use super::supervisor::{Supervisor, Tick};
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
-    FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason,
-    Supervisor, Task, Tick, Timings,
+    FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason, Task,
+    Timings,
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;

@@ -27,7 +27,6 @@ use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::scenario::{Scenario, TaskKind};
 use crate::servo::kim::KimServo;
-use crate::servo::malis::{MalisGains, PathPlan};
 use crate::servo::{
     EyeInHandSettings, FramedTwist, LawCommand, LawHalt, PointServoLaw, StereoServoLaw, TwistFrame,
     eye_in_hand_law,
@@ -315,23 +314,7 @@ impl TaskLaw {
 
 /// The eye-in-hand law settings of a scenario's `[malis]` table.
 pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
-    let m = &scenario.malis;
-    EyeInHandSettings {
-        gains: MalisGains {
-            lambda_v: m.lambda_v,
-            lambda_w: m.lambda_w,
-            delta: m.delta,
-            delta_ramp: m.delta_ramp,
-        },
-        plan: PathPlan {
-            duration_s: m.plan_duration_s,
-        },
-        classic_gain: m.classic_gain,
-        ibvs_depth: m.ibvs_depth,
-        reference_point: m.reference_point,
-        switching_22: m.switching_22,
-        motion_estimate: m.motion_estimate,
-    }
+    EyeInHandSettings::from(&scenario.malis)
 }
 
 /// The law's clock: the time of each measurement and the time since the

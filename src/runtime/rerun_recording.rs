@@ -48,8 +48,8 @@ use rerun::{
     Transform3D, TransformAxes3D, ViewCoordinates,
 };
 
-use super::animate::RowTap;
-use super::record::{NamedFrames, Row, SharedFrames};
+use super::handoff::{NamedFrames, RowTap, SharedFrames};
+use super::run_log::Row;
 use super::{CameraStage, Capture, ImageFeature};
 use crate::camera::PinholeCamera;
 use crate::geometry::Pose;

@@ -26,8 +26,9 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
 
 use super::Capture;
-use super::record::{NamedFrames, Row, SharedFrames, send_on_stride};
-use crate::animation::{GifWriter, Panel, PanelMarks, compose};
+use super::handoff::{NamedFrames, RowTap, SharedFrames, send_on_stride};
+use super::run_log::Row;
+use crate::mosaic::{CameraPanel, GifWriter, PanelMarks, compose};
 use crate::output::{OutputError, write_atomic_with};
 use crate::scenario::{Scenario, TaskKind};
 
@@ -46,33 +47,6 @@ struct Look {
     shrink: u32,
     /// Each frame's display time, 1/100 s.
     delay_cs: u16,
-}
-
-/// Where the log's rows go for the writers that need every row (the
-/// animation's tracks, the rerun recording): a cheap handle the control
-/// stage keeps (it does nothing when no such writer runs).
-#[derive(Clone, Debug, Default)]
-pub struct RowTap(Vec<Sender<Row>>);
-
-impl RowTap {
-    /// A tap into `sender`.
-    pub(super) fn to(sender: Sender<Row>) -> Self {
-        Self(vec![sender])
-    }
-
-    /// A tap into both this one's writers and `other`'s.
-    #[cfg(feature = "rerun")]
-    pub(super) fn and(mut self, other: RowTap) -> Self {
-        self.0.extend(other.0);
-        self
-    }
-
-    /// Hands `row` to every writer.
-    pub fn send(&self, row: &Row) {
-        for sender in &self.0 {
-            let _ = sender.send(row.clone());
-        }
-    }
 }
 
 /// The animation writer: its channels and its thread.
@@ -271,10 +245,10 @@ fn write_animation(
                 .map(|(_, frame)| frame.rgba_view())
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(io::Error::other)?;
-            let panels: Vec<Panel<'_>> = set
+            let panels: Vec<CameraPanel<'_>> = set
                 .iter()
                 .zip(views)
-                .map(|((name, _), image)| Panel {
+                .map(|((name, _), image)| CameraPanel {
                     name,
                     image,
                     marks: tracks.marks(name),

@@ -1,63 +1,20 @@
-//! Building a loop from a scenario: the physics world, the camera stage,
-//! the task (perception, the believed cameras and the law, the TRUE error
-//! it is judged by), the resolution stage and the faults.
+//! [`Loop`], the closed loop: built from a scenario (the physics world, the
+//! camera stage, the task (perception, the believed cameras and the law,
+//! the TRUE error it is judged by), the resolution stage and the faults),
+//! and the cycle both modes run on it (perception, law and resolution).
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use thiserror::Error;
-
+use super::error::RuntimeError;
 use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, TrueError, WristTask};
 use super::{ArmState, Capture, ControlOutput, Delivery, Stage, Timings};
 use super::{CameraStage, Control, FaultInjector, faults};
-use crate::camera::CameraError;
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
-use crate::physics::{ArmSimulation, PhysicsError, PhysicsParams};
-use crate::render::{Readout, RenderError, Renderer};
-use crate::robot::RobotError;
+use crate::physics::{ArmSimulation, PhysicsParams};
+use crate::render::{Readout, Renderer};
 use crate::scenario::{Cell, ReadoutMode, Scenario};
-use crate::vision::VisionError;
-
-/// Why a loop could not be built or run.
-#[derive(Debug, Error)]
-pub enum RuntimeError {
-    /// The renderer failed.
-    #[error(transparent)]
-    Render(#[from] RenderError),
-    /// The detector or tracker refused its input.
-    #[error(transparent)]
-    Vision(#[from] VisionError),
-    /// The robot model refused a configuration.
-    #[error(transparent)]
-    Robot(#[from] RobotError),
-    /// The physics world could not be built.
-    #[error(transparent)]
-    Physics(#[from] PhysicsError),
-    /// A believed camera is invalid.
-    #[error(transparent)]
-    Camera(#[from] CameraError),
-    /// The scenario cannot be run as written.
-    #[error("{key}: {problem}")]
-    Setup {
-        /// The scenario key at fault.
-        key: &'static str,
-        /// What is wrong.
-        problem: String,
-    },
-    /// An output could not be written.
-    #[error(transparent)]
-    Output(#[from] crate::output::OutputError),
-    /// The scenario could not be read or resolved into a cell.
-    #[error(transparent)]
-    Scenario(#[from] crate::scenario::ScenarioError),
-    /// A stage of the stereo task was asked of a cell of another task.
-    #[error("task.kind: {0}")]
-    NotStereo(#[from] crate::scenario::NotStereoTask),
-    /// A user's task failed in its cycle ([`Task::cycle`]): its own error.
-    #[error("task: {0}")]
-    Task(#[source] Box<dyn std::error::Error + Send + Sync>),
-}
 
 /// A loop ready to run: every stage built from one scenario. Its stages are
 /// its own (the task's convergence test is the task's, the physics runs at

@@ -33,7 +33,7 @@ const CAPTION_LINE_PX: u32 = 20;
 
 /// Why an animation frame could not be drawn or the GIF written.
 #[derive(Debug, thiserror::Error)]
-pub enum AnimationError {
+pub enum MosaicError {
     /// plotters failed while drawing the marks or the caption.
     #[error("drawing the animation frame failed: {0}")]
     Draw(#[source] Box<dyn std::error::Error + Send + Sync>),
@@ -71,7 +71,7 @@ pub struct PanelMarks {
 }
 
 /// One camera's panel of the mosaic.
-pub struct Panel<'a> {
+pub struct CameraPanel<'a> {
     /// The camera's name, written in the panel's corner.
     pub name: &'a str,
     /// Its image.
@@ -97,10 +97,10 @@ fn caption_band_px(lines: usize) -> u32 {
 /// `caption` lines, with every panel's marks drawn: tracks as lines,
 /// measured features as circles, desired ones as crosses.
 pub fn compose(
-    panels: &[Panel<'_>],
+    panels: &[CameraPanel<'_>],
     caption: &[String],
     shrink: u32,
-) -> Result<image::RgbImage, AnimationError> {
+) -> Result<image::RgbImage, MosaicError> {
     let shrink = shrink.max(1);
     let sizes: Vec<(u32, u32)> = panels
         .iter()
@@ -114,7 +114,7 @@ pub fn compose(
         shrink_into(&panel.image, shrink, &mut mosaic, (left, top));
         left += panel.image.width() / shrink;
     }
-    draw_marks(panels, caption, shrink, &mut mosaic).map_err(AnimationError::Draw)?;
+    draw_marks(panels, caption, shrink, &mut mosaic).map_err(MosaicError::Draw)?;
     Ok(mosaic)
 }
 
@@ -184,7 +184,7 @@ fn shrink_into(image: &RgbaView<'_>, shrink: u32, out: &mut image::RgbImage, ori
 }
 
 fn draw_marks(
-    panels: &[Panel<'_>],
+    panels: &[CameraPanel<'_>],
     caption: &[String],
     shrink: u32,
     mosaic: &mut image::RgbImage,
@@ -372,9 +372,9 @@ pub struct GifWriter<W: Write> {
 impl<W: Write> GifWriter<W> {
     /// A GIF of frames the size of `first`, shown `delay_cs` hundredths of
     /// a second each, written to `out`, starting with `first`.
-    pub fn start(out: W, first: &image::RgbImage, delay_cs: u16) -> Result<Self, AnimationError> {
+    pub fn start(out: W, first: &image::RgbImage, delay_cs: u16) -> Result<Self, MosaicError> {
         let (width, height) = first.dimensions();
-        let too_big = |_| AnimationError::TooLarge { width, height };
+        let too_big = |_| MosaicError::TooLarge { width, height };
         let (w, h) = (
             u16::try_from(width).map_err(too_big)?,
             u16::try_from(height).map_err(too_big)?,
@@ -397,9 +397,9 @@ impl<W: Write> GifWriter<W> {
 
     /// Appends `image` (the GIF's size): the rectangle that changed since
     /// the previous frame, unchanged pixels transparent.
-    pub fn frame(&mut self, image: &image::RgbImage) -> Result<(), AnimationError> {
+    pub fn frame(&mut self, image: &image::RgbImage) -> Result<(), MosaicError> {
         if image.dimensions() != self.size {
-            return Err(AnimationError::FrameSize {
+            return Err(MosaicError::FrameSize {
                 frame: image.dimensions(),
                 animation: self.size,
             });
@@ -455,7 +455,7 @@ impl<W: Write> GifWriter<W> {
     }
 
     /// Writes the trailer and hands back the output.
-    pub fn finish(self) -> Result<W, AnimationError> {
+    pub fn finish(self) -> Result<W, MosaicError> {
         Ok(self.encoder.into_inner()?)
     }
 }
@@ -567,12 +567,12 @@ mod tests {
             desired: vec![(40.0, 30.0)],
         };
         let panels = [
-            Panel {
+            CameraPanel {
                 name: "a",
                 image: (&left).into(),
                 marks,
             },
-            Panel {
+            CameraPanel {
                 name: "b",
                 image: (&right).into(),
                 marks: PanelMarks::default(),
