@@ -946,19 +946,22 @@ def sweep_stereo(
     under rotations of the believed cameras about their own axes.
 
     Args:
-        points: start points per case (≥ 1).
+        points: start points per case (1 to 1000000).
         laws: any of ``global-newton``, ``global-gradient``,
-            ``local-newton``, ``local-gradient`` (all four by default).
+            ``local-newton``, ``local-gradient``, each once (all four by
+            default).
         types: ``"AXIS1/AXIS2"`` strings such as ``"-y/+y"`` (camera 1's
-            rotation axis / camera 2's), or ``["all"]`` for the 36 pairs;
-            default the 21 mirror-distinct types.
-        angles_deg: the rotation angles, deg, each in [0, 90) (default
-            0, 2, ..., 30).
+            rotation axis / camera 2's), each once, ``"all"`` for the 36
+            pairs or ``"representatives"`` for the 21 mirror-distinct types
+            (the default).
+        angles_deg: the rotation angles, deg, each in [0, 90), at most
+            1000 (default 0, 2, ..., 30).
         seed: the start points' seed.
-        dt: the RK4 step, s.
-        t_max: the time limit of a trajectory, s.
-        vmax: a speed limit of the marker, m/s (None: none).
-        focal_px: the cameras' focal length, px.
+        dt: the RK4 step, s, 0.0001 to 0.1.
+        t_max: the time limit of a trajectory, s, up to 3600 and up to a
+            million RK4 steps (``t_max / dt``).
+        vmax: a speed limit of the marker, m/s, up to 1000 (None: none).
+        focal_px: the cameras' focal length, px, 1 to 100000.
         early_exit: stop a trajectory once its outcome is certain.
 
     Returns:
@@ -969,9 +972,9 @@ def sweep_stereo(
         target), and ``wall_time_s``, ``skipped``, ``interrupted``.
 
     Raises:
-        ValueError: an unknown law or type, an angle out of range, a
-            non-positive ``dt``, ``t_max``, ``vmax`` or ``focal_px``,
-            ``points=0``.
+        ValueError: an unknown law or type, one given twice, a value out
+            of its bounds (those of ``servocell sweep stereo``, checked by
+            the same code and told in the same words).
         KeyboardInterrupt: Ctrl-C, after the cases under way.
     """
 
@@ -993,8 +996,9 @@ def sweep_stereo_offset(
     random direction pairs of ``points`` start points each.
 
     Args:
-        offsets_cm: the offsets, cm, each in [0, 100] (default 0, 2, ..., 20).
-        directions: direction pairs per offset (≥ 1).
+        offsets_cm: the offsets, cm, each in [0, 100], at most 1000
+            (default 0, 2, ..., 20).
+        directions: direction pairs per offset (1 to 1000).
         points, laws, seed, dt, t_max, vmax, focal_px, early_exit: as
             ``sweep_stereo``.
 
@@ -1025,7 +1029,7 @@ def sweep_stereo_physics(
     the same start.
 
     Args:
-        starts: start points per (law, type, angle) (≥ 1).
+        starts: start points per (law, type, angle) (1 to 1000).
         laws: default ``global-newton`` and ``local-newton``.
         types: default ``["-y/+y"]``.
         angles_deg: default 3, 7, 11.
@@ -1062,13 +1066,13 @@ def sweep_hybrid(
     and calibration draws.
 
     Args:
-        trials: trials per level (≥ 1).
-        levels: calibration error levels, each in [0, 1] (default 0, 0.25,
-            0.5, 0.75, 1).
+        trials: trials per level (1 to 100000).
+        levels: calibration error levels, each in [0, 1] and given once, at
+            most 100 (default 0, 0.25, 0.5, 0.75, 1).
         laws: any of ``hybrid-26``, ``hybrid-22``, ``hybrid-26-planned``,
-            ``ibvs``, ``pbvs`` (all five by default).
+            ``ibvs``, ``pbvs``, each once (all five by default).
         seed: the draws' seed.
-        dt: the step, s, in (0, 0.5].
+        dt: the step, s, 0.0001 to 0.5.
         ibvs_depth: the depths of IBVS's interaction matrix: ``"current"``,
             ``"desired"`` or ``"mean"``.
         delta_ramp: the width of the ramp of law (26)'s switching rule, in
@@ -1087,8 +1091,9 @@ def sweep_hybrid(
         ``skipped``, ``interrupted``.
 
     Raises:
-        ValueError: an unknown law, ibvs_depth or motion_estimate, a value
-            out of range.
+        ValueError: an unknown law, ibvs_depth or motion_estimate, a law or
+            level given twice, a value out of its bounds (those of
+            ``servocell sweep hybrid``, in the same words).
         KeyboardInterrupt: Ctrl-C, after the cases under way.
     """
 

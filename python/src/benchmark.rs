@@ -7,6 +7,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use servocell::experiment::benchmark::suite::QUICK_SUITE;
 use servocell::experiment::benchmark::{BenchmarkLaw, BenchmarkMode, LawSource, Suite, run_to_dir};
 use servocell::scenario::TaskKind;
 
@@ -33,7 +34,7 @@ use crate::work::{Pending, interruptible};
 /// raises KeyboardInterrupt. Returns `{"runs", "successes", "files",
 /// "out"}`.
 #[pyfunction]
-#[pyo3(signature = (suite="quick", *, out, law=None, law_name=None, law_task="wrist", laws=None, tasks=None, mode="loop", overwrite=false))]
+#[pyo3(signature = (suite=QUICK_SUITE, *, out, law=None, law_name=None, law_task="wrist", laws=None, tasks=None, mode="loop", overwrite=false))]
 #[allow(clippy::too_many_arguments)] // Python keyword arguments, each named at the call
 pub fn benchmark(
     py: Python<'_>,
@@ -61,14 +62,8 @@ pub fn benchmark(
     };
     let tasks = tasks.unwrap_or_default();
     let loaded = Suite::load(suite, &tasks).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let mut all = match &laws {
-        Some(names) => BenchmarkLaw::built_in_named(names)
-            .map_err(|e| PyValueError::new_err(format!("laws: {e}")))?,
-        None => BenchmarkLaw::built_in()
-            .into_iter()
-            .filter(|l| loaded.tasks.iter().any(|t| t.kind == l.kind))
-            .collect(),
-    };
+    let mut all = BenchmarkLaw::for_suite(&loaded, laws.as_deref())
+        .map_err(|e| PyValueError::new_err(format!("laws: {e}")))?;
     let pending = Pending::default();
     if let Some(callable) = law {
         if !callable.bind(py).is_callable() {

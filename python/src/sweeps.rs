@@ -12,15 +12,17 @@ use pyo3::types::{PyDict, PyList};
 use servocell::camera::calibration::MiscalibrationType;
 use servocell::cancel::CancelFlag;
 use servocell::experiment::Completed;
-use servocell::experiment::hybrid::{HybridScene, HybridSweep, PosePlant};
+use servocell::experiment::hybrid::{HybridParams, HybridScene, HybridSweep, PosePlant};
+use servocell::experiment::params::{DEFAULT_SEED, ParamError};
 use servocell::experiment::physics_sweep::PhysicsSweep;
 use servocell::experiment::stereo::Counts;
 use servocell::experiment::stereo::{
-    OffsetSweep, PointPlant, RotationSweep, StereoOutcome, StereoSetup,
+    OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoOutcome,
+    StereoSetup, TypeChoice,
 };
 use servocell::servo::classic::IbvsDepth;
 use servocell::servo::kim::KimLaw;
-use servocell::servo::malis::{MalisGains, MotionEstimate};
+use servocell::servo::malis::MotionEstimate;
 use servocell::servo::{EyeInHandLaw, EyeInHandSettings};
 
 use crate::convert;
@@ -40,66 +42,53 @@ fn parse<T: std::str::FromStr<Err: std::fmt::Display>>(
         .collect()
 }
 
-fn kim_laws(laws: Option<Vec<String>>, default: &[KimLaw]) -> PyResult<Vec<KimLaw>> {
+/// The laws named, `default` when none is given (an empty list is the
+/// library's error, [`RotationSweep::check_laws`]).
+fn kim_laws(laws: Option<Vec<String>>, default: Vec<KimLaw>) -> PyResult<Vec<KimLaw>> {
     match laws {
-        None => Ok(default.to_vec()),
-        Some(laws) if laws.is_empty() => Err(PyValueError::new_err("laws: no law given")),
+        None => Ok(default),
         Some(laws) => parse("law", &laws),
     }
 }
 
+/// The types named ([`TypeChoice::types`]: "AXIS1/AXIS2", "all",
+/// "representatives"), `default` when none is given.
 fn types(
     types: Option<Vec<String>>,
-    default: impl FnOnce() -> Vec<MiscalibrationType>,
+    default: Vec<MiscalibrationType>,
 ) -> PyResult<Vec<MiscalibrationType>> {
     match types {
-        None => Ok(default()),
-        Some(t) if t.iter().any(|t| t == "all") => Ok(MiscalibrationType::all()),
-        Some(t) if t.is_empty() => Err(PyValueError::new_err("types: no type given")),
-        Some(t) => parse("type", &t),
+        None => Ok(default),
+        Some(names) => {
+            TypeChoice::types(&parse::<TypeChoice>("type", &names)?).map_err(param_error)
+        }
     }
 }
 
-fn positive(what: &str, value: f64) -> PyResult<f64> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(PyValueError::new_err(format!(
-            "{what} = {value}: must be a positive number"
-        )))
+/// A library parameter as its keyword here: the library's name, with the
+/// unit the keyword carries where it has one.
+fn keyword(param: &'static str) -> String {
+    match param {
+        "angles" => "angles_deg",
+        "offsets" => "offsets_cm",
+        "focal" => "focal_px",
+        other => other,
     }
+    .to_owned()
 }
 
-fn plant(dt: f64, t_max: f64, vmax: Option<f64>) -> PyResult<PointPlant> {
-    Ok(PointPlant {
-        dt_s: positive("dt", dt)?,
-        t_max_s: positive("t_max", t_max)?,
-        vmax_m_s: vmax.map(|v| positive("vmax", v)).transpose()?,
-    })
+/// A parameter out of its bounds (the library's one check) as a
+/// ValueError naming the keyword: `dt = 0.5: not a number from ...`.
+fn param_error(error: ParamError) -> PyErr {
+    PyValueError::new_err(error.message_with(keyword))
 }
 
-fn angles(values: Vec<f64>, what: &str, lo: f64, hi: f64) -> PyResult<Vec<f64>> {
-    if values.is_empty() {
-        return Err(PyValueError::new_err(format!("{what}: no value given")));
-    }
-    if let Some(bad) = values
-        .iter()
-        .find(|a| !(a.is_finite() && **a >= lo && **a < hi))
-    {
-        return Err(PyValueError::new_err(format!(
-            "{what}: {bad} is outside [{lo}, {hi})"
-        )));
-    }
-    Ok(values)
-}
-
-fn nonzero(what: &str, n: usize) -> PyResult<usize> {
-    if n == 0 {
-        Err(PyValueError::new_err(format!(
-            "{what} = 0: must be at least 1"
-        )))
-    } else {
-        Ok(n)
+/// The plant of the stereo sweeps' keywords (checked with the sweep).
+fn plant(dt: f64, t_max: f64, vmax: Option<f64>) -> PointPlant {
+    PointPlant {
+        dt_s: dt,
+        t_max_s: t_max,
+        vmax_m_s: vmax,
     }
 }
 
@@ -192,16 +181,18 @@ impl<'py, 'r, R> Columns<'py, 'r, R> {
 ///
 /// `laws`: any of global-newton, global-gradient, local-newton,
 /// local-gradient (all four by default); `types`: "AXIS1/AXIS2" strings
-/// such as "-y/+y", or ["all"] for the 36 pairs (the 21 mirror-distinct
-/// types by default); `angles_deg`: the rotation angles (0, 2, ..., 30 by
-/// default). Returns one entry per (law, type, angle): `law`, `type`
-/// (lists), `angle_deg`, `converged`, `left_view`, `halted`, `diverged`,
-/// `total`, `percent` (arrays), `stable_continuous`, `stable_integrated`
+/// such as "-y/+y", "all" for the 36 pairs or "representatives" for the 21
+/// mirror-distinct types (the default); `angles_deg`: the rotation angles
+/// (0, 2, ..., 30 by default). The defaults and bounds are `servocell
+/// sweep stereo`'s, from the same library check
+/// (`RotationParams::validate`). Returns one entry per (law, type, angle):
+/// `law`, `type` (lists), `angle_deg`, `converged`, `left_view`, `halted`,
+/// `diverged`, `total`, `percent` (arrays), `stable_continuous`, `stable_integrated`
 /// (bool arrays: the local stability at the target), and `wall_time_s`,
 /// `skipped`, `interrupted`. Ctrl-C stops it after the cases under way and
 /// raises KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (*, points=1000, laws=None, types=None, angles_deg=None, seed=1, dt=0.02, t_max=90.0, vmax=None, focal_px=800.0, early_exit=true))]
+#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo<'py>(
     py: Python<'py>,
@@ -216,21 +207,22 @@ pub fn sweep_stereo<'py>(
     focal_px: f64,
     early_exit: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sweep = RotationSweep {
-        laws: kim_laws(laws, &KimLaw::ALL)?,
-        types: self::types(types, MiscalibrationType::representatives)?,
-        angles_deg: angles(
-            angles_deg.unwrap_or_else(|| (0..=15).map(|i| 2.0 * i as f64).collect()),
-            "angles_deg",
-            0.0,
-            90.0,
-        )?,
-        points: nonzero("points", points)?,
-        seed,
-        plant: plant(dt, t_max, vmax)?,
-        early_exit,
+    let defaults = RotationSweep::default();
+    let params = RotationParams {
+        sweep: RotationSweep {
+            laws: kim_laws(laws, defaults.laws)?,
+            types: self::types(types, defaults.types)?,
+            angles_deg: angles_deg.unwrap_or(defaults.angles_deg),
+            points,
+            seed,
+            plant: plant(dt, t_max, vmax),
+            early_exit,
+        },
+        focal_px,
     };
+    params.validate().map_err(param_error)?;
     let task = section_v(focal_px)?;
+    let sweep = &params.sweep;
     let (done, wall_time_s) =
         run_sweep(py, |cancel| sweep.run(&task, &|| {}, cancel).map_err(other))?;
     Columns::new(py, &done.rows)
@@ -249,7 +241,7 @@ pub fn sweep_stereo<'py>(
 /// `total`, `percent` per (law, offset), and `wall_time_s`, `skipped`,
 /// `interrupted`.
 #[pyfunction]
-#[pyo3(signature = (*, points=1000, laws=None, offsets_cm=None, directions=8, seed=1, dt=0.02, t_max=90.0, vmax=None, focal_px=800.0, early_exit=true))]
+#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS, laws=None, offsets_cm=None, directions=OffsetSweep::DEFAULT_DIRECTIONS, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo_offset<'py>(
     py: Python<'py>,
@@ -264,21 +256,22 @@ pub fn sweep_stereo_offset<'py>(
     focal_px: f64,
     early_exit: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sweep = OffsetSweep {
-        laws: kim_laws(laws, &KimLaw::ALL)?,
-        offsets_cm: angles(
-            offsets_cm.unwrap_or_else(|| (0..=10).map(|i| 2.0 * i as f64).collect()),
-            "offsets_cm",
-            0.0,
-            100.000_001,
-        )?,
-        directions: nonzero("directions", directions)?,
-        points: nonzero("points", points)?,
-        seed,
-        plant: plant(dt, t_max, vmax)?,
-        early_exit,
+    let defaults = OffsetSweep::default();
+    let params = OffsetParams {
+        sweep: OffsetSweep {
+            laws: kim_laws(laws, defaults.laws)?,
+            offsets_cm: offsets_cm.unwrap_or(defaults.offsets_cm),
+            directions,
+            points,
+            seed,
+            plant: plant(dt, t_max, vmax),
+            early_exit,
+        },
+        focal_px,
     };
+    params.validate().map_err(param_error)?;
     let task = section_v(focal_px)?;
+    let sweep = &params.sweep;
     let (done, wall_time_s) =
         run_sweep(py, |cancel| sweep.run(&task, &|| {}, cancel).map_err(other))?;
     Columns::new(py, &done.rows)
@@ -317,7 +310,7 @@ fn outcome(o: &StereoOutcome) -> (&'static str, f64) {
 /// `summaries` (each run's summary.json as a dict), plus `wall_time_s`,
 /// `skipped`, `interrupted`.
 #[pyfunction]
-#[pyo3(signature = (*, starts=24, laws=None, types=None, angles_deg=None, seed=1, dt=0.02, t_max=90.0, vmax=None, scenario=None))]
+#[pyo3(signature = (*, starts=PhysicsSweep::DEFAULT_STARTS, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, scenario=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo_physics<'py>(
     py: Python<'py>,
@@ -331,19 +324,16 @@ pub fn sweep_stereo_physics<'py>(
     vmax: Option<f64>,
     scenario: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let defaults = PhysicsSweep::default();
     let sweep = PhysicsSweep {
-        laws: kim_laws(laws, &[KimLaw::GlobalNewton, KimLaw::LocalNewton])?,
-        types: self::types(types, || vec![MiscalibrationType::OUTWARD])?,
-        angles_deg: angles(
-            angles_deg.unwrap_or_else(|| vec![3.0, 7.0, 11.0]),
-            "angles_deg",
-            0.0,
-            90.0,
-        )?,
-        starts: nonzero("starts", starts)?,
+        laws: kim_laws(laws, defaults.laws)?,
+        types: self::types(types, defaults.types)?,
+        angles_deg: angles_deg.unwrap_or(defaults.angles_deg),
+        starts,
         seed,
-        plant: plant(dt, t_max, vmax)?,
+        plant: plant(dt, t_max, vmax),
     };
+    sweep.validate().map_err(param_error)?;
     let loaded = convert::load_scenario(scenario.as_deref(), &[])?;
     let (done, wall_time_s) = run_sweep(py, |cancel| {
         let renderer = renderer()?;
@@ -389,7 +379,7 @@ pub fn sweep_stereo_physics<'py>(
 /// intrinsic error), `resection-depths` (its ratios with the two-view
 /// rotation) or `two-view` (the estimate before issue #17).
 #[pyfunction]
-#[pyo3(signature = (*, trials=500, levels=None, laws=None, seed=1, dt=0.02, ibvs_depth="current", delta_ramp=0.0, early_exit=true, motion_estimate="resection"))]
+#[pyo3(signature = (*, trials=HybridParams::DEFAULT_TRIALS, levels=None, laws=None, seed=DEFAULT_SEED, dt=PosePlant::DEFAULT.dt_s, ibvs_depth="current", delta_ramp=EyeInHandSettings::DEFAULT.gains.delta_ramp, early_exit=true, motion_estimate="resection"))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_hybrid<'py>(
     py: Python<'py>,
@@ -403,54 +393,32 @@ pub fn sweep_hybrid<'py>(
     early_exit: bool,
     motion_estimate: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let levels = levels.unwrap_or_else(|| vec![0.0, 0.25, 0.5, 0.75, 1.0]);
-    if levels.is_empty() {
-        return Err(PyValueError::new_err("levels: no level given"));
-    }
-    if let Some(bad) = levels.iter().find(|l| !(0.0..=1.0).contains(*l)) {
-        return Err(PyValueError::new_err(format!(
-            "levels: {bad} is not a level in [0, 1]"
-        )));
-    }
-    if !(dt.is_finite() && dt > 0.0 && dt <= 0.5) {
-        return Err(PyValueError::new_err(format!(
-            "dt = {dt}: not a step in (0, 0.5] seconds"
-        )));
-    }
-    let delta = MalisGains::default().delta;
-    if !(0.0..=delta).contains(&delta_ramp) {
-        return Err(PyValueError::new_err(format!(
-            "delta_ramp = {delta_ramp}: not a ramp in [0, {delta}]"
-        )));
-    }
     let ibvs_depth: IbvsDepth = ibvs_depth
         .parse::<IbvsDepth>()
         .map_err(|e| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;
     let motion_estimate: MotionEstimate = motion_estimate
         .parse::<MotionEstimate>()
         .map_err(|e| PyValueError::new_err(format!("motion_estimate {motion_estimate:?}: {e}")))?;
-    let mut sweep = HybridSweep::new(nonzero("trials", trials)?, levels, seed);
-    if let Some(laws) = laws {
-        if laws.is_empty() {
-            return Err(PyValueError::new_err("laws: no law given"));
-        }
-        sweep.laws = parse::<EyeInHandLaw>("law", &laws)?;
-    }
-    sweep.plant = PosePlant {
+    // `sweep hybrid`'s parameters; those without a keyword here at their
+    // defaults (the exact magnitudes, law (22) without the switching rule;
+    // the δ study does not run).
+    let params = HybridParams {
+        trials,
+        levels: levels.unwrap_or_else(|| HybridParams::DEFAULT_LEVELS.to_vec()),
+        seed,
         dt_s: dt,
-        ..PosePlant::default()
-    };
-    let defaults = EyeInHandSettings::default();
-    sweep.settings = EyeInHandSettings {
         ibvs_depth,
+        delta_ramp,
         motion_estimate,
-        gains: MalisGains {
-            delta_ramp,
-            ..defaults.gains
-        },
-        ..defaults
+        early_exit,
+        ..HybridParams::default()
     };
-    sweep.early_exit = early_exit;
+    params.validate().map_err(param_error)?;
+    let mut sweep = params.sweep();
+    if let Some(laws) = laws {
+        sweep.laws = parse::<EyeInHandLaw>("law", &laws)?;
+        HybridSweep::check_laws(&sweep.laws).map_err(param_error)?;
+    }
     let (done, wall_time_s) = run_sweep(py, |cancel| {
         let scene = HybridScene::section4().map_err(other)?;
         sweep.run(&scene, &|| {}, cancel).map_err(other)

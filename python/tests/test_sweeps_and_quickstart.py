@@ -4,8 +4,10 @@ prints what the guide says it prints."""
 import pathlib
 import runpy
 import shutil
+import subprocess
 
 import numpy as np
+import pytest
 
 import servocell
 from conftest import REPO
@@ -48,3 +50,44 @@ def test_the_quickstart_prints_what_the_guide_says(tmp_path, monkeypatch, capsys
     (front,) = [e for e in examples(REPO / "README.md") if e.copy_of == QUICKSTART]
     compare(printed, front)
     assert (tmp_path / "out" / "python-run" / "log.csv").is_file()
+
+
+def test_the_cli_and_python_refuse_the_same_values_naming_the_same_parameter(servocell_bin, tmp_path):
+    """One check per parameter, the library's: a value out of bounds is
+    refused by `servocell sweep` (exit code 2, one line naming the flag) and
+    by the Python sweep (ValueError naming the keyword) with the same words,
+    before any work."""
+    cases = [
+        (["stereo", "--dt", "0.5"], servocell.sweep_stereo, {"dt": 0.5}, "--dt", "dt = 0.5",
+         "not a number from 0.0001 to 0.1 s"),
+        (["stereo", "--t-max", "4000"], servocell.sweep_stereo, {"t_max": 4000.0}, "--t-max", "t_max = 4000",
+         "not a duration in (0, 3600] s"),
+        (["stereo", "--points", "0"], servocell.sweep_stereo, {"points": 0}, "--points", "points = 0",
+         "not a whole number from 1 to 1000000"),
+        (["stereo", "--angles", "0:95:95"], servocell.sweep_stereo, {"angles_deg": [0, 95]}, "--angles",
+         "angles_deg: 95 is", "95 is outside [0, 90) degrees"),
+        (["stereo", "--laws", "local-newton,local-newton"], servocell.sweep_stereo,
+         {"laws": ["local-newton", "local-newton"]}, "--laws", "laws:", "'local-newton' is given twice"),
+        (["stereo-offset", "--directions", "1001"], servocell.sweep_stereo_offset, {"directions": 1001},
+         "--directions", "directions = 1001", "not a whole number from 1 to 1000"),
+        (["stereo", "--mode", "physics", "--starts", "1001"], servocell.sweep_stereo_physics, {"starts": 1001},
+         "--starts", "starts = 1001", "not a whole number from 1 to 1000"),
+        (["hybrid", "--dt", "0.6"], servocell.sweep_hybrid, {"dt": 0.6}, "--dt", "dt = 0.6",
+         "not a step from 0.0001 to 0.5 seconds"),
+        (["hybrid", "--levels", "1.5"], servocell.sweep_hybrid, {"levels": [1.5]}, "--levels", "levels: 1.5 is",
+         "not a level in [0, 1]"),
+        (["hybrid", "--levels", "0.5,0.5"], servocell.sweep_hybrid, {"levels": [0.5, 0.5]}, "--levels", "levels:",
+         "'0.5' is given twice"),
+    ]
+    out = tmp_path / "never-written"
+    for args, sweep, keywords, flag, named, words in cases:
+        done = subprocess.run(
+            [str(servocell_bin), "sweep", *args, "--out", str(out)], capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 2, (args, done.stderr)
+        assert len(done.stderr.strip().splitlines()) == 1, (args, done.stderr)
+        assert flag in done.stderr and words in done.stderr, (args, done.stderr)
+        with pytest.raises(ValueError) as caught:
+            sweep(**keywords)
+        assert named in str(caught.value) and words in str(caught.value), (keywords, str(caught.value))
+    assert not out.exists()

@@ -8,6 +8,7 @@ use clap::Args;
 
 use super::Finish;
 use super::shard::{ShardArgs, SweepCommand};
+use servocell::experiment::benchmark::suite::{DEFAULT_SUITE, QUICK_SUITE};
 use servocell::experiment::benchmark::{
     self, Benchmark, BenchmarkLaw, BenchmarkMode, Suite, report,
 };
@@ -22,7 +23,7 @@ pub struct BenchmarkArgs {
     /// carries assets/benchmark/NAME.toml and its task files) or a suite
     /// file (TOML: its tasks' scenario files, their variants, the axes and
     /// their levels).
-    #[arg(long, default_value = "default")]
+    #[arg(long, default_value = DEFAULT_SUITE)]
     suite: String,
     /// The quick suite (what CI runs): the same as --suite quick.
     #[arg(long, conflicts_with = "suite")]
@@ -66,7 +67,7 @@ fn parse_mode(text: &str) -> Result<BenchmarkMode, String> {
 /// Runs `servocell benchmark`.
 pub fn benchmark(args: BenchmarkArgs) -> Result<Finish, String> {
     let name = if args.quick {
-        "quick"
+        QUICK_SUITE
     } else {
         args.suite.as_str()
     };
@@ -74,14 +75,9 @@ pub fn benchmark(args: BenchmarkArgs) -> Result<Finish, String> {
     if let Some(trials) = args.trials {
         suite.set_trials(trials).map_err(|e| e.to_string())?;
     }
-    let laws = if args.laws.is_empty() {
-        BenchmarkLaw::built_in()
-            .into_iter()
-            .filter(|law| suite.tasks.iter().any(|t| t.kind == law.kind))
-            .collect()
-    } else {
-        BenchmarkLaw::built_in_named(&args.laws).map_err(|e| format!("--laws: {e}"))?
-    };
+    // No --laws: every built-in law whose task kind the suite has.
+    let named = (!args.laws.is_empty()).then_some(args.laws.as_slice());
+    let laws = BenchmarkLaw::for_suite(&suite, named).map_err(|e| format!("--laws: {e}"))?;
     let benchmark = Benchmark::new(suite, laws, args.mode).map_err(|e| e.to_string())?;
     let params = benchmark.params();
     let cases = (benchmark::NAME, &params, benchmark.cases().len());

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use super::shard::{self, ShardArgs};
-use super::{Finish, claim_out, count, distinct, parse_seed, progress_bar};
+use super::{Finish, claim_out, flag_error, parse_seed, progress_bar, sweep_count};
 
 use servocell::cancel::CancelFlag;
 use servocell::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
@@ -14,11 +14,12 @@ use servocell::experiment::hybrid::report::write_section4;
 use servocell::experiment::hybrid::{
     ErrorMagnitude, HybridParams, HybridScene, HybridSweep, PosePlant,
 };
+use servocell::experiment::params::{DEFAULT_SEED, ParamError};
 use servocell::experiment::report::write_hybrid;
 use servocell::output::write_atomic;
 use servocell::servo::EyeInHandSettings;
 use servocell::servo::classic::IbvsDepth;
-use servocell::servo::malis::{MalisGains, MotionEstimate};
+use servocell::servo::malis::MotionEstimate;
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
 /// with path planning) and the Monte Carlo of five laws over calibration
@@ -28,36 +29,36 @@ use servocell::servo::malis::{MalisGains, MotionEstimate};
 pub struct HybridArgs {
     /// Trials per level (random initial pose and calibration error), 1 to
     /// 100000.
-    #[arg(long, default_value_t = 500, value_parser = count::<1, 100_000>, allow_hyphen_values = true)]
-    pub trials: u64,
+    #[arg(long, default_value_t = HybridParams::DEFAULT_TRIALS, value_parser = parse_trials, allow_hyphen_values = true)]
+    pub trials: usize,
     /// Calibration error levels s in [0, 1], comma-separated, each once, at
     /// most 100.
     #[arg(long, value_delimiter = ',', value_parser = parse_level,
-          default_value = "0,0.25,0.5,0.75,1", allow_hyphen_values = true)]
+          default_values_t = HybridParams::DEFAULT_LEVELS, allow_hyphen_values = true)]
     pub levels: Vec<f64>,
     /// Seed of the trials, 0 to 2^64 - 1.
-    #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DEFAULT_SEED, value_parser = parse_seed, allow_hyphen_values = true)]
     pub seed: u64,
     /// Control and integration step, seconds, 0.0001 to 0.5.
-    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = PosePlant::DEFAULT.dt_s, value_parser = parse_dt, allow_hyphen_values = true)]
     pub dt: f64,
     /// Where IBVS evaluates its interaction matrix: current, desired or mean.
-    #[arg(long, default_value = "current", value_parser = parse_named::<IbvsDepth>)]
+    #[arg(long, default_value_t = EyeInHandSettings::DEFAULT.ibvs_depth, value_parser = parse_named::<IbvsDepth>)]
     pub ibvs_depth: IbvsDepth,
     /// Integrate every run to t_max instead of stopping once converged.
     #[arg(long)]
     pub no_early_exit: bool,
     /// Fade the rotation in over this width below δ instead of the paper's
     /// switch at δ (which toggles ω while ‖e_ν‖ sits at δ); 0 is the paper.
-    #[arg(long, default_value_t = 0.0, value_parser = parse_ramp, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = EyeInHandSettings::DEFAULT.gains.delta_ramp, value_parser = parse_ramp, allow_hyphen_values = true)]
     pub delta_ramp: f64,
     /// How a level scales the errors: `exact` (the stated magnitudes with
     /// random signs and axes) or `up-to` (each drawn uniformly up to them).
-    #[arg(long, default_value = "exact", value_parser = parse_errors)]
+    #[arg(long, default_value_t = ErrorMagnitude::default(), value_parser = parse_errors)]
     pub errors: ErrorMagnitude,
     /// Law (26)'s success against the switching threshold δ at these
     /// values, comma-separated (`--deltas 0.1`, the sweep's own δ, adds no run).
-    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_value = "0.05,0.1,0.2",
+    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_values_t = HybridParams::DEFAULT_DELTAS,
           allow_hyphen_values = true)]
     pub deltas: Vec<f64>,
     /// Apply (26)'s switching rule to law (22) too (the paper does not).
@@ -67,7 +68,7 @@ pub struct HybridArgs {
     /// `resection` (against the believed 3-D reference points: the paper's
     /// estimate, unbiased under intrinsic error), `resection-depths` (its
     /// ratios, the two-view rotation) or `two-view` (as before issue #17).
-    #[arg(long, default_value = "resection", value_parser = parse_named::<MotionEstimate>)]
+    #[arg(long, default_value_t = EyeInHandSettings::DEFAULT.motion_estimate, value_parser = parse_named::<MotionEstimate>)]
     pub motion_estimate: MotionEstimate,
     /// Only the paper's Section 4 case (Figs. 3 and 4): print its final
     /// errors and write its figures, no Monte Carlo.
@@ -100,35 +101,36 @@ fn parse_errors(text: &str) -> Result<ErrorMagnitude, String> {
     text.parse::<ErrorMagnitude>().map_err(|e| e.to_string())
 }
 
+/// One value of a hybrid flag, within the bounds the library's `check`
+/// owns; the message leads with the text given, as `'2' is not a level in
+/// [0, 1]` (a text that is no number is NaN, which no bound admits).
+fn hybrid_number(
+    text: &str,
+    number: &str,
+    check: fn(f64) -> Result<f64, ParamError>,
+) -> Result<f64, String> {
+    check(number.parse::<f64>().unwrap_or(f64::NAN))
+        .map_err(|e| format!("'{text}' is {}", e.problem))
+}
+
+fn parse_trials(text: &str) -> Result<usize, String> {
+    sweep_count(text, HybridParams::check_trials)
+}
+
 fn parse_delta(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(value) if value.is_finite() && value > 0.0 && value <= 10.0 => Ok(value),
-        _ => Err(format!("'{text}' is not a threshold δ in (0, 10]")),
-    }
+    hybrid_number(text, text.trim(), HybridParams::check_delta)
 }
 
 fn parse_level(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(value) if (0.0..=1.0).contains(&value) => Ok(value),
-        _ => Err(format!("'{text}' is not a level in [0, 1]")),
-    }
+    hybrid_number(text, text.trim(), HybridParams::check_level)
 }
 
 fn parse_ramp(text: &str) -> Result<f64, String> {
-    let delta = MalisGains::default().delta;
-    match text.parse::<f64>() {
-        Ok(value) if (0.0..=delta).contains(&value) => Ok(value),
-        _ => Err(format!(
-            "'{text}' is not a ramp in [0, {delta}] (δ = {delta})"
-        )),
-    }
+    hybrid_number(text, text, HybridParams::check_delta_ramp)
 }
 
 fn parse_dt(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(value) if value.is_finite() && (1e-4..=0.5).contains(&value) => Ok(value),
-        _ => Err(format!("'{text}' is not a step from 0.0001 to 0.5 seconds")),
-    }
+    hybrid_number(text, text, HybridParams::check_dt)
 }
 
 /// A named value of the library (`serde_names!`: its serde name, and an
@@ -143,7 +145,8 @@ fn parse_named<T: std::str::FromStr<Err: std::fmt::Display>>(text: &str) -> Resu
 /// prints one line. `Interrupted` when Ctrl-C cut the sweep short (what
 /// was written is complete and `summary.md` says so).
 pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
-    check_levels(&args.levels)?;
+    let params = params_of(&args);
+    params.validate().map_err(|e| flag_error(&e))?;
     if args.shards.shard.is_some() || args.shards.resume {
         if args.cases.is_some() {
             return Err(
@@ -156,7 +159,6 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
             );
         }
     }
-    let params = params_of(&args);
     if let Some(file) = &args.cases {
         let cancel = CancelFlag::on_ctrl_c().map_err(|e| e.to_string())?;
         let _out = claim_out(&args.out, args.overwrite)?;
@@ -194,7 +196,7 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
 /// The sweep's parameters from the flags.
 fn params_of(args: &HybridArgs) -> HybridParams {
     HybridParams {
-        trials: args.trials as usize,
+        trials: args.trials,
         levels: args.levels.clone(),
         seed: args.seed,
         dt_s: args.dt,
@@ -206,20 +208,6 @@ fn params_of(args: &HybridArgs) -> HybridParams {
         motion_estimate: args.motion_estimate,
         early_exit: !args.no_early_exit,
     }
-}
-
-/// `--levels`: at least one, at most 100, each once.
-fn check_levels(levels: &[f64]) -> Result<(), String> {
-    if levels.is_empty() {
-        return Err("--levels: no level given".to_owned());
-    }
-    if levels.len() > 100 {
-        return Err(format!(
-            "--levels: {} levels given, at most 100 allowed",
-            levels.len()
-        ));
-    }
-    distinct("--levels", levels)
 }
 
 /// Section 4, Figs. 3 and 4 ([`write_section4`]), printing a line per run.

@@ -14,10 +14,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use servocell::camera::calibration::MiscalibrationType;
 use servocell::cancel::{self, CancelFlag};
 use servocell::experiment::grid::Grid;
+use servocell::experiment::params::{DEFAULT_SEED, Faulty, ParamError};
 use servocell::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
 use servocell::experiment::report::{write_offset, write_physics, write_stereo};
 use servocell::experiment::stereo::{
-    OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup,
+    OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup, TypeChoice,
 };
 use servocell::output::OutDir;
 use servocell::render::{Renderer, save_png_atomic};
@@ -154,8 +155,8 @@ enum Sweep {
 struct CommonArgs {
     /// Start points per case, uniform in the 1 m ball about the target
     /// (1 to 1000000).
-    #[arg(long, default_value_t = 1000, value_parser = count::<1, 1_000_000>, allow_hyphen_values = true)]
-    points: u64,
+    #[arg(long, default_value_t = RotationSweep::DEFAULT_POINTS, value_parser = parse_points, allow_hyphen_values = true)]
+    points: usize,
     /// Laws to run, comma-separated: global-newton, global-gradient,
     /// local-newton, local-gradient (all four by default; global-newton and
     /// local-newton in physics mode).
@@ -163,15 +164,15 @@ struct CommonArgs {
     laws: Option<Vec<KimLaw>>,
     /// Seed of the start points (the same points for every case), 0 to
     /// 2^64 - 1.
-    #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DEFAULT_SEED, value_parser = parse_seed, allow_hyphen_values = true)]
     seed: u64,
     /// RK4 integration step, seconds, 0.0001 to 0.1 (the loops settle in
     /// about a second: a coarser step integrates them wrongly).
-    #[arg(long, default_value_t = 0.02, value_parser = parse_dt, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = PointPlant::DEFAULT.dt_s, value_parser = parse_dt, allow_hyphen_values = true)]
     dt: f64,
     /// Duration of a trajectory, seconds, up to 3600 and up to a million
     /// RK4 steps (t-max / dt).
-    #[arg(long, default_value_t = 90.0, value_parser = parse_t_max, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = PointPlant::DEFAULT.t_max_s, value_parser = parse_t_max, allow_hyphen_values = true)]
     t_max: f64,
     /// Cartesian speed limit of the gripper point, m/s, up to 1000 (none
     /// by default).
@@ -179,7 +180,7 @@ struct CommonArgs {
     vmax: Option<f64>,
     /// Focal length of both cameras, pixels, 1 to 100000 (the results do
     /// not depend on it: the gains are normalised).
-    #[arg(long, default_value_t = 800.0, value_parser = parse_focal, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = RotationParams::DEFAULT_FOCAL_PX, value_parser = parse_focal, allow_hyphen_values = true)]
     focal: f64,
     /// Integrate every trajectory to the end instead of stopping once it is
     /// certified to converge (slower, same counts).
@@ -200,7 +201,7 @@ struct StereoArgs {
     /// +x/-y,-y/+y), `all` for the 36 pairs, or `representatives` for the
     /// 21 mirror-distinct types (the default in kinematic mode; -y/+y in
     /// physics mode).
-    #[arg(long, value_delimiter = ',', value_parser = parse_type_list, allow_hyphen_values = true)]
+    #[arg(long, value_delimiter = ',', value_parser = parse_type, allow_hyphen_values = true)]
     types: Vec<TypeChoice>,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo")]
@@ -220,8 +221,8 @@ struct StereoArgs {
     mode: SweepMode,
     /// Physics mode: start points reachable by the arm and in both views
     /// (1 to 1000).
-    #[arg(long, default_value_t = 24, value_parser = count::<1, 1000>, allow_hyphen_values = true)]
-    starts: u64,
+    #[arg(long, default_value_t = PhysicsSweep::DEFAULT_STARTS, value_parser = parse_starts, allow_hyphen_values = true)]
+    starts: usize,
     /// Physics mode: the scenario whose cell and loop settings are used.
     #[arg(long)]
     scenario: Option<PathBuf>,
@@ -244,11 +245,11 @@ struct OffsetArgs {
     common: CommonArgs,
     /// Offsets of each believed centre START:STOP:STEP in centimetres
     /// within [0, 100], at most 1000 offsets.
-    #[arg(long, default_value = "0:20:2", value_parser = parse_offsets, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = OffsetSweep::DEFAULT_OFFSETS_CM, value_parser = parse_offsets, allow_hyphen_values = true)]
     offsets: Grid,
     /// Random direction pairs (one per camera) per offset (1 to 1000).
-    #[arg(long, default_value_t = 8, value_parser = count::<1, 1000>, allow_hyphen_values = true)]
-    directions: u64,
+    #[arg(long, default_value_t = OffsetSweep::DEFAULT_DIRECTIONS, value_parser = parse_directions, allow_hyphen_values = true)]
+    directions: usize,
     /// Output folder.
     #[arg(long, default_value = "out/sweep-stereo-offset")]
     out: PathBuf,
@@ -260,18 +261,12 @@ struct OffsetArgs {
     shards: shard::ShardArgs,
 }
 
-/// One `--types` entry.
-#[derive(Clone)]
-enum TypeChoice {
-    /// The 36 pairs.
-    All,
-    /// The 21 mirror-distinct types.
-    Representatives,
-    One(MiscalibrationType),
-}
-
 fn parse_law(text: &str) -> Result<KimLaw, String> {
     text.parse::<KimLaw>().map_err(|e| e.to_string())
+}
+
+fn parse_type(text: &str) -> Result<TypeChoice, String> {
+    text.parse::<TypeChoice>().map_err(|e| e.to_string())
 }
 
 /// A whole number in `MIN..=MAX` (clap names the flag around the message).
@@ -289,68 +284,82 @@ pub(crate) fn parse_seed(text: &str) -> Result<u64, String> {
         .map_err(|_| format!("not a whole number from 0 to {}", u64::MAX))
 }
 
-/// A finite number in `[min, max]`.
-fn number_in(text: &str, min: f64, max: f64, unit: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(value) if value.is_finite() && (min..=max).contains(&value) => Ok(value),
-        _ => Err(format!("not a number from {min} to {max}{unit}")),
+/// What is wrong with one value of a flag, as clap shows it after the flag
+/// and the text: the library's problem, led by the item when the value is
+/// one of a list's.
+pub(crate) fn value_problem(error: &ParamError) -> String {
+    match &error.faulty {
+        Faulty::Item(item) => format!("{item} is {}", error.problem),
+        Faulty::Value(_) | Faulty::Whole => error.problem.to_string(),
     }
 }
 
-/// The longest RK4 trajectory of the stereo sweeps, in steps (t-max / dt).
-const MAX_STEPS: f64 = 1e6;
+/// A sweep's count, within the bounds the library's `check` owns; a text
+/// that is no whole number is refused as one above every count's bound.
+pub(crate) fn sweep_count(
+    text: &str,
+    check: fn(usize) -> Result<usize, ParamError>,
+) -> Result<usize, String> {
+    check(text.trim().parse::<usize>().unwrap_or(usize::MAX)).map_err(|e| value_problem(&e))
+}
+
+/// A sweep's number, within the bounds the library's `check` owns; a text
+/// that is no number is NaN, which no bound admits.
+fn sweep_number(text: &str, check: fn(f64) -> Result<f64, ParamError>) -> Result<f64, String> {
+    check(text.trim().parse::<f64>().unwrap_or(f64::NAN)).map_err(|e| value_problem(&e))
+}
+
+/// A library parameter as its flag: `t_max` is `--t-max`.
+pub(crate) fn flag(param: &'static str) -> String {
+    format!("--{}", param.replace('_', "-"))
+}
+
+/// A parameter error as the command line says it, naming flags.
+pub(crate) fn flag_error(error: &ParamError) -> String {
+    error.message_with(flag)
+}
+
+fn parse_points(text: &str) -> Result<usize, String> {
+    sweep_count(text, RotationSweep::check_points)
+}
+
+fn parse_starts(text: &str) -> Result<usize, String> {
+    sweep_count(text, PhysicsSweep::check_starts)
+}
+
+fn parse_directions(text: &str) -> Result<usize, String> {
+    sweep_count(text, OffsetSweep::check_directions)
+}
 
 fn parse_dt(text: &str) -> Result<f64, String> {
-    number_in(text, 1e-4, 0.1, " s").map_err(|message| {
-        format!(
-            "{message}: the step must be much shorter than the loop's time constant (1 s for the normalised gains)"
-        )
-    })
+    sweep_number(text, PointPlant::check_dt)
 }
 
 fn parse_t_max(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(value) if value.is_finite() && value > 0.0 && value <= 3600.0 => Ok(value),
-        _ => Err("not a duration in (0, 3600] s".to_owned()),
-    }
+    sweep_number(text, PointPlant::check_t_max)
 }
 
 fn parse_vmax(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(value) if value.is_finite() && value > 0.0 && value <= 1000.0 => Ok(value),
-        _ => Err("not a speed in (0, 1000] m/s".to_owned()),
-    }
+    sweep_number(text, PointPlant::check_vmax)
 }
 
 fn parse_focal(text: &str) -> Result<f64, String> {
-    number_in(text, 1.0, 1e5, " px")
+    sweep_number(text, RotationParams::check_focal)
 }
 
-/// The most values an `--angles` or `--offsets` grid may have.
-const MAX_GRID_VALUES: f64 = 1000.0;
-
-fn parse_grid(text: &str, min: f64, max: f64, what: &str) -> Result<Grid, String> {
+/// A `START:STOP:STEP` grid whose values the library's `check` admits.
+fn parse_grid(text: &str, check: fn(&[f64]) -> Result<(), ParamError>) -> Result<Grid, String> {
     let grid = text.parse::<Grid>().map_err(|e| e.to_string())?;
-    if grid.start < min || grid.stop > max || (what == "angles" && grid.stop >= max) {
-        let interval = if what == "angles" {
-            format!("[{min}, {max}) degrees")
-        } else {
-            format!("[{min}, {max}] cm")
-        };
-        return Err(format!("{what} in '{text}' must lie in {interval}"));
-    }
-    if (grid.stop - grid.start) / grid.step + 1.0 > MAX_GRID_VALUES + 1e-9 {
-        return Err(format!("'{text}' has more than {MAX_GRID_VALUES} {what}"));
-    }
+    check(&grid.values()).map_err(|e| value_problem(&e))?;
     Ok(grid)
 }
 
 fn parse_angles(text: &str) -> Result<Grid, String> {
-    parse_grid(text, 0.0, 90.0, "angles")
+    parse_grid(text, RotationSweep::check_angles)
 }
 
 fn parse_offsets(text: &str) -> Result<Grid, String> {
-    parse_grid(text, 0.0, 100.0, "offsets")
+    parse_grid(text, OffsetSweep::check_offsets)
 }
 
 /// An error unless `items` are distinct, naming `flag` and the repeat.
@@ -375,54 +384,16 @@ pub(crate) fn claim_out(out: &Path, overwrite: bool) -> Result<OutDir, String> {
         .map_err(|e| format!("--out {}: {e}", out.display()))
 }
 
-/// The types `--types` names: `default()` when it is not given, the 36
-/// pairs for `all`.
+/// The types `--types` names ([`TypeChoice::types`]), `default` when it
+/// is not given.
 fn chosen_types(
     choices: &[TypeChoice],
-    default: impl FnOnce() -> Vec<MiscalibrationType>,
-) -> Vec<MiscalibrationType> {
+    default: Vec<MiscalibrationType>,
+) -> Result<Vec<MiscalibrationType>, String> {
     if choices.is_empty() {
-        default()
-    } else if choices.iter().any(|t| matches!(t, TypeChoice::All)) {
-        MiscalibrationType::all()
-    } else if choices
-        .iter()
-        .any(|t| matches!(t, TypeChoice::Representatives))
-    {
-        MiscalibrationType::representatives()
+        Ok(default)
     } else {
-        choices
-            .iter()
-            .filter_map(|t| match t {
-                TypeChoice::One(t) => Some(*t),
-                _ => None,
-            })
-            .collect()
-    }
-}
-
-/// An error unless the `--types` entries are distinct.
-fn distinct_types(choices: &[TypeChoice]) -> Result<(), String> {
-    let named: Vec<String> = choices
-        .iter()
-        .map(|t| match t {
-            TypeChoice::All => "all".to_owned(),
-            TypeChoice::Representatives => "representatives".to_owned(),
-            TypeChoice::One(t) => t.to_string(),
-        })
-        .collect();
-    distinct("--types", &named)
-}
-
-fn parse_type_list(text: &str) -> Result<TypeChoice, String> {
-    if text == "all" {
-        Ok(TypeChoice::All)
-    } else if text == "representatives" {
-        Ok(TypeChoice::Representatives)
-    } else {
-        text.parse::<MiscalibrationType>()
-            .map(TypeChoice::One)
-            .map_err(|e| e.to_string())
+        TypeChoice::types(choices).map_err(|e| flag_error(&e))
     }
 }
 
@@ -538,26 +509,19 @@ fn parse_error(error: &clap::Error) -> ExitCode {
     ExitCode::from(2)
 }
 
-fn plant_and_task(common: &CommonArgs) -> Result<(PointPlant, StereoSetup), String> {
-    if common.t_max / common.dt > MAX_STEPS {
-        return Err(format!(
-            "--t-max {} / --dt {} is {:.0} RK4 steps per trajectory, more than the {MAX_STEPS:.0} allowed: raise --dt or lower --t-max",
-            common.t_max,
-            common.dt,
-            common.t_max / common.dt
-        ));
-    }
-    if let Some(laws) = &common.laws {
-        distinct("--laws", laws)?;
-    }
-    let plant = PointPlant {
+/// The plant of the stereo sweeps' flags (checked with the sweep's
+/// parameters).
+fn plant_of(common: &CommonArgs) -> PointPlant {
+    PointPlant {
         dt_s: common.dt,
         t_max_s: common.t_max,
         vmax_m_s: common.vmax,
-    };
-    let task = StereoSetup::kim_section_v(common.focal)
-        .map_err(|e| format!("--focal {}: {e}", common.focal))?;
-    Ok((plant, task))
+    }
+}
+
+/// Section V's set-up with the focal length of `--focal`.
+fn section_v(focal: f64) -> Result<StereoSetup, String> {
+    StereoSetup::kim_section_v(focal).map_err(|e| format!("--focal {focal}: {e}"))
 }
 
 /// How a command ended when it did not fail: exit code 0, or 130 when
@@ -594,24 +558,23 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     if args.mode == SweepMode::Physics {
         return sweep_stereo_physics(args);
     }
-    let (plant, task) = plant_and_task(&args.common)?;
-    distinct_types(&args.types)?;
-    let types = chosen_types(&args.types, MiscalibrationType::representatives);
+    let defaults = RotationSweep::default();
     let params = RotationParams {
         sweep: RotationSweep {
-            laws: laws_or(&args.common, &KimLaw::ALL),
-            types,
+            laws: args.common.laws.clone().unwrap_or(defaults.laws),
+            types: chosen_types(&args.types, defaults.types)?,
             angles_deg: args
                 .angles
-                .unwrap_or_else(|| "0:30:2".parse().expect("the default grid parses"))
-                .values(),
-            points: args.common.points as usize,
+                .map_or(defaults.angles_deg, |grid| grid.values()),
+            points: args.common.points,
             seed: args.common.seed,
-            plant,
+            plant: plant_of(&args.common),
             early_exit: !args.common.no_early_exit,
         },
         focal_px: args.common.focal,
     };
+    params.validate().map_err(|e| flag_error(&e))?;
+    let task = section_v(params.focal_px)?;
     let sweep = &params.sweep;
     let cases = (RotationSweep::NAME, &params, sweep.case_count());
     shard::SweepCommand::claim(
@@ -632,26 +595,19 @@ fn sweep_stereo(args: StereoArgs) -> Result<Finish, String> {
     )
 }
 
-/// The laws of `--laws`, `default` when it is not given.
-fn laws_or(common: &CommonArgs, default: &[KimLaw]) -> Vec<KimLaw> {
-    common.laws.clone().unwrap_or_else(|| default.to_vec())
-}
-
 fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
-    let (plant, _) = plant_and_task(&args.common)?;
-    distinct_types(&args.types)?;
-    let types = chosen_types(&args.types, || vec![MiscalibrationType::OUTWARD]);
+    let defaults = PhysicsSweep::default();
     let sweep = PhysicsSweep {
-        laws: laws_or(&args.common, &[KimLaw::GlobalNewton, KimLaw::LocalNewton]),
-        types,
+        laws: args.common.laws.clone().unwrap_or(defaults.laws),
+        types: chosen_types(&args.types, defaults.types)?,
         angles_deg: args
             .angles
-            .unwrap_or_else(|| "3:11:4".parse().expect("the default grid parses"))
-            .values(),
-        starts: args.starts as usize,
+            .map_or(defaults.angles_deg, |grid| grid.values()),
+        starts: args.starts,
         seed: args.common.seed,
-        plant,
+        plant: plant_of(&args.common),
     };
+    sweep.validate().map_err(|e| flag_error(&e))?;
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
     let params = PhysicsParams::new(&sweep, &scenario).map_err(|e| e.to_string())?;
@@ -678,19 +634,21 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
 }
 
 fn sweep_stereo_offset(args: OffsetArgs) -> Result<Finish, String> {
-    let (plant, task) = plant_and_task(&args.common)?;
+    let defaults = OffsetSweep::default();
     let params = OffsetParams {
         sweep: OffsetSweep {
-            laws: laws_or(&args.common, &KimLaw::ALL),
+            laws: args.common.laws.clone().unwrap_or(defaults.laws),
             offsets_cm: args.offsets.values(),
-            directions: args.directions as usize,
-            points: args.common.points as usize,
+            directions: args.directions,
+            points: args.common.points,
             seed: args.common.seed,
-            plant,
+            plant: plant_of(&args.common),
             early_exit: !args.common.no_early_exit,
         },
         focal_px: args.common.focal,
     };
+    params.validate().map_err(|e| flag_error(&e))?;
+    let task = section_v(params.focal_px)?;
     let sweep = &params.sweep;
     let cases = (OffsetSweep::NAME, &params, sweep.case_count());
     let what = "sweep stereo-offset";

@@ -1,11 +1,13 @@
 //! Experiments: sweeps and Monte-Carlo runs over servo laws and calibration
 //! errors, as lists of cases with stable ids ([`shard`]: sharding, the
-//! journal, resume, merging), their result tables and plots ([`report`]).
+//! journal, resume, merging), their result tables and plots ([`report`]),
+//! and the checks of their parameters ([`params`]).
 
 pub mod benchmark;
 pub mod grid;
 pub mod hybrid;
 pub mod lyapunov;
+pub mod params;
 pub mod physics_sweep;
 pub mod report;
 pub mod shard;

@@ -18,8 +18,10 @@ use nalgebra::{DVector, Point3};
 use serde::{Deserialize, Serialize};
 
 use super::Completed;
+use super::grid::Grid;
+use super::params::{self, DEFAULT_SEED, ParamError};
 use super::shard::{JournalError, ShardRun, Timing};
-use super::stereo::{EarlyExit, PointPlant, StereoOutcome, StereoSetup, simulate};
+use super::stereo::{EarlyExit, PointPlant, RotationSweep, StereoOutcome, StereoSetup, simulate};
 use super::tables::{display, display_or_empty, write_csv};
 use crate::camera::CameraError;
 use crate::camera::calibration::{MiscalibrationType, believed_rig};
@@ -205,9 +207,53 @@ struct Prepared {
     starts: Vec<Point3<f64>>,
 }
 
+impl Default for PhysicsSweep {
+    /// Global and local Newton, the type -y/+y at 3°, 7° and 11°, 24
+    /// starts from seed 1, the default plant.
+    fn default() -> Self {
+        Self {
+            laws: vec![KimLaw::GlobalNewton, KimLaw::LocalNewton],
+            types: vec![MiscalibrationType::OUTWARD],
+            angles_deg: Self::DEFAULT_ANGLES_DEG.values(),
+            starts: Self::DEFAULT_STARTS,
+            seed: DEFAULT_SEED,
+            plant: PointPlant::DEFAULT,
+        }
+    }
+}
+
 impl PhysicsSweep {
     /// The sweep's name in a journal.
     pub const NAME: &str = "stereo-physics";
+
+    /// The rotation angles by default, degrees.
+    pub const DEFAULT_ANGLES_DEG: Grid = Grid {
+        start: 3.0,
+        stop: 11.0,
+        step: 4.0,
+    };
+    /// Start points by default.
+    pub const DEFAULT_STARTS: usize = 24;
+    /// The most start points.
+    pub const MAX_STARTS: usize = 1000;
+
+    /// `starts` when it is from 1 to [`PhysicsSweep::MAX_STARTS`]; else
+    /// the error of parameter `starts`.
+    pub fn check_starts(starts: usize) -> Result<usize, ParamError> {
+        params::count("starts", starts, 1, Self::MAX_STARTS)
+    }
+
+    /// An error naming the first parameter out of its bounds: the
+    /// kinematic twin's plant ([`PointPlant::validate`]), then the laws,
+    /// types and angles (as [`RotationSweep`] checks them) and the starts.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.plant.validate()?;
+        RotationSweep::check_laws(&self.laws)?;
+        RotationSweep::check_types(&self.types)?;
+        RotationSweep::check_angles(&self.angles_deg)?;
+        Self::check_starts(self.starts)?;
+        Ok(())
+    }
 
     /// Runs in the sample.
     pub fn run_count(&self) -> usize {
@@ -759,4 +805,28 @@ fn groups(rows: &[PhysicsResult]) -> Vec<Vec<&PhysicsResult>> {
         }
     }
     groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sample_is_bounded_naming_the_parameter() {
+        let sweep = PhysicsSweep::default();
+        assert!(sweep.validate().is_ok());
+        assert_eq!(sweep.angles_deg, vec![3.0, 7.0, 11.0]);
+        let named = |edit: fn(&mut PhysicsSweep)| {
+            let mut sweep = PhysicsSweep::default();
+            edit(&mut sweep);
+            sweep.validate().unwrap_err().param
+        };
+        assert_eq!(named(|s| s.starts = 0), "starts");
+        assert_eq!(named(|s| s.starts = 1001), "starts");
+        assert_eq!(named(|s| s.angles_deg = vec![90.0]), "angles");
+        assert_eq!(named(|s| s.types.clear()), "types");
+        assert_eq!(named(|s| s.laws = vec![KimLaw::GlobalNewton; 2]), "laws");
+        assert_eq!(named(|s| s.plant.vmax_m_s = Some(0.0)), "vmax");
+        assert!(PhysicsSweep::check_starts(1000).is_ok());
+    }
 }

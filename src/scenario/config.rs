@@ -9,10 +9,10 @@ use serde::{Deserialize, Serialize};
 use super::Mode;
 use crate::camera::Distortion;
 use crate::camera::calibration::MiscalibrationType;
-use crate::servo::EyeInHandLaw;
 use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
-use crate::servo::malis::MotionEstimate;
+use crate::servo::malis::{MalisGains, MotionEstimate, PathPlan};
+use crate::servo::{EyeInHandLaw, EyeInHandSettings};
 
 /// How the arm is simulated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -428,19 +428,22 @@ impl Default for KimConfig {
 }
 
 impl Default for MalisConfig {
+    /// The laws' settings of [`EyeInHandSettings::DEFAULT`], but a plan of
+    /// 5 s and IBVS at the desired depths (which needs no depth estimate).
     fn default() -> Self {
+        let laws = EyeInHandSettings::DEFAULT;
         Self {
             law: EyeInHandLaw::Hybrid26,
             plan_duration_s: 5.0,
-            lambda_v: 1.0,
-            lambda_w: 1.0,
-            delta: 0.1,
-            delta_ramp: 0.0,
-            switching_22: false,
-            motion_estimate: MotionEstimate::Resection,
-            classic_gain: 1.0,
+            lambda_v: laws.gains.lambda_v,
+            lambda_w: laws.gains.lambda_w,
+            delta: laws.gains.delta,
+            delta_ramp: laws.gains.delta_ramp,
+            switching_22: laws.switching_22,
+            motion_estimate: laws.motion_estimate,
+            classic_gain: laws.classic_gain,
             ibvs_depth: IbvsDepth::Desired,
-            reference_point: 8,
+            reference_point: laws.reference_point,
             camera: "wrist".to_owned(),
             goal_camera_xyz: [0.5, 1.05, 0.45],
             goal_look_at_xyz: [0.5, 1.05, 0.08],
@@ -455,6 +458,29 @@ impl Default for MalisConfig {
             hand_eye_rotation_axis: [1.0, 1.0, 1.0],
             hand_eye_translation_m: [0.0, 0.0, 0.0],
             depth_error: 0.0,
+        }
+    }
+}
+
+impl From<&MalisConfig> for EyeInHandSettings {
+    /// The laws' settings of the table: its keys are the settings' fields
+    /// (`plan_duration_s` is the plan's duration), one to one.
+    fn from(m: &MalisConfig) -> Self {
+        EyeInHandSettings {
+            gains: MalisGains {
+                lambda_v: m.lambda_v,
+                lambda_w: m.lambda_w,
+                delta: m.delta,
+                delta_ramp: m.delta_ramp,
+            },
+            plan: PathPlan {
+                duration_s: m.plan_duration_s,
+            },
+            classic_gain: m.classic_gain,
+            ibvs_depth: m.ibvs_depth,
+            reference_point: m.reference_point,
+            switching_22: m.switching_22,
+            motion_estimate: m.motion_estimate,
         }
     }
 }
@@ -525,5 +551,54 @@ impl Default for TableConfig {
             size_xy_m: [0.5, 0.5],
             rgb: [0.45, 0.36, 0.28],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_malis_table_converts_into_the_one_settings_type() {
+        let settings = EyeInHandSettings::from(&MalisConfig::default());
+        // The scenario's defaults are the laws' own, but for the plan and
+        // IBVS's depths.
+        assert_eq!(
+            settings,
+            EyeInHandSettings {
+                plan: PathPlan { duration_s: 5.0 },
+                ibvs_depth: IbvsDepth::Desired,
+                ..EyeInHandSettings::DEFAULT
+            }
+        );
+        let table = MalisConfig {
+            lambda_v: 2.0,
+            lambda_w: 3.0,
+            delta: 0.2,
+            delta_ramp: 0.05,
+            plan_duration_s: 7.0,
+            classic_gain: 4.0,
+            ibvs_depth: IbvsDepth::Mean,
+            reference_point: 3,
+            switching_22: true,
+            motion_estimate: MotionEstimate::TwoView,
+            ..MalisConfig::default()
+        };
+        let settings = EyeInHandSettings::from(&table);
+        assert_eq!(
+            settings.gains,
+            MalisGains {
+                lambda_v: 2.0,
+                lambda_w: 3.0,
+                delta: 0.2,
+                delta_ramp: 0.05,
+            }
+        );
+        assert_eq!(settings.plan.duration_s, 7.0);
+        assert_eq!(settings.classic_gain, 4.0);
+        assert_eq!(settings.ibvs_depth, IbvsDepth::Mean);
+        assert_eq!(settings.reference_point, 3);
+        assert!(settings.switching_22);
+        assert_eq!(settings.motion_estimate, MotionEstimate::TwoView);
     }
 }

@@ -463,13 +463,18 @@ pub struct MalisGains {
 
 impl Default for MalisGains {
     fn default() -> Self {
-        Self {
-            lambda_v: 1.0,
-            lambda_w: 1.0,
-            delta: 0.1,
-            delta_ramp: 0.0,
-        }
+        Self::DEFAULT
     }
+}
+
+impl MalisGains {
+    /// The paper's: λ_ν = λ_ω = 1 s⁻¹, δ = 0.1, no ramp.
+    pub const DEFAULT: MalisGains = MalisGains {
+        lambda_v: 1.0,
+        lambda_w: 1.0,
+        delta: 0.1,
+        delta_ramp: 0.0,
+    };
 }
 
 /// γ(t) of (24)-(25): the quintic smoothstep from 0 at t = 0 to 1 at t̄,

@@ -65,7 +65,11 @@ impl EyeInHandLaw {
     }
 }
 
-/// The parameters of the eye-in-hand laws.
+/// The parameters of the eye-in-hand laws: the one type that holds them.
+/// A scenario's `[malis]` table converts into it (`From<&MalisConfig>`,
+/// in [`crate::scenario`]), `sweep hybrid` applies its flags to
+/// [`EyeInHandSettings::DEFAULT`] (`HybridParams::settings`), and every
+/// built-in eye-in-hand law is built from it ([`eye_in_hand_law`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EyeInHandSettings {
     /// Gains and δ of the hybrid laws.
@@ -91,16 +95,24 @@ pub struct EyeInHandSettings {
 
 impl Default for EyeInHandSettings {
     fn default() -> Self {
-        Self {
-            gains: MalisGains::default(),
-            plan: PathPlan { duration_s: 15.0 },
-            classic_gain: 1.0,
-            ibvs_depth: IbvsDepth::Current,
-            reference_point: 8,
-            switching_22: false,
-            motion_estimate: MotionEstimate::default(),
-        }
+        Self::DEFAULT
     }
+}
+
+impl EyeInHandSettings {
+    /// Malis's Section 4: the paper's gains and δ ([`MalisGains::DEFAULT`]),
+    /// a plan of 15 s, λ = 1 s⁻¹ for IBVS and PBVS, IBVS at the current
+    /// depths, the paper's point 9 (index 8) as the reference point, no
+    /// switching rule for law (22), the resection's motion estimate.
+    pub const DEFAULT: EyeInHandSettings = EyeInHandSettings {
+        gains: MalisGains::DEFAULT,
+        plan: PathPlan { duration_s: 15.0 },
+        classic_gain: 1.0,
+        ibvs_depth: IbvsDepth::Current,
+        reference_point: 8,
+        switching_22: false,
+        motion_estimate: MotionEstimate::Resection,
+    };
 }
 
 /// The built-in eye-in-hand law `law` with `settings`: the one constructor

@@ -1023,6 +1023,90 @@ fn step_and_duration_flags_are_bounded_so_no_sweep_hangs() {
 }
 
 #[test]
+fn the_flags_bounds_and_messages_are_the_librarys_own_check() {
+    use servocell::experiment::hybrid::HybridParams;
+    use servocell::experiment::stereo::{OffsetSweep, PointPlant, RotationParams, RotationSweep};
+    let help = |sweep: &str| {
+        String::from_utf8_lossy(&servocell(&["sweep", sweep, "--help"]).stdout).to_string()
+    };
+    // The help states the bounds the library checks.
+    let stereo = help("stereo");
+    for bound in [
+        format!("{} to {}", PointPlant::MIN_DT_S, PointPlant::MAX_DT_S),
+        format!("up to {}", PointPlant::MAX_T_MAX_S),
+        format!("up to {}", PointPlant::MAX_VMAX_M_S),
+        format!("1 to {}", RotationSweep::MAX_POINTS),
+        format!("at most {} angles", RotationSweep::MAX_ANGLES),
+        format!(
+            "{} to {}",
+            RotationParams::MIN_FOCAL_PX,
+            RotationParams::MAX_FOCAL_PX
+        ),
+    ] {
+        assert!(stereo.contains(&bound), "sweep stereo --help lacks {bound}");
+    }
+    let offset = help("stereo-offset");
+    for bound in [
+        format!("[0, {}]", OffsetSweep::MAX_OFFSET_CM),
+        format!("1 to {}", OffsetSweep::MAX_DIRECTIONS),
+    ] {
+        assert!(
+            offset.contains(&bound),
+            "sweep stereo-offset --help lacks {bound}"
+        );
+    }
+    let hybrid = help("hybrid");
+    for bound in [
+        format!("1 to {}", HybridParams::MAX_TRIALS),
+        format!("{} to {}", HybridParams::MIN_DT_S, HybridParams::MAX_DT_S),
+        format!("most {}", HybridParams::MAX_LEVELS),
+    ] {
+        assert!(hybrid.contains(&bound), "sweep hybrid --help lacks {bound}");
+    }
+    // A value out of bounds is refused with the library's words for it.
+    let out = scratch("library-bounds");
+    let o = out.to_str().unwrap();
+    let problem = |error: servocell::experiment::params::ParamError| error.problem.to_string();
+    for (args, flag, message) in [
+        (
+            vec!["sweep", "stereo", "--dt", "0.5"],
+            "--dt",
+            problem(PointPlant::check_dt(0.5).unwrap_err()),
+        ),
+        (
+            vec!["sweep", "stereo", "--points", "0"],
+            "--points",
+            problem(RotationSweep::check_points(0).unwrap_err()),
+        ),
+        (
+            vec!["sweep", "stereo", "--angles", "0:95:95"],
+            "--angles",
+            RotationSweep::check_angles(&[0.0, 95.0])
+                .unwrap_err()
+                .to_string()
+                .replace("angles: ", ""),
+        ),
+        (
+            vec!["sweep", "hybrid", "--dt", "0.6"],
+            "--dt",
+            problem(HybridParams::check_dt(0.6).unwrap_err()),
+        ),
+        (
+            vec!["sweep", "hybrid", "--levels", "0.5,0.5"],
+            "--levels",
+            HybridParams::check_levels(&[0.5, 0.5])
+                .unwrap_err()
+                .message_with(|param| format!("--{param}")),
+        ),
+    ] {
+        let mut args = args;
+        args.extend(["--out", o]);
+        rejected(&args, &[flag, message.as_str()]);
+    }
+    assert!(!out.exists());
+}
+
+#[test]
 fn negative_values_are_taken_as_values_not_flags() {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/servocell_arm.urdf");
     let result = servocell(&["inspect", urdf, "--joints", "-0.5,0.2,0.3,0.4,0.5,0.6"]);

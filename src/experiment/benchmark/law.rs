@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::{BenchmarkError, LawError};
+use super::{BenchmarkError, LawError, Suite};
 use crate::runtime::TaskLaw;
 use crate::runtime::task::eye_in_hand_settings;
 use crate::scenario::{Scenario, TaskKind};
@@ -119,6 +119,20 @@ impl BenchmarkLaw {
             })
         });
         wrist.chain(stereo).collect()
+    }
+
+    /// The built-in laws of a benchmark of `suite`: those `names` names, in
+    /// that order, or when `names` is `None` every built-in law whose task
+    /// kind the suite has (what `servocell benchmark` and Python's
+    /// `benchmark()` run without `--laws` / `laws=`).
+    pub fn for_suite(suite: &Suite, names: Option<&[String]>) -> Result<Vec<Self>, BenchmarkError> {
+        match names {
+            Some(names) => Self::built_in_named(names),
+            None => Ok(Self::built_in()
+                .into_iter()
+                .filter(|law| suite.tasks.iter().any(|task| task.kind == law.kind))
+                .collect()),
+        }
     }
 
     /// The built-in laws `names` names, in that order.

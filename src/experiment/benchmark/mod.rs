@@ -59,7 +59,7 @@ pub use perturbation::{Axis, PerturbationError};
 pub use run::{Benchmark, BenchmarkParams, CaseRecord};
 pub use suite::Suite;
 
-use suite::MAX_CASES;
+use suite::{MAX_CASES, MAX_TRIALS};
 
 use crate::cancel::CancelFlag;
 use crate::experiment::shard::{JournalError, JournalHeader, Shard, ShardRun, Timing};
@@ -189,7 +189,7 @@ pub enum SuiteError {
         suite: String,
     },
     /// `trials` out of range.
-    #[error("{suite}: trials = {trials}: must be from 1 to 10000")]
+    #[error("{suite}: trials = {trials}: must be from 1 to {MAX_TRIALS}")]
     Trials {
         /// The suite.
         suite: String,

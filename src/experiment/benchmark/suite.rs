@@ -50,6 +50,17 @@ const SHIPPED_FOLDER: &str = "benchmark";
 /// The most cases one benchmark may have.
 pub const MAX_CASES: usize = 1_000_000;
 
+/// The suite `servocell benchmark` runs when none is given (the loop in
+/// under 20 minutes on 2 cores).
+pub const DEFAULT_SUITE: &str = "default";
+
+/// The suite CI runs (`servocell benchmark --quick`, and Python's
+/// `benchmark()` when no suite is given).
+pub const QUICK_SUITE: &str = "quick";
+
+/// The most runs per case (a suite's `trials`, `--trials`).
+pub const MAX_TRIALS: usize = 10_000;
+
 /// A suite file as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -231,7 +242,7 @@ impl SuiteFile {
         if self.tasks.is_empty() {
             return Err(SuiteError::NoTask { suite: suite() }.into());
         }
-        if self.trials == 0 || self.trials > 10_000 {
+        if self.trials == 0 || self.trials > MAX_TRIALS {
             return Err(SuiteError::Trials {
                 suite: suite(),
                 trials: self.trials,
@@ -353,4 +364,41 @@ fn load_task(
         scenario_file,
         variants,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::benchmark::BenchmarkLaw;
+
+    #[test]
+    fn trials_are_bounded_and_the_laws_default_to_the_suites_kinds() {
+        let mut suite = Suite::load(QUICK_SUITE, &[]).unwrap();
+        for trials in [0, MAX_TRIALS + 1] {
+            let error = suite.set_trials(trials).unwrap_err();
+            assert!(
+                matches!(&error, BenchmarkError::Suite(e) if matches!(**e, SuiteError::Trials { .. })),
+                "{error}"
+            );
+            assert!(
+                error.to_string().contains("must be from 1 to 10000"),
+                "{error}"
+            );
+        }
+        suite.set_trials(MAX_TRIALS).unwrap();
+        let laws = BenchmarkLaw::for_suite(&suite, None).unwrap();
+        assert!(!laws.is_empty());
+        assert!(
+            laws.iter()
+                .all(|law| suite.tasks.iter().any(|task| task.kind == law.kind))
+        );
+        let named = BenchmarkLaw::for_suite(&suite, Some(&["ibvs".to_owned()])).unwrap();
+        assert_eq!(named.len(), 1);
+        assert!(BenchmarkLaw::for_suite(&suite, Some(&["nope".to_owned()])).is_err());
+        assert!(
+            SHIPPED_SUITES
+                .iter()
+                .any(|(name, _)| *name == DEFAULT_SUITE)
+        );
+    }
 }

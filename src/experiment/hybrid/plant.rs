@@ -36,14 +36,17 @@ pub struct PosePlant {
 
 impl Default for PosePlant {
     fn default() -> Self {
-        Self {
-            dt_s: 0.02,
-            t_max_s: 40.0,
-        }
+        Self::DEFAULT
     }
 }
 
 impl PosePlant {
+    /// Section 4's plant: steps of 0.02 s for 40 s.
+    pub const DEFAULT: PosePlant = PosePlant {
+        dt_s: 0.02,
+        t_max_s: 40.0,
+    };
+
     /// One step: the end-effector moves by `twist` (its own frame) held for
     /// `dt_s`, exactly on SE(3), and its rotation is renormalised.
     pub fn step(&self, world_from_effector: &mut Pose, twist: &Twist) {

@@ -20,6 +20,7 @@ use super::run::{HybridOutcome, RunResult, simulate};
 use super::scene::HybridScene;
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
+use crate::experiment::params::{self, DEFAULT_SEED, ParamError, ParamProblem};
 use crate::experiment::shard::ShardRun;
 use crate::geometry::Pose;
 use crate::servo::classic::IbvsDepth;
@@ -191,6 +192,13 @@ impl HybridSweep {
             early_exit: true,
             magnitude: ErrorMagnitude::Exact,
         }
+    }
+
+    /// An error (parameter `laws`) unless there is a law and none is given
+    /// twice.
+    pub fn check_laws(laws: &[EyeInHandLaw]) -> Result<(), ParamError> {
+        params::list("laws", laws, ("law", "laws"), usize::MAX)?;
+        params::distinct("laws", laws)
     }
 
     /// Runs in the sweep: laws × levels × trials (`on_run_done` is called
@@ -442,18 +450,158 @@ pub struct HybridParams {
     pub early_exit: bool,
 }
 
+impl Default for HybridParams {
+    /// Section 4's Monte Carlo: 500 trials at levels 0, 0.25, 0.5, 0.75
+    /// and 1 from seed 1, the default plant and laws' settings
+    /// ([`PosePlant::DEFAULT`], [`EyeInHandSettings::DEFAULT`]), the exact
+    /// magnitudes, law (26)'s δ study at 0.05, 0.1 and 0.2, early exit.
+    fn default() -> Self {
+        let settings = EyeInHandSettings::DEFAULT;
+        Self {
+            trials: Self::DEFAULT_TRIALS,
+            levels: Self::DEFAULT_LEVELS.to_vec(),
+            seed: DEFAULT_SEED,
+            dt_s: PosePlant::DEFAULT.dt_s,
+            ibvs_depth: settings.ibvs_depth,
+            delta_ramp: settings.gains.delta_ramp,
+            errors: ErrorMagnitude::Exact,
+            deltas: Self::DEFAULT_DELTAS.to_vec(),
+            switching_22: settings.switching_22,
+            motion_estimate: settings.motion_estimate,
+            early_exit: true,
+        }
+    }
+}
+
 impl HybridParams {
+    /// Trials per level by default.
+    pub const DEFAULT_TRIALS: usize = 500;
+    /// The most trials per level.
+    pub const MAX_TRIALS: usize = 100_000;
+    /// The calibration error levels by default.
+    pub const DEFAULT_LEVELS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+    /// The most levels.
+    pub const MAX_LEVELS: usize = 100;
+    /// The highest level (from 0).
+    pub const MAX_LEVEL: f64 = 1.0;
+    /// The shortest step, s.
+    pub const MIN_DT_S: f64 = 1e-4;
+    /// The longest step, s.
+    pub const MAX_DT_S: f64 = 0.5;
+    /// The δ of law (26)'s δ study by default.
+    pub const DEFAULT_DELTAS: [f64; 3] = [0.05, 0.1, 0.2];
+    /// The largest δ of the study.
+    pub const MAX_DELTA: f64 = 10.0;
+
+    /// `trials` when it is from 1 to [`HybridParams::MAX_TRIALS`]; else the
+    /// error of parameter `trials`.
+    pub fn check_trials(trials: usize) -> Result<usize, ParamError> {
+        params::count("trials", trials, 1, Self::MAX_TRIALS)
+    }
+
+    /// `level` when it is from 0 to [`HybridParams::MAX_LEVEL`]; else the
+    /// error of an item of parameter `levels`.
+    pub fn check_level(level: f64) -> Result<f64, ParamError> {
+        if (0.0..=Self::MAX_LEVEL).contains(&level) {
+            Ok(level)
+        } else {
+            Err(ParamError::item(
+                "levels",
+                level,
+                ParamProblem::Level {
+                    min: 0.0,
+                    max: Self::MAX_LEVEL,
+                },
+            ))
+        }
+    }
+
+    /// An error (parameter `levels`) unless there are from 1 to
+    /// [`HybridParams::MAX_LEVELS`] levels, each in range
+    /// ([`HybridParams::check_level`]) and given once.
+    pub fn check_levels(levels: &[f64]) -> Result<(), ParamError> {
+        params::list("levels", levels, ("level", "levels"), Self::MAX_LEVELS)?;
+        for &level in levels {
+            Self::check_level(level)?;
+        }
+        params::distinct("levels", levels)
+    }
+
+    /// `dt_s` when it is from [`HybridParams::MIN_DT_S`] to
+    /// [`HybridParams::MAX_DT_S`]; else the error of parameter `dt`.
+    pub fn check_dt(dt_s: f64) -> Result<f64, ParamError> {
+        if dt_s.is_finite() && (Self::MIN_DT_S..=Self::MAX_DT_S).contains(&dt_s) {
+            Ok(dt_s)
+        } else {
+            Err(ParamError::value(
+                "dt",
+                dt_s,
+                ParamProblem::Step {
+                    min: Self::MIN_DT_S,
+                    max: Self::MAX_DT_S,
+                },
+            ))
+        }
+    }
+
+    /// `delta_ramp` when it is in [0, δ] for the sweep's δ (that of
+    /// [`EyeInHandSettings::DEFAULT`]); else the error of parameter
+    /// `delta_ramp`.
+    pub fn check_delta_ramp(delta_ramp: f64) -> Result<f64, ParamError> {
+        let delta = EyeInHandSettings::DEFAULT.gains.delta;
+        if (0.0..=delta).contains(&delta_ramp) {
+            Ok(delta_ramp)
+        } else {
+            Err(ParamError::value(
+                "delta_ramp",
+                delta_ramp,
+                ParamProblem::Ramp { delta },
+            ))
+        }
+    }
+
+    /// `delta` when it is a switching threshold above 0 and at most
+    /// [`HybridParams::MAX_DELTA`]; else the error of an item of parameter
+    /// `deltas`.
+    pub fn check_delta(delta: f64) -> Result<f64, ParamError> {
+        if delta.is_finite() && delta > 0.0 && delta <= Self::MAX_DELTA {
+            Ok(delta)
+        } else {
+            Err(ParamError::item(
+                "deltas",
+                delta,
+                ParamProblem::Threshold {
+                    max: Self::MAX_DELTA,
+                },
+            ))
+        }
+    }
+
+    /// An error naming the first parameter out of its bounds: the trials,
+    /// the levels, the step, the ramp, then each δ of the study.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        Self::check_trials(self.trials)?;
+        Self::check_levels(&self.levels)?;
+        Self::check_dt(self.dt_s)?;
+        Self::check_delta_ramp(self.delta_ramp)?;
+        for &delta in &self.deltas {
+            Self::check_delta(delta)?;
+        }
+        Ok(())
+    }
+
     /// The plant: the default with `dt_s`.
     pub fn plant(&self) -> PosePlant {
         PosePlant {
             dt_s: self.dt_s,
-            ..PosePlant::default()
+            ..PosePlant::DEFAULT
         }
     }
 
-    /// The laws' settings: the defaults with these parameters applied.
+    /// The laws' settings: [`EyeInHandSettings::DEFAULT`] with these
+    /// parameters applied.
     pub fn settings(&self) -> EyeInHandSettings {
-        let defaults = EyeInHandSettings::default();
+        let defaults = EyeInHandSettings::DEFAULT;
         EyeInHandSettings {
             ibvs_depth: self.ibvs_depth,
             switching_22: self.switching_22,
@@ -487,4 +635,75 @@ pub struct DeltaRow {
     pub level: f64,
     /// The counts.
     pub counts: SweepCounts,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_section_4_and_valid() {
+        let params = HybridParams::default();
+        assert!(params.validate().is_ok());
+        assert_eq!(params.settings(), EyeInHandSettings::DEFAULT);
+        assert_eq!(params.plant(), PosePlant::DEFAULT);
+        let sweep = params.sweep();
+        assert_eq!(sweep.levels, vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!((sweep.trials, sweep.seed), (500, 1));
+        assert_eq!(sweep.laws, EyeInHandLaw::ALL.to_vec());
+    }
+
+    #[test]
+    fn hybrid_params_are_bounded_naming_the_parameter() {
+        let named = |edit: fn(&mut HybridParams)| {
+            let mut params = HybridParams::default();
+            edit(&mut params);
+            params.validate().unwrap_err()
+        };
+        assert_eq!(named(|p| p.trials = 0).param, "trials");
+        assert_eq!(named(|p| p.trials = 100_001).param, "trials");
+        assert_eq!(
+            named(|p| p.levels.clear()).to_string(),
+            "levels: no level given"
+        );
+        assert_eq!(
+            named(|p| p.levels = vec![0.5, 1.5]).to_string(),
+            "levels: 1.5 is not a level in [0, 1]"
+        );
+        assert_eq!(
+            named(|p| p.levels = vec![0.5, 0.5]).to_string(),
+            "levels: '0.5' is given twice"
+        );
+        assert_eq!(
+            named(|p| p.levels = (0..=100).map(|i| f64::from(i) / 100.0).collect()).to_string(),
+            "levels: 101 levels given, at most 100 allowed"
+        );
+        for dt in [0.0, 1e-5, 0.6, f64::NAN] {
+            let error = HybridParams::check_dt(dt).unwrap_err();
+            assert_eq!(error.param, "dt");
+            assert_eq!(
+                error.problem.to_string(),
+                "not a step from 0.0001 to 0.5 seconds"
+            );
+        }
+        assert!(HybridParams::check_dt(0.5).is_ok());
+        assert_eq!(
+            named(|p| p.delta_ramp = 0.2).problem.to_string(),
+            "not a ramp in [0, 0.1] (δ = 0.1)"
+        );
+        assert_eq!(named(|p| p.delta_ramp = -1.0).param, "delta_ramp");
+        assert_eq!(named(|p| p.deltas = vec![0.0]).param, "deltas");
+        assert_eq!(named(|p| p.deltas = vec![10.5]).param, "deltas");
+        assert!(HybridParams::check_delta(10.0).is_ok());
+        assert_eq!(
+            HybridSweep::check_laws(&[]).unwrap_err().to_string(),
+            "laws: no law given"
+        );
+        assert_eq!(
+            HybridSweep::check_laws(&[EyeInHandLaw::Ibvs, EyeInHandLaw::Ibvs])
+                .unwrap_err()
+                .to_string(),
+            "laws: 'ibvs' is given twice"
+        );
+    }
 }

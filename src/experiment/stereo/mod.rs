@@ -51,6 +51,7 @@ pub use outcome::{CaseResult, Counts, LocalStability, StereoOutcome};
 pub use plant::{PointPlant, closed_loop_field, rk4_step};
 pub use sweep::{
     OffsetParams, OffsetRow, OffsetSweep, RotationParams, RotationRow, RotationSweep, SweepError,
+    TypeChoice,
 };
 pub use task::StereoSetup;
 pub use trajectory::simulate;
