@@ -31,7 +31,7 @@ use crate::errors::{catch, other, runtime_error, scenario_error};
 use crate::pylaw::{
     frame_name, parse_frame, point_features, stereo_belief, stereo_features, wrist_belief,
 };
-use crate::work::renderer;
+use crate::work::{Pending, interruptible, renderer};
 
 /// What the task's law was last handed, and what it answered.
 struct Seen<F, B> {
@@ -410,8 +410,9 @@ impl Cell {
         py: Python<'_>,
         scenario: Option<PathBuf>,
         overrides: Option<&Bound<'_, PyAny>>,
-        seed: Option<u64>,
+        seed: Option<i128>,
     ) -> PyResult<Self> {
+        let seed = convert::seed(seed)?;
         let sets = convert::overrides(overrides, seed)?;
         let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
         let path = scenario.clone();
@@ -430,10 +431,11 @@ impl Cell {
     fn reset<'py>(
         &self,
         py: Python<'py>,
-        seed: Option<u64>,
+        seed: Option<i128>,
         overrides: Option<&Bound<'py, PyAny>>,
         images: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let seed = convert::seed(seed)?;
         let extra = convert::overrides(overrides, None)?;
         let scenario = self.scenario_now(seed, &extra)?;
         {
@@ -486,19 +488,31 @@ impl Cell {
     /// at every step's measured joints), without building observations;
     /// returns the wall time in seconds. For benchmarks (the cost of a
     /// Python `step` against the same step in Rust) and open-loop moves.
+    /// Ctrl-C stops it after the step under way (the cell stays where that
+    /// step left it) and raises KeyboardInterrupt.
     #[pyo3(signature = (n, joint_velocities=None, twist=None, frame="world"))]
     fn step_many(
         &self,
         py: Python<'_>,
-        n: u64,
+        n: i128,
         joint_velocities: Option<&Bound<'_, PyAny>>,
         twist: Option<&Bound<'_, PyAny>>,
         frame: &str,
     ) -> PyResult<f64> {
+        let n = convert::count(n, "n")?;
         let action = self.action(py, joint_velocities, twist, frame)?;
-        self.with_inner(py, |inner| {
+        let pending = Pending::default();
+        let cancel = pending.cancel.clone();
+        interruptible(py, &pending, || {
+            let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+            let inner = guard.as_mut().ok_or_else(|| {
+                other("the cell is not built (an earlier reset failed): call reset()")
+            })?;
             let start = Instant::now();
             for _ in 0..n {
+                if cancel.is_cancelled() {
+                    break;
+                }
                 inner.step(&action)?;
             }
             Ok(start.elapsed().as_secs_f64())
@@ -954,9 +968,9 @@ pub fn load_scenario<'py>(
     py: Python<'py>,
     scenario: Option<PathBuf>,
     overrides: Option<&Bound<'py, PyAny>>,
-    seed: Option<u64>,
+    seed: Option<i128>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let sets = convert::overrides(overrides, seed)?;
+    let sets = convert::overrides(overrides, convert::seed(seed)?)?;
     let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
     convert::serialised(py, &loaded)
 }

@@ -18,6 +18,23 @@ use servocell::scenario::Scenario;
 
 use crate::errors::scenario_error;
 
+/// A whole-number argument from Python (`what` names it in the error):
+/// from 0 to `u64::MAX`. Taken as a wide integer so that a negative one is
+/// a ValueError naming the argument, not a bare OverflowError.
+pub fn count(value: i128, what: &str) -> PyResult<u64> {
+    u64::try_from(value).map_err(|_| {
+        PyValueError::new_err(format!(
+            "{what} must be a whole number from 0 to {}, not {value}",
+            u64::MAX
+        ))
+    })
+}
+
+/// The `seed` argument ([`count`]).
+pub fn seed(seed: Option<i128>) -> PyResult<Option<u64>> {
+    seed.map(|seed| count(seed, "seed")).transpose()
+}
+
 /// `key=value` overrides from a dict `{"kim.error_angle_deg": 8}` (values
 /// as Python scalars, strings or lists, written as TOML) or a list of
 /// `"key=value"` strings (exactly as `--set` takes them); `seed` last.

@@ -234,8 +234,10 @@ impl PyLaw {
                 panic!("the Python law raised {error}")
             }
             Err(error) => {
-                // The run stops at the end of this cycle; run() re-raises it.
-                self.pending.fail(error);
+                // The run stops at the end of this cycle; run() re-raises it
+                // and its summary says why.
+                let detail = format!("the Python law raised {error}");
+                self.pending.fail_with(error, detail);
                 Err(LawHalt::custom(Declined(
                     "the Python law raised an exception",
                 )))
@@ -350,10 +352,10 @@ pub fn run(
     overrides: Option<&Bound<'_, PyAny>>,
     out: PathBuf,
     law: Option<Py<PyAny>>,
-    seed: Option<u64>,
+    seed: Option<i128>,
     overwrite: bool,
 ) -> PyResult<Py<PyAny>> {
-    let sets = convert::overrides(overrides, seed)?;
+    let sets = convert::overrides(overrides, convert::seed(seed)?)?;
     let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
     if law.as_ref().is_some_and(|law| !law.bind(py).is_callable()) {
         return Err(PyTypeError::new_err(
@@ -382,6 +384,7 @@ pub fn run(
     let path = scenario.clone();
     let out_dir = out.clone();
     let cancel = pending.cancel.clone();
+    let said = pending.clone();
     let summary = interruptible(py, &pending, move || {
         let cell = loaded.cell(path.as_deref()).map_err(scenario_error)?;
         // The folder is owned as the CLI owns its --out: locked while the
@@ -398,6 +401,9 @@ pub fn run(
         let record = record.map_err(runtime_error)?;
         written.map_err(other)?;
         let mut summary = RunSummary::new(&loaded, &record, adapter);
+        if let Some(detail) = said.detail() {
+            summary.stop_detail = detail;
+        }
         if let Some(stats) = latencies.lock().ok().and_then(|l| latency_stats(&l)) {
             summary.latency_ms.insert("python_law", stats);
         }

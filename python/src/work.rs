@@ -20,6 +20,8 @@ const SIGNAL_POLL: Duration = Duration::from_millis(20);
 #[derive(Clone, Default)]
 pub struct Pending {
     error: Arc<Mutex<Option<PyErr>>>,
+    /// What stopped the work, in words, for its summary.
+    detail: Arc<Mutex<Option<String>>>,
     /// The flag the work polls.
     pub cancel: CancelFlag,
 }
@@ -31,6 +33,19 @@ impl Pending {
             slot.get_or_insert(error);
         }
         self.cancel.cancel();
+    }
+
+    /// [`Pending::fail`], saying in `detail` what happened.
+    pub fn fail_with(&self, error: PyErr, detail: String) {
+        if let Ok(mut slot) = self.detail.lock() {
+            slot.get_or_insert(detail);
+        }
+        self.fail(error);
+    }
+
+    /// What stopped the work, if [`Pending::fail_with`] said.
+    pub fn detail(&self) -> Option<String> {
+        self.detail.lock().ok().and_then(|slot| slot.clone())
     }
 
     /// The recorded error, if any.

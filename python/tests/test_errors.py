@@ -52,6 +52,20 @@ def test_bad_actions_raise():
     assert cell.step()["t"] == pytest.approx(cell.period, abs=1e-3)
 
 
+def test_a_negative_count_or_seed_names_its_argument():
+    cell = servocell.Cell(overrides={"runtime.frame_stride": 0})
+    with pytest.raises(ValueError, match="^n must be a whole number"):
+        cell.step_many(-1)
+    for call in (
+        lambda: servocell.Cell(seed=-1),
+        lambda: cell.reset(seed=-1),
+        lambda: servocell.load_scenario(seed=-1),
+    ):
+        with pytest.raises(ValueError, match="^seed must be a whole number from 0 to 18446744073709551615, not -1"):
+            call()
+
+
+
 def test_ctrl_c_during_a_run_raises_keyboard_interrupt(tmp_path):
     # Ctrl-C once the run is in its loop, never after a fixed time: the
     # animation writer opens its temporary file when the first frame set

@@ -75,6 +75,8 @@ def test_a_stereo_python_law_and_its_exception(tmp_path):
         servocell.run(ASSETS / "stereo.toml", {"runtime.frame_stride": 0}, out=tmp_path / "broken", law=broken)
     written = json.loads((tmp_path / "broken" / "summary.json").read_text())
     assert written["interrupted"] and written["sim_time_s"] < 1.0
+    # The summary says why, not only log.csv.
+    assert "the Python law raised" in written["stop_detail"] and "my law broke" in written["stop_detail"]
 
     with pytest.raises(ValueError, match="expected 6 values"):
         servocell.run(ASSETS / "stereo.toml", {"runtime.frame_stride": 0}, out=tmp_path / "bad", law=lambda f, b, t: np.zeros(5))

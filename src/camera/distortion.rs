@@ -139,7 +139,14 @@ impl Distortion {
                     let dy = p1 * (r2 + 2.0 * p.y * p.y) + 2.0 * p2 * p.x * p.y;
                     p = Vector2::new((distorted.x - dx) / radial, (distorted.y - dy) / radial);
                 }
-                p
+                // The fixed point is a contraction only while the
+                // distortion is mild (k1 r² well below 1, OpenCV's case);
+                // past that it oscillates, and Newton takes over.
+                if self.inverts(&p, distorted) {
+                    p
+                } else {
+                    self.undistort_plumb_bob_by_newton(distorted, [k1, k2, k3], [p1, p2])
+                }
             }
             Distortion::Fisheye { k1, k2, k3, k4 } => {
                 let theta_d = distorted.norm();
@@ -162,6 +169,87 @@ impl Distortion {
                 distorted * (theta.tan() / theta_d)
             }
         }
+    }
+}
+
+impl Distortion {
+    /// Whether `ideal` is where the lens images `distorted`, to 1e-12
+    /// (relative to the point's radius, at least 1).
+    fn inverts(&self, ideal: &Vector2<f64>, distorted: &Vector2<f64>) -> bool {
+        let residual = (self.distort(ideal) - distorted).norm();
+        residual.is_finite() && residual <= 1e-12 * distorted.norm().max(1.0)
+    }
+
+    /// plumb_bob's inverse where the fixed point does not converge: the
+    /// radius first, by Newton safeguarded by bisection on the radial map
+    /// r (1 + k1 r² + k2 r⁴ + k3 r⁶), which is increasing out to the image's
+    /// corners for every lens that passes the fold check
+    /// ([`super::limits::check_lens`]); then Newton on the whole map, the
+    /// tangential terms included, from there.
+    fn undistort_plumb_bob_by_newton(
+        &self,
+        distorted: &Vector2<f64>,
+        [k1, k2, k3]: [f64; 3],
+        [p1, p2]: [f64; 2],
+    ) -> Vector2<f64> {
+        let r_d = distorted.norm();
+        if r_d < 1e-300 {
+            return *distorted;
+        }
+        let radial_map = |r: f64| {
+            let s = r * r;
+            r * (1.0 + s * (k1 + s * (k2 + s * k3)))
+        };
+        let slope = |r: f64| {
+            let s = r * r;
+            1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3))
+        };
+        let (mut lo, mut hi) = (0.0, r_d);
+        while radial_map(hi) < r_d && hi < super::limits::MAX_PLUMB_BOB_RADIUS {
+            lo = hi;
+            hi *= 2.0;
+        }
+        let mut r = 0.5 * (lo + hi);
+        for _ in 0..UNDISTORT_ITERATIONS * 4 {
+            let f = radial_map(r) - r_d;
+            if f > 0.0 {
+                hi = r;
+            } else {
+                lo = r;
+            }
+            let newton = r - f / slope(r);
+            r = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if hi - lo <= f64::EPSILON * hi || f == 0.0 {
+                break;
+            }
+        }
+        let mut p = distorted * (r / r_d);
+        for _ in 0..UNDISTORT_ITERATIONS {
+            let residual = self.distort(&p) - distorted;
+            if residual.norm() <= 1e-15 * r_d.max(1.0) {
+                break;
+            }
+            let (x, y) = (p.x, p.y);
+            let s = x * x + y * y;
+            let radial = 1.0 + s * (k1 + s * (k2 + s * k3));
+            let d_radial = k1 + s * (2.0 * k2 + s * 3.0 * k3);
+            let xx = radial + 2.0 * x * x * d_radial + 2.0 * p1 * y + 6.0 * p2 * x;
+            let xy = 2.0 * x * y * d_radial + 2.0 * p1 * x + 2.0 * p2 * y;
+            let yy = radial + 2.0 * y * y * d_radial + 6.0 * p1 * y + 2.0 * p2 * x;
+            let determinant = xx * yy - xy * xy;
+            if determinant.abs() < 1e-300 {
+                break;
+            }
+            p -= Vector2::new(
+                (yy * residual.x - xy * residual.y) / determinant,
+                (xx * residual.y - xy * residual.x) / determinant,
+            );
+        }
+        p
     }
 }
 
@@ -196,5 +284,28 @@ mod tests {
             }
         }
         assert!(Distortion::None.is_none());
+    }
+
+    #[test]
+    fn a_strong_lens_that_does_not_fold_is_inverted_too() {
+        // k1 = 900 (within the bounds, monotonic): the fixed point
+        // oscillates from k1 r² > 1 on, and used to return where it
+        // stopped, as if undistorted.
+        let lens = Distortion::PlumbBob {
+            k1: 900.0,
+            k2: 0.0,
+            p1: 0.0005,
+            p2: -0.0003,
+            k3: 0.0,
+        };
+        for ideal in [
+            Vector2::new(0.01, -0.02),
+            Vector2::new(0.1, 0.05),
+            Vector2::new(-0.2, 0.3),
+        ] {
+            let distorted = lens.distort(&ideal);
+            let back = lens.undistort(&distorted);
+            assert!((back - ideal).norm() < 1e-9, "{back} vs {ideal}");
+        }
     }
 }

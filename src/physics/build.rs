@@ -430,6 +430,11 @@ fn insert_joints(
             velocity: 0.0,
             integral: 0.0,
             gains: MotorGains::for_inertia(driven, params),
+            velocity_limit: if limits.velocity > 0.0 {
+                limits.velocity
+            } else {
+                f64::INFINITY
+            },
             effort_limit,
             effort: JointEffort {
                 requested: 0.0,

@@ -227,6 +227,8 @@ struct MotorJoint {
     /// Accumulated integral correction of the reference.
     integral: f64,
     gains: MotorGains,
+    /// The URDF's velocity limit, rad/s or m/s (∞ when it gives none).
+    velocity_limit: f64,
     /// The effort limit applied, N·m or N (∞ when none).
     effort_limit: f64,
     /// The effort over the last step.
@@ -280,10 +282,29 @@ impl ArmSimulation {
     }
 
     /// Sets the commanded joint velocities (configuration order), held until
-    /// the next command.
+    /// the next command. The motors hold the URDF's velocity limits
+    /// whatever the command: a command that asks a joint for more is scaled
+    /// down as a whole (its direction in joint space kept, as the twist
+    /// resolution scales), and a command that is not finite stops the
+    /// joints.
     pub fn command_velocities(&mut self, velocities: &[f64]) {
+        if !velocities.iter().all(|v| v.is_finite()) {
+            for motor in &mut self.motors {
+                motor.commanded_velocity = 0.0;
+            }
+            return;
+        }
+        let over = self
+            .motors
+            .iter()
+            .zip(velocities)
+            .map(|(motor, velocity)| velocity.abs() / motor.velocity_limit)
+            .fold(0.0, f64::max);
+        // Within the limits to rounding: the twist resolution scales to
+        // exactly the limit, and its commands pass untouched.
+        let scale = if over > 1.0 + 1e-9 { 1.0 / over } else { 1.0 };
         for (motor, &velocity) in self.motors.iter_mut().zip(velocities) {
-            motor.commanded_velocity = velocity;
+            motor.commanded_velocity = velocity * scale;
         }
     }
 

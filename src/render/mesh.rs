@@ -381,6 +381,15 @@ impl TriangleMesh {
                 .iter()
                 .map(|p| [p[0] * s[0], p[1] * s[1], p[2] * s[2]])
                 .collect();
+            if let Some(i) = positions
+                .iter()
+                .position(|p| !p.iter().all(|c| c.is_finite()))
+            {
+                return Err(file_error(format!(
+                    "vertex {i} of sub-mesh {:?} is not finite: {:?}",
+                    part.name, part.vertices[i]
+                )));
+            }
             if let Some(face) = part
                 .faces
                 .iter()

@@ -744,3 +744,46 @@ fn under_torque_control_the_arm_falls_as_its_mass_matrix_says_and_holds_at_gravi
     held.set_control_mode(servocell::physics::ControlMode::Velocity);
     assert!(held.apply_joint_torques(&[0.0; 6]).is_err());
 }
+
+#[test]
+fn the_motors_hold_the_urdf_velocity_limits_whatever_the_command() {
+    // The command from Python, Cell.step(joint_velocities=[1e3]*6),
+    // drove the joints to 93-126 rad/s against a 3 rad/s limit: the motors
+    // now scale such a command down to the limits as a whole, exactly as
+    // the command scaled by hand. (What the joints then do is the motors'
+    // tracking: with the shoulder at its effort limit, the light wrist
+    // joints still overshoot their limits, to about 4-11 rad/s here.)
+    let arm = shipped_arm();
+    let limits: Vec<f64> = arm
+        .configuration_joints
+        .iter()
+        .map(|&j| arm.joint(j).limits.velocity)
+        .collect();
+    assert!(
+        limits.iter().all(|l| l.is_finite() && *l > 0.0),
+        "{limits:?}"
+    );
+    let q0 = [0.2, 0.6, 0.9, 0.1, 0.7, 0.0];
+    let mut sim =
+        ArmSimulation::new(&arm, &Pose::identity(), &q0, PhysicsParams::default()).unwrap();
+    // The same command, scaled by hand to the slowest joint's limit.
+    let mut by_hand =
+        ArmSimulation::new(&arm, &Pose::identity(), &q0, PhysicsParams::default()).unwrap();
+    let scale = limits.iter().fold(f64::INFINITY, |m, l| m.min(*l)) / 1e3;
+    for _ in 0..300 {
+        sim.command_velocities(&[1e3; 6]);
+        by_hand.command_velocities(&[1e3 * scale; 6]);
+        sim.step();
+        by_hand.step();
+    }
+    assert_eq!(sim.joint_positions(), by_hand.joint_positions());
+    assert!(sim.joint_velocities().iter().all(|v| v.abs() < 20.0));
+    // A command that is not finite is a command to rest.
+    for _ in 0..300 {
+        sim.command_velocities(&[f64::NAN; 6]);
+        by_hand.command_velocities(&[0.0; 6]);
+        sim.step();
+        by_hand.step();
+    }
+    assert_eq!(sim.joint_positions(), by_hand.joint_positions());
+}
