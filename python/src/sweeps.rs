@@ -192,21 +192,23 @@ impl<'py, 'r, R> Columns<'py, 'r, R> {
 /// `skipped`, `interrupted`. Ctrl-C stops it after the cases under way and
 /// raises KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
+#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS as i128, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED as i128, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo<'py>(
     py: Python<'py>,
-    points: usize,
+    points: i128,
     laws: Option<Vec<String>>,
     types: Option<Vec<String>>,
     angles_deg: Option<Vec<f64>>,
-    seed: u64,
+    seed: i128,
     dt: f64,
     t_max: f64,
     vmax: Option<f64>,
     focal_px: f64,
     early_exit: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let points = convert::count(points, "points")? as usize;
+    let seed = convert::count(seed, "seed")?;
     let defaults = RotationSweep::default();
     let params = RotationParams {
         sweep: RotationSweep {
@@ -241,21 +243,24 @@ pub fn sweep_stereo<'py>(
 /// `total`, `percent` per (law, offset), and `wall_time_s`, `skipped`,
 /// `interrupted`.
 #[pyfunction]
-#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS, laws=None, offsets_cm=None, directions=OffsetSweep::DEFAULT_DIRECTIONS, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
+#[pyo3(signature = (*, points=RotationSweep::DEFAULT_POINTS as i128, laws=None, offsets_cm=None, directions=OffsetSweep::DEFAULT_DIRECTIONS as i128, seed=DEFAULT_SEED as i128, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, focal_px=RotationParams::DEFAULT_FOCAL_PX, early_exit=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo_offset<'py>(
     py: Python<'py>,
-    points: usize,
+    points: i128,
     laws: Option<Vec<String>>,
     offsets_cm: Option<Vec<f64>>,
-    directions: usize,
-    seed: u64,
+    directions: i128,
+    seed: i128,
     dt: f64,
     t_max: f64,
     vmax: Option<f64>,
     focal_px: f64,
     early_exit: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let points = convert::count(points, "points")? as usize;
+    let directions = convert::count(directions, "directions")? as usize;
+    let seed = convert::count(seed, "seed")?;
     let defaults = OffsetSweep::default();
     let params = OffsetParams {
         sweep: OffsetSweep {
@@ -310,20 +315,22 @@ fn outcome(o: &StereoOutcome) -> (&'static str, f64) {
 /// `summaries` (each run's summary.json as a dict), plus `wall_time_s`,
 /// `skipped`, `interrupted`.
 #[pyfunction]
-#[pyo3(signature = (*, starts=PhysicsSweep::DEFAULT_STARTS, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, scenario=None))]
+#[pyo3(signature = (*, starts=PhysicsSweep::DEFAULT_STARTS as i128, laws=None, types=None, angles_deg=None, seed=DEFAULT_SEED as i128, dt=PointPlant::DEFAULT.dt_s, t_max=PointPlant::DEFAULT.t_max_s, vmax=None, scenario=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_stereo_physics<'py>(
     py: Python<'py>,
-    starts: usize,
+    starts: i128,
     laws: Option<Vec<String>>,
     types: Option<Vec<String>>,
     angles_deg: Option<Vec<f64>>,
-    seed: u64,
+    seed: i128,
     dt: f64,
     t_max: f64,
     vmax: Option<f64>,
     scenario: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let starts = convert::count(starts, "starts")? as usize;
+    let seed = convert::count(seed, "seed")?;
     let defaults = PhysicsSweep::default();
     let sweep = PhysicsSweep {
         laws: kim_laws(laws, defaults.laws)?,
@@ -379,20 +386,22 @@ pub fn sweep_stereo_physics<'py>(
 /// intrinsic error), `resection-depths` (its ratios with the two-view
 /// rotation) or `two-view` (the estimate before issue #17).
 #[pyfunction]
-#[pyo3(signature = (*, trials=HybridParams::DEFAULT_TRIALS, levels=None, laws=None, seed=DEFAULT_SEED, dt=PosePlant::DEFAULT.dt_s, ibvs_depth="current", delta_ramp=EyeInHandSettings::DEFAULT.gains.delta_ramp, early_exit=true, motion_estimate="resection"))]
+#[pyo3(signature = (*, trials=HybridParams::DEFAULT_TRIALS as i128, levels=None, laws=None, seed=DEFAULT_SEED as i128, dt=PosePlant::DEFAULT.dt_s, ibvs_depth="current", delta_ramp=EyeInHandSettings::DEFAULT.gains.delta_ramp, early_exit=true, motion_estimate="resection"))]
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_hybrid<'py>(
     py: Python<'py>,
-    trials: usize,
+    trials: i128,
     levels: Option<Vec<f64>>,
     laws: Option<Vec<String>>,
-    seed: u64,
+    seed: i128,
     dt: f64,
     ibvs_depth: &str,
     delta_ramp: f64,
     early_exit: bool,
     motion_estimate: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let trials = convert::count(trials, "trials")? as usize;
+    let seed = convert::count(seed, "seed")?;
     let ibvs_depth: IbvsDepth = ibvs_depth
         .parse::<IbvsDepth>()
         .map_err(|e| PyValueError::new_err(format!("ibvs_depth {ibvs_depth:?}: {e}")))?;

@@ -56,6 +56,15 @@ def test_a_negative_count_or_seed_names_its_argument():
     cell = servocell.Cell(overrides={"runtime.frame_stride": 0})
     with pytest.raises(ValueError, match="^n must be a whole number"):
         cell.step_many(-1)
+    for sweep, argument in (
+        (servocell.sweep_stereo, "points"),
+        (servocell.sweep_stereo_offset, "directions"),
+        (servocell.sweep_stereo_physics, "starts"),
+        (servocell.sweep_hybrid, "trials"),
+        (servocell.sweep_hybrid, "seed"),
+    ):
+        with pytest.raises(ValueError, match=f"^{argument} must be a whole number"):
+            sweep(**{argument: -1})
     for call in (
         lambda: servocell.Cell(seed=-1),
         lambda: cell.reset(seed=-1),
