@@ -11,7 +11,7 @@
 //!   (exit code 130), after removing every temporary file and lock still
 //!   registered ([`CleanupGuard`]);
 //! - once the work is over and its outputs are being written
-//!   ([`begin_writing_outputs`]), further signals only say so: the outputs
+//!   (`begin_writing_outputs`), further signals only say so: the outputs
 //!   are finished and the process then exits with 130;
 //! - before any work polls the flag (or in a command that never does), a
 //!   signal quits at once, cleaning up the same way.
@@ -151,7 +151,7 @@ fn quit_now() -> ! {
 
 /// Says that the work is over and its outputs are being written: from now
 /// on a signal no longer quits at once, so the outputs are completed.
-pub fn begin_writing_outputs() {
+pub(crate) fn begin_writing_outputs() {
     signals().writing.store(true, Ordering::SeqCst);
 }
 

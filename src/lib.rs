@@ -94,6 +94,7 @@ macro_rules! serde_names {
 
 pub mod camera;
 pub mod cancel;
+mod cli;
 pub mod experiment;
 pub mod geometry;
 pub mod image;
@@ -108,6 +109,13 @@ pub mod runtime;
 pub mod scenario;
 pub mod servo;
 pub mod vision;
+
+/// The `servocell` binary's `main`: the command line is built into the
+/// library so that what only it uses stays crate-private. Not API.
+#[doc(hidden)]
+pub fn cli_main() -> std::process::ExitCode {
+    cli::main()
+}
 
 pub use cancel::CancelFlag;
 pub use geometry::{Pose, Twist};

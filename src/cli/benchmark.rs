@@ -8,12 +8,10 @@ use clap::Args;
 
 use super::Finish;
 use super::shard::{ShardArgs, SweepCommand};
-use servocell::experiment::benchmark::suite::{DEFAULT_SUITE, QUICK_SUITE};
-use servocell::experiment::benchmark::{
-    self, Benchmark, BenchmarkLaw, BenchmarkMode, Suite, report,
-};
-use servocell::experiment::report::Written;
-use servocell::render::Renderer;
+use crate::experiment::benchmark::suite::{DEFAULT_SUITE, QUICK_SUITE};
+use crate::experiment::benchmark::{self, Benchmark, BenchmarkLaw, BenchmarkMode, Suite, report};
+use crate::experiment::report::Written;
+use crate::render::Renderer;
 
 /// `servocell benchmark`: the flags.
 #[derive(Args)]
@@ -95,7 +93,7 @@ pub fn benchmark(args: BenchmarkArgs) -> Result<Finish, String> {
         },
         |done, _skipped, timing| {
             let files = report::write(&args.out, &params, done, timing)
-                .map_err(servocell::experiment::report::ReportError::from)?;
+                .map_err(crate::experiment::report::ReportError::from)?;
             Ok(Written {
                 sweep: benchmark::NAME.to_owned(),
                 cases: done.len(),

@@ -8,18 +8,18 @@ use clap::Args;
 use super::shard::{self, ShardArgs};
 use super::{Finish, claim_out, flag_error, parse_seed, progress_bar, sweep_count};
 
-use servocell::cancel::CancelFlag;
-use servocell::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
-use servocell::experiment::hybrid::report::write_section4;
-use servocell::experiment::hybrid::{
+use crate::cancel::CancelFlag;
+use crate::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
+use crate::experiment::hybrid::report::write_section4;
+use crate::experiment::hybrid::{
     ErrorMagnitude, HybridParams, HybridScene, HybridSweep, PosePlant,
 };
-use servocell::experiment::params::{DEFAULT_SEED, ParamError};
-use servocell::experiment::report::write_hybrid;
-use servocell::output::write_atomic;
-use servocell::servo::EyeInHandSettings;
-use servocell::servo::classic::IbvsDepth;
-use servocell::servo::malis::MotionEstimate;
+use crate::experiment::params::{DEFAULT_SEED, ParamError};
+use crate::experiment::report::write_hybrid;
+use crate::output::write_atomic;
+use crate::servo::EyeInHandSettings;
+use crate::servo::classic::IbvsDepth;
+use crate::servo::malis::MotionEstimate;
 
 /// Malis's Section 4: the two runs of Figs. 3 and 4 (law (26) without and
 /// with path planning) and the Monte Carlo of five laws over calibration
@@ -226,7 +226,7 @@ fn run_section4(
 /// `--write-cases FILE`: the sweep's sampled cases as JSON Lines.
 fn write_cases(sweep: &HybridSweep, scene: &HybridScene, file: &Path) -> Result<(), String> {
     // A sweep's journal holds finished work: never written over.
-    if let Ok(Some(header)) = servocell::experiment::shard::read_journal_header(file) {
+    if let Ok(Some(header)) = crate::experiment::shard::read_journal_header(file) {
         return Err(format!(
             "--write-cases {}: the file is the journal of a sweep {} ({} cases); it is not written over: give another file",
             file.display(),
@@ -262,7 +262,7 @@ fn evaluate_cases(
     let bar = progress_bar(runs as u64, "sweep hybrid --cases", "runs");
     let done = evaluate(&sweep, &cases, &|| bar.inc(1), cancel);
     bar.finish_and_clear();
-    servocell::cancel::begin_writing_outputs();
+    crate::cancel::begin_writing_outputs();
     write_case_results(&args.out, &done.rows)
         .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     for law in &sweep.laws {

@@ -11,23 +11,23 @@ mod shard;
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use servocell::camera::calibration::MiscalibrationType;
-use servocell::cancel::{self, CancelFlag};
-use servocell::experiment::grid::Grid;
-use servocell::experiment::params::{DEFAULT_SEED, Faulty, ParamError};
-use servocell::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
-use servocell::experiment::report::{write_offset, write_physics, write_stereo};
-use servocell::experiment::stereo::{
+use crate::camera::calibration::MiscalibrationType;
+use crate::cancel::{self, CancelFlag};
+use crate::experiment::grid::Grid;
+use crate::experiment::params::{DEFAULT_SEED, Faulty, ParamError};
+use crate::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
+use crate::experiment::report::{write_offset, write_physics, write_stereo};
+use crate::experiment::stereo::{
     OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup, TypeChoice,
 };
-use servocell::output::OutDir;
-use servocell::render::{Renderer, save_png_atomic};
-use servocell::robot::inspect::InspectReport;
-use servocell::robot::load_urdf;
-use servocell::scenario::Scenario;
-use servocell::scenario::scene::{CellScene, CellViews};
-use servocell::servo::kim::KimLaw;
-use servocell::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
+use crate::output::OutDir;
+use crate::render::{Renderer, save_png_atomic};
+use crate::robot::inspect::InspectReport;
+use crate::robot::load_urdf;
+use crate::scenario::Scenario;
+use crate::scenario::scene::{CellScene, CellViews};
+use crate::servo::kim::KimLaw;
+use crate::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
 
 /// A robot workcell simulator with a visual-servoing loop, headless and
 /// CPU-only. With no subcommand, runs the default job: the built-in
@@ -380,7 +380,7 @@ pub(crate) fn distinct<T: PartialEq + std::fmt::Display>(
 /// outputs unless `overwrite`. Call it once the inputs are validated; the
 /// claim removes the folder again if the command fails and it is empty.
 pub(crate) fn claim_out(out: &Path, overwrite: bool) -> Result<OutDir, String> {
-    OutDir::claim(out, servocell::output::OUTPUTS, overwrite)
+    OutDir::claim(out, crate::output::OUTPUTS, overwrite)
         .map_err(|e| format!("--out {}: {e}", out.display()))
 }
 

@@ -6,10 +6,10 @@ use clap::Args;
 
 use super::progress_bar;
 
-use servocell::cancel::CancelFlag;
-use servocell::render::RenderError;
-use servocell::runtime::{Run, RunSummary, RuntimeError};
-use servocell::scenario::{Scenario, WITHOUT_RERUN};
+use crate::cancel::CancelFlag;
+use crate::render::RenderError;
+use crate::runtime::{Run, RunSummary, RuntimeError};
+use crate::scenario::{Scenario, WITHOUT_RERUN};
 
 /// Flags of `servocell run`.
 #[derive(Args)]

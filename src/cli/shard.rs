@@ -10,11 +10,11 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::{Finish, claim_out, progress_bar};
-use servocell::cancel::{self, CancelFlag};
-use servocell::experiment::Completed;
-use servocell::experiment::report::{ReportError, Written, merge_report};
-use servocell::experiment::shard::{JOURNAL, JournalHeader, Shard, ShardRun, Timing};
-use servocell::output::OutDir;
+use crate::cancel::{self, CancelFlag};
+use crate::experiment::Completed;
+use crate::experiment::report::{ReportError, Written, merge_report};
+use crate::experiment::shard::{JOURNAL, JournalHeader, Shard, ShardRun, Timing};
+use crate::output::OutDir;
 
 /// `--shard` and `--resume`.
 #[derive(Args, Clone, Debug, Default)]
@@ -54,7 +54,7 @@ fn claim_sweep_out(out: &Path, overwrite: bool, resume: bool) -> Result<OutDir, 
     if resume && out.join(JOURNAL).exists() {
         OutDir::claim(out, &[], false).map_err(|e| format!("--out {}: {e}", out.display()))
     } else {
-        debug_assert!(servocell::output::OUTPUTS.contains(&JOURNAL));
+        debug_assert!(crate::output::OUTPUTS.contains(&JOURNAL));
         claim_out(out, overwrite)
     }
 }
@@ -241,7 +241,7 @@ pub fn report(args: ReportArgs) -> Result<Finish, String> {
         }
     }
     // The journals stay, even when --out is one of the folders.
-    let outputs: Vec<&str> = servocell::output::OUTPUTS
+    let outputs: Vec<&str> = crate::output::OUTPUTS
         .iter()
         .copied()
         .filter(|n| *n != JOURNAL)

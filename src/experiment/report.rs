@@ -1,7 +1,7 @@
 //! A sweep's report from its cases: the files one process writes
 //! (`results.csv`, `summary.md`, the plots), written from the cases of a
 //! journal, so that a sweep run in one process and the same sweep run in
-//! shards and merged ([`merge_report`], `servocell report`) give the same
+//! shards and merged (`merge_report`, `servocell report`) give the same
 //! files (the same bytes for the tables; the summary's sentence on the
 //! timing says how the cases were run).
 
@@ -79,7 +79,7 @@ pub struct Written {
 }
 
 /// Writes the rotation sweep's report of `done` into `dir`.
-pub fn write_stereo(
+pub(crate) fn write_stereo(
     dir: &Path,
     params: &RotationParams,
     done: &[(usize, CaseResult)],
@@ -114,7 +114,7 @@ pub fn write_stereo(
 }
 
 /// Writes the offset sweep's report of `done` into `dir`.
-pub fn write_offset(
+pub(crate) fn write_offset(
     dir: &Path,
     params: &OffsetParams,
     done: &[(usize, Counts)],
@@ -145,7 +145,7 @@ pub fn write_offset(
 }
 
 /// Writes the physics sweep's report of `done` into `dir`.
-pub fn write_physics(
+pub(crate) fn write_physics(
     dir: &Path,
     params: &PhysicsParams,
     done: &[(usize, PhysicsRecord)],
@@ -168,7 +168,7 @@ pub fn write_physics(
 /// Writes the hybrid sweep's Monte-Carlo report of `done` into `dir`
 /// (`skipped` cases did not run); with `section4`, also the two Section 4
 /// runs.
-pub fn write_hybrid(
+pub(crate) fn write_hybrid(
     dir: &Path,
     params: &HybridParams,
     done: &[(usize, HybridRecord)],
@@ -223,7 +223,7 @@ fn written(sweep: &str, cases: usize, files: Vec<&'static str>) -> Written {
 /// folders of a sweep's shards) and writes the report one process would
 /// have written into `out`. Refuses shards of different sweeps, a case
 /// given twice and missing cases ([`merge`]).
-pub fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError> {
+pub(crate) fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, ReportError> {
     let first = dirs.first().ok_or(JournalError::NoFolder)?;
     let path = first.join(JOURNAL);
     if !path.exists() {

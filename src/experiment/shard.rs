@@ -584,7 +584,7 @@ pub fn read_journal<R: DeserializeOwned>(path: &Path) -> Result<JournalContents<
 /// it is empty or holds no whole first line (a kill between creating it and
 /// writing its header leaves that); an error when its first line is whole
 /// but not a journal header of this format.
-pub fn read_journal_header(path: &Path) -> Result<Option<JournalHeader>, JournalError> {
+pub(crate) fn read_journal_header(path: &Path) -> Result<Option<JournalHeader>, JournalError> {
     use std::io::{BufRead, Read};
     let file = match File::open(path) {
         Ok(file) => file,

@@ -53,7 +53,7 @@ pub struct PoseReport {
 
 /// The whole report.
 #[derive(Debug, Serialize)]
-pub struct InspectReport {
+pub(crate) struct InspectReport {
     /// The robot's name.
     pub robot: String,
     /// The URDF file.

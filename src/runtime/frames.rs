@@ -180,7 +180,7 @@ impl FrameSink {
 
     /// Waits for the writers to finish every PNG and the animation. The
     /// work is over from here on: a signal no longer quits the process at
-    /// once ([`crate::cancel::begin_writing_outputs`]).
+    /// once (`cancel::begin_writing_outputs`).
     pub fn finish(&mut self) -> Result<(), RuntimeError> {
         crate::cancel::begin_writing_outputs();
         self.sender = None;

@@ -138,7 +138,7 @@ pub(super) fn saturated_rows(rows: &[Row]) -> Vec<usize> {
 }
 
 /// `log.csv`: one row per camera cycle.
-pub fn log_csv(rows: &[Row]) -> String {
+pub(crate) fn log_csv(rows: &[Row]) -> String {
     let dof = rows.first().map_or(0, |row| row.q.len());
     let mut text = String::from(
         "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz",
@@ -187,7 +187,7 @@ pub fn log_csv(rows: &[Row]) -> String {
 /// `features.csv`: one line per image feature per camera cycle, where it
 /// was measured (u, v) and where the law wants it (u*, v*), pixels; NaN
 /// when not measured (or the desired place not yet known).
-pub fn features_csv(rows: &[Row]) -> String {
+pub(crate) fn features_csv(rows: &[Row]) -> String {
     let mut text = String::from("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n");
     let nan = nalgebra::Vector2::repeat(f64::NAN);
     for row in rows {

@@ -29,10 +29,10 @@ pub use config::{
     TaskKind, WORLD,
 };
 
+pub(crate) use validate::WITHOUT_RERUN;
 pub use validate::{
     MAX_DELAY_FRAMES, MAX_DISTANCE_M, MAX_DURATION_S, MAX_FOCAL_PX, MAX_OBJECT_MARKERS,
     MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_PHYSICS_HZ, MIN_WRIST_MARKERS,
-    WITHOUT_RERUN,
 };
 
 use std::path::{Path, PathBuf};

@@ -44,7 +44,7 @@ pub const MAX_FOCAL_PX: f64 = crate::camera::limits::MAX_FOCAL_PX;
 pub const MAX_ANIMATION_STRIDE: u64 = 100_000;
 /// What a rerun recording asked of a build without the `rerun` feature
 /// gets told.
-pub const WITHOUT_RERUN: &str =
+pub(crate) const WITHOUT_RERUN: &str =
     "servocell was built without the rerun feature: cargo build --features rerun";
 /// The largest animation shrink factor.
 pub const MAX_ANIMATION_SHRINK: u64 = 16;

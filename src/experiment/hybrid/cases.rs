@@ -247,7 +247,7 @@ impl HybridSweep {
 }
 
 /// Reads a case file; the error names the file, the line and the field.
-pub fn read_cases(path: &Path) -> Result<CaseFile, CaseFileError> {
+pub(crate) fn read_cases(path: &Path) -> Result<CaseFile, CaseFileError> {
     let text = std::fs::read_to_string(path).map_err(|source| CaseFileError::Read {
         path: path.to_path_buf(),
         source,
@@ -512,7 +512,7 @@ struct CaseCsvRow {
 }
 
 /// Writes `case_results.csv`: one row per case and law.
-pub fn write_case_results(dir: &Path, results: &[CaseResult]) -> Result<(), OutputError> {
+pub(crate) fn write_case_results(dir: &Path, results: &[CaseResult]) -> Result<(), OutputError> {
     write_csv(
         &dir.join("case_results.csv"),
         CASE_HEADER,
