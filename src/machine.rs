@@ -16,6 +16,23 @@ pub fn describe() -> String {
     format!("{cpu}, {threads} hardware threads")
 }
 
+/// Tunes the C allocator for a process that runs many loops: every run
+/// allocates and frees render targets and read-back buffers of a few MB
+/// (the driver's, through C `malloc`), and glibc's dynamic mmap threshold
+/// then serves them from a heap that small long-lived blocks fragment, so
+/// resident memory climbs by about 0.5 MB a run. A fixed threshold of
+/// 128 KiB keeps such blocks in their own mappings, returned on free.
+/// Called by the binary's `main` and the Python module; a no-op where the
+/// C library is not glibc.
+pub fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets a parameter of the allocator, under
+    // glibc's own lock.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+    }
+}
+
 /// Wall-clock seconds of repeated runs of one measurement.
 #[derive(Clone, Copy, Debug)]
 pub struct RunTimes {

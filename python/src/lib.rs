@@ -32,6 +32,7 @@ pub use errors::{ScenarioError, ServocellError};
 /// sweeps, and the building blocks of the laws.
 #[pymodule]
 fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    servocell::machine::tune_allocator();
     let py = m.py();
     m.add("ServocellError", py.get_type::<ServocellError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;

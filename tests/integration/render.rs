@@ -675,10 +675,13 @@ fn an_unknown_mesh_handle_is_an_error() {
     })
     .unwrap();
     assert_eq!(other.sample_count(), 1);
-    for _ in 0..300 {
-        other.upload_mesh(&TriangleMesh::plane(1.0, 1.0)).unwrap();
+    // Distinct meshes (an equal one would get the first one's handle).
+    for size in 1..=300 {
+        other
+            .upload_mesh(&TriangleMesh::plane(f64::from(size), 1.0))
+            .unwrap();
     }
-    let foreign = other.upload_mesh(&TriangleMesh::plane(1.0, 1.0)).unwrap();
+    let foreign = other.upload_mesh(&TriangleMesh::plane(301.0, 1.0)).unwrap();
     let mut scene = Scene::new();
     scene.instances.push(DrawInstance {
         mesh: foreign,
@@ -1628,4 +1631,18 @@ fn a_readout_window_gives_the_full_renders_pixels_and_a_skipped_view_nothing() {
             full[camera].as_raw()
         );
     }
+}
+
+#[test]
+fn a_mesh_uploaded_twice_is_kept_once() {
+    // A sweep builds every run's scene on one renderer: the same cell's
+    // meshes must not pile up (they were about 0.2 MB a run).
+    let renderer = renderer();
+    let before = renderer.mesh_count();
+    let sphere = TriangleMesh::sphere(0.0123);
+    let first = renderer.upload_mesh(&sphere).unwrap();
+    assert_eq!(renderer.upload_mesh(&sphere.clone()).unwrap(), first);
+    assert_eq!(renderer.mesh_count(), before + 1);
+    let other = renderer.upload_mesh(&TriangleMesh::sphere(0.0124)).unwrap();
+    assert_ne!(other, first);
 }

@@ -101,7 +101,35 @@ pub struct Renderer {
     queue: wgpu::Queue,
     sample_count: u32,
     pipelines: Pipelines,
-    meshes: RwLock<Vec<GpuMesh>>,
+    meshes: RwLock<MeshStore>,
+}
+
+/// The uploaded meshes, each once: a mesh equal to one already uploaded
+/// gets that one's handle. A process that builds many loops on one
+/// renderer (a sweep, a benchmark, the Python package) uploads the same
+/// cell's meshes for every loop; without this they were kept, every copy,
+/// for the renderer's life (about 0.2 MB a run for the default cell).
+#[derive(Debug, Default)]
+struct MeshStore {
+    gpu: Vec<GpuMesh>,
+    /// The handles by their mesh's content digest.
+    by_digest: std::collections::HashMap<[u64; 2], u32>,
+}
+
+/// A 128-bit digest of everything that makes a mesh what it draws.
+fn mesh_digest(mesh: &TriangleMesh) -> [u64; 2] {
+    use std::hash::{Hash, Hasher};
+    [0u8, 1].map(|salt| {
+        let mut hasher = std::collections::hash_map::DefaultHasher::new();
+        salt.hash(&mut hasher);
+        for p in mesh.positions.iter().chain(&mesh.normals) {
+            p.map(f32::to_bits).hash(&mut hasher);
+        }
+        mesh.indices.hash(&mut hasher);
+        mesh.double_sided.hash(&mut hasher);
+        mesh.exact_sphere.map(f64::to_bits).hash(&mut hasher);
+        hasher.finish()
+    })
 }
 
 /// What a draw writes: shaded colour or linear depth.
@@ -136,7 +164,7 @@ impl Renderer {
             queue,
             sample_count,
             pipelines,
-            meshes: RwLock::new(Vec::new()),
+            meshes: RwLock::new(MeshStore::default()),
         })
     }
 
@@ -161,18 +189,29 @@ impl Renderer {
         compile_wgsl(&self.device, name, source).map(drop)
     }
 
-    /// Uploads a mesh once; instances refer to it by the returned handle.
+    /// Uploads a mesh; instances refer to it by the returned handle. A mesh
+    /// equal to one uploaded before is not uploaded again: it gets that
+    /// one's handle.
     pub fn upload_mesh(&self, mesh: &TriangleMesh) -> Result<MeshHandle, RenderError> {
         mesh.validate("uploaded mesh")?;
-        let gpu_mesh = upload::mesh_buffers(&self.device, mesh);
+        let digest = mesh_digest(mesh);
         let mut meshes = self.meshes.write().unwrap_or_else(|e| e.into_inner());
-        meshes.push(gpu_mesh);
-        Ok(MeshHandle((meshes.len() - 1) as u32))
+        if let Some(&index) = meshes.by_digest.get(&digest) {
+            return Ok(MeshHandle(index));
+        }
+        let index = meshes.gpu.len() as u32;
+        meshes.gpu.push(upload::mesh_buffers(&self.device, mesh));
+        meshes.by_digest.insert(digest, index);
+        Ok(MeshHandle(index))
     }
 
-    /// The number of uploaded meshes.
+    /// The number of distinct meshes uploaded.
     pub fn mesh_count(&self) -> usize {
-        self.meshes.read().unwrap_or_else(|e| e.into_inner()).len()
+        self.meshes
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .gpu
+            .len()
     }
 
     /// An empty set of camera views on this renderer's device.
@@ -268,17 +307,17 @@ impl Renderer {
             return Ok(stats);
         }
         let meshes = self.meshes.read().unwrap_or_else(|e| e.into_inner());
-        upload::check_mesh_handles(scene, &meshes)?;
+        upload::check_mesh_handles(scene, &meshes.gpu)?;
 
         views.ensure_pages();
         views.plan_readback();
-        upload::batch_instances(scene, &meshes, views);
+        upload::batch_instances(scene, &meshes.gpu, views);
         upload::grow_instance_buffers(&self.device, views);
 
         let oom_scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let validation_scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         upload::write_frame_buffers(&self.queue, scene, views);
-        let commands = self.encode_pages(scene, views, &meshes, mode, &mut stats);
+        let commands = self.encode_pages(scene, views, &meshes.gpu, mode, &mut stats);
         let submission = self.queue.submit([commands]);
         drop(meshes);
         let validation = pollster::block_on(validation_scope.pop());
