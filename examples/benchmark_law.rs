@@ -23,7 +23,7 @@ use servocell::geometry::Twist;
 use servocell::servo::classic::interaction_rows;
 use servocell::servo::malis::effector_twist;
 use servocell::servo::{
-    EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, ServoLaw, TwistFrame,
 };
 
 /// IBVS at s* with a saturated camera twist.
@@ -49,7 +49,7 @@ impl std::fmt::Display for Singular {
 impl Error for Singular {}
 
 impl ServoLaw for SaturatedIbvs {
-    type Features = PointFeatures;
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
 
     fn name(&self) -> std::borrow::Cow<'static, str> {
@@ -58,7 +58,7 @@ impl ServoLaw for SaturatedIbvs {
 
     fn command(
         &mut self,
-        features: &PointFeatures,
+        features: &EyeInHandFeatures,
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
@@ -121,7 +121,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         LawSource::Rust,
         |scenario| {
             Box::new(SaturatedIbvs {
-                gain: scenario.malis.classic_gain,
+                gain: scenario.eye_in_hand.classic_gain,
                 max_speed_m_s: 0.05,
                 max_rate_rad_s: 0.5,
             })
@@ -132,7 +132,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let tasks: Vec<String> = suite
         .tasks
         .iter()
-        .filter(|t| t.kind == servocell::scenario::TaskKind::Wrist)
+        .filter(|t| t.kind == servocell::scenario::TaskKind::EyeInHand)
         .map(|t| t.entry.name.clone())
         .collect();
     let cancel = servocell::cancel::CancelFlag::on_ctrl_c()?;

@@ -50,8 +50,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             .expect("the task's marker")
     };
     let mut perception = StereoPerception::new(
-        &color(&scenario.kim.tool_marker),
-        &color(&scenario.kim.target_marker),
+        &color(&scenario.stereo.tool_marker),
+        &color(&scenario.stereo.target_marker),
         stereo,
     )?;
     let period_s = 1.0 / scenario.runtime.camera_hz;

@@ -114,6 +114,7 @@ pub mod vision;
 /// library so that what only it uses stays crate-private. Not API.
 #[doc(hidden)]
 pub fn cli_main() -> std::process::ExitCode {
+    machine::tune_allocator();
     cli::main()
 }
 
@@ -123,7 +124,7 @@ pub use render::Renderer;
 pub use runtime::{Loop, Run, RunSummary, RuntimeError, TaskLaw};
 pub use scenario::{Cell, Scenario, ScenarioError};
 pub use servo::{
-    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
     StereoBelief, StereoFeatures, TwistFrame,
 };
 
@@ -132,7 +133,7 @@ pub use servo::{
 /// beliefs and commands, and the twist types.
 pub mod prelude {
     pub use crate::{
-        CancelFlag, EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures,
+        CancelFlag, EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt,
         Pose, Run, RunSummary, RuntimeError, Scenario, ServoLaw, StereoBelief, StereoFeatures,
         TaskLaw, Twist, TwistFrame,
     };

@@ -52,7 +52,7 @@ pub fn benchmark(
         .parse()
         .map_err(|e| PyValueError::new_err(format!("mode = {mode:?}: {e}")))?;
     let kind = match law_task {
-        "wrist" => TaskKind::Wrist,
+        "wrist" => TaskKind::EyeInHand,
         "stereo" => TaskKind::Stereo,
         other => {
             return Err(PyValueError::new_err(format!(
@@ -85,9 +85,9 @@ pub fn benchmark(
             )
         };
         all.push(match kind {
-            TaskKind::Wrist => {
+            TaskKind::EyeInHand => {
                 BenchmarkLaw::eye_in_hand(name, LawSource::Python, move |s| match make(s) {
-                    servocell::runtime::TaskLaw::Wrist(law) => law,
+                    servocell::runtime::TaskLaw::EyeInHand(law) => law,
                     servocell::runtime::TaskLaw::Stereo(_) => {
                         unreachable!("made for the wrist task")
                     }
@@ -96,7 +96,7 @@ pub fn benchmark(
             TaskKind::Stereo => {
                 BenchmarkLaw::stereo(name, LawSource::Python, move |s| match make(s) {
                     servocell::runtime::TaskLaw::Stereo(law) => law,
-                    servocell::runtime::TaskLaw::Wrist(_) => {
+                    servocell::runtime::TaskLaw::EyeInHand(_) => {
                         unreachable!("made for the stereo task")
                     }
                 })

@@ -22,14 +22,15 @@ use servocell::runtime::task::twist_in_world;
 use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError};
 use servocell::scenario::{Scenario, TaskKind};
 use servocell::servo::{
-    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
     StereoBelief, StereoFeatures,
 };
 
 use crate::convert;
 use crate::errors::{catch, other, runtime_error, scenario_error};
 use crate::pylaw::{
-    frame_name, parse_frame, point_features, stereo_belief, stereo_features, wrist_belief,
+    eye_in_hand_belief, eye_in_hand_features, frame_name, parse_frame, stereo_belief,
+    stereo_features,
 };
 use crate::work::{Pending, interruptible, renderer};
 
@@ -42,12 +43,12 @@ struct Seen<F, B> {
 
 /// The scenario's built-in law, recording its inputs: so the cell reports
 /// exactly the features the task perceived and the belief it holds.
-struct Recording<F: 'static, B: 'static> {
+struct TappedLaw<F: 'static, B: 'static> {
     inner: Box<dyn ServoLaw<Features = F, Belief = B>>,
     seen: Arc<Mutex<Seen<F, B>>>,
 }
 
-impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for Recording<F, B> {
+impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for TappedLaw<F, B> {
     type Features = F;
     type Belief = B;
     fn name(&self) -> Cow<'static, str> {
@@ -69,9 +70,9 @@ impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for Recordin
     }
 }
 
-enum Recorder {
+enum Taps {
     Stereo(Arc<Mutex<Seen<StereoFeatures, StereoBelief>>>),
-    Wrist(Arc<Mutex<Seen<PointFeatures, EyeInHandBelief>>>),
+    EyeInHand(Arc<Mutex<Seen<EyeInHandFeatures, EyeInHandBelief>>>),
 }
 
 fn seen<F, B>() -> Arc<Mutex<Seen<F, B>>> {
@@ -95,14 +96,14 @@ struct Observed {
     delivery: &'static str,
     image_error_px: f64,
     stereo: Option<(StereoFeatures, StereoBelief)>,
-    wrist: Option<(PointFeatures, EyeInHandBelief)>,
+    wrist: Option<(EyeInHandFeatures, EyeInHandBelief)>,
     law_command: Option<LawCommand>,
 }
 
 /// A built loop and where the stepping is.
 struct Inner {
     looped: Loop,
-    recorder: Recorder,
+    recorder: Taps,
     period_s: f64,
     next_capture_s: f64,
     frames: Vec<Arc<Frame>>,
@@ -112,7 +113,7 @@ struct Inner {
     resolved: Option<JointVelocityCommand>,
     /// The last belief the law held (kept across cycles that measured nothing).
     stereo_belief: Option<StereoBelief>,
-    wrist_belief: Option<EyeInHandBelief>,
+    eye_in_hand_belief: Option<EyeInHandBelief>,
 }
 
 /// The action of one step.
@@ -128,21 +129,21 @@ impl Inner {
             TaskLaw::Stereo(inner) => {
                 let s = seen();
                 (
-                    TaskLaw::Stereo(Box::new(Recording {
+                    TaskLaw::Stereo(Box::new(TappedLaw {
                         inner,
                         seen: s.clone(),
                     })),
-                    Recorder::Stereo(s),
+                    Taps::Stereo(s),
                 )
             }
-            TaskLaw::Wrist(inner) => {
+            TaskLaw::EyeInHand(inner) => {
                 let s = seen();
                 (
-                    TaskLaw::Wrist(Box::new(Recording {
+                    TaskLaw::EyeInHand(Box::new(TappedLaw {
                         inner,
                         seen: s.clone(),
                     })),
-                    Recorder::Wrist(s),
+                    Taps::EyeInHand(s),
                 )
             }
         };
@@ -158,7 +159,7 @@ impl Inner {
             settling: Settling::new(scenario.task.settle_s),
             resolved: None,
             stereo_belief: None,
-            wrist_belief: None,
+            eye_in_hand_belief: None,
         };
         inner.observe()?;
         Ok(inner)
@@ -173,13 +174,13 @@ impl Inner {
         let state = looped.state();
         let (delivery, delivered) = looped.capture_through_faults().map_err(runtime_error)?;
         match &self.recorder {
-            Recorder::Stereo(s) => {
+            Taps::Stereo(s) => {
                 if let Ok(mut s) = s.lock() {
                     s.features = None;
                     s.command = None;
                 }
             }
-            Recorder::Wrist(s) => {
+            Taps::EyeInHand(s) => {
                 if let Ok(mut s) = s.lock() {
                     s.features = None;
                     s.command = None;
@@ -215,7 +216,7 @@ impl Inner {
             self.frames = delivered.frames.into_iter().map(Arc::new).collect();
         }
         match &self.recorder {
-            Recorder::Stereo(s) => {
+            Taps::Stereo(s) => {
                 if let Ok(s) = s.lock() {
                     if let Some(b) = s.belief {
                         self.stereo_belief = Some(b);
@@ -224,10 +225,10 @@ impl Inner {
                     observed.law_command = s.command.clone();
                 }
             }
-            Recorder::Wrist(s) => {
+            Taps::EyeInHand(s) => {
                 if let Ok(s) = s.lock() {
                     if let Some(b) = &s.belief {
-                        self.wrist_belief = Some(b.clone());
+                        self.eye_in_hand_belief = Some(b.clone());
                     }
                     observed.wrist = s.features.clone().zip(s.belief.clone());
                     observed.law_command = s.command.clone();
@@ -586,9 +587,9 @@ impl Cell {
             }
             d.set_item("by_camera", by_camera)?;
         } else if let Some((f, _)) = &o.wrist {
-            let features = point_features(py, f)?;
+            let features = eye_in_hand_features(py, f)?;
             let cell = inner.looped.cell();
-            if let Some(wrist) = &cell.wrist {
+            if let Some(wrist) = &cell.eye_in_hand {
                 by_camera.set_item(&cell.cameras[wrist.camera].name, features.copy()?)?;
             }
             d.set_item("features", features)?;
@@ -597,9 +598,9 @@ impl Cell {
             d.set_item("features", py.None())?;
             d.set_item("by_camera", py.None())?;
         }
-        match (&inner.stereo_belief, &inner.wrist_belief) {
+        match (&inner.stereo_belief, &inner.eye_in_hand_belief) {
             (Some(b), _) => d.set_item("belief", stereo_belief(py, b)?)?,
-            (_, Some(b)) => d.set_item("belief", wrist_belief(py, b)?)?,
+            (_, Some(b)) => d.set_item("belief", eye_in_hand_belief(py, b)?)?,
             _ => d.set_item("belief", py.None())?,
         }
         match &o.law_command {
@@ -666,7 +667,7 @@ impl Cell {
             believed.set_item(&camera.name, convert::camera(py, &belief, pose, size)?)?;
         }
         if let Some(stereo) = &cell.stereo {
-            let kim = &scenario.kim;
+            let kim = &scenario.stereo;
             let rig = believed_rig(
                 stereo.believed.model(),
                 &kim.error_type
@@ -686,7 +687,7 @@ impl Cell {
                 )?;
             }
         }
-        if let Some(wrist) = &cell.wrist {
+        if let Some(wrist) = &cell.eye_in_hand {
             let camera = &cell.cameras[wrist.camera];
             let world_from_effector = world_from_link[cell.effector_link.0];
             let effector_from_camera = world_from_effector.inverse()
@@ -703,7 +704,7 @@ impl Cell {
                 belief.intrinsics,
                 world_from_effector.inverse() * belief.mount.world_from_camera(&world_from_link),
             );
-            let m = &scenario.malis;
+            let m = &scenario.eye_in_hand;
             if let Some(axis) = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12) {
                 let miscalibration = HandEyeMiscalibration {
                     fx: m.fx_error,
@@ -769,7 +770,7 @@ impl Cell {
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
         Ok(match inner.looped.scenario().task.kind {
             TaskKind::Stereo => "stereo",
-            TaskKind::Wrist => "wrist",
+            TaskKind::EyeInHand => "wrist",
         })
     }
 
@@ -869,7 +870,7 @@ impl Cell {
             Some(inner) => format!(
                 "Cell(scenario={:?}, task={:?}, t={:.3})",
                 inner.looped.scenario().name,
-                inner.looped.scenario().task.kind,
+                inner.looped.scenario().task.kind.to_string(),
                 inner.looped.time_s()
             ),
             None => "Cell(<not built>)".to_owned(),

@@ -17,7 +17,7 @@ use servocell::output::{OUTPUTS, OutDir, OutputError};
 use servocell::runtime::{self, FrameSink, LatencyStats, Loop, RunSummary, TaskLaw, write_outputs};
 use servocell::scenario::TaskKind;
 use servocell::servo::{
-    EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, StereoBelief,
+    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief,
     StereoFeatures, TwistFrame,
 };
 
@@ -68,7 +68,10 @@ pub fn stereo_belief<'py>(py: Python<'py>, b: &StereoBelief) -> PyResult<Bound<'
 }
 
 /// Point features as a dict: `ids` (n,), `current_px` and `reference_px` (n, 2).
-pub fn point_features<'py>(py: Python<'py>, f: &PointFeatures) -> PyResult<Bound<'py, PyDict>> {
+pub fn eye_in_hand_features<'py>(
+    py: Python<'py>,
+    f: &EyeInHandFeatures,
+) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
     let ids: Vec<i64> = f.ids.iter().map(|&i| i as i64).collect();
     dict.set_item("ids", PyArray1::from_vec(py, ids))?;
@@ -85,7 +88,10 @@ pub fn point_features<'py>(py: Python<'py>, f: &PointFeatures) -> PyResult<Bound
 }
 
 /// What an eye-in-hand law believes: K̂, the hand-eye, Ẑ*.
-pub fn wrist_belief<'py>(py: Python<'py>, b: &EyeInHandBelief) -> PyResult<Bound<'py, PyDict>> {
+pub fn eye_in_hand_belief<'py>(
+    py: Python<'py>,
+    b: &EyeInHandBelief,
+) -> PyResult<Bound<'py, PyDict>> {
     let dict = convert::camera(py, b.camera.model(), "effector_from_camera", None)?;
     dict.set_item(
         "reference_depths_m",
@@ -184,7 +190,7 @@ pub fn python_law(
     };
     match kind {
         TaskKind::Stereo => TaskLaw::Stereo(Box::new(StereoPyLaw(law))),
-        TaskKind::Wrist => TaskLaw::Wrist(Box::new(WristPyLaw(law))),
+        TaskKind::EyeInHand => TaskLaw::EyeInHand(Box::new(EyeInHandPyLaw(law))),
     }
 }
 
@@ -247,7 +253,7 @@ impl PyLaw {
 }
 
 struct StereoPyLaw(PyLaw);
-struct WristPyLaw(PyLaw);
+struct EyeInHandPyLaw(PyLaw);
 
 impl ServoLaw for StereoPyLaw {
     type Features = StereoFeatures;
@@ -269,20 +275,20 @@ impl ServoLaw for StereoPyLaw {
     }
 }
 
-impl ServoLaw for WristPyLaw {
-    type Features = PointFeatures;
+impl ServoLaw for EyeInHandPyLaw {
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
     fn name(&self) -> Cow<'static, str> {
         Cow::Owned(self.0.name.clone())
     }
     fn command(
         &mut self,
-        f: &PointFeatures,
+        f: &EyeInHandFeatures,
         b: &EyeInHandBelief,
         clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
         self.0.call(
-            |py| Ok((point_features(py, f)?, wrist_belief(py, b)?)),
+            |py| Ok((eye_in_hand_features(py, f)?, eye_in_hand_belief(py, b)?)),
             clock,
             TwistFrame::EffectorAtOrigin,
         )
@@ -377,7 +383,7 @@ pub fn run(
             };
             match loaded.task.kind {
                 TaskKind::Stereo => TaskLaw::Stereo(Box::new(StereoPyLaw(law))),
-                TaskKind::Wrist => TaskLaw::Wrist(Box::new(WristPyLaw(law))),
+                TaskKind::EyeInHand => TaskLaw::EyeInHand(Box::new(EyeInHandPyLaw(law))),
             }
         }
     };

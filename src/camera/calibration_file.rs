@@ -32,7 +32,7 @@ use super::{Distortion, Intrinsics};
 
 /// A camera as a calibration file describes it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Calibration {
+pub struct CalibrationFile {
     /// Image width, px.
     pub width: u32,
     /// Image height, px.
@@ -46,7 +46,7 @@ pub struct Calibration {
 /// Why a calibration file could not be used.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error("{file}: {field}: {problem}")]
-pub struct CalibrationError {
+pub struct CalibrationFileError {
     /// The file.
     pub file: PathBuf,
     /// The field at fault (`camera_matrix.data[4]`), or `file` for the
@@ -199,8 +199,8 @@ enum YamlBound {
 /// bounds of `check_yaml_size` (no alias, at most `MAX_YAML_NODES` nodes,
 /// nested at most `MAX_YAML_DEPTH` deep), are refused before they are
 /// parsed; the camera read is held to [`super::limits`]' bounds.
-pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
-    let fail = |field: &str, problem: String| CalibrationError {
+pub fn load_calibration(path: &Path) -> Result<CalibrationFile, CalibrationFileError> {
+    let fail = |field: &str, problem: String| CalibrationFileError {
         file: path.to_path_buf(),
         field: field.to_owned(),
         problem,
@@ -253,7 +253,7 @@ pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationError> {
 }
 
 /// The fields both formats share.
-fn read_fields(root: &Node) -> Result<Calibration, (String, String)> {
+fn read_fields(root: &Node) -> Result<CalibrationFile, (String, String)> {
     let missing = |field: &str| (field.to_owned(), "is missing".to_owned());
     let size = |field: &str| -> Result<u32, (String, String)> {
         let text = root
@@ -360,7 +360,7 @@ fn read_fields(root: &Node) -> Result<Calibration, (String, String)> {
     limits::check_intrinsics(&intrinsics, width, height)
         .and_then(|()| limits::check_lens(&distortion, &intrinsics, width, height))
         .map_err(|error| field_of(error, &distortion))?;
-    Ok(Calibration {
+    Ok(CalibrationFile {
         width,
         height,
         intrinsics,

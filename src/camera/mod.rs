@@ -11,7 +11,7 @@ mod distortion;
 pub mod limits;
 pub mod stereo;
 
-pub use calibration_file::{Calibration, CalibrationError, load_calibration};
+pub use calibration_file::{CalibrationFile, CalibrationFileError, load_calibration};
 pub use distortion::Distortion;
 pub use limits::{CameraOutOfBounds, check_image_size, check_intrinsics, check_lens};
 

@@ -15,7 +15,7 @@ use crate::camera::calibration::MiscalibrationType;
 use crate::cancel::{self, CancelFlag};
 use crate::experiment::grid::Grid;
 use crate::experiment::params::{DEFAULT_SEED, Faulty, ParamError};
-use crate::experiment::physics_sweep::{PhysicsParams, PhysicsSweep};
+use crate::experiment::physics_sweep::{PhysicsSweep, PhysicsSweepParams};
 use crate::experiment::report::{write_offset, write_physics, write_stereo};
 use crate::experiment::stereo::{
     OffsetParams, OffsetSweep, PointPlant, RotationParams, RotationSweep, StereoSetup, TypeChoice,
@@ -610,7 +610,7 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     sweep.validate().map_err(|e| flag_error(&e))?;
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
-    let params = PhysicsParams::new(&sweep, &scenario).map_err(|e| e.to_string())?;
+    let params = PhysicsSweepParams::new(&sweep, &scenario).map_err(|e| e.to_string())?;
     let cases = (PhysicsSweep::NAME, &params, sweep.run_count());
     let what = "sweep stereo --mode physics";
     let command = shard::SweepCommand::claim(what, cases, &args.out, args.overwrite, &args.shards)?;

@@ -127,7 +127,7 @@ impl PhysicsRow {
 /// loaded, overrides applied) and that scenario's tolerance.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PhysicsParams {
+pub struct PhysicsSweepParams {
     /// The sample.
     pub sweep: PhysicsSweep,
     /// Converged = within this distance, m (`task.tolerance_m`).
@@ -136,7 +136,7 @@ pub struct PhysicsParams {
     pub scenario: serde_json::Value,
 }
 
-impl PhysicsParams {
+impl PhysicsSweepParams {
     /// The parameters of `sweep` in `scenario`.
     pub fn new(sweep: &PhysicsSweep, scenario: &Scenario) -> Result<Self, serde_json::Error> {
         Ok(Self {
@@ -395,10 +395,10 @@ impl PhysicsSweep {
         let kinematic = simulate(task, &controller, &self.plant, &EarlyExit::none(), start);
         let offset = start - task.target;
         let mut case = scenario.clone();
-        case.kim.law = law;
-        case.kim.error_type = miscalibration;
-        case.kim.error_angle_deg = angle_deg;
-        case.kim.start_offset_m = Some(offset.into());
+        case.stereo.law = law;
+        case.stereo.error_type = miscalibration;
+        case.stereo.error_angle_deg = angle_deg;
+        case.stereo.start_offset_m = Some(offset.into());
         case.runtime.frame_stride = 0;
         case.runtime.mode = Mode::Lockstep;
         let case_cell = case.cell(file)?;
@@ -565,7 +565,7 @@ impl<'a> PhysicsCsvRow<'a> {
 /// `rows` are the runs done, in id order, `skipped` those that did not run.
 pub fn write_physics_report(
     dir: &Path,
-    params: &PhysicsParams,
+    params: &PhysicsSweepParams,
     rows: &[PhysicsResult],
     skipped: usize,
     timing: Timing,
@@ -588,7 +588,7 @@ pub fn write_physics_report(
 /// `summary.md` up to its list of disagreements: the setup and one table
 /// row per case.
 fn physics_summary(
-    params: &PhysicsParams,
+    params: &PhysicsSweepParams,
     rows: &[PhysicsResult],
     skipped: usize,
     timing: Timing,

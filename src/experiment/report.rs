@@ -10,11 +10,11 @@ use std::path::{Path, PathBuf};
 use super::benchmark::BenchmarkError;
 use super::hybrid::report::{HybridSweepStats, write_section4, write_sweep_report};
 use super::hybrid::{HybridError, HybridParams, HybridRecord, HybridScene, HybridSweep};
-use super::physics_sweep::{PhysicsParams, PhysicsRecord, PhysicsSweep, write_physics_report};
+use super::physics_sweep::{PhysicsRecord, PhysicsSweep, PhysicsSweepParams, write_physics_report};
 use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal_header};
 use super::stereo::report::{StereoSweepStats, write_offset_report, write_rotation_report};
 use super::stereo::{
-    CaseResult, Counts, OffsetParams, OffsetSweep, RotationParams, RotationSweep, StereoSetup,
+    Counts, OffsetParams, OffsetSweep, RotationParams, RotationRecord, RotationSweep, StereoSetup,
 };
 use crate::camera::CameraError;
 use crate::output::OutputError;
@@ -82,7 +82,7 @@ pub struct Written {
 pub(crate) fn write_stereo(
     dir: &Path,
     params: &RotationParams,
-    done: &[(usize, CaseResult)],
+    done: &[(usize, RotationRecord)],
     skipped: usize,
     timing: Timing,
 ) -> Result<Written, ReportError> {
@@ -147,7 +147,7 @@ pub(crate) fn write_offset(
 /// Writes the physics sweep's report of `done` into `dir`.
 pub(crate) fn write_physics(
     dir: &Path,
-    params: &PhysicsParams,
+    params: &PhysicsSweepParams,
     done: &[(usize, PhysicsRecord)],
     skipped: usize,
     timing: Timing,
@@ -235,7 +235,7 @@ pub(crate) fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, Repo
     let timing = Timing::Merged { shards: dirs.len() };
     match sweep.as_str() {
         RotationSweep::NAME => {
-            let (header, done) = merge::<CaseResult>(dirs)?;
+            let (header, done) = merge::<RotationRecord>(dirs)?;
             write_stereo(out, &header.params()?, &done, 0, timing)
         }
         OffsetSweep::NAME => {
@@ -251,7 +251,7 @@ pub(crate) fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, Repo
             write_hybrid(out, &header.params()?, &done, 0, timing, true)
         }
         super::benchmark::NAME => {
-            let (header, done) = merge::<super::benchmark::CaseRecord>(dirs)?;
+            let (header, done) = merge::<super::benchmark::BenchmarkRecord>(dirs)?;
             let params: super::benchmark::BenchmarkParams = header.params()?;
             let files = super::benchmark::report::write(out, &params, &done, timing)?;
             Ok(Written {

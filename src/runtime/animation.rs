@@ -27,7 +27,7 @@ use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
 
 use super::Capture;
 use super::handoff::{NamedFrames, RowTap, SharedFrames, send_on_stride};
-use super::run_log::Row;
+use super::run_log::LogRow;
 use crate::mosaic::{CameraPanel, GifWriter, PanelMarks, compose};
 use crate::output::{OutputError, write_atomic_with};
 use crate::scenario::{Scenario, TaskKind};
@@ -69,7 +69,7 @@ impl Animator {
         }
         let look = Look {
             title: format!("{} ({law})", scenario.name),
-            rotation: scenario.task.kind == TaskKind::Wrist,
+            rotation: scenario.task.kind == TaskKind::EyeInHand,
             shrink: runtime.animation_shrink,
             delay_cs: (100.0 * f64::from(stride) / runtime.camera_hz)
                 .round()
@@ -77,7 +77,7 @@ impl Animator {
         };
         // A few frame sets in flight, as for the PNGs.
         let (shots, shot_rx) = bounded::<Shot>(4);
-        let (rows, row_rx) = unbounded::<Row>();
+        let (rows, row_rx) = unbounded::<LogRow>();
         let path = path.to_path_buf();
         let writer = std::thread::spawn(move || write_animation(&path, &look, &shot_rx, &row_rx));
         Some(Self {
@@ -139,11 +139,11 @@ struct Tracks {
     /// (camera, feature) → the last desired pixel.
     desired: BTreeMap<(String, String), (f64, f64)>,
     /// The latest row applied.
-    last: Option<Row>,
+    last: Option<LogRow>,
 }
 
 impl Tracks {
-    fn apply(&mut self, row: Row) {
+    fn apply(&mut self, row: LogRow) {
         for feature in &row.features {
             let key = (feature.camera.clone(), feature.name.clone());
             if let Some(p) = feature.measured_px {
@@ -214,7 +214,7 @@ fn write_animation(
     path: &Path,
     look: &Look,
     shots: &Receiver<Shot>,
-    rows: &Receiver<Row>,
+    rows: &Receiver<LogRow>,
 ) -> Result<u64, OutputError> {
     let Ok(first) = shots.recv() else {
         return Ok(0);
@@ -222,7 +222,7 @@ fn write_animation(
     let mut frames = 0;
     write_atomic_with(path, |out| {
         let mut tracks = Tracks::default();
-        let mut pending = VecDeque::<Row>::new();
+        let mut pending = VecDeque::<LogRow>::new();
         let mut latest_row_s = f64::NEG_INFINITY;
         let mut rows_open = true;
         let mut frame = |(t_s, set): Shot| -> io::Result<image::RgbImage> {

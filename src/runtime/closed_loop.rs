@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use super::error::RuntimeError;
-use super::task::{Convergence, CycleStatus, StereoTask, Task, TaskLaw, TrueError, WristTask};
+use super::task::{Convergence, CycleStatus, EyeInHandTask, StereoTask, Task, TaskLaw, TrueError};
 use super::{ArmState, Capture, ControlOutput, Delivery, Stage, Timings};
 use super::{CameraStage, Control, FaultInjector, faults};
 use crate::geometry::Pose;
@@ -79,9 +79,9 @@ impl Loop {
             return Err(RuntimeError::Setup {
                 key: "task.kind",
                 problem: format!(
-                    "the scenario's task is {:?} but the law is for the {:?} task",
-                    scenario.task.kind,
-                    law.kind()
+                    "the scenario's task is {} but the law is for the {} task",
+                    scenario.task.kind.label(),
+                    law.kind().label()
                 ),
             });
         }
@@ -93,7 +93,7 @@ impl Loop {
                     context.camera,
                     law,
                 )?),
-                TaskLaw::Wrist(law) => Box::new(WristTask::new(
+                TaskLaw::EyeInHand(law) => Box::new(EyeInHandTask::new(
                     context.scenario,
                     context.cell,
                     context.camera,

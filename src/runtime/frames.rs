@@ -11,7 +11,7 @@ use super::closed_loop::Loop;
 use super::error::RuntimeError;
 use super::handoff::{NamedFrames, RowTap, SharedFrames, send_on_stride};
 #[cfg(feature = "rerun")]
-use super::rerun_recording::Recorder;
+use super::rerun_recording::RerunWriter;
 use super::{CameraStage, Capture};
 use crate::render::{RenderError, save_frame_png};
 
@@ -29,7 +29,7 @@ pub struct FrameSink {
     skipped: u64,
     animation: Option<Animator>,
     #[cfg(feature = "rerun")]
-    recording: Option<Recorder>,
+    recording: Option<RerunWriter>,
 }
 
 impl FrameSink {
@@ -64,7 +64,12 @@ impl FrameSink {
                 if let Some(parent) = path.parent() {
                     crate::output::prepare_dir(parent)?;
                 }
-                sink.recording = Some(Recorder::to_file(&path, scenario, &law, &looped.cell.robot));
+                sink.recording = Some(RerunWriter::to_file(
+                    &path,
+                    scenario,
+                    &law,
+                    &looped.cell.robot,
+                ));
             }
             #[cfg(not(feature = "rerun"))]
             return Err(RuntimeError::Setup {
@@ -186,7 +191,7 @@ impl FrameSink {
         self.sender = None;
         let animated = self.animation.as_mut().map(Animator::finish);
         #[cfg(feature = "rerun")]
-        let recorded = self.recording.as_mut().map(Recorder::finish);
+        let recorded = self.recording.as_mut().map(RerunWriter::finish);
         let pngs = match self.writer.take() {
             Some(writer) => writer.join().unwrap_or_else(|_| {
                 Err(RenderError::Write {

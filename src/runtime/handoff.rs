@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crossbeam_channel::{Sender, TrySendError};
 
-use super::run_log::Row;
+use super::run_log::LogRow;
 use super::{CameraStage, Capture};
 use crate::render::Frame;
 
@@ -66,11 +66,11 @@ pub(super) fn send_on_stride<T>(
 /// animation's tracks, the rerun recording): a cheap handle the control
 /// stage keeps (it does nothing when no such writer runs).
 #[derive(Clone, Debug, Default)]
-pub struct RowTap(Vec<Sender<Row>>);
+pub struct RowTap(Vec<Sender<LogRow>>);
 
 impl RowTap {
     /// A tap into `sender`.
-    pub(super) fn to(sender: Sender<Row>) -> Self {
+    pub(super) fn to(sender: Sender<LogRow>) -> Self {
         Self(vec![sender])
     }
 
@@ -82,7 +82,7 @@ impl RowTap {
     }
 
     /// Hands `row` to every writer.
-    pub fn send(&self, row: &Row) {
+    pub fn send(&self, row: &LogRow) {
         for sender in &self.0 {
             let _ = sender.send(row.clone());
         }

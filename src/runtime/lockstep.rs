@@ -7,7 +7,7 @@ use std::time::Instant;
 use super::closed_loop::Loop;
 use super::error::RuntimeError;
 use super::frames::FrameSink;
-use super::run_log::Row;
+use super::run_log::LogRow;
 use super::supervisor::{Supervisor, Tick};
 use super::{DeadlineMisses, Delivery, RunRecord, Stage, StopReason, Timings};
 use crate::cancel::CancelFlag;
@@ -57,7 +57,7 @@ pub(super) fn run(
             frames.offer(&looped.camera, &capture, true);
             let (delivery, delivered) = looped.faults.deliver(capture);
             let true_error = looped.convergence.true_error(&state.world_from_link);
-            let mut row = Row::new(&state, looped.cell.effector_link, delivery, true_error);
+            let mut row = LogRow::new(&state, looped.cell.effector_link, delivery, true_error);
             if let Some(mut delivered) = delivered {
                 let image_available = Instant::now();
                 let cycle = looped.cycle_in_windows(&mut delivered, &state, &mut timings)?;

@@ -68,10 +68,10 @@ pub use error::RuntimeError;
 pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use frames::FrameSink;
 pub use handoff::RowTap;
-pub use perception::{StereoPerception, StereoSeen, WristPerception, match_markers};
+pub use perception::{EyeInHandPerception, StereoPerception, StereoSeen, match_markers};
 pub use run::Run;
 pub use run_dir::{run_to_dir, write_outputs};
-pub use run_log::Row;
+pub use run_log::LogRow;
 pub use settle::Settling;
 pub use summary::RunSummary;
 pub use task::{Convergence, CycleStatus, ImageFeature, Task, TaskCycle, TaskLaw, TrueError};
@@ -180,7 +180,7 @@ pub struct RunRecord {
     /// The law that ran.
     pub law: String,
     /// One row per camera cycle.
-    pub rows: Vec<Row>,
+    pub rows: Vec<LogRow>,
     /// Stage timings.
     pub timings: Timings,
     /// Missed deadlines.

@@ -173,7 +173,7 @@ impl StereoPerception {
 
 /// The object markers in the wrist frame, their identities kept across
 /// frames.
-pub struct WristPerception {
+pub struct EyeInHandPerception {
     /// One class: the object's colour.
     detector: Detector,
     /// The markers' identities across frames.
@@ -182,7 +182,7 @@ pub struct WristPerception {
     frame: usize,
 }
 
-impl WristPerception {
+impl EyeInHandPerception {
     /// The wrist task's perception: markers of `color`, expected at
     /// `initial_px` in the first frame (the known initial correspondence).
     pub fn new(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
@@ -198,7 +198,7 @@ impl WristPerception {
     pub fn window(&self) -> Option<PixelWindow> {
         PixelWindow::around(
             self.tracker.tracks().iter().map(predicted),
-            WRIST_WINDOW_MARGIN_PX,
+            EYE_IN_HAND_WINDOW_MARGIN_PX,
         )
     }
 
@@ -244,7 +244,7 @@ const TARGET: usize = 1;
 const STEREO_WINDOW_MARGIN_PX: f64 = 70.0;
 /// Margin of the wrist detection window around the object markers'
 /// predicted positions: the widest gate plus a marker's radius, px.
-const WRIST_WINDOW_MARGIN_PX: f64 = 30.0;
+const EYE_IN_HAND_WINDOW_MARGIN_PX: f64 = 30.0;
 
 /// A track's predicted position in the next frame (constant velocity).
 fn predicted(track: &crate::vision::Track) -> [f64; 2] {

@@ -3,7 +3,7 @@
 //! the image plane.
 
 use super::RunRecord;
-use super::run_log::Row;
+use super::run_log::LogRow;
 use crate::plot::{
     ImagePanel, ImagePath, Layout, LegendPlacement, LineChart, LineStyle, PlotError, Scale, Series,
     decades,
@@ -52,7 +52,7 @@ pub(super) fn chart_image(chart: &Chart, series: &[Series]) -> Result<image::Rgb
 /// Per camera (in the order the cameras first appear), each feature's
 /// measured path through the run and its last desired pixel; the image
 /// sizes from `sizes`.
-pub(super) fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel> {
+pub(super) fn image_panels(rows: &[LogRow], sizes: &[(String, (u32, u32))]) -> Vec<ImagePanel> {
     let mut panels: Vec<(String, Vec<(String, ImagePath)>)> = Vec::new();
     for feature in rows.iter().flat_map(|row| &row.features) {
         let index = match panels
@@ -108,7 +108,7 @@ pub(super) fn image_panels(rows: &[Row], sizes: &[(String, (u32, u32))]) -> Vec<
 
 /// The plots of a run: file name, chart, series (NaN points left out).
 pub(super) fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Chart, Vec<Series>)> {
-    let series = |name: &str, value: &dyn Fn(&Row) -> f64| Series {
+    let series = |name: &str, value: &dyn Fn(&LogRow) -> f64| Series {
         name: name.to_owned(),
         points: record
             .rows
@@ -118,7 +118,7 @@ pub(super) fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Ch
             .collect(),
     };
     let mut errors = vec![series("position error (mm)", &|row| row.error_m * 1e3)];
-    if task == TaskKind::Wrist {
+    if task == TaskKind::EyeInHand {
         errors.push(series("rotation error (deg)", &|row| {
             row.error_rad.to_degrees()
         }));
@@ -131,7 +131,7 @@ pub(super) fn plots(record: &RunRecord, task: TaskKind) -> Vec<(&'static str, Ch
             })
         })
         .collect();
-    if task == TaskKind::Wrist {
+    if task == TaskKind::EyeInHand {
         velocities.extend((0..3).map(|i| {
             series(&format!("w{} (deg/s)", axes[i]), &|row| {
                 row.twist_in_world[3 + i].to_degrees()

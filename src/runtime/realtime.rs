@@ -12,8 +12,8 @@ use super::closed_loop::{cycle, task_camera_readouts};
 use super::supervisor::{Supervisor, Tick};
 use super::{
     ArmState, CameraStage, Capture, Control, ControlOutput, Convergence, DeadlineMisses, Delivery,
-    FaultInjector, FrameSink, Loop, Row, RowTap, RunRecord, RuntimeError, Stage, StopReason, Task,
-    Timings,
+    FaultInjector, FrameSink, LogRow, Loop, RowTap, RunRecord, RuntimeError, Stage, StopReason,
+    Task, Timings,
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
@@ -62,7 +62,7 @@ struct CameraReport {
 #[derive(Default)]
 struct ControlReport {
     timings: Timings,
-    rows: Vec<Row>,
+    rows: Vec<LogRow>,
     /// Commands issued more than one camera period after the images.
     late: u64,
 }
@@ -148,7 +148,7 @@ fn control_worker(
         if latency.as_secs_f64() > frame_period_s {
             report.late += 1;
         }
-        let mut row = Row::new(
+        let mut row = LogRow::new(
             &state,
             effector,
             Delivery::Delivered,

@@ -49,7 +49,7 @@ use rerun::{
 };
 
 use super::handoff::{NamedFrames, RowTap, SharedFrames};
-use super::run_log::Row;
+use super::run_log::LogRow;
 use super::{CameraStage, Capture, ImageFeature};
 use crate::camera::PinholeCamera;
 use crate::geometry::Pose;
@@ -118,13 +118,13 @@ impl Cast {
             name: format!("{} ({law})", scenario.name),
             links,
             joints: joints.into_iter().map(|(_, name)| name).collect(),
-            rotation: scenario.task.kind == TaskKind::Wrist,
+            rotation: scenario.task.kind == TaskKind::EyeInHand,
         }
     }
 }
 
 /// The recording writer: its channels and its thread.
-pub(super) struct Recorder {
+pub(super) struct RerunWriter {
     image_stride: u32,
     shots: Option<Sender<Shot>>,
     rows: RowTap,
@@ -132,13 +132,13 @@ pub(super) struct Recorder {
     path: PathBuf,
 }
 
-impl Recorder {
+impl RerunWriter {
     /// A recording of `scenario`'s run of `law` on `robot` into `path`.
     pub(super) fn to_file(path: &Path, scenario: &Scenario, law: &str, robot: &RobotModel) -> Self {
         let cast = Cast::new(scenario, law, robot);
         // A few captures in flight, as for the PNGs and the animation.
         let (shots, shot_rx) = bounded::<Shot>(4);
-        let (rows, row_rx) = unbounded::<Row>();
+        let (rows, row_rx) = unbounded::<LogRow>();
         let file = path.to_path_buf();
         let writer = std::thread::spawn(move || write_recording(&file, &cast, &shot_rx, &row_rx));
         Self {
@@ -247,7 +247,7 @@ fn write_recording(
     path: &Path,
     cast: &Cast,
     shots: &Receiver<Shot>,
-    rows: &Receiver<Row>,
+    rows: &Receiver<LogRow>,
 ) -> Result<(), OutputError> {
     write_atomic_with(path, |out| {
         let (messages, encoded) = unbounded::<LogMsg>();
@@ -267,7 +267,7 @@ fn write_recording(
         // The cameras features were logged for: a row without a camera's
         // features clears its points.
         let mut featured = BTreeSet::new();
-        let (no_shots, no_rows) = (never::<Shot>(), never::<Row>());
+        let (no_shots, no_rows) = (never::<Shot>(), never::<LogRow>());
         let (mut shots_open, mut rows_open) = (true, true);
         while shots_open || rows_open {
             select! {
@@ -406,7 +406,7 @@ fn log_row(
     rec: &RecordingStream,
     cast: &Cast,
     featured: &mut BTreeSet<String>,
-    row: &Row,
+    row: &LogRow,
 ) -> Logged {
     rec.set_duration_secs(TIMELINE, row.t_s);
     featured.extend(row.features.iter().map(|f| f.camera.clone()));

@@ -9,7 +9,7 @@ use crate::cancel::CancelFlag;
 use crate::output::{OUTPUTS, OutDir};
 use crate::render::Renderer;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::servo::{EyeInHandBelief, PointFeatures, ServoLaw, StereoBelief, StereoFeatures};
+use crate::servo::{EyeInHandBelief, EyeInHandFeatures, ServoLaw, StereoBelief, StereoFeatures};
 
 /// A run of a scenario through the closed loop, configured by its builder
 /// methods and started by [`Run::run`]: the scenario's own law unless
@@ -98,9 +98,9 @@ impl Run {
     /// Runs an eye-in-hand law of the caller's.
     pub fn eye_in_hand_law(
         self,
-        law: impl ServoLaw<Features = PointFeatures, Belief = EyeInHandBelief> + 'static,
+        law: impl ServoLaw<Features = EyeInHandFeatures, Belief = EyeInHandBelief> + 'static,
     ) -> Self {
-        self.law(TaskLaw::Wrist(Box::new(law)))
+        self.law(TaskLaw::EyeInHand(Box::new(law)))
     }
 
     /// Writes the run's folder into `dir` (created): the frames,

@@ -1,4 +1,4 @@
-//! The run's log: [`Row`], one per camera cycle, and the two tables made
+//! The run's log: [`LogRow`], one per camera cycle, and the two tables made
 //! of the rows, `log.csv` and `features.csv`.
 
 use std::fmt::Write as _;
@@ -15,7 +15,7 @@ use crate::robot::resolve::ResolveStatus;
 
 /// One camera cycle of a run.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Row {
+pub struct LogRow {
     /// Simulated time of the capture, s.
     pub t_s: f64,
     /// What the cycle did: the control status (`servoing`,
@@ -57,7 +57,7 @@ pub struct Row {
     pub saturated: Vec<usize>,
 }
 
-impl Row {
+impl LogRow {
     /// A row for the arm at `state` whose capture had `delivery`, with the
     /// effector link `effector`.
     pub fn new(
@@ -124,7 +124,7 @@ impl Row {
 }
 
 /// Per joint, the rows with that joint saturated.
-pub(super) fn saturated_rows(rows: &[Row]) -> Vec<usize> {
+pub(super) fn saturated_rows(rows: &[LogRow]) -> Vec<usize> {
     let dof = rows.first().map_or(0, |row| row.q.len());
     let mut counts = vec![0; dof];
     for row in rows {
@@ -138,7 +138,7 @@ pub(super) fn saturated_rows(rows: &[Row]) -> Vec<usize> {
 }
 
 /// `log.csv`: one row per camera cycle.
-pub(crate) fn log_csv(rows: &[Row]) -> String {
+pub(crate) fn log_csv(rows: &[LogRow]) -> String {
     let dof = rows.first().map_or(0, |row| row.q.len());
     let mut text = String::from(
         "t_s,status,detail,held,image_error_px,error_m,error_deg,vx,vy,vz,wx,wy,wz,resolve,condition_number,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz",
@@ -187,7 +187,7 @@ pub(crate) fn log_csv(rows: &[Row]) -> String {
 /// `features.csv`: one line per image feature per camera cycle, where it
 /// was measured (u, v) and where the law wants it (u*, v*), pixels; NaN
 /// when not measured (or the desired place not yet known).
-pub(crate) fn features_csv(rows: &[Row]) -> String {
+pub(crate) fn features_csv(rows: &[LogRow]) -> String {
     let mut text = String::from("t_s,camera,feature,u_px,v_px,u_star_px,v_star_px\n");
     let nan = nalgebra::Vector2::repeat(f64::NAN);
     for row in rows {
@@ -207,7 +207,7 @@ pub(crate) fn features_csv(rows: &[Row]) -> String {
 /// A row at `t_s` with the joints `saturated` saturated (the rows of the
 /// tests of the run's files).
 #[cfg(test)]
-pub(super) fn test_row(t_s: f64, saturated: Vec<usize>) -> Row {
+pub(super) fn test_row(t_s: f64, saturated: Vec<usize>) -> LogRow {
     let state = ArmState {
         t_s,
         q: DVector::zeros(3),
@@ -215,7 +215,7 @@ pub(super) fn test_row(t_s: f64, saturated: Vec<usize>) -> Row {
         world_from_link: Vec::new(),
         saturated,
     };
-    Row::new(
+    LogRow::new(
         &state,
         LinkId(0),
         Delivery::Delivered,

@@ -81,7 +81,7 @@ pub struct RunSummary {
 impl RunSummary {
     /// The summary of `record` for `scenario`.
     pub fn new(scenario: &Scenario, record: &RunRecord, adapter: String) -> Self {
-        let tolerance = |row: &super::Row| {
+        let tolerance = |row: &super::LogRow| {
             row.error_m < scenario.task.tolerance_m
                 && row.error_rad < scenario.task.tolerance_deg.to_radians()
         };
@@ -95,7 +95,7 @@ impl RunSummary {
         for row in &record.rows {
             *cycles.entry(row.status).or_insert(0) += 1;
         }
-        let wrist = scenario.task.kind == TaskKind::Wrist;
+        let wrist = scenario.task.kind == TaskKind::EyeInHand;
         Self {
             name: scenario.name.clone(),
             task: scenario.task.kind,

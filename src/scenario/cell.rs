@@ -157,7 +157,7 @@ pub struct StereoCell {
 
 /// What the wrist task uses of the cell.
 #[derive(Clone, Copy, Debug)]
-pub struct WristCell {
+pub struct EyeInHandCell {
     /// The wrist camera: an index into [`Cell::cameras`].
     pub camera: usize,
     /// The link it rides on.
@@ -187,8 +187,8 @@ pub struct Cell {
     pub markers: Vec<CellMarker>,
     /// The stereo task's pair and markers (`None` for the wrist task).
     pub stereo: Option<StereoCell>,
-    /// The wrist task's camera (`None` for the stereo task).
-    pub wrist: Option<WristCell>,
+    /// The eye-in-hand task's camera (`None` for the stereo task).
+    pub eye_in_hand: Option<EyeInHandCell>,
     /// The object's marker centres, world frame.
     pub object_points: Vec<Point3<f64>>,
 }
@@ -552,7 +552,7 @@ impl Resolving<'_> {
         cameras: &[CellCamera],
         markers: &[CellMarker],
     ) -> Result<StereoCell, ScenarioError> {
-        let kim = &self.scenario.kim;
+        let kim = &self.scenario.stereo;
         let mut pair = [0; 2];
         let mut truth = Vec::new();
         let mut believed = Vec::new();
@@ -620,8 +620,8 @@ impl Resolving<'_> {
     }
 
     /// The wrist task's camera: on a link of the arm.
-    fn wrist(&self, cameras: &[CellCamera]) -> Result<WristCell, ScenarioError> {
-        let name = &self.scenario.malis.camera;
+    fn wrist(&self, cameras: &[CellCamera]) -> Result<EyeInHandCell, ScenarioError> {
+        let name = &self.scenario.eye_in_hand.camera;
         let camera = self.named(
             "malis.camera",
             name,
@@ -634,7 +634,7 @@ impl Resolving<'_> {
                 "the wrist task's camera rides on a link of the arm (mount.parent)".to_owned(),
             )
         })?;
-        Ok(WristCell {
+        Ok(EyeInHandCell {
             camera,
             camera_link,
         })
@@ -697,11 +697,11 @@ impl Resolving<'_> {
         &self,
         arm: (&RobotModel, &Pose),
         cameras: &[CellCamera],
-        task: (Option<&StereoCell>, Option<&WristCell>),
+        task: (Option<&StereoCell>, Option<&EyeInHandCell>),
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), ScenarioError> {
         let scenario = self.scenario;
         if let Some(stereo) = task.0 {
-            return match scenario.kim.start_offset_m {
+            return match scenario.stereo.start_offset_m {
                 Some(offset) => {
                     let start = stereo.target + Vector3::from(offset);
                     let q = self.reach(
@@ -727,10 +727,10 @@ impl Resolving<'_> {
             link_from_camera,
         } = cameras[wrist.camera].truth.mount
         else {
-            unreachable!("the wrist camera rides on a link (WristCell)")
+            unreachable!("the wrist camera rides on a link (EyeInHandCell)")
         };
         let camera_from_link = link_from_camera.inverse();
-        let m = &scenario.malis;
+        let m = &scenario.eye_in_hand;
         let start = self.camera_pose(
             "malis.start_camera_xyz",
             m.start_camera_xyz,
@@ -791,7 +791,7 @@ impl Scenario {
         }
         let (stereo, wrist) = match self.task.kind {
             TaskKind::Stereo => (Some(resolving.stereo(&cameras, &markers)?), None),
-            TaskKind::Wrist => (None, Some(resolving.wrist(&cameras)?)),
+            TaskKind::EyeInHand => (None, Some(resolving.wrist(&cameras)?)),
         };
         let effector_link = match &stereo {
             Some(stereo) => stereo.tool_point.link,
@@ -813,7 +813,7 @@ impl Scenario {
             cameras,
             markers,
             stereo,
-            wrist,
+            eye_in_hand: wrist,
             object_points,
         })
     }

@@ -44,8 +44,21 @@ pub enum TaskKind {
     /// The fixed stereo pair servos the gripper marker onto the target
     /// marker (Kim's laws).
     Stereo,
-    /// The wrist camera servos onto the object (Malis's 2 1/2 D laws).
-    Wrist,
+    /// The eye-in-hand task: the wrist camera servos onto the object
+    /// (Malis's 2 1/2 D laws, IBVS, PBVS). Written `wrist` in scenario
+    /// files and outputs; `eye-in-hand` and `eye_in_hand` are read too.
+    #[serde(rename = "wrist", alias = "eye-in-hand", alias = "eye_in_hand")]
+    EyeInHand,
+}
+
+impl TaskKind {
+    /// The task's name in prose and reports: `stereo` or `eye-in-hand`.
+    pub fn label(self) -> &'static str {
+        match self {
+            TaskKind::Stereo => "stereo",
+            TaskKind::EyeInHand => "eye-in-hand",
+        }
+    }
 }
 
 /// The task and its convergence test.
@@ -69,7 +82,7 @@ pub struct TaskConfig {
 /// Kim's eye-to-hand task in the cell.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct KimConfig {
+pub struct StereoConfig {
     /// The law: `global-newton`, `global-gradient`, `local-newton` or
     /// `local-gradient`.
     pub law: KimLaw,
@@ -100,7 +113,7 @@ pub struct KimConfig {
 /// law, and the calibration errors the law is given.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct MalisConfig {
+pub struct EyeInHandConfig {
     /// The law: `hybrid-26` (eqs. 18 + 26), `hybrid-22` (18 + 22),
     /// `hybrid-26-planned` (26 following the planned image path (24)-(25)),
     /// `ibvs` or `pbvs`.
@@ -411,7 +424,7 @@ impl Default for TaskConfig {
     }
 }
 
-impl Default for KimConfig {
+impl Default for StereoConfig {
     fn default() -> Self {
         Self {
             law: KimLaw::LocalNewton,
@@ -427,13 +440,13 @@ impl Default for KimConfig {
     }
 }
 
-impl Default for MalisConfig {
+impl Default for EyeInHandConfig {
     /// The laws' settings of [`EyeInHandSettings::DEFAULT`], but a plan of
     /// 5 s and IBVS at the desired depths (which needs no depth estimate).
     fn default() -> Self {
         let laws = EyeInHandSettings::DEFAULT;
         Self {
-            law: EyeInHandLaw::Hybrid26,
+            law: EyeInHandLaw::MalisTranspose,
             plan_duration_s: 5.0,
             lambda_v: laws.gains.lambda_v,
             lambda_w: laws.gains.lambda_w,
@@ -462,10 +475,10 @@ impl Default for MalisConfig {
     }
 }
 
-impl From<&MalisConfig> for EyeInHandSettings {
+impl From<&EyeInHandConfig> for EyeInHandSettings {
     /// The laws' settings of the table: its keys are the settings' fields
     /// (`plan_duration_s` is the plan's duration), one to one.
-    fn from(m: &MalisConfig) -> Self {
+    fn from(m: &EyeInHandConfig) -> Self {
         EyeInHandSettings {
             gains: MalisGains {
                 lambda_v: m.lambda_v,
@@ -560,7 +573,7 @@ mod tests {
 
     #[test]
     fn the_malis_table_converts_into_the_one_settings_type() {
-        let settings = EyeInHandSettings::from(&MalisConfig::default());
+        let settings = EyeInHandSettings::from(&EyeInHandConfig::default());
         // The scenario's defaults are the laws' own, but for the plan and
         // IBVS's depths.
         assert_eq!(
@@ -571,7 +584,7 @@ mod tests {
                 ..EyeInHandSettings::DEFAULT
             }
         );
-        let table = MalisConfig {
+        let table = EyeInHandConfig {
             lambda_v: 2.0,
             lambda_w: 3.0,
             delta: 0.2,
@@ -582,7 +595,7 @@ mod tests {
             reference_point: 3,
             switching_22: true,
             motion_estimate: MotionEstimate::TwoView,
-            ..MalisConfig::default()
+            ..EyeInHandConfig::default()
         };
         let settings = EyeInHandSettings::from(&table);
         assert_eq!(

@@ -21,18 +21,18 @@ mod validate;
 
 pub use cell::Cell;
 pub use cell::{
-    CameraMount, CameraSetup, CellCamera, CellMarker, NotStereoTask, StereoCell, WristCell,
+    CameraMount, CameraSetup, CellCamera, CellMarker, EyeInHandCell, NotStereoTask, StereoCell,
 };
 pub use config::{
-    ArmConfig, BelievedConfig, CameraConfig, FaultConfig, IntrinsicsConfig, KimConfig, MalisConfig,
-    MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig, TableConfig, TaskConfig,
-    TaskKind, WORLD,
+    ArmConfig, BelievedConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig,
+    MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig, StereoConfig,
+    TableConfig, TaskConfig, TaskKind, WORLD,
 };
 
 pub(crate) use validate::WITHOUT_RERUN;
 pub use validate::{
     MAX_DELAY_FRAMES, MAX_DISTANCE_M, MAX_DURATION_S, MAX_FOCAL_PX, MAX_OBJECT_MARKERS,
-    MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_PHYSICS_HZ, MIN_WRIST_MARKERS,
+    MAX_PHYSICS_HZ, MAX_PHYSICS_STEPS, MIN_CAMERA_HZ, MIN_OBJECT_MARKERS, MIN_PHYSICS_HZ,
 };
 
 use std::path::{Path, PathBuf};
@@ -62,6 +62,7 @@ pub enum Mode {
 }
 
 serde_names!(Mode);
+serde_names!(TaskKind);
 
 /// What the lockstep loop renders and reads back every camera cycle
 /// (`runtime.readout`). Frame sets that are saved or animated are always
@@ -333,9 +334,11 @@ pub struct Scenario {
     /// What the closed loop servos and when it counts as converged.
     pub task: TaskConfig,
     /// The eye-to-hand task of Kim's paper (used when `task.kind = "stereo"`).
-    pub kim: KimConfig,
+    #[serde(rename = "kim", alias = "stereo")]
+    pub stereo: StereoConfig,
     /// The eye-in-hand task of Malis's paper (used when `task.kind = "wrist"`).
-    pub malis: MalisConfig,
+    #[serde(rename = "malis", alias = "eye_in_hand")]
+    pub eye_in_hand: EyeInHandConfig,
     /// Rates, timeouts and the loop's mode.
     pub runtime: RuntimeConfig,
     /// Faults injected into the loop.
@@ -355,8 +358,8 @@ impl Default for Scenario {
             object: ObjectConfig::default(),
             table: TableConfig::default(),
             task: TaskConfig::default(),
-            kim: KimConfig::default(),
-            malis: MalisConfig::default(),
+            stereo: StereoConfig::default(),
+            eye_in_hand: EyeInHandConfig::default(),
             runtime: RuntimeConfig::default(),
             faults: FaultConfig::default(),
             physics: PhysicsConfig::default(),

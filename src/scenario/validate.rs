@@ -9,9 +9,9 @@ use std::fmt::Display;
 use std::path::Path;
 
 use super::{
-    ArmConfig, CameraConfig, FaultConfig, IntrinsicsConfig, KimConfig, MalisConfig, MarkerConfig,
-    MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, TableConfig, TaskConfig,
-    TaskKind, marker_rgb,
+    ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, MarkerConfig,
+    MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig, TableConfig,
+    TaskConfig, TaskKind, marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -22,7 +22,7 @@ use crate::camera::limits::{
 pub const MAX_OBJECT_MARKERS: usize = 1000;
 /// The fewest object markers the wrist task runs on (the eight-point
 /// minimum of its two-view estimate).
-pub const MIN_WRIST_MARKERS: usize = 8;
+pub const MIN_OBJECT_MARKERS: usize = 8;
 /// The longest fault delay, camera frames.
 pub const MAX_DELAY_FRAMES: u32 = 100;
 /// The slowest physics rate, Hz (the physics steps at most 0.1 s).
@@ -160,8 +160,8 @@ impl Scenario {
         self.object.validate(&check)?;
         self.table.validate(&check)?;
         self.task.validate(&check)?;
-        self.kim.validate(&check)?;
-        self.malis.validate(&check)?;
+        self.stereo.validate(&check)?;
+        self.eye_in_hand.validate(&check)?;
         self.runtime.validate(&check)?;
         self.faults.validate(&check)?;
         self.validate_across(&check)
@@ -180,18 +180,18 @@ impl Scenario {
                 ),
             ));
         }
-        if self.malis.reference_point >= self.object.markers {
+        if self.eye_in_hand.reference_point >= self.object.markers {
             return Err(check.fail(
                 "malis.reference_point",
-                self.malis.reference_point,
+                self.eye_in_hand.reference_point,
                 "must be less than object.markers",
             ));
         }
-        if self.task.kind == TaskKind::Wrist && self.object.markers < MIN_WRIST_MARKERS {
+        if self.task.kind == TaskKind::EyeInHand && self.object.markers < MIN_OBJECT_MARKERS {
             return Err(check.fail(
                 "object.markers",
                 self.object.markers,
-                format!("the wrist task needs at least {MIN_WRIST_MARKERS} markers"),
+                format!("the wrist task needs at least {MIN_OBJECT_MARKERS} markers"),
             ));
         }
         let keys: Vec<String> = (0..self.markers.len())
@@ -398,7 +398,7 @@ impl TaskConfig {
     }
 }
 
-impl KimConfig {
+impl StereoConfig {
     fn validate(&self, check: &Check) -> Checked {
         check.positive_up_to("kim.gain_scale", self.gain_scale, 1e3, "")?;
         check.within(
@@ -416,7 +416,7 @@ impl KimConfig {
     }
 }
 
-impl MalisConfig {
+impl EyeInHandConfig {
     fn validate(&self, check: &Check) -> Checked {
         check.positive_up_to("malis.lambda_v", self.lambda_v, 1e3, " 1/s")?;
         check.positive_up_to("malis.lambda_w", self.lambda_w, 1e3, " 1/s")?;

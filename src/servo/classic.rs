@@ -33,7 +33,9 @@ use std::borrow::Cow;
 use serde::{Deserialize, Serialize};
 
 use super::malis::{Measurement, MotionEstimate, effector_twist, measure_features};
-use super::{EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame};
+use super::{
+    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, ServoLaw, TwistFrame,
+};
 use crate::geometry::Twist;
 
 /// Where IBVS evaluates its interaction matrix.
@@ -181,7 +183,7 @@ impl IbvsServo {
 }
 
 impl ServoLaw for IbvsServo {
-    type Features = PointFeatures;
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
 
     fn name(&self) -> Cow<'static, str> {
@@ -190,7 +192,7 @@ impl ServoLaw for IbvsServo {
 
     fn command(
         &mut self,
-        features: &PointFeatures,
+        features: &EyeInHandFeatures,
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
@@ -275,7 +277,7 @@ impl PbvsServo {
 }
 
 impl ServoLaw for PbvsServo {
-    type Features = PointFeatures;
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
 
     fn name(&self) -> Cow<'static, str> {
@@ -284,7 +286,7 @@ impl ServoLaw for PbvsServo {
 
     fn command(
         &mut self,
-        features: &PointFeatures,
+        features: &EyeInHandFeatures,
         believed: &EyeInHandBelief,
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {

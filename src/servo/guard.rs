@@ -47,9 +47,9 @@ pub const SLOW_CALLS: usize = 3;
 
 /// Where a guard keeps the fault of its law, shared with whoever runs it.
 #[derive(Clone, Debug, Default)]
-pub struct FaultCell(Arc<Mutex<Option<LawFault>>>);
+pub struct FaultSlot(Arc<Mutex<Option<LawFault>>>);
 
-impl FaultCell {
+impl FaultSlot {
     /// The law's first fault, if any.
     pub fn get(&self) -> Option<LawFault> {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).clone()
@@ -65,7 +65,7 @@ impl FaultCell {
 pub struct GuardedLaw<F: ?Sized + 'static, B: ?Sized + 'static> {
     inner: Box<dyn ServoLaw<Features = F, Belief = B>>,
     budget: Duration,
-    fault: FaultCell,
+    fault: FaultSlot,
     /// Calls in a row over the budget.
     slow_calls: usize,
 }
@@ -76,8 +76,8 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> GuardedLaw<F, B> {
     pub fn new(
         inner: Box<dyn ServoLaw<Features = F, Belief = B>>,
         budget: Duration,
-    ) -> (Self, FaultCell) {
-        let fault = FaultCell::default();
+    ) -> (Self, FaultSlot) {
+        let fault = FaultSlot::default();
         (
             Self {
                 inner,

@@ -11,7 +11,7 @@
 //! | features | belief | tasks | built-in laws |
 //! |---|---|---|---|
 //! | [`StereoFeatures`] (θ, θ_d) | [`StereoBelief`] (the believed pair) | the stereo task, `sweep stereo` | Kim (9)–(12) |
-//! | [`PointFeatures`] (p, p*) | [`EyeInHandBelief`] (intrinsics, hand-eye, Ẑ*) | the wrist task, `sweep hybrid` | Malis (18)+(22)/(26), (24)-(25); IBVS; PBVS |
+//! | [`EyeInHandFeatures`] (p, p*) | [`EyeInHandBelief`] (intrinsics, hand-eye, Ẑ*) | the wrist task, `sweep hybrid` | Malis (18)+(22)/(26), (24)-(25); IBVS; PBVS |
 //!
 //! The belief is handed to every call rather than stored in the law: it is
 //! what the task believes about its cameras (true plus the injected
@@ -20,7 +20,7 @@
 //! ```
 //! use servocell::geometry::Twist;
 //! use servocell::servo::{
-//!     EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame,
+//!     EyeInHandBelief, LawClock, LawCommand, LawHalt, EyeInHandFeatures, ServoLaw, TwistFrame,
 //! };
 //!
 //! /// Moves the camera along its optical axis until the mean image point
@@ -30,12 +30,12 @@
 //! }
 //!
 //! impl ServoLaw for ZoomOnly {
-//!     type Features = PointFeatures;
+//!     type Features = EyeInHandFeatures;
 //!     type Belief = EyeInHandBelief;
 //!
 //!     fn command(
 //!         &mut self,
-//!         features: &PointFeatures,
+//!         features: &EyeInHandFeatures,
 //!         believed: &EyeInHandBelief,
 //!         _clock: LawClock,
 //!     ) -> Result<LawCommand, LawHalt> {
@@ -55,7 +55,7 @@
 //!         ))
 //!     }
 //! }
-//! # let _law: Box<servocell::servo::PointServoLaw> = Box::new(ZoomOnly { gain: 1e-3 });
+//! # let _law: Box<servocell::servo::EyeInHandServoLaw> = Box::new(ZoomOnly { gain: 1e-3 });
 //! ```
 
 use std::borrow::Cow;
@@ -102,7 +102,7 @@ pub trait ServoLaw: Send {
 /// A stereo law behind a pointer: what the stereo task runs.
 pub type StereoServoLaw = dyn ServoLaw<Features = StereoFeatures, Belief = StereoBelief>;
 /// An eye-in-hand point law behind a pointer: what the wrist task runs.
-pub type PointServoLaw = dyn ServoLaw<Features = PointFeatures, Belief = EyeInHandBelief>;
+pub type EyeInHandServoLaw = dyn ServoLaw<Features = EyeInHandFeatures, Belief = EyeInHandBelief>;
 
 /// When a law is called.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -215,7 +215,7 @@ pub struct StereoBelief {
 /// Point features of one camera: the measured points and their reference
 /// image, in corresponding order.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct PointFeatures {
+pub struct EyeInHandFeatures {
     /// The object point each entry is (its index in the object model).
     pub ids: Vec<usize>,
     /// p: the current pixels.
@@ -224,7 +224,7 @@ pub struct PointFeatures {
     pub reference_px: Vec<Vector2<f64>>,
 }
 
-impl PointFeatures {
+impl EyeInHandFeatures {
     /// Where object point `id` is in the lists, if it was measured.
     pub fn position_of(&self, id: usize) -> Option<usize> {
         self.ids.iter().position(|&i| i == id)

@@ -68,7 +68,7 @@ use crate::camera::calibration::Believed;
 use crate::camera::{Intrinsics, PinholeCamera};
 
 use super::{
-    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
     TwistFrame,
 };
 use crate::geometry::{Pose, Twist, skew};
@@ -264,7 +264,7 @@ pub fn measure(
 /// [`measure`] of the measured points of `features`, with the believed
 /// reference depths of those points (by object id).
 pub fn measure_features(
-    features: &PointFeatures,
+    features: &EyeInHandFeatures,
     believed: &EyeInHandBelief,
     ratios: MotionEstimate,
 ) -> Result<Measurement, MalisHalt> {
@@ -724,7 +724,7 @@ impl MalisServo {
 }
 
 impl ServoLaw for MalisServo {
-    type Features = PointFeatures;
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
 
     fn name(&self) -> Cow<'static, str> {
@@ -733,7 +733,7 @@ impl ServoLaw for MalisServo {
 
     fn command(
         &mut self,
-        features: &PointFeatures,
+        features: &EyeInHandFeatures,
         believed: &EyeInHandBelief,
         clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {

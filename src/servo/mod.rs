@@ -17,8 +17,8 @@ pub mod malis;
 use serde::{Deserialize, Serialize};
 
 pub use law::{
-    EyeInHandBelief, FramedTwist, LawClock, LawCommand, LawHalt, PointFeatures, PointServoLaw,
-    ServoLaw, StereoBelief, StereoFeatures, StereoServoLaw, TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, FramedTwist, LawClock, LawCommand,
+    LawHalt, ServoLaw, StereoBelief, StereoFeatures, StereoServoLaw, TwistFrame,
 };
 
 use classic::{IbvsDepth, IbvsServo, PbvsServo};
@@ -28,15 +28,19 @@ use malis::{MalisGains, MalisServo, MotionEstimate, PathPlan, TranslationLaw};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EyeInHandLaw {
-    /// Malis's (18) + (26).
-    #[serde(rename = "hybrid-26")]
-    Hybrid26,
-    /// (18) + (22).
-    #[serde(rename = "hybrid-22")]
-    Hybrid22,
-    /// (18) + (26) following the planned image path (24)-(25).
-    #[serde(rename = "hybrid-26-planned")]
-    Hybrid26Planned,
+    /// Malis's (18) + (26): the translation by the transposes of the
+    /// interaction matrices (`TranslationLaw::Transpose`). Named
+    /// `hybrid-26` after the paper's equation; `malis-transpose` is read too.
+    #[serde(rename = "hybrid-26", alias = "malis-transpose")]
+    MalisTranspose,
+    /// (18) + (22): the translation by their inverses, decoupled
+    /// (`TranslationLaw::Decoupled`); `hybrid-22`, or `malis-decoupled`.
+    #[serde(rename = "hybrid-22", alias = "malis-decoupled")]
+    MalisDecoupled,
+    /// (18) + (26) following the planned image path (24)-(25);
+    /// `hybrid-26-planned`, or `malis-transpose-planned`.
+    #[serde(rename = "hybrid-26-planned", alias = "malis-transpose-planned")]
+    MalisTransposePlanned,
     /// IBVS on every measured point.
     Ibvs,
     /// PBVS on the two-view pose.
@@ -48,25 +52,27 @@ serde_names!(EyeInHandLaw);
 impl EyeInHandLaw {
     /// All five, in the order of the tables.
     pub const ALL: [EyeInHandLaw; 5] = [
-        EyeInHandLaw::Hybrid26,
-        EyeInHandLaw::Hybrid22,
-        EyeInHandLaw::Hybrid26Planned,
+        EyeInHandLaw::MalisTranspose,
+        EyeInHandLaw::MalisDecoupled,
+        EyeInHandLaw::MalisTransposePlanned,
         EyeInHandLaw::Ibvs,
         EyeInHandLaw::Pbvs,
     ];
 
     /// Whether it is one of Malis's 2 1/2 D laws (whose task function is
     /// (e_ν, e_ω)).
-    pub fn is_hybrid(self) -> bool {
+    pub fn is_malis(self) -> bool {
         matches!(
             self,
-            EyeInHandLaw::Hybrid26 | EyeInHandLaw::Hybrid22 | EyeInHandLaw::Hybrid26Planned
+            EyeInHandLaw::MalisTranspose
+                | EyeInHandLaw::MalisDecoupled
+                | EyeInHandLaw::MalisTransposePlanned
         )
     }
 }
 
 /// The parameters of the eye-in-hand laws: the one type that holds them.
-/// A scenario's `[malis]` table converts into it (`From<&MalisConfig>`,
+/// A scenario's `[malis]` table converts into it (`From<&EyeInHandConfig>`,
 /// in [`crate::scenario`]), `sweep hybrid` applies its flags to
 /// [`EyeInHandSettings::DEFAULT`] (`HybridParams::settings`), and every
 /// built-in eye-in-hand law is built from it ([`eye_in_hand_law`]).
@@ -117,12 +123,12 @@ impl EyeInHandSettings {
 
 /// The built-in eye-in-hand law `law` with `settings`: the one constructor
 /// the wrist task, `sweep hybrid` and the Python package share.
-pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<PointServoLaw> {
+pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<EyeInHandServoLaw> {
     let malis = |translation, gains, plan| {
         Box::new(
             MalisServo::new(translation, gains, plan, settings.reference_point)
                 .with_motion_estimate(settings.motion_estimate),
-        ) as Box<PointServoLaw>
+        ) as Box<EyeInHandServoLaw>
     };
     // Law (22) as printed has no switching rule: δ = ∞ never freezes ω.
     let gains_22 = if settings.switching_22 {
@@ -135,9 +141,9 @@ pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<P
         }
     };
     match law {
-        EyeInHandLaw::Hybrid26 => malis(TranslationLaw::Transpose, settings.gains, None),
-        EyeInHandLaw::Hybrid22 => malis(TranslationLaw::Decoupled, gains_22, None),
-        EyeInHandLaw::Hybrid26Planned => malis(
+        EyeInHandLaw::MalisTranspose => malis(TranslationLaw::Transpose, settings.gains, None),
+        EyeInHandLaw::MalisDecoupled => malis(TranslationLaw::Decoupled, gains_22, None),
+        EyeInHandLaw::MalisTransposePlanned => malis(
             TranslationLaw::Transpose,
             settings.gains,
             Some(settings.plan),

@@ -7,7 +7,7 @@ use crate::vision::color::{Classifier, PixelClass};
 
 /// A maximal horizontal run of candidate pixels of one colour class.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Run {
+pub(crate) struct PixelRun {
     /// Row index.
     pub(crate) v: u32,
     /// First column of the run.
@@ -22,7 +22,7 @@ pub(crate) struct Run {
     pub(crate) first_pixel: usize,
 }
 
-impl Run {
+impl PixelRun {
     /// Number of pixels in the run.
     pub(crate) fn len(&self) -> usize {
         (self.u_end - self.u_start) as usize
@@ -61,7 +61,7 @@ fn block_max_chroma(block: &[u8; BLOCK_BYTES]) -> u8 {
 #[derive(Debug, Default)]
 pub(crate) struct RunImage {
     /// All runs, row by row, left to right.
-    pub(crate) runs: Vec<Run>,
+    pub(crate) runs: Vec<PixelRun>,
     /// Runs of row `v` are `runs[row_start[v]..row_start[v + 1]]`.
     pub(crate) row_start: Vec<usize>,
     /// Chroma of every candidate pixel, in run order.
@@ -128,7 +128,7 @@ impl RunImage {
                     run.u_end += 1;
                     run.has_core |= pixel.core;
                 }
-                _ => self.runs.push(Run {
+                _ => self.runs.push(PixelRun {
                     v,
                     u_start: u,
                     u_end: u + 1,

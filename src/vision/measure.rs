@@ -28,7 +28,7 @@
 
 use crate::image::RgbaView;
 use crate::vision::color::Classifier;
-use crate::vision::components::{Run, RunImage};
+use crate::vision::components::{PixelRun, RunImage};
 use serde::Serialize;
 
 /// Warnings attached to a blob. A blob with any flag set is still measured,
@@ -475,7 +475,7 @@ impl Measurer {
     fn grow_fringe<'r>(
         &mut self,
         context: MeasureContext<'_, '_>,
-        runs: impl Iterator<Item = &'r Run>,
+        runs: impl Iterator<Item = &'r PixelRun>,
         tile: Tile,
         class: u8,
     ) {
@@ -661,7 +661,7 @@ impl Measurer {
     /// component's pixel centres (Pick's theorem: `A + B/2 + 1`). A
     /// digitally convex shape (a digitised disc or ellipse) has exactly its
     /// own pixel count; two touching discs have many more.
-    fn hull_lattice_points<'r>(&mut self, runs: impl Iterator<Item = &'r Run>) -> i64 {
+    fn hull_lattice_points<'r>(&mut self, runs: impl Iterator<Item = &'r PixelRun>) -> i64 {
         // Each row's extreme pixels, as (v, u): already in lexicographic
         // order because runs are in raster order.
         self.hull_points.clear();

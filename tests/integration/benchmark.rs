@@ -10,11 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use servocell::experiment::benchmark::{
-    self, BenchmarkLaw, BenchmarkMode, BenchmarkReport, CaseRecord, Failure, LawSource,
+    self, BenchmarkLaw, BenchmarkMode, BenchmarkRecord, BenchmarkReport, Failure, LawSource,
 };
 use servocell::geometry::Twist;
 use servocell::servo::{
-    EyeInHandBelief, LawClock, LawCommand, LawHalt, PointFeatures, ServoLaw, TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, ServoLaw, TwistFrame,
 };
 
 /// A fresh folder under the system temp dir, unique to this test.
@@ -62,7 +62,7 @@ fn nominal<'a>(
     report: &'a BenchmarkReport,
     task: &str,
     law: &str,
-) -> Vec<(String, &'a CaseRecord)> {
+) -> Vec<(String, &'a BenchmarkRecord)> {
     let cases = report.params.cases();
     report
         .records
@@ -154,11 +154,11 @@ fn pbvs_keeps_the_camera_on_a_straight_line() {
 struct Misbehaving(&'static str);
 
 impl ServoLaw for Misbehaving {
-    type Features = PointFeatures;
+    type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
     fn command(
         &mut self,
-        _: &PointFeatures,
+        _: &EyeInHandFeatures,
         _: &EyeInHandBelief,
         _: LawClock,
     ) -> Result<LawCommand, LawHalt> {

@@ -8,7 +8,7 @@ use rand_pcg::Pcg64Mcg;
 use servocell::camera::calibration::Believed;
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::experiment::hybrid::{
-    Calibration, HybridOutcome, HybridScene, HybridSweep, PosePlant, SUCCESS_ROTATION_RAD,
+    BelievedCalibration, HybridOutcome, HybridScene, HybridSweep, PosePlant, SUCCESS_ROTATION_RAD,
     SUCCESS_TRANSLATION_M, exp_twist, section4_calibration, simulate,
 };
 use servocell::geometry::{Pose, Twist, pose_from_parts};
@@ -541,7 +541,7 @@ fn stability_condition_for_perfect_and_bad_calibrations() {
 #[test]
 fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
     let scene = HybridScene::section4().unwrap();
-    let exact = Calibration {
+    let exact = BelievedCalibration {
         believed: Believed::assume_exact(scene.mounted),
         depth_scale: 1.0,
     };
@@ -597,7 +597,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     let initial = scene.section4_initial_pose();
     assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
     assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
-    let run = section4_run(EyeInHandLaw::Hybrid26, &EyeInHandSettings::default());
+    let run = section4_run(EyeInHandLaw::MalisTranspose, &EyeInHandSettings::default());
     assert!(
         matches!(run.outcome, HybridOutcome::Converged { .. }),
         "{:?}",
@@ -632,7 +632,10 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     // With path planning: converges too, and tracks its planned reference
     // s*(t) (24)-(25) within δ all the way, so the switching rule never
     // freezes the rotation: it turns while it translates.
-    let planned = section4_run(EyeInHandLaw::Hybrid26Planned, &EyeInHandSettings::default());
+    let planned = section4_run(
+        EyeInHandLaw::MalisTransposePlanned,
+        &EyeInHandSettings::default(),
+    );
     assert!(planned.outcome.success(), "{:?}", planned.outcome);
     let largest_tracking_error = planned
         .samples
@@ -642,7 +645,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     let start = planned.samples[0].pixels[8];
     let end = scene.reference_image()[8];
     let direction = (end - start).normalize();
-    let off_line = |samples: &[servocell::experiment::hybrid::Sample]| {
+    let off_line = |samples: &[servocell::experiment::hybrid::TrajectorySample]| {
         samples
             .iter()
             .map(|s| {
@@ -696,7 +699,10 @@ fn section4_commands_do_not_chatter_between_the_two_decompositions() {
     // command, where a smooth decay (ν starts at 1.8 m/s and falls by
     // up to 0.07 m/s a step) stays near zero. Steps where the switching rule
     // freezes or releases the rotation are left out: ω jumps there by design.
-    for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
+    for law in [
+        EyeInHandLaw::MalisTranspose,
+        EyeInHandLaw::MalisTransposePlanned,
+    ] {
         let run = section4_run(law, &EyeInHandSettings::default());
         assert!(run.outcome.success(), "{law}: {:?}", run.outcome);
         let (mut omega_jumps, mut nu_jumps) = (0, 0);
@@ -753,7 +759,10 @@ fn a_ramp_below_delta_removes_the_switching_rules_toggling() {
         (run.outcome.success(), toggles)
     };
     for motion_estimate in [MotionEstimate::TwoView, MotionEstimate::Resection] {
-        for law in [EyeInHandLaw::Hybrid26, EyeInHandLaw::Hybrid26Planned] {
+        for law in [
+            EyeInHandLaw::MalisTranspose,
+            EyeInHandLaw::MalisTransposePlanned,
+        ] {
             let (paper_success, paper_toggles) = jumps(0.0, law, motion_estimate);
             let (ramp_success, ramp_toggles) = jumps(0.05, law, motion_estimate);
             println!(
@@ -909,7 +918,7 @@ fn exact_magnitudes_are_the_stated_ones_and_up_to_draws_stay_below() {
 fn law_22_runs_without_the_switching_rule_unless_asked() {
     // The paper states the switching rule for (26) only.
     let frozen = |settings: &EyeInHandSettings| {
-        section4_run(EyeInHandLaw::Hybrid22, settings)
+        section4_run(EyeInHandLaw::MalisDecoupled, settings)
             .samples
             .iter()
             .filter(|s| s.rotation_frozen)
@@ -1003,7 +1012,7 @@ fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
     // law (26)'s rows.
     let study = sweep.delta_rows(&deltas, &rows, &done);
     let mut at = sweep.clone();
-    at.laws = vec![EyeInHandLaw::Hybrid26];
+    at.laws = vec![EyeInHandLaw::MalisTranspose];
     at.settings.gains.delta = 0.05;
     let expected = at.run(&scene, &|| {}, &cancel).unwrap().rows;
     assert_eq!(study.len(), 4);
@@ -1013,10 +1022,10 @@ fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
             (0.05, want.level, want.counts)
         );
     }
-    for (row, want) in study[2..]
-        .iter()
-        .zip(rows.iter().filter(|r| r.law == EyeInHandLaw::Hybrid26))
-    {
+    for (row, want) in study[2..].iter().zip(
+        rows.iter()
+            .filter(|r| r.law == EyeInHandLaw::MalisTranspose),
+    ) {
         assert_eq!(
             (row.delta, row.level, row.counts),
             (own, want.level, want.counts)

@@ -582,7 +582,7 @@ fn a_command_is_held_for_the_command_timeout_on_the_physics_clock() {
     // Frames every 0.25 s: the one command of t = 0 must be acted on for
     // runtime.command_timeout_s = 0.1 s, not until the next frame.
     let record = run_silent(1, &["runtime.camera_hz=4", "task.duration_s=1"]);
-    let moved = |row: &servocell::runtime::Row| {
+    let moved = |row: &servocell::runtime::LogRow| {
         (row.q.iter().zip(&record.rows[0].q))
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max)

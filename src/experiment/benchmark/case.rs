@@ -133,15 +133,15 @@ fn jitter_start(scenario: &mut Scenario, suite: &SuiteFile, seed: u64) {
         }
     };
     match scenario.task.kind {
-        TaskKind::Wrist => {
-            let m = &mut scenario.malis;
+        TaskKind::EyeInHand => {
+            let m = &mut scenario.eye_in_hand;
             for (axis, value) in m.start_camera_xyz.iter_mut().enumerate() {
                 *value += offset[axis];
             }
             m.start_roll_deg += rng.random_range(-1.0..1.0) * suite.start_jitter_deg;
         }
         TaskKind::Stereo => {
-            let start = scenario.kim.start_offset_m.get_or_insert([0.0; 3]);
+            let start = scenario.stereo.start_offset_m.get_or_insert([0.0; 3]);
             for (axis, value) in start.iter_mut().enumerate() {
                 *value += offset[axis];
             }
@@ -183,8 +183,8 @@ mod tests {
             },
         ];
         let grid = CaseGrid {
-            tasks: vec![(TaskKind::Wrist, 2), (TaskKind::Stereo, 1)],
-            laws: vec![TaskKind::Wrist, TaskKind::Stereo, TaskKind::Wrist],
+            tasks: vec![(TaskKind::EyeInHand, 2), (TaskKind::Stereo, 1)],
+            laws: vec![TaskKind::EyeInHand, TaskKind::Stereo, TaskKind::EyeInHand],
             axes: &axes,
             trials: 2,
         };

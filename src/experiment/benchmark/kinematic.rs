@@ -24,10 +24,10 @@ use crate::geometry::{Pose, Twist};
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::task::{
-    point_features, stereo_belief, twist_in_world, undistorted, wrist_belief,
+    eye_in_hand_belief, eye_in_hand_features, stereo_belief, twist_in_world, undistorted,
 };
 use crate::runtime::{FeatureNoise, Settling, StopReason, TaskLaw, fault_seed};
-use crate::scenario::{Cell, MIN_WRIST_MARKERS, Scenario};
+use crate::scenario::{Cell, MIN_OBJECT_MARKERS, Scenario};
 use crate::servo::{LawClock, LawCommand, LawHalt, StereoFeatures};
 
 /// What the ideal plant's camera sees in one cycle: per feature its pixel,
@@ -51,12 +51,12 @@ pub fn run(
     let mut world_from_effector = start[cell.effector_link.0];
     let mut noise = FeatureNoise::of(scenario);
     match law {
-        TaskLaw::Wrist(mut law) => {
-            let wrist = cell.wrist.ok_or(CaseError::NoWristCamera)?;
+        TaskLaw::EyeInHand(mut law) => {
+            let wrist = cell.eye_in_hand.ok_or(CaseError::NoWristCamera)?;
             let camera = &cell.cameras[wrist.camera];
             let goal = links(cell.goal_joints.as_deref().ok_or(CaseError::NoGoal)?)?;
             let goal_camera = camera.truth.pinhole(&goal);
-            let believed = wrist_belief(scenario, cell, &start, &goal_camera)?;
+            let believed = eye_in_hand_belief(scenario, cell, &start, &goal_camera)?;
             let effector_from_camera = start[cell.effector_link.0].inverse()
                 * camera.truth.mount.world_from_camera(&start);
             let (width, height) = camera.size;
@@ -72,7 +72,7 @@ pub fn run(
                 .collect::<Option<_>>()
                 .ok_or(CaseError::MarkerOutOfGoalView)?;
             let lens = camera.believed.distortion;
-            let first = scenario.malis.reference_point;
+            let first = scenario.eye_in_hand.reference_point;
             let markers = cell.object_points.len();
             plant.run(
                 &mut world_from_effector,
@@ -86,10 +86,10 @@ pub fn run(
                         .collect()
                 },
                 |seen, world_from_effector, clock| {
-                    if seen.iter().flatten().count() < MIN_WRIST_MARKERS {
+                    if seen.iter().flatten().count() < MIN_OBJECT_MARKERS {
                         return Err(("no_measurement", None));
                     }
-                    let features = point_features(first, &lens, &believed, seen, &reference);
+                    let features = eye_in_hand_features(first, &lens, &believed, seen, &reference);
                     let command = law
                         .command(&features, &believed, clock)
                         .map_err(halt_status)?;

@@ -14,10 +14,10 @@ use crate::runtime::TaskLaw;
 use crate::runtime::task::eye_in_hand_settings;
 use crate::scenario::{Scenario, TaskKind};
 use crate::servo::classic::IbvsDepth;
-use crate::servo::guard::{FaultCell, GuardedLaw};
+use crate::servo::guard::{FaultSlot, GuardedLaw};
 use crate::servo::kim::{KimLaw, KimServo};
 use crate::servo::{
-    EyeInHandLaw, EyeInHandSettings, PointServoLaw, StereoServoLaw, eye_in_hand_law,
+    EyeInHandLaw, EyeInHandServoLaw, EyeInHandSettings, StereoServoLaw, eye_in_hand_law,
 };
 
 /// The built-in IBVS at the current features.
@@ -85,13 +85,13 @@ impl BenchmarkLaw {
     pub fn eye_in_hand(
         name: impl Into<String>,
         source: LawSource,
-        make: impl Fn(&Scenario) -> Box<PointServoLaw> + Send + Sync + 'static,
+        make: impl Fn(&Scenario) -> Box<EyeInHandServoLaw> + Send + Sync + 'static,
     ) -> Self {
         Self {
             name: name.into(),
-            kind: TaskKind::Wrist,
+            kind: TaskKind::EyeInHand,
             source,
-            make: Arc::new(move |scenario| TaskLaw::Wrist(make(scenario))),
+            make: Arc::new(move |scenario| TaskLaw::EyeInHand(make(scenario))),
         }
     }
 
@@ -115,7 +115,7 @@ impl BenchmarkLaw {
         let wrist = wrist.chain(std::iter::once(ibvs_current));
         let stereo = KimLaw::ALL.into_iter().map(|law| {
             Self::stereo(law.to_string(), LawSource::BuiltIn, move |scenario| {
-                Box::new(KimServo::new(law, scenario.kim.gain_scale))
+                Box::new(KimServo::new(law, scenario.stereo.gain_scale))
             })
         });
         wrist.chain(stereo).collect()
@@ -172,15 +172,15 @@ impl BenchmarkLaw {
 
     /// The law for a run of `scenario`, behind a guard of `budget` per
     /// call, and the cell its faults go to.
-    pub(crate) fn make(&self, scenario: &Scenario, budget: Duration) -> (TaskLaw, FaultCell) {
+    pub(crate) fn make(&self, scenario: &Scenario, budget: Duration) -> (TaskLaw, FaultSlot) {
         match (self.make)(scenario) {
             TaskLaw::Stereo(law) => {
                 let (guarded, fault) = GuardedLaw::new(law, budget);
                 (TaskLaw::Stereo(Box::new(guarded)), fault)
             }
-            TaskLaw::Wrist(law) => {
+            TaskLaw::EyeInHand(law) => {
                 let (guarded, fault) = GuardedLaw::new(law, budget);
-                (TaskLaw::Wrist(Box::new(guarded)), fault)
+                (TaskLaw::EyeInHand(Box::new(guarded)), fault)
             }
         }
     }

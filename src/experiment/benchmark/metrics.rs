@@ -164,8 +164,8 @@ impl TaskGeometry {
         let start = links(&cell.initial_joints)?;
         let world_from_effector = start[cell.effector_link.0];
         let (effector_from_moving, world_from_goal, cameras, points) = match scenario.task.kind {
-            TaskKind::Wrist => {
-                let wrist = cell.wrist.ok_or(CaseError::NoWristCamera)?;
+            TaskKind::EyeInHand => {
+                let wrist = cell.eye_in_hand.ok_or(CaseError::NoWristCamera)?;
                 let camera = &cell.cameras[wrist.camera];
                 let goal = links(cell.goal_joints.as_deref().ok_or(CaseError::NoGoal)?)?;
                 (
@@ -217,7 +217,7 @@ impl TaskGeometry {
     fn error(&self, sample: &Sample) -> (f64, f64) {
         let goal_from_moving = self.world_from_goal.inverse() * self.moving(sample);
         let rotation = match self.kind {
-            TaskKind::Wrist => goal_from_moving.rotation.angle(),
+            TaskKind::EyeInHand => goal_from_moving.rotation.angle(),
             TaskKind::Stereo => 0.0,
         };
         (goal_from_moving.translation.vector.norm(), rotation)
@@ -242,12 +242,12 @@ impl TaskGeometry {
             let (width, height) = (f64::from(*width), f64::from(*height));
             let floor = -width.max(height);
             let world_from_camera = match self.kind {
-                TaskKind::Wrist => moving,
+                TaskKind::EyeInHand => moving,
                 TaskKind::Stereo => camera.mount.world_from_camera(&[]),
             };
             let camera_from_world = world_from_camera.inverse();
             let seen: Vec<Point3<f64>> = match self.kind {
-                TaskKind::Wrist => self.points.iter().map(|p| camera_from_world * p).collect(),
+                TaskKind::EyeInHand => self.points.iter().map(|p| camera_from_world * p).collect(),
                 TaskKind::Stereo => {
                     vec![camera_from_world * Point3::from(moving.translation.vector)]
                 }
@@ -294,7 +294,7 @@ impl TaskGeometry {
         }
         let straight = segment.norm();
         let (wrist, excursion) = match self.kind {
-            TaskKind::Wrist => {
+            TaskKind::EyeInHand => {
                 // Depth along the goal's optical axis (+z looks at the
                 // object): a retreat is a depth below both ends'.
                 let depth = |s: &Sample| {
@@ -365,7 +365,7 @@ impl TaskGeometry {
             time_at_limit_s: joint_metric(time_at_limit),
             min_limit_margin_rad: joint_metric(min_margin).filter(|m| m.is_finite()),
             final_position_error_m,
-            final_rotation_error_deg: (self.kind == TaskKind::Wrist)
+            final_rotation_error_deg: (self.kind == TaskKind::EyeInHand)
                 .then(|| final_rotation.to_degrees()),
         })
     }

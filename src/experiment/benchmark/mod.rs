@@ -56,7 +56,7 @@ use thiserror::Error;
 pub use law::{BenchmarkLaw, LawSource};
 pub use metrics::{Failure, RunMetrics};
 pub use perturbation::{Axis, PerturbationError};
-pub use run::{Benchmark, BenchmarkParams, CaseRecord};
+pub use run::{Benchmark, BenchmarkParams, BenchmarkRecord};
 pub use suite::Suite;
 
 use suite::{MAX_CASES, MAX_TRIALS};
@@ -332,9 +332,7 @@ pub enum LawError {
         name: String,
     },
     /// A law for a task kind the suite has no task of.
-    #[error(
-        "law '{law}' is for the {kind:?} task, and suite {suite} has none (its tasks: {tasks})"
-    )]
+    #[error("law '{law}' is for the {} task, and suite {suite} has none (its tasks: {tasks})", .kind.label())]
     NoTask {
         /// The law.
         law: String,
@@ -392,7 +390,7 @@ pub struct BenchmarkReport {
     /// Its parameters.
     pub params: BenchmarkParams,
     /// Every case's record, in id order.
-    pub records: Vec<(usize, CaseRecord)>,
+    pub records: Vec<(usize, BenchmarkRecord)>,
     /// Runs done.
     pub runs: usize,
     /// Runs that succeeded.
@@ -418,7 +416,7 @@ pub fn run_to_dir(
     crate::output::prepare_dir(out)?;
     let params = benchmark.params();
     let header = JournalHeader::new(NAME, &params, benchmark.cases().len(), Shard::WHOLE)?;
-    let shard = ShardRun::<CaseRecord>::open(out, &header, false)?;
+    let shard = ShardRun::<BenchmarkRecord>::open(out, &header, false)?;
     let renderer = match mode {
         BenchmarkMode::Loop => Some(Arc::new(Renderer::new()?)),
         BenchmarkMode::Kinematic => None,

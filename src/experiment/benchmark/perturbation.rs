@@ -59,7 +59,7 @@ pub enum PerturbationError {
         problem: &'static str,
     },
     /// An axis that means nothing for the task.
-    #[error("axis {axis} does not apply to the {kind:?} task")]
+    #[error("axis {axis} does not apply to the {} task", .kind.label())]
     NotApplicable {
         /// The axis.
         axis: Axis,
@@ -150,14 +150,16 @@ impl Axis {
         }
         let cameras = task_cameras(scenario, cell)?;
         match (self, kind) {
-            (Axis::CameraRotation, TaskKind::Wrist) => scenario.malis.hand_eye_rotation_deg = level,
-            (Axis::CameraRotation, TaskKind::Stereo) => scenario.kim.error_angle_deg = level,
-            (Axis::IntrinsicScale, TaskKind::Wrist) => {
-                scenario.malis.fx_error = level;
-                scenario.malis.fy_error = level;
+            (Axis::CameraRotation, TaskKind::EyeInHand) => {
+                scenario.eye_in_hand.hand_eye_rotation_deg = level
             }
-            (Axis::PrincipalPoint, TaskKind::Wrist) => {
-                scenario.malis.principal_point_shift_px = [level, level];
+            (Axis::CameraRotation, TaskKind::Stereo) => scenario.stereo.error_angle_deg = level,
+            (Axis::IntrinsicScale, TaskKind::EyeInHand) => {
+                scenario.eye_in_hand.fx_error = level;
+                scenario.eye_in_hand.fy_error = level;
+            }
+            (Axis::PrincipalPoint, TaskKind::EyeInHand) => {
+                scenario.eye_in_hand.principal_point_shift_px = [level, level];
             }
             (Axis::IntrinsicScale | Axis::PrincipalPoint, TaskKind::Stereo) => {
                 for (config, truth) in cameras {
@@ -174,9 +176,9 @@ impl Axis {
             }
             (Axis::HandEyeTranslation, _) => {
                 let along = level / 3f64.sqrt();
-                scenario.malis.hand_eye_translation_m = [along, -along, along];
+                scenario.eye_in_hand.hand_eye_translation_m = [along, -along, along];
             }
-            (Axis::Depth, _) => scenario.malis.depth_error = level,
+            (Axis::Depth, _) => scenario.eye_in_hand.depth_error = level,
             (Axis::Distortion, _) => {
                 for (config, _) in cameras {
                     let camera = &mut scenario.cameras[config];
@@ -197,8 +199,8 @@ impl Axis {
                 scenario.faults.occlusion_start_s = Some(OCCLUSION_START_S);
                 scenario.faults.occlusion_duration_s = level;
                 scenario.faults.occlusion_camera = match kind {
-                    TaskKind::Wrist => scenario.malis.camera.clone(),
-                    TaskKind::Stereo => scenario.kim.cameras[0].clone(),
+                    TaskKind::EyeInHand => scenario.eye_in_hand.camera.clone(),
+                    TaskKind::Stereo => scenario.stereo.cameras[0].clone(),
                 };
             }
         }
@@ -216,8 +218,8 @@ fn task_cameras(
     cell: &Cell,
 ) -> Result<Vec<(usize, usize)>, PerturbationError> {
     let names: Vec<&str> = match scenario.task.kind {
-        TaskKind::Wrist => vec![scenario.malis.camera.as_str()],
-        TaskKind::Stereo => scenario.kim.cameras.iter().map(String::as_str).collect(),
+        TaskKind::EyeInHand => vec![scenario.eye_in_hand.camera.as_str()],
+        TaskKind::Stereo => scenario.stereo.cameras.iter().map(String::as_str).collect(),
     };
     names
         .into_iter()

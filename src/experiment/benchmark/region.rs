@@ -97,7 +97,7 @@ pub fn kim_region_map(params: &BenchmarkParams) -> Result<Option<Vec<u8>>, Bench
     let mut panels = Vec::new();
     for &angle in &angles {
         let mut angled = scenario.clone();
-        angled.kim.error_angle_deg = angle;
+        angled.stereo.error_angle_deg = angle;
         let (believed, _) =
             crate::runtime::task::stereo_belief(&angled, &cell).map_err(|e| fail(e.into()))?;
         for &law in &laws {
@@ -118,7 +118,7 @@ pub fn kim_region_map(params: &BenchmarkParams) -> Result<Option<Vec<u8>>, Bench
                 })
                 .collect();
             panels.push(CategoryPanel {
-                title: format!("{law}, {} {angle} deg", angled.kim.error_type),
+                title: format!("{law}, {} {angle} deg", angled.stereo.error_type),
                 x_range: (-radius - step / 2.0, radius + step / 2.0),
                 y_range: (-radius - step / 2.0, radius + step / 2.0),
                 cell: step,

@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 use super::case::CaseSpec;
 use super::metrics::{Failure, RunMetrics};
 use super::perturbation::Axis;
-use super::run::{BenchmarkParams, CaseRecord};
+use super::run::{BenchmarkParams, BenchmarkRecord};
 use super::{BenchmarkError, BenchmarkMode};
 use crate::experiment::shard::Timing;
 use crate::experiment::tables::write_csv;
@@ -210,7 +210,7 @@ const SUMMARY_METRICS: &[(&str, &str, &str, &str)] = &[
 pub fn write(
     out: &Path,
     params: &BenchmarkParams,
-    records: &[(usize, CaseRecord)],
+    records: &[(usize, BenchmarkRecord)],
     timing: Timing,
 ) -> Result<Vec<&'static str>, BenchmarkError> {
     let cases = params.cases();
@@ -373,7 +373,7 @@ fn run_row<'a>(
     params: &'a BenchmarkParams,
     case: &CaseSpec,
     id: usize,
-    record: &'a CaseRecord,
+    record: &'a BenchmarkRecord,
 ) -> RunRow<'a> {
     let task = &params.tasks[case.task];
     let law = &params.laws[case.law];
@@ -434,7 +434,7 @@ fn summary_row(
     law: &str,
     axis: String,
     level: f64,
-    group: &[&CaseRecord],
+    group: &[&BenchmarkRecord],
 ) -> SummaryRow {
     let metric = |f: fn(&RunMetrics) -> Option<f64>| {
         group
@@ -442,7 +442,7 @@ fn summary_row(
             .filter_map(|r| r.metrics.as_ref().and_then(f))
             .collect::<Vec<f64>>()
     };
-    let successes: Vec<&&CaseRecord> = group.iter().filter(|r| r.success).collect();
+    let successes: Vec<&&BenchmarkRecord> = group.iter().filter(|r| r.success).collect();
     let mut failures = BTreeMap::new();
     for record in group {
         if let Some(failure) = record.failure {
@@ -495,9 +495,9 @@ type GroupKey = (usize, usize, String, u64);
 fn summarise(
     params: &BenchmarkParams,
     cases: &[CaseSpec],
-    records: &[(usize, CaseRecord)],
+    records: &[(usize, BenchmarkRecord)],
 ) -> Vec<SummaryRow> {
-    let mut groups: Vec<(GroupKey, Vec<&CaseRecord>)> = Vec::new();
+    let mut groups: Vec<(GroupKey, Vec<&BenchmarkRecord>)> = Vec::new();
     for (id, record) in records {
         let case = &cases[*id];
         let key = (
@@ -529,19 +529,19 @@ fn summarise(
 fn leaderboard(
     params: &BenchmarkParams,
     cases: &[CaseSpec],
-    records: &[(usize, CaseRecord)],
+    records: &[(usize, BenchmarkRecord)],
 ) -> Vec<LeaderRow> {
     params
         .laws
         .iter()
         .enumerate()
         .map(|(index, law)| {
-            let runs: Vec<(&CaseSpec, &CaseRecord)> = records
+            let runs: Vec<(&CaseSpec, &BenchmarkRecord)> = records
                 .iter()
                 .map(|(id, r)| (&cases[*id], r))
                 .filter(|(c, _)| c.law == index)
                 .collect();
-            let nominal: Vec<&CaseRecord> = runs
+            let nominal: Vec<&BenchmarkRecord> = runs
                 .iter()
                 .filter(|(c, _)| c.perturbation.axis.is_none())
                 .map(|(_, r)| *r)
@@ -588,11 +588,11 @@ type Figure = (&'static str, String, String, Vec<u8>);
 fn figures(
     params: &BenchmarkParams,
     cases: &[CaseSpec],
-    records: &[(usize, CaseRecord)],
+    records: &[(usize, BenchmarkRecord)],
 ) -> Result<Vec<Figure>, BenchmarkError> {
     let legend: Vec<String> = params.laws.iter().map(|l| l.name.clone()).collect();
     let mut figures = Vec::new();
-    let by_case: Vec<(&CaseSpec, &CaseRecord)> =
+    let by_case: Vec<(&CaseSpec, &BenchmarkRecord)> =
         records.iter().map(|(id, r)| (&cases[*id], r)).collect();
     // Success by level: per axis, per law, the nominal case at level 0.
     let mut panels = Vec::new();
@@ -610,7 +610,7 @@ fn figures(
                 let points: Vec<(f64, f64)> = levels
                     .iter()
                     .filter_map(|&level| {
-                        let group: Vec<&CaseRecord> = by_case
+                        let group: Vec<&BenchmarkRecord> = by_case
                             .iter()
                             .filter(|(c, _)| {
                                 c.law == law
@@ -840,9 +840,9 @@ fn summary_markdown(
     for row in leaderboard {
         let _ = writeln!(
             md,
-            "| {} | {:?} | {} | {} | {:.1} % | {:.1} % | {} s | {} | {} px | {:.1} % |",
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {} s | {} | {} px | {:.1} % |",
             row.law,
-            row.kind,
+            row.kind.label(),
             row.source,
             row.runs,
             row.success_rate,
@@ -854,7 +854,7 @@ fn summary_markdown(
         );
     }
     for task in &params.tasks {
-        let _ = writeln!(md, "\n## Task {} ({:?})\n", task.name, task.kind);
+        let _ = writeln!(md, "\n## Task {} ({})\n", task.name, task.kind.label());
         if !task.description.is_empty() {
             let _ = writeln!(md, "{}\n", task.description);
         }

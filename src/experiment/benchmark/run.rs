@@ -35,7 +35,7 @@ pub struct Benchmark {
 /// What one case came to: a line of the journal, a row of `results.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CaseRecord {
+pub struct BenchmarkRecord {
     /// Within tolerance (for `task.settle_s`) before the time limit.
     pub success: bool,
     /// Why not.
@@ -221,11 +221,11 @@ impl Benchmark {
         &self,
         id: usize,
         renderer: Option<&Arc<Renderer>>,
-    ) -> Result<CaseRecord, BenchmarkError> {
+    ) -> Result<BenchmarkRecord, BenchmarkError> {
         let case = &self.cases[id];
         let task = &self.suite.tasks[case.task];
         let law = &self.laws[case.law];
-        let setup_failed = |detail: String| CaseRecord {
+        let setup_failed = |detail: String| BenchmarkRecord {
             success: false,
             failure: Some(Failure::Setup),
             detail,
@@ -263,7 +263,7 @@ impl Benchmark {
         let success =
             matches!(trace.stop, runtime::StopReason::Converged) && trace.law_fault.is_none();
         let failed = if success { None } else { failure(&trace) };
-        Ok(CaseRecord {
+        Ok(BenchmarkRecord {
             success,
             failure: failed.as_ref().map(|(f, _)| *f),
             detail: failed.map(|(_, d)| d).unwrap_or_default(),
@@ -278,11 +278,11 @@ impl Benchmark {
     /// finishes; stops between cases when `cancel` is set.
     pub fn run_shard(
         &self,
-        shard: ShardRun<CaseRecord>,
+        shard: ShardRun<BenchmarkRecord>,
         renderer: Option<&Arc<Renderer>>,
         on_case_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
-    ) -> Result<Completed<(usize, CaseRecord)>, BenchmarkError> {
+    ) -> Result<Completed<(usize, BenchmarkRecord)>, BenchmarkError> {
         // Two loops side by side on 2 cores took 0.87 of the time of one
         // after the other (the quick suite): not worth a second renderer's
         // memory and the cores' contention.
@@ -349,11 +349,11 @@ fn theory(scenario: &Scenario, cell: &Cell, law: &BenchmarkLaw) -> Option<bool> 
             let closed_loop = controller.closed_loop_jacobian(&stereo.rig.jacobian(&stereo.target));
             Some(crate::geometry::slowest_decay_rate(&closed_loop) > 0.0)
         }
-        TaskKind::Wrist => {
-            if !law.eye_in_hand_law()?.is_hybrid() {
+        TaskKind::EyeInHand => {
+            if !law.eye_in_hand_law()?.is_malis() {
                 return None;
             }
-            let wrist = cell.wrist?;
+            let wrist = cell.eye_in_hand?;
             let camera = &cell.cameras[wrist.camera];
             let start = cell
                 .robot
@@ -367,7 +367,8 @@ fn theory(scenario: &Scenario, cell: &Cell, law: &BenchmarkLaw) -> Option<bool> 
                 .world_from_link;
             let goal_camera = camera.truth.pinhole(&goal);
             let believed =
-                crate::runtime::task::wrist_belief(scenario, cell, &start, &goal_camera).ok()?;
+                crate::runtime::task::eye_in_hand_belief(scenario, cell, &start, &goal_camera)
+                    .ok()?;
             let effector_from_camera = start[cell.effector_link.0].inverse()
                 * camera.truth.mount.world_from_camera(&start);
             Some(

@@ -12,7 +12,7 @@ use crate::camera::calibration::{Believed, HandEyeMiscalibration};
 
 /// What the controller believes.
 #[derive(Clone, Debug)]
-pub struct Calibration {
+pub struct BelievedCalibration {
     /// Believed intrinsics and believed `effector_from_camera`.
     pub believed: Believed<PinholeCamera>,
     /// Ẑ*/Z*: the believed reference depths over the true ones.
@@ -88,7 +88,7 @@ impl CalibrationDraw {
         scene: &HybridScene,
         level: f64,
         magnitude: ErrorMagnitude,
-    ) -> Result<Calibration, HybridError> {
+    ) -> Result<BelievedCalibration, HybridError> {
         let draw = match magnitude {
             ErrorMagnitude::Exact => self.exact(),
             ErrorMagnitude::UpTo => *self,
@@ -105,7 +105,7 @@ impl CalibrationDraw {
             ),
             translation_m: draw.translation_direction * 0.2 * level * draw.translation_fraction,
         };
-        Ok(Calibration {
+        Ok(BelievedCalibration {
             believed: errors.believe_mounted(&scene.mounted)?,
             depth_scale: 1.0 + 0.3 * level * draw.depth,
         })
@@ -115,7 +115,7 @@ impl CalibrationDraw {
 /// The calibration error of Section 4: fx +50 %, fy −40 %, cx +50 %,
 /// cy −40 %, hand-eye rotation 20° about (1, 1, 1)/√3, translation 20 cm
 /// along (1, −1, 1)/√3, reference depth +20 %.
-pub fn section4_calibration(scene: &HybridScene) -> Result<Calibration, HybridError> {
+pub fn section4_calibration(scene: &HybridScene) -> Result<BelievedCalibration, HybridError> {
     let intrinsics = scene.mounted.intrinsics();
     let errors = HandEyeMiscalibration {
         fx: 0.5,
@@ -128,7 +128,7 @@ pub fn section4_calibration(scene: &HybridScene) -> Result<Calibration, HybridEr
         ),
         translation_m: Vector3::new(1.0, -1.0, 1.0).normalize() * 0.2,
     };
-    Ok(Calibration {
+    Ok(BelievedCalibration {
         believed: errors.believe_mounted(&scene.mounted)?,
         depth_scale: 1.2,
     })

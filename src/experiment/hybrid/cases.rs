@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::HybridError;
-use super::calibration::{Calibration, ErrorMagnitude};
+use super::calibration::{BelievedCalibration, ErrorMagnitude};
 use super::run::{RunResult, simulate};
 use super::scene::HybridScene;
 use super::sweep::HybridSweep;
@@ -192,7 +192,7 @@ pub struct Case {
     /// The TRUE camera's initial pose.
     pub initial_world_from_camera: Pose,
     /// What the laws believe.
-    pub calibration: Calibration,
+    pub calibration: BelievedCalibration,
 }
 
 /// A case file's scene and cases.
@@ -411,7 +411,7 @@ pub fn parse_cases(text: &str) -> Result<CaseFile, CaseTextError> {
             initial_world_from_camera: record
                 .initial_world_from_camera
                 .pose(at, "initial_world_from_camera")?,
-            calibration: Calibration {
+            calibration: BelievedCalibration {
                 believed: Believed::given(believed),
                 depth_scale: record.depth_scale,
             },
@@ -423,7 +423,7 @@ pub fn parse_cases(text: &str) -> Result<CaseFile, CaseTextError> {
 
 /// One law's run of one case.
 #[derive(Clone, Debug)]
-pub struct CaseResult {
+pub struct CaseFileResult {
     /// The case's index in the file.
     pub case: usize,
     /// Its level.
@@ -441,8 +441,8 @@ pub fn evaluate(
     file: &CaseFile,
     on_run_done: &(dyn Fn() + Sync),
     cancel: &CancelFlag,
-) -> Completed<CaseResult> {
-    let per_case: Vec<Option<Vec<CaseResult>>> = file
+) -> Completed<CaseFileResult> {
+    let per_case: Vec<Option<Vec<CaseFileResult>>> = file
         .cases
         .par_iter()
         .map(|case| {
@@ -465,7 +465,7 @@ pub fn evaluate(
                             false,
                         );
                         on_run_done();
-                        CaseResult {
+                        CaseFileResult {
                             case: case.record.case,
                             level: case.record.level,
                             law,
@@ -512,7 +512,10 @@ struct CaseCsvRow {
 }
 
 /// Writes `case_results.csv`: one row per case and law.
-pub(crate) fn write_case_results(dir: &Path, results: &[CaseResult]) -> Result<(), OutputError> {
+pub(crate) fn write_case_results(
+    dir: &Path,
+    results: &[CaseFileResult],
+) -> Result<(), OutputError> {
     write_csv(
         &dir.join("case_results.csv"),
         CASE_HEADER,

@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{HybridScene, RunResult, Sample};
+use super::{HybridScene, RunResult, TrajectorySample};
 use crate::plot::{PlotError, clipped_segments};
 
 type DrawResult = Result<(), Box<dyn std::error::Error + Send + Sync>>;
@@ -31,8 +31,8 @@ fn time_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
     title: &str,
     y_label: &str,
-    samples: &[Sample],
-    value: &dyn Fn(&Sample) -> [f64; 3],
+    samples: &[TrajectorySample],
+    value: &dyn Fn(&TrajectorySample) -> [f64; 3],
     names: [&str; 3],
 ) -> DrawResult {
     let t_max = samples.last().map_or(1.0, |s| s.t_s).max(1e-3);
@@ -81,7 +81,7 @@ fn time_panel(
 fn image_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
     scene: &HybridScene,
-    samples: &[Sample],
+    samples: &[TrajectorySample],
     reference: &[nalgebra::Vector2<f64>],
 ) -> DrawResult {
     let (w, h) = scene.image_size;
@@ -156,7 +156,7 @@ fn image_panel(
 fn space_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
     scene: &HybridScene,
-    samples: &[Sample],
+    samples: &[TrajectorySample],
 ) -> DrawResult {
     let all = samples
         .iter()

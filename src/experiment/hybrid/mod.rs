@@ -42,10 +42,11 @@ mod sweep;
 
 pub mod cases;
 
-pub use calibration::{Calibration, CalibrationDraw, ErrorMagnitude, section4_calibration};
+pub use calibration::{BelievedCalibration, CalibrationDraw, ErrorMagnitude, section4_calibration};
 pub use plant::{PosePlant, exp_twist};
 pub use run::{
-    HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, Sample, simulate,
+    HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, TrajectorySample,
+    simulate,
 };
 pub use scene::HybridScene;
 pub use sweep::{

@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use super::figure::run_figure;
 use super::{
-    DeltaRow, ErrorMagnitude, HybridError, HybridScene, HybridSweep, PosePlant, RunResult, Sample,
-    SweepRow, section4_calibration, simulate,
+    DeltaRow, ErrorMagnitude, HybridError, HybridScene, HybridSweep, PosePlant, RunResult,
+    SweepRow, TrajectorySample, section4_calibration, simulate,
 };
 use crate::experiment::shard::Timing;
 use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
@@ -81,7 +81,7 @@ struct RunCsvRow {
 }
 
 impl RunCsvRow {
-    fn of(sample: &Sample) -> Self {
+    fn of(sample: &TrajectorySample) -> Self {
         let sci = |v: Vector3<f64>| [v.x, v.y, v.z].map(Sci);
         Self {
             t_s: sample.t_s,
@@ -311,9 +311,13 @@ pub fn write_section4(
     let initial = scene.section4_initial_pose();
     let mut lines = Vec::new();
     for (law, name, figure) in [
-        (EyeInHandLaw::Hybrid26, "section4-26", "Fig. 3: law (26)"),
         (
-            EyeInHandLaw::Hybrid26Planned,
+            EyeInHandLaw::MalisTranspose,
+            "section4-26",
+            "Fig. 3: law (26)",
+        ),
+        (
+            EyeInHandLaw::MalisTransposePlanned,
             "section4-26-planned",
             "Fig. 4: law (26) with path planning",
         ),

@@ -3,20 +3,20 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::calibration::Calibration;
+use super::calibration::BelievedCalibration;
 use super::plant::PosePlant;
 use super::scene::HybridScene;
 use crate::geometry::{Pose, Twist};
 use crate::servo::malis::ROTATION_FROZEN;
 use crate::servo::{
-    EyeInHandBelief, EyeInHandLaw, EyeInHandSettings, LawClock, LawCommand, PointFeatures,
+    EyeInHandBelief, EyeInHandFeatures, EyeInHandLaw, EyeInHandSettings, LawClock, LawCommand,
     eye_in_hand_law,
 };
 use crate::vision::two_view::theta_u;
 
 /// One step of a recorded run.
 #[derive(Clone, Debug)]
-pub struct Sample {
+pub struct TrajectorySample {
     /// Time, s.
     pub t_s: f64,
     /// The TRUE pixels of the points.
@@ -33,7 +33,7 @@ pub struct Sample {
     pub rotation_frozen: bool,
 }
 
-impl Sample {
+impl TrajectorySample {
     /// The true translation error: the camera centre in the reference frame, m.
     pub fn translation_error(&self) -> Vector3<f64> {
         self.world_from_camera.translation.vector
@@ -109,7 +109,7 @@ pub struct RunResult {
     /// Rotation error at the end, rad.
     pub final_rotation_rad: f64,
     /// The steps, when recorded.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<TrajectorySample>,
 }
 
 /// Pose error thresholds of success.
@@ -122,7 +122,7 @@ pub const SUCCESS_ROTATION_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 #[allow(clippy::too_many_arguments)] // the run's inputs, each named at the call
 pub fn simulate(
     scene: &HybridScene,
-    calibration: &Calibration,
+    calibration: &BelievedCalibration,
     law: EyeInHandLaw,
     settings: &EyeInHandSettings,
     plant: &PosePlant,
@@ -138,7 +138,7 @@ pub fn simulate(
             ..*settings
         },
     );
-    let mut features = PointFeatures {
+    let mut features = EyeInHandFeatures {
         ids: (0..scene.points.len()).collect(),
         current_px: Vec::with_capacity(scene.points.len()),
         reference_px: scene.reference_image(),
@@ -183,7 +183,7 @@ pub fn simulate(
 
 /// What the law believes: the believed camera and the believed reference
 /// depths (the true ones scaled by the calibration's depth error).
-fn belief(scene: &HybridScene, calibration: &Calibration) -> EyeInHandBelief {
+fn belief(scene: &HybridScene, calibration: &BelievedCalibration) -> EyeInHandBelief {
     EyeInHandBelief {
         camera: calibration.believed,
         reference_depths_m: scene
@@ -267,7 +267,7 @@ fn finish(
     outcome: HybridOutcome,
     world_from_camera: &Pose,
     always_in_image: bool,
-    samples: Vec<Sample>,
+    samples: Vec<TrajectorySample>,
 ) -> RunResult {
     let in_front = !matches!(outcome, HybridOutcome::PointBehind { .. });
     RunResult {
@@ -288,8 +288,8 @@ fn record_step(
     pixels: Vec<Vector2<f64>>,
     world_from_camera: Pose,
     command: &LawCommand,
-) -> Sample {
-    let (e_nu, e_omega) = if law.is_hybrid() {
+) -> TrajectorySample {
+    let (e_nu, e_omega) = if law.is_malis() {
         (
             command.task_error.fixed_rows::<3>(0).into_owned(),
             command.task_error.fixed_rows::<3>(3).into_owned(),
@@ -297,7 +297,7 @@ fn record_step(
     } else {
         (Vector3::zeros(), Vector3::zeros())
     };
-    Sample {
+    TrajectorySample {
         t_s,
         pixels,
         world_from_camera,

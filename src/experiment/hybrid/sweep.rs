@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::HybridError;
-use super::calibration::{Calibration, CalibrationDraw, ErrorMagnitude};
+use super::calibration::{BelievedCalibration, CalibrationDraw, ErrorMagnitude};
 use super::plant::PosePlant;
 use super::run::{HybridOutcome, RunResult, simulate};
 use super::scene::HybridScene;
@@ -249,7 +249,7 @@ impl HybridSweep {
 
     /// Whether the δ study's rows at `delta` are the sweep's own law (26).
     fn reuses(&self, delta: f64) -> bool {
-        delta == self.settings.gains.delta && self.laws.contains(&EyeInHandLaw::Hybrid26)
+        delta == self.settings.gains.delta && self.laws.contains(&EyeInHandLaw::MalisTranspose)
     }
 
     /// This sweep's settings with law (26)'s switching threshold at `delta`.
@@ -291,7 +291,7 @@ impl HybridSweep {
                 .collect(),
             deltas: extra_deltas
                 .iter()
-                .map(|&delta| run(EyeInHandLaw::Hybrid26, &self.settings_at(delta)))
+                .map(|&delta| run(EyeInHandLaw::MalisTranspose, &self.settings_at(delta)))
                 .collect(),
         })
     }
@@ -299,7 +299,7 @@ impl HybridSweep {
     fn run_law(
         &self,
         scene: &HybridScene,
-        calibration: &Calibration,
+        calibration: &BelievedCalibration,
         law: EyeInHandLaw,
         settings: &EyeInHandSettings,
         pose: &Pose,
@@ -348,7 +348,7 @@ impl HybridSweep {
             if self.reuses(delta) {
                 study.extend(
                     rows.iter()
-                        .filter(|row| row.law == EyeInHandLaw::Hybrid26)
+                        .filter(|row| row.law == EyeInHandLaw::MalisTranspose)
                         .map(|row| DeltaRow {
                             delta,
                             level: row.level,

@@ -4,7 +4,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use super::early_exit::EarlyExit;
-use super::outcome::{CaseResult, Counts, LocalStability};
+use super::outcome::{Counts, LocalStability, RotationRecord};
 use super::plant::PointPlant;
 use super::task::StereoSetup;
 use super::trajectory::simulate_each;
@@ -39,7 +39,7 @@ pub fn run_case(
     plant: &PointPlant,
     starts: &[Point3<f64>],
     early_exit: bool,
-) -> Result<CaseResult, KimSetupError> {
+) -> Result<RotationRecord, KimSetupError> {
     let controller = task.controller(law, believed)?;
     let certified = EarlyExit::certified(task, &controller, plant);
     let closed_loop = controller.closed_loop_jacobian(&task.rig.jacobian(&task.target));
@@ -63,7 +63,7 @@ pub fn run_case(
             total += part;
             total
         });
-    Ok(CaseResult {
+    Ok(RotationRecord {
         counts,
         stability: LocalStability {
             continuous: crate::geometry::slowest_decay_rate(&closed_loop) > 0.0,

@@ -47,7 +47,7 @@ mod trajectory;
 
 pub use case::{nominal_gain, run_case};
 pub use early_exit::EarlyExit;
-pub use outcome::{CaseResult, Counts, LocalStability, StereoOutcome};
+pub use outcome::{Counts, LocalStability, RotationRecord, StereoOutcome};
 pub use plant::{PointPlant, closed_loop_field, rk4_step};
 pub use sweep::{
     OffsetParams, OffsetRow, OffsetSweep, RotationParams, RotationRow, RotationSweep, SweepError,

@@ -90,7 +90,7 @@ impl Counts {
 /// journal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CaseResult {
+pub struct RotationRecord {
     /// The counts.
     pub counts: Counts,
     /// The stability of the true closed loop at the target.

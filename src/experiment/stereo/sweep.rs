@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::case::run_case;
-use super::outcome::{CaseResult, Counts, LocalStability};
+use super::outcome::{Counts, LocalStability, RotationRecord};
 use super::plant::PointPlant;
 use super::task::StereoSetup;
 use crate::camera::CameraError;
@@ -224,7 +224,7 @@ impl RotationSweep {
         task: &StereoSetup,
         starts: &[Point3<f64>],
         id: usize,
-    ) -> Result<CaseResult, SweepError> {
+    ) -> Result<RotationRecord, SweepError> {
         let (law, miscalibration, angle_deg) = self.case(id);
         let errors = miscalibration.miscalibrations(angle_deg.to_radians());
         let believed = believed_rig(&task.rig, &errors)?;
@@ -238,7 +238,7 @@ impl RotationSweep {
     }
 
     /// The table row of case `id`.
-    pub fn row(&self, id: usize, result: &CaseResult) -> RotationRow {
+    pub fn row(&self, id: usize, result: &RotationRecord) -> RotationRow {
         let (law, miscalibration, angle_deg) = self.case(id);
         RotationRow {
             law,
@@ -275,10 +275,10 @@ impl RotationSweep {
     pub fn run_shard(
         &self,
         task: &StereoSetup,
-        shard: ShardRun<CaseResult>,
+        shard: ShardRun<RotationRecord>,
         on_case_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
-    ) -> Result<Completed<(usize, CaseResult)>, SweepError> {
+    ) -> Result<Completed<(usize, RotationRecord)>, SweepError> {
         let starts = self.starts(task);
         shard.run(true, cancel, |id| {
             let result = self.run_one(task, &starts, id)?;

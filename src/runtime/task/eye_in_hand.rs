@@ -18,15 +18,15 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::{WristPerception, match_markers};
+use crate::runtime::perception::{EyeInHandPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
-use crate::scenario::{CameraMount, Cell, MIN_WRIST_MARKERS, Scenario};
-use crate::servo::{EyeInHandBelief, LawHalt, PointFeatures, PointServoLaw};
+use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, Scenario};
+use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt};
 
 /// The wrist task with any eye-in-hand law.
-pub struct WristTask {
-    perception: WristPerception,
-    law: Box<PointServoLaw>,
+pub struct EyeInHandTask {
+    perception: EyeInHandPerception,
+    law: Box<EyeInHandServoLaw>,
     believed: EyeInHandBelief,
     /// The reference image, object order.
     reference_px: Vec<Vector2<f64>>,
@@ -40,14 +40,14 @@ pub struct WristTask {
     lens: Distortion,
     /// `faults.feature_noise_px` on the measured centroids.
     noise: FeatureNoise,
-    convergence: Arc<WristConvergence>,
+    convergence: Arc<EyeInHandConvergence>,
     timer: LawTimer,
 }
 
 /// The wrist task's TRUE error: the wrist camera's pose to the pose it had
 /// in the reference image.
 #[derive(Clone, Debug)]
-pub struct WristConvergence {
+pub struct EyeInHandConvergence {
     /// Where the camera is on the arm.
     pub mount: CameraMount,
     /// `world_from_camera` at the goal.
@@ -56,7 +56,7 @@ pub struct WristConvergence {
     pub tolerance: Tolerance,
 }
 
-impl Convergence for WristConvergence {
+impl Convergence for EyeInHandConvergence {
     fn true_error(&self, world_from_link: &[Pose]) -> TrueError {
         let goal_from_camera =
             self.world_from_goal.inverse() * self.mount.world_from_camera(world_from_link);
@@ -71,7 +71,7 @@ impl Convergence for WristConvergence {
     }
 }
 
-impl WristTask {
+impl EyeInHandTask {
     /// The scenario's wrist task with `law`, the arm at `world_from_link`:
     /// the reference image is rendered with the arm at the goal (teaching
     /// by showing), the believed camera carries the scenario's intrinsic
@@ -82,7 +82,7 @@ impl WristTask {
         cell: &Cell,
         camera: &mut CameraStage,
         world_from_link: &[Pose],
-        law: Box<PointServoLaw>,
+        law: Box<EyeInHandServoLaw>,
     ) -> Result<Self, RuntimeError> {
         let goal_joints = cell.goal_joints.as_ref().ok_or(RuntimeError::Setup {
             key: "task.kind",
@@ -92,7 +92,7 @@ impl WristTask {
             .robot
             .forward_kinematics(goal_joints, &cell.world_from_base)?
             .world_from_link;
-        let wrist = cell.wrist.ok_or(RuntimeError::Setup {
+        let wrist = cell.eye_in_hand.ok_or(RuntimeError::Setup {
             key: "task.kind",
             problem: "the scenario's task is not the wrist task".to_owned(),
         })?;
@@ -121,24 +121,24 @@ impl WristTask {
             })??;
         let start_camera = true_camera(world_from_link);
         let wrist_frame = camera.position(camera.views().of(wrist.camera));
-        let perception = WristPerception::new(
+        let perception = EyeInHandPerception::new(
             &scenario.object.color,
             &expected(&start_camera),
             wrist_frame,
         )?;
 
-        let believed = wrist_belief(scenario, cell, world_from_link, &goal_camera)?;
+        let believed = eye_in_hand_belief(scenario, cell, world_from_link, &goal_camera)?;
         Ok(Self {
             perception,
             law,
             believed,
             reference_px,
-            first_marker: scenario.malis.reference_point,
+            first_marker: scenario.eye_in_hand.reference_point,
             effector_link: cell.effector_link,
             camera: wrist_camera.name.clone(),
             lens: wrist_camera.believed.distortion,
             noise: FeatureNoise::of(scenario),
-            convergence: Arc::new(WristConvergence {
+            convergence: Arc::new(EyeInHandConvergence {
                 mount: wrist_camera.truth.mount,
                 world_from_goal: *goal_camera.world_from_camera(),
                 tolerance: Tolerance::of(scenario),
@@ -158,7 +158,7 @@ impl WristTask {
     }
 }
 
-impl Task for WristTask {
+impl Task for EyeInHandTask {
     fn cameras(&self) -> Vec<String> {
         vec![self.camera.clone()]
     }
@@ -191,15 +191,15 @@ impl Task for WristTask {
             })
             .collect();
         let measured = pixels.iter().flatten().count();
-        if measured < MIN_WRIST_MARKERS {
+        if measured < MIN_OBJECT_MARKERS {
             cycle.status = CycleStatus::NoMeasurement(format!(
-                "{measured} of {} object markers measured (at least {MIN_WRIST_MARKERS} needed)",
+                "{measured} of {} object markers measured (at least {MIN_OBJECT_MARKERS} needed)",
                 pixels.len()
             ));
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         }
-        let features = point_features(
+        let features = eye_in_hand_features(
             self.first_marker,
             &self.lens,
             &self.believed,
@@ -247,14 +247,14 @@ impl Task for WristTask {
 /// truth unless the scenario says otherwise) with the scenario's intrinsic
 /// and hand-eye errors on top, and the reference depths with its depth
 /// error.
-pub(crate) fn wrist_belief(
+pub(crate) fn eye_in_hand_belief(
     scenario: &Scenario,
     cell: &Cell,
     world_from_link: &[Pose],
     goal_camera: &PinholeCamera,
 ) -> Result<EyeInHandBelief, RuntimeError> {
-    let m = &scenario.malis;
-    let wrist = cell.wrist.ok_or(RuntimeError::Setup {
+    let m = &scenario.eye_in_hand;
+    let wrist = cell.eye_in_hand.ok_or(RuntimeError::Setup {
         key: "task.kind",
         problem: "the scenario's task is not the wrist task".to_owned(),
     })?;
@@ -292,19 +292,19 @@ pub(crate) fn wrist_belief(
 /// measured), then the others in object order, each image undistorted
 /// with the BELIEVED lens and intrinsics (both images came through the
 /// lens).
-pub(crate) fn point_features(
+pub(crate) fn eye_in_hand_features(
     first: usize,
     lens: &Distortion,
     believed: &EyeInHandBelief,
     pixels: &[Option<Vector2<f64>>],
     reference_px: &[Vector2<f64>],
-) -> PointFeatures {
+) -> EyeInHandFeatures {
     let order = std::iter::once(first)
         .chain((0..pixels.len()).filter(|&i| i != first))
         .filter(|&i| pixels.get(i).is_some_and(Option::is_some));
     let intrinsics = believed.camera.intrinsics();
     let undistort = |pixel: &Vector2<f64>| lens.undistort_pixel(intrinsics, pixel);
-    let mut features = PointFeatures::default();
+    let mut features = EyeInHandFeatures::default();
     for id in order {
         features.ids.push(id);
         features

@@ -1,22 +1,22 @@
 //! Tasks: perception + a law + what "converged" means, behind one
 //! interface ([`Task`]). The loop runs any task; the built-in ones are
-//! [`StereoTask`] (Kim's eye-to-hand positioning) and [`WristTask`]
+//! [`StereoTask`] (Kim's eye-to-hand positioning) and [`EyeInHandTask`]
 //! (Malis's eye-in-hand task), each taking any law of its kind.
 //!
 //! A user brings a law of their own by handing it to a built-in task
 //! ([`TaskLaw`], [`super::Loop::build_with_law`]), or a whole task by
 //! implementing [`Task`] ([`super::Loop::build_with_task`]).
 
+mod eye_in_hand;
 mod stereo;
-mod wrist;
 
 use std::sync::Arc;
 use std::time::Duration;
 
+pub use eye_in_hand::{EyeInHandConvergence, EyeInHandTask};
+pub(crate) use eye_in_hand::{eye_in_hand_belief, eye_in_hand_features};
 pub use stereo::{StereoConvergence, StereoTask};
 pub(crate) use stereo::{stereo_belief, undistorted};
-pub use wrist::{WristConvergence, WristTask};
-pub(crate) use wrist::{point_features, wrist_belief};
 
 use super::{ArmState, Capture, RuntimeError};
 use nalgebra::{Vector2, Vector6};
@@ -28,8 +28,8 @@ use crate::robot::resolve::ServoPoint;
 use crate::scenario::{Scenario, TaskKind};
 use crate::servo::kim::KimServo;
 use crate::servo::{
-    EyeInHandSettings, FramedTwist, LawCommand, LawHalt, PointServoLaw, StereoServoLaw, TwistFrame,
-    eye_in_hand_law,
+    EyeInHandServoLaw, EyeInHandSettings, FramedTwist, LawCommand, LawHalt, StereoServoLaw,
+    TwistFrame, eye_in_hand_law,
 };
 
 /// A task of the closed loop.
@@ -283,8 +283,8 @@ impl CycleStatus {
 pub enum TaskLaw {
     /// A law for the stereo task.
     Stereo(Box<StereoServoLaw>),
-    /// A law for the wrist task.
-    Wrist(Box<PointServoLaw>),
+    /// A law for the eye-in-hand task.
+    EyeInHand(Box<EyeInHandServoLaw>),
 }
 
 impl TaskLaw {
@@ -293,11 +293,11 @@ impl TaskLaw {
     pub fn from_scenario(scenario: &Scenario) -> Self {
         match scenario.task.kind {
             TaskKind::Stereo => TaskLaw::Stereo(Box::new(KimServo::new(
-                scenario.kim.law,
-                scenario.kim.gain_scale,
+                scenario.stereo.law,
+                scenario.stereo.gain_scale,
             ))),
-            TaskKind::Wrist => TaskLaw::Wrist(eye_in_hand_law(
-                scenario.malis.law,
+            TaskKind::EyeInHand => TaskLaw::EyeInHand(eye_in_hand_law(
+                scenario.eye_in_hand.law,
                 &eye_in_hand_settings(scenario),
             )),
         }
@@ -307,14 +307,14 @@ impl TaskLaw {
     pub fn kind(&self) -> TaskKind {
         match self {
             TaskLaw::Stereo(_) => TaskKind::Stereo,
-            TaskLaw::Wrist(_) => TaskKind::Wrist,
+            TaskLaw::EyeInHand(_) => TaskKind::EyeInHand,
         }
     }
 }
 
 /// The eye-in-hand law settings of a scenario's `[malis]` table.
 pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
-    EyeInHandSettings::from(&scenario.malis)
+    EyeInHandSettings::from(&scenario.eye_in_hand)
 }
 
 /// The law's clock: the time of each measurement and the time since the

@@ -135,7 +135,7 @@ pub(crate) fn stereo_belief(
     cell: &Cell,
 ) -> Result<(StereoBelief, [Distortion; 2]), RuntimeError> {
     let stereo = cell.stereo()?;
-    let kim = &scenario.kim;
+    let kim = &scenario.stereo;
     let rig = believed_rig(
         stereo.believed.model(),
         &kim.error_type
