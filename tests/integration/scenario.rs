@@ -737,3 +737,34 @@ fn the_scenario_reference_lists_every_key_with_its_default() {
         );
     }
 }
+
+/// The tasks' new words are read as well as the spellings every file and
+/// output still writes: `[stereo]` for `[kim]`, `[eye_in_hand]` for
+/// `[malis]`, `eye-in-hand` for `wrist`, and the laws' descriptive names.
+#[test]
+fn the_new_spellings_of_the_tasks_and_laws_load_as_the_old() {
+    let old = write(
+        "old-words",
+        "[task]\nkind = \"wrist\"\n[malis]\nlaw = \"hybrid-22\"\n[kim]\nerror_angle_deg = 4.0\n",
+    );
+    let new = write(
+        "new-words",
+        "[task]\nkind = \"eye-in-hand\"\n[eye_in_hand]\nlaw = \"malis-decoupled\"\n[stereo]\nerror_angle_deg = 4.0\n",
+    );
+    let (old, new) = (Scenario::load(&old).unwrap(), Scenario::load(&new).unwrap());
+    assert_eq!(old, new);
+    // Written back, the scenario keeps the spellings outputs have always had.
+    let written = toml::to_string(&new).unwrap();
+    assert!(
+        written.contains("[kim]") && written.contains("[malis]"),
+        "{written}"
+    );
+    assert!(written.contains("kind = \"wrist\"") && written.contains("law = \"hybrid-22\""));
+    for (law, name) in [
+        ("malis-transpose", "hybrid-26"),
+        ("malis-transpose-planned", "hybrid-26-planned"),
+    ] {
+        let scenario = Scenario::load_with_overrides(None, &[format!("malis.law={law}")]).unwrap();
+        assert_eq!(scenario.eye_in_hand.law.to_string(), name);
+    }
+}
