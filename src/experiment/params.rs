@@ -229,6 +229,22 @@ impl fmt::Display for ParamError {
 
 impl std::error::Error for ParamError {}
 
+/// `value` when it is finite and from `min` to `max`; else the error of
+/// parameter `param`, saying `problem`.
+pub(crate) fn within(
+    param: &'static str,
+    value: f64,
+    min: f64,
+    max: f64,
+    problem: ParamProblem,
+) -> Result<f64, ParamError> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(ParamError::value(param, value, problem))
+    }
+}
+
 /// `value` when it is in `min..=max`; else `param`'s error.
 pub(crate) fn count(
     param: &'static str,

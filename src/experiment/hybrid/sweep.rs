@@ -530,18 +530,8 @@ impl HybridParams {
     /// `dt_s` when it is from [`HybridParams::MIN_DT_S`] to
     /// [`HybridParams::MAX_DT_S`]; else the error of parameter `dt`.
     pub fn check_dt(dt_s: f64) -> Result<f64, ParamError> {
-        if dt_s.is_finite() && (Self::MIN_DT_S..=Self::MAX_DT_S).contains(&dt_s) {
-            Ok(dt_s)
-        } else {
-            Err(ParamError::value(
-                "dt",
-                dt_s,
-                ParamProblem::Step {
-                    min: Self::MIN_DT_S,
-                    max: Self::MAX_DT_S,
-                },
-            ))
-        }
+        let (min, max) = (Self::MIN_DT_S, Self::MAX_DT_S);
+        params::within("dt", dt_s, min, max, ParamProblem::Step { min, max })
     }
 
     /// `delta_ramp` when it is in [0, δ] for the sweep's δ (that of

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::outcome::StereoOutcome;
 use super::task::StereoSetup;
-use crate::experiment::params::{ParamError, ParamProblem};
+use crate::experiment::params::{self, ParamError, ParamProblem};
 use crate::servo::kim::KimController;
 
 /// How the gripper point moves: ṙ = u, integrated with classical RK4.
@@ -51,20 +51,14 @@ impl PointPlant {
     /// ([`PointPlant::MIN_DT_S`] to [`PointPlant::MAX_DT_S`]); else the
     /// error of parameter `dt`.
     pub fn check_dt(dt_s: f64) -> Result<f64, ParamError> {
-        if dt_s.is_finite() && (Self::MIN_DT_S..=Self::MAX_DT_S).contains(&dt_s) {
-            Ok(dt_s)
-        } else {
-            Err(ParamError::value(
-                "dt",
-                dt_s,
-                ParamProblem::Number {
-                    min: Self::MIN_DT_S,
-                    max: Self::MAX_DT_S,
-                    unit: " s",
-                    why: ": the step must be much shorter than the loop's time constant (1 s for the normalised gains)",
-                },
-            ))
-        }
+        let (min, max) = (Self::MIN_DT_S, Self::MAX_DT_S);
+        let problem = ParamProblem::Number {
+            min,
+            max,
+            unit: " s",
+            why: ": the step must be much shorter than the loop's time constant (1 s for the normalised gains)",
+        };
+        params::within("dt", dt_s, min, max, problem)
     }
 
     /// `t_max_s` when it is positive and at most
