@@ -172,7 +172,9 @@ impl Inner {
         let looped = &mut self.looped;
         let t_s = looped.time_s();
         let state = looped.state();
-        let (delivery, delivered) = looped.capture_through_faults().map_err(runtime_error)?;
+        let (delivery, delivered) = looped
+            .capture_through_faults(state.clone())
+            .map_err(runtime_error)?;
         match &self.recorder {
             Taps::Stereo(s) => {
                 if let Ok(mut s) = s.lock() {

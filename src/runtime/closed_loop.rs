@@ -194,11 +194,14 @@ impl Loop {
         self.physics.step();
     }
 
-    /// Renders what every camera sees now and passes it through the
-    /// scenario's faults (occlusion, drops, delay, noise), as the loop
-    /// does: what was delivered to perception, if anything.
-    pub fn capture_through_faults(&mut self) -> Result<(Delivery, Option<Capture>), RuntimeError> {
-        let state = self.state();
+    /// Renders what every camera sees in `state` (the arm now: [`Loop::state`])
+    /// and passes it through the scenario's faults (occlusion, drops,
+    /// delay, noise), as the loop does: what was delivered to perception,
+    /// if anything.
+    pub fn capture_through_faults(
+        &mut self,
+        state: ArmState,
+    ) -> Result<(Delivery, Option<Capture>), RuntimeError> {
         let occluded = self.faults.occluded_camera(state.t_s);
         let capture = self.camera.capture(&self.cell, state, occluded)?;
         Ok(self.faults.deliver(capture))
