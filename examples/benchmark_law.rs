@@ -7,7 +7,7 @@
 //! hand-eye. It is written here, outside servocell, against the public
 //! API, and handed to the benchmark with a factory
 //! ([`BenchmarkLaw::eye_in_hand`]); the report shows it as a row beside
-//! hybrid-26 and ibvs.
+//! malis-transpose and ibvs.
 //!
 //! ```sh
 //! cargo run --release --example benchmark_law [OUT_DIR] [--kinematic]
@@ -115,7 +115,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         .iter()
         .find(|a| !a.starts_with("--"))
         .map_or_else(|| PathBuf::from("out/benchmark-law"), PathBuf::from);
-    let mut laws = BenchmarkLaw::built_in_named(&["hybrid-26".to_owned(), "ibvs".to_owned()])?;
+    let mut laws =
+        BenchmarkLaw::built_in_named(&["malis-transpose".to_owned(), "ibvs".to_owned()])?;
     laws.push(BenchmarkLaw::eye_in_hand(
         "saturated-ibvs",
         LawSource::Rust,

@@ -57,11 +57,14 @@ fn main() -> Result<(), Box<dyn Error>> {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/stereo.toml");
     // The shipped stereo scenario with both believed cameras rotated 6°
     // outward, and no PNG frames.
-    let summary = Run::load(&file, &["kim.error_angle_deg=6", "runtime.frame_stride=0"])?
-        .stereo_law(TriangulatedProportional { gain: 1.5 })
-        .out(&out)
-        .overwrite(true)
-        .run()?;
+    let summary = Run::load(
+        &file,
+        &["stereo.error_angle_deg=6", "runtime.frame_stride=0"],
+    )?
+    .stereo_law(TriangulatedProportional { gain: 1.5 })
+    .out(&out)
+    .overwrite(true)
+    .run()?;
     println!(
         "law {}: converged {} after {:.2} s simulated, final error {:.2} mm; outputs in {}",
         summary.law,

@@ -40,7 +40,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             .position(|n| n == "stereo_right")
             .expect("a right camera"),
     ];
-    // The markers the stereo task names (kim.tool_marker, kim.target_marker).
+    // The markers the stereo task names (stereo.tool_marker, stereo.target_marker).
     let color = |name: &str| {
         scenario
             .markers

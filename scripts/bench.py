@@ -24,7 +24,7 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BENCHES = ["physics", "render", "vision", "closed_loop", "stereo_sweep", "hybrid"]
+BENCHES = ["physics", "render", "vision", "closed_loop", "stereo_sweep", "eye_in_hand_sweep"]
 PEERS = {
     "mujoco": ["benches/peers/mujoco_step.py"],
     "pybullet": ["benches/peers/pybullet_step_render.py"],
@@ -57,7 +57,7 @@ HEADLINES = [
     ("  OpenCV, same frame", "vision", r"opencv .*?median ([\d.]+) ms", "ms"),
     ("perception to command, stereo task (median / p99)", "closed_loop",
      r"(?s)stereo\.toml \(lockstep.*?\| perception_to_command \| ([\d.]+ \| [\d.]+) \|", "ms"),
-    ("perception to command, wrist task (median / p99)", "closed_loop",
+    ("perception to command, eye-in-hand task (median / p99)", "closed_loop",
      r"(?s)wrist\.toml \(lockstep.*?\| perception_to_command \| ([\d.]+ \| [\d.]+) \|", "ms"),
     ("  steady state (median / p99)", "closed_loop",
      r"(?s)stereo\.toml \(lockstep.*?\| perception_to_command_steady \| ([\d.]+ \| [\d.]+) \|", "ms"),
@@ -65,15 +65,15 @@ HEADLINES = [
      r"(?s)stereo\.toml \(lockstep.*?\| perception_to_command_acquisition \| ([\d.]+ \| [\d.]+) \|", "ms"),
     ("real-time factor, stereo task, saving frames and animation", "closed_loop",
      r"stereo\.toml \(lockstep, saving.*?median ([\d.]+)x", "×"),
-    ("real-time factor, wrist task, saving frames and animation", "closed_loop",
+    ("real-time factor, eye-in-hand task, saving frames and animation", "closed_loop",
      r"wrist\.toml \(lockstep, saving.*?median ([\d.]+)x", "×"),
     ("real-time factor, stereo task, the loop alone", "closed_loop", r"stereo\.toml \(lockstep, [\d.]+ s.*?median ([\d.]+)x", "×"),
-    ("real-time factor, wrist task, the loop alone", "closed_loop", r"wrist\.toml \(lockstep, [\d.]+ s.*?median ([\d.]+)x", "×"),
+    ("real-time factor, eye-in-hand task, the loop alone", "closed_loop", r"wrist\.toml \(lockstep, [\d.]+ s.*?median ([\d.]+)x", "×"),
     ("Kim sweep, trajectories/s", "stereo_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
     ("Kim sweep slice, early exits, trajectories/s", "stereo_sweep", SLICE_EARLY, "/s"),
     ("Kim sweep slice, full integration, trajectories/s", "stereo_sweep", SLICE_FULL, "/s"),
     ("  numpy, same slice, full integration", "numpy", NUMPY_SLICE, "/s"),
-    ("Malis sweep, trajectories/s", "hybrid", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+    ("Malis sweep, trajectories/s", "eye_in_hand_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
 ]
 
 

@@ -74,7 +74,7 @@ trials = 50
 name = "rotation"
 scenario = "{task}"
 description = "90 degrees about the optical axis, 0.3 s"
-variants = [{{ name = "short", set = ["malis.start_roll_deg=90", "task.duration_s=0.3"] }}]
+variants = [{{ name = "short", set = ["eye_in_hand.start_roll_deg=90", "task.duration_s=0.3"] }}]
 '''
     )
     levels, done, round_ = [], 0, 0

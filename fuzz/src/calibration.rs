@@ -259,7 +259,7 @@ fn calibration_args(
         args.push("scenario.toml".into());
     } else {
         if g.chance(0.2) {
-            // the wrist task's camera (cameras.2) is the one its laws use
+            // the eye-in-hand task's camera (cameras.2) is the one its laws use
             args.push("wrist".into());
         }
         args.extend(["--set".into(), assignment]);

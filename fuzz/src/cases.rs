@@ -1,5 +1,5 @@
-//! Target 8: the hybrid sweep's case files (`sweep hybrid --write-cases
-//! FILE` writes one, `sweep hybrid --cases FILE` evaluates one: the scene
+//! Target 8: the hybrid sweep's case files (`sweep eye-in-hand --write-cases
+//! FILE` writes one, `sweep eye-in-hand --cases FILE` evaluates one: the scene
 //! of Malis's Section 4 and, a line each, the cases' start poses and
 //! believed calibrations).
 //!

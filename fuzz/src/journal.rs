@@ -100,7 +100,7 @@ pub const SWEEPS: &[SweepSpec] = &[
             "--tasks",
             "malis-section-4",
             "--laws",
-            "hybrid-26,ibvs",
+            "malis-transpose,ibvs",
         ],
         other_params: ("--laws", "ibvs"),
     },

@@ -72,12 +72,12 @@
 //!    journal's flags (sometimes another sweep's, other parameters or
 //!    another `--shard`), or as `servocell report out [pair] --out DIR`.
 //! 8. `cases`: a real case file of the hybrid sweep (written at start-up by
-//!    `sweep hybrid --write-cases`) mutated the same way plus focal lengths
+//!    `sweep eye-in-hand --write-cases`) mutated the same way plus focal lengths
 //!    of 1e-300, NaN and in metres, quaternions off unit norm, degenerate
 //!    and far object points, image sizes and depth scales at the edges,
-//!    huge case and trial numbers, run as `servocell sweep hybrid --cases
+//!    huge case and trial numbers, run as `servocell sweep eye-in-hand --cases
 //!    input.jsonl --out out [--dt ..] [--motion-estimate ..] ...` and one
-//!    time in ten as `sweep hybrid ... --write-cases input.jsonl` over it.
+//!    time in ten as `sweep eye-in-hand ... --write-cases input.jsonl` over it.
 //!
 //! A case FAILS if the child is killed by a signal, exits with 101 (a Rust
 //! panic) or any code other than 0, 2 and 130, prints `panicked` or `stack

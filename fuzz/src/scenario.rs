@@ -146,7 +146,7 @@ fn mutate_scenario(g: &mut Gen, text: &mut String, seeds: &Seeds) {
             } else {
                 format!(
                     "[{}]\nx = 1\n",
-                    g.pick(&["bogus", "Task", "arm.extra", "task.stereo", "kim.law"])
+                    g.pick(&["bogus", "Task", "arm.extra", "task.stereo", "stereo.law"])
                 )
             };
             lines.insert(at.min(lines.len()), key);

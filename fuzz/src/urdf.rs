@@ -22,7 +22,7 @@ pub fn urdf_case(g: &mut Gen, seeds: &Seeds) -> Case {
     let (args, out_dir) = if g.chance(0.2) {
         let mut args: Vec<String> = vec!["run".into()];
         if g.chance(0.3) {
-            // the wrist task loads the camera link and more of the chain
+            // the eye-in-hand task loads the camera link and more of the chain
             let (_, wrist) = seeds
                 .scenarios
                 .iter()

@@ -12,7 +12,7 @@ exposes it with numpy arrays:
 - :func:`run`: a whole run into the usual output folder, with the scenario's
   built-in law or a Python callable ``law(features, belief, t)``.
 - :func:`sweep_stereo`, :func:`sweep_stereo_offset`,
-  :func:`sweep_stereo_physics`, :func:`sweep_hybrid`: the papers' sweeps as
+  :func:`sweep_stereo_physics`, :func:`sweep_eye_in_hand`: the papers' sweeps as
   dicts of numpy columns.
 - Building blocks: :func:`point_interaction_matrix`, :func:`kim_g`,
   :func:`kim_dg`, :func:`kim_a`, :func:`kim_b`, :func:`triangulate`,
@@ -37,7 +37,7 @@ Units: metres, radians (seconds, pixels) unless a key says ``_deg`` or
 Types: the stubs (``_servocell.pyi``) document every argument and every key
 of the dicts that cross the boundary as ``TypedDict`` classes
 (``Observation``, ``StereoFeaturesDict``, ``StereoBeliefDict``,
-``PointFeaturesDict``, ``WristBeliefDict``, ``CameraDict``, ``RunSummary``,
+``PointFeaturesDict``, ``EyeInHandBeliefDict``, ``CameraDict``, ``RunSummary``,
 ...). They are for type checkers only: import them under
 ``typing.TYPE_CHECKING`` (``from servocell import Observation``); at run time
 each is a plain ``dict``.
@@ -64,7 +64,7 @@ from ._servocell import (
     point_interaction_matrix,
     resolve_twist,
     run,
-    sweep_hybrid,
+    sweep_eye_in_hand,
     sweep_stereo,
     sweep_stereo_offset,
     sweep_stereo_physics,
@@ -77,7 +77,7 @@ if TYPE_CHECKING:  # the stubs' TypedDicts, re-exported for type checkers: no ru
         BeliefCameraDict as BeliefCameraDict,
         BenchmarkResult as BenchmarkResult,
         CameraDict as CameraDict,
-        HybridSweepResult as HybridSweepResult,
+        EyeInHandSweepResult as EyeInHandSweepResult,
         JointsDict as JointsDict,
         LatencyDict as LatencyDict,
         Observation as Observation,
@@ -93,7 +93,7 @@ if TYPE_CHECKING:  # the stubs' TypedDicts, re-exported for type checkers: no ru
         StereoSweepResult as StereoSweepResult,
         TrueErrorDict as TrueErrorDict,
         TwoViewDict as TwoViewDict,
-        WristBeliefDict as WristBeliefDict,
+        EyeInHandBeliefDict as EyeInHandBeliefDict,
     )
 
 #: The Gymnasium id of :class:`servocell.gym.VisualServoEnv`.
@@ -110,6 +110,20 @@ def _register_env() -> None:
 
 
 _register_env()
+
+
+def sweep_hybrid(*args, **kwargs):  # type: ignore[no-untyped-def]
+    """Deprecated: the old name of :func:`sweep_eye_in_hand` (it warns, then
+    calls it with the same arguments)."""
+    import warnings
+
+    warnings.warn(
+        "sweep_hybrid is deprecated (read as sweep_eye_in_hand): call sweep_eye_in_hand",
+        FutureWarning,
+        stacklevel=2,
+    )
+    return sweep_eye_in_hand(*args, **kwargs)
+
 
 __all__ = [
     "Cell",
@@ -129,7 +143,7 @@ __all__ = [
     "point_interaction_matrix",
     "resolve_twist",
     "run",
-    "sweep_hybrid",
+    "sweep_eye_in_hand",
     "sweep_stereo",
     "sweep_stereo_offset",
     "sweep_stereo_physics",

@@ -3,7 +3,7 @@
 Every function and class carries its full documentation here: arguments with
 their units and defaults, what it returns and what it raises. The dicts that
 cross the boundary are ``TypedDict`` classes (``Observation``,
-``StereoFeaturesDict``, ``WristBeliefDict``, ``CameraDict``, ``RunSummary``,
+``StereoFeaturesDict``, ``EyeInHandBeliefDict``, ``CameraDict``, ``RunSummary``,
 ...). They exist for type checkers only (``@type_check_only``): import them
 under ``typing.TYPE_CHECKING`` (``from servocell import Observation`` works
 there too); at run time every one of them is a plain ``dict``.
@@ -56,7 +56,7 @@ __all__ = [
     "sweep_stereo",
     "sweep_stereo_offset",
     "sweep_stereo_physics",
-    "sweep_hybrid",
+    "sweep_eye_in_hand",
     "point_interaction_matrix",
     "kim_g",
     "kim_dg",
@@ -83,10 +83,10 @@ _PathLike = Union[str, os.PathLike[str]]
 # or None.
 _Overrides = Union[Mapping[str, Any], Sequence[str], str, None]
 # "world": world axes, at the task's tool point (the stereo task's gripper
-# marker, the wrist task's end-effector origin); "effector": the
+# marker, the eye-in-hand task's end-effector origin); "effector": the
 # end-effector's own axes, at its origin.
 _TwistFrame = Literal["world", "effector"]
-_Task = Literal["stereo", "wrist"]
+_Task = Literal["stereo", "eye-in-hand"]
 
 class ServocellError(RuntimeError):
     """An error of the simulator (rendering, physics, a robot model, an
@@ -109,9 +109,9 @@ class TrueErrorDict(TypedDict):
 
     position_m: float
     """Stereo task: distance from the gripper marker to the target, m.
-    Wrist task: distance from the wrist camera to its goal pose, m."""
+    Eye-in-hand task: distance from the wrist camera to its goal pose, m."""
     rotation_rad: float
-    """Wrist task: angle of the rotation from the camera's goal pose to its
+    """Eye-in-hand task: angle of the rotation from the camera's goal pose to its
     pose, rad. Always 0.0 for the stereo task."""
 
 @type_check_only
@@ -135,7 +135,7 @@ class CameraDict(TypedDict):
     """Image height, px."""
     effector_from_camera: NotRequired[_FloatArray]
     """(4, 4) the wrist camera's hand-eye, TRUE or BELIEVED (only the camera
-    the wrist task uses has it)."""
+    the eye-in-hand task uses has it)."""
 
 @type_check_only
 class BeliefCameraDict(TypedDict):
@@ -153,14 +153,14 @@ class BeliefCameraDict(TypedDict):
 @type_check_only
 class StereoFeaturesDict(TypedDict):
     """What the stereo task perceived: Kim's θ and θ_d, px, undistorted with
-    the BELIEVED lenses. Camera 1 is ``kim.cameras[0]`` (``stereo_left``),
-    camera 2 ``kim.cameras[1]`` (``stereo_right``)."""
+    the BELIEVED lenses. Camera 1 is ``stereo.cameras[0]`` (``stereo_left``),
+    camera 2 ``stereo.cameras[1]`` (``stereo_right``)."""
 
     image: _FloatArray
-    """(4,) θ = (u1, v1, u2, v2): the tool marker (``kim.tool_marker``, the
+    """(4,) θ = (u1, v1, u2, v2): the tool marker (``stereo.tool_marker``, the
     red gripper marker) in camera 1 then camera 2, px."""
     target: _FloatArray
-    """(4,) θ_d = (u1, v1, u2, v2): the target marker (``kim.target_marker``,
+    """(4,) θ_d = (u1, v1, u2, v2): the target marker (``stereo.target_marker``,
     green) in camera 1 then camera 2, px."""
 
 @final
@@ -180,7 +180,7 @@ class StereoBeliefDict(TypedDict):
 
     cameras: list[BeliefCameraDict]
     """[camera 1, camera 2]: the believed pair, i.e. the cell's belief with
-    ``kim.error_type`` rotated by ``kim.error_angle_deg``. Pass this dict (or
+    ``stereo.error_type`` rotated by ``stereo.error_angle_deg``. Pass this dict (or
     this list) to ``kim_g``, ``kim_a``, ``triangulate``, ..."""
     nominal: list[BeliefCameraDict]
     """[camera 1, camera 2]: the pair as designed, without the injected
@@ -190,12 +190,12 @@ class StereoBeliefDict(TypedDict):
 @final
 @type_check_only
 class PointFeaturesDict(TypedDict):
-    """What the wrist task perceived: the object's markers measured this
+    """What the eye-in-hand task perceived: the object's markers measured this
     cycle, in corresponding order (row i of each array is marker ids[i])."""
 
     ids: _IntArray
     """(n,) the marker id of each row: its index in the object model, 0 to
-    ``object.markers - 1``. The reference marker (``malis.reference_point``)
+    ``object.markers - 1``. The reference marker (``eye_in_hand.reference_point``)
     comes first when it was measured, then the others in id order; a marker
     not found this cycle is absent."""
     current_px: _FloatArray
@@ -207,25 +207,25 @@ class PointFeaturesDict(TypedDict):
 
 @final
 @type_check_only
-class WristBeliefDict(TypedDict):
+class EyeInHandBeliefDict(TypedDict):
     """What an eye-in-hand law believes: the BELIEVED wrist camera."""
 
     K: _FloatArray
-    """(3, 3) the believed intrinsics Â (with ``malis.fx_error``,
-    ``malis.fy_error``, ``malis.principal_point_shift_px``), px."""
+    """(3, 3) the believed intrinsics Â (with ``eye_in_hand.fx_error``,
+    ``eye_in_hand.fy_error``, ``eye_in_hand.principal_point_shift_px``), px."""
     effector_from_camera: _FloatArray
-    """(4, 4) the believed hand-eye (with ``malis.hand_eye_rotation_*`` and
-    ``malis.hand_eye_translation_m``), m."""
+    """(4, 4) the believed hand-eye (with ``eye_in_hand.hand_eye_rotation_*`` and
+    ``eye_in_hand.hand_eye_translation_m``), m."""
     distortion: _FloatArray
     """(5,) always zeros: the features are already undistorted."""
     reference_depths_m: _FloatArray
     """(object.markers,) Ẑ*: the believed depth of EVERY object marker in the
-    reference view, m (with ``malis.depth_error``), INDEXED BY MARKER ID, not
+    reference view, m (with ``eye_in_hand.depth_error``), INDEXED BY MARKER ID, not
     by feature row: the depths of this cycle's rows are
     ``reference_depths_m[features["ids"]]``."""
 
 _Features = Union[StereoFeaturesDict, PointFeaturesDict]
-_Belief = Union[StereoBeliefDict, WristBeliefDict]
+_Belief = Union[StereoBeliefDict, EyeInHandBeliefDict]
 
 @type_check_only
 class ResolveStatusDict(TypedDict):
@@ -299,7 +299,7 @@ class Observation(TypedDict):
     """The features per camera name; None when ``features`` is."""
     belief: Optional[_Belief]
     """What the law believes, exactly as a Python law gets it
-    (``StereoBeliefDict`` or ``WristBeliefDict``), kept from the last cycle
+    (``StereoBeliefDict`` or ``EyeInHandBeliefDict``), kept from the last cycle
     the law ran; None before it first ran."""
     law_twist: Optional[_FloatArray]
     """(6,) the scenario's built-in law's twist on this cycle's features,
@@ -352,7 +352,7 @@ class RunSummary(TypedDict):
     """The scenario's name."""
     task: _Task
     law: str
-    """The law's name: the built-in one (``"local-newton"``, ``"hybrid-26"``,
+    """The law's name: the built-in one (``"local-newton"``, ``"malis-transpose"``,
     ...) or ``"python:"`` and a Python law's ``__name__``."""
     mode: Literal["lockstep", "realtime"]
     seed: int
@@ -500,8 +500,8 @@ class StereoPhysicsSweepResult(TypedDict):
     """skipped > 0."""
 
 @type_check_only
-class HybridSweepResult(TypedDict):
-    """``sweep_hybrid()``: one entry per (law, level), law slowest."""
+class EyeInHandSweepResult(TypedDict):
+    """``sweep_eye_in_hand()``: one entry per (law, level), law slowest."""
 
     law: list[str]
     level: _FloatArray
@@ -564,7 +564,7 @@ _LawReturn = Union[
 # A Python servo law: law(features, belief, t), called once per camera cycle
 # that measured what the task needs (see run()'s docstring for every key):
 # features a StereoFeaturesDict or PointFeaturesDict, belief a
-# StereoBeliefDict or WristBeliefDict, t the simulated time, s.
+# StereoBeliefDict or EyeInHandBeliefDict, t the simulated time, s.
 _Law = Callable[[Any, Any, float], _LawReturn]
 
 # ---------------------------------------------------------------------------
@@ -607,9 +607,9 @@ class Cell:
             ``"iiwa-stereo"``, ``"panda-wrist"``, ``"benchmark/NAME"``; a file
             of that name in the current folder wins), or None for the
             built-in default (the stereo task of assets/default.toml).
-        overrides: ``{"kim.error_angle_deg": 8}`` (values: bool, int, float,
+        overrides: ``{"stereo.error_angle_deg": 8}`` (values: bool, int, float,
             str, list, tuple, numpy array or scalar, dict; written as TOML) or
-            ``["kim.error_angle_deg=8", ...]`` (as ``servocell run --set``),
+            ``["stereo.error_angle_deg=8", ...]`` (as ``servocell run --set``),
             or one ``"key=value"`` string.
         seed: the scenario's seed (an int ≥ 0: the object's markers, the
             faults), applied after the overrides.
@@ -682,7 +682,7 @@ class Cell:
                 statuses are ``observation["resolve"]``.
             frame: the twist's frame: ``"world"`` is world axes at the task's
                 tool point (the gripper marker for the stereo task, the
-                end-effector origin for the wrist task); ``"effector"`` the
+                end-effector origin for the eye-in-hand task); ``"effector"`` the
                 end-effector's own axes at its origin. The default is
                 ``"world"`` for both tasks, whereas eye-in-hand laws answer
                 in ``"effector"``: pass ``frame=obs["law_frame"]`` with
@@ -751,10 +751,10 @@ class Cell:
         ``world_from_camera`` (4, 4), ``distortion`` (5,) in OpenCV's order
         (k1 k2 p1 p2 k3 for ``plumb_bob``; k1..k4 padded to 5 for
         ``equidistant``), ``distortion_model``, ``width``, ``height``; the
-        wrist task's camera also has ``effector_from_camera`` (the hand-eye,
+        eye-in-hand task's camera also has ``effector_from_camera`` (the hand-eye,
         true or believed), and its ``world_from_camera`` is at the arm's
         measured pose now. The believed stereo pair is rotated by
-        ``kim.error_type`` and ``kim.error_angle_deg`` (as the law's belief);
+        ``stereo.error_type`` and ``stereo.error_angle_deg`` (as the law's belief);
         the believed wrist camera carries the ``malis`` intrinsic and
         hand-eye errors.
         """
@@ -805,30 +805,30 @@ def run(
     Args:
         scenario: a TOML file or a shipped scenario's name (as ``Cell``);
             None: the built-in default.
-        overrides: ``{"kim.error_angle_deg": 8}`` or ``["key=value", ...]``
+        overrides: ``{"stereo.error_angle_deg": 8}`` or ``["key=value", ...]``
             (``{"runtime.frame_stride": 0}`` saves no PNG frames).
         out: the output folder (keyword only). It is owned as the CLI owns
             its ``--out``: locked while the run lasts; a folder that already
             holds servocell outputs raises FileExistsError unless
             ``overwrite=True``.
-        law: None runs the scenario's built-in law (``kim.law`` or
-            ``malis.law``). Otherwise a callable ``law(features, belief, t)``
+        law: None runs the scenario's built-in law (``stereo.law`` or
+            ``eye_in_hand.law``). Otherwise a callable ``law(features, belief, t)``
             called once per camera cycle that measured what the task needs,
             inside the Rust loop (through ``servo::ServoLaw``):
 
             - stereo task: features ``{"image": θ (4,), "target": θ_d (4,)}``
-              (u1, v1, u2, v2 px, camera 1 = ``kim.cameras[0]`` first:
+              (u1, v1, u2, v2 px, camera 1 = ``stereo.cameras[0]`` first:
               ``StereoFeaturesDict``); belief ``{"cameras": [c1, c2],
               "nominal": [c1, c2]}``, each ``{"K" (3, 3), "world_from_camera"
               (4, 4), "distortion" (5,) zeros}``, the BELIEVED pair and the
               pair as designed (``StereoBeliefDict``);
-            - wrist task: features ``{"ids" (n,) int, "current_px" (n, 2),
+            - eye-in-hand task: features ``{"ids" (n,) int, "current_px" (n, 2),
               "reference_px" (n, 2)}`` px (``PointFeaturesDict``); belief
               ``{"K" (3, 3), "effector_from_camera" (4, 4), "distortion" (5,)
               zeros, "reference_depths_m" (object.markers,)}``: the believed
               intrinsics, hand-eye and Ẑ* of every marker, m, INDEXED BY
               MARKER ID (``reference_depths_m[features["ids"]]``;
-              ``WristBeliefDict``);
+              ``EyeInHandBeliefDict``);
             - t: simulated time, s.
 
             It returns the twist (vx, vy, vz, wx, wy, wz), m/s and rad/s, as
@@ -870,7 +870,7 @@ def benchmark(
     out: _PathLike,
     law: Optional[_Law] = None,
     law_name: Optional[str] = None,
-    law_task: _Task = "wrist",
+    law_task: _Task = "eye-in-hand",
     laws: Optional[Sequence[str]] = None,
     tasks: Optional[Sequence[str]] = None,
     mode: Literal["loop", "kinematic"] = "loop",
@@ -891,10 +891,10 @@ def benchmark(
             (``law_error`` in its row), and the benchmark goes on.
         law_name: the law's row name (default ``"python:"`` and its
             ``__name__``).
-        law_task: the tasks the Python law runs on: ``"wrist"`` (the
+        law_task: the tasks the Python law runs on: ``"eye-in-hand"`` (the
             eye-in-hand tasks) or ``"stereo"``.
-        laws: the built-in laws to run, by name (``hybrid-26``,
-            ``hybrid-22``, ``hybrid-26-planned``, ``ibvs``, ``pbvs``,
+        laws: the built-in laws to run, by name (``malis-transpose``,
+            ``malis-decoupled``, ``malis-transpose-planned``, ``ibvs``, ``pbvs``,
             ``ibvs-current``, ``global-newton``, ``global-gradient``,
             ``local-newton``, ``local-gradient``); None: every one whose task
             kind the suite has; ``[]``: none.
@@ -1052,7 +1052,7 @@ def sweep_stereo_physics(
         ValueError, ScenarioError, KeyboardInterrupt: as ``sweep_stereo``.
     """
 
-def sweep_hybrid(
+def sweep_eye_in_hand(
     *,
     trials: int = 500,
     levels: Optional[Sequence[float]] = None,
@@ -1063,8 +1063,8 @@ def sweep_hybrid(
     delta_ramp: float = 0.0,
     early_exit: bool = True,
     motion_estimate: Literal["resection", "resection-depths", "two-view"] = "resection",
-) -> HybridSweepResult:
-    """Malis's Section 4 Monte Carlo (``servocell sweep hybrid``, kinematic):
+) -> EyeInHandSweepResult:
+    """Malis's Section 4 Monte Carlo (``servocell sweep eye-in-hand``, kinematic):
     ``laws`` × calibration error ``levels`` × ``trials`` random initial poses
     and calibration draws.
 
@@ -1072,7 +1072,7 @@ def sweep_hybrid(
         trials: trials per level (1 to 100000).
         levels: calibration error levels, each in [0, 1] and given once, at
             most 100 (default 0, 0.25, 0.5, 0.75, 1).
-        laws: any of ``hybrid-26``, ``hybrid-22``, ``hybrid-26-planned``,
+        laws: any of ``malis-transpose``, ``malis-decoupled``, ``malis-transpose-planned``,
             ``ibvs``, ``pbvs``, each once (all five by default).
         seed: the draws' seed.
         dt: the step, s, 0.0001 to 0.5.
@@ -1096,7 +1096,7 @@ def sweep_hybrid(
     Raises:
         ValueError: an unknown law, ibvs_depth or motion_estimate, a law or
             level given twice, a value out of its bounds (those of
-            ``servocell sweep hybrid``, in the same words).
+            ``servocell sweep eye-in-hand``, in the same words).
         KeyboardInterrupt: Ctrl-C, after the cases under way.
     """
 

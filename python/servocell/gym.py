@@ -5,7 +5,7 @@ s, 1/30 s by default): the action commands the Rapier arm (a twist resolved at
 the measured joints, or joint velocities), the physics runs at its own rate,
 every camera is rendered by wgpu, and the task's blob detection measures the
 features. The scenario's task decides what is observed: the stereo task (the
-built-in default) or the wrist task (``scenario="wrist"``).
+built-in default) or the eye-in-hand task (``scenario="wrist"``).
 
 Observation space: a ``spaces.Dict`` of the keys chosen with
 ``observation=`` (default ``("features", "features_valid", "joints")``):
@@ -13,7 +13,7 @@ Observation space: a ``spaces.Dict`` of the keys chosen with
 - ``"features"``: ``Box(-inf, inf, (n,), float32)``, the task's features as
   one vector, px, zeros where unmeasured. Stereo task (n = 8): θ = (u1, v1,
   u2, v2) of the gripper marker, then θ_d of the target, camera 1
-  (``stereo_left``) first. Wrist task (n = 4 · ``object.markers``, 64 by
+  (``stereo_left``) first. Eye-in-hand task (n = 4 · ``object.markers``, 64 by
   default): for every object marker in id order, its current pixel (u, v)
   then its reference pixel (u, v).
 - ``"features_valid"``: ``MultiBinary(m)`` as int8: 1 where the features were
@@ -41,7 +41,7 @@ metres, rotation in radians (the stereo task has no rotation error:
 ``rotation_rad`` is 0); ``rotation_weight`` defaults to 0.1 m/rad.
 
 ``terminated``: converged, i.e. the TRUE error within the scenario's
-``task.tolerance_m`` (and ``task.tolerance_deg`` for the wrist task) for
+``task.tolerance_m`` (and ``task.tolerance_deg`` for the eye-in-hand task) for
 ``task.settle_s`` (immediately when it is 0). ``truncated``: the simulated
 time reached ``task.duration_s`` (or ``max_time_s`` when given) without
 converging. The env sets no ``max_episode_steps``. After either, ``step``
@@ -89,7 +89,7 @@ class VisualServoEnv(gym.Env):
         scenario: a scenario TOML file or a shipped scenario's name
             (``"stereo"``, ``"wrist"``, ...), or None for the built-in
             default (the stereo task of assets/default.toml).
-        overrides: scenario overrides, ``{"kim.error_angle_deg": 8}`` or
+        overrides: scenario overrides, ``{"stereo.error_angle_deg": 8}`` or
             ``["key=value", ...]`` (``{"runtime.frame_stride": 0}`` is
             harmless here: the env writes no files).
         observation: which of "features", "features_valid", "joints",

@@ -25,7 +25,7 @@ use crate::work::{Pending, interruptible};
 /// `"loop"` (the full loop) or `"kinematic"`.
 ///
 /// `law` adds a Python law, a callable `law(features, belief, t)` as
-/// `run(..., law=...)` takes it, for the tasks of `law_task` (`"wrist"`:
+/// `run(..., law=...)` takes it, for the tasks of `law_task` (`"eye-in-hand"`:
 /// the eye-in-hand tasks, or `"stereo"`), named `law_name` (by default
 /// `python:` and its `__name__`). It is a row of the same tables as the
 /// built-in laws. An exception it raises, a NaN twist or a call slower
@@ -34,7 +34,7 @@ use crate::work::{Pending, interruptible};
 /// raises KeyboardInterrupt. Returns `{"runs", "successes", "files",
 /// "out"}`.
 #[pyfunction]
-#[pyo3(signature = (suite=QUICK_SUITE, *, out, law=None, law_name=None, law_task="wrist", laws=None, tasks=None, mode="loop", overwrite=false))]
+#[pyo3(signature = (suite=QUICK_SUITE, *, out, law=None, law_name=None, law_task="eye-in-hand", laws=None, tasks=None, mode="loop", overwrite=false))]
 #[allow(clippy::too_many_arguments)] // Python keyword arguments, each named at the call
 pub fn benchmark(
     py: Python<'_>,
@@ -52,11 +52,18 @@ pub fn benchmark(
         .parse()
         .map_err(|e| PyValueError::new_err(format!("mode = {mode:?}: {e}")))?;
     let kind = match law_task {
-        "wrist" => TaskKind::EyeInHand,
+        "eye-in-hand" | "eye_in_hand" => TaskKind::EyeInHand,
+        "wrist" => {
+            log::warn!(
+                target: "servocell::deprecated",
+                "law_task=\"wrist\" is deprecated (read as \"eye-in-hand\"): write law_task=\"eye-in-hand\""
+            );
+            TaskKind::EyeInHand
+        }
         "stereo" => TaskKind::Stereo,
         other => {
             return Err(PyValueError::new_err(format!(
-                "law_task = {other:?}: expected \"wrist\" (the eye-in-hand tasks) or \"stereo\""
+                "law_task = {other:?}: expected \"eye-in-hand\" or \"stereo\""
             )));
         }
     };
@@ -64,6 +71,7 @@ pub fn benchmark(
     let loaded = Suite::load(suite, &tasks).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let mut all = BenchmarkLaw::for_suite(&loaded, laws.as_deref())
         .map_err(|e| PyValueError::new_err(format!("laws: {e}")))?;
+    crate::warnings::raise_queued(py)?;
     let pending = Pending::default();
     if let Some(callable) = law {
         if !callable.bind(py).is_callable() {
@@ -89,7 +97,7 @@ pub fn benchmark(
                 BenchmarkLaw::eye_in_hand(name, LawSource::Python, move |s| match make(s) {
                     servocell::runtime::TaskLaw::EyeInHand(law) => law,
                     servocell::runtime::TaskLaw::Stereo(_) => {
-                        unreachable!("made for the wrist task")
+                        unreachable!("made for the eye-in-hand task")
                     }
                 })
             }
@@ -112,6 +120,7 @@ pub fn benchmark(
         Ok((report, out))
     })?;
     let (report, out) = report;
+    crate::warnings::raise_queued(py)?;
     let dict = PyDict::new(py);
     dict.set_item("runs", report.runs)?;
     dict.set_item("successes", report.successes)?;

@@ -20,7 +20,7 @@ use servocell::render::Frame;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
 use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError};
-use servocell::scenario::{Scenario, TaskKind};
+use servocell::scenario::Scenario;
 use servocell::servo::{
     EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
     StereoBelief, StereoFeatures,
@@ -355,7 +355,7 @@ fn frame_array<'py>(owner: Bound<'py, FrameBuffer>) -> PyResult<Bound<'py, PyArr
 ///
 /// `Cell(scenario=None, overrides=None, seed=None)` loads the scenario
 /// file (None: the built-in default), applies `overrides` (a dict
-/// `{"kim.error_angle_deg": 8}` or a list `["key=value", ...]`, as
+/// `{"stereo.error_angle_deg": 8}` or a list `["key=value", ...]`, as
 /// `servocell run --set`) and `seed`, and builds the loop: the Rapier arm
 /// at its start, the cameras, the task's perception and believed cameras.
 /// The first frames are captured at t = 0.
@@ -466,7 +466,7 @@ impl Cell {
     /// Give at most one of `joint_velocities` (dof,) rad/s or `twist` (6,)
     /// (vx, vy, vz, wx, wy, wz) with its `frame`: `"world"` is world axes
     /// at the task's tool point (the gripper marker for the stereo task,
-    /// the end-effector origin for the wrist task), `"effector"` the
+    /// the end-effector origin for the eye-in-hand task), `"effector"` the
     /// end-effector's own axes at its origin. A twist is resolved into joint
     /// velocities at the MEASURED joints by the loop's resolution
     /// (`robot::resolve::resolve_twist`, damped least squares with
@@ -645,7 +645,7 @@ impl Cell {
     /// "distortion_model", "width", "height"}`; the wrist camera's also has
     /// `effector_from_camera` (the hand-eye, true or believed) and its
     /// `world_from_camera` is at the arm's measured pose now. The believed
-    /// stereo pair is `kim.error_type` rotated by `kim.error_angle_deg`,
+    /// stereo pair is `stereo.error_type` rotated by `stereo.error_angle_deg`,
     /// the believed wrist camera carries the `malis` intrinsic and hand-eye
     /// errors.
     fn cameras<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -669,11 +669,12 @@ impl Cell {
             believed.set_item(&camera.name, convert::camera(py, &belief, pose, size)?)?;
         }
         if let Some(stereo) = &cell.stereo {
-            let kim = &scenario.stereo;
+            let stereo_task = &scenario.stereo;
             let rig = believed_rig(
                 stereo.believed.model(),
-                &kim.error_type
-                    .miscalibrations(kim.error_angle_deg.to_radians()),
+                &stereo_task
+                    .error_type
+                    .miscalibrations(stereo_task.error_angle_deg.to_radians()),
             )
             .map_err(other)?;
             for (i, index) in stereo.cameras.into_iter().enumerate() {
@@ -763,17 +764,14 @@ impl Cell {
         convert::serialised(py, inner.looped.scenario())
     }
 
-    /// `"stereo"` or `"wrist"`.
+    /// `"stereo"` or `"eye-in-hand"`.
     #[getter]
     fn task(&self) -> PyResult<&'static str> {
         let guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        Ok(match inner.looped.scenario().task.kind {
-            TaskKind::Stereo => "stereo",
-            TaskKind::EyeInHand => "wrist",
-        })
+        Ok(inner.looped.scenario().task.kind.label())
     }
 
     /// The camera names, in frame order.

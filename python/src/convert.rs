@@ -35,7 +35,7 @@ pub fn seed(seed: Option<i128>) -> PyResult<Option<u64>> {
     seed.map(|seed| count(seed, "seed")).transpose()
 }
 
-/// `key=value` overrides from a dict `{"kim.error_angle_deg": 8}` (values
+/// `key=value` overrides from a dict `{"stereo.error_angle_deg": 8}` (values
 /// as Python scalars, strings or lists, written as TOML) or a list of
 /// `"key=value"` strings (exactly as `--set` takes them); `seed` last.
 pub fn overrides(value: Option<&Bound<'_, PyAny>>, seed: Option<u64>) -> PyResult<Vec<String>> {
@@ -140,9 +140,13 @@ fn to_toml(key: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
 }
 
 /// Reads and validates a scenario (the built-in default for `None`) with
-/// overrides.
+/// overrides; a deprecated spelling in either is raised as a
+/// `FutureWarning`.
 pub fn load_scenario(path: Option<&Path>, overrides: &[String]) -> PyResult<Scenario> {
-    Scenario::load_with_overrides(path, overrides).map_err(scenario_error)
+    let loaded = Scenario::load_with_overrides(path, overrides);
+    // The notes first, also when the load fails (they may say why).
+    Python::attach(crate::warnings::raise_queued)?;
+    loaded.map_err(scenario_error)
 }
 
 /// A float vector as a 1-D array.

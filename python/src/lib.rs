@@ -24,6 +24,7 @@ mod convert;
 mod errors;
 mod pylaw;
 mod sweeps;
+mod warnings;
 mod work;
 
 pub use errors::{ScenarioError, ServocellError};
@@ -33,6 +34,7 @@ pub use errors::{ScenarioError, ServocellError};
 #[pymodule]
 fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     servocell::machine::tune_allocator();
+    warnings::install();
     let py = m.py();
     m.add("ServocellError", py.get_type::<ServocellError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;
@@ -45,7 +47,7 @@ fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo_offset, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo_physics, m)?)?;
-    m.add_function(wrap_pyfunction!(sweeps::sweep_hybrid, m)?)?;
+    m.add_function(wrap_pyfunction!(sweeps::sweep_eye_in_hand, m)?)?;
     m.add_function(wrap_pyfunction!(blocks::point_interaction_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(blocks::kim_g, m)?)?;
     m.add_function(wrap_pyfunction!(blocks::kim_dg, m)?)?;

@@ -317,19 +317,19 @@ fn latency_stats(samples: &[Duration]) -> Option<LatencyStats> {
 /// exactly as `servocell run SCENARIO --set ... --out OUT` does.
 ///
 /// `scenario` is a TOML file (None: the built-in default); `overrides` a
-/// dict `{"kim.error_angle_deg": 8}` or a list `["key=value", ...]`;
+/// dict `{"stereo.error_angle_deg": 8}` or a list `["key=value", ...]`;
 /// `seed` overrides the scenario's seed. `out` is owned as the CLI owns
 /// its `--out`: locked while the run lasts, and a folder that already holds
 /// servocell outputs raises FileExistsError unless `overwrite=True`, which
 /// removes them first (a shorter run into a used folder would otherwise
 /// leave the longer run's frames beside its own).
 ///
-/// `law=None` runs the scenario's built-in law (`kim.law` or `malis.law`).
+/// `law=None` runs the scenario's built-in law (`stereo.law` or `eye_in_hand.law`).
 /// Otherwise `law` is a callable `law(features, belief, t)` called once per
 /// camera cycle that measured what the task needs, returning the twist
 /// (vx, vy, vz, wx, wy, wz) as a (6,) array, or `(twist, frame)` with frame
 /// `"world"` (world axes, at the task's tool point: the gripper marker of
-/// the stereo task, the end-effector origin of the wrist task) or
+/// the stereo task, the end-effector origin of the eye-in-hand task) or
 /// `"effector"` (end-effector axes at its origin), or `(twist, frame,
 /// task_error)`; a bare twist is in the task's natural frame (stereo:
 /// "world", wrist: "effector"); `None` issues no command this cycle
@@ -339,7 +339,7 @@ fn latency_stats(samples: &[Duration]) -> Option<LatencyStats> {
 ///   u₂, v₂ in pixels, left camera first); belief `{"cameras": [left,
 ///   right], "nominal": [...]}`, each `{"K", "world_from_camera",
 ///   "distortion"}` of the BELIEVED cameras;
-/// - wrist task: features `{"ids" (n,), "current_px" (n, 2),
+/// - eye-in-hand task: features `{"ids" (n,), "current_px" (n, 2),
 ///   "reference_px" (n, 2)}`; belief `{"K", "effector_from_camera",
 ///   "distortion", "reference_depths_m"}` (believed intrinsics, hand-eye,
 ///   Ẑ* per object marker).

@@ -12,7 +12,9 @@ use pyo3::types::{PyDict, PyList};
 use servocell::camera::calibration::MiscalibrationType;
 use servocell::cancel::CancelFlag;
 use servocell::experiment::Completed;
-use servocell::experiment::hybrid::{HybridParams, HybridScene, HybridSweep, PosePlant};
+use servocell::experiment::eye_in_hand::{
+    EyeInHandScene, EyeInHandSweep, EyeInHandSweepParams, PosePlant,
+};
 use servocell::experiment::params::{DEFAULT_SEED, ParamError};
 use servocell::experiment::physics_sweep::PhysicsSweep;
 use servocell::experiment::stereo::Counts;
@@ -375,8 +377,8 @@ pub fn sweep_stereo_physics<'py>(
     columns.finish(wall_time_s, done.skipped)
 }
 
-/// Malis's Section 4 Monte Carlo (`servocell sweep hybrid`, kinematic):
-/// `laws` (default all five: hybrid-26, hybrid-22, hybrid-26-planned, ibvs,
+/// Malis's Section 4 Monte Carlo (`servocell sweep eye-in-hand`, kinematic):
+/// `laws` (default all five: malis-transpose, malis-decoupled, malis-transpose-planned, ibvs,
 /// pbvs) × calibration error `levels` in [0, 1] × `trials` random initial
 /// poses and calibration draws. Returns per (law, level): `law`, `level`,
 /// `success`, `total`, `percent`, `in_front`, `in_image`, `failures`,
@@ -386,9 +388,9 @@ pub fn sweep_stereo_physics<'py>(
 /// intrinsic error), `resection-depths` (its ratios with the two-view
 /// rotation) or `two-view` (the estimate before issue #17).
 #[pyfunction]
-#[pyo3(signature = (*, trials=HybridParams::DEFAULT_TRIALS as i128, levels=None, laws=None, seed=DEFAULT_SEED as i128, dt=PosePlant::DEFAULT.dt_s, ibvs_depth="current", delta_ramp=EyeInHandSettings::DEFAULT.gains.delta_ramp, early_exit=true, motion_estimate="resection"))]
+#[pyo3(signature = (*, trials=EyeInHandSweepParams::DEFAULT_TRIALS as i128, levels=None, laws=None, seed=DEFAULT_SEED as i128, dt=PosePlant::DEFAULT.dt_s, ibvs_depth="current", delta_ramp=EyeInHandSettings::DEFAULT.gains.delta_ramp, early_exit=true, motion_estimate="resection"))]
 #[allow(clippy::too_many_arguments)]
-pub fn sweep_hybrid<'py>(
+pub fn sweep_eye_in_hand<'py>(
     py: Python<'py>,
     trials: i128,
     levels: Option<Vec<f64>>,
@@ -408,28 +410,28 @@ pub fn sweep_hybrid<'py>(
     let motion_estimate: MotionEstimate = motion_estimate
         .parse::<MotionEstimate>()
         .map_err(|e| PyValueError::new_err(format!("motion_estimate {motion_estimate:?}: {e}")))?;
-    // `sweep hybrid`'s parameters; those without a keyword here at their
+    // `sweep eye-in-hand`'s parameters; those without a keyword here at their
     // defaults (the exact magnitudes, law (22) without the switching rule;
     // the δ study does not run).
-    let params = HybridParams {
+    let params = EyeInHandSweepParams {
         trials,
-        levels: levels.unwrap_or_else(|| HybridParams::DEFAULT_LEVELS.to_vec()),
+        levels: levels.unwrap_or_else(|| EyeInHandSweepParams::DEFAULT_LEVELS.to_vec()),
         seed,
         dt_s: dt,
         ibvs_depth,
         delta_ramp,
         motion_estimate,
         early_exit,
-        ..HybridParams::default()
+        ..EyeInHandSweepParams::default()
     };
     params.validate().map_err(param_error)?;
     let mut sweep = params.sweep();
     if let Some(laws) = laws {
         sweep.laws = parse::<EyeInHandLaw>("law", &laws)?;
-        HybridSweep::check_laws(&sweep.laws).map_err(param_error)?;
+        EyeInHandSweep::check_laws(&sweep.laws).map_err(param_error)?;
     }
     let (done, wall_time_s) = run_sweep(py, |cancel| {
-        let scene = HybridScene::section4().map_err(other)?;
+        let scene = EyeInHandScene::section4().map_err(other)?;
         sweep.run(&scene, &|| {}, cancel).map_err(other)
     })?;
     Columns::new(py, &done.rows)

@@ -1,7 +1,7 @@
 import numpy as np
 import servocell
 
-cell = servocell.Cell("stereo", {"kim.error_angle_deg": 8}, seed=1)
+cell = servocell.Cell("stereo", {"stereo.error_angle_deg": 8}, seed=1)
 obs = cell.observation()
 theta = obs["features"]["image"]  # θ = (u1, v1, u2, v2), px: the red marker in the left, then the right camera
 print(obs["images"]["stereo_left"].shape, np.round(theta, 1))  # (H, W, 4) RGBA, a view of the rendered frame

@@ -22,12 +22,12 @@ def rows(out):
 
 def test_a_python_law_is_a_row_beside_the_built_in_ones(tmp_path):
     result = servocell.benchmark(
-        "quick", out=tmp_path, law=numpy_ibvs, laws=["hybrid-26", "ibvs"], mode="kinematic"
+        "quick", out=tmp_path, law=numpy_ibvs, laws=["malis-transpose", "ibvs"], mode="kinematic"
     )
     assert result["runs"] > 0 and "index.html" in result["files"]
     table = rows(tmp_path)
     laws = {row["law"] for row in table}
-    assert laws == {"hybrid-26", "ibvs", "python:numpy_ibvs"}, laws
+    assert laws == {"malis-transpose", "ibvs", "python:numpy_ibvs"}, laws
     mine = [row for row in table if row["law"] == "python:numpy_ibvs"]
     assert all(row["source"] == "python" for row in mine)
     # The numpy IBVS is the built-in ibvs written again: the same outcomes.
@@ -45,12 +45,12 @@ def test_a_law_that_raises_fails_its_own_runs_and_the_benchmark_goes_on(tmp_path
             raise ValueError("a bug in the user's law")
         return np.zeros(6)
 
-    servocell.benchmark("quick", out=tmp_path, law=flaky, law_name="flaky", laws=["hybrid-26"], mode="kinematic")
+    servocell.benchmark("quick", out=tmp_path, law=flaky, law_name="flaky", laws=["malis-transpose"], mode="kinematic")
     table = rows(tmp_path)
     mine = [row for row in table if row["law"] == "flaky"]
     assert mine and all(row["failure"] == "law_error" for row in mine), mine
     assert any("ValueError" in row["detail"] for row in mine)
-    theirs = [row for row in table if row["law"] == "hybrid-26"]
+    theirs = [row for row in table if row["law"] == "malis-transpose"]
     assert all(row["failure"] != "law_error" for row in theirs)
     assert all(row["success"] == "true" for row in theirs if row["axis"] == "none")
 

@@ -49,7 +49,7 @@ def test_cameras_true_and_believed(cell):
             cam = cams[kind][name]
             assert cam["K"].shape == (3, 3) and cam["world_from_camera"].shape == (4, 4)
             assert np.all(cam["distortion"] == 0)
-    # Believed stereo cameras are rotated (kim.error_angle_deg = 11), same centres.
+    # Believed stereo cameras are rotated (stereo.error_angle_deg = 11), same centres.
     t, b = cams["true"]["stereo_left"]["world_from_camera"], cams["believed"]["stereo_left"]["world_from_camera"]
     angle = np.degrees(np.arccos((np.trace(t[:3, :3].T @ b[:3, :3]) - 1) / 2))
     assert angle == pytest.approx(11.0, abs=1e-6) and np.allclose(t[:3, 3], b[:3, 3])
@@ -114,7 +114,7 @@ def test_wrist_cell_features_and_belief():
     cell = servocell.Cell(ASSETS / "wrist.toml", {"runtime.frame_stride": 0})
     obs = cell.observation()
     f, b = obs["features"], obs["belief"]
-    assert cell.task == "wrist" and len(f["ids"]) == 16
+    assert cell.task == "eye-in-hand" and len(f["ids"]) == 16
     assert f["current_px"].shape == f["reference_px"].shape == (16, 2)
     assert b["K"].shape == (3, 3) and b["reference_depths_m"].shape == (16,)
     believed = cell.cameras()["believed"]["wrist"]

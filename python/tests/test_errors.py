@@ -12,22 +12,22 @@ from conftest import ASSETS
 
 def test_a_bad_key_raises_a_value_error_naming_it():
     with pytest.raises(ValueError, match="unknown field `nope`") as caught:
-        servocell.Cell(overrides={"kim.nope": 1})
+        servocell.Cell(overrides={"stereo.nope": 1})
     assert isinstance(caught.value, servocell.ScenarioError)
-    with pytest.raises(servocell.ScenarioError, match=r"kim.error_angle_deg = -500: must be between"):
-        servocell.load_scenario(overrides=["kim.error_angle_deg=-500"])
-    with pytest.raises(servocell.ScenarioError, match="kim.law"):
-        servocell.run(overrides={"kim.law": "no-such-law"}, out="/nonexistent/never-written")
+    with pytest.raises(servocell.ScenarioError, match=r"stereo.error_angle_deg = -500: must be between"):
+        servocell.load_scenario(overrides=["stereo.error_angle_deg=-500"])
+    with pytest.raises(servocell.ScenarioError, match="stereo.law"):
+        servocell.run(overrides={"stereo.law": "no-such-law"}, out="/nonexistent/never-written")
     with pytest.raises(FileNotFoundError, match="cannot read"):
         servocell.Cell("/nonexistent/scenario.toml")
     with pytest.raises(TypeError):
-        servocell.Cell(overrides={"kim.error_angle_deg": object()})
+        servocell.Cell(overrides={"stereo.error_angle_deg": object()})
 
 
 def test_a_bad_key_does_not_crash_the_interpreter():
     code = (
         "import servocell\n"
-        "for bad in ({'nope': 1}, ['kim.error_angle_deg=abc'], {'task.duration_s': -1}, ['no-equals-sign']):\n"
+        "for bad in ({'nope': 1}, ['stereo.error_angle_deg=abc'], {'task.duration_s': -1}, ['no-equals-sign']):\n"
         "    try:\n"
         "        servocell.Cell(overrides=bad)\n"
         "    except ValueError as e:\n"
@@ -60,8 +60,8 @@ def test_a_negative_count_or_seed_names_its_argument():
         (servocell.sweep_stereo, "points"),
         (servocell.sweep_stereo_offset, "directions"),
         (servocell.sweep_stereo_physics, "starts"),
-        (servocell.sweep_hybrid, "trials"),
-        (servocell.sweep_hybrid, "seed"),
+        (servocell.sweep_eye_in_hand, "trials"),
+        (servocell.sweep_eye_in_hand, "seed"),
     ):
         with pytest.raises(ValueError, match=f"^{argument} must be a whole number"):
             sweep(**{argument: -1})

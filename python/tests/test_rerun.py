@@ -64,7 +64,7 @@ def test_the_sdk_reads_every_entity_of_the_wrist_run(recording):
     assert len(links) >= 7 and all(rows[e] == cycles for e in links), rows
     assert rows["world/cameras/wrist"] == 2 * cycles  # the pose and the pinhole
     assert rows["world/cameras/wrist/image"] == 6
-    # The wrist task reads the wrist camera's markers.
+    # The eye-in-hand task reads the wrist camera's markers.
     assert rows["world/cameras/wrist/image/detected"] == cycles
     assert rows["world/cameras/wrist/image/desired"] == cycles
     for series in ("true_error_mm", "true_error_deg"):

@@ -22,9 +22,9 @@ def test_sweep_stereo():
     assert offset["percent"][0] == 100.0
 
 
-def test_sweep_hybrid():
-    r = servocell.sweep_hybrid(trials=4, levels=[0.0, 0.5], laws=["hybrid-26", "ibvs"])
-    assert r["law"] == ["hybrid-26", "hybrid-26", "ibvs", "ibvs"]
+def test_sweep_eye_in_hand():
+    r = servocell.sweep_eye_in_hand(trials=4, levels=[0.0, 0.5], laws=["malis-transpose", "ibvs"])
+    assert r["law"] == ["malis-transpose", "malis-transpose", "ibvs", "ibvs"]
     assert np.all(r["total"] == 4) and r["success"][0] == 4
 
 
@@ -72,11 +72,11 @@ def test_the_cli_and_python_refuse_the_same_values_naming_the_same_parameter(ser
          "--directions", "directions = 1001", "not a whole number from 1 to 1000"),
         (["stereo", "--mode", "physics", "--starts", "1001"], servocell.sweep_stereo_physics, {"starts": 1001},
          "--starts", "starts = 1001", "not a whole number from 1 to 1000"),
-        (["hybrid", "--dt", "0.6"], servocell.sweep_hybrid, {"dt": 0.6}, "--dt", "dt = 0.6",
+        (["eye-in-hand", "--dt", "0.6"], servocell.sweep_eye_in_hand, {"dt": 0.6}, "--dt", "dt = 0.6",
          "not a step from 0.0001 to 0.5 seconds"),
-        (["hybrid", "--levels", "1.5"], servocell.sweep_hybrid, {"levels": [1.5]}, "--levels", "levels: 1.5 is",
+        (["eye-in-hand", "--levels", "1.5"], servocell.sweep_eye_in_hand, {"levels": [1.5]}, "--levels", "levels: 1.5 is",
          "not a level in [0, 1]"),
-        (["hybrid", "--levels", "0.5,0.5"], servocell.sweep_hybrid, {"levels": [0.5, 0.5]}, "--levels", "levels:",
+        (["eye-in-hand", "--levels", "0.5,0.5"], servocell.sweep_eye_in_hand, {"levels": [0.5, 0.5]}, "--levels", "levels:",
          "'0.5' is given twice"),
     ]
     out = tmp_path / "never-written"
@@ -91,3 +91,20 @@ def test_the_cli_and_python_refuse_the_same_values_naming_the_same_parameter(ser
             sweep(**keywords)
         assert named in str(caught.value) and words in str(caught.value), (keywords, str(caught.value))
     assert not out.exists()
+
+
+def test_old_spellings_load_with_a_future_warning(tmp_path):
+    """A file, an override and a function in the old words work as the new
+    ones, each with a FutureWarning that names the new spelling."""
+    old = tmp_path / "old.toml"
+    old.write_text('[task]\nkind = "wrist"\n[kim]\nerror_angle_deg = 3.0\n')
+    with pytest.warns(FutureWarning) as caught:
+        scenario = servocell.load_scenario(str(old), overrides={"malis.law": "hybrid-22"})
+    messages = [str(w.message) for w in caught]
+    for new in ('write task.kind = "eye-in-hand"', "write [stereo]", "write --set eye_in_hand.law", "malis-decoupled"):
+        assert any(new in m for m in messages), (new, messages)
+    assert scenario["task"]["kind"] == "eye-in-hand"
+    assert scenario["eye_in_hand"]["law"] == "malis-decoupled" and scenario["stereo"]["error_angle_deg"] == 3.0
+    with pytest.warns(FutureWarning, match="sweep_eye_in_hand"):
+        r = servocell.sweep_hybrid(trials=1, levels=[0.0], laws=["hybrid-26"])
+    assert r["law"] == ["malis-transpose"]

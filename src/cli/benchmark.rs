@@ -26,8 +26,8 @@ pub struct BenchmarkArgs {
     /// The quick suite (what CI runs): the same as --suite quick.
     #[arg(long, conflicts_with = "suite")]
     quick: bool,
-    /// The built-in laws to compare, comma-separated (hybrid-26,
-    /// hybrid-22, hybrid-26-planned, ibvs, pbvs for the eye-in-hand tasks;
+    /// The built-in laws to compare, comma-separated (malis-transpose,
+    /// malis-decoupled, malis-transpose-planned, ibvs, pbvs for the eye-in-hand tasks;
     /// global-newton, global-gradient, local-newton, local-gradient for
     /// the stereo task); every one whose task kind the suite has when left
     /// out.

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod benchmark;
-mod hybrid;
+mod eye_in_hand;
 mod run;
 mod shard;
 
@@ -147,7 +147,9 @@ enum Sweep {
     /// and with path planning) and the Monte Carlo of five laws over
     /// calibration error levels, eye-in-hand, in kinematic mode. Writes
     /// results.csv, summary.md, success.png and the section4-* runs.
-    Hybrid(hybrid::HybridArgs),
+    /// (`sweep hybrid`, its old name, is read too.)
+    #[command(alias = "hybrid")]
+    EyeInHand(eye_in_hand::EyeInHandArgs),
 }
 
 /// Flags shared by the stereo sweeps.
@@ -397,12 +399,34 @@ fn chosen_types(
     }
 }
 
+/// Prints the library's warnings (a URDF's implausible inertia, a
+/// scenario's deprecated spelling) on stderr, one line each; the
+/// dependencies' own logs stay silent.
+struct Warnings;
+
+impl log::Log for Warnings {
+    fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
+        metadata.level() <= log::Level::Warn && metadata.target().starts_with("servocell")
+    }
+
+    fn log(&self, record: &log::Record<'_>) {
+        if self.enabled(record.metadata()) {
+            eprintln!("warning: {}", record.args());
+        }
+    }
+
+    fn flush(&self) {}
+}
+
 /// Runs the command line.
 pub fn main() -> ExitCode {
     // First thing: a signal from now on is handled (no half-written file).
     if let Err(message) = cancel::install() {
         eprintln!("error: {message}");
         return ExitCode::from(2);
+    }
+    if log::set_logger(&Warnings).is_ok() {
+        log::set_max_level(log::LevelFilter::Warn);
     }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -435,7 +459,14 @@ pub fn main() -> ExitCode {
         Some(Command::Run(args)) => run::run(args).map(finish_interrupted),
         Some(Command::Sweep(Sweep::Stereo(args))) => sweep_stereo(args),
         Some(Command::Sweep(Sweep::StereoOffset(args))) => sweep_stereo_offset(args),
-        Some(Command::Sweep(Sweep::Hybrid(args))) => hybrid::sweep_hybrid(args),
+        Some(Command::Sweep(Sweep::EyeInHand(args))) => {
+            if std::env::args().skip(1).take(2).eq(["sweep", "hybrid"]) {
+                eprintln!(
+                    "warning: sweep hybrid is deprecated (read as sweep eye-in-hand): write sweep eye-in-hand"
+                );
+            }
+            eye_in_hand::sweep_eye_in_hand(args)
+        }
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Inspect(args)) => inspect(args),
         Some(Command::Render(args)) => render(args),

@@ -23,8 +23,8 @@ pub struct RunArgs {
     /// features.csv, summary.json and plots.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
-    /// Override a scenario value, e.g. `--set kim.law=global-newton
-    /// --set kim.error_angle_deg=10` (dotted keys, TOML values; repeatable).
+    /// Override a scenario value, e.g. `--set stereo.law=global-newton
+    /// --set stereo.error_angle_deg=10` (dotted keys, TOML values; repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<String>,
     /// Replace the outputs of an earlier run found in the output folder

@@ -4,8 +4,8 @@
 //! and the checks of their parameters ([`params`]).
 
 pub mod benchmark;
+pub mod eye_in_hand;
 pub mod grid;
-pub mod hybrid;
 pub mod lyapunov;
 pub mod params;
 pub mod physics_sweep;

@@ -3,7 +3,7 @@
 //! ([`RotationParams::validate`](crate::experiment::stereo::RotationParams::validate),
 //! [`OffsetParams::validate`](crate::experiment::stereo::OffsetParams::validate),
 //! [`PhysicsSweep::validate`](crate::experiment::physics_sweep::PhysicsSweep::validate),
-//! [`HybridParams::validate`](crate::experiment::hybrid::HybridParams::validate))
+//! [`EyeInHandSweepParams::validate`](crate::experiment::eye_in_hand::EyeInHandSweepParams::validate))
 //! and owns its bounds and defaults as constants, which the command line's
 //! flags and the Python package's keywords take theirs from.
 //!

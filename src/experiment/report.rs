@@ -8,8 +8,10 @@
 use std::path::{Path, PathBuf};
 
 use super::benchmark::BenchmarkError;
-use super::hybrid::report::{HybridSweepStats, write_section4, write_sweep_report};
-use super::hybrid::{HybridError, HybridParams, HybridRecord, HybridScene, HybridSweep};
+use super::eye_in_hand::report::{EyeInHandSweepStats, write_section4, write_sweep_report};
+use super::eye_in_hand::{
+    EyeInHandRecord, EyeInHandScene, EyeInHandSweep, EyeInHandSweepError, EyeInHandSweepParams,
+};
 use super::physics_sweep::{PhysicsRecord, PhysicsSweep, PhysicsSweepParams, write_physics_report};
 use super::shard::{JOURNAL, JournalError, Timing, merge, read_journal_header};
 use super::stereo::report::{StereoSweepStats, write_offset_report, write_rotation_report};
@@ -36,10 +38,10 @@ pub enum ReportError {
         /// Why.
         source: CameraError,
     },
-    /// The hybrid sweep's scene or Section 4 runs could not be set up or
-    /// written.
+    /// The eye-in-hand sweep's scene or Section 4 runs could not be set up
+    /// or written.
     #[error(transparent)]
-    Hybrid(#[from] HybridError),
+    EyeInHand(#[from] EyeInHandSweepError),
     /// The benchmark's report could not be written.
     #[error(transparent)]
     Benchmark(Box<BenchmarkError>),
@@ -168,10 +170,10 @@ pub(crate) fn write_physics(
 /// Writes the hybrid sweep's Monte-Carlo report of `done` into `dir`
 /// (`skipped` cases did not run); with `section4`, also the two Section 4
 /// runs.
-pub(crate) fn write_hybrid(
+pub(crate) fn write_eye_in_hand(
     dir: &Path,
-    params: &HybridParams,
-    done: &[(usize, HybridRecord)],
+    params: &EyeInHandSweepParams,
+    done: &[(usize, EyeInHandRecord)],
     skipped: usize,
     timing: Timing,
     section4: bool,
@@ -180,7 +182,7 @@ pub(crate) fn write_hybrid(
     let mut notes = Vec::new();
     let mut files = Vec::new();
     if section4 {
-        let scene = HybridScene::section4()?;
+        let scene = EyeInHandScene::section4()?;
         notes = write_section4(dir, &scene, &sweep.settings, &sweep.plant)?;
         files.extend([
             "section4-26.csv",
@@ -196,7 +198,7 @@ pub(crate) fn write_hybrid(
         &sweep,
         &rows,
         &deltas,
-        HybridSweepStats {
+        EyeInHandSweepStats {
             timing,
             skipped_runs: skipped * sweep.runs_per_case(&params.deltas),
         },
@@ -205,7 +207,7 @@ pub(crate) fn write_hybrid(
     if !deltas.is_empty() {
         files.push("delta_results.csv");
     }
-    let mut report = written(HybridSweep::NAME, sweep.case_count(), files);
+    let mut report = written(EyeInHandSweep::NAME, sweep.case_count(), files);
     report.notes = notes;
     Ok(report)
 }
@@ -246,9 +248,9 @@ pub(crate) fn merge_report(dirs: &[PathBuf], out: &Path) -> Result<Written, Repo
             let (header, done) = merge::<PhysicsRecord>(dirs)?;
             write_physics(out, &header.params()?, &done, 0, timing)
         }
-        HybridSweep::NAME => {
-            let (header, done) = merge::<HybridRecord>(dirs)?;
-            write_hybrid(out, &header.params()?, &done, 0, timing, true)
+        EyeInHandSweep::NAME => {
+            let (header, done) = merge::<EyeInHandRecord>(dirs)?;
+            write_eye_in_hand(out, &header.params()?, &done, 0, timing, true)
         }
         super::benchmark::NAME => {
             let (header, done) = merge::<super::benchmark::BenchmarkRecord>(dirs)?;

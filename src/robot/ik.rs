@@ -2,7 +2,7 @@
 //! a link's frame (or only a point of it) at a goal, found from a seed.
 //!
 //! Scenarios use it to place the arm: the stereo task's start (the gripper
-//! marker at a point) and the wrist task's start and goal (the camera frame
+//! marker at a point) and the eye-in-hand task's start and goal (the camera frame
 //! at a pose). It is set-up code, not part of the servo loop.
 
 use nalgebra::{DMatrix, DVector, Point3, Vector3};

@@ -41,7 +41,7 @@ type Shot = (f64, NamedFrames);
 struct Look {
     /// The first caption line's start: the scenario and the law.
     title: String,
-    /// Whether to write the TRUE rotation error (the wrist task).
+    /// Whether to write the TRUE rotation error (the eye-in-hand task).
     rotation: bool,
     /// Panels shrunk by this factor.
     shrink: u32,

@@ -220,7 +220,7 @@ impl CameraStage {
 
     /// Renders the scene with the arm at `world_from_link` and hands the
     /// frame of the camera at `camera` (an index into [`Cell::cameras`]) to
-    /// `inspect` (the reference image of the wrist task), leaving the stage
+    /// `inspect` (the reference image of the eye-in-hand task), leaving the stage
     /// as it was for the next capture.
     pub fn render_camera_at<T>(
         &mut self,

@@ -1,5 +1,5 @@
 //! The perception stage: blob detection on the rendered frames, and for the
-//! wrist task the tracker that keeps the object markers' identities. Its
+//! eye-in-hand task the tracker that keeps the object markers' identities. Its
 //! output is what was measured, or why it was not; it never guesses a
 //! position.
 
@@ -183,7 +183,7 @@ pub struct EyeInHandPerception {
 }
 
 impl EyeInHandPerception {
-    /// The wrist task's perception: markers of `color`, expected at
+    /// The eye-in-hand task's perception: markers of `color`, expected at
     /// `initial_px` in the first frame (the known initial correspondence).
     pub fn new(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
         Ok(Self {
@@ -298,7 +298,7 @@ fn track_status_name(track: &crate::vision::Track) -> &'static str {
 }
 
 /// The markers of `color` in `frame`, matched to `expected_px` (one per
-/// marker, in object order): the reference image of the wrist task.
+/// marker, in object order): the reference image of the eye-in-hand task.
 ///
 /// # Errors
 /// [`VisionError::InvalidParameter`] naming how many markers were found

@@ -20,7 +20,7 @@
 //!   where they were measured and where the law wants them (θ_d, or the
 //!   reference image s*), labelled by feature.
 //! - `series/image_error_px` (the law's image error), `series/true_error_mm`
-//!   (and `series/true_error_deg`, wrist task), and per joint (URDF name)
+//!   (and `series/true_error_deg`, eye-in-hand task), and per joint (URDF name)
 //!   `series/joint_velocity/<joint>` and `series/joint_command/<joint>`,
 //!   rad/s, every cycle.
 //!
@@ -92,7 +92,7 @@ struct Cast {
     links: Vec<(EntityPath, Option<usize>)>,
     /// The joint names, in configuration order.
     joints: Vec<String>,
-    /// Whether to log the TRUE rotation error (the wrist task).
+    /// Whether to log the TRUE rotation error (the eye-in-hand task).
     rotation: bool,
 }
 

@@ -20,7 +20,7 @@ use crate::servo::{EyeInHandBelief, EyeInHandFeatures, ServoLaw, StereoBelief, S
 ///
 /// ```no_run
 /// # fn main() -> Result<(), servocell::RuntimeError> {
-/// let summary = servocell::Run::load("stereo", &["kim.error_angle_deg=8"])?
+/// let summary = servocell::Run::load("stereo", &["stereo.error_angle_deg=8"])?
 ///     .out("out/stereo")
 ///     .overwrite(true)
 ///     .run()?;

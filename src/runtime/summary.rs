@@ -29,7 +29,7 @@ pub struct RunSummary {
     pub converged: bool,
     /// The TRUE position error at the end, m.
     pub final_error_m: f64,
-    /// The TRUE rotation error at the end, deg (wrist task only).
+    /// The TRUE rotation error at the end, deg (eye-in-hand task only).
     pub final_rotation_error_deg: Option<f64>,
     /// From which time on the error stayed within tolerance, s.
     pub time_to_converge_s: Option<f64>,

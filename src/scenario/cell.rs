@@ -155,7 +155,7 @@ pub struct StereoCell {
     pub start_radius_m: f64,
 }
 
-/// What the wrist task uses of the cell.
+/// What the eye-in-hand task uses of the cell.
 #[derive(Clone, Copy, Debug)]
 pub struct EyeInHandCell {
     /// The wrist camera: an index into [`Cell::cameras`].
@@ -173,19 +173,19 @@ pub struct Cell {
     /// Takes the arm's root-link coordinates to world coordinates.
     pub world_from_base: Pose,
     /// The initial configuration: `arm.joints`, or solved from it for the
-    /// task's start (`kim.start_offset_m`, the wrist task's start pose).
+    /// task's start (`stereo.start_offset_m`, the eye-in-hand task's start pose).
     pub initial_joints: Vec<f64>,
-    /// The wrist task's goal configuration (the camera at its goal pose),
+    /// The eye-in-hand task's goal configuration (the camera at its goal pose),
     /// solved from the initial one; `None` for the stereo task.
     pub goal_joints: Option<Vec<f64>>,
     /// The link whose origin the laws' effector twists move: `arm.effector_link`
-    /// for the wrist task, the tool marker's link for the stereo task.
+    /// for the eye-in-hand task, the tool marker's link for the stereo task.
     pub effector_link: LinkId,
     /// Every camera, in scenario order.
     pub cameras: Vec<CellCamera>,
     /// Every marker, in scenario order.
     pub markers: Vec<CellMarker>,
-    /// The stereo task's pair and markers (`None` for the wrist task).
+    /// The stereo task's pair and markers (`None` for the eye-in-hand task).
     pub stereo: Option<StereoCell>,
     /// The eye-in-hand task's camera (`None` for the stereo task).
     pub eye_in_hand: Option<EyeInHandCell>,
@@ -552,12 +552,12 @@ impl Resolving<'_> {
         cameras: &[CellCamera],
         markers: &[CellMarker],
     ) -> Result<StereoCell, ScenarioError> {
-        let kim = &self.scenario.stereo;
+        let stereo_task = &self.scenario.stereo;
         let mut pair = [0; 2];
         let mut truth = Vec::new();
         let mut believed = Vec::new();
-        for (i, name) in kim.cameras.iter().enumerate() {
-            let key = format!("kim.cameras[{i}]");
+        for (i, name) in stereo_task.cameras.iter().enumerate() {
+            let key = format!("stereo.cameras[{i}]");
             let index = self.named(&key, name, cameras.iter().map(|c| c.name.as_str()))?;
             let camera = &cameras[index];
             let (CameraMount::World(pose), CameraMount::World(believed_pose)) =
@@ -579,25 +579,25 @@ impl Resolving<'_> {
         }
         if pair[0] == pair[1] {
             return Err(self.invalid(
-                "kim.cameras",
-                format!("{:?}", kim.cameras),
+                "stereo.cameras",
+                format!("{:?}", stereo_task.cameras),
                 "must be two different cameras".to_owned(),
             ));
         }
         let names = || markers.iter().map(|m| m.name.as_str());
-        let tool = self.named("kim.tool_marker", &kim.tool_marker, names())?;
-        let target = self.named("kim.target_marker", &kim.target_marker, names())?;
+        let tool = self.named("stereo.tool_marker", &stereo_task.tool_marker, names())?;
+        let target = self.named("stereo.target_marker", &stereo_task.target_marker, names())?;
         let Some(tool_link) = markers[tool].link else {
             return Err(self.invalid(
-                "kim.tool_marker",
-                format!("\"{}\"", kim.tool_marker),
+                "stereo.tool_marker",
+                format!("\"{}\"", stereo_task.tool_marker),
                 "the tool marker must be on a link of the arm".to_owned(),
             ));
         };
         if markers[target].link.is_some() {
             return Err(self.invalid(
-                "kim.target_marker",
-                format!("\"{}\"", kim.target_marker),
+                "stereo.target_marker",
+                format!("\"{}\"", stereo_task.target_marker),
                 "the target marker must be fixed in the world (parent = \"world\")".to_owned(),
             ));
         }
@@ -615,23 +615,24 @@ impl Resolving<'_> {
                 point_in_link: markers[tool].centre_in_parent,
             },
             target: markers[target].centre_in_parent,
-            start_radius_m: kim.start_radius_m,
+            start_radius_m: stereo_task.start_radius_m,
         })
     }
 
-    /// The wrist task's camera: on a link of the arm.
+    /// The eye-in-hand task's camera: on a link of the arm.
     fn wrist(&self, cameras: &[CellCamera]) -> Result<EyeInHandCell, ScenarioError> {
         let name = &self.scenario.eye_in_hand.camera;
         let camera = self.named(
-            "malis.camera",
+            "eye_in_hand.camera",
             name,
             cameras.iter().map(|c| c.name.as_str()),
         )?;
         let camera_link = cameras[camera].truth.mount.link().ok_or_else(|| {
             self.invalid(
-                "malis.camera",
+                "eye_in_hand.camera",
                 format!("\"{name}\""),
-                "the wrist task's camera rides on a link of the arm (mount.parent)".to_owned(),
+                "the eye-in-hand task's camera rides on a link of the arm (mount.parent)"
+                    .to_owned(),
             )
         })?;
         Ok(EyeInHandCell {
@@ -692,7 +693,7 @@ impl Resolving<'_> {
         })
     }
 
-    /// The start joints and, for the wrist task, the goal joints.
+    /// The start joints and, for the eye-in-hand task, the goal joints.
     fn start_and_goal(
         &self,
         arm: (&RobotModel, &Pose),
@@ -706,7 +707,7 @@ impl Resolving<'_> {
                     let start = stereo.target + Vector3::from(offset);
                     let q = self.reach(
                         arm,
-                        "kim.start_offset_m",
+                        "stereo.start_offset_m",
                         stereo.tool_point.link,
                         IkGoal::Point {
                             point_in_link: stereo.tool_point.point_in_link,
@@ -732,27 +733,27 @@ impl Resolving<'_> {
         let camera_from_link = link_from_camera.inverse();
         let m = &scenario.eye_in_hand;
         let start = self.camera_pose(
-            "malis.start_camera_xyz",
+            "eye_in_hand.start_camera_xyz",
             m.start_camera_xyz,
             m.start_look_at_xyz,
             m.start_roll_deg,
         )?;
         let goal = self.camera_pose(
-            "malis.goal_camera_xyz",
+            "eye_in_hand.goal_camera_xyz",
             m.goal_camera_xyz,
             m.goal_look_at_xyz,
             m.goal_roll_deg,
         )?;
         let q_start = self.reach(
             arm,
-            "malis.start_camera_xyz",
+            "eye_in_hand.start_camera_xyz",
             link,
             IkGoal::Pose(start * camera_from_link),
             &scenario.arm.joints,
         )?;
         let q_goal = self.reach(
             arm,
-            "malis.goal_camera_xyz",
+            "eye_in_hand.goal_camera_xyz",
             link,
             IkGoal::Pose(goal * camera_from_link),
             &q_start,

@@ -45,9 +45,9 @@ pub enum TaskKind {
     /// marker (Kim's laws).
     Stereo,
     /// The eye-in-hand task: the wrist camera servos onto the object
-    /// (Malis's 2 1/2 D laws, IBVS, PBVS). Written `wrist` in scenario
-    /// files and outputs; `eye-in-hand` and `eye_in_hand` are read too.
-    #[serde(rename = "wrist", alias = "eye-in-hand", alias = "eye_in_hand")]
+    /// (Malis's 2 1/2 D laws, IBVS, PBVS). Written `eye-in-hand`;
+    /// `eye_in_hand` and the deprecated `wrist` are read too.
+    #[serde(rename = "eye-in-hand", alias = "eye_in_hand", alias = "wrist")]
     EyeInHand,
 }
 
@@ -65,14 +65,14 @@ impl TaskKind {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaskConfig {
-    /// `stereo` or `wrist`.
+    /// `stereo` or `eye-in-hand`.
     pub kind: TaskKind,
     /// Simulated duration of the run, s.
     pub duration_s: f64,
     /// The run has converged once the TRUE position error stays under this,
     /// m (the gripper marker to the target; the camera to its goal).
     pub tolerance_m: f64,
-    /// ... and, for the wrist task, the TRUE rotation error under this, deg.
+    /// ... and, for the eye-in-hand task, the TRUE rotation error under this, deg.
     pub tolerance_deg: f64,
     /// The run stops early once the error has stayed within tolerance for
     /// this long, s (0: always run the whole duration).
@@ -114,11 +114,11 @@ pub struct StereoConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EyeInHandConfig {
-    /// The law: `hybrid-26` (eqs. 18 + 26), `hybrid-22` (18 + 22),
-    /// `hybrid-26-planned` (26 following the planned image path (24)-(25)),
+    /// The law: `malis-transpose` (eqs. 18 + 26), `malis-decoupled` (18 + 22),
+    /// `malis-transpose-planned` (26 following the planned image path (24)-(25)),
     /// `ibvs` or `pbvs`.
     pub law: EyeInHandLaw,
-    /// The plan's duration t̄ of `hybrid-26-planned`, s.
+    /// The plan's duration t̄ of `malis-transpose-planned`, s.
     pub plan_duration_s: f64,
     /// λ_ν, s⁻¹.
     pub lambda_v: f64,
@@ -129,7 +129,7 @@ pub struct EyeInHandConfig {
     /// A ramp below δ over which the rotation fades out (0: the paper's
     /// step, which toggles ω while ‖e_ν‖ sits at δ).
     pub delta_ramp: f64,
-    /// Apply the switching rule to `hybrid-22` too (the paper states it for
+    /// Apply the switching rule to `malis-decoupled` too (the paper states it for
     /// (26) only: off by default, as printed).
     pub switching_22: bool,
     /// How the laws estimate the rotation and the depth ratios Z/Z*:
@@ -272,7 +272,7 @@ pub struct ArmConfig {
     pub joints: Vec<f64>,
     /// The end-effector link: the link whose twist the eye-in-hand laws
     /// command and whose frame the hand-eye errors are given in. Only the
-    /// tasks that need it resolve it (the wrist task); when absent, the
+    /// tasks that need it resolve it (the eye-in-hand task); when absent, the
     /// shipped arm's `tool_flange`, or the last link of the longest chain of
     /// a URDF of one's own.
     pub effector_link: Option<String>,
@@ -393,7 +393,7 @@ impl Default for MountConfig {
     }
 }
 
-/// The object of the wrist task: markers at random points of a box.
+/// The object of the eye-in-hand task: markers at random points of a box.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObjectConfig {

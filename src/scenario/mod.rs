@@ -17,6 +17,7 @@ mod cell;
 mod config;
 pub mod presets;
 pub mod scene;
+mod spelling;
 mod validate;
 
 pub use cell::Cell;
@@ -29,6 +30,8 @@ pub use config::{
     TableConfig, TaskConfig, TaskKind, WORLD,
 };
 
+pub use spelling::Deprecation;
+pub(crate) use spelling::renamed_law;
 pub(crate) use validate::WITHOUT_RERUN;
 pub use validate::{
     MAX_DELAY_FRAMES, MAX_DISTANCE_M, MAX_DURATION_S, MAX_FOCAL_PX, MAX_OBJECT_MARKERS,
@@ -327,17 +330,21 @@ pub struct Scenario {
     /// The markers (`[[markers]]`): by default the gripper marker on the
     /// shipped arm's `gripper_marker` link and Kim's target.
     pub markers: Vec<MarkerConfig>,
-    /// The target object of the wrist task.
+    /// The target object of the eye-in-hand task.
     pub object: ObjectConfig,
     /// The table under the object.
     pub table: TableConfig,
     /// What the closed loop servos and when it counts as converged.
     pub task: TaskConfig,
-    /// The eye-to-hand task of Kim's paper (used when `task.kind = "stereo"`).
-    #[serde(rename = "kim", alias = "stereo")]
+    /// The stereo (eye-to-hand) task, with Kim's laws (used when
+    /// `task.kind = "stereo"`; `[stereo]`, the deprecated `[kim]` is read
+    /// too).
+    #[serde(alias = "kim")]
     pub stereo: StereoConfig,
-    /// The eye-in-hand task of Malis's paper (used when `task.kind = "wrist"`).
-    #[serde(rename = "malis", alias = "eye_in_hand")]
+    /// The eye-in-hand task (used when `task.kind = "eye-in-hand"`), with
+    /// Malis's laws among others (`[eye_in_hand]`; the deprecated
+    /// `[malis]` is read too).
+    #[serde(alias = "malis")]
     pub eye_in_hand: EyeInHandConfig,
     /// Rates, timeouts and the loop's mode.
     pub runtime: RuntimeConfig,
@@ -392,7 +399,8 @@ impl Scenario {
 
     /// Reads a scenario file (the built-in default when `path` is `None`),
     /// applies `key=value` overrides (dotted keys, TOML values; a value that
-    /// is not TOML is taken as a string: `kim.law=global-newton`), and
+    /// is not TOML is taken as a string: `stereo.law=global-newton`; an old
+    /// spelling, such as `stereo.law`, is read and noted), and
     /// validates the result.
     pub fn load_with_overrides(
         path: Option<&Path>,
@@ -425,6 +433,18 @@ impl Scenario {
             },
             None => String::new(),
         };
+        let mut deprecations = toml::from_str::<toml::Table>(&text)
+            .map(|table| spelling::deprecations_in(&table))
+            .map_err(|e| parse_error(e.to_string()))?;
+        let overrides: Vec<String> = overrides
+            .iter()
+            .map(|assignment| {
+                let (modern, found) = spelling::modernise_override(assignment);
+                deprecations.extend(found);
+                modern
+            })
+            .collect();
+        spelling::note(&file, &deprecations);
         if overrides.is_empty() {
             // Straight from the text, so that errors name the line.
             let scenario: Scenario =
@@ -436,7 +456,7 @@ impl Scenario {
         // that `--set cameras.0.intrinsics.fx=450` reaches a default camera.
         let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
         let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
-        for assignment in overrides {
+        for assignment in &overrides {
             set_dotted(&mut table, assignment).map_err(|source| ScenarioError::Override {
                 file: file.clone(),
                 source: Box::new(source),

@@ -20,7 +20,7 @@ use crate::camera::limits::{
 
 /// The most object markers a scenario may ask for.
 pub const MAX_OBJECT_MARKERS: usize = 1000;
-/// The fewest object markers the wrist task runs on (the eight-point
+/// The fewest object markers the eye-in-hand task runs on (the eight-point
 /// minimum of its two-view estimate).
 pub const MIN_OBJECT_MARKERS: usize = 8;
 /// The longest fault delay, camera frames.
@@ -182,7 +182,7 @@ impl Scenario {
         }
         if self.eye_in_hand.reference_point >= self.object.markers {
             return Err(check.fail(
-                "malis.reference_point",
+                "eye_in_hand.reference_point",
                 self.eye_in_hand.reference_point,
                 "must be less than object.markers",
             ));
@@ -191,7 +191,7 @@ impl Scenario {
             return Err(check.fail(
                 "object.markers",
                 self.object.markers,
-                format!("the wrist task needs at least {MIN_OBJECT_MARKERS} markers"),
+                format!("the eye-in-hand task needs at least {MIN_OBJECT_MARKERS} markers"),
             ));
         }
         let keys: Vec<String> = (0..self.markers.len())
@@ -400,17 +400,17 @@ impl TaskConfig {
 
 impl StereoConfig {
     fn validate(&self, check: &Check) -> Checked {
-        check.positive_up_to("kim.gain_scale", self.gain_scale, 1e3, "")?;
+        check.positive_up_to("stereo.gain_scale", self.gain_scale, 1e3, "")?;
         check.within(
-            "kim.error_angle_deg",
+            "stereo.error_angle_deg",
             self.error_angle_deg,
             -90.0,
             90.0,
             " deg",
         )?;
-        check.positive_up_to("kim.start_radius_m", self.start_radius_m, 100.0, " m")?;
+        check.positive_up_to("stereo.start_radius_m", self.start_radius_m, 100.0, " m")?;
         if let Some(offset) = &self.start_offset_m {
-            check.coordinates("kim.start_offset_m", offset, 10.0)?;
+            check.coordinates("stereo.start_offset_m", offset, 10.0)?;
         }
         Ok(())
     }
@@ -418,49 +418,49 @@ impl StereoConfig {
 
 impl EyeInHandConfig {
     fn validate(&self, check: &Check) -> Checked {
-        check.positive_up_to("malis.lambda_v", self.lambda_v, 1e3, " 1/s")?;
-        check.positive_up_to("malis.lambda_w", self.lambda_w, 1e3, " 1/s")?;
-        check.positive("malis.delta", self.delta)?;
+        check.positive_up_to("eye_in_hand.lambda_v", self.lambda_v, 1e3, " 1/s")?;
+        check.positive_up_to("eye_in_hand.lambda_w", self.lambda_w, 1e3, " 1/s")?;
+        check.positive("eye_in_hand.delta", self.delta)?;
         check.within(
-            "malis.delta_ramp",
+            "eye_in_hand.delta_ramp",
             self.delta_ramp,
             0.0,
             self.delta,
-            " (malis.delta)",
+            " (eye_in_hand.delta)",
         )?;
         check.positive_up_to(
-            "malis.plan_duration_s",
+            "eye_in_hand.plan_duration_s",
             self.plan_duration_s,
             MAX_DURATION_S,
             " s",
         )?;
-        check.positive_up_to("malis.classic_gain", self.classic_gain, 1e3, " 1/s")?;
+        check.positive_up_to("eye_in_hand.classic_gain", self.classic_gain, 1e3, " 1/s")?;
         for (key, xyz) in [
-            ("malis.goal_camera_xyz", &self.goal_camera_xyz),
-            ("malis.goal_look_at_xyz", &self.goal_look_at_xyz),
-            ("malis.start_camera_xyz", &self.start_camera_xyz),
-            ("malis.start_look_at_xyz", &self.start_look_at_xyz),
+            ("eye_in_hand.goal_camera_xyz", &self.goal_camera_xyz),
+            ("eye_in_hand.goal_look_at_xyz", &self.goal_look_at_xyz),
+            ("eye_in_hand.start_camera_xyz", &self.start_camera_xyz),
+            ("eye_in_hand.start_look_at_xyz", &self.start_look_at_xyz),
         ] {
             check.coordinates(key, xyz, MAX_DISTANCE_M)?;
         }
         check.within(
-            "malis.goal_roll_deg",
+            "eye_in_hand.goal_roll_deg",
             self.goal_roll_deg,
             -360.0,
             360.0,
             " deg",
         )?;
         check.within(
-            "malis.start_roll_deg",
+            "eye_in_hand.start_roll_deg",
             self.start_roll_deg,
             -360.0,
             360.0,
             " deg",
         )?;
         for (key, value) in [
-            ("malis.fx_error", self.fx_error),
-            ("malis.fy_error", self.fy_error),
-            ("malis.depth_error", self.depth_error),
+            ("eye_in_hand.fx_error", self.fx_error),
+            ("eye_in_hand.fy_error", self.fy_error),
+            ("eye_in_hand.depth_error", self.depth_error),
         ] {
             if !(value > -0.95 && value < 10.0) {
                 return Err(check.fail(
@@ -471,31 +471,31 @@ impl EyeInHandConfig {
             }
         }
         check.coordinates(
-            "malis.principal_point_shift_px",
+            "eye_in_hand.principal_point_shift_px",
             &self.principal_point_shift_px,
             1e4,
         )?;
         check.within(
-            "malis.hand_eye_rotation_deg",
+            "eye_in_hand.hand_eye_rotation_deg",
             self.hand_eye_rotation_deg,
             -180.0,
             180.0,
             " deg",
         )?;
         check.coordinates(
-            "malis.hand_eye_rotation_axis",
+            "eye_in_hand.hand_eye_rotation_axis",
             &self.hand_eye_rotation_axis,
             1e6,
         )?;
         if self.hand_eye_rotation_axis.iter().all(|c| *c == 0.0) {
             return Err(check.fail(
-                "malis.hand_eye_rotation_axis",
+                "eye_in_hand.hand_eye_rotation_axis",
                 format!("{:?}", self.hand_eye_rotation_axis),
                 "must not be zero",
             ));
         }
         check.coordinates(
-            "malis.hand_eye_translation_m",
+            "eye_in_hand.hand_eye_translation_m",
             &self.hand_eye_translation_m,
             1.0,
         )

@@ -11,7 +11,7 @@
 //! | features | belief | tasks | built-in laws |
 //! |---|---|---|---|
 //! | [`StereoFeatures`] (θ, θ_d) | [`StereoBelief`] (the believed pair) | the stereo task, `sweep stereo` | Kim (9)–(12) |
-//! | [`EyeInHandFeatures`] (p, p*) | [`EyeInHandBelief`] (intrinsics, hand-eye, Ẑ*) | the wrist task, `sweep hybrid` | Malis (18)+(22)/(26), (24)-(25); IBVS; PBVS |
+//! | [`EyeInHandFeatures`] (p, p*) | [`EyeInHandBelief`] (intrinsics, hand-eye, Ẑ*) | the eye-in-hand task, `sweep eye-in-hand` | Malis (18)+(22)/(26), (24)-(25); IBVS; PBVS |
 //!
 //! The belief is handed to every call rather than stored in the law: it is
 //! what the task believes about its cameras (true plus the injected
@@ -101,7 +101,7 @@ pub trait ServoLaw: Send {
 
 /// A stereo law behind a pointer: what the stereo task runs.
 pub type StereoServoLaw = dyn ServoLaw<Features = StereoFeatures, Belief = StereoBelief>;
-/// An eye-in-hand point law behind a pointer: what the wrist task runs.
+/// An eye-in-hand point law behind a pointer: what the eye-in-hand task runs.
 pub type EyeInHandServoLaw = dyn ServoLaw<Features = EyeInHandFeatures, Belief = EyeInHandBelief>;
 
 /// When a law is called.

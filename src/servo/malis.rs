@@ -569,10 +569,10 @@ impl MalisServo {
         reference_point: usize,
     ) -> Self {
         let name = match (law, plan) {
-            (TranslationLaw::Transpose, None) => "hybrid-26",
-            (TranslationLaw::Transpose, Some(_)) => "hybrid-26-planned",
-            (TranslationLaw::Decoupled, None) => "hybrid-22",
-            (TranslationLaw::Decoupled, Some(_)) => "hybrid-22-planned",
+            (TranslationLaw::Transpose, None) => "malis-transpose",
+            (TranslationLaw::Transpose, Some(_)) => "malis-transpose-planned",
+            (TranslationLaw::Decoupled, None) => "malis-decoupled",
+            (TranslationLaw::Decoupled, Some(_)) => "malis-decoupled-planned",
         };
         Self {
             name,

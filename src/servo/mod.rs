@@ -4,7 +4,7 @@
 //! Every law here sees only BELIEVED camera models
 //! ([`crate::camera::calibration::Believed`]) and measured image features;
 //! the truth stays with the plant. The built-in laws are built in one place
-//! each, whoever runs them (the loop, `sweep stereo`, `sweep hybrid`, the
+//! each, whoever runs them (the loop, `sweep stereo`, `sweep eye-in-hand`, the
 //! physics sweep): [`kim::KimServo::new`] for the stereo laws and
 //! [`eye_in_hand_law`] for the eye-in-hand ones.
 
@@ -24,22 +24,22 @@ pub use law::{
 use classic::{IbvsDepth, IbvsServo, PbvsServo};
 use malis::{MalisGains, MalisServo, MotionEstimate, PathPlan, TranslationLaw};
 
-/// The built-in eye-in-hand laws (`malis.law` in a scenario, `sweep hybrid`).
+/// The built-in eye-in-hand laws (`eye_in_hand.law` in a scenario, `sweep eye-in-hand`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EyeInHandLaw {
     /// Malis's (18) + (26): the translation by the transposes of the
-    /// interaction matrices (`TranslationLaw::Transpose`). Named
-    /// `hybrid-26` after the paper's equation; `malis-transpose` is read too.
-    #[serde(rename = "hybrid-26", alias = "malis-transpose")]
+    /// interaction matrices (`TranslationLaw::Transpose`):
+    /// `malis-transpose` (the deprecated `hybrid-26` is read too).
+    #[serde(alias = "hybrid-26")]
     MalisTranspose,
     /// (18) + (22): the translation by their inverses, decoupled
-    /// (`TranslationLaw::Decoupled`); `hybrid-22`, or `malis-decoupled`.
-    #[serde(rename = "hybrid-22", alias = "malis-decoupled")]
+    /// (`TranslationLaw::Decoupled`): `malis-decoupled` (or the deprecated `hybrid-22`).
+    #[serde(alias = "hybrid-22")]
     MalisDecoupled,
-    /// (18) + (26) following the planned image path (24)-(25);
-    /// `hybrid-26-planned`, or `malis-transpose-planned`.
-    #[serde(rename = "hybrid-26-planned", alias = "malis-transpose-planned")]
+    /// (18) + (26) following the planned image path (24)-(25):
+    /// `malis-transpose-planned` (or the deprecated `hybrid-26-planned`).
+    #[serde(alias = "hybrid-26-planned")]
     MalisTransposePlanned,
     /// IBVS on every measured point.
     Ibvs,
@@ -72,15 +72,15 @@ impl EyeInHandLaw {
 }
 
 /// The parameters of the eye-in-hand laws: the one type that holds them.
-/// A scenario's `[malis]` table converts into it (`From<&EyeInHandConfig>`,
-/// in [`crate::scenario`]), `sweep hybrid` applies its flags to
-/// [`EyeInHandSettings::DEFAULT`] (`HybridParams::settings`), and every
+/// A scenario's `[eye_in_hand]` table converts into it (`From<&EyeInHandConfig>`,
+/// in [`crate::scenario`]), `sweep eye-in-hand` applies its flags to
+/// [`EyeInHandSettings::DEFAULT`] (`EyeInHandSweepParams::settings`), and every
 /// built-in eye-in-hand law is built from it ([`eye_in_hand_law`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EyeInHandSettings {
     /// Gains and δ of the hybrid laws.
     pub gains: MalisGains,
-    /// The plan of `hybrid-26-planned`.
+    /// The plan of `malis-transpose-planned`.
     pub plan: PathPlan,
     /// Gain λ of IBVS and PBVS, s⁻¹.
     pub classic_gain: f64,
@@ -122,7 +122,7 @@ impl EyeInHandSettings {
 }
 
 /// The built-in eye-in-hand law `law` with `settings`: the one constructor
-/// the wrist task, `sweep hybrid` and the Python package share.
+/// the eye-in-hand task, `sweep eye-in-hand` and the Python package share.
 pub fn eye_in_hand_law(law: EyeInHandLaw, settings: &EyeInHandSettings) -> Box<EyeInHandServoLaw> {
     let malis = |translation, gains, plan| {
         Box::new(

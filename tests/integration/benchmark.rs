@@ -88,9 +88,9 @@ fn the_2_1_2_d_law_converges_on_every_canonical_task() {
         "general-motion",
         "malis-section-4",
     ];
-    let report = kinematic("hybrid", "full", &tasks, laws(&["hybrid-26"]));
+    let report = kinematic("hybrid", "full", &tasks, laws(&["malis-transpose"]));
     for task in tasks {
-        let runs = nominal(&report, task, "hybrid-26");
+        let runs = nominal(&report, task, "malis-transpose");
         assert!(!runs.is_empty(), "{task}");
         for (variant, record) in runs {
             assert!(record.success, "{task} {variant}: {record:?}");
@@ -175,7 +175,7 @@ impl ServoLaw for Misbehaving {
 
 #[test]
 fn a_user_law_that_panics_or_returns_nan_fails_its_own_runs_and_the_others_go_on() {
-    let mut all = laws(&["hybrid-26"]);
+    let mut all = laws(&["malis-transpose"]);
     for behaviour in ["panics", "nan"] {
         all.push(BenchmarkLaw::eye_in_hand(
             behaviour,
@@ -195,7 +195,7 @@ fn a_user_law_that_panics_or_returns_nan_fails_its_own_runs_and_the_others_go_on
             0 => {
                 assert_ne!(record.failure, Some(Failure::LawError), "{record:?}");
                 if cases[*id].perturbation.axis.is_none() {
-                    assert!(record.success, "hybrid-26: {record:?}");
+                    assert!(record.success, "malis-transpose: {record:?}");
                 }
             }
             _ => {
@@ -209,7 +209,7 @@ fn a_user_law_that_panics_or_returns_nan_fails_its_own_runs_and_the_others_go_on
     // The user's laws are rows of the same tables.
     let csv = std::fs::read_to_string(folder("faults").join("results.csv")).unwrap();
     let json = std::fs::read_to_string(folder("faults").join("results.json")).unwrap();
-    for name in ["hybrid-26", "panics", "nan"] {
+    for name in ["malis-transpose", "panics", "nan"] {
         assert!(
             csv.contains(&format!(",{name},")),
             "{name} not in results.csv"

@@ -59,7 +59,7 @@ fn every_subcommand_has_complete_help() {
             "sweep stereo-offset --help lacks {flag}:\n{offset}"
         );
     }
-    for sweep in ["stereo", "stereo-offset", "hybrid"] {
+    for sweep in ["stereo", "stereo-offset", "eye-in-hand"] {
         let help =
             String::from_utf8_lossy(&servocell(&["sweep", sweep, "--help"]).stdout).to_string();
         for flag in ["--shard <K/N>", "--resume", "SLURM_ARRAY_TASK_ID"] {
@@ -399,7 +399,7 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     }
     // A bad scenario: one line naming the key, exit code 2, nothing written.
     let bad = out.join("bad.toml");
-    std::fs::write(&bad, "[kim]\nerror_angle_deg = 100.0\n").unwrap();
+    std::fs::write(&bad, "[stereo]\nerror_angle_deg = 100.0\n").unwrap();
     let elsewhere = scratch("render-bad");
     let result = servocell(&[
         "render",
@@ -410,7 +410,7 @@ fn render_writes_one_png_per_camera_of_the_default_cell() {
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.lines().any(|l| l.contains("kim.error_angle_deg")),
+        stderr.lines().any(|l| l.contains("stereo.error_angle_deg")),
         "{stderr}"
     );
     assert!(!elsewhere.exists());
@@ -438,11 +438,11 @@ fn render_takes_the_set_overrides_of_run() {
         &[
             "render",
             "--set",
-            "kim.law=newton",
+            "stereo.law=newton",
             "--out",
             bad.to_str().unwrap(),
         ],
-        &["kim.law", "newton"],
+        &["stereo.law", "newton"],
     );
     assert!(!bad.exists());
     let _ = std::fs::remove_dir_all(&plain);
@@ -450,14 +450,91 @@ fn render_takes_the_set_overrides_of_run() {
 }
 
 #[test]
-fn an_interrupted_hybrid_sweep_writes_complete_files_that_say_so() {
+fn an_interrupted_eye_in_hand_sweep_writes_complete_files_that_say_so() {
     let out = scratch("hybrid-interrupted");
     interrupt_sweep(
-        &["sweep", "hybrid", "--trials", "400", "--no-early-exit"],
+        &["sweep", "eye-in-hand", "--trials", "400", "--no-early-exit"],
         &out,
     );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("law,level,success,total\n"), "{csv}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A file and `--set`s in the old spellings run as in the new ones, with
+/// one note per old spelling on stderr naming the new one; the outputs
+/// write the new spellings.
+#[test]
+fn old_spellings_run_with_a_deprecation_note_each() {
+    let out = scratch("old-spellings");
+    std::fs::create_dir_all(&out).unwrap();
+    let file = out.join("old.toml");
+    let wrist = include_str!("../../assets/wrist.toml");
+    assert!(wrist.contains("\n[eye_in_hand]\n") && wrist.contains("kind = \"eye-in-hand\""));
+    let old = wrist
+        .replace("\n[eye_in_hand]\n", "\n[malis]\n")
+        .replace("kind = \"eye-in-hand\"", "kind = \"wrist\"")
+        .replace("law = \"malis-transpose\"", "law = \"hybrid-26\"");
+    std::fs::write(&file, old).unwrap();
+    let run_dir = out.join("run");
+    let result = servocell(&[
+        "run",
+        file.to_str().unwrap(),
+        "--set",
+        "malis.lambda_v=0.2",
+        "--set",
+        "task.duration_s=0.2",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert_succeeded(&result);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let notes: Vec<&str> = stderr
+        .lines()
+        .filter(|line| line.starts_with("warning:") && line.contains("is deprecated"))
+        .collect();
+    for (old, new) in [
+        ("task.kind = \"wrist\"", "task.kind = \"eye-in-hand\""),
+        ("[malis]", "[eye_in_hand]"),
+        (
+            "eye_in_hand.law = \"hybrid-26\"",
+            "eye_in_hand.law = \"malis-transpose\"",
+        ),
+        ("--set malis.lambda_v", "--set eye_in_hand.lambda_v"),
+    ] {
+        assert!(
+            notes.iter().any(|n| n.contains("old.toml")
+                && n.contains(old)
+                && n.ends_with(&format!("write {new}"))),
+            "no note for {old}:\n{stderr}"
+        );
+    }
+    assert_eq!(notes.len(), 4, "{stderr}");
+    let summary = std::fs::read_to_string(run_dir.join("summary.json")).unwrap();
+    assert!(
+        summary.contains("\"eye-in-hand\"") && summary.contains("\"malis-transpose\""),
+        "{summary}"
+    );
+    assert!(
+        !summary.contains("hybrid-26") && !summary.contains("\"kind\": \"wrist\""),
+        "{summary}"
+    );
+    // The new spellings print no note.
+    let quiet = servocell(&[
+        "run",
+        "wrist",
+        "--set",
+        "task.duration_s=0.2",
+        "--out",
+        run_dir.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert_succeeded(&quiet);
+    assert!(
+        !String::from_utf8_lossy(&quiet.stderr).contains("deprecated"),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -512,7 +589,7 @@ fn run_writes_frames_log_summary_and_plots() {
     }
     assert_eq!(summary["interrupted"], false);
     assert_eq!(summary["scenario"]["task"]["duration_s"], 0.5);
-    assert_eq!(summary["scenario"]["kim"]["error_angle_deg"], 11.0);
+    assert_eq!(summary["scenario"]["stereo"]["error_angle_deg"], 11.0);
     let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
     assert!(log.starts_with("t_s,status,detail,held,image_error_px,error_m,"));
     // 0.5 s at 30 Hz: frames 0..=15, every fifth saved.
@@ -552,8 +629,8 @@ fn run_writes_frames_log_summary_and_plots() {
 fn run_rejects_a_bad_override_naming_the_key() {
     let out = scratch("run-bad");
     for (assignment, named) in [
-        ("kim.lw=1", "lw"),
-        ("kim.law=newton", "kim.law"),
+        ("stereo.lw=1", "lw"),
+        ("stereo.law=newton", "stereo.law"),
         ("runtime.camera_hz=-30", "runtime.camera_hz"),
         ("runtime.animation_shrink=0", "runtime.animation_shrink"),
         ("runtime.animation_stride=-1", "runtime.animation_stride"),
@@ -979,7 +1056,14 @@ fn count_and_size_flags_are_bounded_naming_the_flag_and_the_range() {
             vec!["--directions", "1 to 1000"],
         ),
         (
-            vec!["sweep", "hybrid", "--trials", "1000000000000", "--out", o],
+            vec![
+                "sweep",
+                "eye-in-hand",
+                "--trials",
+                "1000000000000",
+                "--out",
+                o,
+            ],
             vec!["--trials", "1 to 100000"],
         ),
         (
@@ -1008,7 +1092,7 @@ fn count_and_size_flags_are_bounded_naming_the_flag_and_the_range() {
     rejected(
         &[
             "sweep",
-            "hybrid",
+            "eye-in-hand",
             "--levels",
             &many_levels.join(","),
             "--out",
@@ -1041,7 +1125,7 @@ fn step_and_duration_flags_are_bounded_so_no_sweep_hangs() {
         rejected(&args, &named);
     }
     rejected(
-        &["sweep", "hybrid", "--dt", "1e-300", "--out", o],
+        &["sweep", "eye-in-hand", "--dt", "1e-300", "--out", o],
         &["--dt"],
     );
     assert!(!out.exists());
@@ -1058,7 +1142,7 @@ fn step_and_duration_flags_are_bounded_so_no_sweep_hangs() {
 
 #[test]
 fn the_flags_bounds_and_messages_are_the_librarys_own_check() {
-    use servocell::experiment::hybrid::HybridParams;
+    use servocell::experiment::eye_in_hand::EyeInHandSweepParams;
     use servocell::experiment::stereo::{OffsetSweep, PointPlant, RotationParams, RotationSweep};
     let help = |sweep: &str| {
         String::from_utf8_lossy(&servocell(&["sweep", sweep, "--help"]).stdout).to_string()
@@ -1089,13 +1173,20 @@ fn the_flags_bounds_and_messages_are_the_librarys_own_check() {
             "sweep stereo-offset --help lacks {bound}"
         );
     }
-    let hybrid = help("hybrid");
+    let hybrid = help("eye-in-hand");
     for bound in [
-        format!("1 to {}", HybridParams::MAX_TRIALS),
-        format!("{} to {}", HybridParams::MIN_DT_S, HybridParams::MAX_DT_S),
-        format!("most {}", HybridParams::MAX_LEVELS),
+        format!("1 to {}", EyeInHandSweepParams::MAX_TRIALS),
+        format!(
+            "{} to {}",
+            EyeInHandSweepParams::MIN_DT_S,
+            EyeInHandSweepParams::MAX_DT_S
+        ),
+        format!("most {}", EyeInHandSweepParams::MAX_LEVELS),
     ] {
-        assert!(hybrid.contains(&bound), "sweep hybrid --help lacks {bound}");
+        assert!(
+            hybrid.contains(&bound),
+            "sweep eye-in-hand --help lacks {bound}"
+        );
     }
     // A value out of bounds is refused with the library's words for it.
     let out = scratch("library-bounds");
@@ -1121,14 +1212,14 @@ fn the_flags_bounds_and_messages_are_the_librarys_own_check() {
                 .replace("angles: ", ""),
         ),
         (
-            vec!["sweep", "hybrid", "--dt", "0.6"],
+            vec!["sweep", "eye-in-hand", "--dt", "0.6"],
             "--dt",
-            problem(HybridParams::check_dt(0.6).unwrap_err()),
+            problem(EyeInHandSweepParams::check_dt(0.6).unwrap_err()),
         ),
         (
-            vec!["sweep", "hybrid", "--levels", "0.5,0.5"],
+            vec!["sweep", "eye-in-hand", "--levels", "0.5,0.5"],
             "--levels",
-            HybridParams::check_levels(&[0.5, 0.5])
+            EyeInHandSweepParams::check_levels(&[0.5, 0.5])
                 .unwrap_err()
                 .message_with(|param| format!("--{param}")),
         ),
@@ -1160,7 +1251,7 @@ fn negative_values_are_taken_as_values_not_flags() {
             "--offsets",
         ),
         (
-            vec!["sweep", "hybrid", "--levels", "-0.5,0.5", "--out", o],
+            vec!["sweep", "eye-in-hand", "--levels", "-0.5,0.5", "--out", o],
             "--levels",
         ),
         (
@@ -1172,7 +1263,7 @@ fn negative_values_are_taken_as_values_not_flags() {
             "--points",
         ),
         (
-            vec!["sweep", "hybrid", "--delta-ramp", "-1", "--out", o],
+            vec!["sweep", "eye-in-hand", "--delta-ramp", "-1", "--out", o],
             "--delta-ramp",
         ),
     ] {
@@ -1216,7 +1307,7 @@ fn duplicates_and_non_finite_values_are_errors_not_silent_results() {
         &["--types", "twice"],
     );
     rejected(
-        &["sweep", "hybrid", "--levels", "0.5,0.5", "--out", o],
+        &["sweep", "eye-in-hand", "--levels", "0.5,0.5", "--out", o],
         &["--levels", "twice"],
     );
     assert!(!out.exists());
@@ -1232,7 +1323,7 @@ fn every_parse_error_names_its_flag_and_a_bare_sweep_lists_its_subcommands() {
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("choose one of stereo, stereo-offset, hybrid")
+        stderr.contains("choose one of stereo, stereo-offset, eye-in-hand")
             && stderr.contains("Usage: servocell sweep"),
         "{stderr}"
     );
@@ -1725,7 +1816,7 @@ fn sweeps_in_shards_merged_by_report_equal_one_process_byte_for_byte() {
     );
     shards_merge_to_one_process(
         "shard-hybrid",
-        &["sweep", "hybrid", "--trials", "5", "--levels", "0,1"],
+        &["sweep", "eye-in-hand", "--trials", "5", "--levels", "0,1"],
         4,
         &[
             "results.csv",
@@ -1754,7 +1845,7 @@ fn shard_and_resume_flags_are_checked() {
     rejected(
         &[
             "sweep",
-            "hybrid",
+            "eye-in-hand",
             "--section4-only",
             "--shard",
             "0/2",
@@ -1911,7 +2002,14 @@ fn a_foreign_journal_is_named_from_its_header_and_never_written_over() {
     let hybrid = dir.join("hybrid");
     let h = hybrid.to_str().unwrap();
     assert_succeeded(&servocell(&[
-        "sweep", "hybrid", "--trials", "2", "--levels", "0", "--out", h,
+        "sweep",
+        "eye-in-hand",
+        "--trials",
+        "2",
+        "--levels",
+        "0",
+        "--out",
+        h,
     ]));
     let journal_before = std::fs::read(hybrid.join("cases.jsonl")).unwrap();
     let resumed = servocell(&[&SMALL_STEREO[..], &["--resume", "--out", h]].concat());
@@ -1944,7 +2042,7 @@ fn a_foreign_journal_is_named_from_its_header_and_never_written_over() {
     let journal = hybrid.join("cases.jsonl");
     let write = servocell(&[
         "sweep",
-        "hybrid",
+        "eye-in-hand",
         "--trials",
         "2",
         "--levels",

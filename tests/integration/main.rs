@@ -7,8 +7,8 @@ mod common;
 
 mod benchmark;
 mod cli;
+mod eye_in_hand_sweep;
 mod fuzz_regressions;
-mod hybrid;
 mod physics;
 mod render;
 mod robot;

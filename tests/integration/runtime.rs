@@ -57,7 +57,7 @@ fn stereo_local_newton_converges_where_global_newton_fails_under_outward_rotatio
     let (_, local) = run("stereo.toml", &[]);
     assert!(local.converged, "local Newton: {local:?}");
     assert!(local.final_error_m < 0.01);
-    let (record, global) = run("stereo.toml", &["kim.law=global-newton"]);
+    let (record, global) = run("stereo.toml", &["stereo.law=global-newton"]);
     assert!(!global.converged, "global Newton converged: {global:?}");
     let closest = record
         .rows
@@ -158,7 +158,7 @@ fn the_stereo_task_runs_on_the_pair_it_names_among_four_cameras() {
     assert!(summary.final_error_m < 0.01);
     let (kim, summary) = run(
         "two-pairs.toml",
-        &["kim.cameras=[\"stereo_left\", \"stereo_right\"]"],
+        &["stereo.cameras=[\"stereo_left\", \"stereo_right\"]"],
     );
     assert!(summary.converged);
     let (alone, _) = run("stereo.toml", &[]);
@@ -333,7 +333,7 @@ fn a_target_out_of_view_stops_the_run_with_no_motion() {
         &[
             "markers.1.xyz=[2.0, 0.55, 0.5]",
             // The start of assets/stereo.toml: the offset is from the target.
-            "kim.start_offset_m=[-1.72, -0.04, -0.26]",
+            "stereo.start_offset_m=[-1.72, -0.04, -0.26]",
             "task.duration_s=5",
         ],
     );
@@ -378,7 +378,7 @@ fn dropped_delayed_and_noisy_frames_slow_the_loop_but_it_converges() {
     let (_, summary) = run(
         "stereo.toml",
         &[
-            "kim.error_angle_deg=8",
+            "stereo.error_angle_deg=8",
             "faults.drop_probability=0.2",
             "faults.delay_frames=2",
             "faults.pixel_noise_std=4",
@@ -475,16 +475,19 @@ fn the_realtime_mode_keeps_pace_with_the_wall_clock() {
 fn every_eye_in_hand_law_runs_in_the_loop_and_ibvs_and_pbvs_converge() {
     // The wrist scenario carries the paper's Section 4 calibration errors.
     for law in ["ibvs", "pbvs"] {
-        let (_, summary) = run("wrist.toml", &[&format!("malis.law={law}")]);
+        let (_, summary) = run("wrist.toml", &[&format!("eye_in_hand.law={law}")]);
         assert_eq!(summary.law, law);
         assert!(summary.converged, "{law}: {summary:?}");
         assert!(summary.final_error_m < 1e-3);
     }
     let (_, planned) = run(
         "wrist.toml",
-        &["malis.law=hybrid-26-planned", "task.duration_s=3"],
+        &[
+            "eye_in_hand.law=malis-transpose-planned",
+            "task.duration_s=3",
+        ],
     );
-    assert_eq!(planned.law, "hybrid-26-planned");
+    assert_eq!(planned.law, "malis-transpose-planned");
     assert_eq!(planned.cycles.get("law_halted"), None, "{planned:?}");
 }
 
@@ -499,7 +502,7 @@ fn a_law_of_the_wrong_kind_is_refused_naming_the_task() {
     )));
     let error = Loop::build_with_law(scenario, cell, Arc::new(Renderer::new().unwrap()), law)
         .err()
-        .expect("a stereo law cannot run the wrist task");
+        .expect("a stereo law cannot run the eye-in-hand task");
     assert!(error.to_string().starts_with("task.kind:"), "{error}");
 }
 
@@ -674,7 +677,7 @@ fn the_stock_iiwa_converges_in_both_tasks_with_markers_and_camera_from_the_scena
     assert!(stereo["final_error_m"].as_f64().unwrap() < 0.01);
     let wrist = run_stock(
         "iiwa-stereo.toml",
-        &["task.kind=wrist", "task.duration_s=20"],
+        &["task.kind=eye-in-hand", "task.duration_s=20"],
     )
     .unwrap();
     assert_eq!(wrist["converged"], true, "{wrist}");

@@ -146,7 +146,7 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             vec!["markers[0].radius_m"],
         ),
         (
-            "[task]\nkind = \"wrist\"\n[object]\nmarkers = 2\n[malis]\nreference_point = 0\n",
+            "[task]\nkind = \"eye-in-hand\"\n[object]\nmarkers = 2\n[eye_in_hand]\nreference_point = 0\n",
             vec!["object.markers", "at least 8"],
         ),
         (
@@ -200,23 +200,23 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         (marker("nose"), "markers[0].parent"),
         (marker("world"), "the tool marker must be on a link"),
         (
-            "[kim]\ncameras = [\"stereo_left\", \"wrist\"]\n".to_owned(),
-            "kim.cameras[1]",
+            "[stereo]\ncameras = [\"stereo_left\", \"wrist\"]\n".to_owned(),
+            "stereo.cameras[1]",
         ),
         (
-            "[kim]\ncameras = [\"stereo_left\", \"left\"]\n".to_owned(),
-            "kim.cameras[1]",
+            "[stereo]\ncameras = [\"stereo_left\", \"left\"]\n".to_owned(),
+            "stereo.cameras[1]",
         ),
         (
-            "[kim]\ntarget_marker = \"gripper\"\n".to_owned(),
-            "kim.target_marker",
+            "[stereo]\ntarget_marker = \"gripper\"\n".to_owned(),
+            "stereo.target_marker",
         ),
         (
-            "[task]\nkind = \"wrist\"\n[malis]\ncamera = \"stereo_left\"\n".to_owned(),
-            "malis.camera",
+            "[task]\nkind = \"eye-in-hand\"\n[eye_in_hand]\ncamera = \"stereo_left\"\n".to_owned(),
+            "eye_in_hand.camera",
         ),
         (
-            "[task]\nkind = \"wrist\"\n[arm]\neffector_link = \"flange\"\n".to_owned(),
+            "[task]\nkind = \"eye-in-hand\"\n[arm]\neffector_link = \"flange\"\n".to_owned(),
             "arm.effector_link",
         ),
         (
@@ -290,7 +290,7 @@ fn only_the_wrist_task_resolves_the_effector_link() {
         .unwrap();
     let tool = stereo.stereo.as_ref().unwrap().tool_point.link;
     assert_eq!(stereo.robot.link(tool).name, "lbr_iiwa_link_7");
-    let error = load(&["arm.effector_link=tool_flange", "task.kind=wrist"])
+    let error = load(&["arm.effector_link=tool_flange", "task.kind=eye-in-hand"])
         .cell(Some(&file))
         .unwrap_err()
         .to_string();
@@ -298,7 +298,7 @@ fn only_the_wrist_task_resolves_the_effector_link() {
         error.contains("arm.effector_link") && error.contains("tool_flange"),
         "{error}"
     );
-    let mut scenario = load(&["task.kind=wrist"]);
+    let mut scenario = load(&["task.kind=eye-in-hand"]);
     scenario.arm.effector_link = None;
     let wrist = scenario.cell(Some(&file)).unwrap();
     assert_eq!(
@@ -441,7 +441,7 @@ fn scenario_cameras_load_their_calibration_from_opencv_or_ros_files() {
              believed = {{ intrinsics = {{ calibration = \"{}\" }} }}\n\
              [[cameras]]\nname = \"d\"\nmount = {{ xyz = [0.1, 0.0, 0.0] }}\n\
              intrinsics = {{ width = 640, height = 480, fx = 500.0, fy = 500.0 }}\n\
-             [kim]\ncameras = [\"c\", \"d\"]\n",
+             [stereo]\ncameras = [\"c\", \"d\"]\n",
             data.join(file).display(),
             data.join("ros_camera_info.yaml").display()
         );
@@ -738,11 +738,12 @@ fn the_scenario_reference_lists_every_key_with_its_default() {
     }
 }
 
-/// The tasks' new words are read as well as the spellings every file and
-/// output still writes: `[stereo]` for `[kim]`, `[eye_in_hand]` for
-/// `[malis]`, `eye-in-hand` for `wrist`, and the laws' descriptive names.
+/// The old spellings still load, as the new ones: `[kim]` for
+/// `[stereo]`, `[malis]` for `[eye_in_hand]`, `wrist` for `eye-in-hand`,
+/// the laws' equation numbers for their descriptive names; what is written
+/// back is the new spelling (the CLI test sees the deprecation notes).
 #[test]
-fn the_new_spellings_of_the_tasks_and_laws_load_as_the_old() {
+fn the_old_spellings_of_the_tasks_and_laws_load_as_the_new() {
     let old = write(
         "old-words",
         "[task]\nkind = \"wrist\"\n[malis]\nlaw = \"hybrid-22\"\n[kim]\nerror_angle_deg = 4.0\n",
@@ -753,18 +754,24 @@ fn the_new_spellings_of_the_tasks_and_laws_load_as_the_old() {
     );
     let (old, new) = (Scenario::load(&old).unwrap(), Scenario::load(&new).unwrap());
     assert_eq!(old, new);
-    // Written back, the scenario keeps the spellings outputs have always had.
-    let written = toml::to_string(&new).unwrap();
+    let written = toml::to_string(&old).unwrap();
     assert!(
-        written.contains("[kim]") && written.contains("[malis]"),
+        written.contains("[stereo]") && written.contains("[eye_in_hand]"),
         "{written}"
     );
-    assert!(written.contains("kind = \"wrist\"") && written.contains("law = \"hybrid-22\""));
-    for (law, name) in [
-        ("malis-transpose", "hybrid-26"),
-        ("malis-transpose-planned", "hybrid-26-planned"),
+    assert!(
+        written.contains("kind = \"eye-in-hand\"") && written.contains("law = \"malis-decoupled\""),
+        "{written}"
+    );
+    for (old, new) in [
+        ("malis.law=hybrid-26", "malis-transpose"),
+        ("malis.law=hybrid-26-planned", "malis-transpose-planned"),
+        ("eye_in_hand.law=hybrid-22", "malis-decoupled"),
     ] {
-        let scenario = Scenario::load_with_overrides(None, &[format!("malis.law={law}")]).unwrap();
-        assert_eq!(scenario.eye_in_hand.law.to_string(), name);
+        let scenario = Scenario::load_with_overrides(None, &[old.to_owned()]).unwrap();
+        assert_eq!(scenario.eye_in_hand.law.to_string(), new);
     }
+    let scenario =
+        Scenario::load_with_overrides(None, &["kim.error_angle_deg=6".to_owned()]).unwrap();
+    assert_eq!(scenario.stereo.error_angle_deg, 6.0);
 }

@@ -106,7 +106,7 @@ def in_image(px):
 
 
 def random_initial_pose(rng, points, max_t=1.0, max_rot=np.radians(120)):
-    """servocell's HybridScene::random_initial_pose, with numpy's RNG."""
+    """servocell's EyeInHandScene::random_initial_pose, with numpy's RNG."""
     while True:
         d = rng.uniform(-1, 1, 3)
         n = np.linalg.norm(d)

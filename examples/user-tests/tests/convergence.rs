@@ -13,9 +13,9 @@ fn local_newton_converges_with_both_cameras_rotated_8_degrees_outward() {
     let run = Run::load(
         &file,
         &[
-            "kim.law=local-newton",
-            "kim.error_type=-y/+y",
-            "kim.error_angle_deg=8",
+            "stereo.law=local-newton",
+            "stereo.error_type=-y/+y",
+            "stereo.error_angle_deg=8",
         ],
     )
     .unwrap();

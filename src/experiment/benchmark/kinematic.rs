@@ -19,7 +19,7 @@ use rand_pcg::Pcg64Mcg;
 use super::CaseError;
 use super::metrics::{Sample, TaskGeometry, Trace};
 use crate::camera::stereo::StereoImage;
-use crate::experiment::hybrid::exp_twist;
+use crate::experiment::eye_in_hand::exp_twist;
 use crate::geometry::{Pose, Twist};
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;

@@ -78,7 +78,7 @@ impl BenchmarkLaw {
     }
 
     /// A user's eye-in-hand law: `make` builds it for a run from the run's
-    /// scenario (its `[malis]` table has the gains and the reference
+    /// scenario (its `[eye_in_hand]` table has the gains and the reference
     /// point).
     pub fn eye_in_hand(
         name: impl Into<String>,
@@ -133,14 +133,22 @@ impl BenchmarkLaw {
         }
     }
 
-    /// The built-in laws `names` names, in that order.
+    /// The built-in laws `names` names, in that order (a law's deprecated
+    /// name, such as `malis-transpose`, is read as its new one and noted).
     pub fn built_in_named(names: &[String]) -> Result<Vec<Self>, BenchmarkError> {
         let all = Self::built_in();
         names
             .iter()
             .map(|name| {
+                let current = crate::scenario::renamed_law(name).inspect(|new| {
+                    log::warn!(
+                        target: "servocell::deprecated",
+                        "the law name {name} is deprecated (read as {new}): write {new}"
+                    );
+                });
+                let current = current.unwrap_or(name);
                 all.iter()
-                    .find(|law| &law.name == name)
+                    .find(|law| law.name == current)
                     .cloned()
                     .ok_or_else(|| {
                         let known: Vec<&str> = all.iter().map(|l| l.name.as_str()).collect();

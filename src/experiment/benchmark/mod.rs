@@ -367,10 +367,10 @@ pub enum CaseError {
     /// A Kim controller could not be built.
     #[error(transparent)]
     KimSetup(#[from] KimSetupError),
-    /// The wrist task without its camera.
-    #[error("the wrist task has no wrist camera")]
+    /// The eye-in-hand task without its camera.
+    #[error("the eye-in-hand task has no wrist camera")]
     NoWristCamera,
-    /// The wrist task without a goal configuration.
+    /// The eye-in-hand task without a goal configuration.
     #[error("no goal configuration")]
     NoGoal,
     /// An object marker the goal's camera does not see.

@@ -13,9 +13,9 @@ use crate::scenario::{Cell, Scenario, TaskKind};
 #[serde(rename_all = "kebab-case")]
 pub enum Axis {
     /// The believed camera rotated, deg: the hand-eye rotation
-    /// (`malis.hand_eye_rotation_deg`, about `malis.hand_eye_rotation_axis`)
+    /// (`eye_in_hand.hand_eye_rotation_deg`, about `eye_in_hand.hand_eye_rotation_axis`)
     /// of an eye-in-hand task; both cameras of a stereo task
-    /// (`kim.error_angle_deg`, of `kim.error_type`).
+    /// (`stereo.error_angle_deg`, of `stereo.error_type`).
     CameraRotation,
     /// The believed focal lengths too large by this fraction (0.1: +10 %
     /// on fx and fy).

@@ -15,7 +15,7 @@
 //! name = "optical-axis-rotation"
 //! scenario = "optical-axis-rotation.toml"   # relative to this file
 //! description = "Rotation about the optical axis (Chaumette 1998)"
-//! variants = [ { name = "90deg", set = ["malis.start_roll_deg=90"] } ]
+//! variants = [ { name = "90deg", set = ["eye_in_hand.start_roll_deg=90"] } ]
 //!
 //! [[axes]]
 //! name = "camera-rotation"   # see Axis

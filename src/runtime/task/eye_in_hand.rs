@@ -23,7 +23,7 @@ use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError}
 use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, Scenario};
 use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt};
 
-/// The wrist task with any eye-in-hand law.
+/// The eye-in-hand task with any eye-in-hand law.
 pub struct EyeInHandTask {
     perception: EyeInHandPerception,
     law: Box<EyeInHandServoLaw>,
@@ -31,7 +31,7 @@ pub struct EyeInHandTask {
     /// The reference image, object order.
     reference_px: Vec<Vector2<f64>>,
     /// The marker listed first in the law's features (the scenario's
-    /// `malis.reference_point`).
+    /// `eye_in_hand.reference_point`).
     first_marker: usize,
     effector_link: LinkId,
     /// The name of the task's camera.
@@ -44,7 +44,7 @@ pub struct EyeInHandTask {
     timer: LawTimer,
 }
 
-/// The wrist task's TRUE error: the wrist camera's pose to the pose it had
+/// The eye-in-hand task's TRUE error: the wrist camera's pose to the pose it had
 /// in the reference image.
 #[derive(Clone, Debug)]
 pub struct EyeInHandConvergence {
@@ -72,7 +72,7 @@ impl Convergence for EyeInHandConvergence {
 }
 
 impl EyeInHandTask {
-    /// The scenario's wrist task with `law`, the arm at `world_from_link`:
+    /// The scenario's eye-in-hand task with `law`, the arm at `world_from_link`:
     /// the reference image is rendered with the arm at the goal (teaching
     /// by showing), the believed camera carries the scenario's intrinsic
     /// and hand-eye errors, and the believed reference depths its depth
@@ -86,7 +86,7 @@ impl EyeInHandTask {
     ) -> Result<Self, RuntimeError> {
         let goal_joints = cell.goal_joints.as_ref().ok_or(RuntimeError::Setup {
             key: "task.kind",
-            problem: "the wrist task needs a goal configuration".to_owned(),
+            problem: "the eye-in-hand task needs a goal configuration".to_owned(),
         })?;
         let goal_poses = cell
             .robot
@@ -94,7 +94,7 @@ impl EyeInHandTask {
             .world_from_link;
         let wrist = cell.eye_in_hand.ok_or(RuntimeError::Setup {
             key: "task.kind",
-            problem: "the scenario's task is not the wrist task".to_owned(),
+            problem: "the scenario's task is not the eye-in-hand task".to_owned(),
         })?;
         let wrist_camera = &cell.cameras[wrist.camera];
         let true_camera = |world_from_link: &[Pose]| wrist_camera.truth.pinhole(world_from_link);
@@ -242,7 +242,7 @@ impl Task for EyeInHandTask {
     }
 }
 
-/// What the wrist task's law believes with the arm at `world_from_link`
+/// What the eye-in-hand task's law believes with the arm at `world_from_link`
 /// and the TRUE camera at the goal `goal_camera`: the cell's belief (the
 /// truth unless the scenario says otherwise) with the scenario's intrinsic
 /// and hand-eye errors on top, and the reference depths with its depth
@@ -256,7 +256,7 @@ pub(crate) fn eye_in_hand_belief(
     let m = &scenario.eye_in_hand;
     let wrist = cell.eye_in_hand.ok_or(RuntimeError::Setup {
         key: "task.kind",
-        problem: "the scenario's task is not the wrist task".to_owned(),
+        problem: "the scenario's task is not the eye-in-hand task".to_owned(),
     })?;
     let believed_setup = cell.cameras[wrist.camera].believed.model();
     let effector_from_camera = world_from_link[cell.effector_link.0].inverse()
@@ -264,7 +264,7 @@ pub(crate) fn eye_in_hand_belief(
     let mounted = PinholeCamera::new(believed_setup.intrinsics, effector_from_camera);
     let axis = Unit::try_new(Vector3::from(m.hand_eye_rotation_axis), 1e-12).ok_or(
         RuntimeError::Setup {
-            key: "malis.hand_eye_rotation_axis",
+            key: "eye_in_hand.hand_eye_rotation_axis",
             problem: "must not be zero".to_owned(),
         },
     )?;

@@ -145,7 +145,7 @@ pub struct TaskCycle {
     /// The law's command as it returned it (its own frame and task error).
     pub law_command: Option<LawCommand>,
     /// The image error: ‖θ_d − θ‖ for the stereo task, the RMS distance to
-    /// the reference image for the wrist task, px (NaN when unmeasured).
+    /// the reference image for the eye-in-hand task, px (NaN when unmeasured).
     pub image_error_px: f64,
     /// The image features of the cycle, per camera: where they were
     /// measured and where the law wants them (for `features.csv`, the
@@ -159,7 +159,7 @@ pub struct TaskCycle {
 
 /// One image feature in one camera at one cycle: where perception measured
 /// it and where the law wants it (θ_d of Kim's stereo task, s* of the
-/// wrist task's reference image), pixels.
+/// eye-in-hand task's reference image), pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImageFeature {
     /// The camera's name (one of [`Task::cameras`]).
@@ -289,8 +289,8 @@ pub enum TaskLaw {
 }
 
 impl TaskLaw {
-    /// The built-in law the scenario names (`kim.law` for the stereo task,
-    /// `malis.law` for the wrist task).
+    /// The built-in law the scenario names (`stereo.law` for the stereo task,
+    /// `eye_in_hand.law` for the eye-in-hand task).
     pub fn from_scenario(scenario: &Scenario) -> Self {
         match scenario.task.kind {
             TaskKind::Stereo => TaskLaw::Stereo(Box::new(KimServo::new(
@@ -328,7 +328,7 @@ impl TaskLaw {
     }
 }
 
-/// The eye-in-hand law settings of a scenario's `[malis]` table.
+/// The eye-in-hand law settings of a scenario's `[eye_in_hand]` table.
 pub fn eye_in_hand_settings(scenario: &Scenario) -> EyeInHandSettings {
     EyeInHandSettings::from(&scenario.eye_in_hand)
 }

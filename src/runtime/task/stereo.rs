@@ -1,5 +1,5 @@
 //! Kim's eye-to-hand task: two fixed cameras of the scenario
-//! (`kim.cameras`) see the tool marker and the target marker; a stereo law
+//! (`stereo.cameras`) see the tool marker and the target marker; a stereo law
 //! moves the tool marker onto the target. Converged = the TRUE marker centre within tolerance of the
 //! target's.
 
@@ -72,9 +72,9 @@ impl Convergence for StereoConvergence {
 }
 
 impl StereoTask {
-    /// The scenario's stereo task with `law` on the pair `kim.cameras`:
-    /// the believed pair is the cell's belief with `kim.error_type` rotated
-    /// by `kim.error_angle_deg`.
+    /// The scenario's stereo task with `law` on the pair `stereo.cameras`:
+    /// the believed pair is the cell's belief with `stereo.error_type` rotated
+    /// by `stereo.error_angle_deg`.
     pub fn new(
         scenario: &Scenario,
         cell: &Cell,
@@ -128,18 +128,19 @@ impl StereoTask {
 }
 
 /// What the stereo task's law believes, and the BELIEVED lens of each of
-/// its cameras: the cell's belief with `kim.error_type` rotated by
-/// `kim.error_angle_deg`; gains are normalised on the pair as designed.
+/// its cameras: the cell's belief with `stereo.error_type` rotated by
+/// `stereo.error_angle_deg`; gains are normalised on the pair as designed.
 pub(crate) fn stereo_belief(
     scenario: &Scenario,
     cell: &Cell,
 ) -> Result<(StereoBelief, [Distortion; 2]), RuntimeError> {
     let stereo = cell.stereo()?;
-    let kim = &scenario.stereo;
+    let stereo_task = &scenario.stereo;
     let rig = believed_rig(
         stereo.believed.model(),
-        &kim.error_type
-            .miscalibrations(kim.error_angle_deg.to_radians()),
+        &stereo_task
+            .error_type
+            .miscalibrations(stereo_task.error_angle_deg.to_radians()),
     )?;
     let believed = StereoBelief {
         rig,

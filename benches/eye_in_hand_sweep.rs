@@ -2,9 +2,9 @@
 //! levels 0, 0.5 and 1 (SERVOCELL_BENCH_TRIALS trials per level, default
 //! 40) timed three times; median trajectories per second, with the machine.
 //!
-//! `cargo bench --bench hybrid`
+//! `cargo bench --bench eye_in_hand_sweep`
 
-use servocell::experiment::hybrid::{HybridScene, HybridSweep};
+use servocell::experiment::eye_in_hand::{EyeInHandScene, EyeInHandSweep};
 
 const RUNS: usize = 3;
 
@@ -13,8 +13,8 @@ fn main() {
         .ok()
         .and_then(|text| text.parse().ok())
         .unwrap_or(40);
-    let scene = HybridScene::section4().expect("the Section 4 scene is valid");
-    let sweep = HybridSweep::new(trials, vec![0.0, 0.5, 1.0], 1);
+    let scene = EyeInHandScene::section4().expect("the Section 4 scene is valid");
+    let sweep = EyeInHandSweep::new(trials, vec![0.0, 0.5, 1.0], 1);
     let runs = sweep.run_count();
     println!("machine: {}", servocell::machine::describe());
     println!(

@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{HybridScene, RunResult, TrajectorySample};
+use super::{EyeInHandScene, RunResult, TrajectorySample};
 use crate::plot::{PlotError, clipped_segments};
 
 type DrawResult = Result<(), Box<dyn std::error::Error + Send + Sync>>;
@@ -80,7 +80,7 @@ fn time_panel(
 /// Panel (a): the image trajectories, v down, start triangles, end circles.
 fn image_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     samples: &[TrajectorySample],
     reference: &[nalgebra::Vector2<f64>],
 ) -> DrawResult {
@@ -155,7 +155,7 @@ fn image_panel(
 /// Panel (b): the points and the camera frame along the trajectory.
 fn space_panel(
     area: &DrawingArea<BitMapBackend, Shift>,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     samples: &[TrajectorySample],
 ) -> DrawResult {
     let all = samples
@@ -216,7 +216,7 @@ fn space_panel(
 
 fn draw_panels(
     root: &DrawingArea<BitMapBackend, Shift>,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     run: &RunResult,
     title: &str,
 ) -> DrawResult {
@@ -282,7 +282,7 @@ fn draw_panels(
 
 /// The eight panels of Figs. 3/4 for a recorded run, as one RGB image.
 pub fn run_figure(
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     run: &RunResult,
     title: &str,
 ) -> Result<image::RgbImage, PlotError> {

@@ -7,9 +7,9 @@ use rand_pcg::Pcg64Mcg;
 
 use servocell::camera::calibration::Believed;
 use servocell::camera::{Intrinsics, PinholeCamera};
-use servocell::experiment::hybrid::{
-    BelievedCalibration, HybridOutcome, HybridScene, HybridSweep, PosePlant, SUCCESS_ROTATION_RAD,
-    SUCCESS_TRANSLATION_M, exp_twist, section4_calibration, simulate,
+use servocell::experiment::eye_in_hand::{
+    BelievedCalibration, EyeInHandOutcome, EyeInHandScene, EyeInHandSweep, PosePlant,
+    SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, exp_twist, section4_calibration, simulate,
 };
 use servocell::geometry::{Pose, Twist, pose_from_parts};
 use servocell::servo::malis::{
@@ -50,7 +50,7 @@ fn two_views(
 }
 
 fn scene_points() -> Vec<Point3<f64>> {
-    HybridScene::section4().unwrap().points
+    EyeInHandScene::section4().unwrap().points
 }
 
 fn motion() -> Pose {
@@ -112,7 +112,7 @@ fn the_resection_removes_the_depth_ratio_bias_of_intrinsic_error() {
     // resection against the believed reference points is exact and its
     // rotation is the paper's, at the paper's start and along the way to
     // the goal.
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let believed_depths: Vec<f64> = scene
         .reference_depths()
@@ -503,7 +503,7 @@ fn w_maps_the_effector_twist_to_the_camera_twist() {
 
 #[test]
 fn stability_condition_for_perfect_and_bad_calibrations() {
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let exact = Believed::assume_exact(scene.mounted);
     let c = stability_condition(
         scene.mounted.intrinsics(),
@@ -540,12 +540,12 @@ fn stability_condition_for_perfect_and_bad_calibrations() {
 
 #[test]
 fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let exact = BelievedCalibration {
         believed: Believed::assume_exact(scene.mounted),
         depth_scale: 1.0,
     };
-    let mut sweep = HybridSweep::new(4, vec![0.0], 7);
+    let mut sweep = EyeInHandSweep::new(4, vec![0.0], 7);
     sweep.max_translation_m = 0.4;
     sweep.max_rotation_rad = 45f64.to_radians();
     for trial in 0..4 {
@@ -575,8 +575,8 @@ fn every_law_converges_with_perfect_calibration_from_moderate_displacements() {
 fn section4_run(
     law: EyeInHandLaw,
     settings: &EyeInHandSettings,
-) -> servocell::experiment::hybrid::RunResult {
-    let scene = HybridScene::section4().unwrap();
+) -> servocell::experiment::eye_in_hand::RunResult {
+    let scene = EyeInHandScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let initial = scene.section4_initial_pose();
     simulate(
@@ -593,13 +593,13 @@ fn section4_run(
 
 #[test]
 fn law_26_converges_under_the_papers_calibration_errors() {
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let initial = scene.section4_initial_pose();
     assert!((initial.translation.vector.norm() - 1.0).abs() < 1e-9);
     assert!((initial.rotation.angle().to_degrees() - 120.0).abs() < 0.1);
     let run = section4_run(EyeInHandLaw::MalisTranspose, &EyeInHandSettings::default());
     assert!(
-        matches!(run.outcome, HybridOutcome::Converged { .. }),
+        matches!(run.outcome, EyeInHandOutcome::Converged { .. }),
         "{:?}",
         run.outcome
     );
@@ -645,7 +645,7 @@ fn law_26_converges_under_the_papers_calibration_errors() {
     let start = planned.samples[0].pixels[8];
     let end = scene.reference_image()[8];
     let direction = (end - start).normalize();
-    let off_line = |samples: &[servocell::experiment::hybrid::TrajectorySample]| {
+    let off_line = |samples: &[servocell::experiment::eye_in_hand::TrajectorySample]| {
         samples
             .iter()
             .map(|s| {
@@ -670,8 +670,8 @@ fn law_26_converges_under_the_papers_calibration_errors() {
 fn early_exit_classifies_like_full_integration() {
     // Stopping a run once its error is a hundredth of the thresholds must
     // not change any count: every law, three levels, a few trials.
-    let scene = HybridScene::section4().unwrap();
-    let mut sweep = HybridSweep::new(6, vec![0.0, 0.5, 1.0], 11);
+    let scene = EyeInHandScene::section4().unwrap();
+    let mut sweep = EyeInHandSweep::new(6, vec![0.0, 0.5, 1.0], 11);
     let cancel = servocell::cancel::CancelFlag::new();
     sweep.early_exit = true;
     let early = sweep.run(&scene, &|| {}, &cancel).unwrap();
@@ -792,7 +792,7 @@ fn virtual_plane_rotation_is_unique_and_continuous_under_miscalibration() {
     // choose from: along a smooth camera path with the paper's intrinsic
     // errors it moves by about as much as the camera turns, never by the
     // 5° to 20° between the two Euclidean decompositions.
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let calibration = section4_calibration(&scene).unwrap();
     let believed = calibration.believed;
     let reference = scene.reference_image();
@@ -847,9 +847,9 @@ fn monte_carlo_invariants_at_the_stated_magnitudes() {
     // Level 0 is the perfect calibration of the same trials: every law
     // succeeds. Success does not rise with the error level beyond sampling
     // noise, every failure has a kind, and every trial is counted once.
-    let scene = HybridScene::section4().unwrap();
+    let scene = EyeInHandScene::section4().unwrap();
     let trials = 24;
-    let sweep = HybridSweep::new(trials, vec![0.0, 0.5, 1.0], 5);
+    let sweep = EyeInHandSweep::new(trials, vec![0.0, 0.5, 1.0], 5);
     let done = sweep
         .run(&scene, &|| {}, &servocell::cancel::CancelFlag::new())
         .unwrap();
@@ -887,9 +887,9 @@ fn monte_carlo_invariants_at_the_stated_magnitudes() {
 
 #[test]
 fn exact_magnitudes_are_the_stated_ones_and_up_to_draws_stay_below() {
-    use servocell::experiment::hybrid::ErrorMagnitude;
-    let scene = HybridScene::section4().unwrap();
-    let sweep = HybridSweep::new(50, vec![1.0], 3);
+    use servocell::experiment::eye_in_hand::ErrorMagnitude;
+    let scene = EyeInHandScene::section4().unwrap();
+    let sweep = EyeInHandSweep::new(50, vec![1.0], 3);
     let truth = scene.mounted;
     for index in 0..50 {
         let (_, draw) = sweep.trial(&scene, index).unwrap();
@@ -934,9 +934,9 @@ fn law_22_runs_without_the_switching_rule_unless_asked() {
 
 #[test]
 fn a_case_file_round_trips_to_identical_results() {
-    use servocell::experiment::hybrid::cases::{evaluate, parse_cases};
-    let scene = HybridScene::section4().unwrap();
-    let sweep = HybridSweep::new(8, vec![0.5, 1.0], 21);
+    use servocell::experiment::eye_in_hand::cases::{evaluate, parse_cases};
+    let scene = EyeInHandScene::section4().unwrap();
+    let sweep = EyeInHandSweep::new(8, vec![0.5, 1.0], 21);
     let cancel = servocell::cancel::CancelFlag::new();
     let text = sweep.cases_text(&scene).unwrap();
     let file = parse_cases(&text).unwrap();
@@ -973,10 +973,10 @@ fn a_case_file_round_trips_to_identical_results() {
 
 #[test]
 fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
-    use servocell::experiment::hybrid::HybridRecord;
+    use servocell::experiment::eye_in_hand::EyeInHandRecord;
     use servocell::experiment::shard::{JournalHeader, Shard, ShardRun, merge};
-    let scene = HybridScene::section4().unwrap();
-    let sweep = HybridSweep::new(4, vec![0.0, 1.0], 5);
+    let scene = EyeInHandScene::section4().unwrap();
+    let sweep = EyeInHandSweep::new(4, vec![0.0, 1.0], 5);
     let own = sweep.settings.gains.delta;
     let deltas = [0.05, own];
     let cancel = servocell::cancel::CancelFlag::new();
@@ -990,13 +990,13 @@ fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
             std::fs::create_dir_all(&dir).unwrap();
             let shard = Shard { index, count: 3 };
             let header = JournalHeader::new(
-                HybridSweep::NAME,
+                EyeInHandSweep::NAME,
                 &serde_json::json!({"seed": 5}),
                 sweep.case_count(),
                 shard,
             )
             .unwrap();
-            let run = ShardRun::<HybridRecord>::open(&dir, &header, false).unwrap();
+            let run = ShardRun::<EyeInHandRecord>::open(&dir, &header, false).unwrap();
             let done = sweep
                 .run_shard(&scene, &deltas, run, &|| {}, &cancel)
                 .unwrap();
@@ -1004,7 +1004,7 @@ fn the_sweep_split_over_shard_journals_gives_its_rows_and_its_delta_study() {
             dir
         })
         .collect();
-    let (_, done) = merge::<HybridRecord>(&dirs).unwrap();
+    let (_, done) = merge::<EyeInHandRecord>(&dirs).unwrap();
     // The rows of the cases run shard by shard are the sweep's.
     let rows = sweep.rows(&done);
     assert_eq!(rows, sweep.run(&scene, &|| {}, &cancel).unwrap().rows);

@@ -26,11 +26,11 @@ use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::HybridError;
+use super::EyeInHandSweepError;
 use super::calibration::{BelievedCalibration, ErrorMagnitude};
 use super::run::{RunResult, simulate};
-use super::scene::HybridScene;
-use super::sweep::HybridSweep;
+use super::scene::EyeInHandScene;
+use super::sweep::EyeInHandSweep;
 use crate::camera::calibration::Believed;
 use crate::camera::{
     CameraError, CameraOutOfBounds, Intrinsics, PinholeCamera, check_image_size, check_intrinsics,
@@ -200,14 +200,14 @@ pub struct Case {
 #[derive(Clone, Debug)]
 pub struct CaseFile {
     /// The scene.
-    pub scene: HybridScene,
+    pub scene: EyeInHandScene,
     /// The cases, in file order.
     pub cases: Vec<Case>,
 }
 
-impl HybridSweep {
+impl EyeInHandSweep {
     /// The sweep's cases (every level × trial), as a case file's text.
-    pub fn cases_text(&self, scene: &HybridScene) -> Result<String, HybridError> {
+    pub fn cases_text(&self, scene: &EyeInHandScene) -> Result<String, EyeInHandSweepError> {
         let header = Header {
             format: CASES_FORMAT.to_owned(),
             version: 1,
@@ -388,7 +388,7 @@ pub fn parse_cases(text: &str) -> Result<CaseFile, CaseTextError> {
         });
     }
     check_image_size(s.image_size.0, s.image_size.1).map_err(CaseTextError::ImageSize)?;
-    let scene = HybridScene {
+    let scene = EyeInHandScene {
         points: s.points.iter().map(|p| Point3::from(*p)).collect(),
         reference_point: s.reference_point,
         mounted: PinholeCamera::new(
@@ -445,7 +445,7 @@ pub struct CaseFileResult {
 /// The laws of `sweep` (its settings, plant and early exit) on every case
 /// of `file`, in parallel; results in case × law order.
 pub fn evaluate(
-    sweep: &HybridSweep,
+    sweep: &EyeInHandSweep,
     file: &CaseFile,
     on_run_done: &(dyn Fn() + Sync),
     cancel: &CancelFlag,
@@ -549,8 +549,8 @@ mod tests {
     /// and the field.
     #[test]
     fn a_case_file_camera_out_of_bounds_names_the_line_and_the_field() {
-        let scene = HybridScene::section4().unwrap();
-        let text = HybridSweep::new(2, vec![0.5], 3)
+        let scene = EyeInHandScene::section4().unwrap();
+        let text = EyeInHandSweep::new(2, vec![0.5], 3)
             .cases_text(&scene)
             .unwrap();
         parse_cases(&text).unwrap();

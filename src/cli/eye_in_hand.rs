@@ -1,5 +1,5 @@
-//! `servocell sweep hybrid`: the flags ([`HybridArgs`]) and the command
-//! ([`sweep_hybrid`]). Parsing stays in the struct, the work in the library.
+//! `servocell sweep eye-in-hand`: the flags ([`EyeInHandArgs`]) and the command
+//! ([`sweep_eye_in_hand`]). Parsing stays in the struct, the work in the library.
 
 use std::path::{Path, PathBuf};
 
@@ -9,13 +9,13 @@ use super::shard::{self, ShardArgs};
 use super::{Finish, claim_out, flag_error, parse_seed, progress_bar, sweep_count};
 
 use crate::cancel::CancelFlag;
-use crate::experiment::hybrid::cases::{evaluate, read_cases, write_case_results};
-use crate::experiment::hybrid::report::write_section4;
-use crate::experiment::hybrid::{
-    ErrorMagnitude, HybridParams, HybridScene, HybridSweep, PosePlant,
+use crate::experiment::eye_in_hand::cases::{evaluate, read_cases, write_case_results};
+use crate::experiment::eye_in_hand::report::write_section4;
+use crate::experiment::eye_in_hand::{
+    ErrorMagnitude, EyeInHandScene, EyeInHandSweep, EyeInHandSweepParams, PosePlant,
 };
 use crate::experiment::params::{DEFAULT_SEED, ParamError};
-use crate::experiment::report::write_hybrid;
+use crate::experiment::report::write_eye_in_hand;
 use crate::output::write_atomic;
 use crate::servo::EyeInHandSettings;
 use crate::servo::classic::IbvsDepth;
@@ -26,15 +26,15 @@ use crate::servo::malis::MotionEstimate;
 /// error levels, in kinematic mode. Writes results.csv, summary.md,
 /// success.png, and section4-26.{csv,png}, section4-26-planned.{csv,png}.
 #[derive(Args, Clone, Debug)]
-pub struct HybridArgs {
+pub struct EyeInHandArgs {
     /// Trials per level (random initial pose and calibration error), 1 to
     /// 100000.
-    #[arg(long, default_value_t = HybridParams::DEFAULT_TRIALS, value_parser = parse_trials, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = EyeInHandSweepParams::DEFAULT_TRIALS, value_parser = parse_trials, allow_hyphen_values = true)]
     pub trials: usize,
     /// Calibration error levels s in [0, 1], comma-separated, each once, at
     /// most 100.
     #[arg(long, value_delimiter = ',', value_parser = parse_level,
-          default_values_t = HybridParams::DEFAULT_LEVELS, allow_hyphen_values = true)]
+          default_values_t = EyeInHandSweepParams::DEFAULT_LEVELS, allow_hyphen_values = true)]
     pub levels: Vec<f64>,
     /// Seed of the trials, 0 to 2^64 - 1.
     #[arg(long, default_value_t = DEFAULT_SEED, value_parser = parse_seed, allow_hyphen_values = true)]
@@ -58,7 +58,7 @@ pub struct HybridArgs {
     pub errors: ErrorMagnitude,
     /// Law (26)'s success against the switching threshold δ at these
     /// values, comma-separated (`--deltas 0.1`, the sweep's own δ, adds no run).
-    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_values_t = HybridParams::DEFAULT_DELTAS,
+    #[arg(long, value_delimiter = ',', value_parser = parse_delta, default_values_t = EyeInHandSweepParams::DEFAULT_DELTAS,
           allow_hyphen_values = true)]
     pub deltas: Vec<f64>,
     /// Apply (26)'s switching rule to law (22) too (the paper does not).
@@ -75,7 +75,7 @@ pub struct HybridArgs {
     #[arg(long)]
     pub section4_only: bool,
     /// Also write the sampled cases (start poses, calibration errors, the
-    /// object) to FILE as JSON Lines (format: `experiment::hybrid::cases`).
+    /// object) to FILE as JSON Lines (format: `experiment::eye_in_hand::cases`).
     #[arg(long, value_name = "FILE")]
     pub write_cases: Option<PathBuf>,
     /// Evaluate the five laws on the cases of FILE (written by
@@ -104,7 +104,7 @@ fn parse_errors(text: &str) -> Result<ErrorMagnitude, String> {
 /// One value of a hybrid flag, within the bounds the library's `check`
 /// owns; the message leads with the text given, as `'2' is not a level in
 /// [0, 1]` (a text that is no number is NaN, which no bound admits).
-fn hybrid_number(
+fn eye_in_hand_number(
     text: &str,
     number: &str,
     check: fn(f64) -> Result<f64, ParamError>,
@@ -114,23 +114,23 @@ fn hybrid_number(
 }
 
 fn parse_trials(text: &str) -> Result<usize, String> {
-    sweep_count(text, HybridParams::check_trials)
+    sweep_count(text, EyeInHandSweepParams::check_trials)
 }
 
 fn parse_delta(text: &str) -> Result<f64, String> {
-    hybrid_number(text, text.trim(), HybridParams::check_delta)
+    eye_in_hand_number(text, text.trim(), EyeInHandSweepParams::check_delta)
 }
 
 fn parse_level(text: &str) -> Result<f64, String> {
-    hybrid_number(text, text.trim(), HybridParams::check_level)
+    eye_in_hand_number(text, text.trim(), EyeInHandSweepParams::check_level)
 }
 
 fn parse_ramp(text: &str) -> Result<f64, String> {
-    hybrid_number(text, text, HybridParams::check_delta_ramp)
+    eye_in_hand_number(text, text, EyeInHandSweepParams::check_delta_ramp)
 }
 
 fn parse_dt(text: &str) -> Result<f64, String> {
-    hybrid_number(text, text, HybridParams::check_dt)
+    eye_in_hand_number(text, text, EyeInHandSweepParams::check_dt)
 }
 
 /// A named value of the library (`serde_names!`: its serde name, and an
@@ -139,12 +139,12 @@ fn parse_named<T: std::str::FromStr<Err: std::fmt::Display>>(text: &str) -> Resu
     text.parse().map_err(|e: T::Err| e.to_string())
 }
 
-/// Runs `servocell sweep hybrid`: prepares `--out` (failing before any
+/// Runs `servocell sweep eye-in-hand`: prepares `--out` (failing before any
 /// work when it is unwritable), runs the two Section 4 runs (for the whole
 /// sweep) and the sweep's cases with a progress bar, writes the reports,
 /// prints one line. `Interrupted` when Ctrl-C cut the sweep short (what
 /// was written is complete and `summary.md` says so).
-pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
+pub fn sweep_eye_in_hand(args: EyeInHandArgs) -> Result<Finish, String> {
     let params = params_of(&args);
     params.validate().map_err(|e| flag_error(&e))?;
     if args.shards.shard.is_some() || args.shards.resume {
@@ -166,15 +166,15 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
             .map(super::finish_interrupted);
     }
     let sweep = params.sweep();
-    let cases = (HybridSweep::NAME, &params, sweep.case_count());
+    let cases = (EyeInHandSweep::NAME, &params, sweep.case_count());
     let command = shard::SweepCommand::claim(
-        "sweep hybrid",
+        "sweep eye-in-hand",
         cases,
         &args.out,
         args.overwrite,
         &args.shards,
     )?;
-    let scene = HybridScene::section4().map_err(|e| e.to_string())?;
+    let scene = EyeInHandScene::section4().map_err(|e| e.to_string())?;
     if args.section4_only {
         run_section4(&args.out, &scene, &sweep.settings, &sweep.plant)?;
         return Ok(Finish::Done);
@@ -189,13 +189,13 @@ pub fn sweep_hybrid(args: HybridArgs) -> Result<Finish, String> {
                 .run_shard(&scene, &params.deltas, shard, progress, cancel)
                 .map_err(|e| e.to_string())
         },
-        |done, skipped, timing| write_hybrid(&args.out, &params, done, skipped, timing, true),
+        |done, skipped, timing| write_eye_in_hand(&args.out, &params, done, skipped, timing, true),
     )
 }
 
 /// The sweep's parameters from the flags.
-fn params_of(args: &HybridArgs) -> HybridParams {
-    HybridParams {
+fn params_of(args: &EyeInHandArgs) -> EyeInHandSweepParams {
+    EyeInHandSweepParams {
         trials: args.trials,
         levels: args.levels.clone(),
         seed: args.seed,
@@ -213,7 +213,7 @@ fn params_of(args: &HybridArgs) -> HybridParams {
 /// Section 4, Figs. 3 and 4 ([`write_section4`]), printing a line per run.
 fn run_section4(
     out: &Path,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     settings: &EyeInHandSettings,
     plant: &PosePlant,
 ) -> Result<(), String> {
@@ -224,7 +224,7 @@ fn run_section4(
 }
 
 /// `--write-cases FILE`: the sweep's sampled cases as JSON Lines.
-fn write_cases(sweep: &HybridSweep, scene: &HybridScene, file: &Path) -> Result<(), String> {
+fn write_cases(sweep: &EyeInHandSweep, scene: &EyeInHandScene, file: &Path) -> Result<(), String> {
     // A sweep's journal holds finished work: never written over.
     if let Ok(Some(header)) = crate::experiment::shard::read_journal_header(file) {
         return Err(format!(
@@ -247,19 +247,19 @@ fn write_cases(sweep: &HybridSweep, scene: &HybridScene, file: &Path) -> Result<
 
 /// `--cases FILE`: the laws on the given cases; writes case_results.csv.
 fn evaluate_cases(
-    args: &HybridArgs,
+    args: &EyeInHandArgs,
     file: &Path,
     settings: EyeInHandSettings,
     plant: PosePlant,
     cancel: &CancelFlag,
 ) -> Result<bool, String> {
     let cases = read_cases(file).map_err(|e| format!("--cases {e}"))?;
-    let mut sweep = HybridSweep::new(1, vec![0.0], args.seed);
+    let mut sweep = EyeInHandSweep::new(1, vec![0.0], args.seed);
     sweep.plant = plant;
     sweep.settings = settings;
     sweep.early_exit = !args.no_early_exit;
     let runs = cases.cases.len() * sweep.laws.len();
-    let bar = progress_bar(runs as u64, "sweep hybrid --cases", "runs");
+    let bar = progress_bar(runs as u64, "sweep eye-in-hand --cases", "runs");
     let done = evaluate(&sweep, &cases, &|| bar.inc(1), cancel);
     bar.finish_and_clear();
     crate::cancel::begin_writing_outputs();
@@ -271,7 +271,7 @@ fn evaluate_cases(
         println!("{law}: {success}/{} cases succeeded", of_law.len());
     }
     println!(
-        "sweep hybrid --cases: {} cases x {} laws; wrote {}",
+        "sweep eye-in-hand --cases: {} cases x {} laws; wrote {}",
         cases.cases.len(),
         sweep.laws.len(),
         args.out.join("case_results.csv").display()

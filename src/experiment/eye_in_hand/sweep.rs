@@ -5,7 +5,7 @@
 //! trial at one level, `id = level · trials + trial`, and runs every law on
 //! it (and law (26) at every extra δ of the δ study). A trial's initial
 //! pose and unit calibration draw come from (seed, trial) alone
-//! ([`HybridSweep::trial`]), so a case's result depends on the parameters
+//! ([`EyeInHandSweep::trial`]), so a case's result depends on the parameters
 //! and its id only.
 
 use rand::SeedableRng;
@@ -13,11 +13,11 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::HybridError;
+use super::EyeInHandSweepError;
 use super::calibration::{BelievedCalibration, CalibrationDraw, ErrorMagnitude};
 use super::plant::PosePlant;
-use super::run::{HybridOutcome, RunResult, simulate};
-use super::scene::HybridScene;
+use super::run::{EyeInHandOutcome, RunResult, simulate};
+use super::scene::EyeInHandScene;
 use crate::cancel::CancelFlag;
 use crate::experiment::Completed;
 use crate::experiment::params::{self, DEFAULT_SEED, ParamError, ParamProblem};
@@ -60,11 +60,11 @@ impl RunTally {
     pub fn of(run: &RunResult) -> Self {
         Self {
             outcome: match run.outcome {
-                HybridOutcome::Converged { .. } => TallyOutcome::Converged,
-                HybridOutcome::PointBehind { .. } => TallyOutcome::Behind,
-                HybridOutcome::Halted { .. } => TallyOutcome::Halted,
-                HybridOutcome::Diverged { .. } => TallyOutcome::Diverged,
-                HybridOutcome::NotConverged { .. } => TallyOutcome::Away,
+                EyeInHandOutcome::Converged { .. } => TallyOutcome::Converged,
+                EyeInHandOutcome::PointBehind { .. } => TallyOutcome::Behind,
+                EyeInHandOutcome::Halted { .. } => TallyOutcome::Halted,
+                EyeInHandOutcome::Diverged { .. } => TallyOutcome::Diverged,
+                EyeInHandOutcome::NotConverged { .. } => TallyOutcome::Away,
             },
             in_front: run.always_in_front,
             in_image: run.always_in_image,
@@ -75,12 +75,12 @@ impl RunTally {
 /// One case (a trial at a level): a line of the sweep's journal.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HybridRecord {
+pub struct EyeInHandRecord {
     /// Whether the calibration satisfies the stability condition.
     pub condition_held: bool,
     /// One run per law, in the sweep's law order.
     pub laws: Vec<RunTally>,
-    /// Law (26) at each extra δ of the study ([`HybridSweep::extra_deltas`]).
+    /// Law (26) at each extra δ of the study ([`EyeInHandSweep::extra_deltas`]).
     pub deltas: Vec<RunTally>,
 }
 
@@ -152,7 +152,7 @@ pub struct SweepRow {
 
 /// The Monte-Carlo sweep (module docs).
 #[derive(Clone, Debug)]
-pub struct HybridSweep {
+pub struct EyeInHandSweep {
     /// Laws to compare.
     pub laws: Vec<EyeInHandLaw>,
     /// Calibration error levels s in [0, 1].
@@ -176,7 +176,7 @@ pub struct HybridSweep {
     pub magnitude: ErrorMagnitude,
 }
 
-impl HybridSweep {
+impl EyeInHandSweep {
     /// The default sweep: all five laws, levels 0, 0.25, 0.5, 0.75, 1, 500
     /// trials, seed 1, initial poses up to 1 m and 120°.
     pub fn new(trials: usize, levels: Vec<f64>, seed: u64) -> Self {
@@ -210,9 +210,9 @@ impl HybridSweep {
     /// The initial pose and the unit calibration draw of trial `index`.
     pub fn trial(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         index: usize,
-    ) -> Result<(Pose, CalibrationDraw), HybridError> {
+    ) -> Result<(Pose, CalibrationDraw), EyeInHandSweepError> {
         let mut rng = Pcg64Mcg::seed_from_u64(
             self.seed
                 .wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -223,7 +223,9 @@ impl HybridSweep {
         Ok((pose, CalibrationDraw::sample(&mut rng)))
     }
 
-    /// The sweep's name in a journal.
+    /// The sweep's name in a journal: `hybrid`, its name before the tasks'
+    /// words were settled, kept so that the journals written then still
+    /// resume and merge.
     pub const NAME: &'static str = "hybrid";
 
     /// The number of cases (level × trial).
@@ -264,11 +266,11 @@ impl HybridSweep {
     /// `on_run_done` is called once per run.
     pub fn run_one(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         extra_deltas: &[f64],
         id: usize,
         on_run_done: &(dyn Fn() + Sync),
-    ) -> Result<HybridRecord, HybridError> {
+    ) -> Result<EyeInHandRecord, EyeInHandSweepError> {
         let (level_index, trial) = self.case(id);
         let (pose, draw) = self.trial(scene, trial)?;
         let calibration = draw.at_level(scene, self.levels[level_index], self.magnitude)?;
@@ -282,7 +284,7 @@ impl HybridSweep {
             on_run_done();
             run
         };
-        Ok(HybridRecord {
+        Ok(EyeInHandRecord {
             condition_held: condition.holds(),
             laws: self
                 .laws
@@ -298,7 +300,7 @@ impl HybridSweep {
 
     fn run_law(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         calibration: &BelievedCalibration,
         law: EyeInHandLaw,
         settings: &EyeInHandSettings,
@@ -318,7 +320,7 @@ impl HybridSweep {
 
     /// The table rows of the cases done, law × level (every row, with
     /// zero counts where no case ran).
-    pub fn rows(&self, done: &[(usize, HybridRecord)]) -> Vec<SweepRow> {
+    pub fn rows(&self, done: &[(usize, EyeInHandRecord)]) -> Vec<SweepRow> {
         let mut rows = Vec::new();
         for (law_index, &law) in self.laws.iter().enumerate() {
             for (level_index, &level) in self.levels.iter().enumerate() {
@@ -335,12 +337,12 @@ impl HybridSweep {
     }
 
     /// The δ study's rows of the cases done, δ × level in the order of
-    /// `deltas` (`rows` are [`HybridSweep::rows`] of the same cases).
+    /// `deltas` (`rows` are [`EyeInHandSweep::rows`] of the same cases).
     pub fn delta_rows(
         &self,
         deltas: &[f64],
         rows: &[SweepRow],
-        done: &[(usize, HybridRecord)],
+        done: &[(usize, EyeInHandRecord)],
     ) -> Vec<DeltaRow> {
         let extra = self.extra_deltas(deltas);
         let mut study = Vec::new();
@@ -379,11 +381,11 @@ impl HybridSweep {
     /// order law × level.
     pub fn run(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
-    ) -> Result<Completed<SweepRow>, HybridError> {
-        let per_case: Vec<Option<(usize, HybridRecord)>> = (0..self.case_count())
+    ) -> Result<Completed<SweepRow>, EyeInHandSweepError> {
+        let per_case: Vec<Option<(usize, EyeInHandRecord)>> = (0..self.case_count())
             .into_par_iter()
             .map(|id| {
                 if cancel.is_cancelled() {
@@ -391,7 +393,7 @@ impl HybridSweep {
                 }
                 Ok(Some((id, self.run_one(scene, &[], id, on_run_done)?)))
             })
-            .collect::<Result<_, HybridError>>()?;
+            .collect::<Result<_, EyeInHandSweepError>>()?;
         let done = Completed::from_options(per_case);
         Ok(Completed {
             rows: self.rows(&done.rows),
@@ -404,12 +406,12 @@ impl HybridSweep {
     /// returns every case of the shard done so far, in id order.
     pub fn run_shard(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         deltas: &[f64],
-        shard: ShardRun<HybridRecord>,
+        shard: ShardRun<EyeInHandRecord>,
         on_run_done: &(dyn Fn() + Sync),
         cancel: &CancelFlag,
-    ) -> Result<Completed<(usize, HybridRecord)>, HybridError> {
+    ) -> Result<Completed<(usize, EyeInHandRecord)>, EyeInHandSweepError> {
         let extra = self.extra_deltas(deltas);
         shard.run(true, cancel, |id| {
             self.run_one(scene, &extra, id, on_run_done)
@@ -422,10 +424,10 @@ impl HybridSweep {
     }
 }
 
-/// A hybrid sweep's parameters, as `servocell sweep hybrid` takes them.
+/// A hybrid sweep's parameters, as `servocell sweep eye-in-hand` takes them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HybridParams {
+pub struct EyeInHandSweepParams {
     /// Trials per level.
     pub trials: usize,
     /// Calibration error levels s.
@@ -450,7 +452,7 @@ pub struct HybridParams {
     pub early_exit: bool,
 }
 
-impl Default for HybridParams {
+impl Default for EyeInHandSweepParams {
     /// Section 4's Monte Carlo: 500 trials at levels 0, 0.25, 0.5, 0.75
     /// and 1 from seed 1, the default plant and laws' settings
     /// ([`PosePlant::DEFAULT`], [`EyeInHandSettings::DEFAULT`]), the exact
@@ -473,7 +475,7 @@ impl Default for HybridParams {
     }
 }
 
-impl HybridParams {
+impl EyeInHandSweepParams {
     /// Trials per level by default.
     pub const DEFAULT_TRIALS: usize = 500;
     /// The most trials per level.
@@ -493,13 +495,13 @@ impl HybridParams {
     /// The largest δ of the study.
     pub const MAX_DELTA: f64 = 10.0;
 
-    /// `trials` when it is from 1 to [`HybridParams::MAX_TRIALS`]; else the
+    /// `trials` when it is from 1 to [`EyeInHandSweepParams::MAX_TRIALS`]; else the
     /// error of parameter `trials`.
     pub fn check_trials(trials: usize) -> Result<usize, ParamError> {
         params::count("trials", trials, 1, Self::MAX_TRIALS)
     }
 
-    /// `level` when it is from 0 to [`HybridParams::MAX_LEVEL`]; else the
+    /// `level` when it is from 0 to [`EyeInHandSweepParams::MAX_LEVEL`]; else the
     /// error of an item of parameter `levels`.
     pub fn check_level(level: f64) -> Result<f64, ParamError> {
         if (0.0..=Self::MAX_LEVEL).contains(&level) {
@@ -517,8 +519,8 @@ impl HybridParams {
     }
 
     /// An error (parameter `levels`) unless there are from 1 to
-    /// [`HybridParams::MAX_LEVELS`] levels, each in range
-    /// ([`HybridParams::check_level`]) and given once.
+    /// [`EyeInHandSweepParams::MAX_LEVELS`] levels, each in range
+    /// ([`EyeInHandSweepParams::check_level`]) and given once.
     pub fn check_levels(levels: &[f64]) -> Result<(), ParamError> {
         params::list("levels", levels, ("level", "levels"), Self::MAX_LEVELS)?;
         for &level in levels {
@@ -527,8 +529,8 @@ impl HybridParams {
         params::distinct("levels", levels)
     }
 
-    /// `dt_s` when it is from [`HybridParams::MIN_DT_S`] to
-    /// [`HybridParams::MAX_DT_S`]; else the error of parameter `dt`.
+    /// `dt_s` when it is from [`EyeInHandSweepParams::MIN_DT_S`] to
+    /// [`EyeInHandSweepParams::MAX_DT_S`]; else the error of parameter `dt`.
     pub fn check_dt(dt_s: f64) -> Result<f64, ParamError> {
         let (min, max) = (Self::MIN_DT_S, Self::MAX_DT_S);
         params::within("dt", dt_s, min, max, ParamProblem::Step { min, max })
@@ -551,7 +553,7 @@ impl HybridParams {
     }
 
     /// `delta` when it is a switching threshold above 0 and at most
-    /// [`HybridParams::MAX_DELTA`]; else the error of an item of parameter
+    /// [`EyeInHandSweepParams::MAX_DELTA`]; else the error of an item of parameter
     /// `deltas`.
     pub fn check_delta(delta: f64) -> Result<f64, ParamError> {
         if delta.is_finite() && delta > 0.0 && delta <= Self::MAX_DELTA {
@@ -605,8 +607,8 @@ impl HybridParams {
     }
 
     /// The sweep.
-    pub fn sweep(&self) -> HybridSweep {
-        let mut sweep = HybridSweep::new(self.trials, self.levels.clone(), self.seed);
+    pub fn sweep(&self) -> EyeInHandSweep {
+        let mut sweep = EyeInHandSweep::new(self.trials, self.levels.clone(), self.seed);
         sweep.plant = self.plant();
         sweep.settings = self.settings();
         sweep.early_exit = self.early_exit;
@@ -633,7 +635,7 @@ mod tests {
 
     #[test]
     fn the_defaults_are_section_4_and_valid() {
-        let params = HybridParams::default();
+        let params = EyeInHandSweepParams::default();
         assert!(params.validate().is_ok());
         assert_eq!(params.settings(), EyeInHandSettings::DEFAULT);
         assert_eq!(params.plant(), PosePlant::DEFAULT);
@@ -644,9 +646,9 @@ mod tests {
     }
 
     #[test]
-    fn hybrid_params_are_bounded_naming_the_parameter() {
-        let named = |edit: fn(&mut HybridParams)| {
-            let mut params = HybridParams::default();
+    fn eye_in_hand_sweep_params_are_bounded_naming_the_parameter() {
+        let named = |edit: fn(&mut EyeInHandSweepParams)| {
+            let mut params = EyeInHandSweepParams::default();
             edit(&mut params);
             params.validate().unwrap_err()
         };
@@ -669,14 +671,14 @@ mod tests {
             "levels: 101 levels given, at most 100 allowed"
         );
         for dt in [0.0, 1e-5, 0.6, f64::NAN] {
-            let error = HybridParams::check_dt(dt).unwrap_err();
+            let error = EyeInHandSweepParams::check_dt(dt).unwrap_err();
             assert_eq!(error.param, "dt");
             assert_eq!(
                 error.problem.to_string(),
                 "not a step from 0.0001 to 0.5 seconds"
             );
         }
-        assert!(HybridParams::check_dt(0.5).is_ok());
+        assert!(EyeInHandSweepParams::check_dt(0.5).is_ok());
         assert_eq!(
             named(|p| p.delta_ramp = 0.2).problem.to_string(),
             "not a ramp in [0, 0.1] (δ = 0.1)"
@@ -684,13 +686,13 @@ mod tests {
         assert_eq!(named(|p| p.delta_ramp = -1.0).param, "delta_ramp");
         assert_eq!(named(|p| p.deltas = vec![0.0]).param, "deltas");
         assert_eq!(named(|p| p.deltas = vec![10.5]).param, "deltas");
-        assert!(HybridParams::check_delta(10.0).is_ok());
+        assert!(EyeInHandSweepParams::check_delta(10.0).is_ok());
         assert_eq!(
-            HybridSweep::check_laws(&[]).unwrap_err().to_string(),
+            EyeInHandSweep::check_laws(&[]).unwrap_err().to_string(),
             "laws: no law given"
         );
         assert_eq!(
-            HybridSweep::check_laws(&[EyeInHandLaw::Ibvs, EyeInHandLaw::Ibvs])
+            EyeInHandSweep::check_laws(&[EyeInHandLaw::Ibvs, EyeInHandLaw::Ibvs])
                 .unwrap_err()
                 .to_string(),
             "laws: 'ibvs' is given twice"

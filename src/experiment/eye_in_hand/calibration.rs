@@ -5,8 +5,8 @@ use nalgebra::{Rotation3, Unit, Vector3};
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
 
-use super::HybridError;
-use super::scene::{HybridScene, unit_vector};
+use super::EyeInHandSweepError;
+use super::scene::{EyeInHandScene, unit_vector};
 use crate::camera::PinholeCamera;
 use crate::camera::calibration::{Believed, HandEyeMiscalibration};
 
@@ -85,10 +85,10 @@ impl CalibrationDraw {
     /// magnitudes (`magnitude`).
     pub fn at_level(
         &self,
-        scene: &HybridScene,
+        scene: &EyeInHandScene,
         level: f64,
         magnitude: ErrorMagnitude,
-    ) -> Result<BelievedCalibration, HybridError> {
+    ) -> Result<BelievedCalibration, EyeInHandSweepError> {
         let draw = match magnitude {
             ErrorMagnitude::Exact => self.exact(),
             ErrorMagnitude::UpTo => *self,
@@ -115,7 +115,9 @@ impl CalibrationDraw {
 /// The calibration error of Section 4: fx +50 %, fy −40 %, cx +50 %,
 /// cy −40 %, hand-eye rotation 20° about (1, 1, 1)/√3, translation 20 cm
 /// along (1, −1, 1)/√3, reference depth +20 %.
-pub fn section4_calibration(scene: &HybridScene) -> Result<BelievedCalibration, HybridError> {
+pub fn section4_calibration(
+    scene: &EyeInHandScene,
+) -> Result<BelievedCalibration, EyeInHandSweepError> {
     let intrinsics = scene.mounted.intrinsics();
     let errors = HandEyeMiscalibration {
         fx: 0.5,

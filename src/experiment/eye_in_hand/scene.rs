@@ -5,13 +5,13 @@ use nalgebra::{Point3, Rotation3, Unit, UnitQuaternion, Vector2, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
-use super::HybridError;
+use super::EyeInHandSweepError;
 use crate::camera::{Intrinsics, PinholeCamera};
 use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
 
 /// The object, the true mounted camera and the image it must stay in.
 #[derive(Clone, Debug)]
-pub struct HybridScene {
+pub struct EyeInHandScene {
     /// The points, world (= reference camera) frame.
     pub points: Vec<Point3<f64>>,
     /// The point defining e_ν (0-based; the paper's point 9 is index 8).
@@ -23,12 +23,12 @@ pub struct HybridScene {
     pub image_size: (u32, u32),
 }
 
-impl HybridScene {
+impl EyeInHandScene {
     /// Section 4: 16 points uniform in a 0.4 m cube centred 1 m in front of
     /// the reference camera (seed 9), point 9 as reference; f = 800 px,
     /// 640×480, principal point at the centre; the camera 12 cm in front of
     /// the flange, 5 cm off its axis, rotated 30° about (1, 2, 0)/√5.
-    pub fn section4() -> Result<Self, HybridError> {
+    pub fn section4() -> Result<Self, EyeInHandSweepError> {
         let mut rng = Pcg64Mcg::seed_from_u64(9);
         let points = (0..16)
             .map(|_| {
@@ -126,7 +126,7 @@ impl HybridScene {
         rng: &mut Pcg64Mcg,
         max_translation_m: f64,
         max_rotation_rad: f64,
-    ) -> Result<Pose, HybridError> {
+    ) -> Result<Pose, EyeInHandSweepError> {
         const DRAWS: usize = 100_000;
         for _ in 0..DRAWS {
             let direction = unit_vector(rng);
@@ -146,7 +146,7 @@ impl HybridScene {
                 return Ok(pose);
             }
         }
-        Err(HybridError::NoInitialPose(DRAWS))
+        Err(EyeInHandSweepError::NoInitialPose(DRAWS))
     }
 }
 

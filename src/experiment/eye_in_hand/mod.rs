@@ -45,20 +45,20 @@ pub mod cases;
 pub use calibration::{BelievedCalibration, CalibrationDraw, ErrorMagnitude, section4_calibration};
 pub use plant::{PosePlant, exp_twist};
 pub use run::{
-    HybridOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, TrajectorySample,
+    EyeInHandOutcome, RunResult, SUCCESS_ROTATION_RAD, SUCCESS_TRANSLATION_M, TrajectorySample,
     simulate,
 };
-pub use scene::HybridScene;
+pub use scene::EyeInHandScene;
 pub use sweep::{
-    DeltaRow, HybridParams, HybridRecord, HybridSweep, RunTally, SweepCounts, SweepRow,
-    TallyOutcome,
+    DeltaRow, EyeInHandRecord, EyeInHandSweep, EyeInHandSweepParams, RunTally, SweepCounts,
+    SweepRow, TallyOutcome,
 };
 
 use crate::camera::CameraError;
 
 /// Why a scenario or sweep could not be set up.
 #[derive(Debug, thiserror::Error)]
-pub enum HybridError {
+pub enum EyeInHandSweepError {
     /// A camera could not be built.
     #[error("invalid camera: {0}")]
     Camera(#[from] CameraError),

@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use super::figure::run_figure;
 use super::{
-    DeltaRow, ErrorMagnitude, HybridError, HybridScene, HybridSweep, PosePlant, RunResult,
-    SweepRow, TrajectorySample, section4_calibration, simulate,
+    DeltaRow, ErrorMagnitude, EyeInHandScene, EyeInHandSweep, EyeInHandSweepError, PosePlant,
+    RunResult, SweepRow, TrajectorySample, section4_calibration, simulate,
 };
 use crate::experiment::shard::Timing;
 use crate::experiment::tables::{Fixed, Sci, display, markdown_table, write_csv};
@@ -24,7 +24,7 @@ use crate::servo::malis::stability_condition;
 
 /// What the run took, for the summary.
 #[derive(Clone, Copy, Debug)]
-pub struct HybridSweepStats {
+pub struct EyeInHandSweepStats {
     /// How the cases were run.
     pub timing: Timing,
     /// Runs left out because the sweep was interrupted.
@@ -105,7 +105,7 @@ impl RunCsvRow {
 pub fn write_run(
     dir: &Path,
     name: &str,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     run: &RunResult,
     title: &str,
 ) -> Result<(), OutputError> {
@@ -141,7 +141,7 @@ struct DeltaCsvRow {
 impl DeltaCsvRow {
     fn of(row: &DeltaRow) -> Self {
         Self {
-            law: "hybrid-26",
+            law: "malis-transpose",
             delta: row.delta,
             level: row.level,
             success: row.counts.success,
@@ -199,7 +199,11 @@ impl ResultsCsvRow {
 }
 
 /// The `summary.md` text.
-pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSweepStats) -> String {
+pub fn summary_markdown(
+    sweep: &EyeInHandSweep,
+    rows: &[SweepRow],
+    stats: EyeInHandSweepStats,
+) -> String {
     let runs: usize = rows.iter().map(|r| r.counts.total).sum();
     let mut text = String::from("# Malis Section 4: Monte Carlo over calibration errors\n\n");
     writeln!(
@@ -298,10 +302,10 @@ pub fn summary_markdown(sweep: &HybridSweep, rows: &[SweepRow], stats: HybridSwe
 /// one line per run with its final errors.
 pub fn write_section4(
     dir: &Path,
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     settings: &EyeInHandSettings,
     plant: &PosePlant,
-) -> Result<Vec<String>, HybridError> {
+) -> Result<Vec<String>, EyeInHandSweepError> {
     let calibration = section4_calibration(scene)?;
     let condition = stability_condition(
         scene.mounted.intrinsics(),
@@ -342,9 +346,11 @@ pub fn write_section4(
             condition.rotation_min_eigenvalue,
             condition.translation_min_eigenvalue,
         );
-        write_run(dir, name, scene, &run, &title).map_err(|source| HybridError::Output {
-            dir: dir.to_path_buf(),
-            source,
+        write_run(dir, name, scene, &run, &title).map_err(|source| {
+            EyeInHandSweepError::Output {
+                dir: dir.to_path_buf(),
+                source,
+            }
         })?;
         lines.push(format!(
             "{figure}: {:?}, final error {:.2e} mm and {:.2e} deg; wrote {name}.csv and {name}.png",
@@ -360,10 +366,10 @@ pub fn write_section4(
 /// `delta_results.csv` when there is a δ study.
 pub fn write_sweep_report(
     dir: &Path,
-    sweep: &HybridSweep,
+    sweep: &EyeInHandSweep,
     rows: &[SweepRow],
     deltas: &[DeltaRow],
-    stats: HybridSweepStats,
+    stats: EyeInHandSweepStats,
 ) -> Result<(), OutputError> {
     write_csv(
         &dir.join("results.csv"),
@@ -416,7 +422,7 @@ pub fn write_sweep_report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::hybrid::SweepCounts;
+    use crate::experiment::eye_in_hand::SweepCounts;
     use crate::experiment::tables::tests::serde_header;
 
     #[test]

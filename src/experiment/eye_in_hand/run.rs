@@ -5,7 +5,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::calibration::BelievedCalibration;
 use super::plant::PosePlant;
-use super::scene::HybridScene;
+use super::scene::EyeInHandScene;
 use crate::geometry::{Pose, Twist};
 use crate::servo::malis::ROTATION_FROZEN;
 use crate::servo::{
@@ -47,7 +47,7 @@ impl TrajectorySample {
 
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum HybridOutcome {
+pub enum EyeInHandOutcome {
     /// Pose error within 1 mm and 0.1° at t_max (or certified early).
     Converged {
         /// When it stopped, s.
@@ -77,21 +77,21 @@ pub enum HybridOutcome {
     },
 }
 
-impl HybridOutcome {
+impl EyeInHandOutcome {
     /// The outcome's name in `case_results.csv`.
     pub fn kind(&self) -> &'static str {
         match self {
-            HybridOutcome::Converged { .. } => "converged",
-            HybridOutcome::NotConverged { .. } => "not_converged",
-            HybridOutcome::PointBehind { .. } => "point_behind",
-            HybridOutcome::Halted { .. } => "halted",
-            HybridOutcome::Diverged { .. } => "diverged",
+            EyeInHandOutcome::Converged { .. } => "converged",
+            EyeInHandOutcome::NotConverged { .. } => "not_converged",
+            EyeInHandOutcome::PointBehind { .. } => "point_behind",
+            EyeInHandOutcome::Halted { .. } => "halted",
+            EyeInHandOutcome::Diverged { .. } => "diverged",
         }
     }
 
     /// Success in the sweep's sense.
     pub fn success(&self) -> bool {
-        matches!(self, HybridOutcome::Converged { .. })
+        matches!(self, EyeInHandOutcome::Converged { .. })
     }
 }
 
@@ -99,7 +99,7 @@ impl HybridOutcome {
 #[derive(Clone, Debug)]
 pub struct RunResult {
     /// How it ended.
-    pub outcome: HybridOutcome,
+    pub outcome: EyeInHandOutcome,
     /// Every point in front of the camera at every step.
     pub always_in_front: bool,
     /// Every point inside the image at every step.
@@ -121,7 +121,7 @@ pub const SUCCESS_ROTATION_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 /// calibration `calibration`; records every step when `record`.
 #[allow(clippy::too_many_arguments)] // the run's inputs, each named at the call
 pub fn simulate(
-    scene: &HybridScene,
+    scene: &EyeInHandScene,
     calibration: &BelievedCalibration,
     law: EyeInHandLaw,
     settings: &EyeInHandSettings,
@@ -163,7 +163,7 @@ pub fn simulate(
             dt_s: plant.dt_s,
         };
         let Ok(command) = law_state.command(&features, &believed, clock) else {
-            let halted = HybridOutcome::Halted { time_s: t_s };
+            let halted = EyeInHandOutcome::Halted { time_s: t_s };
             return finish(halted, &world_from_camera, always_in_image, samples);
         };
         let twist = command.twist.twist;
@@ -183,7 +183,7 @@ pub fn simulate(
 
 /// What the law believes: the believed camera and the believed reference
 /// depths (the true ones scaled by the calibration's depth error).
-fn belief(scene: &HybridScene, calibration: &BelievedCalibration) -> EyeInHandBelief {
+fn belief(scene: &EyeInHandScene, calibration: &BelievedCalibration) -> EyeInHandBelief {
     EyeInHandBelief {
         camera: calibration.believed,
         reference_depths_m: scene
@@ -205,7 +205,7 @@ struct View {
 }
 
 /// Projects the points with the TRUE camera at `world_from_camera`.
-fn observe(scene: &HybridScene, world_from_camera: &Pose) -> View {
+fn observe(scene: &EyeInHandScene, world_from_camera: &Pose) -> View {
     let camera = scene.camera_at(world_from_camera);
     let mut view = View {
         pixels: Vec::with_capacity(scene.points.len()),
@@ -231,27 +231,27 @@ fn judge(
     t_s: f64,
     early_exit: bool,
     last: bool,
-) -> Option<HybridOutcome> {
+) -> Option<EyeInHandOutcome> {
     let translation = world_from_camera.translation.vector.norm();
     let rotation = world_from_camera.rotation.angle();
     if !view.in_front {
-        return Some(HybridOutcome::PointBehind { time_s: t_s });
+        return Some(EyeInHandOutcome::PointBehind { time_s: t_s });
     }
     if translation > 100.0 {
-        return Some(HybridOutcome::Diverged { time_s: t_s });
+        return Some(EyeInHandOutcome::Diverged { time_s: t_s });
     }
     if early_exit
         && translation < 0.01 * SUCCESS_TRANSLATION_M
         && rotation < 0.01 * SUCCESS_ROTATION_RAD
     {
-        return Some(HybridOutcome::Converged { time_s: t_s });
+        return Some(EyeInHandOutcome::Converged { time_s: t_s });
     }
     if last {
         return Some(
             if translation < SUCCESS_TRANSLATION_M && rotation < SUCCESS_ROTATION_RAD {
-                HybridOutcome::Converged { time_s: t_s }
+                EyeInHandOutcome::Converged { time_s: t_s }
             } else {
-                HybridOutcome::NotConverged {
+                EyeInHandOutcome::NotConverged {
                     translation_m: translation,
                     rotation_rad: rotation,
                 }
@@ -264,12 +264,12 @@ fn judge(
 /// The result of a run that ended with `outcome` at `world_from_camera`: a
 /// point behind the camera counts as out of view and out of the image.
 fn finish(
-    outcome: HybridOutcome,
+    outcome: EyeInHandOutcome,
     world_from_camera: &Pose,
     always_in_image: bool,
     samples: Vec<TrajectorySample>,
 ) -> RunResult {
-    let in_front = !matches!(outcome, HybridOutcome::PointBehind { .. });
+    let in_front = !matches!(outcome, EyeInHandOutcome::PointBehind { .. });
     RunResult {
         outcome,
         always_in_front: in_front,
