@@ -59,6 +59,9 @@ pub enum RenderError {
         /// What went wrong.
         detail: String,
     },
+    /// A camera's sensor model rejected its frame (or its model).
+    #[error("sensor: {0}")]
+    Sensor(#[from] crate::camera::sensor::SensorError),
     /// A mesh file could not be read or parsed.
     #[error("cannot load mesh {path}: {detail}")]
     MeshFile {

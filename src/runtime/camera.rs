@@ -1,6 +1,9 @@
 //! The camera stage: the cell's scene posed from the arm state, drawn by
 //! every TRUE camera of the scenario and read back
-//! into frames. The occluding card of the faults is part of the scene.
+//! into frames. The occluding card of the faults is part of the scene. A
+//! camera with a `sensor` turns its rendered irradiance into what its
+//! sensor reads ([`crate::camera::sensor`]: shot and read noise,
+//! quantisation, fixed patterns) before anything else sees the frame.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -8,6 +11,7 @@ use std::time::Duration;
 use nalgebra::{Translation3, UnitQuaternion};
 
 use super::{ArmState, Capture};
+use crate::camera::sensor::{Sensor, SensorError};
 use crate::geometry::Pose;
 use crate::render::{Frame, InstanceId, Readout, RenderError, Renderer, TriangleMesh, ViewId};
 use crate::scenario::scene::{CellScene, CellViews};
@@ -33,6 +37,18 @@ pub struct CameraStage {
     /// Frame sets handed back by [`CameraStage::recycle`], reused as the
     /// next renders' buffers.
     spare: Vec<Vec<Frame>>,
+    /// Each camera's sensor, in frame order (`None`: the rendered pixels
+    /// as they are).
+    sensors: Vec<Option<Sensor>>,
+}
+
+/// The seed of the sensor of the camera at `index` (in the scenario's
+/// order): the scenario's seed, mixed so that each camera's noise is its
+/// own.
+fn sensor_seed(scenario_seed: u64, index: usize) -> u64 {
+    scenario_seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))
 }
 
 impl CameraStage {
@@ -50,10 +66,23 @@ impl CameraStage {
             .add(card_mesh, parked(), [0.15, 0.15, 0.16, 1.0]);
         let views = CellViews::new(&renderer, cell, world_from_link)?;
         let order: Vec<ViewId> = views.views.ids().collect();
-        let names = order
+        let names: Vec<String> = order
             .iter()
             .map(|id| views.views.name(*id).to_owned())
             .collect();
+        let sensors = names
+            .iter()
+            .map(|name| {
+                let (index, camera) = scenario
+                    .cameras
+                    .iter()
+                    .enumerate()
+                    .find(|(_, camera)| &camera.name == name)?;
+                let model = camera.sensor.clone()?;
+                Some(Sensor::new(model, sensor_seed(scenario.seed, index)))
+            })
+            .map(Option::transpose)
+            .collect::<Result<Vec<_>, SensorError>>()?;
         Ok(Self {
             renderer,
             scene,
@@ -63,6 +92,7 @@ impl CameraStage {
             names,
             frames_captured: 0,
             spare: Vec::new(),
+            sensors,
         })
     }
 
@@ -148,7 +178,7 @@ impl CameraStage {
         let stats = self
             .renderer
             .render(&self.scene.scene, &mut self.views.views)?;
-        let frames = match self.spare.pop() {
+        let mut frames: Vec<Frame> = match self.spare.pop() {
             Some(spare) if spare.len() == self.order.len() => self
                 .order
                 .iter()
@@ -161,6 +191,11 @@ impl CameraStage {
                 .map(|id| self.views.views.take_frame(*id))
                 .collect(),
         };
+        for (i, frame) in frames.iter_mut().enumerate() {
+            if readouts.get(i) != Some(&Readout::Skip) {
+                self.expose(i, frame)?;
+            }
+        }
         let index = self.frames_captured;
         self.frames_captured += 1;
         Ok(Capture {
@@ -195,10 +230,24 @@ impl CameraStage {
                 // The stale frame goes back to the view as its next buffer.
                 let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
                 capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
+                self.expose(i, &mut capture.frames[i])?;
             }
         }
         capture.readouts.clear();
         Ok(stats.total())
+    }
+
+    /// Exposes the frame of the camera at `index` (frame order) on its
+    /// sensor, if it has one. The whole buffer is exposed, so a frame read
+    /// in windows gets its windows' pixels exposed as a whole frame would
+    /// (every pixel's draws are its own, whatever the window).
+    fn expose(&mut self, index: usize, frame: &mut Frame) -> Result<(), RenderError> {
+        let Some(sensor) = self.sensors[index].as_mut() else {
+            return Ok(());
+        };
+        let (width, height) = (frame.width(), frame.height());
+        let stride = u32::try_from(frame.stride_bytes()).expect("a row of a frame fits in u32");
+        Ok(sensor.expose_rgba8(frame.data_mut(), width, height, stride)?)
     }
 
     /// Sets every view's readout from `readouts` (frame order; empty: all

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::Mode;
 use crate::camera::Distortion;
 use crate::camera::calibration::MiscalibrationType;
+use crate::camera::sensor::SensorModel;
 use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
 use crate::servo::malis::{MalisGains, MotionEstimate, PathPlan};
@@ -353,6 +354,12 @@ pub struct CameraConfig {
     /// What the controller believes, where it differs from the truth.
     #[serde(default)]
     pub believed: BelievedConfig,
+    /// The image sensor, to the EMVA 1288 linear model
+    /// ([`crate::camera::sensor`]): absent, a pixel is the rendered
+    /// irradiance as it is (no noise); `sensor = {}` is the default
+    /// machine-vision sensor, and any of its keys may be given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorModel>,
 }
 
 /// A marker: a coloured ball on a link or in the world, drawn by the

@@ -27,6 +27,7 @@ pub fn kim_pair() -> [CameraConfig; 2] {
             down: Some([0.0, 0.0, -1.0]),
         },
         believed: Default::default(),
+        sensor: None,
     })
 }
 
@@ -59,6 +60,7 @@ pub fn wrist_camera_along_link() -> CameraConfig {
             ..MountConfig::default()
         },
         believed: Default::default(),
+        sensor: None,
     }
 }
 

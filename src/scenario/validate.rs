@@ -17,6 +17,7 @@ use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
     principal_point_px,
 };
+use crate::camera::sensor::SensorError;
 
 /// The most object markers a scenario may ask for.
 pub const MAX_OBJECT_MARKERS: usize = 1000;
@@ -338,6 +339,29 @@ impl CameraConfig {
             .validate(check, &format!("{prefix}.believed.intrinsics"))?;
         if let Some(mount) = &self.believed.mount {
             mount.validate(check, &format!("{prefix}.believed.mount"))?;
+        }
+        if let Some(sensor) = &self.sensor {
+            sensor.validate().map_err(|error| {
+                let (key, value, problem) = match &error {
+                    SensorError::OutOfRange {
+                        key,
+                        value,
+                        expected,
+                    } => (*key, value.to_string(), format!("must be {expected}")),
+                    SensorError::BitDepth { value } => (
+                        "sensor.bits",
+                        value.to_string(),
+                        "must be 1 to 16".to_owned(),
+                    ),
+                    SensorError::BlackLevel { value, max_dn, .. } => (
+                        "sensor.black_level_dn",
+                        value.to_string(),
+                        format!("must be below 2^bits - 1 = {max_dn} DN"),
+                    ),
+                    other => ("sensor", String::new(), other.to_string()),
+                };
+                check.fail(&format!("{prefix}.{key}"), value, problem)
+            })?;
         }
         Ok(())
     }

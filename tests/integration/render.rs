@@ -1646,3 +1646,99 @@ fn a_mesh_uploaded_twice_is_kept_once() {
     let other = renderer.upload_mesh(&TriangleMesh::sphere(0.0124)).unwrap();
     assert_ne!(other, first);
 }
+
+/// A flat card square to the optical axis of `camera`, `depth_m` in front
+/// of it, filling the view, in `color`.
+fn card_scene(renderer: &Renderer, camera: &RenderCamera, color: [f32; 4]) -> Scene {
+    let card = renderer
+        .upload_mesh(&TriangleMesh::cuboid([4.0, 4.0, 0.01]))
+        .unwrap();
+    let mut scene = Scene::new();
+    let in_front = *camera.camera.world_from_camera() * Pose::translation(0.0, 0.0, 1.0);
+    scene.add(card, in_front, color);
+    scene
+}
+
+/// The photon-transfer method of EMVA 1288 on rendered flat patches: the
+/// renderer draws a grey card and a black one filling the view; the
+/// sensor exposes the central 128 x 128 px of each, two frames per
+/// exposure at 14 exposures; the slope of the temporal variance (half the
+/// variance of the two frames' difference, which cancels PRNU and DSNU)
+/// against the mean above dark gives K, the dark variance σ_d.
+#[test]
+fn the_photon_transfer_curve_of_rendered_patches_gives_back_the_gain_and_the_dark_noise() {
+    use servocell::camera::sensor::{Sensor, SensorModel};
+    const PATCH: u32 = 128;
+    let renderer = renderer();
+    let camera = cases()[0].camera;
+    let patch_of = |color: [f32; 4]| -> Vec<f32> {
+        let frame = renderer
+            .render_frame(&card_scene(renderer, &camera, color), &camera)
+            .unwrap();
+        let (u0, v0) = ((frame.width() - PATCH) / 2, (frame.height() - PATCH) / 2);
+        (v0..v0 + PATCH)
+            .flat_map(|v| (u0..u0 + PATCH).map(move |u| (u, v)))
+            .map(|(u, v)| f32::from(frame.pixel(u, v)[0]) / 255.0)
+            .collect()
+    };
+    let grey = patch_of([0.6, 0.6, 0.6, 1.0]);
+    let black = patch_of([0.0, 0.0, 0.0, 1.0]);
+    assert!(
+        grey.iter().all(|&v| v == grey[0]) && grey[0] > 0.2 && grey[0] < 0.9,
+        "the grey patch is not flat and mid-grey: {:?}",
+        &grey[..4]
+    );
+    assert!(
+        black.iter().all(|&v| v == 0.0),
+        "the black patch is not black"
+    );
+
+    let model = SensorModel {
+        prnu: 0.01,
+        dsnu_e: 2.0,
+        ..SensorModel::default()
+    };
+    let mut sensor = Sensor::new(model.clone(), 1288).unwrap();
+    let mut two_frames = |patch: &[f32], exposure_s: f64| -> (f64, f64) {
+        sensor.set_exposure_s(exposure_s).unwrap();
+        let a = sensor.expose_to_dn(patch, PATCH, PATCH).unwrap();
+        let b = sensor.expose_to_dn(patch, PATCH, PATCH).unwrap();
+        let n = a.len() as f64;
+        let mean = a.iter().chain(&b).map(|&y| f64::from(y)).sum::<f64>() / (2.0 * n);
+        let (mean_a, mean_b) = (
+            a.iter().map(|&y| f64::from(y)).sum::<f64>() / n,
+            b.iter().map(|&y| f64::from(y)).sum::<f64>() / n,
+        );
+        let squares: f64 = a
+            .iter()
+            .zip(&b)
+            .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
+            .sum();
+        (mean, squares / (2.0 * n) - 0.5 * (mean_a - mean_b).powi(2))
+    };
+    let (dark_mean, dark_variance) = two_frames(&black, model.exposure_s);
+    let points: Vec<(f64, f64)> = (1..=14)
+        .map(|ms| two_frames(&grey, f64::from(ms) * 1e-3))
+        .collect();
+    // Below 70 % of the digital range above dark, as the standard fits.
+    let top = 0.7 * (f64::from(model.max_dn()) - dark_mean);
+    assert!(points.iter().all(|p| p.0 - dark_mean < top), "{points:?}");
+    let (xy, xx) = points
+        .iter()
+        .fold((0.0, 0.0), |(xy, xx), &(mean, variance)| {
+            let x = mean - dark_mean;
+            (xy + x * (variance - dark_variance), xx + x * x)
+        });
+    let gain = xy / xx;
+    let dark_noise_e = (dark_variance - 1.0 / 12.0).sqrt() / gain;
+    for (name, measured, truth) in [
+        ("K", gain, model.system_gain_dn_per_e),
+        ("σ_d", dark_noise_e, model.dark_noise_e),
+    ] {
+        assert!(
+            (measured / truth - 1.0).abs() < 0.05,
+            "{name}: measured {measured}, model {truth}"
+        );
+        eprintln!("photon transfer of rendered patches: {name} = {measured:.4} (model {truth})");
+    }
+}

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use nalgebra::Vector2;
 use servocell::cancel::CancelFlag;
 use servocell::render::Renderer;
 use servocell::runtime::{self, FrameSink, Loop, RunRecord, RunSummary, StopReason};
@@ -796,4 +797,45 @@ fn a_law_over_its_time_budget_stops_the_run_with_a_law_error_blamed_on_the_law()
         realtime.stop_detail
     );
     assert!(realtime.sim_time_s < 1.0, "{realtime:?}");
+}
+
+/// A camera with a sensor (`[[cameras]] sensor = {...}`) hands perception
+/// what its sensor reads: the same run twice is bit-identical (the noise
+/// is seeded), the features move off the noiseless run's by a fraction
+/// of a pixel, and the stereo task still converges.
+#[test]
+fn cameras_with_a_sensor_see_seeded_noise_and_the_loop_still_converges() {
+    let with_sensor = [
+        "cameras.0.sensor={ exposure_s = 0.008, prnu = 0.01 }",
+        "cameras.1.sensor={}",
+        "task.duration_s=6",
+    ];
+    let (noisy, summary) = run("stereo.toml", &with_sensor);
+    let (again, _) = run("stereo.toml", &with_sensor);
+    let (clean, clean_summary) = run("stereo.toml", &["task.duration_s=6"]);
+    assert!(summary.converged && clean_summary.converged);
+    let pixels = |record: &RunRecord| -> Vec<Vector2<f64>> {
+        record
+            .rows
+            .iter()
+            .flat_map(|row| row.features.iter().filter_map(|f| f.measured_px))
+            .collect()
+    };
+    assert_eq!(
+        pixels(&noisy),
+        pixels(&again),
+        "the sensor's noise is seeded"
+    );
+    let (noisy_first, clean_first) = (&noisy.rows[0].features, &clean.rows[0].features);
+    assert_eq!(noisy_first.len(), clean_first.len());
+    let mut moved = Vec::new();
+    for (noisy, clean) in noisy_first.iter().zip(clean_first) {
+        let (Some(a), Some(b)) = (noisy.measured_px, clean.measured_px) else {
+            continue;
+        };
+        moved.push((a - b).norm());
+    }
+    println!("first frame: features moved by the sensor {moved:?} px");
+    assert!(moved.iter().any(|&d| d > 0.0), "the sensor changed nothing");
+    assert!(moved.iter().all(|&d| d < 0.5), "{moved:?} px");
 }

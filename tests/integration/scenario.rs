@@ -775,3 +775,35 @@ fn the_old_spellings_of_the_tasks_and_laws_load_as_the_new() {
         Scenario::load_with_overrides(None, &["kim.error_angle_deg=6".to_owned()]).unwrap();
     assert_eq!(scenario.stereo.error_angle_deg, 6.0);
 }
+
+/// A camera's sensor is checked with the scenario: a bad value names the
+/// camera's key, the value and the range.
+#[test]
+fn a_bad_sensor_value_names_the_cameras_key() {
+    for (set, named) in [
+        (
+            "cameras.1.sensor={ exposure_s = -1.0 }",
+            "cameras[1].sensor.exposure_s = -1",
+        ),
+        (
+            "cameras.0.sensor={ bits = 20 }",
+            "cameras[0].sensor.bits = 20: must be 1 to 16",
+        ),
+        (
+            "cameras.2.sensor={ bits = 8, black_level_dn = 255 }",
+            "cameras[2].sensor.black_level_dn = 255: must be below",
+        ),
+    ] {
+        let error = Scenario::load_with_overrides(None, &[set.to_owned()])
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains(named), "{set}: {error}");
+    }
+    let scenario =
+        Scenario::load_with_overrides(None, &["cameras.2.sensor={}".to_owned()]).unwrap();
+    assert_eq!(
+        scenario.cameras[2].sensor,
+        Some(servocell::camera::sensor::SensorModel::default())
+    );
+    assert!(scenario.cameras[0].sensor.is_none());
+}
