@@ -313,3 +313,63 @@ fn bad_input_is_one_line_naming_it_and_nothing_is_written() {
         assert!(!out.exists(), "{flags:?} wrote {}", out.display());
     }
 }
+
+/// The exposure axis puts a sensor on the task's cameras, through the full
+/// loop only: at 3 ms Kim's stereo task still converges on a noisier path
+/// than the nominal (noiseless) run's; the kinematic mode, which renders
+/// nothing, leaves its cases out and says so.
+#[test]
+fn the_exposure_axis_runs_through_the_loop_and_is_left_out_kinematically() {
+    let dir = scratch("exposure-suite");
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/benchmark/kim-stereo.toml");
+    let suite = dir.join("exposure.toml");
+    std::fs::write(
+        &suite,
+        format!(
+            "name = \"exposure\"\nseed = 1\ntrials = 1\n\n[[tasks]]\nname = \"kim-stereo\"\nscenario = \"{}\"\nvariants = [{{ name = \"outward-a\", set = [\"stereo.error_type='-y/+y'\"] }}]\n\n[[axes]]\nname = \"exposure\"\nlevels = [3.0]\n",
+            task.display()
+        ),
+    )
+    .unwrap();
+    let suite = suite.to_str().unwrap().to_owned();
+    let cancel = servocell::cancel::CancelFlag::new();
+    let looped = benchmark::run_to_dir(
+        &suite,
+        &[],
+        laws(&["local-newton"]),
+        BenchmarkMode::Loop,
+        &dir.join("loop"),
+        &cancel,
+    )
+    .unwrap();
+    let cases = looped.params.cases();
+    assert_eq!(cases.len(), 2);
+    let final_error = |axis: bool| {
+        let (_, record) = looped
+            .records
+            .iter()
+            .find(|(id, _)| cases[*id].perturbation.axis.is_some() == axis)
+            .unwrap();
+        assert!(record.success, "{record:?}");
+        record.metrics.as_ref().unwrap().final_position_error_m
+    };
+    let (nominal, exposed) = (final_error(false), final_error(true));
+    assert_ne!(nominal, exposed, "the sensor changed nothing");
+
+    let kinematic = benchmark::run_to_dir(
+        &suite,
+        &[],
+        laws(&["local-newton"]),
+        BenchmarkMode::Kinematic,
+        &dir.join("kinematic"),
+        &cancel,
+    )
+    .unwrap();
+    let cases = kinematic.params.cases();
+    assert_eq!(cases.len(), 1);
+    assert!(cases[0].perturbation.axis.is_none());
+    let summary = std::fs::read_to_string(dir.join("kinematic/summary.md")).unwrap();
+    assert!(summary.contains("Not run: the axes exposure"), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -42,6 +42,9 @@ pub struct CaseGrid<'a> {
     pub axes: &'a [AxisLevels],
     /// Runs per case.
     pub trials: usize,
+    /// Whether the cases are rendered (the full loop): the axes that act on
+    /// the images ([`super::Axis::needs_images`]) run only then.
+    pub rendered: bool,
 }
 
 impl CaseGrid<'_> {
@@ -49,7 +52,7 @@ impl CaseGrid<'_> {
     pub fn cases(&self) -> Vec<CaseSpec> {
         let mut cases = Vec::new();
         for (task, &(kind, variants)) in self.tasks.iter().enumerate() {
-            let perturbations = perturbations(self.axes, kind);
+            let perturbations = perturbations(self.axes, kind, self.rendered);
             for variant in 0..variants {
                 for (law, _) in self.laws.iter().enumerate().filter(|(_, k)| **k == kind) {
                     for &perturbation in &perturbations {
@@ -71,10 +74,14 @@ impl CaseGrid<'_> {
 }
 
 /// The perturbations of a task of `kind`: the nominal case, then every
-/// level of every axis that applies, in the suite's order.
-pub fn perturbations(axes: &[AxisLevels], kind: TaskKind) -> Vec<Perturbation> {
+/// level of every axis that applies (and, unless `rendered`, acts on
+/// something but the images), in the suite's order.
+pub fn perturbations(axes: &[AxisLevels], kind: TaskKind, rendered: bool) -> Vec<Perturbation> {
     let mut all = vec![Perturbation::NOMINAL];
-    for axis in axes.iter().filter(|a| a.name.applies_to(kind)) {
+    for axis in axes
+        .iter()
+        .filter(|a| a.name.applies_to(kind) && (rendered || !a.name.needs_images()))
+    {
         all.extend(axis.levels.iter().map(|&level| Perturbation {
             axis: Some(axis.name),
             level,
@@ -187,6 +194,7 @@ mod tests {
             laws: vec![TaskKind::EyeInHand, TaskKind::Stereo, TaskKind::EyeInHand],
             axes: &axes,
             trials: 2,
+            rendered: true,
         };
         let cases = grid.cases();
         // Wrist: 2 variants × 2 laws × (nominal + 3 levels) × 2 trials;

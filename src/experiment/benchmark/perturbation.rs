@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Distortion;
+use crate::camera::sensor::{MAX_EXPOSURE_S, SensorModel};
 use crate::scenario::{Cell, Scenario, TaskKind};
 
 /// A named perturbation axis; its level's unit is [`Axis::unit`].
@@ -41,6 +42,12 @@ pub enum Axis {
     /// A card held over the task's (first) camera from t = 1 s for this
     /// long, s.
     Occlusion,
+    /// Every task camera sees through an EMVA 1288 sensor (its own, else
+    /// the default one) exposed for this long, ms: shorter is darker and
+    /// noisier (the default sensor's white is 90 % of its range at 10 ms).
+    /// It needs rendered images: the kinematic mode runs none of its
+    /// cases.
+    Exposure,
 }
 
 serde_names!(Axis);
@@ -76,7 +83,7 @@ pub enum PerturbationError {
 
 impl Axis {
     /// Every axis, in the order of the reports.
-    pub const ALL: [Axis; 10] = [
+    pub const ALL: [Axis; 11] = [
         Axis::CameraRotation,
         Axis::IntrinsicScale,
         Axis::PrincipalPoint,
@@ -87,6 +94,7 @@ impl Axis {
         Axis::Latency,
         Axis::FrameDrop,
         Axis::Occlusion,
+        Axis::Exposure,
     ];
 
     /// The unit of its levels.
@@ -100,7 +108,21 @@ impl Axis {
             Axis::Latency => "frames",
             Axis::FrameDrop => "probability",
             Axis::Occlusion => "s",
+            Axis::Exposure => "ms",
         }
+    }
+
+    /// Whether the nominal case (the scenario as it is) is its level 0:
+    /// for every axis but the exposure, whose nominal case has no sensor.
+    pub fn nominal_is_zero(self) -> bool {
+        self != Axis::Exposure
+    }
+
+    /// Whether it acts on the rendered images, so that only the full loop
+    /// can run it (the kinematic mode projects features and renders
+    /// nothing).
+    pub fn needs_images(self) -> bool {
+        self == Axis::Exposure
     }
 
     /// Whether it means anything for a task of `kind`.
@@ -131,6 +153,9 @@ impl Axis {
             Axis::FrameDrop if !(0.0..1.0).contains(&level) => fail("must be in [0, 1)"),
             Axis::FeatureNoise | Axis::Occlusion if level < 0.0 => fail("must not be negative"),
             Axis::IntrinsicScale | Axis::Depth if level <= -1.0 => fail("must be above -1"),
+            Axis::Exposure if level <= 0.0 || level > 1e3 * MAX_EXPOSURE_S => {
+                fail("must be in (0, 10000] ms")
+            }
             _ => Ok(()),
         }
     }
@@ -190,6 +215,14 @@ impl Axis {
                         k3: 0.0,
                     });
                     camera.believed.intrinsics.distortion = Some(Distortion::None);
+                }
+            }
+            (Axis::Exposure, _) => {
+                for (config, _) in cameras {
+                    let sensor = scenario.cameras[config]
+                        .sensor
+                        .get_or_insert_with(SensorModel::default);
+                    sensor.exposure_s = level * 1e-3;
                 }
             }
             (Axis::FeatureNoise, _) => scenario.faults.feature_noise_px = level,
@@ -263,5 +296,30 @@ impl Perturbation {
             Some(axis) => axis.apply(scenario, cell, self.level),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_exposure_axis_puts_a_sensor_on_the_task_cameras_only() {
+        let mut scenario = Scenario::default();
+        let cell = scenario.cell(None).unwrap();
+        Axis::Exposure.apply(&mut scenario, &cell, 2.5).unwrap();
+        let exposures: Vec<Option<f64>> = scenario
+            .cameras
+            .iter()
+            .map(|c| c.sensor.as_ref().map(|s| s.exposure_s))
+            .collect();
+        // The default scenario's stereo task: both stereo cameras, not the
+        // wrist camera.
+        assert_eq!(exposures, [Some(0.0025), Some(0.0025), None]);
+        for bad in [0.0, -1.0, 2e4, f64::NAN] {
+            assert!(Axis::Exposure.check_level(bad).is_err(), "{bad}");
+        }
+        assert!(Axis::Exposure.needs_images() && !Axis::Occlusion.needs_images());
+        assert!(!Axis::Exposure.nominal_is_zero() && Axis::Latency.nominal_is_zero());
     }
 }

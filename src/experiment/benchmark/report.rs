@@ -597,7 +597,12 @@ fn figures(
     // Success by level: per axis, per law, the nominal case at level 0.
     let mut panels = Vec::new();
     for axis in &params.axes {
-        let mut levels: Vec<f64> = std::iter::once(0.0)
+        // The nominal case is level 0 of every axis but the exposure (no
+        // sensor at all, not a black image).
+        let nominal = axis.name.nominal_is_zero();
+        let mut levels: Vec<f64> = nominal
+            .then_some(0.0)
+            .into_iter()
             .chain(axis.levels.iter().copied())
             .collect();
         levels.sort_by(f64::total_cmp);
@@ -615,7 +620,9 @@ fn figures(
                             .filter(|(c, _)| {
                                 c.law == law
                                     && match c.perturbation.axis {
-                                        None => level == 0.0 && !axis.levels.contains(&0.0),
+                                        None => {
+                                            nominal && level == 0.0 && !axis.levels.contains(&0.0)
+                                        }
                                         Some(a) => a == axis.name && c.perturbation.level == level,
                                     }
                             })
@@ -831,6 +838,19 @@ fn summary_markdown(
         if params.trials == 1 { "" } else { "s" },
         params.source
     );
+    let unrendered: Vec<String> = params
+        .axes
+        .iter()
+        .filter(|a| params.mode != BenchmarkMode::Loop && a.name.needs_images())
+        .map(|a| a.name.to_string())
+        .collect();
+    if !unrendered.is_empty() {
+        let _ = writeln!(
+            md,
+            "Not run: the axes {} act on the rendered images, and this mode renders none (run the suite with `--mode loop`).\n",
+            unrendered.join(", ")
+        );
+    }
     let _ = writeln!(md, "## Laws\n");
     let _ = writeln!(
         md,

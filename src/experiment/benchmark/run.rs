@@ -110,6 +110,7 @@ impl BenchmarkParams {
             laws: self.laws.iter().map(|l| l.kind).collect(),
             axes: &self.axes,
             trials: self.trials,
+            rendered: self.mode == BenchmarkMode::Loop,
         }
         .cases()
     }
@@ -151,6 +152,7 @@ impl Benchmark {
             laws: laws.iter().map(|l| l.kind).collect(),
             axes: &suite.file.axes,
             trials: suite.file.trials,
+            rendered: mode == BenchmarkMode::Loop,
         };
         let cases = grid.cases();
         if cases.is_empty() {
