@@ -558,6 +558,25 @@ impl Sensor {
         height: u32,
         bytes_per_row: u32,
     ) -> Result<(), SensorError> {
+        self.expose_rgba8_rows(bytes, width, height, bytes_per_row, 0..height)
+    }
+
+    /// Like [`Sensor::expose_rgba8`] (one frame, counted as one), exposing
+    /// only the rows `rows` (clamped to the image) and leaving the others
+    /// as they are: for a frame read back in a window. Each exposed row is
+    /// bit-identical to the same row of a whole-frame exposure, since a
+    /// row's draws are its own (the module docs' "Determinism").
+    ///
+    /// # Errors
+    /// As [`Sensor::expose_rgba8`].
+    pub fn expose_rgba8_rows(
+        &mut self,
+        bytes: &mut [u8],
+        width: u32,
+        height: u32,
+        bytes_per_row: u32,
+        rows: std::ops::Range<u32>,
+    ) -> Result<(), SensorError> {
         if width == 0 || height == 0 {
             return Ok(());
         }
@@ -601,6 +620,7 @@ impl Sensor {
         bytes[..needed]
             .par_chunks_mut(stride)
             .enumerate()
+            .filter(|(row, _)| rows.contains(&(*row as u32)))
             .for_each(|(row, row_bytes)| {
                 let mut draws = frame.row(row);
                 let pattern = |plane: usize| {
@@ -1399,6 +1419,39 @@ mod tests {
         let (gain, dark_noise_e) = photon_transfer(&model);
         assert_within_5_percent("K", gain, model.system_gain_dn_per_e);
         assert_within_5_percent("σ_d", dark_noise_e, model.dark_noise_e);
+    }
+
+    #[test]
+    fn exposing_some_rows_gives_those_rows_of_a_whole_exposure_and_leaves_the_rest() {
+        let (width, height, stride) = (64u32, 48u32, 64 * 4 + 12);
+        let image: Vec<u8> = (0..stride * height).map(|i| (i * 7 % 251) as u8).collect();
+        let model = SensorModel {
+            prnu: 0.01,
+            vignetting: 0.6,
+            ..SensorModel::default()
+        };
+        let (mut whole, mut part) = (image.clone(), image.clone());
+        let mut a = Sensor::new(model.clone(), 7).unwrap();
+        let mut b = Sensor::new(model, 7).unwrap();
+        a.expose_rgba8(&mut whole, width, height, stride).unwrap();
+        b.expose_rgba8_rows(&mut part, width, height, stride, 10..20)
+            .unwrap();
+        let row = |buffer: &[u8], v: u32| {
+            buffer[(v * stride) as usize..(v * stride + 4 * width) as usize].to_vec()
+        };
+        for v in 0..height {
+            let expected = if (10..20).contains(&v) {
+                row(&whole, v)
+            } else {
+                row(&image, v)
+            };
+            assert_eq!(row(&part, v), expected, "row {v}");
+        }
+        // Either way, one frame was counted.
+        a.expose_rgba8(&mut whole, width, height, stride).unwrap();
+        b.expose_rgba8_rows(&mut part, width, height, stride, 0..height)
+            .unwrap();
+        assert_eq!(row(&whole, 15), row(&part, 15));
     }
 
     #[test]

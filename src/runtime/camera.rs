@@ -3,7 +3,8 @@
 //! into frames. The occluding card of the faults is part of the scene. A
 //! camera with a `sensor` turns its rendered irradiance into what its
 //! sensor reads ([`crate::camera::sensor`]: shot and read noise,
-//! quantisation, fixed patterns) before anything else sees the frame.
+//! quantisation, fixed patterns) before anything else sees the frame (of
+//! a frame read in a window, the window's rows).
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -192,9 +193,8 @@ impl CameraStage {
                 .collect(),
         };
         for (i, frame) in frames.iter_mut().enumerate() {
-            if readouts.get(i) != Some(&Readout::Skip) {
-                self.expose(i, frame)?;
-            }
+            let readout = readouts.get(i).copied().unwrap_or_default();
+            self.expose(i, frame, readout)?;
         }
         let index = self.frames_captured;
         self.frames_captured += 1;
@@ -230,24 +230,34 @@ impl CameraStage {
                 // The stale frame goes back to the view as its next buffer.
                 let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
                 capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
-                self.expose(i, &mut capture.frames[i])?;
+                self.expose(i, &mut capture.frames[i], Readout::Full)?;
             }
         }
         capture.readouts.clear();
         Ok(stats.total())
     }
 
-    /// Exposes the frame of the camera at `index` (frame order) on its
-    /// sensor, if it has one. The whole buffer is exposed, so a frame read
-    /// in windows gets its windows' pixels exposed as a whole frame would
-    /// (every pixel's draws are its own, whatever the window).
-    fn expose(&mut self, index: usize, frame: &mut Frame) -> Result<(), RenderError> {
+    /// Exposes the frame of the camera at `index` (frame order), as
+    /// `readout` read it, on its sensor, if it has one: a whole frame
+    /// whole, a window's rows only (each row as a whole exposure would
+    /// make it), a skipped frame not at all.
+    fn expose(
+        &mut self,
+        index: usize,
+        frame: &mut Frame,
+        readout: Readout,
+    ) -> Result<(), RenderError> {
         let Some(sensor) = self.sensors[index].as_mut() else {
             return Ok(());
         };
         let (width, height) = (frame.width(), frame.height());
+        let rows = match readout {
+            Readout::Full => 0..height,
+            Readout::Window(window) => window.v0..window.v0.saturating_add(window.height),
+            Readout::Skip => return Ok(()),
+        };
         let stride = u32::try_from(frame.stride_bytes()).expect("a row of a frame fits in u32");
-        Ok(sensor.expose_rgba8(frame.data_mut(), width, height, stride)?)
+        Ok(sensor.expose_rgba8_rows(frame.data_mut(), width, height, stride, rows)?)
     }
 
     /// Sets every view's readout from `readouts` (frame order; empty: all
