@@ -458,6 +458,14 @@ impl Sensor {
         &self.model
     }
 
+    /// Makes the next exposure frame number `frame` (its temporal noise is
+    /// that frame's, whatever came before; the frames after it count on
+    /// from there): a camera that is exposed for some captures and not
+    /// others, or twice for one, numbers its frames by the capture.
+    pub fn seek_frame(&mut self, frame: u64) {
+        self.frame = frame;
+    }
+
     /// Sets the exposure time of the frames to come, s; the fixed patterns
     /// stay.
     ///
@@ -558,25 +566,6 @@ impl Sensor {
         height: u32,
         bytes_per_row: u32,
     ) -> Result<(), SensorError> {
-        self.expose_rgba8_rows(bytes, width, height, bytes_per_row, 0..height)
-    }
-
-    /// Like [`Sensor::expose_rgba8`] (one frame, counted as one), exposing
-    /// only the rows `rows` (clamped to the image) and leaving the others
-    /// as they are: for a frame read back in a window. Each exposed row is
-    /// bit-identical to the same row of a whole-frame exposure, since a
-    /// row's draws are its own (the module docs' "Determinism").
-    ///
-    /// # Errors
-    /// As [`Sensor::expose_rgba8`].
-    pub fn expose_rgba8_rows(
-        &mut self,
-        bytes: &mut [u8],
-        width: u32,
-        height: u32,
-        bytes_per_row: u32,
-        rows: std::ops::Range<u32>,
-    ) -> Result<(), SensorError> {
         if width == 0 || height == 0 {
             return Ok(());
         }
@@ -620,7 +609,6 @@ impl Sensor {
         bytes[..needed]
             .par_chunks_mut(stride)
             .enumerate()
-            .filter(|(row, _)| rows.contains(&(*row as u32)))
             .for_each(|(row, row_bytes)| {
                 let mut draws = frame.row(row);
                 let pattern = |plane: usize| {
@@ -1422,36 +1410,26 @@ mod tests {
     }
 
     #[test]
-    fn exposing_some_rows_gives_those_rows_of_a_whole_exposure_and_leaves_the_rest() {
+    fn a_frame_sought_again_has_the_same_noise() {
         let (width, height, stride) = (64u32, 48u32, 64 * 4 + 12);
         let image: Vec<u8> = (0..stride * height).map(|i| (i * 7 % 251) as u8).collect();
-        let model = SensorModel {
-            prnu: 0.01,
-            vignetting: 0.6,
-            ..SensorModel::default()
+        let mut sensor = Sensor::new(SensorModel::default(), 7).unwrap();
+        let expose = |sensor: &mut Sensor| {
+            let mut bytes = image.clone();
+            sensor
+                .expose_rgba8(&mut bytes, width, height, stride)
+                .unwrap();
+            bytes
         };
-        let (mut whole, mut part) = (image.clone(), image.clone());
-        let mut a = Sensor::new(model.clone(), 7).unwrap();
-        let mut b = Sensor::new(model, 7).unwrap();
-        a.expose_rgba8(&mut whole, width, height, stride).unwrap();
-        b.expose_rgba8_rows(&mut part, width, height, stride, 10..20)
-            .unwrap();
-        let row = |buffer: &[u8], v: u32| {
-            buffer[(v * stride) as usize..(v * stride + 4 * width) as usize].to_vec()
-        };
-        for v in 0..height {
-            let expected = if (10..20).contains(&v) {
-                row(&whole, v)
-            } else {
-                row(&image, v)
-            };
-            assert_eq!(row(&part, v), expected, "row {v}");
-        }
-        // Either way, one frame was counted.
-        a.expose_rgba8(&mut whole, width, height, stride).unwrap();
-        b.expose_rgba8_rows(&mut part, width, height, stride, 0..height)
-            .unwrap();
-        assert_eq!(row(&whole, 15), row(&part, 15));
+        let (first, second) = (expose(&mut sensor), expose(&mut sensor));
+        assert_ne!(first, second, "two frames, two draws of the noise");
+        sensor.seek_frame(0);
+        assert_eq!(expose(&mut sensor), first);
+        assert_eq!(
+            expose(&mut sensor),
+            second,
+            "counting on from the sought frame"
+        );
     }
 
     #[test]

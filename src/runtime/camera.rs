@@ -3,8 +3,8 @@
 //! into frames. The occluding card of the faults is part of the scene. A
 //! camera with a `sensor` turns its rendered irradiance into what its
 //! sensor reads ([`crate::camera::sensor`]: shot and read noise,
-//! quantisation, fixed patterns) before anything else sees the frame (of
-//! a frame read in a window, the window's rows).
+//! quantisation, fixed patterns) before anything else sees the frame;
+//! such a camera is read whole, never in a window.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -160,8 +160,16 @@ impl CameraStage {
         cell: &Cell,
         state: ArmState,
         occluded: Option<&str>,
-        readouts: Vec<Readout>,
+        mut readouts: Vec<Readout>,
     ) -> Result<Capture, RenderError> {
+        // A camera with a sensor is read whole: the noise of a pixel
+        // depends on the pixels before it in its row (the row's draws), so
+        // a window of a frame is not the window of a whole frame's noise.
+        for (readout, sensor) in readouts.iter_mut().zip(&self.sensors) {
+            if sensor.is_some() && matches!(readout, Readout::Window(_)) {
+                *readout = Readout::Full;
+            }
+        }
         self.set_readouts(&readouts);
         self.scene.update(&state.world_from_link);
         self.views.update(cell, &state.world_from_link)?;
@@ -192,11 +200,12 @@ impl CameraStage {
                 .map(|id| self.views.views.take_frame(*id))
                 .collect(),
         };
-        for (i, frame) in frames.iter_mut().enumerate() {
-            let readout = readouts.get(i).copied().unwrap_or_default();
-            self.expose(i, frame, readout)?;
-        }
         let index = self.frames_captured;
+        for (i, frame) in frames.iter_mut().enumerate() {
+            if readouts.get(i) != Some(&Readout::Skip) {
+                self.expose(i, index, frame)?;
+            }
+        }
         self.frames_captured += 1;
         Ok(Capture {
             index,
@@ -230,34 +239,26 @@ impl CameraStage {
                 // The stale frame goes back to the view as its next buffer.
                 let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
                 capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
-                self.expose(i, &mut capture.frames[i], Readout::Full)?;
+                self.expose(i, capture.index, &mut capture.frames[i])?;
             }
         }
         capture.readouts.clear();
         Ok(stats.total())
     }
 
-    /// Exposes the frame of the camera at `index` (frame order), as
-    /// `readout` read it, on its sensor, if it has one: a whole frame
-    /// whole, a window's rows only (each row as a whole exposure would
-    /// make it), a skipped frame not at all.
-    fn expose(
-        &mut self,
-        index: usize,
-        frame: &mut Frame,
-        readout: Readout,
-    ) -> Result<(), RenderError> {
+    /// Exposes the frame of the camera at `index` (frame order) for the
+    /// capture `capture` on its sensor, if it has one. The sensor's frame
+    /// is the capture's number, so a frame's noise is the same whichever
+    /// captures before it read the camera (the readout modes skip the
+    /// cameras the task does not look at) and however often.
+    fn expose(&mut self, index: usize, capture: u64, frame: &mut Frame) -> Result<(), RenderError> {
         let Some(sensor) = self.sensors[index].as_mut() else {
             return Ok(());
         };
+        sensor.seek_frame(capture);
         let (width, height) = (frame.width(), frame.height());
-        let rows = match readout {
-            Readout::Full => 0..height,
-            Readout::Window(window) => window.v0..window.v0.saturating_add(window.height),
-            Readout::Skip => return Ok(()),
-        };
         let stride = u32::try_from(frame.stride_bytes()).expect("a row of a frame fits in u32");
-        Ok(sensor.expose_rgba8_rows(frame.data_mut(), width, height, stride, rows)?)
+        Ok(sensor.expose_rgba8(frame.data_mut(), width, height, stride)?)
     }
 
     /// Sets every view's readout from `readouts` (frame order; empty: all

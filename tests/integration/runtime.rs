@@ -109,16 +109,26 @@ fn the_same_scenario_and_seed_give_identical_logs() {
 /// sees: rendering the task's cameras only in their perception windows
 /// (the default), only the task's cameras, or every camera whole give the
 /// same log bit for bit, on both tasks, through acquisition, tracking and
-/// the windows that miss (which are rendered whole again).
+/// the windows that miss (which are rendered whole again), with a sensor
+/// on a camera too.
 #[test]
 fn every_readout_mode_gives_the_same_log() {
-    for (file, duration) in [
-        ("stereo.toml", "task.duration_s=2.5"),
-        ("wrist.toml", "task.duration_s=3"),
+    // The sensors too: a pixel's noise is its capture's, however read.
+    let sensors = "cameras.0.sensor={ prnu = 0.01 }";
+    for (file, settings) in [
+        ("stereo.toml", ["task.duration_s=2.5", ""]),
+        ("wrist.toml", ["task.duration_s=3", ""]),
+        ("stereo.toml", ["task.duration_s=2.5", sensors]),
     ] {
         let logs: Vec<(RunRecord, RunSummary)> = ["full", "task-cameras", "windows"]
             .iter()
-            .map(|mode| run(file, &[duration, &format!("runtime.readout={mode}")]))
+            .map(|mode| {
+                let readout = format!("runtime.readout={mode}");
+                let mut sets: Vec<&str> =
+                    settings.iter().copied().filter(|s| !s.is_empty()).collect();
+                sets.push(&readout);
+                run(file, &sets)
+            })
             .collect();
         for (record, _) in &logs[1..] {
             assert_eq!(record.rows.len(), logs[0].0.rows.len(), "{file}");
