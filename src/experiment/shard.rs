@@ -229,7 +229,11 @@ impl JournalHeader {
     /// (`None` when they describe the same sweep).
     fn difference(&self, other: &JournalHeader) -> Option<String> {
         if self.sweep != other.sweep {
-            return Some(format!("sweep '{}' against '{}'", self.sweep, other.sweep));
+            return Some(format!(
+                "sweep '{}' against '{}'",
+                sweep_label(&self.sweep),
+                sweep_label(&other.sweep)
+            ));
         }
         if self.servocell != other.servocell {
             return Some(format!(
@@ -246,6 +250,18 @@ impl JournalHeader {
             return Some(format!("{} cases against {}", self.cases, other.cases));
         }
         None
+    }
+}
+
+/// A journal's sweep as its command names it: the eye-in-hand sweep's
+/// journals keep the format name `hybrid` from before the tasks' words
+/// were settled (so that they still resume and merge), and a message says
+/// `eye-in-hand`.
+fn sweep_label(name: &str) -> &str {
+    if name == super::eye_in_hand::EyeInHandSweep::NAME {
+        "eye-in-hand"
+    } else {
+        name
     }
 }
 

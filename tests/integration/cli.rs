@@ -2016,7 +2016,7 @@ fn a_foreign_journal_is_named_from_its_header_and_never_written_over() {
     let stderr = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(resumed.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("holds another sweep") && stderr.contains("hybrid"),
+        stderr.contains("holds another sweep") && stderr.contains("'eye-in-hand'"),
         "{stderr}"
     );
     assert!(!stderr.contains("not a case line"), "{stderr}");
@@ -2036,7 +2036,7 @@ fn a_foreign_journal_is_named_from_its_header_and_never_written_over() {
     let stderr = String::from_utf8_lossy(&report.stderr);
     assert_eq!(report.status.code(), Some(2), "{stderr}");
     assert!(!stderr.contains("not a case line"), "{stderr}");
-    assert!(stderr.contains("hybrid"), "{stderr}");
+    assert!(stderr.contains("'eye-in-hand'"), "{stderr}");
     assert!(!merged.exists());
 
     let journal = hybrid.join("cases.jsonl");
