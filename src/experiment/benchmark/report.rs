@@ -636,7 +636,9 @@ fn figures(
                         })
                     })
                     .collect();
-                (points.len() > 1).then(|| Series {
+                // A line needs two points; an axis whose nominal case is
+                // not its level 0 may have one level, drawn as a marker.
+                (points.len() > usize::from(nominal)).then(|| Series {
                     name: info.name.clone(),
                     points,
                 })
@@ -646,6 +648,9 @@ fn figures(
             continue;
         }
         let (lo, hi) = (levels[0], levels[levels.len() - 1]);
+        // The x span the dodge and the padding scale with (one level: a
+        // unit about it).
+        let span = if hi > lo { hi - lo } else { hi.abs().max(1.0) };
         // Each law's points a little to the side of the others' (a dodge),
         // so that equal rates do not hide each other's markers.
         let count = series.len() as f64;
@@ -656,17 +661,16 @@ fn figures(
                 points: line
                     .points
                     .iter()
-                    .map(|&(x, y)| {
-                        (
-                            x + (index as f64 - (count - 1.0) / 2.0) * (hi - lo) * 0.012,
-                            y,
-                        )
-                    })
+                    .map(|&(x, y)| (x + (index as f64 - (count - 1.0) / 2.0) * span * 0.012, y))
                     .collect(),
                 ..line
             })
             .collect();
-        let pad = ((hi - lo) * 0.06).max(1e-9);
+        let pad = if hi > lo {
+            (span * 0.06).max(1e-9)
+        } else {
+            0.5 * span
+        };
         panels.push(Panel {
             title: format!("{} ({})", axis.name, axis.name.unit()),
             x_range: (lo - pad, hi + pad),
