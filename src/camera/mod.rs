@@ -10,6 +10,7 @@ mod calibration_file;
 mod distortion;
 pub mod limits;
 pub mod sensor;
+pub mod shutter;
 pub mod stereo;
 
 pub use calibration_file::{CalibrationFile, CalibrationFileError, load_calibration};

@@ -99,8 +99,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::shutter::Shutter;
+
 /// The longest exposure a model may have, s.
 pub const MAX_EXPOSURE_S: f64 = 10.0;
+
+/// The longest line time a rolling shutter may have, s: a millisecond a
+/// row, 0.48 s to read 480 rows, is already slower than any camera.
+pub const MAX_LINE_TIME_S: f64 = 1e-3;
 
 /// A hot pixel's fixed dark charge, as a fraction of the saturation
 /// capacity: half the well, so a hot pixel is mid-grey in the dark and
@@ -229,8 +235,14 @@ pub struct SensorModel {
     /// Φ_white: the mean number of photons a pixel of value 1.0 (white)
     /// receives per second of exposure, at the image centre (> 0).
     pub photons_per_s_at_white: f64,
-    /// t_exp: the exposure time, s (> 0, at most [`MAX_EXPOSURE_S`]).
+    /// t_exp: the exposure time, s (> 0, at most [`MAX_EXPOSURE_S`]). The
+    /// camera stage integrates the scene over it: a moving image is
+    /// blurred ([`crate::camera::shutter`]).
     pub exposure_s: f64,
+    /// The rolling shutter's line time: the delay from one row's read-out
+    /// to the next's, s (0, the default, is a global shutter; at most
+    /// [`MAX_LINE_TIME_S`]).
+    pub line_time_s: f64,
     /// The standard deviation of the fixed per-pixel dark offset (DSNU),
     /// electrons (≥ 0).
     pub dsnu_e: f64,
@@ -257,6 +269,7 @@ impl Default for SensorModel {
             black_level_dn: 64,
             photons_per_s_at_white: 1.4e6,
             exposure_s: 0.01,
+            line_time_s: 0.0,
             dsnu_e: 1.5,
             prnu: 0.005,
             hot_pixel_fraction: 0.0,
@@ -274,7 +287,8 @@ impl SensorModel {
     /// efficiency, PRNU or hot-pixel fraction outside [0, 1], a gain,
     /// saturation capacity or photon rate ≤ 0, a negative noise or DSNU (or
     /// one of more than 1e9 e⁻), an exposure ≤ 0 or over
-    /// [`MAX_EXPOSURE_S`], a vignetting outside (0, 1];
+    /// [`MAX_EXPOSURE_S`], a line time < 0 or over [`MAX_LINE_TIME_S`], a
+    /// vignetting outside (0, 1];
     /// [`SensorError::BitDepth`] for bits outside 1 to 16;
     /// [`SensorError::BlackLevel`] for a black level at or above 2^bits - 1.
     pub fn validate(&self) -> Result<(), SensorError> {
@@ -328,6 +342,12 @@ impl SensorModel {
             "in (0, 10] s",
         )?;
         within(
+            "sensor.line_time_s",
+            self.line_time_s,
+            |value| (0.0..=MAX_LINE_TIME_S).contains(&value),
+            "in [0, 0.001] s (0 is a global shutter)",
+        )?;
+        within(
             "sensor.dsnu_e",
             self.dsnu_e,
             electrons,
@@ -346,6 +366,14 @@ impl SensorModel {
             |value| value > 0.0 && value <= 1.0,
             "in (0, 1] (1 is none)",
         )
+    }
+
+    /// When its rows collect light.
+    pub fn shutter(&self) -> Shutter {
+        Shutter {
+            exposure_s: self.exposure_s,
+            line_time_s: self.line_time_s,
+        }
     }
 
     /// The top of the digital range, `2^bits - 1` DN (for bits in 1 to 16).
@@ -1301,6 +1329,7 @@ mod tests {
             black_level_dn: 100,
             photons_per_s_at_white: 1e6,
             exposure_s: 0.01,
+            line_time_s: 0.0,
             dsnu_e: 0.0,
             prnu: 0.0,
             hot_pixel_fraction: 0.0,
@@ -2038,7 +2067,7 @@ mod tests {
     #[test]
     fn every_unphysical_value_is_rejected_by_its_key() {
         type Edit = fn(&mut SensorModel);
-        let cases: [(&str, Edit); 26] = [
+        let cases: [(&str, Edit); 29] = [
             ("sensor.quantum_efficiency", |m| m.quantum_efficiency = -0.1),
             ("sensor.quantum_efficiency", |m| m.quantum_efficiency = 1.1),
             ("sensor.quantum_efficiency", |m| {
@@ -2070,6 +2099,9 @@ mod tests {
             ("sensor.exposure_s", |m| m.exposure_s = 0.0),
             ("sensor.exposure_s", |m| m.exposure_s = 10.5),
             ("sensor.exposure_s", |m| m.exposure_s = f64::INFINITY),
+            ("sensor.line_time_s", |m| m.line_time_s = -1e-6),
+            ("sensor.line_time_s", |m| m.line_time_s = 0.002),
+            ("sensor.line_time_s", |m| m.line_time_s = f64::NAN),
             ("sensor.dsnu_e", |m| m.dsnu_e = -0.5),
             ("sensor.prnu", |m| m.prnu = -0.01),
             ("sensor.prnu", |m| m.prnu = 1.5),

@@ -342,6 +342,7 @@ impl PhysicsSweep {
                 q_dot: DVector::zeros(dof),
                 world_from_link: world_from_link(&q)?,
                 saturated: Vec::new(),
+                recent_links: Default::default(),
             };
             let capture = camera.capture(cell, state, None)?;
             let mut seen = true;

@@ -108,6 +108,7 @@ pub(super) fn build(
         steps: 0,
         mode: ControlMode::Velocity,
         repairs,
+        history: None,
     })
 }
 

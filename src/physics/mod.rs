@@ -50,6 +50,7 @@ mod build;
 mod collider;
 mod convert;
 mod inertia;
+mod trajectory;
 
 use nalgebra::{DVector, Vector3};
 use rapier3d::prelude::*;
@@ -61,6 +62,7 @@ use crate::robot::{InertiaProblem, LinkId, RobotError, RobotModel};
 
 pub use build::MotorGains;
 pub use inertia::{InertiaRepair, InertiaReplacement};
+pub use trajectory::LinkTrajectory;
 
 /// Why the world could not be built.
 #[derive(Debug, Error)]
@@ -282,6 +284,9 @@ pub struct ArmSimulation {
     mode: ControlMode,
     /// The links whose inertia was replaced.
     repairs: Vec<InertiaRepair>,
+    /// The links' recent poses, when kept
+    /// ([`ArmSimulation::keep_link_history`]).
+    history: Option<trajectory::LinkHistory>,
 }
 
 impl ArmSimulation {
@@ -416,6 +421,34 @@ impl ArmSimulation {
         }
         self.world.step();
         self.steps += 1;
+        if self.history.is_some() {
+            let (t_s, world_from_link) = (self.time_s(), self.link_poses());
+            if let Some(history) = &mut self.history {
+                history.record(t_s, world_from_link);
+            }
+        }
+    }
+
+    /// Keeps every link's pose after each step of the last `window_s`
+    /// (from now on, starting with the present), for
+    /// [`ArmSimulation::recent_links`]; a window of 0 keeps nothing. A
+    /// camera integrating its exposure renders from it.
+    pub fn keep_link_history(&mut self, window_s: f64) {
+        self.history = (window_s > 0.0).then(|| {
+            let mut history = trajectory::LinkHistory::new(window_s);
+            history.record(self.time_s(), self.link_poses());
+            history
+        });
+    }
+
+    /// The links' poses over the window kept by
+    /// [`ArmSimulation::keep_link_history`], up to now (empty when none is
+    /// kept).
+    pub fn recent_links(&self) -> LinkTrajectory {
+        self.history
+            .as_ref()
+            .map(trajectory::LinkHistory::trajectory)
+            .unwrap_or_default()
     }
 
     /// Torque control: each joint's torque as a couple on its child and

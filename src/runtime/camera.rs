@@ -5,6 +5,18 @@
 //! sensor reads ([`crate::camera::sensor`]: shot and read noise,
 //! quantisation, fixed patterns) before anything else sees the frame;
 //! such a camera is read whole, never in a window.
+//!
+//! A camera with a sensor also integrates the scene over its exposure, row
+//! by row behind its shutter ([`crate::camera::shutter`]): when its image
+//! moves during the exposure, the frame is the mean of renders at
+//! instants between the physics steps ([`ArmState::recent_links`]), spaced
+//! so that the image moves at most [`MAX_STEP_PX`] from one to the next
+//! (at most [`MAX_INSTANTS`] of them), each drawn only in the rows whose
+//! exposure takes it. How far the image moves is the path, in the
+//! camera's true image, of the origin of every drawn object (links,
+//! markers, target, world objects) over the exposure, at its start,
+//! middle and end; an image that moves less than [`STILL_PX`] is rendered
+//! once, at the capture's instant, as a camera without a sensor is.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -13,8 +25,12 @@ use nalgebra::{Translation3, UnitQuaternion};
 
 use super::{ArmState, Capture};
 use crate::camera::sensor::{Sensor, SensorError};
+use crate::camera::shutter::{ExposureSchedule, ExposureSum, Shutter};
 use crate::geometry::Pose;
-use crate::render::{Frame, InstanceId, Readout, RenderError, Renderer, TriangleMesh, ViewId};
+use crate::image::PixelWindow;
+use crate::render::{
+    Frame, InstanceId, Readout, RenderError, RenderStats, Renderer, TriangleMesh, ViewId,
+};
 use crate::scenario::scene::{CellScene, CellViews};
 use crate::scenario::{Cell, Scenario};
 
@@ -24,6 +40,17 @@ const CARD_PARKED_Z_M: f64 = -10.0;
 const MAX_SPARE_SETS: usize = 4;
 /// How far in front of the lens the card is held, m.
 const CARD_DISTANCE_M: f64 = 0.05;
+/// Below this path over its exposure, px, a camera's image is still: it is
+/// rendered once, at the capture's instant.
+pub const STILL_PX: f64 = 0.1;
+/// The most an image moves from one render of an exposure to the next, px.
+pub const MAX_STEP_PX: f64 = 0.5;
+/// The most renders an exposure takes (a faster image is sampled more
+/// coarsely than [`MAX_STEP_PX`]).
+pub const MAX_INSTANTS: usize = 64;
+/// Objects whose image stays this far outside a camera's image, px, do not
+/// count in how fast its image moves.
+const MOTION_MARGIN_PX: f64 = 64.0;
 
 /// Renders the cell for every camera.
 pub struct CameraStage {
@@ -41,6 +68,8 @@ pub struct CameraStage {
     /// Each camera's sensor, in frame order (`None`: the rendered pixels
     /// as they are).
     sensors: Vec<Option<Sensor>>,
+    /// Each camera's exposure sums, in frame order, kept for reuse.
+    exposures: Vec<Option<ExposureSum>>,
 }
 
 /// The seed of the sensor of the camera at `index` (in the scenario's
@@ -93,8 +122,24 @@ impl CameraStage {
             names,
             frames_captured: 0,
             spare: Vec::new(),
+            exposures: vec![None; sensors.len()],
             sensors,
         })
+    }
+
+    /// How far back a capture's exposures reach, s: the longest span of
+    /// the cameras' shutters ([`Shutter::span_s`]), 0 when no camera
+    /// integrates its exposure. The arm's trajectory over it is what
+    /// [`ArmState::recent_links`] must hold.
+    pub fn exposure_window_s(&self) -> f64 {
+        self.sensors
+            .iter()
+            .zip(&self.order)
+            .filter_map(|(sensor, id)| {
+                let height = self.views.views.camera(*id).height;
+                Some(sensor.as_ref()?.model().shutter().span_s(height))
+            })
+            .fold(0.0, f64::max)
     }
 
     /// The graphics adapter that renders, as summaries name it.
@@ -170,23 +215,20 @@ impl CameraStage {
                 *readout = Readout::Full;
             }
         }
-        self.set_readouts(&readouts);
-        self.scene.update(&state.world_from_link);
-        self.views.update(cell, &state.world_from_link)?;
-        let card_pose = match occluded.and_then(|camera| self.views.views.find(camera)) {
-            Some(view) => {
-                *self.views.views.camera(view).camera.world_from_camera()
-                    * Pose::from_parts(
-                        Translation3::new(0.0, 0.0, CARD_DISTANCE_M),
-                        UnitQuaternion::identity(),
-                    )
-            }
-            None => parked(),
-        };
-        self.scene.scene.set_pose(self.card, card_pose);
-        let stats = self
-            .renderer
-            .render(&self.scene.scene, &mut self.views.views)?;
+        let (integrated, mut stats) =
+            self.integrate_exposures(cell, &state, occluded, &readouts)?;
+        let mut at_capture = readouts.clone();
+        for &i in &integrated {
+            at_capture.resize(self.order.len(), Readout::Full);
+            at_capture[i] = Readout::Skip;
+        }
+        self.set_readouts(&at_capture);
+        self.pose(cell, &state.world_from_link, occluded)?;
+        stats.add(
+            &self
+                .renderer
+                .render(&self.scene.scene, &mut self.views.views)?,
+        );
         let mut frames: Vec<Frame> = match self.spare.pop() {
             Some(spare) if spare.len() == self.order.len() => self
                 .order
@@ -200,6 +242,16 @@ impl CameraStage {
                 .map(|id| self.views.views.take_frame(*id))
                 .collect(),
         };
+        for &i in &integrated {
+            let exposure = self.exposures[i]
+                .as_ref()
+                .expect("an integrated camera has its sums");
+            let frame = &mut frames[i];
+            let (row_bytes, stride) = (4 * frame.width() as usize, frame.stride_bytes());
+            for (row, bytes) in frame.data_mut().chunks_exact_mut(stride).enumerate() {
+                exposure.row(row as u32, &mut bytes[..row_bytes]);
+            }
+        }
         let index = self.frames_captured;
         for (i, frame) in frames.iter_mut().enumerate() {
             if readouts.get(i) != Some(&Readout::Skip) {
@@ -244,6 +296,222 @@ impl CameraStage {
         }
         capture.readouts.clear();
         Ok(stats.total())
+    }
+
+    /// Poses the scene and the cameras with the arm's links at
+    /// `world_from_link`, the card in front of the camera named `occluded`
+    /// (if any) or parked.
+    fn pose(
+        &mut self,
+        cell: &Cell,
+        world_from_link: &[Pose],
+        occluded: Option<&str>,
+    ) -> Result<(), RenderError> {
+        self.scene.update(world_from_link);
+        self.views.update(cell, world_from_link)?;
+        let card_pose = match occluded.and_then(|camera| self.views.views.find(camera)) {
+            Some(view) => {
+                *self.views.views.camera(view).camera.world_from_camera()
+                    * Pose::from_parts(
+                        Translation3::new(0.0, 0.0, CARD_DISTANCE_M),
+                        UnitQuaternion::identity(),
+                    )
+            }
+            None => parked(),
+        };
+        self.scene.scene.set_pose(self.card, card_pose);
+        Ok(())
+    }
+
+    /// Integrates the exposure of every camera (frame order) that is read
+    /// for this capture, has a sensor, and whose image moves during its
+    /// exposure (module docs): renders the instants of its schedule, each
+    /// in the rows that take it, into its sums. Returns those cameras'
+    /// indices and the renders' cost; the scene is left posed anywhere.
+    fn integrate_exposures(
+        &mut self,
+        cell: &Cell,
+        state: &ArmState,
+        occluded: Option<&str>,
+        readouts: &[Readout],
+    ) -> Result<(Vec<usize>, RenderStats), RenderError> {
+        let mut stats = RenderStats::default();
+        if state.recent_links.is_empty() {
+            return Ok((Vec::new(), stats));
+        }
+        let shutters: Vec<Option<Shutter>> = self
+            .sensors
+            .iter()
+            .enumerate()
+            .map(|(i, sensor)| {
+                let read = readouts.get(i) != Some(&Readout::Skip);
+                sensor
+                    .as_ref()
+                    .filter(|_| read)
+                    .map(|sensor| sensor.model().shutter())
+            })
+            .collect();
+        // Each moving camera's wanted step, s, from its image's path.
+        let mut moving: Vec<(usize, f64)> = Vec::new();
+        let paths = self.image_paths_px(cell, state, &shutters)?;
+        for (i, (shutter, path_px)) in shutters.iter().zip(paths).enumerate() {
+            let Some(shutter) = shutter else { continue };
+            if path_px >= STILL_PX {
+                let span_s = shutter.span_s(self.height(i));
+                moving.push((i, span_s * MAX_STEP_PX / path_px));
+            }
+        }
+        if moving.is_empty() {
+            return Ok((Vec::new(), stats));
+        }
+        // One step for all, so that they share their instants' renders.
+        let longest_span_s = moving
+            .iter()
+            .map(|(i, _)| self.span_s(*i, &shutters))
+            .fold(0.0, f64::max);
+        let step_s = moving
+            .iter()
+            .map(|(_, step)| *step)
+            .fold(f64::INFINITY, f64::min)
+            .max(longest_span_s / MAX_INSTANTS as f64);
+        let schedules: Vec<(usize, ExposureSchedule)> = moving
+            .iter()
+            .map(|(i, _)| {
+                let shutter = shutters[*i].expect("a moving camera has a shutter");
+                let schedule = ExposureSchedule::new(&shutter, self.height(*i), state.t_s, step_s);
+                (*i, schedule)
+            })
+            .collect();
+        for (i, _) in &schedules {
+            let (width, height) = (self.width(*i), self.height(*i));
+            let sums = self.exposures[*i]
+                .get_or_insert_with(|| ExposureSum::new(height, 4 * width as usize));
+            sums.reset(height, 4 * width as usize);
+        }
+        let instants = schedules
+            .iter()
+            .map(|(_, schedule)| schedule.times_s().len())
+            .max()
+            .unwrap_or(0);
+        // Instant k back from the capture: the k-th from the end of every
+        // schedule (the same instant in each: they share the step).
+        for back in 1..=instants {
+            let mut readouts = vec![Readout::Skip; self.order.len()];
+            let mut bands = Vec::new();
+            let mut t_s = None;
+            for (i, schedule) in &schedules {
+                let Some(sample) = schedule.times_s().len().checked_sub(back) else {
+                    continue;
+                };
+                let rows = schedule.rows_of(sample);
+                if rows.is_empty() {
+                    continue;
+                }
+                t_s = Some(schedule.times_s()[sample]);
+                readouts[*i] = Readout::Window(PixelWindow {
+                    u0: 0,
+                    v0: rows.start,
+                    width: self.width(*i),
+                    height: rows.end - rows.start,
+                });
+                bands.push((*i, sample, rows));
+            }
+            let Some(t_s) = t_s else { continue };
+            let world_from_link = state
+                .recent_links
+                .at(t_s)
+                .expect("the trajectory is not empty");
+            self.set_readouts(&readouts);
+            self.pose(cell, &world_from_link, occluded)?;
+            stats.add(
+                &self
+                    .renderer
+                    .render(&self.scene.scene, &mut self.views.views)?,
+            );
+            for (i, sample, rows) in bands {
+                let schedule = &schedules
+                    .iter()
+                    .find(|(camera, _)| *camera == i)
+                    .expect("a band is of a scheduled camera")
+                    .1;
+                let frame = self.views.views.frame(self.order[i]);
+                let sums = self.exposures[i].as_mut().expect("reset above");
+                for row in rows {
+                    sums.add_row(row, frame.row(row), schedule.weight(row, sample));
+                }
+            }
+        }
+        Ok((schedules.into_iter().map(|(i, _)| i).collect(), stats))
+    }
+
+    /// Per camera (frame order) with a shutter, the path its image moves
+    /// over its shutter's span up to the capture, px: the longest, over the
+    /// drawn objects' origins seen near the image, of the polyline through
+    /// their projections at the span's start, middle and end (0 for a
+    /// camera without a shutter).
+    fn image_paths_px(
+        &mut self,
+        cell: &Cell,
+        state: &ArmState,
+        shutters: &[Option<Shutter>],
+    ) -> Result<Vec<f64>, RenderError> {
+        let mut paths = vec![0.0; shutters.len()];
+        // Every camera's projections of every object at the three
+        // instants (the fraction of its span back from the capture).
+        let mut seen: Vec<Vec<[Option<nalgebra::Vector2<f64>>; 3]>> =
+            vec![Vec::new(); shutters.len()];
+        for (k, back) in [1.0, 0.5, 0.0].into_iter().enumerate() {
+            // Each camera has its own span: pose per camera.
+            for (i, shutter) in shutters.iter().enumerate() {
+                let Some(shutter) = shutter else { continue };
+                let t_s = state.t_s - back * shutter.span_s(self.height(i));
+                let world_from_link = state
+                    .recent_links
+                    .at(t_s)
+                    .expect("the trajectory is not empty");
+                self.scene.update(&world_from_link);
+                self.views.update(cell, &world_from_link)?;
+                let camera = self.views.views.camera(self.order[i]);
+                let (width, height) = (f64::from(camera.width), f64::from(camera.height));
+                let pinhole = camera.camera;
+                let objects = &self.scene.scene.instances;
+                seen[i].resize(objects.len(), [None; 3]);
+                for (object, projections) in objects.iter().zip(&mut seen[i]) {
+                    let origin = nalgebra::Point3::from(object.world_from_mesh.translation.vector);
+                    projections[k] = pinhole.project(&origin).filter(|pixel| {
+                        (-MOTION_MARGIN_PX..width + MOTION_MARGIN_PX).contains(&pixel.x)
+                            && (-MOTION_MARGIN_PX..height + MOTION_MARGIN_PX).contains(&pixel.y)
+                    });
+                }
+            }
+        }
+        for (path, projections) in paths.iter_mut().zip(&seen) {
+            *path = projections
+                .iter()
+                .filter_map(|[start, middle, end]| {
+                    Some(
+                        (middle.as_ref()? - start.as_ref()?).norm()
+                            + (end.as_ref()? - middle.as_ref()?).norm(),
+                    )
+                })
+                .fold(0.0, f64::max);
+        }
+        Ok(paths)
+    }
+
+    /// The width of the camera at `index` (frame order), px.
+    fn width(&self, index: usize) -> u32 {
+        self.views.views.camera(self.order[index]).width
+    }
+
+    /// The height of the camera at `index` (frame order), px.
+    fn height(&self, index: usize) -> u32 {
+        self.views.views.camera(self.order[index]).height
+    }
+
+    /// The span of the shutter of the camera at `index`, s.
+    fn span_s(&self, index: usize, shutters: &[Option<Shutter>]) -> f64 {
+        shutters[index].map_or(0.0, |shutter| shutter.span_s(self.height(index)))
     }
 
     /// Exposes the frame of the camera at `index` (frame order) for the

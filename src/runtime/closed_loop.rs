@@ -134,7 +134,7 @@ impl Loop {
             repair_inertia: scenario.physics.repair_inertia,
             ..PhysicsParams::default()
         };
-        let physics = ArmSimulation::new(
+        let mut physics = ArmSimulation::new(
             &cell.robot,
             &cell.world_from_base,
             &cell.initial_joints,
@@ -142,6 +142,7 @@ impl Loop {
         )?;
         let world_from_link = physics.link_poses();
         let mut camera = CameraStage::new(renderer, &scenario, &cell, &world_from_link)?;
+        physics.keep_link_history(camera.exposure_window_s());
         let faults = FaultInjector::new(scenario.faults.clone(), faults::fault_seed(&scenario));
         let task = make_task(TaskContext {
             scenario: &scenario,
@@ -271,13 +272,7 @@ impl Loop {
 
     /// The arm now.
     pub fn state(&self) -> ArmState {
-        ArmState {
-            t_s: self.physics.time_s(),
-            q: self.physics.joint_positions(),
-            q_dot: self.physics.joint_velocities(),
-            world_from_link: self.physics.link_poses(),
-            saturated: self.physics.saturated_joints(),
-        }
+        ArmState::measure(&self.physics)
     }
 
     /// Perception, law and resolution of one delivered capture, with the

@@ -79,6 +79,7 @@ pub use timing::{LatencyStats, Stage, Timings};
 
 use crate::cancel::CancelFlag;
 use crate::geometry::Pose;
+use crate::physics::{ArmSimulation, LinkTrajectory};
 use crate::render::{Frame, Readout};
 use crate::servo::guard::LawFault;
 
@@ -96,6 +97,24 @@ pub struct ArmState {
     /// The joints whose motor was saturated at its effort limit in the
     /// last physics step.
     pub saturated: Vec<usize>,
+    /// Every link's pose over the recent past, up to `t_s`: what a camera
+    /// integrating its exposure renders (empty when no camera does,
+    /// [`CameraStage::exposure_window_s`]).
+    pub recent_links: LinkTrajectory,
+}
+
+impl ArmState {
+    /// The arm of `physics` now.
+    pub fn measure(physics: &ArmSimulation) -> Self {
+        Self {
+            t_s: physics.time_s(),
+            q: physics.joint_positions(),
+            q_dot: physics.joint_velocities(),
+            world_from_link: physics.link_poses(),
+            saturated: physics.saturated_joints(),
+            recent_links: physics.recent_links(),
+        }
+    }
 }
 
 /// One frame set: what every camera saw at `state`.

@@ -220,13 +220,7 @@ fn pace_physics(
         }
         if t_s + 1e-9 >= next_capture_s {
             next_capture_s += frame_period_s;
-            let state = ArmState {
-                t_s,
-                q: physics.joint_positions(),
-                q_dot: physics.joint_velocities(),
-                world_from_link: physics.link_poses(),
-                saturated: physics.saturated_joints(),
-            };
+            let state = ArmState::measure(physics);
             let true_error = convergence.true_error(&state.world_from_link);
             let within = convergence.within_tolerance(&true_error);
             if send_latest(&state_tx, &stale_states, state) {

@@ -214,6 +214,7 @@ pub(super) fn test_row(t_s: f64, saturated: Vec<usize>) -> LogRow {
         q_dot: DVector::zeros(3),
         world_from_link: Vec::new(),
         saturated,
+        recent_links: Default::default(),
     };
     LogRow::new(
         &state,

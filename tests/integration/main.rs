@@ -14,5 +14,6 @@ mod render;
 mod robot;
 mod runtime;
 mod scenario;
+mod shutter;
 mod stereo;
 mod vision;

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Distortion;
-use crate::camera::sensor::{MAX_EXPOSURE_S, SensorModel};
+use crate::camera::sensor::{MAX_EXPOSURE_S, MAX_LINE_TIME_S, SensorModel};
 use crate::scenario::{Cell, Scenario, TaskKind};
 
 /// A named perturbation axis; its level's unit is [`Axis::unit`].
@@ -48,6 +48,10 @@ pub enum Axis {
     /// It needs rendered images: the kinematic mode runs none of its
     /// cases.
     Exposure,
+    /// Every task camera's sensor (its own, else the default one) reads
+    /// its rows through a rolling shutter of this line time, µs: a moving
+    /// image is skewed. It needs rendered images, as the exposure does.
+    LineTime,
 }
 
 serde_names!(Axis);
@@ -83,7 +87,7 @@ pub enum PerturbationError {
 
 impl Axis {
     /// Every axis, in the order of the reports.
-    pub const ALL: [Axis; 11] = [
+    pub const ALL: [Axis; 12] = [
         Axis::CameraRotation,
         Axis::IntrinsicScale,
         Axis::PrincipalPoint,
@@ -95,6 +99,7 @@ impl Axis {
         Axis::FrameDrop,
         Axis::Occlusion,
         Axis::Exposure,
+        Axis::LineTime,
     ];
 
     /// The unit of its levels.
@@ -109,20 +114,22 @@ impl Axis {
             Axis::FrameDrop => "probability",
             Axis::Occlusion => "s",
             Axis::Exposure => "ms",
+            Axis::LineTime => "µs",
         }
     }
 
     /// Whether the nominal case (the scenario as it is) is its level 0:
-    /// for every axis but the exposure, whose nominal case has no sensor.
+    /// for every axis but the sensor's, the exposure and the line time,
+    /// whose nominal case has no sensor.
     pub fn nominal_is_zero(self) -> bool {
-        self != Axis::Exposure
+        !self.needs_images()
     }
 
     /// Whether it acts on the rendered images, so that only the full loop
     /// can run it (the kinematic mode projects features and renders
     /// nothing).
     pub fn needs_images(self) -> bool {
-        self == Axis::Exposure
+        matches!(self, Axis::Exposure | Axis::LineTime)
     }
 
     /// Whether it means anything for a task of `kind`.
@@ -155,6 +162,9 @@ impl Axis {
             Axis::IntrinsicScale | Axis::Depth if level <= -1.0 => fail("must be above -1"),
             Axis::Exposure if level <= 0.0 || level > 1e3 * MAX_EXPOSURE_S => {
                 fail("must be in (0, 10000] ms")
+            }
+            Axis::LineTime if level <= 0.0 || level > 1e6 * MAX_LINE_TIME_S => {
+                fail("must be in (0, 1000] µs")
             }
             _ => Ok(()),
         }
@@ -223,6 +233,14 @@ impl Axis {
                         .sensor
                         .get_or_insert_with(SensorModel::default);
                     sensor.exposure_s = level * 1e-3;
+                }
+            }
+            (Axis::LineTime, _) => {
+                for (config, _) in cameras {
+                    let sensor = scenario.cameras[config]
+                        .sensor
+                        .get_or_insert_with(SensorModel::default);
+                    sensor.line_time_s = level / 1e6;
                 }
             }
             (Axis::FeatureNoise, _) => scenario.faults.feature_noise_px = level,
@@ -320,6 +338,17 @@ mod tests {
             assert!(Axis::Exposure.check_level(bad).is_err(), "{bad}");
         }
         assert!(Axis::Exposure.needs_images() && !Axis::Occlusion.needs_images());
+        Axis::LineTime.apply(&mut scenario, &cell, 30.0).unwrap();
+        let line_times: Vec<Option<f64>> = scenario
+            .cameras
+            .iter()
+            .map(|c| c.sensor.as_ref().map(|s| s.line_time_s))
+            .collect();
+        assert_eq!(line_times, [Some(30e-6), Some(30e-6), None]);
+        for bad in [0.0, -1.0, 1001.0, f64::NAN] {
+            assert!(Axis::LineTime.check_level(bad).is_err(), "{bad}");
+        }
+        assert!(Axis::LineTime.needs_images() && !Axis::LineTime.nominal_is_zero());
         assert!(!Axis::Exposure.nominal_is_zero() && Axis::Latency.nominal_is_zero());
     }
 }

@@ -597,8 +597,8 @@ fn figures(
     // Success by level: per axis, per law, the nominal case at level 0.
     let mut panels = Vec::new();
     for axis in &params.axes {
-        // The nominal case is level 0 of every axis but the exposure (no
-        // sensor at all, not a black image).
+        // The nominal case is level 0 of every axis but the sensor's (no
+        // sensor at all, not a black image or a global shutter).
         let nominal = axis.name.nominal_is_zero();
         let mut levels: Vec<f64> = nominal
             .then_some(0.0)

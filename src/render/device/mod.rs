@@ -88,6 +88,15 @@ impl RenderStats {
     pub fn total(&self) -> Duration {
         self.encode_submit + self.gpu_wait + self.readback_copy
     }
+
+    /// Adds the cost of another render (several renders make one frame).
+    pub fn add(&mut self, other: &Self) {
+        self.encode_submit += other.encode_submit;
+        self.gpu_wait += other.gpu_wait;
+        self.readback_copy += other.readback_copy;
+        self.draw_calls += other.draw_calls;
+        self.triangles += other.triangles;
+    }
 }
 
 /// The headless renderer: one wgpu device and queue, the pipelines and the
