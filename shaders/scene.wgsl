@@ -37,10 +37,15 @@ struct View {
 
 @group(0) @binding(0) var<uniform> view: View;
 
-fn shade(color: vec3<f32>, n: vec3<f32>, to_light: vec3<f32>) -> vec3<f32> {
+// Lambert shading of `color.rgb`; an emissive instance (color.a = 0, the
+// shading flag of src/render/scene.rs) shows its colour as it is.
+fn shade(color: vec4<f32>, n: vec3<f32>, to_light: vec3<f32>) -> vec3<f32> {
+    if (color.a < 0.5) {
+        return clamp(color.rgb, vec3<f32>(0.0), vec3<f32>(1.0));
+    }
     let lambert = max(dot(n, to_light), 0.0);
     let light = view.ambient.rgb + view.directional.rgb * lambert;
-    return clamp(color * light, vec3<f32>(0.0), vec3<f32>(1.0));
+    return clamp(color.rgb * light, vec3<f32>(0.0), vec3<f32>(1.0));
 }
 
 // The f32 bits of a depth packed into an Rgba8Unorm target (R = low
@@ -84,9 +89,9 @@ fn vs_main(in: VertexIn) -> VertexOut {
     out.clip = view.clip_from_world * world;
     // world_from_mesh is rigid, so its rotation also maps normals.
     let n = normalize((world_from_mesh * vec4<f32>(in.normal, 0.0)).xyz);
-    out.front = shade(in.color.rgb, n, view.direction_to_light.xyz);
+    out.front = shade(in.color, n, view.direction_to_light.xyz);
     // Double-sided meshes light the back face with the flipped normal.
-    out.back = shade(in.color.rgb, -n, view.direction_to_light.xyz);
+    out.back = shade(in.color, -n, view.direction_to_light.xyz);
     out.depth = out.clip.w;
     return out;
 }
@@ -112,7 +117,7 @@ struct SphereOut {
     @builtin(position) clip: vec4<f32>,
     // Sphere centre in the camera frame, and radius.
     @location(0) @interpolate(flat) centre_radius: vec4<f32>,
-    @location(1) @interpolate(flat) color: vec3<f32>,
+    @location(1) @interpolate(flat) color: vec4<f32>,
 };
 
 // A square in the plane through the centre C perpendicular to the ray to
@@ -125,7 +130,7 @@ fn vs_sphere(in: SphereIn, @builtin(vertex_index) index: u32) -> SphereOut {
     let c = (view.camera_from_world * vec4<f32>(in.centre_radius.xyz, 1.0)).xyz;
     let r = in.centre_radius.w;
     out.centre_radius = vec4<f32>(c, r);
-    out.color = in.color.rgb;
+    out.color = in.color;
     let distance = length(c);
     if (distance <= r * 1.0001) {
         // The camera is inside the sphere: draw nothing.

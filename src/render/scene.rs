@@ -19,6 +19,8 @@ pub struct DrawInstance {
     /// Linear RGBA in 0..1 before shading. Drawing is opaque: alpha is
     /// ignored and every rendered pixel has alpha 255.
     pub color: [f32; 4],
+    /// Drawn in its colour whatever the light (it glows), not shaded.
+    pub emissive: bool,
 }
 
 /// The index of an instance in its [`Scene`].
@@ -96,6 +98,7 @@ impl Scene {
             mesh,
             world_from_mesh,
             color,
+            emissive: false,
         });
         InstanceId(self.instances.len() - 1)
     }
@@ -122,7 +125,7 @@ impl Scene {
 }
 
 /// One instance as the GPU reads it: `world_from_mesh` (column-major 4×4)
-/// and the colour.
+/// and the colour, its alpha the shading flag (1 shaded, 0 emissive).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub(crate) struct GpuInstance {
@@ -135,12 +138,21 @@ impl GpuInstance {
         let m = instance.world_from_mesh.to_homogeneous().cast::<f32>();
         Self {
             world_from_mesh: m.into(),
-            color: instance.color,
+            color: shading_flag(instance),
         }
     }
 }
 
-/// One exact sphere as the GPU reads it: centre (world) and radius, colour.
+/// An instance's colour as the shaders read it: alpha 1 for a shaded
+/// instance, 0 for an emissive one (drawing is opaque: alpha is otherwise
+/// unused).
+fn shading_flag(instance: &DrawInstance) -> [f32; 4] {
+    let [r, g, b, _] = instance.color;
+    [r, g, b, if instance.emissive { 0.0 } else { 1.0 }]
+}
+
+/// One exact sphere as the GPU reads it: centre (world) and radius, colour
+/// (its alpha the shading flag).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub(crate) struct GpuSphere {
@@ -153,7 +165,7 @@ impl GpuSphere {
         let c = instance.world_from_mesh.translation.vector.cast::<f32>();
         Self {
             centre_radius: [c.x, c.y, c.z, radius],
-            color: instance.color,
+            color: shading_flag(instance),
         }
     }
 }

@@ -123,6 +123,8 @@ pub struct CellMarker {
     pub color: String,
     /// Its radius, m.
     pub radius_m: f64,
+    /// Whether it glows (drawn unshaded).
+    pub emissive: bool,
 }
 
 impl CellMarker {
@@ -516,6 +518,7 @@ impl Resolving<'_> {
                     centre_in_parent: Point3::from(marker.xyz),
                     color: marker.color.clone(),
                     radius_m: marker.radius_m,
+                    emissive: marker.emissive,
                 })
             })
             .collect()

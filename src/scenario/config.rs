@@ -379,6 +379,54 @@ pub struct MarkerConfig {
     pub color: String,
     /// Its radius, m.
     pub radius_m: f64,
+    /// Whether it glows (an LED marker): drawn in its colour whatever the
+    /// light, a flat disc in every image, so the light cannot move its
+    /// centroid. Otherwise (the default) it is shaded as everything else.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub emissive: bool,
+}
+
+/// The cell's light: ambient light and one directional light, Lambert
+/// shading (`rgb = colour · (ambient + directional · max(0, n · l))`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LightsConfig {
+    /// The ambient light's intensity, linear R, G, B (0 to 10).
+    pub ambient: [f64; 3],
+    /// The directional light's intensity, linear R, G, B (0 to 10).
+    pub directional: [f64; 3],
+    /// The direction towards the directional light, world frame (any
+    /// length; zero switches it off).
+    pub direction_to_light: [f64; 3],
+}
+
+impl Default for LightsConfig {
+    /// Ambient 0.35 and a white light of 0.65 from above, slightly from +x
+    /// and −y ([`crate::render::Lights::default`]).
+    fn default() -> Self {
+        let lights = crate::render::Lights::default();
+        Self {
+            ambient: lights.ambient.map(f64::from),
+            directional: lights.directional.map(f64::from),
+            direction_to_light: lights.direction_to_light,
+        }
+    }
+}
+
+impl LightsConfig {
+    /// The renderer's lights.
+    pub fn lights(&self) -> crate::render::Lights {
+        crate::render::Lights {
+            ambient: self.ambient.map(|c| c as f32),
+            directional: self.directional.map(|c| c as f32),
+            direction_to_light: self.direction_to_light,
+        }
+    }
+
+    /// Whether it is the default light (left out of written scenarios).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 /// The parent that is no link: the world.

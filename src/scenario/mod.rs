@@ -26,8 +26,8 @@ pub use cell::{
 };
 pub use config::{
     ArmConfig, BelievedConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig,
-    MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig, StereoConfig,
-    TableConfig, TaskConfig, TaskKind, WORLD,
+    LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig,
+    StereoConfig, TableConfig, TaskConfig, TaskKind, WORLD,
 };
 
 pub use spelling::Deprecation;
@@ -334,6 +334,9 @@ pub struct Scenario {
     pub object: ObjectConfig,
     /// The table under the object.
     pub table: TableConfig,
+    /// The light (`[lights]`; left out when it is the default).
+    #[serde(default, skip_serializing_if = "LightsConfig::is_default")]
+    pub lights: LightsConfig,
     /// What the closed loop servos and when it counts as converged.
     pub task: TaskConfig,
     /// The stereo (eye-to-hand) task, with Kim's laws (used when
@@ -364,6 +367,7 @@ impl Default for Scenario {
             markers: presets::default_markers(),
             object: ObjectConfig::default(),
             table: TableConfig::default(),
+            lights: LightsConfig::default(),
             task: TaskConfig::default(),
             stereo: StereoConfig::default(),
             eye_in_hand: EyeInHandConfig::default(),

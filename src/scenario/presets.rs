@@ -82,6 +82,7 @@ pub fn default_markers() -> Vec<MarkerConfig> {
             xyz: [0.0; 3],
             color: "red".to_owned(),
             radius_m: 0.02,
+            emissive: false,
         },
         MarkerConfig {
             name: "target".to_owned(),
@@ -89,6 +90,7 @@ pub fn default_markers() -> Vec<MarkerConfig> {
             xyz: [0.0, 0.55, 0.5],
             color: "green".to_owned(),
             radius_m: 0.01,
+            emissive: false,
         },
     ]
 }

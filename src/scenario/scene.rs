@@ -47,6 +47,7 @@ impl CellScene {
         world_from_link: &[Pose],
     ) -> Result<Self, RenderError> {
         let mut scene = Scene::new();
+        scene.lights = scenario.lights.lights();
         let mut files: HashMap<(PathBuf, [u64; 3]), MeshHandle> = HashMap::new();
         let mut link_visuals = Vec::new();
         for (index, link) in cell.robot.links.iter().enumerate() {
@@ -112,6 +113,7 @@ impl CellScene {
                 None => in_parent,
             };
             let instance = scene.add(ball, pose, named(&marker.color));
+            scene.instance_mut(instance).emissive = marker.emissive;
             if let Some(link) = marker.link {
                 link_visuals.push((link, in_parent, instance));
             }

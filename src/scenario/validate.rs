@@ -9,9 +9,9 @@ use std::fmt::Display;
 use std::path::Path;
 
 use super::{
-    ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, MarkerConfig,
-    MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig, TableConfig,
-    TaskConfig, TaskKind, marker_rgb,
+    ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, LightsConfig,
+    MarkerConfig, MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig,
+    TableConfig, TaskConfig, TaskKind, marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -160,6 +160,7 @@ impl Scenario {
         )?;
         self.object.validate(&check)?;
         self.table.validate(&check)?;
+        self.lights.validate(&check)?;
         self.task.validate(&check)?;
         self.stereo.validate(&check)?;
         self.eye_in_hand.validate(&check)?;
@@ -410,6 +411,20 @@ impl TableConfig {
             check.within(&format!("table.rgb[{i}]"), *channel, 0.0, 1.0, "")?;
         }
         Ok(())
+    }
+}
+
+impl LightsConfig {
+    fn validate(&self, check: &Check) -> Checked {
+        for (name, rgb) in [
+            ("ambient", &self.ambient),
+            ("directional", &self.directional),
+        ] {
+            for (i, channel) in rgb.iter().enumerate() {
+                check.within(&format!("lights.{name}[{i}]"), *channel, 0.0, 10.0, "")?;
+            }
+        }
+        check.coordinates("lights.direction_to_light", &self.direction_to_light, 1e3)
     }
 }
 

@@ -687,6 +687,7 @@ fn an_unknown_mesh_handle_is_an_error() {
         mesh: foreign,
         world_from_mesh: Pose::identity(),
         color: RED,
+        emissive: false,
     });
     let camera = cases()[0].camera;
     assert!(
@@ -1741,4 +1742,53 @@ fn the_photon_transfer_curve_of_rendered_patches_gives_back_the_gain_and_the_dar
         );
         eprintln!("photon transfer of rendered patches: {name} = {measured:.4} (model {truth})");
     }
+}
+
+/// Lambert shading makes a lit marker brighter on the side of the light,
+/// and the detector's centroid follows the light a little; an emissive
+/// marker (`markers[].emissive`, an LED) is a flat disc of its colour
+/// whatever the light, so its centroid cannot move. Measured on the
+/// gripper marker in the left stereo camera at the default light and at a
+/// light from the side (+x, across the image), each against the emissive
+/// marker at the default light.
+#[test]
+fn the_light_moves_a_lit_markers_centroid_and_not_an_emissive_ones() {
+    use servocell::vision::{ColorClass, Detector, DetectorParams};
+    let renderer = Renderer::new().unwrap();
+    let centroid = |overrides: &[&str]| -> Vector2<f64> {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let scenario =
+            servocell::scenario::Scenario::load_with_overrides(None, &overrides).unwrap();
+        let cell = scenario.cell(None).unwrap();
+        let rendered =
+            crate::common::render_cell(&renderer, &scenario, &cell, &cell.initial_joints);
+        let frame = rendered.views.views.frame(rendered.views.of(0));
+        let mut detector = Detector::new(
+            &[ColorClass::named("red").unwrap()],
+            DetectorParams::default(),
+        )
+        .unwrap();
+        let detections = detector.detect(&frame.rgba_view().unwrap());
+        let blob = detections.marker_status(0).measured().unwrap().clone();
+        Vector2::from(blob.centroid_px)
+    };
+    let side = "lights.direction_to_light=[1.0, 0.0, 0.0]";
+    let emissive = "markers.0.emissive=true";
+    let reference = centroid(&[emissive]);
+    let bias = |overrides: &[&str]| (centroid(overrides) - reference).norm();
+    let (lit_default, lit_side) = (bias(&[]), bias(&[side]));
+    let emissive_side = bias(&[emissive, side]);
+    println!(
+        "centroid bias: lit marker {lit_default:.3} px at the default light, {lit_side:.3} px at side light; emissive marker {emissive_side:.4} px at side light"
+    );
+    // The emissive marker's disc does not change; what is left is its
+    // anti-aliased edge's blend with a background the light changes.
+    assert!(
+        emissive_side < 0.05,
+        "the emissive marker moved {emissive_side} px"
+    );
+    assert!(
+        lit_default > 0.05,
+        "the lit marker's bias ({lit_default} px) is not seen"
+    );
 }

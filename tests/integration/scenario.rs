@@ -129,6 +129,19 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         ),
         ("[table]\nrgb = [-0.1, 0.5, 0.5]\n", vec!["table.rgb[0]"]),
         (
+            "[lights]\nambient = [0.3, -0.1, 0.3]\n",
+            vec!["lights.ambient[1]", "-0.1"],
+        ),
+        (
+            "[lights]\ndirectional = [0.5, 0.5, 11.0]\n",
+            vec!["lights.directional[2]", "11"],
+        ),
+        (
+            "[lights]\ndirection_to_light = [inf, 0.0, 1.0]\n",
+            vec!["lights.direction_to_light"],
+        ),
+        ("[lights]\nspot = 1.0\n", vec!["spot"]),
+        (
             "[table]\nsize_xy_m = [0.0, 0.5]\n",
             vec!["table.size_xy_m[0]"],
         ),
