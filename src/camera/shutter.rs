@@ -188,7 +188,7 @@ fn row_weights(opens: f64, closes: f64, samples: usize) -> (Range<usize>, Vec<f3
 
 /// The running weighted sums of a frame's renders, row by row: the exposed
 /// image ([`ExposureSum::row`]), the weights of a row summing to 1.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ExposureSum {
     row_bytes: usize,
     sums: Vec<f32>,
@@ -198,11 +198,9 @@ pub struct ExposureSum {
 impl ExposureSum {
     /// Empty sums for `rows` rows of `row_bytes` bytes.
     pub fn new(rows: u32, row_bytes: usize) -> Self {
-        Self {
-            row_bytes,
-            sums: vec![0.0; rows as usize * row_bytes],
-            taken: vec![false; rows as usize],
-        }
+        let mut sums = Self::default();
+        sums.reset(rows, row_bytes);
+        sums
     }
 
     /// Empties the sums, for `rows` rows of `row_bytes` bytes.

@@ -134,10 +134,9 @@ impl CameraStage {
     pub fn exposure_window_s(&self) -> f64 {
         self.sensors
             .iter()
-            .zip(&self.order)
-            .filter_map(|(sensor, id)| {
-                let height = self.views.views.camera(*id).height;
-                Some(sensor.as_ref()?.model().shutter().span_s(height))
+            .enumerate()
+            .filter_map(|(i, sensor)| {
+                Some(sensor.as_ref()?.model().shutter().span_s(self.height(i)))
             })
             .fold(0.0, f64::max)
     }
@@ -218,8 +217,10 @@ impl CameraStage {
         let (integrated, mut stats) =
             self.integrate_exposures(cell, &state, occluded, &readouts)?;
         let mut at_capture = readouts.clone();
-        for &i in &integrated {
+        if !integrated.is_empty() {
             at_capture.resize(self.order.len(), Readout::Full);
+        }
+        for &i in &integrated {
             at_capture[i] = Readout::Skip;
         }
         self.set_readouts(&at_capture);
@@ -351,42 +352,39 @@ impl CameraStage {
                     .map(|sensor| sensor.model().shutter())
             })
             .collect();
-        // Each moving camera's wanted step, s, from its image's path.
-        let mut moving: Vec<(usize, f64)> = Vec::new();
+        // Each moving camera's shutter, span (s) and wanted step (s), from
+        // its image's path.
+        let mut moving: Vec<(usize, Shutter, f64, f64)> = Vec::new();
         let paths = self.image_paths_px(cell, state, &shutters)?;
         for (i, (shutter, path_px)) in shutters.iter().zip(paths).enumerate() {
             let Some(shutter) = shutter else { continue };
             if path_px >= STILL_PX {
                 let span_s = shutter.span_s(self.height(i));
-                moving.push((i, span_s * MAX_STEP_PX / path_px));
+                moving.push((i, *shutter, span_s, span_s * MAX_STEP_PX / path_px));
             }
         }
         if moving.is_empty() {
             return Ok((Vec::new(), stats));
         }
         // One step for all, so that they share their instants' renders.
-        let longest_span_s = moving
-            .iter()
-            .map(|(i, _)| self.span_s(*i, &shutters))
-            .fold(0.0, f64::max);
+        let longest_span_s = moving.iter().map(|m| m.2).fold(0.0, f64::max);
         let step_s = moving
             .iter()
-            .map(|(_, step)| *step)
+            .map(|m| m.3)
             .fold(f64::INFINITY, f64::min)
             .max(longest_span_s / MAX_INSTANTS as f64);
         let schedules: Vec<(usize, ExposureSchedule)> = moving
             .iter()
-            .map(|(i, _)| {
-                let shutter = shutters[*i].expect("a moving camera has a shutter");
-                let schedule = ExposureSchedule::new(&shutter, self.height(*i), state.t_s, step_s);
+            .map(|(i, shutter, _, _)| {
+                let schedule = ExposureSchedule::new(shutter, self.height(*i), state.t_s, step_s);
                 (*i, schedule)
             })
             .collect();
         for (i, _) in &schedules {
             let (width, height) = (self.width(*i), self.height(*i));
-            let sums = self.exposures[*i]
-                .get_or_insert_with(|| ExposureSum::new(height, 4 * width as usize));
-            sums.reset(height, 4 * width as usize);
+            self.exposures[*i]
+                .get_or_insert_with(ExposureSum::default)
+                .reset(height, 4 * width as usize);
         }
         let instants = schedules
             .iter()
@@ -399,7 +397,7 @@ impl CameraStage {
             let mut readouts = vec![Readout::Skip; self.order.len()];
             let mut bands = Vec::new();
             let mut t_s = None;
-            for (i, schedule) in &schedules {
+            for (slot, (i, schedule)) in schedules.iter().enumerate() {
                 let Some(sample) = schedule.times_s().len().checked_sub(back) else {
                     continue;
                 };
@@ -414,7 +412,7 @@ impl CameraStage {
                     width: self.width(*i),
                     height: rows.end - rows.start,
                 });
-                bands.push((*i, sample, rows));
+                bands.push((slot, sample, rows));
             }
             let Some(t_s) = t_s else { continue };
             let world_from_link = state
@@ -428,12 +426,9 @@ impl CameraStage {
                     .renderer
                     .render(&self.scene.scene, &mut self.views.views)?,
             );
-            for (i, sample, rows) in bands {
-                let schedule = &schedules
-                    .iter()
-                    .find(|(camera, _)| *camera == i)
-                    .expect("a band is of a scheduled camera")
-                    .1;
+            for (slot, sample, rows) in bands {
+                let (i, schedule) = &schedules[slot];
+                let i = *i;
                 let frame = self.views.views.frame(self.order[i]);
                 let sums = self.exposures[i].as_mut().expect("reset above");
                 for row in rows {
@@ -461,16 +456,21 @@ impl CameraStage {
         let mut seen: Vec<Vec<[Option<nalgebra::Vector2<f64>>; 3]>> =
             vec![Vec::new(); shutters.len()];
         for (k, back) in [1.0, 0.5, 0.0].into_iter().enumerate() {
-            // Each camera has its own span: pose per camera.
+            // Each camera has its own span: posed per camera, once for
+            // cameras of the same span (the common case).
+            let mut posed_at = None;
             for (i, shutter) in shutters.iter().enumerate() {
                 let Some(shutter) = shutter else { continue };
                 let t_s = state.t_s - back * shutter.span_s(self.height(i));
-                let world_from_link = state
-                    .recent_links
-                    .at(t_s)
-                    .expect("the trajectory is not empty");
-                self.scene.update(&world_from_link);
-                self.views.update(cell, &world_from_link)?;
+                if posed_at != Some(t_s) {
+                    let world_from_link = state
+                        .recent_links
+                        .at(t_s)
+                        .expect("the trajectory is not empty");
+                    self.scene.update(&world_from_link);
+                    self.views.update(cell, &world_from_link)?;
+                    posed_at = Some(t_s);
+                }
                 let camera = self.views.views.camera(self.order[i]);
                 let (width, height) = (f64::from(camera.width), f64::from(camera.height));
                 let pinhole = camera.camera;
@@ -507,11 +507,6 @@ impl CameraStage {
     /// The height of the camera at `index` (frame order), px.
     fn height(&self, index: usize) -> u32 {
         self.views.views.camera(self.order[index]).height
-    }
-
-    /// The span of the shutter of the camera at `index`, s.
-    fn span_s(&self, index: usize, shutters: &[Option<Shutter>]) -> f64 {
-        shutters[index].map_or(0.0, |shutter| shutter.span_s(self.height(index)))
     }
 
     /// Exposes the frame of the camera at `index` (frame order) for the

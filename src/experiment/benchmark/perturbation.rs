@@ -227,20 +227,16 @@ impl Axis {
                     camera.believed.intrinsics.distortion = Some(Distortion::None);
                 }
             }
-            (Axis::Exposure, _) => {
+            (Axis::Exposure | Axis::LineTime, _) => {
                 for (config, _) in cameras {
                     let sensor = scenario.cameras[config]
                         .sensor
                         .get_or_insert_with(SensorModel::default);
-                    sensor.exposure_s = level * 1e-3;
-                }
-            }
-            (Axis::LineTime, _) => {
-                for (config, _) in cameras {
-                    let sensor = scenario.cameras[config]
-                        .sensor
-                        .get_or_insert_with(SensorModel::default);
-                    sensor.line_time_s = level / 1e6;
+                    if self == Axis::Exposure {
+                        sensor.exposure_s = level * 1e-3;
+                    } else {
+                        sensor.line_time_s = level / 1e6;
+                    }
                 }
             }
             (Axis::FeatureNoise, _) => scenario.faults.feature_noise_px = level,
