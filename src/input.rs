@@ -6,6 +6,8 @@
 //! machine's. The error is an [`std::io::Error`] of kind
 //! [`std::io::ErrorKind::FileTooLarge`] that says the limit, so every
 //! reader's own error type (naming the file) carries it unchanged.
+//!
+//! And how a message shows a number the user gave ([`readable`]).
 
 use std::io::{self, Read};
 use std::path::Path;
@@ -50,6 +52,17 @@ pub fn read_text_at_most(path: &Path, limit: u64) -> io::Result<String> {
 /// [`read_at_most`] with [`MAX_MESH_BYTES`]: the mesh loader's reader.
 pub fn read_mesh(path: &Path) -> io::Result<Vec<u8>> {
     read_at_most(path, MAX_MESH_BYTES)
+}
+
+/// A number as a message shows it: plain, or in exponent notation when very
+/// large or very small (`1e308`, not 309 digits).
+pub fn readable(value: f64) -> String {
+    let magnitude = value.abs();
+    if value.is_finite() && magnitude != 0.0 && !(1e-4..1e6).contains(&magnitude) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
 }
 
 #[cfg(test)]

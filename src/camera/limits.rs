@@ -25,6 +25,7 @@ use nalgebra::Vector2;
 use thiserror::Error;
 
 use super::{Distortion, Intrinsics};
+use crate::input::readable;
 
 /// Image width and height, pixels: 8 to 8192 on each side.
 pub const IMAGE_SIZE_PX: RangeInclusive<u32> = 8..=8192;
@@ -234,24 +235,13 @@ fn within(
     } else {
         Err(CameraOutOfBounds {
             field: field.to_owned(),
-            value: number(value),
+            value: readable(value),
             problem: format!(
                 "must be between {} and {}{unit}",
                 range.start(),
                 range.end()
             ),
         })
-    }
-}
-
-/// A value as a message shows it: as written for ordinary magnitudes, in
-/// exponent form for huge or tiny ones (`1e200`, not 201 digits).
-fn number(value: f64) -> String {
-    let magnitude = value.abs();
-    if value.is_finite() && value != 0.0 && !(1e-4..1e15).contains(&magnitude) {
-        format!("{value:e}")
-    } else {
-        format!("{value}")
     }
 }
 
@@ -276,7 +266,7 @@ fn lens_text(distortion: &Distortion) -> String {
     let coefficients: Vec<String> = coefficient_names(distortion)
         .iter()
         .zip(distortion.coefficients())
-        .map(|(name, value)| format!("{name} = {}", number(value)))
+        .map(|(name, value)| format!("{name} = {}", readable(value)))
         .collect();
     format!("{{ model = \"{model}\", {} }}", coefficients.join(", "))
 }

@@ -135,7 +135,7 @@ const PATTERN_SALT: u64 = 0xf1ed_9a77_e4a0_1288;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SensorError {
     /// A parameter that is not finite or is outside its physical range.
-    #[error("{key} = {value}: must be {expected}")]
+    #[error("{key} = {}: must be {expected}", crate::input::readable(*.value))]
     OutOfRange {
         /// The scenario key (`sensor.quantum_efficiency`, ...).
         key: &'static str,

@@ -21,6 +21,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::geometry::Pose;
+use crate::input::readable;
 
 pub use urdf::{LIMITS, LoadLimits, MeshSearchPath, load_urdf, parse_urdf};
 
@@ -179,17 +180,6 @@ impl std::fmt::Display for InertiaProblem {
                 readable(distance_m)
             ),
         }
-    }
-}
-
-/// A number as a message shows it: plain, or in exponent notation when very
-/// large or very small (`1e308`, not 309 digits).
-pub(crate) fn readable(value: f64) -> String {
-    let magnitude = value.abs();
-    if magnitude != 0.0 && !(1e-4..1e6).contains(&magnitude) {
-        format!("{value:e}")
-    } else {
-        format!("{value}")
     }
 }
 

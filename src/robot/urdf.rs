@@ -33,9 +33,10 @@ use nalgebra::{Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{
     Inertial, Joint, JointId, JointKind, JointLimits, Link, LinkGeometry, LinkId, MAX_ORIGIN_M,
-    Mimic, RobotError, RobotModel, RobotWarning, Shape, origin_distance_m, readable,
+    Mimic, RobotError, RobotModel, RobotWarning, Shape, origin_distance_m,
 };
 use crate::geometry::Pose;
+use crate::input::readable;
 
 /// Where `package://` mesh paths are looked up (module docs).
 #[derive(Clone, Debug, Default)]

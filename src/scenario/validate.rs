@@ -8,6 +8,8 @@
 use std::fmt::Display;
 use std::path::Path;
 
+use crate::input::readable;
+
 use super::{
     ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, LightsConfig,
     MarkerConfig, MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig,
@@ -72,7 +74,7 @@ impl Check<'_> {
         if value.is_finite() && value > 0.0 {
             Ok(())
         } else {
-            Err(self.fail(key, value, "must be a positive number"))
+            Err(self.fail(key, readable(value), "must be a positive number"))
         }
     }
 
@@ -83,7 +85,7 @@ impl Check<'_> {
         } else {
             Err(self.fail(
                 key,
-                value,
+                readable(value),
                 format!("must be between {low} and {high}{unit}"),
             ))
         }
@@ -95,7 +97,11 @@ impl Check<'_> {
         if value <= high {
             Ok(())
         } else {
-            Err(self.fail(key, value, format!("must be at most {high}{unit}")))
+            Err(self.fail(
+                key,
+                readable(value),
+                format!("must be at most {high}{unit}"),
+            ))
         }
     }
 
@@ -105,7 +111,7 @@ impl Check<'_> {
             if !(value.is_finite() && value.abs() <= bound) {
                 return Err(self.fail(
                     &format!("{key}[{i}]"),
-                    value,
+                    readable(*value),
                     format!("must be a finite number within ±{bound}"),
                 ));
             }
@@ -348,7 +354,7 @@ impl CameraConfig {
                         key,
                         value,
                         expected,
-                    } => (*key, value.to_string(), format!("must be {expected}")),
+                    } => (*key, readable(*value), format!("must be {expected}")),
                     SensorError::BitDepth { value } => (
                         "sensor.bits",
                         value.to_string(),
