@@ -31,6 +31,24 @@ pub enum VisionError {
         /// Which field is out of range, with its value.
         reason: String,
     },
+    /// A tag family that is not one of those servocell detects.
+    #[error("unknown tag family {name:?} (known: {known})")]
+    UnknownTagFamily {
+        /// The name that was asked for.
+        name: String,
+        /// Comma-separated list of the families.
+        known: String,
+    },
+    /// A tag id outside its family.
+    #[error("tag id {id} is not in {family}, whose ids are 0 to {}", count - 1)]
+    UnknownTag {
+        /// The family.
+        family: &'static str,
+        /// The id asked for.
+        id: u32,
+        /// How many codes the family has.
+        count: u32,
+    },
     /// A detector, tracker or report parameter out of its valid range.
     #[error("invalid parameter {name} = {value}: {reason}")]
     InvalidParameter {

@@ -9,6 +9,8 @@
 //!   [`MarkerStatus`] for markers expected once per colour.
 //! * [`track`]: [`Tracker`] for many same-coloured markers (constant
 //!   velocity prediction, gating, optimal assignment).
+//! * [`fiducial`]: AprilTag families ([`TagFamily`], [`TagPattern`]) and
+//!   the reference detector ([`TagDetector`] → [`TagDetection`]s).
 //! * [`report`]: [`detect_report`], the JSON report of `servocell detect`.
 //! * [`synth`]: supersampled synthetic frames with known marker centres,
 //!   for tests and benchmarks.
@@ -23,6 +25,7 @@ pub mod color;
 mod components;
 pub mod detect;
 mod error;
+pub mod fiducial;
 mod measure;
 pub mod report;
 pub mod synth;
@@ -35,5 +38,6 @@ pub use detect::{
     Blob, BlobFlags, Detections, Detector, DetectorParams, MarkerStatus, PixelWindow,
 };
 pub use error::VisionError;
+pub use fiducial::{TagDetection, TagDetector, TagFamily, TagPattern, tag_corners_in_tag};
 pub use report::{DetectReport, TimingStats, detect_report};
 pub use track::{Track, TrackStatus, Tracker, TrackerParams};
