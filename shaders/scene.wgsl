@@ -10,8 +10,13 @@
 //   ("impostors"), with analytic edge coverage (anti-aliasing without
 //   multisampling) and exact depth. Vertex buffer 0: per instance, centre
 //   (world) + radius, and colour.
-// * fs_depth / fs_sphere_depth: the same geometry writing metric depth
-//   along the optical axis instead of colour (depth read-back).
+// * vs_pattern / fs_pattern: exact flat patterns of square cells (tags),
+//   each pixel the pattern integrated over its footprint (anti-aliasing
+//   without multisampling). Vertex buffer 0: per instance, world_from_mesh,
+//   the light and dark colours, the size and the cells' bits.
+// * fs_depth / fs_sphere_depth / fs_pattern_depth: the same geometry
+//   writing metric depth along the optical axis instead of colour (depth
+//   read-back).
 
 struct View {
     // clip_from_camera * camera_from_world; see src/render/projection.rs.
@@ -253,4 +258,134 @@ fn fs_sphere_depth(in: SphereOut) -> DepthFragment {
     out.color = pack_depth(hit.depth);
     out.depth = depth_value(hit.depth);
     return out;
+}
+
+// ---------------------------------------------------------- patterns
+
+struct PatternIn {
+    @location(0) world_from_mesh_0: vec4<f32>,
+    @location(1) world_from_mesh_1: vec4<f32>,
+    @location(2) world_from_mesh_2: vec4<f32>,
+    @location(3) world_from_mesh_3: vec4<f32>,
+    // The light cells' colour and the dark cells', each with its shading
+    // flag.
+    @location(4) light: vec4<f32>,
+    @location(5) dark: vec4<f32>,
+    // Cells per side, a cell's side (m), unused, unused.
+    @location(6) columns_cell: vec4<f32>,
+    // The light cells: cell i = row · columns + column at bit i % 32 of
+    // word i / 32.
+    @location(7) bits: vec4<u32>,
+};
+
+struct PatternOut {
+    @builtin(position) clip: vec4<f32>,
+    // Pattern coordinates in cells: x along the columns from the left
+    // edge, y along the rows from the top edge (perspective-correct: the
+    // pattern is flat).
+    @location(0) cells: vec2<f32>,
+    @location(1) @interpolate(flat) light: vec3<f32>,
+    @location(2) @interpolate(flat) dark: vec3<f32>,
+    @location(3) @interpolate(flat) bits: vec4<u32>,
+    @location(4) @interpolate(flat) columns: f32,
+    @location(5) depth: f32,
+};
+
+// The pattern's square with a margin of one cell all round, so that the
+// pixels its anti-aliased edge reaches are all drawn; lit once, it is flat.
+@vertex
+fn vs_pattern(in: PatternIn, @builtin(vertex_index) index: u32) -> PatternOut {
+    let world_from_mesh = mat4x4<f32>(
+        in.world_from_mesh_0,
+        in.world_from_mesh_1,
+        in.world_from_mesh_2,
+        in.world_from_mesh_3,
+    );
+    let columns = in.columns_cell.x;
+    let cell = in.columns_cell.y;
+    // Two triangles, counter-clockwise seen from +z: (−,−) (+,−) (+,+)
+    // (−,−) (+,+) (−,+).
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(-1.0, -1.0),
+        vec2<f32>(1.0, -1.0),
+        vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, -1.0),
+        vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, 1.0),
+    );
+    let half_cells = 0.5 * columns + 1.0;
+    let corner = corners[index] * half_cells;
+    let world = world_from_mesh * vec4<f32>(corner * cell, 0.0, 1.0);
+    var out: PatternOut;
+    out.clip = view.clip_from_world * world;
+    out.cells = vec2<f32>(corner.x + 0.5 * columns, 0.5 * columns - corner.y);
+    let n = normalize((world_from_mesh * vec4<f32>(0.0, 0.0, 1.0, 0.0)).xyz);
+    out.light = shade(in.light, n, view.direction_to_light.xyz);
+    out.dark = shade(in.dark, n, view.direction_to_light.xyz);
+    out.bits = in.bits;
+    out.columns = columns;
+    out.depth = out.clip.w;
+    return out;
+}
+
+// The length of [lo, hi] ∩ [a, b].
+fn overlap(lo: f32, hi: f32, a: f32, b: f32) -> f32 {
+    return max(0.0, min(hi, b) - max(lo, a));
+}
+
+// The pixel's footprint on the pattern, as the box (in cells) spanned by
+// the derivatives of the pattern coordinates: its centre and half-size.
+fn footprint(cells: vec2<f32>) -> vec4<f32> {
+    let half_size = 0.5 * (abs(dpdxFine(cells)) + abs(dpdyFine(cells)));
+    return vec4<f32>(cells, max(half_size, vec2<f32>(1e-6)));
+}
+
+// The fractions of the footprint box covered by the pattern's square and
+// by its light cells: the pattern integrated over the box (a box filter),
+// cell by cell (a box spans a few cells unless the pattern is a few
+// pixels wide; past 8 × 8 cells the sum is cut short).
+fn pattern_coverage(box: vec4<f32>, columns: f32, bits: vec4<u32>) -> vec2<f32> {
+    let lo = box.xy - box.zw;
+    let hi = box.xy + box.zw;
+    let area = 4.0 * box.z * box.w;
+    let inside = overlap(lo.x, hi.x, 0.0, columns) * overlap(lo.y, hi.y, 0.0, columns);
+    if (inside <= 0.0) {
+        return vec2<f32>(0.0, 0.0);
+    }
+    let n = i32(columns);
+    let c0 = max(i32(floor(lo.x)), 0);
+    let c1 = min(min(i32(floor(hi.x)), n - 1), c0 + 7);
+    let r0 = max(i32(floor(lo.y)), 0);
+    let r1 = min(min(i32(floor(hi.y)), n - 1), r0 + 7);
+    var light = 0.0;
+    for (var r = r0; r <= r1; r += 1) {
+        let wy = overlap(lo.y, hi.y, f32(r), f32(r + 1));
+        for (var c = c0; c <= c1; c += 1) {
+            let i = u32(r * n + c);
+            if (((bits[i / 32u] >> (i % 32u)) & 1u) == 1u) {
+                light += wy * overlap(lo.x, hi.x, f32(c), f32(c + 1));
+            }
+        }
+    }
+    return vec2<f32>(inside, light) / area;
+}
+
+@fragment
+fn fs_pattern(in: PatternOut) -> @location(0) vec4<f32> {
+    let coverage = pattern_coverage(footprint(in.cells), in.columns, in.bits);
+    if (coverage.x <= 0.0) {
+        discard;
+    }
+    // Premultiplied: blended as rgb·a + destination·(1 − a).
+    let rgb = in.light * coverage.y + in.dark * (coverage.x - coverage.y);
+    return vec4<f32>(rgb, coverage.x);
+}
+
+@fragment
+fn fs_pattern_depth(in: PatternOut) -> @location(0) vec4<f32> {
+    let coverage = pattern_coverage(footprint(in.cells), in.columns, in.bits);
+    if (coverage.x < 0.5) {
+        discard;
+    }
+    return pack_depth(in.depth);
 }

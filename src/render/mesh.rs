@@ -30,6 +30,44 @@ pub struct TriangleMesh {
     /// anti-aliased without multisampling, two triangles per view. Set by
     /// [`TriangleMesh::sphere`]; set it to `None` to draw the triangles.
     pub exact_sphere: Option<f64>,
+    /// `Some(pattern)`: this mesh is a flat pattern of square cells, and
+    /// the renderer draws it exactly: each pixel shows the pattern
+    /// integrated over the pixel's footprint on the plane (a box filter,
+    /// so every edge is anti-aliased and in its place to floating-point
+    /// precision, without multisampling), its light cells in the
+    /// instance's colour. Set by [`TriangleMesh::cell_pattern`].
+    pub exact_pattern: Option<CellPattern>,
+}
+
+/// The most cells per side of a [`CellPattern`] (its bits fill 128).
+pub const MAX_PATTERN_COLUMNS: u32 = 11;
+
+/// A square pattern of `columns`² cells of side `cell_m`, each light or
+/// dark, row-major from the top-left as seen from +z with x to the right
+/// (row 0 at +y).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellPattern {
+    /// Cells per side, 1 to [`MAX_PATTERN_COLUMNS`].
+    pub columns: u32,
+    /// A cell's side, m.
+    pub cell_m: f64,
+    /// Whether each cell is light (drawn in the instance's colour),
+    /// `columns²` of them.
+    pub light: Vec<bool>,
+    /// The colour of the dark cells, linear RGBA 0..1 (alpha ignored).
+    pub dark_rgba: [f32; 4],
+}
+
+impl CellPattern {
+    /// The light cells as 128 bits, cell `row · columns + column` at bit
+    /// `i % 32` of word `i / 32`.
+    pub(crate) fn bits(&self) -> [u32; 4] {
+        let mut bits = [0u32; 4];
+        for (i, _) in self.light.iter().enumerate().filter(|(_, light)| **light) {
+            bits[i / 32] |= 1 << (i % 32);
+        }
+        bits
+    }
 }
 
 /// A mesh uploaded to a [`super::Renderer`]: an index into its mesh set,
@@ -60,6 +98,28 @@ pub(crate) struct GpuMesh {
     pub index_count: u32,
     pub double_sided: bool,
     pub exact_sphere: Option<f32>,
+    pub exact_pattern: Option<GpuPatternLook>,
+}
+
+/// What the GPU draws of a mesh's [`CellPattern`] besides its pose and
+/// the instance's colour.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GpuPatternLook {
+    pub dark_rgba: [f32; 4],
+    pub columns: f32,
+    pub cell_m: f32,
+    pub bits: [u32; 4],
+}
+
+impl GpuPatternLook {
+    pub(crate) fn new(pattern: &CellPattern) -> Self {
+        Self {
+            dark_rgba: pattern.dark_rgba,
+            columns: pattern.columns as f32,
+            cell_m: pattern.cell_m as f32,
+            bits: pattern.bits(),
+        }
+    }
 }
 
 impl TriangleMesh {
@@ -76,6 +136,7 @@ impl TriangleMesh {
             indices,
             double_sided,
             exact_sphere: None,
+            exact_pattern: None,
         };
         mesh.validate("TriangleMesh::new")?;
         Ok(mesh)
@@ -123,6 +184,27 @@ impl TriangleMesh {
             && !(r.is_finite() && r > 0.0)
         {
             return Err(invalid(format!("exact sphere radius {r} is not positive")));
+        }
+        if let Some(pattern) = &self.exact_pattern {
+            if !(1..=MAX_PATTERN_COLUMNS).contains(&pattern.columns) {
+                return Err(invalid(format!(
+                    "a pattern of {} cells a side (1 to {MAX_PATTERN_COLUMNS})",
+                    pattern.columns
+                )));
+            }
+            if pattern.light.len() != (pattern.columns * pattern.columns) as usize {
+                return Err(invalid(format!(
+                    "a pattern of {} cells for {} a side",
+                    pattern.light.len(),
+                    pattern.columns
+                )));
+            }
+            if !(pattern.cell_m.is_finite() && pattern.cell_m > 0.0) {
+                return Err(invalid(format!(
+                    "pattern cell side {} is not positive",
+                    pattern.cell_m
+                )));
+            }
         }
         if let Some(&i) = self
             .indices
@@ -238,6 +320,7 @@ impl TriangleMesh {
     pub fn sphere(radius: f64) -> Self {
         Self {
             exact_sphere: Some(radius),
+            exact_pattern: None,
             ..Self::sphere_with_subdivisions(radius, 3)
         }
     }
@@ -314,6 +397,7 @@ impl TriangleMesh {
             indices: Vec::with_capacity(faces.len() * 3),
             double_sided: false,
             exact_sphere: None,
+            exact_pattern: None,
         };
         for [a, b, c] in faces {
             // Wind counter-clockwise seen from outside, whatever the table.
@@ -343,6 +427,19 @@ impl TriangleMesh {
             indices: vec![0, 1, 2, 0, 2, 3],
             double_sided: false,
             exact_sphere: None,
+            exact_pattern: None,
+        }
+    }
+
+    /// A flat two-colour pattern of `pattern.columns`² square cells in
+    /// the z = 0 plane, centred, facing +z, drawn exactly (see
+    /// [`TriangleMesh::exact_pattern`]): an AprilTag, a checkerboard. Its
+    /// triangles are the pattern's outer square.
+    pub fn cell_pattern(pattern: CellPattern) -> Self {
+        let side = pattern.cell_m * f64::from(pattern.columns);
+        Self {
+            exact_pattern: Some(pattern),
+            ..Self::plane(side, side)
         }
     }
 

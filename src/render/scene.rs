@@ -170,6 +170,34 @@ impl GpuSphere {
     }
 }
 
+/// One exact pattern as the GPU reads it: `world_from_mesh`, the light
+/// cells' colour (the instance's) and the dark cells', each with its
+/// shading flag, the cells per side and a cell's side, and the light
+/// cells' bits (see [`super::CellPattern`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub(crate) struct GpuPattern {
+    pub world_from_mesh: [[f32; 4]; 4],
+    pub light: [f32; 4],
+    pub dark: [f32; 4],
+    pub columns_cell: [f32; 4],
+    pub bits: [u32; 4],
+}
+
+impl GpuPattern {
+    pub(crate) fn new(instance: &DrawInstance, look: &super::mesh::GpuPatternLook) -> Self {
+        let [r, g, b, _] = look.dark_rgba;
+        let shading = shading_flag(instance)[3];
+        Self {
+            world_from_mesh: GpuInstance::new(instance).world_from_mesh,
+            light: shading_flag(instance),
+            dark: [r, g, b, shading],
+            columns_cell: [look.columns, look.cell_m, 0.0, 0.0],
+            bits: look.bits,
+        }
+    }
+}
+
 /// The lens pass's uniform block (see `shaders/lens.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]

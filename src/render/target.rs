@@ -5,7 +5,7 @@
 use image::RgbaImage;
 
 use super::projection::RenderCamera;
-use super::scene::{GpuInstance, GpuSphere};
+use super::scene::{GpuInstance, GpuPattern, GpuSphere};
 use super::{ROW_ALIGNMENT_BYTES, RenderError};
 use crate::camera::PinholeCamera;
 use crate::image::PixelWindow;
@@ -354,6 +354,9 @@ pub struct Views {
     pub(crate) sphere_buffer: Option<wgpu::Buffer>,
     pub(crate) sphere_capacity: usize,
     pub(crate) spheres: Vec<GpuSphere>,
+    pub(crate) pattern_buffer: Option<wgpu::Buffer>,
+    pub(crate) pattern_capacity: usize,
+    pub(crate) patterns: Vec<GpuPattern>,
     pub(crate) order: Vec<usize>,
     pub(crate) groups: Vec<DrawGroup>,
 }
@@ -382,6 +385,9 @@ impl Views {
             sphere_buffer: None,
             sphere_capacity: 0,
             spheres: Vec::new(),
+            pattern_buffer: None,
+            pattern_capacity: 0,
+            patterns: Vec::new(),
             order: Vec::new(),
             groups: Vec::new(),
         }

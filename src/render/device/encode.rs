@@ -93,7 +93,8 @@ impl Renderer {
     /// One view's draws, inside its rectangle (`row`, `size`) of the
     /// target and there only in `scissor` (view pixels): one instanced draw
     /// per mesh group (switching between culled and two-sided pipelines as
-    /// needed), then all exact spheres in one draw.
+    /// needed), then all exact patterns in one draw and all exact spheres
+    /// in one (both blended over what is drawn before them).
     fn draw_view(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
@@ -128,6 +129,15 @@ impl Renderer {
             pass.draw_indexed(0..mesh.index_count, 0, 0..group.instance_count);
             stats.draw_calls += 1;
             stats.triangles += u64::from(mesh.index_count / 3) * u64::from(group.instance_count);
+        }
+        let pattern_count = views.patterns.len() as u32;
+        if pattern_count > 0 {
+            let pattern_buffer = views.pattern_buffer.as_ref().expect("grown before");
+            pass.set_pipeline(self.pipelines.pattern(mode));
+            pass.set_vertex_buffer(0, pattern_buffer.slice(..));
+            pass.draw(0..6, 0..pattern_count);
+            stats.draw_calls += 1;
+            stats.triangles += 2 * u64::from(pattern_count);
         }
         if sphere_count > 0 {
             pass.set_pipeline(self.pipelines.sphere(mode));

@@ -137,6 +137,10 @@ fn mesh_digest(mesh: &TriangleMesh) -> [u64; 2] {
         mesh.indices.hash(&mut hasher);
         mesh.double_sided.hash(&mut hasher);
         mesh.exact_sphere.map(f64::to_bits).hash(&mut hasher);
+        if let Some(pattern) = &mesh.exact_pattern {
+            (pattern.columns, pattern.cell_m.to_bits(), &pattern.light).hash(&mut hasher);
+            pattern.dark_rgba.map(f32::to_bits).hash(&mut hasher);
+        }
         hasher.finish()
     })
 }

@@ -1,10 +1,10 @@
 //! The second stage, once per [`super::Renderer`]: the scene shader
 //! (`shaders/scene.wgsl`), the view bind group layout, and the pipelines
-//! that draw triangle meshes (culled, two-sided, depth) and exact spheres
-//! (colour, depth).
+//! that draw triangle meshes (culled, two-sided, depth), exact spheres and
+//! exact patterns (colour, depth).
 
 use super::super::mesh::GpuVertex;
-use super::super::scene::{GpuInstance, GpuLens, GpuSphere, GpuView};
+use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
 use super::super::target::{DEPTH_FORMAT, LINEAR_DEPTH_FORMAT};
 use super::super::{COLOR_FORMAT, RenderError};
 use super::DrawMode;
@@ -24,6 +24,8 @@ pub(super) struct Pipelines {
     depth: wgpu::RenderPipeline,
     sphere: wgpu::RenderPipeline,
     sphere_depth: wgpu::RenderPipeline,
+    pattern: wgpu::RenderPipeline,
+    pattern_depth: wgpu::RenderPipeline,
     /// The lens pass's bind group layout: the source image, its sampler,
     /// the [`GpuLens`] uniform.
     pub(super) lens_layout: wgpu::BindGroupLayout,
@@ -60,15 +62,43 @@ impl Pipelines {
                 samples,
             )
         };
-        let sphere = |label, fragment, format, samples, blend| {
-            make_sphere_pipeline(
-                device,
-                &pipeline_layout,
-                &shader,
+        let sphere_attributes = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4];
+        let sphere = |label, fragment_entry, format, samples, blend| {
+            let draw = QuadDraw {
                 label,
-                fragment,
-                format,
-                samples,
+                vertex_entry: "vs_sphere",
+                fragment_entry,
+                attributes: &sphere_attributes,
+                stride: std::mem::size_of::<GpuSphere>() as u64,
+                cull_mode: None,
+            };
+            make_quad_pipeline(
+                device,
+                (&pipeline_layout, &shader),
+                draw,
+                (format, samples),
+                blend,
+            )
+        };
+        let pattern_attributes = wgpu::vertex_attr_array![
+            0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4,
+            4 => Float32x4, 5 => Float32x4, 6 => Float32x4, 7 => Uint32x4
+        ];
+        // Culled: a pattern is seen from its front (+z) only.
+        let pattern = |label, fragment_entry, format, samples, blend| {
+            let draw = QuadDraw {
+                label,
+                vertex_entry: "vs_pattern",
+                fragment_entry,
+                attributes: &pattern_attributes,
+                stride: std::mem::size_of::<GpuPattern>() as u64,
+                cull_mode: Some(wgpu::Face::Back),
+            };
+            make_quad_pipeline(
+                device,
+                (&pipeline_layout, &shader),
+                draw,
+                (format, samples),
                 blend,
             )
         };
@@ -99,6 +129,20 @@ impl Pipelines {
             sphere_depth: sphere(
                 "servocell sphere depth",
                 "fs_sphere_depth",
+                LINEAR_DEPTH_FORMAT,
+                1,
+                None,
+            ),
+            pattern: pattern(
+                "servocell patterns",
+                "fs_pattern",
+                COLOR_FORMAT,
+                sample_count,
+                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            ),
+            pattern_depth: pattern(
+                "servocell pattern depth",
+                "fs_pattern_depth",
                 LINEAR_DEPTH_FORMAT,
                 1,
                 None,
@@ -137,6 +181,14 @@ impl Pipelines {
         match mode {
             DrawMode::Color => &self.sphere,
             DrawMode::Depth => &self.sphere_depth,
+        }
+    }
+
+    /// The pipeline for exact patterns.
+    pub(super) fn pattern(&self, mode: DrawMode) -> &wgpu::RenderPipeline {
+        match mode {
+            DrawMode::Color => &self.pattern,
+            DrawMode::Depth => &self.pattern_depth,
         }
     }
 }
@@ -255,43 +307,51 @@ fn multisampling(sample_count: u32) -> wgpu::MultisampleState {
     }
 }
 
-/// The exact-sphere pipeline: six vertices per instance, no vertex buffer
-/// but the instances, no culling, depth from the fragment shader.
-#[allow(clippy::too_many_arguments)]
-fn make_sphere_pipeline(
+/// What differs between the pipelines that draw six vertices per
+/// instance from the instances alone (exact spheres, exact patterns).
+struct QuadDraw<'a> {
+    label: &'a str,
+    vertex_entry: &'a str,
+    fragment_entry: &'a str,
+    /// One instance's record as vertex attributes.
+    attributes: &'a [wgpu::VertexAttribute],
+    stride: u64,
+    cull_mode: Option<wgpu::Face>,
+}
+
+/// A pipeline of six vertices per instance, no vertex buffer but the
+/// instances, depth-tested, its fragments `blend`ed.
+fn make_quad_pipeline(
     device: &wgpu::Device,
-    layout: &wgpu::PipelineLayout,
-    shader: &wgpu::ShaderModule,
-    label: &str,
-    fragment_entry: &str,
-    format: wgpu::TextureFormat,
-    sample_count: u32,
+    (layout, shader): (&wgpu::PipelineLayout, &wgpu::ShaderModule),
+    draw: QuadDraw<'_>,
+    (format, sample_count): (wgpu::TextureFormat, u32),
     blend: Option<wgpu::BlendState>,
 ) -> wgpu::RenderPipeline {
-    let attributes = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(label),
+        label: Some(draw.label),
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: shader,
-            entry_point: Some("vs_sphere"),
+            entry_point: Some(draw.vertex_entry),
             compilation_options: Default::default(),
             buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<GpuSphere>() as u64,
+                array_stride: draw.stride,
                 step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &attributes,
+                attributes: draw.attributes,
             })],
         },
         primitive: wgpu::PrimitiveState {
             topology: wgpu::PrimitiveTopology::TriangleList,
-            cull_mode: None,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: draw.cull_mode,
             ..Default::default()
         },
         depth_stencil: Some(depth_test()),
         multisample: multisampling(sample_count),
         fragment: Some(wgpu::FragmentState {
             module: shader,
-            entry_point: Some(fragment_entry),
+            entry_point: Some(draw.fragment_entry),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
                 format,

@@ -4,8 +4,8 @@
 
 use wgpu::util::DeviceExt;
 
-use super::super::mesh::GpuMesh;
-use super::super::scene::{GpuInstance, GpuLens, GpuSphere, GpuView};
+use super::super::mesh::{GpuMesh, GpuPatternLook};
+use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
 use super::super::target::DrawGroup;
 use super::super::{RenderError, Scene, TriangleMesh, Views};
 
@@ -27,6 +27,7 @@ pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMes
         index_count: mesh.indices.len() as u32,
         double_sided: mesh.double_sided,
         exact_sphere: mesh.exact_sphere.map(|r| r as f32),
+        exact_pattern: mesh.exact_pattern.as_ref().map(GpuPatternLook::new),
     }
 }
 
@@ -44,23 +45,27 @@ pub(super) fn check_mesh_handles(scene: &Scene, meshes: &[GpuMesh]) -> Result<()
     Ok(())
 }
 
-/// Batches the instances into `views`' scratch lists: exact spheres apart
-/// (drawn last, blended over the rest); the other instances sorted
-/// (stably) by mesh, one instanced draw group per mesh.
+/// Batches the instances into `views`' scratch lists: exact patterns and
+/// exact spheres apart (drawn after the rest, blended over it); the other
+/// instances sorted (stably) by mesh, one instanced draw group per mesh.
 pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Views) {
     let Views {
         order,
         scratch,
         groups,
         spheres,
+        patterns,
         ..
     } = views;
     order.clear();
     spheres.clear();
+    patterns.clear();
     for (i, draw) in scene.instances.iter().enumerate() {
-        match meshes[draw.mesh.index()].exact_sphere {
-            Some(radius) => spheres.push(GpuSphere::new(draw, radius)),
-            None => order.push(i),
+        let mesh = &meshes[draw.mesh.index()];
+        match (mesh.exact_sphere, &mesh.exact_pattern) {
+            (Some(radius), _) => spheres.push(GpuSphere::new(draw, radius)),
+            (None, Some(look)) => patterns.push(GpuPattern::new(draw, look)),
+            (None, None) => order.push(i),
         }
     }
     order.sort_by_key(|&i| scene.instances[i].mesh.index());
@@ -80,7 +85,7 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
     }
 }
 
-/// Makes the views' instance and sphere buffers big enough for the batch.
+/// Makes the views' instance, sphere and pattern buffers big enough for the batch.
 pub(super) fn grow_instance_buffers(device: &wgpu::Device, views: &mut Views) {
     grow_buffer(
         device,
@@ -96,9 +101,16 @@ pub(super) fn grow_instance_buffers(device: &wgpu::Device, views: &mut Views) {
         views.spheres.len() * std::mem::size_of::<GpuSphere>(),
         "servocell spheres",
     );
+    grow_buffer(
+        device,
+        &mut views.pattern_buffer,
+        &mut views.pattern_capacity,
+        views.patterns.len() * std::mem::size_of::<GpuPattern>(),
+        "servocell patterns",
+    );
 }
 
-/// Writes the batch (instances, spheres) and every view's uniforms
+/// Writes the batch (instances, spheres, patterns) and every view's uniforms
 /// (camera, lights, row on its page).
 pub(super) fn write_frame_buffers(queue: &wgpu::Queue, scene: &Scene, views: &Views) {
     let instance_buffer = views.instance_buffer.as_ref().expect("grown before");
@@ -108,6 +120,10 @@ pub(super) fn write_frame_buffers(queue: &wgpu::Queue, scene: &Scene, views: &Vi
     }
     if !views.spheres.is_empty() {
         queue.write_buffer(sphere_buffer, 0, bytemuck::cast_slice(&views.spheres));
+    }
+    if !views.patterns.is_empty() {
+        let pattern_buffer = views.pattern_buffer.as_ref().expect("grown before");
+        queue.write_buffer(pattern_buffer, 0, bytemuck::cast_slice(&views.patterns));
     }
     for view in &views.views {
         // A distorted view's uniform is its source's, drawn at the top of
