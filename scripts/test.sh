@@ -65,6 +65,7 @@ examples() {
   cargo run --release -q --example step_cell -- "$scratch/step-cell" | tail -n 4
   cargo run --release -q --example benchmark_law -- "$scratch/benchmark-law"
   cargo run --release -q --example camera_effects -- "$scratch/camera-effects"
+  cargo run --release -q --example apriltags -- "$scratch/apriltags"
 }
 
 benchmark_quick() {

@@ -1,5 +1,6 @@
 //! The perception stage: blob detection on the rendered frames, and for the
-//! eye-in-hand task the tracker that keeps the object markers' identities. Its
+//! eye-in-hand task the tracker that keeps the object markers' identities,
+//! or the AprilTag detector that reads them. Its
 //! output is what was measured, or why it was not; it never guesses a
 //! position.
 
@@ -8,9 +9,10 @@ use nalgebra::Vector2;
 use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::render::Frame;
+use crate::scenario::ObjectConfig;
 use crate::vision::{
-    Blob, ColorClass, Detector, DetectorParams, PixelWindow, TrackStatus, Tracker, TrackerParams,
-    VisionError,
+    Blob, ColorClass, Detector, DetectorParams, PixelWindow, TagDetection, TagDetector,
+    TrackStatus, Tracker, TrackerParams, VisionError,
 };
 
 /// What the stereo perception saw in one frame set.
@@ -171,67 +173,126 @@ impl StereoPerception {
     }
 }
 
-/// The object markers in the wrist frame, their identities kept across
-/// frames.
+/// The object's points in the wrist frame: its markers' centroids, their
+/// identities kept across frames, or its tags' corners, identified by
+/// their codes.
 pub struct EyeInHandPerception {
-    /// One class: the object's colour.
-    detector: Detector,
-    /// The markers' identities across frames.
-    tracker: Tracker,
+    markers: ObjectMarkers,
     /// The wrist frame's position in [`Capture::frames`].
     frame: usize,
 }
 
+/// The object's spheres' perception.
+struct Blobs {
+    /// One class: the object's colour.
+    detector: Detector,
+    /// The markers' identities across frames.
+    tracker: Tracker,
+}
+
+/// How the object's points are found.
+enum ObjectMarkers {
+    /// Blobs of one colour, tracked (boxed: the blob detector and the
+    /// tracker are much larger than the tag detector).
+    Spheres(Box<Blobs>),
+    /// AprilTags, in the whole frame (a tag's code is its identity).
+    Tags {
+        detector: TagDetector,
+        /// The object's tags' ids, object order.
+        ids: Vec<u32>,
+    },
+}
+
 impl EyeInHandPerception {
-    /// The eye-in-hand task's perception: markers of `color`, expected at
+    /// The eye-in-hand task's perception of `object`: with its tags, the
+    /// tags of their ids; otherwise markers of its colour, expected at
     /// `initial_px` in the first frame (the known initial correspondence).
-    pub fn new(color: &str, initial_px: &[[f64; 2]], frame: usize) -> Result<Self, VisionError> {
-        Ok(Self {
-            detector: Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?,
-            tracker: Tracker::new(initial_px, OBJECT_TRACKING)?,
-            frame,
-        })
+    pub fn new(
+        object: &ObjectConfig,
+        initial_px: &[[f64; 2]],
+        frame: usize,
+    ) -> Result<Self, VisionError> {
+        let markers = match &object.tags {
+            Some(tags) => ObjectMarkers::Tags {
+                detector: TagDetector::new(tags.family)?,
+                ids: (tags.first_id..).take(object.markers).collect(),
+            },
+            None => ObjectMarkers::Spheres(Box::new(Blobs {
+                detector: Detector::new(
+                    &[ColorClass::named(&object.color)?],
+                    DetectorParams::default(),
+                )?,
+                tracker: Tracker::new(initial_px, OBJECT_TRACKING)?,
+            })),
+        };
+        Ok(Self { markers, frame })
     }
 
     /// The window the next detection looks in: around every marker's
-    /// predicted position.
+    /// predicted position; `None` (the whole frame) for tags.
     pub fn window(&self) -> Option<PixelWindow> {
-        PixelWindow::around(
-            self.tracker.tracks().iter().map(predicted),
-            EYE_IN_HAND_WINDOW_MARGIN_PX,
-        )
+        match &self.markers {
+            ObjectMarkers::Spheres(blobs) => PixelWindow::around(
+                blobs.tracker.tracks().iter().map(predicted),
+                EYE_IN_HAND_WINDOW_MARGIN_PX,
+            ),
+            ObjectMarkers::Tags { .. } => None,
+        }
     }
 
-    /// Per object marker, in object order: its pixel when its track is
-    /// measured in this frame set (not lost, not merged with another);
-    /// `None`, with nothing changed, when the window cut a blob and the
-    /// frame was not rendered whole ([`Capture::is_whole`]).
+    /// Per object point, in object order: its pixel when it is measured
+    /// in this frame set (a marker's track not lost nor merged with
+    /// another, a tag decoded); `None`, with nothing changed, when the
+    /// window cut a blob or the tags need the frame whole and it was not
+    /// rendered whole ([`Capture::is_whole`]).
     pub fn perceive(
         &mut self,
         capture: &Capture,
     ) -> Result<Option<Vec<Option<Vector2<f64>>>>, VisionError> {
         let frame = capture.frames[self.frame].rgba_view()?;
         let window = self.window();
-        let windowed =
-            window.is_some_and(|window| self.detector.detect_in(&frame, window).is_some());
-        if !windowed {
-            if !capture.is_whole(self.frame) {
-                return Ok(None);
+        match &mut self.markers {
+            ObjectMarkers::Spheres(blobs) => {
+                let Blobs { detector, tracker } = &mut **blobs;
+                let windowed =
+                    window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+                if !windowed {
+                    if !capture.is_whole(self.frame) {
+                        return Ok(None);
+                    }
+                    detector.detect(&frame);
+                }
+                let tracks = tracker.update(detector.detections().blobs_of(0));
+                Ok(Some(
+                    tracks
+                        .iter()
+                        .map(|track| {
+                            track
+                                .is_measured()
+                                .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
+                        })
+                        .collect(),
+                ))
             }
-            self.detector.detect(&frame);
+            ObjectMarkers::Tags { detector, ids } => {
+                if !capture.is_whole(self.frame) {
+                    return Ok(None);
+                }
+                Ok(Some(tag_corners(&detector.detect(&frame), ids)))
+            }
         }
-        let tracks = self.tracker.update(self.detector.detections().blobs_of(0));
-        Ok(Some(
-            tracks
-                .iter()
-                .map(|track| {
-                    track
-                        .is_measured()
-                        .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
-                })
-                .collect(),
-        ))
     }
+}
+
+/// Four pixels per tag of `ids`, in object order: its detected corners,
+/// or `None` four times when it was not found.
+fn tag_corners(detections: &[TagDetection], ids: &[u32]) -> Vec<Option<Vector2<f64>>> {
+    ids.iter()
+        .flat_map(|id| {
+            let found = detections.iter().find(|detection| detection.id == *id);
+            (0..4).map(move |corner| found.map(|detection| detection.corners_px[corner]))
+        })
+        .collect()
 }
 
 /// The stereo detectors' class of the gripper marker.
@@ -297,35 +358,54 @@ fn track_status_name(track: &crate::vision::Track) -> &'static str {
     }
 }
 
-/// The markers of `color` in `frame`, matched to `expected_px` (one per
-/// marker, in object order): the reference image of the eye-in-hand task.
+/// The object's points in `frame`, object order, every one measured: the
+/// markers of its colour matched to `expected_px` (one per marker), or its
+/// tags' corners. The reference image of the eye-in-hand task.
 ///
 /// # Errors
 /// [`VisionError::InvalidParameter`] naming how many markers were found
 /// when not every one is measured cleanly.
 pub fn match_markers(
     frame: &Frame,
-    color: &str,
+    object: &ObjectConfig,
     expected_px: &[[f64; 2]],
 ) -> Result<Vec<Vector2<f64>>, VisionError> {
-    let mut detector = Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?;
-    let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
-    let detections = detector.detect(&frame.rgba_view()?);
-    let tracks = tracker.update(detections.blobs_of(0));
-    if let Some(missing) = tracks.iter().find(|track| !track.is_measured()) {
+    let view = frame.rgba_view()?;
+    let (measured, count): (Vec<Option<Vector2<f64>>>, usize) = match &object.tags {
+        Some(tags) => {
+            let ids: Vec<u32> = (tags.first_id..).take(object.markers).collect();
+            let detections = TagDetector::new(tags.family)?.detect(&view);
+            (tag_corners(&detections, &ids), 4)
+        }
+        None => {
+            let mut detector = Detector::new(
+                &[ColorClass::named(&object.color)?],
+                DetectorParams::default(),
+            )?;
+            let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
+            let tracks = tracker.update(detector.detect(&view).blobs_of(0));
+            let measured = tracks
+                .iter()
+                .map(|track| {
+                    track
+                        .is_measured()
+                        .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
+                })
+                .collect();
+            (measured, 1)
+        }
+    };
+    if let Some(missing) = measured.iter().position(Option::is_none) {
+        let seen = measured.iter().flatten().count() / count;
         return Err(VisionError::InvalidParameter {
             name: "reference image",
             value: format!(
-                "{} of {} markers measured (marker {} is not)",
-                tracks.iter().filter(|t| t.is_measured()).count(),
-                tracks.len(),
-                missing.id
+                "{seen} of {} markers measured (marker {} is not)",
+                object.markers,
+                missing / count
             ),
             reason: "every object marker must be seen cleanly at the goal",
         });
     }
-    Ok(tracks
-        .iter()
-        .map(|track| Vector2::new(track.position_px[0], track.position_px[1]))
-        .collect())
+    Ok(measured.into_iter().flatten().collect())
 }

@@ -24,6 +24,7 @@ use crate::robot::ik::{self, IkGoal};
 use crate::robot::resolve::ServoPoint;
 use crate::robot::urdf::pose_from_xyz_rpy;
 use crate::robot::{LinkId, MeshSearchPath, RobotModel, load_urdf, parse_urdf};
+use crate::vision::{TagPattern, tag_corners_in_tag};
 
 /// The shipped arm, embedded so the default scenario runs from any folder.
 const SHIPPED_ARM_URDF: &str = include_str!("../../urdf/servocell_arm.urdf");
@@ -191,8 +192,30 @@ pub struct Cell {
     pub stereo: Option<StereoCell>,
     /// The eye-in-hand task's camera (`None` for the stereo task).
     pub eye_in_hand: Option<EyeInHandCell>,
-    /// The object's marker centres, world frame.
+    /// The object's points, world frame: its markers' centres, or with
+    /// `object.tags` each tag's four corners (in [`tag_corners_in_tag`]'s
+    /// order, the detector's), tag after tag.
     pub object_points: Vec<Point3<f64>>,
+    /// The object's AprilTags (empty when its markers are spheres).
+    pub object_tags: Vec<ObjectTag>,
+}
+
+/// One AprilTag of the object.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectTag {
+    /// Its pattern (family and id).
+    pub pattern: TagPattern,
+    /// The side of its border square, m.
+    pub size_m: f64,
+    /// Where it lies: x along the pattern's columns, facing +z.
+    pub world_from_tag: Pose,
+}
+
+impl ObjectTag {
+    /// The corners, world frame, in [`tag_corners_in_tag`]'s order.
+    pub fn corners(&self) -> [Point3<f64>; 4] {
+        tag_corners_in_tag(self.size_m).map(|corner| self.world_from_tag * corner)
+    }
 }
 
 impl Cell {
@@ -801,7 +824,13 @@ impl Scenario {
             Some(stereo) => stereo.tool_point.link,
             None => resolving.effector_link(&robot)?,
         };
-        let object_points = self.object_points(&resolving.shown)?;
+        let object_centres = self.object_points(&resolving.shown)?;
+        let object_tags = self.object_tags(&object_centres, &resolving.shown)?;
+        let object_points = if object_tags.is_empty() {
+            object_centres
+        } else {
+            object_tags.iter().flat_map(ObjectTag::corners).collect()
+        };
         let world_from_base = pose_from_xyz_rpy(self.arm.base_xyz, self.arm.base_rpy);
         let (initial_joints, goal_joints) = resolving.start_and_goal(
             (&robot, &world_from_base),
@@ -819,6 +848,7 @@ impl Scenario {
             stereo,
             eye_in_hand: wrist,
             object_points,
+            object_tags,
         })
     }
 }
@@ -858,5 +888,40 @@ impl Scenario {
             }
         }
         Ok(points)
+    }
+
+    /// With `object.tags`, a tag face up at each of the object's
+    /// `centres`; otherwise none.
+    fn object_tags(
+        &self,
+        centres: &[Point3<f64>],
+        file: &Path,
+    ) -> Result<Vec<ObjectTag>, ScenarioError> {
+        let Some(tags) = &self.object.tags else {
+            return Ok(Vec::new());
+        };
+        centres
+            .iter()
+            .zip(tags.first_id..)
+            .map(|(centre, id)| {
+                let pattern = tags
+                    .family
+                    .pattern(id)
+                    .map_err(|error| ScenarioError::Invalid {
+                        file: file.to_path_buf(),
+                        key: "object.tags.first_id".to_owned(),
+                        value: tags.first_id.to_string(),
+                        problem: error.to_string(),
+                    })?;
+                Ok(ObjectTag {
+                    pattern,
+                    size_m: tags.size_m,
+                    world_from_tag: Pose::from_parts(
+                        Translation3::from(centre.coords),
+                        UnitQuaternion::identity(),
+                    ),
+                })
+            })
+            .collect()
     }
 }

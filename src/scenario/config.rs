@@ -14,6 +14,7 @@ use crate::servo::classic::IbvsDepth;
 use crate::servo::kim::KimLaw;
 use crate::servo::malis::{MalisGains, MotionEstimate, PathPlan};
 use crate::servo::{EyeInHandLaw, EyeInHandSettings};
+use crate::vision::TagFamily;
 
 /// How the arm is simulated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -464,6 +465,46 @@ pub struct ObjectConfig {
     pub radius_m: f64,
     /// The least distance between two markers in top view, m.
     pub min_separation_m: f64,
+    /// `Some`: the markers are AprilTags lying face up, each tag's four
+    /// corners a point of the target; `None`: coloured spheres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tags: Option<TagsConfig>,
+}
+
+/// The object's markers as AprilTags: `object.markers` tags of one family
+/// with consecutive ids, face up, their x along the world's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TagsConfig {
+    /// The family, as AprilTag spells it (`tag36h11`, ...).
+    pub family: TagFamily,
+    /// The side of a tag's black border square, m (the white ring is
+    /// outside it).
+    pub size_m: f64,
+    /// The first tag's id; the others follow.
+    pub first_id: u32,
+}
+
+impl ObjectConfig {
+    /// How many points the object has: a sphere's centre, or a tag's four
+    /// corners, per marker.
+    pub fn points(&self) -> usize {
+        match self.tags {
+            Some(_) => 4 * self.markers,
+            None => self.markers,
+        }
+    }
+}
+
+impl Default for TagsConfig {
+    /// tag36h11 from id 0, 5 cm.
+    fn default() -> Self {
+        Self {
+            family: TagFamily::Tag36h11,
+            size_m: 0.05,
+            first_id: 0,
+        }
+    }
 }
 
 /// A table: a box whose top is at `top_z_m`.
@@ -621,6 +662,7 @@ impl Default for ObjectConfig {
             color: "blue".to_owned(),
             radius_m: 0.008,
             min_separation_m: 0.04,
+            tags: None,
         }
     }
 }

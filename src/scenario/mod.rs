@@ -22,12 +22,13 @@ mod validate;
 
 pub use cell::Cell;
 pub use cell::{
-    CameraMount, CameraSetup, CellCamera, CellMarker, EyeInHandCell, NotStereoTask, StereoCell,
+    CameraMount, CameraSetup, CellCamera, CellMarker, EyeInHandCell, NotStereoTask, ObjectTag,
+    StereoCell,
 };
 pub use config::{
     ArmConfig, BelievedConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig,
     LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig,
-    StereoConfig, TableConfig, TaskConfig, TaskKind, WORLD,
+    StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, WORLD,
 };
 
 pub use spelling::Deprecation;

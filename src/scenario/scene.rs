@@ -8,10 +8,11 @@ use std::path::PathBuf;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
-use super::{Cell, Scenario, marker_rgb};
+use super::{Cell, ObjectTag, Scenario, marker_rgb};
 use crate::geometry::Pose;
 use crate::render::{
-    InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh, ViewId, Views,
+    CellPattern, InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh,
+    ViewId, Views,
 };
 use crate::robot::{LinkId, Shape};
 
@@ -19,6 +20,11 @@ use crate::robot::{LinkId, Shape};
 const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
 /// The floor's colour.
 const FLOOR_RGBA: [f32; 4] = [0.32, 0.34, 0.36, 1.0];
+/// A printed tag's paper and ink.
+const TAG_WHITE_RGBA: [f32; 4] = [0.9, 0.9, 0.9, 1.0];
+const TAG_BLACK_RGBA: [f32; 4] = [0.04, 0.04, 0.04, 1.0];
+/// The posts the tags stand on.
+const TAG_POST_RGBA: [f32; 4] = [0.45, 0.42, 0.38, 1.0];
 
 /// The scene of a cell and which instances follow which link.
 pub struct CellScene {
@@ -118,9 +124,14 @@ impl CellScene {
                 link_visuals.push((link, in_parent, instance));
             }
         }
-        let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
-        for p in &cell.object_points {
-            scene.add(dot, point_pose(*p), named(&scenario.object.color));
+        if cell.object_tags.is_empty() {
+            let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
+            for p in &cell.object_points {
+                scene.add(dot, point_pose(*p), named(&scenario.object.color));
+            }
+        }
+        for tag in &cell.object_tags {
+            add_tag(renderer, &mut scene, tag, table.top_z_m)?;
         }
         Ok(Self {
             scene,
@@ -177,6 +188,39 @@ impl CellViews {
     pub fn of(&self, index: usize) -> ViewId {
         self.ids[index]
     }
+}
+
+/// A tag, drawn exactly from its pattern, on a grey post down to the
+/// table's top at `table_top_z_m`.
+fn add_tag(
+    renderer: &Renderer,
+    scene: &mut Scene,
+    tag: &ObjectTag,
+    table_top_z_m: f64,
+) -> Result<(), RenderError> {
+    let pattern = &tag.pattern;
+    let mesh = TriangleMesh::cell_pattern(CellPattern {
+        columns: pattern.total_width,
+        cell_m: pattern.cell_m(tag.size_m),
+        light: pattern.white.clone(),
+        dark_rgba: TAG_BLACK_RGBA,
+    });
+    scene.add(
+        renderer.upload_mesh(&mesh)?,
+        tag.world_from_tag,
+        TAG_WHITE_RGBA,
+    );
+    // The post's top stays a millimetre below the tag, out of its depth.
+    let outer_m = pattern.outer_size_m(tag.size_m);
+    let top_z_m = tag.world_from_tag.translation.z - 0.001;
+    let height_m = top_z_m - table_top_z_m;
+    if height_m > 0.0 {
+        let post = renderer.upload_mesh(&TriangleMesh::cuboid([outer_m, outer_m, height_m]))?;
+        let mut pose = tag.world_from_tag;
+        pose.translation.z = top_z_m - height_m / 2.0;
+        scene.add(post, pose, TAG_POST_RGBA);
+    }
+    Ok(())
 }
 
 /// A pose that only translates, to `p`.

@@ -13,7 +13,7 @@ use crate::input::readable;
 use super::{
     ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, LightsConfig,
     MarkerConfig, MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig,
-    TableConfig, TaskConfig, TaskKind, marker_rgb,
+    TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -188,18 +188,20 @@ impl Scenario {
                 ),
             ));
         }
-        if self.eye_in_hand.reference_point >= self.object.markers {
+        if self.eye_in_hand.reference_point >= self.object.points() {
             return Err(check.fail(
                 "eye_in_hand.reference_point",
                 self.eye_in_hand.reference_point,
-                "must be less than object.markers",
+                "must be less than the object's points: object.markers, four times that with object.tags",
             ));
         }
-        if self.task.kind == TaskKind::EyeInHand && self.object.markers < MIN_OBJECT_MARKERS {
+        if self.task.kind == TaskKind::EyeInHand && self.object.points() < MIN_OBJECT_MARKERS {
             return Err(check.fail(
                 "object.markers",
                 self.object.markers,
-                format!("the eye-in-hand task needs at least {MIN_OBJECT_MARKERS} markers"),
+                format!(
+                    "the eye-in-hand task needs at least {MIN_OBJECT_MARKERS} points: markers, or tags of four corners each"
+                ),
             ));
         }
         let keys: Vec<String> = (0..self.markers.len())
@@ -402,7 +404,54 @@ impl ObjectConfig {
             0.0,
             10.0,
             " m",
-        )
+        )?;
+        match &self.tags {
+            Some(tags) => tags.validate(check, self.markers, self.min_separation_m),
+            None => Ok(()),
+        }
+    }
+}
+
+impl TagsConfig {
+    /// The size, the ids of `markers` tags, and a separation that keeps
+    /// the tags apart in top view.
+    fn validate(&self, check: &Check, markers: usize, min_separation_m: f64) -> Checked {
+        check.positive_up_to("object.tags.size_m", self.size_m, 1.0, " m")?;
+        let count = self.family.code_count();
+        let last = u64::from(self.first_id) + markers as u64 - 1;
+        if last >= u64::from(count) {
+            return Err(check.fail(
+                "object.tags.first_id",
+                self.first_id,
+                format!(
+                    "{markers} tags from id {} end at id {last}, but {} has ids 0 to {}",
+                    self.first_id,
+                    self.family,
+                    count - 1
+                ),
+            ));
+        }
+        // Tags whose centres are closer than their diagonal (white ring
+        // included) can overlap in top view, and one would hide another.
+        let outer_m = self
+            .family
+            .pattern(self.first_id)
+            .map_or(self.size_m, |pattern| pattern.outer_size_m(self.size_m));
+        let diagonal_m = outer_m * std::f64::consts::SQRT_2;
+        if min_separation_m < diagonal_m {
+            return Err(check.fail(
+                "object.min_separation_m",
+                readable(min_separation_m),
+                format!(
+                    "must be at least {:.4} m, the diagonal of a {} tag of object.tags.size_m = {} m with its white ring, or the tags may overlap",
+                    // Rounded up: the value shown is enough.
+                    (diagonal_m * 1e4).ceil() / 1e4,
+                    self.family,
+                    readable(self.size_m)
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -8,6 +8,7 @@ mod common;
 mod benchmark;
 mod cli;
 mod eye_in_hand_sweep;
+mod fiducial;
 mod fuzz_regressions;
 mod physics;
 mod render;

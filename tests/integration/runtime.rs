@@ -849,3 +849,25 @@ fn cameras_with_a_sensor_see_seeded_noise_and_the_loop_still_converges() {
     assert!(moved.iter().any(|&d| d > 0.0), "the sensor changed nothing");
     assert!(moved.iter().all(|&d| d < 0.5), "{moved:?} px");
 }
+
+/// Issue #27: the eye-in-hand task servos on the corners of four AprilTags
+/// (16 points, identified by their codes) seen through the default sensor
+/// at a 3 ms exposure, and converges to the paper's tolerance.
+#[test]
+fn the_wrist_task_converges_on_tag_corners_with_the_sensor_on() {
+    let (record, summary) = run(
+        "wrist.toml",
+        &[
+            "object.tags={}",
+            "object.markers=4",
+            "object.min_separation_m=0.1",
+            "eye_in_hand.reference_point=0",
+            "cameras.2.sensor={ exposure_s = 0.003 }",
+        ],
+    );
+    assert!(summary.converged, "{summary:?}");
+    let first = &record.rows[0].features;
+    assert_eq!(first.len(), 16);
+    assert_eq!(first[5].name, "tag1.corner1");
+    assert!(first.iter().all(|f| f.measured_px.is_some()));
+}

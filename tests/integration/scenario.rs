@@ -183,6 +183,23 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             vec!["cameras[0].intrinsics.width", "0"],
         ),
         ("[object]\nmarkers = 0\n", vec!["object.markers"]),
+        // AprilTag objects (issue #27).
+        (
+            "[object]\nmarkers = 4\nmin_separation_m = 0.1\ntags = { family = \"tag99h1\" }\n",
+            vec!["family = \"tag99h1\"", "unknown variant", "tag36h11"],
+        ),
+        (
+            "[object]\nmarkers = 4\nmin_separation_m = 0.1\ntags = { first_id = 585 }\n",
+            vec!["object.tags.first_id", "585", "end at id 588", "0 to 586"],
+        ),
+        (
+            "[object]\nmarkers = 4\nmin_separation_m = 0.05\ntags = { size_m = 0.05 }\n",
+            vec!["object.min_separation_m", "0.05", "0.0884", "overlap"],
+        ),
+        (
+            "[object]\nmarkers = 4\nmin_separation_m = 0.1\ntags = { size_m = -0.05 }\n",
+            vec!["object.tags.size_m", "-0.05"],
+        ),
         ("seed = \"seven\"\n", vec!["seed"]),
         ("[stereo\n", vec!["TOML"]),
     ];

@@ -20,7 +20,7 @@ use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{EyeInHandPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
-use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, Scenario};
+use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, ObjectConfig, Scenario};
 use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt};
 
 /// The eye-in-hand task with any eye-in-hand law.
@@ -30,6 +30,9 @@ pub struct EyeInHandTask {
     believed: EyeInHandBelief,
     /// The reference image, object order.
     reference_px: Vec<Vector2<f64>>,
+    /// The object's points' names in the features: `marker<i>`, or
+    /// `tag<id>.corner<k>`.
+    point_names: Vec<String>,
     /// The marker listed first in the law's features (the scenario's
     /// `eye_in_hand.reference_point`).
     first_marker: usize,
@@ -117,15 +120,12 @@ impl EyeInHandTask {
         let goal_camera = true_camera(&goal_poses);
         let reference_px: Vec<Vector2<f64>> =
             camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
-                match_markers(frame, &scenario.object.color, &expected(&goal_camera))
+                match_markers(frame, &scenario.object, &expected(&goal_camera))
             })??;
         let start_camera = true_camera(world_from_link);
         let wrist_frame = camera.position(camera.views().of(wrist.camera));
-        let perception = EyeInHandPerception::new(
-            &scenario.object.color,
-            &expected(&start_camera),
-            wrist_frame,
-        )?;
+        let perception =
+            EyeInHandPerception::new(&scenario.object, &expected(&start_camera), wrist_frame)?;
 
         let believed = eye_in_hand_belief(scenario, cell, world_from_link, &goal_camera)?;
         Ok(Self {
@@ -133,6 +133,7 @@ impl EyeInHandTask {
             law,
             believed,
             reference_px,
+            point_names: point_names(&scenario.object),
             first_marker: scenario.eye_in_hand.reference_point,
             effector_link: cell.effector_link,
             camera: wrist_camera.name.clone(),
@@ -182,10 +183,10 @@ impl Task for EyeInHandTask {
         cycle.features = pixels
             .iter()
             .zip(&self.reference_px)
-            .enumerate()
-            .map(|(id, (measured, desired))| ImageFeature {
+            .zip(&self.point_names)
+            .map(|((measured, desired), name)| ImageFeature {
                 camera: self.camera.clone(),
-                name: format!("marker{id}"),
+                name: name.clone(),
                 measured_px: *measured,
                 desired_px: Some(*desired),
             })
@@ -313,6 +314,17 @@ pub(crate) fn eye_in_hand_features(
         features.reference_px.push(undistort(&reference_px[id]));
     }
     features
+}
+
+/// The names of `object`'s points, object order.
+fn point_names(object: &ObjectConfig) -> Vec<String> {
+    match &object.tags {
+        Some(tags) => (tags.first_id..)
+            .take(object.markers)
+            .flat_map(|id| (0..4).map(move |corner| format!("tag{id}.corner{corner}")))
+            .collect(),
+        None => (0..object.markers).map(|i| format!("marker{i}")).collect(),
+    }
 }
 
 /// RMS distance between corresponding pixels.
