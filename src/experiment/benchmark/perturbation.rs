@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::Distortion;
 use crate::camera::sensor::{MAX_EXPOSURE_S, MAX_LINE_TIME_S, SensorModel};
-use crate::scenario::{Cell, Scenario, TaskKind};
+use crate::scenario::{Cell, Scenario, TagsConfig, TaskKind};
 
 /// A named perturbation axis; its level's unit is [`Axis::unit`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -52,7 +52,22 @@ pub enum Axis {
     /// its rows through a rolling shutter of this line time, µs: a moving
     /// image is skewed. It needs rendered images, as the exposure does.
     LineTime,
+    /// The directional light tilted from overhead towards +x by this
+    /// angle, deg (`lights.direction_to_light`): the shading across a lit
+    /// sphere shifts its centroid. It needs rendered images.
+    Light,
+    /// The eye-in-hand object's markers replaced by [`TAG_COUNT`] tag36h11
+    /// AprilTags of this side, cm (`object.tags`), served on by their 16
+    /// corners, apart by their diagonal and 5 %: the task's object box must
+    /// hold four that far apart (a `setup` failure says so otherwise: 6 cm
+    /// tags do not fit the 16 cm box of `optical-axis-rotation`). It needs
+    /// rendered images (the detector reads the tags); eye-in-hand only.
+    Tags,
 }
+
+/// How many tags the [`Axis::Tags`] object has: 16 corners, the points of
+/// the 16-marker object it replaces.
+pub const TAG_COUNT: usize = 4;
 
 serde_names!(Axis);
 
@@ -87,7 +102,7 @@ pub enum PerturbationError {
 
 impl Axis {
     /// Every axis, in the order of the reports.
-    pub const ALL: [Axis; 12] = [
+    pub const ALL: [Axis; 14] = [
         Axis::CameraRotation,
         Axis::IntrinsicScale,
         Axis::PrincipalPoint,
@@ -100,6 +115,8 @@ impl Axis {
         Axis::Occlusion,
         Axis::Exposure,
         Axis::LineTime,
+        Axis::Light,
+        Axis::Tags,
     ];
 
     /// The unit of its levels.
@@ -115,12 +132,15 @@ impl Axis {
             Axis::Occlusion => "s",
             Axis::Exposure => "ms",
             Axis::LineTime => "µs",
+            Axis::Light => "deg",
+            Axis::Tags => "cm",
         }
     }
 
     /// Whether the nominal case (the scenario as it is) is its level 0:
-    /// for every axis but the sensor's, the exposure and the line time,
-    /// whose nominal case has no sensor.
+    /// for every axis but those on the images: the exposure and the line
+    /// time (the nominal camera has no sensor), the light (the nominal one
+    /// is the scenario's) and the tags (the nominal markers are spheres).
     pub fn nominal_is_zero(self) -> bool {
         !self.needs_images()
     }
@@ -129,14 +149,20 @@ impl Axis {
     /// can run it (the kinematic mode projects features and renders
     /// nothing).
     pub fn needs_images(self) -> bool {
-        matches!(self, Axis::Exposure | Axis::LineTime)
+        matches!(
+            self,
+            Axis::Exposure | Axis::LineTime | Axis::Light | Axis::Tags
+        )
     }
 
     /// Whether it means anything for a task of `kind`.
     pub fn applies_to(self, kind: TaskKind) -> bool {
         !matches!(
             (self, kind),
-            (Axis::HandEyeTranslation | Axis::Depth, TaskKind::Stereo)
+            (
+                Axis::HandEyeTranslation | Axis::Depth | Axis::Tags,
+                TaskKind::Stereo
+            )
         )
     }
 
@@ -166,6 +192,8 @@ impl Axis {
             Axis::LineTime if level <= 0.0 || level > 1e6 * MAX_LINE_TIME_S => {
                 fail("must be in (0, 1000] µs")
             }
+            Axis::Light if !(0.0..=90.0).contains(&level) => fail("must be in [0, 90] deg"),
+            Axis::Tags if level <= 0.0 || level > MAX_TAG_CM => fail("must be in (0, 6] cm"),
             _ => Ok(()),
         }
     }
@@ -239,6 +267,30 @@ impl Axis {
                     }
                 }
             }
+            (Axis::Light, _) => {
+                let tilt = level.to_radians();
+                scenario.lights.direction_to_light = [tilt.sin(), 0.0, tilt.cos()];
+            }
+            (Axis::Tags, _) => {
+                let tags = TagsConfig {
+                    size_m: level / 100.0,
+                    ..TagsConfig::default()
+                };
+                let outer_m = tags
+                    .family
+                    .pattern(tags.first_id)
+                    .map_or(tags.size_m, |pattern| pattern.outer_size_m(tags.size_m));
+                // Apart by their diagonal and 5 % more: never touching.
+                let object = &mut scenario.object;
+                object.min_separation_m = object
+                    .min_separation_m
+                    .max(1.05 * std::f64::consts::SQRT_2 * outer_m);
+                object.markers = TAG_COUNT;
+                object.tags = Some(tags);
+                if scenario.eye_in_hand.reference_point >= object.points() {
+                    scenario.eye_in_hand.reference_point = 0;
+                }
+            }
             (Axis::FeatureNoise, _) => scenario.faults.feature_noise_px = level,
             (Axis::Latency, _) => scenario.faults.delay_frames = level as u32,
             (Axis::FrameDrop, _) => scenario.faults.drop_probability = level,
@@ -254,6 +306,10 @@ impl Axis {
         Ok(())
     }
 }
+
+/// The largest tag the [`Axis::Tags`] object takes, cm: four fit apart in
+/// the default object's 24 cm box.
+pub const MAX_TAG_CM: f64 = 6.0;
 
 /// When the occlusion axis's card comes, s.
 pub const OCCLUSION_START_S: f64 = 1.0;
@@ -346,5 +402,30 @@ mod tests {
         }
         assert!(Axis::LineTime.needs_images() && !Axis::LineTime.nominal_is_zero());
         assert!(!Axis::Exposure.nominal_is_zero() && Axis::Latency.nominal_is_zero());
+    }
+
+    #[test]
+    fn the_light_and_tag_axes_set_their_keys_and_the_tags_resolve() {
+        let mut scenario = Scenario::default();
+        let cell = scenario.cell(None).unwrap();
+        Axis::Light.apply(&mut scenario, &cell, 90.0).unwrap();
+        let d = scenario.lights.direction_to_light;
+        assert!((d[0] - 1.0).abs() < 1e-12 && d[2].abs() < 1e-12, "{d:?}");
+        assert!(Axis::Light.check_level(91.0).is_err());
+        assert!(matches!(
+            Axis::Tags.apply(&mut scenario, &cell, 5.0),
+            Err(PerturbationError::NotApplicable { .. })
+        ));
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/wrist.toml");
+        let mut wrist = Scenario::load(&path).unwrap();
+        let wrist_cell = wrist.cell(Some(&path)).unwrap();
+        Axis::Tags.apply(&mut wrist, &wrist_cell, 6.0).unwrap();
+        let tagged = wrist.cell(Some(&path)).unwrap();
+        assert_eq!(tagged.object_tags.len(), TAG_COUNT);
+        assert_eq!(tagged.object_points.len(), 4 * TAG_COUNT);
+        for bad in [0.0, -1.0, 6.5, f64::NAN] {
+            assert!(Axis::Tags.check_level(bad).is_err(), "{bad}");
+        }
+        assert!(Axis::Tags.needs_images() && !Axis::Tags.nominal_is_zero());
     }
 }
