@@ -63,45 +63,34 @@ impl Pipelines {
             )
         };
         let sphere_attributes = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4];
-        let sphere = |label, fragment_entry, format, samples, blend| {
-            let draw = QuadDraw {
-                label,
-                vertex_entry: "vs_sphere",
-                fragment_entry,
-                attributes: &sphere_attributes,
-                stride: std::mem::size_of::<GpuSphere>() as u64,
-                cull_mode: None,
-            };
-            make_quad_pipeline(
-                device,
-                (&pipeline_layout, &shader),
-                draw,
-                (format, samples),
-                blend,
-            )
+        let spheres = QuadDraw {
+            vertex_entry: "vs_sphere",
+            attributes: &sphere_attributes,
+            stride: std::mem::size_of::<GpuSphere>() as u64,
+            cull_mode: None,
         };
         let pattern_attributes = wgpu::vertex_attr_array![
             0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4,
             4 => Float32x4, 5 => Float32x4, 6 => Float32x4, 7 => Uint32x4
         ];
         // Culled: a pattern is seen from its front (+z) only.
-        let pattern = |label, fragment_entry, format, samples, blend| {
-            let draw = QuadDraw {
-                label,
-                vertex_entry: "vs_pattern",
-                fragment_entry,
-                attributes: &pattern_attributes,
-                stride: std::mem::size_of::<GpuPattern>() as u64,
-                cull_mode: Some(wgpu::Face::Back),
-            };
+        let patterns = QuadDraw {
+            vertex_entry: "vs_pattern",
+            attributes: &pattern_attributes,
+            stride: std::mem::size_of::<GpuPattern>() as u64,
+            cull_mode: Some(wgpu::Face::Back),
+        };
+        let quad = |draw: &QuadDraw<'_>, (label, fragment_entry), target, blend| {
             make_quad_pipeline(
                 device,
                 (&pipeline_layout, &shader),
                 draw,
-                (format, samples),
+                (label, fragment_entry),
+                target,
                 blend,
             )
         };
+        let blended = Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
         // Built in this order (the fields' initialisers run as written).
         let pipelines = Self {
             culled: mesh(
@@ -119,32 +108,28 @@ impl Pipelines {
                 sample_count,
             ),
             depth: mesh("servocell depth", None, "fs_depth", LINEAR_DEPTH_FORMAT, 1),
-            sphere: sphere(
-                "servocell spheres",
-                "fs_sphere",
-                COLOR_FORMAT,
-                sample_count,
-                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            sphere: quad(
+                &spheres,
+                ("servocell spheres", "fs_sphere"),
+                (COLOR_FORMAT, sample_count),
+                blended,
             ),
-            sphere_depth: sphere(
-                "servocell sphere depth",
-                "fs_sphere_depth",
-                LINEAR_DEPTH_FORMAT,
-                1,
+            sphere_depth: quad(
+                &spheres,
+                ("servocell sphere depth", "fs_sphere_depth"),
+                (LINEAR_DEPTH_FORMAT, 1),
                 None,
             ),
-            pattern: pattern(
-                "servocell patterns",
-                "fs_pattern",
-                COLOR_FORMAT,
-                sample_count,
-                Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            pattern: quad(
+                &patterns,
+                ("servocell patterns", "fs_pattern"),
+                (COLOR_FORMAT, sample_count),
+                blended,
             ),
-            pattern_depth: pattern(
-                "servocell pattern depth",
-                "fs_pattern_depth",
-                LINEAR_DEPTH_FORMAT,
-                1,
+            pattern_depth: quad(
+                &patterns,
+                ("servocell pattern depth", "fs_pattern_depth"),
+                (LINEAR_DEPTH_FORMAT, 1),
                 None,
             ),
             lens: make_lens_pipeline(device, &lens_layout, &lens_shader, sample_count),
@@ -310,9 +295,7 @@ fn multisampling(sample_count: u32) -> wgpu::MultisampleState {
 /// What differs between the pipelines that draw six vertices per
 /// instance from the instances alone (exact spheres, exact patterns).
 struct QuadDraw<'a> {
-    label: &'a str,
     vertex_entry: &'a str,
-    fragment_entry: &'a str,
     /// One instance's record as vertex attributes.
     attributes: &'a [wgpu::VertexAttribute],
     stride: u64,
@@ -320,16 +303,18 @@ struct QuadDraw<'a> {
 }
 
 /// A pipeline of six vertices per instance, no vertex buffer but the
-/// instances, depth-tested, its fragments `blend`ed.
+/// instances, depth-tested, its fragments (from `fragment_entry`) into
+/// `format` with `sample_count` samples, `blend`ed.
 fn make_quad_pipeline(
     device: &wgpu::Device,
     (layout, shader): (&wgpu::PipelineLayout, &wgpu::ShaderModule),
-    draw: QuadDraw<'_>,
+    draw: &QuadDraw<'_>,
+    (label, fragment_entry): (&str, &str),
     (format, sample_count): (wgpu::TextureFormat, u32),
     blend: Option<wgpu::BlendState>,
 ) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(draw.label),
+        label: Some(label),
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: shader,
@@ -351,7 +336,7 @@ fn make_quad_pipeline(
         multisample: multisampling(sample_count),
         fragment: Some(wgpu::FragmentState {
             module: shader,
-            entry_point: Some(draw.fragment_entry),
+            entry_point: Some(fragment_entry),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
                 format,
