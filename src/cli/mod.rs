@@ -27,7 +27,10 @@ use crate::robot::load_urdf;
 use crate::scenario::Scenario;
 use crate::scenario::scene::{CellScene, CellViews};
 use crate::servo::kim::KimLaw;
-use crate::vision::{ColorClass, DetectorParams, RgbaView, detect_report, load_png};
+use crate::vision::{
+    ColorClass, DetectReport, DetectorParams, RgbaView, TagFamily, detect_report, load_png,
+    tag_report,
+};
 
 /// A robot workcell simulator with a visual-servoing loop, headless and
 /// CPU-only. With no subcommand, runs the default job: the built-in
@@ -52,7 +55,8 @@ enum Command {
     /// Detect coloured markers in a PNG and print them as JSON: per blob its
     /// colour, centroid [u, v] in pixels (u right, v down, the centre of the
     /// top-left pixel at (0, 0)), area, bounding box and flags, and per
-    /// colour the marker status (measured, not seen, ambiguous, ...).
+    /// colour the marker status (measured, not seen, ambiguous, ...); with
+    /// --tags, the AprilTags too.
     Detect(DetectArgs),
     /// Load a URDF and print JSON: its joints (name, type, axis, limits),
     /// the tip link, the tip's pose at the given joint values (`position`
@@ -127,6 +131,11 @@ struct DetectArgs {
     /// At most 32 colours, each named once.
     #[arg(long, value_delimiter = ',', default_value = "red,green,blue")]
     colors: Vec<String>,
+    /// Also find the AprilTags of this family (tag16h5, tag25h9, tag36h11,
+    /// tagCircle21h7, tagStandard41h12) and list them under `tags`: id,
+    /// corners and centre [u, v], bits corrected, decision margin.
+    #[arg(long, value_name = "FAMILY")]
+    tags: Option<TagFamily>,
     /// Run the detection N times in-process (1 to 10000) and add median_ms
     /// and p99_ms.
     #[arg(long, default_value_t = 1, value_parser = count::<1, 10_000>, allow_hyphen_values = true)]
@@ -713,6 +722,14 @@ fn detect(args: DetectArgs) -> Result<Finish, String> {
         args.repeat as usize,
     )
     .map_err(|e| format!("{}: {e}", args.image.display()))?;
+    let report = DetectReport {
+        tags: args
+            .tags
+            .map(|family| tag_report(&RgbaView::from(&image), family))
+            .transpose()
+            .map_err(|e| format!("--tags: {e}"))?,
+        ..report
+    };
     print_json(&report).map(|()| Finish::Done)
 }
 

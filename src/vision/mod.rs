@@ -11,7 +11,8 @@
 //!   velocity prediction, gating, optimal assignment).
 //! * [`fiducial`]: AprilTag families ([`TagFamily`], [`TagPattern`]) and
 //!   the reference detector ([`TagDetector`] → [`TagDetection`]s).
-//! * [`report`]: [`detect_report`], the JSON report of `servocell detect`.
+//! * [`report`]: [`detect_report`] and [`tag_report`], the JSON report of
+//!   `servocell detect`.
 //! * [`synth`]: supersampled synthetic frames with known marker centres,
 //!   for tests and benchmarks.
 //! * [`two_view`]: the essential matrix and the homography between a
@@ -39,5 +40,5 @@ pub use detect::{
 };
 pub use error::VisionError;
 pub use fiducial::{TagDetection, TagDetector, TagFamily, TagPattern, tag_corners_in_tag};
-pub use report::{DetectReport, TimingStats, detect_report};
+pub use report::{DetectReport, TagReport, TimingStats, detect_report, tag_report};
 pub use track::{Track, TrackStatus, Tracker, TrackerParams};

@@ -1,6 +1,7 @@
 //! The JSON report behind `servocell detect IMAGE.png [--colors ..]
-//! [--repeat N]`: the CLI parses its arguments, calls [`detect_report`] and
-//! prints the result with `serde_json`.
+//! [--tags FAMILY] [--repeat N]`: the CLI parses its arguments, calls
+//! [`detect_report`] (and [`tag_report`] for the tags) and prints the
+//! result with `serde_json`.
 
 use std::time::{Duration, Instant};
 
@@ -10,6 +11,7 @@ use crate::image::RgbaView;
 use crate::vision::VisionError;
 use crate::vision::color::ColorClass;
 use crate::vision::detect::{Blob, Detector, DetectorParams};
+use crate::vision::fiducial::{TagDetection, TagDetector, TagFamily};
 
 /// Median and 99th percentile of repeated timings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -93,6 +95,49 @@ impl BlobReport {
     }
 }
 
+/// One AprilTag in the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TagReport {
+    /// Its family.
+    pub family: &'static str,
+    /// Its id in the family.
+    pub id: u32,
+    /// The corners `[u, v]`, px, counter-clockwise about the tag's normal
+    /// from its bottom-left as printed.
+    pub corners: [[f64; 2]; 4],
+    /// The centre `[u, v]`, px.
+    pub centre: [f64; 2],
+    /// Bits corrected to decode it.
+    pub hamming: u32,
+    /// AprilTag's decision margin (grey levels; higher is surer).
+    pub decision_margin: f32,
+}
+
+impl TagReport {
+    fn new(family: TagFamily, detection: &TagDetection) -> Self {
+        Self {
+            family: family.name(),
+            id: detection.id,
+            corners: detection.corners_px.map(|c| [c.x, c.y]),
+            centre: [detection.centre_px.x, detection.centre_px.y],
+            hamming: detection.hamming,
+            decision_margin: detection.decision_margin,
+        }
+    }
+}
+
+/// The tags of `family` in `view`, by id.
+///
+/// # Errors
+/// [`VisionError::InvalidParameter`] if the detector cannot be built.
+pub fn tag_report(view: &RgbaView<'_>, family: TagFamily) -> Result<Vec<TagReport>, VisionError> {
+    Ok(TagDetector::new(family)?
+        .detect(view)
+        .iter()
+        .map(|detection| TagReport::new(family, detection))
+        .collect())
+}
+
 /// Per colour: the status of the single marker of that colour.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MarkerReport {
@@ -122,6 +167,9 @@ pub struct DetectReport {
     pub rejected_small: usize,
     /// Components rejected for having no fully coloured pixel.
     pub rejected_fringe: usize,
+    /// The AprilTags found, when a family was asked for ([`tag_report`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tags: Option<Vec<TagReport>>,
     /// In-process detection time, present when `repeat > 1`: its fields
     /// (`median_ms`, `p99_ms`, ...) appear at the top level of the JSON.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
@@ -179,6 +227,7 @@ pub fn detect_report(
             .collect(),
         rejected_small: detections.rejected_small,
         rejected_fringe: detections.rejected_fringe,
+        tags: None,
         timing: if repeat > 1 {
             TimingStats::from_durations(&samples)
         } else {

@@ -180,6 +180,60 @@ fn a_small_offset_sweep_keeps_the_local_laws_at_100_percent() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `detect --tags FAMILY` lists the tags of that family with their ids and
+/// corners, none of another family's, and names an unknown family.
+#[test]
+fn detect_lists_the_apriltags_of_a_png() {
+    use servocell::vision::TagFamily;
+    let dir = scratch("detect-tags");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("tag.png");
+    // tag25h9 id 7 at 6 px a cell with 20 px of white around: its border
+    // square (cells 1 to 8 of 9) spans pixels 26 to 67, edges at 25.5 and
+    // 67.5 (pixel centres at integers).
+    let pattern = TagFamily::Tag25h9.pattern(7).unwrap();
+    let (cell, margin) = (6u32, 20u32);
+    let side = 2 * margin + cell * pattern.total_width;
+    let image = image::RgbaImage::from_fn(side, side, |u, v| {
+        let inside = |x: u32| (margin..margin + cell * pattern.total_width).contains(&x);
+        let white = !(inside(u) && inside(v))
+            || pattern.white
+                [(((v - margin) / cell) * pattern.total_width + (u - margin) / cell) as usize];
+        image::Rgba(if white {
+            [255, 255, 255, 255]
+        } else {
+            [0, 0, 0, 255]
+        })
+    });
+    image.save(&png).unwrap();
+    let path = png.to_str().unwrap();
+    let result = servocell(&["detect", path, "--tags", "tag25h9"]);
+    assert_succeeded(&result);
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let tags = report["tags"].as_array().unwrap();
+    assert_eq!(tags.len(), 1, "{report}");
+    assert_eq!(
+        (tags[0]["id"].as_u64(), tags[0]["family"].as_str()),
+        (Some(7), Some("tag25h9"))
+    );
+    let corner = |k: usize, axis: usize| tags[0]["corners"][k][axis].as_f64().unwrap();
+    // The first corner is the bottom-left as printed.
+    assert!(
+        (corner(0, 0) - 25.5).abs() < 0.05 && (corner(0, 1) - 67.5).abs() < 0.05,
+        "{tags:?}"
+    );
+    let other = servocell(&["detect", path, "--tags", "tag36h11"]);
+    assert_succeeded(&other);
+    let report: serde_json::Value = serde_json::from_slice(&other.stdout).unwrap();
+    assert_eq!(report["tags"], serde_json::json!([]));
+    let unknown = servocell(&["detect", path, "--tags", "tag99h1"]);
+    let message = String::from_utf8_lossy(&unknown.stderr);
+    assert!(
+        !unknown.status.success() && message.contains("tag99h1") && message.contains("tag36h11"),
+        "{message}"
+    );
+}
+
 #[test]
 fn detect_prints_the_markers_of_a_png_as_json() {
     use servocell::vision::synth::SyntheticFrame;
