@@ -123,6 +123,17 @@ def test_wrist_cell_features_and_belief():
     assert obs["law_frame"] == "effector" and obs["status"] == "servoing"
 
 
+def test_the_wrist_cell_reads_the_corners_of_apriltags():
+    tags = {"object.tags.family": "tag36h11", "object.markers": 4, "object.min_separation_m": 0.1, "eye_in_hand.reference_point": 0}
+    cell = servocell.Cell(ASSETS / "wrist.toml", {"runtime.frame_stride": 0, **tags})
+    obs = cell.observation()
+    f = obs["features"]
+    assert len(f["ids"]) == 16 and f["current_px"].shape == f["reference_px"].shape == (16, 2)
+    assert obs["belief"]["reference_depths_m"].shape == (16,)
+    obs = cell.step(twist=obs["law_twist"], frame=obs["law_frame"])
+    assert obs["status"] == "servoing"
+
+
 def test_the_stubs_name_what_the_extension_has():
     import ast
     import pathlib
