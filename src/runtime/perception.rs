@@ -371,41 +371,45 @@ pub fn match_markers(
     expected_px: &[[f64; 2]],
 ) -> Result<Vec<Vector2<f64>>, VisionError> {
     let view = frame.rgba_view()?;
-    let (measured, count): (Vec<Option<Vector2<f64>>>, usize) = match &object.tags {
-        Some(tags) => {
-            let ids: Vec<u32> = (tags.first_id..).take(object.markers).collect();
-            let detections = TagDetector::new(tags.family)?.detect(&view);
-            (tag_corners(&detections, &ids), 4)
+    let Some(tags) = &object.tags else {
+        let mut detector = Detector::new(
+            &[ColorClass::named(&object.color)?],
+            DetectorParams::default(),
+        )?;
+        let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
+        let tracks = tracker.update(detector.detect(&view).blobs_of(0));
+        if let Some(missing) = tracks.iter().find(|track| !track.is_measured()) {
+            return Err(VisionError::InvalidParameter {
+                name: "reference image",
+                value: format!(
+                    "{} of {} markers measured (marker {} is not)",
+                    tracks.iter().filter(|t| t.is_measured()).count(),
+                    tracks.len(),
+                    missing.id
+                ),
+                reason: "every object marker must be seen cleanly at the goal",
+            });
         }
-        None => {
-            let mut detector = Detector::new(
-                &[ColorClass::named(&object.color)?],
-                DetectorParams::default(),
-            )?;
-            let mut tracker = Tracker::new(expected_px, OBJECT_TRACKING)?;
-            let tracks = tracker.update(detector.detect(&view).blobs_of(0));
-            let measured = tracks
-                .iter()
-                .map(|track| {
-                    track
-                        .is_measured()
-                        .then(|| Vector2::new(track.position_px[0], track.position_px[1]))
-                })
-                .collect();
-            (measured, 1)
-        }
+        return Ok(tracks
+            .iter()
+            .map(|track| Vector2::new(track.position_px[0], track.position_px[1]))
+            .collect());
     };
-    if let Some(missing) = measured.iter().position(Option::is_none) {
-        let seen = measured.iter().flatten().count() / count;
+    let ids: Vec<u32> = (tags.first_id..).take(object.markers).collect();
+    let detections = TagDetector::new(tags.family)?.detect(&view);
+    let corners = tag_corners(&detections, &ids);
+    if let Some(missing) = corners.iter().position(Option::is_none) {
         return Err(VisionError::InvalidParameter {
             name: "reference image",
             value: format!(
-                "{seen} of {} markers measured (marker {} is not)",
-                object.markers,
-                missing / count
+                "{} of {} {} tags found (tag {} is not)",
+                corners.iter().flatten().count() / 4,
+                ids.len(),
+                tags.family,
+                ids[missing / 4]
             ),
-            reason: "every object marker must be seen cleanly at the goal",
+            reason: "every object tag must be seen at the goal (too small, out of view or hidden?)",
         });
     }
-    Ok(measured.into_iter().flatten().collect())
+    Ok(corners.into_iter().flatten().collect())
 }

@@ -20,6 +20,7 @@ use crate::camera::{
     load_calibration,
 };
 use crate::geometry::{Pose, pose_from_parts, rotation_looking_along};
+use crate::input::readable;
 use crate::robot::ik::{self, IkGoal};
 use crate::robot::resolve::ServoPoint;
 use crate::robot::urdf::pose_from_xyz_rpy;
@@ -868,10 +869,11 @@ impl Scenario {
                 return Err(ScenarioError::Invalid {
                     file: file.to_path_buf(),
                     key: "object.min_separation_m".to_owned(),
-                    value: o.min_separation_m.to_string(),
+                    value: readable(o.min_separation_m),
                     problem: format!(
-                        "{} markers that far apart do not fit in object.size_m",
-                        o.markers
+                        "{} {} that far apart do not fit in object.size_m",
+                        o.markers,
+                        if o.tags.is_some() { "tags" } else { "markers" }
                     ),
                 });
             }

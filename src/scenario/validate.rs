@@ -165,6 +165,7 @@ impl Scenario {
             self.markers.iter().map(|m| m.name.as_str()),
         )?;
         self.object.validate(&check)?;
+        self.object.check_above(&check, self.table.top_z_m)?;
         self.table.validate(&check)?;
         self.lights.validate(&check)?;
         self.task.validate(&check)?;
@@ -192,7 +193,10 @@ impl Scenario {
             return Err(check.fail(
                 "eye_in_hand.reference_point",
                 self.eye_in_hand.reference_point,
-                "must be less than the object's points: object.markers, four times that with object.tags",
+                format!(
+                    "must be less than {}, the object's points (object.markers, four times that with object.tags)",
+                    self.object.points()
+                ),
             ));
         }
         if self.task.kind == TaskKind::EyeInHand && self.object.points() < MIN_OBJECT_MARKERS {
@@ -211,7 +215,13 @@ impl Scenario {
             .iter()
             .map(String::as_str)
             .zip(self.markers.iter().map(|m| &m.color))
-            .chain([("object.color", &self.object.color)])
+            // Tags are read by their codes, not their colour.
+            .chain(
+                self.object
+                    .tags
+                    .is_none()
+                    .then_some(("object.color", &self.object.color)),
+            )
             .collect();
         for (i, (key, color)) in colors.iter().enumerate() {
             if let Some((other, _)) = colors[..i].iter().find(|(_, c)| c == color) {
@@ -410,6 +420,25 @@ impl ObjectConfig {
             None => Ok(()),
         }
     }
+
+    /// Tags stand on posts on the table: the object's box must start above
+    /// its top, or a tag would lie in it.
+    fn check_above(&self, check: &Check, table_top_z_m: f64) -> Checked {
+        let bottom_z_m = self.centre_xyz[2] - self.size_m[2] / 2.0;
+        if self.tags.is_some() && bottom_z_m <= table_top_z_m {
+            return Err(check.fail(
+                "object.centre_xyz",
+                format!("{:?}", self.centre_xyz),
+                format!(
+                    "with object.tags the object's box (object.size_m[2] = {}) must start above table.top_z_m = {}: its bottom is at {} m",
+                    readable(self.size_m[2]),
+                    readable(table_top_z_m),
+                    readable(bottom_z_m)
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl TagsConfig {
@@ -418,6 +447,13 @@ impl TagsConfig {
     fn validate(&self, check: &Check, markers: usize, min_separation_m: f64) -> Checked {
         check.positive_up_to("object.tags.size_m", self.size_m, 1.0, " m")?;
         let count = self.family.code_count();
+        if markers as u64 > u64::from(count) {
+            return Err(check.fail(
+                "object.markers",
+                markers,
+                format!("{} has only {count} tags", self.family),
+            ));
+        }
         let last = u64::from(self.first_id) + markers as u64 - 1;
         if last >= u64::from(count) {
             return Err(check.fail(

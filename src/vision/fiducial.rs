@@ -10,9 +10,10 @@
 //! A tag's frame: the tag lies in its x-y plane and faces +z; x runs along
 //! the pattern's columns and y against its rows, so a camera looking down
 //! −z with its image x along the tag's x sees the pattern as printed. The
-//! tag's size is the side of its black border square (`width_at_border`
-//! cells), the size AprilTag's pose estimation takes; the white ring
-//! outside it is part of the pattern.
+//! tag's size is the side of its border square (`width_at_border` cells),
+//! the size AprilTag's pose estimation takes; what lies outside it (the
+//! white ring, and the outer data cells of tagCircle21h7 and
+//! tagStandard41h12) is part of the pattern.
 
 use std::fmt;
 use std::str::FromStr;

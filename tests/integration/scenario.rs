@@ -200,6 +200,14 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[object]\nmarkers = 4\nmin_separation_m = 0.1\ntags = { size_m = -0.05 }\n",
             vec!["object.tags.size_m", "-0.05"],
         ),
+        (
+            "[object]\nmarkers = 1000\nmin_separation_m = 0.0\ntags = { size_m = 0.001 }\n",
+            vec!["object.markers", "1000", "only 587"],
+        ),
+        (
+            "[object]\ncentre_xyz = [0.5, 1.05, 0.02]\nsize_m = [0.24, 0.24, 0.01]\nmarkers = 4\nmin_separation_m = 0.1\ntags = {}\n",
+            vec!["object.centre_xyz", "table.top_z_m"],
+        ),
         ("seed = \"seven\"\n", vec!["seed"]),
         ("[stereo\n", vec!["TOML"]),
     ];

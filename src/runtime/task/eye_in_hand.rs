@@ -194,7 +194,7 @@ impl Task for EyeInHandTask {
         let measured = pixels.iter().flatten().count();
         if measured < MIN_OBJECT_MARKERS {
             cycle.status = CycleStatus::NoMeasurement(format!(
-                "{measured} of {} object markers measured (at least {MIN_OBJECT_MARKERS} needed)",
+                "{measured} of {} object points measured (at least {MIN_OBJECT_MARKERS} needed)",
                 pixels.len()
             ));
             cycle.law_time = start.elapsed();
