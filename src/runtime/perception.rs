@@ -8,6 +8,7 @@ use nalgebra::Vector2;
 
 use super::Capture;
 use crate::camera::stereo::StereoImage;
+use crate::camera::{Distortion, Intrinsics};
 use crate::render::Frame;
 use crate::scenario::ObjectConfig;
 use crate::vision::{
@@ -205,16 +206,18 @@ enum ObjectMarkers {
 
 impl EyeInHandPerception {
     /// The eye-in-hand task's perception of `object`: with its tags, the
-    /// tags of their ids; otherwise markers of its colour, expected at
+    /// tags of their ids, seen through the believed `lens` (intrinsics and
+    /// distortion); otherwise markers of its colour, expected at
     /// `initial_px` in the first frame (the known initial correspondence).
     pub fn new(
         object: &ObjectConfig,
+        lens: &(Intrinsics, Distortion),
         initial_px: &[[f64; 2]],
         frame: usize,
     ) -> Result<Self, VisionError> {
         let markers = match &object.tags {
             Some(tags) => ObjectMarkers::Tags {
-                detector: TagDetector::new(tags.family)?,
+                detector: TagDetector::new(tags.family)?.with_lens(lens.0, lens.1),
                 ids: (tags.first_id..).take(object.markers).collect(),
             },
             None => ObjectMarkers::Spheres(Box::new(Blobs {
@@ -360,7 +363,8 @@ fn track_status_name(track: &crate::vision::Track) -> &'static str {
 
 /// The object's points in `frame`, object order, every one measured: the
 /// markers of its colour matched to `expected_px` (one per marker), or its
-/// tags' corners. The reference image of the eye-in-hand task.
+/// tags' corners, seen through the believed `lens`. The reference image
+/// of the eye-in-hand task.
 ///
 /// # Errors
 /// [`VisionError::InvalidParameter`] naming how many markers were found
@@ -368,6 +372,7 @@ fn track_status_name(track: &crate::vision::Track) -> &'static str {
 pub fn match_markers(
     frame: &Frame,
     object: &ObjectConfig,
+    lens: &(Intrinsics, Distortion),
     expected_px: &[[f64; 2]],
 ) -> Result<Vec<Vector2<f64>>, VisionError> {
     let view = frame.rgba_view()?;
@@ -396,7 +401,9 @@ pub fn match_markers(
             .collect());
     };
     let ids: Vec<u32> = (tags.first_id..).take(object.markers).collect();
-    let detections = TagDetector::new(tags.family)?.detect(&view);
+    let detections = TagDetector::new(tags.family)?
+        .with_lens(lens.0, lens.1)
+        .detect(&view);
     let corners = tag_corners(&detections, &ids);
     if let Some(missing) = corners.iter().position(Option::is_none) {
         return Err(VisionError::InvalidParameter {

@@ -22,6 +22,7 @@ use nalgebra::{Point3, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{RgbaView, VisionError};
+use crate::camera::{Distortion, Intrinsics};
 
 /// The AprilTag families servocell renders and detects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -253,6 +254,9 @@ pub struct TagDetector {
     grey: Option<apriltag::Image>,
     /// Cells per side of the family's border square.
     cells_at_border: u32,
+    /// The lens the frames come through, if any: a tag's sides are
+    /// straight lines only in the pinhole image.
+    lens: Option<(Intrinsics, Distortion)>,
 }
 
 // SAFETY: the detector and its image are plain heap objects that the C
@@ -285,7 +289,18 @@ impl TagDetector {
             detector,
             grey: None,
             cells_at_border: RawFamily::new(family).get().width_at_border as u32,
+            lens: None,
         })
+    }
+
+    /// The detector for frames taken through `distortion` with
+    /// `intrinsics` (what the camera is believed to be): the sides of a
+    /// tag are fitted as lines in the undistorted image, and the corners
+    /// returned in the frame's pixels. A lens of no distortion changes
+    /// nothing.
+    pub fn with_lens(mut self, intrinsics: Intrinsics, distortion: Distortion) -> Self {
+        self.lens = (!distortion.is_none()).then_some((intrinsics, distortion));
+        self
     }
 
     /// The family it detects.
@@ -323,6 +338,7 @@ impl TagDetector {
         // pixel centres are at integers.
         let pixel = |p: [f64; 2]| Vector2::new(p[0] - 0.5, p[1] - 0.5);
         let cells = self.cells_at_border;
+        let lens = self.lens.as_ref();
         let mut found: Vec<TagDetection> = self
             .detector
             .detect(grey)
@@ -337,7 +353,7 @@ impl TagDetector {
                 };
                 TagDetection {
                     id: detection.id() as u32,
-                    corners_px: refine_corners(&image, &corners, cells).unwrap_or(corners),
+                    corners_px: refine_corners(&image, &corners, cells, lens).unwrap_or(corners),
                     centre_px: pixel(detection.center()),
                     hamming: detection.hamming() as u32,
                     decision_margin: detection.decision_margin(),
@@ -395,7 +411,9 @@ const PROFILE_SAMPLES_PER_PX: f64 = 4.0;
 /// start to the edge, exactly for a straight edge under any symmetric blur
 /// (the pixel's area, the anti-aliasing, the interpolation). Edge points
 /// every pixel along the middle 70 % of each side give a line by total
-/// least squares; adjacent lines meet at the corners.
+/// least squares; adjacent lines meet at the corners. Through a `lens`,
+/// the edge points are undistorted before the fit and the corners
+/// distorted back: the sides are straight in the pinhole image only.
 ///
 /// `None` (keep the detector's corners) when the tag is too small for the
 /// window or an edge leaves the frame.
@@ -403,7 +421,18 @@ fn refine_corners(
     image: &GreyImage<'_>,
     corners: &[Vector2<f64>; 4],
     cells_at_border: u32,
+    lens: Option<&(Intrinsics, Distortion)>,
 ) -> Option<[Vector2<f64>; 4]> {
+    let to_pinhole = |pixel: Vector2<f64>| match lens {
+        Some((intrinsics, distortion)) => distortion.undistort_pixel(intrinsics, &pixel),
+        None => pixel,
+    };
+    let to_image = |pinhole: Vector2<f64>| match lens {
+        Some((intrinsics, distortion)) => intrinsics.pixel_from_normalized(
+            &distortion.distort(&intrinsics.normalized_from_pixel(&pinhole)),
+        ),
+        None => pinhole,
+    };
     let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
     let mut lines = Vec::with_capacity(4);
     for i in 0..4 {
@@ -443,7 +472,7 @@ fn refine_corners(
                     .windows(2)
                     .map(|pair| 0.5 * (fraction(pair[0]) + fraction(pair[1])) * ds)
                     .sum();
-                points.push(base + outward * (-half_window + area));
+                points.push(to_pinhole(base + outward * (-half_window + area)));
             }
             t += 1.0;
         }
@@ -451,7 +480,7 @@ fn refine_corners(
     }
     let mut refined = [Vector2::zeros(); 4];
     for (i, corner) in refined.iter_mut().enumerate() {
-        *corner = intersect(lines[(i + 3) % 4], lines[i])?;
+        *corner = to_image(intersect(lines[(i + 3) % 4], lines[i])?);
     }
     Some(refined)
 }

@@ -47,8 +47,11 @@ fn corner_errors(
     }
     let view =
         servocell::image::RgbaView::new(width, height, frame.stride_bytes(), &bytes).unwrap();
-    let detections = TagDetector::new(TagFamily::Tag36h11).unwrap().detect(&view);
     let camera = &cell.cameras[wrist];
+    let detections = TagDetector::new(TagFamily::Tag36h11)
+        .unwrap()
+        .with_lens(camera.truth.intrinsics, camera.truth.distortion)
+        .detect(&view);
     let pinhole = camera.truth.pinhole(&rendered.poses.world_from_link);
     let mut errors = Vec::new();
     for tag in &cell.object_tags {
@@ -77,8 +80,9 @@ fn max(errors: &[f64]) -> f64 {
 /// Issue #27's accuracy: under 0.1 px without noise, at the start (the
 /// tags rolled 30° and seen obliquely) and at the goal (seen from above,
 /// edges along the pixel rows), and under a light from the side (grazing
-/// the tags: only the ambient light is left on them); and measured with
-/// the default sensor at a 3 ms exposure.
+/// the tags: only the ambient light is left on them) and through a barrel
+/// lens the detector is told of; and measured with the default sensor at
+/// a 3 ms exposure.
 #[test]
 fn rendered_tags_are_detected_at_their_true_corners() {
     let start = |cell: &servocell::scenario::Cell| cell.initial_joints.clone();
@@ -88,6 +92,10 @@ fn rendered_tags_are_detected_at_their_true_corners() {
         corner_errors(goal, &[], None),
     );
     let side_light = corner_errors(start, &["lights.direction_to_light=[1.0, 0.0, 0.0]"], None);
+    // A strong barrel lens: the tags' sides bow; the detector, told the
+    // lens, fits them straight in the undistorted image.
+    let lens = "cameras.2.intrinsics.distortion={ model = \"plumb_bob\", k1 = -0.3, k2 = 0.1, p1 = 0.0, p2 = 0.0, k3 = 0.0 }";
+    let distorted = corner_errors(start, &[lens], None);
     let model = SensorModel {
         exposure_s: 3e-3,
         ..SensorModel::default()
@@ -95,13 +103,15 @@ fn rendered_tags_are_detected_at_their_true_corners() {
     let mut sensor = Sensor::new(model, 11).unwrap();
     let noisy = corner_errors(start, &[], Some(&mut sensor));
     println!(
-        "tag corners against the TRUE projection: start rms {:.3} max {:.3} px, goal rms {:.3} max {:.3} px, side light at the start rms {:.3} max {:.3} px; with the sensor (3 ms) at the start rms {:.3} max {:.3} px ({} corners each)",
+        "tag corners against the TRUE projection: start rms {:.3} max {:.3} px, goal rms {:.3} max {:.3} px, side light at the start rms {:.3} max {:.3} px, through a barrel lens (k1 -0.3) rms {:.3} max {:.3} px; with the sensor (3 ms) at the start rms {:.3} max {:.3} px ({} corners each)",
         rms(&start_errors),
         max(&start_errors),
         rms(&goal_errors),
         max(&goal_errors),
         rms(&side_light),
         max(&side_light),
+        rms(&distorted),
+        max(&distorted),
         rms(&noisy),
         max(&noisy),
         start_errors.len()
@@ -110,5 +120,6 @@ fn rendered_tags_are_detected_at_their_true_corners() {
     assert!(max(&start_errors) < 0.1, "{start_errors:?}");
     assert!(max(&goal_errors) < 0.1, "{goal_errors:?}");
     assert!(max(&side_light) < 0.1, "{side_light:?}");
+    assert!(max(&distorted) < 0.1, "{distorted:?}");
     assert!(max(&noisy) < 0.5, "{noisy:?}");
 }

@@ -117,15 +117,27 @@ impl EyeInHandTask {
         // at the goal; the correspondence comes from the object model
         // projected through the TRUE camera (a user labelling the markers
         // once).
+        // What perception is told of the lens: the believed camera's.
+        let believed_camera = &wrist_camera.believed;
+        let believed_lens = (believed_camera.intrinsics, believed_camera.distortion);
         let goal_camera = true_camera(&goal_poses);
         let reference_px: Vec<Vector2<f64>> =
             camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
-                match_markers(frame, &scenario.object, &expected(&goal_camera))
+                match_markers(
+                    frame,
+                    &scenario.object,
+                    &believed_lens,
+                    &expected(&goal_camera),
+                )
             })??;
         let start_camera = true_camera(world_from_link);
         let wrist_frame = camera.position(camera.views().of(wrist.camera));
-        let perception =
-            EyeInHandPerception::new(&scenario.object, &expected(&start_camera), wrist_frame)?;
+        let perception = EyeInHandPerception::new(
+            &scenario.object,
+            &believed_lens,
+            &expected(&start_camera),
+            wrist_frame,
+        )?;
 
         let believed = eye_in_hand_belief(scenario, cell, world_from_link, &goal_camera)?;
         Ok(Self {
