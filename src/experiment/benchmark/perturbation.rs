@@ -416,11 +416,11 @@ mod tests {
             Axis::Tags.apply(&mut scenario, &cell, 5.0),
             Err(PerturbationError::NotApplicable { .. })
         ));
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/wrist.toml");
-        let mut wrist = Scenario::load(&path).unwrap();
-        let wrist_cell = wrist.cell(Some(&path)).unwrap();
+        // The shipped wrist scenario, by name.
+        let mut wrist = Scenario::load(std::path::Path::new("wrist")).unwrap();
+        let wrist_cell = wrist.cell(None).unwrap();
         Axis::Tags.apply(&mut wrist, &wrist_cell, 6.0).unwrap();
-        let tagged = wrist.cell(Some(&path)).unwrap();
+        let tagged = wrist.cell(None).unwrap();
         assert_eq!(tagged.object_tags.len(), TAG_COUNT);
         assert_eq!(tagged.object_points.len(), 4 * TAG_COUNT);
         for bad in [0.0, -1.0, 6.5, f64::NAN] {
