@@ -496,6 +496,19 @@ impl ObjectConfig {
     }
 }
 
+impl TagsConfig {
+    /// A tag's diagonal with everything outside its border square (the
+    /// white ring), m: tags whose centres are closer can overlap in top
+    /// view.
+    pub fn diagonal_m(&self) -> f64 {
+        let outer_m = self
+            .family
+            .pattern(self.first_id)
+            .map_or(self.size_m, |pattern| pattern.outer_size_m(self.size_m));
+        outer_m * std::f64::consts::SQRT_2
+    }
+}
+
 impl Default for TagsConfig {
     /// tag36h11 from id 0, 5 cm.
     fn default() -> Self {

@@ -469,11 +469,7 @@ impl TagsConfig {
         }
         // Tags whose centres are closer than their diagonal (white ring
         // included) can overlap in top view, and one would hide another.
-        let outer_m = self
-            .family
-            .pattern(self.first_id)
-            .map_or(self.size_m, |pattern| pattern.outer_size_m(self.size_m));
-        let diagonal_m = outer_m * std::f64::consts::SQRT_2;
+        let diagonal_m = self.diagonal_m();
         if min_separation_m < diagonal_m {
             return Err(check.fail(
                 "object.min_separation_m",

@@ -276,15 +276,9 @@ impl Axis {
                     size_m: level / 100.0,
                     ..TagsConfig::default()
                 };
-                let outer_m = tags
-                    .family
-                    .pattern(tags.first_id)
-                    .map_or(tags.size_m, |pattern| pattern.outer_size_m(tags.size_m));
                 // Apart by their diagonal and 5 % more: never touching.
                 let object = &mut scenario.object;
-                object.min_separation_m = object
-                    .min_separation_m
-                    .max(1.05 * std::f64::consts::SQRT_2 * outer_m);
+                object.min_separation_m = object.min_separation_m.max(1.05 * tags.diagonal_m());
                 object.markers = TAG_COUNT;
                 object.tags = Some(tags);
                 if scenario.eye_in_hand.reference_point >= object.points() {
