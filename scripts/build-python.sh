@@ -43,6 +43,16 @@ mkdir -p python/servocell/bin
 cp "$binary" python/servocell/bin/servocell.tmp
 mv python/servocell/bin/servocell.tmp python/servocell/bin/servocell
 
+# maturin's repair patches the extension in place, and cargo's copy in
+# target/release/deps is the same file (a hard link): a build with no Rust
+# change would then hand maturin an extension that already names the
+# wheel's renamed libraries, which it cannot repair. Such a file is removed,
+# so cargo links it again.
+extension=target/release/deps/lib_servocell.so
+if [ -e "$extension" ] && readelf -d "$extension" | grep -Eq 'NEEDED.*-[0-9a-f]{8}\.so'; then
+  rm -f "$extension" target/maturin/lib_servocell.so
+fi
+
 rm -rf "$out.tmp"
 maturin build --release --manifest-path python/Cargo.toml --out "$out.tmp" >&2
 mkdir -p "$out"

@@ -928,6 +928,22 @@ def load_scenario(
         FileNotFoundError: a missing file.
     """
 
+def describe(
+    scenario: Optional[_PathLike] = None,
+    overrides: _Overrides = None,
+) -> dict[str, Any]:
+    """What a ``Cell`` of the scenario would be, without building it (the
+    robot is read, nothing is rendered): ``{"task", "dof", "joints"`` (as
+    ``Cell.joints``), ``"camera_names"`` (frame order), ``"image_shapes"``
+    (name → (H, W, 4)), ``"period"`` (s)}. The Gymnasium env reads its
+    spaces from it, so a process can fork workers after it.
+
+    Raises:
+        ScenarioError: an unknown key or a bad value, or a robot that does
+            not load.
+        FileNotFoundError: a missing file.
+    """
+
 # ---------------------------------------------------------------------------
 # Sweeps (dicts of columns: numpy arrays for numbers, lists for names).
 # ---------------------------------------------------------------------------

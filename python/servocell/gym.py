@@ -58,12 +58,17 @@ seed of the object's markers and of the faults) for this and later resets;
 runs are deterministic. ``reset(options={"overrides": {...}})`` adds scenario
 overrides, and they stay for every later reset too (``Cell.reset``).
 
-Vector envs: ``gymnasium.vector.SyncVectorEnv`` works. For
-``AsyncVectorEnv`` pass ``context="spawn"`` (or ``"forkserver"``): with
-``"fork"``, the default start method on Linux before Python 3.14, the
-workers hang, because a process forked after it built a cell (the vector env
-builds one in the parent to read the spaces) inherits the renderer's device
-without its threads. Guard the script with ``if __name__ == "__main__":``.
+Building the env reads the scenario and the robot only: the cell, and the
+process's renderer, are built by the first ``reset`` (or the ``cell``
+property).
+
+Vector envs: ``gymnasium.vector.SyncVectorEnv`` works, and so does
+``AsyncVectorEnv`` with any start method, ``"fork"`` (Linux's default before
+Python 3.14) included: it builds one env in the parent to read the spaces,
+which renders nothing. A process forked after it rendered cannot render
+(Mesa's rasteriser threads stay in the parent): a cell built there raises
+RuntimeError naming the fix (``context="spawn"`` or ``"forkserver"``) instead
+of waiting forever.
 """
 
 from __future__ import annotations
@@ -148,12 +153,17 @@ class VisualServoEnv(gym.Env):
         self._rotation_weight = float(rotation_weight)
         self.render_mode = render_mode
 
-        self._cell = _servocell.Cell(scenario, overrides)
-        scenario_dict = self._cell.scenario
-        self._task = self._cell.task
+        # The spaces come from the scenario alone: the cell (and the process's
+        # renderer) is built by the first reset, so a vector env that builds
+        # one env in the parent to read the spaces and then forks its workers
+        # leaves them free to render (see the module docs).
+        layout = _servocell.describe(scenario, overrides)
+        self._cell: Optional[_servocell.Cell] = None
+        self._task = layout["task"]
+        scenario_dict = _servocell.load_scenario(scenario, overrides)
         self._max_time_s = float(max_time_s if max_time_s is not None else scenario_dict["task"]["duration_s"])
-        dof = self._cell.dof
-        names = self._cell.camera_names
+        dof = layout["dof"]
+        names = layout["camera_names"]
         if cameras is None:
             cameras = ("stereo_left", "stereo_right") if self._task == "stereo" else ("wrist",)
         missing = [c for c in cameras if c not in names]
@@ -165,12 +175,11 @@ class VisualServoEnv(gym.Env):
         if action == "twist":
             self._scale = np.array([max_linear] * 3 + [max_angular] * 3, dtype=np.float64)
         else:
-            limits = np.asarray(self._cell.joints["velocity"], dtype=np.float64)
+            limits = np.asarray(layout["joints"]["velocity"], dtype=np.float64)
             self._scale = np.minimum(np.where(np.isfinite(limits), limits, max_joint_speed), max_joint_speed)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(len(self._scale),), dtype=np.float32)
 
         n_features, n_valid = (8, 1) if self._task == "stereo" else (4 * self._markers, self._markers)
-        images = self._cell.images()
         parts: dict[str, spaces.Space] = {}
         if "features" in self._keys:
             parts["features"] = spaces.Box(-np.inf, np.inf, shape=(n_features,), dtype=np.float32)
@@ -180,7 +189,7 @@ class VisualServoEnv(gym.Env):
             parts["joints"] = spaces.Box(-np.inf, np.inf, shape=(2 * dof,), dtype=np.float32)
         if "images" in self._keys:
             parts["images"] = spaces.Dict(
-                {c: spaces.Box(0, 255, shape=images[c].shape, dtype=np.uint8) for c in self._cameras}
+                {c: spaces.Box(0, 255, shape=tuple(layout["image_shapes"][c]), dtype=np.uint8) for c in self._cameras}
             )
         self.observation_space = spaces.Dict(parts)
         self._last: Optional[dict] = None
@@ -239,7 +248,12 @@ class VisualServoEnv(gym.Env):
         overrides, which later resets keep."""
         super().reset(seed=seed)
         overrides = (options or {}).get("overrides")
-        o = self._cell.reset(seed=seed, overrides=overrides, images="images" in self._keys or self.render_mode is not None)
+        images = "images" in self._keys or self.render_mode is not None
+        if self._cell is None and overrides is None:
+            self._cell = _servocell.Cell(self._scenario, self._overrides, seed=seed)
+            o = self._cell.observation(images)
+        else:
+            o = self.cell.reset(seed=seed, overrides=overrides, images=images)
         self._last = o
         self._needs_reset = False
         return self._observe(o), self._info(o)
@@ -272,5 +286,8 @@ class VisualServoEnv(gym.Env):
 
     @property
     def cell(self) -> "_servocell.Cell":
-        """The underlying cell (its cameras(), joints, scenario...)."""
+        """The underlying cell (its cameras(), joints, scenario...), built
+        here if no reset has built it yet."""
+        if self._cell is None:
+            self._cell = _servocell.Cell(self._scenario, self._overrides)
         return self._cell

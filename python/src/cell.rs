@@ -17,6 +17,7 @@ use servocell::camera::PinholeCamera;
 use servocell::camera::calibration::{HandEyeMiscalibration, believed_rig};
 use servocell::geometry::Twist;
 use servocell::render::Frame;
+use servocell::robot::RobotModel;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
 use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError};
@@ -371,6 +372,9 @@ pub struct Cell {
     path: Option<PathBuf>,
     overrides: Mutex<Vec<String>>,
     inner: Mutex<Option<Inner>>,
+    /// The process that built `inner`: a forked child cannot use it (its
+    /// renderer belongs to the parent, see [`renderer`]).
+    built_in_pid: u32,
 }
 
 impl Cell {
@@ -380,6 +384,7 @@ impl Cell {
         py: Python<'_>,
         work: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
     ) -> PyResult<T> {
+        self.built_here()?;
         py.detach(|| {
             catch(|| {
                 let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
@@ -389,6 +394,15 @@ impl Cell {
                 work(inner)
             })
         })
+    }
+
+    /// Refuses a cell inherited through a fork: its loop renders on the
+    /// parent's device, which the child cannot use (see [`renderer`]).
+    fn built_here(&self) -> PyResult<()> {
+        if self.built_in_pid == std::process::id() {
+            return Ok(());
+        }
+        Err(crate::work::forked(self.built_in_pid))
     }
 
     fn scenario_now(&self, seed: Option<u64>, extra: &[String]) -> PyResult<Scenario> {
@@ -402,6 +416,17 @@ impl Cell {
             sets.push(format!("seed={seed}"));
         }
         convert::load_scenario(self.path.as_deref(), &sets)
+    }
+}
+
+impl Drop for Cell {
+    /// A cell inherited through a fork is leaked, not dropped: releasing
+    /// its GPU objects would wait on the parent's rasteriser threads.
+    fn drop(&mut self) {
+        if self.built_in_pid != std::process::id() {
+            let inner = self.inner.get_mut().unwrap_or_else(|p| p.into_inner());
+            std::mem::forget(inner.take());
+        }
     }
 }
 
@@ -424,6 +449,7 @@ impl Cell {
             path: scenario,
             overrides: Mutex::new(sets),
             inner: Mutex::new(Some(inner)),
+            built_in_pid: std::process::id(),
         })
     }
 
@@ -438,6 +464,7 @@ impl Cell {
         overrides: Option<&Bound<'py, PyAny>>,
         images: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
+        self.built_here()?;
         let seed = convert::seed(seed)?;
         let extra = convert::overrides(overrides, None)?;
         let scenario = self.scenario_now(seed, &extra)?;
@@ -503,6 +530,7 @@ impl Cell {
         frame: &str,
     ) -> PyResult<f64> {
         let n = convert::count(n, "n")?;
+        self.built_here()?;
         let action = self.action(py, joint_velocities, twist, frame)?;
         let pending = Pending::default();
         let cancel = pending.cancel.clone();
@@ -792,46 +820,7 @@ impl Cell {
         let inner = guard
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
-        let robot = &inner.looped.cell().robot;
-        let joints: Vec<_> = robot
-            .configuration_joints
-            .iter()
-            .map(|&id| robot.joint(id))
-            .collect();
-        let d = PyDict::new(py);
-        d.set_item(
-            "names",
-            joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-        )?;
-        d.set_item(
-            "lower",
-            convert::vector(
-                py,
-                &joints.iter().map(|j| j.limits.lower).collect::<Vec<_>>(),
-            ),
-        )?;
-        d.set_item(
-            "upper",
-            convert::vector(
-                py,
-                &joints.iter().map(|j| j.limits.upper).collect::<Vec<_>>(),
-            ),
-        )?;
-        d.set_item(
-            "velocity",
-            convert::vector(
-                py,
-                &joints.iter().map(|j| j.limits.velocity).collect::<Vec<_>>(),
-            ),
-        )?;
-        d.set_item(
-            "effort",
-            convert::vector(
-                py,
-                &joints.iter().map(|j| j.limits.effort).collect::<Vec<_>>(),
-            ),
-        )?;
-        Ok(d)
+        joints_dict(py, &inner.looped.cell().robot)
     }
 
     /// Number of movable joints.
@@ -956,6 +945,80 @@ pub fn resolution<'py>(py: Python<'py>, r: &JointVelocityCommand) -> PyResult<Bo
     d.set_item("statuses", convert::serialised(py, &r.statuses)?)?;
     d.set_item("condition_number", r.condition_number)?;
     d.set_item("halted", r.halted())?;
+    Ok(d)
+}
+
+/// The arm's movable joints as `Cell.joints` gives them.
+fn joints_dict<'py>(py: Python<'py>, robot: &RobotModel) -> PyResult<Bound<'py, PyDict>> {
+    let joints: Vec<_> = robot
+        .configuration_joints
+        .iter()
+        .map(|&id| robot.joint(id))
+        .collect();
+    let d = PyDict::new(py);
+    d.set_item(
+        "names",
+        joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "lower",
+        convert::vector(
+            py,
+            &joints.iter().map(|j| j.limits.lower).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "upper",
+        convert::vector(
+            py,
+            &joints.iter().map(|j| j.limits.upper).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "velocity",
+        convert::vector(
+            py,
+            &joints.iter().map(|j| j.limits.velocity).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "effort",
+        convert::vector(
+            py,
+            &joints.iter().map(|j| j.limits.effort).collect::<Vec<_>>(),
+        ),
+    )?;
+    Ok(d)
+}
+
+/// What a cell of `scenario` (with `overrides`) is, without building it:
+/// `{"task", "dof", "joints" (as `Cell.joints`), "camera_names", "image_shapes"
+/// (name → (H, W, 4)), "period"}`. It reads the scenario and the robot and
+/// touches no renderer: the Gymnasium env reads its spaces from it, so a
+/// process that forks its workers afterwards can still render in them.
+#[pyfunction]
+#[pyo3(signature = (scenario=None, overrides=None))]
+pub fn describe<'py>(
+    py: Python<'py>,
+    scenario: Option<PathBuf>,
+    overrides: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sets = convert::overrides(overrides, None)?;
+    let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
+    let cell = loaded.cell(scenario.as_deref()).map_err(scenario_error)?;
+    let d = PyDict::new(py);
+    d.set_item("task", loaded.task.kind.label())?;
+    d.set_item("dof", cell.robot.dof())?;
+    d.set_item("joints", joints_dict(py, &cell.robot)?)?;
+    let names: Vec<&str> = cell.cameras.iter().map(|c| c.name.as_str()).collect();
+    d.set_item("camera_names", &names)?;
+    let shapes = PyDict::new(py);
+    for camera in &cell.cameras {
+        let (width, height) = camera.size;
+        shapes.set_item(&camera.name, (height, width, 4))?;
+    }
+    d.set_item("image_shapes", shapes)?;
+    d.set_item("period", 1.0 / loaded.runtime.camera_hz)?;
     Ok(d)
 }
 

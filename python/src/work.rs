@@ -88,14 +88,45 @@ pub fn interruptible<T: Send>(
 
 /// The one renderer of the process (a wgpu device on llvmpipe or
 /// lavapipe), shared by every cell and run.
+///
+/// A process forked after its parent made the renderer cannot render:
+/// it inherits Mesa's display without the rasteriser's threads, and its
+/// first read-back, even on a device of its own (Mesa hands the child the
+/// parent's display again), waits forever for them. So the renderer
+/// remembers the process that made it, and a forked child gets
+/// [`forked`]'s error, which names the fix, instead of a hang.
 pub fn renderer() -> PyResult<Arc<Renderer>> {
-    static RENDERER: OnceLock<Mutex<Option<Arc<Renderer>>>> = OnceLock::new();
+    static RENDERER: OnceLock<Mutex<Option<Owned>>> = OnceLock::new();
     let slot = RENDERER.get_or_init(|| Mutex::new(None));
     let mut guard = slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some(renderer) = guard.as_ref() {
-        return Ok(renderer.clone());
+    let pid = std::process::id();
+    if let Some(owned) = guard.as_ref() {
+        if owned.pid != pid {
+            return Err(forked(owned.pid));
+        }
+        return Ok(owned.renderer.clone());
     }
     let renderer = Arc::new(Renderer::new().map_err(other)?);
-    *guard = Some(renderer.clone());
+    *guard = Some(Owned {
+        pid,
+        renderer: renderer.clone(),
+    });
     Ok(renderer)
+}
+
+/// The error of a process forked from `parent` after it made the renderer.
+pub fn forked(parent: u32) -> PyErr {
+    other(format!(
+        "this process is a fork of process {parent}, which had already made servocell's \
+         renderer, and Mesa's rasteriser cannot run in a fork (it would wait forever): start \
+         the workers with the 'spawn' or 'forkserver' method (gymnasium's \
+         AsyncVectorEnv(..., context=\"spawn\"), multiprocessing.get_context(\"spawn\")), or \
+         fork before the first Cell is built"
+    ))
+}
+
+/// A renderer and the process that made it.
+struct Owned {
+    pid: u32,
+    renderer: Arc<Renderer>,
 }

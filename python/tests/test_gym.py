@@ -1,5 +1,8 @@
 """The Gymnasium environment: the checker, the vector API, reward and termination."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
@@ -34,6 +37,64 @@ def test_the_vector_api():
         obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
     assert reward.shape == (2,) and np.all(reward < 0)
     envs.close()
+
+
+# Both run in a fresh interpreter: this one has rendered already, and a hang
+# must fail the test (the timeout) rather than stall the suite.
+FORKED_WORKERS = """
+import gymnasium as gym, numpy as np
+from servocell.gym import VisualServoEnv
+make = lambda: VisualServoEnv("stereo", {"runtime.frame_stride": 0})
+envs = gym.vector.AsyncVectorEnv([make, make], context="fork")
+obs, _ = envs.reset(seed=[1, 2])
+obs, reward, *_ = envs.step(np.zeros((2, 6), np.float32))
+print(obs["features"].shape, reward.shape, bool(np.all(obs["features"] != 0)))
+envs.close()
+"""
+
+FORK_AFTER_RENDERING = """
+import os, servocell
+cell = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+pid = os.fork()
+if pid == 0:
+    for what, build in (("new", lambda: servocell.Cell("stereo")), ("inherited", lambda: cell.step())):
+        try:
+            build()
+            print(what, "rendered")
+        except servocell.ServocellError as e:
+            print(what, "refused:", e)
+    os._exit(0)
+os.waitpid(pid, 0)
+cell.step()
+print("parent still steps")
+"""
+
+
+def run_python(script: str) -> str:
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=180, check=True).stdout
+
+
+def test_async_vector_env_forks_its_workers():
+    # The env renders nothing until reset, so the env AsyncVectorEnv builds in
+    # the parent to read the spaces leaves the forked workers free to render.
+    assert run_python(FORKED_WORKERS).split() == ["(2,", "8)", "(2,)", "True"]
+
+
+def test_a_process_forked_after_rendering_is_refused_with_the_fix():
+    out = run_python(FORK_AFTER_RENDERING).splitlines()
+    assert out[0].startswith("new refused:") and "'spawn'" in out[0], out
+    assert out[1].startswith("inherited refused:") and "'spawn'" in out[1], out
+    assert out[2] == "parent still steps"
+
+
+def test_describe_is_the_built_cell():
+    for name in ("stereo", "wrist"):
+        layout = servocell.describe(name)
+        cell = servocell.Cell(name, {"runtime.frame_stride": 0})
+        assert layout["task"] == cell.task and layout["dof"] == cell.dof
+        assert layout["camera_names"] == cell.camera_names and layout["period"] == cell.period
+        assert {c: a.shape for c, a in cell.images().items()} == layout["image_shapes"]
+        assert np.array_equal(layout["joints"]["velocity"], cell.joints["velocity"])
 
 
 def test_reward_is_the_negative_true_error_and_convergence_terminates():
