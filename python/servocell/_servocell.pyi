@@ -314,7 +314,8 @@ class Observation(TypedDict):
     images: NotRequired[dict[str, _ImageArray]]
     """Camera name → the frame perception got, a read-only (H, W, 4) uint8
     RGBA array viewing the rendered frame (no copy; its ``base`` is a
-    ``FrameBuffer``). ABSENT (not None) when called with ``images=False``."""
+    ``FrameBuffer``), for the cameras the cell renders whole (``Cell``'s
+    ``render``). ABSENT (not None) when called with ``images=False``."""
 
 @type_check_only
 class JointsDict(TypedDict):
@@ -595,8 +596,8 @@ class FrameBuffer:
 class Cell:
     """One scenario's workcell, stepped a camera period at a time.
 
-    ``Cell(scenario=None, overrides=None, seed=None)`` loads the scenario,
-    applies ``overrides`` and ``seed``, and builds the loop: the Rapier arm
+    ``Cell(scenario=None, overrides=None, seed=None, render=None)`` loads the
+    scenario, applies ``overrides`` and ``seed``, and builds the loop: the Rapier arm
     at its start, the cameras, the task's perception and believed cameras.
     The first frames are captured and perceived at t = 0, so
     ``observation()`` has them at once.
@@ -613,8 +614,15 @@ class Cell:
             or one ``"key=value"`` string.
         seed: the scenario's seed (an int ≥ 0: the object's markers, the
             faults), applied after the overrides.
+        render: the cameras rendered whole on every capture, the ones
+            ``images`` shows (None: every camera). The task's own cameras are
+            rendered too, but only where it looks (as ``runtime.readout``
+            says, as ``servocell run`` reads them: the features, the law and
+            the arm are the same bit for bit), so ``render=[]`` is the
+            cheapest cell for feature observations.
 
     Raises:
+        ValueError: a camera in ``render`` that the scenario does not have.
         ScenarioError: an unknown key or a bad value (servocell's message).
         FileNotFoundError: a scenario file that does not exist.
         TypeError: overrides of another type; a value with no TOML form.
@@ -622,7 +630,7 @@ class Cell:
 
     ``step(...)`` commands the arm, runs the physics at its own rate
     (``runtime.physics_hz``) for one camera period (``1 / runtime.camera_hz``),
-    captures every camera, passes the frames through the scenario's faults
+    captures the cameras, passes the frames through the scenario's faults
     and the task's perception, and returns the observation. The scenario's
     built-in law also runs on what was perceived (its twist is reported as
     ``law_twist``), but only your action moves the arm.
@@ -633,6 +641,7 @@ class Cell:
         scenario: Optional[_PathLike] = None,
         overrides: _Overrides = None,
         seed: Optional[int] = None,
+        render: Optional[Sequence[str]] = None,
     ) -> "Cell": ...
     def reset(
         self,
@@ -688,7 +697,7 @@ class Cell:
                 in ``"effector"``: pass ``frame=obs["law_frame"]`` with
                 ``obs["law_twist"]``.
             images: include ``"images"`` in the observation (False saves the
-                arrays' construction; the frames are rendered anyway).
+                arrays' construction; what is rendered is ``render``'s).
 
         Raises:
             ValueError: both actions given; a wrong length; a value not
@@ -733,7 +742,8 @@ class Cell:
         - ``resolve``: the last twist action's resolution (``velocities``,
           ``statuses``, ``condition_number``, ``halted``), or None;
         - ``images`` (only when ``images=True``; the key is ABSENT
-          otherwise): camera name → read-only (H, W, 4) uint8 RGBA array
+          otherwise): for each camera the cell renders whole (``render``;
+          every camera by default), its name → read-only (H, W, 4) uint8 RGBA array
           viewing the rendered frame without a copy (a strided view when
           rows are padded: 640 px rows are not).
 

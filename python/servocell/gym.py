@@ -3,8 +3,9 @@
 Each ``step`` is one camera period of the real loop (``1 / runtime.camera_hz``
 s, 1/30 s by default): the action commands the Rapier arm (a twist resolved at
 the measured joints, or joint velocities), the physics runs at its own rate,
-every camera is rendered by wgpu, and the task's blob detection measures the
-features. The scenario's task decides what is observed: the stereo task (the
+wgpu renders the task's cameras where its perception looks (and the observed
+cameras whole, when images are observed or rendered), and the task's
+detection measures the features, exactly as ``servocell run`` does. The scenario's task decides what is observed: the stereo task (the
 built-in default) or the eye-in-hand task (``scenario="wrist"``).
 
 Observation space: a ``spaces.Dict`` of the keys chosen with
@@ -170,6 +171,9 @@ class VisualServoEnv(gym.Env):
         if missing:
             raise ValueError(f"cameras: {missing} not among {names}")
         self._cameras = tuple(cameras)
+        # What a step renders whole: the observed cameras; the task's own are
+        # rendered where its perception looks in any case.
+        self._rendered = list(self._cameras) if "images" in self._keys or render_mode is not None else []
         self._markers = int(scenario_dict["object"]["markers"])
 
         if action == "twist":
@@ -250,7 +254,7 @@ class VisualServoEnv(gym.Env):
         overrides = (options or {}).get("overrides")
         images = "images" in self._keys or self.render_mode is not None
         if self._cell is None and overrides is None:
-            self._cell = _servocell.Cell(self._scenario, self._overrides, seed=seed)
+            self._cell = _servocell.Cell(self._scenario, self._overrides, seed=seed, render=self._rendered)
             o = self._cell.observation(images)
         else:
             o = self.cell.reset(seed=seed, overrides=overrides, images=images)
@@ -289,5 +293,5 @@ class VisualServoEnv(gym.Env):
         """The underlying cell (its cameras(), joints, scenario...), built
         here if no reset has built it yet."""
         if self._cell is None:
-            self._cell = _servocell.Cell(self._scenario, self._overrides)
+            self._cell = _servocell.Cell(self._scenario, self._overrides, render=self._rendered)
         return self._cell

@@ -16,7 +16,7 @@ use pyo3::types::PyDict;
 use servocell::camera::PinholeCamera;
 use servocell::camera::calibration::{HandEyeMiscalibration, believed_rig};
 use servocell::geometry::Twist;
-use servocell::render::Frame;
+use servocell::render::{Frame, Readout};
 use servocell::robot::RobotModel;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
@@ -107,7 +107,11 @@ struct Inner {
     recorder: Taps,
     period_s: f64,
     next_capture_s: f64,
-    frames: Vec<Arc<Frame>>,
+    /// The cameras (frame order) rendered whole on every capture and
+    /// shown in the observation's images; None: every camera.
+    imaged: Option<Vec<usize>>,
+    /// The last delivered frames of the cameras in `imaged`, by name.
+    frames: Vec<(String, Arc<Frame>)>,
     observed: Option<Observed>,
     /// The settle rule, as the runtime judges a run.
     settling: Settling,
@@ -124,8 +128,32 @@ enum Action {
 }
 
 impl Inner {
-    fn build(scenario: &Scenario, path: Option<&std::path::Path>) -> PyResult<Self> {
+    fn build(
+        scenario: &Scenario,
+        path: Option<&std::path::Path>,
+        imaged: Option<&[String]>,
+    ) -> PyResult<Self> {
         let cell = scenario.cell(path).map_err(scenario_error)?;
+        let imaged = imaged
+            .map(|names| {
+                names
+                    .iter()
+                    .map(|name| {
+                        cell.cameras
+                            .iter()
+                            .position(|c| &c.name == name)
+                            .ok_or_else(|| {
+                                let known: Vec<&str> =
+                                    cell.cameras.iter().map(|c| c.name.as_str()).collect();
+                                PyValueError::new_err(format!(
+                                    "render: no camera named {name:?} (the cameras: {})",
+                                    known.join(", ")
+                                ))
+                            })
+                    })
+                    .collect::<PyResult<Vec<usize>>>()
+            })
+            .transpose()?;
         let (law, recorder) = match TaskLaw::from_scenario(scenario) {
             TaskLaw::Stereo(inner) => {
                 let s = seen();
@@ -155,6 +183,7 @@ impl Inner {
             looped,
             recorder,
             next_capture_s: 0.0,
+            imaged,
             frames: Vec::new(),
             observed: None,
             settling: Settling::new(scenario.task.settle_s),
@@ -166,15 +195,33 @@ impl Inner {
         Ok(inner)
     }
 
-    /// Captures every camera now, passes the frames through the scenario's
-    /// faults and the task (perception and the built-in law, whose command
-    /// is reported, not applied).
+    /// Captures now, passes the frames through the scenario's faults and
+    /// the task (perception and the built-in law, whose command is
+    /// reported, not applied). The cameras in `imaged` are rendered whole;
+    /// the others only as the task needs them (its cameras, in the windows
+    /// `runtime.readout` says, as the lockstep loop reads them: the same
+    /// features bit for bit), or not at all.
     fn observe(&mut self) -> PyResult<()> {
         let looped = &mut self.looped;
         let t_s = looped.time_s();
         let state = looped.state();
+        let mut readouts = match &self.imaged {
+            None => Vec::new(),
+            Some(imaged) => {
+                let mut readouts = looped.readouts(false);
+                if !readouts.is_empty() {
+                    for &i in imaged {
+                        readouts[i] = Readout::Full;
+                    }
+                }
+                readouts
+            }
+        };
+        if readouts.iter().all(|r| *r == Readout::Full) {
+            readouts.clear();
+        }
         let (delivery, delivered) = looped
-            .capture_through_faults(state.clone())
+            .capture_through_faults(state.clone(), readouts)
             .map_err(runtime_error)?;
         match &self.recorder {
             Taps::Stereo(s) => {
@@ -208,15 +255,23 @@ impl Inner {
             wrist: None,
             law_command: None,
         };
-        if let Some(delivered) = delivered {
+        if let Some(mut delivered) = delivered {
             let mut timings = Timings::default();
             let output = looped
-                .cycle(&delivered, &state, &mut timings)
-                .map_err(runtime_error)?;
+                .cycle_in_windows(&mut delivered, &state, &mut timings)
+                .map_err(runtime_error)?
+                .output;
             observed.status = output.status.name().to_owned();
             observed.detail = output.status.detail();
             observed.image_error_px = output.image_error_px;
-            self.frames = delivered.frames.into_iter().map(Arc::new).collect();
+            let names = looped.camera_names();
+            self.frames = delivered
+                .frames
+                .into_iter()
+                .enumerate()
+                .filter(|(i, _)| self.imaged.as_ref().is_none_or(|imaged| imaged.contains(i)))
+                .map(|(i, frame)| (names[i].clone(), Arc::new(frame)))
+                .collect();
         }
         match &self.recorder {
             Taps::Stereo(s) => {
@@ -354,22 +409,28 @@ fn frame_array<'py>(owner: Bound<'py, FrameBuffer>) -> PyResult<Bound<'py, PyArr
 
 /// One scenario's workcell, stepped a camera period at a time.
 ///
-/// `Cell(scenario=None, overrides=None, seed=None)` loads the scenario
-/// file (None: the built-in default), applies `overrides` (a dict
+/// `Cell(scenario=None, overrides=None, seed=None, render=None)` loads the
+/// scenario file (None: the built-in default), applies `overrides` (a dict
 /// `{"stereo.error_angle_deg": 8}` or a list `["key=value", ...]`, as
 /// `servocell run --set`) and `seed`, and builds the loop: the Rapier arm
 /// at its start, the cameras, the task's perception and believed cameras.
-/// The first frames are captured at t = 0.
+/// The first frames are captured at t = 0. `render` names the cameras
+/// rendered whole on every capture, the ones `images` shows (None: every
+/// camera); the task's own cameras are rendered too, only where it looks
+/// (as `runtime.readout` says, as the lockstep loop does: the features are
+/// the same bit for bit), so `render=[]` is the cheapest cell.
 ///
 /// `step(...)` commands the arm, runs the physics at its own rate
 /// (`runtime.physics_hz`) for one camera period (`1 / runtime.camera_hz`),
-/// captures every camera, passes the frames through the scenario's faults
+/// captures the cameras, passes the frames through the scenario's faults
 /// and the task's perception, and returns the observation. The scenario's
 /// built-in law also runs on what was perceived (its twist is reported as
 /// `law_twist`), but only your action moves the arm.
 #[pyclass(module = "servocell._servocell", frozen)]
 pub struct Cell {
     path: Option<PathBuf>,
+    /// The cameras rendered whole on every capture (None: all of them).
+    render: Option<Vec<String>>,
     overrides: Mutex<Vec<String>>,
     inner: Mutex<Option<Inner>>,
     /// The process that built `inner`: a forked child cannot use it (its
@@ -433,20 +494,23 @@ impl Drop for Cell {
 #[pymethods]
 impl Cell {
     #[new]
-    #[pyo3(signature = (scenario=None, overrides=None, seed=None))]
+    #[pyo3(signature = (scenario=None, overrides=None, seed=None, render=None))]
     fn new(
         py: Python<'_>,
         scenario: Option<PathBuf>,
         overrides: Option<&Bound<'_, PyAny>>,
         seed: Option<i128>,
+        render: Option<Vec<String>>,
     ) -> PyResult<Self> {
         let seed = convert::seed(seed)?;
         let sets = convert::overrides(overrides, seed)?;
         let loaded = convert::load_scenario(scenario.as_deref(), &sets)?;
         let path = scenario.clone();
-        let inner = py.detach(|| catch(|| Inner::build(&loaded, path.as_deref())))?;
+        let inner =
+            py.detach(|| catch(|| Inner::build(&loaded, path.as_deref(), render.as_deref())))?;
         Ok(Self {
             path: scenario,
+            render,
             overrides: Mutex::new(sets),
             inner: Mutex::new(Some(inner)),
             built_in_pid: std::process::id(),
@@ -480,7 +544,11 @@ impl Cell {
             catch(|| {
                 let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
                 *guard = None;
-                *guard = Some(Inner::build(&scenario, path.as_deref())?);
+                *guard = Some(Inner::build(
+                    &scenario,
+                    path.as_deref(),
+                    self.render.as_deref(),
+                )?);
                 Ok(())
             })
         })?;
@@ -567,7 +635,8 @@ impl Cell {
     /// - `law_twist`: the built-in law's twist (6,) and `law_frame`, or None;
     /// - `resolve`: the last twist action's resolution (`velocities`,
     ///   `statuses`, `condition_number`, `halted`), or None;
-    /// - `images` (when `images=True`): camera name → read-only (H, W, 4)
+    /// - `images` (when `images=True`), for the cameras rendered whole
+    ///   (`render`): camera name → read-only (H, W, 4)
     ///   uint8 RGBA array viewing the rendered frame without a copy (a
     ///   strided view when rows are padded: 640 px rows are not).
     #[pyo3(signature = (images=true))]
@@ -926,7 +995,7 @@ impl Cell {
 
 fn images_dict<'py>(py: Python<'py>, inner: &Inner) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, frame) in inner.looped.camera_names().iter().zip(&inner.frames) {
+    for (name, frame) in &inner.frames {
         let owner = Bound::new(
             py,
             FrameBuffer {

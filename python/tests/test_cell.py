@@ -152,3 +152,26 @@ def test_the_stubs_name_what_the_extension_has():
             assert hasattr(getattr(servocell, name), member), f"{name}.{member}"
     assert (pathlib.Path(servocell.__file__).parent / "py.typed").is_file()
     assert servocell.Cell.step.__doc__ and servocell.run.__doc__
+
+
+def test_a_cell_that_renders_only_what_its_task_needs_sees_the_same():
+    # render=[]: the task's cameras only, in the windows its perception looks
+    # at (runtime.readout), as `servocell run` reads them; every camera whole
+    # by default. The features, the law and the arm must be the same bit for
+    # bit, through acquisition and tracking, on both tasks.
+    for name in ("stereo", "wrist"):
+        whole = servocell.Cell(name, {"runtime.frame_stride": 0})
+        lean = servocell.Cell(name, {"runtime.frame_stride": 0}, render=[])
+        left = servocell.Cell(name, {"runtime.frame_stride": 0}, render=["stereo_left"])
+        for _ in range(20):
+            a, b, c = (cell.observation() for cell in (whole, lean, left))
+            for key in ("q", "q_dot", "law_twist"):
+                assert np.array_equal(a[key], b[key]) and np.array_equal(a[key], c[key]), (name, key)
+            assert a["image_error_px"] == b["image_error_px"] == c["image_error_px"]
+            assert sorted(a["images"]) == whole.camera_names and b["images"] == {}
+            assert list(c["images"]) == ["stereo_left"]
+            assert np.array_equal(a["images"]["stereo_left"], c["images"]["stereo_left"])
+            for cell in (whole, lean, left):
+                cell.step(twist=a["law_twist"], frame=a["law_frame"])
+    with pytest.raises(ValueError, match='render: no camera named "nose" .the cameras: stereo_left, stereo_right, wrist'):
+        servocell.Cell("stereo", render=["nose"])

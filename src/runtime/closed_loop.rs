@@ -218,16 +218,21 @@ impl Loop {
         self.physics.step();
     }
 
-    /// Renders what every camera sees in `state` (the arm now: [`Loop::state`])
+    /// Renders what the cameras see in `state` (the arm now:
+    /// [`Loop::state`]), each as `readouts` says (frame order; empty: every
+    /// camera whole; [`Loop::readouts`] is what the lockstep loop reads),
     /// and passes it through the scenario's faults (occlusion, drops,
     /// delay, noise), as the loop does: what was delivered to perception,
     /// if anything.
     pub fn capture_through_faults(
         &mut self,
         state: ArmState,
+        readouts: Vec<Readout>,
     ) -> Result<(Delivery, Option<Capture>), RuntimeError> {
         let occluded = self.faults.occluded_camera(state.t_s);
-        let capture = self.camera.capture(&self.cell, state, occluded)?;
+        let capture = self
+            .camera
+            .capture_with(&self.cell, state, occluded, readouts)?;
         Ok(self.faults.deliver(capture))
     }
 
