@@ -14,6 +14,9 @@
 //   each pixel the pattern integrated over its footprint (anti-aliasing
 //   without multisampling). Vertex buffer 0: per instance, world_from_mesh,
 //   the light and dark colours, the size and the cells' bits.
+// * vs_background / fs_background: the background colour and the far depth
+//   over the view's scissor, where a page is not cleared (the windows of
+//   src/render/device/encode.rs). No vertex buffer.
 // * fs_depth / fs_sphere_depth / fs_pattern_depth: the same geometry
 //   writing metric depth along the optical axis instead of colour (depth
 //   read-back).
@@ -38,6 +41,8 @@ struct View {
     directional: vec4<f32>,
     // Ambient intensity (rgb).
     ambient: vec4<f32>,
+    // The scene's background colour (rgba).
+    background: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -58,6 +63,21 @@ fn shade(color: vec4<f32>, n: vec3<f32>, to_light: vec3<f32>) -> vec3<f32> {
 // and k/255 written to a unorm8 channel stores exactly k.
 fn pack_depth(depth: f32) -> vec4<f32> {
     return unpack4x8unorm(bitcast<u32>(depth));
+}
+
+// ------------------------------------------------------------ background
+
+// One triangle over the whole viewport, at the far plane (depth 1, what a
+// clear writes); the scissor keeps it to the view's read window.
+@vertex
+fn vs_background(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let corner = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
+    return vec4<f32>(corner * 2.0 - 1.0, 1.0, 1.0);
+}
+
+@fragment
+fn fs_background() -> @location(0) vec4<f32> {
+    return view.background;
 }
 
 // ------------------------------------------------------------ meshes

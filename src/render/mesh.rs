@@ -96,6 +96,8 @@ pub(crate) struct GpuMesh {
     pub vertices: wgpu::Buffer,
     pub indices: wgpu::Buffer,
     pub index_count: u32,
+    /// A sphere holding every vertex, mesh frame: centre and radius, m.
+    pub bounds: (nalgebra::Point3<f64>, f64),
     pub double_sided: bool,
     pub exact_sphere: Option<f32>,
     pub exact_pattern: Option<GpuPatternLook>,
@@ -123,6 +125,27 @@ impl GpuPatternLook {
 }
 
 impl TriangleMesh {
+    /// A sphere that holds every vertex (mesh frame): the centre of the
+    /// vertices' bounding box and the farthest vertex's distance from it.
+    pub(crate) fn bounding_sphere(&self) -> (nalgebra::Point3<f64>, f64) {
+        let point = |p: &[f32; 3]| nalgebra::Point3::new(p[0], p[1], p[2]).cast::<f64>();
+        let Some(first) = self.positions.first().map(point) else {
+            return (nalgebra::Point3::origin(), 0.0);
+        };
+        let (lo, hi) = self
+            .positions
+            .iter()
+            .map(point)
+            .fold((first, first), |(lo, hi), p| (lo.inf(&p), hi.sup(&p)));
+        let centre = nalgebra::center(&lo, &hi);
+        let radius = self
+            .positions
+            .iter()
+            .map(|p| (point(p) - centre).norm())
+            .fold(0.0, f64::max);
+        (centre, radius)
+    }
+
     /// A mesh from its parts, checked (see [`TriangleMesh::validate`]).
     pub fn new(
         positions: Vec<[f32; 3]>,

@@ -273,3 +273,158 @@ impl RenderCamera {
         self.clip_from_camera() * self.camera.world_from_camera().inverse().to_homogeneous()
     }
 }
+
+/// What a camera's read window can see, to leave out of a windowed view
+/// the instances that cannot touch it: most of what a windowed frame costs
+/// on llvmpipe is the vertices of geometry outside its windows.
+pub(crate) struct WindowSight {
+    camera_from_world: crate::geometry::Pose,
+    intrinsics: Intrinsics,
+    near: f64,
+    far: f64,
+    /// The window in model pixels, one pixel wider on every side than the
+    /// pixel centres it holds: (u, v) min and max.
+    bounds: [f64; 4],
+}
+
+impl WindowSight {
+    /// The sight of `camera` (undistorted) through `window`.
+    pub(crate) fn new(camera: &RenderCamera, window: crate::image::PixelWindow) -> Self {
+        let (u0, v0) = (f64::from(window.u0), f64::from(window.v0));
+        Self {
+            camera_from_world: camera.camera.world_from_camera().inverse(),
+            intrinsics: *camera.camera.intrinsics(),
+            near: camera.near,
+            far: camera.far,
+            bounds: [
+                u0 - 1.0,
+                v0 - 1.0,
+                u0 + f64::from(window.width),
+                v0 + f64::from(window.height),
+            ],
+        }
+    }
+
+    /// Whether anything inside the ball (`centre_in_world`, `radius`) may
+    /// be drawn on a pixel of the window. Conservative: the ball's box in
+    /// the camera frame, its depth clamped to the drawn `near..far`, is
+    /// projected through its corners (x/z and y/z are monotone in each
+    /// coordinate over a box in front of the camera, so the corners bound
+    /// them), and the projection's rectangle must meet the window's.
+    pub(crate) fn may_see(&self, centre_in_world: &nalgebra::Point3<f64>, radius: f64) -> bool {
+        let c = self.camera_from_world * centre_in_world;
+        let (z_lo, z_hi) = ((c.z - radius).max(self.near), c.z + radius);
+        if z_hi < self.near || c.z - radius > self.far {
+            return false;
+        }
+        let ratios = |a: f64| {
+            let corners = [
+                (a - radius) / z_lo,
+                (a - radius) / z_hi,
+                (a + radius) / z_lo,
+                (a + radius) / z_hi,
+            ];
+            corners
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
+                    (lo.min(r), hi.max(r))
+                })
+        };
+        let (x, y) = (ratios(c.x), ratios(c.y));
+        let k = &self.intrinsics;
+        let skew = (k.skew * y.0).min(k.skew * y.1)..=(k.skew * y.0).max(k.skew * y.1);
+        let u = (
+            k.fx * x.0 + skew.start() + k.cx,
+            k.fx * x.1 + skew.end() + k.cx,
+        );
+        let v = (k.fy * y.0 + k.cy, k.fy * y.1 + k.cy);
+        let [u_min, v_min, u_max, v_max] = self.bounds;
+        u.1 >= u_min && u.0 <= u_max && v.1 >= v_min && v.0 <= v_max
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Point3, Vector3};
+
+    use super::*;
+    use crate::image::PixelWindow;
+
+    /// A sight never leaves out a ball one of whose points projects into
+    /// the window (points on the surface and inside, of balls all around
+    /// the window, in front, across the near plane and behind), and it
+    /// does leave out balls far from it.
+    #[test]
+    fn a_window_sight_keeps_every_ball_that_reaches_the_window() {
+        let world_from_camera = crate::geometry::Pose::face_towards(
+            &Point3::new(0.3, -0.8, 0.9),
+            &Point3::new(0.0, 0.1, 0.2),
+            &Vector3::z(),
+        );
+        let intrinsics = Intrinsics {
+            fx: 620.0,
+            fy: 600.0,
+            cx: 322.0,
+            cy: 241.0,
+            skew: 3.0,
+        };
+        let camera = RenderCamera {
+            camera: PinholeCamera::new(intrinsics, world_from_camera),
+            width: 640,
+            height: 480,
+            near: 0.05,
+            far: 5.0,
+            distortion: Distortion::default(),
+        };
+        let window = PixelWindow {
+            u0: 250,
+            v0: 180,
+            width: 141,
+            height: 141,
+        };
+        let sight = WindowSight::new(&camera, window);
+        let camera_from_world = world_from_camera.inverse();
+        let in_window = |p: &Point3<f64>| {
+            let c = camera_from_world * p;
+            if c.z < camera.near || c.z > camera.far {
+                return false;
+            }
+            let u = intrinsics.fx * c.x / c.z + intrinsics.skew * c.y / c.z + intrinsics.cx;
+            let v = intrinsics.fy * c.y / c.z + intrinsics.cy;
+            let inside =
+                |a: f64, lo: u32, n: u32| a >= f64::from(lo) - 0.5 && a <= f64::from(lo + n) - 0.5;
+            inside(u, window.u0, window.width) && inside(v, window.v0, window.height)
+        };
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut kept, mut left_out, mut reaching) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let centre = Point3::new(next() * 2.0 - 1.0, next() * 2.0 - 0.9, next() * 1.4 - 0.2);
+            let radius = 0.002 + 0.2 * next() * next();
+            let reaches = (0..200).any(|_| {
+                // On the surface mostly, inside the ball otherwise.
+                let direction = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+                let depth = if next() < 0.7 { 1.0 } else { next().cbrt() };
+                in_window(&(centre + direction * radius * depth))
+            });
+            let seen = sight.may_see(&centre, radius);
+            assert!(
+                seen || !reaches,
+                "a ball at {centre:?} r {radius} reaches the window"
+            );
+            reaching += usize::from(reaches);
+            if seen {
+                kept += 1;
+            } else {
+                left_out += 1;
+            }
+        }
+        assert!(reaching > 200, "{reaching} balls reached the window");
+        assert!(left_out > 5_000, "{kept} kept, {left_out} left out");
+    }
+}

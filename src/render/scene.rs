@@ -256,11 +256,17 @@ pub(crate) struct GpuView {
     pub direction_to_light_camera: [f32; 4],
     pub directional: [f32; 4],
     pub ambient: [f32; 4],
+    pub background: [f32; 4],
 }
 
 impl GpuView {
-    /// The uniforms of `camera` drawn at row `row` of an atlas page.
-    pub(crate) fn new(camera: &super::RenderCamera, lights: &Lights, row: u32) -> Self {
+    /// The uniforms of `camera` drawn at row `row` of an atlas page, in a
+    /// scene of `lights` and `background`.
+    pub(crate) fn new(
+        camera: &super::RenderCamera,
+        (lights, background): (&Lights, [f32; 4]),
+        row: u32,
+    ) -> Self {
         let d = nalgebra::Vector3::from(lights.direction_to_light);
         let d = d
             .try_normalize(1e-12)
@@ -284,6 +290,7 @@ impl GpuView {
             direction_to_light_camera: direction(d_camera),
             directional: rgb(lights.directional),
             ambient: rgb(lights.ambient),
+            background,
         }
     }
 }

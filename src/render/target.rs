@@ -359,6 +359,8 @@ pub struct Views {
     pub(crate) patterns: Vec<GpuPattern>,
     pub(crate) order: Vec<usize>,
     pub(crate) groups: Vec<DrawGroup>,
+    /// Per view (in `views` order), the range of `groups` it draws.
+    pub(crate) view_groups: Vec<std::ops::Range<usize>>,
 }
 
 impl Views {
@@ -390,6 +392,7 @@ impl Views {
             patterns: Vec::new(),
             order: Vec::new(),
             groups: Vec::new(),
+            view_groups: Vec::new(),
         }
     }
 

@@ -1,11 +1,12 @@
 //! The encode stage: per atlas page, one render pass that clears the page
-//! and draws every view on it into its own rectangle, then the copy of the
+//! (or, when every view on it is read in windows, only the windows) and
+//! draws every view on it into its own rectangle, then the copy of the
 //! page's colour texture into its read-back buffer.
 
 use super::super::mesh::GpuMesh;
 use super::super::scene::GpuInstance;
 use super::super::target::{GpuTarget, View, padded_stride};
-use super::super::{Scene, Views};
+use super::super::{Readout, Scene, Views};
 use super::{DrawMode, RenderStats, Renderer};
 use crate::image::PixelWindow;
 
@@ -34,20 +35,17 @@ impl Renderer {
         };
         // Distorted views first: their undistorted sources, each in its own
         // target, read by the lens pass below.
-        for view in views.views.iter().filter(|v| v.read_window().is_some()) {
+        for (index, view) in views.views.iter().enumerate() {
+            if view.read_window().is_none() {
+                continue;
+            }
             if let Some(lens) = &view.lens {
                 let attachments = (&lens.msaa_color, &lens.color_view, &lens.depth_view);
-                let mut pass = begin_pass(&mut encoder, attachments, background);
+                let mut pass = begin_pass(&mut encoder, attachments, Some(background));
                 let size = (lens.source.width, lens.source.height);
                 let whole = PixelWindow::whole(size.0, size.1);
-                self.draw_view(
-                    &mut pass,
-                    (view, 0, size, whole),
-                    views,
-                    meshes,
-                    mode,
-                    stats,
-                );
+                let place = (index, 0, size, whole);
+                self.draw_view(&mut pass, place, views, meshes, (mode, false), stats);
             }
         }
         for (page_index, page) in views.pages.iter().enumerate() {
@@ -56,8 +54,25 @@ impl Renderer {
             }
             {
                 let attachments = (&page.msaa_color, &page.color_view, &page.depth_view);
-                let mut pass = begin_pass(&mut encoder, attachments, background);
-                for view in views.views.iter().filter(|v| v.page == page_index) {
+                // A page whose views are all read in windows is not
+                // cleared: llvmpipe clears every pixel of the page's colour
+                // and depth, most of the cost of a windowed frame. Each
+                // window gets the background and the far depth instead.
+                // (Drawing the background over whole views too, instead of
+                // clearing, was slower: a clear is a row fill.)
+                let in_windows = page.msaa_color.is_none()
+                    && mode == DrawMode::Color
+                    && views
+                        .views
+                        .iter()
+                        .filter(|v| v.page == page_index && v.lens.is_none())
+                        .all(|v| v.readout != Readout::Full);
+                let clear = (!in_windows).then_some(background);
+                let mut pass = begin_pass(&mut encoder, attachments, clear);
+                for (index, view) in views.views.iter().enumerate() {
+                    if view.page != page_index {
+                        continue;
+                    }
                     let Some(window) = view.read_window() else {
                         continue;
                     };
@@ -74,8 +89,9 @@ impl Renderer {
                         }
                         None => {
                             // Only the read window is rasterised.
-                            let place = (view, view.row, (w, h), window);
-                            self.draw_view(&mut pass, place, views, meshes, mode, stats);
+                            let place = (index, view.row, (w, h), window);
+                            let drawn = (mode, in_windows);
+                            self.draw_view(&mut pass, place, views, meshes, drawn, stats);
                         }
                     }
                 }
@@ -90,20 +106,23 @@ impl Renderer {
         encoder.finish()
     }
 
-    /// One view's draws, inside its rectangle (`row`, `size`) of the
-    /// target and there only in `scissor` (view pixels): one instanced draw
-    /// per mesh group (switching between culled and two-sided pipelines as
-    /// needed), then all exact patterns in one draw and all exact spheres
-    /// in one (both blended over what is drawn before them).
+    /// The draws of view `index`, inside its rectangle (`row`, `size`) of
+    /// the target and there only in `scissor` (view pixels): the
+    /// background first when `background` (a target that was not cleared),
+    /// then one instanced draw per mesh group of the view (switching
+    /// between culled and two-sided pipelines as needed), then all exact
+    /// patterns in one draw and all exact spheres in one (both blended over
+    /// what is drawn before them).
     fn draw_view(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
-        (view, row, (w, h), scissor): (&View, u32, (u32, u32), PixelWindow),
+        (index, row, (w, h), scissor): (usize, u32, (u32, u32), PixelWindow),
         views: &Views,
         meshes: &[GpuMesh],
-        mode: DrawMode,
+        (mode, background): (DrawMode, bool),
         stats: &mut RenderStats,
     ) {
+        let view = &views.views[index];
         let instance_buffer = views.instance_buffer.as_ref().expect("grown before");
         let sphere_buffer = views.sphere_buffer.as_ref().expect("grown before");
         let instance_size = std::mem::size_of::<GpuInstance>() as u64;
@@ -113,8 +132,14 @@ impl Renderer {
         pass.set_viewport(0.0, row as f32, w as f32, h as f32, 0.0, 1.0);
         pass.set_scissor_rect(scissor.u0, row + scissor.v0, scissor.width, scissor.height);
         pass.set_bind_group(0, &view.bind_group, &[]);
+        if background {
+            pass.set_pipeline(&self.pipelines.background);
+            pass.draw(0..3, 0..1);
+            stats.draw_calls += 1;
+            stats.triangles += 1;
+        }
         let mut current: Option<bool> = None;
-        for group in views.groups.iter() {
+        for group in &views.groups[views.view_groups[index].clone()] {
             let mesh = &meshes[group.mesh];
             let two_sided = mode == DrawMode::Depth || mesh.double_sided;
             if current != Some(two_sided) {
@@ -150,9 +175,9 @@ impl Renderer {
 }
 
 /// The pass over a whole target (a page, or a distorted view's source):
-/// colour cleared to `background` (into the MSAA texture, resolved into the
-/// colour, when there is one), depth cleared to the far plane and
-/// discarded afterwards.
+/// colour cleared to `clear` (into the MSAA texture, resolved into the
+/// colour, when there is one) and depth to the far plane, or both kept as
+/// they are when `clear` is None.
 fn begin_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     (msaa_color, color_view, depth_view): (
@@ -160,7 +185,7 @@ fn begin_pass<'e>(
         &wgpu::TextureView,
         &wgpu::TextureView,
     ),
-    background: wgpu::Color,
+    clear: Option<wgpu::Color>,
 ) -> wgpu::RenderPass<'e> {
     let (attachment, resolve_target, store) = match msaa_color {
         Some(msaa) => (msaa, Some(color_view), wgpu::StoreOp::Discard),
@@ -173,15 +198,18 @@ fn begin_pass<'e>(
             depth_slice: None,
             resolve_target,
             ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(background),
+                load: clear.map_or(wgpu::LoadOp::Load, wgpu::LoadOp::Clear),
                 store,
             },
         })],
         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
             view: depth_view,
             depth_ops: Some(wgpu::Operations {
-                load: wgpu::LoadOp::Clear(1.0),
-                store: wgpu::StoreOp::Discard,
+                load: clear.map_or(wgpu::LoadOp::Load, |_| wgpu::LoadOp::Clear(1.0)),
+                // Kept, not discarded: wgpu would count a discarded depth
+                // as uninitialised and clear all of it before the next
+                // pass that loads it, the very clear a windowed page skips.
+                store: wgpu::StoreOp::Store,
             }),
             stencil_ops: None,
         }),

@@ -26,6 +26,9 @@ pub(super) struct Pipelines {
     sphere_depth: wgpu::RenderPipeline,
     pattern: wgpu::RenderPipeline,
     pattern_depth: wgpu::RenderPipeline,
+    /// The background and far depth over a view's scissor, single-sampled:
+    /// what a page drawn without a clear gets in its read windows.
+    pub(super) background: wgpu::RenderPipeline,
     /// The lens pass's bind group layout: the source image, its sampler,
     /// the [`GpuLens`] uniform.
     pub(super) lens_layout: wgpu::BindGroupLayout,
@@ -132,6 +135,7 @@ impl Pipelines {
                 (LINEAR_DEPTH_FORMAT, 1),
                 None,
             ),
+            background: make_background_pipeline(device, &pipeline_layout, &shader),
             lens: make_lens_pipeline(device, &lens_layout, &lens_shader, sample_count),
             lens_sampler: device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("servocell lens source"),
@@ -383,6 +387,40 @@ fn lens_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
                 count: None,
             },
         ],
+    })
+}
+
+/// The background pass of a view ([`Pipelines::background`]): one
+/// triangle over the viewport writing the background colour and depth 1
+/// whatever was there (depth compare Always), no vertex buffer.
+fn make_background_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    shader: &wgpu::ShaderModule,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("servocell background"),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_background"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            ..depth_test()
+        }),
+        multisample: multisampling(1),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some("fs_background"),
+            compilation_options: Default::default(),
+            targets: &[Some(COLOR_FORMAT.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
     })
 }
 

@@ -5,9 +5,10 @@
 use wgpu::util::DeviceExt;
 
 use super::super::mesh::{GpuMesh, GpuPatternLook};
+use super::super::projection::WindowSight;
 use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
 use super::super::target::DrawGroup;
-use super::super::{RenderError, Scene, TriangleMesh, Views};
+use super::super::{Readout, RenderError, Scene, TriangleMesh, Views};
 
 /// The vertex and index buffers of a (validated) mesh.
 pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMesh {
@@ -25,6 +26,7 @@ pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMes
         vertices,
         indices,
         index_count: mesh.indices.len() as u32,
+        bounds: mesh.bounding_sphere(),
         double_sided: mesh.double_sided,
         exact_sphere: mesh.exact_sphere.map(|r| r as f32),
         exact_pattern: mesh.exact_pattern.as_ref().map(GpuPatternLook::new),
@@ -48,11 +50,17 @@ pub(super) fn check_mesh_handles(scene: &Scene, meshes: &[GpuMesh]) -> Result<()
 /// Batches the instances into `views`' scratch lists: exact patterns and
 /// exact spheres apart (drawn after the rest, blended over it); the other
 /// instances sorted (stably) by mesh, one instanced draw group per mesh.
+/// Every view draws those groups, but a view read in a window (and drawn
+/// without a lens) gets groups of its own that leave out the instances
+/// whose bounds cannot reach the window ([`WindowSight`]): its pixels are
+/// the same, and llvmpipe shades none of their vertices.
 pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Views) {
     let Views {
+        views: list,
         order,
         scratch,
         groups,
+        view_groups,
         spheres,
         patterns,
         ..
@@ -71,10 +79,44 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
     order.sort_by_key(|&i| scene.instances[i].mesh.index());
     scratch.clear();
     groups.clear();
-    for &i in order.iter() {
+    view_groups.clear();
+    push_groups(scene, order.iter().copied(), scratch, groups);
+    let every_instance = 0..groups.len();
+    for view in list.iter() {
+        let window = match view.readout {
+            Readout::Window(_) if view.lens.is_none() => view.read_window(),
+            _ => None,
+        };
+        view_groups.push(match window {
+            Some(window) => {
+                let sight = WindowSight::new(&view.camera, window);
+                let first = groups.len();
+                let seen = order.iter().copied().filter(|&i| {
+                    let draw = &scene.instances[i];
+                    let (centre, radius) = meshes[draw.mesh.index()].bounds;
+                    sight.may_see(&(draw.world_from_mesh * centre), radius)
+                });
+                push_groups(scene, seen, scratch, groups);
+                first..groups.len()
+            }
+            None => every_instance.clone(),
+        });
+    }
+}
+
+/// Appends `instances` (sorted by mesh) to `scratch`, one draw group per
+/// run of one mesh.
+fn push_groups(
+    scene: &Scene,
+    instances: impl Iterator<Item = usize>,
+    scratch: &mut Vec<GpuInstance>,
+    groups: &mut Vec<DrawGroup>,
+) {
+    let first_group = groups.len();
+    for i in instances {
         let draw = &scene.instances[i];
         scratch.push(GpuInstance::new(draw));
-        match groups.last_mut() {
+        match groups[first_group..].last_mut() {
             Some(group) if group.mesh == draw.mesh.index() => group.instance_count += 1,
             _ => groups.push(DrawGroup {
                 mesh: draw.mesh.index(),
@@ -132,9 +174,9 @@ pub(super) fn write_frame_buffers(queue: &wgpu::Queue, scene: &Scene, views: &Vi
             Some(lens) => {
                 let remap = GpuLens::new(&view.camera, &lens.source, view.row);
                 queue.write_buffer(&lens.uniform, 0, bytemuck::bytes_of(&remap));
-                GpuView::new(&lens.source, &scene.lights, 0)
+                GpuView::new(&lens.source, (&scene.lights, scene.background), 0)
             }
-            None => GpuView::new(&view.camera, &scene.lights, view.row),
+            None => GpuView::new(&view.camera, (&scene.lights, scene.background), view.row),
         };
         queue.write_buffer(&view.uniform, 0, bytemuck::bytes_of(&gpu_view));
     }
