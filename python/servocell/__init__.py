@@ -19,7 +19,9 @@ exposes it with numpy arrays:
   :func:`two_view`, :func:`effector_twist`, :func:`camera_twist`,
   :func:`resolve_twist`.
 - ``servocell.gym.VisualServoEnv``, registered with Gymnasium as
-  ``servocell/VisualServo-v0``.
+  ``servocell/VisualServo-v0``, and its vectorised form
+  ``servocell.gym.VisualServoVectorEnv`` (``gymnasium.make_vec``): N cells
+  stepped in Rust threads (:func:`step_cells`).
 - ``servocell.distributed.run_sweep``: a ``servocell sweep`` as shards on a
   Ray cluster (or a local one), retried, merged with ``servocell report``
   (needs Ray: ``pip install servocell[distributed]``; imported on demand).
@@ -65,6 +67,7 @@ from ._servocell import (
     point_interaction_matrix,
     resolve_twist,
     run,
+    step_cells,
     sweep_eye_in_hand,
     sweep_stereo,
     sweep_stereo_offset,
@@ -107,7 +110,11 @@ def _register_env() -> None:
     except ImportError:  # gymnasium is a dependency; stay importable without it
         return
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="servocell.gym:VisualServoEnv")
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="servocell.gym:VisualServoEnv",
+            vector_entry_point="servocell.gym:VisualServoVectorEnv",
+        )
 
 
 _register_env()
@@ -145,6 +152,7 @@ __all__ = [
     "point_interaction_matrix",
     "resolve_twist",
     "run",
+    "step_cells",
     "sweep_eye_in_hand",
     "sweep_stereo",
     "sweep_stereo_offset",

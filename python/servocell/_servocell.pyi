@@ -954,6 +954,24 @@ def describe(
         FileNotFoundError: a missing file.
     """
 
+def step_cells(
+    cells: Sequence["Cell"],
+    actions: Sequence[_ArrayLike],
+    kind: Literal["twist", "joints"] = "twist",
+    frame: _TwistFrame = "world",
+) -> None:
+    """Steps every cell one camera period, in parallel on Rust threads with
+    the GIL released: cell i with ``actions[i]``, a twist (6,) in ``frame``
+    (``kind="twist"``) or joint velocities (dof,) (``kind="joints"``), as
+    ``Cell.step`` takes them. Read each cell's ``observation()`` after.
+
+    Raises:
+        ValueError: as ``Cell.step``; as many actions as cells are needed,
+            and a cell may be in the list once.
+        ServocellError: as ``Cell.step`` (the first cell's error; the others
+            have stepped).
+    """
+
 # ---------------------------------------------------------------------------
 # Sweeps (dicts of columns: numpy arrays for numbers, lists for names).
 # ---------------------------------------------------------------------------

@@ -49,10 +49,12 @@ converging. The env sets no ``max_episode_steps``. After either, ``step``
 raises RuntimeError until ``reset``.
 
 ``info``: ``{"t": s, "true_error": {"position_m", "rotation_rad"},
-"status", "detail", "image_error_px" (px, None when unmeasured),
-"law_twist" (the scenario's built-in law's twist on this cycle's features,
-(6,), or None; in the law's frame, which is ``"effector"`` for the wrist
-task), "resolve" (the twist's resolution and its statuses, or None)}``.
+"status", "detail", "image_error_px" (px), "law_twist" (the scenario's
+built-in law's twist on this cycle's features, (6,), in the law's frame,
+which is ``"effector"`` for the wrist task), "resolve" (the twist's
+resolution and its statuses)}``. The last three are absent when there is
+none (unmeasured features, no twist action), so a vector env batches them
+with a mask (``infos["_law_twist"]``).
 
 ``reset(seed=s)`` rebuilds the cell with the scenario's seed set to ``s`` (the
 seed of the object's markers and of the faults) for this and later resets;
@@ -79,10 +81,12 @@ from typing import Any, Optional, Sequence
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space, concatenate, create_empty_array
 
 from . import _servocell
 
-__all__ = ["VisualServoEnv"]
+__all__ = ["VisualServoEnv", "VisualServoVectorEnv"]
 
 OBSERVATION_KEYS = ("features", "features_valid", "joints", "images")
 
@@ -229,17 +233,22 @@ class VisualServoEnv(gym.Env):
         return out
 
     def _info(self, o: dict) -> dict:
-        image_error = o["image_error_px"]
-        return {
+        info = {
             "t": o["t"],
             "true_error": dict(o["true_error"]),
             "status": o["status"],
             "detail": o["detail"],
-            # None rather than NaN when unmeasured (NaN != NaN breaks equality checks).
-            "image_error_px": None if np.isnan(image_error) else image_error,
-            "law_twist": o["law_twist"],
-            "resolve": o["resolve"],
         }
+        # Absent rather than None (or NaN, which breaks equality checks) when
+        # there is none: a vector env batches a key with a mask of the envs
+        # that have it, and a key that is None in one env and an array in
+        # another cannot be batched.
+        if not np.isnan(o["image_error_px"]):
+            info["image_error_px"] = o["image_error_px"]
+        for key in ("law_twist", "resolve"):
+            if o[key] is not None:
+                info[key] = o[key]
+        return info
 
     def _reward(self, o: dict) -> float:
         e = o["true_error"]
@@ -266,14 +275,25 @@ class VisualServoEnv(gym.Env):
         """One camera period with ``action`` (clipped to [-1, 1] and scaled):
         returns ``(observation, reward, terminated, truncated, info)``.
         Raises RuntimeError before ``reset`` and after an episode ended."""
-        if self._needs_reset:
-            raise RuntimeError("call reset() before step() (and after an episode ended)")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0) * self._scale
+        self._check_steppable()
+        command = self._command(action)
         images = "images" in self._keys or self.render_mode is not None
         if self._action_kind == "twist":
-            o = self._cell.step(twist=a, frame=self._frame, images=images)
+            o = self._cell.step(twist=command, frame=self._frame, images=images)
         else:
-            o = self._cell.step(joint_velocities=a, images=images)
+            o = self._cell.step(joint_velocities=command, images=images)
+        return self._stepped(o)
+
+    def _check_steppable(self) -> None:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ended)")
+
+    # The action, clipped to [-1, 1] and scaled into the cell's units.
+    def _command(self, action) -> np.ndarray:
+        return np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0) * self._scale
+
+    # The step's result from the cell's observation after it.
+    def _stepped(self, o: dict):
         self._last = o
         terminated = bool(o["converged"])
         truncated = bool(o["t"] >= self._max_time_s - 1e-9) and not terminated
@@ -295,3 +315,112 @@ class VisualServoEnv(gym.Env):
         if self._cell is None:
             self._cell = _servocell.Cell(self._scenario, self._overrides, render=self._rendered)
         return self._cell
+
+
+class VisualServoVectorEnv(VectorEnv):
+    """``num_envs`` cells of one scenario, stepped together in Rust threads
+    (one call, the GIL released: ``servocell.step_cells``), with batched
+    observations: each key of ``VisualServoEnv``'s observation gains a
+    leading axis of ``num_envs`` (images: (N, H, W, 4) uint8 per camera).
+    ``gymnasium.make_vec("servocell/VisualServo-v0", num_envs=N, ...)``
+    builds it (the env's vector entry point); the keyword arguments are
+    ``VisualServoEnv``'s.
+
+    It is ``SyncVectorEnv`` over ``VisualServoEnv`` bit for bit (the test
+    suite checks it), autoreset included: Gymnasium 1.x's next-step mode
+    (``AutoresetMode.NEXT_STEP``): the step after an episode ends resets
+    that cell (its action ignored, reward 0, not terminated, not truncated,
+    the reset's info). ``reset(seed=s)`` seeds cell i with ``s + i`` (a list
+    gives one seed per cell); ``options={"reset_mask": mask}`` resets only
+    the cells where ``mask`` (a bool array (N,)) is True.
+    """
+
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 30,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(self, num_envs: int = 1, scenario: Optional[str] = None, overrides: Any = None, **kwargs: Any) -> None:
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r}: expected an int >= 1")
+        self.num_envs = int(num_envs)
+        self.envs = [VisualServoEnv(scenario, overrides, **kwargs) for _ in range(self.num_envs)]
+        first = self.envs[0]
+        self.render_mode = first.render_mode
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+
+    def reset(self, *, seed: Any = None, options: Optional[dict] = None):
+        """Resets the cells (all, or those of ``options["reset_mask"]``) and
+        returns the batched ``(observations, infos)``."""
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: {len(seeds)} seeds for num_envs = {self.num_envs}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=np.bool_)
+        elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (self.num_envs,) and mask.any()):
+            raise ValueError(f"options['reset_mask']: expected a bool array of shape ({self.num_envs},) with a True, got {mask!r}")
+        if not hasattr(self, "_observations"):
+            if not mask.all():
+                raise ValueError("options['reset_mask']: the first reset resets every cell")
+            self._observations = [None] * self.num_envs
+        infos: dict = {}
+        for i in np.flatnonzero(mask):
+            self._observations[i], info = self.envs[i].reset(seed=seeds[i], options=options or None)
+            infos = self._add_info(infos, info, i)
+            self._autoreset[i] = False
+        return self._batched(), infos
+
+    def step(self, actions):
+        """One camera period for every cell (the cells that ended an episode
+        on the previous step are reset instead): returns the batched
+        ``(observations, rewards, terminations, truncations, infos)``."""
+        actions = np.asarray(actions)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"actions: expected shape {self.action_space.shape}, got {actions.shape}")
+        rewards = np.zeros(self.num_envs, dtype=np.float64)
+        terminations = np.zeros(self.num_envs, dtype=np.bool_)
+        truncations = np.zeros(self.num_envs, dtype=np.bool_)
+        stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
+        for i in stepping:
+            self.envs[i]._check_steppable()
+        first = self.envs[0]
+        _servocell.step_cells(
+            [self.envs[i]._cell for i in stepping],
+            [self.envs[i]._command(actions[i]) for i in stepping],
+            kind=first._action_kind,
+            frame=first._frame,
+        )
+        infos: dict = {}
+        for i in range(self.num_envs):
+            env = self.envs[i]
+            if self._autoreset[i]:
+                self._observations[i], info = env.reset()
+            else:
+                o = env._cell.observation("images" in env._keys or env.render_mode is not None)
+                self._observations[i], rewards[i], terminations[i], truncations[i], info = env._stepped(o)
+            infos = self._add_info(infos, info, i)
+        self._autoreset = terminations | truncations
+        return self._batched(), rewards, terminations, truncations, infos
+
+    def _batched(self):
+        return concatenate(self.single_observation_space, self._observations, create_empty_array(self.single_observation_space, self.num_envs))
+
+    def render(self):
+        """Every cell's ``render()``, as ``SyncVectorEnv`` gives them."""
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use nalgebra::{DVector, Point3, Rotation3, Unit, Vector3};
 use numpy::PyArray3;
 use numpy::ndarray::{ArrayView3, ShapeBuilder};
@@ -1015,6 +1017,65 @@ pub fn resolution<'py>(py: Python<'py>, r: &JointVelocityCommand) -> PyResult<Bo
     d.set_item("condition_number", r.condition_number)?;
     d.set_item("halted", r.halted())?;
     Ok(d)
+}
+
+/// Steps every cell of `cells` one camera period, in parallel on Rust
+/// threads with the GIL released: cell i with `actions[i]`, the joint
+/// velocities (dof,) when `kind` is `"joints"`, a twist (6,) in `frame`
+/// when it is `"twist"` (as `Cell.step`). The vectorised Gymnasium env
+/// steps its cells with it; read each cell's `observation()` after.
+#[pyfunction]
+#[pyo3(signature = (cells, actions, kind="twist", frame="world"))]
+pub fn step_cells(
+    py: Python<'_>,
+    cells: Vec<Bound<'_, Cell>>,
+    actions: Vec<Bound<'_, PyAny>>,
+    kind: &str,
+    frame: &str,
+) -> PyResult<()> {
+    if actions.len() != cells.len() {
+        return Err(PyValueError::new_err(format!(
+            "actions: {} for {} cells",
+            actions.len(),
+            cells.len()
+        )));
+    }
+    let cells: Vec<&Cell> = cells.iter().map(|c| c.get()).collect();
+    for (i, cell) in cells.iter().enumerate() {
+        if cells[..i].iter().any(|other| std::ptr::eq(*other, *cell)) {
+            return Err(PyValueError::new_err(format!(
+                "cells: cell {i} is in the list twice"
+            )));
+        }
+        cell.built_here()?;
+    }
+    let actions = cells
+        .iter()
+        .zip(&actions)
+        .map(|(cell, action)| match kind {
+            "twist" => cell.action(py, None, Some(action), frame),
+            "joints" => cell.action(py, Some(action), None, frame),
+            _ => Err(PyValueError::new_err(format!(
+                "kind = {kind:?}: expected \"twist\" or \"joints\""
+            ))),
+        })
+        .collect::<PyResult<Vec<Action>>>()?;
+    py.detach(|| {
+        cells
+            .par_iter()
+            .zip(&actions)
+            .map(|(cell, action)| {
+                catch(|| {
+                    let mut guard = cell.inner.lock().unwrap_or_else(|p| p.into_inner());
+                    let inner = guard.as_mut().ok_or_else(|| {
+                        other("the cell is not built (an earlier reset failed): call reset()")
+                    })?;
+                    inner.step(action)
+                })
+            })
+            .collect::<PyResult<Vec<()>>>()
+    })?;
+    Ok(())
 }
 
 /// The arm's movable joints as `Cell.joints` gives them.

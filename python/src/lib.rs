@@ -45,6 +45,7 @@ fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(benchmark::benchmark, m)?)?;
     m.add_function(wrap_pyfunction!(cell::load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(cell::describe, m)?)?;
+    m.add_function(wrap_pyfunction!(cell::step_cells, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo_offset, m)?)?;
     m.add_function(wrap_pyfunction!(sweeps::sweep_stereo_physics, m)?)?;

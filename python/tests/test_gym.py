@@ -5,7 +5,8 @@ import sys
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.utils.env_checker import check_env
+import pytest
+from gymnasium.utils.env_checker import check_env, data_equivalence
 
 import servocell
 from servocell.gym import VisualServoEnv
@@ -101,7 +102,7 @@ def test_reward_is_the_negative_true_error_and_convergence_terminates():
     env = VisualServoEnv(ASSETS / "stereo.toml", {"runtime.frame_stride": 0}, max_linear=1.0)
     obs, info = env.reset()
     for _ in range(600):
-        action = info["law_twist"] if info["law_twist"] is not None else np.zeros(6)
+        action = info.get("law_twist", np.zeros(6))
         obs, reward, terminated, truncated, info = env.step(np.asarray(action) / 1.0)
         assert reward == -info["true_error"]["position_m"]
         if terminated or truncated:
@@ -119,3 +120,55 @@ def test_timeout_truncates():
         if terminated or truncated:
             break
     assert truncated and steps == 6
+
+
+def test_the_native_vector_env_is_sync_vector_env_bit_for_bit():
+    # The cells stepped together in Rust threads against SyncVectorEnv of the
+    # single env: the same observations, rewards, ends and infos, through
+    # next-step autoreset (episodes of 0.3 s, 9 steps), a masked reset and
+    # image observations of the task's cameras.
+    kwargs = dict(
+        scenario="stereo", overrides={"runtime.frame_stride": 0}, max_time_s=0.3,
+        observation=("features", "features_valid", "joints", "images"),
+    )
+    native = gym.make_vec(servocell.ENV_ID, num_envs=3, **kwargs)
+    assert isinstance(native.unwrapped, servocell.gym.VisualServoVectorEnv)
+    assert native.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    sync = gym.vector.SyncVectorEnv([lambda: VisualServoEnv(**kwargs) for _ in range(3)])
+    assert native.observation_space == sync.observation_space and native.action_space == sync.action_space
+    results = [env.reset(seed=5) for env in (native, sync)]
+    native.action_space.seed(1)
+    ends = 0
+    for step in range(24):
+        actions = native.action_space.sample()
+        if step == 13:
+            mask = np.array([False, True, False])
+            results = [env.reset(seed=[None, 9, None], options={"reset_mask": mask}) for env in (native, sync)]
+        else:
+            results = [env.step(actions) for env in (native, sync)]
+            ends += int(results[0][2].sum() + results[0][3].sum())
+        (a, *rest_a), (b, *rest_b) = results
+        assert native.observation_space.contains(a)
+        assert data_equivalence(a, b, exact=True), step
+        assert data_equivalence(rest_a, rest_b, exact=True), step
+    assert ends >= 6, "the episodes ended, and the cells were reset, during the test"
+    native.close()
+    sync.close()
+
+
+def test_the_vector_env_refuses_bad_input():
+    envs = servocell.gym.VisualServoVectorEnv(2, "stereo", {"runtime.frame_stride": 0})
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions: expected shape \(2, 6\), got \(6,\)"):
+        envs.step(np.zeros(6))
+    with pytest.raises(ValueError, match="3 seeds for num_envs = 2"):
+        envs.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="reset_mask"):
+        envs.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+    with pytest.raises(ValueError, match="num_envs = 0"):
+        servocell.gym.VisualServoVectorEnv(0)
+    cell = servocell.Cell("stereo")
+    with pytest.raises(ValueError, match="cell 1 is in the list twice"):
+        servocell.step_cells([cell, cell], [np.zeros(6)] * 2)
+    with pytest.raises(ValueError, match="actions: 1 for 2 cells"):
+        servocell.step_cells([cell, servocell.Cell("stereo")], [np.zeros(6)])
