@@ -29,6 +29,9 @@ PEERS = {
     "mujoco": ["benches/peers/mujoco_step.py"],
     "pybullet": ["benches/peers/pybullet_step_render.py"],
     "numpy": ["benches/peers/numpy_kim_sweep.py"],
+    # The Gymnasium env, vectorised, beside MuJoCo's Reacher-v5 (needs the
+    # Python package installed: scripts/build-python.sh).
+    "vector_env": ["benches/vector_env.py"],
 }
 
 # The Kim sweep's slice (benches/stereo_sweep.rs, benches/peers/numpy_kim_sweep.py).
@@ -74,6 +77,10 @@ HEADLINES = [
     ("Kim sweep slice, full integration, trajectories/s", "stereo_sweep", SLICE_FULL, "/s"),
     ("  numpy, same slice, full integration", "numpy", NUMPY_SLICE, "/s"),
     ("Malis sweep, trajectories/s", "eye_in_hand_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+    ("vector env, 2 stereo cells, features only, env steps/s", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
+    ("  SyncVectorEnv of the env", "vector_env", r"\| features only \| [\d.]+ \| ([\d.]+) \|", "/s"),
+    ("vector env, 2 stereo cells, a 640x480 image, env steps/s", "vector_env", r"\| 640x480 image \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
+    ("  MuJoCo Reacher-v5, rgb_array 640x480, SyncVectorEnv", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
 ]
 
 

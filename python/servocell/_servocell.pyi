@@ -705,6 +705,26 @@ class Cell:
             ServocellError: the resolution failed, or the cell is not built
                 (an earlier reset failed).
         """
+    def set_state(
+        self,
+        q: _ArrayLike,
+        q_dot: Optional[_ArrayLike] = None,
+        t: Optional[float] = None,
+        images: bool = True,
+    ) -> Observation:
+        """Puts the arm at joint positions ``q`` (dof,) moving at ``q_dot``
+        (dof,; default at rest) at simulated time ``t`` (s; default the
+        cell's time now), then captures and perceives there, and returns
+        the observation. The physics is rebuilt at ``q`` (the motors hold
+        it, with no command), so setting a fresh cell's start state changes
+        nothing; the task (its tracking, its law, the believed cameras), the
+        faults and the scenario carry on, and the settle timer starts
+        again. The next ``step`` ends one camera period after ``t``.
+
+        Raises:
+            ValueError: a wrong length, a value that is not finite, a joint
+                outside its limits, a negative time.
+        """
     def step_many(
         self,
         n: int,

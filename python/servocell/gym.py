@@ -58,7 +58,10 @@ with a mask (``infos["_law_twist"]``).
 
 ``reset(seed=s)`` rebuilds the cell with the scenario's seed set to ``s`` (the
 seed of the object's markers and of the faults) for this and later resets;
-runs are deterministic. ``reset(options={"overrides": {...}})`` adds scenario
+runs are deterministic. The start is the scenario's, unless
+``start_noise_rad`` asks for a random one, drawn from the env's
+``np_random`` (so ``s`` sets it too) and put in place with
+``Cell.set_state``. ``reset(options={"overrides": {...}})`` adds scenario
 overrides, and they stay for every later reset too (``Cell.reset``).
 
 Building the env reads the scenario and the robot only: the cell, and the
@@ -113,6 +116,10 @@ class VisualServoEnv(gym.Env):
         max_joint_speed: the cap of the joint-velocity scale, rad/s (1.0).
         rotation_weight: m per rad in the reward (0.1).
         max_time_s: the truncation time, s (default ``task.duration_s``).
+        start_noise_rad: each reset moves every joint of the scenario's start
+            by a uniform draw in [-start_noise_rad, start_noise_rad] rad from
+            the env's ``np_random`` (seeded by ``reset(seed=...)``), within
+            the joint limits (0, the default: the scenario's start exactly).
         render_mode: None or "rgb_array" (``render()`` returns the first
             observed camera's last frame as a (H, W, 3) uint8 RGB copy).
 
@@ -138,6 +145,7 @@ class VisualServoEnv(gym.Env):
         rotation_weight: float = 0.1,
         max_time_s: Optional[float] = None,
         render_mode: Optional[str] = None,
+        start_noise_rad: float = 0.0,
     ) -> None:
         unknown = [k for k in observation if k not in OBSERVATION_KEYS]
         if unknown or not observation:
@@ -148,6 +156,9 @@ class VisualServoEnv(gym.Env):
             raise ValueError(f"frame = {frame!r}: expected 'world' or 'effector'")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}: expected None or 'rgb_array'")
+        if not (np.isfinite(start_noise_rad) and start_noise_rad >= 0):
+            raise ValueError(f"start_noise_rad = {start_noise_rad!r}: expected a finite value >= 0")
+        self._start_noise_rad = float(start_noise_rad)
         self._scenario = scenario
         self._overrides = overrides
         self._keys = tuple(observation)
@@ -267,6 +278,11 @@ class VisualServoEnv(gym.Env):
             o = self._cell.observation(images)
         else:
             o = self.cell.reset(seed=seed, overrides=overrides, images=images)
+        if self._start_noise_rad > 0:
+            joints = self._cell.joints
+            n = self._start_noise_rad
+            q = np.clip(o["q"] + self.np_random.uniform(-n, n, size=len(o["q"])), joints["lower"], joints["upper"])
+            o = self._cell.set_state(q, images=images)
         self._last = o
         self._needs_reset = False
         return self._observe(o), self._info(o)

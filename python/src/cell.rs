@@ -584,6 +584,42 @@ impl Cell {
         self.observation(py, images)
     }
 
+    /// Puts the arm at joint positions `q` (dof,) moving at `q_dot` (dof,;
+    /// default at rest) at simulated time `t` (s, default the cell's time
+    /// now), then captures and perceives there: returns the observation.
+    /// The physics is rebuilt at `q` (the motors hold it, no command), so
+    /// setting the start state of a fresh cell changes nothing; the task
+    /// (its tracking, its law, the believed cameras), the faults and the
+    /// scenario carry on, and the settle timer starts again. The next
+    /// `step` ends one camera period after `t`.
+    #[pyo3(signature = (q, q_dot=None, t=None, images=true))]
+    fn set_state<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        q_dot: Option<&Bound<'py, PyAny>>,
+        t: Option<f64>,
+        images: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let dof = self.dof()?;
+        let q = convert::vector_n(q, dof, "q")?;
+        let q_dot = match q_dot.filter(|v| !v.is_none()) {
+            Some(v) => convert::vector_n(v, dof, "q_dot")?,
+            None => vec![0.0; dof],
+        };
+        self.with_inner(py, |inner| {
+            let t_s = t.unwrap_or_else(|| inner.looped.time_s());
+            inner
+                .looped
+                .set_joint_state(&q, &q_dot, t_s)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            inner.next_capture_s = inner.looped.time_s();
+            inner.settling = Settling::new(inner.looped.scenario().task.settle_s);
+            inner.observe()
+        })?;
+        self.observation(py, images)
+    }
+
     /// Runs `n` steps in Rust with the same action (a twist is re-resolved
     /// at every step's measured joints), without building observations;
     /// returns the wall time in seconds. For benchmarks (the cost of a

@@ -175,3 +175,39 @@ def test_a_cell_that_renders_only_what_its_task_needs_sees_the_same():
                 cell.step(twist=a["law_twist"], frame=a["law_frame"])
     with pytest.raises(ValueError, match='render: no camera named "nose" .the cameras: stereo_left, stereo_right, wrist'):
         servocell.Cell("stereo", render=["nose"])
+
+
+def test_set_state_puts_the_arm_where_asked_and_the_start_state_changes_nothing():
+    fresh = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+    reset = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+    start = reset.observation()
+    reset.set_state(start["q"], np.zeros(reset.dof), t=0.0)
+    # Set to its own measured start, a cell's arm runs on as a fresh one's, to
+    # the rounding of the measured joints (Rapier's f32 coordinates).
+    move = np.array([0.3, -0.2, 0.2, 0.0, 0.3, 0.0])
+    for _ in range(15):
+        a, b = fresh.observation(), reset.observation()
+        assert a["t"] == b["t"]
+        assert np.allclose(a["q"], b["q"], atol=1e-6) and np.allclose(a["q_dot"], b["q_dot"], atol=1e-4)
+        for cell in (fresh, reset):
+            cell.step(joint_velocities=move)
+    q = start["q"] + np.array([0.1, -0.1, 0.05, 0.0, 0.1, 0.0])
+    q_dot = np.array([0.2, 0.0, 0.0, 0.0, 0.0, -0.1])
+    there = fresh.set_state(q, q_dot, t=1.0)
+    assert there["t"] == 1.0
+    assert np.allclose(there["q"], q, atol=1e-6) and np.allclose(there["q_dot"], q_dot, atol=1e-5)
+    assert not np.array_equal(there["images"]["stereo_left"], start["images"]["stereo_left"])
+    after = fresh.step()  # commanded to rest: the motors brake the moving joints
+    assert after["t"] == pytest.approx(1.0 + fresh.period, abs=1.5e-3)
+    assert abs(after["q_dot"][0]) < 0.2 and after["q"][0] > q[0]
+    upper = fresh.joints["upper"]
+    for bad, message in [
+        ((q[:5],), r"q: expected 6 values"),
+        ((np.full(6, np.nan),), r"q\[0\] = NaN is not finite"),
+        ((q, np.full(6, np.inf)), r"q_dot\[0\] = inf is not finite"),
+        ((upper + 0.5,), r"q\[0\] = 3\.46.*outside the joint's limits \[-2\.96706, 2\.96706\]"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            fresh.set_state(*bad)
+    with pytest.raises(ValueError, match="t_s = -1: must be finite and at least 0"):
+        fresh.set_state(q, t=-1.0)

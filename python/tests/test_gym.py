@@ -172,3 +172,18 @@ def test_the_vector_env_refuses_bad_input():
         servocell.step_cells([cell, cell], [np.zeros(6)] * 2)
     with pytest.raises(ValueError, match="actions: 1 for 2 cells"):
         servocell.step_cells([cell, servocell.Cell("stereo")], [np.zeros(6)])
+
+
+def test_seeds_randomise_the_start_when_asked():
+    env = VisualServoEnv("stereo", {"runtime.frame_stride": 0}, start_noise_rad=0.2)
+    start = servocell.Cell("stereo").observation()["q"]
+    first = [env.reset(seed=s)[0]["joints"][:6] for s in (1, 2, 1)]
+    assert np.array_equal(first[0], first[2]) and not np.array_equal(first[0], first[1])
+    assert np.all(np.abs(first[0] - start) <= 0.2 + 1e-6) and np.any(np.abs(first[0] - start) > 0.01)
+    plain = VisualServoEnv("stereo", {"runtime.frame_stride": 0})
+    assert np.allclose(plain.reset(seed=1)[0]["joints"][:6], start, atol=1e-6)
+    envs = gym.make_vec(servocell.ENV_ID, num_envs=2, overrides={"runtime.frame_stride": 0}, start_noise_rad=0.2)
+    obs, _ = envs.reset(seed=3)
+    assert not np.array_equal(obs["joints"][0], obs["joints"][1])
+    with pytest.raises(ValueError, match="start_noise_rad = -1"):
+        VisualServoEnv(start_noise_rad=-1)

@@ -349,6 +349,78 @@ impl ArmSimulation {
         }
     }
 
+    /// Puts the arm at `q` moving at `q_dot` (configuration order) at
+    /// simulated time `t_s` (rounded to whole steps), as if the world had
+    /// been built there: it is rebuilt from `model` at `q` (so a state set
+    /// to the start of a run continues exactly as a fresh world would),
+    /// each motor holds its joint where it is with no command and no
+    /// integral, mimic joints move with their leaders, and the control
+    /// mode and the link history's window carry on (the history starts
+    /// again from the new state).
+    pub fn set_joint_state(
+        &mut self,
+        model: &RobotModel,
+        q: &[f64],
+        q_dot: &[f64],
+        t_s: f64,
+    ) -> Result<(), PhysicsError> {
+        if q_dot.len() != self.motors.len() {
+            return Err(PhysicsError::ConfigurationLength {
+                what: "the joint velocities",
+                expected: self.motors.len(),
+                got: q_dot.len(),
+            });
+        }
+        if !(t_s.is_finite() && t_s >= 0.0) {
+            return Err(PhysicsError::Parameter {
+                name: "t_s".to_owned(),
+                value: t_s,
+                problem: "must be finite and at least 0".to_owned(),
+            });
+        }
+        if let Some((i, &rate)) = q_dot.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PhysicsError::Parameter {
+                name: format!("q_dot[{i}]"),
+                value: rate,
+                problem: "must be finite".to_owned(),
+            });
+        }
+        if q.len() != self.motors.len() {
+            return Err(PhysicsError::ConfigurationLength {
+                what: "the joint positions",
+                expected: self.motors.len(),
+                got: q.len(),
+            });
+        }
+        for (i, (motor, &position)) in self.motors.iter().zip(q).enumerate() {
+            if !(motor.lower..=motor.upper).contains(&position) {
+                return Err(PhysicsError::Parameter {
+                    name: format!("q[{i}]"),
+                    value: position,
+                    problem: format!(
+                        "outside the joint's limits [{}, {}]",
+                        motor.lower, motor.upper
+                    ),
+                });
+            }
+        }
+        let mut rebuilt = build::build(model, &self.world_from_root, q, self.params)?;
+        rebuilt.steps = (t_s / self.params.dt_s).round() as u64;
+        rebuilt.set_control_mode(self.mode);
+        for (motor, &rate) in rebuilt.motors.iter().zip(q_dot) {
+            set_joint_rate(&mut rebuilt.world, motor, rate);
+        }
+        for mimic in &rebuilt.mimics {
+            let rate = q_dot[mimic.leader] * mimic.multiplier;
+            set_joint_rate(&mut rebuilt.world, &mimic.motor, rate);
+        }
+        if let Some(history) = &self.history {
+            rebuilt.keep_link_history(history.window_s());
+        }
+        *self = rebuilt;
+        Ok(())
+    }
+
     /// How the joints are actuated.
     pub fn control_mode(&self) -> ControlMode {
         self.mode
@@ -610,6 +682,20 @@ fn joint_state(world: &PhysicsWorld, motor: &MotorJoint) -> (f64, f64) {
                 f64::from(multibody.joint_velocity(link)[0]),
             )
         })
+}
+
+/// Sets the rate of the joint a motor drives, in the multibody's
+/// generalised velocities (where [`joint_state`] reads it).
+fn set_joint_rate(world: &mut PhysicsWorld, motor: &MotorJoint, rate: f64) {
+    let (multibody, link) = world
+        .multibody_joints
+        .get_mut(motor.handle)
+        .expect("motor joints stay in the world");
+    let first = multibody
+        .link(link)
+        .expect("motor links stay in the multibody")
+        .assembly_id();
+    multibody.generalized_velocity_mut()[first] = rate as Real;
 }
 
 /// The joint coordinate a motor drives, as Rapier measures it.

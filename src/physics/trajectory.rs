@@ -75,6 +75,11 @@ pub(super) struct LinkHistory {
 }
 
 impl LinkHistory {
+    /// How long it keeps, s.
+    pub(super) fn window_s(&self) -> f64 {
+        self.window_s
+    }
+
     pub(super) fn new(window_s: f64) -> Self {
         Self {
             window_s,

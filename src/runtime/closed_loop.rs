@@ -213,6 +213,21 @@ impl Loop {
         self.physics.command_velocities(joint_velocities);
     }
 
+    /// Puts the arm at `q` moving at `q_dot` at time `t_s`
+    /// ([`ArmSimulation::set_joint_state`]): the physics is rebuilt there,
+    /// the rest of the loop (the task, its tracking and law, the faults)
+    /// carries on, and the next capture sees the arm where it now is.
+    pub fn set_joint_state(
+        &mut self,
+        q: &[f64],
+        q_dot: &[f64],
+        t_s: f64,
+    ) -> Result<(), RuntimeError> {
+        self.physics
+            .set_joint_state(&self.cell.robot, q, q_dot, t_s)
+            .map_err(RuntimeError::from)
+    }
+
     /// Advances the physics by one step of the scenario's rate.
     pub fn step(&mut self) {
         self.physics.step();
