@@ -716,14 +716,15 @@ class Cell:
         (dof,; default at rest) at simulated time ``t`` (s; default the
         cell's time now), then captures and perceives there, and returns
         the observation. The physics is rebuilt at ``q`` (the motors hold
-        it, with no command), so setting a fresh cell's start state changes
-        nothing; the task (its tracking, its law, the believed cameras), the
-        faults and the scenario carry on, and the settle timer starts
-        again. The next ``step`` ends one camera period after ``t``.
+        it, with no command); the task (its tracking, its law, the believed
+        cameras), the faults and the scenario carry on, the task perceiving
+        this one cycle more, and the settle timer starts again. The next
+        ``step`` ends one camera period after ``t``.
 
         Raises:
             ValueError: a wrong length, a value that is not finite, a joint
-                outside its limits, a negative time.
+                outside its limits, a time below 0 or past 3600 s (the
+                longest run).
         """
     def step_many(
         self,
@@ -965,7 +966,8 @@ def describe(
     """What a ``Cell`` of the scenario would be, without building it (the
     robot is read, nothing is rendered): ``{"task", "dof", "joints"`` (as
     ``Cell.joints``), ``"camera_names"`` (frame order), ``"image_shapes"``
-    (name → (H, W, 4)), ``"period"`` (s)}. The Gymnasium env reads its
+    (name → (H, W, 4)), ``"period"`` (s), ``"scenario"`` (as
+    ``load_scenario`` gives it)}. The Gymnasium env reads its
     spaces from it, so a process can fork workers after it.
 
     Raises:

@@ -176,7 +176,7 @@ class VisualServoEnv(gym.Env):
         layout = _servocell.describe(scenario, overrides)
         self._cell: Optional[_servocell.Cell] = None
         self._task = layout["task"]
-        scenario_dict = _servocell.load_scenario(scenario, overrides)
+        scenario_dict = layout["scenario"]
         self._max_time_s = float(max_time_s if max_time_s is not None else scenario_dict["task"]["duration_s"])
         dof = layout["dof"]
         names = layout["camera_names"]
@@ -188,7 +188,8 @@ class VisualServoEnv(gym.Env):
         self._cameras = tuple(cameras)
         # What a step renders whole: the observed cameras; the task's own are
         # rendered where its perception looks in any case.
-        self._rendered = list(self._cameras) if "images" in self._keys or render_mode is not None else []
+        self._images = "images" in self._keys or render_mode is not None
+        self._rendered = list(self._cameras) if self._images else []
         self._markers = int(scenario_dict["object"]["markers"])
 
         if action == "twist":
@@ -272,7 +273,7 @@ class VisualServoEnv(gym.Env):
         overrides, which later resets keep."""
         super().reset(seed=seed)
         overrides = (options or {}).get("overrides")
-        images = "images" in self._keys or self.render_mode is not None
+        images = self._images
         if self._cell is None and overrides is None:
             self._cell = _servocell.Cell(self._scenario, self._overrides, seed=seed, render=self._rendered)
             o = self._cell.observation(images)
@@ -293,7 +294,7 @@ class VisualServoEnv(gym.Env):
         Raises RuntimeError before ``reset`` and after an episode ended."""
         self._check_steppable()
         command = self._command(action)
-        images = "images" in self._keys or self.render_mode is not None
+        images = self._images
         if self._action_kind == "twist":
             o = self._cell.step(twist=command, frame=self._frame, images=images)
         else:
@@ -424,7 +425,7 @@ class VisualServoVectorEnv(VectorEnv):
             if self._autoreset[i]:
                 self._observations[i], info = env.reset()
             else:
-                o = env._cell.observation("images" in env._keys or env.render_mode is not None)
+                o = env._cell.observation(env._images)
                 self._observations[i], rewards[i], terminations[i], truncations[i], info = env._stepped(o)
             infos = self._add_info(infos, info, i)
         self._autoreset = terminations | truncations

@@ -207,7 +207,7 @@ impl Inner {
         let looped = &mut self.looped;
         let t_s = looped.time_s();
         let state = looped.state();
-        let mut readouts = match &self.imaged {
+        let readouts = match &self.imaged {
             None => Vec::new(),
             Some(imaged) => {
                 let mut readouts = looped.readouts(false);
@@ -219,9 +219,6 @@ impl Inner {
                 readouts
             }
         };
-        if readouts.iter().all(|r| *r == Readout::Full) {
-            readouts.clear();
-        }
         let (delivery, delivered) = looped
             .capture_through_faults(state.clone(), readouts)
             .map_err(runtime_error)?;
@@ -448,15 +445,17 @@ impl Cell {
         work: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
     ) -> PyResult<T> {
         self.built_here()?;
-        py.detach(|| {
-            catch(|| {
-                let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-                let inner = guard.as_mut().ok_or_else(|| {
-                    other("the cell is not built (an earlier reset failed): call reset()")
-                })?;
-                work(inner)
-            })
-        })
+        py.detach(|| catch(|| self.on_built(work)))
+    }
+
+    /// Runs `work` on the built loop, on this thread, as it is (the GIL
+    /// and panics are the caller's).
+    fn on_built<T>(&self, work: impl FnOnce(&mut Inner) -> PyResult<T>) -> PyResult<T> {
+        let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let inner = guard.as_mut().ok_or_else(|| {
+            other("the cell is not built (an earlier reset failed): call reset()")
+        })?;
+        work(inner)
     }
 
     /// Refuses a cell inherited through a fork: its loop renders on the
@@ -587,11 +586,11 @@ impl Cell {
     /// Puts the arm at joint positions `q` (dof,) moving at `q_dot` (dof,;
     /// default at rest) at simulated time `t` (s, default the cell's time
     /// now), then captures and perceives there: returns the observation.
-    /// The physics is rebuilt at `q` (the motors hold it, no command), so
-    /// setting the start state of a fresh cell changes nothing; the task
-    /// (its tracking, its law, the believed cameras), the faults and the
-    /// scenario carry on, and the settle timer starts again. The next
-    /// `step` ends one camera period after `t`.
+    /// The physics is rebuilt at `q` (the motors hold it, no command); the
+    /// task (its tracking, its law, the believed cameras), the faults and
+    /// the scenario carry on, the task perceiving this one cycle more, and
+    /// the settle timer starts again. The next `step` ends one camera
+    /// period after `t`.
     #[pyo3(signature = (q, q_dot=None, t=None, images=true))]
     fn set_state<'py>(
         &self,
@@ -641,18 +640,16 @@ impl Cell {
         let pending = Pending::default();
         let cancel = pending.cancel.clone();
         interruptible(py, &pending, || {
-            let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-            let inner = guard.as_mut().ok_or_else(|| {
-                other("the cell is not built (an earlier reset failed): call reset()")
-            })?;
-            let start = Instant::now();
-            for _ in 0..n {
-                if cancel.is_cancelled() {
-                    break;
+            self.on_built(|inner| {
+                let start = Instant::now();
+                for _ in 0..n {
+                    if cancel.is_cancelled() {
+                        break;
+                    }
+                    inner.step(&action)?;
                 }
-                inner.step(&action)?;
-            }
-            Ok(start.elapsed().as_secs_f64())
+                Ok(start.elapsed().as_secs_f64())
+            })
         })
     }
 
@@ -1100,15 +1097,7 @@ pub fn step_cells(
         cells
             .par_iter()
             .zip(&actions)
-            .map(|(cell, action)| {
-                catch(|| {
-                    let mut guard = cell.inner.lock().unwrap_or_else(|p| p.into_inner());
-                    let inner = guard.as_mut().ok_or_else(|| {
-                        other("the cell is not built (an earlier reset failed): call reset()")
-                    })?;
-                    inner.step(action)
-                })
-            })
+            .map(|(cell, action)| catch(|| cell.on_built(|inner| inner.step(action))))
             .collect::<PyResult<Vec<()>>>()
     })?;
     Ok(())
@@ -1159,7 +1148,7 @@ fn joints_dict<'py>(py: Python<'py>, robot: &RobotModel) -> PyResult<Bound<'py, 
 
 /// What a cell of `scenario` (with `overrides`) is, without building it:
 /// `{"task", "dof", "joints" (as `Cell.joints`), "camera_names", "image_shapes"
-/// (name → (H, W, 4)), "period"}`. It reads the scenario and the robot and
+/// (name → (H, W, 4)), "period", "scenario" (as `load_scenario` gives it)}`. It reads the scenario and the robot and
 /// touches no renderer: the Gymnasium env reads its spaces from it, so a
 /// process that forks its workers afterwards can still render in them.
 #[pyfunction]
@@ -1185,6 +1174,7 @@ pub fn describe<'py>(
     }
     d.set_item("image_shapes", shapes)?;
     d.set_item("period", 1.0 / loaded.runtime.camera_hz)?;
+    d.set_item("scenario", convert::serialised(py, &loaded)?)?;
     Ok(d)
 }
 

@@ -211,3 +211,5 @@ def test_set_state_puts_the_arm_where_asked_and_the_start_state_changes_nothing(
             fresh.set_state(*bad)
     with pytest.raises(ValueError, match="t_s = -1: must be finite and at least 0"):
         fresh.set_state(q, t=-1.0)
+    with pytest.raises(ValueError, match="t: 1e300 s is past the longest run, 3600 s"):
+        fresh.set_state(q, t=1e300)

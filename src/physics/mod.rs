@@ -351,9 +351,9 @@ impl ArmSimulation {
 
     /// Puts the arm at `q` moving at `q_dot` (configuration order) at
     /// simulated time `t_s` (rounded to whole steps), as if the world had
-    /// been built there: it is rebuilt from `model` at `q` (so a state set
-    /// to the start of a run continues exactly as a fresh world would),
-    /// each motor holds its joint where it is with no command and no
+    /// been built there: it is rebuilt from `model` at `q` (so the state a
+    /// run was built at, set again, continues exactly as a fresh world
+    /// would), each motor holds its joint where it is with no command and no
     /// integral, mimic joints move with their leaders, and the control
     /// mode and the link history's window carry on (the history starts
     /// again from the new state).
@@ -364,12 +364,14 @@ impl ArmSimulation {
         q_dot: &[f64],
         t_s: f64,
     ) -> Result<(), PhysicsError> {
-        if q_dot.len() != self.motors.len() {
-            return Err(PhysicsError::ConfigurationLength {
-                what: "the joint velocities",
-                expected: self.motors.len(),
-                got: q_dot.len(),
-            });
+        for (what, values) in [("the joint positions", q), ("the joint velocities", q_dot)] {
+            if values.len() != self.motors.len() {
+                return Err(PhysicsError::ConfigurationLength {
+                    what,
+                    expected: self.motors.len(),
+                    got: values.len(),
+                });
+            }
         }
         if !(t_s.is_finite() && t_s >= 0.0) {
             return Err(PhysicsError::Parameter {
@@ -383,13 +385,6 @@ impl ArmSimulation {
                 name: format!("q_dot[{i}]"),
                 value: rate,
                 problem: "must be finite".to_owned(),
-            });
-        }
-        if q.len() != self.motors.len() {
-            return Err(PhysicsError::ConfigurationLength {
-                what: "the joint positions",
-                expected: self.motors.len(),
-                got: q.len(),
             });
         }
         for (i, (motor, &position)) in self.motors.iter().zip(q).enumerate() {

@@ -223,6 +223,15 @@ impl Loop {
         q_dot: &[f64],
         t_s: f64,
     ) -> Result<(), RuntimeError> {
+        if t_s > crate::scenario::MAX_DURATION_S {
+            return Err(RuntimeError::Setup {
+                key: "t",
+                problem: format!(
+                    "{t_s:e} s is past the longest run, {} s",
+                    crate::scenario::MAX_DURATION_S
+                ),
+            });
+        }
         self.physics
             .set_joint_state(&self.cell.robot, q, q_dot, t_s)
             .map_err(RuntimeError::from)
