@@ -90,7 +90,9 @@ impl StereoPerception {
                 .filter(|_| self.target.is_some())
                 .map(|tracker| &tracker.tracks()[0])
                 .filter(|track| track.is_measured())
-                .and_then(|track| PixelWindow::around([predicted(track)], STEREO_WINDOW_MARGIN_PX))
+                .and_then(|track| {
+                    PixelWindow::around([predicted(track)], stereo_window_margin_px(track))
+                })
         })
     }
 
@@ -103,8 +105,12 @@ impl StereoPerception {
         for (camera, window) in windows.into_iter().enumerate() {
             let frame = capture.frames[self.frames[camera]].rgba_view()?;
             let detector = &mut self.detectors[camera];
-            let windowed =
-                window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+            // A window exists once the target is latched: from then on only
+            // the gripper's blobs are looked at, so only a cut one of them
+            // needs the whole frame (the target hides behind the gripper
+            // marker near convergence, inside its gate).
+            let windowed = window
+                .is_some_and(|window| detector.detect_in(&frame, window, &[GRIPPER]).is_some());
             if !windowed {
                 if !capture.is_whole(self.frames[camera]) {
                     return Ok(None);
@@ -258,7 +264,7 @@ impl EyeInHandPerception {
             ObjectMarkers::Spheres(blobs) => {
                 let Blobs { detector, tracker } = &mut **blobs;
                 let windowed =
-                    window.is_some_and(|window| detector.detect_in(&frame, window).is_some());
+                    window.is_some_and(|window| detector.detect_in(&frame, window, &[0]).is_some());
                 if !windowed {
                     if !capture.is_whole(self.frame) {
                         return Ok(None);
@@ -304,8 +310,18 @@ const GRIPPER: usize = 0;
 const TARGET: usize = 1;
 
 /// Margin of the stereo detection window around the gripper marker's
-/// predicted position: its gate plus the largest marker radius in view, px.
-const STEREO_WINDOW_MARGIN_PX: f64 = 70.0;
+/// predicted position, px: its gate, so that every blob the tracker could
+/// take has its centroid inside the window (whole, or cut, which makes the
+/// caller render the frame whole: the features are those of a whole
+/// frame either way), plus the marker's radius as last seen with a quarter
+/// and 2 px to spare, so that the window seldom cuts it. Before the marker
+/// has been seen clean, the largest radius it has in view (40 px).
+fn stereo_window_margin_px(track: &crate::vision::Track) -> f64 {
+    let radius_px = track
+        .reference_area_px
+        .map_or(40.0, |area| (area / std::f64::consts::PI).sqrt());
+    GRIPPER_TRACKING.gate_px + 1.25 * radius_px + 8.0
+}
 /// Margin of the wrist detection window around the object markers'
 /// predicted positions: the widest gate plus a marker's radius, px.
 const EYE_IN_HAND_WINDOW_MARGIN_PX: f64 = 30.0;

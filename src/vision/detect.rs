@@ -264,6 +264,13 @@ impl Detector {
     /// Detects the blobs of every class in `view`. Never fails: an empty
     /// view gives no blobs.
     pub fn detect(&mut self, view: &RgbaView<'_>) -> &Detections {
+        self.detect_at(view, [0, 0])
+    }
+
+    /// [`Detector::detect`] on `view`, a crop whose pixel (0, 0) is
+    /// `origin_px` of the frame: the centroids are the frame's, the rest
+    /// the crop's.
+    fn detect_at(&mut self, view: &RgbaView<'_>, origin_px: [u32; 2]) -> &Detections {
         self.runs
             .encode(view, &self.classifier, self.params.min_chroma);
         self.components.label(&self.runs);
@@ -292,6 +299,7 @@ impl Detector {
                 view,
                 classifier: &self.classifier,
                 fringe_min_chroma: self.params.fringe_min_chroma,
+                origin_px,
             };
             let mut blob = self.measurer.measure(context, &self.runs, run_indices);
             let [u_min, v_min, u_max, v_max] = blob.bbox_px;
@@ -312,13 +320,21 @@ impl Detector {
     /// Detects in `window` of `view` only (a region of interest around
     /// where the markers are expected), with every blob in `view`'s pixel
     /// coordinates and `touches_border` meaning `view`'s border. `None`
-    /// when a blob is cut by the window's edge inside the image: the caller
-    /// must then detect in the whole view.
-    pub fn detect_in(&mut self, view: &RgbaView<'_>, window: PixelWindow) -> Option<&Detections> {
+    /// when a blob of one of the `needed` classes (indices into the
+    /// detector's classes) is cut by the window's edge inside the image:
+    /// the caller must then detect in the whole view. A cut blob of
+    /// another class is kept as the part of it inside the window, for a
+    /// caller that does not look at that class.
+    pub fn detect_in(
+        &mut self,
+        view: &RgbaView<'_>,
+        window: PixelWindow,
+        needed: &[usize],
+    ) -> Option<&Detections> {
         let crop = view.crop(window.u0, window.v0, window.width, window.height);
         let (u0, v0) = (window.u0.min(view.width()), window.v0.min(view.height()));
         let (crop_width, crop_height) = (crop.width(), crop.height());
-        self.detect(&crop);
+        self.detect_at(&crop, [u0, v0]);
         let detections = &mut self.detections;
         detections.width = view.width();
         detections.height = view.height();
@@ -328,14 +344,10 @@ impl Detector {
                 || (v_min == 0 && v0 > 0)
                 || (u_max + 1 >= crop_width && u0 + crop_width < view.width())
                 || (v_max + 1 >= crop_height && v0 + crop_height < view.height());
-            if cut {
+            if cut && needed.contains(&blob.class_index) {
                 return None;
             }
             blob.bbox_px = [u_min + u0, v_min + v0, u_max + u0, v_max + v0];
-            blob.centroid_px = [
-                blob.centroid_px[0] + f64::from(u0),
-                blob.centroid_px[1] + f64::from(v0),
-            ];
             blob.flags.touches_border = blob.bbox_px[0] == 0
                 || blob.bbox_px[1] == 0
                 || blob.bbox_px[2] + 1 >= view.width()

@@ -151,6 +151,12 @@ pub(crate) struct MeasureContext<'a, 'v> {
     pub(crate) classifier: &'a Classifier,
     /// Smallest chroma of a ring pixel.
     pub(crate) fringe_min_chroma: u8,
+    /// Where the view's pixel (0, 0) is in the frame the centroid is given
+    /// in: a window's corner, zero for a whole frame. The centroid is the
+    /// bounding box's corner in that frame plus the centroid within the
+    /// box, one rounding, so a blob measured in a window has the bits of
+    /// the same blob measured in the whole frame.
+    pub(crate) origin_px: [u32; 2],
 }
 
 /// Reusable buffers for [`Measurer::measure`].
@@ -413,7 +419,10 @@ impl Measurer {
             area_px,
             weighted_area_px: moments.w,
             bbox_px: [u_min, v_min, u_max, v_max],
-            centroid_px: [f64::from(u_min) + cu, f64::from(v_min) + cv],
+            centroid_px: [
+                f64::from(u_min + context.origin_px[0]) + cu,
+                f64::from(v_min + context.origin_px[1]) + cv,
+            ],
             covariance_px2: covariance,
             semi_axes_px: [2.0 * major.sqrt(), 2.0 * minor.sqrt()],
             orientation_rad: 0.5 * (2.0 * covariance[1]).atan2(covariance[0] - covariance[2]),

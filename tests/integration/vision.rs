@@ -1233,17 +1233,27 @@ fn a_detection_window_finds_the_same_blobs_as_the_whole_frame() {
     .unwrap();
     let whole = detector.detect(&view).clone();
     // A window around the green marker only: its blob, in frame
-    // coordinates, as the whole frame measured it (up to the rounding of
-    // sums taken from another origin).
+    // coordinates, as the whole frame measured it, to the bit.
     let window = PixelWindow::around([centres[1]], 16.0).unwrap();
-    let windowed = detector.detect_in(&view, window).unwrap().clone();
+    let windowed = detector
+        .detect_in(&view, window, &[0, 1, 2])
+        .unwrap()
+        .clone();
     assert_eq!(windowed.blobs.len(), 1);
     let (inside, expected) = (&windowed.blobs[0], whole.blobs_of(1).next().unwrap());
     assert_eq!(inside.class_index, 1);
     assert_eq!(inside.area_px, expected.area_px);
     assert_eq!(inside.bbox_px, expected.bbox_px);
     assert_eq!(inside.flags, expected.flags);
-    assert!(dist(inside.centroid_px, expected.centroid_px) < 1e-9);
+    assert_eq!(format!("{inside:?}"), format!("{expected:?}"));
+    // ... from any window holding it whole, whatever its corner.
+    for (du, dv) in [(-7.3, 2.1), (5.6, -4.4), (0.4, 9.9), (-11.0, -11.0)] {
+        let centre = [centres[1][0] + du, centres[1][1] + dv];
+        let window = PixelWindow::around([centre], 24.0).unwrap();
+        let windowed = detector.detect_in(&view, window, &[1]).unwrap();
+        let inside = windowed.blobs_of(1).next().unwrap();
+        assert_eq!(format!("{inside:?}"), format!("{expected:?}"), "{window:?}");
+    }
     assert_eq!((windowed.width, windowed.height), (200, 100));
     // A window that cuts the red marker is refused.
     let cutting = PixelWindow {
@@ -1252,10 +1262,14 @@ fn a_detection_window_finds_the_same_blobs_as_the_whole_frame() {
         width: 40,
         height: 40,
     };
-    assert!(detector.detect_in(&view, cutting).is_none());
+    assert!(detector.detect_in(&view, cutting, &[0]).is_none());
+    // ... unless red is not needed: the cut red blob is its part inside.
+    let cut_red = detector.detect_in(&view, cutting, &[1, 2]).unwrap();
+    let red = cut_red.blobs_of(0).next().unwrap();
+    assert!(red.area_px < whole.blobs_of(0).next().unwrap().area_px);
     // A window reaching past the frame is clamped to it.
     let past = PixelWindow::around([[195.0, 95.0]], 30.0).unwrap();
-    let clamped = detector.detect_in(&view, past).unwrap();
+    let clamped = detector.detect_in(&view, past, &[0, 1, 2]).unwrap();
     assert!(clamped.blobs.is_empty());
 }
 
