@@ -65,10 +65,10 @@ spec:
               --shard "$JOB_COMPLETION_INDEX/64" --resume
               --out "/data/kim-physics/shards/$JOB_COMPLETION_INDEX"
           env:
-            # servocell's threads on the pod's CPUs.
+            # servocell's rayon pool on the pod's CPUs (llvmpipe's threads
+            # are left to servocell, which rasterises a sweep's windows on
+            # its render thread).
             - name: RAYON_NUM_THREADS
-              value: "2"
-            - name: LP_NUM_THREADS
               value: "2"
           securityContext:
             allowPrivilegeEscalation: false

@@ -45,10 +45,10 @@ if ! [ "$N" -gt 0 ] 2>/dev/null || [ "$K" -ge "$N" ]; then
 fi
 echo "sweep.sbatch: shard $K/$N (job ${SLURM_ARRAY_JOB_ID:-?}_$SLURM_ARRAY_TASK_ID on $(hostname), restart ${SLURM_RESTART_COUNT:-0}) into $OUT/shards/$K"
 
-# servocell's threads (the cases' rayon pool, llvmpipe's rasteriser) on the
-# CPUs Slurm gave the task.
+# servocell's rayon pool on the CPUs Slurm gave the task. llvmpipe's
+# threads are left to servocell: a physics sweep or a benchmark rasterises
+# its small windows on the render thread, cheaper than any worker count.
 export RAYON_NUM_THREADS=${SLURM_CPUS_PER_TASK:-1}
-export LP_NUM_THREADS=${SLURM_CPUS_PER_TASK:-1}
 
 mkdir -p "$OUT/shards"
 # exec: servocell itself receives Slurm's SIGTERM.

@@ -123,7 +123,8 @@ def _shard_task(binary: str, args: list, shard: str, shard_dir: str, cpus: int) 
     whole."""
     env = dict(os.environ)
     env.setdefault("RAYON_NUM_THREADS", str(cpus))
-    env.setdefault("LP_NUM_THREADS", str(cpus))
+    # llvmpipe's threads are left to the binary: a physics sweep rasterises
+    # its small windows on its render thread, cheaper than any worker count.
     command = [binary, *args, "--shard", shard, "--resume", "--out", shard_dir]
     with tempfile.TemporaryFile() as stderr:
         child = subprocess.Popen(

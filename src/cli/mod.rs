@@ -427,6 +427,22 @@ impl log::Log for Warnings {
     fn flush(&self) {}
 }
 
+/// A batch of full-loop runs (the benchmark, a physics sweep) renders
+/// thousands of cycles of small perception windows, one run after the
+/// other: handing each such frame to llvmpipe's worker threads and waiting
+/// for them costs more than the threads save (a physics-sweep shard of 84
+/// runs took 18.3-19.8 core-s with the rasteriser on the render thread
+/// against 23.7 with a worker per core, and less wall time too). So unless the user
+/// set `LP_NUM_THREADS`, such a process rasterises on its render thread.
+fn rasterise_on_the_render_thread() {
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        // SAFETY: called from `main` before the renderer or any worker
+        // thread exists; the only other thread, the signal handler's,
+        // waits on its pipe and never reads the environment.
+        unsafe { std::env::set_var("LP_NUM_THREADS", "0") };
+    }
+}
+
 /// Runs the command line.
 pub fn main() -> ExitCode {
     // First thing: a signal from now on is handled (no half-written file).
@@ -450,6 +466,14 @@ pub fn main() -> ExitCode {
             eprintln!("error: {message}");
             return ExitCode::from(2);
         }
+    }
+    let renders_in_batches = match &cli.command {
+        Some(Command::Benchmark(_)) => true,
+        Some(Command::Sweep(Sweep::Stereo(args))) => args.mode == SweepMode::Physics,
+        _ => false,
+    };
+    if renders_in_batches {
+        rasterise_on_the_render_thread();
     }
     let result = match cli.command {
         None => {
