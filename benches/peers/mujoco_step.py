@@ -43,13 +43,17 @@ def arms():
 
 def model(urdf):
     spec = mujoco.MjSpec.from_file(urdf)
-    # MuJoCo's URDF reader keeps only the meshes' file names: look for them
-    # in the folder below the URDF's that holds them.
-    names = {os.path.basename(mesh.file) for mesh in spec.meshes}
-    for folder, _, files in os.walk(os.path.dirname(urdf)):
-        if names and names <= set(files):
-            spec.meshdir = folder
-            break
+    # MuJoCo's URDF reader keeps a mesh's file name (3.x) or its path
+    # relative to the URDF (4.x): give each mesh the absolute path of the
+    # file, found relative to the URDF or else by name below its folder.
+    here = os.path.dirname(urdf)
+    found = {}
+    for folder, _, files in os.walk(here):
+        for name in files:
+            found.setdefault(name, os.path.join(folder, name))
+    for mesh in spec.meshes:
+        relative = os.path.join(here, mesh.file)
+        mesh.file = relative if os.path.isfile(relative) else found.get(os.path.basename(mesh.file), mesh.file)
     spec.option.timestep = 1e-3
     # Arm geoms collide with the floor only: (contype 1, conaffinity 2)
     # against the floor's (2, 1).
