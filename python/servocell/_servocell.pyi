@@ -726,6 +726,40 @@ class Cell:
                 outside its limits, a time below 0 or past 3600 s (the
                 longest run).
         """
+    def set_calibration_errors(self, overrides: _Overrides) -> None:
+        """Changes the task's calibration errors now, without a rebuild:
+        ``overrides`` of ``stereo.error_type`` and ``stereo.error_angle_deg``
+        (the stereo task) or the ``eye_in_hand`` intrinsic, hand-eye and
+        depth errors (the eye-in-hand task). The arm, the time, the tracking
+        and the law's state carry on; until the next ``reset``.
+
+        Raises:
+            ValueError: a key that is not one of this task's calibration
+                errors, or a bad value (nothing changes).
+        """
+    def render(
+        self,
+        camera: Optional[str] = None,
+        *,
+        world_from_camera: Optional[_ArrayLike] = None,
+        K: Optional[_ArrayLike] = None,
+        size: Optional[Tuple[int, int]] = None,
+        depth: bool = True,
+    ) -> "dict[str, npt.NDArray[Any]]":
+        """The scene as it is now, seen by any camera: ``{"rgba": (H, W, 4)
+        uint8, "depth": (H, W) float32}``, the depth metric along the
+        optical axis (camera-frame Z, m; 0 where nothing is drawn), the
+        TRUE scene with no sensor and no fault. ``camera`` names a cell
+        camera (None: the first), whose TRUE pose, intrinsics, size and lens
+        are the defaults; ``world_from_camera`` (4, 4; x right, y down, z
+        forward), ``K`` (3, 3) and ``size`` (width, height) replace them.
+        ``depth=False`` skips the depth pass. The cell is not changed.
+
+        Raises:
+            ValueError: an unknown camera, a matrix of the wrong shape or
+                not a rotation, a size outside 1-8192, depth asked of a
+                camera with a lens.
+        """
     def step_many(
         self,
         n: int,

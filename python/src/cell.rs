@@ -18,7 +18,7 @@ use pyo3::types::PyDict;
 use servocell::camera::PinholeCamera;
 use servocell::camera::calibration::{HandEyeMiscalibration, believed_rig};
 use servocell::geometry::Twist;
-use servocell::render::{Frame, Readout};
+use servocell::render::{Frame, Readout, RenderCamera};
 use servocell::robot::RobotModel;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
@@ -617,6 +617,119 @@ impl Cell {
             inner.observe()
         })?;
         self.observation(py, images)
+    }
+
+    /// Changes the task's calibration errors now, without a rebuild:
+    /// `overrides` (a dict or a list, as the constructor's) of the stereo
+    /// task's `stereo.error_type` and `stereo.error_angle_deg`, or the
+    /// eye-in-hand task's `eye_in_hand` intrinsic, hand-eye and depth
+    /// errors. The arm, the time, the tracking and the law's state carry
+    /// on; the law believes the new cameras from the next step on. Until
+    /// the next `reset`, which builds from the cell's scenario again
+    /// (unlike `reset(overrides=...)`, nothing sticks). ValueError for a
+    /// key that is not one of this task's calibration errors (nothing
+    /// changes).
+    fn set_calibration_errors(&self, py: Python<'_>, overrides: &Bound<'_, PyAny>) -> PyResult<()> {
+        let sets = convert::overrides(Some(overrides), None)?;
+        let scenario = self.scenario_now(None, &sets)?;
+        self.with_inner(py, |inner| {
+            inner
+                .looped
+                .set_calibration_errors(scenario)
+                .map_err(|e| PyValueError::new_err(e.to_string()))
+        })
+    }
+
+    /// The scene as it is now, seen by any camera: `{"rgba": (H, W, 4)
+    /// uint8, "depth": (H, W) float32}`, the depth metric along the
+    /// camera's optical axis (camera-frame Z, metres; 0 where nothing is
+    /// drawn), the TRUE scene with no sensor and no fault (what PyBullet's
+    /// `getCameraImage` and MuJoCo's `Renderer` give). `camera` names a
+    /// cell camera (None: the first), whose TRUE pose, intrinsics, size and
+    /// lens are the defaults; `world_from_camera` (4, 4; camera x right, y
+    /// down, z forward), `K` (3, 3) and `size` (width, height) replace
+    /// them. `depth=False` skips the depth pass. A camera with a lens
+    /// renders colour only (ValueError with `depth=True`). Does not change
+    /// the cell: its next step captures as before.
+    #[pyo3(signature = (camera=None, *, world_from_camera=None, K=None, size=None, depth=true))]
+    #[allow(non_snake_case)]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        camera: Option<&str>,
+        world_from_camera: Option<&Bound<'py, PyAny>>,
+        K: Option<&Bound<'py, PyAny>>,
+        size: Option<(i64, i64)>,
+        depth: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let size = size
+            .map(
+                |(width, height)| match (u32::try_from(width), u32::try_from(height)) {
+                    (Ok(w), Ok(h)) => Ok((w, h)),
+                    _ => Err(PyValueError::new_err(format!(
+                        "size: ({width}, {height}): width and height must be 1 to 8192 pixels"
+                    ))),
+                },
+            )
+            .transpose()?;
+        let names = self.camera_names()?;
+        let index = match camera {
+            None => 0,
+            Some(name) => names.iter().position(|n| n == name).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "camera: no camera named {name:?} in the cell (it has {names:?})"
+                ))
+            })?,
+        };
+        let pose = world_from_camera
+            .filter(|v| !v.is_none())
+            .map(|v| convert::pose_from(v, "world_from_camera"))
+            .transpose()?;
+        let intrinsics = K
+            .filter(|v| !v.is_none())
+            .map(|v| convert::intrinsics(v, "K"))
+            .transpose()?;
+        let (colour, depth_frame) = self.with_inner(py, |inner| {
+            let default = inner.looped.camera_now(index).map_err(runtime_error)?;
+            let pinhole = PinholeCamera::new(
+                intrinsics.unwrap_or(*default.camera.intrinsics()),
+                pose.unwrap_or(*default.camera.world_from_camera()),
+            );
+            let (width, height) = size.unwrap_or((default.width, default.height));
+            let view = RenderCamera {
+                distortion: default.distortion,
+                ..RenderCamera::with_depth_range(pinhole, width, height, default.near, default.far)
+                    .map_err(|e| PyValueError::new_err(format!("size or K: {e}")))?
+            };
+            view.validate().map_err(|e| {
+                PyValueError::new_err(format!("size or K, with the camera's lens: {e}"))
+            })?;
+            if depth && !view.distortion.is_none() {
+                return Err(PyValueError::new_err(format!(
+                    "depth: camera {:?} has a lens, whose depth is not rendered: pass depth=False",
+                    names[index]
+                )));
+            }
+            inner
+                .looped
+                .render_view(&view, depth)
+                .map_err(runtime_error)
+        })?;
+        let dict = PyDict::new(py);
+        let buffer = Bound::new(
+            py,
+            FrameBuffer {
+                frame: Arc::new(colour),
+            },
+        )?;
+        dict.set_item("rgba", frame_array(buffer)?)?;
+        if let Some(d) = depth_frame {
+            let (h, w) = (d.height as usize, d.width as usize);
+            let array =
+                numpy::PyArrayMethods::reshape(&numpy::PyArray1::from_vec(py, d.data), [h, w])?;
+            dict.set_item("depth", array)?;
+        }
+        Ok(dict)
     }
 
     /// Runs `n` steps in Rust with the same action (a twist is re-resolved

@@ -213,3 +213,104 @@ def test_set_state_puts_the_arm_where_asked_and_the_start_state_changes_nothing(
         fresh.set_state(q, t=-1.0)
     with pytest.raises(ValueError, match="t: 1e300 s is past the longest run, 3600 s"):
         fresh.set_state(q, t=1e300)
+
+
+def test_render_shows_any_camera_with_metric_depth():
+    cell = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+    obs = cell.observation()
+    left = cell.render("stereo_left")
+    # The cell's own camera at the same instant: the frame perception got.
+    assert left["rgba"].shape == (480, 640, 4) and left["depth"].shape == (480, 640)
+    assert left["depth"].dtype == np.float32
+    assert np.array_equal(left["rgba"], obs["images"]["stereo_left"])
+    # The depth at the gripper marker's centre pixel: where that pixel's
+    # ray meets the marker (a 2 cm sphere about its centre, triangulated
+    # from the TRUE pair's features), to 2 mm (the triangulated centre's own
+    # error; the pixel centres are at integer coordinates).
+    true = cell.cameras()["true"]
+    rig = [true["stereo_left"], true["stereo_right"]]
+    marker = servocell.triangulate(rig, obs["features"]["image"])
+    world_from_camera = true["stereo_left"]["world_from_camera"]
+
+    def depth_on_marker(world_from_camera, K, pixel):
+        centre = (np.linalg.inv(world_from_camera) @ np.append(marker, 1.0))[:3]
+        ray = np.linalg.solve(K, np.append(pixel, 1.0))
+        ray /= np.linalg.norm(ray)
+        along = ray @ centre
+        return (along - np.sqrt(along**2 - centre @ centre + 0.02**2)) * ray[2]
+
+    u, v = np.round(obs["features"]["image"][:2])
+    K = true["stereo_left"]["K"]
+    assert left["depth"][int(v), int(u)] == pytest.approx(depth_on_marker(world_from_camera, K, [u, v]), abs=2e-3)
+    # 0 where nothing is drawn: there the image is the background, one
+    # colour, but for a few anti-aliased rims (the depth pass has none).
+    empty = left["depth"] == 0
+    assert 0 < empty.sum() < empty.size
+    _, counts = np.unique(left["rgba"][empty].reshape(-1, 4), axis=0, return_counts=True)
+    assert counts.max() > empty.sum() - 20
+    # Any pose, intrinsics and size: the left camera's own give its image
+    # back; a camera moved 10 cm along its x axis, at half the resolution,
+    # sees the marker's front where the pinhole model puts it.
+    same = cell.render(world_from_camera=world_from_camera, K=true["stereo_left"]["K"], depth=False)
+    assert set(same) == {"rgba"} and np.array_equal(same["rgba"], left["rgba"])
+    moved = world_from_camera.copy()
+    moved[:3, 3] += 0.1 * world_from_camera[:3, 0]
+    K_half = true["stereo_left"]["K"] * 0.5
+    K_half[2, 2] = 1.0
+    small = cell.render(world_from_camera=moved, K=K_half, size=(320, 240))
+    assert small["rgba"].shape == (240, 320, 4) and small["depth"].shape == (240, 320)
+    x, y, z = (np.linalg.inv(moved) @ np.append(marker, 1.0))[:3]
+    u, v = np.round([K_half[0, 0] * x / z + K_half[0, 2], K_half[1, 1] * y / z + K_half[1, 2]])
+    assert small["depth"][int(v), int(u)] == pytest.approx(depth_on_marker(moved, K_half, [u, v]), abs=2e-3)
+    # The cell is unchanged: it steps on as one that rendered nothing.
+    fresh = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+    a, b = cell.step(), fresh.step()
+    assert a["t"] == b["t"] and np.array_equal(a["features"]["image"], b["features"]["image"])
+    assert np.array_equal(a["images"]["stereo_left"], b["images"]["stereo_left"])
+    for kwargs, message in [
+        ({"camera": "nope"}, r"camera: no camera named \"nope\" in the cell"),
+        ({"K": np.eye(2)}, r"K: expected a 3x3 matrix"),
+        ({"size": (0, 10)}, r"size or K: .*width"),
+        ({"size": (-1, 10)}, r"size: \(-1, 10\): width and height must be 1 to 8192 pixels"),
+        ({"size": (100000, 10)}, r"size or K: .*width = 100000"),
+        ({"K": np.full((3, 3), np.nan)}, r"K: not every entry is finite"),
+        ({"world_from_camera": np.zeros((4, 4))}, r"world_from_camera: the upper-left 3x3 block is not a rotation"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            cell.render(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "scenario, errors",
+    [
+        ("stereo", {"stereo.error_angle_deg": 3, "stereo.error_type": "+x/-y"}),
+        ("wrist", {"eye_in_hand.fx_error": 0.2, "eye_in_hand.hand_eye_rotation_deg": 5, "eye_in_hand.depth_error": -0.3}),
+    ],
+)
+def test_calibration_errors_change_without_a_rebuild(scenario, errors):
+    base = {"runtime.frame_stride": 0}
+    built = servocell.Cell(scenario, {**base, **errors})
+    changed = servocell.Cell(scenario, base)
+    changed.set_calibration_errors(errors)
+    believed = lambda cell: cell.cameras()["believed"]
+    for name, camera in believed(built).items():
+        for key in ("K", "world_from_camera"):
+            assert np.array_equal(believed(changed)[name][key], camera[key]), (name, key)
+    # From the next step on, the law believes what a cell built with the
+    # errors believes, and commands what it commands, bit for bit.
+    a, b = built.step(), changed.step()
+    frame = a["law_frame"]
+    for _ in range(10):
+        assert np.array_equal(a["law_twist"], b["law_twist"])
+        a, b = built.step(twist=a["law_twist"], frame=frame), changed.step(twist=b["law_twist"], frame=frame)
+    # Nothing sticks: a reset builds the cell's own scenario again.
+    changed.reset()
+    assert changed.scenario == servocell.Cell(scenario, base).scenario
+    with pytest.raises(ValueError, match="only the .* task's calibration errors .* change without a rebuild"):
+        changed.set_calibration_errors({"runtime.camera_hz": 60})
+    # The other task's errors are not this task's: refused too.
+    other = {"stereo": {"eye_in_hand.fx_error": 0.2}, "wrist": {"stereo.error_angle_deg": 5}}[scenario]
+    with pytest.raises(ValueError, match="only the .* task's calibration errors"):
+        changed.set_calibration_errors(other)
+    with pytest.raises(ValueError, match="no_such_key"):
+        changed.set_calibration_errors({"stereo.no_such_key": 1})

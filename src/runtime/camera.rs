@@ -29,7 +29,8 @@ use crate::camera::shutter::{ExposureSchedule, ExposureSum, Shutter};
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::render::{
-    Frame, InstanceId, Readout, RenderError, RenderStats, Renderer, TriangleMesh, ViewId,
+    DepthFrame, Frame, InstanceId, Readout, RenderCamera, RenderError, RenderStats, Renderer,
+    TriangleMesh, ViewId,
 };
 use crate::scenario::scene::{CellScene, CellViews};
 use crate::scenario::{Cell, Scenario};
@@ -539,6 +540,40 @@ impl CameraStage {
         if self.spare.len() < MAX_SPARE_SETS {
             self.spare.push(frames);
         }
+    }
+
+    /// The TRUE camera at frame index `index` (pose, intrinsics, size and
+    /// lens) with the arm's links at `world_from_link`: a wrist camera
+    /// rides its link.
+    pub fn camera_at(
+        &mut self,
+        cell: &Cell,
+        index: usize,
+        world_from_link: &[Pose],
+    ) -> Result<RenderCamera, RenderError> {
+        self.views.update(cell, world_from_link)?;
+        Ok(*self.views.views.camera(self.order[index]))
+    }
+
+    /// The scene with the arm's links at `world_from_link` (the occluding
+    /// card parked) seen by `camera`, any pose and intrinsics: its colour
+    /// image and, when `depth`, its metric depth (camera-frame Z, 0 where
+    /// nothing is drawn), the TRUE scene with no sensor and no fault.
+    /// Allocates its targets each call (an inspection, not the loop's
+    /// path); the next capture poses the stage again.
+    pub fn render_view(
+        &mut self,
+        cell: &Cell,
+        world_from_link: &[Pose],
+        camera: &RenderCamera,
+        depth: bool,
+    ) -> Result<(Frame, Option<DepthFrame>), RenderError> {
+        self.pose(cell, world_from_link, None)?;
+        let colour = self.renderer.render_frame(&self.scene.scene, camera)?;
+        let depth = depth
+            .then(|| self.renderer.render_depth(&self.scene.scene, camera))
+            .transpose()?;
+        Ok((colour, depth))
     }
 
     /// Renders the scene with the arm at `world_from_link` and hands the

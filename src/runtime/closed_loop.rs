@@ -13,8 +13,8 @@ use super::{CameraStage, Control, FaultInjector, faults};
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsParams};
-use crate::render::{Readout, Renderer};
-use crate::scenario::{Cell, Mode, ReadoutMode, Scenario};
+use crate::render::{DepthFrame, Frame, Readout, RenderCamera, Renderer};
+use crate::scenario::{Cell, Mode, ReadoutMode, Scenario, TaskKind};
 use crate::servo::guard::{BudgetClock, FaultSlot, LawFault};
 
 /// A loop ready to run: every stage built from one scenario. Its stages are
@@ -275,6 +275,65 @@ impl Loop {
         Ok(self.camera.capture(&self.cell, state, None)?)
     }
 
+    /// Takes `scenario`'s calibration errors into the task's BELIEVED
+    /// cameras now, without a rebuild: for the stereo task
+    /// `stereo.error_type` and `stereo.error_angle_deg`, for the
+    /// eye-in-hand task the `eye_in_hand` intrinsic (`fx_error`,
+    /// `fy_error`, `principal_point_shift_px`), hand-eye
+    /// (`hand_eye_rotation_deg`, `hand_eye_rotation_axis`,
+    /// `hand_eye_translation_m`) and depth (`depth_error`) errors. The arm,
+    /// the time, the perception's tracking and the law's state carry on,
+    /// and the loop's scenario becomes `scenario`. Every other key of
+    /// `scenario` must be the loop's own ([`RuntimeError::Setup`]
+    /// otherwise, and nothing changes); a task that cannot change its
+    /// belief refuses ([`Task::set_calibration_errors`]).
+    pub fn set_calibration_errors(&mut self, scenario: Scenario) -> Result<(), RuntimeError> {
+        let kind = self.scenario.task.kind;
+        let mut others = scenario.clone();
+        copy_calibration_errors(kind, &self.scenario, &mut others);
+        if others != self.scenario {
+            let errors = match kind {
+                TaskKind::Stereo => {
+                    "the stereo task's calibration errors (stereo.error_type, stereo.error_angle_deg)"
+                }
+                TaskKind::EyeInHand => {
+                    "the eye-in-hand task's calibration errors (eye_in_hand.fx_error, fy_error, principal_point_shift_px, hand_eye_rotation_deg, hand_eye_rotation_axis, hand_eye_translation_m, depth_error)"
+                }
+            };
+            return Err(RuntimeError::Setup {
+                key: "calibration errors",
+                problem: format!(
+                    "only {errors} change without a rebuild; another key differs from the loop's scenario (rebuild the loop for it)"
+                ),
+            });
+        }
+        self.task.set_calibration_errors(&scenario, &self.cell)?;
+        self.scenario = scenario;
+        Ok(())
+    }
+
+    /// The cell's TRUE camera at frame index `index` ([`Loop::camera_names`]
+    /// order) as it is now: a wrist camera where the measured arm holds it.
+    pub fn camera_now(&mut self, index: usize) -> Result<RenderCamera, RuntimeError> {
+        let world_from_link = self.state().world_from_link;
+        Ok(self.camera.camera_at(&self.cell, index, &world_from_link)?)
+    }
+
+    /// The scene as it is now (the measured arm) seen by `camera`, any
+    /// pose and intrinsics: colour and, when `depth`, metric depth
+    /// ([`CameraStage::render_view`]). The loop's own captures are not
+    /// touched.
+    pub fn render_view(
+        &mut self,
+        camera: &RenderCamera,
+        depth: bool,
+    ) -> Result<(Frame, Option<DepthFrame>), RuntimeError> {
+        let world_from_link = self.state().world_from_link;
+        Ok(self
+            .camera
+            .render_view(&self.cell, &world_from_link, camera, depth)?)
+    }
+
     /// What the lockstep loop renders of each camera (frame order) for a
     /// capture, per `runtime.readout`: everything when `whole` (a frame set
     /// that is saved or animated), or when the mode is `full`; else the
@@ -343,6 +402,27 @@ impl Loop {
             acquisition,
             render_whole,
         })
+    }
+}
+
+/// Copies the calibration errors of a `kind` task, those
+/// [`Loop::set_calibration_errors`] takes, from `from` into `to`.
+fn copy_calibration_errors(kind: TaskKind, from: &Scenario, to: &mut Scenario) {
+    match kind {
+        TaskKind::Stereo => {
+            to.stereo.error_type = from.stereo.error_type;
+            to.stereo.error_angle_deg = from.stereo.error_angle_deg;
+        }
+        TaskKind::EyeInHand => {
+            let (e, f) = (&mut to.eye_in_hand, &from.eye_in_hand);
+            e.fx_error = f.fx_error;
+            e.fy_error = f.fy_error;
+            e.principal_point_shift_px = f.principal_point_shift_px;
+            e.hand_eye_rotation_deg = f.hand_eye_rotation_deg;
+            e.hand_eye_rotation_axis = f.hand_eye_rotation_axis;
+            e.hand_eye_translation_m = f.hand_eye_translation_m;
+            e.depth_error = f.depth_error;
+        }
     }
 }
 

@@ -287,8 +287,9 @@ pub fn left_pseudo_inverse(m: &Matrix4x3<f64>) -> Option<Matrix3x4<f64>> {
 }
 
 /// A Kim law as the loop runs it: the controller is built from the first
-/// measured target image θ_d ([`KimController::normalised`]) and rebuilt
-/// if θ_d changes.
+/// measured target image θ_d and the belief ([`KimController::normalised`])
+/// and rebuilt if either changes (the loop's calibration errors can change
+/// while it runs: `Loop::set_calibration_errors`).
 #[derive(Clone, Debug)]
 pub struct KimServo {
     law: KimLaw,
@@ -322,7 +323,12 @@ impl ServoLaw for KimServo {
         _clock: LawClock,
     ) -> Result<LawCommand, LawHalt> {
         let controller = match &mut self.controller {
-            Some(built) if *built.target_image() == features.target => built,
+            Some(built)
+                if *built.target_image() == features.target
+                    && *built.believed_rig() == believed.rig =>
+            {
+                built
+            }
             slot => slot.insert(KimController::normalised(
                 self.law,
                 believed,

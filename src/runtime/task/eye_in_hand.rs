@@ -45,6 +45,9 @@ pub struct EyeInHandTask {
     noise: FeatureNoise,
     convergence: Arc<EyeInHandConvergence>,
     timer: LawTimer,
+    /// What the belief is built from besides the scenario: the arm's links
+    /// at the start and the TRUE camera at the goal.
+    belief_basis: (Vec<Pose>, PinholeCamera),
 }
 
 /// The eye-in-hand task's TRUE error: the wrist camera's pose to the pose it had
@@ -157,6 +160,7 @@ impl EyeInHandTask {
                 tolerance: Tolerance::of(scenario),
             }),
             timer: LawTimer::new(scenario),
+            belief_basis: (world_from_link.to_vec(), goal_camera),
         })
     }
 
@@ -252,6 +256,19 @@ impl Task for EyeInHandTask {
 
     fn next_windows(&self) -> Vec<Option<PixelWindow>> {
         vec![self.perception.window()]
+    }
+
+    /// The believed intrinsics, hand-eye and reference depths of
+    /// `scenario`'s `eye_in_hand` errors, as [`EyeInHandTask::new`] builds
+    /// them; the reference image and the tracking are kept.
+    fn set_calibration_errors(
+        &mut self,
+        scenario: &Scenario,
+        cell: &Cell,
+    ) -> Result<(), RuntimeError> {
+        let (world_from_link, goal_camera) = &self.belief_basis;
+        self.believed = eye_in_hand_belief(scenario, cell, world_from_link, goal_camera)?;
+        Ok(())
     }
 }
 

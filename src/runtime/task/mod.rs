@@ -25,7 +25,7 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::scenario::{Scenario, TaskKind};
+use crate::scenario::{Cell, Scenario, TaskKind};
 use crate::servo::guard::{BudgetClock, FaultSlot, GuardedLaw};
 use crate::servo::kim::KimServo;
 use crate::servo::{
@@ -122,6 +122,28 @@ pub trait Task: Send {
     /// again.
     fn next_windows(&self) -> Vec<Option<PixelWindow>> {
         Vec::new()
+    }
+
+    /// Takes the calibration errors of `scenario` (the loop's scenario with
+    /// only those changed: [`Loop::set_calibration_errors`]) into what the
+    /// law believes, now, keeping the perception's tracking and the law's
+    /// state. The default refuses: a task of the user's believes what it
+    /// was built with.
+    ///
+    /// [`Loop::set_calibration_errors`]: crate::runtime::Loop::set_calibration_errors
+    fn set_calibration_errors(
+        &mut self,
+        scenario: &Scenario,
+        cell: &Cell,
+    ) -> Result<(), RuntimeError> {
+        let _ = (scenario, cell);
+        Err(RuntimeError::Setup {
+            key: "task",
+            problem: format!(
+                "the task running {} cannot change its calibration errors without a rebuild",
+                self.law_name()
+            ),
+        })
     }
 }
 

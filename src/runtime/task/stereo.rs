@@ -230,6 +230,18 @@ impl Task for StereoTask {
     fn next_windows(&self) -> Vec<Option<PixelWindow>> {
         self.perception.windows().to_vec()
     }
+
+    /// The believed pair of `scenario`'s `stereo.error_type` and
+    /// `stereo.error_angle_deg`, as [`StereoTask::new`] builds it; the
+    /// latched target and the tracks are kept.
+    fn set_calibration_errors(
+        &mut self,
+        scenario: &Scenario,
+        cell: &Cell,
+    ) -> Result<(), RuntimeError> {
+        (self.believed, self.lenses) = stereo_belief(scenario, cell)?;
+        Ok(())
+    }
 }
 
 /// The tool marker in each of the task's cameras: θ where measured (in
