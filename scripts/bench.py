@@ -13,7 +13,7 @@ The peers are never dependencies: a missing one is reported as skipped
 The numpy Kim sweep also checks its counts against `servocell sweep stereo`
 (it fails, and says so in the report, if they differ).
 The benches take about ten minutes on 2 cores, most of it `stereo_sweep`
-and `closed_loop`.
+and `closed_loop` (`run_cost`, the per-run cost of a batch job, two more).
 """
 
 import argparse
@@ -32,6 +32,9 @@ PEERS = {
     # The Gymnasium env, vectorised, beside MuJoCo's Reacher-v5 (needs the
     # Python package installed: scripts/build-python.sh).
     "vector_env": ["benches/vector_env.py"],
+    # What a batch job pays per run through the full loop (physics-sweep
+    # shards under os.wait4's accounting), llvmpipe's worker threads on and off.
+    "run_cost": ["benches/run_cost.py"],
 }
 
 # The Kim sweep's slice (benches/stereo_sweep.rs, benches/peers/numpy_kim_sweep.py).
@@ -77,6 +80,11 @@ HEADLINES = [
     ("Kim sweep slice, full integration, trajectories/s", "stereo_sweep", SLICE_FULL, "/s"),
     ("  numpy, same slice, full integration", "numpy", NUMPY_SLICE, "/s"),
     ("Malis sweep, trajectories/s", "eye_in_hand_sweep", r"median [\d.]+ s, ([\d.]+) trajectories/s", "/s"),
+    ("a physics-sweep run through the full loop, core-s at the margin", "run_cost",
+     r"run cost, servocell's default.*?: ([\d.]+) core-s", "core-s"),
+    ("  with llvmpipe's worker per core (LP_NUM_THREADS=2)", "run_cost", r"run cost, LP_NUM_THREADS=2: ([\d.]+) core-s", "core-s"),
+    ("Kim's Section V through the loop, core-hours", "run_cost",
+     r"run cost, servocell's default.*?Section V ([\d.]+) core-hours", "core-h"),
     ("vector env, 2 stereo cells, features only, env steps/s", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  SyncVectorEnv of the env", "vector_env", r"\| features only \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("vector env, 2 stereo cells, a 640x480 image, env steps/s", "vector_env", r"\| 640x480 image \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
