@@ -40,13 +40,17 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Receiver, Sender, bounded, never, select, unbounded};
 use nalgebra::Vector2;
 use re_log_encoding::{CrateVersion, Encoder, EncodingOptions};
-use rerun::log::LogMsg;
-use rerun::sink::{LogSink, SinkFlushError};
-use rerun::{
-    Color, EncodedImage, EntityPath, EntityPathPart, LineStrips3D, MediaType, Pinhole, Points2D,
-    Quaternion, RecordingStream, RecordingStreamBuilder, RecordingStreamError, Scalars,
-    Transform3D, TransformAxes3D, ViewCoordinates,
+use re_sdk::log::LogMsg;
+use re_sdk::sink::{LogSink, SinkFlushError};
+use re_sdk::{
+    EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, RecordingStreamError,
 };
+use re_sdk_types::archetypes::{
+    EncodedImage, LineStrips3D, Pinhole, Points2D, Scalars, Transform3D, TransformAxes3D,
+    ViewCoordinates,
+};
+use re_sdk_types::components::{Color, MediaType};
+use re_sdk_types::datatypes::Quaternion;
 
 use super::handoff::{NamedFrames, RowTap, SharedFrames};
 use super::run_log::LogRow;

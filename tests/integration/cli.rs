@@ -827,14 +827,14 @@ struct Recording {
 #[cfg(feature = "rerun")]
 impl Recording {
     fn decode(path: &Path) -> Self {
-        use rerun::log::{Chunk, LogMsg};
+        use re_sdk::log::{Chunk, LogMsg};
         let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut recording = Recording {
             rows: Default::default(),
             static_entities: Default::default(),
             last_s: f64::NEG_INFINITY,
         };
-        let timeline = rerun::TimelineName::try_new("sim_time").unwrap();
+        let timeline = re_sdk::TimelineName::try_new("sim_time").unwrap();
         for msg in re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
             let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() else {
                 continue;
