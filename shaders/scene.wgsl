@@ -20,6 +20,12 @@
 // * fs_depth / fs_sphere_depth / fs_pattern_depth: the same geometry
 //   writing metric depth along the optical axis instead of colour (depth
 //   read-back).
+// * fs_main / fs_sphere_segment / fs_pattern_segment into an Rgba8Unorm
+//   target: the segmentation image. Each instance's colour is then its id
+//   (src/render/device/upload.rs), three bytes k/255 with the emissive
+//   flag, which shading passes through unchanged and a unorm8 channel
+//   stores exactly; the sphere and the pattern keep the pixels their depth
+//   pass keeps, so the ids, the depth and the coverage agree.
 
 struct View {
     // clip_from_camera * camera_from_world; see src/render/projection.rs.
@@ -280,6 +286,18 @@ fn fs_sphere_depth(in: SphereOut) -> DepthFragment {
     return out;
 }
 
+@fragment
+fn fs_sphere_segment(in: SphereOut) -> DepthFragment {
+    let hit = cast_ray(in.clip.xy, in.centre_radius);
+    if (!hit.hit) {
+        discard;
+    }
+    var out: DepthFragment;
+    out.color = vec4<f32>(in.color.rgb, 1.0);
+    out.depth = depth_value(hit.depth);
+    return out;
+}
+
 // ---------------------------------------------------------- patterns
 
 struct PatternIn {
@@ -408,4 +426,13 @@ fn fs_pattern_depth(in: PatternOut) -> @location(0) vec4<f32> {
         discard;
     }
     return pack_depth(in.depth);
+}
+
+@fragment
+fn fs_pattern_segment(in: PatternOut) -> @location(0) vec4<f32> {
+    let coverage = pattern_coverage(footprint(in.cells), in.columns, in.bits);
+    if (coverage.x < 0.5) {
+        discard;
+    }
+    return vec4<f32>(in.light, 1.0);
 }

@@ -737,6 +737,15 @@ class Cell:
             ValueError: a key that is not one of this task's calibration
                 errors, or a bad value (nothing changes).
         """
+    @property
+    def scene_objects(self) -> List[str]:
+        """What each instance of the rendered scene is, the labels of
+        ``render(segmentation=True)``: ``link NAME`` for each visual of an
+        arm link, ``marker NAME``, ``floor``, ``table``, ``object point I``,
+        ``tag FAMILY:ID``, ``tag post FAMILY:ID`` and ``card`` (the
+        occluding card of the faults, under the floor when it occludes
+        nothing)."""
+        ...
     def render(
         self,
         camera: Optional[str] = None,
@@ -745,6 +754,7 @@ class Cell:
         K: Optional[_ArrayLike] = None,
         size: Optional[Tuple[int, int]] = None,
         depth: bool = True,
+        segmentation: bool = False,
     ) -> "dict[str, npt.NDArray[Any]]":
         """The scene as it is now, seen by any camera: ``{"rgba": (H, W, 4)
         uint8, "depth": (H, W) float32}``, the depth metric along the
@@ -753,12 +763,16 @@ class Cell:
         camera (None: the first), whose TRUE pose, intrinsics, size and lens
         are the defaults; ``world_from_camera`` (4, 4; x right, y down, z
         forward), ``K`` (3, 3) and ``size`` (width, height) replace them.
-        ``depth=False`` skips the depth pass. The cell is not changed.
+        ``depth=False`` skips the depth pass. ``segmentation=True`` adds
+        ``"segmentation"``: (H, W) int32, the index into ``scene_objects``
+        of what each pixel sees, -1 where nothing is drawn (PyBullet's
+        convention), on exactly the pixels that have a depth. The cell is
+        not changed.
 
         Raises:
             ValueError: an unknown camera, a matrix of the wrong shape or
-                not a rotation, a size outside 1-8192, depth asked of a
-                camera with a lens.
+                not a rotation, a size outside 1-8192, depth or segmentation
+                asked of a camera with a lens.
         """
     def step_many(
         self,

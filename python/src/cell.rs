@@ -22,7 +22,7 @@ use servocell::render::{Frame, Readout, RenderCamera};
 use servocell::robot::RobotModel;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
-use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError};
+use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError, ViewExtras, ViewImages};
 use servocell::scenario::Scenario;
 use servocell::servo::{
     EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
@@ -648,11 +648,14 @@ impl Cell {
     /// cell camera (None: the first), whose TRUE pose, intrinsics, size and
     /// lens are the defaults; `world_from_camera` (4, 4; camera x right, y
     /// down, z forward), `K` (3, 3) and `size` (width, height) replace
-    /// them. `depth=False` skips the depth pass. A camera with a lens
-    /// renders colour only (ValueError with `depth=True`). Does not change
-    /// the cell: its next step captures as before.
-    #[pyo3(signature = (camera=None, *, world_from_camera=None, K=None, size=None, depth=true))]
-    #[allow(non_snake_case)]
+    /// them. `depth=False` skips the depth pass. `segmentation=True` adds
+    /// "segmentation": (H, W) int32, the index into `scene_objects` of what
+    /// each pixel sees, -1 where nothing is drawn (PyBullet's convention),
+    /// on the depth image's pixels. A camera with a lens renders colour
+    /// only (ValueError with `depth=True` or `segmentation=True`). Does not
+    /// change the cell: its next step captures as before.
+    #[pyo3(signature = (camera=None, *, world_from_camera=None, K=None, size=None, depth=true, segmentation=false))]
+    #[allow(non_snake_case, clippy::too_many_arguments)] // Python keyword arguments, `K` as written
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -661,6 +664,7 @@ impl Cell {
         K: Option<&Bound<'py, PyAny>>,
         size: Option<(i64, i64)>,
         depth: bool,
+        segmentation: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let size = size
             .map(
@@ -689,7 +693,7 @@ impl Cell {
             .filter(|v| !v.is_none())
             .map(|v| convert::intrinsics(v, "K"))
             .transpose()?;
-        let (colour, depth_frame) = self.with_inner(py, |inner| {
+        let images = self.with_inner(py, |inner| {
             let default = inner.looped.camera_now(index).map_err(runtime_error)?;
             let pinhole = PinholeCamera::new(
                 intrinsics.unwrap_or(*default.camera.intrinsics()),
@@ -704,17 +708,28 @@ impl Cell {
             view.validate().map_err(|e| {
                 PyValueError::new_err(format!("size or K, with the camera's lens: {e}"))
             })?;
-            if depth && !view.distortion.is_none() {
-                return Err(PyValueError::new_err(format!(
-                    "depth: camera {:?} has a lens, whose depth is not rendered: pass depth=False",
-                    names[index]
-                )));
+            for (key, asked) in [("depth", depth), ("segmentation", segmentation)] {
+                if asked && !view.distortion.is_none() {
+                    return Err(PyValueError::new_err(format!(
+                        "{key}: camera {:?} has a lens, whose {key} is not rendered: pass {key}=False",
+                        names[index]
+                    )));
+                }
             }
+            let extras = ViewExtras {
+                depth,
+                segmentation,
+            };
             inner
                 .looped
-                .render_view(&view, depth)
+                .render_view(&view, extras)
                 .map_err(runtime_error)
         })?;
+        let ViewImages {
+            colour,
+            depth: depth_frame,
+            segmentation: labels,
+        } = images;
         let dict = PyDict::new(py);
         let buffer = Bound::new(
             py,
@@ -729,7 +744,25 @@ impl Cell {
                 numpy::PyArrayMethods::reshape(&numpy::PyArray1::from_vec(py, d.data), [h, w])?;
             dict.set_item("depth", array)?;
         }
+        if let Some(labels) = labels {
+            let (h, w) = (labels.height as usize, labels.width as usize);
+            // 0 (nothing) becomes -1 and instance k + 1 becomes k.
+            let indices: Vec<i32> = labels.data.iter().map(|&l| l as i32 - 1).collect();
+            let array =
+                numpy::PyArrayMethods::reshape(&numpy::PyArray1::from_vec(py, indices), [h, w])?;
+            dict.set_item("segmentation", array)?;
+        }
         Ok(dict)
+    }
+
+    /// What each instance of the rendered scene is, the labels of
+    /// `render(segmentation=True)`: `link NAME` for each visual of an arm
+    /// link, `marker NAME`, `floor`, `table`, `object point I`, `tag
+    /// FAMILY:ID`, `tag post FAMILY:ID` and `card` (the occluding card of
+    /// the faults, under the floor when it occludes nothing).
+    #[getter]
+    fn scene_objects(&self, py: Python<'_>) -> PyResult<Vec<String>> {
+        self.with_inner(py, |inner| Ok(inner.looped.scene_objects().to_vec()))
     }
 
     /// Runs `n` steps in Rust with the same action (a twist is re-resolved

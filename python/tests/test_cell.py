@@ -280,6 +280,44 @@ def test_render_shows_any_camera_with_metric_depth():
             cell.render(**kwargs)
 
 
+def test_render_segments_the_scene_into_its_objects():
+    cell = servocell.Cell("stereo", {"runtime.frame_stride": 0})
+    obs = cell.observation()
+    objects = cell.scene_objects
+    assert "floor" in objects and "table" in objects and "card" in objects
+    assert sum(name.startswith("link ") for name in objects) >= 6
+    left = cell.render("stereo_left", segmentation=True)
+    labels = left["segmentation"]
+    assert labels.shape == (480, 640) and labels.dtype == np.int32
+    assert labels.min() == -1 and labels.max() < len(objects)
+    # Exactly the pixels with a depth are labelled.
+    assert np.array_equal(labels == -1, left["depth"] == 0)
+    # The gripper marker's pixel is the marker's, and so is every pixel of
+    # the red blob there (the arm's own red is its links'), but for the
+    # anti-aliased rim, whose pixels are half floor: a pixel is labelled by
+    # what its centre sees.
+    u, v = np.round(obs["features"]["image"][:2]).astype(int)
+    assert objects[labels[v, u]] == "marker gripper"
+    near = (slice(v - 25, v + 26), slice(u - 25, u + 26))
+    r, g, b = (left["rgba"][near][..., i].astype(int) for i in range(3))
+    red = (r - np.maximum(g, b)) > 100
+    assert red.sum() > 100
+    assert np.all(labels[near][red] == objects.index("marker gripper"))
+    # The target marker and the arm's links are seen too; the card is not.
+    seen = {objects[i] for i in np.unique(labels[labels >= 0])}
+    assert "marker target" in seen and "table" in seen and "card" not in seen
+    assert any(name.startswith("link ") for name in seen)
+    # Seen by the wrist camera of the tag cell: the tags and their posts.
+    tags = servocell.Cell(
+        "wrist",
+        {"object.tags": {}, "object.markers": 4, "object.min_separation_m": 0.1, "eye_in_hand.reference_point": 0},
+    )
+    wrist = tags.render("wrist", segmentation=True, depth=False)
+    assert set(wrist) == {"rgba", "segmentation"}
+    seen = {tags.scene_objects[i] for i in np.unique(wrist["segmentation"][wrist["segmentation"] >= 0])}
+    assert sum(name.startswith("tag tag36h11:") for name in seen) == 4, seen
+
+
 @pytest.mark.parametrize(
     "scenario, errors",
     [

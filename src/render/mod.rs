@@ -46,7 +46,7 @@ pub use mesh::{CellPattern, MAX_PATTERN_COLUMNS, MeshHandle, TriangleMesh};
 pub use png::{frame_png_path, save_frame_png, save_png_atomic};
 pub use projection::{RenderCamera, clip_from_camera};
 pub use scene::{DrawInstance, InstanceId, Lights, Scene};
-pub use target::{DepthFrame, Frame, Readout, ViewId, Views};
+pub use target::{DepthFrame, Frame, Readout, SegmentationFrame, ViewId, Views};
 
 /// Bytes per row of a texture-to-buffer copy must be a multiple of this
 /// (`wgpu::COPY_BYTES_PER_ROW_ALIGNMENT`).

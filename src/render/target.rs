@@ -184,6 +184,33 @@ impl DepthFrame {
     }
 }
 
+/// Which scene instance each pixel shows, one per pixel, rows not padded:
+/// 0 where nothing was drawn, `k + 1` for [`InstanceId`]`(k)` (as
+/// PyBullet's `getCameraImage` segmentation mask, whose background is
+/// −1). Drawn with the depth image's geometry: a pixel shows the instance
+/// whose surface its centre sees first, the pixels [`DepthFrame`] has a
+/// depth at.
+///
+/// [`InstanceId`]: super::InstanceId
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SegmentationFrame {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width · height` labels, row-major.
+    pub data: Vec<u32>,
+}
+
+impl SegmentationFrame {
+    /// The instance at pixel (u, v), or `None` where nothing was drawn.
+    pub fn instance(&self, u: u32, v: u32) -> Option<super::InstanceId> {
+        assert!(u < self.width && v < self.height);
+        let label = self.data[v as usize * self.width as usize + u as usize];
+        label.checked_sub(1).map(|k| super::InstanceId(k as usize))
+    }
+}
+
 /// The index of a view in its [`Views`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ViewId(pub usize);

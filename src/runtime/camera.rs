@@ -30,7 +30,7 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::render::{
     DepthFrame, Frame, InstanceId, Readout, RenderCamera, RenderError, RenderStats, Renderer,
-    TriangleMesh, ViewId,
+    SegmentationFrame, TriangleMesh, ViewId,
 };
 use crate::scenario::scene::{CellScene, CellViews};
 use crate::scenario::{Cell, Scenario};
@@ -92,9 +92,7 @@ impl CameraStage {
     ) -> Result<Self, RenderError> {
         let mut scene = CellScene::new(&renderer, scenario, cell, world_from_link)?;
         let card_mesh = renderer.upload_mesh(&TriangleMesh::cuboid([0.4, 0.4, 0.004]))?;
-        let card = scene
-            .scene
-            .add(card_mesh, parked(), [0.15, 0.15, 0.16, 1.0]);
+        let card = scene.add("card", card_mesh, parked(), [0.15, 0.15, 0.16, 1.0]);
         let views = CellViews::new(&renderer, cell, world_from_link)?;
         let order: Vec<ViewId> = views.views.ids().collect();
         let names: Vec<String> = order
@@ -557,23 +555,37 @@ impl CameraStage {
 
     /// The scene with the arm's links at `world_from_link` (the occluding
     /// card parked) seen by `camera`, any pose and intrinsics: its colour
-    /// image and, when `depth`, its metric depth (camera-frame Z, 0 where
-    /// nothing is drawn), the TRUE scene with no sensor and no fault.
-    /// Allocates its targets each call (an inspection, not the loop's
-    /// path); the next capture poses the stage again.
+    /// image and the `extras` asked for, the TRUE scene with no sensor and
+    /// no fault. Allocates its targets each call (an inspection, not the
+    /// loop's path); the next capture poses the stage again.
     pub fn render_view(
         &mut self,
         cell: &Cell,
         world_from_link: &[Pose],
         camera: &RenderCamera,
-        depth: bool,
-    ) -> Result<(Frame, Option<DepthFrame>), RenderError> {
+        extras: ViewExtras,
+    ) -> Result<ViewImages, RenderError> {
         self.pose(cell, world_from_link, None)?;
-        let colour = self.renderer.render_frame(&self.scene.scene, camera)?;
-        let depth = depth
-            .then(|| self.renderer.render_depth(&self.scene.scene, camera))
-            .transpose()?;
-        Ok((colour, depth))
+        let scene = &self.scene.scene;
+        Ok(ViewImages {
+            colour: self.renderer.render_frame(scene, camera)?,
+            depth: extras
+                .depth
+                .then(|| self.renderer.render_depth(scene, camera))
+                .transpose()?,
+            segmentation: extras
+                .segmentation
+                .then(|| self.renderer.render_segmentation(scene, camera))
+                .transpose()?,
+        })
+    }
+
+    /// What each instance of the stage's scene is: the labels of a
+    /// segmentation image ([`CellScene::objects`], and `card`, the
+    /// occluding card of the faults, parked under the floor when it
+    /// occludes nothing).
+    pub fn scene_objects(&self) -> &[String] {
+        self.scene.objects()
     }
 
     /// Renders the scene with the arm at `world_from_link` and hands the
@@ -594,6 +606,27 @@ impl CameraStage {
             .render(&self.scene.scene, &mut self.views.views)?;
         Ok(inspect(self.views.views.frame(self.views.of(camera))))
     }
+}
+
+/// What [`CameraStage::render_view`] draws besides the colour image.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ViewExtras {
+    /// The metric depth along the optical axis.
+    pub depth: bool,
+    /// The segmentation image.
+    pub segmentation: bool,
+}
+
+/// A view's images ([`CameraStage::render_view`]).
+#[derive(Clone, Debug)]
+pub struct ViewImages {
+    /// The colour image.
+    pub colour: Frame,
+    /// Camera-frame Z, m, 0 where nothing is drawn.
+    pub depth: Option<DepthFrame>,
+    /// Which instance each pixel sees, 0 where nothing is drawn, `k + 1`
+    /// for instance `k` of [`CameraStage::scene_objects`].
+    pub segmentation: Option<SegmentationFrame>,
 }
 
 /// Under the floor, out of every camera's sight.

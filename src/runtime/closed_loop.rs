@@ -9,11 +9,11 @@ use std::time::Duration;
 use super::error::RuntimeError;
 use super::task::{Convergence, CycleStatus, EyeInHandTask, StereoTask, Task, TaskLaw, TrueError};
 use super::{ArmState, Capture, ControlOutput, Delivery, Stage, Timings};
-use super::{CameraStage, Control, FaultInjector, faults};
+use super::{CameraStage, Control, FaultInjector, ViewExtras, ViewImages, faults};
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsParams};
-use crate::render::{DepthFrame, Frame, Readout, RenderCamera, Renderer};
+use crate::render::{Readout, RenderCamera, Renderer};
 use crate::scenario::{Cell, Mode, ReadoutMode, Scenario, TaskKind};
 use crate::servo::guard::{BudgetClock, FaultSlot, LawFault};
 
@@ -320,18 +320,24 @@ impl Loop {
     }
 
     /// The scene as it is now (the measured arm) seen by `camera`, any
-    /// pose and intrinsics: colour and, when `depth`, metric depth
-    /// ([`CameraStage::render_view`]). The loop's own captures are not
-    /// touched.
+    /// pose and intrinsics: colour and the `extras` asked for, metric
+    /// depth and segmentation ([`CameraStage::render_view`]). The loop's
+    /// own captures are not touched.
     pub fn render_view(
         &mut self,
         camera: &RenderCamera,
-        depth: bool,
-    ) -> Result<(Frame, Option<DepthFrame>), RuntimeError> {
+        extras: ViewExtras,
+    ) -> Result<ViewImages, RuntimeError> {
         let world_from_link = self.state().world_from_link;
         Ok(self
             .camera
-            .render_view(&self.cell, &world_from_link, camera, depth)?)
+            .render_view(&self.cell, &world_from_link, camera, extras)?)
+    }
+
+    /// What each instance of the rendered scene is: the labels of
+    /// [`ViewImages::segmentation`] ([`CameraStage::scene_objects`]).
+    pub fn scene_objects(&self) -> &[String] {
+        self.camera.scene_objects()
     }
 
     /// What the lockstep loop renders of each camera (frame order) for a

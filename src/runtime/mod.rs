@@ -61,7 +61,7 @@ use std::time::Duration;
 use nalgebra::DVector;
 
 pub use crate::scenario::Mode;
-pub use camera::CameraStage;
+pub use camera::{CameraStage, ViewExtras, ViewImages};
 pub use closed_loop::{Loop, TaskContext, WindowedCycle};
 pub use control::{Control, ControlOutput};
 pub use error::RuntimeError;

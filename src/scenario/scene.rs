@@ -33,6 +33,8 @@ pub struct CellScene {
     /// Per arm visual and marker on a link: its link, its pose in the
     /// link, its instance.
     link_visuals: Vec<(LinkId, Pose, InstanceId)>,
+    /// What each instance of `scene` is ([`CellScene::objects`]).
+    objects: Vec<String>,
 }
 
 /// The views of a cell: one per camera, in the cell's camera order.
@@ -54,6 +56,11 @@ impl CellScene {
     ) -> Result<Self, RenderError> {
         let mut scene = Scene::new();
         scene.lights = scenario.lights.lights();
+        let mut objects = Vec::new();
+        let mut add = |scene: &mut Scene, name: String, mesh, pose, color| {
+            objects.push(name);
+            scene.add(mesh, pose, color)
+        };
         let mut files: HashMap<(PathBuf, [u64; 3]), MeshHandle> = HashMap::new();
         let mut link_visuals = Vec::new();
         for (index, link) in cell.robot.links.iter().enumerate() {
@@ -84,7 +91,9 @@ impl CellScene {
                 let rgba = visual.rgba.map_or(DEFAULT_VISUAL_RGBA, |c| {
                     [c[0] as f32, c[1] as f32, c[2] as f32, 1.0]
                 });
-                let instance = scene.add(
+                let instance = add(
+                    &mut scene,
+                    format!("link {}", link.name),
                     mesh,
                     world_from_link[index] * visual.link_from_geometry,
                     rgba,
@@ -93,7 +102,13 @@ impl CellScene {
             }
         }
         let floor = renderer.upload_mesh(&TriangleMesh::plane(6.0, 6.0))?;
-        scene.add(floor, Pose::identity(), FLOOR_RGBA);
+        add(
+            &mut scene,
+            "floor".into(),
+            floor,
+            Pose::identity(),
+            FLOOR_RGBA,
+        );
         let table = &scenario.table;
         let table_height = table.top_z_m.max(0.005);
         let slab = renderer.upload_mesh(&TriangleMesh::cuboid([
@@ -101,7 +116,9 @@ impl CellScene {
             table.size_xy_m[1],
             table_height,
         ]))?;
-        scene.add(
+        add(
+            &mut scene,
+            "table".into(),
             slab,
             translation(
                 table.centre_xy[0],
@@ -118,7 +135,8 @@ impl CellScene {
                 Some(link) => world_from_link[link.0] * in_parent,
                 None => in_parent,
             };
-            let instance = scene.add(ball, pose, named(&marker.color));
+            let name = format!("marker {}", marker.name);
+            let instance = add(&mut scene, name, ball, pose, named(&marker.color));
             scene.instance_mut(instance).emissive = marker.emissive;
             if let Some(link) = marker.link {
                 link_visuals.push((link, in_parent, instance));
@@ -126,17 +144,46 @@ impl CellScene {
         }
         if cell.object_tags.is_empty() {
             let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
-            for p in &cell.object_points {
-                scene.add(dot, point_pose(*p), named(&scenario.object.color));
+            for (i, p) in cell.object_points.iter().enumerate() {
+                let name = format!("object point {i}");
+                add(
+                    &mut scene,
+                    name,
+                    dot,
+                    point_pose(*p),
+                    named(&scenario.object.color),
+                );
             }
         }
         for tag in &cell.object_tags {
-            add_tag(renderer, &mut scene, tag, table.top_z_m)?;
+            add_tag(renderer, &mut scene, tag, table.top_z_m, &mut add)?;
         }
         Ok(Self {
             scene,
             link_visuals,
+            objects,
         })
+    }
+
+    /// Adds an instance named `name` (see [`CellScene::objects`]).
+    pub fn add(
+        &mut self,
+        name: &str,
+        mesh: MeshHandle,
+        world_from_mesh: Pose,
+        color: [f32; 4],
+    ) -> InstanceId {
+        self.objects.push(name.to_owned());
+        self.scene.add(mesh, world_from_mesh, color)
+    }
+
+    /// What each instance is, by [`InstanceId`] (the labels of a
+    /// segmentation image, `Renderer::render_segmentation`): `link NAME`
+    /// for each visual of an arm link, `marker NAME`, `floor`, `table`,
+    /// `object point I`, `tag FAMILY:ID`, `tag post FAMILY:ID`, and the
+    /// names given to [`CellScene::add`].
+    pub fn objects(&self) -> &[String] {
+        &self.objects
     }
 
     /// Moves the arm's visuals to the links' new poses.
@@ -197,7 +244,9 @@ fn add_tag(
     scene: &mut Scene,
     tag: &ObjectTag,
     table_top_z_m: f64,
+    add: &mut impl FnMut(&mut Scene, String, MeshHandle, Pose, [f32; 4]) -> InstanceId,
 ) -> Result<(), RenderError> {
+    let name = format!("{}:{}", tag.pattern.family, tag.pattern.id);
     let pattern = &tag.pattern;
     let mesh = TriangleMesh::cell_pattern(CellPattern {
         columns: pattern.total_width,
@@ -205,7 +254,9 @@ fn add_tag(
         light: pattern.white.clone(),
         dark_rgba: TAG_BLACK_RGBA,
     });
-    scene.add(
+    add(
+        scene,
+        format!("tag {name}"),
         renderer.upload_mesh(&mesh)?,
         tag.world_from_tag,
         TAG_WHITE_RGBA,
@@ -218,7 +269,7 @@ fn add_tag(
         let post = renderer.upload_mesh(&TriangleMesh::cuboid([outer_m, outer_m, height_m]))?;
         let mut pose = tag.world_from_tag;
         pose.translation.z = top_z_m - height_m / 2.0;
-        scene.add(post, pose, TAG_POST_RGBA);
+        add(scene, format!("tag post {name}"), post, pose, TAG_POST_RGBA);
     }
     Ok(())
 }

@@ -840,6 +840,107 @@ fn depth_read_back_is_metric_depth_along_the_optical_axis() {
     assert_eq!(depth.depth(5, 5), None);
 }
 
+/// The segmentation image labels each pixel with the instance its centre
+/// sees first: two instances of one mesh (one draw group) apart, an exact
+/// sphere in front of a box exactly where the ray through the pixel centre
+/// meets it (against the analytic ray-sphere test, f64), a pattern, and
+/// nothing exactly where the depth image has nothing.
+#[test]
+fn the_segmentation_image_labels_each_pixel_with_the_instance_it_sees() {
+    use servocell::render::CellPattern;
+    let renderer = renderer();
+    let case = &cases()[1]; // skewed wrist camera
+    let cam = &case.camera;
+    let slab = renderer
+        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.3]))
+        .unwrap();
+    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.05)).unwrap();
+    let pattern = renderer
+        .upload_mesh(&TriangleMesh::cell_pattern(CellPattern {
+            columns: 4,
+            cell_m: 0.02,
+            light: (0..16).map(|i| i % 3 == 0).collect(),
+            dark_rgba: [0.1, 0.1, 0.1, 1.0],
+        }))
+        .unwrap();
+    let rotation = cam.camera.world_from_camera().rotation;
+    let at = |u: f64, v: f64, depth: f64| {
+        Pose::from_parts(
+            point_at_pixel(&cam.camera, u, v, depth).coords.into(),
+            rotation,
+        )
+    };
+    let mut scene = Scene::new();
+    let left_box = scene.add(slab, at(100.0, 150.0, 1.35), [1.0; 4]);
+    let right_box = scene.add(slab, at(330.0, 150.0, 1.55), [0.5; 4]);
+    let sphere_centre = point_at_pixel(&cam.camera, 150.0, 150.0, 1.0);
+    let ball = scene.add(
+        sphere,
+        Pose::translation(sphere_centre.x, sphere_centre.y, sphere_centre.z),
+        RED,
+    );
+    // The pattern faces the camera: its +z towards it.
+    let facing = rotation
+        * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let pattern_pose = Pose::from_parts(
+        point_at_pixel(&cam.camera, 230.0, 60.0, 0.9).coords.into(),
+        facing,
+    );
+    let tag = scene.add(pattern, pattern_pose, [0.9, 0.9, 0.9, 1.0]);
+
+    let labels = renderer.render_segmentation(&scene, cam).unwrap();
+    let depth = renderer.render_depth(&scene, cam).unwrap();
+    assert_eq!((labels.width, labels.height), (depth.width, depth.height));
+    let c = cam.camera.point_in_camera(&sphere_centre).coords;
+    let k = cam.camera.intrinsics();
+    let mut seen = std::collections::BTreeMap::new();
+    let mut near_the_edge = 0;
+    for v in 0..labels.height {
+        for u in 0..labels.width {
+            let label = labels.instance(u, v);
+            assert_eq!(
+                label.is_some(),
+                depth.depth(u, v).is_some(),
+                "pixel ({u}, {v}): label {label:?}, depth {:?}",
+                depth.depth(u, v)
+            );
+            *seen.entry(label).or_insert(0) += 1;
+            // The ray through the pixel centre (at integer coordinates),
+            // camera frame.
+            let y = (f64::from(v) - k.cy) / k.fy;
+            let x = (f64::from(u) - k.cx - k.skew * y) / k.fx;
+            let ray = Vector3::new(x, y, 1.0).normalize();
+            let miss = (c - ray * c.dot(&ray)).norm() - 0.05;
+            if miss.abs() < 2e-5 {
+                near_the_edge += 1;
+                continue;
+            }
+            if miss < 0.0 {
+                assert_eq!(label, Some(ball), "pixel ({u}, {v}) is on the ball");
+            } else {
+                assert_ne!(label, Some(ball), "pixel ({u}, {v}) misses the ball");
+            }
+        }
+    }
+    for id in [left_box, right_box, ball, tag] {
+        assert!(
+            seen.get(&Some(id)).copied().unwrap_or(0) > 200,
+            "{id:?} labels too few pixels: {seen:?}"
+        );
+    }
+    assert!(seen.get(&None).copied().unwrap_or(0) > 1000, "{seen:?}");
+    assert_eq!(
+        seen.len(),
+        5,
+        "only the four instances and nothing: {seen:?}"
+    );
+    assert!(
+        near_the_edge < 40,
+        "{near_the_edge} pixels at the ball's edge"
+    );
+    assert_eq!(labels.instance(5, 5), None);
+}
+
 // --------------------------------------------------------------- meshes
 
 fn signed_volume(mesh: &TriangleMesh) -> f64 {

@@ -31,7 +31,7 @@ impl Renderer {
                 let [r, g, b, a] = scene.background.map(f64::from);
                 wgpu::Color { r, g, b, a }
             }
-            DrawMode::Depth => wgpu::Color::TRANSPARENT,
+            DrawMode::Depth | DrawMode::Segment => wgpu::Color::TRANSPARENT,
         };
         // Distorted views first: their undistorted sources, each in its own
         // target, read by the lens pass below.
@@ -141,7 +141,7 @@ impl Renderer {
         let mut current: Option<bool> = None;
         for group in &views.groups[views.view_groups[index].clone()] {
             let mesh = &meshes[group.mesh];
-            let two_sided = mode == DrawMode::Depth || mesh.double_sided;
+            let two_sided = mode != DrawMode::Color || mesh.double_sided;
             if current != Some(two_sided) {
                 pass.set_pipeline(self.pipelines.mesh(mode, two_sided));
                 current = Some(two_sided);

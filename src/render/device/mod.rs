@@ -32,7 +32,8 @@ use super::target::{Frame, LINEAR_DEPTH_FORMAT};
 use crate::image::RgbaView;
 
 use super::{
-    COLOR_FORMAT, DepthFrame, MeshHandle, RenderError, Scene, TriangleMesh, ViewId, Views,
+    COLOR_FORMAT, DepthFrame, MeshHandle, RenderError, Scene, SegmentationFrame, TriangleMesh,
+    ViewId, Views,
 };
 
 /// A borrower of read-back pixels (see [`Renderer::render_with`]).
@@ -145,11 +146,13 @@ fn mesh_digest(mesh: &TriangleMesh) -> [u64; 2] {
     })
 }
 
-/// What a draw writes: shaded colour or linear depth.
+/// What a draw writes: shaded colour, linear depth, or each instance's id
+/// (the segmentation image).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum DrawMode {
     Color,
     Depth,
+    Segment,
 }
 
 impl Renderer {
@@ -277,6 +280,39 @@ impl Renderer {
         scene: &Scene,
         camera: &RenderCamera,
     ) -> Result<DepthFrame, RenderError> {
+        Ok(DepthFrame {
+            width: camera.width,
+            height: camera.height,
+            data: self.render_words(scene, camera, DrawMode::Depth, f32::from_bits)?,
+        })
+    }
+
+    /// Which instance of `scene` each pixel of one camera shows (the depth
+    /// image's pixels; allocates GPU targets every call).
+    pub fn render_segmentation(
+        &self,
+        scene: &Scene,
+        camera: &RenderCamera,
+    ) -> Result<SegmentationFrame, RenderError> {
+        Ok(SegmentationFrame {
+            width: camera.width,
+            height: camera.height,
+            // The label is in the three low bytes; a drawn pixel's alpha
+            // byte is 255, the background's 0.
+            data: self.render_words(scene, camera, DrawMode::Segment, |word| word & 0x00ff_ffff)?,
+        })
+    }
+
+    /// Draws `scene` from one camera in `mode` into a single-sampled
+    /// Rgba8Unorm target and reads each pixel's four bytes back as one
+    /// little-endian word through `decode`.
+    fn render_words<T>(
+        &self,
+        scene: &Scene,
+        camera: &RenderCamera,
+        mode: DrawMode,
+        decode: impl Fn(u32) -> T,
+    ) -> Result<Vec<T>, RenderError> {
         let mut views = Views::new(
             self.device.clone(),
             (
@@ -287,21 +323,21 @@ impl Renderer {
             1,
             LINEAR_DEPTH_FORMAT,
         );
-        let id = views.add("depth", *camera)?;
-        self.draw(scene, &mut views, DrawMode::Depth, None)?;
+        let name = match mode {
+            DrawMode::Segment => "segmentation",
+            DrawMode::Depth | DrawMode::Color => "depth",
+        };
+        let id = views.add(name, *camera)?;
+        self.draw(scene, &mut views, mode, None)?;
         let frame = views.frame(id);
         let mut data = Vec::with_capacity(camera.width as usize * camera.height as usize);
         for row in frame.rows() {
             data.extend(
                 row.chunks_exact(4)
-                    .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
+                    .map(|b| decode(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
             );
         }
-        Ok(DepthFrame {
-            width: camera.width,
-            height: camera.height,
-            data,
-        })
+        Ok(data)
     }
 
     /// One frame, stage by stage: batch and upload the instances, encode
@@ -324,7 +360,7 @@ impl Renderer {
 
         views.ensure_pages();
         views.plan_readback();
-        upload::batch_instances(scene, &meshes.gpu, views);
+        upload::batch_instances(scene, &meshes.gpu, views, mode == DrawMode::Segment);
         upload::grow_instance_buffers(&self.device, views);
 
         let oom_scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);

@@ -1,7 +1,7 @@
 //! The second stage, once per [`super::Renderer`]: the scene shader
 //! (`shaders/scene.wgsl`), the view bind group layout, and the pipelines
-//! that draw triangle meshes (culled, two-sided, depth), exact spheres and
-//! exact patterns (colour, depth).
+//! that draw triangle meshes (culled, two-sided, depth, segmentation),
+//! exact spheres and exact patterns (colour, depth, segmentation).
 
 use super::super::mesh::GpuVertex;
 use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
@@ -26,6 +26,9 @@ pub(super) struct Pipelines {
     sphere_depth: wgpu::RenderPipeline,
     pattern: wgpu::RenderPipeline,
     pattern_depth: wgpu::RenderPipeline,
+    segment: wgpu::RenderPipeline,
+    sphere_segment: wgpu::RenderPipeline,
+    pattern_segment: wgpu::RenderPipeline,
     /// The background and far depth over a view's scissor, single-sampled:
     /// what a page drawn without a clear gets in its read windows.
     pub(super) background: wgpu::RenderPipeline,
@@ -40,7 +43,8 @@ pub(super) struct Pipelines {
 
 impl Pipelines {
     /// Compiles the scene shader and builds the pipelines, colour ones with
-    /// `sample_count` samples per pixel (depth ones with 1); a pipeline
+    /// `sample_count` samples per pixel (depth and segmentation ones with
+    /// 1); a pipeline
     /// that fails validation is a [`RenderError::Shader`].
     pub(super) fn new(device: &wgpu::Device, sample_count: u32) -> Result<Self, RenderError> {
         let shader = compile_wgsl(device, "scene.wgsl", SCENE_WGSL)?;
@@ -135,6 +139,19 @@ impl Pipelines {
                 (LINEAR_DEPTH_FORMAT, 1),
                 None,
             ),
+            segment: mesh("servocell segment", None, "fs_main", LINEAR_DEPTH_FORMAT, 1),
+            sphere_segment: quad(
+                &spheres,
+                ("servocell sphere segment", "fs_sphere_segment"),
+                (LINEAR_DEPTH_FORMAT, 1),
+                None,
+            ),
+            pattern_segment: quad(
+                &patterns,
+                ("servocell pattern segment", "fs_pattern_segment"),
+                (LINEAR_DEPTH_FORMAT, 1),
+                None,
+            ),
             background: make_background_pipeline(device, &pipeline_layout, &shader),
             lens: make_lens_pipeline(device, &lens_layout, &lens_shader, sample_count),
             lens_sampler: device.create_sampler(&wgpu::SamplerDescriptor {
@@ -155,11 +172,12 @@ impl Pipelines {
         Ok(pipelines)
     }
 
-    /// The pipeline for triangle meshes: depth ones all two-sided, colour
-    /// ones culled unless the mesh is `two_sided`.
+    /// The pipeline for triangle meshes: depth and segmentation ones all
+    /// two-sided, colour ones culled unless the mesh is `two_sided`.
     pub(super) fn mesh(&self, mode: DrawMode, two_sided: bool) -> &wgpu::RenderPipeline {
         match (mode, two_sided) {
             (DrawMode::Depth, _) => &self.depth,
+            (DrawMode::Segment, _) => &self.segment,
             (DrawMode::Color, true) => &self.two_sided,
             (DrawMode::Color, false) => &self.culled,
         }
@@ -170,6 +188,7 @@ impl Pipelines {
         match mode {
             DrawMode::Color => &self.sphere,
             DrawMode::Depth => &self.sphere_depth,
+            DrawMode::Segment => &self.sphere_segment,
         }
     }
 
@@ -178,6 +197,7 @@ impl Pipelines {
         match mode {
             DrawMode::Color => &self.pattern,
             DrawMode::Depth => &self.pattern_depth,
+            DrawMode::Segment => &self.pattern_segment,
         }
     }
 }

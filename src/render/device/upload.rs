@@ -8,7 +8,7 @@ use super::super::mesh::{GpuMesh, GpuPatternLook};
 use super::super::projection::WindowSight;
 use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
 use super::super::target::DrawGroup;
-use super::super::{Readout, RenderError, Scene, TriangleMesh, Views};
+use super::super::{DrawInstance, Readout, RenderError, Scene, TriangleMesh, Views};
 
 /// The vertex and index buffers of a (validated) mesh.
 pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMesh {
@@ -53,8 +53,9 @@ pub(super) fn check_mesh_handles(scene: &Scene, meshes: &[GpuMesh]) -> Result<()
 /// Every view draws those groups, but a view read in a window (and drawn
 /// without a lens) gets groups of its own that leave out the instances
 /// whose bounds cannot reach the window ([`WindowSight`]): its pixels are
-/// the same, and llvmpipe shades none of their vertices.
-pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Views) {
+/// the same, and llvmpipe shades none of their vertices. With `ids`, each
+/// record's colour is its instance's id instead ([`id_color`]).
+pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Views, ids: bool) {
     let Views {
         views: list,
         order,
@@ -70,6 +71,7 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
     patterns.clear();
     for (i, draw) in scene.instances.iter().enumerate() {
         let mesh = &meshes[draw.mesh.index()];
+        let draw = &painted(draw, i, ids);
         match (mesh.exact_sphere, &mesh.exact_pattern) {
             (Some(radius), _) => spheres.push(GpuSphere::new(draw, radius)),
             (None, Some(look)) => patterns.push(GpuPattern::new(draw, look)),
@@ -80,7 +82,7 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
     scratch.clear();
     groups.clear();
     view_groups.clear();
-    push_groups(scene, order.iter().copied(), scratch, groups);
+    push_groups(scene, ids, order.iter().copied(), scratch, groups);
     let every_instance = 0..groups.len();
     for view in list.iter() {
         let window = match view.readout {
@@ -96,7 +98,7 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
                     let (centre, radius) = meshes[draw.mesh.index()].bounds;
                     sight.may_see(&(draw.world_from_mesh * centre), radius)
                 });
-                push_groups(scene, seen, scratch, groups);
+                push_groups(scene, ids, seen, scratch, groups);
                 first..groups.len()
             }
             None => every_instance.clone(),
@@ -105,9 +107,10 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
 }
 
 /// Appends `instances` (sorted by mesh) to `scratch`, one draw group per
-/// run of one mesh.
+/// run of one mesh (with `ids`, coloured by id).
 fn push_groups(
     scene: &Scene,
+    ids: bool,
     instances: impl Iterator<Item = usize>,
     scratch: &mut Vec<GpuInstance>,
     groups: &mut Vec<DrawGroup>,
@@ -115,7 +118,7 @@ fn push_groups(
     let first_group = groups.len();
     for i in instances {
         let draw = &scene.instances[i];
-        scratch.push(GpuInstance::new(draw));
+        scratch.push(GpuInstance::new(&painted(draw, i, ids)));
         match groups[first_group..].last_mut() {
             Some(group) if group.mesh == draw.mesh.index() => group.instance_count += 1,
             _ => groups.push(DrawGroup {
@@ -125,6 +128,30 @@ fn push_groups(
             }),
         }
     }
+}
+
+/// Instance `index` of its scene as drawn: as it is, or with `ids` in its
+/// id's colour.
+fn painted(draw: &DrawInstance, index: usize, ids: bool) -> DrawInstance {
+    match ids {
+        true => DrawInstance {
+            color: id_color(index),
+            emissive: true,
+            ..*draw
+        },
+        false => *draw,
+    }
+}
+
+/// The colour that writes `index + 1` (0 is the background) into an
+/// Rgba8Unorm pixel read back as a little-endian word: its three low bytes
+/// as k/255 in R, G and B (stored exactly by a unorm8 channel), emissive so
+/// that shading passes them through (`shaders/scene.wgsl`). An id beyond
+/// 2^24 − 2 wraps; a scene has a few hundred instances.
+fn id_color(index: usize) -> [f32; 4] {
+    let label = index as u32 + 1;
+    let byte = |shift: u32| f32::from(((label >> shift) & 0xff) as u8) / 255.0;
+    [byte(0), byte(8), byte(16), 1.0]
 }
 
 /// Makes the views' instance, sphere and pattern buffers big enough for the batch.
