@@ -24,8 +24,8 @@
 //   target: the segmentation image. Each instance's colour is then its id
 //   (src/render/device/upload.rs), three bytes k/255 with the emissive
 //   flag, which shading passes through unchanged and a unorm8 channel
-//   stores exactly; the sphere and the pattern keep the pixels their depth
-//   pass keeps, so the ids, the depth and the coverage agree.
+//   stores exactly. Depth and segmentation are not anti-aliased: a pixel
+//   is what its centre sees, the same pixels in both.
 
 struct View {
     // clip_from_camera * camera_from_world; see src/render/projection.rs.
@@ -274,28 +274,27 @@ struct DepthFragment {
     @builtin(frag_depth) depth: f32,
 };
 
-@fragment
-fn fs_sphere_depth(in: SphereOut) -> DepthFragment {
+// The ray through the pixel centre's hit on the sphere; a pixel whose
+// centre misses it is discarded (the depth and segmentation passes draw
+// spheres without anti-aliasing).
+fn sphere_hit_or_discard(in: SphereOut) -> SphereHit {
     let hit = cast_ray(in.clip.xy, in.centre_radius);
     if (!hit.hit) {
         discard;
     }
-    var out: DepthFragment;
-    out.color = pack_depth(hit.depth);
-    out.depth = depth_value(hit.depth);
-    return out;
+    return hit;
+}
+
+@fragment
+fn fs_sphere_depth(in: SphereOut) -> DepthFragment {
+    let hit = sphere_hit_or_discard(in);
+    return DepthFragment(pack_depth(hit.depth), depth_value(hit.depth));
 }
 
 @fragment
 fn fs_sphere_segment(in: SphereOut) -> DepthFragment {
-    let hit = cast_ray(in.clip.xy, in.centre_radius);
-    if (!hit.hit) {
-        discard;
-    }
-    var out: DepthFragment;
-    out.color = vec4<f32>(in.color.rgb, 1.0);
-    out.depth = depth_value(hit.depth);
-    return out;
+    let hit = sphere_hit_or_discard(in);
+    return DepthFragment(vec4<f32>(in.color.rgb, 1.0), depth_value(hit.depth));
 }
 
 // ---------------------------------------------------------- patterns
@@ -419,10 +418,15 @@ fn fs_pattern(in: PatternOut) -> @location(0) vec4<f32> {
     return vec4<f32>(rgb, coverage.x);
 }
 
+// Whether the pixel centre is on the pattern's square: the depth and
+// segmentation passes draw patterns without anti-aliasing, as spheres.
+fn pattern_at_centre(in: PatternOut) -> bool {
+    return all(in.cells >= vec2<f32>(0.0)) && all(in.cells <= vec2<f32>(in.columns));
+}
+
 @fragment
 fn fs_pattern_depth(in: PatternOut) -> @location(0) vec4<f32> {
-    let coverage = pattern_coverage(footprint(in.cells), in.columns, in.bits);
-    if (coverage.x < 0.5) {
+    if (!pattern_at_centre(in)) {
         discard;
     }
     return pack_depth(in.depth);
@@ -430,8 +434,7 @@ fn fs_pattern_depth(in: PatternOut) -> @location(0) vec4<f32> {
 
 @fragment
 fn fs_pattern_segment(in: PatternOut) -> @location(0) vec4<f32> {
-    let coverage = pattern_coverage(footprint(in.cells), in.columns, in.bits);
-    if (coverage.x < 0.5) {
+    if (!pattern_at_centre(in)) {
         discard;
     }
     return vec4<f32>(in.light, 1.0);

@@ -11,8 +11,8 @@ use nalgebra::{Point3, Vector2, Vector3, Vector4};
 use servocell::camera::{Intrinsics, PinholeCamera};
 use servocell::geometry::Pose;
 use servocell::render::{
-    DrawInstance, Frame, Lights, RenderCamera, RenderError, Renderer, RendererOptions, Scene,
-    TriangleMesh, clip_from_camera, frame_png_path, save_frame_png, save_png_atomic,
+    DrawInstance, Frame, Lights, MeshHandle, RenderCamera, RenderError, Renderer, RendererOptions,
+    Scene, TriangleMesh, clip_from_camera, frame_png_path, save_frame_png, save_png_atomic,
 };
 
 // ---------------------------------------------------------------- helpers
@@ -795,15 +795,22 @@ fn rendered_frames_with_padded_rows_are_not_sheared() {
     assert_eq!(image.get_pixel(0, 0).0, [0, 0, 0, 255]);
 }
 
+/// A 30 cm cube and a 5 cm ball, uploaded.
+fn slab_and_ball(renderer: &Renderer) -> (MeshHandle, MeshHandle) {
+    let slab = TriangleMesh::cuboid([0.3, 0.3, 0.3]);
+    let ball = TriangleMesh::sphere(0.05);
+    (
+        renderer.upload_mesh(&slab).unwrap(),
+        renderer.upload_mesh(&ball).unwrap(),
+    )
+}
+
 #[test]
 fn depth_read_back_is_metric_depth_along_the_optical_axis() {
     let renderer = renderer();
     let case = &cases()[1]; // skewed wrist camera
     let cam = &case.camera;
-    let slab = renderer
-        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.3]))
-        .unwrap();
-    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.05)).unwrap();
+    let (slab, sphere) = slab_and_ball(renderer);
     let mut scene = Scene::new();
     // A box face-on to the camera, its near face at depth 1.2.
     let rotation = cam.camera.world_from_camera().rotation;
@@ -843,18 +850,16 @@ fn depth_read_back_is_metric_depth_along_the_optical_axis() {
 /// The segmentation image labels each pixel with the instance its centre
 /// sees first: two instances of one mesh (one draw group) apart, an exact
 /// sphere in front of a box exactly where the ray through the pixel centre
-/// meets it (against the analytic ray-sphere test, f64), a pattern, and
-/// nothing exactly where the depth image has nothing.
+/// meets it (against the analytic ray-sphere test, f64), a pattern exactly
+/// where that ray meets its square, and nothing exactly where the depth
+/// image has nothing.
 #[test]
 fn the_segmentation_image_labels_each_pixel_with_the_instance_it_sees() {
     use servocell::render::CellPattern;
     let renderer = renderer();
     let case = &cases()[1]; // skewed wrist camera
     let cam = &case.camera;
-    let slab = renderer
-        .upload_mesh(&TriangleMesh::cuboid([0.3, 0.3, 0.3]))
-        .unwrap();
-    let sphere = renderer.upload_mesh(&TriangleMesh::sphere(0.05)).unwrap();
+    let (slab, sphere) = slab_and_ball(renderer);
     let pattern = renderer
         .upload_mesh(&TriangleMesh::cell_pattern(CellPattern {
             columns: 4,
@@ -893,6 +898,7 @@ fn the_segmentation_image_labels_each_pixel_with_the_instance_it_sees() {
     assert_eq!((labels.width, labels.height), (depth.width, depth.height));
     let c = cam.camera.point_in_camera(&sphere_centre).coords;
     let k = cam.camera.intrinsics();
+    let tag_from_camera = pattern_pose.inverse() * cam.camera.world_from_camera();
     let mut seen = std::collections::BTreeMap::new();
     let mut near_the_edge = 0;
     for v in 0..labels.height {
@@ -919,6 +925,19 @@ fn the_segmentation_image_labels_each_pixel_with_the_instance_it_sees() {
                 assert_eq!(label, Some(ball), "pixel ({u}, {v}) is on the ball");
             } else {
                 assert_ne!(label, Some(ball), "pixel ({u}, {v}) misses the ball");
+            }
+            // Where the ray meets the pattern's plane, in the pattern's
+            // frame: on its 8 cm square or not (it is nearer than the rest).
+            let origin = tag_from_camera.translation.vector;
+            let direction = tag_from_camera.rotation * ray;
+            let on_plane = origin - direction * (origin.z / direction.z);
+            let outside = on_plane.x.abs().max(on_plane.y.abs()) - 0.04;
+            if outside.abs() < 2e-5 {
+                near_the_edge += 1;
+            } else if outside < 0.0 {
+                assert_eq!(label, Some(tag), "pixel ({u}, {v}) is on the pattern");
+            } else {
+                assert_ne!(label, Some(tag), "pixel ({u}, {v}) misses the pattern");
             }
         }
     }
