@@ -743,8 +743,8 @@ class Cell:
         ``render(segmentation=True)``: ``link NAME`` for each visual of an
         arm link, ``marker NAME``, ``floor``, ``table``, ``object point I``,
         ``tag FAMILY:ID``, ``tag post FAMILY:ID`` and ``card`` (the
-        occluding card of the faults, under the floor when it occludes
-        nothing)."""
+        occluding card of the faults; ``render`` shows the scene without
+        faults, so there it is parked under the floor)."""
         ...
     def render(
         self,
@@ -770,9 +770,11 @@ class Cell:
         not changed.
 
         Raises:
-            ValueError: an unknown camera, a matrix of the wrong shape or
-                not a rotation, a size outside 1-8192, depth or segmentation
-                asked of a camera with a lens.
+            ValueError: an unknown camera, a matrix of the wrong shape, a
+                pose that is not a rotation or whose last row is not
+                [0, 0, 0, 1], a ``K`` not of the form [[fx, skew, cx],
+                [0, fy, cy], [0, 0, 1]], a size outside 1-8192, depth or
+                segmentation asked of a camera with a lens.
         """
     def step_many(
         self,

@@ -708,13 +708,22 @@ impl Cell {
             view.validate().map_err(|e| {
                 PyValueError::new_err(format!("size or K, with the camera's lens: {e}"))
             })?;
-            for (key, asked) in [("depth", depth), ("segmentation", segmentation)] {
-                if asked && !view.distortion.is_none() {
-                    return Err(PyValueError::new_err(format!(
-                        "{key}: camera {:?} has a lens, whose {key} is not rendered: pass {key}=False",
-                        names[index]
-                    )));
-                }
+            let asked: Vec<&str> = [("depth", depth), ("segmentation", segmentation)]
+                .into_iter()
+                .filter_map(|(key, asked)| asked.then_some(key))
+                .collect();
+            if !asked.is_empty() && !view.distortion.is_none() {
+                let pass: Vec<String> = asked.iter().map(|key| format!("{key}=False")).collect();
+                return Err(PyValueError::new_err(format!(
+                    "{}: camera {:?} has a lens, whose {} not rendered: pass {}",
+                    asked.join(", "),
+                    names[index],
+                    match asked.len() {
+                        1 => format!("{} is", asked[0]),
+                        _ => "depth and segmentation are".to_owned(),
+                    },
+                    pass.join(", ")
+                )));
             }
             let extras = ViewExtras {
                 depth,
@@ -759,7 +768,8 @@ impl Cell {
     /// `render(segmentation=True)`: `link NAME` for each visual of an arm
     /// link, `marker NAME`, `floor`, `table`, `object point I`, `tag
     /// FAMILY:ID`, `tag post FAMILY:ID` and `card` (the occluding card of
-    /// the faults, under the floor when it occludes nothing).
+    /// the faults; `render` shows the scene without faults, so there it is
+    /// parked under the floor).
     #[getter]
     fn scene_objects(&self, py: Python<'_>) -> PyResult<Vec<String>> {
         self.with_inner(py, |inner| Ok(inner.looped.scene_objects().to_vec()))

@@ -290,8 +290,23 @@ pub fn pixels(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vector2<f64>
 /// A 3×3 intrinsics matrix K as fx, fy, cx, cy, skew.
 pub fn intrinsics(value: &Bound<'_, PyAny>, what: &str) -> PyResult<servocell::camera::Intrinsics> {
     let k = matrix_rc(value, 3, 3, what)?;
+    let last_rows = [k[(1, 0)], k[(2, 0)], k[(2, 1)], k[(2, 2)]];
+    if !nearly(last_rows, [0.0, 0.0, 0.0, 1.0]) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], got K[1, 0] = {}, K[2] = [{}, {}, {}]",
+            last_rows[0], last_rows[1], last_rows[2], last_rows[3]
+        )));
+    }
     servocell::camera::Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)])
         .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+}
+
+/// Whether `values` are `expected` to 1e-9.
+fn nearly<const N: usize>(values: [f64; N], expected: [f64; N]) -> bool {
+    values
+        .iter()
+        .zip(expected)
+        .all(|(v, e)| (v - e).abs() <= 1e-9)
 }
 
 /// An r×c matrix.
@@ -315,17 +330,29 @@ pub fn matrix_rc(
     Ok(DMatrix::from_row_slice(r, c, &values))
 }
 
-/// A 4×4 rigid transform as a pose (its rotation re-orthonormalised).
+/// A 4×4 rigid transform as a pose (its rotation re-orthonormalised): an
+/// orthonormal upper-left block (to 1e-6) of determinant +1 and a last row
+/// of [0, 0, 0, 1].
 pub fn pose_from(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
     let m = matrix_rc(value, 4, 4, what)?;
     let r = Matrix3::from_fn(|i, j| m[(i, j)]);
-    let rotation =
-        nalgebra::Rotation3::from_matrix_eps(&r, 1e-12, 100, nalgebra::Rotation3::identity());
-    if (rotation.matrix() - r).abs().max() > 1e-6 {
+    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() <= 0.0 {
         return Err(PyValueError::new_err(format!(
             "{what}: the upper-left 3x3 block is not a rotation"
         )));
     }
+    let last_row = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
+    if !nearly(last_row, [0.0, 0.0, 0.0, 1.0]) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: the last row is {last_row:?}, not [0, 0, 0, 1]"
+        )));
+    }
+    // The nearest rotation (an iteration from the identity, as
+    // `Rotation3::from_matrix` does, stalls on a half turn's symmetric
+    // matrix).
+    let svd = r.svd(true, true);
+    let (u, v_t) = (svd.u.expect("asked for"), svd.v_t.expect("asked for"));
+    let rotation = nalgebra::Rotation3::from_matrix_unchecked(u * v_t);
     Ok(Pose::from_parts(
         nalgebra::Translation3::from(Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)])),
         nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),

@@ -275,9 +275,22 @@ def test_render_shows_any_camera_with_metric_depth():
         ({"size": (100000, 10)}, r"size or K: .*width = 100000"),
         ({"K": np.full((3, 3), np.nan)}, r"K: not every entry is finite"),
         ({"world_from_camera": np.zeros((4, 4))}, r"world_from_camera: the upper-left 3x3 block is not a rotation"),
+        ({"world_from_camera": np.diag([-1.0, 1.0, 1.0, 1.0])}, r"world_from_camera: the upper-left 3x3 block is not a rotation"),
+        ({"world_from_camera": np.vstack([world_from_camera[:3], [1, 2, 3, 4]])}, r"world_from_camera: the last row is \[1.0, 2.0, 3.0, 4.0\], not \[0, 0, 0, 1\]"),
+        ({"K": true["stereo_left"]["K"] * 2}, r"K: expected \[\[fx, skew, cx\], \[0, fy, cy\], \[0, 0, 1\]\], got K\[1, 0\] = 0, K\[2\] = \[0, 0, 2\]"),
     ]:
         with pytest.raises(ValueError, match=message):
             cell.render(**kwargs)
+    # A half turn is a rotation (its symmetric matrix once stalled the
+    # re-orthonormalisation): the camera turned about its optical axis sees
+    # the same depths, the image turned by 180 degrees about the centre.
+    turned = world_from_camera.copy()
+    turned[:3, :3] = world_from_camera[:3, :3] @ np.diag([-1.0, -1.0, 1.0])
+    K_centred = true["stereo_left"]["K"].copy()
+    K_centred[0, 2], K_centred[1, 2] = 319.5, 239.5
+    upright = cell.render(world_from_camera=world_from_camera, K=K_centred)["depth"]
+    upside_down = cell.render(world_from_camera=turned, K=K_centred)["depth"]
+    assert np.mean(np.abs(upside_down[::-1, ::-1] - upright) < 1e-4) > 0.99
 
 
 def test_render_segments_the_scene_into_its_objects():
@@ -307,6 +320,15 @@ def test_render_segments_the_scene_into_its_objects():
     seen = {objects[i] for i in np.unique(labels[labels >= 0])}
     assert "marker target" in seen and "table" in seen and "card" not in seen
     assert any(name.startswith("link ") for name in seen)
+    # A camera with a lens renders colour only, and says which keys to drop.
+    lens = servocell.Cell(
+        "stereo", {"runtime.frame_stride": 0, "cameras.2.intrinsics.distortion.model": "plumb_bob", "cameras.2.intrinsics.distortion.k1": -0.2}
+    )
+    with pytest.raises(ValueError, match=r"^depth, segmentation: camera \"wrist\" has a lens, whose depth and segmentation are not rendered: pass depth=False, segmentation=False$"):
+        lens.render("wrist", segmentation=True)
+    with pytest.raises(ValueError, match=r"^segmentation: .* pass segmentation=False$"):
+        lens.render("wrist", segmentation=True, depth=False)
+    assert set(lens.render("wrist", depth=False)) == {"rgba"}
     # Seen by the wrist camera of the tag cell: the tags and their posts.
     tags = servocell.Cell(
         "wrist",
