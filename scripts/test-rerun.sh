@@ -4,10 +4,12 @@
 # and the rerun Python SDK's and viewer's (python/tests/test_rerun.py, with
 # rerun-sdk 0.36.3, which scripts/setup.sh --tests installs). The feature's
 # dependency tree is large: its cold build is most of this stage's time
-# (PLATFORM-NOTES.md, "rerun"), in the `rerun-test` profile (opt-level 1,
-# Cargo.toml) to keep it short; SERVOCELL_SKIP_RERUN=1 skips the stage.
+# (PLATFORM-NOTES.md, "rerun"), in the `rerun-test` profile (unoptimised
+# but for the loop's own crates, Cargo.toml) to keep it short: 6 min 56 s
+# cold on the project's 2-core machine; SERVOCELL_SKIP_RERUN=1 skips the
+# stage.
 #
-# That tree (about 320 crates more, among them a C build of aws-lc) is built
+# That tree (458 crates against the default build's 191) is built
 # once and kept in a target folder outside the checkout,
 # $SERVOCELL_RERUN_TARGET (default ~/.cache/servocell/target-rerun), so a
 # later run on the same machine, from any clone, compiles only servocell.
