@@ -753,6 +753,7 @@ class Cell:
         world_from_camera: Optional[_ArrayLike] = None,
         K: Optional[_ArrayLike] = None,
         size: Optional[Tuple[int, int]] = None,
+        lens: bool = True,
         depth: bool = True,
         segmentation: bool = False,
     ) -> "dict[str, npt.NDArray[Any]]":
@@ -762,8 +763,9 @@ class Cell:
         TRUE scene with no sensor and no fault. ``camera`` names a cell
         camera (None: the first), whose TRUE pose, intrinsics, size and lens
         are the defaults; ``world_from_camera`` (4, 4; x right, y down, z
-        forward), ``K`` (3, 3) and ``size`` (width, height) replace them.
-        ``depth=False`` skips the depth pass. ``segmentation=True`` adds
+        forward), ``K`` (3, 3) and ``size`` (width, height) replace them,
+        and ``lens=False`` drops the lens (a pinhole view). ``depth=False``
+        skips the depth pass. ``segmentation=True`` adds
         ``"segmentation"``: (H, W) int32, the index into ``scene_objects``
         of what each pixel sees, -1 where nothing is drawn (PyBullet's
         convention), on exactly the pixels that have a depth. The cell is
@@ -774,7 +776,8 @@ class Cell:
                 pose that is not a rotation or whose last row is not
                 [0, 0, 0, 1], a ``K`` not of the form [[fx, skew, cx],
                 [0, fy, cy], [0, 0, 1]], a size outside 1-8192, depth or
-                segmentation asked of a camera with a lens.
+                segmentation asked of a view with a lens.
+            TypeError: ``camera`` neither a name nor None.
         """
     def step_many(
         self,

@@ -11,12 +11,12 @@ use rayon::prelude::*;
 use nalgebra::{DVector, Point3, Rotation3, Unit, Vector3};
 use numpy::PyArray3;
 use numpy::ndarray::{ArrayView3, ShapeBuilder};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use servocell::camera::PinholeCamera;
 use servocell::camera::calibration::{HandEyeMiscalibration, believed_rig};
+use servocell::camera::{Distortion, PinholeCamera};
 use servocell::geometry::Twist;
 use servocell::render::{Frame, Readout, RenderCamera};
 use servocell::robot::RobotModel;
@@ -648,21 +648,23 @@ impl Cell {
     /// cell camera (None: the first), whose TRUE pose, intrinsics, size and
     /// lens are the defaults; `world_from_camera` (4, 4; camera x right, y
     /// down, z forward), `K` (3, 3) and `size` (width, height) replace
-    /// them. `depth=False` skips the depth pass. `segmentation=True` adds
-    /// "segmentation": (H, W) int32, the index into `scene_objects` of what
-    /// each pixel sees, -1 where nothing is drawn (PyBullet's convention),
-    /// on the depth image's pixels. A camera with a lens renders colour
-    /// only (ValueError with `depth=True` or `segmentation=True`). Does not
-    /// change the cell: its next step captures as before.
-    #[pyo3(signature = (camera=None, *, world_from_camera=None, K=None, size=None, depth=true, segmentation=false))]
+    /// them, and `lens=False` drops the lens (a pinhole view). `depth=False`
+    /// skips the depth pass. `segmentation=True` adds "segmentation": (H,
+    /// W) int32, the index into `scene_objects` of what each pixel sees,
+    /// -1 where nothing is drawn (PyBullet's convention), on the depth
+    /// image's pixels. A view with a lens renders colour only (ValueError
+    /// with `depth=True` or `segmentation=True`). Does not change the cell:
+    /// its next step captures as before.
+    #[pyo3(signature = (camera=None, *, world_from_camera=None, K=None, size=None, lens=true, depth=true, segmentation=false))]
     #[allow(non_snake_case, clippy::too_many_arguments)] // Python keyword arguments, `K` as written
     fn render<'py>(
         &self,
         py: Python<'py>,
-        camera: Option<&str>,
+        camera: Option<&Bound<'py, PyAny>>,
         world_from_camera: Option<&Bound<'py, PyAny>>,
         K: Option<&Bound<'py, PyAny>>,
         size: Option<(i64, i64)>,
+        lens: bool,
         depth: bool,
         segmentation: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
@@ -677,9 +679,22 @@ impl Cell {
             )
             .transpose()?;
         let names = self.camera_names()?;
+        let camera = camera
+            .filter(|v| !v.is_none())
+            .map(|v| {
+                v.extract::<String>().map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "camera: expected a camera's name (str) or None, got {}",
+                        v.get_type()
+                            .name()
+                            .map_or_else(|_| "?".into(), |n| n.to_string())
+                    ))
+                })
+            })
+            .transpose()?;
         let index = match camera {
             None => 0,
-            Some(name) => names.iter().position(|n| n == name).ok_or_else(|| {
+            Some(name) => names.iter().position(|n| *n == name).ok_or_else(|| {
                 PyValueError::new_err(format!(
                     "camera: no camera named {name:?} in the cell (it has {names:?})"
                 ))
@@ -701,7 +716,11 @@ impl Cell {
             );
             let (width, height) = size.unwrap_or((default.width, default.height));
             let view = RenderCamera {
-                distortion: default.distortion,
+                distortion: if lens {
+                    default.distortion
+                } else {
+                    Distortion::None
+                },
                 ..RenderCamera::with_depth_range(pinhole, width, height, default.near, default.far)
                     .map_err(|e| PyValueError::new_err(format!("size or K: {e}")))?
             };
@@ -715,7 +734,7 @@ impl Cell {
             if !asked.is_empty() && !view.distortion.is_none() {
                 let pass: Vec<String> = asked.iter().map(|key| format!("{key}=False")).collect();
                 return Err(PyValueError::new_err(format!(
-                    "{}: camera {:?} has a lens, whose {} not rendered: pass {}",
+                    "{}: camera {:?} has a lens, whose {} not rendered: pass lens=False (a pinhole view) or {}",
                     asked.join(", "),
                     names[index],
                     match asked.len() {

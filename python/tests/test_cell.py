@@ -281,6 +281,8 @@ def test_render_shows_any_camera_with_metric_depth():
     ]:
         with pytest.raises(ValueError, match=message):
             cell.render(**kwargs)
+    with pytest.raises(TypeError, match=r"^camera: expected a camera's name \(str\) or None, got int$"):
+        cell.render(3)
     # A half turn is a rotation (its symmetric matrix once stalled the
     # re-orthonormalisation): the camera turned about its optical axis sees
     # the same depths, the image turned by 180 degrees about the centre.
@@ -324,11 +326,17 @@ def test_render_segments_the_scene_into_its_objects():
     lens = servocell.Cell(
         "stereo", {"runtime.frame_stride": 0, "cameras.2.intrinsics.distortion.model": "plumb_bob", "cameras.2.intrinsics.distortion.k1": -0.2}
     )
-    with pytest.raises(ValueError, match=r"^depth, segmentation: camera \"wrist\" has a lens, whose depth and segmentation are not rendered: pass depth=False, segmentation=False$"):
+    with pytest.raises(ValueError, match=r"^depth, segmentation: camera \"wrist\" has a lens, whose depth and segmentation are not rendered: pass lens=False \(a pinhole view\) or depth=False, segmentation=False$"):
         lens.render("wrist", segmentation=True)
-    with pytest.raises(ValueError, match=r"^segmentation: .* pass segmentation=False$"):
+    with pytest.raises(ValueError, match=r"^segmentation: .* or segmentation=False$"):
         lens.render("wrist", segmentation=True, depth=False)
     assert set(lens.render("wrist", depth=False)) == {"rgba"}
+    # Without its lens the same camera is a pinhole view: the one a cell
+    # without the lens renders, with its depth and labels.
+    pinhole = lens.render("wrist", lens=False, segmentation=True)
+    plain = servocell.Cell("stereo", {"runtime.frame_stride": 0}).render("wrist", segmentation=True)
+    for key in ("rgba", "depth", "segmentation"):
+        assert np.array_equal(pinhole[key], plain[key]), key
     # Seen by the wrist camera of the tag cell: the tags and their posts.
     tags = servocell.Cell(
         "wrist",
