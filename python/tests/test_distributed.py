@@ -21,14 +21,14 @@ def local_ray():
     ray.shutdown()
 
 
-def physics_args(tmp_path: pathlib.Path, duration_s: float = 1.5) -> list:
-    """A small physics sweep: 2 laws × 2 angles × 2 starts, runs of
+def physics_args(tmp_path: pathlib.Path, duration_s: float = 1.5, starts: int = 2) -> list:
+    """A small physics sweep: 2 laws × 2 angles × `starts` starts, runs of
     `duration_s` simulated seconds."""
     scenario = tmp_path / "short.toml"
     scenario.write_text(f"[task]\nduration_s = {duration_s}\nsettle_s = 0.0\n")
     return [
         "sweep", "stereo", "--mode", "physics", "--scenario", str(scenario),
-        "--starts", "2", "--angles", "3:11:8", "--laws", "global-newton,local-newton",
+        "--starts", str(starts), "--angles", "3:11:8", "--laws", "global-newton,local-newton",
     ]
 
 
@@ -88,10 +88,11 @@ def journal_cases(shards: pathlib.Path) -> int:
 
 
 def test_the_driver_stopped_by_ctrl_c_resumes_where_it_stopped(servocell_bin, tmp_path):
-    # Cases long enough (about a second of wall time each) that the stop
-    # reaches the shards while cases are left: at 1.5 s of simulated time a
-    # case took 0.2 s and every case could finish before the signal did.
-    args = physics_args(tmp_path, duration_s=6.0)
+    # Enough cases that the stop reaches the shards while some are left: a
+    # case of 6 s simulated takes about 0.3 s of wall time, and with 8 cases
+    # every one could finish before the signal did (it happened).
+    cases = 2 * 2 * 8
+    args = physics_args(tmp_path, duration_s=6.0, starts=8)
     whole = tmp_path / "whole"
     subprocess.run([str(servocell_bin), *args, "--out", str(whole)], check=True, capture_output=True)
     out = tmp_path / "driver"
@@ -109,11 +110,11 @@ def test_the_driver_stopped_by_ctrl_c_resumes_where_it_stopped(servocell_bin, tm
     _, stderr = first.communicate(timeout=240)
     assert first.returncode == 130, stderr
     kept = journal_cases(out / "shards")
-    assert 2 <= kept < 8, stderr
+    assert 2 <= kept < cases, stderr
     # Every journal ends with a whole line: the shards were stopped cleanly.
     for journal in (out / "shards").glob("*/cases.jsonl"):
         assert journal.read_bytes().endswith(b"\n")
     second = subprocess.run(driver, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stderr
-    assert journal_cases(out / "shards") == 8
+    assert journal_cases(out / "shards") == cases
     assert (out / "physics_results.csv").read_bytes() == (whole / "physics_results.csv").read_bytes()
