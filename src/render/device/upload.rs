@@ -71,7 +71,14 @@ pub(super) fn batch_instances(scene: &Scene, meshes: &[GpuMesh], views: &mut Vie
     patterns.clear();
     for (i, draw) in scene.instances.iter().enumerate() {
         let mesh = &meshes[draw.mesh.index()];
-        let draw = &painted(draw, i, ids);
+        let id_painted;
+        let draw = match ids {
+            true => {
+                id_painted = painted_by_id(draw, i);
+                &id_painted
+            }
+            false => draw,
+        };
         match (mesh.exact_sphere, &mesh.exact_pattern) {
             (Some(radius), _) => spheres.push(GpuSphere::new(draw, radius)),
             (None, Some(look)) => patterns.push(GpuPattern::new(draw, look)),
@@ -118,7 +125,10 @@ fn push_groups(
     let first_group = groups.len();
     for i in instances {
         let draw = &scene.instances[i];
-        scratch.push(GpuInstance::new(&painted(draw, i, ids)));
+        scratch.push(match ids {
+            true => GpuInstance::new(&painted_by_id(draw, i)),
+            false => GpuInstance::new(draw),
+        });
         match groups[first_group..].last_mut() {
             Some(group) if group.mesh == draw.mesh.index() => group.instance_count += 1,
             _ => groups.push(DrawGroup {
@@ -130,16 +140,13 @@ fn push_groups(
     }
 }
 
-/// Instance `index` of its scene as drawn: as it is, or with `ids` in its
-/// id's colour.
-fn painted(draw: &DrawInstance, index: usize, ids: bool) -> DrawInstance {
-    match ids {
-        true => DrawInstance {
-            color: id_color(index),
-            emissive: true,
-            ..*draw
-        },
-        false => *draw,
+/// Instance `index` of its scene in its id's colour (the colour draws
+/// take the instance as it is, uncopied).
+fn painted_by_id(draw: &DrawInstance, index: usize) -> DrawInstance {
+    DrawInstance {
+        color: id_color(index),
+        emissive: true,
+        ..*draw
     }
 }
 
