@@ -14,6 +14,10 @@
 //   each pixel the pattern integrated over its footprint (anti-aliasing
 //   without multisampling). Vertex buffer 0: per instance, world_from_mesh,
 //   the light and dark colours, the size and the cells' bits.
+// * vs_textured / fs_textured: triangle meshes with an image
+//   (src/render/mesh.rs, TriangleMesh::texture), the texel times the
+//   shaded colour; their image and sampler in bind group 1. Depth and
+//   segmentation draw them with fs_depth and fs_main as any mesh.
 // * vs_background / fs_background: the background colour and the far depth
 //   over the view's scissor, where a page is not cleared (the windows of
 //   src/render/device/encode.rs). No vertex buffer.
@@ -109,6 +113,10 @@ struct VertexOut {
 
 @vertex
 fn vs_main(in: VertexIn) -> VertexOut {
+    return mesh_vertex(in);
+}
+
+fn mesh_vertex(in: VertexIn) -> VertexOut {
     let world_from_mesh = mat4x4<f32>(
         in.world_from_mesh_0,
         in.world_from_mesh_1,
@@ -135,6 +143,67 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 @fragment
 fn fs_depth(in: VertexOut) -> @location(0) vec4<f32> {
     return pack_depth(in.depth);
+}
+
+// ---------------------------------------------------------- textures
+
+// A textured mesh's image (rows from the top), its sampler (trilinear
+// through the mipmaps; fs_textured adds the anisotropy) and where
+// the image lies on the mesh: uv = (x · a + c, y · b + d) for mesh point
+// (x, y, ·), as [a, b, c, d] (src/render/mesh.rs, texture_uv_from_mesh).
+@group(1) @binding(0) var texture_image: texture_2d<f32>;
+@group(1) @binding(1) var texture_sampler: sampler;
+@group(1) @binding(2) var<uniform> uv_from_mesh: vec4<f32>;
+
+struct TexturedOut {
+    @builtin(position) clip: vec4<f32>,
+    // The shaded instance colour of the front face and of the back face,
+    // which the texel multiplies.
+    @location(0) front: vec3<f32>,
+    @location(1) back: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+};
+
+@vertex
+fn vs_textured(in: VertexIn) -> TexturedOut {
+    let mesh = mesh_vertex(in);
+    var out: TexturedOut;
+    out.clip = mesh.clip;
+    out.front = mesh.front;
+    out.back = mesh.back;
+    out.uv = in.position.xy * uv_from_mesh.xy + uv_from_mesh.zw;
+    return out;
+}
+
+// The most trilinear taps a pixel's footprint is averaged from.
+const MAX_ANISOTROPY: f32 = 16.0;
+
+// The texture averaged over the pixel's footprint, anisotropically: the
+// footprint (the parallelogram of the uv derivatives) is cut along its
+// longer side into n pieces about as long as its shorter side (n the
+// sides' ratio rounded, 1 to 16), and each is one trilinear tap at the
+// mip level of a piece, so that a footprint seen at a grazing angle is
+// neither aliased along its long side nor blurred across it. The
+// sampler's own anisotropic filtering is not used (llvmpipe's moves
+// magnified texels by several DN), and the taps take an explicit level
+// (in llvmpipe a third cheaper than explicit gradients).
+@fragment
+fn fs_textured(in: TexturedOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
+    let size = vec2<f32>(textureDimensions(texture_image));
+    let du = dpdx(in.uv);
+    let dv = dpdy(in.uv);
+    let lu = length(du * size);
+    let lv = length(dv * size);
+    let n = clamp(round(max(lu, lv) / max(min(lu, lv), 1e-6)), 1.0, MAX_ANISOTROPY);
+    let along = select(dv, du, lu >= lv);
+    // The mip level of a piece: its longer side, in texels.
+    let lod = log2(max(max(lu, lv) / n, min(lu, lv)));
+    var sum = vec3<f32>(0.0);
+    for (var i = 0.0; i < n; i += 1.0) {
+        let at = in.uv + along * ((i + 0.5) / n - 0.5);
+        sum += textureSampleLevel(texture_image, texture_sampler, at, lod).rgb;
+    }
+    return vec4<f32>(sum / n * select(in.back, in.front, front_facing), 1.0);
 }
 
 // ----------------------------------------------------------- spheres

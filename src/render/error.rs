@@ -70,6 +70,15 @@ pub enum RenderError {
         /// The reader's or parser's explanation.
         detail: String,
     },
+    /// A texture's image file could not be read, is not a PNG, or is too
+    /// large.
+    #[error("cannot use {path} as a texture: {detail}")]
+    TextureFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        detail: String,
+    },
     /// A mesh (built in code or loaded from `source`) is not a valid triangle mesh.
     #[error("invalid mesh {source_name}: {detail}")]
     InvalidMesh {

@@ -37,6 +37,141 @@ pub struct TriangleMesh {
     /// precision, without multisampling), its light cells in the
     /// instance's colour. Set by [`TriangleMesh::cell_pattern`].
     pub exact_pattern: Option<CellPattern>,
+    /// `Some(image)`: the colour pass draws this image on the mesh, times
+    /// the instance's colour, projected along z over the mesh's bounding
+    /// box in x and y (image column 0 at −x, row 0 at +y, as seen from
+    /// +z): the whole image on a [`TriangleMesh::textured_plane`]. It is
+    /// sampled through its mipmaps, trilinear and anisotropic (up to 16
+    /// taps along a footprint's long side), so a
+    /// texture far away or seen at a grazing angle is averaged over each
+    /// pixel's footprint rather than aliased. Depth and segmentation draw
+    /// the mesh as any other.
+    pub texture: Option<TextureImage>,
+}
+
+/// A texture file's error.
+fn texture_file_error(path: &Path, detail: String) -> RenderError {
+    RenderError::TextureFile {
+        path: path.to_owned(),
+        detail,
+    }
+}
+
+/// The largest side of a [`TextureImage`], px (64 MiB of RGBA with its
+/// mipmaps; every GL 3.3 device has 4096 at least).
+pub const MAX_TEXTURE_SIDE: u32 = 4096;
+
+/// An image to draw on a mesh ([`TriangleMesh::texture`]): RGBA8 rows from
+/// the top, its bytes the colour as the renderer's other colours are (0 to
+/// 255 for 0 to 1; alpha ignored), so that a white emissive plane seen
+/// head-on at one pixel a texel shows the file's pixels as they are.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TextureImage {
+    /// Columns, 1 to [`MAX_TEXTURE_SIDE`].
+    pub width: u32,
+    /// Rows, 1 to [`MAX_TEXTURE_SIDE`].
+    pub height: u32,
+    /// `width · height · 4` bytes, row-major from the top-left.
+    pub rgba: Vec<u8>,
+}
+
+impl TextureImage {
+    /// Reads an image file (PNG, at most 256 MiB);
+    /// errors name the file and say what is wrong: unreadable, not a PNG,
+    /// or a side past [`MAX_TEXTURE_SIDE`].
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, RenderError> {
+        let path = path.as_ref();
+        let (decoder, (width, height)) = Self::png_decoder(path)?;
+        let image = image::DynamicImage::from_decoder(decoder)
+            .map_err(|e| texture_file_error(path, e.to_string()))?;
+        Ok(Self {
+            width,
+            height,
+            rgba: image.into_rgba8().into_raw(),
+        })
+    }
+
+    /// A file's size in pixels from its header, with the checks of
+    /// [`TextureImage::from_file`] but without decoding it (a scenario
+    /// checks its textures so before anything is built).
+    pub fn dimensions_of_file(path: &Path) -> Result<(u32, u32), RenderError> {
+        Self::png_decoder(path).map(|(_, size)| size)
+    }
+
+    /// The file's PNG decoder and its checked size.
+    fn png_decoder(
+        path: &Path,
+    ) -> Result<(impl image::ImageDecoder + use<>, (u32, u32)), RenderError> {
+        use image::ImageDecoder;
+        let file_error = |detail: String| texture_file_error(path, detail);
+        let bytes = crate::input::read_at_most(path, crate::input::MAX_PNG_BYTES)
+            .map_err(|e| file_error(e.to_string()))?;
+        let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| file_error(e.to_string()))?;
+        if reader.format() != Some(image::ImageFormat::Png) {
+            return Err(file_error("it is not a PNG image".into()));
+        }
+        let decoder = reader
+            .into_decoder()
+            .map_err(|e| file_error(e.to_string()))?;
+        let (width, height) = decoder.dimensions();
+        if width.max(height) > MAX_TEXTURE_SIDE {
+            return Err(file_error(format!(
+                "it is {width}×{height} px; a texture's side is at most {MAX_TEXTURE_SIDE} px"
+            )));
+        }
+        Ok((decoder, (width, height)))
+    }
+
+    /// Its mipmap chain, level 0 first: each level half the one before
+    /// (rounded down, at least 1) down to 1×1, each texel the mean of the
+    /// area of the level before that it covers (a box filter: at an odd
+    /// size a texel takes one and a half texels along that axis, so none
+    /// is left out).
+    pub(crate) fn mipmaps(&self) -> Vec<(u32, u32, Vec<u8>)> {
+        let mut levels = vec![(self.width, self.height, self.rgba.clone())];
+        while let Some(&(w, h, ref texels)) = levels.last().filter(|(w, h, _)| *w > 1 || *h > 1) {
+            let (next_w, next_h) = ((w / 2).max(1), (h / 2).max(1));
+            let (columns, rows) = (box_weights(w, next_w), box_weights(h, next_h));
+            let mut next = Vec::with_capacity((next_w * next_h * 4) as usize);
+            for row_weights in &rows {
+                for column_weights in &columns {
+                    let mut sum = [0.0f64; 4];
+                    for &(r, wr) in row_weights {
+                        for &(c, wc) in column_weights {
+                            let texel = &texels[((r * w + c) * 4) as usize..][..4];
+                            for (s, &t) in sum.iter_mut().zip(texel) {
+                                *s += wr * wc * f64::from(t);
+                            }
+                        }
+                    }
+                    next.extend(sum.map(|s| s.round().clamp(0.0, 255.0) as u8));
+                }
+            }
+            levels.push((next_w, next_h, next));
+        }
+        levels
+    }
+}
+
+/// For each of `to` texels spanning the same length as `from`, the texels
+/// of `from` it overlaps and the fraction of its own length each covers
+/// (summing to 1).
+fn box_weights(from: u32, to: u32) -> Vec<Vec<(u32, f64)>> {
+    let scale = f64::from(from) / f64::from(to);
+    (0..to)
+        .map(|i| {
+            let (lo, hi) = (f64::from(i) * scale, f64::from(i + 1) * scale);
+            (lo.floor() as u32..(hi.ceil() as u32).min(from))
+                .map(|j| {
+                    let overlap = hi.min(f64::from(j + 1)) - lo.max(f64::from(j));
+                    (j, overlap / scale)
+                })
+                .filter(|&(_, weight)| weight > 0.0)
+                .collect()
+        })
+        .collect()
 }
 
 /// The most cells per side of a [`CellPattern`] (its bits fill 128).
@@ -101,6 +236,8 @@ pub(crate) struct GpuMesh {
     pub double_sided: bool,
     pub exact_sphere: Option<f32>,
     pub exact_pattern: Option<GpuPatternLook>,
+    /// The texture's bind group (image, sampler, [`TriangleMesh::texture_uv_from_mesh`]).
+    pub texture: Option<wgpu::BindGroup>,
 }
 
 /// What the GPU draws of a mesh's [`CellPattern`] besides its pose and
@@ -146,6 +283,27 @@ impl TriangleMesh {
         (centre, radius)
     }
 
+    /// The texture coordinates of mesh point (x, y, ·) as
+    /// `(x · a + c, y · b + d)` = `[a, b, c, d]`: the texture over the
+    /// bounding box in x and y, column 0 at its −x side and row 0 at its +y
+    /// side (see [`TriangleMesh::texture`]).
+    pub(crate) fn texture_uv_from_mesh(&self) -> [f32; 4] {
+        let (lo, hi) = self.positions.iter().fold(
+            ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]),
+            |(lo, hi), p| {
+                (
+                    [lo[0].min(p[0]), lo[1].min(p[1])],
+                    [hi[0].max(p[0]), hi[1].max(p[1])],
+                )
+            },
+        );
+        let (dx, dy) = (hi[0] - lo[0], hi[1] - lo[1]);
+        if !(dx > 0.0 && dy > 0.0) {
+            return [f32::NAN; 4];
+        }
+        [1.0 / dx, -1.0 / dy, -lo[0] / dx, hi[1] / dy]
+    }
+
     /// A mesh from its parts, checked (see [`TriangleMesh::validate`]).
     pub fn new(
         positions: Vec<[f32; 3]>,
@@ -160,6 +318,7 @@ impl TriangleMesh {
             double_sided,
             exact_sphere: None,
             exact_pattern: None,
+            texture: None,
         };
         mesh.validate("TriangleMesh::new")?;
         Ok(mesh)
@@ -207,6 +366,31 @@ impl TriangleMesh {
             && !(r.is_finite() && r > 0.0)
         {
             return Err(invalid(format!("exact sphere radius {r} is not positive")));
+        }
+        if let Some(texture) = &self.texture {
+            let sides = [texture.width, texture.height];
+            if !sides
+                .iter()
+                .all(|side| (1..=MAX_TEXTURE_SIDE).contains(side))
+            {
+                return Err(invalid(format!(
+                    "a texture of {}×{} px (each side 1 to {MAX_TEXTURE_SIDE})",
+                    texture.width, texture.height
+                )));
+            }
+            if texture.rgba.len() != 4 * texture.width as usize * texture.height as usize {
+                return Err(invalid(format!(
+                    "a {}×{} px texture of {} bytes (RGBA8: 4 a pixel)",
+                    texture.width,
+                    texture.height,
+                    texture.rgba.len()
+                )));
+            }
+            if !self.texture_uv_from_mesh().iter().all(|c| c.is_finite()) {
+                return Err(invalid(
+                    "a texture on a mesh without extent in x or y".into(),
+                ));
+            }
         }
         if let Some(pattern) = &self.exact_pattern {
             if !(1..=MAX_PATTERN_COLUMNS).contains(&pattern.columns) {
@@ -344,6 +528,7 @@ impl TriangleMesh {
         Self {
             exact_sphere: Some(radius),
             exact_pattern: None,
+            texture: None,
             ..Self::sphere_with_subdivisions(radius, 3)
         }
     }
@@ -421,6 +606,7 @@ impl TriangleMesh {
             double_sided: false,
             exact_sphere: None,
             exact_pattern: None,
+            texture: None,
         };
         for [a, b, c] in faces {
             // Wind counter-clockwise seen from outside, whatever the table.
@@ -451,6 +637,17 @@ impl TriangleMesh {
             double_sided: false,
             exact_sphere: None,
             exact_pattern: None,
+            texture: None,
+        }
+    }
+
+    /// A plane of `size_x` × `size_y` m in z = 0, centred, facing +z, with
+    /// `texture` drawn over it whole (see [`TriangleMesh::texture`]): a
+    /// poster, a printed target, a textured part.
+    pub fn textured_plane(size_x: f64, size_y: f64, texture: TextureImage) -> Self {
+        Self {
+            texture: Some(texture),
+            ..Self::plane(size_x, size_y)
         }
     }
 
@@ -602,4 +799,37 @@ fn cross32(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 fn normalize32(v: [f32; 3]) -> Option<[f32; 3]> {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     (n.is_finite() && n > 1e-20).then(|| v.map(|c| c / n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TextureImage;
+
+    /// Each mip level halves the one before (rounded down, at least 1)
+    /// down to 1×1, its texels the rounded means of the area they cover,
+    /// every texel of an odd size included.
+    #[test]
+    fn mipmaps_halve_down_to_one_texel() {
+        let grey = |values: &[u8]| values.iter().flat_map(|&v| [v, v, v, 255]).collect();
+        let image = TextureImage {
+            width: 3,
+            height: 2,
+            rgba: grey(&[0, 100, 200, 40, 60, 80]),
+        };
+        let levels = image.mipmaps();
+        let sizes: Vec<(u32, u32)> = levels.iter().map(|(w, h, _)| (*w, *h)).collect();
+        assert_eq!(sizes, [(3, 2), (1, 1)]);
+        // The mean of all six: 480 / 6 = 80.
+        assert_eq!(levels[1].2, vec![80, 80, 80, 255]);
+        let tall = TextureImage {
+            width: 1,
+            height: 5,
+            rgba: grey(&[10, 20, 30, 40, 50]),
+        };
+        let sizes: Vec<(u32, u32)> = tall.mipmaps().iter().map(|(w, h, _)| (*w, *h)).collect();
+        assert_eq!(sizes, [(1, 5), (1, 2), (1, 1)]);
+        // Level 1 over 2.5 texels each: (10 + 20 + 15) / 2.5 = 18 and
+        // (15 + 40 + 50) / 2.5 = 42.
+        assert_eq!(tall.mipmaps()[1].2, grey(&[18, 42]));
+    }
 }

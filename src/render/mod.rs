@@ -42,7 +42,9 @@ mod target;
 
 pub use device::{RenderStats, Renderer, RendererOptions};
 pub use error::RenderError;
-pub use mesh::{CellPattern, MAX_PATTERN_COLUMNS, MeshHandle, TriangleMesh};
+pub use mesh::{
+    CellPattern, MAX_PATTERN_COLUMNS, MAX_TEXTURE_SIDE, MeshHandle, TextureImage, TriangleMesh,
+};
 pub use png::{frame_png_path, save_frame_png, save_png_atomic};
 pub use projection::{RenderCamera, clip_from_camera};
 pub use scene::{DrawInstance, InstanceId, Lights, Scene};

@@ -138,13 +138,24 @@ impl Renderer {
             stats.draw_calls += 1;
             stats.triangles += 1;
         }
-        let mut current: Option<bool> = None;
+        // The pipeline last set: (two-sided, textured).
+        let mut current: Option<(bool, bool)> = None;
         for group in &views.groups[views.view_groups[index].clone()] {
             let mesh = &meshes[group.mesh];
             let two_sided = mode != DrawMode::Color || mesh.double_sided;
-            if current != Some(two_sided) {
-                pass.set_pipeline(self.pipelines.mesh(mode, two_sided));
-                current = Some(two_sided);
+            let texture = mesh.texture.as_ref().filter(|_| mode == DrawMode::Color);
+            if current != Some((two_sided, texture.is_some())) {
+                pass.set_pipeline(match texture {
+                    Some(_) => self
+                        .pipelines
+                        .textured(two_sided)
+                        .expect("built when the textured mesh was uploaded"),
+                    None => self.pipelines.mesh(mode, two_sided),
+                });
+                current = Some((two_sided, texture.is_some()));
+            }
+            if let Some(texture) = texture {
+                pass.set_bind_group(1, texture, &[]);
             }
             let first = u64::from(group.first_instance) * instance_size;
             let end = first + u64::from(group.instance_count) * instance_size;

@@ -142,6 +142,9 @@ fn mesh_digest(mesh: &TriangleMesh) -> [u64; 2] {
             (pattern.columns, pattern.cell_m.to_bits(), &pattern.light).hash(&mut hasher);
             pattern.dark_rgba.map(f32::to_bits).hash(&mut hasher);
         }
+        if let Some(texture) = &mesh.texture {
+            (texture.width, texture.height, &texture.rgba).hash(&mut hasher);
+        }
         hasher.finish()
     })
 }
@@ -215,8 +218,26 @@ impl Renderer {
         if let Some(&index) = meshes.by_digest.get(&digest) {
             return Ok(MeshHandle(index));
         }
+        let texture = match &mesh.texture {
+            Some(image) => {
+                self.pipelines
+                    .build_textured(&self.device, &self.pipelines.layout)?;
+                Some(upload::texture_bind_group(
+                    (&self.device, &self.queue),
+                    (
+                        &self.pipelines.texture_layout,
+                        &self.pipelines.texture_sampler,
+                    ),
+                    mesh,
+                    image,
+                ))
+            }
+            None => None,
+        };
         let index = meshes.gpu.len() as u32;
-        meshes.gpu.push(upload::mesh_buffers(&self.device, mesh));
+        meshes
+            .gpu
+            .push(upload::mesh_buffers(&self.device, mesh, texture));
         meshes.by_digest.insert(digest, index);
         Ok(MeshHandle(index))
     }

@@ -1,7 +1,10 @@
 //! The second stage, once per [`super::Renderer`]: the scene shader
 //! (`shaders/scene.wgsl`), the view bind group layout, and the pipelines
 //! that draw triangle meshes (culled, two-sided, depth, segmentation),
-//! exact spheres and exact patterns (colour, depth, segmentation).
+//! exact spheres and exact patterns (colour, depth, segmentation), and,
+//! built when the first textured mesh is uploaded, textured meshes'.
+
+use std::sync::OnceLock;
 
 use super::super::mesh::GpuVertex;
 use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
@@ -39,6 +42,19 @@ pub(super) struct Pipelines {
     pub(super) lens_sampler: wgpu::Sampler,
     /// The lens pass, drawn into a distorted view's rectangle of its page.
     pub(super) lens: wgpu::RenderPipeline,
+    /// A textured mesh's bind group layout: its image, the sampler, its
+    /// texture coordinates' uniform (group 1 of `vs_textured`).
+    pub(super) texture_layout: wgpu::BindGroupLayout,
+    /// Trilinear through the mipmaps, clamped at the image's edges (the
+    /// shader's `fs_textured` adds the anisotropy).
+    pub(super) texture_sampler: wgpu::Sampler,
+    /// Textured meshes' colour pipelines, culled and two-sided: built with
+    /// the first textured mesh ([`Pipelines::build_textured`]), so that a
+    /// scene without textures pays nothing for them.
+    textured: OnceLock<[wgpu::RenderPipeline; 2]>,
+    /// What [`Pipelines::build_textured`] builds them from.
+    shader: wgpu::ShaderModule,
+    sample_count: u32,
 }
 
 impl Pipelines {
@@ -60,11 +76,10 @@ impl Pipelines {
         let mesh = |label, cull_mode, fragment, format, samples| {
             make_pipeline(
                 device,
-                &pipeline_layout,
-                &shader,
+                (&pipeline_layout, &shader),
                 label,
                 cull_mode,
-                fragment,
+                ("vs_main", fragment),
                 format,
                 samples,
             )
@@ -162,6 +177,17 @@ impl Pipelines {
             }),
             lens_layout,
             layout,
+            texture_layout: texture_layout(device),
+            texture_sampler: device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("servocell textures"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                ..Default::default()
+            }),
+            textured: OnceLock::new(),
+            shader,
+            sample_count,
         };
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Shader {
@@ -181,6 +207,57 @@ impl Pipelines {
             (DrawMode::Color, true) => &self.two_sided,
             (DrawMode::Color, false) => &self.culled,
         }
+    }
+
+    /// Builds the textured meshes' pipelines unless they are built; a
+    /// pipeline that fails validation is a [`RenderError::Shader`].
+    pub(super) fn build_textured(
+        &self,
+        device: &wgpu::Device,
+        view_layout: &wgpu::BindGroupLayout,
+    ) -> Result<(), RenderError> {
+        if self.textured.get().is_some() {
+            return Ok(());
+        }
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("servocell textured"),
+            bind_group_layouts: &[Some(view_layout), Some(&self.texture_layout)],
+            immediate_size: 0,
+        });
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let textured = |label, cull_mode| {
+            make_pipeline(
+                device,
+                (&pipeline_layout, &self.shader),
+                label,
+                cull_mode,
+                ("vs_textured", "fs_textured"),
+                COLOR_FORMAT,
+                self.sample_count,
+            )
+        };
+        let pipelines = [
+            textured("servocell textured culled", Some(wgpu::Face::Back)),
+            textured("servocell textured two-sided", None),
+        ];
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Shader {
+                name: "scene.wgsl textured pipelines".into(),
+                detail: error.to_string(),
+            });
+        }
+        // Another thread may have built them meanwhile: either is fine.
+        let _ = self.textured.set(pipelines);
+        Ok(())
+    }
+
+    /// The colour pipeline of a textured mesh, once
+    /// [`Pipelines::build_textured`] has built it.
+    pub(super) fn textured(&self, two_sided: bool) -> Option<&wgpu::RenderPipeline> {
+        self.textured.get().map(|[culled, both]| match two_sided {
+            true => both,
+            false => culled,
+        })
     }
 
     /// The pipeline for exact spheres.
@@ -240,16 +317,52 @@ fn view_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
+/// A textured mesh's bind group layout: its image (binding 0), the sampler
+/// (1), its texture coordinates (2, a vec4 uniform seen by the vertex
+/// stage).
+fn texture_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("servocell texture"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: wgpu::BufferSize::new(16),
+                },
+                count: None,
+            },
+        ],
+    })
+}
+
 /// A triangle-mesh pipeline: mesh vertices (position, normal) and
-/// per-instance transforms and colours, depth-tested.
-#[allow(clippy::too_many_arguments)]
+/// per-instance transforms and colours, depth-tested; `entries` are the
+/// vertex and fragment entry points.
 fn make_pipeline(
     device: &wgpu::Device,
-    layout: &wgpu::PipelineLayout,
-    shader: &wgpu::ShaderModule,
+    (layout, shader): (&wgpu::PipelineLayout, &wgpu::ShaderModule),
     label: &str,
     cull_mode: Option<wgpu::Face>,
-    fragment_entry: &str,
+    (vertex_entry, fragment_entry): (&str, &str),
     format: wgpu::TextureFormat,
     sample_count: u32,
 ) -> wgpu::RenderPipeline {
@@ -262,7 +375,7 @@ fn make_pipeline(
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: shader,
-            entry_point: Some("vs_main"),
+            entry_point: Some(vertex_entry),
             compilation_options: Default::default(),
             buffers: &[
                 Some(wgpu::VertexBufferLayout {

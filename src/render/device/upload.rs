@@ -8,10 +8,15 @@ use super::super::mesh::{GpuMesh, GpuPatternLook};
 use super::super::projection::WindowSight;
 use super::super::scene::{GpuInstance, GpuLens, GpuPattern, GpuSphere, GpuView};
 use super::super::target::DrawGroup;
-use super::super::{DrawInstance, Readout, RenderError, Scene, TriangleMesh, Views};
+use super::super::{DrawInstance, Readout, RenderError, Scene, TextureImage, TriangleMesh, Views};
 
-/// The vertex and index buffers of a (validated) mesh.
-pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMesh {
+/// The vertex and index buffers of a (validated) mesh, with its texture's
+/// bind group ([`texture_bind_group`]) when it has one.
+pub(super) fn mesh_buffers(
+    device: &wgpu::Device,
+    mesh: &TriangleMesh,
+    texture: Option<wgpu::BindGroup>,
+) -> GpuMesh {
     let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("servocell mesh vertices"),
         contents: bytemuck::cast_slice(&mesh.gpu_vertices()),
@@ -30,7 +35,80 @@ pub(super) fn mesh_buffers(device: &wgpu::Device, mesh: &TriangleMesh) -> GpuMes
         double_sided: mesh.double_sided,
         exact_sphere: mesh.exact_sphere.map(|r| r as f32),
         exact_pattern: mesh.exact_pattern.as_ref().map(GpuPatternLook::new),
+        texture,
     }
+}
+
+/// A (validated) textured mesh's image in a texture with its whole mipmap
+/// chain ([`TextureImage::mipmaps`]), bound with `sampler` and the mesh's
+/// texture coordinates ([`TriangleMesh::texture_uv_from_mesh`]) by
+/// `layout`.
+pub(super) fn texture_bind_group(
+    (device, queue): (&wgpu::Device, &wgpu::Queue),
+    (layout, sampler): (&wgpu::BindGroupLayout, &wgpu::Sampler),
+    mesh: &TriangleMesh,
+    image: &TextureImage,
+) -> wgpu::BindGroup {
+    let levels = image.mipmaps();
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("servocell mesh texture"),
+        size: wgpu::Extent3d {
+            width: image.width,
+            height: image.height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: levels.len() as u32,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba8Unorm,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    for (level, (width, height, texels)) in levels.iter().enumerate() {
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: level as u32,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            texels,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * width),
+                rows_per_image: Some(*height),
+            },
+            wgpu::Extent3d {
+                width: *width,
+                height: *height,
+                depth_or_array_layers: 1,
+            },
+        );
+    }
+    let uv_from_mesh = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("servocell mesh texture coordinates"),
+        contents: bytemuck::cast_slice(&mesh.texture_uv_from_mesh()),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("servocell mesh texture"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: uv_from_mesh.as_entire_binding(),
+            },
+        ],
+    })
 }
 
 /// Every instance of `scene` refers to an uploaded mesh.
