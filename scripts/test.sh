@@ -66,6 +66,9 @@ examples() {
   cargo run --release -q --example benchmark_law -- "$scratch/benchmark-law"
   cargo run --release -q --example camera_effects -- "$scratch/camera-effects"
   cargo run --release -q --example apriltags -- "$scratch/apriltags"
+  # A textured plane in the cell ([[planes]]): the run converges.
+  cargo run --release -q -- run examples/poster/poster.toml --out "$scratch/poster" | tail -n 3
+  python3 -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["converged"] else "the poster run did not converge")' "$scratch/poster/summary.json"
 }
 
 benchmark_quick() {

@@ -785,7 +785,7 @@ impl Cell {
 
     /// What each instance of the rendered scene is, the labels of
     /// `render(segmentation=True)`: `link NAME` for each visual of an arm
-    /// link, `marker NAME`, `floor`, `table`, `object point I`, `tag
+    /// link, `marker NAME`, `floor`, `table`, `plane NAME`, `object point I`, `tag
     /// FAMILY:ID`, `tag post FAMILY:ID` and `card` (the occluding card of
     /// the faults; `render` shows the scene without faults, so there it is
     /// parked under the floor).

@@ -382,3 +382,20 @@ def test_calibration_errors_change_without_a_rebuild(scenario, errors):
         changed.set_calibration_errors(other)
     with pytest.raises(ValueError, match="no_such_key"):
         changed.set_calibration_errors({"stereo.no_such_key": 1})
+
+
+def test_a_plane_of_the_scenario_shows_its_png():
+    # examples/poster/poster.toml: a grey PNG poster behind the arm, its
+    # image relative to the scenario file.
+    scenario = ASSETS.parent / "examples" / "poster" / "poster.toml"
+    cell = servocell.Cell(str(scenario), {"runtime.frame_stride": 0})
+    objects = cell.scene_objects
+    assert "plane poster" in objects
+    left = cell.render("stereo_left", segmentation=True)
+    on_poster = left["segmentation"] == objects.index("plane poster")
+    assert on_poster.sum() > 10_000
+    # The poster is grey (its channels within 20 DN of each other but
+    # where a pixel straddles its edge with something in front of it), and
+    # its rings and squares span most of the range.
+    rgb = left["rgba"][on_poster][:, :3].astype(int)
+    assert np.mean(np.ptp(rgb, axis=1) <= 20) > 0.99 and np.ptp(rgb[:, 1]) > 100

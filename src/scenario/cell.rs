@@ -129,6 +129,25 @@ pub struct CellMarker {
     pub emissive: bool,
 }
 
+/// A flat image of the cell (`[[planes]]`), resolved: its file found and
+/// its header checked.
+#[derive(Clone, Debug)]
+pub struct CellPlane {
+    /// Its name.
+    pub name: String,
+    /// The link it is on, `None` in the world.
+    pub link: Option<LinkId>,
+    /// Takes plane coordinates (x, y across it, z out of its face) to the
+    /// parent's.
+    pub parent_from_plane: Pose,
+    /// Its width and height, m.
+    pub size_m: [f64; 2],
+    /// The PNG drawn on it.
+    pub image: PathBuf,
+    /// Whether it is drawn unshaded.
+    pub emissive: bool,
+}
+
 impl CellMarker {
     /// Its centre, world frame, with the links at `world_from_link`.
     pub fn centre(&self, world_from_link: &[Pose]) -> Point3<f64> {
@@ -189,6 +208,8 @@ pub struct Cell {
     pub cameras: Vec<CellCamera>,
     /// Every marker, in scenario order.
     pub markers: Vec<CellMarker>,
+    /// Every flat image (`[[planes]]`), in scenario order.
+    pub planes: Vec<CellPlane>,
     /// The stereo task's pair and markers (`None` for the eye-in-hand task).
     pub stereo: Option<StereoCell>,
     /// The eye-in-hand task's camera (`None` for the stereo task).
@@ -548,6 +569,42 @@ impl Resolving<'_> {
             .collect()
     }
 
+    /// Every flat image, its file relative to the scenario's folder and
+    /// checked to be a PNG of a size the renderer takes.
+    fn planes(&self, robot: &RobotModel) -> Result<Vec<CellPlane>, ScenarioError> {
+        let base = self
+            .file
+            .and_then(Path::parent)
+            .unwrap_or_else(|| Path::new("."));
+        self.scenario
+            .planes
+            .iter()
+            .enumerate()
+            .map(|(index, plane)| {
+                let image = base.join(&plane.image);
+                crate::render::TextureImage::dimensions_of_file(&image).map_err(|error| {
+                    let detail = match error {
+                        crate::render::RenderError::TextureFile { detail, .. } => detail,
+                        other => other.to_string(),
+                    };
+                    self.invalid(
+                        &format!("planes[{index}].image"),
+                        format!("{:?}", plane.image),
+                        format!("{detail} (looked for {})", image.display()),
+                    )
+                })?;
+                Ok(CellPlane {
+                    name: plane.name.clone(),
+                    link: self.parent(robot, &format!("planes[{index}].parent"), &plane.parent)?,
+                    parent_from_plane: pose_from_xyz_rpy(plane.xyz, plane.rpy),
+                    size_m: plane.size_m,
+                    image,
+                    emissive: plane.emissive,
+                })
+            })
+            .collect()
+    }
+
     /// The index of the camera or marker `name` in `names`, named by `key`.
     fn named<'n>(
         &self,
@@ -810,6 +867,7 @@ impl Scenario {
         }
         let cameras = resolving.cameras(&robot)?;
         let markers = resolving.markers(&robot)?;
+        let planes = resolving.planes(&robot)?;
         if self.faults.occlusion_start_s.is_some() {
             resolving.named(
                 "faults.occlusion_camera",
@@ -846,6 +904,7 @@ impl Scenario {
             effector_link,
             cameras,
             markers,
+            planes,
             stereo,
             eye_in_hand: wrist,
             object_points,

@@ -387,6 +387,35 @@ pub struct MarkerConfig {
     pub emissive: bool,
 }
 
+/// A flat image in the cell (`[[planes]]`): a poster, a printed target, a
+/// textured part. A `size_m` rectangle in its frame's x–y plane, facing
+/// its +z, with the image over it whole (column 0 at −x, row 0 at +y),
+/// filtered through its mipmaps as [`crate::render::TriangleMesh::texture`]
+/// says. The image is shaded as everything else unless `emissive`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneConfig {
+    /// Its name: the segmentation image calls it `plane NAME`.
+    pub name: String,
+    /// The image, a PNG of at most [`crate::render::MAX_TEXTURE_SIDE`] px a
+    /// side, relative to the scenario file.
+    pub image: PathBuf,
+    /// Its width (along x) and height (along y), m.
+    pub size_m: [f64; 2],
+    /// `world`, or the link of the arm it is fixed to.
+    #[serde(default = "world")]
+    pub parent: String,
+    /// Its centre in the parent's frame, m.
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Its orientation in the parent's frame (URDF roll, pitch, yaw), rad.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    /// Drawn as it is whatever the light (a screen, a backlit print).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub emissive: bool,
+}
+
 /// The cell's light: ambient light and one directional light, Lambert
 /// shading (`rgb = colour · (ambient + directional · max(0, n · l))`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -22,13 +22,13 @@ mod validate;
 
 pub use cell::Cell;
 pub use cell::{
-    CameraMount, CameraSetup, CellCamera, CellMarker, EyeInHandCell, NotStereoTask, ObjectTag,
-    StereoCell,
+    CameraMount, CameraSetup, CellCamera, CellMarker, CellPlane, EyeInHandCell, NotStereoTask,
+    ObjectTag, StereoCell,
 };
 pub use config::{
     ArmConfig, BelievedConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig,
-    LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, RuntimeConfig,
-    StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, WORLD,
+    LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, PlaneConfig,
+    RuntimeConfig, StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, WORLD,
 };
 
 pub use spelling::Deprecation;
@@ -335,6 +335,9 @@ pub struct Scenario {
     pub object: ObjectConfig,
     /// The table under the object.
     pub table: TableConfig,
+    /// Flat images in the cell (`[[planes]]`; none by default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub planes: Vec<PlaneConfig>,
     /// The light (`[lights]`; left out when it is the default).
     #[serde(default, skip_serializing_if = "LightsConfig::is_default")]
     pub lights: LightsConfig,
@@ -368,6 +371,7 @@ impl Default for Scenario {
             markers: presets::default_markers(),
             object: ObjectConfig::default(),
             table: TableConfig::default(),
+            planes: Vec::new(),
             lights: LightsConfig::default(),
             task: TaskConfig::default(),
             stereo: StereoConfig::default(),

@@ -11,8 +11,8 @@ use nalgebra::{Translation3, UnitQuaternion};
 use super::{Cell, ObjectTag, Scenario, marker_rgb};
 use crate::geometry::Pose;
 use crate::render::{
-    CellPattern, InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh,
-    ViewId, Views,
+    CellPattern, InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TextureImage,
+    TriangleMesh, ViewId, Views,
 };
 use crate::robot::{LinkId, Shape};
 
@@ -142,6 +142,22 @@ impl CellScene {
                 link_visuals.push((link, in_parent, instance));
             }
         }
+        for plane in &cell.planes {
+            let texture = TextureImage::from_file(&plane.image)?;
+            let [width, height] = plane.size_m;
+            let mesh =
+                renderer.upload_mesh(&TriangleMesh::textured_plane(width, height, texture))?;
+            let pose = match plane.link {
+                Some(link) => world_from_link[link.0] * plane.parent_from_plane,
+                None => plane.parent_from_plane,
+            };
+            let name = format!("plane {}", plane.name);
+            let instance = add(&mut scene, name, mesh, pose, [1.0; 4]);
+            scene.instance_mut(instance).emissive = plane.emissive;
+            if let Some(link) = plane.link {
+                link_visuals.push((link, plane.parent_from_plane, instance));
+            }
+        }
         if cell.object_tags.is_empty() {
             let dot = renderer.upload_mesh(&TriangleMesh::sphere(scenario.object.radius_m))?;
             for (i, p) in cell.object_points.iter().enumerate() {
@@ -180,7 +196,8 @@ impl CellScene {
     /// What each instance is, by [`InstanceId`] (the labels of a
     /// segmentation image, `Renderer::render_segmentation`): `link NAME`
     /// for each visual of an arm link, `marker NAME`, `floor`, `table`,
-    /// `object point I`, `tag FAMILY:ID`, `tag post FAMILY:ID`, and the
+    /// `plane NAME`, `object point I`, `tag FAMILY:ID`, `tag post
+    /// FAMILY:ID`, and the
     /// names given to [`CellScene::add`].
     pub fn objects(&self) -> &[String] {
         &self.objects

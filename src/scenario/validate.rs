@@ -12,8 +12,8 @@ use crate::input::readable;
 
 use super::{
     ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, LightsConfig,
-    MarkerConfig, MountConfig, ObjectConfig, RuntimeConfig, Scenario, ScenarioError, StereoConfig,
-    TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
+    MarkerConfig, MountConfig, ObjectConfig, PlaneConfig, RuntimeConfig, Scenario, ScenarioError,
+    StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -164,6 +164,14 @@ impl Scenario {
             "markers",
             self.markers.iter().map(|m| m.name.as_str()),
         )?;
+        for (i, plane) in self.planes.iter().enumerate() {
+            plane.validate(&check, &format!("planes[{i}]"))?;
+        }
+        unique_names(
+            &check,
+            "planes",
+            self.planes.iter().map(|p| p.name.as_str()),
+        )?;
         self.object.validate(&check)?;
         self.object.check_above(&check, self.table.top_z_m)?;
         self.table.validate(&check)?;
@@ -241,6 +249,27 @@ impl ArmConfig {
         check.coordinates("arm.base_xyz", &self.base_xyz, MAX_DISTANCE_M)?;
         check.coordinates("arm.base_rpy", &self.base_rpy, 100.0)?;
         check.coordinates("arm.joints", &self.joints, 1e3)
+    }
+}
+
+impl PlaneConfig {
+    /// Its size, pose and image's name; the image itself is read when the
+    /// cell is resolved, relative to the scenario file.
+    fn validate(&self, check: &Check, prefix: &str) -> Checked {
+        for (i, side) in self.size_m.iter().enumerate() {
+            check.positive_up_to(
+                &format!("{prefix}.size_m[{i}]"),
+                *side,
+                MAX_DISTANCE_M,
+                " m",
+            )?;
+        }
+        check.coordinates(&format!("{prefix}.xyz"), &self.xyz, MAX_DISTANCE_M)?;
+        check.coordinates(&format!("{prefix}.rpy"), &self.rpy, 1e3)?;
+        if self.image.as_os_str().is_empty() {
+            return Err(check.fail(&format!("{prefix}.image"), "\"\"", "names no file"));
+        }
+        Ok(())
     }
 }
 

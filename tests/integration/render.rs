@@ -1912,3 +1912,298 @@ fn the_light_moves_a_lit_markers_centroid_and_not_an_emissive_ones() {
         "the lit marker's bias ({lit_default} px) is not seen"
     );
 }
+
+/// A camera 1 m (or `height_m`) above the z = 0 plane looking straight
+/// down, u along +x and v along −y, f = 800 px, 640×480.
+fn camera_above(height_m: f64) -> RenderCamera {
+    let intrinsics = Intrinsics::new(800.0, 800.0, 319.5, 239.5, 0.0).unwrap();
+    let camera = PinholeCamera::look_along(
+        intrinsics,
+        Point3::new(0.0, 0.0, height_m),
+        -Vector3::z(),
+        -Vector3::y(),
+    )
+    .unwrap();
+    RenderCamera::new(camera, 640, 480).unwrap()
+}
+
+/// A texture is drawn on its plane where the camera model puts it, upright
+/// (column 0 at −x, row 0 at +y), and magnified bilinearly: every pixel of
+/// the plane matches the texture interpolated at the pixel centre's point
+/// on the plane, computed here in f64 from the projection alone. Depth and
+/// segmentation draw the plane as any mesh.
+#[test]
+fn a_texture_is_drawn_in_place_and_magnified_bilinearly() {
+    use servocell::render::TextureImage;
+    let renderer = renderer();
+    let (columns, rows, texel_m) = (8u32, 6u32, 0.05);
+    let texel = |c: u32, r: u32| -> [u8; 4] {
+        [
+            (30 * c + 20) as u8,
+            (40 * r + 10) as u8,
+            ((c * 7 + r * 13) % 9 * 28) as u8,
+            255,
+        ]
+    };
+    let texture = TextureImage {
+        width: columns,
+        height: rows,
+        rgba: (0..rows)
+            .flat_map(|r| (0..columns).flat_map(move |c| texel(c, r)))
+            .collect(),
+    };
+    let (size_x, size_y) = (f64::from(columns) * texel_m, f64::from(rows) * texel_m);
+    let plane = renderer
+        .upload_mesh(&TriangleMesh::textured_plane(size_x, size_y, texture))
+        .unwrap();
+    let mut scene = Scene::new();
+    let id = scene.add(plane, Pose::identity(), [1.0; 4]);
+    scene.instance_mut(id).emissive = true;
+    let camera = camera_above(1.0);
+    let frame = renderer.render_frame(&scene, &camera).unwrap();
+    let background = scene.background.map(|c| (c * 255.0).round() as u8);
+    let k = camera.camera.intrinsics();
+    let (mut on_plane, mut worst) = (0, 0i32);
+    for v in 0..frame.height() {
+        for u in 0..frame.width() {
+            // The pixel centre's point on the plane, in texels from the
+            // texture's top-left corner.
+            let x = (f64::from(u) - k.cx) / k.fx;
+            let y = -(f64::from(v) - k.cy) / k.fy;
+            let (s, t) = ((x + size_x / 2.0) / texel_m, (size_y / 2.0 - y) / texel_m);
+            let margin = 0.02; // 1 px of 40 a texel: the silhouette's edge
+            let inside = (margin..f64::from(columns) - margin).contains(&s)
+                && (margin..f64::from(rows) - margin).contains(&t);
+            let outside = !(-margin..f64::from(columns) + margin).contains(&s)
+                || !(-margin..f64::from(rows) + margin).contains(&t);
+            let got = frame.pixel(u, v);
+            if outside {
+                assert_eq!(got[..3], background[..3], "pixel ({u}, {v}) off the plane");
+                continue;
+            }
+            if !inside {
+                continue;
+            }
+            on_plane += 1;
+            // Bilinear between texel centres, clamped at the edges.
+            let (s, t) = ((s - 0.5).max(0.0), (t - 0.5).max(0.0));
+            let (c0, r0) = (s.floor() as u32, t.floor() as u32);
+            let (c1, r1) = ((c0 + 1).min(columns - 1), (r0 + 1).min(rows - 1));
+            let (c0, r0) = (c0.min(columns - 1), r0.min(rows - 1));
+            let (fs, ft) = ((s - s.floor()).min(1.0), (t - t.floor()).min(1.0));
+            for (channel, &value) in got.iter().take(3).enumerate() {
+                let at = |c, r| f64::from(texel(c, r)[channel]);
+                let top = at(c0, r0) * (1.0 - fs) + at(c1, r0) * fs;
+                let bottom = at(c0, r1) * (1.0 - fs) + at(c1, r1) * fs;
+                let expected = top * (1.0 - ft) + bottom * ft;
+                let error = (f64::from(value) - expected).abs().round() as i32;
+                worst = worst.max(error);
+                assert!(
+                    error <= 2,
+                    "pixel ({u}, {v}) channel {channel}: {value} against {expected:.2}"
+                );
+            }
+        }
+    }
+    eprintln!("textured plane: {on_plane} pixels, largest error {worst} DN");
+    assert!(on_plane > 70_000, "{on_plane} pixels on the plane");
+    let labels = renderer.render_segmentation(&scene, &camera).unwrap();
+    let depth = renderer.render_depth(&scene, &camera).unwrap();
+    assert_eq!(labels.instance(320, 240), Some(id));
+    assert!((depth.depth(320, 240).unwrap() - 1.0).abs() < 1e-5);
+    assert_eq!(labels.instance(100, 240), None);
+}
+
+/// A texture seen from far away, and at a grazing angle, is averaged over
+/// each pixel's footprint through its mipmaps, not aliased: a checkerboard
+/// of one-texel squares, three or more texels a pixel, is an even grey
+/// (it would be black and white speckle if each pixel took one texel).
+#[test]
+fn a_minified_texture_is_filtered_not_aliased() {
+    use servocell::render::TextureImage;
+    let renderer = renderer();
+    let side = 256u32;
+    let checker = TextureImage {
+        width: side,
+        height: side,
+        rgba: (0..side * side)
+            .flat_map(|i| {
+                let white = ((i % side) + (i / side)).is_multiple_of(2);
+                let c = if white { 255 } else { 0 };
+                [c, c, c, 255]
+            })
+            .collect(),
+    };
+    let plane = renderer
+        .upload_mesh(&TriangleMesh::textured_plane(0.2, 0.2, checker))
+        .unwrap();
+    let camera = camera_above(2.0);
+    for tilt_deg in [0.0f64, 70.0] {
+        let mut scene = Scene::new();
+        let tilt =
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
+        let id = scene.add(
+            plane,
+            Pose::from_parts(Vector3::zeros().into(), tilt),
+            [1.0; 4],
+        );
+        scene.instance_mut(id).emissive = true;
+        let frame = renderer.render_frame(&scene, &camera).unwrap();
+        let labels = renderer.render_segmentation(&scene, &camera).unwrap();
+        // The pixels whose 3×3 neighbourhood is all plane: no silhouette edge.
+        let values: Vec<f64> = (1..frame.height() - 1)
+            .flat_map(|v| (1..frame.width() - 1).map(move |u| (u, v)))
+            .filter(|&(u, v)| {
+                (0..3)
+                    .all(|dv| (0..3).all(|du| labels.instance(u + du - 1, v + dv - 1) == Some(id)))
+            })
+            .map(|(u, v)| f64::from(frame.pixel(u, v)[0]))
+            .collect();
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let spread = (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        eprintln!(
+            "checkerboard tilted {tilt_deg}°: {n} pixels, mean {mean:.2}, std {spread:.2} DN"
+        );
+        assert!(n > 1000.0, "{n} pixels");
+        assert!((mean - 127.5).abs() < 3.0, "mean {mean}");
+        assert!(spread < 3.0, "std {spread}: aliased");
+    }
+}
+
+/// At a grazing angle a pixel's footprint is long along one axis of the
+/// texture and short along the other: stripes across the short axis keep
+/// their contrast (filtered anisotropically, along the long axis only),
+/// where an isotropic filter at the long axis's mip level would blur them
+/// to grey.
+#[test]
+fn a_texture_at_a_grazing_angle_is_filtered_anisotropically() {
+    use servocell::render::TextureImage;
+    let renderer = renderer();
+    // Stripes along v, 6 texels a period, 512 texels a side: from 2 m
+    // a texel along u is about one pixel.
+    let side = 512u32;
+    let stripes = TextureImage {
+        width: side,
+        height: side,
+        rgba: (0..side * side)
+            .flat_map(|i| {
+                let c = if ((i % side) / 3).is_multiple_of(2) {
+                    230
+                } else {
+                    25
+                };
+                [c, c, c, 255]
+            })
+            .collect(),
+    };
+    let plane = renderer
+        .upload_mesh(&TriangleMesh::textured_plane(1.28, 1.28, stripes))
+        .unwrap();
+    let camera = camera_above(2.0);
+    let contrast = |tilt_deg: f64| {
+        let mut scene = Scene::new();
+        let tilt =
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
+        let id = scene.add(
+            plane,
+            Pose::from_parts(Vector3::zeros().into(), tilt),
+            [1.0; 4],
+        );
+        scene.instance_mut(id).emissive = true;
+        let frame = renderer.render_frame(&scene, &camera).unwrap();
+        let row: Vec<f64> = (200..440)
+            .map(|u| f64::from(frame.pixel(u, 240)[0]))
+            .collect();
+        let (lo, hi) = row
+            .iter()
+            .fold((255.0f64, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        hi - lo
+    };
+    let (head_on, grazing) = (contrast(0.0), contrast(80.0));
+    eprintln!("stripes' contrast: head-on {head_on} DN, at 80° {grazing} DN");
+    assert!(head_on > 150.0, "head-on contrast {head_on}");
+    assert!(
+        grazing > 0.8 * head_on,
+        "at 80° the stripes blurred to {grazing} DN"
+    );
+}
+
+/// `[[planes]]` puts a PNG in the cell: the stereo camera sees the file's
+/// pixels on it (its segmentation calls it `plane NAME`), and a file that
+/// is missing, not a PNG or too large is refused before anything is
+/// built, the error naming the key and the value.
+#[test]
+fn a_scenario_plane_shows_its_png_and_bad_files_are_refused() {
+    let dir = scratch_dir("scenario_plane");
+    let write_png = |name: &str, width: u32, height: u32| {
+        let image = image::RgbaImage::from_fn(width, height, |x, y| {
+            image::Rgba([(x * 255 / width) as u8, (y * 255 / height) as u8, 200, 255])
+        });
+        image.save(dir.join(name)).unwrap();
+    };
+    write_png("poster.png", 64, 48);
+    write_png("huge.png", servocell::render::MAX_TEXTURE_SIDE + 1, 2);
+    std::fs::write(dir.join("text.png"), "not an image").unwrap();
+    let scenario_file = |image: &str| {
+        let path = dir.join(format!("{image}.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                "[[planes]]\nname = \"poster\"\nimage = \"{image}\"\nsize_m = [0.8, 0.6]\n\
+                 xyz = [0.2, 0.9, 0.6]\nrpy = [1.5707963, 0.0, 0.0]\nemissive = true\n"
+            ),
+        )
+        .unwrap();
+        path
+    };
+    for (image, problem) in [
+        ("missing.png", "No such file"),
+        ("text.png", "PNG"),
+        ("huge.png", "at most 4096 px"),
+    ] {
+        let path = scenario_file(image);
+        let scenario = servocell::scenario::Scenario::load(&path).unwrap();
+        let error = scenario.cell(Some(&path)).unwrap_err().to_string();
+        assert!(
+            error.contains(&format!("planes[0].image = \"{image}\"")) && error.contains(problem),
+            "{image}: {error}"
+        );
+    }
+    let path = scenario_file("poster.png");
+    let scenario = servocell::scenario::Scenario::load(&path).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let renderer = renderer();
+    let crate::common::RenderedCell { scene, views, .. } =
+        crate::common::render_cell(renderer, &scenario, &cell, &cell.initial_joints);
+    let plane = scene
+        .objects()
+        .iter()
+        .position(|name| name == "plane poster")
+        .expect("the plane among the scene's objects");
+    let left = &cell.cameras[0];
+    let camera = *views.views.camera(views.ids[0]);
+    let labels = renderer.render_segmentation(&scene.scene, &camera).unwrap();
+    let frame = views.views.frame(views.ids[0]);
+    let seen: Vec<(u32, u32)> = (0..labels.height)
+        .flat_map(|v| (0..labels.width).map(move |u| (u, v)))
+        .filter(|&(u, v)| labels.instance(u, v).map(|id| id.0) == Some(plane))
+        .collect();
+    assert!(
+        seen.len() > 10_000,
+        "{} pixels of the plane in {}",
+        seen.len(),
+        left.name
+    );
+    // Emissive: every pixel of it has the file's blue, 200 (its red and
+    // green vary across it).
+    let blue_off = seen
+        .iter()
+        .filter(|&&(u, v)| frame.pixel(u, v)[2].abs_diff(200) > 1)
+        .count();
+    assert!(
+        blue_off * 100 < seen.len(),
+        "{blue_off} of {} pixels",
+        seen.len()
+    );
+}
