@@ -91,13 +91,6 @@ impl TextureImage {
         })
     }
 
-    /// A file's size in pixels from its header, with the checks of
-    /// [`TextureImage::from_file`] but without decoding it (a scenario
-    /// checks its textures so before anything is built).
-    pub fn dimensions_of_file(path: &Path) -> Result<(u32, u32), RenderError> {
-        Self::png_decoder(path).map(|(_, size)| size)
-    }
-
     /// The file's PNG decoder and its checked size.
     fn png_decoder(
         path: &Path,

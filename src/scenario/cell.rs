@@ -130,7 +130,7 @@ pub struct CellMarker {
 }
 
 /// A flat image of the cell (`[[planes]]`), resolved: its file found and
-/// its header checked.
+/// decoded, so that a bad file is refused before any output is touched.
 #[derive(Clone, Debug)]
 pub struct CellPlane {
     /// Its name.
@@ -142,8 +142,8 @@ pub struct CellPlane {
     pub parent_from_plane: Pose,
     /// Its width and height, m.
     pub size_m: [f64; 2],
-    /// The PNG drawn on it.
-    pub image: PathBuf,
+    /// The PNG drawn on it, decoded (shared by the cell's copies).
+    pub texture: std::sync::Arc<crate::render::TextureImage>,
     /// Whether it is drawn unshaded.
     pub emissive: bool,
 }
@@ -569,8 +569,8 @@ impl Resolving<'_> {
             .collect()
     }
 
-    /// Every flat image, its file relative to the scenario's folder and
-    /// checked to be a PNG of a size the renderer takes.
+    /// Every flat image, its file relative to the scenario's folder,
+    /// decoded.
     fn planes(&self, robot: &RobotModel) -> Result<Vec<CellPlane>, ScenarioError> {
         let base = self
             .file
@@ -582,7 +582,7 @@ impl Resolving<'_> {
             .enumerate()
             .map(|(index, plane)| {
                 let image = base.join(&plane.image);
-                crate::render::TextureImage::dimensions_of_file(&image).map_err(|error| {
+                let texture = crate::render::TextureImage::from_file(&image).map_err(|error| {
                     let detail = match error {
                         crate::render::RenderError::TextureFile { detail, .. } => detail,
                         other => other.to_string(),
@@ -590,7 +590,7 @@ impl Resolving<'_> {
                     self.invalid(
                         &format!("planes[{index}].image"),
                         format!("{:?}", plane.image),
-                        format!("{detail} (looked for {})", image.display()),
+                        format!("{detail} (read {})", image.display()),
                     )
                 })?;
                 Ok(CellPlane {
@@ -598,7 +598,7 @@ impl Resolving<'_> {
                     link: self.parent(robot, &format!("planes[{index}].parent"), &plane.parent)?,
                     parent_from_plane: pose_from_xyz_rpy(plane.xyz, plane.rpy),
                     size_m: plane.size_m,
-                    image,
+                    texture: std::sync::Arc::new(texture),
                     emissive: plane.emissive,
                 })
             })

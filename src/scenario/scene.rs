@@ -143,8 +143,8 @@ impl CellScene {
             }
         }
         for plane in &cell.planes {
-            let texture = TextureImage::from_file(&plane.image)?;
             let [width, height] = plane.size_m;
+            let texture = TextureImage::clone(&plane.texture);
             let mesh =
                 renderer.upload_mesh(&TriangleMesh::textured_plane(width, height, texture))?;
             let pose = match plane.link {

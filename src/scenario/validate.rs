@@ -252,14 +252,19 @@ impl ArmConfig {
     }
 }
 
+/// The least side of a `[[planes]]` item, m.
+pub const MIN_PLANE_SIDE_M: f64 = 1e-6;
+
 impl PlaneConfig {
     /// Its size, pose and image's name; the image itself is read when the
     /// cell is resolved, relative to the scenario file.
     fn validate(&self, check: &Check, prefix: &str) -> Checked {
         for (i, side) in self.size_m.iter().enumerate() {
-            check.positive_up_to(
+            // A micrometre at least: the renderer's vertices are f32.
+            check.within(
                 &format!("{prefix}.size_m[{i}]"),
                 *side,
+                MIN_PLANE_SIDE_M,
                 MAX_DISTANCE_M,
                 " m",
             )?;

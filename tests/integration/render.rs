@@ -1927,6 +1927,38 @@ fn camera_above(height_m: f64) -> RenderCamera {
     RenderCamera::new(camera, 640, 480).unwrap()
 }
 
+/// A texture whose texel (column, row) is `texel(column, row)`.
+fn texture_from(
+    width: u32,
+    height: u32,
+    texel: impl Fn(u32, u32) -> [u8; 4],
+) -> servocell::render::TextureImage {
+    servocell::render::TextureImage {
+        width,
+        height,
+        rgba: (0..height)
+            .flat_map(|r| (0..width).map(move |c| (c, r)))
+            .flat_map(|(c, r)| texel(c, r))
+            .collect(),
+    }
+}
+
+/// A scene of one emissive instance of `mesh` at `pose` (its pixels the
+/// texture as it is) and its id.
+fn emissive_scene(mesh: MeshHandle, pose: Pose) -> (Scene, servocell::render::InstanceId) {
+    let mut scene = Scene::new();
+    let id = scene.add(mesh, pose, [1.0; 4]);
+    scene.instance_mut(id).emissive = true;
+    (scene, id)
+}
+
+/// `mesh` tilted by `tilt_deg` about the world's x axis, at the origin,
+/// emissive.
+fn tilted_scene(mesh: MeshHandle, tilt_deg: f64) -> (Scene, servocell::render::InstanceId) {
+    let tilt = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
+    emissive_scene(mesh, Pose::from_parts(Vector3::zeros().into(), tilt))
+}
+
 /// A texture is drawn on its plane where the camera model puts it, upright
 /// (column 0 at −x, row 0 at +y), and magnified bilinearly: every pixel of
 /// the plane matches the texture interpolated at the pixel centre's point
@@ -1934,7 +1966,6 @@ fn camera_above(height_m: f64) -> RenderCamera {
 /// segmentation draw the plane as any mesh.
 #[test]
 fn a_texture_is_drawn_in_place_and_magnified_bilinearly() {
-    use servocell::render::TextureImage;
     let renderer = renderer();
     let (columns, rows, texel_m) = (8u32, 6u32, 0.05);
     let texel = |c: u32, r: u32| -> [u8; 4] {
@@ -1945,20 +1976,12 @@ fn a_texture_is_drawn_in_place_and_magnified_bilinearly() {
             255,
         ]
     };
-    let texture = TextureImage {
-        width: columns,
-        height: rows,
-        rgba: (0..rows)
-            .flat_map(|r| (0..columns).flat_map(move |c| texel(c, r)))
-            .collect(),
-    };
+    let texture = texture_from(columns, rows, texel);
     let (size_x, size_y) = (f64::from(columns) * texel_m, f64::from(rows) * texel_m);
     let plane = renderer
         .upload_mesh(&TriangleMesh::textured_plane(size_x, size_y, texture))
         .unwrap();
-    let mut scene = Scene::new();
-    let id = scene.add(plane, Pose::identity(), [1.0; 4]);
-    scene.instance_mut(id).emissive = true;
+    let (scene, id) = emissive_scene(plane, Pose::identity());
     let camera = camera_above(1.0);
     let frame = renderer.render_frame(&scene, &camera).unwrap();
     let background = scene.background.map(|c| (c * 255.0).round() as u8);
@@ -2020,34 +2043,17 @@ fn a_texture_is_drawn_in_place_and_magnified_bilinearly() {
 /// (it would be black and white speckle if each pixel took one texel).
 #[test]
 fn a_minified_texture_is_filtered_not_aliased() {
-    use servocell::render::TextureImage;
     let renderer = renderer();
-    let side = 256u32;
-    let checker = TextureImage {
-        width: side,
-        height: side,
-        rgba: (0..side * side)
-            .flat_map(|i| {
-                let white = ((i % side) + (i / side)).is_multiple_of(2);
-                let c = if white { 255 } else { 0 };
-                [c, c, c, 255]
-            })
-            .collect(),
-    };
+    let checker = texture_from(256, 256, |c, r| {
+        let v = if (c + r).is_multiple_of(2) { 255 } else { 0 };
+        [v, v, v, 255]
+    });
     let plane = renderer
         .upload_mesh(&TriangleMesh::textured_plane(0.2, 0.2, checker))
         .unwrap();
     let camera = camera_above(2.0);
     for tilt_deg in [0.0f64, 70.0] {
-        let mut scene = Scene::new();
-        let tilt =
-            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
-        let id = scene.add(
-            plane,
-            Pose::from_parts(Vector3::zeros().into(), tilt),
-            [1.0; 4],
-        );
-        scene.instance_mut(id).emissive = true;
+        let (scene, id) = tilted_scene(plane, tilt_deg);
         let frame = renderer.render_frame(&scene, &camera).unwrap();
         let labels = renderer.render_segmentation(&scene, &camera).unwrap();
         // The pixels whose 3×3 neighbourhood is all plane: no silhouette edge.
@@ -2078,39 +2084,19 @@ fn a_minified_texture_is_filtered_not_aliased() {
 /// to grey.
 #[test]
 fn a_texture_at_a_grazing_angle_is_filtered_anisotropically() {
-    use servocell::render::TextureImage;
     let renderer = renderer();
     // Stripes along v, 6 texels a period, 512 texels a side: from 2 m
     // a texel along u is about one pixel.
-    let side = 512u32;
-    let stripes = TextureImage {
-        width: side,
-        height: side,
-        rgba: (0..side * side)
-            .flat_map(|i| {
-                let c = if ((i % side) / 3).is_multiple_of(2) {
-                    230
-                } else {
-                    25
-                };
-                [c, c, c, 255]
-            })
-            .collect(),
-    };
+    let stripes = texture_from(512, 512, |c, _| {
+        let v = if (c / 3).is_multiple_of(2) { 230 } else { 25 };
+        [v, v, v, 255]
+    });
     let plane = renderer
         .upload_mesh(&TriangleMesh::textured_plane(1.28, 1.28, stripes))
         .unwrap();
     let camera = camera_above(2.0);
     let contrast = |tilt_deg: f64| {
-        let mut scene = Scene::new();
-        let tilt =
-            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
-        let id = scene.add(
-            plane,
-            Pose::from_parts(Vector3::zeros().into(), tilt),
-            [1.0; 4],
-        );
-        scene.instance_mut(id).emissive = true;
+        let (scene, _) = tilted_scene(plane, tilt_deg);
         let frame = renderer.render_frame(&scene, &camera).unwrap();
         let row: Vec<f64> = (200..440)
             .map(|u| f64::from(frame.pixel(u, 240)[0]))
@@ -2144,6 +2130,8 @@ fn a_scenario_plane_shows_its_png_and_bad_files_are_refused() {
     };
     write_png("poster.png", 64, 48);
     write_png("huge.png", servocell::render::MAX_TEXTURE_SIDE + 1, 2);
+    let poster = std::fs::read(dir.join("poster.png")).unwrap();
+    std::fs::write(dir.join("cut.png"), &poster[..poster.len() / 2]).unwrap();
     std::fs::write(dir.join("text.png"), "not an image").unwrap();
     let scenario_file = |image: &str| {
         let path = dir.join(format!("{image}.toml"));
@@ -2161,6 +2149,7 @@ fn a_scenario_plane_shows_its_png_and_bad_files_are_refused() {
         ("missing.png", "No such file"),
         ("text.png", "PNG"),
         ("huge.png", "at most 4096 px"),
+        ("cut.png", "end of file"),
     ] {
         let path = scenario_file(image);
         let scenario = servocell::scenario::Scenario::load(&path).unwrap();

@@ -321,35 +321,13 @@ fn view_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
 /// (1), its texture coordinates (2, a vec4 uniform seen by the vertex
 /// stage).
 fn texture_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let [image, sampler] = image_and_sampler_entries();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("servocell texture"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 2,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: wgpu::BufferSize::new(16),
-                },
-                count: None,
-            },
+            image,
+            sampler,
+            uniform_entry(wgpu::ShaderStages::VERTEX, std::mem::size_of::<[f32; 4]>()),
         ],
     })
 }
@@ -489,38 +467,53 @@ fn make_quad_pipeline(
 /// The lens pass's bind group layout: the source image (filterable), its
 /// sampler and the [`GpuLens`] uniform, all for the fragment stage.
 fn lens_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    let fragment = wgpu::ShaderStages::FRAGMENT;
+    let [image, sampler] = image_and_sampler_entries();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("servocell lens"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: fragment,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility: fragment,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 2,
-                visibility: fragment,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuLens>() as u64),
-                },
-                count: None,
-            },
+            image,
+            sampler,
+            uniform_entry(wgpu::ShaderStages::FRAGMENT, std::mem::size_of::<GpuLens>()),
         ],
     })
+}
+
+/// Bindings 0 and 1 of a layout that samples an image: a filterable 2D
+/// texture and its filtering sampler, for the fragment stage.
+fn image_and_sampler_entries() -> [wgpu::BindGroupLayoutEntry; 2] {
+    let fragment = wgpu::ShaderStages::FRAGMENT;
+    [
+        wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: fragment,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: 1,
+            visibility: fragment,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        },
+    ]
+}
+
+/// Binding 2: a uniform buffer of `size` bytes seen by `visibility`.
+fn uniform_entry(visibility: wgpu::ShaderStages, size: usize) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 2,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(size as u64),
+        },
+        count: None,
+    }
 }
 
 /// The background pass of a view ([`Pipelines::background`]): one
