@@ -45,8 +45,9 @@ pub struct TriangleMesh {
     /// taps along a footprint's long side), so a
     /// texture far away or seen at a grazing angle is averaged over each
     /// pixel's footprint rather than aliased. Depth and segmentation draw
-    /// the mesh as any other.
-    pub texture: Option<TextureImage>,
+    /// the mesh as any other. Shared: a scene's copies of a mesh, and the
+    /// cell it came from, hold one image.
+    pub texture: Option<std::sync::Arc<TextureImage>>,
 }
 
 /// A texture file's error.
@@ -637,7 +638,7 @@ impl TriangleMesh {
     /// A plane of `size_x` × `size_y` m in z = 0, centred, facing +z, with
     /// `texture` drawn over it whole (see [`TriangleMesh::texture`]): a
     /// poster, a printed target, a textured part.
-    pub fn textured_plane(size_x: f64, size_y: f64, texture: TextureImage) -> Self {
+    pub fn textured_plane(size_x: f64, size_y: f64, texture: std::sync::Arc<TextureImage>) -> Self {
         Self {
             texture: Some(texture),
             ..Self::plane(size_x, size_y)

@@ -11,8 +11,8 @@ use nalgebra::{Translation3, UnitQuaternion};
 use super::{Cell, ObjectTag, Scenario, marker_rgb};
 use crate::geometry::Pose;
 use crate::render::{
-    CellPattern, InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TextureImage,
-    TriangleMesh, ViewId, Views,
+    CellPattern, InstanceId, MeshHandle, RenderCamera, RenderError, Renderer, Scene, TriangleMesh,
+    ViewId, Views,
 };
 use crate::robot::{LinkId, Shape};
 
@@ -144,7 +144,7 @@ impl CellScene {
         }
         for plane in &cell.planes {
             let [width, height] = plane.size_m;
-            let texture = TextureImage::clone(&plane.texture);
+            let texture = std::sync::Arc::clone(&plane.texture);
             let mesh =
                 renderer.upload_mesh(&TriangleMesh::textured_plane(width, height, texture))?;
             let pose = match plane.link {

@@ -1979,7 +1979,11 @@ fn a_texture_is_drawn_in_place_and_magnified_bilinearly() {
     let texture = texture_from(columns, rows, texel);
     let (size_x, size_y) = (f64::from(columns) * texel_m, f64::from(rows) * texel_m);
     let plane = renderer
-        .upload_mesh(&TriangleMesh::textured_plane(size_x, size_y, texture))
+        .upload_mesh(&TriangleMesh::textured_plane(
+            size_x,
+            size_y,
+            texture.into(),
+        ))
         .unwrap();
     let (scene, id) = emissive_scene(plane, Pose::identity());
     let camera = camera_above(1.0);
@@ -2049,7 +2053,7 @@ fn a_minified_texture_is_filtered_not_aliased() {
         [v, v, v, 255]
     });
     let plane = renderer
-        .upload_mesh(&TriangleMesh::textured_plane(0.2, 0.2, checker))
+        .upload_mesh(&TriangleMesh::textured_plane(0.2, 0.2, checker.into()))
         .unwrap();
     let camera = camera_above(2.0);
     for tilt_deg in [0.0f64, 70.0] {
@@ -2092,7 +2096,7 @@ fn a_texture_at_a_grazing_angle_is_filtered_anisotropically() {
         [v, v, v, 255]
     });
     let plane = renderer
-        .upload_mesh(&TriangleMesh::textured_plane(1.28, 1.28, stripes))
+        .upload_mesh(&TriangleMesh::textured_plane(1.28, 1.28, stripes.into()))
         .unwrap();
     let camera = camera_above(2.0);
     let contrast = |tilt_deg: f64| {

@@ -220,8 +220,7 @@ impl Renderer {
         }
         let texture = match &mesh.texture {
             Some(image) => {
-                self.pipelines
-                    .build_textured(&self.device, &self.pipelines.layout)?;
+                self.pipelines.build_textured(&self.device)?;
                 Some(upload::texture_bind_group(
                     (&self.device, &self.queue),
                     (

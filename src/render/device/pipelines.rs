@@ -211,17 +211,13 @@ impl Pipelines {
 
     /// Builds the textured meshes' pipelines unless they are built; a
     /// pipeline that fails validation is a [`RenderError::Shader`].
-    pub(super) fn build_textured(
-        &self,
-        device: &wgpu::Device,
-        view_layout: &wgpu::BindGroupLayout,
-    ) -> Result<(), RenderError> {
+    pub(super) fn build_textured(&self, device: &wgpu::Device) -> Result<(), RenderError> {
         if self.textured.get().is_some() {
             return Ok(());
         }
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("servocell textured"),
-            bind_group_layouts: &[Some(view_layout), Some(&self.texture_layout)],
+            bind_group_layouts: &[Some(&self.layout), Some(&self.texture_layout)],
             immediate_size: 0,
         });
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
