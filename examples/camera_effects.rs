@@ -13,6 +13,13 @@
 //!
 //! writes `OUT_DIR/camera-effects.png` (the README's figure) and each
 //! panel's whole frame.
+//!
+//! A second figure, `OUT_DIR/light-and-tags.png`, is the wrist scenario's
+//! start as the wrist camera sees it, three times: the clean cell (its 16
+//! spheres under the default light), the light tilted 80° from overhead
+//! towards +x (the benchmark's `light` axis at 80: a sphere is lit on one
+//! side, so the blob detector's centroid is pulled towards the light),
+//! and the object as four tag36h11 AprilTags (the `tags` axis at 5 cm).
 
 use std::error::Error;
 use std::path::PathBuf;
@@ -22,6 +29,7 @@ use image::{RgbaImage, imageops};
 use servocell::render::{Frame, Renderer, save_png_atomic};
 use servocell::runtime::Loop;
 use servocell::scenario::Scenario;
+use servocell::scenario::scene::{CellScene, CellViews};
 
 /// The base joint's commanded speed, rad/s, and how long it swings before
 /// the capture, s.
@@ -91,6 +99,65 @@ fn main() -> Result<(), Box<dyn Error>> {
         );
     }
     let path = out.join("camera-effects.png");
+    save_png_atomic(&Frame::from_rgba_image(&strip), &path)?;
+    println!("wrote {}", path.display());
+    light_and_tags(&renderer, &out)
+}
+
+/// The light tilted from overhead towards +x, deg.
+const SIDE_LIGHT_DEG: f64 = 80.0;
+
+/// The second figure: the wrist camera at the wrist scenario's start,
+/// clean, under side light, and on AprilTags.
+fn light_and_tags(renderer: &Renderer, out: &std::path::Path) -> Result<(), Box<dyn Error>> {
+    let tilt = SIDE_LIGHT_DEG.to_radians();
+    let panels: [(&str, Vec<String>); 3] = [
+        ("clean", vec![]),
+        (
+            "side-light-80deg",
+            vec![format!(
+                "lights.direction_to_light=[{}, 0.0, {}]",
+                tilt.sin(),
+                tilt.cos()
+            )],
+        ),
+        (
+            "tags-5cm",
+            [
+                "object.tags={ family = \"tag36h11\", size_m = 0.05 }",
+                "object.markers=4",
+                "object.min_separation_m=0.1",
+                "eye_in_hand.reference_point=0",
+            ]
+            .map(str::to_owned)
+            .to_vec(),
+        ),
+    ];
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/wrist.toml");
+    let mut strip = RgbaImage::new(CROP.0 * panels.len() as u32, CROP.1);
+    for (index, (name, overrides)) in panels.iter().enumerate() {
+        let scenario = Scenario::load_with_overrides(Some(&path), overrides)?;
+        let cell = scenario.cell(Some(&path))?;
+        let wrist = cell
+            .eye_in_hand
+            .as_ref()
+            .ok_or("the wrist scenario has a wrist camera")?
+            .camera;
+        let poses = cell
+            .robot
+            .forward_kinematics(&cell.initial_joints, &cell.world_from_base)?;
+        let scene = CellScene::new(renderer, &scenario, &cell, &poses.world_from_link)?;
+        let mut views = CellViews::new(renderer, &cell, &poses.world_from_link)?;
+        renderer.render(&scene.scene, &mut views.views)?;
+        let frame = views.views.frame(views.of(wrist));
+        save_png_atomic(frame, &out.join(format!("{name}.png")))?;
+        let image = frame.to_rgba_image();
+        let (left, top) = ((image.width() - CROP.0) / 2, (image.height() - CROP.1) / 2);
+        let crop = imageops::crop_imm(&image, left, top, CROP.0, CROP.1).to_image();
+        imageops::replace(&mut strip, &crop, i64::from(CROP.0) * index as i64, 0);
+        println!("{name}: the wrist camera at the wrist task's start");
+    }
+    let path = out.join("light-and-tags.png");
     save_png_atomic(&Frame::from_rgba_image(&strip), &path)?;
     println!("wrote {}", path.display());
     Ok(())
