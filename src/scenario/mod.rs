@@ -442,9 +442,9 @@ impl Scenario {
             },
             None => String::new(),
         };
-        let mut deprecations = toml::from_str::<toml::Table>(&text)
-            .map(|table| spelling::deprecations_in(&table))
-            .map_err(|e| parse_error(e.to_string()))?;
+        let written =
+            toml::from_str::<toml::Table>(&text).map_err(|e| parse_error(e.to_string()))?;
+        let mut deprecations = spelling::deprecations_in(&written);
         let overrides: Vec<String> = overrides
             .iter()
             .map(|assignment| {
@@ -454,17 +454,18 @@ impl Scenario {
             })
             .collect();
         spelling::note(&file, &deprecations);
+        // Straight from the text, so that errors name the line.
+        let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
+        if let Some(message) = longer_array(&written, &table, "") {
+            return Err(parse_error(message));
+        }
         if overrides.is_empty() {
-            // Straight from the text, so that errors name the line.
-            let scenario: Scenario =
-                toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
-            scenario.validate(&file)?;
-            return Ok(scenario);
+            parsed.validate(&file)?;
+            return Ok(parsed);
         }
         // The overrides apply to the whole scenario, defaults included, so
         // that `--set cameras.0.intrinsics.fx=450` reaches a default camera.
-        let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
-        let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
         for assignment in &overrides {
             set_dotted(&mut table, assignment).map_err(|source| ScenarioError::Override {
                 file: file.clone(),
@@ -483,6 +484,45 @@ impl Scenario {
                 })?;
         scenario.validate(&file)?;
         Ok(scenario)
+    }
+}
+
+/// The first array of the file that holds more values than the scenario
+/// read from it, as a message naming its key: the TOML document's reader
+/// fills a fixed-length key (`xyz`, `size_m`, ...) from the first values
+/// and drops the rest without a word (a table built in memory, as
+/// `--set` builds it, is refused). `written` is the file's table, `read`
+/// the scenario written back to one; keys the scenario spells otherwise
+/// (an old spelling) are not compared.
+fn longer_array(written: &toml::Table, read: &toml::Table, key: &str) -> Option<String> {
+    written.iter().find_map(|(name, value)| {
+        let key = if key.is_empty() {
+            name.clone()
+        } else {
+            format!("{key}.{name}")
+        };
+        longer_value(value, read.get(name)?, &key)
+    })
+}
+
+fn longer_value(written: &toml::Value, read: &toml::Value, key: &str) -> Option<String> {
+    match (written, read) {
+        (toml::Value::Table(written), toml::Value::Table(read)) => longer_array(written, read, key),
+        (toml::Value::Array(written), toml::Value::Array(read)) if written.len() > read.len() => {
+            Some(format!(
+                "{key}: {} values, where it takes {}",
+                written.len(),
+                read.len()
+            ))
+        }
+        (toml::Value::Array(written), toml::Value::Array(read)) => written
+            .iter()
+            .zip(read)
+            .enumerate()
+            .find_map(|(index, (written, read))| {
+                longer_value(written, read, &format!("{key}[{index}]"))
+            }),
+        _ => None,
     }
 }
 

@@ -78,6 +78,17 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
                 "between 1 and 100000 px",
             ],
         ),
+        // A fixed-length key given more values than it takes: the TOML
+        // reader used to keep the first and drop the rest.
+        (
+            "[table]\ncentre_xy = [0.5, 0.9, 7.0]\n",
+            vec!["table.centre_xy", "3 values", "takes 2"],
+        ),
+        (
+            &camera("fx = 300.0, fy = 300.0")
+                .replace("mount = {}", "mount = { xyz = [0.0, 0.0, 1.0, 9.0] }"),
+            vec!["cameras[0].mount.xyz", "4 values", "takes 3"],
+        ),
         // Bounds on what an input sizes, and nonsense that used to pass.
         (
             "[object]\nmarkers = 1000000000000\n",
