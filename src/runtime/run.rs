@@ -145,12 +145,6 @@ impl Run {
         progress: &(dyn Fn(f64) + Sync),
     ) -> Result<RunSummary, RuntimeError> {
         let cell = self.scenario.cell(self.file.as_deref())?;
-        // The scenario is good: the folder is claimed, owned until the run
-        // is written (an error on the way removes it again if it is empty).
-        let claimed = match &self.out {
-            Some(dir) => Some(OutDir::claim(dir, OUTPUTS, self.overwrite)?),
-            None => None,
-        };
         let renderer = match self.renderer {
             Some(renderer) => renderer,
             None => Arc::new(Renderer::new()?),
@@ -159,6 +153,15 @@ impl Run {
         let looped = match self.law {
             Some(law) => Loop::build_with_law(self.scenario, cell, renderer, law)?,
             None => Loop::build(self.scenario, cell, renderer)?,
+        };
+        // The loop is built (its reference image rendered, its task's
+        // markers found): only now is the folder claimed, owned until the
+        // run is written (an error on the way removes it again if it is
+        // empty), so that a run that cannot start leaves an earlier run's
+        // outputs in place even with `--overwrite`.
+        let claimed = match &self.out {
+            Some(dir) => Some(OutDir::claim(dir, OUTPUTS, self.overwrite)?),
+            None => None,
         };
         let summary = match &self.out {
             Some(dir) => run_to_dir(looped, dir, progress, &self.cancel)?,

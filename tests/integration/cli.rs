@@ -1445,6 +1445,24 @@ fn an_output_folder_belongs_to_one_run() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let on_disk = std::fs::read_dir(out.join("frames/wrist")).unwrap().count() as u64;
     assert_eq!(summary["frames_saved"].as_u64(), Some(on_disk));
+    // A run that cannot start (the wrist task's object out of its goal
+    // view: no reference image) leaves the earlier run's outputs in place,
+    // --overwrite or not.
+    let wrist = stereo_asset().replace("stereo.toml", "wrist.toml");
+    let line = rejected(
+        &[
+            "run",
+            &wrist,
+            "--out",
+            o,
+            "--overwrite",
+            "--set",
+            "object.centre_xyz=[3.0, 3.0, 0.1]",
+        ],
+        &["reference image", "0 of 16 markers"],
+    );
+    assert!(out.join("summary.json").exists(), "{line}");
+    assert!(out.join("frames/wrist/000015.png").exists(), "{line}");
     // The same for the other commands.
     rejected(&["render", "--out", o], &["--out", "--overwrite"]);
     rejected(
