@@ -33,12 +33,24 @@ impl StereoSeen {
     /// Which markers are missing in which of the `cameras` (the pair's
     /// names), when the gripper is.
     pub fn missing(&self, cameras: &[String; 2]) -> Option<String> {
-        self.gripper.is_none().then(|| {
-            format!(
-                "gripper marker: {} {}, {} {}",
-                cameras[0], self.statuses[0][0], cameras[1], self.statuses[1][0]
-            )
-        })
+        self.gripper
+            .is_none()
+            .then(|| self.seen_as(GRIPPER, cameras))
+    }
+
+    /// How each of the `cameras` saw the target marker, while it is not
+    /// latched.
+    pub fn target_missing(&self, cameras: &[String; 2]) -> String {
+        self.seen_as(TARGET, cameras)
+    }
+
+    /// `marker` (GRIPPER or TARGET) as each camera saw it.
+    fn seen_as(&self, marker: usize, cameras: &[String; 2]) -> String {
+        let name = ["gripper", "target"][marker];
+        format!(
+            "{name} marker: {} {}, {} {}",
+            cameras[0], self.statuses[0][marker], cameras[1], self.statuses[1][marker]
+        )
     }
 }
 

@@ -353,8 +353,11 @@ fn a_target_out_of_view_stops_the_run_with_no_motion() {
         StopReason::FeaturesLost(record_stop_detail(&record),)
     );
     assert!(!summary.converged);
+    // The detail says how each camera saw the target (out of view).
     assert!(
-        summary.stop_detail.contains("waiting_for_target"),
+        summary
+            .stop_detail
+            .contains("waiting_for_target: target marker: stereo_left not_seen"),
         "{}",
         summary.stop_detail
     );

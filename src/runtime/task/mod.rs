@@ -205,10 +205,10 @@ impl TaskCycle {
     }
 
     /// A cycle that perceived for `detection_time` and has not (yet) a
-    /// command: waiting for its target, NaN image error.
+    /// command: waiting for its target (no detail), NaN image error.
     pub fn perceived(detection_time: Duration) -> Self {
         Self {
-            status: CycleStatus::WaitingForTarget,
+            status: CycleStatus::WaitingForTarget(String::new()),
             twist_in_world: None,
             law_command: None,
             image_error_px: f64::NAN,
@@ -259,8 +259,9 @@ pub enum CycleStatus {
     /// says what the law did that the twist alone does not show, e.g. that
     /// Malis's switching rule froze the rotation).
     Servoing(String),
-    /// The stereo target has not been measured in both cameras yet.
-    WaitingForTarget,
+    /// The stereo target has not been measured in both cameras yet (the
+    /// detail says how each camera saw it).
+    WaitingForTarget(String),
     /// The features are missing (the detail says which, and why).
     NoMeasurement(String),
     /// The law could not produce a command.
@@ -276,7 +277,7 @@ impl CycleStatus {
     pub fn name(&self) -> &'static str {
         match self {
             CycleStatus::Servoing(_) => "servoing",
-            CycleStatus::WaitingForTarget => "waiting_for_target",
+            CycleStatus::WaitingForTarget(_) => "waiting_for_target",
             CycleStatus::NoMeasurement(_) => "no_measurement",
             CycleStatus::LawHalted(_) => "law_halted",
             CycleStatus::WholeFramesNeeded => "whole_frames_needed",
@@ -286,9 +287,11 @@ impl CycleStatus {
     /// The detail, empty when there is none.
     pub fn detail(&self) -> String {
         match self {
-            CycleStatus::Servoing(detail) | CycleStatus::NoMeasurement(detail) => detail.clone(),
+            CycleStatus::Servoing(detail)
+            | CycleStatus::NoMeasurement(detail)
+            | CycleStatus::WaitingForTarget(detail) => detail.clone(),
             CycleStatus::LawHalted(halt) => halt.to_string(),
-            CycleStatus::WaitingForTarget | CycleStatus::WholeFramesNeeded => String::new(),
+            CycleStatus::WholeFramesNeeded => String::new(),
         }
     }
 

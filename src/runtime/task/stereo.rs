@@ -189,6 +189,7 @@ impl Task for StereoTask {
         let start = Instant::now();
         let mut cycle = TaskCycle::perceived(detection_time);
         let Some(target) = seen.target.map(|target| self.noisy(&target)) else {
+            cycle.status = CycleStatus::WaitingForTarget(seen.target_missing(&self.cameras));
             cycle.law_time = start.elapsed();
             return Ok(cycle);
         };
