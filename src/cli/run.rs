@@ -151,10 +151,14 @@ fn report(summary: &RunSummary, out: &Path) {
         steady_and_acquisition(summary),
         summary.deadline_misses,
     );
+    // No animation.gif is written without frames for it.
+    let animation = match summary.frames_animated {
+        0 => String::new(),
+        frames => format!(" and animation.gif ({frames} frames)"),
+    };
     println!(
-        "  wrote {}/summary.json, log.csv, features.csv, error.png, image_error.png, velocities.png, joints.png, image_plane.png, {} frame sets under frames/ and animation.gif ({} frames)",
+        "  wrote {}/summary.json, log.csv, features.csv, error.png, image_error.png, velocities.png, joints.png, image_plane.png, {} frame sets under frames/{animation}",
         out.display(),
         summary.frames_saved,
-        summary.frames_animated
     );
 }

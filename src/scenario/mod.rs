@@ -457,8 +457,26 @@ impl Scenario {
         // Straight from the text, so that errors name the line.
         let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
         let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
+        // The default light is left out of a written scenario: put in, so
+        // that a file's `[lights]` is compared with what was read of it.
+        if !table.contains_key("lights") {
+            let lights =
+                toml::Value::try_from(&parsed.lights).map_err(|e| parse_error(e.to_string()))?;
+            table.insert("lights".to_owned(), lights);
+        }
         if let Some(message) = longer_array(&written, &table, "") {
             return Err(parse_error(message));
+        }
+        // A key the written scenario leaves out is still checked: the
+        // file's table read as `--set` reads refuses an over-long array,
+        // without naming the key.
+        if let Err(e) = toml::Value::Table(written).try_into::<Scenario>()
+            && e.message().contains("fewer elements")
+        {
+            return Err(parse_error(format!(
+                "an array holds more values than its key takes ({})",
+                e.message()
+            )));
         }
         if overrides.is_empty() {
             parsed.validate(&file)?;
@@ -487,21 +505,21 @@ impl Scenario {
     }
 }
 
-/// The first array of the file that holds more values than the scenario
-/// read from it, as a message naming its key: the TOML document's reader
-/// fills a fixed-length key (`xyz`, `size_m`, ...) from the first values
-/// and drops the rest without a word (a table built in memory, as
-/// `--set` builds it, is refused). `written` is the file's table, `read`
-/// the scenario written back to one; keys the scenario spells otherwise
-/// (an old spelling) are not compared.
+/// An array of the file that holds more values than the scenario read
+/// from it, as a message naming its key (the first in the keys' order):
+/// the TOML document's reader fills a fixed-length key (`xyz`, `size_m`,
+/// ...) from the first values and drops the rest without a word (a table
+/// built in memory, as `--set` builds it, is refused). `written` is the
+/// file's table, `read` the scenario written back to one; an old table
+/// name (`[kim]`) is compared with the new one.
 fn longer_array(written: &toml::Table, read: &toml::Table, key: &str) -> Option<String> {
     written.iter().find_map(|(name, value)| {
-        let key = if key.is_empty() {
-            name.clone()
+        let (key, read_as) = if key.is_empty() {
+            (name.clone(), spelling::modern_table(name))
         } else {
-            format!("{key}.{name}")
+            (format!("{key}.{name}"), name.as_str())
         };
-        longer_value(value, read.get(name)?, &key)
+        longer_value(value, read.get(read_as)?, &key)
     })
 }
 

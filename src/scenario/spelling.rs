@@ -47,6 +47,15 @@ impl fmt::Display for Deprecation {
     }
 }
 
+/// The table a scenario's top-level `name` is read as: its new name if it
+/// is an old one (`kim` is read as `stereo`), else itself.
+pub(crate) fn modern_table(name: &str) -> &str {
+    RENAMED_TABLES
+        .iter()
+        .find(|(old, _)| *old == name)
+        .map_or(name, |(_, new)| new)
+}
+
 /// The new name of a law named by an equation number (`hybrid-26`), if
 /// `name` is one.
 pub(crate) fn renamed_law(name: &str) -> Option<&'static str> {

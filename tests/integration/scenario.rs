@@ -89,6 +89,16 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
                 .replace("mount = {}", "mount = { xyz = [0.0, 0.0, 1.0, 9.0] }"),
             vec!["cameras[0].mount.xyz", "4 values", "takes 3"],
         ),
+        // Under an old table name, and where the first values are the
+        // default (the default light is left out of a written scenario).
+        (
+            "[kim]\nstart_offset_m = [0.28, -0.04, -0.26, 9.0]\n",
+            vec!["kim.start_offset_m", "4 values", "takes 3"],
+        ),
+        (
+            "[lights]\ndirection_to_light = [0.3, -0.4, 1.0, 5.0]\n",
+            vec!["lights.direction_to_light", "4 values", "takes 3"],
+        ),
         // Bounds on what an input sizes, and nonsense that used to pass.
         (
             "[object]\nmarkers = 1000000000000\n",
