@@ -235,14 +235,53 @@ impl ExposureSum {
             .iter_mut()
             .zip(&self.sums[start..start + self.row_bytes])
         {
-            *byte = sum.round().clamp(0.0, 255.0) as u8;
+            *byte = byte_of(*sum);
         }
     }
+}
+
+/// `sum.round().clamp(0.0, 255.0) as u8`, bit for bit, without the libm
+/// call that `f32::round` is on baseline x86-64 (a call for every byte of
+/// an integrated frame: 5 % of a run with sensors in `perf`). Below 255
+/// the truncation `t` is exact and so is `sum − t` (for `t ≥ 1`, `sum <
+/// 2t`), so the fraction decides the half-away-from-zero rounding exactly;
+/// a negative sum, and NaN, give 0 as the clamp does.
+#[inline]
+fn byte_of(sum: f32) -> u8 {
+    if sum.is_nan() || sum <= 0.0 {
+        return 0;
+    }
+    if sum >= 255.0 {
+        return 255;
+    }
+    let truncated = sum as u8;
+    truncated + u8::from(sum - f32::from(truncated) >= 0.5)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sum_rounds_to_the_byte_that_round_and_clamp_give() {
+        let reference = |sum: f32| sum.round().clamp(0.0, 255.0) as u8;
+        // Every 61st f32 bit pattern (NaNs, infinities, negatives and
+        // subnormals among them), and each half-integer of the byte range
+        // with its neighbours.
+        let strided = (0..=u32::MAX).step_by(61).map(f32::from_bits);
+        let halves = (0..=256).flat_map(|k| {
+            let half = k as f32 - 0.5;
+            [half.next_down(), half, half.next_up()]
+        });
+        for sum in strided.chain(halves) {
+            assert_eq!(
+                byte_of(sum),
+                reference(sum),
+                "{sum:e} ({:#x})",
+                sum.to_bits()
+            );
+        }
+    }
 
     fn weights(schedule: &ExposureSchedule, row: u32) -> Vec<(usize, f32)> {
         let (samples, weights) = schedule.weights_of_row(row);
