@@ -87,10 +87,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let capture = looped.capture()?;
         let frame = &capture.frames[CAMERA];
         save_png_atomic(frame, &out.join(format!("{name}.png")))?;
-        let image = frame.to_rgba_image();
-        let (left, top) = ((image.width() - CROP.0) / 2, (image.height() - CROP.1) / 2);
-        let crop = imageops::crop_imm(&image, left, top, CROP.0, CROP.1).to_image();
-        imageops::replace(&mut strip, &crop, i64::from(CROP.0) * index as i64, 0);
+        place_centre(&mut strip, frame, index);
         println!(
             "{name}: the {} camera at t = {:.3} s, base joint at {:.2} rad/s",
             looped.camera_names()[CAMERA],
@@ -151,14 +148,19 @@ fn light_and_tags(renderer: &Renderer, out: &std::path::Path) -> Result<(), Box<
         renderer.render(&scene.scene, &mut views.views)?;
         let frame = views.views.frame(views.of(wrist));
         save_png_atomic(frame, &out.join(format!("{name}.png")))?;
-        let image = frame.to_rgba_image();
-        let (left, top) = ((image.width() - CROP.0) / 2, (image.height() - CROP.1) / 2);
-        let crop = imageops::crop_imm(&image, left, top, CROP.0, CROP.1).to_image();
-        imageops::replace(&mut strip, &crop, i64::from(CROP.0) * index as i64, 0);
+        place_centre(&mut strip, frame, index);
         println!("{name}: the wrist camera at the wrist task's start");
     }
     let path = out.join("light-and-tags.png");
     save_png_atomic(&Frame::from_rgba_image(&strip), &path)?;
     println!("wrote {}", path.display());
     Ok(())
+}
+
+/// Puts the centre of `frame`, [`CROP`] px, at panel `index` of `strip`.
+fn place_centre(strip: &mut RgbaImage, frame: &Frame, index: usize) {
+    let image = frame.to_rgba_image();
+    let (left, top) = ((image.width() - CROP.0) / 2, (image.height() - CROP.1) / 2);
+    let crop = imageops::crop_imm(&image, left, top, CROP.0, CROP.1).to_image();
+    imageops::replace(strip, &crop, i64::from(CROP.0) * index as i64, 0);
 }

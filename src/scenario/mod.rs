@@ -454,36 +454,20 @@ impl Scenario {
             })
             .collect();
         spelling::note(&file, &deprecations);
-        // Straight from the text, so that errors name the line.
-        let parsed: Scenario = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
-        let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
-        // The default light is left out of a written scenario: put in, so
-        // that a file's `[lights]` is compared with what was read of it.
-        if !table.contains_key("lights") {
-            let lights =
-                toml::Value::try_from(&parsed.lights).map_err(|e| parse_error(e.to_string()))?;
-            table.insert("lights".to_owned(), lights);
-        }
-        if let Some(message) = longer_array(&written, &table, "") {
-            return Err(parse_error(message));
-        }
-        // A key the written scenario leaves out is still checked: the
-        // file's table read as `--set` reads refuses an over-long array,
-        // without naming the key.
-        if let Err(e) = toml::Value::Table(written).try_into::<Scenario>()
-            && e.message().contains("fewer elements")
-        {
-            return Err(parse_error(format!(
-                "an array holds more values than its key takes ({})",
-                e.message()
-            )));
-        }
+        // Read from the file's table, as `--set` reads: unlike the TOML
+        // document's reader, which fills a fixed-length key (`xyz`,
+        // `size_m`, ...) from the first values and drops the rest without
+        // a word, it refuses an array longer than its key.
+        let parsed: Scenario = toml::Value::Table(written.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| parse_error(unreadable(&text, &written, &e)))?;
         if overrides.is_empty() {
             parsed.validate(&file)?;
             return Ok(parsed);
         }
         // The overrides apply to the whole scenario, defaults included, so
         // that `--set cameras.0.intrinsics.fx=450` reaches a default camera.
+        let mut table = toml::Table::try_from(&parsed).map_err(|e| parse_error(e.to_string()))?;
         for assignment in &overrides {
             set_dotted(&mut table, assignment).map_err(|source| ScenarioError::Override {
                 file: file.clone(),
@@ -505,13 +489,34 @@ impl Scenario {
     }
 }
 
+/// Why a file's table (`written`, from `text`) does not read as a
+/// scenario (`table_error`): the TOML document reader's error, which names
+/// the line, where the text does not read either; else the array that
+/// reader cut to its key's length, named by [`longer_array`] (or in the
+/// table reader's words, for a key the scenario leaves out).
+fn unreadable(text: &str, written: &toml::Table, table_error: &toml::de::Error) -> String {
+    let parsed: Scenario = match toml::from_str(text) {
+        Ok(parsed) => parsed,
+        Err(e) => return e.to_string(),
+    };
+    let in_table_words = || table_error.message().to_owned();
+    let Ok(mut read) = toml::Table::try_from(&parsed) else {
+        return in_table_words();
+    };
+    // The default light is left out of a written scenario: put in, so
+    // that a file's `[lights]` is compared with what was read of it.
+    if !read.contains_key("lights")
+        && let Ok(lights) = toml::Value::try_from(&parsed.lights)
+    {
+        read.insert("lights".to_owned(), lights);
+    }
+    longer_array(written, &read, "").unwrap_or_else(in_table_words)
+}
+
 /// An array of the file that holds more values than the scenario read
-/// from it, as a message naming its key (the first in the keys' order):
-/// the TOML document's reader fills a fixed-length key (`xyz`, `size_m`,
-/// ...) from the first values and drops the rest without a word (a table
-/// built in memory, as `--set` builds it, is refused). `written` is the
-/// file's table, `read` the scenario written back to one; an old table
-/// name (`[kim]`) is compared with the new one.
+/// from it, as a message naming its key (the first in the keys' order).
+/// `written` is the file's table, `read` the scenario written back to
+/// one; an old table name (`[kim]`) is compared with the new one.
 fn longer_array(written: &toml::Table, read: &toml::Table, key: &str) -> Option<String> {
     written.iter().find_map(|(name, value)| {
         let (key, read_as) = if key.is_empty() {
