@@ -1,9 +1,11 @@
-//! Detection benchmark on a realistic 640x480 frame, compared with OpenCV.
+//! Detection benchmark on a realistic 640x480 frame, compared with OpenCV,
+//! and the sensor's cost on that frame.
 //!
 //! `cargo bench --bench vision`. Prints the median and p99 of single-thread
 //! detection time, the machine, the centroid errors, and the same numbers
 //! for `benches/opencv_blobs.py` (HSV + inRange + connectedComponentsWithStats
-//! on the same PNG) when python3 with cv2 is available.
+//! on the same PNG) when python3 with cv2 is available; then the median
+//! single-thread time of the default sensor at 5 ms exposing the frame.
 //!
 //! Each `detect` call on one reused `Detector` is timed with `Instant`; the
 //! samples are summarised by the library's `TimingStats`, the same code as
@@ -14,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use servocell::camera::sensor::{Sensor, SensorModel};
 use servocell::vision::synth::{Disc, PixelShape, SyntheticFrame};
 use servocell::vision::{ColorClass, Detector, DetectorParams, RgbaView, TimingStats};
 
@@ -100,6 +103,38 @@ fn time_detection(detector: &mut Detector, view: &RgbaView<'_>) -> TimingStats {
         })
         .collect();
     TimingStats::from_durations(&samples).expect("samples")
+}
+
+/// Sensor exposures timed (after one that builds the fixed patterns).
+const SENSOR_REPEAT: usize = 40;
+
+/// The median time of the default sensor at 5 ms exposing `img` whole, on
+/// one thread.
+fn time_sensor(img: &image::RgbaImage) -> TimingStats {
+    let model = SensorModel {
+        exposure_s: 0.005,
+        ..SensorModel::default()
+    };
+    let mut sensor = Sensor::new(model, 7).expect("a valid model");
+    let (width, height) = img.dimensions();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a pool of one thread");
+    pool.install(|| {
+        let mut bytes = img.as_raw().clone();
+        let mut expose = |bytes: &mut [u8]| {
+            bytes.copy_from_slice(img.as_raw());
+            let start = Instant::now();
+            sensor
+                .expose_rgba8(bytes, width, height, 4 * width)
+                .expect("a whole image");
+            start.elapsed()
+        };
+        expose(&mut bytes);
+        let samples: Vec<Duration> = (0..SENSOR_REPEAT).map(|_| expose(&mut bytes)).collect();
+        TimingStats::from_durations(&samples).expect("samples")
+    })
 }
 
 /// Where the frame PNG goes: `$CARGO_TARGET_DIR` or `target/` of the crate.
@@ -196,6 +231,12 @@ fn main() {
     println!(
         "servocell  same background, no markers (scan cost): median {:.4} ms, p99 {:.4} ms",
         scan.median_ms, scan.p99_ms
+    );
+
+    let sensor = time_sensor(&img);
+    println!(
+        "sensor     default model at 5 ms, the frame whole: median {:.2} ms, p99 {:.2} ms (min {:.2}, n={})",
+        sensor.median_ms, sensor.p99_ms, sensor.min_ms, sensor.repeat
     );
 
     let path = frame_path();

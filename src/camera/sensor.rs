@@ -64,14 +64,17 @@
 //!
 //! # Determinism
 //!
-//! A [`Sensor`] numbers its frames from 0: every exposure, by either
-//! [`Sensor::expose_rgba8`] or [`Sensor::expose_to_dn`], of an image with
-//! pixels (a rejected or empty one is not a frame). Row `r` of frame `n`
-//! draws its temporal noise from a generator of its own, seeded by the
-//! sensor's seed, `n` and `r`, in a fixed order within the row; so a model,
-//! a seed and the same frames give the same output, bit for bit,
-//! independent of the thread count: the rows are exposed in parallel on
-//! rayon's pool (the caller's, inside `ThreadPool::install`), in any order.
+//! A [`Sensor`] numbers its frames from 0: every exposure, by
+//! [`Sensor::expose_rgba8`], [`Sensor::expose_rgba8_in`] or
+//! [`Sensor::expose_to_dn`], of an image with pixels (a rejected or empty
+//! one is not a frame). Pixel `i` of frame `n` draws its temporal noise
+//! (R, G and B in turn) from a generator of its own, seeded by the
+//! sensor's seed, `n` and `i`; so a model, a seed and the same frames give
+//! the same output, bit for bit, independent of the thread count (the
+//! rows are exposed in parallel on rayon's pool, the caller's inside
+//! `ThreadPool::install`, in any order) and of which pixels are exposed:
+//! a window of a frame ([`Sensor::expose_rgba8_in`], the perception
+//! windows of the loop) is exactly those pixels of the whole frame.
 //! Its fixed patterns are drawn from generators of their own, seeded by the
 //! seed, the image size and the plane: they depend on nothing else (not on
 //! how many frames came before, nor on the exposure), and are built on the
@@ -100,6 +103,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::shutter::Shutter;
+use crate::image::PixelWindow;
 
 /// The longest exposure a model may have, s.
 pub const MAX_EXPOSURE_S: f64 = 10.0;
@@ -550,25 +554,17 @@ impl Sensor {
             .zip(irradiance.par_chunks(width))
             .enumerate()
             .for_each(|(row, (dn, irradiance))| {
-                let mut draws = frame.row(row);
                 let pattern = plane.map_or(neutral.as_slice(), |plane| {
                     &plane[row * width..(row + 1) * width]
                 });
-                let mut charges = [0.0; CHUNK];
-                for ((dn, irradiance), pattern) in dn
-                    .chunks_mut(CHUNK)
-                    .zip(irradiance.chunks(CHUNK))
-                    .zip(pattern.chunks(CHUNK))
+                for (column, ((dn, &v), pixel)) in
+                    dn.iter_mut().zip(irradiance).zip(pattern).enumerate()
                 {
-                    for ((charge, &v), pixel) in charges.iter_mut().zip(irradiance).zip(pattern) {
-                        let mean_e = conversion.electrons_at_white
-                            * f64::from(pixel.response)
-                            * f64::from(v);
-                        *charge = conversion.charge(&mut draws, mean_e, pixel.dark_e);
-                    }
-                    for (dn, &charge) in dn.iter_mut().zip(&charges) {
-                        *dn = conversion.read(&mut draws, charge);
-                    }
+                    let mut draws = frame.pixel(row * width + column);
+                    let mean_e =
+                        conversion.electrons_at_white * f64::from(pixel.response) * f64::from(v);
+                    let charge = conversion.charge(&mut draws, mean_e, pixel.dark_e);
+                    *dn = conversion.read(&mut draws, charge);
                 }
             });
         Ok(dn)
@@ -593,6 +589,27 @@ impl Sensor {
         width: u32,
         height: u32,
         bytes_per_row: u32,
+    ) -> Result<(), SensorError> {
+        let whole = PixelWindow::whole(width, height);
+        self.expose_rgba8_in(bytes, width, height, bytes_per_row, whole)
+    }
+
+    /// [`Sensor::expose_rgba8`] of only the pixels of `window` (clamped to
+    /// the image): they come out bit for bit as the same pixels of the
+    /// whole frame exposed would (each pixel's noise is its own: the
+    /// module docs' "Determinism"), and every other byte is left as it
+    /// is. A frame however small the window: the next exposure is the
+    /// next frame.
+    ///
+    /// # Errors
+    /// As [`Sensor::expose_rgba8`].
+    pub fn expose_rgba8_in(
+        &mut self,
+        bytes: &mut [u8],
+        width: u32,
+        height: u32,
+        bytes_per_row: u32,
+        window: PixelWindow,
     ) -> Result<(), SensorError> {
         if width == 0 || height == 0 {
             return Ok(());
@@ -624,10 +641,15 @@ impl Sensor {
             conversion.electrons_at_white * (f64::from(byte as u8) / 255.0)
         });
         let frame = self.next_frame();
+        let Some(window) = window.clamped(width, height) else {
+            return Ok(());
+        };
         self.keep_pattern_for(width, height);
         // u32 to usize: lossless on every target with 32-bit or wider
         // pointers.
         let (width, stride) = (width as usize, bytes_per_row as usize);
+        let columns = window.u0 as usize..(window.u0 + window.width) as usize;
+        let first_row = window.v0 as usize;
         let neutral = vec![PixelPattern::NEUTRAL; width];
         let planes = self
             .pattern
@@ -636,41 +658,36 @@ impl Sensor {
         let display = &self.display.0;
         bytes[..needed]
             .par_chunks_mut(stride)
+            .skip(first_row)
+            .take(window.height as usize)
             .enumerate()
             .for_each(|(row, row_bytes)| {
-                let mut draws = frame.row(row);
+                let row = first_row + row;
                 let pattern = |plane: usize| {
-                    planes.map_or(neutral.as_slice(), |planes| {
-                        &planes[plane][row * width..(row + 1) * width]
-                    })
+                    let start = row * width;
+                    &planes.map_or(neutral.as_slice(), |planes| {
+                        &planes[plane][start..start + width]
+                    })[columns.clone()]
                 };
                 let (red, green, blue) = (pattern(0), pattern(1), pattern(2));
                 let (pixels, _) = row_bytes[..4 * width].as_chunks_mut::<4>();
-                let mut charges = [[0.0; 3]; CHUNK / 3];
-                for (((pixels, red), green), blue) in pixels
-                    .chunks_mut(CHUNK / 3)
-                    .zip(red.chunks(CHUNK / 3))
-                    .zip(green.chunks(CHUNK / 3))
-                    .zip(blue.chunks(CHUNK / 3))
+                let first_pixel = row * width + columns.start;
+                for (column, (((pixel, red), green), blue)) in pixels[columns.clone()]
+                    .iter_mut()
+                    .zip(red)
+                    .zip(green)
+                    .zip(blue)
+                    .enumerate()
                 {
-                    for ((((charges, pixel), red), green), blue) in charges
-                        .iter_mut()
-                        .zip(&*pixels)
-                        .zip(red)
-                        .zip(green)
-                        .zip(blue)
-                    {
-                        for (channel, pattern) in [red, green, blue].into_iter().enumerate() {
-                            let mean_e = electrons_of_byte[usize::from(pixel[channel])]
-                                * f64::from(pattern.response);
-                            charges[channel] =
-                                conversion.charge(&mut draws, mean_e, pattern.dark_e);
-                        }
+                    let mut draws = frame.pixel(first_pixel + column);
+                    let mut charges = [0.0; 3];
+                    for (channel, pattern) in [red, green, blue].into_iter().enumerate() {
+                        let mean_e = electrons_of_byte[usize::from(pixel[channel])]
+                            * f64::from(pattern.response);
+                        charges[channel] = conversion.charge(&mut draws, mean_e, pattern.dark_e);
                     }
-                    for (pixel, charges) in pixels.iter_mut().zip(&charges) {
-                        for (byte, &charge) in pixel.iter_mut().zip(charges) {
-                            *byte = display[usize::from(conversion.read(&mut draws, charge))];
-                        }
+                    for (byte, charge) in pixel.iter_mut().zip(charges) {
+                        *byte = display[usize::from(conversion.read(&mut draws, charge))];
                     }
                 }
             });
@@ -683,6 +700,7 @@ impl Sensor {
         self.frame = self.frame.wrapping_add(1);
         FrameNoise {
             seed: mix(mix(self.seed ^ TEMPORAL_SALT) ^ frame),
+            ziggurat: &ZIGGURAT,
         }
     }
 
@@ -699,25 +717,29 @@ impl Sensor {
     }
 }
 
-/// The temporal noise of one frame: a generator a row, seeded by the
-/// sensor's seed, the frame's number and the row (SplitMix64's finaliser
-/// of each in turn, then PCG's own seeding of the 128-bit state).
-#[derive(Clone, Copy, Debug)]
+/// The temporal noise of one frame: a generator a pixel, seeded by the
+/// sensor's seed, the frame's number and the pixel's row-major index
+/// (SplitMix64's finaliser of each in turn, twice for PCG's 128-bit
+/// state), so that any window of a frame draws the noise the whole frame
+/// draws there.
+#[derive(Clone, Copy)]
 struct FrameNoise {
     seed: u64,
+    ziggurat: &'static Ziggurat,
 }
 
 impl FrameNoise {
-    fn row(self, row: usize) -> Draws {
-        Draws::new(mix(self.seed ^ row as u64))
+    /// The generator of pixel `index`: PCG from a state already well
+    /// mixed, without its seeding rounds.
+    #[inline(always)]
+    fn pixel(self, index: usize) -> Draws {
+        let high = mix(self.seed ^ index as u64);
+        Draws {
+            rng: Pcg64Mcg::new((u128::from(high) << 64) | u128::from(mix(high))),
+            ziggurat: self.ziggurat,
+        }
     }
 }
-
-/// The samples exposed in one go: their charges first, then their
-/// read-out, which keeps the long dependency chains of the Poisson draws
-/// apart from those of the read-out (and the charges in the L1 cache). A
-/// multiple of 3 (R, G and B).
-const CHUNK: usize = 192;
 
 /// The per-frame constants of (1)-(4).
 #[derive(Clone, Copy, Debug)]
@@ -1458,6 +1480,77 @@ mod tests {
             expose(&mut sensor),
             second,
             "counting on from the sought frame"
+        );
+    }
+
+    #[test]
+    fn a_window_of_a_frame_is_those_pixels_of_the_whole_frame() {
+        let (width, height, stride) = (64u32, 48u32, 64 * 4 + 12);
+        let image: Vec<u8> = (0..stride * height).map(|i| (i * 7 % 251) as u8).collect();
+        // The fixed patterns too: they are per pixel already.
+        let model = SensorModel {
+            prnu: 0.02,
+            dsnu_e: 3.0,
+            hot_pixel_fraction: 0.01,
+            vignetting: 0.8,
+            ..SensorModel::default()
+        };
+        let mut sensor = Sensor::new(model, 11).unwrap();
+        let mut whole = image.clone();
+        sensor
+            .expose_rgba8(&mut whole, width, height, stride)
+            .unwrap();
+        let window = PixelWindow {
+            u0: 13,
+            v0: 7,
+            width: 20,
+            height: 31,
+        };
+        let mut windowed = image.clone();
+        sensor.seek_frame(0);
+        sensor
+            .expose_rgba8_in(&mut windowed, width, height, stride, window)
+            .unwrap();
+        let mut changed_outside = 0;
+        for (i, ((windowed, whole), original)) in
+            windowed.iter().zip(&whole).zip(&image).enumerate()
+        {
+            let (row, byte) = (i as u32 / stride, i as u32 % stride);
+            let column = byte / 4;
+            let inside = (window.v0..window.v0 + window.height).contains(&row)
+                && (window.u0..window.u0 + window.width).contains(&column)
+                && byte < 4 * width;
+            if inside {
+                assert_eq!(windowed, whole, "row {row}, byte {byte}");
+            } else {
+                assert_eq!(windowed, original, "row {row}, byte {byte} is outside");
+                changed_outside += usize::from(whole != original);
+            }
+        }
+        assert!(
+            changed_outside > 1000,
+            "the whole frame's noise is elsewhere too"
+        );
+        // A window reaching past the image is clamped to it.
+        let mut clamped = image.clone();
+        sensor.seek_frame(0);
+        let past = PixelWindow {
+            u0: 50,
+            v0: 40,
+            width: 100,
+            height: 100,
+        };
+        sensor
+            .expose_rgba8_in(&mut clamped, width, height, stride, past)
+            .unwrap();
+        let last_row = (height - 1) * stride;
+        assert_eq!(
+            clamped[(last_row + 4 * 50) as usize..(last_row + 4 * width) as usize],
+            whole[(last_row + 4 * 50) as usize..(last_row + 4 * width) as usize]
+        );
+        assert_eq!(
+            clamped[..(40 * stride) as usize],
+            image[..(40 * stride) as usize]
         );
     }
 

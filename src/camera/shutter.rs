@@ -186,57 +186,82 @@ fn row_weights(opens: f64, closes: f64, samples: usize) -> (Range<usize>, Vec<f3
     )
 }
 
-/// The running weighted sums of a frame's renders, row by row: the exposed
+/// The running weighted sums of a frame's renders, row by row, over a
+/// window of the frame (some of its rows, some bytes of each): the exposed
 /// image ([`ExposureSum::row`]), the weights of a row summing to 1.
 #[derive(Clone, Debug, Default)]
 pub struct ExposureSum {
-    row_bytes: usize,
+    rows: Range<u32>,
+    columns: Range<usize>,
     sums: Vec<f32>,
     taken: Vec<bool>,
 }
 
 impl ExposureSum {
-    /// Empty sums for `rows` rows of `row_bytes` bytes.
-    pub fn new(rows: u32, row_bytes: usize) -> Self {
+    /// Empty sums over the bytes `columns` of the frame's rows `rows`.
+    pub fn new(rows: Range<u32>, columns: Range<usize>) -> Self {
         let mut sums = Self::default();
-        sums.reset(rows, row_bytes);
+        sums.reset(rows, columns);
         sums
     }
 
-    /// Empties the sums, for `rows` rows of `row_bytes` bytes.
-    pub fn reset(&mut self, rows: u32, row_bytes: usize) {
-        self.row_bytes = row_bytes;
+    /// Empties the sums, for the bytes `columns` of the rows `rows`.
+    pub fn reset(&mut self, rows: Range<u32>, columns: Range<usize>) {
+        let (row_count, row_bytes) = (rows.len(), columns.len());
+        self.rows = rows;
+        self.columns = columns;
         self.sums.clear();
-        self.sums.resize(rows as usize * row_bytes, 0.0);
+        self.sums.resize(row_count * row_bytes, 0.0);
         self.taken.clear();
-        self.taken.resize(rows as usize, false);
+        self.taken.resize(row_count, false);
     }
 
-    /// Adds one render of row `row` (`row_bytes` bytes) with its weight.
+    /// The rows summed.
+    pub fn rows(&self) -> Range<u32> {
+        self.rows.clone()
+    }
+
+    /// Adds one render of the frame's row `row` (the whole row's bytes:
+    /// the window's are taken) with its weight; a row outside the window
+    /// is ignored.
     pub fn add_row(&mut self, row: u32, bytes: &[u8], weight: f32) {
-        let start = row as usize * self.row_bytes;
-        for (sum, byte) in self.sums[start..start + self.row_bytes]
+        let Some(start) = self.start_of(row) else {
+            return;
+        };
+        let row_bytes = self.columns.len();
+        for (sum, byte) in self.sums[start..start + row_bytes]
             .iter_mut()
-            .zip(bytes)
+            .zip(&bytes[self.columns.clone()])
         {
             *sum += weight * f32::from(*byte);
         }
-        self.taken[row as usize] = true;
+        self.taken[(row - self.rows.start) as usize] = true;
     }
 
-    /// Row `row` exposed, rounded, into `out` (`row_bytes` bytes; left as
-    /// it is for a row that took no render).
+    /// The window's bytes of row `row` exposed, rounded, into `out` (the
+    /// whole row's bytes; left as they are outside the window and in a row
+    /// that took no render).
     pub fn row(&self, row: u32, out: &mut [u8]) {
-        if !self.taken[row as usize] {
+        let Some(start) = self.start_of(row) else {
+            return;
+        };
+        if !self.taken[(row - self.rows.start) as usize] {
             return;
         }
-        let start = row as usize * self.row_bytes;
-        for (byte, sum) in out
+        let row_bytes = self.columns.len();
+        for (byte, sum) in out[self.columns.clone()]
             .iter_mut()
-            .zip(&self.sums[start..start + self.row_bytes])
+            .zip(&self.sums[start..start + row_bytes])
         {
             *byte = byte_of(*sum);
         }
+    }
+
+    /// Where row `row`'s sums start, if it is in the window.
+    fn start_of(&self, row: u32) -> Option<usize> {
+        self.rows
+            .contains(&row)
+            .then(|| (row - self.rows.start) as usize * self.columns.len())
     }
 }
 
@@ -373,13 +398,17 @@ mod tests {
 
     #[test]
     fn the_exposed_row_is_the_rounded_weighted_sum_of_its_renders() {
-        let mut sum = ExposureSum::new(2, 3);
-        sum.add_row(0, &[0, 10, 255], 0.25);
-        sum.add_row(0, &[4, 20, 255], 0.75);
-        let mut out = [7u8; 3];
-        sum.row(1, &mut out);
-        assert_eq!(out, [7, 7, 7], "a row with no render is left alone");
+        // Rows 1 and 2 of a frame, bytes 1..4 of each.
+        let mut sum = ExposureSum::new(1..3, 1..4);
+        sum.add_row(1, &[9, 0, 10, 255, 9], 0.25);
+        sum.add_row(1, &[9, 4, 20, 255, 9], 0.75);
+        sum.add_row(0, &[9, 99, 99, 99, 9], 1.0);
+        let mut out = [7u8; 5];
+        sum.row(2, &mut out);
+        assert_eq!(out, [7; 5], "a row with no render is left alone");
         sum.row(0, &mut out);
-        assert_eq!(out, [3, 18, 255]);
+        assert_eq!(out, [7; 5], "a row outside the window is left alone");
+        sum.row(1, &mut out);
+        assert_eq!(out, [7, 3, 18, 255, 7], "the bytes outside it too");
     }
 }

@@ -600,6 +600,13 @@ impl Views {
         self.views[id.0].readout
     }
 
+    /// The rectangle of the view's image its readout draws and reads back
+    /// (the window clamped to the image, or all of it for a distorted
+    /// camera; `None`: none of it).
+    pub fn read_window(&self, id: ViewId) -> Option<PixelWindow> {
+        self.views[id.0].read_window()
+    }
+
     /// The number of views.
     pub fn len(&self) -> usize {
         self.views.len()

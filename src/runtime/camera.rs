@@ -3,8 +3,9 @@
 //! into frames. The occluding card of the faults is part of the scene. A
 //! camera with a `sensor` turns its rendered irradiance into what its
 //! sensor reads ([`crate::camera::sensor`]: shot and read noise,
-//! quantisation, fixed patterns) before anything else sees the frame;
-//! such a camera is read whole, never in a window.
+//! quantisation, fixed patterns) before anything else sees the frame, in
+//! the window it is read in (a pixel's noise is its own, so a window is
+//! exposed exactly as in the whole frame).
 //!
 //! A camera with a sensor also integrates the scene over its exposure, row
 //! by row behind its shutter ([`crate::camera::shutter`]): when its image
@@ -52,6 +53,14 @@ pub const MAX_INSTANTS: usize = 64;
 /// Objects whose image stays this far outside a camera's image, px, do not
 /// count in how fast its image moves.
 const MOTION_MARGIN_PX: f64 = 64.0;
+
+/// What [`CameraStage::render_capture`] rendered: each camera's window
+/// (frame order; `None`: not read), and the cameras whose exposures were
+/// integrated.
+struct Rendered {
+    windows: Vec<Option<PixelWindow>>,
+    integrated: Vec<usize>,
+}
 
 /// Renders the cell for every camera.
 pub struct CameraStage {
@@ -203,32 +212,9 @@ impl CameraStage {
         cell: &Cell,
         state: ArmState,
         occluded: Option<&str>,
-        mut readouts: Vec<Readout>,
+        readouts: Vec<Readout>,
     ) -> Result<Capture, RenderError> {
-        // A camera with a sensor is read whole: the noise of a pixel
-        // depends on the pixels before it in its row (the row's draws), so
-        // a window of a frame is not the window of a whole frame's noise.
-        for (readout, sensor) in readouts.iter_mut().zip(&self.sensors) {
-            if sensor.is_some() && matches!(readout, Readout::Window(_)) {
-                *readout = Readout::Full;
-            }
-        }
-        let (integrated, mut stats) =
-            self.integrate_exposures(cell, &state, occluded, &readouts)?;
-        let mut at_capture = readouts.clone();
-        if !integrated.is_empty() {
-            at_capture.resize(self.order.len(), Readout::Full);
-        }
-        for &i in &integrated {
-            at_capture[i] = Readout::Skip;
-        }
-        self.set_readouts(&at_capture);
-        self.pose(cell, &state.world_from_link, occluded)?;
-        stats.add(
-            &self
-                .renderer
-                .render(&self.scene.scene, &mut self.views.views)?,
-        );
+        let (rendered, stats) = self.render_capture(cell, &state, occluded, &readouts)?;
         let mut frames: Vec<Frame> = match self.spare.pop() {
             Some(spare) if spare.len() == self.order.len() => self
                 .order
@@ -242,21 +228,9 @@ impl CameraStage {
                 .map(|id| self.views.views.take_frame(*id))
                 .collect(),
         };
-        for &i in &integrated {
-            let exposure = self.exposures[i]
-                .as_ref()
-                .expect("an integrated camera has its sums");
-            let frame = &mut frames[i];
-            let (row_bytes, stride) = (4 * frame.width() as usize, frame.stride_bytes());
-            for (row, bytes) in frame.data_mut().chunks_exact_mut(stride).enumerate() {
-                exposure.row(row as u32, &mut bytes[..row_bytes]);
-            }
-        }
         let index = self.frames_captured;
         for (i, frame) in frames.iter_mut().enumerate() {
-            if readouts.get(i) != Some(&Readout::Skip) {
-                self.expose(i, index, frame)?;
-            }
+            self.finish_frame(i, index, frame, &rendered)?;
         }
         self.frames_captured += 1;
         Ok(Capture {
@@ -270,9 +244,15 @@ impl CameraStage {
     }
 
     /// Renders again, whole, the frames of `capture` that were not (the
-    /// same instant: the scene and the card are still posed for it), so
-    /// perception can look past its windows; returns the time it took.
-    pub fn complete(&mut self, capture: &mut Capture) -> Result<Duration, RenderError> {
+    /// same instant, exposure and noise: a window's pixels come out as they
+    /// were), so perception can look past its windows; `occluded` is the
+    /// camera the card was in front of. Returns the time it took.
+    pub fn complete(
+        &mut self,
+        cell: &Cell,
+        occluded: Option<&str>,
+        capture: &mut Capture,
+    ) -> Result<Duration, RenderError> {
         let readouts: Vec<Readout> = (0..self.order.len())
             .map(|i| {
                 if capture.is_whole(i) {
@@ -282,20 +262,93 @@ impl CameraStage {
                 }
             })
             .collect();
-        self.set_readouts(&readouts);
-        let stats = self
-            .renderer
-            .render(&self.scene.scene, &mut self.views.views)?;
+        let (rendered, stats) = self.render_capture(cell, &capture.state, occluded, &readouts)?;
         for (i, readout) in readouts.iter().enumerate() {
             if *readout == Readout::Full {
                 // The stale frame goes back to the view as its next buffer.
                 let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
-                capture.frames[i] = self.views.views.swap_frame(self.order[i], stale);
-                self.expose(i, capture.index, &mut capture.frames[i])?;
+                let mut frame = self.views.views.swap_frame(self.order[i], stale);
+                self.finish_frame(i, capture.index, &mut frame, &rendered)?;
+                capture.frames[i] = frame;
             }
         }
         capture.readouts.clear();
         Ok(stats.total())
+    }
+
+    /// Renders what `readouts` asks of each camera (frame order; empty:
+    /// every camera whole) for a capture at `state`: each moving camera
+    /// with a sensor integrated over its exposure
+    /// ([`CameraStage::integrate_exposures`]), the others at the capture's
+    /// instant, into their views (the scene is left posed at that
+    /// instant). Returns what was rendered and the renders' cost.
+    fn render_capture(
+        &mut self,
+        cell: &Cell,
+        state: &ArmState,
+        occluded: Option<&str>,
+        readouts: &[Readout],
+    ) -> Result<(Rendered, RenderStats), RenderError> {
+        self.set_readouts(readouts);
+        let windows: Vec<Option<PixelWindow>> = self
+            .order
+            .iter()
+            .map(|id| self.views.views.read_window(*id))
+            .collect();
+        let (integrated, mut stats) = self.integrate_exposures(cell, state, occluded, &windows)?;
+        let mut at_capture: Vec<Readout> = (0..self.order.len())
+            .map(|i| readouts.get(i).copied().unwrap_or_default())
+            .collect();
+        for &i in &integrated {
+            at_capture[i] = Readout::Skip;
+        }
+        self.set_readouts(&at_capture);
+        self.pose(cell, &state.world_from_link, occluded)?;
+        stats.add(
+            &self
+                .renderer
+                .render(&self.scene.scene, &mut self.views.views)?,
+        );
+        Ok((
+            Rendered {
+                windows,
+                integrated,
+            },
+            stats,
+        ))
+    }
+
+    /// Makes `frame`, the view's render of the camera at `index` (frame
+    /// order) for the capture numbered `capture`, what the camera reads in
+    /// its window: its integrated exposure if it has one, then its
+    /// sensor's exposure, if it has a sensor. A camera not read is left as
+    /// it is.
+    fn finish_frame(
+        &mut self,
+        index: usize,
+        capture: u64,
+        frame: &mut Frame,
+        rendered: &Rendered,
+    ) -> Result<(), RenderError> {
+        let Some(window) = rendered.windows[index] else {
+            return Ok(());
+        };
+        if rendered.integrated.contains(&index) {
+            let exposure = self.exposures[index]
+                .as_ref()
+                .expect("an integrated camera has its sums");
+            let (row_bytes, stride) = (4 * frame.width() as usize, frame.stride_bytes());
+            for (row, bytes) in frame
+                .data_mut()
+                .chunks_exact_mut(stride)
+                .enumerate()
+                .skip(window.v0 as usize)
+                .take(window.height as usize)
+            {
+                exposure.row(row as u32, &mut bytes[..row_bytes]);
+            }
+        }
+        self.expose(index, capture, frame, window)
     }
 
     /// Poses the scene and the cameras with the arm's links at
@@ -324,16 +377,17 @@ impl CameraStage {
     }
 
     /// Integrates the exposure of every camera (frame order) that is read
-    /// for this capture, has a sensor, and whose image moves during its
-    /// exposure (module docs): renders the instants of its schedule, each
-    /// in the rows that take it, into its sums. Returns those cameras'
-    /// indices and the renders' cost; the scene is left posed anywhere.
+    /// for this capture (in its window of `windows`; `None`: not read), has
+    /// a sensor, and whose image moves during its exposure (module docs):
+    /// renders the instants of its schedule, each in the rows of its window
+    /// that take it, into its sums. Returns those cameras' indices and the
+    /// renders' cost; the scene is left posed anywhere.
     fn integrate_exposures(
         &mut self,
         cell: &Cell,
         state: &ArmState,
         occluded: Option<&str>,
-        readouts: &[Readout],
+        windows: &[Option<PixelWindow>],
     ) -> Result<(Vec<usize>, RenderStats), RenderError> {
         let mut stats = RenderStats::default();
         if state.recent_links.is_empty() {
@@ -344,7 +398,7 @@ impl CameraStage {
             .iter()
             .enumerate()
             .map(|(i, sensor)| {
-                let read = readouts.get(i) != Some(&Readout::Skip);
+                let read = windows[i].is_some();
                 sensor
                     .as_ref()
                     .filter(|_| read)
@@ -380,10 +434,11 @@ impl CameraStage {
             })
             .collect();
         for (i, _) in &schedules {
-            let (width, height) = (self.width(*i), self.height(*i));
+            let window = windows[*i].expect("a camera integrated is read");
+            let columns = 4 * window.u0 as usize..4 * (window.u0 + window.width) as usize;
             self.exposures[*i]
                 .get_or_insert_with(ExposureSum::default)
-                .reset(height, 4 * width as usize);
+                .reset(window.v0..window.v0 + window.height, columns);
         }
         let instants = schedules
             .iter()
@@ -400,15 +455,17 @@ impl CameraStage {
                 let Some(sample) = schedule.times_s().len().checked_sub(back) else {
                     continue;
                 };
-                let rows = schedule.rows_of(sample);
+                let window = windows[*i].expect("a camera integrated is read");
+                let taking = schedule.rows_of(sample);
+                let rows = taking.start.max(window.v0)..taking.end.min(window.v0 + window.height);
                 if rows.is_empty() {
                     continue;
                 }
                 t_s = Some(schedule.times_s()[sample]);
                 readouts[*i] = Readout::Window(PixelWindow {
-                    u0: 0,
+                    u0: window.u0,
                     v0: rows.start,
-                    width: self.width(*i),
+                    width: window.width,
                     height: rows.end - rows.start,
                 });
                 bands.push((slot, sample, rows));
@@ -498,29 +555,31 @@ impl CameraStage {
         Ok(paths)
     }
 
-    /// The width of the camera at `index` (frame order), px.
-    fn width(&self, index: usize) -> u32 {
-        self.views.views.camera(self.order[index]).width
-    }
-
     /// The height of the camera at `index` (frame order), px.
     fn height(&self, index: usize) -> u32 {
         self.views.views.camera(self.order[index]).height
     }
 
-    /// Exposes the frame of the camera at `index` (frame order) for the
-    /// capture `capture` on its sensor, if it has one. The sensor's frame
+    /// Exposes the pixels in `window` of the frame of the camera at `index`
+    /// (frame order) for the capture `capture` on its sensor, if it has
+    /// one. The sensor's frame
     /// is the capture's number, so a frame's noise is the same whichever
     /// captures before it read the camera (the readout modes skip the
     /// cameras the task does not look at) and however often.
-    fn expose(&mut self, index: usize, capture: u64, frame: &mut Frame) -> Result<(), RenderError> {
+    fn expose(
+        &mut self,
+        index: usize,
+        capture: u64,
+        frame: &mut Frame,
+        window: PixelWindow,
+    ) -> Result<(), RenderError> {
         let Some(sensor) = self.sensors[index].as_mut() else {
             return Ok(());
         };
         sensor.seek_frame(capture);
         let (width, height) = (frame.width(), frame.height());
         let stride = u32::try_from(frame.stride_bytes()).expect("a row of a frame fits in u32");
-        Ok(sensor.expose_rgba8(frame.data_mut(), width, height, stride)?)
+        Ok(sensor.expose_rgba8_in(frame.data_mut(), width, height, stride, window)?)
     }
 
     /// Sets every view's readout from `readouts` (frame order; empty: all

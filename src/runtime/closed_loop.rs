@@ -397,7 +397,8 @@ impl Loop {
         let mut task_cycle = self.task.cycle(capture, now)?;
         if matches!(task_cycle.status, CycleStatus::WholeFramesNeeded) && !capture.is_all_whole() {
             let first_look = task_cycle.detection_time;
-            render_whole = self.camera.complete(capture)?;
+            let occluded = self.faults.occluded_camera(capture.state.t_s);
+            render_whole = self.camera.complete(&self.cell, occluded, capture)?;
             timings.record(Stage::RenderWhole, render_whole);
             task_cycle = self.task.cycle(capture, now)?;
             task_cycle.detection_time += first_look;
