@@ -72,10 +72,9 @@ pub fn save_png_atomic(frame: &Frame, path: &Path) -> Result<(), RenderError> {
     fs::create_dir_all(parent).map_err(|e| write_error(parent, e.to_string()))?;
     write_atomic_with(path, |writer| {
         let encoder = PngEncoder::new_with_quality(writer, CompressionType::Fast, FilterType::Up);
-        let image = frame.to_rgba_image();
         encoder
             .write_image(
-                image.as_raw(),
+                &frame.packed_pixels(),
                 frame.width(),
                 frame.height(),
                 image::ExtendedColorType::Rgba8,

@@ -128,13 +128,21 @@ impl Frame {
         ]
     }
 
+    /// The pixels, rows one after the other with no padding: the frame's
+    /// own bytes when its rows have none (a width of a multiple of 64
+    /// pixels), else a copy.
+    pub fn packed_pixels(&self) -> std::borrow::Cow<'_, [u8]> {
+        let row_bytes = 4 * self.width as usize;
+        if row_bytes == self.stride_bytes {
+            std::borrow::Cow::Borrowed(&self.data[..row_bytes * self.height as usize])
+        } else {
+            std::borrow::Cow::Owned(self.rows().flatten().copied().collect())
+        }
+    }
+
     /// The frame un-padded into an image (one copy).
     pub fn to_rgba_image(&self) -> RgbaImage {
-        let mut pixels = Vec::with_capacity(4 * self.width as usize * self.height as usize);
-        for row in self.rows() {
-            pixels.extend_from_slice(row);
-        }
-        RgbaImage::from_raw(self.width, self.height, pixels)
+        RgbaImage::from_raw(self.width, self.height, self.packed_pixels().into_owned())
             .expect("rows hold exactly width * height pixels")
     }
 
