@@ -128,6 +128,15 @@ impl Frame {
         ]
     }
 
+    /// Makes this frame a copy of `other`, in its own buffer when that is
+    /// large enough (no allocation then).
+    pub fn copy_from(&mut self, other: &Frame) {
+        self.width = other.width;
+        self.height = other.height;
+        self.stride_bytes = other.stride_bytes;
+        self.data.clone_from(&other.data);
+    }
+
     /// The pixels, rows one after the other with no padding: the frame's
     /// own bytes when its rows have none (a width of a multiple of 64
     /// pixels), else a copy.

@@ -9,7 +9,7 @@ use crossbeam_channel::{Sender, bounded};
 use super::animation::Animator;
 use super::closed_loop::Loop;
 use super::error::RuntimeError;
-use super::handoff::{NamedFrames, RowTap, SharedFrames, send_on_stride};
+use super::handoff::{FramePool, NamedFrames, RowTap, SharedFrames, send_on_stride};
 #[cfg(feature = "rerun")]
 use super::rerun_recording::RerunWriter;
 use super::{CameraStage, Capture};
@@ -30,6 +30,8 @@ pub struct FrameSink {
     animation: Option<Animator>,
     #[cfg(feature = "rerun")]
     recording: Option<RerunWriter>,
+    /// The buffers the frame sets handed to the writers are copied into.
+    pool: FramePool,
 }
 
 impl FrameSink {
@@ -44,6 +46,7 @@ impl FrameSink {
             animation: None,
             #[cfg(feature = "rerun")]
             recording: None,
+            pool: FramePool::default(),
         }
     }
 
@@ -127,6 +130,7 @@ impl FrameSink {
             animation: None,
             #[cfg(feature = "rerun")]
             recording: None,
+            pool: FramePool::default(),
         }
     }
 
@@ -153,11 +157,7 @@ impl FrameSink {
     /// `block`, waits for the writer (lockstep: nothing is lost); without,
     /// a capture the writer has no room for is skipped and counted.
     pub fn offer(&mut self, camera: &CameraStage, capture: &Capture, block: bool) {
-        let mut frames = SharedFrames {
-            camera,
-            capture,
-            copied: None,
-        };
+        let mut frames = SharedFrames::new(camera, capture, &self.pool);
         if let Some(animation) = &mut self.animation {
             animation.offer(capture, &mut frames, block);
         }
