@@ -11,9 +11,11 @@
 //! by row behind its shutter ([`crate::camera::shutter`]): when its image
 //! moves during the exposure, the frame is the mean of renders at
 //! instants between the physics steps ([`ArmState::recent_links`]), spaced
-//! so that the image moves at most [`MAX_STEP_PX`] from one to the next
-//! (at most [`MAX_INSTANTS`] of them), each drawn only in the rows whose
-//! exposure takes it. How far the image moves is the path, in the
+//! so that the image of every camera with a sensor (read for the capture
+//! or not, so that a frame does not depend on which others are read)
+//! moves at most [`MAX_STEP_PX`] from one to the next (at most
+//! [`MAX_INSTANTS`] of them), each drawn only in the rows of the camera's
+//! window whose exposure takes it. How far the image moves is the path, in the
 //! camera's true image, of the origin of every drawn object (links,
 //! markers, target, world objects) over the exposure, at its start,
 //! middle and end; an image that moves less than [`STILL_PX`] is rendered
@@ -243,10 +245,11 @@ impl CameraStage {
         })
     }
 
-    /// Renders again, whole, the frames of `capture` that were not (the
-    /// same instant, exposure and noise: a window's pixels come out as they
-    /// were), so perception can look past its windows; `occluded` is the
-    /// camera the card was in front of. Returns the time it took.
+    /// Renders again, whole, the frames of `capture` that were read in a
+    /// window (the same instant, exposure and noise: a window's pixels come
+    /// out as they were), so perception can look past its windows;
+    /// `occluded` is the camera the card was in front of. The cameras
+    /// skipped stay skipped. Returns the time it took.
     pub fn complete(
         &mut self,
         cell: &Cell,
@@ -254,12 +257,9 @@ impl CameraStage {
         capture: &mut Capture,
     ) -> Result<Duration, RenderError> {
         let readouts: Vec<Readout> = (0..self.order.len())
-            .map(|i| {
-                if capture.is_whole(i) {
-                    Readout::Skip
-                } else {
-                    Readout::Full
-                }
+            .map(|i| match capture.readouts.get(i) {
+                Some(Readout::Window(_)) => Readout::Full,
+                _ => Readout::Skip,
             })
             .collect();
         let (rendered, stats) = self.render_capture(cell, &capture.state, occluded, &readouts)?;
@@ -268,11 +268,12 @@ impl CameraStage {
                 // The stale frame goes back to the view as its next buffer.
                 let stale = std::mem::replace(&mut capture.frames[i], Frame::new(0, 0));
                 let mut frame = self.views.views.swap_frame(self.order[i], stale);
-                self.finish_frame(i, capture.index, &mut frame, &rendered)?;
+                let finished = self.finish_frame(i, capture.index, &mut frame, &rendered);
                 capture.frames[i] = frame;
+                capture.readouts[i] = Readout::Full;
+                finished?;
             }
         }
-        capture.readouts.clear();
         Ok(stats.total())
     }
 
@@ -380,7 +381,8 @@ impl CameraStage {
     /// for this capture (in its window of `windows`; `None`: not read), has
     /// a sensor, and whose image moves during its exposure (module docs):
     /// renders the instants of its schedule, each in the rows of its window
-    /// that take it, into its sums. Returns those cameras' indices and the
+    /// that take it, into its sums. The instants are a step apart that
+    /// every moving camera with a sensor sets, read or not. Returns those cameras' indices and the
     /// renders' cost; the scene is left posed anywhere.
     fn integrate_exposures(
         &mut self,
@@ -393,17 +395,14 @@ impl CameraStage {
         if state.recent_links.is_empty() {
             return Ok((Vec::new(), stats));
         }
+        // Every camera with a sensor, read or not: the step depends on all
+        // of them, so that a camera's exposure is the same whichever
+        // cameras a capture reads (a window completed whole, every readout
+        // mode).
         let shutters: Vec<Option<Shutter>> = self
             .sensors
             .iter()
-            .enumerate()
-            .map(|(i, sensor)| {
-                let read = windows[i].is_some();
-                sensor
-                    .as_ref()
-                    .filter(|_| read)
-                    .map(|sensor| sensor.model().shutter())
-            })
+            .map(|sensor| sensor.as_ref().map(|sensor| sensor.model().shutter()))
             .collect();
         // Each moving camera's shutter, span (s) and wanted step (s), from
         // its image's path.
@@ -416,9 +415,6 @@ impl CameraStage {
                 moving.push((i, *shutter, span_s, span_s * MAX_STEP_PX / path_px));
             }
         }
-        if moving.is_empty() {
-            return Ok((Vec::new(), stats));
-        }
         // One step for all, so that they share their instants' renders.
         let longest_span_s = moving.iter().map(|m| m.2).fold(0.0, f64::max);
         let step_s = moving
@@ -428,11 +424,15 @@ impl CameraStage {
             .max(longest_span_s / MAX_INSTANTS as f64);
         let schedules: Vec<(usize, ExposureSchedule)> = moving
             .iter()
+            .filter(|(i, ..)| windows[*i].is_some())
             .map(|(i, shutter, _, _)| {
                 let schedule = ExposureSchedule::new(shutter, self.height(*i), state.t_s, step_s);
                 (*i, schedule)
             })
             .collect();
+        if schedules.is_empty() {
+            return Ok((Vec::new(), stats));
+        }
         for (i, _) in &schedules {
             let window = windows[*i].expect("a camera integrated is read");
             let columns = 4 * window.u0 as usize..4 * (window.u0 + window.width) as usize;

@@ -113,19 +113,24 @@ fn the_same_scenario_and_seed_give_identical_logs() {
 /// on a camera too.
 #[test]
 fn every_readout_mode_gives_the_same_log() {
-    // The sensors too: a pixel's noise is its capture's, however read.
-    let sensors = "cameras.0.sensor={ prnu = 0.01 }";
+    // The sensors too: a pixel's noise is its capture's, however read, and
+    // an exposure's instants do not depend on which cameras are read (the
+    // wrist camera, moving with the arm, is skipped in two of the modes).
+    let sensors: &[&str] = &[
+        "task.duration_s=2.5",
+        "cameras.0.sensor={ prnu = 0.01 }",
+        "cameras.2.sensor={ exposure_s = 0.02 }",
+    ];
     for (file, settings) in [
-        ("stereo.toml", ["task.duration_s=2.5", ""]),
-        ("wrist.toml", ["task.duration_s=3", ""]),
-        ("stereo.toml", ["task.duration_s=2.5", sensors]),
+        ("stereo.toml", &["task.duration_s=2.5"][..]),
+        ("wrist.toml", &["task.duration_s=3"][..]),
+        ("stereo.toml", sensors),
     ] {
         let logs: Vec<(RunRecord, RunSummary)> = ["full", "task-cameras", "windows"]
             .iter()
             .map(|mode| {
                 let readout = format!("runtime.readout={mode}");
-                let mut sets: Vec<&str> =
-                    settings.iter().copied().filter(|s| !s.is_empty()).collect();
+                let mut sets: Vec<&str> = settings.to_vec();
                 sets.push(&readout);
                 run(file, &sets)
             })
