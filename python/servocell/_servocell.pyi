@@ -284,8 +284,9 @@ class Observation(TypedDict):
     ``"no_measurement"``, ``"law_halted"``, or the delivery's
     ``"frame_dropped"`` / ``"delaying"`` when no frames arrived."""
     detail: str
-    """Why, when the status needs it (what was not measured, why the law
-    halted, what the law did: ``"rotation frozen (|e_nu| > delta)"``); else ''."""
+    """Why, when the status needs it (what was not measured, how each camera
+    saw the target while waiting for it, why the law halted, what the law
+    did: ``"rotation frozen (|e_nu| > delta)"``); else ''."""
     delivery: Literal["delivered", "frame_dropped", "delaying"]
     """What the scenario's faults did with this capture."""
     image_error_px: float

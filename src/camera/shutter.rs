@@ -216,11 +216,6 @@ impl ExposureSum {
         self.taken.resize(row_count, false);
     }
 
-    /// The rows summed.
-    pub fn rows(&self) -> Range<u32> {
-        self.rows.clone()
-    }
-
     /// Adds one render of the frame's row `row` (the whole row's bytes:
     /// the window's are taken) with its weight; a row outside the window
     /// is ignored.

@@ -15,8 +15,8 @@
 //! or not, so that a frame does not depend on which others are read)
 //! moves at most [`MAX_STEP_PX`] from one to the next (at most
 //! [`MAX_INSTANTS`] of them), each drawn only in the rows of the camera's
-//! window whose exposure takes it. How far the image moves is the path, in the
-//! camera's true image, of the origin of every drawn object (links,
+//! window whose exposure takes it. How far the image moves is the path,
+//! in the camera's true image, of the origin of every drawn object (links,
 //! markers, target, world objects) over the exposure, at its start,
 //! middle and end; an image that moves less than [`STILL_PX`] is rendered
 //! once, at the capture's instant, as a camera without a sensor is.
@@ -382,8 +382,9 @@ impl CameraStage {
     /// a sensor, and whose image moves during its exposure (module docs):
     /// renders the instants of its schedule, each in the rows of its window
     /// that take it, into its sums. The instants are a step apart that
-    /// every moving camera with a sensor sets, read or not. Returns those cameras' indices and the
-    /// renders' cost; the scene is left posed anywhere.
+    /// every moving camera with a sensor sets, read or not. Returns those
+    /// cameras' indices and the renders' cost; the scene is left posed
+    /// anywhere.
     fn integrate_exposures(
         &mut self,
         cell: &Cell,
@@ -422,19 +423,19 @@ impl CameraStage {
             .map(|m| m.3)
             .fold(f64::INFINITY, f64::min)
             .max(longest_span_s / MAX_INSTANTS as f64);
-        let schedules: Vec<(usize, ExposureSchedule)> = moving
+        // The moving cameras read, each with its window and schedule.
+        let schedules: Vec<(usize, PixelWindow, ExposureSchedule)> = moving
             .iter()
-            .filter(|(i, ..)| windows[*i].is_some())
-            .map(|(i, shutter, _, _)| {
+            .filter_map(|(i, shutter, _, _)| {
+                let window = windows[*i]?;
                 let schedule = ExposureSchedule::new(shutter, self.height(*i), state.t_s, step_s);
-                (*i, schedule)
+                Some((*i, window, schedule))
             })
             .collect();
         if schedules.is_empty() {
             return Ok((Vec::new(), stats));
         }
-        for (i, _) in &schedules {
-            let window = windows[*i].expect("a camera integrated is read");
+        for (i, window, _) in &schedules {
             let columns = 4 * window.u0 as usize..4 * (window.u0 + window.width) as usize;
             self.exposures[*i]
                 .get_or_insert_with(ExposureSum::default)
@@ -442,7 +443,7 @@ impl CameraStage {
         }
         let instants = schedules
             .iter()
-            .map(|(_, schedule)| schedule.times_s().len())
+            .map(|(.., schedule)| schedule.times_s().len())
             .max()
             .unwrap_or(0);
         // Instant k back from the capture: the k-th from the end of every
@@ -451,11 +452,10 @@ impl CameraStage {
             let mut readouts = vec![Readout::Skip; self.order.len()];
             let mut bands = Vec::new();
             let mut t_s = None;
-            for (slot, (i, schedule)) in schedules.iter().enumerate() {
+            for (slot, (i, window, schedule)) in schedules.iter().enumerate() {
                 let Some(sample) = schedule.times_s().len().checked_sub(back) else {
                     continue;
                 };
-                let window = windows[*i].expect("a camera integrated is read");
                 let taking = schedule.rows_of(sample);
                 let rows = taking.start.max(window.v0)..taking.end.min(window.v0 + window.height);
                 if rows.is_empty() {
@@ -483,7 +483,7 @@ impl CameraStage {
                     .render(&self.scene.scene, &mut self.views.views)?,
             );
             for (slot, sample, rows) in bands {
-                let (i, schedule) = &schedules[slot];
+                let (i, _, schedule) = &schedules[slot];
                 let i = *i;
                 let frame = self.views.views.frame(self.order[i]);
                 let sums = self.exposures[i].as_mut().expect("reset above");
@@ -492,7 +492,7 @@ impl CameraStage {
                 }
             }
         }
-        Ok((schedules.into_iter().map(|(i, _)| i).collect(), stats))
+        Ok((schedules.into_iter().map(|(i, ..)| i).collect(), stats))
     }
 
     /// Per camera (frame order) with a shutter, the path its image moves
@@ -562,10 +562,10 @@ impl CameraStage {
 
     /// Exposes the pixels in `window` of the frame of the camera at `index`
     /// (frame order) for the capture `capture` on its sensor, if it has
-    /// one. The sensor's frame
-    /// is the capture's number, so a frame's noise is the same whichever
-    /// captures before it read the camera (the readout modes skip the
-    /// cameras the task does not look at) and however often.
+    /// one. The sensor's frame is the capture's number, so a frame's noise
+    /// is the same whichever captures before it read the camera (the
+    /// readout modes skip the cameras the task does not look at) and
+    /// however often.
     fn expose(
         &mut self,
         index: usize,

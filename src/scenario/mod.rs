@@ -458,9 +458,9 @@ impl Scenario {
         // document's reader, which fills a fixed-length key (`xyz`,
         // `size_m`, ...) from the first values and drops the rest without
         // a word, it refuses an array longer than its key.
-        let parsed: Scenario = toml::Value::Table(written.clone())
+        let parsed: Scenario = toml::Value::Table(written)
             .try_into()
-            .map_err(|e: toml::de::Error| parse_error(unreadable(&text, &written, &e)))?;
+            .map_err(|e: toml::de::Error| parse_error(unreadable(&text, &e)))?;
         if overrides.is_empty() {
             parsed.validate(&file)?;
             return Ok(parsed);
@@ -489,17 +489,21 @@ impl Scenario {
     }
 }
 
-/// Why a file's table (`written`, from `text`) does not read as a
-/// scenario (`table_error`): the TOML document reader's error, which names
-/// the line, where the text does not read either; else the array that
-/// reader cut to its key's length, named by [`longer_array`] (or in the
-/// table reader's words, for a key the scenario leaves out).
-fn unreadable(text: &str, written: &toml::Table, table_error: &toml::de::Error) -> String {
+/// Why the table of a file's `text` does not read as a scenario
+/// (`table_error`): the TOML document reader's error, which names the line,
+/// where the text does not read either; else the array that reader cut to
+/// its key's length, named by [`longer_array`] (or in the table reader's
+/// words, for a key the scenario leaves out). Only on the way to an error:
+/// it reads the text again.
+fn unreadable(text: &str, table_error: &toml::de::Error) -> String {
     let parsed: Scenario = match toml::from_str(text) {
         Ok(parsed) => parsed,
         Err(e) => return e.to_string(),
     };
     let in_table_words = || table_error.message().to_owned();
+    let Ok(written) = toml::from_str::<toml::Table>(text) else {
+        return in_table_words();
+    };
     let Ok(mut read) = toml::Table::try_from(&parsed) else {
         return in_table_words();
     };
@@ -510,7 +514,7 @@ fn unreadable(text: &str, written: &toml::Table, table_error: &toml::de::Error) 
     {
         read.insert("lights".to_owned(), lights);
     }
-    longer_array(written, &read, "").unwrap_or_else(in_table_words)
+    longer_array(&written, &read, "").unwrap_or_else(in_table_words)
 }
 
 /// An array of the file that holds more values than the scenario read
