@@ -289,6 +289,43 @@ pub struct ArmSimulation {
     history: Option<trajectory::LinkHistory>,
 }
 
+/// A copy of the simulation, exact to the bit: the next steps of the copy
+/// and of the original are the same. Everything the world holds between
+/// steps is copied (bodies, colliders, joints, the contacts and their
+/// warm-start impulses, the islands, the broad phase); the pipelines are
+/// Rapier's workspace only, so the copy gets fresh ones.
+impl Clone for ArmSimulation {
+    fn clone(&self) -> Self {
+        let world = &self.world;
+        Self {
+            world: PhysicsWorld {
+                gravity: world.gravity,
+                integration_parameters: world.integration_parameters,
+                physics_pipeline: PhysicsPipeline::new(),
+                collision_pipeline: CollisionPipeline::new(),
+                islands: world.islands.clone(),
+                broad_phase: world.broad_phase.clone(),
+                narrow_phase: world.narrow_phase.clone(),
+                bodies: world.bodies.clone(),
+                colliders: world.colliders.clone(),
+                impulse_joints: world.impulse_joints.clone(),
+                multibody_joints: world.multibody_joints.clone(),
+                soft_bodies: world.soft_bodies.clone(),
+                ccd_solver: world.ccd_solver.clone(),
+            },
+            world_from_root: self.world_from_root,
+            link_bodies: self.link_bodies.clone(),
+            motors: self.motors.clone(),
+            mimics: self.mimics.clone(),
+            params: self.params,
+            steps: self.steps,
+            mode: self.mode,
+            repairs: self.repairs.clone(),
+            history: self.history.clone(),
+        }
+    }
+}
+
 impl ArmSimulation {
     /// The arm of `model` with its root at `world_from_root`, at
     /// configuration `q0`, at rest.

@@ -162,6 +162,13 @@ impl CameraStage {
         self.frames_captured
     }
 
+    /// Sets the frame sets captured so far: the next capture's index
+    /// (its sensor noise is keyed by it), as [`crate::runtime::Loop::restore`]
+    /// puts a saved loop back.
+    pub(crate) fn set_frames_captured(&mut self, frames_captured: u64) {
+        self.frames_captured = frames_captured;
+    }
+
     /// The camera names, in frame order.
     pub fn names(&self) -> &[String] {
         &self.names

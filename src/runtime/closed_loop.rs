@@ -15,6 +15,7 @@ use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsParams};
 use crate::render::{Readout, RenderCamera, Renderer};
 use crate::scenario::{Cell, Mode, ReadoutMode, Scenario, TaskKind};
+use crate::servo::SavedState;
 use crate::servo::guard::{BudgetClock, FaultSlot, LawFault};
 
 /// A loop ready to run: every stage built from one scenario. Its stages are
@@ -42,6 +43,38 @@ pub struct Loop {
     /// Where the guard of a law handed to [`Loop::build_with_law`] keeps
     /// its fault (a task of the caller's has none).
     pub(crate) law_fault: Option<FaultSlot>,
+}
+
+/// Everything of a [`Loop`] that changes as it runs, copied by
+/// [`Loop::save`]: the physics world (the arm, its contacts, the time), the
+/// camera stage's frame count (the sensor noise is keyed by it), the faults'
+/// draws and delayed frames, the task's tracking and belief and its law's
+/// state, and the scenario as it then was (its calibration errors can
+/// change: [`Loop::set_calibration_errors`]). [`Loop::restore`] puts it back,
+/// into the loop that saved it or into another built from the same
+/// scenario, as often as asked.
+pub struct LoopState {
+    scenario: Scenario,
+    physics: ArmSimulation,
+    frames_captured: u64,
+    faults: FaultInjector,
+    task: SavedState,
+}
+
+impl LoopState {
+    /// Simulated time when it was saved, s.
+    pub fn time_s(&self) -> f64 {
+        self.physics.time_s()
+    }
+}
+
+impl std::fmt::Debug for LoopState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LoopState")
+            .field("time_s", &self.time_s())
+            .field("frames_captured", &self.frames_captured)
+            .finish_non_exhaustive()
+    }
 }
 
 /// What a task is built from: the scenario, its cell, the camera stage (to
@@ -235,6 +268,55 @@ impl Loop {
         self.physics
             .set_joint_state(&self.cell.robot, q, q_dot, t_s)
             .map_err(RuntimeError::from)
+    }
+
+    /// A copy of everything of the loop that changes as it runs
+    /// ([`LoopState`]), to go on from later with [`Loop::restore`]: the
+    /// steps after a restore are those after the save, to the bit.
+    /// [`RuntimeError::State`] when the task cannot be saved (a law or a
+    /// task of the user's that does not implement `save`:
+    /// [`crate::servo::ServoLaw::save`], [`Task::save`]).
+    pub fn save(&self) -> Result<LoopState, RuntimeError> {
+        let task = self.task.save().ok_or_else(|| {
+            RuntimeError::State(format!(
+                "save: the law {} cannot be saved (it does not implement ServoLaw::save, or its task Task::save)",
+                self.task.law_name()
+            ))
+        })?;
+        Ok(LoopState {
+            scenario: self.scenario.clone(),
+            physics: self.physics.clone(),
+            frames_captured: self.camera.frames_captured(),
+            faults: self.faults.clone(),
+            task,
+        })
+    }
+
+    /// Puts the loop back as it was when `state` was saved ([`Loop::save`]),
+    /// by this loop or by another built from the same scenario (only the
+    /// calibration errors may differ: they are the state's). The state is
+    /// kept, so it can be restored again. [`RuntimeError::State`], and
+    /// nothing changes, when `state` is of a loop of another scenario or
+    /// another task.
+    pub fn restore(&mut self, state: &LoopState) -> Result<(), RuntimeError> {
+        let mut others = state.scenario.clone();
+        copy_calibration_errors(self.scenario.task.kind, &self.scenario, &mut others);
+        if others != self.scenario {
+            return Err(RuntimeError::State(
+                "restore: the state was saved from a loop of another scenario (only the calibration errors may differ)".to_owned(),
+            ));
+        }
+        if !self.task.restore(&state.task) {
+            return Err(RuntimeError::State(format!(
+                "restore: the state is not of this loop's task (the law {})",
+                self.task.law_name()
+            )));
+        }
+        self.scenario = state.scenario.clone();
+        self.physics = state.physics.clone();
+        self.camera.set_frames_captured(state.frames_captured);
+        self.faults = state.faults.clone();
+        Ok(())
     }
 
     /// Advances the physics by one step of the scenario's rate.

@@ -46,6 +46,10 @@ pub enum RuntimeError {
     /// A stage of the stereo task was asked of a cell of another task.
     #[error("task.kind: {0}")]
     NotStereo(#[from] crate::scenario::NotStereoTask),
+    /// A loop could not be saved, or a saved state not restored
+    /// ([`Loop::save`](super::Loop::save), [`Loop::restore`](super::Loop::restore)).
+    #[error("{0}")]
+    State(String),
     /// A user's task failed in its cycle ([`Task::cycle`]): its own error.
     #[error("task: {0}")]
     Task(#[source] Box<dyn std::error::Error + Send + Sync>),

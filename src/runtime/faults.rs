@@ -42,7 +42,7 @@ impl Delivery {
 }
 
 /// Applies a scenario's faults to the stream of captures.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct FaultInjector {
     config: FaultConfig,
     rng: Pcg64Mcg,

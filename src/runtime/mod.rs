@@ -62,13 +62,15 @@ use nalgebra::DVector;
 
 pub use crate::scenario::Mode;
 pub use camera::{CameraStage, ViewExtras, ViewImages};
-pub use closed_loop::{Loop, TaskContext, WindowedCycle};
+pub use closed_loop::{Loop, LoopState, TaskContext, WindowedCycle};
 pub use control::{Control, ControlOutput};
 pub use error::RuntimeError;
 pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use frames::FrameSink;
 pub use handoff::RowTap;
-pub use perception::{EyeInHandPerception, StereoPerception, StereoSeen, match_markers};
+pub use perception::{
+    EyeInHandPerception, StereoPerception, StereoSeen, StereoTracking, match_markers,
+};
 pub use run::Run;
 pub use run_dir::{run_to_dir, write_outputs};
 pub use run_log::LogRow;
@@ -118,7 +120,7 @@ impl ArmState {
 }
 
 /// One frame set: what every camera saw at `state`.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Capture {
     /// The frame index (0, 1, ... at the camera rate).
     pub index: u64,

@@ -54,6 +54,14 @@ impl StereoSeen {
     }
 }
 
+/// What the stereo perception keeps between frame sets
+/// ([`StereoPerception::tracking`]).
+#[derive(Clone, Debug)]
+pub struct StereoTracking {
+    gripper_tracks: [Option<Tracker>; 2],
+    target: Option<StereoImage>,
+}
+
 /// The gripper and target markers in the two stereo frames.
 pub struct StereoPerception {
     /// One detector per stereo camera (classes: gripper, target).
@@ -90,6 +98,21 @@ impl StereoPerception {
             target: None,
             frames,
         })
+    }
+
+    /// What it keeps between frame sets: the gripper's tracks and the
+    /// latched target ([`StereoPerception::set_tracking`]).
+    pub fn tracking(&self) -> StereoTracking {
+        StereoTracking {
+            gripper_tracks: self.gripper_tracks.clone(),
+            target: self.target,
+        }
+    }
+
+    /// Puts back what [`StereoPerception::tracking`] returned.
+    pub fn set_tracking(&mut self, tracking: StereoTracking) {
+        self.gripper_tracks = tracking.gripper_tracks;
+        self.target = tracking.target;
     }
 
     /// The window each stereo camera's next detection looks in: around the
@@ -247,6 +270,22 @@ impl EyeInHandPerception {
             })),
         };
         Ok(Self { markers, frame })
+    }
+
+    /// What it keeps between frames: the markers' tracks (`None` for tags,
+    /// which are found anew in every frame).
+    pub fn tracking(&self) -> Option<Tracker> {
+        match &self.markers {
+            ObjectMarkers::Spheres(blobs) => Some(blobs.tracker.clone()),
+            ObjectMarkers::Tags { .. } => None,
+        }
+    }
+
+    /// Puts back what [`EyeInHandPerception::tracking`] returned.
+    pub fn set_tracking(&mut self, tracking: Option<Tracker>) {
+        if let (ObjectMarkers::Spheres(blobs), Some(tracker)) = (&mut self.markers, tracking) {
+            blobs.tracker = tracker;
+        }
     }
 
     /// The window the next detection looks in: around every marker's

@@ -34,7 +34,8 @@ use serde::{Deserialize, Serialize};
 
 use super::malis::{Measurement, MotionEstimate, effector_twist, measure_features};
 use super::{
-    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, ServoLaw, TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, LawClock, LawCommand, LawHalt, SavedState, ServoLaw,
+    TwistFrame,
 };
 use crate::geometry::Twist;
 
@@ -186,6 +187,14 @@ impl ServoLaw for IbvsServo {
     type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
 
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(*self))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        saved.copy_into(self)
+    }
+
     fn name(&self) -> Cow<'static, str> {
         Cow::Borrowed("ibvs")
     }
@@ -279,6 +288,14 @@ impl PbvsServo {
 impl ServoLaw for PbvsServo {
     type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(*self))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        saved.copy_into(self)
+    }
 
     fn name(&self) -> Cow<'static, str> {
         Cow::Borrowed("pbvs")

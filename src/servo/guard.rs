@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
-use super::{LawClock, LawCommand, LawHalt, ServoLaw};
+use super::{LawClock, LawCommand, LawHalt, SavedState, ServoLaw};
 
 /// What a guarded law did wrong. After the first fault the law is not
 /// called again: every later call halts with the fault.
@@ -91,6 +91,19 @@ impl FaultSlot {
         let mut slot = self.0.lock().unwrap_or_else(|e| e.into_inner());
         slot.get_or_insert(fault);
     }
+
+    /// Puts `fault` (or none) back, as it was when the guard was saved.
+    fn put(&self, fault: Option<LawFault>) {
+        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = fault;
+    }
+}
+
+/// What [`GuardedLaw::save`] copies: the law's state, its calls in a row
+/// over the budget and its fault.
+struct SavedGuard {
+    inner: SavedState,
+    slow_calls: usize,
+    fault: Option<LawFault>,
 }
 
 /// A law with a guard ([`GuardedLaw::new`]).
@@ -131,6 +144,26 @@ impl<F: ?Sized + 'static, B: ?Sized + 'static> ServoLaw for GuardedLaw<F, B> {
 
     fn name(&self) -> Cow<'static, str> {
         self.inner.name()
+    }
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(SavedGuard {
+            inner: self.inner.save()?,
+            slow_calls: self.slow_calls,
+            fault: self.fault.get(),
+        }))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        let Some(saved) = saved.get::<SavedGuard>() else {
+            return false;
+        };
+        if !self.inner.restore(&saved.inner) {
+            return false;
+        }
+        self.slow_calls = saved.slow_calls;
+        self.fault.put(saved.fault.clone());
+        true
     }
 
     fn command(

@@ -32,7 +32,9 @@ use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::{LawClock, LawCommand, LawHalt, ServoLaw, StereoBelief, StereoFeatures, TwistFrame};
+use super::{
+    LawClock, LawCommand, LawHalt, SavedState, ServoLaw, StereoBelief, StereoFeatures, TwistFrame,
+};
 use crate::camera::calibration::Believed;
 use crate::camera::stereo::{StereoImage, StereoRig};
 use crate::geometry::{Twist, slowest_decay_rate, solve_normal_equations};
@@ -311,6 +313,14 @@ impl KimServo {
 impl ServoLaw for KimServo {
     type Features = StereoFeatures;
     type Belief = StereoBelief;
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(self.clone()))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        saved.copy_into(self)
+    }
 
     fn name(&self) -> Cow<'static, str> {
         Cow::Owned(self.law.to_string())

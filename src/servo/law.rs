@@ -58,6 +58,7 @@
 //! # let _law: Box<servocell::servo::EyeInHandServoLaw> = Box::new(ZoomOnly { gain: 1e-3 });
 //! ```
 
+use std::any::Any;
 use std::borrow::Cow;
 use std::sync::Arc;
 
@@ -97,6 +98,56 @@ pub trait ServoLaw: Send {
         believed: &Self::Belief,
         clock: LawClock,
     ) -> Result<LawCommand, LawHalt>;
+
+    /// A copy of what the law keeps between calls (a latched gain, a
+    /// planned path and its clock), for [`ServoLaw::restore`]: what
+    /// [`crate::runtime::Loop::save`] keeps of the law. `None`, the
+    /// default, says the law cannot be saved, and a loop running it cannot
+    /// be either. A law that keeps nothing returns `Some(SavedState::new(()))`;
+    /// a law that is `Clone` returns `Some(SavedState::new(self.clone()))`.
+    fn save(&self) -> Option<SavedState> {
+        None
+    }
+
+    /// Puts back what [`ServoLaw::save`] copied, so that the next calls
+    /// command as they did after the save. `false` (the default) when
+    /// `saved` is not this law's: nothing changes. A `Clone` law's is
+    /// `saved.copy_into(self)`.
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        let _ = saved;
+        false
+    }
+}
+
+/// A copy of a part's state (a law's, a task's): what its `save` method
+/// returns and its `restore` method takes. It is opaque: only the part that
+/// saved it reads it back.
+pub struct SavedState(Box<dyn Any + Send>);
+
+impl SavedState {
+    /// The state `state`.
+    pub fn new<T: Any + Send>(state: T) -> Self {
+        Self(Box::new(state))
+    }
+
+    /// The state, if it is a `T`.
+    pub fn get<T: Any>(&self) -> Option<&T> {
+        self.0.downcast_ref()
+    }
+
+    /// Copies the state into `target` if it is a `T`; `false`, and nothing
+    /// changes, if it is not.
+    pub fn copy_into<T: Any + Clone>(&self, target: &mut T) -> bool {
+        self.get::<T>()
+            .map(|saved| *target = saved.clone())
+            .is_some()
+    }
+}
+
+impl std::fmt::Debug for SavedState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SavedState")
+    }
 }
 
 /// A stereo law behind a pointer: what the stereo task runs.

@@ -68,8 +68,8 @@ use crate::camera::calibration::Believed;
 use crate::camera::{Intrinsics, PinholeCamera};
 
 use super::{
-    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
-    TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, SavedState,
+    ServoLaw, TwistFrame,
 };
 use crate::geometry::{Pose, Twist, skew};
 use crate::vision::two_view::{self, TwoViewError, theta_u};
@@ -726,6 +726,14 @@ impl MalisServo {
 impl ServoLaw for MalisServo {
     type Features = EyeInHandFeatures;
     type Belief = EyeInHandBelief;
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(self.clone()))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        saved.copy_into(self)
+    }
 
     fn name(&self) -> Cow<'static, str> {
         Cow::Borrowed(self.name)

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 pub use law::{
     EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, FramedTwist, LawClock, LawCommand,
-    LawHalt, ServoLaw, StereoBelief, StereoFeatures, StereoServoLaw, TwistFrame,
+    LawHalt, SavedState, ServoLaw, StereoBelief, StereoFeatures, StereoServoLaw, TwistFrame,
 };
 
 use classic::{IbvsDepth, IbvsServo, PbvsServo};

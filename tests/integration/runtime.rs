@@ -879,3 +879,137 @@ fn the_wrist_task_converges_on_tag_corners_with_the_sensor_on() {
     assert_eq!(first[5].name, "tag1.corner1");
     assert!(first.iter().all(|f| f.measured_px.is_some()));
 }
+
+/// Steps `looped` through `cycles` camera cycles as the lockstep loop does
+/// (physics to the next camera instant, capture through the faults,
+/// perception and law in windows, the command applied), from the camera
+/// instant `next_capture_s`; one line per cycle: the time, the joints, what
+/// was delivered, the status and the command, every number to the bit.
+fn step_cycles(looped: &mut Loop, next_capture_s: &mut f64, cycles: usize) -> Vec<String> {
+    let period_s = 1.0 / looped.scenario().runtime.camera_hz;
+    let bits = |values: &[f64]| values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    (0..cycles)
+        .map(|_| {
+            while looped.time_s() + 1e-9 < *next_capture_s {
+                looped.step();
+            }
+            *next_capture_s += period_s;
+            let state = looped.state();
+            let readouts = looped.readouts(false);
+            let (delivery, delivered) = looped
+                .capture_through_faults(state.clone(), readouts)
+                .unwrap();
+            let mut line = format!(
+                "{} {:?} {}",
+                state.t_s.to_bits(),
+                bits(state.q.as_slice()),
+                delivery.name()
+            );
+            if let Some(mut capture) = delivered {
+                let output = looped
+                    .cycle_in_windows(&mut capture, &state, &mut runtime::Timings::default())
+                    .unwrap()
+                    .output;
+                line += &format!(" {} {}", output.status.name(), output.status.detail());
+                if let Some(command) = &output.command {
+                    looped.command_velocities(command.velocities.as_slice());
+                    line += &format!(" {:?}", bits(command.velocities.as_slice()));
+                }
+            }
+            line
+        })
+        .collect()
+}
+
+/// A saved loop goes on, once restored, exactly as it went on from the
+/// save, to the bit: in the loop that saved it (twice over) and in another
+/// loop built from the same scenario; with a sensor, an exposure over the
+/// motion, every fault that draws or queues frames, and laws that keep
+/// state (Kim's latched controller, Malis's planned path).
+#[test]
+fn a_restored_loop_goes_on_exactly_as_it_did_from_the_save() {
+    let cases: [(&str, &[&str]); 2] = [
+        (
+            "stereo.toml",
+            &[
+                "cameras.0.sensor={ exposure_s = 0.008 }",
+                "faults.drop_probability=0.1",
+                "faults.delay_frames=1",
+                "faults.feature_noise_px=0.2",
+                "faults.seed=7",
+            ],
+        ),
+        (
+            "wrist.toml",
+            &[
+                "eye_in_hand.law=\"malis-transpose-planned\"",
+                "faults.feature_noise_px=0.2",
+                "faults.drop_probability=0.1",
+            ],
+        ),
+    ];
+    let renderer = Arc::new(Renderer::new().unwrap());
+    for (file, overrides) in cases {
+        let path = asset(file);
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
+        let build = || {
+            let cell = scenario.cell(Some(&path)).unwrap();
+            Loop::build(scenario.clone(), cell, renderer.clone()).unwrap()
+        };
+        let mut looped = build();
+        let mut next_capture_s = 0.0;
+        step_cycles(&mut looped, &mut next_capture_s, 25);
+        let saved = looped.save().unwrap();
+        let saved_next_s = next_capture_s;
+        let after_save = step_cycles(&mut looped, &mut next_capture_s, 40);
+        assert!(
+            after_save.iter().any(|line| line.contains("servoing")),
+            "{file}: {after_save:#?}"
+        );
+        for again in 0..2 {
+            looped.restore(&saved).unwrap();
+            let mut next_s = saved_next_s;
+            let restored = step_cycles(&mut looped, &mut next_s, 40);
+            assert_eq!(restored, after_save, "{file}, restore {again}");
+        }
+        let mut other = build();
+        other.restore(&saved).unwrap();
+        let mut next_s = saved_next_s;
+        assert_eq!(
+            step_cycles(&mut other, &mut next_s, 40),
+            after_save,
+            "{file}, restored into another loop"
+        );
+        // A state of another scenario is refused, and nothing changes.
+        let stereo = Scenario::load_with_overrides(Some(&asset("stereo.toml")), &[]).unwrap();
+        let mut elsewhere = Loop::build(
+            stereo.clone(),
+            stereo.cell(Some(&asset("stereo.toml"))).unwrap(),
+            renderer.clone(),
+        )
+        .unwrap();
+        let before = elsewhere.state();
+        let refused = elsewhere.restore(&saved).unwrap_err().to_string();
+        assert!(refused.contains("another scenario"), "{refused}");
+        assert_eq!(elsewhere.state().q, before.q);
+    }
+}
+
+/// A loop whose law cannot be saved refuses to save, naming the law.
+#[test]
+fn a_loop_whose_law_keeps_an_unsaveable_state_refuses_to_save_naming_it() {
+    let scenario = Scenario::load_with_overrides(Some(&asset("stereo.toml")), &[]).unwrap();
+    let cell = scenario.cell(Some(&asset("stereo.toml"))).unwrap();
+    let law = runtime::TaskLaw::Stereo(Box::new(SlowLaw {
+        spin: std::time::Duration::ZERO,
+        sleep: std::time::Duration::ZERO,
+    }));
+    let looped =
+        Loop::build_with_law(scenario, cell, Arc::new(Renderer::new().unwrap()), law).unwrap();
+    let refused = looped.save().unwrap_err().to_string();
+    assert!(
+        refused.contains("SlowLaw") && refused.contains("ServoLaw::save"),
+        "{refused}"
+    );
+}

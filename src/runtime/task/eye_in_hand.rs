@@ -21,7 +21,8 @@ use crate::robot::resolve::ServoPoint;
 use crate::runtime::perception::{EyeInHandPerception, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, ObjectConfig, Scenario};
-use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt};
+use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt, SavedState};
+use crate::vision::track::Tracker;
 
 /// The eye-in-hand task with any eye-in-hand law.
 pub struct EyeInHandTask {
@@ -270,6 +271,39 @@ impl Task for EyeInHandTask {
         self.believed = eye_in_hand_belief(scenario, cell, world_from_link, goal_camera)?;
         Ok(())
     }
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(SavedEyeInHandTask {
+            tracking: self.perception.tracking(),
+            law: self.law.save()?,
+            believed: self.believed.clone(),
+            noise: self.noise.clone(),
+            timer: self.timer,
+        }))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        let Some(saved) = saved.get::<SavedEyeInHandTask>() else {
+            return false;
+        };
+        if !self.law.restore(&saved.law) {
+            return false;
+        }
+        self.perception.set_tracking(saved.tracking.clone());
+        self.believed = saved.believed.clone();
+        self.noise = saved.noise.clone();
+        self.timer = saved.timer;
+        true
+    }
+}
+
+/// What [`EyeInHandTask::save`] copies: what changes as the task runs.
+struct SavedEyeInHandTask {
+    tracking: Option<Tracker>,
+    law: SavedState,
+    believed: EyeInHandBelief,
+    noise: FeatureNoise,
+    timer: LawTimer,
 }
 
 /// What the eye-in-hand task's law believes with the arm at `world_from_link`

@@ -29,8 +29,8 @@ use crate::scenario::{Cell, Scenario, TaskKind};
 use crate::servo::guard::{BudgetClock, FaultSlot, GuardedLaw};
 use crate::servo::kim::KimServo;
 use crate::servo::{
-    EyeInHandServoLaw, EyeInHandSettings, FramedTwist, LawCommand, LawHalt, StereoServoLaw,
-    TwistFrame, eye_in_hand_law,
+    EyeInHandServoLaw, EyeInHandSettings, FramedTwist, LawCommand, LawHalt, SavedState,
+    StereoServoLaw, TwistFrame, eye_in_hand_law,
 };
 
 /// A task of the closed loop.
@@ -144,6 +144,24 @@ pub trait Task: Send {
                 self.law_name()
             ),
         })
+    }
+
+    /// A copy of what the task keeps between cycles (its perception's
+    /// tracking, what it believes, its law's state), for
+    /// [`Task::restore`]: what [`Loop::save`] keeps of the task. `None`,
+    /// the default, says the task cannot be saved; the built-in tasks can
+    /// when their law can ([`crate::servo::ServoLaw::save`]).
+    ///
+    /// [`Loop::save`]: crate::runtime::Loop::save
+    fn save(&self) -> Option<SavedState> {
+        None
+    }
+
+    /// Puts back what [`Task::save`] copied. `false` (the default) when
+    /// `saved` is not this task's: nothing changes.
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        let _ = saved;
+        false
     }
 }
 

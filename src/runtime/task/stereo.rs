@@ -20,10 +20,10 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::StereoPerception;
+use crate::runtime::perception::{StereoPerception, StereoTracking};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{Cell, Scenario};
-use crate::servo::{StereoBelief, StereoFeatures, StereoServoLaw};
+use crate::servo::{SavedState, StereoBelief, StereoFeatures, StereoServoLaw};
 
 /// The stereo task with any stereo law.
 pub struct StereoTask {
@@ -243,6 +243,42 @@ impl Task for StereoTask {
         (self.believed, self.lenses) = stereo_belief(scenario, cell)?;
         Ok(())
     }
+
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(SavedStereoTask {
+            tracking: self.perception.tracking(),
+            law: self.law.save()?,
+            believed: self.believed,
+            lenses: self.lenses,
+            noise: self.noise.clone(),
+            timer: self.timer,
+        }))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        let Some(saved) = saved.get::<SavedStereoTask>() else {
+            return false;
+        };
+        if !self.law.restore(&saved.law) {
+            return false;
+        }
+        self.perception.set_tracking(saved.tracking.clone());
+        self.believed = saved.believed;
+        self.lenses = saved.lenses;
+        self.noise = saved.noise.clone();
+        self.timer = saved.timer;
+        true
+    }
+}
+
+/// What [`StereoTask::save`] copies: what changes as the task runs.
+struct SavedStereoTask {
+    tracking: StereoTracking,
+    law: SavedState,
+    believed: StereoBelief,
+    lenses: [Distortion; 2],
+    noise: FeatureNoise,
+    timer: LawTimer,
 }
 
 /// The tool marker in each of the task's cameras: θ where measured (in
