@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use servocell::prelude::*;
 
 /// u = k (r̂_d − r̂), both points triangulated with the believed pair.
+#[derive(Clone)]
 struct TriangulatedProportional {
     /// k, s⁻¹.
     gain: f64,
@@ -47,6 +48,16 @@ impl ServoLaw for TriangulatedProportional {
             TwistFrame::WorldAtToolPoint,
             error_in_world.iter().copied().collect(),
         ))
+    }
+
+    // What `Loop::save` copies of the law, and how it is put back: a
+    // `Clone` law copies itself.
+    fn save(&self) -> Option<SavedState> {
+        Some(SavedState::new(self.clone()))
+    }
+
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        saved.copy_into(self)
     }
 }
 

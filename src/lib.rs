@@ -125,8 +125,8 @@ pub use render::Renderer;
 pub use runtime::{Loop, Run, RunSummary, RuntimeError, TaskLaw};
 pub use scenario::{Cell, Scenario, ScenarioError};
 pub use servo::{
-    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
-    StereoBelief, StereoFeatures, TwistFrame,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, SavedState,
+    ServoLaw, StereoBelief, StereoFeatures, TwistFrame,
 };
 
 /// What a user of servocell needs in one import: `use servocell::prelude::*;`
@@ -135,8 +135,8 @@ pub use servo::{
 pub mod prelude {
     pub use crate::{
         CancelFlag, EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt,
-        Pose, Run, RunSummary, RuntimeError, Scenario, ServoLaw, StereoBelief, StereoFeatures,
-        TaskLaw, Twist, TwistFrame,
+        Pose, Run, RunSummary, RuntimeError, SavedState, Scenario, ServoLaw, StereoBelief,
+        StereoFeatures, TaskLaw, Twist, TwistFrame,
     };
 }
 

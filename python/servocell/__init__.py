@@ -8,7 +8,9 @@ exposes it with numpy arrays:
 - :class:`Cell`: load a scenario (file or the built-in default) with
   overrides and a seed, ``reset()``, ``step(joint_velocities=... | twist=...,
   frame="world" | "effector")`` one camera period at a time, and read images
-  (zero-copy numpy views), features, joints, the TRUE errors and the cameras.
+  (zero-copy numpy views), features, joints, the TRUE errors and the cameras;
+  ``save()`` a cell's whole state and ``restore()`` it, into that cell or
+  another of the same scenario.
 - :func:`run`: a whole run into the usual output folder, with the scenario's
   built-in law or a Python callable ``law(features, belief, t)``.
 - :func:`sweep_stereo`, :func:`sweep_stereo_offset`,
@@ -51,6 +53,7 @@ from typing import TYPE_CHECKING
 
 from ._servocell import (
     Cell,
+    CellState,
     FrameBuffer,
     ScenarioError,
     ServocellError,
@@ -135,6 +138,7 @@ def sweep_hybrid(*args, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "Cell",
+    "CellState",
     "ENV_ID",
     "FrameBuffer",
     "ScenarioError",

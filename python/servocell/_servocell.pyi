@@ -574,6 +574,14 @@ _Law = Callable[[Any, Any, float], _LawReturn]
 # ---------------------------------------------------------------------------
 
 @final
+class CellState:
+    """A cell's state, from ``Cell.save()``, for ``Cell.restore()``: opaque."""
+
+    @property
+    def t(self) -> float:
+        """The simulated time it was saved at, s."""
+
+@final
 class FrameBuffer:
     """A rendered frame kept alive for the numpy arrays viewing it: the
     ``base`` of every image array. Not constructible from Python."""
@@ -726,6 +734,29 @@ class Cell:
             ValueError: a wrong length, a value that is not finite, a joint
                 outside its limits, a time below 0 or past 3600 s (the
                 longest run).
+        """
+    def save(self) -> CellState:
+        """A copy of everything that changes as the cell steps: the physics
+        world (the arm, its contacts, the time), the task's tracking, belief
+        and law state, the faults' draws and delayed frames, the sensors'
+        frame count, and the last observation with its images. ``restore``
+        puts it back, and the steps after are those after the save, to the
+        bit (MuJoCo's ``mj_getState`` with everything around the physics).
+        A save copies the physics world and shares the last images (they
+        are not copied): about 10-15 us, and a restore 15-25 us, on the
+        project's 2-core machine.
+        """
+    def restore(self, state: CellState, images: bool = True) -> Observation:
+        """Puts the cell back as it was when ``state`` was saved, from this
+        cell or from another built from the same scenario and overrides
+        with the same ``render`` (a copy of a cell: build one, restore the
+        other's state), and returns the observation it had then. The state
+        is kept: restore it as often as asked.
+
+        Raises:
+            ValueError: a state of a cell of another scenario (only the
+                calibration errors may differ: they are the state's), or of
+                one that renders other cameras whole (nothing changes).
         """
     def set_calibration_errors(self, overrides: _Overrides) -> None:
         """Changes the task's calibration errors now, without a rebuild:

@@ -22,11 +22,13 @@ use servocell::render::{Frame, Readout, RenderCamera};
 use servocell::robot::RobotModel;
 use servocell::robot::resolve::{JointVelocityCommand, ResolveParams, ServoPoint, resolve_twist};
 use servocell::runtime::task::twist_in_world;
-use servocell::runtime::{Loop, Settling, TaskLaw, Timings, TrueError, ViewExtras, ViewImages};
+use servocell::runtime::{
+    Loop, LoopState, Settling, TaskLaw, Timings, TrueError, ViewExtras, ViewImages,
+};
 use servocell::scenario::Scenario;
 use servocell::servo::{
-    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, ServoLaw,
-    StereoBelief, StereoFeatures,
+    EyeInHandBelief, EyeInHandFeatures, FramedTwist, LawClock, LawCommand, LawHalt, SavedState,
+    ServoLaw, StereoBelief, StereoFeatures,
 };
 
 use crate::convert;
@@ -71,6 +73,12 @@ impl<F: Clone + Send + 'static, B: Clone + Send + 'static> ServoLaw for TappedLa
         }
         result
     }
+    fn save(&self) -> Option<SavedState> {
+        self.inner.save()
+    }
+    fn restore(&mut self, saved: &SavedState) -> bool {
+        self.inner.restore(saved)
+    }
 }
 
 enum Taps {
@@ -87,6 +95,7 @@ fn seen<F, B>() -> Arc<Mutex<Seen<F, B>>> {
 }
 
 /// One camera cycle's observation, in Rust types.
+#[derive(Clone)]
 struct Observed {
     t_s: f64,
     q: DVector<f64>,
@@ -296,6 +305,42 @@ impl Inner {
         Ok(())
     }
 
+    /// A copy of the loop and of where the stepping is ([`CellState`]).
+    fn save(&self) -> PyResult<SavedCell> {
+        Ok(SavedCell {
+            looped: self.looped.save().map_err(runtime_error)?,
+            next_capture_s: self.next_capture_s,
+            imaged: self.imaged.clone(),
+            frames: self.frames.clone(),
+            observed: self.observed.clone(),
+            settling: self.settling.clone(),
+            resolved: self.resolved.clone(),
+            stereo_belief: self.stereo_belief,
+            eye_in_hand_belief: self.eye_in_hand_belief.clone(),
+        })
+    }
+
+    /// Puts back what [`Inner::save`] copied (of this cell, or of another
+    /// of the same scenario that renders the same cameras).
+    fn restore(&mut self, saved: &SavedCell) -> PyResult<()> {
+        if saved.imaged != self.imaged {
+            return Err(PyValueError::new_err(
+                "restore: the state was saved from a cell that renders other cameras whole (its render=...)",
+            ));
+        }
+        self.looped
+            .restore(&saved.looped)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        self.next_capture_s = saved.next_capture_s;
+        self.frames = saved.frames.clone();
+        self.observed = saved.observed.clone();
+        self.settling = saved.settling.clone();
+        self.resolved = saved.resolved.clone();
+        self.stereo_belief = saved.stereo_belief;
+        self.eye_in_hand_belief = saved.eye_in_hand_belief.clone();
+        Ok(())
+    }
+
     /// Applies `action` at the measured joints, runs the physics for one
     /// camera period at its own rate, then observes.
     fn step(&mut self, action: &Action) -> PyResult<()> {
@@ -353,6 +398,43 @@ impl Inner {
             &ResolveParams::default(),
         )
         .map_err(other)
+    }
+}
+
+/// What [`Inner::save`] copies: the loop's state and the cell's own.
+struct SavedCell {
+    looped: LoopState,
+    next_capture_s: f64,
+    imaged: Option<Vec<usize>>,
+    frames: Vec<(String, Arc<Frame>)>,
+    observed: Option<Observed>,
+    settling: Settling,
+    resolved: Option<JointVelocityCommand>,
+    stereo_belief: Option<StereoBelief>,
+    eye_in_hand_belief: Option<EyeInHandBelief>,
+}
+
+/// A cell's state, saved by `Cell.save()` for `Cell.restore()`:
+/// everything that changes as the cell steps (the physics world, the
+/// task's tracking, belief and law, the faults' draws, the sensor's frame
+/// count, the last observation and its images), copied. Opaque; `t` is
+/// the simulated time it was saved at.
+#[pyclass(module = "servocell._servocell", frozen)]
+pub struct CellState {
+    saved: Mutex<SavedCell>,
+    t_s: f64,
+}
+
+#[pymethods]
+impl CellState {
+    /// The simulated time when it was saved, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.t_s
+    }
+
+    fn __repr__(&self) -> String {
+        format!("CellState(t={:.4})", self.t_s)
     }
 }
 
@@ -638,6 +720,38 @@ impl Cell {
                 .set_calibration_errors(scenario)
                 .map_err(|e| PyValueError::new_err(e.to_string()))
         })
+    }
+
+    /// A copy of everything that changes as the cell steps: the physics
+    /// world (the arm, its contacts, the time), the task's tracking, belief
+    /// and law state, the faults' draws and delayed frames, the sensors'
+    /// frame count, and the last observation with its images. `restore`
+    /// puts it back: the steps after are those after the save, to the bit.
+    fn save(&self, py: Python<'_>) -> PyResult<CellState> {
+        let saved = self.with_inner(py, |inner| inner.save())?;
+        Ok(CellState {
+            t_s: saved.looped.time_s(),
+            saved: Mutex::new(saved),
+        })
+    }
+
+    /// Puts the cell back as it was at `state`'s save (from this cell, or
+    /// another built from the same scenario and overrides, with the same
+    /// `render`), and returns the observation it had then. The state is
+    /// kept: restore it as often as asked. ValueError, and nothing
+    /// changes, for a state of another scenario.
+    #[pyo3(signature = (state, images=true))]
+    fn restore<'py>(
+        &self,
+        py: Python<'py>,
+        state: &CellState,
+        images: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.with_inner(py, |inner| {
+            let saved = state.saved.lock().unwrap_or_else(|p| p.into_inner());
+            inner.restore(&saved)
+        })?;
+        self.observation(py, images)
     }
 
     /// The scene as it is now, seen by any camera: `{"rgba": (H, W, 4)

@@ -40,6 +40,7 @@ fn _servocell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<cell::Cell>()?;
+    m.add_class::<cell::CellState>()?;
     m.add_class::<cell::FrameBuffer>()?;
     m.add_function(wrap_pyfunction!(pylaw::run, m)?)?;
     m.add_function(wrap_pyfunction!(benchmark::benchmark, m)?)?;

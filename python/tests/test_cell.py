@@ -215,6 +215,62 @@ def test_set_state_puts_the_arm_where_asked_and_the_start_state_changes_nothing(
         fresh.set_state(q, t=1e300)
 
 
+def _same_observation(a, b):
+    """Two observations equal to the bit, images included."""
+    assert a.keys() == b.keys()
+    for key in a:
+        if key == "images":
+            assert a[key].keys() == b[key].keys()
+            for name in a[key]:
+                assert np.array_equal(a[key][name], b[key][name]), name
+        elif isinstance(a[key], np.ndarray):
+            assert np.array_equal(a[key], b[key]), key
+        else:
+            assert repr(a[key]) == repr(b[key]), key
+
+
+def test_a_restored_cell_steps_on_as_it_did_from_the_save_and_a_copy_does_too():
+    overrides = {"runtime.frame_stride": 0, "faults.drop_probability": 0.1, "faults.feature_noise_px": 0.3,
+                 "cameras.0.sensor": {"exposure_s": 0.005}}
+    cell = servocell.Cell("stereo", overrides, seed=3)
+    obs = cell.observation()
+    for _ in range(10):
+        obs = cell.step(twist=obs["law_twist"], frame="world")
+    state = cell.save()
+    assert state.t == pytest.approx(obs["t"]) and repr(state) == f"CellState(t={obs['t']:.4f})"
+    at_save = obs
+
+    def go_on(c, first):
+        seen, o = [], first
+        for _ in range(12):
+            o = c.step(twist=o["law_twist"], frame="world")
+            seen.append(o)
+        return seen
+
+    after = go_on(cell, at_save)
+    assert after[-1]["true_error"]["position_m"] < at_save["true_error"]["position_m"]
+    for _ in range(2):
+        back = cell.restore(state)
+        _same_observation(back, at_save)
+        for a, b in zip(go_on(cell, back), after):
+            _same_observation(a, b)
+    # A copy: another cell of the same scenario, given the state.
+    other = servocell.Cell("stereo", overrides, seed=3)
+    copied = other.restore(state)
+    _same_observation(copied, at_save)
+    for a, b in zip(go_on(other, copied), after):
+        _same_observation(a, b)
+    # Refused, with nothing changed: another scenario, other cameras rendered.
+    for elsewhere, message in [
+        (servocell.Cell("stereo", {"runtime.frame_stride": 0}), "another scenario"),
+        (servocell.Cell("stereo", overrides, seed=3, render=["wrist"]), "renders other cameras"),
+    ]:
+        before = elsewhere.observation()
+        with pytest.raises(ValueError, match=message):
+            elsewhere.restore(state)
+        assert np.array_equal(elsewhere.observation()["q"], before["q"])
+
+
 def test_render_shows_any_camera_with_metric_depth():
     cell = servocell.Cell("stereo", {"runtime.frame_stride": 0})
     obs = cell.observation()
