@@ -16,7 +16,11 @@ Three ways to run servocell's envs:
   render=None)``, which is what the env built then;
 - ``SyncVectorEnv`` of ``VisualServoEnv`` now;
 - ``VisualServoVectorEnv`` (``gymnasium.make_vec``): the cells stepped in
-  Rust threads by one call.
+  Rust threads by one call;
+- the same with ``features="projected"``: the features projected from the
+  TRUE geometry, not detected, with no image rendered for perception (the
+  observed image is still rendered). A different experiment, in its own
+  column.
 
 The peer is Gymnasium's ``Reacher-v5`` under ``SyncVectorEnv``, rendering an
 ``rgb_array`` of 640x480 every step (``MUJOCO_GL=egl``: Mesa's llvmpipe
@@ -101,7 +105,15 @@ def main() -> None:
             steps,
             repeats,
         )
-        rows.append((label, before, sync, native))
+        projected = steps_per_second(
+            gym.make_vec(
+                servocell.ENV_ID, num_envs=n, scenario="stereo", overrides=SETTINGS, observation=observation,
+                features="projected", **kwargs,
+            ),
+            steps,
+            repeats,
+        )
+        rows.append((label, before, sync, native, projected))
     try:
         import imageio  # noqa: F401  (gymnasium's MuJoCo renderer needs it)
         import mujoco  # noqa: F401
@@ -116,14 +128,19 @@ def main() -> None:
         )
     except ImportError:
         reacher = None
-    print("| observation | SyncVectorEnv, every camera (before) | SyncVectorEnv now | VisualServoVectorEnv | MuJoCo Reacher-v5, rgb_array 640x480 |")
-    print("|---|---|---|---|---|")
-    for label, before, sync, native in rows:
+    print(
+        "| observation | SyncVectorEnv, every camera (before) | SyncVectorEnv now | VisualServoVectorEnv"
+        " | MuJoCo Reacher-v5, rgb_array 640x480 | VisualServoVectorEnv, features projected (not detected) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for label, before, sync, native, projected in rows:
         peer = f"{reacher:.1f}" if reacher else 'not installed (pip install "gymnasium[mujoco]")'
-        print(f"| {label} | {before:.1f} | {sync:.1f} | {native:.1f} | {peer} |")
-    for label, before, sync, native in rows:
+        print(f"| {label} | {before:.1f} | {sync:.1f} | {native:.1f} | {peer} | {projected:.1f} |")
+    for label, before, sync, native, projected in rows:
         ratio = f", {native / reacher:.1f}x MuJoCo" if reacher else ""
+        projected_ratio = f", {projected / reacher:.1f}x MuJoCo" if reacher else ""
         print(f"vector env, {label}: {native / before:.1f}x the env before{ratio}")
+        print(f"vector env, {label}, features projected: {projected / native:.1f}x the detected{projected_ratio}")
 
 
 if __name__ == "__main__":

@@ -89,6 +89,7 @@ HEADLINES = [
     ("  SyncVectorEnv of the env", "vector_env", r"\| features only \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("vector env, 2 stereo cells, a 640x480 image, env steps/s", "vector_env", r"\| 640x480 image \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  MuJoCo Reacher-v5, rgb_array 640x480, SyncVectorEnv", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
+    ("  the vector env, features projected (not detected)", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [^|]+ \| ([\d.]+) \|", "/s"),
 ]
 
 

@@ -94,6 +94,16 @@ __all__ = ["VisualServoEnv", "VisualServoVectorEnv"]
 OBSERVATION_KEYS = ("features", "features_valid", "joints", "images")
 
 
+def _with_override(overrides: Any, key: str, value: str) -> Any:
+    """``overrides`` (None, a dict or a list of ``key=value``) with ``key``
+    set to the string ``value``."""
+    if overrides is None:
+        return {key: value}
+    if isinstance(overrides, dict):
+        return {**overrides, key: value}
+    return [*overrides, f'{key}="{value}"']
+
+
 class VisualServoEnv(gym.Env):
     """Visual servoing in the servocell workcell (see the module docs for
     the spaces, the reward and the termination).
@@ -122,6 +132,11 @@ class VisualServoEnv(gym.Env):
             the joint limits (0, the default: the scenario's start exactly).
         render_mode: None or "rgb_array" (``render()`` returns the first
             observed camera's last frame as a (H, W, 3) uint8 RGB copy).
+        features: where the features come from: "detected" (the default)
+            in the rendered images, through the full loop; or "projected"
+            from the TRUE geometry, with no image rendered for perception
+            (``runtime.features``: faster, not the same experiment; the
+            observed images are still rendered).
 
     Raises:
         ValueError: an unknown observation key, action, frame, render mode
@@ -146,7 +161,12 @@ class VisualServoEnv(gym.Env):
         max_time_s: Optional[float] = None,
         render_mode: Optional[str] = None,
         start_noise_rad: float = 0.0,
+        features: str = "detected",
     ) -> None:
+        if features not in ("detected", "projected"):
+            raise ValueError(f"features = {features!r}: expected 'detected' or 'projected'")
+        if features == "projected":
+            overrides = _with_override(overrides, "runtime.features", "projected")
         unknown = [k for k in observation if k not in OBSERVATION_KEYS]
         if unknown or not observation:
             raise ValueError(f"observation: expected some of {OBSERVATION_KEYS}, got {tuple(observation)}")

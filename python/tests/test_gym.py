@@ -187,3 +187,20 @@ def test_seeds_randomise_the_start_when_asked():
     assert not np.array_equal(obs["joints"][0], obs["joints"][1])
     with pytest.raises(ValueError, match="start_noise_rad = -1"):
         VisualServoEnv(start_noise_rad=-1)
+
+
+def test_projected_features_are_asked_for_by_name_and_pass_the_checker():
+    detected = VisualServoEnv("wrist", {"runtime.frame_stride": 0})
+    projected = VisualServoEnv("wrist", {"runtime.frame_stride": 0}, features="projected")
+    check_env(projected, skip_render_check=True)
+    a, _ = detected.reset(seed=1)
+    b, _ = projected.reset(seed=1)
+    assert projected.cell.scenario["runtime"]["features"] == "projected"
+    assert detected.cell.scenario["runtime"]["features"] == "detected"
+    # The same points, to the centroids' shading and perspective offsets.
+    assert np.abs(a["features"] - b["features"]).max() < 0.3
+    assert (a["features_valid"] == b["features_valid"]).all()
+    with pytest.raises(ValueError, match="features = 'rendered': expected 'detected' or 'projected'"):
+        VisualServoEnv("wrist", features="rendered")
+    with pytest.raises(servocell.ScenarioError, match="faults.pixel_noise_std.*projected"):
+        VisualServoEnv("stereo", ["faults.pixel_noise_std=2"], features="projected")

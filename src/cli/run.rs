@@ -9,7 +9,7 @@ use super::progress_bar;
 use crate::cancel::CancelFlag;
 use crate::render::RenderError;
 use crate::runtime::{Run, RunSummary, RuntimeError};
-use crate::scenario::{Scenario, WITHOUT_RERUN};
+use crate::scenario::{FeatureSource, Scenario, WITHOUT_RERUN};
 
 /// Flags of `servocell run`.
 #[derive(Args)]
@@ -142,10 +142,14 @@ fn report(summary: &RunSummary, out: &Path) {
         println!("  stopped because: {}", summary.stop_detail);
     }
     println!(
-        "  {:.1} s wall, {:.2}x real time ({} mode), perception-to-command median {:.3} ms, p99 {:.3} ms{}, {} deadline misses",
+        "  {:.1} s wall, {:.2}x real time ({} mode{}), perception-to-command median {:.3} ms, p99 {:.3} ms{}, {} deadline misses",
         summary.wall_time_s,
         summary.real_time_factor,
         summary.mode,
+        match summary.features {
+            FeatureSource::Detected => "",
+            FeatureSource::Projected => ", features projected from the TRUE geometry, not detected",
+        },
         latency.map_or(f64::NAN, |l| l.median),
         latency.map_or(f64::NAN, |l| l.p99),
         steady_and_acquisition(summary),

@@ -14,7 +14,7 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsParams};
 use crate::render::{Readout, RenderCamera, Renderer};
-use crate::scenario::{Cell, Mode, ReadoutMode, Scenario, TaskKind};
+use crate::scenario::{Cell, FeatureSource, Mode, ReadoutMode, Scenario, TaskKind};
 use crate::servo::SavedState;
 use crate::servo::guard::{BudgetClock, FaultSlot, LawFault};
 
@@ -427,11 +427,15 @@ impl Loop {
     /// that is saved or animated), or when the mode is `full`; else the
     /// task's cameras only, each in the window its next cycle will look at
     /// ([`Task::next_windows`]; whole in mode `task-cameras`, or when the
-    /// faults add noise or delay, which a window cannot follow).
+    /// faults add noise or delay, which a window cannot follow); nothing
+    /// with `runtime.features = "projected"`.
     pub fn readouts(&self, whole: bool) -> Vec<Readout> {
         let mode = self.scenario.runtime.readout;
         if whole || mode == ReadoutMode::Full {
             return Vec::new();
+        }
+        if self.scenario.runtime.features == FeatureSource::Projected {
+            return vec![Readout::Skip; self.camera.names().len()];
         }
         let windows = if mode == ReadoutMode::Windows && !self.faults.alters_frames() {
             self.task.next_windows()
@@ -474,7 +478,8 @@ impl Loop {
         timings: &mut Timings,
     ) -> Result<WindowedCycle, RuntimeError> {
         let windows = self.task.next_windows();
-        let mut acquisition = windows.is_empty() || windows.iter().any(Option::is_none);
+        let mut acquisition = self.scenario.runtime.features == FeatureSource::Detected
+            && (windows.is_empty() || windows.iter().any(Option::is_none));
         let mut render_whole = Duration::ZERO;
         let mut task_cycle = self.task.cycle(capture, now)?;
         if matches!(task_cycle.status, CycleStatus::WholeFramesNeeded) && !capture.is_all_whole() {

@@ -69,7 +69,8 @@ pub use faults::{Delivery, FaultInjector, FeatureNoise, fault_seed};
 pub use frames::FrameSink;
 pub use handoff::RowTap;
 pub use perception::{
-    EyeInHandPerception, StereoPerception, StereoSeen, StereoTracking, match_markers,
+    EyeInHandPerception, ObjectProjection, ProjectedCamera, StereoPerception, StereoProjection,
+    StereoSeen, StereoTracking, match_markers,
 };
 pub use run::Run;
 pub use run_dir::{run_to_dir, write_outputs};

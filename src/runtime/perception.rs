@@ -4,17 +4,137 @@
 //! output is what was measured, or why it was not; it never guesses a
 //! position.
 
-use nalgebra::Vector2;
+use nalgebra::{Point3, Vector2};
 
 use super::Capture;
 use crate::camera::stereo::StereoImage;
 use crate::camera::{Distortion, Intrinsics};
+use crate::geometry::Pose;
 use crate::render::Frame;
-use crate::scenario::ObjectConfig;
+use crate::robot::resolve::ServoPoint;
+use crate::scenario::{CameraSetup, Cell, CellCamera, ObjectConfig};
 use crate::vision::{
     Blob, ColorClass, Detector, DetectorParams, PixelWindow, TagDetection, TagDetector,
     TrackStatus, Tracker, TrackerParams, VisionError,
 };
+
+/// Perception without images (`runtime.features = "projected"`): the
+/// pixels of world points through a camera's TRUE pose, intrinsics and
+/// lens, with the arm at a capture's state; a point behind the camera or
+/// outside its image is not seen ([`FeatureSource::Projected`]).
+///
+/// [`FeatureSource::Projected`]: crate::scenario::FeatureSource::Projected
+#[derive(Clone, Copy, Debug)]
+pub struct ProjectedCamera {
+    truth: CameraSetup,
+    size: (u32, u32),
+}
+
+impl ProjectedCamera {
+    /// The cell camera `camera`'s projection.
+    pub fn new(camera: &CellCamera) -> Self {
+        Self {
+            truth: camera.truth,
+            size: camera.size,
+        }
+    }
+
+    /// The pixel of each of `points_in_world` with the links at
+    /// `world_from_link`, where the camera sees it.
+    pub fn pixels<'a>(
+        &self,
+        world_from_link: &[Pose],
+        points_in_world: impl IntoIterator<Item = &'a Point3<f64>>,
+    ) -> Vec<Option<Vector2<f64>>> {
+        let camera = self.truth.pinhole(world_from_link);
+        let (width, height) = (f64::from(self.size.0), f64::from(self.size.1));
+        points_in_world
+            .into_iter()
+            .map(|point| {
+                let in_camera = camera.point_in_camera(point);
+                (in_camera.z > 0.0)
+                    .then(|| self.truth.pixel_of_camera_point(&in_camera))
+                    .filter(|px| (0.0..=width).contains(&px.x) && (0.0..=height).contains(&px.y))
+            })
+            .collect()
+    }
+}
+
+/// The eye-in-hand task's object points projected into the wrist camera
+/// (`runtime.features = "projected"`), in object order, as
+/// [`EyeInHandPerception`] would measure them.
+#[derive(Clone, Debug)]
+pub struct ObjectProjection {
+    camera: ProjectedCamera,
+    points_in_world: Vec<Point3<f64>>,
+}
+
+impl ObjectProjection {
+    /// `cell`'s object points projected into its camera `camera`.
+    pub fn new(cell: &Cell, camera: usize) -> Self {
+        Self {
+            camera: ProjectedCamera::new(&cell.cameras[camera]),
+            points_in_world: cell.object_points.clone(),
+        }
+    }
+
+    /// Each object point's pixel with the links at `world_from_link`,
+    /// where the camera sees it.
+    pub fn pixels(&self, world_from_link: &[Pose]) -> Vec<Option<Vector2<f64>>> {
+        self.camera.pixels(world_from_link, &self.points_in_world)
+    }
+}
+
+/// The stereo task's markers projected into its pair (`runtime.features =
+/// "projected"`), as [`StereoPerception`] would see them.
+#[derive(Clone, Copy, Debug)]
+pub struct StereoProjection {
+    cameras: [ProjectedCamera; 2],
+    tool_point: ServoPoint,
+    target_in_world: Point3<f64>,
+}
+
+impl StereoProjection {
+    /// The projection of `cell`'s stereo markers into its pair.
+    pub fn new(cell: &Cell) -> Result<Self, crate::scenario::NotStereoTask> {
+        let stereo = cell.stereo()?;
+        Ok(Self {
+            cameras: stereo
+                .cameras
+                .map(|i| ProjectedCamera::new(&cell.cameras[i])),
+            tool_point: stereo.tool_point,
+            target_in_world: stereo.target,
+        })
+    }
+
+    /// What the pair sees with the links at `world_from_link`: θ and θ_d
+    /// where both cameras see the marker, each camera's status
+    /// `projected` or `out_of_view`.
+    pub fn seen(&self, world_from_link: &[Pose]) -> StereoSeen {
+        let tool = world_from_link[self.tool_point.link.0] * self.tool_point.point_in_link;
+        let pixels = self
+            .cameras
+            .map(|camera| camera.pixels(world_from_link, [&tool, &self.target_in_world]));
+        let mut statuses = [[""; 2]; 2];
+        let mut images = [None; 2];
+        for (marker, image) in images.iter_mut().enumerate() {
+            for camera in 0..2 {
+                statuses[camera][marker] = match pixels[camera][marker] {
+                    Some(_) => "projected",
+                    None => "out_of_view",
+                };
+            }
+            *image = pixels[0][marker]
+                .zip(pixels[1][marker])
+                .map(|(a, b)| StereoImage::new(a.x, a.y, b.x, b.y));
+        }
+        StereoSeen {
+            gripper: images[GRIPPER],
+            target: images[TARGET],
+            statuses,
+        }
+    }
+}
 
 /// What the stereo perception saw in one frame set.
 #[derive(Clone, Debug, PartialEq)]

@@ -19,7 +19,7 @@ use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
 use crate::render::Readout;
 use crate::robot::LinkId;
-use crate::scenario::{Cell, ReadoutMode, Scenario};
+use crate::scenario::{Cell, FeatureSource, ReadoutMode, Scenario};
 use crate::servo::guard::FaultSlot;
 
 /// Sends `value`, replacing a value the consumer has not taken yet; returns
@@ -278,9 +278,10 @@ pub fn run(
     // Realtime renders the task's cameras whole every cycle (perception
     // runs on its own thread, after the render), the others only for the
     // frame sets that are saved or animated.
-    let task_cameras = match scenario.runtime.readout {
-        ReadoutMode::Full => Vec::new(),
-        ReadoutMode::Windows | ReadoutMode::TaskCameras => {
+    let task_cameras = match (scenario.runtime.features, scenario.runtime.readout) {
+        (FeatureSource::Projected, _) => vec![Readout::Skip; camera.names().len()],
+        (FeatureSource::Detected, ReadoutMode::Full) => Vec::new(),
+        (FeatureSource::Detected, ReadoutMode::Windows | ReadoutMode::TaskCameras) => {
             task_camera_readouts(task.as_ref(), &camera, &[])
         }
     };

@@ -22,6 +22,9 @@ pub struct RunSummary {
     pub law: String,
     /// `lockstep` or `realtime`.
     pub mode: super::Mode,
+    /// Where the features came from: `detected` in the rendered images or
+    /// `projected` from the TRUE geometry (`runtime.features`).
+    pub features: crate::scenario::FeatureSource,
     /// The scenario's seed.
     pub seed: u64,
     /// Whether the TRUE error ended within tolerance and had stayed there
@@ -101,6 +104,7 @@ impl RunSummary {
             task: scenario.task.kind,
             law: record.law.clone(),
             mode: scenario.runtime.mode,
+            features: scenario.runtime.features,
             seed: scenario.seed,
             converged,
             final_error_m: last.map_or(f64::NAN, |row| row.error_m),

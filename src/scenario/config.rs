@@ -211,6 +211,10 @@ pub struct RuntimeConfig {
     pub animation_shrink: u32,
     /// What the lockstep loop renders and reads back each cycle.
     pub readout: super::ReadoutMode,
+    /// Where the task's features come from: `detected` in the rendered
+    /// images, or `projected` from the TRUE geometry (no rendering for
+    /// perception).
+    pub features: super::FeatureSource,
     /// Write a rerun recording of the run to this `.rrd` file (needs the
     /// `rerun` cargo feature); a relative path is taken in the run's output
     /// folder. `servocell run --rerun FILE` sets it. None: no recording.
@@ -662,6 +666,7 @@ impl Default for RuntimeConfig {
             animation_stride: 3,
             animation_shrink: 2,
             readout: super::ReadoutMode::Windows,
+            features: super::FeatureSource::Detected,
             rerun: None,
             rerun_image_stride: 3,
         }

@@ -89,6 +89,26 @@ pub enum ReadoutMode {
 
 serde_names!(ReadoutMode);
 
+/// Where the task's features come from (`runtime.features`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureSource {
+    /// Detected in the rendered images: the full loop.
+    #[default]
+    Detected,
+    /// Projected from the TRUE geometry, with no image rendered for
+    /// perception: each marker's centre (or tag corner) through its TRUE
+    /// camera and lens, with the arm as it was at the capture; a point
+    /// behind the camera or outside its image is not seen, and nothing
+    /// hides another. Faster, and not the same experiment: the run's
+    /// summary says which it used, and the faults that act on pixels
+    /// (`faults.pixel_noise_std`, the occluding card) are refused. Frame
+    /// sets that are saved or animated are still rendered.
+    Projected,
+}
+
+serde_names!(FeatureSource);
+
 /// How the built-in scenario is named in messages.
 pub(crate) const BUILT_IN: &str = "<built-in scenario>";
 

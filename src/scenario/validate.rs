@@ -11,9 +11,9 @@ use std::path::Path;
 use crate::input::readable;
 
 use super::{
-    ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig, LightsConfig,
-    MarkerConfig, MountConfig, ObjectConfig, PlaneConfig, RuntimeConfig, Scenario, ScenarioError,
-    StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
+    ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, FeatureSource, IntrinsicsConfig,
+    LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PlaneConfig, RuntimeConfig, Scenario,
+    ScenarioError, StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -215,6 +215,25 @@ impl Scenario {
                     "the eye-in-hand task needs at least {MIN_OBJECT_MARKERS} points: markers, or tags of four corners each"
                 ),
             ));
+        }
+        if self.runtime.features == FeatureSource::Projected {
+            let needs_images = if self.faults.pixel_noise_std > 0.0 {
+                Some((
+                    "faults.pixel_noise_std",
+                    self.faults.pixel_noise_std.to_string(),
+                ))
+            } else {
+                self.faults
+                    .occlusion_start_s
+                    .map(|start| ("faults.occlusion_start_s", start.to_string()))
+            };
+            if let Some((key, value)) = needs_images {
+                return Err(check.fail(
+                    key,
+                    value,
+                    "acts on the rendered images, and runtime.features = \"projected\" renders none for perception (use \"detected\", or faults.feature_noise_px)",
+                ));
+            }
         }
         let keys: Vec<String> = (0..self.markers.len())
             .map(|i| format!("markers[{i}].color"))

@@ -1013,3 +1013,98 @@ fn a_loop_whose_law_keeps_an_unsaveable_state_refuses_to_save_naming_it() {
         "{refused}"
     );
 }
+
+/// With `runtime.features = "projected"` the task's features are the TRUE
+/// geometry's projections, with no image rendered for perception: at the
+/// start they agree with those detected in the rendered images to a
+/// fraction of a pixel, both tasks converge, and the run says which source
+/// it used. The faults that act on pixels are refused with it.
+#[test]
+fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge() {
+    let renderer = Arc::new(Renderer::new().unwrap());
+    // A lit sphere's image centroid is off its projected centre by its
+    // shading (0.10 px for the gripper marker at the default light) and by
+    // the perspective: 0.18 px in the stereo pair and 0.16 px in the wrist
+    // camera here.
+    for file in ["stereo.toml", "wrist.toml"] {
+        let first_features = |features: &str| {
+            let path = asset(file);
+            let scenario = Scenario::load_with_overrides(
+                Some(&path),
+                &[format!("runtime.features=\"{features}\"")],
+            )
+            .unwrap();
+            let cell = scenario.cell(Some(&path)).unwrap();
+            let mut looped = Loop::build(scenario, cell, renderer.clone()).unwrap();
+            let state = looped.state();
+            let readouts = looped.readouts(false);
+            let (_, capture) = looped
+                .capture_through_faults(state.clone(), readouts)
+                .unwrap();
+            let mut capture = capture.unwrap();
+            let output = looped
+                .cycle_in_windows(&mut capture, &state, &mut runtime::Timings::default())
+                .unwrap()
+                .output;
+            (capture, output.features)
+        };
+        let (detected_capture, detected) = first_features("detected");
+        let (projected_capture, projected) = first_features("projected");
+        assert!(detected_capture.render_time > std::time::Duration::ZERO);
+        assert_eq!(projected_capture.render_time, std::time::Duration::ZERO);
+        assert!(
+            projected_capture
+                .readouts
+                .iter()
+                .all(|r| *r == servocell::render::Readout::Skip),
+            "{:?}",
+            projected_capture.readouts
+        );
+        assert_eq!(detected.len(), projected.len(), "{file}");
+        let worst = detected
+            .iter()
+            .zip(&projected)
+            .map(|(d, p)| {
+                assert_eq!((&d.camera, &d.name), (&p.camera, &p.name));
+                (d.measured_px.unwrap() - p.measured_px.unwrap()).norm()
+            })
+            .fold(0.0, f64::max);
+        println!("{file}: detected and projected features at the start, worst {worst:.3} px");
+        assert!(worst < 0.3, "{file}: {worst} px");
+        let summary = servocell::Run::load(
+            asset(file),
+            &[
+                "runtime.features=\"projected\"",
+                "runtime.frame_stride=0",
+                "runtime.animation_stride=0",
+            ],
+        )
+        .unwrap()
+        .renderer(renderer.clone())
+        .run()
+        .unwrap();
+        assert!(summary.converged, "{file}: {summary:?}");
+        assert_eq!(
+            summary.features,
+            servocell::scenario::FeatureSource::Projected
+        );
+    }
+    for (fault, key) in [
+        ("faults.pixel_noise_std=2", "faults.pixel_noise_std"),
+        ("faults.occlusion_start_s=1", "faults.occlusion_start_s"),
+    ] {
+        let refused = Scenario::load_with_overrides(
+            Some(&asset("stereo.toml")),
+            &[
+                "runtime.features=\"projected\"".to_owned(),
+                fault.to_owned(),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            refused.contains(key) && refused.contains("projected"),
+            "{refused}"
+        );
+    }
+}

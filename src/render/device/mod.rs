@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 use self::pipelines::{Pipelines, compile_wgsl};
 use super::mesh::GpuMesh;
 use super::projection::RenderCamera;
-use super::target::{Frame, LINEAR_DEPTH_FORMAT};
+use super::target::{Frame, LINEAR_DEPTH_FORMAT, Readout};
 use crate::image::RgbaView;
 
 use super::{
@@ -372,7 +372,7 @@ impl Renderer {
     ) -> Result<RenderStats, RenderError> {
         let start = Instant::now();
         let mut stats = RenderStats::default();
-        if views.views.is_empty() {
+        if views.views.iter().all(|view| view.readout == Readout::Skip) {
             return Ok(stats);
         }
         let meshes = self.meshes.read().unwrap_or_else(|e| e.into_inner());

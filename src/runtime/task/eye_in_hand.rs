@@ -18,15 +18,20 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::{EyeInHandPerception, match_markers};
+use crate::runtime::perception::{EyeInHandPerception, ObjectProjection, match_markers};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
-use crate::scenario::{CameraMount, Cell, MIN_OBJECT_MARKERS, ObjectConfig, Scenario};
+use crate::scenario::{
+    CameraMount, Cell, FeatureSource, MIN_OBJECT_MARKERS, ObjectConfig, Scenario,
+};
 use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt, SavedState};
 use crate::vision::track::Tracker;
 
 /// The eye-in-hand task with any eye-in-hand law.
 pub struct EyeInHandTask {
     perception: EyeInHandPerception,
+    /// With `runtime.features = "projected"`: the object points projected,
+    /// not detected.
+    projection: Option<ObjectProjection>,
     law: Box<EyeInHandServoLaw>,
     believed: EyeInHandBelief,
     /// The reference image, object order.
@@ -125,15 +130,29 @@ impl EyeInHandTask {
         let believed_camera = &wrist_camera.believed;
         let believed_lens = (believed_camera.intrinsics, believed_camera.distortion);
         let goal_camera = true_camera(&goal_poses);
-        let reference_px: Vec<Vector2<f64>> =
-            camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
+        let projection = (scenario.runtime.features == FeatureSource::Projected)
+            .then(|| ObjectProjection::new(cell, wrist.camera));
+        let reference_px: Vec<Vector2<f64>> = match &projection {
+            Some(projection) => projection
+                .pixels(&goal_poses)
+                .into_iter()
+                .collect::<Option<_>>()
+                .ok_or_else(|| RuntimeError::Setup {
+                    key: "object",
+                    problem: format!(
+                        "part of the object is out of the {} camera's view at the goal",
+                        wrist_camera.name
+                    ),
+                })?,
+            None => camera.render_camera_at(cell, wrist.camera, &goal_poses, |frame| {
                 match_markers(
                     frame,
                     &scenario.object,
                     &believed_lens,
                     &expected(&goal_camera),
                 )
-            })??;
+            })??,
+        };
         let start_camera = true_camera(world_from_link);
         let wrist_frame = camera.position(camera.views().of(wrist.camera));
         let perception = EyeInHandPerception::new(
@@ -146,6 +165,7 @@ impl EyeInHandTask {
         let believed = eye_in_hand_belief(scenario, cell, world_from_link, &goal_camera)?;
         Ok(Self {
             perception,
+            projection,
             law,
             believed,
             reference_px,
@@ -187,7 +207,10 @@ impl Task for EyeInHandTask {
 
     fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError> {
         let start = Instant::now();
-        let pixels = self.perception.perceive(capture)?;
+        let pixels = match &self.projection {
+            Some(projection) => Some(projection.pixels(&capture.state.world_from_link)),
+            None => self.perception.perceive(capture)?,
+        };
         let detection_time = start.elapsed();
         let Some(mut pixels) = pixels else {
             return Ok(TaskCycle::whole_frames_needed(detection_time));

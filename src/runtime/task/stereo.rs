@@ -20,14 +20,17 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::{StereoPerception, StereoTracking};
+use crate::runtime::perception::{StereoPerception, StereoProjection, StereoTracking};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
-use crate::scenario::{Cell, Scenario};
+use crate::scenario::{Cell, FeatureSource, Scenario};
 use crate::servo::{SavedState, StereoBelief, StereoFeatures, StereoServoLaw};
 
 /// The stereo task with any stereo law.
 pub struct StereoTask {
     perception: StereoPerception,
+    /// With `runtime.features = "projected"`: the markers projected, not
+    /// detected.
+    projection: Option<StereoProjection>,
     law: Box<StereoServoLaw>,
     believed: StereoBelief,
     /// The tool marker's centre: the tool point the law's
@@ -90,8 +93,13 @@ impl StereoTask {
             &target.color,
             stereo.cameras.map(|i| camera.position(views.of(i))),
         )?;
+        let projection = match scenario.runtime.features {
+            FeatureSource::Detected => None,
+            FeatureSource::Projected => Some(StereoProjection::new(cell)?),
+        };
         Ok(Self {
             perception,
+            projection,
             law,
             believed,
             tool_point: stereo.tool_point,
@@ -181,7 +189,10 @@ impl Task for StereoTask {
 
     fn cycle(&mut self, capture: &Capture, now: &ArmState) -> Result<TaskCycle, RuntimeError> {
         let start = Instant::now();
-        let seen = self.perception.perceive(capture)?;
+        let seen = match &self.projection {
+            Some(projection) => Some(projection.seen(&capture.state.world_from_link)),
+            None => self.perception.perceive(capture)?,
+        };
         let detection_time = start.elapsed();
         let Some(seen) = seen else {
             return Ok(TaskCycle::whole_frames_needed(detection_time));
