@@ -357,6 +357,9 @@ class RunSummary(TypedDict):
     """The law's name: the built-in one (``"local-newton"``, ``"malis-transpose"``,
     ...) or ``"python:"`` and a Python law's ``__name__``."""
     mode: Literal["lockstep", "realtime"]
+    features: Literal["detected", "projected"]
+    """Where the features came from (``runtime.features``): detected in the
+    rendered images, or projected from the TRUE geometry."""
     seed: int
     converged: bool
     """The TRUE error ended within tolerance and had stayed there for
@@ -744,7 +747,8 @@ class Cell:
         bit (MuJoCo's ``mj_getState`` with everything around the physics).
         A save copies the physics world and shares the last images (they
         are not copied): about 10-15 us, and a restore 15-25 us, on the
-        project's 2-core machine.
+        project's 2-core machine; with ``faults.delay_frames`` the delayed
+        frame sets are copied too.
         """
     def restore(self, state: CellState, images: bool = True) -> Observation:
         """Puts the cell back as it was when ``state`` was saved, from this

@@ -5,8 +5,11 @@ s, 1/30 s by default): the action commands the Rapier arm (a twist resolved at
 the measured joints, or joint velocities), the physics runs at its own rate,
 wgpu renders the task's cameras where its perception looks (and the observed
 cameras whole, when images are observed or rendered), and the task's
-detection measures the features, exactly as ``servocell run`` does. The scenario's task decides what is observed: the stereo task (the
-built-in default) or the eye-in-hand task (``scenario="wrist"``).
+detection measures the features, exactly as ``servocell run`` does (unless
+``features="projected"`` asks for them projected from the TRUE geometry,
+with nothing rendered for perception). The scenario's task decides what is
+observed: the stereo task (the built-in default) or the eye-in-hand task
+(``scenario="wrist"``).
 
 Observation space: a ``spaces.Dict`` of the keys chosen with
 ``observation=`` (default ``("features", "features_valid", "joints")``):
@@ -101,6 +104,8 @@ def _with_override(overrides: Any, key: str, value: str) -> Any:
         return {key: value}
     if isinstance(overrides, dict):
         return {**overrides, key: value}
+    if isinstance(overrides, str):
+        overrides = [overrides]
     return [*overrides, f'{key}="{value}"']
 
 
@@ -132,11 +137,13 @@ class VisualServoEnv(gym.Env):
             the joint limits (0, the default: the scenario's start exactly).
         render_mode: None or "rgb_array" (``render()`` returns the first
             observed camera's last frame as a (H, W, 3) uint8 RGB copy).
-        features: where the features come from: "detected" (the default)
-            in the rendered images, through the full loop; or "projected"
-            from the TRUE geometry, with no image rendered for perception
-            (``runtime.features``: faster, not the same experiment; the
-            observed images are still rendered).
+        features: where the features come from (``runtime.features``;
+            None, the default: the scenario's, "detected" unless it says
+            otherwise): "detected" in the rendered images, through the full
+            loop; or "projected" from the TRUE geometry, with no image
+            rendered for perception (faster, not the same experiment; the
+            observed images are still rendered). Given, it replaces the
+            scenario's.
 
     Raises:
         ValueError: an unknown observation key, action, frame, render mode
@@ -161,12 +168,12 @@ class VisualServoEnv(gym.Env):
         max_time_s: Optional[float] = None,
         render_mode: Optional[str] = None,
         start_noise_rad: float = 0.0,
-        features: str = "detected",
+        features: Optional[str] = None,
     ) -> None:
-        if features not in ("detected", "projected"):
-            raise ValueError(f"features = {features!r}: expected 'detected' or 'projected'")
-        if features == "projected":
-            overrides = _with_override(overrides, "runtime.features", "projected")
+        if features is not None:
+            if features not in ("detected", "projected"):
+                raise ValueError(f"features = {features!r}: expected None, 'detected' or 'projected'")
+            overrides = _with_override(overrides, "runtime.features", features)
         unknown = [k for k in observation if k not in OBSERVATION_KEYS]
         if unknown or not observation:
             raise ValueError(f"observation: expected some of {OBSERVATION_KEYS}, got {tuple(observation)}")

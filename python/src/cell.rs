@@ -338,6 +338,19 @@ impl Inner {
         self.resolved = saved.resolved.clone();
         self.stereo_belief = saved.stereo_belief;
         self.eye_in_hand_belief = saved.eye_in_hand_belief.clone();
+        // What the law was last handed is the belief it last held.
+        match &self.recorder {
+            Taps::Stereo(s) => {
+                if let Ok(mut s) = s.lock() {
+                    s.belief = saved.stereo_belief;
+                }
+            }
+            Taps::EyeInHand(s) => {
+                if let Ok(mut s) = s.lock() {
+                    s.belief = saved.eye_in_hand_belief.clone();
+                }
+            }
+        }
         Ok(())
     }
 
@@ -421,7 +434,7 @@ struct SavedCell {
 /// the simulated time it was saved at.
 #[pyclass(module = "servocell._servocell", frozen)]
 pub struct CellState {
-    saved: Mutex<SavedCell>,
+    saved: SavedCell,
     t_s: f64,
 }
 
@@ -731,7 +744,7 @@ impl Cell {
         let saved = self.with_inner(py, |inner| inner.save())?;
         Ok(CellState {
             t_s: saved.looped.time_s(),
-            saved: Mutex::new(saved),
+            saved,
         })
     }
 
@@ -747,10 +760,7 @@ impl Cell {
         state: &CellState,
         images: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        self.with_inner(py, |inner| {
-            let saved = state.saved.lock().unwrap_or_else(|p| p.into_inner());
-            inner.restore(&saved)
-        })?;
+        self.with_inner(py, |inner| inner.restore(&state.saved))?;
         self.observation(py, images)
     }
 

@@ -215,18 +215,22 @@ def test_set_state_puts_the_arm_where_asked_and_the_start_state_changes_nothing(
         fresh.set_state(q, t=1e300)
 
 
-def _same_observation(a, b):
-    """Two observations equal to the bit, images included."""
-    assert a.keys() == b.keys()
-    for key in a:
-        if key == "images":
-            assert a[key].keys() == b[key].keys()
-            for name in a[key]:
-                assert np.array_equal(a[key][name], b[key][name]), name
-        elif isinstance(a[key], np.ndarray):
-            assert np.array_equal(a[key], b[key]), key
-        else:
-            assert repr(a[key]) == repr(b[key]), key
+def _same_observation(a, b, where="observation"):
+    """Two observations equal to the bit, every nested array and image."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for key in a:
+            _same_observation(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, (list, tuple)):
+        assert type(a) is type(b) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same_observation(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), where
+    elif isinstance(a, float):
+        assert isinstance(b, float) and (a == b or (np.isnan(a) and np.isnan(b))), where
+    else:
+        assert a == b, where
 
 
 def test_a_restored_cell_steps_on_as_it_did_from_the_save_and_a_copy_does_too():
@@ -249,6 +253,9 @@ def test_a_restored_cell_steps_on_as_it_did_from_the_save_and_a_copy_does_too():
 
     after = go_on(cell, at_save)
     assert after[-1]["true_error"]["position_m"] < at_save["true_error"]["position_m"]
+    # A calibration changed after the save is the state's: a restore undoes it.
+    cell.set_calibration_errors({"stereo.error_angle_deg": 9})
+    cell.step(twist=after[-1]["law_twist"], frame="world")
     for _ in range(2):
         back = cell.restore(state)
         _same_observation(back, at_save)

@@ -200,7 +200,13 @@ def test_projected_features_are_asked_for_by_name_and_pass_the_checker():
     # The same points, to the centroids' shading and perspective offsets.
     assert np.abs(a["features"] - b["features"]).max() < 0.3
     assert (a["features_valid"] == b["features_valid"]).all()
-    with pytest.raises(ValueError, match="features = 'rendered': expected 'detected' or 'projected'"):
+    with pytest.raises(ValueError, match="features = 'rendered': expected None, 'detected' or 'projected'"):
         VisualServoEnv("wrist", features="rendered")
+    # Given, it replaces the scenario's; not given, the scenario's holds.
+    assert VisualServoEnv("wrist", {"runtime.features": "projected"}, features="detected").cell.scenario["runtime"]["features"] == "detected"
+    assert VisualServoEnv("wrist", 'runtime.features="projected"').cell.scenario["runtime"]["features"] == "projected"
+    assert VisualServoEnv("wrist", "runtime.frame_stride=0", features="projected").cell.scenario["runtime"]["features"] == "projected"
     with pytest.raises(servocell.ScenarioError, match="faults.pixel_noise_std.*projected"):
         VisualServoEnv("stereo", ["faults.pixel_noise_std=2"], features="projected")
+    with pytest.raises(servocell.ScenarioError, match=r"cameras\[0\]\.sensor.*projected"):
+        VisualServoEnv("stereo", ["cameras.0.sensor={}"], features="projected")

@@ -402,6 +402,8 @@ impl PhysicsSweep {
         case.stereo.start_offset_m = Some(offset.into());
         case.runtime.frame_stride = 0;
         case.runtime.mode = Mode::Lockstep;
+        // Through the full loop: features found in the images.
+        case.runtime.features = crate::scenario::FeatureSource::Detected;
         let case_cell = case.cell(file)?;
         let looped = Loop::build(case.clone(), case_cell, renderer.clone())?;
         let record = runtime::run(

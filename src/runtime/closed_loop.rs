@@ -57,6 +57,8 @@ pub struct LoopState {
     scenario: Scenario,
     physics: ArmSimulation,
     frames_captured: u64,
+    /// The cameras' names and image sizes, frame order.
+    frame_sizes: Vec<(String, (u32, u32))>,
     faults: FaultInjector,
     task: SavedState,
 }
@@ -287,6 +289,7 @@ impl Loop {
             scenario: self.scenario.clone(),
             physics: self.physics.clone(),
             frames_captured: self.camera.frames_captured(),
+            frame_sizes: self.camera.sizes(),
             faults: self.faults.clone(),
             task,
         })
@@ -301,7 +304,12 @@ impl Loop {
     pub fn restore(&mut self, state: &LoopState) -> Result<(), RuntimeError> {
         let mut others = state.scenario.clone();
         copy_calibration_errors(self.scenario.task.kind, &self.scenario, &mut others);
-        if others != self.scenario {
+        // The same scenario names the same files; the arm and the cameras
+        // are compared too, in case a file changed between the two builds.
+        if others != self.scenario
+            || state.physics.joint_positions().len() != self.physics.joint_positions().len()
+            || state.frame_sizes != self.camera.sizes()
+        {
             return Err(RuntimeError::State(
                 "restore: the state was saved from a loop of another scenario (only the calibration errors may differ)".to_owned(),
             ));
@@ -430,12 +438,15 @@ impl Loop {
     /// faults add noise or delay, which a window cannot follow); nothing
     /// with `runtime.features = "projected"`.
     pub fn readouts(&self, whole: bool) -> Vec<Readout> {
-        let mode = self.scenario.runtime.readout;
-        if whole || mode == ReadoutMode::Full {
+        if whole {
             return Vec::new();
         }
         if self.scenario.runtime.features == FeatureSource::Projected {
             return vec![Readout::Skip; self.camera.names().len()];
+        }
+        let mode = self.scenario.runtime.readout;
+        if mode == ReadoutMode::Full {
+            return Vec::new();
         }
         let windows = if mode == ReadoutMode::Windows && !self.faults.alters_frames() {
             self.task.next_windows()

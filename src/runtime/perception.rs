@@ -20,22 +20,39 @@ use crate::vision::{
 
 /// Perception without images (`runtime.features = "projected"`): the
 /// pixels of world points through a camera's TRUE pose, intrinsics and
-/// lens, with the arm at a capture's state; a point behind the camera or
-/// outside its image is not seen ([`FeatureSource::Projected`]).
+/// lens, with the arm at a capture's state. A point is seen when it is in
+/// front of the camera, inside the image (pixel centres are integers, so
+/// the image spans −0.5 to its size − 0.5) and, through a lens, no further
+/// off the axis than the image's corners: a lens that folds back past them
+/// (a strong barrel) would otherwise bring far points into the image
+/// ([`FeatureSource::Projected`]).
 ///
 /// [`FeatureSource::Projected`]: crate::scenario::FeatureSource::Projected
 #[derive(Clone, Copy, Debug)]
 pub struct ProjectedCamera {
     truth: CameraSetup,
     size: (u32, u32),
+    /// The largest ideal (undistorted) radius of the image's corners.
+    max_ideal_radius: f64,
 }
 
 impl ProjectedCamera {
     /// The cell camera `camera`'s projection.
     pub fn new(camera: &CellCamera) -> Self {
+        let truth = camera.truth;
+        let (width, height) = (f64::from(camera.size.0), f64::from(camera.size.1));
+        let max_ideal_radius = [(-0.5, -0.5), (width - 0.5, -0.5), (-0.5, height - 0.5)]
+            .into_iter()
+            .chain([(width - 0.5, height - 0.5)])
+            .map(|(u, v)| {
+                let distorted = truth.intrinsics.normalized_from_pixel(&Vector2::new(u, v));
+                truth.distortion.undistort(&distorted).norm()
+            })
+            .fold(0.0, f64::max);
         Self {
-            truth: camera.truth,
+            truth,
             size: camera.size,
+            max_ideal_radius,
         }
     }
 
@@ -52,21 +69,36 @@ impl ProjectedCamera {
             .into_iter()
             .map(|point| {
                 let in_camera = camera.point_in_camera(point);
-                (in_camera.z > 0.0)
+                (in_camera.z > 0.0
+                    && (in_camera.coords.xy() / in_camera.z).norm() <= self.max_ideal_radius)
                     .then(|| self.truth.pixel_of_camera_point(&in_camera))
-                    .filter(|px| (0.0..=width).contains(&px.x) && (0.0..=height).contains(&px.y))
+                    .filter(|px| {
+                        (-0.5..=width - 0.5).contains(&px.x)
+                            && (-0.5..=height - 0.5).contains(&px.y)
+                    })
             })
             .collect()
+    }
+
+    /// Where the camera is with the links at `world_from_link`, world frame.
+    fn centre(&self, world_from_link: &[Pose]) -> Point3<f64> {
+        self.truth.mount.world_from_camera(world_from_link) * Point3::origin()
     }
 }
 
 /// The eye-in-hand task's object points projected into the wrist camera
 /// (`runtime.features = "projected"`), in object order, as
-/// [`EyeInHandPerception`] would measure them.
+/// [`EyeInHandPerception`] would measure them: a sphere's centre where it
+/// is seen; a tag's four corners where all four are and the tag faces the
+/// camera (a detector decodes a tag whole or not at all), none otherwise.
+/// How small a tag can be and still be read is not modelled.
 #[derive(Clone, Debug)]
 pub struct ObjectProjection {
     camera: ProjectedCamera,
     points_in_world: Vec<Point3<f64>>,
+    /// With tags: each tag's centre and face normal, world frame (its
+    /// points are its four corners, tag after tag).
+    tags: Vec<(Point3<f64>, nalgebra::Vector3<f64>)>,
 }
 
 impl ObjectProjection {
@@ -75,13 +107,32 @@ impl ObjectProjection {
         Self {
             camera: ProjectedCamera::new(&cell.cameras[camera]),
             points_in_world: cell.object_points.clone(),
+            tags: cell
+                .object_tags
+                .iter()
+                .map(|tag| {
+                    let pose = &tag.world_from_tag;
+                    (
+                        pose * Point3::origin(),
+                        pose.rotation * nalgebra::Vector3::z(),
+                    )
+                })
+                .collect(),
         }
     }
 
     /// Each object point's pixel with the links at `world_from_link`,
     /// where the camera sees it.
     pub fn pixels(&self, world_from_link: &[Pose]) -> Vec<Option<Vector2<f64>>> {
-        self.camera.pixels(world_from_link, &self.points_in_world)
+        let mut pixels = self.camera.pixels(world_from_link, &self.points_in_world);
+        let eye = self.camera.centre(world_from_link);
+        for (corners, (centre, normal)) in pixels.chunks_exact_mut(4).zip(&self.tags) {
+            let faces = (eye - centre).dot(normal) > 0.0;
+            if !faces || corners.iter().any(Option::is_none) {
+                corners.fill(None);
+            }
+        }
+        pixels
     }
 }
 

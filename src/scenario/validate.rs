@@ -217,19 +217,25 @@ impl Scenario {
             ));
         }
         if self.runtime.features == FeatureSource::Projected {
+            let sensor = self
+                .cameras
+                .iter()
+                .position(|camera| camera.sensor.is_some())
+                .map(|i| (format!("cameras[{i}].sensor"), "{...}".to_owned()));
             let needs_images = if self.faults.pixel_noise_std > 0.0 {
                 Some((
-                    "faults.pixel_noise_std",
+                    "faults.pixel_noise_std".to_owned(),
                     self.faults.pixel_noise_std.to_string(),
                 ))
             } else {
                 self.faults
                     .occlusion_start_s
-                    .map(|start| ("faults.occlusion_start_s", start.to_string()))
+                    .map(|start| ("faults.occlusion_start_s".to_owned(), start.to_string()))
+                    .or(sensor)
             };
             if let Some((key, value)) = needs_images {
                 return Err(check.fail(
-                    key,
+                    &key,
                     value,
                     "acts on the rendered images, and runtime.features = \"projected\" renders none for perception (use \"detected\", or faults.feature_noise_px)",
                 ));

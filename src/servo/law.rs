@@ -122,11 +122,11 @@ pub trait ServoLaw: Send {
 /// A copy of a part's state (a law's, a task's): what its `save` method
 /// returns and its `restore` method takes. It is opaque: only the part that
 /// saved it reads it back.
-pub struct SavedState(Box<dyn Any + Send>);
+pub struct SavedState(Box<dyn Any + Send + Sync>);
 
 impl SavedState {
     /// The state `state`.
-    pub fn new<T: Any + Send>(state: T) -> Self {
+    pub fn new<T: Any + Send + Sync>(state: T) -> Self {
         Self(Box::new(state))
     }
 

@@ -928,7 +928,7 @@ fn step_cycles(looped: &mut Loop, next_capture_s: &mut f64, cycles: usize) -> Ve
 /// state (Kim's latched controller, Malis's planned path).
 #[test]
 fn a_restored_loop_goes_on_exactly_as_it_did_from_the_save() {
-    let cases: [(&str, &[&str]); 2] = [
+    let cases: [(&str, &[&str]); 4] = [
         (
             "stereo.toml",
             &[
@@ -939,12 +939,33 @@ fn a_restored_loop_goes_on_exactly_as_it_did_from_the_save() {
                 "faults.seed=7",
             ],
         ),
+        // Read in windows (no delay or pixel noise), both cameras with a
+        // sensor, one integrating its exposure over the motion.
+        (
+            "stereo.toml",
+            &[
+                "cameras.0.sensor={ exposure_s = 0.008 }",
+                "cameras.1.sensor={}",
+                "faults.drop_probability=0.1",
+            ],
+        ),
         (
             "wrist.toml",
             &[
                 "eye_in_hand.law=\"malis-transpose-planned\"",
                 "faults.feature_noise_px=0.2",
                 "faults.drop_probability=0.1",
+            ],
+        ),
+        (
+            "wrist.toml",
+            &[
+                "object.tags={}",
+                "object.markers=4",
+                "object.min_separation_m=0.1",
+                "eye_in_hand.reference_point=0",
+                "runtime.features=\"projected\"",
+                "faults.feature_noise_px=0.2",
             ],
         ),
     ];
@@ -1026,14 +1047,27 @@ fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge()
     // shading (0.10 px for the gripper marker at the default light) and by
     // the perspective: 0.18 px in the stereo pair and 0.16 px in the wrist
     // camera here.
-    for file in ["stereo.toml", "wrist.toml"] {
+    // The tags' corners are not offset: they agree closer.
+    let tags = [
+        "object.tags={}",
+        "object.markers=4",
+        "object.min_separation_m=0.1",
+        "eye_in_hand.reference_point=0",
+    ];
+    for (file, extra) in [
+        ("stereo.toml", &[][..]),
+        ("wrist.toml", &[][..]),
+        ("wrist.toml", &tags[..]),
+    ] {
+        let overrides = |features: &str| {
+            let mut overrides: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+            overrides.push(format!("runtime.features=\"{features}\""));
+            overrides
+        };
         let first_features = |features: &str| {
             let path = asset(file);
-            let scenario = Scenario::load_with_overrides(
-                Some(&path),
-                &[format!("runtime.features=\"{features}\"")],
-            )
-            .unwrap();
+            let scenario =
+                Scenario::load_with_overrides(Some(&path), &overrides(features)).unwrap();
             let cell = scenario.cell(Some(&path)).unwrap();
             let mut looped = Loop::build(scenario, cell, renderer.clone()).unwrap();
             let state = looped.state();
@@ -1069,20 +1103,21 @@ fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge()
                 (d.measured_px.unwrap() - p.measured_px.unwrap()).norm()
             })
             .fold(0.0, f64::max);
-        println!("{file}: detected and projected features at the start, worst {worst:.3} px");
-        assert!(worst < 0.3, "{file}: {worst} px");
-        let summary = servocell::Run::load(
-            asset(file),
-            &[
-                "runtime.features=\"projected\"",
-                "runtime.frame_stride=0",
-                "runtime.animation_stride=0",
-            ],
-        )
-        .unwrap()
-        .renderer(renderer.clone())
-        .run()
-        .unwrap();
+        println!(
+            "{file} {extra:?}: detected and projected features at the start, worst {worst:.3} px"
+        );
+        assert!(worst < 0.3, "{file} {extra:?}: {worst} px");
+        let mut quiet = overrides("projected");
+        quiet.extend([
+            "runtime.frame_stride=0".into(),
+            "runtime.animation_stride=0".into(),
+        ]);
+        let quiet: Vec<&str> = quiet.iter().map(String::as_str).collect();
+        let summary = servocell::Run::load(asset(file), &quiet)
+            .unwrap()
+            .renderer(renderer.clone())
+            .run()
+            .unwrap();
         assert!(summary.converged, "{file}: {summary:?}");
         assert_eq!(
             summary.features,
@@ -1092,6 +1127,7 @@ fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge()
     for (fault, key) in [
         ("faults.pixel_noise_std=2", "faults.pixel_noise_std"),
         ("faults.occlusion_start_s=1", "faults.occlusion_start_s"),
+        ("cameras.1.sensor={}", "cameras[1].sensor"),
     ] {
         let refused = Scenario::load_with_overrides(
             Some(&asset("stereo.toml")),

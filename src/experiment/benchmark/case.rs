@@ -122,6 +122,8 @@ pub fn case_scenario(
     scenario.runtime.animation_stride = 0;
     scenario.runtime.rerun = None;
     scenario.runtime.mode = crate::scenario::Mode::Lockstep;
+    // The benchmark runs the full loop: features found in the images.
+    scenario.runtime.features = crate::scenario::FeatureSource::Detected;
     Ok(scenario)
 }
 
