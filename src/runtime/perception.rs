@@ -658,3 +658,94 @@ pub fn match_markers(
     }
     Ok(corners.into_iter().flatten().collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+    use super::{ObjectProjection, ProjectedCamera};
+    use crate::camera::Distortion;
+    use crate::geometry::Pose;
+    use crate::scenario::{Cell, Scenario};
+
+    fn links(cell: &Cell, q: &[f64]) -> Vec<Pose> {
+        cell.robot
+            .forward_kinematics(q, &cell.world_from_base)
+            .unwrap()
+            .world_from_link
+    }
+
+    /// A projected point is seen only where the camera could see it: in
+    /// front of it, inside its image, and not past the image's corners
+    /// where a strong barrel lens folds far points back into the image.
+    #[test]
+    fn a_point_is_projected_only_where_the_camera_sees_it() {
+        let cell = Scenario::default().cell(None).unwrap();
+        let links = links(&cell, &cell.initial_joints);
+        let mut camera = cell.cameras[0].clone();
+        let world_from_camera = *camera.truth.pinhole(&links).world_from_camera();
+        let at = |x: f64, y: f64, z: f64| world_from_camera * Point3::new(x, y, z);
+        let seen = ProjectedCamera::new(&camera).pixels(
+            &links,
+            &[at(0.0, 0.0, 1.0), at(0.0, 0.0, -1.0), at(10.0, 0.0, 1.0)],
+        );
+        let centre = seen[0].unwrap();
+        let principal = camera
+            .truth
+            .intrinsics
+            .pixel_from_normalized(&[0.0, 0.0].into());
+        assert!((centre - principal).norm() < 1e-9, "{centre} {principal}");
+        assert_eq!(&seen[1..], &[None, None]);
+        // A barrel lens still monotonic out to the image's corners (as the
+        // scenario's lens check requires), folding back beyond them.
+        camera.truth.distortion = Distortion::PlumbBob {
+            k1: -0.1,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+        };
+        // 72° off the axis (an ideal radius of 3, the corners' is 1.07),
+        // the lens images the point inside the frame.
+        let folded = camera
+            .truth
+            .pixel_of_camera_point(&Point3::new(3.0, 0.0, 1.0));
+        assert!(
+            (0.0..f64::from(camera.size.0)).contains(&folded.x),
+            "{folded}"
+        );
+        let through_lens = ProjectedCamera::new(&camera);
+        let seen = through_lens.pixels(&links, &[at(3.0, 0.0, 1.0), at(0.3, 0.2, 1.0)]);
+        assert!(seen[0].is_none() && seen[1].is_some(), "{seen:?}");
+    }
+
+    /// A tag's corners are seen all four where it faces the camera, and
+    /// none where it faces away.
+    #[test]
+    fn a_tag_is_projected_whole_and_only_when_it_faces_the_camera() {
+        let scenario = Scenario::load_with_overrides(
+            None,
+            &[
+                "task.kind=\"eye-in-hand\"".to_owned(),
+                "object.tags={}".to_owned(),
+                "object.markers=4".to_owned(),
+                "object.min_separation_m=0.1".to_owned(),
+                "eye_in_hand.reference_point=0".to_owned(),
+            ],
+        )
+        .unwrap();
+        let mut cell = scenario.cell(None).unwrap();
+        let wrist = cell.eye_in_hand.unwrap().camera;
+        let goal = links(&cell, cell.goal_joints.as_ref().unwrap());
+        let seen = ObjectProjection::new(&cell, wrist).pixels(&goal);
+        assert_eq!(seen.len(), 16);
+        assert!(seen.iter().all(Option::is_some), "{seen:?}");
+        let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        cell.object_tags[1].world_from_tag.rotation *= flip;
+        let seen = ObjectProjection::new(&cell, wrist).pixels(&goal);
+        let (faces, away): (Vec<_>, Vec<_>) =
+            seen.chunks(4).enumerate().partition(|(i, _)| *i != 1);
+        assert!(faces.iter().all(|(_, c)| c.iter().all(Option::is_some)));
+        assert!(away[0].1.iter().all(Option::is_none), "{seen:?}");
+    }
+}
