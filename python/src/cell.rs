@@ -117,10 +117,16 @@ struct Inner {
     looped: Loop,
     recorder: Taps,
     period_s: f64,
-    next_capture_s: f64,
     /// The cameras (frame order) rendered whole on every capture and
     /// shown in the observation's images; None: every camera.
     imaged: Option<Vec<usize>>,
+    stepping: Stepping,
+}
+
+/// What changes as a cell steps besides its loop (saved with it).
+#[derive(Clone)]
+struct Stepping {
+    next_capture_s: f64,
     /// The last delivered frames of the cameras in `imaged`, by name.
     frames: Vec<(String, Arc<Frame>)>,
     observed: Option<Observed>,
@@ -193,14 +199,16 @@ impl Inner {
             period_s: 1.0 / scenario.runtime.camera_hz,
             looped,
             recorder,
-            next_capture_s: 0.0,
             imaged,
-            frames: Vec::new(),
-            observed: None,
-            settling: Settling::new(scenario.task.settle_s),
-            resolved: None,
-            stereo_belief: None,
-            eye_in_hand_belief: None,
+            stepping: Stepping {
+                next_capture_s: 0.0,
+                frames: Vec::new(),
+                observed: None,
+                settling: Settling::new(scenario.task.settle_s),
+                resolved: None,
+                stereo_belief: None,
+                eye_in_hand_belief: None,
+            },
         };
         inner.observe()?;
         Ok(inner)
@@ -247,7 +255,7 @@ impl Inner {
         }
         let true_error = looped.true_error(&state.world_from_link);
         let within = looped.within_tolerance(&true_error);
-        let converged = self.settling.observe(t_s, within);
+        let converged = self.stepping.settling.observe(t_s, within);
         let mut observed = Observed {
             t_s,
             q: state.q.clone(),
@@ -273,7 +281,7 @@ impl Inner {
             observed.detail = output.status.detail();
             observed.image_error_px = output.image_error_px;
             let names = looped.camera_names();
-            self.frames = delivered
+            self.stepping.frames = delivered
                 .frames
                 .into_iter()
                 .enumerate()
@@ -285,7 +293,7 @@ impl Inner {
             Taps::Stereo(s) => {
                 if let Ok(s) = s.lock() {
                     if let Some(b) = s.belief {
-                        self.stereo_belief = Some(b);
+                        self.stepping.stereo_belief = Some(b);
                     }
                     observed.stereo = s.features.zip(s.belief);
                     observed.law_command = s.command.clone();
@@ -294,14 +302,14 @@ impl Inner {
             Taps::EyeInHand(s) => {
                 if let Ok(s) = s.lock() {
                     if let Some(b) = &s.belief {
-                        self.eye_in_hand_belief = Some(b.clone());
+                        self.stepping.eye_in_hand_belief = Some(b.clone());
                     }
                     observed.wrist = s.features.clone().zip(s.belief.clone());
                     observed.law_command = s.command.clone();
                 }
             }
         }
-        self.observed = Some(observed);
+        self.stepping.observed = Some(observed);
         Ok(())
     }
 
@@ -309,14 +317,8 @@ impl Inner {
     fn save(&self) -> PyResult<SavedCell> {
         Ok(SavedCell {
             looped: self.looped.save().map_err(runtime_error)?,
-            next_capture_s: self.next_capture_s,
             imaged: self.imaged.clone(),
-            frames: self.frames.clone(),
-            observed: self.observed.clone(),
-            settling: self.settling.clone(),
-            resolved: self.resolved.clone(),
-            stereo_belief: self.stereo_belief,
-            eye_in_hand_belief: self.eye_in_hand_belief.clone(),
+            stepping: self.stepping.clone(),
         })
     }
 
@@ -331,23 +333,17 @@ impl Inner {
         self.looped
             .restore(&saved.looped)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        self.next_capture_s = saved.next_capture_s;
-        self.frames = saved.frames.clone();
-        self.observed = saved.observed.clone();
-        self.settling = saved.settling.clone();
-        self.resolved = saved.resolved.clone();
-        self.stereo_belief = saved.stereo_belief;
-        self.eye_in_hand_belief = saved.eye_in_hand_belief.clone();
+        self.stepping = saved.stepping.clone();
         // What the law was last handed is the belief it last held.
         match &self.recorder {
             Taps::Stereo(s) => {
                 if let Ok(mut s) = s.lock() {
-                    s.belief = saved.stereo_belief;
+                    s.belief = saved.stepping.stereo_belief;
                 }
             }
             Taps::EyeInHand(s) => {
                 if let Ok(mut s) = s.lock() {
-                    s.belief = saved.eye_in_hand_belief.clone();
+                    s.belief = saved.stepping.eye_in_hand_belief.clone();
                 }
             }
         }
@@ -360,21 +356,21 @@ impl Inner {
         let q = self.looped.state().q;
         let velocities = match action {
             Action::Joints(v) => {
-                self.resolved = None;
+                self.stepping.resolved = None;
                 v.clone()
             }
             Action::Twist(framed) => {
                 let command = self.resolve(framed, q.as_slice())?;
                 let v = command.velocities.iter().copied().collect();
-                self.resolved = Some(command);
+                self.stepping.resolved = Some(command);
                 v
             }
         };
         self.looped.command_velocities(&velocities);
-        self.next_capture_s += self.period_s;
+        self.stepping.next_capture_s += self.period_s;
         // The lockstep loop's clock: capture once physics time reaches the
         // next camera instant (so 30 Hz over 1 kHz is 33 or 34 steps).
-        while self.looped.time_s() + 1e-9 < self.next_capture_s {
+        while self.looped.time_s() + 1e-9 < self.stepping.next_capture_s {
             self.looped.step();
         }
         self.observe()
@@ -417,14 +413,8 @@ impl Inner {
 /// What [`Inner::save`] copies: the loop's state and the cell's own.
 struct SavedCell {
     looped: LoopState,
-    next_capture_s: f64,
     imaged: Option<Vec<usize>>,
-    frames: Vec<(String, Arc<Frame>)>,
-    observed: Option<Observed>,
-    settling: Settling,
-    resolved: Option<JointVelocityCommand>,
-    stereo_belief: Option<StereoBelief>,
-    eye_in_hand_belief: Option<EyeInHandBelief>,
+    stepping: Stepping,
 }
 
 /// A cell's state, saved by `Cell.save()` for `Cell.restore()`:
@@ -707,8 +697,8 @@ impl Cell {
                 .looped
                 .set_joint_state(&q, &q_dot, t_s)
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            inner.next_capture_s = inner.looped.time_s();
-            inner.settling = Settling::new(inner.looped.scenario().task.settle_s);
+            inner.stepping.next_capture_s = inner.looped.time_s();
+            inner.stepping.settling = Settling::new(inner.looped.scenario().task.settle_s);
             inner.observe()
         })?;
         self.observation(py, images)
@@ -980,6 +970,7 @@ impl Cell {
             .as_ref()
             .ok_or_else(|| other("the cell is not built: call reset()"))?;
         let o = inner
+            .stepping
             .observed
             .as_ref()
             .ok_or_else(|| other("no observation yet"))?;
@@ -1031,7 +1022,10 @@ impl Cell {
             d.set_item("features", py.None())?;
             d.set_item("by_camera", py.None())?;
         }
-        match (&inner.stereo_belief, &inner.eye_in_hand_belief) {
+        match (
+            &inner.stepping.stereo_belief,
+            &inner.stepping.eye_in_hand_belief,
+        ) {
             (Some(b), _) => d.set_item("belief", stereo_belief(py, b)?)?,
             (_, Some(b)) => d.set_item("belief", eye_in_hand_belief(py, b)?)?,
             _ => d.set_item("belief", py.None())?,
@@ -1049,7 +1043,7 @@ impl Cell {
                 d.set_item("law_frame", py.None())?;
             }
         }
-        match &inner.resolved {
+        match &inner.stepping.resolved {
             Some(r) => d.set_item("resolve", resolution(py, r)?)?,
             None => d.set_item("resolve", py.None())?,
         }
@@ -1329,7 +1323,7 @@ impl Cell {
 
 fn images_dict<'py>(py: Python<'py>, inner: &Inner) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, frame) in &inner.frames {
+    for (name, frame) in &inner.stepping.frames {
         let owner = Bound::new(
             py,
             FrameBuffer {
