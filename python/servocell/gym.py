@@ -328,6 +328,25 @@ class VisualServoEnv(gym.Env):
             o = self._cell.step(joint_velocities=command, images=images)
         return self._stepped(o)
 
+    def save_state(self) -> tuple:
+        """A copy of the env's state: its cell's (``Cell.save``, to the bit)
+        and where the episode is. ``restore_state`` puts it back. Raises
+        RuntimeError before ``reset``."""
+        if self._last is None:
+            raise RuntimeError("call reset() before save_state()")
+        return (self.cell.save(), self._last, self._needs_reset)
+
+    def restore_state(self, state: tuple):
+        """Puts the env back as ``save_state`` saved it (from this env or
+        another of the same scenario and arguments) and returns the
+        ``(observation, info)`` it had then; the steps after are those after
+        the save. ``np_random`` is not part of it."""
+        cell_state, last, needs_reset = state
+        self.cell.restore(cell_state, images=self._images)
+        self._last = last
+        self._needs_reset = needs_reset
+        return self._observe(last), self._info(last)
+
     def _check_steppable(self) -> None:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ended)")

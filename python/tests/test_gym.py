@@ -210,3 +210,21 @@ def test_projected_features_are_asked_for_by_name_and_pass_the_checker():
         VisualServoEnv("stereo", ["faults.pixel_noise_std=2"], features="projected")
     with pytest.raises(servocell.ScenarioError, match=r"cameras\[0\]\.sensor.*projected"):
         VisualServoEnv("stereo", ["cameras.0.sensor={}"], features="projected")
+
+
+def test_an_env_restored_steps_on_as_it_did_from_its_save():
+    env = VisualServoEnv("stereo", {"runtime.frame_stride": 0, "faults.feature_noise_px": 0.3})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.save_state()
+    env.reset(seed=2)
+    action = np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0], dtype=np.float32)
+    for _ in range(5):
+        env.step(action)
+    state = env.save_state()
+    after = [env.step(action) for _ in range(5)]
+    other = VisualServoEnv("stereo", {"runtime.frame_stride": 0, "faults.feature_noise_px": 0.3})
+    other.reset(seed=2)
+    for e in (env, other):
+        e.restore_state(state)
+        for a, b in zip([e.step(action) for _ in range(5)], after):
+            assert data_equivalence(a, b, exact=True)
