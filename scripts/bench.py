@@ -35,6 +35,8 @@ PEERS = {
     # What a batch job pays per run through the full loop (physics-sweep
     # shards under os.wait4's accounting), llvmpipe's worker threads on and off.
     "run_cost": ["benches/run_cost.py"],
+    # Saving and restoring a Python cell (Cell.save / Cell.restore).
+    "cell_state": ["benches/cell_state.py"],
 }
 
 # The Kim sweep's slice (benches/stereo_sweep.rs, benches/peers/numpy_kim_sweep.py).
@@ -90,6 +92,8 @@ HEADLINES = [
     ("vector env, 2 stereo cells, a 640x480 image, env steps/s", "vector_env", r"\| 640x480 image \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  MuJoCo Reacher-v5, rgb_array 640x480, SyncVectorEnv", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  the vector env, features projected (not detected)", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [^|]+ \| ([\d.]+) \|", "/s"),
+    ("a Python cell's save, stereo, every camera, µs", "cell_state", r"\| stereo, every camera whole \| ([\d.]+) \|", "µs"),
+    ("  its restore, µs", "cell_state", r"\| stereo, every camera whole \| [\d.]+ \| ([\d.]+) \|", "µs"),
 ]
 
 

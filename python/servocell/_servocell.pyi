@@ -746,8 +746,8 @@ class Cell:
         puts it back, and the steps after are those after the save, to the
         bit (MuJoCo's ``mj_getState`` with everything around the physics).
         A save copies the physics world and shares the last images (they
-        are not copied): about 10-15 us, and a restore 15-25 us, on the
-        project's 2-core machine; with ``faults.delay_frames`` the delayed
+        are not copied): about 9-14 us, and a restore 14-25 us, on the
+        project's 2-core machine (benches/cell_state.py); with ``faults.delay_frames`` the delayed
         frame sets are copied too.
         """
     def restore(self, state: CellState, images: bool = True) -> Observation:
