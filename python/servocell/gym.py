@@ -445,6 +445,30 @@ class VisualServoVectorEnv(VectorEnv):
             self._autoreset[i] = False
         return self._batched(), infos
 
+    def save_state(self) -> tuple:
+        """A copy of every cell's state (``VisualServoEnv.save_state``) and
+        of which cells reset at the next step. Raises RuntimeError before
+        ``reset``."""
+        if not hasattr(self, "_observations"):
+            raise RuntimeError("call reset() before save_state()")
+        return (tuple(env.save_state() for env in self.envs), self._autoreset.copy(), list(self._observations))
+
+    def restore_state(self, state: tuple):
+        """Puts every cell back as ``save_state`` saved it (from this vector
+        env or another of the same scenario, arguments and ``num_envs``) and
+        returns the batched ``(observations, infos)`` of then; the steps
+        after are those after the save."""
+        states, autoreset, observations = state
+        if len(states) != self.num_envs:
+            raise ValueError(f"restore_state: a state of {len(states)} cells for num_envs = {self.num_envs}")
+        infos: dict = {}
+        for i, (env, env_state) in enumerate(zip(self.envs, states)):
+            _, info = env.restore_state(env_state)
+            infos = self._add_info(infos, info, i)
+        self._autoreset = autoreset.copy()
+        self._observations = list(observations)
+        return self._batched(), infos
+
     def step(self, actions):
         """One camera period for every cell (the cells that ended an episode
         on the previous step are reset instead): returns the batched

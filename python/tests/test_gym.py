@@ -228,3 +228,25 @@ def test_an_env_restored_steps_on_as_it_did_from_its_save():
         e.restore_state(state)
         for a, b in zip([e.step(action) for _ in range(5)], after):
             assert data_equivalence(a, b, exact=True)
+
+
+def test_a_vector_env_restored_steps_on_as_it_did_from_its_save():
+    make = lambda: servocell.gym.VisualServoVectorEnv(2, "stereo", {"runtime.frame_stride": 0}, max_time_s=0.4)
+    envs = make()
+    with pytest.raises(RuntimeError, match="reset"):
+        envs.save_state()
+    envs.reset(seed=4)
+    actions = np.tile(np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0], dtype=np.float32), (2, 1))
+    for _ in range(3):
+        envs.step(actions)
+    state = envs.save_state()
+    # Past the truncation at 0.4 s: the autoreset is part of what is compared.
+    after = [envs.step(actions) for _ in range(12)]
+    other = make()
+    other.reset(seed=4)
+    with pytest.raises(ValueError, match="a state of 2 cells for num_envs = 3"):
+        servocell.gym.VisualServoVectorEnv(3, "stereo").restore_state(state)
+    for e in (envs, other):
+        e.restore_state(state)
+        for a, b in zip([e.step(actions) for _ in range(12)], after):
+            assert data_equivalence(a, b, exact=True)
