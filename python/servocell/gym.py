@@ -97,6 +97,14 @@ __all__ = ["VisualServoEnv", "VisualServoVectorEnv"]
 OBSERVATION_KEYS = ("features", "features_valid", "joints", "images")
 
 
+def _saved(state: Any, parts: int, env: str) -> tuple:
+    """``state`` if it has the shape of a ``save_state()`` of ``env``; a
+    TypeError naming what was expected otherwise."""
+    if not (isinstance(state, tuple) and len(state) == parts):
+        raise TypeError(f"restore_state: expected a state from {env}.save_state(), got {type(state).__name__}")
+    return state
+
+
 def _with_override(overrides: Any, key: str, value: str) -> Any:
     """``overrides`` (None, a dict or a list of ``key=value``) with ``key``
     set to the string ``value``."""
@@ -341,7 +349,7 @@ class VisualServoEnv(gym.Env):
         another of the same scenario and arguments) and returns the
         ``(observation, info)`` it had then; the steps after are those after
         the save. ``np_random`` is not part of it."""
-        cell_state, last, needs_reset = state
+        cell_state, last, needs_reset = _saved(state, 3, "VisualServoEnv")
         self.cell.restore(cell_state, images=self._images)
         self._last = last
         self._needs_reset = needs_reset
@@ -458,7 +466,7 @@ class VisualServoVectorEnv(VectorEnv):
         env or another of the same scenario, arguments and ``num_envs``) and
         returns the batched ``(observations, infos)`` of then; the steps
         after are those after the save."""
-        states, autoreset, observations = state
+        states, autoreset, observations = _saved(state, 3, "VisualServoVectorEnv")
         if len(states) != self.num_envs:
             raise ValueError(f"restore_state: a state of {len(states)} cells for num_envs = {self.num_envs}")
         infos: dict = {}

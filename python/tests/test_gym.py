@@ -221,6 +221,9 @@ def test_an_env_restored_steps_on_as_it_did_from_its_save():
     for _ in range(5):
         env.step(action)
     state = env.save_state()
+    for bad in (None, (1, 2), [state]):
+        with pytest.raises(TypeError, match=r"expected a state from VisualServoEnv\.save_state\(\)"):
+            env.restore_state(bad)
     after = [env.step(action) for _ in range(5)]
     other = VisualServoEnv("stereo", {"runtime.frame_stride": 0, "faults.feature_noise_px": 0.3})
     other.reset(seed=2)
