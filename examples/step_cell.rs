@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     // The built-in default scenario (assets/default.toml spells it out).
     let scenario = Scenario::default();
     let cell = scenario.cell(None)?;
-    let mut looped = Loop::build(scenario.clone(), cell, Arc::new(Renderer::new()?))?;
+    let mut looped = Loop::build(scenario.clone(), cell.clone(), Arc::new(Renderer::new()?))?;
     // A perception of our own next to the task's: it reads the same frames.
     let names = looped.camera_names().to_vec();
     let stereo = [
@@ -40,20 +40,9 @@ fn main() -> Result<(), Box<dyn Error>> {
             .position(|n| n == "stereo_right")
             .expect("a right camera"),
     ];
-    // The markers the stereo task names (stereo.tool_marker, stereo.target_marker).
-    let color = |name: &str| {
-        scenario
-            .markers
-            .iter()
-            .find(|m| m.name == name)
-            .map(|m| m.color.clone())
-            .expect("the task's marker")
-    };
-    let mut perception = StereoPerception::new(
-        &color(&scenario.stereo.tool_marker),
-        &color(&scenario.stereo.target_marker),
-        stereo,
-    )?;
+    // The markers the stereo task names (stereo.tool_marker,
+    // stereo.target_marker), balls or tags.
+    let mut perception = StereoPerception::of_cell(&cell, stereo)?;
     let period_s = 1.0 / scenario.runtime.camera_hz;
     let mut timings = Timings::default();
     let mut last = None;

@@ -69,6 +69,9 @@ examples() {
   # A textured plane in the cell ([[planes]]): the run converges.
   cargo run --release -q -- run examples/poster/poster.toml --out "$scratch/poster" | tail -n 3
   python3 -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["converged"] else "the poster run did not converge")' "$scratch/poster/summary.json"
+  # The stereo task on a tool tag, its target taught by showing.
+  cargo run --release -q -- run examples/stereo-tags/stereo-tags.toml --out "$scratch/stereo-tags" | tail -n 3
+  python3 -c 'import json, sys; sys.exit(0 if json.load(open(sys.argv[1]))["converged"] else "the stereo-tags run did not converge")' "$scratch/stereo-tags/summary.json"
 }
 
 benchmark_quick() {

@@ -674,6 +674,7 @@ fn sweep_stereo_physics(args: StereoArgs) -> Result<Finish, String> {
     sweep.validate().map_err(|e| flag_error(&e))?;
     let scenario =
         Scenario::load_with_overrides(args.scenario.as_deref(), &[]).map_err(|e| e.to_string())?;
+    PhysicsSweep::check_markers(&scenario).map_err(|e| e.to_string())?;
     let params = PhysicsSweepParams::new(&sweep, &scenario).map_err(|e| e.to_string())?;
     let cases = (PhysicsSweep::NAME, &params, sweep.run_count());
     let what = "sweep stereo --mode physics";

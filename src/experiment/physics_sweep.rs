@@ -178,6 +178,12 @@ pub enum PhysicsSweepError {
     /// A run through the loop could not be built or run.
     #[error(transparent)]
     Runtime(Box<RuntimeError>),
+    /// The sweep's start check finds balls by their colour: a tag marker
+    /// or a taught target (a place, not drawn) cannot pass it.
+    #[error(
+        "sweep stereo --mode physics samples starts where both balls are in view: its markers must be balls and its target a marker (stereo.target = \"marker\"), not {0}"
+    )]
+    NotBalls(String),
     /// Fewer start points qualify than the sweep asks for.
     #[error(
         "only {found} of the {wanted} start points asked for are reachable with the marker in both views"
@@ -296,6 +302,7 @@ impl PhysicsSweep {
         renderer: &Arc<Renderer>,
     ) -> Result<Vec<Point3<f64>>, PhysicsSweepError> {
         let task = kinematic_task(scenario, cell)?;
+        Self::check_markers(scenario)?;
         let stereo_cell = cell.stereo()?;
         let world_from_link = |q: &[f64]| {
             cell.robot
@@ -356,6 +363,32 @@ impl PhysicsSweep {
             }
         }
         Ok(starts)
+    }
+
+    /// The sweep's start check finds balls by their colour: `scenario`'s
+    /// stereo markers must be balls and its target a marker.
+    ///
+    /// # Errors
+    /// [`PhysicsSweepError::NotBalls`] naming the tag or the taught target.
+    pub fn check_markers(scenario: &Scenario) -> Result<(), PhysicsSweepError> {
+        let stereo = &scenario.stereo;
+        if stereo.target == crate::scenario::StereoTarget::Taught {
+            return Err(PhysicsSweepError::NotBalls(
+                "a taught target (stereo.target = \"taught\")".to_owned(),
+            ));
+        }
+        let tag = scenario
+            .markers
+            .iter()
+            .filter(|m| [&stereo.tool_marker, &stereo.target_marker].contains(&&m.name))
+            .find_map(|m| m.tag.as_ref().map(|tag| (&m.name, tag)));
+        match tag {
+            Some((name, tag)) => Err(PhysicsSweepError::NotBalls(format!(
+                "the tag {}:{} (marker \"{name}\")",
+                tag.family, tag.id
+            ))),
+            None => Ok(()),
+        }
     }
 
     /// The cell, its task and the start points, or an error when fewer

@@ -11,7 +11,6 @@ use crate::camera::stereo::StereoImage;
 use crate::camera::{Distortion, Intrinsics};
 use crate::geometry::Pose;
 use crate::render::Frame;
-use crate::robot::resolve::ServoPoint;
 use crate::scenario::{CameraSetup, Cell, CellCamera, ObjectConfig};
 use crate::vision::{
     Blob, ColorClass, Detector, DetectorParams, PixelWindow, TagDetection, TagDetector,
@@ -137,12 +136,64 @@ impl ObjectProjection {
 }
 
 /// The stereo task's markers projected into its pair (`runtime.features =
-/// "projected"`), as [`StereoPerception`] would see them.
-#[derive(Clone, Copy, Debug)]
+/// "projected"`), as [`StereoPerception`] would see them: a ball's centre
+/// where it is in view; a tag's centre where its four corners are and it
+/// faces the camera.
+#[derive(Clone, Debug)]
 pub struct StereoProjection {
     cameras: [ProjectedCamera; 2],
-    tool_point: ServoPoint,
-    target_in_world: Point3<f64>,
+    /// The gripper marker, then the target marker.
+    markers: [ProjectedMarker; 2],
+    /// θ_d when it is taught: the target marker is then not looked at.
+    taught: Option<StereoImage>,
+}
+
+/// A stereo marker's geometry, in its parent's frame (a link, or the
+/// world).
+#[derive(Clone, Debug)]
+struct ProjectedMarker {
+    link: Option<crate::robot::LinkId>,
+    centre_in_parent: Point3<f64>,
+    /// A tag's corners and its face's normal.
+    tag: Option<([Point3<f64>; 4], nalgebra::Vector3<f64>)>,
+}
+
+impl ProjectedMarker {
+    fn new(marker: &crate::scenario::CellMarker) -> Self {
+        Self {
+            link: marker.link,
+            centre_in_parent: marker.centre_in_parent,
+            tag: marker.tag.as_ref().map(|tag| {
+                let pose = &tag.parent_from_tag;
+                (
+                    crate::vision::tag_corners_in_tag(tag.size_m).map(|corner| pose * corner),
+                    pose.rotation * nalgebra::Vector3::z(),
+                )
+            }),
+        }
+    }
+
+    /// Its pixel in `camera` with the links at `world_from_link`, where
+    /// the camera sees it.
+    fn pixel(&self, camera: &ProjectedCamera, world_from_link: &[Pose]) -> Option<Vector2<f64>> {
+        let parent = self
+            .link
+            .map_or_else(Pose::identity, |link| world_from_link[link.0]);
+        let centre = parent * self.centre_in_parent;
+        let pixel = camera.pixels(world_from_link, [&centre])[0]?;
+        let Some((corners, normal)) = &self.tag else {
+            return Some(pixel);
+        };
+        let corners = corners.map(|corner| parent * corner);
+        let faces =
+            (camera.centre(world_from_link) - centre).dot(&(parent.rotation * normal)) > 0.0;
+        (faces
+            && camera
+                .pixels(world_from_link, &corners)
+                .iter()
+                .all(Option::is_some))
+        .then_some(pixel)
+    }
 }
 
 impl StereoProjection {
@@ -153,19 +204,30 @@ impl StereoProjection {
             cameras: stereo
                 .cameras
                 .map(|i| ProjectedCamera::new(&cell.cameras[i])),
-            tool_point: stereo.tool_point,
-            target_in_world: stereo.target,
+            markers: stereo
+                .markers
+                .map(|i| ProjectedMarker::new(&cell.markers[i])),
+            taught: None,
         })
     }
 
+    /// Teaching by showing: θ_d is the gripper marker as the pair sees it
+    /// with the links at `world_from_goal_link`; `None` (nothing taught)
+    /// when a camera does not see it there.
+    pub fn teach(&mut self, world_from_goal_link: &[Pose]) -> Option<StereoImage> {
+        self.taught = self.seen(world_from_goal_link).gripper;
+        self.taught
+    }
+
     /// What the pair sees with the links at `world_from_link`: θ and θ_d
-    /// where both cameras see the marker, each camera's status
-    /// `projected` or `out_of_view`.
+    /// where both cameras see the marker (θ_d as taught, if it is), each
+    /// camera's status `projected` or `out_of_view`.
     pub fn seen(&self, world_from_link: &[Pose]) -> StereoSeen {
-        let tool = world_from_link[self.tool_point.link.0] * self.tool_point.point_in_link;
-        let pixels = self
-            .cameras
-            .map(|camera| camera.pixels(world_from_link, [&tool, &self.target_in_world]));
+        let pixels = self.cameras.map(|camera| {
+            self.markers
+                .each_ref()
+                .map(|marker| marker.pixel(&camera, world_from_link))
+        });
         let mut statuses = [[""; 2]; 2];
         let mut images = [None; 2];
         for (marker, image) in images.iter_mut().enumerate() {
@@ -179,9 +241,12 @@ impl StereoProjection {
                 .zip(pixels[1][marker])
                 .map(|(a, b)| StereoImage::new(a.x, a.y, b.x, b.y));
         }
+        if self.taught.is_some() {
+            statuses = statuses.map(|[gripper, _]| [gripper, "taught"]);
+        }
         StereoSeen {
             gripper: images[GRIPPER],
-            target: images[TARGET],
+            target: self.taught.or(images[TARGET]),
             statuses,
         }
     }
@@ -233,40 +298,149 @@ pub struct StereoTracking {
     target: Option<StereoImage>,
 }
 
-/// The gripper and target markers in the two stereo frames.
+/// How the stereo perception finds one of its markers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum StereoMarker {
+    /// A ball: this class of the blob detectors.
+    Ball {
+        /// Its class.
+        class: usize,
+    },
+    /// A tag of the tag detectors' family: this id, its centre the point.
+    Tag {
+        /// Its id.
+        id: u32,
+    },
+}
+
+/// The gripper and target markers in the two stereo frames: balls found
+/// by their colour (the gripper's tracked), tags by their codes.
 pub struct StereoPerception {
-    /// One detector per stereo camera (classes: gripper, target).
-    detectors: [Detector; 2],
-    /// Per stereo camera, the gripper marker's track, started at its first
+    /// The gripper marker, then the target marker.
+    markers: [StereoMarker; 2],
+    /// One blob detector per stereo camera, when a marker is a ball
+    /// (classes: the balls, gripper first).
+    blobs: Option<[Detector; 2]>,
+    /// One tag detector per stereo camera, when a marker is a tag (each
+    /// told its camera's BELIEVED lens).
+    tags: Option<[TagDetector; 2]>,
+    /// Per stereo camera, the gripper ball's track, started at its first
     /// clean detection: later frames take the blob in its gate, so stray
     /// blobs of the marker's colour elsewhere (the shaded arm under pixel
-    /// noise) do not make it ambiguous.
+    /// noise) do not make it ambiguous. A tag needs none: its code is its
+    /// identity.
     gripper_tracks: [Option<Tracker>; 2],
     /// θ_d: the target's stereo image, latched from the first frame that
     /// measures it in both cameras (the target does not move, and at
-    /// convergence it hides inside the gripper marker).
+    /// convergence it hides inside the gripper marker), or taught before
+    /// the run.
     target: Option<StereoImage>,
     /// The stereo frames' positions in [`Capture::frames`].
     frames: [usize; 2],
 }
 
+/// A stereo marker as the cell has it: a ball's colour, or a tag.
+pub enum StereoMarkerLook<'a> {
+    /// A ball of this named colour.
+    Ball(&'a str),
+    /// This tag.
+    Tag(&'a crate::vision::TagPattern),
+}
+
+impl<'a> StereoMarkerLook<'a> {
+    /// How perception knows `marker`.
+    pub fn of(marker: &'a crate::scenario::CellMarker) -> Self {
+        match &marker.tag {
+            Some(tag) => Self::Tag(&tag.pattern),
+            None => Self::Ball(&marker.color),
+        }
+    }
+}
+
 impl StereoPerception {
-    /// The stereo task's perception: `gripper_color` and `target_color`
-    /// named colour classes, frames at `frames`.
+    /// The perception of `cell`'s stereo markers in its pair's frames at
+    /// `frames`, each camera's seen through its believed lens; the target
+    /// marker is looked for (a taught target is the task's to teach:
+    /// [`crate::runtime::task::StereoTask`]).
+    ///
+    /// # Errors
+    /// The scenario's task is not the stereo task, or a marker's colour is
+    /// unknown.
+    pub fn of_cell(cell: &Cell, frames: [usize; 2]) -> Result<Self, crate::runtime::RuntimeError> {
+        let stereo = cell.stereo()?;
+        Ok(Self::new(
+            stereo
+                .markers
+                .map(|i| StereoMarkerLook::of(&cell.markers[i])),
+            frames,
+            believed_lenses(cell, stereo.cameras),
+            None,
+        )?)
+    }
+
+    /// The stereo task's perception of the gripper and target `markers`,
+    /// frames at `frames`, seen through each camera's believed `lenses`
+    /// (which only tags need: a ball's centroid is undistorted later);
+    /// `taught`: θ_d known before the run (the target is then not looked
+    /// for).
+    ///
+    /// # Errors
+    /// An unknown colour, or two tags of different families.
     pub fn new(
-        gripper_color: &str,
-        target_color: &str,
+        markers: [StereoMarkerLook<'_>; 2],
         frames: [usize; 2],
+        lenses: [(Intrinsics, Distortion); 2],
+        taught: Option<StereoImage>,
     ) -> Result<Self, VisionError> {
-        let classes = [
-            ColorClass::named(gripper_color)?,
-            ColorClass::named(target_color)?,
-        ];
-        let detector = || Detector::new(&classes, DetectorParams::default());
+        let mut classes = Vec::new();
+        let mut family = None;
+        let mut looked_for = [StereoMarker::Tag { id: 0 }; 2];
+        for (marker, look) in markers.iter().enumerate() {
+            looked_for[marker] = match look {
+                StereoMarkerLook::Ball(color) => {
+                    classes.push(ColorClass::named(color)?);
+                    StereoMarker::Ball {
+                        class: classes.len() - 1,
+                    }
+                }
+                StereoMarkerLook::Tag(pattern) => {
+                    // A taught target is never looked for.
+                    if !(marker == TARGET && taught.is_some()) {
+                        if family.is_some_and(|family| family != pattern.family) {
+                            return Err(VisionError::InvalidParameter {
+                                name: "stereo markers",
+                                value: format!("{} and {}", family.unwrap(), pattern.family),
+                                reason: "the tool and target tags must be of one family",
+                            });
+                        }
+                        family = Some(pattern.family);
+                    }
+                    StereoMarker::Tag { id: pattern.id }
+                }
+            };
+        }
+        let blobs = if classes.is_empty() {
+            None
+        } else {
+            let detector = || Detector::new(&classes, DetectorParams::default());
+            Some([detector()?, detector()?])
+        };
+        let tags = match family {
+            Some(family) => {
+                let [left, right] = lenses;
+                let detector = |(intrinsics, distortion)| {
+                    TagDetector::new(family).map(|d| d.with_lens(intrinsics, distortion))
+                };
+                Some([detector(left)?, detector(right)?])
+            }
+            None => None,
+        };
         Ok(Self {
-            detectors: [detector()?, detector()?],
+            markers: looked_for,
+            blobs,
+            tags,
             gripper_tracks: [None, None],
-            target: None,
+            target: taught,
             frames,
         })
     }
@@ -287,8 +461,8 @@ impl StereoPerception {
     }
 
     /// The window each stereo camera's next detection looks in: around the
-    /// gripper's predicted position, once the target is latched and the
-    /// gripper tracked (`None`: the whole image).
+    /// gripper ball's predicted position, once the target is latched and
+    /// the gripper tracked (`None`: the whole image, always for a tag).
     pub fn windows(&self) -> [Option<PixelWindow>; 2] {
         std::array::from_fn(|camera| {
             self.gripper_tracks[camera]
@@ -302,88 +476,182 @@ impl StereoPerception {
         })
     }
 
+    /// Whether this frame set reads a tag: the gripper's, or the target's
+    /// until it is latched.
+    fn reads_tags(&self) -> bool {
+        let is_tag = |marker: usize| matches!(self.markers[marker], StereoMarker::Tag { .. });
+        is_tag(GRIPPER) || (self.target.is_none() && is_tag(TARGET))
+    }
+
     /// Detects and tracks in one frame set; `None`, with nothing changed,
-    /// when a camera's window cut a blob and that camera's frame was not
-    /// rendered whole ([`Capture::is_whole`]): the caller renders it whole
-    /// and asks again.
+    /// when a camera's window cut a blob, or a tag is read, and that
+    /// camera's frame was not rendered whole ([`Capture::is_whole`]): the
+    /// caller renders it whole and asks again.
     pub fn perceive(&mut self, capture: &Capture) -> Result<Option<StereoSeen>, VisionError> {
+        let reads_tags = self.reads_tags();
+        if reads_tags && !self.frames.iter().all(|&frame| capture.is_whole(frame)) {
+            return Ok(None);
+        }
         let windows = self.windows();
-        for (camera, window) in windows.into_iter().enumerate() {
+        let gripper_class = match self.markers[GRIPPER] {
+            StereoMarker::Ball { class } => Some(class),
+            StereoMarker::Tag { .. } => None,
+        };
+        let mut tags_seen: [Vec<TagDetection>; 2] = [Vec::new(), Vec::new()];
+        for camera in 0..2 {
             let frame = capture.frames[self.frames[camera]].rgba_view()?;
-            let detector = &mut self.detectors[camera];
-            // A window exists once the target is latched: from then on only
-            // the gripper's blobs are looked at, so only a cut one of them
-            // needs the whole frame (the target hides behind the gripper
-            // marker near convergence, inside its gate).
-            let windowed = window
-                .is_some_and(|window| detector.detect_in(&frame, window, &[GRIPPER]).is_some());
-            if !windowed {
-                if !capture.is_whole(self.frames[camera]) {
-                    return Ok(None);
+            if let Some(detector) = self.blobs.as_mut().map(|blobs| &mut blobs[camera]) {
+                // A window exists once the target is latched: from then on
+                // only the gripper's blobs are looked at, so only a cut one
+                // of them needs the whole frame (the target hides behind
+                // the gripper marker near convergence, inside its gate).
+                let windowed = windows[camera]
+                    .zip(gripper_class)
+                    .is_some_and(|(window, class)| {
+                        detector.detect_in(&frame, window, &[class]).is_some()
+                    });
+                if !windowed {
+                    if !capture.is_whole(self.frames[camera]) {
+                        return Ok(None);
+                    }
+                    detector.detect(&frame);
                 }
-                detector.detect(&frame);
+            }
+            if reads_tags && let Some(tags) = self.tags.as_mut() {
+                tags_seen[camera] = tags[camera].detect(&frame);
             }
         }
-        let Self {
-            detectors,
-            gripper_tracks,
-            target,
-            ..
-        } = self;
-        let mut gripper_px = [None; 2];
-        let mut target_px = [None; 2];
+        let mut pixels = [[None; 2]; 2];
         let mut statuses = [[""; 2]; 2];
         for camera in 0..2 {
-            let detections = detectors[camera].detections();
-            if target.is_none() {
-                let status = detections.marker_status(TARGET);
-                statuses[camera][TARGET] = status.name();
-                target_px[camera] = status.measured().map(centroid);
+            if self.target.is_none() {
+                (pixels[camera][TARGET], statuses[camera][TARGET]) =
+                    self.untracked(camera, TARGET, &tags_seen[camera]);
             } else {
                 statuses[camera][TARGET] = "latched";
             }
-            let track = &mut gripper_tracks[camera];
-            if track.is_none() {
-                let status = detections.marker_status(GRIPPER);
-                statuses[camera][GRIPPER] = status.name();
-                if let Some(first) = status.measured() {
-                    *track = Some(Tracker::new(&[first.centroid_px], GRIPPER_TRACKING)?);
-                }
-            }
-            if let Some(tracker) = track {
-                // The gripper marker is the only marker of its colour: a
-                // non-convex blob of it is the marker partly hidden (by the
-                // target in front of it, near convergence), not two markers
-                // merged. Its centroid is off by a fraction of the notch,
-                // and the notch closes as the target hides inside it.
-                let candidates: Vec<Blob> = detections
-                    .blobs_of(GRIPPER)
-                    .map(|blob| {
-                        let mut blob = blob.clone();
-                        blob.flags.merged = false;
-                        blob
-                    })
-                    .collect();
-                let gripper = &tracker.update(&candidates)[0];
-                gripper_px[camera] = gripper
-                    .is_measured()
-                    .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1]));
-                statuses[camera][GRIPPER] = track_status_name(gripper);
-            }
+            (pixels[camera][GRIPPER], statuses[camera][GRIPPER]) = match self.markers[GRIPPER] {
+                StereoMarker::Tag { .. } => self.untracked(camera, GRIPPER, &tags_seen[camera]),
+                StereoMarker::Ball { class } => self.track_gripper(camera, class)?,
+            };
         }
-        let stereo = |images: [Option<Vector2<f64>>; 2]| match images {
+        let stereo = |marker: usize| match [pixels[0][marker], pixels[1][marker]] {
             [Some(left), Some(right)] => Some(StereoImage::new(left.x, left.y, right.x, right.y)),
             _ => None,
         };
-        if target.is_none() {
-            *target = stereo(target_px);
+        if self.target.is_none() {
+            self.target = stereo(TARGET);
         }
         Ok(Some(StereoSeen {
-            gripper: stereo(gripper_px),
-            target: *target,
+            gripper: stereo(GRIPPER),
+            target: self.target,
             statuses,
         }))
     }
+
+    /// `marker` in `camera`'s frame, untracked: a ball's clean blob, or
+    /// the centre of the tag of its id among `tags`; and its status.
+    fn untracked(
+        &self,
+        camera: usize,
+        marker: usize,
+        tags: &[TagDetection],
+    ) -> (Option<Vector2<f64>>, &'static str) {
+        match self.markers[marker] {
+            StereoMarker::Ball { class } => {
+                let blobs = self.blobs.as_ref().expect("a ball has blob detectors");
+                let status = blobs[camera].detections().marker_status(class);
+                (status.measured().map(centroid), status.name())
+            }
+            StereoMarker::Tag { id } => match tags.iter().find(|tag| tag.id == id) {
+                Some(tag) => (Some(tag.centre_px), "measured"),
+                None => (None, "not_seen"),
+            },
+        }
+    }
+
+    /// The gripper ball of `class` in `camera`'s frame, tracked: the track
+    /// starts at its first clean detection; and its status.
+    fn track_gripper(
+        &mut self,
+        camera: usize,
+        class: usize,
+    ) -> Result<(Option<Vector2<f64>>, &'static str), VisionError> {
+        let detections =
+            self.blobs.as_ref().expect("a ball has blob detectors")[camera].detections();
+        let track = &mut self.gripper_tracks[camera];
+        let mut status = "";
+        if track.is_none() {
+            let first = detections.marker_status(class);
+            status = first.name();
+            if let Some(first) = first.measured() {
+                *track = Some(Tracker::new(&[first.centroid_px], GRIPPER_TRACKING)?);
+            }
+        }
+        let Some(tracker) = track else {
+            return Ok((None, status));
+        };
+        // The gripper marker is the only marker of its colour: a non-convex
+        // blob of it is the marker partly hidden (by the target in front of
+        // it, near convergence), not two markers merged. Its centroid is off
+        // by a fraction of the notch, and the notch closes as the target
+        // hides inside it.
+        let candidates: Vec<Blob> = detections
+            .blobs_of(class)
+            .map(|blob| {
+                let mut blob = blob.clone();
+                blob.flags.merged = false;
+                blob
+            })
+            .collect();
+        let gripper = &tracker.update(&candidates)[0];
+        Ok((
+            gripper
+                .is_measured()
+                .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1])),
+            track_status_name(gripper),
+        ))
+    }
+}
+
+/// The believed intrinsics and lens of each of `cameras` (indices into
+/// [`Cell::cameras`]).
+pub fn believed_lenses(cell: &Cell, cameras: [usize; 2]) -> [(Intrinsics, Distortion); 2] {
+    cameras.map(|i| {
+        let believed = &cell.cameras[i].believed;
+        (believed.intrinsics, believed.distortion)
+    })
+}
+
+/// A stereo marker in one whole `frame`, seen through `lens`: a ball's
+/// clean blob, or the centre of its tag; `None` when it is not measured
+/// (the taught target's image).
+///
+/// # Errors
+/// An unknown colour or tag family.
+pub fn find_marker(
+    frame: &Frame,
+    look: &StereoMarkerLook<'_>,
+    lens: (Intrinsics, Distortion),
+) -> Result<Option<Vector2<f64>>, VisionError> {
+    let view = frame.rgba_view()?;
+    Ok(match look {
+        StereoMarkerLook::Ball(color) => {
+            let mut detector =
+                Detector::new(&[ColorClass::named(color)?], DetectorParams::default())?;
+            detector
+                .detect(&view)
+                .marker_status(0)
+                .measured()
+                .map(centroid)
+        }
+        StereoMarkerLook::Tag(pattern) => TagDetector::new(pattern.family)?
+            .with_lens(lens.0, lens.1)
+            .detect(&view)
+            .iter()
+            .find(|tag| tag.id == pattern.id)
+            .map(|tag| tag.centre_px),
+    })
 }
 
 /// The object's points in the wrist frame: its markers' centroids, their

@@ -121,12 +121,26 @@ pub struct CellMarker {
     pub link: Option<LinkId>,
     /// Its centre in the parent's frame.
     pub centre_in_parent: Point3<f64>,
-    /// Its colour's name.
+    /// A ball's colour's name (empty for a tag).
     pub color: String,
-    /// Its radius, m.
+    /// A ball's radius, m (0 for a tag).
     pub radius_m: f64,
+    /// `Some`: the marker is this tag, centred on its point.
+    pub tag: Option<MarkerTag>,
     /// Whether it glows (drawn unshaded).
     pub emissive: bool,
+}
+
+/// A marker drawn as an AprilTag, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MarkerTag {
+    /// Its pattern (family and id).
+    pub pattern: TagPattern,
+    /// The side of its border square, m.
+    pub size_m: f64,
+    /// Takes tag coordinates (x along the pattern's columns, facing +z,
+    /// the origin at its centre) to the parent's.
+    pub parent_from_tag: Pose,
 }
 
 /// A flat image of the cell (`[[planes]]`), resolved: its file found and
@@ -174,6 +188,9 @@ pub struct StereoCell {
     pub tool_point: ServoPoint,
     /// The target marker's centre, world frame.
     pub target: Point3<f64>,
+    /// θ_d is taught (`stereo.target = "taught"`): the tool marker seen
+    /// with the arm at [`Cell::goal_joints`], the target marker not drawn.
+    pub target_taught: bool,
     /// The radius of the ball of start points about the target, m.
     pub start_radius_m: f64,
 }
@@ -198,8 +215,10 @@ pub struct Cell {
     /// The initial configuration: `arm.joints`, or solved from it for the
     /// task's start (`stereo.start_offset_m`, the eye-in-hand task's start pose).
     pub initial_joints: Vec<f64>,
-    /// The eye-in-hand task's goal configuration (the camera at its goal pose),
-    /// solved from the initial one; `None` for the stereo task.
+    /// The goal configuration, solved from the initial one: the eye-in-hand
+    /// task's (the camera at its goal pose), and the stereo task's with a
+    /// taught target (the tool point at the target marker's centre);
+    /// `None` for the stereo task with a target marker.
     pub goal_joints: Option<Vec<f64>>,
     /// The link whose origin the laws' effector twists move: `arm.effector_link`
     /// for the eye-in-hand task, the tool marker's link for the stereo task.
@@ -563,6 +582,24 @@ impl Resolving<'_> {
                     centre_in_parent: Point3::from(marker.xyz),
                     color: marker.color.clone(),
                     radius_m: marker.radius_m,
+                    tag: marker
+                        .tag
+                        .as_ref()
+                        .map(|tag| {
+                            let pattern = tag.family.pattern(tag.id).map_err(|error| {
+                                self.invalid(
+                                    &format!("markers[{index}].tag"),
+                                    format!("{}:{}", tag.family, tag.id),
+                                    error.to_string(),
+                                )
+                            })?;
+                            Ok::<_, ScenarioError>(MarkerTag {
+                                pattern,
+                                size_m: tag.size_m,
+                                parent_from_tag: pose_from_xyz_rpy(marker.xyz, marker.rpy),
+                            })
+                        })
+                        .transpose()?,
                     emissive: marker.emissive,
                 })
             })
@@ -699,6 +736,7 @@ impl Resolving<'_> {
                 point_in_link: markers[tool].centre_in_parent,
             },
             target: markers[target].centre_in_parent,
+            target_taught: stereo_task.target == super::StereoTarget::Taught,
             start_radius_m: stereo_task.start_radius_m,
         })
     }
@@ -786,23 +824,31 @@ impl Resolving<'_> {
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), ScenarioError> {
         let scenario = self.scenario;
         if let Some(stereo) = task.0 {
-            return match scenario.stereo.start_offset_m {
-                Some(offset) => {
-                    let start = stereo.target + Vector3::from(offset);
-                    let q = self.reach(
-                        arm,
-                        "stereo.start_offset_m",
-                        stereo.tool_point.link,
-                        IkGoal::Point {
-                            point_in_link: stereo.tool_point.point_in_link,
-                            target: start,
-                        },
-                        &scenario.arm.joints,
-                    )?;
-                    Ok((q, None))
-                }
-                None => Ok((scenario.arm.joints.clone(), None)),
+            let tool_at = |key: &str, point: Point3<f64>, seed: &[f64]| {
+                self.reach(
+                    arm,
+                    key,
+                    stereo.tool_point.link,
+                    IkGoal::Point {
+                        point_in_link: stereo.tool_point.point_in_link,
+                        target: point,
+                    },
+                    seed,
+                )
             };
+            let start = match scenario.stereo.start_offset_m {
+                Some(offset) => tool_at(
+                    "stereo.start_offset_m",
+                    stereo.target + Vector3::from(offset),
+                    &scenario.arm.joints,
+                )?,
+                None => scenario.arm.joints.clone(),
+            };
+            let goal = stereo
+                .target_taught
+                .then(|| tool_at("stereo.target", stereo.target, &start))
+                .transpose()?;
+            return Ok((start, goal));
         }
         let Some(wrist) = task.1 else {
             return Ok((scenario.arm.joints.clone(), None));

@@ -102,6 +102,11 @@ pub struct StereoConfig {
     pub tool_marker: String,
     /// The marker in the world it moves onto (the target), by name.
     pub target_marker: String,
+    /// Where θ_d, the target's stereo image, comes from: the target
+    /// marker seen by the pair (`marker`, Kim's setting), or the tool
+    /// marker seen at the goal (`taught`).
+    #[serde(skip_serializing_if = "StereoTarget::is_marker")]
+    pub target: StereoTarget,
     /// The radius of the ball about the target that `sweep stereo --mode
     /// physics` draws its start points from, m (Kim's 1 m, scaled).
     pub start_radius_m: f64,
@@ -109,6 +114,32 @@ pub struct StereoConfig {
     /// frame, m: the initial joints are solved for it from `arm.joints`.
     /// `arm.joints` as given when absent.
     pub start_offset_m: Option<[f64; 3]>,
+}
+
+/// Where the stereo task's θ_d comes from (`stereo.target`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StereoTarget {
+    /// The target marker's stereo image, latched from the first frame set
+    /// that measures it in both cameras: the tool marker meets the target
+    /// marker, so the target must hide inside the tool marker at the end
+    /// (a sphere smaller than the tool's).
+    #[default]
+    Marker,
+    /// Teaching by showing: before the run the arm is posed with the tool
+    /// point at the target marker's centre (inverse kinematics from the
+    /// start), the pair renders it there and the tool marker's stereo
+    /// image is θ_d. The target marker is then a place, not drawn. A tool
+    /// tag needs it: two tags cannot end in one place.
+    Taught,
+}
+
+impl StereoTarget {
+    /// Whether it is the default, the target marker (left out of written
+    /// scenarios).
+    pub fn is_marker(&self) -> bool {
+        *self == Self::Marker
+    }
 }
 
 /// Malis's eye-in-hand task in the cell: the wrist camera, the object, the
@@ -368,7 +399,8 @@ pub struct CameraConfig {
 }
 
 /// A marker: a coloured ball on a link or in the world, drawn by the
-/// renderer, found by the detector by its colour.
+/// renderer, found by the detector by its colour; or, with `tag`, an
+/// AprilTag found by its code, its centre the marker's point.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MarkerConfig {
@@ -380,10 +412,20 @@ pub struct MarkerConfig {
     /// Its centre in the parent's frame, m.
     #[serde(default)]
     pub xyz: [f64; 3],
-    /// A named colour (see [`marker_rgb`](super::marker_rgb)).
+    /// A tag's orientation in the parent's frame (URDF roll, pitch, yaw),
+    /// rad: the tag faces its +z, its columns along x. A ball has none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rpy: [f64; 3],
+    /// A ball's named colour (see [`marker_rgb`](super::marker_rgb)).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub color: String,
-    /// Its radius, m.
+    /// A ball's radius, m.
+    #[serde(default, skip_serializing_if = "is_zero_m")]
     pub radius_m: f64,
+    /// `Some`: the marker is this AprilTag, not a ball (`color` and
+    /// `radius_m` are then not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag: Option<MarkerTagConfig>,
     /// Whether it glows (an LED marker): drawn in its colour whatever the
     /// light, a flat disc in every image, so the light cannot move its
     /// centroid. Otherwise (the default) it is shaded as everything else.
@@ -504,6 +546,28 @@ pub struct ObjectConfig {
     pub tags: Option<TagsConfig>,
 }
 
+/// A marker drawn as an AprilTag (`markers[i].tag`): one tag of a family,
+/// flat, centred on the marker's point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerTagConfig {
+    /// The family, as AprilTag spells it (`tag36h11`, ...).
+    pub family: TagFamily,
+    /// Its id in the family.
+    pub id: u32,
+    /// The side of its black border square, m (the white ring is outside
+    /// it).
+    pub size_m: f64,
+}
+
+fn is_zero(values: &[f64; 3]) -> bool {
+    *values == [0.0; 3]
+}
+
+fn is_zero_m(value: &f64) -> bool {
+    *value == 0.0
+}
+
 /// The object's markers as AprilTags: `object.markers` tags of one family
 /// with consecutive ids, face up, their x along the world's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -589,6 +653,7 @@ impl Default for StereoConfig {
             cameras: ["stereo_left".to_owned(), "stereo_right".to_owned()],
             tool_marker: "gripper".to_owned(),
             target_marker: "target".to_owned(),
+            target: StereoTarget::Marker,
             start_radius_m: 0.4,
             start_offset_m: Some([0.28, -0.04, -0.26]),
         }

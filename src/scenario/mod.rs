@@ -22,13 +22,14 @@ mod validate;
 
 pub use cell::Cell;
 pub use cell::{
-    CameraMount, CameraSetup, CellCamera, CellMarker, CellPlane, EyeInHandCell, NotStereoTask,
-    ObjectTag, StereoCell,
+    CameraMount, CameraSetup, CellCamera, CellMarker, CellPlane, EyeInHandCell, MarkerTag,
+    NotStereoTask, ObjectTag, StereoCell,
 };
 pub use config::{
     ArmConfig, BelievedConfig, CameraConfig, EyeInHandConfig, FaultConfig, IntrinsicsConfig,
-    LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PhysicsConfig, PlaneConfig,
-    RuntimeConfig, StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, WORLD,
+    LightsConfig, MarkerConfig, MarkerTagConfig, MountConfig, ObjectConfig, PhysicsConfig,
+    PlaneConfig, RuntimeConfig, StereoConfig, StereoTarget, TableConfig, TagsConfig, TaskConfig,
+    TaskKind, WORLD,
 };
 
 pub use spelling::Deprecation;
@@ -211,10 +212,10 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideE
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         // An array of tables is indexed by the next part: `cameras.0.name`.
         if let toml::Value::Array(items) = entry {
-            let index = path.next().ok_or_else(|| OverrideError::ListWithoutIndex {
-                assignment: assignment.to_owned(),
-                part: part.to_string(),
-            })?;
+            let Some(index) = path.next() else {
+                // `markers.1={ ... }`: a whole item, or one more.
+                return set_item(items, last, value, assignment, part);
+            };
             let count = items.len();
             entry = index
                 .parse::<usize>()
@@ -235,6 +236,41 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideE
             })?;
     }
     current.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// Sets the item `index` of the list `part` (an array of tables) to
+/// `value`, a table, or appends it when `index` is the list's length.
+fn set_item(
+    items: &mut Vec<toml::Value>,
+    index: &str,
+    value: toml::Value,
+    assignment: &str,
+    part: &str,
+) -> Result<(), OverrideError> {
+    let count = items.len();
+    let not_an_index = || OverrideError::NotAnIndex {
+        assignment: assignment.to_owned(),
+        part: part.to_owned(),
+        count,
+        index: index.to_owned(),
+    };
+    let index = index
+        .parse::<usize>()
+        .ok()
+        .filter(|i| *i <= count)
+        .ok_or_else(not_an_index)?;
+    if !value.is_table() {
+        return Err(OverrideError::ListWithoutIndex {
+            assignment: assignment.to_owned(),
+            part: part.to_owned(),
+        });
+    }
+    if index == count {
+        items.push(value);
+    } else {
+        items[index] = value;
+    }
     Ok(())
 }
 
@@ -261,8 +297,11 @@ pub enum OverrideError {
         /// Its key.
         key: String,
     },
-    /// A list named without the index of an item.
-    #[error("--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`")]
+    /// A list named without the index of an item, or an item set to what
+    /// is not a table.
+    #[error(
+        "--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`, or a whole item (or one more) to a table, `{part}.0={{ ... }}`"
+    )]
     ListWithoutIndex {
         /// The override as given.
         assignment: String,

@@ -1,5 +1,5 @@
 //! The workcell as a render scene: the arm's URDF visuals, the floor, the
-//! table, the scenario's markers and the object's markers, with the arm's
+//! table, the scenario's markers (balls or tags) and the object's markers, with the arm's
 //! links (and the markers and cameras on them) updated every frame. The
 //! cameras: every camera of the scenario, fixed or riding on its link.
 
@@ -15,6 +15,7 @@ use crate::render::{
     ViewId, Views,
 };
 use crate::robot::{LinkId, Shape};
+use crate::vision::TagPattern;
 
 /// The colour of URDF visuals that name none.
 const DEFAULT_VISUAL_RGBA: [f32; 4] = [0.6, 0.6, 0.62, 1.0];
@@ -128,15 +129,34 @@ impl CellScene {
             rgba(table.rgb),
         );
         let named = |name: &str| rgba(marker_rgb(name).unwrap_or([1.0, 1.0, 1.0]));
-        for marker in &cell.markers {
-            let ball = renderer.upload_mesh(&TriangleMesh::sphere(marker.radius_m))?;
-            let in_parent = point_pose(marker.centre_in_parent);
+        // A taught target is a place, not a thing: it is not drawn.
+        let taught_target = cell
+            .stereo
+            .as_ref()
+            .filter(|stereo| stereo.target_taught)
+            .map(|stereo| stereo.markers[1]);
+        for (index, marker) in cell.markers.iter().enumerate() {
+            if Some(index) == taught_target {
+                continue;
+            }
+            let (mesh, in_parent, color) = match &marker.tag {
+                Some(tag) => (
+                    renderer.upload_mesh(&tag_mesh(&tag.pattern, tag.size_m))?,
+                    tag.parent_from_tag,
+                    TAG_WHITE_RGBA,
+                ),
+                None => (
+                    renderer.upload_mesh(&TriangleMesh::sphere(marker.radius_m))?,
+                    point_pose(marker.centre_in_parent),
+                    named(&marker.color),
+                ),
+            };
             let pose = match marker.link {
                 Some(link) => world_from_link[link.0] * in_parent,
                 None => in_parent,
             };
             let name = format!("marker {}", marker.name);
-            let instance = add(&mut scene, name, ball, pose, named(&marker.color));
+            let instance = add(&mut scene, name, mesh, pose, color);
             scene.instance_mut(instance).emissive = marker.emissive;
             if let Some(link) = marker.link {
                 link_visuals.push((link, in_parent, instance));
@@ -265,16 +285,10 @@ fn add_tag(
 ) -> Result<(), RenderError> {
     let name = format!("{}:{}", tag.pattern.family, tag.pattern.id);
     let pattern = &tag.pattern;
-    let mesh = TriangleMesh::cell_pattern(CellPattern {
-        columns: pattern.total_width,
-        cell_m: pattern.cell_m(tag.size_m),
-        light: pattern.white.clone(),
-        dark_rgba: TAG_BLACK_RGBA,
-    });
     add(
         scene,
         format!("tag {name}"),
-        renderer.upload_mesh(&mesh)?,
+        renderer.upload_mesh(&tag_mesh(pattern, tag.size_m))?,
         tag.world_from_tag,
         TAG_WHITE_RGBA,
     );
@@ -289,6 +303,18 @@ fn add_tag(
         add(scene, format!("tag post {name}"), post, pose, TAG_POST_RGBA);
     }
     Ok(())
+}
+
+/// A tag of `pattern` whose border square is `size_m` a side, drawn
+/// exactly from its pattern (white where the pattern is light, in the
+/// instance's colour).
+fn tag_mesh(pattern: &TagPattern, size_m: f64) -> TriangleMesh {
+    TriangleMesh::cell_pattern(CellPattern {
+        columns: pattern.total_width,
+        cell_m: pattern.cell_m(size_m),
+        light: pattern.white.clone(),
+        dark_rgba: TAG_BLACK_RGBA,
+    })
 }
 
 /// A pose that only translates, to `p`.

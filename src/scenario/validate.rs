@@ -13,7 +13,8 @@ use crate::input::readable;
 use super::{
     ArmConfig, CameraConfig, EyeInHandConfig, FaultConfig, FeatureSource, IntrinsicsConfig,
     LightsConfig, MarkerConfig, MountConfig, ObjectConfig, PlaneConfig, RuntimeConfig, Scenario,
-    ScenarioError, StereoConfig, TableConfig, TagsConfig, TaskConfig, TaskKind, marker_rgb,
+    ScenarioError, StereoConfig, StereoTarget, TableConfig, TagsConfig, TaskConfig, TaskKind,
+    marker_rgb,
 };
 use crate::camera::limits::{
     FOCAL_PX, IMAGE_SIZE_PX, MAX_DISTORTION_COEFFICIENT, MAX_SKEW_PX, coefficient_names,
@@ -241,6 +242,7 @@ impl Scenario {
                 ));
             }
         }
+        self.check_tag_ids(check)?;
         let keys: Vec<String> = (0..self.markers.len())
             .map(|i| format!("markers[{i}].color"))
             .collect();
@@ -248,6 +250,7 @@ impl Scenario {
             .iter()
             .map(String::as_str)
             .zip(self.markers.iter().map(|m| &m.color))
+            .filter(|(_, color)| !color.is_empty())
             // Tags are read by their codes, not their colour.
             .chain(
                 self.object
@@ -445,11 +448,110 @@ impl CameraConfig {
     }
 }
 
+impl Scenario {
+    /// Every tag in the cell, the markers' and the object's, has its own
+    /// code (a detector tells tags apart by nothing else); and a tool tag
+    /// needs a taught target, since the tool marker ends where the target
+    /// is and two tags cannot share a place.
+    fn check_tag_ids(&self, check: &Check) -> Checked {
+        let object_ids = self.object.tags.iter().flat_map(|tags| {
+            (tags.first_id..)
+                .take(self.object.markers)
+                .map(move |id| ("object.tags".to_owned(), tags.family, id))
+        });
+        let tags: Vec<(String, crate::vision::TagFamily, u32)> = self
+            .markers
+            .iter()
+            .enumerate()
+            .filter_map(|(i, marker)| {
+                let tag = marker.tag.as_ref()?;
+                Some((format!("markers[{i}].tag.id"), tag.family, tag.id))
+            })
+            .chain(object_ids)
+            .collect();
+        for (i, (key, family, id)) in tags.iter().enumerate() {
+            if let Some((other, ..)) = tags[..i].iter().find(|(_, f, d)| f == family && d == id) {
+                return Err(check.fail(
+                    key,
+                    id,
+                    format!(
+                        "{family}:{id} is also {other}: every tag in the cell needs its own id"
+                    ),
+                ));
+            }
+        }
+        if self.task.kind != TaskKind::Stereo || self.stereo.target == StereoTarget::Taught {
+            return Ok(());
+        }
+        let tool = self
+            .markers
+            .iter()
+            .find(|marker| marker.name == self.stereo.tool_marker);
+        if tool.is_some_and(|marker| marker.tag.is_some()) {
+            return Err(check.fail(
+                "stereo.target",
+                "\"marker\"",
+                format!(
+                    "the tool marker \"{}\" is a tag, which would end in the target marker's place, the two drawn into each other: use stereo.target = \"taught\" (the tool tag seen at the goal)",
+                    self.stereo.tool_marker
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl MarkerConfig {
+    /// A ball has a colour and a radius and no orientation; a tag a size,
+    /// an id of its family and neither colour nor radius.
     fn validate(&self, check: &Check, prefix: &str) -> Checked {
         check.coordinates(&format!("{prefix}.xyz"), &self.xyz, MAX_DISTANCE_M)?;
-        check.color(&format!("{prefix}.color"), &self.color)?;
-        check.positive_up_to(&format!("{prefix}.radius_m"), self.radius_m, 1.0, " m")
+        let Some(tag) = &self.tag else {
+            if self.rpy != [0.0; 3] {
+                return Err(check.fail(
+                    &format!("{prefix}.rpy"),
+                    format!("{:?}", self.rpy),
+                    "a ball has no orientation (only a tag marker, markers[i].tag, takes rpy)",
+                ));
+            }
+            check.color(&format!("{prefix}.color"), &self.color)?;
+            return check.positive_up_to(&format!("{prefix}.radius_m"), self.radius_m, 1.0, " m");
+        };
+        for (key, given) in [
+            ("color", !self.color.is_empty()),
+            ("radius_m", self.radius_m != 0.0),
+        ] {
+            if given {
+                return Err(check.fail(
+                    &format!("{prefix}.{key}"),
+                    if key == "color" {
+                        format!("\"{}\"", self.color)
+                    } else {
+                        self.radius_m.to_string()
+                    },
+                    "a tag marker is read by its code: leave out color and radius_m (or tag)",
+                ));
+            }
+        }
+        for (i, angle) in self.rpy.iter().enumerate() {
+            check.within(
+                &format!("{prefix}.rpy[{i}]"),
+                *angle,
+                -std::f64::consts::TAU,
+                std::f64::consts::TAU,
+                " rad",
+            )?;
+        }
+        check.positive_up_to(&format!("{prefix}.tag.size_m"), tag.size_m, 1.0, " m")?;
+        let count = tag.family.code_count();
+        if tag.id >= count {
+            return Err(check.fail(
+                &format!("{prefix}.tag.id"),
+                tag.id,
+                format!("{} has ids 0 to {}", tag.family, count - 1),
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -232,7 +232,9 @@ pub struct TagDetection {
     pub id: u32,
     /// The corners in pixels, in the order of [`tag_corners_in_tag`].
     pub corners_px: [Vector2<f64>; 4],
-    /// The centre in pixels (the homography's image of the tag's centre).
+    /// The centre in pixels: where the refined corners' diagonals cross
+    /// (in the pinhole image, through the lens), the image of the tag's
+    /// centre; AprilTag's own where the corners could not be refined.
     pub centre_px: Vector2<f64>,
     /// Bits corrected to decode it.
     pub hamming: u32,
@@ -351,10 +353,12 @@ impl TagDetector {
                     height,
                     stride,
                 };
+                let (corners_px, centre_px) = refine_corners(&image, &corners, cells, lens)
+                    .unwrap_or((corners, pixel(detection.center())));
                 TagDetection {
                     id: detection.id() as u32,
-                    corners_px: refine_corners(&image, &corners, cells, lens).unwrap_or(corners),
-                    centre_px: pixel(detection.center()),
+                    corners_px,
+                    centre_px,
                     hamming: detection.hamming() as u32,
                     decision_margin: detection.decision_margin(),
                 }
@@ -413,7 +417,8 @@ const PROFILE_SAMPLES_PER_PX: f64 = 4.0;
 /// every pixel along the middle 70 % of each side give a line by total
 /// least squares; adjacent lines meet at the corners. Through a `lens`,
 /// the edge points are undistorted before the fit and the corners
-/// distorted back: the sides are straight in the pinhole image only.
+/// distorted back: the sides are straight in the pinhole image only. The
+/// centre is where the refined corners' diagonals cross.
 ///
 /// `None` (keep the detector's corners) when the tag is too small for the
 /// window or an edge leaves the frame.
@@ -422,7 +427,7 @@ fn refine_corners(
     corners: &[Vector2<f64>; 4],
     cells_at_border: u32,
     lens: Option<&(Intrinsics, Distortion)>,
-) -> Option<[Vector2<f64>; 4]> {
+) -> Option<([Vector2<f64>; 4], Vector2<f64>)> {
     let to_pinhole = |pixel: Vector2<f64>| match lens {
         Some((intrinsics, distortion)) => distortion.undistort_pixel(intrinsics, &pixel),
         None => pixel,
@@ -478,11 +483,17 @@ fn refine_corners(
         }
         lines.push(fit_line(&points)?);
     }
-    let mut refined = [Vector2::zeros(); 4];
-    for (i, corner) in refined.iter_mut().enumerate() {
-        *corner = to_image(intersect(lines[(i + 3) % 4], lines[i])?);
+    let mut pinhole = [Vector2::zeros(); 4];
+    for (i, corner) in pinhole.iter_mut().enumerate() {
+        *corner = intersect(lines[(i + 3) % 4], lines[i])?;
     }
-    Some(refined)
+    // A plane's homography keeps lines and where they meet: the centre is
+    // where the pinhole image's diagonals cross.
+    let centre = intersect(
+        (pinhole[0], pinhole[2] - pinhole[0]),
+        (pinhole[1], pinhole[3] - pinhole[1]),
+    )?;
+    Some((pinhole.map(to_image), to_image(centre)))
 }
 
 /// A line as a point on it and its unit direction.

@@ -98,6 +98,22 @@ fn bad_input_is_one_line_naming_the_flag_with_exit_code_2_and_no_output() {
         assert!(stderr.contains(named), "{flags:?}: {stderr}");
         assert!(!out.exists(), "{flags:?} left {out:?} behind");
     }
+    // The physics sweep's start check reads balls: a scenario on tags is
+    // refused before anything is written.
+    rejected(
+        &[
+            "sweep",
+            "stereo",
+            "--mode",
+            "physics",
+            "--scenario",
+            "examples/stereo-tags/stereo-tags.toml",
+            "--out",
+            &out_arg,
+        ],
+        &["stereo.target = \"taught\"", "balls"],
+    );
+    assert!(!out.exists(), "the tag sweep left {out:?} behind");
     let result = servocell(&[
         "sweep",
         "stereo",

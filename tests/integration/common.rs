@@ -155,3 +155,12 @@ pub fn wait_until(deadline: Instant, what: &str, mut condition: impl FnMut() -> 
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// The stereo scenarios' tool marker as a 10 cm tag36h11 tag (id 0) on
+/// the gripper link, facing the pair (−y in the world at the start), 4 cm
+/// in front of the gripper's fingers and 3 cm below them, so that nothing
+/// of the arm touches its white ring; θ_d taught at the goal.
+pub const TOOL_TAG: [&str; 2] = [
+    "markers.0={ name = \"gripper\", parent = \"gripper_marker\", xyz = [-0.037, -0.016, 0.03], rpy = [-1.5725, -0.09, 1.9758], tag = { family = \"tag36h11\", id = 0, size_m = 0.1 } }",
+    "stereo.target=\"taught\"",
+];

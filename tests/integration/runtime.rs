@@ -880,6 +880,35 @@ fn the_wrist_task_converges_on_tag_corners_with_the_sensor_on() {
     assert!(first.iter().all(|f| f.measured_px.is_some()));
 }
 
+/// The stereo task on tag centres: a tool tag servoed to where the pair
+/// saw it at the goal (teaching by showing), and the gripper ball onto a
+/// target tag in the world. Both converge as the balls do.
+#[test]
+fn the_stereo_task_converges_on_a_taught_tool_tag_and_onto_a_target_tag() {
+    let quiet = ["runtime.frame_stride=0", "runtime.animation_stride=0"];
+    let tool: Vec<&str> = crate::common::TOOL_TAG
+        .iter()
+        .chain(&quiet)
+        .copied()
+        .collect();
+    let (record, summary) = run("stereo.toml", &tool);
+    assert!(summary.converged, "{summary:?}");
+    let first = &record.rows[0].features;
+    assert_eq!(first.len(), 2);
+    assert!(
+        first
+            .iter()
+            .all(|f| f.measured_px.is_some() && f.desired_px.is_some()),
+        "{first:?}"
+    );
+    let target = [
+        "markers.1={ name = \"target\", xyz = [0.0, 0.55, 0.5], rpy = [1.5708, 0.0, 0.0], tag = { family = \"tag36h11\", id = 1, size_m = 0.06 } }",
+    ];
+    let target: Vec<&str> = target.iter().chain(&quiet).copied().collect();
+    let (_, summary) = run("stereo.toml", &target);
+    assert!(summary.converged, "{summary:?}");
+}
+
 /// Steps `looped` through `cycles` camera cycles as the lockstep loop does
 /// (physics to the next camera instant, capture through the faults,
 /// perception and law in windows, the command applied), from the camera
@@ -1045,19 +1074,21 @@ fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge()
     let renderer = Arc::new(Renderer::new().unwrap());
     // A lit sphere's image centroid is off its projected centre by its
     // shading (0.10 px for the gripper marker at the default light) and by
-    // the perspective: 0.18 px in the stereo pair and 0.16 px in the wrist
-    // camera here.
-    // The tags' corners are not offset: they agree closer.
+    // the perspective: up to 0.29 px in the stereo pair (the small target)
+    // and 0.22 px in the wrist camera here, the target or reference
+    // included.
+    // The tags' corners and centres are not offset: they agree closer.
     let tags = [
         "object.tags={}",
         "object.markers=4",
         "object.min_separation_m=0.1",
         "eye_in_hand.reference_point=0",
     ];
-    for (file, extra) in [
-        ("stereo.toml", &[][..]),
-        ("wrist.toml", &[][..]),
-        ("wrist.toml", &tags[..]),
+    for (file, extra, bound_px) in [
+        ("stereo.toml", &[][..], 0.35),
+        ("stereo.toml", &crate::common::TOOL_TAG[..], 0.1),
+        ("wrist.toml", &[][..], 0.3),
+        ("wrist.toml", &tags[..], 0.05),
     ] {
         let overrides = |features: &str| {
             let mut overrides: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
@@ -1100,13 +1131,18 @@ fn projected_features_agree_with_the_detected_ones_render_nothing_and_converge()
             .zip(&projected)
             .map(|(d, p)| {
                 assert_eq!((&d.camera, &d.name), (&p.camera, &p.name));
-                (d.measured_px.unwrap() - p.measured_px.unwrap()).norm()
+                // The target or reference too: latched, taught or
+                // rendered at the goal.
+                let desired = (d.desired_px.unwrap() - p.desired_px.unwrap()).norm();
+                (d.measured_px.unwrap() - p.measured_px.unwrap())
+                    .norm()
+                    .max(desired)
             })
             .fold(0.0, f64::max);
         println!(
             "{file} {extra:?}: detected and projected features at the start, worst {worst:.3} px"
         );
-        assert!(worst < 0.3, "{file} {extra:?}: {worst} px");
+        assert!(worst < bound_px, "{file} {extra:?}: {worst} px");
         let mut quiet = overrides("projected");
         quiet.extend([
             "runtime.frame_stride=0".into(),

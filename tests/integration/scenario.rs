@@ -229,6 +229,37 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
             "[object]\ncentre_xyz = [0.5, 1.05, 0.02]\nsize_m = [0.24, 0.24, 0.01]\nmarkers = 4\nmin_separation_m = 0.1\ntags = {}\n",
             vec!["object.centre_xyz", "table.top_z_m"],
         ),
+        // Tag markers (issue #27).
+        (
+            "[[markers]]\nname = \"gripper\"\nparent = \"gripper_marker\"\ntag = { family = \"tag36h11\", id = 0, size_m = 0.1 }\n\
+             [[markers]]\nname = \"target\"\nxyz = [0.0, 0.55, 0.5]\ncolor = \"green\"\nradius_m = 0.01\n",
+            vec!["stereo.target", "\"marker\"", "is a tag", "taught"],
+        ),
+        (
+            "[[markers]]\nname = \"t\"\ncolor = \"red\"\ntag = { family = \"tag36h11\", id = 0, size_m = 0.05 }\n",
+            vec!["markers[0].color", "leave out color and radius_m"],
+        ),
+        (
+            "[[markers]]\nname = \"t\"\ntag = { family = \"tag36h11\", id = 587, size_m = 0.05 }\n",
+            vec!["markers[0].tag.id", "587", "0 to 586"],
+        ),
+        (
+            "[[markers]]\nname = \"t\"\ntag = { family = \"tag36h11\", id = 3, size_m = 0.0 }\n",
+            vec!["markers[0].tag.size_m", "0"],
+        ),
+        (
+            "[[markers]]\nname = \"a\"\ntag = { family = \"tag16h5\", id = 3, size_m = 0.05 }\n\
+             [[markers]]\nname = \"b\"\ntag = { family = \"tag16h5\", id = 3, size_m = 0.05 }\n",
+            vec!["markers[1].tag.id", "tag16h5:3 is also markers[0].tag.id"],
+        ),
+        (
+            "[[markers]]\nname = \"b\"\nrpy = [0.0, 1.0, 0.0]\ncolor = \"red\"\nradius_m = 0.01\n",
+            vec!["markers[0].rpy", "a ball has no orientation"],
+        ),
+        (
+            "[[markers]]\nname = \"b\"\nradius_m = 0.01\n",
+            vec!["markers[0].color", "unknown colour"],
+        ),
         ("seed = \"seven\"\n", vec!["seed"]),
         ("[stereo\n", vec!["TOML"]),
     ];
@@ -298,6 +329,39 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         missing.contains("/nonexistent/s.toml") && missing.contains("cannot read"),
         "{missing}"
     );
+}
+
+/// `--set LIST.I={ ... }` replaces an item whole, `LIST.N={ ... }` (N its
+/// length) adds one; any other index, or an item that is no table, is
+/// refused naming the list.
+#[test]
+fn set_replaces_or_adds_a_whole_list_item() {
+    let load = |overrides: &[&str]| {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Scenario::load_with_overrides(None, &overrides)
+    };
+    let scenario = load(&[
+        "markers.0={ name = \"g\", parent = \"gripper_marker\", color = \"red\", radius_m = 0.03 }",
+        "markers.2={ name = \"extra\", xyz = [0.0, 0.5, 0.5], color = \"yellow\", radius_m = 0.01 }",
+        "stereo.tool_marker=g",
+    ])
+    .unwrap();
+    let names: Vec<&str> = scenario.markers.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["g", "target", "extra"]);
+    // Replaced whole: the old item's keys are gone, the new one's
+    // defaults taken.
+    assert_eq!(scenario.markers[0].radius_m, 0.03);
+    assert_eq!(scenario.markers[0].xyz, [0.0; 3]);
+    for (bad, fragment) in [
+        (
+            "markers.3={ name = \"x\" }",
+            "is a list of 2; '3' is not an index",
+        ),
+        ("markers.0=7", "set a key of one item"),
+    ] {
+        let message = load(&[bad]).unwrap_err().to_string();
+        assert!(message.contains(fragment), "{bad}: {message}");
+    }
 }
 
 /// What the controller believes is its own typed set: a believed key

@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use nalgebra::{Point3, Vector2};
 
-use crate::camera::Distortion;
 use crate::camera::stereo::StereoImage;
+use crate::camera::{Distortion, Intrinsics};
 
 use super::{
     Convergence, CycleStatus, ImageFeature, LawTimer, Task, TaskCycle, Tolerance, TrueError,
@@ -20,7 +20,10 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::{StereoPerception, StereoProjection, StereoTracking};
+use crate::runtime::perception::{
+    StereoMarkerLook, StereoPerception, StereoProjection, StereoTracking, believed_lenses,
+    find_marker,
+};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{Cell, FeatureSource, Scenario};
 use crate::servo::{SavedState, StereoBelief, StereoFeatures, StereoServoLaw};
@@ -81,22 +84,42 @@ impl StereoTask {
     pub fn new(
         scenario: &Scenario,
         cell: &Cell,
-        camera: &CameraStage,
+        camera: &mut CameraStage,
         law: Box<StereoServoLaw>,
     ) -> Result<Self, RuntimeError> {
         let stereo = cell.stereo()?;
         let (believed, lenses) = stereo_belief(scenario, cell)?;
-        let views = camera.views();
-        let [tool, target] = stereo.markers.map(|i| &cell.markers[i]);
-        let perception = StereoPerception::new(
-            &tool.color,
-            &target.color,
-            stereo.cameras.map(|i| camera.position(views.of(i))),
-        )?;
-        let projection = match scenario.runtime.features {
+        let frames = {
+            let views = camera.views();
+            stereo.cameras.map(|i| camera.position(views.of(i)))
+        };
+        let believed_lenses = believed_lenses(cell, stereo.cameras);
+        let mut projection = match scenario.runtime.features {
             FeatureSource::Detected => None,
             FeatureSource::Projected => Some(StereoProjection::new(cell)?),
         };
+        let taught = match (stereo.target_taught, &mut projection) {
+            (false, _) => None,
+            (true, Some(projection)) => {
+                let goal = goal_links(cell)?;
+                Some(projection.teach(&goal).ok_or_else(|| RuntimeError::Setup {
+                    key: "stereo.target",
+                    problem: format!(
+                        "the tool marker \"{}\" is out of view of the pair at the goal",
+                        cell.markers[stereo.markers[0]].name
+                    ),
+                })?)
+            }
+            (true, None) => Some(teach(cell, camera, &believed_lenses)?),
+        };
+        let perception = StereoPerception::new(
+            stereo
+                .markers
+                .map(|i| StereoMarkerLook::of(&cell.markers[i])),
+            frames,
+            believed_lenses,
+            taught,
+        )?;
         Ok(Self {
             perception,
             projection,
@@ -133,6 +156,51 @@ impl StereoTask {
         }
         noisy
     }
+}
+
+/// The arm's links at the stereo task's goal ([`Cell::goal_joints`]).
+fn goal_links(cell: &Cell) -> Result<Vec<Pose>, RuntimeError> {
+    let goal_joints = cell.goal_joints.as_ref().ok_or(RuntimeError::Setup {
+        key: "stereo.target",
+        problem: "a taught target needs the goal configuration".to_owned(),
+    })?;
+    Ok(cell
+        .robot
+        .forward_kinematics(goal_joints, &cell.world_from_base)?
+        .world_from_link)
+}
+
+/// Teaching by showing: θ_d is the tool marker detected in the pair's
+/// frames rendered with the arm at the goal, each camera's seen through
+/// its believed lens (`lenses`) as the run's are.
+fn teach(
+    cell: &Cell,
+    camera: &mut CameraStage,
+    lenses: &[(Intrinsics, Distortion); 2],
+) -> Result<StereoImage, RuntimeError> {
+    let stereo = cell.stereo()?;
+    let goal = goal_links(cell)?;
+    let tool = &cell.markers[stereo.markers[0]];
+    let mut pixels = [Vector2::zeros(); 2];
+    for (index, pixel) in pixels.iter_mut().enumerate() {
+        let camera_index = stereo.cameras[index];
+        let seen = camera.render_camera_at(cell, camera_index, &goal, |frame| {
+            find_marker(frame, &StereoMarkerLook::of(tool), lenses[index])
+        })??;
+        *pixel = seen.ok_or_else(|| RuntimeError::Setup {
+            key: "stereo.target",
+            problem: format!(
+                "the tool marker \"{}\" is not seen cleanly by camera \"{}\" at the goal (out of view, hidden, or touching the border?)",
+                tool.name, cell.cameras[camera_index].name
+            ),
+        })?;
+    }
+    Ok(StereoImage::new(
+        pixels[0].x,
+        pixels[0].y,
+        pixels[1].x,
+        pixels[1].y,
+    ))
 }
 
 /// What the stereo task's law believes, and the BELIEVED lens of each of
