@@ -665,12 +665,27 @@ impl CameraStage {
         world_from_link: &[Pose],
         inspect: impl FnOnce(&crate::render::Frame) -> T,
     ) -> Result<T, RenderError> {
+        self.render_cameras_at(cell, [camera], world_from_link, |[frame]| inspect(frame))
+    }
+
+    /// [`CameraStage::render_camera_at`] for several cameras, in one render
+    /// (the taught target of the stereo task).
+    pub fn render_cameras_at<T, const N: usize>(
+        &mut self,
+        cell: &Cell,
+        cameras: [usize; N],
+        world_from_link: &[Pose],
+        inspect: impl FnOnce([&crate::render::Frame; N]) -> T,
+    ) -> Result<T, RenderError> {
         self.set_readouts(&[]);
         self.scene.update(world_from_link);
         self.views.update(cell, world_from_link)?;
         self.renderer
             .render(&self.scene.scene, &mut self.views.views)?;
-        Ok(inspect(self.views.views.frame(self.views.of(camera))))
+        let views = &self.views;
+        Ok(inspect(
+            cameras.map(|camera| views.views.frame(views.of(camera))),
+        ))
     }
 }
 

@@ -174,25 +174,35 @@ impl ProjectedMarker {
     }
 
     /// Its pixel in `camera` with the links at `world_from_link`, where
-    /// the camera sees it.
-    fn pixel(&self, camera: &ProjectedCamera, world_from_link: &[Pose]) -> Option<Vector2<f64>> {
+    /// the camera sees it; else why not: `out_of_view`, or `facing_away`
+    /// for a tag seen from behind. How small or oblique a tag can be and
+    /// still be read is not modelled.
+    fn pixel(
+        &self,
+        camera: &ProjectedCamera,
+        world_from_link: &[Pose],
+    ) -> Result<Vector2<f64>, &'static str> {
         let parent = self
             .link
             .map_or_else(Pose::identity, |link| world_from_link[link.0]);
         let centre = parent * self.centre_in_parent;
-        let pixel = camera.pixels(world_from_link, [&centre])[0]?;
+        let pixel = camera.pixels(world_from_link, [&centre])[0].ok_or("out_of_view")?;
         let Some((corners, normal)) = &self.tag else {
-            return Some(pixel);
+            return Ok(pixel);
         };
+        if (camera.centre(world_from_link) - centre).dot(&(parent.rotation * normal)) <= 0.0 {
+            return Err("facing_away");
+        }
         let corners = corners.map(|corner| parent * corner);
-        let faces =
-            (camera.centre(world_from_link) - centre).dot(&(parent.rotation * normal)) > 0.0;
-        (faces
-            && camera
-                .pixels(world_from_link, &corners)
-                .iter()
-                .all(Option::is_some))
-        .then_some(pixel)
+        let all_in = camera
+            .pixels(world_from_link, &corners)
+            .iter()
+            .all(Option::is_some);
+        if all_in {
+            Ok(pixel)
+        } else {
+            Err("out_of_view")
+        }
     }
 }
 
@@ -221,7 +231,8 @@ impl StereoProjection {
 
     /// What the pair sees with the links at `world_from_link`: θ and θ_d
     /// where both cameras see the marker (θ_d as taught, if it is), each
-    /// camera's status `projected` or `out_of_view`.
+    /// camera's status `projected`, `out_of_view` or `facing_away` (or
+    /// the target's `taught`).
     pub fn seen(&self, world_from_link: &[Pose]) -> StereoSeen {
         let pixels = self.cameras.map(|camera| {
             self.markers
@@ -233,13 +244,14 @@ impl StereoProjection {
         for (marker, image) in images.iter_mut().enumerate() {
             for camera in 0..2 {
                 statuses[camera][marker] = match pixels[camera][marker] {
-                    Some(_) => "projected",
-                    None => "out_of_view",
+                    Ok(_) => "projected",
+                    Err(why) => why,
                 };
             }
-            *image = pixels[0][marker]
-                .zip(pixels[1][marker])
-                .map(|(a, b)| StereoImage::new(a.x, a.y, b.x, b.y));
+            *image = match (pixels[0][marker], pixels[1][marker]) {
+                (Ok(a), Ok(b)) => Some(StereoImage::new(a.x, a.y, b.x, b.y)),
+                _ => None,
+            };
         }
         if self.taught.is_some() {
             statuses = statuses.map(|[gripper, _]| [gripper, "taught"]);
@@ -295,7 +307,67 @@ impl StereoSeen {
 #[derive(Clone, Debug)]
 pub struct StereoTracking {
     gripper_tracks: [Option<Tracker>; 2],
+    gripper_tags: [Option<SeenTag>; 2],
     target: Option<StereoImage>,
+}
+
+/// A tag as last seen in a frame, to look for it in a window of the next.
+#[derive(Clone, Copy, Debug)]
+pub struct SeenTag {
+    centre_px: Vector2<f64>,
+    /// The centre's motion since the frame before, px a frame (0 when it
+    /// was not seen then).
+    velocity_px: Vector2<f64>,
+    /// How far its white ring reaches from its centre, px.
+    reach_px: f64,
+}
+
+impl SeenTag {
+    /// `detection` seen after `before`; its ring `ring_scale` times as far
+    /// from the centre as the border square's corners.
+    fn new(detection: &TagDetection, before: Option<&SeenTag>, ring_scale: f64) -> Self {
+        let centre_px = detection.centre_px;
+        Self {
+            centre_px,
+            velocity_px: before.map_or_else(Vector2::zeros, |before| centre_px - before.centre_px),
+            reach_px: ring_scale
+                * detection
+                    .corners_px
+                    .iter()
+                    .map(|corner| (corner - centre_px).norm())
+                    .fold(0.0, f64::max),
+        }
+    }
+
+    /// The window to look for it in next: around its predicted centre, its
+    /// reach with its motion and [`TAG_WINDOW_MARGIN_PX`] to spare.
+    fn window(&self) -> Option<PixelWindow> {
+        let predicted = self.centre_px + self.velocity_px;
+        PixelWindow::around(
+            [[predicted.x, predicted.y]],
+            self.reach_px + self.velocity_px.norm() + TAG_WINDOW_MARGIN_PX,
+        )
+    }
+}
+
+/// Room around a tag's predicted ring in its window, px: AprilTag's quads
+/// need some of the background beyond the ring, and the tag may move
+/// faster than the frame before.
+const TAG_WINDOW_MARGIN_PX: f64 = 16.0;
+
+/// Whether all of `detection`'s white ring (`ring_scale` times its border
+/// square about its centre) is inside `window`, a pixel from its edges:
+/// then the window saw what the whole frame would have.
+fn ring_inside(detection: &TagDetection, ring_scale: f64, window: &PixelWindow) -> bool {
+    let (u0, v0) = (f64::from(window.u0), f64::from(window.v0));
+    let (u1, v1) = (
+        u0 + f64::from(window.width) - 1.0,
+        v0 + f64::from(window.height) - 1.0,
+    );
+    detection.corners_px.iter().all(|corner| {
+        let ring = detection.centre_px + (corner - detection.centre_px) * ring_scale;
+        (u0 + 1.0..=u1 - 1.0).contains(&ring.x) && (v0 + 1.0..=v1 - 1.0).contains(&ring.y)
+    })
 }
 
 /// How the stereo perception finds one of its markers.
@@ -311,6 +383,8 @@ enum StereoMarker {
         /// Its id.
         id: u32,
     },
+    /// The target, taught: never looked for.
+    Taught,
 }
 
 /// The gripper and target markers in the two stereo frames: balls found
@@ -330,6 +404,9 @@ pub struct StereoPerception {
     /// noise) do not make it ambiguous. A tag needs none: its code is its
     /// identity.
     gripper_tracks: [Option<Tracker>; 2],
+    /// Per stereo camera, the gripper tag as last seen, to read the next
+    /// frame in a window around it.
+    gripper_tags: [Option<SeenTag>; 2],
     /// θ_d: the target's stereo image, latched from the first frame that
     /// measures it in both cameras (the target does not move, and at
     /// convergence it hides inside the gripper marker), or taught before
@@ -359,15 +436,22 @@ impl<'a> StereoMarkerLook<'a> {
 
 impl StereoPerception {
     /// The perception of `cell`'s stereo markers in its pair's frames at
-    /// `frames`, each camera's seen through its believed lens; the target
-    /// marker is looked for (a taught target is the task's to teach:
-    /// [`crate::runtime::task::StereoTask`]).
+    /// `frames`, each camera's seen through its believed lens, the target
+    /// marker looked for.
     ///
     /// # Errors
-    /// The scenario's task is not the stereo task, or a marker's colour is
-    /// unknown.
+    /// The scenario's task is not the stereo task, its target is taught
+    /// (the task teaches it, rendering at the goal:
+    /// [`crate::runtime::task::StereoTask`]; [`StereoPerception::new`]
+    /// takes a θ_d), or a marker's colour is unknown.
     pub fn of_cell(cell: &Cell, frames: [usize; 2]) -> Result<Self, crate::runtime::RuntimeError> {
         let stereo = cell.stereo()?;
+        if stereo.target_taught {
+            return Err(crate::runtime::RuntimeError::Setup {
+                key: "stereo.target",
+                problem: "\"taught\": the target is not drawn, so it cannot be looked for; give StereoPerception::new the taught θ_d".to_owned(),
+            });
+        }
         Ok(Self::new(
             stereo
                 .markers
@@ -396,6 +480,10 @@ impl StereoPerception {
         let mut family = None;
         let mut looked_for = [StereoMarker::Tag { id: 0 }; 2];
         for (marker, look) in markers.iter().enumerate() {
+            if marker == TARGET && taught.is_some() {
+                looked_for[marker] = StereoMarker::Taught;
+                continue;
+            }
             looked_for[marker] = match look {
                 StereoMarkerLook::Ball(color) => {
                     classes.push(ColorClass::named(color)?);
@@ -404,17 +492,14 @@ impl StereoPerception {
                     }
                 }
                 StereoMarkerLook::Tag(pattern) => {
-                    // A taught target is never looked for.
-                    if !(marker == TARGET && taught.is_some()) {
-                        if family.is_some_and(|family| family != pattern.family) {
-                            return Err(VisionError::InvalidParameter {
-                                name: "stereo markers",
-                                value: format!("{} and {}", family.unwrap(), pattern.family),
-                                reason: "the tool and target tags must be of one family",
-                            });
-                        }
-                        family = Some(pattern.family);
+                    if let Some(other) = family.filter(|family| *family != pattern.family) {
+                        return Err(VisionError::InvalidParameter {
+                            name: "stereo markers",
+                            value: format!("{other} and {}", pattern.family),
+                            reason: "the tool and target tags must be of one family",
+                        });
                     }
+                    family = Some(pattern.family);
                     StereoMarker::Tag { id: pattern.id }
                 }
             };
@@ -440,6 +525,7 @@ impl StereoPerception {
             blobs,
             tags,
             gripper_tracks: [None, None],
+            gripper_tags: [None, None],
             target: taught,
             frames,
         })
@@ -450,6 +536,7 @@ impl StereoPerception {
     pub fn tracking(&self) -> StereoTracking {
         StereoTracking {
             gripper_tracks: self.gripper_tracks.clone(),
+            gripper_tags: self.gripper_tags,
             target: self.target,
         }
     }
@@ -457,50 +544,60 @@ impl StereoPerception {
     /// Puts back what [`StereoPerception::tracking`] returned.
     pub fn set_tracking(&mut self, tracking: StereoTracking) {
         self.gripper_tracks = tracking.gripper_tracks;
+        self.gripper_tags = tracking.gripper_tags;
         self.target = tracking.target;
     }
 
-    /// The window each stereo camera's next detection looks in: around the
-    /// gripper ball's predicted position, once the target is latched and
-    /// the gripper tracked (`None`: the whole image, always for a tag).
+    /// The window each stereo camera's next detection looks in, once the
+    /// target is latched (`None`: the whole image): around the gripper
+    /// ball's predicted position once it is tracked, or around the gripper
+    /// tag's once it was seen in the frame before.
     pub fn windows(&self) -> [Option<PixelWindow>; 2] {
         std::array::from_fn(|camera| {
-            self.gripper_tracks[camera]
-                .as_ref()
-                .filter(|_| self.target.is_some())
-                .map(|tracker| &tracker.tracks()[0])
-                .filter(|track| track.is_measured())
-                .and_then(|track| {
-                    PixelWindow::around([predicted(track)], stereo_window_margin_px(track))
-                })
+            self.target.as_ref()?;
+            match self.markers[GRIPPER] {
+                StereoMarker::Tag { .. } => self.gripper_tags[camera]?.window(),
+                StereoMarker::Ball { .. } => self.gripper_tracks[camera]
+                    .as_ref()
+                    .map(|tracker| &tracker.tracks()[0])
+                    .filter(|track| track.is_measured())
+                    .and_then(|track| {
+                        PixelWindow::around([predicted(track)], stereo_window_margin_px(track))
+                    }),
+                StereoMarker::Taught => None,
+            }
         })
     }
 
-    /// Whether this frame set reads a tag: the gripper's, or the target's
-    /// until it is latched.
-    fn reads_tags(&self) -> bool {
-        let is_tag = |marker: usize| matches!(self.markers[marker], StereoMarker::Tag { .. });
-        is_tag(GRIPPER) || (self.target.is_none() && is_tag(TARGET))
+    /// Whether this frame set looks for a ball (`tag` false) or a tag: the
+    /// gripper, or the target until it is latched.
+    fn looks_for(&self, tag: bool) -> bool {
+        let is = |marker: usize| match self.markers[marker] {
+            StereoMarker::Ball { .. } => !tag,
+            StereoMarker::Tag { .. } => tag,
+            StereoMarker::Taught => false,
+        };
+        is(GRIPPER) || (self.target.is_none() && is(TARGET))
     }
 
     /// Detects and tracks in one frame set; `None`, with nothing changed,
-    /// when a camera's window cut a blob, or a tag is read, and that
-    /// camera's frame was not rendered whole ([`Capture::is_whole`]): the
-    /// caller renders it whole and asks again.
+    /// when a camera's window cut a blob or missed the gripper tag's ring,
+    /// or the target tag is still looked for, and that camera's frame was
+    /// not rendered whole ([`Capture::is_whole`]): the caller renders it
+    /// whole and asks again.
     pub fn perceive(&mut self, capture: &Capture) -> Result<Option<StereoSeen>, VisionError> {
-        let reads_tags = self.reads_tags();
-        if reads_tags && !self.frames.iter().all(|&frame| capture.is_whole(frame)) {
-            return Ok(None);
-        }
+        let (reads_balls, reads_tags) = (self.looks_for(false), self.looks_for(true));
         let windows = self.windows();
-        let gripper_class = match self.markers[GRIPPER] {
-            StereoMarker::Ball { class } => Some(class),
-            StereoMarker::Tag { .. } => None,
+        let (gripper_tag, gripper_class) = match self.markers[GRIPPER] {
+            StereoMarker::Tag { id } => (Some(id), None),
+            StereoMarker::Ball { class } => (None, Some(class)),
+            StereoMarker::Taught => (None, None),
         };
         let mut tags_seen: [Vec<TagDetection>; 2] = [Vec::new(), Vec::new()];
         for camera in 0..2 {
             let frame = capture.frames[self.frames[camera]].rgba_view()?;
-            if let Some(detector) = self.blobs.as_mut().map(|blobs| &mut blobs[camera]) {
+            if reads_balls && let Some(blobs) = self.blobs.as_mut() {
+                let detector = &mut blobs[camera];
                 // A window exists once the target is latched: from then on
                 // only the gripper's blobs are looked at, so only a cut one
                 // of them needs the whole frame (the target hides behind
@@ -518,7 +615,22 @@ impl StereoPerception {
                 }
             }
             if reads_tags && let Some(tags) = self.tags.as_mut() {
-                tags_seen[camera] = tags[camera].detect(&frame);
+                let detector = &mut tags[camera];
+                // A window exists once the target is latched: then only the
+                // gripper tag is looked for, and a window that holds its
+                // whole ring saw what the whole frame would have.
+                let windowed = windows[camera].zip(gripper_tag).and_then(|(window, id)| {
+                    let seen = detector.detect_in(&frame, window);
+                    let scale = detector.ring_scale();
+                    seen.iter()
+                        .any(|tag| tag.id == id && ring_inside(tag, scale, &window))
+                        .then_some(seen)
+                });
+                tags_seen[camera] = match windowed {
+                    Some(seen) => seen,
+                    None if !capture.is_whole(self.frames[camera]) => return Ok(None),
+                    None => detector.detect(&frame),
+                };
             }
         }
         let mut pixels = [[None; 2]; 2];
@@ -527,12 +639,15 @@ impl StereoPerception {
             if self.target.is_none() {
                 (pixels[camera][TARGET], statuses[camera][TARGET]) =
                     self.untracked(camera, TARGET, &tags_seen[camera]);
+            } else if self.markers[TARGET] == StereoMarker::Taught {
+                statuses[camera][TARGET] = "taught";
             } else {
                 statuses[camera][TARGET] = "latched";
             }
             (pixels[camera][GRIPPER], statuses[camera][GRIPPER]) = match self.markers[GRIPPER] {
-                StereoMarker::Tag { .. } => self.untracked(camera, GRIPPER, &tags_seen[camera]),
+                StereoMarker::Tag { id } => self.see_gripper_tag(camera, id, &tags_seen[camera]),
                 StereoMarker::Ball { class } => self.track_gripper(camera, class)?,
+                StereoMarker::Taught => unreachable!("only the target is taught"),
             };
         }
         let stereo = |marker: usize| match [pixels[0][marker], pixels[1][marker]] {
@@ -567,6 +682,25 @@ impl StereoPerception {
                 Some(tag) => (Some(tag.centre_px), "measured"),
                 None => (None, "not_seen"),
             },
+            StereoMarker::Taught => (None, "taught"),
+        }
+    }
+
+    /// The centre of the gripper tag `id` among `camera`'s `tags`, and its
+    /// status; remembered, to read the next frame in a window around it.
+    fn see_gripper_tag(
+        &mut self,
+        camera: usize,
+        id: u32,
+        tags: &[TagDetection],
+    ) -> (Option<Vector2<f64>>, &'static str) {
+        let found = tags.iter().find(|tag| tag.id == id);
+        let scale = self.tags.as_ref().expect("a tag has tag detectors")[camera].ring_scale();
+        let before = self.gripper_tags[camera];
+        self.gripper_tags[camera] = found.map(|tag| SeenTag::new(tag, before.as_ref(), scale));
+        match found {
+            Some(tag) => (Some(tag.centre_px), "measured"),
+            None => (None, "not_seen"),
         }
     }
 
@@ -676,12 +810,25 @@ enum ObjectMarkers {
     /// Blobs of one colour, tracked (boxed: the blob detector and the
     /// tracker are much larger than the tag detector).
     Spheres(Box<Blobs>),
-    /// AprilTags, in the whole frame (a tag's code is its identity).
+    /// AprilTags, found by their codes (a tag's code is its identity).
     Tags {
         detector: TagDetector,
         /// The object's tags' ids, object order.
         ids: Vec<u32>,
+        /// Each as last seen, to read the next frame in a window around
+        /// them all.
+        seen: Vec<Option<SeenTag>>,
     },
+}
+
+/// What the eye-in-hand perception keeps between frames
+/// ([`EyeInHandPerception::tracking`]).
+#[derive(Clone, Debug)]
+pub enum ObjectTracking {
+    /// The spheres' tracks (boxed: a tracker is much larger).
+    Spheres(Box<Tracker>),
+    /// The tags as last seen.
+    Tags(Vec<Option<SeenTag>>),
 }
 
 impl EyeInHandPerception {
@@ -699,6 +846,7 @@ impl EyeInHandPerception {
             Some(tags) => ObjectMarkers::Tags {
                 detector: TagDetector::new(tags.family)?.with_lens(lens.0, lens.1),
                 ids: (tags.first_id..).take(object.markers).collect(),
+                seen: vec![None; object.markers],
             },
             None => ObjectMarkers::Spheres(Box::new(Blobs {
                 detector: Detector::new(
@@ -711,31 +859,52 @@ impl EyeInHandPerception {
         Ok(Self { markers, frame })
     }
 
-    /// What it keeps between frames: the markers' tracks (`None` for tags,
-    /// which are found anew in every frame).
-    pub fn tracking(&self) -> Option<Tracker> {
+    /// What it keeps between frames: the markers' tracks, or the tags as
+    /// last seen.
+    pub fn tracking(&self) -> ObjectTracking {
         match &self.markers {
-            ObjectMarkers::Spheres(blobs) => Some(blobs.tracker.clone()),
-            ObjectMarkers::Tags { .. } => None,
+            ObjectMarkers::Spheres(blobs) => {
+                ObjectTracking::Spheres(Box::new(blobs.tracker.clone()))
+            }
+            ObjectMarkers::Tags { seen, .. } => ObjectTracking::Tags(seen.clone()),
         }
     }
 
-    /// Puts back what [`EyeInHandPerception::tracking`] returned.
-    pub fn set_tracking(&mut self, tracking: Option<Tracker>) {
-        if let (ObjectMarkers::Spheres(blobs), Some(tracker)) = (&mut self.markers, tracking) {
-            blobs.tracker = tracker;
+    /// Puts back what [`EyeInHandPerception::tracking`] returned (of a
+    /// perception of the same object).
+    pub fn set_tracking(&mut self, tracking: ObjectTracking) {
+        match (&mut self.markers, tracking) {
+            (ObjectMarkers::Spheres(blobs), ObjectTracking::Spheres(tracker)) => {
+                blobs.tracker = *tracker;
+            }
+            (ObjectMarkers::Tags { seen, .. }, ObjectTracking::Tags(tags)) => *seen = tags,
+            _ => {}
         }
     }
 
     /// The window the next detection looks in: around every marker's
-    /// predicted position; `None` (the whole frame) for tags.
+    /// predicted position; for tags, around all of them once each was seen
+    /// in the frame before (`None`: the whole frame).
     pub fn window(&self) -> Option<PixelWindow> {
         match &self.markers {
             ObjectMarkers::Spheres(blobs) => PixelWindow::around(
                 blobs.tracker.tracks().iter().map(predicted),
                 EYE_IN_HAND_WINDOW_MARGIN_PX,
             ),
-            ObjectMarkers::Tags { .. } => None,
+            ObjectMarkers::Tags { seen, .. } => {
+                let seen: Vec<SeenTag> = seen.iter().copied().collect::<Option<_>>()?;
+                let margin = seen
+                    .iter()
+                    .map(|tag| tag.reach_px + tag.velocity_px.norm())
+                    .fold(0.0, f64::max);
+                PixelWindow::around(
+                    seen.iter().map(|tag| {
+                        let predicted = tag.centre_px + tag.velocity_px;
+                        [predicted.x, predicted.y]
+                    }),
+                    margin + TAG_WINDOW_MARGIN_PX,
+                )
+            }
         }
     }
 
@@ -773,11 +942,37 @@ impl EyeInHandPerception {
                         .collect(),
                 ))
             }
-            ObjectMarkers::Tags { detector, ids } => {
-                if !capture.is_whole(self.frame) {
-                    return Ok(None);
+            ObjectMarkers::Tags {
+                detector,
+                ids,
+                seen,
+            } => {
+                let scale = detector.ring_scale();
+                // A window exists once every tag was seen: it holds what
+                // the whole frame would when it holds every tag's ring.
+                let windowed = window.and_then(|window| {
+                    let found = detector.detect_in(&frame, window);
+                    ids.iter()
+                        .all(|id| {
+                            found
+                                .iter()
+                                .any(|tag| tag.id == *id && ring_inside(tag, scale, &window))
+                        })
+                        .then_some(found)
+                });
+                let found = match windowed {
+                    Some(found) => found,
+                    None if !capture.is_whole(self.frame) => return Ok(None),
+                    None => detector.detect(&frame),
+                };
+                for (id, seen) in ids.iter().zip(seen.iter_mut()) {
+                    let before = *seen;
+                    *seen = found
+                        .iter()
+                        .find(|tag| tag.id == *id)
+                        .map(|tag| SeenTag::new(tag, before.as_ref(), scale));
                 }
-                Ok(Some(tag_corners(&detector.detect(&frame), ids)))
+                Ok(Some(tag_corners(&found, ids)))
             }
         }
     }

@@ -776,21 +776,23 @@ impl Resolving<'_> {
 
     /// The joints that put `link` at `goal`, solved from `seed`; an error
     /// naming `key` when the arm cannot reach it.
+    /// The joints that put `link` at `goal`, solved from `seed` (named
+    /// `from` in the error); the error names `key` and its `value`.
     fn reach(
         &self,
         arm: (&RobotModel, &Pose),
-        key: &str,
+        (key, value): (&str, String),
         link: LinkId,
         goal: IkGoal,
-        seed: &[f64],
+        (seed, from): (&[f64], &str),
     ) -> Result<Vec<f64>, ScenarioError> {
         match ik::solve(arm.0, arm.1, link, &goal, seed)? {
             Ok(q) => Ok(q),
             Err(failure) => Err(self.invalid(
                 key,
-                format!("{goal:?}"),
+                value,
                 format!(
-                    "the arm cannot reach it from arm.joints ({:.3} m, {:.2} deg left)",
+                    "the arm cannot reach it from {from} ({:.3} m, {:.2} deg left)",
                     failure.position_error_m,
                     failure.rotation_error_rad.to_degrees()
                 ),
@@ -824,31 +826,49 @@ impl Resolving<'_> {
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), ScenarioError> {
         let scenario = self.scenario;
         if let Some(stereo) = task.0 {
-            let tool_at = |key: &str, point: Point3<f64>, seed: &[f64]| {
-                self.reach(
-                    arm,
-                    key,
-                    stereo.tool_point.link,
-                    IkGoal::Point {
-                        point_in_link: stereo.tool_point.point_in_link,
-                        target: point,
-                    },
-                    seed,
-                )
-            };
+            let tool = stereo.tool_point;
             let start = match scenario.stereo.start_offset_m {
-                Some(offset) => tool_at(
-                    "stereo.start_offset_m",
-                    stereo.target + Vector3::from(offset),
-                    &scenario.arm.joints,
+                Some(offset) => self.reach(
+                    arm,
+                    ("stereo.start_offset_m", format!("{offset:?}")),
+                    tool.link,
+                    IkGoal::Point {
+                        point_in_link: tool.point_in_link,
+                        target: stereo.target + Vector3::from(offset),
+                    },
+                    (&scenario.arm.joints, "arm.joints"),
                 )?,
                 None => scenario.arm.joints.clone(),
             };
-            let goal = stereo
-                .target_taught
-                .then(|| tool_at("stereo.target", stereo.target, &start))
-                .transpose()?;
-            return Ok((start, goal));
+            if !stereo.target_taught {
+                return Ok((start, None));
+            }
+            // Taught where the tool will arrive: at the target, turned as
+            // at the start (the stereo laws command no rotation).
+            let world_from_tool_link = *arm
+                .0
+                .forward_kinematics(&start, arm.1)?
+                .world_from(tool.link);
+            let rotation = world_from_tool_link.rotation;
+            let goal = Pose::from_parts(
+                (stereo.target - rotation * tool.point_in_link).into(),
+                rotation,
+            );
+            let target = &self.scenario.stereo.target_marker;
+            let goal = self.reach(
+                arm,
+                (
+                    "stereo.target",
+                    format!(
+                        "\"taught\" (the tool at marker \"{target}\", {:?}, turned as at the start)",
+                        stereo.target.coords.as_slice()
+                    ),
+                ),
+                tool.link,
+                IkGoal::Pose(goal),
+                (&start, "the start"),
+            )?;
+            return Ok((start, Some(goal)));
         }
         let Some(wrist) = task.1 else {
             return Ok((scenario.arm.joints.clone(), None));
@@ -876,17 +896,23 @@ impl Resolving<'_> {
         )?;
         let q_start = self.reach(
             arm,
-            "eye_in_hand.start_camera_xyz",
+            (
+                "eye_in_hand.start_camera_xyz",
+                format!("{:?}", m.start_camera_xyz),
+            ),
             link,
             IkGoal::Pose(start * camera_from_link),
-            &scenario.arm.joints,
+            (&scenario.arm.joints, "arm.joints"),
         )?;
         let q_goal = self.reach(
             arm,
-            "eye_in_hand.goal_camera_xyz",
+            (
+                "eye_in_hand.goal_camera_xyz",
+                format!("{:?}", m.goal_camera_xyz),
+            ),
             link,
             IkGoal::Pose(goal * camera_from_link),
-            &q_start,
+            (&q_start, "the start"),
         )?;
         Ok((q_start, Some(q_goal)))
     }

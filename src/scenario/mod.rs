@@ -207,9 +207,16 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideE
     let mut current = table;
     let mut path = path.iter().peekable();
     while let Some(part) = path.next() {
-        let mut entry = current
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        // What is missing is made: a list when the next part is an index
+        // (`planes.0={ ... }` on a scenario without planes), else a table.
+        let next = path.peek().map_or(*last, |next| **next);
+        let mut entry = current.entry(part.to_string()).or_insert_with(|| {
+            if next.parse::<usize>().is_ok() {
+                toml::Value::Array(Vec::new())
+            } else {
+                toml::Value::Table(toml::Table::new())
+            }
+        });
         // An array of tables is indexed by the next part: `cameras.0.name`.
         if let toml::Value::Array(items) = entry {
             let Some(index) = path.next() else {
@@ -239,8 +246,9 @@ fn set_dotted(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideE
     Ok(())
 }
 
-/// Sets the item `index` of the list `part` (an array of tables) to
-/// `value`, a table, or appends it when `index` is the list's length.
+/// Sets the item `index` of the list `part` to `value`, or appends it when
+/// `index` is the list's length: a table in a list of tables (or an empty
+/// one), a value in a list of values.
 fn set_item(
     items: &mut Vec<toml::Value>,
     index: &str,
@@ -260,10 +268,18 @@ fn set_item(
         .ok()
         .filter(|i| *i <= count)
         .ok_or_else(not_an_index)?;
-    if !value.is_table() {
-        return Err(OverrideError::ListWithoutIndex {
+    let of_tables = items.first().is_none_or(toml::Value::is_table);
+    if value.is_table() != of_tables {
+        return Err(OverrideError::NotAnItem {
             assignment: assignment.to_owned(),
             part: part.to_owned(),
+            hint: if of_tables {
+                format!(
+                    "tables: set an item (or one more) to a table, `{part}.0={{ ... }}`, or a key of one item, `{part}.0.KEY`"
+                )
+            } else {
+                format!("values: set an item (or one more) to a value, `{part}.0=VALUE`")
+            },
         });
     }
     if index == count {
@@ -297,16 +313,15 @@ pub enum OverrideError {
         /// Its key.
         key: String,
     },
-    /// A list named without the index of an item, or an item set to what
-    /// is not a table.
-    #[error(
-        "--set {assignment}: '{part}' is a list: set a key of one item, `{part}.0.KEY`, or a whole item (or one more) to a table, `{part}.0={{ ... }}`"
-    )]
-    ListWithoutIndex {
+    /// An item of a list set to what its items are not.
+    #[error("--set {assignment}: '{part}' is a list of {hint}")]
+    NotAnItem {
         /// The override as given.
         assignment: String,
         /// The list's key.
         part: String,
+        /// What its items are, and how to set one.
+        hint: String,
     },
     /// A list indexed by what is not the index of one of its items.
     #[error("--set {assignment}: '{part}' is a list of {count}; '{index}' is not an index in it")]

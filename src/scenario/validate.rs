@@ -454,28 +454,31 @@ impl Scenario {
     /// needs a taught target, since the tool marker ends where the target
     /// is and two tags cannot share a place.
     fn check_tag_ids(&self, check: &Check) -> Checked {
+        // (key, its value, family, id) of every tag.
         let object_ids = self.object.tags.iter().flat_map(|tags| {
-            (tags.first_id..)
-                .take(self.object.markers)
-                .map(move |id| ("object.tags".to_owned(), tags.family, id))
+            (tags.first_id..).take(self.object.markers).map(move |id| {
+                let key = "object.tags.first_id".to_owned();
+                (key, tags.first_id, tags.family, id)
+            })
         });
-        let tags: Vec<(String, crate::vision::TagFamily, u32)> = self
+        let tags: Vec<(String, u32, crate::vision::TagFamily, u32)> = self
             .markers
             .iter()
             .enumerate()
             .filter_map(|(i, marker)| {
                 let tag = marker.tag.as_ref()?;
-                Some((format!("markers[{i}].tag.id"), tag.family, tag.id))
+                Some((format!("markers[{i}].tag.id"), tag.id, tag.family, tag.id))
             })
             .chain(object_ids)
             .collect();
-        for (i, (key, family, id)) in tags.iter().enumerate() {
-            if let Some((other, ..)) = tags[..i].iter().find(|(_, f, d)| f == family && d == id) {
+        for (i, (key, value, family, id)) in tags.iter().enumerate() {
+            if let Some((other, ..)) = tags[..i].iter().find(|(_, _, f, d)| f == family && d == id)
+            {
                 return Err(check.fail(
                     key,
-                    id,
+                    value,
                     format!(
-                        "{family}:{id} is also {other}: every tag in the cell needs its own id"
+                        "the cell would have the tag {family}:{id} twice (it is also {other}'s): every tag needs its own id"
                     ),
                 ));
             }

@@ -21,7 +21,7 @@ use std::str::FromStr;
 use nalgebra::{Point3, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{RgbaView, VisionError};
+use super::{PixelWindow, RgbaView, VisionError};
 use crate::camera::{Distortion, Intrinsics};
 
 /// The AprilTag families servocell renders and detects.
@@ -313,7 +313,20 @@ impl TagDetector {
     /// Every tag of the family in `frame`, by increasing id (a tag seen
     /// twice keeps its detection with the larger decision margin).
     pub fn detect(&mut self, frame: &RgbaView<'_>) -> Vec<TagDetection> {
-        let (width, height) = (frame.width() as usize, frame.height() as usize);
+        self.detect_in(frame, PixelWindow::whole(frame.width(), frame.height()))
+    }
+
+    /// Every tag of the family inside `window` of `frame` (clamped to it),
+    /// as [`TagDetector::detect`] finds them, in the frame's pixels. A tag
+    /// needs its white ring and a little of what is around it inside the
+    /// window: AprilTag finds quads on thresholds of the window's own
+    /// tiles, so a tag found in a window can differ from the whole frame's
+    /// by a small fraction of a pixel.
+    pub fn detect_in(&mut self, frame: &RgbaView<'_>, window: PixelWindow) -> Vec<TagDetection> {
+        let Some(window) = window.clamped(frame.width(), frame.height()) else {
+            return Vec::new();
+        };
+        let (width, height) = (window.width as usize, window.height as usize);
         let reuse = self
             .grey
             .as_ref()
@@ -326,9 +339,10 @@ impl TagDetector {
         }
         let grey = self.grey.as_mut().expect("made above");
         let stride = grey.stride();
-        for (v, row) in frame.rows().enumerate() {
+        let (u0, v0) = (window.u0 as usize, window.v0 as usize);
+        for (v, row) in frame.rows().skip(v0).take(height).enumerate() {
             let out = &mut grey.as_slice_mut()[v * stride..v * stride + width];
-            for (grey, rgba) in out.iter_mut().zip(row.chunks_exact(4)) {
+            for (grey, rgba) in out.iter_mut().zip(row[4 * u0..].chunks_exact(4)) {
                 // Rec. 601 luma in fixed point.
                 let luma =
                     77 * u32::from(rgba[0]) + 150 * u32::from(rgba[1]) + 29 * u32::from(rgba[2]);
@@ -338,21 +352,23 @@ impl TagDetector {
         let grey = &*grey;
         // AprilTag's pixel (x, y) covers [x, x+1) × [y, y+1); servocell's
         // pixel centres are at integers.
-        let pixel = |p: [f64; 2]| Vector2::new(p[0] - 0.5, p[1] - 0.5);
+        let origin = Vector2::new(u0 as f64, v0 as f64);
+        let pixel = |p: [f64; 2]| Vector2::new(p[0] - 0.5, p[1] - 0.5) + origin;
         let cells = self.cells_at_border;
         let lens = self.lens.as_ref();
+        let image = GreyImage {
+            data: grey.as_slice(),
+            width,
+            height,
+            stride,
+            origin,
+        };
         let mut found: Vec<TagDetection> = self
             .detector
             .detect(grey)
             .into_iter()
             .map(|detection| {
                 let corners = detection.corners().map(pixel);
-                let image = GreyImage {
-                    data: grey.as_slice(),
-                    width,
-                    height,
-                    stride,
-                };
                 let (corners_px, centre_px) = refine_corners(&image, &corners, cells, lens)
                     .unwrap_or((corners, pixel(detection.center())));
                 TagDetection {
@@ -371,6 +387,12 @@ impl TagDetector {
         found.dedup_by_key(|detection| detection.id);
         found
     }
+
+    /// How far a tag's white ring reaches, as a multiple of its border
+    /// square's half-diagonal (the ring is one cell wide).
+    pub fn ring_scale(&self) -> f64 {
+        f64::from(self.cells_at_border + 2) / f64::from(self.cells_at_border)
+    }
 }
 
 /// A grey frame, pixel centres at integers.
@@ -379,11 +401,15 @@ struct GreyImage<'a> {
     width: usize,
     height: usize,
     stride: usize,
+    /// The frame pixel of its pixel (0, 0): it may be a window of a frame.
+    origin: Vector2<f64>,
 }
 
 impl GreyImage<'_> {
-    /// The bilinear interpolation at `p`, if its four pixels are inside.
+    /// The bilinear interpolation at frame pixel `p`, if its four pixels
+    /// are inside.
     fn sample(&self, p: Vector2<f64>) -> Option<f64> {
+        let p = p - self.origin;
         let (u0, v0) = (p.x.floor(), p.y.floor());
         if u0 < 0.0 || v0 < 0.0 || u0 + 1.0 >= self.width as f64 || v0 + 1.0 >= self.height as f64 {
             return None;

@@ -59,12 +59,26 @@ fn corner_errors(
             .iter()
             .find(|d| d.id == tag.pattern.id)
             .unwrap_or_else(|| panic!("tag {} not detected", tag.pattern.id));
+        let first = errors.len();
         for (corner, detected) in tag.corners().iter().zip(&detection.corners_px) {
             let truth = camera
                 .truth
                 .pixel_of_camera_point(&pinhole.point_in_camera(corner));
             errors.push((detected - Vector2::new(truth.x, truth.y)).norm());
         }
+        // The centre, where the refined corners' diagonals cross in the
+        // pinhole image, is as close as its corners.
+        let centre = tag.world_from_tag * nalgebra::Point3::origin();
+        let truth = camera
+            .truth
+            .pixel_of_camera_point(&pinhole.point_in_camera(&centre));
+        let centre_error = (detection.centre_px - truth).norm();
+        let worst_corner = max(&errors[first..]);
+        assert!(
+            centre_error <= worst_corner + 0.005,
+            "{extra:?}: tag {} centre {centre_error} px off, corners {worst_corner}",
+            tag.pattern.id
+        );
     }
     errors
 }

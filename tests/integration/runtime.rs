@@ -121,10 +121,18 @@ fn every_readout_mode_gives_the_same_log() {
         "cameras.0.sensor={ prnu = 0.01 }",
         "cameras.2.sensor={ exposure_s = 0.02 }",
     ];
+    // A tool tag is read in a window around where it was, whole when
+    // the window misses its ring.
+    let tool_tag: Vec<&str> = crate::common::TOOL_TAG
+        .iter()
+        .copied()
+        .chain(["task.duration_s=2.5"])
+        .collect();
     for (file, settings) in [
         ("stereo.toml", &["task.duration_s=2.5"][..]),
         ("wrist.toml", &["task.duration_s=3"][..]),
         ("stereo.toml", sensors),
+        ("stereo.toml", &tool_tag[..]),
     ] {
         let logs: Vec<(RunRecord, RunSummary)> = ["full", "task-cameras", "windows"]
             .iter()
@@ -900,6 +908,47 @@ fn the_stereo_task_converges_on_a_taught_tool_tag_and_onto_a_target_tag() {
             .iter()
             .all(|f| f.measured_px.is_some() && f.desired_px.is_some()),
         "{first:?}"
+    );
+    // The taught target is a place, not drawn, and nothing to look for.
+    let path = asset("stereo.toml");
+    let overrides: Vec<String> = crate::common::TOOL_TAG
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let looped = Loop::build(
+        scenario.clone(),
+        cell.clone(),
+        Arc::new(Renderer::new().unwrap()),
+    )
+    .unwrap();
+    let objects = looped.scene_objects();
+    assert!(objects.iter().any(|o| o == "marker gripper"), "{objects:?}");
+    assert!(!objects.iter().any(|o| o == "marker target"), "{objects:?}");
+    let refused = runtime::StereoPerception::of_cell(&cell, [0, 1])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        refused.contains("stereo.target") && refused.contains("taught"),
+        "{refused}"
+    );
+    // Taught where the pair cannot see the tool: refused, naming the place.
+    let mut hidden = overrides.clone();
+    hidden.extend([
+        "markers.1.xyz=[0.0, 0.9, 0.2]".into(),
+        "stereo.start_offset_m=[0.0, 0.0, 0.0]".into(),
+    ]);
+    let scenario = Scenario::load_with_overrides(Some(&path), &hidden).unwrap();
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let refused = Loop::build(scenario, cell, Arc::new(Renderer::new().unwrap()))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        refused.contains("stereo.target") && refused.contains("[0.0, 0.9, 0.2]"),
+        "{refused}"
     );
     let target = [
         "markers.1={ name = \"target\", xyz = [0.0, 0.55, 0.5], rpy = [1.5708, 0.0, 0.0], tag = { family = \"tag36h11\", id = 1, size_m = 0.06 } }",

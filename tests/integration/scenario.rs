@@ -250,7 +250,16 @@ fn bad_scenarios_name_the_file_the_key_and_the_value() {
         (
             "[[markers]]\nname = \"a\"\ntag = { family = \"tag16h5\", id = 3, size_m = 0.05 }\n\
              [[markers]]\nname = \"b\"\ntag = { family = \"tag16h5\", id = 3, size_m = 0.05 }\n",
-            vec!["markers[1].tag.id", "tag16h5:3 is also markers[0].tag.id"],
+            vec!["markers[1].tag.id", "tag16h5:3 twice", "markers[0].tag.id"],
+        ),
+        (
+            "[[markers]]\nname = \"a\"\ntag = { family = \"tag36h11\", id = 2, size_m = 0.05 }\n\
+             [object]\nmarkers = 4\nmin_separation_m = 0.1\ntags = {}\n",
+            vec![
+                "object.tags.first_id = 0",
+                "tag36h11:2 twice",
+                "markers[0].tag.id",
+            ],
         ),
         (
             "[[markers]]\nname = \"b\"\nrpy = [0.0, 1.0, 0.0]\ncolor = \"red\"\nradius_m = 0.01\n",
@@ -352,12 +361,22 @@ fn set_replaces_or_adds_a_whole_list_item() {
     // defaults taken.
     assert_eq!(scenario.markers[0].radius_m, 0.03);
     assert_eq!(scenario.markers[0].xyz, [0.0; 3]);
+    // A list the scenario leaves out is made; a list of values takes
+    // values.
+    let scenario = load(&[
+        "planes.0={ name = \"p\", image = \"p.png\", size_m = [0.1, 0.1] }",
+        "arm.joints.2=0.5",
+    ])
+    .unwrap();
+    assert_eq!(scenario.planes.len(), 1);
+    assert_eq!(scenario.arm.joints[2], 0.5);
     for (bad, fragment) in [
         (
             "markers.3={ name = \"x\" }",
             "is a list of 2; '3' is not an index",
         ),
-        ("markers.0=7", "set a key of one item"),
+        ("markers.0=7", "a list of tables: set an item"),
+        ("arm.joints.6={ a = 1 }", "a list of values"),
     ] {
         let message = load(&[bad]).unwrap_err().to_string();
         assert!(message.contains(fragment), "{bad}: {message}");

@@ -18,13 +18,14 @@ use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::robot::LinkId;
 use crate::robot::resolve::ServoPoint;
-use crate::runtime::perception::{EyeInHandPerception, ObjectProjection, match_markers};
+use crate::runtime::perception::{
+    EyeInHandPerception, ObjectProjection, ObjectTracking, match_markers,
+};
 use crate::runtime::{ArmState, CameraStage, Capture, FeatureNoise, RuntimeError};
 use crate::scenario::{
     CameraMount, Cell, FeatureSource, MIN_OBJECT_MARKERS, ObjectConfig, Scenario,
 };
 use crate::servo::{EyeInHandBelief, EyeInHandFeatures, EyeInHandServoLaw, LawHalt, SavedState};
-use crate::vision::track::Tracker;
 
 /// The eye-in-hand task with any eye-in-hand law.
 pub struct EyeInHandTask {
@@ -322,7 +323,7 @@ impl Task for EyeInHandTask {
 
 /// What [`EyeInHandTask::save`] copies: what changes as the task runs.
 struct SavedEyeInHandTask {
-    tracking: Option<Tracker>,
+    tracking: ObjectTracking,
     law: SavedState,
     believed: EyeInHandBelief,
     noise: FeatureNoise,

@@ -102,13 +102,11 @@ impl StereoTask {
             (false, _) => None,
             (true, Some(projection)) => {
                 let goal = goal_links(cell)?;
-                Some(projection.teach(&goal).ok_or_else(|| RuntimeError::Setup {
-                    key: "stereo.target",
-                    problem: format!(
-                        "the tool marker \"{}\" is out of view of the pair at the goal",
-                        cell.markers[stereo.markers[0]].name
-                    ),
-                })?)
+                Some(
+                    projection
+                        .teach(&goal)
+                        .ok_or_else(|| not_seen_at_goal(cell, "the pair"))?,
+                )
             }
             (true, None) => Some(teach(cell, camera, &believed_lenses)?),
         };
@@ -171,8 +169,9 @@ fn goal_links(cell: &Cell) -> Result<Vec<Pose>, RuntimeError> {
 }
 
 /// Teaching by showing: θ_d is the tool marker detected in the pair's
-/// frames rendered with the arm at the goal, each camera's seen through
-/// its believed lens (`lenses`) as the run's are.
+/// frames rendered with the arm at the goal (the tool point at the target
+/// marker's centre, turned as at the start: [`Cell::goal_joints`]), each
+/// camera's seen through its believed lens (`lenses`) as the run's are.
 fn teach(
     cell: &Cell,
     camera: &mut CameraStage,
@@ -181,19 +180,14 @@ fn teach(
     let stereo = cell.stereo()?;
     let goal = goal_links(cell)?;
     let tool = &cell.markers[stereo.markers[0]];
+    let look = StereoMarkerLook::of(tool);
+    let seen = camera.render_cameras_at(cell, stereo.cameras, &goal, |frames| {
+        [0, 1].map(|i| find_marker(frames[i], &look, lenses[i]))
+    })?;
     let mut pixels = [Vector2::zeros(); 2];
-    for (index, pixel) in pixels.iter_mut().enumerate() {
-        let camera_index = stereo.cameras[index];
-        let seen = camera.render_camera_at(cell, camera_index, &goal, |frame| {
-            find_marker(frame, &StereoMarkerLook::of(tool), lenses[index])
-        })??;
-        *pixel = seen.ok_or_else(|| RuntimeError::Setup {
-            key: "stereo.target",
-            problem: format!(
-                "the tool marker \"{}\" is not seen cleanly by camera \"{}\" at the goal (out of view, hidden, or touching the border?)",
-                tool.name, cell.cameras[camera_index].name
-            ),
-        })?;
+    for (i, (pixel, seen)) in pixels.iter_mut().zip(seen).enumerate() {
+        let name = &cell.cameras[stereo.cameras[i]].name;
+        *pixel = seen?.ok_or_else(|| not_seen_at_goal(cell, &format!("camera \"{name}\"")))?;
     }
     Ok(StereoImage::new(
         pixels[0].x,
@@ -201,6 +195,22 @@ fn teach(
         pixels[1].x,
         pixels[1].y,
     ))
+}
+
+/// The error of a taught target whose tool marker `camera` (a name, or
+/// the pair) does not see at the goal.
+fn not_seen_at_goal(cell: &Cell, camera: &str) -> RuntimeError {
+    let markers = cell.stereo.as_ref().map_or([0, 0], |stereo| stereo.markers);
+    let (tool, target) = (&cell.markers[markers[0]], &cell.markers[markers[1]]);
+    RuntimeError::Setup {
+        key: "stereo.target",
+        problem: format!(
+            "\"taught\": {camera} does not see the tool marker \"{}\" cleanly with it at the target marker \"{}\" ({:?}), turned as at the start (out of view, hidden, facing away or touching the border: move the target marker, or turn the tool marker towards the pair)",
+            tool.name,
+            target.name,
+            target.centre_in_parent.coords.as_slice()
+        ),
+    }
 }
 
 /// What the stereo task's law believes, and the BELIEVED lens of each of
