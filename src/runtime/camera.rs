@@ -669,7 +669,7 @@ impl CameraStage {
     }
 
     /// [`CameraStage::render_camera_at`] for several cameras, in one render
-    /// (the taught target of the stereo task).
+    /// that reads only theirs (the taught target of the stereo task).
     pub fn render_cameras_at<T, const N: usize>(
         &mut self,
         cell: &Cell,
@@ -677,7 +677,11 @@ impl CameraStage {
         world_from_link: &[Pose],
         inspect: impl FnOnce([&crate::render::Frame; N]) -> T,
     ) -> Result<T, RenderError> {
-        self.set_readouts(&[]);
+        let mut readouts = vec![Readout::Skip; self.order.len()];
+        for camera in cameras {
+            readouts[self.position(self.views.of(camera))] = Readout::Full;
+        }
+        self.set_readouts(&readouts);
         self.scene.update(world_from_link);
         self.views.update(cell, world_from_link)?;
         self.renderer
