@@ -247,8 +247,9 @@ pub struct TagDetection {
 /// setting; the families here are small enough for its lookup table.
 const BITS_CORRECTED: usize = 2;
 
-/// AprilTag's detector for one family, on full-resolution frames (no
-/// decimation, edges refined: the accuracy the corners need), one thread.
+/// AprilTag's detector for one family, one thread: quads found at half
+/// resolution, their edges and corners refined on the full-resolution
+/// frame (the accuracy the corners need).
 pub struct TagDetector {
     family: TagFamily,
     detector: apriltag::Detector,
@@ -256,6 +257,9 @@ pub struct TagDetector {
     grey: Option<apriltag::Image>,
     /// Cells per side of the family's border square.
     cells_at_border: u32,
+    /// Cells per side of the whole pattern, its white ring and (for the
+    /// circle and standard families) the bits outside the border.
+    total_cells: u32,
     /// The lens the frames come through, if any: a tag's sides are
     /// straight lines only in the pinhole image.
     lens: Option<(Intrinsics, Distortion)>,
@@ -286,11 +290,13 @@ impl TagDetector {
         detector.set_decimation(2.0);
         detector.set_sigma(0.0);
         detector.set_refine_edges(true);
+        let raw = RawFamily::new(family);
         Ok(Self {
             family,
             detector,
             grey: None,
-            cells_at_border: RawFamily::new(family).get().width_at_border as u32,
+            cells_at_border: raw.get().width_at_border as u32,
+            total_cells: raw.get().total_width as u32,
             lens: None,
         })
     }
@@ -388,10 +394,11 @@ impl TagDetector {
         found
     }
 
-    /// How far a tag's white ring reaches, as a multiple of its border
-    /// square's half-diagonal (the ring is one cell wide).
+    /// How far a tag's pattern reaches (its white ring, and the bits the
+    /// circle and standard families have outside their border), as a
+    /// multiple of its border square's half-diagonal.
     pub fn ring_scale(&self) -> f64 {
-        f64::from(self.cells_at_border + 2) / f64::from(self.cells_at_border)
+        f64::from(self.total_cells) / f64::from(self.cells_at_border)
     }
 }
 
