@@ -79,9 +79,16 @@ impl ProjectedCamera {
             .collect()
     }
 
-    /// Where the camera is with the links at `world_from_link`, world frame.
-    fn centre(&self, world_from_link: &[Pose]) -> Point3<f64> {
-        self.truth.mount.world_from_camera(world_from_link) * Point3::origin()
+    /// Whether a flat target at `centre` whose face's normal is `normal`
+    /// (world frame) faces the camera with the links at `world_from_link`.
+    fn faces(
+        &self,
+        world_from_link: &[Pose],
+        centre: &Point3<f64>,
+        normal: &nalgebra::Vector3<f64>,
+    ) -> bool {
+        let eye = self.truth.mount.world_from_camera(world_from_link) * Point3::origin();
+        (eye - centre).dot(normal) > 0.0
     }
 }
 
@@ -124,9 +131,8 @@ impl ObjectProjection {
     /// where the camera sees it.
     pub fn pixels(&self, world_from_link: &[Pose]) -> Vec<Option<Vector2<f64>>> {
         let mut pixels = self.camera.pixels(world_from_link, &self.points_in_world);
-        let eye = self.camera.centre(world_from_link);
         for (corners, (centre, normal)) in pixels.chunks_exact_mut(4).zip(&self.tags) {
-            let faces = (eye - centre).dot(normal) > 0.0;
+            let faces = self.camera.faces(world_from_link, centre, normal);
             if !faces || corners.iter().any(Option::is_none) {
                 corners.fill(None);
             }
@@ -190,7 +196,7 @@ impl ProjectedMarker {
         let Some((corners, normal)) = &self.tag else {
             return Ok(pixel);
         };
-        if (camera.centre(world_from_link) - centre).dot(&(parent.rotation * normal)) <= 0.0 {
+        if !camera.faces(world_from_link, &centre, &(parent.rotation * normal)) {
             return Err("facing_away");
         }
         let corners = corners.map(|corner| parent * corner);
@@ -323,6 +329,13 @@ pub struct SeenTag {
 }
 
 impl SeenTag {
+    /// Follows a tag to this frame: `found` as seen after what `seen` held
+    /// (`None`: not found).
+    fn follow(seen: &mut Option<SeenTag>, found: Option<&TagDetection>, ring_scale: f64) {
+        let before = *seen;
+        *seen = found.map(|tag| Self::new(tag, before.as_ref(), ring_scale));
+    }
+
     /// `detection` seen after `before`; its ring `ring_scale` times as far
     /// from the centre as the border square's corners.
     fn new(detection: &TagDetection, before: Option<&SeenTag>, ring_scale: f64) -> Self {
@@ -354,6 +367,34 @@ impl SeenTag {
 /// need some of the background beyond the ring, and the tag may move
 /// faster than the frame before.
 const TAG_WINDOW_MARGIN_PX: f64 = 16.0;
+
+/// The tags `detector` finds in `frame`: in `window` when it holds the
+/// whole ring of every one of `ids` (then it saw what the whole frame
+/// would have), else in the whole frame when it is `whole`; `None` when
+/// the frame is needed whole and is not.
+fn read_tags(
+    detector: &mut TagDetector,
+    frame: &crate::image::RgbaView<'_>,
+    window: Option<PixelWindow>,
+    ids: &[u32],
+    whole: bool,
+) -> Option<Vec<TagDetection>> {
+    let scale = detector.ring_scale();
+    let windowed = window.and_then(|window| {
+        let found = detector.detect_in(frame, window);
+        ids.iter()
+            .all(|id| {
+                found
+                    .iter()
+                    .any(|tag| tag.id == *id && ring_inside(tag, scale, &window))
+            })
+            .then_some(found)
+    });
+    match windowed {
+        Some(found) => Some(found),
+        None => whole.then(|| detector.detect(frame)),
+    }
+}
 
 /// Whether all of `detection`'s white ring (`ring_scale` times its border
 /// square about its centre) is inside `window`, a pixel from its edges:
@@ -619,18 +660,13 @@ impl StereoPerception {
                 // A window exists once the target is latched: then only the
                 // gripper tag is looked for, and a window that holds its
                 // whole ring saw what the whole frame would have.
-                let windowed = windows[camera].zip(gripper_tag).and_then(|(window, id)| {
-                    let seen = detector.detect_in(&frame, window);
-                    let scale = detector.ring_scale();
-                    seen.iter()
-                        .any(|tag| tag.id == id && ring_inside(tag, scale, &window))
-                        .then_some(seen)
-                });
-                tags_seen[camera] = match windowed {
-                    Some(seen) => seen,
-                    None if !capture.is_whole(self.frames[camera]) => return Ok(None),
-                    None => detector.detect(&frame),
+                let window = windows[camera].filter(|_| gripper_tag.is_some());
+                let whole = capture.is_whole(self.frames[camera]);
+                let Some(seen) = read_tags(detector, &frame, window, gripper_tag.as_slice(), whole)
+                else {
+                    return Ok(None);
                 };
+                tags_seen[camera] = seen;
             }
         }
         let mut pixels = [[None; 2]; 2];
@@ -696,8 +732,7 @@ impl StereoPerception {
     ) -> (Option<Vector2<f64>>, &'static str) {
         let found = tags.iter().find(|tag| tag.id == id);
         let scale = self.tags.as_ref().expect("a tag has tag detectors")[camera].ring_scale();
-        let before = self.gripper_tags[camera];
-        self.gripper_tags[camera] = found.map(|tag| SeenTag::new(tag, before.as_ref(), scale));
+        SeenTag::follow(&mut self.gripper_tags[camera], found, scale);
         match found {
             Some(tag) => (Some(tag.centre_px), "measured"),
             None => (None, "not_seen"),
@@ -947,30 +982,15 @@ impl EyeInHandPerception {
                 ids,
                 seen,
             } => {
-                let scale = detector.ring_scale();
-                // A window exists once every tag was seen: it holds what
-                // the whole frame would when it holds every tag's ring.
-                let windowed = window.and_then(|window| {
-                    let found = detector.detect_in(&frame, window);
-                    ids.iter()
-                        .all(|id| {
-                            found
-                                .iter()
-                                .any(|tag| tag.id == *id && ring_inside(tag, scale, &window))
-                        })
-                        .then_some(found)
-                });
-                let found = match windowed {
-                    Some(found) => found,
-                    None if !capture.is_whole(self.frame) => return Ok(None),
-                    None => detector.detect(&frame),
+                // A window exists once every tag was seen.
+                let Some(found) =
+                    read_tags(detector, &frame, window, ids, capture.is_whole(self.frame))
+                else {
+                    return Ok(None);
                 };
+                let scale = detector.ring_scale();
                 for (id, seen) in ids.iter().zip(seen.iter_mut()) {
-                    let before = *seen;
-                    *seen = found
-                        .iter()
-                        .find(|tag| tag.id == *id)
-                        .map(|tag| SeenTag::new(tag, before.as_ref(), scale));
+                    SeenTag::follow(seen, found.iter().find(|tag| tag.id == *id), scale);
                 }
                 Ok(Some(tag_corners(&found, ids)))
             }
