@@ -22,8 +22,7 @@ use servocell::geometry::Pose;
 use servocell::image::PixelWindow;
 use servocell::mosaic::{CameraPanel, GifWriter, PanelMarks, compose};
 use servocell::render::{
-    Frame, InstanceId, Readout, RenderCamera, RenderStats, Renderer, RendererOptions, Scene,
-    TriangleMesh,
+    InstanceId, Readout, RenderCamera, RenderStats, Renderer, RendererOptions, Scene, TriangleMesh,
 };
 
 struct Cell {
@@ -341,95 +340,6 @@ fn main() {
     for id in &ids {
         views.set_readout(*id, Readout::Full);
     }
-
-    // Many cells of one process (the vector env's stereo cells), each the
-    // lockstep cycle above in its own scene and views: one render each
-    // against all in one submission (`render_many`), side by side;
-    // CELLS=n cells (default 8).
-    let cells_n: usize = std::env::var("CELLS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(8);
-    let mut many: Vec<(Cell, servocell::render::Views)> = (0..cells_n)
-        .map(|_| {
-            let mut cell_views = renderer.create_views();
-            for (name, camera) in [("left", left), ("right", right), ("wrist", left)] {
-                cell_views
-                    .add(name, RenderCamera::new(camera, width, height).unwrap())
-                    .unwrap();
-            }
-            let ids: Vec<_> = cell_views.ids().collect();
-            cell_views.set_readout(ids[0], Readout::Window(window));
-            cell_views.set_readout(ids[1], Readout::Window(window));
-            cell_views.set_readout(ids[2], Readout::Skip);
-            (build_cell(&renderer), cell_views)
-        })
-        .collect();
-    let pose_cells = |many: &mut [(Cell, servocell::render::Views)], t: f64| {
-        for (k, (cell, _)) in many.iter_mut().enumerate() {
-            let frames = link_frames(t + 0.37 * k as f64, cell.links);
-            for &(id, link, link_from_part) in &cell.arm {
-                cell.scene.set_pose(id, frames[link] * link_from_part);
-            }
-        }
-    };
-    let (mut one_by_one, mut together) = (Vec::new(), Vec::new());
-    for i in 0..frames.min(200) {
-        let t = 0.2 + i as f64 / 30.0;
-        pose_cells(&mut many, t);
-        let start = Instant::now();
-        for (cell, cell_views) in many.iter_mut() {
-            renderer.render(&cell.scene, cell_views).unwrap();
-        }
-        one_by_one.push(start.elapsed() / cells_n as u32);
-        let separate: Vec<Frame> = many.iter().map(|(_, v)| v.frame(ids[0]).clone()).collect();
-        let start = Instant::now();
-        let mut batch: Vec<(&Scene, &mut servocell::render::Views)> = many
-            .iter_mut()
-            .map(|(cell, cell_views)| (&cell.scene, cell_views))
-            .collect();
-        renderer.render_many(&mut batch).unwrap();
-        together.push(start.elapsed() / cells_n as u32);
-        for ((_, cell_views), frame) in many.iter().zip(&separate) {
-            assert!(
-                cell_views.frame(ids[0]).data() == frame.data(),
-                "render_many drew a cell otherwise than render"
-            );
-        }
-    }
-    // EXPERIMENT: one cell with the N cells' pairs as its views (one page set).
-    let mut atlas = renderer.create_views();
-    for k in 0..cells_n {
-        for (name, camera) in [("left", left), ("right", right)] {
-            let id = atlas
-                .add(
-                    &format!("{name}{k}"),
-                    RenderCamera::new(camera, width, height).unwrap(),
-                )
-                .unwrap();
-            atlas.set_readout(id, Readout::Window(window));
-        }
-    }
-    let mut in_atlas = Vec::new();
-    for i in 0..frames.min(200) {
-        let t = 0.2 + i as f64 / 30.0;
-        pose_cells(&mut many, t);
-        let start = Instant::now();
-        renderer.render(&many[0].0.scene, &mut atlas).unwrap();
-        in_atlas.push(start.elapsed() / cells_n as u32);
-    }
-    report(
-        &format!("{cells_n} pairs as one cell's views, per pair"),
-        in_atlas,
-    );
-    report(
-        &format!("{cells_n} cells' windows, a render each, per cell"),
-        one_by_one,
-    );
-    report(
-        &format!("{cells_n} cells' windows, one submission, per cell"),
-        together,
-    );
 
     // What a saved frame set costs the writer threads: its three PNGs
     // (atomic, synced) and its animation frame (the mosaic at half size

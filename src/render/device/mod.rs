@@ -14,8 +14,7 @@
 //! - `readback.rs`: waiting for the GPU, mapping the read-back buffers and
 //!   copying (or lending) each view's rows.
 //!
-//! [`Renderer::draw_cells`] runs the per-frame stages in that order, for
-//! one cell or many.
+//! [`Renderer::draw`] runs the per-frame stages in that order.
 
 mod adapter;
 mod encode;
@@ -361,23 +360,9 @@ impl Renderer {
         Ok(data)
     }
 
-    /// Draws each of `cells`, a scene with its views, as
-    /// [`Renderer::render`] does, in one submission and one wait for the
-    /// GPU: many cells of one process pay the submission's fixed cost
-    /// (the GL fence, the map callbacks) once. Each cell's frames come
-    /// out as its own `render` would make them.
-    pub fn render_many(
-        &self,
-        cells: &mut [(&Scene, &mut Views)],
-    ) -> Result<RenderStats, RenderError> {
-        let mut cells: Vec<(&Scene, &mut Views, Option<&mut Inspect<'_>>)> = cells
-            .iter_mut()
-            .map(|(scene, views)| (*scene, &mut **views, None))
-            .collect();
-        self.draw_cells(&mut cells, DrawMode::Color)
-    }
-
-    /// One frame of one cell ([`Renderer::draw_cells`]).
+    /// One frame, stage by stage: batch and upload the instances, encode
+    /// every page's pass and copy, submit, wait for the read-back maps,
+    /// then copy the rows into the frames (or lend them to `inspect`).
     fn draw(
         &self,
         scene: &Scene,
@@ -385,42 +370,24 @@ impl Renderer {
         mode: DrawMode,
         inspect: Option<&mut Inspect<'_>>,
     ) -> Result<RenderStats, RenderError> {
-        self.draw_cells(&mut [(scene, views, inspect)], mode)
-    }
-
-    /// One frame of every cell, stage by stage: batch and upload each
-    /// cell's instances and encode its pages' passes and copies, submit
-    /// them all, wait for the read-back maps, then copy the rows into the
-    /// frames (or lend them to the cell's `inspect`). A cell whose views
-    /// are all skipped is not drawn.
-    fn draw_cells(
-        &self,
-        cells: &mut [(&Scene, &mut Views, Option<&mut Inspect<'_>>)],
-        mode: DrawMode,
-    ) -> Result<RenderStats, RenderError> {
         let start = Instant::now();
         let mut stats = RenderStats::default();
-        let drawn = |views: &Views| views.views.iter().any(|view| view.readout != Readout::Skip);
-        if !cells.iter().any(|(_, views, _)| drawn(views)) {
+        if views.views.iter().all(|view| view.readout == Readout::Skip) {
             return Ok(stats);
         }
         let meshes = self.meshes.read().unwrap_or_else(|e| e.into_inner());
-        for (scene, _, _) in cells.iter() {
-            upload::check_mesh_handles(scene, &meshes.gpu)?;
-        }
+        upload::check_mesh_handles(scene, &meshes.gpu)?;
+
+        views.ensure_pages();
+        views.plan_readback();
+        upload::batch_instances(scene, &meshes.gpu, views, mode == DrawMode::Segment);
+        upload::grow_instance_buffers(&self.device, views);
 
         let oom_scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let validation_scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut commands = Vec::with_capacity(cells.len());
-        for (scene, views, _) in cells.iter_mut().filter(|(_, views, _)| drawn(views)) {
-            views.ensure_pages();
-            views.plan_readback();
-            upload::batch_instances(scene, &meshes.gpu, views, mode == DrawMode::Segment);
-            upload::grow_instance_buffers(&self.device, views);
-            upload::write_frame_buffers(&self.queue, scene, views);
-            commands.push(self.encode_pages(scene, views, &meshes.gpu, mode, &mut stats));
-        }
-        let submission = self.queue.submit(commands);
+        upload::write_frame_buffers(&self.queue, scene, views);
+        let commands = self.encode_pages(scene, views, &meshes.gpu, mode, &mut stats);
+        let submission = self.queue.submit([commands]);
         drop(meshes);
         let validation = pollster::block_on(validation_scope.pop());
         let oom = pollster::block_on(oom_scope.pop());
@@ -430,38 +397,19 @@ impl Renderer {
                 detail: error.to_string(),
             });
         }
-        let maps: Vec<_> = cells
-            .iter()
-            .map(|(_, views, _)| drawn(views).then(|| readback::map_pages(&views.pages)))
-            .collect();
+        let maps = readback::map_pages(&views.pages);
         let submitted = Instant::now();
         stats.encode_submit = submitted - start;
 
-        self.wait_for(submission)?;
-        let mut failures = Vec::with_capacity(cells.len());
-        for ((_, views, _), maps) in cells.iter().zip(&maps) {
-            failures.push(
-                maps.as_ref()
-                    .map(|maps| readback::collect_maps(maps, &views.pages)),
-            );
-        }
+        let (mapped, failure) = self.wait_for_maps(submission, &maps, &views.pages)?;
         let waited = Instant::now();
         stats.gpu_wait = waited - submitted;
 
-        let mut first_error = None;
-        for ((_, views, inspect), failure) in cells.iter_mut().zip(failures) {
-            let Some((mapped, failure)) = failure else {
-                continue;
-            };
-            let copy_error = readback::read_pages(views, &mapped, inspect.as_deref_mut());
-            if let Some((page, detail)) = failure.or(copy_error) {
-                first_error.get_or_insert_with(|| readback::page_error(views, page, detail));
-            }
-        }
+        let copy_error = readback::read_pages(views, &mapped, inspect);
         stats.readback_copy = waited.elapsed();
-        match first_error {
-            Some(error) => Err(error),
-            None => Ok(stats),
+        if let Some((page, detail)) = failure.or(copy_error) {
+            return Err(readback::page_error(views, page, detail));
         }
+        Ok(stats)
     }
 }

@@ -35,45 +35,42 @@ pub(super) fn map_pages(pages: &[GpuTarget]) -> MapReports {
 }
 
 impl Renderer {
-    /// Waits for `submission`. Only a failed wait for the device is an
-    /// error here.
-    pub(super) fn wait_for(&self, submission: wgpu::SubmissionIndex) -> Result<(), RenderError> {
+    /// Waits for `submission` and for the `pages` map callbacks: which
+    /// pages are mapped, and the first page that failed to map. Only a
+    /// failed wait for the device is an error here.
+    pub(super) fn wait_for_maps(
+        &self,
+        submission: wgpu::SubmissionIndex,
+        reports: &MapReports,
+        pages: &[GpuTarget],
+    ) -> Result<(Vec<bool>, Option<PageFailure>), RenderError> {
         self.device
             .poll(wgpu::PollType::Wait {
                 submission_index: Some(submission),
                 timeout: Some(GPU_TIMEOUT),
             })
-            .map(|_| ())
             .map_err(|e| RenderError::Gpu {
                 what: "waiting for the frame",
                 detail: e.to_string(),
-            })
-    }
-}
-
-/// The `pages` map callbacks' reports, once the submission is done: which
-/// pages are mapped, and the first page that failed to map.
-pub(super) fn collect_maps(
-    reports: &MapReports,
-    pages: &[GpuTarget],
-) -> (Vec<bool>, Option<PageFailure>) {
-    // The map callbacks run inside some thread's poll; ours has
-    // returned, so they have run or are running.
-    let mut mapped = vec![false; pages.len()];
-    let mut failure = None;
-    for _ in pages.iter().filter(|page| page.readback_range.is_some()) {
-        match reports.recv_timeout(GPU_TIMEOUT) {
-            Ok((i, Ok(()))) => mapped[i] = true,
-            Ok((i, Err(e))) => {
-                failure.get_or_insert((i, e.to_string()));
-            }
-            Err(e) => {
-                failure.get_or_insert((0, format!("no map callback: {e}")));
-                break;
+            })?;
+        // The map callbacks run inside some thread's poll; ours has
+        // returned, so they have run or are running.
+        let mut mapped = vec![false; pages.len()];
+        let mut failure = None;
+        for _ in pages.iter().filter(|page| page.readback_range.is_some()) {
+            match reports.recv_timeout(GPU_TIMEOUT) {
+                Ok((i, Ok(()))) => mapped[i] = true,
+                Ok((i, Err(e))) => {
+                    failure.get_or_insert((i, e.to_string()));
+                }
+                Err(e) => {
+                    failure.get_or_insert((0, format!("no map callback: {e}")));
+                    break;
+                }
             }
         }
+        Ok((mapped, failure))
     }
-    (mapped, failure)
 }
 
 /// Reads every mapped page: each view's rows copied into its frame, or,
