@@ -5,14 +5,19 @@
 //! (target: 10×), the loop alone and writing what `servocell run` writes
 //! (every 3rd frame set as PNGs and in `animation.gif`, the log, the
 //! plots). Three runs of each; the per-stage figures pool the cycles of
-//! the loop-alone runs.
+//! the loop-alone runs. Then what the physics stage costs besides Rapier's
+//! step: the loop's physics stepped back to back, and with the cameras'
+//! captures between the steps, as in the loop.
 //!
 //! `cargo bench --bench closed_loop`
 
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Instant;
 
 use servocell::cancel::CancelFlag;
+use servocell::geometry::Pose;
+use servocell::physics::{ArmSimulation, PhysicsParams};
 use servocell::render::Renderer;
 use servocell::runtime::{self, FrameSink, Loop, RunSummary, Stage, Timings};
 use servocell::scenario::Scenario;
@@ -115,4 +120,101 @@ fn main() {
             }
         }
     }
+    physics_apart(&renderer);
+}
+
+/// The physics stage of the lockstep stereo loop, apart: each step timed as
+/// the loop times it (`ArmSimulation::step` alone), joints commanded as
+/// `cargo bench --bench physics` commands them, in four settings side by
+/// side, three rounds of each in turn (medians of the rounds' medians):
+/// the physics bench's own set-up (the shipped arm at 0.3 rad, its base at
+/// the origin), the scenario's arm (its base and start joints) in an
+/// `ArmSimulation` of its own, the loop's physics stepped back to back, and
+/// the loop's physics with a capture of every camera (whole) each camera
+/// period between the steps, where the loop has its camera cycles. The
+/// difference between the last two is what the cycles between the steps
+/// cost the step (its caches).
+fn physics_apart(renderer: &Arc<Renderer>) {
+    const STEPS: usize = 6_000;
+    const ROUNDS: usize = 3;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/stereo.toml");
+    let scenario = Scenario::load(&path).unwrap();
+    let per_capture = (scenario.runtime.physics_hz / scenario.runtime.camera_hz).round() as usize;
+    let cell = scenario.cell(Some(&path)).unwrap();
+    let dof = cell.initial_joints.len();
+    let command = |step: usize| -> Vec<f64> {
+        let t = step as f64 / scenario.runtime.physics_hz;
+        (0..dof).map(|j| 0.2 * (t + j as f64).sin()).collect()
+    };
+    let params = PhysicsParams {
+        dt_s: 1.0 / scenario.runtime.physics_hz,
+        enforce_effort_limits: scenario.physics.enforce_effort_limits,
+        repair_inertia: scenario.physics.repair_inertia,
+        ..PhysicsParams::default()
+    };
+    let settings = [
+        "the physics bench's set-up: the shipped arm at 0.3 rad, its base at the origin",
+        "the scenario's arm, base and start joints, in an ArmSimulation of its own",
+        "the loop's physics, stepped back to back",
+        "the loop's physics, every camera captured each camera period between the steps",
+    ];
+    let mut results = vec![Vec::new(); settings.len()];
+    for _ in 0..ROUNDS {
+        for (setting, result) in results.iter_mut().enumerate() {
+            // Each step: the command, then the step alone timed.
+            let timed = match setting {
+                0 | 1 => {
+                    let (base, joints) = match setting {
+                        0 => (Pose::identity(), vec![0.3; dof]),
+                        _ => (cell.world_from_base, cell.initial_joints.clone()),
+                    };
+                    let mut sim = ArmSimulation::new(&cell.robot, &base, &joints, params).unwrap();
+                    let mut micros = Vec::with_capacity(STEPS);
+                    for i in 0..STEPS {
+                        sim.command_velocities(&command(i));
+                        let started = Instant::now();
+                        sim.step();
+                        micros.push(started.elapsed().as_secs_f64() * 1e6);
+                    }
+                    micros
+                }
+                _ => {
+                    let cell = scenario.cell(Some(&path)).unwrap();
+                    let mut looped = Loop::build(scenario.clone(), cell, renderer.clone()).unwrap();
+                    let mut micros = Vec::with_capacity(STEPS);
+                    for i in 0..STEPS {
+                        looped.command_velocities(&command(i));
+                        if setting == 3 && i % per_capture == 0 {
+                            looped.capture().unwrap();
+                        }
+                        let started = Instant::now();
+                        looped.step();
+                        micros.push(started.elapsed().as_secs_f64() * 1e6);
+                    }
+                    micros
+                }
+            };
+            result.push(median_p99(timed));
+        }
+    }
+    println!("\nthe stereo loop's physics stage apart ({STEPS} steps, {ROUNDS} rounds in turn):");
+    println!("| setting | step median µs | p99 µs |");
+    println!("|---|---|---|");
+    for (setting, rounds) in settings.iter().zip(results) {
+        let mut medians: Vec<f64> = rounds.iter().map(|r| r.0).collect();
+        let mut p99s: Vec<f64> = rounds.iter().map(|r| r.1).collect();
+        medians.sort_by(f64::total_cmp);
+        p99s.sort_by(f64::total_cmp);
+        println!(
+            "| {setting} | {:.1} | {:.1} |",
+            medians[ROUNDS / 2],
+            p99s[ROUNDS / 2]
+        );
+    }
+}
+
+/// The median and the 99th percentile of `micros`.
+fn median_p99(mut micros: Vec<f64>) -> (f64, f64) {
+    micros.sort_by(f64::total_cmp);
+    (micros[micros.len() / 2], micros[micros.len() * 99 / 100])
 }

@@ -280,14 +280,33 @@ impl Inner {
             observed.status = output.status.name().to_owned();
             observed.detail = output.status.detail();
             observed.image_error_px = output.image_error_px;
+            // The frames Python sees are kept (numpy views them without a
+            // copy); the others, and the last step's kept frames that no
+            // array holds any more, go back to the camera stage as the next
+            // capture's buffers: fresh buffers would fault in the pages of
+            // every window each step.
             let names = looped.camera_names();
-            self.stepping.frames = delivered
-                .frames
-                .into_iter()
-                .enumerate()
-                .filter(|(i, _)| self.imaged.as_ref().is_none_or(|imaged| imaged.contains(i)))
-                .map(|(i, frame)| (names[i].clone(), Arc::new(frame)))
-                .collect();
+            let mut last = std::mem::take(&mut self.stepping.frames);
+            let mut spare = Vec::with_capacity(delivered.frames.len());
+            for (i, frame) in delivered.frames.into_iter().enumerate() {
+                if self
+                    .imaged
+                    .as_ref()
+                    .is_none_or(|imaged| imaged.contains(&i))
+                {
+                    let reusable = last
+                        .iter()
+                        .position(|(name, _)| *name == names[i])
+                        .and_then(|at| Arc::try_unwrap(last.swap_remove(at).1).ok());
+                    spare.push(reusable.unwrap_or_else(|| Frame::new(0, 0)));
+                    self.stepping
+                        .frames
+                        .push((names[i].clone(), Arc::new(frame)));
+                } else {
+                    spare.push(frame);
+                }
+            }
+            looped.recycle_frames(spare);
         }
         match &self.recorder {
             Taps::Stereo(s) => {

@@ -27,6 +27,23 @@ def test_images_are_read_only_views_of_the_frames(cell):
     assert small.shape == (80, 100, 4) and small.strides == (512, 4, 1) and not small.flags.c_contiguous
 
 
+def test_an_image_held_from_a_step_stays_as_it_was_while_the_cell_steps_on(cell):
+    # The cell renders into the buffers of frames no array holds any more;
+    # a frame an array still views is never drawn over.
+    obs = cell.reset()
+    held = {name: image for name, image in obs["images"].items()}
+    copies = {name: image.copy() for name, image in held.items()}
+    for _ in range(4):
+        obs = cell.step(twist=obs["law_twist"], frame="world")
+    for name in held:
+        assert np.array_equal(held[name], copies[name]), name
+    assert not np.array_equal(obs["images"]["stereo_left"], copies["stereo_left"])
+    del held, copies
+    for _ in range(3):
+        obs = cell.step(twist=obs["law_twist"], frame="world")
+        assert obs["images"]["stereo_left"][..., 3].min() == 255
+
+
 def test_a_twist_step_moves_the_marker_towards_the_target(cell):
     obs = cell.reset()
     start = obs["true_error"]["position_m"]

@@ -13,7 +13,7 @@ use super::{CameraStage, Control, FaultInjector, ViewExtras, ViewImages, faults}
 use crate::geometry::Pose;
 use crate::image::PixelWindow;
 use crate::physics::{ArmSimulation, PhysicsParams};
-use crate::render::{Readout, RenderCamera, Renderer};
+use crate::render::{Frame, Readout, RenderCamera, Renderer};
 use crate::scenario::{Cell, FeatureSource, Mode, ReadoutMode, Scenario, TaskKind};
 use crate::servo::SavedState;
 use crate::servo::guard::{BudgetClock, FaultSlot, LawFault};
@@ -348,6 +348,14 @@ impl Loop {
             .camera
             .capture_with(&self.cell, state, occluded, readouts)?;
         Ok(self.faults.deliver(capture))
+    }
+
+    /// Hands the frames of a delivered capture back to the camera stage
+    /// once perception is done with them, as the next captures' buffers
+    /// (frame order; a slot of another size gets a fresh buffer): a loop
+    /// that recycles renders into pages it already touched.
+    pub fn recycle_frames(&mut self, frames: Vec<Frame>) {
+        self.camera.recycle(frames);
     }
 
     /// Advances the physics by `duration_s` (whole steps at the scenario's
