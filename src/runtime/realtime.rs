@@ -17,7 +17,7 @@ use super::{
 };
 use crate::cancel::CancelFlag;
 use crate::physics::ArmSimulation;
-use crate::render::Readout;
+use crate::render::{Frame, Readout};
 use crate::robot::LinkId;
 use crate::scenario::{Cell, FeatureSource, ReadoutMode, Scenario};
 use crate::servo::guard::FaultSlot;
@@ -43,6 +43,9 @@ struct Command {
     /// Why nothing was issued.
     missing: String,
 }
+
+/// Frame sets perception may hand back to the camera stage at a time.
+const SPARE_SETS: usize = 2;
 
 /// A delivered frame set and the arm state it shows.
 type Delivered = (Capture, ArmState);
@@ -79,11 +82,13 @@ struct PhysicsReport {
 }
 
 /// The camera stage: renders each state it is handed, passes the frames
-/// through the faults and hands them to perception, latest wins.
+/// through the faults and hands them to perception, latest wins; renders
+/// into the frame sets perception handed back (`spares`), when there are.
 #[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
 fn camera_worker(
     states: Receiver<ArmState>,
     captures: (Sender<Delivered>, Receiver<Delivered>),
+    spares: Receiver<Vec<Frame>>,
     cell: &Cell,
     camera: &mut CameraStage,
     faults: &mut FaultInjector,
@@ -93,6 +98,9 @@ fn camera_worker(
     let (capture_tx, stale_captures) = captures;
     let mut report = CameraReport::default();
     for state in states {
+        for spare in spares.try_iter() {
+            camera.recycle(spare);
+        }
         let readouts = if frames.wants(camera.frames_captured()) {
             Vec::new()
         } else {
@@ -122,10 +130,13 @@ fn camera_worker(
 }
 
 /// Perception, law and resolution: one cycle per frame set, the command
-/// handed to physics, latest wins; every row also to `animation_rows`.
+/// handed to physics, latest wins; every row also to `animation_rows`, and
+/// each frame set, once perceived, back to the camera stage (`spares`) to
+/// render into again.
 #[allow(clippy::too_many_arguments)] // the worker's channels and stages, each named
 fn control_worker(
     captures: Receiver<Delivered>,
+    spares: Sender<Vec<Frame>>,
     commands: (Sender<Command>, Receiver<Command>),
     task: &mut dyn Task,
     control: &Control,
@@ -163,6 +174,8 @@ fn control_worker(
         row.fill(&output);
         animation_rows.send(&row);
         report.rows.push(row);
+        // Full (the camera stage keeps a few): the set is dropped.
+        let _ = spares.try_send(capture.frames);
     }
     Ok(report)
 }
@@ -288,6 +301,7 @@ pub fn run(
     let (state_tx, state_rx) = bounded::<ArmState>(1);
     let (capture_tx, capture_rx) = bounded::<Delivered>(1);
     let (command_tx, command_rx) = bounded::<Command>(1);
+    let (spare_tx, spare_rx) = bounded::<Vec<Frame>>(SPARE_SETS);
     let started = Instant::now();
     let animation_rows = frames.rows();
 
@@ -298,7 +312,9 @@ pub fn run(
             let (cell, camera, faults, frames) = (&cell, &mut camera, &mut faults, &mut *frames);
             let timing = (frame_period, task_cameras.as_slice());
             scope.spawn(move || {
-                camera_worker(states, captures, cell, camera, faults, frames, timing)
+                camera_worker(
+                    states, captures, spare_rx, cell, camera, faults, frames, timing,
+                )
             })
         };
         drop(capture_tx);
@@ -310,6 +326,7 @@ pub fn run(
             scope.spawn(move || {
                 control_worker(
                     capture_rx,
+                    spare_tx,
                     commands,
                     task,
                     control,
