@@ -465,13 +465,22 @@ class VisualServoVectorEnv(VectorEnv):
         """Puts every cell back as ``save_state`` saved it (from this vector
         env or another of the same scenario, arguments and ``num_envs``) and
         returns the batched ``(observations, infos)`` of then; the steps
-        after are those after the save."""
+        after are those after the save. All or nothing: when a cell's state
+        does not fit its cell, the cells restored before it are put back as
+        they were and the error is raised."""
         states, autoreset, observations = _saved(state, 3, "VisualServoVectorEnv")
         if len(states) != self.num_envs:
             raise ValueError(f"restore_state: a state of {len(states)} cells for num_envs = {self.num_envs}")
+        before = self.save_state() if hasattr(self, "_observations") else None
         infos: dict = {}
         for i, (env, env_state) in enumerate(zip(self.envs, states)):
-            _, info = env.restore_state(env_state)
+            try:
+                _, info = env.restore_state(env_state)
+            except Exception:
+                if before is not None:
+                    for back, back_state in zip(self.envs[:i], before[0]):
+                        back.restore_state(back_state)
+                raise
             infos = self._add_info(infos, info, i)
         self._autoreset = autoreset.copy()
         self._observations = list(observations)

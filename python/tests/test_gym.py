@@ -253,3 +253,14 @@ def test_a_vector_env_restored_steps_on_as_it_did_from_its_save():
         e.restore_state(state)
         for a, b in zip([e.step(actions) for _ in range(12)], after):
             assert data_equivalence(a, b, exact=True)
+    # All or nothing: a state whose second cell is of another scenario
+    # leaves the first cell where it was, not where the state had it.
+    wrist = servocell.gym.VisualServoEnv("wrist", {"runtime.frame_stride": 0})
+    wrist.reset(seed=0)
+    mixed = (state[0][:1] + (wrist.save_state(),), state[1], state[2])
+    now = other.envs[0].cell.observation(images=False)
+    assert not np.array_equal(now["q"], state[0][0][1]["q"])
+    with pytest.raises(ValueError, match="another scenario"):
+        other.restore_state(mixed)
+    kept = other.envs[0].cell.observation(images=False)
+    assert kept["t"] == now["t"] and np.array_equal(kept["q"], now["q"])
