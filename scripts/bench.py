@@ -12,8 +12,9 @@ The peers are never dependencies: a missing one is reported as skipped
 (`pip install mujoco pybullet numpy opencv-python-headless` to add them).
 The numpy Kim sweep also checks its counts against `servocell sweep stereo`
 (it fails, and says so in the report, if they differ).
-The benches take about ten minutes on 2 cores, most of it `stereo_sweep`
-and `closed_loop` (`run_cost`, the per-run cost of a batch job, two more).
+The benches took 6 minutes on 2 cores in the book's figures run, most of
+it `stereo_sweep`, `closed_loop` and `run_cost` (the per-run cost of a
+batch job); `soak`, memory over 1,000 runs, takes about one more.
 """
 
 import argparse
@@ -37,6 +38,9 @@ PEERS = {
     "run_cost": ["benches/run_cost.py"],
     # Saving and restoring a Python cell (Cell.save / Cell.restore).
     "cell_state": ["benches/cell_state.py"],
+    # Resident memory over 1,000 physics-sweep runs through the full loop in
+    # one process (scripts/soak.py has the other kinds of work too).
+    "soak": ["scripts/soak.py", "--kinds", "physics", "--runs", "1000"],
 }
 
 # The Kim sweep's slice (benches/stereo_sweep.rs, benches/peers/numpy_kim_sweep.py).
@@ -92,6 +96,8 @@ HEADLINES = [
     ("vector env, 2 stereo cells, a 640x480 image, env steps/s", "vector_env", r"\| 640x480 image \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  MuJoCo Reacher-v5, rgb_array 640x480, SyncVectorEnv", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|", "/s"),
     ("  the vector env, features projected (not detected)", "vector_env", r"\| features only \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [^|]+ \| ([\d.]+) \|", "/s"),
+    ("resident memory over 1,000 physics-sweep runs in one process: after 50 / after 1,000", "soak",
+     r"soak: 1000 physics-sweep runs: ([\d.]+) MB after the first 50, ([\d.]+) MB at the end", "MB"),
     ("a Python cell's save, stereo, every camera, µs", "cell_state", r"\| stereo, every camera whole \| ([\d.]+) \|", "µs"),
     ("  its restore, µs", "cell_state", r"\| stereo, every camera whole \| [\d.]+ \| ([\d.]+) \|", "µs"),
 ]
@@ -146,7 +152,7 @@ def main():
         if section not in outputs:
             continue
         found = re.search(pattern, outputs[section])
-        figure = found.group(1).replace(" | ", " / ") + " " + unit if found else "not measured (see below)"
+        figure = " / ".join(found.groups()).replace(" | ", " / ") + " " + unit if found else "not measured (see below)"
         lines.append(f"| {label} | {figure} |")
     for label, (section, pattern), (peer, peer_pattern) in RATIOS:
         if section not in outputs or peer not in outputs:
