@@ -13,7 +13,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use servocell::cancel::CancelFlag;
 use servocell::geometry::Pose;
@@ -169,29 +169,25 @@ fn physics_apart(renderer: &Arc<Renderer>) {
                         _ => (cell.world_from_base, cell.initial_joints.clone()),
                     };
                     let mut sim = ArmSimulation::new(&cell.robot, &base, &joints, params).unwrap();
-                    let mut micros = Vec::with_capacity(STEPS);
-                    for i in 0..STEPS {
+                    timed_steps(STEPS, |i| {
                         sim.command_velocities(&command(i));
                         let started = Instant::now();
                         sim.step();
-                        micros.push(started.elapsed().as_secs_f64() * 1e6);
-                    }
-                    micros
+                        started.elapsed()
+                    })
                 }
                 _ => {
                     let cell = scenario.cell(Some(&path)).unwrap();
                     let mut looped = Loop::build(scenario.clone(), cell, renderer.clone()).unwrap();
-                    let mut micros = Vec::with_capacity(STEPS);
-                    for i in 0..STEPS {
+                    timed_steps(STEPS, |i| {
                         looped.command_velocities(&command(i));
                         if setting == 3 && i % per_capture == 0 {
                             looped.capture().unwrap();
                         }
                         let started = Instant::now();
                         looped.step();
-                        micros.push(started.elapsed().as_secs_f64() * 1e6);
-                    }
-                    micros
+                        started.elapsed()
+                    })
                 }
             };
             result.push(median_p99(timed));
@@ -201,20 +197,28 @@ fn physics_apart(renderer: &Arc<Renderer>) {
     println!("| setting | step median µs | p99 µs |");
     println!("|---|---|---|");
     for (setting, rounds) in settings.iter().zip(results) {
-        let mut medians: Vec<f64> = rounds.iter().map(|r| r.0).collect();
-        let mut p99s: Vec<f64> = rounds.iter().map(|r| r.1).collect();
-        medians.sort_by(f64::total_cmp);
-        p99s.sort_by(f64::total_cmp);
+        let (medians, p99s): (Vec<f64>, Vec<f64>) = rounds.into_iter().unzip();
         println!(
             "| {setting} | {:.1} | {:.1} |",
-            medians[ROUNDS / 2],
-            p99s[ROUNDS / 2]
+            quantile(medians, 0.5),
+            quantile(p99s, 0.5)
         );
     }
 }
 
+/// `steps` steps, each timed by `step` (its index in, the time of what it
+/// timed out), µs.
+fn timed_steps(steps: usize, mut step: impl FnMut(usize) -> Duration) -> Vec<f64> {
+    (0..steps).map(|i| step(i).as_secs_f64() * 1e6).collect()
+}
+
 /// The median and the 99th percentile of `micros`.
-fn median_p99(mut micros: Vec<f64>) -> (f64, f64) {
-    micros.sort_by(f64::total_cmp);
-    (micros[micros.len() / 2], micros[micros.len() * 99 / 100])
+fn median_p99(micros: Vec<f64>) -> (f64, f64) {
+    (quantile(micros.clone(), 0.5), quantile(micros, 0.99))
+}
+
+/// The `q` quantile of `values` (the value at `q` of the sorted list).
+fn quantile(mut values: Vec<f64>, q: f64) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[((values.len() as f64 * q) as usize).min(values.len() - 1)]
 }

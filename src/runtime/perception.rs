@@ -352,13 +352,24 @@ impl SeenTag {
         }
     }
 
-    /// The window to look for it in next: around its predicted centre, its
-    /// reach with its motion and [`TAG_WINDOW_MARGIN_PX`] to spare.
-    fn window(&self) -> Option<PixelWindow> {
+    /// Where its centre will be in the next frame, moving as it did.
+    fn predicted_px(&self) -> [f64; 2] {
         let predicted = self.centre_px + self.velocity_px;
+        [predicted.x, predicted.y]
+    }
+
+    /// How far from its predicted centre its ring may reach in the next
+    /// frame, px: its reach and its motion.
+    fn reach_next_px(&self) -> f64 {
+        self.reach_px + self.velocity_px.norm()
+    }
+
+    /// The window to look for it in next: around its predicted centre, its
+    /// reach next and [`TAG_WINDOW_MARGIN_PX`] to spare.
+    fn window(&self) -> Option<PixelWindow> {
         PixelWindow::around(
-            [[predicted.x, predicted.y]],
-            self.reach_px + self.velocity_px.norm() + TAG_WINDOW_MARGIN_PX,
+            [self.predicted_px()],
+            self.reach_next_px() + TAG_WINDOW_MARGIN_PX,
         )
     }
 }
@@ -714,10 +725,7 @@ impl StereoPerception {
                 let status = blobs[camera].detections().marker_status(class);
                 (status.measured().map(centroid), status.name())
             }
-            StereoMarker::Tag { id } => match tags.iter().find(|tag| tag.id == id) {
-                Some(tag) => (Some(tag.centre_px), "measured"),
-                None => (None, "not_seen"),
-            },
+            StereoMarker::Tag { id } => tag_centre(tags.iter().find(|tag| tag.id == id)),
             StereoMarker::Taught => (None, "taught"),
         }
     }
@@ -733,10 +741,7 @@ impl StereoPerception {
         let found = tags.iter().find(|tag| tag.id == id);
         let scale = self.tags.as_ref().expect("a tag has tag detectors")[camera].ring_scale();
         SeenTag::follow(&mut self.gripper_tags[camera], found, scale);
-        match found {
-            Some(tag) => (Some(tag.centre_px), "measured"),
-            None => (None, "not_seen"),
-        }
+        tag_centre(found)
     }
 
     /// The gripper ball of `class` in `camera`'s frame, tracked: the track
@@ -780,6 +785,15 @@ impl StereoPerception {
                 .then(|| Vector2::new(gripper.position_px[0], gripper.position_px[1])),
             track_status_name(gripper),
         ))
+    }
+}
+
+/// A stereo tag's centre and status: `measured` when it was `found`,
+/// else `not_seen`.
+fn tag_centre(found: Option<&TagDetection>) -> (Option<Vector2<f64>>, &'static str) {
+    match found {
+        Some(tag) => (Some(tag.centre_px), "measured"),
+        None => (None, "not_seen"),
     }
 }
 
@@ -928,16 +942,10 @@ impl EyeInHandPerception {
             ),
             ObjectMarkers::Tags { seen, .. } => {
                 let seen: Vec<SeenTag> = seen.iter().copied().collect::<Option<_>>()?;
-                let margin = seen
-                    .iter()
-                    .map(|tag| tag.reach_px + tag.velocity_px.norm())
-                    .fold(0.0, f64::max);
+                let reach = seen.iter().map(SeenTag::reach_next_px).fold(0.0, f64::max);
                 PixelWindow::around(
-                    seen.iter().map(|tag| {
-                        let predicted = tag.centre_px + tag.velocity_px;
-                        [predicted.x, predicted.y]
-                    }),
-                    margin + TAG_WINDOW_MARGIN_PX,
+                    seen.iter().map(SeenTag::predicted_px),
+                    reach + TAG_WINDOW_MARGIN_PX,
                 )
             }
         }

@@ -774,8 +774,6 @@ impl Resolving<'_> {
         }
     }
 
-    /// The joints that put `link` at `goal`, solved from `seed`; an error
-    /// naming `key` when the arm cannot reach it.
     /// The joints that put `link` at `goal`, solved from `seed` (named
     /// `from` in the error); the error names `key` and its `value`.
     fn reach(

@@ -917,12 +917,8 @@ fn the_stereo_task_converges_on_a_taught_tool_tag_and_onto_a_target_tag() {
         .collect();
     let scenario = Scenario::load_with_overrides(Some(&path), &overrides).unwrap();
     let cell = scenario.cell(Some(&path)).unwrap();
-    let looped = Loop::build(
-        scenario.clone(),
-        cell.clone(),
-        Arc::new(Renderer::new().unwrap()),
-    )
-    .unwrap();
+    let renderer = Arc::new(Renderer::new().unwrap());
+    let looped = Loop::build(scenario.clone(), cell.clone(), renderer.clone()).unwrap();
     let objects = looped.scene_objects();
     assert!(objects.iter().any(|o| o == "marker gripper"), "{objects:?}");
     assert!(!objects.iter().any(|o| o == "marker target"), "{objects:?}");
@@ -942,7 +938,7 @@ fn the_stereo_task_converges_on_a_taught_tool_tag_and_onto_a_target_tag() {
     ]);
     let scenario = Scenario::load_with_overrides(Some(&path), &hidden).unwrap();
     let cell = scenario.cell(Some(&path)).unwrap();
-    let refused = Loop::build(scenario, cell, Arc::new(Renderer::new().unwrap()))
+    let refused = Loop::build(scenario, cell, renderer)
         .err()
         .unwrap()
         .to_string();

@@ -234,7 +234,7 @@ pub(crate) fn stereo_belief(
     };
     Ok((
         believed,
-        stereo.cameras.map(|i| cell.cameras[i].believed.distortion),
+        believed_lenses(cell, stereo.cameras).map(|(_, distortion)| distortion),
     ))
 }
 
