@@ -190,35 +190,33 @@ fn physics_apart(renderer: &Arc<Renderer>) {
                     })
                 }
             };
-            result.push(median_p99(timed));
+            result.push(timed.stage(Stage::Physics).expect("steps were timed"));
         }
     }
     println!("\nthe stereo loop's physics stage apart ({STEPS} steps, {ROUNDS} rounds in turn):");
     println!("| setting | step median µs | p99 µs |");
     println!("|---|---|---|");
+    let middle = |mut ms: Vec<f64>| {
+        ms.sort_by(f64::total_cmp);
+        ms[ms.len() / 2] * 1e3
+    };
     for (setting, rounds) in settings.iter().zip(results) {
-        let (medians, p99s): (Vec<f64>, Vec<f64>) = rounds.into_iter().unzip();
+        let medians = rounds.iter().map(|stats| stats.median).collect();
+        let p99s = rounds.iter().map(|stats| stats.p99).collect();
         println!(
             "| {setting} | {:.1} | {:.1} |",
-            quantile(medians, 0.5),
-            quantile(p99s, 0.5)
+            middle(medians),
+            middle(p99s)
         );
     }
 }
 
 /// `steps` steps, each timed by `step` (its index in, the time of what it
-/// timed out), µs.
-fn timed_steps(steps: usize, mut step: impl FnMut(usize) -> Duration) -> Vec<f64> {
-    (0..steps).map(|i| step(i).as_secs_f64() * 1e6).collect()
-}
-
-/// The median and the 99th percentile of `micros`.
-fn median_p99(micros: Vec<f64>) -> (f64, f64) {
-    (quantile(micros.clone(), 0.5), quantile(micros, 0.99))
-}
-
-/// The `q` quantile of `values` (the value at `q` of the sorted list).
-fn quantile(mut values: Vec<f64>, q: f64) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[((values.len() as f64 * q) as usize).min(values.len() - 1)]
+/// timed out), as the loop's physics stage.
+fn timed_steps(steps: usize, mut step: impl FnMut(usize) -> Duration) -> Timings {
+    let mut timings = Timings::default();
+    for i in 0..steps {
+        timings.record(Stage::Physics, step(i));
+    }
+    timings
 }
