@@ -1,21 +1,22 @@
 #!/usr/bin/env bash
 # The rerun recording's stage of scripts/test.sh (issue #18): the `rerun`
-# cargo feature built and its tests run, the Rust decoder's (tests/integration/cli.rs)
-# and the rerun Python SDK's and viewer's (python/tests/test_rerun.py, with
-# rerun-sdk 0.36.3, which scripts/setup.sh --tests installs). The feature's
-# dependency tree is large: its cold build is most of this stage's time
-# (PLATFORM-NOTES.md, "rerun"), in the `rerun-test` profile (unoptimised
-# but for the loop's own crates, Cargo.toml) to keep it short: 6 min 56 s
-# cold on the project's 2-core machine; SERVOCELL_SKIP_RERUN=1 skips the
-# stage.
+# cargo feature built and its tests run, the Rust decoder's
+# (tests/integration/cli.rs) and the rerun Python SDK's and viewer's
+# (python/tests/test_rerun.py, with rerun-sdk 0.36.3, which
+# scripts/setup.sh --tests installs). SERVOCELL_SKIP_RERUN=1 skips it.
 #
-# That tree (458 crates against the default build's 191) is built
-# once and kept in a target folder outside the checkout,
-# $SERVOCELL_RERUN_TARGET (default ~/.cache/servocell/target-rerun), so a
-# later run on the same machine, from any clone, compiles only servocell.
-# Cargo's fingerprints keep it correct; servocell's own files in it are
-# rewritten in place, so it does not grow from run to run. A lock keeps two
-# runs from building in it at once.
+# The feature's tree is 458 crates against the default build's 191. It is
+# built into the workspace's target/ in the release profile, on top of
+# the cargo stage's build: Cargo.toml turns on in every build the features
+# that rerun's crates turn on in the crates the default build shares, so
+# those (the physics, the renderer, the proc macros) are reused as they
+# are, optimised, and only rerun's own crates and servocell are compiled
+# here. Those are given a profile of their own (written below, passed
+# with --config, which changes no other crate's fingerprint): unoptimised,
+# rerun's crates in 256 codegen units. The tests' recordings are short and
+# their loops run in the optimised physics and renderer: servocell and its
+# test binary built in 28 s here, against 68 s at opt-level 1, for tests
+# that took 1.3 s longer (2.8 s against 1.5).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,23 +24,44 @@ if [ "${SERVOCELL_SKIP_RERUN:-0}" = 1 ]; then
   echo "test-rerun.sh: skipped (SERVOCELL_SKIP_RERUN=1)"
   exit 0
 fi
-export CARGO_TARGET_DIR="${SERVOCELL_RERUN_TARGET:-${XDG_CACHE_HOME:-$HOME/.cache}/servocell/target-rerun}"
-mkdir -p "$CARGO_TARGET_DIR"
-exec 9> "$CARGO_TARGET_DIR/.servocell-test-rerun.lock"
-flock 9
-cached=$([ -d "$CARGO_TARGET_DIR/rerun-test" ] && echo "kept" || echo "new")
-echo "test-rerun.sh: the rerun tree in $CARGO_TARGET_DIR ($cached)"
-cargo test --profile rerun-test --features rerun --test integration -- rerun
+
+# The same packages as the cargo stage's `cargo test` (so the same
+# features for the crates they share), with the feature.
+selection=(--release --workspace --exclude servocell-python --features servocell/rerun)
+
+target_dir=$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
+mkdir -p "$target_dir"
+profile="$target_dir/rerun-profile.toml"
+tree() {
+  cargo tree --workspace --exclude servocell-python "$@" -e normal,build --prefix none -f '{p}' \
+    | sed -n 's/^\([^ ]*\) v\([^ ]*\).*/\1@\2/p' | sort -u
+}
+default_packages=$(tree)
+rerun_packages=$(tree --features servocell/rerun)
+{
+  echo "# Written by scripts/test-rerun.sh: the profile of the crates the rerun feature builds anew."
+  echo "[profile.release.package.servocell]"
+  echo "opt-level = 0"
+  comm -13 <(printf '%s\n' "$default_packages") <(printf '%s\n' "$rerun_packages") | while read -r package; do
+    printf '[profile.release.package."%s"]\nopt-level = 0\ncodegen-units = 256\n' "$package"
+  done
+} > "$profile.tmp"
+mv "$profile.tmp" "$profile"
+echo "test-rerun.sh: $(grep -c '^opt-level = 0' "$profile") crates only the feature builds, unoptimised ($profile)"
+
+cargo test "${selection[@]}" --config "$profile" --test integration -- rerun
+
 if ! python3 -c "import rerun" 2>/dev/null; then
   echo "test-rerun.sh: the rerun Python SDK is not installed: run scripts/setup.sh --tests" >&2
   exit 1
 fi
-# The binary with the feature, as cargo reports it (a no-op build after the
-# test above).
-bin=$(cargo build --profile rerun-test --features rerun --bin servocell --message-format=json-render-diagnostics \
+# The binary with the feature, the one the integration tests above ran, as
+# cargo reports it (a build with nothing left to compile).
+bin=$(cargo test "${selection[@]}" --config "$profile" --test integration --no-run --message-format=json-render-diagnostics \
   | python3 -c 'import json, sys
 paths = [m["executable"] for m in map(json.loads, sys.stdin)
-         if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "servocell"]
+         if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "servocell"
+         and "bin" in m["target"]["kind"]]
 print(paths[-1])')
 SERVOCELL_RERUN_BIN="$bin" python3 -m pytest -q -p no:cacheprovider -rs python/tests/test_rerun.py
 echo "test-rerun.sh: the rerun recording's tests passed"
