@@ -64,4 +64,7 @@ paths = [m["executable"] for m in map(json.loads, sys.stdin)
          and "bin" in m["target"]["kind"]]
 print(paths[-1])')
 SERVOCELL_RERUN_BIN="$bin" python3 -m pytest -q -p no:cacheprovider -rs python/tests/test_rerun.py
+# The test build linked its binary to target/release/servocell: link the
+# default build's back (after the cargo stage, nothing to compile).
+cargo build --release -q --bin servocell
 echo "test-rerun.sh: the rerun recording's tests passed"
