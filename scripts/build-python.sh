@@ -11,14 +11,19 @@
 # (scripts/check-one-build.sh checks it).
 #
 #   scripts/build-python.sh [--out DIR]    (default target/wheels)
+#   scripts/build-python.sh --tools        only install maturin and patchelf
+#                                          if missing (scripts/setup.sh
+#                                          does it before its other pips)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 out=target/wheels
+tools_only=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out=${2:?--out needs a folder}; shift 2 ;;
-    *) echo "build-python.sh: unknown argument '$1' (expected --out DIR)" >&2; exit 2 ;;
+    --tools) tools_only=1; shift ;;
+    *) echo "build-python.sh: unknown argument '$1' (expected --out DIR or --tools)" >&2; exit 2 ;;
   esac
 done
 
@@ -30,6 +35,7 @@ if ! command -v maturin >/dev/null 2>&1 || ! command -v patchelf >/dev/null 2>&1
   echo "build-python.sh: installing maturin and patchelf (PyPI)" >&2
   python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "maturin>=1.16,<2" patchelf >&2
 fi
+[ "$tools_only" -eq 0 ] || exit 0
 
 # The binary the wheel carries (python/servocell/bin/ is not tracked).
 # (The JSON messages go to the pipe, cargo's progress and diagnostics to

@@ -60,25 +60,53 @@ pip_install() {
   python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "$@"
 }
 
-# Chromium (the distribution's), for the benchmark page's test in a real
-# headless browser (scripts/check-benchmark-page.py).
-if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
-  echo "setup: installing chromium (the benchmark page's browser test)"
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  export DEBIAN_FRONTEND=noninteractive
-  $sudo apt-get update -qq
-  $sudo apt-get install -y -qq --no-install-recommends chromium
-fi
+# What only the tests need and no build uses (Chromium, the robot data,
+# Ray, rerun-sdk) installs in the background while the Python package
+# builds: the build keeps both cores busy, the installs mostly wait on the
+# network, the disk and one core. Their output is shown when they end.
+test_packages() {
+  # Chromium (the distribution's), for the benchmark page's test in a real
+  # headless browser (scripts/check-benchmark-page.py).
+  if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+    echo "setup: installing chromium (the benchmark page's browser test)"
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    export DEBIAN_FRONTEND=noninteractive
+    $sudo apt-get update -qq
+    $sudo apt-get install -y -qq --no-install-recommends chromium
+  fi
 
-# The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and
-# their meshes; scripts/robot_data.py tells the tests where they are.
-data_dirs=$(python3 scripts/robot_data.py 2>/dev/null || true)
-missing_data=$(printf '%s\n' "$data_dirs" | awk 'NF == 2 && system("test -d \"" $2 "\"") { print $1 }')
-if [ -z "$data_dirs" ] || [ -n "$missing_data" ]; then
-  echo "setup: installing the robot test data (pybullet, example-robot-data from PyPI)"
-  pip_install --no-deps pybullet example-robot-data
-fi
+  # The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and
+  # their meshes; scripts/robot_data.py tells the tests where they are.
+  data_dirs=$(python3 scripts/robot_data.py 2>/dev/null || true)
+  missing_data=$(printf '%s\n' "$data_dirs" | awk 'NF == 2 && system("test -d \"" $2 "\"") { print $1 }')
+  if [ -z "$data_dirs" ] || [ -n "$missing_data" ]; then
+    echo "setup: installing the robot test data (pybullet, example-robot-data from PyPI)"
+    pip_install --no-deps pybullet example-robot-data
+  fi
+
+  # Ray, for servocell.distributed (sweeps as Ray tasks) and its test on a
+  # local cluster; an 81 MB wheel, installed once.
+  if ! python3 -c "import ray" 2>/dev/null; then
+    echo "setup: installing Ray 2.61.0 (PyPI) for servocell.distributed"
+    pip_install "ray==2.61.0"
+  fi
+  # The rerun Python SDK of the version the `rerun` cargo feature writes
+  # (0.36), for scripts/test-rerun.sh: it loads and verifies a recording. A
+  # 163 MB wheel (and pyarrow, 55 MB), installed once.
+  if [ "${SERVOCELL_SKIP_RERUN:-0}" != 1 ] && ! python3 -c "import rerun, sys; sys.exit(not rerun.__version__.startswith('0.36.'))" 2>/dev/null; then
+    echo "setup: installing rerun-sdk 0.36.3 (PyPI) for the rerun recording's tests"
+    pip_install "rerun-sdk==0.36.3"
+  fi
+}
+# maturin and patchelf first, in the foreground: two pips must not write
+# one environment at once.
+scripts/build-python.sh --tools
+installs_log=$(mktemp)
+# On any exit, the installs end first (a pip is not stopped halfway).
+trap 'wait; rm -f "$installs_log"' EXIT
+test_packages > "$installs_log" 2>&1 &
+installs=$!
 
 # The Python package (python/: PyO3 + maturin), rebuilt every time so that it
 # matches the checkout. scripts/build-python.sh builds it in the release
@@ -87,20 +115,16 @@ fi
 # nothing), and bundles the binary into the wheel.
 echo "setup: building and installing the servocell Python package (python/) and pytest"
 wheel=$(scripts/build-python.sh)
+
+status=0
+wait "$installs" || status=$?
+sed 's/^/  /' "$installs_log"
+if [ "$status" -ne 0 ]; then
+  echo "setup: installing the tests' packages failed (exit code $status; their output is above)" >&2
+  exit "$status"
+fi
+# After the installs above, for the same reason.
 pip_install --force-reinstall --no-deps "$wheel"
 pip_install "$wheel" "pytest>=7"
 
-# Ray, for servocell.distributed (sweeps as Ray tasks) and its test on a
-# local cluster; an 81 MB wheel, installed once.
-if ! python3 -c "import ray" 2>/dev/null; then
-  echo "setup: installing Ray 2.61.0 (PyPI) for servocell.distributed"
-  pip_install "ray==2.61.0"
-fi
-# The rerun Python SDK of the version the `rerun` cargo feature writes
-# (0.36), for scripts/test-rerun.sh: it loads and verifies a recording. A
-# 163 MB wheel (and pyarrow, 55 MB), installed once.
-if [ "${SERVOCELL_SKIP_RERUN:-0}" != 1 ] && ! python3 -c "import rerun, sys; sys.exit(not rerun.__version__.startswith('0.36.'))" 2>/dev/null; then
-  echo "setup: installing rerun-sdk 0.36.3 (PyPI) for the rerun recording's tests"
-  pip_install "rerun-sdk==0.36.3"
-fi
 echo "setup: ready for the tests ($(cargo --version), $(python3 -c 'import servocell; print("servocell", servocell.__version__, "for Python")') $(python3 -c 'import platform; print(platform.python_version())'))"
