@@ -18,7 +18,7 @@
 #   wheel      the wheel in a fresh virtualenv with no cargo on PATH
 #   package    `cargo package` and `cargo install --path .` run from another
 #              folder on every shipped scenario
-#   fuzz       a minute of fuzzing
+#   fuzz       1,200 fuzzed inputs, a child per core at once
 #   slurm      the cluster files on a one-node Slurm (scripts/test-slurm.sh)
 #   deploy     the Kubernetes manifests validated, the Dockerfile linted
 #   rerun      the rerun recording's stage (scripts/test-rerun.sh)
@@ -100,9 +100,9 @@ pytest_suite() {
 fuzz() {
   # The fuzzing harness (issues #12, #25): scenario files, --set, URDFs,
   # PNGs, calibration files, lenses, journals and case files,
-  # each input in a child process. A fixed seed and a fixed number of inputs
-  # make the set of inputs the same on every machine (about a minute here);
-  # the time limit only cuts it short on a slow one.
+  # each input in a child process, one per core at once. A fixed seed and a
+  # fixed number of inputs make the set of inputs the same on every machine
+  # (26 s here); the time limit only cuts it short on a slow one.
   FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
 }
 

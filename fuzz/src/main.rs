@@ -10,7 +10,7 @@
 //! servocell-fuzz --bin PATH [--seconds N] [--seed S] [--corpus-out DIR]
 //!                [--targets scenario,set,urdf,png,calibration,lens,journal,cases]
 //!                [--timeout SECS] [--max-memory MIB] [--max-inputs N]
-//!                [--case I] [--root DIR] [--verbose]
+//!                [--jobs N] [--case I] [--root DIR] [--verbose]
 //! servocell-fuzz --bin PATH --minimize FAILURE_DIR [--timeout SECS] [--max-memory MIB]
 //! ```
 //!
@@ -100,7 +100,10 @@
 //! `--seed` and `i` only, and generation never depends on what earlier runs
 //! did, so a seed gives the same sequence of inputs on every machine; the
 //! time budget only decides how long a prefix of it runs (`--max-inputs`
-//! fixes that too). `--case I` regenerates and runs case `I` alone. The
+//! fixes that too). `--jobs N` children run at once (default: one per
+//! core), taking the cases in index order, so the cases run are the same
+//! with any N; the lines of failures come in the order the cases end.
+//! `--case I` regenerates and runs case `I` alone. The
 //! `journal` and `cases` targets mutate files the binary under test writes
 //! at start-up (from fixed flags and seeds: the same files for the same
 //! servocell), so their inputs are the same for a given servocell.
@@ -122,6 +125,7 @@ mod urdf;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use mutate::Gen;
@@ -273,6 +277,8 @@ struct Options {
     root: PathBuf,
     minimize: Option<PathBuf>,
     verbose: bool,
+    /// How many children run at once.
+    jobs: usize,
 }
 
 impl Options {
@@ -287,7 +293,7 @@ impl Options {
 
 const USAGE: &str = "usage: servocell-fuzz --bin PATH [--seconds N] [--seed S] [--corpus-out DIR] \
 [--targets scenario,set,urdf,png,calibration,lens,journal,cases] [--timeout SECS] [--max-memory MIB] \
-[--max-inputs N] [--case I] [--root DIR] [--verbose]\n       \
+[--max-inputs N] [--jobs N] [--case I] [--root DIR] [--verbose]\n       \
 servocell-fuzz --bin PATH --minimize FAILURE_DIR [--timeout SECS] [--max-memory MIB]";
 
 fn parse_args() -> Result<Options, String> {
@@ -304,6 +310,7 @@ fn parse_args() -> Result<Options, String> {
         root: Path::new(env!("CARGO_MANIFEST_DIR")).join(".."),
         minimize: None,
         verbose: false,
+        jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
@@ -335,6 +342,13 @@ fn parse_args() -> Result<Options, String> {
                     .ok_or_else(bad)?
             }
             "--max-inputs" => o.max_inputs = value.parse().map_err(|_| bad())?,
+            "--jobs" => {
+                o.jobs = value
+                    .parse()
+                    .ok()
+                    .filter(|&j: &usize| (1..=256).contains(&j))
+                    .ok_or_else(bad)?
+            }
             "--case" => o.case = Some(value.parse().map_err(|_| bad())?),
             "--root" => o.root = PathBuf::from(&value),
             "--minimize" => o.minimize = Some(PathBuf::from(&value)),
@@ -463,6 +477,69 @@ fn save_failure(
     dir
 }
 
+/// What a worker reports of one case: the case (none when its generator
+/// panicked) and the child's outcome, or why the case was skipped.
+struct Ran {
+    index: u64,
+    target: Target,
+    case: Option<Case>,
+    outcome: Result<runner::Outcome, String>,
+}
+
+/// Generates case `index`, writes it into a folder of its own under
+/// `base`, runs servocell on it and removes the folder.
+fn run_case(o: &Options, seeds: &Seeds, base: &Path, index: u64) -> Ran {
+    let target = o.targets[(index % o.targets.len() as u64) as usize];
+    // a panic here is a bug of the harness, not of servocell: say which
+    // case and go on
+    let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        generate(o.seed, index, target, seeds)
+    }));
+    let Ok(case) = generated else {
+        return Ran {
+            index,
+            target,
+            case: None,
+            outcome: Err("the generator panicked (a harness bug)".to_owned()),
+        };
+    };
+    let dir = base.join(format!("case-{index}"));
+    write_case(&dir, &case.files);
+    if o.case.is_some() {
+        let quoted: Vec<String> = case.args.iter().map(|a| shell_quote(a)).collect();
+        let files: Vec<String> = case
+            .files
+            .iter()
+            .map(|(n, b)| format!("{n} ({} bytes)", b.len()))
+            .collect();
+        println!(
+            "case {index} [{}]: files {} | servocell {}",
+            target.name(),
+            files.join(", "),
+            quoted.join(" ")
+        );
+    }
+    let outcome = runner::run(
+        &o.bin,
+        &dir,
+        &case.args,
+        case.out_dir.as_deref(),
+        &case.staged,
+        o.limits(),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let outcome = match &outcome.spawn_error {
+        Some(e) => Err(format!("cannot start the child: {e}")),
+        None => Ok(outcome),
+    };
+    Ran {
+        index,
+        target,
+        case: Some(case),
+        outcome,
+    }
+}
+
 fn main() -> ExitCode {
     let o = match parse_args() {
         Ok(o) => o,
@@ -494,9 +571,10 @@ fn main() -> ExitCode {
         None => (0, o.max_inputs),
     };
     println!(
-        "fuzz: seed {}, {} s, targets {}, binary {}, failures to {}",
+        "fuzz: seed {}, {} s, {} at once, targets {}, binary {}, failures to {}",
         o.seed,
         o.seconds,
+        o.jobs,
         o.targets
             .iter()
             .map(|t| t.name())
@@ -511,104 +589,92 @@ fn main() -> ExitCode {
     let mut classes: BTreeMap<String, (u64, u64, String)> = BTreeMap::new();
     let mut per_target: BTreeMap<&str, (u64, u64, u64)> = BTreeMap::new(); // inputs, exit 0, exit 2
     let mut last_report = Instant::now();
-    let mut index = first;
-    while index < last && (o.case.is_some() || start.elapsed() < budget) {
-        let target = o.targets[(index % o.targets.len() as u64) as usize];
-        // a panic here is a bug of the harness, not of servocell: say which
-        // case and go on
-        let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            generate(o.seed, index, target, &seeds)
-        }));
-        let Ok(case) = generated else {
-            println!(
-                "fuzz: case {index} [{}] skipped: the generator panicked (a harness bug)",
-                target.name()
-            );
-            skipped += 1;
-            index += 1;
-            continue;
-        };
-        let dir = base.join(format!("case-{index}"));
-        write_case(&dir, &case.files);
-        if o.case.is_some() {
-            let quoted: Vec<String> = case.args.iter().map(|a| shell_quote(a)).collect();
-            let files: Vec<String> = case
-                .files
-                .iter()
-                .map(|(n, b)| format!("{n} ({} bytes)", b.len()))
-                .collect();
-            println!(
-                "case {index} [{}]: files {} | servocell {}",
-                target.name(),
-                files.join(", "),
-                quoted.join(" ")
-            );
-        }
-        let outcome = runner::run(
-            &o.bin,
-            &dir,
-            &case.args,
-            case.out_dir.as_deref(),
-            &case.staged,
-            o.limits(),
-        );
-        if let Some(e) = &outcome.spawn_error {
-            println!(
-                "fuzz: case {index} [{}] skipped: cannot start the child: {e}",
-                target.name()
-            );
-            skipped += 1;
-            let _ = std::fs::remove_dir_all(&dir);
-            index += 1;
-            continue;
-        }
-        inputs += 1;
-        let t = per_target.entry(target.name()).or_default();
-        t.0 += 1;
-        match outcome.code {
-            Some(0) => t.1 += 1,
-            Some(2) => t.2 += 1,
-            _ => {}
-        }
-        if o.verbose || o.case.is_some() {
-            println!(
-                "case {index} [{}] {:.2} s {} MiB {}",
-                target.name(),
-                outcome.elapsed.as_secs_f64(),
-                outcome.peak_rss_bytes >> 20,
-                outcome.describe()
-            );
-        }
-        if let Some(class) = outcome.failure() {
-            failures += 1;
-            let key = format!("{} {class}", target.name());
-            let entry = classes.entry(key).or_insert((0, index, String::new()));
-            entry.0 += 1;
-            let saved = if entry.0 <= 5 {
-                let d = save_failure(&o, index, &case, &class, &outcome);
-                if entry.2.is_empty() {
-                    entry.2 = d.display().to_string();
+    // `--jobs` workers take the cases in index order from one counter and
+    // run them; this thread tallies what they report. Whatever the order
+    // they finish in, the cases run are the same: every index below the
+    // last one taken.
+    let next_index = AtomicU64::new(first);
+    let (report, reports) = std::sync::mpsc::channel::<Ran>();
+    std::thread::scope(|scope| {
+        for _ in 0..o.jobs {
+            let report = report.clone();
+            let (o, seeds, base, next_index) = (&o, &seeds, &base, &next_index);
+            scope.spawn(move || {
+                loop {
+                    if o.case.is_none() && start.elapsed() >= budget {
+                        break;
+                    }
+                    let index = next_index.fetch_add(1, Ordering::Relaxed);
+                    if index >= last || report.send(run_case(o, seeds, base, index)).is_err() {
+                        break;
+                    }
                 }
-                format!(" -> {}", d.display())
-            } else {
-                String::new()
+            });
+        }
+        drop(report);
+        for ran in reports {
+            let Ran {
+                index,
+                target,
+                case,
+                outcome,
+            } = ran;
+            let outcome = match outcome {
+                Ok(outcome) => outcome,
+                Err(why) => {
+                    println!("fuzz: case {index} [{}] skipped: {why}", target.name());
+                    skipped += 1;
+                    continue;
+                }
             };
-            println!(
-                "FAIL case {index} [{}] {class}: {}{saved}",
-                target.name(),
-                outcome.describe()
-            );
+            let case = case.expect("a case that ran was generated");
+            inputs += 1;
+            let t = per_target.entry(target.name()).or_default();
+            t.0 += 1;
+            match outcome.code {
+                Some(0) => t.1 += 1,
+                Some(2) => t.2 += 1,
+                _ => {}
+            }
+            if o.verbose || o.case.is_some() {
+                println!(
+                    "case {index} [{}] {:.2} s {} MiB {}",
+                    target.name(),
+                    outcome.elapsed.as_secs_f64(),
+                    outcome.peak_rss_bytes >> 20,
+                    outcome.describe()
+                );
+            }
+            if let Some(class) = outcome.failure() {
+                failures += 1;
+                let key = format!("{} {class}", target.name());
+                let entry = classes.entry(key).or_insert((0, index, String::new()));
+                entry.0 += 1;
+                entry.1 = entry.1.min(index);
+                let saved = if entry.0 <= 5 {
+                    let d = save_failure(&o, index, &case, &class, &outcome);
+                    if entry.2.is_empty() {
+                        entry.2 = d.display().to_string();
+                    }
+                    format!(" -> {}", d.display())
+                } else {
+                    String::new()
+                };
+                println!(
+                    "FAIL case {index} [{}] {class}: {}{saved}",
+                    target.name(),
+                    outcome.describe()
+                );
+            }
+            if last_report.elapsed() > Duration::from_secs(60) {
+                last_report = Instant::now();
+                println!(
+                    "fuzz: {:.0} s, {inputs} inputs, {failures} failures",
+                    start.elapsed().as_secs_f64()
+                );
+            }
         }
-        let _ = std::fs::remove_dir_all(&dir);
-        if last_report.elapsed() > Duration::from_secs(60) {
-            last_report = Instant::now();
-            println!(
-                "fuzz: {:.0} s, {inputs} inputs, {failures} failures",
-                start.elapsed().as_secs_f64()
-            );
-        }
-        index += 1;
-    }
+    });
     let _ = std::fs::remove_dir_all(&base);
     for (name, (n, ok, clean)) in &per_target {
         println!("fuzz: target {name}: {n} inputs, {ok} exit 0, {clean} exit 2");
