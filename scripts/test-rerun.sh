@@ -27,13 +27,14 @@ fi
 
 # The same packages as the cargo stage's `cargo test` (so the same
 # features for the crates they share), with the feature.
-selection=(--release --workspace --exclude servocell-python --features servocell/rerun)
+packages=(--workspace --exclude servocell-python)
+selection=(--release "${packages[@]}" --features servocell/rerun)
 
 target_dir=$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 mkdir -p "$target_dir"
 profile="$target_dir/rerun-profile.toml"
 tree() {
-  cargo tree --workspace --exclude servocell-python "$@" -e normal,build --prefix none -f '{p}' \
+  cargo tree "${packages[@]}" "$@" -e normal,build --prefix none -f '{p}' \
     | sed -n 's/^\([^ ]*\) v\([^ ]*\).*/\1@\2/p' | sort -u
 }
 default_packages=$(tree)
@@ -47,7 +48,7 @@ rerun_packages=$(tree --features servocell/rerun)
   done
 } > "$profile.tmp"
 mv "$profile.tmp" "$profile"
-echo "test-rerun.sh: $(grep -c '^opt-level = 0' "$profile") crates only the feature builds, unoptimised ($profile)"
+echo "test-rerun.sh: servocell and the $(grep -c '^codegen-units' "$profile") crates only the feature builds, unoptimised ($profile)"
 
 cargo test "${selection[@]}" --config "$profile" --test integration -- rerun
 

@@ -477,13 +477,12 @@ fn save_failure(
     dir
 }
 
-/// What a worker reports of one case: the case (none when its generator
-/// panicked) and the child's outcome, or why the case was skipped.
+/// What a worker reports of one case: the case and the child's outcome,
+/// or why the case was skipped.
 struct Ran {
     index: u64,
     target: Target,
-    case: Option<Case>,
-    outcome: Result<runner::Outcome, String>,
+    ran: Result<(Case, runner::Outcome), String>,
 }
 
 /// Generates case `index`, writes it into a folder of its own under
@@ -499,8 +498,7 @@ fn run_case(o: &Options, seeds: &Seeds, base: &Path, index: u64) -> Ran {
         return Ran {
             index,
             target,
-            case: None,
-            outcome: Err("the generator panicked (a harness bug)".to_owned()),
+            ran: Err("the generator panicked (a harness bug)".to_owned()),
         };
     };
     let dir = base.join(format!("case-{index}"));
@@ -528,16 +526,11 @@ fn run_case(o: &Options, seeds: &Seeds, base: &Path, index: u64) -> Ran {
         o.limits(),
     );
     let _ = std::fs::remove_dir_all(&dir);
-    let outcome = match &outcome.spawn_error {
+    let ran = match &outcome.spawn_error {
         Some(e) => Err(format!("cannot start the child: {e}")),
-        None => Ok(outcome),
+        None => Ok((case, outcome)),
     };
-    Ran {
-        index,
-        target,
-        case: Some(case),
-        outcome,
-    }
+    Ran { index, target, ran }
 }
 
 fn main() -> ExitCode {
@@ -612,22 +605,15 @@ fn main() -> ExitCode {
             });
         }
         drop(report);
-        for ran in reports {
-            let Ran {
-                index,
-                target,
-                case,
-                outcome,
-            } = ran;
-            let outcome = match outcome {
-                Ok(outcome) => outcome,
+        for Ran { index, target, ran } in reports {
+            let (case, outcome) = match ran {
+                Ok(ran) => ran,
                 Err(why) => {
                     println!("fuzz: case {index} [{}] skipped: {why}", target.name());
                     skipped += 1;
                     continue;
                 }
             };
-            let case = case.expect("a case that ran was generated");
             inputs += 1;
             let t = per_target.entry(target.name()).or_default();
             t.0 += 1;
@@ -653,8 +639,10 @@ fn main() -> ExitCode {
                 entry.1 = entry.1.min(index);
                 let saved = if entry.0 <= 5 {
                     let d = save_failure(&o, index, &case, &class, &outcome);
-                    if entry.2.is_empty() {
-                        entry.2 = d.display().to_string();
+                    // the class's folder: with --jobs above 1 the cases
+                    // saved are the first to end, not the lowest
+                    if let Some(folder) = d.parent().filter(|_| entry.2.is_empty()) {
+                        entry.2 = folder.display().to_string();
                     }
                     format!(" -> {}", d.display())
                 } else {
@@ -680,7 +668,7 @@ fn main() -> ExitCode {
         println!("fuzz: target {name}: {n} inputs, {ok} exit 0, {clean} exit 2");
     }
     for (class, (count, first_case, dir)) in &classes {
-        println!("fuzz: class {class}: {count} failures, first case {first_case} ({dir})");
+        println!("fuzz: class {class}: {count} failures, first case {first_case} (saved in {dir})");
     }
     if skipped > 0 {
         println!("fuzz: {skipped} cases skipped (the child could not be started)");
