@@ -10,8 +10,18 @@
 # ${SERVOCELL_CACHE:-~/.cache/servocell} (made once, about 20 s); no
 # cluster, Docker or network past the install is needed.
 # SERVOCELL_SKIP_DEPLOY_CHECK=1 skips the stage.
+#
+#   scripts/check-deploy.sh            the check
+#   scripts/check-deploy.sh --install  only the tools' virtualenv
+#                                      (scripts/setup.sh --tests makes it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+install_only=0
+case "${1:-}" in
+  "") ;;
+  --install) install_only=1 ;;
+  *) echo "check-deploy.sh: unknown argument '$1' (expected --install or nothing)" >&2; exit 2 ;;
+esac
 
 if [ "${SERVOCELL_SKIP_DEPLOY_CHECK:-0}" = 1 ]; then
   echo "check-deploy.sh: skipped (SERVOCELL_SKIP_DEPLOY_CHECK=1)"
@@ -28,6 +38,7 @@ if [ "$(cat "$venv/.pins" 2>/dev/null || true)" != "${pins[*]}" ]; then
   "$venv/bin/python" -m pip install -q --disable-pip-version-check "${pins[@]}"
   echo "${pins[*]}" >"$venv/.pins"
 fi
+[ "$install_only" = 0 ] || exit 0
 bin=$venv/bin
 failed=0
 check() {

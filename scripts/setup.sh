@@ -11,7 +11,8 @@
 #                              crate), the Python package (python/, built by
 #                              maturin into the workspace's target/ with the
 #                              binary's features, so neither build undoes
-#                              the other), pytest, Ray and rerun-sdk
+#                              the other), pytest, Ray, rerun-sdk, Chromium,
+#                              Slurm and the deploy check's linters
 #
 # scripts/test.sh runs the second form itself. Needs root (or sudo) only for
 # the system packages.
@@ -22,7 +23,7 @@ tests=0
 for arg in "$@"; do
   case "$arg" in
     --tests) tests=1 ;;
-    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "setup.sh: unknown argument '$arg' (expected --tests or nothing)" >&2; exit 2 ;;
   esac
 done
@@ -60,20 +61,29 @@ pip_install() {
   python3 -m pip install -q --root-user-action=ignore --disable-pip-version-check "$@"
 }
 
-# What only the tests need and no build uses (Chromium, the robot data,
-# Ray, rerun-sdk) installs in the background while the Python package
+# What only the tests need and no build uses (Chromium, Slurm, the robot
+# data, Ray, rerun-sdk, the deploy check's tools) installs in the background while the Python package
 # builds: the build keeps both cores busy, the installs mostly wait on the
 # network, the disk and one core. Their output is shown when they end.
 test_packages() {
-  # Chromium (the distribution's), for the benchmark page's test in a real
-  # headless browser (scripts/check-benchmark-page.py).
+  # The distribution's Chromium, for the benchmark page's test in a real
+  # headless browser (scripts/check-benchmark-page.py); Slurm and munge,
+  # for the cluster files' test on a one-node Slurm (scripts/test-slurm.sh,
+  # which installs them itself when run alone). One apt-get for both.
+  local system=()
   if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
-    echo "setup: installing chromium (the benchmark page's browser test)"
+    system+=(chromium)
+  fi
+  if [ "${SERVOCELL_SKIP_SLURM:-0}" != 1 ] && ! PATH=$PATH:/usr/sbin:/sbin command -v slurmd munged >/dev/null 2>&1; then
+    system+=(slurm-wlm munge)
+  fi
+  if [ "${#system[@]}" -gt 0 ]; then
+    echo "setup: installing ${system[*]} (the benchmark page's browser test, the Slurm test)"
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo="sudo"
     export DEBIAN_FRONTEND=noninteractive
     $sudo apt-get update -qq
-    $sudo apt-get install -y -qq --no-install-recommends chromium
+    $sudo apt-get install -y -qq --no-install-recommends "${system[@]}"
   fi
 
   # The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and
@@ -98,6 +108,8 @@ test_packages() {
     echo "setup: installing rerun-sdk 0.36.3 (PyPI) for the rerun recording's tests"
     pip_install "rerun-sdk==0.36.3"
   fi
+  # The deploy files' linters and validator, in a virtualenv of their own.
+  scripts/check-deploy.sh --install
 }
 # maturin and patchelf first, in the foreground: two pips must not write
 # one environment at once.

@@ -28,15 +28,26 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# The machine's busy jiffies (every state but idle and iowait) and all of
+# them, summed over its cores, from /proc/stat's first line.
+cpu_jiffies() {
+  awk '/^cpu / { total = 0; for (i = 2; i <= NF; i++) total += $i; print total - $5 - $6, total; exit }' /proc/stat
+}
 timings=()
 stage() {
   local name=$1
   shift
-  local start=$SECONDS
+  local start=$SECONDS busy0 total0 busy1 total1
+  read -r busy0 total0 < <(cpu_jiffies)
   echo "test.sh: ---- $name"
   "$@"
-  timings+=("$(printf '  %-9s %5d s' "$name" $((SECONDS - start)))")
-  echo "test.sh: ---- $name done in $((SECONDS - start)) s"
+  read -r busy1 total1 < <(cpu_jiffies)
+  # How many of the cores the stage kept busy on average: where running
+  # stages side by side could gain.
+  local cores
+  cores=$(awk -v b=$((busy1 - busy0)) -v t=$((total1 - total0)) -v n="$(nproc)" 'BEGIN { printf "%.1f", (t > 0) ? n * b / t : 0 }')
+  timings+=("$(printf '  %-9s %5d s  %s of %d cores busy' "$name" $((SECONDS - start)) "$cores" "$(nproc)")")
+  echo "test.sh: ---- $name done in $((SECONDS - start)) s ($cores of $(nproc) cores busy)"
 }
 
 layers() {
@@ -106,8 +117,41 @@ fuzz() {
   FUZZ_ARGS="--max-inputs ${FUZZ_INPUTS:-1200}" scripts/fuzz.sh "${FUZZ_SECONDS:-120}"
 }
 
+# Runs the stages that compile nothing and keep little more than one core
+# busy each (a Python test waits on Ray, a browser, a child process) in
+# two lanes side by side: pytest, its output kept until it ends, beside
+# the examples, the benchmark, the wheel, Slurm and the deploy files
+# (about 80 s each alone). Their cargo calls find nothing to build: the
+# cargo stage built every binary they run. Both lanes run to their end;
+# the stages' "cores busy" is then the machine's, for the two at once.
+side_by_side() {
+  local log=$scratch/pytest.log status=0 pytest_status=0 lane start=$SECONDS
+  echo "test.sh: ---- pytest beside examples, benchmark, wheel, slurm and deploy (pytest's output when it ends)"
+  (timings=(); stage pytest pytest_suite; printf '%s\n' "${timings[@]}" > "$log.timings") > "$log" 2>&1 &
+  local pytest_lane=$!
+  (timings=()
+    stage examples examples
+    stage benchmark benchmark_quick
+    stage wheel scripts/test-wheel.sh
+    stage slurm scripts/test-slurm.sh
+    stage deploy scripts/check-deploy.sh
+    printf '%s\n' "${timings[@]}" > "$scratch/others.timings") &
+  lane=$!
+  wait "$lane" || status=$?
+  wait "$pytest_lane" || pytest_status=$?
+  sed 's/^/  pytest: /' "$log"
+  [ ! -f "$scratch/others.timings" ] || mapfile -t -O "${#timings[@]}" timings < "$scratch/others.timings"
+  [ ! -f "$log.timings" ] || mapfile -t -O "${#timings[@]}" timings < "$log.timings"
+  timings+=("$(printf '  %-9s %5d s  (the two lanes above, side by side)' both $((SECONDS - start)))")
+  if [ "$status" -ne 0 ] || [ "$pytest_status" -ne 0 ]; then
+    echo "test.sh: failed side by side: examples to deploy exit $status, pytest exit $pytest_status" >&2
+    exit 1
+  fi
+}
+
 scratch=$(mktemp -d)
-trap 'rm -rf "$scratch"' EXIT
+# A lane still running when the script stops ends first.
+trap 'wait; rm -rf "$scratch"' EXIT
 
 stage setup scripts/setup.sh --tests
 stage layers layers
@@ -115,14 +159,9 @@ stage cargo cargo_tests
 stage docs docs
 stage lint lint
 stage book python3 scripts/check-book.py
-stage examples examples
-stage benchmark benchmark_quick
-stage pytest pytest_suite
-stage wheel scripts/test-wheel.sh
+side_by_side
 stage package scripts/test-package.sh
 stage fuzz fuzz
-stage slurm scripts/test-slurm.sh
-stage deploy scripts/check-deploy.sh
 # Last: it builds a second dependency tree (the feature changes the
 # features of shared crates).
 stage rerun scripts/test-rerun.sh
