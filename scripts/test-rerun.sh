@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The rerun recording's stage of scripts/test.sh (issue #18): the `rerun`
 # cargo feature built and its tests run, the Rust decoder's
-# (tests/integration/cli.rs) and the rerun Python SDK's and viewer's
-# (python/tests/test_rerun.py, with rerun-sdk 0.36.3, which
-# scripts/setup.sh --tests installs). SERVOCELL_SKIP_RERUN=1 skips it.
+# (tests/rerun.rs, a test binary built only with the feature) and the
+# rerun Python SDK's and viewer's (python/tests/test_rerun.py, with
+# rerun-sdk 0.36.3, which scripts/setup.sh --tests installs).
+# SERVOCELL_SKIP_RERUN=1 skips it.
 #
 # The feature's tree is 458 crates against the default build's 191. It is
 # built into the workspace's target/ in the release profile, on top of
@@ -14,9 +15,10 @@
 # here. Those are given a profile of their own (written below, passed
 # with --config, which changes no other crate's fingerprint): unoptimised,
 # rerun's crates in 256 codegen units. The tests' recordings are short and
-# their loops run in the optimised physics and renderer: servocell and its
-# test binary built in 28 s here, against 68 s at opt-level 1, for tests
-# that took 1.3 s longer (2.8 s against 1.5).
+# their loops run in the optimised physics and renderer: servocell and the
+# integration tests built in 28 s here, against 68 s at opt-level 1, for
+# tests that took 1.3 s longer (2.8 s against 1.5); the tests' own binary
+# (tests/rerun.rs) then saved the integration tests' 28 s of it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -50,15 +52,15 @@ rerun_packages=$(tree --features servocell/rerun)
 mv "$profile.tmp" "$profile"
 echo "test-rerun.sh: servocell and the $(grep -c '^codegen-units' "$profile") crates only the feature builds, unoptimised ($profile)"
 
-cargo test "${selection[@]}" --config "$profile" --test integration -- rerun
+cargo test "${selection[@]}" --config "$profile" --test rerun
 
 if ! python3 -c "import rerun" 2>/dev/null; then
   echo "test-rerun.sh: the rerun Python SDK is not installed: run scripts/setup.sh --tests" >&2
   exit 1
 fi
-# The binary with the feature, the one the integration tests above ran, as
+# The binary with the feature, the one the tests above ran, as
 # cargo reports it (a build with nothing left to compile).
-bin=$(cargo test "${selection[@]}" --config "$profile" --test integration --no-run --message-format=json-render-diagnostics \
+bin=$(cargo test "${selection[@]}" --config "$profile" --test rerun --no-run --message-format=json-render-diagnostics \
   | python3 -c 'import json, sys
 paths = [m["executable"] for m in map(json.loads, sys.stdin)
          if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "servocell"

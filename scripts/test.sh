@@ -2,28 +2,31 @@
 # The README's test command (`scripts/setup.sh && scripts/test.sh`, what CI
 # runs). It first installs what only the tests need (`scripts/setup.sh
 # --tests`: the robot test data, the Python package built from this
-# checkout, pytest, Ray, rerun-sdk), then runs, each as a timed stage:
+# checkout, pytest, Ray, rerun-sdk, Chromium, Slurm, the deploy check's
+# tools), then runs, each as a timed stage:
 #
 #   layers     the architecture's layering check and its self-test
 #   cargo      cargo's tests of the workspace (the crate, with its integration
-#              tests in one binary; the user-crate example; the fuzzer)
+#              tests in one binary, its unit tests unoptimised; the
+#              user-crate example; the fuzzer)
 #   docs       the library docs without warnings
 #   lint       rustfmt's check and clippy on every target, warnings as errors
 #   book       the user guide's structure and links (its Rust samples are
 #              doctests, run by the cargo stage)
-#   examples   the examples end to end
-#   benchmark  `servocell benchmark --quick` through the full loop, its page
-#              checked in headless Chromium, and the page's own test
-#   pytest     the Python package's tests
-#   wheel      the wheel in a fresh virtualenv with no cargo on PATH
+#   pytest     the Python package's tests, side by side with
+#     examples   the examples end to end
+#     benchmark  `servocell benchmark --quick` through the full loop, its
+#                page checked in headless Chromium, and the page's own test
+#     wheel      the wheel in a fresh virtualenv with no cargo on PATH
+#     slurm      the cluster files on a one-node Slurm (scripts/test-slurm.sh)
+#     deploy     the Kubernetes manifests validated, the Dockerfile linted
 #   package    `cargo package` and `cargo install --path .` run from another
 #              folder on every shipped scenario
 #   fuzz       1,200 fuzzed inputs, a child per core at once
-#   slurm      the cluster files on a one-node Slurm (scripts/test-slurm.sh)
-#   deploy     the Kubernetes manifests validated, the Dockerfile linted
 #   rerun      the rerun recording's stage (scripts/test-rerun.sh)
 #
-# and prints how long each took. SERVOCELL_SKIP_RERUN=1, SERVOCELL_SKIP_SLURM=1
+# and prints how long each took and how many cores it kept busy.
+# SERVOCELL_SKIP_RERUN=1, SERVOCELL_SKIP_SLURM=1
 # and SERVOCELL_SKIP_DEPLOY_CHECK=1 skip their stages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -56,9 +59,21 @@ layers() {
 }
 
 cargo_tests() {
-  # The Python extension (a pyo3 cdylib) cannot link a test binary: its
-  # tests are pytest's, below.
-  cargo test --release --workspace --exclude servocell-python
+  # What `cargo test --release --workspace --exclude servocell-python`
+  # builds and runs (the Python extension, a pyo3 cdylib, cannot link a
+  # test binary: its tests are pytest's, below), in five calls so that one
+  # unit differs: servocell's unit tests are compiled unoptimised. Their
+  # harness is the whole crate compiled again, for 106 tests that run in
+  # a second: 14 s to build and 8 s to run at opt-level 0, against 64 s
+  # and 1 s at 3 (the same results: Rust does not reorder floating
+  # point). The other calls' units are the one call's, shared crates and
+  # features alike (checked with cargo's --unit-graph).
+  local workspace=(--workspace --exclude servocell-python)
+  cargo test --release -p servocell --bins --test integration
+  cargo build --release -p servocell --examples
+  cargo test --release "${workspace[@]}" --exclude servocell
+  cargo test --release -p servocell --doc
+  cargo test --release -p servocell --lib --config 'profile.release.package.servocell.opt-level=0'
 }
 
 docs() {

@@ -2,33 +2,12 @@
 //! writes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::time::Instant;
+use std::process::Command;
 
-use crate::common::{WAIT_LIMIT, wait_until};
-
-fn servocell(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args(args)
-        .output()
-        .expect("the servocell binary runs")
-}
-
-/// Fails the test with the command's stderr unless it exited with 0.
-fn assert_succeeded(result: &Output) {
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-}
-
-/// A fresh folder under the system temp dir, unique to this test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servocell-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use crate::command::{
+    assert_succeeded, interrupt_when, leftovers, saved_frame, scratch, servocell, signal, spawn,
+    stereo_asset, wait_for,
+};
 
 #[test]
 fn every_subcommand_has_complete_help() {
@@ -368,22 +347,6 @@ fn inspect_prints_joints_pose_and_jacobian_as_json() {
     }
 }
 
-/// Starts `servocell ARGS --out OUT`, waits until `ready(OUT)` holds (the
-/// child is in the state to interrupt, `what` naming it), sends it SIGINT,
-/// and checks it ended as an interrupted run: exit code 130.
-fn interrupt_when(args: &[&str], out: &Path, what: &str, ready: impl Fn(&Path) -> bool) {
-    let mut child = spawn(args, out);
-    wait_for(&mut child, what, || ready(out));
-    signal(&child, "INT");
-    let result = child.wait_with_output().unwrap();
-    assert_eq!(
-        result.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-}
-
 /// [`interrupt_when`] for a sweep, once a case is in its journal (the work
 /// is under way, most cases still to run); its summary.md says it was cut
 /// short.
@@ -608,14 +571,6 @@ fn old_spellings_run_with_a_deprecation_note_each() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// The stereo scenario of the assets folder.
-fn stereo_asset() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/stereo.toml")
-        .display()
-        .to_string()
-}
-
 #[test]
 fn run_writes_frames_log_summary_and_plots() {
     let out = scratch("run");
@@ -830,208 +785,6 @@ fn a_build_without_rerun_refuses_a_recording_saying_how_to_build_one() {
     }
 }
 
-/// What a `.rrd` file holds, decoded with rerun's own decoder: per entity
-/// path, the rows logged on the timeline and whether it has static data,
-/// and the timeline's last time.
-#[cfg(feature = "rerun")]
-struct Recording {
-    rows: std::collections::BTreeMap<String, usize>,
-    static_entities: std::collections::BTreeSet<String>,
-    last_s: f64,
-}
-
-#[cfg(feature = "rerun")]
-impl Recording {
-    fn decode(path: &Path) -> Self {
-        use re_sdk::log::{Chunk, LogMsg};
-        let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let mut recording = Recording {
-            rows: Default::default(),
-            static_entities: Default::default(),
-            last_s: f64::NEG_INFINITY,
-        };
-        let timeline = re_sdk::TimelineName::try_new("sim_time").unwrap();
-        for msg in re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-            let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() else {
-                continue;
-            };
-            let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
-            let entity = chunk.entity_path().to_string();
-            let entity = entity.trim_start_matches('/').to_owned();
-            if chunk.is_static() {
-                recording.static_entities.insert(entity);
-                continue;
-            }
-            let times = chunk
-                .timelines()
-                .get(&timeline)
-                .expect("on the sim_time timeline");
-            recording.last_s = recording
-                .last_s
-                .max(times.time_range().max().as_i64() as f64 * 1e-9);
-            *recording.rows.entry(entity).or_default() += chunk.num_rows();
-        }
-        recording
-    }
-
-    fn rows(&self, entity: &str) -> usize {
-        self.rows.get(entity).copied().unwrap_or(0)
-    }
-
-    /// The entities right under `prefix`, with their rows.
-    fn under(&self, prefix: &str) -> Vec<(String, usize)> {
-        self.rows
-            .iter()
-            .filter_map(|(entity, rows)| {
-                let rest = entity.strip_prefix(prefix)?;
-                (!rest.contains('/')).then(|| (rest.to_owned(), *rows))
-            })
-            .collect()
-    }
-}
-
-/// `run --rerun FILE.rrd` writes a recording rerun's decoder reads back:
-/// every link's pose, every camera's pose and pinhole each cycle, the
-/// images on their stride, the features and the time series, on the
-/// simulated time.
-#[cfg(feature = "rerun")]
-#[test]
-fn run_writes_a_rerun_recording_that_decodes() {
-    let out = scratch("run-rerun");
-    let file = out.with_extension("rrd");
-    let _ = std::fs::remove_file(&file);
-    assert_succeeded(&servocell(&[
-        "run",
-        &stereo_asset(),
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "task.duration_s=0.5",
-        "--set",
-        "runtime.frame_stride=0",
-        "--set",
-        "runtime.animation_stride=0",
-        "--rerun",
-        file.to_str().unwrap(),
-    ]));
-    let recording = Recording::decode(&file);
-    // 0.5 s at 30 Hz: 16 cycles, the images of every third (0, 3, ..., 15).
-    let cycles = 16;
-    assert!(
-        (recording.last_s - 0.5).abs() < 1e-6,
-        "{}",
-        recording.last_s
-    );
-    let links = recording.under("world/arm/links/");
-    assert!(links.len() >= 7, "{links:?}");
-    for (link, rows) in &links {
-        assert_eq!(*rows, cycles, "{link}");
-        assert!(
-            recording
-                .static_entities
-                .contains(&format!("world/arm/links/{link}")),
-            "{link} has no axes"
-        );
-    }
-    assert_eq!(recording.rows("world/arm/skeleton"), cycles);
-    for camera in ["stereo_left", "stereo_right", "wrist"] {
-        let entity = format!("world/cameras/{camera}");
-        // A transform and a pinhole each cycle.
-        assert_eq!(recording.rows(&entity), 2 * cycles, "{camera}");
-        assert_eq!(recording.rows(&format!("{entity}/image")), 6, "{camera}");
-    }
-    for camera in ["stereo_left", "stereo_right"] {
-        for points in ["detected", "desired"] {
-            let entity = format!("world/cameras/{camera}/image/{points}");
-            assert_eq!(recording.rows(&entity), cycles, "{entity}");
-        }
-    }
-    // The stereo task reads no wrist features.
-    assert_eq!(recording.rows("world/cameras/wrist/image/detected"), 0);
-    assert_eq!(recording.rows("series/true_error_mm"), cycles);
-    let image_error = recording.rows("series/image_error_px");
-    assert!(image_error > 0 && image_error <= cycles, "{image_error}");
-    let joints = recording.under("series/joint_velocity/");
-    assert_eq!(joints.len(), 6, "{joints:?}");
-    assert!(joints.iter().all(|(_, rows)| *rows == cycles), "{joints:?}");
-    assert!(recording.static_entities.contains("world"));
-    // No temporary file of it is left beside it.
-    let name = file.file_name().unwrap().to_string_lossy().to_string();
-    let temporaries: Vec<_> = std::fs::read_dir(file.parent().unwrap())
-        .unwrap()
-        .flatten()
-        .filter(|entry| {
-            let entry = entry.file_name().to_string_lossy().to_string();
-            entry.starts_with(&format!(".{name}."))
-        })
-        .collect();
-    assert!(temporaries.is_empty(), "{temporaries:?}");
-    let _ = std::fs::remove_dir_all(&out);
-    let _ = std::fs::remove_file(&file);
-}
-
-/// Ctrl-C leaves a whole recording of what ran (the scenario key's, in the
-/// output folder), and no temporary file.
-#[cfg(feature = "rerun")]
-#[test]
-fn an_interrupted_run_leaves_a_whole_rerun_recording() {
-    let out = scratch("run-rerun-interrupted");
-    // Every frame set saved: frame set 1's PNG on disk means the first
-    // cycle is done and the second under way (lockstep checks for the
-    // signal after a cycle's row), so at least two cycles are recorded.
-    interrupt_when(
-        &[
-            "run",
-            &stereo_asset(),
-            "--set",
-            "task.duration_s=120",
-            "--set",
-            "task.settle_s=0",
-            "--set",
-            "runtime.frame_stride=1",
-            "--set",
-            "runtime.animation_stride=0",
-            "--set",
-            "runtime.rerun=recording.rrd",
-        ],
-        &out,
-        "frame set 1 saved as PNG",
-        |out| saved_frame(out, 1),
-    );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    let simulated = summary["sim_time_s"].as_f64().unwrap();
-    let recording = Recording::decode(&out.join("recording.rrd"));
-    // Every cycle that ran is in it.
-    let cycles = summary["cycles"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|n| n.as_u64().unwrap() as usize)
-        .sum::<usize>();
-    assert!(cycles > 1, "{cycles}");
-    assert_eq!(recording.rows("series/true_error_mm"), cycles);
-    // Up to the last cycle of the log (the timeline is in nanoseconds).
-    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
-    let last_row_s: f64 = log
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(last_row_s > 0.0 && last_row_s <= simulated, "{last_row_s}");
-    assert!(
-        (recording.last_s - last_row_s).abs() < 1e-6,
-        "{}",
-        recording.last_s
-    );
-    assert_eq!(leftovers(&out), Vec::<PathBuf>::new());
-    let _ = std::fs::remove_dir_all(&out);
-}
-
 /// The logical screen size and frame count of the GIF at `path`, every
 /// frame decoded.
 fn decode_animation(path: &Path) -> ((u32, u32), u64) {
@@ -1067,31 +820,6 @@ fn rejected(args: &[&str], named: &[&str]) -> String {
         );
     }
     stderr
-}
-
-/// Every temporary, partial or lock file under `dir`, recursively.
-fn leftovers(dir: &Path) -> Vec<PathBuf> {
-    let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for entry in entries.flatten() {
-            let path = entry.path();
-            let name = entry.file_name().to_string_lossy().to_string();
-            if path.is_dir() {
-                stack.push(path);
-            } else if name.ends_with(".tmp")
-                || name.ends_with(".partial")
-                || name == ".servocell.lock"
-                || name.contains("write-probe")
-            {
-                found.push(path);
-            }
-        }
-    }
-    found
 }
 
 #[test]
@@ -1618,64 +1346,6 @@ fn a_run_records_saturation_and_the_arm_model_in_its_log_and_summary() {
     assert_eq!(summary["inertia_repairs"], serde_json::json!([]));
     assert_eq!(summary["saturated_rows"].as_array().unwrap().len(), 6);
     let _ = std::fs::remove_dir_all(&out);
-}
-
-/// Starts `servocell ARGS --out OUT` and returns the child.
-fn spawn(args: &[&str], out: &Path) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args(args)
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-fn signal(child: &std::process::Child, name: &str) {
-    let status = Command::new("kill")
-        .args([format!("-{name}"), child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-}
-
-/// Waits until `ready` holds: the child is in the state the test acts on,
-/// `what` naming it. Polls against a deadline ([`WAIT_LIMIT`], a bound on
-/// a hang only, never a measure); fails at once, with the child's stderr,
-/// when the child ends first, and kills the child when the wait fails.
-fn wait_for(child: &mut std::process::Child, what: &str, ready: impl Fn() -> bool) {
-    let waited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        wait_until(Instant::now() + WAIT_LIMIT, what, || {
-            if ready() {
-                return true;
-            }
-            if let Some(status) = child.try_wait().unwrap() {
-                let mut stderr = String::new();
-                if let Some(pipe) = child.stderr.as_mut() {
-                    let _ = std::io::Read::read_to_string(pipe, &mut stderr);
-                }
-                panic!("servocell ended ({status}) while the test waited for {what}:\n{stderr}");
-            }
-            false
-        });
-    }));
-    if let Err(panic) = waited {
-        let _ = child.kill();
-        let _ = child.wait();
-        std::panic::resume_unwind(panic);
-    }
-}
-
-/// Whether the run writing into `out` has saved frame set `index` as PNG
-/// under frames/ (in any camera's folder; a PNG is written under a
-/// temporary name and renamed, so it is there only once whole).
-fn saved_frame(out: &Path, index: u64) -> bool {
-    let name = format!("{index:06}.png");
-    std::fs::read_dir(out.join("frames")).is_ok_and(|cameras| {
-        cameras
-            .flatten()
-            .any(|camera| camera.path().join(&name).is_file())
-    })
 }
 
 /// A long run with every frame saved.

@@ -3,6 +3,7 @@
 //! one link instead of ten (issue #23). Run one area with its module path as
 //! the filter, e.g. `cargo test --release --test integration -- render::`.
 
+mod command;
 mod common;
 
 mod benchmark;
