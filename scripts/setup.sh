@@ -33,6 +33,14 @@ done
 # vulkan can use Vulkan's lavapipe instead, from mesa-vulkan-drivers).
 packages=(pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core libegl1 libegl-mesa0 libgl1-mesa-dri)
 
+# apt_install PACKAGE...: the distribution's packages, as root (or sudo).
+apt_install() {
+  local sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "$@"
+}
+
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
@@ -40,11 +48,7 @@ done
 
 if [ "${#missing[@]}" -gt 0 ]; then
   echo "setup: installing ${missing[*]}"
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  export DEBIAN_FRONTEND=noninteractive
-  $sudo apt-get update -qq
-  $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  apt_install "${missing[@]}"
 fi
 
 if ! command -v cargo >/dev/null 2>&1; then
@@ -62,9 +66,10 @@ pip_install() {
 }
 
 # What only the tests need and no build uses (Chromium, Slurm, the robot
-# data, Ray, rerun-sdk, the deploy check's tools) installs in the background while the Python package
-# builds: the build keeps both cores busy, the installs mostly wait on the
-# network, the disk and one core. Their output is shown when they end.
+# data, Ray, rerun-sdk, the deploy check's tools) installs in the
+# background while the Python package builds: the build keeps both cores
+# busy, the installs mostly wait on the network, the disk and one core.
+# Their output is shown when they end.
 test_packages() {
   # The distribution's Chromium, for the benchmark page's test in a real
   # headless browser (scripts/check-benchmark-page.py); Slurm and munge,
@@ -78,12 +83,8 @@ test_packages() {
     system+=(slurm-wlm munge)
   fi
   if [ "${#system[@]}" -gt 0 ]; then
-    echo "setup: installing ${system[*]} (the benchmark page's browser test, the Slurm test)"
-    sudo=""
-    [ "$(id -u)" -eq 0 ] || sudo="sudo"
-    export DEBIAN_FRONTEND=noninteractive
-    $sudo apt-get update -qq
-    $sudo apt-get install -y -qq --no-install-recommends "${system[@]}"
+    echo "setup: installing ${system[*]} (Debian's, for the tests)"
+    apt_install "${system[@]}"
   fi
 
   # The real-world URDFs (KUKA iiwa, Franka Panda, xArm 6 and 7, UR5) and

@@ -15,10 +15,11 @@
 # here. Those are given a profile of their own (written below, passed
 # with --config, which changes no other crate's fingerprint): unoptimised,
 # rerun's crates in 256 codegen units. The tests' recordings are short and
-# their loops run in the optimised physics and renderer: servocell and the
-# integration tests built in 28 s here, against 68 s at opt-level 1, for
-# tests that took 1.3 s longer (2.8 s against 1.5); the tests' own binary
-# (tests/rerun.rs) then saved the integration tests' 28 s of it.
+# their loops run in the optimised physics and renderer: servocell and a
+# test binary built in 28 s here, against 68 s at opt-level 1, for tests
+# that took 1.3 s longer (2.8 s against 1.5). The tests are a binary of
+# their own (tests/rerun.rs, 3 s to build), not the integration tests
+# compiled again with the feature (28 s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

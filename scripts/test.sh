@@ -139,27 +139,40 @@ fuzz() {
 # (about 80 s each alone). Their cargo calls find nothing to build: the
 # cargo stage built every binary they run. Both lanes run to their end;
 # the stages' "cores busy" is then the machine's, for the two at once.
+pytest_lane() {
+  stage pytest pytest_suite
+}
+others_lane() {
+  stage examples examples
+  stage benchmark benchmark_quick
+  stage wheel scripts/test-wheel.sh
+  stage slurm scripts/test-slurm.sh
+  stage deploy scripts/check-deploy.sh
+}
+# in_lane NAME: runs NAME_lane in a subshell, its stages' timings into
+# $scratch/NAME.timings for the parent to read.
+in_lane() {
+  timings=()
+  "$1_lane"
+  printf '%s\n' "${timings[@]}" > "$scratch/$1.timings"
+}
 side_by_side() {
-  local log=$scratch/pytest.log status=0 pytest_status=0 lane start=$SECONDS
+  local others_status=0 pytest_status=0 others start=$SECONDS
   echo "test.sh: ---- pytest beside examples, benchmark, wheel, slurm and deploy (pytest's output when it ends)"
-  (timings=(); stage pytest pytest_suite; printf '%s\n' "${timings[@]}" > "$log.timings") > "$log" 2>&1 &
-  local pytest_lane=$!
-  (timings=()
-    stage examples examples
-    stage benchmark benchmark_quick
-    stage wheel scripts/test-wheel.sh
-    stage slurm scripts/test-slurm.sh
-    stage deploy scripts/check-deploy.sh
-    printf '%s\n' "${timings[@]}" > "$scratch/others.timings") &
-  lane=$!
-  wait "$lane" || status=$?
-  wait "$pytest_lane" || pytest_status=$?
-  sed 's/^/  pytest: /' "$log"
-  [ ! -f "$scratch/others.timings" ] || mapfile -t -O "${#timings[@]}" timings < "$scratch/others.timings"
-  [ ! -f "$log.timings" ] || mapfile -t -O "${#timings[@]}" timings < "$log.timings"
+  (in_lane pytest) > "$scratch/pytest.log" 2>&1 &
+  local pytest=$!
+  (in_lane others) &
+  others=$!
+  wait "$others" || others_status=$?
+  wait "$pytest" || pytest_status=$?
+  sed 's/^/  pytest: /' "$scratch/pytest.log"
+  local lane
+  for lane in others pytest; do
+    [ ! -f "$scratch/$lane.timings" ] || mapfile -t -O "${#timings[@]}" timings < "$scratch/$lane.timings"
+  done
   timings+=("$(printf '  %-9s %5d s  (the two lanes above, side by side)' both $((SECONDS - start)))")
-  if [ "$status" -ne 0 ] || [ "$pytest_status" -ne 0 ]; then
-    echo "test.sh: failed side by side: examples to deploy exit $status, pytest exit $pytest_status" >&2
+  if [ "$others_status" -ne 0 ] || [ "$pytest_status" -ne 0 ]; then
+    echo "test.sh: failed side by side: examples to deploy exit $others_status, pytest exit $pytest_status" >&2
     exit 1
   fi
 }
@@ -177,8 +190,8 @@ stage book python3 scripts/check-book.py
 side_by_side
 stage package scripts/test-package.sh
 stage fuzz fuzz
-# Last: it builds a second dependency tree (the feature changes the
-# features of shared crates).
+# Last: it compiles rerun's own crates, and servocell again with the
+# feature.
 stage rerun scripts/test-rerun.sh
 
 echo "test.sh: where the time went ($(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p' | head -1)):"

@@ -6,8 +6,8 @@
 //! plant: a second a suite); `scripts/test.sh` runs the quick suite through
 //! the full loop and checks its page in a browser.
 
+use crate::command::servocell;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use servocell::experiment::benchmark::{
     self, BenchmarkLaw, BenchmarkMode, BenchmarkRecord, BenchmarkReport, Failure, LawSource,
@@ -23,13 +23,6 @@ fn scratch(name: &str) -> PathBuf {
         std::env::temp_dir().join(format!("servocell-benchmark-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
-}
-
-fn servocell(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_servocell"))
-        .args(args)
-        .output()
-        .expect("the servocell binary runs")
 }
 
 /// `laws` on the shipped suite `suite`'s tasks `tasks` (all when empty),
